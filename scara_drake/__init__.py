@@ -1,0 +1,23 @@
+"""scara-drake: modelling and motion-control design of a direct-drive SCARA as Drake systems.
+
+The robot, its controllers and its analyses follow the traineeship report "MIMO Controller
+Design for a SCARA Robot" (F.P.M. Dullens, TU/e DCT 2008.024). Units are SI throughout;
+encoder and DAC counts appear only at the hardware-boundary blocks.
+"""
+
+from .kinematics import UnreachableError
+from .parameters import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters, default_sdf_path
+from .plant import add_scara, make_plant, scara_indices
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "INERTIAL_FIELDS",
+    "REVOLUTE_JOINTS",
+    "ScaraParameters",
+    "UnreachableError",
+    "add_scara",
+    "default_sdf_path",
+    "make_plant",
+    "scara_indices",
+]

@@ -1,0 +1,157 @@
+"""Analytic rigid-body model of the three revolute joints in base-parameter form.
+
+Implements eq. 2.3, ``tau = M(q) qdd + h(q, qd) = Y(q, qd, qdd) a``, with M from (C.2) and h
+from (C.3) with the misprint corrected (h3's first term lacks the factor a3 in the report;
+see REPORT_NOTES). ``q`` is [shoulder, elbow, wrist] in rad.
+
+All functions broadcast over leading batch dimensions: ``q`` of shape (3,) gives a (3, 3)
+mass matrix, ``q`` of shape (N, 3) gives (N, 3, 3). They use only numpy ufuncs, so they also
+evaluate on object arrays of ``AutoDiffXd`` or symbolic ``Expression`` (no derivatives are
+dropped).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .parameters import ScaraParameters
+
+__all__ = ["mass_matrix", "bias", "regressor", "inverse_dynamics", "forward_dynamics"]
+
+
+def _as_q(name: str, x, n: int = 3) -> np.ndarray:
+    arr = np.asarray(x)
+    if arr.dtype != object:
+        arr = arr.astype(float, copy=False)
+        if arr.ndim == 0 or arr.shape[-1] != n:
+            raise ValueError(f"{name} must have shape (..., {n}), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    elif arr.ndim == 0 or arr.shape[-1] != n:
+        raise ValueError(f"{name} must have shape (..., {n}), got {arr.shape}")
+    return arr
+
+
+def _as_a(a) -> np.ndarray:
+    if isinstance(a, ScaraParameters):
+        return a.bps()
+    arr = np.asarray(a)
+    if arr.dtype != object:
+        arr = arr.astype(float, copy=False)
+    if arr.shape[-1:] != (6,):
+        raise ValueError(f"a (base parameter set a1..a6) must have shape (6,), got {arr.shape}")
+    return arr
+
+
+def _single_state(*arrays: np.ndarray) -> bool:
+    return all(a.ndim == 1 and a.dtype == np.float64 for a in arrays)
+
+
+def _trig(q: np.ndarray):
+    q2, q3 = q[..., 1], q[..., 2]
+    return np.cos(q2), np.cos(q3), np.cos(q2 + q3), np.sin(q2), np.sin(q3), np.sin(q2 + q3)
+
+
+def mass_matrix(q, a) -> np.ndarray:
+    """Inertia matrix M(q) of eq. C.2, shape (..., 3, 3).
+
+    ``a`` is the base parameter set a1..a6 (eq. 2.4) or a :class:`ScaraParameters`.
+    """
+    q = _as_q("q", q)
+    a = _as_a(a)
+    if _single_state(q, a):
+        # Fast path for one float state (a controller's inner loop): plain floats.
+        a1, a2, a3, a4, a5, a6 = a.tolist()
+        q2, q3 = float(q[1]), float(q[2])
+        c2, c3, c23 = math.cos(q2), math.cos(q3), math.cos(q2 + q3)
+    else:
+        a1, a2, a3, a4, a5, a6 = (a[..., k] for k in range(6))
+        c2, c3, c23, _, _, _ = _trig(q)
+    i11 = a1 + a5 + a6 - 2 * a2 * c2 + 2 * a3 * c23 - 2 * a4 * c3
+    i22 = a5 + a6 - 2 * a4 * c3
+    i33 = a6 + 0 * c3
+    i12 = a5 + a6 - a2 * c2 + a3 * c23 - 2 * a4 * c3
+    i13 = a6 + a3 * c23 - a4 * c3
+    i23 = a6 - a4 * c3
+    if isinstance(c2, float):
+        return np.array([[i11, i12, i13], [i12, i22, i23], [i13, i23, i33]])
+    rows = [[i11, i12, i13], [i12, i22, i23], [i13, i23, i33]]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def bias(q, qd, a) -> np.ndarray:
+    """Centrifugal and Coriolis torques h(q, qd) of eq. C.3 (h3 corrected), shape (..., 3)."""
+    q = _as_q("q", q)
+    qd = _as_q("qd", qd)
+    a = _as_a(a)
+    if _single_state(q, qd, a):
+        _, a2, a3, a4, _, _ = a.tolist()
+        q2, q3 = float(q[1]), float(q[2])
+        s2, s3, s23 = math.sin(q2), math.sin(q3), math.sin(q2 + q3)
+        v1, v2, v3 = qd.tolist()
+    else:
+        _, a2, a3, a4, _, _ = (a[..., k] for k in range(6))
+        _, _, _, s2, s3, s23 = _trig(q)
+        v1, v2, v3 = qd[..., 0], qd[..., 1], qd[..., 2]
+    w23 = v3**2 + 2 * v1 * v3 + 2 * v2 * v3
+    w123 = v2**2 + v3**2 + 2 * v1 * v2 + 2 * v1 * v3 + 2 * v2 * v3
+    h1 = a2 * s2 * (v2**2 + 2 * v1 * v2) - a3 * s23 * w123 + a4 * s3 * w23
+    h2 = -a2 * s2 * v1**2 + a3 * s23 * v1**2 + a4 * s3 * w23
+    h3 = a3 * s23 * v1**2 - a4 * s3 * (v1**2 + v2**2 + 2 * v1 * v2)
+    if isinstance(h1, float):
+        return np.array([h1, h2, h3])
+    return np.stack([h1, h2, h3], axis=-1)
+
+
+def regressor(q, qd, qdd) -> np.ndarray:
+    """Regressor Y(q, qd, qdd) of eq. 2.3, shape (..., 3, 6): ``Y @ a = M qdd + h``."""
+    q = _as_q("q", q)
+    qd = _as_q("qd", qd)
+    qdd = _as_q("qdd", qdd)
+    c2, c3, c23, s2, s3, s23 = _trig(q)
+    v1, v2, v3 = qd[..., 0], qd[..., 1], qd[..., 2]
+    d1, d2, d3 = qdd[..., 0], qdd[..., 1], qdd[..., 2]
+    zero = 0 * d1
+    w23 = v3**2 + 2 * v1 * v3 + 2 * v2 * v3
+    w123 = v2**2 + v3**2 + 2 * v1 * v2 + 2 * v1 * v3 + 2 * v2 * v3
+    col_a4 = -c3 * (2 * d1 + 2 * d2 + d3) + s3 * w23
+    row1 = [
+        d1,
+        -c2 * (2 * d1 + d2) + s2 * (v2**2 + 2 * v1 * v2),
+        c23 * (2 * d1 + d2 + d3) - s23 * w123,
+        col_a4,
+        d1 + d2,
+        d1 + d2 + d3,
+    ]
+    row2 = [
+        zero,
+        -c2 * d1 - s2 * v1**2,
+        c23 * d1 + s23 * v1**2,
+        col_a4,
+        d1 + d2,
+        d1 + d2 + d3,
+    ]
+    row3 = [
+        zero,
+        zero,
+        c23 * d1 + s23 * v1**2,
+        -c3 * (d1 + d2) - s3 * (v1**2 + v2**2 + 2 * v1 * v2),
+        zero,
+        d1 + d2 + d3,
+    ]
+    return np.stack([np.stack(r, axis=-1) for r in (row1, row2, row3)], axis=-2)
+
+
+def inverse_dynamics(q, qd, qdd, a) -> np.ndarray:
+    """tau = M(q) qdd + h(q, qd) (eq. 2.2 without the perturbation torque), shape (..., 3)."""
+    qdd = _as_q("qdd", qdd)
+    return np.einsum("...ij,...j->...i", mass_matrix(q, a), qdd) + bias(q, qd, a)
+
+
+def forward_dynamics(q, qd, tau, a) -> np.ndarray:
+    """qdd = M(q)^-1 (tau - h(q, qd)) for float inputs, shape (..., 3)."""
+    tau = _as_q("tau", tau)
+    rhs = tau - bias(q, qd, a)
+    return np.linalg.solve(mass_matrix(q, a), rhs[..., None])[..., 0]

@@ -1,0 +1,171 @@
+"""The SCARA as a Drake ``MultibodyPlant`` loaded from ``sdf/scara.sdf``.
+
+One plant per parameter set: a parameter set other than the file's is written into a copy of
+the SDF text (Drake 1.51 cannot change a parsed body's default inertia), so the "true" plant of
+a simulation and the model plant inside a controller can carry different parameters.
+Gravity acts along -z, so only the vertical axis feels it.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
+
+from .parameters import (
+    CARRIAGE_BODY,
+    END_EFFECTOR_FRAME,
+    LINK_BODIES,
+    REVOLUTE_JOINTS,
+    VERTICAL_JOINT,
+    ScaraParameters,
+    _check_sdf_path,
+)
+
+MODEL_NAME = "scara"
+
+
+@dataclass(frozen=True)
+class ScaraIndices:
+    """Where the SCARA's joints sit in a plant's state and actuation vectors.
+
+    ``q_revolute`` / ``v_revolute``: indices of [shoulder, elbow, wrist] in the plant's
+    positions / velocities; ``q_vertical`` / ``v_vertical`` likewise for the vertical axis;
+    ``u_revolute`` / ``u_vertical``: indices in the actuation input vector.
+    """
+
+    q_revolute: tuple[int, int, int]
+    v_revolute: tuple[int, int, int]
+    q_vertical: int
+    v_vertical: int
+    u_revolute: tuple[int, int, int]
+    u_vertical: int
+
+
+def scara_indices(plant: MultibodyPlant) -> ScaraIndices:
+    """Index map of a plant made by :func:`make_plant` / :func:`add_scara`."""
+    joints = [plant.GetJointByName(n) for n in REVOLUTE_JOINTS]
+    vert = plant.GetJointByName(VERTICAL_JOINT)
+    act = {plant.get_joint_actuator(i).joint().name(): plant.get_joint_actuator(i)
+           for i in plant.GetJointActuatorIndices()}
+    return ScaraIndices(
+        q_revolute=tuple(j.position_start() for j in joints),
+        v_revolute=tuple(j.velocity_start() for j in joints),
+        q_vertical=vert.position_start(),
+        v_vertical=vert.velocity_start(),
+        u_revolute=tuple(act[n].input_start() for n in REVOLUTE_JOINTS),
+        u_vertical=act[VERTICAL_JOINT].input_start(),
+    )
+
+
+def _fmt(x: float) -> str:
+    # Plain decimals only: Drake's SDF parser refuses numpy reprs such as "np.float64(..)".
+    return repr(float(x))
+
+
+def _set_pose_x(elem: ET.Element, x: float) -> None:
+    pose = elem.find("pose")
+    vals = pose.text.split()
+    vals[0] = _fmt(x)
+    pose.text = " ".join(vals)
+
+
+def sdf_text(params: ScaraParameters, *, sdf_path: str | os.PathLike | None = None) -> str:
+    """The SDF of the SCARA with ``params`` written in (geometry, masses, inertias, limits)."""
+    path = _check_sdf_path(sdf_path)
+    return _sdf_text_cached(str(path.resolve()), params)
+
+
+@lru_cache(maxsize=64)
+def _sdf_text_cached(path: str, params: ScaraParameters) -> str:
+    tree = ET.parse(path)
+    model = tree.getroot().find("model")
+    links = {link.get("name"): link for link in model.findall("link")}
+    joints = {j.get("name"): j for j in model.findall("joint")}
+    p = params
+    masses = (p.m1, p.m2, p.m3)
+    inertias = (p.I1, p.I2, p.I3)
+    # Centre-of-mass offsets along each link's x axis: link 2 points back (eq. 2.9).
+    coms = (p.L1, -p.L2, p.L3)
+    for name, m, izz, xc in zip(LINK_BODIES, masses, inertias, coms, strict=True):
+        inertial = links[name].find("inertial")
+        inertial.find("mass").text = _fmt(m)
+        _set_pose_x(inertial, xc)
+        inertia = inertial.find("inertia")
+        inertia.find("izz").text = _fmt(izz)
+        inertia.find("iyy").text = _fmt(izz)
+        inertia.find("ixx").text = _fmt(izz / 10.0)
+    links[CARRIAGE_BODY].find("inertial").find("mass").text = _fmt(p.m_carriage)
+    # Link frames at q = 0 in the model frame: elbow at x = R1, wrist at x = R1 - R2.
+    _set_pose_x(links["link2"], p.R1)
+    _set_pose_x(links["link3"], p.R1 - p.R2)
+    for frame in model.findall("frame"):
+        if frame.get("name") == END_EFFECTOR_FRAME:
+            _set_pose_x(frame, p.R3)
+    for name in REVOLUTE_JOINTS:
+        limit = joints[name].find("axis").find("limit")
+        limit.find("lower").text = _fmt(-p.q_limit)
+        limit.find("upper").text = _fmt(p.q_limit)
+    vlim = joints[VERTICAL_JOINT].find("axis").find("limit")
+    vlim.find("upper").text = _fmt(float(vlim.find("lower").text) + p.z_stroke)
+    return ET.tostring(tree.getroot(), encoding="unicode")
+
+
+def _add_model(plant: MultibodyPlant, params: ScaraParameters | None,
+               sdf_path: str | os.PathLike | None) -> None:
+    path = _check_sdf_path(sdf_path)
+    parser = Parser(plant)
+    try:
+        if params is None:
+            parser.AddModels(str(path))
+        else:
+            parser.AddModelsFromString(sdf_text(params, sdf_path=path), "sdf")
+    except RuntimeError as err:
+        raise ValueError(f"cannot parse SCARA model file {str(path)!r}: {err}") from err
+
+
+def _finalize(plant: MultibodyPlant) -> None:
+    if plant.time_step() > 0.0:
+        # Sampled output ports (abstract state) would block linearisation (DRAKE_NOTES).
+        plant.SetUseSampledOutputPorts(False)
+    plant.Finalize()
+
+
+def _check_time_step(time_step: float) -> float:
+    ts = float(time_step)
+    if not np.isfinite(ts) or ts < 0.0:
+        raise ValueError(f"time_step must be finite and >= 0, got {time_step!r}")
+    return ts
+
+
+def make_plant(params: ScaraParameters | None = None, *, time_step: float = 0.0,
+               sdf_path: str | os.PathLike | None = None) -> MultibodyPlant:
+    """A finalized ``MultibodyPlant`` of the SCARA with ``params`` (nominal when None).
+
+    ``time_step = 0`` gives a continuous plant (what linearisation wants); a positive step a
+    discrete plant whose outputs are not sampled, so it can still be linearised.
+    """
+    plant = MultibodyPlant(_check_time_step(time_step))
+    plant.set_name("plant")
+    _add_model(plant, params, sdf_path)
+    _finalize(plant)
+    return plant
+
+
+def add_scara(builder: DiagramBuilder, params: ScaraParameters | None = None, *,
+              time_step: float = 0.0, sdf_path: str | os.PathLike | None = None):
+    """Add the SCARA plant (named ``plant``) and a SceneGraph to ``builder``.
+
+    Returns ``(plant, scene_graph)``; the plant is finalized.
+    """
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, _check_time_step(time_step))
+    plant.set_name("plant")
+    _add_model(plant, params, sdf_path)
+    _finalize(plant)
+    return plant, scene_graph

@@ -1,0 +1,137 @@
+"""ScaraParameters: SDF reading, BPS against Table 2.2, perturbations, payload, validation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from scara_drake import INERTIAL_FIELDS, ScaraParameters
+
+# Table 2.2, SolidEdge column.
+TABLE_2_2_SOLIDEDGE = np.array([0.4052, 0.1830, 0.0139, 0.0139, 0.2317, 0.0250])
+# Table K.4 "New" with the L1 misprint corrected (REPORT_NOTES).
+TABLE_K4_NEW = dict(m1=5.039, I1=0.10176, L1=0.09152, m2=3.82, I2=0.09054, L2=0.112,
+                    m3=2.1, I3=0.0229, L3=0.0315)
+
+
+def test_nominal_reads_table_k4_from_sdf(nominal):
+    for name, value in TABLE_K4_NEW.items():
+        assert getattr(nominal, name) == pytest.approx(value, rel=1e-12), name
+    assert nominal.R1 == pytest.approx(0.21)
+    assert nominal.R2 == pytest.approx(0.21)
+    assert nominal.R3 == pytest.approx(0.25)
+    assert nominal.vertical_mass == pytest.approx(20.5, rel=1e-12)
+    assert math.degrees(nominal.q_limit) == pytest.approx(320.0)
+    assert nominal.z_stroke == pytest.approx(0.88)
+
+
+def test_bps_matches_table_2_2_solidedge(nominal):
+    a = nominal.bps()
+    assert a.shape == (6,)
+    np.testing.assert_allclose(a, TABLE_2_2_SOLIDEDGE, rtol=5e-3)
+    # R1 = R2 makes a3 = a4 (section 2.3).
+    assert a[2] == pytest.approx(a[3])
+
+
+def test_bps_hand_values(nominal):
+    # a2 = (m2 L2 + m3 R2) R1 by hand: (3.82*0.112 + 2.1*0.21)*0.21
+    assert nominal.bps()[1] == pytest.approx((0.42784 + 0.441) * 0.21, rel=1e-12)
+    # a6 = I3 + m3 L3^2
+    assert nominal.bps()[5] == pytest.approx(0.0229 + 2.1 * 0.0315**2, rel=1e-12)
+
+
+def test_perturbed_scales_in_documented_order(nominal):
+    signs = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1])
+    p = nominal.perturbed(0.07, signs)
+    for name, s in zip(INERTIAL_FIELDS, signs, strict=True):
+        assert getattr(p, name) == pytest.approx(getattr(nominal, name) * (1 + 0.07 * s))
+    assert (p.R1, p.R2, p.R3, p.m_carriage) == (nominal.R1, nominal.R2, nominal.R3,
+                                                nominal.m_carriage)
+    # interior points of the box are allowed
+    q = nominal.perturbed(0.2, np.linspace(-1, 1, 9))
+    assert q.m1 == pytest.approx(nominal.m1 * 0.8)
+
+
+@pytest.mark.parametrize("signs, match", [
+    (np.ones(8), "9 entries"),
+    (np.ones((3, 3)), "9 entries"),
+    ([np.nan] + [1] * 8, "finite"),
+])
+def test_perturbed_bad_signs(nominal, signs, match):
+    with pytest.raises(ValueError, match=match):
+        nominal.perturbed(0.07, signs)
+
+
+def test_perturbed_nonpositive_mass_names_field(nominal):
+    signs = -np.ones(9)
+    with pytest.raises(ValueError, match="m1"):
+        nominal.perturbed(1.0, signs)
+    with pytest.raises(ValueError, match="fraction"):
+        nominal.perturbed(-0.1, np.ones(9))
+
+
+def test_with_payload_equations_g1_g3(nominal):
+    mp, lp = 0.5, 0.25
+    p = nominal.with_payload(mp, lp)
+    assert p.m3 == pytest.approx(2.6)
+    assert p.L3 == pytest.approx((2.1 * 0.0315 + 0.5 * 0.25) / 2.6)
+    # Inertia about the wrist axis is additive (parallel-axis theorem):
+    assert p.I3 + p.m3 * p.L3**2 == pytest.approx(nominal.I3 + 2.1 * 0.0315**2 + 0.5 * 0.25**2)
+    assert p.vertical_mass == pytest.approx(21.0)
+    # A payload on the wrist axis only adds mass.
+    q = nominal.with_payload(0.3, 0.0)
+    assert q.I3 + q.m3 * q.L3**2 == pytest.approx(nominal.I3 + nominal.m3 * nominal.L3**2)
+    assert nominal.with_payload(0.0, 0.3) == nominal
+
+
+def test_with_payload_validation(nominal):
+    with pytest.raises(ValueError, match="payload mass"):
+        nominal.with_payload(-0.1, 0.2)
+    with pytest.raises(ValueError, match="distance"):
+        nominal.with_payload(0.1, float("inf"))
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("m2", -3.82, "m2"),
+    ("m_carriage", 0.0, "m_carriage"),
+    ("I3", 0.0, "I3"),
+    ("L1", float("nan"), "L1"),
+    ("R1", -0.21, "R1"),
+    ("m1", "heavy", "m1"),
+])
+def test_invalid_fields_raise_naming_field(nominal, field, value, match):
+    with pytest.raises(ValueError, match=match):
+        nominal.replace(**{field: value})
+
+
+def test_replace_unknown_field(nominal):
+    with pytest.raises(ValueError, match="unknown"):
+        nominal.replace(mass=3.0)
+
+
+def test_missing_sdf_path(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nope.sdf"):
+        ScaraParameters.nominal(tmp_path / "nope.sdf")
+
+
+def test_malformed_sdf(tmp_path):
+    bad = tmp_path / "bad.sdf"
+    bad.write_text("<sdf version='1.9'><model name='x'><link name='a'>")
+    with pytest.raises(ValueError, match="bad.sdf"):
+        ScaraParameters.nominal(bad)
+
+
+def test_sdf_without_scara_links(tmp_path):
+    other = tmp_path / "other.sdf"
+    other.write_text(
+        "<?xml version='1.0'?><sdf version='1.9'><model name='box'><link name='a'>"
+        "<inertial><mass>1</mass></inertial></link></model></sdf>"
+    )
+    with pytest.raises(ValueError, match="lacks"):
+        ScaraParameters.nominal(other)
+
+
+def test_parameters_are_immutable_and_hashable(nominal):
+    with pytest.raises(AttributeError):
+        nominal.m1 = 3.0
+    assert hash(nominal) == hash(ScaraParameters.nominal())

@@ -1,0 +1,143 @@
+"""The SDF plant against the analytic BPS model and physical laws."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+from pydrake.systems.framework import DiagramBuilder
+
+from scara_drake import add_scara, dynamics, make_plant, scara_indices
+
+
+def _random_states(rng, n):
+    q = rng.uniform(-5.5, 5.5, size=(n, 4))
+    q[:, 0] = rng.uniform(0.0, 0.88, size=n)
+    v = rng.uniform(-15.0, 15.0, size=(n, 4))
+    return q, v
+
+
+def _cases(nominal):
+    signs = np.array([1, -1, -1, 1, 1, -1, 1, 1, -1])
+    return {
+        "nominal": nominal,
+        "perturbed7": nominal.perturbed(0.07, signs),
+        "perturbed20": nominal.perturbed(0.20, -signs),
+        "payload": nominal.with_payload(0.5, 0.25),
+    }
+
+
+@pytest.mark.parametrize("case", ["nominal", "perturbed7", "perturbed20", "payload"])
+def test_drake_equals_analytic_bps_model(nominal, rng, case):
+    params = _cases(nominal)[case]
+    plant = make_plant(params)
+    ix = scara_indices(plant)
+    r = list(ix.q_revolute)
+    ctx = plant.CreateDefaultContext()
+    a = params.bps()
+    for q, v in zip(*_random_states(rng, 25), strict=True):
+        plant.SetPositions(ctx, q)
+        plant.SetVelocities(ctx, v)
+        M = plant.CalcMassMatrix(ctx)
+        Cv = plant.CalcBiasTerm(ctx)
+        M_ref = dynamics.mass_matrix(q[r], a)
+        h_ref = dynamics.bias(q[r], v[r], a)
+        np.testing.assert_allclose(M[np.ix_(r, r)], M_ref, rtol=1e-10, atol=1e-12 * np.abs(
+            M_ref).max())
+        np.testing.assert_allclose(Cv[r], h_ref, rtol=1e-10, atol=1e-10 * (1 + np.abs(
+            h_ref).max()))
+        # The vertical axis is decoupled from the arm and carries the whole moving mass.
+        assert M[ix.v_vertical, ix.v_vertical] == pytest.approx(params.vertical_mass, rel=1e-12)
+        np.testing.assert_allclose(M[ix.v_vertical, r], 0.0, atol=1e-12)
+        assert abs(Cv[ix.v_vertical]) < 1e-9
+
+
+def test_payload_plant_equals_welded_point_mass(nominal, rng):
+    """with_payload (eqs. G.1-G.3) against a separate point-mass body welded to link 3."""
+    mp, lp = 0.5, 0.25
+    ref = MultibodyPlant(0.0)
+    (instance,) = Parser(ref).AddModels(str(__import__("scara_drake").default_sdf_path()))
+    body = ref.AddRigidBody("payload", instance, SpatialInertia.MakeFromCentralInertia(
+        mp, np.zeros(3), RotationalInertia(0.0, 0.0, 0.0)))
+    ref.WeldFrames(ref.GetBodyByName("link3").body_frame(), body.body_frame(),
+                   RigidTransform([lp, 0.0, 0.0]))
+    ref.Finalize()
+    plant = make_plant(nominal.with_payload(mp, lp))
+    c_ref, c = ref.CreateDefaultContext(), plant.CreateDefaultContext()
+    for q, v in zip(*_random_states(rng, 10), strict=True):
+        for p, ctx in ((ref, c_ref), (plant, c)):
+            p.SetPositions(ctx, q)
+            p.SetVelocities(ctx, v)
+        np.testing.assert_allclose(plant.CalcMassMatrix(c), ref.CalcMassMatrix(c_ref),
+                                   rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(plant.CalcBiasTerm(c), ref.CalcBiasTerm(c_ref),
+                                   rtol=1e-10, atol=1e-10)
+
+
+def test_vertical_gravity_force_is_20_5_kg_g(nominal):
+    plant = make_plant()
+    ix = scara_indices(plant)
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, [0.3, 1.0, -2.0, 0.5])
+    g = plant.CalcGravityGeneralizedForces(ctx)
+    g0 = np.linalg.norm(plant.gravity_field().gravity_vector())
+    assert g0 == pytest.approx(9.81)
+    assert g[ix.v_vertical] == pytest.approx(-20.5 * 9.81, rel=1e-12)
+    np.testing.assert_allclose(g[list(ix.v_revolute)], 0.0, atol=1e-12)
+
+
+def test_plant_structure_and_limits(nominal):
+    plant = make_plant()
+    names = {plant.get_joint(i).name() for i in plant.GetJointIndices()}
+    assert {"vertical", "shoulder", "elbow", "wrist"} <= names
+    assert plant.num_actuators() == 4
+    for j in ("shoulder", "elbow", "wrist"):
+        joint = plant.GetJointByName(j)
+        np.testing.assert_allclose(joint.position_upper_limits(), np.deg2rad(320))
+        np.testing.assert_allclose(joint.position_lower_limits(), -np.deg2rad(320))
+    vert = plant.GetJointByName("vertical")
+    assert vert.position_upper_limits()[0] - vert.position_lower_limits()[0] == pytest.approx(
+        0.88)
+    assert plant.is_finalized()
+
+
+def test_end_effector_frame_matches_forward_kinematics(nominal, rng):
+    from scara_drake.kinematics import forward
+
+    plant = make_plant()
+    ctx = plant.CreateDefaultContext()
+    ix = scara_indices(plant)
+    ee = plant.GetFrameByName("end_effector")
+    for _ in range(10):
+        q = np.zeros(4)
+        q[list(ix.q_revolute)] = rng.uniform(-5, 5, 3)
+        plant.SetPositions(ctx, q)
+        X = ee.CalcPoseInWorld(ctx)
+        x, y, th = forward(q[list(ix.q_revolute)])
+        np.testing.assert_allclose(X.translation()[:2], [x, y], atol=1e-12)
+        R = X.rotation().matrix()
+        assert np.arctan2(R[1, 0], R[0, 0]) == pytest.approx(np.angle(np.exp(1j * th)))
+
+
+def test_two_parameter_sets_two_plants(nominal):
+    true = make_plant(nominal)
+    model = make_plant(nominal.perturbed(0.07, np.ones(9)))
+    c1, c2 = true.CreateDefaultContext(), model.CreateDefaultContext()
+    assert not np.allclose(true.CalcMassMatrix(c1), model.CalcMassMatrix(c2))
+
+
+def test_add_scara_to_builder_and_discrete_plant(nominal):
+    builder = DiagramBuilder()
+    plant, scene_graph = add_scara(builder, nominal, time_step=1e-3)
+    assert plant.get_name() == "plant"
+    assert plant.time_step() == 1e-3
+    diagram = builder.Build()
+    assert diagram.GetSubsystemByName("plant") is plant
+    with pytest.raises(ValueError, match="time_step"):
+        make_plant(time_step=-1.0)
+
+
+def test_make_plant_missing_file(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        make_plant(sdf_path=tmp_path / "missing.sdf")
