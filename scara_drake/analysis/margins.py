@@ -1,0 +1,424 @@
+"""Loop-shaping quantities from sampled FRF data (section 4.2) and Bode/Nyquist plots.
+
+Section 4.2 designs each outer loop (PD, PD + lowpass, observer-corrector) on the
+decoupled plant ``1/s^2`` (plus resonances and the App. M delay) by the standard rules:
+(1) stabilise, (2) the largest possible crossover frequency, (3) a sensitivity peak of at
+most 6 dB, (4) little influence of unmodelled dynamics.  :func:`loop_margins` measures
+those quantities on an open loop ``L = C G`` sampled on a fine, log-spaced grid, so it works
+equally for models and for measured spectra (with the App. M delay included).
+
+All quantities are read off the grid with linear interpolation in (log f, dB) or
+(log f, deg); peaks are the largest grid values.  Their accuracy is therefore that of the
+grid: use a few thousand log-spaced points for sharp resonances.
+
+The plotting helpers draw on given matplotlib axes, return the artists and never call
+``plt.show()``; they do not import ``pyplot`` (so they work with any backend, e.g. Agg).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from scara_drake.analysis.linear import as_linear_model
+
+__all__ = [
+    "SENSITIVITY_PEAK_LIMIT_DB",
+    "LoopMargins",
+    "closed_loop_poles",
+    "loop_margins",
+    "nyquist_stable",
+    "plot_bode",
+    "plot_nyquist",
+    "plot_sensitivity",
+    "unwrapped_phase_deg",
+]
+
+#: Section 4.2, rule 3: allowed peaking of the sensitivity function [dB].
+SENSITIVITY_PEAK_LIMIT_DB: float = 6.0
+#: -3 dB point of a closed loop: ``|T| = 1/sqrt(2)``, i.e. -3.0103 dB.
+_HALF_POWER_DB = -10.0 * math.log10(2.0)
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Loop-shaping quantities of a SISO open loop ``L`` (section 4.2).
+
+    Attributes
+    ----------
+    crossover_hz
+        First frequency where ``|L|`` crosses 1 from above (None if it never does).
+    phase_margin_deg
+        ``180 + angle L`` at ``crossover_hz`` from the unwrapped phase, wrapped into
+        (-180, 180]; ``inf`` without a crossover.
+    delay_margin_s
+        Extra delay that uses up the phase margin, ``PM / (360 f_c)`` (App. M: a delay
+        costs ``360 Td f`` degrees); ``inf`` without a crossover.
+    gain_margin_db
+        ``-20 log10 |L|`` at the phase crossings of ``-180 + k 360`` degrees, the one of
+        smallest magnitude (for an ordinary loop: the smallest); ``inf`` if none.
+    phase_crossover_hz
+        Frequency of that phase crossing (None if none).
+    sensitivity_peak_db, sensitivity_peak_hz
+        ``Ms = max |1/(1 + L)|`` in dB and where it occurs (grid point).
+    modulus_margin
+        ``min |1 + L| = 1/Ms`` (linear), the distance of the Nyquist curve to -1.
+    complementary_peak_db, complementary_peak_hz
+        ``Mt = max |L/(1 + L)|`` in dB and where it occurs.
+    bandwidth_hz
+        First frequency where ``|T| = |L/(1 + L)|`` drops below -3 dB (``1/sqrt 2``),
+        interpolated; None if that does not happen within the grid.
+    crossovers_hz, phase_margins_deg
+        All unity-gain crossings (either direction) and the phase margin at each.
+    phase_crossovers_hz, gain_margins_db
+        All phase crossings of ``-180 + k 360`` degrees and the gain margin at each.
+    """
+
+    crossover_hz: float | None
+    phase_margin_deg: float
+    delay_margin_s: float
+    gain_margin_db: float
+    phase_crossover_hz: float | None
+    sensitivity_peak_db: float
+    sensitivity_peak_hz: float
+    modulus_margin: float
+    complementary_peak_db: float
+    complementary_peak_hz: float
+    bandwidth_hz: float | None
+    crossovers_hz: tuple[float, ...] = ()
+    phase_margins_deg: tuple[float, ...] = ()
+    phase_crossovers_hz: tuple[float, ...] = ()
+    gain_margins_db: tuple[float, ...] = ()
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain-Python dict (floats, None, lists), e.g. for JSON output."""
+        out: dict[str, Any] = {}
+        for key, value in asdict(self).items():
+            out[key] = [float(v) for v in value] if isinstance(value, tuple) else value
+        return out
+
+    def meets_sensitivity_limit(self, limit_db: float = SENSITIVITY_PEAK_LIMIT_DB) -> bool:
+        """Section 4.2 rule 3: sensitivity peak at most ``limit_db`` (6 dB)."""
+        return bool(self.sensitivity_peak_db <= limit_db)
+
+
+# --------------------------------------------------------------------------------------
+def _siso(L_frf: Any) -> np.ndarray:
+    L = np.asarray(L_frf)
+    if L.ndim == 3:
+        if L.shape[1:] != (1, 1):
+            raise ValueError(
+                f"loop FRF must be SISO; got shape {L.shape} (select one channel first)"
+            )
+        L = L[:, 0, 0]
+    if L.ndim != 1:
+        raise ValueError(f"loop FRF must have shape [f] or [f, 1, 1], got {L.shape}")
+    return L.astype(complex)
+
+
+def _check_grid(freqs_hz: Any, n: int, *, increasing: bool = True) -> np.ndarray:
+    f = np.asarray(freqs_hz, dtype=float)
+    if f.ndim != 1 or f.shape[0] != n:
+        raise ValueError(f"freqs_hz must be 1-D with {n} entries, got shape {f.shape}")
+    if not np.all(np.isfinite(f)) or np.any(f <= 0.0):
+        raise ValueError("freqs_hz must be finite and positive")
+    if increasing and np.any(np.diff(f) <= 0.0):
+        raise ValueError("freqs_hz must be strictly increasing")
+    return f
+
+
+def unwrapped_phase_deg(L: np.ndarray) -> np.ndarray:
+    """Unwrapped phase in degrees, shifted by whole turns so it starts in (-270, 90].
+
+    The start branch makes a double integrator (-180 deg) read -180 and not +180.
+    """
+    ph = np.degrees(np.unwrap(np.angle(L)))
+    if ph.size:
+        ph = ph - 360.0 * np.ceil((ph[0] - 90.0) / 360.0)
+    return ph
+
+
+def _crossings(y: np.ndarray, level: float) -> list[tuple[int, float, bool]]:
+    """Crossings of ``y`` through ``level``: (segment index, fraction t, downward)."""
+    d = y - level
+    out = []
+    for i in np.nonzero((d[:-1] >= 0.0) != (d[1:] >= 0.0))[0]:
+        t = d[i] / (d[i] - d[i + 1])
+        out.append((int(i), float(t), bool(d[i] > d[i + 1])))
+    return out
+
+
+def _lerp(a: np.ndarray, i: int, t: float) -> float:
+    return float(a[i] + t * (a[i + 1] - a[i]))
+
+
+def _wrap180(x: float) -> float:
+    """Wrap an angle into (-180, 180]."""
+    return float(-((-x + 180.0) % 360.0) + 180.0)
+
+
+def loop_margins(L_frf: Any, freqs_hz: Any) -> LoopMargins:
+    """Crossover, margins, sensitivity peaks and bandwidth of a SISO open loop (section 4.2).
+
+    Parameters
+    ----------
+    L_frf
+        Open-loop FRF ``L = C G`` (negative unity feedback assumed: ``S = 1/(1 + L)``),
+        shape ``[f]`` or ``[f, 1, 1]``.
+    freqs_hz
+        Strictly increasing positive frequencies [Hz]; fine and log-spaced (the phase is
+        unwrapped along the grid, so successive points must not jump by 180 degrees).
+
+    Returns
+    -------
+    LoopMargins
+
+    Notes
+    -----
+    The crossover is interpolated linearly in (log f, dB), the phase there linearly in
+    (log f, deg).  Phase crossings of every odd multiple of 180 degrees count for the gain
+    margin (a delay's phase falls through -540 degrees too).  ``Ms <= 6 dB`` is the
+    report's rule 3; ``Ms = 6 dB`` means the Nyquist curve stays 0.5 away from -1.
+    """
+    L = _siso(L_frf)
+    f = _check_grid(freqs_hz, L.shape[0])
+    if f.size < 2:
+        raise ValueError("need at least 2 frequencies")
+    if not np.all(np.isfinite(L)):
+        raise ValueError("L_frf has non-finite entries")
+    logf = np.log(f)
+    with np.errstate(divide="ignore"):
+        mag_db = 20.0 * np.log10(np.abs(L))
+    phase = unwrapped_phase_deg(L)
+
+    # unity-gain crossings
+    crossovers: list[float] = []
+    pms: list[float] = []
+    first_down: tuple[float, float] | None = None
+    for i, t, down in _crossings(mag_db, 0.0):
+        fc = math.exp(_lerp(logf, i, t))
+        pm = _wrap180(180.0 + _lerp(phase, i, t))
+        crossovers.append(fc)
+        pms.append(pm)
+        if down and first_down is None:
+            first_down = (fc, pm)
+    if first_down is None:
+        crossover_hz, pm_deg, dm_s = None, math.inf, math.inf
+    else:
+        crossover_hz, pm_deg = first_down
+        dm_s = pm_deg / (360.0 * crossover_hz)
+
+    # phase crossings of -180 + k 360
+    pcs: list[float] = []
+    gms: list[float] = []
+    k_lo = math.floor((phase.min() - 180.0) / 360.0)
+    k_hi = math.ceil((phase.max() - 180.0) / 360.0)
+    for k in range(k_lo, k_hi + 1):
+        level = 180.0 + 360.0 * k
+        for i, t, _down in _crossings(phase, level):
+            pcs.append(math.exp(_lerp(logf, i, t)))
+            gms.append(-_lerp(mag_db, i, t))
+    order = np.argsort(pcs)
+    pcs = [pcs[j] for j in order]
+    gms = [gms[j] for j in order]
+    if gms:
+        j = int(np.argmin(np.abs(gms)))
+        gm_db, pc_hz = gms[j], pcs[j]
+    else:
+        gm_db, pc_hz = math.inf, None
+
+    # sensitivity and complementary sensitivity
+    one_plus = 1.0 + L
+    with np.errstate(divide="ignore"):
+        S_db = -20.0 * np.log10(np.abs(one_plus))
+        T_db = 20.0 * np.log10(np.abs(L)) + S_db
+    iS = int(np.argmax(S_db))
+    iT = int(np.argmax(T_db))
+    modulus = float(np.min(np.abs(one_plus)))
+
+    bandwidth = None
+    for i, t, down in _crossings(T_db, _HALF_POWER_DB):
+        if down and T_db[0] >= _HALF_POWER_DB:
+            bandwidth = math.exp(_lerp(logf, i, t))
+            break
+
+    return LoopMargins(
+        crossover_hz=crossover_hz,
+        phase_margin_deg=pm_deg,
+        delay_margin_s=dm_s,
+        gain_margin_db=gm_db,
+        phase_crossover_hz=pc_hz,
+        sensitivity_peak_db=float(S_db[iS]),
+        sensitivity_peak_hz=float(f[iS]),
+        modulus_margin=modulus,
+        complementary_peak_db=float(T_db[iT]),
+        complementary_peak_hz=float(f[iT]),
+        bandwidth_hz=bandwidth,
+        crossovers_hz=tuple(crossovers),
+        phase_margins_deg=tuple(pms),
+        phase_crossovers_hz=tuple(pcs),
+        gain_margins_db=tuple(gms),
+    )
+
+
+# --------------------------------------------------------------------------------------
+def closed_loop_poles(L_model: Any) -> np.ndarray:
+    """Poles of the negative unity-feedback loop ``L/(1 + L)`` of a SISO LinearModel.
+
+    Continuous models must be delay-free; discrete models may carry delays that are
+    integer multiples of ``dt`` (absorbed as states).
+    """
+    model = as_linear_model(L_model)
+    if (model.n_inputs, model.n_outputs) != (1, 1):
+        raise ValueError("closed_loop_poles needs a SISO loop")
+    return model.feedback(None, sign=-1).poles()
+
+
+def nyquist_stable(L_model: Any) -> bool:
+    """True if negative unity feedback around the (model of the) loop ``L`` is stable.
+
+    Computed from the closed-loop poles (equivalent to the Nyquist criterion for a
+    rational loop).  A continuous loop with a transport delay is not rational: discretise
+    it first (``c2d``) so the App. M delay becomes ``z^-k`` states.
+    """
+    model = as_linear_model(L_model)
+    if (model.n_inputs, model.n_outputs) != (1, 1):
+        raise ValueError("nyquist_stable needs a SISO loop")
+    cl = model.feedback(None, sign=-1)
+    return cl.is_stable()
+
+
+# --------------------------------------------------------------------------------------
+def _pick(frf: Any, output: int, input: int) -> np.ndarray:
+    G = np.asarray(frf)
+    if G.ndim == 3:
+        G = G[:, output, input]
+    if G.ndim != 1:
+        raise ValueError(f"FRF must have shape [f] or [f, out, in], got {np.shape(frf)}")
+    return G
+
+
+def plot_bode(
+    ax_mag: Any,
+    ax_phase: Any,
+    freqs: Any,
+    frf: Any,
+    label: str | None = None,
+    *,
+    output: int = 0,
+    input: int = 0,
+    unwrap: bool = True,
+    **line_kwargs: Any,
+) -> tuple[Any, Any]:
+    """Bode plot (magnitude in dB, phase in degrees, log frequency axis in Hz).
+
+    Parameters
+    ----------
+    ax_mag, ax_phase
+        Matplotlib axes for magnitude and phase (``ax_phase`` may be None).
+    freqs, frf
+        Frequencies [Hz] and FRF ``[f]`` or ``[f, out, in]`` (channel ``output, input``).
+    label
+        Legend label of both lines.
+    unwrap
+        Unwrap the phase (as :func:`loop_margins` does) instead of (-180, 180].
+
+    Returns
+    -------
+    (Line2D, Line2D or None)
+    """
+    G = _pick(frf, output, input)
+    f = _check_grid(freqs, G.shape[0], increasing=False)
+    with np.errstate(divide="ignore"):
+        mag = 20.0 * np.log10(np.abs(G))
+    (line_mag,) = ax_mag.semilogx(f, mag, label=label, **line_kwargs)
+    ax_mag.set_ylabel("magnitude [dB]")
+    ax_mag.grid(True, which="both", alpha=0.3)
+    line_phase = None
+    if ax_phase is not None:
+        ph = unwrapped_phase_deg(G) if unwrap else np.degrees(np.angle(G))
+        (line_phase,) = ax_phase.semilogx(f, ph, label=label, **line_kwargs)
+        ax_phase.set_ylabel("phase [deg]")
+        ax_phase.set_xlabel("frequency [Hz]")
+        ax_phase.grid(True, which="both", alpha=0.3)
+    else:
+        ax_mag.set_xlabel("frequency [Hz]")
+    return line_mag, line_phase
+
+
+def plot_sensitivity(
+    ax: Any,
+    freqs: Any,
+    L_frf: Any,
+    *,
+    label: str | None = None,
+    complementary: bool = True,
+    limit_db: float | None = SENSITIVITY_PEAK_LIMIT_DB,
+    **line_kwargs: Any,
+) -> list[Any]:
+    """Plot ``|S| = |1/(1 + L)|`` (and ``|T|``) in dB with the section 4.2 limit of 6 dB.
+
+    Returns
+    -------
+    list
+        The artists: S line, T line (if ``complementary``), limit line (if ``limit_db``).
+    """
+    L = _siso(L_frf)
+    f = _check_grid(freqs, L.shape[0], increasing=False)
+    with np.errstate(divide="ignore"):
+        S_db = -20.0 * np.log10(np.abs(1.0 + L))
+        T_db = 20.0 * np.log10(np.abs(L)) + S_db
+    s_label = "S" if label is None else f"S {label}"
+    artists = list(ax.semilogx(f, S_db, label=s_label, **line_kwargs))
+    if complementary:
+        t_label = "T" if label is None else f"T {label}"
+        artists += ax.semilogx(f, T_db, "--", label=t_label, **line_kwargs)
+    if limit_db is not None:
+        artists.append(
+            ax.axhline(
+                limit_db, color="k", linestyle=":", linewidth=1.0, label=f"{limit_db:g} dB limit"
+            )
+        )
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("magnitude [dB]")
+    ax.grid(True, which="both", alpha=0.3)
+    return artists
+
+
+def plot_nyquist(
+    ax: Any,
+    L_frf: Any,
+    *,
+    label: str | None = None,
+    mirror: bool = True,
+    ms_circle_db: float | None = SENSITIVITY_PEAK_LIMIT_DB,
+    **line_kwargs: Any,
+) -> list[Any]:
+    """Nyquist curve of ``L`` with the critical point -1 and the ``Ms`` circle.
+
+    The circle of radius ``1/Ms`` around -1 (``Ms = 6 dB`` -> radius 0.5) is the region
+    the curve must avoid for the section 4.2 sensitivity rule.
+
+    Returns
+    -------
+    list
+        The artists: curve, mirrored curve (negative frequencies, if ``mirror``),
+        critical-point marker, circle (if ``ms_circle_db``).
+    """
+    L = _siso(L_frf)
+    artists = list(ax.plot(L.real, L.imag, label=label, **line_kwargs))
+    if mirror:
+        color = artists[0].get_color()
+        artists += ax.plot(L.real, -L.imag, linestyle="--", color=color, alpha=0.5)
+    artists += ax.plot([-1.0], [0.0], "r+", markersize=10)
+    if ms_circle_db is not None:
+        r = 10.0 ** (-ms_circle_db / 20.0)
+        th = np.linspace(0.0, 2.0 * np.pi, 181)
+        artists += ax.plot(-1.0 + r * np.cos(th), r * np.sin(th), "r:", linewidth=1.0)
+    ax.set_xlabel("Re L")
+    ax.set_ylabel("Im L")
+    ax.grid(True, alpha=0.3)
+    return artists
