@@ -1,0 +1,103 @@
+"""Reference-trajectory source of the motion-control loop (report sections 3.1, 4.3, 6.3).
+
+:func:`make_planner` wraps any motion object of :mod:`scara_drake.trajectory` (or one of the
+report's motions 1-8, Fig. 6.6 / Table 6.4) in a Drake diagram made only of built-in C++
+systems (``TrajectorySource`` and ``Demultiplexer``), so it converts to AutoDiffXd and
+Expression and costs no Python per evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, TrajectorySource
+
+from scara_drake import trajectory as _trajectory
+
+__all__ = ["PLANNER_OUTPUTS", "make_planner"]
+
+#: Names of the planner's output ports, each of size 3.
+PLANNER_OUTPUTS: tuple[str, str, str] = ("q_ref", "qd_ref", "qdd_ref")
+
+_N = 3
+
+
+def make_planner(motion: Any, *, sample_period: float = _trajectory.SERVO_PERIOD) -> Diagram:
+    """Diagram named ``"planner"`` that plays a motion's joint reference.
+
+    Parameters
+    ----------
+    motion : motion object or int
+        Anything with ``reference_trajectory(sample_period) -> (trajectory, order)``
+        (:class:`~scara_drake.trajectory.PointToPoint`,
+        :class:`~scara_drake.trajectory.MoveSequence`,
+        :class:`~scara_drake.trajectory.CartesianMove`): ``order = 2`` with a 3-row exact
+        polynomial q, or ``order = 0`` with a 9-row stacked ``[q; qd; qdd]``. An ``int`` 1-8
+        selects the report's motion of that number (Fig. 6.6, Table 6.4; 10 rad/s and
+        10 rad/s^2 as in section 6.3) via :func:`scara_drake.trajectory.motion`.
+    sample_period : float
+        Servo period [s] at which sampled (Cartesian) references are tabulated (1 ms,
+        section 5.2).
+
+    Returns
+    -------
+    Diagram
+        No inputs; three vector outputs of size 3:
+
+        ``q_ref``
+            Reference joint angles [shoulder, elbow, wrist] [rad].
+        ``qd_ref``
+            Reference joint velocities [rad/s].
+        ``qdd_ref``
+            Reference joint accelerations [rad/s^2] (the computed-torque feed-forward,
+            section 3.1).
+
+        Before the trajectory starts and after it ends the position is held and the
+        derivatives are zero.
+
+    Raises
+    ------
+    ValueError
+        If ``motion`` is neither an int 1-8 nor a motion object, ``sample_period`` is not
+        finite and > 0, or the reference has the wrong size.
+    """
+    try:
+        dt = float(sample_period)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"make_planner: sample_period must be a number, got {sample_period!r}"
+        ) from exc
+    if not math.isfinite(dt) or dt <= 0.0:
+        raise ValueError(
+            f"make_planner: sample_period must be finite and > 0, got {sample_period!r}"
+        )
+    if isinstance(motion, int | np.integer) and not isinstance(motion, bool):
+        motion = _trajectory.motion(int(motion))
+    if not callable(getattr(motion, "reference_trajectory", None)):
+        raise ValueError(
+            f"make_planner: motion must be a motion number 1-8 or an object with "
+            f"reference_trajectory(), got {motion!r}"
+        )
+    traj, order = motion.reference_trajectory(sample_period=dt)
+    expected = {2: _N, 0: 3 * _N}
+    if order not in expected or traj.rows() != expected[order] or traj.cols() != 1:
+        raise ValueError(
+            f"make_planner: motion.reference_trajectory() returned a {traj.rows()}x{traj.cols()} "
+            f"trajectory with derivative order {order!r}; expected 3x1 with order 2 or 9x1 "
+            f"with order 0"
+        )
+
+    builder = DiagramBuilder()
+    source = builder.AddSystem(TrajectorySource(traj, output_derivative_order=order))
+    source.set_name("reference_trajectory")
+    demux = builder.AddSystem(Demultiplexer([_N, _N, _N]))
+    demux.set_name("split_q_qd_qdd")
+    builder.Connect(source.get_output_port(0), demux.get_input_port(0))
+    for i, name in enumerate(PLANNER_OUTPUTS):
+        builder.ExportOutput(demux.get_output_port(i), name)
+    diagram = builder.Build()
+    diagram.set_name("planner")
+    return diagram
