@@ -42,25 +42,30 @@ class ScaraIndices:
 
     q_revolute: tuple[int, int, int]
     v_revolute: tuple[int, int, int]
-    q_vertical: int
-    v_vertical: int
+    q_vertical: int | None
+    v_vertical: int | None
     u_revolute: tuple[int, int, int]
-    u_vertical: int
+    u_vertical: int | None
 
 
 def scara_indices(plant: MultibodyPlant) -> ScaraIndices:
-    """Index map of a plant made by :func:`make_plant` / :func:`add_scara`."""
+    """Index map of a plant made by :func:`make_plant` / :func:`add_scara`.
+
+    With the vertical axis clamped the ``*_vertical`` entries are None.
+    """
     joints = [plant.GetJointByName(n) for n in REVOLUTE_JOINTS]
-    vert = plant.GetJointByName(VERTICAL_JOINT)
     act = {plant.get_joint_actuator(i).joint().name(): plant.get_joint_actuator(i)
            for i in plant.GetJointActuatorIndices()}
+    clamped = not plant.HasJointNamed(VERTICAL_JOINT) or \
+        plant.GetJointByName(VERTICAL_JOINT).num_velocities() == 0
+    vert = None if clamped else plant.GetJointByName(VERTICAL_JOINT)
     return ScaraIndices(
         q_revolute=tuple(j.position_start() for j in joints),
         v_revolute=tuple(j.velocity_start() for j in joints),
-        q_vertical=vert.position_start(),
-        v_vertical=vert.velocity_start(),
+        q_vertical=None if vert is None else vert.position_start(),
+        v_vertical=None if vert is None else vert.velocity_start(),
         u_revolute=tuple(act[n].input_start() for n in REVOLUTE_JOINTS),
-        u_vertical=act[VERTICAL_JOINT].input_start(),
+        u_vertical=None if vert is None else act[VERTICAL_JOINT].input_start(),
     )
 
 
@@ -76,14 +81,28 @@ def _set_pose_x(elem: ET.Element, x: float) -> None:
     pose.text = " ".join(vals)
 
 
-def sdf_text(params: ScaraParameters, *, sdf_path: str | os.PathLike | None = None) -> str:
-    """The SDF of the SCARA with ``params`` written in (geometry, masses, inertias, limits)."""
+VERTICAL_MODES = ("free", "clamped")
+
+
+def sdf_text(params: ScaraParameters, *, sdf_path: str | os.PathLike | None = None,
+             vertical: str = "free") -> str:
+    """The SDF of the SCARA with ``params`` written in (geometry, masses, inertias, limits).
+
+    ``vertical="clamped"`` turns the vertical joint into a fixed one (the brake clamp of
+    section 2.1), leaving a three-degree-of-freedom arm.
+    """
     path = _check_sdf_path(sdf_path)
-    return _sdf_text_cached(str(path.resolve()), params)
+    return _sdf_text_cached(str(path.resolve()), params, _check_vertical(vertical))
+
+
+def _check_vertical(vertical: str) -> str:
+    if vertical not in VERTICAL_MODES:
+        raise ValueError(f"vertical must be one of {VERTICAL_MODES}, got {vertical!r}")
+    return vertical
 
 
 @lru_cache(maxsize=64)
-def _sdf_text_cached(path: str, params: ScaraParameters) -> str:
+def _sdf_text_cached(path: str, params: ScaraParameters, vertical: str = "free") -> str:
     tree = ET.parse(path)
     model = tree.getroot().find("model")
     links = {link.get("name"): link for link in model.findall("link")}
@@ -114,18 +133,26 @@ def _sdf_text_cached(path: str, params: ScaraParameters) -> str:
         limit.find("upper").text = _fmt(p.q_limit)
     vlim = joints[VERTICAL_JOINT].find("axis").find("limit")
     vlim.find("upper").text = _fmt(float(vlim.find("lower").text) + p.z_stroke)
+    if vertical == "clamped":
+        vjoint = joints[VERTICAL_JOINT]
+        vjoint.set("type", "fixed")
+        vjoint.remove(vjoint.find("axis"))
     return ET.tostring(tree.getroot(), encoding="unicode")
 
 
 def _add_model(plant: MultibodyPlant, params: ScaraParameters | None,
-               sdf_path: str | os.PathLike | None) -> None:
+               sdf_path: str | os.PathLike | None, vertical: str = "free") -> None:
     path = _check_sdf_path(sdf_path)
+    _check_vertical(vertical)
     parser = Parser(plant)
     try:
-        if params is None:
+        if params is None and vertical == "free":
             parser.AddModels(str(path))
         else:
-            parser.AddModelsFromString(sdf_text(params, sdf_path=path), "sdf")
+            if params is None:
+                params = ScaraParameters.nominal(path)
+            parser.AddModelsFromString(sdf_text(params, sdf_path=path, vertical=vertical),
+                                       "sdf")
     except RuntimeError as err:
         raise ValueError(f"cannot parse SCARA model file {str(path)!r}: {err}") from err
 
@@ -145,27 +172,30 @@ def _check_time_step(time_step: float) -> float:
 
 
 def make_plant(params: ScaraParameters | None = None, *, time_step: float = 0.0,
+               vertical: str = "free",
                sdf_path: str | os.PathLike | None = None) -> MultibodyPlant:
     """A finalized ``MultibodyPlant`` of the SCARA with ``params`` (nominal when None).
 
     ``time_step = 0`` gives a continuous plant (what linearisation wants); a positive step a
     discrete plant whose outputs are not sampled, so it can still be linearised.
+    ``vertical="clamped"`` welds the vertical carriage (three degrees of freedom).
     """
     plant = MultibodyPlant(_check_time_step(time_step))
     plant.set_name("plant")
-    _add_model(plant, params, sdf_path)
+    _add_model(plant, params, sdf_path, vertical)
     _finalize(plant)
     return plant
 
 
 def add_scara(builder: DiagramBuilder, params: ScaraParameters | None = None, *,
-              time_step: float = 0.0, sdf_path: str | os.PathLike | None = None):
+              time_step: float = 0.0, vertical: str = "free",
+              sdf_path: str | os.PathLike | None = None):
     """Add the SCARA plant (named ``plant``) and a SceneGraph to ``builder``.
 
     Returns ``(plant, scene_graph)``; the plant is finalized.
     """
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, _check_time_step(time_step))
     plant.set_name("plant")
-    _add_model(plant, params, sdf_path)
+    _add_model(plant, params, sdf_path, vertical)
     _finalize(plant)
     return plant, scene_graph

@@ -141,3 +141,23 @@ def test_add_scara_to_builder_and_discrete_plant(nominal):
 def test_make_plant_missing_file(tmp_path):
     with pytest.raises(FileNotFoundError):
         make_plant(sdf_path=tmp_path / "missing.sdf")
+
+
+def test_clamped_vertical_plant_has_three_dof(nominal, rng):
+    plant = make_plant(nominal, vertical="clamped")
+    assert plant.num_positions() == 3 and plant.num_actuators() == 3
+    ix = scara_indices(plant)
+    assert ix.q_vertical is None and ix.u_vertical is None
+    free = make_plant(nominal)
+    ixf = scara_indices(free)
+    c, cf = plant.CreateDefaultContext(), free.CreateDefaultContext()
+    q = rng.uniform(-3, 3, 3)
+    plant.SetPositions(c, q)
+    qf = np.zeros(4)
+    qf[list(ixf.q_revolute)] = q
+    free.SetPositions(cf, qf)
+    r = list(ixf.q_revolute)
+    np.testing.assert_allclose(plant.CalcMassMatrix(c), free.CalcMassMatrix(cf)[np.ix_(r, r)],
+                               rtol=1e-12)
+    with pytest.raises(ValueError, match="vertical"):
+        make_plant(vertical="locked")

@@ -1,0 +1,155 @@
+"""Flexible dynamics added to the diagonal of the rigid model (report section 2.4).
+
+The report models each joint as G = G_rigid + G_flex, with the flexible part added to the
+diagonal terms only (the off-diagonal flexible dynamics are unknown and set to zero). Its
+fits exist only as pictures (Figs. 2.5, 6.1-6.3, H.1-H.3), so the default mode set here is
+OUR documented assumption:
+
+Each mode k of joint i adds   G_flex,ii(s) += c_k / (J_i (s^2 + 2 zeta_k w_k s + w_k^2))
+
+to the torque-to-angle transfer function, where J_i is a reference inertia of the joint
+(the diagonal inertia in the extended configuration, the report's critical case) and c_k the
+dimensionless modal participation: above w_k the mode adds c_k / (J_i s^2) to the rigid line,
+and its peak rises |c_k| / (2 zeta_k) above it at w_k. Negative c_k is a non-collocated mode
+(resonance before antiresonance, the phase drops by 180 deg), the kind that limits a PD loop;
+positive c_k a collocated one. The defaults put a lightly damped non-collocated base/bearing
+mode in each joint (section 2.4: "the first resonance is due to vibrations at the base")
+plus a higher collocated link mode, chosen so that plain PD is limited to a few Hz of
+crossover while the PD + observer-corrector reaches more, as in Tables I.1-I.3.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..analysis.linear import LinearModel
+from ..parameters import REVOLUTE_JOINTS, ScaraParameters
+
+__all__ = [
+    "FlexibleMode",
+    "FlexibleModel",
+    "default_flexible_model",
+    "flexible_discrete_matrices",
+]
+
+
+@dataclass(frozen=True)
+class FlexibleMode:
+    """One resonance: natural frequency [Hz], damping ratio [-], modal participation [-]."""
+
+    freq_hz: float
+    damping: float
+    participation: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.freq_hz) and self.freq_hz > 0):
+            raise ValueError(f"FlexibleMode.freq_hz must be positive, got {self.freq_hz!r}")
+        if not (math.isfinite(self.damping) and self.damping > 0):
+            raise ValueError(f"FlexibleMode.damping must be positive, got {self.damping!r}")
+        if not (math.isfinite(self.participation) and self.participation > -1.0):
+            raise ValueError(
+                "FlexibleMode.participation must be finite and > -1 (the high-frequency "
+                f"inertia must stay positive), got {self.participation!r}"
+            )
+
+
+@dataclass(frozen=True)
+class FlexibleModel:
+    """Per-joint resonances added to the diagonal of the rigid model (section 2.4).
+
+    ``modes`` maps "shoulder", "elbow", "wrist" to sequences of :class:`FlexibleMode`;
+    ``reference_inertia`` maps the same names to J_i [kg m^2].
+    """
+
+    modes: Mapping[str, Sequence[FlexibleMode]]
+    reference_inertia: Mapping[str, float]
+    _frozen: tuple = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in self.modes:
+            if name not in REVOLUTE_JOINTS:
+                raise ValueError(f"unknown joint {name!r} in flexible modes")
+        for name in REVOLUTE_JOINTS:
+            j = self.reference_inertia.get(name)
+            if j is None or not (math.isfinite(j) and j > 0):
+                raise ValueError(f"reference_inertia[{name!r}] must be positive, got {j!r}")
+
+    def linear_model(self) -> LinearModel:
+        """Continuous LinearModel, 3 inputs (torque [N m]) to 3 outputs (angle [rad])."""
+        blocks = []
+        for i, name in enumerate(REVOLUTE_JOINTS):
+            for mode in self.modes.get(name, ()):
+                w = 2 * math.pi * mode.freq_hz
+                blocks.append((i, w, mode.damping, mode.participation
+                               / self.reference_inertia[name]))
+        n = 2 * len(blocks)
+        A = np.zeros((n, n))
+        B = np.zeros((n, 3))
+        C = np.zeros((3, n))
+        for k, (i, w, z, g) in enumerate(blocks):
+            s = slice(2 * k, 2 * k + 2)
+            A[s, s] = [[0.0, 1.0], [-w * w, -2 * z * w]]
+            B[2 * k + 1, i] = g
+            C[i, 2 * k] = 1.0
+        return LinearModel(A, B, C, np.zeros((3, 3)),
+                           input_names=tuple(f"tau_{n}" for n in REVOLUTE_JOINTS),
+                           output_names=tuple(f"q_flex_{n}" for n in REVOLUTE_JOINTS))
+
+    def frf(self, freqs_hz) -> np.ndarray:
+        """G_flex(j w) [frequency, output, input] in rad / (N m)."""
+        return self.linear_model().frf(freqs_hz)
+
+    @property
+    def is_empty(self) -> bool:
+        return not any(len(m) for m in self.modes.values())
+
+
+#: Default modes (our assumption, see the module docstring).
+DEFAULT_MODES: dict[str, tuple[FlexibleMode, ...]] = {
+    "shoulder": (FlexibleMode(48.0, 0.03, -0.30), FlexibleMode(160.0, 0.02, 0.60)),
+    "elbow": (FlexibleMode(32.0, 0.03, -0.30), FlexibleMode(140.0, 0.02, 0.60)),
+    "wrist": (FlexibleMode(60.0, 0.03, -0.30), FlexibleMode(210.0, 0.02, 0.60)),
+}
+
+
+def default_flexible_model(params: ScaraParameters | None = None) -> FlexibleModel:
+    """The default mode set with reference inertias of the extended configuration."""
+    from ..dynamics import mass_matrix
+
+    p = ScaraParameters.nominal() if params is None else params
+    M = mass_matrix(np.array([math.pi] * 3), p.bps())
+    return FlexibleModel(modes=DEFAULT_MODES,
+                         reference_inertia={n: float(M[i, i])
+                                            for i, n in enumerate(REVOLUTE_JOINTS)})
+
+
+def flexible_discrete_matrices(model: LinearModel, period: float, delay_fraction: float):
+    """Exact sampled flexible dynamics for a torque that switches inside the period.
+
+    Over [t_n, t_{n+1}) the applied torque is u_prev on [t_n, t_n + f) and u_now on
+    [t_n + f, t_{n+1}) (the computation delay f, App. M). Returns (Ad, B_prev, B_now, C) with
+    x[n+1] = Ad x[n] + B_prev u_prev + B_now u_now, y[n] = C x[n], exact at the samples.
+    """
+    if not 0.0 <= delay_fraction < period:
+        raise ValueError(f"delay fraction must lie in [0, period), got {delay_fraction!r}")
+    A, B = np.asarray(model.A), np.asarray(model.B)
+    n, m = B.shape
+
+    def gamma(tau: float):
+        big = np.zeros((n + m, n + m))
+        big[:n, :n] = A * tau
+        big[:n, n:] = B * tau
+        e = expm(big)
+        return e[:n, :n], e[:n, n:]
+
+    phi_T, _ = gamma(period)
+    phi_rest, g_rest = gamma(period - delay_fraction)   # u_now over the last T - f
+    _, g_f = gamma(delay_fraction)                      # u_prev over the first f
+    b_prev = phi_rest @ g_f
+    b_now = g_rest
+    return phi_T, b_prev, b_now, np.asarray(model.C)
