@@ -35,6 +35,7 @@ __all__ = [
     "FlexibleModel",
     "default_flexible_model",
     "flexible_discrete_matrices",
+    "make_flexible",
 ]
 
 
@@ -153,3 +154,35 @@ def flexible_discrete_matrices(model: LinearModel, period: float, delay_fraction
     b_prev = phi_rest @ g_f
     b_now = g_rest
     return phi_T, b_prev, b_now, np.asarray(model.C)
+
+
+def make_flexible(model: FlexibleModel | LinearModel, period: float, *,
+                  delay_s: float = 0.0, name: str = "flexible"):
+    """The flexible dynamics as an exact sampled Drake system (a discrete LinearSystem).
+
+    Exact at the servo instants for the torque the loop actually applies: held, switching
+    ``delay_s`` after each sample (App. M). Ports: inputs ``tau_applied`` (the torque acting
+    at the sample instant, [N m]) and ``tau_next`` (the torque that takes over ``delay_s``
+    later, i.e. the value just computed); output ``q_flex`` [rad], added to the rigid joint
+    angles before the encoders.
+    """
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LinearSystem, Multiplexer
+
+    lin = model.linear_model() if isinstance(model, FlexibleModel) else model
+    Ad, Bp, Bn, C = flexible_discrete_matrices(lin, period, delay_s)
+    b = DiagramBuilder()
+    mux = b.AddNamedSystem("inputs", Multiplexer([3, 3]))
+    n = Ad.shape[0]
+    if n == 0:
+        # no modes: a zero output (keep the ports so diagrams stay uniform)
+        Ad, Bp, Bn, C = np.zeros((1, 1)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((3, 1))
+    sys = b.AddNamedSystem("modes", LinearSystem(Ad, np.hstack([Bp, Bn]), C,
+                                                 np.zeros((3, 6)), period))
+    b.ExportInput(mux.get_input_port(0), "tau_applied")
+    b.ExportInput(mux.get_input_port(1), "tau_next")
+    b.Connect(mux.get_output_port(0), sys.get_input_port(0))
+    b.ExportOutput(sys.get_output_port(0), "q_flex")
+    diagram = b.Build()
+    diagram.set_name(name)
+    return diagram

@@ -1,0 +1,405 @@
+"""Closed-loop diagrams of the report's control structures (Figs. 3.1, 4.1 and 5.2).
+
+:func:`build_closed_loop` wires named blocks of :mod:`scara_drake.systems` with a
+``DiagramBuilder``::
+
+    planner -> pd -> decoupler -> dac -> zoh -> delay -> plant (+ flexible) -> quantizer
+                ^                                                               |
+                +---- velocity source (differentiator / lowpass / observer+corrector) <-+
+
+The controller blocks are discrete at the servo period T (1 kHz default) and read the
+continuous plant at the sample instants; the ``zoh`` holds the DAC output, the ``delay``
+block applies it the computation delay Tc later (App. M), so one servo step is exactly
+ZOH(s) e^(-s Tc). Users build other diagrams from the same blocks (see
+``scripts/custom_controller.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    Demultiplexer,
+    LogVectorOutput,
+    MatrixGain,
+    VectorLogSink,
+)
+
+from . import trajectory as _trajectory
+from .gains import DECENTRALIZED_GAINS, REPORT_GAINS, DecentralizedGains, OuterLoopGains
+from .parameters import ScaraParameters
+from .plant import add_scara, scara_indices
+from .systems import hardware
+from .systems.decoupler import make_decoupler
+from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
+from .systems.pd import make_decentralized_pd, make_pd
+from .systems.planner import make_planner
+from .systems.velocity import (
+    initialize_differentiator,
+    initialize_observer,
+    make_corrector,
+    make_differentiator,
+    make_lowpass,
+    make_observer,
+)
+
+__all__ = ["OUTER_LOOPS", "ClosedLoop", "ClosedLoopOptions", "build_closed_loop",
+           "resolve_motion"]
+
+OUTER_LOOPS = ("pd", "pd_lowpass", "observer_corrector", "decentralized")
+
+
+@dataclass(frozen=True)
+class ClosedLoopOptions:
+    """Everything :func:`build_closed_loop` accepts besides structure, motion and parameters.
+
+    sample_rate_hz: servo rate (1 kHz; 4 kHz possible, section 5.1).
+    delay_s: computation delay Tc after each sample (App. M; 0 disables the delay block).
+    flexible: add the section-2.4 resonances (True: default modes; or a FlexibleModel).
+    quantize: encoder quantisation (section 2.1); encoder_counts_per_rev.
+    dac: 16-bit DAC rounding and saturation; ktau2dac_controller / ktau2dac_amplifier
+        [counts per N m] (Tables 6.2-6.3; the amplifier's defaults to the controller's).
+    decoupler_state: "measured" (eq. 3.1) or "reference" (Kostic, section 8.2).
+    inertia_only: compensate inertia only (section 4.1).
+    decoupler_backend: "drake" (C++ InverseDynamics) or "bps" (parameters changeable at
+        run time).
+    vertical: "clamped" (brake locked, 3-DOF plant) or "controlled" (its own PD with
+        gravity compensation holds it at ``vertical_position_m``).
+    error_bound_rad: safety stop when any joint's tracking error exceeds this.
+    log: add loggers for every signal (needed by :func:`scara_drake.simulate`).
+    """
+
+    sample_rate_hz: float = 1000.0
+    delay_s: float = hardware.COMPUTATION_DELAY_S
+    flexible: bool | FlexibleModel = True
+    quantize: bool = True
+    encoder_counts_per_rev: float = hardware.ENCODER_COUNTS_PER_REV
+    dac: bool = True
+    ktau2dac_controller: tuple[float, float, float] = hardware.KTAU2DAC_FINAL
+    ktau2dac_amplifier: tuple[float, float, float] | None = None
+    decoupler_state: str = "measured"
+    inertia_only: bool = False
+    decoupler_backend: str = "drake"
+    vertical: str = "clamped"
+    vertical_position_m: float = 0.44
+    vertical_gains: tuple[float, float] = (4.0e5, 4.0e3)
+    error_bound_rad: float = 0.05
+    log: bool = True
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sample_rate_hz) and self.sample_rate_hz > 0):
+            raise ValueError(f"sample_rate_hz must be positive, got {self.sample_rate_hz!r}")
+        T = 1.0 / self.sample_rate_hz
+        if not (math.isfinite(self.delay_s) and 0.0 <= self.delay_s < T):
+            raise ValueError(f"delay_s must lie in [0, {T:g}) s (one servo period), "
+                             f"got {self.delay_s!r}")
+        if self.decoupler_state not in ("measured", "reference"):
+            raise ValueError("decoupler_state must be 'measured' or 'reference', "
+                             f"got {self.decoupler_state!r}")
+        if self.vertical not in ("clamped", "controlled"):
+            raise ValueError(f"vertical must be 'clamped' or 'controlled', got {self.vertical!r}")
+        if not (math.isfinite(self.error_bound_rad) and self.error_bound_rad > 0):
+            raise ValueError(f"error_bound_rad must be positive, got {self.error_bound_rad!r}")
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.sample_rate_hz
+
+
+@dataclass
+class ClosedLoop:
+    """A built closed loop: the Drake ``diagram`` plus what simulation and analysis need.
+
+    ``signals`` maps signal names to the loggers recording them at the servo rate (rad,
+    rad/s, rad/s^2, N m; ``dac_counts`` in DAC counts, ``q_counts`` in encoder counts).
+    """
+
+    diagram: Diagram
+    outer_loop: str
+    motion: Any
+    plant: MultibodyPlant
+    plant_params: ScaraParameters
+    model_params: ScaraParameters
+    gains: OuterLoopGains | DecentralizedGains
+    options: ClosedLoopOptions
+    loggers: dict[str, VectorLogSink] = field(default_factory=dict)
+
+    @property
+    def period(self) -> float:
+        return self.options.period
+
+    def subsystem(self, name: str):
+        return self.diagram.GetSubsystemByName(name)
+
+    def has_subsystem(self, name: str) -> bool:
+        return self.diagram.HasSubsystemNamed(name)
+
+    def initial_q(self) -> np.ndarray:
+        return np.asarray(self.motion.evaluate(0.0)[0], dtype=float)
+
+    def create_context(self) -> Context:
+        """A context with every state set consistently for a start at rest (see initialize)."""
+        context = self.diagram.CreateDefaultContext()
+        self.initialize(context)
+        return context
+
+    def initialize(self, context: Context) -> None:
+        """Set plant and controller states for a start at rest at the motion's start.
+
+        Discrete states default to zero (DRAKE_NOTES): the differentiator's memory and the
+        observer would otherwise see a jump from q = 0 and kick the loop.
+        """
+        q0 = self.initial_q()
+        ix = scara_indices(self.plant)
+        plant_ctx = self.plant.GetMyMutableContextFromRoot(context)
+        qfull = np.zeros(self.plant.num_positions())
+        qfull[list(ix.q_revolute)] = q0
+        if ix.q_vertical is not None:
+            qfull[ix.q_vertical] = self.options.vertical_position_m
+        self.plant.SetPositions(plant_ctx, qfull)
+        self.plant.SetVelocities(plant_ctx, np.zeros(self.plant.num_velocities()))
+        q_meas = self.quantize(q0)
+        if self.has_subsystem("differentiator"):
+            initialize_differentiator(self.subsystem("differentiator"), context, q_meas)
+        if self.has_subsystem("observer"):
+            initialize_observer(self.subsystem("observer"), context, q_meas)
+
+    def quantize(self, q) -> np.ndarray:
+        """What the encoders report for joint angles q (identity without quantisation)."""
+        q = np.asarray(q, dtype=float)
+        if not self.options.quantize:
+            return q
+        step = 2 * math.pi / self.options.encoder_counts_per_rev
+        return np.floor(q / step + 0.5) * step
+
+
+def resolve_motion(motion: Any):
+    """A motion object from a motion number 1-8 or any object of the planner protocol."""
+    if isinstance(motion, bool):
+        raise ValueError(f"motion must be a motion number 1-8 or a motion object, got {motion!r}")
+    if isinstance(motion, int | np.integer):
+        return _trajectory.motion(int(motion))
+    for attr in ("evaluate", "reference_trajectory", "duration"):
+        if not hasattr(motion, attr):
+            raise ValueError(f"motion must be a motion number 1-8 or a trajectory object with "
+                             f"{attr}(), got {type(motion).__name__}")
+    return motion
+
+
+def _log(builder: DiagramBuilder, loggers: dict, name: str, port: OutputPort, T: float):
+    logger = LogVectorOutput(port, builder, T)
+    logger.set_name(f"log_{name}")
+    loggers[name] = logger
+
+
+def build_closed_loop(*, outer_loop: str, motion: Any,
+                      plant_params: ScaraParameters | None = None,
+                      model_params: ScaraParameters | None = None,
+                      gains: OuterLoopGains | DecentralizedGains | None = None,
+                      **options: Any) -> ClosedLoop:
+    """Build the closed loop of one of the report's structures.
+
+    outer_loop: "pd" (Fig. 3.1 with eq. 5.2), "pd_lowpass", "observer_corrector" (Fig. 4.1)
+        or "decentralized" (App. J: no decoupler, per-joint PD of Table J.1).
+    motion: a motion number 1-8 (Fig. 6.6) or a trajectory object, e.g.
+        ``scara_drake.trajectory.PointToPoint(q_start, q_end, v_max, a_max)``.
+    plant_params: the true robot (nominal when None); model_params: the decoupler's model
+        (defaults to plant_params: a perfect model).
+    gains: defaults to Tables I.1-I.3 for the structure (Table J.1 for decentralized).
+    options: fields of :class:`ClosedLoopOptions`.
+
+    Subsystems are named planner, pd, decoupler, differentiator, lowpass, observer,
+    corrector, dac, zoh, delay, flexible, quantizer, plant (those the structure uses).
+    """
+    if outer_loop not in OUTER_LOOPS:
+        raise ValueError(f"outer_loop must be one of {OUTER_LOOPS}, got {outer_loop!r}")
+    unknown = set(options) - set(ClosedLoopOptions.__dataclass_fields__)
+    if unknown:
+        raise ValueError(f"unknown option(s) {sorted(unknown)}; valid: "
+                         f"{sorted(ClosedLoopOptions.__dataclass_fields__)}")
+    opts = ClosedLoopOptions(**options)
+    motion = resolve_motion(motion)
+    plant_params = ScaraParameters.nominal() if plant_params is None else plant_params
+    model_params = plant_params if model_params is None else model_params
+    for name, p in (("plant_params", plant_params), ("model_params", model_params)):
+        if not isinstance(p, ScaraParameters):
+            raise ValueError(f"{name} must be a ScaraParameters, got {type(p).__name__}")
+    if gains is None:
+        gains = DECENTRALIZED_GAINS if outer_loop == "decentralized" else REPORT_GAINS[outer_loop]
+    if outer_loop == "decentralized" and not isinstance(gains, DecentralizedGains):
+        raise ValueError("outer_loop='decentralized' needs DecentralizedGains")
+    if outer_loop != "decentralized":
+        if not isinstance(gains, OuterLoopGains):
+            raise ValueError(f"outer_loop={outer_loop!r} needs OuterLoopGains")
+        if outer_loop == "pd_lowpass" and gains.lowpass_hz is None:
+            raise ValueError("outer_loop='pd_lowpass' needs gains.lowpass_hz")
+        if outer_loop == "observer_corrector" and (gains.observer_hz is None
+                                                   or gains.corrector_hz is None):
+            raise ValueError("outer_loop='observer_corrector' needs gains.observer_hz and "
+                             "gains.corrector_hz")
+    T = opts.period
+    q0 = np.asarray(motion.evaluate(0.0)[0], dtype=float)
+    if np.any(np.abs(q0) > plant_params.q_limit):
+        raise ValueError(f"motion starts beyond the +/-{math.degrees(plant_params.q_limit):.0f}"
+                         f" deg joint range: q_start = {q0.tolist()}")
+
+    b = DiagramBuilder()
+    loggers: dict[str, VectorLogSink] = {}
+    plant, _ = add_scara(b, plant_params, vertical="clamped" if opts.vertical == "clamped"
+                         else "free")
+    ix = scara_indices(plant)
+    nq, nv = plant.num_positions(), plant.num_velocities()
+
+    # --- plant outputs: rigid joint angles and velocities of the three revolute joints
+    select = np.zeros((6, nq + nv))
+    for k in range(3):
+        select[k, ix.q_revolute[k]] = 1.0
+        select[3 + k, nq + ix.v_revolute[k]] = 1.0
+    sel = b.AddNamedSystem("joint_state", MatrixGain(select))
+    b.Connect(plant.get_state_output_port(), sel.get_input_port(0))
+    split = b.AddNamedSystem("joint_state_split", Demultiplexer([3, 3]))
+    b.Connect(sel.get_output_port(0), split.get_input_port(0))
+    q_true, qd_true = split.get_output_port(0), split.get_output_port(1)
+
+    planner = b.AddSystem(make_planner(motion, sample_period=T))
+    q_ref, qd_ref, qdd_ref = (planner.GetOutputPort(n) for n in ("q_ref", "qd_ref", "qdd_ref"))
+
+    # --- actuation path: dac -> zoh -> delay -> plant
+    dac = b.AddSystem(hardware.make_dac(opts.ktau2dac_controller, opts.ktau2dac_amplifier,
+                                        quantize=opts.dac, saturate=opts.dac))
+    zoh = b.AddSystem(hardware.make_zoh(T, 3))
+    b.Connect(dac.GetOutputPort("tau"), zoh.get_input_port())
+    applied = zoh.get_output_port()
+    if opts.delay_s > 0.0:
+        delay = b.AddSystem(hardware.make_delay(opts.delay_s, T, 3))
+        b.Connect(applied, delay.get_input_port())
+        applied = delay.get_output_port()
+    if opts.vertical == "clamped":
+        b.Connect(applied, plant.get_actuation_input_port())
+    else:
+        _add_vertical_controller(b, plant, ix, applied, model_params, opts)
+
+    # --- measurement path: rigid + flexible -> encoders
+    q_link = q_true
+    if opts.flexible:
+        fmodel = opts.flexible if isinstance(opts.flexible, FlexibleModel) \
+            else default_flexible_model(plant_params)
+        flex = b.AddSystem(make_flexible(fmodel, T, delay_s=opts.delay_s))
+        b.Connect(applied, flex.GetInputPort("tau_applied"))
+        b.Connect(dac.GetOutputPort("tau"), flex.GetInputPort("tau_next"))
+        total = b.AddNamedSystem("link_angle", Adder(2, 3))
+        b.Connect(q_true, total.get_input_port(0))
+        b.Connect(flex.GetOutputPort("q_flex"), total.get_input_port(1))
+        q_link = total.get_output_port(0)
+    if opts.quantize:
+        enc = b.AddSystem(hardware.make_encoder(opts.encoder_counts_per_rev))
+        b.Connect(q_link, enc.GetInputPort("q"))
+        q_meas = enc.GetOutputPort("q_quantized")
+        if opts.log:
+            _log(b, loggers, "q_counts", enc.GetOutputPort("q_counts"), T)
+    else:
+        q_meas = q_link
+
+    # --- velocity sources
+    diff = b.AddSystem(make_differentiator(T))
+    b.Connect(q_meas, diff.GetInputPort("q"))
+    qd_raw = diff.GetOutputPort("qd")
+    q_fb, qd_fb = q_meas, qd_raw
+    if outer_loop == "pd_lowpass" and gains.lowpass_on == "velocity":
+        lp = b.AddSystem(make_lowpass(gains.lowpass_hz, gains.lowpass_damping, T))
+        b.Connect(qd_raw, lp.get_input_port(0))
+        qd_fb = lp.get_output_port(0)
+        if opts.log:
+            _log(b, loggers, "qd_lowpass", qd_fb, T)
+
+    # --- outer loop and decoupler
+    if outer_loop == "decentralized":
+        pd = b.AddSystem(make_decentralized_pd(gains, T))
+    else:
+        pd = b.AddSystem(make_pd(gains, T, motion=motion))
+    for port, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref)):
+        b.Connect(src, pd.GetInputPort(port))
+    if outer_loop == "observer_corrector":
+        obs = b.AddSystem(make_observer(gains.observer_hz, gains.observer_damping, T))
+        cor = b.AddSystem(make_corrector(gains.corrector_hz, gains.corrector_damping, T))
+        b.Connect(q_meas, obs.GetInputPort("q"))
+        b.Connect(pd.GetOutputPort("u"), obs.GetInputPort("u"))
+        b.Connect(q_meas, cor.GetInputPort("q"))
+        b.Connect(obs.GetOutputPort("q_observed"), cor.GetInputPort("q_observed"))
+        b.Connect(obs.GetOutputPort("qd_observed"), cor.GetInputPort("qd_observed"))
+        q_fb, qd_fb = cor.GetOutputPort("q_substitute"), cor.GetOutputPort("qd_substitute")
+        if opts.log:
+            _log(b, loggers, "q_observed", obs.GetOutputPort("q_observed"), T)
+            _log(b, loggers, "qd_observed", obs.GetOutputPort("qd_observed"), T)
+            _log(b, loggers, "q_substitute", q_fb, T)
+            _log(b, loggers, "qd_substitute", qd_fb, T)
+    b.Connect(q_fb, pd.GetInputPort("q"))
+    b.Connect(qd_fb, pd.GetInputPort("qd"))
+
+    if outer_loop == "decentralized":
+        b.Connect(pd.GetOutputPort("tau"), dac.GetInputPort("tau_cmd"))
+        tau_cmd = pd.GetOutputPort("tau")
+    else:
+        dec = b.AddSystem(make_decoupler(model_params, backend=opts.decoupler_backend,
+                                         inertia_only=opts.inertia_only))
+        if opts.decoupler_state == "reference":
+            b.Connect(q_ref, dec.GetInputPort("q"))
+            b.Connect(qd_ref, dec.GetInputPort("qd"))
+        else:
+            b.Connect(q_fb, dec.GetInputPort("q"))
+            b.Connect(qd_fb, dec.GetInputPort("qd"))
+        b.Connect(pd.GetOutputPort("u"), dec.GetInputPort("u"))
+        b.Connect(dec.GetOutputPort("tau"), dac.GetInputPort("tau_cmd"))
+        tau_cmd = dec.GetOutputPort("tau")
+        if opts.log:
+            _log(b, loggers, "u", pd.GetOutputPort("u"), T)
+
+    if opts.log:
+        for name, port in (("q_true", q_true), ("qd_true", qd_true), ("q", q_meas),
+                           ("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref),
+                           ("qd_raw", qd_raw), ("tau_cmd", tau_cmd), ("tau", applied),
+                           ("dac_counts", dac.GetOutputPort("counts"))):
+            _log(b, loggers, name, port, T)
+
+    diagram = b.Build()
+    diagram.set_name(f"closed_loop_{outer_loop}")
+    return ClosedLoop(diagram=diagram, outer_loop=outer_loop, motion=motion, plant=plant,
+                      plant_params=plant_params, model_params=model_params, gains=gains,
+                      options=opts, loggers=loggers)
+
+
+def _add_vertical_controller(b: DiagramBuilder, plant: MultibodyPlant, ix, applied,
+                             model_params: ScaraParameters, opts: ClosedLoopOptions) -> None:
+    """The vertical axis held by its own PD with gravity compensation (ch. 7 model)."""
+    nq = plant.num_positions()
+    kp, kd = opts.vertical_gains
+    g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
+    row = np.zeros((1, nq + plant.num_velocities()))
+    row[0, ix.q_vertical] = -kp
+    row[0, nq + ix.v_vertical] = -kd
+    pd = b.AddNamedSystem("vertical_pd", MatrixGain(row))
+    b.Connect(plant.get_state_output_port(), pd.get_input_port(0))
+    ff = b.AddNamedSystem("vertical_feedforward", ConstantVectorSource(
+        [model_params.vertical_mass * g + kp * opts.vertical_position_m]))
+    force = b.AddNamedSystem("vertical_force", Adder(2, 1))
+    b.Connect(pd.get_output_port(0), force.get_input_port(0))
+    b.Connect(ff.get_output_port(0), force.get_input_port(1))
+    from pydrake.systems.primitives import Multiplexer
+
+    mux = b.AddNamedSystem("actuation_mux", Multiplexer([1, 3]))
+    b.Connect(force.get_output_port(0), mux.get_input_port(0))
+    b.Connect(applied, mux.get_input_port(1))
+    order = np.zeros((plant.num_actuators(), 4))
+    order[ix.u_vertical, 0] = 1.0
+    for k in range(3):
+        order[ix.u_revolute[k], 1 + k] = 1.0
+    perm = b.AddNamedSystem("actuation_order", MatrixGain(order))
+    b.Connect(mux.get_output_port(0), perm.get_input_port(0))
+    b.Connect(perm.get_output_port(0), plant.get_actuation_input_port())

@@ -1,0 +1,210 @@
+"""Time-domain simulation of a closed loop, with the safety stops of section 2.1.
+
+:func:`simulate` advances the diagram in short chunks and after each one checks the logged
+signals: a tracking error beyond the bound (the brake clamps lock the links), a joint at its
++/-320 deg stopper, or a non-finite state end the run with a :class:`SimulationStatus` saying
+which joint and when; the result is cut at that instant instead of running on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from .diagrams import ClosedLoop
+from .parameters import REVOLUTE_JOINTS
+
+__all__ = ["SimulationStatus", "SimulationResult", "simulate", "SETTLING_THRESHOLD_COUNTS"]
+
+#: Settling band of Table 6.4: 50 encoder counts (8e-5 rad).
+SETTLING_THRESHOLD_COUNTS = 50.0
+
+
+@dataclass(frozen=True)
+class SimulationStatus:
+    """How a run ended: ``completed`` or the safety stop that ended it."""
+
+    completed: bool
+    reason: str = "completed"  # "completed" | "error_bound" | "joint_limit" | "diverged"
+    joint: str | None = None
+    time: float | None = None
+    message: str = ""
+
+    def __str__(self) -> str:
+        if self.completed:
+            return "completed"
+        return f"{self.reason}: {self.message}"
+
+
+@dataclass
+class SimulationResult:
+    """Time series at the servo rate ([time, joint] arrays) and the run's status.
+
+    ``q`` is what the encoders measured (rad), ``q_true`` the rigid plant's angle,
+    ``error = q_ref - q`` (the report's dynamic error, measured); ``tau`` the applied torque
+    [N m], ``dac_counts`` the DAC output [counts]; velocity signals ``qd_raw``,
+    ``qd_lowpass``, ``qd_observed``, ``qd_substitute`` where the structure has them.
+    """
+
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    status: SimulationStatus
+    closed_loop: ClosedLoop
+    wall_time_s: float = 0.0
+    _metrics: dict | None = field(default=None, repr=False)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        signals = self.__dict__.get("signals", {})
+        if name in signals:
+            return signals[name]
+        raise AttributeError(f"{type(self).__name__} has no signal {name!r}; available: "
+                             f"{sorted(signals)}")
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.signals["q_ref"] - self.signals["q"]
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        span = float(self.t[-1] - self.t[0]) if self.t.size else 0.0
+        return span / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+    def metrics(self) -> dict[str, dict[str, float | bool | None]]:
+        """Per joint: max/rms error, settling time (Table 6.4's definition), peak torque, DAC
+        saturation.
+
+        ``settling_time_s``: from the last instant the commanded velocity becomes zero until
+        |e| stays below 50 counts; None if it never settles within the run (or the run was
+        stopped before the move ended).
+        """
+        if self._metrics is not None:
+            return self._metrics
+        cl = self.closed_loop
+        counts_per_rad = cl.options.encoder_counts_per_rev / (2 * math.pi)
+        thr = SETTLING_THRESHOLD_COUNTS / counts_per_rad
+        e = self.error
+        stops = np.atleast_1d(cl.motion.commanded_velocity_zero_time()) \
+            if hasattr(cl.motion, "commanded_velocity_zero_time") else np.zeros(0)
+        t_stop = float(stops[-1]) if stops.size else float(cl.motion.duration)
+        out: dict[str, dict[str, float | bool | None]] = {}
+        counts = self.signals.get("dac_counts")
+        for j, name in enumerate(REVOLUTE_JOINTS):
+            ej = e[:, j]
+            settling: float | None = None
+            if self.t.size and self.t[-1] >= t_stop:
+                after = self.t >= t_stop - 1e-12
+                outside = np.nonzero(after & (np.abs(ej) >= thr))[0]
+                if outside.size == 0:
+                    settling = 0.0
+                elif outside[-1] < self.t.size - 1:
+                    settling = float(self.t[outside[-1] + 1] - t_stop)
+            sat = bool(counts is not None and np.any(
+                (counts[:, j] >= 32767) | (counts[:, j] <= -32768)))
+            out[name] = {
+                "max_error_rad": float(np.max(np.abs(ej))) if ej.size else 0.0,
+                "max_error_counts": float(np.max(np.abs(ej)) * counts_per_rad) if ej.size
+                else 0.0,
+                "rms_error_rad": float(np.sqrt(np.mean(ej**2))) if ej.size else 0.0,
+                "settling_time_s": settling,
+                "peak_torque_Nm": float(np.max(np.abs(self.signals["tau"][:, j])))
+                if ej.size else 0.0,
+                "dac_saturated": sat,
+            }
+        self._metrics = out
+        return out
+
+
+def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
+           start: int) -> SimulationStatus | None:
+    """First safety violation in samples [start:], or None."""
+    opts = closed_loop.options
+    qlim = closed_loop.plant_params.q_limit
+    q_true, q_ref, q = sig["q_true"][start:], sig["q_ref"][start:], sig["q"][start:]
+    bad = ~np.all(np.isfinite(q_true), axis=1)
+    limit = np.abs(q_true) >= qlim
+    err = np.abs(q_ref - q) > opts.error_bound_rad
+    for k in range(q_true.shape[0]):
+        if bad[k]:
+            return SimulationStatus(False, "diverged", None, float(t[start + k]),
+                                    f"non-finite state at t = {t[start + k]:.4f} s")
+        for j, name in enumerate(REVOLUTE_JOINTS):
+            if limit[k, j]:
+                return SimulationStatus(
+                    False, "joint_limit", name, float(t[start + k]),
+                    f"{name} reached its stopper ({math.degrees(q_true[k, j]):.1f} deg, limit "
+                    f"+/-{math.degrees(qlim):.0f} deg) at t = {t[start + k]:.4f} s")
+            if err[k, j]:
+                return SimulationStatus(
+                    False, "error_bound", name, float(t[start + k]),
+                    f"{name} tracking error {q_ref[k, j] - q[k, j]:+.4g} rad exceeded the "
+                    f"bound {opts.error_bound_rad:g} rad at t = {t[start + k]:.4f} s; brakes "
+                    "clamped")
+    return None
+
+
+def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
+             check_interval_s: float = 0.02, accuracy: float = 1e-6) -> SimulationResult:
+    """Simulate ``closed_loop`` from rest at its motion's start.
+
+    duration: seconds to simulate (default: until the motion ends plus 1 s to settle).
+    Returns a :class:`SimulationResult`; safety stops end the run early with the status set.
+    """
+    if not closed_loop.loggers:
+        raise ValueError("this closed loop was built with log=False; simulate() needs loggers")
+    motion = closed_loop.motion
+    if duration is None:
+        duration = float(getattr(motion, "t_end", motion.duration)) + 1.0
+    duration = float(duration)
+    if not math.isfinite(duration) or duration <= 0:
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    check = float(check_interval_s)
+    if not math.isfinite(check) or check <= 0:
+        raise ValueError(f"check_interval_s must be positive, got {check_interval_s!r}")
+
+    context = closed_loop.create_context()
+    sim = Simulator(closed_loop.diagram, context)
+    integrator = sim.get_mutable_integrator()
+    integrator.set_target_accuracy(accuracy)
+    integrator.set_maximum_step_size(closed_loop.period)
+    sim.Initialize()
+    status: SimulationStatus | None = None
+    t_now = 0.0
+    checked = 0
+    wall0 = time.perf_counter()
+
+    def collect() -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        logs = {k: lg.FindLog(context) for k, lg in closed_loop.loggers.items()}
+        t = logs["q"].sample_times()
+        return t, {k: log.data().T for k, log in logs.items()}
+
+    while t_now < duration - 1e-12 and status is None:
+        t_next = min(duration, t_now + check)
+        try:
+            sim.AdvanceTo(t_next)
+        except RuntimeError as err:
+            status = SimulationStatus(False, "diverged", None, float(context.get_time()),
+                                      f"integration failed at t = {context.get_time():.4f} s: "
+                                      f"{err}")
+            break
+        t_now = t_next
+        t, sig = collect()
+        status = _check(closed_loop, t, sig, checked)
+        checked = t.size
+    wall = time.perf_counter() - wall0
+    t, sig = collect()
+    n = min(len(v) for v in sig.values())
+    t = t[:n]
+    sig = {k: v[:n] for k, v in sig.items()}
+    if status is not None:
+        keep = t <= status.time + 1e-12
+        t = t[keep]
+        sig = {k: v[keep] for k, v in sig.items()}
+    else:
+        status = SimulationStatus(True)
+    return SimulationResult(t=t, signals=sig, status=status, closed_loop=closed_loop,
+                            wall_time_s=wall)

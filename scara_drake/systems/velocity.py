@@ -1,0 +1,245 @@
+"""Velocity sources of the outer loops (report sections 4.2, 5.2; Fig. 4.2).
+
+All are discrete ``LinearSystem``s (C++, scalar-convertible) running at the servo period T,
+wrapped in Diagrams with named ports; each channel is one joint, [shoulder, elbow, wrist].
+
+* :func:`make_differentiator` -- raw backward difference v[n] = (q[n] - q[n-1]) / T (eq. 5.1).
+* :func:`make_lowpass` -- second-order lowpass w^2 / (s^2 + 2 zeta w s + w^2) by Tustin
+  (eqs. 5.4-5.7), used on the raw velocity (PD + lowpass) or on the PD output.
+* :func:`make_observer` -- the per-joint state observer of eq. 4.8 on the decoupled model
+  1/s^2 with k1 = 2 xi_o w_o, k2 = w_o^2, discretised ZOH-exact (its inputs are held by the
+  servo loop), giving the observed position and velocity.
+* :func:`make_corrector` -- the corrector lowpass Gc (eq. 4.12, xi_c = 1/sqrt 2 by default)
+  on theta - theta_o (eq. 4.11), Tustin, with the substitute signal
+  theta_s = theta_o + theta_c (eqs. 4.13-4.15 with the sign of Fig. 4.1, see REPORT_NOTES)
+  and its velocity v_s = v_o + d theta_c / dt.
+
+Discrete states start at zero in a default context; :func:`initialize_velocity_states`
+sets them consistently with a resting initial configuration.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.signal
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, LinearSystem, MatrixGain, Multiplexer
+
+from ..analysis.linear import LinearModel
+from .hardware import check_period
+
+__all__ = [
+    "second_order_lowpass",
+    "tustin_lowpass_coefficients",
+    "observer_model",
+    "corrector_model",
+    "make_differentiator",
+    "make_lowpass",
+    "make_observer",
+    "make_corrector",
+    "initialize_observer",
+    "initialize_differentiator",
+]
+
+_N = 3
+
+
+def _per_joint(name: str, value, n: int = _N) -> np.ndarray:
+    arr = np.full(n, float(value)) if np.ndim(value) == 0 else np.asarray(value, dtype=float)
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be positive (scalar or {n} values), got {value!r}")
+    return arr
+
+
+def _block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
+    import scipy.linalg
+
+    return scipy.linalg.block_diag(*blocks)
+
+
+def second_order_lowpass(freq_hz: float, damping: float) -> LinearModel:
+    """Continuous w^2 / (s^2 + 2 zeta w s + w^2), states [y, dy/dt] (eq. 4.12)."""
+    w = 2 * math.pi * freq_hz
+    A = np.array([[0.0, 1.0], [-w * w, -2 * damping * w]])
+    return LinearModel(A, np.array([[0.0], [w * w]]), np.eye(2), np.zeros((2, 1)))
+
+
+def tustin_lowpass_coefficients(freq_hz: float, damping: float, period: float):
+    """(b, a) of the Tustin lowpass, b2 + b1 z^-1 + b0 z^-2 over a2 + a1 z^-1 + a0 z^-2.
+
+    Eq. 5.5 with s = 2/T (z - 1)/(z + 1) (eq. 5.4), normalised to a2 = 1; the difference
+    equation (5.7) is y[n] = b2 u[n] + b1 u[n-1] + b0 u[n-2] - a1 y[n-1] - a0 y[n-2].
+    Returned in descending powers of z: b = [b2, b1, b0], a = [1, a1, a0].
+    """
+    w = 2 * math.pi * freq_hz
+    b, a = scipy.signal.bilinear([w * w], [1.0, 2 * damping * w, w * w], fs=1.0 / period)
+    b = np.atleast_1d(b)
+    b = np.r_[np.zeros(3 - b.size), b]
+    return b / a[0], a / a[0]
+
+
+def _tustin_ss(model: LinearModel, period: float) -> LinearModel:
+    return model.c2d(period, method="tustin")
+
+
+def observer_model(freq_hz: float, damping: float = 1.0) -> LinearModel:
+    """Continuous observer of eq. 4.8 for one joint: inputs [theta, u], outputs [theta_o, v_o].
+
+    xdot = [[-2 xi w, 1], [-w^2, 0]] x + [[2 xi w, 0], [w^2, 1]] [theta; u].
+    """
+    w = 2 * math.pi * freq_hz
+    k1, k2 = 2 * damping * w, w * w
+    A = np.array([[-k1, 1.0], [-k2, 0.0]])
+    B = np.array([[k1, 0.0], [k2, 1.0]])
+    return LinearModel(A, B, np.eye(2), np.zeros((2, 2)))
+
+
+def corrector_model(freq_hz: float, damping: float = 1 / math.sqrt(2)) -> LinearModel:
+    """Continuous corrector Gc (eq. 4.12): input theta - theta_o, outputs [theta_c, dtheta_c]."""
+    return second_order_lowpass(freq_hz, damping)
+
+
+def _named(builder: DiagramBuilder, name: str) -> Diagram:
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram
+
+
+def _to_drake(models: Sequence[LinearModel], period: float) -> LinearSystem:
+    A = _block_diag([m.A for m in models])
+    B = _block_diag([m.B for m in models])
+    C = _block_diag([m.C for m in models])
+    D = _block_diag([m.D for m in models])
+    return LinearSystem(A, B, C, D, period)
+
+
+def _interleave(n_per: int, n: int = _N) -> np.ndarray:
+    """Permutation taking [signal_a(n), signal_b(n)] to per-joint blocks [(a_i, b_i)]."""
+    P = np.zeros((n_per * n, n_per * n))
+    for j in range(n):
+        for k in range(n_per):
+            P[j * n_per + k, k * n + j] = 1.0
+    return P
+
+
+def make_differentiator(period: float, *, name: str = "differentiator") -> Diagram:
+    """Backward difference v[n] = (q[n] - q[n-1]) / T (eq. 5.1).
+
+    Ports: input ``q`` [rad]; output ``qd`` [rad/s]. State: q[n-1].
+    """
+    T = check_period(period)
+    eye = np.eye(_N)
+    b = DiagramBuilder()
+    sys = b.AddNamedSystem("backward_difference",
+                           LinearSystem(np.zeros((_N, _N)), eye, -eye / T, eye / T, T))
+    b.ExportInput(sys.get_input_port(0), "q")
+    b.ExportOutput(sys.get_output_port(0), "qd")
+    return _named(b, name)
+
+
+def make_lowpass(freq_hz, damping, period: float, *, name: str = "lowpass",
+                 port: str = "qd") -> Diagram:
+    """Second-order Tustin lowpass per channel (eqs. 5.4-5.7).
+
+    Ports: input ``<port>_raw``; output ``<port>_filtered`` (same units).
+    """
+    T = check_period(period)
+    f = _per_joint("lowpass freq_hz", freq_hz)
+    z = _per_joint("lowpass damping", damping)
+    models = [_tustin_ss(second_order_lowpass(fi, zi).select(outputs=[0]), T)
+              for fi, zi in zip(f, z, strict=True)]
+    b = DiagramBuilder()
+    sys = b.AddNamedSystem("tustin_lowpass", _to_drake(models, T))
+    b.ExportInput(sys.get_input_port(0), f"{port}_raw")
+    b.ExportOutput(sys.get_output_port(0), f"{port}_filtered")
+    return _named(b, name)
+
+
+def make_observer(freq_hz, damping, period: float, *, name: str = "observer") -> Diagram:
+    """State observer of eq. 4.8 per joint, ZOH-discretised.
+
+    Ports: inputs ``q`` (measured angle [rad]) and ``u`` (decoupled-plant input [rad/s^2]);
+    outputs ``q_observed`` [rad] and ``qd_observed`` [rad/s]. The outputs depend on the
+    state only (no feedthrough), so the loop u -> observer -> PD -> u is not algebraic.
+    """
+    T = check_period(period)
+    f = _per_joint("observer freq_hz", freq_hz)
+    z = _per_joint("observer damping", damping)
+    models = [observer_model(fi, zi).c2d(T, method="zoh") for fi, zi in zip(f, z, strict=True)]
+    b = DiagramBuilder()
+    sys = b.AddNamedSystem("observer_dynamics", _to_drake(models, T))
+    mux = b.AddNamedSystem("inputs", Multiplexer([_N, _N]))
+    perm_in = b.AddNamedSystem("interleave", MatrixGain(_interleave(2)))
+    perm_out = b.AddNamedSystem("deinterleave", MatrixGain(_interleave(2).T))
+    demux = b.AddNamedSystem("outputs", Demultiplexer([_N, _N]))
+    b.ExportInput(mux.get_input_port(0), "q")
+    b.ExportInput(mux.get_input_port(1), "u")
+    b.Connect(mux.get_output_port(0), perm_in.get_input_port(0))
+    b.Connect(perm_in.get_output_port(0), sys.get_input_port(0))
+    b.Connect(sys.get_output_port(0), perm_out.get_input_port(0))
+    b.Connect(perm_out.get_output_port(0), demux.get_input_port(0))
+    b.ExportOutput(demux.get_output_port(0), "q_observed")
+    b.ExportOutput(demux.get_output_port(1), "qd_observed")
+    return _named(b, name)
+
+
+def make_corrector(freq_hz, damping, period: float, *, name: str = "corrector") -> Diagram:
+    """Corrector lowpass Gc on theta - theta_o and the substitute signal (eqs. 4.11-4.15).
+
+    Ports: inputs ``q`` (measured [rad]), ``q_observed``, ``qd_observed``; outputs
+    ``q_correction`` (theta_c [rad]), ``q_substitute`` (theta_s = theta_o + theta_c [rad]) and
+    ``qd_substitute`` (v_o + d theta_c/dt [rad/s]).
+    """
+    T = check_period(period)
+    f = _per_joint("corrector freq_hz", freq_hz)
+    z = _per_joint("corrector damping", damping)
+    models = [_tustin_ss(corrector_model(fi, zi), T) for fi, zi in zip(f, z, strict=True)]
+    eye, zero = np.eye(_N), np.zeros((_N, _N))
+    b = DiagramBuilder()
+    inputs = b.AddNamedSystem("inputs", Multiplexer([_N, _N, _N]))
+    residual = b.AddNamedSystem("observation_residual", MatrixGain(np.hstack([eye, -eye, zero])))
+    dyn = b.AddNamedSystem("corrector_dynamics", _to_drake(models, T))
+    stack = b.AddNamedSystem("substitute_inputs", Multiplexer([3 * _N, 2 * _N]))
+    # dyn's output is per joint [theta_c, dtheta_c]; P maps it to [theta_c(3); dtheta_c(3)]
+    P = _interleave(2).T
+    sub = np.zeros((3 * _N, 5 * _N))
+    sub[0:_N, 3 * _N:] = P[0:_N]                                    # theta_c
+    sub[_N:2 * _N, _N:2 * _N] = eye                                 # theta_s = theta_o
+    sub[_N:2 * _N, 3 * _N:] = P[0:_N]                               #          + theta_c
+    sub[2 * _N:, 2 * _N:3 * _N] = eye                               # v_s = v_o
+    sub[2 * _N:, 3 * _N:] = P[_N:2 * _N]                            #       + dtheta_c
+    combine = b.AddNamedSystem("substitute", MatrixGain(sub))
+    outputs = b.AddNamedSystem("outputs", Demultiplexer([_N, _N, _N]))
+    for k, port in enumerate(("q", "q_observed", "qd_observed")):
+        b.ExportInput(inputs.get_input_port(k), port)
+    b.Connect(inputs.get_output_port(0), residual.get_input_port(0))
+    b.Connect(residual.get_output_port(0), dyn.get_input_port(0))
+    b.Connect(inputs.get_output_port(0), stack.get_input_port(0))
+    b.Connect(dyn.get_output_port(0), stack.get_input_port(1))
+    b.Connect(stack.get_output_port(0), combine.get_input_port(0))
+    b.Connect(combine.get_output_port(0), outputs.get_input_port(0))
+    for k, port in enumerate(("q_correction", "q_substitute", "qd_substitute")):
+        b.ExportOutput(outputs.get_output_port(k), port)
+    return _named(b, name)
+
+
+def initialize_observer(observer: Diagram, context: Context, q0) -> None:
+    """Set the observer's state to theta_o = q0, v_o = 0 (a resting start).
+
+    ``context`` is the ROOT context of the diagram that contains ``observer``.
+    """
+    leaf = observer.GetSubsystemByName("observer_dynamics")
+    sub = leaf.GetMyMutableContextFromRoot(context)
+    x = np.zeros(2 * _N)
+    x[0::2] = np.asarray(q0, dtype=float)
+    # the ZOH-discretised observer keeps C = I, so its state is [theta_o, v_o] per joint
+    sub.SetDiscreteState(x)
+
+
+def initialize_differentiator(diff: Diagram, context: Context, q0) -> None:
+    """Set the backward difference's memory q[n-1] = q0 (``context``: the root context)."""
+    leaf = diff.GetSubsystemByName("backward_difference")
+    leaf.GetMyMutableContextFromRoot(context).SetDiscreteState(np.asarray(q0, dtype=float))
