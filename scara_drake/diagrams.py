@@ -39,7 +39,7 @@ from .plant import add_scara, scara_indices
 from .systems import hardware
 from .systems.decoupler import make_decoupler
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
-from .systems.pd import make_decentralized_pd, make_pd
+from .systems.pd import make_decentralized_pd, make_integrator_gate, make_pd
 from .systems.planner import make_planner
 from .systems.velocity import (
     initialize_differentiator,
@@ -50,8 +50,9 @@ from .systems.velocity import (
     make_observer,
 )
 
-__all__ = ["OUTER_LOOPS", "ClosedLoop", "ClosedLoopOptions", "build_closed_loop",
-           "resolve_motion"]
+__all__ = ["OUTER_LOOPS", "ClosedLoop", "ClosedLoopOptions", "OuterLoopPorts",
+           "build_closed_loop", "fused_outer_loop", "make_outer_loop", "resolve_motion",
+           "wire_outer_loop"]
 
 OUTER_LOOPS = ("pd", "pd_lowpass", "observer_corrector", "decentralized")
 
@@ -117,8 +118,9 @@ class ClosedLoopOptions:
 class ClosedLoop:
     """A built closed loop: the Drake ``diagram`` plus what simulation and analysis need.
 
-    ``signals`` maps signal names to the loggers recording them at the servo rate (rad,
-    rad/s, rad/s^2, N m; ``dac_counts`` in DAC counts, ``q_counts`` in encoder counts).
+    ``logger`` records every signal at the servo rate; ``signal_slices`` maps signal
+    names to their rows (rad, rad/s, rad/s^2, N m; ``dac_counts`` in DAC counts,
+    ``q_counts`` in encoder counts).
     """
 
     diagram: Diagram
@@ -129,7 +131,9 @@ class ClosedLoop:
     model_params: ScaraParameters
     gains: OuterLoopGains | DecentralizedGains
     options: ClosedLoopOptions
-    loggers: dict[str, VectorLogSink] = field(default_factory=dict)
+    logger: VectorLogSink | None = None
+    signal_slices: dict[str, slice] = field(default_factory=dict)
+    fused: bool = False
 
     @property
     def period(self) -> float:
@@ -166,10 +170,28 @@ class ClosedLoop:
         self.plant.SetPositions(plant_ctx, qfull)
         self.plant.SetVelocities(plant_ctx, np.zeros(self.plant.num_velocities()))
         q_meas = self.quantize(q0)
+        if self.fused:
+            self._initialize_fused(context, q_meas)
+            return
         if self.has_subsystem("differentiator"):
             initialize_differentiator(self.subsystem("differentiator"), context, q_meas)
         if self.has_subsystem("observer"):
             initialize_observer(self.subsystem("observer"), context, q_meas)
+
+    def _initialize_fused(self, context: Context, q_meas: np.ndarray) -> None:
+        # Initialise the block version, then read its (stacked) discrete state: the fused
+        # LinearSystem's state is the concatenation of the blocks' states in the same order.
+        blocks = make_outer_loop(self.outer_loop, self.gains, period=self.period)
+        ctx = blocks.CreateDefaultContext()
+        if blocks.HasSubsystemNamed("differentiator"):
+            initialize_differentiator(blocks.GetSubsystemByName("differentiator"), ctx, q_meas)
+        if blocks.HasSubsystemNamed("observer"):
+            initialize_observer(blocks.GetSubsystemByName("observer"), ctx, q_meas)
+        from .analysis.linearize import get_all_discrete
+
+        x0 = get_all_discrete(ctx)
+        sys = self.subsystem("outer_loop")
+        sys.GetMyMutableContextFromRoot(context).SetDiscreteState(x0)
 
     def quantize(self, q) -> np.ndarray:
         """What the encoders report for joint angles q (identity without quantisation)."""
@@ -194,15 +216,176 @@ def resolve_motion(motion: Any):
 
 
 def _log(builder: DiagramBuilder, loggers: dict, name: str, port: OutputPort, T: float):
-    logger = LogVectorOutput(port, builder, T)
-    logger.set_name(f"log_{name}")
-    loggers[name] = logger
+    """Collect a signal for the single logger built by :func:`_build_logger`."""
+    loggers[name] = port
+
+
+def _build_logger(builder: DiagramBuilder, signals: dict[str, OutputPort], T: float):
+    """One Multiplexer and one VectorLogSink for every logged signal (one publish per
+    sample instead of one per signal). Returns (logger, {name: slice})."""
+    from pydrake.systems.primitives import Multiplexer
+
+    names = list(signals)
+    sizes = [signals[n].size() for n in names]
+    mux = builder.AddNamedSystem("log_signals", Multiplexer(sizes))
+    slices, off = {}, 0
+    for k, (n, size) in enumerate(zip(names, sizes, strict=True)):
+        builder.Connect(signals[n], mux.get_input_port(k))
+        slices[n] = slice(off, off + size)
+        off += size
+    logger = LogVectorOutput(mux.get_output_port(0), builder, T)
+    logger.set_name("log")
+    return logger, slices
+
+
+@dataclass
+class OuterLoopPorts:
+    """Ports of an outer loop wired into a builder by :func:`wire_outer_loop`.
+
+    ``command``: u [rad/s^2] for the decoupled structures, tau [N m] for decentralized;
+    ``q_fb`` / ``qd_fb``: the position and velocity the PD (and a measured-state decoupler)
+    use; ``signals``: named intermediate signals (qd_raw, qd_lowpass, q_observed, ...).
+    """
+
+    command: OutputPort
+    q_fb: OutputPort
+    qd_fb: OutputPort
+    signals: dict[str, OutputPort]
+
+
+OUTER_LOOP_INPUTS = ("q", "q_ref", "qd_ref", "qdd_ref")
+
+
+def _check_gains(outer_loop: str, gains):
+    if gains is None:
+        gains = DECENTRALIZED_GAINS if outer_loop == "decentralized" else REPORT_GAINS[outer_loop]
+    if outer_loop == "decentralized":
+        if not isinstance(gains, DecentralizedGains):
+            raise ValueError("outer_loop='decentralized' needs DecentralizedGains")
+        return gains
+    if not isinstance(gains, OuterLoopGains):
+        raise ValueError(f"outer_loop={outer_loop!r} needs OuterLoopGains, got "
+                         f"{type(gains).__name__}")
+    if outer_loop == "pd_lowpass" and gains.lowpass_hz is None:
+        raise ValueError("outer_loop='pd_lowpass' needs gains.lowpass_hz")
+    if outer_loop == "observer_corrector" and (gains.observer_hz is None
+                                               or gains.corrector_hz is None):
+        raise ValueError("outer_loop='observer_corrector' needs gains.observer_hz and "
+                         "gains.corrector_hz")
+    return gains
+
+
+def wire_outer_loop(builder: DiagramBuilder, *, outer_loop: str, gains, period: float,
+                    q_meas: OutputPort, q_ref: OutputPort, qd_ref: OutputPort,
+                    qdd_ref: OutputPort, error_gated: OutputPort | None = None
+                    ) -> OuterLoopPorts:
+    """Add the named outer-loop blocks of a structure to ``builder`` and connect them.
+
+    Blocks: differentiator (eq. 5.1), lowpass (PD + lowpass), observer and corrector
+    (Fig. 4.1), pd (eqs. 3.3, 5.2). ``error_gated`` feeds the static integrator when the
+    gains have one.
+    """
+    T = period
+    signals: dict[str, OutputPort] = {}
+    diff = builder.AddSystem(make_differentiator(T))
+    builder.Connect(q_meas, diff.GetInputPort("q"))
+    qd_raw = diff.GetOutputPort("qd")
+    signals["qd_raw"] = qd_raw
+    q_fb, qd_fb = q_meas, qd_raw
+    if outer_loop == "decentralized":
+        pd = builder.AddSystem(make_decentralized_pd(gains, T))
+    else:
+        pd = builder.AddSystem(make_pd(gains, T))
+        if pd.HasInputPort("error_gated"):
+            if error_gated is None:
+                raise ValueError("the static integrator (ki > 0) needs the gated error")
+            builder.Connect(error_gated, pd.GetInputPort("error_gated"))
+    for port, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref)):
+        builder.Connect(src, pd.GetInputPort(port))
+    if outer_loop == "pd_lowpass" and gains.lowpass_on == "velocity":
+        lp = builder.AddSystem(make_lowpass(gains.lowpass_hz, gains.lowpass_damping, T))
+        builder.Connect(qd_raw, lp.get_input_port(0))
+        qd_fb = lp.get_output_port(0)
+        signals["qd_lowpass"] = qd_fb
+    if outer_loop == "observer_corrector":
+        obs = builder.AddSystem(make_observer(gains.observer_hz, gains.observer_damping, T))
+        cor = builder.AddSystem(make_corrector(gains.corrector_hz, gains.corrector_damping, T))
+        builder.Connect(q_meas, obs.GetInputPort("q"))
+        builder.Connect(pd.GetOutputPort("u"), obs.GetInputPort("u"))
+        builder.Connect(q_meas, cor.GetInputPort("q"))
+        builder.Connect(obs.GetOutputPort("q_observed"), cor.GetInputPort("q_observed"))
+        builder.Connect(obs.GetOutputPort("qd_observed"), cor.GetInputPort("qd_observed"))
+        q_fb, qd_fb = cor.GetOutputPort("q_substitute"), cor.GetOutputPort("qd_substitute")
+        signals.update(q_observed=obs.GetOutputPort("q_observed"),
+                       qd_observed=obs.GetOutputPort("qd_observed"),
+                       q_substitute=q_fb, qd_substitute=qd_fb)
+    builder.Connect(q_fb, pd.GetInputPort("q"))
+    builder.Connect(qd_fb, pd.GetInputPort("qd"))
+    command = pd.GetOutputPort("tau" if outer_loop == "decentralized" else "u")
+    return OuterLoopPorts(command=command, q_fb=q_fb, qd_fb=qd_fb, signals=signals)
+
+
+def make_outer_loop(outer_loop: str, gains=None, *, period: float = 1e-3,
+                    integrator: bool | None = None) -> Diagram:
+    """The outer loop of a structure alone, as a Diagram named ``outer_loop``.
+
+    Inputs ``q`` (measured [rad]), ``q_ref``, ``qd_ref``, ``qdd_ref`` and, with a static
+    integrator, ``error_gated``; outputs ``command`` (u [rad/s^2], or tau [N m] for
+    decentralized), ``q_fb``, ``qd_fb`` and every named signal. All-discrete and LTI, so
+    :func:`scara_drake.analysis.linearize.linearize_discrete` gives its exact state space.
+    """
+    if outer_loop not in OUTER_LOOPS:
+        raise ValueError(f"outer_loop must be one of {OUTER_LOOPS}, got {outer_loop!r}")
+    gains = _check_gains(outer_loop, gains)
+    has_integrator = outer_loop != "decentralized" and np.any(np.array(gains.ki) > 0)
+    if integrator is not None and bool(integrator) != bool(has_integrator):
+        raise ValueError(f"integrator={integrator} does not match gains.ki")
+    b = DiagramBuilder()
+    ins = {}
+    for name in OUTER_LOOP_INPUTS:
+        ins[name] = b.AddNamedSystem(f"input_{name}", MatrixGain(np.eye(3)))
+        b.ExportInput(ins[name].get_input_port(0), name)
+    gated = None
+    if has_integrator:
+        g = b.AddNamedSystem("input_error_gated", MatrixGain(np.eye(3)))
+        b.ExportInput(g.get_input_port(0), "error_gated")
+        gated = g.get_output_port(0)
+    ports = wire_outer_loop(b, outer_loop=outer_loop, gains=gains, period=period,
+                            q_meas=ins["q"].get_output_port(0),
+                            q_ref=ins["q_ref"].get_output_port(0),
+                            qd_ref=ins["qd_ref"].get_output_port(0),
+                            qdd_ref=ins["qdd_ref"].get_output_port(0), error_gated=gated)
+    b.ExportOutput(ports.command, "command")
+    b.ExportOutput(ports.q_fb, "q_fb")
+    b.ExportOutput(ports.qd_fb, "qd_fb")
+    for name, port in ports.signals.items():
+        if name not in ("q_substitute", "qd_substitute"):
+            b.ExportOutput(port, name)
+    diagram = b.Build()
+    diagram.set_name("outer_loop")
+    return diagram
+
+
+def fused_outer_loop(outer_loop: str, gains=None, *, period: float = 1e-3):
+    """The outer loop compiled into ONE discrete ``LinearSystem`` (same maths, fewer blocks).
+
+    Returns (LinearModel, input_names, output_names): inputs stacked in the order of
+    ``make_outer_loop``'s input ports, outputs likewise. Exact: the blocks are LTI.
+    """
+    from .analysis.linearize import linearize_discrete
+
+    diagram = make_outer_loop(outer_loop, gains, period=period)
+    ins = [diagram.get_input_port(i).get_name() for i in range(diagram.num_input_ports())]
+    outs = [diagram.get_output_port(i).get_name() for i in range(diagram.num_output_ports())]
+    model = linearize_discrete(diagram, input_ports=ins, output_ports=outs, period=period)
+    return model, ins, outs
 
 
 def build_closed_loop(*, outer_loop: str, motion: Any,
                       plant_params: ScaraParameters | None = None,
                       model_params: ScaraParameters | None = None,
                       gains: OuterLoopGains | DecentralizedGains | None = None,
+                      fused: bool = False,
                       **options: Any) -> ClosedLoop:
     """Build the closed loop of one of the report's structures.
 
@@ -213,6 +396,9 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     plant_params: the true robot (nominal when None); model_params: the decoupler's model
         (defaults to plant_params: a perfect model).
     gains: defaults to Tables I.1-I.3 for the structure (Table J.1 for decentralized).
+    fused: compile the (LTI) outer loop into one LinearSystem named ``outer_loop`` instead
+        of the separate differentiator/lowpass/observer/corrector/pd blocks: identical
+        signals, fewer systems to evaluate (faster simulation).
     options: fields of :class:`ClosedLoopOptions`.
 
     Subsystems are named planner, pd, decoupler, differentiator, lowpass, observer,
@@ -231,19 +417,7 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     for name, p in (("plant_params", plant_params), ("model_params", model_params)):
         if not isinstance(p, ScaraParameters):
             raise ValueError(f"{name} must be a ScaraParameters, got {type(p).__name__}")
-    if gains is None:
-        gains = DECENTRALIZED_GAINS if outer_loop == "decentralized" else REPORT_GAINS[outer_loop]
-    if outer_loop == "decentralized" and not isinstance(gains, DecentralizedGains):
-        raise ValueError("outer_loop='decentralized' needs DecentralizedGains")
-    if outer_loop != "decentralized":
-        if not isinstance(gains, OuterLoopGains):
-            raise ValueError(f"outer_loop={outer_loop!r} needs OuterLoopGains")
-        if outer_loop == "pd_lowpass" and gains.lowpass_hz is None:
-            raise ValueError("outer_loop='pd_lowpass' needs gains.lowpass_hz")
-        if outer_loop == "observer_corrector" and (gains.observer_hz is None
-                                                   or gains.corrector_hz is None):
-            raise ValueError("outer_loop='observer_corrector' needs gains.observer_hz and "
-                             "gains.corrector_hz")
+    gains = _check_gains(outer_loop, gains)
     T = opts.period
     q0 = np.asarray(motion.evaluate(0.0)[0], dtype=float)
     if np.any(np.abs(q0) > plant_params.q_limit):
@@ -251,21 +425,25 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
                          f" deg joint range: q_start = {q0.tolist()}")
 
     b = DiagramBuilder()
-    loggers: dict[str, VectorLogSink] = {}
+    loggers: dict[str, OutputPort] = {}
     plant, _ = add_scara(b, plant_params, vertical="clamped" if opts.vertical == "clamped"
                          else "free")
     ix = scara_indices(plant)
     nq, nv = plant.num_positions(), plant.num_velocities()
 
     # --- plant outputs: rigid joint angles and velocities of the three revolute joints
-    select = np.zeros((6, nq + nv))
-    for k in range(3):
-        select[k, ix.q_revolute[k]] = 1.0
-        select[3 + k, nq + ix.v_revolute[k]] = 1.0
-    sel = b.AddNamedSystem("joint_state", MatrixGain(select))
-    b.Connect(plant.get_state_output_port(), sel.get_input_port(0))
+    if opts.vertical == "clamped":
+        state = plant.get_state_output_port()
+    else:
+        select = np.zeros((6, nq + nv))
+        for k in range(3):
+            select[k, ix.q_revolute[k]] = 1.0
+            select[3 + k, nq + ix.v_revolute[k]] = 1.0
+        sel = b.AddNamedSystem("joint_state", MatrixGain(select))
+        b.Connect(plant.get_state_output_port(), sel.get_input_port(0))
+        state = sel.get_output_port(0)
     split = b.AddNamedSystem("joint_state_split", Demultiplexer([3, 3]))
-    b.Connect(sel.get_output_port(0), split.get_input_port(0))
+    b.Connect(state, split.get_input_port(0))
     q_true, qd_true = split.get_output_port(0), split.get_output_port(1)
 
     planner = b.AddSystem(make_planner(motion, sample_period=T))
@@ -307,45 +485,24 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     else:
         q_meas = q_link
 
-    # --- velocity sources
-    diff = b.AddSystem(make_differentiator(T))
-    b.Connect(q_meas, diff.GetInputPort("q"))
-    qd_raw = diff.GetOutputPort("qd")
-    q_fb, qd_fb = q_meas, qd_raw
-    if outer_loop == "pd_lowpass" and gains.lowpass_on == "velocity":
-        lp = b.AddSystem(make_lowpass(gains.lowpass_hz, gains.lowpass_damping, T))
-        b.Connect(qd_raw, lp.get_input_port(0))
-        qd_fb = lp.get_output_port(0)
-        if opts.log:
-            _log(b, loggers, "qd_lowpass", qd_fb, T)
-
-    # --- outer loop and decoupler
-    if outer_loop == "decentralized":
-        pd = b.AddSystem(make_decentralized_pd(gains, T))
+    # --- outer loop
+    gated = None
+    if outer_loop != "decentralized" and np.any(np.array(gains.ki) > 0):
+        gate = b.AddSystem(make_integrator_gate(motion, T))
+        b.Connect(q_ref, gate.GetInputPort("q_ref"))
+        b.Connect(q_meas, gate.GetInputPort("q"))
+        gated = gate.GetOutputPort("error_gated")
+    if fused:
+        ports = _wire_fused(b, outer_loop, gains, T, q_meas, q_ref, qd_ref, qdd_ref, gated)
     else:
-        pd = b.AddSystem(make_pd(gains, T, motion=motion))
-    for port, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref)):
-        b.Connect(src, pd.GetInputPort(port))
-    if outer_loop == "observer_corrector":
-        obs = b.AddSystem(make_observer(gains.observer_hz, gains.observer_damping, T))
-        cor = b.AddSystem(make_corrector(gains.corrector_hz, gains.corrector_damping, T))
-        b.Connect(q_meas, obs.GetInputPort("q"))
-        b.Connect(pd.GetOutputPort("u"), obs.GetInputPort("u"))
-        b.Connect(q_meas, cor.GetInputPort("q"))
-        b.Connect(obs.GetOutputPort("q_observed"), cor.GetInputPort("q_observed"))
-        b.Connect(obs.GetOutputPort("qd_observed"), cor.GetInputPort("qd_observed"))
-        q_fb, qd_fb = cor.GetOutputPort("q_substitute"), cor.GetOutputPort("qd_substitute")
-        if opts.log:
-            _log(b, loggers, "q_observed", obs.GetOutputPort("q_observed"), T)
-            _log(b, loggers, "qd_observed", obs.GetOutputPort("qd_observed"), T)
-            _log(b, loggers, "q_substitute", q_fb, T)
-            _log(b, loggers, "qd_substitute", qd_fb, T)
-    b.Connect(q_fb, pd.GetInputPort("q"))
-    b.Connect(qd_fb, pd.GetInputPort("qd"))
+        ports = wire_outer_loop(b, outer_loop=outer_loop, gains=gains, period=T,
+                                q_meas=q_meas, q_ref=q_ref, qd_ref=qd_ref, qdd_ref=qdd_ref,
+                                error_gated=gated)
 
+    # --- decoupler
     if outer_loop == "decentralized":
-        b.Connect(pd.GetOutputPort("tau"), dac.GetInputPort("tau_cmd"))
-        tau_cmd = pd.GetOutputPort("tau")
+        b.Connect(ports.command, dac.GetInputPort("tau_cmd"))
+        tau_cmd = ports.command
     else:
         dec = b.AddSystem(make_decoupler(model_params, backend=opts.decoupler_backend,
                                          inertia_only=opts.inertia_only))
@@ -353,26 +510,52 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
             b.Connect(q_ref, dec.GetInputPort("q"))
             b.Connect(qd_ref, dec.GetInputPort("qd"))
         else:
-            b.Connect(q_fb, dec.GetInputPort("q"))
-            b.Connect(qd_fb, dec.GetInputPort("qd"))
-        b.Connect(pd.GetOutputPort("u"), dec.GetInputPort("u"))
+            b.Connect(ports.q_fb, dec.GetInputPort("q"))
+            b.Connect(ports.qd_fb, dec.GetInputPort("qd"))
+        b.Connect(ports.command, dec.GetInputPort("u"))
         b.Connect(dec.GetOutputPort("tau"), dac.GetInputPort("tau_cmd"))
         tau_cmd = dec.GetOutputPort("tau")
         if opts.log:
-            _log(b, loggers, "u", pd.GetOutputPort("u"), T)
+            _log(b, loggers, "u", ports.command, T)
 
     if opts.log:
+        for name, port in ports.signals.items():
+            _log(b, loggers, name, port, T)
         for name, port in (("q_true", q_true), ("qd_true", qd_true), ("q", q_meas),
                            ("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref),
-                           ("qd_raw", qd_raw), ("tau_cmd", tau_cmd), ("tau", applied),
+                           ("tau_cmd", tau_cmd), ("tau", applied),
                            ("dac_counts", dac.GetOutputPort("counts"))):
             _log(b, loggers, name, port, T)
 
+    logger, slices = _build_logger(b, loggers, T) if opts.log else (None, {})
     diagram = b.Build()
     diagram.set_name(f"closed_loop_{outer_loop}")
     return ClosedLoop(diagram=diagram, outer_loop=outer_loop, motion=motion, plant=plant,
                       plant_params=plant_params, model_params=model_params, gains=gains,
-                      options=opts, loggers=loggers)
+                      options=opts, logger=logger, signal_slices=slices, fused=fused)
+
+
+def _wire_fused(b: DiagramBuilder, outer_loop: str, gains, T: float, q_meas, q_ref, qd_ref,
+                qdd_ref, gated) -> OuterLoopPorts:
+    from pydrake.systems.primitives import LinearSystem, Multiplexer
+
+    model, ins, outs = fused_outer_loop(outer_loop, gains, period=T)
+    src = {"q": q_meas, "q_ref": q_ref, "qd_ref": qd_ref, "qdd_ref": qdd_ref,
+           "error_gated": gated}
+    mux = b.AddNamedSystem("outer_loop_inputs", Multiplexer([3] * len(ins)))
+    for k, name in enumerate(ins):
+        b.Connect(src[name], mux.get_input_port(k))
+    sys = b.AddNamedSystem("outer_loop", LinearSystem(model.A, model.B, model.C, model.D, T))
+    b.Connect(mux.get_output_port(0), sys.get_input_port(0))
+    demux = b.AddNamedSystem("outer_loop_outputs", Demultiplexer([3] * len(outs)))
+    b.Connect(sys.get_output_port(0), demux.get_input_port(0))
+    port = {name: demux.get_output_port(k) for k, name in enumerate(outs)}
+    signals = {k: v for k, v in port.items() if k not in ("command", "q_fb", "qd_fb")}
+    if outer_loop == "observer_corrector":
+        signals["q_substitute"] = port["q_fb"]
+        signals["qd_substitute"] = port["qd_fb"]
+    return OuterLoopPorts(command=port["command"], q_fb=port["q_fb"], qd_fb=port["qd_fb"],
+                          signals=signals)
 
 
 def _add_vertical_controller(b: DiagramBuilder, plant: MultibodyPlant, ix, applied,

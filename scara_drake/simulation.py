@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
 from .diagrams import ClosedLoop
 from .parameters import REVOLUTE_JOINTS
@@ -148,14 +148,19 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
 
 
 def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
-             check_interval_s: float = 0.02, accuracy: float = 1e-6) -> SimulationResult:
+             check_interval_s: float = 0.1, integrator: str = "runge_kutta2",
+             accuracy: float = 1e-6) -> SimulationResult:
     """Simulate ``closed_loop`` from rest at its motion's start.
 
     duration: seconds to simulate (default: until the motion ends plus 1 s to settle).
+    integrator: the plant's integrator. "runge_kutta2" (default) takes one fixed step per
+        interval between servo events (<= 1 ms, the torque is constant over it); its max
+        tracking errors agree with an RK3 run at 1e-9 accuracy to about one encoder count.
+        "runge_kutta3" is error-controlled with ``accuracy``.
     Returns a :class:`SimulationResult`; safety stops end the run early with the status set.
     """
-    if not closed_loop.loggers:
-        raise ValueError("this closed loop was built with log=False; simulate() needs loggers")
+    if closed_loop.logger is None:
+        raise ValueError("this closed loop was built with log=False; simulate() needs its logger")
     motion = closed_loop.motion
     if duration is None:
         duration = float(getattr(motion, "t_end", motion.duration)) + 1.0
@@ -168,19 +173,25 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
 
     context = closed_loop.create_context()
     sim = Simulator(closed_loop.diagram, context)
-    integrator = sim.get_mutable_integrator()
-    integrator.set_target_accuracy(accuracy)
-    integrator.set_maximum_step_size(closed_loop.period)
+    if integrator == "runge_kutta2":
+        ResetIntegratorFromFlags(sim, "runge_kutta2", closed_loop.period)
+    elif integrator == "runge_kutta3":
+        integ = ResetIntegratorFromFlags(sim, "runge_kutta3", closed_loop.period)
+        integ.set_target_accuracy(accuracy)
+    else:
+        raise ValueError(f"integrator must be 'runge_kutta2' or 'runge_kutta3', got "
+                         f"{integrator!r}")
     sim.Initialize()
     status: SimulationStatus | None = None
     t_now = 0.0
     checked = 0
     wall0 = time.perf_counter()
 
+    log = closed_loop.logger.FindLog(context)
+
     def collect() -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        logs = {k: lg.FindLog(context) for k, lg in closed_loop.loggers.items()}
-        t = logs["q"].sample_times()
-        return t, {k: log.data().T for k, log in logs.items()}
+        data = log.data()
+        return log.sample_times(), {k: data[s].T for k, s in closed_loop.signal_slices.items()}
 
     while t_now < duration - 1e-12 and status is None:
         t_next = min(duration, t_now + check)

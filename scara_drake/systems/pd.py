@@ -3,9 +3,10 @@
 :func:`make_pd` -- PD by pole placement with acceleration feed-forward on the decoupled plant:
 u = qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd), qd from a velocity source (the raw backward
 difference of eq. 5.1 for plain PD, so Kd acts on the backward-difference derivative of eq.
-5.2), plus the static integrator of Table 6.1 (backward Euler, eq. 5.3) switched on per joint
-while that joint's commanded velocity is zero, and an optional second-order Tustin lowpass on
-u (the 120 Hz filters of ch. 6).
+5.2), plus the static integrator of Table 6.1 (backward Euler, eq. 5.3) fed by
+:func:`make_integrator_gate`, which passes the measured position error per joint only while
+that joint's commanded velocity is zero, and an optional second-order Tustin lowpass on u
+(the 120 Hz filters of ch. 6).
 
 :func:`make_decentralized_pd` -- App. J: a PD per joint in torque units, no decoupler.
 
@@ -17,14 +18,20 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, TrajectoryLinearSystem
+from pydrake.systems.primitives import (
+    Adder,
+    LinearSystem,
+    MatrixGain,
+    Multiplexer,
+    TrajectoryLinearSystem,
+)
 from pydrake.trajectories import PiecewisePolynomial
 
 from ..gains import DecentralizedGains, OuterLoopGains
 from .hardware import check_period
 from .velocity import make_lowpass
 
-__all__ = ["make_pd", "make_decentralized_pd", "integrator_enable"]
+__all__ = ["make_pd", "make_decentralized_pd", "make_integrator_gate", "integrator_enable"]
 
 _N = 3
 PD_INPUTS = ("q_ref", "qd_ref", "qdd_ref", "q", "qd")
@@ -45,27 +52,46 @@ def integrator_enable(motion, period: float, *, t_end: float | None = None):
     return t[keep], enable[keep]
 
 
-def _enable_trajectories(motion, period: float):
-    breaks, values = integrator_enable(motion, period)
+def make_integrator_gate(motion, period: float, *, name: str = "integrator_gate"):
+    """Gated position error g = enable(t) * (q_ref - q) for the static integrator (Table 6.1).
+
+    ``enable`` is 1 per joint while that joint's commanded velocity is zero (a
+    zero-state ``TrajectoryLinearSystem``, C++). Ports: inputs ``q_ref``, ``q`` [rad];
+    output ``error_gated`` [rad].
+    """
+    T = check_period(period)
+    breaks, values = integrator_enable(motion, T)
     if breaks.size == 1:
-        breaks = np.r_[breaks, breaks[0] + period]
+        breaks = np.r_[breaks, breaks[0] + T]
         values = np.vstack([values, values])
-    T = period
-    B = [T * np.diag(v) for v in values]
-    # ZeroOrderHold needs one more break than samples.
-    brk = np.r_[breaks, breaks[-1] + period]
-    mats = B + [B[-1]]
-    return PiecewisePolynomial.ZeroOrderHold(brk.tolist(), mats)
+    brk = np.r_[breaks, breaks[-1] + T].tolist()
+    mats = [np.hstack([np.diag(v), -np.diag(v)]) for v in values]
+    D = PiecewisePolynomial.ZeroOrderHold(brk, mats + [mats[-1]])
+    zero = PiecewisePolynomial(np.zeros((0, 0)))
+    gate = TrajectoryLinearSystem(zero, PiecewisePolynomial(np.zeros((0, 2 * _N))),
+                                  PiecewisePolynomial(np.zeros((_N, 0))), D, T)
+    b = DiagramBuilder()
+    b.AddNamedSystem("gate", gate)
+    mux = b.AddNamedSystem("inputs", Multiplexer([_N, _N]))
+    b.Connect(mux.get_output_port(0), gate.get_input_port(0))
+    b.ExportInput(mux.get_input_port(0), "q_ref")
+    b.ExportInput(mux.get_input_port(1), "q")
+    b.ExportOutput(gate.get_output_port(0), "error_gated")
+    diagram = b.Build()
+    diagram.set_name(name)
+    return diagram
 
 
-def make_pd(gains: OuterLoopGains, period: float, *, motion=None,
-            name: str = "pd") -> Diagram:
+def make_pd(gains: OuterLoopGains, period: float, *, name: str = "pd") -> Diagram:
     """Discrete PD with acceleration feed-forward (eqs. 3.3, 4.4, 5.2).
 
     Ports (size 3 each): inputs ``q_ref`` [rad], ``qd_ref`` [rad/s], ``qdd_ref`` [rad/s^2],
-    ``q`` (position feedback [rad]), ``qd`` (velocity feedback [rad/s]); output ``u``
-    [rad/s^2], the decoupler's input. The static integrator (``gains.ki`` non-zero) needs
-    ``motion`` to know when the commanded velocity is zero.
+    ``q`` (position feedback [rad]), ``qd`` (velocity feedback [rad/s]) and, when
+    ``gains.ki`` is non-zero, ``error_gated`` (from :func:`make_integrator_gate`); output
+    ``u`` [rad/s^2], the decoupler's input.
+
+    The static integrator is backward Euler (eq. 5.3), x[n] = x[n-1] + T g[n], adding
+    ki x[n] to u. An output lowpass (``gains.lowpass_on == "output"``) filters u.
     """
     T = check_period(period)
     kp, kd = gains.kp, gains.kd
@@ -79,22 +105,13 @@ def make_pd(gains: OuterLoopGains, period: float, *, motion=None,
     b.Connect(mux.get_output_port(0), law.get_input_port(0))
     out = law.get_output_port(0)
     if np.any(np.array(gains.ki) > 0):
-        if motion is None:
-            raise ValueError("the static integrator (ki > 0) needs the motion, to switch it on "
-                             "when the commanded velocity is zero")
-        error = b.AddNamedSystem("position_error", MatrixGain(np.hstack(
-            [eye, 0 * eye, 0 * eye, -eye, 0 * eye])))
-        b.Connect(mux.get_output_port(0), error.get_input_port(0))
-        pp_B = _enable_trajectories(motion, T)
-        # backward Euler (eq. 5.3): x[n] = x[n-1] + T e[n] when enabled; output x[n]
-        integ = b.AddNamedSystem("static_integrator", TrajectoryLinearSystem(
-            PiecewisePolynomial(eye), pp_B, PiecewisePolynomial(eye), pp_B, T))
-        b.Connect(error.get_output_port(0), integ.get_input_port(0))
-        ki = b.AddNamedSystem("integral_gain", MatrixGain(np.diag(gains.ki)))
-        b.Connect(integ.get_output_port(0), ki.get_input_port(0))
+        ki = np.diag(gains.ki)
+        # x[n] = x[n-1] + T g[n]; y = ki x[n] = ki (x[n-1] + T g[n])
+        integ = b.AddNamedSystem("static_integrator", LinearSystem(eye, T * eye, ki, T * ki, T))
+        b.ExportInput(integ.get_input_port(0), "error_gated")
         total = b.AddNamedSystem("pd_plus_integral", Adder(2, _N))
         b.Connect(out, total.get_input_port(0))
-        b.Connect(ki.get_output_port(0), total.get_input_port(1))
+        b.Connect(integ.get_output_port(0), total.get_input_port(1))
         out = total.get_output_port(0)
     if gains.lowpass_hz is not None and gains.lowpass_on == "output":
         lp = b.AddSystem(make_lowpass(gains.lowpass_hz, gains.lowpass_damping, T,
