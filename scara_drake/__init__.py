@@ -5,19 +5,26 @@ Design for a SCARA Robot" (F.P.M. Dullens, TU/e DCT 2008.024). Units are SI thro
 encoder and DAC counts appear only at the hardware-boundary blocks.
 """
 
+from .diagrams import ClosedLoop, build_closed_loop
 from .kinematics import UnreachableError
 from .parameters import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters, default_sdf_path
 from .plant import add_scara, make_plant, scara_indices
+from .simulation import SimulationResult, SimulationStatus, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "ClosedLoop",
     "INERTIAL_FIELDS",
     "REVOLUTE_JOINTS",
     "ScaraParameters",
+    "SimulationResult",
+    "SimulationStatus",
     "UnreachableError",
     "add_scara",
+    "build_closed_loop",
     "default_sdf_path",
     "make_plant",
     "scara_indices",
+    "simulate",
 ]

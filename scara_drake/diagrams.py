@@ -148,9 +148,18 @@ class ClosedLoop:
     def initial_q(self) -> np.ndarray:
         return np.asarray(self.motion.evaluate(0.0)[0], dtype=float)
 
-    def create_context(self) -> Context:
-        """A context with every state set consistently for a start at rest (see initialize)."""
+    def create_context(self, *, disturbance_torque=None) -> Context:
+        """A context with every state set consistently for a start at rest (see initialize).
+
+        ``disturbance_torque`` [N m] (3,) is fixed on the ``tau_disturbance`` input
+        (zero by default).
+        """
         context = self.diagram.CreateDefaultContext()
+        d = np.zeros(3) if disturbance_torque is None else np.asarray(disturbance_torque,
+                                                                       dtype=float)
+        if d.shape != (3,) or not np.all(np.isfinite(d)):
+            raise ValueError(f"disturbance_torque must be 3 finite values [N m], got {d!r}")
+        self.diagram.GetInputPort("tau_disturbance").FixValue(context, d)
         self.initialize(context)
         return context
 
@@ -302,11 +311,15 @@ def wire_outer_loop(builder: DiagramBuilder, *, outer_loop: str, gains, period: 
             builder.Connect(error_gated, pd.GetInputPort("error_gated"))
     for port, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref)):
         builder.Connect(src, pd.GetInputPort(port))
-    if outer_loop == "pd_lowpass" and gains.lowpass_on == "velocity":
+    if gains is not None and getattr(gains, "lowpass_hz", None) is not None \
+            and outer_loop == "pd_lowpass":
+        # the lowpass applied to the raw velocity: the feedback velocity of the "velocity"
+        # variant, and the "lowpass" signal of Fig. 4.2 in either variant
         lp = builder.AddSystem(make_lowpass(gains.lowpass_hz, gains.lowpass_damping, T))
         builder.Connect(qd_raw, lp.get_input_port(0))
-        qd_fb = lp.get_output_port(0)
-        signals["qd_lowpass"] = qd_fb
+        signals["qd_lowpass"] = lp.get_output_port(0)
+        if gains.lowpass_on == "velocity":
+            qd_fb = lp.get_output_port(0)
     if outer_loop == "observer_corrector":
         obs = builder.AddSystem(make_observer(gains.observer_hz, gains.observer_damping, T))
         cor = builder.AddSystem(make_corrector(gains.corrector_hz, gains.corrector_damping, T))
@@ -459,10 +472,15 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
         delay = b.AddSystem(hardware.make_delay(opts.delay_s, T, 3))
         b.Connect(applied, delay.get_input_port())
         applied = delay.get_output_port()
+    # external disturbance torque tau_v of eq. 3.5 (friction, pushes): an exported input
+    dist = b.AddNamedSystem("disturbance", Adder(2, 3))
+    b.Connect(applied, dist.get_input_port(0))
+    b.ExportInput(dist.get_input_port(1), "tau_disturbance")
+    actuation = dist.get_output_port(0)
     if opts.vertical == "clamped":
-        b.Connect(applied, plant.get_actuation_input_port())
+        b.Connect(actuation, plant.get_actuation_input_port())
     else:
-        _add_vertical_controller(b, plant, ix, applied, model_params, opts)
+        _add_vertical_controller(b, plant, ix, actuation, model_params, opts)
 
     # --- measurement path: rigid + flexible -> encoders
     q_link = q_true

@@ -51,8 +51,10 @@ class OuterLoopGains:
     ``wd_hz``, ``zeta``: PD by pole placement (eq. 4.4); ``ki``: static integrator [1/s^3]
     (Table 6.1), active when the joint's commanded velocity is zero; ``lowpass_hz`` /
     ``lowpass_damping``: the second-order lowpass of PD + lowpass; ``lowpass_on``:
-    "velocity" (filter the raw velocity) or "output" (filter u, as the 120 Hz filters of
-    ch. 6); ``observer_hz`` / ``observer_damping``: eq. 4.8; ``corrector_hz`` /
+    "feedback" (default: filter the PD's feedback part, feed-forward unfiltered; also the
+    120 Hz filters of ch. 6) or "velocity" (filter the raw velocity the PD's D acts on; its
+    lag makes even a perfect model track poorly, see README); ``observer_hz`` /
+    ``observer_damping``: eq. 4.8; ``corrector_hz`` /
     ``corrector_damping``: eq. 4.12 (xi_c = 1/sqrt 2).
     """
 
@@ -61,7 +63,7 @@ class OuterLoopGains:
     ki: Sequence[float] = (0.0, 0.0, 0.0)
     lowpass_hz: Sequence[float] | None = None
     lowpass_damping: Sequence[float] = (0.7, 0.7, 0.7)
-    lowpass_on: str = "velocity"
+    lowpass_on: str = "feedback"
     observer_hz: Sequence[float] | None = None
     observer_damping: Sequence[float] = (1.0, 1.0, 1.0)
     corrector_hz: Sequence[float] | None = None
@@ -78,8 +80,9 @@ class OuterLoopGains:
                 object.__setattr__(self, name, _triple(name, getattr(self, name)))
         for name in ("lowpass_damping", "observer_damping", "corrector_damping"):
             object.__setattr__(self, name, _triple(name, getattr(self, name)))
-        if self.lowpass_on not in ("velocity", "output"):
-            raise ValueError(f"lowpass_on must be 'velocity' or 'output', got {self.lowpass_on!r}")
+        if self.lowpass_on not in ("feedback", "velocity"):
+            raise ValueError(
+                f"lowpass_on must be 'feedback' or 'velocity', got {self.lowpass_on!r}")
         for name in ("kp_override", "kd_override"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, _triple(name, getattr(self, name),
@@ -162,7 +165,7 @@ TABLE_I_CROSSOVER_HZ: dict[str, tuple[float, float, float]] = {
 FINAL_GAINS = OuterLoopGains.from_counts_pd(
     gain=(0.0125, 0.01, 0.0125), zero_hz=(20.0, 15.0, 30.0),
     ki_counts=(0.000029, 0.000025, 0.0001),
-    lowpass_hz=(120.0, 120.0, 120.0), lowpass_on="output",
+    lowpass_hz=(120.0, 120.0, 120.0), lowpass_on="feedback",
 )
 
 #: App. J, Table J.1 (decentralised PD, gains converted with the final Ktau2dac).

@@ -149,7 +149,7 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
 
 def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
              check_interval_s: float = 0.1, integrator: str = "runge_kutta2",
-             accuracy: float = 1e-6) -> SimulationResult:
+             accuracy: float = 1e-6, disturbance_torque=None) -> SimulationResult:
     """Simulate ``closed_loop`` from rest at its motion's start.
 
     duration: seconds to simulate (default: until the motion ends plus 1 s to settle).
@@ -157,6 +157,7 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
         interval between servo events (<= 1 ms, the torque is constant over it); its max
         tracking errors agree with an RK3 run at 1e-9 accuracy to about one encoder count.
         "runge_kutta3" is error-controlled with ``accuracy``.
+    disturbance_torque: a constant external torque [N m] on the joints (tau_v, eq. 3.5).
     Returns a :class:`SimulationResult`; safety stops end the run early with the status set.
     """
     if closed_loop.logger is None:
@@ -171,7 +172,7 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
     if not math.isfinite(check) or check <= 0:
         raise ValueError(f"check_interval_s must be positive, got {check_interval_s!r}")
 
-    context = closed_loop.create_context()
+    context = closed_loop.create_context(disturbance_torque=disturbance_torque)
     sim = Simulator(closed_loop.diagram, context)
     if integrator == "runge_kutta2":
         ResetIntegratorFromFlags(sim, "runge_kutta2", closed_loop.period)

@@ -232,7 +232,32 @@ class _Profile:
         return s, sd, sdd
 
 
-def _make_profile(v: float, a: float, j: float | None) -> _Profile:
+def _on_grid(specs: list[tuple[float, float, float]], grid: float
+             ) -> list[tuple[float, float, float]]:
+    """Stretch segment durations up to whole multiples of ``grid`` and rescale the profile.
+
+    The shape (signs of acceleration and jerk per segment) is kept; every duration is
+    rounded up, then the acceleration/jerk amplitude is scaled so the unit distance is still
+    covered exactly. Durations only grow, so the peak velocity, acceleration and jerk can
+    only fall: the limits still hold.
+    """
+    durs = [math.ceil(d / grid - 1e-9) * grid if d > _MIN_SEGMENT else 0.0
+            for d, _, _ in specs]
+    # distance covered with the amplitude normalised to 1 (linear in the amplitude)
+    s_cur, v_cur = 0.0, 0.0
+    unit = [(acc, jk) for _, acc, jk in specs]
+    scale = max(max(abs(a), abs(j)) for a, j in unit)
+    for dur, (acc, jk) in zip(durs, unit, strict=True):
+        acc, jk = acc / scale, jk / scale
+        s_cur += dur * (v_cur + dur * (acc / 2.0 + dur * jk / 6.0))
+        v_cur += dur * (acc + dur * jk / 2.0)
+    k = 1.0 / s_cur
+    return [(d, acc / scale * k, jk / scale * k) for d, (acc, jk) in zip(durs, unit,
+                                                                          strict=True)]
+
+
+def _make_profile(v: float, a: float, j: float | None, grid: float | None = None
+                  ) -> _Profile:
     """Time-optimal rest-to-rest profile over unit distance (closed form).
 
     Without ``j`` (trapezoid, bang-coast-bang acceleration): accelerate at ``a`` to
@@ -284,8 +309,11 @@ def _make_profile(v: float, a: float, j: float | None) -> _Profile:
             (tj, -a_peak, j),
         ]
 
+    if grid is not None:
+        specs = _on_grid(specs, grid)
     breaks, s0, v0, a0, jerk = [0.0], [], [], [], []
     s_cur, v_cur = 0.0, 0.0
+    vp_grid, ap_grid = 0.0, 0.0
     for dur, acc, jk in specs:
         if dur <= _MIN_SEGMENT:
             continue
@@ -295,8 +323,12 @@ def _make_profile(v: float, a: float, j: float | None) -> _Profile:
         jerk.append(jk)
         s_cur += dur * (v_cur + dur * (acc / 2.0 + dur * jk / 6.0))
         v_cur += dur * (acc + dur * jk / 2.0)
+        vp_grid = max(vp_grid, abs(v_cur))
+        ap_grid = max(ap_grid, abs(acc), abs(acc + dur * jk))
         breaks.append(breaks[-1] + dur)
     arrs = [np.array(x, dtype=float) for x in (breaks, s0, v0, a0, jerk)]
+    if grid is not None:
+        vp, a_peak = vp_grid, ap_grid
     return _Profile(*arrs, peak_velocity=float(vp), peak_acceleration=float(a_peak))
 
 
@@ -364,6 +396,11 @@ class PointToPoint:
         Per-joint jerk limit [rad/s^3], > 0; ``None`` gives the trapezoid.
     t_start : float
         Start time [s]. The move holds ``q_start`` before and ``q_end`` after.
+    time_grid : float, optional
+        Put every segment boundary on a multiple of this period [s] (the servo period, as a
+        DSP planner generating the profile sample by sample does): durations are rounded
+        up and the profile rescaled, so the limits still hold. With it, the sampled
+        acceleration feed-forward is exact between samples.
 
     Raises
     ------
@@ -379,6 +416,7 @@ class PointToPoint:
     _: KW_ONLY
     j_max: float | np.ndarray | None = None
     t_start: float = 0.0
+    time_grid: float | None = None
     _profile: _Profile = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -389,6 +427,9 @@ class PointToPoint:
         a = _limit(owner, "a_max", self.a_max)
         j = None if self.j_max is None else _limit(owner, "j_max", self.j_max)
         t0 = _finite_scalar(owner, "t_start", self.t_start)
+        grid = None if self.time_grid is None else _positive_scalar(owner, "time_grid",
+                                                                     self.time_grid)
+        object.__setattr__(self, "time_grid", grid)
         for name, value in (("q_start", q0), ("q_end", q1), ("v_max", v), ("a_max", a)):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "j_max", j)
@@ -402,7 +443,7 @@ class PointToPoint:
             js = None if j is None else float(np.min(j[moving] / dq[moving]))
         else:
             vs, as_, js = math.inf, math.inf, None
-        object.__setattr__(self, "_profile", _make_profile(vs, as_, js))
+        object.__setattr__(self, "_profile", _make_profile(vs, as_, js, grid))
 
     # ---- basic properties -----------------------------------------------------------
     @property
@@ -1126,11 +1167,14 @@ def motion(
     a_max: float | np.ndarray = 10.0,
     j_max: float | np.ndarray | None = None,
     t_start: float = 0.0,
+    time_grid: float | None = SERVO_PERIOD,
 ) -> PointToPoint:
     """Motion ``number`` (1-8) of the report's Fig. 6.6 / Table 6.4.
 
     Defaults 10 rad/s and 10 rad/s^2 as in section 6.3; see :data:`MOTION_TABLE` and the
-    module docstring for the assumed start and end configurations.
+    module docstring for the assumed start and end configurations. ``time_grid`` puts the
+    profile's switch times on the 1 ms servo grid (the DSP planner's), ``None`` gives the
+    exact time-optimal profile.
 
     Raises
     ------
@@ -1144,22 +1188,26 @@ def motion(
     ):
         raise ValueError(f"motion: number must be an integer 1-8, got {number!r}")
     q0, q1, _ = MOTION_TABLE[int(number)]
-    return PointToPoint(q0, q1, v_max, a_max, j_max=j_max, t_start=t_start)
+    return PointToPoint(q0, q1, v_max, a_max, j_max=j_max, t_start=t_start,
+                        time_grid=time_grid)
 
 
 #: Motions 1-8 at the report's 10 rad/s and 10 rad/s^2 (section 6.3).
 MOTIONS: dict[int, PointToPoint] = {n: motion(n) for n in MOTION_TABLE}
 
 
-def table_4_1_motion(*, t_start: float = 0.0) -> PointToPoint:
+def table_4_1_motion(*, t_start: float = 0.0,
+                     time_grid: float | None = SERVO_PERIOD) -> PointToPoint:
     """Simulation motion of section 4.3 / Table 4.1.
 
     The shoulder moves pi rad (0 -> pi) with elbow and wrist extended (pi), at 10 rad/s and
-    10 rad/s^2.
+    10 rad/s^2 (switch times on the servo grid unless ``time_grid=None``).
     """
-    return PointToPoint((0.0, _PI, _PI), _EXTENDED, 10.0, 10.0, t_start=t_start)
+    return PointToPoint((0.0, _PI, _PI), _EXTENDED, 10.0, 10.0, t_start=t_start,
+                        time_grid=time_grid)
 
 
-def table_j2_motion(*, t_start: float = 0.0) -> PointToPoint:
+def table_j2_motion(*, t_start: float = 0.0,
+                    time_grid: float | None = SERVO_PERIOD) -> PointToPoint:
     """Folded -> extended at 2 rad/s and 2 rad/s^2 (App. J, Table J.2)."""
-    return PointToPoint(_FOLDED, _EXTENDED, 2.0, 2.0, t_start=t_start)
+    return PointToPoint(_FOLDED, _EXTENDED, 2.0, 2.0, t_start=t_start, time_grid=time_grid)

@@ -73,10 +73,12 @@ def test_int_selects_report_motion(number):
     np.testing.assert_allclose(
         np.concatenate([q_ref, qd_ref, qdd_ref]), np.concatenate([q, qd, qdd]), atol=1e-12
     )
-    # triangular profile: peak velocity sqrt(10 pi) on each moving joint at T/2
+    # triangular profile on the 1 ms grid: peak velocity pi / t_a on each moving joint at
+    # T/2, t_a = ceil(sqrt(pi/10) / 1 ms) ms (sqrt(10 pi) without the grid)
     qd_mid = _ports(d, ctx, m.duration / 2)[1]
     moving = m.q_end != m.q_start
-    np.testing.assert_allclose(np.abs(qd_mid[moving]), math.sqrt(10 * PI), rtol=1e-12)
+    t_a = math.ceil(math.sqrt(PI / 10) / 1e-3) * 1e-3
+    np.testing.assert_allclose(np.abs(qd_mid[moving]), PI / t_a, rtol=1e-12)
     np.testing.assert_array_equal(qd_mid[~moving], 0.0)
 
 

@@ -362,8 +362,12 @@ def test_report_motions(number):
     q0, q1 = EXPECTED_MOTIONS[number]
     np.testing.assert_array_equal(m.q_start, q0)
     np.testing.assert_array_equal(m.q_end, q1)
-    # every motion moves pi rad per moving joint at 10 rad/s, 10 rad/s^2: triangular
-    assert m.duration == pytest.approx(2 * math.sqrt(PI / 10), rel=1e-14)
+    # every motion moves pi rad per moving joint at 10 rad/s, 10 rad/s^2: triangular,
+    # with its switch times on the 1 ms servo grid (accelerate for ceil(sqrt(pi/10)) ms)
+    ta = math.ceil(math.sqrt(PI / 10) / 1e-3) * 1e-3
+    assert m.duration == pytest.approx(2 * ta, rel=1e-12)
+    exact = motion(number, time_grid=None)
+    assert exact.duration == pytest.approx(2 * math.sqrt(PI / 10), rel=1e-14)
     assert MOTIONS[number].duration == m.duration
     np.testing.assert_array_equal(MOTIONS[number].q_end, q1)
     np.testing.assert_allclose(m.commanded_velocity_zero_time(), [m.duration])
@@ -376,11 +380,11 @@ def test_motion_number_validation(bad):
 
 
 def test_table_motions():
-    m = table_4_1_motion()
+    m = table_4_1_motion(time_grid=None)
     np.testing.assert_array_equal(m.q_start, [0, PI, PI])
     np.testing.assert_array_equal(m.q_end, [PI, PI, PI])
     assert m.duration == pytest.approx(2 * math.sqrt(PI / 10), rel=1e-14)
-    j2 = table_j2_motion()
+    j2 = table_j2_motion(time_grid=None)
     np.testing.assert_array_equal(j2.q_start, [0, 0, 0])
     np.testing.assert_array_equal(j2.q_end, [PI, PI, PI])
     # 2 rad/s and 2 rad/s^2 over pi: v^2/a = 2 < pi, trapezoid T = pi/2 + 1
@@ -509,3 +513,25 @@ def test_cartesian_joint_range(kin):
     m = CartesianMove.from_joints(q0, end_back, 1.0, 4.0)
     np.testing.assert_allclose(m.q_start, q0, atol=1e-12)
     assert m.q_end[0] < q0[0]
+
+
+@pytest.mark.parametrize("kwargs", [
+    dict(v_max=10.0, a_max=10.0),              # triangle
+    dict(v_max=2.0, a_max=10.0),               # trapezoid
+    dict(v_max=3.0, a_max=10.0, j_max=200.0),  # S-curve
+])
+def test_time_grid_puts_switches_on_the_servo_grid(kwargs):
+    T = 1e-3
+    exact = PointToPoint([0.1, -0.4, 0.0], [2.0, 1.0, -1.0], **kwargs)
+    m = PointToPoint([0.1, -0.4, 0.0], [2.0, 1.0, -1.0], **kwargs, time_grid=T)
+    k = m.switch_times() / T
+    np.testing.assert_allclose(k, np.round(k), atol=1e-9)
+    assert exact.duration - 1e-12 <= m.duration < exact.duration + 7 * T
+    t = np.linspace(0, m.duration, 20001)
+    q, qd, qdd = m.evaluate(t)
+    np.testing.assert_allclose(q[-1], m.q_end, atol=1e-12)
+    dq = np.abs(m.delta)
+    assert np.all(np.abs(qd) <= kwargs["v_max"] * (1 + 1e-9))
+    assert np.all(np.abs(qdd) <= kwargs["a_max"] * (1 + 1e-9))
+    np.testing.assert_allclose(m.peak_velocity, np.max(np.abs(qd), axis=0), rtol=1e-3)
+    assert np.all(dq > 0)

@@ -77,8 +77,10 @@ __all__ = [
     "decoupled_linear_model",
     "decoupling_loss_error",
     "decoupling_margins_db",
+    "linearization_count",
     "margin_map",
     "worst_case_decoupling",
+    "worst_case_sweep",
 ]
 
 PI = math.pi
@@ -103,13 +105,15 @@ REPORT_TABLE_G1: dict[tuple[float, str], tuple[float, float, float]] = {
     (0.07, "[pi/4 pi/4 pi/4]"): (-37.0, -62.0, -87.0),
 }
 
-#: Table G.2 (extended, 7 %, worst case): input joint -> (Gi1, Gi2, Gi3) [dB].
+#: Table G.2 (extended, 7 %, worst case): input index (0-based: 1 elbow, 2 wrist) ->
+#: (Gi1, Gi2, Gi3) [dB] velocity amplitudes at 10 Hz.
 REPORT_TABLE_G2: dict[int, tuple[float, float, float]] = {
     1: (-88.0, -36.0, -51.0),
     2: (-118.0, -71.0, -37.0),
 }
 
-#: Table G.3 (payload 0.5 kg, 5 % error, extended, worst case): input -> (Gi1, Gi2, Gi3).
+#: Table G.3 (payload 0.5 kg unknown to the decoupler, 5 % error, extended, worst case):
+#: input index (0-based) -> (Gi1, Gi2, Gi3) [dB].
 REPORT_TABLE_G3: dict[int, tuple[float, float, float]] = {
     0: (-37.0, -56.0, -37.0),
     1: (-77.0, -37.0, -39.0),
@@ -242,7 +246,10 @@ def _add_decoupled_scara(builder: Any, plant_params: ScaraParameters,
     idx = scara_indices(plant)
     if idx.q_revolute != (0, 1, 2) or idx.v_revolute != (0, 1, 2) or idx.u_revolute != (0, 1, 2):
         raise RuntimeError(f"unexpected joint ordering in the plant: {idx}")
-    dec = builder.AddSystem(make_decoupler(model_params, backend="bps"))
+    # Build() of the Python decoupler inspects it symbolically; numpy then reports spurious
+    # "invalid value" floating-point flags from the Expression arithmetic.
+    with np.errstate(invalid="ignore"):
+        dec = builder.AddSystem(make_decoupler(model_params, backend="bps"))
     demux = builder.AddNamedSystem("state_demux", Demultiplexer([3, 3]))
     builder.Connect(plant.get_state_output_port(), demux.get_input_port(0))
     builder.Connect(demux.get_output_port(0), dec.GetInputPort("q"))
@@ -268,7 +275,8 @@ class _DecoupledLinearizer:
         builder.ExportInput(dec.GetInputPort("u"), "u")
         builder.ExportOutput(demux.get_output_port(0), "q")
         builder.ExportOutput(dec.GetOutputPort("tau"), "tau")
-        diagram = builder.Build()
+        with np.errstate(invalid="ignore"):
+            diagram = builder.Build()
         diagram.set_name("decoupled_scara")
         self.diagram = diagram
         self._plant_name = plant.get_name()
@@ -277,8 +285,9 @@ class _DecoupledLinearizer:
         self.context = diagram.CreateDefaultContext()
         self.plant = plant
         self._ct = dec.GetSubsystemByName("computed_torque")
-        # AutoDiff route: convert ONCE
-        self.diagram_ad = diagram.ToAutoDiffXd()
+        # AutoDiff route: convert ONCE (the conversion re-inspects the Python decoupler)
+        with np.errstate(invalid="ignore"):
+            self.diagram_ad = diagram.ToAutoDiffXd()
         self.context_ad = self.diagram_ad.CreateDefaultContext()
         self.plant_ad = self.diagram_ad.GetSubsystemByName(self._plant_name)
         dec_ad = self.diagram_ad.GetSubsystemByName(self._dec_name)
@@ -354,9 +363,11 @@ class _DecoupledLinearizer:
         self.diagram.get_input_port(0).FixValue(ctx, np.zeros(3))
         out = []
         for port in ("q", "tau"):
-            sys = FirstOrderTaylorApproximation(
-                self.diagram, ctx, input_port_index=self.diagram.get_input_port(0).get_index(),
-                output_port_index=self.diagram.GetOutputPort(port).get_index())
+            with np.errstate(invalid="ignore"):  # the approximation converts the diagram
+                sys = FirstOrderTaylorApproximation(
+                    self.diagram, ctx,
+                    input_port_index=self.diagram.get_input_port(0).get_index(),
+                    output_port_index=self.diagram.GetOutputPort(port).get_index())
             if port == "q":
                 out += [sys.A(), sys.B()]
             out += [sys.C(), sys.D()]
@@ -673,6 +684,8 @@ class WorstCaseResult:
         Result of the interior search (None when ``check_interior=False``): the smallest
         margin found inside ``[-1, 1]^9`` by L-BFGS-B, its point, and whether it is below the
         worst corner's by more than 1e-6 dB.
+    interior_evaluations
+        Number of local searches run (pairs x starts).
     """
 
     error: float
@@ -761,66 +774,123 @@ def worst_case_decoupling(
         Negative or non-finite ``error``, ``q`` not 3 finite numbers, bad ``freq_hz``,
         ``input_joint``, ``flexible``, ``n_random_starts`` or ``interior_maxiter``.
     """
+    return worst_case_sweep(
+        error, [_as_q(q)], freq_hz=freq_hz, params=params, model_params=model_params,
+        input_joint=input_joint, flexible=flexible, executor=executor,
+        check_interior=check_interior, progress=progress, n_random_starts=n_random_starts,
+        seed=seed, interior_maxiter=interior_maxiter)[0]
+
+
+def _as_configs(qs: Any) -> np.ndarray:
+    try:
+        arr = np.asarray(qs, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"configurations must be an (n, 3) array of angles, got {qs!r}") \
+            from None
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"configurations must have shape (n, 3), got {arr.shape}")
+    if arr.shape[0] == 0:
+        raise ValueError("configurations is empty")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("configurations must be finite")
+    return arr
+
+
+def worst_case_sweep(
+    error: float,
+    configurations: Sequence[Sequence[float]],
+    *,
+    freq_hz: float | Sequence[float] = 10.0,
+    params: ScaraParameters | None = None,
+    model_params: ScaraParameters | None = None,
+    input_joint: int | str | None = None,
+    flexible: Any = False,
+    executor: ExecutorLike = None,
+    check_interior: bool = True,
+    progress: ProgressLike = None,
+    n_random_starts: int = 3,
+    seed: int = 0,
+    interior_maxiter: int = 60,
+) -> list[WorstCaseResult]:
+    """:func:`worst_case_decoupling` for several configurations (n, 3) in one task pool.
+
+    All ``n * 512`` corner linearisations (and then all interior searches) go through one
+    :func:`~scara_drake.analysis.sweeps.map_tasks` call each, so a process pool stays busy.
+    Returns one :class:`WorstCaseResult` per configuration, in order.
+    """
     e = _as_error(error)
-    qv = _as_q(q)
+    configs = _as_configs(configurations)
     freqs = _as_freqs(freq_hz, "freq_hz")
     plant = _as_params(params, "params")
     model = plant if model_params is None else _as_params(model_params, "model_params")
     ij = _as_input_joint(input_joint)
-    if int(n_random_starts) != n_random_starts or n_random_starts < 0:
+    if isinstance(n_random_starts, bool) or int(n_random_starts) != n_random_starts \
+            or n_random_starts < 0:
         raise ValueError(f"n_random_starts must be a non-negative integer, got {n_random_starts!r}")
-    if int(interior_maxiter) != interior_maxiter or interior_maxiter < 1:
+    if isinstance(interior_maxiter, bool) or int(interior_maxiter) != interior_maxiter \
+            or interior_maxiter < 1:
         raise ValueError(f"interior_maxiter must be a positive integer, got {interior_maxiter!r}")
     flex = _flex_frf(flexible, plant, freqs)
-    pair, fidx = _sweep(qv[None], plant, model, e, freqs, flex, executor, progress)
-    pair, fidx = pair[0], fidx[0]                                     # [512, j, i]
-    per_input = pair.min(axis=1)                                      # [512, i]
-    margins = _select_margin(per_input, ij)
-    k = int(np.argmin(margins))
-    signs = corner_signs()[k]
+    pair_all, fidx_all = _sweep(configs, plant, model, e, freqs, flex, executor, progress)
+    corners = corner_signs()
     inputs = [ij] if ij is not None else [0, 1, 2]
-    i_star = inputs[int(np.argmin(per_input[k, inputs]))]
-    j_star = int(np.argmin(pair[k, :, i_star]))
-    f_star = float(freqs[fidx[k, j_star, i_star]])
-    # full FRF of the worst pattern (this process)
-    frf = decoupled_frf(qv, freqs, plant_params=plant,
-                        model_params=model.perturbed(e, signs), flexible=flexible)
-    w_idx = int(np.argmin(np.abs(freqs - f_star)))
-    g = frf[w_idx]
-    with np.errstate(divide="ignore"):
-        gains_db = 20.0 * np.log10(np.abs(g))
-        vel_db = 20.0 * np.log10(np.abs(g) * 2.0 * np.pi * f_star)
-
-    interior_margin = interior_signs = interior_worse = None
-    n_eval = 0
-    if check_interior and e > 0.0:
-        rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed)
+    partial = []
+    interior_tasks: list[list[_InteriorTask]] = []
+    for c, qv in enumerate(configs):
+        pair, fidx = pair_all[c], fidx_all[c]                         # [512, j, i]
+        per_input = pair.min(axis=1)                                  # [512, i]
+        margins = _select_margin(per_input, ij)
+        k = int(np.argmin(margins))
+        i_star = inputs[int(np.argmin(per_input[k, inputs]))]
+        j_star = int(np.argmin(pair[k, :, i_star]))
+        f_star = float(freqs[fidx[k, j_star, i_star]])
+        partial.append((qv, per_input, margins, k, f_star))
         tasks = []
-        for i in inputs:
-            for j in range(3):
-                if j == i:
-                    continue
-                kc = int(np.argmin(pair[:, j, i]))
-                fq = float(freqs[fidx[kc, j, i]])
-                fl = None if flex is None else flex[[int(fidx[kc, j, i])]]
-                starts = [corner_signs()[kc]] + [rng.uniform(-1.0, 1.0, 9)
-                                                 for _ in range(int(n_random_starts))]
-                tasks += [_InteriorTask(qv, plant, model, e, (j, i), fq, fl, x0,
-                                        int(interior_maxiter)) for x0 in starts]
-        res = map_tasks(_interior_task, tasks, executor=executor, chunksize=1,
-                        progress=progress, label="interior")
-        best = int(np.argmin([r[0] for r in res]))
-        interior_margin = float(res[best][0])
-        interior_signs = res[best][1]
-        interior_worse = bool(interior_margin < float(margins[k]) - _INTERIOR_TOL_DB)
-        n_eval = len(tasks)
-    return WorstCaseResult(
-        error=e, q=qv, freqs_hz=freqs, input_joint=ij, signs=signs,
-        margin_db=float(margins[k]), per_input_margin_db=per_input[k].copy(),
-        all_margins_db=margins, all_per_input_margins_db=per_input,
-        gains_freq_hz=f_star, gains_db=gains_db, velocity_gains_db=vel_db, frf=frf,
-        interior_margin_db=interior_margin, interior_signs=interior_signs,
-        interior_worse=interior_worse, interior_evaluations=n_eval)
+        if check_interior and e > 0.0:
+            for i in inputs:
+                for j in range(3):
+                    if j == i:
+                        continue
+                    kc = int(np.argmin(pair[:, j, i]))
+                    fi = int(fidx[kc, j, i])
+                    fl = None if flex is None else flex[[fi]]
+                    starts = [corners[kc]] + [rng.uniform(-1.0, 1.0, len(INERTIAL_FIELDS))
+                                              for _ in range(int(n_random_starts))]
+                    tasks += [_InteriorTask(qv, plant, model, e, (j, i), float(freqs[fi]), fl,
+                                            x0, int(interior_maxiter)) for x0 in starts]
+        interior_tasks.append(tasks)
+    flat = [t for tasks in interior_tasks for t in tasks]
+    flat_res = map_tasks(_interior_task, flat, executor=executor, chunksize=1,
+                         progress=progress, label="interior") if flat else []
+
+    results = []
+    pos = 0
+    for c, (qv, per_input, margins, k, f_star) in enumerate(partial):
+        signs = corners[k]
+        frf = decoupled_frf(qv, freqs, plant_params=plant, model_params=model.perturbed(e, signs),
+                            flexible=flexible)
+        g = frf[int(np.argmin(np.abs(freqs - f_star)))]
+        with np.errstate(divide="ignore"):
+            gains_db = 20.0 * np.log10(np.abs(g))
+            vel_db = 20.0 * np.log10(np.abs(g) * 2.0 * np.pi * f_star)
+        n_t = len(interior_tasks[c])
+        interior_margin = interior_signs = interior_worse = None
+        if n_t:
+            res = flat_res[pos:pos + n_t]
+            pos += n_t
+            best = int(np.argmin([r[0] for r in res]))
+            interior_margin = float(res[best][0])
+            interior_signs = res[best][1]
+            interior_worse = bool(interior_margin < float(margins[k]) - _INTERIOR_TOL_DB)
+        results.append(WorstCaseResult(
+            error=e, q=qv.copy(), freqs_hz=freqs, input_joint=ij, signs=signs,
+            margin_db=float(margins[k]), per_input_margin_db=per_input[k].copy(),
+            all_margins_db=margins, all_per_input_margins_db=per_input,
+            gains_freq_hz=f_star, gains_db=gains_db, velocity_gains_db=vel_db, frf=frf,
+            interior_margin_db=interior_margin, interior_signs=interior_signs,
+            interior_worse=interior_worse, interior_evaluations=n_t))
+    return results
 
 
 # --------------------------------------------------------------------------------------

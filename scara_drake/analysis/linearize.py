@@ -38,7 +38,7 @@ __all__ = [
 
 
 def _port_index(system: System, name_or_index, kind: str) -> int:
-    if isinstance(name_or_index, int | np.integer):
+    if not isinstance(name_or_index, str):
         return int(name_or_index)
     getter = system.GetInputPort if kind == "input" else system.GetOutputPort
     has = system.HasInputPort if kind == "input" else system.HasOutputPort
@@ -62,10 +62,12 @@ def linearize_continuous(system: System, context: Context, *, input_port, output
 
     All other input ports keep the values fixed in ``context``.
     """
+    from pydrake.systems.framework import InputPortIndex, OutputPortIndex
+
     lin = FirstOrderTaylorApproximation(
         system, context,
-        input_port_index=_port_index(system, input_port, "input"),
-        output_port_index=_port_index(system, output_port, "output"))
+        input_port_index=InputPortIndex(_port_index(system, input_port, "input")),
+        output_port_index=OutputPortIndex(_port_index(system, output_port, "output")))
     return LinearModel(lin.A(), lin.B(), lin.C(), lin.D())
 
 

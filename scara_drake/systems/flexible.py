@@ -12,10 +12,15 @@ to the torque-to-angle transfer function, where J_i is a reference inertia of th
 dimensionless modal participation: above w_k the mode adds c_k / (J_i s^2) to the rigid line,
 and its peak rises |c_k| / (2 zeta_k) above it at w_k. Negative c_k is a non-collocated mode
 (resonance before antiresonance, the phase drops by 180 deg), the kind that limits a PD loop;
-positive c_k a collocated one. The defaults put a lightly damped non-collocated base/bearing
-mode in each joint (section 2.4: "the first resonance is due to vibrations at the base")
-plus a higher collocated link mode, chosen so that plain PD is limited to a few Hz of
-crossover while the PD + observer-corrector reaches more, as in Tables I.1-I.3.
+positive c_k a collocated one. The defaults put a lightly damped (zeta 0.03) non-collocated
+base/bearing mode in each joint (section 2.4: "the first resonance is due to vibrations at
+the base") plus a higher collocated link mode (zeta 0.02). The first-mode frequencies
+(shoulder 65 Hz, elbow 27 Hz, wrist 80 Hz, participation -0.3) were chosen so that the
+largest plain-PD gains meeting the 6 dB sensitivity rule (``analysis.loops.tune``) are the
+report's Table I PD gains, wd = 3.2 / 1.3 / 4.0 Hz, while PD + observer-corrector meets the
+rule at several times those gains, as in Tables I.1-I.3. With these modes the decentralised
+PD of App. J (Table J.1) is unstable in the extended configuration (its wrist loop crosses
+over near 40 Hz), the risk App. J describes.
 """
 
 from __future__ import annotations
@@ -112,9 +117,9 @@ class FlexibleModel:
 
 #: Default modes (our assumption, see the module docstring).
 DEFAULT_MODES: dict[str, tuple[FlexibleMode, ...]] = {
-    "shoulder": (FlexibleMode(48.0, 0.03, -0.30), FlexibleMode(160.0, 0.02, 0.60)),
-    "elbow": (FlexibleMode(32.0, 0.03, -0.30), FlexibleMode(140.0, 0.02, 0.60)),
-    "wrist": (FlexibleMode(60.0, 0.03, -0.30), FlexibleMode(210.0, 0.02, 0.60)),
+    "shoulder": (FlexibleMode(65.0, 0.03, -0.30), FlexibleMode(180.0, 0.02, 0.60)),
+    "elbow": (FlexibleMode(27.0, 0.03, -0.30), FlexibleMode(140.0, 0.02, 0.60)),
+    "wrist": (FlexibleMode(80.0, 0.03, -0.30), FlexibleMode(250.0, 0.02, 0.60)),
 }
 
 

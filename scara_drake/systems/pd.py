@@ -5,8 +5,8 @@ u = qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd), qd from a velocity source (the 
 difference of eq. 5.1 for plain PD, so Kd acts on the backward-difference derivative of eq.
 5.2), plus the static integrator of Table 6.1 (backward Euler, eq. 5.3) fed by
 :func:`make_integrator_gate`, which passes the measured position error per joint only while
-that joint's commanded velocity is zero, and an optional second-order Tustin lowpass on u
-(the 120 Hz filters of ch. 6).
+that joint's commanded velocity is zero, and an optional second-order Tustin lowpass on the
+feedback part (PD + lowpass, and the 120 Hz filters of ch. 6).
 
 :func:`make_decentralized_pd` -- App. J: a PD per joint in torque units, no decoupler.
 
@@ -88,10 +88,14 @@ def make_pd(gains: OuterLoopGains, period: float, *, name: str = "pd") -> Diagra
     Ports (size 3 each): inputs ``q_ref`` [rad], ``qd_ref`` [rad/s], ``qdd_ref`` [rad/s^2],
     ``q`` (position feedback [rad]), ``qd`` (velocity feedback [rad/s]) and, when
     ``gains.ki`` is non-zero, ``error_gated`` (from :func:`make_integrator_gate`); output
-    ``u`` [rad/s^2], the decoupler's input.
+    ``u`` [rad/s^2], the decoupler's input:
 
-    The static integrator is backward Euler (eq. 5.3), x[n] = x[n-1] + T g[n], adding
-    ki x[n] to u. An output lowpass (``gains.lowpass_on == "output"``) filters u.
+        u = qdd_ref + LP( kp (q_ref - q) + kd (qd_ref - qd) + ki x )
+
+    The static integrator is backward Euler (eq. 5.3), x[n] = x[n-1] + T g[n]. LP is the
+    second-order Tustin lowpass when ``gains.lowpass_on == "feedback"`` (PD + lowpass; the
+    120 Hz filters of ch. 6), identity otherwise: it filters the feedback only, so the
+    acceleration feed-forward keeps its timing.
     """
     T = check_period(period)
     kp, kd = gains.kp, gains.kd
@@ -101,24 +105,30 @@ def make_pd(gains: OuterLoopGains, period: float, *, name: str = "pd") -> Diagra
     for k, port in enumerate(PD_INPUTS):
         b.ExportInput(mux.get_input_port(k), port)
     law = b.AddNamedSystem("pd_law", MatrixGain(np.hstack(
-        [np.diag(kp), np.diag(kd), eye, -np.diag(kp), -np.diag(kd)])))
+        [np.diag(kp), np.diag(kd), 0 * eye, -np.diag(kp), -np.diag(kd)])))
     b.Connect(mux.get_output_port(0), law.get_input_port(0))
-    out = law.get_output_port(0)
+    fb = law.get_output_port(0)
     if np.any(np.array(gains.ki) > 0):
         ki = np.diag(gains.ki)
         # x[n] = x[n-1] + T g[n]; y = ki x[n] = ki (x[n-1] + T g[n])
         integ = b.AddNamedSystem("static_integrator", LinearSystem(eye, T * eye, ki, T * ki, T))
         b.ExportInput(integ.get_input_port(0), "error_gated")
         total = b.AddNamedSystem("pd_plus_integral", Adder(2, _N))
-        b.Connect(out, total.get_input_port(0))
+        b.Connect(fb, total.get_input_port(0))
         b.Connect(integ.get_output_port(0), total.get_input_port(1))
-        out = total.get_output_port(0)
-    if gains.lowpass_hz is not None and gains.lowpass_on == "output":
+        fb = total.get_output_port(0)
+    if gains.lowpass_hz is not None and gains.lowpass_on == "feedback":
         lp = b.AddSystem(make_lowpass(gains.lowpass_hz, gains.lowpass_damping, T,
-                                      name="output_lowpass", port="u"))
-        b.Connect(out, lp.get_input_port(0))
-        out = lp.get_output_port(0)
-    b.ExportOutput(out, "u")
+                                      name="feedback_lowpass", port="u"))
+        b.Connect(fb, lp.get_input_port(0))
+        fb = lp.get_output_port(0)
+    ff = b.AddNamedSystem("feedforward", MatrixGain(np.hstack(
+        [0 * eye, 0 * eye, eye, 0 * eye, 0 * eye])))
+    b.Connect(mux.get_output_port(0), ff.get_input_port(0))
+    total = b.AddNamedSystem("command", Adder(2, _N))
+    b.Connect(ff.get_output_port(0), total.get_input_port(0))
+    b.Connect(fb, total.get_input_port(1))
+    b.ExportOutput(total.get_output_port(0), "u")
     diagram = b.Build()
     diagram.set_name(name)
     return diagram

@@ -7,8 +7,11 @@ wrapped in Diagrams with named ports; each channel is one joint, [shoulder, elbo
 * :func:`make_lowpass` -- second-order lowpass w^2 / (s^2 + 2 zeta w s + w^2) by Tustin
   (eqs. 5.4-5.7), used on the raw velocity (PD + lowpass) or on the PD output.
 * :func:`make_observer` -- the per-joint state observer of eq. 4.8 on the decoupled model
-  1/s^2 with k1 = 2 xi_o w_o, k2 = w_o^2, discretised ZOH-exact (its inputs are held by the
-  servo loop), giving the observed position and velocity.
+  1/s^2, implemented digitally: the prediction observer
+  x[n+1] = Phi x[n] + Gamma u[n] + L (theta[n] - x1[n]) on the ZOH-exact double integrator
+  (u is held by the servo loop), with L placing the poles at z = exp(p T), p the roots of
+  s^2 + 2 xi_o w_o s + w_o^2 of eq. 4.8 (k1 = 2 xi_o w_o, k2 = w_o^2). For a perfectly
+  decoupled plant its estimate is exact at the samples once the error has decayed.
 * :func:`make_corrector` -- the corrector lowpass Gc (eq. 4.12, xi_c = 1/sqrt 2 by default)
   on theta - theta_o (eq. 4.11), Tustin, with the substitute signal
   theta_s = theta_o + theta_c (eqs. 4.13-4.15 with the sign of Fig. 4.1, see REPORT_NOTES)
@@ -35,6 +38,7 @@ __all__ = [
     "second_order_lowpass",
     "tustin_lowpass_coefficients",
     "observer_model",
+    "observer_discrete",
     "corrector_model",
     "make_differentiator",
     "make_lowpass",
@@ -95,6 +99,26 @@ def observer_model(freq_hz: float, damping: float = 1.0) -> LinearModel:
     A = np.array([[-k1, 1.0], [-k2, 0.0]])
     B = np.array([[k1, 0.0], [k2, 1.0]])
     return LinearModel(A, B, np.eye(2), np.zeros((2, 2)))
+
+
+def observer_discrete(freq_hz: float, damping: float, period: float) -> LinearModel:
+    """Digital observer of eq. 4.8 for one joint (see the module docstring).
+
+    Inputs [theta, u], outputs [theta_o, v_o] = the state (prediction form, no feedthrough).
+    """
+    T = check_period(period)
+    w = 2 * math.pi * freq_hz
+    p = np.roots([1.0, 2 * damping * w, w * w])
+    z = np.exp(p * T)
+    s1, s2 = float(np.real(z[0] + z[1])), float(np.real(z[0] * z[1]))
+    l1 = 2.0 - s1
+    l2 = (s2 - 1.0 + l1) / T
+    phi = np.array([[1.0, T], [0.0, 1.0]])
+    gam = np.array([[T * T / 2], [T]])
+    L = np.array([[l1], [l2]])
+    A = phi - L @ np.array([[1.0, 0.0]])
+    B = np.hstack([L, gam])
+    return LinearModel(A, B, np.eye(2), np.zeros((2, 2)), dt=T)
 
 
 def corrector_model(freq_hz: float, damping: float = 1 / math.sqrt(2)) -> LinearModel:
@@ -159,7 +183,7 @@ def make_lowpass(freq_hz, damping, period: float, *, name: str = "lowpass",
 
 
 def make_observer(freq_hz, damping, period: float, *, name: str = "observer") -> Diagram:
-    """State observer of eq. 4.8 per joint, ZOH-discretised.
+    """State observer of eq. 4.8 per joint (digital, poles at exp(p T)).
 
     Ports: inputs ``q`` (measured angle [rad]) and ``u`` (decoupled-plant input [rad/s^2]);
     outputs ``q_observed`` [rad] and ``qd_observed`` [rad/s]. The outputs depend on the
@@ -168,7 +192,7 @@ def make_observer(freq_hz, damping, period: float, *, name: str = "observer") ->
     T = check_period(period)
     f = _per_joint("observer freq_hz", freq_hz)
     z = _per_joint("observer damping", damping)
-    models = [observer_model(fi, zi).c2d(T, method="zoh") for fi, zi in zip(f, z, strict=True)]
+    models = [observer_discrete(fi, zi, T) for fi, zi in zip(f, z, strict=True)]
     b = DiagramBuilder()
     sys = b.AddNamedSystem("observer_dynamics", _to_drake(models, T))
     mux = b.AddNamedSystem("inputs", Multiplexer([_N, _N]))
@@ -235,7 +259,7 @@ def initialize_observer(observer: Diagram, context: Context, q0) -> None:
     sub = leaf.GetMyMutableContextFromRoot(context)
     x = np.zeros(2 * _N)
     x[0::2] = np.asarray(q0, dtype=float)
-    # the ZOH-discretised observer keeps C = I, so its state is [theta_o, v_o] per joint
+    # the digital observer's output is its state [theta_o, v_o] per joint
     sub.SetDiscreteState(x)
 
 

@@ -1,0 +1,431 @@
+"""Sampled-data loop shaping of the decoupled joints (report section 4.2, Tables I.1-I.3).
+
+For a structure (PD, PD + lowpass, PD + observer-corrector), its gains and a configuration,
+:func:`open_loop` builds the exact discrete open loop of the servo: the continuous decoupled
+plant (Drake linearisation of plant + decoupler at rest, plus the section-2.4 flexible modes
+acting on the decoupler torque) behind the ZOH and computation delay
+(:func:`~scara_drake.analysis.linearize.sampled_plant`), in series with the outer loop's
+exact state space (:func:`scara_drake.diagrams.fused_outer_loop`). Per joint it gives the
+crossover, phase and gain margins, sensitivity peak (the 6 dB rule) and closed-loop bandwidth.
+
+:func:`tune` finds the largest gains whose sensitivity peak stays at or under 6 dB in every
+configuration of a grid with the worst-case model; :func:`check_requirements` evaluates the
+mission's two requirements (decoupled axes; bandwidth > 10 Hz in any configuration).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from ..gains import REPORT_GAINS, OuterLoopGains
+from ..parameters import REVOLUTE_JOINTS, ScaraParameters
+from ..systems import hardware
+from ..systems.flexible import FlexibleModel, default_flexible_model
+from .linear import LinearModel, freqs_log
+from .linearize import sampled_plant
+from .margins import LoopMargins, loop_margins
+
+__all__ = [
+    "DECOUPLED_STRUCTURES",
+    "JointLoop",
+    "LoopAnalysis",
+    "open_loop",
+    "analyze_loops",
+    "tune",
+    "TuneResult",
+    "check_requirements",
+    "RequirementReport",
+    "CONFIGURATIONS",
+]
+
+DECOUPLED_STRUCTURES = ("pd", "pd_lowpass", "observer_corrector")
+STRUCTURES = DECOUPLED_STRUCTURES + ("decentralized",)
+
+#: Configurations of the report's studies (App. B, G).
+CONFIGURATIONS: dict[str, tuple[float, float, float]] = {
+    "extended": (math.pi, math.pi, math.pi),
+    "folded": (0.0, 0.0, 0.0),
+    "[90,90,-90]": (math.pi / 2, math.pi / 2, -math.pi / 2),
+    "[45,45,45]": (math.pi / 4, math.pi / 4, math.pi / 4),
+}
+
+
+def _flex(flexible: Any, params: ScaraParameters) -> FlexibleModel | None:
+    if flexible is False or flexible is None:
+        return None
+    if flexible is True:
+        return default_flexible_model(params)
+    if isinstance(flexible, FlexibleModel):
+        return flexible
+    raise ValueError(f"flexible must be a bool or a FlexibleModel, got {flexible!r}")
+
+
+def decoupled_plant(q: Sequence[float], *, plant_params: ScaraParameters | None = None,
+                    model_params: ScaraParameters | None = None,
+                    flexible: Any = True,
+                    dac_gain: Sequence[float] | None = None) -> LinearModel:
+    """Continuous decoupled plant u [rad/s^2] -> measured joint angle [rad] at rest at q.
+
+    Rigid part from Drake's linearisation (:func:`decoupling.decoupled_linear_model`),
+    flexible modes acting on the decoupler torque M_hat(q) u; ``dac_gain`` multiplies the
+    torque by Ktau2dac_controller / Ktau2dac_amplifier (Tables 6.2-6.3) when they differ.
+    """
+    from .decoupling import decoupled_linear_model
+
+    p = ScaraParameters.nominal() if plant_params is None else plant_params
+    lin = decoupled_linear_model(q, plant_params=p, model_params=model_params,
+                                 include_torque=True)
+    n = lin.n_states
+    rigid = LinearModel(lin.A, lin.B, lin.C[:3], lin.D[:3])
+    m_hat = lin.D[3:] + lin.C[3:] @ np.zeros((n, 3))
+    g = np.ones(3) if dac_gain is None else np.asarray(dac_gain, dtype=float)
+    if not np.allclose(g, 1.0):
+        # the amplifier delivers g * tau: the rigid response scales by M^-1 (g * M_hat)
+        rigid = LinearModel(lin.A, lin.B @ np.linalg.solve(m_hat, np.diag(g) @ m_hat),
+                            lin.C[:3], lin.D[:3])
+    fm = _flex(flexible, p)
+    if fm is None or fm.is_empty:
+        return rigid
+    torque = LinearModel(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)),
+                         np.diag(g) @ m_hat)
+    return rigid.parallel(torque.series(fm.linear_model()))
+
+
+def coupled_plant(q: Sequence[float], *, plant_params: ScaraParameters | None = None,
+                  flexible: Any = True) -> LinearModel:
+    """Continuous UNdecoupled plant tau [N m] -> measured joint angle [rad] at rest at q.
+
+    Drake's linearisation of the (vertical-clamped) plant: M(q)^-1 / s^2 (App. B), plus the
+    flexible modes of section 2.4 on the diagonal.
+    """
+    from ..plant import make_plant
+    from .linearize import linearize_continuous
+
+    p = ScaraParameters.nominal() if plant_params is None else plant_params
+    plant = make_plant(p, vertical="clamped")
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, np.asarray(q, dtype=float))
+    plant.get_actuation_input_port().FixValue(ctx, np.zeros(3))
+    lin = linearize_continuous(plant, ctx, input_port=plant.get_actuation_input_port().get_index(),
+                               output_port=plant.get_state_output_port().get_index())
+    rigid = LinearModel(lin.A, lin.B, lin.C[:3], lin.D[:3])
+    fm = _flex(flexible, p)
+    if fm is None or fm.is_empty:
+        return rigid
+    return rigid.parallel(fm.linear_model())
+
+
+@dataclass(frozen=True)
+class JointLoop:
+    """One joint's sampled-data loop: margins (section 4.2) and closed-loop bandwidth."""
+
+    joint: str
+    margins: LoopMargins
+    bandwidth_hz: float | None
+    stable: bool
+
+    @property
+    def crossover_hz(self) -> float | None:
+        return self.margins.crossover_hz
+
+    @property
+    def sensitivity_peak_db(self) -> float:
+        return self.margins.sensitivity_peak_db
+
+    def as_dict(self) -> dict[str, Any]:
+        d = self.margins.as_dict()
+        d.update(joint=self.joint, bandwidth_hz=self.bandwidth_hz, stable=self.stable)
+        return d
+
+
+@dataclass
+class LoopAnalysis:
+    """Sampled-data open loops of one design at one configuration."""
+
+    q: np.ndarray
+    structure: str
+    freqs_hz: np.ndarray
+    L: np.ndarray                 # [f, 3, 3] discrete open loop (break at u), L = -C P
+    joints: tuple[JointLoop, JointLoop, JointLoop]
+    closed_loop_stable: bool
+    plant: LinearModel = field(repr=False)
+    controller: LinearModel = field(repr=False)
+
+    def joint(self, name: str) -> JointLoop:
+        return self.joints[REVOLUTE_JOINTS.index(name)]
+
+    def sensitivity(self) -> np.ndarray:
+        """Per-joint sensitivity 1 / (1 + L_ii), shape [f, 3]."""
+        d = np.diagonal(self.L, axis1=1, axis2=2)
+        return 1.0 / (1.0 + d)
+
+
+@lru_cache(maxsize=256)
+def _controller(structure: str, gains, period: float) -> LinearModel:
+    """The outer loop's map from the measured angle q to the command u (refs at zero)."""
+    from ..diagrams import fused_outer_loop
+
+    model, ins, outs = fused_outer_loop(structure, gains, period=period)
+    i = ins.index("q")
+    o = outs.index("command")
+    return model.select(outputs=list(range(3 * o, 3 * o + 3)),
+                        inputs=list(range(3 * i, 3 * i + 3)))
+
+
+def _closed_loop_bandwidth(L: np.ndarray, f: np.ndarray) -> float | None:
+    Tc = np.abs(L / (1 + L))
+    below = np.nonzero(Tc < 10 ** (-3 / 20))[0]
+    if below.size == 0:
+        return None
+    k = below[0]
+    if k == 0:
+        return float(f[0])
+    # log-linear interpolation of the -3 dB crossing
+    y0, y1 = 20 * np.log10(Tc[k - 1]), 20 * np.log10(Tc[k])
+    t = (-3 - y0) / (y1 - y0) if y1 != y0 else 0.0
+    return float(np.exp(np.log(f[k - 1]) + t * (np.log(f[k]) - np.log(f[k - 1]))))
+
+
+def open_loop(q: Sequence[float], *, structure: str = "observer_corrector",
+              gains: Any = None,
+              plant_params: ScaraParameters | None = None,
+              model_params: ScaraParameters | None = None, flexible: Any = True,
+              sample_rate_hz: float = 1000.0,
+              delay_s: float = hardware.COMPUTATION_DELAY_S,
+              freqs_hz: Sequence[float] | None = None) -> LoopAnalysis:
+    """The exact sampled-data open loop of a structure at configuration q.
+
+    L(z) = -C(z) P(z): P is the decoupled plant (u -> q; for "decentralized" the coupled
+    plant tau -> q) behind ZOH + delay (exact), C the outer loop from measured angle to its
+    command. Returns per-joint margins, the closed-loop bandwidth
+    (|T| = |L/(1+L)| at -3 dB) and the MIMO closed-loop stability (poles of the feedback).
+    """
+    if structure not in STRUCTURES:
+        raise ValueError(f"structure must be one of {STRUCTURES}, got {structure!r}")
+    if gains is None:
+        from ..gains import DECENTRALIZED_GAINS
+
+        gains = DECENTRALIZED_GAINS if structure == "decentralized" else REPORT_GAINS[structure]
+    T = 1.0 / float(sample_rate_hz)
+    f = freqs_log(0.1, 0.5 / T * 0.999, 800) if freqs_hz is None else np.asarray(freqs_hz,
+                                                                               dtype=float)
+    if structure == "decentralized":
+        Pc = coupled_plant(q, plant_params=plant_params, flexible=flexible)
+    else:
+        Pc = decoupled_plant(q, plant_params=plant_params, model_params=model_params,
+                             flexible=flexible)
+    P = sampled_plant(Pc, T, delay_s)
+    C = _controller(structure, gains, T)
+    Pf = P.frf(f)
+    Cf = C.frf(f)
+    L = -np.einsum("fij,fjk->fik", Cf, Pf)
+    # MIMO closed loop: x_P, x_C with u = C y (C already carries the minus of e = r - q)
+    loop = P.series(C)                      # u -> y -> C -> u'
+    cl_poles = np.linalg.eigvals(loop.A + loop.B @ np.linalg.solve(
+        np.eye(3) - loop.D, loop.C)) if loop.n_states else np.zeros(0)
+    stable = bool(np.all(np.abs(cl_poles) < 1.0))
+    joints = []
+    for j, name in enumerate(REVOLUTE_JOINTS):
+        Ljj = L[:, j, j]
+        joints.append(JointLoop(joint=name, margins=loop_margins(Ljj, f),
+                                bandwidth_hz=_closed_loop_bandwidth(Ljj, f),
+                                stable=stable))
+    return LoopAnalysis(q=np.asarray(q, dtype=float), structure=structure, freqs_hz=f, L=L,
+                        joints=tuple(joints), closed_loop_stable=stable, plant=P,
+                        controller=C)
+
+
+def analyze_loops(configurations: dict[str, Sequence[float]] | None = None, **kw
+                  ) -> dict[str, LoopAnalysis]:
+    """:func:`open_loop` at several named configurations (default :data:`CONFIGURATIONS`)."""
+    configs = CONFIGURATIONS if configurations is None else configurations
+    return {name: open_loop(q, **kw) for name, q in configs.items()}
+
+
+# ------------------------------------------------------------------------------ tuning
+def _scaled(structure: str, base: OuterLoopGains, joint: int, scale: float) -> OuterLoopGains:
+    """Scale one joint's frequencies (wd, and the filter/observer/corrector with it)."""
+    def sc(values):
+        if values is None:
+            return None
+        v = list(values)
+        v[joint] *= scale
+        return tuple(v)
+
+    return base.replace(wd_hz=sc(base.wd_hz), lowpass_hz=sc(base.lowpass_hz),
+                        observer_hz=sc(base.observer_hz), corrector_hz=sc(base.corrector_hz))
+
+
+@dataclass
+class TuneResult:
+    """Largest gains meeting the 6 dB rule in every configuration of the grid."""
+
+    structure: str
+    gains: OuterLoopGains
+    crossover_hz: tuple[float | None, float | None, float | None]
+    bandwidth_hz: tuple[float | None, float | None, float | None]
+    worst_configuration: tuple[str, str, str]
+    sensitivity_peak_db: tuple[float, float, float]
+
+    def table(self) -> list[dict[str, Any]]:
+        from ..gains import TABLE_I_CROSSOVER_HZ
+
+        rep = REPORT_GAINS[self.structure]
+        rows = []
+        for j, name in enumerate(REVOLUTE_JOINTS):
+            rows.append(dict(joint=name, wd_hz=self.gains.wd_hz[j],
+                             report_wd_hz=rep.wd_hz[j],
+                             crossover_hz=self.crossover_hz[j],
+                             report_crossover_hz=TABLE_I_CROSSOVER_HZ[self.structure][j],
+                             worst_configuration=self.worst_configuration[j],
+                             sensitivity_peak_db=self.sensitivity_peak_db[j]))
+        return rows
+
+
+def _worst_over(configs, *, structure, gains, joint, **kw):
+    worst, worst_name, res = -math.inf, "", None
+    for name, q in configs.items():
+        la = open_loop(q, structure=structure, gains=gains, **kw)
+        jl = la.joints[joint]
+        ms = jl.sensitivity_peak_db if la.closed_loop_stable else math.inf
+        if ms > worst:
+            worst, worst_name, res = ms, name, jl
+    return worst, worst_name, res
+
+
+def tune(structure: str, *, base_gains: OuterLoopGains | None = None,
+         configurations: dict[str, Sequence[float]] | None = None,
+         plant_params: ScaraParameters | None = None,
+         model_params: ScaraParameters | dict[str, ScaraParameters] | None = None,
+         limit_db: float = 6.0, scale_bounds: tuple[float, float] = (0.05, 8.0),
+         iterations: int = 18, **kw) -> TuneResult:
+    """Largest per-joint gain scale with sensitivity peak <= ``limit_db`` everywhere.
+
+    The structure's frequencies for a joint (wd and its lowpass / observer / corrector)
+    scale together from ``base_gains`` (Tables I.1-I.3 by default); bisection on the scale
+    (log) finds the largest stable design whose worst sensitivity peak over the
+    ``configurations`` is within the limit. ``model_params`` may be one model for all
+    configurations or a dict per configuration (e.g. each configuration's worst-case
+    pattern of App. G). Joints are tuned one at a time (the loops are decoupled).
+    """
+    if structure not in DECOUPLED_STRUCTURES:
+        raise ValueError(f"structure must be one of {DECOUPLED_STRUCTURES}, got {structure!r}")
+    configs = CONFIGURATIONS if configurations is None else configurations
+    gains = REPORT_GAINS[structure] if base_gains is None else base_gains
+    lo_b, hi_b = scale_bounds
+    if not (0 < lo_b < hi_b):
+        raise ValueError(f"scale_bounds must satisfy 0 < low < high, got {scale_bounds!r}")
+
+    def worst(g, joint):
+        wst, wname, res = -math.inf, "", None
+        for name, q in configs.items():
+            mp = model_params.get(name) if isinstance(model_params, dict) else model_params
+            la = open_loop(q, structure=structure, gains=g, plant_params=plant_params,
+                           model_params=mp, **kw)
+            jl = la.joints[joint]
+            ms = jl.sensitivity_peak_db if la.closed_loop_stable else math.inf
+            if ms > wst:
+                wst, wname, res = ms, name, jl
+        return wst, wname, res
+
+    xo, bw, wn, ms_out = [None] * 3, [None] * 3, [""] * 3, [math.inf] * 3
+    for j in range(3):
+        lo, hi = math.log(lo_b), math.log(hi_b)
+        ok_lo = worst(_scaled(structure, gains, j, lo_b), j)[0] <= limit_db
+        if not ok_lo:
+            raise ValueError(f"no scale in {scale_bounds} meets the {limit_db} dB rule for the "
+                             f"{REVOLUTE_JOINTS[j]}")
+        if worst(_scaled(structure, gains, j, hi_b), j)[0] <= limit_db:
+            lo = hi
+        else:
+            for _ in range(iterations):
+                mid = 0.5 * (lo + hi)
+                if worst(_scaled(structure, gains, j, math.exp(mid)), j)[0] <= limit_db:
+                    lo = mid
+                else:
+                    hi = mid
+        gains = _scaled(structure, gains, j, math.exp(lo))
+        w, name, res = worst(gains, j)
+        xo[j], bw[j], wn[j], ms_out[j] = res.crossover_hz, res.bandwidth_hz, name, w
+    return TuneResult(structure=structure, gains=gains, crossover_hz=tuple(xo),
+                      bandwidth_hz=tuple(bw), worst_configuration=tuple(wn),
+                      sensitivity_peak_db=tuple(ms_out))
+
+
+# ------------------------------------------------------------------------ requirements
+@dataclass
+class RequirementReport:
+    """The mission's two requirements (section 1.1) for one design."""
+
+    decoupled: bool
+    worst_decoupling_margin_db: float
+    worst_decoupling_configuration: str
+    bandwidth_ok: bool
+    min_bandwidth_hz: tuple[float, float, float]
+    worst_bandwidth_configuration: tuple[str, str, str]
+    stable_everywhere: bool
+    details: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return self.decoupled and self.bandwidth_ok and self.stable_everywhere
+
+    def summary(self) -> str:
+        bw = ", ".join(f"{n} {b:.1f} Hz ({c})" for n, b, c in zip(
+            REVOLUTE_JOINTS, self.min_bandwidth_hz, self.worst_bandwidth_configuration,
+            strict=True))
+        return (f"decoupled: {'yes' if self.decoupled else 'NO'} (worst margin "
+                f"{self.worst_decoupling_margin_db:.1f} dB at "
+                f"{self.worst_decoupling_configuration}); bandwidth > 10 Hz: "
+                f"{'yes' if self.bandwidth_ok else 'NO'} (lowest {bw}); stable in every "
+                f"configuration: {'yes' if self.stable_everywhere else 'NO'}")
+
+
+def check_requirements(structure: str, gains: OuterLoopGains | None = None, *,
+                       error: float = 0.07,
+                       configurations: dict[str, Sequence[float]] | None = None,
+                       plant_params: ScaraParameters | None = None,
+                       min_bandwidth_hz: float = 10.0, freq_hz: float = 10.0,
+                       **kw) -> RequirementReport:
+    """Evaluate (1) decoupled axes and (2) > 10 Hz bandwidth in every configuration.
+
+    (1): the worst-case decoupling margin (App. G, all 512 corners of ``error``) at
+    ``freq_hz`` is positive in every configuration. (2): every joint's closed-loop
+    bandwidth with that configuration's worst-case model exceeds ``min_bandwidth_hz``.
+    """
+    from .decoupling import worst_case_decoupling
+
+    configs = CONFIGURATIONS if configurations is None else configurations
+    p = ScaraParameters.nominal() if plant_params is None else plant_params
+    worst_margin, worst_cfg = math.inf, ""
+    min_bw = [math.inf] * 3
+    bw_cfg = [""] * 3
+    stable = True
+    details: dict[str, Any] = {}
+    for name, q in configs.items():
+        wc = worst_case_decoupling(error, q, freq_hz=freq_hz, params=p, check_interior=False)
+        if wc.margin_db < worst_margin:
+            worst_margin, worst_cfg = wc.margin_db, name
+        model = p.perturbed(error, wc.signs)
+        la = open_loop(q, structure=structure, gains=gains, plant_params=p,
+                       model_params=model, **kw)
+        stable &= la.closed_loop_stable
+        details[name] = dict(margin_db=wc.margin_db,
+                             joints=[jl.as_dict() for jl in la.joints])
+        for j, jl in enumerate(la.joints):
+            b = jl.bandwidth_hz if (jl.bandwidth_hz is not None and la.closed_loop_stable) \
+                else 0.0
+            if b < min_bw[j]:
+                min_bw[j], bw_cfg[j] = b, name
+    return RequirementReport(
+        decoupled=worst_margin > 0.0, worst_decoupling_margin_db=worst_margin,
+        worst_decoupling_configuration=worst_cfg,
+        bandwidth_ok=all(b > min_bandwidth_hz for b in min_bw),
+        min_bandwidth_hz=tuple(min_bw), worst_bandwidth_configuration=tuple(bw_cfg),
+        stable_everywhere=stable, details=details)

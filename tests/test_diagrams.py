@@ -1,0 +1,135 @@
+"""build_closed_loop: structure, naming, scalar conversion, fused == blocks, bad input."""
+
+import math
+
+import numpy as np
+import pytest
+
+from scara_drake import ScaraParameters, build_closed_loop, simulate
+from scara_drake.diagrams import OUTER_LOOPS, make_outer_loop
+from scara_drake.trajectory import PointToPoint
+
+
+@pytest.fixture(scope="module")
+def short_move():
+    return PointToPoint([0.2, 1.0, -0.5], [0.5, 1.3, -0.2], 4.0, 20.0)
+
+
+EXPECTED = {
+    "pd": {"planner", "pd", "decoupler", "differentiator", "dac", "zoh", "delay", "flexible",
+           "quantizer", "plant"},
+    "pd_lowpass": {"planner", "pd", "decoupler", "differentiator", "lowpass", "dac", "zoh",
+                   "delay", "flexible", "quantizer", "plant"},
+    "observer_corrector": {"planner", "pd", "decoupler", "differentiator", "observer",
+                           "corrector", "dac", "zoh", "delay", "flexible", "quantizer",
+                           "plant"},
+    "decentralized": {"planner", "pd", "differentiator", "dac", "zoh", "delay", "flexible",
+                      "quantizer", "plant"},
+}
+
+
+@pytest.mark.parametrize("outer_loop", OUTER_LOOPS)
+def test_named_subsystems(outer_loop, short_move):
+    cl = build_closed_loop(outer_loop=outer_loop, motion=short_move)
+    names = {s.get_name() for s in cl.diagram.GetSystems()}
+    assert EXPECTED[outer_loop] <= names
+    if outer_loop == "decentralized":
+        assert "decoupler" not in names
+    assert cl.diagram.HasInputPort("tau_disturbance")
+
+
+def test_motion_number_and_options(short_move):
+    cl = build_closed_loop(outer_loop="pd", motion=7, delay_s=0.0, flexible=False,
+                           quantize=False, dac=False)
+    names = {s.get_name() for s in cl.diagram.GetSystems()}
+    assert not {"delay", "flexible", "quantizer"} & names
+    np.testing.assert_allclose(cl.initial_q(), [0, 0, 0])
+    cl4 = build_closed_loop(outer_loop="pd", motion=short_move, sample_rate_hz=4000.0)
+    assert cl4.period == pytest.approx(2.5e-4)
+
+
+def test_every_block_converts_to_autodiff_without_rounding(short_move):
+    """Linearisable diagram: everything but the rounding blocks (small-signal identity)."""
+    for outer_loop in OUTER_LOOPS:
+        cl = build_closed_loop(outer_loop=outer_loop, motion=short_move, quantize=False,
+                               dac=False, log=False)
+        ad = cl.diagram.ToAutoDiffXd()
+        assert ad.num_input_ports() == 1
+    # the encoder/DAC rounding (WrapToSystem) has zero derivative and does not convert:
+    # analyses build the loop without it (documented in scara_drake.systems.hardware)
+    full = build_closed_loop(outer_loop="pd", motion=short_move, log=False)
+    with pytest.raises(RuntimeError, match="scalar conversion"):
+        full.diagram.ToAutoDiffXd()
+
+
+@pytest.mark.parametrize("outer_loop", ["pd_lowpass", "observer_corrector", "decentralized"])
+def test_fused_outer_loop_gives_identical_signals(outer_loop, short_move):
+    gentle = PointToPoint([0.2, 1.0, -0.5], [0.3, 1.1, -0.4], 1.0, 2.0)
+    kw = dict(outer_loop=outer_loop, motion=gentle)
+    a = simulate(build_closed_loop(**kw), 0.4)
+    b = simulate(build_closed_loop(**kw, fused=True), 0.4)
+    assert a.status.completed and b.status.completed
+    for name in ("q", "tau", "dac_counts", "qd_raw"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9)
+
+
+def test_outer_loop_diagram_ports():
+    d = make_outer_loop("observer_corrector")
+    ins = [d.get_input_port(i).get_name() for i in range(d.num_input_ports())]
+    outs = [d.get_output_port(i).get_name() for i in range(d.num_output_ports())]
+    assert ins == ["q", "q_ref", "qd_ref", "qdd_ref"]
+    assert {"command", "q_fb", "qd_fb", "qd_raw", "q_observed", "qd_observed"} <= set(outs)
+    assert d.num_continuous_states() == 0
+
+
+def test_two_parameter_sets(short_move, nominal):
+    model = nominal.perturbed(0.07, np.ones(9))
+    cl = build_closed_loop(outer_loop="pd", motion=short_move, model_params=model)
+    assert cl.plant_params == nominal and cl.model_params == model
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(outer_loop="pid"), "outer_loop"),
+    (dict(outer_loop="pd", frobnicate=1), "unknown option"),
+    (dict(outer_loop="pd", motion=9), "motion number"),
+    (dict(outer_loop="pd", motion="seven"), "motion"),
+    (dict(outer_loop="pd", delay_s=2e-3), "delay_s"),
+    (dict(outer_loop="pd", sample_rate_hz=-1.0), "sample_rate_hz"),
+    (dict(outer_loop="pd", decoupler_state="estimated"), "decoupler_state"),
+    (dict(outer_loop="pd", plant_params="nominal"), "plant_params"),
+    (dict(outer_loop="pd", error_bound_rad=0.0), "error_bound_rad"),
+])
+def test_bad_input_raises_naming_it(kwargs, match):
+    kwargs.setdefault("motion", 1)
+    with pytest.raises(ValueError, match=match):
+        build_closed_loop(**kwargs)
+
+
+def test_motion_beyond_joint_limits_raises():
+    with pytest.raises(ValueError, match="320"):
+        PointToPoint([0, 0, 0], [math.radians(330), 0, 0], 1.0, 1.0)
+
+
+def test_vertical_axis_controlled_holds_position(short_move):
+    cl = build_closed_loop(outer_loop="pd", motion=short_move, vertical="controlled",
+                           flexible=False)
+    r = simulate(cl, 0.5)
+    assert r.status.completed
+    ctx = cl.plant.num_positions()
+    assert ctx == 4
+    # the arm's tracking is unaffected by the vertical axis (block-diagonal mass matrix)
+    ref = simulate(build_closed_loop(outer_loop="pd", motion=short_move, flexible=False), 0.5)
+    np.testing.assert_allclose(r.q, ref.q, atol=1e-9)
+
+
+def test_kostic_reference_state_variant(short_move, nominal):
+    r = simulate(build_closed_loop(outer_loop="pd", motion=short_move,
+                                   decoupler_state="reference"), 0.6)
+    assert r.status.completed
+    assert max(m["max_error_rad"] for m in r.metrics().values()) < 5e-3
+
+
+def test_parameters_must_be_scara(short_move):
+    with pytest.raises(ValueError, match="model_params"):
+        build_closed_loop(outer_loop="pd", motion=short_move, model_params=3.0)
+    assert isinstance(ScaraParameters.nominal(), ScaraParameters)
