@@ -163,7 +163,8 @@ def _simulate(q0: np.ndarray, plant_params: ScaraParameters, model_params: Scara
 def _interp_log(f_bins: np.ndarray, H: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Interpolate [bins, ...] complex H at f: log|H| and unwrapped phase linear in log f."""
     lf, lfi = np.log(f_bins), np.log(f)
-    mag = np.log(np.abs(H))
+    with np.errstate(divide="ignore"):  # an exactly zero response (perfect decoupling)
+        mag = np.log(np.abs(H))
     ph = np.unwrap(np.angle(H), axis=0)
     flat_m = mag.reshape(len(f_bins), -1)
     flat_p = ph.reshape(len(f_bins), -1)
@@ -285,14 +286,17 @@ def estimate_decoupled_frf_by_simulation(
         # G Phi_ur = Phi_yr  (indirect: r = v, eqs. 4.2-4.3; h1: r = u)
         G = np.swapaxes(np.linalg.solve(np.swapaxes(phi_ur, 1, 2), np.swapaxes(phi_yr, 1, 2)),
                         1, 2)
-        gyr = np.einsum("fak,fkl,fal->fa", phi_yr.conj(), np.linalg.inv(phi_rr),
-                        phi_yr).real / phi_yy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gyr = np.einsum("fak,fkl,fal->fa", phi_yr.conj(), np.linalg.inv(phi_rr),
+                            phi_yr).real / phi_yy
         coh = np.repeat(gyr[:, :, None], 3, axis=2)
     else:
         G = np.full((fb.size, 3, 3), np.nan, dtype=complex)
         G[:, :, ij] = phi_yr[:, :, 0] / phi_ur[:, ij, 0][:, None]
         coh = np.full((fb.size, 3, 3), np.nan)
-        coh[:, :, ij] = np.abs(phi_yr[:, :, 0]) ** 2 / (phi_rr[:, 0, 0].real[:, None] * phi_yy)
+        with np.errstate(divide="ignore", invalid="ignore"):  # an output that never moves
+            coh[:, :, ij] = (np.abs(phi_yr[:, :, 0]) ** 2
+                             / (phi_rr[:, 0, 0].real[:, None] * phi_yy))
     if prewhiten:
         G = G / ((1.0 - np.exp(-2j * np.pi * fb * T)) ** 2)[:, None, None]
     coh = np.clip(coh, 0.0, 1.0)

@@ -1,0 +1,165 @@
+"""Closed-loop properties of simulated runs (not snapshots): eq. 3.6, gains, safety stops."""
+
+import math
+
+import numpy as np
+import pytest
+
+from scara_drake import build_closed_loop, dynamics, simulate
+from scara_drake.gains import OuterLoopGains
+from scara_drake.trajectory import PointToPoint
+
+IDEAL = dict(flexible=False, quantize=False, dac=False, delay_s=0.0)
+COUNT = 2 * math.pi / 4e6
+
+
+@pytest.fixture(scope="module")
+def move():
+    return PointToPoint([0.3, 2.0, -1.0], [1.3, 2.8, -0.2], 3.0, 15.0, time_grid=1e-3)
+
+
+def test_perfect_model_observer_loop_tracks_exactly():
+    """A shoulder move with the arm extended (M constant, h = 0 along it: sin q2 =
+    sin(q2 + q3) = 0), perfect model, ideal hardware and a
+    servo-grid profile: the digital observer is exact at the samples and the held computed
+    torque decouples exactly, so the error is round-off."""
+    m = PointToPoint([0.3, math.pi, math.pi], [2.3, math.pi, math.pi], 3.0, 15.0,
+                     time_grid=1e-3)
+    r = simulate(build_closed_loop(outer_loop="observer_corrector", motion=m, **IDEAL), 1.2)
+    assert r.status.completed
+    assert np.max(np.abs(r.error)) < 1e-10
+    # with the exact (off-grid) time-optimal profile the sampled feed-forward is off by up
+    # to one sample at each acceleration switch: a visible error
+    m2 = PointToPoint([0.3, math.pi, math.pi], [2.3, math.pi, math.pi], 3.0, 15.0)
+    r2 = simulate(build_closed_loop(outer_loop="observer_corrector", motion=m2, **IDEAL), 1.2)
+    assert np.max(np.abs(r2.error)) > 1e-6
+
+
+def test_error_shrinks_with_higher_gains(move):
+    errs = []
+    for scale in (1.0, 2.0, 4.0):
+        g = OuterLoopGains(wd_hz=tuple(scale * np.array([3.2, 1.3, 4.0])))
+        r = simulate(build_closed_loop(outer_loop="pd", motion=move, gains=g, **IDEAL), 1.0)
+        assert r.status.completed
+        errs.append(np.max(np.abs(r.error), axis=0))
+    errs = np.array(errs)
+    assert np.all(np.diff(errs, axis=0) < 0), errs
+    # a PD with backward-difference velocity: error roughly ~ 1/wd (not 1/wd^2)
+    assert np.all(errs[0] / errs[2] > 2.0)
+
+
+def test_error_dynamics_match_eq_3_6_for_a_constant_disturbance(nominal):
+    """e'' + kd e' + kp e = -M^-1 tau_v (eq. 3.6 with e = q_ref - q) from rest."""
+    q0 = np.array([0.4, 1.7, -0.6])
+    hold = PointToPoint(q0, q0, 1.0, 1.0)
+    wd = np.array([8.0, 6.0, 10.0])
+    g = OuterLoopGains(wd_hz=tuple(wd))
+    d = np.array([2.0, -1.0, 0.3])
+    r = simulate(build_closed_loop(outer_loop="pd", motion=hold, gains=g, **IDEAL), 1.5,
+                 disturbance_torque=d)
+    # the decoupler and the plant both use M at the displaced configuration
+    acc = np.linalg.solve(dynamics.mass_matrix(r.q_true[-1], nominal.bps()), d)
+    w = 2 * math.pi * wd
+    e_ss = -acc / w**2
+    np.testing.assert_allclose(r.error[-1], e_ss, rtol=2e-3)
+    # critically damped transient e(t) = e_ss (1 - (1 + w t) e^{-w t}); the sampled loop
+    # (1 ms, backward-difference derivative) follows it to a few per cent of e_ss
+    t = r.t[:, None]
+    e_cont = e_ss * (1 - (1 + w * t) * np.exp(-w * t))
+    assert np.max(np.abs(r.error - e_cont) / np.abs(e_ss)) < 0.06
+
+
+def test_static_integrator_removes_the_steady_error(nominal):
+    q0 = np.array([0.4, 1.7, -0.6])
+    hold = PointToPoint(q0, q0, 1.0, 1.0)
+    d = np.array([1.0, 0.5, 0.2])
+    base = OuterLoopGains(wd_hz=(8.0, 6.0, 10.0))
+    with_i = base.replace(ki=(20000.0, 10000.0, 30000.0))
+    r0 = simulate(build_closed_loop(outer_loop="pd", motion=hold, gains=base, **IDEAL), 3.0,
+                  disturbance_torque=d)
+    r1 = simulate(build_closed_loop(outer_loop="pd", motion=hold, gains=with_i, **IDEAL), 3.0,
+                  disturbance_torque=d)
+    assert np.all(np.abs(r0.error[-1]) > 1e-4)
+    assert np.all(np.abs(r1.error[-1]) < 1e-3 * np.abs(r0.error[-1]))
+
+
+def test_unstable_gains_trigger_the_safety_stop(move):
+    g = OuterLoopGains(wd_hz=(60.0, 60.0, 60.0))
+    cl = build_closed_loop(outer_loop="pd", motion=move, gains=g)
+    r = simulate(cl, 2.0)
+    assert not r.status.completed
+    assert r.status.reason == "error_bound"
+    assert r.status.joint in ("shoulder", "elbow", "wrist")
+    assert r.status.time < 2.0
+    assert r.t[-1] == pytest.approx(r.status.time)
+    j = ("shoulder", "elbow", "wrist").index(r.status.joint)
+    assert abs(r.error[-1, j]) > cl.options.error_bound_rad
+    assert np.all(np.abs(r.error[:-1]) <= cl.options.error_bound_rad)
+    assert "brakes" in str(r.status)
+
+
+def test_joint_stopper_ends_the_run():
+    """A push on the wrist parked 1 deg from its stopper, under a soft, underdamped PD."""
+    limit = math.radians(320)
+    q0 = [0.0, 1.0, limit - math.radians(1.0)]
+    hold = PointToPoint(q0, q0, 1.0, 1.0)
+    g = OuterLoopGains(wd_hz=(5.0, 5.0, 3.0), zeta=(1.0, 1.0, 0.05))
+    cl = build_closed_loop(outer_loop="pd", motion=hold, gains=g, error_bound_rad=1.0,
+                           **IDEAL)
+    r = simulate(cl, 2.0, disturbance_torque=[0.0, 0.0, 0.5])
+    assert r.status.reason == "joint_limit"
+    assert r.status.joint == "wrist"
+    assert abs(r.q_true[-1, 2]) >= limit
+
+
+def test_encoder_quantisation_in_the_loop(move):
+    r = simulate(build_closed_loop(outer_loop="pd", motion=move), 0.5)
+    counts = r.q / COUNT
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+    np.testing.assert_allclose(r.q_counts, np.round(r.q_counts), atol=1e-6)
+    assert np.max(np.abs(r.q - r.q_true)) < 5e-3  # flexible deflection + half a count
+
+
+def test_metrics_follow_the_report_definitions(move):
+    r = simulate(build_closed_loop(outer_loop="observer_corrector", motion=move), 1.6)
+    m = r.metrics()
+    t_stop = move.t_end
+    thr = 50 * COUNT
+    for j, name in enumerate(("shoulder", "elbow", "wrist")):
+        e = r.error[:, j]
+        assert m[name]["max_error_rad"] == pytest.approx(np.max(np.abs(e)))
+        assert m[name]["max_error_counts"] == pytest.approx(np.max(np.abs(e)) / COUNT)
+        assert m[name]["rms_error_rad"] == pytest.approx(np.sqrt(np.mean(e**2)))
+        after = np.nonzero((r.t >= t_stop - 1e-12) & (np.abs(e) >= thr))[0]
+        expected = 0.0 if after.size == 0 else r.t[after[-1] + 1] - t_stop
+        assert m[name]["settling_time_s"] == pytest.approx(expected)
+        assert m[name]["peak_torque_Nm"] == pytest.approx(np.max(np.abs(r.tau[:, j])))
+        assert m[name]["dac_saturated"] is False
+
+
+def test_dac_saturation_is_reported():
+    m = PointToPoint([0, 1.0, 0], [0, 1.0, 1.0], 100.0, 8000.0)
+    r = simulate(build_closed_loop(outer_loop="pd", motion=m, error_bound_rad=1.0), 0.2)
+    assert r.metrics()["wrist"]["dac_saturated"] is True
+    assert np.max(r.dac_counts[:, 2]) == 32767 or np.min(r.dac_counts[:, 2]) == -32768
+
+
+def test_runs_are_deterministic(move):
+    cl = build_closed_loop(outer_loop="observer_corrector", motion=move, fused=True)
+    a, b = simulate(cl, 0.5), simulate(cl, 0.5)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.real_time_factor > 0
+
+
+def test_simulate_bad_input(move):
+    cl = build_closed_loop(outer_loop="pd", motion=move)
+    with pytest.raises(ValueError, match="duration"):
+        simulate(cl, -1.0)
+    with pytest.raises(ValueError, match="integrator"):
+        simulate(cl, 0.1, integrator="euler")
+    with pytest.raises(ValueError, match="disturbance_torque"):
+        simulate(cl, 0.1, disturbance_torque=[1.0, 2.0])
+    with pytest.raises(ValueError, match="log=False"):
+        simulate(build_closed_loop(outer_loop="pd", motion=move, log=False), 0.1)
+    with pytest.raises(AttributeError, match="no signal"):
+        _ = simulate(cl, 0.05).qd_observed
