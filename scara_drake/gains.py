@@ -51,9 +51,11 @@ class OuterLoopGains:
     ``wd_hz``, ``zeta``: PD by pole placement (eq. 4.4); ``ki``: static integrator [1/s^3]
     (Table 6.1), active when the joint's commanded velocity is zero; ``lowpass_hz`` /
     ``lowpass_damping``: the second-order lowpass of PD + lowpass; ``lowpass_on``:
-    "feedback" (default: filter the PD's feedback part, feed-forward unfiltered; also the
-    120 Hz filters of ch. 6) or "velocity" (filter the raw velocity the PD's D acts on; its
-    lag makes even a perfect model track poorly, see README); ``observer_hz`` /
+    "velocity" (default: filter the raw velocity the PD's D acts on, the PD + lowpass of
+    ch. 4 and Fig. 4.2; its lag costs tracking even with a perfect model, which is what
+    makes it ten times worse than the observer-corrector in Table 4.1) or "feedback"
+    (filter the PD's feedback part, feed-forward unfiltered: the 120 Hz filters of ch. 6);
+    ``observer_hz`` /
     ``observer_damping``: eq. 4.8; ``corrector_hz`` /
     ``corrector_damping``: eq. 4.12 (xi_c = 1/sqrt 2).
     """
@@ -63,7 +65,7 @@ class OuterLoopGains:
     ki: Sequence[float] = (0.0, 0.0, 0.0)
     lowpass_hz: Sequence[float] | None = None
     lowpass_damping: Sequence[float] = (0.7, 0.7, 0.7)
-    lowpass_on: str = "feedback"
+    lowpass_on: str = "velocity"
     observer_hz: Sequence[float] | None = None
     observer_damping: Sequence[float] = (1.0, 1.0, 1.0)
     corrector_hz: Sequence[float] | None = None

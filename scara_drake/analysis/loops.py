@@ -168,9 +168,16 @@ class LoopAnalysis:
 
 @lru_cache(maxsize=256)
 def _controller(structure: str, gains, period: float) -> LinearModel:
-    """The outer loop's map from the measured angle q to the command u (refs at zero)."""
+    """The outer loop's map from the measured angle q to the command u (refs at zero).
+
+    The static integrator (Table 6.1) only acts at standstill, through its gate; loop
+    shaping is done without it, as in the report (its states would be uncontrollable from
+    q and sit at z = 1).
+    """
     from ..diagrams import fused_outer_loop
 
+    if isinstance(gains, OuterLoopGains) and np.any(np.array(gains.ki) > 0):
+        gains = gains.replace(ki=(0.0, 0.0, 0.0))
     model, ins, outs = fused_outer_loop(structure, gains, period=period)
     i = ins.index("q")
     o = outs.index("command")
