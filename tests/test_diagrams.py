@@ -91,7 +91,7 @@ def test_two_parameter_sets(short_move, nominal):
 @pytest.mark.parametrize("kwargs, match", [
     (dict(outer_loop="pid"), "outer_loop"),
     (dict(outer_loop="pd", frobnicate=1), "unknown option"),
-    (dict(outer_loop="pd", motion=9), "motion number"),
+    (dict(outer_loop="pd", motion=9), "integer 1-8"),
     (dict(outer_loop="pd", motion="seven"), "motion"),
     (dict(outer_loop="pd", delay_s=2e-3), "delay_s"),
     (dict(outer_loop="pd", sample_rate_hz=-1.0), "sample_rate_hz"),

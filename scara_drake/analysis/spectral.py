@@ -40,9 +40,10 @@ Because the loop is sampled, the estimate is that of the ZOH-sampled plant
 ``G_zoh(e^{jwT})``; for the rigid decoupled plant (``c / s^2`` in every entry) it differs
 from ``G(jw)`` by ``cos(wT/2) ((wT/2) / sin(wT/2))^2`` in magnitude (-0.15 dB at 100 Hz)
 and half a sample of delay. ``LinearModel.c2d(T)`` of the linearisation is the exact
-reference. In the MIMO estimate, entries far below their column's diagonal (the -50 to
--60 dB wrist-input couplings) inherit the small relative errors of the large entries through
-the matrix inversion and are not resolved.
+reference. In the MIMO estimate, entries far below their column's diagonal inherit the
+small relative errors of the large entries through the matrix inversion: within ~20 dB of
+the diagonal they agree to ~0.15 dB, at -30 dB to ~1 dB, and the -50 to -60 dB wrist-input
+couplings are not resolved.
 """
 
 from __future__ import annotations

@@ -21,6 +21,10 @@ Rules that make the results identical whatever runs them:
   run computes exactly the same numbers, and results come back in task order (bit-for-bit
   equal to the serial ones).
 
+The default pool starts its workers through a forkserver (spawn where there is none), like
+every non-fork start method it re-imports the main module in the workers: scripts that
+use it need the usual ``if __name__ == "__main__":`` guard.
+
 Progress: ``progress`` may be a callable ``progress(done, total)``, ``True`` (a one-line
 counter on stderr), ``False`` (silent) or ``None`` (automatic: the counter is shown when
 there are more than :data:`AUTO_PROGRESS_MIN_TASKS` tasks and stderr is a terminal).

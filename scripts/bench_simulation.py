@@ -1,0 +1,79 @@
+"""Benchmark: real-time factor of the full observer-corrector loop on motion 7.
+
+The loop has everything: flexible modes, encoder quantiser, computation delay, DAC. Prints
+simulated seconds per wall second for the block diagram and the fused outer loop, and the
+split of the time between plant integration and the controller blocks, measured in the
+same run against a baseline of the plant alone driven through the same hold and delay
+(same events, same integrator). Ends with ``real_time_factor: <number>`` (the faster
+variant, through ``scara_drake.simulate``, safety checks included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from scara_drake import add_scara, build_closed_loop, simulate
+from scara_drake.systems import hardware
+
+
+def _advance(diagram, context, seconds: float) -> float:
+    sim = Simulator(diagram, context)
+    ResetIntegratorFromFlags(sim, "runge_kutta2", 1e-3)
+    sim.Initialize()
+    t0 = time.perf_counter()
+    sim.AdvanceTo(seconds)
+    return time.perf_counter() - t0
+
+
+def _plant_only(seconds: float) -> float:
+    """The plant behind the same ZOH and delay (two events per ms), constant torque."""
+    b = DiagramBuilder()
+    plant, _ = add_scara(b, vertical="clamped")
+    src = b.AddSystem(ConstantVectorSource([0.5, 0.2, 0.05]))
+    zoh = b.AddSystem(hardware.make_zoh(1e-3))
+    delay = b.AddSystem(hardware.make_delay(hardware.COMPUTATION_DELAY_S, 1e-3))
+    b.Connect(src.get_output_port(), zoh.get_input_port())
+    b.Connect(zoh.get_output_port(), delay.get_input_port())
+    b.Connect(delay.get_output_port(), plant.get_actuation_input_port())
+    d = b.Build()
+    return _advance(d, d.CreateDefaultContext(), seconds)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=3, help="best of N runs")
+    ap.add_argument("--motion", type=int, default=7)
+    args = ap.parse_args()
+
+    results = {}
+    for fused in (False, True):
+        cl = build_closed_loop(outer_loop="observer_corrector", motion=args.motion, fused=fused)
+        duration = cl.motion.t_end + 1.0
+        raw = min(_advance(cl.diagram, cl.create_context(), duration)
+                  for _ in range(args.repeats))
+        full = min(simulate(cl, duration).wall_time_s for _ in range(args.repeats))
+        results[fused] = (duration, raw, full, len(cl.diagram.GetSystems()))
+    duration = results[True][0]
+    plant = min(_plant_only(duration) for _ in range(args.repeats))
+
+    print(f"motion {args.motion}, {duration:.3f} s simulated, observer-corrector, flexible "
+          "modes, quantiser, 5/24 ms delay, DAC; RK2 one step per event interval")
+    for fused, (dur, raw, full, nsys) in results.items():
+        name = "fused outer loop" if fused else "block diagram   "
+        print(f"  {name} ({nsys:2d} leaf systems): AdvanceTo {dur / raw:6.1f}x real time, "
+              f"simulate() {dur / full:6.1f}x (with safety checks and signal collection)")
+        print(f"      time split: plant integration + events {100 * plant / raw:5.1f} %, "
+              f"controller blocks and logging {100 * (raw - plant) / raw:5.1f} %")
+    print(f"  plant alone behind the same hold and delay: {duration / plant:6.1f}x real time")
+    best = max(duration / results[f][2] for f in results)
+    print(f"speedup_fused_vs_blocks: {results[False][2] / results[True][2]:.2f}")
+    print(f"real_time_factor: {best:.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,106 @@
+"""Build a controller diagram the library does not ship, from the library's blocks.
+
+The structure here: PD on the measured position with the OBSERVED velocity (an observer but
+no corrector), and a decoupler fed by the REFERENCE state (Kostic, section 8.2) -- wired by
+hand with a DiagramBuilder, simulated with Drake's Simulator, and compared with the shipped
+observer-corrector loop on the same motion.
+
+    python scripts/custom_controller.py [--motion 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, Demultiplexer, LogVectorOutput, Multiplexer
+
+from scara_drake import ScaraParameters, add_scara, build_closed_loop, simulate
+from scara_drake.gains import REPORT_GAINS
+from scara_drake.systems import hardware
+from scara_drake.systems.decoupler import make_decoupler
+from scara_drake.systems.flexible import default_flexible_model, make_flexible
+from scara_drake.systems.pd import make_pd
+from scara_drake.systems.planner import make_planner
+from scara_drake.systems.velocity import initialize_observer, make_observer
+from scara_drake.trajectory import motion as report_motion
+
+
+def build_observer_only_loop(motion, params: ScaraParameters, period: float = 1e-3):
+    """Planner -> PD(q, observed qd) -> reference-state decoupler -> DAC -> ZOH -> delay ->
+    plant (+ flexible) -> encoder -> observer. Returns (diagram, plant, observer, logger)."""
+    gains = REPORT_GAINS["observer_corrector"]
+    b = DiagramBuilder()
+    plant, _ = add_scara(b, params, vertical="clamped")
+    split = b.AddNamedSystem("joint_state_split", Demultiplexer([3, 3]))
+    b.Connect(plant.get_state_output_port(), split.get_input_port(0))
+    planner = b.AddSystem(make_planner(motion, sample_period=period))
+    dac = b.AddSystem(hardware.make_dac())
+    zoh = b.AddSystem(hardware.make_zoh(period))
+    delay = b.AddSystem(hardware.make_delay(hardware.COMPUTATION_DELAY_S, period))
+    b.Connect(dac.GetOutputPort("tau"), zoh.get_input_port())
+    b.Connect(zoh.get_output_port(), delay.get_input_port())
+    b.Connect(delay.get_output_port(), plant.get_actuation_input_port())
+    flex = b.AddSystem(make_flexible(default_flexible_model(params), period,
+                                     delay_s=hardware.COMPUTATION_DELAY_S))
+    b.Connect(delay.get_output_port(), flex.GetInputPort("tau_applied"))
+    b.Connect(dac.GetOutputPort("tau"), flex.GetInputPort("tau_next"))
+    link = b.AddNamedSystem("link_angle", Adder(2, 3))
+    b.Connect(split.get_output_port(0), link.get_input_port(0))
+    b.Connect(flex.GetOutputPort("q_flex"), link.get_input_port(1))
+    enc = b.AddSystem(hardware.make_encoder())
+    b.Connect(link.get_output_port(0), enc.GetInputPort("q"))
+    q_meas = enc.GetOutputPort("q_quantized")
+
+    obs = b.AddSystem(make_observer(gains.observer_hz, gains.observer_damping, period))
+    pd = b.AddSystem(make_pd(gains, period))
+    for name in ("q_ref", "qd_ref", "qdd_ref"):
+        b.Connect(planner.GetOutputPort(name), pd.GetInputPort(name))
+    b.Connect(q_meas, pd.GetInputPort("q"))
+    b.Connect(obs.GetOutputPort("qd_observed"), pd.GetInputPort("qd"))
+    b.Connect(q_meas, obs.GetInputPort("q"))
+    b.Connect(pd.GetOutputPort("u"), obs.GetInputPort("u"))
+
+    dec = b.AddSystem(make_decoupler(params))
+    b.Connect(planner.GetOutputPort("q_ref"), dec.GetInputPort("q"))
+    b.Connect(planner.GetOutputPort("qd_ref"), dec.GetInputPort("qd"))
+    b.Connect(pd.GetOutputPort("u"), dec.GetInputPort("u"))
+    b.Connect(dec.GetOutputPort("tau"), dac.GetInputPort("tau_cmd"))
+
+    mux = b.AddNamedSystem("log_signals", Multiplexer([3, 3]))
+    b.Connect(planner.GetOutputPort("q_ref"), mux.get_input_port(0))
+    b.Connect(q_meas, mux.get_input_port(1))
+    logger = LogVectorOutput(mux.get_output_port(0), b, period)
+    diagram = b.Build()
+    return diagram, plant, obs, logger
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--motion", type=int, default=7, help="report motion 1-8")
+    args = ap.parse_args()
+    params = ScaraParameters.nominal()
+    m = report_motion(args.motion)
+    diagram, plant, obs, logger = build_observer_only_loop(m, params)
+    ctx = diagram.CreateDefaultContext()
+    q0 = m.evaluate(0.0)[0]
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), q0)
+    initialize_observer(obs, ctx, q0)           # discrete states start at rest, at q0
+    sim = Simulator(diagram, ctx)
+    sim.AdvanceTo(m.t_end + 1.0)
+    data = logger.FindLog(ctx).data()
+    err = np.max(np.abs(data[:3] - data[3:]), axis=1)
+    counts = err * 4e6 / (2 * np.pi)
+    print(f"motion {args.motion}: custom loop (observer, no corrector, reference-state "
+          f"decoupler) max error [counts]: " + ", ".join(f"{c:.0f}" for c in counts))
+    ref = simulate(build_closed_loop(outer_loop="observer_corrector", motion=m))
+    mets = ref.metrics()
+    print("shipped observer-corrector loop          max error [counts]: " + ", ".join(
+        f"{mets[j]['max_error_counts']:.0f}" for j in ("shoulder", "elbow", "wrist")))
+
+
+if __name__ == "__main__":
+    main()

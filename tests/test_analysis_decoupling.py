@@ -1,0 +1,290 @@
+"""Tests of scara_drake.analysis.decoupling: coupled/decoupled FRFs and App. G worst cases.
+
+Report-vs-ours tolerances: our parameters are Table K.4's, the report's tables come from
+open-loop simulated identification with encoders; the tests check the robust shape
+(diagonal entries within 2 dB of the report's, the 7 % margin within [5, 11] dB of the
+report's 8 dB, margins falling with the error, a payload breaking the decoupling).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scara_drake import ScaraParameters, dynamics
+from scara_drake.analysis import decoupling as dec
+from scara_drake.analysis.linear import freqs_log
+from scara_drake.systems.flexible import default_flexible_model
+
+PI = math.pi
+EXT = (PI, PI, PI)
+F10 = np.array([10.0])
+
+
+@pytest.fixture(scope="module")
+def nom():
+    return ScaraParameters.nominal()
+
+
+def _analytic_dec(q, plant, model, f):
+    M = dynamics.mass_matrix(np.asarray(q, float), plant.bps())
+    Mh = dynamics.mass_matrix(np.asarray(q, float), model.bps())
+    w = 2 * np.pi * np.asarray(f)
+    return np.linalg.solve(M, Mh)[None] / (-(w**2))[:, None, None]
+
+
+# ------------------------------------------------------------------ coupled (App. B)
+def test_coupled_frf_is_inverse_mass_matrix(nom):
+    f = freqs_log(1, 100, 5)
+    for q in (EXT, (0.0, 0.0, 0.0), (0.3, 1.1, -0.7)):
+        G = dec.coupled_frf(q, f)
+        Minv = np.linalg.inv(dynamics.mass_matrix(np.array(q), nom.bps()))
+        ref = Minv[None] / (-(2 * np.pi * f) ** 2)[:, None, None]
+        assert np.max(np.abs(G - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+def test_coupled_extended_shoulder_torque_moves_elbow_about_twice():
+    # App. B / Fig. 2.2: "an output for joint two which is twice as large" (~6 dB)
+    G = dec.coupled_frf(EXT, F10)[0]
+    ratio_db = 20 * np.log10(abs(G[1, 0]) / abs(G[0, 0]))
+    assert 4.0 < ratio_db < 7.0
+    # the wrist input is the least coupled one
+    col = np.abs(G[:, 2])
+    assert col[2] > col[1] > col[0]
+
+
+def test_coupled_flexible_adds_diagonal_modes(nom):
+    f = freqs_log(5, 500, 40)
+    flex = default_flexible_model(nom)
+    diff = dec.coupled_frf(EXT, f, flexible=flex) - dec.coupled_frf(EXT, f)
+    np.testing.assert_allclose(diff, flex.frf(f), rtol=1e-12, atol=0)
+    assert np.all(diff[:, 0, 1] == 0)
+    np.testing.assert_array_equal(dec.coupled_frf(EXT, f, flexible=True),
+                                  dec.coupled_frf(EXT, f, flexible=flex))
+
+
+# ------------------------------------------------------------------ decoupled (section 6.1)
+def test_perfect_model_gives_double_integrator():
+    G = dec.decoupled_frf(EXT, F10)[0]
+    np.testing.assert_allclose(20 * np.log10(np.abs(np.diag(G))), -71.93, atol=0.005)
+    off = G[~np.eye(3, dtype=bool)]
+    assert np.max(np.abs(off)) < 1e-12 * abs(G[0, 0])
+
+
+def test_rigid_decoupled_equals_analytic_minv_mhat(nom, rng):
+    f = freqs_log(1, 1000, 7)
+    for _ in range(4):
+        q = rng.uniform(-PI, PI, 3)
+        model = nom.perturbed(0.1, rng.uniform(-1, 1, 9))
+        G = dec.decoupled_frf(q, f, model_params=model)
+        ref = _analytic_dec(q, nom, model, f)
+        assert np.max(np.abs(G - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+def test_autodiff_route_equals_first_order_taylor(nom):
+    plant = nom.with_payload(0.3, dec.DEFAULT_PAYLOAD_DISTANCE)   # per-context inertias
+    model = nom.perturbed(0.07, np.array([1, -1, 1, -1, 1, -1, 1, -1, 1.0]))
+    q = (0.4, 2.0, -1.0)
+    a = dec.decoupled_linear_model(q, plant_params=plant, model_params=model,
+                                   include_torque=True)
+    b = dec.decoupled_linear_model(q, plant_params=plant, model_params=model,
+                                   include_torque=True, method="taylor")
+    for x, y in ((a.A, b.A), (a.B, b.B), (a.C, b.C), (a.D, b.D)):
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+    # at rest: A = [[0, I], [0, 0]], q output C = [I 0], torque output D = M_hat(q)
+    np.testing.assert_allclose(a.A, np.block([[np.zeros((3, 3)), np.eye(3)],
+                                              [np.zeros((3, 6))]]), atol=1e-12)
+    np.testing.assert_allclose(a.D[3:], dynamics.mass_matrix(np.array(q), model.bps()),
+                               rtol=1e-12)
+
+
+def test_context_inertias_match_a_plant_rebuilt_from_sdf(nom):
+    # decoupled route: plant inertias set in the AutoDiff context of the one diagram;
+    # coupled route: a plant rebuilt from SDF text with the payload. G_dec = G_coupled M_hat.
+    plant = nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)
+    q = (1.0, 2.5, 0.5)
+    f = freqs_log(1, 100, 4)
+    G_dec = dec.decoupled_frf(q, f, plant_params=plant, model_params=nom)
+    Mh = dynamics.mass_matrix(np.array(q), nom.bps())
+    G_ref = dec.coupled_frf(q, f, params=plant) @ Mh
+    assert np.max(np.abs(G_dec - G_ref)) <= 1e-9 * np.max(np.abs(G_ref))
+    # switching back to the nominal plant in the same context restores diag(1/s^2)
+    G = dec.decoupled_frf(q, F10, plant_params=nom)[0]
+    assert np.max(np.abs(G - np.diag(np.diag(G)))) < 1e-12 * abs(G[0, 0])
+
+
+def test_flexible_decoupled_is_rigid_plus_gflex_mhat(nom):
+    f = freqs_log(5, 500, 30)
+    model = nom.perturbed(0.07, np.ones(9))
+    flex = default_flexible_model(nom)
+    G = dec.decoupled_frf(EXT, f, model_params=model, flexible=flex)
+    Mh = dynamics.mass_matrix(np.array(EXT), model.bps())
+    ref = _analytic_dec(EXT, nom, model, f) + flex.frf(f) @ Mh
+    assert np.max(np.abs(G - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+# ------------------------------------------------------------------ worst case (App. G.1)
+def test_worst_case_7pct_extended_table_g1():
+    r = dec.worst_case_decoupling(0.07, EXT, input_joint=0, executor="serial",
+                                  check_interior=False)
+    assert r.all_margins_db.shape == (512,) and r.signs.shape == (9,)
+    assert r.margin_db == pytest.approx(r.all_margins_db.min())
+    # report: 8 dB worst case at 7 %, "between the joint 1 and joint 3"
+    assert 5.0 < r.margin_db < 11.0
+    v = r.velocity_gains_db
+    assert abs(v[0, 0] - (-37.0)) < 2.0                       # G11
+    assert v[2, 0] > v[1, 0]                                   # G13 is the worst coupling
+    assert r.margin_db == pytest.approx(v[0, 0] - v[2, 0], abs=1e-9)
+    # velocity = position + 20 log10(2 pi 10)
+    np.testing.assert_allclose(v, r.gains_db + 20 * np.log10(2 * np.pi * 10), atol=1e-9)
+    assert r.report_gains() == pytest.approx(
+        {"G11": v[0, 0], "G12": v[1, 0], "G13": v[2, 0]})
+    assert r.gains_freq_hz == 10.0
+
+
+def test_perfect_model_velocity_is_minus_36_db():
+    r = dec.worst_case_decoupling(0.0, EXT, executor="serial", check_interior=False)
+    np.testing.assert_allclose(np.diag(r.velocity_gains_db), -35.96, atol=0.01)
+    assert r.margin_db > 200
+
+
+def test_margin_decreases_with_error_and_20pct_loses_decoupling():
+    res = dec.worst_case_sweep(0.05, [EXT], input_joint=0, executor="serial",
+                               check_interior=False)
+    margins = [dec.worst_case_decoupling(e, EXT, input_joint=0, executor="serial",
+                                         check_interior=False).margin_db
+               for e in (0.05, 0.07, 0.10, 0.20)]
+    assert margins[0] == res[0].margin_db
+    assert all(a > b for a, b in zip(margins, margins[1:], strict=False))
+    # report Table G.1: at 20 % G13 (-34) exceeds G11 (-39); at 10 % it stays below
+    assert margins[3] < 0.0 < margins[2]
+
+
+def test_extended_is_the_worst_of_the_four_configurations():
+    names = list(dec.REPORT_CONFIGURATIONS)
+    res = dec.worst_case_sweep(0.07, list(dec.REPORT_CONFIGURATIONS.values()), input_joint=0,
+                               executor="serial", check_interior=False)
+    margins = {n: r.margin_db for n, r in zip(names, res, strict=True)}
+    assert min(margins, key=margins.get) == "extended [pi pi pi]"
+    for n, r in zip(names, res, strict=True):
+        report = dec.REPORT_TABLE_G1[(0.07, n)]
+        assert abs(r.velocity_gains_db[0, 0] - report[0]) < 2.0, n
+        assert r.margin_db > 5.0, n
+
+
+def test_table_g2_elbow_and_wrist_inputs():
+    for ij, lo in ((1, 8.0), (2, 25.0)):                     # report: 15 dB and 34 dB
+        r = dec.worst_case_decoupling(0.07, EXT, input_joint=ij, executor="serial",
+                                      check_interior=False)
+        assert abs(r.velocity_gains_db[ij, ij] - dec.REPORT_TABLE_G2[ij][ij]) < 2.0
+        assert r.margin_db > lo
+    by_name = dec.worst_case_decoupling(0.07, EXT, input_joint="wrist", executor="serial",
+                                        check_interior=False)
+    assert by_name.margin_db == r.margin_db
+
+
+def test_payload_breaks_decoupling_table_g3(nom):
+    assert dec.DEFAULT_PAYLOAD_DISTANCE == nom.R3
+    out = {}
+    for mp in (0.0, 0.1, 0.5):
+        plant = nom.with_payload(mp, dec.DEFAULT_PAYLOAD_DISTANCE)
+        out[mp] = dec.worst_case_decoupling(0.05, EXT, params=plant, model_params=nom,
+                                            executor="serial", check_interior=False)
+    assert out[0.0].margin_db > 5.0
+    assert 0.0 < out[0.1].margin_db < 5.0          # report: "a worst-case decoupling of 2 dB"
+    assert out[0.5].margin_db <= 0.0               # report Table G.3: G13 = G11 = -37 dB
+    assert abs(out[0.5].velocity_gains_db[0, 0] - (-37.0)) < 2.0
+
+
+def test_interior_search_is_measured():
+    r = dec.worst_case_decoupling(0.07, EXT, input_joint=0, executor="serial",
+                                  check_interior=True, n_random_starts=1, seed=3)
+    assert r.interior_evaluations == 2 * 2            # two pairs x (corner + 1 random start)
+    assert r.interior_margin_db is not None and r.interior_signs.shape == (9,)
+    assert np.all(np.abs(r.interior_signs) <= 1.0)
+    # started from the worst corner: never above it; the finding must be consistent
+    assert r.interior_margin_db <= r.margin_db + 1e-9
+    assert r.interior_worse == (r.interior_margin_db < r.margin_db - 1e-6)
+    assert r.margin_db - r.interior_margin_db < 0.5   # corners are (nearly) the worst
+
+
+def test_flexible_sweep_over_frequencies(nom):
+    f = freqs_log(1, 1000, 50)
+    rigid = dec.worst_case_decoupling(0.07, EXT, freq_hz=f, executor="serial",
+                                      check_interior=False)
+    flex = dec.worst_case_decoupling(0.07, EXT, freq_hz=f, flexible=True, executor="serial",
+                                     check_interior=False)
+    assert rigid.margin_db == pytest.approx(
+        dec.worst_case_decoupling(0.07, EXT, executor="serial", check_interior=False).margin_db,
+        abs=1e-6)                                      # rigid shape: frequency independent
+    assert flex.margin_db < rigid.margin_db           # antiresonances cost margin
+    assert flex.gains_freq_hz in f and flex.frf.shape == (50, 3, 3)
+    np.testing.assert_allclose(dec.decoupling_margins_db(flex.frf).min(), flex.margin_db,
+                               atol=1e-9)
+
+
+# ------------------------------------------------------------------ beyond the report
+def test_margin_map_shoulder_angle_does_not_matter():
+    g2, g3 = [PI, 1.0], [PI, -0.5]
+    a = dec.margin_map(0.07, g2, g3, q1=0.0, executor="serial")
+    b = dec.margin_map(0.07, g2, g3, q1=1.3, executor="serial")
+    assert a.margins_db.shape == (2, 2) and a.signs.shape == (2, 2, 9)
+    np.testing.assert_allclose(a.margins_db, b.margins_db, atol=1e-8)
+    ext = dec.worst_case_decoupling(0.07, EXT, executor="serial", check_interior=False)
+    assert a.margins_db[0, 0] == pytest.approx(ext.margin_db, abs=1e-8)
+    assert a.worst()[0] == a.margins_db.min()
+
+
+def test_decoupling_loss_error_extended():
+    e = dec.decoupling_loss_error(EXT, input_joint=0, executor="serial", xtol=1e-3)
+    assert 0.10 < e < 0.20                            # Table G.1: kept at 10 %, lost at 20 %
+    at = dec.worst_case_decoupling(e, EXT, input_joint=0, executor="serial",
+                                   check_interior=False)
+    assert abs(at.margin_db) < 0.1
+
+
+def test_decoupling_loss_error_edge_cases(nom):
+    plant = nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)
+    assert dec.decoupling_loss_error(EXT, params=plant, model_params=nom, executor="serial",
+                                     bracket=(0.05, 0.3)) == 0.05
+    assert dec.decoupling_loss_error((0, 0, 0), input_joint=2, executor="serial",
+                                     bracket=(0.001, 0.01)) == math.inf
+
+
+# ------------------------------------------------------------------ validation
+@pytest.mark.parametrize(
+    ("call", "word"),
+    [
+        (lambda: dec.worst_case_decoupling(-0.1, EXT), "error"),
+        (lambda: dec.worst_case_decoupling(float("nan"), EXT), "error"),
+        (lambda: dec.worst_case_decoupling(0.07, (1.0, 2.0)), "q"),
+        (lambda: dec.worst_case_decoupling(0.07, (1.0, np.nan, 2.0)), "q"),
+        (lambda: dec.worst_case_decoupling(0.07, EXT, freq_hz=-1.0), "freq_hz"),
+        (lambda: dec.worst_case_decoupling(0.07, EXT, freq_hz=[]), "freq_hz"),
+        (lambda: dec.worst_case_decoupling(0.07, EXT, input_joint=3), "input_joint"),
+        (lambda: dec.worst_case_decoupling(0.07, EXT, input_joint="knee"), "input_joint"),
+        (lambda: dec.worst_case_decoupling(0.07, EXT, flexible="yes"), "flexible"),
+        (lambda: dec.worst_case_decoupling(0.07, EXT, executor="threads"), "executor"),
+        (lambda: dec.worst_case_sweep(0.07, np.zeros((0, 3))), "configurations"),
+        (lambda: dec.margin_map(0.07, [], [0.0]), "q2_grid"),
+        (lambda: dec.margin_map(0.07, [0.0], [np.inf]), "q3_grid"),
+        (lambda: dec.coupled_frf(EXT, [[1.0]]), "freqs_hz"),
+        (lambda: dec.decoupled_frf(np.zeros(4), F10), "q"),
+        (lambda: dec.decoupled_frf(EXT, F10, plant_params="nominal"), "plant_params"),
+        (lambda: dec.decoupled_linear_model(EXT, method="euler"), "method"),
+        (lambda: dec.decoupling_loss_error(EXT, bracket=(0.3, 0.1)), "bracket"),
+        (lambda: dec.decoupling_margins_db(np.zeros((3, 3))), "frf"),
+    ],
+)
+def test_bad_input_raises_value_error_naming_it(call, word):
+    with pytest.raises(ValueError, match=word):
+        call()
+
+
+def test_corner_signs_order():
+    s = dec.corner_signs()
+    assert s.shape == (512, 9)
+    assert np.all(s[0] == -1) and np.all(s[-1] == 1)
+    assert len({tuple(r) for r in s}) == 512
