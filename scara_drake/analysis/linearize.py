@@ -79,7 +79,7 @@ def linearize_discrete(system: System, context: Context | None = None, *,
     x[n+1] = f(x[n], u[n]), y[n] = g(x[n], u[n]) with u the stacked ``input_ports`` and y the
     stacked ``output_ports``; other inputs keep their values from ``context`` (or zero).
     Works for any number of discrete groups as long as every state is updated once per
-    ``period`` (forced update of all discrete variables).
+    ``period`` at the same offset (``EvalUniquePeriodicDiscreteUpdate``).
     """
     if system.num_continuous_states() != 0:
         raise ValueError(f"{system.get_name()!r} has continuous states; use "
@@ -105,23 +105,29 @@ def linearize_discrete(system: System, context: Context | None = None, *,
         return np.array([AutoDiffXd(float(v), eye[offset + k]) for k, v in enumerate(values)],
                         dtype=object)
 
-    # fixed values for inputs that are not linearised
+    # fixed values for inputs that are not linearised (zero where the context has none)
     for i in range(system.num_input_ports()):
         if i in in_idx:
             continue
         port = system.get_input_port(i)
-        if port.HasValue(context):
-            val = port.Eval(context)
-            ad.get_input_port(i).FixValue(ctx, np.array([AutoDiffXd(float(v)) for v in val],
-                                                        dtype=object))
+        val = port.Eval(context) if port.HasValue(context) else np.zeros(port.size())
+        ad.get_input_port(i).FixValue(ctx, np.array([AutoDiffXd(float(v)) for v in val],
+                                                    dtype=object))
     off = nx
     for i, u in zip(in_idx, u0, strict=True):
         ad.get_input_port(i).FixValue(ctx, ad_vec(np.asarray(u, dtype=float), off))
         off += len(u)
     if nx:
         _set_all_discrete(ctx, ad_vec(x0, 0))
-        upd = ad.AllocateDiscreteVariables()
-        ad.CalcForcedDiscreteVariableUpdate(ctx, upd)
+        try:
+            # every periodic update at one period and offset (ZOH, DiscreteTimeDelay and
+            # LinearSystem alike)
+            upd = ad.EvalUniquePeriodicDiscreteUpdate(ctx)
+        except RuntimeError:
+            # e.g. blocks with different offsets: fall back to the forced update, which
+            # LinearSystem and our blocks implement (not Drake's ZeroOrderHold)
+            upd = ad.AllocateDiscreteVariables()
+            ad.CalcForcedDiscreteVariableUpdate(ctx, upd)
         xn = np.concatenate([upd.get_vector(g).CopyToVector()
                              for g in range(upd.num_groups())])
         J = ExtractGradient(xn).reshape(nx, nz) if nx else np.zeros((0, nz))

@@ -256,8 +256,21 @@ def analyze_loops(configurations: dict[str, Sequence[float]] | None = None, **kw
 
 
 # ------------------------------------------------------------------------------ tuning
-def _scaled(structure: str, base: OuterLoopGains, joint: int, scale: float) -> OuterLoopGains:
-    """Scale one joint's frequencies (wd, and the filter/observer/corrector with it)."""
+#: What :func:`tune` scales per structure: the PD's wd alone where a fixed filter sets the
+#: phase budget (PD + lowpass: scaling the lowpass with wd keeps its lag, so it never meets
+#: the rule), wd with observer and corrector for the observer-corrector.
+TUNED_FIELDS: dict[str, tuple[str, ...]] = {
+    "pd": ("wd_hz",),
+    "pd_lowpass": ("wd_hz",),
+    "observer_corrector": ("wd_hz", "observer_hz", "corrector_hz"),
+}
+
+
+def _scaled(structure: str, base: OuterLoopGains, joint: int, scale: float,
+            fields: Sequence[str] | None = None) -> OuterLoopGains:
+    """Scale one joint's frequencies (``fields``, default :data:`TUNED_FIELDS`)."""
+    fields = TUNED_FIELDS[structure] if fields is None else fields
+
     def sc(values):
         if values is None:
             return None
@@ -265,8 +278,7 @@ def _scaled(structure: str, base: OuterLoopGains, joint: int, scale: float) -> O
         v[joint] *= scale
         return tuple(v)
 
-    return base.replace(wd_hz=sc(base.wd_hz), lowpass_hz=sc(base.lowpass_hz),
-                        observer_hz=sc(base.observer_hz), corrector_hz=sc(base.corrector_hz))
+    return base.replace(**{f: sc(getattr(base, f)) for f in fields})
 
 
 @dataclass
@@ -314,8 +326,9 @@ def tune(structure: str, *, base_gains: OuterLoopGains | None = None,
          iterations: int = 18, **kw) -> TuneResult:
     """Largest per-joint gain scale with sensitivity peak <= ``limit_db`` everywhere.
 
-    The structure's frequencies for a joint (wd and its lowpass / observer / corrector)
-    scale together from ``base_gains`` (Tables I.1-I.3 by default); bisection on the scale
+    A joint's frequencies (:data:`TUNED_FIELDS`: wd, and for the observer-corrector its
+    observer and corrector) scale together from ``base_gains`` (Tables I.1-I.3 by default);
+    bisection on the scale
     (log) finds the largest stable design whose worst sensitivity peak over the
     ``configurations`` is within the limit. ``model_params`` may be one model for all
     configurations or a dict per configuration (e.g. each configuration's worst-case

@@ -47,7 +47,9 @@ def integrator_enable(motion, period: float, *, t_end: float | None = None):
         else t_end
     t = np.arange(0.0, horizon + T, T)
     _, qd, _ = motion.evaluate(t)
-    enable = (np.abs(qd) == 0.0).astype(float)
+    # "zero" up to round-off: a servo-grid profile's end time carries one ulp of rounding
+    scale = max(float(np.max(np.abs(qd))), 1.0)
+    enable = (np.abs(qd) <= 1e-12 * scale).astype(float)
     keep = np.r_[True, np.any(np.diff(enable, axis=0) != 0, axis=1)]
     return t[keep], enable[keep]
 

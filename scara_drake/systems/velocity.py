@@ -17,8 +17,8 @@ wrapped in Diagrams with named ports; each channel is one joint, [shoulder, elbo
   theta_s = theta_o + theta_c (eqs. 4.13-4.15 with the sign of Fig. 4.1, see REPORT_NOTES)
   and its velocity v_s = v_o + d theta_c / dt.
 
-Discrete states start at zero in a default context; :func:`initialize_velocity_states`
-sets them consistently with a resting initial configuration.
+Discrete states start at zero in a default context; :func:`initialize_differentiator` and
+:func:`initialize_observer` set them consistently with a resting initial configuration.
 """
 
 from __future__ import annotations

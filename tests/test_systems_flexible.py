@@ -1,0 +1,282 @@
+"""Tests of scara_drake.systems.flexible (modal flexibility on the diagonal, section 2.4).
+
+A mode adds c / (J (s^2 + 2 zeta w s + w^2)) to a joint's torque-to-angle response (the
+module's documented assumption). The sampled model is checked against a tight-tolerance
+continuous integration (scipy ``solve_ivp``) of the modal ODE under a torque that switches
+Tc after each sample, i.e. independently of the matrix-exponential formulas.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.signal
+from scipy.integrate import solve_ivp
+
+from scara_drake.analysis.linear import LinearModel
+from scara_drake.systems.flexible import (
+    DEFAULT_MODES,
+    FlexibleMode,
+    FlexibleModel,
+    default_flexible_model,
+    flexible_discrete_matrices,
+    make_flexible,
+)
+
+T = 1e-3
+JOINTS = ("shoulder", "elbow", "wrist")
+
+
+def _model(**overrides):
+    modes = {
+        "shoulder": (FlexibleMode(65.0, 0.03, -0.3), FlexibleMode(180.0, 0.02, 0.6)),
+        "elbow": (FlexibleMode(27.0, 0.05, -0.2),),
+        "wrist": (FlexibleMode(80.0, 0.03, 0.4),),
+    }
+    modes.update(overrides)
+    return FlexibleModel(modes=modes,
+                         reference_inertia={"shoulder": 1.2, "elbow": 0.4, "wrist": 0.03})
+
+
+def _mode_tf(mode, J, s):
+    w = 2 * math.pi * mode.freq_hz
+    return mode.participation / (J * (s * s + 2 * mode.damping * w * s + w * w))
+
+
+# ------------------------------------------------------------------ continuous model
+def test_frf_is_the_sum_of_modal_terms():
+    fm = _model()
+    freqs = np.array([1.0, 20.0, 27.0, 65.0, 100.0, 180.0, 400.0])
+    G = fm.frf(freqs)
+    assert G.shape == (freqs.size, 3, 3)
+    s = 2j * math.pi * freqs
+    for i, name in enumerate(JOINTS):
+        J = fm.reference_inertia[name]
+        expect = sum(_mode_tf(m, J, s) for m in fm.modes[name])
+        np.testing.assert_allclose(G[:, i, i], expect, rtol=1e-12)
+        for k in range(3):
+            if k != i:
+                assert np.all(G[:, i, k] == 0)  # flexibility on the diagonal only
+
+
+def test_mode_peak_dc_and_high_frequency_asymptote():
+    """Peak |c| / (2 zeta) above the rigid line 1/(J w^2) at w; c / (J s^2) far above w."""
+    mode = FlexibleMode(50.0, 0.02, -0.3)
+    J = 0.5
+    fm = FlexibleModel(modes={"wrist": (mode,)},
+                       reference_inertia={"shoulder": 1.0, "elbow": 1.0, "wrist": J})
+    w = 2 * math.pi * 50.0
+    g_peak = fm.frf([50.0])[0, 2, 2]
+    assert abs(g_peak) * J * w * w == pytest.approx(0.3 / (2 * 0.02), rel=1e-12)
+    assert np.angle(g_peak) == pytest.approx(math.pi / 2, abs=1e-12)  # -c * (-j) / (2 zeta)
+    g_dc = fm.frf([1e-4])[0, 2, 2]
+    assert g_dc.real == pytest.approx(-0.3 / (J * w * w), rel=1e-6)
+    g_hi = fm.frf([5e4])[0, 2, 2]
+    wh = 2 * math.pi * 5e4
+    assert (g_hi * J * -(wh**2)).real == pytest.approx(-0.3, rel=1e-5)
+    assert fm.linear_model().n_states == 2
+    assert not fm.is_empty
+
+
+def test_linear_model_structure():
+    lin = _model().linear_model()
+    assert lin.n_states == 8 and lin.n_inputs == 3 and lin.n_outputs == 3
+    assert lin.dt is None
+    assert lin.input_names == ("tau_shoulder", "tau_elbow", "tau_wrist")
+    assert lin.output_names == ("q_flex_shoulder", "q_flex_elbow", "q_flex_wrist")
+    w = 2 * math.pi * np.array([65.0, 180.0, 27.0, 80.0])
+    z = np.array([0.03, 0.02, 0.05, 0.03])
+    expect = np.concatenate([np.roots([1, 2 * zz * ww, ww * ww]) for ww, zz in zip(w, z,
+                                                                                  strict=True)])
+    np.testing.assert_allclose(np.sort_complex(lin.poles()), np.sort_complex(expect),
+                               rtol=1e-10)
+
+
+def test_default_model_reference_inertia_is_the_extended_diagonal(nominal):
+    fm = default_flexible_model(nominal)
+    p = nominal
+    # eq. 2.4 by hand
+    a1 = p.I1 + p.m1 * p.L1**2 + (p.m2 + p.m3) * p.R1**2
+    a2 = (p.m2 * p.L2 + p.m3 * p.R2) * p.R1
+    a3 = p.m3 * p.L3 * p.R1
+    a4 = p.m3 * p.L3 * p.R2
+    a5 = p.I2 + p.m2 * p.L2**2 + p.m3 * p.R2**2
+    a6 = p.I3 + p.m3 * p.L3**2
+    # (C.2) at q = [pi, pi, pi]: c2 = c3 = -1, c23 = 1
+    expect = {"shoulder": a1 + a5 + a6 + 2 * a2 + 2 * a3 + 2 * a4,
+              "elbow": a5 + a6 + 2 * a4, "wrist": a6}
+    for name in JOINTS:
+        assert fm.reference_inertia[name] == pytest.approx(expect[name], rel=1e-12)
+    # the extended shoulder inertia of the nominal arm is about 1.3 kg m^2 (Table 2.2 a's)
+    assert 1.0 < fm.reference_inertia["shoulder"] < 1.6
+    assert fm.modes == DEFAULT_MODES
+    for modes in DEFAULT_MODES.values():
+        assert modes[0].participation < 0 < modes[1].participation  # non-collocated first
+        assert modes[0].freq_hz < modes[1].freq_hz
+
+
+def test_default_model_follows_the_parameters(nominal):
+    heavy = nominal.with_payload(0.5, 0.1)
+    assert (default_flexible_model(heavy).reference_inertia["wrist"]
+            > default_flexible_model(nominal).reference_inertia["wrist"])
+    assert default_flexible_model().reference_inertia == \
+        default_flexible_model(nominal).reference_inertia
+
+
+# ------------------------------------------------------------------ validation
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        ((0.0, 0.03, 0.1), "freq_hz"),
+        ((-5.0, 0.03, 0.1), "freq_hz"),
+        ((math.nan, 0.03, 0.1), "freq_hz"),
+        ((50.0, 0.0, 0.1), "damping"),
+        ((50.0, -0.1, 0.1), "damping"),
+        ((50.0, 0.03, -1.0), "participation"),
+        ((50.0, 0.03, -1.5), "participation"),
+        ((50.0, 0.03, math.inf), "participation"),
+    ],
+)
+def test_flexible_mode_validation(args, match):
+    with pytest.raises(ValueError, match=match):
+        FlexibleMode(*args)
+
+
+def test_flexible_mode_accepts_boundary_values():
+    FlexibleMode(1e-3, 1e-6, -0.999)  # just above -1: the high-frequency inertia stays positive
+
+
+def test_flexible_model_validation():
+    ok = {"shoulder": 1.0, "elbow": 1.0, "wrist": 1.0}
+    with pytest.raises(ValueError, match="vertical"):
+        FlexibleModel(modes={"vertical": ()}, reference_inertia=ok)
+    with pytest.raises(ValueError, match="elbow"):
+        FlexibleModel(modes={}, reference_inertia={"shoulder": 1.0, "elbow": 0.0, "wrist": 1.0})
+    with pytest.raises(ValueError, match="wrist"):
+        FlexibleModel(modes={}, reference_inertia={"shoulder": 1.0, "elbow": 1.0})
+    assert FlexibleModel(modes={}, reference_inertia=ok).is_empty
+
+
+@pytest.mark.parametrize("delay", [-1e-4, 1e-3, 2e-3, math.nan])
+def test_discrete_matrices_reject_bad_delay(delay):
+    with pytest.raises(ValueError, match="delay"):
+        flexible_discrete_matrices(_model().linear_model(), T, delay)
+
+
+# ------------------------------------------------------------------ exact sampling
+def _continuous_samples(lin, u, period, delay, n):
+    """Integrate x' = A x + B tau(t) with tau = u[k-1] on [t_k, t_k + Tc), u[k] after."""
+    A, B = lin.A, lin.B
+    x = np.zeros(lin.n_states)
+    xs = [x.copy()]
+    scale = 1.0 / max(1.0, np.max(np.abs(B)))
+    for k in range(n):
+        u_prev = u[k - 1] if k >= 1 else np.zeros(3)
+        pieces = [(0.0, delay, u_prev), (delay, period, u[k])] if delay > 0 else \
+            [(0.0, period, u[k])]
+        for t0, t1, tau in pieces:
+            sol = solve_ivp(lambda t, y, tau=tau: A @ y + B @ tau, (t0, t1), x, method="DOP853",
+                            rtol=1e-13, atol=1e-17 * scale)
+            x = sol.y[:, -1]
+        xs.append(x.copy())
+    return np.array(xs)
+
+
+@pytest.mark.parametrize("delay", [0.0, 2.0833e-4, 0.7e-3])
+def test_discrete_recursion_is_exact_at_the_samples(delay, rng):
+    lin = _model().linear_model()
+    n = 25
+    u = rng.standard_normal((n, 3)) * np.array([50.0, 20.0, 2.0])
+    ref = _continuous_samples(lin, u, T, delay, n)
+    Ad, Bp, Bn, C = flexible_discrete_matrices(lin, T, delay)
+    x = np.zeros(lin.n_states)
+    xs = [x.copy()]
+    for k in range(n):
+        x = Ad @ x + Bp @ (u[k - 1] if k >= 1 else np.zeros(3)) + Bn @ u[k]
+        xs.append(x.copy())
+    xs = np.array(xs)
+    np.testing.assert_allclose(xs, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+    np.testing.assert_array_equal(C, lin.C)
+
+
+def test_zero_delay_is_the_zoh_equivalent():
+    lin = _model().linear_model()
+    Ad, Bp, Bn, _ = flexible_discrete_matrices(lin, T, 0.0)
+    Ad_ref, Bd_ref, *_ = scipy.signal.cont2discrete((lin.A, lin.B, lin.C, lin.D), T,
+                                                    method="zoh")
+    np.testing.assert_allclose(Ad, Ad_ref, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(Bn, Bd_ref, rtol=1e-10, atol=1e-16)
+    np.testing.assert_array_equal(Bp, 0.0)
+
+
+def test_split_input_matrices_add_up_to_the_zoh_matrix():
+    """A torque constant over the whole period: B_prev + B_now = ZOH Gamma, any delay."""
+    lin = _model().linear_model()
+    _, _, Bd, _ = flexible_discrete_matrices(lin, T, 0.0)
+    for delay in (1e-5, 3e-4, 9.9e-4):
+        _, Bp, Bn, _ = flexible_discrete_matrices(lin, T, delay)
+        np.testing.assert_allclose(Bp + Bn, Bd, rtol=1e-9, atol=1e-16)
+
+
+def test_drake_block_matches_the_continuous_model(rng):
+    delay = 0.3e-3
+    fm = _model()
+    lin = fm.linear_model()
+    block = make_flexible(fm, T, delay_s=delay)
+    assert [block.get_input_port(i).get_name() for i in range(2)] == ["tau_applied", "tau_next"]
+    assert block.get_output_port(0).get_name() == "q_flex"
+    n = 25
+    u = rng.standard_normal((n, 3)) * 10.0
+    ref = _continuous_samples(lin, u, T, delay, n)
+    ctx = block.CreateDefaultContext()
+    ys = []
+    for k in range(n):
+        block.GetInputPort("tau_applied").FixValue(ctx, u[k - 1] if k >= 1 else np.zeros(3))
+        block.GetInputPort("tau_next").FixValue(ctx, u[k])
+        ys.append(block.get_output_port(0).Eval(ctx).copy())
+        block.ExecuteForcedEvents(ctx, publish=False)
+    ys = np.array(ys)
+    y_ref = ref[:n] @ lin.C.T
+    np.testing.assert_allclose(ys, y_ref, rtol=0, atol=1e-9 * np.max(np.abs(y_ref)))
+    assert not block.HasDirectFeedthrough(0, 0) and not block.HasDirectFeedthrough(1, 0)
+
+
+def test_drake_block_dc_response():
+    """A constant torque settles at the modal static deflection c tau / (J w^2) per joint."""
+    fm = _model()
+    block = make_flexible(fm, T, delay_s=0.2e-3)
+    model = LinearModel.from_drake(block.GetSubsystemByName("modes"))
+    G0 = model.C @ np.linalg.solve(np.eye(model.n_states) - model.A, model.B)
+    dc = G0[:, :3] + G0[:, 3:]  # tau_applied = tau_next = tau
+    expect = np.zeros((3, 3))
+    for i, name in enumerate(JOINTS):
+        expect[i, i] = sum(m.participation / (fm.reference_inertia[name]
+                                              * (2 * math.pi * m.freq_hz) ** 2)
+                           for m in fm.modes[name])
+    np.testing.assert_allclose(dc, expect, rtol=1e-8, atol=1e-15)
+
+
+def test_empty_model_gives_zero_output():
+    fm = FlexibleModel(modes={}, reference_inertia={n: 1.0 for n in JOINTS})
+    block = make_flexible(fm, T, delay_s=1e-4)
+    ctx = block.CreateDefaultContext()
+    block.GetInputPort("tau_applied").FixValue(ctx, np.ones(3))
+    block.GetInputPort("tau_next").FixValue(ctx, np.ones(3))
+    for _ in range(3):
+        np.testing.assert_array_equal(block.get_output_port(0).Eval(ctx), 0.0)
+        block.ExecuteForcedEvents(ctx, publish=False)
+
+
+def test_make_flexible_accepts_a_linear_model_and_converts():
+    lin = _model().linear_model()
+    block = make_flexible(lin, T)
+    model = LinearModel.from_drake(block.GetSubsystemByName("modes"))
+    Ad_ref, Bd_ref, *_ = scipy.signal.cont2discrete((lin.A, lin.B, lin.C, lin.D), T)
+    np.testing.assert_allclose(model.A, Ad_ref, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(model.B[:, 3:], Bd_ref, rtol=1e-10, atol=1e-16)
+    assert model.dt == T
+    assert block.ToAutoDiffXdMaybe() is not None
+    with pytest.raises(ValueError, match="delay"):
+        make_flexible(lin, T, delay_s=T)
