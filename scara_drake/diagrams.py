@@ -398,7 +398,7 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
                       plant_params: ScaraParameters | None = None,
                       model_params: ScaraParameters | None = None,
                       gains: OuterLoopGains | DecentralizedGains | None = None,
-                      fused: bool = False,
+                      fused: bool = False, meshcat: Any = None,
                       **options: Any) -> ClosedLoop:
     """Build the closed loop of one of the report's structures.
 
@@ -412,6 +412,8 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     fused: compile the (LTI) outer loop into one LinearSystem named ``outer_loop`` instead
         of the separate differentiator/lowpass/observer/corrector/pd blocks: identical
         signals, fewer systems to evaluate (faster simulation).
+    meshcat: a ``pydrake.geometry.Meshcat`` to visualise the arm in (adds a
+        ``MeshcatVisualizer`` named ``visualizer``; record with its StartRecording).
     options: fields of :class:`ClosedLoopOptions`.
 
     Subsystems are named planner, pd, decoupler, differentiator, lowpass, observer,
@@ -439,8 +441,13 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
 
     b = DiagramBuilder()
     loggers: dict[str, OutputPort] = {}
-    plant, _ = add_scara(b, plant_params, vertical="clamped" if opts.vertical == "clamped"
-                         else "free")
+    plant, scene_graph = add_scara(b, plant_params, vertical="clamped"
+                                   if opts.vertical == "clamped" else "free")
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        viz = MeshcatVisualizer.AddToBuilder(b, scene_graph, meshcat)
+        viz.set_name("visualizer")
     ix = scara_indices(plant)
     nq, nv = plant.num_positions(), plant.num_velocities()
 

@@ -1,22 +1,29 @@
-"""``scara-drake report``: reproduce the report's tables and figures into an output folder.
+"""``scara-drake report``: reproduce the report end to end into an output folder.
 
-Each section is a function that takes the :class:`ReportWriter` and adds text, tables and
-figures; the writer collects them into ``report.md`` and prints the tables to the terminal.
+Writes ``report.md`` and a self-contained ``report.html`` (figures embedded) with every table
+side by side (report value, ours, and why they differ), each figure as PNG, the data behind
+them as CSV, and a 3-D replay of motion 7 (``replay_motion_7.html``, Drake's Meshcat
+recording). ``quick=True`` uses coarser grids and fewer motions (what the tests run).
 """
 
 from __future__ import annotations
 
+import base64
 import csv
+import html
 import math
+import os
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from . import dynamics
-from .parameters import ScaraParameters
+from .parameters import REVOLUTE_JOINTS, ScaraParameters
 
 # Table 2.2 of the report: base parameter set by SolidEdge and by fitting the spectra.
 TABLE_2_2 = {
@@ -30,140 +37,482 @@ CONFIGURATIONS = {
     "[90, 90, 90] deg": (math.pi / 2, math.pi / 2, math.pi / 2),
 }
 
+ASSUMPTIONS = [
+    "R3 = 0.25 m (wrist axis to the wafer centre); the report does not give it.",
+    "Vertical carriage 9.541 kg so that the vertical axis moves 20.5 kg (ch. 7); the arm "
+    "studies clamp the vertical axis.",
+    "Flexible modes (section 2.4, fits only as pictures): per joint a non-collocated mode "
+    "(shoulder 65 Hz, elbow 27 Hz, wrist 80 Hz; damping 0.03, participation -0.3) and a "
+    "collocated one (180/140/250 Hz), chosen so that the largest PD meeting the 6 dB rule is "
+    "Table I's PD (see scara_drake.systems.flexible).",
+    "Motions 1-8 (Fig. 6.6 is a picture): single-axis moves of pi rad (1 shoulder extended, "
+    "2 shoulder folded, 3 elbow from folded, 4 elbow from extended, 5 wrist extended, 6 wrist "
+    "folded), 7 folded -> extended, 8 back; 10 rad/s, 10 rad/s^2, switch times on the 1 ms "
+    "servo grid.",
+    "Loop delay: computation delay Tc = 5/24 ms after each sample (App. M's Td = 1/3 ms "
+    "= Tc + Ts/2 at 4 kHz); the ZOH adds its own Ts/2.",
+    "Gains in counts (Tables 6.1, J.1) converted as described in scara_drake.gains; the "
+    "corrector cut-off (not in Table I) is half the observer frequency.",
+    "PD + lowpass filters the raw velocity (ch. 4, Fig. 4.2); the 120 Hz filters of ch. 6 "
+    "filter the PD's feedback.",
+    "Observer (eq. 4.8) implemented digitally with its poles mapped by z = exp(sT).",
+]
+
+
+@dataclass
+class _Item:
+    kind: str
+    payload: dict[str, Any]
+
 
 @dataclass
 class ReportWriter:
-    """Collects markdown, tables (also written as CSV) and figures in ``out_dir``."""
+    """Collects headings, text, tables (also written as CSV) and figures in ``out_dir``."""
 
     out_dir: Path
     quick: bool = False
     echo: Callable[[str], None] = print
-    lines: list[str] = field(default_factory=list)
+    items: list[_Item] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.out_dir = Path(self.out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
 
+    # -- content ------------------------------------------------------------------------
     def heading(self, text: str, level: int = 2) -> None:
-        self.lines += [f"{'#' * level} {text}", ""]
-        self.echo(f"\n{text}\n{'=' * len(text) if level <= 2 else '-' * len(text)}")
+        self.items.append(_Item("heading", dict(text=text, level=level)))
+        self.echo(f"\n{text}\n{('=' if level <= 2 else '-') * len(text)}")
 
     def text(self, text: str) -> None:
-        self.lines += [text, ""]
+        self.items.append(_Item("text", dict(text=text)))
         self.echo(text)
 
     def table(self, name: str, header: Sequence[str], rows: Sequence[Sequence[object]],
-              *, caption: str = "") -> Path:
-        def fmt(v: object) -> str:
-            if isinstance(v, float | np.floating):
-                return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.4e}"
-            return str(v)
-
-        str_rows = [[fmt(v) for v in r] for r in rows]
-        md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        md += ["| " + " | ".join(r) + " |" for r in str_rows]
+              *, caption: str = "", notes: Sequence[str] = ()) -> Path:
+        cells = [[_fmt(v) for v in r] for r in rows]
+        self.items.append(_Item("table", dict(caption=caption, header=list(header),
+                                              cells=cells, notes=list(notes),
+                                              csv=f"{name}.csv")))
         if caption:
-            self.lines += [f"*{caption}*", ""]
-        self.lines += md + [""]
-        widths = [max(len(h), *(len(r[i]) for r in str_rows)) for i, h in enumerate(header)]
+            self.echo(caption)
+        widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h)
+                  for i, h in enumerate(header)]
         self.echo("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
-        for r in str_rows:
+        for r in cells:
             self.echo("  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)))
+        for n in notes:
+            self.echo(f"note: {n}")
         path = self.out_dir / f"{name}.csv"
         with path.open("w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(header)
-            writer.writerows(rows)
+            writer.writerows([[("" if v is None else v) for v in r] for r in rows])
+        self.files.append(path)
+        return path
+
+    def study(self, study) -> Path:
+        return self.table(study.name, study.header, study.rows, caption=study.title,
+                          notes=study.notes)
+
+    def data(self, name: str, columns: dict[str, np.ndarray]) -> Path:
+        """A CSV of named equal-length columns (the data behind a figure)."""
+        path = self.out_dir / f"{name}.csv"
+        names = list(columns)
+        arr = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+        np.savetxt(path, arr, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
         self.files.append(path)
         return path
 
     def figure(self, name: str, fig, *, caption: str = "") -> Path:
-        path = self.out_dir / f"{name}.png"
-        fig.savefig(path, dpi=110, bbox_inches="tight")
         import matplotlib.pyplot as plt
 
+        path = self.out_dir / f"{name}.png"
+        fig.savefig(path, dpi=100, bbox_inches="tight")
         plt.close(fig)
-        self.lines += [f"![{caption or name}]({path.name})", ""]
-        if caption:
-            self.lines += [f"*{caption}*", ""]
+        self.items.append(_Item("figure", dict(path=path.name, caption=caption)))
         self.files.append(path)
-        self.echo(f"figure: {path}")
+        self.echo(f"figure: {path.name}")
         return path
+
+    def link(self, text: str, target: str) -> None:
+        self.items.append(_Item("link", dict(text=text, target=target)))
+        self.echo(f"{text}: {target}")
+
+    # -- output -------------------------------------------------------------------------
+    def _preamble(self, elapsed_s: float) -> list[str]:
+        mode = " (quick mode: coarser grids, fewer motions)" if self.quick else ""
+        return ["Reproduction of \"MIMO Controller Design for a SCARA Robot\" (F.P.M. Dullens, "
+                "TU/e DCT 2008.024) with scara-drake.",
+                f"Run time: {elapsed_s:.1f} s{mode}."]
 
     def write_markdown(self, elapsed_s: float) -> Path:
+        out = ["# scara-drake report", ""]
+        out += [p + "\n" for p in self._preamble(elapsed_s)]
+        for it in self.items:
+            p = it.payload
+            if it.kind == "heading":
+                out += [f"{'#' * p['level']} {p['text']}", ""]
+            elif it.kind == "text":
+                out += [p["text"], ""]
+            elif it.kind == "table":
+                if p["caption"]:
+                    out += [f"**{p['caption']}** ([csv]({p['csv']}))", ""]
+                out.append("| " + " | ".join(p["header"]) + " |")
+                out.append("|" + "---|" * len(p["header"]))
+                out += ["| " + " | ".join(r) + " |" for r in p["cells"]]
+                out.append("")
+                out += [f"- {n}" for n in p["notes"]]
+                out.append("")
+            elif it.kind == "figure":
+                out += [f"![{p['caption']}]({p['path']})", "", f"*{p['caption']}*", ""]
+            elif it.kind == "link":
+                out += [f"[{p['text']}]({p['target']})", ""]
         path = self.out_dir / "report.md"
-        head = ["# scara-drake report", "",
-                "Reproduction of \"MIMO Controller Design for a SCARA Robot\" (DCT 2008.024).",
-                "", f"Run time: {elapsed_s:.1f} s{' (quick mode)' if self.quick else ''}.", ""]
-        path.write_text("\n".join(head + self.lines) + "\n")
+        path.write_text("\n".join(out) + "\n")
+        self.files.append(path)
+        return path
+
+    def write_html(self, elapsed_s: float) -> Path:
+        e = html.escape
+        body = ["<h1>scara-drake report</h1>"]
+        body += [f"<p>{e(p)}</p>" for p in self._preamble(elapsed_s)]
+        for it in self.items:
+            p = it.payload
+            if it.kind == "heading":
+                lv = min(6, p["level"])
+                body.append(f"<h{lv}>{e(p['text'])}</h{lv}>")
+            elif it.kind == "text":
+                body.append(f"<p>{e(p['text'])}</p>")
+            elif it.kind == "table":
+                rows = "".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>"
+                               for r in p["cells"])
+                head = "".join(f"<th>{e(h)}</th>" for h in p["header"])
+                cap = (f"<caption>{e(p['caption'])} (<a href=\"{e(p['csv'])}\">csv</a>)"
+                       "</caption>") if p["caption"] else ""
+                notes = "".join(f"<li>{e(n)}</li>" for n in p["notes"])
+                body.append(f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{rows}"
+                            f"</tbody></table>" + (f"<ul class=\"notes\">{notes}</ul>"
+                                                   if notes else ""))
+            elif it.kind == "figure":
+                data = base64.b64encode((self.out_dir / p["path"]).read_bytes()).decode()
+                body.append(f"<figure><img alt=\"{e(p['caption'])}\" "
+                            f"src=\"data:image/png;base64,{data}\"/><figcaption>"
+                            f"{e(p['caption'])}</figcaption></figure>")
+            elif it.kind == "link":
+                body.append(f"<p><a href=\"{e(p['target'])}\">{e(p['text'])}</a></p>")
+        style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+                 "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
+                 "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}"
+                 "caption{font-weight:bold;text-align:left;padding:4px 0}"
+                 "img{max-width:100%}.notes{font-size:85%;color:#444}")
+        doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"/>"
+               f"<title>scara-drake report</title><style>{style}</style></head><body>"
+               + "\n".join(body) + "</body></html>\n")
+        path = self.out_dir / "report.html"
+        path.write_text(doc)
         self.files.append(path)
         return path
 
 
+def _fmt(v: object) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool | np.bool_):
+        return "yes" if v else "no"
+    if isinstance(v, float | np.floating):
+        if not math.isfinite(v):
+            return str(v)
+        return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.4e}"
+    return str(v)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+# --------------------------------------------------------------------------------- sections
 def section_parameters(w: ReportWriter, params: ScaraParameters) -> None:
     """Table 2.2 (base parameter set) and the mass matrix at three configurations (eq. C.2)."""
-    w.heading("Base parameter set (eq. 2.4, Table 2.2)")
+    w.heading("Robot model: base parameter set (eq. 2.4, Table 2.2)")
     a = params.bps()
     se = np.array(TABLE_2_2["SolidEdge"])
     rows = [(f"a{i + 1}", se[i], TABLE_2_2["Spectra fit"][i], float(a[i]),
              f"{100 * (a[i] - se[i]) / se[i]:+.2f} %") for i in range(6)]
     w.table("table_2_2_bps", ["BPS", "report SolidEdge", "report spectra fit", "ours",
                               "ours vs SolidEdge"], rows,
-            caption="Ours from Table K.4 'New' (L1 = 0.09152 m). The report rounds to 4 "
-                    "decimals, so differences up to 0.5 % are rounding of the printed inputs.")
+            caption="Table 2.2: base parameter set [kg m^2]",
+            notes=["Ours from Table K.4 'New' (L1 = 0.09152 m) read from sdf/scara.sdf. The "
+                   "report rounds to 4 decimals, so differences up to 0.5 % are rounding of "
+                   "the printed inputs."])
     w.heading("Mass matrix M(q) [kg m^2] (eq. C.2)", level=3)
     for label, q in CONFIGURATIONS.items():
         M = dynamics.mass_matrix(np.array(q), a)
         w.table(f"mass_matrix_{label.split()[0].strip('[],')}",
                 ["q = " + label, "shoulder", "elbow", "wrist"],
-                [(name, *map(float, M[i])) for i, name in
-                 enumerate(("shoulder", "elbow", "wrist"))])
-
-
-def section_inertia_map(w: ReportWriter, params: ScaraParameters) -> None:
-    """Diagonal inertias I11, I22 over the elbow and wrist angles (eq. 2.6)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+                [(name, *map(float, M[i])) for i, name in enumerate(REVOLUTE_JOINTS)])
+    plt = _plt()
     n = 61 if w.quick else 181
     q2 = np.linspace(-np.pi, np.pi, n)
-    q3 = np.linspace(-np.pi, np.pi, n)
-    Q2, Q3 = np.meshgrid(q2, q3, indexing="ij")
-    q = np.stack([np.zeros_like(Q2), Q2, Q3], axis=-1)
-    M = dynamics.mass_matrix(q, params.bps())
+    Q2, Q3 = np.meshgrid(q2, q2, indexing="ij")
+    M = dynamics.mass_matrix(np.stack([np.zeros_like(Q2), Q2, Q3], axis=-1), a)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     for ax, (i, name) in zip(axes, ((0, "I11 (shoulder)"), (1, "I22 (elbow)")), strict=True):
-        im = ax.pcolormesh(np.degrees(q2), np.degrees(q3), M[..., i, i].T, shading="auto")
+        im = ax.pcolormesh(np.degrees(q2), np.degrees(q2), M[..., i, i].T, shading="auto")
         fig.colorbar(im, ax=ax, label="kg m$^2$")
         ax.set_xlabel("elbow angle q2 [deg]")
         ax.set_ylabel("wrist angle q3 [deg]")
         ax.set_title(name)
-    w.figure("inertia_map", fig, caption="Diagonal inertias I11 and I22 (eq. 2.6) over the "
-             "elbow and wrist angles; the shoulder angle does not enter the dynamics.")
+    w.figure("inertia_map", fig, caption="Diagonal inertias I11 and I22 (eq. 2.6) over elbow "
+             "and wrist angles; the shoulder angle does not enter the dynamics.")
+    w.data("inertia_map", {"q2_rad": Q2.ravel(), "q3_rad": Q3.ravel(),
+                           "I11": M[..., 0, 0].ravel(), "I22": M[..., 1, 1].ravel()})
     w.text(f"I11 ranges {M[..., 0, 0].min():.4f} .. {M[..., 0, 0].max():.4f} kg m^2, "
            f"I22 {M[..., 1, 1].min():.4f} .. {M[..., 1, 1].max():.4f} kg m^2.")
 
 
-SECTIONS: list[Callable[[ReportWriter, ScaraParameters], None]] = [
+def section_frfs(w: ReportWriter, params: ScaraParameters) -> None:
+    """App. B coupling (Fig. 2.2) and the decoupled FRFs (section 6.1, App. G)."""
+    from .analysis import coupled_frf, decoupled_frf, freqs_log
+    from .studies import worst_case_model
+
+    w.heading("Coupling and decoupled FRFs (App. B, Fig. 2.2, section 6.1)")
+    plt = _plt()
+    f = freqs_log(1.0, 500.0, 150 if w.quick else 400)
+    jw = 2j * np.pi * f[:, None, None]
+    rows = []
+    for label, q in CONFIGURATIONS.items():
+        G = coupled_frf(q, [10.0], params=params)[0]
+        rows.append([label, *(20 * np.log10(abs(G[j, 0])) for j in range(3)),
+                     20 * np.log10(abs(G[1, 0]) / abs(G[0, 0]))])
+    w.table("coupling_10hz", ["configuration", "|q1/tau1| dB", "|q2/tau1| dB", "|q3/tau1| dB",
+                              "q2 vs q1 dB"], rows,
+            caption="Undecoupled robot at 10 Hz, torque to angle (App. B)",
+            notes=["Report (Fig. 2.2): in the extended configuration tau1 drives q2 about twice "
+                   "(6 dB) as hard as q1."])
+    ext = CONFIGURATIONS["extended [180, 180, 180] deg"]
+    Gc = coupled_frf(ext, f, params=params, flexible=True)
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    for j in range(3):
+        ax.semilogx(f, 20 * np.log10(np.abs(jw[:, 0, 0] * Gc[:, j, 0])),
+                    label=f"tau1 -> {REVOLUTE_JOINTS[j]}")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("velocity / torque [dB]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax.set_title("Fig. 2.2: velocity spectra from tau1, extended, with flexible modes")
+    w.figure("fig_2_2_coupling", fig, caption="Transfer from tau1 to every joint velocity, "
+             "extended configuration (App. B), rigid model plus our flexible modes.")
+    w.data("fig_2_2_coupling", {"f_hz": f, **{f"db_tau1_to_{n}": 20 * np.log10(np.abs(
+        jw[:, 0, 0] * Gc[:, j, 0])) for j, n in enumerate(REVOLUTE_JOINTS)}})
+    model = worst_case_model(ext, 0.07, params)
+    Gp = decoupled_frf(ext, f, plant_params=params, model_params=params)
+    Gw = decoupled_frf(ext, f, plant_params=params, model_params=model, flexible=True)
+    k10 = int(np.argmin(np.abs(f - 10.0)))
+    w.text(f"Perfect model: |G11| at 10 Hz = {20 * np.log10(abs(Gp[k10, 0, 0])):.2f} dB "
+           "(1/s^2: -71.93 dB; section 6.1 quotes -72 dB); largest cross term "
+           f"{20 * np.log10(max(abs(Gp[k10, 1, 0]), 1e-300)):.0f} dB.")
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), sharey=True, constrained_layout=True)
+    for i, ax in enumerate(axes):
+        for j in range(3):
+            ax.semilogx(f, 20 * np.log10(np.abs(Gw[:, j, i])), label=f"-> {REVOLUTE_JOINTS[j]}")
+        ax.semilogx(f, 20 * np.log10(np.abs(Gp[:, i, i])), "k--", lw=0.8, label="1/s^2")
+        ax.set_title(f"input u_{REVOLUTE_JOINTS[i]}")
+        ax.set_xlabel("frequency [Hz]")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("|q / u| [dB]")
+    axes[0].legend(fontsize=8)
+    w.figure("decoupled_frf_worst_case", fig, caption="Decoupled plant u -> q, extended, 7 % "
+             "worst-case model, with flexible modes (the resonances act on M_hat u, so they "
+             "are not decoupled).")
+    w.data("decoupled_frf_worst_case", {"f_hz": f, **{
+        f"db_u{i + 1}_to_q{j + 1}": 20 * np.log10(np.abs(Gw[:, j, i]))
+        for i in range(3) for j in range(3)}})
+
+
+def section_decoupling(w: ReportWriter, params: ScaraParameters) -> None:
+    """Tables G.1-G.3, the margin map and the loss-of-decoupling error level."""
+    from . import studies
+
+    w.heading("Worst-case parameter error and payload (App. G)")
+    for st in studies.tables_g(check_interior=not w.quick):
+        w.study(st)
+    beyond = studies.decoupling_beyond_the_report(
+        n=7 if w.quick else 25,
+        configurations=["extended [pi pi pi]"] if w.quick else None)
+    mm, grid = beyond["map"], beyond["grid"]
+    w.table("decoupling_loss_error", ["configuration", "error where margin reaches 0 dB"],
+            [[k, f"{100 * v:.1f} %"] for k, v in beyond["loss_error"].items()],
+            caption="Beyond the report: model error at which decoupling is lost (10 Hz)")
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 5), constrained_layout=True)
+    im = ax.pcolormesh(np.degrees(grid), np.degrees(grid), np.asarray(mm.margins_db).T,
+                       shading="auto")
+    fig.colorbar(im, ax=ax, label="worst-case margin [dB]")
+    ax.set_xlabel("elbow angle q2 [deg]")
+    ax.set_ylabel("wrist angle q3 [deg]")
+    worst, q2, q3 = mm.worst()
+    ax.set_title(f"7 % worst-case decoupling margin at 10 Hz (min {worst:.1f} dB)")
+    w.figure("decoupling_margin_map", fig, caption="Beyond the report: the worst-case "
+             "decoupling margin over the configuration space (7 % error, 10 Hz).")
+    Q2, Q3 = np.meshgrid(grid, grid, indexing="ij")
+    w.data("decoupling_margin_map", {"q2_rad": Q2.ravel(), "q3_rad": Q3.ravel(),
+                                     "margin_db": np.asarray(mm.margins_db).ravel()})
+    w.text(f"Worst margin {worst:.2f} dB at q2 = {math.degrees(q2):.0f} deg, "
+           f"q3 = {math.degrees(q3):.0f} deg.")
+
+
+def section_loop_shaping(w: ReportWriter, params: ScaraParameters) -> None:
+    """Tables I.1-I.3 by the 6 dB rule; Bode, sensitivity and Nyquist plots; requirements."""
+    from . import studies
+    from .analysis.loops import CONFIGURATIONS as LOOP_CONFIGS
+    from .analysis.loops import check_requirements, open_loop
+    from .analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
+
+    w.heading("Loop shaping of the decoupled joints (section 4.2, Tables I.1-I.3)")
+    cfgs = {k: LOOP_CONFIGS[k] for k in (("extended", "folded") if w.quick else LOOP_CONFIGS)}
+    st = studies.tables_i(configurations=cfgs, iterations=8 if w.quick else 14)
+    w.study(st)
+    plt = _plt()
+    for structure, res in st.tuned.items():
+        fig, axes = plt.subplots(3, 3, figsize=(13, 9), constrained_layout=True)
+        fign, axn = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+        cols = {}
+        for name, q in cfgs.items():
+            la = open_loop(q, structure=structure, gains=res.gains,
+                           model_params=studies.worst_case_model(q, 0.07, params))
+            cols["f_hz"] = la.freqs_hz
+            for j in range(3):
+                L = la.L[:, j, j]
+                plot_bode(axes[0, j], axes[1, j], la.freqs_hz, L, label=name)
+                plot_sensitivity(axes[2, j], la.freqs_hz, L, label=name)
+                plot_nyquist(axn[j], L, label=name)
+                cols[f"{name}_{REVOLUTE_JOINTS[j]}_L_db"] = 20 * np.log10(np.abs(L))
+                cols[f"{name}_{REVOLUTE_JOINTS[j]}_S_db"] = 20 * np.log10(np.abs(1 / (1 + L)))
+        for j in range(3):
+            axes[0, j].set_title(REVOLUTE_JOINTS[j])
+            axn[j].set_title(REVOLUTE_JOINTS[j])
+            axn[j].set_xlim(-3, 1)
+            axn[j].set_ylim(-2, 2)
+        axes[0, 0].legend(fontsize=7)
+        w.figure(f"loop_{structure}", fig, caption=f"{structure}: open loop C G_ii (Bode) and "
+                 "sensitivity per joint and configuration, tuned gains, 7 % worst-case model, "
+                 "sampled-data loop with ZOH, delay and flexible modes.")
+        w.figure(f"nyquist_{structure}", fign, caption=f"{structure}: Nyquist plots.")
+        w.data(f"loop_{structure}", cols)
+    rep = check_requirements("observer_corrector", st.tuned["observer_corrector"].gains,
+                             configurations=cfgs, plant_params=params)
+    w.text("Mission requirements (section 1.1) for the tuned observer-corrector: "
+           + rep.summary() + ".")
+
+
+def section_time_domain(w: ReportWriter, params: ScaraParameters) -> dict[str, Any]:
+    """Tables 4.1, 6.4, J.2; Fig. 4.2; time responses of the motions."""
+    from . import studies
+
+    w.heading("Time-domain simulations (Tables 4.1, 6.4, J.2; Fig. 4.2)")
+    w.study(studies.table_4_1())
+    data = studies.fig_4_2()
+    w.figure("fig_4_2_velocities", studies.plot_fig_4_2(data),
+             caption="Fig. 4.2: raw, lowpass, observed and substitute shoulder velocity "
+                     "against the true one.")
+    w.data("fig_4_2_velocities", data)
+    motions = (1, 7) if w.quick else tuple(range(1, 9))
+    st = studies.table_6_4(motions)
+    w.study(st)
+    plt = _plt()
+    fig, axes = plt.subplots(len(motions), 1, figsize=(9, 1.9 * len(motions)), sharex=True,
+                             constrained_layout=True)
+    axes = np.atleast_1d(axes)
+    counts = 4e6 / (2 * math.pi)
+    for ax, n in zip(axes, motions, strict=True):
+        r = st.runs[f"motion_{n}"]
+        for j in range(3):
+            ax.plot(r.t, r.error[:, j] * counts, lw=0.8, label=REVOLUTE_JOINTS[j])
+        ax.set_ylabel(f"motion {n}\n[counts]")
+        ax.grid(True, alpha=0.3)
+        w.data(f"motion_{n}_time_response", {"t_s": r.t, **{
+            f"q_ref_{jn}": r.q_ref[:, k] for k, jn in enumerate(REVOLUTE_JOINTS)}, **{
+            f"error_counts_{jn}": r.error[:, k] * counts
+            for k, jn in enumerate(REVOLUTE_JOINTS)}})
+    axes[0].legend(ncol=3, fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    w.figure("motions_time_response", fig, caption="Tracking error of the motions of "
+             "Table 6.4 (final controller, 7 % worst-case model).")
+    w.study(studies.table_j2())
+    return {}
+
+
+def section_replay(w: ReportWriter, params: ScaraParameters) -> None:
+    """3-D replay of motion 7 (Meshcat recording as a self-contained HTML file)."""
+    from .diagrams import build_closed_loop
+    from .simulation import simulate
+
+    w.heading("3-D replay")
+    if os.environ.get("DRAKE_ALLOW_NETWORK", "") == "none":
+        w.text("Meshcat is disabled (DRAKE_ALLOW_NETWORK=none): no replay written.")
+        return
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    cl = build_closed_loop(outer_loop="observer_corrector", motion=7, meshcat=meshcat,
+                           fused=True, plant_params=params)
+    viz = cl.diagram.GetSubsystemByName("visualizer")
+    viz.StartRecording(False)
+    r = simulate(cl)
+    viz.StopRecording()
+    viz.PublishRecording()
+    path = w.out_dir / "replay_motion_7.html"
+    path.write_text(meshcat.StaticHtml())
+    w.files.append(path)
+    w.link(f"Motion 7 (folded -> extended), observer-corrector, {r.t[-1]:.2f} s replay",
+           path.name)
+
+
+def section_assumptions(w: ReportWriter, params: ScaraParameters) -> None:
+    w.heading("Assumptions where the report is silent")
+    for a in ASSUMPTIONS:
+        w.text("- " + a)
+
+
+SECTIONS: list[Callable[[ReportWriter, ScaraParameters], Any]] = [
     section_parameters,
-    section_inertia_map,
+    section_frfs,
+    section_decoupling,
+    section_loop_shaping,
+    section_time_domain,
+    section_replay,
+    section_assumptions,
 ]
 
 
 def run_report(out_dir: str | Path = "scara_drake_report", *, quick: bool = False,
                params: ScaraParameters | None = None,
-               echo: Callable[[str], None] = print) -> ReportWriter:
-    """Run every report section into ``out_dir`` and return the writer (files it wrote)."""
+               echo: Callable[[str], None] = print,
+               progress: Callable[[str], None] | None = None) -> ReportWriter:
+    """Run every report section into ``out_dir`` and return the writer (files it wrote).
+
+    ``progress`` receives one line per section (default: stderr).
+    """
     t0 = time.perf_counter()
     params = ScaraParameters.nominal() if params is None else params
     w = ReportWriter(Path(out_dir), quick=quick, echo=echo)
+    prog = progress if progress is not None else (
+        lambda s: print(s, file=sys.stderr, flush=True))
     echo(f"scara-drake report -> {w.out_dir.resolve()}")
-    for section in SECTIONS:
+    for k, section in enumerate(SECTIONS, start=1):
+        ts = time.perf_counter()
+        prog(f"[{k}/{len(SECTIONS)}] {section.__name__.removeprefix('section_')} ...")
         section(w, params)
+        prog(f"[{k}/{len(SECTIONS)}] {section.__name__.removeprefix('section_')} done in "
+             f"{time.perf_counter() - ts:.1f} s")
     elapsed = time.perf_counter() - t0
     w.write_markdown(elapsed)
+    w.write_html(elapsed)
     echo(f"\nwrote {len(w.files)} files to {w.out_dir.resolve()} in {elapsed:.1f} s")
     return w

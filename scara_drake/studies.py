@@ -315,15 +315,20 @@ def tables_g(*, executor: Any = "serial", check_interior: bool = True) -> list[S
     return [g1, g2, g3]
 
 
-def decoupling_beyond_the_report(*, n: int = 13, executor: Any = "serial") -> dict[str, Any]:
+def decoupling_beyond_the_report(*, n: int = 13, executor: Any = "serial",
+                                 configurations: Sequence[str] | None = None
+                                 ) -> dict[str, Any]:
     """Beyond App. G: the 7 % worst-case margin over elbow x wrist, and the error level at
-    which decoupling (margin > 0 dB) is lost per configuration."""
+    which decoupling (margin > 0 dB) is lost per configuration (names of
+    ``REPORT_CONFIGURATIONS``; default all)."""
     from .analysis import decoupling as dec
 
     grid = np.linspace(-math.pi, math.pi, n)
     mm = dec.margin_map(0.07, grid, grid, executor=executor, progress=False)
-    loss = {name: float(dec.decoupling_loss_error(q, executor=executor, progress=False))
-            for name, q in dec.REPORT_CONFIGURATIONS.items()}
+    names = list(dec.REPORT_CONFIGURATIONS) if configurations is None else list(configurations)
+    loss = {name: float(dec.decoupling_loss_error(dec.REPORT_CONFIGURATIONS[name],
+                                                  executor=executor, progress=False))
+            for name in names}
     return {"map": mm, "grid": grid, "loss_error": loss}
 
 

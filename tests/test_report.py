@@ -1,0 +1,91 @@
+"""`scara-drake report --quick` end to end: every promised file, parseable HTML, values."""
+
+import csv
+import subprocess
+import sys
+from html.parser import HTMLParser
+
+import pytest
+
+PROMISED = [
+    "report.md", "report.html", "replay_motion_7.html",
+    "table_2_2_bps.csv", "table_4_1.csv", "table_6_4.csv", "table_g_1.csv", "table_g_2.csv",
+    "table_g_3.csv", "tables_i.csv", "table_j_2.csv", "coupling_10hz.csv",
+    "decoupling_loss_error.csv",
+    "inertia_map.png", "fig_2_2_coupling.png", "decoupled_frf_worst_case.png",
+    "decoupling_margin_map.png", "loop_pd.png", "loop_pd_lowpass.png",
+    "loop_observer_corrector.png", "nyquist_observer_corrector.png",
+    "fig_4_2_velocities.png", "motions_time_response.png",
+    "fig_4_2_velocities.csv", "decoupling_margin_map.csv", "loop_observer_corrector.csv",
+]
+
+
+class _Checker(HTMLParser):
+    """Checks that every opened element is closed in order; counts tables and images."""
+
+    VOID = ("img", "meta", "br")
+
+    def __init__(self):
+        super().__init__()
+        self.stack, self.tables, self.images = [], 0, 0
+
+    def _count(self, tag, attrs):
+        self.tables += tag == "table"
+        if tag == "img":
+            assert dict(attrs)["src"].startswith("data:image/png;base64,")
+            self.images += 1
+
+    def handle_starttag(self, tag, attrs):
+        self._count(tag, attrs)
+        if tag not in self.VOID:
+            self.stack.append(tag)
+
+    def handle_startendtag(self, tag, attrs):
+        self._count(tag, attrs)
+
+    def handle_endtag(self, tag):
+        assert self.stack and self.stack[-1] == tag, (tag, self.stack[-3:])
+        self.stack.pop()
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    res = subprocess.run([sys.executable, "-m", "scara_drake.cli", "report", "--quick", "--out",
+                          str(out)], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return out, res
+
+
+def test_every_promised_file(quick_report):
+    out, res = quick_report
+    for name in PROMISED:
+        assert (out / name).is_file(), name
+        assert (out / name).stat().st_size > 0, name
+    assert "Run time:" in (out / "report.md").read_text()
+    assert "[7/7]" in res.stderr  # progress lines
+
+
+def test_html_parses_and_is_self_contained(quick_report):
+    out, _ = quick_report
+    checker = _Checker()
+    checker.feed((out / "report.html").read_text())
+    assert checker.stack == []
+    assert checker.tables >= 10
+    assert checker.images >= 10
+    replay = (out / "replay_motion_7.html").read_text()
+    assert "<html" in replay.lower() and len(replay) > 100_000
+
+
+def test_tables_carry_report_and_our_values(quick_report):
+    out, _ = quick_report
+    rows = list(csv.DictReader((out / "table_2_2_bps.csv").open()))
+    assert float(rows[0]["report SolidEdge"]) == 0.4052
+    assert abs(float(rows[0]["ours"]) - 0.4052) < 0.002
+    g1 = list(csv.DictReader((out / "table_g_1.csv").open()))
+    seven = next(r for r in g1 if r["error"] == "7 %" and r["configuration"].startswith("ext"))
+    assert float(seven["margin rep"]) == 8
+    assert 5.0 < float(seven["margin ours"]) < 10.0
+    t41 = {r["joint"]: r for r in csv.DictReader((out / "table_4_1.csv").open())}
+    # the observer-corrector is about ten times better on the moving joint (Table 4.1)
+    assert float(t41["shoulder"]["LP/OC ours"]) > 5.0
