@@ -488,6 +488,12 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
         b.Connect(actuation, plant.get_actuation_input_port())
     else:
         _add_vertical_controller(b, plant, ix, actuation, model_params, opts)
+        if opts.log:
+            pick = np.zeros((1, nq + nv))
+            pick[0, ix.q_vertical] = 1.0
+            zlog = b.AddNamedSystem("vertical_log", MatrixGain(pick))
+            b.Connect(plant.get_state_output_port(), zlog.get_input_port(0))
+            _log(b, loggers, "z", zlog.get_output_port(0), T)
 
     # --- measurement path: rigid + flexible -> encoders
     q_link = q_true
@@ -585,22 +591,38 @@ def _wire_fused(b: DiagramBuilder, outer_loop: str, gains, T: float, q_meas, q_r
 
 def _add_vertical_controller(b: DiagramBuilder, plant: MultibodyPlant, ix, applied,
                              model_params: ScaraParameters, opts: ClosedLoopOptions) -> None:
-    """The vertical axis held by its own PD with gravity compensation (ch. 7 model)."""
-    nq = plant.num_positions()
-    kp, kd = opts.vertical_gains
-    g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
-    row = np.zeros((1, nq + plant.num_velocities()))
-    row[0, ix.q_vertical] = -kp
-    row[0, nq + ix.v_vertical] = -kd
-    pd = b.AddNamedSystem("vertical_pd", MatrixGain(row))
-    b.Connect(plant.get_state_output_port(), pd.get_input_port(0))
-    ff = b.AddNamedSystem("vertical_feedforward", ConstantVectorSource(
-        [model_params.vertical_mass * g + kp * opts.vertical_position_m]))
-    force = b.AddNamedSystem("vertical_force", Adder(2, 1))
-    b.Connect(pd.get_output_port(0), force.get_input_port(0))
-    b.Connect(ff.get_output_port(0), force.get_input_port(1))
+    """The vertical axis held by its own PD with gravity compensation (ch. 7 model).
+
+    f = m_hat g + kp (z_hold - z_enc) - kd zdot, z_enc quantised to the vertical encoder's
+    0.444 um when ``opts.quantize``.
+    """
     from pydrake.systems.primitives import Multiplexer
 
+    nq, nx = plant.num_positions(), plant.num_positions() + plant.num_velocities()
+    kp, kd = opts.vertical_gains
+    g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
+    pick_z = np.zeros((1, nx))
+    pick_z[0, ix.q_vertical] = 1.0
+    sel_z = b.AddNamedSystem("vertical_position", MatrixGain(pick_z))
+    b.Connect(plant.get_state_output_port(), sel_z.get_input_port(0))
+    z = sel_z.get_output_port(0)
+    if opts.quantize:
+        enc = b.AddSystem(hardware.make_quantizer(hardware.VERTICAL_M_PER_COUNT, 1,
+                                                  name="vertical_quantizer"))
+        b.Connect(z, enc.get_input_port(0))
+        z = enc.get_output_port(0)
+    row_v = np.zeros((1, nx))
+    row_v[0, nq + ix.v_vertical] = -kd
+    damp = b.AddNamedSystem("vertical_damping", MatrixGain(row_v))
+    b.Connect(plant.get_state_output_port(), damp.get_input_port(0))
+    stiff = b.AddNamedSystem("vertical_stiffness", MatrixGain(np.array([[-kp]])))
+    b.Connect(z, stiff.get_input_port(0))
+    ff = b.AddNamedSystem("vertical_feedforward", ConstantVectorSource(
+        [model_params.vertical_mass * g + kp * opts.vertical_position_m]))
+    force = b.AddNamedSystem("vertical_force", Adder(3, 1))
+    b.Connect(stiff.get_output_port(0), force.get_input_port(0))
+    b.Connect(damp.get_output_port(0), force.get_input_port(1))
+    b.Connect(ff.get_output_port(0), force.get_input_port(2))
     mux = b.AddNamedSystem("actuation_mux", Multiplexer([1, 3]))
     b.Connect(force.get_output_port(0), mux.get_input_port(0))
     b.Connect(applied, mux.get_input_port(1))

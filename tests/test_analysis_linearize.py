@@ -357,3 +357,41 @@ def test_linearize_continuous_unknown_port(clamped_plant):
     ctx = clamped_plant.CreateDefaultContext()
     with pytest.raises(ValueError, match="no input port 'torque'"):
         linearize_continuous(clamped_plant, ctx, input_port="torque", output_port="state")
+
+
+def test_sampled_data_route_agrees_with_drakes_linearize_where_drake_can(nominal):
+    """A sampled-data loop with a single discrete group (the exact sampled plant as one
+    LinearSystem, a static feedback gain): Drake's Linearize works there and must agree with
+    our AutoDiff route and with the state-space feedback composition."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Adder, LinearSystem, Linearize, MatrixGain
+
+    from scara_drake.analysis.decoupling import decoupled_linear_model
+    from scara_drake.analysis.linear import LinearModel
+    from scara_drake.analysis.linearize import linearize_discrete, sampled_plant
+
+    T = 1e-3
+    cont = decoupled_linear_model([0.3, 1.2, -0.4], plant_params=nominal,
+                                  model_params=nominal.perturbed(0.07, np.ones(9)))
+    P = sampled_plant(cont, T, 5 / 24 * 1e-3)
+    K = np.diag([400.0, 150.0, 600.0])
+    b = DiagramBuilder()
+    plant = b.AddSystem(LinearSystem(P.A, P.B, P.C, P.D, T))
+    gain = b.AddSystem(MatrixGain(-K))
+    total = b.AddSystem(Adder(2, 3))
+    b.ExportInput(total.get_input_port(0), "r")
+    b.Connect(plant.get_output_port(0), gain.get_input_port(0))
+    b.Connect(gain.get_output_port(0), total.get_input_port(1))
+    b.Connect(total.get_output_port(0), plant.get_input_port(0))
+    b.ExportOutput(plant.get_output_port(0), "q")
+    d = b.Build()
+    ctx = d.CreateDefaultContext()
+    d.get_input_port(0).FixValue(ctx, np.zeros(3))
+    drake = Linearize(d, ctx)
+    ours = linearize_discrete(d, ctx, input_ports=["r"], output_ports=["q"], period=T)
+    for name in ("A", "B", "C", "D"):
+        np.testing.assert_allclose(getattr(ours, name), getattr(drake, name)(), atol=1e-12)
+    fb = P.feedback(LinearModel(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), K,
+                                dt=T))
+    f = np.geomspace(0.5, 400, 50)
+    np.testing.assert_allclose(ours.frf(f), fb.frf(f), rtol=1e-9, atol=1e-14)

@@ -133,3 +133,20 @@ def test_parameters_must_be_scara(short_move):
     with pytest.raises(ValueError, match="model_params"):
         build_closed_loop(outer_loop="pd", motion=short_move, model_params=3.0)
     assert isinstance(ScaraParameters.nominal(), ScaraParameters)
+
+
+def test_vertical_axis_holds_against_gravity_to_the_encoder_resolution():
+    hold = PointToPoint([0.2, 1.0, -0.5], [0.2, 1.0, -0.5], 1.0, 1.0)
+    cl = build_closed_loop(outer_loop="pd", motion=hold, vertical="controlled")
+    assert cl.has_subsystem("vertical_quantizer")
+    r = simulate(cl, 1.0)
+    assert r.status.completed
+    # gravity compensated with the model's 20.5 kg: the PD holds z within an encoder count
+    assert abs(r.z[0, 0] - 0.44) < 1e-12
+    assert np.max(np.abs(r.z[:, 0] - 0.44)) < 0.444e-6
+    # a 2 % heavier model over-compensates gravity: the stiff PD's offset is dm g / kp
+    heavy = cl.plant_params.replace(m_carriage=cl.plant_params.m_carriage + 0.41)
+    r2 = simulate(build_closed_loop(outer_loop="pd", motion=hold, vertical="controlled",
+                                    model_params=heavy, quantize=False), 1.0)
+    kp = cl.options.vertical_gains[0]
+    assert r2.z[-1, 0] - 0.44 == pytest.approx(0.41 * 9.81 / kp, rel=1e-3)
