@@ -403,7 +403,11 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     """Build the closed loop of one of the report's structures.
 
     outer_loop: "pd" (Fig. 3.1 with eq. 5.2), "pd_lowpass", "observer_corrector" (Fig. 4.1)
-        or "decentralized" (App. J: no decoupler, per-joint PD of Table J.1).
+        or "decentralized" (App. J: no decoupler, per-joint PD of Table J.1) -- or your own
+        wiring function ``f(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref) ->
+        OuterLoopPorts`` whose ``command`` is the decoupler input u [rad/s^2] (the same
+        signature as :func:`wire_outer_loop` minus its structure arguments): alternative
+        controllers drop into the same plant, hardware and simulation.
     motion: a motion number 1-8 (Fig. 6.6) or a trajectory object, e.g.
         ``scara_drake.trajectory.PointToPoint(q_start, q_end, v_max, a_max)``.
     plant_params: the true robot (nominal when None); model_params: the decoupler's model
@@ -419,8 +423,12 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     Subsystems are named planner, pd, decoupler, differentiator, lowpass, observer,
     corrector, dac, zoh, delay, flexible, quantizer, plant (those the structure uses).
     """
-    if outer_loop not in OUTER_LOOPS:
-        raise ValueError(f"outer_loop must be one of {OUTER_LOOPS}, got {outer_loop!r}")
+    custom = callable(outer_loop)
+    if not custom and outer_loop not in OUTER_LOOPS:
+        raise ValueError(f"outer_loop must be one of {OUTER_LOOPS} or a wiring function, got "
+                         f"{outer_loop!r}")
+    if custom and fused:
+        raise ValueError("fused=True needs one of the built-in outer loops")
     unknown = set(options) - set(ClosedLoopOptions.__dataclass_fields__)
     if unknown:
         raise ValueError(f"unknown option(s) {sorted(unknown)}; valid: "
@@ -432,7 +440,8 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     for name, p in (("plant_params", plant_params), ("model_params", model_params)):
         if not isinstance(p, ScaraParameters):
             raise ValueError(f"{name} must be a ScaraParameters, got {type(p).__name__}")
-    gains = _check_gains(outer_loop, gains)
+    if not custom:
+        gains = _check_gains(outer_loop, gains)
     T = opts.period
     q0 = np.asarray(motion.evaluate(0.0)[0], dtype=float)
     if np.any(np.abs(q0) > plant_params.q_limit):
@@ -518,12 +527,18 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
 
     # --- outer loop
     gated = None
-    if outer_loop != "decentralized" and np.any(np.array(gains.ki) > 0):
+    if not custom and outer_loop != "decentralized" and np.any(np.array(gains.ki) > 0):
         gate = b.AddSystem(make_integrator_gate(motion, T))
         b.Connect(q_ref, gate.GetInputPort("q_ref"))
         b.Connect(q_meas, gate.GetInputPort("q"))
         gated = gate.GetOutputPort("error_gated")
-    if fused:
+    if custom:
+        ports = outer_loop(b, gains=gains, period=T, q_meas=q_meas, q_ref=q_ref,
+                           qd_ref=qd_ref, qdd_ref=qdd_ref)
+        if not isinstance(ports, OuterLoopPorts):
+            raise ValueError("a custom outer_loop must return OuterLoopPorts, got "
+                             f"{type(ports).__name__}")
+    elif fused:
         ports = _wire_fused(b, outer_loop, gains, T, q_meas, q_ref, qd_ref, qdd_ref, gated)
     else:
         ports = wire_outer_loop(b, outer_loop=outer_loop, gains=gains, period=T,
@@ -560,8 +575,9 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
 
     logger, slices = _build_logger(b, loggers, T) if opts.log else (None, {})
     diagram = b.Build()
-    diagram.set_name(f"closed_loop_{outer_loop}")
-    return ClosedLoop(diagram=diagram, outer_loop=outer_loop, motion=motion, plant=plant,
+    name = getattr(outer_loop, "__name__", "custom") if custom else outer_loop
+    diagram.set_name(f"closed_loop_{name}")
+    return ClosedLoop(diagram=diagram, outer_loop=name, motion=motion, plant=plant,
                       plant_params=plant_params, model_params=model_params, gains=gains,
                       options=opts, logger=logger, signal_slices=slices, fused=fused)
 

@@ -411,7 +411,7 @@ def section_loop_shaping(w: ReportWriter, params: ScaraParameters) -> None:
            + rep.summary() + ".")
 
 
-def section_time_domain(w: ReportWriter, params: ScaraParameters) -> dict[str, Any]:
+def section_time_domain(w: ReportWriter, params: ScaraParameters) -> None:
     """Tables 4.1, 6.4, J.2; Fig. 4.2; time responses of the motions."""
     from . import studies
 
@@ -445,7 +445,6 @@ def section_time_domain(w: ReportWriter, params: ScaraParameters) -> dict[str, A
     w.figure("motions_time_response", fig, caption="Tracking error of the motions of "
              "Table 6.4 (final controller, 7 % worst-case model).")
     w.study(studies.table_j2())
-    return {}
 
 
 def section_replay(w: ReportWriter, params: ScaraParameters) -> None:

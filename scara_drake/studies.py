@@ -248,10 +248,6 @@ def plot_fig_4_2(data: dict[str, np.ndarray]):
     return fig
 
 
-def _max_abs(x: np.ndarray) -> float:
-    return float(np.max(np.abs(x))) if x.size else math.nan
-
-
 # ----------------------------------------------------------------------------- App. G
 def _report_margin(col: Sequence[float], i: int) -> float:
     return col[i] - max(v for j, v in enumerate(col) if j != i)

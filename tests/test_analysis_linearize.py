@@ -364,7 +364,7 @@ def test_sampled_data_route_agrees_with_drakes_linearize_where_drake_can(nominal
     LinearSystem, a static feedback gain): Drake's Linearize works there and must agree with
     our AutoDiff route and with the state-space feedback composition."""
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Adder, LinearSystem, Linearize, MatrixGain
+    from pydrake.systems.primitives import Adder, Linearize, LinearSystem, MatrixGain
 
     from scara_drake.analysis.decoupling import decoupled_linear_model
     from scara_drake.analysis.linear import LinearModel

@@ -150,3 +150,24 @@ def test_vertical_axis_holds_against_gravity_to_the_encoder_resolution():
                                     model_params=heavy, quantize=False), 1.0)
     kp = cl.options.vertical_gains[0]
     assert r2.z[-1, 0] - 0.44 == pytest.approx(0.41 * 9.81 / kp, rel=1e-3)
+
+
+def test_custom_outer_loop_drops_into_the_builder(short_move):
+    """A user's wiring function replaces the outer loop; here it rebuilds the PD structure
+    from the library blocks, so it must reproduce the built-in "pd" exactly."""
+    from scara_drake.diagrams import wire_outer_loop
+    from scara_drake.gains import REPORT_GAINS
+
+    def my_pd(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
+        return wire_outer_loop(builder, outer_loop="pd", gains=REPORT_GAINS["pd"],
+                               period=period, q_meas=q_meas, q_ref=q_ref, qd_ref=qd_ref,
+                               qdd_ref=qdd_ref)
+
+    a = simulate(build_closed_loop(outer_loop=my_pd, motion=short_move), 0.5)
+    b = simulate(build_closed_loop(outer_loop="pd", motion=short_move), 0.5)
+    assert a.closed_loop.outer_loop == "my_pd"
+    np.testing.assert_array_equal(a.q, b.q)
+    with pytest.raises(ValueError, match="OuterLoopPorts"):
+        build_closed_loop(outer_loop=lambda b, **kw: None, motion=short_move)
+    with pytest.raises(ValueError, match="fused"):
+        build_closed_loop(outer_loop=my_pd, motion=short_move, fused=True)

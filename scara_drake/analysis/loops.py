@@ -307,17 +307,6 @@ class TuneResult:
         return rows
 
 
-def _worst_over(configs, *, structure, gains, joint, **kw):
-    worst, worst_name, res = -math.inf, "", None
-    for name, q in configs.items():
-        la = open_loop(q, structure=structure, gains=gains, **kw)
-        jl = la.joints[joint]
-        ms = jl.sensitivity_peak_db if la.closed_loop_stable else math.inf
-        if ms > worst:
-            worst, worst_name, res = ms, name, jl
-    return worst, worst_name, res
-
-
 def tune(structure: str, *, base_gains: OuterLoopGains | None = None,
          configurations: dict[str, Sequence[float]] | None = None,
          plant_params: ScaraParameters | None = None,
