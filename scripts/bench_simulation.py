@@ -6,6 +6,13 @@ split of the time between plant integration and the controller blocks, measured 
 same run against a baseline of the plant alone driven through the same hold and delay
 (same events, same integrator). Ends with ``real_time_factor: <number>`` (the faster
 variant, through ``scara_drake.simulate``, safety checks included).
+
+Where the time goes (perf, 60 s of simulation): about 30 % in Drake's cache invalidation
+(DependencyTracker), the rest spread over event dispatch, port evaluation and the plant's
+articulated-body algorithm. The exact computation delay needs two events per servo period
+(the sample and the actuation), which bounds the plant alone at about 35x; moving the
+delay to a sampler in front of the controller (one less hold, same events) measured no
+gain, so the cost is per event and per discrete block, not a cascade from the plant state.
 """
 
 from __future__ import annotations
