@@ -106,3 +106,15 @@ def test_bad_structure():
     with pytest.raises(ValueError, match="structure"):
         open_loop([0, 0, 0], structure="pid")
     assert math.isfinite(open_loop([0, 0, 0], structure="pd").joints[0].sensitivity_peak_db)
+
+
+def test_decentralized_axes_are_not_decoupled():
+    """Without a decoupler the decoupling requirement is judged on the robot itself: in the
+    extended configuration tau1 drives q2 harder than q1 (App. B), a negative margin."""
+    from scara_drake.analysis.decoupling import coupled_frf
+
+    q = CONFIGURATIONS["extended"]
+    rep = check_requirements("decentralized", configurations={"extended": q}, flexible=False)
+    G = coupled_frf(q, [10.0])[0]
+    assert not rep.decoupled
+    assert rep.worst_decoupling_margin_db <= 20 * np.log10(abs(G[0, 0]) / abs(G[1, 0])) + 1e-9

@@ -89,3 +89,16 @@ def test_tables_carry_report_and_our_values(quick_report):
     t41 = {r["joint"]: r for r in csv.DictReader((out / "table_4_1.csv").open())}
     # the observer-corrector is about ten times better on the moving joint (Table 4.1)
     assert float(t41["shoulder"]["LP/OC ours"]) > 5.0
+
+
+def test_report_prints_the_bps_and_mass_matrices(quick_report):
+    """Issue 2's main job: Table 2.2 beside ours and M(q) at three configurations."""
+    out, res = quick_report
+    assert str(out.resolve()) in res.stdout
+    for name in ("mass_matrix_folded.csv", "mass_matrix_extended.csv", "mass_matrix_90.csv"):
+        assert (out / name).is_file(), name
+    assert (out / "inertia_map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    line = next(ln for ln in res.stdout.splitlines() if ln.strip().startswith("a1"))
+    assert "0.4052" in line and "0.405" in line.split("0.4428")[1]
+    # the extended mass matrix: I11 = a1 + a5 + a6 + 2 (a2 + a3 + a4) = 1.082 kg m^2
+    assert "1.082" in res.stdout

@@ -405,7 +405,8 @@ def check_requirements(structure: str, gains: OuterLoopGains | None = None, *,
     """Evaluate (1) decoupled axes and (2) > 10 Hz bandwidth in every configuration.
 
     (1): the worst-case decoupling margin (App. G, all 512 corners of ``error``) at
-    ``freq_hz`` is positive in every configuration. (2): every joint's closed-loop
+    ``freq_hz`` is positive in every configuration (for "decentralized", which has no
+    decoupler, the margin of the coupled robot itself, App. B). (2): every joint's closed-loop
     bandwidth with that configuration's worst-case model exceeds ``min_bandwidth_hz``.
     """
     from .decoupling import worst_case_decoupling
@@ -418,15 +419,23 @@ def check_requirements(structure: str, gains: OuterLoopGains | None = None, *,
     stable = True
     details: dict[str, Any] = {}
     for name, q in configs.items():
-        wc = worst_case_decoupling(error, q, freq_hz=freq_hz, params=p, check_interior=False)
-        if wc.margin_db < worst_margin:
-            worst_margin, worst_cfg = wc.margin_db, name
-        model = p.perturbed(error, wc.signs)
+        if structure == "decentralized":
+            # no decoupler: the axes are as coupled as the robot (App. B)
+            from .decoupling import coupled_frf, decoupling_margins_db
+
+            margin = float(np.min(decoupling_margins_db(coupled_frf(q, [freq_hz], params=p))))
+            model = p
+        else:
+            wc = worst_case_decoupling(error, q, freq_hz=freq_hz, params=p,
+                                       check_interior=False, executor="serial")
+            margin = float(wc.margin_db)
+            model = p.perturbed(error, wc.signs)
+        if margin < worst_margin:
+            worst_margin, worst_cfg = margin, name
         la = open_loop(q, structure=structure, gains=gains, plant_params=p,
                        model_params=model, **kw)
         stable &= la.closed_loop_stable
-        details[name] = dict(margin_db=wc.margin_db,
-                             joints=[jl.as_dict() for jl in la.joints])
+        details[name] = dict(margin_db=margin, joints=[jl.as_dict() for jl in la.joints])
         for j, jl in enumerate(la.joints):
             b = jl.bandwidth_hz if (jl.bandwidth_hz is not None and la.closed_loop_stable) \
                 else 0.0

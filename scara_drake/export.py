@@ -1,0 +1,393 @@
+"""Controller export: the discrete outer loop of a structure as numbers for a DSP (ch. 5).
+
+:func:`controller_coefficients` computes, for one structure (``pd``, ``pd_lowpass``,
+``observer_corrector``, ``decentralized``), its gains and a sample rate, every coefficient
+the servo code of section 5.2 needs, per joint [shoulder, elbow, wrist], in SI units:
+
+* ``pd``: ``kp``, ``kd`` and the discrete PD of eq. 5.2 on the error e = q_ref - q,
+  ``u_fb[n] = c0 e[n] + c1 e[n-1]`` with ``c0 = kp + kd/T``, ``c1 = -kd/T`` (the backward
+  difference derivative of eq. 5.1). Decoupled structures: kp [1/s^2], kd [1/s], u in
+  rad/s^2 (the decoupler's input); ``decentralized``: kp [N m/rad], kd [N m s/rad], u in N m.
+  With a lowpass or observer the D term acts on that velocity source instead:
+  ``u_fb = kp (q_ref - q_fb) + kd (qd_ref - v_fb)``.
+* ``integrator``: the static integrator (Table 6.1, backward Euler eq. 5.3),
+  ``x[n] = x[n-1] + T g[n]``, ``u_I[n] = ki x[n]``; i.e. ``u_I[n] = u_I[n-1] + ki_T g[n]``
+  with ``ki_T = ki T``; g is the position error while the joint's commanded velocity is zero.
+* ``velocity_lowpass`` / ``feedback_lowpass``: second-order Tustin lowpasses
+  w^2 / (s^2 + 2 zeta w s + w^2) (eqs. 5.4-5.7), ``b2 b1 b0 a2 a1 a0`` with ``a2 = 1``:
+  ``y[n] = b2 u[n] + b1 u[n-1] + b0 u[n-2] - a1 y[n-1] - a0 y[n-2]`` (eq. 5.7). The
+  velocity lowpass filters the raw velocity of PD + lowpass; the feedback lowpass the PD's
+  feedback part (Table 6.1's 120 Hz filter; App. J's output filter for decentralized).
+* ``corrector``: the corrector Gc of eq. 4.12 by Tustin on r = q - q_o: the lowpass
+  coefficients for theta_c (same form as above) and ``db2 db1 db0`` for its derivative
+  d theta_c / dt (same denominator), plus the Tustin state space (A, B, C, D) the library
+  runs; substitute signals q_s = q_o + theta_c, v_s = v_o + d theta_c / dt.
+* ``observer``: the digital observer (:func:`scara_drake.systems.velocity.observer_discrete`)
+  ``x[n+1] = A x[n] + B [q[n]; u[n]]``, output ``[q_o; v_o] = x[n]`` (no feedthrough).
+* ``ktau2dac`` (DAC counts per N m, Tables 6.2-6.3), DAC range, encoder resolution, the
+  sample period, the decoupler's base parameter set (a1..a6, eq. 2.4) and the source gains.
+
+:func:`write_c_header` writes them as a C header (``static const double`` arrays, units in
+comments), :func:`write_json` as JSON.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.signal
+
+from .gains import DECENTRALIZED_GAINS, REPORT_GAINS, DecentralizedGains, OuterLoopGains
+from .parameters import REVOLUTE_JOINTS, ScaraParameters
+from .systems import hardware
+from .systems.velocity import (
+    corrector_model,
+    observer_discrete,
+    tustin_lowpass_coefficients,
+)
+
+__all__ = ["SCHEMA_VERSION", "STRUCTURES", "controller_coefficients", "gains_as_dict",
+           "c_header_text", "write_c_header", "write_json"]
+
+SCHEMA_VERSION = 1
+STRUCTURES = ("pd", "pd_lowpass", "observer_corrector", "decentralized")
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def _floats(x: Any) -> Any:
+    """Nested lists of Python floats (None stays None)."""
+    if x is None:
+        return None
+    arr = np.asarray(x, dtype=float)
+    return arr.tolist()
+
+
+def gains_as_dict(gains: OuterLoopGains | DecentralizedGains) -> dict[str, Any]:
+    """The gains' fields (and the resulting kp, kd) as plain Python values."""
+    out: dict[str, Any] = {"type": type(gains).__name__}
+    for f in dataclasses.fields(gains):
+        v = getattr(gains, f.name)
+        if f.name in ("kp_override", "kd_override"):
+            continue
+        out[f.name] = v if (v is None or isinstance(v, str)) else _floats(v)
+    out["kp"] = _floats(gains.kp)
+    out["kd"] = _floats(gains.kd)
+    return out
+
+
+def _lowpass(freq_hz, damping, T: float, applies_to: str) -> dict[str, Any]:
+    f = np.asarray(freq_hz, dtype=float)
+    z = np.asarray(damping, dtype=float)
+    cols: dict[str, list[float]] = {k: [] for k in ("b2", "b1", "b0", "a2", "a1", "a0")}
+    for fi, zi in zip(f, z, strict=True):
+        b, a = tustin_lowpass_coefficients(float(fi), float(zi), T)
+        for k, v in zip(("b2", "b1", "b0"), b, strict=True):
+            cols[k].append(float(v))
+        for k, v in zip(("a2", "a1", "a0"), a, strict=True):
+            cols[k].append(float(v))
+    return {"applies_to": applies_to, "freq_hz": _floats(f), "damping": _floats(z), **cols}
+
+
+def _corrector(freq_hz, damping, T: float) -> dict[str, Any]:
+    out = _lowpass(freq_hz, damping, T, "r = q - q_observed -> theta_c (eq. 4.12)")
+    db: dict[str, list[float]] = {"db2": [], "db1": [], "db0": []}
+    mats: dict[str, list] = {"A": [], "B": [], "C": [], "D": []}
+    for fi, zi in zip(out["freq_hz"], out["damping"], strict=True):
+        w = 2 * math.pi * fi
+        b, a = scipy.signal.bilinear([w * w, 0.0], [1.0, 2 * zi * w, w * w], fs=1.0 / T)
+        b = np.r_[np.zeros(3 - np.size(b)), np.atleast_1d(b)] / a[0]
+        for k, v in zip(("db2", "db1", "db0"), b, strict=True):
+            db[k].append(float(v))
+        ss = corrector_model(fi, zi).c2d(T, method="tustin")
+        for k in mats:
+            mats[k].append(_floats(getattr(ss, k)))
+    out.update(db)
+    out["state_space"] = mats
+    return out
+
+
+def _observer(freq_hz, damping, T: float) -> dict[str, Any]:
+    A, B, L, poles = [], [], [], []
+    for fi, zi in zip(freq_hz, damping, strict=True):
+        m = observer_discrete(float(fi), float(zi), T)
+        A.append(_floats(m.A))
+        B.append(_floats(m.B))
+        L.append(_floats(m.B[:, 0]))
+        w = 2 * math.pi * fi
+        p = np.exp(np.roots([1.0, 2 * zi * w, w * w]) * T)
+        poles.append([[float(v.real), float(v.imag)] for v in sorted(p, key=lambda c: c.imag)])
+    return {"freq_hz": _floats(freq_hz), "damping": _floats(damping), "A": A, "B": B,
+            "L": L, "poles_z": poles}
+
+
+def _check_structure_gains(structure: str, gains):
+    if structure not in STRUCTURES:
+        raise ValueError(f"structure must be one of {STRUCTURES}, got {structure!r}")
+    if gains is None:
+        gains = DECENTRALIZED_GAINS if structure == "decentralized" else REPORT_GAINS[structure]
+    if structure == "decentralized":
+        if not isinstance(gains, DecentralizedGains):
+            raise ValueError("structure 'decentralized' needs DecentralizedGains")
+        return gains
+    if not isinstance(gains, OuterLoopGains):
+        raise ValueError(f"structure {structure!r} needs OuterLoopGains, got "
+                         f"{type(gains).__name__}")
+    if structure == "pd_lowpass" and gains.lowpass_hz is None:
+        raise ValueError("structure 'pd_lowpass' needs gains.lowpass_hz")
+    if structure == "observer_corrector" and (gains.observer_hz is None
+                                              or gains.corrector_hz is None):
+        raise ValueError("structure 'observer_corrector' needs gains.observer_hz and "
+                         "gains.corrector_hz")
+    return gains
+
+
+def controller_coefficients(structure: str, gains: OuterLoopGains | DecentralizedGains | None
+                            = None, *, sample_rate_hz: float = 1000.0,
+                            params: ScaraParameters | None = None,
+                            ktau2dac_controller=hardware.KTAU2DAC_FINAL,
+                            ktau2dac_amplifier=None) -> dict[str, Any]:
+    """Every coefficient of the discrete controller of ``structure`` (see the module doc).
+
+    ``gains``: Tables I.1-I.3 for the structure by default (Table J.1 for decentralized);
+    ``sample_rate_hz``: any positive rate (the servo's 1 kHz, or the 4 kHz of section 5.1);
+    ``params``: the decoupler's model whose a1..a6 are exported (nominal by default).
+    Returns a JSON-able dict (lists of floats; sections a structure lacks are None).
+    """
+    rate = float(sample_rate_hz)
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"sample_rate_hz must be a positive number, got {sample_rate_hz!r}")
+    T = 1.0 / rate
+    gains = _check_structure_gains(structure, gains)
+    kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
+    decentral = structure == "decentralized"
+    units = ({"kp": "N m/rad", "kd": "N m s/rad", "u": "N m"} if decentral
+             else {"kp": "1/s^2", "kd": "1/s", "u": "rad/s^2"})
+    pd = {"kp": _floats(kp), "kd": _floats(kd), "c0": _floats(kp + kd / T),
+          "c1": _floats(-kd / T), "units": units}
+    ki = np.zeros(3) if decentral else np.asarray(gains.ki, dtype=float)
+    integrator = {"enabled": bool(np.any(ki > 0)), "ki": _floats(ki), "ki_T": _floats(ki * T),
+                  "units": {"ki": "1/s^3" if not decentral else "-", "ki_T": "1/s^2"}}
+    velocity_lp = feedback_lp = observer = corrector = None
+    if decentral:
+        source = "backward_difference"
+        if gains.lowpass_hz is not None:
+            feedback_lp = _lowpass(gains.lowpass_hz, gains.lowpass_damping, T,
+                                   "PD output torque (App. J)")
+    else:
+        source = "backward_difference"
+        if structure == "pd_lowpass" and gains.lowpass_on == "velocity":
+            source = "lowpass"
+            velocity_lp = _lowpass(gains.lowpass_hz, gains.lowpass_damping, T,
+                                   "raw velocity (q[n] - q[n-1]) / T -> v_fb")
+        if gains.lowpass_hz is not None and gains.lowpass_on == "feedback":
+            feedback_lp = _lowpass(gains.lowpass_hz, gains.lowpass_damping, T,
+                                   "PD feedback kp e + kd de + u_I (not the feed-forward)")
+        if structure == "observer_corrector":
+            source = "observer_corrector"
+            observer = _observer(gains.observer_hz, gains.observer_damping, T)
+            corrector = _corrector(gains.corrector_hz, gains.corrector_damping, T)
+    if decentral:
+        law = "tau = LP(kp (q_ref - q) + kd (qd_ref - v)) (no decoupler, App. J)"
+    else:
+        law = ("u = qdd_ref + LP(kp (q_ref - q_fb) + kd (qd_ref - v_fb) + u_I); "
+               "tau = M_hat(q_fb) u + h_hat(q_fb, v_fb) (eqs. 3.1, 3.3)")
+    p = ScaraParameters.nominal() if params is None else params
+    amp = ktau2dac_controller if ktau2dac_amplifier is None else ktau2dac_amplifier
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "generator": f"scara-drake {_version()} (scara_drake.export.controller_coefficients)",
+        "structure": structure,
+        "joints": list(REVOLUTE_JOINTS),
+        "sample_rate_hz": rate,
+        "period_s": T,
+        "control_law": law,
+        "velocity_source": source,
+        "gains": gains_as_dict(gains),
+        "differentiator": {"gain_per_s": 1.0 / T,
+                           "equation": "v[n] = (q[n] - q[n-1]) / T (eq. 5.1)"},
+        "pd": pd,
+        "integrator": integrator,
+        "velocity_lowpass": velocity_lp,
+        "feedback_lowpass": feedback_lp,
+        "observer": observer,
+        "corrector": corrector,
+        "ktau2dac": {"controller": _floats(ktau2dac_controller), "amplifier": _floats(amp),
+                     "dac_min_counts": hardware.DAC_MIN_COUNTS,
+                     "dac_max_counts": hardware.DAC_MAX_COUNTS},
+        "encoder": {"counts_per_rev": float(hardware.ENCODER_COUNTS_PER_REV),
+                    "rad_per_count": 2 * math.pi / hardware.ENCODER_COUNTS_PER_REV},
+        "decoupler": None if decentral else {
+            "bps": _floats(p.bps()), "names": ["a1", "a2", "a3", "a4", "a5", "a6"],
+            "units": "kg m^2", "R1_m": p.R1, "R2_m": p.R2},
+    }
+
+
+# ----------------------------------------------------------------------------- writers
+def _num(x: float) -> str:
+    x = float(x)
+    if not math.isfinite(x):
+        raise ValueError(f"cannot export a non-finite coefficient {x!r}")
+    s = repr(x)
+    if "e" not in s and "." not in s:
+        s += ".0"
+    return s
+
+
+def _init(value: Any) -> str:
+    if isinstance(value, list | tuple):
+        return "{" + ", ".join(_init(v) for v in value) + "}"
+    return _num(value)
+
+
+def _dims(value: Any) -> str:
+    dims = []
+    while isinstance(value, list | tuple):
+        dims.append(len(value))
+        value = value[0]
+    return "".join(f"[{d}]" for d in dims)
+
+
+def _guard(path: Path) -> str:
+    name = re.sub(r"[^A-Za-z0-9]", "_", path.name).upper()
+    if not name or name[0].isdigit():
+        name = "_" + name
+    return name if name.endswith("_H") else name + "_H"
+
+
+def _comment(text: str) -> str:
+    return text.replace("*/", "* /")
+
+
+def c_header_text(coeffs: dict[str, Any], *, guard: str = "SCARA_CONTROLLER_H",
+                  filename: str = "scara_controller.h") -> str:
+    """The C header of :func:`write_c_header` as a string (valid C99)."""
+    c = coeffs
+    lines: list[str] = []
+    add = lines.append
+
+    def arr(name: str, value: Any, comment: str) -> None:
+        add(f"static const double {name}{_dims(value)} = {_init(value)}; /* {_comment(comment)} */")
+
+    def scalar(name: str, value: float, comment: str) -> None:
+        add(f"static const double {name} = {_num(value)}; /* {_comment(comment)} */")
+
+    g = c["gains"]
+    src = ", ".join(f"{k} = {v}" for k, v in g.items() if k not in ("kp", "kd"))
+    add("/*")
+    add(f" * {_comment(filename)}: discrete controller of the direct-drive SCARA")
+    add(f" * Generated by {_comment(c['generator'])}. Do not edit; regenerate with")
+    add(f" *   scara-drake export --structure {c['structure']} "
+        f"--sample-rate-hz {c['sample_rate_hz']:g}")
+    add(f" * Structure: {c['structure']}; velocity source: {c['velocity_source']}.")
+    add(f" * Source parameters: {_comment(src)}")
+    add(f" * Control law: {_comment(c['control_law'])}")
+    add(" * Arrays are per joint [shoulder, elbow, wrist]; SI units (rad, rad/s, rad/s^2, N m).")
+    add(" * Lowpass (eq. 5.7): y[n] = b2 u[n] + b1 u[n-1] + b0 u[n-2] - a1 y[n-1] - a0 y[n-2],"
+        " a2 = 1.")
+    add(" */")
+    add("#pragma once")
+    add(f"#ifndef {guard}")
+    add(f"#define {guard}")
+    add("")
+    add("#define SCARA_N_JOINTS 3")
+    for key in ("velocity_lowpass", "feedback_lowpass", "observer", "corrector"):
+        add(f"#define SCARA_HAS_{key.upper()} {0 if c[key] is None else 1}")
+    add(f"#define SCARA_HAS_INTEGRATOR {1 if c['integrator']['enabled'] else 0}")
+    add(f"#define SCARA_HAS_DECOUPLER {0 if c['decoupler'] is None else 1}")
+    add("")
+    scalar("SCARA_SAMPLE_RATE_HZ", c["sample_rate_hz"], "servo rate [Hz]")
+    scalar("SCARA_SAMPLE_PERIOD_S", c["period_s"], "sample period T [s]")
+    scalar("SCARA_DIFFERENTIATOR_GAIN", c["differentiator"]["gain_per_s"],
+           "1/T [1/s]: v[n] = (q[n] - q[n-1]) / T (eq. 5.1)")
+    add("")
+    pd = c["pd"]
+    u = pd["units"]
+    add("/* PD (eq. 5.2) on e = q_ref - q: u_fb[n] = C0 e[n] + C1 e[n-1] */")
+    arr("SCARA_PD_KP", pd["kp"], f"kp [{u['kp']}]")
+    arr("SCARA_PD_KD", pd["kd"], f"kd [{u['kd']}]")
+    arr("SCARA_PD_C0", pd["c0"], f"kp + kd/T [{u['kp']}], u in {u['u']}")
+    arr("SCARA_PD_C1", pd["c1"], f"-kd/T [{u['kp']}], u in {u['u']}")
+    add("")
+    it = c["integrator"]
+    add("/* static integrator (eq. 5.3): u_I[n] = u_I[n-1] + KI_T g[n], g = gated error */")
+    arr("SCARA_INTEGRATOR_KI", it["ki"], f"ki [{it['units']['ki']}]")
+    arr("SCARA_INTEGRATOR_KI_T", it["ki_T"], f"ki T [{it['units']['ki_T']}]")
+    for key, title in (("velocity_lowpass", "VELOCITY_LOWPASS"),
+                       ("feedback_lowpass", "FEEDBACK_LOWPASS")):
+        lp = c[key]
+        if lp is None:
+            continue
+        add("")
+        add(f"/* {key.replace('_', ' ')} on {_comment(lp['applies_to'])}: Tustin (eqs. 5.4-5.7) */")
+        arr(f"SCARA_{title}_FREQ_HZ", lp["freq_hz"], "cut-off [Hz]")
+        arr(f"SCARA_{title}_DAMPING", lp["damping"], "damping ratio [-]")
+        for k in ("b2", "b1", "b0", "a2", "a1", "a0"):
+            arr(f"SCARA_{title}_{k.upper()}", lp[k], f"{k} [-]")
+    ob = c["observer"]
+    if ob is not None:
+        add("")
+        add("/* observer (eq. 4.8, digital): x[n+1] = A x[n] + B [q[n]; u[n]], "
+            "x = [q_o [rad]; v_o [rad/s]] */")
+        arr("SCARA_OBSERVER_FREQ_HZ", ob["freq_hz"], "observer frequency [Hz]")
+        arr("SCARA_OBSERVER_DAMPING", ob["damping"], "observer damping [-]")
+        arr("SCARA_OBSERVER_A", ob["A"], "[joint][row][col], rows [q_o; v_o] [-, 1/s]")
+        arr("SCARA_OBSERVER_B", ob["B"], "[joint][row][input], inputs [q [rad], u [rad/s^2]]")
+    co = c["corrector"]
+    if co is not None:
+        add("")
+        add("/* corrector Gc (eq. 4.12) on r = q - q_o, Tustin: theta_c from b*, its derivative "
+            "from db* (same a*); q_s = q_o + theta_c, v_s = v_o + dtheta_c */")
+        arr("SCARA_CORRECTOR_FREQ_HZ", co["freq_hz"], "corrector frequency [Hz]")
+        arr("SCARA_CORRECTOR_DAMPING", co["damping"], "corrector damping [-]")
+        for k in ("b2", "b1", "b0", "a2", "a1", "a0"):
+            arr(f"SCARA_CORRECTOR_{k.upper()}", co[k], f"{k} [-]")
+        for k in ("db2", "db1", "db0"):
+            arr(f"SCARA_CORRECTOR_{k.upper()}", co[k], f"{k} [1/s] (d theta_c / dt)")
+        ss = co["state_space"]
+        arr("SCARA_CORRECTOR_SS_A", ss["A"], "Tustin state space x[n+1] = A x + B r")
+        arr("SCARA_CORRECTOR_SS_B", ss["B"], "[joint][row][0]")
+        arr("SCARA_CORRECTOR_SS_C", ss["C"], "y = C x + D r, y = [theta_c; dtheta_c]")
+        arr("SCARA_CORRECTOR_SS_D", ss["D"], "[joint][row][0]")
+    add("")
+    k2d = c["ktau2dac"]
+    add("/* DAC (eq. 2.8): counts = sat16(round(tau * KTAU2DAC_CONTROLLER)) */")
+    arr("SCARA_KTAU2DAC_CONTROLLER", k2d["controller"], "[counts/(N m)]")
+    arr("SCARA_KTAU2DAC_AMPLIFIER", k2d["amplifier"], "[counts/(N m)]")
+    add(f"#define SCARA_DAC_MIN_COUNTS ({int(k2d['dac_min_counts'])})")
+    add(f"#define SCARA_DAC_MAX_COUNTS ({int(k2d['dac_max_counts'])})")
+    scalar("SCARA_ENCODER_RAD_PER_COUNT", c["encoder"]["rad_per_count"], "[rad/count]")
+    dec = c["decoupler"]
+    if dec is not None:
+        add("")
+        add("/* decoupler model: base parameter set a1..a6 (eq. 2.4) and link lengths */")
+        arr("SCARA_DECOUPLER_BPS", dec["bps"], "a1..a6 [kg m^2]")
+        scalar("SCARA_DECOUPLER_R1_M", dec["R1_m"], "R1 [m]")
+        scalar("SCARA_DECOUPLER_R2_M", dec["R2_m"], "R2 [m]")
+    add("")
+    add(f"#endif /* {guard} */")
+    return "\n".join(lines) + "\n"
+
+
+def write_c_header(coeffs: dict[str, Any], path: str | Path) -> Path:
+    """Write ``coeffs`` as a C header at ``path`` (include guard from the file name)."""
+    p = Path(path)
+    p.write_text(c_header_text(coeffs, guard=_guard(p), filename=p.name), encoding="utf-8")
+    return p
+
+
+def write_json(coeffs: dict[str, Any], path: str | Path) -> Path:
+    """Write ``coeffs`` as JSON at ``path`` (strict JSON: no NaN/inf)."""
+    p = Path(path)
+    p.write_text(json.dumps(coeffs, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return p
