@@ -51,7 +51,8 @@ from .systems.velocity import (
 )
 
 __all__ = ["OUTER_LOOPS", "ClosedLoop", "ClosedLoopOptions", "OuterLoopPorts",
-           "build_closed_loop", "fused_outer_loop", "make_outer_loop", "resolve_motion",
+           "build_closed_loop", "fused_outer_loop", "make_outer_loop", "resolve_gains",
+           "resolve_motion",
            "wire_outer_loop"]
 
 OUTER_LOOPS = ("pd", "pd_lowpass", "observer_corrector", "decentralized")
@@ -265,7 +266,11 @@ class OuterLoopPorts:
 OUTER_LOOP_INPUTS = ("q", "q_ref", "qd_ref", "qdd_ref")
 
 
-def _check_gains(outer_loop: str, gains):
+def resolve_gains(outer_loop: str, gains):
+    """The gains for a built-in structure: the report's defaults when None, else checked
+    (type and the filters the structure needs), raising ValueError naming what is missing."""
+    if outer_loop not in OUTER_LOOPS:
+        raise ValueError(f"structure must be one of {OUTER_LOOPS}, got {outer_loop!r}")
     if gains is None:
         gains = DECENTRALIZED_GAINS if outer_loop == "decentralized" else REPORT_GAINS[outer_loop]
     if outer_loop == "decentralized":
@@ -349,7 +354,7 @@ def make_outer_loop(outer_loop: str, gains=None, *, period: float = 1e-3,
     """
     if outer_loop not in OUTER_LOOPS:
         raise ValueError(f"outer_loop must be one of {OUTER_LOOPS}, got {outer_loop!r}")
-    gains = _check_gains(outer_loop, gains)
+    gains = resolve_gains(outer_loop, gains)
     has_integrator = outer_loop != "decentralized" and np.any(np.array(gains.ki) > 0)
     if integrator is not None and bool(integrator) != bool(has_integrator):
         raise ValueError(f"integrator={integrator} does not match gains.ki")
@@ -441,7 +446,7 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
         if not isinstance(p, ScaraParameters):
             raise ValueError(f"{name} must be a ScaraParameters, got {type(p).__name__}")
     if not custom:
-        gains = _check_gains(outer_loop, gains)
+        gains = resolve_gains(outer_loop, gains)
     T = opts.period
     q0 = np.asarray(motion.evaluate(0.0)[0], dtype=float)
     if np.any(np.abs(q0) > plant_params.q_limit):

@@ -43,7 +43,8 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
-from .gains import DECENTRALIZED_GAINS, REPORT_GAINS, DecentralizedGains, OuterLoopGains
+from .diagrams import resolve_gains
+from .gains import DecentralizedGains, OuterLoopGains
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .systems import hardware
 from .systems.velocity import (
@@ -131,27 +132,6 @@ def _observer(freq_hz, damping, T: float) -> dict[str, Any]:
             "L": L, "poles_z": poles}
 
 
-def _check_structure_gains(structure: str, gains):
-    if structure not in STRUCTURES:
-        raise ValueError(f"structure must be one of {STRUCTURES}, got {structure!r}")
-    if gains is None:
-        gains = DECENTRALIZED_GAINS if structure == "decentralized" else REPORT_GAINS[structure]
-    if structure == "decentralized":
-        if not isinstance(gains, DecentralizedGains):
-            raise ValueError("structure 'decentralized' needs DecentralizedGains")
-        return gains
-    if not isinstance(gains, OuterLoopGains):
-        raise ValueError(f"structure {structure!r} needs OuterLoopGains, got "
-                         f"{type(gains).__name__}")
-    if structure == "pd_lowpass" and gains.lowpass_hz is None:
-        raise ValueError("structure 'pd_lowpass' needs gains.lowpass_hz")
-    if structure == "observer_corrector" and (gains.observer_hz is None
-                                              or gains.corrector_hz is None):
-        raise ValueError("structure 'observer_corrector' needs gains.observer_hz and "
-                         "gains.corrector_hz")
-    return gains
-
-
 def controller_coefficients(structure: str, gains: OuterLoopGains | DecentralizedGains | None
                             = None, *, sample_rate_hz: float = 1000.0,
                             params: ScaraParameters | None = None,
@@ -168,7 +148,7 @@ def controller_coefficients(structure: str, gains: OuterLoopGains | Decentralize
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"sample_rate_hz must be a positive number, got {sample_rate_hz!r}")
     T = 1.0 / rate
-    gains = _check_structure_gains(structure, gains)
+    gains = resolve_gains(structure, gains)
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
     decentral = structure == "decentralized"
     units = ({"kp": "N m/rad", "kd": "N m s/rad", "u": "N m"} if decentral
