@@ -379,13 +379,14 @@ def section_loop_shaping(w: ReportWriter, params: ScaraParameters) -> None:
     st = studies.tables_i(configurations=cfgs, iterations=8 if w.quick else 14)
     w.study(st)
     plt = _plt()
-    for structure, res in st.tuned.items():
+    models = st.extras["models"]
+    for structure, res in st.extras["tuned"].items():
         fig, axes = plt.subplots(3, 3, figsize=(13, 9), constrained_layout=True)
         fign, axn = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
         cols = {}
         for name, q in cfgs.items():
             la = open_loop(q, structure=structure, gains=res.gains,
-                           model_params=studies.worst_case_model(q, 0.07, params))
+                           model_params=models[name])
             cols["f_hz"] = la.freqs_hz
             for j in range(3):
                 L = la.L[:, j, j]
@@ -405,7 +406,8 @@ def section_loop_shaping(w: ReportWriter, params: ScaraParameters) -> None:
                  "sampled-data loop with ZOH, delay and flexible modes.")
         w.figure(f"nyquist_{structure}", fign, caption=f"{structure}: Nyquist plots.")
         w.data(f"loop_{structure}", cols)
-    rep = check_requirements("observer_corrector", st.tuned["observer_corrector"].gains,
+    rep = check_requirements("observer_corrector",
+                             st.extras["tuned"]["observer_corrector"].gains,
                              configurations=cfgs, plant_params=params)
     w.text("Mission requirements (section 1.1) for the tuned observer-corrector: "
            + rep.summary() + ".")

@@ -61,6 +61,7 @@ class Study:
     rows: list[list[Any]]
     notes: list[str] = field(default_factory=list)
     runs: dict[str, SimulationResult] = field(default_factory=dict, repr=False)
+    extras: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def format(self) -> str:
         def fmt(v: Any) -> str:
@@ -356,9 +357,7 @@ def tables_i(*, configurations: dict[str, Sequence[float]] | None = None,
         "Our flexible modes were chosen so that the PD row reproduces Table I's PD; the "
         "report's own PD + lowpass gains give sensitivity peaks of 8-12 dB in our loop.",
     ]
-    study = Study("tables_i", "Tables I.1-I.3: gains [Hz] and crossover [Hz], 6 dB rule",
-                  ["structure", "joint", "wd rep", "wd ours", "crossover rep",
-                   "crossover ours", "Ms ours [dB]", "worst config"], rows, notes)
-    study.runs = {}
-    study.tuned = tuned  # type: ignore[attr-defined]
-    return study
+    return Study("tables_i", "Tables I.1-I.3: gains [Hz] and crossover [Hz], 6 dB rule",
+                 ["structure", "joint", "wd rep", "wd ours", "crossover rep",
+                  "crossover ours", "Ms ours [dB]", "worst config"], rows, notes,
+                 extras={"tuned": tuned, "models": models})
