@@ -290,8 +290,8 @@ def section_frfs(w: ReportWriter, params: ScaraParameters) -> None:
         G = coupled_frf(q, [10.0], params=params)[0]
         rows.append([label, *(20 * np.log10(abs(G[j, 0])) for j in range(3)),
                      20 * np.log10(abs(G[1, 0]) / abs(G[0, 0]))])
-    w.table("coupling_10hz", ["configuration", "|q1/tau1| dB", "|q2/tau1| dB", "|q3/tau1| dB",
-                              "q2 vs q1 dB"], rows,
+    w.table("coupling_10hz", ["configuration", "q1/tau1 [dB]", "q2/tau1 [dB]", "q3/tau1 [dB]",
+                              "q2 vs q1 [dB]"], rows,
             caption="Undecoupled robot at 10 Hz, torque to angle (App. B)",
             notes=["Report (Fig. 2.2): in the extended configuration tau1 drives q2 about twice "
                    "(6 dB) as hard as q1."])
