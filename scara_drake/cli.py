@@ -255,6 +255,7 @@ def _json_epilog(keys: str) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser with every subcommand and its options."""
     parser = _Parser(
         prog="scara-drake",
         description="Model, simulate and analyse the direct-drive SCARA of the report "

@@ -141,12 +141,15 @@ class ClosedLoop:
         return self.options.period
 
     def subsystem(self, name: str):
+        """The diagram's subsystem called ``name`` (e.g. "observer")."""
         return self.diagram.GetSubsystemByName(name)
 
     def has_subsystem(self, name: str) -> bool:
+        """Whether the diagram has a subsystem called ``name``."""
         return self.diagram.HasSubsystemNamed(name)
 
     def initial_q(self) -> np.ndarray:
+        """The motion's start configuration [rad] (where the run starts at rest)."""
         return np.asarray(self.motion.evaluate(0.0)[0], dtype=float)
 
     def create_context(self, *, disturbance_torque=None) -> Context:

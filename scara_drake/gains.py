@@ -105,6 +105,7 @@ class OuterLoopGains:
         return 2 * np.array(self.zeta) * 2 * math.pi * np.array(self.wd_hz)
 
     def replace(self, **changes) -> OuterLoopGains:
+        """A copy with some fields changed (validated like the constructor)."""
         return replace(self, **changes)
 
     @classmethod

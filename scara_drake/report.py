@@ -81,15 +81,18 @@ class ReportWriter:
 
     # -- content ------------------------------------------------------------------------
     def heading(self, text: str, level: int = 2) -> None:
+        """Add a heading (level 2 = section)."""
         self.items.append(_Item("heading", dict(text=text, level=level)))
         self.echo(f"\n{text}\n{('=' if level <= 2 else '-') * len(text)}")
 
     def text(self, text: str) -> None:
+        """Add a paragraph."""
         self.items.append(_Item("text", dict(text=text)))
         self.echo(text)
 
     def table(self, name: str, header: Sequence[str], rows: Sequence[Sequence[object]],
               *, caption: str = "", notes: Sequence[str] = ()) -> Path:
+        """Add a table (markdown/HTML) and write it as ``<name>.csv``."""
         cells = [[_fmt(v) for v in r] for r in rows]
         self.items.append(_Item("table", dict(caption=caption, header=list(header),
                                               cells=cells, notes=list(notes),
@@ -112,6 +115,7 @@ class ReportWriter:
         return path
 
     def study(self, study) -> Path:
+        """Add a :class:`scara_drake.studies.Study` as a table with its notes."""
         return self.table(study.name, study.header, study.rows, caption=study.title,
                           notes=study.notes)
 
@@ -125,6 +129,7 @@ class ReportWriter:
         return path
 
     def figure(self, name: str, fig, *, caption: str = "") -> Path:
+        """Save a matplotlib figure as ``<name>.png`` and add it."""
         import matplotlib.pyplot as plt
 
         path = self.out_dir / f"{name}.png"
@@ -136,6 +141,7 @@ class ReportWriter:
         return path
 
     def link(self, text: str, target: str) -> None:
+        """Add a link to another file in the output folder."""
         self.items.append(_Item("link", dict(text=text, target=target)))
         self.echo(f"{text}: {target}")
 
@@ -147,6 +153,7 @@ class ReportWriter:
                 f"Run time: {elapsed_s:.1f} s{mode}."]
 
     def write_markdown(self, elapsed_s: float) -> Path:
+        """Write ``report.md``."""
         out = ["# scara-drake report", ""]
         out += [p + "\n" for p in self._preamble(elapsed_s)]
         for it in self.items:
@@ -174,6 +181,7 @@ class ReportWriter:
         return path
 
     def write_html(self, elapsed_s: float) -> Path:
+        """Write the self-contained ``report.html`` (figures embedded as base64)."""
         e = html.escape
         body = ["<h1>scara-drake report</h1>"]
         body += [f"<p>{e(p)}</p>" for p in self._preamble(elapsed_s)]
@@ -476,6 +484,7 @@ def section_replay(w: ReportWriter, params: ScaraParameters) -> None:
 
 
 def section_assumptions(w: ReportWriter, params: ScaraParameters) -> None:
+    """The modelling assumptions where the report is silent."""
     w.heading("Assumptions where the report is silent")
     for a in ASSUMPTIONS:
         w.text("- " + a)

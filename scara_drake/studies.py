@@ -64,6 +64,7 @@ class Study:
     extras: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def format(self) -> str:
+        """The table as aligned plain text with its notes (for terminals)."""
         def fmt(v: Any) -> str:
             if v is None:
                 return "-"
