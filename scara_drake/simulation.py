@@ -199,9 +199,11 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
         try:
             sim.AdvanceTo(t_next)
         except RuntimeError as err:
-            status = SimulationStatus(False, "diverged", None, float(context.get_time()),
-                                      f"integration failed at t = {context.get_time():.4f} s: "
-                                      f"{err}")
+            # a safety stop logged before the integrator gave up is the true cause
+            t, sig = collect()
+            status = _check(closed_loop, t, sig, checked) or SimulationStatus(
+                False, "diverged", None, float(context.get_time()),
+                f"integration failed at t = {context.get_time():.4f} s: {err}")
             break
         t_now = t_next
         t, sig = collect()
