@@ -21,10 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
-    Adder,
-    ConstantVectorSource,
-    Gain,
     MatrixGain,
+    Multiplexer,
     Saturation,
     WrapToSystem,
     ZeroOrderHold,
@@ -85,23 +83,20 @@ def make_quantizer(step: float | Sequence[float], size: int = 3, *,
                    name: str = "quantizer") -> Diagram:
     """Round each entry to the nearest multiple of ``step`` (half steps round up).
 
+    y = x - wrap(x, [-d/2, d/2)) = d floor(x / d + 1/2), from Drake's C++ ``WrapToSystem``.
     Ports: input ``x``; output ``y`` (same units as x).
     """
     d = _vec("step", step, size)
     b = DiagramBuilder()
-    half = b.AddNamedSystem("half_step", ConstantVectorSource(d / 2))
-    shift = b.AddNamedSystem("shift", Adder(2, size))
     wrap = b.AddNamedSystem("wrap", WrapToSystem(size))
     for i in range(size):
-        wrap.set_interval(i, 0.0, float(d[i]))
-    neg = b.AddNamedSystem("negate", Gain(-1.0, size))
-    out = b.AddNamedSystem("sum", Adder(2, size))
-    b.ExportInput(shift.get_input_port(0), "x")
-    b.Connect(half.get_output_port(0), shift.get_input_port(1))
-    b.Connect(shift.get_output_port(0), wrap.get_input_port(0))
-    b.Connect(wrap.get_output_port(0), neg.get_input_port(0))
-    b.Connect(shift.get_output_port(0), out.get_input_port(0))
-    b.Connect(neg.get_output_port(0), out.get_input_port(1))
+        wrap.set_interval(i, -float(d[i]) / 2, float(d[i]) / 2)
+    mux = b.AddNamedSystem("stack", Multiplexer([size, size]))
+    out = b.AddNamedSystem("subtract", MatrixGain(np.hstack([np.eye(size), -np.eye(size)])))
+    b.ExportInput(wrap.get_input_port(0), "x")
+    b.ConnectInput("x", mux.get_input_port(0))
+    b.Connect(wrap.get_output_port(0), mux.get_input_port(1))
+    b.Connect(mux.get_output_port(0), out.get_input_port(0))
     b.ExportOutput(out.get_output_port(0), "y")
     diagram = b.Build()
     diagram.set_name(name)
