@@ -7,10 +7,11 @@
                 ^                                                               |
                 +---- velocity source (differentiator / lowpass / observer+corrector) <-+
 
-The controller blocks are discrete at the servo period T (1 kHz default) and read the
-continuous plant at the sample instants; the ``zoh`` holds the DAC output, the ``delay``
-block applies it the computation delay Tc later (App. M), so one servo step is exactly
-ZOH(s) e^(-s Tc). Users build other diagrams from the same blocks (see
+The controller blocks are discrete at the servo period T (1 kHz default); the ``zoh``
+holds the DAC output from each actuation instant nT on, and the ``delay`` block gives the
+controller the encoder reading of s_n = nT - Tc: the computation delay Tc between sample
+and actuation (App. M), so one servo step is exactly ZOH(s) e^(-s Tc), with one event per
+period (see :func:`add_measurement`). Users build other diagrams from the same blocks (see
 ``scripts/custom_controller.py``).
 """
 
@@ -27,18 +28,20 @@ from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
     Demultiplexer,
+    LinearSystem,
     LogVectorOutput,
     MatrixGain,
+    Multiplexer,
     VectorLogSink,
 )
 
 from . import trajectory as _trajectory
 from .gains import DECENTRALIZED_GAINS, REPORT_GAINS, DecentralizedGains, OuterLoopGains
 from .parameters import ScaraParameters
-from .plant import add_scara, scara_indices
+from .plant import add_scara, make_plant, scara_indices
 from .systems import hardware
 from .systems.decoupler import make_decoupler
-from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
+from .systems.flexible import FlexibleModel, default_flexible_model, flexible_sampled_matrices
 from .systems.pd import make_decentralized_pd, make_integrator_gate, make_pd
 from .systems.planner import make_planner
 from .systems.velocity import (
@@ -63,7 +66,7 @@ class ClosedLoopOptions:
     """Everything :func:`build_closed_loop` accepts besides structure, motion and parameters.
 
     sample_rate_hz: servo rate (1 kHz; 4 kHz possible, section 5.1).
-    delay_s: computation delay Tc after each sample (App. M; 0 disables the delay block).
+    delay_s: computation delay Tc between sample and actuation (App. M), < one period.
     flexible: add the section-2.4 resonances (True: default modes; or a FlexibleModel).
     quantize: encoder quantisation (section 2.1); encoder_counts_per_rev.
     dac: 16-bit DAC rounding and saturation; ktau2dac_controller / ktau2dac_amplifier
@@ -402,6 +405,64 @@ def fused_outer_loop(outer_loop: str, gains=None, *, period: float = 1e-3):
     return model, ins, outs
 
 
+def add_measurement(builder: DiagramBuilder, plant: MultibodyPlant, applied: OutputPort, *,
+                    period: float, delay_s: float = 0.0,
+                    flexible: FlexibleModel | None = None):
+    """Add what the encoders see, ``delay_s`` = Tc before each actuation instant (App. M).
+
+    The servo reads the encoders at s_n = nT - Tc and its torque acts from nT (the ZOH's
+    update instant) on: the computation delay between sample and actuation, with a single
+    event per period. The rigid angles at s_n come from the plant state and acceleration at
+    nT (held torque since (n-1)T, a smooth interval): q(t - Tc) = q - Tc v + Tc^2/2 a, exact
+    to Tc^3/6 |jerk| (about 1e-11 rad here, well under one encoder count); the flexible
+    deflection at s_n is exact (:func:`systems.flexible.flexible_sampled_matrices`). With
+    Tc = 0 this is the plain sample at nT.
+
+    ``applied`` is the held motor torque (the ZOH's output) that drives the flexible modes.
+    Adds a MatrixGain named ``delay`` (``measurement`` when Tc = 0) and, with ``flexible``,
+    the ``flexible`` block. Returns the ports (q_link, q_true, qd_true) [rad, rad, rad/s]:
+    encoder-side angle (rigid + flexible), rigid angle and rigid velocity at the sample.
+    """
+    ix = scara_indices(plant)
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    tc = float(delay_s)
+    ports, sizes = [plant.get_state_output_port()], [nq + nv]
+    has_flex = flexible is not None and not flexible.is_empty
+    if tc > 0.0:
+        ports.append(plant.get_generalized_acceleration_output_port())
+        sizes.append(nv)
+    if has_flex:
+        # the bare LinearSystem of systems.flexible.make_flexible (one context level less)
+        Ad, Bd, Cd, Dd = flexible_sampled_matrices(flexible.linear_model(), period, tc)
+        flex = builder.AddNamedSystem("flexible", LinearSystem(Ad, Bd, Cd, Dd, period))
+        builder.Connect(applied, flex.get_input_port(0))
+        ports.append(flex.get_output_port(0))
+        sizes.append(3)
+    off_a = nq + nv
+    off_f = off_a + (nv if tc > 0.0 else 0)
+    G = np.zeros((9, sum(sizes)))
+    for k in range(3):
+        iq, iv = ix.q_revolute[k], nq + ix.v_revolute[k]
+        for row in (k, 3 + k):                       # q_link, q_true
+            G[row, iq] = 1.0
+            G[row, iv] = -tc
+            if tc > 0.0:
+                G[row, off_a + ix.v_revolute[k]] = tc * tc / 2
+        if has_flex:
+            G[k, off_f + k] = 1.0                    # + flexible deflection
+        G[6 + k, iv] = 1.0                           # qd_true
+        if tc > 0.0:
+            G[6 + k, off_a + ix.v_revolute[k]] = -tc
+    mux = builder.AddNamedSystem("measurement_inputs", Multiplexer(sizes))
+    for k, p in enumerate(ports):
+        builder.Connect(p, mux.get_input_port(k))
+    meas = builder.AddNamedSystem("delay" if tc > 0.0 else "measurement", MatrixGain(G))
+    builder.Connect(mux.get_output_port(0), meas.get_input_port(0))
+    split = builder.AddNamedSystem("measurement_split", Demultiplexer([3, 3, 3]))
+    builder.Connect(meas.get_output_port(0), split.get_input_port(0))
+    return split.get_output_port(0), split.get_output_port(1), split.get_output_port(2)
+
+
 def build_closed_loop(*, outer_loop: str, motion: Any,
                       plant_params: ScaraParameters | None = None,
                       model_params: ScaraParameters | None = None,
@@ -458,53 +519,38 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
 
     b = DiagramBuilder()
     loggers: dict[str, OutputPort] = {}
-    plant, scene_graph = add_scara(b, plant_params, vertical="clamped"
-                                   if opts.vertical == "clamped" else "free")
-    if meshcat is not None:
+    vertical = "clamped" if opts.vertical == "clamped" else "free"
+    if meshcat is None:
+        # no SceneGraph unless something looks at the geometry (fewer contexts to update)
+        plant = b.AddSystem(make_plant(plant_params, vertical=vertical))
+    else:
         from pydrake.geometry import MeshcatVisualizer
 
+        plant, scene_graph = add_scara(b, plant_params, vertical=vertical)
         viz = MeshcatVisualizer.AddToBuilder(b, scene_graph, meshcat)
         viz.set_name("visualizer")
     ix = scara_indices(plant)
     nq, nv = plant.num_positions(), plant.num_velocities()
 
-    # --- plant outputs: rigid joint angles and velocities of the three revolute joints
-    if opts.vertical == "clamped":
-        state = plant.get_state_output_port()
-    else:
-        select = np.zeros((6, nq + nv))
-        for k in range(3):
-            select[k, ix.q_revolute[k]] = 1.0
-            select[3 + k, nq + ix.v_revolute[k]] = 1.0
-        sel = b.AddNamedSystem("joint_state", MatrixGain(select))
-        b.Connect(plant.get_state_output_port(), sel.get_input_port(0))
-        state = sel.get_output_port(0)
-    split = b.AddNamedSystem("joint_state_split", Demultiplexer([3, 3]))
-    b.Connect(state, split.get_input_port(0))
-    q_true, qd_true = split.get_output_port(0), split.get_output_port(1)
-
     planner = b.AddSystem(make_planner(motion, sample_period=T))
     q_ref, qd_ref, qdd_ref = (planner.GetOutputPort(n) for n in ("q_ref", "qd_ref", "qdd_ref"))
 
-    # --- actuation path: dac -> zoh -> delay -> plant
+    # --- actuation path: dac -> zoh -> plant (the torque switches at the actuation instants)
     dac = b.AddSystem(hardware.make_dac(opts.ktau2dac_controller, opts.ktau2dac_amplifier,
                                         quantize=opts.dac, saturate=opts.dac))
     zoh = b.AddSystem(hardware.make_zoh(T, 3))
     b.Connect(dac.GetOutputPort("tau"), zoh.get_input_port())
     applied = zoh.get_output_port()
-    if opts.delay_s > 0.0:
-        delay = b.AddSystem(hardware.make_delay(opts.delay_s, T, 3))
-        b.Connect(applied, delay.get_input_port())
-        applied = delay.get_output_port()
-    # external disturbance torque tau_v of eq. 3.5 (friction, pushes): an exported input
-    dist = b.AddNamedSystem("disturbance", Adder(2, 3))
-    b.Connect(applied, dist.get_input_port(0))
-    b.ExportInput(dist.get_input_port(1), "tau_disturbance")
-    actuation = dist.get_output_port(0)
+    # external disturbance torque tau_v of eq. 3.5 (friction, pushes): an exported input,
+    # the plant's applied generalized force on the (3-DOF) arm, else added to the motors'
     if opts.vertical == "clamped":
-        b.Connect(actuation, plant.get_actuation_input_port())
+        b.Connect(applied, plant.get_actuation_input_port())
+        b.ExportInput(plant.get_applied_generalized_force_input_port(), "tau_disturbance")
     else:
-        _add_vertical_controller(b, plant, ix, actuation, model_params, opts)
+        dist = b.AddNamedSystem("disturbance", Adder(2, 3))
+        b.Connect(applied, dist.get_input_port(0))
+        b.ExportInput(dist.get_input_port(1), "tau_disturbance")
+        _add_vertical_controller(b, plant, ix, dist.get_output_port(0), model_params, opts)
         if opts.log:
             pick = np.zeros((1, nq + nv))
             pick[0, ix.q_vertical] = 1.0
@@ -512,24 +558,17 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
             b.Connect(plant.get_state_output_port(), zlog.get_input_port(0))
             _log(b, loggers, "z", zlog.get_output_port(0), T)
 
-    # --- measurement path: rigid + flexible -> encoders
-    q_link = q_true
+    # --- measurement path: the encoders read rigid + flexible angles Tc before actuation
+    fmodel = None
     if opts.flexible:
         fmodel = opts.flexible if isinstance(opts.flexible, FlexibleModel) \
             else default_flexible_model(plant_params)
-        flex = b.AddSystem(make_flexible(fmodel, T, delay_s=opts.delay_s))
-        b.Connect(applied, flex.GetInputPort("tau_applied"))
-        b.Connect(dac.GetOutputPort("tau"), flex.GetInputPort("tau_next"))
-        total = b.AddNamedSystem("link_angle", Adder(2, 3))
-        b.Connect(q_true, total.get_input_port(0))
-        b.Connect(flex.GetOutputPort("q_flex"), total.get_input_port(1))
-        q_link = total.get_output_port(0)
+    q_link, q_true, qd_true = add_measurement(b, plant, applied, period=T,
+                                              delay_s=opts.delay_s, flexible=fmodel)
     if opts.quantize:
         enc = b.AddSystem(hardware.make_encoder(opts.encoder_counts_per_rev))
         b.Connect(q_link, enc.GetInputPort("q"))
         q_meas = enc.GetOutputPort("q_quantized")
-        if opts.log:
-            _log(b, loggers, "q_counts", enc.GetOutputPort("q_counts"), T)
     else:
         q_meas = q_link
 
@@ -575,9 +614,9 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     if opts.log:
         for name, port in ports.signals.items():
             _log(b, loggers, name, port, T)
+        # (the references are not logged: simulate() evaluates the motion at the samples)
         for name, port in (("q_true", q_true), ("qd_true", qd_true), ("q", q_meas),
-                           ("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref),
-                           ("tau_cmd", tau_cmd), ("tau", applied),
+                           ("tau_cmd", tau_cmd),
                            ("dac_counts", dac.GetOutputPort("counts"))):
             _log(b, loggers, name, port, T)
 

@@ -44,10 +44,13 @@ class SimulationStatus:
 class SimulationResult:
     """Time series at the servo rate ([time, joint] arrays) and the run's status.
 
-    ``q`` is what the encoders measured (rad), ``q_true`` the rigid plant's angle,
-    ``error = q_ref - q`` (the report's dynamic error, measured); ``tau`` the applied torque
-    [N m], ``dac_counts`` the DAC output [counts]; velocity signals ``qd_raw``,
-    ``qd_lowpass``, ``qd_observed``, ``qd_substitute`` where the structure has them.
+    Sample n is taken at servo time ``t[n] = n T`` (the encoders are read the computation
+    delay before that actuation instant). ``q`` is what the encoders measured (rad),
+    ``q_true`` / ``qd_true`` the rigid plant's angle and velocity at the sample,
+    ``error = q_ref - q`` (the report's dynamic error, measured); ``tau`` the torque
+    computed from the sample [N m] (acting from ``t[n]`` on), ``dac_counts`` its DAC
+    value; velocity signals ``qd_raw``, ``qd_lowpass``, ``qd_observed``, ``qd_substitute``
+    where the structure has them.
     """
 
     t: np.ndarray
@@ -128,34 +131,49 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     bad = ~np.all(np.isfinite(q_true), axis=1)
     limit = np.abs(q_true) >= qlim
     err = np.abs(q_ref - q) > opts.error_bound_rad
-    for k in range(q_true.shape[0]):
-        if bad[k]:
-            return SimulationStatus(False, "diverged", None, float(t[start + k]),
-                                    f"non-finite state at t = {t[start + k]:.4f} s")
-        for j, name in enumerate(REVOLUTE_JOINTS):
-            if limit[k, j]:
-                return SimulationStatus(
-                    False, "joint_limit", name, float(t[start + k]),
-                    f"{name} reached its stopper ({math.degrees(q_true[k, j]):.1f} deg, limit "
-                    f"+/-{math.degrees(qlim):.0f} deg) at t = {t[start + k]:.4f} s")
-            if err[k, j]:
-                return SimulationStatus(
-                    False, "error_bound", name, float(t[start + k]),
-                    f"{name} tracking error {q_ref[k, j] - q[k, j]:+.4g} rad exceeded the "
-                    f"bound {opts.error_bound_rad:g} rad at t = {t[start + k]:.4f} s; brakes "
-                    "clamped")
-    return None
+    any_row = bad | limit.any(axis=1) | err.any(axis=1)
+    if not any_row.any():
+        return None
+    k = int(np.argmax(any_row))
+    tk = float(t[start + k])
+    if bad[k]:
+        return SimulationStatus(False, "diverged", None, tk, f"non-finite state at t = {tk:.4f} s")
+    for j, name in enumerate(REVOLUTE_JOINTS):
+        if limit[k, j]:
+            return SimulationStatus(
+                False, "joint_limit", name, tk,
+                f"{name} reached its stopper ({math.degrees(q_true[k, j]):.1f} deg, limit "
+                f"+/-{math.degrees(qlim):.0f} deg) at t = {tk:.4f} s")
+    j = int(np.argmax(err[k]))
+    name = REVOLUTE_JOINTS[j]
+    return SimulationStatus(
+        False, "error_bound", name, tk,
+        f"{name} tracking error {q_ref[k, j] - q[k, j]:+.4g} rad exceeded the bound "
+        f"{opts.error_bound_rad:g} rad at t = {tk:.4f} s; brakes clamped")
+
+
+def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
+                     ) -> dict[str, np.ndarray]:
+    """Signals that follow exactly from logged ones (kept out of the per-sample logger):
+    the amplifier's torque tau = counts / Ktau2dac_amplifier and the encoder counts."""
+    opts = closed_loop.options
+    k_amp = np.asarray(opts.ktau2dac_amplifier if opts.ktau2dac_amplifier is not None
+                       else opts.ktau2dac_controller, dtype=float)
+    out = {"tau": sig["dac_counts"] / k_amp}
+    if opts.quantize:
+        out["q_counts"] = np.round(sig["q"] * opts.encoder_counts_per_rev / (2 * math.pi))
+    return out
 
 
 def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
-             check_interval_s: float = 0.1, integrator: str = "runge_kutta2",
+             check_interval_s: float = 0.25, integrator: str = "runge_kutta2",
              accuracy: float = 1e-6, disturbance_torque=None) -> SimulationResult:
     """Simulate ``closed_loop`` from rest at its motion's start.
 
     duration: seconds to simulate (default: until the motion ends plus 1 s to settle).
     integrator: the plant's integrator. "runge_kutta2" (default) takes one fixed step per
-        interval between servo events (<= 1 ms, the torque is constant over it); its max
-        tracking errors agree with an RK3 run at 1e-9 accuracy to about one encoder count.
+        servo period (the torque is constant over it); its max tracking errors agree with an
+        RK3 run at 1e-10 accuracy to a few encoder counts (6 of 934 on motion 7).
         "runge_kutta3" is error-controlled with ``accuracy``.
     disturbance_torque: a constant external torque [N m] on the joints (tau_v, eq. 3.5).
     Returns a :class:`SimulationResult`; safety stops end the run early with the status set.
@@ -192,7 +210,12 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
 
     def collect() -> tuple[np.ndarray, dict[str, np.ndarray]]:
         data = log.data()
-        return log.sample_times(), {k: data[s].T for k, s in closed_loop.signal_slices.items()}
+        t = log.sample_times()
+        sig = {k: data[s].T for k, s in closed_loop.signal_slices.items()}
+        # the planner plays the motion: its references at the samples, evaluated exactly
+        sig["q_ref"], sig["qd_ref"], sig["qdd_ref"] = (
+            np.asarray(x, dtype=float).reshape(t.size, 3) for x in motion.evaluate(t))
+        return t, sig
 
     while t_now < duration - 1e-12 and status is None:
         t_next = min(duration, t_now + check)
@@ -214,6 +237,7 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
     n = min(len(v) for v in sig.values())
     t = t[:n]
     sig = {k: v[:n] for k, v in sig.items()}
+    sig.update(_derived_signals(closed_loop, sig))
     if status is not None:
         keep = t <= status.time + 1e-12
         t = t[keep]

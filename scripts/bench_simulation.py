@@ -3,16 +3,16 @@
 The loop has everything: flexible modes, encoder quantiser, computation delay, DAC. Prints
 simulated seconds per wall second for the block diagram and the fused outer loop, and the
 split of the time between plant integration and the controller blocks, measured in the
-same run against a baseline of the plant alone driven through the same hold and delay
-(same events, same integrator). Ends with ``real_time_factor: <number>`` (the faster
-variant, through ``scara_drake.simulate``, safety checks included).
+same run against a baseline of the plant alone driven through the same hold (same events,
+same integrator). Ends with ``real_time_factor: <number>`` (the faster variant, through
+``scara_drake.simulate``, safety checks included).
 
-Where the time goes (perf, 60 s of simulation): about 30 % in Drake's cache invalidation
-(DependencyTracker), the rest spread over event dispatch, port evaluation and the plant's
-articulated-body algorithm. The exact computation delay needs two events per servo period
-(the sample and the actuation), which bounds the plant alone at about 35x; moving the
-delay to a sampler in front of the controller (one less hold, same events) measured no
-gain, so the cost is per event and per discrete block, not a cascade from the plant state.
+Where the time went (perf): Drake's per-event and per-step bookkeeping (cache
+invalidation, time propagation over every subsystem context) dominates, not arithmetic. The
+computation delay is therefore modelled with ONE event per servo period: the encoders are
+read Tc before each actuation instant (``diagrams.add_measurement``), which equals the
+literal two-event timing (sample, then a second hold Tc later) to 2e-8 rad
+(tests/test_simulation.py) and doubled the real-time factor.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from scara_drake import add_scara, build_closed_loop, simulate
+from scara_drake import build_closed_loop, make_plant, simulate
 from scara_drake.systems import hardware
 
 
@@ -38,15 +38,13 @@ def _advance(diagram, context, seconds: float) -> float:
 
 
 def _plant_only(seconds: float) -> float:
-    """The plant behind the same ZOH and delay (two events per ms), constant torque."""
+    """The plant behind the same ZOH (one event per ms), constant torque."""
     b = DiagramBuilder()
-    plant, _ = add_scara(b, vertical="clamped")
+    plant = b.AddSystem(make_plant(vertical="clamped"))
     src = b.AddSystem(ConstantVectorSource([0.5, 0.2, 0.05]))
     zoh = b.AddSystem(hardware.make_zoh(1e-3))
-    delay = b.AddSystem(hardware.make_delay(hardware.COMPUTATION_DELAY_S, 1e-3))
     b.Connect(src.get_output_port(), zoh.get_input_port())
-    b.Connect(zoh.get_output_port(), delay.get_input_port())
-    b.Connect(delay.get_output_port(), plant.get_actuation_input_port())
+    b.Connect(zoh.get_output_port(), plant.get_actuation_input_port())
     d = b.Build()
     return _advance(d, d.CreateDefaultContext(), seconds)
 
@@ -69,14 +67,14 @@ def main() -> None:
     plant = min(_plant_only(duration) for _ in range(args.repeats))
 
     print(f"motion {args.motion}, {duration:.3f} s simulated, observer-corrector, flexible "
-          "modes, quantiser, 5/24 ms delay, DAC; RK2 one step per event interval")
+          "modes, quantiser, 5/24 ms delay, DAC; RK2, one step per servo period")
     for fused, (dur, raw, full, nsys) in results.items():
         name = "fused outer loop" if fused else "block diagram   "
         print(f"  {name} ({nsys:2d} leaf systems): AdvanceTo {dur / raw:6.1f}x real time, "
               f"simulate() {dur / full:6.1f}x (with safety checks and signal collection)")
         print(f"      time split: plant integration + events {100 * plant / raw:5.1f} %, "
               f"controller blocks and logging {100 * (raw - plant) / raw:5.1f} %")
-    print(f"  plant alone behind the same hold and delay: {duration / plant:6.1f}x real time")
+    print(f"  plant alone behind the same hold: {duration / plant:6.1f}x real time")
     best = max(duration / results[f][2] for f in results)
     print(f"speedup_fused_vs_blocks: {results[False][2] / results[True][2]:.2f}")
     print(f"real_time_factor: {best:.1f}")

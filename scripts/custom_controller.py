@@ -15,13 +15,14 @@ import argparse
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, Demultiplexer, LogVectorOutput, Multiplexer
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
 from scara_drake import ScaraParameters, add_scara, build_closed_loop, simulate
+from scara_drake.diagrams import add_measurement
 from scara_drake.gains import REPORT_GAINS
 from scara_drake.systems import hardware
 from scara_drake.systems.decoupler import make_decoupler
-from scara_drake.systems.flexible import default_flexible_model, make_flexible
+from scara_drake.systems.flexible import default_flexible_model
 from scara_drake.systems.pd import make_pd
 from scara_drake.systems.planner import make_planner
 from scara_drake.systems.velocity import initialize_observer, make_observer
@@ -29,29 +30,24 @@ from scara_drake.trajectory import motion as report_motion
 
 
 def build_observer_only_loop(motion, params: ScaraParameters, period: float = 1e-3):
-    """Planner -> PD(q, observed qd) -> reference-state decoupler -> DAC -> ZOH -> delay ->
-    plant (+ flexible) -> encoder -> observer. Returns (diagram, plant, observer, logger)."""
+    """Planner -> PD(q, observed qd) -> reference-state decoupler -> DAC -> ZOH -> plant
+    (+ flexible, read Tc before actuation) -> encoder -> observer.
+
+    Returns (diagram, plant, observer, logger)."""
     gains = REPORT_GAINS["observer_corrector"]
     b = DiagramBuilder()
     plant, _ = add_scara(b, params, vertical="clamped")
-    split = b.AddNamedSystem("joint_state_split", Demultiplexer([3, 3]))
-    b.Connect(plant.get_state_output_port(), split.get_input_port(0))
     planner = b.AddSystem(make_planner(motion, sample_period=period))
     dac = b.AddSystem(hardware.make_dac())
     zoh = b.AddSystem(hardware.make_zoh(period))
-    delay = b.AddSystem(hardware.make_delay(hardware.COMPUTATION_DELAY_S, period))
     b.Connect(dac.GetOutputPort("tau"), zoh.get_input_port())
-    b.Connect(zoh.get_output_port(), delay.get_input_port())
-    b.Connect(delay.get_output_port(), plant.get_actuation_input_port())
-    flex = b.AddSystem(make_flexible(default_flexible_model(params), period,
-                                     delay_s=hardware.COMPUTATION_DELAY_S))
-    b.Connect(delay.get_output_port(), flex.GetInputPort("tau_applied"))
-    b.Connect(dac.GetOutputPort("tau"), flex.GetInputPort("tau_next"))
-    link = b.AddNamedSystem("link_angle", Adder(2, 3))
-    b.Connect(split.get_output_port(0), link.get_input_port(0))
-    b.Connect(flex.GetOutputPort("q_flex"), link.get_input_port(1))
+    b.Connect(zoh.get_output_port(), plant.get_actuation_input_port())
+    # what the encoders read, the computation delay before each actuation (App. M)
+    q_link, _, _ = add_measurement(b, plant, zoh.get_output_port(), period=period,
+                                   delay_s=hardware.COMPUTATION_DELAY_S,
+                                   flexible=default_flexible_model(params))
     enc = b.AddSystem(hardware.make_encoder())
-    b.Connect(link.get_output_port(0), enc.GetInputPort("q"))
+    b.Connect(q_link, enc.GetInputPort("q"))
     q_meas = enc.GetOutputPort("q_quantized")
 
     obs = b.AddSystem(make_observer(gains.observer_hz, gains.observer_damping, period))

@@ -163,3 +163,77 @@ def test_simulate_bad_input(move):
         simulate(build_closed_loop(outer_loop="pd", motion=move, log=False), 0.1)
     with pytest.raises(AttributeError, match="no signal"):
         _ = simulate(cl, 0.05).qd_observed
+
+
+def test_one_event_delay_model_equals_the_literal_two_event_loop():
+    """The loop reads the encoders Tc before each actuation instant (one event per period,
+    rigid angles back-extrapolated by Tc). Against the literal timing -- sample at nT, the
+    torque latched by a second hold Tc later, flexible modes integrated continuously -- the
+    sampled error sequences agree to far below one encoder count."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import (
+        Adder,
+        Demultiplexer,
+        LinearSystem,
+        LogVectorOutput,
+        Multiplexer,
+    )
+
+    from scara_drake import add_scara
+    from scara_drake.diagrams import wire_outer_loop
+    from scara_drake.gains import REPORT_GAINS
+    from scara_drake.systems import hardware
+    from scara_drake.systems.decoupler import make_decoupler
+    from scara_drake.systems.flexible import default_flexible_model
+    from scara_drake.systems.planner import make_planner
+    from scara_drake.systems.velocity import initialize_differentiator, initialize_observer
+
+    T, tc = 1e-3, hardware.COMPUTATION_DELAY_S
+    m = PointToPoint([0.0, 0.5, 0.0], [1.0, 1.5, 1.0], 8.0, 40.0, time_grid=T)
+    fast = simulate(build_closed_loop(outer_loop="observer_corrector", motion=m,
+                                      quantize=False, dac=False), 0.5,
+                    integrator="runge_kutta3", accuracy=1e-10)
+
+    b = DiagramBuilder()
+    plant, _ = add_scara(b, vertical="clamped")
+    split = b.AddSystem(Demultiplexer([3, 3]))
+    b.Connect(plant.get_state_output_port(), split.get_input_port(0))
+    planner = b.AddSystem(make_planner(m))
+    zoh = b.AddSystem(hardware.make_zoh(T))
+    latch = b.AddSystem(hardware.make_delay(tc, T))
+    b.Connect(zoh.get_output_port(), latch.get_input_port())
+    b.Connect(latch.get_output_port(), plant.get_actuation_input_port())
+    lin = default_flexible_model().linear_model()
+    flex = b.AddSystem(LinearSystem(lin.A, lin.B, lin.C, lin.D))      # continuous
+    b.Connect(latch.get_output_port(), flex.get_input_port(0))
+    link = b.AddSystem(Adder(2, 3))
+    b.Connect(split.get_output_port(0), link.get_input_port(0))
+    b.Connect(flex.get_output_port(0), link.get_input_port(1))
+    refs = [planner.GetOutputPort(n) for n in ("q_ref", "qd_ref", "qdd_ref")]
+    ports = wire_outer_loop(b, outer_loop="observer_corrector",
+                            gains=REPORT_GAINS["observer_corrector"], period=T,
+                            q_meas=link.get_output_port(0), q_ref=refs[0], qd_ref=refs[1],
+                            qdd_ref=refs[2])
+    dec = b.AddSystem(make_decoupler())
+    b.Connect(ports.q_fb, dec.GetInputPort("q"))
+    b.Connect(ports.qd_fb, dec.GetInputPort("qd"))
+    b.Connect(ports.command, dec.GetInputPort("u"))
+    b.Connect(dec.GetOutputPort("tau"), zoh.get_input_port())
+    mux = b.AddSystem(Multiplexer([3, 3]))
+    b.Connect(refs[0], mux.get_input_port(0))
+    b.Connect(link.get_output_port(0), mux.get_input_port(1))
+    logger = LogVectorOutput(mux.get_output_port(0), b, T)
+    d = b.Build()
+    ctx = d.CreateDefaultContext()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), m.q_start)
+    initialize_differentiator(d.GetSubsystemByName("differentiator"), ctx, m.q_start)
+    initialize_observer(d.GetSubsystemByName("observer"), ctx, m.q_start)
+    sim = Simulator(d, ctx)
+    sim.get_mutable_integrator().set_target_accuracy(1e-10)
+    sim.AdvanceTo(0.5)
+    data = logger.FindLog(ctx).data()
+    literal = (data[:3] - data[3:]).T
+    n = min(literal.shape[0], fast.error.shape[0])
+    assert np.max(np.abs(fast.error[:n])) > 1e-3          # a real tracking error to compare
+    np.testing.assert_allclose(fast.error[:n], literal[:n], rtol=0, atol=2e-8)

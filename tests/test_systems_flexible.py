@@ -21,7 +21,7 @@ from scara_drake.systems.flexible import (
     FlexibleMode,
     FlexibleModel,
     default_flexible_model,
-    flexible_discrete_matrices,
+    flexible_sampled_matrices,
     make_flexible,
 )
 
@@ -160,64 +160,57 @@ def test_flexible_model_validation():
 
 
 @pytest.mark.parametrize("delay", [-1e-4, 1e-3, 2e-3, math.nan])
-def test_discrete_matrices_reject_bad_delay(delay):
+def test_sampled_matrices_reject_bad_delay(delay):
     with pytest.raises(ValueError, match="delay"):
-        flexible_discrete_matrices(_model().linear_model(), T, delay)
+        flexible_sampled_matrices(_model().linear_model(), T, delay)
 
 
 # ------------------------------------------------------------------ exact sampling
-def _continuous_samples(lin, u, period, delay, n):
-    """Integrate x' = A x + B tau(t) with tau = u[k-1] on [t_k, t_k + Tc), u[k] after."""
+def _continuous(lin, u, period, delay, n):
+    """Integrate x' = A x + B tau with tau = u[k] on [kT, (k+1)T); return the states at the
+    actuation instants kT and the outputs at the sampling instants (k+1)T - Tc."""
     A, B = lin.A, lin.B
     x = np.zeros(lin.n_states)
-    xs = [x.copy()]
+    xs, ys = [x.copy()], []
     scale = 1.0 / max(1.0, np.max(np.abs(B)))
     for k in range(n):
-        u_prev = u[k - 1] if k >= 1 else np.zeros(3)
-        pieces = [(0.0, delay, u_prev), (delay, period, u[k])] if delay > 0 else \
-            [(0.0, period, u[k])]
-        for t0, t1, tau in pieces:
-            sol = solve_ivp(lambda t, y, tau=tau: A @ y + B @ tau, (t0, t1), x, method="DOP853",
-                            rtol=1e-13, atol=1e-17 * scale)
-            x = sol.y[:, -1]
+        def f(t, y, tau=u[k]):
+            return A @ y + B @ tau
+        sol = solve_ivp(f, (0.0, period), x, method="DOP853", rtol=1e-13,
+                        atol=1e-17 * scale, dense_output=True)
+        ys.append(lin.C @ sol.sol(period - delay))
+        x = sol.y[:, -1]
         xs.append(x.copy())
-    return np.array(xs)
+    return np.array(xs), np.array(ys)
 
 
 @pytest.mark.parametrize("delay", [0.0, 2.0833e-4, 0.7e-3])
-def test_discrete_recursion_is_exact_at_the_samples(delay, rng):
+def test_sampled_recursion_is_exact(delay, rng):
     lin = _model().linear_model()
     n = 25
     u = rng.standard_normal((n, 3)) * np.array([50.0, 20.0, 2.0])
-    ref = _continuous_samples(lin, u, T, delay, n)
-    Ad, Bp, Bn, C = flexible_discrete_matrices(lin, T, delay)
+    x_ref, y_ref = _continuous(lin, u, T, delay, n)
+    Ad, Bd, Cd, Dd = flexible_sampled_matrices(lin, T, delay)
     x = np.zeros(lin.n_states)
-    xs = [x.copy()]
+    xs, ys = [x.copy()], []
     for k in range(n):
-        x = Ad @ x + Bp @ (u[k - 1] if k >= 1 else np.zeros(3)) + Bn @ u[k]
+        ys.append(Cd @ x + Dd @ u[k])
+        x = Ad @ x + Bd @ u[k]
         xs.append(x.copy())
-    xs = np.array(xs)
-    np.testing.assert_allclose(xs, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
-    np.testing.assert_array_equal(C, lin.C)
+    np.testing.assert_allclose(np.array(xs), x_ref, rtol=0, atol=1e-9 * np.max(np.abs(x_ref)))
+    np.testing.assert_allclose(np.array(ys), y_ref, rtol=0, atol=1e-9 * np.max(np.abs(y_ref)))
 
 
-def test_zero_delay_is_the_zoh_equivalent():
+def test_state_update_is_the_zoh_equivalent():
     lin = _model().linear_model()
-    Ad, Bp, Bn, _ = flexible_discrete_matrices(lin, T, 0.0)
+    Ad, Bd, Cd, Dd = flexible_sampled_matrices(lin, T, 0.0)
     Ad_ref, Bd_ref, *_ = scipy.signal.cont2discrete((lin.A, lin.B, lin.C, lin.D), T,
                                                     method="zoh")
     np.testing.assert_allclose(Ad, Ad_ref, rtol=1e-10, atol=1e-14)
-    np.testing.assert_allclose(Bn, Bd_ref, rtol=1e-10, atol=1e-16)
-    np.testing.assert_array_equal(Bp, 0.0)
-
-
-def test_split_input_matrices_add_up_to_the_zoh_matrix():
-    """A torque constant over the whole period: B_prev + B_now = ZOH Gamma, any delay."""
-    lin = _model().linear_model()
-    _, _, Bd, _ = flexible_discrete_matrices(lin, T, 0.0)
-    for delay in (1e-5, 3e-4, 9.9e-4):
-        _, Bp, Bn, _ = flexible_discrete_matrices(lin, T, delay)
-        np.testing.assert_allclose(Bp + Bn, Bd, rtol=1e-9, atol=1e-16)
+    np.testing.assert_allclose(Bd, Bd_ref, rtol=1e-10, atol=1e-16)
+    # with no delay the output is the deflection at the next actuation instant
+    np.testing.assert_allclose(Cd, lin.C @ Ad_ref, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(Dd, lin.C @ Bd_ref, rtol=1e-10, atol=1e-16)
 
 
 def test_drake_block_matches_the_continuous_model(rng):
@@ -225,22 +218,19 @@ def test_drake_block_matches_the_continuous_model(rng):
     fm = _model()
     lin = fm.linear_model()
     block = make_flexible(fm, T, delay_s=delay)
-    assert [block.get_input_port(i).get_name() for i in range(2)] == ["tau_applied", "tau_next"]
+    assert [block.get_input_port(i).get_name() for i in range(block.num_input_ports())] == [
+        "tau"]
     assert block.get_output_port(0).get_name() == "q_flex"
     n = 25
     u = rng.standard_normal((n, 3)) * 10.0
-    ref = _continuous_samples(lin, u, T, delay, n)
+    _, y_ref = _continuous(lin, u, T, delay, n)
     ctx = block.CreateDefaultContext()
     ys = []
     for k in range(n):
-        block.GetInputPort("tau_applied").FixValue(ctx, u[k - 1] if k >= 1 else np.zeros(3))
-        block.GetInputPort("tau_next").FixValue(ctx, u[k])
+        block.GetInputPort("tau").FixValue(ctx, u[k])
         ys.append(block.get_output_port(0).Eval(ctx).copy())
         block.ExecuteForcedEvents(ctx, publish=False)
-    ys = np.array(ys)
-    y_ref = ref[:n] @ lin.C.T
-    np.testing.assert_allclose(ys, y_ref, rtol=0, atol=1e-9 * np.max(np.abs(y_ref)))
-    assert not block.HasDirectFeedthrough(0, 0) and not block.HasDirectFeedthrough(1, 0)
+    np.testing.assert_allclose(np.array(ys), y_ref, rtol=0, atol=1e-9 * np.max(np.abs(y_ref)))
 
 
 def test_drake_block_dc_response():
@@ -248,8 +238,7 @@ def test_drake_block_dc_response():
     fm = _model()
     block = make_flexible(fm, T, delay_s=0.2e-3)
     model = LinearModel.from_drake(block.GetSubsystemByName("modes"))
-    G0 = model.C @ np.linalg.solve(np.eye(model.n_states) - model.A, model.B)
-    dc = G0[:, :3] + G0[:, 3:]  # tau_applied = tau_next = tau
+    dc = model.C @ np.linalg.solve(np.eye(model.n_states) - model.A, model.B) + model.D
     expect = np.zeros((3, 3))
     for i, name in enumerate(JOINTS):
         expect[i, i] = sum(m.participation / (fm.reference_inertia[name]
@@ -262,8 +251,7 @@ def test_empty_model_gives_zero_output():
     fm = FlexibleModel(modes={}, reference_inertia={n: 1.0 for n in JOINTS})
     block = make_flexible(fm, T, delay_s=1e-4)
     ctx = block.CreateDefaultContext()
-    block.GetInputPort("tau_applied").FixValue(ctx, np.ones(3))
-    block.GetInputPort("tau_next").FixValue(ctx, np.ones(3))
+    block.GetInputPort("tau").FixValue(ctx, np.ones(3))
     for _ in range(3):
         np.testing.assert_array_equal(block.get_output_port(0).Eval(ctx), 0.0)
         block.ExecuteForcedEvents(ctx, publish=False)
@@ -275,7 +263,7 @@ def test_make_flexible_accepts_a_linear_model_and_converts():
     model = LinearModel.from_drake(block.GetSubsystemByName("modes"))
     Ad_ref, Bd_ref, *_ = scipy.signal.cont2discrete((lin.A, lin.B, lin.C, lin.D), T)
     np.testing.assert_allclose(model.A, Ad_ref, rtol=1e-10, atol=1e-14)
-    np.testing.assert_allclose(model.B[:, 3:], Bd_ref, rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(model.B, Bd_ref, rtol=1e-10, atol=1e-16)
     assert model.dt == T
     assert block.ToAutoDiffXdMaybe() is not None
     with pytest.raises(ValueError, match="delay"):

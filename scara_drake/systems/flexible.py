@@ -39,7 +39,7 @@ __all__ = [
     "FlexibleMode",
     "FlexibleModel",
     "default_flexible_model",
-    "flexible_discrete_matrices",
+    "flexible_sampled_matrices",
     "make_flexible",
 ]
 
@@ -134,16 +134,23 @@ def default_flexible_model(params: ScaraParameters | None = None) -> FlexibleMod
                                             for i, n in enumerate(REVOLUTE_JOINTS)})
 
 
-def flexible_discrete_matrices(model: LinearModel, period: float, delay_fraction: float):
-    """Exact sampled flexible dynamics for a torque that switches inside the period.
+def flexible_sampled_matrices(model: LinearModel, period: float, delay_s: float = 0.0):
+    """Exact sampled flexible dynamics of the servo loop (App. M timing).
 
-    Over [t_n, t_{n+1}) the applied torque is u_prev on [t_n, t_n + f) and u_now on
-    [t_n + f, t_{n+1}) (the computation delay f, App. M). Returns (Ad, B_prev, B_now, C) with
-    x[n+1] = Ad x[n] + B_prev u_prev + B_now u_now, y[n] = C x[n], exact at the samples.
+    The torque u[n] switches at the actuation instants nT and is held; the encoders are read
+    ``delay_s`` = Tc before each actuation instant. With x[n] the modal state at nT:
+
+        x[n+1] = Phi(T) x[n] + Gamma(T) u[n]
+        y[n]   = C Phi(T - Tc) x[n] + C Gamma(T - Tc) u[n]
+
+    so y[n] is the deflection at the next sampling instant (n+1) T - Tc, exact for the held
+    torque (Phi(t) = e^{A t}, Gamma(t) = int_0^t e^{A s} ds B). Returns (Ad, Bd, Cd, Dd).
     """
-    if not 0.0 <= delay_fraction < period:
-        raise ValueError(f"delay fraction must lie in [0, period), got {delay_fraction!r}")
-    A, B = np.asarray(model.A), np.asarray(model.B)
+    T = float(period)
+    tc = float(delay_s)
+    if not (math.isfinite(tc) and 0.0 <= tc < T):
+        raise ValueError(f"delay_s must lie in [0, period = {T:g} s), got {delay_s!r}")
+    A, B, C = np.asarray(model.A), np.asarray(model.B), np.asarray(model.C)
     n, m = B.shape
 
     def gamma(tau: float):
@@ -153,40 +160,31 @@ def flexible_discrete_matrices(model: LinearModel, period: float, delay_fraction
         e = expm(big)
         return e[:n, :n], e[:n, n:]
 
-    phi_T, _ = gamma(period)
-    phi_rest, g_rest = gamma(period - delay_fraction)   # u_now over the last T - f
-    _, g_f = gamma(delay_fraction)                      # u_prev over the first f
-    b_prev = phi_rest @ g_f
-    b_now = g_rest
-    return phi_T, b_prev, b_now, np.asarray(model.C)
+    phi_T, gam_T = gamma(T)
+    phi_r, gam_r = gamma(T - tc)
+    return phi_T, gam_T, C @ phi_r, C @ gam_r
 
 
 def make_flexible(model: FlexibleModel | LinearModel, period: float, *,
                   delay_s: float = 0.0, name: str = "flexible"):
     """The flexible dynamics as an exact sampled Drake system (a discrete LinearSystem).
 
-    Exact at the servo instants for the torque the loop actually applies: held, switching
-    ``delay_s`` after each sample (App. M). Ports: inputs ``tau_applied`` (the torque acting
-    at the sample instant, [N m]) and ``tau_next`` (the torque that takes over ``delay_s``
-    later, i.e. the value just computed); output ``q_flex`` [rad], added to the rigid joint
-    angles before the encoders.
+    Ports: input ``tau`` (the held torque acting on the arm, [N m], the ZOH's output);
+    output ``q_flex`` [rad]: the deflection at the sampling instant, ``delay_s`` before the
+    current actuation instant (see :func:`flexible_sampled_matrices`), added to the rigid
+    joint angles the encoders read.
     """
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LinearSystem, Multiplexer
+    from pydrake.systems.primitives import LinearSystem
 
     lin = model.linear_model() if isinstance(model, FlexibleModel) else model
-    Ad, Bp, Bn, C = flexible_discrete_matrices(lin, period, delay_s)
-    b = DiagramBuilder()
-    mux = b.AddNamedSystem("inputs", Multiplexer([3, 3]))
-    n = Ad.shape[0]
-    if n == 0:
+    Ad, Bd, Cd, Dd = flexible_sampled_matrices(lin, period, delay_s)
+    if Ad.shape[0] == 0:
         # no modes: a zero output (keep the ports so diagrams stay uniform)
-        Ad, Bp, Bn, C = np.zeros((1, 1)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((3, 1))
-    sys = b.AddNamedSystem("modes", LinearSystem(Ad, np.hstack([Bp, Bn]), C,
-                                                 np.zeros((3, 6)), period))
-    b.ExportInput(mux.get_input_port(0), "tau_applied")
-    b.ExportInput(mux.get_input_port(1), "tau_next")
-    b.Connect(mux.get_output_port(0), sys.get_input_port(0))
+        Ad, Bd, Cd, Dd = np.zeros((1, 1)), np.zeros((1, 3)), np.zeros((3, 1)), np.zeros((3, 3))
+    b = DiagramBuilder()
+    sys = b.AddNamedSystem("modes", LinearSystem(Ad, Bd, Cd, Dd, period))
+    b.ExportInput(sys.get_input_port(0), "tau")
     b.ExportOutput(sys.get_output_port(0), "q_flex")
     diagram = b.Build()
     diagram.set_name(name)

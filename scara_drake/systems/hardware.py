@@ -38,6 +38,7 @@ __all__ = [
     "DAC_MIN_COUNTS",
     "DAC_MAX_COUNTS",
     "COMPUTATION_DELAY_S",
+    "add_rounding",
     "make_quantizer",
     "make_encoder",
     "make_dac",
@@ -79,25 +80,42 @@ def _vec(name: str, value, n: int, *, positive: bool = True) -> np.ndarray:
     return arr
 
 
+def add_rounding(builder: DiagramBuilder, step, size: int, *, prefix: str = ""):
+    """Add the rounding y = x - wrap(x, [-d/2, d/2)) = d floor(x / d + 1/2) to ``builder``.
+
+    Three C++ leaf systems (``WrapToSystem``, a Multiplexer, a MatrixGain), added directly
+    so that blocks using it stay one level deep. Returns (input ports to connect x to,
+    output port y).
+    """
+    d = _vec("step", step, size)
+    wrap = builder.AddNamedSystem(f"{prefix}wrap", WrapToSystem(size))
+    for i in range(size):
+        wrap.set_interval(i, -float(d[i]) / 2, float(d[i]) / 2)
+    mux = builder.AddNamedSystem(f"{prefix}stack", Multiplexer([size, size]))
+    out = builder.AddNamedSystem(f"{prefix}subtract",
+                                 MatrixGain(np.hstack([np.eye(size), -np.eye(size)])))
+    builder.Connect(wrap.get_output_port(0), mux.get_input_port(1))
+    builder.Connect(mux.get_output_port(0), out.get_input_port(0))
+    return [wrap.get_input_port(0), mux.get_input_port(0)], out.get_output_port(0)
+
+
+def _export_fanout(builder: DiagramBuilder, ports, name: str) -> None:
+    builder.ExportInput(ports[0], name)
+    for p in ports[1:]:
+        builder.ConnectInput(name, p)
+
+
 def make_quantizer(step: float | Sequence[float], size: int = 3, *,
                    name: str = "quantizer") -> Diagram:
     """Round each entry to the nearest multiple of ``step`` (half steps round up).
 
-    y = x - wrap(x, [-d/2, d/2)) = d floor(x / d + 1/2), from Drake's C++ ``WrapToSystem``.
-    Ports: input ``x``; output ``y`` (same units as x).
+    y = x - wrap(x, [-d/2, d/2)) = d floor(x / d + 1/2), from Drake's C++ ``WrapToSystem``
+    (see :func:`add_rounding`). Ports: input ``x``; output ``y`` (same units as x).
     """
-    d = _vec("step", step, size)
     b = DiagramBuilder()
-    wrap = b.AddNamedSystem("wrap", WrapToSystem(size))
-    for i in range(size):
-        wrap.set_interval(i, -float(d[i]) / 2, float(d[i]) / 2)
-    mux = b.AddNamedSystem("stack", Multiplexer([size, size]))
-    out = b.AddNamedSystem("subtract", MatrixGain(np.hstack([np.eye(size), -np.eye(size)])))
-    b.ExportInput(wrap.get_input_port(0), "x")
-    b.ConnectInput("x", mux.get_input_port(0))
-    b.Connect(wrap.get_output_port(0), mux.get_input_port(1))
-    b.Connect(mux.get_output_port(0), out.get_input_port(0))
-    b.ExportOutput(out.get_output_port(0), "y")
+    ins, out = add_rounding(b, step, size)
+    _export_fanout(b, ins, "x")
+    b.ExportOutput(out, "y")
     diagram = b.Build()
     diagram.set_name(name)
     return diagram
@@ -112,11 +130,11 @@ def make_encoder(counts_per_rev: float | Sequence[float] = ENCODER_COUNTS_PER_RE
     cpr = _vec("counts_per_rev", counts_per_rev, size)
     step = 2 * math.pi / cpr
     b = DiagramBuilder()
-    quant = b.AddSystem(make_quantizer(step, size, name="round_to_count"))
+    ins, q_quant = add_rounding(b, step, size, prefix="round_to_count_")
     counts = b.AddNamedSystem("rad_to_counts", MatrixGain(np.diag(1.0 / step)))
-    b.ExportInput(quant.get_input_port(0), "q")
-    b.Connect(quant.get_output_port(0), counts.get_input_port(0))
-    b.ExportOutput(quant.get_output_port(0), "q_quantized")
+    _export_fanout(b, ins, "q")
+    b.Connect(q_quant, counts.get_input_port(0))
+    b.ExportOutput(q_quant, "q_quantized")
     b.ExportOutput(counts.get_output_port(0), "q_counts")
     diagram = b.Build()
     diagram.set_name(name)
@@ -140,9 +158,10 @@ def make_dac(ktau2dac_controller: Sequence[float] = KTAU2DAC_FINAL,
     b.ExportInput(to_counts.get_input_port(0), "tau_cmd")
     port = to_counts.get_output_port(0)
     if quantize:
-        q = b.AddSystem(make_quantizer(np.ones(size), size, name="round_to_count"))
-        b.Connect(port, q.get_input_port(0))
-        port = q.get_output_port(0)
+        ins, rounded = add_rounding(b, np.ones(size), size, prefix="round_to_count_")
+        for p in ins:
+            b.Connect(port, p)
+        port = rounded
     if saturate:
         sat = b.AddNamedSystem("saturation", Saturation(np.full(size, float(DAC_MIN_COUNTS)),
                                                         np.full(size, float(DAC_MAX_COUNTS))))
