@@ -40,10 +40,10 @@ from .gains import DECENTRALIZED_GAINS, REPORT_GAINS, DecentralizedGains, OuterL
 from .parameters import ScaraParameters
 from .plant import add_scara, make_plant, scara_indices
 from .systems import hardware
-from .systems.decoupler import make_decoupler
+from .systems.decoupler import add_decoupler, make_decoupler
 from .systems.flexible import FlexibleModel, default_flexible_model, flexible_sampled_matrices
 from .systems.pd import make_decentralized_pd, make_integrator_gate, make_pd
-from .systems.planner import make_planner
+from .systems.planner import add_planner, make_planner
 from .systems.velocity import (
     initialize_differentiator,
     initialize_observer,
@@ -482,9 +482,11 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     plant_params: the true robot (nominal when None); model_params: the decoupler's model
         (defaults to plant_params: a perfect model).
     gains: defaults to Tables I.1-I.3 for the structure (Table J.1 for decentralized).
-    fused: compile the (LTI) outer loop into one LinearSystem named ``outer_loop`` instead
-        of the separate differentiator/lowpass/observer/corrector/pd blocks: identical
-        signals, fewer systems to evaluate (faster simulation).
+    fused: the fast path with identical signals: the (LTI) outer loop compiled into one
+        LinearSystem named ``outer_loop`` instead of the differentiator / lowpass /
+        observer / corrector / pd blocks, and the planner, DAC, encoder and decoupler
+        added as flat leaf systems (``planner_*``, ``dac_*``, ``quantizer_*``,
+        ``decoupler_*``) instead of named sub-diagrams.
     meshcat: a ``pydrake.geometry.Meshcat`` to visualise the arm in (adds a
         ``MeshcatVisualizer`` named ``visualizer``; record with its StartRecording).
     options: fields of :class:`ClosedLoopOptions`.
@@ -532,14 +534,27 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     ix = scara_indices(plant)
     nq, nv = plant.num_positions(), plant.num_velocities()
 
-    planner = b.AddSystem(make_planner(motion, sample_period=T))
-    q_ref, qd_ref, qdd_ref = (planner.GetOutputPort(n) for n in ("q_ref", "qd_ref", "qdd_ref"))
+    # fused: the fast path, also with the planner, DAC, encoder and decoupler added flat
+    # (their leaf systems directly in this diagram: fewer contexts to update per step)
+    flat = fused
+    if flat:
+        refs = add_planner(b, motion, sample_period=T, prefix="planner_")
+    else:
+        planner = b.AddSystem(make_planner(motion, sample_period=T))
+        refs = {n: planner.GetOutputPort(n) for n in ("q_ref", "qd_ref", "qdd_ref")}
+    q_ref, qd_ref, qdd_ref = refs["q_ref"], refs["qd_ref"], refs["qdd_ref"]
 
     # --- actuation path: dac -> zoh -> plant (the torque switches at the actuation instants)
-    dac = b.AddSystem(hardware.make_dac(opts.ktau2dac_controller, opts.ktau2dac_amplifier,
-                                        quantize=opts.dac, saturate=opts.dac))
+    if flat:
+        dac_ports = hardware.add_dac(b, opts.ktau2dac_controller, opts.ktau2dac_amplifier,
+                                     quantize=opts.dac, saturate=opts.dac, prefix="dac_")
+    else:
+        dac = b.AddSystem(hardware.make_dac(opts.ktau2dac_controller, opts.ktau2dac_amplifier,
+                                            quantize=opts.dac, saturate=opts.dac))
+        dac_ports = {"tau_cmd": [dac.GetInputPort("tau_cmd")], "tau": dac.GetOutputPort("tau"),
+                     "counts": dac.GetOutputPort("counts")}
     zoh = b.AddSystem(hardware.make_zoh(T, 3))
-    b.Connect(dac.GetOutputPort("tau"), zoh.get_input_port())
+    b.Connect(dac_ports["tau"], zoh.get_input_port())
     applied = zoh.get_output_port()
     # external disturbance torque tau_v of eq. 3.5 (friction, pushes): an exported input,
     # the plant's applied generalized force on the (3-DOF) arm, else added to the motors'
@@ -566,9 +581,16 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     q_link, q_true, qd_true = add_measurement(b, plant, applied, period=T,
                                               delay_s=opts.delay_s, flexible=fmodel)
     if opts.quantize:
-        enc = b.AddSystem(hardware.make_encoder(opts.encoder_counts_per_rev))
-        b.Connect(q_link, enc.GetInputPort("q"))
-        q_meas = enc.GetOutputPort("q_quantized")
+        if flat:
+            enc_ports = hardware.add_encoder(b, opts.encoder_counts_per_rev,
+                                             prefix="quantizer_")
+            for p in enc_ports["q"]:
+                b.Connect(q_link, p)
+            q_meas = enc_ports["q_quantized"]
+        else:
+            enc = b.AddSystem(hardware.make_encoder(opts.encoder_counts_per_rev))
+            b.Connect(q_link, enc.GetInputPort("q"))
+            q_meas = enc.GetOutputPort("q_quantized")
     else:
         q_meas = q_link
 
@@ -594,20 +616,27 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
 
     # --- decoupler
     if outer_loop == "decentralized":
-        b.Connect(ports.command, dac.GetInputPort("tau_cmd"))
+        for p in dac_ports["tau_cmd"]:
+            b.Connect(ports.command, p)
         tau_cmd = ports.command
     else:
-        dec = b.AddSystem(make_decoupler(model_params, backend=opts.decoupler_backend,
-                                         inertia_only=opts.inertia_only))
-        if opts.decoupler_state == "reference":
-            b.Connect(q_ref, dec.GetInputPort("q"))
-            b.Connect(qd_ref, dec.GetInputPort("qd"))
+        if flat:
+            dec_ports = add_decoupler(b, model_params, backend=opts.decoupler_backend,
+                                      inertia_only=opts.inertia_only, prefix="decoupler_")
         else:
-            b.Connect(ports.q_fb, dec.GetInputPort("q"))
-            b.Connect(ports.qd_fb, dec.GetInputPort("qd"))
-        b.Connect(ports.command, dec.GetInputPort("u"))
-        b.Connect(dec.GetOutputPort("tau"), dac.GetInputPort("tau_cmd"))
-        tau_cmd = dec.GetOutputPort("tau")
+            dec = b.AddSystem(make_decoupler(model_params, backend=opts.decoupler_backend,
+                                             inertia_only=opts.inertia_only))
+            dec_ports = {n: [dec.GetInputPort(n)] for n in ("q", "qd", "u")}
+            dec_ports["tau"] = dec.GetOutputPort("tau")
+        sources = {"q": q_ref, "qd": qd_ref} if opts.decoupler_state == "reference" \
+            else {"q": ports.q_fb, "qd": ports.qd_fb}
+        sources["u"] = ports.command
+        for name, src in sources.items():
+            for p in dec_ports[name]:
+                b.Connect(src, p)
+        tau_cmd = dec_ports["tau"]
+        for p in dac_ports["tau_cmd"]:
+            b.Connect(tau_cmd, p)
         if opts.log:
             _log(b, loggers, "u", ports.command, T)
 
@@ -617,7 +646,7 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
         # (the references are not logged: simulate() evaluates the motion at the samples)
         for name, port in (("q_true", q_true), ("qd_true", qd_true), ("q", q_meas),
                            ("tau_cmd", tau_cmd),
-                           ("dac_counts", dac.GetOutputPort("counts"))):
+                           ("dac_counts", dac_ports["counts"])):
             _log(b, loggers, name, port, T)
 
     logger, slices = _build_logger(b, loggers, T) if opts.log else (None, {})

@@ -166,7 +166,7 @@ def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
 
 
 def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
-             check_interval_s: float = 0.25, integrator: str = "runge_kutta2",
+             check_interval_s: float = 0.5, integrator: str = "runge_kutta2",
              accuracy: float = 1e-6, disturbance_torque=None) -> SimulationResult:
     """Simulate ``closed_loop`` from rest at its motion's start.
 

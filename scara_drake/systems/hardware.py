@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -38,6 +39,8 @@ __all__ = [
     "DAC_MIN_COUNTS",
     "DAC_MAX_COUNTS",
     "COMPUTATION_DELAY_S",
+    "add_dac",
+    "add_encoder",
     "add_rounding",
     "make_quantizer",
     "make_encoder",
@@ -121,24 +124,63 @@ def make_quantizer(step: float | Sequence[float], size: int = 3, *,
     return diagram
 
 
+def add_encoder(builder: DiagramBuilder, counts_per_rev=ENCODER_COUNTS_PER_REV,
+                size: int = 3, *, prefix: str = "") -> dict[str, Any]:
+    """Add the encoders' systems to ``builder`` directly; see :func:`make_encoder`.
+
+    Returns {"q": [input ports], "q_quantized": port, "q_counts": port}.
+    """
+    cpr = _vec("counts_per_rev", counts_per_rev, size)
+    step = 2 * math.pi / cpr
+    ins, q_quant = add_rounding(builder, step, size, prefix=f"{prefix}round_to_count_")
+    counts = builder.AddNamedSystem(f"{prefix}rad_to_counts", MatrixGain(np.diag(1.0 / step)))
+    builder.Connect(q_quant, counts.get_input_port(0))
+    return {"q": ins, "q_quantized": q_quant, "q_counts": counts.get_output_port(0)}
+
+
 def make_encoder(counts_per_rev: float | Sequence[float] = ENCODER_COUNTS_PER_REV,
                  size: int = 3, *, name: str = "quantizer") -> Diagram:
     """Incremental encoders (section 2.1): joint angle to quantised angle and counts.
 
     Ports: input ``q`` [rad]; outputs ``q_quantized`` [rad] and ``q_counts`` [counts].
     """
-    cpr = _vec("counts_per_rev", counts_per_rev, size)
-    step = 2 * math.pi / cpr
     b = DiagramBuilder()
-    ins, q_quant = add_rounding(b, step, size, prefix="round_to_count_")
-    counts = b.AddNamedSystem("rad_to_counts", MatrixGain(np.diag(1.0 / step)))
-    _export_fanout(b, ins, "q")
-    b.Connect(q_quant, counts.get_input_port(0))
-    b.ExportOutput(q_quant, "q_quantized")
-    b.ExportOutput(counts.get_output_port(0), "q_counts")
+    ports = add_encoder(b, counts_per_rev, size)
+    _export_fanout(b, ports["q"], "q")
+    b.ExportOutput(ports["q_quantized"], "q_quantized")
+    b.ExportOutput(ports["q_counts"], "q_counts")
     diagram = b.Build()
     diagram.set_name(name)
     return diagram
+
+
+def add_dac(builder: DiagramBuilder, ktau2dac_controller=KTAU2DAC_FINAL,
+            ktau2dac_amplifier=None, *, size: int = 3, quantize: bool = True,
+            saturate: bool = True, prefix: str = "") -> dict[str, Any]:
+    """Add the DAC's systems to ``builder`` directly; see :func:`make_dac`.
+
+    Returns {"tau_cmd": [input ports], "tau": port, "counts": port}.
+    """
+    kc = _vec("ktau2dac_controller", ktau2dac_controller, size)
+    ka = kc if ktau2dac_amplifier is None else _vec("ktau2dac_amplifier",
+                                                    ktau2dac_amplifier, size)
+    to_counts = builder.AddNamedSystem(f"{prefix}tau_to_counts", MatrixGain(np.diag(kc)))
+    port = to_counts.get_output_port(0)
+    if quantize:
+        ins, rounded = add_rounding(builder, np.ones(size), size,
+                                    prefix=f"{prefix}round_to_count_")
+        for p in ins:
+            builder.Connect(port, p)
+        port = rounded
+    if saturate:
+        sat = builder.AddNamedSystem(f"{prefix}saturation", Saturation(
+            np.full(size, float(DAC_MIN_COUNTS)), np.full(size, float(DAC_MAX_COUNTS))))
+        builder.Connect(port, sat.get_input_port(0))
+        port = sat.get_output_port(0)
+    to_tau = builder.AddNamedSystem(f"{prefix}counts_to_tau", MatrixGain(np.diag(1.0 / ka)))
+    builder.Connect(port, to_tau.get_input_port(0))
+    return {"tau_cmd": [to_counts.get_input_port(0)], "tau": to_tau.get_output_port(0),
+            "counts": port}
 
 
 def make_dac(ktau2dac_controller: Sequence[float] = KTAU2DAC_FINAL,
@@ -150,27 +192,12 @@ def make_dac(ktau2dac_controller: Sequence[float] = KTAU2DAC_FINAL,
     delivers tau = counts / Ktau2dac_amplifier (default: the controller's constants).
     Ports: input ``tau_cmd`` [N m]; outputs ``tau`` [N m] and ``counts`` [DAC counts].
     """
-    kc = _vec("ktau2dac_controller", ktau2dac_controller, size)
-    ka = kc if ktau2dac_amplifier is None else _vec("ktau2dac_amplifier",
-                                                    ktau2dac_amplifier, size)
     b = DiagramBuilder()
-    to_counts = b.AddNamedSystem("tau_to_counts", MatrixGain(np.diag(kc)))
-    b.ExportInput(to_counts.get_input_port(0), "tau_cmd")
-    port = to_counts.get_output_port(0)
-    if quantize:
-        ins, rounded = add_rounding(b, np.ones(size), size, prefix="round_to_count_")
-        for p in ins:
-            b.Connect(port, p)
-        port = rounded
-    if saturate:
-        sat = b.AddNamedSystem("saturation", Saturation(np.full(size, float(DAC_MIN_COUNTS)),
-                                                        np.full(size, float(DAC_MAX_COUNTS))))
-        b.Connect(port, sat.get_input_port(0))
-        port = sat.get_output_port(0)
-    to_tau = b.AddNamedSystem("counts_to_tau", MatrixGain(np.diag(1.0 / ka)))
-    b.Connect(port, to_tau.get_input_port(0))
-    b.ExportOutput(to_tau.get_output_port(0), "tau")
-    b.ExportOutput(port, "counts")
+    ports = add_dac(b, ktau2dac_controller, ktau2dac_amplifier, size=size,
+                    quantize=quantize, saturate=saturate)
+    _export_fanout(b, ports["tau_cmd"], "tau_cmd")
+    b.ExportOutput(ports["tau"], "tau")
+    b.ExportOutput(ports["counts"], "counts")
     diagram = b.Build()
     diagram.set_name(name)
     return diagram
