@@ -166,7 +166,7 @@ def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
 
 
 def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
-             check_interval_s: float = 0.5, integrator: str = "runge_kutta2",
+             check_interval_s: float = 1.0, integrator: str = "runge_kutta2",
              accuracy: float = 1e-6, disturbance_torque=None) -> SimulationResult:
     """Simulate ``closed_loop`` from rest at its motion's start.
 
@@ -208,13 +208,20 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
 
     log = closed_loop.logger.FindLog(context)
 
+    refs: list[np.ndarray] = [np.zeros((0, 3))] * 3
+
     def collect() -> tuple[np.ndarray, dict[str, np.ndarray]]:
         data = log.data()
         t = log.sample_times()
         sig = {k: data[s].T for k, s in closed_loop.signal_slices.items()}
         # the planner plays the motion: its references at the samples, evaluated exactly
-        sig["q_ref"], sig["qd_ref"], sig["qdd_ref"] = (
-            np.asarray(x, dtype=float).reshape(t.size, 3) for x in motion.evaluate(t))
+        # (only for the samples added since the last call)
+        done = refs[0].shape[0]
+        if t.size > done:
+            new = [np.asarray(x, dtype=float).reshape(t.size - done, 3)
+                   for x in motion.evaluate(t[done:])]
+            refs[:] = [np.vstack([old, add]) for old, add in zip(refs, new, strict=True)]
+        sig["q_ref"], sig["qd_ref"], sig["qdd_ref"] = (r[:t.size] for r in refs)
         return t, sig
 
     while t_now < duration - 1e-12 and status is None:

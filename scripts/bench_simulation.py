@@ -51,7 +51,7 @@ def _plant_only(seconds: float) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeats", type=int, default=3, help="best of N runs")
+    ap.add_argument("--repeats", type=int, default=5, help="best of N runs")
     ap.add_argument("--motion", type=int, default=7)
     args = ap.parse_args()
 
