@@ -3,9 +3,9 @@
 :func:`build_closed_loop` wires named blocks of :mod:`scara_drake.systems` with a
 ``DiagramBuilder``::
 
-    planner -> pd -> decoupler -> dac -> zoh -> delay -> plant (+ flexible) -> quantizer
-                ^                                                               |
-                +---- velocity source (differentiator / lowpass / observer+corrector) <-+
+    planner -> pd -> decoupler -> dac -> zoh -> plant (+ flexible) -> delay -> quantizer
+                ^                                                                  |
+                +---- velocity source (differentiator / lowpass / observer+corrector) <--+
 
 The controller blocks are discrete at the servo period T (1 kHz default); the ``zoh``
 holds the DAC output from each actuation instant nT on, and the ``delay`` block gives the
@@ -99,8 +99,27 @@ class ClosedLoopOptions:
     log: bool = True
 
     def __post_init__(self) -> None:
+        for name in ("quantize", "dac", "inertia_only", "log"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if not isinstance(self.flexible, bool | np.bool_ | FlexibleModel):
+            raise ValueError("flexible must be True, False or a FlexibleModel, got "
+                             f"{self.flexible!r}")
+        for name in ("sample_rate_hz", "delay_s", "encoder_counts_per_rev",
+                     "vertical_position_m", "error_bound_rad"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            object.__setattr__(self, name, float(value))
         if not (math.isfinite(self.sample_rate_hz) and self.sample_rate_hz > 0):
             raise ValueError(f"sample_rate_hz must be positive, got {self.sample_rate_hz!r}")
+        if not (math.isfinite(self.encoder_counts_per_rev) and self.encoder_counts_per_rev > 0):
+            raise ValueError("encoder_counts_per_rev must be positive, got "
+                             f"{self.encoder_counts_per_rev!r}")
+        gains = np.asarray(self.vertical_gains, dtype=float) \
+            if np.ndim(self.vertical_gains) == 1 else np.zeros(0)
+        if gains.shape != (2,) or not np.all(np.isfinite(gains)) or np.any(gains <= 0):
+            raise ValueError(f"vertical_gains must be (kp, kd) > 0, got {self.vertical_gains!r}")
         T = 1.0 / self.sample_rate_hz
         if not (math.isfinite(self.delay_s) and 0.0 <= self.delay_s < T):
             raise ValueError(f"delay_s must lie in [0, {T:g}) s (one servo period), "
@@ -412,16 +431,19 @@ def add_measurement(builder: DiagramBuilder, plant: MultibodyPlant, applied: Out
 
     The servo reads the encoders at s_n = nT - Tc and its torque acts from nT (the ZOH's
     update instant) on: the computation delay between sample and actuation, with a single
-    event per period. The rigid angles at s_n come from the plant state and acceleration at
-    nT (held torque since (n-1)T, a smooth interval): q(t - Tc) = q - Tc v + Tc^2/2 a, exact
-    to Tc^3/6 |jerk| (about 1e-11 rad here, well under one encoder count); the flexible
-    deflection at s_n is exact (:func:`systems.flexible.flexible_sampled_matrices`). With
-    Tc = 0 this is the plain sample at nT.
+    event per period. The rigid angles at s_n come from the plant state and acceleration
+    at nT (held torque since (n-1)T, a smooth interval): q(t - Tc) = q - Tc v + Tc^2/2 a,
+    exact to Tc^3/6 |jerk| (about 1e-11 rad here, well under one encoder count). The
+    flexible deflection at s_n is exact
+    (:func:`scara_drake.systems.flexible.flexible_sampled_matrices`). With Tc = 0 this is
+    the plain sample at nT. (A disturbance acting before t = 0 would show as 0.5 a Tc^2 in
+    the first sample; the loop starts at rest.)
 
     ``applied`` is the held motor torque (the ZOH's output) that drives the flexible modes.
     Adds a MatrixGain named ``delay`` (``measurement`` when Tc = 0) and, with ``flexible``,
-    the ``flexible`` block. Returns the ports (q_link, q_true, qd_true) [rad, rad, rad/s]:
-    encoder-side angle (rigid + flexible), rigid angle and rigid velocity at the sample.
+    a LinearSystem named ``flexible``. Returns the ports (q_link, q_true, qd_true)
+    [rad, rad, rad/s]: encoder-side angle (rigid + flexible), rigid angle and rigid
+    velocity at the sample.
     """
     ix = scara_indices(plant)
     nq, nv = plant.num_positions(), plant.num_velocities()
@@ -514,7 +536,14 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
     if not custom:
         gains = resolve_gains(outer_loop, gains)
     T = opts.period
-    q0 = np.asarray(motion.evaluate(0.0)[0], dtype=float)
+    q0, qd0, _ = (np.asarray(x, dtype=float) for x in motion.evaluate(0.0))
+    if np.any(np.abs(qd0) > 1e-9):
+        raise ValueError(f"the motion must start at rest at t = 0 (the loop starts from rest), "
+                         f"got qd_ref(0) = {qd0.tolist()} rad/s")
+    if opts.vertical == "controlled" and not 0.0 <= opts.vertical_position_m <= \
+            plant_params.z_stroke:
+        raise ValueError(f"vertical_position_m must lie in the 0..{plant_params.z_stroke} m "
+                         f"stroke, got {opts.vertical_position_m!r}")
     if np.any(np.abs(q0) > plant_params.q_limit):
         raise ValueError(f"motion starts beyond the +/-{math.degrees(plant_params.q_limit):.0f}"
                          f" deg joint range: q_start = {q0.tolist()}")

@@ -40,7 +40,9 @@ def _as_a(a) -> np.ndarray:
     arr = np.asarray(a)
     if arr.dtype != object:
         arr = arr.astype(float, copy=False)
-    if arr.shape[-1:] != (6,):
+        if arr.shape == (6,) and not np.all(np.isfinite(arr)):
+            raise ValueError(f"a (base parameter set a1..a6) must be finite, got {arr.tolist()}")
+    if arr.shape != (6,):
         raise ValueError(f"a (base parameter set a1..a6) must have shape (6,), got {arr.shape}")
     return arr
 
@@ -61,7 +63,8 @@ def mass_matrix(q, a) -> np.ndarray:
     """
     q = _as_q("q", q)
     a = _as_a(a)
-    if _single_state(q, a):
+    single = _single_state(q, a)
+    if single:
         # Fast path for one float state (a controller's inner loop): plain floats.
         a1, a2, a3, a4, a5, a6 = a.tolist()
         q2, q3 = float(q[1]), float(q[2])
@@ -75,7 +78,7 @@ def mass_matrix(q, a) -> np.ndarray:
     i12 = a5 + a6 - a2 * c2 + a3 * c23 - 2 * a4 * c3
     i13 = a6 + a3 * c23 - a4 * c3
     i23 = a6 - a4 * c3
-    if isinstance(c2, float):
+    if single:
         return np.array([[i11, i12, i13], [i12, i22, i23], [i13, i23, i33]])
     rows = [[i11, i12, i13], [i12, i22, i23], [i13, i23, i33]]
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
@@ -86,7 +89,8 @@ def bias(q, qd, a) -> np.ndarray:
     q = _as_q("q", q)
     qd = _as_q("qd", qd)
     a = _as_a(a)
-    if _single_state(q, qd, a):
+    single = _single_state(q, qd, a)
+    if single:
         _, a2, a3, a4, _, _ = a.tolist()
         q2, q3 = float(q[1]), float(q[2])
         s2, s3, s23 = math.sin(q2), math.sin(q3), math.sin(q2 + q3)
@@ -100,7 +104,7 @@ def bias(q, qd, a) -> np.ndarray:
     h1 = a2 * s2 * (v2**2 + 2 * v1 * v2) - a3 * s23 * w123 + a4 * s3 * w23
     h2 = -a2 * s2 * v1**2 + a3 * s23 * v1**2 + a4 * s3 * w23
     h3 = a3 * s23 * v1**2 - a4 * s3 * (v1**2 + v2**2 + 2 * v1 * v2)
-    if isinstance(h1, float):
+    if single:
         return np.array([h1, h2, h3])
     return np.stack([h1, h2, h3], axis=-1)
 

@@ -35,7 +35,23 @@ class UnreachableError(ValueError):
 
 
 def _params(params: ScaraParameters | None) -> ScaraParameters:
-    return ScaraParameters.nominal() if params is None else params
+    if params is None:
+        return ScaraParameters.nominal()
+    if not isinstance(params, ScaraParameters):
+        raise ValueError(f"params must be a ScaraParameters, got {type(params).__name__}")
+    return params
+
+
+def _joint_angles(q) -> np.ndarray:
+    try:
+        arr = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"q must be joint angles [rad], got {q!r}") from None
+    if arr.ndim == 0 or arr.shape[-1] != 3:
+        raise ValueError(f"q must have shape (..., 3), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"q must be finite, got {arr.tolist()}")
+    return arr
 
 
 def forward(q, params: ScaraParameters | None = None):
@@ -44,9 +60,7 @@ def forward(q, params: ScaraParameters | None = None):
     ``q`` of shape (3,) gives three floats, (N, 3) three (N,) arrays.
     """
     p = _params(params)
-    q = np.asarray(q, dtype=float)
-    if q.shape[-1:] != (3,):
-        raise ValueError(f"q must have shape (..., 3), got {q.shape}")
+    q = _joint_angles(q)
     t1 = q[..., 0]
     t12 = t1 + q[..., 1]
     t123 = t12 + q[..., 2]
@@ -60,7 +74,7 @@ def forward(q, params: ScaraParameters | None = None):
 def jacobian(q, params: ScaraParameters | None = None) -> np.ndarray:
     """d(x, y, theta_end)/dq of eq. 2.9, shape (..., 3, 3)."""
     p = _params(params)
-    q = np.asarray(q, dtype=float)
+    q = _joint_angles(q)
     t1 = q[..., 0]
     t12 = t1 + q[..., 1]
     t123 = t12 + q[..., 2]
@@ -108,9 +122,11 @@ def inverse(
     """
     p = _params(params)
     for name, val in (("x", x), ("y", y), ("theta_end", theta_end)):
-        if not np.isscalar(val) and np.ndim(val) != 0:
-            raise ValueError(f"{name} must be a scalar, got shape {np.shape(val)}")
-        if not math.isfinite(float(val)):
+        try:
+            fval = float(val)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number, got {val!r}") from None
+        if not math.isfinite(fval):
             raise ValueError(f"{name} must be finite, got {val!r}")
     if elbow not in (1, -1):
         raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")

@@ -189,7 +189,14 @@ class ScaraParameters:
         I3p = I3 + m3 L3^2 + mp Lp^2 - m3p L3p^2 (Huygens-Steiner). The payload also rides
         on the vertical axis, whose moved mass grows by ``mass``.
         """
-        mp, lp = float(mass), float(distance)
+        try:
+            mp = float(mass)
+        except (TypeError, ValueError):
+            raise ValueError(f"payload mass must be a number [kg], got {mass!r}") from None
+        try:
+            lp = float(distance)
+        except (TypeError, ValueError):
+            raise ValueError(f"payload distance must be a number [m], got {distance!r}") from None
         if not math.isfinite(mp) or mp < 0.0:
             raise ValueError(f"payload mass must be finite and non-negative, got {mass!r}")
         if not math.isfinite(lp):

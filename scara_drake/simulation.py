@@ -18,7 +18,8 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from .diagrams import ClosedLoop
 from .parameters import REVOLUTE_JOINTS
 
-__all__ = ["SimulationStatus", "SimulationResult", "simulate", "SETTLING_THRESHOLD_COUNTS"]
+__all__ = ["SimulationStatus", "SimulationResult", "simulate", "settling_time",
+           "SETTLING_THRESHOLD_COUNTS"]
 
 #: Settling band of Table 6.4: 50 encoder counts (8e-5 rad).
 SETTLING_THRESHOLD_COUNTS = 50.0
@@ -82,8 +83,10 @@ class SimulationResult:
         saturation.
 
         ``settling_time_s``: from the last instant the commanded velocity becomes zero until
-        |e| stays below 50 counts; None if it never settles within the run (or the run was
-        stopped before the move ended).
+        |e| stays below 50 counts for the rest of the run (:func:`settling_time`; the report
+        says "until the error is within" 50 counts, which we read as entering the band for
+        good); None if it never settles within the run or the run was stopped by a safety
+        stop. ``dac_saturated`` is None when the DAC is not modelled (``dac=False``).
         """
         if self._metrics is not None:
             return self._metrics
@@ -98,15 +101,10 @@ class SimulationResult:
         counts = self.signals.get("dac_counts")
         for j, name in enumerate(REVOLUTE_JOINTS):
             ej = e[:, j]
-            settling: float | None = None
-            if self.t.size and self.t[-1] >= t_stop:
-                after = self.t >= t_stop - 1e-12
-                outside = np.nonzero(after & (np.abs(ej) >= thr))[0]
-                if outside.size == 0:
-                    settling = 0.0
-                elif outside[-1] < self.t.size - 1:
-                    settling = float(self.t[outside[-1] + 1] - t_stop)
-            sat = bool(counts is not None and np.any(
+            settling = settling_time(self.t, ej, t_stop, thr) if self.status.completed \
+                else None
+            # the 16-bit limits only exist when the DAC is modelled
+            sat = None if not cl.options.dac or counts is None else bool(np.any(
                 (counts[:, j] >= 32767) | (counts[:, j] <= -32768)))
             out[name] = {
                 "max_error_rad": float(np.max(np.abs(ej))) if ej.size else 0.0,
@@ -120,6 +118,25 @@ class SimulationResult:
             }
         self._metrics = out
         return out
+
+
+def settling_time(t: np.ndarray, error: np.ndarray, t_stop: float, threshold: float
+                  ) -> float | None:
+    """Time from ``t_stop`` until |error| stays below ``threshold`` (Table 6.4's measure).
+
+    0 if the error is already and remains inside the band; None if it is still outside at
+    the end of the record or the record ends before ``t_stop``.
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.abs(np.asarray(error, dtype=float))
+    if t.size == 0 or t[-1] < t_stop:
+        return None
+    outside = np.nonzero((t >= t_stop - 1e-12) & (e >= threshold))[0]
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == t.size - 1:
+        return None
+    return float(t[outside[-1] + 1] - t_stop)
 
 
 def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
@@ -192,11 +209,14 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
 
     context = closed_loop.create_context(disturbance_torque=disturbance_torque)
     sim = Simulator(closed_loop.diagram, context)
+    acc = float(accuracy) if isinstance(accuracy, int | float) else math.nan
+    if not (math.isfinite(acc) and 0.0 < acc < 1.0):
+        raise ValueError(f"accuracy must be a number in (0, 1), got {accuracy!r}")
     if integrator == "runge_kutta2":
         ResetIntegratorFromFlags(sim, "runge_kutta2", closed_loop.period)
     elif integrator == "runge_kutta3":
         integ = ResetIntegratorFromFlags(sim, "runge_kutta3", closed_loop.period)
-        integ.set_target_accuracy(accuracy)
+        integ.set_target_accuracy(acc)
     else:
         raise ValueError(f"integrator must be 'runge_kutta2' or 'runge_kutta3', got "
                          f"{integrator!r}")

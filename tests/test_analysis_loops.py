@@ -92,6 +92,12 @@ def test_check_requirements_names_the_worst_configuration():
     cfgs = {k: CONFIGURATIONS[k] for k in ("extended", "folded")}
     rep = check_requirements("observer_corrector", configurations=cfgs)
     assert rep.worst_decoupling_configuration in cfgs
+    # independently: the App. G worst case at the extended configuration (7.3 dB; report 8)
+    from scara_drake.analysis.decoupling import worst_case_decoupling
+
+    wc = worst_case_decoupling(0.07, cfgs["extended"], check_interior=False, executor="serial")
+    assert rep.details["extended"]["margin_db"] == pytest.approx(wc.margin_db)
+    assert 5.0 < wc.margin_db < 10.0
     assert rep.worst_decoupling_margin_db == pytest.approx(
         min(d["margin_db"] for d in rep.details.values()))
     for j in range(3):

@@ -76,6 +76,10 @@ def test_shapes_and_bad_input(nominal):
         dynamics.bias(np.zeros(3), [np.nan, 0, 0], a)
     with pytest.raises(ValueError, match="a "):
         dynamics.mass_matrix(np.zeros(3), a[:5])
+    with pytest.raises(ValueError, match="shape"):
+        dynamics.mass_matrix(np.zeros(3), np.ones((2, 6)))       # one model per call
+    with pytest.raises(ValueError, match="finite"):
+        dynamics.bias(np.zeros(3), np.zeros(3), [np.nan] + [1.0] * 5)
     # ScaraParameters accepted in place of a
     np.testing.assert_allclose(dynamics.mass_matrix(np.ones(3), nominal),
                                dynamics.mass_matrix(np.ones(3), a))

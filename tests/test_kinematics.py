@@ -120,3 +120,14 @@ def test_path_leaving_workspace_raises():
         cartesian_path([0.3, 0.0], [0.9, 0.0], np.linspace(0, 1, 11), kind="RT")
     with pytest.raises(ValueError, match="kind"):
         cartesian_path([0.3, 0.0], [0.3, 0.1], [0, 1], kind="XY")
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: inverse(None, 0.0, 0.0), "x must be a number"),
+    (lambda: forward([float("nan"), 0.0, 0.0]), "finite"),
+    (lambda: jacobian([0.0, 0.0]), "shape"),
+    (lambda: forward([0.0, 0.0, 0.0], "nominal"), "ScaraParameters"),
+])
+def test_bad_kinematics_input_is_named(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()

@@ -130,9 +130,13 @@ def test_metrics_follow_the_report_definitions(move):
         assert m[name]["max_error_rad"] == pytest.approx(np.max(np.abs(e)))
         assert m[name]["max_error_counts"] == pytest.approx(np.max(np.abs(e)) / COUNT)
         assert m[name]["rms_error_rad"] == pytest.approx(np.sqrt(np.mean(e**2)))
-        after = np.nonzero((r.t >= t_stop - 1e-12) & (np.abs(e) >= thr))[0]
-        expected = 0.0 if after.size == 0 else r.t[after[-1] + 1] - t_stop
-        assert m[name]["settling_time_s"] == pytest.approx(expected)
+        # settled: inside the band from t_stop + settling on, outside just before
+        st = m[name]["settling_time_s"]
+        assert st is not None
+        assert np.all(np.abs(e[r.t >= t_stop + st - 1e-12]) < thr)
+        if st > 0:
+            k = np.searchsorted(r.t, t_stop + st - 1e-12) - 1
+            assert abs(e[k]) >= thr
         assert m[name]["peak_torque_Nm"] == pytest.approx(np.max(np.abs(r.tau[:, j])))
         assert m[name]["dac_saturated"] is False
 
@@ -237,3 +241,53 @@ def test_one_event_delay_model_equals_the_literal_two_event_loop():
     n = min(literal.shape[0], fast.error.shape[0])
     assert np.max(np.abs(fast.error[:n])) > 1e-3          # a real tracking error to compare
     np.testing.assert_allclose(fast.error[:n], literal[:n], rtol=0, atol=2e-8)
+
+
+def test_settling_time_on_hand_made_sequences():
+    from scara_drake.simulation import settling_time
+
+    t = np.arange(0.0, 1.0, 0.001)
+    thr = 1.0
+    e = np.where(t < 0.3, 5.0, 0.5)                       # enters the band at 0.3 s for good
+    assert settling_time(t, e, 0.2, thr) == pytest.approx(0.1)
+    e2 = e.copy()
+    e2[(t >= 0.5) & (t < 0.52)] = 2.0                     # leaves again 0.50-0.519 s
+    assert settling_time(t, e2, 0.2, thr) == pytest.approx(0.32)
+    assert settling_time(t, np.full_like(t, 0.1), 0.2, thr) == 0.0
+    assert settling_time(t, np.full_like(t, 3.0), 0.2, thr) is None   # never settles
+    assert settling_time(t, e, 2.0, thr) is None                      # record too short
+
+
+def test_metrics_of_a_stopped_or_undigitised_run(move):
+    g = OuterLoopGains(wd_hz=(60.0, 60.0, 60.0))
+    r = simulate(build_closed_loop(outer_loop="pd", motion=move, gains=g), 2.0)
+    assert not r.status.completed
+    assert all(m["settling_time_s"] is None for m in r.metrics().values())
+    r2 = simulate(build_closed_loop(outer_loop="pd", motion=move, **IDEAL), 0.2)
+    assert all(m["dac_saturated"] is None for m in r2.metrics().values())
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(quantize="no"), "quantize"),
+    (dict(flexible="yes"), "flexible"),
+    (dict(sample_rate_hz="1000"), "sample_rate_hz"),
+    (dict(error_bound_rad="a"), "error_bound_rad"),
+    (dict(vertical="controlled", vertical_position_m=5.0), "vertical_position_m"),
+    (dict(vertical_gains=(-1.0, 1.0)), "vertical_gains"),
+])
+def test_bad_options_are_named(move, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        build_closed_loop(outer_loop="pd", motion=move, **kwargs)
+
+
+def test_motion_must_start_at_rest():
+    m = PointToPoint([0, 1, 0], [1, 2, 1], 2.0, 5.0, t_start=-0.2)
+    with pytest.raises(ValueError, match="start at rest"):
+        build_closed_loop(outer_loop="pd", motion=m)
+
+
+def test_simulate_rejects_bad_accuracy(move):
+    cl = build_closed_loop(outer_loop="pd", motion=move)
+    for bad in (-1.0, 0.0, float("nan"), "tight"):
+        with pytest.raises(ValueError, match="accuracy"):
+            simulate(cl, 0.01, integrator="runge_kutta3", accuracy=bad)

@@ -219,7 +219,10 @@ def open_loop(q: Sequence[float], *, structure: str = "observer_corrector",
         from ..gains import DECENTRALIZED_GAINS
 
         gains = DECENTRALIZED_GAINS if structure == "decentralized" else REPORT_GAINS[structure]
-    T = 1.0 / float(sample_rate_hz)
+    rate = float(sample_rate_hz)
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
+    T = 1.0 / rate
     f = freqs_log(0.1, 0.5 / T * 0.999, 800) if freqs_hz is None else np.asarray(freqs_hz,
                                                                                dtype=float)
     if structure == "decentralized":
@@ -437,8 +440,13 @@ def check_requirements(structure: str, gains: OuterLoopGains | None = None, *,
         stable &= la.closed_loop_stable
         details[name] = dict(margin_db=margin, joints=[jl.as_dict() for jl in la.joints])
         for j, jl in enumerate(la.joints):
-            b = jl.bandwidth_hz if (jl.bandwidth_hz is not None and la.closed_loop_stable) \
-                else 0.0
+            if not la.closed_loop_stable:
+                b = 0.0
+            elif jl.bandwidth_hz is None:
+                # |T| never falls 3 dB below within the grid: at least its top frequency
+                b = float(la.freqs_hz[-1])
+            else:
+                b = jl.bandwidth_hz
             if b < min_bw[j]:
                 min_bw[j], bw_cfg[j] = b, name
     return RequirementReport(
