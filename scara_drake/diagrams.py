@@ -670,8 +670,10 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
             _log(b, loggers, "u", ports.command, T)
 
     if opts.log:
+        # the velocity signals (Fig. 4.2); the observer's position estimates stay ports only
         for name, port in ports.signals.items():
-            _log(b, loggers, name, port, T)
+            if name.startswith("qd_"):
+                _log(b, loggers, name, port, T)
         # (the references are not logged: simulate() evaluates the motion at the samples)
         for name, port in (("q_true", q_true), ("qd_true", qd_true), ("q", q_meas),
                            ("tau_cmd", tau_cmd),
