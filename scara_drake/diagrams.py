@@ -250,11 +250,6 @@ def resolve_motion(motion: Any):
     return motion
 
 
-def _log(builder: DiagramBuilder, loggers: dict, name: str, port: OutputPort, T: float):
-    """Collect a signal for the single logger built by :func:`_build_logger`."""
-    loggers[name] = port
-
-
 def _build_logger(builder: DiagramBuilder, signals: dict[str, OutputPort], T: float):
     """One Multiplexer and one VectorLogSink for every logged signal (one publish per
     sample instead of one per signal). Returns (logger, {name: slice})."""
@@ -600,7 +595,7 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
             pick[0, ix.q_vertical] = 1.0
             zlog = b.AddNamedSystem("vertical_log", MatrixGain(pick))
             b.Connect(plant.get_state_output_port(), zlog.get_input_port(0))
-            _log(b, loggers, "z", zlog.get_output_port(0), T)
+            loggers["z"] = zlog.get_output_port(0)
 
     # --- measurement path: the encoders read rigid + flexible angles Tc before actuation
     fmodel = None
@@ -667,18 +662,18 @@ def build_closed_loop(*, outer_loop: str, motion: Any,
         for p in dac_ports["tau_cmd"]:
             b.Connect(tau_cmd, p)
         if opts.log:
-            _log(b, loggers, "u", ports.command, T)
+            loggers["u"] = ports.command
 
     if opts.log:
         # the velocity signals (Fig. 4.2); the observer's position estimates stay ports only
         for name, port in ports.signals.items():
             if name.startswith("qd_"):
-                _log(b, loggers, name, port, T)
+                loggers[name] = port
         # (the references are not logged: simulate() evaluates the motion at the samples)
         for name, port in (("q_true", q_true), ("qd_true", qd_true), ("q", q_meas),
                            ("tau_cmd", tau_cmd),
                            ("dac_counts", dac_ports["counts"])):
-            _log(b, loggers, name, port, T)
+            loggers[name] = port
 
     logger, slices = _build_logger(b, loggers, T) if opts.log else (None, {})
     diagram = b.Build()
