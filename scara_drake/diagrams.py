@@ -56,7 +56,7 @@ from .systems.flexible import FlexibleModel, default_flexible_model, make_flexib
 from .systems.hardware import make_dac, make_delay, make_quantizer, make_zoh
 from .systems.inner_loops import INNER_LOOPS, inner_loop_output, make_inner_loop
 from .systems.pd import make_decentralized_pd, make_integrator_gate, make_pd
-from .systems.planner import make_planner
+from .systems.planner import PLANNER_OUTPUTS, make_reference_source
 from .systems.plant import add_scara, make_plant, scara_indices
 from .systems.velocity import (
     initialize_differentiator,
@@ -435,6 +435,30 @@ def fused_outer_loop(outer_loop: str, gains=None, *,
 
 
 # ------------------------------------------------------------------------------ assembly
+class _Signals(dict):
+    """Every named signal of the figure: name -> OutputPort.
+
+    The planner is one leaf whose output is the stacked reference [q_ref; qd_ref; qdd_ref]
+    (``"reference"``); the first stage that asks for one of the three parts adds the
+    Demultiplexer ``planner_outputs`` that splits it. The fused loop takes the stacked
+    reference as it is, so its diagram has no split (one system and its Drake bookkeeping
+    less per period).
+    """
+
+    def __init__(self, builder: DiagramBuilder):
+        super().__init__()
+        self._builder = builder
+
+    def __missing__(self, key: str) -> OutputPort:
+        if key not in PLANNER_OUTPUTS or "reference" not in self:
+            raise KeyError(key)
+        split = self._builder.AddNamedSystem("planner_outputs", Demultiplexer([3, 3, 3]))
+        self._builder.Connect(self["reference"], split.get_input_port(0))
+        for k, name in enumerate(PLANNER_OUTPUTS):
+            self[name] = split.get_output_port(k)
+        return self[key]
+
+
 @dataclass
 class _Spec:
     """Validated arguments of :func:`build_closed_loop`."""
@@ -510,7 +534,7 @@ def build_closed_loop(*, outer_loop: str | Callable[..., OuterLoopPorts], motion
                     options)
     _resolve_inner(spec, inner_loop, inner_options, actuators, motor)
     b = DiagramBuilder()
-    sig: dict[str, OutputPort] = {}          # every named signal of the figure
+    sig = _Signals(b)                        # every named signal of the figure
     plant = _add_plant(b, spec)
     _add_references(b, spec, sig)
     tau_cmd_input = _add_actuation(b, spec, plant, sig)
@@ -600,10 +624,10 @@ def _add_plant(b: DiagramBuilder, spec: _Spec) -> MultibodyPlant:
 
 
 def _add_references(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort]) -> None:
-    """The ``planner``: q_ref, qd_ref, qdd_ref of the motion (sections 3.1, 6.3)."""
-    planner = b.AddSystem(make_planner(spec.motion, sample_period=spec.opts.period))
-    for name in ("q_ref", "qd_ref", "qdd_ref"):
-        sig[name] = planner.GetOutputPort(name)
+    """The ``planner``: [q_ref; qd_ref; qdd_ref] of the motion (sections 3.1, 6.3), split
+    into its parts where a stage asks for them (:class:`_Signals`)."""
+    planner = b.AddSystem(make_reference_source(spec.motion, sample_period=spec.opts.period))
+    sig["reference"] = planner.get_output_port(0)
 
 
 def _add_actuation(b: DiagramBuilder, spec: _Spec, plant: MultibodyPlant,
@@ -668,13 +692,14 @@ def _add_measurement(b: DiagramBuilder, spec: _Spec, plant: MultibodyPlant,
                   delay.GetInputPort("acceleration"))
     if has_flex:
         flex = b.AddSystem(make_flexible(fmodel, opts.period, delay_s=opts.delay_s))
-        b.Connect(sig["tau_applied"], flex.GetInputPort("tau"))
-        b.Connect(flex.GetOutputPort("q_flex"), delay.GetInputPort("q_flex"))
+        b.Connect(sig["tau_applied"], flex.get_input_port(0))
+        b.Connect(flex.get_output_port(0), delay.GetInputPort("q_flex"))
     sig["q_true"] = delay.GetOutputPort("q_true")
     sig["qd_true"] = delay.GetOutputPort("qd_true")
     sig["q"] = delay.GetOutputPort("q_link")
     if opts.quantize:
-        enc = b.AddSystem(make_quantizer(2 * math.pi / opts.encoder_counts_per_rev, 3))
+        step = 2 * math.pi / opts.encoder_counts_per_rev
+        enc = b.AddSystem(make_quantizer(step, 3, counts=False))
         b.Connect(sig["q"], enc.GetInputPort("q"))
         sig["q"] = enc.GetOutputPort("q_quantized")
 
@@ -684,8 +709,8 @@ def _add_outer_loop(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort]
     """The outer loop of ch. 4 on the measured angle: named blocks, the fused fast path or
     the user's wiring function; with a static integrator its ``integrator_gate``."""
     T = spec.opts.period
-    refs = {n: sig[n] for n in ("q_ref", "qd_ref", "qdd_ref")}
     if spec.custom:
+        refs = {n: sig[n] for n in PLANNER_OUTPUTS}
         ports = spec.outer_loop(b, gains=spec.gains, period=T, q_meas=sig["q"], **refs)
         if not isinstance(ports, OuterLoopPorts):
             raise ValueError("a custom outer_loop must return OuterLoopPorts, got "
@@ -699,7 +724,10 @@ def _add_outer_loop(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort]
         gated = gate.GetOutputPort("error_gated")
     if spec.fused:
         fused = fused_outer_loop(spec.outer_loop, spec.gains, period=T)
-        return _add_fused(b, fused, dict(sig, error_gated=gated), spec.outer_loop), fused
+        if gated is not None:
+            sig["error_gated"] = gated
+        return _add_fused(b, fused, sig, spec.outer_loop), fused
+    refs = {n: sig[n] for n in PLANNER_OUTPUTS}
     return wire_outer_loop(b, outer_loop=spec.outer_loop, gains=spec.gains, period=T,
                            q_meas=sig["q"], error_gated=gated, **refs), None
 
@@ -709,8 +737,13 @@ def _add_fused(b: DiagramBuilder, fused: FusedOuterLoop, sig: dict[str, OutputPo
     """The compiled outer loop: ``outer_loop_inputs`` -> ``outer_loop`` (one LinearSystem)
     -> ``outer_loop_outputs``, with the ports named as :func:`make_outer_loop`'s."""
     T = fused.model.dt
-    mux = b.AddNamedSystem("outer_loop_inputs", Multiplexer([3] * len(fused.inputs)))
-    for k, name in enumerate(fused.inputs):
+    groups = list(fused.inputs)                  # the stacked reference where it fits
+    k = next((i for i in range(len(groups) - 2)
+              if tuple(groups[i:i + 3]) == PLANNER_OUTPUTS), None)
+    if k is not None and "reference" in sig:
+        groups[k:k + 3] = ["reference"]
+    mux = b.AddNamedSystem("outer_loop_inputs", Multiplexer([sig[n].size() for n in groups]))
+    for k, name in enumerate(groups):
         b.Connect(sig[name], mux.get_input_port(k))
     m = fused.model
     sys = b.AddNamedSystem("outer_loop", LinearSystem(m.A, m.B, m.C, m.D, T))

@@ -194,7 +194,13 @@ def test_every_box_of_fig_4_1_keeps_its_name_in_both_modes(fused):
     assert cl.subsystem("dac").HasOutputPort("counts")
     assert cl.subsystem("quantizer").HasOutputPort("q_quantized")
     assert cl.subsystem("delay").HasInputPort("acceleration")
-    assert cl.subsystem("flexible").HasOutputPort("q_flex")
+    # single-leaf boxes are the Drake leaf itself (a wrapper diagram would cost every period
+    # a context): the planner plays [q_ref; qd_ref; qdd_ref], the flexible modes are one
+    # discrete LinearSystem at the servo period
+    assert cl.subsystem("planner").get_output_port(0).size() == 9
+    assert cl.subsystem("flexible").time_period() == cl.period
+    # the fused loop takes the stacked reference whole; the blocks need its parts
+    assert cl.has_subsystem("planner_outputs") != fused
 
 
 def test_fused_rest_state_is_the_blocks_rest_state():

@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 import scipy.signal
+from pydrake.systems.primitives import LinearSystem
 from scipy.integrate import solve_ivp
 
 from scara_drake.lti import LinearModel, sampled_read_ahead
@@ -218,16 +219,18 @@ def test_drake_block_matches_the_continuous_model(rng):
     fm = _model()
     lin = fm.linear_model()
     block = make_flexible(fm, T, delay_s=delay)
-    assert [block.get_input_port(i).get_name() for i in range(block.num_input_ports())] == [
-        "tau"]
-    assert block.get_output_port(0).get_name() == "q_flex"
+    # one discrete LinearSystem leaf (no wrapper diagram: it costs the simulation a context):
+    # input 0 the held torque tau (3), output 0 the deflection q_flex (3), period T
+    assert isinstance(block, LinearSystem) and block.time_period() == T
+    assert (block.num_input_ports(), block.num_output_ports()) == (1, 1)
+    assert block.get_input_port(0).size() == block.get_output_port(0).size() == 3
     n = 25
     u = rng.standard_normal((n, 3)) * 10.0
     _, y_ref = _continuous(lin, u, T, delay, n)
     ctx = block.CreateDefaultContext()
     ys = []
     for k in range(n):
-        block.GetInputPort("tau").FixValue(ctx, u[k])
+        block.get_input_port(0).FixValue(ctx, u[k])
         ys.append(block.get_output_port(0).Eval(ctx).copy())
         block.ExecuteForcedEvents(ctx, publish=False)
     np.testing.assert_allclose(np.array(ys), y_ref, rtol=0, atol=1e-9 * np.max(np.abs(y_ref)))
@@ -237,7 +240,7 @@ def test_drake_block_dc_response():
     """A constant torque settles at the modal static deflection c tau / (J w^2) per joint."""
     fm = _model()
     block = make_flexible(fm, T, delay_s=0.2e-3)
-    model = LinearModel.from_drake(block.GetSubsystemByName("modes"))
+    model = LinearModel.from_drake(block)
     dc = model.C @ np.linalg.solve(np.eye(model.n_states) - model.A, model.B) + model.D
     expect = np.zeros((3, 3))
     for i, name in enumerate(JOINTS):
@@ -252,7 +255,7 @@ def test_empty_model_gives_zero_output():
     block = make_flexible(fm, T, delay_s=1e-4)
     assert block.get_name() == "flexible"                    # the box's name in Fig. 4.1
     ctx = block.CreateDefaultContext()
-    block.GetInputPort("tau").FixValue(ctx, np.ones(3))
+    block.get_input_port(0).FixValue(ctx, np.ones(3))
     for _ in range(3):
         np.testing.assert_array_equal(block.get_output_port(0).Eval(ctx), 0.0)
         block.ExecuteForcedEvents(ctx, publish=False)
@@ -261,7 +264,7 @@ def test_empty_model_gives_zero_output():
 def test_make_flexible_accepts_a_linear_model_and_converts():
     lin = _model().linear_model()
     block = make_flexible(lin, T)
-    model = LinearModel.from_drake(block.GetSubsystemByName("modes"))
+    model = LinearModel.from_drake(block)
     Ad_ref, Bd_ref, *_ = scipy.signal.cont2discrete((lin.A, lin.B, lin.C, lin.D), T)
     np.testing.assert_allclose(model.A, Ad_ref, rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(model.B, Bd_ref, rtol=1e-10, atol=1e-16)

@@ -37,7 +37,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LinearSystem
 
 from ..dynamics import mass_matrix
@@ -179,23 +178,20 @@ def fitted_flexible_model(params: ScaraParameters | None = None) -> FlexibleMode
 
 
 def make_flexible(model: FlexibleModel | LinearModel, period: float, *,
-                  delay_s: float = 0.0, name: str = "flexible") -> Diagram:
-    """The flexible dynamics as an exact sampled Drake system (a discrete LinearSystem).
+                  delay_s: float = 0.0, name: str = "flexible") -> LinearSystem:
+    """The flexible dynamics as an exact sampled Drake system: one discrete LinearSystem
+    named ``name`` (no wrapper diagram, which would cost every simulated period a context).
 
-    Ports: input ``tau`` (the held torque acting on the arm, [N m], the ZOH's output);
-    output ``q_flex`` [rad]: the deflection at the sampling instant, ``delay_s`` before the
-    current actuation instant (:func:`scara_drake.lti.hold.sampled_read_ahead`), added to the rigid
-    joint angles the encoders read.
+    Ports: input 0, tau (the held torque acting on the arm, [N m], the ZOH's output);
+    output 0, q_flex [rad]: the deflection at the sampling instant, ``delay_s`` before the
+    current actuation instant (:func:`scara_drake.lti.hold.sampled_read_ahead`), added to
+    the rigid joint angles the encoders read. ``LinearModel.from_drake`` reads it back.
     """
     lin = model.linear_model() if isinstance(model, FlexibleModel) else model
     Ad, Bd, Cd, Dd = sampled_read_ahead(lin, period, delay_s)
     if Ad.shape[0] == 0:
         # no modes: a zero output (keep the ports so diagrams stay uniform)
         Ad, Bd, Cd, Dd = np.zeros((1, 1)), np.zeros((1, 3)), np.zeros((3, 1)), np.zeros((3, 3))
-    b = DiagramBuilder()
-    sys = b.AddNamedSystem("modes", LinearSystem(Ad, Bd, Cd, Dd, period))
-    b.ExportInput(sys.get_input_port(0), "tau")
-    b.ExportOutput(sys.get_output_port(0), "q_flex")
-    diagram = b.Build()
-    diagram.set_name(name)
-    return diagram
+    sys = LinearSystem(Ad, Bd, Cd, Dd, period)
+    sys.set_name(name)
+    return sys

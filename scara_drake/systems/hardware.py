@@ -100,7 +100,7 @@ def _named(builder: DiagramBuilder, name: str) -> Diagram:
 
 
 def make_quantizer(step: float | Sequence[float] = RAD_PER_COUNT, size: int = 3, *,
-                   name: str = "quantizer") -> Diagram:
+                   counts: bool = True, name: str = "quantizer") -> Diagram:
     """Incremental encoders (section 2.1): round to the nearest step, half steps up.
 
     ``step`` is the resolution per channel: ``RAD_PER_COUNT`` (2 pi / 4e6 rad) for the
@@ -111,11 +111,12 @@ def make_quantizer(step: float | Sequence[float] = RAD_PER_COUNT, size: int = 3,
     d = _vec("step", step, size)
     b = DiagramBuilder()
     ins, q_quant = _add_rounding(b, d, size)
-    counts = b.AddNamedSystem("to_counts", MatrixGain(np.diag(1.0 / d)))
-    b.Connect(q_quant, counts.get_input_port(0))
     _export_fanout(b, ins, "q")
     b.ExportOutput(q_quant, "q_quantized")
-    b.ExportOutput(counts.get_output_port(0), "q_counts")
+    if counts:
+        to_counts = b.AddNamedSystem("to_counts", MatrixGain(np.diag(1.0 / d)))
+        b.Connect(q_quant, to_counts.get_input_port(0))
+        b.ExportOutput(to_counts.get_output_port(0), "q_counts")
     return _named(b, name)
 
 
