@@ -8,6 +8,7 @@ from reference_dynamics import inverse_dynamics_ref
 
 from scara_drake import ScaraParameters, build_closed_loop, simulate
 from scara_drake.diagrams import OUTER_LOOPS, make_outer_loop
+from scara_drake.gains import OuterLoopGains
 from scara_drake.trajectory import PointToPoint
 
 
@@ -73,6 +74,30 @@ def test_fused_outer_loop_gives_identical_signals(outer_loop, short_move):
     b = simulate(build_closed_loop(**kw, fused=True), 0.4)
     assert a.status.completed and b.status.completed
     for name in ("q", "tau", "dac_counts", "qd_raw"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("extra", [dict(decoupler_state="reference"),
+                                   dict(gains=OuterLoopGains(wd_hz=(8.0, 6.0, 10.0),
+                                                             ki=(200.0, 100.0, 300.0)))])
+def test_fused_loop_splits_the_reference_only_where_a_stage_needs_its_parts(extra):
+    """The reference-state decoupler (Kostic) and the integrator gate read q_ref / qd_ref
+    separately: the fused loop then gets the planner_outputs split too, and still equals
+    the named blocks (a split wired to the wrong part would move every signal)."""
+    gentle = PointToPoint([0.2, 1.0, -0.5], [0.3, 1.1, -0.4], 1.0, 2.0)
+    kw = dict(outer_loop="pd", motion=gentle, **extra)
+    blocks, fused = build_closed_loop(**kw), build_closed_loop(**kw, fused=True)
+    assert blocks.has_subsystem("planner_outputs") and fused.has_subsystem("planner_outputs")
+    ctx = fused.create_context()
+    ctx.SetTime(0.3)                                        # mid-move: all three nonzero
+    split = fused.subsystem("planner_outputs")
+    sub = split.GetMyContextFromRoot(ctx)
+    for k, expected in enumerate(gentle.evaluate(0.3)):
+        np.testing.assert_allclose(split.get_output_port(k).Eval(sub),
+                                   np.asarray(expected).ravel(), rtol=1e-12, atol=1e-12)
+    a, b = simulate(blocks, 0.4), simulate(fused, 0.4)
+    assert a.status.completed and b.status.completed
+    for name in ("q", "tau", "dac_counts"):
         np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9)
 
 
@@ -259,3 +284,21 @@ def test_the_loops_decoupler_computes_the_models_inverse_dynamics(fused, backend
         np.testing.assert_allclose(tau, expect, rtol=1e-7, atol=1e-7)
         plant_tau = inverse_dynamics_ref(q, qd, u, nominal)
         assert np.max(np.abs(plant_tau - expect)) > 1e-3 * np.max(np.abs(expect))
+
+
+@pytest.mark.parametrize("fused", [False, True])
+def test_decoupler_bps_set_per_run_equals_a_loop_built_with_that_model(fused, nominal):
+    """simulate(decoupler_bps=) changes the bps decoupler's model in the run's context, in
+    both modes (the fused loop's decoupler is the same box): a loop whose model is the
+    nominal one, run with the true robot's a1..a6, tracks exactly as a loop built with the
+    true robot as its model."""
+    true = nominal.perturbed(0.07, np.array([1, -1, 1, 1, -1, 1, -1, 1, 1]))
+    gentle = PointToPoint([0.2, 1.0, -0.5], [0.5, 1.4, -0.1], 2.0, 8.0)
+    kw = dict(outer_loop="pd", motion=gentle, plant_params=true, decoupler_backend="bps",
+              fused=fused)
+    set_per_run = simulate(build_closed_loop(**kw, model_params=nominal), 0.3,
+                           decoupler_bps=true.bps())
+    built = simulate(build_closed_loop(**kw, model_params=true), 0.3)
+    unaware = simulate(build_closed_loop(**kw, model_params=nominal), 0.3)
+    np.testing.assert_allclose(set_per_run.q, built.q, rtol=0, atol=1e-12)
+    assert np.max(np.abs(unaware.q - built.q)) > 1e-7       # the model matters here

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 
-from scara_drake.systems.planner import PLANNER_OUTPUTS, make_planner
+from scara_drake.systems.planner import PLANNER_OUTPUTS, make_planner, make_reference_source
 from scara_drake.trajectory import CartesianMove, MoveSequence, PointToPoint, motion
 
 PI = math.pi
@@ -118,6 +118,28 @@ def test_cartesian_motion():
         for got, want in zip(ports, exact, strict=True):
             np.testing.assert_allclose(got, want, atol=1e-10)
     d.ToAutoDiffXd()
+
+
+def test_reference_source_is_the_planner_as_one_leaf():
+    """What build_closed_loop adds: one TrajectorySource named planner whose output is
+    make_planner's three ports stacked, [q_ref; qd_ref; qdd_ref], at every time."""
+    m = MoveSequence.through([[0, 0, 0], [1, 2, 3], [0, 1, 0]], 10.0, 10.0, dwell=0.2)
+    leaf, split = make_reference_source(m), make_planner(m)
+    assert isinstance(leaf, TrajectorySource) and leaf.get_name() == "planner"
+    assert make_reference_source(m, name="reference").get_name() == "reference"
+    assert (leaf.num_input_ports(), leaf.num_output_ports()) == (0, 1)
+    c_leaf, c_split = leaf.CreateDefaultContext(), split.CreateDefaultContext()
+    for t in (0.0, 0.13, 0.61, 1.2, m.t_start + m.duration + 1.0):
+        c_leaf.SetTime(t)
+        np.testing.assert_array_equal(leaf.get_output_port(0).Eval(c_leaf),
+                                      np.concatenate(_ports(split, c_split, t)))
+        np.testing.assert_allclose(leaf.get_output_port(0).Eval(c_leaf),
+                                   np.concatenate(m.evaluate(t)), atol=1e-12)
+    # its own checks name it
+    with pytest.raises(ValueError, match="^make_reference_source: sample_period must be"):
+        make_reference_source(1, sample_period=0.0)
+    with pytest.raises(ValueError, match="^make_reference_source: motion must be"):
+        make_reference_source("fast")
 
 
 def test_bad_inputs():

@@ -151,6 +151,23 @@ def test_encoder_counts_and_quantized_angle(rng):
         assert np.all(np.abs(qq - q) <= RAD_PER_COUNT / 2 * (1 + 1e-6))
 
 
+def test_quantizer_without_counts_port_reads_the_same_angle(rng):
+    """counts=False (what the loop builds: it never reads q_counts) drops only the counts
+    gain: the same nearest-count angle, including half steps (up) and exact multiples."""
+    full, lean = make_quantizer(), make_quantizer(counts=False)
+    assert [lean.get_output_port(k).get_name() for k in range(lean.num_output_ports())] == [
+        "q_quantized"]
+    assert {s.get_name() for s in lean.GetSystems()} == {"wrap", "stack", "subtract"}
+    cases = [rng.uniform(-5.6, 5.6, 3) for _ in range(20)]
+    cases += [np.array([2.5, -2.5, 7.0]) * RAD_PER_COUNT]
+    for q in cases:
+        a = _eval(full, [q], "q_quantized")
+        b = _eval(lean, [q], "q_quantized")
+        np.testing.assert_array_equal(b, a)
+        np.testing.assert_allclose(b, np.floor(q / RAD_PER_COUNT + 0.5) * RAD_PER_COUNT,
+                                   rtol=0, atol=1e-15)
+
+
 def test_encoder_hand_values():
     # a quarter turn is exactly 1e6 counts; 1 rad is 636619.77 counts -> 636620
     q = np.array([math.pi / 2, -1.0, 2.5 * RAD_PER_COUNT - 1e-12])
