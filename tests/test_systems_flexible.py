@@ -17,13 +17,19 @@ from pydrake.systems.primitives import LinearSystem
 from scipy.integrate import solve_ivp
 
 from scara_drake.lti import LinearModel, sampled_read_ahead
+from scara_drake.parameters import ScaraParameters
 from scara_drake.systems.flexible import (
     DEFAULT_MODES,
+    FITTED_MODES,
+    TABLE_I_MODES,
     FlexibleMode,
     FlexibleModel,
     default_flexible_model,
+    fitted_flexible_model,
     make_flexible,
+    table_i_flexible_model,
 )
+from scara_drake.systems.plant import make_plant, scara_indices
 
 T = 1e-3
 JOINTS = ("shoulder", "elbow", "wrist")
@@ -272,3 +278,29 @@ def test_make_flexible_accepts_a_linear_model_and_converts():
     assert block.ToAutoDiffXdMaybe() is not None
     with pytest.raises(ValueError, match="delay"):
         make_flexible(lin, T, delay_s=T)
+
+
+@pytest.mark.parametrize("factory, modes", [(table_i_flexible_model, TABLE_I_MODES),
+                                            (fitted_flexible_model, FITTED_MODES),
+                                            (default_flexible_model, DEFAULT_MODES)])
+def test_named_mode_sets_take_the_robots_extended_inertia(factory, modes):
+    """Each named model is its mode set with reference inertias M_ii of the GIVEN robot in
+    the extended configuration, read here from Drake's mass matrix of that robot's plant
+    (an R1 != R2, heavier arm, so nominal inertias would not do); None means nominal."""
+    p = ScaraParameters.nominal().replace(R1=0.25, R2=0.18).perturbed(0.07, np.ones(9))
+    plant = make_plant(p, vertical="clamped")
+    ctx = plant.CreateDefaultContext()
+    ix = scara_indices(plant)
+    q = np.zeros(plant.num_positions())
+    q[list(ix.q_revolute)] = math.pi
+    plant.SetPositions(ctx, q)
+    M = plant.CalcMassMatrix(ctx)
+    fm = factory(p)
+    assert fm.modes == modes
+    for k, name in enumerate(JOINTS):
+        i = ix.v_revolute[k]
+        assert fm.reference_inertia[name] == pytest.approx(M[i, i], rel=1e-10)
+    nominal = factory()
+    assert nominal.reference_inertia["shoulder"] == pytest.approx(
+        factory(ScaraParameters.nominal()).reference_inertia["shoulder"], rel=1e-14)
+    assert nominal.reference_inertia["shoulder"] < 0.95 * fm.reference_inertia["shoulder"]
