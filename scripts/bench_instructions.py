@@ -9,8 +9,11 @@ next ``--seconds`` of simulation (callgrind's instrumentation switched on and of
 mode takes about a minute.
 
     python scripts/bench_instructions.py [--seconds 0.5] [--modes fused,blocks]
+    python scripts/bench_instructions.py --other /tmp/before     # and a second checkout
 
-Prints ``instructions_per_sim_second_<mode>: N`` (millions). Measured on this project
+Prints ``instructions_per_sim_second_<mode>: N`` (millions); with ``--other`` (another
+checkout, e.g. a ``git worktree`` of an older commit) also that checkout's figure and
+``instruction_ratio_<mode>: r`` (this / other: below 1 is cheaper). Measured on this project
 before / after the layered restructuring (every box a named sub-diagram): fused 331 / 369
 M/s (+11.6 %), blocks 479 / 492 M/s (+2.8 %).
 """
@@ -18,12 +21,15 @@ M/s (+11.6 %), blocks 479 / 492 M/s (+2.8 %).
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
 
 TARGET = r'''
 import os, sys, time
@@ -56,8 +62,9 @@ def _wait(path: Path, proc: subprocess.Popen, timeout: float = 1800.0) -> None:
         time.sleep(0.2)
 
 
-def count(mode: str, seconds: float) -> int:
-    """Instructions executed while simulating ``seconds`` of the loop in ``mode``."""
+def count(mode: str, seconds: float, checkout: Path | None = None) -> int:
+    """Instructions executed while simulating ``seconds`` of the loop in ``mode``, with
+    scara_drake imported from ``checkout`` (this one when None)."""
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         script, flag, out = d / "target.py", str(d / "flag"), d / "callgrind.out"
@@ -65,7 +72,8 @@ def count(mode: str, seconds: float) -> int:
         proc = subprocess.Popen(
             ["valgrind", "--tool=callgrind", "--instr-atstart=no",
              f"--callgrind-out-file={out}", sys.executable, str(script), mode, str(seconds),
-             flag], stdout=subprocess.DEVNULL, stderr=open(d / "valgrind.log", "w"))
+             flag], stdout=subprocess.DEVNULL, stderr=open(d / "valgrind.log", "w"),
+            env=dict(os.environ, PYTHONPATH=str(checkout or ROOT)))
         for name, action in ((".ready", "-i on"), (".done", "-i off")):
             _wait(Path(flag + name), proc)
             subprocess.run(["callgrind_control", *action.split(), str(proc.pid)],
@@ -87,13 +95,21 @@ def main() -> None:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=0.5, help="simulated seconds counted")
     ap.add_argument("--modes", default="fused,blocks")
+    ap.add_argument("--other", type=Path, default=None,
+                    help="another checkout to count in the same run")
     args = ap.parse_args()
+    if args.other is not None and not (args.other / "scara_drake" / "__init__.py").is_file():
+        sys.exit(f"bench_instructions: {args.other} has no scara_drake package")
     if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
         sys.exit("valgrind is needed (apt-get install valgrind)")
     for mode in args.modes.split(","):
         n = count(mode, args.seconds)
         print(f"instructions_per_sim_second_{mode}: {n / args.seconds / 1e6:.1f}",
               flush=True)
+        if args.other is not None:
+            m = count(mode, args.seconds, args.other)
+            print(f"instructions_per_sim_second_{mode}_other: {m / args.seconds / 1e6:.1f}")
+            print(f"instruction_ratio_{mode}: {n / m:.3f}", flush=True)
 
 
 if __name__ == "__main__":
