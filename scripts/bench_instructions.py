@@ -15,7 +15,9 @@ Prints ``instructions_per_sim_second_<mode>: N`` (millions); with ``--other`` (a
 checkout, e.g. a ``git worktree`` of an older commit) also that checkout's figure and
 ``instruction_ratio_<mode>: r`` (this / other: below 1 is cheaper). Measured on this project
 before / after the layered restructuring (every box a named sub-diagram): fused 331 / 369
-M/s (+11.6 %), blocks 479 / 492 M/s (+2.8 %).
+M/s (+11.6 %), blocks 479 / 492 M/s (+2.8 %); with the single-leaf boxes as leaves (planner,
+flexible) and the loop's quantiser without its counts port, in one run against the
+pre-restructuring checkout: fused 346.7 / 330.3 (1.050), blocks 475.9 / 478.5 (0.994).
 """
 
 from __future__ import annotations
