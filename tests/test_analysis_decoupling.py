@@ -8,6 +8,7 @@ report's 8 dB, margins falling with the error, a payload breaking the decoupling
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import itertools
 import math
 
@@ -371,3 +372,150 @@ def test_result_fields_and_no_warnings_for_a_perfect_model():
         warnings.simplefilter("error")
         perfect = dec.worst_case_decoupling(0.0, EXT, executor="serial", check_interior=False)
     assert perfect.margin_db > 200
+
+
+# ------------------------------------------------------------------ the search's bookkeeping
+class _RecordingExecutor(cf.Executor):
+    """An Executor that runs each submitted unit at once in this thread and keeps it."""
+
+    _max_workers = 1                                   # what map_tasks sizes its chunks by
+
+    def __init__(self):
+        self.units = []                                # (fn, chunk of tasks) per unit
+
+    def submit(self, fn, /, *args, **kwargs):
+        self.units.append(args)
+        fut = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as err:                   # pragma: no cover - a failing task
+            fut.set_exception(err)
+        return fut
+
+
+def _model_at(base, error, s):
+    """The decoupler's model with every inertial parameter scaled by hand: p (1 + e s_p)."""
+    return base.replace(**{n: getattr(base, n) * (1 + error * si)
+                           for n, si in zip(INERTIAL_FIELDS, s, strict=True)})
+
+
+def _ref_dec_frf(q, plant, model, f, flex):
+    """(G_flex(jw) - M^-1 / w^2) M_hat [f, 3, 3] from the link Jacobians (section 2.4)."""
+    M = mass_matrix_ref(np.asarray(q, float), plant)
+    Mh = mass_matrix_ref(np.asarray(q, float), model)
+    w2 = (2 * np.pi * np.asarray(f)) ** 2
+    return (flex - np.linalg.inv(M)[None] / w2[:, None, None]) @ Mh
+
+
+def _ref_pairs_db(G):
+    """P[f, j, i] = 20 log10 |G_ii| / |G_ji| [dB], +inf on the diagonal."""
+    mag = 20 * np.log10(np.abs(G))
+    P = np.diagonal(mag, axis1=1, axis2=2)[:, None, :] - mag
+    P[:, np.arange(3), np.arange(3)] = np.inf
+    return P
+
+
+def test_sweep_of_configurations_inputs_and_flexible_frequencies(nom):
+    """worst_case_sweep over three configurations, all inputs, the flexible model and five
+    frequencies between its modes, on a user's Executor with a progress callback, checked
+    against a brute force over the 512 corners from the link Jacobians (scaled by hand):
+    every corner's margin, the worst corner, its FRF and the frequency and gains reported
+    for it; every interior search starts from its pair's worst corner or from
+    default_rng(seed) in [-1, 1]^9, and its result belongs to its own configuration. In the
+    extended configuration the flexible margin has a point inside the box 0.2 dB below every
+    corner (interior_worse). Every unit of work goes to the executor (one per local search)
+    and the callback counts the corner sweep and then the searches."""
+    f = np.array([40.0, 55.0, 70.0, 90.0, 120.0])
+    qs = [EXT, (0.0, 0.5, 2.5), (PI / 4, PI / 4, PI / 4)]
+    e, seed, n_rand = 0.07, 5, 1
+    flex = default_flexible_model(nom).frf(f)
+    corners = dec.corner_signs()
+    ex, calls = _RecordingExecutor(), []
+    res = dec.worst_case_sweep(e, qs, freq_hz=f, flexible=True, executor=ex,
+                               progress=lambda done, total: calls.append((done, total)),
+                               n_random_starts=n_rand, seed=seed)
+    assert len(res) == 3
+    rng = np.random.default_rng(seed)
+    starts = []                                        # expected (x0) of every local search
+    for q, r in zip(qs, res, strict=True):
+        brute = np.array([_ref_pairs_db(_ref_dec_frf(q, nom, _model_at(nom, e, s), f, flex))
+                          for s in corners])          # [512, f, j, i]
+        per_input = brute.min(axis=(1, 2))             # [512, i]
+        np.testing.assert_allclose(r.all_per_input_margins_db, per_input, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(r.all_margins_db, per_input.min(axis=1), rtol=0, atol=1e-7)
+        k = int(np.argmin(per_input.min(axis=1)))
+        np.testing.assert_array_equal(r.signs, corners[k])
+        assert r.margin_db == pytest.approx(per_input[k].min(), abs=1e-7)
+        # the worst corner's FRF; its gains at the frequency of its smallest pair ratio
+        G = _ref_dec_frf(q, nom, _model_at(nom, e, corners[k]), f, flex)
+        assert np.max(np.abs(r.frf - G)) <= 1e-9 * np.max(np.abs(G))
+        fi = int(np.argmin(brute[k].min(axis=(1, 2))))
+        assert r.gains_freq_hz == f[fi]
+        np.testing.assert_allclose(r.gains_db, 20 * np.log10(np.abs(G[fi])), atol=1e-7)
+        np.testing.assert_allclose(r.velocity_gains_db,
+                                   r.gains_db + 20 * np.log10(2 * np.pi * f[fi]), atol=1e-9)
+        # interior: one search per pair (j, i) from its worst corner + n_rand random starts
+        for i in range(3):
+            for j in (a for a in range(3) if a != i):
+                starts.append(corners[int(np.argmin(brute[:, :, j, i].min(axis=1)))])
+                starts += [rng.uniform(-1.0, 1.0, 9) for _ in range(n_rand)]
+        assert r.interior_evaluations == 3 * 2 * (1 + n_rand)
+        x, v = r.interior_signs, r.interior_margin_db
+        assert np.all(np.abs(x) <= 1.0)
+        at_x = _ref_pairs_db(_ref_dec_frf(q, nom, _model_at(nom, e, x), f, flex))
+        assert np.min(np.abs(at_x - v)) < 1e-7         # a pair ratio of THIS configuration
+        assert at_x.min() <= v + 1e-9 and v <= r.margin_db + 1e-9
+        assert r.interior_worse == (v < r.margin_db - 1e-6)
+    assert res[0].interior_worse and res[0].interior_margin_db < res[0].margin_db - 0.1
+    assert [r.interior_worse for r in res[1:]] == [False, False]
+    # the elbow input is the worst at (0, 0.5, 2.5), not the shoulder (all inputs are searched)
+    assert np.argmin(res[1].per_input_margin_db) == 1
+    # the executor ran every unit: the corner sweep's and one per local search, in order
+    n_search = len(starts)
+    n_corner = len(ex.units) - n_search
+    searches = [chunk for _, chunk in ex.units[n_corner:]]
+    assert all(len(chunk) == 1 and hasattr(chunk[0], "x0") for chunk in searches)
+    for (t,), x0 in zip(searches, starts, strict=True):
+        np.testing.assert_array_equal(t.x0, x0)
+    assert n_corner >= 1
+    assert calls == ([(d, calls[n_corner - 1][1]) for d in range(1, n_corner + 1)]
+                     + [(d, n_search) for d in range(1, n_search + 1)])
+
+
+def test_sweep_with_a_payload_plant_uses_its_own_model_and_modes(nom):
+    """With ``params`` a payload plant: no ``model_params`` means the decoupler knows the
+    payload (perfect decoupling, diag(1/s^2)); with the nominal model the reported FRF is
+    the payload plant's, flexible modes included (their reference inertias are the payload
+    plant's), as derived from the link Jacobians."""
+    plant = nom.with_payload(0.3, dec.DEFAULT_PAYLOAD_DISTANCE)
+    assert plant.I3 != nom.I3
+    perfect = dec.worst_case_sweep(0.0, [EXT], params=plant, executor="serial")[0]
+    assert perfect.margin_db > 200
+    f = np.array([50.0, 90.0])
+    flex = default_flexible_model(plant).frf(f)
+    assert np.max(np.abs(flex - default_flexible_model(nom).frf(f))) > 1e-3 * np.abs(flex).max()
+    r = dec.worst_case_sweep(0.05, [EXT], freq_hz=f, params=plant, model_params=nom,
+                             flexible=True, executor="serial", check_interior=False)[0]
+    G = _ref_dec_frf(EXT, plant, _model_at(nom, 0.05, r.signs), f, flex)
+    assert np.max(np.abs(r.frf - G)) <= 1e-9 * np.max(np.abs(G))
+    assert r.margin_db == pytest.approx(_ref_pairs_db(G).min(), abs=1e-7)
+
+
+def test_sweep_defaults_and_when_no_interior_search_runs():
+    """Defaults: the interior search runs (check_interior=True) with 3 random starts per pair
+    drawn from default_rng(0), 60 L-BFGS-B iterations at most. Without it -- or with
+    error 0, a box of one point -- the interior fields stay None and no search runs."""
+    ex = _RecordingExecutor()
+    r = dec.worst_case_sweep(0.07, [EXT], input_joint=0, executor=ex)[0]
+    assert r.interior_evaluations == 2 * (1 + 3)
+    assert r.interior_margin_db is not None and r.interior_worse is not None
+    searches = [chunk[0] for _, chunk in ex.units if hasattr(chunk[0], "x0")]
+    rng = np.random.default_rng(0)
+    for t in searches[1:4] + searches[5:8]:            # after each pair's corner start
+        np.testing.assert_array_equal(t.x0, rng.uniform(-1.0, 1.0, 9))
+    assert {t.maxiter for t in searches} == {60}
+    for kwargs in (dict(error=0.07, check_interior=False), dict(error=0.0)):
+        r = dec.worst_case_sweep(configurations=[EXT], executor="serial", **kwargs)[0]
+        assert r.interior_evaluations == 0
+        assert r.interior_margin_db is None and r.interior_signs is None
+        assert r.interior_worse is None
