@@ -298,8 +298,7 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
     if decoupler_bps is not None:
         if closed_loop.options.decoupler_backend != "bps":
             raise ValueError("decoupler_bps needs a loop built with decoupler_backend='bps'")
-        dec = closed_loop.subsystem("decoupler_computed_torque" if closed_loop.fused
-                                    else "decoupler")
+        dec = closed_loop.subsystem("decoupler")          # fused or not (diagrams.py)
         set_decoupler_bps(dec, dec.GetMyMutableContextFromRoot(context), decoupler_bps)
     sim = Simulator(closed_loop.diagram, context)
     acc = float(accuracy) if isinstance(accuracy, int | float) else math.nan

@@ -481,3 +481,118 @@ def test_derived_signals_by_hand():
         out = _derived_signals(SimpleNamespace(options=opts), {"dac_counts": counts, "q": q})
         np.testing.assert_allclose(out["tau"], counts / np.array(k), rtol=1e-15)
         np.testing.assert_array_equal(out["q_counts"], np.round(q * 4e6 / (2 * math.pi)))
+
+
+# ------------------------------------------------------------------ divergence, Drake failures
+def test_drake_failure_messages():
+    """Drake's failed assertion (SystemExit "Failure at ...") and an integrator's
+    RuntimeError become one line (the condition when there is one, else the message with
+    its whitespace collapsed, at most 200 characters); anything else is not Drake's."""
+    from scara_drake.simulation import _drake_failure
+
+    cond = SystemExit("Failure at multibody/plant/multibody_plant.cc:3000 in CalcX(): "
+                      "condition 'AllFinite(q_v)' failed.")
+    assert _drake_failure(cond) == "Drake: AllFinite(q_v) failed"
+    plain = SystemExit("Failure at a.cc:1 in f():\n   the   step\tfailed")
+    assert _drake_failure(plain) == "Drake: Failure at a.cc:1 in f(): the step failed"
+    long = "Failure at " + "x" * 300
+    assert _drake_failure(SystemExit(long)) == "Drake: " + long[:200]
+    step = RuntimeError("Error control wants to select step smaller than minimum allowed")
+    assert _drake_failure(step) == ("Drake: Error control wants to select step smaller than "
+                                    "minimum allowed")
+    for other in (SystemExit(0), SystemExit("failure at a.cc"), SystemExit(None),
+                  ValueError("Failure at a.cc"), KeyboardInterrupt()):
+        assert _drake_failure(other) is None
+
+
+def test_divergence_names_the_joint_that_left_the_safe_range_first():
+    """_check hands a chunk with a non-finite sample (or a Drake failure) to _diverged: the
+    status time is the first non-finite sample (or Drake's time); the joint named is the one
+    whose violation (stopper or error bound) came first -- among several at that sample the
+    violating one with the largest error -- else the largest error at the end."""
+    from scara_drake.simulation import SimulationStatus, _check
+
+    cl = _fake_loop(None, q_limit=2.0, error_bound=0.1)
+    t = np.array([0.0, 0.001, 0.002, 0.003, 0.004])
+    z = np.zeros((5, 3))
+    q_true, q_ref, q = z.copy(), z.copy(), z.copy()
+    q_ref[1, 1], q[1, 1] = 0.5, 0.3                    # elbow error +0.2 rad at 1 ms
+    q_true[2, 2] = -2.0                                # then the wrist at its stopper
+    q[3, 0] = np.nan                                   # the measured shoulder turns NaN
+    s = _check(cl, t, {"q_true": q_true, "q_ref": q_ref, "q": q}, 0)
+    assert s == SimulationStatus(
+        False, "diverged", "elbow", 0.003,
+        "the loop diverged: elbow ran away; it left the safe range first (tracking error "
+        "+0.2 rad beyond the 0.1 rad bound at t = 0.0010 s); the state became non-finite at "
+        "t = 0.0030 s")
+    # the stopper first, while another joint has a larger (allowed) error
+    q_true2, q_ref2 = z.copy(), z.copy()
+    q_true2[1, 2] = -2.0
+    q_ref2[1, 0] = 0.09
+    q_true2[4, 1] = np.inf
+    s = _check(cl, t, {"q_true": q_true2, "q_ref": q_ref2, "q": z}, 0)
+    assert (s.joint, s.time) == ("wrist", 0.004)
+    assert "(stopper at -115 deg at t = 0.0010 s)" in s.message
+    # Drake gave up within the chunk, every sample finite, no violation: the largest error
+    q_ref3 = z.copy()
+    q_ref3[-1] = [0.01, -0.05, 0.02]
+    s = _check(cl, t, {"q_true": z, "q_ref": q_ref3, "q": z}, 0, (0.0042, "Drake: X failed"))
+    assert s == SimulationStatus(
+        False, "diverged", "elbow", 0.0042,
+        "the loop diverged: elbow ran away; the simulation failed (Drake: X failed) at "
+        "t = 0.0042 s")
+    # ... or with no sample in the chunk at all: the shoulder is named
+    empty = np.zeros((0, 3))
+    s = _check(cl, t[:0], {"q_true": empty, "q_ref": empty, "q": empty}, 0, (0.5, "Drake: Y"))
+    assert (s.reason, s.joint, s.time) == ("diverged", "shoulder", 0.5)
+
+
+def test_simulate_defaults_and_limits():
+    """Default duration: the motion's end (t_start + duration) plus 1 s; the safety checks
+    (and the progress calls) come every simulated second by default; a run of exactly
+    MAX_DURATION_S is allowed, a zero duration or check interval is not."""
+    from scara_drake.simulation import MAX_DURATION_S
+
+    move = PointToPoint([0, 0, 0], [0.01, 0, 0], 10.0, 10.0, t_start=0.3, time_grid=1e-3)
+    cl = build_closed_loop(outer_loop="pd", motion=move, fused=True, **IDEAL)
+    calls = []
+    r = simulate(cl, progress=lambda d, n: calls.append((d, n)))
+    end = 0.3 + move.duration + 1.0
+    assert r.status.completed and r.t[-1] == pytest.approx(end, abs=cl.period)
+    assert 1.0 < end < 2.0
+    assert calls == pytest.approx([(1.0, end), (end, end)])
+    with pytest.raises(ValueError, match=r"^duration must be a positive number of seconds, "
+                                         r"got 0\.0$"):
+        simulate(cl, 0.0)
+    with pytest.raises(ValueError, match=r"^duration 1e\+07 s is beyond the limit of 600 s "
+                       r"simulated per run \(MAX_DURATION_S: the signals are logged at the "
+                       r"servo rate\)$"):
+        simulate(cl, 1e7)
+    for bad in (0.0, math.nan):
+        with pytest.raises(ValueError, match=r"^check_interval_s must be positive, got "):
+            simulate(cl, 0.1, check_interval_s=bad)
+    with pytest.raises(ValueError, match=r"^this closed loop was built with log=False; "
+                                         r"simulate\(\) needs its logger$"):
+        simulate(build_closed_loop(outer_loop="pd", motion=move, log=False), 0.1)
+    # MAX_DURATION_S itself is allowed: an unstable loop ends it within its first second
+    unstable = build_closed_loop(outer_loop="pd", motion=move, fused=True,
+                                 gains=OuterLoopGains(wd_hz=(60.0, 60.0, 60.0)))
+    s = simulate(unstable, MAX_DURATION_S).status
+    assert s.reason == "error_bound" and s.time < 1.0
+
+
+def test_decoupler_model_set_for_one_run(nominal):
+    """decoupler_bps sets the decoupler's model of a "bps" loop for one run: the payload
+    known to the decoupler tracks better than the unaware nominal model; a loop with
+    Drake's decoupler refuses it."""
+    plant = nominal.with_payload(0.5, nominal.R3)
+    move = PointToPoint([0.0, 1.0, 0.0], [0.4, 1.6, 0.5], 3.0, 15.0, time_grid=1e-3)
+    cl = build_closed_loop(outer_loop="pd", motion=move, plant_params=plant,
+                           model_params=nominal, decoupler_backend="bps", fused=True, **IDEAL)
+    aware = simulate(cl, 0.3, decoupler_bps=plant)
+    unaware = simulate(cl, 0.3)
+    assert np.max(np.abs(unaware.error)) > 2 * np.max(np.abs(aware.error))
+    with pytest.raises(ValueError, match=r"^decoupler_bps needs a loop built with "
+                                         r"decoupler_backend='bps'$"):
+        simulate(build_closed_loop(outer_loop="pd", motion=move, fused=True, **IDEAL), 0.1,
+                 decoupler_bps=plant)

@@ -456,10 +456,10 @@ def _pair_margins(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     ``G`` is [K, f, 3, 3] (output, input); the diagonal ``P[k, i, i]`` is ``+inf``.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):             # log10(0); -inf - -inf
         mag = 20.0 * np.log10(np.abs(G))
-    diag = np.diagonal(mag, axis1=-2, axis2=-1)                      # [K, f, 3] (input i)
-    pair = diag[:, :, None, :] - mag                                 # [K, f, j, i]
+        diag = np.diagonal(mag, axis1=-2, axis2=-1)                  # [K, f, 3] (input i)
+        pair = diag[:, :, None, :] - mag                             # [K, f, j, i]
     pair = np.where(np.isnan(pair), np.inf, pair)
     pair[:, :, np.arange(3), np.arange(3)] = np.inf
     idx = np.argmin(pair, axis=1)                                    # [K, j, i]
