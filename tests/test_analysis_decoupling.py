@@ -382,15 +382,23 @@ class _RecordingExecutor(cf.Executor):
 
     def __init__(self):
         self.units = []                                # (fn, chunk of tasks) per unit
+        self.results = []                              # the unit's results
 
     def submit(self, fn, /, *args, **kwargs):
         self.units.append(args)
         fut = cf.Future()
         try:
-            fut.set_result(fn(*args, **kwargs))
+            out = fn(*args, **kwargs)
+            self.results.append(out)
+            fut.set_result(out)
         except BaseException as err:                   # pragma: no cover - a failing task
             fut.set_exception(err)
         return fut
+
+    def searches(self):
+        """(task, (value, point)) of every interior search submitted."""
+        return [(t, r) for (_, chunk), res in zip(self.units, self.results, strict=True)
+                for t, r in zip(chunk, res, strict=True) if hasattr(t, "x0")]
 
 
 def _model_at(base, error, s):
@@ -477,6 +485,13 @@ def test_sweep_of_configurations_inputs_and_flexible_frequencies(nom):
     assert all(len(chunk) == 1 and hasattr(chunk[0], "x0") for chunk in searches)
     for (t,), x0 in zip(searches, starts, strict=True):
         np.testing.assert_array_equal(t.x0, x0)
+    # each configuration's interior result is the best of ITS searches
+    for q, r in zip(qs, res, strict=True):
+        own = [(v, x) for t, (v, x) in ex.searches() if np.array_equal(t.q, q)]
+        assert len(own) == r.interior_evaluations
+        best = min(range(len(own)), key=lambda n: own[n][0])
+        assert r.interior_margin_db == own[best][0]
+        np.testing.assert_array_equal(r.interior_signs, own[best][1])
     assert n_corner >= 1
     assert calls == ([(d, calls[n_corner - 1][1]) for d in range(1, n_corner + 1)]
                      + [(d, n_search) for d in range(1, n_search + 1)])
@@ -495,10 +510,15 @@ def test_sweep_with_a_payload_plant_uses_its_own_model_and_modes(nom):
     flex = default_flexible_model(plant).frf(f)
     assert np.max(np.abs(flex - default_flexible_model(nom).frf(f))) > 1e-3 * np.abs(flex).max()
     r = dec.worst_case_sweep(0.05, [EXT], freq_hz=f, params=plant, model_params=nom,
-                             flexible=True, executor="serial", check_interior=False)[0]
+                             flexible=True, executor="serial", n_random_starts=0)[0]
     G = _ref_dec_frf(EXT, plant, _model_at(nom, 0.05, r.signs), f, flex)
     assert np.max(np.abs(r.frf - G)) <= 1e-9 * np.max(np.abs(G))
     assert r.margin_db == pytest.approx(_ref_pairs_db(G).min(), abs=1e-7)
+    # the interior searches run on the payload plant too
+    at_x = _ref_pairs_db(_ref_dec_frf(EXT, plant, _model_at(nom, 0.05, r.interior_signs), f,
+                                      flex))
+    assert np.min(np.abs(at_x - r.interior_margin_db)) < 1e-7
+    assert r.interior_margin_db <= r.margin_db + 1e-9
 
 
 def test_sweep_defaults_and_when_no_interior_search_runs():
@@ -519,3 +539,286 @@ def test_sweep_defaults_and_when_no_interior_search_runs():
         assert r.interior_evaluations == 0
         assert r.interior_margin_db is None and r.interior_signs is None
         assert r.interior_worse is None
+
+
+# ------------------------------------------------------------------ margin maps, corner margins
+def _brute_margins(q, plant, model, e, f, flex, input_joint=None):
+    """The margin of every corner [512] from the link Jacobians, models scaled by hand."""
+    out = []
+    for s in dec.corner_signs():
+        per_input = _ref_pairs_db(_ref_dec_frf(q, plant, _model_at(model, e, s), f,
+                                               flex)).min(axis=(0, 1))
+        out.append(per_input.min() if input_joint is None else per_input[input_joint])
+    return np.array(out)
+
+
+def test_margin_map_and_corner_margins_against_brute_force(nom):
+    """margin_map and corner_margins_db with a payload plant, the nominal model, the
+    flexible modes (the payload plant's), two frequencies and one input -- batched and
+    Drake-linearised -- equal the brute force over the 512 corners; the map's worst point
+    is its smallest entry, wherever it lies; the user's executor gets the work and the
+    callback counts it."""
+    plant = nom.with_payload(0.2, dec.DEFAULT_PAYLOAD_DISTANCE)
+    f = np.array([40.0, 90.0])
+    flex = default_flexible_model(plant).frf(f)
+    g2, g3 = [0.5, PI], [2.5]
+    kw = dict(freq_hz=f, params=plant, model_params=nom, flexible=True, input_joint=1)
+    brute = np.array([[_brute_margins((0.3, a, b), plant, nom, 0.05, f, flex, 1)
+                       for b in g3] for a in g2])              # [2, 1, 512]
+    ex, calls = _RecordingExecutor(), []
+    m = dec.margin_map(0.05, g2, g3, q1=0.3, executor=ex,
+                       progress=lambda d, t: calls.append((d, t)), **kw)
+    assert (m.error, m.q1, m.input_joint) == (0.05, 0.3, 1)
+    np.testing.assert_allclose(m.margins_db, brute.min(axis=2), rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(m.signs, dec.corner_signs()[brute.argmin(axis=2)])
+    a = int(np.argmin(brute.min(axis=2)[:, 0]))
+    assert a == 1 and m.worst() == (pytest.approx(brute[a, 0].min(), abs=1e-7), g2[a], g3[0])
+    assert len(ex.units) >= 1 and calls[-1] == (len(ex.units), len(ex.units))
+    d = dec.margin_map(0.05, g2[1:], g3, q1=0.3, executor="serial", method="drake", **kw)
+    np.testing.assert_allclose(d.margins_db, brute[1:].min(axis=2), rtol=0, atol=1e-7)
+    cm = dec.corner_margins_db(0.05, [(0.3, g2[1], g3[0]), (0.3, g2[0], g3[0])],
+                               executor="serial", **kw)
+    np.testing.assert_allclose(cm, brute[::-1, 0], rtol=0, atol=1e-7)
+
+
+def test_margin_map_defaults_and_its_model(nom):
+    """Defaults: q1 = 0, 10 Hz, all inputs; no model_params: the plant's own parameters
+    (a payload plant is then decoupled perfectly); corner_margins_db's defaults alike."""
+    plant = nom.with_payload(0.3, dec.DEFAULT_PAYLOAD_DISTANCE)
+    m = dec.margin_map(0.07, [PI], [PI], executor="serial")
+    assert m.q1 == 0.0 and m.input_joint is None
+    ref = _brute_margins(EXT, nom, nom, 0.07, F10, np.zeros((1, 3, 3)))
+    assert m.margins_db[0, 0] == pytest.approx(ref.min(), abs=1e-7)
+    np.testing.assert_allclose(dec.corner_margins_db(0.07, [EXT], executor="serial")[0], ref,
+                               rtol=0, atol=1e-7)
+    assert dec.margin_map(0.0, [PI], [PI], params=plant, executor="serial").margins_db > 200
+    assert np.all(dec.corner_margins_db(0.0, [EXT], params=plant, executor="serial") > 200)
+
+
+def test_map_and_corner_progress_lines_name_their_sweep(capsys):
+    dec.margin_map(0.07, [PI], [PI], executor="serial", progress=True)
+    dec.corner_margins_db(0.07, [EXT], executor="serial", progress=True)
+    dec.worst_case_sweep(0.07, [EXT], input_joint=0, executor="serial", progress=True,
+                         n_random_starts=0)
+    err = capsys.readouterr().err
+    for label in ("margin map: ", "corners: ", "interior: "):
+        assert label in err
+
+
+def test_decoupled_linear_model_routes_names_and_defaults(nom):
+    """Default: the q outputs only, named; a model_params=None plant is decoupled perfectly
+    (B = [0; I]) also for a payload plant; the AutoDiff route counts its linearisations,
+    the Taylor route does not."""
+    plant = nom.with_payload(0.3, dec.DEFAULT_PAYLOAD_DISTANCE)
+    q = (0.4, 2.0, -1.0)
+    n0 = dec.linearization_count()
+    lm = dec.decoupled_linear_model(q, plant_params=plant)
+    assert dec.linearization_count() == n0 + 1
+    assert lm.input_names == ("u_shoulder", "u_elbow", "u_wrist")
+    assert lm.output_names == ("q_shoulder", "q_elbow", "q_wrist")
+    np.testing.assert_allclose(lm.B, np.vstack([np.zeros((3, 3)), np.eye(3)]), atol=1e-12)
+    full = dec.decoupled_linear_model(q, plant_params=plant, model_params=nom,
+                                      include_torque=True, method="taylor")
+    assert dec.linearization_count() == n0 + 1
+    assert full.output_names[3:] == ("tau_shoulder", "tau_elbow", "tau_wrist")
+    M = mass_matrix_ref(np.array(q), plant)
+    np.testing.assert_allclose(full.B[3:], np.linalg.solve(M, mass_matrix_ref(np.array(q), nom)),
+                               rtol=1e-9)
+
+
+def test_coupled_frf_flexible_modes_of_a_payload_plant(nom):
+    plant = nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)
+    f = np.array([40.0, 90.0])
+    diff = dec.coupled_frf(EXT, f, params=plant, flexible=True) - dec.coupled_frf(
+        EXT, f, params=plant)
+    np.testing.assert_allclose(diff, default_flexible_model(plant).frf(f), rtol=1e-9, atol=0)
+
+
+def test_report_gains_columns():
+    """Gij = velocity_gains_db[j-1, i-1]: all inputs for an all-input result, the result's
+    input by default, any input on request (by index or name)."""
+    r_all = dec.worst_case_decoupling(0.07, EXT, executor="serial", check_interior=False)
+    v = r_all.velocity_gains_db
+    assert r_all.report_gains() == {f"G{i + 1}{j + 1}": v[j, i] for i in range(3)
+                                    for j in range(3)}
+    r0 = dec.worst_case_decoupling(0.07, EXT, input_joint=0, executor="serial",
+                                   check_interior=False)
+    w = r0.velocity_gains_db
+    assert r0.report_gains(input_joint=2) == {"G31": w[0, 2], "G32": w[1, 2], "G33": w[2, 2]}
+    assert r0.report_gains(input_joint="elbow") == {"G21": w[0, 1], "G22": w[1, 1],
+                                                    "G23": w[2, 1]}
+
+
+def test_decoupling_margins_of_a_dead_input_and_no_warnings():
+    """An input that moves no joint (zero column) couples nothing: +inf, without a numpy
+    warning; a zero coupling alone gives +inf too."""
+    import warnings
+
+    G = np.array([[[1.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.25, 0.0, 1.0]]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = dec.decoupling_margins_db(G)
+    np.testing.assert_array_equal(got, [20 * np.log10(2.0), np.inf, np.inf])
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda: dec.coupled_frf(EXT, F10, params="nominal"), "^params must be a ScaraParameters"),
+    (lambda: dec.coupled_frf(EXT, [-1.0]), "^freqs_hz: "),
+    (lambda: dec.decoupled_frf(EXT, [-1.0]), "^freqs_hz: "),
+    (lambda: dec.decoupled_linear_model(EXT, plant_params=1), "^plant_params must be a Scara"),
+    (lambda: dec.decoupled_linear_model(EXT, model_params=1), "^model_params must be a Scara"),
+    (lambda: dec.decoupled_frf(EXT, F10, model_params=1), "^model_params must be a Scara"),
+    (lambda: dec.margin_map(0.07, [[0.0]], [0.0]), r"^q2_grid must be 1-D, got shape \(1, 1\)"),
+    (lambda: dec.margin_map(0.07, [0.0], ["a"]), "^q3_grid must be a 1-D array of angles"),
+    (lambda: dec.margin_map(0.07, [0.0], [0.0], q1="a"), "^q1 must be a real angle, got 'a'"),
+    (lambda: dec.margin_map(0.07, [0.0], [0.0], q1=np.nan), "^q1 must be finite, got nan"),
+    (lambda: dec.margin_map(0.07, [0.0], [0.0], freq_hz=0.0), "^freq_hz: "),
+    (lambda: dec.margin_map(0.07, [0.0], [0.0], params=1), "^params must be a ScaraParameters"),
+    (lambda: dec.margin_map(0.07, [0.0], [0.0], model_params=1), "^model_params must be a"),
+    (lambda: dec.corner_margins_db(0.07, [EXT], freq_hz=0.0), "^freq_hz: "),
+    (lambda: dec.corner_margins_db(0.07, [EXT], params=1), "^params must be a ScaraParam"),
+    (lambda: dec.corner_margins_db(0.07, [EXT], model_params=1), "^model_params must be a"),
+    (lambda: dec.corner_margins_db(0.07, [EXT], input_joint=5), "^input_joint must be None"),
+    (lambda: dec.corner_margins_db(0.07, [EXT], flexible=2), "^flexible must be a bool"),
+])
+def test_analysis_arguments_are_named(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+def test_drake_route_equals_the_brute_force_and_counts_its_linearisations(nom):
+    """method="drake": one Drake linearisation per corner (512, in 8 blocks of 64 on the
+    user's executor) and per evaluation of each interior search; with a payload plant, the
+    nominal model and flexible modes it gives the brute-force margins. The batched route
+    linearises nothing with Drake, interior searches included."""
+    plant = nom.with_payload(0.2, dec.DEFAULT_PAYLOAD_DISTANCE)
+    f = np.array([40.0, 90.0])
+    kw = dict(freq_hz=f, params=plant, model_params=nom, flexible=True, input_joint=0)
+    brute = _brute_margins(EXT, plant, nom, 0.05, f, default_flexible_model(plant).frf(f), 0)
+    n0 = dec.linearization_count()
+    ex, calls = _RecordingExecutor(), []
+    r = dec.worst_case_decoupling(0.05, EXT, executor=ex, check_interior=False,
+                                  progress=lambda d, t: calls.append((d, t)), method="drake",
+                                  **kw)
+    assert dec.linearization_count() - n0 == 512 + 1      # + the reported worst corner's FRF
+    np.testing.assert_allclose(r.all_margins_db, brute, rtol=0, atol=1e-7)
+    assert sum(len(chunk) for _, chunk in ex.units) == 8 and calls[-1] == (8, 8)
+    assert all(len(t.bps) == 64 for _, chunk in ex.units for t in chunk)
+    n1 = dec.linearization_count()
+    s = dec.worst_case_decoupling(0.05, EXT, executor="serial", method="drake",
+                                  n_random_starts=0, interior_maxiter=2, **kw)
+    n_drake = dec.linearization_count() - n1
+    assert n_drake > 512 + 1 + 2                          # each search linearises too
+    assert s.interior_margin_db <= s.margin_db + 1e-9
+    n2 = dec.linearization_count()
+    b = dec.worst_case_decoupling(0.05, EXT, executor="serial", n_random_starts=0,
+                                  interior_maxiter=2, **kw)
+    assert dec.linearization_count() - n2 == 1            # only the reported FRF
+    assert b.interior_margin_db == pytest.approx(s.interior_margin_db, abs=1e-7)
+
+
+def test_worst_case_decoupling_passes_its_search_settings_on():
+    """worst_case_decoupling hands seed, starts, iterations, progress and check_interior to
+    the sweep: the starts come from default_rng(seed), every search gets its maxiter."""
+    ex, calls = _RecordingExecutor(), []
+    r = dec.worst_case_decoupling(0.07, EXT, input_joint=0, executor=ex, seed=7,
+                                  interior_maxiter=5, progress=lambda d, t: calls.append(d))
+    searches = [t for t, _ in ex.searches()]
+    assert r.interior_evaluations == len(searches) == 2 * (1 + 3)
+    rng = np.random.default_rng(7)
+    for t in searches[1:4] + searches[5:8]:
+        np.testing.assert_array_equal(t.x0, rng.uniform(-1.0, 1.0, 9))
+    assert {t.maxiter for t in searches} == {5} and len(calls) == len(ex.units)
+    d = dec.worst_case_decoupling(0.07, EXT, input_joint=0, executor=_RecordingExecutor())
+    assert d.interior_evaluations == 8                    # defaults: 3 random starts
+    off = dec.worst_case_decoupling(0.07, EXT, executor="serial", check_interior=False)
+    assert off.interior_margin_db is None and off.interior_evaluations == 0
+
+
+def test_frf_stack_of_linearisations_away_from_rest(rng):
+    """The general branch (every linearisation its own A): C (jwI - A)^-1 B + D, plus
+    G_flex times the torque FRF, by a direct solve per corner and frequency."""
+    K, n = 3, 6
+    A, B = rng.normal(size=(K, n, n)), rng.normal(size=(K, n, 3))
+    Cq, Dq = rng.normal(size=(K, 3, n)), rng.normal(size=(K, 3, 3))
+    Ct, Dt = rng.normal(size=(K, 3, n)), rng.normal(size=(K, 3, 3))
+    f = np.array([0.3, 2.0])
+    flex = rng.normal(size=(2, 3, 3)) + 1j * rng.normal(size=(2, 3, 3))
+    got = dec._frf_stack((A, B, Cq, Dq, Ct, Dt), f, flex)
+    rigid = dec._frf_stack((A, B, Cq, Dq, Ct, Dt), f, None)
+    for k in range(K):
+        for m, fm in enumerate(f):
+            X = np.linalg.solve(2j * np.pi * fm * np.eye(n) - A[k], B[k])
+            ref = Cq[k] @ X + Dq[k]
+            np.testing.assert_allclose(rigid[k, m], ref, rtol=1e-10)
+            np.testing.assert_allclose(got[k, m], ref + flex[m] @ (Ct[k] @ X + Dt[k]),
+                                       rtol=1e-10)
+
+
+def test_decoupling_loss_error_defaults_flexible_and_one_input(nom):
+    """The error level where the worst corner margin crosses 0 dB, checked by the brute
+    force: defaults (10 Hz, rigid, xtol 1e-4: within 0.02 dB of 0); with flexible modes at
+    20/30 Hz, the elbow input and a progress callback on the user's executor (the flexible
+    root is not the rigid one)."""
+    e = dec.decoupling_loss_error(EXT, input_joint=0, executor="serial")
+    assert abs(_brute_margins(EXT, nom, nom, e, F10, np.zeros((1, 3, 3)), 0).min()) < 0.02
+    f = np.array([20.0, 30.0])
+    flex = default_flexible_model(nom).frf(f)
+    ex, calls = _RecordingExecutor(), []
+    ef = dec.decoupling_loss_error(EXT, freq_hz=f, flexible=True, input_joint=1, executor=ex,
+                                   progress=lambda d, t: calls.append(d), bracket=(0.1, 0.4),
+                                   xtol=1e-4)
+    assert abs(_brute_margins(EXT, nom, nom, ef, f, flex, 1).min()) < 0.02
+    assert abs(_brute_margins(EXT, nom, nom, ef, f, np.zeros((2, 3, 3)), 1).min()) > 0.02
+    assert abs(_brute_margins(EXT, nom, nom, ef, f, flex, None).min()) > 1.0  # not all inputs
+    assert len(ex.units) >= 3 and len(calls) == len(ex.units)
+    # a bracket whose margins are both positive but below 1 dB at one end
+    lo_e = 0.14                                       # margin +0.64 dB there
+    assert dec.decoupling_loss_error(EXT, input_joint=0, executor="serial",
+                                     bracket=(lo_e, 0.3)) == pytest.approx(e, abs=2e-4)
+    assert dec.decoupling_loss_error(EXT, input_joint=0, executor="serial",
+                                     bracket=(0.01, lo_e)) == math.inf
+
+
+def test_decoupling_loss_error_with_a_payload_plant_and_drake(nom):
+    plant = nom.with_payload(0.05, dec.DEFAULT_PAYLOAD_DISTANCE)
+    e = dec.decoupling_loss_error(EXT, params=plant, model_params=nom, input_joint=0,
+                                  executor="serial", method="drake", bracket=(0.02, 0.3),
+                                  xtol=1e-3)
+    m = _brute_margins(EXT, plant, nom, e, F10, np.zeros((1, 3, 3)), 0).min()
+    assert abs(m) < 0.15
+    assert dec.decoupling_loss_error(EXT, params=plant, executor="serial",
+                                     bracket=(0.02, 0.1)) == math.inf   # it knows the payload
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda: dec.decoupled_frf((1.0, 2.0), F10), r"^q must have shape \(3,\)"),
+    (lambda: dec.decoupled_frf(("a", 1, 2), F10), r"^q must be 3 real joint angles"),
+    (lambda: dec.worst_case_sweep("x", [EXT]), r"^error must be a real fraction"),
+    (lambda: dec.worst_case_sweep(1.0, [EXT]), r"^error must be < 1 \(a -100 % mass"),
+    (lambda: dec.worst_case_sweep(1.5, [EXT]), r"^error must be < 1"),
+    (lambda: dec.worst_case_sweep(0.07, [EXT], method="fast"),
+     r"^method must be 'batched' or 'drake', got 'fast'$"),
+    (lambda: dec.worst_case_sweep(0.07, [EXT], input_joint=True), "^input_joint must be None"),
+    (lambda: dec.worst_case_sweep(0.07, [EXT], input_joint=1.0), "^input_joint must be None"),
+    (lambda: dec.worst_case_sweep(0.07, "abc"), r"^configurations must be an \(n, 3\) array"),
+    (lambda: dec.worst_case_sweep(0.07, np.zeros((2, 4))),
+     r"^configurations must have shape \(n, 3\), got \(2, 4\)$"),
+    (lambda: dec.worst_case_sweep(0.07, np.zeros((0, 3))), "^configurations is empty$"),
+    (lambda: dec.worst_case_sweep(0.07, [(0, np.nan, 0)]), "^configurations must be finite$"),
+    (lambda: dec.decoupling_loss_error(EXT, bracket=(0.1,)), "^bracket must be two error"),
+    (lambda: dec.decoupling_loss_error(EXT, bracket=(-0.1, 0.2)), r"^bracket\[0\] must be"),
+    (lambda: dec.decoupling_loss_error(EXT, bracket=(0.1, 1.0)), r"^bracket\[1\] must be <"),
+    (lambda: dec.decoupling_loss_error(EXT, bracket=(0.0, 0.2)), "^bracket must satisfy 0 <"),
+    (lambda: dec.decoupling_loss_error(EXT, bracket=(0.1, 0.1)), "^bracket must satisfy"),
+    (lambda: dec.decoupling_loss_error(EXT, xtol=0.0), "^xtol must be positive, got 0.0"),
+    (lambda: dec.decoupling_loss_error(EXT, xtol=math.nan), "^xtol must be positive"),
+    (lambda: dec.decoupling_loss_error(EXT, freq_hz=-1.0), "^freq_hz: "),
+    (lambda: dec.decoupling_loss_error(EXT, params=1), "^params must be a ScaraParameters"),
+    (lambda: dec.decoupling_loss_error(EXT, model_params=1), "^model_params must be a Scara"),
+    (lambda: dec.decoupling_loss_error(EXT, method="x"), "^method must be 'batched'"),
+    (lambda: dec.margin_map(0.07, [0.0], [0.0], method="x"), "^method must be 'batched'"),
+])
+def test_more_arguments_are_named(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
