@@ -596,3 +596,24 @@ def test_decoupler_model_set_for_one_run(nominal):
                                          r"decoupler_backend='bps'$"):
         simulate(build_closed_loop(outer_loop="pd", motion=move, fused=True, **IDEAL), 0.1,
                  decoupler_bps=plant)
+
+
+def test_default_duration_of_a_motion_without_t_end():
+    """A user's motion need not have ``t_end`` (the planner protocol is evaluate,
+    reference_trajectory, duration): the default run is its duration plus 1 s."""
+
+    class Bare:                                        # everything but t_end
+        def __init__(self, move):
+            self._move = move
+
+        def __getattr__(self, name):
+            if name == "t_end":
+                raise AttributeError(name)
+            return getattr(self._move, name)
+
+    move = PointToPoint([0, 0, 0], [0.01, 0, 0], 10.0, 10.0, time_grid=1e-3)
+    bare = Bare(move)
+    assert not hasattr(bare, "t_end")
+    r = simulate(build_closed_loop(outer_loop="pd", motion=bare, fused=True, **IDEAL))
+    assert r.status.completed
+    assert r.t[-1] == pytest.approx(move.duration + 1.0, abs=1e-3)
