@@ -822,3 +822,16 @@ def test_decoupling_loss_error_with_a_payload_plant_and_drake(nom):
 def test_more_arguments_are_named(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_exactly_zero_couplings_give_no_warning():
+    """At q = (0, pi/2, 0) a perfect model's FRF has couplings that are exactly 0 (Drake's
+    linearisation): their gains are -inf dB, without a numpy warning."""
+    import warnings
+
+    q = (0.0, PI / 2, 0.0)
+    assert np.any(dec.decoupled_frf(q, F10) == 0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = dec.worst_case_decoupling(0.0, q, executor="serial")
+    assert np.isneginf(r.gains_db).any() and r.margin_db > 200
