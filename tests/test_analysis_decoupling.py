@@ -835,3 +835,26 @@ def test_exactly_zero_couplings_give_no_warning():
         warnings.simplefilter("error")
         r = dec.worst_case_decoupling(0.0, q, executor="serial")
     assert np.isneginf(r.gains_db).any() and r.margin_db > 200
+
+
+def test_map_and_corner_margins_routes_executors_and_labels(capsys):
+    """margin_map: "batched" linearises nothing with Drake, "drake" once per corner;
+    corner_margins_db runs on the user's executor, reports to the callback and labels its
+    stderr line "corners"; Drake's Taylor route raises no numpy warning."""
+    import warnings
+
+    n0 = dec.linearization_count()
+    dec.margin_map(0.07, [PI], [PI], executor="serial")
+    assert dec.linearization_count() == n0
+    dec.margin_map(0.07, [PI], [PI], executor="serial", method="drake")
+    assert dec.linearization_count() == n0 + 512
+    ex, calls = _RecordingExecutor(), []
+    dec.corner_margins_db(0.07, [EXT], executor=ex, progress=lambda d, t: calls.append(d))
+    assert len(ex.units) == 1 and calls == [1]
+    capsys.readouterr()
+    dec.corner_margins_db(0.07, [EXT], executor="serial", progress=True)
+    assert capsys.readouterr().err.lstrip("\r").startswith("corners: ")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lm = dec.decoupled_linear_model(EXT, method="taylor")
+    assert lm.A.shape == (6, 6)
