@@ -617,3 +617,19 @@ def test_default_duration_of_a_motion_without_t_end():
     r = simulate(build_closed_loop(outer_loop="pd", motion=bare, fused=True, **IDEAL))
     assert r.status.completed
     assert r.t[-1] == pytest.approx(move.duration + 1.0, abs=1e-3)
+
+
+def test_accuracy_must_lie_below_one_and_references_are_recorded(move):
+    """accuracy is a fraction in (0, 1): 1 and 1.5 are refused; the recorded velocity and
+    acceleration references are the derivatives of the recorded position reference."""
+    cl = build_closed_loop(outer_loop="pd", motion=move, fused=True, **IDEAL)
+    for bad in (1.0, 1.5):
+        with pytest.raises(ValueError, match=r"^accuracy must be a number in \(0, 1\)"):
+            simulate(cl, 0.01, integrator="runge_kutta3", accuracy=bad)
+    r = simulate(cl, 0.3)
+    dt = np.diff(r.t)
+    np.testing.assert_allclose(np.diff(r.q_ref, axis=0) / dt[:, None],
+                               0.5 * (r.qd_ref[1:] + r.qd_ref[:-1]), rtol=0, atol=1e-3)
+    dqd = np.diff(r.qd_ref, axis=0) / dt[:, None]         # except at the acceleration jumps
+    assert np.mean(np.abs(dqd - 0.5 * (r.qdd_ref[1:] + r.qdd_ref[:-1])) < 0.5) > 0.98
+    assert np.max(np.abs(r.qdd_ref)) > 1.0                 # the move accelerates
