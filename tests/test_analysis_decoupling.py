@@ -858,3 +858,23 @@ def test_map_and_corner_margins_routes_executors_and_labels(capsys):
         warnings.simplefilter("error")
         lm = dec.decoupled_linear_model(EXT, method="taylor")
     assert lm.A.shape == (6, 6)
+
+
+def test_worst_case_decoupling_defaults_and_drake_labels(capsys):
+    """worst_case_decoupling's own defaults (seed 0, at most 60 iterations per search) and
+    the stderr labels of the Drake margin map and of the loss-error sweeps."""
+    ex = _RecordingExecutor()
+    dec.worst_case_decoupling(0.07, EXT, input_joint=0, executor=ex)
+    searches = [t for t, _ in ex.searches()]
+    rng = np.random.default_rng(0)
+    for t in searches[1:4] + searches[5:8]:
+        np.testing.assert_array_equal(t.x0, rng.uniform(-1.0, 1.0, 9))
+    assert {t.maxiter for t in searches} == {60}
+    capsys.readouterr()
+    dec.margin_map(0.07, [PI], [PI], executor="serial", method="drake", progress=True)
+    assert capsys.readouterr().err.lstrip("\r").startswith("margin map: ")
+    n0 = dec.linearization_count()
+    dec.decoupling_loss_error(EXT, input_joint=0, executor="serial", progress=True,
+                              bracket=(0.1, 0.2), xtol=1e-2, method="drake")
+    assert capsys.readouterr().err.lstrip("\r").startswith("loss error: ")
+    assert dec.linearization_count() - n0 >= 3 * 512   # two ends and a root step, by Drake
