@@ -633,3 +633,16 @@ def test_accuracy_must_lie_below_one_and_references_are_recorded(move):
     dqd = np.diff(r.qd_ref, axis=0) / dt[:, None]         # except at the acceleration jumps
     assert np.mean(np.abs(dqd - 0.5 * (r.qdd_ref[1:] + r.qdd_ref[:-1])) < 0.5) > 0.98
     assert np.max(np.abs(r.qdd_ref)) > 1.0                 # the move accelerates
+
+
+def test_wall_time_is_the_run_time(move):
+    """wall_time_s is the run's own wall time: positive and below the time the call took;
+    the real-time factor is the simulated span over it."""
+    import time
+
+    cl = build_closed_loop(outer_loop="pd", motion=move, fused=True, **IDEAL)
+    t0 = time.perf_counter()
+    r = simulate(cl, 0.2)
+    elapsed = time.perf_counter() - t0
+    assert 0.0 < r.wall_time_s <= elapsed
+    assert r.real_time_factor == pytest.approx((r.t[-1] - r.t[0]) / r.wall_time_s)
