@@ -5,3 +5,278 @@ physical law). They live apart from the module's main test file so that mutmut r
 only the survivors when tests are added here: editing a test file resets every verdict of
 the functions its tests cover (a full re-run of the module).
 """
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scara_drake.constants import VERTICAL_M_PER_COUNT
+from scara_drake.parameters import ScaraParameters
+from scara_drake.systems.vertical import (
+    FrictionModel,
+    VerticalPdGains,
+    check_number,
+    friction_force,
+    initialize_mrac,
+    initialize_vertical_pd,
+    make_encoder_noise,
+    make_friction,
+    make_mrac,
+    make_payload_model,
+    make_reference_source,
+    make_vertical_pd,
+    payload_bps_matrices,
+)
+
+T = 1e-3
+
+
+class _Ramp:
+    """z = v (t - t0) after t0 (zero before): zd = v, zdd = 0; a reference object."""
+
+    def __init__(self, v: float, t0: float) -> None:
+        self.v, self.t0 = v, t0
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        moving = t > self.t0
+        return (np.where(moving, self.v * (t - self.t0), 0.0), np.where(moving, self.v, 0.0),
+                np.zeros_like(t))
+
+
+def test_check_number_messages():
+    assert check_number("x", 3) == 3.0 and isinstance(check_number("x", 3), float)
+    assert check_number("x", 0.0, nonnegative=True) == 0.0
+    for bad in (True, "a", None):
+        with pytest.raises(ValueError, match=r"^x must be a number, got"):
+            check_number("x", bad)
+    with pytest.raises(ValueError, match=r"^x must be finite, got inf"):
+        check_number("x", math.inf)
+    with pytest.raises(ValueError, match=r"^x must be positive, got 0"):
+        check_number("x", 0, positive=True)
+    with pytest.raises(ValueError, match=r"^x must be non-negative, got -1e-09"):
+        check_number("x", -1e-9, nonnegative=True)
+
+
+def test_friction_model_parts_by_hand():
+    """magnitude fc + (fs - fc) exp(-(v / vs)^2) (even in v), sgn_eps = clip(v / eps),
+    floats stored; replace() validates like the constructor."""
+    m = FrictionModel(fc=80, fv=1000, stribeck=(120, 0.02), velocity_tolerance=2e-3)
+    assert m.stribeck == (120.0, 0.02) and isinstance(m.stribeck[0], float)
+    assert isinstance(m.fc, float) and m.velocity_tolerance == 2e-3
+    v = np.array([-0.04, -0.02, 0.0, 0.001, 0.02])
+    np.testing.assert_allclose(m.magnitude(v), 80 + 40 * np.exp(-(v / 0.02) ** 2))
+    np.testing.assert_allclose(FrictionModel().magnitude(v), 100.0)
+    np.testing.assert_allclose(m.regularized_sign(v), [-1, -1, 0, 0.5, 1])
+    np.testing.assert_allclose(m.force(v), m.regularized_sign(v) * m.magnitude(v) + 1000 * v)
+    assert m.force(0.001) == pytest.approx(0.5 * (80 + 40 * math.exp(-(0.05) ** 2)) + 1.0)
+    assert m.static_force == 120.0
+    assert FrictionModel(fc=130, stribeck=(120, 0.02)).static_force == 130.0
+    assert m.replace(fc=90).fc == 90.0
+    with pytest.raises(ValueError, match=r"^FrictionModel.fc \(Coulomb friction \[N\]\)"):
+        m.replace(fc=-1)
+    with pytest.raises(ValueError, match=r"^FrictionModel.fv \(viscous friction \[N s/m\]\)"):
+        FrictionModel(fv=-1)
+    with pytest.raises(ValueError, match=r"^FrictionModel.velocity_tolerance \[m/s\] must be"):
+        FrictionModel(velocity_tolerance=-1)
+    with pytest.raises(ValueError, match=r"^FrictionModel.stribeck must be \(peak force fs"):
+        FrictionModel(stribeck=(1.0, 2.0, 3.0))
+    with pytest.raises(ValueError, match=r"^FrictionModel.stribeck peak force fs \[N\]"):
+        FrictionModel(stribeck=(-1.0, 0.01))
+    with pytest.raises(ValueError, match=r"^FrictionModel.stribeck velocity vs \[m/s\]"):
+        FrictionModel(stribeck=(1.0, 0.0))
+
+
+def test_friction_direction_below_the_tolerance_and_the_system():
+    """Breakaway from (nearly) rest: below direction_tolerance the sign is that of the force
+    that would stop the axis (f + m v / tau), not of v; the system outputs -Ff."""
+    m = FrictionModel()
+    kw = dict(mass_kg=20.5, stick_time_s=2e-3)
+    # v = -5e-7 m/s (below 1e-6), drive 160 N > fs: slips upwards with the drive
+    assert friction_force(m, -5e-7, 160.0, **kw) == pytest.approx(100.0 - 1200 * 5e-7)
+    # with a tolerance below |v| the sign of v decides
+    assert friction_force(m, -5e-7, 160.0, direction_tolerance=1e-7, **kw) == \
+        pytest.approx(-100.0 - 1200 * 5e-7)
+    # stick band edge |v| = fs tau / m: still stuck, just beyond it: slip
+    edge = 100.0 * 2e-3 / 20.5
+    assert friction_force(m, edge, -100 + 1e-6 - 20.5 * edge / 2e-3, **kw) == \
+        pytest.approx(-100 + 1e-6)
+    fr = make_friction(m, mass_kg=20.5, direction_tolerance=1e-7)
+    assert fr.get_name() == "friction"
+    ctx = fr.CreateDefaultContext()
+    fr.GetInputPort("v").FixValue(ctx, [-5e-7])
+    fr.GetInputPort("f_drive").FixValue(ctx, [160.0])
+    assert fr.GetOutputPort("force").Eval(ctx)[0] == pytest.approx(100.0 + 1200 * 5e-7)
+    free = make_friction(m, mass_kg=20.5, stiction=False)
+    ctx = free.CreateDefaultContext()
+    free.GetInputPort("v").FixValue(ctx, [5e-4])
+    free.GetInputPort("f_drive").FixValue(ctx, [1e4])           # ignored without stiction
+    assert free.GetOutputPort("force").Eval(ctx)[0] == pytest.approx(-(50.0 + 0.6))
+    for kwargs, name in ((dict(mass_kg=0.0), "mass_kg"), (dict(stick_time_s=0.0),
+                                                          "stick_time_s"),
+                         (dict(direction_tolerance=0.0), "direction_tolerance")):
+        args = dict(mass_kg=20.5) | kwargs
+        with pytest.raises(ValueError, match=f"^{name} must be positive"):
+            make_friction(m, **args)
+    with pytest.raises(ValueError, match=r"^model must be a FrictionModel, got dict"):
+        make_friction({}, mass_kg=20.5)
+    with pytest.raises(ValueError, match=r"^stiction must be True or False, got 1"):
+        make_friction(m, mass_kg=20.5, stiction=1)
+
+
+def test_reference_source_and_encoder_noise():
+    """The reference source adds the start position and follows the context's time; the
+    noise at sample n is sigma times the n-th draw of default_rng(seed), also beyond the
+    first block of 4096 draws."""
+    src = make_reference_source(_Ramp(0.1, 0.2), start_m=0.44)
+    assert src.get_name() == "reference"
+    ctx = src.CreateDefaultContext()
+    for t, z in ((0.1, 0.44), (0.5, 0.44 + 0.03), (0.7, 0.44 + 0.05)):
+        ctx.SetTime(t)
+        assert src.GetOutputPort("z_ref").Eval(ctx)[0] == pytest.approx(z, abs=1e-15)
+        assert src.GetOutputPort("zd_ref").Eval(ctx)[0] == (0.1 if t > 0.2 else 0.0)
+        assert src.GetOutputPort("zdd_ref").Eval(ctx)[0] == 0.0
+    noise = make_encoder_noise(2e-6, period=T, seed=5)
+    assert noise.get_name() == "encoder_noise"
+    rng = np.random.default_rng(5)
+    draws = np.r_[rng.standard_normal(4096), rng.standard_normal(4096)]
+    ctx = noise.CreateDefaultContext()
+    for n, t in ((0, 0.0), (3, 3.4e-3), (4, 3.6e-3), (5000, 5.0)):
+        ctx.SetTime(t)
+        assert noise.GetOutputPort("noise").Eval(ctx)[0] == pytest.approx(2e-6 * draws[n],
+                                                                          rel=1e-12)
+    with pytest.raises(ValueError, match="sigma_m"):
+        make_encoder_noise(-1.0, period=T, seed=5)
+    with pytest.raises(ValueError, match="seed"):
+        make_encoder_noise(1.0, period=T, seed=-5)
+
+
+def test_mrac_outputs_stribeck_gravity_and_initialisation():
+    """With a Stribeck peak in the model the force adds sgn (fs - fc) exp(-(z'/vs)^2)
+    (compensated, not adapted); gravity enters v1; the estimate outputs; initialize_mrac
+    sets z[n-1] so that z' = (z - z0) / T."""
+    fr = FrictionModel(stribeck=(150.0, 0.01))
+    sys = make_mrac(lam=10.0, gamma=(30.0, 5.0, 50.0), initial_mass_kg=18.0,
+                    model_friction=fr, period=T, gravity=9.5)
+    assert sys.get_name() == "mrac"
+    np.testing.assert_array_equal(sys.learning_rates, [30.0, 5.0, 50.0])
+    ctx = sys.CreateDefaultContext()
+    initialize_mrac(sys, ctx, 0.44)
+    z, z_ref = 0.44 + 5e-6, 0.44                       # z' = 5 mm/s, e = 5 um
+    for name, val in (("z", z), ("z_ref", z_ref), ("zd_ref", 0.0), ("zdd_ref", 0.0)):
+        sys.GetInputPort(name).FixValue(ctx, [val])
+    zd, e = 5e-3, 5e-6
+    v1 = 9.5 - 2 * 10.0 * zd - 100.0 * e
+    sgn = 1.0                                          # 5 mm/s beyond 1 mm/s
+    u = 18.0 * v1 + 100.0 * sgn + 1200.0 * zd + sgn * 50.0 * math.exp(-0.25)
+    assert sys.GetOutputPort("force").Eval(ctx)[0] == pytest.approx(u, rel=1e-12)
+    assert sys.GetOutputPort("mass_estimate").Eval(ctx)[0] == 18.0
+    np.testing.assert_array_equal(sys.GetOutputPort("estimates").Eval(ctx), [18, 100, 1200])
+    with pytest.raises(ValueError, match="gamma"):
+        make_mrac(lam=10.0, gamma=True, initial_mass_kg=18.0, model_friction=fr, period=T)
+    with pytest.raises(ValueError, match=r"^model_friction must be a FrictionModel"):
+        make_mrac(lam=10.0, gamma=1.0, initial_mass_kg=18.0, model_friction=None, period=T)
+
+
+def test_pd_without_lowpass_by_hand():
+    """No lowpass: u = m g + kp (z_ref - z) + kd (zd_ref - z'), z' = (z - z[n-1]) / T, at
+    once; the model mass and gravity given."""
+    g = VerticalPdGains(gain=2.0, zero_hz=50.0, lowpass_hz=None)
+    assert g.kp == pytest.approx(2.0 / VERTICAL_M_PER_COUNT)
+    pd = make_vertical_pd(g, period=T, model_mass_kg=21.0, gravity=9.8)
+    assert pd.get_name() == "pd"
+    ctx = pd.CreateDefaultContext()
+    initialize_vertical_pd(pd, ctx, 0.44)
+    dz = 2 * VERTICAL_M_PER_COUNT
+    for name, val in (("z", 0.44 + dz), ("z_ref", 0.44 + 5 * VERTICAL_M_PER_COUNT),
+                      ("zd_ref", 1e-3), ("zdd_ref", 7.0)):
+        pd.GetInputPort(name).FixValue(ctx, [val])
+    u = 21.0 * 9.8 + g.kp * 3 * VERTICAL_M_PER_COUNT + g.kd * (1e-3 - dz / T)
+    # abs 1e-6 N: kd / T = 1.2e7 N/m multiplies the round-off of z ~ 0.44 m (6e-17 m)
+    assert pd.GetOutputPort("force").Eval(ctx)[0] == pytest.approx(u, abs=1e-6)
+    for kwargs, name in ((dict(zero_hz=0.0), "zero_hz"), (dict(lowpass_hz=0.0), "lowpass_hz"),
+                         (dict(lowpass_damping=0.0), "lowpass_damping"),
+                         (dict(ki_counts=-1.0), "ki_counts")):
+        with pytest.raises(ValueError, match=f"^VerticalPdGains.{name}"):
+            VerticalPdGains(**kwargs)
+    with pytest.raises(ValueError, match=r"^gains must be VerticalPdGains, got dict"):
+        make_vertical_pd({}, period=T, model_mass_kg=20.5)
+
+
+def test_pd_static_integrator_counts_only_while_the_reference_rests():
+    """u_I[n] = ki_counts / (0.444 um) * T * sum_k e[k] (the LinearSystem y = ki (x + T g))
+    while the commanded velocity is zero; frozen while the reference moves (Table 6.1
+    rule). A constant 2-count error, no lowpass: after n + 1 samples at rest the integral
+    part is ki_counts * 2 (n + 1) [N]."""
+    g = VerticalPdGains(gain=1.0, zero_hz=60.0, lowpass_hz=None, ki_counts=0.01)
+    pd = make_vertical_pd(g, period=T, model_mass_kg=20.0, gravity=10.0,
+                          reference=_Ramp(0.01, 0.0105), horizon_s=0.05)
+    ctx = pd.CreateDefaultContext()
+    initialize_vertical_pd(pd, ctx, 0.44)
+    e = 2 * VERTICAL_M_PER_COUNT
+    for name, val in (("z", 0.44), ("z_ref", 0.44 + e), ("zd_ref", 0.0), ("zdd_ref", 0.0)):
+        pd.GetInputPort(name).FixValue(ctx, [val])
+    base = 200.0 + g.kp * e
+    for n in range(15):
+        ctx.SetTime(n * T)
+        integral = 0.01 * 2 * (min(n, 10) + 1)     # enabled for t <= 10 ms, then frozen
+        assert pd.GetOutputPort("force").Eval(ctx)[0] == pytest.approx(base + integral,
+                                                                       abs=1e-9), n
+        pd.ExecuteForcedEvents(ctx, publish=False)
+
+
+def test_payload_model_with_its_own_base_mass(nominal):
+    """mp = m_hat - m_base with m_base given: bps = a0 + mp da; default name."""
+    sys = make_payload_model(nominal, distance_m=0.2, base_vertical_mass_kg=30.0)
+    assert sys.get_name() == "payload_model"
+    ctx = sys.CreateDefaultContext()
+    sys.GetInputPort("mass_estimate").FixValue(ctx, [30.5])
+    R1, R2 = nominal.R1, nominal.R2
+    da = np.array([R1 * R1, R1 * R2, 0.2 * R1, 0.2 * R2, R2 * R2, 0.04])
+    np.testing.assert_allclose(sys.GetOutputPort("bps").Eval(ctx), nominal.bps() + 0.5 * da,
+                               rtol=1e-12)
+    with pytest.raises(ValueError, match=r"^base must be ScaraParameters, got NoneType"):
+        payload_bps_matrices(None, 0.2)
+    with pytest.raises(ValueError, match="base_vertical_mass_kg"):
+        make_payload_model(ScaraParameters.nominal(), distance_m=0.2, base_vertical_mass_kg=0)
+
+
+def test_pd_parts_are_named_and_gains_stored_as_floats():
+    """The PD's parts carry the names initialize_vertical_pd and users look up; the gains
+    are stored as floats (an int gain stays exact: kp = gain / 0.444 um)."""
+    g = VerticalPdGains(gain=2, zero_hz=50, lowpass_hz=300, lowpass_damping=1, ki_counts=1)
+    for name in ("gain", "zero_hz", "lowpass_hz", "lowpass_damping", "ki_counts"):
+        assert isinstance(getattr(g, name), float), name
+    assert (g.gain, g.zero_hz, g.lowpass_hz, g.lowpass_damping, g.ki_counts) == \
+        (2.0, 50.0, 300.0, 1.0, 1.0)
+    assert VerticalPdGains(lowpass_hz=None).lowpass_hz is None
+    pd = make_vertical_pd(g, period=T, model_mass_kg=20.5, reference=_Ramp(0.01, 0.1),
+                          horizon_s=0.2)
+    assert {s.get_name() for s in pd.GetSystems()} == {
+        "inputs", "backward_difference", "pd_inputs", "pd_law", "integrator_gate",
+        "gate_inputs", "static_integrator", "pd_plus_integral", "lowpass",
+        "gravity_compensation", "command"}
+    assert [pd.get_input_port(i).get_name() for i in range(4)] == [
+        "z", "z_ref", "zd_ref", "zdd_ref"]
+    assert pd.get_output_port(0).get_name() == "force"
+
+
+def test_pd_static_integrator_with_a_reference_at_rest_over_the_horizon():
+    """A reference that never moves within the tabulated horizon (one break of the enable
+    table): the integrator counts at every sample, u_I = ki_counts * 2 (n + 1) [N]."""
+    g = VerticalPdGains(gain=1.0, zero_hz=60.0, lowpass_hz=None, ki_counts=0.01)
+    pd = make_vertical_pd(g, period=T, model_mass_kg=20.0, gravity=10.0,
+                          reference=_Ramp(0.01, 1.0), horizon_s=0.01)
+    ctx = pd.CreateDefaultContext()
+    initialize_vertical_pd(pd, ctx, 0.44)
+    e = 2 * VERTICAL_M_PER_COUNT
+    for name, val in (("z", 0.44), ("z_ref", 0.44 + e), ("zd_ref", 0.0), ("zdd_ref", 0.0)):
+        pd.GetInputPort(name).FixValue(ctx, [val])
+    for n in range(20):                                  # also beyond the 10 ms horizon
+        ctx.SetTime(n * T)
+        assert pd.GetOutputPort("force").Eval(ctx)[0] == pytest.approx(
+            200.0 + g.kp * e + 0.02 * (n + 1), abs=1e-9), n
+        pd.ExecuteForcedEvents(ctx, publish=False)
