@@ -280,3 +280,38 @@ def test_pd_static_integrator_with_a_reference_at_rest_over_the_horizon():
         assert pd.GetOutputPort("force").Eval(ctx)[0] == pytest.approx(
             200.0 + g.kp * e + 0.02 * (n + 1), abs=1e-9), n
         pd.ExecuteForcedEvents(ctx, publish=False)
+
+
+def test_every_block_names_its_bad_value_first():
+    """Each constructor's ValueError starts with the argument's own name."""
+    fr = FrictionModel()
+    mrac = dict(lam=10.0, gamma=1.0, initial_mass_kg=18.0, model_friction=fr, period=T)
+    cases = [
+        (lambda: make_vertical_pd(VerticalPdGains(), period=T, model_mass_kg=0.0),
+         r"^model_mass_kg must be positive"),
+        (lambda: make_vertical_pd(VerticalPdGains(), period=T, model_mass_kg=20.5,
+                                  gravity=-9.81), r"^gravity must be positive"),
+        (lambda: make_vertical_pd(VerticalPdGains(ki_counts=0.01), period=T,
+                                  model_mass_kg=20.5),
+         r"^the static integrator \(ki_counts > 0\) needs the reference"),
+        (lambda: make_mrac(**(mrac | {"lam": 0.0})),
+         r"^lam \(MRAC control parameter lambda\) must be positive"),
+        (lambda: make_mrac(**(mrac | {"initial_mass_kg": -1.0})),
+         r"^initial_mass_kg must be positive"),
+        (lambda: make_mrac(**mrac, gravity=0.0), r"^gravity must be positive"),
+        (lambda: make_mrac(**(mrac | {"model_friction": {}})),
+         r"^model_friction must be a FrictionModel, got dict"),
+        (lambda: make_mrac(**(mrac | {"gamma": (1.0, -1.0, 0.0)})),
+         r"^gamma \(learning rate\) must be one non-negative number \(mass only\) or three"),
+        (lambda: make_reference_source(_Ramp(0.1, 0.0), start_m="top"),
+         r"^start_m must be a number"),
+        (lambda: make_encoder_noise(-1.0, period=T, seed=1), r"^sigma_m must be non-negative"),
+        (lambda: make_encoder_noise(1.0, period=T, seed=-1), r"^seed must be non-negative"),
+        (lambda: make_payload_model(ScaraParameters.nominal(), distance_m=0.2,
+                                    base_vertical_mass_kg=-1.0),
+         r"^base_vertical_mass_kg must be positive"),
+    ]
+    for build, message in cases:
+        with pytest.raises(ValueError, match=message):
+            build()
+    assert check_number("x", -2.0) == -2.0                      # no sign rule by default
