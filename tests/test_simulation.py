@@ -560,7 +560,8 @@ def test_simulate_defaults_and_limits():
     end = 0.3 + move.duration + 1.0
     assert r.status.completed and r.t[-1] == pytest.approx(end, abs=cl.period)
     assert 1.0 < end < 2.0
-    assert calls == pytest.approx([(1.0, end), (end, end)])
+    # (pytest >= 9.2's approx refuses nested sequences: compare as an array)
+    np.testing.assert_allclose(np.array(calls), [[1.0, end], [end, end]], rtol=1e-12)
     with pytest.raises(ValueError, match=r"^duration must be a positive number of seconds, "
                                          r"got 0\.0$"):
         simulate(cl, 0.0)
