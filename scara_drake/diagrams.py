@@ -738,10 +738,10 @@ def _add_fused(b: DiagramBuilder, fused: FusedOuterLoop, sig: dict[str, OutputPo
     -> ``outer_loop_outputs``, with the ports named as :func:`make_outer_loop`'s."""
     T = fused.model.dt
     groups = list(fused.inputs)                  # the stacked reference where it fits
-    k = next((i for i in range(len(groups) - 2)
-              if tuple(groups[i:i + 3]) == PLANNER_OUTPUTS), None)
-    if k is not None and "reference" in sig:
-        groups[k:k + 3] = ["reference"]
+    start = next((i for i in range(len(groups) - 2)
+                  if tuple(groups[i:i + 3]) == PLANNER_OUTPUTS), None)
+    if start is not None:
+        groups[start:start + 3] = ["reference"]
     mux = b.AddNamedSystem("outer_loop_inputs", Multiplexer([sig[n].size() for n in groups]))
     for k, name in enumerate(groups):
         b.Connect(sig[name], mux.get_input_port(k))

@@ -28,8 +28,8 @@ PLANNER_OUTPUTS: tuple[str, str, str] = ("q_ref", "qd_ref", "qdd_ref")
 _N = 3
 
 
-def _reference(motion: Any, sample_period: float, who: str):
-    """(trajectory, derivative order) of ``motion``, with the errors named after ``who``."""
+def _source(motion: Any, sample_period: float, who: str, name: str) -> TrajectorySource:
+    """The TrajectorySource ``name`` playing ``motion``, with the errors named after ``who``."""
     try:
         dt = float(sample_period)
     except (TypeError, ValueError) as exc:
@@ -55,7 +55,9 @@ def _reference(motion: Any, sample_period: float, who: str):
             f"trajectory with derivative order {order!r}; expected 3x1 with order 2 or 9x1 "
             f"with order 0"
         )
-    return traj, order
+    source = TrajectorySource(traj, output_derivative_order=order)
+    source.set_name(name)
+    return source
 
 
 def make_reference_source(motion: Any, *, sample_period: float = _trajectory.SERVO_PERIOD,
@@ -99,10 +101,7 @@ def make_reference_source(motion: Any, *, sample_period: float = _trajectory.SER
         If ``motion`` is neither an int 1-8 nor a motion object, ``sample_period`` is not
         finite and > 0, or the reference has the wrong size.
     """
-    traj, order = _reference(motion, sample_period, "make_reference_source")
-    source = TrajectorySource(traj, output_derivative_order=order)
-    source.set_name(name)
-    return source
+    return _source(motion, sample_period, "make_reference_source", name)
 
 
 def make_planner(motion: Any, *, sample_period: float = _trajectory.SERVO_PERIOD) -> Diagram:
@@ -114,9 +113,8 @@ def make_planner(motion: Any, *, sample_period: float = _trajectory.SERVO_PERIOD
     after it ends the position is held and the derivatives are zero.
     """
     builder = DiagramBuilder()
-    traj, order = _reference(motion, sample_period, "make_planner")
-    source = builder.AddNamedSystem("reference_trajectory",
-                                    TrajectorySource(traj, output_derivative_order=order))
+    source = builder.AddSystem(_source(motion, sample_period, "make_planner",
+                                       "reference_trajectory"))
     demux = builder.AddNamedSystem("split_q_qd_qdd", Demultiplexer([_N, _N, _N]))
     builder.Connect(source.get_output_port(0), demux.get_input_port(0))
     for i, name in enumerate(PLANNER_OUTPUTS):
