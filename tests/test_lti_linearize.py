@@ -30,8 +30,6 @@ from scara_drake.systems.plant import make_plant
 
 T = 1e-3
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 
 def _random_discrete(rng, n, m, p):
     A = rng.standard_normal((n, n))

@@ -7,8 +7,6 @@ import pytest
 
 from scara_drake.studies import compare_controllers
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 
 def test_reduced_comparison():
     st = compare_controllers(quick=True, laws=["computed_torque", "adaptive_passivity"],

@@ -26,8 +26,6 @@ from scara_drake.systems.actuators import (
 )
 from scara_drake.trajectory import motion
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 GAINS = OuterLoopGains(wd_hz=(10.0, 10.0, 10.0))
 
 

@@ -27,8 +27,6 @@ from scara_drake.systems.adaptive import (
 from scara_drake.systems.inner_loops import make_inner_loop
 from scara_drake.trajectory import MoveSequence, motion
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 GAINS = OuterLoopGains(wd_hz=(10.0, 10.0, 10.0))
 
 

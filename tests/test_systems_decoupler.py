@@ -23,10 +23,6 @@ from scara_drake.systems.plant import make_plant
 
 BACKENDS = ("drake", "bps")
 
-# Building the BPS decoupler lets Drake probe its feedthrough with symbolic Expressions; numpy's
-# ufuncs on those raise the floating-point "invalid" flag (harmless noise, values unaffected).
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 
 def _tau(decoupler, q, qd, u, bps=None, context=None):
     ctx = decoupler.CreateDefaultContext() if context is None else context

@@ -19,8 +19,6 @@ from scara_drake.systems.inner_loops import (
 )
 from scara_drake.systems.lssvm import excitation_data, fit_lssvm
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 GAINS = OuterLoopGains(wd_hz=(10.0, 10.0, 10.0))
 ALLOWED_INPUTS = {"q", "qd", "q_ref", "qd_ref", "qdd_ref", "u", "current"}
 
@@ -115,3 +113,55 @@ def test_set_model_equals_building_with_it(nominal):
     with pytest.raises(ValueError, match="no settable model"):
         set_inner_loop_model(make_inner_loop("computed_torque", nominal, gains=GAINS),
                              None, other)
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+@pytest.mark.parametrize("name", INNER_LOOP_NAMES + ("computed_torque_bps",))
+def test_every_output_follows_every_input_state_and_parameter_change(name, nominal, opts):
+    """Each law declares what its outputs read (so that Build() needs no symbolic probe,
+    whose numpy warnings users used to see): an output cached in a context must be
+    recomputed after any input, state or parameter change. After each change the cached
+    context gives what a fresh context with the same values gives; building the law
+    raises no RuntimeWarning."""
+    law_name, extra = (("computed_torque", {"backend": "bps"}) if name == "computed_torque_bps"
+                       else (name, opts.get(name, {})))
+    law = make_inner_loop(law_name, nominal, gains=GAINS, **extra)
+    rng = np.random.default_rng(7)
+    ctx = law.CreateDefaultContext()
+    values = {}
+
+    def fix(k):
+        port = law.get_input_port(k)
+        values[k] = rng.uniform(-2.0, 2.0, port.size()) + (1.0 if port.size() == 3 else 0.0)
+        if port.get_name() == "bps":
+            values[k] = nominal.bps() * rng.uniform(0.9, 1.1, 6)
+        port.FixValue(ctx, values[k])
+
+    def outputs(c):
+        return [law.get_output_port(j).Eval(c).copy() for j in range(law.num_output_ports())]
+
+    def check(what):
+        fresh = law.CreateDefaultContext()
+        fresh.SetTimeStateAndParametersFrom(ctx)
+        for k, v in values.items():
+            law.get_input_port(k).FixValue(fresh, v)
+        for got, want in zip(outputs(ctx), outputs(fresh), strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13,
+                                       err_msg=f"{name}: stale output after {what}")
+
+    for k in range(law.num_input_ports()):
+        fix(k)
+    first = outputs(ctx)
+    for k in range(law.num_input_ports()):
+        fix(k)
+        check(f"input {law.get_input_port(k).get_name()!r}")
+    if ctx.num_discrete_state_groups():
+        xd = ctx.get_mutable_discrete_state_vector()
+        xd.SetFromVector(xd.CopyToVector() * 1.05 + 0.01)
+        check("a discrete state change")
+    for i in range(ctx.num_numeric_parameter_groups()):
+        p = ctx.get_mutable_numeric_parameter(i)
+        p.SetFromVector(p.CopyToVector() * 1.1)
+        check(f"numeric parameter {i}")
+    # and the changes did change the outputs (the checks above compare real values)
+    assert any(not np.allclose(a, b) for a, b in zip(first, outputs(ctx), strict=True))

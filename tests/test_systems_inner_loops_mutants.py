@@ -27,8 +27,6 @@ from scara_drake.systems.inner_loops import (
 )
 from scara_drake.systems.lssvm import excitation_data, fit_lssvm
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 GAINS = OuterLoopGains(wd_hz=(10.0, 10.0, 10.0))
 STATE = dict(q=[0.3, 2.0, 1.0], qd=[1.0, 0.5, -0.5], q_ref=[0.31, 2.0, 1.0],
              qd_ref=[1.0, 0.6, -0.5], qdd_ref=[2.0, -1.0, 3.0], u=[2.0, -1.0, 3.0],

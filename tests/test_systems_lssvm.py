@@ -26,8 +26,6 @@ from scara_drake.systems.lssvm import (
 )
 from scara_drake.trajectory import motion
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 # a small grid keeps the fit fast on a loaded machine (the default grid has 15 points)
 GRID = dict(sigmas=(13.0, 20.0), gammas=(1e7, 1e9))
 

@@ -17,8 +17,6 @@ from scara_drake import dynamics
 from scara_drake.systems.passivity import make_adaptive_passivity, make_passivity
 from scara_drake.systems.plant import make_plant
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 _MODEL_KW = dict(period=1e-3, Lambda=(40.0, 50.0, 60.0), damping_rate=(70.0, 80.0, 90.0))
 
 

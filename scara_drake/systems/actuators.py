@@ -35,7 +35,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector_, Diagram, DiagramBuilder, LeafSystem_
+from pydrake.systems.framework import (
+    BasicVector_,
+    Diagram,
+    DiagramBuilder,
+    LeafSystem_,
+    NumericParameterIndex,
+)
 from pydrake.systems.primitives import Demultiplexer, LinearSystem, MatrixGain, Multiplexer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -160,8 +166,14 @@ def MotorDynamics_(T):
             self._x = self.DeclareDiscreteState(3)               # i_d at the last sample
             self._a = self.DeclareNumericParameter(BasicVector_[T](np.array(law.a)))
             self.DeclarePeriodicDiscreteUpdateEvent(law.period, 0.0, self._update)
-            self.DeclareVectorOutputPort("voltage", 3, self._calc_v)
-            self.DeclareVectorOutputPort("tau_desired", 3, self._calc_tau)
+            # what each output reads, declared (Build() would otherwise probe the law with
+            # symbolic inputs, and numpy warns on those)
+            tau_deps = {p.ticket() for p in (self._q, self._qd, self._u)}
+            tau_deps.add(self.numeric_parameter_ticket(NumericParameterIndex(self._a)))
+            self.DeclareVectorOutputPort("voltage", 3, self._calc_v, prerequisites_of_calc=(
+                tau_deps | {self._i.ticket(), self.xd_ticket()}))
+            self.DeclareVectorOutputPort("tau_desired", 3, self._calc_tau,
+                                         prerequisites_of_calc=tau_deps)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.law, converter=converter)

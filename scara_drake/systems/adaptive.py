@@ -158,7 +158,9 @@ def AdaptiveComputedTorque_(T):
             x0 = np.concatenate([design.a0, np.zeros(6)])
             self._x = self.DeclareDiscreteState(BasicVector_[T](x0))
             self.DeclarePeriodicDiscreteUpdateEvent(design.period, 0.0, self._update)
-            self.DeclareVectorOutputPort("tau", 3, self._calc_tau)
+            # tau reads q, qd, u and a_hat (declared: no symbolic probe at Build())
+            self.DeclareVectorOutputPort("tau", 3, self._calc_tau, prerequisites_of_calc={
+                self._q.ticket(), self._qd.ticket(), self._u.ticket(), self.xd_ticket()})
             self.DeclareVectorOutputPort("bps_estimate", 6, self._calc_a,
                                          prerequisites_of_calc={self.xd_ticket()})
 

@@ -34,6 +34,7 @@ from pydrake.systems.framework import (
     Diagram,
     DiagramBuilder,
     LeafSystem_,
+    NumericParameterIndex,
     System,
 )
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer, SharedPointerSystem
@@ -61,7 +62,13 @@ def ComputedTorque_(T):
             self._u = self.DeclareVectorInputPort("u", 3)
             self._a_port = self.DeclareVectorInputPort("bps", 6) if bps_input else None
             self._a_param = self.DeclareNumericParameter(BasicVector_[T](self._bps0))
-            self.DeclareVectorOutputPort("tau", 3, self._calc_tau)
+            # what tau reads, declared: Build() then knows the feedthrough without
+            # evaluating the law symbolically (which raised numpy RuntimeWarnings)
+            used = [self._q, self._u] + ([] if inertia_only else [self._qd])
+            deps = {p.ticket() for p in used}
+            deps.add(self._a_port.ticket() if bps_input
+                     else self.numeric_parameter_ticket(NumericParameterIndex(self._a_param)))
+            self.DeclareVectorOutputPort("tau", 3, self._calc_tau, prerequisites_of_calc=deps)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._bps0, other._inertia_only, other._bps_input,

@@ -325,7 +325,9 @@ def LSSVMDecoupler_(T):
             self._q = self.DeclareVectorInputPort("q", 3)
             self._qd = self.DeclareVectorInputPort("qd", 3)
             self._u = self.DeclareVectorInputPort("u", 3)
-            self.DeclareVectorOutputPort("tau", 3, self._calc)
+            # tau reads the three inputs (declared: no symbolic probe at Build())
+            self.DeclareVectorOutputPort("tau", 3, self._calc, prerequisites_of_calc={
+                self._q.ticket(), self._qd.ticket(), self._u.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.model, converter=converter)

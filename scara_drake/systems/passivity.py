@@ -41,7 +41,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.framework import BasicVector_, LeafSystem_, NumericParameterIndex
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .. import dynamics
@@ -139,7 +139,10 @@ def Passivity_(T):
             self.design = design
             self._in = {n: self.DeclareVectorInputPort(n, 3) for n in _INPUTS}
             self._a = self.DeclareNumericParameter(BasicVector_[T](np.array(design.a_design)))
-            self.DeclareVectorOutputPort("tau", 3, self._calc_tau)
+            # tau reads every input and the model (declared: no symbolic probe at Build())
+            deps = {p.ticket() for p in self._in.values()}
+            deps.add(self.numeric_parameter_ticket(NumericParameterIndex(self._a)))
+            self.DeclareVectorOutputPort("tau", 3, self._calc_tau, prerequisites_of_calc=deps)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.design, converter=converter)
@@ -171,7 +174,10 @@ def AdaptivePassivity_(T):
             self._a_model = self.DeclareNumericParameter(
                 BasicVector_[T](np.array(design.a_design)))
             self.DeclarePeriodicDiscreteUpdateEvent(design.period, 0.0, self._update)
-            self.DeclareVectorOutputPort("tau", 3, self._calc_tau)
+            deps = {p.ticket() for p in self._in.values()}
+            deps |= {self.xd_ticket(),
+                     self.numeric_parameter_ticket(NumericParameterIndex(self._a_model))}
+            self.DeclareVectorOutputPort("tau", 3, self._calc_tau, prerequisites_of_calc=deps)
             self.DeclareVectorOutputPort("bps_estimate", 6, self._calc_a,
                                          prerequisites_of_calc={self.xd_ticket()})
 
