@@ -121,7 +121,7 @@ class SimulationResult:
                 "max_error_rad": float(np.max(np.abs(ej))) if ej.size else 0.0,
                 "max_error_counts": float(np.max(np.abs(ej)) * counts_per_rad) if ej.size
                 else 0.0,
-                "rms_error_rad": float(np.sqrt(np.mean(ej**2))) if ej.size else 0.0,
+                "rms_error_rad": _rms(ej),
                 "settling_time_s": settling,
                 "peak_torque_Nm": float(np.max(np.abs(self.signals["tau"][:, j])))
                 if ej.size else 0.0,
@@ -148,6 +148,19 @@ def settling_time(t: np.ndarray, error: np.ndarray, t_stop: float, threshold: fl
     if outside[-1] == t.size - 1:
         return None
     return float(t[outside[-1] + 1] - t_stop)
+
+
+def _rms(x: np.ndarray) -> float:
+    """Root mean square, scaled by the peak so that the huge errors of a diverging run give
+    their finite value instead of overflowing (0 for no samples)."""
+    if not x.size:
+        return 0.0
+    with np.errstate(over="ignore"):
+        rms = float(np.sqrt(np.mean(x**2)))
+    if math.isinf(rms) and np.all(np.isfinite(x)):
+        peak = float(np.max(np.abs(x)))
+        rms = peak * float(np.sqrt(np.mean((x / peak) ** 2)))
+    return rms
 
 
 def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],

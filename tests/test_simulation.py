@@ -1,6 +1,7 @@
 """Closed-loop properties of simulated runs (not snapshots): eq. 3.6, gains, safety stops."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -647,3 +648,18 @@ def test_wall_time_is_the_run_time(move):
     elapsed = time.perf_counter() - t0
     assert 0.0 < r.wall_time_s <= elapsed
     assert r.real_time_factor == pytest.approx((r.t[-1] - r.t[0]) / r.wall_time_s)
+
+
+def test_rms_error_of_huge_finite_errors_is_finite():
+    """The metrics' rms of a diverging run's huge but finite errors: sqrt(mean(e^2)) would
+    overflow to inf (with a RuntimeWarning); the scaled form gives the true value. For
+    e = (3, 4) * 1e200: rms = 1e200 * sqrt((9 + 16) / 2)."""
+    from scara_drake.simulation import _rms
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _rms(np.array([3e200, -4e200])) == pytest.approx(1e200 * math.sqrt(12.5),
+                                                                 rel=1e-14)
+        assert _rms(np.array([3.0, 4.0])) == math.sqrt(12.5)
+        assert _rms(np.zeros(0)) == 0.0
+        assert math.isinf(_rms(np.array([1.0, math.inf])))

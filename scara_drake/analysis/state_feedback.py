@@ -146,6 +146,14 @@ def restricted_state_feedback(disturbance: bool, *, params: ScaraParameters | No
     if int(samples) < 1:
         raise ValueError(f"samples must be >= 1, got {samples!r}")
     p = ScaraParameters.nominal() if params is None else params
+    # numpy's ufuncs on Expression arrays raise spurious floating-point flags (no number is
+    # computed here but the seeded evaluations, which are checked): no warnings for them
+    with np.errstate(all="ignore"):
+        return _derive(disturbance, p, int(samples), seed)
+
+
+def _derive(disturbance: bool, p: ScaraParameters, samples: int,
+            seed: int) -> RestrictedStateFeedback:
     a_bps = p.bps()
     x = np.array([Variable(f"x{i + 1}") for i in range(_N)])
     w = np.array([Variable(f"w{i + 1}") for i in range(_P)])
