@@ -455,3 +455,20 @@ def test_excitation_two_harmonics_amplitudes_and_relative_phases():
         assert spread.max() > 0.5, psi2[:, j]
     srt = np.sort(psi2.ravel())
     assert np.diff(np.r_[srt, srt[0] + 2 * math.pi]).max() < 2 * math.pi - 3.5, srt
+
+
+def test_autodiff_state_with_some_plain_float_entries(small):
+    """A state whose shoulder angle is AutoDiffXd but whose elbow and wrist angles are plain
+    floats (only some variables differentiated): the value is the float prediction and the
+    gradient the Jacobian times the input derivatives, zero rows for the float entries (the
+    shoulder column of J is zero: it does not enter)."""
+    _, model = small
+    x = np.r_[0.2, 2.5, 1.0, 0.5, -1.0, 2.0, 1.0, -2.0, 3.0]
+    xa = InitializeAutoDiff(x)[:, 0]
+    q = np.array([xa[0], 2.5, 1.0], dtype=object)
+    out = model.predict_one(q, xa[3:6], xa[6:])
+    tau, J = model.jacobian_one(x[:3], x[3:6], x[6:])
+    G = np.eye(9)
+    G[1:3] = 0.0
+    np.testing.assert_allclose(ExtractValue(out).ravel(), tau, rtol=1e-12)
+    np.testing.assert_allclose(ExtractGradient(out), J @ G, rtol=1e-12, atol=1e-15)
