@@ -179,8 +179,8 @@ def _synthetic(n, seed, const_wrist=False):
 
 
 def _hand_model(sigma=(1.0, 2.0, 3.0)):
-    """Two support points, z = 0 and z = 3 e_5 (the wrist-angle's sine direction is e_4),
-    raw features standardised with mean 0 and scale 1."""
+    """Two support points, z = 0 and z = 3 e_4 (3 in the shoulder-velocity feature), raw
+    features standardised with mean 0 and scale 1."""
     support = np.zeros((2, 10))
     support[1, 4] = 3.0
     return LSSVM(support=support, alpha=np.array([[1.0, 2.0, -1.0], [0.5, -1.0, 4.0]]),
@@ -416,10 +416,10 @@ def test_excitation_two_harmonics_amplitudes_and_relative_phases():
     samples of a trajectory (t over one period) give |A1|, |A2| and c from the extremes of y
     and z (to ~1e-3), sin th1, sin th2 from y and z, and the signs of cos th1, cos th2 from
     q' / w = A1 cos th1 + 2 A2 cos th2 (signs of A absorbed in th). Checked: the instants
-    cover the period (th1 has no gap over 1 rad, typically; then the two estimates of c
-    agree); the relative phase psi = th2 - 2 th1 = phi2 - 2 phi1 is constant along a
-    trajectory (typically: a tiny A1 or A2 blurs it); the bound
-    factor max(sum A w / qd_max, sum A w^2 / qdd_max) lies in [0.3, 1]; the ratio A2 / A1 is
+    cover the period (th1 has no gap over 1 rad in the median trajectory; then the two
+    estimates of c agree); the relative phase psi = th2 - 2 th1 = phi2 - 2 phi1 is constant
+    along a trajectory (in the median: a tiny A1 or A2 blurs it); the bound factor
+    max(sum A w / qd_max, sum A w^2 / qdd_max) lies in [0.3, 1]; the ratio A2 / A1 is
     random (not one value); 2 psi (free of the random signs of A, which add pi to psi)
     differs between the trajectories of a joint and is spread over the circle (no arc of
     3.5 rad holds all 24)."""
