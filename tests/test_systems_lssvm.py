@@ -121,3 +121,23 @@ def test_missing_or_bad_training_data(nominal):
         TrainingData(z, z, z, z[:15])
     with pytest.raises(ValueError, match="n_samples"):
         excitation_data(nominal, n_samples=3, seed=0)
+
+
+def test_fit_refuses_a_split_with_a_part_below_ten_samples(nominal):
+    """The hold-out split takes round(fraction * n) validation rows: 38 samples at the default
+    0.25 give 28 + 10 (fits), 37 give 28 + round(9.25) = 9: refused, naming the split,
+    before any fitting (it used to fail inside the split with "TrainingData needs at least 10
+    samples, got 9"). 20 samples at 0.5 give 10 + 10 (fits), 21 at 0.55 give 9 + 12."""
+    data = excitation_data(nominal, n_samples=60, seed=4)
+
+    def first(n):
+        return TrainingData(data.q[:n], data.qd[:n], data.qdd[:n], data.tau[:n])
+
+    fit_lssvm(first(38), sigmas=(9.0,), gammas=(1e7,))
+    with pytest.raises(ValueError, match=r"^fit_lssvm splits the 37 samples into 28 for "
+                                         r"training and 9 for validation \(validation_fraction"
+                                         r"=0\.25\); each part needs at least 10 samples"):
+        fit_lssvm(first(37), sigmas=(9.0,), gammas=(1e7,))
+    fit_lssvm(first(20), sigmas=(9.0,), gammas=(1e7,), validation_fraction=0.5)
+    with pytest.raises(ValueError, match=r"into 9 for training and 12 for validation"):
+        fit_lssvm(first(21), sigmas=(9.0,), gammas=(1e7,), validation_fraction=0.55)

@@ -273,6 +273,12 @@ def fit_lssvm(data: TrainingData, *, sigmas=(4.5, 6.0, 9.0, 13.0, 20.0),
     frac = float(validation_fraction)
     if not 0 < frac < 1:
         raise ValueError(f"validation_fraction must lie in (0, 1), got {validation_fraction!r}")
+    n_val = max(1, int(round(frac * len(data))))       # as TrainingData.split
+    if min(n_val, len(data) - n_val) < 10:
+        raise ValueError(
+            f"fit_lssvm splits the {len(data)} samples into {len(data) - n_val} for training and "
+            f"{n_val} for validation (validation_fraction={frac:g}); each part needs at least "
+            f"10 samples: give more data or another validation_fraction")
     t0 = time.perf_counter()
     raw = _features(data.q, data.qd, data.qdd)
     mean, scale = raw.mean(axis=0), raw.std(axis=0)
