@@ -336,7 +336,12 @@ def _check_reference(reference: Any, start_m: float, stroke: float) -> None:
     if not math.isfinite(horizon) or horizon < 0:
         raise ValueError(f"reference.duration must be finite, got {horizon!r}")
     t = np.arange(0.0, horizon + 1.0, 1e-3)
-    z, zd, zdd = (np.asarray(x, dtype=float).reshape(-1) for x in reference.evaluate(t))
+    # one value per time (a constant may come as one number)
+    z, zd, zdd = (np.broadcast_to(v, t.shape) if v.size == 1 else v for v in (
+        np.asarray(x, dtype=float).reshape(-1) for x in reference.evaluate(t)))
+    if not z.size == zd.size == zdd.size == t.size:
+        raise ValueError(f"a vertical reference gives one z, zd and zdd per time: evaluate() "
+                         f"at {t.size} times gave {z.size}, {zd.size}, {zdd.size} values")
     for name, x in (("z", z), ("zd", zd), ("zdd", zdd)):
         if not np.all(np.isfinite(x)):
             raise ValueError(f"reference {name} is not finite")

@@ -294,3 +294,21 @@ def test_runtime_decoupler_model_equals_a_decoupler_built_with_the_payload(nomin
     runtime.GetInputPort("mass_estimate").FixValue(c1, [nominal.vertical_mass])
     assert not np.allclose(runtime.GetOutputPort("tau").Eval(c1),
                            ref.GetOutputPort("tau").Eval(c2), rtol=1e-3)
+
+
+def test_a_several_axis_trajectory_is_refused_as_vertical_reference(nominal):
+    """A three-joint point-to-point move passed as the vertical reference used to be read
+    silently as its first joint; both the system and the loop builder now refuse it."""
+    from scara_drake.systems.vertical import make_reference_source
+    from scara_drake.trajectory import PointToPoint
+    from scara_drake.vertical import build_vertical_loop
+
+    move = PointToPoint([0.0, 0.0, 0.0], [0.01, 0.02, 0.03], 0.5, 2.0)
+    with pytest.raises(ValueError, match=r"^a vertical reference gives one z, zd and zdd at "
+                                         r"each time; evaluate\(0\.0\) gave sizes \[3, 3, 3\]$"):
+        make_reference_source(move, start_m=0.2)
+    with pytest.raises(ValueError, match=r"one z, zd and zdd per time: evaluate\(\) at \d+ "
+                                         r"times gave \d+, \d+, \d+ values"):
+        build_vertical_loop("pd", move, start_m=0.2)
+    with pytest.raises(ValueError, match="must have evaluate"):
+        make_reference_source(object(), start_m=0.2)

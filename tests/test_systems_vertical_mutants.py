@@ -582,6 +582,8 @@ def test_reference_and_noise_ports_are_scalar_and_evaluated_once_per_time():
     evaluate() of the reference (a CartesianMove-like reference is expensive)."""
     ref = _Profile(lambda t: 0.01)
     src = make_reference_source(ref, start_m=0.44)
+    assert ref.calls == 1                    # the construction's check of the sizes
+    ref.calls = 0
     assert [src.get_output_port(i).size() for i in range(3)] == [1, 1, 1]
     assert make_encoder_noise(1e-6, period=T, seed=1).get_output_port(0).size() == 1
     ctx = src.CreateDefaultContext()

@@ -279,10 +279,20 @@ def make_reference_source(reference: Any, *, start_m: float, name: str = "refere
                           ) -> LeafSystem:
     """The vertical reference (the reference model of Fig. 7.2) as a system.
 
-    ``reference`` has ``evaluate(t) -> (z, zd, zdd)``, displacements from ``start_m``.
-    Outputs ``z_ref`` [m] (= start_m + z), ``zd_ref`` [m/s], ``zdd_ref`` [m/s^2].
+    ``reference`` has ``evaluate(t) -> (z, zd, zdd)``, displacements from ``start_m``, one
+    value each at a scalar t (ValueError otherwise: a several-axis trajectory is not a
+    vertical reference). Outputs ``z_ref`` [m] (= start_m + z), ``zd_ref`` [m/s],
+    ``zdd_ref`` [m/s^2].
     """
-    sys = _Reference(reference, _number("start_m", start_m))
+    z0 = _number("start_m", start_m)
+    if not callable(getattr(reference, "evaluate", None)):
+        raise ValueError("reference must have evaluate(t) -> (z, zd, zdd), got "
+                         f"{type(reference).__name__}")
+    sizes = [int(np.size(x)) for x in reference.evaluate(0.0)]
+    if sizes != [1, 1, 1]:
+        raise ValueError("a vertical reference gives one z, zd and zdd at each time; "
+                         f"evaluate(0.0) gave sizes {sizes}")
+    sys = _Reference(reference, z0)
     sys.set_name(name)
     return sys
 
