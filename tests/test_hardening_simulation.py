@@ -143,3 +143,79 @@ def test_row_12_a_zero_length_move_runs_in_the_closed_loop():
     assert r.status.completed
     # holding still with a perfect model: the error stays within an encoder count or two
     assert np.max(np.abs(r.error)) < 5 * 2 * math.pi / 4e6
+
+
+class _NanFromLog:
+    """A logger whose log turns ``signal`` non-finite from sample ``k`` on (a loop whose
+    logged state blows up within a chunk while Drake goes on): the real log otherwise."""
+
+    def __init__(self, logger, rows: slice, k: int):
+        self.logger, self.rows, self.k = logger, rows, k
+
+    def FindLog(self, context):
+        log, rows, k = self.logger.FindLog(context), self.rows, self.k
+
+        class _Log:
+            def sample_times(self):
+                return log.sample_times()
+
+            def data(self):
+                d = np.array(log.data())
+                d[rows, k:] = np.nan
+                return d
+
+        return _Log()
+
+
+@pytest.mark.parametrize("signal", ["q_true", "q"])
+def test_row_2_the_record_ends_before_the_first_non_finite_sample(signal):
+    """A logged state that turns NaN at sample k (the plant's ``q_true`` or the measured
+    ``q`` alone): the run is ``diverged`` at sample k's time and the record holds exactly
+    the k finite samples before it -- not the NaN sample at the stop time, nor any later."""
+    import dataclasses
+
+    cl = build_closed_loop(outer_loop="pd", motion=PointToPoint(
+        [0, 0, 0], [0.01, 0, 0], 10.0, 10.0, time_grid=1e-3), fused=True, flexible=False)
+    k = 40
+    bad = dataclasses.replace(cl, logger=_NanFromLog(cl.logger, cl.signal_slices[signal], k))
+    r = simulate(bad, 0.2, check_interval_s=0.1)
+    assert r.status.reason == "diverged"
+    assert r.status.time == pytest.approx(k * cl.period, abs=1e-9)
+    assert r.t.size == k and r.t[-1] == pytest.approx((k - 1) * cl.period, abs=1e-9)
+    assert np.all(np.isfinite(r.q_true)) and np.all(np.isfinite(r.signals["q"]))
+    # the same loop without the fault runs to the end: the stop is the NaN's
+    ok = simulate(cl, 0.2, check_interval_s=0.1)
+    assert ok.status.completed and ok.t.size > k
+
+
+class _Terminal:
+    """A stderr that says it is a terminal."""
+
+    def __init__(self):
+        self.text = []
+
+    def isatty(self):
+        return True
+
+    def write(self, s):
+        self.text.append(s)
+
+    def flush(self):
+        pass
+
+
+def test_row_9_the_automatic_progress_line_starts_at_long_run_s(monkeypatch):
+    """progress=None on a terminal: the stderr line for runs of at least LONG_RUN_S
+    (monkeypatched from 30 s to 0.3 s), none for a shorter run."""
+    from scara_drake import simulation
+
+    cl = build_closed_loop(outer_loop="pd", motion=PointToPoint(
+        [0, 0, 0], [0.01, 0, 0], 10.0, 10.0, time_grid=1e-3), fused=True, flexible=False)
+    monkeypatch.setattr(simulation, "LONG_RUN_S", 0.3)
+    err = _Terminal()
+    monkeypatch.setattr("sys.stderr", err)
+    simulate(cl, 0.3)                      # exactly LONG_RUN_S: "at least"
+    assert "simulate: 0.3/0.3 s simulated" in "".join(err.text)
+    err.text.clear()
+    simulate(cl, 0.29)
+    assert err.text == []
