@@ -225,6 +225,34 @@ def test_integrator_gate_on_grid_move_enables_at_the_end_sample():
     assert breaks[-1] == pytest.approx(k_end * T, abs=1e-12)
 
 
+class _RestRoundOff:
+    """``move`` with a velocity round-off ``eps`` [rad/s] on every joint at rest (as a
+    profile computed on another grid carries), exact while it moves."""
+
+    def __init__(self, move, eps):
+        self.move, self.eps = move, eps
+        self.duration, self.t_start, self.t_end = move.duration, move.t_start, move.t_end
+
+    def evaluate(self, t):
+        q, qd, qdd = self.move.evaluate(t)
+        return q, np.where(qd == 0.0, self.eps, qd), qdd
+
+
+def test_integrator_enable_zero_is_relative_to_the_peak_speed():
+    """"Zero" is |qd| <= 1e-12 of the profile's peak speed (here 4.47 rad/s on the shoulder,
+    sqrt(a d) of a 2 rad triangle at 10 rad/s^2): a rest velocity of 1e-12 rad/s (within
+    4.47e-12) still enables the integrator, as for the exact profile; 1e-11 rad/s does not."""
+    move = PointToPoint([0.0, 1.0, 0.0], [2.0, 1.0, -0.5], 10.0, 10.0, t_start=0.2003)
+    k_off = math.floor(0.2003 / T) + 1
+    k_on = math.ceil(move.t_end / T)
+    breaks, values = integrator_enable(_RestRoundOff(move, 1e-12), T)
+    np.testing.assert_allclose(breaks, [0.0, k_off * T, k_on * T], atol=1e-12)
+    np.testing.assert_array_equal(values, [[1, 1, 1], [0, 1, 0], [1, 1, 1]])
+    breaks, values = integrator_enable(_RestRoundOff(move, 1e-11), T)
+    np.testing.assert_array_equal(breaks, [0.0])
+    np.testing.assert_array_equal(values, [[0, 0, 0]])
+
+
 def test_integrator_enable_of_a_late_move_and_an_explicit_horizon():
     """The default horizon covers a move that starts late (t_start 2 s after a 0.5 s move
     would end at t = 0): enabled, disabled from t_start, enabled again from t_end. An
