@@ -11,6 +11,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import math
+import threading
+import warnings
 
 import numpy as np
 import pytest
@@ -878,3 +880,103 @@ def test_worst_case_decoupling_defaults_and_drake_labels(capsys):
                               bracket=(0.1, 0.2), xtol=1e-2, method="drake")
     assert capsys.readouterr().err.lstrip("\r").startswith("loss error: ")
     assert dec.linearization_count() - n0 >= 3 * 512   # two ends and a root step, by Drake
+
+
+# ------------------------------------------------------------------ the Drake diagrams
+def test_decoupled_frf_of_another_arm_geometry(nom):
+    """Link lengths R1 = 0.3 m, R2 = 0.4 m (a linearised diagram of its own geometry): the
+    decoupled FRF is M(q)^-1 M_hat(q) / -w^2 of that arm's mass matrix (eq. C.2)."""
+    geo = nom.replace(R1=0.3, R2=0.4)
+    model = geo.perturbed(0.07, dec.corner_signs()[77])
+    q, f = (0.3, 1.1, -0.7), np.array([2.0, 10.0])
+    got = dec.decoupled_frf(q, f, plant_params=geo, model_params=model)
+    M = mass_matrix_ref(np.array(q), geo)
+    Mh = mass_matrix_ref(np.array(q), model)
+    ref = np.linalg.solve(M, Mh)[None] / (-(2 * np.pi * f) ** 2)[:, None, None]
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    # the nominal arm's diagram would not do: its M(q) differs by far more
+    assert np.abs(_analytic_dec(q, nom, model, f) - ref).max() > 0.1 * np.abs(ref).max()
+
+
+def test_drake_diagrams_are_built_once_per_thread_and_geometry(nom):
+    """One linearised diagram per thread and geometry (R1, R2), reused for every inertia
+    set; one coupled plant per thread and parameter set (equal sets share it)."""
+    lin = dec._get_linearizer(nom)
+    assert dec._get_linearizer(nom) is lin
+    assert dec._get_linearizer(nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)) is lin
+    geo = nom.replace(R1=0.3, R2=0.4)
+    other = dec._get_linearizer(geo)
+    assert other is not lin and dec._get_linearizer(geo) is other
+    plant = dec._coupled_plant(nom)
+    assert dec._coupled_plant(ScaraParameters.nominal()) is plant
+    n = len(dec._ALL_LINEARIZERS)
+    out = []
+    th = threading.Thread(target=lambda: out.append(
+        (dec._get_linearizer(nom), dec._coupled_plant(nom))))
+    th.start()
+    th.join()
+    assert out[0][0] is not lin and out[0][1][0] is not plant[0]
+    assert len(dec._ALL_LINEARIZERS) == n + 1
+
+
+def test_building_the_linearised_diagram_emits_no_numpy_warning():
+    """Build() and ToAutoDiffXd() run the Python decoupler on symbolic Expressions: numpy's
+    spurious "invalid value" flags from that arithmetic must not reach the user."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        dec._DecoupledLinearizer(0.3, 0.4)
+    assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
+
+
+def test_frf_stack_with_shared_outputs_but_not_dynamics(rng):
+    """Linearisations that share Cq and Ct but not A (or share A only) are not one
+    resolvent: each its own C (jwI - A_k)^-1 B_k + D_k, by direct solves."""
+    K, n = 3, 6
+    f = np.array([0.3, 2.0])
+    flex = rng.normal(size=(2, 3, 3)) + 1j * rng.normal(size=(2, 3, 3))
+    A0 = rng.normal(size=(n, n))
+    cases = [
+        (rng.normal(size=(K, n, n)), rng.normal(size=(3, n)), rng.normal(size=(3, n))),
+        (np.broadcast_to(A0, (K, n, n)), None, rng.normal(size=(3, n))),
+        (np.broadcast_to(A0, (K, n, n)), rng.normal(size=(3, n)), None),
+    ]
+    for A, cq, ct in cases:
+        A = np.array(A)
+        B, Dq, Dt = (rng.normal(size=(K, n, 3)), rng.normal(size=(K, 3, 3)),
+                     rng.normal(size=(K, 3, 3)))
+        Cq = np.array(np.broadcast_to(cq, (K, 3, n))) if cq is not None \
+            else rng.normal(size=(K, 3, n))
+        Ct = np.array(np.broadcast_to(ct, (K, 3, n))) if ct is not None \
+            else rng.normal(size=(K, 3, n))
+        got = dec._frf_stack((A, B, Cq, Dq, Ct, Dt), f, flex)
+        for k in range(K):
+            for m, fm in enumerate(f):
+                X = np.linalg.solve(2j * np.pi * fm * np.eye(n) - A[k], B[k])
+                ref = Cq[k] @ X + Dq[k] + flex[m] @ (Ct[k] @ X + Dt[k])
+                np.testing.assert_allclose(got[k, m], ref, rtol=1e-10)
+
+
+def test_decoupled_frf_defaults_to_the_plant_as_model_and_names_its_argument(nom):
+    """model_params=None is the plant's own parameters -- perfect decoupling diag(-1/w^2),
+    also for a payload plant; a bad plant_params is named."""
+    plant = nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)
+    G = dec.decoupled_frf(EXT, F10, plant_params=plant)[0]
+    np.testing.assert_allclose(G, -np.eye(3) / (2 * np.pi * 10.0) ** 2, atol=1e-12)
+    with pytest.raises(ValueError, match="^plant_params must be a ScaraParameters"):
+        dec.decoupled_frf(EXT, F10, plant_params=1)
+
+
+def test_decoupling_loss_error_of_a_payload_plant_that_the_model_knows(nom):
+    """params = a 0.5 kg payload plant, model_params=None: the decoupler's model is that
+    plant (with its flexible modes for flexible=True); the root is where the brute-force
+    margin of (plant, plant) crosses 0 dB -- not (plant, nominal) nor the nominal modes'."""
+    plant = nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)
+    f = np.array([20.0, 30.0])
+    e = dec.decoupling_loss_error(EXT, params=plant, freq_hz=f, flexible=True,
+                                  input_joint=1, executor="serial", bracket=(0.05, 0.6),
+                                  xtol=1e-4)
+    flex = default_flexible_model(plant).frf(f)
+    assert abs(_brute_margins(EXT, plant, plant, e, f, flex, 1).min()) < 0.02
+    assert abs(_brute_margins(EXT, plant, nom, e, f, flex, 1).min()) > 0.1
+    nom_flex = default_flexible_model(nom).frf(f)
+    assert abs(_brute_margins(EXT, plant, plant, e, f, nom_flex, 1).min()) > 0.02
