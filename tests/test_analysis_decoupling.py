@@ -980,3 +980,82 @@ def test_decoupling_loss_error_of_a_payload_plant_that_the_model_knows(nom):
     assert abs(_brute_margins(EXT, plant, nom, e, f, flex, 1).min()) > 0.1
     nom_flex = default_flexible_model(nom).frf(f)
     assert abs(_brute_margins(EXT, plant, plant, e, f, nom_flex, 1).min()) > 0.02
+
+
+def test_batch_tasks_hold_at_most_a_million_frf_entries(nom, rng):
+    """A batched task holds as many configurations as fit in 1e6 complex FRF entries
+    (configurations x corners x frequencies x 9, about 16 MB), at least one, in order:
+    512 corners x 7 frequencies -> 1e6 // 32256 = 31 a task; 512 x 120 frequencies
+    (552960 entries per configuration) -> 1."""
+    bps = dec._corner_bps(nom, 0.07)
+    configs = rng.uniform(-PI, PI, (100, 3))
+    tasks = dec._batch_tasks(configs, nom, bps, np.linspace(1.0, 50.0, 7), None, None)
+    assert [len(t.q) for t in tasks] == [31, 31, 31, 7]
+    np.testing.assert_array_equal(np.concatenate([t.q for t in tasks]), configs)
+    tasks = dec._batch_tasks(configs[:3], nom, bps, np.linspace(1.0, 50.0, 120), None, None)
+    assert [len(t.q) for t in tasks] == [1, 1, 1]
+
+
+def test_gains_frequency_of_a_worst_input_other_than_the_shoulder(nom):
+    """q = (1.72, 0.18, 0.70), flexible modes, 2..200 Hz: the worst corner's worst input is
+    the elbow, whose smallest ratio lies at another frequency than the shoulder's; the
+    gains are reported at the elbow's (brute force from the link Jacobians)."""
+    q, f = (1.72, 0.18, 0.70), np.geomspace(2.0, 200.0, 9)
+    r = dec.worst_case_decoupling(0.07, q, freq_hz=f, flexible=True, check_interior=False,
+                                  executor="serial")
+    flex = default_flexible_model(nom).frf(f)
+    P = _ref_pairs_db(_ref_dec_frf(q, nom, _model_at(nom, 0.07, r.signs), f, flex))
+    assert r.margin_db == pytest.approx(P.min(), abs=1e-6)
+    i_star = int(np.argmin(P.min(axis=(0, 1))))
+    f_elbow = f[np.argmin(P[:, :, i_star].min(axis=1))]
+    f_shoulder = f[np.argmin(P[:, :, 0].min(axis=1))]
+    assert i_star == 1 and f_elbow != f_shoulder
+    assert r.gains_freq_hz == pytest.approx(f_elbow)
+
+
+def test_interior_search_stops_after_its_maxiter(nom, monkeypatch):
+    """interior_maxiter bounds L-BFGS-B's iterations: from the box centre (the perfect
+    model, a huge ratio) one iteration evaluates the ratio far fewer times than 60 and
+    stays far above the 60-iteration minimum."""
+    calls = []
+    perturbed = ScaraParameters.perturbed
+
+    def counted(self, *args, **kwargs):
+        calls.append(1)
+        return perturbed(self, *args, **kwargs)
+
+    monkeypatch.setattr(ScaraParameters, "perturbed", counted)
+
+    def search(maxiter):
+        calls.clear()
+        task = dec._InteriorTask(np.array(EXT), nom, nom, 0.07, (1, 0), 10.0, None,
+                                 np.zeros(9), maxiter)
+        return dec._interior_task(task)[0], len(calls)
+
+    v1, n1 = search(1)
+    v60, n60 = search(60)
+    assert 2 * n1 < n60
+    assert v1 > v60 + 20.0
+
+
+def test_large_jobs_go_to_the_process_pool_automatically(nom, monkeypatch):
+    """executor=None sends a job whose estimated serial time exceeds AUTO_PROCESSES_MIN_S
+    (monkeypatched to 0 s: any estimate) to the shared pool (a recording executor here):
+    the interior searches of worst_case_decoupling and the batched tasks of margin_map
+    (225 configurations: two tasks). A job of one task stays in this process."""
+    from scara_drake.analysis import sweeps
+
+    pool = _RecordingExecutor()
+    monkeypatch.setattr(sweeps, "AUTO_PROCESSES_MIN_S", 0.0)
+    monkeypatch.setattr(sweeps, "default_executor", lambda: pool)
+    monkeypatch.setattr(sweeps, "processes_are_safe", lambda: True)
+    monkeypatch.setattr(sweeps.os, "cpu_count", lambda: 2)
+    r = dec.worst_case_decoupling(0.07, EXT, input_joint=0, interior_maxiter=3)
+    assert len(pool.searches()) == r.interior_evaluations == 8
+    # the corner sweep (one batched task) stayed here: only searches reached the pool
+    assert all(hasattr(t, "x0") for _, chunk in pool.units for t in chunk)
+    pool.units.clear()
+    pool.results.clear()
+    grid = np.linspace(0.0, PI, 15)
+    dec.margin_map(0.07, grid, grid)
+    assert sum(len(chunk) for _, chunk in pool.units) == 2
