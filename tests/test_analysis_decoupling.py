@@ -1059,3 +1059,18 @@ def test_large_jobs_go_to_the_process_pool_automatically(nom, monkeypatch):
     grid = np.linspace(0.0, PI, 15)
     dec.margin_map(0.07, grid, grid)
     assert sum(len(chunk) for _, chunk in pool.units) == 2
+
+
+def test_decoupling_loss_error_stops_at_its_tolerance(nom):
+    """xtol is the tolerance on the error level: a loose one (0.02) still lands within it
+    of the tight root (1e-9) and takes fewer 512-corner sweeps to get there."""
+    def run(xtol):
+        ex = _RecordingExecutor()
+        e = dec.decoupling_loss_error(EXT, input_joint=0, executor=ex, xtol=xtol)
+        return e, len(ex.units)
+
+    e_tight, n_tight = run(1e-9)
+    e_loose, n_loose = run(0.02)
+    assert abs(_brute_margins(EXT, nom, nom, e_tight, F10, np.zeros((1, 3, 3)), 0).min()) < 1e-4
+    assert abs(e_loose - e_tight) <= 0.02
+    assert n_loose < n_tight
