@@ -1074,3 +1074,53 @@ def test_decoupling_loss_error_stops_at_its_tolerance(nom):
     assert abs(_brute_margins(EXT, nom, nom, e_tight, F10, np.zeros((1, 3, 3)), 0).min()) < 1e-4
     assert abs(e_loose - e_tight) <= 0.02
     assert n_loose < n_tight
+
+
+def test_corner_sweeps_label_their_stderr_line(capsys):
+    """worst_case_decoupling's corner sweep writes its progress line as "corners", batched
+    or Drake-linearised."""
+    for method in ("batched", "drake"):
+        capsys.readouterr()
+        dec.worst_case_decoupling(0.07, EXT, executor="serial", check_interior=False,
+                                  progress=True, method=method)
+        assert capsys.readouterr().err.lstrip("\r").startswith("corners: ")
+
+
+def test_corner_sweeps_go_to_the_process_pool_automatically(monkeypatch):
+    """As the interior searches: with AUTO_PROCESSES_MIN_S at 0 s, executor=None sends a
+    corner sweep of several tasks to the pool -- two batched tasks (two configurations of
+    512 corners x 218 frequencies, one a task) or eight Drake tasks of 64 corners -- and
+    margin_map's Drake route runs on the caller's executor and reports to its callback."""
+    from scara_drake.analysis import sweeps
+
+    pool = _RecordingExecutor()
+    monkeypatch.setattr(sweeps, "AUTO_PROCESSES_MIN_S", 0.0)
+    monkeypatch.setattr(sweeps, "default_executor", lambda: pool)
+    monkeypatch.setattr(sweeps, "processes_are_safe", lambda: True)
+    monkeypatch.setattr(sweeps.os, "cpu_count", lambda: 2)
+    dec.worst_case_sweep(0.07, [EXT, (0.0, 1.0, 2.0)], freq_hz=np.linspace(1.0, 50.0, 218),
+                         check_interior=False)
+    assert sum(len(chunk) for _, chunk in pool.units) == 2
+    pool.units.clear()
+    pool.results.clear()
+    dec.worst_case_decoupling(0.07, EXT, check_interior=False, method="drake")
+    assert sum(len(chunk) for _, chunk in pool.units) == 8
+    ex, calls = _RecordingExecutor(), []
+    dec.margin_map(0.07, [PI], [PI], executor=ex, method="drake",
+                   progress=lambda d, t: calls.append(d))
+    assert sum(len(chunk) for _, chunk in ex.units) == 8 and calls[-1] == 8
+
+
+def test_corner_margins_of_exactly_uncoupled_inputs():
+    """_corner_margins on an FRF whose only coupling is G21 = 0.1 (input 1 -> output 2):
+    the shoulder's margin is 20 log10(1 / 0.1) = 20 dB, the other inputs' ratios are
+    +inf (zero couplings, no numpy warning); the minimum over inputs is 20 dB."""
+    G = np.eye(3)[None, None, None].copy()
+    G[..., 1, 0] = 0.1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        every = dec._corner_margins(G, None)
+        per = [dec._corner_margins(G, i) for i in range(3)]
+    assert every.shape == (1, 1) and every[0, 0] == pytest.approx(20.0, abs=1e-12)
+    assert per[0][0, 0] == pytest.approx(20.0, abs=1e-12)
+    assert per[1][0, 0] == math.inf and per[2][0, 0] == math.inf
