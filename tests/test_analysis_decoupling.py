@@ -11,6 +11,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import math
+import threading
+import warnings
 
 import numpy as np
 import pytest
@@ -878,3 +880,247 @@ def test_worst_case_decoupling_defaults_and_drake_labels(capsys):
                               bracket=(0.1, 0.2), xtol=1e-2, method="drake")
     assert capsys.readouterr().err.lstrip("\r").startswith("loss error: ")
     assert dec.linearization_count() - n0 >= 3 * 512   # two ends and a root step, by Drake
+
+
+# ------------------------------------------------------------------ the Drake diagrams
+def test_decoupled_frf_of_another_arm_geometry(nom):
+    """Link lengths R1 = 0.3 m, R2 = 0.4 m (a linearised diagram of its own geometry): the
+    decoupled FRF is M(q)^-1 M_hat(q) / -w^2 of that arm's mass matrix (eq. C.2)."""
+    geo = nom.replace(R1=0.3, R2=0.4)
+    model = geo.perturbed(0.07, dec.corner_signs()[77])
+    q, f = (0.3, 1.1, -0.7), np.array([2.0, 10.0])
+    got = dec.decoupled_frf(q, f, plant_params=geo, model_params=model)
+    M = mass_matrix_ref(np.array(q), geo)
+    Mh = mass_matrix_ref(np.array(q), model)
+    ref = np.linalg.solve(M, Mh)[None] / (-(2 * np.pi * f) ** 2)[:, None, None]
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    # the nominal arm's diagram would not do: its M(q) differs by far more
+    assert np.abs(_analytic_dec(q, nom, model, f) - ref).max() > 0.1 * np.abs(ref).max()
+
+
+def test_drake_diagrams_are_built_once_per_thread_and_geometry(nom):
+    """One linearised diagram per thread and geometry (R1, R2), reused for every inertia
+    set; one coupled plant per thread and parameter set (equal sets share it)."""
+    lin = dec._get_linearizer(nom)
+    assert dec._get_linearizer(nom) is lin
+    assert dec._get_linearizer(nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)) is lin
+    geo = nom.replace(R1=0.3, R2=0.4)
+    other = dec._get_linearizer(geo)
+    assert other is not lin and dec._get_linearizer(geo) is other
+    plant = dec._coupled_plant(nom)
+    assert dec._coupled_plant(ScaraParameters.nominal()) is plant
+    n = len(dec._ALL_LINEARIZERS)
+    out = []
+    th = threading.Thread(target=lambda: out.append(
+        (dec._get_linearizer(nom), dec._coupled_plant(nom))))
+    th.start()
+    th.join()
+    assert out[0][0] is not lin and out[0][1][0] is not plant[0]
+    assert len(dec._ALL_LINEARIZERS) == n + 1
+
+
+def test_building_the_linearised_diagram_emits_no_numpy_warning():
+    """Build() and ToAutoDiffXd() run the Python decoupler on symbolic Expressions: numpy's
+    spurious "invalid value" flags from that arithmetic must not reach the user."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        dec._DecoupledLinearizer(0.3, 0.4)
+    assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
+
+
+def test_frf_stack_with_shared_outputs_but_not_dynamics(rng):
+    """Linearisations that share Cq and Ct but not A (or share A only) are not one
+    resolvent: each its own C (jwI - A_k)^-1 B_k + D_k, by direct solves."""
+    K, n = 3, 6
+    f = np.array([0.3, 2.0])
+    flex = rng.normal(size=(2, 3, 3)) + 1j * rng.normal(size=(2, 3, 3))
+    A0 = rng.normal(size=(n, n))
+    cases = [
+        (rng.normal(size=(K, n, n)), rng.normal(size=(3, n)), rng.normal(size=(3, n))),
+        (np.broadcast_to(A0, (K, n, n)), None, rng.normal(size=(3, n))),
+        (np.broadcast_to(A0, (K, n, n)), rng.normal(size=(3, n)), None),
+    ]
+    for A, cq, ct in cases:
+        A = np.array(A)
+        B, Dq, Dt = (rng.normal(size=(K, n, 3)), rng.normal(size=(K, 3, 3)),
+                     rng.normal(size=(K, 3, 3)))
+        Cq = np.array(np.broadcast_to(cq, (K, 3, n))) if cq is not None \
+            else rng.normal(size=(K, 3, n))
+        Ct = np.array(np.broadcast_to(ct, (K, 3, n))) if ct is not None \
+            else rng.normal(size=(K, 3, n))
+        got = dec._frf_stack((A, B, Cq, Dq, Ct, Dt), f, flex)
+        for k in range(K):
+            for m, fm in enumerate(f):
+                X = np.linalg.solve(2j * np.pi * fm * np.eye(n) - A[k], B[k])
+                ref = Cq[k] @ X + Dq[k] + flex[m] @ (Ct[k] @ X + Dt[k])
+                np.testing.assert_allclose(got[k, m], ref, rtol=1e-10)
+
+
+def test_decoupled_frf_defaults_to_the_plant_as_model_and_names_its_argument(nom):
+    """model_params=None is the plant's own parameters -- perfect decoupling diag(-1/w^2),
+    also for a payload plant; a bad plant_params is named."""
+    plant = nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)
+    G = dec.decoupled_frf(EXT, F10, plant_params=plant)[0]
+    np.testing.assert_allclose(G, -np.eye(3) / (2 * np.pi * 10.0) ** 2, atol=1e-12)
+    with pytest.raises(ValueError, match="^plant_params must be a ScaraParameters"):
+        dec.decoupled_frf(EXT, F10, plant_params=1)
+
+
+def test_decoupling_loss_error_of_a_payload_plant_that_the_model_knows(nom):
+    """params = a 0.5 kg payload plant, model_params=None: the decoupler's model is that
+    plant (with its flexible modes for flexible=True); the root is where the brute-force
+    margin of (plant, plant) crosses 0 dB -- not (plant, nominal) nor the nominal modes'."""
+    plant = nom.with_payload(0.5, dec.DEFAULT_PAYLOAD_DISTANCE)
+    f = np.array([20.0, 30.0])
+    e = dec.decoupling_loss_error(EXT, params=plant, freq_hz=f, flexible=True,
+                                  input_joint=1, executor="serial", bracket=(0.05, 0.6),
+                                  xtol=1e-4)
+    flex = default_flexible_model(plant).frf(f)
+    assert abs(_brute_margins(EXT, plant, plant, e, f, flex, 1).min()) < 0.02
+    assert abs(_brute_margins(EXT, plant, nom, e, f, flex, 1).min()) > 0.1
+    nom_flex = default_flexible_model(nom).frf(f)
+    assert abs(_brute_margins(EXT, plant, plant, e, f, nom_flex, 1).min()) > 0.02
+
+
+def test_batch_tasks_hold_at_most_a_million_frf_entries(nom, rng):
+    """A batched task holds as many configurations as fit in 1e6 complex FRF entries
+    (configurations x corners x frequencies x 9, about 16 MB), at least one, in order:
+    512 corners x 7 frequencies -> 1e6 // 32256 = 31 a task; 512 x 120 frequencies
+    (552960 entries per configuration) -> 1."""
+    bps = dec._corner_bps(nom, 0.07)
+    configs = rng.uniform(-PI, PI, (100, 3))
+    tasks = dec._batch_tasks(configs, nom, bps, np.linspace(1.0, 50.0, 7), None, None)
+    assert [len(t.q) for t in tasks] == [31, 31, 31, 7]
+    np.testing.assert_array_equal(np.concatenate([t.q for t in tasks]), configs)
+    tasks = dec._batch_tasks(configs[:3], nom, bps, np.linspace(1.0, 50.0, 120), None, None)
+    assert [len(t.q) for t in tasks] == [1, 1, 1]
+
+
+def test_gains_frequency_of_a_worst_input_other_than_the_shoulder(nom):
+    """q = (1.72, 0.18, 0.70), flexible modes, 2..200 Hz: the worst corner's worst input is
+    the elbow, whose smallest ratio lies at another frequency than the shoulder's; the
+    gains are reported at the elbow's (brute force from the link Jacobians)."""
+    q, f = (1.72, 0.18, 0.70), np.geomspace(2.0, 200.0, 9)
+    r = dec.worst_case_decoupling(0.07, q, freq_hz=f, flexible=True, check_interior=False,
+                                  executor="serial")
+    flex = default_flexible_model(nom).frf(f)
+    P = _ref_pairs_db(_ref_dec_frf(q, nom, _model_at(nom, 0.07, r.signs), f, flex))
+    assert r.margin_db == pytest.approx(P.min(), abs=1e-6)
+    i_star = int(np.argmin(P.min(axis=(0, 1))))
+    f_elbow = f[np.argmin(P[:, :, i_star].min(axis=1))]
+    f_shoulder = f[np.argmin(P[:, :, 0].min(axis=1))]
+    assert i_star == 1 and f_elbow != f_shoulder
+    assert r.gains_freq_hz == pytest.approx(f_elbow)
+
+
+def test_interior_search_stops_after_its_maxiter(nom, monkeypatch):
+    """interior_maxiter bounds L-BFGS-B's iterations: from the box centre (the perfect
+    model, a huge ratio) one iteration evaluates the ratio far fewer times than 60 and
+    stays far above the 60-iteration minimum."""
+    calls = []
+    perturbed = ScaraParameters.perturbed
+
+    def counted(self, *args, **kwargs):
+        calls.append(1)
+        return perturbed(self, *args, **kwargs)
+
+    monkeypatch.setattr(ScaraParameters, "perturbed", counted)
+
+    def search(maxiter):
+        calls.clear()
+        task = dec._InteriorTask(np.array(EXT), nom, nom, 0.07, (1, 0), 10.0, None,
+                                 np.zeros(9), maxiter)
+        return dec._interior_task(task)[0], len(calls)
+
+    v1, n1 = search(1)
+    v60, n60 = search(60)
+    assert 2 * n1 < n60
+    assert v1 > v60 + 20.0
+
+
+def test_large_jobs_go_to_the_process_pool_automatically(nom, monkeypatch):
+    """executor=None sends a job whose estimated serial time exceeds AUTO_PROCESSES_MIN_S
+    (monkeypatched to 0 s: any estimate) to the shared pool (a recording executor here):
+    the interior searches of worst_case_decoupling and the batched tasks of margin_map
+    (225 configurations: two tasks). A job of one task stays in this process."""
+    from scara_drake.analysis import sweeps
+
+    pool = _RecordingExecutor()
+    monkeypatch.setattr(sweeps, "AUTO_PROCESSES_MIN_S", 0.0)
+    monkeypatch.setattr(sweeps, "default_executor", lambda: pool)
+    monkeypatch.setattr(sweeps, "processes_are_safe", lambda: True)
+    monkeypatch.setattr(sweeps.os, "cpu_count", lambda: 2)
+    r = dec.worst_case_decoupling(0.07, EXT, input_joint=0, interior_maxiter=3)
+    assert len(pool.searches()) == r.interior_evaluations == 8
+    # the corner sweep (one batched task) stayed here: only searches reached the pool
+    assert all(hasattr(t, "x0") for _, chunk in pool.units for t in chunk)
+    pool.units.clear()
+    pool.results.clear()
+    grid = np.linspace(0.0, PI, 15)
+    dec.margin_map(0.07, grid, grid)
+    assert sum(len(chunk) for _, chunk in pool.units) == 2
+
+
+def test_decoupling_loss_error_stops_at_its_tolerance(nom):
+    """xtol is the tolerance on the error level: a loose one (0.02) still lands within it
+    of the tight root (1e-9) and takes fewer 512-corner sweeps to get there."""
+    def run(xtol):
+        ex = _RecordingExecutor()
+        e = dec.decoupling_loss_error(EXT, input_joint=0, executor=ex, xtol=xtol)
+        return e, len(ex.units)
+
+    e_tight, n_tight = run(1e-9)
+    e_loose, n_loose = run(0.02)
+    assert abs(_brute_margins(EXT, nom, nom, e_tight, F10, np.zeros((1, 3, 3)), 0).min()) < 1e-4
+    assert abs(e_loose - e_tight) <= 0.02
+    assert n_loose < n_tight
+
+
+def test_corner_sweeps_label_their_stderr_line(capsys):
+    """worst_case_decoupling's corner sweep writes its progress line as "corners", batched
+    or Drake-linearised."""
+    for method in ("batched", "drake"):
+        capsys.readouterr()
+        dec.worst_case_decoupling(0.07, EXT, executor="serial", check_interior=False,
+                                  progress=True, method=method)
+        assert capsys.readouterr().err.lstrip("\r").startswith("corners: ")
+
+
+def test_corner_sweeps_go_to_the_process_pool_automatically(monkeypatch):
+    """As the interior searches: with AUTO_PROCESSES_MIN_S at 0 s, executor=None sends a
+    corner sweep of several tasks to the pool -- two batched tasks (two configurations of
+    512 corners x 218 frequencies, one a task) or eight Drake tasks of 64 corners -- and
+    margin_map's Drake route runs on the caller's executor and reports to its callback."""
+    from scara_drake.analysis import sweeps
+
+    pool = _RecordingExecutor()
+    monkeypatch.setattr(sweeps, "AUTO_PROCESSES_MIN_S", 0.0)
+    monkeypatch.setattr(sweeps, "default_executor", lambda: pool)
+    monkeypatch.setattr(sweeps, "processes_are_safe", lambda: True)
+    monkeypatch.setattr(sweeps.os, "cpu_count", lambda: 2)
+    dec.worst_case_sweep(0.07, [EXT, (0.0, 1.0, 2.0)], freq_hz=np.linspace(1.0, 50.0, 218),
+                         check_interior=False)
+    assert sum(len(chunk) for _, chunk in pool.units) == 2
+    pool.units.clear()
+    pool.results.clear()
+    dec.worst_case_decoupling(0.07, EXT, check_interior=False, method="drake")
+    assert sum(len(chunk) for _, chunk in pool.units) == 8
+    ex, calls = _RecordingExecutor(), []
+    dec.margin_map(0.07, [PI], [PI], executor=ex, method="drake",
+                   progress=lambda d, t: calls.append(d))
+    assert sum(len(chunk) for _, chunk in ex.units) == 8 and calls[-1] == 8
+
+
+def test_corner_margins_of_exactly_uncoupled_inputs():
+    """_corner_margins on an FRF whose only coupling is G21 = 0.1 (input 1 -> output 2):
+    the shoulder's margin is 20 log10(1 / 0.1) = 20 dB, the other inputs' ratios are
+    +inf (zero couplings, no numpy warning); the minimum over inputs is 20 dB."""
+    G = np.eye(3)[None, None, None].copy()
+    G[..., 1, 0] = 0.1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        every = dec._corner_margins(G, None)
+        per = [dec._corner_margins(G, i) for i in range(3)]
+    assert every.shape == (1, 1) and every[0, 0] == pytest.approx(20.0, abs=1e-12)
+    assert per[0][0, 0] == pytest.approx(20.0, abs=1e-12)
+    assert per[1][0, 0] == math.inf and per[2][0, 0] == math.inf
