@@ -1124,3 +1124,16 @@ def test_corner_margins_of_exactly_uncoupled_inputs():
     assert every.shape == (1, 1) and every[0, 0] == pytest.approx(20.0, abs=1e-12)
     assert per[0][0, 0] == pytest.approx(20.0, abs=1e-12)
     assert per[1][0, 0] == math.inf and per[2][0, 0] == math.inf
+
+
+def test_interior_search_scores_an_exact_zero_coupling_as_uncoupled(nominal):
+    """With a perfect model at q = (0, pi/2, 0) Drake's linearisation gives the shoulder
+    exactly no wrist coupling (G[0, 2] == 0.0). The interior objective then scores the point
+    with its 1e3 dB fallback (no coupling to minimise) instead of raising math.log10's
+    'math domain error', which it did before np.log10."""
+    from scara_drake.analysis.decoupling import _interior_task, _InteriorTask
+
+    task = _InteriorTask(np.array([0.0, np.pi / 2, 0.0]), nominal, nominal, 0.0, (0, 2), 10.0,
+                         None, np.zeros(9), 3, "drake")
+    value, x = _interior_task(task)
+    assert value == 1e3 and x.shape == (9,)

@@ -741,8 +741,12 @@ class _InteriorTask:
 
 
 def _interior_seconds(method: str, maxiter: int) -> float:
-    """Estimated serial seconds of one local search (about 10 evaluations per iteration)."""
-    return maxiter * 10 * (2e-5 if method == "batched" else 2e-4)
+    """Estimated serial seconds of one local search, at most ``maxiter`` L-BFGS-B iterations
+    of about 14 evaluations each (a finite-difference gradient over the 9 errors plus the
+    line search). Per evaluation, measured on this project's machine: 46 us batched,
+    420 us through Drake (a 7 % search at [0, pi/2, 0]: 550 evaluations in 40 iterations,
+    0.025 s and 0.23 s)."""
+    return maxiter * 14 * (4.6e-5 if method == "batched" else 4.2e-4)
 
 
 def _interior_task(task: _InteriorTask) -> tuple[float, np.ndarray]:
@@ -764,8 +768,8 @@ def _interior_task(task: _InteriorTask) -> tuple[float, np.ndarray]:
     def fun(s: np.ndarray) -> float:
         s = np.clip(s, -1.0, 1.0)
         G = frf(task.model.perturbed(task.error, s).bps()[None])
-        with np.errstate(divide="ignore"):
-            val = 20.0 * math.log10(abs(G[i, i])) - 20.0 * math.log10(abs(G[j, i]))
+        with np.errstate(divide="ignore", invalid="ignore"):   # an exact zero: +-inf, nan
+            val = float(20.0 * np.log10(abs(G[i, i])) - 20.0 * np.log10(abs(G[j, i])))
         return val if math.isfinite(val) else 1e3
 
     res = minimize(fun, np.asarray(task.x0, dtype=float), method="L-BFGS-B",
