@@ -310,5 +310,6 @@ def test_a_several_axis_trajectory_is_refused_as_vertical_reference(nominal):
     with pytest.raises(ValueError, match=r"one z, zd and zdd per time: evaluate\(\) at \d+ "
                                          r"times gave \d+, \d+, \d+ values"):
         build_vertical_loop("pd", move, start_m=0.2)
-    with pytest.raises(ValueError, match="must have evaluate"):
+    with pytest.raises(ValueError, match=r"^reference must have evaluate\(t\) -> \(z, zd, zdd\), "
+                                         r"got object$"):
         make_reference_source(object(), start_m=0.2)
