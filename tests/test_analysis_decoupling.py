@@ -1135,5 +1135,7 @@ def test_interior_search_scores_an_exact_zero_coupling_as_uncoupled(nominal):
 
     task = _InteriorTask(np.array([0.0, np.pi / 2, 0.0]), nominal, nominal, 0.0, (0, 2), 10.0,
                          None, np.zeros(9), 3, "drake")
-    value, x = _interior_task(task)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")           # and without a divide-by-zero warning
+        value, x = _interior_task(task)
     assert value == 1e3 and x.shape == (9,)
