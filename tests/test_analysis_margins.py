@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 
 import matplotlib
 
@@ -392,5 +393,26 @@ def test_plot_styles_the_report_figures_use():
             "r", ":", 1.0)
         grid = axes[3].xaxis.get_gridlines()[0]
         assert grid.get_alpha() == 0.3 and grid.get_visible()
+    finally:
+        plt.close(fig)
+
+
+def test_plot_bode_wraps_the_phase_only_when_asked_and_nyquist_has_a_grid():
+    """A pure delay of 10 ms, G = exp(-j 2 pi f 0.01), has phase -3.6 f degrees: unwrapped it
+    falls below -180 deg from 50 Hz on; wrapped (unwrap=False) it stays in (-180, 180]. The
+    Nyquist axes carry the grid like the Bode axes."""
+    G = np.exp(-2j * np.pi * F * 0.01)
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1)
+    try:
+        _, wrapped = plot_bode(ax1, ax2, F, G, unwrap=False)
+        _, unwrapped = plot_bode(ax1, ax2, F, G)
+        assert np.all(np.asarray(wrapped.get_ydata()) > -180.0)
+        assert np.all(np.asarray(wrapped.get_ydata()) <= 180.0)
+        np.testing.assert_allclose(unwrapped.get_ydata(), -3.6 * F, rtol=1e-9, atol=1e-9)
+        assert F.max() > 60.0                          # the grid does reach past -180 deg
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")             # matplotlib warns on a contradictory grid
+            plot_nyquist(ax3, G)
+        assert ax3.xaxis.get_gridlines()[0].get_visible()
     finally:
         plt.close(fig)
