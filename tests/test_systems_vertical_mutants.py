@@ -208,19 +208,27 @@ def test_pd_without_lowpass_by_hand():
         make_vertical_pd({}, period=T, model_mass_kg=20.5)
 
 
-def test_pd_static_integrator_counts_only_while_the_reference_rests():
-    """u_I[n] = ki_counts / (0.444 um) * T * sum_k e[k] (the LinearSystem y = ki (x + T g))
-    while the commanded velocity is zero; frozen while the reference moves (Table 6.1
-    rule). A constant 2-count error, no lowpass: after n + 1 samples at rest the integral
-    part is ki_counts * 2 (n + 1) [N]."""
+def _pd_with_a_two_count_error(reference, *, horizon_s: float):
+    """The vertical PD (gain 1, zero 60 Hz, no lowpass, ki 0.01 N/count, model 20 kg at
+    g = 10, so 200 N feedforward) with its inputs fixed at rest 2 encoder counts below the
+    reference. Returns (gains, pd, context, error [m])."""
     g = VerticalPdGains(gain=1.0, zero_hz=60.0, lowpass_hz=None, ki_counts=0.01)
-    pd = make_vertical_pd(g, period=T, model_mass_kg=20.0, gravity=10.0,
-                          reference=_Ramp(0.01, 0.0105), horizon_s=0.05)
+    pd = make_vertical_pd(g, period=T, model_mass_kg=20.0, gravity=10.0, reference=reference,
+                          horizon_s=horizon_s)
     ctx = pd.CreateDefaultContext()
     initialize_vertical_pd(pd, ctx, 0.44)
     e = 2 * VERTICAL_M_PER_COUNT
     for name, val in (("z", 0.44), ("z_ref", 0.44 + e), ("zd_ref", 0.0), ("zdd_ref", 0.0)):
         pd.GetInputPort(name).FixValue(ctx, [val])
+    return g, pd, ctx, e
+
+
+def test_pd_static_integrator_counts_only_while_the_reference_rests():
+    """u_I[n] = ki_counts / (0.444 um) * T * sum_k e[k] (the LinearSystem y = ki (x + T g))
+    while the commanded velocity is zero; frozen while the reference moves (Table 6.1
+    rule). A constant 2-count error, no lowpass: after n + 1 samples at rest the integral
+    part is ki_counts * 2 (n + 1) [N]."""
+    g, pd, ctx, e = _pd_with_a_two_count_error(_Ramp(0.01, 0.0105), horizon_s=0.05)
     base = 200.0 + g.kp * e
     for n in range(15):
         ctx.SetTime(n * T)
@@ -269,14 +277,7 @@ def test_pd_parts_are_named_and_gains_stored_as_floats():
 def test_pd_static_integrator_with_a_reference_at_rest_over_the_horizon():
     """A reference that never moves within the tabulated horizon (one break of the enable
     table): the integrator counts at every sample, u_I = ki_counts * 2 (n + 1) [N]."""
-    g = VerticalPdGains(gain=1.0, zero_hz=60.0, lowpass_hz=None, ki_counts=0.01)
-    pd = make_vertical_pd(g, period=T, model_mass_kg=20.0, gravity=10.0,
-                          reference=_Ramp(0.01, 1.0), horizon_s=0.01)
-    ctx = pd.CreateDefaultContext()
-    initialize_vertical_pd(pd, ctx, 0.44)
-    e = 2 * VERTICAL_M_PER_COUNT
-    for name, val in (("z", 0.44), ("z_ref", 0.44 + e), ("zd_ref", 0.0), ("zdd_ref", 0.0)):
-        pd.GetInputPort(name).FixValue(ctx, [val])
+    g, pd, ctx, e = _pd_with_a_two_count_error(_Ramp(0.01, 1.0), horizon_s=0.01)
     for n in range(20):                                  # also beyond the 10 ms horizon
         ctx.SetTime(n * T)
         assert pd.GetOutputPort("force").Eval(ctx)[0] == pytest.approx(

@@ -90,10 +90,14 @@ class TrainingData:
     def __len__(self) -> int:
         return self.q.shape[0]
 
+    def validation_size(self, fraction: float) -> int:
+        """The number of rows :meth:`split` holds out for ``fraction`` (at least one)."""
+        return max(1, int(round(fraction * len(self))))
+
     def split(self, fraction: float, seed: int) -> tuple[TrainingData, TrainingData]:
         """A random (1 - fraction, fraction) split."""
         idx = np.random.default_rng(seed).permutation(len(self))
-        k = max(1, int(round(fraction * len(self))))
+        k = self.validation_size(fraction)
         pick = (idx[k:], idx[:k])
         return tuple(TrainingData(self.q[p], self.qd[p], self.qdd[p], self.tau[p])
                      for p in pick)
@@ -273,7 +277,7 @@ def fit_lssvm(data: TrainingData, *, sigmas=(4.5, 6.0, 9.0, 13.0, 20.0),
     frac = float(validation_fraction)
     if not 0 < frac < 1:
         raise ValueError(f"validation_fraction must lie in (0, 1), got {validation_fraction!r}")
-    n_val = max(1, int(round(frac * len(data))))       # as TrainingData.split
+    n_val = data.validation_size(frac)
     if min(n_val, len(data) - n_val) < 10:
         raise ValueError(
             f"fit_lssvm splits the {len(data)} samples into {len(data) - n_val} for training and "
