@@ -264,12 +264,20 @@ class OuterLoopPorts:
     ``command``: u [rad/s^2] for the decoupled structures, tau [N m] for decentralized;
     ``q_fb`` / ``qd_fb``: the position and velocity the PD (and a measured-state decoupler)
     use; ``signals``: named intermediate signals (qd_raw, qd_lowpass, q_observed, ...).
+
+    The fused loop (``_add_fused``) also gives ``state`` = [q_fb; qd_fb] as one port
+    (then q_fb and qd_fb are None when no stage needs them apart) and ``outputs``, its whole
+    output vector, with ``output_rows`` naming the rows of each signal ("u" = command): the
+    logger reads it as one input instead of one per signal.
     """
 
     command: OutputPort
-    q_fb: OutputPort
-    qd_fb: OutputPort
+    q_fb: OutputPort | None
+    qd_fb: OutputPort | None
     signals: dict[str, OutputPort]
+    state: OutputPort | None = None
+    outputs: OutputPort | None = None
+    output_rows: dict[str, slice] = field(default_factory=dict)
 
 
 def resolve_gains(outer_loop: str, gains):
@@ -489,6 +497,15 @@ class _Spec:
     def plain_inner(self) -> bool:
         """Today's decoupler (eq. 3.1) on ideal actuators."""
         return self.inner_loop == "computed_torque" and self.actuators == "ideal"
+
+    @property
+    def stacked_decoupler(self) -> bool:
+        """The fused loop feeds a Drake decoupler on the measured state [q_fb; qd_fb] as
+        one port (``make_decoupler(stacked_state=True)``): one Multiplexer less per step."""
+        o = self.opts
+        return (self.fused and not self.custom and not self.decentralized
+                and self.plain_inner and o.decoupler_backend == "drake"
+                and not o.inertia_only and o.decoupler_state == "measured")
 
 
 def build_closed_loop(*, outer_loop: str | Callable[..., OuterLoopPorts], motion: Any,
@@ -726,16 +743,21 @@ def _add_outer_loop(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort]
         fused = fused_outer_loop(spec.outer_loop, spec.gains, period=T)
         if gated is not None:
             sig["error_gated"] = gated
-        return _add_fused(b, fused, sig, spec.outer_loop), fused
+        return _add_fused(b, fused, sig, spec.outer_loop,
+                          stacked_state=spec.stacked_decoupler), fused
     refs = {n: sig[n] for n in PLANNER_OUTPUTS}
     return wire_outer_loop(b, outer_loop=spec.outer_loop, gains=spec.gains, period=T,
                            q_meas=sig["q"], error_gated=gated, **refs), None
 
 
 def _add_fused(b: DiagramBuilder, fused: FusedOuterLoop, sig: dict[str, OutputPort],
-               outer_loop: str) -> OuterLoopPorts:
+               outer_loop: str, *, stacked_state: bool) -> OuterLoopPorts:
     """The compiled outer loop: ``outer_loop_inputs`` -> ``outer_loop`` (one LinearSystem)
-    -> ``outer_loop_outputs``, with the ports named as :func:`make_outer_loop`'s."""
+    -> ``outer_loop_outputs``, which splits off the decoupler's inputs only: the command
+    and [q_fb; qd_fb], as one port when ``stacked_state`` (the decoupler's
+    ``stacked_state`` form), else apart. The logger reads the whole output (``outputs``,
+    with ``output_rows``): every split port is a system's worth of Drake bookkeeping per
+    step."""
     T = fused.model.dt
     groups = list(fused.inputs)                  # the stacked reference where it fits
     start = next((i for i in range(len(groups) - 2)
@@ -748,15 +770,24 @@ def _add_fused(b: DiagramBuilder, fused: FusedOuterLoop, sig: dict[str, OutputPo
     m = fused.model
     sys = b.AddNamedSystem("outer_loop", LinearSystem(m.A, m.B, m.C, m.D, T))
     b.Connect(mux.get_output_port(0), sys.get_input_port(0))
-    demux = b.AddNamedSystem("outer_loop_outputs", Demultiplexer([3] * len(fused.outputs)))
+    head = ("command", "q_fb", "qd_fb")
+    if fused.outputs[:3] != head:
+        raise ValueError(f"a fused outer loop's outputs must start with {head}, got "
+                         f"{fused.outputs}")
+    rest = 3 * (len(fused.outputs) - 3)
+    sizes = [3, 6] if stacked_state else [3, 3, 3]
+    demux = b.AddNamedSystem("outer_loop_outputs", Demultiplexer(sizes + [rest] * (rest > 0)))
     b.Connect(sys.get_output_port(0), demux.get_input_port(0))
-    port = {name: demux.get_output_port(k) for k, name in enumerate(fused.outputs)}
-    signals = {k: v for k, v in port.items() if k not in ("command", "q_fb", "qd_fb")}
+    names = {} if outer_loop == "decentralized" else {"command": "u"}   # u: the decoupler's
     if outer_loop == "observer_corrector":
-        signals["q_substitute"] = port["q_fb"]
-        signals["qd_substitute"] = port["qd_fb"]
-    return OuterLoopPorts(command=port["command"], q_fb=port["q_fb"], qd_fb=port["qd_fb"],
-                          signals=signals)
+        names.update(q_fb="q_substitute", qd_fb="qd_substitute")
+    rows = {names.get(n, n): slice(3 * k, 3 * k + 3) for k, n in enumerate(fused.outputs)
+            if n not in head or n in names}
+    split = [demux.get_output_port(k) for k in range(len(sizes))]
+    return OuterLoopPorts(command=split[0], q_fb=None if stacked_state else split[1],
+                          qd_fb=None if stacked_state else split[2], signals={},
+                          state=split[1] if stacked_state else None,
+                          outputs=sys.get_output_port(0), output_rows=rows)
 
 
 def _add_inner_loop(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort],
@@ -767,6 +798,15 @@ def _add_inner_loop(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort],
     opts = spec.opts
     if spec.decentralized:
         sig["tau_cmd"] = outer.command
+        b.Connect(sig["tau_cmd"], tau_cmd_input)
+        return
+    if spec.stacked_decoupler:               # the fused loop's [q_fb; qd_fb] as one port
+        dec = b.AddSystem(make_decoupler(spec.model_params, backend=opts.decoupler_backend,
+                                         stacked_state=True))
+        b.Connect(outer.state, dec.GetInputPort("state"))
+        b.Connect(outer.command, dec.GetInputPort("u"))
+        sig["u"] = outer.command
+        sig["tau_cmd"] = dec.GetOutputPort("tau")
         b.Connect(sig["tau_cmd"], tau_cmd_input)
         return
     if spec.plain_inner:
@@ -815,15 +855,22 @@ def _add_logging(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort],
     :data:`_LOGGED`. Returns (logger, {name: rows})."""
     if not spec.opts.log:
         return None, {}
+    ports: list[OutputPort] = []
+    slices: dict[str, slice] = {}
+    if outer.outputs is not None:            # the fused loop's whole output, one input
+        ports.append(outer.outputs)
+        slices.update({n: r for n, r in outer.output_rows.items()
+                       if n == "u" or n.startswith("qd_")})
     logged = {n: p for n, p in outer.signals.items() if n.startswith("qd_")}
-    logged.update({n: sig[n] for n in _LOGGED if n in sig})
-    sizes = [p.size() for p in logged.values()]
-    mux = b.AddNamedSystem("log_signals", Multiplexer(sizes))
-    slices, off = {}, 0
-    for k, (name, port) in enumerate(logged.items()):
-        b.Connect(port, mux.get_input_port(k))
+    logged.update({n: sig[n] for n in _LOGGED if n in sig and n not in slices})
+    off = sum(p.size() for p in ports)
+    for name, port in logged.items():
+        ports.append(port)
         slices[name] = slice(off, off + port.size())
         off += port.size()
+    mux = b.AddNamedSystem("log_signals", Multiplexer([p.size() for p in ports]))
+    for k, port in enumerate(ports):
+        b.Connect(port, mux.get_input_port(k))
     logger = LogVectorOutput(mux.get_output_port(0), b, spec.opts.period)
     logger.set_name("log")
     return logger, slices

@@ -73,7 +73,40 @@ def test_fused_outer_loop_gives_identical_signals(outer_loop, short_move):
     a = simulate(build_closed_loop(**kw), 0.4)
     b = simulate(build_closed_loop(**kw, fused=True), 0.4)
     assert a.status.completed and b.status.completed
-    for name in ("q", "tau", "dac_counts", "qd_raw"):
+    # the same signals under the same names: the fused loop logs its whole output as one
+    # input and names rows, so a row slice off by one signal would show here
+    assert set(b.signals) == set(a.signals)
+    assert {"qd_raw", "tau_cmd", "q_true"} <= set(a.signals)
+    for name in sorted(a.signals):
+        np.testing.assert_allclose(b.signals[name], a.signals[name], rtol=0, atol=1e-9,
+                                   err_msg=name)
+
+
+@pytest.mark.parametrize("extra, stacked", [
+    ({}, True),
+    (dict(decoupler_state="reference"), False),      # the decoupler reads the planner's
+    (dict(inertia_only=True), False),                # [q; 0]: the Multiplexer stays
+    (dict(decoupler_backend="bps"), False),          # the Python law reads q, qd apart
+])
+def test_fused_loop_feeds_the_drake_decoupler_one_stacked_state(extra, stacked):
+    """The fused outer loop emits [q_fb; qd_fb] side by side: a Drake decoupler on the
+    measured state reads them as one port (no state_mux), the outer loop's split has two
+    ports (command, state) and the logger reads the loop's whole output; every other
+    decoupler keeps q and qd apart. Both forms equal the named blocks."""
+    gentle = PointToPoint([0.2, 1.0, -0.5], [0.3, 1.1, -0.4], 1.0, 2.0)
+    kw = dict(outer_loop="pd", motion=gentle, **extra)
+    fused = build_closed_loop(**kw, fused=True)
+    dec, split = fused.subsystem("decoupler"), fused.subsystem("outer_loop_outputs")
+    assert dec.HasInputPort("state") == stacked
+    assert [split.get_output_port(k).size() for k in range(split.num_output_ports())] == \
+        ([3, 6, 3] if stacked else [3, 3, 3, 3])
+    log_in = fused.subsystem("log_signals").get_input_port(0)
+    assert log_in.size() == fused.subsystem("outer_loop").get_output_port(0).size()
+    if stacked:
+        assert not any(s.get_name() == "state_mux" for s in dec.GetSystems())
+    a, b = simulate(build_closed_loop(**kw), 0.4), simulate(fused, 0.4)
+    assert a.status.completed and b.status.completed
+    for name in ("q", "tau", "u", "tau_cmd"):
         np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9)
 
 
@@ -269,15 +302,21 @@ def test_the_loops_decoupler_computes_the_models_inverse_dynamics(fused, backend
     """The ``decoupler`` box of a built loop carries model_params, not the plant's: fed
     fixed q, qd, u it gives M_model(q) u + h_model(q, qd) of the link-Jacobian reference
     (tests/reference_dynamics.py, from the model's m, I, L, R), which differs from the
-    plant's inverse dynamics by far more than the tolerance."""
+    plant's inverse dynamics by far more than the tolerance. The fused loop's Drake
+    decoupler reads [q; qd] as one ``state`` port (the outer loop emits them side by side);
+    every other loop's has ``q`` and ``qd`` apart."""
     model = nominal.perturbed(0.07, np.ones(9))
     cl = build_closed_loop(outer_loop="observer_corrector", motion=short_move,
                            model_params=model, fused=fused, decoupler_backend=backend)
     dec = cl.subsystem("decoupler")
+    stacked = fused and backend == "drake"
+    assert dec.HasInputPort("state") == stacked and dec.HasInputPort("q") != stacked
     ctx = dec.CreateDefaultContext()
     for _ in range(3):
         q, qd, u = rng.uniform(-3, 3, 3), rng.uniform(-5, 5, 3), rng.uniform(-20, 20, 3)
-        for port, value in (("q", q), ("qd", qd), ("u", u)):
+        fixed = (("state", np.r_[q, qd]), ("u", u)) if stacked else \
+            (("q", q), ("qd", qd), ("u", u))
+        for port, value in fixed:
             dec.GetInputPort(port).FixValue(ctx, value)
         tau = dec.GetOutputPort("tau").Eval(ctx)
         expect = inverse_dynamics_ref(q, qd, u, model)

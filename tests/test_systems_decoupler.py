@@ -174,11 +174,42 @@ def test_bps_input_port(nominal, perturbed_params, rng):
                                mass_matrix_ref(q, p) @ u, rtol=1e-10)
 
 
+def test_stacked_state_form_gives_the_same_torques_bit_for_bit(nominal, perturbed_params,
+                                                                rng):
+    """make_decoupler(stacked_state=True) reads [q; qd] as one port (the fused loop's form,
+    no Multiplexer): the torques equal the q/qd form exactly and the link-Jacobian
+    reference to 1e-9 relative, for the nominal, perturbed and payload models."""
+    for p in [nominal, *perturbed_params]:
+        _check_stacked(p, rng)
+
+
+def _check_stacked(p, rng):
+    split, stacked = make_decoupler(p), make_decoupler(p, stacked_state=True)
+    assert [stacked.get_input_port(k).get_name() for k in range(2)] == ["state", "u"]
+    assert stacked.num_input_ports() == 2 and stacked.GetInputPort("state").size() == 6
+    assert "state_mux" not in {s.get_name() for s in stacked.GetSystems()}
+    for _ in range(10):
+        q, qd, u = rng.uniform(-3, 3, 3), rng.uniform(-5, 5, 3), rng.uniform(-50, 50, 3)
+        a = _tau(split, q, qd, u)
+        ctx = stacked.CreateDefaultContext()
+        stacked.GetInputPort("state").FixValue(ctx, np.r_[q, qd])
+        stacked.GetInputPort("u").FixValue(ctx, u)
+        b = stacked.GetOutputPort("tau").Eval(ctx)
+        np.testing.assert_array_equal(b, a)
+        expect = mass_matrix_ref(q, p) @ u + bias_ref(q, qd, p)
+        np.testing.assert_allclose(b, expect, rtol=1e-9, atol=1e-9 * np.max(np.abs(expect)))
+
+
 def test_invalid_options():
     with pytest.raises(ValueError, match="backend"):
         make_decoupler(backend="pinocchio")
     with pytest.raises(ValueError, match=r"^bps_input=True needs backend='bps'"):
         make_decoupler(backend="drake", bps_input=True)
+    with pytest.raises(ValueError, match=r"^stacked_state=True needs backend='drake' .* got "
+                                         r"backend='bps', inertia_only=False$"):
+        make_decoupler(backend="bps", stacked_state=True)
+    with pytest.raises(ValueError, match=r"got backend='drake', inertia_only=True$"):
+        make_decoupler(inertia_only=True, stacked_state=True)
 
 
 @pytest.mark.parametrize("inertia_only", [False, True])

@@ -225,6 +225,53 @@ def test_dac_saturates_at_16_bits():
     np.testing.assert_array_equal(_eval(dac, [inside], "counts"), [-32768.0, 100.0, 0.0])
 
 
+def _dac_through_a_multiplexer(kc, ka):
+    """The DAC as first built: tau_to_counts -> [x, wrap(x)] stacked by a Multiplexer ->
+    [I, -I] -> saturation -> counts_to_tau (the reference for the bit-for-bit check)."""
+    from pydrake.systems.primitives import MatrixGain, Multiplexer, Saturation, WrapToSystem
+    b = DiagramBuilder()
+    gain = b.AddSystem(MatrixGain(np.diag(kc)))
+    wrap = b.AddSystem(WrapToSystem(3))
+    for i in range(3):
+        wrap.set_interval(i, -0.5, 0.5)
+    mux = b.AddSystem(Multiplexer([3, 3]))
+    sub = b.AddSystem(MatrixGain(np.hstack([np.eye(3), -np.eye(3)])))
+    sat = b.AddSystem(Saturation(np.full(3, -32768.0), np.full(3, 32767.0)))
+    amp = b.AddSystem(MatrixGain(np.diag(1.0 / ka)))
+    b.Connect(gain.get_output_port(0), wrap.get_input_port(0))
+    b.Connect(gain.get_output_port(0), mux.get_input_port(0))
+    b.Connect(wrap.get_output_port(0), mux.get_input_port(1))
+    for a, c in ((mux, sub), (sub, sat), (sat, amp)):
+        b.Connect(a.get_output_port(0), c.get_input_port(0))
+    b.ExportInput(gain.get_input_port(0), "tau_cmd")
+    b.ExportOutput(amp.get_output_port(0), "tau")
+    b.ExportOutput(sat.get_output_port(0), "counts")
+    return b.Build()
+
+
+def test_dac_rounding_without_a_multiplexer_is_bit_identical(rng):
+    """The DAC's scaling gain emits kc tau twice, so the rounding needs no Multiplexer
+    (one system less per servo step): counts and torque equal the stacked form exactly, on
+    random torques, exact half counts (rounded up), both saturation limits, signed zeros,
+    and non-finite torques (the same NaN pattern: 0 * inf reaches every channel in both)."""
+    kc, ka = np.array(KTAU2DAC_FINAL), np.array(KTAU2DAC_MEASURED)
+    new, old = make_dac(kc, ka), _dac_through_a_multiplexer(kc, ka)
+    assert {s.get_name() for s in new.GetSystems()} >= {"tau_to_counts",
+                                                        "round_to_count_wrap"}
+    cases = list(rng.uniform(-300, 300, (200, 3))) + list(rng.uniform(-2, 2, (200, 3)))
+    cases += [(np.arange(-3, 4)[:3] + 0.5) / kc, np.array([-0.5, 0.5, 1.5]) / kc,
+              np.array([-0.0, 0.0, -1e-300]), np.array([1e6, -1e6, 32767.5 / 356.0]),
+              np.array([np.inf, 1.0, 2.0]), np.array([1.0, np.nan, 2.0])]
+    for tau_cmd in cases:
+        for port in ("counts", "tau"):
+            a, b = _eval(new, [tau_cmd], port), _eval(old, [tau_cmd], port)
+            np.testing.assert_array_equal(a, b, err_msg=f"{port} at {tau_cmd}")
+            assert np.array_equal(np.signbit(a), np.signbit(b)), (port, tau_cmd)
+    # half counts go up, as section 2.1's encoders: -141.5 -> -141, 0.5 -> 1, 1.5 -> 2
+    np.testing.assert_array_equal(_eval(new, [np.array([-141.5, 0.5, 1.5]) / kc], "counts"),
+                                  [-141.0, 1.0, 2.0])
+
+
 def test_dac_without_quantisation_and_saturation_is_a_gain_ratio(rng):
     kc, ka = np.array(KTAU2DAC_CALCULATED), np.array(KTAU2DAC_MEASURED)
     dac = make_dac(kc, ka, quantize=False, saturate=False)
@@ -400,8 +447,8 @@ def test_boxes_and_their_inner_blocks_are_named():
     assert {s.get_name() for s in quant.GetSystems()} == {"wrap", "stack", "subtract",
                                                           "to_counts"}
     assert {s.get_name() for s in dac.GetSystems()} == {
-        "tau_to_counts", "round_to_count_wrap", "round_to_count_stack",
-        "round_to_count_subtract", "saturation", "counts_to_tau"}
+        "tau_to_counts", "round_to_count_wrap", "round_to_count_subtract", "saturation",
+        "counts_to_tau"}
     assert {s.get_name() for s in make_delay(make_plant(), delay_s=1e-4).GetSystems()} == {
         "inputs", "read_before_actuation", "outputs"}
     assert make_delay(make_plant(), delay_s=1e-4).num_input_ports() == 2   # not flexible

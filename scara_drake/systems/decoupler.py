@@ -22,6 +22,10 @@ Ports (all size 3, joint order [shoulder, elbow, wrist]):
     inputs  ``q`` [rad], ``qd`` [rad/s], ``u`` [rad/s^2] (outer-loop acceleration command),
             and ``bps`` (6) when ``bps_input=True``;
     output  ``tau`` [N m].
+With ``stacked_state=True`` (Drake back end) the inputs are ``state`` = [q; qd] (6) and
+``u``: the fused loop's variant, whose outer loop emits q and qd side by side, so that
+``InverseDynamics`` reads them without a Multiplexer (one system and its per-step
+bookkeeping less; the same torques bit for bit).
 """
 
 from __future__ import annotations
@@ -109,18 +113,23 @@ def set_decoupler_bps(decoupler: System, context: Context, bps) -> None:
 
 def make_decoupler(model_params: ScaraParameters | None = None, *, backend: str = "drake",
                    inertia_only: bool = False, bps_input: bool = False,
-                   name: str = "decoupler") -> Diagram:
+                   stacked_state: bool = False, name: str = "decoupler") -> Diagram:
     """The computed-torque decoupler of eq. 3.1 as a Diagram named ``decoupler``.
 
     ``model_params`` are the controller's model (nominal when None). See the module
-    docstring for ``backend``, ``inertia_only`` and ``bps_input`` and the ports; every
-    variant has the inputs ``q``, ``qd``, ``u`` (``qd`` unused with ``inertia_only`` on the
-    Drake back end, kept so that every decoupler has the same interface).
+    docstring for ``backend``, ``inertia_only``, ``bps_input``, ``stacked_state`` and the
+    ports; every variant but ``stacked_state`` has the inputs ``q``, ``qd``, ``u`` (``qd``
+    unused with ``inertia_only`` on the Drake back end, kept so that every decoupler has the
+    same interface).
     """
     if backend not in ("drake", "bps"):
         raise ValueError(f"backend must be 'drake' or 'bps', got {backend!r}")
     if bps_input and backend != "bps":
         raise ValueError("bps_input=True needs backend='bps' (the model changes at run time)")
+    if stacked_state and (backend != "drake" or inertia_only):
+        raise ValueError("stacked_state=True needs backend='drake' without inertia_only (the "
+                         f"stacked [q; qd] feeds InverseDynamics directly), got backend="
+                         f"{backend!r}, inertia_only={inertia_only!r}")
     params = ScaraParameters.nominal() if model_params is None else model_params
     b = DiagramBuilder()
     if backend == "bps":
@@ -134,16 +143,19 @@ def make_decoupler(model_params: ScaraParameters | None = None, *, backend: str 
         model.set_name("model_plant")
         b.AddNamedSystem("model_plant_owner", SharedPointerSystem(model))
         inv = b.AddNamedSystem("inverse_dynamics", InverseDynamics(model))
-        mux = b.AddNamedSystem("state_mux", Multiplexer([3, 3]))
-        b.Connect(mux.get_output_port(0), inv.get_input_port_estimated_state())
-        b.ExportInput(mux.get_input_port(0), "q")
-        if inertia_only:
-            zero = b.AddNamedSystem("zero_velocity", ConstantVectorSource(np.zeros(3)))
-            b.Connect(zero.get_output_port(0), mux.get_input_port(1))
-            sink = b.AddNamedSystem("qd_unused", Multiplexer([3]))
-            b.ExportInput(sink.get_input_port(0), "qd")
+        if stacked_state:
+            b.ExportInput(inv.get_input_port_estimated_state(), "state")
         else:
-            b.ExportInput(mux.get_input_port(1), "qd")
+            mux = b.AddNamedSystem("state_mux", Multiplexer([3, 3]))
+            b.Connect(mux.get_output_port(0), inv.get_input_port_estimated_state())
+            b.ExportInput(mux.get_input_port(0), "q")
+            if inertia_only:
+                zero = b.AddNamedSystem("zero_velocity", ConstantVectorSource(np.zeros(3)))
+                b.Connect(zero.get_output_port(0), mux.get_input_port(1))
+                sink = b.AddNamedSystem("qd_unused", Multiplexer([3]))
+                b.ExportInput(sink.get_input_port(0), "qd")
+            else:
+                b.ExportInput(mux.get_input_port(1), "qd")
         b.ExportInput(inv.get_input_port_desired_acceleration(), "u")
         b.ExportOutput(inv.get_output_port_generalized_force(), "tau")
     diagram = b.Build()

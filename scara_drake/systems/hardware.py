@@ -87,6 +87,31 @@ def _add_rounding(builder: DiagramBuilder, step: np.ndarray, size: int, *, prefi
     return [wrap.get_input_port(0), mux.get_input_port(0)], out.get_output_port(0)
 
 
+def _add_scaled_rounding(builder: DiagramBuilder, gain: np.ndarray, *, scale_name: str,
+                         prefix: str) -> tuple[InputPort, OutputPort]:
+    """Add y = round(K x) = K x - wrap(K x, [-1/2, 1/2)) for a diagonal K (three C++ leaves).
+
+    The scaling gain emits K x twice, so the wrap leaves the second copy untouched and the
+    subtraction needs no Multiplexer: the same values bit for bit as scaling followed by
+    :func:`_add_rounding` (the same products, the same subtraction), one system and its
+    per-step bookkeeping less. (The quantiser cannot do this: its input is the plant's
+    angle, and a duplicating gain would turn one non-finite channel into NaN on all three
+    through 0 * inf, hiding which joint ran away.)
+
+    Returns (the input port x must be connected to, the output port y).
+    """
+    n = gain.size
+    scale = builder.AddNamedSystem(scale_name, MatrixGain(np.vstack([np.diag(gain)] * 2)))
+    wrap = builder.AddNamedSystem(f"{prefix}wrap", WrapToSystem(2 * n))
+    for i in range(n):                               # the second copy passes through
+        wrap.set_interval(i, -0.5, 0.5)
+    out = builder.AddNamedSystem(f"{prefix}subtract",
+                                 MatrixGain(np.hstack([-np.eye(n), np.eye(n)])))
+    builder.Connect(scale.get_output_port(0), wrap.get_input_port(0))
+    builder.Connect(wrap.get_output_port(0), out.get_input_port(0))
+    return scale.get_input_port(0), out.get_output_port(0)
+
+
 def _export_fanout(builder: DiagramBuilder, ports: Sequence[InputPort], name: str) -> None:
     builder.ExportInput(ports[0], name)
     for p in ports[1:]:
@@ -135,14 +160,13 @@ def make_dac(ktau2dac_controller: Sequence[float] = KTAU2DAC_FINAL,
     ka = kc if ktau2dac_amplifier is None else _vec("ktau2dac_amplifier",
                                                     ktau2dac_amplifier, size)
     b = DiagramBuilder()
-    to_counts = b.AddNamedSystem("tau_to_counts", MatrixGain(np.diag(kc)))
-    b.ExportInput(to_counts.get_input_port(0), "tau_cmd")
-    port = to_counts.get_output_port(0)
-    if quantize:
-        ins, port_rounded = _add_rounding(b, np.ones(size), size, prefix="round_to_count_")
-        for p in ins:
-            b.Connect(port, p)
-        port = port_rounded
+    if quantize:                 # round(kc tau): tau_to_counts (twice) -> wrap -> subtract
+        tau_in, port = _add_scaled_rounding(b, kc, scale_name="tau_to_counts",
+                                            prefix="round_to_count_")
+    else:
+        to_counts = b.AddNamedSystem("tau_to_counts", MatrixGain(np.diag(kc)))
+        tau_in, port = to_counts.get_input_port(0), to_counts.get_output_port(0)
+    b.ExportInput(tau_in, "tau_cmd")
     if saturate:
         sat = b.AddNamedSystem("saturation", Saturation(
             np.full(size, float(DAC_MIN_COUNTS)), np.full(size, float(DAC_MAX_COUNTS))))
