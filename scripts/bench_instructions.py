@@ -17,7 +17,10 @@ checkout, e.g. a ``git worktree`` of an older commit) also that checkout's figur
 before / after the layered restructuring (every box a named sub-diagram): fused 331 / 369
 M/s (+11.6 %), blocks 479 / 492 M/s (+2.8 %); with the single-leaf boxes as leaves (planner,
 flexible) and the loop's quantiser without its counts port, in one run against the
-pre-restructuring checkout: fused 346.7 / 330.3 (1.050), blocks 475.9 / 478.5 (0.994).
+pre-restructuring checkout: fused 346.7 / 330.3 (1.050), blocks 475.9 / 478.5 (0.994); with
+the DAC's rounding and the fused decoupler's state without Multiplexers and the logger
+reading the fused loop's whole output: fused 326.3 / 330.5 (0.987), blocks 469.3 / 478.6
+(0.981).
 """
 
 from __future__ import annotations

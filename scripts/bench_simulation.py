@@ -21,11 +21,23 @@ import argparse
 import time
 
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from scara_drake import build_closed_loop, make_plant, simulate
 from scara_drake.systems import hardware
+
+
+def _count(diagram: Diagram) -> tuple[int, int]:
+    """(leaf systems, sub-diagrams) inside ``diagram``, at every depth."""
+    leaves = boxes = 0
+    for s in diagram.GetSystems():
+        if isinstance(s, Diagram):
+            n, m = _count(s)
+            leaves, boxes = leaves + n, boxes + m + 1
+        else:
+            leaves += 1
+    return leaves, boxes
 
 
 def _advance(diagram, context, seconds: float) -> float:
@@ -62,15 +74,16 @@ def main() -> None:
         raw = min(_advance(cl.diagram, cl.create_context(), duration)
                   for _ in range(args.repeats))
         full = min(simulate(cl, duration).wall_time_s for _ in range(args.repeats))
-        results[fused] = (duration, raw, full, len(cl.diagram.GetSystems()))
+        results[fused] = (duration, raw, full, _count(cl.diagram))
     duration = results[True][0]
     plant = min(_plant_only(duration) for _ in range(args.repeats))
 
     print(f"motion {args.motion}, {duration:.3f} s simulated, observer-corrector, flexible "
           "modes, quantiser, 5/24 ms delay, DAC; RK2, one step per servo period")
-    for fused, (dur, raw, full, nsys) in results.items():
+    for fused, (dur, raw, full, (leaves, boxes)) in results.items():
         name = "fused outer loop" if fused else "block diagram   "
-        print(f"  {name} ({nsys:2d} leaf systems): AdvanceTo {dur / raw:6.1f}x real time, "
+        print(f"  {name} ({leaves:2d} leaves, {boxes} sub-diagrams): AdvanceTo "
+              f"{dur / raw:6.1f}x real time, "
               f"simulate() {dur / full:6.1f}x (with safety checks and signal collection)")
         print(f"      time split: plant integration + events {100 * plant / raw:5.1f} %, "
               f"controller blocks and logging {100 * (raw - plant) / raw:5.1f} %")
