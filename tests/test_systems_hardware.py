@@ -449,6 +449,8 @@ def test_boxes_and_their_inner_blocks_are_named():
     assert {s.get_name() for s in dac.GetSystems()} == {
         "tau_to_counts", "round_to_count_wrap", "round_to_count_subtract", "saturation",
         "counts_to_tau"}
+    assert {s.get_name() for s in make_dac(quantize=False, saturate=False).GetSystems()} == {
+        "tau_to_counts", "counts_to_tau"}
     assert {s.get_name() for s in make_delay(make_plant(), delay_s=1e-4).GetSystems()} == {
         "inputs", "read_before_actuation", "outputs"}
     assert make_delay(make_plant(), delay_s=1e-4).num_input_ports() == 2   # not flexible
