@@ -851,8 +851,10 @@ def _add_logging(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort],
                  outer: OuterLoopPorts) -> tuple[VectorLogSink | None, dict[str, slice]]:
     """One Multiplexer ``log_signals`` and one VectorLogSink ``log`` at the servo rate for
     every logged signal (one publish per sample instead of one per signal): the velocity
-    signals of Fig. 4.2 (the observer's position estimates stay ports only) and
-    :data:`_LOGGED`. Returns (logger, {name: rows})."""
+    signals of Fig. 4.2 (the observer's position estimates stay unnamed) and
+    :data:`_LOGGED`. The fused loop's whole output is one input, its rows named by
+    ``output_rows`` (the unnamed ones, e.g. q_observed, are recorded but not returned), so
+    both modes give the same signals. Returns (logger, {name: rows})."""
     if not spec.opts.log:
         return None, {}
     ports: list[OutputPort] = []
