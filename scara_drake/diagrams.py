@@ -265,10 +265,10 @@ class OuterLoopPorts:
     ``q_fb`` / ``qd_fb``: the position and velocity the PD (and a measured-state decoupler)
     use; ``signals``: named intermediate signals (qd_raw, qd_lowpass, q_observed, ...).
 
-    The fused loop (``_add_fused``) also gives ``state`` = [q_fb; qd_fb] as one port
-    (then q_fb and qd_fb are None when no stage needs them apart) and ``outputs``, its whole
-    output vector, with ``output_rows`` naming the rows of each signal ("u" = command): the
-    logger reads it as one input instead of one per signal.
+    The fused loop (``_add_fused``) gives instead of ``signals`` (left empty) ``outputs``,
+    its whole output vector, with ``output_rows`` naming the rows of each signal ("u" =
+    command): the logger reads it as one input instead of one per signal; and, for a
+    stacked decoupler, ``state`` = [q_fb; qd_fb] as one port (q_fb and qd_fb are then None).
     """
 
     command: OutputPort
@@ -853,8 +853,8 @@ def _add_logging(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort],
     every logged signal (one publish per sample instead of one per signal): the velocity
     signals of Fig. 4.2 (the observer's position estimates stay unnamed) and
     :data:`_LOGGED`. The fused loop's whole output is one input, its rows named by
-    ``output_rows`` (the unnamed ones, e.g. q_observed, are recorded but not returned), so
-    both modes give the same signals. Returns (logger, {name: rows})."""
+    ``output_rows`` (the rows block mode does not log, e.g. q_observed, are recorded but not
+    returned), so both modes give the same signals. Returns (logger, {name: rows})."""
     if not spec.opts.log:
         return None, {}
     ports: list[OutputPort] = []

@@ -18,7 +18,7 @@ open-loop identification after decoupling). Feeding the ``q``/``qd`` ports from 
 reference instead of the measurement gives the Kostic variant of section 8.2; that is a
 wiring choice made by :func:`scara_drake.diagrams.build_closed_loop`.
 
-Ports (all size 3, joint order [shoulder, elbow, wrist]):
+Ports (size 3 unless said, joint order [shoulder, elbow, wrist]):
     inputs  ``q`` [rad], ``qd`` [rad/s], ``u`` [rad/s^2] (outer-loop acceleration command),
             and ``bps`` (6) when ``bps_input=True``;
     output  ``tau`` [N m].

@@ -94,9 +94,9 @@ def _add_scaled_rounding(builder: DiagramBuilder, gain: np.ndarray, *, scale_nam
     The scaling gain emits K x twice, so the wrap leaves the second copy untouched and the
     subtraction needs no Multiplexer: the same values bit for bit as scaling followed by
     :func:`_add_rounding` (the same products, the same subtraction), one system and its
-    per-step bookkeeping less. (The quantiser cannot do this: its input is the plant's
-    angle, and a duplicating gain would turn one non-finite channel into NaN on all three
-    through 0 * inf, hiding which joint ran away.)
+    per-step bookkeeping less. (The quantiser has no scaling gain to duplicate: a copy gain
+    in place of its Multiplexer saved only 0.4 M of its 327 M instructions per simulated
+    second, so it keeps :func:`_add_rounding`.)
 
     Returns (the input port x must be connected to, the output port y).
     """
