@@ -800,18 +800,10 @@ def _add_inner_loop(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort],
         sig["tau_cmd"] = outer.command
         b.Connect(sig["tau_cmd"], tau_cmd_input)
         return
-    if spec.stacked_decoupler:               # the fused loop's [q_fb; qd_fb] as one port
+    if spec.plain_inner:                     # stacked: the fused loop's [q_fb; qd_fb]
         dec = b.AddSystem(make_decoupler(spec.model_params, backend=opts.decoupler_backend,
-                                         stacked_state=True))
-        b.Connect(outer.state, dec.GetInputPort("state"))
-        b.Connect(outer.command, dec.GetInputPort("u"))
-        sig["u"] = outer.command
-        sig["tau_cmd"] = dec.GetOutputPort("tau")
-        b.Connect(sig["tau_cmd"], tau_cmd_input)
-        return
-    if spec.plain_inner:
-        dec = b.AddSystem(make_decoupler(spec.model_params, backend=opts.decoupler_backend,
-                                         inertia_only=opts.inertia_only))
+                                         inertia_only=opts.inertia_only,
+                                         stacked_state=spec.stacked_decoupler))
     else:
         dec = b.AddSystem(make_inner_loop(spec.inner_loop, spec.model_params, gains=spec.gains,
                                           period=opts.period, **spec.inner_options))
@@ -820,10 +812,10 @@ def _add_inner_loop(b: DiagramBuilder, spec: _Spec, sig: dict[str, OutputPort],
                              "it needs decoupler_state='measured'")
     state = (sig["q_ref"], sig["qd_ref"]) if opts.decoupler_state == "reference" \
         else (outer.q_fb, outer.qd_fb)
-    sources = dict(sig, q=state[0], qd=state[1], u=outer.command)
+    sources = dict(sig, q=state[0], qd=state[1], u=outer.command, state=outer.state)
     for k in range(dec.num_input_ports()):
         port = dec.get_input_port(k)
-        if port.get_name() not in sources:
+        if sources.get(port.get_name()) is None:    # e.g. "state" of a split outer loop
             raise ValueError(f"inner_loop={spec.inner_loop!r} has an input "
                              f"{port.get_name()!r} that no stage provides")
         b.Connect(sources[port.get_name()], port)
