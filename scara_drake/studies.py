@@ -21,11 +21,10 @@ from . import constants, dynamics, identification
 from .analysis import decoupling as dec
 from .analysis import loops as _loops
 from .analysis.decoupling import corner_signs as _corner_signs
-from .analysis.decoupling import worst_case_decoupling
-from .analysis.decoupling import worst_case_decoupling as _worst_case_decoupling
 from .analysis.inner_loops import inner_loop_margins as _inner_loop_margins
 from .analysis.loops import CONFIGURATIONS, tune
 from .analysis.sweeps import map_tasks
+from .analysis.uncertainty import worst_case_decoupling_signs, worst_case_model
 from .constants import COUNTS_PER_RAD
 from .diagrams import ClosedLoop, ClosedLoopOptions, build_closed_loop
 from .gains import DECENTRALIZED_GAINS, FINAL_GAINS, OuterLoopGains
@@ -111,15 +110,6 @@ class Study:
                   for row in cells]
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
-
-
-def worst_case_model(q: Sequence[float], error: float = 0.07,
-                     params: ScaraParameters | None = None) -> ScaraParameters:
-    """The decoupler model with the App. G worst-case error pattern at configuration q."""
-
-    p = ScaraParameters.nominal() if params is None else params
-    wc = worst_case_decoupling(error, q, params=p, check_interior=False, executor="serial")
-    return p.perturbed(error, wc.signs)
 
 
 def table_4_1(*, fused: bool = True) -> Study:
@@ -1379,11 +1369,6 @@ def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARIS
                  "tracking, adaptation, cost", header, rows, notes,
                  extras={"tables": tables, "margins": margins, "lssvm": lssvm_info,
                          "cost_us": cost, "repeats": repeats, "quick": quick})
-
-
-def worst_case_decoupling_signs(q: Sequence[float], error: float = 0.07) -> np.ndarray:
-    """The App. G worst-case sign corner (9,) of the decoupler's model error at q."""
-    return _worst_case_decoupling(error, q, check_interior=False, executor="serial").signs
 
 
 def _margin_with_estimate(label: str, model: ScaraParameters, a_hat, plant: ScaraParameters,

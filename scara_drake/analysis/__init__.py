@@ -72,6 +72,7 @@ from .sweeps import (
     resolve_executor,
     shutdown_default_executor,
 )
+from .uncertainty import worst_case_decoupling_signs, worst_case_model
 
 __all__ = [
     "InnerLoopMargins",
@@ -122,5 +123,7 @@ __all__ = [
     "shutdown_default_executor",
     "tune",
     "worst_case_decoupling",
+    "worst_case_decoupling_signs",
+    "worst_case_model",
     "worst_case_sweep",
 ]
