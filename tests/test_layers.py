@@ -121,3 +121,16 @@ def test_the_checker_catches_an_upward_import(tmp_path):
     assert _top(_resolve(fake, node)[0]) == "analysis"
     node = ast.parse("from .. import constants").body[0]
     assert _resolve(fake, node) == ["scara_drake.constants"]
+
+
+def test_the_studies_package_sits_above_the_analysis_layer():
+    # studies/ is a package (one module per chapter) in layer 6; analysis/uncertainty.py
+    # (worst_case_model) in layer 5: importing studies from there is the upward import
+    assert {_top(_name(p)) for p in (ROOT / "studies").glob("*.py")} == {"studies"}
+    assert _top(_name(ROOT / "analysis" / "uncertainty.py")) == "analysis"
+    node = ast.parse("from ..studies import worst_case_model").body[0]
+    target = _resolve(ROOT / "analysis" / "uncertainty.py", node)[0]
+    assert LAYERS[_top(target)] > LAYERS["analysis"]
+    node = ast.parse("from .. import identification").body[0]
+    assert _resolve(ROOT / "studies" / "identification.py", node) == \
+        ["scara_drake.identification"]

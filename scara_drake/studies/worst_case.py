@@ -1,0 +1,209 @@
+"""Beyond App. G: the worst model-error corner found in the time domain.
+
+:func:`time_domain_worst_case` simulates a motion with the decoupler's model at every sign
+corner of the error box (App. G's 512 corners, Tables G.1 / G.2 searched them in the
+frequency domain) and returns a :class:`TimeDomainWorstCase`: the worst corner per joint and
+how the frequency-domain worst corner ranks.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..analysis import decoupling as dec
+from ..analysis.sweeps import map_tasks
+from ..constants import COUNTS_PER_RAD
+from ..diagrams import ClosedLoopOptions, build_closed_loop
+from ..parameters import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters
+from ..simulation import simulate
+from ..trajectory import resolve_motion
+
+#: Instants along a motion's path at which the frequency-domain worst corner is sought.
+_PATH_POINTS = 33
+
+
+@dataclass(frozen=True)
+class _CornerRun:
+    """One simulation of :func:`time_domain_worst_case` (picklable: plain values)."""
+
+    motion: Any
+    outer_loop: str
+    gains: Any
+    plant_params: ScaraParameters
+    model_params: ScaraParameters
+    duration: float | None
+    options: dict[str, Any]
+
+
+def _run_corner(task: _CornerRun) -> tuple[np.ndarray, str, str | None, float | None]:
+    """Worker: (max |e| per joint [rad], status reason, joint, time) of one corner's run."""
+    cl = build_closed_loop(outer_loop=task.outer_loop, motion=task.motion, gains=task.gains,
+                           plant_params=task.plant_params, model_params=task.model_params,
+                           fused=True, **task.options)
+    r = simulate(cl, task.duration)
+    e = np.max(np.abs(r.error), axis=0) if r.t.size else np.zeros(3)
+    return e, r.status.reason, r.status.joint, r.status.time
+
+
+@dataclass(frozen=True, eq=False)
+class TimeDomainWorstCase:
+    """The worst sign corner of the decoupler's model error found by simulating a motion.
+
+    Per joint (``shoulder``, ``elbow``, ``wrist``): ``max_error_rad[joint]`` the largest
+    max |q_ref - q| over the simulated corners, ``signs[joint]`` that corner's nine signs (in
+    the order of :meth:`ScaraParameters.perturbed`), ``status[joint]`` how its run ended.
+    ``safety_stopped``: corners whose run ended on a safety stop (error bound, stopper or
+    divergence; their record is cut there, so their max error is that of the record).
+    ``frequency_signs``: the App. G worst corner along the motion's path (smallest 10 Hz
+    decoupling margin, all inputs, over 33 instants of the move; ``frequency_margin_db``
+    there) and, per joint, ``frequency_is_time_worst[joint]`` whether it is also the
+    time-domain worst and ``frequency_rank[joint]`` its rank by max error among the
+    simulated corners (1 = worst; None when it was not simulated).
+    ``corners`` (n,) the indices into :func:`scara_drake.analysis.corner_signs` that were
+    simulated, ``corner_max_error_rad`` (n, 3) and ``corner_status`` their outcomes,
+    ``corner_frequency_margin_db`` (n,) their App. G margins along the path.
+    """
+
+    motion: Any
+    error: float
+    outer_loop: str
+    corners: np.ndarray
+    corner_max_error_rad: np.ndarray
+    corner_status: tuple[str, ...]
+    corner_frequency_margin_db: np.ndarray
+    max_error_rad: dict[str, float]
+    signs: dict[str, np.ndarray]
+    status: dict[str, str]
+    safety_stopped: int
+    frequency_signs: np.ndarray
+    frequency_margin_db: float
+    frequency_is_time_worst: dict[str, bool]
+    frequency_rank: dict[str, int | None]
+    wall_time_s: float
+
+    @property
+    def n_corners(self) -> int:
+        return int(self.corners.size)
+
+    def table(self) -> list[list[Any]]:
+        """Rows [joint, worst max error [rad], [counts], worst signs, its status, frequency
+        worst is time worst, its rank]."""
+        counts = COUNTS_PER_RAD
+        return [[j, self.max_error_rad[j], round(self.max_error_rad[j] * counts),
+                 _signs_text(self.signs[j]), self.status[j],
+                 self.frequency_is_time_worst[j], self.frequency_rank[j]]
+                for j in REVOLUTE_JOINTS]
+
+
+def _signs_text(signs: np.ndarray) -> str:
+    """``m1- I1+ ...`` for nine signs."""
+    return " ".join(f"{n}{'+' if s > 0 else '-'}" for n, s in zip(INERTIAL_FIELDS, signs,
+                                                                  strict=True))
+
+
+def _path(m: Any) -> np.ndarray:
+    t0 = float(getattr(m, "t_start", 0.0))
+    t1 = float(getattr(m, "t_end", t0 + m.duration))
+    q = np.asarray(m.evaluate(np.linspace(t0, t1, _PATH_POINTS))[0], dtype=float)
+    return q.reshape(-1, 3)
+
+
+def _choose_corners(corners: Any, frequency_order: np.ndarray) -> np.ndarray:
+    n_all = frequency_order.size
+    if corners is None:
+        return np.arange(n_all)
+    if isinstance(corners, int | np.integer) and not isinstance(corners, bool):
+        if not 1 <= int(corners) <= n_all:
+            raise ValueError(f"corners must be 1..{n_all} (the corners worst in the frequency "
+                             f"domain), a list of corner indices or None, got {corners!r}")
+        return np.sort(frequency_order[:int(corners)])
+    try:
+        idx = np.asarray(corners)
+    except (TypeError, ValueError):
+        idx = np.zeros(0)
+    if idx.ndim != 1 or idx.size == 0 or idx.dtype.kind not in "iu" \
+            or np.any((idx < 0) | (idx >= n_all)) or np.unique(idx).size != idx.size:
+        raise ValueError(f"corners must be None, a count 1..{n_all} or distinct indices "
+                         f"0..{n_all - 1} into corner_signs(), got {corners!r}")
+    return np.sort(idx)
+
+
+def time_domain_worst_case(motion: Any, *, error: float = 0.07,
+                           outer_loop: str = "observer_corrector", executor: Any = None,
+                           progress: Any = None, corners: Any = None, gains: Any = None,
+                           plant_params: ScaraParameters | None = None,
+                           duration: float | None = None,
+                           **options: Any) -> TimeDomainWorstCase:
+    """Simulate ``motion`` with the decoupler's model at every sign corner of ``error``
+    (App. G's 512 corners, in the time domain) and find the worst per joint.
+
+    motion: a motion number 1-8 (Fig. 6.6) or a trajectory; error: the model error fraction
+    (0.07: App. G's 7 %); outer_loop: a decoupled structure (its Table I gains unless
+    ``gains``); plant_params: the true robot (nominal). Every run is the full sampled-data
+    loop of :func:`scara_drake.build_closed_loop` (flexible modes, quantiser, delay, DAC;
+    the fused outer loop) for the motion plus 1 s (``duration``); ``options`` are
+    :class:`scara_drake.diagrams.ClosedLoopOptions` fields (e.g. ``error_bound_rad``).
+    corners: None (all 512), a count n (the n corners with the smallest frequency-domain
+    margin along the path: a quick look, not the search), or indices into
+    :func:`scara_drake.analysis.corner_signs`.
+    executor, progress: as for the sweeps (:func:`scara_drake.analysis.map_tasks`): None
+    runs in this process unless the job is large and worker processes are safe (then the
+    shared process pool); "serial", "threads", "processes", or an Executor such as Dask's
+    ``Client.get_executor()``. Progress: a callable ``(done, total)``, True, False, or None
+    (a stderr line on terminals: 512 runs take minutes).
+    """
+    e = float(error) if isinstance(error, int | float) and not isinstance(error, bool) \
+        else math.nan
+    if not (math.isfinite(e) and 0.0 <= e < 1.0):
+        raise ValueError(f"error must be a fraction in [0, 1) (0.07 = 7 %), got {error!r}")
+    if outer_loop not in ("pd", "pd_lowpass", "observer_corrector"):
+        raise ValueError(f"outer_loop must be a decoupled structure ('pd', 'pd_lowpass', "
+                         f"'observer_corrector'): the model error is the decoupler's; got "
+                         f"{outer_loop!r}")
+    m = resolve_motion(motion)
+    unknown = set(options) - set(ClosedLoopOptions.__dataclass_fields__) | (
+        set(options) & {"log"})
+    if unknown:
+        raise ValueError(f"unknown or fixed closed-loop option(s) {sorted(unknown)}")
+    ClosedLoopOptions(**options)                   # bad values fail here, not in a worker
+    plant = ScaraParameters.nominal() if plant_params is None else plant_params
+    if not isinstance(plant, ScaraParameters):
+        raise ValueError(f"plant_params must be a ScaraParameters, got {type(plant).__name__}")
+    all_signs = dec.corner_signs()
+    freq_margins = dec.corner_margins_db(e, _path(m), params=plant).min(axis=0)   # (512,)
+    order = np.argsort(freq_margins, kind="stable")
+    idx = _choose_corners(corners, order)
+    dur = None if duration is None else float(duration)
+    tasks = [_CornerRun(m, outer_loop, gains, plant, plant.perturbed(e, all_signs[k]), dur,
+                        dict(options)) for k in idx]
+    span = float(getattr(m, "t_end", m.duration)) + 1.0 if dur is None else dur
+    t0 = time.perf_counter()
+    out = map_tasks(_run_corner, tasks, executor=executor, progress=progress,
+                    label="time-domain worst case", task_seconds=0.15 + span / 15.0)
+    wall = time.perf_counter() - t0
+    errs = np.array([o[0] for o in out]).reshape(len(tasks), 3)
+    reasons = tuple(o[1] for o in out)
+    f_corner = int(order[0])
+    res_max, res_signs, res_status, same, rank = {}, {}, {}, {}, {}
+    for j, name in enumerate(REVOLUTE_JOINTS):
+        k = int(np.argmax(errs[:, j]))
+        res_max[name] = float(errs[k, j])
+        res_signs[name] = all_signs[idx[k]].copy()
+        res_status[name] = reasons[k]
+        same[name] = bool(idx[k] == f_corner)
+        pos = np.nonzero(idx == f_corner)[0]
+        rank[name] = None if pos.size == 0 else int(np.sum(errs[:, j] > errs[pos[0], j])) + 1
+    return TimeDomainWorstCase(
+        motion=motion if isinstance(motion, int) else m, error=e, outer_loop=outer_loop,
+        corners=idx, corner_max_error_rad=errs, corner_status=reasons,
+        corner_frequency_margin_db=freq_margins[idx],
+        max_error_rad=res_max, signs=res_signs, status=res_status,
+        safety_stopped=int(sum(r != "completed" for r in reasons)),
+        frequency_signs=all_signs[f_corner].copy(),
+        frequency_margin_db=float(freq_margins[f_corner]),
+        frequency_is_time_worst=same, frequency_rank=rank, wall_time_s=wall)
