@@ -9,10 +9,11 @@ stages, each returning a small frozen dataclass.
 
 from __future__ import annotations
 
-import dataclasses as _dataclasses
+import dataclasses
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ import numpy as np
 from ..analysis.decoupling import corner_signs as _corner_signs
 from ..analysis.inner_loops import inner_loop_margins as _inner_loop_margins
 from ..analysis.uncertainty import worst_case_decoupling_signs, worst_case_model
+from ..constants import COUNTS_PER_RAD
 from ..diagrams import ClosedLoop, build_closed_loop
 from ..gains import OuterLoopGains
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
@@ -47,10 +49,9 @@ CONTROLLERS: dict[str, tuple[str, str]] = {
 COMPARISON_GAINS = OuterLoopGains(wd_hz=(10.0, 10.0, 10.0))
 _EXTENDED_Q = (math.pi, math.pi, math.pi)
 _PAYLOAD_KG = 0.5
-_COUNTS_PER_RAD = 4e6 / (2 * math.pi)
 
 
-@_dataclasses.dataclass
+@dataclasses.dataclass
 class _ModelledLoop(ClosedLoop):
     """A closed loop whose decoupler gets the model ``model_bps`` in every new context."""
 
@@ -58,7 +59,7 @@ class _ModelledLoop(ClosedLoop):
 
     @classmethod
     def of(cls, loop: ClosedLoop) -> _ModelledLoop:
-        return cls(**{f.name: getattr(loop, f.name) for f in _dataclasses.fields(ClosedLoop)})
+        return cls(**{f.name: getattr(loop, f.name) for f in dataclasses.fields(ClosedLoop)})
 
     def initialize(self, context) -> None:
         super().initialize(context)
@@ -66,18 +67,9 @@ class _ModelledLoop(ClosedLoop):
             _set_inner_loop_model(self.subsystem("decoupler"), context, self.model_bps)
 
 
-def _law_run(label: str, m, *, model: ScaraParameters, plant: ScaraParameters | None,
-             gains, inner_opts: dict, duration: float | None = None) -> SimulationResult:
-    inner, act = CONTROLLERS[label]
-    cl = build_closed_loop(outer_loop="pd", motion=m, gains=gains, plant_params=plant,
-                           model_params=model, flexible=False, inner_loop=inner,
-                           actuators=act, inner_options=inner_opts.get(inner))
-    return simulate(cl, duration)
-
-
 def _max_counts(r: SimulationResult, keep=None) -> np.ndarray:
     e = np.abs(r.error if keep is None else r.error[keep])
-    return e.max(axis=0) * _COUNTS_PER_RAD if e.size else np.full(3, np.nan)
+    return e.max(axis=0) * COUNTS_PER_RAD if e.size else np.full(3, np.nan)
 
 
 def _step_cost_us(law, n: int = 2000) -> float:
@@ -103,6 +95,310 @@ def _step_cost_us(law, n: int = 2000) -> float:
             upd = law.EvalUniquePeriodicDiscreteUpdate(ctx)
             ctx.SetDiscreteState(upd.get_vector(0).CopyToVector())
     return (time.perf_counter() - t0) / n * 1e6
+
+
+# --------------------------------------------------------- the stages of compare_controllers
+@dataclass(frozen=True)
+class ComparisonPlan:
+    """What :func:`compare_controllers` runs: the laws (labels of ``CONTROLLERS``), the
+    motions of Fig. 6.6, the number of model-error corners (of App. G's 512) and of
+    repeated moves, the outer-loop gains, the mode and the seed."""
+
+    labels: tuple[str, ...]
+    motions: tuple[int, ...]
+    corners: int
+    moves: int
+    gains: OuterLoopGains
+    quick: bool
+    seed: int
+
+    def __post_init__(self) -> None:
+        unknown = [x for x in self.labels if x not in CONTROLLERS]
+        if unknown:
+            raise ValueError(f"unknown law(s) {unknown}; choose from {list(CONTROLLERS)}")
+        if not self.motions or not 1 <= self.corners <= 512 or self.moves < 2:
+            raise ValueError(f"need motions (1-8), 1-512 corners and >= 2 moves, got "
+                             f"{self.motions}, {self.corners}, {self.moves}")
+
+    @classmethod
+    def of(cls, quick: bool, gains: OuterLoopGains, laws: Sequence[str] | None, seed: int,
+           motions: Sequence[int] | None, corners: int | None,
+           moves: int | None) -> ComparisonPlan:
+        """The plan of :func:`compare_controllers`'s arguments (None: the mode's choice)."""
+        return cls(labels=tuple(CONTROLLERS) if laws is None else tuple(laws),
+                   motions=tuple(motions) if motions is not None else
+                   ((1, 7) if quick else tuple(range(1, 9))),
+                   corners=int(corners) if corners is not None else (4 if quick else 512),
+                   moves=int(moves) if moves is not None else (3 if quick else 6),
+                   gains=gains, quick=quick, seed=seed)
+
+
+@dataclass(frozen=True)
+class Laws:
+    """The laws as built for every stage: the gains, the options per inner law (the
+    trained LS-SVM's model) and the LS-SVM's training figures (section 3.4)."""
+
+    gains: OuterLoopGains
+    options: dict[str, dict]
+    lssvm_info: dict[str, Any]
+
+    def factory(self, label: str, model: ScaraParameters) -> Callable[[], Any]:
+        """A function building ``label``'s law (a fresh Drake system) with ``model``."""
+        inner, _ = CONTROLLERS[label]
+        return lambda: _make_inner_loop(inner, model, gains=self.gains, period=1e-3,
+                                        **self.options.get(inner, {}))
+
+    def motor(self, label: str) -> Any:
+        """The DC motor of ``label``'s actuators (None: ideal torque sources)."""
+        return _DEFAULT_MOTOR if CONTROLLERS[label][1] == "dc_motor" else None
+
+    def run(self, label: str, m: Any, *, model: ScaraParameters,
+            plant: ScaraParameters | None, duration: float | None = None
+            ) -> SimulationResult:
+        """``label``'s closed loop (PD outer loop, no flexible modes) on motion ``m``."""
+        inner, act = CONTROLLERS[label]
+        cl = build_closed_loop(outer_loop="pd", motion=m, gains=self.gains,
+                               plant_params=plant, model_params=model, flexible=False,
+                               inner_loop=inner, actuators=act,
+                               inner_options=self.options.get(inner))
+        return simulate(cl, duration)
+
+
+def _train_laws(plan: ComparisonPlan) -> Laws:
+    """Stage 1: the LS-SVM's data and fit (section 3.4) when it is compared; 1500 samples
+    of random excitation of the nominal robot (800 and a smaller grid when quick)."""
+    options: dict[str, dict] = {}
+    info: dict[str, Any] = {}
+    if any(CONTROLLERS[x][0] == "lssvm" for x in plan.labels):
+        data = _excitation_data(ScaraParameters.nominal(),
+                                n_samples=800 if plan.quick else 1500, seed=plan.seed + 1,
+                                torque_noise_nm=0.01)
+        grid = dict(sigmas=(13.0, 20.0), gammas=(1e7, 1e9)) if plan.quick else {}
+        model_ls = _fit_lssvm(data, seed=plan.seed, **grid)
+        options["lssvm"] = {"model": model_ls}
+        info = {k: model_ls.info[k] for k in ("n_samples", "fit_time_s",
+                                              "validation_relative")}
+    return Laws(plan.gains, options, info)
+
+
+def _payload_plant() -> ScaraParameters:
+    """The robot with the 0.5 kg payload at R3 that the models do not know (App. G.2)."""
+    nominal = ScaraParameters.nominal()
+    return nominal.with_payload(_PAYLOAD_KG, nominal.R3)
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Stage 2: the App. G margins at 10 Hz, extended configuration, linearised: per law
+    ``{"7%": ..., "payload": ...}`` (:class:`~scara_drake.analysis.InnerLoopMargins`),
+    with ``model_7pc`` the 7 % worst-case model used there."""
+
+    model_7pc: ScaraParameters
+    by_law: dict[str, dict[str, Any]]
+
+
+def _margins(plan: ComparisonPlan, laws: Laws) -> Margins:
+    """Stage 2: closed and open loop with the 7 % worst-case model, and with the payload
+    unknown to an otherwise exact model."""
+    nominal = ScaraParameters.nominal()
+    wc_ext = worst_case_model(_EXTENDED_Q)
+    payload = _payload_plant()
+    out: dict[str, dict[str, Any]] = {}
+    for label in plan.labels:
+        m7 = _inner_loop_margins(laws.factory(label, wc_ext), _EXTENDED_Q,
+                                 plant_params=nominal, gains=plan.gains,
+                                 motor=laws.motor(label))
+        mp = _inner_loop_margins(laws.factory(label, nominal), _EXTENDED_Q,
+                                 plant_params=payload, gains=plan.gains,
+                                 motor=laws.motor(label))
+        out[label] = {"7%": m7, "payload": mp}
+    return Margins(wc_ext, out)
+
+
+@dataclass(frozen=True)
+class MotionRuns:
+    """Stage 3: the motions in Table 6.4's form with the 7 % worst-case model at each
+    motion's end (``models``): ``rows`` [law, motion, max error S/E/W [counts], settling
+    S/E/W [ms], status] and ``max_error[law][motion]`` the worst joint's (None: failed)."""
+
+    rows: list[list[Any]]
+    max_error: dict[str, dict[int, int | None]]
+    models: dict[int, ScaraParameters]
+
+
+def _motion_runs(plan: ComparisonPlan, laws: Laws) -> MotionRuns:
+    """Stage 3: every law on every motion of the plan."""
+    rows, max_error = [], {x: {} for x in plan.labels}
+    models = {n: worst_case_model(motion(n).q_end) for n in plan.motions}
+    for label in plan.labels:
+        for n in plan.motions:
+            r = laws.run(label, motion(n), model=models[n], plant=None)
+            met = r.metrics()
+            err = [round(met[j]["max_error_counts"]) for j in REVOLUTE_JOINTS]
+            st = [None if met[j]["settling_time_s"] is None
+                  else round(1000 * met[j]["settling_time_s"]) for j in REVOLUTE_JOINTS]
+            max_error[label][n] = max(err) if r.status.completed else None
+            rows.append([label, n, *err, *st, str(r.status)])
+    return MotionRuns(rows, max_error, models)
+
+
+@dataclass(frozen=True)
+class CornerRuns:
+    """Stage 4: motion 1 over the model-error corners: ``rows`` [law, worst max error
+    [counts], corner index, status], ``worst[law]`` [counts] (None: no model, the LS-SVM)
+    and ``n`` the corners simulated."""
+
+    rows: list[list[Any]]
+    worst: dict[str, float | None]
+    n: int
+
+
+def _corner_set(plan: ComparisonPlan) -> list[np.ndarray]:
+    """All 512 corners, or App. G's worst at motion 1's end and ``corners - 1`` drawn."""
+    signs = _corner_signs()
+    if plan.corners >= len(signs):
+        return list(signs)
+    wc_signs = worst_case_decoupling_signs(motion(1).q_end)
+    pick = np.random.default_rng(plan.seed).choice(len(signs), plan.corners - 1,
+                                                   replace=False)
+    return [wc_signs] + [signs[k] for k in pick]
+
+
+def _worst_corner(label: str, laws: Laws, corner_set: list[np.ndarray]
+                  ) -> tuple[float, int | None, Any]:
+    """(worst max error [counts], its corner, its status) of ``label`` on motion 1."""
+    inner, act = CONTROLLERS[label]
+    nominal, m1 = ScaraParameters.nominal(), motion(1)
+    # Python laws: one built loop, the corner's model set in each run's context
+    # (Python systems in pydrake diagrams are never freed, Drake #22515)
+    base = None if inner == "computed_torque" else _ModelledLoop.of(build_closed_loop(
+        outer_loop="pd", motion=m1, gains=laws.gains, model_params=nominal, flexible=False,
+        inner_loop=inner, actuators=act))
+    worst = (-1.0, None, None)
+    for k, s in enumerate(corner_set):
+        corner_model = nominal.perturbed(0.07, s)
+        if base is None:
+            r = laws.run(label, m1, model=corner_model, plant=None)
+        else:
+            r = simulate(dataclasses.replace(base, model_bps=corner_model.bps()))
+        e = float(_max_counts(r).max()) if r.status.completed else math.inf
+        if e > worst[0]:
+            worst = (e, k, r.status)
+    return worst
+
+
+def _corner_runs(plan: ComparisonPlan, laws: Laws) -> CornerRuns:
+    """Stage 4: every law with a model on motion 1 at each corner of the plan."""
+    corner_set = _corner_set(plan)
+    rows, worst = [], {}
+    for label in plan.labels:
+        if CONTROLLERS[label][0] == "lssvm":
+            worst[label] = None
+            rows.append([label, None, None, "no model: the corners do not apply"])
+            continue
+        e, k, status = _worst_corner(label, laws, corner_set)
+        worst[label] = e
+        rows.append([label, round(e) if math.isfinite(e) else None, k, str(status)])
+    return CornerRuns(rows, worst, len(corner_set))
+
+
+@dataclass(frozen=True)
+class RepeatedMoves:
+    """Stage 5: motion 1 out and back with the 7 % model and the payload: ``rows`` [law,
+    max error per move [counts], CL margin with the final estimate [dB], status] and
+    ``by_law[law] = (per-move errors, margin after or None)``."""
+
+    rows: list[list[Any]]
+    by_law: dict[str, tuple[list[float], float | None]]
+
+
+#: The laws repeated moves compare: the adaptive ones and their fixed counterparts.
+_REPEATED_LAWS = ("computed_torque", "adaptive_computed_torque", "passivity",
+                  "adaptive_passivity")
+
+
+def _repeated_moves(plan: ComparisonPlan, laws: Laws, motions: MotionRuns,
+                    margins: Margins) -> RepeatedMoves:
+    """Stage 5: the adaptive laws and their fixed counterparts (ideal actuators)."""
+    m1 = motion(1)
+    back = dataclasses.replace(m1, q_start=m1.q_end, q_end=m1.q_start)
+    seq = _MoveSequence([m1 if k % 2 == 0 else back for k in range(plan.moves)], dwell=0.2)
+    model = motions.models[1] if 1 in motions.models else worst_case_model(m1.q_end)
+    payload = _payload_plant()
+    rows, by_law = [], {}
+    for label in plan.labels:
+        if CONTROLLERS[label][0] not in _REPEATED_LAWS or CONTROLLERS[label][1] != "ideal":
+            continue
+        r = laws.run(label, seq, model=model, plant=payload, duration=seq.t_end + 0.2)
+        per = [float(_max_counts(r, (r.t >= mv.t_start) & (r.t < mv.t_end + 0.2)).max())
+               for mv in seq.moves]
+        after = None
+        if "bps_estimate" in r.signals:
+            after = _margin_with_estimate(label, motions.models.get(1, margins.model_7pc),
+                                          r.bps_estimate[-1], payload, plan.gains)
+        by_law[label] = (per, after)
+        rows.append([label, *[round(v) for v in per],
+                     None if after is None else round(after, 1), str(r.status)])
+    return RepeatedMoves(rows, by_law)
+
+
+@dataclass(frozen=True)
+class StepCost:
+    """Stage 6: the mean wall time [us] of one control step per law (nominal model)."""
+
+    us: dict[str, float]
+
+
+def _step_costs(plan: ComparisonPlan, laws: Laws) -> StepCost:
+    """Stage 6: :func:`_step_cost_us` of every law."""
+    return StepCost({label: _step_cost_us(laws.factory(label, ScaraParameters.nominal())())
+                     for label in plan.labels})
+
+
+def _summary(plan: ComparisonPlan, margins: Margins, motions: MotionRuns,
+             corners: CornerRuns, repeats: RepeatedMoves, cost: StepCost
+             ) -> tuple[list[str], list[list[Any]]]:
+    """The summary table (header, one row per law) of every stage."""
+    rows = []
+    for label in plan.labels:
+        m7, mp = margins.by_law[label]["7%"], margins.by_law[label]["payload"]
+        rep = repeats.by_law.get(label)
+        err = motions.max_error[label]
+        worst = corners.worst[label]
+        rows.append([
+            label, round(m7.worst, 1),
+            None if m7.open_loop is None else round(float(m7.open_loop.min()), 1),
+            round(mp.worst, 1),
+            None if mp.open_loop is None else round(float(mp.open_loop.min()), 1),
+            err.get(1), max((v for v in err.values() if v is not None), default=None),
+            None if worst is None else round(worst),
+            None if rep is None else f"{rep[0][0]:.0f} -> {rep[0][-1]:.0f}",
+            round(cost.us[label], 1)])
+    header = ["law", "CL margin 7% [dB]", "OL margin 7% [dB]", "CL margin payload [dB]",
+              "OL margin payload [dB]", "motion 1 err [cnt]",
+              f"motions {plan.motions[0]}-{plan.motions[-1]} worst err [cnt]",
+              f"motion 1 worst of {corners.n} corners [cnt]",
+              "repeat err first -> last [cnt]", "cost/step [us]"]
+    return header, rows
+
+
+def _detail_tables(plan: ComparisonPlan, motions: MotionRuns, corners: CornerRuns,
+                   repeats: RepeatedMoves) -> list[Study]:
+    """The detailed tables behind the summary: motions, corners, repeated moves."""
+    return [
+        Study("controllers_motions", "Motions with the 7 % model: max error [counts], "
+              "settling time [ms]", ["law", "motion", "S err", "E err", "W err", "S settle",
+                                     "E settle", "W settle", "status"], motions.rows),
+        Study("controllers_corners", f"Motion 1 over {corners.n} corners of the 7 % "
+              "error box: worst max error [counts]",
+              ["law", "worst err", "corner", "status"], corners.rows),
+        Study("controllers_repeats", f"Motion 1 out and back ({plan.moves} moves), 7 % model, "
+              f"{_PAYLOAD_KG} kg payload: max error per move [counts], CL margin with the "
+              "final estimate [dB]",
+              ["law"] + [f"move {k + 1}" for k in range(plan.moves)] + ["CL margin after",
+                                                                         "status"],
+              repeats.rows),
+    ]
 
 
 def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARISON_GAINS,
@@ -134,169 +430,30 @@ def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARIS
     ``extras`` holds the detailed tables (``tables``: margins, motions, corners, repeats,
     cost) and the LS-SVM's training figures. ``motions``, ``corners`` (>= 1) and ``moves``
     (>= 2) override the mode's choices.
+
+    The stages, each returning a frozen dataclass: :class:`ComparisonPlan` (the arguments
+    checked), :class:`Laws` (the LS-SVM trained), :class:`Margins`, :class:`MotionRuns`,
+    :class:`CornerRuns`, :class:`RepeatedMoves`, :class:`StepCost`; then the summary, the
+    notes and the detailed tables.
     """
-    nominal = ScaraParameters.nominal()
-    labels = list(CONTROLLERS) if laws is None else list(laws)
-    unknown = [x for x in labels if x not in CONTROLLERS]
-    if unknown:
-        raise ValueError(f"unknown law(s) {unknown}; choose from {list(CONTROLLERS)}")
-    motions_used = tuple(motions) if motions is not None else \
-        ((1, 7) if quick else tuple(range(1, 9)))
-    n_corners = int(corners) if corners is not None else (4 if quick else 512)
-    moves = int(moves) if moves is not None else (3 if quick else 6)
-    if not motions_used or not 1 <= n_corners <= 512 or moves < 2:
-        raise ValueError(f"need motions (1-8), 1-512 corners and >= 2 moves, got "
-                         f"{motions_used}, {n_corners}, {moves}")
+    plan = ComparisonPlan.of(quick, gains, laws, seed, motions, corners, moves)
     t_all = time.perf_counter()
-
-    # --- the LS-SVM's data and fit (section 3.4)
-    inner_opts: dict[str, dict] = {}
-    lssvm_info: dict[str, Any] = {}
-    if any(CONTROLLERS[x][0] == "lssvm" for x in labels):
-        data = _excitation_data(nominal, n_samples=800 if quick else 1500, seed=seed + 1,
-                                torque_noise_nm=0.01)
-        grid = dict(sigmas=(13.0, 20.0), gammas=(1e7, 1e9)) if quick else {}
-        model_ls = _fit_lssvm(data, seed=seed, **grid)
-        inner_opts["lssvm"] = {"model": model_ls}
-        lssvm_info = {k: model_ls.info[k] for k in ("n_samples", "fit_time_s",
-                                                      "validation_relative")}
-
-    def factory(label, model):
-        inner, _ = CONTROLLERS[label]
-        return lambda: _make_inner_loop(inner, model, gains=gains, period=1e-3,
-                                        **inner_opts.get(inner, {}))
-
-    def motor_of(label):
-        return _DEFAULT_MOTOR if CONTROLLERS[label][1] == "dc_motor" else None
-
-    # --- App. G margins (linearised)
-    wc_ext = worst_case_model(_EXTENDED_Q)
-    payload_plant = nominal.with_payload(_PAYLOAD_KG, nominal.R3)
-    margins: dict[str, dict[str, Any]] = {}
-    for label in labels:
-        m7 = _inner_loop_margins(factory(label, wc_ext), _EXTENDED_Q, plant_params=nominal,
-                                 gains=gains, motor=motor_of(label))
-        mp = _inner_loop_margins(factory(label, nominal), _EXTENDED_Q,
-                                 plant_params=payload_plant, gains=gains, motor=motor_of(label))
-        margins[label] = {"7%": m7, "payload": mp}
-
-    # --- motions 1-8 with the 7 % model (Table 6.4 form)
-    motion_rows, motion_err = [], {x: {} for x in labels}
-    models = {n: worst_case_model(motion(n).q_end) for n in motions_used}
-    for label in labels:
-        for n in motions_used:
-            r = _law_run(label, motion(n), model=models[n], plant=None, gains=gains,
-                         inner_opts=inner_opts)
-            met = r.metrics()
-            err = [round(met[j]["max_error_counts"]) for j in REVOLUTE_JOINTS]
-            st = [None if met[j]["settling_time_s"] is None
-                  else round(1000 * met[j]["settling_time_s"]) for j in REVOLUTE_JOINTS]
-            motion_err[label][n] = max(err) if r.status.completed else None
-            motion_rows.append([label, n, *err, *st, str(r.status)])
-
-    # --- motion 1 over the error corners
-    signs = _corner_signs()
-    m1 = motion(1)
-    if n_corners < len(signs):
-        wc_signs = worst_case_decoupling_signs(m1.q_end)
-        pick = np.random.default_rng(seed).choice(len(signs), n_corners - 1, replace=False)
-        corner_set = [wc_signs] + [signs[k] for k in pick]
-    else:
-        corner_set = list(signs)
-    corner_rows, corner_worst = [], {}
-    for label in labels:
-        inner, act = CONTROLLERS[label]
-        if inner == "lssvm":
-            corner_worst[label] = None
-            corner_rows.append([label, None, None, "no model: the corners do not apply"])
-            continue
-        # Python laws: one built loop, the corner's model set in each run's context
-        # (Python systems in pydrake diagrams are never freed, Drake #22515)
-        base = None if inner == "computed_torque" else _ModelledLoop.of(build_closed_loop(
-            outer_loop="pd", motion=m1, gains=gains, model_params=nominal, flexible=False,
-            inner_loop=inner, actuators=act))
-        worst = (-1.0, None, None)
-        for k, s in enumerate(corner_set):
-            corner_model = nominal.perturbed(0.07, s)
-            if base is None:
-                r = _law_run(label, m1, model=corner_model, plant=None, gains=gains,
-                             inner_opts=inner_opts)
-            else:
-                r = simulate(_dataclasses.replace(base, model_bps=corner_model.bps()))
-            e = float(_max_counts(r).max()) if r.status.completed else math.inf
-            if e > worst[0]:
-                worst = (e, k, r.status)
-        corner_worst[label] = worst[0]
-        corner_rows.append([label, round(worst[0]) if math.isfinite(worst[0]) else None,
-                            worst[1], str(worst[2])])
-
-    # --- repeated motions: the adaptive laws and their fixed counterparts, with payload
-    back = _dataclasses.replace(m1, q_start=m1.q_end, q_end=m1.q_start)
-    seq = _MoveSequence([m1 if k % 2 == 0 else back for k in range(moves)], dwell=0.2)
-    repeat_rows, repeats = [], {}
-    for label in labels:
-        if CONTROLLERS[label][0] not in ("computed_torque", "adaptive_computed_torque",
-                                         "passivity", "adaptive_passivity") \
-                or CONTROLLERS[label][1] != "ideal":
-            continue
-        r = _law_run(label, seq, model=models.get(1, worst_case_model(m1.q_end)),
-                     plant=payload_plant, gains=gains, inner_opts=inner_opts,
-                     duration=seq.t_end + 0.2)
-        per = [float(_max_counts(r, (r.t >= mv.t_start) & (r.t < mv.t_end + 0.2)).max())
-               for mv in seq.moves]
-        after = None
-        if "bps_estimate" in r.signals:
-            after = _margin_with_estimate(label, models.get(1, wc_ext), r.bps_estimate[-1],
-                                          payload_plant, gains)
-        repeats[label] = (per, after)
-        repeat_rows.append([label, *[round(v) for v in per],
-                            None if after is None else round(after, 1), str(r.status)])
-
-    # --- cost per control step
-    cost = {label: _step_cost_us(factory(label, nominal)()) for label in labels}
-
-    # --- summary
-    rows = []
-    for label in labels:
-        m7, mp = margins[label]["7%"], margins[label]["payload"]
-        rep = repeats.get(label)
-        rows.append([
-            label, round(m7.worst, 1),
-            None if m7.open_loop is None else round(float(m7.open_loop.min()), 1),
-            round(mp.worst, 1),
-            None if mp.open_loop is None else round(float(mp.open_loop.min()), 1),
-            motion_err[label].get(1), max((v for v in motion_err[label].values()
-                                           if v is not None), default=None),
-            None if corner_worst[label] is None else round(corner_worst[label]),
-            None if rep is None else f"{rep[0][0]:.0f} -> {rep[0][-1]:.0f}",
-            round(cost[label], 1)])
-    header = ["law", "CL margin 7% [dB]", "OL margin 7% [dB]", "CL margin payload [dB]",
-              "OL margin payload [dB]", "motion 1 err [cnt]",
-              f"motions {motions_used[0]}-{motions_used[-1]} worst err [cnt]",
-              f"motion 1 worst of {len(corner_set)} corners [cnt]",
-              "repeat err first -> last [cnt]", "cost/step [us]"]
-    notes = _comparison_notes(labels, margins, motion_err, corner_worst, repeats, cost,
-                              lssvm_info)
+    built = _train_laws(plan)
+    margins = _margins(plan, built)
+    runs = _motion_runs(plan, built)
+    worst = _corner_runs(plan, built)
+    repeats = _repeated_moves(plan, built, runs, margins)
+    cost = _step_costs(plan, built)
+    header, rows = _summary(plan, margins, runs, worst, repeats, cost)
+    notes = _comparison_notes(list(plan.labels), margins.by_law, runs.max_error, worst.worst,
+                              repeats.by_law, cost.us, built.lssvm_info)
     notes.append(f"wall time {time.perf_counter() - t_all:.0f} s "
                  f"({'quick' if quick else 'full'} mode)")
-    tables = [
-        Study("controllers_motions", "Motions with the 7 % model: max error [counts], "
-              "settling time [ms]", ["law", "motion", "S err", "E err", "W err", "S settle",
-                                     "E settle", "W settle", "status"], motion_rows),
-        Study("controllers_corners", f"Motion 1 over {len(corner_set)} corners of the 7 % "
-              "error box: worst max error [counts]",
-              ["law", "worst err", "corner", "status"], corner_rows),
-        Study("controllers_repeats", f"Motion 1 out and back ({moves} moves), 7 % model, "
-              f"{_PAYLOAD_KG} kg payload: max error per move [counts], CL margin with the "
-              "final estimate [dB]",
-              ["law"] + [f"move {k + 1}" for k in range(moves)] + ["CL margin after",
-                                                                    "status"],
-              repeat_rows),
-    ]
     return Study("compare_controllers", "Inner laws at equal bandwidth (10 Hz): decoupling, "
                  "tracking, adaptation, cost", header, rows, notes,
-                 extras={"tables": tables, "margins": margins, "lssvm": lssvm_info,
-                         "cost_us": cost, "repeats": repeats, "quick": quick})
+                 extras={"tables": _detail_tables(plan, runs, worst, repeats),
+                         "margins": margins.by_law, "lssvm": built.lssvm_info,
+                         "cost_us": cost.us, "repeats": repeats.by_law, "quick": quick})
 
 
 def _margin_with_estimate(label: str, model: ScaraParameters, a_hat, plant: ScaraParameters,
