@@ -9,12 +9,14 @@ from __future__ import annotations
 import math
 
 __all__ = [
+    "APP_G_ERROR",
     "COMPUTATION_DELAY_S",
     "COUNTS_PER_RAD",
     "DAC_BITS",
     "DAC_MAX_COUNTS",
     "DAC_MIN_COUNTS",
     "ENCODER_COUNTS_PER_REV",
+    "GRAVITY",
     "KTAU2DAC_CALCULATED",
     "KTAU2DAC_FINAL",
     "KTAU2DAC_MEASURED",
@@ -57,3 +59,9 @@ LOOP_DELAY_S: float = 1.0 / 3000.0
 #: (4 kHz, App. H) spectra; with Td = Tc + Ts/2 and Ts = 0.25 ms this is Tc = 5/24 ms. Our
 #: assumption: the same Tc at 1 kHz, where the ZOH then adds its own Ts/2 = 0.5 ms.
 COMPUTATION_DELAY_S: float = LOOP_DELAY_S - 0.5 / 4000.0
+
+#: The model error of App. G the decoupling must survive: 7 % of every inertial parameter
+#: (Table G.1; the worst-case 8 dB margin of section 4.1).
+APP_G_ERROR: float = 0.07
+#: Gravitational acceleration [m/s^2] (section 7.1: m g = 20.5 * 9.81; Drake's default).
+GRAVITY: float = 9.81

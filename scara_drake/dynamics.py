@@ -17,27 +17,10 @@ import math
 import numpy as np
 
 from .parameters import ScaraParameters
+from .validators import as_q_batch
 
 __all__ = ["mass_matrix", "bias", "regressor", "inverse_dynamics", "forward_dynamics",
            "coriolis", "coriolis_matrix", "passivity_regressor"]
-
-
-def _as_q(name: str, x, n: int = 3) -> np.ndarray:
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
-        # the common case of a controller step: one float state, checked cheaply
-        if all(map(math.isfinite, x.tolist())):
-            return x
-        raise ValueError(f"{name} must be finite, got {x.tolist()}")
-    arr = np.asarray(x)
-    if arr.dtype != object:
-        arr = arr.astype(float, copy=False)
-        if arr.ndim == 0 or arr.shape[-1] != n:
-            raise ValueError(f"{name} must have shape (..., {n}), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    elif arr.ndim == 0 or arr.shape[-1] != n:
-        raise ValueError(f"{name} must have shape (..., {n}), got {arr.shape}")
-    return arr
 
 
 def _as_a(a) -> np.ndarray:
@@ -71,7 +54,7 @@ def mass_matrix(q, a) -> np.ndarray:
 
     ``a`` is the base parameter set a1..a6 (eq. 2.4) or a :class:`ScaraParameters`.
     """
-    q = _as_q("q", q)
+    q = as_q_batch(q, "q")
     a = _as_a(a)
     single = _single_state(q, a)
     if single:
@@ -96,8 +79,8 @@ def mass_matrix(q, a) -> np.ndarray:
 
 def bias(q, qd, a) -> np.ndarray:
     """Centrifugal and Coriolis torques h(q, qd) of eq. C.3 (h3 corrected), shape (..., 3)."""
-    q = _as_q("q", q)
-    qd = _as_q("qd", qd)
+    q = as_q_batch(q, "q")
+    qd = as_q_batch(qd, "qd")
     a = _as_a(a)
     single = _single_state(q, qd, a)
     if single:
@@ -121,9 +104,9 @@ def bias(q, qd, a) -> np.ndarray:
 
 def regressor(q, qd, qdd) -> np.ndarray:
     """Regressor Y(q, qd, qdd) of eq. 2.3, shape (..., 3, 6): ``Y @ a = M qdd + h``."""
-    q = _as_q("q", q)
-    qd = _as_q("qd", qd)
-    qdd = _as_q("qdd", qdd)
+    q = as_q_batch(q, "q")
+    qd = as_q_batch(qd, "qd")
+    qdd = as_q_batch(qdd, "qdd")
     if _single_state(q, qd, qdd):
         return _passivity_regressor_single(q, qd, qd, qdd)   # C(q, v) v = h(q, v)
     c2, c3, c23, s2, s3, s23 = _trig(q)
@@ -162,13 +145,13 @@ def regressor(q, qd, qdd) -> np.ndarray:
 
 def inverse_dynamics(q, qd, qdd, a) -> np.ndarray:
     """tau = M(q) qdd + h(q, qd) (eq. 2.2 without the perturbation torque), shape (..., 3)."""
-    qdd = _as_q("qdd", qdd)
+    qdd = as_q_batch(qdd, "qdd")
     return np.einsum("...ij,...j->...i", mass_matrix(q, a), qdd) + bias(q, qd, a)
 
 
 def forward_dynamics(q, qd, tau, a) -> np.ndarray:
     """qdd = M(q)^-1 (tau - h(q, qd)) for float inputs, shape (..., 3)."""
-    tau = _as_q("tau", tau)
+    tau = as_q_batch(tau, "tau")
     rhs = tau - bias(q, qd, a)
     return np.linalg.solve(mass_matrix(q, a), rhs[..., None])[..., 0]
 
@@ -184,14 +167,14 @@ def coriolis(q, v, w, a) -> np.ndarray:
     ``C(q, v) v = h(q, v)`` (eq. C.3) and ``dM/dt - 2 C(q, v)`` is skew-symmetric. Used by the
     passivity-based laws with ``w = q'_r`` (Slotine-Li).
     """
-    v = _as_q("v", v)
-    w = _as_q("w", w)
+    v = as_q_batch(v, "v")
+    w = as_q_batch(w, "w")
     return 0.25 * (bias(q, v + w, a) - bias(q, v - w, a))
 
 
 def coriolis_matrix(q, v, a) -> np.ndarray:
     """The 3 x 3 Christoffel Coriolis matrix C(q, v), shape (..., 3, 3); see :func:`coriolis`."""
-    v = _as_q("v", v)
+    v = as_q_batch(v, "v")
     cols = [coriolis(q, v, np.broadcast_to(np.eye(3)[k], v.shape), a) for k in range(3)]
     return np.stack(cols, axis=-1)
 
@@ -203,10 +186,10 @@ def passivity_regressor(q, qd, qd_r, qdd_r) -> np.ndarray:
     eq. 2.5 regressor :func:`regressor` (which gives ``M qdd + h``): the inertia part is
     ``regressor(q, 0, q''_r)`` and the Coriolis part its polarised velocity part.
     """
-    q = _as_q("q", q)
-    qd = _as_q("qd", qd)
-    qd_r = _as_q("qd_r", qd_r)
-    qdd_r = _as_q("qdd_r", qdd_r)
+    q = as_q_batch(q, "q")
+    qd = as_q_batch(qd, "qd")
+    qd_r = as_q_batch(qd_r, "qd_r")
+    qdd_r = as_q_batch(qdd_r, "qdd_r")
     if _single_state(q, qd, qd_r, qdd_r):
         return _passivity_regressor_single(q, qd, qd_r, qdd_r)
     zero = 0 * qd

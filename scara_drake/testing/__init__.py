@@ -52,6 +52,7 @@ from scara_drake.analysis import (
     worst_case_decoupling,
 )
 from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS
+from scara_drake.validators import as_q
 
 __all__ = [
     "DECOUPLING_FREQ_HZ",
@@ -192,16 +193,6 @@ def _per_joint(name: str, value: Any) -> list[float | None]:
             for j, v in enumerate(items)]
 
 
-def _as_q(name: str, value: Any) -> np.ndarray:
-    try:
-        q = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 joint angles [rad], got {value!r}") from None
-    if q.shape != (3,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"{name} must be 3 finite joint angles [rad], got {value!r}")
-    return q
-
-
 def _configurations(q: Any) -> list[tuple[str, np.ndarray]]:
     """(label, q) pairs from one configuration, a list of them, a name of
     :data:`scara_drake.analysis.CONFIGURATIONS` or a mapping {label: q}."""
@@ -212,13 +203,13 @@ def _configurations(q: Any) -> list[tuple[str, np.ndarray]]:
     if isinstance(q, Mapping):
         if not q:
             raise ValueError("q is empty")
-        return [(str(k), _as_q(f"q[{k!r}]", v)) for k, v in q.items()]
+        return [(str(k), as_q(v, f"q[{k!r}]")) for k, v in q.items()]
     try:
         single = np.asarray(q, dtype=float).ndim == 1
     except (TypeError, ValueError):
         single = False
     if single:
-        qv = _as_q("q", q)
+        qv = as_q(q, "q")
         return [(_fmt_q(qv), qv)]
     try:
         items = list(q)
@@ -236,7 +227,7 @@ def _configurations(q: Any) -> list[tuple[str, np.ndarray]]:
             qv = np.asarray(CONFIGURATIONS[item], dtype=float)
             out.append((f"{item} {_fmt_q(qv)}", qv))
         else:
-            qv = _as_q(f"q[{k}]", item)
+            qv = as_q(item, f"q[{k}]")
             out.append((_fmt_q(qv), qv))
     return out
 

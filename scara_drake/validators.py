@@ -1,0 +1,87 @@
+"""Input checks shared by the whole package (layer 0): joint vectors and renamed keywords.
+
+Every check raises a ``ValueError`` naming the offending argument and value (the project's
+rule for bad input). :func:`as_q` is the one check of a joint vector ``q = [shoulder,
+elbow, wrist]`` [rad] (or any other 3-vector of the joints: ``qd``, ``tau``, ...);
+:func:`as_q_batch` its form for stacks ``(..., 3)`` and for AutoDiff/symbolic arrays (the
+dynamics of eqs. 2.1-2.7). :func:`renamed_keyword` keeps an old keyword spelling working
+with a ``DeprecationWarning`` (``structure=`` -> ``outer_loop=``).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numpy as np
+
+__all__ = ["as_q", "as_q_batch", "renamed_keyword"]
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def as_q(q: Any, name: str = "q") -> np.ndarray:
+    """``q`` as a finite float array of shape (3,) (shoulder, elbow, wrist).
+
+    A float64 array of that shape is returned as it is (no copy).
+    """
+    try:
+        arr = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 3 real joint angles [rad], got {q!r}") from None
+    if arr.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,) (shoulder, elbow, wrist), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def as_q_batch(x: Any, name: str = "q", n: int = 3) -> np.ndarray:
+    """``x`` as an array of shape ``(..., n)``: float and finite, or an object array.
+
+    Object arrays (AutoDiffXd, symbolic) are checked for their shape only. A float64 array
+    of shape ``(n,)`` takes a cheap path (one state of a controller step) and is returned
+    as it is.
+    """
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+        # the common case of a controller step: one float state, checked cheaply
+        if all(map(math.isfinite, x.tolist())):
+            return x
+        raise ValueError(f"{name} must be finite, got {x.tolist()}")
+    arr = np.asarray(x)
+    if arr.dtype != object:
+        arr = arr.astype(float, copy=False)
+        if arr.ndim == 0 or arr.shape[-1] != n:
+            raise ValueError(f"{name} must have shape (..., {n}), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    elif arr.ndim == 0 or arr.shape[-1] != n:
+        raise ValueError(f"{name} must have shape (..., {n}), got {arr.shape}")
+    return arr
+
+
+def renamed_keyword(old: str, new: str) -> Callable[[_F], _F]:
+    """Decorator: the keyword ``old`` still works as ``new``, with a ``DeprecationWarning``.
+
+    Passing both is a ``TypeError`` (as for any keyword given twice). Positional calls and
+    the new spelling are unaffected.
+    """
+
+    def decorate(fn: _F) -> _F:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            if old in kwargs:
+                if new in kwargs:
+                    raise TypeError(f"{fn.__qualname__}() got both {old!r} (deprecated) "
+                                    f"and {new!r}; pass {new}= only")
+                warnings.warn(f"{fn.__qualname__}(): the keyword {old}= is deprecated, "
+                              f"use {new}=", DeprecationWarning, stacklevel=2)
+                kwargs[new] = kwargs.pop(old)
+            return fn(*args, **kwargs)
+
+        return wrapper  # type: ignore[return-value]
+
+    return decorate
