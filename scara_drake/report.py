@@ -28,6 +28,7 @@ from .analysis import coupled_frf, decoupled_frf, freqs_log
 from .analysis.loops import CONFIGURATIONS as LOOP_CONFIGS
 from .analysis.loops import check_requirements, open_loop
 from .analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
+from .configurations import APP_B_CONFIGURATIONS
 from .constants import COUNTS_PER_RAD
 from .diagrams import build_closed_loop
 from .identification.model import TABLE_2_2_SOLIDEDGE, TABLE_2_2_SPECTRA_FIT
@@ -49,11 +50,8 @@ REPORT_WRITES = ("report.md", "report.html", "replay_*.html", "*.csv", "*.png")
 # Table 2.2 of the report: base parameter set by SolidEdge and by fitting the spectra.
 TABLE_2_2 = {"SolidEdge": TABLE_2_2_SOLIDEDGE, "Spectra fit": TABLE_2_2_SPECTRA_FIT}
 
-CONFIGURATIONS = {
-    "folded [0, 0, 0]": (0.0, 0.0, 0.0),
-    "extended [180, 180, 180] deg": (math.pi, math.pi, math.pi),
-    "[90, 90, 90] deg": (math.pi / 2, math.pi / 2, math.pi / 2),
-}
+#: The coupled-FRF configurations of App. B (Fig. 2.2).
+CONFIGURATIONS = APP_B_CONFIGURATIONS
 
 ASSUMPTIONS = [
     "R3 = 0.25 m (wrist axis to the wafer centre); the report does not give it.",

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from .. import constants
+from ..configurations import CONFIGURATIONS as _CONFIGURATIONS
 from ..diagrams import fused_outer_loop
 from ..gains import DECENTRALIZED_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ, OuterLoopGains
 from ..lti.hold import sampled_plant
@@ -56,13 +57,9 @@ __all__ = [
 DECOUPLED_STRUCTURES = ("pd", "pd_lowpass", "observer_corrector")
 STRUCTURES = DECOUPLED_STRUCTURES + ("decentralized",)
 
-#: Configurations of the report's studies (App. B, G).
-CONFIGURATIONS: dict[str, tuple[float, float, float]] = {
-    "extended": (math.pi, math.pi, math.pi),
-    "folded": (0.0, 0.0, 0.0),
-    "[90,90,-90]": (math.pi / 2, math.pi / 2, -math.pi / 2),
-    "[45,45,45]": (math.pi / 4, math.pi / 4, math.pi / 4),
-}
+#: Configurations of the report's studies (App. G, I) by short key: a view of
+#: :data:`scara_drake.configurations.CONFIGURATIONS`.
+CONFIGURATIONS = _CONFIGURATIONS
 
 
 def _flex(flexible: Any, params: ScaraParameters) -> FlexibleModel | None:

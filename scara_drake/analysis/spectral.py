@@ -69,7 +69,8 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from ..parameters import ScaraParameters
-from .decoupling import _add_decoupled_scara, _as_input_joint, _as_params, _as_q
+from ..validators import as_q
+from .decoupling import _add_decoupled_scara, _as_input_joint, _as_params
 
 __all__ = ["SpectralEstimate", "estimate_decoupled_frf_by_simulation"]
 
@@ -208,7 +209,7 @@ def estimate_decoupled_frf_by_simulation(
     Raises ``ValueError`` (naming the argument) for a bad configuration, frequency grid,
     amplitude, duration, settle time, seed, segment length, PD or method.
     """
-    q0 = _as_q(q)
+    q0 = as_q(q)
     f = np.asarray(freqs_hz, dtype=float)
     if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)):
         raise ValueError(f"freqs_hz must be a non-empty 1-D array of finite frequencies, "
