@@ -60,7 +60,7 @@ def test_no_worse_than_the_shipped_observer_corrector(closed_loop, worst_case_mo
 def test_meets_the_loop_shaping_rule():
     """Section 4.2: sensitivity peak at most 6 dB in the report's four configurations, and
     at least 40 deg phase margin."""
-    assert_loop_margins(REPORT_CONFIGURATIONS, structure=wire_observer_pd, gains=MY_GAINS,
+    assert_loop_margins(REPORT_CONFIGURATIONS, outer_loop=wire_observer_pd, gains=MY_GAINS,
                         min_phase_margin_deg=40.0)
 
 
@@ -75,5 +75,5 @@ def test_axes_stay_decoupled_where_the_moves_end():
                    reason="Table I.2's elbow gains (wd = 4 Hz) give about 7 Hz bandwidth, "
                           "short of section 1.1's 10 Hz; strict, so that a fix shows up")
 def test_elbow_bandwidth_meets_the_requirement():
-    assert_loop_margins(REPORT_CONFIGURATIONS, structure=wire_observer_pd, gains=MY_GAINS,
+    assert_loop_margins(REPORT_CONFIGURATIONS, outer_loop=wire_observer_pd, gains=MY_GAINS,
                         min_bandwidth_hz=10.0)

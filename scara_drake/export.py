@@ -53,6 +53,7 @@ from .systems.velocity import (
     observer_discrete,
     tustin_lowpass_coefficients,
 )
+from .validators import renamed_keyword
 
 __all__ = ["SCHEMA_VERSION", "STRUCTURES", "check_sample_rate", "controller_coefficients",
            "gains_as_dict",
@@ -139,12 +140,12 @@ def _observer(freq_hz, damping, T: float) -> dict[str, Any]:
 RATE_PRECISION = 1e-6
 
 
-def _frequencies(structure: str, gains) -> dict[str, float]:
+def _frequencies(outer_loop: str, gains) -> dict[str, float]:
     """The controller's characteristic frequencies [Hz]: PD natural frequency sqrt(kp)
     (decoupled) or zero kp/kd (decentralized, torque units), and every filter it has."""
     out: dict[str, float] = {}
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
-    if structure == "decentralized":
+    if outer_loop == "decentralized":
         with np.errstate(divide="ignore"):
             zero = np.where(kd > 0, kp / np.where(kd > 0, kd, 1.0), np.inf)
         for j, name in enumerate(REVOLUTE_JOINTS):
@@ -155,10 +156,10 @@ def _frequencies(structure: str, gains) -> dict[str, float]:
             out[f"{name} PD"] = math.sqrt(float(kp[j])) / (2 * math.pi)
     filters = []
     lp = getattr(gains, "lowpass_hz", None)
-    if lp is not None and (structure in ("pd_lowpass", "decentralized")
+    if lp is not None and (outer_loop in ("pd_lowpass", "decentralized")
                            or getattr(gains, "lowpass_on", None) == "feedback"):
         filters.append(("lowpass", lp))
-    if structure == "observer_corrector":
+    if outer_loop == "observer_corrector":
         filters += [("observer", gains.observer_hz), ("corrector", gains.corrector_hz)]
     for label, freqs in filters:
         for name, f in zip(REVOLUTE_JOINTS, freqs, strict=True):
@@ -166,8 +167,9 @@ def _frequencies(structure: str, gains) -> dict[str, float]:
     return out
 
 
-def check_sample_rate(structure: str, gains, sample_rate_hz: float) -> float:
-    """The rate [Hz] if the discretisation of ``structure``'s controller means something.
+@renamed_keyword("structure", "outer_loop")
+def check_sample_rate(outer_loop: str, gains, sample_rate_hz: float) -> float:
+    """The rate [Hz] if the discretisation of ``outer_loop``'s controller means something.
 
     Refused (ValueError naming the frequency): a rate at or below twice the controller's
     fastest frequency (beyond Nyquist the Tustin map folds it: no discrete equivalent), or
@@ -178,7 +180,7 @@ def check_sample_rate(structure: str, gains, sample_rate_hz: float) -> float:
     rate = float(sample_rate_hz)
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"sample_rate_hz must be a positive number, got {sample_rate_hz!r}")
-    freqs = _frequencies(structure, gains)
+    freqs = _frequencies(outer_loop, gains)
     fast = max(freqs, key=freqs.get)
     if rate <= 2.0 * freqs[fast]:
         raise ValueError(f"sample_rate_hz {rate:g} Hz: the {fast} at {freqs[fast]:.4g} Hz is "
@@ -196,25 +198,26 @@ def check_sample_rate(structure: str, gains, sample_rate_hz: float) -> float:
     return rate
 
 
-def controller_coefficients(structure: str, gains: OuterLoopGains | DecentralizedGains | None
+@renamed_keyword("structure", "outer_loop")
+def controller_coefficients(outer_loop: str, gains: OuterLoopGains | DecentralizedGains | None
                             = None, *, sample_rate_hz: float = 1000.0,
                             params: ScaraParameters | None = None,
                             ktau2dac_controller=constants.KTAU2DAC_FINAL,
                             ktau2dac_amplifier=None) -> dict[str, Any]:
-    """Every coefficient of the discrete controller of ``structure`` (see the module doc).
+    """Every coefficient of the discrete controller of ``outer_loop`` (see the module doc).
 
-    ``gains``: Tables I.1-I.3 for the structure by default (Table J.1 for decentralized);
+    ``gains``: Tables I.1-I.3 for that outer loop by default (Table J.1 for decentralized);
     ``sample_rate_hz``: the servo's 1 kHz, the 4 kHz of section 5.1, or any rate where the
     discretisation means something (:func:`check_sample_rate`: above twice the fastest
     and below about 4.2e5 times the slowest frequency of the controller);
     ``params``: the decoupler's model whose a1..a6 are exported (nominal by default).
-    Returns a JSON-able dict (lists of floats; sections a structure lacks are None).
+    Returns a JSON-able dict (lists of floats; sections an outer loop lacks are None).
     """
-    gains = resolve_gains(structure, gains)
-    rate = check_sample_rate(structure, gains, sample_rate_hz)
+    gains = resolve_gains(outer_loop, gains)
+    rate = check_sample_rate(outer_loop, gains, sample_rate_hz)
     T = 1.0 / rate
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
-    decentral = structure == "decentralized"
+    decentral = outer_loop == "decentralized"
     units = ({"kp": "N m/rad", "kd": "N m s/rad", "u": "N m"} if decentral
              else {"kp": "1/s^2", "kd": "1/s", "u": "rad/s^2"})
     pd = {"kp": _floats(kp), "kd": _floats(kd), "c0": _floats(kp + kd / T),
@@ -230,14 +233,14 @@ def controller_coefficients(structure: str, gains: OuterLoopGains | Decentralize
                                    "PD output torque (App. J)")
     else:
         source = "backward_difference"
-        if structure == "pd_lowpass" and gains.lowpass_on == "velocity":
+        if outer_loop == "pd_lowpass" and gains.lowpass_on == "velocity":
             source = "lowpass"
             velocity_lp = _lowpass(gains.lowpass_hz, gains.lowpass_damping, T,
                                    "raw velocity (q[n] - q[n-1]) / T -> v_fb")
         if gains.lowpass_hz is not None and gains.lowpass_on == "feedback":
             feedback_lp = _lowpass(gains.lowpass_hz, gains.lowpass_damping, T,
                                    "PD feedback kp e + kd de + u_I (not the feed-forward)")
-        if structure == "observer_corrector":
+        if outer_loop == "observer_corrector":
             source = "observer_corrector"
             observer = _observer(gains.observer_hz, gains.observer_damping, T)
             corrector = _corrector(gains.corrector_hz, gains.corrector_damping, T)
@@ -251,7 +254,7 @@ def controller_coefficients(structure: str, gains: OuterLoopGains | Decentralize
     return {
         "schema_version": SCHEMA_VERSION,
         "generator": f"scara-drake {_version()} (scara_drake.export.controller_coefficients)",
-        "structure": structure,
+        "structure": outer_loop,
         "joints": list(REVOLUTE_JOINTS),
         "sample_rate_hz": rate,
         "period_s": T,

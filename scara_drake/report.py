@@ -388,7 +388,7 @@ def section_loop_shaping(w: ReportWriter, params: ScaraParameters) -> None:
         fign, axn = new_figure(1, 3, figsize=(13, 4), constrained_layout=True)
         cols = {}
         for name, q in cfgs.items():
-            la = open_loop(q, structure=structure, gains=res.gains,
+            la = open_loop(q, outer_loop=structure, gains=res.gains,
                            model_params=models[name])
             cols["f_hz"] = la.freqs_hz
             for j in range(3):

@@ -37,7 +37,7 @@ def _double_integrator_delayed(z, tc):
 @pytest.mark.parametrize("tc", [0.0, 5 / 24 * 1e-3])
 def test_pd_loop_equals_hand_derivation(tc):
     g = OuterLoopGains(wd_hz=(5.0, 3.0, 7.0))
-    la = open_loop([1.0, 2.0, -0.5], structure="pd", gains=g, flexible=False, delay_s=tc,
+    la = open_loop([1.0, 2.0, -0.5], outer_loop="pd", gains=g, flexible=False, delay_s=tc,
                    freqs_hz=F)
     z = np.exp(1j * 2 * np.pi * F * T)
     for j in range(3):
@@ -50,9 +50,9 @@ def test_pd_loop_equals_hand_derivation(tc):
 def test_delay_costs_the_expected_phase():
     g = OuterLoopGains(wd_hz=(5.0, 3.0, 7.0))
     tc = 5 / 24 * 1e-3
-    a = open_loop([1.0, 2.0, -0.5], structure="pd", gains=g, flexible=False, delay_s=0.0,
+    a = open_loop([1.0, 2.0, -0.5], outer_loop="pd", gains=g, flexible=False, delay_s=0.0,
                   freqs_hz=F)
-    b = open_loop([1.0, 2.0, -0.5], structure="pd", gains=g, flexible=False, delay_s=tc,
+    b = open_loop([1.0, 2.0, -0.5], outer_loop="pd", gains=g, flexible=False, delay_s=tc,
                   freqs_hz=F)
     lo = F < 20
     dphi = np.degrees(np.angle(b.L[lo, 0, 0] / a.L[lo, 0, 0]))
@@ -64,7 +64,7 @@ def test_tuned_pd_sits_on_the_6_db_rule():
     res = tune("pd", configurations=cfgs, iterations=12)
     for j in range(3):
         assert res.sensitivity_peak_db[j] <= 6.0 + 1e-9
-        worst = max(open_loop(q, structure="pd", gains=scaled_gains("pd", res.gains, j, 1.03))
+        worst = max(open_loop(q, outer_loop="pd", gains=scaled_gains("pd", res.gains, j, 1.03))
                     .joints[j].sensitivity_peak_db for q in cfgs.values())
         assert worst > 6.0
     # our flexible model is calibrated so that the largest PD is the report's (Table I)
@@ -77,18 +77,18 @@ def test_linear_prediction_matches_simulation():
     hold = PointToPoint(q, q, 1.0, 1.0)
     # Table I's flexible modes (the former default) make the decentralised PD unstable
     table_i = table_i_flexible_model()
-    assert not open_loop(q, structure="decentralized", flexible=table_i).closed_loop_stable
+    assert not open_loop(q, outer_loop="decentralized", flexible=table_i).closed_loop_stable
     # it grows at the unstable pair (about 68 Hz) into a DAC-saturated limit cycle
     r = simulate(build_closed_loop(outer_loop="decentralized", motion=hold, flexible=table_i,
                                    error_bound_rad=0.01), 1.5,
                  disturbance_torque=[0.05, 0.0, 0.0])
     assert r.status.reason == "error_bound"
-    assert open_loop(q, structure="decentralized", flexible=False).closed_loop_stable
+    assert open_loop(q, outer_loop="decentralized", flexible=False).closed_loop_stable
     r = simulate(build_closed_loop(outer_loop="decentralized", motion=hold, flexible=False,
                                    error_bound_rad=0.01), 1.5,
                  disturbance_torque=[0.05, 0.0, 0.0])
     assert r.status.completed
-    assert open_loop(q, structure="observer_corrector").closed_loop_stable
+    assert open_loop(q, outer_loop="observer_corrector").closed_loop_stable
 
 
 def test_check_requirements_names_the_worst_configuration():
@@ -112,9 +112,9 @@ def test_check_requirements_names_the_worst_configuration():
 
 
 def test_bad_structure():
-    with pytest.raises(ValueError, match="structure"):
-        open_loop([0, 0, 0], structure="pid")
-    assert math.isfinite(open_loop([0, 0, 0], structure="pd").joints[0].sensitivity_peak_db)
+    with pytest.raises(ValueError, match="outer_loop"):
+        open_loop([0, 0, 0], outer_loop="pid")
+    assert math.isfinite(open_loop([0, 0, 0], outer_loop="pd").joints[0].sensitivity_peak_db)
 
 
 def test_decentralized_axes_are_not_decoupled():

@@ -252,7 +252,7 @@ def test_loops_json_and_plots_match_open_loop(tmp_path):
                 "--plot", str(tmp_path / "plots"))
     (cfg,) = out["configurations"]
     assert cfg["name"] == "[180,180,180]" and cfg["closed_loop_stable"] is True
-    la = open_loop([math.pi] * 3, structure="pd", freqs_hz=freqs_log(0.1, 499.5, 300))
+    la = open_loop([math.pi] * 3, outer_loop="pd", freqs_hz=freqs_log(0.1, 499.5, 300))
     for j, jl in enumerate(cfg["joints"]):
         assert {"joint", "crossover_hz", "phase_margin_deg", "gain_margin_db",
                 "sensitivity_peak_db", "bandwidth_hz", "stable"} <= set(jl)

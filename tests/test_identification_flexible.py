@@ -65,11 +65,11 @@ def test_table_i_model_conflicts_with_the_robots_gains():
 def test_mimo_loops_with_the_fitted_model_are_stable_everywhere():
     fitted, table_i = fitted_flexible_model(), table_i_flexible_model()
     for q in CONFIGURATIONS.values():
-        assert open_loop(q, structure="pd", gains=FINAL_GAINS, flexible=fitted
+        assert open_loop(q, outer_loop="pd", gains=FINAL_GAINS, flexible=fitted
                          ).closed_loop_stable
-        assert open_loop(q, structure="decentralized", gains=DECENTRALIZED_GAINS,
+        assert open_loop(q, outer_loop="decentralized", gains=DECENTRALIZED_GAINS,
                          flexible=fitted).closed_loop_stable
-    assert not open_loop(EXT, structure="pd", gains=FINAL_GAINS, flexible=table_i
+    assert not open_loop(EXT, outer_loop="pd", gains=FINAL_GAINS, flexible=table_i
                          ).closed_loop_stable
     # the modes act above the report's lowpass cut-offs (section 4.4: "a lowpass filter
     # before the first resonance": Table I's 25 / 7 / 10 Hz)

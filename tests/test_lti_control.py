@@ -86,7 +86,7 @@ def test_python_control_margins_on_our_sampled_data_loop(structure):
     frequency-response data, as python-control itself falls back to.)"""
     q = [math.pi] * 3
     f = np.geomspace(0.1, 499.0, 4000)
-    la = open_loop(q, structure=structure, flexible=False, freqs_hz=f)
+    la = open_loop(q, outer_loop=structure, flexible=False, freqs_hz=f)
     L = -(la.controller.to_control() * la.plant.to_control())
     for j, joint in enumerate(la.joints):
         resp = control.frequency_response(L[j, j], 2 * np.pi * f)

@@ -262,14 +262,14 @@ def test_decoupled_bad_arguments(q, kwargs, name):
 # ------------------------------------------------------------------------ loop margins
 def test_report_pd_meets_the_6_db_rule_everywhere():
     # section 4.2: Table I.1's PD is designed to the 6 dB rule
-    assert_loop_margins(["extended", "folded", "[90,90,-90]", "[45,45,45]"], structure="pd")
+    assert_loop_margins(["extended", "folded", "[90,90,-90]", "[45,45,45]"], outer_loop="pd")
 
 
 def test_pd_phase_margin_and_crossover_against_the_ideal_pd():
     """Table I.1's PD is below the ideal continuous PD's 76.34 deg phase margin by the
     servo's lag 360 f_c (T + Tc); its crossover is the ideal 2.058 wd."""
     with pytest.raises(AssertionError) as info:
-        assert_loop_margins("extended", structure="pd", min_phase_margin_deg=PD_PHASE_MARGIN)
+        assert_loop_margins("extended", outer_loop="pd", min_phase_margin_deg=PD_PHASE_MARGIN)
     msg = str(info.value)
     assert "3 bound(s) violated" in msg
     for j, joint in enumerate(sd.REVOLUTE_JOINTS):
@@ -285,10 +285,10 @@ def test_pd_phase_margin_and_crossover_against_the_ideal_pd():
 def test_sensitivity_peak_failure_names_joint_value_and_frequency():
     # 1.5 x Table I.1's PD: still stable in the extended configuration, every joint > 6 dB
     g = REPORT_GAINS["pd"].replace(wd_hz=tuple(1.5 * w for w in REPORT_GAINS["pd"].wd_hz))
-    la = open_loop(EXTENDED, structure="pd", gains=g, freqs_hz=settings.loop_freqs_hz)
+    la = open_loop(EXTENDED, outer_loop="pd", gains=g, freqs_hz=settings.loop_freqs_hz)
     assert la.closed_loop_stable
     with pytest.raises(AssertionError) as info:
-        assert_loop_margins("extended", structure="pd", gains=g)
+        assert_loop_margins("extended", outer_loop="pd", gains=g)
     msg = str(info.value)
     for jl in la.joints:
         m = jl.margins
@@ -301,14 +301,14 @@ def test_unstable_loop_is_named():
     g = REPORT_GAINS["pd"].replace(wd_hz=tuple(4 * w for w in REPORT_GAINS["pd"].wd_hz))
     with pytest.raises(AssertionError, match=r"at folded q = \[0.0, 0.0, 0.0\] deg: the "
                                              r"closed loop is UNSTABLE"):
-        assert_loop_margins("folded", structure="pd", gains=g)
+        assert_loop_margins("folded", outer_loop="pd", gains=g)
 
 
 def test_bandwidth_floor_against_the_continuous_approximation():
     """Table I.1's PD: the bandwidths in the failure message are those of the continuous
     approximation with the servo's lags (1.5 %: the flexible modes, the approximation)."""
     with pytest.raises(AssertionError) as info:
-        assert_loop_margins("extended", structure="pd", min_bandwidth_hz=100.0)
+        assert_loop_margins("extended", outer_loop="pd", min_bandwidth_hz=100.0)
     bws = _numbers(r"closed-loop bandwidth ([\d.]+) Hz is below min_bandwidth_hz = 100",
                    str(info.value))
     g = REPORT_GAINS["pd"]
@@ -321,14 +321,14 @@ def test_a_wiring_function_is_analysed_like_the_built_in_structure():
     as open_loop: the assertion passes and fails at the same bound with the same values."""
     wiring = functools.partial(wire_outer_loop, outer_loop="observer_corrector")
     gains = REPORT_GAINS["observer_corrector"]
-    la = open_loop(EXTENDED, structure="observer_corrector", freqs_hz=settings.loop_freqs_hz)
+    la = open_loop(EXTENDED, outer_loop="observer_corrector", freqs_hz=settings.loop_freqs_hz)
     peak = max(jl.sensitivity_peak_db for jl in la.joints)
     msgs = []
     for structure in ("observer_corrector", wiring):
-        assert_loop_margins("extended", structure=structure, gains=gains,
+        assert_loop_margins("extended", outer_loop=structure, gains=gains,
                             sensitivity_peak_db=peak + 1e-6)
         with pytest.raises(AssertionError) as info:
-            assert_loop_margins("extended", structure=structure, gains=gains,
+            assert_loop_margins("extended", outer_loop=structure, gains=gains,
                                 sensitivity_peak_db=peak - 0.05, min_phase_margin_deg=40.0,
                                 min_bandwidth_hz=10.0)
         msgs.append(str(info.value).split("\n", 1)[1])
@@ -348,14 +348,14 @@ def _continuous(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
 
 
 @pytest.mark.parametrize("kwargs, name", [
-    (dict(structure=3), "structure"),
-    (dict(structure="pid"), "structure"),
-    (dict(structure="pd", gains="fast"), "OuterLoopGains"),
-    (dict(structure="pd", sensitivity_peak_db=-6.0), "sensitivity_peak_db"),
-    (dict(structure="pd", min_bandwidth_hz=0.0), "min_bandwidth_hz"),
-    (dict(structure="pd", min_phase_margin_deg="40"), "min_phase_margin_deg"),
-    (dict(structure=_returns_nothing), "OuterLoopPorts"),
-    (dict(structure=_continuous), "continuous states"),
+    (dict(outer_loop=3), "outer_loop"),
+    (dict(outer_loop="pid"), "outer_loop"),
+    (dict(outer_loop="pd", gains="fast"), "OuterLoopGains"),
+    (dict(outer_loop="pd", sensitivity_peak_db=-6.0), "sensitivity_peak_db"),
+    (dict(outer_loop="pd", min_bandwidth_hz=0.0), "min_bandwidth_hz"),
+    (dict(outer_loop="pd", min_phase_margin_deg="40"), "min_phase_margin_deg"),
+    (dict(outer_loop=_returns_nothing), "OuterLoopPorts"),
+    (dict(outer_loop=_continuous), "continuous states"),
 ])
 def test_loop_margins_bad_arguments(kwargs, name):
     with pytest.raises(ValueError, match=name):
@@ -370,7 +370,7 @@ def test_loop_margins_quick_grid_is_coarse_but_close(monkeypatch):
     assert fine[-1] == coarse[-1] < 0.5 / T
     for name in ("extended", "folded"):
         peaks = [[jl.sensitivity_peak_db for jl in open_loop(
-            CONFIGURATIONS[name], structure="observer_corrector", freqs_hz=f).joints]
+            CONFIGURATIONS[name], outer_loop="observer_corrector", freqs_hz=f).joints]
             for f in (fine, coarse)]
         assert np.max(np.abs(np.subtract(*peaks))) < 0.5      # the docs' "fraction of a dB"
     with pytest.raises(ValueError, match="settings.quick"):
@@ -418,7 +418,7 @@ def test_doubled_elbow_gains_meet_the_requirements():
 
 @pytest.mark.parametrize("structure, gains, name", [
     (wire_outer_loop, None, "assert_loop_margins"),
-    ("pid", None, "structure"),
+    ("pid", None, "outer_loop"),
     ("pd", REPORT_GAINS["observer_corrector"].wd_hz, "OuterLoopGains"),
 ])
 def test_requirements_bad_arguments(structure, gains, name):

@@ -33,6 +33,7 @@ from ..lti.model import LinearModel, freqs_log
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.flexible import FlexibleModel, default_flexible_model
 from ..systems.plant import make_plant
+from ..validators import renamed_keyword
 from .decoupling import (
     coupled_frf,
     decoupled_linear_model,
@@ -170,7 +171,8 @@ class LoopAnalysis:
 
 
 @lru_cache(maxsize=256)
-def outer_loop_controller(structure: str, gains, period: float) -> LinearModel:
+@renamed_keyword("structure", "outer_loop")
+def outer_loop_controller(outer_loop: str, gains, period: float) -> LinearModel:
     """The outer loop's map from the measured angle q to the command u (refs at zero).
 
     The static integrator (Table 6.1) only acts at standstill, through its gate; loop
@@ -179,7 +181,7 @@ def outer_loop_controller(structure: str, gains, period: float) -> LinearModel:
     """
     if isinstance(gains, OuterLoopGains) and np.any(np.array(gains.ki) > 0):
         gains = gains.replace(ki=(0.0, 0.0, 0.0))
-    fused = fused_outer_loop(structure, gains, period=period)
+    fused = fused_outer_loop(outer_loop, gains, period=period)
     i = fused.inputs.index("q")
     o = fused.outputs.index("command")
     return fused.model.select(outputs=list(range(3 * o, 3 * o + 3)),
@@ -220,14 +222,15 @@ def _default_grid(plant: LinearModel, f_max: float, n: int = 800) -> np.ndarray:
     return g[(g >= 0.1) & (g <= f_max)]
 
 
-def open_loop(q: Sequence[float], *, structure: str = "observer_corrector",
+@renamed_keyword("structure", "outer_loop")
+def open_loop(q: Sequence[float], *, outer_loop: str = "observer_corrector",
               gains: Any = None,
               plant_params: ScaraParameters | None = None,
               model_params: ScaraParameters | None = None, flexible: Any = True,
-              sample_rate_hz: float = 1000.0,
+              sample_rate_hz: float = constants.SERVO_RATE_HZ,
               delay_s: float = constants.COMPUTATION_DELAY_S,
               freqs_hz: Sequence[float] | None = None) -> LoopAnalysis:
-    """The exact sampled-data open loop of a structure at configuration q.
+    """The exact sampled-data open loop of an outer loop (``outer_loop``) at configuration q.
 
     L(z) = -C(z) P(z): P is the decoupled plant (u -> q; for "decentralized" the coupled
     plant tau -> q) behind ZOH + delay (exact), C the outer loop from measured angle to its
@@ -236,16 +239,16 @@ def open_loop(q: Sequence[float], *, structure: str = "observer_corrector",
     The default grid adds points across every lightly damped plant resonance
     (:func:`_default_grid`).
     """
-    if structure not in STRUCTURES:
-        raise ValueError(f"structure must be one of {STRUCTURES}, got {structure!r}")
+    if outer_loop not in STRUCTURES:
+        raise ValueError(f"outer_loop must be one of {STRUCTURES}, got {outer_loop!r}")
     if gains is None:
 
-        gains = DECENTRALIZED_GAINS if structure == "decentralized" else REPORT_GAINS[structure]
+        gains = DECENTRALIZED_GAINS if outer_loop == "decentralized" else REPORT_GAINS[outer_loop]
     rate = float(sample_rate_hz)
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
     T = 1.0 / rate
-    if structure == "decentralized":
+    if outer_loop == "decentralized":
         Pc = coupled_plant(q, plant_params=plant_params, flexible=flexible)
     else:
         Pc = decoupled_plant(q, plant_params=plant_params, model_params=model_params,
@@ -253,7 +256,7 @@ def open_loop(q: Sequence[float], *, structure: str = "observer_corrector",
     f = _default_grid(Pc, 0.5 / T * 0.999) if freqs_hz is None else np.asarray(freqs_hz,
                                                                             dtype=float)
     P = sampled_plant(Pc, T, delay_s)
-    C = outer_loop_controller(structure, gains, T)
+    C = outer_loop_controller(outer_loop, gains, T)
     Pf = P.frf(f)
     Cf = C.frf(f)
     L = -np.einsum("fij,fjk->fik", Cf, Pf)
@@ -268,7 +271,7 @@ def open_loop(q: Sequence[float], *, structure: str = "observer_corrector",
         joints.append(JointLoop(joint=name, margins=loop_margins(Ljj, f),
                                 bandwidth_hz=_closed_loop_bandwidth(Ljj, f),
                                 stable=stable))
-    return LoopAnalysis(q=np.asarray(q, dtype=float), structure=structure, freqs_hz=f, L=L,
+    return LoopAnalysis(q=np.asarray(q, dtype=float), structure=outer_loop, freqs_hz=f, L=L,
                         joints=tuple(joints), closed_loop_stable=stable, plant=P,
                         controller=C)
 
@@ -291,10 +294,11 @@ TUNED_FIELDS: dict[str, tuple[str, ...]] = {
 }
 
 
-def scaled_gains(structure: str, base: OuterLoopGains, joint: int, scale: float,
+@renamed_keyword("structure", "outer_loop")
+def scaled_gains(outer_loop: str, base: OuterLoopGains, joint: int, scale: float,
                  fields: Sequence[str] | None = None) -> OuterLoopGains:
     """Scale one joint's frequencies (``fields``, default :data:`TUNED_FIELDS`)."""
-    fields = TUNED_FIELDS[structure] if fields is None else fields
+    fields = TUNED_FIELDS[outer_loop] if fields is None else fields
 
     def sc(values):
         if values is None:
@@ -331,7 +335,8 @@ class TuneResult:
         return rows
 
 
-def tune(structure: str, *, base_gains: OuterLoopGains | None = None,
+@renamed_keyword("structure", "outer_loop")
+def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
          configurations: dict[str, Sequence[float]] | None = None,
          plant_params: ScaraParameters | None = None,
          model_params: ScaraParameters | dict[str, ScaraParameters] | None = None,
@@ -347,10 +352,10 @@ def tune(structure: str, *, base_gains: OuterLoopGains | None = None,
     configurations or a dict per configuration (e.g. each configuration's worst-case
     pattern of App. G). Joints are tuned one at a time (the loops are decoupled).
     """
-    if structure not in DECOUPLED_STRUCTURES:
-        raise ValueError(f"structure must be one of {DECOUPLED_STRUCTURES}, got {structure!r}")
+    if outer_loop not in DECOUPLED_STRUCTURES:
+        raise ValueError(f"outer_loop must be one of {DECOUPLED_STRUCTURES}, got {outer_loop!r}")
     configs = CONFIGURATIONS if configurations is None else configurations
-    gains = REPORT_GAINS[structure] if base_gains is None else base_gains
+    gains = REPORT_GAINS[outer_loop] if base_gains is None else base_gains
     lo_b, hi_b = scale_bounds
     if not (0 < lo_b < hi_b):
         raise ValueError(f"scale_bounds must satisfy 0 < low < high, got {scale_bounds!r}")
@@ -359,7 +364,7 @@ def tune(structure: str, *, base_gains: OuterLoopGains | None = None,
         wst, wname, res = -math.inf, "", None
         for name, q in configs.items():
             mp = model_params.get(name) if isinstance(model_params, dict) else model_params
-            la = open_loop(q, structure=structure, gains=g, plant_params=plant_params,
+            la = open_loop(q, outer_loop=outer_loop, gains=g, plant_params=plant_params,
                            model_params=mp, **kw)
             jl = la.joints[joint]
             ms = jl.sensitivity_peak_db if la.closed_loop_stable else math.inf
@@ -370,23 +375,23 @@ def tune(structure: str, *, base_gains: OuterLoopGains | None = None,
     xo, bw, wn, ms_out = [None] * 3, [None] * 3, [""] * 3, [math.inf] * 3
     for j in range(3):
         lo, hi = math.log(lo_b), math.log(hi_b)
-        ok_lo = worst(scaled_gains(structure, gains, j, lo_b), j)[0] <= limit_db
+        ok_lo = worst(scaled_gains(outer_loop, gains, j, lo_b), j)[0] <= limit_db
         if not ok_lo:
             raise ValueError(f"no scale in {scale_bounds} meets the {limit_db} dB rule for the "
                              f"{REVOLUTE_JOINTS[j]}")
-        if worst(scaled_gains(structure, gains, j, hi_b), j)[0] <= limit_db:
+        if worst(scaled_gains(outer_loop, gains, j, hi_b), j)[0] <= limit_db:
             lo = hi
         else:
             for _ in range(iterations):
                 mid = 0.5 * (lo + hi)
-                if worst(scaled_gains(structure, gains, j, math.exp(mid)), j)[0] <= limit_db:
+                if worst(scaled_gains(outer_loop, gains, j, math.exp(mid)), j)[0] <= limit_db:
                     lo = mid
                 else:
                     hi = mid
-        gains = scaled_gains(structure, gains, j, math.exp(lo))
+        gains = scaled_gains(outer_loop, gains, j, math.exp(lo))
         w, name, res = worst(gains, j)
         xo[j], bw[j], wn[j], ms_out[j] = res.crossover_hz, res.bandwidth_hz, name, w
-    return TuneResult(structure=structure, gains=gains, crossover_hz=tuple(xo),
+    return TuneResult(structure=outer_loop, gains=gains, crossover_hz=tuple(xo),
                       bandwidth_hz=tuple(bw), worst_configuration=tuple(wn),
                       sensitivity_peak_db=tuple(ms_out))
 
@@ -420,8 +425,9 @@ class RequirementReport:
                 f"configuration: {'yes' if self.stable_everywhere else 'NO'}")
 
 
-def check_requirements(structure: str, gains: OuterLoopGains | None = None, *,
-                       error: float = 0.07,
+@renamed_keyword("structure", "outer_loop")
+def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
+                       error: float = constants.APP_G_ERROR,
                        configurations: dict[str, Sequence[float]] | None = None,
                        plant_params: ScaraParameters | None = None,
                        min_bandwidth_hz: float = 10.0, freq_hz: float = 10.0,
@@ -442,7 +448,7 @@ def check_requirements(structure: str, gains: OuterLoopGains | None = None, *,
     stable = True
     details: dict[str, Any] = {}
     for name, q in configs.items():
-        if structure == "decentralized":
+        if outer_loop == "decentralized":
             # no decoupler: the axes are as coupled as the robot (App. B)
 
             margin = float(np.min(decoupling_margins_db(coupled_frf(q, [freq_hz], params=p))))
@@ -454,7 +460,7 @@ def check_requirements(structure: str, gains: OuterLoopGains | None = None, *,
             model = p.perturbed(error, wc.signs)
         if margin < worst_margin:
             worst_margin, worst_cfg = margin, name
-        la = open_loop(q, structure=structure, gains=gains, plant_params=p,
+        la = open_loop(q, outer_loop=outer_loop, gains=gains, plant_params=p,
                        model_params=model, **kw)
         stable &= la.closed_loop_stable
         details[name] = dict(margin_db=margin, joints=[jl.as_dict() for jl in la.joints])

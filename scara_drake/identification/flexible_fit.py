@@ -71,6 +71,7 @@ from ..lti.hold import sampled_plant
 from ..lti.model import LinearModel, freqs_log
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.flexible import TABLE_I_MODES, FlexibleMode, FlexibleModel
+from ..validators import renamed_keyword
 
 __all__ = ["FirstModeScan", "FlexibleModelCheck", "check_flexible_model",
            "fit_flexible_model", "joint_loop", "participation_for_limit", "scan_first_mode"]
@@ -110,21 +111,22 @@ def _siso_plant(joint: int, q: np.ndarray, modes: list[Mode], params: ScaraParam
     return LinearModel(A, B, C, np.zeros((1, 1)))
 
 
-def joint_loop(structure: str, gains: Any, joint: int, q: Sequence[float],
+@renamed_keyword("structure", "outer_loop")
+def joint_loop(outer_loop: str, gains: Any, joint: int, q: Sequence[float],
                modes: Sequence[FlexibleMode] | Sequence[Mode], *,
                params: ScaraParameters | None = None,
                delay_s: float = constants.COMPUTATION_DELAY_S) -> tuple[bool, float]:
     """(closed-loop stable, sensitivity peak [dB]) of one joint's sampled loop (1 kHz).
 
-    ``structure``: "pd", "pd_lowpass", "observer_corrector" (decoupled, perfect model) or
+    ``outer_loop``: "pd", "pd_lowpass", "observer_corrector" (decoupled, perfect model) or
     "decentralized" (the robot's own M^-1 diagonal); ``modes`` the joint's flexible modes;
     the peak is +inf for an unstable loop.
     """
     p = ScaraParameters.nominal() if params is None else params
-    dec = structure == "decentralized"
+    dec = outer_loop == "decentralized"
     P = sampled_plant(_siso_plant(int(joint), np.asarray(q, dtype=float), _as_modes(modes),
                                   p, dec), _T, delay_s)
-    Cj = outer_loop_controller(structure, gains, _T).select(outputs=[joint], inputs=[joint])
+    Cj = outer_loop_controller(outer_loop, gains, _T).select(outputs=[joint], inputs=[joint])
     loop = P.series(Cj)
     poles = np.linalg.eigvals(loop.A + loop.B @ np.linalg.solve(np.eye(1) - loop.D, loop.C))
     stable = bool(np.all(np.abs(poles) < 1.0))
@@ -188,9 +190,9 @@ class FirstModeScan:
     observer_corrector_peak_db: float
 
 
-def _worst(structure: str, gains: Any, joint: int, modes: list[Mode],
+def _worst(outer_loop: str, gains: Any, joint: int, modes: list[Mode],
            params: ScaraParameters) -> tuple[bool, float]:
-    res = [joint_loop(structure, gains, joint, q, modes, params=params)
+    res = [joint_loop(outer_loop, gains, joint, q, modes, params=params)
            for q in CONFIGURATIONS.values()]
     return all(s for s, _ in res), max(m for _, m in res)
 
@@ -347,19 +349,19 @@ def check_flexible_model(model: FlexibleModel, *, model_error: float = 0.07,
         peaks[key] = np.maximum(peaks[key], vals)
 
     for name, q in cfgs.items():
-        a = open_loop(q, structure="pd", gains=FINAL_GAINS, flexible=model)
+        a = open_loop(q, outer_loop="pd", gains=FINAL_GAINS, flexible=model)
         fin[name] = a.closed_loop_stable
         upd("final", a)
-        b = open_loop(q, structure="pd", gains=FINAL_GAINS, flexible=model,
+        b = open_loop(q, outer_loop="pd", gains=FINAL_GAINS, flexible=model,
                       model_params=worst[name])
         fin_wc[name] = b.closed_loop_stable
         upd("final", b)
-        d = open_loop(q, structure="decentralized", gains=DECENTRALIZED_GAINS, flexible=model)
+        d = open_loop(q, outer_loop="decentralized", gains=DECENTRALIZED_GAINS, flexible=model)
         dec[name] = d.closed_loop_stable
         upd("dec", d)
-        upd("oc", open_loop(q, structure="observer_corrector", flexible=model,
+        upd("oc", open_loop(q, outer_loop="observer_corrector", flexible=model,
                             model_params=worst[name]))
-        upd("lp", open_loop(q, structure="pd_lowpass", flexible=model,
+        upd("lp", open_loop(q, outer_loop="pd_lowpass", flexible=model,
                             model_params=worst[name]))
 
     def t3(x: np.ndarray) -> tuple[float, float, float]:

@@ -52,7 +52,7 @@ from scara_drake.analysis import (
     worst_case_decoupling,
 )
 from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS
-from scara_drake.validators import as_q
+from scara_drake.validators import as_q, renamed_keyword
 
 __all__ = [
     "DECOUPLING_FREQ_HZ",
@@ -456,14 +456,15 @@ def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> 
     return _Loop(stable, margins, tuple(m.bandwidth_hz for m in margins), float(f[-1]))
 
 
-def _builtin_loop(q: np.ndarray, structure: str, gains: Any, f: np.ndarray) -> _Loop:
-    la = open_loop(q, structure=structure, gains=gains, freqs_hz=f)
+def _builtin_loop(q: np.ndarray, outer_loop: str, gains: Any, f: np.ndarray) -> _Loop:
+    la = open_loop(q, outer_loop=outer_loop, gains=gains, freqs_hz=f)
     margins = tuple(jl.margins for jl in la.joints)
     return _Loop(la.closed_loop_stable, margins, tuple(m.bandwidth_hz for m in margins),
                  float(f[-1]))
 
 
-def assert_loop_margins(q: Any, *, structure: str | Callable, gains: Any = None,
+@renamed_keyword("structure", "outer_loop")
+def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None,
                         sensitivity_peak_db: float = SENSITIVITY_PEAK_LIMIT_DB,
                         min_phase_margin_deg: float | None = None,
                         min_bandwidth_hz: float | None = None) -> None:
@@ -484,10 +485,10 @@ def assert_loop_margins(q: Any, *, structure: str | Callable, gains: Any = None,
 
     q: one configuration [rad], a list, names of
         :data:`scara_drake.analysis.CONFIGURATIONS` or a mapping {label: q}.
-    structure: "pd", "pd_lowpass", "observer_corrector", "decentralized" -- or your own
+    outer_loop: "pd", "pd_lowpass", "observer_corrector", "decentralized" -- or your own
         wiring function (the ``outer_loop`` callable of :func:`scara_drake.build_closed_loop`;
         its blocks must be discrete and scalar-convertible, it is linearised around zero).
-    gains: the structure's gains (Tables I.1-I.3 when None; passed to a wiring function).
+    gains: the outer loop's gains (Tables I.1-I.3 when None; passed to a wiring function).
 
     The frequency grid follows :data:`settings` (800 points; 200 when quick).
 
@@ -496,24 +497,24 @@ def assert_loop_margins(q: Any, *, structure: str | Callable, gains: Any = None,
     AssertionError
         Each violated bound: joint, configuration, value (and where: frequency), bound.
     ValueError
-        Bad configuration, unknown structure, gains of the wrong kind, bounds that are not
+        Bad configuration, unknown outer-loop name, gains of the wrong kind, bounds that are not
         finite numbers.
     """
     configs = _configurations(q)
-    custom = callable(structure)
-    if not custom and not isinstance(structure, str):
-        raise ValueError(f"structure must be a structure name or a wiring function, got "
-                         f"{structure!r}")
+    custom = callable(outer_loop)
+    if not custom and not isinstance(outer_loop, str):
+        raise ValueError(f"outer_loop must be an outer-loop name or a wiring function, got "
+                         f"{outer_loop!r}")
     limit = _number("sensitivity_peak_db", sensitivity_peak_db, positive=True,
                     allow_none=False)
     pm_min = _number("min_phase_margin_deg", min_phase_margin_deg)
     bw_min = _number("min_bandwidth_hz", min_bandwidth_hz, positive=True)
     f = settings.loop_freqs_hz
-    name = getattr(structure, "__name__", "custom") if custom else structure
+    name = getattr(outer_loop, "__name__", "custom") if custom else outer_loop
     failures = []
     for label, qv in configs:
-        loop = _custom_loop(qv, structure, gains, f) if custom \
-            else _builtin_loop(qv, structure, gains, f)
+        loop = _custom_loop(qv, outer_loop, gains, f) if custom \
+            else _builtin_loop(qv, outer_loop, gains, f)
         if not loop.stable:
             failures.append(f"at {label}: the closed loop is UNSTABLE (poles outside the unit "
                             f"circle); the margins are meaningless")
@@ -539,7 +540,8 @@ def assert_loop_margins(q: Any, *, structure: str | Callable, gains: Any = None,
 
 
 # --------------------------------------------------------------------------- requirements
-def assert_requirements(structure: str, gains: Any = None) -> None:
+@renamed_keyword("structure", "outer_loop")
+def assert_requirements(outer_loop: str, gains: Any = None) -> None:
     """Assert the mission's two requirements (section 1.1) for a design.
 
     Section 1.1 asks (1) the three axes decoupled and (2) each axis's bandwidth above 10 Hz
@@ -550,8 +552,8 @@ def assert_requirements(structure: str, gains: Any = None) -> None:
     every joint's closed-loop bandwidth with that configuration's worst-case decoupler model
     exceeds 10 Hz, and the loop is stable.
 
-    structure: "pd", "pd_lowpass", "observer_corrector" or "decentralized"; gains: the
-    structure's gains (Tables I.1-I.3 / J.1 when None). The frequency grid follows
+    outer_loop: "pd", "pd_lowpass", "observer_corrector" or "decentralized"; gains: the
+    outer_loop's gains (Tables I.1-I.3 / J.1 when None). The frequency grid follows
     :data:`settings`. The report's own observer-corrector gains (Table I.2) fail: the
     elbow reaches about 7 Hz at [45, 45, 45] deg.
 
@@ -560,18 +562,18 @@ def assert_requirements(structure: str, gains: Any = None) -> None:
     AssertionError
         Naming each requirement missed: joint, configuration, value and the bound.
     ValueError
-        Unknown structure (also a wiring function: combine :func:`assert_decoupled` and
+        Unknown outer-loop name (also a wiring function: combine :func:`assert_decoupled` and
         :func:`assert_loop_margins` with ``min_bandwidth_hz=10``), gains of the wrong kind.
     """
-    if not isinstance(structure, str):
-        raise ValueError(f"structure must be a structure name ('pd', 'pd_lowpass', "
-                         f"'observer_corrector', 'decentralized'), got {structure!r}; for a "
+    if not isinstance(outer_loop, str):
+        raise ValueError(f"outer_loop must be an outer-loop name ('pd', 'pd_lowpass', "
+                         f"'observer_corrector', 'decentralized'), got {outer_loop!r}; for a "
                          f"wiring function use assert_decoupled and assert_loop_margins("
                          f"min_bandwidth_hz=10)")
-    rep = check_requirements(structure, gains, freqs_hz=settings.loop_freqs_hz)
+    rep = check_requirements(outer_loop, gains, freqs_hz=settings.loop_freqs_hz)
     unstable = [name for name, d in rep.details.items()
                 if not all(j["stable"] for j in d["joints"])]
-    decentralized = structure == "decentralized"
+    decentralized = outer_loop == "decentralized"
     coupling = "the robot's own coupling, no decoupler (App. B)" if decentralized \
         else "7 % model error, App. G"
     model = "the nominal robot" if decentralized else "the 7 % worst-case decoupler model"
@@ -591,5 +593,5 @@ def assert_requirements(structure: str, gains: Any = None) -> None:
     for cfg in unstable:
         failures.append(f"requirement 2: the closed loop is UNSTABLE at {cfg} "
                         f"({_fmt_q(CONFIGURATIONS[cfg])}) with {model}")
-    what = structure if gains is None else f"{structure} with the given gains"
+    what = outer_loop if gains is None else f"{outer_loop} with the given gains"
     _fail(f"{what} misses the requirements of section 1.1:", failures)
