@@ -316,19 +316,25 @@ def _comment(text: str) -> str:
     return text.replace("*/", "* /")
 
 
-def c_header_text(coeffs: dict[str, Any], *, guard: str = "SCARA_CONTROLLER_H",
-                  filename: str = "scara_controller.h") -> str:
-    """The C header of :func:`write_c_header` as a string (valid C99)."""
-    c = coeffs
-    lines: list[str] = []
-    add = lines.append
+class _HeaderLines:
+    """The lines of a C header being written: ``add`` a raw line, ``arr`` / ``scalar`` a
+    ``static const double`` with its comment."""
 
-    def arr(name: str, value: Any, comment: str) -> None:
-        add(f"static const double {name}{_dims(value)} = {_init(value)}; /* {_comment(comment)} */")
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.add = self.lines.append
 
-    def scalar(name: str, value: float, comment: str) -> None:
-        add(f"static const double {name} = {_num(value)}; /* {_comment(comment)} */")
+    def arr(self, name: str, value: Any, comment: str) -> None:
+        self.add(f"static const double {name}{_dims(value)} = {_init(value)}; "
+                 f"/* {_comment(comment)} */")
 
+    def scalar(self, name: str, value: float, comment: str) -> None:
+        self.add(f"static const double {name} = {_num(value)}; /* {_comment(comment)} */")
+
+
+def _header_preamble(h: _HeaderLines, c: dict[str, Any], guard: str, filename: str) -> None:
+    """The comment block, include guard, feature macros and rates."""
+    add, scalar = h.add, h.scalar
     g = c["gains"]
     src = ", ".join(f"{k} = {v}" for k, v in g.items() if k not in ("kp", "kd"))
     add("/*")
@@ -357,7 +363,11 @@ def c_header_text(coeffs: dict[str, Any], *, guard: str = "SCARA_CONTROLLER_H",
     scalar("SCARA_SAMPLE_PERIOD_S", c["period_s"], "sample period T [s]")
     scalar("SCARA_DIFFERENTIATOR_GAIN", c["differentiator"]["gain_per_s"],
            "1/T [1/s]: v[n] = (q[n] - q[n-1]) / T (eq. 5.1)")
-    add("")
+
+
+def _header_pd(h: _HeaderLines, c: dict[str, Any]) -> None:
+    """The PD (eq. 5.2) and the static integrator (eq. 5.3)."""
+    add, arr = h.add, h.arr
     pd = c["pd"]
     u = pd["units"]
     add("/* PD (eq. 5.2) on e = q_ref - q: u_fb[n] = C0 e[n] + C1 e[n-1] */")
@@ -370,6 +380,11 @@ def c_header_text(coeffs: dict[str, Any], *, guard: str = "SCARA_CONTROLLER_H",
     add("/* static integrator (eq. 5.3): u_I[n] = u_I[n-1] + KI_T g[n], g = gated error */")
     arr("SCARA_INTEGRATOR_KI", it["ki"], f"ki [{it['units']['ki']}]")
     arr("SCARA_INTEGRATOR_KI_T", it["ki_T"], f"ki T [{it['units']['ki_T']}]")
+
+
+def _header_filters(h: _HeaderLines, c: dict[str, Any]) -> None:
+    """The lowpass filters (eqs. 5.4-5.7), observer (eq. 4.8) and corrector (eq. 4.12)."""
+    add, arr = h.add, h.arr
     for key, title in (("velocity_lowpass", "VELOCITY_LOWPASS"),
                        ("feedback_lowpass", "FEEDBACK_LOWPASS")):
         lp = c[key]
@@ -406,7 +421,11 @@ def c_header_text(coeffs: dict[str, Any], *, guard: str = "SCARA_CONTROLLER_H",
         arr("SCARA_CORRECTOR_SS_B", ss["B"], "[joint][row][0]")
         arr("SCARA_CORRECTOR_SS_C", ss["C"], "y = C x + D r, y = [theta_c; dtheta_c]")
         arr("SCARA_CORRECTOR_SS_D", ss["D"], "[joint][row][0]")
-    add("")
+
+
+def _header_hardware(h: _HeaderLines, c: dict[str, Any]) -> None:
+    """The DAC (eq. 2.8), the encoder and the decoupler model (eq. 2.4)."""
+    add, arr, scalar = h.add, h.arr, h.scalar
     k2d = c["ktau2dac"]
     add("/* DAC (eq. 2.8): counts = sat16(round(tau * KTAU2DAC_CONTROLLER)) */")
     arr("SCARA_KTAU2DAC_CONTROLLER", k2d["controller"], "[counts/(N m)]")
@@ -421,9 +440,21 @@ def c_header_text(coeffs: dict[str, Any], *, guard: str = "SCARA_CONTROLLER_H",
         arr("SCARA_DECOUPLER_BPS", dec["bps"], "a1..a6 [kg m^2]")
         scalar("SCARA_DECOUPLER_R1_M", dec["R1_m"], "R1 [m]")
         scalar("SCARA_DECOUPLER_R2_M", dec["R2_m"], "R2 [m]")
-    add("")
-    add(f"#endif /* {guard} */")
-    return "\n".join(lines) + "\n"
+
+
+def c_header_text(coeffs: dict[str, Any], *, guard: str = "SCARA_CONTROLLER_H",
+                  filename: str = "scara_controller.h") -> str:
+    """The C header of :func:`write_c_header` as a string (valid C99)."""
+    h = _HeaderLines()
+    _header_preamble(h, coeffs, guard, filename)
+    h.add("")
+    _header_pd(h, coeffs)
+    _header_filters(h, coeffs)
+    h.add("")
+    _header_hardware(h, coeffs)
+    h.add("")
+    h.add(f"#endif /* {guard} */")
+    return "\n".join(h.lines) + "\n"
 
 
 def write_c_header(coeffs: dict[str, Any], path: str | Path, *, force: bool = True) -> Path:

@@ -11,7 +11,9 @@ from __future__ import annotations
 import math
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
@@ -268,6 +270,75 @@ def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
     return out
 
 
+def _make_simulator(closed_loop: ClosedLoop, context: Any, integrator: str,
+                    accuracy: float) -> Simulator:
+    """A Simulator of ``closed_loop`` in ``context`` with the plant's integrator: one fixed
+    RK2 step per servo period, or error-controlled RK3 at ``accuracy``."""
+    sim = Simulator(closed_loop.diagram, context)
+    acc = float(accuracy) if isinstance(accuracy, int | float) else math.nan
+    if not (math.isfinite(acc) and 0.0 < acc < 1.0):
+        raise ValueError(f"accuracy must be a number in (0, 1), got {accuracy!r}")
+    if integrator == "runge_kutta2":
+        ResetIntegratorFromFlags(sim, "runge_kutta2", closed_loop.period)
+    elif integrator == "runge_kutta3":
+        integ = ResetIntegratorFromFlags(sim, "runge_kutta3", closed_loop.period)
+        integ.set_target_accuracy(acc)
+    else:
+        raise ValueError(f"integrator must be 'runge_kutta2' or 'runge_kutta3', got "
+                         f"{integrator!r}")
+    return sim
+
+
+def _collector(closed_loop: ClosedLoop, log: Any, motion: Any, duration: float
+               ) -> Callable[[], tuple[np.ndarray, dict[str, np.ndarray]]]:
+    """``collect()``: the logged samples so far and their signals, with the motion's
+    references at the sample times added."""
+    # the references at the samples, filled in as the log grows (preallocated: a long run
+    # must not copy its whole record at every check)
+    refs = [np.empty((int(duration / closed_loop.period) + 3, 3)) for _ in range(3)]
+    filled = [0]
+
+    def collect() -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        data = log.data()
+        t = log.sample_times()
+        sig = {k: data[s].T for k, s in closed_loop.signal_slices.items()}
+        # the planner plays the motion: its references at the samples, evaluated exactly
+        # (only for the samples added since the last call)
+        done = filled[0]
+        if t.size > done:
+            if t.size > refs[0].shape[0]:
+                refs[:] = [np.concatenate([r, np.empty_like(r)]) for r in refs]
+            new = motion.evaluate(t[done:])
+            for r, x in zip(refs, new, strict=True):
+                r[done:t.size] = np.asarray(x, dtype=float).reshape(t.size - done, 3)
+            filled[0] = t.size
+        sig["q_ref"], sig["qd_ref"], sig["qdd_ref"] = (r[:t.size] for r in refs)
+        return t, sig
+
+    return collect
+
+
+def _trimmed(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
+             status: SimulationStatus | None
+             ) -> tuple[np.ndarray, dict[str, np.ndarray], SimulationStatus]:
+    """The record cut to a common length with the derived signals added; after a safety
+    stop cut at its time (and before the first non-finite sample of a divergence)."""
+    n = min(len(v) for v in sig.values())
+    t = t[:n]
+    sig = {k: v[:n] for k, v in sig.items()}
+    sig.update(_derived_signals(closed_loop, sig))
+    if status is not None:
+        keep = t <= status.time + 1e-12
+        if status.reason == "diverged":   # what follows a non-finite sample is no record
+            keep &= np.cumsum(~(np.all(np.isfinite(sig["q_true"]), axis=1)
+                                & np.all(np.isfinite(sig["q"]), axis=1))) == 0
+        t = t[keep]
+        sig = {k: v[keep] for k, v in sig.items()}
+    else:
+        status = SimulationStatus(True)
+    return t, sig, status
+
+
 def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
              check_interval_s: float = 1.0, integrator: str = "runge_kutta2",
              accuracy: float = 1e-6, disturbance_torque=None,
@@ -313,18 +384,7 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
             raise ValueError("decoupler_bps needs a loop built with decoupler_backend='bps'")
         dec = closed_loop.subsystem("decoupler")           # the same box in both modes
         set_decoupler_bps(dec, dec.GetMyMutableContextFromRoot(context), decoupler_bps)
-    sim = Simulator(closed_loop.diagram, context)
-    acc = float(accuracy) if isinstance(accuracy, int | float) else math.nan
-    if not (math.isfinite(acc) and 0.0 < acc < 1.0):
-        raise ValueError(f"accuracy must be a number in (0, 1), got {accuracy!r}")
-    if integrator == "runge_kutta2":
-        ResetIntegratorFromFlags(sim, "runge_kutta2", closed_loop.period)
-    elif integrator == "runge_kutta3":
-        integ = ResetIntegratorFromFlags(sim, "runge_kutta3", closed_loop.period)
-        integ.set_target_accuracy(acc)
-    else:
-        raise ValueError(f"integrator must be 'runge_kutta2' or 'runge_kutta3', got "
-                         f"{integrator!r}")
+    sim = _make_simulator(closed_loop, context, integrator, accuracy)
     report = make_progress(progress, long=duration >= LONG_RUN_S, label="simulate",
                            unit="s simulated")
     sim.Initialize()
@@ -335,27 +395,7 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
 
     log = closed_loop.logger.FindLog(context)
 
-    # the references at the samples, filled in as the log grows (preallocated: a long run
-    # must not copy its whole record at every check)
-    refs = [np.empty((int(duration / closed_loop.period) + 3, 3)) for _ in range(3)]
-    filled = [0]
-
-    def collect() -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        data = log.data()
-        t = log.sample_times()
-        sig = {k: data[s].T for k, s in closed_loop.signal_slices.items()}
-        # the planner plays the motion: its references at the samples, evaluated exactly
-        # (only for the samples added since the last call)
-        done = filled[0]
-        if t.size > done:
-            if t.size > refs[0].shape[0]:
-                refs[:] = [np.concatenate([r, np.empty_like(r)]) for r in refs]
-            new = motion.evaluate(t[done:])
-            for r, x in zip(refs, new, strict=True):
-                r[done:t.size] = np.asarray(x, dtype=float).reshape(t.size - done, 3)
-            filled[0] = t.size
-        sig["q_ref"], sig["qd_ref"], sig["qdd_ref"] = (r[:t.size] for r in refs)
-        return t, sig
+    collect = _collector(closed_loop, log, motion, duration)
 
     while t_now < duration - 1e-12 and status is None:
         t_next = min(duration, t_now + check)
@@ -375,18 +415,6 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
         report(t_now, duration)
     wall = time.perf_counter() - wall0
     t, sig = collect()
-    n = min(len(v) for v in sig.values())
-    t = t[:n]
-    sig = {k: v[:n] for k, v in sig.items()}
-    sig.update(_derived_signals(closed_loop, sig))
-    if status is not None:
-        keep = t <= status.time + 1e-12
-        if status.reason == "diverged":   # what follows a non-finite sample is no record
-            keep &= np.cumsum(~(np.all(np.isfinite(sig["q_true"]), axis=1)
-                                & np.all(np.isfinite(sig["q"]), axis=1))) == 0
-        t = t[keep]
-        sig = {k: v[keep] for k, v in sig.items()}
-    else:
-        status = SimulationStatus(True)
+    t, sig, status = _trimmed(closed_loop, t, sig, status)
     return SimulationResult(t=t, signals=sig, status=status, closed_loop=closed_loop,
                             wall_time_s=wall)

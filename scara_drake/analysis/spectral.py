@@ -177,6 +177,76 @@ def interp_log(f_bins: np.ndarray, H: np.ndarray, f: np.ndarray) -> np.ndarray:
     return (np.exp(out_m) * np.exp(1j * out_p)).reshape((len(f),) + H.shape[1:])
 
 
+def _cross_spectra(ref: np.ndarray, yw: np.ndarray, u: np.ndarray, excited: list[int],
+                   nperseg: int, T: float) -> tuple[np.ndarray, ...]:
+    """Welch (cross) spectra, DC dropped: bins fb and Phi_yr, Phi_ur [f, 3, r], Phi_rr
+    [f, r, r], Phi_yy [f, 3] of the reference ``ref`` (v or u), output and input (eq. 4.2)."""
+    kw = dict(fs=1.0 / T, window="hann", nperseg=nperseg, noverlap=nperseg // 2,
+              detrend="constant")
+
+    def csd(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return scipy.signal.csd(a, b, **kw)
+
+    fb = csd(ref[:, excited[0]], ref[:, excited[0]])[0]
+    nb, nr = fb.size, len(excited)
+    # Phi_xr[f, a, c] = E[R_c^* X_a] (scipy's csd(r, x))
+    phi_yr = np.empty((nb, 3, nr), dtype=complex)
+    phi_ur = np.empty((nb, 3, nr), dtype=complex)
+    phi_rr = np.empty((nb, nr, nr), dtype=complex)
+    for c, k in enumerate(excited):
+        for a in range(3):
+            phi_yr[:, a, c] = csd(ref[:, k], yw[:, a])[1]
+            phi_ur[:, a, c] = csd(ref[:, k], u[:, a])[1]
+        for c2, k2 in enumerate(excited):
+            phi_rr[:, c2, c] = csd(ref[:, k], ref[:, k2])[1]
+    phi_yy = np.stack([csd(yw[:, a], yw[:, a])[1].real for a in range(3)], axis=-1)
+    sel = slice(1, None)  # drop DC
+    fb, phi_yr, phi_ur, phi_rr, phi_yy = (fb[sel], phi_yr[sel], phi_ur[sel], phi_rr[sel],
+                                          phi_yy[sel])
+    return fb, phi_yr, phi_ur, phi_rr, phi_yy
+
+
+def _frf_and_coherence(phi_yr: np.ndarray, phi_ur: np.ndarray, phi_rr: np.ndarray,
+                       phi_yy: np.ndarray, ij: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """G [f, 3, 3] from ``G Phi_ur = Phi_yr`` (eqs. 4.2-4.3; one column for one excited
+    input ``ij``, NaN elsewhere) and the (multiple) coherence of each output."""
+    nb = phi_yr.shape[0]
+    if ij is None:
+        # G Phi_ur = Phi_yr  (indirect: r = v, eqs. 4.2-4.3; h1: r = u)
+        G = np.swapaxes(np.linalg.solve(np.swapaxes(phi_ur, 1, 2), np.swapaxes(phi_yr, 1, 2)),
+                        1, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gyr = np.einsum("fak,fkl,fal->fa", phi_yr.conj(), np.linalg.inv(phi_rr),
+                            phi_yr).real / phi_yy
+        coh = np.repeat(gyr[:, :, None], 3, axis=2)
+    else:
+        G = np.full((nb, 3, 3), np.nan, dtype=complex)
+        G[:, :, ij] = phi_yr[:, :, 0] / phi_ur[:, ij, 0][:, None]
+        coh = np.full((nb, 3, 3), np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):  # an output that never moves
+            coh[:, :, ij] = (np.abs(phi_yr[:, :, 0]) ** 2
+                             / (phi_rr[:, 0, 0].real[:, None] * phi_yy))
+    return G, coh
+
+
+def _check_segments(f: np.ndarray, nperseg: Any, dur: float, settle_s: float, T: float
+                    ) -> tuple[int, float]:
+    """``nperseg`` as an int and the Welch bin width [Hz]; the record after ``settle_s``
+    must hold a segment and ``f`` lie between two bins and 450 Hz."""
+    if int(nperseg) != nperseg or nperseg < 16:
+        raise ValueError(f"nperseg must be an integer >= 16, got {nperseg!r}")
+    nperseg = int(nperseg)
+    n_used = int(round((dur - settle_s) / T))
+    if n_used < nperseg:
+        raise ValueError(f"duration - settle = {dur - settle_s:g} s holds fewer than nperseg = "
+                         f"{nperseg} samples")
+    df = 1.0 / (nperseg * T)
+    if np.any(f < 2.0 * df) or np.any(f > 0.45 / T):
+        raise ValueError(f"freqs_hz must lie in [{2 * df:g}, {0.45 / T:g}] Hz for nperseg = "
+                         f"{nperseg}, got [{f.min():g}, {f.max():g}]")
+    return nperseg, df
+
+
 def estimate_decoupled_frf_by_simulation(
     q: Sequence[float],
     freqs_hz: Any,
@@ -229,17 +299,7 @@ def estimate_decoupled_frf_by_simulation(
     if isinstance(seed, bool) or int(seed) != seed:
         raise ValueError(f"seed must be an integer, got {seed!r}")
     T = _SAMPLE_PERIOD
-    if int(nperseg) != nperseg or nperseg < 16:
-        raise ValueError(f"nperseg must be an integer >= 16, got {nperseg!r}")
-    nperseg = int(nperseg)
-    n_used = int(round((dur - settle_s) / T))
-    if n_used < nperseg:
-        raise ValueError(f"duration - settle = {dur - settle_s:g} s holds fewer than nperseg = "
-                         f"{nperseg} samples")
-    df = 1.0 / (nperseg * T)
-    if np.any(f < 2.0 * df) or np.any(f > 0.45 / T):
-        raise ValueError(f"freqs_hz must lie in [{2 * df:g}, {0.45 / T:g}] Hz for nperseg = "
-                         f"{nperseg}, got [{f.min():g}, {f.max():g}]")
+    nperseg, df = _check_segments(f, nperseg, dur, settle_s, T)
 
     rng = np.random.default_rng(int(seed))
     n = int(round(dur / T)) + 1
@@ -263,44 +323,9 @@ def estimate_decoupled_frf_by_simulation(
         yw = y[start:] - q0
     v, u = v[start:], u[start:]
 
-    kw = dict(fs=1.0 / T, window="hann", nperseg=nperseg, noverlap=nperseg // 2,
-              detrend="constant")
-
-    def csd(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return scipy.signal.csd(a, b, **kw)
-
     ref = v if method == "indirect" else u
-    fb = csd(ref[:, excited[0]], ref[:, excited[0]])[0]
-    nb, nr = fb.size, len(excited)
-    # Phi_xr[f, a, c] = E[R_c^* X_a] (scipy's csd(r, x))
-    phi_yr = np.empty((nb, 3, nr), dtype=complex)
-    phi_ur = np.empty((nb, 3, nr), dtype=complex)
-    phi_rr = np.empty((nb, nr, nr), dtype=complex)
-    for c, k in enumerate(excited):
-        for a in range(3):
-            phi_yr[:, a, c] = csd(ref[:, k], yw[:, a])[1]
-            phi_ur[:, a, c] = csd(ref[:, k], u[:, a])[1]
-        for c2, k2 in enumerate(excited):
-            phi_rr[:, c2, c] = csd(ref[:, k], ref[:, k2])[1]
-    phi_yy = np.stack([csd(yw[:, a], yw[:, a])[1].real for a in range(3)], axis=-1)
-    sel = slice(1, None)  # drop DC
-    fb, phi_yr, phi_ur, phi_rr, phi_yy = (fb[sel], phi_yr[sel], phi_ur[sel], phi_rr[sel],
-                                          phi_yy[sel])
-    if ij is None:
-        # G Phi_ur = Phi_yr  (indirect: r = v, eqs. 4.2-4.3; h1: r = u)
-        G = np.swapaxes(np.linalg.solve(np.swapaxes(phi_ur, 1, 2), np.swapaxes(phi_yr, 1, 2)),
-                        1, 2)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            gyr = np.einsum("fak,fkl,fal->fa", phi_yr.conj(), np.linalg.inv(phi_rr),
-                            phi_yr).real / phi_yy
-        coh = np.repeat(gyr[:, :, None], 3, axis=2)
-    else:
-        G = np.full((fb.size, 3, 3), np.nan, dtype=complex)
-        G[:, :, ij] = phi_yr[:, :, 0] / phi_ur[:, ij, 0][:, None]
-        coh = np.full((fb.size, 3, 3), np.nan)
-        with np.errstate(divide="ignore", invalid="ignore"):  # an output that never moves
-            coh[:, :, ij] = (np.abs(phi_yr[:, :, 0]) ** 2
-                             / (phi_rr[:, 0, 0].real[:, None] * phi_yy))
+    fb, phi_yr, phi_ur, phi_rr, phi_yy = _cross_spectra(ref, yw, u, excited, nperseg, T)
+    G, coh = _frf_and_coherence(phi_yr, phi_ur, phi_rr, phi_yy, ij)
     if prewhiten:
         G = G / ((1.0 - np.exp(-2j * np.pi * fb * T)) ** 2)[:, None, None]
     coh = np.clip(coh, 0.0, 1.0)

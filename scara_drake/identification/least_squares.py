@@ -198,6 +198,27 @@ def _undetermined_message(null: np.ndarray, cond: float, max_condition: float,
 
 
 # ------------------------------------------------------------------------- estimate
+def _sandwich_covariance(Y: np.ndarray, w: np.ndarray, r: np.ndarray, Aw: np.ndarray,
+                         cutoff_times_period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Covariance (6, 6) and standard deviations (6,) of the weighted least-squares a1..a6
+    from the regressor ``Y`` (n, 3, 6), joint weights ``w``, residuals ``r`` (n, 3) and the
+    weighted regressor ``Aw``."""
+    # sandwich covariance: per-joint residual variance, inflated for the correlation the
+    # low-pass leaves in the residual
+    H = np.linalg.inv(Aw.T @ Aw)
+    lags = int(math.ceil(2.0 / cutoff_times_period))
+    meat = np.zeros((6, 6))
+    for j in range(3):
+        Yj = Y[:, j, :] * w[j]
+        sigma2 = float(np.mean(r[:, j] ** 2))
+        meat += (w[j] ** 2) * sigma2 * _correlation_factor(r[:, j], lags) * (Yj.T @ Yj)
+    n = Y.shape[0]
+    dof = max(3 * n - 6, 1)
+    cov = H @ meat @ H * (3 * n / dof)
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    return cov, std
+
+
 def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.0,
                              filter_order: int = 4, trim_s: float | None = None,
                              tau_shift_s: float = 0.0, weighting: str = "none",
@@ -314,18 +335,7 @@ def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.
         w = w / w.max()
         a, Aw, r = solve(w)
         rms = np.sqrt(np.mean(r ** 2, axis=0))
-    # sandwich covariance: per-joint residual variance, inflated for the correlation the
-    # low-pass leaves in the residual
-    H = np.linalg.inv(Aw.T @ Aw)
-    lags = int(math.ceil(2.0 / (fc * T)))
-    meat = np.zeros((6, 6))
-    for j in range(3):
-        Yj = Y[:, j, :] * w[j]
-        sigma2 = float(np.mean(r[:, j] ** 2))
-        meat += (w[j] ** 2) * sigma2 * _correlation_factor(r[:, j], lags) * (Yj.T @ Yj)
-    dof = max(3 * n - 6, 1)
-    cov = H @ meat @ H * (3 * n / dof)
-    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    cov, std = _sandwich_covariance(Y, w, r, Aw, fc * T)
     return BaseParameterEstimate(bps=a, std=std, covariance=cov, condition_number=cond,
                                  residual_rms=rms, n_samples=n, cutoff_hz=fc,
                                  singular_values=s)
