@@ -44,6 +44,7 @@ import numpy as np
 import scipy.signal
 
 from . import __version__, constants
+from .constants import SERVO_RATE_HZ
 from .diagrams import resolve_gains
 from .gains import DecentralizedGains, OuterLoopGains
 from .outputs import check_output_file, write_atomically
@@ -200,7 +201,7 @@ def check_sample_rate(outer_loop: str, gains, sample_rate_hz: float) -> float:
 
 @renamed_keyword("structure", "outer_loop")
 def controller_coefficients(outer_loop: str, gains: OuterLoopGains | DecentralizedGains | None
-                            = None, *, sample_rate_hz: float = 1000.0,
+                            = None, *, sample_rate_hz: float = SERVO_RATE_HZ,
                             params: ScaraParameters | None = None,
                             ktau2dac_controller=constants.KTAU2DAC_FINAL,
                             ktau2dac_amplifier=None) -> dict[str, Any]:

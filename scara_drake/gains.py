@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .constants import COUNTS_PER_RAD
+from .constants import COUNTS_PER_RAD, SERVO_PERIOD_S
 
 __all__ = [
     "OuterLoopGains",
@@ -110,8 +110,8 @@ class OuterLoopGains:
 
     @classmethod
     def from_counts_pd(cls, gain: Sequence[float], zero_hz: Sequence[float],
-                       ki_counts: Sequence[float] = (0.0, 0.0, 0.0), *, period: float = 1e-3,
-                       **kw) -> OuterLoopGains:
+                       ki_counts: Sequence[float] = (0.0, 0.0, 0.0), *,
+                       period: float = SERVO_PERIOD_S, **kw) -> OuterLoopGains:
         """From Table 6.1's PD on encoder counts (see the module docstring)."""
         g = np.asarray(gain, dtype=float)
         kp = g * COUNTS_PER_RAD

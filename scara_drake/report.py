@@ -29,7 +29,7 @@ from .analysis.loops import CONFIGURATIONS as LOOP_CONFIGS
 from .analysis.loops import check_requirements, open_loop
 from .analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
 from .configurations import APP_B_CONFIGURATIONS
-from .constants import COUNTS_PER_RAD
+from .constants import APP_G_ERROR, COUNTS_PER_RAD
 from .diagrams import build_closed_loop
 from .identification.model import TABLE_2_2_SOLIDEDGE, TABLE_2_2_SPECTRA_FIT
 from .outputs import check_output_folder, staged_folder
@@ -319,7 +319,7 @@ def section_frfs(w: ReportWriter, params: ScaraParameters) -> None:
              "extended configuration (App. B), rigid model plus our flexible modes.")
     w.data("fig_2_2_coupling", {"f_hz": f, **{f"db_tau1_to_{n}": 20 * np.log10(np.abs(
         jw[:, 0, 0] * Gc[:, j, 0])) for j, n in enumerate(REVOLUTE_JOINTS)}})
-    model = worst_case_model(ext, 0.07, params)
+    model = worst_case_model(ext, APP_G_ERROR, params)
     Gp = decoupled_frf(ext, f, plant_params=params, model_params=params)
     Gw = decoupled_frf(ext, f, plant_params=params, model_params=model, flexible=True)
     k10 = int(np.argmin(np.abs(f - 10.0)))
@@ -502,7 +502,7 @@ def section_time_domain_worst_case(w: ReportWriter, params: ScaraParameters) -> 
                            constrained_layout=True)
     cols: dict[str, np.ndarray] = {}
     for ax, m in zip(np.atleast_1d(axes), TIME_DOMAIN_MOTIONS, strict=True):
-        r = studies.time_domain_worst_case(m, error=0.07, corners=n, plant_params=params)
+        r = studies.time_domain_worst_case(m, error=APP_G_ERROR, corners=n, plant_params=params)
         corners = ("all 512 sign corners" if r.n_corners == 512 else
                    f"quick mode: only the {r.n_corners} corners with the smallest App. G "
                    "margin along the path, not all 512")

@@ -38,7 +38,7 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
-from ..constants import COMPUTATION_DELAY_S
+from ..constants import COMPUTATION_DELAY_S, SERVO_PERIOD_S
 from ..gains import OuterLoopGains
 from ..lti import linearize_discrete, sampled_plant
 from ..lti.model import LinearModel
@@ -135,7 +135,7 @@ def _loop_diagram(law: System, q0: np.ndarray, arm: LinearModel, gains: OuterLoo
 
 
 def inner_loop_model(law: System, q: Sequence[float], *, plant_params: ScaraParameters,
-                     gains: OuterLoopGains, period: float = 1e-3,
+                     gains: OuterLoopGains, period: float = SERVO_PERIOD_S,
                      delay_s: float = COMPUTATION_DELAY_S,
                      motor: DCMotorParameters | None = None,
                      open_loop: bool = False) -> LinearModel | None:
@@ -196,7 +196,7 @@ class InnerLoopMargins:
 
 
 def inner_loop_margins(make_law, q: Sequence[float], *, plant_params: ScaraParameters,
-                       gains: OuterLoopGains, period: float = 1e-3, freq_hz: float = 10.0,
+                       gains: OuterLoopGains, period: float = SERVO_PERIOD_S, freq_hz: float = 10.0,
                        delay_s: float = COMPUTATION_DELAY_S,
                        motor: DCMotorParameters | None = None) -> InnerLoopMargins:
     """Closed- and open-loop margins of the law ``make_law()`` builds (a fresh one per FRF)."""
@@ -226,7 +226,7 @@ class StateFeedbackRun:
 
 
 def simulate_state_feedback(law: System, motion, *, plant_params: ScaraParameters,
-                            gains: OuterLoopGains, period: float = 1e-3,
+                            gains: OuterLoopGains, period: float = SERVO_PERIOD_S,
                             duration: float | None = None,
                             accuracy: float = 1e-8) -> StateFeedbackRun:
     """Run ``law`` on the rigid arm with exact state feedback at the samples (no encoder,

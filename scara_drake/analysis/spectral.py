@@ -68,13 +68,14 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
+from ..constants import SERVO_PERIOD_S
 from ..parameters import ScaraParameters
 from ..validators import as_q
 from .decoupling import _add_decoupled_scara, _as_input_joint, _as_params
 
 __all__ = ["SpectralEstimate", "estimate_decoupled_frf_by_simulation"]
 
-_SAMPLE_PERIOD = 1e-3  # 1 kHz servo (section 5.2)
+_SAMPLE_PERIOD = SERVO_PERIOD_S  # 1 kHz servo (section 5.2)
 
 
 @dataclass(frozen=True, eq=False)

@@ -34,6 +34,7 @@ import numpy as np
 import scipy.signal
 
 from ..analysis.spectral import interp_log, simulate_white_noise_run
+from ..constants import SERVO_PERIOD_S
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from .spectra import _joint_index
 
@@ -177,7 +178,7 @@ def identify_closed_loop(q: Sequence[float], *, joint: Any,
         raise ValueError(f"seed must be an integer, got {seed!r}")
     plant = ScaraParameters.nominal() if plant_params is None else plant_params
     model = plant if model_params is None else model_params
-    T = 1e-3
+    T = SERVO_PERIOD_S
     n = int(round(duration / T)) + 1
     v = np.zeros((n, 3))
     v[:, j] = amplitude * np.random.default_rng(int(seed)).standard_normal(n)

@@ -76,7 +76,7 @@ from ..validators import renamed_keyword
 __all__ = ["FirstModeScan", "FlexibleModelCheck", "check_flexible_model",
            "fit_flexible_model", "joint_loop", "participation_for_limit", "scan_first_mode"]
 
-_T = 1e-3
+_T = constants.SERVO_PERIOD_S
 _F = freqs_log(0.1, 499.5, 3000)
 Mode = tuple[float, float, float]          # (freq_hz, damping, participation)
 
@@ -326,7 +326,7 @@ class FlexibleModelCheck:
         ]
 
 
-def check_flexible_model(model: FlexibleModel, *, model_error: float = 0.07,
+def check_flexible_model(model: FlexibleModel, *, model_error: float = constants.APP_G_ERROR,
                          configurations: Mapping[str, Sequence[float]] | None = None,
                          tune_iterations: int = 12) -> FlexibleModelCheck:
     """Check ``model`` against facts (T), (F), (J), (O) with the full MIMO loop analysis."""

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from pydrake.systems.framework import Context, Diagram, System
 
+from ..constants import SERVO_PERIOD_S
 from ..gains import OuterLoopGains
 from ..parameters import ScaraParameters
 from . import actuators, adaptive, lssvm, passivity
@@ -72,7 +73,7 @@ def passivity_gains(gains: OuterLoopGains) -> tuple[np.ndarray, np.ndarray]:
     return lam, rate
 
 
-def _computed_torque(model_params, *, gains=None, period=1e-3, backend="drake",
+def _computed_torque(model_params, *, gains=None, period=SERVO_PERIOD_S, backend="drake",
                      inertia_only=False, name="decoupler", **_ignored) -> System:
     _ = period
     system = make_decoupler(model_params, backend=backend, inertia_only=inertia_only)
@@ -99,7 +100,7 @@ def _adaptive_passivity(model_params, *, gains, period, **opts) -> System:
                                              **opts)
 
 
-def _lssvm(model_params, *, gains=None, period=1e-3, model=None, training_data=None,
+def _lssvm(model_params, *, gains=None, period=SERVO_PERIOD_S, model=None, training_data=None,
            **opts) -> System:
     _ = model_params, gains
     if model is None:
@@ -131,7 +132,7 @@ INNER_LOOP_NAMES: tuple[str, ...] = tuple(INNER_LOOPS)
 
 
 def make_inner_loop(name: str, model_params: ScaraParameters | None = None, *,
-                    gains: OuterLoopGains, period: float = 1e-3, **opts: Any) -> System:
+                    gains: OuterLoopGains, period: float = SERVO_PERIOD_S, **opts: Any) -> System:
     """Build the inner law ``name`` (see the module docstring); ValueError for unknown names."""
     if name not in INNER_LOOPS:
         raise ValueError(f"unknown inner loop {name!r}; choose one of {list(INNER_LOOPS)}")

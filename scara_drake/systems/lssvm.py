@@ -42,6 +42,7 @@ from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from ..constants import SERVO_PERIOD_S
 from ..parameters import ScaraParameters
 from ._laws import check_period
 from .plant import make_plant, scara_indices
@@ -352,7 +353,7 @@ def LSSVMDecoupler_(T):
 LSSVMDecoupler = LSSVMDecoupler_[None]
 
 
-def make_lssvm_decoupler(*, model: LSSVM, period: float = 1e-3,
+def make_lssvm_decoupler(*, model: LSSVM, period: float = SERVO_PERIOD_S,
                          name: str = "decoupler") -> LeafSystem_:
     """The LS-SVM decoupler of section 3.4 as a named Drake system.
 

@@ -51,6 +51,7 @@ from scara_drake.analysis import (
     sampled_plant,
     worst_case_decoupling,
 )
+from scara_drake.constants import APP_G_ERROR
 from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS
 from scara_drake.validators import as_q, renamed_keyword
 
@@ -342,7 +343,7 @@ def _settling_failure(result: SimulationResult, j: int, settling: float | None,
 
 
 # --------------------------------------------------------------------------- decoupling
-def assert_decoupled(q: Any, *, error: float = 0.07, margin_db: float = 0.0,
+def assert_decoupled(q: Any, *, error: float = APP_G_ERROR, margin_db: float = 0.0,
                      plant_params: ScaraParameters | None = None,
                      model_params: ScaraParameters | None = None,
                      flexible: Any = False) -> None:

@@ -31,6 +31,7 @@ import numpy as np
 import pytest
 
 from scara_drake import ClosedLoop, ScaraParameters, build_closed_loop
+from scara_drake.constants import APP_G_ERROR
 from scara_drake.studies import worst_case_model as _worst_case_model
 from scara_drake.testing import settings
 
@@ -204,7 +205,7 @@ class WorstCaseModelFactory:
     def __init__(self) -> None:
         self._cache: dict[Hashable, ScaraParameters] = {}
 
-    def __call__(self, q: Sequence[float], error: float = 0.07,
+    def __call__(self, q: Sequence[float], error: float = APP_G_ERROR,
                  params: ScaraParameters | None = None) -> ScaraParameters:
         try:
             qv = np.asarray(q, dtype=float)
