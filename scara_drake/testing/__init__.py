@@ -51,7 +51,9 @@ from scara_drake.analysis import (
     sampled_plant,
     worst_case_decoupling,
 )
+from scara_drake.constants import APP_G_ERROR
 from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS
+from scara_drake.validators import as_q, renamed_keyword
 
 __all__ = [
     "DECOUPLING_FREQ_HZ",
@@ -192,16 +194,6 @@ def _per_joint(name: str, value: Any) -> list[float | None]:
             for j, v in enumerate(items)]
 
 
-def _as_q(name: str, value: Any) -> np.ndarray:
-    try:
-        q = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 joint angles [rad], got {value!r}") from None
-    if q.shape != (3,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"{name} must be 3 finite joint angles [rad], got {value!r}")
-    return q
-
-
 def _configurations(q: Any) -> list[tuple[str, np.ndarray]]:
     """(label, q) pairs from one configuration, a list of them, a name of
     :data:`scara_drake.analysis.CONFIGURATIONS` or a mapping {label: q}."""
@@ -212,13 +204,13 @@ def _configurations(q: Any) -> list[tuple[str, np.ndarray]]:
     if isinstance(q, Mapping):
         if not q:
             raise ValueError("q is empty")
-        return [(str(k), _as_q(f"q[{k!r}]", v)) for k, v in q.items()]
+        return [(str(k), as_q(v, f"q[{k!r}]")) for k, v in q.items()]
     try:
         single = np.asarray(q, dtype=float).ndim == 1
     except (TypeError, ValueError):
         single = False
     if single:
-        qv = _as_q("q", q)
+        qv = as_q(q, "q")
         return [(_fmt_q(qv), qv)]
     try:
         items = list(q)
@@ -236,7 +228,7 @@ def _configurations(q: Any) -> list[tuple[str, np.ndarray]]:
             qv = np.asarray(CONFIGURATIONS[item], dtype=float)
             out.append((f"{item} {_fmt_q(qv)}", qv))
         else:
-            qv = _as_q(f"q[{k}]", item)
+            qv = as_q(item, f"q[{k}]")
             out.append((_fmt_q(qv), qv))
     return out
 
@@ -351,7 +343,7 @@ def _settling_failure(result: SimulationResult, j: int, settling: float | None,
 
 
 # --------------------------------------------------------------------------- decoupling
-def assert_decoupled(q: Any, *, error: float = 0.07, margin_db: float = 0.0,
+def assert_decoupled(q: Any, *, error: float = APP_G_ERROR, margin_db: float = 0.0,
                      plant_params: ScaraParameters | None = None,
                      model_params: ScaraParameters | None = None,
                      flexible: Any = False) -> None:
@@ -465,14 +457,15 @@ def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> 
     return _Loop(stable, margins, tuple(m.bandwidth_hz for m in margins), float(f[-1]))
 
 
-def _builtin_loop(q: np.ndarray, structure: str, gains: Any, f: np.ndarray) -> _Loop:
-    la = open_loop(q, structure=structure, gains=gains, freqs_hz=f)
+def _builtin_loop(q: np.ndarray, outer_loop: str, gains: Any, f: np.ndarray) -> _Loop:
+    la = open_loop(q, outer_loop=outer_loop, gains=gains, freqs_hz=f)
     margins = tuple(jl.margins for jl in la.joints)
     return _Loop(la.closed_loop_stable, margins, tuple(m.bandwidth_hz for m in margins),
                  float(f[-1]))
 
 
-def assert_loop_margins(q: Any, *, structure: str | Callable, gains: Any = None,
+@renamed_keyword("structure", "outer_loop")
+def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None,
                         sensitivity_peak_db: float = SENSITIVITY_PEAK_LIMIT_DB,
                         min_phase_margin_deg: float | None = None,
                         min_bandwidth_hz: float | None = None) -> None:
@@ -493,10 +486,10 @@ def assert_loop_margins(q: Any, *, structure: str | Callable, gains: Any = None,
 
     q: one configuration [rad], a list, names of
         :data:`scara_drake.analysis.CONFIGURATIONS` or a mapping {label: q}.
-    structure: "pd", "pd_lowpass", "observer_corrector", "decentralized" -- or your own
+    outer_loop: "pd", "pd_lowpass", "observer_corrector", "decentralized" -- or your own
         wiring function (the ``outer_loop`` callable of :func:`scara_drake.build_closed_loop`;
         its blocks must be discrete and scalar-convertible, it is linearised around zero).
-    gains: the structure's gains (Tables I.1-I.3 when None; passed to a wiring function).
+    gains: the outer loop's gains (Tables I.1-I.3 when None; passed to a wiring function).
 
     The frequency grid follows :data:`settings` (800 points; 200 when quick).
 
@@ -505,24 +498,24 @@ def assert_loop_margins(q: Any, *, structure: str | Callable, gains: Any = None,
     AssertionError
         Each violated bound: joint, configuration, value (and where: frequency), bound.
     ValueError
-        Bad configuration, unknown structure, gains of the wrong kind, bounds that are not
+        Bad configuration, unknown outer-loop name, gains of the wrong kind, bounds that are not
         finite numbers.
     """
     configs = _configurations(q)
-    custom = callable(structure)
-    if not custom and not isinstance(structure, str):
-        raise ValueError(f"structure must be a structure name or a wiring function, got "
-                         f"{structure!r}")
+    custom = callable(outer_loop)
+    if not custom and not isinstance(outer_loop, str):
+        raise ValueError(f"outer_loop must be an outer-loop name or a wiring function, got "
+                         f"{outer_loop!r}")
     limit = _number("sensitivity_peak_db", sensitivity_peak_db, positive=True,
                     allow_none=False)
     pm_min = _number("min_phase_margin_deg", min_phase_margin_deg)
     bw_min = _number("min_bandwidth_hz", min_bandwidth_hz, positive=True)
     f = settings.loop_freqs_hz
-    name = getattr(structure, "__name__", "custom") if custom else structure
+    name = getattr(outer_loop, "__name__", "custom") if custom else outer_loop
     failures = []
     for label, qv in configs:
-        loop = _custom_loop(qv, structure, gains, f) if custom \
-            else _builtin_loop(qv, structure, gains, f)
+        loop = _custom_loop(qv, outer_loop, gains, f) if custom \
+            else _builtin_loop(qv, outer_loop, gains, f)
         if not loop.stable:
             failures.append(f"at {label}: the closed loop is UNSTABLE (poles outside the unit "
                             f"circle); the margins are meaningless")
@@ -548,7 +541,8 @@ def assert_loop_margins(q: Any, *, structure: str | Callable, gains: Any = None,
 
 
 # --------------------------------------------------------------------------- requirements
-def assert_requirements(structure: str, gains: Any = None) -> None:
+@renamed_keyword("structure", "outer_loop")
+def assert_requirements(outer_loop: str, gains: Any = None) -> None:
     """Assert the mission's two requirements (section 1.1) for a design.
 
     Section 1.1 asks (1) the three axes decoupled and (2) each axis's bandwidth above 10 Hz
@@ -559,8 +553,8 @@ def assert_requirements(structure: str, gains: Any = None) -> None:
     every joint's closed-loop bandwidth with that configuration's worst-case decoupler model
     exceeds 10 Hz, and the loop is stable.
 
-    structure: "pd", "pd_lowpass", "observer_corrector" or "decentralized"; gains: the
-    structure's gains (Tables I.1-I.3 / J.1 when None). The frequency grid follows
+    outer_loop: "pd", "pd_lowpass", "observer_corrector" or "decentralized"; gains: the
+    outer_loop's gains (Tables I.1-I.3 / J.1 when None). The frequency grid follows
     :data:`settings`. The report's own observer-corrector gains (Table I.2) fail: the
     elbow reaches about 7 Hz at [45, 45, 45] deg.
 
@@ -569,18 +563,18 @@ def assert_requirements(structure: str, gains: Any = None) -> None:
     AssertionError
         Naming each requirement missed: joint, configuration, value and the bound.
     ValueError
-        Unknown structure (also a wiring function: combine :func:`assert_decoupled` and
+        Unknown outer-loop name (also a wiring function: combine :func:`assert_decoupled` and
         :func:`assert_loop_margins` with ``min_bandwidth_hz=10``), gains of the wrong kind.
     """
-    if not isinstance(structure, str):
-        raise ValueError(f"structure must be a structure name ('pd', 'pd_lowpass', "
-                         f"'observer_corrector', 'decentralized'), got {structure!r}; for a "
+    if not isinstance(outer_loop, str):
+        raise ValueError(f"outer_loop must be an outer-loop name ('pd', 'pd_lowpass', "
+                         f"'observer_corrector', 'decentralized'), got {outer_loop!r}; for a "
                          f"wiring function use assert_decoupled and assert_loop_margins("
                          f"min_bandwidth_hz=10)")
-    rep = check_requirements(structure, gains, freqs_hz=settings.loop_freqs_hz)
+    rep = check_requirements(outer_loop, gains, freqs_hz=settings.loop_freqs_hz)
     unstable = [name for name, d in rep.details.items()
                 if not all(j["stable"] for j in d["joints"])]
-    decentralized = structure == "decentralized"
+    decentralized = outer_loop == "decentralized"
     coupling = "the robot's own coupling, no decoupler (App. B)" if decentralized \
         else "7 % model error, App. G"
     model = "the nominal robot" if decentralized else "the 7 % worst-case decoupler model"
@@ -600,5 +594,5 @@ def assert_requirements(structure: str, gains: Any = None) -> None:
     for cfg in unstable:
         failures.append(f"requirement 2: the closed loop is UNSTABLE at {cfg} "
                         f"({_fmt_q(CONFIGURATIONS[cfg])}) with {model}")
-    what = structure if gains is None else f"{structure} with the given gains"
+    what = outer_loop if gains is None else f"{outer_loop} with the given gains"
     _fail(f"{what} misses the requirements of section 1.1:", failures)
