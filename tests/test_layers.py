@@ -25,7 +25,7 @@ LAYERS = {
     "parameters": 1, "dynamics": 1, "kinematics": 1, "trajectory": 1, "gains": 1,
     "systems": 2,
     "diagrams": 3,
-    "simulation": 4, "vertical": 4,
+    "simulation": 4, "vertical": 4, "batched": 4,
     "analysis": 5, "identification": 5,
     "studies": 6, "report": 6, "cli": 6, "export": 6, "config": 6, "testing": 6,
     "__init__": 6,
