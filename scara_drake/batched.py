@@ -37,12 +37,18 @@ the same pieces, not a second model:
 Where the two differ, and by how much (measured, tests/test_batched.py and
 scripts/bench_time_domain_worst_case.py): the matrix products, the inverse dynamics
 (Drake: the articulated-body algorithm and ``InverseDynamics`` on the model plant; here
-eq. C.2/C.3 and a 3 x 3 cofactor solve) round differently, a few 1e-16 relative per
-step. Without encoder and DAC rounding the trajectories agree to about 1e-13 rad over a
-whole motion. With them, such a difference flips an encoder count or a DAC count only
-when a value lies within about 1e-16 of a rounding boundary; after a flip the two runs
-differ by that count's transient. Measured on motions 1 and 7: the max errors per joint
-agree within 1 encoder count; statuses, joints and stop times are identical.
+eqs. C.2/C.3, the regressor and a 3 x 3 cofactor solve) round differently, a few 1e-16
+relative per step. Without encoder and DAC rounding the trajectories agree to 1.3e-14 rad
+over motion 1 plus 1 s. With them, such a difference could flip an encoder or a DAC count
+only where a value lies within about 1e-16 of a rounding boundary (after a flip the runs
+would differ by that count's transient); none did: on the 8 test corners of motions 1 and
+7 (two of them stopped at a 0.03 rad bound) and the benchmark's 8 + 12 checked corners of
+motions 1 and 7, the encoder readings, the max errors per joint, statuses, joints and stop
+times are bit-identical to Drake's (the tests allow one count). Cost: the 512 corners take
+about 12 single Drake simulations of the motion on motion 1 (10.5 s against 0.86 s on the
+loaded two-core machine) and 14.5 on motion 7 (21 corners stopped at the 0.05 rad bound),
+250 MiB peak; a corner alone is no faster than Drake (numpy's per-call
+overhead), so the path pays from a few corners on.
 
 Not modelled (:data:`UNMODELLED_OPTIONS` must keep their defaults, else a ValueError
 names them and the caller falls back to the Drake diagram): the reference-state or
@@ -65,12 +71,14 @@ from . import dynamics
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoopOptions, build_closed_loop, fused_outer_loop, resolve_gains
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
-from .simulation import MAX_DURATION_S, simulate
+from .progress import ProgressLike, make_progress
+from .simulation import LONG_RUN_S, MAX_DURATION_S, simulate
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
 from .systems.planner import make_reference_source
 from .trajectory import resolve_motion
 
-__all__ = ["BATCHED_OUTER_LOOPS", "UNMODELLED_OPTIONS", "CornerRuns", "simulate_corners"]
+__all__ = ["BATCHED_OUTER_LOOPS", "UNMODELLED_OPTIONS", "CornerRuns", "simulate_corners",
+           "unsupported"]
 
 #: The structures the batched path models (decoupled, fused, without static integrator).
 BATCHED_OUTER_LOOPS = ("pd", "pd_lowpass", "observer_corrector")
@@ -177,16 +185,36 @@ class _Setup:
     inv_ka: np.ndarray
 
 
+def unsupported(outer_loop: str = "observer_corrector", gains: Any = None,
+                **options: Any) -> list[str]:
+    """What of a loop the batched path does not model (empty: :func:`simulate_corners`
+    runs it), e.g. ``["inertia_only=True"]``, so that a caller can fall back to the Drake
+    diagram before starting. Bad values (unknown options, wrong types) are not listed:
+    :func:`simulate_corners` raises on them as ``build_closed_loop`` does."""
+    if outer_loop not in BATCHED_OUTER_LOOPS:
+        return [f"outer_loop={outer_loop!r}"]
+    out = [f"{n}={options[n]!r}" for n in UNMODELLED_OPTIONS
+           if n in options and options[n] != _DEFAULTS[n]]
+    try:
+        g = resolve_gains(outer_loop, gains)
+    except ValueError:
+        return out
+    if np.any(np.asarray(g.ki) > 0):
+        out.append(f"gains.ki={tuple(g.ki)!r} (the static integrator)")
+    return out
+
+
 def _check_options(options: dict[str, Any]) -> ClosedLoopOptions:
     unknown = sorted(set(options) - set(_DEFAULTS))
     if unknown:
         raise ValueError(f"unknown closed-loop option(s) {unknown}; valid: {sorted(_DEFAULTS)}")
     opts = ClosedLoopOptions(**options)
-    off = sorted(n for n in UNMODELLED_OPTIONS if getattr(opts, n) != _DEFAULTS[n])
+    off = [f"{n}={getattr(opts, n)!r}" for n in UNMODELLED_OPTIONS
+           if getattr(opts, n) != _DEFAULTS[n]]
     if off:
-        raise ValueError(f"the batched path does not model {off} (non-default "
-                         f"{', '.join(f'{n}={getattr(opts, n)!r}' for n in off)}); simulate "
-                         "these on the Drake diagram (simulate(build_closed_loop(...)))")
+        raise ValueError(f"the batched path does not model {', '.join(off)} (non-default "
+                         f"{[n.split('=')[0] for n in off]}); simulate these on the Drake "
+                         "diagram (simulate(build_closed_loop(...)))")
     return opts
 
 
@@ -418,7 +446,7 @@ def _step(s: _Setup, st: _State, n: int, cof, h: np.ndarray, q_meas: np.ndarray)
             st.bad |= b
 
 
-def _run(s: _Setup, ahat: np.ndarray, record: bool) -> dict[str, Any]:
+def _run(s: _Setup, ahat: np.ndarray, record: bool, report) -> dict[str, Any]:
     """Step all corners through the samples; per corner its record's max error, its stop
     (sample index, kind, joint) and whether Drake must decide it (non-finite state)."""
     K, N1 = ahat.shape[0], s.times.size
@@ -443,6 +471,8 @@ def _run(s: _Setup, ahat: np.ndarray, record: bool) -> dict[str, Any]:
                 st.keep(~done)
                 cof = tuple(c[~done] for c in cof)
                 h, q_meas = h[:, ~done], q_meas[:, ~done]
+            if ends[n]:
+                report(float(s.times[n]), float(s.times[-1]))
             if st.idx.size == 0:
                 break
             _step(s, st, n, cof, h, q_meas)
@@ -504,7 +534,8 @@ def simulate_corners(motion: Any, models: Sequence[ScaraParameters] | np.ndarray
                      error: float | None = None, outer_loop: str = "observer_corrector",
                      gains: Any = None, plant_params: ScaraParameters | None = None,
                      duration: float | None = None, check_interval_s: float = 1.0,
-                     record: bool = False, **options: Any) -> CornerRuns:
+                     record: bool = False, progress: ProgressLike = None,
+                     **options: Any) -> CornerRuns:
     """Simulate ``motion`` once per decoupler model, all models together (App. G corners).
 
     Each row equals that model's own ``simulate(build_closed_loop(outer_loop=outer_loop,
@@ -516,7 +547,9 @@ def simulate_corners(motion: Any, models: Sequence[ScaraParameters] | np.ndarray
     ``plant_params.perturbed(error, signs)`` (App. G.1); outer_loop: one of
     :data:`BATCHED_OUTER_LOOPS` (its Table I gains unless ``gains``); plant_params: the true
     robot (nominal); duration: as ``simulate`` (the motion plus 1 s); check_interval_s: as
-    ``simulate``'s (the chunks after which the safety stops are checked); record: keep
+    ``simulate``'s (the chunks after which the safety stops are checked); progress:
+    ``progress(t_done, t_last_sample)`` after every chunk, True (a stderr line), False or
+    None (the line on terminals for runs of at least 30 s times corners); record: keep
     q_true and q at every sample (memory: n x samples x 48 bytes); options:
     :class:`scara_drake.diagrams.ClosedLoopOptions` fields (e.g. ``error_bound_rad``),
     those in :data:`UNMODELLED_OPTIONS` only at their defaults.
@@ -538,7 +571,9 @@ def simulate_corners(motion: Any, models: Sequence[ScaraParameters] | np.ndarray
         raise ValueError(f"check_interval_s must be positive, got {check_interval_s!r}")
     wall0 = time.perf_counter()
     s = _setup(m, outer_loop, gains, plant, dur, check, opts)
-    out = _run(s, np.array([p.bps() for p in params]), bool(record))
+    report = make_progress(progress, long=dur * len(params) >= LONG_RUN_S,
+                           label=f"{len(params)} corners", unit="s simulated")
+    out = _run(s, np.array([p.bps() for p in params]), bool(record), report)
     emax, reason, joint, stop_t = out["emax"], [], [], []
     for k in range(len(params)):
         if out["bad"][k]:

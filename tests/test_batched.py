@@ -16,7 +16,12 @@ import numpy as np
 import pytest
 
 from scara_drake.analysis.decoupling import corner_signs
-from scara_drake.batched import BATCHED_OUTER_LOOPS, UNMODELLED_OPTIONS, simulate_corners
+from scara_drake.batched import (
+    BATCHED_OUTER_LOOPS,
+    UNMODELLED_OPTIONS,
+    simulate_corners,
+    unsupported,
+)
 from scara_drake.constants import RAD_PER_COUNT
 from scara_drake.diagrams import build_closed_loop
 from scara_drake.gains import REPORT_GAINS
@@ -165,3 +170,19 @@ def test_bad_inputs_named(kwargs, match):
 def test_declared_coverage():
     assert set(BATCHED_OUTER_LOOPS) == {"pd", "pd_lowpass", "observer_corrector"}
     assert "error_bound_rad" not in UNMODELLED_OPTIONS
+
+
+def test_unsupported_names_what_needs_drake():
+    assert unsupported() == [] and unsupported("pd", error_bound_rad=0.01, quantize=False) == []
+    assert unsupported(inertia_only=True) == ["inertia_only=True"]
+    assert unsupported("decentralized") == ["outer_loop='decentralized'"]
+    g = dataclasses.replace(REPORT_GAINS["pd"], ki=(2.0, 0.0, 0.0))
+    assert "static integrator" in unsupported("pd", g, vertical="controlled")[1]
+
+
+def test_progress_after_every_chunk():
+    seen = []
+    simulate_corners(1, SIGNS[:2], error=ERROR, duration=0.5, check_interval_s=0.2,
+                     progress=lambda done, total: seen.append((done, total)))
+    assert [d for d, _ in seen] == pytest.approx([0.2, 0.4, 0.5])
+    assert all(t == 0.5 for _, t in seen)
