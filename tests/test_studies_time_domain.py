@@ -135,3 +135,37 @@ def test_bad_arguments_are_named(kwargs, word):
     motion = kwargs.pop("motion", MOVE)
     with pytest.raises(ValueError, match=word):
         time_domain_worst_case(motion, executor="serial", **kwargs)
+
+
+def test_batched_route_equals_the_drake_route(serial):
+    """The default route (no executor) simulates the corners together
+    (scara_drake.batched); each corner's record equals its own Drake run's: same max
+    errors to one encoder count (tests/test_batched.py finds them bit-identical), the same
+    statuses and therefore the same worst corners."""
+    batched = time_domain_worst_case(MOVE, corners=CORNERS, duration=DURATION, progress=False)
+    np.testing.assert_allclose(batched.corner_max_error_rad, serial.corner_max_error_rad,
+                               rtol=0, atol=2 * np.pi / 4e6)
+    assert batched.corner_status == serial.corner_status
+    for name in JOINTS:
+        np.testing.assert_array_equal(batched.signs[name], serial.signs[name])
+
+
+def test_batched_route_stops_where_drake_stops():
+    """An error bound that some corners hit: the batched route reports the same stop."""
+    kw = dict(corners=CORNERS, duration=DURATION, progress=False, error=0.3,
+              error_bound_rad=0.015)
+    drake = time_domain_worst_case(MOVE, batched=False, **kw)
+    fast = time_domain_worst_case(MOVE, batched=True, **kw)
+    assert fast.corner_status == drake.corner_status
+    assert set(drake.corner_status) == {"completed", "error_bound"}
+    np.testing.assert_allclose(fast.corner_max_error_rad, drake.corner_max_error_rad,
+                               rtol=0, atol=2 * np.pi / 4e6)
+
+
+@pytest.mark.parametrize(("kwargs", "word"), [
+    (dict(batched=True, inertia_only=True), "inertia_only"),
+    (dict(batched="yes"), "batched"),
+])
+def test_batched_choice_is_checked(kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        time_domain_worst_case(MOVE, corners=1, duration=0.1, **kwargs)

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..analysis import decoupling as dec
 from ..analysis.sweeps import map_tasks
+from ..batched import simulate_corners, unsupported
 from ..constants import COUNTS_PER_RAD
 from ..diagrams import ClosedLoopOptions, build_closed_loop
 from ..parameters import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters
@@ -133,11 +134,25 @@ def _choose_corners(corners: Any, frequency_order: np.ndarray) -> np.ndarray:
     return np.sort(idx)
 
 
+def _use_batched(batched: bool | None, executor: Any, outer_loop: str, gains: Any,
+                 options: dict[str, Any]) -> bool:
+    """Whether :func:`time_domain_worst_case` takes the batched route (see ``batched``)."""
+    if batched is not None and not isinstance(batched, bool | np.bool_):
+        raise ValueError(f"batched must be None, True or False, got {batched!r}")
+    missing = unsupported(outer_loop, gains, **options)
+    if batched and missing:
+        raise ValueError(f"batched=True: the batched route does not model {missing}; use "
+                         "batched=False (one Drake simulation per corner)")
+    if batched is None:
+        return not missing and executor is None
+    return bool(batched)
+
+
 def time_domain_worst_case(motion: Any, *, error: float = 0.07,
                            outer_loop: str = "observer_corrector", executor: Any = None,
                            progress: Any = None, corners: Any = None, gains: Any = None,
                            plant_params: ScaraParameters | None = None,
-                           duration: float | None = None,
+                           duration: float | None = None, batched: bool | None = None,
                            **options: Any) -> TimeDomainWorstCase:
     """Simulate ``motion`` with the decoupler's model at every sign corner of ``error``
     (App. G's 512 corners, in the time domain) and find the worst per joint.
@@ -156,6 +171,13 @@ def time_domain_worst_case(motion: Any, *, error: float = 0.07,
     shared process pool); "serial", "threads", "processes", or an Executor such as Dask's
     ``Client.get_executor()``. Progress: a callable ``(done, total)``, True, False, or None
     (a stderr line on terminals: 512 runs take minutes).
+    batched: None (default) runs every corner together through
+    :func:`scara_drake.batched.simulate_corners` (the same numbers as each corner's own Drake
+    run: bit-identical on the corners compared in tests/test_batched.py; about 12 single
+    runs' time for all 512) when it models the options and no ``executor`` is given, else one
+    Drake simulation per corner; True insists on the batched route (a ValueError naming
+    what it does not model), False insists on the Drake route. With the batched route,
+    ``progress`` counts simulated seconds, not corners.
     """
     e = float(error) if isinstance(error, int | float) and not isinstance(error, bool) \
         else math.nan
@@ -183,8 +205,14 @@ def time_domain_worst_case(motion: Any, *, error: float = 0.07,
                         dict(options)) for k in idx]
     span = float(getattr(m, "t_end", m.duration)) + 1.0 if dur is None else dur
     t0 = time.perf_counter()
-    out = map_tasks(_run_corner, tasks, executor=executor, progress=progress,
-                    label="time-domain worst case", task_seconds=0.15 + span / 15.0)
+    if _use_batched(batched, executor, outer_loop, gains, options):
+        runs = simulate_corners(m, all_signs[idx], error=e, outer_loop=outer_loop, gains=gains,
+                                plant_params=plant, duration=dur, progress=progress,
+                                **options)
+        out = [runs.run(k) for k in range(len(idx))]
+    else:
+        out = map_tasks(_run_corner, tasks, executor=executor, progress=progress,
+                        label="time-domain worst case", task_seconds=0.15 + span / 15.0)
     wall = time.perf_counter() - t0
     errs = np.array([o[0] for o in out]).reshape(len(tasks), 3)
     reasons = tuple(o[1] for o in out)
