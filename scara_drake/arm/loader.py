@@ -1,0 +1,305 @@
+"""Load a fixed-base serial arm from a URDF or SDF file (issue 23; the report's model, ch. 2,
+generalised from the SCARA's three links to any chain of revolute and prismatic joints).
+
+:func:`load_chain` parses the file with Drake's ``Parser`` into a ``MultibodyPlant`` and
+checks everything the rest of :mod:`scara_drake.arm` relies on, so that a file that is not
+a serial arm fails here with a one-line ``ValueError`` naming the file and the element:
+
+* the file exists and is ``.urdf`` or ``.sdf``;
+* no free (floating-base) body: a URDF's root link is the fixed base (the URDF convention,
+  as Pinocchio's ``buildModel`` and MATLAB's ``importrobot``); an SDF model must be attached
+  to ``world`` by a joint (SDFormat's convention: an unattached model is free); a URDF
+  ``floating`` or ``planar`` joint is refused;
+* only revolute (URDF ``continuous`` too), prismatic and fixed joints;
+* the moving joints form one chain (no branch), and ``joints=`` lies on it, base to tip;
+* every moving link (the child of a used joint) has an ``<inertial>`` with a positive mass,
+  positive principal moments that satisfy the triangle inequality;
+* no reflected rotor inertia (``drake:rotor_inertia``): it would add a term that is not
+  linear in the links' inertial parameters.
+
+Gravity is the file's: SDFormat ``<world><gravity>`` (which Drake ignores, so it is read
+here), otherwise Drake's default -9.81 m/s^2 along z (URDF has no gravity element).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
+
+SUPPORTED_SUFFIXES = (".urdf", ".sdf")
+MOVING_TYPES = ("revolute", "prismatic")
+_FLOATING_TYPES = ("quaternion_floating", "rpy_floating")
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """The parsed, checked arm: Drake plant (finalised, shared) and its chain's indices.
+
+    ``joints`` are the used joints base to tip; ``bodies`` every body that moves with them
+    (the links, and bodies welded or held by a locked joint to them); ``links[i]`` the
+    child body of ``joints[i]``. Unused joints are locked at their default position.
+    """
+
+    path: Path
+    plant: MultibodyPlant
+    joints: tuple            # Drake Joint objects
+    bodies: tuple            # Drake RigidBody objects that move
+    links: tuple             # child body of each used joint
+    q_default: np.ndarray    # full position vector of the plant (locked joints' values)
+    gravity: np.ndarray      # (3,) in the world frame
+
+
+def _fail(path: Path, what: str) -> ValueError:
+    return ValueError(f"{path.name}: {what}")
+
+
+def _check_file(path: str | os.PathLike) -> Path:
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"arm file not found: {str(p)!r}")
+    if p.suffix.lower() not in SUPPORTED_SUFFIXES:
+        raise ValueError(f"{p.name}: unsupported file type {p.suffix!r} (use .urdf or .sdf)")
+    return p
+
+
+def _xml(path: Path) -> ET.Element:
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise _fail(path, f"not well-formed XML ({exc})") from None
+
+
+def _xml_links(path: Path, root: ET.Element) -> dict[str, ET.Element]:
+    return {link.get("name"): link for link in root.iter("link") if link.get("name")}
+
+
+def _xml_mass(path: Path, link: ET.Element) -> float | None:
+    """The link's declared mass, None when it has no <inertial><mass>."""
+    inertial = link.find("inertial")
+    mass = None if inertial is None else inertial.find("mass")
+    if mass is None:
+        return None
+    text = mass.get("value") if mass.get("value") is not None else mass.text
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise _fail(path, f"link {link.get('name')!r}: mass {text!r} is not a number") \
+            from None
+
+
+def _check_xml(path: Path, root: ET.Element) -> None:
+    """Refusals Drake would make silently (a URDF floating joint) or with a bad message."""
+    for joint in root.iter("joint"):
+        jtype = joint.get("type", "")
+        if jtype in ("floating", "planar"):
+            what = "a floating base" if jtype == "floating" else "a planar joint"
+            raise _fail(path, f"joint {joint.get('name')!r} of type {jtype!r} ({what}) is "
+                        f"not supported: use revolute, continuous, prismatic or fixed joints")
+    for name, link in _xml_links(path, root).items():
+        mass = _xml_mass(path, link)
+        if mass is not None and not (math.isfinite(mass) and mass >= 0.0):
+            raise _fail(path, f"link {name!r}: mass must be positive, got {mass!r}")
+    if root.find(".//{*}rotor_inertia") is not None or "rotor_inertia" in ET.tostring(
+            root, encoding="unicode"):
+        raise _fail(path, "drake:rotor_inertia (reflected inertia) is not supported: it is "
+                    "not linear in the link parameters")
+
+
+def _gravity(root: ET.Element, path: Path) -> np.ndarray | None:
+    world = root.find("world")
+    g = None if world is None else world.find("gravity")
+    if g is None:
+        return None
+    try:
+        vec = np.array([float(x) for x in (g.text or "").split()])
+    except ValueError:
+        raise _fail(path, f"<gravity> {g.text!r} is not three numbers") from None
+    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
+        raise _fail(path, f"<gravity> {g.text!r} is not three finite numbers")
+    return vec
+
+
+def _weld_urdf_roots(plant: MultibodyPlant, path: Path) -> None:
+    """Weld a URDF's root link to the world (the URDF convention for a fixed-base arm)."""
+    children = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices()}
+    world = plant.world_body().index()
+    roots = [plant.get_body(b) for b in _all_bodies(plant)
+             if b not in children and b != world]
+    if len(roots) > 1:
+        raise _fail(path, f"more than one root link ({', '.join(repr(r.name()) for r in roots)})"
+                    f": not a serial chain")
+    for body in roots:
+        plant.WeldFrames(plant.world_frame(), body.body_frame())
+
+
+def _all_bodies(plant: MultibodyPlant) -> list:
+    return [b for m in range(plant.num_model_instances())
+            for b in plant.GetBodyIndices(ModelInstanceIndex(m))]
+
+
+def _parse(path: Path, root: ET.Element) -> MultibodyPlant:
+    plant = MultibodyPlant(0.0)
+    try:
+        Parser(plant).AddModels(str(path))
+    except Exception as exc:  # Drake's parse errors are RuntimeErrors with long texts
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise _fail(path, f"Drake could not parse it: {first}") from None
+    if path.suffix.lower() == ".urdf":
+        _weld_urdf_roots(plant, path)
+    gravity = _gravity(root, path)
+    if gravity is not None:
+        plant.mutable_gravity_field().set_gravity_vector(gravity)
+    plant.Finalize()
+    for b in plant.GetFloatingBaseBodies():
+        raise _fail(path, f"link {plant.get_body(b).name()!r} is not attached to the world "
+                    f"(a floating base): add a fixed joint from 'world'")
+    return plant
+
+
+def _parent_joint(plant: MultibodyPlant) -> dict:
+    """body index -> the joint whose child it is."""
+    return {plant.get_joint(j).child_body().index(): plant.get_joint(j)
+            for j in plant.GetJointIndices()}
+
+
+def _moving_parent(joint, parents: dict, world) -> object | None:
+    """The nearest moving joint above ``joint`` (None: the world)."""
+    body = joint.parent_body().index()
+    while body != world:
+        j = parents[body]
+        if j.type_name() in MOVING_TYPES:
+            return j
+        body = j.parent_body().index()
+    return None
+
+
+def _chain(plant: MultibodyPlant, path: Path) -> list:
+    """The moving joints, base to tip; a branch raises."""
+    parents = _parent_joint(plant)
+    world = plant.world_body().index()
+    moving = []
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.type_name() in MOVING_TYPES:
+            moving.append(joint)
+    above = {j.index(): _moving_parent(j, parents, world) for j in moving}
+    followers: dict = {}
+    for j in moving:
+        key = None if above[j.index()] is None else above[j.index()].index()
+        if key in followers:
+            other = followers[key]
+            where = ("the world" if key is None
+                     else f"joint {plant.get_joint(key).name()!r}")
+            raise _fail(path, f"not a serial chain: joints {other.name()!r} and {j.name()!r} "
+                        f"both follow {where} (a branch at link "
+                        f"{j.parent_body().name()!r}); pass joints= to pick one path")
+        followers[key] = j
+    ordered, key = [], None
+    while key in followers:
+        ordered.append(followers[key])
+        key = followers[key].index()
+    return ordered
+
+
+def _chain_with_branches(plant: MultibodyPlant, path: Path, names: tuple[str, ...]) -> list:
+    """The named joints, checked to lie base to tip on one path."""
+    parents = _parent_joint(plant)
+    world = plant.world_body().index()
+    chosen = []
+    for name in names:
+        if not plant.HasJointNamed(name):
+            raise _fail(path, f"joint {name!r} not found (joints: "
+                        f"{', '.join(plant.get_joint(j).name() for j in plant.GetJointIndices())})")
+        joint = plant.GetJointByName(name)
+        if joint.type_name() not in MOVING_TYPES:
+            raise _fail(path, f"joint {name!r} of type {joint.type_name()!r} cannot be used "
+                        f"(revolute or prismatic only)")
+        chosen.append(joint)
+    if len({j.index() for j in chosen}) != len(chosen):
+        raise _fail(path, f"joints= repeats a joint: {list(names)}")
+    for lower, upper in zip(chosen[:-1], chosen[1:], strict=True):
+        body = upper.parent_body().index()
+        ancestors = set()
+        while body != world:
+            j = parents[body]
+            ancestors.add(j.index())
+            body = j.parent_body().index()
+        if lower.index() not in ancestors:
+            raise _fail(path, f"joint {upper.name()!r} does not follow joint {lower.name()!r} "
+                        f"on one chain: joints= must run base to tip")
+    return chosen
+
+
+def _moving_bodies(plant: MultibodyPlant, first) -> list:
+    """Bodies below the first used joint (they move with the chain)."""
+    parents = _parent_joint(plant)
+    world = plant.world_body().index()
+    out = []
+    for b in _all_bodies(plant):
+        body = b
+        while body != world:
+            j = parents[body]
+            if j.index() == first.index():
+                out.append(plant.get_body(b))
+                break
+            body = j.parent_body().index()
+    return out
+
+
+def _check_link(path: Path, body, xml_links: dict) -> None:
+    name = body.name()
+    element = xml_links.get(name)
+    if element is not None and _xml_mass(path, element) is None:
+        raise _fail(path, f"link {name!r} moves but has no <inertial> mass")
+    mass = body.default_mass()
+    if not (math.isfinite(mass) and mass > 0.0):
+        raise _fail(path, f"link {name!r}: mass must be positive, got {mass!r}")
+    inertia = body.default_spatial_inertia().CalcRotationalInertia()
+    central = inertia.ShiftToCenterOfMass(mass, body.default_com())
+    moments = np.linalg.eigvalsh(central.CopyToFullMatrix3())
+    if not np.all(moments > 0.0):
+        raise _fail(path, f"link {name!r}: inertia must be positive definite, principal "
+                    f"moments {moments.tolist()}")
+    if not central.CouldBePhysicallyValid():
+        raise _fail(path, f"link {name!r}: inertia breaks the triangle inequality, principal "
+                    f"moments {moments.tolist()}")
+
+
+def load_chain(path: str | os.PathLike, joints: tuple[str, ...] | None = None) -> Chain:
+    """Parse and check ``path`` (see the module docstring); ``joints``: names base to tip."""
+    p = _check_file(path)
+    root = _xml(p)
+    _check_xml(p, root)
+    plant = _parse(p, root)
+    _check_types(plant, p)
+    ordered = _chain(plant, p) if joints is None else _chain_with_branches(plant, p, joints)
+    if not ordered:
+        raise _fail(p, "has no revolute or prismatic joint")
+    links = tuple(j.child_body() for j in ordered)
+    xml_links = _xml_links(p, root)
+    for body in links:
+        _check_link(p, body, xml_links)
+    bodies = tuple(_moving_bodies(plant, ordered[0]))
+    context = plant.CreateDefaultContext()
+    return Chain(path=p, plant=plant, joints=tuple(ordered), bodies=bodies, links=links,
+                 q_default=np.array(plant.GetPositions(context)),
+                 gravity=np.array(plant.gravity_field().gravity_vector()))
+
+
+def _check_types(plant: MultibodyPlant, path: Path) -> None:
+    """Only revolute, prismatic and fixed joints (also where ``joints=`` leaves them)."""
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.type_name() in _FLOATING_TYPES:
+            raise _fail(path, f"link {joint.child_body().name()!r} has a floating base")
+        if joint.type_name() not in MOVING_TYPES + ("weld",):
+            raise _fail(path, f"joint {joint.name()!r} of type {joint.type_name()!r} is not "
+                        f"supported (revolute, prismatic or fixed only)")
