@@ -36,6 +36,7 @@ from pydrake.multibody.tree import (
     UnitInertia_,
 )
 
+from .base import BaseParameters, base_parameters
 from .inertial import (
     PHYSICAL_FIELDS,
     STANDARD_FIELDS,
@@ -434,10 +435,10 @@ class Arm:
         pi[row] = pi[row] + point
         return Arm(self.chain, pi, self.uncertain_parameters, self.geometry)
 
-    def base_parameters(self, *, seed: int = 0, n_states: int | None = None):
-        """The base parameter set (Gautier and Khalil), see :mod:`.base`."""
-        from .base import base_parameters
-        return base_parameters(self, seed=seed, n_states=n_states)
+    def base_parameters(self, *, seed: int = 0, n_states: int | None = None,
+                        exclude: Sequence[str] = ()) -> BaseParameters:
+        """The base parameter set (Gautier and Khalil; :func:`.base.base_parameters`)."""
+        return base_parameters(self, seed=seed, n_states=n_states, exclude=exclude)
 
 
 def _check_physical(link: str, pi: np.ndarray, what: str) -> None:

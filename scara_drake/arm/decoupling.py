@@ -1,0 +1,170 @@
+"""The App. G worst case of computed-torque decoupling for any arm, batched over the corners.
+
+The decoupler ``tau = M_hat(q) u + h_hat(q, qd)`` (eq. 3.1) uses a model whose uncertain
+parameters (:attr:`Arm.uncertain_parameters`; the SCARA's nine m_i, I_i, L_i) are scaled by
+``1 + error * sign``; at every sign corner the plant + decoupler is linearised at rest at q
+and the decoupling margin of input i, ``min_{j != i} |G_ii| / |G_ji|`` [dB] at ``freq_hz``
+(10 Hz: Tables G.1-G.3), is taken; the margin is the minimum over the inputs and the worst
+case the minimum over the corners (``scara_drake.analysis.decoupling`` for the SCARA).
+
+Linearised at rest (qd = 0, u = 0; the bias terms are quadratic in qd):
+``qdd = M^-1 (M_hat u + g_hat - g)``, so ``G(jw) = (-w^2 1 - K)^-1 M^-1 M_hat`` with the
+gravity stiffness ``K = d/dq [M^-1 (g_hat - g)] = M^-1 (dDelta/dq - [dM/dq_k M^-1 Delta]_k)``,
+``Delta = g_hat - g``. ``M_hat`` and ``K`` are linear in the model's standard parameters
+(M, g, dM/dq and dg/dq per standard parameter come once per configuration from Drake in
+AutoDiffXd, :meth:`Arm.rest_terms`), so all corners are a few matrix products and one
+batched n x n solve. For a horizontal arm (the SCARA) ``K = 0`` and ``G = -M^-1 M_hat / w^2``,
+the SCARA's batched closed form. Exact over every corner up to :data:`MAX_EXACT_PARAMETERS`
+uncertain parameters (2^21 corners); more are refused (no search is offered).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .model import Arm, _as_error, _as_states
+
+#: The exact route enumerates 2^P corners; beyond 21 parameters it is refused.
+MAX_EXACT_PARAMETERS = 21
+_CHUNK = 1 << 14
+
+
+def corner_signs(n_parameters: int) -> np.ndarray:
+    """(2^P, P) sign corners in ``itertools.product((-1, 1), repeat=P)`` order (row 0 all -1)."""
+    return _signs(np.arange(1 << n_parameters), n_parameters)
+
+
+def _signs(k: np.ndarray, P: int) -> np.ndarray:
+    bits = (k[:, None] >> np.arange(P - 1, -1, -1)[None, :]) & 1
+    return 2.0 * bits - 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class ArmWorstCase:
+    """Worst sign corner of the model error (App. G.1) for an :class:`Arm`.
+
+    ``all_margins_db`` (2^P,) is every corner's margin in :func:`corner_signs` order;
+    ``signs`` the worst corner, ``margin_db`` its margin, ``per_input_margin_db`` (n,) per
+    input there, ``frf`` (f, n, n) its position FRF [output, input] at ``freqs_hz``.
+    """
+
+    error: float
+    q: np.ndarray
+    freqs_hz: np.ndarray
+    parameters: tuple[str, ...]
+    signs: np.ndarray
+    margin_db: float
+    per_input_margin_db: np.ndarray
+    all_margins_db: np.ndarray
+    frf: np.ndarray
+
+    @property
+    def n_corners(self) -> int:
+        return int(self.all_margins_db.size)
+
+
+@dataclass(frozen=True, eq=False)
+class _Terms:
+    """The per-configuration factors: ``M_hat = pi @ mass``, ``K = (pi - pi0) @ stiff``."""
+
+    minv: np.ndarray      # (n, n) plant M^-1
+    mass: np.ndarray      # (P, n*n)
+    stiff: np.ndarray     # (P, n*n)
+    pi0: np.ndarray       # (P,) plant standard parameters
+
+
+def _terms(arm: Arm, q: np.ndarray) -> _Terms:
+    rest = arm.rest_terms(q)
+    n = arm.num_joints
+    pi0 = arm.standard_parameters.ravel()
+    M = np.einsum("p,pij->ij", pi0, rest["mass"])
+    dM = np.einsum("p,pijk->ijk", pi0, rest["dmass"])
+    minv = np.linalg.inv(M)
+    x = rest["gravity"] @ minv.T                                   # (P, n): M^-1 g_p
+    D = np.einsum("ijk,pj->pik", dM, x)                            # [dM/dq_k M^-1 g_p]_k
+    stiff = np.einsum("ij,pjk->pik", minv, rest["dgravity"] - D)
+    P = pi0.size
+    return _Terms(minv, rest["mass"].reshape(P, n * n), stiff.reshape(P, n * n), pi0)
+
+
+def _frf(terms: _Terms, pi: np.ndarray, w: float, n: int) -> np.ndarray:
+    """G (K, n, n) at one frequency for K model parameter sets pi (K, P); real."""
+    M_hat = (pi @ terms.mass).reshape(-1, n, n)
+    K = ((pi - terms.pi0) @ terms.stiff).reshape(-1, n, n)
+    A = -(w * w) * np.eye(n) - K
+    return np.linalg.solve(A, terms.minv @ M_hat)
+
+
+def _per_input(G: np.ndarray) -> np.ndarray:
+    """(K, n) per-input margins min_{j != i} |G_ii|^2/|G_ji|^2 in dB (0/0: +inf)."""
+    a2 = G * G
+    n = G.shape[-1]
+    diag = np.diagonal(a2, axis1=-2, axis2=-1)                      # (K, n) input i
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = diag[:, None, :] / a2                                  # [K, j, i]
+        r = np.where(np.isnan(r), np.inf, r)
+        r[:, np.arange(n), np.arange(n)] = np.inf
+        return 10.0 * np.log10(r.min(axis=1))
+
+
+def _check_model(arm: Arm, model: Arm, error: float) -> None:
+    if model.chain is not arm.chain:
+        raise ValueError("model must be the same arm (from arm.perturbed / with_payload / "
+                         "with_uncertain_parameters), not another file's")
+    P = len(model.uncertain_parameters)
+    if P > MAX_EXACT_PARAMETERS:
+        raise ValueError(f"{P} uncertain parameters: the exact worst case enumerates 2^P "
+                         f"corners and is limited to {MAX_EXACT_PARAMETERS}; pass fewer with "
+                         f"Arm.with_uncertain_parameters")
+    for sign in (-1.0, 1.0):
+        model.perturbed(error, np.full(P, sign))   # physically valid at the extremes
+
+
+def _as_freqs(freq_hz: Any) -> np.ndarray:
+    try:
+        f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(f"freq_hz must be a positive number or 1-D array, got {freq_hz!r}") \
+            from None
+    if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0.0):
+        raise ValueError(f"freq_hz must be positive finite frequencies [Hz], got {freq_hz!r}")
+    return f
+
+
+def arm_worst_case_decoupling(arm: Arm, error: float, q: Any, *, freq_hz: Any = 10.0,
+                              model: Arm | None = None) -> ArmWorstCase:
+    """The worst of all 2^P sign corners of the decoupler's model error at q (App. G.1).
+
+    The plant is ``arm``; the decoupler's model ``(model or arm).perturbed(error, signs)``
+    for every corner of its :attr:`Arm.uncertain_parameters` (P <= 21). Pass
+    ``arm=nominal.with_payload(m, d), model=nominal`` for a payload unknown to the
+    decoupler (App. G.2). ``freq_hz``: one frequency or a grid (the margin's minimum over
+    it). Raises ``ValueError`` for a bad error, q, frequency, model or too many parameters.
+    """
+    e = _as_error(error)
+    qv = _as_states("q", q, arm.num_joints)
+    if qv.ndim != 1:
+        raise ValueError(f"q must have shape ({arm.num_joints},), got {qv.shape}")
+    freqs = _as_freqs(freq_hz)
+    model = arm if model is None else model
+    _check_model(arm, model, e)
+    n, P = arm.num_joints, len(model.uncertain_parameters)
+    terms = _terms(arm, qv)
+    all_margins = np.empty(1 << P)
+    for start in range(0, 1 << P, _CHUNK):
+        k = np.arange(start, min(start + _CHUNK, 1 << P))
+        pi = model.corner_parameters(e, _signs(k, P)).reshape(k.size, -1)
+        per = np.min([_per_input(_frf(terms, pi, 2.0 * math.pi * f, n)) for f in freqs],
+                     axis=0)
+        all_margins[start:start + k.size] = per.min(axis=1)
+    worst = int(np.argmin(all_margins))
+    signs = _signs(np.array([worst]), P)
+    pi = model.corner_parameters(e, signs).reshape(1, -1)
+    frf = np.stack([_frf(terms, pi, 2.0 * math.pi * f, n)[0] for f in freqs])
+    per_input = np.min([_per_input(g[None])[0] for g in frf], axis=0)
+    return ArmWorstCase(e, qv, freqs, model.uncertain_parameters, signs[0],
+                        float(all_margins[worst]), per_input, all_margins, frf)
