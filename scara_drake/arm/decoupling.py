@@ -30,7 +30,7 @@ from .model import Arm, _as_error, _as_states
 
 #: The exact route enumerates 2^P corners; beyond 21 parameters it is refused.
 MAX_EXACT_PARAMETERS = 21
-_CHUNK = 1 << 14
+_CHUNK = 1 << 15
 
 
 def corner_signs(n_parameters: int) -> np.ndarray:
@@ -95,8 +95,42 @@ def _frf(terms: _Terms, pi: np.ndarray, w: float, n: int) -> np.ndarray:
     """G (K, n, n) at one frequency for K model parameter sets pi (K, P); real."""
     M_hat = (pi @ terms.mass).reshape(-1, n, n)
     K = ((pi - terms.pi0) @ terms.stiff).reshape(-1, n, n)
-    A = -(w * w) * np.eye(n) - K
-    return np.linalg.solve(A, terms.minv @ M_hat)
+    return _solve(-(w * w) * np.eye(n) - K, terms.minv @ M_hat)
+
+
+def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X = A^-1 B for a batch (K, n, n) of small systems (see :func:`_solve_rows`)."""
+    X = _solve_rows(np.moveaxis(A, 0, -1), np.moveaxis(B, 0, -1))
+    return np.moveaxis(X, -1, 0)
+
+
+def _solve_rows(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X = A^-1 B for systems stored batch-last, (n, n, K): Gauss-Jordan vectorised over the
+    batch without pivoting (A = -w^2 1 - K is dominated by its diagonal at the frequencies
+    of interest); a system whose pivot falls below 1e-8 of its diagonal's scale is solved
+    again by LAPACK with pivoting (numpy.linalg.solve)."""
+    A0, B0 = A, B
+    A = np.array(A, dtype=float, order="C")
+    X = np.array(B, dtype=float, order="C")
+    n = A.shape[0]
+    scale = np.abs(np.stack([A0[i, i] for i in range(n)])).max(axis=0)
+    weak = np.zeros(A.shape[-1], dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for p in range(n):
+            piv = A[p, p].copy()
+            weak |= ~(np.abs(piv) > 1e-8 * scale)
+            inv = 1.0 / piv
+            A[p] *= inv
+            X[p] *= inv
+            for r in range(n):
+                if r != p:
+                    f = A[r, p].copy()
+                    A[r] -= f * A[p]
+                    X[r] -= f * X[p]
+    if np.any(weak):
+        X[..., weak] = np.moveaxis(np.linalg.solve(np.moveaxis(A0[..., weak], -1, 0),
+                                                   np.moveaxis(B0[..., weak], -1, 0)), 0, -1)
+    return X
 
 
 def _per_input(G: np.ndarray) -> np.ndarray:
@@ -135,6 +169,44 @@ def _as_freqs(freq_hz: Any) -> np.ndarray:
     return f
 
 
+def _link_tables(model: Arm, terms: _Terms, error: float) -> list[tuple]:
+    """Per link: (positions of its uncertain parameters, M_hat and K contributions of each
+    of its 2^P_k sign patterns). A link's standard parameters depend on its own signs only,
+    so a corner's M_hat and K are sums of one row per link (exact: the dynamics are linear
+    in the standard parameters)."""
+    names = model.uncertain_parameters
+    P, n2 = len(names), terms.mass.shape[1]
+    out = []
+    for k, link in enumerate(model.link_names):
+        mine = [p for p, name in enumerate(names) if name.rsplit(".", 1)[0] == link]
+        signs = np.zeros((1 << len(mine), P))
+        signs[:, mine] = _signs(np.arange(1 << len(mine)), len(mine))
+        pi = model.corner_parameters(error, signs)[:, k]                 # (2^P_k, 10)
+        rows = slice(10 * k, 10 * k + 10)
+        out.append((np.array(mine, dtype=int),
+                    np.ascontiguousarray((pi @ terms.mass[rows]).reshape(-1, n2).T),
+                    np.ascontiguousarray(((pi - terms.pi0[rows]) @ terms.stiff[rows])
+                                         .reshape(-1, n2).T)))
+    return out
+
+
+def _chunk_frf(tables: list[tuple], terms: _Terms, k: np.ndarray, P: int, w: float,
+               n: int) -> np.ndarray:
+    """G (len(k), n, n) of the corners k (indices into corner_signs order)."""
+    M_hat = np.zeros((n * n, k.size))
+    K = np.zeros((n * n, k.size))
+    for mine, m_rows, k_rows in tables:
+        idx = np.zeros(k.size, dtype=np.int64)
+        for p in mine:
+            idx = (idx << 1) | ((k >> (P - 1 - p)) & 1)
+        M_hat += np.take(m_rows, idx, axis=1)         # tables stored (n*n, 2^P_k)
+        K += np.take(k_rows, idx, axis=1)
+    A = -K.reshape(n, n, -1)
+    A[np.arange(n), np.arange(n)] -= w * w
+    X = (terms.minv @ M_hat.reshape(n, -1)).reshape(n, n, -1)          # M^-1 M_hat
+    return np.moveaxis(_solve_rows(A, X), -1, 0)
+
+
 def arm_worst_case_decoupling(arm: Arm, error: float, q: Any, *, freq_hz: Any = 10.0,
                               model: Arm | None = None) -> ArmWorstCase:
     """The worst of all 2^P sign corners of the decoupler's model error at q (App. G.1).
@@ -154,12 +226,12 @@ def arm_worst_case_decoupling(arm: Arm, error: float, q: Any, *, freq_hz: Any = 
     _check_model(arm, model, e)
     n, P = arm.num_joints, len(model.uncertain_parameters)
     terms = _terms(arm, qv)
+    tables = _link_tables(model, terms, e)
     all_margins = np.empty(1 << P)
     for start in range(0, 1 << P, _CHUNK):
         k = np.arange(start, min(start + _CHUNK, 1 << P))
-        pi = model.corner_parameters(e, _signs(k, P)).reshape(k.size, -1)
-        per = np.min([_per_input(_frf(terms, pi, 2.0 * math.pi * f, n)) for f in freqs],
-                     axis=0)
+        per = np.min([_per_input(_chunk_frf(tables, terms, k, P, 2.0 * math.pi * f, n))
+                      for f in freqs], axis=0)
         all_margins[start:start + k.size] = per.min(axis=1)
     worst = int(np.argmin(all_margins))
     signs = _signs(np.array([worst]), P)

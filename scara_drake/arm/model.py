@@ -29,7 +29,6 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, Ini
 from pydrake.multibody.tree import (
     MultibodyForces,
     MultibodyForces_,
-    RotationalInertia,
     SpatialInertia,
     SpatialInertia_,
     UnitInertia,
@@ -195,7 +194,7 @@ class Arm:
 
     def __post_init__(self) -> None:
         pi = np.array(self.standard_parameters, dtype=float)
-        n_links = len(self.chain.bodies)
+        n_links = len(self.chain.links)
         if pi.shape != (n_links, 10) or not np.all(np.isfinite(pi)):
             raise ValueError(f"standard_parameters must be a finite ({n_links}, 10) array, "
                              f"got shape {pi.shape}")
@@ -224,8 +223,10 @@ class Arm:
 
     @property
     def link_names(self) -> tuple[str, ...]:
-        """The bodies that move with the chain (rows of :attr:`standard_parameters`)."""
-        return tuple(b.name() for b in self.chain.bodies)
+        """The moving links, the child of each joint (rows of :attr:`standard_parameters`);
+        a body welded to a link (or held to it by an unused, locked joint) is merged into it,
+        as Pinocchio merges fixed joints."""
+        return tuple(b.name() for b in self.chain.links)
 
     @property
     def gravity(self) -> np.ndarray:
@@ -251,7 +252,8 @@ class Arm:
     def _ws(self) -> _Workspace:
         ws = _workspace(self.chain)
         if ws.params_key is not self:
-            for body, pi in zip(self.chain.bodies, self.standard_parameters, strict=True):
+            _zero_bodies(self.chain, ws.ctx)
+            for body, pi in zip(self.chain.links, self.standard_parameters, strict=True):
                 body.SetSpatialInertiaInBodyFrame(ws.ctx, _spatial(pi))
             ws.params_key = self
         return ws
@@ -318,11 +320,10 @@ class Arm:
         ws = _workspace(self.chain)
         ws.params_key = None
         zero = _spatial(np.zeros(10))
-        for body in self.chain.bodies:
-            body.SetSpatialInertiaInBodyFrame(ws.ctx, zero)
-        L = len(self.chain.bodies)
+        _zero_bodies(self.chain, ws.ctx)
+        L = len(self.chain.links)
         Y = np.empty((qs.shape[0], self.num_joints, L, 10))
-        for k, body in enumerate(self.chain.bodies):
+        for k, body in enumerate(self.chain.links):
             for f, unit in enumerate(_UNIT_SETS):
                 body.SetSpatialInertiaInBodyFrame(ws.ctx, _spatial(unit))
                 Y[:, :, k, f] = [self._tau(ws, a, b, c) for a, b, c in zip(qs, vs, ds,
@@ -354,10 +355,10 @@ class Arm:
         zero = _spatial(np.zeros(10), AutoDiffXd)
         for body in self.chain.bodies:
             plant.get_body(body.index()).SetSpatialInertiaInBodyFrame(ctx, zero)
-        P = 10 * len(self.chain.bodies)
+        P = 10 * len(self.chain.links)
         out = {"mass": np.empty((P, n, n)), "dmass": np.empty((P, n, n, n)),
                "gravity": np.empty((P, n)), "dgravity": np.empty((P, n, n))}
-        for k, body in enumerate(self.chain.bodies):
+        for k, body in enumerate(self.chain.links):
             body_ad = plant.get_body(body.index())
             base = None
             for f, unit in enumerate(_UNIT_SETS):
@@ -377,10 +378,6 @@ class Arm:
         return out
 
     # ------------------------------------------------------------------ variations
-    def _moving_rows(self) -> np.ndarray:
-        names = self.link_names
-        return np.array([names.index(g.name) for g in self.geometry])
-
     def corner_parameters(self, error: float, signs: Any) -> np.ndarray:
         """Standard parameters (K, L, 10) of K sign patterns (K, P) of the uncertain set."""
         e = _as_error(error)
@@ -389,22 +386,16 @@ class Arm:
         if s.ndim != 2 or s.shape[1] != P or not np.all(np.isfinite(s)):
             raise ValueError(f"signs must have {P} finite entries "
                              f"({', '.join(self.uncertain_parameters)}), got shape {s.shape}")
-        pi = self.standard_parameters
-        geometry = tuple(self.geometry) + tuple(
-            LinkGeometry(b, np.zeros(3), np.zeros(3)) for b in self.link_names
-            if b not in {g.name for g in self.geometry})
-        order = [self.link_names.index(g.name) for g in geometry]
-        out = perturb(pi[order], geometry, self.uncertain_parameters, e, s)
-        back = np.empty_like(out)
-        back[:, order] = out
-        return back
+        return perturb(self.standard_parameters, self.geometry, self.uncertain_parameters,
+                       e, s)
 
     def perturbed(self, error: float, signs: Any) -> Arm:
         """A new Arm with the uncertain parameters scaled by ``1 + error * sign`` (App. G.1).
 
         ``signs`` has one entry per :attr:`uncertain_parameters` (corners +-1, interior
-        points in [-1, 1]). A result with a non-positive mass or a physically impossible
-        inertia raises ``ValueError`` naming the link.
+        points in [-1, 1]). A result with a non-positive mass or a central inertia that is
+        not positive definite raises ``ValueError`` naming the link (the triangle
+        inequality is not required of a model: the PUMA's link 3 breaks it at +7 %).
         """
         pi = self.corner_parameters(error, signs)[0]
         for name, row in zip(self.link_names, pi, strict=True):
@@ -431,8 +422,7 @@ class Arm:
                              f"got {offset!r}")
         point = to_standard(np.array(mp), off, np.zeros((3, 3)))
         pi = self.standard_parameters.copy()
-        row = self.link_names.index(self.geometry[-1].name)
-        pi[row] = pi[row] + point
+        pi[-1] = pi[-1] + point
         return Arm(self.chain, pi, self.uncertain_parameters, self.geometry)
 
     def base_parameters(self, *, seed: int = 0, n_states: int | None = None,
@@ -442,26 +432,57 @@ class Arm:
 
 
 def _check_physical(link: str, pi: np.ndarray, what: str) -> None:
-    m, c, i_com = to_physical(pi)
+    """Positive mass and positive-definite central inertia (as ScaraParameters.perturbed
+    checks positivity). The triangle inequality is not required: a decoupler's model is a
+    set of numbers, not a body (Drake's check is skipped in the workspace)."""
+    m, _, i_com = to_physical(pi)
     if not m > 0.0:
         raise ValueError(f"{what} makes link {link!r}'s mass {float(m):g}, which must be "
                          f"positive")
     moments = np.linalg.eigvalsh(i_com)
-    rot = RotationalInertia(*i_com[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]])
-    if np.any(moments <= 0.0) or not rot.CouldBePhysicallyValid():
-        raise ValueError(f"{what} makes link {link!r}'s inertia physically impossible "
-                         f"(principal moments {moments.tolist()})")
+    if np.any(moments <= 0.0):
+        raise ValueError(f"{what} makes link {link!r}'s central inertia not positive "
+                         f"definite (principal moments {moments.tolist()})")
+
+
+def _zero_bodies(chain: Chain, ctx: Any) -> None:
+    """Every moving body massless in ``ctx`` (the links' composites are set after this)."""
+    zero = _spatial(np.zeros(10))
+    for body in chain.bodies:
+        body.SetSpatialInertiaInBodyFrame(ctx, zero)
+
+
+def _owner(chain: Chain, body: Any) -> int:
+    """Index of the link ``body`` moves rigidly with (its nearest used joint's child)."""
+    plant = chain.plant
+    links = {b.index(): k for k, b in enumerate(chain.links)}
+    parents = {plant.get_joint(j).child_body().index(): plant.get_joint(j)
+               for j in plant.GetJointIndices()}
+    b = body.index()
+    while b not in links:
+        b = parents[b].parent_body().index()
+    return links[b]
 
 
 def _nominal(chain: Chain) -> np.ndarray:
-    rows = []
+    """(L, 10) the links' standard parameters, every body moving with a link merged into it
+    at the default positions (Drake's ``SpatialInertia.ReExpress`` and ``Shift``)."""
+    plant = chain.plant
+    ctx = plant.CreateDefaultContext()
+    rows = np.zeros((len(chain.links), 10))
     for body in chain.bodies:
-        m = body.default_mass()
-        c = np.asarray(body.default_com())
-        rot = body.default_spatial_inertia().CalcRotationalInertia()
-        i_com = rot.ShiftToCenterOfMass(m, c).CopyToFullMatrix3() if m > 0 else np.zeros((3, 3))
-        rows.append(to_standard(np.array(m), c, i_com) if m > 0 else np.zeros(10))
-    return np.array(rows)
+        k = _owner(chain, body)
+        link = chain.links[k]
+        X_LB = plant.CalcRelativeTransform(ctx, link.body_frame(), body.body_frame())
+        M_BBo_B = body.default_spatial_inertia()
+        M_BLo_L = M_BBo_B.ReExpress(X_LB.rotation()).Shift(-X_LB.translation())
+        m = M_BLo_L.get_mass()
+        if m == 0.0:
+            continue
+        h = m * np.asarray(M_BLo_L.get_com())
+        J = M_BLo_L.CalcRotationalInertia().CopyToFullMatrix3()
+        rows[k] += np.concatenate([[m], h, J[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]])
+    return rows
 
 
 def load_arm(path: str | os.PathLike, *, joints: Sequence[str] | None = None) -> Arm:
