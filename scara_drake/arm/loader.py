@@ -257,9 +257,10 @@ def _moving_bodies(plant: MultibodyPlant, first) -> list:
 def _check_link(path: Path, body, xml_links: dict) -> None:
     name = body.name()
     element = xml_links.get(name)
-    if element is not None and _xml_mass(path, element) is None:
+    declared = None if element is None else _xml_mass(path, element)
+    if element is not None and declared is None:
         raise _fail(path, f"link {name!r} moves but has no <inertial> mass")
-    mass = body.default_mass()
+    mass = body.default_mass() if declared is None else declared
     if not (math.isfinite(mass) and mass > 0.0):
         raise _fail(path, f"link {name!r}: mass must be positive, got {mass!r}")
     inertia = body.default_spatial_inertia().CalcRotationalInertia()
