@@ -116,17 +116,18 @@ def _solve_rows(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     scale = np.abs(np.stack([A0[i, i] for i in range(n)])).max(axis=0)
     weak = np.zeros(A.shape[-1], dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore"):
+        tmp = np.empty_like(X[0])
         for p in range(n):
             piv = A[p, p].copy()
             weak |= ~(np.abs(piv) > 1e-8 * scale)
             inv = 1.0 / piv
-            A[p] *= inv
+            A[p, p:] *= inv
             X[p] *= inv
             for r in range(n):
                 if r != p:
                     f = A[r, p].copy()
-                    A[r] -= f * A[p]
-                    X[r] -= f * X[p]
+                    A[r, p:] -= np.multiply(f, A[p, p:], out=tmp[:n - p])
+                    X[r] -= np.multiply(f, X[p], out=tmp)
     if np.any(weak):
         X[..., weak] = np.moveaxis(np.linalg.solve(np.moveaxis(A0[..., weak], -1, 0),
                                                    np.moveaxis(B0[..., weak], -1, 0)), 0, -1)
