@@ -468,3 +468,63 @@ def test_sdf_world_gravity_is_used(tmp_path):
     np.testing.assert_allclose(arm.gravity, [0, -9.81, 0])
     tau = arm.inverse_dynamics([0.0], [0.0], [0.0])
     assert tau[0] == pytest.approx(0.5 * 9.81, rel=1e-12)
+
+
+def _drake_decoupled_frf(path: Path, model: Arm, q: np.ndarray, freq_hz: float) -> np.ndarray:
+    """u -> q at rest from Drake alone: a freshly parsed plant, Drake's InverseDynamics
+    controller on a second plant whose context carries the model's inertias, linearised by
+    FirstOrderTaylorApproximation; G = C (jw - A)^-1 B."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import SpatialInertia, UnitInertia
+    from pydrake.systems.controllers import InverseDynamics
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import FirstOrderTaylorApproximation
+
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(0.0))
+    Parser(plant).AddModels(str(path))
+    plant.Finalize()
+    mplant = MultibodyPlant(0.0)
+    Parser(mplant).AddModels(str(path))
+    mplant.Finalize()
+    mctx = mplant.CreateDefaultContext()
+    for name, pi in zip(model.link_names, model.standard_parameters, strict=True):
+        mplant.GetBodyByName(name).SetSpatialInertiaInBodyFrame(
+            mctx, SpatialInertia(pi[0], pi[1:4] / pi[0], UnitInertia(*(pi[4:] / pi[0])),
+                                 skip_validity_check=True))
+    idc = builder.AddSystem(InverseDynamics(
+        mplant, InverseDynamics.InverseDynamicsMode.kInverseDynamics, mctx))
+    builder.Connect(plant.get_state_output_port(), idc.get_input_port_estimated_state())
+    builder.Connect(idc.get_output_port_generalized_force(),
+                    plant.get_applied_generalized_force_input_port())
+    builder.ExportInput(idc.get_input_port_desired_acceleration(), "u")
+    builder.ExportOutput(plant.get_state_output_port(), "x")
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    n = q.size
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), q)
+    diagram.get_input_port(0).FixValue(ctx, np.zeros(n))
+    lin = FirstOrderTaylorApproximation(
+        diagram, ctx, input_port_index=diagram.get_input_port(0).get_index(),
+        output_port_index=diagram.get_output_port(0).get_index())
+    jw = 2j * math.pi * freq_hz
+    G = np.asarray(lin.C())[:n] @ np.linalg.solve(jw * np.eye(2 * n) - lin.A(), lin.B())
+    assert np.abs(G.imag).max() == 0.0
+    return G.real
+
+
+@pytest.mark.parametrize("path, q", [
+    (TWO_LINK, np.array([0.4, 0.9])),
+    (PUMA, np.array([0.0, math.pi / 4, math.pi, 0.0, math.pi / 4, 0.0])),
+])
+def test_worst_case_frf_is_drakes_linearisation_with_gravity(path, q):
+    """The worst corner's FRF equals Drake's own linearisation of plant + InverseDynamics,
+    and the gravity stiffness K matters (dropping it moves G by >1e-4 of its size)."""
+    arm = load_arm(path)
+    res = arm_worst_case_decoupling(arm, 0.2, q)
+    model = arm.perturbed(0.2, res.signs)
+    ref = _drake_decoupled_frf(path, model, q, 10.0)
+    assert _rel(res.frf[0], ref) < 1e-12
+    no_k = -np.linalg.solve(arm.mass_matrix(q), model.mass_matrix(q)) / (2 * math.pi * 10) ** 2
+    assert _rel(no_k, ref) > 1e-4

@@ -258,7 +258,7 @@ class Arm:
             ws.params_key = self
         return ws
 
-    def _full(self, ws: _Workspace, q: np.ndarray) -> np.ndarray:
+    def _full(self, q: np.ndarray) -> np.ndarray:
         qf = self.chain.q_default.copy()
         for joint, value in zip(self.chain.joints, q, strict=True):
             qf[joint.position_start()] = value
@@ -275,7 +275,7 @@ class Arm:
 
     def _tau(self, ws: _Workspace, q, v, vdot) -> np.ndarray:
         plant, ctx = ws.plant, ws.ctx
-        plant.SetPositions(ctx, self._full(ws, q))
+        plant.SetPositions(ctx, self._full(q))
         plant.SetVelocities(ctx, self._full_v(v))
         tau = (plant.CalcInverseDynamics(ctx, self._full_v(vdot), ws.forces)
                - plant.CalcGravityGeneralizedForces(ctx))
@@ -289,7 +289,7 @@ class Arm:
         idx = self._vidx
         out = []
         for qi in np.atleast_2d(qs):
-            ws.plant.SetPositions(ws.ctx, self._full(ws, qi))
+            ws.plant.SetPositions(ws.ctx, self._full(qi))
             out.append(ws.plant.CalcMassMatrix(ws.ctx)[np.ix_(idx, idx)])
         return out[0] if qs.ndim == 1 else np.array(out)
 
@@ -346,7 +346,7 @@ class Arm:
             raise ValueError(f"q must have shape ({self.num_joints},), got {qv.shape}")
         plant, ctx, _ = _workspace(self.chain).autodiff()
         n, idx = self.num_joints, self._vidx
-        qf = self._full(None, qv)
+        qf = self._full(qv)
         q_ad = np.array([AutoDiffXd(x) for x in qf], dtype=object)
         seeds = InitializeAutoDiff(qv)
         for joint, k in zip(self.chain.joints, range(n), strict=True):
