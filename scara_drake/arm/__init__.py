@@ -1,5 +1,23 @@
-"""Any serial arm from a URDF or SDF file (issue 23): model, base parameters, worst case."""
+"""Any serial arm from a URDF or SDF file (issue 23): model, base parameters, worst case.
 
+Layer 1 ("model"), beside :mod:`scara_drake.parameters` and :mod:`scara_drake.dynamics`:
+
+* :func:`load_arm` (:mod:`.loader` checks the file, :mod:`.model` holds the :class:`Arm`):
+  a fixed-base chain of revolute and prismatic joints, its mass matrix, inverse dynamics
+  with gravity, exact standard regressor, ``perturbed`` / ``with_payload`` (App. G's m, I,
+  L generalised, :mod:`.inertial`);
+* :meth:`Arm.base_parameters` -> :class:`BaseParameters` (:mod:`.base`, Gautier-Khalil);
+* :func:`arm_worst_case_decoupling` (:mod:`.decoupling`): App. G's worst corner of the
+  computed-torque model error, batched over all 2^P corners (P <= 21).
+
+Shipped arms (package data ``scara_drake.sdf``): ``scara.sdf`` (with
+``joints=REVOLUTE_JOINTS`` the report's three-link arm), ``two_link.sdf``,
+``puma560.urdf``.
+"""
+
+from .base import BaseParameters
+from .decoupling import ArmWorstCase, arm_worst_case_decoupling, corner_signs
 from .model import Arm, load_arm
 
-__all__ = ["Arm", "load_arm"]
+__all__ = ["Arm", "ArmWorstCase", "BaseParameters", "arm_worst_case_decoupling",
+           "corner_signs", "load_arm"]
