@@ -23,7 +23,7 @@ PACKAGE = "scara_drake"
 LAYERS = {
     "constants": 0, "configurations": 0, "validators": 0, "lti": 0, "progress": 0,
     "outputs": 0,
-    "parameters": 1, "dynamics": 1, "kinematics": 1, "trajectory": 1, "gains": 1,
+    "parameters": 1, "dynamics": 1, "kinematics": 1, "trajectory": 1, "gains": 1, "arm": 1,
     "systems": 2,
     "diagrams": 3,
     "simulation": 4, "vertical": 4, "batched": 4,
