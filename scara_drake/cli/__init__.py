@@ -59,17 +59,17 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import __version__
-from .analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
-from .analysis.loops import CONFIGURATIONS, check_requirements, open_loop, tune
-from .analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
-from .analysis.sweeps import shutdown_default_executor
-from .config import ConfigError, config_defaults, load_config
-from .constants import COMPUTATION_DELAY_S
-from .diagrams import build_closed_loop
-from .export import controller_coefficients, gains_as_dict, write_c_header, write_json
-from .gains import DECENTRALIZED_GAINS, FINAL_GAINS, REPORT_GAINS
-from .identification import (
+from .. import __version__
+from ..analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
+from ..analysis.loops import CONFIGURATIONS, check_requirements, open_loop, tune
+from ..analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
+from ..analysis.sweeps import shutdown_default_executor
+from ..config import ConfigError, config_defaults, load_config
+from ..constants import COMPUTATION_DELAY_S
+from ..diagrams import build_closed_loop
+from ..export import controller_coefficients, gains_as_dict, write_c_header, write_json
+from ..gains import DECENTRALIZED_GAINS, FINAL_GAINS, REPORT_GAINS
+from ..identification import (
     BPS_NAMES,
     TABLE_2_2_SOLIDEDGE,
     TABLE_2_2_SPECTRA_FIT,
@@ -78,16 +78,16 @@ from .identification import (
     load_run_csv,
     load_spectra_csv,
 )
-from .identification.io import RUN_CSV_COLUMNS, SPECTRA_CSV_COLUMNS
-from .kinematics import UnreachableError
-from .lti.model import freqs_log
-from .outputs import OutputError, atomic_path, check_output_file, check_output_folder
-from .parameters import INERTIAL_FIELDS, ScaraParameters
-from .report import REPORT_WRITES, run_report
-from .simulation import MAX_DURATION_S, simulate
-from .studies import pick_and_move, worst_case_model
-from .trajectory import Q_LIMIT_RAD, SERVO_PERIOD, PointToPoint, motion
-from .vertical import (
+from ..identification.io import RUN_CSV_COLUMNS, SPECTRA_CSV_COLUMNS
+from ..kinematics import UnreachableError
+from ..lti.model import freqs_log
+from ..outputs import OutputError, atomic_path, check_output_file, check_output_folder
+from ..parameters import INERTIAL_FIELDS, ScaraParameters
+from ..report import REPORT_WRITES, run_report
+from ..simulation import MAX_DURATION_S, simulate
+from ..studies import pick_and_move, worst_case_model
+from ..trajectory import Q_LIMIT_RAD, SERVO_PERIOD, PointToPoint, motion
+from ..vertical import (
     FrictionModel,
     VerticalPdGains,
     build_vertical_loop,
@@ -1570,6 +1570,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"scara-drake {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_USAGE
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
