@@ -1,0 +1,166 @@
+"""Command-line interface: ``scara-drake <command> [options]``.
+
+Commands: ``simulate`` (closed-loop run, metrics, CSV), ``frf`` (coupled / decoupled
+frequency responses), ``sweep`` (App. G worst-case decoupling), ``loops`` (sampled-data loop
+shaping, Bode/sensitivity/Nyquist plots), ``tune`` (largest gains meeting the 6 dB rule,
+beside Tables I.1-I.3), ``requirements`` (the mission's two requirements), ``export`` (the
+discrete controller as a C header and JSON) and ``report`` (the report's tables).
+
+Layout
+------
+One module per command group, each command's parser built by the ``_add_<command>_parser``
+function beside the command: :mod:`~scara_drake.cli.arm` (simulate, frf, sweep),
+:mod:`~scara_drake.cli.design` (loops, tune, requirements, export),
+:mod:`~scara_drake.cli.report`, :mod:`~scara_drake.cli.identify`,
+:mod:`~scara_drake.cli.vertical` (vertical, pick-and-move); what they share (argument
+types, option groups, output helpers) is in :mod:`~scara_drake.cli.shared`. This module
+assembles the parser, applies ``--config`` and runs the command (:func:`main`).
+
+Conventions
+-----------
+* Joint angles on the command line are in DEGREES, ``a,b,c`` = shoulder, elbow, wrist
+  (``--q -90,0,0`` works without ``=``); everything printed or written is SI (rad, s, Hz,
+  N m), except dB, degrees of phase and counts, which say so in their names.
+* ``--json`` prints ONE JSON object on stdout instead of the text tables. Every object has
+  ``command`` (the subcommand), ``schema_version`` (1; incremented on incompatible changes),
+  ``version`` (the package's) and ``settings`` (the resolved inputs, SI); NaN and infinities
+  are ``null``. Keys per command (stable for schema_version 1):
+
+  - simulate: ``status`` {completed, reason, joint, time_s, message}, ``metrics``
+    {joint: {max_error_rad, max_error_counts, rms_error_rad, settling_time_s,
+    peak_torque_Nm, dac_saturated}}, ``n_samples``, ``t_end_s``, ``wall_time_s``, ``csv``.
+  - frf: ``layout`` ("[frequency][output][input]"), ``input_unit``, ``output_unit``,
+    ``joints``, ``freqs_hz``, ``magnitude_db``, ``phase_deg``, ``highlights`` [{freq_hz,
+    magnitude_db, phase_deg}], ``csv``.
+  - sweep: ``margin_db``, ``per_input_margin_db``, ``signs``, ``sign_fields``,
+    ``gains_freq_hz``, ``gains_db``, ``velocity_gains_db``, ``report_gains``, ``interior``
+    {checked, margin_db, signs, worse, evaluations}.
+  - loops: ``configurations`` [{name, q_rad, closed_loop_stable, joints [{joint,
+    crossover_hz, phase_margin_deg, gain_margin_db, sensitivity_peak_db, bandwidth_hz,
+    stable, ...LoopMargins fields}]}], ``plots``.
+  - tune: ``table`` [{joint, wd_hz, report_wd_hz, crossover_hz, report_crossover_hz,
+    worst_configuration, sensitivity_peak_db, bandwidth_hz}], ``gains``.
+  - requirements: ``passed``, ``decoupled``, ``worst_decoupling_margin_db``,
+    ``worst_decoupling_configuration``, ``bandwidth_ok``, ``min_bandwidth_hz``,
+    ``worst_bandwidth_configuration``, ``stable_everywhere``, ``summary``, ``details``.
+  - export: ``header``, ``json_file``, ``coefficients`` (the dict of
+    :func:`scara_drake.export.controller_coefficients`).
+
+* ``--config FILE`` (TOML, or YAML with PyYAML) supplies options per subcommand, e.g. a
+  ``[simulate]`` table; flags on the command line override it (:mod:`scara_drake.config`).
+* Exit codes: 0 success, 2 bad input (ONE line on stderr, ``scara-drake <command>: error:
+  <message>``, never a traceback), 3 a safety stop with ``simulate --strict``, 4 a
+  simulation that diverged (always: its numbers are no result).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from ..config import ConfigError, config_defaults, load_config
+from ..kinematics import UnreachableError
+from . import arm, design, identify, report, vertical
+from .design import DEFAULT_HEADER
+from .shared import (
+    DECOUPLED,
+    EXIT_DIVERGED,
+    EXIT_SAFETY_STOP,
+    EXIT_USAGE,
+    JOINTS,
+    OUTER_LOOPS,
+    SCHEMA_VERSION,
+    CliError,
+    _Parser,
+    _version,
+)
+
+__all__ = ["COMMANDS", "DECOUPLED", "DEFAULT_HEADER", "EXIT_DIVERGED", "EXIT_SAFETY_STOP",
+           "EXIT_USAGE", "JOINTS", "OUTER_LOOPS", "SCHEMA_VERSION", "CliError",
+           "build_parser", "main"]
+
+#: Every subcommand in the order of ``scara-drake --help``, with the function that adds its
+#: parser (and, through ``set_defaults(func=...)``, its command).
+_SUBCOMMANDS: tuple[tuple[str, Callable[..., argparse.ArgumentParser]], ...] = (
+    ("simulate", arm._add_simulate_parser),
+    ("frf", arm._add_frf_parser),
+    ("sweep", arm._add_sweep_parser),
+    ("loops", design._add_loops_parser),
+    ("tune", design._add_tune_parser),
+    ("requirements", design._add_requirements_parser),
+    ("export", design._add_export_parser),
+    ("report", report._add_report_parser),
+    ("identify", identify._add_identify_parser),
+    ("vertical", vertical._add_vertical_parser),
+    ("pick-and-move", vertical._add_pick_and_move_parser),
+)
+COMMANDS = tuple(name for name, _ in _SUBCOMMANDS)  # valid [sections] of --config files
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser with every subcommand and its options."""
+    parser = _Parser(
+        prog="scara-drake",
+        description="Model, simulate and analyse the direct-drive SCARA of the report "
+                    "'MIMO Controller Design for a SCARA Robot'.",
+        epilog="Run 'scara-drake <command> --help' for a command's options.",
+    )
+    parser.add_argument("--version", action="version", version=f"scara-drake {_version()}")
+    parser.add_argument("--config", dest="global_config", metavar="FILE", default=None,
+                        help="configuration file for the command (as <command> --config)")
+    sub = parser.add_subparsers(dest="command", metavar="<command>", parser_class=_Parser)
+    sub.required = True
+    parser._scara_subparsers = {  # type: ignore[attr-defined]
+        name: add(sub) for name, add in _SUBCOMMANDS}
+    return parser
+
+
+# =============================================================================== main
+def _parse(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespace:
+
+    subs: dict[str, argparse.ArgumentParser] = parser._scara_subparsers  # type: ignore
+    args, extras = parser.parse_known_args(argv)
+    sub = subs[args.command]
+    if extras:
+        sub.error(f"unrecognized arguments: {' '.join(extras)}")
+    cli_dests = {k for k, v in vars(args).items() if v != sub.get_default(k)}
+    cfg = getattr(args, "config", None) or args.global_config
+    config_dests: set[str] = set()
+    if cfg:
+        try:
+            data = load_config(cfg, COMMANDS)
+            table = data.get(args.command, {})
+            defaults = config_defaults(sub, table, section=args.command, source=str(cfg))
+        except FileNotFoundError as err:
+            sub.error(f"--config: {err}")
+        except (ConfigError, OSError) as err:
+            sub.error(f"--config: {err}")
+        if defaults:
+            sub.set_defaults(**defaults)
+            config_dests = set(defaults)
+            args, extras = parser.parse_known_args(argv)
+    args._cli_dests = cli_dests
+    args._config_dests = config_dests
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 2 bad input, 3 safety stop with --strict,
+    4 diverged)."""
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    try:
+        args = _parse(parser, argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else
+                                                           EXIT_USAGE)
+    try:
+        return int(args.func(args) or 0)
+    except SystemExit as exc:  # pragma: no cover - argparse inside a command
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    except (CliError, UnreachableError, ValueError, FileNotFoundError) as err:
+        msg = " ".join(str(err).split()) or type(err).__name__
+        print(f"scara-drake {args.command}: error: {msg}", file=sys.stderr)
+        return EXIT_USAGE
