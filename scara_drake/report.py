@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.geometry import Meshcat
 
 from . import dynamics, studies
-from .analysis import coupled_frf, decoupled_frf, freqs_log
+from .analysis import coupled_frf, decoupled_frf, freqs_log, worst_case_model
 from .analysis.loops import CONFIGURATIONS as LOOP_CONFIGS
 from .analysis.loops import check_requirements, open_loop
 from .analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
@@ -35,7 +35,7 @@ from .identification.model import TABLE_2_2_SOLIDEDGE, TABLE_2_2_SPECTRA_FIT
 from .outputs import check_output_folder, staged_folder
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .simulation import simulate
-from .studies import new_figure, worst_case_model
+from .studies import new_figure
 
 #: The margin map's grid: 5-degree steps over elbow x wrist, both ends (73 x 73).
 MARGIN_MAP_POINTS = 73

@@ -13,10 +13,10 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from scara_drake import dynamics
+from scara_drake.analysis import worst_case_model
 from scara_drake.diagrams import build_closed_loop
 from scara_drake.gains import OuterLoopGains
 from scara_drake.simulation import simulate
-from scara_drake.studies import worst_case_model
 from scara_drake.systems.actuators import (
     DEFAULT_MOTOR,
     DCMotorParameters,

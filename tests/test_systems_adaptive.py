@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from scara_drake import dynamics
+from scara_drake.analysis import worst_case_model
 from scara_drake.analysis.inner_loops import simulate_state_feedback
 from scara_drake.diagrams import build_closed_loop
 from scara_drake.gains import OuterLoopGains
 from scara_drake.lti.linearize import linearize_discrete
 from scara_drake.simulation import simulate
-from scara_drake.studies import worst_case_model
 from scara_drake.systems._laws import BpsBounds
 from scara_drake.systems.adaptive import (
     AdaptiveComputedTorque,

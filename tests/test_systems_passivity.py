@@ -15,11 +15,11 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from scara_drake import dynamics
+from scara_drake.analysis import worst_case_model
 from scara_drake.analysis.inner_loops import simulate_state_feedback
 from scara_drake.diagrams import build_closed_loop
 from scara_drake.gains import OuterLoopGains
 from scara_drake.simulation import simulate
-from scara_drake.studies import worst_case_model
 from scara_drake.systems.inner_loops import make_inner_loop, passivity_gains
 from scara_drake.systems.passivity import (
     AdaptivePassivity,

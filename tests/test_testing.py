@@ -30,10 +30,10 @@ from scara_drake.analysis import (
     check_requirements,
     open_loop,
     worst_case_decoupling,
+    worst_case_model,
 )
 from scara_drake.diagrams import OuterLoopPorts, wire_outer_loop
 from scara_drake.gains import REPORT_GAINS
-from scara_drake.studies import worst_case_model
 from scara_drake.testing import (
     assert_decoupled,
     assert_loop_margins,

@@ -129,7 +129,7 @@ def _cmd_loops(args: argparse.Namespace) -> int:
     for name, q in configs.items():
         model = None if args.model_error == 0 else _worst_model(q, args.model_error, nominal)
         with _option("--q"):
-            la = open_loop(q, structure=structure, gains=gains, plant_params=plant,
+            la = open_loop(q, outer_loop=structure, gains=gains, plant_params=plant,
                            model_params=model, **kw)
         analyses[name] = la
         results.append({"name": name, "q_rad": q, "closed_loop_stable": la.closed_loop_stable,

@@ -24,13 +24,13 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..analysis import worst_case_model
 from ..constants import COMPUTATION_DELAY_S
 from ..export import gains_as_dict
 from ..gains import DECENTRALIZED_GAINS, FINAL_GAINS, REPORT_GAINS
 from ..outputs import OutputError, check_output_file, check_output_folder
 from ..parameters import ScaraParameters
 from ..simulation import MAX_DURATION_S
-from ..studies import worst_case_model
 from ..trajectory import Q_LIMIT_RAD
 
 SCHEMA_VERSION = 1

@@ -8,7 +8,7 @@ Registered as the ``pytest11`` entry point ``scara_drake.testing.plugin``, so th
   read from ``sdf/scara.sdf``; immutable, shared by the session);
 * ``worst_case_model`` -- a factory ``worst_case_model(q, error=0.07, params=None)``: the
   decoupler model with the App. G worst-case error pattern at configuration q
-  (:func:`scara_drake.studies.worst_case_model`), cached per session;
+  (:func:`scara_drake.analysis.worst_case_model`), cached per session;
 * ``closed_loop`` -- a factory taking :func:`scara_drake.build_closed_loop`'s keyword
   arguments and returning a :class:`scara_drake.ClosedLoop`, caching built diagrams per
   session (see :class:`ClosedLoopFactory`);
@@ -31,8 +31,8 @@ import numpy as np
 import pytest
 
 from scara_drake import ClosedLoop, ScaraParameters, build_closed_loop
+from scara_drake.analysis import worst_case_model as _worst_case_model
 from scara_drake.constants import APP_G_ERROR
-from scara_drake.studies import worst_case_model as _worst_case_model
 from scara_drake.testing import settings
 
 __all__ = ["ClosedLoopFactory", "WorstCaseModelFactory", "cache_key"]
@@ -196,7 +196,7 @@ class ClosedLoopFactory:
 class WorstCaseModelFactory:
     """``worst_case_model(q, error=0.07, params=None)``: the App. G worst-case decoupler model.
 
-    :func:`scara_drake.studies.worst_case_model` (the plant parameters ``params``, nominal
+    :func:`scara_drake.analysis.worst_case_model` (the plant parameters ``params``, nominal
     when None, perturbed by ``+/- error`` with the sign pattern of the worst of the 512
     corners at configuration q [rad]), cached per session. Returns an immutable
     :class:`scara_drake.ScaraParameters`.
