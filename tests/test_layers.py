@@ -135,3 +135,15 @@ def test_the_studies_package_sits_above_the_analysis_layer():
     node = ast.parse("from .. import identification").body[0]
     assert _resolve(ROOT / "studies" / "identification.py", node) == \
         ["scara_drake.identification"]
+
+
+def test_every_subpackage_is_listed_for_installation():
+    """pyproject.toml lists the packages explicitly (sdf/ is mapped in as scara_drake.sdf):
+    a subpackage missing there works in an editable checkout but not in an installed
+    wheel, so every folder with an __init__.py must be on the list."""
+    import tomllib
+    listed = set(tomllib.loads((ROOT.parent / "pyproject.toml").read_text())
+                 ["tool"]["setuptools"]["packages"])
+    found = {_name(p) for p in ROOT.rglob("__init__.py")}
+    assert found - listed == set()
+    assert listed - found == {"scara_drake.sdf"}
