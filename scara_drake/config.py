@@ -27,57 +27,18 @@ from __future__ import annotations
 
 import argparse
 import math
-import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from .datafile import ConfigError, read_data_file
+
 __all__ = ["ConfigError", "load_config", "config_defaults", "normalize_key"]
-
-
-class ConfigError(ValueError):
-    """A configuration file that cannot be used; the message names the file and key."""
 
 
 def normalize_key(key: str) -> str:
     """``sample-rate-hz`` and ``sample_rate_hz`` are the same key."""
     return str(key).strip().lstrip("-").replace("-", "_")
-
-
-def _not_utf8(path: Path, err: UnicodeDecodeError) -> ConfigError:
-    bad = err.object[err.start:err.start + 1]
-    line = err.object[:err.start].count(b"\n") + 1
-    return ConfigError(f"{path}: not UTF-8 text (byte 0x{bad.hex()} on line {line}); save the "
-                       "file as UTF-8 (TOML and our YAML are read as UTF-8)")
-
-
-def _read(path: Path) -> Any:
-    try:
-        return _parse(path)
-    except UnicodeDecodeError as err:    # a ValueError: also raised inside the parsers
-        raise _not_utf8(path, err) from None
-
-
-def _parse(path: Path) -> Any:
-    suffix = path.suffix.lower()
-    if suffix in (".yaml", ".yml"):
-        try:
-            import yaml
-        except ImportError:
-            raise ConfigError(f"{path}: YAML configuration needs PyYAML (pip install pyyaml); "
-                              "or write the file as TOML") from None
-        try:
-            with path.open("r", encoding="utf-8") as fh:
-                data = yaml.safe_load(fh)
-        except yaml.YAMLError as err:
-            msg = " ".join(str(err).split())
-            raise ConfigError(f"{path}: invalid YAML: {msg}") from None
-        return {} if data is None else data
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: invalid TOML: {err}") from None
 
 
 def load_config(path: str | Path, commands: Iterable[str] | None = None
@@ -88,9 +49,7 @@ def load_config(path: str | Path, commands: Iterable[str] | None = None
     Raises FileNotFoundError for a missing file and :class:`ConfigError` otherwise.
     """
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"configuration file not found: {p}")
-    data = _read(p)
+    data = read_data_file(p)
     if not isinstance(data, Mapping):
         raise ConfigError(f"{p}: the file must hold one table per subcommand, e.g. [simulate]")
     valid = None if commands is None else list(commands)

@@ -34,21 +34,13 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import (
-    Adder,
-    ConstantVectorSource,
-    Demultiplexer,
-    LogVectorOutput,
-    MatrixGain,
-    Multiplexer,
-    VectorLogSink,
-)
+from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, VectorLogSink
 
 from . import constants
 from .parameters import ScaraParameters
 from .simulation import SimulationStatus
-from .systems import hardware
 from .systems.plant import make_plant, scara_indices
+from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
 from .systems.vertical import (
     TABLE_N1_GAINS,
     FrictionModel,
@@ -469,7 +461,7 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
         if controller == "mrac":
             signals["estimates"] = ctrl.GetOutputPort("estimates")
             signals["s"] = ctrl.GetOutputPort("s")
-        logger, slices = _add_logger(b, signals, T)
+        logger, slices = add_logger(b, signals, T)
     diagram = b.Build()
     diagram.set_name(f"vertical_{controller}")
     step = _integration_step(T, mass, plant_friction, stiction=bool(stiction),
@@ -502,14 +494,13 @@ def _axis_column(n: int, index: int) -> np.ndarray:
 
 def _add_actuation(b: DiagramBuilder, plant: MultibodyPlant, ix, force, T: float, *,
                    dac: bool, friction: LeafSystem, f_gravity: float):
-    """force -> dac (1 count = 1 N) -> zoh -> stage, and the friction, which sees the drive
+    """force -> dac (1 count = 1 N) -> zoh -> stage (the arm's stage,
+    :func:`scara_drake.systems.stages.add_held_dac`), and the friction, which sees the drive
     (held motor force + gravity + the exported ``f_disturbance`` [N]) and the axis
     velocity. Returns the DAC."""
     nq, nv = plant.num_positions(), plant.num_velocities()
-    dac_sys = b.AddSystem(hardware.make_dac((1.0,), size=1, quantize=dac, saturate=dac))
+    dac_sys, zoh = add_held_dac(b, (1.0,), size=1, period=T, quantize=dac, saturate=dac)
     b.Connect(force, dac_sys.GetInputPort("tau_cmd"))
-    zoh = b.AddSystem(hardware.make_zoh(T, 1))
-    b.Connect(dac_sys.GetOutputPort("tau"), zoh.get_input_port())
     act = b.AddNamedSystem("actuation", MatrixGain(_axis_column(plant.num_actuators(),
                                                                 ix.u_vertical)))
     b.Connect(zoh.get_output_port(), act.get_input_port(0))
@@ -539,24 +530,12 @@ def _add_actuation(b: DiagramBuilder, plant: MultibodyPlant, ix, force, T: float
 def _add_measurement(b: DiagramBuilder, plant: MultibodyPlant, ix, T: float, tc: float, *,
                      noise_m: float, seed: int, quantize: bool) -> dict[str, Any]:
     """The encoder read Tc before the actuation instant, as the arm's
-    (:func:`scara_drake.systems.hardware.make_delay`): z(nT - Tc) = z - Tc z' + Tc^2 / 2 z''
-    (exact to Tc^3 / 6 times the jerk under the held force), plus noise and the 0.444 um
-    rounding. Returns the ports z_measured [m], z_true [m], zd_true [m/s] at the sample."""
-    nq, nv = plant.num_positions(), plant.num_velocities()
-    G = np.zeros((3, nq + nv + nv))
-    G[0, ix.q_vertical] = 1.0
-    G[0, nq + ix.v_vertical] = -tc
-    G[0, nq + nv + ix.v_vertical] = tc * tc / 2
-    G[1, ix.q_vertical] = 1.0
-    G[2, nq + ix.v_vertical] = 1.0
-    mux = b.AddNamedSystem("measurement_inputs", Multiplexer([nq + nv, nv]))
-    b.Connect(plant.get_state_output_port(), mux.get_input_port(0))
-    b.Connect(plant.get_generalized_acceleration_output_port(), mux.get_input_port(1))
-    meas = b.AddNamedSystem("delay" if tc > 0 else "measurement", MatrixGain(G))
-    b.Connect(mux.get_output_port(0), meas.get_input_port(0))
-    split = b.AddNamedSystem("measurement_split", Demultiplexer(3, 1))
-    b.Connect(meas.get_output_port(0), split.get_input_port(0))
-    z_enc = split.get_output_port(0)
+    (:func:`scara_drake.systems.stages.add_axis_sample`), plus noise and the 0.444 um
+    rounding (:func:`scara_drake.systems.stages.add_encoder`). Returns the ports
+    z_measured [m], z_true [m], zd_true [m/s] at the sample."""
+    ports = add_axis_sample(b, plant, q_index=ix.q_vertical, v_index=ix.v_vertical,
+                            delay_s=tc)
+    z_enc = ports["z_measured"]
     if noise_m > 0:
         noise = b.AddSystem(make_encoder_noise(noise_m, period=T, seed=seed))
         noisy = b.AddNamedSystem("noisy_position", Adder(2, 1))
@@ -564,27 +543,8 @@ def _add_measurement(b: DiagramBuilder, plant: MultibodyPlant, ix, T: float, tc:
         b.Connect(noise.get_output_port(0), noisy.get_input_port(1))
         z_enc = noisy.get_output_port(0)
     if quantize:
-        qz = b.AddSystem(hardware.make_quantizer(constants.VERTICAL_M_PER_COUNT, 1,
-                                                 name="quantizer"))
-        b.Connect(z_enc, qz.get_input_port(0))
-        z_enc = qz.get_output_port(0)
-    return {"z_measured": z_enc, "z_true": split.get_output_port(1),
-            "zd_true": split.get_output_port(2)}
-
-
-def _add_logger(b: DiagramBuilder, signals: dict[str, Any], T: float):
-    """One Multiplexer and one logger at the servo rate; returns (logger, {name: slice})."""
-    names = list(signals)
-    sizes = [signals[n].size() for n in names]
-    mux = b.AddNamedSystem("log_signals", Multiplexer(sizes))
-    slices, off = {}, 0
-    for k, n in enumerate(names):
-        b.Connect(signals[n], mux.get_input_port(k))
-        slices[n] = slice(off, off + sizes[k])
-        off += sizes[k]
-    logger = LogVectorOutput(mux.get_output_port(0), b, T)
-    logger.set_name("log")
-    return logger, slices
+        z_enc = add_encoder(b, z_enc, constants.VERTICAL_M_PER_COUNT, 1, counts=True)
+    return dict(ports, z_measured=z_enc)
 
 
 def _integration_step(T: float, mass: float, friction: FrictionModel, *, stiction: bool,

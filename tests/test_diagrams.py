@@ -208,8 +208,8 @@ def test_vertical_axis_holds_against_gravity_to_the_encoder_resolution():
     # a 2 % heavier model over-compensates gravity: the stiff PD's offset is dm g / kp
     heavy = cl.plant_params.replace(m_carriage=cl.plant_params.m_carriage + 0.41)
     r2 = simulate(build_closed_loop(outer_loop="pd", motion=hold, vertical="controlled",
-                                    model_params=heavy, quantize=False), 1.0)
-    kp = cl.options.vertical_gains[0]
+                                    model_params=heavy, quantize=False, dac=False), 1.0)
+    kp = 1.0 / 0.444e-6          # Table N.1: 1 DAC count (1 N) per 0.444 um encoder count
     assert r2.z[-1, 0] - 0.44 == pytest.approx(0.41 * 9.81 / kp, rel=1e-3)
 
 

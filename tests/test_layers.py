@@ -21,10 +21,10 @@ PACKAGE = "scara_drake"
 
 #: Layer of each top-level module or subpackage (the package's own __init__ is the facade).
 LAYERS = {
-    "constants": 0, "lti": 0, "progress": 0, "outputs": 0,
+    "constants": 0, "lti": 0, "progress": 0, "outputs": 0, "datafile": 0,
     "parameters": 1, "dynamics": 1, "kinematics": 1, "trajectory": 1, "gains": 1,
     "systems": 2,
-    "diagrams": 3,
+    "diagrams": 3, "loop_config": 3, "outer_loops": 3,
     "simulation": 4, "vertical": 4,
     "analysis": 5, "identification": 5,
     "studies": 6, "report": 6, "cli": 6, "export": 6, "config": 6, "testing": 6,
