@@ -62,8 +62,9 @@ _STROKE_M = ScaraParameters.__dataclass_fields__["z_stroke"].default
 class FieldError(ValueError):
     """A bad value of one field: ``name`` (dotted once nested), ``value`` and the rule."""
 
-    def __init__(self, name: str, value: Any, rule: str, fmt: str = "{name} {rule}, got "
-                 "{value!r}") -> None:
+    PLAIN = "{name} {rule}, got {value!r}"
+
+    def __init__(self, name: str, value: Any, rule: str, fmt: str = PLAIN) -> None:
         self.name, self.value, self.rule, self.fmt = name, value, rule, fmt
         super().__init__(fmt.format(name=name, value=value, rule=rule))
 
@@ -377,9 +378,8 @@ class LoopConfig:
             return _build(cls, data, "")
         except FieldError as err:
             where = f"{source}: " if source else ""
-            text = str(err)
-            if not (text.startswith(err.name) and repr(err.value) in text):
-                text = f"{err.name} = {_show(err.value)}: {text}"
+            text = str(err) if err.fmt == FieldError.PLAIN else \
+                f"{err.name} = {_show(err.value)}: {err}"
             raise ConfigError(where + text) from None
 
     @classmethod
@@ -657,11 +657,15 @@ def _plain(cls: type, table: Mapping, where: str) -> Any:
 
 def _culprit(table: Mapping, prefix: str, err: Exception) -> FieldError:
     """The FieldError for ``err``, raised by a dataclass built from ``table``: named by the
-    first key of the table the message mentions (else the table itself)."""
+    longest key of the table the message mentions, else by the key whose value it quotes,
+    else by the table itself."""
     msg = " ".join(str(err).split())
     for key in sorted(table, key=lambda k: -len(str(k))):
         if re.search(rf"(?<![A-Za-z0-9_]){re.escape(str(key))}(?![A-Za-z0-9_])", msg):
             return FieldError(prefix + str(key), table[key], msg, fmt="{rule}")
+    for key, value in table.items():         # else the key whose value the message quotes
+        if not isinstance(value, Mapping) and repr(value) in msg:
+            return FieldError(prefix + str(key), value, msg, fmt="{rule}")
     return FieldError(prefix.rstrip("."), dict(table), msg, fmt="{rule}")
 
 
@@ -731,8 +735,8 @@ def _value(v: Any) -> str:
         if math.isnan(v):
             return "nan"
         return ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
+    if isinstance(v, str):                       # TOML's basic string: JSON's escapes + DEL
+        return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, Mapping):

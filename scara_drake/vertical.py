@@ -432,20 +432,9 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
 
     b = DiagramBuilder()
     plant, ix, mass, f_gravity = _add_stage(b, params)
-    ref = b.AddSystem(make_reference_source(reference, start_m=z0))
-    if controller == "mrac":
-        ctrl = b.AddSystem(make_mrac(lam=lam_, gamma=gamma, initial_mass_kg=m0,
-                                     model_friction=model_friction, period=T,
-                                     gravity=-f_gravity / mass))
-        gamma3 = ctrl.learning_rates
-    else:
-        horizon = float(getattr(reference, "duration", 10.0)) + 60.0
-        ctrl = b.AddSystem(make_vertical_pd(pd_gains, period=T, model_mass_kg=m0,
-                                            gravity=-f_gravity / mass, reference=reference,
-                                            horizon_s=horizon))
-        gamma3 = np.zeros(3)
-    for port in ("z_ref", "zd_ref", "zdd_ref"):
-        b.Connect(ref.GetOutputPort(port), ctrl.GetInputPort(port))
+    ctrl, gamma3 = _add_controller(b, controller, reference, z0, T, lam=lam_, gamma=gamma,
+                                   initial_mass_kg=m0, model_friction=model_friction,
+                                   pd_gains=pd_gains, gravity=-f_gravity / mass)
     friction = make_friction(plant_friction, mass_kg=mass, stick_time_s=stick_time_s,
                              stiction=bool(stiction))
     dac_sys = _add_actuation(b, plant, ix, ctrl.GetOutputPort("force"), T, dac=bool(dac),
@@ -472,6 +461,28 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
                         model_friction=model_friction, quantize=bool(quantize),
                         error_bound_m=bound, logger=logger, signal_slices=slices,
                         integration_step_s=step)
+
+
+def _add_controller(b: DiagramBuilder, controller: str, reference: Any, z0: float, T: float,
+                    *, lam: float, gamma, initial_mass_kg: float,
+                    model_friction: FrictionModel, pd_gains: VerticalPdGains, gravity: float):
+    """The ``reference`` source and the ``mrac`` (eqs. 7.3-7.8) or the ``pd`` (App. N,
+    Table N.1) fed by it; returns (controller, the MRAC's three learning rates or zeros)."""
+    ref = b.AddSystem(make_reference_source(reference, start_m=z0))
+    if controller == "mrac":
+        ctrl = b.AddSystem(make_mrac(lam=lam, gamma=gamma, initial_mass_kg=initial_mass_kg,
+                                     model_friction=model_friction, period=T,
+                                     gravity=gravity))
+        gamma3 = ctrl.learning_rates
+    else:
+        horizon = float(getattr(reference, "duration", 10.0)) + 60.0
+        ctrl = b.AddSystem(make_vertical_pd(pd_gains, period=T, model_mass_kg=initial_mass_kg,
+                                            gravity=gravity, reference=reference,
+                                            horizon_s=horizon))
+        gamma3 = np.zeros(3)
+    for port in ("z_ref", "zd_ref", "zdd_ref"):
+        b.Connect(ref.GetOutputPort(port), ctrl.GetInputPort(port))
+    return ctrl, gamma3
 
 
 def _add_stage(b: DiagramBuilder, params: ScaraParameters):

@@ -205,7 +205,8 @@ def test_vertical_axis_holds_against_gravity_to_the_encoder_resolution():
     # gravity compensated with the model's 20.5 kg: the PD holds z within an encoder count
     assert abs(r.z[0, 0] - 0.44) < 1e-12
     assert np.max(np.abs(r.z[:, 0] - 0.44)) < 0.444e-6
-    # a 2 % heavier model over-compensates gravity: the stiff PD's offset is dm g / kp
+    # a 2 % heavier model over-compensates gravity: Table N.1's PD's offset is dm g / kp
+    # (the DAC off: its 1 N counts would round the 4 N excess, section 7.1)
     heavy = cl.plant_params.replace(m_carriage=cl.plant_params.m_carriage + 0.41)
     r2 = simulate(build_closed_loop(outer_loop="pd", motion=hold, vertical="controlled",
                                     model_params=heavy, quantize=False, dac=False), 1.0)
@@ -341,3 +342,55 @@ def test_decoupler_bps_set_per_run_equals_a_loop_built_with_that_model(fused, no
     unaware = simulate(build_closed_loop(**kw, model_params=nominal), 0.3)
     np.testing.assert_allclose(set_per_run.q, built.q, rtol=0, atol=1e-12)
     assert np.max(np.abs(unaware.q - built.q)) > 1e-7       # the model matters here
+
+
+def test_controlled_vertical_axis_is_table_n1s_pd_through_its_own_dac_and_hold():
+    """The arm's controlled vertical axis is the stage's loop of ch. 7 / App. N: Table N.1's
+    PD (gain 1 DAC count per encoder count, zero at 60 Hz, 400 Hz / 0.7 lowpass), read from
+    the built diagram and checked against the table's numbers (not the library constant)."""
+    hold = PointToPoint([0.2, 1.0, -0.5], [0.2, 1.0, -0.5], 1.0, 1.0)
+    cl = build_closed_loop(outer_loop="pd", motion=hold, vertical="controlled")
+    T = cl.period
+    for name in ("vertical_delay", "vertical_quantizer", "vertical_pd", "vertical_dac",
+                 "vertical_zoh"):
+        assert cl.has_subsystem(name), name
+    pd = cl.subsystem("vertical_pd")
+    # u = kp (z_ref - z) + kd (zd_ref - z'): 1 N per 0.444 um count (sections 2.1, 7.1)
+    kp = 1.0 / 0.444e-6
+    kd = kp / (2 * math.pi * 60.0)
+    law = pd.GetSubsystemByName("pd_law").D()
+    np.testing.assert_allclose(law, [[-kp, kp, kd, 0.0, -kd]], rtol=1e-12)
+    # the lowpass: Tustin's map of the 400 Hz, damping 0.7 poles, z = (1 + sT/2)/(1 - sT/2)
+    w, zeta = 2 * math.pi * 400.0, 0.7
+    s_pole = complex(-zeta * w, w * math.sqrt(1 - zeta ** 2))
+    z_pole = (1 + s_pole * T / 2) / (1 - s_pole * T / 2)
+    lp = pd.GetSubsystemByName("lowpass")
+    poles = np.linalg.eigvals(lp.A())
+    np.testing.assert_allclose(sorted(poles, key=lambda p: p.imag),
+                               [z_pole.conjugate(), z_pole], rtol=1e-12)
+    # gravity compensation with the model's moved mass (20.5 kg, section 7.1)
+    source = pd.GetSubsystemByName("gravity_compensation")
+    ctx = source.CreateDefaultContext()             # alive while its value is read
+    mg = float(source.get_source_value(ctx).GetAtIndex(0))
+    assert mg == pytest.approx(cl.model_params.vertical_mass * 9.81, rel=1e-3)
+    assert cl.model_params.vertical_mass == pytest.approx(20.5, abs=0.05)
+    # the DAC carries 1 count = 1 N (section 7.1): its scaling gain is 1
+    dac = cl.subsystem("vertical_dac")
+    np.testing.assert_array_equal(dac.GetSubsystemByName("tau_to_counts").D(), [[1.0], [1.0]])
+
+
+def test_the_stage_and_the_arm_share_one_vertical_pd():
+    """One PD (systems.vertical.make_vertical_pd) in both loops: the same blocks, the same
+    gains, in the stage's own loop and the arm's controlled axis."""
+    from scara_drake.vertical import build_vertical_loop, step_reference
+
+    stage = build_vertical_loop("pd", step_reference(0.01)).subsystem("pd")
+    hold = PointToPoint([0.2, 1.0, -0.5], [0.2, 1.0, -0.5], 1.0, 1.0)
+    arm = build_closed_loop(outer_loop="pd", motion=hold, vertical="controlled")
+    arm_pd = arm.subsystem("vertical_pd")
+    names = sorted(s.get_name() for s in stage.GetSystems())
+    assert names == sorted(s.get_name() for s in arm_pd.GetSystems())
+    for block in ("pd_law", "lowpass"):
+        for m in ("D",) if block == "pd_law" else ("A", "B", "C", "D"):
+            np.testing.assert_array_equal(getattr(stage.GetSubsystemByName(block), m)(),
+                                          getattr(arm_pd.GetSubsystemByName(block), m)())
