@@ -526,10 +526,6 @@ def config_fields(cls: type = LoopConfig, prefix: str = "") -> list[ConfigField]
 
 
 # ================================================================================= to data
-def _nullable_default(f: dataclasses.Field) -> bool:
-    return f.default is None
-
-
 def _fields(obj: Any) -> list[dataclasses.Field]:
     return [f for f in dataclasses.fields(obj) if f.init and f.compare]
 
@@ -563,7 +559,7 @@ def _data(value: Any, *, strict: bool, where: str = "") -> Any:
         for f in _fields(value):
             v = getattr(value, f.name)
             if v is None:
-                if not _nullable_default(f):
+                if f.default is not None:          # else left out: the default
                     out[f.name] = "none"
                 continue
             out[f.name] = _data(v, strict=strict, where=f"{where}.{f.name}".lstrip("."))
@@ -575,10 +571,10 @@ def _data(value: Any, *, strict: bool, where: str = "") -> Any:
 
 
 # ================================================================================= from data
-#: How a table becomes an object, per field name (in LoopConfig and its parts).
+#: How a table becomes an object, per field name (besides motion and gains, whose class
+#: depends on the table or the outer loop).
 _TABLES = {"plant_params": ScaraParameters, "model_params": ScaraParameters,
-           "motor": DCMotorParameters, "gains": None, "flexible": FlexibleModel,
-           "motion": None}
+           "motor": DCMotorParameters, "flexible": FlexibleModel}
 
 
 def _show(value: Any) -> str:
