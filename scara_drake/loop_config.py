@@ -589,10 +589,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
         raise FieldError(prefix.rstrip(".") or cls.__name__, data,
                          f"must be a table of {cls.__name__} fields")
     fields = {f.name: f for f in _fields(cls)}
-    unknown = [k for k in data if k not in fields]
-    if unknown:
-        raise FieldError(prefix + str(unknown[0]), data[unknown[0]], ", ".join(fields),
-                         fmt="unknown key {name} (valid: {rule})")
+    _no_unknown_key(data, fields, prefix)
     kwargs = {}
     for name, value in data.items():
         f = fields[name]
@@ -609,6 +606,13 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
         raise err.renamed(name) from None
     except (ValueError, TypeError) as err:
         raise _culprit(data, prefix, err) from None
+
+
+def _no_unknown_key(table: Mapping, valid, prefix: str) -> None:
+    unknown = [k for k in table if k not in valid]
+    if unknown:
+        raise FieldError(prefix + str(unknown[0]), table[unknown[0]], ", ".join(valid),
+                         fmt="unknown key {name} (valid: {rule})")
 
 
 def _object(cls: type, name: str, value: Any, data: Mapping, prefix: str) -> Any:
@@ -638,11 +642,7 @@ def _object(cls: type, name: str, value: Any, data: Mapping, prefix: str) -> Any
 
 def _plain(cls: type, table: Mapping, where: str) -> Any:
     """A dataclass of plain fields from a table (lists become tuples)."""
-    fields = {f.name: f for f in _fields(cls)}
-    unknown = [k for k in table if k not in fields]
-    if unknown:
-        raise FieldError(f"{where}.{unknown[0]}", table[unknown[0]], ", ".join(fields),
-                         fmt="unknown key {name} (valid: {rule})")
+    _no_unknown_key(table, [f.name for f in _fields(cls)], where + ".")
     kwargs = {k: None if v == "none" else tuple(v) if isinstance(v, list) else v
               for k, v in table.items()}
     try:
@@ -666,10 +666,7 @@ def _culprit(table: Mapping, prefix: str, err: Exception) -> FieldError:
 
 
 def _flexible(table: Mapping, where: str) -> FlexibleModel:
-    unknown = [k for k in table if k not in ("modes", "reference_inertia")]
-    if unknown:
-        raise FieldError(f"{where}.{unknown[0]}", table[unknown[0]], "modes, reference_inertia",
-                         fmt="unknown key {name} (valid: {rule})")
+    _no_unknown_key(table, ("modes", "reference_inertia"), where + ".")
     modes = table.get("modes", {})
     if not isinstance(modes, Mapping):
         raise FieldError(f"{where}.modes", modes, "must be a table joint -> list of modes")
@@ -698,10 +695,7 @@ def _motion(table: Mapping, where: str) -> Any:
     if kind == "PointToPoint":
         return _plain(PointToPoint, rest, where)
     if kind == "MoveSequence":
-        unknown = [k for k in rest if k not in ("moves", "dwell")]
-        if unknown:
-            raise FieldError(f"{where}.{unknown[0]}", rest[unknown[0]], "moves, dwell",
-                             fmt="unknown key {name} (valid: {rule})")
+        _no_unknown_key(rest, ("moves", "dwell"), where + ".")
         moves = rest.get("moves", [])
         if not isinstance(moves, list | tuple) or not all(isinstance(m, Mapping) for m in moves):
             raise FieldError(f"{where}.moves", moves, "must be a list of PointToPoint tables")
