@@ -257,3 +257,37 @@ def test_cli_vertical(capsys):
         err = capsys.readouterr().err.strip()
         assert err.startswith("scara-drake vertical: error:") and word in err
         assert "\n" not in err
+
+
+# ------------------------------------------------------------------ the encoder's timing (App. M)
+def _position_tc_before_each_sample(t, z, zd, tc):
+    """z(nT - Tc) of the TRUE trajectory from its own samples (z, z') at (n-1)T and nT, by
+    cubic Hermite interpolation: independent of the loop's Taylor read-ahead, exact to
+    T^4 / 384 z'''' (about 1e-14 m here, the stage being smooth within a period)."""
+    T = float(t[1] - t[0])
+    s = (T - tc) / T
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    return h00 * z[:-1] + h10 * T * zd[:-1] + h01 * z[1:] + h11 * T * zd[1:]
+
+
+@pytest.mark.parametrize(("controller", "quantize", "stiction"),
+                         [("mrac", False, False), ("mrac", True, True), ("pd", False, True)])
+def test_encoder_reads_the_true_position_tc_before_each_actuation(controller, quantize,
+                                                                  stiction):
+    """The controller's reading at nT is the stage's position at nT - Tc (App. M, the
+    arm's delay block), not at nT (no delay) nor nT + Tc (a read-ahead of the wrong
+    sign: 2 Tc v = 1e-4 m, 229 counts, at 0.24 m/s): to 1e-7 m (the integrator's error
+    within a period), plus half a count when the encoder quantises."""
+    from scara_drake.constants import COMPUTATION_DELAY_S as tc
+
+    loop = build_vertical_loop(controller, move_reference(0.05, 0.24, 2.4), quantize=quantize,
+                               stiction=stiction)
+    r = simulate_vertical(loop)
+    assert r.status.completed
+    assert np.max(np.abs(r.zd)) > 0.2                  # the move runs at speed
+    z_before = _position_tc_before_each_sample(r.t, r.z, r.zd, tc)
+    tol = 1e-7 + (VERTICAL_M_PER_COUNT / 2 if quantize else 0.0)
+    assert np.max(np.abs(r.z_measured[1:] - z_before)) <= tol
+    # ... and the reading is not the position at the sample itself: the delay is visible
+    assert np.max(np.abs(r.z_measured - r.z)) > 0.9 * tc * 0.2
