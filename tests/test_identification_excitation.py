@@ -120,3 +120,30 @@ def test_single_harmonic_pair_is_the_hand_derivation():
     want = 0.2 * w * math.cos(w * t) - 0.1 * 2 * w * math.cos(2 * w * t) \
         - 0.4 * w * math.sin(w * t) + 0.1 * 2 * w * math.sin(2 * w * t)
     np.testing.assert_allclose(qd, want)
+
+
+# velocity binds first on every joint: a wide excursion and a loose acceleration limit
+VELOCITY_BOUND = ExcitationLimits(q_amplitude_rad=3.0, qd_max_rad_s=(0.6, 0.8, 1.0),
+                                  qdd_max_rad_s2=50.0, q_center_rad=(0.0, 0.1, -0.1))
+
+
+@pytest.mark.parametrize("refine", [False, True])
+def test_a_binding_velocity_limit_is_reached_and_never_exceeded(refine):
+    """With qd_max the tightest limit, the trajectory's peak speed equals it (to 0.1 %: the
+    generator keeps a 1e-4 margin) and never exceeds it. The speed comes from the sampled
+    positions alone (central differences at 1 ms, error h^2/6 q''' ~ 1e-7 relative), not
+    from the generator's own derivative, which a velocity scaling error would share."""
+    exc = excitation_trajectory(20.0, harmonics=5, base_hz=0.1, limits=VELOCITY_BOUND, seed=3,
+                                candidates=8, refine=refine)
+    h = 1e-3
+    t = np.arange(0.0, exc.duration + h / 2, h)
+    q = exc.evaluate(t)[0]
+    qd = (q[2:] - q[:-2]) / (2 * h)
+    qdd = (q[2:] - 2 * q[1:-1] + q[:-2]) / h**2
+    limit = np.asarray(VELOCITY_BOUND.qd_max_rad_s)
+    speed = np.max(np.abs(qd), axis=0)
+    assert np.all(speed <= limit), f"peak speed {speed} rad/s above the limit {limit}"
+    assert np.all(speed >= limit * (1 - 1e-3)), f"peak speed {speed} rad/s, limit {limit}"
+    # the other limits do not bind (so it is the velocity scaling that set the size)
+    assert np.all(np.max(np.abs(qdd), axis=0) < 0.5 * 50.0)
+    assert np.all(np.max(np.abs(q - VELOCITY_BOUND.q_center_rad), axis=0) < 0.5 * 3.0)
