@@ -268,3 +268,52 @@ def test_c_program_with_the_header_matches_the_library(tmp_path):
     lib = run_discrete(make_lowpass(g.lowpass_hz, g.lowpass_damping, 1e-3),
                        {"qd_raw": np.ones((50, 3))}, ["qd_filtered"])["qd_filtered"]
     np.testing.assert_allclose(ours, lib, rtol=0, atol=1e-12)
+
+
+def _rate_limits_by_hand(structure, gains):
+    """The accepted rates (lo, hi] of check_sample_rate's documented rule, from the gains'
+    own fields: above twice the fastest frequency of the controller (Nyquist) and at most
+    2 pi f_slow / sqrt(eps / 1e-6) (six significant digits in the Tustin sections). The
+    frequencies [Hz]: a decoupled PD's natural frequency wd (s^2 + kd s + kp = (s + w)^2,
+    kp = w^2, w = 2 pi wd, Table I); a decentralized PD's zero kp / kd [rad/s] / 2 pi
+    (Table J.1); every filter the structure runs (the lowpass of pd_lowpass and
+    decentralized, or of pd on its feedback; the observer and corrector)."""
+    if structure == "decentralized":
+        f = list(np.asarray(gains.kp) / np.asarray(gains.kd) / (2 * math.pi))
+        f += list(gains.lowpass_hz)
+    else:
+        np.testing.assert_allclose(np.sqrt(gains.kp) / (2 * math.pi), gains.wd_hz, rtol=1e-12)
+        f = list(gains.wd_hz)
+        if structure == "pd_lowpass" or gains.lowpass_on == "feedback":
+            f += list(gains.lowpass_hz or ())
+        if structure == "observer_corrector":
+            f += list(gains.observer_hz) + list(gains.corrector_hz)
+    eps = np.finfo(float).eps
+    return 2 * max(f), 2 * math.pi * min(f) / math.sqrt(eps / 1e-6)
+
+
+@pytest.mark.parametrize(("structure", "gains", "lo_hz"), [
+    ("pd", REPORT_GAINS["pd"], 8.0),                        # wd 4.0 Hz (wrist, Table I.1)
+    ("pd", FINAL_GAINS, 240.0),                             # its 120 Hz feedback lowpass
+    ("pd_lowpass", REPORT_GAINS["pd_lowpass"], 50.0),       # the 25 Hz shoulder lowpass
+    ("observer_corrector", REPORT_GAINS["observer_corrector"], 26.0),  # 13 Hz wrist observer
+    ("decentralized", DECENTRALIZED_GAINS, 240.0),          # the 120 Hz output filter
+])
+def test_every_structure_accepts_rates_just_inside_its_limits_and_refuses_just_outside(
+        structure, gains, lo_hz):
+    """A unit slip in one frequency (rad/s for Hz: the pd's PD has no filter to hide it)
+    moves a limit 2 pi-fold; rates 0.1 % inside both limits are accepted, 0.1 % outside
+    (and the Nyquist limit itself) refused with a ValueError naming sample_rate_hz."""
+    from scara_drake.export import check_sample_rate
+
+    lo, hi = _rate_limits_by_hand(structure, gains)
+    assert lo == pytest.approx(lo_hz, rel=1e-12)
+    for rate in (lo * (1 + 1e-3), hi * (1 - 1e-3)):
+        assert check_sample_rate(structure, gains, rate) == rate
+    assert controller_coefficients(structure, gains,
+                                   sample_rate_hz=lo * (1 + 1e-3))["period_s"] > 0
+    for rate in (lo, lo * (1 - 1e-3), hi * (1 + 1e-3)):
+        with pytest.raises(ValueError, match="sample_rate_hz"):
+            check_sample_rate(structure, gains, rate)
+        with pytest.raises(ValueError, match="sample_rate_hz"):
+            controller_coefficients(structure, gains, sample_rate_hz=rate)
