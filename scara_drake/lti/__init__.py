@@ -3,6 +3,8 @@
 * :mod:`.model` -- :class:`LinearModel` (state space with exact transport delays, exact
   FRFs, c2d, interconnection through python-control, ``to_control`` / ``from_control``)
   and :func:`hold_integrals`, the project's one ZOH-exact discretisation;
+* :mod:`.minimal` -- the Kalman decomposition (structural zeros, then an orthogonal
+  staircase): :meth:`LinearModel.minimal`, and ``to_control()`` minimal by default;
 * :mod:`.hold` -- the servo loop's exact hold + fractional computation delay
   (:func:`sampled_plant`, :func:`sampled_read_ahead`);
 * :mod:`.linearize` -- Drake linearisation helpers, including all-discrete diagrams of any

@@ -30,6 +30,8 @@ import scipy.linalg
 import scipy.signal
 from pydrake.systems.primitives import LinearSystem
 
+from .minimal import DEFAULT_RTOL, minimal_states
+
 __all__ = [
     "LinearModel",
     "hold_integrals",
@@ -399,7 +401,19 @@ class LinearModel:
         """The delay-free part as a python-control StateSpace (no names, same dt)."""
         return control.ss(self.A, self.B, self.C, self.D, 0 if self.dt is None else self.dt)
 
-    def to_control(self, *, pade_order: int | None = None) -> control.StateSpace:
+    def minimal(self, *, rtol: float = DEFAULT_RTOL) -> LinearModel:
+        """This model without its uncontrollable and unobservable states: the same
+        transfer function, ``dt``, delays and names (:func:`scara_drake.lti.minimal.
+        minimal_states`: exact structural zeros first, then an orthogonal staircase with
+        the relative rank tolerance ``rtol``). A channel :meth:`select` -ed from a MIMO
+        model sheds the other channels' states (e.g. their integrators at z = 1)."""
+        A, B, C = minimal_states(self.A, self.B, self.C, rtol=rtol)
+        return LinearModel(A, B, C, self.D, dt=self.dt, input_delay_s=self.input_delay_s,
+                           output_delay_s=self.output_delay_s, input_names=self.input_names,
+                           output_names=self.output_names)
+
+    def to_control(self, *, pade_order: int | None = None, minimal: bool = True,
+                   rtol: float = DEFAULT_RTOL) -> control.StateSpace:
         """This model as a ``control.StateSpace``, to use python-control's tools on it.
 
         Discrete models keep their ``dt``; delays that are whole multiples of ``dt`` become
@@ -407,7 +421,11 @@ class LinearModel:
         discrete-time form and raises a ValueError naming it. Continuous models with delays
         need ``pade_order``: each channel's delay becomes a Pade approximant of that order
         (``control.pade``); without it a ValueError names the delays. Channel names carry
-        over as python-control signal names.
+        over as python-control signal names. ``minimal`` (default): without the states no
+        input reaches or no output sees (:meth:`minimal`, tolerance ``rtol``), so that
+        python-control's pole-based tools (``feedback(...).poles()``, the polynomial
+        ``stability_margins``) see no cancelled poles; ``minimal=False`` keeps every state.
+        python-control's own indexing ``sys[i, j]`` keeps all states: select first.
         """
         model = self
         if self.dt is not None:
@@ -435,6 +453,8 @@ class LinearModel:
             sys = control.series(sys, _pade_bank(self.output_delay_s, int(pade_order)))
         else:
             sys = self._core_ss()
+        if minimal:
+            sys = control.ss(*minimal_states(sys.A, sys.B, sys.C, rtol=rtol), sys.D, sys.dt)
         names = {}
         if self.input_names is not None:
             names["inputs"] = list(self.input_names)
