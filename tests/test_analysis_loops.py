@@ -127,3 +127,101 @@ def test_decentralized_axes_are_not_decoupled():
     G = coupled_frf(q, [10.0])[0]
     assert not rep.decoupled
     assert rep.worst_decoupling_margin_db <= 20 * np.log10(abs(G[0, 0]) / abs(G[1, 0])) + 1e-9
+
+
+# ------------------------------------------------------------------ python-control objects
+#: States of one joint's minimal open loop (structure -> count), derived from the blocks:
+#: the plant, 7 = the double integrator 1/s^2 (2) + the joint's two flexible modes of
+#: section 2.4 (2 x 2) + the held command of the computation delay (1: u[n-1] acts for Tc,
+#: App. M); the controller: the PD's backward difference (1: q[n-1]), + the second-order
+#: lowpass (2) of PD + lowpass (velocity) and of decentralized (output, App. J), or for the
+#: observer-corrector the observer (2: q_o, v_o) + the corrector (2), its PD reading the
+#: observer's velocity, so the backward difference's state is unseen (0).
+JOINT_LOOP_STATES = {"pd": 7 + 1, "pd_lowpass": 7 + 3, "observer_corrector": 7 + 4,
+                     "decentralized": 7 + 3}
+#: python-control 0.10.2's default stability_margins errs on these (structure, joint): its
+#: polynomial method keeps roots of |L| = 1 within eps^(1/(2n+1)) (about 0.12) of the unit
+#: circle, so the lightly damped flexible poles (|z| = 0.988) give gain "crossings" where
+#: |L| is 0.5 (pd: shoulder at the extended arm, wrist), and its fallback to interpolated
+#: frequency data uses a grid too coarse for the decentralized wrist's resonant crossings.
+PYTHON_CONTROL_DEFAULT_WRONG = {("pd", "shoulder", "extended"), ("pd", "wrist", "extended"),
+                                ("pd", "wrist", "folded"), ("pd", "wrist", "[90,90,-90]"),
+                                ("pd", "wrist", "[45,45,45]")} | {
+    ("decentralized", "wrist", c) for c in CONFIGURATIONS}
+FINE = np.geomspace(0.1, 499.0, 3000)
+
+
+@pytest.mark.parametrize("structure", list(JOINT_LOOP_STATES))
+def test_joint_to_control_is_the_minimal_joint_loop(structure):
+    """joints[j].to_control(): the joint's open loop with only its own states; the same
+    frequency response as L_jj of the analysis (1e-9 relative), closed-loop poles inside
+    the unit circle, and python-control's margins equal to ours (margins module on the
+    analysis grid, which resolves every resonance, plus 3000 log points: phase 0.1 deg,
+    gain 0.05 dB: its spline and our linear interpolation differ by that at the steepest
+    resonant phase crossings)."""
+    import warnings
+
+    import control
+
+    from scara_drake.analysis.margins import loop_margins
+    from scara_drake.lti import LinearModel
+
+    for cfg, q in CONFIGURATIONS.items():
+        la = open_loop(q, structure=structure)
+        z = np.exp(2j * np.pi * la.freqs_hz * T)
+        for j, jl in enumerate(la.joints):
+            L = jl.to_control()
+            assert L.dt == T and L.nstates == JOINT_LOOP_STATES[structure], (cfg, jl.joint)
+            assert L.input_labels == [f"u_{jl.joint}"]
+            np.testing.assert_allclose(L(z).reshape(-1), la.L[:, j, j], rtol=1e-9)
+            assert np.all(np.abs(control.feedback(L, 1).poles()) < 1.0)
+            f = np.union1d(FINE, la.freqs_hz)
+            Lf = LinearModel.from_control(L).frf(f)[:, 0, 0]
+            ours = loop_margins(Lf, f)
+            # python-control's own margin search on those frequency data
+            gm, pm, *_ = control.stability_margins(control.frd(Lf, 2 * np.pi * f))
+            assert pm == pytest.approx(min(ours.phase_margins_deg, key=abs), abs=0.1)
+            assert 20 * math.log10(gm) == pytest.approx(min(ours.gain_margins_db), abs=0.05)
+            # ... and its default (polynomial, or its own grid) except where it errs
+            with warnings.catch_warnings():        # its "falling back to frd" notice
+                warnings.simplefilter("ignore")
+                _, pm_d, _, _, wgc, _ = control.stability_margins(L)
+            right = pm_d == pytest.approx(min(ours.phase_margins_deg, key=abs), abs=0.1)
+            wrong = (structure, jl.joint, cfg) in PYTHON_CONTROL_DEFAULT_WRONG
+            assert right != wrong, (structure, jl.joint, cfg, pm_d)
+            if wrong:   # its "crossover" is no crossing of the exact response
+                assert abs(abs(L(np.exp(1j * wgc * T))) - 1.0) > 1e-3
+
+
+def test_the_issue_case_73_6_deg_is_what_python_control_finds_on_the_joint_loop():
+    """Issue 20, item 8: the PD of Table I.1, shoulder, at [90, 90, -90] deg. The MIMO
+    product's channel (-(C P))[0, 0] keeps 24 states: its unity feedback shows 4 poles on
+    the unit circle and python-control's margin 0 deg; the joint's own loop has 8 states,
+    a stable closed loop and python-control's default margin is ours, 73.6 deg."""
+    import warnings
+
+    import control
+
+    la = open_loop(CONFIGURATIONS["[90,90,-90]"], structure="pd")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mimo = (-(la.controller.to_control() * la.plant.to_control()))[0, 0]
+        assert mimo.nstates == 24
+        assert np.sum(np.isclose(np.abs(control.feedback(mimo, 1).poles()), 1.0,
+                                 atol=1e-6)) == 4
+        assert abs(control.stability_margins(mimo)[1]) < 1.0
+        L = la.joints[0].to_control()
+        pm = control.stability_margins(L)[1]
+    assert L.nstates == 8
+    assert np.all(np.abs(control.feedback(L, 1).poles()) < 1.0)
+    assert la.joints[0].margins.phase_margin_deg == pytest.approx(73.6, abs=0.05)
+    assert pm == pytest.approx(la.joints[0].margins.phase_margin_deg, abs=0.1)
+
+
+def test_a_joint_loop_without_its_models_says_so():
+    la = open_loop(CONFIGURATIONS["folded"], structure="pd", flexible=False)
+    # without flexible modes: 1/s^2 (2) + delay (1) + backward difference (1)
+    assert la.joints[1].to_control().nstates == 4
+    from dataclasses import replace
+    with pytest.raises(ValueError, match="elbow"):
+        replace(la.joints[1], sampled_data=None).to_control()

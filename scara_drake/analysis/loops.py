@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from ..diagrams import fused_outer_loop
 from ..gains import DECENTRALIZED_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ, OuterLoopGains
 from ..lti.hold import sampled_plant
 from ..lti.linearize import linearize_continuous
+from ..lti.minimal import DEFAULT_RTOL
 from ..lti.model import LinearModel, freqs_log
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.flexible import FlexibleModel, default_flexible_model
@@ -39,6 +40,9 @@ from .decoupling import (
     worst_case_decoupling,
 )
 from .margins import LoopMargins, loop_margins
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = [
     "DECOUPLED_STRUCTURES",
@@ -135,6 +139,9 @@ class JointLoop:
     margins: LoopMargins
     bandwidth_hz: float | None
     stable: bool
+    #: the loop's sampled plant and outer-loop controller (:class:`LoopAnalysis` sets them)
+    sampled_data: tuple[LinearModel, LinearModel] | None = field(default=None, repr=False,
+                                                                 compare=False)
 
     @property
     def crossover_hz(self) -> float | None:
@@ -149,6 +156,34 @@ class JointLoop:
         d.update(joint=self.joint, bandwidth_hz=self.bandwidth_hz, stable=self.stable)
         return d
 
+    def model(self) -> LinearModel:
+        """This joint's open loop L_jj = -C_j P_j (the loop broken at its command u_j, the
+        other joints open), discrete, with every state of the MIMO loop: the other joints'
+        integrators, delays and modes stay, uncontrollable or unobservable from u_j."""
+        if self.sampled_data is None:
+            raise ValueError(f"JointLoop {self.joint!r} was made without its sampled plant "
+                             "and controller (take it from a LoopAnalysis)")
+        plant, controller = self.sampled_data
+        j = REVOLUTE_JOINTS.index(self.joint)
+        loop = plant.select(inputs=[j]).series(controller.select(outputs=[j]))
+        return LinearModel(loop.A, loop.B, -loop.C, -loop.D, dt=loop.dt,
+                           input_delay_s=loop.input_delay_s, output_delay_s=loop.output_delay_s,
+                           input_names=(f"u_{self.joint}",),
+                           output_names=(f"u_{self.joint}_returned",))
+
+    def to_control(self, *, rtol: float = DEFAULT_RTOL) -> control.StateSpace:
+        """This joint's open loop as a minimal discrete ``control.StateSpace`` (section 4.2).
+
+        :meth:`model` without the states u_j cannot reach or the loop cannot see
+        (:meth:`scara_drake.lti.LinearModel.minimal`, tolerance ``rtol``): the joint's double
+        integrator, its flexible modes and hold delay, and its controller's states. So
+        ``control.feedback(L, 1).poles()`` are the joint's closed-loop poles and
+        ``control.stability_margins(L)`` finds this joint's margins, which
+        ``(-(C * P))[j, j]`` of the MIMO models does not (its cancelled poles at z = 1).
+        Input ``u_<joint>``, output ``u_<joint>_returned`` (= -C P u, negative feedback).
+        """
+        return self.model().to_control(minimal=True, rtol=rtol)
+
 
 @dataclass
 class LoopAnalysis:
@@ -162,6 +197,12 @@ class LoopAnalysis:
     closed_loop_stable: bool
     plant: LinearModel = field(repr=False)
     controller: LinearModel = field(repr=False)
+
+    def __post_init__(self) -> None:
+        # each joint carries the loop's models for JointLoop.model / to_control
+        self.joints = tuple(jl if jl.sampled_data is not None else
+                            replace(jl, sampled_data=(self.plant, self.controller))
+                            for jl in self.joints)
 
     def joint(self, name: str) -> JointLoop:
         return self.joints[REVOLUTE_JOINTS.index(name)]
