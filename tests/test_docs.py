@@ -38,3 +38,15 @@ def test_graphviz_text_names_every_box_of_fig_5_2():
     for box in ("planner", "pd", "observer", "corrector", "decoupler", "dac", "zoh", "plant",
                 "flexible", "delay", "quantizer"):
         assert re.search(rf"name={box}\s*<", dot), box
+
+
+def test_readme_to_control_example_prints_what_it_says(capsys):
+    """The README's LoopAnalysis.joints[j].to_control() example, run as written: its
+    printed lines are the ones its comments promise."""
+    readme = (DOCS.parent / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    code = next(b for b in blocks if ".to_control()" in b and "joints[0]" in b)
+    exec(compile(code, "README.md", "exec"), {})
+    printed = capsys.readouterr().out.splitlines()
+    promised = [c.lstrip("#").strip() for c in re.findall(r"#.*", code)][-2:]   # the output
+    assert printed == promised == ["8 True", "73.6 73.6"]
