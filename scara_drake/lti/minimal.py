@@ -7,18 +7,24 @@ channel's zeros cancel exactly. python-control then reports closed-loop poles on
 circle and a 0 deg phase margin for a stable loop with 73.6 deg. The Kalman decomposition
 removes them without touching the transfer function:
 
-* the controllable subspace by the orthogonal staircase (Varga 1981, "Numerically stable
-  algorithm for standard controllability form determination", Electronics Letters 17(2);
-  SLICOT TB01PD): an orthonormal basis V of span [B, A B, A^2 B, ...] grown block by block,
-  each new block the part of A (last block) orthogonal to V, its rank decided by an SVD;
-* the observable part of that, by the same staircase on the dual (A^T, C^T).
+* structurally (:func:`structural_states`): states no input reaches, or from which no
+  output is reached, through the non-zero entries of A, B, C. Exact whatever the values,
+  and the kept states keep their coordinates (the servo loops need nothing more);
+* numerically, on what is left: the controllable subspace by the orthogonal staircase
+  (Varga 1981, "Numerically stable algorithm for standard controllability form
+  determination", Electronics Letters 17(2); SLICOT TB01PD), an orthonormal basis of
+  span [B, A B, A^2 B, ...] grown block by block, each new block the part of A times the
+  last block orthogonal to the basis so far, its rank decided by an SVD; the same on the
+  dual (A^T, C^T) for the observable part; then the observable part of the controllable
+  subspace (:func:`minimal_states`).
 
-Projecting on orthonormal bases keeps the channel's response to rounding; only couplings
-below the tolerance are cut. The tolerance is relative: a direction counts when its
-singular value exceeds ``rtol`` times the norm of the matrix it came from (B or A, after a
-diagonal balancing of A that removes the units' scale, :func:`scipy.linalg.matrix_balance`).
-The default ``rtol = 1e-9`` sits between rounding (about 1e-16 relative) and the weakest
-genuine coupling of the servo loops (above 1e-6 relative).
+The staircase runs on A - (trace A / n) I (the same subspaces; a fast-sampled model has
+all its eigenvalues near z = 1, where A v is nearly v) after a diagonal balancing of A
+(:func:`scipy.linalg.matrix_balance`, exact powers of 2). Its tolerance is relative: a
+direction counts when its singular value exceeds ``rtol`` times the norm of the matrix it
+came from (B, or the shifted A). The default ``rtol = 1e-9`` sits between rounding (the
+removed directions of the servo loops: about 1e-16) and their weakest genuine direction
+(about 1e-3).
 
 python-control's ``minreal`` needs slycot (a Fortran build); this stays in numpy/scipy.
 """
