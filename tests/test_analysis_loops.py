@@ -167,7 +167,7 @@ def test_joint_to_control_is_the_minimal_joint_loop(structure):
     from scara_drake.lti import LinearModel
 
     for cfg, q in CONFIGURATIONS.items():
-        la = open_loop(q, structure=structure)
+        la = open_loop(q, outer_loop=structure)
         z = np.exp(2j * np.pi * la.freqs_hz * T)
         for j, jl in enumerate(la.joints):
             L = jl.to_control()
@@ -202,7 +202,7 @@ def test_the_issue_case_73_6_deg_is_what_python_control_finds_on_the_joint_loop(
 
     import control
 
-    la = open_loop(CONFIGURATIONS["[90,90,-90]"], structure="pd")
+    la = open_loop(CONFIGURATIONS["[90,90,-90]"], outer_loop="pd")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         mimo = (-(la.controller.to_control() * la.plant.to_control()))[0, 0]
@@ -219,7 +219,7 @@ def test_the_issue_case_73_6_deg_is_what_python_control_finds_on_the_joint_loop(
 
 
 def test_a_joint_loop_without_its_models_says_so():
-    la = open_loop(CONFIGURATIONS["folded"], structure="pd", flexible=False)
+    la = open_loop(CONFIGURATIONS["folded"], outer_loop="pd", flexible=False)
     # without flexible modes: 1/s^2 (2) + delay (1) + backward difference (1)
     assert la.joints[1].to_control().nstates == 4
     from dataclasses import replace
