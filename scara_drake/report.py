@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from pydrake.geometry import Meshcat
 
-from . import dynamics, studies
+from . import calibration, dynamics, studies
 from .analysis import coupled_frf, decoupled_frf, freqs_log, worst_case_model
 from .analysis.loops import CONFIGURATIONS as LOOP_CONFIGS
 from .analysis.loops import check_requirements, open_loop
@@ -572,6 +572,44 @@ def section_assumptions(w: ReportWriter, params: ScaraParameters) -> None:
         w.text("- " + a)
 
 
+def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
+    """Issue 21: the calibrated twin's fit and held-out targets, and ours / report."""
+    w.heading("Calibrated twin")
+    t0 = time.perf_counter()
+    info = calibration.load_twin()
+    if not w.quick:
+        res = calibration.fit(progress=False)
+        w.text(f"Fit rerun here: {res.n_parameters} parameters, {res.n_targets} targets, "
+               f"cost {res.cost:.4g}, {res.n_evaluations} evaluations, "
+               f"{res.wall_time_s:.0f} s ({res.status}). The tables below use the shipped "
+               "twin (scara_drake/calibration/twin.toml, scripts/fit_twin.py).")
+    se = info["standard_errors"]
+    w.table("twin_parameters", ["effect", "value", "std error", "low", "high", "source"],
+            [[k, v, se.get(k), calibration.EFFECTS[k].low, calibration.EFFECTS[k].high,
+              calibration.EFFECTS[k].source] for k, v in info["values"].items()],
+            caption="Calibrated twin: fitted effects (bounded by the report's pages)")
+    val = studies.twin_validation()
+    for role, name in (("fitted", "twin_fit_targets"), ("held out", "twin_held_out")):
+        w.table(name, val.header, [r for r in val.rows if r[4] == role],
+                caption=f"Calibrated twin: {role} targets (ours / report)", notes=val.notes)
+    fig, ax = new_figure(figsize=(11, 4.5), constrained_layout=True)
+    ratios = np.array([float(r[3]) for r in val.rows])
+    colors = ["tab:blue" if r[4] == "fitted" else "tab:orange" for r in val.rows]
+    ax.bar(range(len(ratios)), np.clip(ratios, 1e-3, 1e3), color=colors)
+    ax.set_yscale("log")
+    ax.axhline(1.0, color="k", lw=0.8)
+    for lim in (2.5, 1 / 2.5):
+        ax.axhline(lim, color="gray", ls="--", lw=0.6)
+    ax.set_xticks(range(len(ratios)), [r[0] for r in val.rows], rotation=90, fontsize=6)
+    ax.set_ylabel("ours / report")
+    w.figure("twin_ratios", fig, caption="Calibrated twin: ours / report per target (blue "
+             "fitted, orange held out; dashed: a factor 2.5).")
+    w.text("No other table of this report uses the twin: they run the nominal model with "
+           "the App. G 7 % worst-case decoupler model (studies.tables_i / table_6_4 / "
+           f"table_j2 with twin=True give the twin's). Section computed in "
+           f"{time.perf_counter() - t0:.1f} s.")
+
+
 SECTIONS: list[Callable[[ReportWriter, ScaraParameters], Any]] = [
     section_parameters,
     section_frfs,
@@ -583,6 +621,7 @@ SECTIONS: list[Callable[[ReportWriter, ScaraParameters], Any]] = [
     section_time_domain_worst_case,
     section_replay,
     section_assumptions,
+    section_calibrated_twin,
 ]
 
 

@@ -19,6 +19,7 @@ from ..parameters import REVOLUTE_JOINTS
 from ..simulation import simulate
 from ..trajectory import table_4_1_motion
 from .study import Study
+from .twin import tables_i_twin
 
 #: Table 4.1: max error [rad] per joint, 7 % worst-case model.
 REPORT_TABLE_4_1 = {"observer_corrector": (1e-4, 1e-4, 1e-4),
@@ -79,9 +80,12 @@ def fig_4_2(*, joint: str = "shoulder", fused: bool = True) -> dict[str, np.ndar
 
 
 def tables_i(*, configurations: dict[str, Sequence[float]] | None = None,
-             model_error: float = 0.07, iterations: int = 14) -> Study:
+             model_error: float = 0.07, iterations: int = 14, twin: bool = False) -> Study:
     """Tables I.1-I.3: the largest gains meeting the 6 dB rule in every configuration with
-    the worst-case model, per structure, with the achieved crossover beside the report's."""
+    the worst-case model, per structure, with the achieved crossover beside the report's.
+    ``twin=True``: on the calibrated twin (:func:`scara_drake.studies.twin.tables_i_twin`)."""
+    if twin:
+        return tables_i_twin()
 
     cfgs = CONFIGURATIONS if configurations is None else configurations
     models = {name: worst_case_model(q, model_error) for name, q in cfgs.items()}

@@ -21,6 +21,7 @@ from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..simulation import simulate
 from ..trajectory import motion, table_j2_motion
 from .study import Study
+from .twin import table_6_4_twin, table_j2_twin
 
 #: Table 6.4: motion -> (max dynamic error [counts] S/E/W, settling time [ms] S/E/W).
 #: The printed table has no row for motion 2.
@@ -40,7 +41,7 @@ REPORT_TABLE_J_2 = (535, 659, 1617)
 
 def table_6_4(motions: Iterable[int] = range(1, 9), *, gains=FINAL_GAINS,
               flexible: Any = True, model_error: float | None = 0.07,
-              fused: bool = False) -> Study:
+              fused: bool = False, twin: bool = False) -> Study:
     """Table 6.4: motions 1-8 with the final controller (Table 6.1 PD, 120 Hz lowpass,
     static integrator): max dynamic error [counts] and settling time [ms] per joint.
 
@@ -48,7 +49,10 @@ def table_6_4(motions: Iterable[int] = range(1, 9), *, gains=FINAL_GAINS,
     stable (``False``: none; Table I's modes would make them unstable). ``model_error``
     (default 0.07) gives the decoupler the App. G worst-case pattern at the motion's end
     configuration (the real robot's model is not perfect either); ``None`` a perfect model.
+    ``twin=True``: on the calibrated twin (:func:`scara_drake.studies.twin.table_6_4_twin`).
     """
+    if twin:
+        return table_6_4_twin([n for n in motions if n in REPORT_TABLE_6_4])
     rows, runs = [], {}
     for n in motions:
         m = motion(n)
@@ -86,9 +90,12 @@ def table_6_4(motions: Iterable[int] = range(1, 9), *, gains=FINAL_GAINS,
                  header, rows, notes, runs)
 
 
-def table_j2(*, flexible: Any = True) -> Study:
+def table_j2(*, flexible: Any = True, twin: bool = False) -> Study:
     """Table J.2 shape: decentralised PD (Table J.1) against the decoupled loop, folded to
-    extended at 2 rad/s and 2 rad/s^2, max dynamic error [counts]."""
+    extended at 2 rad/s and 2 rad/s^2, max dynamic error [counts]. ``twin=True``: both
+    cases on the calibrated twin (:func:`scara_drake.studies.twin.table_j2_twin`)."""
+    if twin:
+        return table_j2_twin()
     m = table_j2_motion()
     runs = {
         "decentralized": simulate(build_closed_loop(outer_loop="decentralized", motion=m,

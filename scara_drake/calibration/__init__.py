@@ -1,0 +1,34 @@
+"""A calibrated twin of the report's robot (issue 21): unknown effects fitted to part of the
+report's measurements, judged on the rest.
+
+* :mod:`.effects`: the unknowns (amplifier Ktau2dac, Table 2.2 plant blend, first flexible
+  modes, joint friction once LoopConfig has it), each bounded by a page of the report;
+* :mod:`.targets`: :data:`FIT_TARGETS`, :data:`VALIDATION_TARGETS` and the public runs
+  computing them;
+* :mod:`.fit`: :func:`fit` (bounded least squares on log ratios, standard errors);
+* :mod:`.twin`: :func:`twin_options`, the shipped fit (``twin.toml``) as build_closed_loop
+  keyword arguments.
+"""
+
+from .effects import EFFECTS, Effect, check_available, friction_available
+from .fit import DEFAULT_FIT_EFFECTS, FitResult, fit, residual_table
+from .targets import (
+    ALL_TARGETS,
+    FIT_TARGETS,
+    VALIDATION_TARGETS,
+    Target,
+    evaluate,
+    residual,
+    run_j2,
+    run_motion,
+    targets_named,
+    tune_twin,
+    two_link_motion,
+)
+from .twin import TWIN_FILE, load_twin, options_for, twin_config, twin_options, twin_values
+
+__all__ = ["ALL_TARGETS", "DEFAULT_FIT_EFFECTS", "EFFECTS", "FIT_TARGETS", "TWIN_FILE",
+           "VALIDATION_TARGETS", "Effect", "FitResult", "Target", "check_available",
+           "evaluate", "fit", "friction_available", "load_twin", "options_for", "residual",
+           "residual_table", "run_j2", "run_motion", "targets_named", "tune_twin",
+           "twin_config", "twin_options", "twin_values", "two_link_motion"]

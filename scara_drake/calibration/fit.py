@@ -1,0 +1,155 @@
+"""The twin's fit: scipy.optimize.least_squares on log(ours / report), bounded effects.
+
+:func:`fit` varies the chosen effects (:mod:`.effects`) in their coordinates (log of the
+value over its start for scale parameters) within their physical bounds, and minimises the
+sum of squared log-ratios ours / report of the targets. Standard errors come from the
+Jacobian at the solution: cov = s^2 (J^T J)^-1 with s^2 = cost / (m - n) (m targets, n
+parameters; s^2 = 1 when m <= n), mapped to the values by the coordinate's derivative.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .effects import EFFECTS, check_available
+from .targets import FIT_TARGETS, Target, evaluate, residual, targets_named
+
+__all__ = ["DEFAULT_FIT_EFFECTS", "FitResult", "fit", "residual_table"]
+
+#: The effects fitted by default (friction joins once LoopConfig has it).
+DEFAULT_FIT_EFFECTS: tuple[str, ...] = tuple(
+    n for n, e in EFFECTS.items() if e.group != "friction")
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Fitted values and standard errors per effect, our value and residual per target."""
+
+    values: dict[str, float]
+    standard_errors: dict[str, float]
+    fixed: dict[str, float]
+    targets: tuple[Target, ...]
+    ours: dict[str, float]
+    residuals: dict[str, float]
+    n_parameters: int
+    n_targets: int
+    cost: float
+    n_evaluations: int
+    wall_time_s: float
+    status: str
+
+    def table(self) -> list[list[Any]]:
+        """One row per target: name, report, ours, ratio, residual."""
+        return residual_table(self.targets, self.ours)
+
+
+def residual_table(targets: Sequence[Target], ours: Mapping[str, float]) -> list[list[Any]]:
+    """Rows [target, report, ours, ours/report, log-residual], one per target."""
+    rows = []
+    for t in targets:
+        o = ours[t.name]
+        ratio = o / t.report if t.report > 0 else math.inf
+        rows.append([t.name, t.report, o, ratio, residual(t, o)])
+    return rows
+
+
+def _check_bounds(names: Sequence[str], bounds: Mapping[str, tuple[float, float]] | None
+                  ) -> dict[str, tuple[float, float]]:
+    out = {n: (EFFECTS[n].low, EFFECTS[n].high) for n in names}
+    for n, b in (bounds or {}).items():
+        if n not in out:
+            raise ValueError(f"bounds given for {n!r}, which is not fitted ({list(names)})")
+        lo, hi = (float(x) for x in b)
+        if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
+            raise ValueError(f"bounds of {n!r} must be finite with low < high, got {b!r}")
+        e = EFFECTS[n]
+        if lo < e.low or hi > e.high:
+            raise ValueError(f"bounds of {n!r} {b!r} leave the physical range "
+                             f"[{e.low}, {e.high}] ({e.source})")
+        out[n] = (lo, hi)
+    return out
+
+
+def _progress(enabled: bool | None) -> Callable[[str], None]:
+    on = sys.stderr.isatty() if enabled is None else bool(enabled)
+    return (lambda s: print(s, file=sys.stderr, flush=True)) if on else (lambda s: None)
+
+
+def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
+        effects: Sequence[str] = DEFAULT_FIT_EFFECTS,
+        start: Mapping[str, float] | None = None,
+        fixed: Mapping[str, float] | None = None,
+        bounds: Mapping[str, tuple[float, float]] | None = None,
+        max_nfev: int | None = None, diff_step: float = 0.03,
+        progress: bool | None = None,
+        evaluator: Callable[[Sequence[Target], Mapping[str, float]], Mapping[str, float]]
+        | None = None) -> FitResult:
+    """Fit ``effects`` to ``targets`` (names or Targets) by bounded least squares on log
+    ratios. ``start``/``fixed``: effect values (start of the fitted ones; values of others);
+    ``bounds``: narrower bounds per fitted effect (inside the physical ones). ``evaluator``
+    replaces :func:`.targets.evaluate` (tests). ValueError names unknown targets or effects,
+    inverted bounds, a start outside its bounds."""
+    tg = targets_named(targets)
+    if not tg:
+        raise ValueError("fit needs at least one target")
+    names = list(effects)
+    check_available(names + list(fixed or {}))
+    bnd = _check_bounds(names, bounds)
+    x0 = []
+    for n in names:
+        v = float((start or {}).get(n, EFFECTS[n].start))
+        lo, hi = bnd[n]
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise ValueError(f"start of {n!r} = {v!r} outside its bounds [{lo}, {hi}]")
+        x0.append(EFFECTS[n].to_coord(v))
+    cb = [sorted((EFFECTS[n].to_coord(bnd[n][0]), EFFECTS[n].to_coord(bnd[n][1])))
+          for n in names]
+    lb, ub = np.array([c[0] for c in cb]), np.array([c[1] for c in cb])
+    x0 = np.clip(np.array(x0), lb, ub)
+    ev = evaluate if evaluator is None else evaluator
+    say, t0, count = _progress(progress), time.perf_counter(), [0]
+
+    def values_of(x):
+        v = dict(fixed or {})
+        v.update({n: EFFECTS[n].from_coord(xi) for n, xi in zip(names, x, strict=True)})
+        return v
+
+    def fun(x):
+        ours = ev(tg, values_of(x))
+        r = np.array([residual(t, ours[t.name]) for t in tg])
+        count[0] += 1
+        say(f"fit: evaluation {count[0]}, cost {0.5 * float(r @ r):.4g}, "
+            f"{time.perf_counter() - t0:.0f} s")
+        return r
+
+    sol = least_squares(fun, x0, bounds=(lb, ub), method="trf", diff_step=diff_step,
+                        max_nfev=max_nfev, x_scale=1.0)
+    m, n = len(tg), len(names)
+    J = sol.jac
+    s2 = 2 * sol.cost / (m - n) if m > n else 1.0
+    try:
+        cov = s2 * np.linalg.pinv(J.T @ J)
+        se_x = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        se_x = np.full(n, math.inf)
+    vals = values_of(sol.x)
+    se = {}
+    for k, nm in enumerate(names):
+        e = EFFECTS[nm]
+        se[nm] = float(abs(vals[nm]) * se_x[k] if e.log else se_x[k])
+    ours = ev(tg, vals)
+    res = {t.name: residual(t, ours[t.name]) for t in tg}
+    wall = time.perf_counter() - t0
+    say(f"fit: done, {count[0] + 1} evaluations, {wall:.0f} s, status {sol.status}")
+    return FitResult(values={nm: vals[nm] for nm in names}, standard_errors=se,
+                     fixed=dict(fixed or {}), targets=tg, ours=ours, residuals=res,
+                     n_parameters=n, n_targets=m, cost=float(sol.cost),
+                     n_evaluations=count[0] + 1, wall_time_s=wall, status=sol.message)

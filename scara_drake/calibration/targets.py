@@ -1,0 +1,265 @@
+"""Named report numbers the twin is fitted to or judged by, and how the twin computes each.
+
+A :class:`Target` names one printed number (``table_6_4.m5.shoulder.error``), its report
+value and unit, and the *experiment* that computes it. An experiment is one public run:
+``build_closed_loop(**options_for(values))`` plus :func:`scara_drake.simulate` for Table
+6.4 (final gains of Table 6.1) and Table J.2 (decentralised PD of Table J.1), the
+sampled-data loop analysis of :mod:`scara_drake.analysis.loops` for Table I, the twin's
+amplifier Ktau2dac for Table 6.2. The residual of a target is the log of ours over the
+report's; settling times get a 50 ms floor on both sides (Table 6.4 prints 1 ms for "never
+left the 50-count band", and the goal's tolerance is max(50 ms, 60 %)).
+
+:data:`FIT_TARGETS`: Table I's PD row (wd, crossover), Table 6.4 motions 1, 3, 5 (errors
+and settling), Table 6.2 (measured Ktau2dac). :data:`VALIDATION_TARGETS` (held out, never
+fitted): Table I's PD + lowpass and observer-corrector wd, Table 6.4 motions 4, 6, 7, 8,
+Table J.2's three-link (2 rad/s) and two-link (elbow, wrist, 5 rad/s) cases.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..analysis.loops import CONFIGURATIONS, decoupled_plant, outer_loop_controller, scaled_gains
+from ..analysis.margins import loop_margins
+from ..constants import COMPUTATION_DELAY_S
+from ..diagrams import build_closed_loop
+from ..gains import FINAL_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ
+from ..lti.hold import sampled_plant
+from ..lti.model import freqs_log
+from ..parameters import REVOLUTE_JOINTS
+from ..simulation import simulate
+from ..trajectory import PointToPoint, table_j2_motion
+from .effects import TABLE_6_2
+from .twin import dac_gain, options_for
+
+__all__ = ["ALL_TARGETS", "FIT_TARGETS", "REPORT_TABLE_6_4", "REPORT_TABLE_J_2",
+           "SETTLING_FLOOR_S", "VALIDATION_TARGETS", "Target", "evaluate", "residual",
+           "targets_named", "two_link_motion"]
+
+SETTLING_FLOOR_S = 0.050
+
+#: Table 6.4: motion -> (max dynamic error [counts] S/E/W, settling time [ms] S/E/W).
+REPORT_TABLE_6_4 = {
+    1: ((137, 199, 845), (1, 1, 251)), 3: ((188, 852, 350), (1, 531, 285)),
+    4: ((202, 709, 171), (14, 742, 105)), 5: ((350, 727, 479), (1, 879, 378)),
+    6: ((373, 59, 362), (92, 1, 108)), 7: ((622, 2433, 3908), (302, 756, 286)),
+    8: ((190, 361, 506), (265, 686, 293)),
+}
+#: Table J.2 [counts]: three links at 2 rad/s (S/E/W); two links (E/W) at 5 rad/s.
+REPORT_TABLE_J_2 = {"three_link": (535.0, 659.0, 1617.0), "two_link": (1948.0, 2051.0)}
+
+
+@dataclass(frozen=True)
+class Target:
+    """One report number: ``name``, ``report`` value, ``unit``, the ``experiment`` that
+    computes it and the ``key`` of its value in that experiment's output."""
+
+    name: str
+    report: float
+    unit: str
+    experiment: str
+    key: str
+
+    def __post_init__(self) -> None:
+        r = self.report
+        if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r) \
+                or r < 0:
+            raise ValueError(f"target {self.name!r}: report value must be a finite "
+                             f"non-negative number, got {r!r}")
+        object.__setattr__(self, "report", float(r))
+
+    @property
+    def is_settling(self) -> bool:
+        return self.unit == "s"
+
+
+def _targets_6_4(motions: Iterable[int]) -> list[Target]:
+    out = []
+    for n in motions:
+        err, st = REPORT_TABLE_6_4[n]
+        for j, name in enumerate(REVOLUTE_JOINTS):
+            out.append(Target(f"table_6_4.m{n}.{name}.error", err[j], "counts",
+                              f"table_6_4.m{n}", f"{name}.error"))
+            out.append(Target(f"table_6_4.m{n}.{name}.settling", st[j] / 1000.0, "s",
+                              f"table_6_4.m{n}", f"{name}.settling"))
+    return out
+
+
+def _targets_i(structure: str, crossover: bool) -> list[Target]:
+    out = []
+    for j, name in enumerate(REVOLUTE_JOINTS):
+        out.append(Target(f"table_i.{structure}.{name}.wd", REPORT_GAINS[structure].wd_hz[j],
+                          "Hz", f"table_i.{structure}", f"{name}.wd"))
+        if crossover:
+            out.append(Target(f"table_i.{structure}.{name}.crossover",
+                              TABLE_I_CROSSOVER_HZ[structure][j], "Hz",
+                              f"table_i.{structure}", f"{name}.crossover"))
+    return out
+
+
+FIT_TARGETS: tuple[Target, ...] = tuple(
+    _targets_i("pd", True) + _targets_6_4((1, 3, 5))
+    + [Target(f"table_6_2.{n}.ktau2dac", TABLE_6_2["measured"][j], "counts/(N m)",
+              "table_6_2", f"{n}.ktau2dac") for j, n in enumerate(REVOLUTE_JOINTS)])
+
+VALIDATION_TARGETS: tuple[Target, ...] = tuple(
+    _targets_i("pd_lowpass", False) + _targets_i("observer_corrector", False)
+    + _targets_6_4((4, 6, 7, 8))
+    + [Target(f"table_j2.three_link.{n}.error", REPORT_TABLE_J_2["three_link"][j], "counts",
+              "table_j2.three_link", f"{n}.error") for j, n in enumerate(REVOLUTE_JOINTS)]
+    + [Target(f"table_j2.two_link.{n}.error", REPORT_TABLE_J_2["two_link"][j], "counts",
+              "table_j2.two_link", f"{n}.error") for j, n in enumerate(("elbow", "wrist"))])
+
+ALL_TARGETS: dict[str, Target] = {t.name: t for t in FIT_TARGETS + VALIDATION_TARGETS}
+
+
+def targets_named(names: Iterable[str | Target]) -> tuple[Target, ...]:
+    """Targets from names (or Targets); ValueError naming every unknown one."""
+    out, unknown = [], []
+    for n in names:
+        if isinstance(n, Target):
+            out.append(n)
+        elif n in ALL_TARGETS:
+            out.append(ALL_TARGETS[n])
+        else:
+            unknown.append(n)
+    if unknown:
+        raise ValueError(f"unknown target name(s) {unknown}; see calibration.FIT_TARGETS and "
+                         "calibration.VALIDATION_TARGETS")
+    return tuple(out)
+
+
+def two_link_motion() -> PointToPoint:
+    """Table J.2's two-link case: elbow and wrist folded -> extended at 5 rad/s (App. J's
+    10 rad/s^2), the shoulder held at 0 by its own PD (the report clamps it)."""
+    return PointToPoint((0.0, 0.0, 0.0), (0.0, math.pi, math.pi), 5.0, 10.0, time_grid=1e-3)
+
+
+# ----------------------------------------------------------------------------- runs
+def _run_metrics(result: Any) -> dict[str, float]:
+    out = {}
+    met = result.metrics()
+    for name in REVOLUTE_JOINTS:
+        out[f"{name}.error"] = met[name]["max_error_counts"]
+        st = met[name]["settling_time_s"]
+        out[f"{name}.settling"] = math.inf if st is None else st
+    return out
+
+
+def run_motion(n: int, values: Mapping[str, float] | None = None) -> Any:
+    """Table 6.4 motion ``n`` on the twin through the public builder (final gains)."""
+    return simulate(build_closed_loop(outer_loop="pd", motion=n, gains=FINAL_GAINS,
+                                      **options_for(values)))
+
+
+def run_j2(case: str, values: Mapping[str, float] | None = None) -> Any:
+    """Table J.2 ``case`` ("three_link", "two_link") on the twin: decentralised PD."""
+    m = table_j2_motion() if case == "three_link" else two_link_motion()
+    opts = options_for(values)
+    opts.pop("model_params")
+    return simulate(build_closed_loop(outer_loop="decentralized", motion=m,
+                                      error_bound_rad=0.5, **opts))
+
+
+def _plants(opts: Mapping[str, Any], g: np.ndarray, freqs: np.ndarray) -> list[tuple]:
+    """The sampled decoupled plant and its FRF at each configuration (gain-independent)."""
+    out = []
+    for q in CONFIGURATIONS.values():
+        P = sampled_plant(decoupled_plant(q, plant_params=opts["plant_params"],
+                                          model_params=opts["model_params"],
+                                          flexible=opts["flexible"], dac_gain=g),
+                          1e-3, COMPUTATION_DELAY_S)
+        out.append((P, P.frf(freqs)))
+    return out
+
+
+def _peak(P, Pf, structure, gains, freqs, j):
+    C = outer_loop_controller(structure, gains, 1e-3)
+    Cf = C.frf(freqs)
+    Ljj = -np.einsum("fk,fk->f", Cf[:, j, :], Pf[:, :, j])
+    loop = P.series(C)
+    poles = np.linalg.eigvals(loop.A + loop.B @ np.linalg.solve(np.eye(3) - loop.D, loop.C))
+    return loop_margins(Ljj, freqs), bool(np.all(np.abs(poles) < 1.0))
+
+
+def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
+              iterations: int = 10) -> dict[str, float]:
+    """Table I on the twin: per joint the largest scale of Table I's frequencies whose
+    sensitivity peak stays <= 6 dB in the four configurations (section 4.2's rule, the
+    sampled-data loop with ZOH and delay), the twin's decoupler model and amplifier gain."""
+    opts, g = options_for(values), dac_gain(values)
+    freqs = freqs_log(0.5, 499.0, 500)
+    gains = REPORT_GAINS[structure]
+    out: dict[str, float] = {}
+
+    plants = _plants(opts, g, freqs)
+
+    def worst(gn, j):
+        ms, xo = -math.inf, None
+        for P, Pf in plants:
+            m, ok = _peak(P, Pf, structure, gn, freqs, j)
+            peak = m.sensitivity_peak_db if ok else math.inf
+            if peak > ms:
+                ms, xo = peak, m.crossover_hz
+        return ms, xo
+
+    for j, name in enumerate(REVOLUTE_JOINTS):
+        lo, hi = math.log(0.05), math.log(8.0)
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            if worst(scaled_gains(structure, gains, j, math.exp(mid)), j)[0] <= 6.0:
+                lo = mid
+            else:
+                hi = mid
+        gains = scaled_gains(structure, gains, j, math.exp(lo))
+        out[f"{name}.wd"] = gains.wd_hz[j]
+        xo = worst(gains, j)[1]
+        out[f"{name}.crossover"] = math.nan if xo is None else xo
+    return out
+
+
+def _experiment(exp: str, values: Mapping[str, float] | None) -> dict[str, float]:
+    kind, _, arg = exp.partition(".")
+    if kind == "table_6_4":
+        return _run_metrics(run_motion(int(arg[1:]), values))
+    if kind == "table_j2":
+        return _run_metrics(run_j2(arg, values))
+    if kind == "table_i":
+        return tune_twin(arg, values)
+    if kind == "table_6_2":
+        opts = options_for(values)
+        return {f"{n}.ktau2dac": opts["ktau2dac_amplifier"][j]
+                for j, n in enumerate(REVOLUTE_JOINTS)}
+    raise ValueError(f"unknown experiment {exp!r}")
+
+
+def evaluate(targets: Iterable[Target], values: Mapping[str, float] | None = None,
+             ) -> dict[str, float]:
+    """Our value of each target for the twin with ``values`` (one run per experiment)."""
+    targets = tuple(targets)
+    cache: dict[str, dict[str, float]] = {}
+    out = {}
+    for t in targets:
+        if t.experiment not in cache:
+            cache[t.experiment] = _experiment(t.experiment, values)
+        out[t.name] = float(cache[t.experiment][t.key])
+    return out
+
+
+def residual(target: Target, ours: float) -> float:
+    """log(ours / report); settling times with a 50 ms floor; a non-finite or zero value
+    (a run that never settled, no crossover) counts as a factor e^3 miss."""
+    if target.is_settling:
+        ours, rep = ours + SETTLING_FLOOR_S, target.report + SETTLING_FLOOR_S
+    else:
+        rep = max(target.report, 1e-12)
+    if not (math.isfinite(ours) and ours > 0):
+        return 3.0
+    return math.log(ours / rep)
+
+

@@ -1,0 +1,130 @@
+"""The twin as build_closed_loop keyword arguments, and the shipped fitted twin (twin.toml).
+
+:func:`options_for` turns effect values (:mod:`.effects`) into the keyword arguments of
+:func:`scara_drake.diagrams.build_closed_loop`: ``plant_params`` (Table 2.2 blend),
+``model_params`` (the decoupler's spectra-fit model), ``flexible`` (a FlexibleModel with the
+fitted first modes) and ``ktau2dac_amplifier``. :func:`twin_options` does it for the values
+shipped in ``twin.toml`` (written by ``scripts/fit_twin.py``), so a user runs the twin
+without re-fitting::
+
+    loop = build_closed_loop(outer_loop="pd", motion=7, gains=FINAL_GAINS, **twin_options())
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..constants import KTAU2DAC_FINAL
+from ..identification.model import (
+    TABLE_2_2_SOLIDEDGE,
+    TABLE_2_2_SPECTRA_FIT,
+    parameters_from_bps,
+    spectra_fit_parameters,
+)
+from ..loop_config import LoopConfig
+from ..parameters import REVOLUTE_JOINTS, ScaraParameters
+from ..systems.flexible import FITTED_MODES, FlexibleMode, FlexibleModel, fitted_flexible_model
+from .effects import EFFECTS, check_available
+
+__all__ = ["TWIN_FILE", "load_twin", "options_for", "twin_config", "twin_options",
+           "twin_values", "write_twin"]
+
+#: The fitted twin shipped with the package.
+TWIN_FILE = Path(__file__).with_name("twin.toml")
+
+
+def _full(values: Mapping[str, float]) -> dict[str, float]:
+    unknown = sorted(set(values) - set(EFFECTS))
+    if unknown:
+        raise ValueError(f"unknown effect(s) {unknown}; choose from {sorted(EFFECTS)}")
+    for k, v in values.items():
+        if not (isinstance(v, int | float | np.floating) and math.isfinite(v)):
+            raise ValueError(f"effect {k!r} must be a finite number, got {v!r}")
+    check_available([k for k in values])
+    out = {k: e.start for k, e in EFFECTS.items() if e.group != "friction"}
+    out.update({k: float(v) for k, v in values.items()})
+    return out
+
+
+@lru_cache(maxsize=64)
+def _plant(blend: float) -> ScaraParameters:
+    a = (1.0 - blend) * np.asarray(TABLE_2_2_SOLIDEDGE) + blend * np.asarray(
+        TABLE_2_2_SPECTRA_FIT)
+    return parameters_from_bps(a)
+
+
+def _flexible(v: Mapping[str, float], plant: ScaraParameters) -> FlexibleModel:
+    ref = fitted_flexible_model(plant).reference_inertia
+    modes = {}
+    for name in REVOLUTE_JOINTS:
+        first, *rest = FITTED_MODES[name]
+        modes[name] = (FlexibleMode(v[f"mode_hz_{name}"], first.damping,
+                                    v[f"mode_part_{name}"]), *rest)
+    return FlexibleModel(modes=modes, reference_inertia=dict(ref))
+
+
+def options_for(values: Mapping[str, float] | None = None) -> dict[str, Any]:
+    """``build_closed_loop`` keyword arguments of a twin with these effect values (missing
+    ones at their start; see :mod:`.effects`). ValueError names an unknown or non-finite
+    effect, or the friction group while LoopConfig has no friction field."""
+    v = _full({} if values is None else values)
+    plant = _plant(float(v["plant_blend"]))
+    amp = tuple(float(v[f"ktau_{n}"] * KTAU2DAC_FINAL[j])
+                for j, n in enumerate(REVOLUTE_JOINTS))
+    return {"plant_params": plant, "model_params": spectra_fit_parameters(),
+            "flexible": _flexible(v, plant), "ktau2dac_amplifier": amp}
+
+
+def dac_gain(values: Mapping[str, float] | None = None) -> np.ndarray:
+    """Ktau2dac_controller / Ktau2dac_amplifier per joint: what the amplifier delivers of
+    the commanded torque (the ``dac_gain`` of ``analysis.loops.decoupled_plant``)."""
+    v = _full({} if values is None else values)
+    return np.array([1.0 / v[f"ktau_{n}"] for n in REVOLUTE_JOINTS])
+
+
+def write_twin(path: str | Path, values: Mapping[str, float],
+               errors: Mapping[str, float], info: Mapping[str, Any]) -> None:
+    """Write a fitted twin: effect values, their standard errors and fit information."""
+    lines = ["# The calibrated twin (scripts/fit_twin.py): effect values and standard errors",
+             "[info]"]
+    for k, x in info.items():
+        lines.append(f"{k} = {x!r}" if not isinstance(x, str) else f'{k} = "{x}"')
+    lines.append("[values]")
+    lines += [f"{k} = {float(x)!r}" for k, x in values.items()]
+    lines.append("[standard_errors]")
+    lines += [f"{k} = {float(x)!r}" for k, x in errors.items()]
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def load_twin(path: str | Path = TWIN_FILE) -> dict[str, Any]:
+    """The twin file's tables (``info``, ``values``, ``standard_errors``), checked."""
+    data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    for key in ("info", "values", "standard_errors"):
+        if key not in data:
+            raise ValueError(f"{path}: missing table [{key}]")
+    _full(data["values"])
+    return data
+
+
+def twin_values() -> dict[str, float]:
+    """The shipped twin's effect values."""
+    return dict(load_twin()["values"])
+
+
+def twin_options() -> dict[str, Any]:
+    """``build_closed_loop`` keyword arguments of the shipped, fitted twin."""
+    return options_for(twin_values())
+
+
+def twin_config(outer_loop: str = "pd", motion: Any = 7, **kw: Any) -> LoopConfig:
+    """The twin as a :class:`~scara_drake.loop_config.LoopConfig` (``kw``: other fields in
+    build_closed_loop's keyword form, e.g. ``gains``)."""
+    return LoopConfig.from_keywords(outer_loop=outer_loop, motion=motion,
+                                    **{**twin_options(), **kw})

@@ -1,0 +1,39 @@
+"""Fit the calibrated twin (issue 21) to calibration.FIT_TARGETS and ship it as
+scara_drake/calibration/twin.toml; prints the residual table and the wall time.
+
+    PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from scara_drake import calibration
+from scara_drake.calibration.twin import write_twin
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--max-nfev", type=int, default=40)
+    ap.add_argument("--out", default=str(calibration.TWIN_FILE))
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    res = calibration.fit(max_nfev=args.max_nfev, progress=True)
+    wall = time.perf_counter() - t0
+    for row in res.table():
+        print(f"{row[0]:40s} report {row[1]:10.4g} ours {row[2]:10.4g} "
+              f"ratio {row[3]:7.3f}")
+    for k, v in res.values.items():
+        print(f"{k:22s} {v:10.4g} +- {res.standard_errors[k]:.3g}")
+    print(f"{res.n_parameters} parameters, {res.n_targets} targets, cost {res.cost:.4g}, "
+          f"{res.n_evaluations} evaluations, {res.status}")
+    print(f"fit wall time: {wall:.1f} s")
+    write_twin(args.out, res.values, res.standard_errors,
+               {"cost": res.cost, "n_parameters": res.n_parameters,
+                "n_targets": res.n_targets, "n_evaluations": res.n_evaluations,
+                "wall_time_s": round(wall, 1), "status": res.status})
+
+
+if __name__ == "__main__":
+    main()
