@@ -12,9 +12,14 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
+import numpy as np
+
 from .. import calibration
 from ..calibration.targets import REPORT_TABLE_6_4, REPORT_TABLE_J_2, SETTLING_FLOOR_S
-from ..gains import REPORT_GAINS, TABLE_I_CROSSOVER_HZ
+from ..constants import COUNTS_PER_RAD
+from ..dynamics import mass_matrix
+from ..gains import FINAL_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ
+from ..identification.model import spectra_fit_parameters
 from ..parameters import REVOLUTE_JOINTS
 from .study import Study
 
@@ -99,6 +104,19 @@ def _within_goal(t: Any, ours: float) -> bool:
     return abs(ours / t.report - 1) <= 0.30
 
 
+def coulomb_needed(joint: str, settling_s: float, q=(math.pi,) * 3) -> float:
+    """The Coulomb torque [N m] that would explain a settling time (Table 6.4's 50 counts)
+    with the final PD + static integrator of Table 6.1: at the stop, friction holds the
+    error e0 = Fc / (M_jj kp); the integrator's slow pole (about -ki / kp, the PD's poles
+    being far faster) removes it as e0 exp(-t ki / kp), so t = (kp / ki) ln(e0 / 50 counts)
+    and Fc = M_jj kp (50 counts) exp(t ki / kp). M_jj at ``q`` (extended by default)."""
+    j = REVOLUTE_JOINTS.index(joint)
+    kp = (2 * math.pi * FINAL_GAINS.wd_hz[j]) ** 2
+    ki = FINAL_GAINS.ki[j]
+    M = mass_matrix(np.asarray(q, dtype=float), spectra_fit_parameters().bps())
+    return float(M[j, j] * kp * (50.0 / COUNTS_PER_RAD) * math.exp(settling_s * ki / kp))
+
+
 def twin_validation() -> Study:
     """Every target of the twin: report, ours, ratio, fitted or held out, within the goal."""
     v = calibration.twin_values()
@@ -111,7 +129,19 @@ def twin_validation() -> Study:
         rows.append([t.name, t.report, o, o / t.report if t.report else math.inf,
                      "fitted" if t.name in fit else "held out",
                      "yes" if _within_goal(t, o) else "MISS"])
+    notes = [TWIN_NOTE, "Goal: counts within a factor 2.5, settling within max(50 ms, 60 %), "
+             "Table I wd within 30 %."]
+    for t in targets:
+        o = ours[t.name]
+        if t.is_settling and math.isfinite(o) and o < t.report - max(SETTLING_FLOOR_S,
+                                                                     0.6 * t.report):
+            jn = t.name.split(".")[2]
+            notes.append(f"{t.name}: the twin settles in {1000 * o:.0f} ms, the robot in "
+                         f"{1000 * t.report:.0f} ms. No effect inside the fitted bounds holds "
+                         "the joint after the stop; Coulomb friction of about "
+                         f"{coulomb_needed(jn, t.report):.2f} N m would (e0 = Fc / (M kp), "
+                         "decayed by the integrator's ki / kp), once LoopConfig has "
+                         "joint_friction (calibration.effects).")
     return Study("twin_validation", "Calibrated twin: fitted and held-out targets",
                  ["target", "report", "ours", "ratio", "role", "within goal"], rows,
-                 [TWIN_NOTE, "Goal: counts within a factor 2.5, settling within max(50 ms, "
-                  "60 %), Table I wd within 30 %."], extras={"ours": ours})
+                 notes, extras={"ours": ours})
