@@ -50,7 +50,7 @@ from .plotting import (
 )
 from .study import Study
 from .time_domain import REPORT_TABLE_6_4, REPORT_TABLE_J_2, table_6_4, table_j2
-from .twin import twin_validation
+from .twin import twin_validation  # noqa: F401  (issue 21; not a former name)
 from .vertical import (
     FIG_7_3_CASES,
     REPORT_SECTION_7_3,
@@ -112,7 +112,6 @@ __all__ = [
     "table_j2",
     "tables_g",
     "tables_i",
-    "twin_validation",
     "time_domain_worst_case",
     "worst_case_decoupling_signs",
     "worst_case_model",
