@@ -577,12 +577,11 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
     w.heading("Calibrated twin")
     t0 = time.perf_counter()
     info = calibration.load_twin()
-    if not w.quick:
-        res = calibration.fit(progress=False)
-        w.text(f"Fit rerun here: {res.n_parameters} parameters, {res.n_targets} targets, "
-               f"cost {res.cost:.4g}, {res.n_evaluations} evaluations, "
-               f"{res.wall_time_s:.0f} s ({res.status}). The tables below use the shipped "
-               "twin (scara_drake/calibration/twin.toml, scripts/fit_twin.py).")
+    fit = info["info"]
+    w.text(f"The twin is fitted by scripts/fit_twin.py (not rerun here: {fit['wall_time_s']:.0f} s "
+           f"when it was made; {fit['n_parameters']} parameters, {fit['n_targets']} targets, "
+           f"cost {fit['cost']:.4g}, {fit['n_evaluations']} evaluations: {fit['status']}) and "
+           "shipped as data (scara_drake/calibration/twin.toml); the tables below run it.")
     se = info["standard_errors"]
     w.table("twin_parameters", ["effect", "value", "std error", "low", "high", "source"],
             [[k, v, se.get(k), calibration.EFFECTS[k].low, calibration.EFFECTS[k].high,
