@@ -5,6 +5,7 @@ Design for a SCARA Robot" (F.P.M. Dullens, TU/e DCT 2008.024). Units are SI thro
 encoder and DAC counts appear only at the hardware-boundary blocks.
 """
 
+from . import _mplbackend  # noqa: F401 - first: a bad MPLBACKEND must not break the import
 from .diagrams import ClosedLoop, build_closed_loop
 from .kinematics import UnreachableError
 from .parameters import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters, default_sdf_path

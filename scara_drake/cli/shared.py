@@ -14,6 +14,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import re
 import sys
 from collections.abc import Iterator, Sequence
@@ -258,8 +259,57 @@ def _option(name: str) -> Iterator[None]:
         raise CliError(f"{name}: {err}") from None
 
 
+#: The path options that name inputs; every other FILE / DIR option (and ``--out``) is an
+#: output of its command (:func:`_is_output_option`).
+INPUT_PATH_DESTS = ("config", "global_config", "data")
+#: The outputs the running command has claimed, ``(option, real path)``, and the folders
+#: its output checks found missing (removed again when left empty by a failure); reset by
+#: :func:`scara_drake.cli.main` for every command.
+_CLAIMED: list[tuple[str, str]] = []
+_MISSING_FOLDERS: list[Path] = []
+
+
+def _is_path_option(action: argparse.Action) -> bool:
+    """An option taking a file or folder name: metavar ``FILE...`` / ``DIR...``, or
+    ``--out``. One rule for all of them: an empty value is an error (exit 2)."""
+    mv = action.metavar if isinstance(action.metavar, str) else ""
+    return bool(action.option_strings) and (mv.startswith(("FILE", "DIR"))
+                                            or action.dest == "out")
+
+
+def _is_output_option(action: argparse.Action) -> bool:
+    """A path option the command writes (``--csv``, ``--plot``, ``--header``, ...)."""
+    return _is_path_option(action) and action.dest not in INPUT_PATH_DESTS
+
+
+def _reset_outputs() -> None:
+    _CLAIMED.clear()
+    _MISSING_FOLDERS.clear()
+
+
+def _claim(option: str, p: Path) -> None:
+    """Refuse a second output of one command on the same file (after symlinks and ``..``)."""
+    real = os.path.realpath(p)
+    for other, path in _CLAIMED:
+        if path == real and other != option:
+            raise CliError(f"{option}: {str(p)!r} is the same file as the {other} output "
+                           f"({path}); give each output its own file")
+    _CLAIMED.append((option, real))
+
+
+def _remove_missing_folders() -> None:
+    """After a failure: remove the folders the output checks found missing and the command
+    created, if they are still empty (``os.rmdir`` removes nothing else)."""
+    for folder in sorted(_MISSING_FOLDERS, key=lambda f: len(f.parts), reverse=True):
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+    _MISSING_FOLDERS.clear()
+
+
 def _out_file(option: str, path: str, force: bool) -> Path:
-    """Check an output file before any work (OutputError -> one line naming the option)."""
+    """Check an output file before any work (OutputError -> one line naming the option);
+    a second output of the command resolving to the same file is refused."""
+    _claim(option, Path(path))
     try:
         return check_output_file(path, force=force, what=option)
     except OutputError as err:
@@ -267,10 +317,18 @@ def _out_file(option: str, path: str, force: bool) -> Path:
 
 
 def _out_folder(option: str, path: str, force: bool, writes: Sequence[str]) -> Path:
+    """Check an output folder before any work; the folders it would create are noted so
+    that a failed command leaves none of them behind empty."""
+    _claim(option, Path(path))
     try:
-        return check_output_folder(path, force=force, writes=writes, what=option)
+        p = check_output_folder(path, force=force, writes=writes, what=option)
     except OutputError as err:
         raise CliError(str(err)) from None
+    missing = Path(os.path.abspath(p))
+    while not os.path.lexists(missing) and missing != missing.parent:
+        _MISSING_FOLDERS.append(missing)
+        missing = missing.parent
+    return p
 
 
 def _clean(x: Any) -> Any:

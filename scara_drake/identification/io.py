@@ -15,7 +15,9 @@ Spectra file (:func:`load_spectra_csv`, for :func:`~.spectra.fit_spectra`)
     one measurement.
 
 Errors are ``ValueError`` with one line naming the file, the column and the row: missing
-columns, cells that are not numbers, NaN / inf, too few rows.
+columns, a column named twice (which one is meant?), cells that are not numbers, NaN /
+inf, too few rows, and in a run file a ``t_s`` that does not increase (decreasing or
+repeated times).
 """
 
 from __future__ import annotations
@@ -52,7 +54,12 @@ def _read_csv(path: str | os.PathLike) -> tuple[list[str], list[list[str]]]:
         raise ValueError(f"{p}: cannot read as CSV: {err}") from None
     if not rows:
         raise ValueError(f"{p}: the file is empty")
-    return [h.strip() for h in rows[0]], rows[1:]
+    header = [h.strip() for h in rows[0]]
+    twice = sorted({h for h in header if h and header.count(h) > 1})
+    if twice:
+        raise ValueError(f"{p}: column(s) {', '.join(twice)} appear more than once in the "
+                         "header; keep one of each")
+    return header, rows[1:]
 
 
 def _require(header: list[str], needed: Sequence[str], path) -> None:
@@ -78,6 +85,20 @@ def _numbers(header: list[str], rows: list[list[str]], name: str, path) -> np.nd
     return out
 
 
+def _increasing(t: np.ndarray, path) -> None:
+    """``t_s`` strictly increases; a decreasing or repeated time names its row."""
+    dt = np.diff(t)
+    if np.all(dt > 0):
+        return
+    k = int(np.argmax(dt <= 0))
+    if np.all(dt < 0):
+        raise ValueError(f"{path}: column t_s is decreasing ({t[0]:g} s to {t[-1]:g} s); the "
+                         "samples must be in increasing time")
+    what = "repeats" if dt[k] == 0 else "decreases"
+    raise ValueError(f"{path}: column t_s {what} at row {k + 3} ({t[k]:g} s, then "
+                     f"{t[k + 1]:g} s); the samples must be in increasing time")
+
+
 def load_run_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(t [s] (N,), q [rad] (N, 3), tau [N m] (N, 3))`` from a run file (module docstring)."""
     header, rows = _read_csv(path)
@@ -86,6 +107,7 @@ def load_run_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, np.nd
         raise ValueError(f"{path}: too few samples: {len(rows)} rows")
     cols = {c: _numbers(header, rows, c, path) for c in RUN_CSV_COLUMNS}
     t = cols["t_s"]
+    _increasing(t, path)
     q = np.stack([cols[f"q_{j}_rad"] for j in REVOLUTE_JOINTS], axis=1)
     tau = np.stack([cols[f"tau_{j}_Nm"] for j in REVOLUTE_JOINTS], axis=1)
     return t, q, tau
