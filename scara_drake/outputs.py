@@ -97,8 +97,8 @@ def _existing_kind(p: Path) -> str | None:
     otherwise what is there."""
     try:
         st = os.stat(p)
-    except FileNotFoundError:
-        return None                       # nothing, or a dangling symlink
+    except (FileNotFoundError, NotADirectoryError):
+        return None                       # nothing, a dangling symlink, or a file above
     except OSError as err:
         raise OutputError(f"cannot use {str(p)!r}: {err.strerror or err}") from None
     return _kind(st.st_mode)

@@ -177,8 +177,8 @@ def _check_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
         for a in p._actions:
             value = getattr(args, a.dest, None)
             if _is_path_option(a) and isinstance(value, str) and value.strip() == "":
-                p.error(f"argument {a.option_strings[-1]}: empty path (give a file or "
-                        "folder name)")
+                p.error(f"{a.option_strings[-1]}: empty path (give a file or folder "
+                        "name)")
 
 
 @contextlib.contextmanager
