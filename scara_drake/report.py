@@ -596,7 +596,10 @@ def run_report(out_dir: str | Path = "scara_drake_report", *, quick: bool = Fals
     ``out_dir``: a new folder, an empty one or one without files named like the report's
     (:data:`REPORT_WRITES`); with ``force`` those are replaced and other files left alone.
     The report is written into a hidden staging folder beside it and moved in only when
-    every section succeeded: a failed run leaves ``out_dir`` as it was.
+    every section succeeded: a failed run -- an exception, a full disk (reported as an
+    OutputError naming ``out_dir``), Ctrl-C, or SIGTERM under the CLI -- leaves ``out_dir``
+    as it was and removes the staging folder; one left by a killed run (SIGKILL) is removed
+    by the next run into the same parent folder (:func:`scara_drake.outputs.staged_folder`).
     ``progress`` receives one line per section (default: stderr).
     Raises :class:`scara_drake.outputs.OutputError` (a ValueError) naming the folder.
     """

@@ -185,8 +185,15 @@ def _check_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
 def _sigterm_raises() -> Iterator[None]:
     """While the command runs, SIGTERM raises :class:`Terminated` (once: a second SIGTERM
     during the cleanup is ignored); the previous handler is restored afterwards. Outside
-    the main thread (signals cannot be handled there) nothing changes."""
+    the main thread (signals cannot be handled there) nothing changes; a forked worker
+    process that inherited the handler dies of SIGTERM as before."""
+    owner = os.getpid()
+
     def handler(signum, frame):
+        if os.getpid() != owner:         # a forked worker: die as it would have
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            os.kill(os.getpid(), signal.SIGTERM)
+            return
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         raise Terminated
 
