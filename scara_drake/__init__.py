@@ -12,6 +12,7 @@ One import line serves the README's examples::
     result = sd.simulate(sd.build_closed_loop(cfg))
 """
 
+from . import _mplbackend  # noqa: F401 - first: a bad MPLBACKEND must not break the import
 from .diagrams import ClosedLoop, build_closed_loop
 from .gains import (
     DECENTRALIZED_GAINS,
