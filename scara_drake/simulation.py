@@ -236,13 +236,22 @@ def _diverged(closed_loop: ClosedLoop, t: np.ndarray, q_true: np.ndarray, e: np.
 
 
 def _drake_failure(err: BaseException) -> str | None:
-    """Drake's message if ``err`` is Drake giving up (None for anything else).
+    """Drake's message if ``err`` is Drake giving up or a Python system's arithmetic
+    running out of range (None for anything else).
 
+    A diverging state overflows the float arithmetic of the Python systems (the analytic
+    decoupler, the passivity, adaptive and motor laws evaluate eq. 2.3 in plain floats:
+    ``x**2`` raises OverflowError where numpy would give inf, math.cos(inf) a ValueError
+    "math domain error", numpy under ``errstate(raise)`` FloatingPointError): that is
+    the loop diverging, as the non-finite state that Drake's own decoupler reports.
     A failed assertion in Drake (e.g. ``AllFinite(q_v)`` when the plant's state turns
     non-finite) arrives as SystemExit whose code is the message "Failure at ...": not an
     Exception, so a user's ``except Exception`` cannot catch it. An integrator that cannot
     meet its step size raises RuntimeError.
     """
+    if isinstance(err, OverflowError | FloatingPointError) or (
+            isinstance(err, ValueError) and str(err) == "math domain error"):
+        return f"{type(err).__name__} in a Python system: {' '.join(str(err).split())}"
     if isinstance(err, SystemExit):
         code = err.code
         if not (isinstance(code, str) and code.startswith("Failure at")):
@@ -401,7 +410,7 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
         t_next = min(duration, t_now + check)
         try:
             sim.AdvanceTo(t_next)
-        except (RuntimeError, SystemExit) as err:
+        except (RuntimeError, SystemExit, ArithmeticError, ValueError) as err:
             cause = _drake_failure(err)
             if cause is None:
                 raise
