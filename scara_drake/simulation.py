@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,17 +24,19 @@ from .diagrams import ClosedLoop
 from .parameters import REVOLUTE_JOINTS
 from .progress import ProgressLike, make_progress
 from .systems.decoupler import set_decoupler_bps
+from .trajectory._common import MAX_DURATION_S as _MAX_DURATION_S
 
 __all__ = ["SimulationStatus", "SimulationResult", "simulate", "settling_time",
            "SETTLING_THRESHOLD_COUNTS", "MAX_DURATION_S", "LONG_RUN_S"]
 
 #: Settling band of Table 6.4: 50 encoder counts (8e-5 rad).
 SETTLING_THRESHOLD_COUNTS = 50.0
-#: Longest run :func:`simulate` accepts [s simulated]: ten minutes, about half a minute of
-#: wall time at 20x real time; the signals are logged at the servo rate (some 30 values per
-#: sample: 0.25 MB per simulated second at 1 kHz, 150 MB for the longest run at 1 kHz and
-#: 600 MB at 4 kHz). Longer experiments are runs of their own.
-MAX_DURATION_S = 600.0
+#: Longest run :func:`simulate` accepts [s simulated] (defined with the motions, which it
+#: also bounds): ten minutes, about half a minute of wall time at 20x real time; the signals
+#: are logged at the servo rate (some 30 values per sample: 0.25 MB per simulated second at
+#: 1 kHz, 150 MB for the longest run at 1 kHz and 600 MB at 4 kHz). Longer experiments are
+#: runs of their own.
+MAX_DURATION_S = _MAX_DURATION_S
 #: Runs at least this long [s simulated] show a progress line by default (on a terminal).
 LONG_RUN_S = 30.0
 
@@ -266,6 +269,19 @@ def _drake_failure(err: BaseException) -> str | None:
     return f"Drake: {cond.group(1)} failed" if cond else f"Drake: {msg[:200]}"
 
 
+@contextmanager
+def drake_assertions_as_errors(what: str) -> Iterator[None]:
+    """Turn a failed Drake assertion inside the block (SystemExit "Failure at ...", which
+    would end the caller's process) into a ValueError naming ``what`` and the condition."""
+    try:
+        yield
+    except SystemExit as err:
+        cause = _drake_failure(err)
+        if cause is None:
+            raise
+        raise ValueError(f"{what}: {cause}") from None
+
+
 def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
                      ) -> dict[str, np.ndarray]:
     """Signals that follow exactly from logged ones (kept out of the per-sample logger):
@@ -387,16 +403,18 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
     if not math.isfinite(check) or check <= 0:
         raise ValueError(f"check_interval_s must be positive, got {check_interval_s!r}")
 
-    context = closed_loop.create_context(disturbance_torque=disturbance_torque)
-    if decoupler_bps is not None:
-        if closed_loop.options.decoupler_backend != "bps":
-            raise ValueError("decoupler_bps needs a loop built with decoupler_backend='bps'")
-        dec = closed_loop.subsystem("decoupler")           # the same box in both modes
-        set_decoupler_bps(dec, dec.GetMyMutableContextFromRoot(context), decoupler_bps)
-    sim = _make_simulator(closed_loop, context, integrator, accuracy)
+    with drake_assertions_as_errors("simulate: setting up the run"):
+        context = closed_loop.create_context(disturbance_torque=disturbance_torque)
+        if decoupler_bps is not None:
+            if closed_loop.options.decoupler_backend != "bps":
+                raise ValueError("decoupler_bps needs a loop built with "
+                                 "decoupler_backend='bps'")
+            dec = closed_loop.subsystem("decoupler")           # the same box in both modes
+            set_decoupler_bps(dec, dec.GetMyMutableContextFromRoot(context), decoupler_bps)
+        sim = _make_simulator(closed_loop, context, integrator, accuracy)
+        sim.Initialize()
     report = make_progress(progress, long=duration >= LONG_RUN_S, label="simulate",
                            unit="s simulated")
-    sim.Initialize()
     status: SimulationStatus | None = None
     t_now = 0.0
     checked = 0

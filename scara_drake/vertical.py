@@ -177,7 +177,8 @@ class MoveReference:
 
     def __post_init__(self) -> None:
         d = abs(self.distance_m)
-        prof = _make_profile(self.v_max / d, self.a_max / d, None, self.time_grid) \
+        prof = _make_profile(self.v_max / d, self.a_max / d, None, self.time_grid,
+                             "MoveReference") \
             if d > 0 else _make_profile(math.inf, math.inf, None)
         object.__setattr__(self, "_profile", prof)
 

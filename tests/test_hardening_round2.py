@@ -69,3 +69,67 @@ def test_a_python_bug_is_not_reported_as_divergence():
     assert _drake_failure(ValueError("something else")) is None
     assert _drake_failure(ZeroDivisionError("x")) is None
     assert _drake_failure(SystemExit(2)) is None
+
+
+# ------------------------------------------ 2. Drake's assertions never reach the caller
+@pytest.mark.parametrize(("kw", "name"), [
+    (dict(v_max=10.0, a_max=1e-300), "a_max"), (dict(v_max=1e-300, a_max=10.0), "v_max"),
+    (dict(v_max=1e-20, a_max=10.0), "v_max"),
+    (dict(v_max=10.0, a_max=10.0, j_max=1e-300), "j_max"),
+    (dict(v_max=10.0, a_max=10.0, time_grid=1e300), "time_grid"),
+    (dict(v_max=10.0, a_max=10.0, t_start=1e20), "t_start")])
+def test_a_move_too_long_to_represent_is_a_value_error(kw, name):
+    """a_max=1e-300 used to end the process (SystemExit from Drake's PiecewiseTrajectory),
+    v_max=1e-300 a ZeroDivisionError on the servo grid."""
+    from scara_drake.trajectory import PointToPoint
+    from scara_drake.trajectory._common import MAX_DURATION_S
+
+    with pytest.raises(ValueError, match=name):
+        PointToPoint([0, 0, 0], [1, 1, 1], **kw).to_piecewise_polynomial()
+    # the bound is the duration: the slowest move that fits is accepted
+    # (unit distance at v = 1/(0.9 MAX) rad/s, a plenty: T ~ 0.9 MAX)
+    m = PointToPoint([0, 0, 0], [1, 0, 0], v_max=1 / (0.9 * MAX_DURATION_S), a_max=1.0)
+    assert 0.9 * MAX_DURATION_S <= m.duration <= MAX_DURATION_S
+    m.to_piecewise_polynomial()
+
+
+@pytest.mark.parametrize("kw", [dict(t_start=1e-300), dict(hold=1e-300)])
+def test_segments_below_drakes_time_resolution_are_a_value_error(kw):
+    from scara_drake.trajectory import PointToPoint
+
+    hold = kw.pop("hold", 1.0)
+    m = PointToPoint([0, 0, 0], [1, 1, 1], 10.0, 10.0, **kw)
+    with pytest.raises(ValueError, match="time resolution"):
+        m.to_piecewise_polynomial(hold=hold)
+
+
+def test_huge_acceleration_with_a_jerk_limit_does_not_overflow():
+    """a^2/j squared overflowed (OverflowError); the acceleration limit is then irrelevant
+    and the S-curve is the bang-bang jerk profile of duration (32 d / j)^(1/3)."""
+    from scara_drake.trajectory import PointToPoint
+
+    m = PointToPoint([0, 0, 0], [1, 0, 0], v_max=1e3, a_max=1e100, j_max=10.0)
+    assert m.duration == pytest.approx((32 / 10.0) ** (1 / 3), rel=1e-12)
+
+
+def test_drake_assertion_in_the_simulation_setup_is_a_value_error():
+    from scara_drake.simulation import drake_assertions_as_errors
+
+    with pytest.raises(ValueError, match="setup: Drake: x > 0 failed"):
+        with drake_assertions_as_errors("setup"):
+            raise SystemExit("Failure at a.cc:1 in f(): condition 'x > 0' failed.")
+    with pytest.raises(SystemExit):        # not Drake's: left alone
+        with drake_assertions_as_errors("setup"):
+            raise SystemExit(3)
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--a-max", "1e-300"], ["simulate", "--v-max", "1e-300"],
+    ["simulate", "--v-max", "1e-20"],
+    ["vertical", "--controller", "pd", "--move", "0.1", "--v-max", "1e-300"]])
+def test_cli_too_slow_a_move_is_one_line_exit_2(argv, capsys):
+    from scara_drake import cli
+
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "_max is too small" in err

@@ -21,7 +21,17 @@ DEFAULT_HOLD: float = 1.0
 #: Servo period of the motion platform [s] (section 5.2: 1 kHz).
 SERVO_PERIOD: float = SERVO_PERIOD_S
 
+#: Longest motion and run [s]: a move (or its start time) beyond it is refused, as is a run
+#: of :func:`scara_drake.simulation.simulate` (the signals are logged at the servo rate:
+#: 0.25 MB per simulated second at 1 kHz, 150 MB for the longest run). One home for both:
+#: a move longer than the longest run could never be played whole.
+MAX_DURATION_S: float = 600.0
+
 _N = 3
+#: Drake's PiecewiseTrajectory needs consecutive breaks at least this far apart [s]
+#: (its kEpsilonTime, the double epsilon); closer breaks fail a C++ assertion that ends the
+#: process, so they are refused before Drake sees them.
+_DRAKE_EPS_TIME = float(np.finfo(float).eps)
 _MIN_SEGMENT = 1e-12  # profile segments shorter than this [s] are dropped
 _Q_TOL = 1e-9  # tolerance [rad] of the range and continuity checks
 

@@ -26,7 +26,7 @@ from ._common import (
     _times,
     _vector,
 )
-from .profiles import _make_profile, _Profile
+from .profiles import _check_breaks, _make_profile, _Profile
 
 
 # --------------------------------------------------------------------------------------
@@ -214,8 +214,8 @@ class CartesianMove:
         if self._length > 0.0:
             L = self._length
             return _make_profile(
-                self._v_max / L, self._a_max / L, None if self._j_max is None else self._j_max / L
-            )
+                self._v_max / L, self._a_max / L, None if self._j_max is None else self._j_max / L,
+                owner="CartesianMove")
         else:
             return _make_profile(math.inf, math.inf, None)
 
@@ -469,6 +469,7 @@ class CartesianMove:
             cols = [np.repeat(rest, len(t_pre), axis=1), *cols]
         breaks.append(float(times[-1]) + hold)
         cols.append(samples[:, -1:])
+        _check_breaks("CartesianMove.to_piecewise_polynomial", breaks)
         return PiecewisePolynomial.FirstOrderHold(breaks, np.hstack(cols))
 
     def reference_trajectory(

@@ -15,10 +15,12 @@ from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from ._common import (
+    _DRAKE_EPS_TIME,
     _MIN_SEGMENT,
     _N,
     _Q_TOL,
     DEFAULT_HOLD,
+    MAX_DURATION_S,
     SERVO_PERIOD,
     _finite_scalar,
     _fmt,
@@ -108,8 +110,8 @@ def _on_grid(specs: list[tuple[float, float, float]], grid: float
     return [(d, acc * k, jk * k) for d, (acc, jk) in zip(durs, unit, strict=True)]
 
 
-def _make_profile(v: float, a: float, j: float | None, grid: float | None = None
-                  ) -> _Profile:
+def _make_profile(v: float, a: float, j: float | None, grid: float | None = None,
+                  owner: str = "motion") -> _Profile:
     """Time-optimal rest-to-rest profile over unit distance (closed form).
 
     Without ``j`` (trapezoid, bang-coast-bang acceleration): accelerate at ``a`` to
@@ -119,10 +121,24 @@ def _make_profile(v: float, a: float, j: float | None, grid: float | None = None
     ``vp >= a^2/j`` (a reached) and ``vp sqrt(vp/j)`` otherwise; the peak velocity is
     ``v`` if twice that fits in the unit distance, else the root of
     ``2 d_acc(vp) = 1``: ``vp^2 + vp a^2/j - a = 0`` or ``vp = (j/4)^(1/3)``.
+
+    ValueError (naming ``owner`` and the limit) when the move would last longer than
+    :data:`MAX_DURATION_S`, with or without the grid (:func:`_check_limits`).
     """
     if not math.isfinite(v):  # nothing moves
         empty = np.zeros(0)
         return _Profile(np.zeros(1), empty, empty, empty, empty, 0.0, 0.0)
+    _check_limits(owner, v, a, j)
+    profile = _build_profile(v, a, j, grid)
+    if not profile.duration <= MAX_DURATION_S:
+        raise ValueError(f"{owner}: time_grid = {grid!r} s stretches the move to "
+                         f"{profile.duration:.3g} s, beyond the longest motion of "
+                         f"{MAX_DURATION_S:g} s (MAX_DURATION_S)")
+    return profile
+
+
+def _build_profile(v: float, a: float, j: float | None, grid: float | None) -> _Profile:
+    """:func:`_make_profile` for a move of bounded duration."""
 
     if j is None:
         if v * v <= a:  # peak velocity reached: trapezoid
@@ -143,7 +159,8 @@ def _make_profile(v: float, a: float, j: float | None, grid: float | None = None
             tv = (1.0 - 2.0 * d_acc) / v
         else:
             tv = 0.0
-            vp = 2.0 * a / (a * a / j + math.sqrt((a * a / j) ** 2 + 4.0 * a))
+            c = a * a / j   # c * c, not c ** 2: inf (not OverflowError) for a huge a_max
+            vp = 2.0 * a / (c + math.sqrt(c * c + 4.0 * a))
             if vp >= a * a / j:
                 tj, tac = a / j, vp / a - a / j
             else:
@@ -194,6 +211,7 @@ def _pp_from_segments(
     t_last: float,
     q_last: np.ndarray,
     hold: float,
+    owner: str = "trajectory",
 ) -> PiecewisePolynomial:
     """Build a PiecewisePolynomial from exact segments ``(t0, t1, coeffs (3, n))``.
 
@@ -217,7 +235,37 @@ def _pp_from_segments(
     breaks.append(float(t_last))
     polys.append(const(q_last))
     breaks.append(float(t_last) + hold)
+    _check_breaks(owner, breaks)
     return PiecewisePolynomial(polys, breaks)
+
+
+def _check_breaks(owner: str, breaks: list[float]) -> None:
+    """ValueError unless consecutive breaks are Drake's time resolution apart (a shorter
+    segment would fail Drake's assertion, which ends the process instead of raising)."""
+    steps = np.diff(np.asarray(breaks, dtype=float))
+    short = np.nonzero(~(steps >= _DRAKE_EPS_TIME))[0]
+    if short.size:
+        k = int(short[0])
+        raise ValueError(
+            f"{owner}: the segment [{breaks[k]!r}, {breaks[k + 1]!r}] s is shorter than "
+            f"{_DRAKE_EPS_TIME:.3g} s, the time resolution of a Drake trajectory at these "
+            "times (a start time, hold or dwell too small or too large for its move)")
+
+
+def _check_limits(owner: str, vs: float, as_: float, js: float | None) -> None:
+    """ValueError unless the time-optimal move over unit distance at the scaled limits
+    (per-joint limit over the joint's distance) lasts at most :data:`MAX_DURATION_S`.
+
+    Lower bounds of its duration: 1/v (the mean speed is at most v), 2/sqrt(a) (bang-bang
+    acceleration), (32/j)^(1/3) (bang-bang jerk); checked before the profile is built,
+    so its arithmetic cannot overflow or divide by a vanished distance.
+    """
+    for name, bound in (("v_max", 1.0 / vs), ("a_max", 2.0 / math.sqrt(as_)),
+                        ("j_max", None if js is None else (32.0 / js) ** (1.0 / 3.0))):
+        if bound is not None and not bound <= MAX_DURATION_S:
+            raise ValueError(
+                f"{owner}: {name} is too small for the move: it takes at least {bound:.3g} "
+                f"s, beyond the longest motion of {MAX_DURATION_S:g} s (MAX_DURATION_S)")
 
 
 # --------------------------------------------------------------------------------------
@@ -279,6 +327,9 @@ class PointToPoint:
         a = _limit(owner, "a_max", self.a_max)
         j = None if self.j_max is None else _limit(owner, "j_max", self.j_max)
         t0 = _finite_scalar(owner, "t_start", self.t_start)
+        if abs(t0) > MAX_DURATION_S:
+            raise ValueError(f"{owner}: t_start must be within +/-{MAX_DURATION_S:g} s "
+                             f"(MAX_DURATION_S, the longest motion), got {t0!r}")
         grid = None if self.time_grid is None else _positive_scalar(owner, "time_grid",
                                                                      self.time_grid)
         object.__setattr__(self, "time_grid", grid)
@@ -295,7 +346,7 @@ class PointToPoint:
             js = None if j is None else float(np.min(j[moving] / dq[moving]))
         else:
             vs, as_, js = math.inf, math.inf, None
-        object.__setattr__(self, "_profile", _make_profile(vs, as_, js, grid))
+        object.__setattr__(self, "_profile", _make_profile(vs, as_, js, grid, owner))
 
     # ---- basic properties -----------------------------------------------------------
     @property
@@ -401,8 +452,8 @@ class PointToPoint:
         """
         hold = _positive_scalar("PointToPoint.to_piecewise_polynomial", "hold", hold)
         return _pp_from_segments(
-            self._segments(), self.t_start, self.q_start, self.t_end, self.q_end, hold
-        )
+            self._segments(), self.t_start, self.q_start, self.t_end, self.q_end, hold,
+            "PointToPoint.to_piecewise_polynomial")
 
     def reference_trajectory(
         self, sample_period: float = SERVO_PERIOD
@@ -446,6 +497,9 @@ class MoveSequence:
             if not isinstance(m, PointToPoint):
                 raise ValueError(f"MoveSequence: moves[{k}] must be a PointToPoint, got {m!r}")
         self._dwell = _finite_scalar("MoveSequence", "dwell", dwell, nonnegative=True)
+        if self._dwell > MAX_DURATION_S:
+            raise ValueError(f"MoveSequence: dwell must be at most {MAX_DURATION_S:g} s "
+                             f"(MAX_DURATION_S, the longest motion), got {self._dwell!r}")
         retimed = [moves[0]]
         for k in range(1, len(moves)):
             prev, m = retimed[-1], moves[k]
@@ -546,7 +600,8 @@ class MoveSequence:
             if k + 1 < len(self._moves) and self._dwell > _MIN_SEGMENT:
                 coeffs = m.q_end.reshape(_N, 1).copy()
                 segments.append((m.t_end, m.t_end + self._dwell, coeffs))
-        return _pp_from_segments(segments, self.t_start, self.q_start, self.t_end, self.q_end, hold)
+        return _pp_from_segments(segments, self.t_start, self.q_start, self.t_end, self.q_end,
+                                 hold, "MoveSequence.to_piecewise_polynomial")
 
     def reference_trajectory(
         self, sample_period: float = SERVO_PERIOD
