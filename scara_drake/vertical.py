@@ -38,7 +38,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, 
 
 from . import constants
 from .parameters import ScaraParameters
-from .simulation import SimulationStatus
+from .simulation import MAX_DURATION_S, SimulationStatus, _drake_failure
 from .systems.plant import make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
 from .systems.vertical import (
@@ -626,20 +626,39 @@ class VerticalResult:
         }
 
 
-def _check(loop: VerticalLoop, t, z, e, start: int) -> SimulationStatus | None:
+def _check(loop: VerticalLoop, t, z, e, start: int,
+           failure: tuple[float, str] | None = None) -> SimulationStatus | None:
+    """First safety stop in samples [start:], or None (as the arm's, simulation._check).
+
+    ``diverged`` when the stage's state turns non-finite or absurd -- beyond a stroke end
+    by more than the stroke itself, a distance no stage can travel in the servo periods
+    before the stroke-end check sees it -- or ``failure`` = (time, cause) when the
+    simulation gave up: at the first such sample, naming a safety stop that came first.
+    """
     stroke = loop.plant_params.z_stroke
     zz, ee = z[start:], e[start:]
-    bad = ~np.isfinite(zz)
-    limit = (zz < 0.0) | (zz > stroke)
-    err = np.abs(ee) > loop.error_bound_m
-    row = bad | limit | err
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(zz) | (np.abs(zz - np.clip(zz, 0.0, stroke)) > stroke)
+        limit = (zz < 0.0) | (zz > stroke)
+        err = np.abs(ee) > loop.error_bound_m
+    if bad.any() or failure is not None:
+        k_bad = int(np.argmax(bad)) if bad.any() else zz.size
+        tb = float(t[start + k_bad]) if k_bad < zz.size else float(failure[0])
+        what = "the simulation failed (" + failure[1] + ")" if failure is not None and \
+            k_bad == zz.size else f"z = {zz[k_bad]:.4g} m, beyond any motion of the " \
+            f"0..{stroke:g} m stroke"
+        first = np.nonzero((limit | err)[:k_bad])[0]
+        before = "" if not first.size else (
+            f"; it left the safe range first (z = {zz[first[0]]:.4g} m, error "
+            f"{ee[first[0]]:+.3g} m at t = {float(t[start + first[0]]):.4f} s)")
+        return SimulationStatus(False, "diverged", "vertical", tb,
+                                f"the loop diverged: vertical ran away{before}; {what} at "
+                                f"t = {tb:.4f} s")
+    row = limit | err
     if not row.any():
         return None
     k = int(np.argmax(row))
     tk = float(t[start + k])
-    if bad[k]:
-        return SimulationStatus(False, "diverged", "vertical", tk,
-                                f"non-finite state at t = {tk:.4f} s")
     if limit[k]:
         return SimulationStatus(False, "joint_limit", "vertical", tk,
                                 f"vertical reached a stroke end (z = {zz[k]:.4g} m, stroke "
@@ -654,18 +673,22 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
                       check_interval_s: float = 1.0) -> VerticalResult:
     """Simulate ``loop`` from rest at its ``start_m``.
 
-    duration: seconds (default: the reference's duration plus 1 s). The stage integrates
+    duration: seconds (default: the reference's duration plus 1 s), at most
+    :data:`~scara_drake.simulation.MAX_DURATION_S` (600 s) as the arm's. The stage integrates
     with a fixed Runge-Kutta-2 step (default ``loop.integration_step_s``: the servo period,
     over which the force is constant, or the divisor of it that keeps the friction's
     stick time / regularised sign stable). Safety stops (status): a stroke end
-    (0 or 0.88 m), |error| beyond ``loop.error_bound_m``, a non-finite state; the result is
-    cut at that instant.
+    (0 or 0.88 m), |error| beyond ``loop.error_bound_m``; ``diverged`` for a non-finite or
+    absurd state (:func:`_check`); the result is cut at that instant.
     """
     if loop.logger is None:
         raise ValueError("this loop was built with log=False; simulate_vertical needs its logger")
     if duration is None:
         duration = float(getattr(loop.reference, "duration", 10.0)) + 1.0
     dur = _number("duration", duration, positive=True)
+    if dur > MAX_DURATION_S:
+        raise ValueError(f"duration {dur:g} s is beyond the limit of {MAX_DURATION_S:g} s "
+                         "simulated per run (MAX_DURATION_S, as the arm's)")
     h = loop.integration_step_s if integration_step_s is None else _number(
         "integration_step_s", integration_step_s, positive=True)
     chk = _number("check_interval_s", check_interval_s, positive=True)
@@ -688,13 +711,15 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
     while t_now < dur - 1e-12 and status is None:
         t_next = min(dur, t_now + chk)
         try:
-            sim.AdvanceTo(t_next)
-        except RuntimeError as err:
+            with np.errstate(over="ignore", invalid="ignore"):   # a divergence is a status
+                sim.AdvanceTo(t_next)
+        except (RuntimeError, SystemExit, ArithmeticError, ValueError) as err:
+            cause = _drake_failure(err)
+            if cause is None:
+                raise
             t, data, z_ref = collect()
             status = _check(loop, t, data[sl["z_true"]][0], z_ref - data[sl["z_measured"]][0],
-                            checked) or SimulationStatus(
-                False, "diverged", "vertical", float(ctx.get_time()),
-                f"integration failed at t = {ctx.get_time():.4f} s: {err}")
+                            checked, (float(ctx.get_time()), cause))
             break
         t_now = t_next
         t, data, z_ref = collect()
@@ -705,6 +730,8 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
     t, data, _ = collect()
     if status is not None:
         keep = t <= status.time + 1e-12
+        if status.reason == "diverged":   # what follows a non-finite sample is no record
+            keep &= np.cumsum(~np.isfinite(data[sl["z_true"]][0])) == 0
         t, data = t[keep], data[:, keep]
     else:
         status = SimulationStatus(True)

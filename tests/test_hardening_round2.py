@@ -133,3 +133,64 @@ def test_cli_too_slow_a_move_is_one_line_exit_2(argv, capsys):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "_max is too small" in err
+
+
+# ----------------------------------------------- 3. the vertical stage: diverged, bounded
+def _blown_up_stage():
+    from scara_drake.vertical import build_vertical_loop, step_reference
+
+    return build_vertical_loop("mrac", step_reference(0.01), lam=1e6, gamma=1e9, dac=False,
+                               error_bound_m=1e300)
+
+
+def test_vertical_stage_blown_up_by_its_gains_is_diverged():
+    """Was "SAFETY STOP (joint_limit) ... z = 4.959e+08 m": 500 000 km above a 0.88 m
+    stroke in 2 ms is no stroke end but a runaway."""
+    from scara_drake.vertical import simulate_vertical
+
+    loop = _blown_up_stage()
+    with np.errstate(over="raise", invalid="raise"):   # no warnings leak either
+        r = simulate_vertical(loop, 2.0)
+    st = r.status
+    assert st.reason == "diverged" and st.joint == "vertical"
+    assert f"{st.time:.4f}" in st.message and 0 < st.time < 0.1
+    assert r.t.size and np.all(np.isfinite(r.z)) and r.t[-1] <= st.time + 1e-12
+
+
+def test_vertical_stroke_end_within_reach_is_still_a_joint_limit():
+    """A stage that overshoots its stroke end by less than the stroke: a safety stop."""
+    from scara_drake.vertical import _check
+
+    loop = _blown_up_stage()
+    stroke = loop.plant_params.z_stroke
+    t = np.arange(4) * 1e-3
+    z = np.array([0.5, 0.8, stroke + 0.5 * stroke, 3 * stroke])
+    st = _check(loop, t, z, np.zeros(4), 0)
+    assert st.reason == "diverged" and st.time == t[3] and "left the safe range first" \
+        in st.message
+    st = _check(loop, t[:3], z[:3], np.zeros(3), 0)
+    assert st.reason == "joint_limit" and st.time == t[2]
+
+
+@pytest.mark.parametrize("duration", [601.0, 1e12, 1e300])
+def test_vertical_duration_has_the_arms_limit(duration):
+    from scara_drake.simulation import MAX_DURATION_S
+    from scara_drake.vertical import simulate_vertical
+
+    assert duration > MAX_DURATION_S
+    with pytest.raises(ValueError, match="MAX_DURATION_S"):
+        simulate_vertical(_blown_up_stage(), duration)
+
+
+def test_cli_vertical_divergence_exits_4_and_duration_is_bounded(capsys):
+    from scara_drake import cli
+
+    argv = ["vertical", "--lam", "1e6", "--gamma", "1e9", "--no-dac", "--error-bound-m",
+            "1e300", "--duration", "2"]
+    assert cli.main(argv) == cli.EXIT_DIVERGED == 4
+    out = capsys.readouterr()
+    assert "DIVERGED" in out.out and out.err == ""
+    assert cli.main([*argv, "--json"]) == 4
+    capsys.readouterr()
+    assert cli.main(["vertical", "--duration", "700"]) == 2
+    assert "600" in capsys.readouterr().err

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 
 from ..gains import FINAL_GAINS
+from ..simulation import MAX_DURATION_S
 from ..studies import pick_and_move
 from ..vertical import (
     FrictionModel,
@@ -27,10 +28,12 @@ from ..vertical import (
     step_reference,
 )
 from .shared import (
+    EXIT_DIVERGED,
     OUTER_LOOPS,
     CliError,
     _common,
     _delay_s,
+    _duration,
     _envelope,
     _float,
     _fmt,
@@ -107,8 +110,9 @@ def _add_vertical_parser(sub) -> argparse.ArgumentParser:
     hw.add_argument("--no-dac", action="store_true", help="no DAC rounding and saturation")
     hw.add_argument("--error-bound-m", type=_positive, metavar="M", default=0.05,
                     help="safety stop when the tracking error exceeds this [m]")
-    p.add_argument("--duration", type=_positive, metavar="S", default=None,
-                   help="simulated time [s] (default: the reference plus 1 s)")
+    p.add_argument("--duration", type=_duration, metavar="S", default=None,
+                   help=f"simulated time [s], at most {MAX_DURATION_S:g} (default: the "
+                        "reference plus 1 s)")
     _common(p)
     p.set_defaults(func=_cmd_vertical)
     return p
@@ -180,9 +184,9 @@ def _cmd_vertical(args: argparse.Namespace) -> int:
                               final_estimates=est, n_samples=int(res.t.size),
                               t_end_s=float(res.t[-1]) if res.t.size else 0.0,
                               wall_time_s=res.wall_time_s))
-        return 0
+        return EXIT_DIVERGED if st.reason == "diverged" else 0
     _print_vertical(args, loop, res, met, ref_desc, est)
-    return 0
+    return EXIT_DIVERGED if st.reason == "diverged" else 0
 
 
 def _print_vertical(args: argparse.Namespace, loop, res, met: dict, ref_desc: dict,
@@ -197,7 +201,11 @@ def _print_vertical(args: argparse.Namespace, loop, res, met: dict, ref_desc: di
           + ("" if args.no_stiction else ", stiction"))
     span = float(res.t[-1]) if res.t.size else 0.0
     state = "completed" if st.completed else f"SAFETY STOP ({st.reason}): {st.message}"
+    if st.reason == "diverged":
+        state = f"DIVERGED (unstable loop): {st.message}"
     print(f"status: {state} ({span:.4g} s simulated, {res.wall_time_s:.2f} s wall)")
+    if st.reason == "diverged":
+        return                       # the numbers of a runaway are no metrics
     rows = [["max |error| [m]", _fmt(met["max_error_m"])],
             ["max |error| [counts]", _fmt(met["max_error_counts"], ".1f")],
             ["final error [m]", _fmt(met["final_error_m"])]]
