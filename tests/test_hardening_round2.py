@@ -1,0 +1,196 @@
+"""Issue 25, the numerical and API parts: diverging loops give a status, not a crash;
+Drake's assertions never reach the caller; limits and errors that name the right option.
+
+Each test reproduces what the issue saw and states what the user needs instead.
+"""
+
+
+import numpy as np
+import pytest
+
+from scara_drake import build_closed_loop, simulate
+from scara_drake.gains import OuterLoopGains
+
+JOINTS = ("shoulder", "elbow", "wrist")
+#: wd = 1 MHz on a 1 kHz servo: the discrete loop's poles are far outside the unit circle;
+#: the state grows by orders of magnitude per sample and overflows the float range within a
+#: few samples -- in the Python systems' plain-float arithmetic (``x**2`` raises
+#: OverflowError) before Drake's plant sees a non-finite value.
+HUGE = OuterLoopGains(wd_hz=(1e6, 1e6, 1e6))
+
+
+# ------------------------------------------------------- 1. diverging loops: a status
+LAWS = [("computed_torque", "drake"), ("computed_torque", "bps"), ("passivity", None),
+        ("adaptive_passivity", None), ("adaptive_computed_torque", None),
+        ("motor_dynamics", None)]
+
+
+def _diverging(law: str, backend: str | None, **kw):
+    opts = dict(outer_loop="pd", motion=1, gains=HUGE, dac=False, error_bound_rad=1e300,
+                inner_loop=law, **kw)
+    if backend is not None:
+        opts["decoupler_backend"] = backend
+    if law == "motor_dynamics":
+        opts["actuators"] = "dc_motor"
+    return build_closed_loop(**opts)
+
+
+def _assert_diverged(r, cl):
+    st = r.status
+    assert not st.completed and st.reason == "diverged", str(st)
+    assert st.joint in JOINTS and st.joint in st.message
+    assert st.time is not None and f"{st.time:.4f}" in st.message
+    # within a few servo periods of the last finite sample of the record
+    assert r.t.size > 0 and np.all(np.isfinite(r.q_true))
+    assert r.t[-1] <= st.time + 1e-12 < r.t[-1] + 3 * cl.period
+
+
+@pytest.mark.parametrize(("law", "backend"), LAWS)
+def test_every_law_and_backend_returns_diverged(law, backend):
+    """Used to raise OverflowError from dynamics.py (bps decoupler, passivity, adaptive and
+    motor laws); Drake's own decoupler already gave "diverged"."""
+    cl = _diverging(law, backend)
+    _assert_diverged(simulate(cl, duration=0.3), cl)
+
+
+def test_bps_decoupler_with_a_nonsense_model_diverges():
+    cl = build_closed_loop(outer_loop="pd", motion=1, decoupler_backend="bps", dac=False,
+                           error_bound_rad=1e300)
+    r = simulate(cl, duration=0.3, decoupler_bps=[-1.0] * 6)
+    _assert_diverged(r, cl)
+
+
+def test_a_python_bug_is_not_reported_as_divergence():
+    """Only arithmetic out of range is divergence: other errors still reach the caller."""
+    from scara_drake.simulation import _drake_failure
+
+    assert _drake_failure(OverflowError("x")) is not None
+    assert _drake_failure(ValueError("math domain error")) is not None
+    assert _drake_failure(ValueError("something else")) is None
+    assert _drake_failure(ZeroDivisionError("x")) is None
+    assert _drake_failure(SystemExit(2)) is None
+
+
+# ------------------------------------------ 2. Drake's assertions never reach the caller
+@pytest.mark.parametrize(("kw", "name"), [
+    (dict(v_max=10.0, a_max=1e-300), "a_max"), (dict(v_max=1e-300, a_max=10.0), "v_max"),
+    (dict(v_max=1e-20, a_max=10.0), "v_max"),
+    (dict(v_max=10.0, a_max=10.0, j_max=1e-300), "j_max"),
+    (dict(v_max=10.0, a_max=10.0, time_grid=1e300), "time_grid"),
+    (dict(v_max=10.0, a_max=10.0, t_start=1e20), "t_start")])
+def test_a_move_too_long_to_represent_is_a_value_error(kw, name):
+    """a_max=1e-300 used to end the process (SystemExit from Drake's PiecewiseTrajectory),
+    v_max=1e-300 a ZeroDivisionError on the servo grid."""
+    from scara_drake.trajectory import PointToPoint
+    from scara_drake.trajectory._common import MAX_DURATION_S
+
+    with pytest.raises(ValueError, match=name):
+        PointToPoint([0, 0, 0], [1, 1, 1], **kw).to_piecewise_polynomial()
+    # the bound is the duration: the slowest move that fits is accepted
+    # (unit distance at v = 1/(0.9 MAX) rad/s, a plenty: T ~ 0.9 MAX)
+    m = PointToPoint([0, 0, 0], [1, 0, 0], v_max=1 / (0.9 * MAX_DURATION_S), a_max=1.0)
+    assert 0.9 * MAX_DURATION_S <= m.duration <= MAX_DURATION_S
+    m.to_piecewise_polynomial()
+
+
+@pytest.mark.parametrize("kw", [dict(t_start=1e-300), dict(hold=1e-300)])
+def test_segments_below_drakes_time_resolution_are_a_value_error(kw):
+    from scara_drake.trajectory import PointToPoint
+
+    hold = kw.pop("hold", 1.0)
+    m = PointToPoint([0, 0, 0], [1, 1, 1], 10.0, 10.0, **kw)
+    with pytest.raises(ValueError, match="time resolution"):
+        m.to_piecewise_polynomial(hold=hold)
+
+
+def test_huge_acceleration_with_a_jerk_limit_does_not_overflow():
+    """a^2/j squared overflowed (OverflowError); the acceleration limit is then irrelevant
+    and the S-curve is the bang-bang jerk profile of duration (32 d / j)^(1/3)."""
+    from scara_drake.trajectory import PointToPoint
+
+    m = PointToPoint([0, 0, 0], [1, 0, 0], v_max=1e3, a_max=1e100, j_max=10.0)
+    assert m.duration == pytest.approx((32 / 10.0) ** (1 / 3), rel=1e-12)
+
+
+def test_drake_assertion_in_the_simulation_setup_is_a_value_error():
+    from scara_drake.simulation import drake_assertions_as_errors
+
+    with pytest.raises(ValueError, match="setup: Drake: x > 0 failed"):
+        with drake_assertions_as_errors("setup"):
+            raise SystemExit("Failure at a.cc:1 in f(): condition 'x > 0' failed.")
+    with pytest.raises(SystemExit):        # not Drake's: left alone
+        with drake_assertions_as_errors("setup"):
+            raise SystemExit(3)
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--a-max", "1e-300"], ["simulate", "--v-max", "1e-300"],
+    ["simulate", "--v-max", "1e-20"],
+    ["vertical", "--controller", "pd", "--move", "0.1", "--v-max", "1e-300"]])
+def test_cli_too_slow_a_move_is_one_line_exit_2(argv, capsys):
+    from scara_drake import cli
+
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "_max is too small" in err
+
+
+# ----------------------------------------------- 3. the vertical stage: diverged, bounded
+def _blown_up_stage():
+    from scara_drake.vertical import build_vertical_loop, step_reference
+
+    return build_vertical_loop("mrac", step_reference(0.01), lam=1e6, gamma=1e9, dac=False,
+                               error_bound_m=1e300)
+
+
+def test_vertical_stage_blown_up_by_its_gains_is_diverged():
+    """Was "SAFETY STOP (joint_limit) ... z = 4.959e+08 m": 500 000 km above a 0.88 m
+    stroke in 2 ms is no stroke end but a runaway."""
+    from scara_drake.vertical import simulate_vertical
+
+    loop = _blown_up_stage()
+    with np.errstate(over="raise", invalid="raise"):   # no warnings leak either
+        r = simulate_vertical(loop, 2.0)
+    st = r.status
+    assert st.reason == "diverged" and st.joint == "vertical"
+    assert f"{st.time:.4f}" in st.message and 0 < st.time < 0.1
+    assert r.t.size and np.all(np.isfinite(r.z)) and r.t[-1] <= st.time + 1e-12
+
+
+def test_vertical_stroke_end_within_reach_is_still_a_joint_limit():
+    """A stage that overshoots its stroke end by less than the stroke: a safety stop."""
+    from scara_drake.vertical import _check
+
+    loop = _blown_up_stage()
+    stroke = loop.plant_params.z_stroke
+    t = np.arange(4) * 1e-3
+    z = np.array([0.5, 0.8, stroke + 0.5 * stroke, 3 * stroke])
+    st = _check(loop, t, z, np.zeros(4), 0)
+    assert st.reason == "diverged" and st.time == t[3] and "left the safe range first" \
+        in st.message
+    st = _check(loop, t[:3], z[:3], np.zeros(3), 0)
+    assert st.reason == "joint_limit" and st.time == t[2]
+
+
+@pytest.mark.parametrize("duration", [601.0, 1e12, 1e300])
+def test_vertical_duration_has_the_arms_limit(duration):
+    from scara_drake.simulation import MAX_DURATION_S
+    from scara_drake.vertical import simulate_vertical
+
+    assert duration > MAX_DURATION_S
+    with pytest.raises(ValueError, match="MAX_DURATION_S"):
+        simulate_vertical(_blown_up_stage(), duration)
+
+
+def test_cli_vertical_divergence_exits_4_and_duration_is_bounded(capsys):
+    from scara_drake import cli
+
+    argv = ["vertical", "--lam", "1e6", "--gamma", "1e9", "--no-dac", "--error-bound-m",
+            "1e300", "--duration", "2"]
+    assert cli.main(argv) == cli.EXIT_DIVERGED == 4
+    out = capsys.readouterr()
+    assert "DIVERGED" in out.out and out.err == ""
+    assert cli.main([*argv, "--json"]) == 4
+    capsys.readouterr()
+    assert cli.main(["vertical", "--duration", "700"]) == 2
+    assert "600" in capsys.readouterr().err
