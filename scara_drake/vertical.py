@@ -353,7 +353,7 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
                         pd_gains: VerticalPdGains = TABLE_N1_GAINS,
                         start_m: float = 0.44, encoder_noise_counts: float = 0.0,
                         seed: int = 0, error_bound_m: float = 0.05,
-                        stiction: bool = True, stick_time_s: float = 2e-3,
+                        stiction: bool = False, stick_time_s: float = 2e-3,
                         plant_params: ScaraParameters | None = None,
                         log: bool = True) -> VerticalLoop:
     """Build the vertical stage's closed loop (ch. 7, Fig. 7.2; App. N).
@@ -389,10 +389,12 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
     error_bound_m
         Safety stop when |z_ref - z_measured| exceeds it.
     stiction, stick_time_s
-        The plant's friction holds a resting axis up to its static force (default), with
-        the stick time constant tau; ``stiction=False`` is the memoryless sliding law
-        (no friction at rest, sign(0) = 0, as the report's simulations of section 7.3
-        behave); see :func:`scara_drake.systems.vertical.make_friction`.
+        ``stiction=False`` (default) is the memoryless sliding law of eq. 7.2 (no friction
+        at rest, sign(0) = 0), the model the report's simulations of section 7.3 behave
+        like; ``stiction=True`` holds a resting axis up to its static force, with the stick
+        time constant tau (our Table 7.1 and Fig. 7.4 runs; at lam = 10 the axis then
+        hunts: kp = lam^2 m cannot break 100 N loose); see
+        :func:`scara_drake.systems.vertical.make_friction`.
 
     Raises
     ------

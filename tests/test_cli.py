@@ -281,7 +281,9 @@ def test_tune_json_table():
 
 
 def test_requirements_json():
-    out = _json("requirements", "--q", "180,180,180", "--n-freq", "200")
+    # Table I.2's gains miss the 10 Hz bandwidth (elbow about 7 Hz): exit code 1
+    out = _json("requirements", "--q", "180,180,180", "--n-freq", "200", code=1)
+    assert out["passed"] is False and out["bandwidth_ok"] is False
     assert {"passed", "decoupled", "worst_decoupling_margin_db",
             "worst_decoupling_configuration", "bandwidth_ok", "min_bandwidth_hz",
             "worst_bandwidth_configuration", "stable_everywhere", "summary",

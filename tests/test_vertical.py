@@ -113,7 +113,7 @@ def test_payload_of_0_2_kg_moves_the_estimate_by_0_2_kg():
     est = {}
     for mp in (0.0, 0.2):
         loop = build_vertical_loop("mrac", ref, lam=200.0, gamma=200.0, payload_kg=mp,
-                                   start_m=0.2)
+                                   start_m=0.2, stiction=True)
         r = simulate_vertical(loop, ref.duration)
         est[mp] = r.mass_estimate[-1]
     # tolerance 0.02 kg (10 %): stiction at the start and the ramp's end disturb s
@@ -140,7 +140,8 @@ def test_pd_static_error_is_bounded_by_stiction_and_removed_by_the_integrator():
     ref = move_reference(0.01, 0.09, 0.45)
     final = {}
     for ki in (0.0, 0.02):
-        loop = build_vertical_loop("pd", ref, pd_gains=VerticalPdGains(ki_counts=ki))
+        loop = build_vertical_loop("pd", ref, pd_gains=VerticalPdGains(ki_counts=ki),
+                                   stiction=True)
         r = simulate_vertical(loop, ref.duration + 0.6)
         assert r.mass_estimate is None and r.metrics()["final_mass_estimate_kg"] is None
         final[ki] = abs(r.error_counts[-1])

@@ -7,6 +7,7 @@ command's parser is built by the ``_add_<command>_parser`` function beside it.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -392,8 +393,10 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
                    help="configuration [deg]")
     p.add_argument("--freq-hz", type=_positive_list, default=[10.0], metavar="F,...",
                    help="frequency [Hz] or list; the margin is the minimum over them")
-    p.add_argument("--input-joint", choices=JOINTS + ("all",), default="all",
-                   help="the actuated joint considered (Table G.1: shoulder)")
+    p.add_argument("--input-joint", choices=JOINTS + ("each", "all"), default="each",
+                   help="the actuated joint considered (Table G.1: shoulder); 'each' "
+                        "(default): every input at its own worst corner, as Table G.2; "
+                        "'all': the one corner worst over all inputs")
     p.add_argument("--payload", type=_nonnegative, metavar="KG", default=0.0,
                    help="payload [kg] at R3 unknown to the decoupler (App. G.2)")
     p.add_argument("--flexible", action="store_true", help="add the flexible modes")
@@ -407,18 +410,48 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _sweep_note(args: argparse.Namespace) -> str:
+    """One line: which reading of the worst case the gains table shows, and why."""
+    if args.input_joint == "each":
+        return ("gains per input at that input's own worst corner, as Table G.2 (the "
+                "margin is the same either way); --input-joint all shows the one corner "
+                "worst over all inputs")
+    if args.input_joint == "all":
+        return ("gains at the one corner worst over all inputs (Table G.2 takes each "
+                "input's own worst corner: --input-joint each)")
+    return f"input {args.input_joint} only (Table G.1: shoulder)"
+
+
+def _sweep_each(args: argparse.Namespace, **kw):
+    """Table G.2's reading: each input at its own worst corner. Returns the worst input's
+    result with ``gains_db`` / ``velocity_gains_db`` column i from input i's worst corner,
+    and the three signs patterns."""
+    per = [worst_case_decoupling(args.error, input_joint=i, **kw) for i in range(3)]
+    worst = min(per, key=lambda r: r.margin_db)
+    cols = {name: np.column_stack([getattr(r, name)[:, i] for i, r in enumerate(per)])
+            for name in ("gains_db", "velocity_gains_db")}
+    per_input = [float(r.margin_db) for r in per]
+    wc = dataclasses.replace(worst, input_joint=None, per_input_margin_db=np.array(per_input),
+                             **cols)
+    return wc, {n: r.signs for n, r in zip(JOINTS, per, strict=True)}
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
 
     q = _rad(args.q)
     plant, nominal = _plant_params(args.payload)
     freq = args.freq_hz[0] if len(args.freq_hz) == 1 else args.freq_hz
-    ij = None if args.input_joint == "all" else args.input_joint
+    ij = None if args.input_joint in ("all", "each") else args.input_joint
     executor = args.executor
+    kw = dict(q=q, freq_hz=freq, params=plant,
+              model_params=nominal if args.payload > 0 else None, flexible=args.flexible,
+              executor=executor, check_interior=not args.no_interior)
+    per_signs = None
     try:
-        wc = worst_case_decoupling(args.error, q, freq_hz=freq, params=plant,
-                                   model_params=nominal if args.payload > 0 else None,
-                                   input_joint=ij, flexible=args.flexible, executor=executor,
-                                   check_interior=not args.no_interior)
+        if args.input_joint == "each":
+            wc, per_signs = _sweep_each(args, **kw)
+        else:
+            wc = worst_case_decoupling(args.error, input_joint=ij, **kw)
     finally:
         if executor == "processes":
             shutdown_default_executor()
@@ -426,7 +459,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 "margin_db": wc.interior_margin_db, "signs": wc.interior_signs,
                 "worse": wc.interior_worse, "evaluations": wc.interior_evaluations}
     settings = {"error": args.error, "q_rad": q, "freq_hz": args.freq_hz,
-                "input_joint": ij, "payload_kg": args.payload, "flexible": args.flexible,
+                "input_joint": args.input_joint if ij is None else ij,
+                "payload_kg": args.payload, "flexible": args.flexible,
                 "executor": args.executor, "check_interior": not args.no_interior}
     if args.json:
         _print_json(_envelope("sweep", settings, margin_db=wc.margin_db,
@@ -434,8 +468,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                               signs=wc.signs, sign_fields=list(INERTIAL_FIELDS),
                               gains_freq_hz=wc.gains_freq_hz, gains_db=wc.gains_db,
                               velocity_gains_db=wc.velocity_gains_db,
-                              report_gains=wc.report_gains(), interior=interior))
+                              report_gains=wc.report_gains(), interior=interior,
+                              per_input_signs=per_signs, note=_sweep_note(args)))
         return 0
+    print(f"note: {_sweep_note(args)}")
     print(f"worst-case decoupling: {args.error:g} model error at q = {_deg_label(args.q)} deg, "
           f"{', '.join(f'{v:g}' for v in args.freq_hz)} Hz, input "
           f"{args.input_joint}" + (f", payload {args.payload:g} kg" if args.payload else ""))
@@ -449,8 +485,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
           + ", ".join(f"{n} {v:.2f}" for n, v in zip(JOINTS, wc.per_input_margin_db,
                                                       strict=True))
           + ")" + ("  DECOUPLING LOST" if wc.margin_db <= 0 else ""))
-    print("worst signs: " + " ".join(f"{n}{'+' if s > 0 else '-'}"
-                                     for n, s in zip(INERTIAL_FIELDS, wc.signs, strict=True)))
+    for who, signs in (per_signs or {"": wc.signs}).items():
+        print(f"worst signs{' (input ' + who + ')' if who else ''}: "
+              + " ".join(f"{n}{'+' if s > 0 else '-'}"
+                         for n, s in zip(INERTIAL_FIELDS, signs, strict=True)))
     if interior["checked"]:
         print(f"interior search: min {wc.interior_margin_db:.2f} dB over "
               f"{wc.interior_evaluations} local searches; "

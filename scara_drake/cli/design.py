@@ -53,6 +53,9 @@ from .shared import (
 )
 
 DEFAULT_HEADER = "scara_controller.h"
+#: ``requirements``' exit code when a requirement of section 1.1 fails (0: all hold; the
+#: usage / safety-stop / divergence codes 2, 3, 4 are :mod:`scara_drake.cli.shared`'s)
+EXIT_REQUIREMENT_FAILED = 1
 
 
 # ========================================================== shared by loops, tune, requirements
@@ -225,17 +228,27 @@ def _add_tune_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--structure", choices=DECOUPLED, default="pd",
                    help="control structure (decoupled ones)")
     _config_options(p)
-    p.add_argument("--model-error", type=_fraction, metavar="FRACTION", default=0.0,
-                   help="worst-case decoupler model error at each configuration")
+    p.add_argument("--model-error", type=_fraction, metavar="FRACTION", default=0.07,
+                   help="worst-case decoupler model error at each configuration (default "
+                        "0.07, as Tables I.1-I.3; 0 for a perfect model)")
     p.add_argument("--limit-db", type=_positive, metavar="DB", default=6.0,
                    help="sensitivity peak limit [dB]")
-    p.add_argument("--iterations", type=_int_in(1, 60, "an integer 1-60"), metavar="N", default=18,
-                   help="bisection steps per joint")
+    p.add_argument("--iterations", type=_int_in(1, 60, "an integer 1-60"), metavar="N", default=14,
+                   help="bisection steps per joint (14, as the report's Tables I.1-I.3)")
     _gain_options(p)
     _rate_options(p)
     _common(p)
     p.set_defaults(func=_cmd_tune)
     return p
+
+
+def _tune_note(args: argparse.Namespace) -> str:
+    """One line: the decoupler model tuned against, beside the report's choice."""
+    if args.model_error == 0.07:
+        return ("tuned with each configuration's 7 % worst-case decoupler model, as Tables "
+                "I.1-I.3 (--model-error 0 for a perfect model)")
+    return (f"tuned with a {args.model_error:g} model error; Tables I.1-I.3 use the 7 % "
+            "worst case (--model-error 0.07)")
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
@@ -258,8 +271,10 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                 "iterations": args.iterations, "flexible": kw["flexible"],
                 "sample_rate_hz": kw["sample_rate_hz"], "delay_s": kw["delay_s"]}
     if args.json:
-        _print_json(_envelope("tune", settings, table=table, gains=_gains_settings(res.gains)))
+        _print_json(_envelope("tune", settings, table=table, gains=_gains_settings(res.gains),
+                              note=_tune_note(args)))
         return 0
+    print(f"note: {_tune_note(args)}")
     print(f"tune {structure}: largest gains with sensitivity peak <= {args.limit_db:g} dB over "
           f"{', '.join(configs)}" + (f" ({args.model_error:g} worst-case models)"
                                      if args.model_error else ""))
@@ -330,11 +345,11 @@ def _cmd_requirements(args: argparse.Namespace) -> int:
             worst_bandwidth_configuration=rep.worst_bandwidth_configuration,
             stable_everywhere=rep.stable_everywhere, summary=rep.summary(),
             details=rep.details))
-        return 0
+        return 0 if rep.passed else EXIT_REQUIREMENT_FAILED
     print(f"requirements {structure} ({args.gains} gains), {args.error:g} model error, "
           f"bandwidth > {args.min_bandwidth_hz:g} Hz: {'PASSED' if rep.passed else 'FAILED'}")
     print(rep.summary())
-    return 0
+    return 0 if rep.passed else EXIT_REQUIREMENT_FAILED
 
 
 # =============================================================================== export

@@ -7,7 +7,8 @@ JSON keys (besides the envelope of :mod:`scara_drake.cli`):
 - vertical: ``status``, ``metrics`` {max_error_m, final_error_m, rms_error_m,
   max_error_counts, final_mass_estimate_kg, true_mass_kg, completed},
   ``final_estimates`` {mass_kg, fc_N, fv_Ns_per_m} (null for pd), ``n_samples``,
-  ``t_end_s``, ``wall_time_s``.
+  ``t_end_s``, ``wall_time_s``, ``notes`` (the defaults chosen where the report and a
+  user's expectation differ, one line each).
 - pick-and-move: ``cases`` {none|mrac|exact: {max_error_rad [3], payload_estimate_kg,
   margin_db, worst_case_margin_db, status}}, ``lift`` {estimates_kg, max_error_m}.
 """
@@ -18,6 +19,7 @@ import argparse
 
 from ..gains import FINAL_GAINS
 from ..studies import pick_and_move
+from ..studies.vertical import SECTION_7_3_INITIAL_MASS_KG
 from ..vertical import (
     FrictionModel,
     VerticalPdGains,
@@ -53,11 +55,12 @@ def _add_vertical_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "vertical", help="the vertical stage under MRAC or PD (ch. 7, App. N)",
         description="Simulate the vertical axis (20.5 kg on the SDF's prismatic joint, "
-                    "Coulomb + viscous friction with stiction, 0.444 um encoder, 1 N DAC "
+                    "Coulomb + viscous friction (memoryless as the report's section 7.3, "
+                    "--stiction to hold a resting axis), 0.444 um encoder, 1 N DAC "
                     "counts, 1 kHz) under the MRAC of eqs. 7.3-7.8 or the PD of App. N, on a "
                     "second-order step (section 7.3) or a trapezoidal move (Fig. 7.4).",
         epilog=_json_epilog("status, metrics, final_estimates, n_samples, t_end_s, "
-                            "wall_time_s. Lengths in m, forces in N"))
+                            "wall_time_s, notes. Lengths in m, forces in N"))
     p.add_argument("--controller", choices=("mrac", "pd"), default="mrac",
                    help="MRAC (eqs. 7.3-7.8) or the PD of Table N.1")
     ref = p.add_mutually_exclusive_group()
@@ -77,8 +80,9 @@ def _add_vertical_parser(sub) -> argparse.ArgumentParser:
                    help="MRAC control parameter lambda")
     p.add_argument("--gamma", type=_numbers, metavar="G[,G,G]", default=[30.0],
                    help="MRAC learning rate: one number (mass only) or mass,fc,fv")
-    p.add_argument("--initial-mass", type=_positive, metavar="KG", default=20.5,
-                   help="initial mass estimate (MRAC) / gravity compensation mass (PD)")
+    p.add_argument("--initial-mass", type=_positive, metavar="KG", default=None,
+                   help="initial mass estimate (MRAC; default 17 kg on a step, section "
+                        "7.3's 6 mm, else 20.5) / gravity compensation mass (PD; 20.5)")
     p.add_argument("--payload", type=_nonnegative, metavar="KG", default=0.0,
                    help="payload [kg] on the end effector, carried by the stage")
     p.add_argument("--fc", type=_nonnegative, metavar="N", default=100.0,
@@ -91,8 +95,13 @@ def _add_vertical_parser(sub) -> argparse.ArgumentParser:
                    help="controller's Coulomb friction model (default: the stage's)")
     p.add_argument("--model-fv", type=_nonnegative, metavar="N_S_M", default=None,
                    help="controller's viscous friction model (default: the stage's)")
-    p.add_argument("--no-stiction", action="store_true",
-                   help="memoryless friction, sign(0) = 0 (the report's simulation model)")
+    fric = p.add_mutually_exclusive_group()
+    fric.add_argument("--stiction", action="store_true",
+                      help="the stage holds at rest up to its static force (our Table 7.1 "
+                           "and Fig. 7.4 plant; at lam 10 it hunts in stick-slip)")
+    fric.add_argument("--no-stiction", action="store_true",
+                      help="memoryless friction, sign(0) = 0 (the default: the report's "
+                           "section 7.3 model)")
     p.add_argument("--ki-counts", type=_nonnegative, metavar="K", default=0.0,
                    help="PD static integrator gain [counts per count and sample]")
     p.add_argument("--start", type=_nonnegative, metavar="M", default=0.44,
@@ -130,6 +139,24 @@ def _vertical_reference(args: argparse.Namespace):
     return ref, ref_desc
 
 
+def _vertical_defaults(args: argparse.Namespace) -> tuple[float, bool, list[str]]:
+    """(initial mass [kg], stiction, one line per default where the report and a user's
+    expectation differ): section 7.3's memoryless plant and 17 kg start by default."""
+    notes = []
+    m0 = args.initial_mass
+    if m0 is None:
+        m0 = (SECTION_7_3_INITIAL_MASS_KG if args.controller == "mrac" and args.move is None
+              else 20.5)
+        if m0 != 20.5:
+            notes.append(f"initial mass estimate {m0:g} kg: the start that gives section "
+                         "7.3's 6 mm (the report omits it); --initial-mass 20.5 starts at "
+                         "the truth")
+    if not args.stiction:
+        notes.append("plant friction memoryless (sign(0) = 0), as the report's section 7.3 "
+                     "simulation; --stiction holds a resting axis (our Table 7.1, Fig. 7.4)")
+    return m0, bool(args.stiction), notes
+
+
 def _cmd_vertical(args: argparse.Namespace) -> int:
 
     rate = args.sample_rate_hz
@@ -148,15 +175,16 @@ def _cmd_vertical(args: argparse.Namespace) -> int:
     model_f = FrictionModel(args.fc if args.model_fc is None else args.model_fc,
                             args.fv if args.model_fv is None else args.model_fv)
     gamma = args.gamma[0] if len(args.gamma) == 1 else tuple(args.gamma)
+    m0, stiction, notes = _vertical_defaults(args)
     # the library's ValueErrors name the value (start_m, the stroke, ...): one line in main
     loop = build_vertical_loop(
         args.controller, ref, lam=args.lam, gamma=gamma,
-        initial_mass_kg=args.initial_mass, payload_kg=args.payload,
+        initial_mass_kg=m0, payload_kg=args.payload,
         plant_friction=plant_f, model_friction=model_f, sample_rate_hz=rate,
         quantize=not args.no_quantize, delay_s=delay, dac=not args.no_dac,
         pd_gains=VerticalPdGains(ki_counts=args.ki_counts), start_m=args.start,
         encoder_noise_counts=args.noise_counts, seed=args.seed,
-        error_bound_m=args.error_bound_m, stiction=not args.no_stiction)
+        error_bound_m=args.error_bound_m, stiction=stiction)
     res = simulate_vertical(loop, args.duration)
     met = res.metrics()
     st = res.status
@@ -165,10 +193,10 @@ def _cmd_vertical(args: argparse.Namespace) -> int:
     est = None if res.estimates is None or not res.estimates.size else dict(zip(
         ("mass_kg", "fc_N", "fv_Ns_per_m"), res.estimates[-1].tolist(), strict=True))
     settings = {"controller": args.controller, "reference": ref_desc, "lam": args.lam,
-                "gamma": gamma, "initial_mass_kg": args.initial_mass,
+                "gamma": gamma, "initial_mass_kg": m0,
                 "payload_kg": args.payload,
                 "plant_friction": {"fc_N": args.fc, "fv_Ns_per_m": args.fv,
-                                   "stribeck": stribeck, "stiction": not args.no_stiction},
+                                   "stribeck": stribeck, "stiction": stiction},
                 "model_friction": {"fc_N": model_f.fc, "fv_Ns_per_m": model_f.fv},
                 "ki_counts": args.ki_counts, "start_m": args.start,
                 "noise_counts": args.noise_counts, "seed": args.seed,
@@ -179,8 +207,10 @@ def _cmd_vertical(args: argparse.Namespace) -> int:
         _print_json(_envelope("vertical", settings, status=status, metrics=met,
                               final_estimates=est, n_samples=int(res.t.size),
                               t_end_s=float(res.t[-1]) if res.t.size else 0.0,
-                              wall_time_s=res.wall_time_s))
+                              wall_time_s=res.wall_time_s, notes=notes))
         return 0
+    for line in notes:
+        print(f"note: {line}")
     _print_vertical(args, loop, res, met, ref_desc, est)
     return 0
 
@@ -194,7 +224,7 @@ def _print_vertical(args: argparse.Namespace, loop, res, met: dict, ref_desc: di
     ctrl = (f"MRAC lam {args.lam:g}, gamma {','.join(f'{g:g}' for g in args.gamma)}"
             if args.controller == "mrac" else "PD (Table N.1)")
     print(f"vertical {ctrl}: {what}, moved mass {loop.moved_mass_kg:g} kg"
-          + ("" if args.no_stiction else ", stiction"))
+          + (", stiction" if args.stiction else ""))
     span = float(res.t[-1]) if res.t.size else 0.0
     state = "completed" if st.completed else f"SAFETY STOP ({st.reason}): {st.message}"
     print(f"status: {state} ({span:.4g} s simulated, {res.wall_time_s:.2f} s wall)")

@@ -50,8 +50,12 @@ STRIBECK = (150.0, 0.01)
 SECTION_7_3_INITIAL_MASS_KG = 17.0
 
 
-def _vertical_run(controller: str, reference: Any, duration: float | None = None, **kw):
-    return simulate_vertical(build_vertical_loop(controller, reference, **kw), duration)
+def _vertical_run(controller: str, reference: Any, duration: float | None = None, *,
+                  stiction: bool = True, **kw):
+    """One vertical run; ch. 7's studies put stiction in the plant unless they say
+    otherwise (``build_vertical_loop``'s default is section 7.3's memoryless friction)."""
+    return simulate_vertical(build_vertical_loop(controller, reference, stiction=stiction,
+                                                 **kw), duration)
 
 
 def section_7_3(*, duration: float = 20.0,
