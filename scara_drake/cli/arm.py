@@ -16,6 +16,7 @@ import numpy as np
 from ..analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
 from ..analysis.sweeps import shutdown_default_executor
 from ..diagrams import build_closed_loop
+from ..identification import excitation_trajectory
 from ..lti.model import freqs_log
 from ..outputs import atomic_path
 from ..parameters import INERTIAL_FIELDS
@@ -73,6 +74,10 @@ def _add_simulate_parser(sub) -> argparse.ArgumentParser:
                     help="motion 1-8 of Fig. 6.6 / Table 6.4 (default 7: folded -> extended)")
     mv.add_argument("--move", type=_triple, nargs=2, metavar=("Q0", "Q1"), default=None,
                     help="point-to-point move from Q0 to Q1, each 'a,b,c' in degrees")
+    mv.add_argument("--excitation", type=_positive, metavar="S", default=None,
+                    help="the optimised Fourier excitation of the least squares (eq. 2.5; "
+                         "identification.excitation_trajectory) for S seconds, a whole "
+                         "number of 10 s periods: its --csv feeds 'identify --method ls'")
     p.add_argument("--v-max", type=_positive_triple, metavar="RAD_S", default=10.0,
                    help="joint velocity limit [rad/s] (one value or a,b,c)")
     p.add_argument("--a-max", type=_positive_triple, metavar="RAD_S2", default=10.0,
@@ -122,8 +127,25 @@ def _resolve_motion(args: argparse.Namespace):
     return "motion", 7 if args.motion is None else int(args.motion)
 
 
+def _excitation_motion(seconds: float) -> tuple[Any, dict[str, Any]]:
+    """The ``--excitation`` motion (Swevers 1997, the design of
+    :func:`~scara_drake.identification.excitation_trajectory`) and its settings."""
+    with _option("--excitation"):
+        m = excitation_trajectory(seconds)
+    peaks = m.peaks()
+    desc = {"number": None, "excitation_s": seconds, "periods": m.periods,
+            "base_hz": m.base_hz, "condition_number": m.condition_number,
+            "q_start_rad": m.q_start, "q_end_rad": m.q_end, "duration_s": m.duration,
+            **{f"peak_{k}": v for k, v in peaks.items()}}
+    return m, desc
+
+
 def _simulate_motion(args: argparse.Namespace) -> tuple[str, Any, Any, dict[str, Any]]:
-    """(kind, which, the motion, its settings) of ``--motion`` or ``--move``."""
+    """(kind, which, the motion, its settings) of ``--motion``, ``--move`` or
+    ``--excitation``."""
+    if getattr(args, "excitation", None) is not None:
+        m, desc = _excitation_motion(args.excitation)
+        return "excitation", args.excitation, m, desc
     kind, which = _resolve_motion(args)
     if kind == "move":
         with _option("--move"):
@@ -170,6 +192,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.csv:
         csv_path = _write_sim_csv(res, args.csv)
     settings = _simulate_settings(args, m, motion_desc, gains, delay)
+    if kind == "excitation":         # what identify --method ls needs to know of this log
+        settings["motion"]["tau_shift_s"] = delay + 0.5 / rate
     code = EXIT_SAFETY_STOP if (args.strict and not st.completed) else 0
     if st.reason == "diverged":      # no result to speak of: always an error exit
         code = EXIT_DIVERGED
@@ -182,11 +206,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return code
     if kind == "move":
         what = f"move {_deg_label(which[0])} -> {_deg_label(which[1])} deg"
+    elif kind == "excitation":
+        what = (f"excitation {which:g} s (condition number "
+                f"{motion_desc['condition_number']:.3g})")
     else:
         what = f"motion {which}"
     _print_simulate(args, what, m, delay, res, metrics)
     if csv_path is not None:
         print(f"wrote {csv_path}")
+        if kind == "excitation":
+            print(f"note: identify --method ls --data {csv_path} --tau-shift-ms "
+                  f"{settings['motion']['tau_shift_s'] * 1e3:.6g} (the torque acts Tc + T/2 "
+                  "after its angle sample, App. M; identify's default 0 costs up to 1 %)")
     return code
 
 

@@ -1,31 +1,88 @@
 """The ``report`` command: reproduce the report's tables and figures into an output folder
-(:func:`scara_drake.report.run_report`)."""
+(:func:`scara_drake.report.run_report`).
+
+JSON keys (besides the envelope of :mod:`scara_drake.cli`): ``out_dir``, ``files`` (the
+paths written), ``n_files``, ``run_time_s``, ``quick``, ``requirements`` (every verdict of
+section 1.1 the report states: ``text``, ``passed``), ``tables`` {csv name: ``caption``,
+``header``, ``rows``} (the numbers of each table as the report prints them; numbers as
+numbers, "-" as null).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import re
+import time
+from typing import Any
 
-from ..report import REPORT_WRITES, run_report
-from .shared import _force_option, _out_folder
+from ..report import REPORT_WRITES, ReportWriter, run_report
+from .shared import _envelope, _force_option, _json_epilog, _out_folder, _print_json
+
+#: What a requirements verdict of :meth:`RequirementReport.summary` reads like.
+_VERDICT = re.compile(r"decoupled: (yes|NO) .*bandwidth > [\d.]+ Hz: (yes|NO) .*"
+                      r"stable in every configuration: (yes|NO)")
 
 
 def _add_report_parser(sub) -> argparse.ArgumentParser:
     """``report``: the report's tables and figures into ``--out``."""
     p = sub.add_parser("report", help="reproduce the report's tables and figures",
-                       description="Reproduce the report into an output folder.")
+                       description="Reproduce the report into an output folder.",
+                       epilog=_json_epilog("out_dir, files, n_files, run_time_s, quick, "
+                                           "requirements, tables"))
     p.add_argument("--out", default="scara_drake_report",
                    help="output folder: new, empty, or without report files (report.md, "
                         "report.html, replay_*.html, *.csv, *.png) unless --force")
     p.add_argument("--quick", action="store_true", help="coarser grids, fewer motions")
     _force_option(p, "replace the report files already in --out (other files stay)")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON summary (keys below) instead of the report's text")
     p.add_argument("--config", metavar="FILE", default=None,
                    help="TOML/YAML file with a [report] table; flags override it")
     p.set_defaults(func=_cmd_report)
     return p
 
 
+def _cell(text: str) -> Any:
+    """A table cell as the report printed it, back to a number where it is one."""
+    if text == "-":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        return text
+    return v if math.isfinite(v) else None
+
+
+def report_summary(w: ReportWriter, run_time_s: float) -> dict[str, Any]:
+    """The summary of a finished report run: files written, run time, the requirements
+    verdicts (section 1.1) the report states and the numbers of each table."""
+    texts = [it.payload["text"] for it in w.items if it.kind == "text"]
+    verdicts = []
+    for t in texts:
+        m = _VERDICT.search(t)
+        if m:
+            verdicts.append({"text": t, "passed": all(g == "yes" for g in m.groups())})
+    tables = {}
+    for it in w.items:
+        if it.kind == "table":
+            d = it.payload
+            tables[d["csv"].removesuffix(".csv")] = {
+                "caption": d["caption"], "header": d["header"],
+                "rows": [[_cell(c) for c in r] for r in d["cells"]]}
+    return {"out_dir": str(w.out_dir.resolve()), "files": [str(f) for f in w.files],
+            "n_files": len(w.files), "run_time_s": run_time_s, "quick": w.quick,
+            "requirements": verdicts, "tables": tables}
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
 
     out = _out_folder("--out", args.out, args.force, REPORT_WRITES)
-    run_report(out, quick=args.quick, force=args.force)
+    t0 = time.perf_counter()
+    w = run_report(out, quick=args.quick, force=args.force,
+                   **({"echo": lambda s: None} if args.json else {}))
+    if args.json:
+        settings = {"out": str(args.out), "quick": args.quick, "force": args.force}
+        _print_json(_envelope("report", settings,
+                              **report_summary(w, time.perf_counter() - t0)))
     return 0
