@@ -76,13 +76,15 @@ PYTHON_RUNNABLE = {"python"}
 
 
 def _examples() -> list[tuple[str, tuple[Block, ...]]]:
-    """(section id, its runnable blocks), each distinct example once (first occurrence)."""
-    seen, out = set(), []
+    """(section id, its runnable blocks), each distinct example once: a section whose
+    blocks all ran in an earlier section (docs/ repeats README's) is not run again."""
+    seen: set[str] = set()
+    out = []
     for sid, blocks in SECTIONS.items():
         run = tuple(b for b in blocks if b.lang in PYTHON_RUNNABLE or _commands(b))
-        key = tuple(b.text for b in run)
-        if run and key not in seen:
-            seen.add(key)
+        texts = {b.text for b in run}
+        if run and not texts <= seen:
+            seen |= texts
             out.append((sid, run))
     return out
 
@@ -145,6 +147,8 @@ CLAIMS: dict[str, dict[str, object]] = {
     "The loop/vertical/pd": {"metrics.max_error_counts": (215.0, "rel", 0.02)},
     "The loop/pick-and-move": {"cases.mrac.payload_estimate_kg": (0.501, "abs", 0.002)},
     # README identification "Command line": the JSON keys it lists
+    # README identification "Command line": "the simulated arm's base parameters to 0.004 %"
+    "Command line/identify/tau-shift": {"_bps_error(out) < 4e-5": True},
     "Command line/identify": {"_has(out, 'bps', 'std', 'table_2_2')": True,
                               "_has(out['settings'], 'method', 'data')": True},
 }
@@ -158,6 +162,12 @@ SHORTENED = {
 }
 #: ``report`` runs with its two fast sections: its text states only run times (minutes).
 REPORT_SECTIONS = ("section_parameters", "section_assumptions")
+
+
+def _bps_error(out) -> float:
+    """Largest relative error of an ``identify`` JSON's a1..a6 against the nominal arm."""
+    got = np.array([out["bps"][f"a{i}"] for i in range(1, 7)])
+    return float(np.max(np.abs(got / ScaraParameters.nominal().bps() - 1)))
 
 
 def _has(out, *keys) -> bool:
@@ -192,6 +202,8 @@ def _claim_key(sid: str, argv: list[str]) -> str:
     heading = sid.split("#", 1)[1]
     if argv[0] == "vertical":
         return f"{heading}/vertical/{argv[argv.index('--controller') + 1]}"
+    if argv[0] == "identify" and "--tau-shift-ms" in argv:
+        return f"{heading}/identify/tau-shift"
     return f"{heading}/{argv[0]}"
 
 
@@ -202,8 +214,11 @@ def _json_path(out, path: str):
 
 
 def _setup_identify_files(folder: Path) -> None:
-    """run.csv and spectra.csv as the identify commands expect (a user's measurements):
-    an excitation's exact torques and the clamped inertias' 1/(J s^2) spectra."""
+    """run.csv and spectra.csv as the identify commands expect (a user's measurements),
+    unless an example wrote them: an excitation's exact torques and the clamped inertias'
+    1/(J s^2) spectra."""
+    if (folder / "spectra.csv").exists():
+        return
     from scara_drake.identification import (
         REPORT_SPECTRA_CONFIGURATIONS,
         RUN_CSV_COLUMNS,
@@ -252,7 +267,8 @@ def test_example(sid, blocks, capsys, monkeypatch, tmp_path):
     monkeypatch.setattr(report, "SECTIONS",
                         [getattr(report, name) for name in REPORT_SECTIONS])
     heading = sid.split("#", 1)[1]
-    ns: dict = {"np": np, "_has": _has, "_law_is_computed_torque": _law_is_computed_torque,
+    ns: dict = {"np": np, "_has": _has, "_bps_error": _bps_error,
+                "_law_is_computed_torque": _law_is_computed_torque,
                 "_complete_example_passes": _complete_example_passes}
     ns["ns"] = ns
     k = 0
