@@ -7,6 +7,7 @@ command's parser is built by the ``_add_<command>_parser`` function beside it.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,7 @@ import numpy as np
 from ..analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
 from ..analysis.sweeps import shutdown_default_executor
 from ..diagrams import build_closed_loop
+from ..identification import excitation_trajectory
 from ..lti.model import freqs_log
 from ..outputs import atomic_path
 from ..parameters import INERTIAL_FIELDS
@@ -72,6 +74,10 @@ def _add_simulate_parser(sub) -> argparse.ArgumentParser:
                     help="motion 1-8 of Fig. 6.6 / Table 6.4 (default 7: folded -> extended)")
     mv.add_argument("--move", type=_triple, nargs=2, metavar=("Q0", "Q1"), default=None,
                     help="point-to-point move from Q0 to Q1, each 'a,b,c' in degrees")
+    mv.add_argument("--excitation", type=_positive, metavar="S", default=None,
+                    help="the optimised Fourier excitation of the least squares (eq. 2.5; "
+                         "identification.excitation_trajectory) for S seconds, a whole "
+                         "number of 10 s periods: its --csv feeds 'identify --method ls'")
     p.add_argument("--v-max", type=_positive_triple, metavar="RAD_S", default=10.0,
                    help="joint velocity limit [rad/s] (one value or a,b,c)")
     p.add_argument("--a-max", type=_positive_triple, metavar="RAD_S2", default=10.0,
@@ -121,8 +127,25 @@ def _resolve_motion(args: argparse.Namespace):
     return "motion", 7 if args.motion is None else int(args.motion)
 
 
+def _excitation_motion(seconds: float) -> tuple[Any, dict[str, Any]]:
+    """The ``--excitation`` motion (Swevers 1997, the design of
+    :func:`~scara_drake.identification.excitation_trajectory`) and its settings."""
+    with _option("--excitation"):
+        m = excitation_trajectory(seconds)
+    peaks = m.peaks()
+    desc = {"number": None, "excitation_s": seconds, "periods": m.periods,
+            "base_hz": m.base_hz, "condition_number": m.condition_number,
+            "q_start_rad": m.q_start, "q_end_rad": m.q_end, "duration_s": m.duration,
+            **{f"peak_{k}": v for k, v in peaks.items()}}
+    return m, desc
+
+
 def _simulate_motion(args: argparse.Namespace) -> tuple[str, Any, Any, dict[str, Any]]:
-    """(kind, which, the motion, its settings) of ``--motion`` or ``--move``."""
+    """(kind, which, the motion, its settings) of ``--motion``, ``--move`` or
+    ``--excitation``."""
+    if getattr(args, "excitation", None) is not None:
+        m, desc = _excitation_motion(args.excitation)
+        return "excitation", args.excitation, m, desc
     kind, which = _resolve_motion(args)
     if kind == "move":
         with _option("--move"):
@@ -169,6 +192,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.csv:
         csv_path = _write_sim_csv(res, args.csv)
     settings = _simulate_settings(args, m, motion_desc, gains, delay)
+    if kind == "excitation":         # what identify --method ls needs to know of this log
+        settings["motion"]["tau_shift_s"] = delay + 0.5 / rate
     code = EXIT_SAFETY_STOP if (args.strict and not st.completed) else 0
     if st.reason == "diverged":      # no result to speak of: always an error exit
         code = EXIT_DIVERGED
@@ -181,11 +206,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return code
     if kind == "move":
         what = f"move {_deg_label(which[0])} -> {_deg_label(which[1])} deg"
+    elif kind == "excitation":
+        what = (f"excitation {which:g} s (condition number "
+                f"{motion_desc['condition_number']:.3g})")
     else:
         what = f"motion {which}"
     _print_simulate(args, what, m, delay, res, metrics)
     if csv_path is not None:
         print(f"wrote {csv_path}")
+        if kind == "excitation":
+            print(f"note: identify --method ls --data {csv_path} --tau-shift-ms "
+                  f"{settings['motion']['tau_shift_s'] * 1e3:.6g} (the torque acts Tc + T/2 "
+                  "after its angle sample, App. M; identify's default 0 costs up to 1 %)")
     return code
 
 
@@ -392,8 +424,10 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
                    help="configuration [deg]")
     p.add_argument("--freq-hz", type=_positive_list, default=[10.0], metavar="F,...",
                    help="frequency [Hz] or list; the margin is the minimum over them")
-    p.add_argument("--input-joint", choices=JOINTS + ("all",), default="all",
-                   help="the actuated joint considered (Table G.1: shoulder)")
+    p.add_argument("--input-joint", choices=JOINTS + ("each", "all"), default="each",
+                   help="the actuated joint considered (Table G.1: shoulder); 'each' "
+                        "(default): every input at its own worst corner, as Table G.2; "
+                        "'all': the one corner worst over all inputs")
     p.add_argument("--payload", type=_nonnegative, metavar="KG", default=0.0,
                    help="payload [kg] at R3 unknown to the decoupler (App. G.2)")
     p.add_argument("--flexible", action="store_true", help="add the flexible modes")
@@ -407,18 +441,48 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _sweep_note(args: argparse.Namespace) -> str:
+    """One line: which reading of the worst case the gains table shows, and why."""
+    if args.input_joint == "each":
+        return ("gains per input at that input's own worst corner, as Table G.2 (the "
+                "margin is the same either way); --input-joint all shows the one corner "
+                "worst over all inputs")
+    if args.input_joint == "all":
+        return ("gains at the one corner worst over all inputs (Table G.2 takes each "
+                "input's own worst corner: --input-joint each)")
+    return f"input {args.input_joint} only (Table G.1: shoulder)"
+
+
+def _sweep_each(args: argparse.Namespace, **kw):
+    """Table G.2's reading: each input at its own worst corner. Returns the worst input's
+    result with ``gains_db`` / ``velocity_gains_db`` column i from input i's worst corner,
+    and the three signs patterns."""
+    per = [worst_case_decoupling(args.error, input_joint=i, **kw) for i in range(3)]
+    worst = min(per, key=lambda r: r.margin_db)
+    cols = {name: np.column_stack([getattr(r, name)[:, i] for i, r in enumerate(per)])
+            for name in ("gains_db", "velocity_gains_db")}
+    per_input = [float(r.margin_db) for r in per]
+    wc = dataclasses.replace(worst, input_joint=None, per_input_margin_db=np.array(per_input),
+                             **cols)
+    return wc, {n: r.signs for n, r in zip(JOINTS, per, strict=True)}
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
 
     q = _rad(args.q)
     plant, nominal = _plant_params(args.payload)
     freq = args.freq_hz[0] if len(args.freq_hz) == 1 else args.freq_hz
-    ij = None if args.input_joint == "all" else args.input_joint
+    ij = None if args.input_joint in ("all", "each") else args.input_joint
     executor = args.executor
+    kw = dict(q=q, freq_hz=freq, params=plant,
+              model_params=nominal if args.payload > 0 else None, flexible=args.flexible,
+              executor=executor, check_interior=not args.no_interior)
+    per_signs = None
     try:
-        wc = worst_case_decoupling(args.error, q, freq_hz=freq, params=plant,
-                                   model_params=nominal if args.payload > 0 else None,
-                                   input_joint=ij, flexible=args.flexible, executor=executor,
-                                   check_interior=not args.no_interior)
+        if args.input_joint == "each":
+            wc, per_signs = _sweep_each(args, **kw)
+        else:
+            wc = worst_case_decoupling(args.error, input_joint=ij, **kw)
     finally:
         if executor == "processes":
             shutdown_default_executor()
@@ -426,7 +490,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 "margin_db": wc.interior_margin_db, "signs": wc.interior_signs,
                 "worse": wc.interior_worse, "evaluations": wc.interior_evaluations}
     settings = {"error": args.error, "q_rad": q, "freq_hz": args.freq_hz,
-                "input_joint": ij, "payload_kg": args.payload, "flexible": args.flexible,
+                "input_joint": args.input_joint if ij is None else ij,
+                "payload_kg": args.payload, "flexible": args.flexible,
                 "executor": args.executor, "check_interior": not args.no_interior}
     if args.json:
         _print_json(_envelope("sweep", settings, margin_db=wc.margin_db,
@@ -434,8 +499,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                               signs=wc.signs, sign_fields=list(INERTIAL_FIELDS),
                               gains_freq_hz=wc.gains_freq_hz, gains_db=wc.gains_db,
                               velocity_gains_db=wc.velocity_gains_db,
-                              report_gains=wc.report_gains(), interior=interior))
+                              report_gains=wc.report_gains(), interior=interior,
+                              per_input_signs=per_signs, note=_sweep_note(args)))
         return 0
+    print(f"note: {_sweep_note(args)}")
     print(f"worst-case decoupling: {args.error:g} model error at q = {_deg_label(args.q)} deg, "
           f"{', '.join(f'{v:g}' for v in args.freq_hz)} Hz, input "
           f"{args.input_joint}" + (f", payload {args.payload:g} kg" if args.payload else ""))
@@ -449,8 +516,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
           + ", ".join(f"{n} {v:.2f}" for n, v in zip(JOINTS, wc.per_input_margin_db,
                                                       strict=True))
           + ")" + ("  DECOUPLING LOST" if wc.margin_db <= 0 else ""))
-    print("worst signs: " + " ".join(f"{n}{'+' if s > 0 else '-'}"
-                                     for n, s in zip(INERTIAL_FIELDS, wc.signs, strict=True)))
+    for who, signs in (per_signs or {"": wc.signs}).items():
+        print(f"worst signs{' (input ' + who + ')' if who else ''}: "
+              + " ".join(f"{n}{'+' if s > 0 else '-'}"
+                         for n, s in zip(INERTIAL_FIELDS, signs, strict=True)))
     if interior["checked"]:
         print(f"interior search: min {wc.interior_margin_db:.2f} dB over "
               f"{wc.interior_evaluations} local searches; "
