@@ -41,7 +41,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.signal
 
 from . import __version__, constants
 from .constants import SERVO_RATE_HZ
@@ -104,6 +103,7 @@ def _lowpass(freq_hz, damping, T: float, applies_to: str) -> dict[str, Any]:
 
 
 def _corrector(freq_hz, damping, T: float) -> dict[str, Any]:
+    import scipy.signal
     out = _lowpass(freq_hz, damping, T, "r = q - q_observed -> theta_c (eq. 4.12)")
     db: dict[str, list[float]] = {"db2": [], "db1": [], "db0": []}
     mats: dict[str, list] = {"A": [], "B": [], "C": [], "D": []}

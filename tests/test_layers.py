@@ -33,6 +33,10 @@ LAYERS = {
 }
 #: Optional dependencies a function may import lazily.
 OPTIONAL = {"yaml", "dask", "distributed", "tqdm"}
+#: Heavy dependencies imported where they are used, not at import time (issue 20 item 11:
+#: python-control, scipy.signal/linalg/optimize and matplotlib cost about 2 s of
+#: ``import scara_drake``; tests/test_startup.py checks that they stay out).
+HEAVY = {"control", "scipy", "matplotlib"}
 
 
 def _modules() -> list[Path]:
@@ -100,9 +104,10 @@ def test_imports_at_module_level(path):
             if isinstance(node, ast.Import | ast.ImportFrom):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) \
                     else [node.module or ""]
-                assert all(n.split(".")[0] in OPTIONAL for n in names), (
+                assert all(n.split(".")[0] in OPTIONAL | HEAVY for n in names), (
                     f"{path.relative_to(ROOT)}:{node.lineno} imports {names} inside "
-                    f"{fn.name}(); only optional dependencies ({sorted(OPTIONAL)}) may")
+                    f"{fn.name}(); only optional or heavy dependencies "
+                    f"({sorted(OPTIONAL | HEAVY)}) may")
 
 
 def test_systems_know_nothing_of_the_layers_above():

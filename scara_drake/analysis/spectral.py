@@ -55,7 +55,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.signal
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
@@ -182,6 +181,7 @@ def _cross_spectra(ref: np.ndarray, yw: np.ndarray, u: np.ndarray, excited: list
                    nperseg: int, T: float) -> tuple[np.ndarray, ...]:
     """Welch (cross) spectra, DC dropped: bins fb and Phi_yr, Phi_ur [f, 3, r], Phi_rr
     [f, r, r], Phi_yy [f, 3] of the reference ``ref`` (v or u), output and input (eq. 4.2)."""
+    import scipy.signal
     kw = dict(fs=1.0 / T, window="hann", nperseg=nperseg, noverlap=nperseg // 2,
               detrend="constant")
 

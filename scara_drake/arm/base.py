@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.linalg import qr
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import Arm
@@ -120,6 +119,7 @@ def _preference(name: str) -> tuple[int]:
 def _split(W: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Greedy in ``order``: a column is independent when QR (no pivoting) leaves it a
     diagonal entry above RANK_TOL times its norm (Gautier 1991's rank test)."""
+    from scipy.linalg import qr
     _, R = qr(W, mode="economic")
     norms = np.linalg.norm(W, axis=0)
     diag = np.abs(np.diag(R)) if R.shape[0] >= R.shape[1] else np.zeros(W.shape[1])

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ..analysis.loops import CONFIGURATIONS, check_requirements, open_loop, tune
 from ..analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
@@ -170,6 +169,7 @@ def _plot_names(configs: dict) -> list[str]:
 def _loop_plots(analyses: dict, out: Path, structure: str) -> list[str]:
 
 
+    from matplotlib.figure import Figure
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:

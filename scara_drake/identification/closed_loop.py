@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.signal
 
 from ..analysis.spectral import interp_log, simulate_white_noise_run
 from ..constants import SERVO_PERIOD_S
@@ -86,6 +85,7 @@ def closed_loop_frf(v: Any, u: Any, y: Any, *, sample_period: float, kp: float |
     (interpolated, log-magnitude and unwrapped phase); default the Welch bins from 2 bins
     up to 0.45 / sample_period.
     """
+    import scipy.signal
     vv, uu, yy = _signal("v", v), _signal("u", u), _signal("y", y)
     if not (vv.size == uu.size == yy.size):
         raise ValueError(f"v, u and y must have equal lengths, got {vv.size}, {uu.size}, "

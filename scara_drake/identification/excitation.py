@@ -35,8 +35,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
 from pydrake.trajectories import PiecewisePolynomial
 
 from ..dynamics import regressor
@@ -301,6 +299,7 @@ def scaled_condition_number(Y: np.ndarray) -> float:
 # -------------------------------------------------------------------------- design
 def _constraint_bases(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Orthonormal bases of {a: sum l a_l = 0} and {b: sum l^2 b_l = 0}."""
+    import scipy.linalg
     ell = np.arange(1, n + 1, dtype=float)
     return scipy.linalg.null_space(ell[None, :]), scipy.linalg.null_space(ell[None, :] ** 2)
 
@@ -390,6 +389,7 @@ def excitation_trajectory(duration_s: float, *, harmonics: int = 5, base_hz: flo
         For a duration that is not a positive whole number of periods, fewer than 2
         harmonics, or bad limits / counts.
     """
+    import scipy.optimize
     f0 = float(base_hz)
     if not (math.isfinite(f0) and f0 > 0):
         raise ValueError(f"excitation_trajectory: base_hz must be finite and > 0, got "

@@ -54,7 +54,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.signal
 
 from ..dynamics import regressor
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
@@ -150,6 +149,7 @@ def filtered_derivatives(q: np.ndarray, period: float, cutoff_hz: float, order: 
 
     Returns (q_f, qd, qdd) of the same shape (see the module docstring).
     """
+    import scipy.signal
     sos = _lowpass(period, cutoff_hz, order)
     qf = scipy.signal.sosfiltfilt(sos, q, axis=0)
     qd = np.gradient(qf, period, axis=0)
@@ -158,6 +158,7 @@ def filtered_derivatives(q: np.ndarray, period: float, cutoff_hz: float, order: 
 
 
 def _lowpass(period: float, cutoff_hz: float, order: int) -> np.ndarray:
+    import scipy.signal
     nyq = 0.5 / period
     if not (0.0 < cutoff_hz < nyq):
         raise ValueError(f"cutoff_hz must lie in (0, {nyq:g}) Hz (Nyquist), got {cutoff_hz!r}")
@@ -262,6 +263,7 @@ def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.
         Bad shapes, NaN/inf, non-uniform times, too few samples, or data that do not
         determine the parameters (the message names the undetermined ones).
     """
+    import scipy.signal
     tt, T = _times(t)
     qm = _series("q", q, tt.size)
     taum = _series("tau", tau, tt.size)

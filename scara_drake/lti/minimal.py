@@ -34,7 +34,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 __all__ = ["DEFAULT_RTOL", "controllable_basis", "minimal_states", "structural_states"]
 
@@ -92,6 +91,7 @@ def controllable_basis(A: np.ndarray, B: np.ndarray, *, rtol: float = DEFAULT_RT
 def _balanced(A: np.ndarray, B: np.ndarray, C: np.ndarray):
     """Diagonal state scaling d (powers of 2, exact) balancing A: returns (A, B, C) of
     x = diag(d) x_b."""
+    import scipy.linalg
     if A.shape[0] == 0 or not np.any(A):
         return A, B, C
     _, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)

@@ -22,15 +22,15 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-import control
 import numpy as np
-import scipy.linalg
-import scipy.signal
 from pydrake.systems.primitives import LinearSystem
 
 from .minimal import DEFAULT_RTOL, minimal_states
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = [
     "LinearModel",
@@ -179,6 +179,7 @@ def hold_integrals(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray
     :meth:`LinearModel.c2d`, :func:`scara_drake.lti.hold.sampled_plant` and the flexible
     modes' read-ahead (:func:`scara_drake.lti.hold.sampled_read_ahead`).
     """
+    import scipy.linalg
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     n, m = B.shape
@@ -191,6 +192,7 @@ def hold_integrals(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray
 
 def _pade_bank(delays: np.ndarray, order: int) -> control.StateSpace:
     """Block-diagonal Pade approximants of per-channel delays (identity where zero)."""
+    import control
     blocks = []
     for tau in delays:
         if tau > 0.0:
@@ -369,6 +371,7 @@ class LinearModel:
         (denominator of degree 0) gives a model with no states.  Extra keyword arguments
         (delays, names) are passed to the constructor.
         """
+        import scipy.signal
         num_a = np.atleast_1d(np.asarray(num, dtype=float))
         den_a = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
         if num_a.ndim != 1 or den_a.ndim != 1 or den_a.size == 0:
@@ -399,6 +402,7 @@ class LinearModel:
     # ---------------------------------------------------------------- python-control
     def _core_ss(self) -> control.StateSpace:
         """The delay-free part as a python-control StateSpace (no names, same dt)."""
+        import control
         return control.ss(self.A, self.B, self.C, self.D, 0 if self.dt is None else self.dt)
 
     def minimal(self, *, rtol: float = DEFAULT_RTOL) -> LinearModel:
@@ -427,6 +431,7 @@ class LinearModel:
         ``stability_margins``) see no cancelled poles; ``minimal=False`` keeps every state.
         python-control's own indexing ``sys[i, j]`` keeps all states: select first.
         """
+        import control
         model = self
         if self.dt is not None:
             model = self.absorb_delays()
@@ -469,6 +474,7 @@ class LinearModel:
         ``dt = 0`` is continuous; an unspecified sampling time (``dt=True``) is refused.
         Signal names other than python-control's defaults (``u[i]``, ``y[i]``) are kept.
         """
+        import control
         if isinstance(sys, control.TransferFunction):
             sys = control.tf2ss(sys)
         if not isinstance(sys, control.StateSpace):
@@ -681,6 +687,7 @@ class LinearModel:
         with an LTI system).  For discrete models integer-multiple delays are absorbed
         into states first if that is needed.
         """
+        import control
         self._check_same_type(other, "series")
         if other.n_inputs != self.n_outputs:
             raise ValueError(
@@ -716,6 +723,7 @@ class LinearModel:
 
     def parallel(self, other: LinearModel) -> LinearModel:
         """Sum ``y = self(u) + other(u)``; same input and output counts and equal delays."""
+        import control
         self._check_same_type(other, "parallel")
         if (other.n_inputs, other.n_outputs) != (self.n_inputs, self.n_outputs):
             raise ValueError(
@@ -761,6 +769,7 @@ class LinearModel:
             On dimension mismatch, delays in the loop, or an ill-posed algebraic loop
             (``I - sign D_self D_other`` singular).
         """
+        import control
         if other is None:
             other = LinearModel(
                 np.zeros((0, 0)),

@@ -12,12 +12,12 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=None, constrained_layout=False,
               **kw):
     """``plt.subplots`` without pyplot: a bare Figure (no global state, any backend)."""
+    from matplotlib.figure import Figure
     fig = Figure(figsize=figsize, layout="constrained" if constrained_layout else None)
     return fig, fig.subplots(nrows, ncols, **kw)
 

@@ -43,7 +43,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -113,6 +112,7 @@ def craig_design(*, model_params: ScaraParameters, period: float, kp: Sequence[f
     Raises ValueError for gains that do not make A Hurwitz, a non-positive rate, a Q that is
     not symmetric positive definite, or an initial estimate outside ``bounds``.
     """
+    import scipy.linalg
     params = as_model_params(model_params)
     T = check_period(period)
     kp_v, kd_v = positive_vector("kp", kp), positive_vector("kd", kd)

@@ -36,7 +36,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.framework import LeafSystem_
@@ -249,6 +248,7 @@ def _kernel(Z: np.ndarray, sigma: float) -> np.ndarray:
 
 def _solve(K: np.ndarray, Y: np.ndarray, gamma: float):
     """The LS-SVM dual system [[0, 1^T], [1, K + I/gamma]] [b; alpha] = [0; Y] (direct)."""
+    import scipy.linalg
     H = K.copy()
     H[np.diag_indices_from(H)] += 1.0 / gamma
     cho = scipy.linalg.cho_factor(H, lower=True, check_finite=False)

@@ -27,8 +27,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
-import scipy.signal
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, LinearSystem, MatrixGain, Multiplexer
 
@@ -60,6 +58,7 @@ def _per_joint(name: str, value, n: int = _N) -> np.ndarray:
 
 
 def _block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
+    import scipy.linalg
     return scipy.linalg.block_diag(*blocks)
 
 
@@ -77,6 +76,7 @@ def tustin_lowpass_coefficients(freq_hz: float, damping: float, period: float):
     equation (5.7) is y[n] = b2 u[n] + b1 u[n-1] + b0 u[n-2] - a1 y[n-1] - a0 y[n-2].
     Returned in descending powers of z: b = [b2, b1, b0], a = [1, a1, a0].
     """
+    import scipy.signal
     w = 2 * math.pi * freq_hz
     b, a = scipy.signal.bilinear([w * w], [1.0, 2 * damping * w, w * w], fs=1.0 / period)
     b = np.atleast_1d(b)

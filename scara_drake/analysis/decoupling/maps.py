@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ...parameters import ScaraParameters
 from ..sweeps import ExecutorLike, ProgressLike
@@ -126,6 +125,7 @@ def decoupling_loss_error(
     ``math.inf`` when it stays > 0 up to ``bracket[1]``.
     """
 
+    from scipy.optimize import brentq
     _as_method(method)
     qv = _as_q(q)
     try:

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ...parameters import INERTIAL_FIELDS, ScaraParameters
 from ..sweeps import ExecutorLike, ProgressLike, map_tasks
@@ -62,6 +61,7 @@ def _interior_seconds(method: str, maxiter: int) -> float:
 def _interior_task(task: _InteriorTask) -> tuple[float, np.ndarray]:
     """Worker: minimise one pair's ratio |G_ii|/|G_ji| [dB] over the error box (L-BFGS-B)."""
 
+    from scipy.optimize import minimize
     j, i = task.pair
     freqs = np.array([task.freq_hz])
     if task.method == "batched":

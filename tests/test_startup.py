@@ -1,0 +1,47 @@
+"""``import scara_drake`` leaves the heavy libraries unloaded (issue 20 item 11).
+
+python-control (1.4 s: it loads scipy.signal and matplotlib.pyplot), scipy.signal,
+scipy.optimize and matplotlib are imported by the functions that use them, so that
+``import scara_drake`` and ``scara-drake --help`` cost little more than pydrake itself
+(scripts/bench_startup.py times it; this test is not timed).  Each check is a fresh
+interpreter: the test process has long imported everything.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAVY = ("control", "matplotlib", "matplotlib.pyplot", "scipy.signal", "scipy.optimize")
+
+
+def _loaded_after(code: str) -> dict[str, bool]:
+    probe = (f"import sys\n{code}\nimport json\n"
+             f"print(json.dumps({{m: m in sys.modules for m in {list(HEAVY)!r}}}))")
+    out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("code", ["import scara_drake", "import scara_drake.cli"])
+def test_import_does_not_load_heavy_libraries(code):
+    loaded = _loaded_after(code)
+    assert not any(loaded.values()), {m for m, v in loaded.items() if v}
+
+
+def test_the_probe_sees_a_heavy_import():
+    # the check can fail: python-control loaded explicitly is seen (with scipy.signal)
+    loaded = _loaded_after("import scara_drake\nimport control")
+    assert loaded["control"] and loaded["scipy.signal"]
+
+
+def test_the_functions_still_load_them_when_used():
+    # LinearModel.to_control imports python-control where it is needed
+    loaded = _loaded_after("import scara_drake as sd\n"
+                           "sd.lti.LinearModel.from_tf([1.0], [1.0, 1.0]).to_control()")
+    assert loaded["control"]
