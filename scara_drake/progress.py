@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["ProgressLike", "StderrProgress", "make_progress"]
+__all__ = ["Heartbeat", "ProgressLike", "StderrProgress", "make_progress"]
 
 #: What ``progress=`` accepts.
 ProgressLike = Callable[[float, float], Any] | bool | None
@@ -75,3 +76,53 @@ def make_progress(progress: ProgressLike, *, long: bool, label: str, unit: str =
         return progress
     raise ValueError(f"progress must be None, a bool or a callable(done, total), got "
                      f"{progress!r}")
+
+
+class Heartbeat:
+    """A line at least every ``interval_s`` while a long stage runs (for logs, off a terminal).
+
+    ``with Heartbeat("[8/10] worst case", emit) as hb:`` calls ``emit`` with
+    ``"<label>: 30 s elapsed"`` every ``interval_s`` from a daemon thread until the block
+    ends; ``hb(done, total)`` (a ``progress=`` callback) adds ``", done/total unit"`` to the
+    next line.  ``emit`` defaults to a line on stderr.
+    """
+
+    def __init__(self, label: str, emit: Callable[[str], Any] | None = None, *,
+                 interval_s: float = 30.0, unit: str = "done"):
+        if not (math.isfinite(interval_s) and interval_s > 0):
+            raise ValueError(f"interval_s must be a positive number of seconds, got "
+                             f"{interval_s!r}")
+        self.label = label
+        self.unit = unit
+        self.interval_s = float(interval_s)
+        self.emit = emit if emit is not None else (
+            lambda line: print(line, file=sys.stderr, flush=True))
+        self._count: tuple[float, float] | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._t0 = time.perf_counter()
+
+    def __call__(self, done: float, total: float) -> None:
+        self._count = (done, total)
+
+    def line(self) -> str:
+        """The line the next beat prints."""
+        text = f"{self.label}: {time.perf_counter() - self._t0:.0f} s elapsed"
+        if self._count is not None:
+            text += f", {_num(self._count[0])}/{_num(self._count[1])} {self.unit}"
+        return text
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval_s):
+            self.emit(self.line())
+
+    def __enter__(self) -> Heartbeat:
+        self._t0 = time.perf_counter()
+        self._thread = threading.Thread(target=self._run, name="heartbeat", daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()

@@ -11,8 +11,10 @@ from __future__ import annotations
 import base64
 import csv
 import html
+import logging
 import math
 import os
+import resource
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -21,21 +23,23 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, Rgba
 
 from . import dynamics, studies
 from .analysis import coupled_frf, decoupled_frf, freqs_log, worst_case_model
 from .analysis.loops import CONFIGURATIONS as LOOP_CONFIGS
 from .analysis.loops import check_requirements, open_loop
-from .analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
 from .configurations import APP_B_CONFIGURATIONS
 from .constants import APP_G_ERROR, COUNTS_PER_RAD
 from .diagrams import build_closed_loop
+from .gains import REPORT_GAINS, TABLE_I_CROSSOVER_HZ
 from .identification.model import TABLE_2_2_SOLIDEDGE, TABLE_2_2_SPECTRA_FIT
 from .outputs import check_output_folder, staged_folder
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
+from .progress import Heartbeat
 from .simulation import simulate
 from .studies import new_figure
+from .studies.plotting import plot_loops, refine_grid_for_plot
 
 #: The margin map's grid: 5-degree steps over elbow x wrist, both ends (73 x 73).
 MARGIN_MAP_POINTS = 73
@@ -91,6 +95,11 @@ class ReportWriter:
     echo: Callable[[str], None] = print
     items: list[_Item] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
+    #: ``progress(done, total)`` for the running section's study (set by run_report).
+    progress: Callable[[float, float], Any] | None = None
+    timings: list[SectionTiming] = field(default_factory=list)
+    elapsed_s: float = math.nan
+    peak_memory_mib: float = math.nan
 
     def __post_init__(self) -> None:
         self.out_dir = Path(self.out_dir)
@@ -106,6 +115,12 @@ class ReportWriter:
         """Add a paragraph."""
         self.items.append(_Item("text", dict(text=text)))
         self.echo(text)
+
+    def bullets(self, items: Sequence[str]) -> None:
+        """Add a bulleted list (``- item`` in markdown, ``<ul>`` in HTML)."""
+        self.items.append(_Item("list", dict(items=list(items))))
+        for it in items:
+            self.echo(f"- {it}")
 
     def table(self, name: str, header: Sequence[str], rows: Sequence[Sequence[object]],
               *, caption: str = "", notes: Sequence[str] = ()) -> Path:
@@ -176,6 +191,8 @@ class ReportWriter:
                 out += [f"{'#' * p['level']} {p['text']}", ""]
             elif it.kind == "text":
                 out += [p["text"], ""]
+            elif it.kind == "list":
+                out += [f"- {x}" for x in p["items"]] + [""]
             elif it.kind == "table":
                 if p["caption"]:
                     out += [f"**{p['caption']}** ([csv]({p['csv']}))", ""]
@@ -206,6 +223,8 @@ class ReportWriter:
                 body.append(f"<h{lv}>{e(p['text'])}</h{lv}>")
             elif it.kind == "text":
                 body.append(f"<p>{e(p['text'])}</p>")
+            elif it.kind == "list":
+                body.append("<ul>" + "".join(f"<li>{e(x)}</li>" for x in p["items"]) + "</ul>")
             elif it.kind == "table":
                 rows = "".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>"
                                for r in p["cells"])
@@ -384,36 +403,76 @@ def section_loop_shaping(w: ReportWriter, params: ScaraParameters) -> None:
     w.study(st)
     models = st.extras["models"]
     for structure, res in st.extras["tuned"].items():
-        fig, axes = new_figure(3, 3, figsize=(13, 9), constrained_layout=True)
-        fign, axn = new_figure(1, 3, figsize=(13, 4), constrained_layout=True)
-        cols = {}
+        cols, loops = {}, {}
         for name, q in cfgs.items():
-            la = open_loop(q, outer_loop=structure, gains=res.gains,
-                           model_params=models[name])
+            kw = dict(outer_loop=structure, gains=res.gains, model_params=models[name])
+            la = open_loop(q, **kw)
             cols["f_hz"] = la.freqs_hz
+            L = np.stack([la.L[:, j, j] for j in range(3)], axis=1)
             for j in range(3):
-                L = la.L[:, j, j]
-                plot_bode(axes[0, j], axes[1, j], la.freqs_hz, L, label=name)
-                plot_sensitivity(axes[2, j], la.freqs_hz, L, label=name)
-                plot_nyquist(axn[j], L, label=name)
-                cols[f"{name}_{REVOLUTE_JOINTS[j]}_L_db"] = 20 * np.log10(np.abs(L))
-                cols[f"{name}_{REVOLUTE_JOINTS[j]}_S_db"] = 20 * np.log10(np.abs(1 / (1 + L)))
-        for j in range(3):
-            axes[0, j].set_title(REVOLUTE_JOINTS[j])
-            axn[j].set_title(REVOLUTE_JOINTS[j])
-            axn[j].set_xlim(-3, 1)
-            axn[j].set_ylim(-2, 2)
-        axes[0, 0].legend(fontsize=7)
+                cols[f"{name}_{REVOLUTE_JOINTS[j]}_L_db"] = 20 * np.log10(np.abs(L[:, j]))
+                cols[f"{name}_{REVOLUTE_JOINTS[j]}_S_db"] = 20 * np.log10(np.abs(
+                    1 / (1 + L[:, j])))
+            loops[name] = refine_grid_for_plot(   # smooth resonance loops for the plots
+                la.freqs_hz, L, lambda f, q=q, kw=kw: np.stack(
+                    [open_loop(q, freqs_hz=f, **kw).L[:, j, j] for j in range(3)], axis=1))
+        fig, fign = plot_loops(f"{structure}: tuned gains, 7 % worst-case model", loops)
         w.figure(f"loop_{structure}", fig, caption=f"{structure}: open loop C G_ii (Bode) and "
                  "sensitivity per joint and configuration, tuned gains, 7 % worst-case model, "
                  "sampled-data loop with ZOH, delay and flexible modes.")
-        w.figure(f"nyquist_{structure}", fign, caption=f"{structure}: Nyquist plots.")
+        w.figure(f"nyquist_{structure}", fign, caption=f"{structure}: Nyquist plots (the "
+                 "resonance loops on a grid refined for plotting).")
         w.data(f"loop_{structure}", cols)
-    rep = check_requirements("observer_corrector",
-                             st.extras["tuned"]["observer_corrector"].gains,
-                             configurations=cfgs, plant_params=params)
-    w.text("Mission requirements (section 1.1) for the tuned observer-corrector: "
-           + rep.summary() + ".")
+    _requirements_of_both_gains(w, st, cfgs, params)
+
+
+def _requirements_of_both_gains(w: ReportWriter, st, cfgs: dict, params: ScaraParameters
+                                ) -> None:
+    """The section 1.1 requirements for Table I's observer-corrector gains beside the tuned
+    ones, and why the tuned wd is 2-5x Table I's (issue 20 item 7)."""
+    tuned = st.extras["tuned"]["observer_corrector"]
+    table_i = REPORT_GAINS["observer_corrector"]
+    rows, reps = [], {}
+    for label, g in (("Table I (report)", table_i), ("tuned (ours, 6 dB rule)", tuned.gains)):
+        rep = check_requirements("observer_corrector", g, configurations=cfgs,
+                                 plant_params=params)
+        reps[label] = rep
+        rows.append([label, *(float(x) for x in g.wd_hz),
+                     *(float(b) for b in rep.min_bandwidth_hz),
+                     rep.worst_decoupling_margin_db, "yes" if rep.stable_everywhere else "NO",
+                     "PASSED" if rep.passed else "FAILED"])
+    w.table("requirements_observer_corrector",
+            ["gains", "wd shoulder [Hz]", "wd elbow [Hz]", "wd wrist [Hz]",
+             "min bandwidth shoulder [Hz]", "min bandwidth elbow [Hz]",
+             "min bandwidth wrist [Hz]", "worst decoupling margin [dB]", "stable",
+             "requirements (decoupled, > 10 Hz)"], rows,
+            caption="Mission requirements (section 1.1) of the observer-corrector: the "
+                    "report's Table I gains beside our tuned gains",
+            notes=[f"{k}: {r.summary()}" for k, r in reps.items()])
+    # why: the sensitivity peak and crossover Table I's gains give in our loop
+    ms, xo = [-math.inf] * 3, [None] * 3
+    for name, q in cfgs.items():
+        la = open_loop(q, outer_loop="observer_corrector", gains=table_i,
+                       model_params=st.extras["models"][name])
+        for j, jl in enumerate(la.joints):
+            if jl.sensitivity_peak_db > ms[j]:
+                ms[j], xo[j] = jl.sensitivity_peak_db, jl.crossover_hz
+    ratio = np.asarray(tuned.gains.wd_hz) / np.asarray(table_i.wd_hz)
+    rep_xo = TABLE_I_CROSSOVER_HZ["observer_corrector"]
+    txt = lambda v: "/".join("-" if x is None else f"{x:.1f}" for x in v)  # noqa: E731
+    w.text("Why the tuned observer-corrector reaches "
+           f"{ratio.min():.1f}-{ratio.max():.1f}x Table I's wd: with Table I's gains our "
+           f"loop's worst sensitivity peaks are {txt(ms)} dB (shoulder/elbow/wrist) at "
+           f"crossovers {txt(xo)} Hz; the report lists crossovers of {txt(rep_xo)} Hz: it "
+           "chose the crossover (5 Hz for the elbow) and stopped below the 6 dB rule it "
+           "states. Our tuner raises wd, the observer and the corrector together until the "
+           "worst peak reaches 6 dB; scaling all three is a time scaling of the controller, "
+           "so the loop keeps its shape and its peak, and only the delay, the ZOH and the "
+           "65-85 Hz flexible modes raise the peak: it reaches 6 dB at crossovers of "
+           f"{txt(tuned.crossover_hz)} Hz, wd ratios {txt(ratio)}. Table I's gains "
+           f"{'pass' if reps['Table I (report)'].passed else 'FAIL'} the > 10 Hz bandwidth "
+           f"requirement (lowest: {txt(reps['Table I (report)'].min_bandwidth_hz)} Hz): "
+           "a 5 Hz crossover cannot give a 10 Hz closed-loop bandwidth.")
 
 
 def section_time_domain(w: ReportWriter, params: ScaraParameters) -> None:
@@ -484,6 +543,8 @@ def section_controllers(w: ReportWriter, params: ScaraParameters) -> None:
     # the reduced set in both modes: the full study (all motions, 512 corners, 6 moves)
     # takes about 26 minutes on two cores and is scripts/compare_controllers.py
     st = studies.compare_controllers(quick=True)
+    if not w.quick:  # the study says "(quick mode)" of its reduced set
+        st.notes[:] = [n.replace("(quick mode)", "(reduced set)") for n in st.notes]
     w.study(st)
     for table in st.extras.get("tables", []):
         w.study(table)
@@ -502,7 +563,8 @@ def section_time_domain_worst_case(w: ReportWriter, params: ScaraParameters) -> 
                            constrained_layout=True)
     cols: dict[str, np.ndarray] = {}
     for ax, m in zip(np.atleast_1d(axes), TIME_DOMAIN_MOTIONS, strict=True):
-        r = studies.time_domain_worst_case(m, error=APP_G_ERROR, corners=n, plant_params=params)
+        r = studies.time_domain_worst_case(m, error=APP_G_ERROR, corners=n, plant_params=params,
+                                           progress=w.progress or False)
         corners = ("all 512 sign corners" if r.n_corners == 512 else
                    f"quick mode: only the {r.n_corners} corners with the smallest App. G "
                    "margin along the path, not all 512")
@@ -541,6 +603,46 @@ def section_time_domain_worst_case(w: ReportWriter, params: ScaraParameters) -> 
            f"{time.perf_counter() - ts:.1f} s in all.")
 
 
+def _quiet_meshcat() -> Meshcat:
+    """A Meshcat without Drake's ``Meshcat listening for connections at ...`` INFO line
+    (the replay is a file; nobody connects to the server)."""
+    log = logging.getLogger("drake")
+    old = log.level
+    log.setLevel(max(logging.WARNING, log.getEffectiveLevel()))
+    try:
+        return Meshcat()
+    finally:
+        log.setLevel(old)
+
+
+#: Replay camera: above the arm's base and oblique (from -y), looking at its reach [m].
+REPLAY_CAMERA_M = (0.45, -0.5, 2.3)
+REPLAY_TARGET_M = (0.0, 0.0, 0.2)
+#: Its vertical field of view [deg]: the 1.3 m reach circle fills about 3/4 of the width.
+REPLAY_FOV_DEG = 36.0
+
+
+def _replay_view(meshcat: Meshcat, cl, r) -> None:
+    """Camera above and oblique framing the arm's reach; the reference tool path (orange)
+    and the simulated one (blue) as lines, so the replay shows where the arm should go."""
+    plant = cl.plant
+    ctx = plant.CreateDefaultContext()
+    frame = plant.GetFrameByName("end_effector")
+    step = max(1, r.t.size // 600)
+
+    def tool_path(q: np.ndarray) -> np.ndarray:
+        pts = []
+        for qk in q[::step]:
+            plant.SetPositions(ctx, qk[:plant.num_positions()])
+            pts.append(frame.CalcPoseInWorld(ctx).translation())
+        return np.array(pts).T
+
+    meshcat.SetLine("/reference/tool_path", tool_path(r.q_ref), 4.0, Rgba(1.0, 0.5, 0.0, 1.0))
+    meshcat.SetLine("/simulated/tool_path", tool_path(r.q), 2.0, Rgba(0.1, 0.3, 1.0, 0.8))
+    meshcat.SetCamera(Meshcat.PerspectiveCamera(fov=REPLAY_FOV_DEG))
+    meshcat.SetCameraPose(np.array(REPLAY_CAMERA_M), np.array(REPLAY_TARGET_M))
+
+
 def section_replay(w: ReportWriter, params: ScaraParameters) -> None:
     """3-D replay of motion 7 (Meshcat recording as a self-contained HTML file)."""
 
@@ -550,14 +652,18 @@ def section_replay(w: ReportWriter, params: ScaraParameters) -> None:
         w.text(f"Meshcat is disabled (DRAKE_ALLOW_NETWORK={allowed}): no replay written.")
         return
 
-    meshcat = Meshcat()
+    meshcat = _quiet_meshcat()
     cl = build_closed_loop(outer_loop="observer_corrector", motion=7, meshcat=meshcat,
                            fused=True, plant_params=params)
     viz = cl.diagram.GetSubsystemByName("visualizer")
     viz.StartRecording(False)
     r = simulate(cl)
     viz.StopRecording()
+    anim = viz.get_mutable_recording()   # loop the replay so that a reader sees it move
+    anim.set_loop_mode(anim.LoopMode.kLoopRepeat)
+    anim.set_repetitions(1000)
     viz.PublishRecording()
+    _replay_view(meshcat, cl, r)
     path = w.out_dir / "replay_motion_7.html"
     path.write_text(meshcat.StaticHtml())
     w.files.append(path)
@@ -568,8 +674,7 @@ def section_replay(w: ReportWriter, params: ScaraParameters) -> None:
 def section_assumptions(w: ReportWriter, params: ScaraParameters) -> None:
     """The modelling assumptions where the report is silent."""
     w.heading("Assumptions where the report is silent")
-    for a in ASSUMPTIONS:
-        w.text("- " + a)
+    w.bullets(ASSUMPTIONS)
 
 
 SECTIONS: list[Callable[[ReportWriter, ScaraParameters], Any]] = [
@@ -586,39 +691,98 @@ SECTIONS: list[Callable[[ReportWriter, ScaraParameters], Any]] = [
 ]
 
 
+@dataclass(frozen=True)
+class SectionTiming:
+    """Wall and CPU time of one report section (CPU: this process, the machine is shared)."""
+
+    name: str
+    wall_s: float
+    cpu_s: float
+
+    def __post_init__(self) -> None:
+        if not (self.wall_s >= 0 and self.cpu_s >= 0):
+            raise ValueError(f"section {self.name!r}: times must be >= 0, got wall "
+                             f"{self.wall_s!r} s, cpu {self.cpu_s!r} s")
+
+
+def peak_memory_mib() -> float:
+    """Peak resident memory of this process and its waited-for children [MiB] (Linux
+    ``ru_maxrss`` is in KiB)."""
+    return max(resource.getrusage(who).ru_maxrss
+               for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)) / 1024.0
+
+
+def _stderr_line(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _run_sections(w: ReportWriter, params: ScaraParameters, prog: Callable[[str], None],
+                  heartbeat_s: float) -> list[SectionTiming]:
+    """Every section into ``w``: a line when each starts and ends, and a heartbeat line
+    (elapsed, and done/total where the section's study reports it) every ``heartbeat_s``."""
+    timings = []
+    for k, section in enumerate(SECTIONS, start=1):
+        name = section.__name__.removeprefix("section_")
+        label = f"[{k}/{len(SECTIONS)}] {name}"
+        prog(f"{label} ...")
+        ts, cs = time.perf_counter(), time.process_time()
+        with Heartbeat(label, prog, interval_s=heartbeat_s) as hb:
+            w.progress = hb
+            try:
+                section(w, params)
+            finally:
+                w.progress = None
+        t = SectionTiming(name, time.perf_counter() - ts, time.process_time() - cs)
+        timings.append(t)
+        prog(f"{label} done in {t.wall_s:.1f} s (CPU {t.cpu_s:.1f} s, peak memory "
+             f"{peak_memory_mib():.0f} MiB)")
+    return timings
+
+
+def section_run_times(w: ReportWriter, timings: Sequence[SectionTiming]) -> None:
+    """The run time and CPU time of every section and the peak memory (issue 24)."""
+    w.heading("Run time of this report")
+    rows = [[t.name, round(t.wall_s, 1), round(t.cpu_s, 1)] for t in timings]
+    rows.append(["all sections", round(sum(t.wall_s for t in timings), 1),
+                 round(sum(t.cpu_s for t in timings), 1)])
+    w.table("run_times", ["section", "wall [s]", "CPU [s]"], rows,
+            caption="Wall-clock and CPU time per section (CPU of this process: on a shared "
+                    "machine the wall time also counts other jobs)",
+            notes=[f"peak memory (resident) {peak_memory_mib():.0f} MiB"])
+
+
 def run_report(out_dir: str | Path = "scara_drake_report", *, quick: bool = False,
                params: ScaraParameters | None = None,
-               echo: Callable[[str], None] = print,
+               echo: Callable[[str], None] | None = None,
                progress: Callable[[str], None] | None = None,
-               force: bool = False) -> ReportWriter:
+               force: bool = False, heartbeat_s: float = 30.0) -> ReportWriter:
     """Run every report section into ``out_dir`` and return the writer (files it wrote).
 
     ``out_dir``: a new folder, an empty one or one without files named like the report's
     (:data:`REPORT_WRITES`); with ``force`` those are replaced and other files left alone.
     The report is written into a hidden staging folder beside it and moved in only when
     every section succeeded: a failed run leaves ``out_dir`` as it was.
-    ``progress`` receives one line per section (default: stderr).
+    ``progress`` receives a line when each section starts and ends and at least one every
+    ``heartbeat_s`` seconds while it runs (default: stderr).  ``echo`` receives the report's
+    text as it is made (default: nothing; the CLI echoes it on a terminal).  The writer's
+    ``timings`` and ``peak_memory_mib`` say what the run cost.
     Raises :class:`scara_drake.outputs.OutputError` (a ValueError) naming the folder.
     """
     t0 = time.perf_counter()
     target = check_output_folder(out_dir, force=force, writes=REPORT_WRITES,
                                  what="out_dir")
     params = ScaraParameters.nominal() if params is None else params
-    prog = progress if progress is not None else (
-        lambda s: print(s, file=sys.stderr, flush=True))
-    echo(f"scara-drake report -> {target.resolve()}")
+    prog = progress if progress is not None else _stderr_line
     with staged_folder(target, force=force) as stage:
-        w = ReportWriter(stage, quick=quick, echo=echo)
-        for k, section in enumerate(SECTIONS, start=1):
-            ts = time.perf_counter()
-            prog(f"[{k}/{len(SECTIONS)}] {section.__name__.removeprefix('section_')} ...")
-            section(w, params)
-            prog(f"[{k}/{len(SECTIONS)}] {section.__name__.removeprefix('section_')} done "
-                 f"in {time.perf_counter() - ts:.1f} s")
+        w = ReportWriter(stage, quick=quick,
+                         echo=echo if echo is not None else (lambda s: None))
+        w.timings = _run_sections(w, params, prog, heartbeat_s)
+        section_run_times(w, w.timings)
         elapsed = time.perf_counter() - t0
         w.write_markdown(elapsed)
         w.write_html(elapsed)
     w.out_dir = target
     w.files = [target / f.name for f in w.files]
-    echo(f"\nwrote {len(w.files)} files to {target.resolve()} in {elapsed:.1f} s")
+    w.elapsed_s = elapsed
+    w.peak_memory_mib = peak_memory_mib()
     return w

@@ -100,17 +100,76 @@ def test_tables_carry_report_and_our_values(quick_report):
     assert float(t41["shoulder"]["LP/OC ours"]) > 5.0
 
 
-def test_report_prints_the_bps_and_mass_matrices(quick_report):
+def test_report_writes_the_bps_and_mass_matrices(quick_report):
     """Issue 2's main job: Table 2.2 beside ours and M(q) at three configurations."""
     out, res = quick_report
-    assert str(out.resolve()) in res.stdout
     for name in ("mass_matrix_folded.csv", "mass_matrix_extended.csv", "mass_matrix_90.csv"):
         assert (out / name).is_file(), name
     assert (out / "inertia_map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    line = next(ln for ln in res.stdout.splitlines() if ln.strip().startswith("a1"))
+    md = (out / "report.md").read_text()
+    line = next(ln for ln in md.splitlines() if ln.startswith("| a1 |"))
     assert "0.4052" in line and "0.405" in line.split("0.4428")[1]
     # the extended mass matrix: I11 = a1 + a5 + a6 + 2 (a2 + a3 + a4) = 1.082 kg m^2
-    assert "1.082" in res.stdout
+    ext = list(csv.reader((out / "mass_matrix_extended.csv").open()))
+    assert float(ext[1][1]) == pytest.approx(1.082, abs=5e-4)
+
+
+def test_off_a_terminal_stdout_is_a_summary_and_stderr_the_progress(quick_report):
+    """Issue 20 item 5: no report text on stdout, the output path; a line per stage on
+    stderr with its time; Drake's Meshcat INFO line never appears."""
+    out, res = quick_report
+    assert str(out.resolve()) in res.stdout
+    assert len(res.stdout.splitlines()) <= 6, res.stdout
+    assert "Robot model" not in res.stdout and "| a1 |" not in res.stdout
+    for k in range(1, 11):
+        assert f"[{k}/10]" in res.stderr
+    assert "done in" in res.stderr and "CPU" in res.stderr and "peak memory" in res.stderr
+    assert "Meshcat listening" not in res.stderr + res.stdout
+    assert "INFO:drake" not in res.stderr
+
+
+def test_run_times_and_peak_memory_are_in_the_report(quick_report):
+    out, res = quick_report
+    rows = {r["section"]: r for r in csv.DictReader((out / "run_times.csv").open())}
+    names = [n for n in rows if n != "all sections"]
+    assert len(names) == 10
+    total = sum(float(rows[n]["wall [s]"]) for n in names)
+    assert float(rows["all sections"]["wall [s]"]) == pytest.approx(total, abs=0.1 * len(names))
+    assert "peak memory" in (out / "report.md").read_text()
+    assert "MiB" in res.stdout
+
+
+def test_requirements_of_table_i_beside_the_tuned_gains(quick_report):
+    """Issue 20 item 7: Table I's observer-corrector gains fail the 10 Hz bandwidth (the
+    report's own 5 Hz elbow crossover), the tuned ones pass; the verdict follows the rule."""
+    out, _ = quick_report
+    rows = {r["gains"]: r for r in csv.DictReader(
+        (out / "requirements_observer_corrector.csv").open())}
+    table_i, tuned = rows["Table I (report)"], rows["tuned (ours, 6 dB rule)"]
+    assert [float(table_i[f"wd {j} [Hz]"]) for j in ("shoulder", "elbow", "wrist")] == \
+        [11.0, 4.0, 12.5]
+    for r in (table_i, tuned):
+        bws = [float(r[f"min bandwidth {j} [Hz]"]) for j in ("shoulder", "elbow", "wrist")]
+        ok = min(bws) > 10.0 and float(r["worst decoupling margin [dB]"]) > 0
+        assert r["requirements (decoupled, > 10 Hz)"] == ("PASSED" if ok else "FAILED")
+    assert table_i["requirements (decoupled, > 10 Hz)"] == "FAILED"
+    assert float(table_i["min bandwidth elbow [Hz]"]) < 10.0
+    assert tuned["requirements (decoupled, > 10 Hz)"] == "PASSED"
+    md = (out / "report.md").read_text()
+    assert "Why the tuned observer-corrector reaches" in md and "FAIL the > 10 Hz" in md
+
+
+def test_assumptions_render_as_a_list(quick_report):
+    out, _ = quick_report
+    page = (out / "report.html").read_text()
+    assert "<ul><li>R3 = 0.25 m" in page
+    assert "<p>- " not in page
+
+
+def test_replay_has_the_camera_and_the_reference_path(quick_report):
+    out, _ = quick_report
+    replay = (out / "replay_motion_7.html").read_text()
+    assert "tool_path" in replay and "/Cameras/default" in replay
 
 
 def test_chapter_7_section_beside_the_report(quick_report):

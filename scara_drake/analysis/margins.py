@@ -375,13 +375,17 @@ def plot_sensitivity(
     artists = list(ax.semilogx(f, S_db, label=s_label, **line_kwargs))
     if complementary:
         t_label = "T" if label is None else f"T {label}"
-        artists += ax.semilogx(f, T_db, "--", label=t_label, **line_kwargs)
+        t_kwargs = {"color": artists[0].get_color(), **line_kwargs}  # T in S's colour
+        artists += ax.semilogx(f, T_db, "--", label=t_label, **t_kwargs)
     if limit_db is not None:
         artists.append(
             ax.axhline(
                 limit_db, color="k", linestyle=":", linewidth=1.0, label=f"{limit_db:g} dB limit"
             )
         )
+        ax.annotate(f"{limit_db:g} dB limit", (0.01, limit_db), xytext=(0, 3),
+                    xycoords=("axes fraction", "data"), textcoords="offset points",
+                    fontsize="small")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("magnitude [dB]")
     ax.grid(True, which="both", alpha=0.3)
@@ -413,11 +417,12 @@ def plot_nyquist(
     if mirror:
         color = artists[0].get_color()
         artists += ax.plot(L.real, -L.imag, linestyle="--", color=color, alpha=0.5)
-    artists += ax.plot([-1.0], [0.0], "r+", markersize=10)
+    artists += ax.plot([-1.0], [0.0], "r+", markersize=10, label="_-1")
     if ms_circle_db is not None:
         r = 10.0 ** (-ms_circle_db / 20.0)
         th = np.linspace(0.0, 2.0 * np.pi, 181)
-        artists += ax.plot(-1.0 + r * np.cos(th), r * np.sin(th), "r:", linewidth=1.0)
+        artists += ax.plot(-1.0 + r * np.cos(th), r * np.sin(th), "r:", linewidth=1.0,
+                           label=f"_|S| = {ms_circle_db:g} dB circle")
     ax.set_xlabel("Re L")
     ax.set_ylabel("Im L")
     ax.grid(True, alpha=0.3)

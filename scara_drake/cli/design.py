@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -363,6 +364,15 @@ def _add_export_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _warn_if_failing(structure: str, gains) -> None:
+    """A warning on stderr (the export still succeeds) when the exported gains fail the
+    mission requirements of section 1.1 (issue 20 item 7)."""
+    rep = check_requirements(structure, gains)
+    if not rep.passed:
+        print(f"warning: the exported {structure} gains FAIL the requirements: "
+              f"{rep.summary()}", file=sys.stderr)
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
 
     gains = _gains(args.structure, args)
@@ -385,6 +395,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             raise CliError(f"{opt}: cannot write {path}: {err.strerror or err}") from None
     settings = {"structure": args.structure, "sample_rate_hz": args.sample_rate_hz,
                 "gains": _gains_settings(gains)}
+    _warn_if_failing(args.structure, gains)
     if args.json:
         _print_json(_envelope("export", settings, header=written.get("--header"),
                               json_file=written.get("--json-file"), coefficients=coeffs))

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ..report import REPORT_WRITES, run_report
 from .shared import _force_option, _out_folder
@@ -25,7 +26,14 @@ def _add_report_parser(sub) -> argparse.ArgumentParser:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-
+    """Progress lines on stderr; the report's text on stdout only on a terminal, else a
+    short summary and the output path."""
     out = _out_folder("--out", args.out, args.force, REPORT_WRITES)
-    run_report(out, quick=args.quick, force=args.force)
+    tty = sys.stdout.isatty()
+    w = run_report(out, quick=args.quick, force=args.force, echo=print if tty else None)
+    print(f"{'quick ' if args.quick else ''}report: {len(w.files)} files in {w.out_dir.resolve()}"
+          f" ({w.out_dir.resolve() / 'report.html'}), {w.elapsed_s:.1f} s, peak memory "
+          f"{w.peak_memory_mib:.0f} MiB")
+    for t in sorted(w.timings, key=lambda t: -t.wall_s)[:3]:
+        print(f"  slowest: {t.name} {t.wall_s:.1f} s (CPU {t.cpu_s:.1f} s)")
     return 0

@@ -1,0 +1,92 @@
+"""Report pieces without a full run: the heartbeat, the section timing, the quick-mode
+note of a full run, the loop-figure grid refinement, the export warning (issue 20 items
+5, 7, 9; issue 24 goal 4)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from scara_drake import report
+from scara_drake.cli import main
+from scara_drake.progress import Heartbeat
+from scara_drake.studies.plotting import refine_grid_for_plot
+from scara_drake.studies.study import Study
+
+
+def test_heartbeat_emits_elapsed_and_done_total_while_the_block_runs():
+    lines: list[str] = []
+    lock = threading.Lock()
+
+    def emit(line):
+        with lock:
+            lines.append(line)
+
+    with Heartbeat("[8/10] worst case", emit, interval_s=0.05) as hb:
+        hb(3, 12)
+        time.sleep(0.3)
+    n = len(lines)
+    time.sleep(0.15)
+    assert len(lines) == n, "no beat after the block"
+    assert n >= 2
+    assert all(ln.startswith("[8/10] worst case: ") and "s elapsed" in ln for ln in lines)
+    assert lines[-1].endswith("3/12 done")
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
+def test_heartbeat_refuses_a_bad_interval(bad):
+    with pytest.raises(ValueError, match="interval_s"):
+        Heartbeat("x", interval_s=bad)
+
+
+def test_section_timing_refuses_negative_times():
+    with pytest.raises(ValueError, match="'parameters'"):
+        report.SectionTiming("parameters", -1.0, 0.0)
+
+
+def test_peak_memory_is_at_least_this_process_now():
+    import resource
+
+    now = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    assert report.peak_memory_mib() >= now > 10
+
+
+def test_a_full_run_never_says_quick_mode(tmp_path, monkeypatch):
+    # compare_controllers runs its reduced set in both modes and says "(quick mode)"
+    monkeypatch.setattr(report.studies, "compare_controllers", lambda quick: Study(
+        "compare_controllers", "t", ["law"], [["pd"]], ["x", "wall time 3 s (quick mode)"]))
+    for quick in (False, True):
+        w = report.ReportWriter(tmp_path / str(quick), quick=quick, echo=lambda s: None)
+        report.section_controllers(w, None)
+        text = " ".join(" ".join(it.payload.get("notes", [])) for it in w.items)
+        assert ("(quick mode)" in text) == quick
+
+
+def test_refined_grid_keeps_the_points_and_smooths_a_resonance_loop():
+    # a lightly damped mode: on the analysis grid the loop around it is a polygon
+    wn, z = 2 * np.pi * 80.0, 0.01
+    G = lambda f: np.stack([1e4 / (2j * np.pi * f) ** 2 * (1 + 0.5 * wn**2 / (  # noqa: E731
+        (2j * np.pi * f) ** 2 + 2 * z * wn * 2j * np.pi * f + wn**2))] * 3, axis=1)
+    f = np.unique(np.r_[np.geomspace(1.0, 200.0, 120), 80 * (1 + z * np.linspace(-4, 4, 17))])
+    calls = []
+    g, Lg = refine_grid_for_plot(f, G(f), lambda x: calls.append(x.size) or G(x),
+                                 max_step=0.03)
+    assert set(f) <= set(g) and g.size > f.size and np.all(np.diff(g) > 0)
+    assert np.array_equal(Lg, G(g))                 # the curve evaluated where it is drawn
+    near = np.minimum(np.abs(Lg[:-1, 0] + 1), np.abs(Lg[1:, 0] + 1)) < 4.0
+    assert np.max(np.abs(np.diff(Lg[:, 0]))[near]) <= 0.03
+    assert sum(calls) == g.size - f.size
+    with pytest.raises(ValueError, match="increasing"):
+        refine_grid_for_plot(f[::-1], G(f), G)
+
+
+def test_export_warns_when_its_gains_fail_the_requirements(tmp_path, capsys):
+    # Table I's observer-corrector gains: elbow bandwidth 6.9 Hz < 10 Hz (section 1.1)
+    rc = main(["export", "--structure", "observer_corrector", "--gains", "report",
+               "--header", str(tmp_path / "c.h")])
+    err = capsys.readouterr().err
+    assert rc == 0 and (tmp_path / "c.h").is_file()
+    assert "warning" in err and "FAIL" in err and "elbow 6.9 Hz" in err
