@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ..analysis.loops import CONFIGURATIONS, check_requirements, open_loop, tune
 from ..analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
@@ -173,6 +173,7 @@ def _plot_names(configs: dict) -> list[str]:
 def _loop_plots(analyses: dict, out: Path, structure: str) -> list[str]:
 
 
+    from matplotlib.figure import Figure
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -378,6 +379,15 @@ def _add_export_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _warn_if_failing(structure: str, gains) -> None:
+    """A warning on stderr (the export still succeeds) when the exported gains fail the
+    mission requirements of section 1.1 (issue 20 item 7)."""
+    rep = check_requirements(structure, gains)
+    if not rep.passed:
+        print(f"warning: the exported {structure} gains FAIL the requirements: "
+              f"{rep.summary()}", file=sys.stderr)
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
 
     gains = _gains(args.structure, args)
@@ -400,6 +410,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             raise CliError(f"{opt}: cannot write {path}: {err.strerror or err}") from None
     settings = {"structure": args.structure, "sample_rate_hz": args.sample_rate_hz,
                 "gains": _gains_settings(gains)}
+    _warn_if_failing(args.structure, gains)
     if args.json:
         _print_json(_envelope("export", settings, header=written.get("--header"),
                               json_file=written.get("--json-file"), coefficients=coeffs))

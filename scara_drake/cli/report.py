@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import sys
 import time
 from typing import Any
 
@@ -72,17 +73,27 @@ def report_summary(w: ReportWriter, run_time_s: float) -> dict[str, Any]:
                 "rows": [[_cell(c) for c in r] for r in d["cells"]]}
     return {"out_dir": str(w.out_dir.resolve()), "files": [str(f) for f in w.files],
             "n_files": len(w.files), "run_time_s": run_time_s, "quick": w.quick,
-            "requirements": verdicts, "tables": tables}
+            "requirements": verdicts, "tables": tables,
+            "peak_memory_mib": getattr(w, "peak_memory_mib", None),
+            "sections": [{"name": t.name, "wall_s": t.wall_s, "cpu_s": t.cpu_s}
+                         for t in getattr(w, "timings", [])]}
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-
+    """Progress lines on stderr; the report's text on stdout only on a terminal, else a
+    short summary and the output path."""
     out = _out_folder("--out", args.out, args.force, REPORT_WRITES)
     t0 = time.perf_counter()
-    w = run_report(out, quick=args.quick, force=args.force,
-                   **({"echo": lambda s: None} if args.json else {}))
+    tty = sys.stdout.isatty() and not args.json
+    w = run_report(out, quick=args.quick, force=args.force, echo=print if tty else None)
     if args.json:
         settings = {"out": str(args.out), "quick": args.quick, "force": args.force}
         _print_json(_envelope("report", settings,
                               **report_summary(w, time.perf_counter() - t0)))
+        return 0
+    print(f"{'quick ' if args.quick else ''}report: {len(w.files)} files in {w.out_dir.resolve()}"
+          f" ({w.out_dir.resolve() / 'report.html'}), {w.elapsed_s:.1f} s, peak memory "
+          f"{w.peak_memory_mib:.0f} MiB")
+    for t in sorted(w.timings, key=lambda t: -t.wall_s)[:3]:
+        print(f"  slowest: {t.name} {t.wall_s:.1f} s (CPU {t.cpu_s:.1f} s)")
     return 0
