@@ -18,6 +18,22 @@ and arrays). Flags given on the command line override the file. Example (TOML)::
     [loops]
     q = [[0, 0, 0], [180, 180, 180]]   # a repeatable option takes a list
 
+(``model-error = 0.07`` is the App. G error, :data:`scara_drake.constants.APP_G_ERROR`,
+written out here as a file would hold it.)
+
+``simulate --config FILE`` also reads a :class:`scara_drake.LoopConfig` file (the data of
+``LoopConfig.to_toml()`` / ``to_yaml()``: ``outer_loop``, ``motion``, ... at the top level,
+the tables ``[hardware]``, ``[inner]``, ``[actuators]``, ``[vertical]``), read by
+:meth:`LoopConfig.from_dict` (one line naming a bad key); the flags given replace its
+values at their dotted names (:mod:`scara_drake.cli.options`). The two forms are told
+apart by the top level (:func:`is_loop_config`): a file whose top-level keys are all
+subcommand names is the per-command form; a key of LoopConfig that is not a subcommand
+(``outer_loop``, ``motion``, ``hardware``, ``inner``, ...) makes it a LoopConfig file.
+``vertical`` is both (the subcommand and LoopConfig's table): a file whose only LoopConfig
+key is ``[vertical]`` is a LoopConfig file when that table holds LoopConfig's vertical
+keys (``mode``, ``position_m``, ``gains``), the ``vertical`` command's options otherwise.
+The other commands refuse a LoopConfig file with one line.
+
 TOML is read with :mod:`tomllib` (any suffix but ``.yaml``/``.yml``); YAML needs PyYAML.
 Every value is converted and checked by the same function as on the command line;
 unknown sections and keys are errors naming them (:class:`ConfigError`).
@@ -26,14 +42,21 @@ unknown sections and keys are errors naming them (:class:`ConfigError`).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from .datafile import ConfigError, read_data_file
+from .loop_config import LoopConfig, VerticalConfig
 
-__all__ = ["ConfigError", "load_config", "config_defaults", "normalize_key"]
+__all__ = ["ConfigError", "load_config", "config_defaults", "is_loop_config",
+           "normalize_key"]
+
+#: The top-level keys of a LoopConfig file, and the keys of its [vertical] table.
+_LOOP_KEYS = frozenset(f.name for f in dataclasses.fields(LoopConfig))
+_VERTICAL_KEYS = frozenset(f.name for f in dataclasses.fields(VerticalConfig))
 
 
 def normalize_key(key: str) -> str:
@@ -41,15 +64,36 @@ def normalize_key(key: str) -> str:
     return str(key).strip().lstrip("-").replace("-", "_")
 
 
-def load_config(path: str | Path, commands: Iterable[str] | None = None
-                ) -> dict[str, dict[str, Any]]:
+def is_loop_config(data: Any) -> bool:
+    """Whether a file's data is a :class:`~scara_drake.LoopConfig` (module docstring): a
+    top-level key of LoopConfig other than ``vertical``, or a ``vertical`` table holding
+    LoopConfig's vertical keys."""
+    if not isinstance(data, Mapping):
+        return False
+    keys = {str(k) for k in data}
+    if keys & (_LOOP_KEYS - {"vertical"}):
+        return True
+    vertical = data.get("vertical")
+    return isinstance(vertical, Mapping) and any(str(k) in _VERTICAL_KEYS for k in vertical)
+
+
+def load_config(path: str | Path, commands: Iterable[str] | None = None, *,
+                loop_config: bool = False) -> dict[str, dict[str, Any]]:
     """Read a configuration file: ``{command: {key: value}}`` (keys as written).
 
     ``commands``: the valid section names (subcommands); another section is an error.
+    A LoopConfig file (:func:`is_loop_config`) gives ``{}`` when ``loop_config`` (the
+    command reads it itself: ``simulate``), else a ConfigError saying so.
     Raises FileNotFoundError for a missing file and :class:`ConfigError` otherwise.
     """
     p = Path(path)
     data = read_data_file(p)
+    if is_loop_config(data):
+        if loop_config:
+            return {}
+        raise ConfigError(f"{p}: a LoopConfig file (outer_loop, motion, [hardware], ... at "
+                          "the top) is read by simulate only; this command takes a table of "
+                          "its options, e.g. [frf]")
     if not isinstance(data, Mapping):
         raise ConfigError(f"{p}: the file must hold one table per subcommand, e.g. [simulate]")
     valid = None if commands is None else list(commands)

@@ -215,7 +215,7 @@ def resolve_gains(outer_loop: str, gains: Any) -> OuterLoopGains | Decentralized
     """The gains for a built-in structure: the report's defaults when None, else checked
     (type and the filters the structure needs), raising ValueError naming what is missing."""
     if outer_loop not in OUTER_LOOPS:
-        raise ValueError(f"structure must be one of {OUTER_LOOPS}, got {outer_loop!r}")
+        raise ValueError(f"outer_loop must be one of {OUTER_LOOPS}, got {outer_loop!r}")
     if gains is None:
         gains = DECENTRALIZED_GAINS if outer_loop == "decentralized" else REPORT_GAINS[outer_loop]
     if outer_loop == "decentralized":

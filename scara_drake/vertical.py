@@ -286,7 +286,7 @@ class VerticalLoop:
     error_bound_m: float
     logger: VectorLogSink | None = None
     signal_slices: dict[str, slice] = field(default_factory=dict)
-    integration_step_s: float = 1e-3
+    integration_step_s: float = constants.SERVO_PERIOD_S
 
     def subsystem(self, name: str):
         """The diagram's subsystem called ``name`` (e.g. "mrac")."""
@@ -327,7 +327,7 @@ def _check_reference(reference: Any, start_m: float, stroke: float) -> None:
     horizon = float(getattr(reference, "duration", 10.0))
     if not math.isfinite(horizon) or horizon < 0:
         raise ValueError(f"reference.duration must be finite, got {horizon!r}")
-    t = np.arange(0.0, horizon + 1.0, 1e-3)
+    t = np.arange(0.0, horizon + 1.0, constants.SERVO_PERIOD_S)
     # one value per time (a constant may come as one number)
     z, zd, zdd = (np.broadcast_to(v, t.shape) if v.size == 1 else v for v in (
         np.asarray(x, dtype=float).reshape(-1) for x in reference.evaluate(t)))
@@ -348,7 +348,7 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
                         initial_mass_kg: float = 20.5, payload_kg: float = 0.0,
                         plant_friction: FrictionModel = _REPORT_FRICTION,
                         model_friction: FrictionModel = _REPORT_FRICTION,
-                        sample_rate_hz: float = 1000.0, quantize: bool = True,
+                        sample_rate_hz: float = constants.SERVO_RATE_HZ, quantize: bool = True,
                         delay_s: float = constants.COMPUTATION_DELAY_S, dac: bool = True,
                         pd_gains: VerticalPdGains = TABLE_N1_GAINS,
                         start_m: float = 0.44, encoder_noise_counts: float = 0.0,

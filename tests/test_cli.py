@@ -75,7 +75,7 @@ BAD_INPUTS = [
     (["frf", "--f-min", "10", "--f-max", "5"], "--f-max"),
     (["sweep", "--error", "1.5"], "--error"),
     (["export", "--sample-rate-hz", "0"], "--sample-rate-hz"),
-    (["export", "--gains", "final", "--structure", "observer_corrector"], "--gains"),
+    (["export", "--gains", "final", "--outer-loop", "observer_corrector"], "--gains"),
     (["loops", "--n-freq", "3"], "--n-freq"),
 ]
 #: run these in a subprocess (the rest in-process through cli.main: same code path)
@@ -248,7 +248,7 @@ def test_loops_json_and_plots_match_open_loop(tmp_path):
     from scara_drake.analysis import open_loop
     from scara_drake.lti.model import freqs_log
 
-    out = _json("loops", "--structure", "pd", "--q", "180,180,180", "--n-freq", "300",
+    out = _json("loops", "--outer-loop", "pd", "--q", "180,180,180", "--n-freq", "300",
                 "--plot", str(tmp_path / "plots"))
     (cfg,) = out["configurations"]
     assert cfg["name"] == "[180,180,180]" and cfg["closed_loop_stable"] is True
@@ -267,7 +267,7 @@ def test_loops_json_and_plots_match_open_loop(tmp_path):
 
 
 def test_tune_json_table():
-    out = _json("tune", "--structure", "pd", "--q", "180,180,180", "--iterations", "4",
+    out = _json("tune", "--outer-loop", "pd", "--q", "180,180,180", "--iterations", "4",
                 "--n-freq", "200")
     assert {"table", "gains"} <= set(out)
     keys = {"joint", "wd_hz", "report_wd_hz", "crossover_hz", "report_crossover_hz",
@@ -294,7 +294,7 @@ def test_requirements_json():
 
 
 def test_export_writes_header_and_json(tmp_path):
-    out = _json("export", "--structure", "pd", "--gains", "final", "--sample-rate-hz",
+    out = _json("export", "--outer-loop", "pd", "--gains", "final", "--sample-rate-hz",
                 "4000", "--header", "ctl.h", "--json-file", "ctl.json", cwd=tmp_path)
     assert {"header", "json_file", "coefficients"} <= set(out)
     saved = json.loads((tmp_path / "ctl.json").read_text())

@@ -15,7 +15,7 @@ ROOT = Path(scara_drake.__file__).parent
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
 #: Modules being split in parallel branches (issue 27): the integrator empties this list.
-ALLOWED = {"diagrams.py", "vertical.py"}
+ALLOWED: set[str] = set()
 
 
 def _docstring_lines(node: ast.AST) -> set[int]:

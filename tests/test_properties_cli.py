@@ -87,7 +87,7 @@ def test_every_accepted_export_rate_keeps_its_precision(rate, structure):
         c = controller_coefficients(structure, sample_rate_hz=rate)
     except ValueError as err:
         assert "sample_rate_hz" in str(err)
-        code, _, msg = _main(["export", "--json", "--structure", structure,
+        code, _, msg = _main(["export", "--json", "--outer-loop", structure,
                               "--sample-rate-hz", repr(rate)])
         assert code == 2 and msg.count("\n") == 1 and "--sample-rate-hz" in msg
         return

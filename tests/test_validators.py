@@ -54,4 +54,6 @@ def test_the_old_spelling_of_open_loop_gives_the_same_loop():
     with pytest.warns(DeprecationWarning, match="open_loop"):
         old = open_loop([np.pi] * 3, structure="pd", flexible=False, freqs_hz=f)
     np.testing.assert_array_equal(old.L, new.L)
-    assert old.structure == new.structure == "pd"
+    assert old.outer_loop == new.outer_loop == "pd"
+    with pytest.warns(DeprecationWarning, match="LoopAnalysis.structure"):
+        assert new.structure == "pd"          # the old field name, a deprecated property

@@ -16,6 +16,7 @@ mission's two requirements (decoupled axes; bandwidth > 10 Hz in any configurati
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
@@ -188,7 +189,7 @@ class LoopAnalysis:
     """Sampled-data open loops of one design at one configuration."""
 
     q: np.ndarray
-    structure: str
+    outer_loop: str
     freqs_hz: np.ndarray
     L: np.ndarray                 # [f, 3, 3] discrete open loop (break at u), L = -C P
     joints: tuple[JointLoop, JointLoop, JointLoop]
@@ -209,6 +210,13 @@ class LoopAnalysis:
         """Per-joint sensitivity 1 / (1 + L_ii), shape [f, 3]."""
         d = np.diagonal(self.L, axis1=1, axis2=2)
         return 1.0 / (1.0 + d)
+
+    @property
+    def structure(self) -> str:
+        """Deprecated name of :attr:`outer_loop` (issue 27: one name for the choice)."""
+        warnings.warn(f"{type(self).__name__}.structure is deprecated, use .outer_loop",
+                      DeprecationWarning, stacklevel=2)
+        return self.outer_loop
 
 
 @lru_cache(maxsize=256)
@@ -312,7 +320,7 @@ def open_loop(q: Sequence[float], *, outer_loop: str = "observer_corrector",
         joints.append(JointLoop(joint=name, margins=loop_margins(Ljj, f),
                                 bandwidth_hz=_closed_loop_bandwidth(Ljj, f),
                                 stable=stable))
-    return LoopAnalysis(q=np.asarray(q, dtype=float), structure=outer_loop, freqs_hz=f, L=L,
+    return LoopAnalysis(q=np.asarray(q, dtype=float), outer_loop=outer_loop, freqs_hz=f, L=L,
                         joints=tuple(joints), closed_loop_stable=stable, plant=P,
                         controller=C)
 
@@ -355,7 +363,7 @@ def scaled_gains(outer_loop: str, base: OuterLoopGains, joint: int, scale: float
 class TuneResult:
     """Largest gains meeting the 6 dB rule in every configuration of the grid."""
 
-    structure: str
+    outer_loop: str
     gains: OuterLoopGains
     crossover_hz: tuple[float | None, float | None, float | None]
     bandwidth_hz: tuple[float | None, float | None, float | None]
@@ -364,16 +372,23 @@ class TuneResult:
 
     def table(self) -> list[dict[str, Any]]:
 
-        rep = REPORT_GAINS[self.structure]
+        rep = REPORT_GAINS[self.outer_loop]
         rows = []
         for j, name in enumerate(REVOLUTE_JOINTS):
             rows.append(dict(joint=name, wd_hz=self.gains.wd_hz[j],
                              report_wd_hz=rep.wd_hz[j],
                              crossover_hz=self.crossover_hz[j],
-                             report_crossover_hz=TABLE_I_CROSSOVER_HZ[self.structure][j],
+                             report_crossover_hz=TABLE_I_CROSSOVER_HZ[self.outer_loop][j],
                              worst_configuration=self.worst_configuration[j],
                              sensitivity_peak_db=self.sensitivity_peak_db[j]))
         return rows
+
+    @property
+    def structure(self) -> str:
+        """Deprecated name of :attr:`outer_loop` (issue 27: one name for the choice)."""
+        warnings.warn(f"{type(self).__name__}.structure is deprecated, use .outer_loop",
+                      DeprecationWarning, stacklevel=2)
+        return self.outer_loop
 
 
 @renamed_keyword("structure", "outer_loop")
@@ -432,7 +447,7 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
         gains = scaled_gains(outer_loop, gains, j, math.exp(lo))
         w, name, res = worst(gains, j)
         xo[j], bw[j], wn[j], ms_out[j] = res.crossover_hz, res.bandwidth_hz, name, w
-    return TuneResult(structure=outer_loop, gains=gains, crossover_hz=tuple(xo),
+    return TuneResult(outer_loop=outer_loop, gains=gains, crossover_hz=tuple(xo),
                       bandwidth_hz=tuple(bw), worst_configuration=tuple(wn),
                       sensitivity_peak_db=tuple(ms_out))
 

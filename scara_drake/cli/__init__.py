@@ -129,7 +129,7 @@ def _parse(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespa
     config_dests: set[str] = set()
     if cfg:
         try:
-            data = load_config(cfg, COMMANDS)
+            data = load_config(cfg, COMMANDS, loop_config=args.command == "simulate")
             table = data.get(args.command, {})
             defaults = config_defaults(sub, table, section=args.command, source=str(cfg))
         except FileNotFoundError as err:

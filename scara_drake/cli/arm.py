@@ -14,28 +14,26 @@ import numpy as np
 
 from ..analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
 from ..analysis.sweeps import shutdown_default_executor
+from ..constants import APP_G_ERROR
 from ..diagrams import build_closed_loop
+from ..loop_config import resolve_gains
 from ..lti.model import freqs_log
 from ..outputs import atomic_path
 from ..parameters import INERTIAL_FIELDS
 from ..simulation import MAX_DURATION_S, simulate
-from ..trajectory import SERVO_PERIOD, PointToPoint, motion
+from .options import add_loop_options, loop_config
 from .shared import (
     EXIT_DIVERGED,
     EXIT_SAFETY_STOP,
     JOINTS,
-    OUTER_LOOPS,
     CliError,
     _common,
     _deg_label,
-    _delay_s,
     _duration,
     _envelope,
     _fmt,
     _force_option,
     _fraction,
-    _gain_options,
-    _gains,
     _gains_settings,
     _int_in,
     _json_epilog,
@@ -46,12 +44,9 @@ from .shared import (
     _pose,
     _positive,
     _positive_list,
-    _positive_triple,
     _print_json,
     _rad,
-    _rate_options,
     _table,
-    _triple,
     _worst_model,
 )
 
@@ -65,36 +60,10 @@ def _add_simulate_parser(sub) -> argparse.ArgumentParser:
                     "robot (flexible modes, encoder quantisation, computation delay, 16-bit "
                     "DAC) and print the status and per-joint metrics.",
         epilog=_json_epilog("status, metrics, n_samples, t_end_s, wall_time_s, csv"))
-    p.add_argument("--outer-loop", choices=OUTER_LOOPS, default="observer_corrector",
-                   help="control structure")
-    mv = p.add_mutually_exclusive_group()
-    mv.add_argument("--motion", type=_int_in(1, 8, "an integer 1-8"), metavar="N", default=None,
-                    help="motion 1-8 of Fig. 6.6 / Table 6.4 (default 7: folded -> extended)")
-    mv.add_argument("--move", type=_triple, nargs=2, metavar=("Q0", "Q1"), default=None,
-                    help="point-to-point move from Q0 to Q1, each 'a,b,c' in degrees")
-    p.add_argument("--v-max", type=_positive_triple, metavar="RAD_S", default=10.0,
-                   help="joint velocity limit [rad/s] (one value or a,b,c)")
-    p.add_argument("--a-max", type=_positive_triple, metavar="RAD_S2", default=10.0,
-                   help="joint acceleration limit [rad/s^2] (one value or a,b,c)")
-    p.add_argument("--model-error", type=_fraction, metavar="FRACTION", default=0.0,
-                   help="decoupler model error fraction with the App. G worst-case pattern "
-                        "(0: perfect model)")
-    p.add_argument("--model-error-at", choices=("start", "end"), default="start",
-                   help="configuration of the motion whose worst-case pattern is used")
-    p.add_argument("--payload", type=_nonnegative, metavar="KG", default=0.0,
-                   help="payload [kg] at the end effector R3, unknown to the decoupler")
-    _gain_options(p)
-    hw = p.add_argument_group("hardware")
-    _rate_options(hw)
-    hw.add_argument("--no-quantize", action="store_true", help="no encoder quantisation")
-    hw.add_argument("--no-dac", action="store_true", help="no DAC rounding and saturation")
-    hw.add_argument("--error-bound-rad", type=_positive, metavar="RAD", default=0.05,
-                    help="safety stop (brake clamps) when a tracking error exceeds this [rad]")
+    add_loop_options(p)
     p.add_argument("--duration", type=_duration, metavar="S", default=None,
                    help=f"simulated time [s], at most {MAX_DURATION_S:g} (default: the motion "
                         "plus 1 s); runs of 30 s or more show a progress line on a terminal")
-    p.add_argument("--fused", action="store_true",
-                   help="compile the outer loop into one LinearSystem (same signals, faster)")
     p.add_argument("--csv", metavar="FILE", default=None,
                    help="write the time series (t, q, q_ref, error, tau, dac_counts, "
                         "velocities) with a header row")
@@ -105,61 +74,20 @@ def _add_simulate_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-def _resolve_motion(args: argparse.Namespace):
-    """('move', (q0, q1)) or ('motion', n); a flag beats a configured value."""
-    cli = getattr(args, "_cli_dests", set())
-    has_motion, has_move = args.motion is not None, args.move is not None
-    if has_motion and has_move:
-        if "move" in cli and "motion" not in cli:
-            has_motion = False
-        elif "motion" in cli and "move" not in cli:
-            has_move = False
-        else:
-            raise CliError("--motion and --move: give one of them")
-    if has_move:
-        return "move", tuple(args.move)
-    return "motion", 7 if args.motion is None else int(args.motion)
-
-
-def _simulate_motion(args: argparse.Namespace) -> tuple[str, Any, Any, dict[str, Any]]:
-    """(kind, which, the motion, its settings) of ``--motion`` or ``--move``."""
-    kind, which = _resolve_motion(args)
-    if kind == "move":
-        with _option("--move"):
-            m = PointToPoint(_rad(which[0]), _rad(which[1]), args.v_max, args.a_max,
-                             time_grid=SERVO_PERIOD)
-        motion_desc: dict[str, Any] = {"number": None}
-    else:
-        with _option("--motion"):
-            m = motion(which, v_max=args.v_max, a_max=args.a_max)
-        motion_desc = {"number": which}
-    motion_desc.update(q_start_rad=m.q_start, q_end_rad=m.q_end,
-                       v_max_rad_s=np.broadcast_to(m.v_max, (3,)),
-                       a_max_rad_s2=np.broadcast_to(m.a_max, (3,)), duration_s=m.duration)
-    return kind, which, m, motion_desc
+def _motion_settings(m, number: int | None) -> dict[str, Any]:
+    """The JSON ``settings.motion`` of the run's trajectory ``m``."""
+    return {"number": number, "q_start_rad": m.q_start, "q_end_rad": m.q_end,
+            "v_max_rad_s": np.broadcast_to(m.v_max, (3,)),
+            "a_max_rad_s2": np.broadcast_to(m.a_max, (3,)), "duration_s": m.duration}
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
 
-    structure = args.outer_loop
-    rate = args.sample_rate_hz
-    delay = _delay_s(args, rate)
     if args.csv:
         _out_file("--csv", args.csv, args.force)
-    kind, which, m, motion_desc = _simulate_motion(args)
-    plant, nominal = _plant_params(args.payload)
-    model = nominal
-    if args.model_error > 0:
-        if structure == "decentralized":
-            raise CliError("--model-error: the decentralized structure has no decoupler")
-        q_at = m.q_start if args.model_error_at == "start" else m.q_end
-        model = _worst_model(q_at, args.model_error, nominal)
-    gains = _gains(structure, args)
-    options = dict(sample_rate_hz=rate, delay_s=delay, flexible=not args.no_flexible,
-                   quantize=not args.no_quantize, dac=not args.no_dac,
-                   error_bound_rad=args.error_bound_rad)
-    cl = build_closed_loop(outer_loop=structure, motion=m, plant_params=plant,
-                           model_params=model, gains=gains, fused=args.fused, **options)
+    config, number = loop_config(args)
+    cl = build_closed_loop(config)
+    m = cl.motion
     res = simulate(cl, args.duration)
     metrics = res.metrics()
     st = res.status
@@ -168,7 +96,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     csv_path = None
     if args.csv:
         csv_path = _write_sim_csv(res, args.csv)
-    settings = _simulate_settings(args, m, motion_desc, gains, delay)
+    settings = _simulate_settings(args, config, m, number)
     code = EXIT_SAFETY_STOP if (args.strict and not st.completed) else 0
     if st.reason == "diverged":      # no result to speak of: always an error exit
         code = EXIT_DIVERGED
@@ -179,44 +107,50 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               wall_time_s=res.wall_time_s,
                               csv=None if csv_path is None else str(csv_path)))
         return code
-    if kind == "move":
-        what = f"move {_deg_label(which[0])} -> {_deg_label(which[1])} deg"
+    if number is not None:
+        what = f"motion {number}"
+    elif args.move is not None:
+        what = f"move {_deg_label(args.move[0])} -> {_deg_label(args.move[1])} deg"
     else:
-        what = f"motion {which}"
-    _print_simulate(args, what, m, delay, res, metrics)
+        what = f"the file's motion {type(m).__name__}"
+    _print_simulate(args, config, what, m, res, metrics)
     if csv_path is not None:
         print(f"wrote {csv_path}")
     return code
 
 
-def _simulate_settings(args: argparse.Namespace, m, motion_desc: dict[str, Any], gains,
-                       delay: float) -> dict[str, Any]:
+def _simulate_settings(args: argparse.Namespace, config, m,
+                       number: int | None) -> dict[str, Any]:
     """The resolved inputs of a ``simulate`` run (the JSON ``settings``, SI)."""
     duration = args.duration if args.duration is not None else \
         float(getattr(m, "t_end", m.duration)) + 1.0
-    return {"outer_loop": args.outer_loop, "motion": motion_desc,
-            "model_error": args.model_error,
-            "model_error_q_rad": None if args.model_error == 0 else
+    error = args.model_error or 0.0
+    hw = config.hardware
+    return {"outer_loop": config.outer_loop, "motion": _motion_settings(m, number),
+            "model_error": error,
+            "model_error_q_rad": None if error == 0 else
             (m.q_start if args.model_error_at == "start" else m.q_end),
-            "payload_kg": args.payload, "gains": _gains_settings(gains),
-            "sample_rate_hz": args.sample_rate_hz, "delay_s": delay,
-            "flexible": not args.no_flexible, "quantize": not args.no_quantize,
-            "dac": not args.no_dac, "error_bound_rad": args.error_bound_rad,
-            "duration_s": duration, "fused": args.fused}
+            "payload_kg": args.payload or 0.0,
+            "gains": _gains_settings(resolve_gains(config.outer_loop, config.gains)),
+            "sample_rate_hz": hw.sample_rate_hz, "delay_s": hw.delay_s,
+            "flexible": config.flexible is not False, "quantize": hw.quantize,
+            "dac": hw.dac, "error_bound_rad": config.error_bound_rad,
+            "duration_s": duration, "fused": config.fused}
 
 
-def _print_simulate(args: argparse.Namespace, what: str, m, delay: float, res,
+def _print_simulate(args: argparse.Namespace, config, what: str, m, res,
                     metrics: dict[str, Any]) -> None:
     """The text output of ``simulate``: the run, its status and the per-joint metrics."""
     st = res.status
-    model_txt = "perfect model" if args.model_error == 0 else \
-        f"{args.model_error:g} worst-case model ({args.model_error_at})"
-    print(f"simulate {args.outer_loop}: {what}, {m.duration:.4g} s move, {model_txt}"
-          + (f", payload {args.payload:g} kg" if args.payload else "")
-          + f"; {args.sample_rate_hz:g} Hz, delay {delay * 1e3:.4g} ms"
-          + ("" if args.no_flexible else ", flexible") + ("" if args.no_quantize else
-                                                          ", quantised")
-          + ("" if args.no_dac else ", DAC"))
+    hw = config.hardware
+    error, payload = args.model_error or 0.0, args.payload or 0.0
+    model_txt = "perfect model" if error == 0 else \
+        f"{error:g} worst-case model ({args.model_error_at})"
+    print(f"simulate {config.outer_loop}: {what}, {m.duration:.4g} s move, {model_txt}"
+          + (f", payload {payload:g} kg" if payload else "")
+          + f"; {hw.sample_rate_hz:g} Hz, delay {hw.delay_s * 1e3:.4g} ms"
+          + ("" if config.flexible is False else ", flexible")
+          + (", quantised" if hw.quantize else "") + (", DAC" if hw.dac else ""))
     span = float(res.t[-1]) if res.t.size else 0.0
     state = "completed" if st.completed else f"SAFETY STOP ({st.reason}): {st.message}"
     if st.reason == "diverged":
@@ -386,7 +320,7 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
         epilog=_json_epilog("margin_db, per_input_margin_db, signs, sign_fields, "
                             "gains_freq_hz, gains_db, velocity_gains_db, report_gains, "
                             "interior"))
-    p.add_argument("--error", type=_fraction, metavar="FRACTION", default=0.07,
+    p.add_argument("--error", type=_fraction, metavar="FRACTION", default=APP_G_ERROR,
                    help="model error fraction")
     p.add_argument("--q", type=_pose, default=(180.0, 180.0, 180.0), metavar="A,B,C",
                    help="configuration [deg]")

@@ -18,9 +18,11 @@ from matplotlib.figure import Figure
 from ..analysis.loops import CONFIGURATIONS, check_requirements, open_loop, tune
 from ..analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
 from ..analysis.sweeps import shutdown_default_executor
+from ..constants import APP_G_ERROR, SERVO_RATE_HZ
 from ..export import controller_coefficients, write_c_header, write_json
 from ..lti.model import freqs_log
 from ..outputs import atomic_path
+from .options import add_outer_loop_option
 from .shared import (
     DECOUPLED,
     JOINTS,
@@ -98,8 +100,7 @@ def _add_loops_parser(sub) -> argparse.ArgumentParser:
         "loops", help="sampled-data loop shaping: crossover, margins, sensitivity, bandwidth",
         description="Exact sampled-data open loop per joint (section 4.2) at configurations.",
         epilog=_json_epilog("configurations, plots"))
-    p.add_argument("--structure", choices=OUTER_LOOPS, default="observer_corrector",
-                   help="control structure")
+    add_outer_loop_option(p, OUTER_LOOPS, "observer_corrector")
     _config_options(p)
     p.add_argument("--model-error", type=_fraction, metavar="FRACTION", default=0.0,
                    help="worst-case decoupler model error at each configuration")
@@ -115,7 +116,7 @@ def _add_loops_parser(sub) -> argparse.ArgumentParser:
 
 def _cmd_loops(args: argparse.Namespace) -> int:
 
-    structure = args.structure
+    structure = args.outer_loop
     gains = _gains(structure, args)
     kw = _loop_kwargs(args)
     configs = _configurations(args)
@@ -222,8 +223,7 @@ def _add_tune_parser(sub) -> argparse.ArgumentParser:
         description="Bisect per joint on the scale of the structure's frequencies until the "
                     "worst sensitivity peak over the configurations reaches the limit.",
         epilog=_json_epilog("table, gains"))
-    p.add_argument("--structure", choices=DECOUPLED, default="pd",
-                   help="control structure (decoupled ones)")
+    add_outer_loop_option(p, DECOUPLED, "pd")
     _config_options(p)
     p.add_argument("--model-error", type=_fraction, metavar="FRACTION", default=0.0,
                    help="worst-case decoupler model error at each configuration")
@@ -240,7 +240,7 @@ def _add_tune_parser(sub) -> argparse.ArgumentParser:
 
 def _cmd_tune(args: argparse.Namespace) -> int:
 
-    structure = args.structure
+    structure = args.outer_loop
     base = _gains(structure, args)
     kw = _loop_kwargs(args)
     configs = _configurations(args)
@@ -287,10 +287,9 @@ def _add_requirements_parser(sub) -> argparse.ArgumentParser:
                             "worst_decoupling_configuration, bandwidth_ok, min_bandwidth_hz, "
                             "worst_bandwidth_configuration, stable_everywhere, summary, "
                             "details"))
-    p.add_argument("--structure", choices=OUTER_LOOPS, default="observer_corrector",
-                   help="control structure")
+    add_outer_loop_option(p, OUTER_LOOPS, "observer_corrector")
     _config_options(p)
-    p.add_argument("--error", type=_fraction, metavar="FRACTION", default=0.07,
+    p.add_argument("--error", type=_fraction, metavar="FRACTION", default=APP_G_ERROR,
                    help="model error fraction")
     p.add_argument("--min-bandwidth-hz", type=_positive, metavar="HZ", default=10.0,
                    help="required closed-loop bandwidth [Hz]")
@@ -305,7 +304,7 @@ def _add_requirements_parser(sub) -> argparse.ArgumentParser:
 
 def _cmd_requirements(args: argparse.Namespace) -> int:
 
-    structure = args.structure
+    structure = args.outer_loop
     gains = _gains(structure, args)
     kw = _loop_kwargs(args)
     configs = _configurations(args)
@@ -346,9 +345,8 @@ def _add_export_parser(sub) -> argparse.ArgumentParser:
                     "static integrator, Tustin lowpasses, corrector, observer matrices, "
                     "Ktau2dac, sample period.",
         epilog=_json_epilog("header, json_file, coefficients"))
-    p.add_argument("--structure", choices=OUTER_LOOPS, default="observer_corrector",
-                   help="control structure")
-    p.add_argument("--sample-rate-hz", type=_positive, metavar="HZ", default=1000.0,
+    add_outer_loop_option(p, OUTER_LOOPS, "observer_corrector")
+    p.add_argument("--sample-rate-hz", type=_positive, metavar="HZ", default=SERVO_RATE_HZ,
                    help="servo rate [Hz] (1000 or 4000; any rate above twice the "
                         "controller's fastest frequency and below ~4e5 times its slowest)")
     _gain_options(p)
@@ -365,7 +363,7 @@ def _add_export_parser(sub) -> argparse.ArgumentParser:
 
 def _cmd_export(args: argparse.Namespace) -> int:
 
-    gains = _gains(args.structure, args)
+    gains = _gains(args.outer_loop, args)
     header = args.header
     if header is None and args.json_file is None and not args.json:
         header = DEFAULT_HEADER          # plain `export`: the header is what was asked
@@ -375,7 +373,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
                                          ("--json-file", args.json_file, write_json))
                if path is not None]
     with _option("--sample-rate-hz"):
-        coeffs = controller_coefficients(args.structure, gains,
+        coeffs = controller_coefficients(args.outer_loop, gains,
                                          sample_rate_hz=args.sample_rate_hz)
     written = {}
     for opt, path, writer in targets:
@@ -383,7 +381,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             written[opt] = str(writer(coeffs, path))
         except OSError as err:
             raise CliError(f"{opt}: cannot write {path}: {err.strerror or err}") from None
-    settings = {"structure": args.structure, "sample_rate_hz": args.sample_rate_hz,
+    settings = {"structure": args.outer_loop, "sample_rate_hz": args.sample_rate_hz,
                 "gains": _gains_settings(gains)}
     if args.json:
         _print_json(_envelope("export", settings, header=written.get("--header"),
@@ -393,7 +391,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
              if coeffs[k] is not None]
     if coeffs["integrator"]["enabled"]:
         parts.insert(0, "static_integrator")
-    print(f"export {args.structure} at {args.sample_rate_hz:g} Hz (T = "
+    print(f"export {args.outer_loop} at {args.sample_rate_hz:g} Hz (T = "
           f"{coeffs['period_s']:g} s): PD"
           + "".join(f", {p.replace('_', ' ')}" for p in parts) + ", Ktau2dac")
     for opt, path in written.items():

@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis import worst_case_model
-from ..constants import COMPUTATION_DELAY_S
+from ..constants import COMPUTATION_DELAY_S, SERVO_RATE_HZ
 from ..export import gains_as_dict
 from ..gains import DECENTRALIZED_GAINS, FINAL_GAINS, REPORT_GAINS
 from ..outputs import OutputError, check_output_file, check_output_folder
@@ -230,7 +230,7 @@ def _gain_options(p: argparse.ArgumentParser) -> None:
 
 
 def _rate_options(p: argparse.ArgumentParser, *, flexible: bool = True) -> None:
-    p.add_argument("--sample-rate-hz", type=_positive, metavar="HZ", default=1000.0,
+    p.add_argument("--sample-rate-hz", type=_positive, metavar="HZ", default=SERVO_RATE_HZ,
                    help="servo rate [Hz] (1000; the firmware also ran at 4000)")
     p.add_argument("--delay-ms", type=_nonnegative, metavar="MS", default=None,
                    help="computation delay Tc after each sample [ms], below one period "

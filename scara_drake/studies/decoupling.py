@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis import decoupling as dec
+from ..constants import APP_G_ERROR
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from .study import Study
 
@@ -49,7 +50,8 @@ def tables_g(*, executor: Any = "serial", check_interior: bool = True) -> list[S
     rows2 = []
     for i in (1, 2):
         rep = dec.REPORT_TABLE_G2[i]
-        r = dec.worst_case_decoupling(0.07, ext, input_joint=i, check_interior=False, **common)
+        r = dec.worst_case_decoupling(APP_G_ERROR, ext, input_joint=i, check_interior=False,
+                                      **common)
         ours = [float(r.velocity_gains_db[j, i]) for j in range(3)]
         rows2.append([REVOLUTE_JOINTS[i], *rep, *ours, _report_margin(rep, i),
                       float(r.margin_db)])
@@ -90,7 +92,7 @@ def decoupling_beyond_the_report(*, n: int = 73, executor: Any = None,
 
     grid = np.linspace(-math.pi, math.pi, n)
     t0 = time.perf_counter()
-    mm = dec.margin_map(0.07, grid, grid, executor=executor, progress=False)
+    mm = dec.margin_map(APP_G_ERROR, grid, grid, executor=executor, progress=False)
     seconds = time.perf_counter() - t0
     names = list(dec.REPORT_CONFIGURATIONS) if configurations is None else list(configurations)
     loss = {name: float(dec.decoupling_loss_error(dec.REPORT_CONFIGURATIONS[name],

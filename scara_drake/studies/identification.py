@@ -183,7 +183,7 @@ def identification_accuracy(*, noise_levels: Sequence[float] = (0.0, 0.001, 0.00
     a_true = p.bps()
     exc = identification.excitation_trajectory(max(periods) / base_hz, base_hz=base_hz,
                                                harmonics=harmonics, seed=0)
-    T = 1e-3
+    T = constants.SERVO_PERIOD_S
 
     def err(noise: float, cpr: float, n_per: int) -> np.ndarray:
         t = np.arange(0.0, n_per / base_hz + T / 2, T)

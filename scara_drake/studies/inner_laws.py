@@ -21,7 +21,7 @@ import numpy as np
 from ..analysis.decoupling import corner_signs as _corner_signs
 from ..analysis.inner_loops import inner_loop_margins as _inner_loop_margins
 from ..analysis.uncertainty import worst_case_decoupling_signs, worst_case_model
-from ..constants import COUNTS_PER_RAD
+from ..constants import APP_G_ERROR, COUNTS_PER_RAD, SERVO_PERIOD_S
 from ..diagrams import ClosedLoop, build_closed_loop
 from ..gains import OuterLoopGains
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
@@ -145,7 +145,7 @@ class Laws:
     def factory(self, label: str, model: ScaraParameters) -> Callable[[], Any]:
         """A function building ``label``'s law (a fresh Drake system) with ``model``."""
         inner, _ = CONTROLLERS[label]
-        return lambda: _make_inner_loop(inner, model, gains=self.gains, period=1e-3,
+        return lambda: _make_inner_loop(inner, model, gains=self.gains, period=SERVO_PERIOD_S,
                                         **self.options.get(inner, {}))
 
     def motor(self, label: str) -> Any:
@@ -276,7 +276,7 @@ def _worst_corner(label: str, laws: Laws, corner_set: list[np.ndarray]
         inner_loop=inner, actuators=act))
     worst = (-1.0, None, None)
     for k, s in enumerate(corner_set):
-        corner_model = nominal.perturbed(0.07, s)
+        corner_model = nominal.perturbed(APP_G_ERROR, s)
         if base is None:
             r = laws.run(label, m1, model=corner_model, plant=None)
         else:
@@ -462,7 +462,7 @@ def _margin_with_estimate(label: str, model: ScaraParameters, a_hat, plant: Scar
     (linearised at rest the estimate is frozen), extended configuration."""
     inner = CONTROLLERS[label][0]
     return _inner_loop_margins(
-        lambda: _make_inner_loop(inner, model, gains=gains, period=1e-3,
+        lambda: _make_inner_loop(inner, model, gains=gains, period=SERVO_PERIOD_S,
                                  initial_estimate=a_hat),
         _EXTENDED_Q, plant_params=plant, gains=gains).worst
 

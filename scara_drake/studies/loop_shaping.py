@@ -14,6 +14,7 @@ import numpy as np
 
 from ..analysis.loops import CONFIGURATIONS, tune
 from ..analysis.uncertainty import worst_case_model
+from ..constants import APP_G_ERROR
 from ..diagrams import build_closed_loop
 from ..parameters import REVOLUTE_JOINTS
 from ..simulation import simulate
@@ -79,7 +80,7 @@ def fig_4_2(*, joint: str = "shoulder", fused: bool = True) -> dict[str, np.ndar
 
 
 def tables_i(*, configurations: dict[str, Sequence[float]] | None = None,
-             model_error: float = 0.07, iterations: int = 14) -> Study:
+             model_error: float = APP_G_ERROR, iterations: int = 14) -> Study:
     """Tables I.1-I.3: the largest gains meeting the 6 dB rule in every configuration with
     the worst-case model, per structure, with the achieved crossover beside the report's."""
 

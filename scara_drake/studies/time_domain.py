@@ -39,7 +39,7 @@ REPORT_TABLE_J_2 = (535, 659, 1617)
 
 
 def table_6_4(motions: Iterable[int] = range(1, 9), *, gains=FINAL_GAINS,
-              flexible: Any = True, model_error: float | None = 0.07,
+              flexible: Any = True, model_error: float | None = constants.APP_G_ERROR,
               fused: bool = False) -> Study:
     """Table 6.4: motions 1-8 with the final controller (Table 6.1 PD, 120 Hz lowpass,
     static integrator): max dynamic error [counts] and settling time [ms] per joint.

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis import decoupling as dec
+from ..constants import GRAVITY
 from ..diagrams import build_closed_loop
 from ..gains import FINAL_GAINS
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
@@ -258,7 +259,7 @@ def persistence_of_excitation(*, duration: float = 20.0,
         runs[name] = r
         # during a constant-velocity cruise the regressor is [g, 1, v]: only phi . v is seen
         mid = int(np.argmin(np.abs(r.t - 0.5 * min(ref.duration, duration))))
-        v = np.array([9.81, 1.0, r.zd_ref[mid]])
+        v = np.array([GRAVITY, 1.0, r.zd_ref[mid]])
         err_mid = r.estimates[mid] - truth
         rows.append([name, *r.estimates[-1].tolist(), *r.estimates[mid].tolist(),
                      float(err_mid @ v)])

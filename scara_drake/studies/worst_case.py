@@ -18,7 +18,7 @@ import numpy as np
 from ..analysis import decoupling as dec
 from ..analysis.sweeps import map_tasks
 from ..batched import simulate_corners, unsupported
-from ..constants import COUNTS_PER_RAD
+from ..constants import APP_G_ERROR, COUNTS_PER_RAD
 from ..diagrams import ClosedLoopOptions, build_closed_loop
 from ..parameters import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters
 from ..simulation import simulate
@@ -148,7 +148,7 @@ def _use_batched(batched: bool | None, executor: Any, outer_loop: str, gains: An
     return bool(batched)
 
 
-def time_domain_worst_case(motion: Any, *, error: float = 0.07,
+def time_domain_worst_case(motion: Any, *, error: float = APP_G_ERROR,
                            outer_loop: str = "observer_corrector", executor: Any = None,
                            progress: Any = None, corners: Any = None, gains: Any = None,
                            plant_params: ScaraParameters | None = None,

@@ -46,6 +46,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
+from ..constants import GRAVITY as _GRAVITY
 from ..constants import VERTICAL_M_PER_COUNT
 from ..parameters import ScaraParameters
 from .hardware import check_period
@@ -69,7 +70,7 @@ __all__ = [
 ]
 
 #: Gravity [m/s^2] of the report (m g = 20.5 * 9.81, section 7.1) and of Drake's default.
-GRAVITY = 9.81
+GRAVITY = _GRAVITY
 
 
 def check_number(name: str, value: Any, *, positive: bool = False,

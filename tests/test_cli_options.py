@@ -1,0 +1,232 @@
+"""The CLI's closed-loop options built from LoopConfig's fields (scara_drake.cli.options,
+issue 27): one option per field, a flag sets exactly its field, a LoopConfig file given to
+``simulate --config`` runs the same loop as the flags, bad files and flags give one line
+naming the culprit with exit code 2, ``--structure`` is a deprecated alias of
+``--outer-loop``, and the package never triggers its own deprecations."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from scara_drake import LoopConfig
+from scara_drake.analysis import worst_case_model
+from scara_drake.cli import _parse, build_parser, main
+from scara_drake.cli.options import FLAGS, NOT_FLAGS, SPECIAL, loop_config
+from scara_drake.config import is_loop_config
+from scara_drake.gains import FINAL_GAINS
+from scara_drake.loop_config import (
+    ActuatorConfig,
+    HardwareConfig,
+    InnerLoopConfig,
+    VerticalConfig,
+    config_fields,
+)
+from scara_drake.parameters import ScaraParameters
+from scara_drake.systems.actuators import DCMotorParameters
+from scara_drake.systems.vertical import TABLE_N1_GAINS
+from scara_drake.trajectory import motion
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = ScaraParameters.nominal()
+FIELDS = [f.name for f in config_fields()]
+
+
+def _config(*argv: str) -> LoopConfig:
+    """The LoopConfig that ``simulate argv`` would build (parsed as main() parses)."""
+    return loop_config(_parse(build_parser(), ["simulate", *argv]))[0]
+
+
+def _part(name: str, **kw) -> LoopConfig:
+    cls = {"hardware": HardwareConfig, "inner": InnerLoopConfig, "actuators": ActuatorConfig,
+           "vertical": VerticalConfig}[name]
+    return LoopConfig(**{name: cls(**kw)})
+
+
+#: One command line per field and the LoopConfig it must give (built directly, not through
+#: the CLI's code): the field set, every other field at its default.
+SAMPLES = {
+    "outer_loop": (["--outer-loop", "pd"], lambda: LoopConfig(outer_loop="pd")),
+    "motion": (["--motion", "3"], lambda: LoopConfig(motion=3)),
+    "gains": (["--outer-loop", "pd", "--gains", "final"],
+              lambda: LoopConfig(outer_loop="pd", gains=FINAL_GAINS)),
+    "fused": (["--fused"], lambda: LoopConfig(fused=True)),
+    "flexible": (["--no-flexible"], lambda: LoopConfig(flexible=False)),
+    "plant_params": (["--payload", "0.5"], lambda: LoopConfig(
+        plant_params=NOMINAL.with_payload(0.5, NOMINAL.R3), model_params=NOMINAL)),
+    "model_params": (["--model-error", "0.07"], lambda: LoopConfig(
+        model_params=worst_case_model(motion(7).q_start, 0.07, params=NOMINAL))),
+    "error_bound_rad": (["--error-bound-rad", "0.1"], lambda: LoopConfig(error_bound_rad=0.1)),
+    "hardware.sample_rate_hz": (["--sample-rate-hz", "4000"],
+                                lambda: _part("hardware", sample_rate_hz=4000.0)),
+    "hardware.delay_s": (["--delay-ms", "0.1"], lambda: _part("hardware", delay_s=1e-4)),
+    "hardware.quantize": (["--no-quantize"], lambda: _part("hardware", quantize=False)),
+    "hardware.encoder_counts_per_rev": (["--encoder-counts-per-rev", "1e6"],
+                                        lambda: _part("hardware", encoder_counts_per_rev=1e6)),
+    "hardware.dac": (["--no-dac"], lambda: _part("hardware", dac=False)),
+    "hardware.ktau2dac_controller": (["--ktau2dac-controller", "100,200,300"], lambda: _part(
+        "hardware", ktau2dac_controller=(100.0, 200.0, 300.0))),
+    "hardware.ktau2dac_amplifier": (["--ktau2dac-amplifier", "100,200,300"], lambda: _part(
+        "hardware", ktau2dac_amplifier=(100.0, 200.0, 300.0))),
+    "inner.law": (["--inner-loop", "passivity"], lambda: _part("inner", law="passivity")),
+    "inner.options": (["--inner-options", '{"lam_hz": 5.0}'],
+                      lambda: _part("inner", options={"lam_hz": 5.0})),
+    "inner.state": (["--decoupler-state", "reference"],
+                    lambda: _part("inner", state="reference")),
+    "inner.inertia_only": (["--inertia-only"], lambda: _part("inner", inertia_only=True)),
+    "inner.backend": (["--decoupler-backend", "bps"], lambda: _part("inner", backend="bps")),
+    "actuators.kind": (["--actuators", "dc_motor"], lambda: _part("actuators", kind="dc_motor")),
+    "actuators.motor": (
+        ["--motor", '{"resistance_ohm": [1, 2, 3], "inductance_h": [0.001, 0.001, 0.001], '
+                    '"torque_constant": [1, 1, 1], "back_emf": [1, 1, 1]}'],
+        lambda: _part("actuators", motor=DCMotorParameters(
+            resistance_ohm=(1.0, 2.0, 3.0), inductance_h=(1e-3, 1e-3, 1e-3),
+            torque_constant=(1.0, 1.0, 1.0), back_emf=(1.0, 1.0, 1.0)))),
+    "vertical.mode": (["--vertical", "controlled"], lambda: _part("vertical", mode="controlled")),
+    "vertical.position_m": (["--vertical-position-m", "0.2"],
+                            lambda: _part("vertical", position_m=0.2)),
+    "vertical.gains": (["--vertical-gains", '{"gain": 2.0}'], lambda: _part(
+        "vertical", gains=dataclasses.replace(TABLE_N1_GAINS, gain=2.0))),
+}
+
+
+# ------------------------------------------------------------------ one option per field
+def test_every_config_field_has_an_option_or_a_reason():
+    # derived from config_fields(): a field added to LoopConfig without a flag fails here
+    assert set(FIELDS) == set(FLAGS) | set(NOT_FLAGS)
+    assert not set(FLAGS) & set(NOT_FLAGS)
+    assert set(SPECIAL) <= set(FLAGS)
+    options = {o for a in build_parser()._scara_subparsers["simulate"]._actions
+               for o in a.option_strings}
+    missing = {name: flag for name, flag in FLAGS.items() if flag not in options}
+    assert not missing
+
+
+def test_the_help_text_is_the_field_doc():
+    sub = build_parser()._scara_subparsers["simulate"]
+    helps = {o: a.help for a in sub._actions for o in a.option_strings}
+    for f in config_fields():
+        if f.name in FLAGS and f.name not in SPECIAL:
+            assert f.doc in helps[FLAGS[f.name]], f.name
+
+
+def test_no_flag_gives_the_default_config():
+    assert _config() == LoopConfig()
+
+
+@pytest.mark.parametrize("name", FIELDS)
+def test_a_flag_sets_its_field(name):
+    if name in NOT_FLAGS:
+        pytest.skip(NOT_FLAGS[name])
+    assert set(SAMPLES) == set(FLAGS)               # a sample for every flag
+    argv, expected = SAMPLES[name]
+    got = _config(*argv)
+    assert got == expected(), name
+    assert got != LoopConfig()
+
+
+def test_flags_override_a_loop_config_file_at_their_dotted_names(tmp_path):
+    path = tmp_path / "loop.toml"
+    LoopConfig(outer_loop="pd", motion=6, hardware=HardwareConfig(sample_rate_hz=4000.0,
+                                                                   dac=False)).write(path)
+    got = _config("--config", str(path), "--motion", "3", "--delay-ms", "0.1")
+    assert got == LoopConfig(outer_loop="pd", motion=3, hardware=HardwareConfig(
+        sample_rate_hz=4000.0, dac=False, delay_s=1e-4))
+
+
+# ------------------------------------------------------------------ files
+def test_a_loop_config_file_runs_the_same_loop_as_the_flags(tmp_path, capsys):
+    path = tmp_path / "loop.toml"
+    cfg = LoopConfig(outer_loop="pd", motion=6, flexible=False,
+                     hardware=HardwareConfig(sample_rate_hz=4000.0, quantize=False))
+    cfg.write(path)
+    assert LoopConfig.from_file(path) == cfg
+    a, b = tmp_path / "file.csv", tmp_path / "flags.csv"
+    assert main(["simulate", "--config", str(path), "--duration", "0.15", "--csv", str(a),
+                 "--json"]) == 0
+    from_file = json.loads(capsys.readouterr().out)
+    assert main(["simulate", "--outer-loop", "pd", "--motion", "6", "--no-flexible",
+                 "--sample-rate-hz", "4000", "--no-quantize", "--duration", "0.15",
+                 "--csv", str(b), "--json"]) == 0
+    from_flags = json.loads(capsys.readouterr().out)
+    assert a.read_bytes() == b.read_bytes()                  # bit-identical time series
+    assert from_file["metrics"] == from_flags["metrics"]
+    assert from_file["settings"] == from_flags["settings"]
+    assert from_file["settings"]["sample_rate_hz"] == 4000.0
+
+
+@pytest.mark.parametrize("text, names", [
+    ("[hardware]\nbogus = 1\n", "hardware.bogus"),                       # unknown key
+    ("[hardware]\nsample_rate_hz = \"fast\"\n", "hardware.sample_rate_hz"),  # wrong type
+    ("[hardware]\ndelay_s = 0.5\n", "hardware.delay_s"),                 # out of range
+    ("outer_loop = \"pid\"\n", "outer_loop"),
+    ("[vertical]\nmode = \"floating\"\n", "vertical.mode"),
+])
+def test_a_bad_loop_config_file_is_one_line_naming_the_key(tmp_path, capsys, text, names):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["simulate", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("scara-drake simulate: error: --config")
+    assert names in err and str(path) in err
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--sample-rate-hz", "8000"], "--sample-rate-hz"),  # the default delay beyond 1/8 ms
+    (["--delay-ms", "2"], "--delay-ms"),
+    (["--vertical", "controlled", "--vertical-position-m", "2"], "--vertical-position-m"),
+    (["--inner-options", "[1]"], "--inner-options"),
+    (["--motor", '{"ohm": 1}'], "--motor"),
+])
+def test_a_bad_flag_is_one_line_naming_the_option(capsys, argv, option):
+    assert main(["simulate", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and option in err.split("error:")[1].split(":")[0]
+
+
+def test_the_two_kinds_of_file_are_told_apart_by_their_top_level(tmp_path, capsys):
+    assert not is_loop_config({"simulate": {"motion": 3}, "frf": {"q": [0, 0, 0]}})
+    assert not is_loop_config({"vertical": {"start": 0.2}})      # the vertical command's
+    assert is_loop_config({"vertical": {"mode": "controlled"}})  # LoopConfig's [vertical]
+    assert is_loop_config({"outer_loop": "pd"}) and is_loop_config({"hardware": {}})
+    path = tmp_path / "loop.toml"
+    LoopConfig().write(path)
+    assert main(["frf", "--config", str(path)]) == 2             # simulate's only
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "LoopConfig file" in err
+
+
+# ------------------------------------------------------------------ --structure
+@pytest.mark.parametrize("command", ["loops", "tune", "requirements", "export"])
+def test_structure_is_a_deprecated_alias_of_outer_loop(command, capsys):
+    parser = build_parser()
+    args = parser.parse_args([command, "--structure", "pd"])
+    assert args.outer_loop == "pd"
+    err = capsys.readouterr().err
+    assert err == f"scara-drake {command}: warning: --structure is deprecated; use " \
+                  "--outer-loop\n"
+    args = parser.parse_args([command, "--outer-loop", "pd"])
+    assert args.outer_loop == "pd" and capsys.readouterr().err == ""
+
+
+def test_the_package_never_triggers_its_own_deprecations(tmp_path):
+    script = f"""
+import scara_drake.studies as studies
+from scara_drake.cli import main
+from scara_drake.analysis.loops import open_loop, tune
+assert main(["simulate", "--outer-loop", "pd", "--motion", "6", "--duration", "0.05"]) == 0
+assert main(["loops", "--outer-loop", "pd", "--q", "180,180,180", "--n-freq", "40"]) == 0
+assert main(["export", "--outer-loop", "pd", "--header", r"{tmp_path / 'c.h'}",
+             "--json-file", r"{tmp_path / 'c.json'}"]) == 0
+la = open_loop([3.14, 3.14, 3.14], outer_loop="pd", freqs_hz=[5.0, 20.0])
+assert la.outer_loop == "pd"
+studies.tables_g()
+"""
+    run = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", script],
+                         cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
