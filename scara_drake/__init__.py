@@ -12,6 +12,7 @@ One import line serves the README's examples::
     result = sd.simulate(sd.build_closed_loop(cfg))
 """
 
+from .analysis.uncertainty import worst_case_model
 from .diagrams import ClosedLoop, build_closed_loop
 from .gains import (
     DECENTRALIZED_GAINS,
@@ -34,6 +35,7 @@ from .parameters import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters, defau
 from .simulation import SimulationResult, SimulationStatus, simulate
 from .systems.actuators import DEFAULT_MOTOR, DCMotorParameters
 from .systems.flexible import FlexibleMode, FlexibleModel
+from .systems.lssvm import excitation_data, fit_lssvm
 from .systems.plant import add_scara, make_plant, scara_indices
 from .systems.vertical import TABLE_N1_GAINS, FrictionModel, VerticalPdGains
 from .trajectory import CartesianMove, MoveSequence, PointToPoint, motion
@@ -81,6 +83,8 @@ __all__ = [
     "build_vertical_loop",
     "config_fields",
     "default_sdf_path",
+    "excitation_data",
+    "fit_lssvm",
     "make_plant",
     "motion",
     "move_reference",
@@ -89,4 +93,5 @@ __all__ = [
     "simulate",
     "simulate_vertical",
     "step_reference",
+    "worst_case_model",
 ]

@@ -14,7 +14,7 @@ import scara_drake
 ROOT = Path(scara_drake.__file__).parent
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
-#: Modules being split in parallel branches (issue 27): the integrator empties this list.
+#: Modules allowed over the limits: none since issue 27 (a new entry needs a reason here).
 ALLOWED: set[str] = set()
 
 
