@@ -19,7 +19,7 @@ from scara_drake.analysis import worst_case_model
 from scara_drake.cli import _parse, build_parser, main
 from scara_drake.cli.options import FLAGS, NOT_FLAGS, SPECIAL, loop_config
 from scara_drake.config import is_loop_config
-from scara_drake.gains import FINAL_GAINS
+from scara_drake.gains import FINAL_GAINS, REPORT_GAINS
 from scara_drake.loop_config import (
     ActuatorConfig,
     HardwareConfig,
@@ -137,6 +137,16 @@ def test_flags_override_a_loop_config_file_at_their_dotted_names(tmp_path):
     got = _config("--config", str(path), "--motion", "3", "--delay-ms", "0.1")
     assert got == LoopConfig(outer_loop="pd", motion=3, hardware=HardwareConfig(
         sample_rate_hz=4000.0, dac=False, delay_s=1e-4))
+
+
+def test_gain_flags_change_a_files_gains_table(tmp_path):
+    path = tmp_path / "loop.toml"
+    base = REPORT_GAINS["observer_corrector"].replace(observer_hz=(20.0, 20.0, 20.0))
+    LoopConfig(gains=base).write(path)
+    got = _config("--config", str(path), "--wd-hz", "5,5,5")
+    assert got == LoopConfig(gains=base.replace(wd_hz=(5.0, 5.0, 5.0)))
+    assert _config("--config", str(path), "--gains", "report") == LoopConfig(
+        gains=REPORT_GAINS["observer_corrector"])            # --gains: a new base table
 
 
 # ------------------------------------------------------------------ files

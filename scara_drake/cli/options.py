@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import json
 import re
 import sys
@@ -33,6 +34,7 @@ from typing import Any
 from ..config import is_loop_config
 from ..constants import COMPUTATION_DELAY_S
 from ..datafile import ConfigError, read_data_file
+from ..gains import OuterLoopGains
 from ..loop_config import OUTER_LOOPS, LoopConfig, config_fields
 from ..parameters import ScaraParameters
 from ..systems.inner_loops import INNER_LOOPS
@@ -243,7 +245,7 @@ def _motion(args: argparse.Namespace, data: Mapping[str, Any]) -> tuple[Any, int
             return PointToPoint(_rad(move[0]), _rad(move[1]), limits["v_max"],
                                 limits["a_max"], time_grid=SERVO_PERIOD), None
     if number is None:
-        number = data.get("motion", 7)
+        number = data.get("motion", LoopConfig.motion)
         if v is None and a is None:
             return number, number if isinstance(number, int) else None
         if not isinstance(number, int):
@@ -255,16 +257,34 @@ def _motion(args: argparse.Namespace, data: Mapping[str, Any]) -> tuple[Any, int
         return motion(number, **limits), number
 
 
+def _put_gains(args: argparse.Namespace, data: dict[str, Any], outer_loop: str) -> None:
+    """The gains of --gains / --wd-hz / ... : today's rules (:func:`_gains`: the base table,
+    which structure has which frequency); without --gains, the frequencies given change the
+    file's gains table when it has one."""
+    given = {d: getattr(args, d) for d in _GAIN_DESTS[1:] if getattr(args, d) is not None}
+    if args.gains is None and not given:
+        return
+    shim = argparse.Namespace(**vars(args))
+    shim.gains = args.gains or "report"
+    gains = _gains(outer_loop, shim)
+    base = data.get("gains")
+    if args.gains is None and isinstance(base, Mapping):
+        with _option("--config"):
+            base = LoopConfig.from_dict({"outer_loop": outer_loop, "gains": base}).gains
+        if "wd_hz" in given and isinstance(base, OuterLoopGains):
+            given.update(kp_override=None, kd_override=None)   # pole placement replaces them
+        with _option("--" + next(iter(given)).replace("_", "-")):
+            gains = dataclasses.replace(base, **given)
+    data["gains"] = gains
+
+
 def _special(args: argparse.Namespace, data: dict[str, Any], outer_loop: str) -> int | None:
     """Put the command-line forms of :data:`SPECIAL` into ``data``; returns the motion
     number (None for a move or a file's motion table)."""
     value, number = _motion(args, data)
-    if value is not data.get("motion", 7) or "motion" in data:
-        data["motion"] = value
-    if any(getattr(args, d) is not None for d in _GAIN_DESTS):
-        shim = argparse.Namespace(**vars(args))
-        shim.gains = args.gains or "report"
-        data["gains"] = _gains(outer_loop, shim)
+    if "motion" in data or not (isinstance(value, int) and value == LoopConfig.motion):
+        data["motion"] = value                 # else left out: the default motion
+    _put_gains(args, data, outer_loop)
     payload = args.payload or 0.0
     if payload > 0:
         base = data.get("plant_params")
@@ -279,7 +299,7 @@ def _special(args: argparse.Namespace, data: dict[str, Any], outer_loop: str) ->
     if error > 0:
         if outer_loop == "decentralized":
             raise CliError("--model-error: the decentralized structure has no decoupler")
-        m = resolve_motion(data.get("motion", 7))
+        m = resolve_motion(data.get("motion", LoopConfig.motion))
         q_at = m.q_start if args.model_error_at == "start" else m.q_end
         data["model_params"] = _worst_model(q_at, error, ScaraParameters.nominal())
     return number
