@@ -3,9 +3,11 @@ numbers equal to the library's."""
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,8 +21,11 @@ METRIC_KEYS = {"max_error_rad", "max_error_counts", "rms_error_rad", "settling_t
 
 
 def _run(*args, cwd=None):
+    # this checkout's package also when cwd is elsewhere (else the installed copy runs)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])}
     return subprocess.run([sys.executable, "-m", "scara_drake.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
+                          text=True, cwd=cwd, timeout=300, env=env)
 
 
 def _json(*args, cwd=None, code=0):

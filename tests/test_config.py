@@ -83,8 +83,12 @@ def test_file_errors(tmp_path):
         load_config(write(tmp_path, "a.toml", "[simulat]\nmotion = 1\n"), cli.COMMANDS)
     with pytest.raises(ConfigError, match="invalid TOML"):
         load_config(write(tmp_path, "b.toml", "[simulate\n"))
-    with pytest.raises(ConfigError, match="top-level key .motion. must be a table"):
-        load_config(write(tmp_path, "c.toml", "motion = 1\n"), cli.COMMANDS)
+    with pytest.raises(ConfigError, match="top-level key .f-min. must be a table"):
+        load_config(write(tmp_path, "c.toml", "f-min = 1\n"), cli.COMMANDS)
+    # a LoopConfig key at the top (motion) makes a LoopConfig file: simulate's only
+    with pytest.raises(ConfigError, match="LoopConfig file .* read by simulate only"):
+        load_config(write(tmp_path, "c2.toml", "motion = 1\n"), cli.COMMANDS)
+    assert load_config(tmp_path / "c2.toml", cli.COMMANDS, loop_config=True) == {}
     with pytest.raises(ConfigError, match="given twice"):
         load_config(write(tmp_path, "d.toml", "[frf]\nf-min = 1\nf_min = 2\n"))
 
