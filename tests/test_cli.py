@@ -3,9 +3,11 @@ numbers equal to the library's."""
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,8 +21,11 @@ METRIC_KEYS = {"max_error_rad", "max_error_counts", "rms_error_rad", "settling_t
 
 
 def _run(*args, cwd=None):
+    # this checkout's package also when cwd is elsewhere (else the installed copy runs)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])}
     return subprocess.run([sys.executable, "-m", "scara_drake.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
+                          text=True, cwd=cwd, timeout=300, env=env)
 
 
 def _json(*args, cwd=None, code=0):
@@ -75,7 +80,7 @@ BAD_INPUTS = [
     (["frf", "--f-min", "10", "--f-max", "5"], "--f-max"),
     (["sweep", "--error", "1.5"], "--error"),
     (["export", "--sample-rate-hz", "0"], "--sample-rate-hz"),
-    (["export", "--gains", "final", "--structure", "observer_corrector"], "--gains"),
+    (["export", "--gains", "final", "--outer-loop", "observer_corrector"], "--gains"),
     (["loops", "--n-freq", "3"], "--n-freq"),
 ]
 #: run these in a subprocess (the rest in-process through cli.main: same code path)
@@ -248,7 +253,7 @@ def test_loops_json_and_plots_match_open_loop(tmp_path):
     from scara_drake.analysis import open_loop
     from scara_drake.lti.model import freqs_log
 
-    out = _json("loops", "--structure", "pd", "--q", "180,180,180", "--n-freq", "300",
+    out = _json("loops", "--outer-loop", "pd", "--q", "180,180,180", "--n-freq", "300",
                 "--plot", str(tmp_path / "plots"))
     (cfg,) = out["configurations"]
     assert cfg["name"] == "[180,180,180]" and cfg["closed_loop_stable"] is True
@@ -267,7 +272,7 @@ def test_loops_json_and_plots_match_open_loop(tmp_path):
 
 
 def test_tune_json_table():
-    out = _json("tune", "--structure", "pd", "--q", "180,180,180", "--iterations", "4",
+    out = _json("tune", "--outer-loop", "pd", "--q", "180,180,180", "--iterations", "4",
                 "--n-freq", "200")
     assert {"table", "gains"} <= set(out)
     keys = {"joint", "wd_hz", "report_wd_hz", "crossover_hz", "report_crossover_hz",
@@ -296,7 +301,7 @@ def test_requirements_json():
 
 
 def test_export_writes_header_and_json(tmp_path):
-    out = _json("export", "--structure", "pd", "--gains", "final", "--sample-rate-hz",
+    out = _json("export", "--outer-loop", "pd", "--gains", "final", "--sample-rate-hz",
                 "4000", "--header", "ctl.h", "--json-file", "ctl.json", cwd=tmp_path)
     assert {"header", "json_file", "coefficients"} <= set(out)
     saved = json.loads((tmp_path / "ctl.json").read_text())

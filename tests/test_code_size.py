@@ -14,8 +14,8 @@ import scara_drake
 ROOT = Path(scara_drake.__file__).parent
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
-#: Modules being split in parallel branches (issue 27): the integrator empties this list.
-ALLOWED = {"diagrams.py", "vertical.py"}
+#: Modules allowed over the limits: none since issue 27 (a new entry needs a reason here).
+ALLOWED: set[str] = set()
 
 
 def _docstring_lines(node: ast.AST) -> set[int]:

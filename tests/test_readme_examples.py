@@ -108,8 +108,11 @@ CLAIMS: dict[str, dict[str, object]] = {
     # README "Using it": "completed {'max_error_rad': 0.0158, ..." (the print's comment)
     "Using it/0": {"result.status.completed": True,
                    "result.metrics()['elbow']['max_error_rad']": (0.0158, "rel", 0.02)},
+    # README "Architecture": the LoopConfig example's '# True 9.3e-05' (motion 6, PD, 4 kHz)
+    "Architecture/0": {"result.status.completed": True,
+                       "result.metrics()['wrist']['max_error_rad']": (9.3e-5, "rel", 0.02)},
     # README "Architecture": the printed '# 8 True' and '# 73.6 73.6'
-    "Architecture/0": {"stdout": "8 True\n73.6 73.6\n"},
+    "Architecture/1": {"stdout": "8 True\n73.6 73.6\n"},
     # README "A complete example": the test functions pass (run below with stand-in fixtures)
     "A complete example/0": {"_complete_example_passes(ns)": True},
     # README "Inner laws": the adaptive passivity run completes, estimates a1..a6 per sample

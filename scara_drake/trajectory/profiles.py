@@ -341,9 +341,10 @@ class PointToPoint:
         dq = np.abs(q1 - q0)
         moving = dq > 0.0
         if np.any(moving):
-            vs = float(np.min(v[moving] / dq[moving]))
-            as_ = float(np.min(a[moving] / dq[moving]))
-            js = None if j is None else float(np.min(j[moving] / dq[moving]))
+            with np.errstate(over="ignore"):    # a subnormal step: an infinite scale
+                vs = float(np.min(v[moving] / dq[moving]))
+                as_ = float(np.min(a[moving] / dq[moving]))
+                js = None if j is None else float(np.min(j[moving] / dq[moving]))
         else:
             vs, as_, js = math.inf, math.inf, None
         object.__setattr__(self, "_profile", _make_profile(vs, as_, js, grid, owner))
