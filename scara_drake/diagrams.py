@@ -57,7 +57,12 @@ from .systems.actuators import DEFAULT_MOTOR, make_dc_motor, make_torque_to_volt
 from .systems.decoupler import make_decoupler
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
 from .systems.hardware import make_delay
-from .systems.inner_loops import inner_loop_output, make_inner_loop
+from .systems.inner_loops import (
+    inner_loop_output,
+    law_options,
+    make_inner_loop,
+    observer_input,
+)
 from .systems.pd import make_integrator_gate
 from .systems.planner import PLANNER_OUTPUTS, make_reference_source
 from .systems.plant import add_scara, make_plant, scara_indices
@@ -449,7 +454,9 @@ def _add_outer_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort]
                                     stacked_state=loop.stacked_decoupler), fused
     refs = {n: sig[n] for n in PLANNER_OUTPUTS}
     return wire_outer_loop(b, outer_loop=outer_loop, gains=loop.gains, period=T,
-                           q_meas=sig["q"], error_gated=gated, **refs), None
+                           q_meas=sig["q"], error_gated=gated,
+                           observer_input=observer_input(loop.config.inner.law),
+                           **refs), None
 
 
 def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
@@ -467,20 +474,24 @@ def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
                                          inertia_only=inner.inertia_only,
                                          stacked_state=loop.stacked_decoupler))
     else:
+        opts = law_options(inner.law, loop.config.outer_loop, inner.options)
         dec = b.AddSystem(make_inner_loop(inner.law, loop.model_params, gains=loop.gains,
-                                          period=loop.period, **inner.options))
+                                          period=loop.period, **opts))
         if inner.state == "reference" and dec.HasInputPort("q_ref"):
             raise ValueError(f"inner_loop={inner.law!r} closes its own feedback on q: "
                              "it needs decoupler_state='measured'")
     state = (sig["q_ref"], sig["qd_ref"]) if inner.state == "reference" \
         else (outer.q_fb, outer.qd_fb)
-    sources = dict(sig, q=state[0], qd=state[1], u=outer.command, state=outer.state)
+    sources = dict(sig, q=state[0], qd=state[1], u=outer.command, state=outer.state,
+                   qd_raw=outer.signals.get("qd_raw"))
     for k in range(dec.num_input_ports()):
         port = dec.get_input_port(k)
         if sources.get(port.get_name()) is None:    # e.g. "state" of a split outer loop
             raise ValueError(f"inner_loop={inner.law!r} has an input "
                              f"{port.get_name()!r} that no stage provides")
         b.Connect(sources[port.get_name()], port)
+    if outer.observer_u is not None:        # the loop the law leaves (docs/controllers.md)
+        b.Connect(dec.GetOutputPort("qdd_model"), outer.observer_u)
     sig["u"] = outer.command
     sig["tau_cmd"] = dec.GetOutputPort(inner_loop_output(dec))
     if dec.HasOutputPort("bps_estimate"):

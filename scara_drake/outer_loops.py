@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import Demultiplexer, LinearSystem, MatrixGain, Multiplexer
 
 from .constants import SERVO_PERIOD_S
@@ -60,22 +60,31 @@ class OuterLoopPorts:
     state: OutputPort | None = None
     outputs: OutputPort | None = None
     output_rows: dict[str, slice] = field(default_factory=dict)
+    #: the observer's ``u`` input left open by ``wire_outer_loop(observer_input="law")``:
+    #: the inner law's model acceleration ``qdd_model`` drives it
+    observer_u: InputPort | None = None
 
 
 
 
 def wire_outer_loop(builder: DiagramBuilder, *, outer_loop: str, gains, period: float,
                     q_meas: OutputPort, q_ref: OutputPort, qd_ref: OutputPort,
-                    qdd_ref: OutputPort, error_gated: OutputPort | None = None
-                    ) -> OuterLoopPorts:
+                    qdd_ref: OutputPort, error_gated: OutputPort | None = None,
+                    observer_input: str = "pd") -> OuterLoopPorts:
     """Add the named outer-loop blocks of a structure to ``builder`` and connect them.
 
     Blocks: differentiator (eq. 5.1), lowpass (PD + lowpass), observer and corrector
     (Fig. 4.1), pd (eqs. 3.3, 5.2). ``error_gated`` feeds the static integrator when the
-    gains have one.
+    gains have one. ``observer_input``: what drives the observer's model 1/s^2, "pd" (the
+    PD's u: what computed torque makes the joint's acceleration, eq. 3.1) or "law" (left
+    open as ``OuterLoopPorts.observer_u``, for an inner law whose joint acceleration is
+    not u: the passivity laws' ``qdd_model``, docs/controllers.md).
     """
+    if observer_input not in ("pd", "law"):
+        raise ValueError(f"observer_input must be 'pd' or 'law', got {observer_input!r}")
     T = period
     signals: dict[str, OutputPort] = {}
+    observer_u = None
     diff = builder.AddSystem(make_differentiator(T))
     builder.Connect(q_meas, diff.GetInputPort("q"))
     qd_raw = diff.GetOutputPort("qd")
@@ -104,7 +113,10 @@ def wire_outer_loop(builder: DiagramBuilder, *, outer_loop: str, gains, period: 
         obs = builder.AddSystem(make_observer(gains.observer_hz, gains.observer_damping, T))
         cor = builder.AddSystem(make_corrector(gains.corrector_hz, gains.corrector_damping, T))
         builder.Connect(q_meas, obs.GetInputPort("q"))
-        builder.Connect(pd.GetOutputPort("u"), obs.GetInputPort("u"))
+        if observer_input == "pd":
+            builder.Connect(pd.GetOutputPort("u"), obs.GetInputPort("u"))
+        else:
+            observer_u = obs.GetInputPort("u")
         builder.Connect(q_meas, cor.GetInputPort("q"))
         builder.Connect(obs.GetOutputPort("q_observed"), cor.GetInputPort("q_observed"))
         builder.Connect(obs.GetOutputPort("qd_observed"), cor.GetInputPort("qd_observed"))
@@ -115,7 +127,8 @@ def wire_outer_loop(builder: DiagramBuilder, *, outer_loop: str, gains, period: 
     builder.Connect(q_fb, pd.GetInputPort("q"))
     builder.Connect(qd_fb, pd.GetInputPort("qd"))
     command = pd.GetOutputPort("tau" if outer_loop == "decentralized" else "u")
-    return OuterLoopPorts(command=command, q_fb=q_fb, qd_fb=qd_fb, signals=signals)
+    return OuterLoopPorts(command=command, q_fb=q_fb, qd_fb=qd_fb, signals=signals,
+                          observer_u=observer_u)
 
 
 def make_outer_loop(outer_loop: str, gains=None, *, period: float = SERVO_PERIOD_S,

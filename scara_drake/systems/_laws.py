@@ -18,8 +18,8 @@ from .. import dynamics
 from ..parameters import ScaraParameters
 from .hardware import check_period
 
-__all__ = ["BpsBounds", "adaptation_setup", "as_estimate", "as_model_params", "check_period",
-           "positive_vector", "solve3"]
+__all__ = ["BpsBounds", "adaptation_setup", "as_estimate", "as_model_params",
+           "check_adaptation_velocity", "check_period", "positive_vector", "solve3"]
 
 
 def positive_vector(name: str, value, n: int = 3) -> np.ndarray:
@@ -183,3 +183,11 @@ def adaptation_setup(params: ScaraParameters, adaptation_rate: float,
     if box is not None and not isinstance(box, BpsBounds):
         raise ValueError(f"bounds must be a BpsBounds, None or 'default', got {bounds!r}")
     return rate, box
+
+
+def check_adaptation_velocity(value) -> str:
+    """An adaptive law's ``adaptation_velocity``: "feedback" or "raw"; ValueError naming it."""
+    if not isinstance(value, str) or value not in ("feedback", "raw"):
+        raise ValueError(f"adaptation_velocity must be 'feedback' (the qd input) or 'raw' "
+                         f"(a qd_raw input, the backward difference), got {value!r}")
+    return value

@@ -53,6 +53,7 @@ from ._laws import (
     BpsBounds,
     adaptation_setup,
     as_estimate,
+    check_adaptation_velocity,
     as_model_params,
     check_period,
     positive_vector,
@@ -82,6 +83,10 @@ class CraigDesign:
     bounds: BpsBounds | None
     accel_alpha: float
     period: float
+    #: the velocity the update reads: "feedback" (the ``qd`` input, eq. 3.17) or "raw"
+    #: (an input ``qd_raw``, the backward difference of eq. 5.1: a lowpassed velocity
+    #: lags the error model of eq. 3.13 and turns the gradient update unstable)
+    adaptation_velocity: str = "feedback"
 
     @property
     def BtP(self) -> np.ndarray:
@@ -101,7 +106,8 @@ def craig_design(*, model_params: ScaraParameters, period: float, kp: Sequence[f
                  kd: Sequence[float], adaptation_rate: float = 200.0,
                  Q: np.ndarray | None = None, bounds: BpsBounds | None | str = "default",
                  accel_filter_hz: float | None = 50.0,
-                 initial_estimate: Sequence[float] | None = None) -> CraigDesign:
+                 initial_estimate: Sequence[float] | None = None,
+                 adaptation_velocity: str = "feedback") -> CraigDesign:
     """Build and check the numbers of eqs. 3.13-3.17 (see :class:`CraigDesign`).
 
     ``adaptation_rate`` scales Gamma^-1 = rate * diag(a_model)^2 (relative adaptation:
@@ -110,9 +116,13 @@ def craig_design(*, model_params: ScaraParameters, period: float, kp: Sequence[f
     Slotine-Li combination e' + wd e, scaled by 1 / K_D.
     ``initial_estimate`` (6) starts a_hat elsewhere than at the model's a1..a6 (a warm start
     from an earlier run); Gamma and the bounds stay the model's.
+    ``adaptation_velocity``: "feedback" (the update reads the ``qd`` input) or "raw" (an
+    extra input ``qd_raw``, the backward difference, feeds the update; the torque still
+    uses ``qd``: what PD + lowpass needs, docs/controllers.md).
     Raises ValueError for gains that do not make A Hurwitz, a non-positive rate, a Q that is
     not symmetric positive definite, or an initial estimate outside ``bounds``.
     """
+    check_adaptation_velocity(adaptation_velocity)
     params = as_model_params(model_params)
     T = check_period(period)
     kp_v, kd_v = positive_vector("kp", kp), positive_vector("kd", kd)
@@ -138,7 +148,7 @@ def craig_design(*, model_params: ScaraParameters, period: float, kp: Sequence[f
                              f"got {accel_filter_hz!r}")
         alpha = math.exp(-2 * math.pi * fc * T)
     return CraigDesign(tuple(kp_v), tuple(kd_v), P, Qm, tuple(rate * a_model**2), tuple(a0),
-                       box, alpha, T)
+                       box, alpha, T, adaptation_velocity)
 
 
 @TemplateSystem.define("AdaptiveComputedTorque_")
@@ -154,6 +164,8 @@ def AdaptiveComputedTorque_(T):
             self._q_ref = self.DeclareVectorInputPort("q_ref", 3)
             self._qd_ref = self.DeclareVectorInputPort("qd_ref", 3)
             self._u = self.DeclareVectorInputPort("u", 3)
+            self._qd_adapt = self._qd if design.adaptation_velocity == "feedback" \
+                else self.DeclareVectorInputPort("qd_raw", 3)
             # state: a_hat (6), previous velocity (3), filtered acceleration (3)
             x0 = np.concatenate([design.a0, np.zeros(6)])
             self._x = self.DeclareDiscreteState(BasicVector_[T](x0))
@@ -181,7 +193,7 @@ def AdaptiveComputedTorque_(T):
             d = self.design
             x = context.get_discrete_state(self._x).CopyToVector()
             a, qd_prev, qdd_f = x[:6], x[6:9], x[9:]
-            q, qd = self._q.Eval(context), self._qd.Eval(context)
+            q, qd = self._q.Eval(context), self._qd_adapt.Eval(context)
             qdd = d.accel_alpha * qdd_f + (1 - d.accel_alpha) * (qd - qd_prev) / d.period
             err = np.concatenate([self._q_ref.Eval(context) - q, self._qd_ref.Eval(context) - qd])
             r = d.BtP @ err                                     # B^T P x
@@ -205,6 +217,7 @@ def make_adaptive_computed_torque(*, model_params: ScaraParameters, period: floa
                                   bounds: BpsBounds | None | str = "default",
                                   accel_filter_hz: float | None = 50.0,
                                   initial_estimate: Sequence[float] | None = None,
+                                  adaptation_velocity: str = "feedback",
                                   name: str = "decoupler") -> LeafSystem_:
     """The adaptive computed-torque decoupler of section 3.1.1 as a named Drake system.
 
@@ -219,7 +232,8 @@ def make_adaptive_computed_torque(*, model_params: ScaraParameters, period: floa
     """
     design = craig_design(model_params=model_params, period=period, kp=kp, kd=kd,
                           adaptation_rate=adaptation_rate, Q=Q, bounds=bounds,
-                          accel_filter_hz=accel_filter_hz, initial_estimate=initial_estimate)
+                          accel_filter_hz=accel_filter_hz, initial_estimate=initial_estimate,
+                          adaptation_velocity=adaptation_velocity)
     system = AdaptiveComputedTorque(design)
     system.set_name(name)
     return system

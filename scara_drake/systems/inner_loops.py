@@ -47,7 +47,8 @@ from . import actuators, adaptive, lssvm, passivity
 from ._laws import as_model_params
 from .decoupler import make_decoupler
 
-__all__ = ["INNER_LOOPS", "INNER_LOOP_NAMES", "inner_loop_output", "make_inner_loop",
+__all__ = ["INNER_LOOPS", "INNER_LOOP_NAMES", "MODEL_ACCELERATION_LAWS", "OUTER_LOOP_OPTIONS",
+           "inner_loop_output", "law_options", "make_inner_loop", "observer_input",
            "passivity_gains", "set_inner_loop_model"]
 
 
@@ -176,6 +177,40 @@ def set_inner_loop_model(law: System, context: Context, bps) -> None:
         ctx.get_mutable_numeric_parameter(0).SetFromVector(a)
     else:
         raise ValueError(f"{type(leaf).__name__} has no settable model a1..a6")
+
+
+#: The laws whose joint acceleration is not the outer loop's u: they output ``qdd_model``,
+#: the acceleration their torque gives the robot of their model, and the observer of
+#: Fig. 4.1 runs on it (docs/controllers.md, "Inner laws and outer loops").
+MODEL_ACCELERATION_LAWS: tuple[str, ...] = ("passivity", "adaptive_passivity")
+
+
+def observer_input(law: str) -> str:
+    """What drives the observer's 1/s^2 model under the inner law ``law``: "pd" (the PD's
+    u, the joint acceleration computed torque gives, eq. 3.1) or "law" (the law's own
+    ``qdd_model``, :data:`MODEL_ACCELERATION_LAWS`)."""
+    return "law" if law in MODEL_ACCELERATION_LAWS else "pd"
+
+
+#: Law options an outer loop needs (docs/controllers.md, "Inner laws and outer loops"):
+#: PD + lowpass feeds the law a lowpassed velocity. The adaptive updates then read the raw
+#: backward difference (the lag breaks the error models of eq. 3.13 and of Slotine-Li), and
+#: the passivity laws damp with K_D = M(q) diag(k_D), so that the loop they leave is the
+#: decoupled one the lowpass was shaped for (k_D diag M(q) leaves M^-1 diag(M) k_D, up to
+#: 4.7 times the designed damping at the extended configuration).
+OUTER_LOOP_OPTIONS: dict[tuple[str, str], dict[str, Any]] = {
+    ("adaptive_computed_torque", "pd_lowpass"): {"adaptation_velocity": "raw"},
+    ("passivity", "pd_lowpass"): {"damping": "inertia"},
+    ("adaptive_passivity", "pd_lowpass"): {"damping": "inertia", "adaptation_velocity": "raw"},
+}
+
+
+def law_options(law: str, outer_loop: Any, options: dict[str, Any] | None = None
+                ) -> dict[str, Any]:
+    """The options of ``law`` under ``outer_loop``: :data:`OUTER_LOOP_OPTIONS`, then the
+    user's ``options`` (which win)."""
+    key = (law, outer_loop) if isinstance(outer_loop, str) else None
+    return {**OUTER_LOOP_OPTIONS.get(key, {}), **(options or {})}
 
 
 def inner_loop_output(system: System) -> str:

@@ -51,8 +51,10 @@ from ._laws import (
     adaptation_setup,
     as_estimate,
     as_model_params,
+    check_adaptation_velocity,
     check_period,
     positive_vector,
+    solve3,
 )
 
 __all__ = ["AdaptivePassivity", "AdaptivePassivity_", "Passivity", "Passivity_",
@@ -80,14 +82,20 @@ class PassivityDesign:
     gamma: tuple[float, ...] | None = None
     bounds: BpsBounds | None = None
     a0: tuple[float, ...] | None = None
+    #: "diagonal": K_D = k_D diag(M(q)); "inertia": K_D = M(q) diag(k_D) (module docstring)
+    damping: str = "diagonal"
+    #: the velocity the adaptive update reads: "feedback" (``qd``) or "raw" (``qd_raw``)
+    adaptation_velocity: str = "feedback"
 
     def K_D(self, q, a_model=None) -> np.ndarray:
-        """The damping matrix K_D(q) [N m s/rad] (diagonal), from the model ``a_model``
-        (default ``a_design``)."""
+        """The damping matrix K_D(q) [N m s/rad] from the model ``a_model`` (default
+        ``a_design``): diagonal, or M(q) diag(k_D) for ``damping="inertia"``."""
         if self.kd is not None:
             return np.diag(self.kd)
         a = np.asarray(self.a_design if a_model is None else a_model)
         M = dynamics.mass_matrix(q, a)
+        if self.damping == "inertia":
+            return M * np.asarray(self.damping_rate)[None, :]
         return np.diag(np.asarray(self.damping_rate) * np.diagonal(M))
 
     def references(self, q, qd, q_ref, qd_ref, qdd_ref):
@@ -107,8 +115,22 @@ class PassivityDesign:
                                np.atleast_2d(s)) + 0.5 * np.einsum("ni,ni->n", at / g, at)
 
 
-def _design(model_params, period, Lambda, damping_rate, kd, gamma=None, bounds=None
-            ) -> PassivityDesign:
+def _check_inertia_damping(a: np.ndarray, rate: np.ndarray) -> None:
+    """K_D = M(q) R is a damping (s^T K_D s > 0, so V' <= 0) where M R + R M > 0: checked
+    on the elbow/wrist grid of 5-degree steps (M does not depend on the shoulder angle)."""
+    g = np.radians(np.arange(-180.0, 180.0, 5.0))
+    q2, q3 = (x.ravel() for x in np.meshgrid(g, g))
+    M = dynamics.mass_matrix(np.column_stack([np.zeros_like(q2), q2, q3]), a)
+    MR = M * rate[None, None, :]
+    worst = np.linalg.eigvalsh(MR + np.swapaxes(MR, 1, 2))[:, 0].min()
+    if worst <= 0:
+        raise ValueError(f"damping='inertia' with damping_rate={rate.tolist()} is no damping "
+                         f"everywhere: M(q) R + R M(q) is indefinite (smallest eigenvalue "
+                         f"{worst:.3g}); the rates are too far apart, use damping='diagonal'")
+
+
+def _design(model_params, period, Lambda, damping_rate, kd, gamma=None, bounds=None,
+            damping="diagonal", adaptation_velocity="feedback") -> PassivityDesign:
     params = as_model_params(model_params)
     T = check_period(period)
     lam = positive_vector("Lambda", Lambda)
@@ -118,8 +140,17 @@ def _design(model_params, period, Lambda, damping_rate, kd, gamma=None, bounds=N
     rate = None if damping_rate is None else tuple(positive_vector("damping_rate",
                                                                    damping_rate).tolist())
     kdv = None if kd is None else tuple(positive_vector("kd", kd).tolist())
+    if damping not in ("diagonal", "inertia"):
+        raise ValueError(f"damping must be 'diagonal' or 'inertia', got {damping!r}")
+    if damping == "inertia":
+        if rate is None:
+            raise ValueError("damping='inertia' (K_D = M(q) diag(k_D)) needs damping_rate, "
+                             f"not kd={kd!r}")
+        _check_inertia_damping(params.bps(), np.asarray(rate))
+    check_adaptation_velocity(adaptation_velocity)
     return PassivityDesign(tuple(lam.tolist()), rate, kdv, tuple(params.bps().tolist()), T,
-                           gamma, bounds)
+                           gamma, bounds, damping=damping,
+                           adaptation_velocity=adaptation_velocity)
 
 
 def _tau(design: PassivityDesign, a, a_model, q, qd, q_ref, qd_ref, qdd_ref):
@@ -127,6 +158,14 @@ def _tau(design: PassivityDesign, a, a_model, q, qd, q_ref, qd_ref, qdd_ref):
     tau = dynamics.mass_matrix(q, a) @ qdd_r + dynamics.coriolis(q, qd, qd_r, a) \
         - design.K_D(q, a_model) @ s
     return tau, qd_r, qdd_r, s
+
+
+def _model_acceleration(design: PassivityDesign, a, a_model, q, qd, q_ref, qd_ref, qdd_ref):
+    """q'' that the law's torque gives the robot of its model ``a`` (the ``qdd_model``
+    output): M_hat^-1 (tau - C_hat(q, q') q') = q''_r - M_hat^-1 (K_D + C_hat(q, q')) s."""
+    _, qdd_r, s = design.references(q, qd, q_ref, qd_ref, qdd_ref)
+    damp = design.K_D(q, a_model) @ s + dynamics.coriolis(q, qd, s, a)
+    return qdd_r - solve3(dynamics.mass_matrix(q, a), damp)
 
 
 @TemplateSystem.define("Passivity_")
@@ -143,6 +182,8 @@ def Passivity_(T):
             deps = {p.ticket() for p in self._in.values()}
             deps.add(self.numeric_parameter_ticket(NumericParameterIndex(self._a)))
             self.DeclareVectorOutputPort("tau", 3, self._calc_tau, prerequisites_of_calc=deps)
+            self.DeclareVectorOutputPort("qdd_model", 3, self._calc_qdd,
+                                         prerequisites_of_calc=deps)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.design, converter=converter)
@@ -151,6 +192,11 @@ def Passivity_(T):
             a = context.get_numeric_parameter(self._a).CopyToVector()
             v = [self._in[n].Eval(context) for n in _INPUTS]
             output.SetFromVector(_tau(self.design, a, a, *v)[0])
+
+        def _calc_qdd(self, context, output):
+            a = context.get_numeric_parameter(self._a).CopyToVector()
+            v = [self._in[n].Eval(context) for n in _INPUTS]
+            output.SetFromVector(_model_acceleration(self.design, a, a, *v))
 
     return Impl
 
@@ -167,6 +213,8 @@ def AdaptivePassivity_(T):
             LeafSystem_[T].__init__(self, converter)
             self.design = design
             self._in = {n: self.DeclareVectorInputPort(n, 3) for n in _INPUTS}
+            self._qd_adapt = self._in["qd"] if design.adaptation_velocity == "feedback" \
+                else self.DeclareVectorInputPort("qd_raw", 3)
             a0 = design.a_design if design.a0 is None else design.a0
             self._x = self.DeclareDiscreteState(BasicVector_[T](np.array(a0)))
             # the model of K_D(q) (fixed during a run; a parameter so that one built
@@ -180,6 +228,8 @@ def AdaptivePassivity_(T):
             self.DeclareVectorOutputPort("tau", 3, self._calc_tau, prerequisites_of_calc=deps)
             self.DeclareVectorOutputPort("bps_estimate", 6, self._calc_a,
                                          prerequisites_of_calc={self.xd_ticket()})
+            self.DeclareVectorOutputPort("qdd_model", 3, self._calc_qdd,
+                                         prerequisites_of_calc=deps)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.design, converter=converter)
@@ -195,10 +245,17 @@ def AdaptivePassivity_(T):
         def _calc_a(self, context, output):
             output.SetFromVector(context.get_discrete_state(self._x).CopyToVector())
 
+        def _calc_qdd(self, context, output):
+            a = context.get_discrete_state(self._x).CopyToVector()
+            a_model = context.get_numeric_parameter(self._a_model).CopyToVector()
+            output.SetFromVector(_model_acceleration(self.design, a, a_model,
+                                                     *self._inputs(context)))
+
         def _update(self, context, discrete_state):
             d = self.design
             a = context.get_discrete_state(self._x).CopyToVector()
-            q, qd, q_ref, qd_ref, qdd_ref = self._inputs(context)
+            q, _, q_ref, qd_ref, qdd_ref = self._inputs(context)
+            qd = self._qd_adapt.Eval(context)
             qd_r, qdd_r, s = d.references(q, qd, q_ref, qd_ref, qdd_ref)
             Y = dynamics.passivity_regressor(q, qd, qd_r, qdd_r)
             a_new = a - d.period * np.asarray(d.gamma) * (Y.T @ s)
@@ -214,7 +271,8 @@ AdaptivePassivity = AdaptivePassivity_[None]
 
 def make_passivity(*, model_params: ScaraParameters, period: float, Lambda: Sequence[float],
                    damping_rate: Sequence[float] | None = None,
-                   kd: Sequence[float] | None = None, name: str = "decoupler") -> LeafSystem_:
+                   kd: Sequence[float] | None = None, damping: str = "diagonal",
+                   name: str = "decoupler") -> LeafSystem_:
     """The Slotine-Li passivity-based law (ch. 8.2) as a named Drake system.
 
     ``model_params``: the controller's model (a1..a6 a numeric parameter of the context);
@@ -224,7 +282,8 @@ def make_passivity(*, model_params: ScaraParameters, period: float, Lambda: Sequ
     ``qd_ref`` [rad/s], ``qdd_ref`` [rad/s^2] (planner); output ``tau`` [N m]. Converts to
     AutoDiffXd (linearisation).
     """
-    system = Passivity(_design(model_params, period, Lambda, damping_rate, kd))
+    system = Passivity(_design(model_params, period, Lambda, damping_rate, kd,
+                               damping=damping))
     system.set_name(name)
     return system
 
@@ -236,6 +295,7 @@ def make_adaptive_passivity(*, model_params: ScaraParameters, period: float,
                             adaptation_rate: float = 500.0,
                             bounds: BpsBounds | None | str = "default",
                             initial_estimate: Sequence[float] | None = None,
+                            damping: str = "diagonal", adaptation_velocity: str = "feedback",
                             name: str = "decoupler") -> LeafSystem_:
     """The adaptive Slotine-Li law on the six base parameters as a named Drake system.
 
@@ -250,7 +310,8 @@ def make_adaptive_passivity(*, model_params: ScaraParameters, period: float,
     params = as_model_params(model_params)
     rate, box = adaptation_setup(params, adaptation_rate, bounds)
     gamma = tuple((rate * params.bps() ** 2).tolist())
-    design = _design(params, period, Lambda, damping_rate, kd, gamma, box)
+    design = _design(params, period, Lambda, damping_rate, kd, gamma, box, damping,
+                     adaptation_velocity)
     if initial_estimate is not None:
         design = dataclasses.replace(design, a0=tuple(as_estimate(initial_estimate).tolist()))
     system = AdaptivePassivity(design)
