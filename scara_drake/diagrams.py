@@ -62,6 +62,7 @@ from .systems.inner_loops import (
     law_options,
     make_inner_loop,
     observer_input,
+    pair_refusal,
 )
 from .systems.pd import make_integrator_gate
 from .systems.planner import PLANNER_OUTPUTS, make_reference_source
@@ -328,6 +329,9 @@ def _resolve(config: LoopConfig, meshcat: Any) -> _Loop:
     if np.any(np.abs(qd0) > 1e-9):
         raise ValueError(f"the motion must start at rest at t = 0 (the loop starts from rest), "
                          f"got qd_ref(0) = {qd0.tolist()} rad/s")
+    refusal = pair_refusal(config.inner.law, config.outer_loop, config.inner.options)
+    if refusal is not None:
+        raise ValueError(refusal)
     v = config.vertical
     if v.mode == "controlled" and not 0.0 <= v.position_m <= plant_params.z_stroke:
         raise ValueError(f"vertical_position_m must lie in the 0..{plant_params.z_stroke} m "

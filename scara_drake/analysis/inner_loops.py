@@ -256,6 +256,7 @@ def simulate_state_feedback(law: System, motion, *, plant_params: ScaraParameter
             b.Connect(src[n], mux.get_input_port(k))
         b.Connect(mux.get_output_port(0), pd.get_input_port(0))
         src["u"] = pd.get_output_port(0)
+    src["qd_raw"] = src["qd"]          # an adaptation_velocity="raw" law: the exact one
     for n, port in src.items():
         if law.HasInputPort(n):
             b.Connect(port, law.GetInputPort(n))

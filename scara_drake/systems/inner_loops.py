@@ -48,7 +48,7 @@ from ._laws import as_model_params
 from .decoupler import make_decoupler
 
 __all__ = ["INNER_LOOPS", "INNER_LOOP_NAMES", "MODEL_ACCELERATION_LAWS", "OUTER_LOOP_OPTIONS",
-           "inner_loop_output", "law_options", "make_inner_loop", "observer_input",
+           "inner_loop_output", "law_options", "make_inner_loop", "observer_input", "pair_refusal",
            "passivity_gains", "set_inner_loop_model"]
 
 
@@ -194,12 +194,15 @@ def observer_input(law: str) -> str:
 
 #: Law options an outer loop needs (docs/controllers.md, "Inner laws and outer loops"):
 #: PD + lowpass feeds the law a lowpassed velocity. The adaptive updates then read the raw
-#: backward difference (the lag breaks the error models of eq. 3.13 and of Slotine-Li), and
+#: backward difference (the lag breaks the error models of eq. 3.13 and of Slotine-Li;
+#: adaptive computed torque also adapts 4 times slower, its default rate 200 being made for
+#: 10 Hz loops and Table I's PD + lowpass elbow having 2.2 Hz), and
 #: the passivity laws damp with K_D = M(q) diag(k_D), so that the loop they leave is the
 #: decoupled one the lowpass was shaped for (k_D diag M(q) leaves M^-1 diag(M) k_D, up to
 #: 4.7 times the designed damping at the extended configuration).
 OUTER_LOOP_OPTIONS: dict[tuple[str, str], dict[str, Any]] = {
-    ("adaptive_computed_torque", "pd_lowpass"): {"adaptation_velocity": "raw"},
+    ("adaptive_computed_torque", "pd_lowpass"): {"adaptation_velocity": "raw",
+                                                "adaptation_rate": 50.0},
     ("passivity", "pd_lowpass"): {"damping": "inertia"},
     ("adaptive_passivity", "pd_lowpass"): {"damping": "inertia", "adaptation_velocity": "raw"},
 }
@@ -211,6 +214,26 @@ def law_options(law: str, outer_loop: Any, options: dict[str, Any] | None = None
     user's ``options`` (which win)."""
     key = (law, outer_loop) if isinstance(outer_loop, str) else None
     return {**OUTER_LOOP_OPTIONS.get(key, {}), **(options or {})}
+
+
+def pair_refusal(law: str, outer_loop: Any, options: dict[str, Any] | None = None
+                 ) -> str | None:
+    """Why ``law`` cannot run with ``outer_loop`` (None: it can); the message names both.
+
+    Every law of :data:`INNER_LOOPS` works with every decoupled outer loop (pd, pd_lowpass,
+    observer_corrector) given :func:`law_options` and :func:`observer_input`; refused is
+    only what cannot work in principle: an LS-SVM with nothing to learn from (section 3.4:
+    no model enters it, so without a fitted model or training data it has no inverse
+    dynamics at all).
+    """
+    opts = options or {}
+    name = outer_loop if isinstance(outer_loop, str) else "custom"
+    if law == "lssvm" and opts.get("model") is None and opts.get("training_data") is None:
+        return (f"inner_loop='lssvm' with outer_loop={name!r} is refused: the LS-SVM learns "
+                "the inverse dynamics from the robot's data (section 3.4) and was given "
+                "none; pass inner_options={'model': fit_lssvm(...)} or "
+                "{'training_data': excitation_data(...)}")
+    return None
 
 
 def inner_loop_output(system: System) -> str:
