@@ -56,6 +56,7 @@ from .parameters import ScaraParameters
 from .systems.actuators import DEFAULT_MOTOR, make_dc_motor, make_torque_to_voltage
 from .systems.decoupler import make_decoupler
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
+from .systems.friction import make_friction_compensation, make_joint_friction
 from .systems.hardware import make_delay
 from .systems.inner_loops import (
     inner_loop_output,
@@ -379,13 +380,48 @@ def _add_actuation(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant,
         _add_motors(b, loop, plant, sig)
     if loop.config.vertical.mode == "clamped":
         b.Connect(sig["tau_applied"], plant.get_actuation_input_port())
-        b.ExportInput(plant.get_applied_generalized_force_input_port(), "tau_disturbance")
+        b.ExportInput(_add_joint_friction(b, loop, plant), "tau_disturbance")
     else:
+        _add_joint_friction(b, loop, plant)
         dist = b.AddNamedSystem("disturbance", Adder(2, 3))
         b.Connect(sig["tau_applied"], dist.get_input_port(0))
         b.ExportInput(dist.get_input_port(1), "tau_disturbance")
         _add_vertical_controller(b, plant, dist.get_output_port(0), loop, sig)
     return dac.GetInputPort("tau_cmd")
+
+
+def _add_joint_friction(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant):
+    """The arm's ``joint_friction`` (section 8.2, :mod:`scara_drake.systems.friction`) fed
+    by the plant's state into its applied generalized force, beside the disturbance
+    (``joint_friction_sum``). Returns the port the disturbance drives (the plant's own
+    input without friction)."""
+    applied = plant.get_applied_generalized_force_input_port()
+    if loop.config.joint_friction is None:
+        return applied
+    ix = scara_indices(plant)
+    fr = b.AddSystem(make_joint_friction(loop.config.joint_friction,
+                                         n_positions=plant.num_positions(),
+                                         n_velocities=plant.num_velocities(),
+                                         v_index=ix.v_revolute))
+    b.Connect(plant.get_state_output_port(), fr.GetInputPort("state"))
+    if loop.config.vertical.mode != "clamped":      # the disturbance enters the actuation
+        b.Connect(fr.GetOutputPort("tau"), applied)
+        return None
+    total = b.AddNamedSystem("joint_friction_sum", Adder(2, plant.num_velocities()))
+    b.Connect(fr.GetOutputPort("tau"), total.get_input_port(0))
+    b.Connect(total.get_output_port(0), applied)
+    return total.get_input_port(1)
+
+
+def _compensated(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort]) -> OutputPort:
+    """The command with the decoupler's ``friction_compensation`` (on the reference
+    velocity, :func:`scara_drake.systems.friction.make_friction_compensation`)."""
+    if loop.config.decoupler_friction is None:
+        return sig["tau_cmd"]
+    comp = b.AddSystem(make_friction_compensation(loop.config.decoupler_friction))
+    b.Connect(sig["tau_cmd"], comp.GetInputPort("tau"))
+    b.Connect(sig["qd_ref"], comp.GetInputPort("qd_ref"))
+    return comp.GetOutputPort("tau_compensated")
 
 
 def _add_motors(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant,
@@ -471,6 +507,7 @@ def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
     inner = loop.config.inner
     if loop.decentralized:
         sig["tau_cmd"] = outer.command
+        sig["tau_cmd"] = _compensated(b, loop, sig)
         b.Connect(sig["tau_cmd"], tau_cmd_input)
         return
     if loop.plain_inner:                     # stacked: the fused loop's [q_fb; qd_fb]
@@ -506,6 +543,7 @@ def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
         b.Connect(sig["tau_cmd"], inv.GetInputPort("tau"))
         b.Connect(state[1], inv.GetInputPort("qd"))
         sig["tau_cmd"] = inv.GetOutputPort("voltage")
+    sig["tau_cmd"] = _compensated(b, loop, sig)
     b.Connect(sig["tau_cmd"], tau_cmd_input)
 
 

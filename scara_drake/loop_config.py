@@ -47,6 +47,7 @@ from .gains import DECENTRALIZED_GAINS, REPORT_GAINS, DecentralizedGains, OuterL
 from .parameters import ScaraParameters
 from .systems.actuators import DCMotorParameters
 from .systems.flexible import FlexibleMode, FlexibleModel
+from .systems.friction import JointFriction
 from .systems.inner_loops import INNER_LOOPS
 from .systems.vertical import TABLE_N1_GAINS, VerticalPdGains
 from .trajectory import MoveSequence, PointToPoint, resolve_motion
@@ -266,6 +267,13 @@ class LoopConfig:
     inner: InnerLoopConfig = _doc(InnerLoopConfig(), "the inner loop (eq. 3.1, ch. 3, 8)")
     actuators: ActuatorConfig = _doc(ActuatorConfig(), "the actuators (section 3.3)")
     vertical: VerticalConfig = _doc(VerticalConfig(), "the vertical axis (App. N)")
+    # joint friction of the arm and its compensation (section 8.2; systems/friction.py)
+    joint_friction: JointFriction | None = _doc(
+        None, "the arm's joint friction in the plant, Coulomb + viscous per joint "
+        "(a JointFriction; None: frictionless)")
+    decoupler_friction: JointFriction | None = _doc(
+        None, "the friction model the decoupler compensates, on the reference velocity "
+        "(a JointFriction; None: no compensation)")
 
     def __post_init__(self) -> None:
         custom = callable(self.outer_loop)
@@ -297,6 +305,11 @@ class LoopConfig:
         for name, cls in _PARTS.items():
             if not isinstance(getattr(self, name), cls):
                 raise FieldError(name, getattr(self, name), f"must be a {cls.__name__}")
+        for name in ("joint_friction", "decoupler_friction"):
+            f = getattr(self, name)
+            if f is not None and not isinstance(f, JointFriction):
+                raise FieldError(name, type(f).__name__, "must be a JointFriction or None",
+                                 fmt="{name} {rule}, got {value}")
         self._check_combinations()
 
     def _check_combinations(self) -> None:
@@ -313,6 +326,9 @@ class LoopConfig:
                              "fused=False and a decoupled outer loop", fmt=pair)
         if a == "dc_motor" and v.mode != "clamped":
             raise FieldError("actuators.kind", a, "needs vertical.mode='clamped'", fmt=pair)
+        if self.decoupler_friction is not None and a != "ideal":
+            raise FieldError("decoupler_friction", "JointFriction", "compensates torque: it "
+                             "needs actuators.kind='ideal'", fmt="{name} {rule}")
         if law == "motor_dynamics" and a != "dc_motor":
             raise FieldError("inner.law", law, "drives voltage: it needs "
                              "actuators.kind='dc_motor'", fmt=pair)
@@ -349,7 +365,8 @@ class LoopConfig:
         ``actuators``, ``motor`` and the :class:`ClosedLoopOptions` fields, under their flat
         names (errors name them so)."""
         valid = set(_FLAT) | set(_KEYWORDS) | {"plant_params", "model_params", "gains",
-                                                "fused"}
+                                                "fused", "joint_friction",
+                                                "decoupler_friction"}
         unknown = set(keywords) - valid
         if unknown:
             raise ValueError(f"unknown option(s) {sorted(unknown)}; valid: "
@@ -554,7 +571,7 @@ def _data(value: Any, *, strict: bool, where: str = "") -> Any:
     if isinstance(value, PointToPoint | LoopConfig | FlexibleModel | FlexibleMode
                   | ScaraParameters | OuterLoopGains | DecentralizedGains | VerticalPdGains
                   | DCMotorParameters | HardwareConfig | InnerLoopConfig | ActuatorConfig
-                  | VerticalConfig):
+                  | VerticalConfig | JointFriction):
         out = {"type": "PointToPoint"} if isinstance(value, PointToPoint) else {}
         for f in _fields(value):
             v = getattr(value, f.name)
@@ -574,7 +591,8 @@ def _data(value: Any, *, strict: bool, where: str = "") -> Any:
 #: How a table becomes an object, per field name (besides motion and gains, whose class
 #: depends on the table or the outer loop).
 _TABLES = {"plant_params": ScaraParameters, "model_params": ScaraParameters,
-           "motor": DCMotorParameters, "flexible": FlexibleModel}
+           "motor": DCMotorParameters, "flexible": FlexibleModel,
+           "joint_friction": JointFriction, "decoupler_friction": JointFriction}
 
 
 def _show(value: Any) -> str:

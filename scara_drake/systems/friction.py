@@ -1,0 +1,159 @@
+"""Joint friction of the arm and its compensation in the decoupler (report section 8.2).
+
+Section 8.2 recommends extending the decoupling controller with a friction model. The
+vertical stage's :class:`~scara_drake.systems.vertical.FrictionModel` (Coulomb + viscous,
+eq. 7.2, regularised sign) generalised per joint:
+
+    tau_f,i(v_i) = -(sgn_eps(v_i) fc_i + fv_i v_i)        i = shoulder, elbow, wrist
+
+* :class:`JointFriction` -- fc [N m], fv [N m s/rad] per joint and the sign's velocity
+  tolerance eps [rad/s]; :meth:`JointFriction.torque` the friction torque.
+* :func:`make_joint_friction` -- the plant's friction as a system named ``joint_friction``
+  fed by the plant's state, its output added to the MultibodyPlant's applied generalized
+  force (Drake's joint damping would give only the viscous part).
+* :func:`make_friction_compensation` -- the decoupler's compensation, named
+  ``friction_compensation``: tau_cmd = tau_law + fc sgn_eps(qd_ref) + fv qd_ref on the
+  REFERENCE velocity. The measured velocity (a backward difference of one-count encoder
+  steps, 1.5e-3 rad/s per count at 1 kHz) changes sign on noise at rest, so a Coulomb term
+  on it chatters between +fc and -fc; the reference velocity is exact, zero at rest and
+  known a sample ahead. At rest the compensation is zero, as the friction of a resting
+  joint is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from .vertical import FrictionModel
+
+__all__ = ["JointFriction", "make_friction_compensation", "make_joint_friction"]
+
+
+def _per_joint(name: str, value) -> tuple[float, float, float]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"JointFriction.{name} must be 3 numbers (shoulder, elbow, wrist), "
+                         f"got {value!r}") from None
+    if arr.shape != (3,):
+        raise ValueError(f"JointFriction.{name} must be 3 numbers (shoulder, elbow, wrist), "
+                         f"got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"JointFriction.{name} must be finite, got {value!r}")
+    if np.any(arr < 0):
+        raise ValueError(f"JointFriction.{name} must be non-negative (friction dissipates), "
+                         f"got {value!r}")
+    return tuple(float(x) for x in arr)
+
+
+@dataclass(frozen=True)
+class JointFriction:
+    """Coulomb + viscous friction per joint (eq. 7.2 per joint, module docstring).
+
+    ``fc`` [N m] and ``fv`` [N m s/rad]: 3 non-negative finite values (shoulder, elbow,
+    wrist); ``velocity_tolerance`` eps [rad/s] of the regularised sign (default 1e-2 rad/s,
+    about seven encoder counts per 1 ms sample). A bad value is a ValueError naming it.
+    """
+
+    fc: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fv: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    velocity_tolerance: float = 1e-2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "fc", _per_joint("fc", self.fc))
+        object.__setattr__(self, "fv", _per_joint("fv", self.fv))
+        eps = self.velocity_tolerance
+        if isinstance(eps, bool) or not isinstance(eps, int | float | np.floating) \
+                or not (math.isfinite(float(eps)) and float(eps) > 0):
+            raise ValueError(f"JointFriction.velocity_tolerance must be positive [rad/s], "
+                             f"got {eps!r}")
+        object.__setattr__(self, "velocity_tolerance", float(eps))
+
+    @property
+    def models(self) -> tuple[FrictionModel, ...]:
+        """The per-joint :class:`FrictionModel` (the vertical stage's law, eq. 7.2)."""
+        return tuple(FrictionModel(fc=c, fv=v, velocity_tolerance=self.velocity_tolerance)
+                     for c, v in zip(self.fc, self.fv, strict=True))
+
+    def friction(self, qd: Sequence[float]) -> np.ndarray:
+        """The friction magnitude law Ff(qd) = sgn_eps(qd) fc + fv qd [N m] per joint (it
+        opposes the motion: the torque on the joint is -Ff)."""
+        v = np.asarray(qd, dtype=float)
+        return np.clip(v / self.velocity_tolerance, -1.0, 1.0) * np.asarray(self.fc) \
+            + np.asarray(self.fv) * v
+
+    def torque(self, qd: Sequence[float]) -> np.ndarray:
+        """The friction torque on the joints at velocities qd [N m]: -Ff(qd)."""
+        return -self.friction(qd)
+
+
+class _PlantFriction(LeafSystem):
+    """Input ``state`` (the plant's [q; v]), output ``tau`` = -Ff(v of the revolute joints)
+    placed at the plant's velocity indices."""
+
+    def __init__(self, friction: JointFriction, n_q: int, n_v: int,
+                 v_index: Sequence[int]) -> None:
+        super().__init__()
+        self.friction = friction
+        self._rows = [n_q + k for k in v_index]
+        self._v_index = list(v_index)
+        self._state = self.DeclareVectorInputPort("state", n_q + n_v)
+        self.DeclareVectorOutputPort("tau", n_v, self._calc)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        x = self._state.Eval(context)
+        out = np.zeros(output.size())
+        out[self._v_index] = self.friction.torque(x[self._rows])
+        output.SetFromVector(out)
+
+
+def make_joint_friction(friction: JointFriction, *, n_positions: int = 3,
+                        n_velocities: int = 3, v_index: Sequence[int] = (0, 1, 2),
+                        name: str = "joint_friction") -> LeafSystem:
+    """The arm's joint friction as a named system for the MultibodyPlant.
+
+    Input ``state``: the plant's [q; v] (``n_positions``, ``n_velocities``; the revolute
+    joints at ``v_index``); output ``tau`` [N m]: -Ff(v) on the revolute joints (for the plant's
+    applied generalized force input). Raises ValueError if ``friction`` is not a
+    :class:`JointFriction`.
+    """
+    if not isinstance(friction, JointFriction):
+        raise ValueError(f"joint_friction must be a JointFriction, got "
+                         f"{type(friction).__name__}")
+    system = _PlantFriction(friction, n_positions, n_velocities, v_index)
+    system.set_name(name)
+    return system
+
+
+class _Compensation(LeafSystem):
+    def __init__(self, friction: JointFriction) -> None:
+        super().__init__()
+        self.friction = friction
+        self._tau = self.DeclareVectorInputPort("tau", 3)
+        self._qd_ref = self.DeclareVectorInputPort("qd_ref", 3)
+        self.DeclareVectorOutputPort("tau_compensated", 3, self._calc)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(self._tau.Eval(context)
+                             + self.friction.friction(self._qd_ref.Eval(context)))
+
+
+def make_friction_compensation(friction: JointFriction, *,
+                               name: str = "friction_compensation") -> LeafSystem:
+    """The decoupler's friction compensation on the reference velocity (module docstring).
+
+    Inputs ``tau`` (the inner law's torque [N m]) and ``qd_ref`` [rad/s]; output
+    ``tau_compensated`` = tau + Ff_model(qd_ref) [N m]. Raises ValueError if ``friction``
+    is not a :class:`JointFriction`.
+    """
+    if not isinstance(friction, JointFriction):
+        raise ValueError(f"decoupler_friction must be a JointFriction, got "
+                         f"{type(friction).__name__}")
+    system = _Compensation(friction)
+    system.set_name(name)
+    return system
