@@ -23,11 +23,13 @@ from ..analysis.inner_loops import inner_loop_margins as _inner_loop_margins
 from ..analysis.uncertainty import worst_case_decoupling_signs, worst_case_model
 from ..constants import COUNTS_PER_RAD
 from ..diagrams import ClosedLoop, build_closed_loop
-from ..gains import OuterLoopGains
+from ..gains import FINAL_GAINS, REPORT_GAINS, OuterLoopGains
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..simulation import SimulationResult, simulate
 from ..systems.actuators import DEFAULT_MOTOR as _DEFAULT_MOTOR
+from ..systems.friction import JointFriction
 from ..systems.inner_loops import make_inner_loop as _make_inner_loop
+from ..systems.inner_loops import pair_refusal as _pair_refusal
 from ..systems.inner_loops import set_inner_loop_model as _set_inner_loop_model
 from ..systems.lssvm import excitation_data as _excitation_data
 from ..systems.lssvm import fit_lssvm as _fit_lssvm
@@ -342,6 +344,41 @@ def _repeated_moves(plan: ComparisonPlan, laws: Laws, motions: MotionRuns,
     return RepeatedMoves(rows, by_law)
 
 
+#: The decoupled outer loops every law is paired with (Table I gains each).
+PAIR_OUTER_LOOPS = ("pd", "pd_lowpass", "observer_corrector")
+
+
+@dataclass(frozen=True)
+class PairRuns:
+    """Stage 5b: every law with every decoupled outer loop (Table I's gains of each) on
+    motion 1 with the 7 % model: ``rows`` [law, outer loop, max error S/E/W [counts],
+    status, or the refusal's reason] and ``refused`` [(law, outer loop, reason)]."""
+
+    rows: list[list[Any]]
+    refused: list[tuple[str, str, str]]
+
+
+def _pair_runs(plan: ComparisonPlan, laws: Laws, motions: MotionRuns) -> PairRuns:
+    """Stage 5b: each pair built as ``build_closed_loop`` builds it (its law options, the
+    observer on the law's model acceleration), or refused naming the reason."""
+    m1 = motion(1)
+    model = motions.models.get(1) or worst_case_model(m1.q_end)
+    rows, refused = [], []
+    for label in plan.labels:
+        inner, act = CONTROLLERS[label]
+        for outer in PAIR_OUTER_LOOPS:
+            reason = _pair_refusal(inner, outer, laws.options.get(inner))
+            if reason is not None:
+                refused.append((label, outer, reason))
+                rows.append([label, outer, None, None, None, f"refused: {reason}"])
+                continue
+            r = simulate(build_closed_loop(
+                outer_loop=outer, motion=m1, gains=REPORT_GAINS[outer], model_params=model,
+                inner_loop=inner, actuators=act, inner_options=laws.options.get(inner)))
+            rows.append([label, outer, *[round(v) for v in _max_counts(r)], str(r.status)])
+    return PairRuns(rows, refused)
+
+
 @dataclass(frozen=True)
 class StepCost:
     """Stage 6: the mean wall time [us] of one control step per law (nominal model)."""
@@ -383,7 +420,7 @@ def _summary(plan: ComparisonPlan, margins: Margins, motions: MotionRuns,
 
 
 def _detail_tables(plan: ComparisonPlan, motions: MotionRuns, corners: CornerRuns,
-                   repeats: RepeatedMoves) -> list[Study]:
+                   repeats: RepeatedMoves, pairs: PairRuns | None = None) -> list[Study]:
     """The detailed tables behind the summary: motions, corners, repeated moves."""
     return [
         Study("controllers_motions", "Motions with the 7 % model: max error [counts], "
@@ -398,7 +435,23 @@ def _detail_tables(plan: ComparisonPlan, motions: MotionRuns, corners: CornerRun
               ["law"] + [f"move {k + 1}" for k in range(plan.moves)] + ["CL margin after",
                                                                          "status"],
               repeats.rows),
-    ]
+    ] + ([] if pairs is None else [_pairs_table(pairs)])
+
+
+def _pairs_table(pairs: PairRuns) -> Study:
+    """The pairs of stage 5b as a table, with which pairs were refused and why."""
+    refused = ("refused: " + "; ".join(f"{law} + {outer}: {why}"
+                                       for law, outer, why in pairs.refused)
+               if pairs.refused else
+               "refused: none here (the one refusal in principle is an LS-SVM without "
+               "training data, which this study trains; systems.inner_loops.pair_refusal)")
+    return Study("controllers_pairs", "Every law with every outer loop (Table I gains), "
+                 "motion 1, 7 % model: max error [counts]",
+                 ["law", "outer loop", "S err", "E err", "W err", "status"], pairs.rows,
+                 [refused, "The passivity laws drive the observer with their model "
+                  "acceleration (qdd_model); with PD + lowpass they damp with K_D = M(q) "
+                  "diag(k_D) and the adaptive laws adapt on the raw velocity "
+                  "(docs/controllers.md, 'Inner laws and outer loops')."])
 
 
 def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARISON_GAINS,
@@ -422,6 +475,9 @@ def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARIS
     * the adaptive laws and their fixed counterparts over repeated motions (motion 1 out
       and back, 7 % model and the 0.5 kg payload), max error per move [counts], and the
       closed-loop margin linearised with the final estimate;
+    * every law with every decoupled outer loop (pd, pd_lowpass, observer_corrector with
+      Table I's gains) on motion 1 with the 7 % model, or the reason it is refused
+      (table ``controllers_pairs``);
     * the computation cost per control step [us].
 
     The LS-SVM is trained on random-excitation data of the robot (1500 samples, 800 in
@@ -443,6 +499,7 @@ def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARIS
     runs = _motion_runs(plan, built)
     worst = _corner_runs(plan, built)
     repeats = _repeated_moves(plan, built, runs, margins)
+    pairs = _pair_runs(plan, built, runs)
     cost = _step_costs(plan, built)
     header, rows = _summary(plan, margins, runs, worst, repeats, cost)
     notes = _comparison_notes(list(plan.labels), margins.by_law, runs.max_error, worst.worst,
@@ -451,7 +508,8 @@ def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARIS
                  f"({'quick' if quick else 'full'} mode)")
     return Study("compare_controllers", "Inner laws at equal bandwidth (10 Hz): decoupling, "
                  "tracking, adaptation, cost", header, rows, notes,
-                 extras={"tables": _detail_tables(plan, runs, worst, repeats),
+                 extras={"tables": _detail_tables(plan, runs, worst, repeats, pairs),
+                         "pairs": pairs,
                          "margins": margins.by_law, "lssvm": built.lssvm_info,
                          "cost_us": cost.us, "repeats": repeats.by_law, "quick": quick})
 
@@ -523,3 +581,42 @@ def _comparison_notes(labels, margins, motion_err, corner_worst, repeats, cost,
                      f"the motor-dynamics decoupler {b} vs computed torque through the static "
                      f"inverse {a} counts.")
     return notes
+
+
+#: Assumed joint friction of the arm for :func:`friction_compensation_study` (the report
+#: gives none for the arm; of the order of a direct drive's bearing friction).
+ARM_FRICTION = JointFriction(fc=(2.0, 1.0, 0.3), fv=(1.0, 0.5, 0.1))
+
+
+def friction_compensation_study(motions: Sequence[int] = (1, 7), *,
+                                friction: JointFriction = ARM_FRICTION,
+                                flexible: Any = True) -> Study:
+    """Section 8.2's friction compensation in the decoupler on Table 6.4's settling.
+
+    Table 6.4's loop (Table 6.1's final PD with lowpass and static integrator, the 7 %
+    worst-case model at each motion's end) with ``friction`` in the plant: none,
+    uncompensated, and compensated by the decoupler with the exact model on the reference
+    velocity. Rows: [motion, case, max error S/E/W [counts], settling S/E/W [ms], status].
+    """
+    rows: list[list[Any]] = []
+    cases = (("no friction", {}), ("friction", {"joint_friction": friction}),
+             ("friction, compensated", {"joint_friction": friction,
+                                        "decoupler_friction": friction}))
+    for n in motions:
+        m = motion(n)
+        model = worst_case_model(m.q_end)
+        for case, kw in cases:
+            r = simulate(build_closed_loop(outer_loop="pd", motion=m, gains=FINAL_GAINS,
+                                           model_params=model, flexible=flexible, **kw))
+            met = r.metrics()
+            st = [None if met[j]["settling_time_s"] is None
+                  else round(1000 * met[j]["settling_time_s"]) for j in REVOLUTE_JOINTS]
+            rows.append([n, case, *[round(v) for v in _max_counts(r)], *st, str(r.status)])
+    return Study("friction_compensation", "Friction compensation in the decoupler "
+                 "(section 8.2): Table 6.4's errors [counts] and settling [ms]",
+                 ["motion", "case", "S err", "E err", "W err", "S settle", "E settle",
+                  "W settle", "status"], rows,
+                 [f"Joint friction fc = {list(friction.fc)} N m, fv = {list(friction.fv)} "
+                  "N m s/rad (assumed: the report gives none for the arm), regularised sign "
+                  f"within {friction.velocity_tolerance} rad/s; compensated on the reference "
+                  "velocity (a measured velocity's sign chatters at rest)."])
