@@ -22,7 +22,27 @@ def test_reduced_comparison():
     assert per[-1] < 0.5 * per[0]                          # the adaptive one learns
     assert after > st.extras["margins"]["adaptive_passivity"]["payload"].worst
     assert any("Report (ch. 3.5, 8.1)" in n for n in st.notes)
+    # every law with every decoupled outer loop, none refused (no untrained LS-SVM here)
+    pairs = st.extras["pairs"]
+    assert {(r[0], r[1]) for r in pairs.rows} == {
+        (law, o) for law in rows for o in ("pd", "pd_lowpass", "observer_corrector")}
+    assert all(r[-1] == "completed" for r in pairs.rows) and pairs.refused == []
+    table = next(t for t in st.extras["tables"] if t.name == "controllers_pairs")
+    assert table.notes[0].startswith("refused: none")
     with pytest.raises(ValueError, match="unknown law"):
         compare_controllers(quick=True, laws=["pid"])
     with pytest.raises(ValueError, match="corners"):
         compare_controllers(quick=True, laws=["computed_torque"], corners=0)
+
+
+def test_pairs_table_names_the_refused_pairs():
+    """An LS-SVM without training data is refused with every outer loop, and the pairs
+    table says so and why (the study itself always trains it)."""
+    from scara_drake.studies.inner_laws import PairRuns, _pairs_table
+    from scara_drake.systems.inner_loops import pair_refusal
+
+    why = pair_refusal("lssvm", "pd_lowpass")
+    table = _pairs_table(PairRuns([["lssvm", "pd_lowpass", None, None, None,
+                                    f"refused: {why}"]], [("lssvm", "pd_lowpass", why)]))
+    assert "lssvm + pd_lowpass" in table.notes[0] and "section 3.4" in table.notes[0]
+    assert pair_refusal("lssvm", "pd", {"model": object()}) is None

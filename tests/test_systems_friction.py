@@ -100,3 +100,18 @@ def test_exact_compensation_removes_the_friction():
     assert comp.status.completed, comp.status
     assert move1 <= move0 + 2e-4
     assert hold1 <= hold0 + 2e-4
+
+
+def test_friction_compensation_study_on_table_6_4s_loop():
+    """Table 6.4's loop on motion 1 (rigid arm): friction multiplies the worst error and
+    the compensated decoupler brings it back below the uncompensated one's third."""
+    from scara_drake.studies.inner_laws import friction_compensation_study
+
+    st = friction_compensation_study((1,), flexible=False)
+    rows = {r[1]: r for r in st.rows}
+    assert set(rows) == {"no friction", "friction", "friction, compensated"}
+    worst = {k: max(r[2:5]) for k, r in rows.items()}
+    assert worst["friction"] > 2 * worst["no friction"]
+    assert worst["friction, compensated"] < worst["friction"] / 3
+    assert rows["friction, compensated"][-1] == "completed"
+    assert "reference velocity" in st.notes[0]
