@@ -56,8 +56,15 @@ from .parameters import ScaraParameters
 from .systems.actuators import DEFAULT_MOTOR, make_dc_motor, make_torque_to_voltage
 from .systems.decoupler import make_decoupler
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
+from .systems.friction import make_friction_compensation, make_joint_friction
 from .systems.hardware import make_delay
-from .systems.inner_loops import inner_loop_output, make_inner_loop
+from .systems.inner_loops import (
+    inner_loop_output,
+    law_options,
+    make_inner_loop,
+    observer_input,
+    pair_refusal,
+)
 from .systems.pd import make_integrator_gate
 from .systems.planner import PLANNER_OUTPUTS, make_reference_source
 from .systems.plant import add_scara, make_plant, scara_indices
@@ -323,6 +330,9 @@ def _resolve(config: LoopConfig, meshcat: Any) -> _Loop:
     if np.any(np.abs(qd0) > 1e-9):
         raise ValueError(f"the motion must start at rest at t = 0 (the loop starts from rest), "
                          f"got qd_ref(0) = {qd0.tolist()} rad/s")
+    refusal = pair_refusal(config.inner.law, config.outer_loop, config.inner.options)
+    if refusal is not None:
+        raise ValueError(refusal)
     v = config.vertical
     if v.mode == "controlled" and not 0.0 <= v.position_m <= plant_params.z_stroke:
         raise ValueError(f"vertical_position_m must lie in the 0..{plant_params.z_stroke} m "
@@ -370,13 +380,48 @@ def _add_actuation(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant,
         _add_motors(b, loop, plant, sig)
     if loop.config.vertical.mode == "clamped":
         b.Connect(sig["tau_applied"], plant.get_actuation_input_port())
-        b.ExportInput(plant.get_applied_generalized_force_input_port(), "tau_disturbance")
+        b.ExportInput(_add_joint_friction(b, loop, plant), "tau_disturbance")
     else:
+        _add_joint_friction(b, loop, plant)
         dist = b.AddNamedSystem("disturbance", Adder(2, 3))
         b.Connect(sig["tau_applied"], dist.get_input_port(0))
         b.ExportInput(dist.get_input_port(1), "tau_disturbance")
         _add_vertical_controller(b, plant, dist.get_output_port(0), loop, sig)
     return dac.GetInputPort("tau_cmd")
+
+
+def _add_joint_friction(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant):
+    """The arm's ``joint_friction`` (section 8.2, :mod:`scara_drake.systems.friction`) fed
+    by the plant's state into its applied generalized force, beside the disturbance
+    (``joint_friction_sum``). Returns the port the disturbance drives (the plant's own
+    input without friction)."""
+    applied = plant.get_applied_generalized_force_input_port()
+    if loop.config.joint_friction is None:
+        return applied
+    ix = scara_indices(plant)
+    fr = b.AddSystem(make_joint_friction(loop.config.joint_friction,
+                                         n_positions=plant.num_positions(),
+                                         n_velocities=plant.num_velocities(),
+                                         v_index=ix.v_revolute))
+    b.Connect(plant.get_state_output_port(), fr.GetInputPort("state"))
+    if loop.config.vertical.mode != "clamped":      # the disturbance enters the actuation
+        b.Connect(fr.GetOutputPort("tau"), applied)
+        return None
+    total = b.AddNamedSystem("joint_friction_sum", Adder(2, plant.num_velocities()))
+    b.Connect(fr.GetOutputPort("tau"), total.get_input_port(0))
+    b.Connect(total.get_output_port(0), applied)
+    return total.get_input_port(1)
+
+
+def _compensated(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort]) -> OutputPort:
+    """The command with the decoupler's ``friction_compensation`` (on the reference
+    velocity, :func:`scara_drake.systems.friction.make_friction_compensation`)."""
+    if loop.config.decoupler_friction is None:
+        return sig["tau_cmd"]
+    comp = b.AddSystem(make_friction_compensation(loop.config.decoupler_friction))
+    b.Connect(sig["tau_cmd"], comp.GetInputPort("tau"))
+    b.Connect(sig["qd_ref"], comp.GetInputPort("qd_ref"))
+    return comp.GetOutputPort("tau_compensated")
 
 
 def _add_motors(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant,
@@ -449,7 +494,9 @@ def _add_outer_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort]
                                     stacked_state=loop.stacked_decoupler), fused
     refs = {n: sig[n] for n in PLANNER_OUTPUTS}
     return wire_outer_loop(b, outer_loop=outer_loop, gains=loop.gains, period=T,
-                           q_meas=sig["q"], error_gated=gated, **refs), None
+                           q_meas=sig["q"], error_gated=gated,
+                           observer_input=observer_input(loop.config.inner.law),
+                           **refs), None
 
 
 def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
@@ -460,6 +507,7 @@ def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
     inner = loop.config.inner
     if loop.decentralized:
         sig["tau_cmd"] = outer.command
+        sig["tau_cmd"] = _compensated(b, loop, sig)
         b.Connect(sig["tau_cmd"], tau_cmd_input)
         return
     if loop.plain_inner:                     # stacked: the fused loop's [q_fb; qd_fb]
@@ -467,20 +515,24 @@ def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
                                          inertia_only=inner.inertia_only,
                                          stacked_state=loop.stacked_decoupler))
     else:
+        opts = law_options(inner.law, loop.config.outer_loop, inner.options)
         dec = b.AddSystem(make_inner_loop(inner.law, loop.model_params, gains=loop.gains,
-                                          period=loop.period, **inner.options))
+                                          period=loop.period, **opts))
         if inner.state == "reference" and dec.HasInputPort("q_ref"):
             raise ValueError(f"inner_loop={inner.law!r} closes its own feedback on q: "
                              "it needs decoupler_state='measured'")
     state = (sig["q_ref"], sig["qd_ref"]) if inner.state == "reference" \
         else (outer.q_fb, outer.qd_fb)
-    sources = dict(sig, q=state[0], qd=state[1], u=outer.command, state=outer.state)
+    sources = dict(sig, q=state[0], qd=state[1], u=outer.command, state=outer.state,
+                   qd_raw=outer.signals.get("qd_raw"))
     for k in range(dec.num_input_ports()):
         port = dec.get_input_port(k)
         if sources.get(port.get_name()) is None:    # e.g. "state" of a split outer loop
             raise ValueError(f"inner_loop={inner.law!r} has an input "
                              f"{port.get_name()!r} that no stage provides")
         b.Connect(sources[port.get_name()], port)
+    if outer.observer_u is not None:        # the loop the law leaves (docs/controllers.md)
+        b.Connect(dec.GetOutputPort("qdd_model"), outer.observer_u)
     sig["u"] = outer.command
     sig["tau_cmd"] = dec.GetOutputPort(inner_loop_output(dec))
     if dec.HasOutputPort("bps_estimate"):
@@ -491,6 +543,7 @@ def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
         b.Connect(sig["tau_cmd"], inv.GetInputPort("tau"))
         b.Connect(state[1], inv.GetInputPort("qd"))
         sig["tau_cmd"] = inv.GetOutputPort("voltage")
+    sig["tau_cmd"] = _compensated(b, loop, sig)
     b.Connect(sig["tau_cmd"], tau_cmd_input)
 
 
