@@ -240,3 +240,23 @@ studies.tables_g()
     run = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", script],
                          cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, run.stderr[-2000:]
+
+
+def test_joint_friction_flags_reach_the_plant_and_the_decoupler(capsys):
+    """--joint-friction puts Coulomb + viscous friction into the plant (section 8.2) and
+    --decoupler-friction compensates it: the compensated run tracks motion 1 at least ten
+    times better than the uncompensated one, a bad value names the option (exit 2)."""
+    import json
+
+    from scara_drake.cli import main
+
+    table = '{"fc": [1.0, 0.5, 0.2], "fv": [0.1, 0.1, 0.1]}'
+    runs = {}
+    for name, extra in (("plain", []), ("compensated", ["--decoupler-friction", table])):
+        assert main(["simulate", "--motion", "1", "--duration", "0.5", "--json",
+                     "--joint-friction", table, *extra]) == 0
+        out = json.loads(capsys.readouterr().out)
+        runs[name] = max(out["metrics"][j]["max_error_rad"] for j in ("shoulder", "elbow"))
+    assert runs["compensated"] * 10 < runs["plain"]
+    assert main(["simulate", "--joint-friction", '{"fc": [-1.0, 0.5, 0.2]}']) == 2
+    assert "--joint-friction" in capsys.readouterr().err

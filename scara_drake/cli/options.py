@@ -86,6 +86,8 @@ FLAGS: dict[str, str] = {
     "vertical.mode": "--vertical",
     "vertical.position_m": "--vertical-position-m",
     "vertical.gains": "--vertical-gains",
+    "joint_friction": "--joint-friction",
+    "decoupler_friction": "--decoupler-friction",
 }
 #: Fields without an option, and why (a LoopConfig file still sets them).
 NOT_FLAGS: dict[str, str] = {
