@@ -29,6 +29,7 @@ from scara_drake.loop_config import (
 )
 from scara_drake.parameters import ScaraParameters
 from scara_drake.systems.actuators import DCMotorParameters
+from scara_drake.systems.friction import JointFriction
 from scara_drake.systems.vertical import TABLE_N1_GAINS
 from scara_drake.trajectory import motion
 
@@ -92,6 +93,11 @@ SAMPLES = {
                             lambda: _part("vertical", position_m=0.2)),
     "vertical.gains": (["--vertical-gains", '{"gain": 2.0}'], lambda: _part(
         "vertical", gains=dataclasses.replace(TABLE_N1_GAINS, gain=2.0))),
+    "joint_friction": (["--joint-friction", '{"fc": [1, 0.5, 0.2]}'], lambda: LoopConfig(
+        joint_friction=JointFriction(fc=(1.0, 0.5, 0.2)))),
+    "decoupler_friction": (["--decoupler-friction", '{"fv": [0.1, 0.2, 0.3]}'],
+                           lambda: LoopConfig(decoupler_friction=JointFriction(
+                               fv=(0.1, 0.2, 0.3)))),
 }
 
 
