@@ -197,7 +197,7 @@ def test_structures_sections_and_units():
                 dict(sample_rate_hz=float("nan"))):
         with pytest.raises(ValueError, match="sample_rate_hz"):
             controller_coefficients("pd", **bad)
-    with pytest.raises(ValueError, match="structure"):
+    with pytest.raises(ValueError, match="outer_loop.*'pid'"):
         controller_coefficients("pid")
     with pytest.raises(ValueError, match="DecentralizedGains"):
         controller_coefficients("decentralized", REPORT_GAINS["pd"])

@@ -275,8 +275,13 @@ class _FullStdout:
 
 def test_stdout_on_a_full_device_is_one_line(monkeypatch, capsys):
     monkeypatch.setattr(sys, "stdout", _FullStdout())
-    err = _one_line(capsys, cli.main(["export", "--json"]))
-    assert "standard output" in err and "No space left" in err
+    code = cli.main(["export", "--json"])
+    out = capsys.readouterr()
+    assert code == 2, out
+    # Table I's observer-corrector gains fail the 10 Hz requirement: export warns (issue 20.7)
+    lines = [ln for ln in out.err.splitlines() if not ln.startswith("warning: ")]
+    assert len(lines) == 1 and "Traceback" not in out.err, out.err
+    assert "standard output" in lines[0] and "No space left" in lines[0]
 
 
 def _run_cli(args, tmp_path, env=None, **kw):

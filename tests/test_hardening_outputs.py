@@ -61,7 +61,8 @@ def test_row_3_force_replaces_only_the_reports_files(tmp_path, monkeypatch):
                           progress=lambda s: None)
     assert (d / "report.md").read_text() != MINE
     assert (d / "notes.txt").read_text() == MINE
-    assert _listing(d) == ["notes.txt", "report.html", "report.md", "tiny_table.csv"]
+    assert _listing(d) == ["notes.txt", "report.html", "report.md", "run_times.csv",
+                           "tiny_table.csv"]
     assert all(p.parent == d and p.is_file() for p in w.files)
     assert _listing(tmp_path) == ["d"]
 

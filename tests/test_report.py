@@ -8,6 +8,7 @@ from html.parser import HTMLParser
 
 import pytest
 
+from scara_drake import report
 from scara_drake.analysis import worst_case_decoupling
 
 PROMISED = [
@@ -72,7 +73,8 @@ def test_every_promised_file(quick_report):
         assert (out / name).is_file(), name
         assert (out / name).stat().st_size > 0, name
     assert "Run time:" in (out / "report.md").read_text()
-    assert "[10/10]" in res.stderr  # progress lines
+    n = len(report.SECTIONS)
+    assert f"[{n}/{n}]" in res.stderr  # progress lines
 
 
 def test_html_parses_and_is_self_contained(quick_report):
@@ -121,8 +123,9 @@ def test_off_a_terminal_stdout_is_a_summary_and_stderr_the_progress(quick_report
     assert str(out.resolve()) in res.stdout
     assert len(res.stdout.splitlines()) <= 6, res.stdout
     assert "Robot model" not in res.stdout and "| a1 |" not in res.stdout
-    for k in range(1, 11):
-        assert f"[{k}/10]" in res.stderr
+    n = len(report.SECTIONS)
+    for k in range(1, n + 1):
+        assert f"[{k}/{n}]" in res.stderr
     assert "done in" in res.stderr and "CPU" in res.stderr and "peak memory" in res.stderr
     assert "Meshcat listening" not in res.stderr + res.stdout
     assert "INFO:drake" not in res.stderr
@@ -132,7 +135,7 @@ def test_run_times_and_peak_memory_are_in_the_report(quick_report):
     out, res = quick_report
     rows = {r["section"]: r for r in csv.DictReader((out / "run_times.csv").open())}
     names = [n for n in rows if n != "all sections"]
-    assert len(names) == 10
+    assert names == [f.__name__.removeprefix("section_") for f in report.SECTIONS]
     total = sum(float(rows[n]["wall [s]"]) for n in names)
     assert float(rows["all sections"]["wall [s]"]) == pytest.approx(total, abs=0.1 * len(names))
     assert "peak memory" in (out / "report.md").read_text()
@@ -166,10 +169,20 @@ def test_assumptions_render_as_a_list(quick_report):
     assert "<p>- " not in page
 
 
+def _meshcat_commands(html: str) -> bytes:
+    """The Meshcat commands a static replay embeds (msgpack in base64 data URLs), joined."""
+    import base64
+    import re
+
+    return b"".join(base64.b64decode(b) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", html))
+
+
 def test_replay_has_the_camera_and_the_reference_path(quick_report):
     out, _ = quick_report
-    replay = (out / "replay_motion_7.html").read_text()
-    assert "tool_path" in replay and "/Cameras/default" in replay
+    commands = _meshcat_commands((out / "replay_motion_7.html").read_text())
+    for path in (b"/reference/tool_path", b"/simulated/tool_path", b"/Cameras/default",
+                 b"set_animation"):
+        assert path in commands, path
 
 
 def test_chapter_7_section_beside_the_report(quick_report):

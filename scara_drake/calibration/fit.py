@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .effects import EFFECTS, check_available
 from .targets import FIT_TARGETS, Target, evaluate, residual, targets_named
@@ -129,6 +128,8 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
         say(f"fit: evaluation {count[0]}, cost {0.5 * float(r @ r):.4g}, "
             f"{time.perf_counter() - t0:.0f} s")
         return r
+
+    from scipy.optimize import least_squares  # here: `import scara_drake` stays light
 
     sol = least_squares(fun, x0, bounds=(lb, ub), method="trf", diff_step=diff_step,
                         max_nfev=max_nfev, x_scale=1.0)
