@@ -40,6 +40,8 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
+from .arm import Arm
+from .arm_loop import ArmClosedLoop, build_arm_loop
 from .constants import VERTICAL_M_PER_COUNT
 from .gains import DecentralizedGains, OuterLoopGains
 from .loop_config import OUTER_LOOPS, ClosedLoopOptions, LoopConfig, resolve_gains
@@ -263,7 +265,7 @@ class _Loop:
 
 
 def build_closed_loop(config: LoopConfig | None = None, /, *, meshcat: Any = None,
-                      **keywords: Any) -> ClosedLoop:
+                      **keywords: Any) -> ClosedLoop | ArmClosedLoop:
     """Build the closed loop that ``config`` describes (Figs. 3.1, 4.1, 5.2).
 
     config: a :class:`LoopConfig` (outer loop, motion, gains, inner law, actuators,
@@ -289,6 +291,10 @@ def build_closed_loop(config: LoopConfig | None = None, /, *, meshcat: Any = Non
 
     Subsystems are named planner, pd, decoupler, differentiator, lowpass, observer,
     corrector, dac, zoh, flexible, delay, quantizer, plant (those the structure uses).
+
+    A config whose ``plant_params`` / ``model_params`` is an :class:`~scara_drake.arm.Arm`
+    (any arm from a URDF/SDF file, issue 23) builds :mod:`scara_drake.arm_loop`'s loop and
+    returns an :class:`~scara_drake.arm_loop.ArmClosedLoop`.
     """
     if config is None:
         for name in ("outer_loop", "motion"):
@@ -299,6 +305,10 @@ def build_closed_loop(config: LoopConfig | None = None, /, *, meshcat: Any = Non
         raise ValueError(f"give a LoopConfig or keywords, not both: got {sorted(keywords)}")
     elif not isinstance(config, LoopConfig):
         raise ValueError(f"config must be a LoopConfig, got {type(config).__name__}")
+    if isinstance(config.plant_params, Arm) or isinstance(config.model_params, Arm):
+        if meshcat is not None:
+            raise ValueError("meshcat: an Arm's loop has no visualiser")
+        return build_arm_loop(config)          # any arm from a file (issue 23)
     loop = _resolve(config, meshcat)
     b = DiagramBuilder()
     sig = _Signals(b)                        # every named signal of the figure

@@ -41,11 +41,14 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .arm import Arm
+from .arm_loop import check_arm_config
 from .constants import COMPUTATION_DELAY_S, ENCODER_COUNTS_PER_REV, KTAU2DAC_FINAL, SERVO_RATE_HZ
 from .datafile import ConfigError, read_data_file
 from .gains import DECENTRALIZED_GAINS, REPORT_GAINS, DecentralizedGains, OuterLoopGains
 from .parameters import ScaraParameters
 from .systems.actuators import DCMotorParameters
+from .systems.arm_blocks import ArmHardware
 from .systems.flexible import FlexibleMode, FlexibleModel
 from .systems.friction import JointFriction
 from .systems.inner_loops import INNER_LOOPS
@@ -257,7 +260,7 @@ class LoopConfig:
     flexible: bool | FlexibleModel = _doc(True, "the section-2.4 resonances: True (default "
                                           "modes), False, or a FlexibleModel")
     plant_params: ScaraParameters | None = _doc(None, "the true robot (None: nominal, from "
-                                                "sdf/scara.sdf)")
+                                                "sdf/scara.sdf; or an Arm from a file)")
     model_params: ScaraParameters | None = _doc(None, "the decoupler's model (None: "
                                                 "plant_params, a perfect model)")
     error_bound_rad: float = _doc(0.05, "safety stop when any joint's tracking error "
@@ -276,6 +279,9 @@ class LoopConfig:
         "(a JointFriction; None: no compensation)")
 
     def __post_init__(self) -> None:
+        if isinstance(self.plant_params, Arm) or isinstance(self.model_params, Arm):
+            self._check_arm()
+            return
         custom = callable(self.outer_loop)
         if not custom and self.outer_loop not in OUTER_LOOPS:
             raise FieldError("outer_loop", self.outer_loop, f"must be one of {OUTER_LOOPS} "
@@ -311,6 +317,18 @@ class LoopConfig:
                 raise FieldError(name, type(f).__name__, "must be a JointFriction or None",
                                  fmt="{name} {rule}, got {value}")
         self._check_combinations()
+
+    def _check_arm(self) -> None:
+        """An arm from a file (issue 23, :mod:`scara_drake.arm_loop`): the default
+        HardwareConfig stands for ArmHardware's defaults; the SCARA's other parts keep their
+        defaults (they are not used)."""
+        if isinstance(self.hardware, HardwareConfig) and self.hardware == HardwareConfig():
+            object.__setattr__(self, "hardware", ArmHardware())
+        _bool(self, "log")
+        bound = _number(self, "error_bound_rad", positive=True)
+        if not math.isfinite(bound):
+            raise FieldError("error_bound_rad", bound, "must be positive")
+        check_arm_config(self)
 
     def _check_combinations(self) -> None:
         """The choices that only work together (ch. 3, 7, 8)."""

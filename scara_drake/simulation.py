@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
+from .arm_loop import ArmClosedLoop
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoop
 from .parameters import REVOLUTE_JOINTS
@@ -26,7 +27,8 @@ from .progress import ProgressLike, make_progress
 from .systems.decoupler import set_decoupler_bps
 from .trajectory._common import MAX_DURATION_S as _MAX_DURATION_S
 
-__all__ = ["SimulationStatus", "SimulationResult", "simulate", "settling_time",
+__all__ = ["ArmSimulationResult", "SimulationStatus", "SimulationResult", "simulate",
+           "simulate_arm", "settling_time",
            "SETTLING_THRESHOLD_COUNTS", "MAX_DURATION_S", "LONG_RUN_S"]
 
 #: Settling band of Table 6.4: 50 encoder counts (8e-5 rad).
@@ -364,7 +366,7 @@ def _trimmed(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     return t, sig, status
 
 
-def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
+def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = None, *,
              check_interval_s: float = 1.0, integrator: str = "runge_kutta2",
              accuracy: float = 1e-6, disturbance_torque=None,
              decoupler_bps=None, progress: ProgressLike = None) -> SimulationResult:
@@ -386,7 +388,13 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
         stderr), False, or None: the line for runs of at least :data:`LONG_RUN_S` (30 s)
         when stderr is a terminal.
     Returns a :class:`SimulationResult`; safety stops end the run early with the status set.
+    An :class:`~scara_drake.arm_loop.ArmClosedLoop` (an arm from a file, issue 23) runs in
+    :func:`simulate_arm` (``duration``, ``check_interval_s``, ``disturbance_torque``) and
+    gives an :class:`ArmSimulationResult`.
     """
+    if isinstance(closed_loop, ArmClosedLoop):
+        return simulate_arm(closed_loop, duration, check_interval_s=check_interval_s,
+                            disturbance_torque=disturbance_torque)
     if closed_loop.logger is None:
         raise ValueError("this closed loop was built with log=False; simulate() needs its logger")
     motion = closed_loop.motion
@@ -445,3 +453,114 @@ def simulate(closed_loop: ClosedLoop, duration: float | None = None, *,
     t, sig, status = _trimmed(closed_loop, t, sig, status)
     return SimulationResult(t=t, signals=sig, status=status, closed_loop=closed_loop,
                             wall_time_s=wall)
+
+
+# --------------------------------------------------------------------------------------
+# any arm from a file (issue 23, scara_drake.arm_loop)
+@dataclass
+class ArmSimulationResult:
+    """Time series at the servo rate ([time, joint] arrays) and the run's status: ``q``
+    (the encoders), ``q_true`` / ``qd_true`` (the plant at the sample), ``q_ref`` /
+    ``qd_ref``, ``u`` [rad/s^2], ``tau`` [N m] (computed from the sample, acting from t[n]),
+    ``dac_counts``; ``error = q_ref - q``."""
+
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    status: SimulationStatus
+    closed_loop: ArmClosedLoop
+    wall_time_s: float = 0.0
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        signals = self.__dict__.get("signals", {})
+        if name in signals:
+            return signals[name]
+        raise AttributeError(f"{type(self).__name__} has no signal {name!r}")
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.signals["q_ref"] - self.signals["q"]
+
+    def metrics(self) -> dict[str, dict[str, float | bool]]:
+        """Per joint: max and rms error [rad or m] (measured and true), peak torque, DAC
+        saturation."""
+        out = {}
+        e = self.error
+        e_true = self.signals["q_ref"] - self.signals["q_true"]
+        counts = self.signals["dac_counts"]
+        for j, name in enumerate(self.closed_loop.joint_names):
+            out[name] = {
+                "max_error_rad": float(np.max(np.abs(e[:, j]))),
+                "rms_error_rad": float(np.sqrt(np.mean(e[:, j] ** 2))),
+                "max_true_error_rad": float(np.max(np.abs(e_true[:, j]))),
+                "peak_torque_Nm": float(np.max(np.abs(self.signals["tau"][:, j]))),
+                "dac_saturated": bool(self.closed_loop.hardware.dac and np.any(
+                    np.abs(counts[:, j]) >= DAC_MAX_COUNTS)),
+            }
+        return out
+
+
+def _collect(loop: ArmClosedLoop, context: Any) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    log = loop.logger.FindLog(context)
+    t = np.array(log.sample_times())
+    data = np.array(log.data())
+    sig = {name: data[rows].T for name, rows in loop.signal_slices.items()}
+    sig["tau"] = sig.pop("tau_cmd")
+    q_ref, qd_ref, _ = loop.motion.evaluate(t)
+    sig["q_ref"], sig["qd_ref"] = np.atleast_2d(q_ref), np.atleast_2d(qd_ref)
+    return t, sig
+
+
+def _status(loop: ArmClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray]
+            ) -> SimulationStatus | None:
+    if t.size == 0:
+        return None
+    bad = ~np.all(np.isfinite(sig["q_true"]), axis=1) | ~np.all(np.isfinite(sig["qd_true"]),
+                                                              axis=1)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        return SimulationStatus(False, "diverged", None, float(t[k]),
+                                f"non-finite state at t = {t[k]:.3f} s")
+    e = np.abs(sig["q_ref"] - sig["q_true"])
+    over = e > loop.error_bound_rad
+    if np.any(over):
+        k, j = np.argwhere(over)[0]
+        name = loop.joint_names[j]
+        return SimulationStatus(False, "error_bound", name, float(t[k]),
+                                f"{name} tracking error {e[k, j]:.3g} beyond "
+                                f"{loop.error_bound_rad:g} at t = {t[k]:.3f} s")
+    return None
+
+
+def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
+                 check_interval_s: float = 0.5, disturbance_torque: Any = None
+                 ) -> ArmSimulationResult:
+    """Simulate ``loop`` from rest at its motion's start for ``duration`` s (default: the
+    motion plus 0.5 s, at most :data:`~scara_drake.simulation.MAX_DURATION_S`)."""
+    d = float(loop.motion.t_end) + 0.5 if duration is None else float(duration)
+    if not (math.isfinite(d) and 0.0 < d <= MAX_DURATION_S):
+        raise ValueError(f"duration must be in (0, {MAX_DURATION_S:g}] s, got {duration!r}")
+    check = float(check_interval_s)
+    if not (math.isfinite(check) and check > 0.0):
+        raise ValueError(f"check_interval_s must be positive, got {check_interval_s!r}")
+    with drake_assertions_as_errors("simulate: setting up the run"):
+        context = loop.create_context(disturbance_torque=disturbance_torque)
+        sim = Simulator(loop.diagram, context)
+        ResetIntegratorFromFlags(sim, "runge_kutta2", loop.period)
+        sim.Initialize()
+    wall0 = time.perf_counter()
+    status, t_now = None, 0.0
+    while t_now < d - 1e-12 and status is None:
+        t_now = min(d, t_now + check)
+        try:
+            sim.AdvanceTo(t_now)
+        except (RuntimeError, ArithmeticError, ValueError) as err:
+            status = SimulationStatus(False, "diverged", None, float(context.get_time()),
+                                      str(err).splitlines()[0] if str(err) else "failed")
+            break
+        status = _status(loop, *_collect(loop, context))
+    t, sig = _collect(loop, context)
+    if status is not None and status.time is not None:
+        keep = t <= status.time + 1e-12
+        t, sig = t[keep], {k: v[keep] for k, v in sig.items()}
+    return ArmSimulationResult(t=t, signals=sig, status=status or SimulationStatus(True),
+                               closed_loop=loop, wall_time_s=time.perf_counter() - wall0)

@@ -25,7 +25,7 @@ LAYERS = {
     "outputs": 0, "datafile": 0, "_mplbackend": 0,
     "parameters": 1, "dynamics": 1, "kinematics": 1, "trajectory": 1, "gains": 1, "arm": 1,
     "systems": 2,
-    "diagrams": 3, "loop_config": 3, "outer_loops": 3,
+    "diagrams": 3, "loop_config": 3, "outer_loops": 3, "arm_loop": 3,
     "simulation": 4, "vertical": 4, "batched": 4,
     "analysis": 5, "identification": 5,
     "studies": 6, "calibration": 6, "report": 6, "cli": 6, "export": 6, "config": 6, "testing": 6,

@@ -1,0 +1,275 @@
+"""The closed loop of Figs. 3.1 / 5.2 for any serial arm read from a file (issue 23).
+
+:func:`scara_drake.diagrams.build_closed_loop` builds this loop when the
+:class:`~scara_drake.loop_config.LoopConfig`'s ``plant_params`` (or ``model_params``) is an
+:class:`~scara_drake.arm.Arm`::
+
+    planner -> pd -> decoupler -> dac -> zoh -> plant -> delay -> quantizer
+                ^                                                   |
+                +---------------------------------------------------+
+
+* ``plant``: a continuous ``MultibodyPlant`` parsed from the arm's own file (Drake's
+  ``Parser``, the checks of :func:`scara_drake.arm.load_arm`); the plant arm's inertial
+  parameters (perturbed, with a payload) are set in the run's context; joints the arm does
+  not use are locked at their default positions; the torques enter as generalized forces;
+* ``decoupler``: eq. 3.1 on the model arm (``model_params``, default the plant arm: a
+  perfect model), :func:`scara_drake.systems.arm_blocks.make_arm_decoupler`;
+* ``pd``: eq. 5.2 with the backward-difference velocity (the outer loop "pd"; the other
+  outer loops are the SCARA's), gains :class:`~scara_drake.systems.arm_blocks.ArmGains`,
+  default :func:`~scara_drake.systems.arm_blocks.equal_bandwidth_gains`;
+* hardware: :class:`~scara_drake.systems.arm_blocks.ArmHardware` (the LoopConfig's
+  ``hardware`` field holds one; the SCARA's ``HardwareConfig`` is refused for an arm).
+
+The motion is an :class:`~scara_drake.systems.arm_blocks.ArmMove` of the arm's n joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    Demultiplexer,
+    MatrixGain,
+    Multiplexer,
+    VectorLogSink,
+)
+
+from .arm import Arm
+from .arm.loader import load_chain
+from .arm.model import _spatial
+from .systems.arm_blocks import (
+    ArmGains,
+    ArmHardware,
+    ArmMove,
+    equal_bandwidth_gains,
+    make_arm_decoupler,
+    make_arm_pd,
+)
+from .systems.hardware import make_dac, make_quantizer, make_zoh
+from .systems.stages import add_logger
+
+__all__ = ["ArmClosedLoop", "build_arm_loop", "check_arm_config"]
+
+
+@dataclass
+class ArmClosedLoop:
+    """A built closed loop of an :class:`Arm`: the Drake ``diagram`` and what a run needs.
+
+    ``logger`` records q_true, qd_true (the plant at the sample), q (the encoders), u,
+    tau_cmd and dac_counts at the servo rate; ``signal_slices`` names their rows.
+    """
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    plant_arm: Arm
+    model_arm: Arm
+    gains: ArmGains
+    hardware: ArmHardware
+    motion: ArmMove
+    error_bound_rad: float
+    logger: VectorLogSink
+    signal_slices: dict[str, slice] = field(default_factory=dict)
+    chain: Any = field(default=None, repr=False)
+    config: Any = None
+    outer_loop: str = "pd"
+
+    @property
+    def period(self) -> float:
+        return self.hardware.period
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.plant_arm.joint_names
+
+    def subsystem(self, name: str):
+        return self.diagram.GetSubsystemByName(name)
+
+    def has_subsystem(self, name: str) -> bool:
+        return self.diagram.HasSubsystemNamed(name)
+
+    def initial_q(self) -> np.ndarray:
+        return np.asarray(self.motion.evaluate(0.0)[0], dtype=float)
+
+    def quantize(self, q: Any) -> np.ndarray:
+        """What the encoders report for q: the nearest count, half counts up."""
+        q = np.asarray(q, dtype=float)
+        if not self.hardware.quantize:
+            return q
+        step = self.hardware.encoder_steps(self.plant_arm)
+        return np.floor(q / step + 0.5) * step
+
+    def create_context(self, *, disturbance_torque: Any = None) -> Context:
+        """A context at rest at the motion's start: the plant arm's parameters set, unused
+        joints locked, the PD's memory at the first reading; ``disturbance_torque`` (n,)
+        [N m] on the ``tau_disturbance`` input."""
+        context = self.diagram.CreateDefaultContext()
+        n = self.plant_arm.num_joints
+        d = np.zeros(n) if disturbance_torque is None else np.asarray(disturbance_torque,
+                                                                       dtype=float)
+        if d.shape != (n,) or not np.all(np.isfinite(d)):
+            raise ValueError(f"disturbance_torque must be {n} finite values [N m], got {d!r}")
+        self.diagram.GetInputPort("tau_disturbance").FixValue(context, d)
+        self.initialize(context)
+        return context
+
+    def initialize(self, context: Context) -> None:
+        chain, plant = self.chain, self.plant
+        ctx = plant.GetMyMutableContextFromRoot(context)
+        zero = _spatial(np.zeros(10))
+        for body in chain.bodies:
+            body.SetSpatialInertiaInBodyFrame(ctx, zero)
+        for body, pi in zip(chain.links, self.plant_arm.standard_parameters, strict=True):
+            body.SetSpatialInertiaInBodyFrame(ctx, _spatial(pi))
+        q0 = self.initial_q()
+        qf = chain.q_default.copy()
+        for joint, value in zip(chain.joints, q0, strict=True):
+            qf[joint.position_start()] = value
+        plant.SetPositions(ctx, qf)
+        plant.SetVelocities(ctx, np.zeros(plant.num_velocities()))
+        used = {j.index() for j in chain.joints}
+        for k in plant.GetJointIndices():
+            joint = plant.get_joint(k)
+            if joint.num_velocities() > 0 and joint.index() not in used:
+                joint.Lock(ctx)
+        pd = self.subsystem("pd")
+        pd.GetMyMutableContextFromRoot(context).SetDiscreteState(self.quantize(q0))
+
+
+def check_arm_config(config: Any) -> tuple[Arm, Arm]:
+    """(plant arm, model arm) of a LoopConfig holding an Arm, every arm-specific field
+    checked; ValueError naming the field otherwise."""
+    plant, model = config.plant_params, config.model_params
+    plant = model if plant is None else plant
+    model = plant if model is None else model
+    for name, a in (("plant_params", plant), ("model_params", model)):
+        if not isinstance(a, Arm):
+            raise ValueError(f"{name} must be an Arm like the other one, got "
+                             f"{type(a).__name__}")
+    if model.chain.path != plant.chain.path or model.joint_names != plant.joint_names:
+        raise ValueError(f"model_params must be the same arm as plant_params "
+                         f"({plant.chain.path.name}), got {model.chain.path.name}")
+    if config.outer_loop != "pd":
+        raise ValueError(f"outer_loop={config.outer_loop!r}: an Arm's loop has the outer "
+                         f"loop 'pd' (eq. 5.2)")
+    if not isinstance(config.motion, ArmMove) or config.motion.num_joints != plant.num_joints:
+        raise ValueError(f"motion must be an ArmMove of the arm's {plant.num_joints} joints "
+                         f"({', '.join(plant.joint_names)}), got {config.motion!r}")
+    if not isinstance(config.hardware, ArmHardware):
+        raise ValueError(f"hardware must be an ArmHardware for an Arm, got "
+                         f"{type(config.hardware).__name__}")
+    g = config.gains
+    if g is not None and (not isinstance(g, ArmGains) or g.num_joints != plant.num_joints):
+        raise ValueError(f"gains must be ArmGains of {plant.num_joints} joints or None, "
+                         f"got {g!r}")
+    return plant, model
+
+
+def _selection(chain: Any, plant: MultibodyPlant) -> tuple[np.ndarray, np.ndarray]:
+    """(position indices, velocity indices) of the arm's joints in the plant."""
+    return (np.array([j.position_start() for j in chain.joints]),
+            np.array([j.velocity_start() for j in chain.joints]))
+
+
+def _add_measurement(b: DiagramBuilder, plant: MultibodyPlant, chain: Any, hw: ArmHardware,
+                     arm: Arm) -> dict[str, OutputPort]:
+    """``delay``: the joints read Tc before the actuation, q - Tc v + Tc^2/2 a (App. M);
+    ``quantizer`` (section 2.1). Returns q (measured), q_true and qd_true."""
+    n, nq, nv = arm.num_joints, plant.num_positions(), plant.num_velocities()
+    iq, iv = _selection(chain, plant)
+    tc = hw.delay_s
+    G = np.zeros((3 * n, nq + 2 * nv))
+    for k in range(n):
+        for row in (k, n + k):
+            G[row, iq[k]] = 1.0
+            G[row, nq + iv[k]] = -tc
+            G[row, nq + nv + iv[k]] = tc * tc / 2
+        G[2 * n + k, nq + iv[k]] = 1.0
+        G[2 * n + k, nq + nv + iv[k]] = -tc
+    mux = b.AddNamedSystem("measurement_inputs", Multiplexer([nq + nv, nv]))
+    b.Connect(plant.get_state_output_port(), mux.get_input_port(0))
+    b.Connect(plant.get_generalized_acceleration_output_port(), mux.get_input_port(1))
+    gain = b.AddNamedSystem("delay", MatrixGain(G))
+    b.Connect(mux.get_output_port(0), gain.get_input_port(0))
+    split = b.AddNamedSystem("measurement_split", Demultiplexer([n, n, n]))
+    b.Connect(gain.get_output_port(0), split.get_input_port(0))
+    sig = {"q": split.get_output_port(0), "q_true": split.get_output_port(1),
+           "qd_true": split.get_output_port(2)}
+    if hw.quantize:
+        enc = b.AddSystem(make_quantizer(hw.encoder_steps(arm), n, counts=False))
+        b.Connect(sig["q"], enc.GetInputPort("q"))
+        sig["q"] = enc.GetOutputPort("q_quantized")
+    return sig
+
+
+def _add_actuation(b: DiagramBuilder, plant: MultibodyPlant, chain: Any, hw: ArmHardware,
+                   arm: Arm, period: float) -> tuple[Any, dict[str, OutputPort]]:
+    """``dac`` (16 bits, full scale at the torque limit) -> ``zoh`` -> the plant's applied
+    generalized force (with the exported ``tau_disturbance``). Returns (DAC input, ports)."""
+    n, nv = arm.num_joints, plant.num_velocities()
+    dac = b.AddSystem(make_dac(hw.dac_scale(arm), size=n, quantize=hw.dac, saturate=hw.dac))
+    zoh = b.AddSystem(make_zoh(period, n))
+    b.Connect(dac.GetOutputPort("tau"), zoh.get_input_port())
+    both = b.AddNamedSystem("disturbance", Multiplexer([n, n]))
+    b.Connect(zoh.get_output_port(), both.get_input_port(0))
+    b.ExportInput(both.get_input_port(1), "tau_disturbance")
+    _, iv = _selection(chain, plant)
+    S = np.zeros((nv, 2 * n))
+    for k in range(n):
+        S[iv[k], k] = S[iv[k], n + k] = 1.0
+    to_plant = b.AddNamedSystem("joint_torques", MatrixGain(S))
+    b.Connect(both.get_output_port(0), to_plant.get_input_port(0))
+    b.Connect(to_plant.get_output_port(0), plant.get_applied_generalized_force_input_port())
+    if plant.num_actuators() > 0:
+        none = b.AddNamedSystem("no_actuation", ConstantVectorSource(
+            np.zeros(plant.num_actuated_dofs())))
+        b.Connect(none.get_output_port(0), plant.get_actuation_input_port())
+    return dac.GetInputPort("tau_cmd"), {"dac_counts": dac.GetOutputPort("counts"),
+                                         "tau_applied": zoh.get_output_port()}
+
+
+def build_arm_loop(config: Any) -> ArmClosedLoop:
+    """The closed loop of ``config`` (a LoopConfig whose parameters are Arms; see the
+    module docstring). The plant is parsed anew from the arm's file."""
+    arm, model = check_arm_config(config)
+    hw: ArmHardware = config.hardware
+    gains = equal_bandwidth_gains(arm.num_joints, hw) if config.gains is None \
+        else config.gains
+    motion: ArmMove = config.motion
+    n, T = arm.num_joints, hw.period
+    chain = load_chain(arm.chain.path, arm.joint_names)
+    b = DiagramBuilder()
+    plant = b.AddSystem(chain.plant)
+    plant.set_name("plant")
+    planner = b.AddSystem(motion.reference_source(T))
+    refs = b.AddNamedSystem("planner_outputs", Demultiplexer([n, n, n]))
+    b.Connect(planner.get_output_port(0), refs.get_input_port(0))
+    tau_in, sig = _add_actuation(b, plant, chain, hw, arm, T)
+    sig.update(_add_measurement(b, plant, chain, hw, arm))
+    pd = b.AddSystem(make_arm_pd(gains, T))
+    pd_in = b.AddNamedSystem("pd_inputs", Multiplexer([n, n, n, n]))
+    for k in range(3):
+        b.Connect(refs.get_output_port(k), pd_in.get_input_port(k))
+    b.Connect(sig["q"], pd_in.get_input_port(3))
+    b.Connect(pd_in.get_output_port(0), pd.get_input_port(0))
+    pd_out = b.AddNamedSystem("pd_outputs", Demultiplexer([n, n]))
+    b.Connect(pd.get_output_port(0), pd_out.get_input_port(0))
+    sig["u"], sig["qd_raw"] = pd_out.get_output_port(0), pd_out.get_output_port(1)
+    dec = b.AddSystem(make_arm_decoupler(model))
+    b.Connect(sig["q"], dec.GetInputPort("q"))
+    b.Connect(sig["qd_raw"], dec.GetInputPort("qd"))
+    b.Connect(sig["u"], dec.GetInputPort("u"))
+    sig["tau_cmd"] = dec.GetOutputPort("tau")
+    b.Connect(sig["tau_cmd"], tau_in)
+    logger, slices = add_logger(b, {k: sig[k] for k in ("q_true", "qd_true", "q", "qd_raw",
+                                                         "u", "tau_cmd", "dac_counts")}, T)
+    diagram = b.Build()
+    diagram.set_name(f"closed_loop_{arm.chain.path.stem}")
+    return ArmClosedLoop(diagram=diagram, plant=plant, plant_arm=arm, model_arm=model,
+                         gains=gains, hardware=hw, motion=motion,
+                         error_bound_rad=float(config.error_bound_rad), logger=logger,
+                         signal_slices=slices, chain=chain, config=config)
