@@ -24,6 +24,7 @@ from ...systems.decoupler import make_decoupler
 from ...systems.flexible import FlexibleModel, default_flexible_model
 from ...systems.plant import make_plant, scara_indices
 from ._checks import _as_freqs, _as_params, _as_q
+from .arms import arm_coupled_frf, arm_decoupled_frf, is_arm
 
 
 def _flex_frf(flexible: Any, plant_params: ScaraParameters, freqs: np.ndarray) -> np.ndarray | None:
@@ -331,8 +332,11 @@ def coupled_frf(q: Sequence[float], freqs_hz: Any, *, params: ScaraParameters | 
     :class:`~scara_drake.systems.flexible.FlexibleModel`) adds ``G_flex`` on the diagonal
     (section 2.4). App. B / Fig. 2.2: in the extended configuration ``[pi, pi, pi]`` the
     shoulder torque moves the elbow about twice as much as the shoulder (~6 dB).
+    ``params`` may be an :class:`~scara_drake.arm.Arm` (any arm, [f, n, n], with gravity's
+    stiffness: :func:`.arms.arm_coupled_frf`).
     """
-
+    if is_arm(params):
+        return arm_coupled_frf(params, q, freqs_hz, flexible=flexible)
     qv = _as_q(q)
     f = _as_freqs(freqs_hz, "freqs_hz")
     p = _as_params(params, "params")
@@ -393,7 +397,12 @@ def decoupled_frf(q: Sequence[float], freqs_hz: Any, *,
     model (= plant_params when None, perfect decoupling: ``diag(1/s^2)``, -71.93 dB at
     10 Hz, section 6.1). Rigid part ``M(q)^-1 M_hat(q) / s^2``; with ``flexible`` the
     resonances act on the decoupler torque: ``+ G_flex(jw) M_hat(q)`` (section 2.4).
+    ``plant_params`` / ``model_params`` may be :class:`~scara_drake.arm.Arm` objects (any
+    arm, [f, n, n]: :func:`.arms.arm_decoupled_frf`).
     """
+    if is_arm(plant_params, model_params):
+        return arm_decoupled_frf(plant_params if plant_params is not None else model_params,
+                                 model_params, q, freqs_hz, flexible=flexible)
     qv = _as_q(q)
     f = _as_freqs(freqs_hz, "freqs_hz")
     plant = _as_params(plant_params, "plant_params")

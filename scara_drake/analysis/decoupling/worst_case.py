@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from ...arm import ArmWorstCase
 from ...parameters import INERTIAL_FIELDS, ScaraParameters
 from ..sweeps import ExecutorLike, ProgressLike, map_tasks
 from ._checks import (
@@ -25,6 +26,7 @@ from ._checks import (
     _as_q,
     _select_margin,
 )
+from .arms import arm_worst_case, is_arm
 from .corners import (
     _combine,
     _config_terms,
@@ -175,7 +177,7 @@ def worst_case_decoupling(
     seed: int = 0,
     interior_maxiter: int = 60,
     method: str = "batched",
-) -> WorstCaseResult:
+) -> WorstCaseResult | ArmWorstCase:
     """Worst of the 512 sign corners of the decoupler's model error (App. G.1).
 
     The plant keeps ``params`` (nominal when None); the decoupler's model is
@@ -217,7 +219,17 @@ def worst_case_decoupling(
     ValueError
         Negative or non-finite ``error``, ``q`` not 3 finite numbers, bad ``freq_hz``,
         ``input_joint``, ``flexible``, ``n_random_starts`` or ``interior_maxiter``.
+
+    With ``params`` (and ``model_params``) an :class:`~scara_drake.arm.Arm` (any arm from a
+    file, issue 23): the exact worst of all 2^P corners of the model's
+    ``uncertain_parameters`` (P <= 21; more are refused), batched in this process, as an
+    :class:`~scara_drake.arm.ArmWorstCase` (:func:`.arms.arm_worst_case`); ``input_joint``
+    must be None, ``flexible`` False; no interior search.
     """
+    if is_arm(params, model_params):
+        return arm_worst_case(params if params is not None else model_params, model_params,
+                              error, q, freq_hz=freq_hz, input_joint=input_joint,
+                              flexible=flexible)
     return worst_case_sweep(
         error, [_as_q(q)], freq_hz=freq_hz, params=params, model_params=model_params,
         input_joint=input_joint, flexible=flexible, executor=executor,
