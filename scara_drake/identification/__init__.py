@@ -19,6 +19,12 @@ reads CSV files; :func:`parameters_from_bps` turns an identified a1..a6 into a
 :class:`~scara_drake.parameters.ScaraParameters` for the decoupler.
 """
 
+from .arm_fit import (
+    ArmBaseParameterEstimate,
+    ArmExcitation,
+    arm_excitation_trajectory,
+    estimate_arm_base_parameters,
+)
 from .closed_loop import (
     ClosedLoopFRF,
     closed_loop_frf,
@@ -84,6 +90,10 @@ from .spectra import (
 )
 
 __all__ = [
+    "ArmBaseParameterEstimate",
+    "ArmExcitation",
+    "arm_excitation_trajectory",
+    "estimate_arm_base_parameters",
     "BPS_NAMES",
     "BaseParameterEstimate",
     "ClosedLoopFRF",

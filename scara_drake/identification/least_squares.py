@@ -57,14 +57,12 @@ import numpy as np
 
 from ..dynamics import regressor
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
+from ._filters import MIN_SAMPLES, _correlation_factor, _lowpass, filtered_derivatives
+from .arm_fit import estimate_arm_base_parameters
 from .model import BPS_NAMES, as_bps, parameters_from_bps
 
 __all__ = ["BaseParameterEstimate", "estimate_base_parameters", "filtered_derivatives",
            "MIN_SAMPLES"]
-
-#: Fewest samples left after trimming for an estimate.
-MIN_SAMPLES = 50
-
 
 @dataclass(frozen=True, eq=False)
 class BaseParameterEstimate:
@@ -143,43 +141,6 @@ def _times(t: Any) -> tuple[np.ndarray, float]:
     return tt, T
 
 
-def filtered_derivatives(q: np.ndarray, period: float, cutoff_hz: float, order: int = 4
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Zero-phase Butterworth low-pass of q [time, joint], then central differences.
-
-    Returns (q_f, qd, qdd) of the same shape (see the module docstring).
-    """
-    import scipy.signal
-    sos = _lowpass(period, cutoff_hz, order)
-    qf = scipy.signal.sosfiltfilt(sos, q, axis=0)
-    qd = np.gradient(qf, period, axis=0)
-    qdd = np.gradient(qd, period, axis=0)
-    return qf, qd, qdd
-
-
-def _lowpass(period: float, cutoff_hz: float, order: int) -> np.ndarray:
-    import scipy.signal
-    nyq = 0.5 / period
-    if not (0.0 < cutoff_hz < nyq):
-        raise ValueError(f"cutoff_hz must lie in (0, {nyq:g}) Hz (Nyquist), got {cutoff_hz!r}")
-    return scipy.signal.butter(order, cutoff_hz / nyq, output="sos")
-
-
-def _correlation_factor(r: np.ndarray, lags: int) -> float:
-    """1 + 2 sum_k (1 - k/(L+1)) rho(k): variance inflation of a mean of correlated samples."""
-    r = r - r.mean()
-    n = r.size
-    var = float(r @ r) / n
-    if var <= 0.0:
-        return 1.0
-    L = int(min(lags, n // 4))
-    spec = np.fft.rfft(r, 2 * n)
-    acov = np.fft.irfft(spec * np.conj(spec))[: L + 1] / n
-    k = np.arange(1, L + 1)
-    f = 1.0 + 2.0 * float(np.sum((1.0 - k / (L + 1)) * acov[1:] / var))
-    return max(f, 1.0)
-
-
 def _undetermined_message(null: np.ndarray, cond: float, max_condition: float,
                           at_rest: list[str]) -> str:
     """Which parameters lie in the near-null space (scaled coordinates)."""
@@ -220,12 +181,48 @@ def _sandwich_covariance(Y: np.ndarray, w: np.ndarray, r: np.ndarray, Aw: np.nda
     return cov, std
 
 
+def _options(cutoff_hz: Any, filter_order: Any, tau_shift_s: Any, trim_s: Any,
+             weighting: Any, min_motion_rad: Any, max_condition: Any
+             ) -> tuple[float, float, float, float, float]:
+    """The checked options of :func:`estimate_base_parameters`: (fc, shift, trim, min
+    motion, max condition)."""
+    fc = float(cutoff_hz)
+    if not math.isfinite(fc):
+        raise ValueError(f"cutoff_hz must be finite, got {cutoff_hz!r}")
+    if isinstance(filter_order, bool) or int(filter_order) != filter_order \
+            or not 1 <= filter_order <= 8:
+        raise ValueError(f"filter_order must be an integer 1-8, got {filter_order!r}")
+    shift = float(tau_shift_s)
+    if not math.isfinite(shift):
+        raise ValueError(f"tau_shift_s must be finite, got {tau_shift_s!r}")
+    trim = 3.0 / fc + abs(shift) if trim_s is None else float(trim_s)
+    if not (math.isfinite(trim) and trim >= 0):
+        raise ValueError(f"trim_s must be finite and >= 0, got {trim_s!r}")
+    if weighting not in ("none", "joint"):
+        raise ValueError(f"weighting must be 'none' or 'joint', got {weighting!r}")
+    mm = float(min_motion_rad)
+    if not (math.isfinite(mm) and mm >= 0):
+        raise ValueError(f"min_motion_rad must be finite and >= 0, got {min_motion_rad!r}")
+    mc = float(max_condition)
+    if not (math.isfinite(mc) and mc > 1):
+        raise ValueError(f"max_condition must be finite and > 1, got {max_condition!r}")
+    return fc, shift, trim, mm, mc
+
+
 def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.0,
                              filter_order: int = 4, trim_s: float | None = None,
                              tau_shift_s: float = 0.0, weighting: str = "none",
                              min_motion_rad: float = 1e-3,
-                             max_condition: float = 1e3) -> BaseParameterEstimate:
+                             max_condition: float = 1e3, arm: Any = None,
+                             max_samples: int = 2000) -> BaseParameterEstimate:
     """Least-squares base parameters a1..a6 from a run (eq. 2.5).
+
+    With ``arm`` an :class:`~scara_drake.arm.Arm` (any arm from a file, issue 23): q and
+    tau are (N, n) and the estimate an
+    :class:`~scara_drake.identification.arm_fit.ArmBaseParameterEstimate` whose ``bps``
+    follow ``arm.base_parameters().names`` (``weighting`` "none" and ``min_motion_rad``
+    unused; ``max_condition`` default 1e4 there, ``max_samples`` rows at most;
+    :func:`~scara_drake.identification.arm_fit.estimate_arm_base_parameters`).
 
     Parameters
     ----------
@@ -263,30 +260,20 @@ def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.
         Bad shapes, NaN/inf, non-uniform times, too few samples, or data that do not
         determine the parameters (the message names the undetermined ones).
     """
+    if arm is not None:
+        if weighting != "none":
+            raise ValueError(f"weighting={weighting!r}: an Arm's estimate is unweighted")
+        return estimate_arm_base_parameters(
+            t, q, tau, arm=arm, cutoff_hz=cutoff_hz, filter_order=filter_order,
+            trim_s=trim_s, tau_shift_s=tau_shift_s,
+            max_condition=1e4 if max_condition == 1e3 else max_condition,
+            max_samples=max_samples)
     import scipy.signal
     tt, T = _times(t)
     qm = _series("q", q, tt.size)
     taum = _series("tau", tau, tt.size)
-    fc = float(cutoff_hz)
-    if not math.isfinite(fc):
-        raise ValueError(f"cutoff_hz must be finite, got {cutoff_hz!r}")
-    if isinstance(filter_order, bool) or int(filter_order) != filter_order \
-            or not 1 <= filter_order <= 8:
-        raise ValueError(f"filter_order must be an integer 1-8, got {filter_order!r}")
-    shift = float(tau_shift_s)
-    if not math.isfinite(shift):
-        raise ValueError(f"tau_shift_s must be finite, got {tau_shift_s!r}")
-    trim = 3.0 / fc + abs(shift) if trim_s is None else float(trim_s)
-    if not (math.isfinite(trim) and trim >= 0):
-        raise ValueError(f"trim_s must be finite and >= 0, got {trim_s!r}")
-    if weighting not in ("none", "joint"):
-        raise ValueError(f"weighting must be 'none' or 'joint', got {weighting!r}")
-    mm = float(min_motion_rad)
-    if not (math.isfinite(mm) and mm >= 0):
-        raise ValueError(f"min_motion_rad must be finite and >= 0, got {min_motion_rad!r}")
-    mc = float(max_condition)
-    if not (math.isfinite(mc) and mc > 1):
-        raise ValueError(f"max_condition must be finite and > 1, got {max_condition!r}")
+    fc, shift, trim, mm, mc = _options(cutoff_hz, filter_order, tau_shift_s, trim_s,
+                                       weighting, min_motion_rad, max_condition)
     sos = _lowpass(T, fc, int(filter_order))
     keep = (tt >= tt[0] + trim - 1e-12) & (tt <= tt[-1] - trim + 1e-12)
     n_keep = int(np.count_nonzero(keep))
