@@ -15,13 +15,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..constants import APP_G_ERROR
 from ..parameters import ScaraParameters
 from .decoupling import worst_case_decoupling
 
 __all__ = ["worst_case_decoupling_signs", "worst_case_model"]
 
 
-def worst_case_model(q: Sequence[float], error: float = 0.07,
+def worst_case_model(q: Sequence[float], error: float = APP_G_ERROR,
                      params: ScaraParameters | None = None) -> ScaraParameters:
     """The decoupler model with the App. G worst-case error pattern at configuration q.
 
@@ -35,7 +36,7 @@ def worst_case_model(q: Sequence[float], error: float = 0.07,
     return p.perturbed(error, wc.signs)
 
 
-def worst_case_decoupling_signs(q: Sequence[float], error: float = 0.07) -> np.ndarray:
+def worst_case_decoupling_signs(q: Sequence[float], error: float = APP_G_ERROR) -> np.ndarray:
     """The App. G worst-case sign corner (9,) of the decoupler's model error at q (nominal
     plant; the order of :meth:`ScaraParameters.perturbed`)."""
     return worst_case_decoupling(error, q, check_interior=False, executor="serial").signs

@@ -229,9 +229,9 @@ def _add_tune_parser(sub) -> argparse.ArgumentParser:
         epilog=_json_epilog("table, gains"))
     add_outer_loop_option(p, DECOUPLED, "pd")
     _config_options(p)
-    p.add_argument("--model-error", type=_fraction, metavar="FRACTION", default=0.07,
+    p.add_argument("--model-error", type=_fraction, metavar="FRACTION", default=APP_G_ERROR,
                    help="worst-case decoupler model error at each configuration (default "
-                        "0.07, as Tables I.1-I.3; 0 for a perfect model)")
+                        f"{APP_G_ERROR:g}, as Tables I.1-I.3; 0 for a perfect model)")
     p.add_argument("--limit-db", type=_positive, metavar="DB", default=6.0,
                    help="sensitivity peak limit [dB]")
     p.add_argument("--iterations", type=_int_in(1, 60, "an integer 1-60"), metavar="N", default=14,
@@ -245,7 +245,7 @@ def _add_tune_parser(sub) -> argparse.ArgumentParser:
 
 def _tune_note(args: argparse.Namespace) -> str:
     """One line: the decoupler model tuned against, beside the report's choice."""
-    if args.model_error == 0.07:
+    if args.model_error == APP_G_ERROR:
         return ("tuned with each configuration's 7 % worst-case decoupler model, as Tables "
                 "I.1-I.3 (--model-error 0 for a perfect model)")
     return (f"tuned with a {args.model_error:g} model error; Tables I.1-I.3 use the 7 % "
