@@ -1,7 +1,13 @@
 """Fit the calibrated twin (issue 21) to calibration.FIT_TARGETS and ship it as
 scara_drake/calibration/twin.toml; prints the residual table and the wall time.
 
-    PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE]
+    PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE] [--fresh]
+
+Every effect of calibration.EFFECTS is fitted (Ktau2dac, plant blend, first modes, joint
+friction). The start is the shipped twin's value of each effect it has (the previous fit to
+the same targets) and the effect's documented start otherwise; ``--fresh`` starts every
+effect at its documented start. ``--max-nfev`` counts least-squares iterations' function
+evaluations (the finite-difference Jacobian's are extra: about n + 1 per iteration).
 """
 
 from __future__ import annotations
@@ -17,9 +23,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--max-nfev", type=int, default=40)
     ap.add_argument("--out", default=str(calibration.TWIN_FILE))
+    ap.add_argument("--fresh", action="store_true", help="start from the effects' starts")
     args = ap.parse_args()
+    start = {}
+    if not args.fresh:
+        shipped = calibration.load_twin()["values"]
+        start = {k: float(v) for k, v in shipped.items() if k in calibration.EFFECTS}
     t0 = time.perf_counter()
-    res = calibration.fit(max_nfev=args.max_nfev, progress=True)
+    res = calibration.fit(max_nfev=args.max_nfev, progress=True, start=start)
     wall = time.perf_counter() - t0
     for row in res.table():
         print(f"{row[0]:40s} report {row[1]:10.4g} ours {row[2]:10.4g} "
@@ -32,7 +43,8 @@ def main() -> None:
     write_twin(args.out, res.values, res.standard_errors,
                {"cost": res.cost, "n_parameters": res.n_parameters,
                 "n_targets": res.n_targets, "n_evaluations": res.n_evaluations,
-                "wall_time_s": round(wall, 1), "status": res.status})
+                "wall_time_s": round(wall, 1), "status": res.status,
+                "start": "fresh" if args.fresh else "previous twin"})
 
 
 if __name__ == "__main__":

@@ -98,6 +98,9 @@ def test_inverted_bounds_are_named():
                         progress=False)
     with pytest.raises(ValueError, match="inverted"):
         eff.Effect("x", "ktau", 1.0, 2.0, 0.5, "-", "test")
+    with pytest.raises(ValueError, match="coulomb_wrist"):
+        calibration.fit(effects=["coulomb_wrist"], bounds={"coulomb_wrist": (0.3, 0.1)},
+                        progress=False)
     with pytest.raises(ValueError, match="physical range"):
         calibration.fit(effects=["plant_blend"], bounds={"plant_blend": (-0.5, 1.0)},
                         progress=False)
@@ -109,13 +112,58 @@ def test_non_finite_report_numbers_are_named(bad):
         Target("table_x", bad, "counts", "table_6_2", "shoulder.ktau2dac")
 
 
-def test_friction_waits_for_the_loop_config_field():
-    if eff.friction_available():
-        pytest.skip("LoopConfig has joint friction")
-    with pytest.raises(ValueError, match="joint_friction"):
-        calibration.options_for({"coulomb_elbow": 0.1})
-    with pytest.raises(ValueError, match="coulomb_shoulder"):
-        calibration.fit(effects=["coulomb_shoulder"], progress=False)
+def test_friction_bounds_are_the_report_pages():
+    """Coulomb <= App. D's smallest pushed torque (10 N / 6 N at 0.21 m; the wrist capped at
+    RK2's 2 eps M33 / h), viscous <= the 4 dB of section 6.1 at 1 Hz on the smallest M_jj."""
+    from scara_drake.analysis.loops import CONFIGURATIONS
+    from scara_drake.dynamics import mass_matrix
+    from scara_drake.identification.model import spectra_fit_parameters
+    from scara_drake.systems.friction import JointFriction
+    bps = spectra_fit_parameters().bps()
+    m_min = np.min([np.diag(mass_matrix(np.asarray(q, float), bps))
+                    for q in CONFIGURATIONS.values()], axis=0)
+    eps = JointFriction().velocity_tolerance
+    x4db = math.sqrt(10 ** 0.4 - 1)                       # |1 + j x| = 4 dB
+    assert x4db == pytest.approx(1.2296, abs=1e-4)
+    for j, (n, push) in enumerate((("shoulder", 10.0), ("elbow", 10.0), ("wrist", 6.0))):
+        fc, fv = calibration.EFFECTS[f"coulomb_{n}"], calibration.EFFECTS[f"viscous_{n}"]
+        assert fc.low == 0.0 and fv.low == 0.0
+        assert fc.high == pytest.approx(min(push * 0.21, 2 * eps * m_min[j] / 1e-3), rel=1e-3)
+        assert fv.high == pytest.approx(x4db * 2 * math.pi * m_min[j], rel=1e-3)
+    assert calibration.EFFECTS["coulomb_wrist"].high == pytest.approx(0.5, rel=1e-3)
+
+
+def test_friction_reaches_the_public_builder():
+    v = {"coulomb_elbow": 0.3, "viscous_wrist": 0.05}
+    opts = calibration.options_for(v)
+    jf = opts["joint_friction"]
+    assert jf.fc[1] == 0.3 and jf.fv[2] == 0.05
+    assert jf.fc[0] == calibration.EFFECTS["coulomb_shoulder"].start
+    loop = sd.build_closed_loop(outer_loop="pd", motion=3, gains=FINAL_GAINS, **opts)
+    assert loop.has_subsystem("joint_friction")
+    assert not loop.has_subsystem("friction_compensation")   # the report's decoupler
+    shipped = calibration.twin_options()["joint_friction"]
+    tv = calibration.twin_values()
+    assert shipped.fc == tuple(tv[f"coulomb_{n}"] for n in ("shoulder", "elbow", "wrist"))
+
+
+def test_identifiability_of_a_known_friction():
+    """A known twin's elbow and wrist Coulomb friction, recovered within their standard
+    errors from motion 3's errors and settling times (2-parameter fit, 1 % known noise)."""
+    truth = {"coulomb_elbow": 0.35, "coulomb_wrist": 0.12}
+    names = [f"table_6_4.m3.{j}.{w}" for j in ("elbow", "wrist") for w in ("error",
+                                                                             "settling")]
+    clean = calibration.evaluate(calibration.targets_named(names), truth)
+    noise = dict(zip(names, (0.01, -0.01, 0.005, -0.005), strict=True))
+    base = calibration.targets_named(names)
+    targets = [Target(t.name, clean[t.name] * math.exp(noise[t.name]), t.unit, t.experiment,
+                      t.key) for t in base]
+    res = calibration.fit(targets, effects=list(truth), progress=False, max_nfev=8)
+    assert res.n_parameters == 2 and res.n_targets == 4 and len(res.table()) == 4
+    for k, want in truth.items():
+        se = res.standard_errors[k]
+        assert 0 < se < 0.5 * want, (k, se)
+        assert abs(res.values[k] - want) <= 3 * se + 1e-9, (k, res.values[k], se)
 
 
 def test_unknown_effect_is_named():

@@ -25,10 +25,29 @@ Groups (see :data:`EFFECTS`):
   first resonance is due to vibrations at the base", shifting with the configuration);
   the bounds are 25-150 Hz and a participation of -0.02 to -0.7 (a peak 0.3-10 times the
   rigid line at damping 0.03).
-* ``friction``: Coulomb and viscous joint friction per joint (section 8.2: friction,
-  "although small", deteriorates the decoupling; App. G's last sentence). The plant has no
-  friction field yet (branch wt/laws adds ``joint_friction`` to LoopConfig); until then
-  :func:`check_available` refuses this group with a message naming the missing field.
+* ``friction``: Coulomb fc and viscous fv joint friction per joint in the plant
+  (:class:`~scara_drake.systems.friction.JointFriction`, eq. 7.2 per joint, via
+  ``build_closed_loop(joint_friction=...)``); the decoupler keeps the report's: no
+  compensation. Section 2.1 calls the friction of the direct drives "very low" and 8.2 says
+  that, "although small", it influences the dynamic behaviour. Bounds:
+
+  - fc in [0, App. D's smallest applied torque]: the Ktau2dac measurement (section 2.3,
+    App. D, Figs. D.1-D.3) pushes each joint at rest in closed loop with 10 N (shoulder,
+    elbow) and 6 N (wrist) at R = 0.21 m and reads a DAC level from that force on; a
+    static friction as large as that torque (2.1, 2.1, 1.26 N m) would have held the push
+    with no DAC change. The wrist is further capped at 0.5 N m by the simulation, not the
+    robot: the plant's regularised sign (tolerance eps = 1e-2 rad/s) is a damper fc / eps
+    inside the fixed 1 ms RK2 step, stable while fc / (eps M33) h < 2, i.e.
+    fc < 2 eps M33 / h = 0.5 N m with M33 = 0.025 kg m^2 (:data:`RK2_COULOMB_CAP`).
+  - fv in [0, 1.23 * 2 pi * 1 Hz * min_q M_jj]: section 6.1 finds the decoupled spectra
+    (Figs. 6.1-6.3) within 4 dB of 1/s^2 at low frequency, from 1 Hz; a viscous term
+    lowers |1/(M s^2 + fv s)| by sqrt(1 + (fv / (M w))^2), 4 dB at fv / (M w) = 1.23.
+    With the smallest diagonal inertias of the four configurations of section 4.2
+    (spectra-fit model: 0.2445, 0.1819, 0.025 kg m^2, :data:`MIN_DIAGONAL_INERTIA`) this is
+    1.89, 1.41, 0.19 N m s/rad.
+
+  Stribeck friction (the vertical axis's Fig. 7.1 peak) is not modelled:
+  :mod:`scara_drake.systems.friction` has Coulomb + viscous only.
 """
 
 from __future__ import annotations
@@ -43,7 +62,7 @@ from ..parameters import REVOLUTE_JOINTS
 __all__ = ["EFFECTS", "Effect", "FRICTION_FIELD", "check_available", "effect",
            "friction_available"]
 
-#: The LoopConfig field the friction group needs (added on branch wt/laws).
+#: The LoopConfig field the friction group drives.
 FRICTION_FIELD = "joint_friction"
 
 #: Table 6.2 [counts per N m]: calculated, tuned, measured (final = KTAU2DAC_FINAL).
@@ -116,13 +135,29 @@ def _flex() -> list[Effect]:
     return out
 
 
+#: App. D: the smallest force pushed at R = 0.21 m per joint [N] (Figs. D.1-D.3).
+APP_D_SMALLEST_FORCE_N = {"shoulder": 10.0, "elbow": 10.0, "wrist": 6.0}
+#: App. D's lever [m].
+APP_D_RADIUS_M = 0.21
+#: The smallest M_jj over section 4.2's four configurations, spectra-fit model [kg m^2].
+MIN_DIAGONAL_INERTIA = {"shoulder": 0.2445, "elbow": 0.1819, "wrist": 0.025}
+#: 4 dB of section 6.1: fv / (M w) where sqrt(1 + x^2) = 10^(4/20).
+SPECTRA_4DB_RATIO = math.sqrt(10.0 ** (4.0 / 10.0) - 1.0)
+#: RK2 stability of the regularised Coulomb sign per joint [N m] (module docstring):
+#: 2 eps M_min / h with eps = 1e-2 rad/s, h = 1 ms; binding only for the wrist.
+RK2_COULOMB_CAP = {n: 2.0 * 1e-2 * m / 1e-3 for n, m in MIN_DIAGONAL_INERTIA.items()}
+
+
 def _friction() -> list[Effect]:
     out = []
     for name in REVOLUTE_JOINTS:
-        out.append(Effect(f"coulomb_{name}", "friction", 0.05, 0.0, 2.0, "N m",
-                          "section 8.2; App. G", log=False))
-        out.append(Effect(f"viscous_{name}", "friction", 0.01, 0.0, 0.5, "N m s/rad",
-                          "section 8.2; App. G", log=False))
+        fc_max = min(APP_D_SMALLEST_FORCE_N[name] * APP_D_RADIUS_M, RK2_COULOMB_CAP[name])
+        fv_max = SPECTRA_4DB_RATIO * 2.0 * math.pi * 1.0 * MIN_DIAGONAL_INERTIA[name]
+        out.append(Effect(f"coulomb_{name}", "friction", 0.1 * fc_max, 0.0, fc_max, "N m",
+                          "App. D (Figs. D.1-D.3); sections 2.1, 8.2", log=False))
+        out.append(Effect(f"viscous_{name}", "friction", 0.02 * fv_max, 0.0, fv_max,
+                          "N m s/rad", "section 6.1 (4 dB from 1 Hz); Figs. 6.1-6.3",
+                          log=False))
     return out
 
 
@@ -134,7 +169,7 @@ EFFECTS: dict[str, Effect] = {e.name: e for e in (
 
 
 def friction_available() -> bool:
-    """True once LoopConfig has the friction field (branch wt/laws)."""
+    """True when LoopConfig has the joint friction field (it has since issue 22)."""
     return FRICTION_FIELD in {f.name.rsplit(".", 1)[-1] for f in config_fields()}
 
 
@@ -151,4 +186,4 @@ def check_available(names) -> None:
         e = effect(n)
         if e.group == "friction" and not friction_available():
             raise ValueError(f"effect {n!r} needs LoopConfig.{FRICTION_FIELD} (arm joint "
-                             "friction, branch wt/laws), which this LoopConfig does not have")
+                             "friction), which this LoopConfig does not have")

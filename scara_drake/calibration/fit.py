@@ -24,9 +24,9 @@ from .targets import FIT_TARGETS, Target, evaluate, residual, targets_named
 
 __all__ = ["DEFAULT_FIT_EFFECTS", "FitResult", "fit", "residual_table"]
 
-#: The effects fitted by default (friction joins once LoopConfig has it).
-DEFAULT_FIT_EFFECTS: tuple[str, ...] = tuple(
-    n for n, e in EFFECTS.items() if e.group != "friction")
+#: The effects fitted by default: all of them (Ktau2dac, plant blend, first modes, joint
+#: friction).
+DEFAULT_FIT_EFFECTS: tuple[str, ...] = tuple(EFFECTS)
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,7 @@ from ..lti.model import freqs_log
 from ..parameters import REVOLUTE_JOINTS
 from ..simulation import simulate
 from ..trajectory import PointToPoint, table_j2_motion
-from .effects import TABLE_6_2
+from .effects import EFFECTS, TABLE_6_2
 from .twin import dac_gain, options_for
 
 __all__ = ["ALL_TARGETS", "FIT_TARGETS", "REPORT_TABLE_6_4", "REPORT_TABLE_J_2",
@@ -42,6 +43,10 @@ __all__ = ["ALL_TARGETS", "FIT_TARGETS", "REPORT_TABLE_6_4", "REPORT_TABLE_J_2",
            "targets_named", "two_link_motion"]
 
 SETTLING_FLOOR_S = 0.050
+#: Seconds simulated after a Table 6.4 motion's reference stops: simulate()'s default 1 s
+#: would cut the report's 879 ms elbow settling close, and a twin whose friction holds a
+#: joint longer gets a finite (differentiable) settling time rather than "never".
+SETTLE_TAIL_S = 2.0
 
 #: Table 6.4: motion -> (max dynamic error [counts] S/E/W, settling time [ms] S/E/W).
 REPORT_TABLE_6_4 = {
@@ -152,9 +157,12 @@ def _run_metrics(result: Any) -> dict[str, float]:
 
 
 def run_motion(n: int, values: Mapping[str, float] | None = None) -> Any:
-    """Table 6.4 motion ``n`` on the twin through the public builder (final gains)."""
-    return simulate(build_closed_loop(outer_loop="pd", motion=n, gains=FINAL_GAINS,
-                                      **options_for(values)))
+    """Table 6.4 motion ``n`` on the twin through the public builder (final gains),
+    :data:`SETTLE_TAIL_S` after the reference stops."""
+    loop = build_closed_loop(outer_loop="pd", motion=n, gains=FINAL_GAINS,
+                             **options_for(values))
+    m = loop.motion
+    return simulate(loop, float(getattr(m, "t_end", m.duration)) + SETTLE_TAIL_S)
 
 
 def run_j2(case: str, values: Mapping[str, float] | None = None) -> Any:
@@ -191,7 +199,12 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
               iterations: int = 10) -> dict[str, float]:
     """Table I on the twin: per joint the largest scale of Table I's frequencies whose
     sensitivity peak stays <= 6 dB in the four configurations (section 4.2's rule, the
-    sampled-data loop with ZOH and delay), the twin's decoupler model and amplifier gain."""
+    sampled-data loop with ZOH and delay), the twin's decoupler model and amplifier gain.
+
+    Joint friction is left out of this linear analysis: its Coulomb part is not linear, and
+    its viscous part within its bound (:mod:`.effects`) shifts the phase at the lowest
+    crossover (about 2.6 Hz, the elbow) by atan(fv / (M w)) <= atan(1.41 / (0.18 * 16.3))
+    = 26 deg only at the bound; the fitted twin's (twin.toml) is far below."""
     opts, g = options_for(values), dac_gain(values)
     freqs = freqs_log(0.5, 499.0, 500)
     gains = REPORT_GAINS[structure]
@@ -223,6 +236,16 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
     return out
 
 
+#: The effect groups the linear loop analysis of Table I depends on (not friction: see
+#: :func:`tune_twin`).
+_TABLE_I_GROUPS = ("ktau", "plant", "flex")
+
+
+@lru_cache(maxsize=256)
+def _tune_cached(structure: str, key: tuple[tuple[str, float], ...]) -> dict[str, float]:
+    return tune_twin(structure, dict(key))
+
+
 def _experiment(exp: str, values: Mapping[str, float] | None) -> dict[str, float]:
     kind, _, arg = exp.partition(".")
     if kind == "table_6_4":
@@ -230,7 +253,9 @@ def _experiment(exp: str, values: Mapping[str, float] | None) -> dict[str, float
     if kind == "table_j2":
         return _run_metrics(run_j2(arg, values))
     if kind == "table_i":
-        return tune_twin(arg, values)
+        key = tuple(sorted((k, float(x)) for k, x in (values or {}).items()
+                           if k not in EFFECTS or EFFECTS[k].group in _TABLE_I_GROUPS))
+        return dict(_tune_cached(arg, key))
     if kind == "table_6_2":
         opts = options_for(values)
         return {f"{n}.ktau2dac": opts["ktau2dac_amplifier"][j]

@@ -31,6 +31,7 @@ from ..identification.model import (
 from ..loop_config import LoopConfig
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.flexible import FITTED_MODES, FlexibleMode, FlexibleModel, fitted_flexible_model
+from ..systems.friction import JointFriction
 from .effects import EFFECTS, check_available
 
 __all__ = ["TWIN_FILE", "load_twin", "options_for", "twin_config", "twin_options",
@@ -48,7 +49,7 @@ def _full(values: Mapping[str, float]) -> dict[str, float]:
         if not (isinstance(v, int | float | np.floating) and math.isfinite(v)):
             raise ValueError(f"effect {k!r} must be a finite number, got {v!r}")
     check_available([k for k in values])
-    out = {k: e.start for k, e in EFFECTS.items() if e.group != "friction"}
+    out = {k: e.start for k, e in EFFECTS.items()}
     out.update({k: float(v) for k, v in values.items()})
     return out
 
@@ -73,13 +74,16 @@ def _flexible(v: Mapping[str, float], plant: ScaraParameters) -> FlexibleModel:
 def options_for(values: Mapping[str, float] | None = None) -> dict[str, Any]:
     """``build_closed_loop`` keyword arguments of a twin with these effect values (missing
     ones at their start; see :mod:`.effects`). ValueError names an unknown or non-finite
-    effect, or the friction group while LoopConfig has no friction field."""
+    effect."""
     v = _full({} if values is None else values)
     plant = _plant(float(v["plant_blend"]))
     amp = tuple(float(v[f"ktau_{n}"] * KTAU2DAC_FINAL[j])
                 for j, n in enumerate(REVOLUTE_JOINTS))
     return {"plant_params": plant, "model_params": spectra_fit_parameters(),
-            "flexible": _flexible(v, plant), "ktau2dac_amplifier": amp}
+            "flexible": _flexible(v, plant), "ktau2dac_amplifier": amp,
+            "joint_friction": JointFriction(
+                fc=tuple(v[f"coulomb_{n}"] for n in REVOLUTE_JOINTS),
+                fv=tuple(v[f"viscous_{n}"] for n in REVOLUTE_JOINTS))}
 
 
 def dac_gain(values: Mapping[str, float] | None = None) -> np.ndarray:

@@ -27,8 +27,9 @@ __all__ = ["TWIN_NOTE", "table_6_4_twin", "table_j2_twin", "tables_i_twin",
            "twin_validation"]
 
 TWIN_NOTE = ("Uses the calibrated twin (scara_drake.calibration.twin_options(): amplifier "
-             "Ktau2dac, Table 2.2 plant blend, fitted first modes; decoupler on the "
-             "spectra-fit model; no friction yet).")
+             "Ktau2dac, Table 2.2 plant blend, fitted first modes, Coulomb + viscous arm "
+             "joint friction in the plant; decoupler on the spectra-fit model, without "
+             "friction compensation, as the report's).")
 
 
 def tables_i_twin() -> Study:
