@@ -169,3 +169,19 @@ def test_identifiability_of_a_known_friction():
 def test_unknown_effect_is_named():
     with pytest.raises(ValueError, match="mode_hz_base"):
         calibration.options_for({"mode_hz_base": 30.0})
+
+
+def test_coulomb_miss_computation_is_the_quasi_static_law():
+    """The held-out notes' computation: a stopped joint held at e0 = Fc / (M kp) decays with
+    the integrator's ki / kp to Table 6.4's 50 counts in t = (kp / ki) ln(e0 / 50 counts)."""
+    from scara_drake.constants import COUNTS_PER_RAD
+    from scara_drake.dynamics import mass_matrix
+    from scara_drake.identification.model import spectra_fit_parameters
+    from scara_drake.studies.twin import coulomb_band_limit, coulomb_needed
+    m22 = mass_matrix(np.full(3, math.pi), spectra_fit_parameters().bps())[1, 1]
+    kp = (2 * math.pi * FINAL_GAINS.wd_hz[1]) ** 2
+    band = m22 * kp * 50 / COUNTS_PER_RAD
+    assert coulomb_band_limit("elbow") == pytest.approx(band, rel=1e-12)
+    assert 0.05 < band < 0.2                     # 0.2 kg m^2 * (2 pi 12.7 Hz)^2 * 7.9e-5 rad
+    fc = coulomb_needed("elbow", 0.742)
+    assert (kp / FINAL_GAINS.ki[1]) * math.log(fc / band) == pytest.approx(0.742, rel=1e-9)

@@ -118,8 +118,110 @@ def coulomb_needed(joint: str, settling_s: float, q=(math.pi,) * 3) -> float:
     return float(M[j, j] * kp * (50.0 / COUNTS_PER_RAD) * math.exp(settling_s * ki / kp))
 
 
-def twin_validation() -> Study:
-    """Every target of the twin: report, ours, ratio, fitted or held out, within the goal."""
+def coulomb_band_limit(joint: str, q=(math.pi,) * 3) -> float:
+    """The largest Coulomb torque [N m] that cannot hold a stopped joint outside Table 6.4's
+    50-count band under the final PD: M_jj kp (50 counts) (the e0 of :func:`coulomb_needed`
+    at 50 counts). A joint the robot shows settled in 1 ms needs Fc below it."""
+    return coulomb_needed(joint, 0.0, q)
+
+
+def _settling_note(t: Any, o: float, v: dict[str, float]) -> str:
+    jn = t.name.split(".")[2]
+    need = coulomb_needed(jn, max(t.report, 0.0))
+    band = coulomb_band_limit(jn)
+    fc = v[f"coulomb_{jn}"]
+    e = calibration.EFFECTS[f"coulomb_{jn}"]
+    head = f"{t.name}: twin {1000 * o:.0f} ms, robot {1000 * t.report:.0f} ms. "
+    if o > t.report:
+        free = calibration.evaluate([t], {**v, f"coulomb_{jn}": 0.0})[t.name]
+        side = "below" if fc < band else "above"
+        text = head + (f"Too slow: the twin's Fc {fc:.3f} N m is {side} M kp 50 counts = "
+                       f"{band:.2f} N m; with Fc = 0 it settles in {1000 * free:.0f} ms")
+        if _within_goal(t, free):
+            return text + (", within the goal: this joint's friction, fitted to motions "
+                           "1, 3, 5, holds it here (a conflict between targets).")
+        return text + (": the tail is the PD + integrator's slow mode (kp / ki = "
+                       f"{_kp_over_ki(jn):.2f} s) after the disturbance, which no friction "
+                       "level shortens enough.")
+    ones = [f.name.split(".")[1] for f in calibration.FIT_TARGETS if f.is_settling
+            and f.name.split(".")[2] == jn and f.report <= 0.001]
+    text = head + (f"Held by Coulomb friction for t = (kp / ki) ln(Fc / (M kp 50 counts)) "
+                   f"this needs Fc = {need:.2f} N m (twin {fc:.3f}, bound {e.high:.2f}); ")
+    if ones:
+        text += (f"but the fitted {'/'.join(ones)} {jn} settled in 1 ms, which needs Fc <= "
+                 f"M kp 50 counts = {band:.2f} N m. One Coulomb level per joint cannot "
+                 "give both: the effect needed acts on the commanded joint only (a "
+                 "motion-dependent torque the integrator must absorb), not in the twin.")
+    else:
+        text += "no fitted target of this joint stops it from reaching that level."
+    return text
+
+
+def _kp_over_ki(joint: str) -> float:
+    j = REVOLUTE_JOINTS.index(joint)
+    return (2 * math.pi * FINAL_GAINS.wd_hz[j]) ** 2 / FINAL_GAINS.ki[j]
+
+
+def _corner_notes(misses: list[Any], v: dict[str, float]) -> list[str]:
+    """For missed Table I rows, Table 6.4 and J.2 runs: the same experiment at the corners of
+    the bounds of the effect with the most leverage (computed, not extrapolated)."""
+    notes = []
+    exps = sorted({t.experiment for t in misses if not t.is_settling})
+    corners: dict[str, list[tuple[str, dict[str, float]]]] = {}
+    for x in exps:
+        if x.startswith("table_i."):
+            low = {f"mode_hz_{n}": 25.0 for n in REVOLUTE_JOINTS}
+            low.update({f"mode_part_{n}": -0.7 for n in REVOLUTE_JOINTS})
+            corners[x] = [("first modes at 25 Hz, participation -0.7", low)]
+            if x == "table_i.observer_corrector":
+                notes.append("Table I observer-corrector: the corner below undershoots the "
+                             "robot, so first modes between the fitted ones and 25 Hz would "
+                             "reach it inside the bounds; the fitted modes are what Table "
+                             "I's PD row and Table 6.4 ask for: the miss is a conflict between "
+                             "targets, not a bound.")
+            if x == "table_i.pd_lowpass":
+                pd, lp = REPORT_GAINS["pd"].wd_hz[1], REPORT_GAINS["pd_lowpass"].wd_hz[1]
+                tw = calibration.evaluate(calibration.targets_named(
+                    ["table_i.pd.elbow.wd", "table_i.pd_lowpass.elbow.wd"]), v)
+                r = tw["table_i.pd_lowpass.elbow.wd"] / tw["table_i.pd.elbow.wd"]
+                notes.append(f"Table I elbow: the robot's lowpass raises wd {lp / pd:.2f} "
+                             f"times over its PD row, the twin's {r:.2f} times; the first "
+                             "modes' corner below leaves the lowpass row where it is: the "
+                             "effect that limits the robot's elbow PD row but not its lowpass "
+                             "row is not among the twin's.")
+        else:
+            corners[x] = [("plant = SolidEdge (blend 0)", {"plant_blend": 0.0}),
+                          ("plant = spectra fit (blend 1)", {"plant_blend": 1.0}),
+                          ("wrist Ktau2dac = final (ktau_wrist 1)", {"ktau_wrist": 1.0})]
+    for x, cs in corners.items():
+        ts = [t for t in misses if t.experiment == x and not t.is_settling]
+        for label, change in cs:
+            ours = calibration.evaluate(ts, {**v, **change})
+            vals = ", ".join(f"{t.key.split('.')[0]} {ours[t.name] / t.report:.2f}"
+                             for t in ts)
+            notes.append(f"{x} with {label}: ours / report {vals} (goal: counts 0.4-2.5, "
+                         "wd 0.7-1.3).")
+    return notes + [_j2_note(misses)] if any(x.startswith("table_j2") for x in exps) \
+        else notes
+
+
+def _j2_note(misses: list[Any]) -> str:
+    """Table J.2: no bounded effect reaches it (the corners above); what would."""
+    worst = max(float(t.report) for t in misses if t.experiment.startswith("table_j2"))
+    return ("Table J.2 (decentralised PD, no decoupler): at every corner of the plant blend "
+            "and Ktau2dac the shoulder and elbow errors stay 4.8-7.9 times the robot's. "
+            "Without the decoupler the error is the coupling torque over the PD's stiffness, "
+            "e ~ tau_coupling / (M_jj (2 pi wd)^2): a factor k smaller needs wd sqrt(k) = "
+            "2.2-2.8 times Table J.1's, or coupling inertias (a2..a4) k times smaller than "
+            "both columns of Table 2.2 give; neither is an effect inside the twin's bounds "
+            f"(largest missed robot value {worst:.0f} counts).")
+
+
+def twin_validation(*, corners: bool = True) -> Study:
+    """Every target of the twin: report, ours, ratio, fitted or held out, within the goal.
+    Notes: for each missed held-out settling time the Coulomb friction it would need against
+    what the fitted 1 ms settlings allow; with ``corners``, each missed experiment rerun at
+    the bounds of its most influential effects."""
     v = calibration.twin_values()
     targets = calibration.FIT_TARGETS + calibration.VALIDATION_TARGETS
     ours = calibration.evaluate(targets, v)
@@ -132,17 +234,11 @@ def twin_validation() -> Study:
                      "yes" if _within_goal(t, o) else "MISS"])
     notes = [TWIN_NOTE, "Goal: counts within a factor 2.5, settling within max(50 ms, 60 %), "
              "Table I wd within 30 %."]
-    for t in targets:
-        o = ours[t.name]
-        if t.is_settling and math.isfinite(o) and o < t.report - max(SETTLING_FLOOR_S,
-                                                                     0.6 * t.report):
-            jn = t.name.split(".")[2]
-            notes.append(f"{t.name}: the twin settles in {1000 * o:.0f} ms, the robot in "
-                         f"{1000 * t.report:.0f} ms. No effect inside the fitted bounds holds "
-                         "the joint after the stop; Coulomb friction of about "
-                         f"{coulomb_needed(jn, t.report):.2f} N m would (e0 = Fc / (M kp), "
-                         "decayed by the integrator's ki / kp), once LoopConfig has "
-                         "joint_friction (calibration.effects).")
+    misses = [t for t in calibration.VALIDATION_TARGETS if not _within_goal(t, ours[t.name])]
+    notes += [_settling_note(t, ours[t.name], v) for t in misses
+              if t.is_settling and math.isfinite(ours[t.name])]
+    if corners:
+        notes += _corner_notes(misses, v)
     return Study("twin_validation", "Calibrated twin: fitted and held-out targets",
                  ["target", "report", "ours", "ratio", "role", "within goal"], rows,
                  notes, extras={"ours": ours})
