@@ -700,7 +700,7 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
             [[k, v, se.get(k), calibration.EFFECTS[k].low, calibration.EFFECTS[k].high,
               calibration.EFFECTS[k].source] for k, v in info["values"].items()],
             caption="Calibrated twin: fitted effects (bounded by the report's pages)")
-    val = studies.twin_validation()
+    val = studies.twin_validation(corners=not w.quick)   # quick: no bound-corner reruns
     for role, name in (("fitted", "twin_fit_targets"), ("held out", "twin_held_out")):
         w.table(name, val.header, [r for r in val.rows if r[4] == role],
                 caption=f"Calibrated twin: {role} targets (ours / report)", notes=val.notes)
