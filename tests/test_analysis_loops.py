@@ -225,3 +225,36 @@ def test_a_joint_loop_without_its_models_says_so():
     from dataclasses import replace
     with pytest.raises(ValueError, match="elbow"):
         replace(la.joints[1], sampled_data=None).to_control()
+
+
+def test_open_loop_reuses_the_plant_with_the_same_numbers():
+    """open_loop keeps the gain-independent plant P (and its FRF on the default grid) per
+    configuration and parameters (issue 24): a cached call equals a fresh computation bit
+    for bit, another configuration or model gets its own plant, and an explicit grid or an
+    unhashable flexible model still works."""
+    from scara_drake.analysis import loops
+    from scara_drake.parameters import ScaraParameters
+
+    q = [0.4, 1.3, -0.2]
+    g = OuterLoopGains(wd_hz=(5.0, 3.0, 7.0))
+    loops._cached_loop_plant.cache_clear()
+    fresh = open_loop(q, outer_loop="pd", gains=g)
+    again = open_loop(q, outer_loop="pd", gains=g.replace(wd_hz=(6.0, 3.0, 7.0)))
+    assert loops._cached_loop_plant.cache_info().hits == 1
+    assert again.plant is fresh.plant
+    loops._cached_loop_plant.cache_clear()
+    same = open_loop(q, outer_loop="pd", gains=g)
+    np.testing.assert_array_equal(same.L, fresh.L)
+    np.testing.assert_array_equal(same.freqs_hz, fresh.freqs_hz)
+    same.freqs_hz[0] = -1.0                       # a caller's copy: the cache is untouched
+    assert open_loop(q, outer_loop="pd", gains=g).freqs_hz[0] == fresh.freqs_hz[0]
+    heavy = ScaraParameters.nominal().perturbed(0.07, (1,) * 9)
+    other = open_loop(q, outer_loop="pd", gains=g, model_params=heavy)
+    assert not np.allclose(other.L, fresh.L)
+    moved = open_loop([0.4, 0.3, -0.2], outer_loop="pd", gains=g)
+    assert not np.allclose(moved.L, fresh.L)
+    grid = open_loop(q, outer_loop="pd", gains=g, freqs_hz=F)
+    np.testing.assert_allclose(grid.L[10:12], open_loop(q, outer_loop="pd", gains=g,
+                                                        freqs_hz=F[10:12]).L, rtol=1e-12)
+    flex = open_loop(q, outer_loop="pd", gains=g, flexible=table_i_flexible_model())
+    assert flex.L.shape[0] == flex.freqs_hz.size

@@ -271,6 +271,45 @@ def _default_grid(plant: LinearModel, f_max: float, n: int = 800) -> np.ndarray:
     return g[(g >= 0.1) & (g <= f_max)]
 
 
+def _sampled_loop_plant(q, coupled: bool, plant_params, model_params, flexible, T: float,
+                        delay_s: float, freqs_hz) -> tuple[LinearModel, np.ndarray, np.ndarray]:
+    """The loop's plant P (behind ZOH + delay), its frequency grid and P's FRF on it.
+
+    P does not depend on the gains: tuning (:func:`tune`) asks for the same configuration's
+    plant hundreds of times, so it is computed once per (q, parameters, period, delay) and
+    kept (:func:`_cached_loop_plant`), with its FRF on the default grid; the values are the
+    very ones a fresh computation gives. An explicit grid reuses P and solves its FRF anew.
+    """
+    qt = tuple(float(x) for x in np.asarray(q, dtype=float).ravel())
+    try:
+        cached = _cached_loop_plant(qt, coupled, plant_params, model_params, flexible, T,
+                                    delay_s)
+    except TypeError:                        # an unhashable argument (a FlexibleModel)
+        cached = _loop_plant(qt, coupled, plant_params, model_params, flexible, T, delay_s)
+    P, f, Pf = cached
+    if freqs_hz is None:
+        return P, f.copy(), Pf
+    f = np.asarray(freqs_hz, dtype=float)
+    return P, f, P.frf(f)
+
+
+def _loop_plant(q: tuple, coupled: bool, plant_params, model_params, flexible, T: float,
+                delay_s: float) -> tuple[LinearModel, np.ndarray, np.ndarray]:
+    if coupled:
+        Pc = coupled_plant(q, plant_params=plant_params, flexible=flexible)
+    else:
+        Pc = decoupled_plant(q, plant_params=plant_params, model_params=model_params,
+                             flexible=flexible)
+    f = _default_grid(Pc, 0.5 / T * 0.999)
+    P = sampled_plant(Pc, T, delay_s)
+    Pf = P.frf(f)
+    Pf.setflags(write=False)                 # shared between callers: never written
+    return P, f, Pf
+
+
+_cached_loop_plant = lru_cache(maxsize=64)(_loop_plant)
+
+
 @renamed_keyword("structure", "outer_loop")
 def open_loop(q: Sequence[float], *, outer_loop: str = "observer_corrector",
               gains: Any = None,
@@ -297,16 +336,9 @@ def open_loop(q: Sequence[float], *, outer_loop: str = "observer_corrector",
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
     T = 1.0 / rate
-    if outer_loop == "decentralized":
-        Pc = coupled_plant(q, plant_params=plant_params, flexible=flexible)
-    else:
-        Pc = decoupled_plant(q, plant_params=plant_params, model_params=model_params,
-                             flexible=flexible)
-    f = _default_grid(Pc, 0.5 / T * 0.999) if freqs_hz is None else np.asarray(freqs_hz,
-                                                                            dtype=float)
-    P = sampled_plant(Pc, T, delay_s)
+    P, f, Pf = _sampled_loop_plant(q, outer_loop == "decentralized", plant_params,
+                                   model_params, flexible, T, float(delay_s), freqs_hz)
     C = outer_loop_controller(outer_loop, gains, T)
-    Pf = P.frf(f)
     Cf = C.frf(f)
     L = -np.einsum("fij,fjk->fik", Cf, Pf)
     # MIMO closed loop: x_P, x_C with u = C y (C already carries the minus of e = r - q)
