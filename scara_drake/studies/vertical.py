@@ -10,11 +10,13 @@ the arm's decoupler (:func:`pick_and_move`, App. G.2); :func:`chapter_7` runs th
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ..analysis import decoupling as dec
+from ..analysis.sweeps import map_tasks
 from ..constants import GRAVITY
 from ..diagrams import build_closed_loop
 from ..gains import FINAL_GAINS
@@ -59,8 +61,35 @@ def _vertical_run(controller: str, reference: Any, duration: float | None = None
                                                  **kw), duration)
 
 
+#: CPU seconds per simulated second of one vertical run (memoryless friction: five RK2
+#: substeps per servo period; measured on this 2-core machine): sizes the automatic executor.
+_RUN_COST_S_PER_S = 0.9
+
+
+def _vertical_task(spec: tuple[str, Any, float | None, dict[str, Any]]):
+    """One run of ``spec`` = (controller, reference, duration, keywords), its result with
+    the loop's description but without its Drake objects (diagram, plant, logger): a plain
+    value that crosses to and from worker processes, and ch. 7's 30 runs do not keep 30
+    diagrams alive."""
+    controller, reference, duration, kw = spec
+    r = _vertical_run(controller, reference, duration, **kw)
+    return replace(r, loop=replace(r.loop, diagram=None, plant=None, logger=None))
+
+
+def _vertical_runs(specs: list[tuple[str, Any, float | None, dict[str, Any]]],
+                   executor: Any = None) -> list:
+    """The runs of ``specs`` (see :func:`_vertical_task`), in order, on ``executor``
+    (:func:`scara_drake.analysis.sweeps.map_tasks`: None = this process, or the shared
+    process pool for a job of more than 20 s). The runs are independent and deterministic
+    (seeded noise), so the results do not depend on the executor."""
+    longest = max((float(d) if d is not None else 10.0 for _, _, d, _ in specs), default=0.0)
+    return map_tasks(_vertical_task, specs, executor=executor, chunksize=1, progress=False,
+                     label="vertical runs", task_seconds=_RUN_COST_S_PER_S * longest)
+
+
 def section_7_3(*, duration: float = 20.0,
-                initial_mass_kg: float = SECTION_7_3_INITIAL_MASS_KG) -> Study:
+                initial_mass_kg: float = SECTION_7_3_INITIAL_MASS_KG,
+                executor: Any = None) -> Study:
     """Section 7.3: the MRAC on the 0.01 m second-order step, report beside ours.
 
     Three plants: the report's simulation model (memoryless friction, sign(0) = 0), the
@@ -74,12 +103,14 @@ def section_7_3(*, duration: float = 20.0,
     cases = {"lam10": dict(lam=10.0), "lam200": dict(lam=200.0),
              "lam200_payload": dict(lam=200.0, payload_kg=0.2)}
     runs, res = {}, {}
-    for pname, pkw in plants.items():
-        for cname, ckw in cases.items():
-            r = _vertical_run("mrac", ref, duration, gamma=30.0,
-                              initial_mass_kg=initial_mass_kg, **pkw, **ckw)
-            runs[f"{cname} {pname}"] = r
-            res[(pname, cname)] = r.metrics()
+    keys = [(p, c) for p in plants for c in cases]
+    done = _vertical_runs([("mrac", ref, duration, dict(gamma=30.0,
+                                                         initial_mass_kg=initial_mass_kg,
+                                                         **plants[p], **cases[c]))
+                           for p, c in keys], executor)
+    for (pname, cname), r in zip(keys, done, strict=True):
+        runs[f"{cname} {pname}"] = r
+        res[(pname, cname)] = r.metrics()
     rep = REPORT_SECTION_7_3
     rows = [["lam 10: max error [m]", rep["max_error_m"]]
             + [res[(p, "lam10")]["max_error_m"] for p in plants],
@@ -120,7 +151,7 @@ def section_7_3(*, duration: float = 20.0,
 
 
 def fig_7_3(*, duration: float = 20.0, initial_mass_kg: float = SECTION_7_3_INITIAL_MASS_KG,
-            stiction: bool = False) -> dict[str, Any]:
+            stiction: bool = False, executor: Any = None) -> dict[str, Any]:
     """Fig. 7.3: error and mass estimate for the controller friction models (95, 1100),
     (100, 1200) and (0, 0) on the plant's (100, 1200), lam 10, gamma 30, 0.01 m step.
 
@@ -128,11 +159,11 @@ def fig_7_3(*, duration: float = 20.0, initial_mass_kg: float = SECTION_7_3_INIT
     """
     ref = step_reference(0.01)
     cases, rows, runs = {}, [], {}
-    for fc, fv in FIG_7_3_CASES:
+    done = _vertical_runs([("mrac", ref, duration, dict(
+        lam=10.0, gamma=30.0, initial_mass_kg=initial_mass_kg, stiction=stiction,
+        model_friction=FrictionModel(fc, fv))) for fc, fv in FIG_7_3_CASES], executor)
+    for (fc, fv), r in zip(FIG_7_3_CASES, done, strict=True):
         label = f"fc={fc:g} fv={fv:g}"
-        r = _vertical_run("mrac", ref, duration, lam=10.0, gamma=30.0,
-                          initial_mass_kg=initial_mass_kg, stiction=stiction,
-                          model_friction=FrictionModel(fc, fv))
         runs[label] = r
         cases[label] = {"error_m": r.z - r.z_ref, "mass_kg": r.mass_estimate}
         m = r.mass_estimate
@@ -160,7 +191,7 @@ def table_7_1(*, motions: Sequence[tuple[float, float, float]] = TABLE_7_1_MOTIO
               payload_kg: float = 2.3, noise_counts: float = 1.0, seed: int = 0,
               stribeck: tuple[float, float] = STRIBECK, lam: float = 200.0,
               gamma: float = 200.0, initial_mass_kg: float = 21.0,
-              dwell_s: float = 0.2) -> Study:
+              dwell_s: float = 0.2, executor: Any = None) -> Study:
     """Table 7.1's spread: the estimate per motion without and with ``payload_kg``.
 
     The plant has stiction and the Stribeck peak ``stribeck``, the controller the simple
@@ -171,15 +202,18 @@ def table_7_1(*, motions: Sequence[tuple[float, float, float]] = TABLE_7_1_MOTIO
     plant = FrictionModel(stribeck=stribeck)
     est: dict[str, list[float]] = {"none": [], "payload": []}
     runs = {}
+    keys, specs = [], []
     for n, (d, v, a) in enumerate(motions, start=1):
         ref = move_reference(d, v, a)
         for key, mp in (("none", 0.0), ("payload", payload_kg)):
-            r = _vertical_run("mrac", ref, ref.duration + dwell_s, lam=lam, gamma=gamma,
-                              initial_mass_kg=initial_mass_kg, payload_kg=mp,
-                              plant_friction=plant, encoder_noise_counts=noise_counts,
-                              seed=seed + n, start_m=0.2 if d > 0 else 0.6)
-            runs[f"motion_{n}_{key}"] = r
-            est[key].append(float(r.mass_estimate[-1]))
+            keys.append((n, key))
+            specs.append(("mrac", ref, ref.duration + dwell_s, dict(
+                lam=lam, gamma=gamma, initial_mass_kg=initial_mass_kg, payload_kg=mp,
+                plant_friction=plant, encoder_noise_counts=noise_counts, seed=seed + n,
+                start_m=0.2 if d > 0 else 0.6)))
+    for (n, key), r in zip(keys, _vertical_runs(specs, executor), strict=True):
+        runs[f"motion_{n}_{key}"] = r
+        est[key].append(float(r.mass_estimate[-1]))
     rep = REPORT_TABLE_7_1
     rows = [[n, rep["none"][n - 1] if n <= 7 else None, est["none"][n - 1],
              rep["payload"][n - 1] if n <= 7 else None, est["payload"][n - 1]]
@@ -206,15 +240,18 @@ def table_7_1(*, motions: Sequence[tuple[float, float, float]] = TABLE_7_1_MOTIO
 
 
 def fig_7_4(*, distance_m: float = 0.2, v_max: float = 0.09, a_max: float = 0.45,
-            settle_s: float = 1.5, mrac: dict[str, float] | None = None) -> dict[str, Any]:
+            settle_s: float = 1.5, mrac: dict[str, float] | None = None,
+            executor: Any = None) -> dict[str, Any]:
     """Fig. 7.4: PD (App. N, Table N.1) against the MRAC on the 90 mm/s move, error in
     encoder counts. The MRAC runs with section 7.4's final setting (lam = 400, no
     adaptation, 21 kg) unless ``mrac`` gives lam / gamma / initial_mass_kg. The plant has
     stiction and the simple friction."""
     ref = move_reference(distance_m, v_max, a_max)
     mk = dict(lam=400.0, gamma=0.0, initial_mass_kg=21.0) if mrac is None else dict(mrac)
-    runs = {"PD": _vertical_run("pd", ref, ref.duration + settle_s, start_m=0.2),
-            "MRAC": _vertical_run("mrac", ref, ref.duration + settle_s, start_m=0.2, **mk)}
+    pd, mr = _vertical_runs([("pd", ref, ref.duration + settle_s, dict(start_m=0.2)),
+                             ("mrac", ref, ref.duration + settle_s, dict(start_m=0.2, **mk))],
+                            executor)
+    runs = {"PD": pd, "MRAC": mr}
     rows = []
     for name, r in runs.items():
         moving = r.t <= ref.duration
@@ -235,7 +272,7 @@ def fig_7_4(*, distance_m: float = 0.2, v_max: float = 0.09, a_max: float = 0.45
 
 def persistence_of_excitation(*, duration: float = 20.0,
                               gamma: tuple[float, float, float] = (100.0, 2e4, 5e6),
-                              lam: float = 50.0) -> Study:
+                              lam: float = 50.0, executor: Any = None) -> Study:
     """Section 7.2's parameter convergence: all three estimates adapted (m, fc, fv) from
     (18 kg, 50 N, 600 N s/m) under references that excite the friction regressors
     [sgn(z'), z'] or do not. The memoryless friction of the proof on both sides (its sign
@@ -256,10 +293,11 @@ def persistence_of_excitation(*, duration: float = 20.0,
     model = FrictionModel(50.0, 600.0, velocity_tolerance=eps)
     truth = np.array([20.5, 100.0, 1200.0])
     rows, runs = [], {}
-    for name, ref in refs.items():
-        r = _vertical_run("mrac", ref, duration, lam=lam, gamma=gamma, initial_mass_kg=18.0,
-                          model_friction=model, stiction=False, start_m=0.2,
-                          plant_friction=FrictionModel(velocity_tolerance=eps))
+    done = _vertical_runs([("mrac", ref, duration, dict(
+        lam=lam, gamma=gamma, initial_mass_kg=18.0, model_friction=model, stiction=False,
+        start_m=0.2, plant_friction=FrictionModel(velocity_tolerance=eps)))
+        for ref in refs.values()], executor)
+    for (name, ref), r in zip(refs.items(), done, strict=True):
         runs[name] = r
         # during a constant-velocity cruise the regressor is [g, 1, v]: only phi . v is seen
         mid = int(np.argmin(np.abs(r.t - 0.5 * min(ref.duration, duration))))
@@ -351,17 +389,18 @@ def pick_and_move(payload_kg: float = 0.5, motion: int = 7, *, lift_m: float = 0
     return out
 
 
-def chapter_7(*, quick: bool = False) -> dict[str, Any]:
+def chapter_7(*, quick: bool = False, executor: Any = None) -> dict[str, Any]:
     """Every ch. 7 reproduction (the data behind the report section): section 7.3, Fig. 7.3,
     Table 7.1, Fig. 7.4, persistence of excitation and pick and move. ``quick``: 5 s
-    instead of 20 s runs and three Table 7.1 motions."""
+    instead of 20 s runs and three Table 7.1 motions. ``executor``: where the independent
+    vertical runs go (:func:`_vertical_runs`; the same numbers on any executor)."""
     dur = 5.0 if quick else 20.0
     return {
-        "section_7_3": section_7_3(duration=dur),
-        "fig_7_3": fig_7_3(duration=dur),
+        "section_7_3": section_7_3(duration=dur, executor=executor),
+        "fig_7_3": fig_7_3(duration=dur, executor=executor),
         "table_7_1": table_7_1(motions=TABLE_7_1_MOTIONS[:3] if quick else
-                               TABLE_7_1_MOTIONS),
-        "fig_7_4": fig_7_4(),
-        "persistence": persistence_of_excitation(duration=dur),
+                               TABLE_7_1_MOTIONS, executor=executor),
+        "fig_7_4": fig_7_4(executor=executor),
+        "persistence": persistence_of_excitation(duration=dur, executor=executor),
         "pick_and_move": pick_and_move(),
     }

@@ -1,0 +1,31 @@
+"""Ch. 7's vertical runs through the executor layer (issue 24): the same numbers on any
+executor, and the runs keep the loop's description without its Drake objects."""
+
+import numpy as np
+
+from scara_drake.studies.vertical import fig_7_3, fig_7_4
+
+
+def test_fig_7_4_is_the_same_serial_and_on_threads():
+    a, b = fig_7_4(settle_s=0.2, executor="serial"), fig_7_4(settle_s=0.2, executor="threads")
+    for name in ("PD", "MRAC"):
+        np.testing.assert_array_equal(a["errors_counts"][name], b["errors_counts"][name])
+    assert a["study"].rows == b["study"].rows
+    # the PD and the MRAC are different loops: a swapped result would show here
+    assert not np.array_equal(a["errors_counts"]["PD"], a["errors_counts"]["MRAC"])
+    run = a["study"].runs["MRAC"]
+    assert run.loop.diagram is None and run.loop.logger is None
+    assert run.loop.controller == "mrac" and a["study"].runs["PD"].loop.controller == "pd"
+    assert run.metrics()["true_mass_kg"] == 20.5          # the loop's description stays
+
+
+def test_fig_7_3_cases_keep_their_order_on_threads():
+    a = fig_7_3(duration=0.3, executor="serial")
+    b = fig_7_3(duration=0.3, executor="threads")
+    assert list(a["cases"]) == list(b["cases"]) == ["fc=95 fv=1100", "fc=100 fv=1200",
+                                                     "fc=0 fv=0"]
+    for k in a["cases"]:
+        np.testing.assert_array_equal(a["cases"][k]["mass_kg"], b["cases"][k]["mass_kg"])
+    # no friction compensation differs from the exact one from the first samples on
+    assert not np.array_equal(a["cases"]["fc=0 fv=0"]["mass_kg"],
+                              a["cases"]["fc=100 fv=1200"]["mass_kg"])
