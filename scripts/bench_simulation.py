@@ -18,6 +18,7 @@ literal two-event timing (sample, then a second hold Tc later) to 2e-8 rad
 from __future__ import annotations
 
 import argparse
+import resource
 import time
 
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
@@ -41,12 +42,28 @@ def _count(diagram: Diagram) -> tuple[int, int]:
 
 
 def _advance(diagram, context, seconds: float) -> float:
+    """Wall seconds of AdvanceTo (the process's CPU seconds in ``_CPU``, same run)."""
     sim = Simulator(diagram, context)
     ResetIntegratorFromFlags(sim, "runge_kutta2", 1e-3)
     sim.Initialize()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim.AdvanceTo(seconds)
+    _CPU.append(time.process_time() - c0)
     return time.perf_counter() - t0
+
+
+#: CPU seconds of each _advance, in call order (the machine is shared: CPU time is the
+#: steadier measure of a ratio).
+_CPU: list[float] = []
+
+
+def _best(fn, repeats: int) -> tuple[float, float]:
+    """(best wall, best CPU) seconds of ``repeats`` calls of ``fn``."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        walls.append(fn())
+        cpus.append(_CPU[-1])
+    return min(walls), min(cpus)
 
 
 def _plant_only(seconds: float) -> float:
@@ -71,16 +88,16 @@ def main() -> None:
     for fused in (False, True):
         cl = build_closed_loop(outer_loop="observer_corrector", motion=args.motion, fused=fused)
         duration = cl.motion.t_end + 1.0
-        raw = min(_advance(cl.diagram, cl.create_context(), duration)
-                  for _ in range(args.repeats))
+        raw, raw_cpu = _best(lambda cl=cl, d=duration: _advance(cl.diagram, cl.create_context(),
+                                                                  d), args.repeats)
         full = min(simulate(cl, duration).wall_time_s for _ in range(args.repeats))
-        results[fused] = (duration, raw, full, _count(cl.diagram))
+        results[fused] = (duration, raw, full, _count(cl.diagram), raw_cpu)
     duration = results[True][0]
-    plant = min(_plant_only(duration) for _ in range(args.repeats))
+    plant, plant_cpu = _best(lambda: _plant_only(duration), args.repeats)
 
     print(f"motion {args.motion}, {duration:.3f} s simulated, observer-corrector, flexible "
           "modes, quantiser, 5/24 ms delay, DAC; RK2, one step per servo period")
-    for fused, (dur, raw, full, (leaves, boxes)) in results.items():
+    for fused, (dur, raw, full, (leaves, boxes), _) in results.items():
         name = "fused outer loop" if fused else "block diagram   "
         print(f"  {name} ({leaves:2d} leaves, {boxes} sub-diagrams): AdvanceTo "
               f"{dur / raw:6.1f}x real time, "
@@ -88,6 +105,12 @@ def main() -> None:
         print(f"      time split: plant integration + events {100 * plant / raw:5.1f} %, "
               f"controller blocks and logging {100 * (raw - plant) / raw:5.1f} %")
     print(f"  plant alone behind the same hold: {duration / plant:6.1f}x real time")
+    for fused, (_, raw, _, _, cpu) in results.items():
+        name = "fused_loop" if fused else "block_diagram"
+        print(f"ratio_{name}_vs_plant_alone: {plant / raw:.2f} (wall), "
+              f"{plant_cpu / cpu:.2f} (CPU) (goal >= 0.6 for the fused loop)")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # KiB -> MiB
+    print(f"peak memory: {peak:.0f} MiB")
     best = max(duration / results[f][2] for f in results)
     print(f"speedup_fused_vs_blocks: {results[False][2] / results[True][2]:.2f}")
     print(f"real_time_factor: {best:.1f}")
