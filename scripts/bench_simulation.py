@@ -13,6 +13,22 @@ computation delay is therefore modelled with ONE event per servo period: the enc
 read Tc before each actuation instant (``systems.hardware.make_delay``), which equals the
 literal two-event timing (sample, then a second hold Tc later) to 2e-8 rad
 (tests/test_simulation.py) and doubled the real-time factor.
+
+Issue 24 goal 2 (closed loop >= 0.6 of the plant alone) is NOT met: ``ratio_fused_loop_
+vs_plant_alone`` is 0.24-0.27 (CPU time, shared machine; 72 us against 19.6 us of CPU per
+servo period). perf of the fused loop (22 C++ leaves, no Python in the loop): of
+AdvanceTo, 31 % is Drake's dependency tracking (NotePrerequisiteChange /
+NotifySubscribers: every state change invalidates every downstream cache entry), 31 % the
+publish of the logger (it evaluates the whole chain first: the plant's acceleration for
+the delay, InverseDynamics, the two LinearSystems, the DAC's five leaves; the discrete
+update then reuses those caches), 16 % the discrete update (mostly notifying the new
+discrete state), 17 % the RK2 step's state bookkeeping beside the plant derivatives
+(17 %), 12 % propagating time to every leaf context, 5 % next-update-time (the shares
+overlap: the tracking runs inside the others).
+Ablations (CPU us per period, log=False 67): without the quantiser 57, without the DAC 57,
+without flexible modes 59; logging costs 5.5. Each C++ leaf costs about 2 us of
+bookkeeping per period, so 0.6 (33 us) would need the controller in about three leaves
+(e.g. one C++ system for delay + quantiser + outer loop + DAC), not a flatter diagram.
 """
 
 from __future__ import annotations
