@@ -13,7 +13,6 @@ One import line serves the README's examples::
 """
 
 from . import _mplbackend  # noqa: F401 - first: a bad MPLBACKEND must not break the import
-from .analysis.uncertainty import worst_case_model
 from .diagrams import ClosedLoop, build_closed_loop
 from .gains import (
     DECENTRALIZED_GAINS,
@@ -49,6 +48,24 @@ from .vertical import (
 )
 
 __version__ = "0.1.0"
+
+#: Names loaded on first use (PEP 562): the analysis layer costs about 1 s of imports that
+#: a simulation or ``scara-drake --help`` never needs (scripts/bench_startup.py).
+_LAZY = {"worst_case_model": ".analysis.uncertainty"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
 
 __all__ = [
     "ActuatorConfig",

@@ -65,3 +65,6 @@ COMPUTATION_DELAY_S: float = LOOP_DELAY_S - 0.5 / 4000.0
 APP_G_ERROR: float = 0.07
 #: Gravitational acceleration [m/s^2] (section 7.1: m g = 20.5 * 9.81; Drake's default).
 GRAVITY: float = 9.81
+#: The initial mass estimate [kg] of the vertical MRAC that gives section 7.3's 6 mm max
+#: error (the report omits it; studies.vertical and the ``vertical`` command start there).
+SECTION_7_3_INITIAL_MASS_KG: float = 17.0

@@ -35,7 +35,6 @@ from ..config import is_loop_config
 from ..constants import COMPUTATION_DELAY_S
 from ..datafile import ConfigError, read_data_file
 from ..gains import OuterLoopGains
-from ..identification import excitation_trajectory
 from ..loop_config import OUTER_LOOPS, LoopConfig, config_fields
 from ..parameters import ScaraParameters
 from ..systems.inner_loops import INNER_LOOPS
@@ -251,6 +250,8 @@ def _motion(args: argparse.Namespace, data: Mapping[str, Any]) -> tuple[Any, int
         if v is not None or a is not None:
             raise CliError("--v-max/--a-max: the excitation has its own limits "
                            "(identification.ExcitationLimits); give them with --motion or --move")
+        from ..identification import excitation_trajectory  # here: --help stays light
+
         with _option("--excitation"):
             return excitation_trajectory(seconds), None
     limits = {"v_max": 10.0 if v is None else v, "a_max": 10.0 if a is None else a}

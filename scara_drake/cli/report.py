@@ -15,10 +15,12 @@ import math
 import re
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..report import REPORT_WRITES, ReportWriter, run_report
 from .shared import _envelope, _force_option, _json_epilog, _out_folder, _print_json
+
+if TYPE_CHECKING:
+    from ..report import ReportWriter
 
 #: What a requirements verdict of :meth:`RequirementReport.summary` reads like.
 _VERDICT = re.compile(r"decoupled: (yes|NO) .*bandwidth > [\d.]+ Hz: (yes|NO) .*"
@@ -82,6 +84,8 @@ def report_summary(w: ReportWriter, run_time_s: float) -> dict[str, Any]:
 def _cmd_report(args: argparse.Namespace) -> int:
     """Progress lines on stderr; the report's text on stdout only on a terminal, else a
     short summary and the output path."""
+    from ..report import REPORT_WRITES, run_report  # here: --help needs none of the studies
+
     out = _out_folder("--out", args.out, args.force, REPORT_WRITES)
     t0 = time.perf_counter()
     tty = sys.stdout.isatty() and not args.json

@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from ..analysis import worst_case_model
 from ..constants import COMPUTATION_DELAY_S, SERVO_RATE_HZ
 from ..export import gains_as_dict
 from ..gains import DECENTRALIZED_GAINS, FINAL_GAINS, REPORT_GAINS
@@ -419,6 +418,8 @@ def _plant_params(payload_kg: float):
 def _worst_model(q: np.ndarray, error: float, nominal):
 
     with _option("--model-error"):
+        from ..analysis import worst_case_model  # here: the analysis layer only when used
+
         return worst_case_model(q, error, params=nominal)
 
 

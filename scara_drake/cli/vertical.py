@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import argparse
 
+from ..constants import SECTION_7_3_INITIAL_MASS_KG
 from ..gains import FINAL_GAINS
 from ..simulation import MAX_DURATION_S
-from ..studies import pick_and_move
-from ..studies.vertical import SECTION_7_3_INITIAL_MASS_KG
 from ..vertical import (
     FrictionModel,
     VerticalPdGains,
@@ -280,6 +279,8 @@ def _cmd_pick_and_move(args: argparse.Namespace) -> int:
 
     gains = FINAL_GAINS if args.outer_loop == "pd" else None
     with _option("--payload"):
+        from ..studies import pick_and_move  # here: --help needs none of the studies
+
         out = pick_and_move(args.payload, args.motion, lift_m=args.lift, lam=args.lam,
                             gamma=args.gamma, outer_loop=args.outer_loop, gains=gains,
                             model_error=args.model_error)

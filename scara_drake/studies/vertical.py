@@ -17,7 +17,7 @@ import numpy as np
 
 from ..analysis import decoupling as dec
 from ..analysis.sweeps import map_tasks
-from ..constants import GRAVITY
+from ..constants import GRAVITY, SECTION_7_3_INITIAL_MASS_KG
 from ..diagrams import build_closed_loop
 from ..gains import FINAL_GAINS
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
@@ -49,8 +49,6 @@ TABLE_7_1_MOTIONS = ((0.10, 0.18, 1.8), (-0.10, 0.18, 1.8), (0.20, 0.10, 1.0),
                      (0.30, 0.18, 1.8))
 #: Our Stribeck peak for the "real" stage (Fig. 7.1 shows a peak without numbers).
 STRIBECK = (150.0, 0.01)
-#: The initial mass estimate [kg] that gives section 7.3's 6 mm (the report omits it).
-SECTION_7_3_INITIAL_MASS_KG = 17.0
 
 
 def _vertical_run(controller: str, reference: Any, duration: float | None = None, *,
