@@ -12,6 +12,8 @@ One import line serves the README's examples::
     result = sd.simulate(sd.build_closed_loop(cfg))
 """
 
+import importlib
+
 from . import _mplbackend  # noqa: F401 - first: a bad MPLBACKEND must not break the import
 from .diagrams import ClosedLoop, build_closed_loop
 from .gains import (
@@ -56,8 +58,6 @@ _LAZY = {"worst_case_model": ".analysis.uncertainty"}
 
 def __getattr__(name: str):
     if name in _LAZY:
-        import importlib
-
         value = getattr(importlib.import_module(_LAZY[name], __name__), name)
         globals()[name] = value
         return value

@@ -37,6 +37,10 @@ OPTIONAL = {"yaml", "dask", "distributed", "tqdm"}
 #: python-control, scipy.signal/linalg/optimize and matplotlib cost about 2 s of
 #: ``import scara_drake``; tests/test_startup.py checks that they stay out).
 HEAVY = {"control", "scipy", "matplotlib"}
+#: The package's own heavy layers a CLI command may import in its body, so that
+#: ``scara-drake --help`` and the other commands do not pay for them (the layer rule still
+#: holds for these imports: test_layer_order walks function bodies too).
+CLI_LAZY = {"analysis", "identification", "studies", "report", "calibration", "arm_report"}
 
 
 def _modules() -> list[Path]:
@@ -104,6 +108,10 @@ def test_imports_at_module_level(path):
             if isinstance(node, ast.Import | ast.ImportFrom):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) \
                     else [node.module or ""]
+                if path.relative_to(ROOT).parts[0] == "cli" and \
+                        isinstance(node, ast.ImportFrom) and node.level == 2 and \
+                        (node.module or "").split(".")[0] in CLI_LAZY:
+                    continue
                 assert all(n.split(".")[0] in OPTIONAL | HEAVY for n in names), (
                     f"{path.relative_to(ROOT)}:{node.lineno} imports {names} inside "
                     f"{fn.name}(); only optional or heavy dependencies "
