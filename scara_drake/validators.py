@@ -18,15 +18,18 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["as_q", "as_q_batch", "renamed_keyword"]
+__all__ = ["as_float_array", "as_q", "as_q_batch", "renamed_keyword"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
+_JOINTS = ("shoulder", "elbow", "wrist")
 
 
-def as_q(q: Any, name: str = "q") -> np.ndarray:
+def as_q(q: Any, name: str = "q", limit: float | None = None) -> np.ndarray:
     """``q`` as a finite float array of shape (3,) (shoulder, elbow, wrist).
 
-    A float64 array of that shape is returned as it is (no copy).
+    With ``limit`` [rad] a configuration: every |q_j| <= limit (the +/-320 deg stoppers,
+    section 2.1, ``ScaraParameters.q_limit``). A float64 array of that shape is returned as
+    it is (no copy).
     """
     try:
         arr = np.asarray(q, dtype=float)
@@ -36,7 +39,34 @@ def as_q(q: Any, name: str = "q") -> np.ndarray:
         raise ValueError(f"{name} must have shape (3,) (shoulder, elbow, wrist), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    if limit is not None:
+        beyond = np.flatnonzero(np.abs(arr) > limit + 1e-9)
+        if beyond.size:
+            j = int(beyond[0])
+            raise ValueError(f"{name} = {arr.tolist()} rad: the {_JOINTS[j]} at "
+                             f"{math.degrees(arr[j]):.0f} deg lies beyond the "
+                             f"+/-{math.degrees(limit):.0f} deg stoppers (section 2.1)")
     return arr
+
+
+def as_float_array(x: Any, name: str) -> np.ndarray:
+    """``x`` as a float array, or a ``ValueError`` naming ``name`` and its first entry
+    that is not a real number (numpy's own "could not convert string to float" names
+    neither)."""
+    try:
+        return np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        pass
+    try:
+        items = list(x)
+    except TypeError:
+        raise ValueError(f"{name} must be real numbers, got {x!r}") from None
+    for k, item in enumerate(items):
+        try:
+            np.asarray(item, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}[{k}] must be a real number, got {item!r}") from None
+    raise ValueError(f"{name} must be an array of real numbers (ragged?), got {x!r}")
 
 
 def as_q_batch(x: Any, name: str = "q", n: int = 3) -> np.ndarray:

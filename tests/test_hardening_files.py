@@ -275,7 +275,10 @@ class _FullStdout:
 
 def test_stdout_on_a_full_device_is_one_line(monkeypatch, capsys):
     monkeypatch.setattr(sys, "stdout", _FullStdout())
-    err = _one_line(capsys, cli.main(["export", "--json"]))
+    # the final PD gains: the default observer-corrector's export also warns (on stderr)
+    # that its report gains fail the bandwidth requirement
+    err = _one_line(capsys, cli.main(["export", "--json", "--outer-loop", "pd", "--gains",
+                                      "final"]))
     assert "standard output" in err and "No space left" in err
 
 

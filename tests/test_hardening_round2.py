@@ -5,6 +5,8 @@ Each test reproduces what the issue saw and states what the user needs instead.
 """
 
 
+import math
+
 import numpy as np
 import pytest
 
@@ -194,3 +196,136 @@ def test_cli_vertical_divergence_exits_4_and_duration_is_bounded(capsys):
     capsys.readouterr()
     assert cli.main(["vertical", "--duration", "700"]) == 2
     assert "600" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------- 4. sizes and frequencies
+@pytest.mark.parametrize(("argv", "option"), [
+    (["frf", "--n", "100000000"], "--n"), (["loops", "--n-freq", "100000000"], "--n-freq"),
+    (["frf", "--f-max", "1e308"], "--f-max"), (["frf", "--at", "1e308"], "--at"),
+    (["sweep", "--freq-hz", "1e308"], "--freq-hz")])
+def test_cli_sizes_and_frequencies_beyond_the_stated_limits(argv, option, capsys):
+    """frf --n 1e8 allocated 53.6 GiB, loops --n-freq 1e8 ran for minutes, 1e308 Hz printed
+    overflow warnings and tables of "-"."""
+    from scara_drake import cli
+
+    with np.errstate(all="raise"):
+        assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and option in err
+
+
+def test_library_frequency_limits_are_stated_and_enforced():
+    """Every frequency response (validate_freqs: the arm's FRFs, LinearModel.frf, the loops)
+    and every grid (freqs_log) keeps to MAX_FREQ_HZ and MAX_FREQS."""
+    from scara_drake.analysis.decoupling import decoupled_frf
+    from scara_drake.lti import MAX_FREQ_HZ, MAX_FREQS, LinearModel, freqs_log
+
+    q = [0.0, 0.5, 0.5]
+    G = decoupled_frf(q, [MAX_FREQ_HZ])                   # the limit itself is allowed
+    w = 2 * np.pi * MAX_FREQ_HZ                           # perfect decoupling: -1/w^2
+    assert G[0] == pytest.approx(-np.eye(3) / w**2, rel=1e-6, abs=1e-12 / w**2)
+    with pytest.raises(ValueError, match="MAX_FREQ_HZ"):
+        decoupled_frf(q, [10.0, 2 * MAX_FREQ_HZ])
+    with pytest.raises(ValueError, match="MAX_FREQS"):
+        decoupled_frf(q, np.linspace(1.0, 100.0, MAX_FREQS + 1))
+    integrator = LinearModel([[0.0]], [[1.0]], [[1.0]], [[0.0]])
+    with pytest.raises(ValueError, match="MAX_FREQ_HZ"):
+        integrator.frf([1e308])
+    with pytest.raises(ValueError, match="MAX_FREQ_HZ"):
+        freqs_log(1.0, 1e308, 10)
+    with pytest.raises(ValueError, match="MAX_FREQS"):
+        freqs_log(1.0, 10.0, MAX_FREQS + 1)
+
+
+def _run(scale_q=1.0, scale_tau=1.0, zero_tau=False):
+    from scara_drake import dynamics
+    from scara_drake.parameters import ScaraParameters
+
+    t = np.arange(3000) * 1e-3
+    w = 2 * np.pi * np.array([0.7, 1.1, 1.3])
+    q = 0.5 * np.sin(w * t[:, None])
+    qd = 0.5 * w * np.cos(w * t[:, None])
+    qdd = -0.5 * w**2 * np.sin(w * t[:, None])
+    tau = dynamics.inverse_dynamics(q, qd, qdd, ScaraParameters.nominal())
+    return t, q * scale_q, np.zeros_like(tau) if zero_tau else tau * scale_tau
+
+
+@pytest.mark.parametrize(("kw", "column"), [(dict(scale_tau=1e300), "tau_shoulder_Nm"),
+                                            (dict(scale_q=1e300), "q_shoulder_rad")])
+def test_identify_data_beyond_the_arms_scale_names_the_column(kw, column):
+    """1e300 data printed 24 warnings, then "SVD did not converge"."""
+    from scara_drake.identification import estimate_base_parameters
+
+    with np.errstate(all="raise"), pytest.raises(ValueError, match=column):
+        estimate_base_parameters(*_run(**kw))
+
+
+# ------------------------------------------------------- 5. errors name the right option
+def test_estimate_base_parameters_negative_cutoff_names_cutoff():
+    from scara_drake.identification import estimate_base_parameters
+
+    with pytest.raises(ValueError, match="cutoff_hz"):
+        estimate_base_parameters(*_run(), cutoff_hz=-1)
+
+
+def test_pick_and_move_lift_beyond_the_stroke_names_lift(capsys):
+    from scara_drake import cli
+
+    assert cli.main(["pick-and-move", "--lift", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "--lift" in err and "--payload" not in err
+
+
+def test_pick_and_move_a_non_physical_estimate_says_so():
+    """Used to blame --payload with "ScaraParameters.I3 must be positive"."""
+    from scara_drake.studies import pick_and_move
+
+    with pytest.raises(ValueError, match="payload estimate|no mass estimate") as info:
+        pick_and_move(0.5, 1, lam=1e6, gamma=1e9)
+    assert "lam = 1e+06" in str(info.value)
+
+
+# ------------------------------------------------------------------ 6. missing API checks
+def test_configurations_beyond_the_stoppers_are_refused():
+    from scara_drake.analysis.decoupling import decoupled_frf
+    from scara_drake.testing import assert_decoupled
+
+    with pytest.raises(ValueError, match="stoppers"):
+        assert_decoupled([0, 0, 100])
+    with pytest.raises(ValueError, match="stoppers"):
+        decoupled_frf([0, 0, 100], [10.0])
+    decoupled_frf([0, 0, math.radians(320.0)], [10.0])      # at the stopper: allowed
+
+
+def test_all_zero_torque_is_no_data():
+    from scara_drake.identification import estimate_base_parameters
+
+    with pytest.raises(ValueError, match="no torque"):
+        estimate_base_parameters(*_run(zero_tau=True))
+
+
+def _frf():
+    f = np.linspace(1.0, 8.0, 30)
+    return f, -1 / (0.5 * (2 * np.pi * f) ** 2)
+
+
+@pytest.mark.parametrize(("kw", "name"), [
+    (dict(coherence=2.0), "coherence"), (dict(coherence=[0.9] * 29 + [1.5]), "coherence"),
+    (dict(coherence=[0.9, 0.9]), "coherence"), (dict(frf_len=5), "frf")])
+def test_inertia_from_frf_checks_its_arguments(kw, name):
+    from scara_drake.identification import inertia_from_frf
+
+    f, G = _frf()
+    G = G[:kw.pop("frf_len", G.size)]
+    with pytest.raises(ValueError, match=f"^{name} must"):
+        inertia_from_frf(f, G, **kw)
+    assert inertia_from_frf(*_frf(), coherence=0.9).inertia == pytest.approx(0.5)
+
+
+def test_estimate_ktau2dac_names_a_non_numeric_argument():
+    from scara_drake.identification import estimate_ktau2dac
+
+    with pytest.raises(ValueError, match=r"dac_counts\[0\]"):
+        estimate_ktau2dac([1.0, 2.0], dac_counts=["a", "b"])
+    with pytest.raises(ValueError, match="force_n"):
+        estimate_ktau2dac(["x"], dac_counts=[1.0])

@@ -35,16 +35,16 @@ from .shared import (
     _fmt,
     _force_option,
     _fraction,
+    _frequency,
+    _frequency_list,
     _gains_settings,
-    _int_in,
+    _grid_size,
     _json_epilog,
     _nonnegative,
     _option,
     _out_file,
     _plant_params,
     _pose,
-    _positive,
-    _positive_list,
     _print_json,
     _rad,
     _table,
@@ -232,13 +232,13 @@ def _add_frf_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--payload", type=_nonnegative, metavar="KG", default=0.0,
                    help="payload [kg] at R3 carried by the plant, unknown to the decoupler")
     p.add_argument("--flexible", action="store_true", help="add the section-2.4 flexible modes")
-    p.add_argument("--f-min", type=_positive, metavar="HZ", default=1.0,
+    p.add_argument("--f-min", type=_frequency, metavar="HZ", default=1.0,
                    help="lowest frequency [Hz]")
-    p.add_argument("--f-max", type=_positive, metavar="HZ", default=500.0,
+    p.add_argument("--f-max", type=_frequency, metavar="HZ", default=500.0,
                    help="highest frequency [Hz]")
-    p.add_argument("--n", type=_int_in(2, None, "an integer >= 2"), metavar="N", default=200,
+    p.add_argument("--n", type=_grid_size(2), metavar="N", default=200,
                    help="number of log-spaced frequencies")
-    p.add_argument("--at", type=_positive_list, default=[1.0, 10.0, 100.0], metavar="F,...",
+    p.add_argument("--at", type=_frequency_list, default=[1.0, 10.0, 100.0], metavar="F,...",
                    help="frequencies [Hz] printed as tables (evaluated exactly)")
     p.add_argument("--csv", metavar="FILE", default=None,
                    help="write magnitude [dB] and phase [deg] of every [output, input]")
@@ -341,7 +341,7 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
                    help="model error fraction")
     p.add_argument("--q", type=_pose, default=(180.0, 180.0, 180.0), metavar="A,B,C",
                    help="configuration [deg]")
-    p.add_argument("--freq-hz", type=_positive_list, default=[10.0], metavar="F,...",
+    p.add_argument("--freq-hz", type=_frequency_list, default=[10.0], metavar="F,...",
                    help="frequency [Hz] or list; the margin is the minimum over them")
     p.add_argument("--input-joint", choices=JOINTS + ("each", "all"), default="each",
                    help="the actuated joint considered (Table G.1: shoulder); 'each' "

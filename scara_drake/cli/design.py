@@ -35,9 +35,11 @@ from .shared import (
     _fmt,
     _force_option,
     _fraction,
+    _frequency,
     _gain_options,
     _gains,
     _gains_settings,
+    _grid_size,
     _int_in,
     _json_epilog,
     _option,
@@ -66,7 +68,7 @@ def _config_options(p: argparse.ArgumentParser) -> None:
                    help="configuration [deg], repeatable (default: --configs report)")
     p.add_argument("--configs", choices=("report",), default=None,
                    help="'report': extended, folded, [90,90,-90], [45,45,45] (App. B, G)")
-    p.add_argument("--n-freq", type=_int_in(16, None, "an integer >= 16"), metavar="N", default=800,
+    p.add_argument("--n-freq", type=_grid_size(16), metavar="N", default=800,
                    help="points of the log frequency grid (0.1 Hz to Nyquist)")
 
 
@@ -307,9 +309,9 @@ def _add_requirements_parser(sub) -> argparse.ArgumentParser:
     _config_options(p)
     p.add_argument("--error", type=_fraction, metavar="FRACTION", default=APP_G_ERROR,
                    help="model error fraction")
-    p.add_argument("--min-bandwidth-hz", type=_positive, metavar="HZ", default=10.0,
+    p.add_argument("--min-bandwidth-hz", type=_frequency, metavar="HZ", default=10.0,
                    help="required closed-loop bandwidth [Hz]")
-    p.add_argument("--freq-hz", type=_positive, metavar="HZ", default=10.0,
+    p.add_argument("--freq-hz", type=_frequency, metavar="HZ", default=10.0,
                    help="frequency of the decoupling margin [Hz]")
     _gain_options(p)
     _rate_options(p)

@@ -27,6 +27,7 @@ from .shared import (
     _envelope,
     _float,
     _fmt,
+    _frequency,
     _json_epilog,
     _positive,
     _positive_list,
@@ -57,7 +58,7 @@ def _add_identify_parser(sub) -> argparse.ArgumentParser:
                    help="ls: run file (eq. 2.5); spectra: clamped-joint FRFs (eq. 2.6)")
     p.add_argument("--data", metavar="FILE.csv", required=True, help="the CSV file")
     g = p.add_argument_group("ls")
-    g.add_argument("--cutoff-hz", type=_positive, metavar="HZ", default=20.0,
+    g.add_argument("--cutoff-hz", type=_frequency, metavar="HZ", default=20.0,
                    help="zero-phase Butterworth cut-off before differentiating")
     g.add_argument("--tau-shift-ms", type=_float, metavar="MS", default=0.0,
                    help="the torque acts this long after its angle sample (the loop delay "
@@ -67,7 +68,7 @@ def _add_identify_parser(sub) -> argparse.ArgumentParser:
     g = p.add_argument_group("spectra")
     g.add_argument("--band-hz", type=_positive_list, metavar="LO,HI", default=[1.0, 8.0],
                    help="low-frequency band of the 1/(J s^2) fit [Hz]")
-    g.add_argument("--velocity-fs", type=_positive, metavar="HZ", default=None,
+    g.add_argument("--velocity-fs", type=_frequency, metavar="HZ", default=None,
                    help="the file holds velocity spectra 'per sample' at this rate (App. L)")
     g.add_argument("--r1-over-r2", type=_positive, metavar="RATIO", default=1.0,
                    help="R1/R2 for a3 R2 = a4 R1, used only when the configurations leave "

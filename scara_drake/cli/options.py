@@ -255,7 +255,7 @@ def _motion(args: argparse.Namespace, data: Mapping[str, Any]) -> tuple[Any, int
             return excitation_trajectory(seconds), None
     limits = {"v_max": 10.0 if v is None else v, "a_max": 10.0 if a is None else a}
     if move is not None:
-        with _option("--move"):
+        with _option("--move", _LIMIT_OPTIONS):
             return PointToPoint(_rad(move[0]), _rad(move[1]), limits["v_max"],
                                 limits["a_max"], time_grid=SERVO_PERIOD), None
     if number is None:
@@ -267,8 +267,12 @@ def _motion(args: argparse.Namespace, data: Mapping[str, Any]) -> tuple[Any, int
                            "not to the file's motion table")
     if v is None and a is None:
         return number, number
-    with _option("--motion"):
+    with _option("--motion", _LIMIT_OPTIONS):
         return motion(number, **limits), number
+
+
+#: The trajectory limits' keywords and their options (an error naming one blames it).
+_LIMIT_OPTIONS = {"v_max": "--v-max", "a_max": "--a-max"}
 
 
 def _put_gains(args: argparse.Namespace, data: dict[str, Any], outer_loop: str) -> None:

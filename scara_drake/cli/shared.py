@@ -17,7 +17,7 @@ import math
 import os
 import re
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,7 @@ from ..analysis import worst_case_model
 from ..constants import COMPUTATION_DELAY_S, SERVO_RATE_HZ
 from ..export import gains_as_dict
 from ..gains import DECENTRALIZED_GAINS, FINAL_GAINS, REPORT_GAINS
+from ..lti import MAX_FREQ_HZ, MAX_FREQS
 from ..outputs import OutputError, check_output_file, check_output_folder
 from ..parameters import ScaraParameters
 from ..simulation import MAX_DURATION_S
@@ -124,6 +125,30 @@ def _duration(text: str) -> float:
         raise argparse.ArgumentTypeError(f"at most {MAX_DURATION_S:g} s simulated per run, got "
                                          f"{text!r}")
     return value
+
+
+def _frequency(text: str) -> float:
+    """A frequency [Hz]: positive and at most MAX_FREQ_HZ (frequency responses are not
+    evaluated above it, :data:`scara_drake.lti.MAX_FREQ_HZ`)."""
+    value = _positive(text)
+    if value > MAX_FREQ_HZ:
+        raise argparse.ArgumentTypeError(f"at most {MAX_FREQ_HZ:g} Hz (MAX_FREQ_HZ), got "
+                                         f"{text!r}")
+    return value
+
+
+def _frequency_list(text: str) -> list[float]:
+    values = _positive_list(text)
+    if len(values) > MAX_FREQS or any(v > MAX_FREQ_HZ for v in values):
+        raise argparse.ArgumentTypeError(f"at most {MAX_FREQS} frequencies of at most "
+                                         f"{MAX_FREQ_HZ:g} Hz (MAX_FREQS, MAX_FREQ_HZ), got "
+                                         f"{text if len(text) < 60 else text[:60] + '...'!r}")
+    return values
+
+
+def _grid_size(lo: int) -> Any:
+    """The number of frequencies of a grid: lo..MAX_FREQS."""
+    return _int_in(lo, MAX_FREQS, f"an integer {lo}..{MAX_FREQS} (MAX_FREQS)")
 
 
 def _fraction(text: str) -> float:
@@ -231,7 +256,7 @@ def _gain_options(p: argparse.ArgumentParser) -> None:
 
 
 def _rate_options(p: argparse.ArgumentParser, *, flexible: bool = True) -> None:
-    p.add_argument("--sample-rate-hz", type=_positive, metavar="HZ", default=SERVO_RATE_HZ,
+    p.add_argument("--sample-rate-hz", type=_frequency, metavar="HZ", default=SERVO_RATE_HZ,
                    help="servo rate [Hz] (1000; the firmware also ran at 4000)")
     p.add_argument("--delay-ms", type=_nonnegative, metavar="MS", default=None,
                    help="computation delay Tc after each sample [ms], below one period "
@@ -249,14 +274,25 @@ def _json_epilog(keys: str) -> str:
 
 # =============================================================================== helpers
 @contextlib.contextmanager
-def _option(name: str) -> Iterator[None]:
-    """Turn a library ValueError into a CliError naming the responsible option."""
+def _option(name: str, keywords: Mapping[str, str] | None = None) -> Iterator[None]:
+    """Turn a library ValueError into a CliError naming the responsible option.
+
+    ``keywords`` {library argument: option} for a call that takes several options: the
+    options whose argument names the message mentions (as words, in the message's order)
+    are blamed; ``name`` only when it mentions none of them."""
     try:
         yield
     except CliError:
         raise
     except ValueError as err:
-        raise CliError(f"{name}: {err}") from None
+        raise CliError(f"{_blamed(str(err), name, keywords or {})}: {err}") from None
+
+
+def _blamed(message: str, name: str, keywords: Mapping[str, str]) -> str:
+    hits = sorted((m.start(), opt) for kw, opt in keywords.items()
+                  if (m := re.search(rf"(?<![\w.]){re.escape(kw)}(?!\w)", message)))
+    options = list(dict.fromkeys(opt for _, opt in hits))
+    return ", ".join(options) if options else name
 
 
 #: The path options that name inputs; every other FILE / DIR option (and ``--out``) is an

@@ -40,6 +40,7 @@ from .shared import (
     _float,
     _fmt,
     _fraction,
+    _frequency,
     _int_in,
     _json_epilog,
     _nonnegative,
@@ -71,7 +72,7 @@ def _add_vertical_parser(sub) -> argparse.ArgumentParser:
                      help="second-order step [m] (default 0.01, section 7.3)")
     ref.add_argument("--move", type=_float, metavar="M", default=None,
                      help="trapezoidal move [m] at --v-max, --a-max instead of a step")
-    p.add_argument("--natural-hz", type=_positive, metavar="HZ", default=1.0,
+    p.add_argument("--natural-hz", type=_frequency, metavar="HZ", default=1.0,
                    help="step reference's natural frequency [Hz]")
     p.add_argument("--damping", type=_positive, metavar="ZETA", default=1.0,
                    help="step reference's damping")
@@ -130,7 +131,8 @@ def _add_vertical_parser(sub) -> argparse.ArgumentParser:
 def _vertical_reference(args: argparse.Namespace):
     """(the reference, its settings): ``--move`` or the second-order ``--step``."""
     if args.move is not None:
-        with _option("--move"):
+        with _option("--move", {"distance_m": "--move", "v_max": "--v-max",
+                                "a_max": "--a-max"}):
             ref = move_reference(args.move, args.v_max, args.a_max)
         ref_desc = {"kind": "move", "distance_m": args.move, "v_max_m_s": args.v_max,
                     "a_max_m_s2": args.a_max}
@@ -279,7 +281,8 @@ def _add_pick_and_move_parser(sub) -> argparse.ArgumentParser:
 def _cmd_pick_and_move(args: argparse.Namespace) -> int:
 
     gains = FINAL_GAINS if args.outer_loop == "pd" else None
-    with _option("--payload"):
+    with _option("--payload", {"payload_kg": "--payload", "lift_m": "--lift", "lam": "--lam",
+                               "gamma": "--gamma", "model_error": "--model-error"}):
         out = pick_and_move(args.payload, args.motion, lift_m=args.lift, lam=args.lam,
                             gamma=args.gamma, outer_loop=args.outer_loop, gains=gains,
                             model_error=args.model_error)

@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from ..validators import as_float_array
+
 __all__ = ["KTAU_PUSH_RADIUS_M", "Ktau2dacEstimate", "estimate_ktau2dac",
            "ktau2dac_from_datasheet"]
 
@@ -69,7 +71,7 @@ def estimate_ktau2dac(force_n: Sequence[float], dac_counts: Sequence[Any], *,
     ValueError
         Mismatched lengths, non-finite values, all forces zero, or a non-positive radius.
     """
-    F = np.asarray(force_n, dtype=float)
+    F = as_float_array(force_n, "force_n")
     if F.ndim != 1 or F.size == 0 or not np.all(np.isfinite(F)):
         raise ValueError(f"force_n must be a 1-D sequence of finite forces [N], got {force_n!r}")
     recs = list(dac_counts)
@@ -78,7 +80,7 @@ def estimate_ktau2dac(force_n: Sequence[float], dac_counts: Sequence[Any], *,
                          f"{len(recs)}")
     samples, torques = [], []
     for k, rec in enumerate(recs):
-        arr = np.ravel(np.asarray(rec, dtype=float))
+        arr = np.ravel(as_float_array(rec, f"dac_counts[{k}]"))
         if arr.size == 0 or not np.all(np.isfinite(arr)):
             raise ValueError(f"dac_counts[{k}] must be finite and non-empty")
         samples.append(arr)

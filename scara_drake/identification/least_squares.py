@@ -60,10 +60,16 @@ from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from .model import BPS_NAMES, as_bps, parameters_from_bps
 
 __all__ = ["BaseParameterEstimate", "estimate_base_parameters", "filtered_derivatives",
-           "MIN_SAMPLES"]
+           "MAX_ABS_Q_RAD", "MAX_ABS_TAU_NM", "MIN_SAMPLES"]
 
 #: Fewest samples left after trimming for an estimate.
 MIN_SAMPLES = 50
+#: Largest |q| [rad] and |tau| [N m] accepted as a run of the arm: the stoppers are at
+#: +/-320 deg (5.6 rad) and the DAC's full scale is at most 32767 / 104.5 = 314 N m
+#: (eq. 2.8, Table 2.1); beyond these bounds, far above both, the data are of another scale
+#: (wrong units, a corrupt file) and their squares in the regressor would overflow.
+MAX_ABS_Q_RAD = 1e3
+MAX_ABS_TAU_NM = 1e5
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +110,10 @@ class BaseParameterEstimate:
 
 
 # ------------------------------------------------------------------------- checks
-def _series(name: str, x: Any, n: int | None) -> np.ndarray:
+def _series(name: str, x: Any, n: int | None, limit: float | None = None,
+            unit: str = "") -> np.ndarray:
+    """``x`` [time, joint] checked; with ``limit``, |x| <= limit (the column named as in a
+    run file, :mod:`.io`)."""
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError):
@@ -118,6 +127,13 @@ def _series(name: str, x: Any, n: int | None) -> np.ndarray:
         k, j = np.argwhere(bad)[0]
         raise ValueError(f"{name} has a non-finite value ({arr[k, j]}) at sample {k}, joint "
                          f"{REVOLUTE_JOINTS[j]}")
+    if limit is not None:
+        peak = np.max(np.abs(arr), axis=0) if arr.size else np.zeros(3)
+        for j in np.flatnonzero(peak > limit)[:1]:
+            k = int(np.argmax(np.abs(arr[:, j])))
+            raise ValueError(f"{name} column {name}_{REVOLUTE_JOINTS[j]}_{unit} reaches "
+                             f"{arr[k, j]:.4g} at sample {k}, beyond the arm's scale "
+                             f"(|{name}| <= {limit:g} {unit}): wrong units or a corrupt run?")
     return arr
 
 
@@ -220,6 +236,20 @@ def _sandwich_covariance(Y: np.ndarray, w: np.ndarray, r: np.ndarray, Aw: np.nda
     return cov, std
 
 
+def _thresholds(weighting: str, min_motion_rad: float, max_condition: float
+                ) -> tuple[float, float]:
+    """estimate_base_parameters's weighting, min_motion_rad and max_condition checked."""
+    if weighting not in ("none", "joint"):
+        raise ValueError(f"weighting must be 'none' or 'joint', got {weighting!r}")
+    mm = float(min_motion_rad)
+    if not (math.isfinite(mm) and mm >= 0):
+        raise ValueError(f"min_motion_rad must be finite and >= 0, got {min_motion_rad!r}")
+    mc = float(max_condition)
+    if not (math.isfinite(mc) and mc > 1):
+        raise ValueError(f"max_condition must be finite and > 1, got {max_condition!r}")
+    return mm, mc
+
+
 def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.0,
                              filter_order: int = 4, trim_s: float | None = None,
                              tau_shift_s: float = 0.0, weighting: str = "none",
@@ -260,34 +290,29 @@ def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.
     Raises
     ------
     ValueError
-        Bad shapes, NaN/inf, non-uniform times, too few samples, or data that do not
+        Bad shapes, NaN/inf, values beyond the arm's scale (``MAX_ABS_Q_RAD``,
+        ``MAX_ABS_TAU_NM``: the column is named), torque zero throughout, non-uniform
+        times, too few samples, or data that do not
         determine the parameters (the message names the undetermined ones).
     """
     import scipy.signal
     tt, T = _times(t)
-    qm = _series("q", q, tt.size)
-    taum = _series("tau", tau, tt.size)
+    qm = _series("q", q, tt.size, MAX_ABS_Q_RAD, "rad")
+    taum = _series("tau", tau, tt.size, MAX_ABS_TAU_NM, "Nm")
     fc = float(cutoff_hz)
     if not math.isfinite(fc):
         raise ValueError(f"cutoff_hz must be finite, got {cutoff_hz!r}")
     if isinstance(filter_order, bool) or int(filter_order) != filter_order \
             or not 1 <= filter_order <= 8:
         raise ValueError(f"filter_order must be an integer 1-8, got {filter_order!r}")
+    sos = _lowpass(T, fc, int(filter_order))     # checks 0 < cutoff_hz < Nyquist
     shift = float(tau_shift_s)
     if not math.isfinite(shift):
         raise ValueError(f"tau_shift_s must be finite, got {tau_shift_s!r}")
     trim = 3.0 / fc + abs(shift) if trim_s is None else float(trim_s)
     if not (math.isfinite(trim) and trim >= 0):
         raise ValueError(f"trim_s must be finite and >= 0, got {trim_s!r}")
-    if weighting not in ("none", "joint"):
-        raise ValueError(f"weighting must be 'none' or 'joint', got {weighting!r}")
-    mm = float(min_motion_rad)
-    if not (math.isfinite(mm) and mm >= 0):
-        raise ValueError(f"min_motion_rad must be finite and >= 0, got {min_motion_rad!r}")
-    mc = float(max_condition)
-    if not (math.isfinite(mc) and mc > 1):
-        raise ValueError(f"max_condition must be finite and > 1, got {max_condition!r}")
-    sos = _lowpass(T, fc, int(filter_order))
+    mm, mc = _thresholds(weighting, min_motion_rad, max_condition)
     keep = (tt >= tt[0] + trim - 1e-12) & (tt <= tt[-1] - trim + 1e-12)
     n_keep = int(np.count_nonzero(keep))
     padlen = 3 * (2 * len(sos) + 1)
@@ -299,6 +324,11 @@ def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.
     qf, qd, qdd = filtered_derivatives(qm, T, fc, int(filter_order))
     ranges = np.ptp(qm, axis=0)
     at_rest = [REVOLUTE_JOINTS[j] for j in range(3) if ranges[j] < mm]
+    moving = [n for n in REVOLUTE_JOINTS if n not in at_rest]
+    if moving and not np.any(taum):
+        raise ValueError(f"tau is zero throughout while the {' and '.join(moving)} move: no "
+                         f"torque was logged, and a robot that needs no torque to move is not "
+                         f"data (tau columns empty or lost?)")
     for j in range(3):
         if ranges[j] < mm:
             qd[:, j] = 0.0

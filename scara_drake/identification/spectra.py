@@ -50,6 +50,7 @@ import numpy as np
 from ..analysis.units import from_db, velocity_to_position_frf
 from ..dynamics import mass_matrix
 from ..parameters import REVOLUTE_JOINTS
+from ..validators import as_float_array
 from .model import BPS_NAMES, as_bps
 
 __all__ = [
@@ -162,6 +163,34 @@ class InertiaFit:
     n_points: int
 
 
+def _frf_arguments(freqs_hz: Any, frf: Any, coherence: Any
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """inertia_from_frf's arrays: f and frf 1-D of one length and finite, the coherence a
+    number or one per frequency in [0, 1] (a magnitude-squared coherence)."""
+    f = as_float_array(freqs_hz, "freqs_hz")
+    try:
+        G = np.asarray(frf, dtype=complex)
+    except (TypeError, ValueError):
+        raise ValueError(f"frf must be complex numbers, got {frf!r}") from None
+    if f.ndim != 1 or not np.all(np.isfinite(f)):
+        raise ValueError(f"freqs_hz must be a 1-D array of finite frequencies [Hz], got "
+                         f"shape {f.shape}")
+    if G.shape != f.shape or not np.all(np.isfinite(G)):
+        raise ValueError(f"frf must be finite with one value per frequency (shape "
+                         f"{f.shape}), got shape {G.shape}")
+    if coherence is None:
+        return f, G, None
+    c = as_float_array(coherence, "coherence")
+    if c.ndim != 0 and c.shape != f.shape:
+        raise ValueError(f"coherence must be a number or one value per frequency (shape "
+                         f"{f.shape}), got shape {c.shape}")
+    if not np.all((c >= 0) & (c <= 1)):
+        bad = c if c.ndim == 0 else c[~((c >= 0) & (c <= 1))][0]
+        raise ValueError(f"coherence must lie in [0, 1] (a magnitude-squared coherence), "
+                         f"got {float(bad)!r}")
+    return f, G, np.broadcast_to(c, f.shape)
+
+
 def inertia_from_frf(freqs_hz: Any, frf: Any, *, band_hz: Sequence[float] = DEFAULT_BAND_HZ,
                      coherence: Any = None, compliance: bool = True) -> InertiaFit:
     """Fit the rigid line 1/(J s^2) to the low-frequency band of a torque -> angle FRF.
@@ -172,12 +201,13 @@ def inertia_from_frf(freqs_hz: Any, frf: Any, *, band_hz: Sequence[float] = DEFA
     relative variance of an FRF estimate; uniform without coherence). The standard error
     comes from the scatter about the fit.
 
-    Raises ``ValueError`` when fewer than 3 points lie in the band, or when |G| falls like
+    Raises ``ValueError`` naming the argument when ``freqs_hz``, ``frf`` or ``coherence``
+    are not finite, of different lengths, or the coherence lies outside [0, 1]; when
+    fewer than 3 points lie in the band, or when |G| falls like
     1/f (slope about -1): a velocity FRF, to be converted with
     :func:`velocity_to_position_frf` first (App. L).
     """
-    f = np.asarray(freqs_hz, dtype=float)
-    G = np.asarray(frf, dtype=complex)
+    f, G, coh = _frf_arguments(freqs_hz, frf, coherence)
     lo, hi = (float(x) for x in band_hz)
     if not (0 < lo < hi):
         raise ValueError(f"band_hz must be (low, high) with 0 < low < high, got {band_hz!r}")
@@ -198,7 +228,7 @@ def inertia_from_frf(freqs_hz: Any, frf: Any, *, band_hz: Sequence[float] = DEFA
     if coherence is None:
         wt = np.ones_like(y)
     else:
-        c = np.clip(np.asarray(coherence, dtype=float)[sel], 0.0, 1.0 - 1e-9)
+        c = np.minimum(coh[sel], 1.0 - 1e-9)
         wt = c / (1.0 - c)
         if not np.any(wt > 0):
             raise ValueError(f"the coherence is zero throughout the band {lo:g}-{hi:g} Hz")

@@ -19,9 +19,20 @@ from .linearize import (
     port_indices,
     set_all_discrete,
 )
-from .model import LinearModel, as_linear_model, freqs_log, frf, hold_integrals, validate_freqs
+from .model import (
+    MAX_FREQ_HZ,
+    MAX_FREQS,
+    LinearModel,
+    as_linear_model,
+    freqs_log,
+    frf,
+    hold_integrals,
+    validate_freqs,
+)
 
 __all__ = [
+    "MAX_FREQ_HZ",
+    "MAX_FREQS",
     "LinearModel",
     "as_linear_model",
     "freqs_log",

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from pydrake.systems.primitives import LinearSystem
 
+from .freqs import MAX_FREQ_HZ, MAX_FREQS, freqs_log, validate_freqs
 from .minimal import DEFAULT_RTOL, minimal_states
 
 if TYPE_CHECKING:
@@ -39,6 +40,8 @@ __all__ = [
     "frf",
     "freqs_log",
     "validate_freqs",
+    "MAX_FREQ_HZ",
+    "MAX_FREQS",
 ]
 
 _DT_RTOL = 1e-9
@@ -51,52 +54,6 @@ _CHUNK_ENTRIES = 4_000_000
 # --------------------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------------------
-def validate_freqs(freqs_hz: Any) -> np.ndarray:
-    """Return ``freqs_hz`` as a 1-D float array after checking it.
-
-    Parameters
-    ----------
-    freqs_hz
-        Frequencies in Hz: a 1-D sequence of finite, strictly positive numbers (any order).
-
-    Raises
-    ------
-    ValueError
-        If the array is not 1-D, is empty, or holds non-finite or non-positive values.
-    """
-    f = np.asarray(freqs_hz, dtype=float)
-    if f.ndim != 1:
-        raise ValueError(f"freqs_hz must be 1-D, got shape {f.shape}")
-    if f.size == 0:
-        raise ValueError("freqs_hz is empty")
-    if not np.all(np.isfinite(f)):
-        raise ValueError("freqs_hz must be finite")
-    if np.any(f <= 0.0):
-        raise ValueError(f"freqs_hz must be positive (min {f.min():g} Hz)")
-    return f
-
-
-def freqs_log(f_min: float, f_max: float, n: int) -> np.ndarray:
-    """Log-spaced frequency grid ``np.geomspace(f_min, f_max, n)`` in Hz.
-
-    Parameters
-    ----------
-    f_min, f_max
-        Grid limits in Hz, ``0 < f_min < f_max``, both finite.
-    n
-        Number of points, ``n >= 2``.
-    """
-    if not (math.isfinite(f_min) and math.isfinite(f_max)):
-        raise ValueError(f"f_min and f_max must be finite, got {f_min}, {f_max}")
-    if f_min <= 0.0:
-        raise ValueError(f"f_min must be > 0, got {f_min}")
-    if f_max <= f_min:
-        raise ValueError(f"f_max must be > f_min, got f_min={f_min}, f_max={f_max}")
-    if int(n) != n or n < 2:
-        raise ValueError(f"n must be an integer >= 2, got {n}")
-    return np.geomspace(float(f_min), float(f_max), int(n))
-
-
 def _as_matrix(name: str, value: Any) -> np.ndarray:
     if np.iscomplexobj(value):
         raise ValueError(f"{name} must be real, got a complex array")

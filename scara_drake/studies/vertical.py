@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis import decoupling as dec
-from ..constants import GRAVITY
+from ..constants import DAC_MAX_COUNTS, GRAVITY, VERTICAL_N_PER_DAC
 from ..diagrams import build_closed_loop
 from ..gains import FINAL_GAINS
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
@@ -280,6 +280,28 @@ def persistence_of_excitation(*, duration: float = 20.0,
                  runs)
 
 
+#: Where pick_and_move's lifts start [m] (the stroke is 0..0.88 m).
+_LIFT_START_M = 0.2
+#: The heaviest mass the vertical actuator can hold [kg]: its full-scale force (DAC
+#: counts x 1 N per count, App. N) against gravity. A lift's estimate above it, negative or
+#: not finite is not a mass the MRAC learnt but its adaptation running away.
+_MAX_LIFTED_KG = DAC_MAX_COUNTS * VERTICAL_N_PER_DAC / GRAVITY
+
+
+def _check_lift_estimates(lifts: dict[float, Any], lam: float, gamma: float) -> None:
+    """Each lift's final mass estimate is a mass the stage could hold, or ValueError naming
+    the MRAC's lam and gamma (a payload estimate of a runaway adaptation is no model)."""
+    for mp, run in lifts.items():
+        m = float(run.mass_estimate[-1]) if run.mass_estimate.size else float("nan")
+        if not (run.status.completed and 0.0 < m <= _MAX_LIFTED_KG):
+            raise ValueError(
+                f"the MRAC with lam = {lam:g}, gamma = {gamma:g} gives no mass estimate: the "
+                f"lift with {mp:g} kg ends at {m:.4g} kg ({run.status.reason}), outside "
+                f"0..{_MAX_LIFTED_KG:.0f} kg (the actuator's full scale against gravity); "
+                f"no payload estimate to give the decoupler -- lower lam or gamma "
+                f"(section 7.4: 200, 200)")
+
+
 def pick_and_move(payload_kg: float = 0.5, motion: int = 7, *, lift_m: float = 0.1,
                   lam: float = 200.0, gamma: float = 200.0, outer_loop: str = "pd",
                   gains: Any = FINAL_GAINS, flexible: bool = False,
@@ -306,10 +328,16 @@ def pick_and_move(payload_kg: float = 0.5, motion: int = 7, *, lift_m: float = 0
     nominal = ScaraParameters.nominal()
     lp = nominal.R3 if payload_distance_m is None else float(payload_distance_m)
     plant = nominal.with_payload(payload_kg, lp)
-    ref = move_reference(lift_m, 0.1, 1.0)
+    lift = float(lift_m)
+    if not 0.0 < lift <= nominal.z_stroke - _LIFT_START_M:
+        raise ValueError(f"lift_m = {lift_m!r} m: the lift from {_LIFT_START_M:g} m must end "
+                         f"within the {nominal.z_stroke:g} m stroke (0 < lift_m <= "
+                         f"{nominal.z_stroke - _LIFT_START_M:g} m)")
+    ref = move_reference(lift, 0.1, 1.0)
     lifts = {mp: _vertical_run("mrac", ref, ref.duration, lam=lam, gamma=gamma,
                                initial_mass_kg=nominal.vertical_mass, payload_kg=mp,
-                               start_m=0.2) for mp in (0.0, payload_kg)}
+                               start_m=_LIFT_START_M) for mp in (0.0, payload_kg)}
+    _check_lift_estimates(lifts, lam, gamma)
     estimate = float(lifts[payload_kg].mass_estimate[-1] - lifts[0.0].mass_estimate[-1])
     models = {"none": (nominal, 0.0), "mrac": (nominal.with_payload(max(estimate, 0.0), lp),
                                                estimate),

@@ -79,6 +79,8 @@ DECOUPLING_FREQ_HZ = 10.0
 _OPEN_LOOP_DEFAULTS = {k: p.default for k, p in inspect.signature(open_loop).parameters.items()}
 _SAMPLE_RATE_HZ = float(_OPEN_LOOP_DEFAULTS["sample_rate_hz"])
 _DELAY_S = float(_OPEN_LOOP_DEFAULTS["delay_s"])
+#: The configurations the assertions accept: within the +/-320 deg stoppers (section 2.1).
+Q_LIMIT = ScaraParameters.q_limit
 _FULL_POINTS, _QUICK_POINTS = 800, 200
 
 
@@ -204,13 +206,13 @@ def _configurations(q: Any) -> list[tuple[str, np.ndarray]]:
     if isinstance(q, Mapping):
         if not q:
             raise ValueError("q is empty")
-        return [(str(k), as_q(v, f"q[{k!r}]")) for k, v in q.items()]
+        return [(str(k), as_q(v, f"q[{k!r}]", Q_LIMIT)) for k, v in q.items()]
     try:
         single = np.asarray(q, dtype=float).ndim == 1
     except (TypeError, ValueError):
         single = False
     if single:
-        qv = as_q(q, "q")
+        qv = as_q(q, "q", Q_LIMIT)
         return [(_fmt_q(qv), qv)]
     try:
         items = list(q)
@@ -228,7 +230,7 @@ def _configurations(q: Any) -> list[tuple[str, np.ndarray]]:
             qv = np.asarray(CONFIGURATIONS[item], dtype=float)
             out.append((f"{item} {_fmt_q(qv)}", qv))
         else:
-            qv = as_q(item, f"q[{k}]")
+            qv = as_q(item, f"q[{k}]", Q_LIMIT)
             out.append((_fmt_q(qv), qv))
     return out
 

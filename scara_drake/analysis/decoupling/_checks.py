@@ -7,11 +7,18 @@ from typing import Any
 
 import numpy as np
 
+from ...lti.model import MAX_FREQ_HZ as MAX_FREQ_HZ
+from ...lti.model import MAX_FREQS as MAX_FREQS
 from ...lti.model import validate_freqs
 from ...parameters import REVOLUTE_JOINTS, ScaraParameters
 from ...validators import as_q
 
-_as_q = as_q
+
+def _as_q(q: Any, params: ScaraParameters | None = None, name: str = "q") -> np.ndarray:
+    """A configuration [rad]: 3 finite angles within the stoppers of ``params`` (nominal
+    when None: +/-320 deg, section 2.1)."""
+    limit = ScaraParameters.q_limit if params is None else params.q_limit
+    return as_q(q, name, limit)
 
 
 def _as_freqs(freqs: Any, name: str) -> np.ndarray:
@@ -65,7 +72,7 @@ def _select_margin(per_input: np.ndarray, input_joint: int | None) -> np.ndarray
     return per_input[..., input_joint] if input_joint is not None else per_input.min(axis=-1)
 
 
-def _as_configs(qs: Any) -> np.ndarray:
+def _as_configs(qs: Any, params: ScaraParameters | None = None) -> np.ndarray:
     try:
         arr = np.asarray(qs, dtype=float)
     except (TypeError, ValueError):
@@ -77,6 +84,8 @@ def _as_configs(qs: Any) -> np.ndarray:
         raise ValueError("configurations is empty")
     if not np.all(np.isfinite(arr)):
         raise ValueError("configurations must be finite")
+    for k, q in enumerate(arr):
+        _as_q(q, params, f"configurations[{k}]")
     return arr
 
 

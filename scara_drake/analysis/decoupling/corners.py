@@ -204,9 +204,9 @@ def corner_margins_db(
     ``corner_signs()[corner_margins_db(e, path).min(axis=0).argmin()]``.
     """
     e = _as_error(error)
-    configs = _as_configs(configurations)
-    freqs = _as_freqs(freq_hz, "freq_hz")
     plant = _as_params(params, "params")
+    configs = _as_configs(configurations, plant)
+    freqs = _as_freqs(freq_hz, "freq_hz")
     model = plant if model_params is None else _as_params(model_params, "model_params")
     ij = _as_input_joint(input_joint)
     flex = _flex_frf(flexible, plant, freqs)

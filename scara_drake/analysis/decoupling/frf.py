@@ -333,9 +333,9 @@ def coupled_frf(q: Sequence[float], freqs_hz: Any, *, params: ScaraParameters | 
     shoulder torque moves the elbow about twice as much as the shoulder (~6 dB).
     """
 
-    qv = _as_q(q)
-    f = _as_freqs(freqs_hz, "freqs_hz")
     p = _as_params(params, "params")
+    qv = _as_q(q, p)
+    f = _as_freqs(freqs_hz, "freqs_hz")
     plant, ctx = _coupled_plant(p)
     ctx.SetContinuousState(np.concatenate([qv, np.zeros(3)]))
     plant.get_actuation_input_port().FixValue(ctx, np.zeros(3))
@@ -361,8 +361,8 @@ def decoupled_linear_model(q: Sequence[float], *, plant_params: ScaraParameters 
     ``FirstOrderTaylorApproximation`` of the double diagram (same numbers, slower).
     With a perfect model ``B = [0; I]``: ``diag(1/s^2)`` (section 6.1).
     """
-    qv = _as_q(q)
     plant = _as_params(plant_params, "plant_params")
+    qv = _as_q(q, plant)
     model = plant if model_params is None else _as_params(model_params, "model_params")
     if method not in ("autodiff", "taylor"):
         raise ValueError(f"method must be 'autodiff' or 'taylor', got {method!r}")
@@ -394,9 +394,9 @@ def decoupled_frf(q: Sequence[float], freqs_hz: Any, *,
     10 Hz, section 6.1). Rigid part ``M(q)^-1 M_hat(q) / s^2``; with ``flexible`` the
     resonances act on the decoupler torque: ``+ G_flex(jw) M_hat(q)`` (section 2.4).
     """
-    qv = _as_q(q)
-    f = _as_freqs(freqs_hz, "freqs_hz")
     plant = _as_params(plant_params, "plant_params")
+    qv = _as_q(q, plant)
+    f = _as_freqs(freqs_hz, "freqs_hz")
     model = plant if model_params is None else _as_params(model_params, "model_params")
     lin = _get_linearizer(plant)
     mats = lin.linearize(qv, plant, model.bps()[None])

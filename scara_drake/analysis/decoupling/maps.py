@@ -127,7 +127,7 @@ def decoupling_loss_error(
 
     from scipy.optimize import brentq
     _as_method(method)
-    qv = _as_q(q)
+    qv = _as_q(q, _as_params(params, "params"))
     try:
         lo, hi = (float(b) for b in bracket)
     except (TypeError, ValueError):

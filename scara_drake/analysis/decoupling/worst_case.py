@@ -219,7 +219,8 @@ def worst_case_decoupling(
         ``input_joint``, ``flexible``, ``n_random_starts`` or ``interior_maxiter``.
     """
     return worst_case_sweep(
-        error, [_as_q(q)], freq_hz=freq_hz, params=params, model_params=model_params,
+        error, [_as_q(q, _as_params(params, "params"))], freq_hz=freq_hz, params=params,
+        model_params=model_params,
         input_joint=input_joint, flexible=flexible, executor=executor,
         check_interior=check_interior, progress=progress, n_random_starts=n_random_starts,
         seed=seed, interior_maxiter=interior_maxiter, method=method)[0]
@@ -250,9 +251,9 @@ def worst_case_sweep(
     """
     _as_method(method)
     e = _as_error(error)
-    configs = _as_configs(configurations)
-    freqs = _as_freqs(freq_hz, "freq_hz")
     plant = _as_params(params, "params")
+    configs = _as_configs(configurations, plant)
+    freqs = _as_freqs(freq_hz, "freq_hz")
     model = plant if model_params is None else _as_params(model_params, "model_params")
     ij = _as_input_joint(input_joint)
     if isinstance(n_random_starts, bool) or int(n_random_starts) != n_random_starts \
