@@ -44,6 +44,7 @@ from .constants import VERTICAL_M_PER_COUNT
 from .gains import DecentralizedGains, OuterLoopGains
 from .loop_config import OUTER_LOOPS, ClosedLoopOptions, LoopConfig, resolve_gains
 from .outer_loops import (
+    FUSED_RTOL,
     OUTER_LOOP_INPUTS,
     FusedOuterLoop,
     OuterLoopPorts,
@@ -73,7 +74,7 @@ from .systems.velocity import initialize_differentiator, initialize_observer
 from .systems.vertical import initialize_vertical_pd, make_vertical_pd
 from .trajectory import resolve_motion
 
-__all__ = ["OUTER_LOOPS", "OUTER_LOOP_INPUTS", "ClosedLoop", "ClosedLoopOptions",
+__all__ = ["FUSED_RTOL", "OUTER_LOOPS", "OUTER_LOOP_INPUTS", "ClosedLoop", "ClosedLoopOptions",
            "FusedOuterLoop", "LoopConfig", "OuterLoopPorts", "build_closed_loop",
            "fused_outer_loop", "make_outer_loop", "resolve_gains", "wire_outer_loop"]
 
@@ -561,7 +562,8 @@ def _add_logging(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
     signals of Fig. 4.2 (the observer's position estimates stay unnamed) and
     :data:`_LOGGED`. The fused loop's whole output is one input, its rows named by
     ``output_rows`` (the rows block mode does not log, e.g. q_observed, are recorded but not
-    returned), so both modes give the same signals. Returns (logger, {name: rows})."""
+    returned), so both modes give the same signals under the same names (their values equal
+    to round-off, :data:`FUSED_RTOL`). Returns (logger, {name: rows})."""
     if not loop.config.log:
         return None, {}
     ports: dict[str, OutputPort] = {}

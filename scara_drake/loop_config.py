@@ -252,8 +252,9 @@ class LoopConfig:
                        "(PointToPoint, MoveSequence, CartesianMove, ...)")
     gains: OuterLoopGains | DecentralizedGains | None = _doc(
         None, "the outer loop's gains (None: Tables I.1-I.3, Table J.1 for decentralized)")
-    fused: bool = _doc(False, "compile the outer loop into one LinearSystem (identical "
-                       "signals, faster)")
+    fused: bool = _doc(False, "compile the outer loop into one LinearSystem (faster; the "
+                       "same signals to round-off: commands and velocities within 1e-10 "
+                       "of their peak, FUSED_RTOL)")
     flexible: bool | FlexibleModel = _doc(True, "the section-2.4 resonances: True (default "
                                           "modes), False, or a FlexibleModel")
     plant_params: ScaraParameters | None = _doc(None, "the true robot (None: nominal, from "

@@ -3,7 +3,8 @@
 :func:`wire_outer_loop` adds a structure's blocks (differentiator, lowpass, observer,
 corrector, pd) to a builder and returns their :class:`OuterLoopPorts`;
 :func:`make_outer_loop` is the same loop alone as a Diagram; :func:`fused_outer_loop`
-compiles it into one discrete LTI model (exact: the blocks are LTI), which
+compiles it into one discrete LTI model (exact: the blocks are LTI; its signals equal the
+blocks' to round-off, :data:`FUSED_RTOL`), which
 :func:`add_fused_outer_loop` wires as the ``outer_loop`` box of the fast path.
 :func:`scara_drake.diagrams.build_closed_loop` uses them; every name is re-exported from
 :mod:`scara_drake.diagrams`.
@@ -31,9 +32,17 @@ from .systems.velocity import (
     make_observer,
 )
 
-__all__ = ["OUTER_LOOP_INPUTS", "FusedOuterLoop", "OuterLoopPorts", "add_fused_outer_loop",
-           "fused_outer_loop", "make_outer_loop", "wire_outer_loop"]
+__all__ = ["FUSED_RTOL", "OUTER_LOOP_INPUTS", "FusedOuterLoop", "OuterLoopPorts",
+           "add_fused_outer_loop", "fused_outer_loop", "make_outer_loop", "wire_outer_loop"]
 
+#: How closely the fused loop's signals equal the named blocks': the compiled matrices are
+#: the blocks' maths exactly but sum in another order, so the commands (u, tau_cmd) and
+#: velocity signals (qd_raw, qd_lowpass, qd_observed, qd_substitute) agree to round-off,
+#: within this fraction of each signal's peak (measured: 1.7e-11 on motions 1-8 and every
+#: outer loop). The DAC's rounding and the encoder absorb it: dac_counts, tau, q, q_true and
+#: the error came out bit for bit the same in those runs; a command landing within round-off
+#: of a rounding boundary could still differ by one DAC count.
+FUSED_RTOL = 1e-10
 #: The outer loop's inputs (each of size 3), in the order of :func:`make_outer_loop`.
 OUTER_LOOP_INPUTS = ("q", "q_ref", "qd_ref", "qdd_ref")
 

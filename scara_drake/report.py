@@ -50,6 +50,9 @@ TIME_DOMAIN_QUICK_CORNERS = 4
 #: The names the report writes (glob patterns): a folder holding such files is refused
 #: unless ``force`` (then only they are replaced).
 REPORT_WRITES = ("report.md", "report.html", "replay_*.html", "*.csv", "*.png")
+#: The CSVs of wall-clock figures (they differ from run to run): every other CSV of a
+#: report is the same in every run with the same settings.
+TIMING_CSVS = ("run_times.csv", "controllers_timings.csv")
 
 # Table 2.2 of the report: base parameter set by SolidEdge and by fitting the spectra.
 TABLE_2_2 = {"SolidEdge": TABLE_2_2_SOLIDEDGE, "Spectra fit": TABLE_2_2_SPECTRA_FIT}
@@ -806,7 +809,9 @@ def run_report(out_dir: str | Path = "scara_drake_report", *, quick: bool = Fals
     ``progress`` receives a line when each section starts and ends and at least one every
     ``heartbeat_s`` seconds while it runs (default: stderr).  ``echo`` receives the report's
     text as it is made (default: nothing; the CLI echoes it on a terminal).  The writer's
-    ``timings`` and ``peak_memory_mib`` say what the run cost.
+    ``timings`` and ``peak_memory_mib`` say what the run cost. Wall-clock figures are kept
+    to the CSVs of :data:`TIMING_CSVS` (and the text of report.md/.html): the other CSVs
+    reproduce from run to run.
     Raises :class:`scara_drake.outputs.OutputError` (a ValueError) naming the folder.
     """
     t0 = time.perf_counter()

@@ -135,6 +135,8 @@ def test_cli_too_slow_a_move_is_one_line_exit_2(argv, capsys):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "_max is too small" in err
+    # the option named is the one given (it used to be --motion / --move)
+    assert f"error: {argv[-2]}:" in err
 
 
 # ----------------------------------------------- 3. the vertical stage: diverged, bounded
@@ -235,6 +237,13 @@ def test_library_frequency_limits_are_stated_and_enforced():
         freqs_log(1.0, 1e308, 10)
     with pytest.raises(ValueError, match="MAX_FREQS"):
         freqs_log(1.0, 10.0, MAX_FREQS + 1)
+    from scara_drake.arm import load_arm
+    from scara_drake.arm.decoupling import arm_worst_case_decoupling
+    from scara_drake.parameters import REVOLUTE_JOINTS, default_sdf_path
+
+    arm = load_arm(default_sdf_path(), joints=REVOLUTE_JOINTS)
+    with pytest.raises(ValueError, match="freq_hz.*MAX_FREQ_HZ"):
+        arm_worst_case_decoupling(arm, 0.07, [0.0, 0.5, 0.5], freq_hz=1e308)
 
 
 def _run(scale_q=1.0, scale_tau=1.0, zero_tau=False):
@@ -329,3 +338,25 @@ def test_estimate_ktau2dac_names_a_non_numeric_argument():
         estimate_ktau2dac([1.0, 2.0], dac_counts=["a", "b"])
     with pytest.raises(ValueError, match="force_n"):
         estimate_ktau2dac(["x"], dac_counts=[1.0])
+
+
+# --------------------------------------------------------------- 7. the same signals
+@pytest.mark.parametrize("outer_loop", ["pd", "observer_corrector"])
+def test_fused_signals_equal_the_blocks_to_the_stated_round_off(outer_loop):
+    """--fused's help said "identical signals" while motion 7 differed by up to 1e-11 in
+    qd_observed_* / qd_substitute_*: the promise is now FUSED_RTOL of each signal's peak,
+    and after the DAC's rounding and the encoder the signals are the same bits."""
+    from scara_drake.diagrams import FUSED_RTOL
+    from scara_drake.loop_config import LoopConfig
+
+    a = simulate(build_closed_loop(outer_loop=outer_loop, motion=7))
+    b = simulate(build_closed_loop(outer_loop=outer_loop, motion=7, fused=True))
+    assert a.status.completed and b.status.completed and set(a.signals) == set(b.signals)
+    for name in sorted(a.signals):
+        peak = float(np.abs(a.signals[name]).max())
+        np.testing.assert_allclose(b.signals[name], a.signals[name], rtol=0,
+                                   atol=FUSED_RTOL * peak, err_msg=name)
+    for name in ("dac_counts", "tau", "q", "q_true"):
+        np.testing.assert_array_equal(b.signals[name], a.signals[name], err_msg=name)
+    help_text = LoopConfig.__dataclass_fields__["fused"].metadata.get("doc", "")
+    assert "identical" not in help_text and "FUSED_RTOL" in help_text

@@ -22,7 +22,7 @@ PROMISED = [
     "fig_4_2_velocities.csv", "decoupling_margin_map.csv", "loop_observer_corrector.csv",
     "section_7_3.csv", "fig_7_3_friction_models.png", "fig_7_3_friction_models.csv",
     "table_7_1.csv", "fig_7_4_pd_vs_mrac.png", "persistence.csv", "pick_and_move.csv",
-    "compare_controllers.csv", "controllers_motions.csv",
+    "compare_controllers.csv", "controllers_motions.csv", "controllers_timings.csv",
     "time_domain_worst_case_motion_1.csv", "time_domain_worst_case_motion_4.csv",
     "time_domain_worst_case_motion_7.csv", "time_domain_worst_case.png",
     "time_domain_worst_case.csv",

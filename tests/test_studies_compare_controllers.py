@@ -29,6 +29,15 @@ def test_reduced_comparison():
     assert all(r[-1] == "completed" for r in pairs.rows) and pairs.refused == []
     table = next(t for t in st.extras["tables"] if t.name == "controllers_pairs")
     assert table.notes[0].startswith("refused: none")
+    # wall-clock figures only in their own table (issue 25: compare_controllers.csv's
+    # cost column made two report runs differ)
+    from scara_drake.report import TIMING_CSVS
+
+    timed = [t for t in [st, *st.extras["tables"]] if any("[us]" in h for h in t.header)]
+    assert [t.name for t in timed] == ["controllers_timings"]
+    assert f"{timed[0].name}.csv" in TIMING_CSVS
+    assert {r[0] for r in timed[0].rows} == set(rows)
+    assert all(0 < r[1] < 1e5 for r in timed[0].rows)      # microseconds per step
     with pytest.raises(ValueError, match="unknown law"):
         compare_controllers(quick=True, laws=["pid"])
     with pytest.raises(ValueError, match="corners"):

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ..lti.freqs import validate_freqs
 from .model import Arm, _as_error, _as_states
 
 #: The exact route enumerates 2^P corners; beyond 21 parameters it is refused.
@@ -167,7 +168,10 @@ def _as_freqs(freq_hz: Any) -> np.ndarray:
             from None
     if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0.0):
         raise ValueError(f"freq_hz must be positive finite frequencies [Hz], got {freq_hz!r}")
-    return f
+    try:
+        return validate_freqs(f)                  # MAX_FREQS, MAX_FREQ_HZ
+    except ValueError as err:
+        raise ValueError(f"freq_hz: {err}") from None
 
 
 def _link_tables(model: Arm, terms: _Terms, error: float) -> list[tuple]:

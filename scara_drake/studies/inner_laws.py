@@ -393,9 +393,11 @@ def _step_costs(plan: ComparisonPlan, laws: Laws) -> StepCost:
 
 
 def _summary(plan: ComparisonPlan, margins: Margins, motions: MotionRuns,
-             corners: CornerRuns, repeats: RepeatedMoves, cost: StepCost
+             corners: CornerRuns, repeats: RepeatedMoves
              ) -> tuple[list[str], list[list[Any]]]:
-    """The summary table (header, one row per law) of every stage."""
+    """The summary table (header, one row per law) of every stage but the cost: its
+    wall-clock figures differ from run to run, so they have their own table
+    (:func:`_timings_table`) and every other table is the same for the same inputs."""
     rows = []
     for label in plan.labels:
         m7, mp = margins.by_law[label]["7%"], margins.by_law[label]["payload"]
@@ -409,13 +411,12 @@ def _summary(plan: ComparisonPlan, margins: Margins, motions: MotionRuns,
             None if mp.open_loop is None else round(float(mp.open_loop.min()), 1),
             err.get(1), max((v for v in err.values() if v is not None), default=None),
             None if worst is None else round(worst),
-            None if rep is None else f"{rep[0][0]:.0f} -> {rep[0][-1]:.0f}",
-            round(cost.us[label], 1)])
+            None if rep is None else f"{rep[0][0]:.0f} -> {rep[0][-1]:.0f}"])
     header = ["law", "CL margin 7% [dB]", "OL margin 7% [dB]", "CL margin payload [dB]",
               "OL margin payload [dB]", "motion 1 err [cnt]",
               f"motions {plan.motions[0]}-{plan.motions[-1]} worst err [cnt]",
               f"motion 1 worst of {corners.n} corners [cnt]",
-              "repeat err first -> last [cnt]", "cost/step [us]"]
+              "repeat err first -> last [cnt]"]
     return header, rows
 
 
@@ -436,6 +437,16 @@ def _detail_tables(plan: ComparisonPlan, motions: MotionRuns, corners: CornerRun
                                                                          "status"],
               repeats.rows),
     ] + ([] if pairs is None else [_pairs_table(pairs)])
+
+
+def _timings_table(cost: StepCost) -> Study:
+    """Stage 6 as its own table ``controllers_timings``: wall-clock microseconds, which
+    differ from run to run and machine to machine (the other tables reproduce bit for bit)."""
+    return Study("controllers_timings", "Cost of one control step: mean wall time [us] "
+                 "(this machine, this run)", ["law", "cost/step [us]"],
+                 [[label, round(us, 1)] for label, us in cost.us.items()],
+                 ["Timings only: every other table of the comparison is the same in every "
+                  "run with the same inputs."])
 
 
 def _pairs_table(pairs: PairRuns) -> Study:
@@ -483,8 +494,10 @@ def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARIS
     The LS-SVM is trained on random-excitation data of the robot (1500 samples, 800 in
     ``quick``; 0.01 N m torque noise) before anything else; it has no model, so the model
     corners do not apply to it. Returns a Study whose rows summarise every law;
-    ``extras`` holds the detailed tables (``tables``: margins, motions, corners, repeats,
-    cost) and the LS-SVM's training figures. ``motions``, ``corners`` (>= 1) and ``moves``
+    ``extras`` holds the detailed tables (``tables``: motions, corners, repeats, pairs and
+    ``controllers_timings``, the cost per step: the one table of wall-clock figures, so
+    that the summary and the others are the same in every run) and the LS-SVM's training
+    figures. ``motions``, ``corners`` (>= 1) and ``moves``
     (>= 2) override the mode's choices.
 
     The stages, each returning a frozen dataclass: :class:`ComparisonPlan` (the arguments
@@ -501,14 +514,15 @@ def compare_controllers(quick: bool = False, *, gains: OuterLoopGains = COMPARIS
     repeats = _repeated_moves(plan, built, runs, margins)
     pairs = _pair_runs(plan, built, runs)
     cost = _step_costs(plan, built)
-    header, rows = _summary(plan, margins, runs, worst, repeats, cost)
+    header, rows = _summary(plan, margins, runs, worst, repeats)
     notes = _comparison_notes(list(plan.labels), margins.by_law, runs.max_error, worst.worst,
                               repeats.by_law, cost.us, built.lssvm_info)
     notes.append(f"wall time {time.perf_counter() - t_all:.0f} s "
                  f"({'quick' if quick else 'full'} mode)")
     return Study("compare_controllers", "Inner laws at equal bandwidth (10 Hz): decoupling, "
                  "tracking, adaptation, cost", header, rows, notes,
-                 extras={"tables": _detail_tables(plan, runs, worst, repeats, pairs),
+                 extras={"tables": _detail_tables(plan, runs, worst, repeats, pairs)
+                         + [_timings_table(cost)],
                          "pairs": pairs,
                          "margins": margins.by_law, "lssvm": built.lssvm_info,
                          "cost_us": cost.us, "repeats": repeats.by_law, "quick": quick})
