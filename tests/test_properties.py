@@ -211,14 +211,16 @@ def test_a_loop_at_rest_stays_at_rest(q, flexible, fused):
 
 # ---------------------------------------------------------------------------- margins
 @SLOW
-@given(pose, st.integers(-2, 2), st.integers(-2, 2), st.floats(-3.0, 3.0),
+@given(pose, st.integers(-1, 1), st.integers(-1, 1), st.floats(-3.0, 3.0),
        st.floats(0.005, 0.3))
 def test_margins_ignore_the_shoulder_and_are_periodic(q, k2, k3, q1, error):
     """The dynamics depend on the elbow and wrist angles only, 2 pi periodically: so do the
-    margins of every corner; a perfect model decouples (only round-off couples: > 200 dB)."""
+    margins of every corner; a perfect model decouples (only round-off couples: > 200 dB).
+    Both poses within the +/-320 deg stoppers (the analysis refuses others)."""
     q = np.array(q)
     moved = q + np.array([0.0, 2 * math.pi * k2, 2 * math.pi * k3])
     moved[0] = q1
+    assume(np.all(np.abs(moved) <= Q_LIMIT_RAD))
     a, b = corner_margins_db(error, [q, moved])
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
     assert np.all(corner_margins_db(0.0, [q, moved]) > 200.0)
