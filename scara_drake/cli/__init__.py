@@ -71,7 +71,7 @@ from collections.abc import Callable, Iterator, Sequence
 
 from ..config import ConfigError, config_defaults, load_config
 from ..kinematics import UnreachableError
-from . import arm, design, identify, report, vertical
+from . import any_arm, arm, design, identify, report, vertical
 from .design import DEFAULT_HEADER
 from .shared import (
     DECOUPLED,
@@ -167,6 +167,8 @@ def _parse(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespa
             _check_paths(parser, args)
     args._cli_dests = cli_dests
     args._config_dests = config_dests
+    args._sub_actions = sub._actions
+    any_arm.check_joint_values(sub, args)
     return args
 
 

@@ -22,6 +22,7 @@ from ..lti.model import freqs_log
 from ..outputs import atomic_path
 from ..parameters import INERTIAL_FIELDS
 from ..simulation import MAX_DURATION_S, simulate
+from . import any_arm
 from .options import add_loop_options, loop_config
 from .shared import (
     EXIT_DIVERGED,
@@ -42,7 +43,7 @@ from .shared import (
     _option,
     _out_file,
     _plant_params,
-    _pose,
+    _pose_values,
     _positive,
     _positive_list,
     _print_json,
@@ -71,6 +72,7 @@ def _add_simulate_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--strict", action="store_true", help="exit with code 3 on a safety stop")
     _force_option(p)
     _common(p)
+    any_arm.add_arm_option(p)
     p.set_defaults(func=_cmd_simulate)
     return p
 
@@ -88,7 +90,8 @@ def _motion_settings(m, number: int | None) -> dict[str, Any]:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-
+    if getattr(args, "_arm", None) is not None:
+        return any_arm.cmd_simulate(args, args._sub_actions)
     if args.csv:
         _out_file("--csv", args.csv, args.force)
     config, number = loop_config(args)
@@ -223,7 +226,7 @@ def _add_frf_parser(sub) -> argparse.ArgumentParser:
                     "(section 6.1: -71.93 dB at 10 Hz with a perfect model).",
         epilog=_json_epilog("layout, input_unit, output_unit, joints, freqs_hz, "
                             "magnitude_db, phase_deg, highlights, csv"))
-    p.add_argument("--q", type=_pose, default=(180.0, 180.0, 180.0), metavar="A,B,C",
+    p.add_argument("--q", type=_pose_values, default=(180.0, 180.0, 180.0), metavar="A,B,C",
                    help="configuration [deg]")
     p.add_argument("--kind", choices=("coupled", "decoupled"), default="decoupled",
                    help="torque -> angle of the bare arm, or u -> angle behind the decoupler")
@@ -244,6 +247,7 @@ def _add_frf_parser(sub) -> argparse.ArgumentParser:
                    help="write magnitude [dB] and phase [deg] of every [output, input]")
     _force_option(p)
     _common(p)
+    any_arm.add_arm_option(p)
     p.set_defaults(func=_cmd_frf)
     return p
 
@@ -274,7 +278,8 @@ def _write_frf_csv(path: str, f: np.ndarray, G: np.ndarray) -> Path:
 
 
 def _cmd_frf(args: argparse.Namespace) -> int:
-
+    if getattr(args, "_arm", None) is not None:
+        return any_arm.cmd_frf(args, args._sub_actions)
     q = _rad(args.q)
     if args.csv:
         _out_file("--csv", args.csv, args.force)
@@ -339,7 +344,7 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
                             "interior"))
     p.add_argument("--error", type=_fraction, metavar="FRACTION", default=APP_G_ERROR,
                    help="model error fraction")
-    p.add_argument("--q", type=_pose, default=(180.0, 180.0, 180.0), metavar="A,B,C",
+    p.add_argument("--q", type=_pose_values, default=(180.0, 180.0, 180.0), metavar="A,B,C",
                    help="configuration [deg]")
     p.add_argument("--freq-hz", type=_positive_list, default=[10.0], metavar="F,...",
                    help="frequency [Hz] or list; the margin is the minimum over them")
@@ -356,6 +361,7 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
                    help="where the corners run: auto (this process: the batched corners take "
                         "milliseconds), serial, threads or a process pool")
     _common(p)
+    any_arm.add_arm_option(p)
     p.set_defaults(func=_cmd_sweep)
     return p
 
@@ -387,7 +393,8 @@ def _sweep_each(args: argparse.Namespace, **kw):
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-
+    if getattr(args, "_arm", None) is not None:
+        return any_arm.cmd_sweep(args, args._sub_actions)
     q = _rad(args.q)
     plant, nominal = _plant_params(args.payload)
     freq = args.freq_hz[0] if len(args.freq_hz) == 1 else args.freq_hz

@@ -22,6 +22,7 @@ from ..constants import APP_G_ERROR, SERVO_RATE_HZ
 from ..export import controller_coefficients, write_c_header, write_json
 from ..lti.model import freqs_log
 from ..outputs import atomic_path
+from . import any_arm
 from .options import add_outer_loop_option
 from .shared import (
     DECOUPLED,
@@ -44,7 +45,7 @@ from .shared import (
     _out_file,
     _out_folder,
     _plant_params,
-    _pose,
+    _pose_values,
     _positive,
     _print_json,
     _rad,
@@ -62,7 +63,7 @@ EXIT_REQUIREMENT_FAILED = 1
 
 # ========================================================== shared by loops, tune, requirements
 def _config_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--q", type=_pose, action=_Repeat, metavar="A,B,C", default=None,
+    p.add_argument("--q", type=_pose_values, action=_Repeat, metavar="A,B,C", default=None,
                    help="configuration [deg], repeatable (default: --configs report)")
     p.add_argument("--configs", choices=("report",), default=None,
                    help="'report': extended, folded, [90,90,-90], [45,45,45] (App. B, G)")
@@ -113,12 +114,14 @@ def _add_loops_parser(sub) -> argparse.ArgumentParser:
                    help="write Bode, sensitivity and Nyquist PNGs per configuration into DIR")
     _force_option(p)
     _common(p)
+    any_arm.add_arm_option(p)
     p.set_defaults(func=_cmd_loops)
     return p
 
 
 def _cmd_loops(args: argparse.Namespace) -> int:
-
+    if getattr(args, "_arm", None) is not None:
+        any_arm.refuse('loops')
     structure = args.outer_loop
     gains = _gains(structure, args)
     kw = _loop_kwargs(args)
@@ -239,6 +242,7 @@ def _add_tune_parser(sub) -> argparse.ArgumentParser:
     _gain_options(p)
     _rate_options(p)
     _common(p)
+    any_arm.add_arm_option(p)
     p.set_defaults(func=_cmd_tune)
     return p
 
@@ -253,7 +257,8 @@ def _tune_note(args: argparse.Namespace) -> str:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-
+    if getattr(args, "_arm", None) is not None:
+        return any_arm.cmd_tune(args, args._sub_actions)
     structure = args.outer_loop
     base = _gains(structure, args)
     kw = _loop_kwargs(args)
@@ -314,12 +319,14 @@ def _add_requirements_parser(sub) -> argparse.ArgumentParser:
     _gain_options(p)
     _rate_options(p)
     _common(p)
+    any_arm.add_arm_option(p)
     p.set_defaults(func=_cmd_requirements)
     return p
 
 
 def _cmd_requirements(args: argparse.Namespace) -> int:
-
+    if getattr(args, "_arm", None) is not None:
+        any_arm.refuse('requirements')
     structure = args.outer_loop
     gains = _gains(structure, args)
     kw = _loop_kwargs(args)

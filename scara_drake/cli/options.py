@@ -52,6 +52,7 @@ from .shared import (
     _positive_triple,
     _rad,
     _triple,
+    _triple_values,
     _worst_model,
 )
 
@@ -158,7 +159,7 @@ def _add_special(p: argparse.ArgumentParser, docs: dict[str, str]) -> None:
     mv.add_argument("--motion", type=_int_in(1, 8, "an integer 1-8"), metavar="N",
                     default=None, help="motion 1-8 of Fig. 6.6 / Table 6.4 (default 7: "
                                        "folded -> extended)")
-    mv.add_argument("--move", type=_triple, nargs=2, metavar=("Q0", "Q1"), default=None,
+    mv.add_argument("--move", type=_triple_values, nargs=2, metavar=("Q0", "Q1"), default=None,
                     help="point-to-point move from Q0 to Q1, each 'a,b,c' in degrees")
     mv.add_argument("--excitation", type=_positive, metavar="S", default=None,
                     help="the optimised Fourier excitation of the least squares (eq. 2.5; "

@@ -183,6 +183,37 @@ def _pose(text: str) -> tuple[float, float, float]:
     return q
 
 
+class Angles(tuple):
+    """Joint values [deg] as given (``text``, None for a parser default): their count and
+    range are checked after parsing (:func:`scara_drake.cli.any_arm.check_joint_values`),
+    against the arm of ``--arm`` or the SCARA's three joints (``check``: :func:`_pose` or
+    :func:`_triple`, the SCARA's parse-time checks and messages)."""
+
+    text: str | None = None
+
+    def __new__(cls, values: Sequence[float], text: str | None = None) -> Angles:
+        self = super().__new__(cls, (float(v) for v in values))
+        self.text = text
+        return self
+
+
+def _joint_values(check):
+    """An argument type: comma-separated numbers (any count) as :class:`Angles`; the
+    SCARA's ``check`` (:func:`_pose`, :func:`_triple`) runs after parsing when no ``--arm``
+    is given."""
+
+    def parse(text: str) -> Angles:
+        return Angles(_numbers(text), str(text))
+
+    parse.__name__ = check.__name__.lstrip("_")
+    parse.scara_check = check  # type: ignore[attr-defined]
+    return parse
+
+
+_pose_values = _joint_values(_pose)
+_triple_values = _joint_values(_triple)
+
+
 def _positive_triple(text: str) -> tuple[float, float, float] | float:
     """One positive value for every joint or three ``a,b,c``."""
     values = _numbers(text)
@@ -261,7 +292,7 @@ def _option(name: str) -> Iterator[None]:
 
 #: The path options that name inputs; every other FILE / DIR option (and ``--out``) is an
 #: output of its command (:func:`_is_output_option`).
-INPUT_PATH_DESTS = ("config", "global_config", "data")
+INPUT_PATH_DESTS = ("config", "global_config", "data", "arm")
 #: The outputs the running command has claimed, ``(option, real path)``, and the folders
 #: its output checks found missing (removed again when left empty by a failure); reset by
 #: :func:`scara_drake.cli.main` for every command.

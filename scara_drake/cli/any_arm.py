@@ -1,0 +1,472 @@
+"""``--arm FILE``: the commands for any serial arm read from a URDF or SDF file (issue 23).
+
+``sweep``, ``frf``, ``simulate`` and ``tune`` take ``--arm FILE``
+(:func:`scara_drake.arm.load_arm`); ``loops`` and ``requirements`` refuse it in one line
+(their sampled-data loop shaping is the SCARA's). Joint values on the command line are in
+DEGREES (revolute joints; metres for prismatic ones), n of them for an n-joint arm
+(``--q 0,-45,45,0,30,0`` for the PUMA 560).
+
+:func:`check_joint_values` runs after parsing (:func:`scara_drake.cli._parse`): without
+``--arm`` it applies the SCARA's checks of :func:`~scara_drake.cli.shared._pose` /
+:func:`~scara_drake.cli.shared._triple` (three values, the +/-320 deg stoppers) with their
+messages; with ``--arm`` it loads the file (a bad file: one line naming ``--arm``) and
+checks the count and the file's joint limits. Everything printed is SI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
+from ..arm import Arm, load_arm
+from ..diagrams import build_closed_loop
+from ..loop_config import LoopConfig
+from ..lti.model import freqs_log
+from ..outputs import atomic_path
+from ..simulation import simulate
+from ..systems.arm_blocks import (
+    ArmGains,
+    ArmHardware,
+    ArmMove,
+    equal_bandwidth_gains,
+    sensitivity_peak_db,
+)
+from .shared import (
+    EXIT_DIVERGED,
+    EXIT_SAFETY_STOP,
+    Angles,
+    CliError,
+    _envelope,
+    _fmt,
+    _option,
+    _print_json,
+    _table,
+)
+
+__all__ = ["ARM_COMMANDS", "add_arm_option", "arm_q", "check_joint_values", "default_q",
+           "joint_limits_deg", "quintic_duration"]
+
+#: The commands with an ``--arm`` option.
+ARM_COMMANDS = ("simulate", "frf", "sweep", "loops", "tune", "requirements", "report")
+#: simulate --arm: the quintic move's default speed and acceleration limits [rad/s, rad/s^2]
+#: (--v-max, --a-max), and its default excursion from the start [deg] on every joint.
+ARM_V_MAX, ARM_A_MAX, ARM_DEFAULT_STEP_DEG = 1.0, 2.0, 20.0
+
+
+def add_arm_option(p: argparse.ArgumentParser, what: str = "") -> None:
+    p.add_argument("--arm", metavar="FILE", default=None,
+                   help="any fixed-base serial arm from a URDF or SDF file instead of the "
+                        "SCARA: joint values are then n comma-separated degrees"
+                        + (f"; {what}" if what else ""))
+
+
+# =============================================================================== joints
+def joint_limits_deg(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) of the file's joint limits in command-line units (deg; m)."""
+    lo, hi = [], []
+    for j in arm.chain.joints:
+        a, b = float(j.position_lower_limits()[0]), float(j.position_upper_limits()[0])
+        if j.type_name() == "revolute":
+            a, b = math.degrees(a), math.degrees(b)
+        lo.append(a)
+        hi.append(b)
+    return np.array(lo), np.array(hi)
+
+
+def arm_q(arm: Arm, values: Any) -> np.ndarray:
+    """Command-line joint values (deg for revolute joints, m for prismatic) -> SI."""
+    v = np.asarray(values, dtype=float)
+    revolute = np.array([j.type_name() == "revolute" for j in arm.chain.joints])
+    return np.where(revolute, np.radians(v), v)
+
+
+def default_q(arm: Arm) -> tuple[float, ...]:
+    """The configuration of ``--arm`` without ``--q``: zero, or the middle of a joint's
+    range where zero lies outside it [deg; m]."""
+    lo, hi = joint_limits_deg(arm)
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    return tuple(np.where((lo <= 0.0) & (0.0 <= hi), 0.0, mid).tolist())
+
+
+def _label(arm: Arm) -> str:
+    return f"{arm.chain.path.name} ({arm.num_joints} joints: {', '.join(arm.joint_names)})"
+
+
+def _check_on_arm(arm: Arm, option: str, q: Angles) -> None:
+    n = arm.num_joints
+    if len(q) != n:
+        raise CliError(f"{option}: expected {n} comma-separated values [deg] for "
+                       f"{_label(arm)}, got {q.text!r}")
+    lo, hi = joint_limits_deg(arm)
+    for name, v, a, b in zip(arm.joint_names, q, lo, hi, strict=True):
+        if not a - 1e-9 <= v <= b + 1e-9:
+            raise CliError(f"{option}: {name} {v:g} is beyond the file's joint limits "
+                           f"[{a:g}, {b:g}] (deg; m for a prismatic joint), got {q.text!r}")
+
+
+def _given(value: Any) -> list[Angles]:
+    if isinstance(value, Angles):
+        return [value]
+    if isinstance(value, list | tuple) and not isinstance(value, Angles):
+        return [v for v in value if isinstance(v, Angles)]
+    return []
+
+
+def check_joint_values(sub: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """After parsing: load ``--arm`` into ``args._arm`` (None without it) and check every
+    joint-value option against it, or against the SCARA (its parse-time messages)."""
+    path = getattr(args, "arm", None)
+    arm = None
+    if path is not None:
+        try:
+            arm = load_arm(path)
+        except (ValueError, OSError) as err:
+            sub.error(f"--arm: {err}")
+    args._arm = arm
+    for action in sub._actions:
+        check = getattr(action.type, "scara_check", None)
+        if check is None:
+            continue
+        option = "/".join(action.option_strings)
+        for q in _given(getattr(args, action.dest, None)):
+            if arm is None:
+                try:
+                    check(q.text)
+                except argparse.ArgumentTypeError as err:
+                    sub.error(f"argument {option}: {err}")
+            else:
+                try:
+                    _check_on_arm(arm, option, q)
+                except CliError as err:
+                    sub.error(str(err))
+
+
+def refuse_options(args: argparse.Namespace, sub_actions: list, allowed: set[str],
+                   why: str) -> None:
+    """A CliError naming the first option given (command line or --config) that ``--arm``
+    does not support."""
+    given = set(getattr(args, "_cli_dests", set())) | set(getattr(args, "_config_dests",
+                                                                   set()))
+    for a in sub_actions:
+        if a.dest in given and a.dest not in allowed and a.option_strings:
+            raise CliError(f"{a.option_strings[-1]}: not available with --arm ({why})")
+
+
+def _q_or_default(arm: Arm, q: Any) -> tuple[float, ...]:
+    return tuple(q) if isinstance(q, Angles) else default_q(arm)
+
+
+def _deg(values: Any) -> str:
+    return "[" + ",".join(f"{v:g}" for v in values) + "]"
+
+
+def _worst_model(arm: Arm, q: np.ndarray, error: float) -> Arm:
+    with _option("--model-error"):
+        wc = worst_case_decoupling(error, q, params=arm)
+        return arm.perturbed(error, wc.signs)
+
+
+# =============================================================================== sweep
+SWEEP_OPTIONS = {"error", "q", "freq_hz", "executor", "json", "config", "arm", "input_joint",
+                 "no_interior"}
+
+
+def cmd_sweep(args: argparse.Namespace, actions: list) -> int:
+    """``sweep --arm``: all 2^P corners of the arm's uncertain parameters (App. G.1)."""
+    arm: Arm = args._arm
+    refuse_options(args, actions, SWEEP_OPTIONS, "the arm's worst case is over its "
+                   "uncertain parameters, rigid, without a payload")
+    if args.input_joint not in ("each", "all"):
+        raise CliError(f"--input-joint: {args.input_joint!r} names a SCARA joint; an arm's "
+                       "worst case takes every input (each / all)")
+    qd = _q_or_default(arm, args.q)
+    q = arm_q(arm, qd)
+    freq = args.freq_hz[0] if len(args.freq_hz) == 1 else args.freq_hz
+    t0 = time.perf_counter()
+    with _option("--q"):
+        wc = worst_case_decoupling(args.error, q, freq_hz=freq, params=arm,
+                                   executor=args.executor)
+    wall = time.perf_counter() - t0
+    f0 = float(wc.freqs_hz[0])
+    G = wc.frf[0]
+    gains_db = 20 * np.log10(np.abs(G))
+    vel_db = gains_db + 20 * np.log10(2 * math.pi * f0)
+    names = arm.joint_names
+    settings = {"arm": str(arm.chain.path), "error": args.error, "q_rad": q,
+                "freq_hz": args.freq_hz, "executor": args.executor}
+    if args.json:
+        _print_json(_envelope("sweep", settings, joints=list(names), margin_db=wc.margin_db,
+                              per_input_margin_db=wc.per_input_margin_db, signs=wc.signs,
+                              sign_fields=list(wc.parameters), n_corners=wc.n_corners,
+                              gains_freq_hz=f0, gains_db=gains_db, velocity_gains_db=vel_db,
+                              wall_time_s=wall))
+        return 0
+    print(f"worst-case decoupling of {_label(arm)}: {args.error:g} model error at q = "
+          f"{_deg(qd)} deg, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, all "
+          f"2^{len(wc.parameters)} = {wc.n_corners} corners ({wall:.2f} s)")
+    print(f"\nvelocity gains [dB] at {f0:g} Hz, worst corner, [output, input]")
+    rows = [[f"out {o}"] + [_fmt(vel_db[i, k], ".2f") for k in range(len(names))]
+            for i, o in enumerate(names)]
+    print(_table(["", *(f"in {n}" for n in names)], rows))
+    print(f"\nmargin: {wc.margin_db:.2f} dB ("
+          + ", ".join(f"{n} {v:.2f}" for n, v in zip(names, wc.per_input_margin_db,
+                                                      strict=True))
+          + ")" + ("  DECOUPLING LOST" if wc.margin_db <= 0 else ""))
+    print("worst signs: " + " ".join(f"{n}{'+' if s > 0 else '-'}"
+                                     for n, s in zip(wc.parameters, wc.signs, strict=True)))
+    return 0
+
+
+# =============================================================================== frf
+FRF_OPTIONS = {"q", "kind", "model_error", "f_min", "f_max", "n", "at", "csv", "force", "json",
+               "config", "arm"}
+
+
+def _write_frf_csv(path: str, f: np.ndarray, G: np.ndarray, names: tuple[str, ...]) -> Path:
+    csv_path = Path(path)
+    cols, header = [f[:, None]], ["freq_hz"]
+    with np.errstate(divide="ignore"):
+        mag = 20 * np.log10(np.abs(G))
+    for kind, data in (("mag_db", mag), ("phase_deg", np.degrees(np.angle(G)))):
+        for o, on in enumerate(names):
+            for i, inn in enumerate(names):
+                header.append(f"{kind}_out_{on}_in_{inn}")
+                cols.append(data[:, o, i][:, None])
+    try:
+        with atomic_path(csv_path) as tmp:
+            np.savetxt(tmp, np.hstack(cols), delimiter=",", header=",".join(header),
+                       comments="", fmt="%.10g")
+    except OSError as err:
+        raise CliError(f"--csv: cannot write {csv_path}: {err.strerror or err}") from None
+    return csv_path
+
+
+def cmd_frf(args: argparse.Namespace, actions: list) -> int:
+    """``frf --arm``: the rigid arm's FRF at rest at q, with its gravity stiffness."""
+    arm: Arm = args._arm
+    refuse_options(args, actions, FRF_OPTIONS, "an arm's FRF is rigid, without a payload")
+    qd = _q_or_default(arm, args.q)
+    q = arm_q(arm, qd)
+    f = freqs_log(args.f_min, args.f_max, args.n)
+    at = np.array(sorted(set(args.at)), dtype=float)
+    if args.kind == "coupled":
+        if args.model_error > 0:
+            raise CliError("--model-error: applies to --kind decoupled (the coupled arm has "
+                           "no decoupler)")
+        with _option("--q"):
+            G, H = coupled_frf(q, f, params=arm), coupled_frf(q, at, params=arm)
+        in_unit = "N m"
+    else:
+        model = arm if args.model_error == 0 else _worst_model(arm, q, args.model_error)
+        with _option("--q"):
+            G = decoupled_frf(q, f, plant_params=arm, model_params=model)
+            H = decoupled_frf(q, at, plant_params=arm, model_params=model)
+        in_unit = "rad/s^2"
+    names = arm.joint_names
+    csv_path = _write_frf_csv(args.csv, f, G, names) if args.csv else None
+    with np.errstate(divide="ignore"):
+        hl = [{"freq_hz": float(fk), "magnitude_db": 20 * np.log10(np.abs(H[k])),
+               "phase_deg": np.degrees(np.angle(H[k]))} for k, fk in enumerate(at)]
+    if args.json:
+        settings = {"arm": str(arm.chain.path), "kind": args.kind, "q_rad": q,
+                    "model_error": args.model_error, "f_min_hz": args.f_min,
+                    "f_max_hz": args.f_max, "n": args.n}
+        with np.errstate(divide="ignore"):
+            mag = 20 * np.log10(np.abs(G))
+        _print_json(_envelope("frf", settings, layout="[frequency][output][input]",
+                              input_unit=in_unit, output_unit="rad", joints=list(names),
+                              freqs_hz=f, magnitude_db=mag, phase_deg=np.degrees(np.angle(G)),
+                              highlights=hl, csv=None if csv_path is None else str(csv_path)))
+        return 0
+    print(f"frf {args.kind} of {_label(arm)} at q = {_deg(qd)} deg: {in_unit} -> rad, "
+          "|G| [dB] per [output, input]"
+          + (f", model error {args.model_error:g}" if args.model_error else ""))
+    for h in hl:
+        print(f"\n{h['freq_hz']:g} Hz")
+        rows = [[f"out {o}"] + [_fmt(h["magnitude_db"][i, k], ".2f")
+                                for k in range(len(names))] for i, o in enumerate(names)]
+        print(_table(["", *(f"in {n}" for n in names)], rows))
+    if csv_path is not None:
+        print(f"\nwrote {csv_path} ({f.size} frequencies {args.f_min:g}-{args.f_max:g} Hz)")
+    return 0
+
+
+# =============================================================================== simulate
+SIMULATE_OPTIONS = {"arm", "move", "v_max", "a_max", "model_error", "model_error_at",
+                    "duration", "csv", "strict", "force", "json", "config", "outer_loop",
+                    "sample_rate_hz", "delay_ms", "no_quantize", "no_dac", "wd_hz",
+                    "error_bound_rad"}
+
+
+def quintic_duration(delta: np.ndarray, v_max: float, a_max: float) -> float:
+    """The shortest quintic rest-to-rest move of ``delta`` [rad] within ``v_max`` and
+    ``a_max`` on every joint: peaks 15/8 delta/d and 10/sqrt(3) delta/d^2; at least 0.1 s."""
+    d = float(np.max(np.abs(delta)))
+    return max(0.1, 1.875 * d / v_max, math.sqrt(10.0 / math.sqrt(3.0) * d / a_max))
+
+
+def _scalar(option: str, value: Any, default: float) -> float:
+    if value is None:
+        return default
+    if isinstance(value, tuple):
+        raise CliError(f"{option}: give one value for every joint of an arm, got "
+                       f"{','.join(f'{v:g}' for v in value)}")
+    return float(value)
+
+
+def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
+    """simulate --arm: the LoopConfig of the arm (pd outer loop, ArmHardware, ArmMove)."""
+    arm: Arm = args._arm
+    if args.outer_loop not in (None, "pd"):
+        raise CliError(f"--outer-loop: an arm's loop has the outer loop 'pd' (eq. 5.2), not "
+                       f"{args.outer_loop!r}; the other outer loops are the SCARA's")
+    if args.move is not None:
+        start, end = (arm_q(arm, m) for m in args.move)
+    else:
+        q0 = default_q(arm)
+        lo, hi = joint_limits_deg(arm)
+        step = np.where(np.asarray(q0) + ARM_DEFAULT_STEP_DEG <= hi, ARM_DEFAULT_STEP_DEG,
+                        -ARM_DEFAULT_STEP_DEG)
+        start, end = arm_q(arm, q0), arm_q(arm, np.asarray(q0) + step)
+    v = _scalar("--v-max", args.v_max, ARM_V_MAX)
+    a = _scalar("--a-max", args.a_max, ARM_A_MAX)
+    move = ArmMove(tuple(start), tuple(end), quintic_duration(end - start, v, a))
+    with _option("--sample-rate-hz"):
+        hw = ArmHardware(servo_rate_hz=args.sample_rate_hz or 1000.0,
+                         delay_s=(args.delay_ms or 0.0) / 1e3, quantize=not args.no_quantize,
+                         dac=not args.no_dac)
+    gains = None
+    if args.wd_hz is not None:
+        wd = _scalar("--wd-hz", args.wd_hz, 0.0)
+        gains = ArmGains((wd,) * arm.num_joints, (1.0,) * arm.num_joints)
+    error = args.model_error or 0.0
+    model = arm
+    if error > 0:
+        at = start if args.model_error_at == "start" else end
+        model = _worst_model(arm, at, error)
+    kw = {} if args.error_bound_rad is None else {"error_bound_rad": args.error_bound_rad}
+    with _option("--arm"):
+        return LoopConfig(outer_loop="pd", motion=move, plant_params=arm, model_params=model,
+                          hardware=hw, gains=gains, **kw)
+
+
+def _write_sim_csv(res: Any, path: str, names: tuple[str, ...]) -> Path:
+    cols, header = [res.t[:, None]], ["t_s"]
+    for sig, unit in (("q", "rad"), ("q_ref", "rad"), ("error", "rad"), ("tau", "Nm"),
+                      ("dac_counts", "counts")):
+        data = res.error if sig == "error" else res.signals[sig]
+        cols.append(np.asarray(data, dtype=float))
+        header += [f"{sig}_{j}_{unit}" for j in names]
+    p = Path(path)
+    try:
+        with atomic_path(p) as tmp:
+            np.savetxt(tmp, np.hstack(cols), delimiter=",", header=",".join(header),
+                       comments="", fmt="%.10g")
+    except OSError as err:
+        raise CliError(f"--csv: cannot write {p}: {err.strerror or err}") from None
+    return p
+
+
+def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
+    """``simulate --arm``: the arm's closed loop (pd, computed torque) on a quintic move."""
+    arm: Arm = args._arm
+    refuse_options(args, actions, SIMULATE_OPTIONS, "an arm's loop is pd + computed torque "
+                   "on ArmHardware; see scara_drake.arm_loop")
+    config = arm_loop_config(args)
+    cl = build_closed_loop(config)
+    with _option("--duration"):
+        res = simulate(cl, args.duration)
+    st = res.status
+    metrics = res.metrics()
+    csv_path = _write_sim_csv(res, args.csv, arm.joint_names) if args.csv else None
+    code = EXIT_SAFETY_STOP if (args.strict and not st.completed) else 0
+    if st.reason == "diverged":
+        code = EXIT_DIVERGED
+    m, hw, g = config.motion, cl.hardware, cl.gains
+    error = args.model_error or 0.0
+    if args.json:
+        settings = {"arm": str(arm.chain.path), "outer_loop": "pd",
+                    "motion": {"q_start_rad": m.q_start, "q_end_rad": m.q_end,
+                               "duration_s": m.duration},
+                    "model_error": error, "wd_hz": g.wd_hz, "zeta": g.zeta,
+                    "sample_rate_hz": hw.servo_rate_hz, "delay_s": hw.delay_s,
+                    "quantize": hw.quantize, "dac": hw.dac,
+                    "torque_limit": hw.torque_limits(arm)}
+        status = {"completed": st.completed, "reason": st.reason, "joint": st.joint,
+                  "time_s": st.time, "message": st.message}
+        _print_json(_envelope("simulate", settings, status=status, metrics=metrics,
+                              n_samples=int(res.t.size),
+                              t_end_s=float(res.t[-1]) if res.t.size else 0.0,
+                              wall_time_s=res.wall_time_s,
+                              csv=None if csv_path is None else str(csv_path)))
+        return code
+    print(f"simulate pd on {_label(arm)}: move {_deg(np.degrees(m.q_start))} -> "
+          f"{_deg(np.round(np.degrees(m.q_end), 6))} deg in {m.duration:.4g} s, "
+          + ("perfect model" if error == 0 else
+             f"{error:g} worst-case model ({args.model_error_at})")
+          + f"; {hw.servo_rate_hz:g} Hz, delay {hw.delay_s * 1e3:.4g} ms, wd "
+          f"{g.wd_hz[0]:.4g} Hz" + (", quantised" if hw.quantize else "")
+          + (", DAC" if hw.dac else ""))
+    span = float(res.t[-1]) if res.t.size else 0.0
+    state = "completed" if st.completed else f"SAFETY STOP ({st.reason}): {st.message}"
+    print(f"status: {state} ({span:.4g} s simulated, {res.t.size} samples, "
+          f"{res.wall_time_s:.2f} s wall)")
+    rows = [[n, _fmt(mj["max_error_rad"], ".4g"), _fmt(mj["rms_error_rad"], ".4g"),
+             _fmt(mj["peak_torque_Nm"], ".4g"), _fmt(mj["dac_saturated"])]
+            for n, mj in metrics.items()] if st.reason != "diverged" else []
+    if rows:
+        print(_table(["joint", "max|e| [rad]", "rms e [rad]", "peak |tau| [N m]",
+                      "DAC saturated"], rows))
+    if csv_path is not None:
+        print(f"wrote {csv_path}")
+    return code
+
+
+# =============================================================================== design
+def cmd_tune(args: argparse.Namespace, actions: list) -> int:
+    """``tune --arm``: the equal-bandwidth rule, the largest wd whose sensitivity peak on
+    the rigid, decoupled, sampled loop is 6 dB (:func:`equal_bandwidth_gains`)."""
+    arm: Arm = args._arm
+    if args.outer_loop not in (None, "pd"):
+        raise CliError(f"--outer-loop: an arm's loop has the outer loop 'pd' (eq. 5.2), not "
+                       f"{args.outer_loop!r}; the other outer loops are the SCARA's")
+    refuse_options(args, actions, {"arm", "json", "config", "outer_loop", "sample_rate_hz",
+                                   "delay_ms", "limit_db"},
+                   "an arm's gains follow the equal-bandwidth 6 dB rule on its rigid model")
+    rate = getattr(args, "sample_rate_hz", None) or 1000.0
+    delay = (getattr(args, "delay_ms", None) or 0.0) / 1e3
+    with _option("--delay-ms"):
+        hw = ArmHardware(servo_rate_hz=rate, delay_s=delay)
+    limit = getattr(args, "limit_db", 6.0)
+    with _option("--limit-db"):
+        g = equal_bandwidth_gains(arm.num_joints, hw, limit_db=limit)
+    peak = sensitivity_peak_db(g.wd_hz[0], zeta=g.zeta[0], period=hw.period, delay_s=delay)
+    table = [{"joint": n, "wd_hz": w, "zeta": z, "kp": kp, "kd": kd, "sensitivity_peak_db":
+              peak} for n, w, z, kp, kd in zip(arm.joint_names, g.wd_hz, g.zeta, g.kp, g.kd,
+                                               strict=True)]
+    if args.json:
+        _print_json(_envelope("tune", {"arm": str(arm.chain.path), "outer_loop": "pd",
+                                       "sample_rate_hz": rate, "delay_s": delay},
+                              table=table, rule=f"equal bandwidth, {limit:g} dB sensitivity peak"))
+        return 0
+    print(f"tune pd for {_label(arm)}: equal bandwidth, the largest wd with a {limit:g} dB "
+          f"sensitivity peak on the rigid decoupled loop at {rate:g} Hz, delay "
+          f"{delay * 1e3:g} ms")
+    print(_table(["joint", "wd [Hz]", "zeta", "kp [1/s^2]", "kd [1/s]", "|S| peak [dB]"],
+                 [[r["joint"], _fmt(r["wd_hz"], ".4g"), _fmt(r["zeta"], ".3g"),
+                   _fmt(r["kp"], ".5g"), _fmt(r["kd"], ".5g"),
+                   _fmt(r["sensitivity_peak_db"], ".3f")] for r in table]))
+    return 0
+
+
+def refuse(command: str) -> None:
+    """``loops`` / ``requirements`` with ``--arm``: one line saying why not."""
+    raise CliError(f"--arm: {command} is the SCARA's sampled-data loop analysis (flexible "
+                   "modes, Tables I); for an arm use 'tune --arm' (the 6 dB rule on its "
+                   "rigid model), 'sweep --arm' and 'simulate --arm'")

@@ -1,0 +1,192 @@
+"""The CLI with ``--arm FILE`` (issue 23): sweep, frf, simulate, tune for any arm; the
+joint values' count and range checked after parsing against the file (or the SCARA).
+
+Yardsticks: the planar two-link arm's closed form (Spong et al. 2006, sec. 7.4.2,
+tests/test_arm.py) with its gravity stiffness by hand (tests/test_arm_analysis.py), a
+brute-force enumeration of the 2^6 corners through ``decoupled_frf``, 1/s^2 behind a
+perfect decoupler (-71.93 dB at 10 Hz, section 6.1).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_arm import _two_link_closed_form
+from test_arm_analysis import _two_link_dg
+
+from scara_drake import cli
+from scara_drake.analysis import decoupling as dec
+from scara_drake.arm import load_arm
+from scara_drake.systems.arm_blocks import sensitivity_peak_db
+
+ROOT = Path(__file__).resolve().parent.parent
+TWO_LINK = str(ROOT / "sdf" / "two_link.sdf")
+PUMA = str(ROOT / "sdf" / "puma560.urdf")
+
+
+def _json(capsys, *argv, code=0):
+    rc = cli.main(list(argv) + ["--json"])
+    out = capsys.readouterr()
+    assert rc == code, out.err
+    return json.loads(out.out)
+
+
+def _one_line(capsys, argv, *words):
+    rc = cli.main(argv)
+    out = capsys.readouterr()
+    assert rc == 2 and out.out == "", out
+    assert out.err.count("\n") == 1 and "Traceback" not in out.err, out.err
+    for w in words:
+        assert w in out.err, out.err
+    return out.err
+
+
+def _brute_margin(arm, error, q, f_hz):
+    worst = math.inf
+    for s in itertools.product((-1.0, 1.0), repeat=len(arm.uncertain_parameters)):
+        G = dec.decoupled_frf(q, [f_hz], plant_params=arm,
+                              model_params=arm.perturbed(error, np.array(s)))[0]
+        n = G.shape[0]
+        for i, j in itertools.permutations(range(n), 2):
+            worst = min(worst, 20 * math.log10(abs(G[i, i]) / abs(G[j, i])))
+    return worst
+
+
+# --------------------------------------------------------------------------- sweep
+def test_sweep_two_link_is_the_brute_force_over_its_64_corners(capsys):
+    out = _json(capsys, "sweep", "--arm", TWO_LINK, "--error", "0.07", "--q", "30,60")
+    arm = load_arm(TWO_LINK)
+    q = np.radians([30.0, 60.0])
+    np.testing.assert_allclose(out["settings"]["q_rad"], q, rtol=1e-15)
+    assert out["n_corners"] == 64 and out["joints"] == ["shoulder", "elbow"]
+    assert out["sign_fields"] == list(arm.uncertain_parameters)
+    assert out["margin_db"] == pytest.approx(_brute_margin(arm, 0.07, q, 10.0), abs=1e-9)
+    assert out["margin_db"] == pytest.approx(min(out["per_input_margin_db"]), abs=1e-12)
+    # the worst corner's gains: diagonal near 1/s^2's -71.93 dB (position) at 10 Hz,
+    # velocity = position + 20 log10(2 pi 10)
+    g = np.array(out["gains_db"])
+    assert np.all(np.abs(np.diag(g) + 71.93) < 1.5)
+    np.testing.assert_allclose(out["velocity_gains_db"], g + 20 * math.log10(20 * math.pi))
+
+
+def test_sweep_puma_all_2_to_18_corners_from_the_issue_example(capsys):
+    out = _json(capsys, "sweep", "--arm", PUMA, "--error", "0.07", "--q", "0,-45,45,0,30,0")
+    arm = load_arm(PUMA)
+    ref = dec.worst_case_decoupling(0.07, np.radians([0, -45, 45, 0, 30, 0]), params=arm)
+    assert out["n_corners"] == 2 ** 18 and len(out["signs"]) == 18
+    assert out["margin_db"] == pytest.approx(ref.margin_db, abs=1e-12)
+    assert 0.0 < out["margin_db"] < 20.0          # decoupled, but 7 % costs most of it
+
+
+def test_sweep_text_names_the_arm_and_its_joints(capsys):
+    assert cli.main(["sweep", "--arm", TWO_LINK, "--q", "30,60"]) == 0
+    text = capsys.readouterr().out
+    assert "two_link.sdf (2 joints: shoulder, elbow)" in text and "2^6 = 64 corners" in text
+    assert "margin:" in text and "out elbow" in text
+
+
+# --------------------------------------------------------------------------- frf
+def test_frf_coupled_is_the_closed_form_with_gravity(capsys):
+    out = _json(capsys, "frf", "--arm", TWO_LINK, "--kind", "coupled", "--q", "20,50",
+                "--n", "3", "--f-min", "0.5", "--f-max", "50", "--at", "10")
+    q = np.radians([20.0, 50.0])
+    M, _ = _two_link_closed_form(q, np.zeros(2), np.zeros(2))
+    for f, mag in zip(out["freqs_hz"], out["magnitude_db"], strict=True):
+        ref = np.linalg.inv(-(2 * math.pi * f) ** 2 * M + _two_link_dg(q))
+        np.testing.assert_allclose(mag, 20 * np.log10(np.abs(ref)), atol=1e-9)
+    assert out["input_unit"] == "N m" and out["joints"] == ["shoulder", "elbow"]
+
+
+def test_frf_decoupled_perfect_model_is_one_over_s_squared(capsys, tmp_path):
+    csv = tmp_path / "frf.csv"
+    out = _json(capsys, "frf", "--arm", TWO_LINK, "--q", "30,60", "--at", "10", "--n", "4",
+                "--csv", str(csv))
+    h = np.array(out["highlights"][0]["magnitude_db"])
+    np.testing.assert_allclose(np.diag(h), -40 * math.log10(20 * math.pi), atol=1e-9)
+    assert np.all(h[~np.eye(2, dtype=bool)] < -200)
+    header = csv.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["freq_hz", "mag_db_out_shoulder_in_shoulder",
+                          "mag_db_out_shoulder_in_elbow"] and len(header) == 9
+
+
+def test_frf_with_a_model_error_loses_decoupling_but_keeps_the_worst_margin(capsys):
+    out = _json(capsys, "frf", "--arm", TWO_LINK, "--q", "30,60", "--at", "10", "--n", "4",
+                "--model-error", "0.07")
+    sw = _json(capsys, "sweep", "--arm", TWO_LINK, "--q", "30,60")
+    h = np.array(out["highlights"][0]["magnitude_db"])
+    np.testing.assert_allclose(h, sw["gains_db"], atol=1e-9)      # the same worst corner
+
+
+# --------------------------------------------------------------------------- simulate
+def test_simulate_tracks_with_the_perfect_model_and_worse_at_7_percent(capsys, tmp_path):
+    csv = tmp_path / "run.csv"
+    good = _json(capsys, "simulate", "--arm", TWO_LINK, "--move", "10,20", "40,-10",
+                 "--csv", str(csv))
+    bad = _json(capsys, "simulate", "--arm", TWO_LINK, "--move", "10,20", "40,-10",
+                "--model-error", "0.07")
+    assert good["status"]["completed"] and bad["status"]["completed"]
+    np.testing.assert_allclose(good["settings"]["motion"]["q_end_rad"],
+                               np.radians([40.0, -10.0]), rtol=1e-12)
+    # 1 rad/s and 2 rad/s^2: the quintic's peaks 15/8 d/T and 10/sqrt(3) d/T^2, d = 30 deg
+    d = math.radians(30.0)
+    assert good["settings"]["motion"]["duration_s"] == pytest.approx(
+        max(1.875 * d, math.sqrt(10 / math.sqrt(3) * d / 2.0)))
+    e_good = max(m["max_error_rad"] for m in good["metrics"].values())
+    e_bad = max(m["max_error_rad"] for m in bad["metrics"].values())
+    assert e_good < 5e-5 and e_good < e_bad < 5e-4
+    header = csv.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["t_s", "q_shoulder_rad", "q_elbow_rad"]
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert data.shape == (good["n_samples"], 11)
+
+
+def test_tune_is_the_equal_bandwidth_6_db_rule(capsys):
+    out = _json(capsys, "tune", "--arm", PUMA)
+    rows = out["table"]
+    assert [r["joint"] for r in rows] == [f"joint{k}" for k in range(1, 7)]
+    wd = rows[0]["wd_hz"]
+    assert all(r["wd_hz"] == wd for r in rows)
+    assert sensitivity_peak_db(wd, period=1e-3) == pytest.approx(6.0, abs=1e-6)
+    assert sensitivity_peak_db(1.01 * wd, period=1e-3) > 6.0
+    assert rows[0]["kp"] == pytest.approx((2 * math.pi * wd) ** 2)
+
+
+# --------------------------------------------------------------------------- errors
+@pytest.mark.parametrize("argv, words", [
+    (["sweep", "--arm", TWO_LINK, "--q", "1,2,3"], ("--q", "expected 2", "shoulder, elbow")),
+    (["frf", "--arm", PUMA, "--q", "0,0"], ("--q", "expected 6", "puma560.urdf")),
+    (["sweep", "--arm", PUMA, "--q", "0,-60,0,0,0,0"], ("--q", "joint2 -60", "limits")),
+    (["simulate", "--arm", TWO_LINK, "--move", "0,0", "0,200"], ("--move", "elbow 200")),
+    (["sweep", "--arm", "no_such_arm.urdf"], ("--arm", "no_such_arm.urdf")),
+    (["simulate", "--arm", TWO_LINK, "--outer-loop", "observer_corrector"],
+     ("--outer-loop", "'pd'")),
+    (["tune", "--arm", TWO_LINK, "--outer-loop", "pd_lowpass"], ("--outer-loop", "'pd'")),
+    (["loops", "--arm", TWO_LINK], ("--arm", "tune --arm")),
+    (["requirements", "--arm", TWO_LINK], ("--arm", "SCARA")),
+    (["frf", "--arm", TWO_LINK, "--flexible"], ("--flexible", "not available with --arm")),
+    (["simulate", "--arm", TWO_LINK, "--payload", "1"], ("--payload", "--arm")),
+    (["sweep", "--arm", TWO_LINK, "--input-joint", "elbow"], ("--input-joint",)),
+])
+def test_bad_arm_inputs_are_one_line_naming_the_option(capsys, argv, words):
+    _one_line(capsys, argv, *words)
+
+
+def test_a_file_that_is_no_arm_is_one_line_naming_arm(capsys, tmp_path):
+    bad = tmp_path / "broken.urdf"
+    bad.write_text("<robot name='x'><link name='a'>", encoding="utf-8")
+    _one_line(capsys, ["sweep", "--arm", str(bad)], "--arm", "broken.urdf")
+
+
+def test_the_scara_path_keeps_its_parse_time_messages(capsys):
+    err = _one_line(capsys, ["sweep", "--q", "1,2"])
+    assert err == ("scara-drake sweep: error: argument --q: expected 3 comma-separated values "
+                   "a,b,c (shoulder, elbow, wrist), got '1,2'\n")
+    err = _one_line(capsys, ["frf", "--q", "0,0,-330.5"])
+    assert err == ("scara-drake frf: error: argument --q: wrist -330.5 deg is beyond the "
+                   "+/-320 deg joint range (the stoppers, section 2.1), got '0,0,-330.5'\n")
+    _one_line(capsys, ["loops", "--q", "0,0,0", "--q", "1,2"], "argument --q", "'1,2'")
