@@ -190,3 +190,40 @@ def test_the_scara_path_keeps_its_parse_time_messages(capsys):
     assert err == ("scara-drake frf: error: argument --q: wrist -330.5 deg is beyond the "
                    "+/-320 deg joint range (the stoppers, section 2.1), got '0,0,-330.5'\n")
     _one_line(capsys, ["loops", "--q", "0,0,0", "--q", "1,2"], "argument --q", "'1,2'")
+
+
+# --------------------------------------------------------------------------- report
+def test_report_arm_quick_on_the_two_link_arm(capsys, tmp_path):
+    out = _json(capsys, "report", "--arm", TWO_LINK, "--quick", "--out", str(tmp_path / "r"),
+                "--q", "0,0", "--q", "30,60")
+    assert out["settings"]["arm"] == TWO_LINK and out["n_files"] == 8
+    names = {Path(f).name for f in out["files"]}
+    assert {"report.md", "report.html", "arm_base_parameters.csv",
+            "arm_worst_case.csv"} <= names
+    assert not any(n.startswith(("table_", "tab")) for n in names)   # no SCARA tables
+    t = out["tables"]
+    arm = load_arm(TWO_LINK)
+    bp = arm.base_parameters()
+    assert len(t["arm_base_parameters"]["rows"]) == bp.count
+    # the worst case at [30, 60] deg is the brute force over the 64 corners
+    wc = {r[0]: r for r in t["arm_worst_case"]["rows"]}
+    assert wc["[30,60]"][2] == 64
+    assert wc["[30,60]"][3] == pytest.approx(
+        _brute_margin(arm, 0.07, np.radians([30.0, 60.0]), 10.0), abs=0.006)
+    # the bare two-link arm is coupled at 10 Hz; a perfect decoupler removes it
+    for row in t["arm_coupling"]["rows"]:
+        assert row[2] < 0 and row[4] == 300
+    loop = t["arm_closed_loop"]["rows"]
+    assert all(r[2] == "yes" for r in loop)
+    perfect = [r[3] for r in loop if r[0] == "perfect"]
+    worst = [r[3] for r in loop if r[0] != "perfect"]
+    assert max(perfect) < 5e-5 and max(perfect) < max(worst) < 5e-4
+    ident = dict(t["arm_identification"]["rows"])
+    assert ident["base parameters"] == bp.count
+    assert ident["held-out torque error [%]"] < 1.0
+
+
+def test_report_q_without_arm_is_refused(capsys, tmp_path):
+    _one_line(capsys, ["report", "--q", "0,0,0", "--out", str(tmp_path / "r")], "--q",
+              "--arm")
+    assert not (tmp_path / "r").exists()

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
 from ..arm import Arm, load_arm
+from ..arm_report import quintic_duration
 from ..diagrams import build_closed_loop
 from ..loop_config import LoopConfig
 from ..lti.model import freqs_log
@@ -302,13 +303,6 @@ SIMULATE_OPTIONS = {"arm", "move", "v_max", "a_max", "model_error", "model_error
                     "duration", "csv", "strict", "force", "json", "config", "outer_loop",
                     "sample_rate_hz", "delay_ms", "no_quantize", "no_dac", "wd_hz",
                     "error_bound_rad"}
-
-
-def quintic_duration(delta: np.ndarray, v_max: float, a_max: float) -> float:
-    """The shortest quintic rest-to-rest move of ``delta`` [rad] within ``v_max`` and
-    ``a_max`` on every joint: peaks 15/8 delta/d and 10/sqrt(3) delta/d^2; at least 0.1 s."""
-    d = float(np.max(np.abs(delta)))
-    return max(0.1, 1.875 * d / v_max, math.sqrt(10.0 / math.sqrt(3.0) * d / a_max))
 
 
 def _scalar(option: str, value: Any, default: float) -> float:

@@ -17,8 +17,19 @@ import sys
 import time
 from typing import Any
 
+from ..arm_report import run_arm_report
 from ..report import REPORT_WRITES, ReportWriter, run_report
-from .shared import _envelope, _force_option, _json_epilog, _out_folder, _print_json
+from . import any_arm
+from .shared import (
+    CliError,
+    _envelope,
+    _force_option,
+    _json_epilog,
+    _out_folder,
+    _pose_values,
+    _print_json,
+    _Repeat,
+)
 
 #: What a requirements verdict of :meth:`RequirementReport.summary` reads like.
 _VERDICT = re.compile(r"decoupled: (yes|NO) .*bandwidth > [\d.]+ Hz: (yes|NO) .*"
@@ -40,6 +51,11 @@ def _add_report_parser(sub) -> argparse.ArgumentParser:
                    help="print one JSON summary (keys below) instead of the report's text")
     p.add_argument("--config", metavar="FILE", default=None,
                    help="TOML/YAML file with a [report] table; flags override it")
+    any_arm.add_arm_option(p, "the generic sections only (model and base parameters, "
+                           "coupling, worst case, closed loop, identification)")
+    p.add_argument("--q", type=_pose_values, action=_Repeat, metavar="A,B,...", default=None,
+                   help="with --arm: a configuration [deg] of the coupling, worst-case and "
+                        "closed-loop sections, repeatable (default: zero and +0.5 rad)")
     p.set_defaults(func=_cmd_report)
     return p
 
@@ -82,12 +98,25 @@ def report_summary(w: ReportWriter, run_time_s: float) -> dict[str, Any]:
 def _cmd_report(args: argparse.Namespace) -> int:
     """Progress lines on stderr; the report's text on stdout only on a terminal, else a
     short summary and the output path."""
+    arm = getattr(args, "_arm", None)
+    if args.q and arm is None:
+        raise CliError("--q: the report's configurations are the SCARA's; --q applies with "
+                       "--arm")
     out = _out_folder("--out", args.out, args.force, REPORT_WRITES)
     t0 = time.perf_counter()
     tty = sys.stdout.isatty() and not args.json
-    w = run_report(out, quick=args.quick, force=args.force, echo=print if tty else None)
+    if arm is not None:
+        cfgs = None if not args.q else {any_arm._deg(q): any_arm.arm_q(arm, q)
+                                        for q in args.q}
+        w = run_arm_report(arm, out, quick=args.quick, force=args.force,
+                           configurations=cfgs, echo=print if tty else None,
+                           progress=lambda s: print(s, file=sys.stderr, flush=True))
+    else:
+        w = run_report(out, quick=args.quick, force=args.force, echo=print if tty else None)
     if args.json:
         settings = {"out": str(args.out), "quick": args.quick, "force": args.force}
+        if arm is not None:
+            settings["arm"] = str(arm.chain.path)
         _print_json(_envelope("report", settings,
                               **report_summary(w, time.perf_counter() - t0)))
         return 0

@@ -1,0 +1,264 @@
+"""The report for any serial arm from a file (issue 23): ``scara-drake report --arm FILE``.
+
+The generic sections of :mod:`scara_drake.report`, computed for an
+:class:`~scara_drake.arm.Arm` (the SCARA's report-specific tables -- Tables I, 6.x, G.x,
+the flexible modes, the vertical axis, the twin -- stay in :func:`scara_drake.report.
+run_report`):
+
+1. ``model``: the joints (type, limits) and moving links (mass), and the numerical base
+   parameters (Gautier and Khalil; :meth:`Arm.base_parameters`);
+2. ``coupling``: at each configuration the bare arm's coupling (App. B: per input, the
+   smallest ratio of the diagonal to an off-diagonal torque -> angle gain at 10 Hz) and the
+   same behind a perfect decoupler (eq. 3.1);
+3. ``worst_case``: App. G.1's worst corner of the 7 % model error, all 2^P corners;
+4. ``closed_loop``: the pd loop (eq. 5.2, gains by the equal-bandwidth 6 dB rule) on a
+   quintic move between the first two configurations, with the perfect and the 7 % worst
+   model;
+5. ``identification``: the least squares of the base parameters (eq. 2.5) from the arm's
+   excitation, its torques quantised and noisy; the error of the held-out torques.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .analysis import coupled_frf, decoupled_frf, worst_case_decoupling
+from .arm import Arm, load_arm
+from .constants import APP_G_ERROR
+from .diagrams import build_closed_loop
+from .identification import arm_excitation_trajectory, estimate_base_parameters
+from .loop_config import LoopConfig
+from .outputs import check_output_folder, staged_folder
+from .report import REPORT_WRITES, ReportWriter, SectionTiming, peak_memory_mib
+from .simulation import simulate
+from .systems.arm_blocks import ArmHardware, ArmMove
+
+__all__ = ["ARM_SECTIONS", "ArmReportWriter", "default_configurations", "quintic_duration",
+           "run_arm_report"]
+
+#: The coupling sections' frequency [Hz] (App. B, G: 10 Hz).
+COUPLING_HZ = 10.0
+#: The closed-loop move's speed and acceleration limits [rad/s, rad/s^2] (per joint).
+MOVE_V_MAX, MOVE_A_MAX = 1.0, 2.0
+#: The identification data: torque noise (std, a share of each joint's rms torque) and
+#: the torque quantisation step [N m] (a DAC of 16 bits over +-100 N m is 3e-3 N m).
+ID_NOISE, ID_TAU_STEP, ID_RATE_HZ = 0.01, 1e-3, 200.0
+
+
+class ArmReportWriter(ReportWriter):
+    """The report writer with the arm's title."""
+
+    arm_label: str = ""
+
+    def _preamble(self, elapsed_s: float) -> list[str]:
+        mode = " (quick mode: coarser grids)" if self.quick else ""
+        return [f"The generic sections of scara-drake's report for {self.arm_label}.",
+                f"Run time: {elapsed_s:.1f} s{mode}."]
+
+
+def quintic_duration(delta: Any, v_max: float, a_max: float) -> float:
+    """The shortest quintic rest-to-rest move of ``delta`` [rad] within ``v_max`` and
+    ``a_max`` on every joint: peaks 15/8 d/T and 10/sqrt(3) d/T^2; at least 0.1 s."""
+    d = float(np.max(np.abs(np.asarray(delta, dtype=float))))
+    return max(0.1, 1.875 * d / v_max, math.sqrt(10.0 / math.sqrt(3.0) * d / a_max))
+
+
+def _limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.array([float(j.position_lower_limits()[0]) for j in arm.chain.joints])
+    hi = np.array([float(j.position_upper_limits()[0]) for j in arm.chain.joints])
+    return lo, hi
+
+
+def default_configurations(arm: Arm) -> dict[str, np.ndarray]:
+    """Two configurations [rad; m]: zero (or a joint's mid-range where zero is outside),
+    and that plus 0.5 rad (0.05 m) on every joint, minus where the upper limit is near."""
+    lo, hi = _limits(arm)
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    q0 = np.where((lo <= 0.0) & (0.0 <= hi), 0.0, mid)
+    step = np.array([0.5 if j.type_name() == "revolute" else 0.05 for j in arm.chain.joints])
+    q1 = np.where(q0 + step <= hi, q0 + step, q0 - step)
+    return {"q_a": q0, "q_b": q1}
+
+
+def _deg(arm: Arm, q: np.ndarray) -> str:
+    rev = [j.type_name() == "revolute" for j in arm.chain.joints]
+    return "[" + ",".join(f"{math.degrees(v):.4g}" if r else f"{v:.4g} m"
+                          for v, r in zip(q, rev, strict=True)) + "]"
+
+
+def _margins_db(G: np.ndarray) -> np.ndarray:
+    """Per input i: min over j != i of 20 log10 |G_ii / G_ji| (App. G's measure)."""
+    a = np.abs(G)
+    n = a.shape[0]
+    with np.errstate(divide="ignore"):
+        r = 20 * np.log10(np.diag(a)[None, :] / a)
+    r[np.arange(n), np.arange(n)] = np.inf
+    return r.min(axis=0)
+
+
+def section_model(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]) -> None:
+    """The joints and links of the file and the base parameters."""
+    w.heading("Model and base parameters")
+    lo, hi = _limits(arm)
+    masses = arm.standard_parameters[:, 0]
+    rows = [[j.name(), j.type_name(), link, round(float(m), 6),
+             round(math.degrees(a), 4) if j.type_name() == "revolute" else a,
+             round(math.degrees(b), 4) if j.type_name() == "revolute" else b]
+            for j, link, m, a, b in zip(arm.chain.joints, arm.link_names, masses, lo, hi,
+                                        strict=True)]
+    w.table("arm_joints", ["joint", "type", "link", "mass [kg]", "lower [deg; m]",
+                           "upper [deg; m]"], rows,
+            caption=f"Joints of {arm.chain.path.name}, base to tip; gravity "
+                    f"{np.round(arm.gravity, 4).tolist()} m/s^2")
+    bp = arm.base_parameters()
+    w.table("arm_base_parameters", ["#", "base parameter", "value"],
+            [[k + 1, name, float(v)] for k, (name, v) in enumerate(zip(bp.names, bp.values,
+                                                                      strict=True))],
+            caption=f"The {bp.count} base parameters (the regressor's numerical rank; QR "
+                    "with pivoting, Gautier and Khalil), SI")
+
+
+def section_coupling(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]) -> None:
+    """App. B's coupling of the bare arm and behind a perfect decoupler."""
+    w.heading("Coupling at the chosen configurations")
+    rows = []
+    for name, q in cfgs.items():
+        bare = _margins_db(coupled_frf(q, [COUPLING_HZ], params=arm)[0])
+        dec = _margins_db(decoupled_frf(q, [COUPLING_HZ], plant_params=arm)[0])
+        rows.append([name, _deg(arm, q), round(float(bare.min()), 2),
+                     arm.joint_names[int(np.argmin(bare))], round(float(min(dec.min(), 300)),
+                                                                  2)])
+    w.table("arm_coupling", ["configuration", "q [deg]", "bare arm [dB]", "worst input",
+                             "perfect decoupler [dB]"], rows,
+            caption=f"Decoupling margin at {COUPLING_HZ:g} Hz: per input the smallest "
+                    "|G_ii/G_ji| [dB], the minimum over inputs (capped at 300 dB)")
+
+
+def section_worst_case(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]
+                       ) -> None:
+    """App. G.1: the worst corner of the 7 % model error at every configuration."""
+    w.heading("Worst-case decoupling (App. G)")
+    rows = []
+    for name, q in cfgs.items():
+        t0 = time.perf_counter()
+        wc = worst_case_decoupling(APP_G_ERROR, q, freq_hz=COUPLING_HZ, params=arm)
+        rows.append([name, _deg(arm, q), wc.n_corners, round(float(wc.margin_db), 2),
+                     arm.joint_names[int(np.argmin(wc.per_input_margin_db))],
+                     round(time.perf_counter() - t0, 2)])
+    w.table("arm_worst_case", ["configuration", "q [deg]", "corners", "margin [dB]",
+                               "worst input", "wall [s]"], rows,
+            caption=f"{APP_G_ERROR:g} model error on {', '.join(arm.uncertain_parameters[:3])}"
+                    f", ... ({len(arm.uncertain_parameters)} parameters), {COUPLING_HZ:g} Hz; "
+                    "margin > 0 dB: still decoupled")
+
+
+def section_closed_loop(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]
+                        ) -> None:
+    """The pd loop on a move between the first two configurations, perfect and 7 %."""
+    w.heading("Closed-loop move")
+    qs = list(cfgs.values())
+    a, b = qs[0], qs[1] if len(qs) > 1 else qs[0] + 0.2
+    move = ArmMove(tuple(a), tuple(b), quintic_duration(b - a, MOVE_V_MAX, MOVE_A_MAX))
+    wc = worst_case_decoupling(APP_G_ERROR, a, freq_hz=COUPLING_HZ, params=arm)
+    rows = []
+    for label, model in (("perfect", arm), (f"{APP_G_ERROR:g} worst", arm.perturbed(
+            APP_G_ERROR, wc.signs))):
+        res = simulate(build_closed_loop(LoopConfig(outer_loop="pd", motion=move,
+                                                    plant_params=arm, model_params=model,
+                                                    hardware=ArmHardware())))
+        m = res.metrics()
+        for j in arm.joint_names:
+            rows.append([label, j, res.status.completed, float(m[j]["max_true_error_rad"]),
+                         float(m[j]["peak_torque_Nm"]), m[j]["dac_saturated"]])
+    w.table("arm_closed_loop", ["model", "joint", "completed", "max error [rad]",
+                                "peak torque [N m]", "DAC saturated"], rows,
+            caption=f"pd + computed torque, 1 kHz, equal-bandwidth 6 dB gains: quintic move "
+                    f"{_deg(arm, a)} -> {_deg(arm, b)} deg in {move.duration:.3g} s")
+
+
+def section_identification(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]
+                           ) -> None:
+    """Eq. 2.5's least squares from the arm's excitation: torques from the rigid model,
+    quantised and 1 % noisy; the held-out torques' relative error."""
+    w.heading("Identification accuracy")
+    periods = 1 if w.quick else 2
+    ex = arm_excitation_trajectory(arm, 10.0 * periods, seed=1,
+                                   candidates=2 if w.quick else 8)
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, ex.duration, 1.0 / ID_RATE_HZ)
+    q, qd, qdd = ex.evaluate(t)
+    tau = arm.inverse_dynamics(q, qd, qdd)
+    noisy = tau + ID_NOISE * np.sqrt(np.mean(tau ** 2, axis=0)) * rng.standard_normal(
+        tau.shape)
+    noisy = np.round(noisy / ID_TAU_STEP) * ID_TAU_STEP
+    est = estimate_base_parameters(t, q, noisy, arm=arm, max_samples=1000 if w.quick
+                                   else 2000)
+    held = arm_excitation_trajectory(arm, 10.0, seed=7, candidates=1)
+    th = np.arange(0.0, held.duration, 0.05)
+    hq, hqd, hqdd = held.evaluate(th)
+    ref = arm.inverse_dynamics(hq, hqd, hqdd)
+    err = float(np.linalg.norm(est.predict(hq, hqd, hqdd) - ref) / np.linalg.norm(ref))
+    true = arm.base_parameters().values
+    nonzero = np.abs(true) > 1e-9 * np.abs(true).max()     # a zero base parameter (a
+    rel = np.abs(est.bps - true)[nonzero] / np.abs(true[nonzero])   # COM on the axis)
+    w.table("arm_identification", ["quantity", "value"], [
+        ["samples", t.size], ["base parameters", est.bps.size],
+        ["condition number", float(est.condition_number)],
+        ["held-out torque error [%]", round(100 * err, 4)],
+        ["largest error of a non-zero base parameter [%]", round(100 * float(rel.max()), 3)],
+        ["largest error over its standard error", round(float(np.max(np.abs(est.bps - true)
+                                                                     / est.std)), 3)]],
+        caption=f"{ex.duration:g} s excitation at {ID_RATE_HZ:g} Hz, torque noise "
+                f"{100 * ID_NOISE:g} % rms, quantised to {ID_TAU_STEP:g} N m")
+
+
+ARM_SECTIONS: tuple[Callable[..., None], ...] = (
+    section_model, section_coupling, section_worst_case, section_closed_loop,
+    section_identification)
+
+
+def run_arm_report(arm: Arm | str | Path, out_dir: str | Path = "scara_drake_report", *,
+                   quick: bool = False, configurations: Mapping[str, Any] | None = None,
+                   force: bool = False, echo: Callable[[str], None] | None = None,
+                   progress: Callable[[str], None] | None = None) -> ArmReportWriter:
+    """Every section of :data:`ARM_SECTIONS` for ``arm`` (an Arm or its file) into
+    ``out_dir`` (report.md, report.html, one CSV per table), staged as
+    :func:`scara_drake.report.run_report`. ``configurations``: name -> q [rad; m] (default
+    :func:`default_configurations`). Raises ValueError for a bad file, q or folder."""
+    arm = arm if isinstance(arm, Arm) else load_arm(arm)
+    cfgs = default_configurations(arm) if configurations is None else {
+        str(k): np.asarray(v, dtype=float) for k, v in configurations.items()}
+    for name, q in cfgs.items():
+        if q.shape != (arm.num_joints,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"configuration {name!r} must be {arm.num_joints} finite "
+                             f"values, got {q.tolist()!r}")
+    if not cfgs:
+        raise ValueError("configurations must name at least one configuration")
+    t0 = time.perf_counter()
+    target = check_output_folder(out_dir, force=force, writes=REPORT_WRITES, what="out_dir")
+    prog = progress if progress is not None else (lambda s: None)
+    with staged_folder(target, force=force) as stage:
+        w = ArmReportWriter(stage, quick=quick,
+                            echo=echo if echo is not None else (lambda s: None))
+        w.arm_label = f"{arm.chain.path.name} ({arm.num_joints} joints)"
+        for k, section in enumerate(ARM_SECTIONS, start=1):
+            name = section.__name__.removeprefix("section_")
+            prog(f"[{k}/{len(ARM_SECTIONS)}] {name} ...")
+            ts, cs = time.perf_counter(), time.process_time()
+            section(w, arm, cfgs)
+            w.timings.append(SectionTiming(name, time.perf_counter() - ts,
+                                           time.process_time() - cs))
+        elapsed = time.perf_counter() - t0
+        w.write_markdown(elapsed)
+        w.write_html(elapsed)
+    w.out_dir = target
+    w.files = [target / f.name for f in w.files]
+    w.elapsed_s = elapsed
+    w.peak_memory_mib = peak_memory_mib()
+    return w
