@@ -154,6 +154,11 @@ CLAIMS: dict[str, dict[str, object]] = {
     "Command line/identify/tau-shift": {"_bps_error(out) < 4e-5": True},
     "Command line/identify": {"_has(out, 'bps', 'std', 'table_2_2')": True,
                               "_has(out['settings'], 'method', 'data')": True},
+    # README "Any arm from a file": the block's printed '# 2 ...' and '# 64 10.47'; the
+    # PUMA's "2^18 = 262144 corners ... 8.87 dB"; report --arm's "8 files"
+    "Any arm from a file/0": {"stdout": "2 ('shoulder', 'elbow') 6\n64 10.47\n"},
+    "Any arm from a file/sweep": {"margin_db": (8.87, "abs", 0.005), "n_corners": 262144},
+    "Any arm from a file/report": {"n_files": 8, "settings.arm": "sdf/two_link.sdf"},
 }
 
 #: Commands run shortened, and why that is allowed (their text claims no number).
@@ -270,6 +275,8 @@ def test_example(sid, blocks, capsys, monkeypatch, tmp_path):
     monkeypatch.setattr(report, "SECTIONS",
                         [getattr(report, name) for name in REPORT_SECTIONS])
     heading = sid.split("#", 1)[1]
+    if any("sdf/" in b.text for b in blocks):     # the shipped arms' files, as in the repo
+        (tmp_path / "sdf").symlink_to(ROOT / "sdf")
     ns: dict = {"np": np, "_has": _has, "_bps_error": _bps_error,
                 "_law_is_computed_torque": _law_is_computed_torque,
                 "_complete_example_passes": _complete_example_passes}
