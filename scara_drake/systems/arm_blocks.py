@@ -39,7 +39,7 @@ from ..lti.hold import sampled_plant
 
 __all__ = ["ArmGains", "ArmHardware", "ArmMove", "DEFAULT_ENCODER_COUNTS_PER_REV",
            "DEFAULT_PRISMATIC_M_PER_COUNT", "DEFAULT_TORQUE_ACCEL", "equal_bandwidth_gains",
-           "make_arm_decoupler", "make_arm_pd", "sensitivity_peak_db"]
+           "make_arm_decoupler", "make_arm_pd", "quintic_duration", "sensitivity_peak_db"]
 
 #: Default encoder: 2^20 counts per revolution (a 20-bit absolute encoder) on a revolute
 #: joint, 1 um per count on a prismatic one.
@@ -314,3 +314,10 @@ def make_arm_decoupler(model: Arm) -> LeafSystem:
     dec = _ArmDecoupler(model)
     dec.set_name("decoupler")
     return dec
+
+
+def quintic_duration(delta: Any, v_max: float, a_max: float) -> float:
+    """The shortest quintic rest-to-rest move of ``delta`` [rad] within ``v_max`` and
+    ``a_max`` on every joint: peaks 15/8 d/T and 10/sqrt(3) d/T^2; at least 0.1 s."""
+    d = float(np.max(np.abs(np.asarray(delta, dtype=float))))
+    return max(0.1, 1.875 * d / v_max, math.sqrt(10.0 / math.sqrt(3.0) * d / a_max))
