@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import sys
-from importlib import metadata
 
 #: matplotlib's built-in backends (``matplotlib.backends.BackendFilter``; lower case).
 BUILTIN_BACKENDS = frozenset({
@@ -23,6 +22,8 @@ BUILTIN_BACKENDS = frozenset({
 
 
 def _registered() -> set[str]:
+    from importlib import metadata  # here: only with an unusual MPLBACKEND (0.1 s)
+
     try:
         return {ep.name.lower() for ep in metadata.entry_points(group="matplotlib.backend")}
     except Exception:  # noqa: BLE001 - a broken distribution must not break the import

@@ -38,6 +38,9 @@ OPTIONAL = {"yaml", "dask", "distributed", "tqdm"}
 #: python-control, scipy.signal/linalg/optimize and matplotlib cost about 2 s of
 #: ``import scara_drake``; tests/test_startup.py checks that they stay out).
 HEAVY = {"control", "scipy", "matplotlib"}
+#: Standard-library modules as costly (importlib.metadata: 0.1 s of email and zipfile
+#: parsing, needed only to check an unusual MPLBACKEND).
+HEAVY |= {"importlib"}
 #: The package's own heavy layers a CLI command may import in its body, so that
 #: ``scara-drake --help`` and the other commands do not pay for them (the layer rule still
 #: holds for these imports: test_layer_order walks function bodies too).

@@ -45,3 +45,26 @@ def test_the_functions_still_load_them_when_used():
     loaded = _loaded_after("import scara_drake as sd\n"
                            "sd.lti.LinearModel.from_tf([1.0], [1.0, 1.0]).to_control()")
     assert loaded["control"]
+
+
+def test_the_facade_loads_each_name_on_first_use():
+    """``import scara_drake`` imports no pydrake (the names load on first use, PEP 562);
+    every name of ``__all__`` is then the object its defining module holds, ``dir()``
+    lists them, a subpackage is an attribute as with eager imports, and a wrong name is an
+    AttributeError naming it."""
+    import importlib
+
+    probe = ("import sys, scara_drake\n"
+             "print(sorted(m for m in sys.modules if m.startswith('pydrake')))")
+    out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    assert out.strip() == "[]"
+    import scara_drake as sd
+
+    for name in sd.__all__:
+        module = importlib.import_module(sd._LAZY[name], "scara_drake")
+        assert getattr(sd, name) is getattr(module, name), name
+    assert set(sd.__all__) <= set(dir(sd))
+    assert sd.lti.LinearModel is importlib.import_module("scara_drake.lti").LinearModel
+    with pytest.raises(AttributeError, match="no_such_name"):
+        sd.no_such_name  # noqa: B018
