@@ -17,15 +17,15 @@ import numpy as np
 
 from ..analysis import decoupling as dec
 from ..analysis.sweeps import map_tasks
+from ..arm import Arm
 from ..batched import simulate_corners, unsupported
 from ..constants import APP_G_ERROR, COUNTS_PER_RAD
 from ..diagrams import ClosedLoopOptions, build_closed_loop
 from ..parameters import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters
 from ..simulation import simulate
 from ..trajectory import resolve_motion
-
-#: Instants along a motion's path at which the frequency-domain worst corner is sought.
-_PATH_POINTS = 33
+from ._corner_choice import _PATH_POINTS, _choose_corners
+from .arm_worst_case import arm_time_domain_worst_case
 
 
 @dataclass(frozen=True)
@@ -114,26 +114,6 @@ def _path(m: Any) -> np.ndarray:
     return q.reshape(-1, 3)
 
 
-def _choose_corners(corners: Any, frequency_order: np.ndarray) -> np.ndarray:
-    n_all = frequency_order.size
-    if corners is None:
-        return np.arange(n_all)
-    if isinstance(corners, int | np.integer) and not isinstance(corners, bool):
-        if not 1 <= int(corners) <= n_all:
-            raise ValueError(f"corners must be 1..{n_all} (the corners worst in the frequency "
-                             f"domain), a list of corner indices or None, got {corners!r}")
-        return np.sort(frequency_order[:int(corners)])
-    try:
-        idx = np.asarray(corners)
-    except (TypeError, ValueError):
-        idx = np.zeros(0)
-    if idx.ndim != 1 or idx.size == 0 or idx.dtype.kind not in "iu" \
-            or np.any((idx < 0) | (idx >= n_all)) or np.unique(idx).size != idx.size:
-        raise ValueError(f"corners must be None, a count 1..{n_all} or distinct indices "
-                         f"0..{n_all - 1} into corner_signs(), got {corners!r}")
-    return np.sort(idx)
-
-
 def _use_batched(batched: bool | None, executor: Any, outer_loop: str, gains: Any,
                  options: dict[str, Any]) -> bool:
     """Whether :func:`time_domain_worst_case` takes the batched route (see ``batched``)."""
@@ -149,7 +129,7 @@ def _use_batched(batched: bool | None, executor: Any, outer_loop: str, gains: An
 
 
 def time_domain_worst_case(motion: Any, *, error: float = APP_G_ERROR,
-                           outer_loop: str = "observer_corrector", executor: Any = None,
+                           outer_loop: str | None = None, executor: Any = None,
                            progress: Any = None, corners: Any = None, gains: Any = None,
                            plant_params: ScaraParameters | None = None,
                            duration: float | None = None, batched: bool | None = None,
@@ -158,11 +138,15 @@ def time_domain_worst_case(motion: Any, *, error: float = APP_G_ERROR,
     (App. G's 512 corners, in the time domain) and find the worst per joint.
 
     motion: a motion number 1-8 (Fig. 6.6) or a trajectory; error: the model error fraction
-    (0.07: App. G's 7 %); outer_loop: a decoupled structure (its Table I gains unless
-    ``gains``); plant_params: the true robot (nominal). Every run is the full sampled-data
-    loop of :func:`scara_drake.build_closed_loop` (flexible modes, quantiser, delay, DAC;
-    the fused outer loop) for the motion plus 1 s (``duration``); ``options`` are
-    :class:`scara_drake.diagrams.ClosedLoopOptions` fields (e.g. ``error_bound_rad``).
+    (0.07: App. G's 7 %); outer_loop: a decoupled structure (None: "observer_corrector";
+    its Table I gains unless ``gains``); plant_params: the true robot (nominal), or an
+    :class:`~scara_drake.arm.Arm` (any arm from a file, issue 23: motion an ArmMove, every
+    corner of its uncertain parameters, the Drake route;
+    :func:`scara_drake.studies.arm_worst_case.arm_time_domain_worst_case`).
+    Every run is the full sampled-data loop of :func:`scara_drake.build_closed_loop`
+    (flexible modes, quantiser, delay, DAC; the fused outer loop) for the motion plus 1 s
+    (``duration``); ``options`` are :class:`scara_drake.diagrams.ClosedLoopOptions`
+    fields (e.g. ``error_bound_rad``).
     corners: None (all 512), a count n (the n corners with the smallest frequency-domain
     margin along the path: a quick look, not the search), or indices into
     :func:`scara_drake.analysis.corner_signs`.
@@ -183,6 +167,12 @@ def time_domain_worst_case(motion: Any, *, error: float = APP_G_ERROR,
         else math.nan
     if not (math.isfinite(e) and 0.0 <= e < 1.0):
         raise ValueError(f"error must be a fraction in [0, 1) (0.07 = 7 %), got {error!r}")
+    if isinstance(plant_params, Arm):
+        return arm_time_domain_worst_case(motion, arm=plant_params, error=e,
+                                          outer_loop=outer_loop, executor=executor,
+                                          progress=progress, corners=corners, gains=gains,
+                                          duration=duration, batched=batched, **options)
+    outer_loop = "observer_corrector" if outer_loop is None else outer_loop
     if outer_loop not in ("pd", "pd_lowpass", "observer_corrector"):
         raise ValueError(f"outer_loop must be a decoupled structure ('pd', 'pd_lowpass', "
                          f"'observer_corrector'): the model error is the decoupler's; got "

@@ -62,6 +62,7 @@ from __future__ import annotations
 from ._checks import _as_input_joint as _as_input_joint
 from ._checks import _as_params as _as_params
 from ._checks import _as_q as _as_q
+from .arms import ArmMarginMap
 from .corners import _batch_tasks as _batch_tasks
 from .corners import _batched_frf as _batched_frf
 from .corners import _corner_bps as _corner_bps
@@ -99,6 +100,7 @@ __all__ = [
     "REPORT_TABLE_G1",
     "REPORT_TABLE_G2",
     "REPORT_TABLE_G3",
+    "ArmMarginMap",
     "MarginMap",
     "WorstCaseResult",
     "corner_margins_db",

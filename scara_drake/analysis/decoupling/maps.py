@@ -21,6 +21,7 @@ from ._checks import (
     _as_q,
     _select_margin,
 )
+from .arms import ArmMarginMap, arm_margin_map, is_arm
 from .corners import _batched_margins, _sweep
 from .frf import _flex_frf, corner_signs
 
@@ -63,8 +64,16 @@ def margin_map(
     executor: ExecutorLike = None,
     progress: ProgressLike = None,
     method: str = "batched",
-) -> MarginMap:
+    joints: Any = None,
+    q: Any = None,
+) -> MarginMap | ArmMarginMap:
     """Worst-case corner margin (as :func:`worst_case_decoupling`) on an elbow x wrist grid.
+
+    With ``params`` (or ``model_params``) an :class:`~scara_drake.arm.Arm` (issue 23): the
+    grids are over the two ``joints`` (names or indices), the other joints at ``q``
+    (default zero), every corner of the arm's uncertain parameters per point; returns an
+    :class:`~.arms.ArmMarginMap` (:func:`.arms.arm_margin_map`; ``q1``, ``input_joint``,
+    ``flexible``, ``method``, ``executor`` are the SCARA's).
 
     All ``len(q2_grid) * len(q3_grid) * 512`` corners go through one
     :func:`~scara_drake.analysis.sweeps.map_tasks` call. With the default
@@ -74,6 +83,17 @@ def margin_map(
     every corner with Drake (about 13 minutes for that grid).
     """
     _as_method(method)
+    if is_arm(params, model_params):
+        if joints is None:
+            raise ValueError("joints: an Arm's margin map needs the two joints of its grid")
+        if q1 != 0.0 or input_joint is not None or flexible not in (False, None):
+            raise ValueError("q1, input_joint, flexible: the SCARA's; an Arm's map takes q, "
+                             "joints and every input, rigid")
+        return arm_margin_map(params if params is not None else model_params, model_params,
+                              error, q2_grid, q3_grid, joints=joints, q=q, freq_hz=freq_hz)
+    if joints is not None or q is not None:
+        raise ValueError("joints, q: for an Arm's margin map; the SCARA's grid is elbow x "
+                         "wrist at q1")
     e = _as_error(error)
     g2, g3 = _as_grid(q2_grid, "q2_grid"), _as_grid(q3_grid, "q3_grid")
     try:
