@@ -20,7 +20,9 @@
 * hardware: :class:`~scara_drake.systems.arm_blocks.ArmHardware` (the LoopConfig's
   ``hardware`` field holds one; the SCARA's ``HardwareConfig`` is refused for an arm).
 
-The motion is an :class:`~scara_drake.systems.arm_blocks.ArmMove` of the arm's n joints.
+The motion is an :class:`~scara_drake.systems.arm_blocks.ArmMove` of the arm's n joints, or
+any reference with ``num_joints``, ``duration``, ``t_end``, ``evaluate`` and
+``reference_source`` (an :class:`~scara_drake.identification.ArmExcitation`).
 """
 
 from __future__ import annotations
@@ -140,6 +142,10 @@ class ArmClosedLoop:
         pd.GetMyMutableContextFromRoot(context).SetDiscreteState(self.quantize(q0))
 
 
+#: What a motion of an arm's loop provides besides an ArmMove (an ArmExcitation does).
+_REFERENCE = ("num_joints", "duration", "t_end", "evaluate", "reference_source")
+
+
 def check_arm_config(config: Any) -> tuple[Arm, Arm]:
     """(plant arm, model arm) of a LoopConfig holding an Arm, every arm-specific field
     checked; ValueError naming the field otherwise."""
@@ -156,9 +162,12 @@ def check_arm_config(config: Any) -> tuple[Arm, Arm]:
     if config.outer_loop != "pd":
         raise ValueError(f"outer_loop={config.outer_loop!r}: an Arm's loop has the outer "
                          f"loop 'pd' (eq. 5.2)")
-    if not isinstance(config.motion, ArmMove) or config.motion.num_joints != plant.num_joints:
+    m = config.motion
+    if not (isinstance(m, ArmMove) or all(hasattr(m, a) for a in _REFERENCE)) \
+            or m.num_joints != plant.num_joints:
         raise ValueError(f"motion must be an ArmMove of the arm's {plant.num_joints} joints "
-                         f"({', '.join(plant.joint_names)}), got {config.motion!r}")
+                         f"({', '.join(plant.joint_names)}) or another reference of them "
+                         f"(an identification.ArmExcitation), got {m!r}")
     if not isinstance(config.hardware, ArmHardware):
         raise ValueError(f"hardware must be an ArmHardware for an Arm, got "
                          f"{type(config.hardware).__name__}")

@@ -26,6 +26,7 @@ import numpy as np
 from ..analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
 from ..arm import Arm, load_arm
 from ..diagrams import build_closed_loop
+from ..identification import arm_excitation_trajectory
 from ..loop_config import LoopConfig
 from ..lti.model import freqs_log
 from ..outputs import atomic_path
@@ -54,7 +55,8 @@ __all__ = ["ARM_COMMANDS", "add_arm_option", "arm_q", "check_joint_values", "def
            "joint_limits_deg", "quintic_duration"]
 
 #: The commands with an ``--arm`` option.
-ARM_COMMANDS = ("simulate", "frf", "sweep", "loops", "tune", "requirements", "report")
+ARM_COMMANDS = ("simulate", "frf", "sweep", "loops", "tune", "requirements", "identify",
+                "report")
 #: simulate --arm: the quintic move's default speed and acceleration limits [rad/s, rad/s^2]
 #: (--v-max, --a-max), and its default excursion from the start [deg] on every joint.
 ARM_V_MAX, ARM_A_MAX, ARM_DEFAULT_STEP_DEG = 1.0, 2.0, 20.0
@@ -299,7 +301,7 @@ def cmd_frf(args: argparse.Namespace, actions: list) -> int:
 
 
 # =============================================================================== simulate
-SIMULATE_OPTIONS = {"arm", "move", "v_max", "a_max", "model_error", "model_error_at",
+SIMULATE_OPTIONS = {"arm", "move", "excitation", "v_max", "a_max", "model_error", "model_error_at",
                     "duration", "csv", "strict", "force", "json", "config", "outer_loop",
                     "sample_rate_hz", "delay_ms", "no_quantize", "no_dac", "wd_hz",
                     "error_bound_rad"}
@@ -320,6 +322,8 @@ def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
     if args.outer_loop not in (None, "pd"):
         raise CliError(f"--outer-loop: an arm's loop has the outer loop 'pd' (eq. 5.2), not "
                        f"{args.outer_loop!r}; the other outer loops are the SCARA's")
+    if getattr(args, "excitation", None) is not None:
+        return _excitation_config(args, arm)
     if args.move is not None:
         start, end = (arm_q(arm, m) for m in args.move)
     else:
@@ -331,6 +335,12 @@ def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
     v = _scalar("--v-max", args.v_max, ARM_V_MAX)
     a = _scalar("--a-max", args.a_max, ARM_A_MAX)
     move = ArmMove(tuple(start), tuple(end), quintic_duration(end - start, v, a))
+    return _config(args, arm, move, start, end)
+
+
+def _config(args: argparse.Namespace, arm: Arm, motion: Any, start: np.ndarray,
+            end: np.ndarray) -> LoopConfig:
+    """The LoopConfig of ``motion``: hardware, gains, the model (worst at start or end)."""
     with _option("--sample-rate-hz"):
         hw = ArmHardware(servo_rate_hz=args.sample_rate_hz or 1000.0,
                          delay_s=(args.delay_ms or 0.0) / 1e3, quantize=not args.no_quantize,
@@ -346,8 +356,39 @@ def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
         model = _worst_model(arm, at, error)
     kw = {} if args.error_bound_rad is None else {"error_bound_rad": args.error_bound_rad}
     with _option("--arm"):
-        return LoopConfig(outer_loop="pd", motion=move, plant_params=arm, model_params=model,
-                          hardware=hw, gains=gains, **kw)
+        return LoopConfig(outer_loop="pd", motion=motion, plant_params=arm,
+                          model_params=model, hardware=hw, gains=gains, **kw)
+
+
+#: simulate --arm --excitation: the excitation's default speed and acceleration limits
+#: (identification.arm_excitation_trajectory's) and its largest excursion [rad or m].
+EXCITATION_V_MAX, EXCITATION_A_MAX, EXCITATION_AMPLITUDE = 2.0, 5.0, 1.0
+
+
+def _excitation_config(args: argparse.Namespace, arm: Arm) -> LoopConfig:
+    """simulate --arm --excitation S: the n-joint Fourier excitation (eq. 2.5 generalised,
+    identification.arm_excitation_trajectory) about the default configuration, its
+    excursion within 90 % of the file's joint limits and EXCITATION_AMPLITUDE."""
+    if args.move is not None:
+        raise CliError("--excitation: give either --move or --excitation")
+    center = arm_q(arm, default_q(arm))
+    lo, hi = (arm_q(arm, x) for x in joint_limits_deg(arm))
+    room = np.minimum(center - lo, hi - center)
+    amp = float(min(EXCITATION_AMPLITUDE, 0.9 * np.min(room)))
+    v = _scalar("--v-max", args.v_max, EXCITATION_V_MAX)
+    a = _scalar("--a-max", args.a_max, EXCITATION_A_MAX)
+    with _option("--excitation"):
+        ex = arm_excitation_trajectory(arm, args.excitation, q_center=center,
+                                       q_amplitude=amp, qd_max=v, qdd_max=a)
+    return _config(args, arm, ex, center, center)
+
+
+def _motion_settings(m: Any) -> dict[str, Any]:
+    if isinstance(m, ArmMove):
+        return {"q_start_rad": m.q_start, "q_end_rad": m.q_end, "duration_s": m.duration}
+    return {"excitation_s": m.duration, "periods": m.periods, "base_hz": m.base_hz,
+            "condition_number": m.condition_number, "q_center_rad": m.q0,
+            "duration_s": m.duration}
 
 
 def _write_sim_csv(res: Any, path: str, names: tuple[str, ...]) -> Path:
@@ -386,8 +427,7 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
     error = args.model_error or 0.0
     if args.json:
         settings = {"arm": str(arm.chain.path), "outer_loop": "pd",
-                    "motion": {"q_start_rad": m.q_start, "q_end_rad": m.q_end,
-                               "duration_s": m.duration},
+                    "motion": _motion_settings(m),
                     "model_error": error, "wd_hz": g.wd_hz, "zeta": g.zeta,
                     "sample_rate_hz": hw.servo_rate_hz, "delay_s": hw.delay_s,
                     "quantize": hw.quantize, "dac": hw.dac,
@@ -400,8 +440,12 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
                               wall_time_s=res.wall_time_s,
                               csv=None if csv_path is None else str(csv_path)))
         return code
-    print(f"simulate pd on {_label(arm)}: move {_deg(np.degrees(m.q_start))} -> "
-          f"{_deg(np.round(np.degrees(m.q_end), 6))} deg in {m.duration:.4g} s, "
+    what = (f"move {_deg(np.degrees(m.q_start))} -> "
+            f"{_deg(np.round(np.degrees(m.q_end), 6))} deg in {m.duration:.4g} s"
+            if isinstance(m, ArmMove) else
+            f"excitation of {m.duration:.4g} s ({m.periods} x {1 / m.base_hz:g} s period, "
+            f"regressor condition number {m.condition_number:.3g})")
+    print(f"simulate pd on {_label(arm)}: {what}, "
           + ("perfect model" if error == 0 else
              f"{error:g} worst-case model ({args.model_error_at})")
           + f"; {hw.servo_rate_hz:g} Hz, delay {hw.delay_s * 1e3:.4g} ms, wd "

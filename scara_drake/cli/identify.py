@@ -18,7 +18,8 @@ from ..identification import (
     load_run_csv,
     load_spectra_csv,
 )
-from ..identification.io import RUN_CSV_COLUMNS, SPECTRA_CSV_COLUMNS
+from ..identification.io import RUN_CSV_COLUMNS, SPECTRA_CSV_COLUMNS, run_csv_columns
+from . import any_arm
 from .shared import (
     JOINTS,
     CliError,
@@ -74,11 +75,53 @@ def _add_identify_parser(sub) -> argparse.ArgumentParser:
                    help="R1/R2 for a3 R2 = a4 R1, used only when the configurations leave "
                         "a1/a3 open (the report's five)")
     _common(p)
+    any_arm.add_arm_option(p, "--method ls on columns t_s, q_<joint>_rad, tau_<joint>_Nm of "
+                              "its n joints (what 'simulate --arm FILE --csv' writes), the "
+                              "arm's numerical base parameters")
     p.set_defaults(func=_cmd_identify)
     return p
 
 
+def _cmd_identify_arm(args: argparse.Namespace) -> int:
+    """``identify --arm FILE --method ls``: the arm's base parameters (its numerical set,
+    Gautier-Khalil) by least squares on a run file of its n joints."""
+    arm = args._arm
+    if args.method != "ls":
+        raise CliError("--method: an arm's identification is least squares on a run "
+                       "(--method ls); the spectra fit is the SCARA's (eqs. 2.6-2.7)")
+    if args.weighting != "none":
+        raise CliError("--weighting: 'joint' is the SCARA's; an arm's fit is unweighted")
+    try:
+        t, q, tau = load_run_csv(args.data, joints=arm.joint_names)
+    except ValueError as err:
+        raise CliError(f"--data: {err} (an arm's run file has "
+                       f"{', '.join(run_csv_columns(arm.joint_names))})") from None
+    shift = args.tau_shift_ms * 1e-3
+    try:
+        res = estimate_base_parameters(t, q, tau, arm=arm, cutoff_hz=args.cutoff_hz,
+                                       tau_shift_s=shift)
+    except ValueError as err:
+        raise CliError(f"--data: {err}") from None
+    if args.json:
+        settings = {"arm": str(arm.chain.path), "method": "ls", "data": args.data,
+                    "cutoff_hz": args.cutoff_hz, "tau_shift_s": shift}
+        _print_json(_envelope("identify", settings, names=list(res.names), **res.as_dict()))
+        return 0
+    print(f"identify --method ls --arm {arm.chain.path.name}: {args.data}, "
+          f"{len(res.names)} base parameters")
+    print(_table(["base parameter", "estimate", "std"],
+                 [[n, _fmt(v, ".6g"), _fmt(sd, ".2g")]
+                  for n, v, sd in zip(res.names, res.bps, res.std, strict=True)]))
+    print(f"{res.n_samples} samples, scaled regressor condition number "
+          f"{res.condition_number:.3g}, residual rms [N m] "
+          + ", ".join(f"{j} {v:.3g}" for j, v in zip(arm.joint_names, res.residual_rms,
+                                                     strict=True)))
+    return 0
+
+
 def _cmd_identify(args: argparse.Namespace) -> int:
+    if getattr(args, "_arm", None) is not None:
+        return _cmd_identify_arm(args)
 
     settings: dict[str, Any] = {"method": args.method, "data": args.data}
     if args.method == "ls":

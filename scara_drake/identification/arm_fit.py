@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..arm import Arm, BaseParameters
+from ..systems.arm_blocks import sampled_reference_source
 from ._filters import MIN_SAMPLES, _correlation_factor, _lowpass, filtered_derivatives
 
 #: Margin of the scaling into the limits (peaks between the grid's points).
@@ -185,8 +186,19 @@ class ArmExcitation:
 
     t_end = duration
 
+    @property
+    def num_joints(self) -> int:
+        return int(self.q0.size)
+
+    def reference_source(self, period: float) -> Any:
+        """The sampled reference of an arm's closed loop (:mod:`scara_drake.arm_loop`)."""
+        return sampled_reference_source(self, period)
+
     def evaluate(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, qd, qdd), (N, n) each for N times (held at rest after the end)."""
+        """(q, qd, qdd), (N, n) each for N times, (n,) for a scalar t (held at rest after
+        the end)."""
+        if np.ndim(t) == 0:
+            return tuple(x[0] for x in self.evaluate(np.array([float(t)])))
         tt = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         w = 2 * math.pi * self.base_hz * np.arange(1, self.a.shape[1] + 1)
         ph = tt[:, None] * w[None, :]

@@ -33,7 +33,8 @@ import numpy as np
 from ..parameters import REVOLUTE_JOINTS
 from .spectra import SpectrumMeasurement, frf_from_magnitude_phase, velocity_to_position_frf
 
-__all__ = ["RUN_CSV_COLUMNS", "SPECTRA_CSV_COLUMNS", "load_run_csv", "load_spectra_csv"]
+__all__ = ["RUN_CSV_COLUMNS", "SPECTRA_CSV_COLUMNS", "load_run_csv", "load_spectra_csv",
+           "run_csv_columns"]
 
 #: Columns of a run file.
 RUN_CSV_COLUMNS: tuple[str, ...] = ("t_s",) + tuple(f"q_{j}_rad" for j in REVOLUTE_JOINTS) \
@@ -99,17 +100,29 @@ def _increasing(t: np.ndarray, path) -> None:
                      f"{t[k + 1]:g} s); the samples must be in increasing time")
 
 
-def load_run_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(t [s] (N,), q [rad] (N, 3), tau [N m] (N, 3))`` from a run file (module docstring)."""
+def run_csv_columns(joints: Sequence[str] = REVOLUTE_JOINTS) -> tuple[str, ...]:
+    """The columns of a run file for ``joints`` (the SCARA's three by default; an arm's
+    ``joint_names``): ``t_s``, ``q_<joint>_rad``, ``tau_<joint>_Nm``."""
+    names = tuple(str(j) for j in joints)
+    return ("t_s",) + tuple(f"q_{j}_rad" for j in names) + tuple(f"tau_{j}_Nm" for j in names)
+
+
+def load_run_csv(path: str | os.PathLike, *, joints: Sequence[str] = REVOLUTE_JOINTS
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t [s] (N,), q [rad] (N, n), tau [N m] (N, n))`` from a run file (module docstring),
+    n = len(joints): the SCARA's three, or an arm's ``joint_names`` (issue 23; what
+    ``scara-drake simulate --arm FILE --csv`` writes; SI, so m and N on a prismatic joint
+    under the same column names)."""
     header, rows = _read_csv(path)
-    _require(header, RUN_CSV_COLUMNS, path)
+    columns = run_csv_columns(joints)
+    _require(header, columns, path)
     if len(rows) < 3:
         raise ValueError(f"{path}: too few samples: {len(rows)} rows")
-    cols = {c: _numbers(header, rows, c, path) for c in RUN_CSV_COLUMNS}
+    cols = {c: _numbers(header, rows, c, path) for c in columns}
     t = cols["t_s"]
     _increasing(t, path)
-    q = np.stack([cols[f"q_{j}_rad"] for j in REVOLUTE_JOINTS], axis=1)
-    tau = np.stack([cols[f"tau_{j}_Nm"] for j in REVOLUTE_JOINTS], axis=1)
+    q = np.stack([cols[f"q_{j}_rad"] for j in joints], axis=1)
+    tau = np.stack([cols[f"tau_{j}_Nm"] for j in joints], axis=1)
     return t, q, tau
 
 

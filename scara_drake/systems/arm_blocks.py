@@ -39,7 +39,8 @@ from ..lti.hold import sampled_plant
 
 __all__ = ["ArmGains", "ArmHardware", "ArmMove", "DEFAULT_ENCODER_COUNTS_PER_REV",
            "DEFAULT_PRISMATIC_M_PER_COUNT", "DEFAULT_TORQUE_ACCEL", "equal_bandwidth_gains",
-           "make_arm_decoupler", "make_arm_pd", "quintic_duration", "sensitivity_peak_db"]
+           "make_arm_decoupler", "make_arm_pd", "quintic_duration", "sampled_reference_source",
+           "sensitivity_peak_db"]
 
 #: Default encoder: 2^20 counts per revolution (a 20-bit absolute encoder) on a revolute
 #: joint, 1 um per count on a prismatic one.
@@ -261,12 +262,19 @@ class ArmMove:
         """[q_ref; qd_ref; qdd_ref] (3n) held from each sample kT (what the servo reads);
         after the move the last sample (at rest at q_end) is held (Drake's zero-order-hold
         polynomial keeps its last value)."""
-        times = np.arange(0.0, self.duration + 2.0 * period, period)
-        q, qd, qdd = self.evaluate(times)
-        traj = PiecewisePolynomial.ZeroOrderHold(times, np.hstack([q, qd, qdd]).T)
-        src = TrajectorySource(traj)
-        src.set_name("planner")
-        return src
+        return sampled_reference_source(self, period)
+
+
+def sampled_reference_source(motion: Any, period: float) -> TrajectorySource:
+    """``planner``: [q_ref; qd_ref; qdd_ref] (3n) of ``motion`` (``evaluate(times)`` ->
+    (N, n) arrays, ``duration`` [s]) held from each sample kT, the last sample held after
+    the end (an :class:`ArmMove`, or an excitation that ends at rest)."""
+    times = np.arange(0.0, motion.duration + 2.0 * period, period)
+    q, qd, qdd = motion.evaluate(times)
+    traj = PiecewisePolynomial.ZeroOrderHold(times, np.hstack([q, qd, qdd]).T)
+    src = TrajectorySource(traj)
+    src.set_name("planner")
+    return src
 
 
 # ------------------------------------------------------------------------------- blocks
