@@ -1,10 +1,11 @@
 """``--arm FILE``: the commands for any serial arm read from a URDF or SDF file (issue 23).
 
-``sweep``, ``frf``, ``simulate`` and ``tune`` take ``--arm FILE``
-(:func:`scara_drake.arm.load_arm`); ``loops`` and ``requirements`` refuse it in one line
-(their sampled-data loop shaping is the SCARA's). Joint values on the command line are in
-DEGREES (revolute joints; metres for prismatic ones), n of them for an n-joint arm
-(``--q 0,-45,45,0,30,0`` for the PUMA 560).
+``sweep``, ``frf``, ``simulate`` (a quintic ``--move`` or an ``--excitation`` whose
+``--csv`` feeds ``identify --arm``) and ``tune`` take ``--arm FILE``
+(:func:`scara_drake.arm.load_arm`); ``loops`` and ``requirements`` with ``--arm`` are in
+:mod:`scara_drake.cli.arm_design`, ``identify --arm`` in :mod:`scara_drake.cli.identify`.
+Joint values on the command line are in DEGREES (revolute joints; metres for prismatic
+ones), n of them for an n-joint arm (``--q 0,-45,45,0,30,0`` for the PUMA 560).
 
 :func:`check_joint_values` runs after parsing (:func:`scara_drake.cli._parse`): without
 ``--arm`` it applies the SCARA's checks of :func:`~scara_drake.cli.shared._pose` /
@@ -501,10 +502,3 @@ def cmd_tune(args: argparse.Namespace, actions: list) -> int:
                    _fmt(r["kp"], ".5g"), _fmt(r["kd"], ".5g"),
                    _fmt(r["sensitivity_peak_db"], ".3f")] for r in table]))
     return 0
-
-
-def refuse(command: str) -> None:
-    """``loops`` / ``requirements`` with ``--arm``: one line saying why not."""
-    raise CliError(f"--arm: {command} is the SCARA's sampled-data loop analysis (flexible "
-                   "modes, Tables I); for an arm use 'tune --arm' (the 6 dB rule on its "
-                   "rigid model), 'sweep --arm' and 'simulate --arm'")

@@ -22,7 +22,7 @@ from ..constants import APP_G_ERROR, SERVO_RATE_HZ
 from ..export import controller_coefficients, write_c_header, write_json
 from ..lti.model import freqs_log
 from ..outputs import atomic_path
-from . import any_arm
+from . import any_arm, arm_design
 from .options import add_outer_loop_option
 from .shared import (
     DECOUPLED,
@@ -123,7 +123,7 @@ def _add_loops_parser(sub) -> argparse.ArgumentParser:
 
 def _cmd_loops(args: argparse.Namespace) -> int:
     if getattr(args, "_arm", None) is not None:
-        any_arm.refuse('loops')
+        return arm_design.cmd_loops(args, args._sub_actions)
     structure = args.outer_loop
     gains = _gains(structure, args)
     kw = _loop_kwargs(args)
@@ -328,7 +328,7 @@ def _add_requirements_parser(sub) -> argparse.ArgumentParser:
 
 def _cmd_requirements(args: argparse.Namespace) -> int:
     if getattr(args, "_arm", None) is not None:
-        any_arm.refuse('requirements')
+        return arm_design.cmd_requirements(args, args._sub_actions, EXIT_REQUIREMENT_FAILED)
     structure = args.outer_loop
     gains = _gains(structure, args)
     kw = _loop_kwargs(args)

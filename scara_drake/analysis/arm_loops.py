@@ -1,0 +1,226 @@
+"""Sampled-data loop shaping and the mission's requirements for any arm (issue 23; sec. 4.2).
+
+:func:`scara_drake.analysis.open_loop` is the SCARA's (its flexible modes, three outer loops,
+Tables I). For an :class:`~scara_drake.arm.Arm`, :func:`arm_open_loop` is the loop the
+equal-bandwidth tuner (:func:`scara_drake.systems.arm_blocks.equal_bandwidth_gains`) shapes:
+eq. 5.2's pd (backward-difference velocity) around the computed-torque decoupled arm,
+rigid, linearised at rest at q, behind the servo's zero-order hold and computation delay
+(:func:`scara_drake.lti.hold.sampled_plant`, exact):
+
+* the continuous decoupled plant ``qdd = K q + M^-1 M_hat u`` (App. G's linearisation,
+  :mod:`scara_drake.arm.decoupling`; with a perfect model ``K = 0`` and
+  ``M^-1 M_hat = 1``: the double integrator 1/s^2 on every joint, whose ZOH equivalent is
+  ``T^2 (z + 1) / (2 (z - 1)^2)``);
+* joint j's loop broken at its command u_j, the other joints open (as the SCARA's):
+  ``L_j(z) = (kp_j + kd_j (1 - 1/z) / T) P_jj(z)``; its crossover, phase and gain margins,
+  sensitivity peak (the 6 dB rule) and closed-loop bandwidth
+  (:func:`scara_drake.analysis.margins.loop_margins`);
+* ``closed_loop_stable``: every joint closed at once (the MIMO loop's eigenvalues inside the
+  unit circle).
+
+:func:`arm_check_requirements` is section 1.1's two requirements for the arm: (1) decoupled,
+the worst corner's margin (all 2^P corners of the error, ``sweep --arm``) above 0 dB in every
+configuration; (2) every joint's bandwidth with that configuration's worst-case model above
+``min_bandwidth_hz`` (10 Hz), the loop stable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..arm import Arm, arm_worst_case_decoupling
+from ..arm.decoupling import _terms
+from ..lti.hold import sampled_plant
+from ..lti.model import LinearModel, freqs_log
+from ..systems.arm_blocks import ArmGains, ArmHardware, equal_bandwidth_gains
+from .margins import LoopMargins, loop_margins
+
+__all__ = ["ArmJointLoop", "ArmLoopAnalysis", "ArmRequirementReport",
+           "arm_check_requirements", "arm_open_loop"]
+
+
+@dataclass(frozen=True)
+class ArmJointLoop:
+    """One joint's sampled-data loop: its margins (section 4.2) and closed-loop bandwidth."""
+
+    joint: str
+    margins: LoopMargins
+
+    @property
+    def crossover_hz(self) -> float | None:
+        return self.margins.crossover_hz
+
+    @property
+    def sensitivity_peak_db(self) -> float:
+        return self.margins.sensitivity_peak_db
+
+    @property
+    def bandwidth_hz(self) -> float | None:
+        return self.margins.bandwidth_hz
+
+    def as_dict(self) -> dict[str, Any]:
+        d = self.margins.as_dict()
+        d.update(joint=self.joint)
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class ArmLoopAnalysis:
+    """The arm's sampled-data open loops at q: ``L`` [f, n] per joint (L = C P_jj),
+    ``joints`` their margins, ``plant`` the discrete decoupled plant (n inputs, n outputs)."""
+
+    q: np.ndarray
+    freqs_hz: np.ndarray
+    L: np.ndarray
+    joints: tuple[ArmJointLoop, ...]
+    closed_loop_stable: bool
+    gains: ArmGains
+    hardware: ArmHardware
+    plant: LinearModel = field(repr=False)
+
+
+def decoupled_state_space(plant: Arm, model: Arm | None, q: Any) -> LinearModel:
+    """The continuous decoupled arm u [rad/s^2] -> q [rad] at rest at q: states [q; qd],
+    ``qdd = K q + M^-1 M_hat u`` (module docstring)."""
+    model = plant if model is None else model
+    if model.chain is not plant.chain:
+        raise ValueError("model_params must be the same arm as plant_params (from "
+                         "perturbed / with_payload), not another file's")
+    qv = np.asarray(q, dtype=float)
+    if qv.shape != (plant.num_joints,) or not np.all(np.isfinite(qv)):
+        raise ValueError(f"q must be {plant.num_joints} finite joint values, got {q!r}")
+    t = _terms(plant, qv)
+    n = plant.num_joints
+    pi = model.standard_parameters.ravel()
+    K = ((pi - t.pi0) @ t.stiff).reshape(n, n)
+    Bu = t.minv @ (pi @ t.mass).reshape(n, n)
+    eye, zero = np.eye(n), np.zeros((n, n))
+    return LinearModel(np.block([[zero, eye], [K, zero]]), np.vstack([zero, Bu]),
+                       np.hstack([eye, zero]), zero)
+
+
+def _frf(P: LinearModel, z: np.ndarray) -> np.ndarray:
+    """[f, n, n] of a discrete model at the points z."""
+    eye = np.eye(P.A.shape[0])
+    X = np.linalg.solve(z[:, None, None] * eye - P.A,
+                        np.broadcast_to(P.B, (z.size,) + P.B.shape))
+    return P.C @ X + P.D
+
+
+def _stable(P: LinearModel, g: ArmGains, T: float) -> bool:
+    """All joints closed: u = -(kp + kd/T) y + (kd/T) y_prev (refs at zero; D = 0)."""
+    n = g.num_joints
+    k0, k1 = np.diag(g.kp + g.kd / T), np.diag(g.kd / T)
+    A, B, C = P.A, P.B, P.C
+    Acl = np.block([[A - B @ k0 @ C, B @ k1], [C, np.zeros((n, n))]])
+    return bool(np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0)
+
+
+def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
+                  gains: ArmGains | None = None, hardware: ArmHardware | None = None,
+                  freqs_hz: Any = None, n_freqs: int = 800) -> ArmLoopAnalysis:
+    """The arm's per-joint sampled-data open loop at q (module docstring): ``model`` the
+    decoupler's (default the plant: a perfect model), ``gains`` default the equal-bandwidth
+    rule on ``hardware`` (default :class:`ArmHardware`), ``freqs_hz`` default a log grid
+    of ``n_freqs`` points from 0.1 Hz to 0.999 of Nyquist."""
+    hw = ArmHardware() if hardware is None else hardware
+    if not isinstance(hw, ArmHardware):
+        raise ValueError(f"hardware must be an ArmHardware, got {type(hw).__name__}")
+    n, T = plant.num_joints, hw.period
+    g = equal_bandwidth_gains(n, hw) if gains is None else gains
+    if not isinstance(g, ArmGains) or g.num_joints != n:
+        raise ValueError(f"gains must be ArmGains of {n} joints, got {gains!r}")
+    f = freqs_log(0.1, 0.5 * hw.servo_rate_hz * 0.999, int(n_freqs)) if freqs_hz is None \
+        else np.asarray(freqs_hz, dtype=float)
+    if f.ndim != 1 or f.size < 2 or not np.all(np.isfinite(f)) or np.any(f <= 0) \
+            or np.any(f >= 0.5 * hw.servo_rate_hz):
+        raise ValueError(f"freqs_hz must be at least 2 frequencies in (0, Nyquist "
+                         f"{0.5 * hw.servo_rate_hz:g} Hz), got {freqs_hz!r}")
+    P = sampled_plant(decoupled_state_space(plant, model, q), T, hw.delay_s)
+    z = np.exp(2j * math.pi * f * T)
+    Pz = np.diagonal(_frf(P, z), axis1=1, axis2=2)                       # [f, n]
+    C = g.kp[None, :] + g.kd[None, :] * (1.0 - 1.0 / z[:, None]) / T
+    L = C * Pz
+    joints = tuple(ArmJointLoop(name, loop_margins(L[:, j], f))
+                   for j, name in enumerate(plant.joint_names))
+    return ArmLoopAnalysis(np.asarray(q, dtype=float), f, L, joints, _stable(P, g, T), g,
+                           hw, P)
+
+
+@dataclass(frozen=True)
+class ArmRequirementReport:
+    """Section 1.1's requirements for an arm: per configuration the worst-case decoupling
+    margin [dB] and per joint the bandwidth [Hz] with that worst-case model."""
+
+    joint_names: tuple[str, ...]
+    error: float
+    min_bandwidth_limit_hz: float
+    decoupled: bool
+    worst_decoupling_margin_db: float
+    worst_decoupling_configuration: str
+    bandwidth_ok: bool
+    min_bandwidth_hz: tuple[float, ...]
+    worst_bandwidth_configuration: tuple[str, ...]
+    stable_everywhere: bool
+    details: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return self.decoupled and self.bandwidth_ok and self.stable_everywhere
+
+    def summary(self) -> str:
+        bw = ", ".join(f"{n} {b:.1f} Hz ({c})" for n, b, c in zip(
+            self.joint_names, self.min_bandwidth_hz, self.worst_bandwidth_configuration,
+            strict=True))
+        return (f"decoupled: {'yes' if self.decoupled else 'NO'} (worst margin "
+                f"{self.worst_decoupling_margin_db:.2f} dB at "
+                f"{self.worst_decoupling_configuration}); bandwidth > "
+                f"{self.min_bandwidth_limit_hz:g} Hz: {'yes' if self.bandwidth_ok else 'NO'} "
+                f"(lowest {bw}); stable in every configuration: "
+                f"{'yes' if self.stable_everywhere else 'NO'}")
+
+
+def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
+                           error: float = 0.07, gains: ArmGains | None = None,
+                           hardware: ArmHardware | None = None,
+                           min_bandwidth_hz: float = 10.0, freq_hz: float = 10.0,
+                           n_freqs: int = 800) -> ArmRequirementReport:
+    """(1) the worst corner of ``error`` decoupled (margin > 0 dB at ``freq_hz``) and
+    (2) every joint's bandwidth above ``min_bandwidth_hz`` with that corner's model, the
+    loop stable, in every configuration (name -> q)."""
+    if not configurations:
+        raise ValueError("configurations must name at least one configuration")
+    bw_limit = float(min_bandwidth_hz)
+    if not (math.isfinite(bw_limit) and bw_limit > 0):
+        raise ValueError(f"min_bandwidth_hz must be positive, got {min_bandwidth_hz!r}")
+    n = plant.num_joints
+    worst, worst_cfg = math.inf, ""
+    min_bw, bw_cfg = [math.inf] * n, [""] * n
+    stable, details = True, {}
+    for name, q in configurations.items():
+        wc = arm_worst_case_decoupling(plant, error, q, freq_hz=freq_hz)
+        model = plant.perturbed(error, wc.signs)
+        la = arm_open_loop(plant, q, model=model, gains=gains, hardware=hardware,
+                           n_freqs=n_freqs)
+        if wc.margin_db < worst:
+            worst, worst_cfg = float(wc.margin_db), name
+        stable &= la.closed_loop_stable
+        details[name] = {"margin_db": float(wc.margin_db), "signs": wc.signs,
+                         "stable": la.closed_loop_stable,
+                         "joints": [jl.as_dict() for jl in la.joints]}
+        for j, jl in enumerate(la.joints):
+            b = 0.0 if not la.closed_loop_stable else (
+                float(la.freqs_hz[-1]) if jl.bandwidth_hz is None else float(jl.bandwidth_hz))
+            if b < min_bw[j]:
+                min_bw[j], bw_cfg[j] = b, name
+    return ArmRequirementReport(
+        joint_names=plant.joint_names, error=float(error), min_bandwidth_limit_hz=bw_limit,
+        decoupled=worst > 0.0, worst_decoupling_margin_db=worst,
+        worst_decoupling_configuration=worst_cfg,
+        bandwidth_ok=all(b > bw_limit for b in min_bw), min_bandwidth_hz=tuple(min_bw),
+        worst_bandwidth_configuration=tuple(bw_cfg), stable_everywhere=bool(stable),
+        details=details)

@@ -1,0 +1,126 @@
+"""loops / requirements for any arm (issue 23): the sampled-data pd + computed-torque loop
+on the rigid model (scara_drake.analysis.arm_loops) and its CLI (``--arm``).
+
+Yardsticks: the double integrator behind the hold, in closed form: its ZOH equivalent
+T^2 (z + 1) / (2 (z - 1)^2), and with a computation delay Tc = lambda T (the input acting
+on [kT + Tc, (k+1)T + Tc)) its pulse response y[1] = T^2 (1 - lambda)^2 / 2,
+y[m >= 2] = T^2 (2m - 1 - 2 lambda) / 2, summed in closed form; crossover and margins found
+on it by root finding; the decoupled FRF of the analysis (App. G's linearisation).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+from test_arm_cli import TWO_LINK, _one_line
+
+from scara_drake import cli
+from scara_drake.analysis.arm_loops import (
+    arm_check_requirements,
+    arm_open_loop,
+    decoupled_state_space,
+)
+from scara_drake.analysis.decoupling import decoupled_frf, worst_case_decoupling
+from scara_drake.arm import load_arm
+from scara_drake.systems.arm_blocks import ArmGains, ArmHardware, equal_bandwidth_gains
+
+T = 1e-3
+
+
+def _double_integrator(f, lam=0.0):
+    w = np.exp(-2j * math.pi * np.asarray(f) * T)              # z^-1
+    return T * T / 2 * ((1 - lam) ** 2 * w + 2 * (w / (1 - w) ** 2 - w)
+                        - (1 + 2 * lam) * w * w / (1 - w))
+
+
+def _loop(f, g, j=0, lam=0.0):
+    z = np.exp(2j * math.pi * np.asarray(f) * T)
+    return (g.kp[j] + g.kd[j] * (1 - 1 / z) / T) * _double_integrator(f, lam)
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    return load_arm(TWO_LINK)
+
+
+@pytest.mark.parametrize("delay", [0.0, 2e-4])
+def test_perfect_model_loop_is_the_double_integrator_behind_the_hold(two_link, delay):
+    hw = ArmHardware(delay_s=delay)
+    la = arm_open_loop(two_link, [0.3, 1.1], hardware=hw)
+    g = equal_bandwidth_gains(2, hw)
+    assert la.gains == g and la.closed_loop_stable
+    lam = delay / T
+    for j in range(2):
+        ref = _loop(la.freqs_hz, g, j, lam)
+        assert np.max(np.abs(la.L[:, j] / ref - 1)) < 1e-9
+        # crossover, phase and gain margins of the closed form, by root finding
+        fc = brentq(lambda f, j=j: abs(_loop(f, g, j, lam)) - 1.0, 1.0, 400.0)
+        pm = 180.0 + math.degrees(np.angle(_loop(fc, g, j, lam)))
+        f180 = brentq(lambda f, j=j: _loop(f, g, j, lam).imag, fc, 499.0)
+        gm = -20 * math.log10(abs(_loop(f180, g, j, lam)))
+        m = la.joints[j].margins
+        assert m.crossover_hz == pytest.approx(fc, rel=2e-3)
+        assert m.phase_margin_deg == pytest.approx(pm, abs=0.2)
+        assert m.gain_margin_db == pytest.approx(gm, abs=0.05)
+        assert m.sensitivity_peak_db == pytest.approx(6.0, abs=0.01)     # the tuner's rule
+    if delay == 0.0:
+        assert la.joints[0].crossover_hz == pytest.approx(107.7, abs=0.1)
+
+
+def test_model_error_loop_is_the_decoupled_frf_and_unstable_gains_are_flagged(two_link):
+    q = np.array([0.4, -0.9])
+    model = two_link.perturbed(0.07, np.array([1, -1, 1, -1, 1, 1.0]))
+    ss = decoupled_state_space(two_link, model, q)
+    f = np.array([0.5, 3.0, 10.0, 80.0])
+    G = np.stack([ss.C @ np.linalg.solve(2j * math.pi * fk * np.eye(4) - ss.A, ss.B)
+                  for fk in f])
+    ref = decoupled_frf(q, f, plant_params=two_link, model_params=model)
+    assert np.max(np.abs(G - ref)) < 1e-9 * np.max(np.abs(ref))
+    la = arm_open_loop(two_link, q, model=model)
+    perfect = arm_open_loop(two_link, q)
+    assert np.max(np.abs(la.L - perfect.L)) > 1e-3 * np.max(np.abs(perfect.L[-1]))
+    assert arm_open_loop(two_link, q, gains=ArmGains((60.0,) * 2, (1.0,) * 2)) \
+        .closed_loop_stable
+    assert not arm_open_loop(two_link, q, gains=ArmGains((150.0,) * 2, (1.0,) * 2)) \
+        .closed_loop_stable
+
+
+def test_requirements_are_the_worst_case_margin_and_the_bandwidth(two_link):
+    cfgs = {"a": np.radians([20.0, 30.0]), "b": np.radians([0.0, 90.0])}
+    rep = arm_check_requirements(two_link, cfgs, error=0.07)
+    margins = {k: worst_case_decoupling(0.07, q, params=two_link).margin_db
+               for k, q in cfgs.items()}
+    worst = min(margins, key=margins.get)
+    assert rep.worst_decoupling_configuration == worst
+    assert rep.worst_decoupling_margin_db == margins[worst] == pytest.approx(5.92, abs=0.01)
+    assert rep.passed and rep.decoupled and rep.bandwidth_ok
+    for j in range(2):
+        assert rep.min_bandwidth_hz[j] == min(
+            rep.details[k]["joints"][j]["bandwidth_hz"] for k in cfgs)
+    assert all(b > 150.0 for b in rep.min_bandwidth_hz)
+    slow = arm_check_requirements(two_link, cfgs, gains=ArmGains((3.0,) * 2, (1.0,) * 2))
+    assert slow.decoupled and not slow.bandwidth_ok and not slow.passed
+    assert all(b < 10.0 for b in slow.min_bandwidth_hz)
+
+
+def test_loops_and_requirements_cli_with_an_arm(two_link, capsys):
+    rc = cli.main(["loops", "--arm", TWO_LINK, "--q", "20,30", "--delay-ms", "0.2",
+                   "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and len(out["configurations"]) == 1
+    la = arm_open_loop(two_link, np.radians([20.0, 30.0]),
+                       hardware=ArmHardware(delay_s=2e-4))
+    got = out["configurations"][0]["joints"]
+    for j in range(2):
+        assert got[j]["crossover_hz"] == pytest.approx(la.joints[j].crossover_hz, rel=1e-12)
+        assert got[j]["sensitivity_peak_db"] == pytest.approx(6.0, abs=0.01)
+    assert cli.main(["requirements", "--arm", TWO_LINK, "--q", "20,30", "--q", "0,90"]) == 0
+    text = capsys.readouterr().out
+    assert "PASSED" in text and "worst margin 5.92 dB at [20,30]" in text
+    assert cli.main(["requirements", "--arm", TWO_LINK, "--wd-hz", "3"]) == 1
+    assert "bandwidth > 10 Hz: NO" in capsys.readouterr().out
+    _one_line(capsys, ["loops", "--arm", TWO_LINK, "--wd-hz", "10,20,30"], "--wd-hz")
