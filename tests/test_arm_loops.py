@@ -124,3 +124,22 @@ def test_loops_and_requirements_cli_with_an_arm(two_link, capsys):
     assert cli.main(["requirements", "--arm", TWO_LINK, "--wd-hz", "3"]) == 1
     assert "bandwidth > 10 Hz: NO" in capsys.readouterr().out
     _one_line(capsys, ["loops", "--arm", TWO_LINK, "--wd-hz", "10,20,30"], "--wd-hz")
+
+
+def test_the_librarys_open_loop_and_check_requirements_take_an_arm(two_link):
+    from scara_drake.analysis.loops import check_requirements, open_loop
+    q = np.radians([20.0, 30.0])
+    hw = ArmHardware(servo_rate_hz=2000.0)
+    la = open_loop(q, plant_params=two_link, hardware=hw)
+    ref = arm_open_loop(two_link, q, hardware=hw)
+    np.testing.assert_array_equal(la.L, ref.L)
+    assert la.gains.wd_hz[0] > 1.9 * arm_open_loop(two_link, q).gains.wd_hz[0]  # 2x rate
+    rep = check_requirements("pd", plant_params=two_link, configurations={"a": q})
+    assert rep.passed and rep.worst_decoupling_margin_db == pytest.approx(5.92, abs=0.01)
+    for bad in ({"outer_loop": "observer_corrector"}, {"delay_s": 1e-4}):
+        with pytest.raises(ValueError, match="pd loop on its rigid model"):
+            open_loop(q, plant_params=two_link, **bad)
+    with pytest.raises(ValueError, match="ArmHardware is for an Arm"):
+        open_loop(np.zeros(3), hardware=hw)
+    with pytest.raises(ValueError, match="configurations"):
+        check_requirements("pd", plant_params=two_link)

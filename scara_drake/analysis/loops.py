@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import constants
+from ..arm import Arm
 from ..configurations import CONFIGURATIONS as _CONFIGURATIONS
 from ..diagrams import fused_outer_loop
 from ..gains import DECENTRALIZED_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ, OuterLoopGains
@@ -33,9 +34,16 @@ from ..lti.linearize import linearize_continuous
 from ..lti.minimal import DEFAULT_RTOL
 from ..lti.model import LinearModel, freqs_log
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
+from ..systems.arm_blocks import ArmHardware
 from ..systems.flexible import FlexibleModel, default_flexible_model
 from ..systems.plant import make_plant
 from ..validators import renamed_keyword
+from .arm_loops import (
+    ArmLoopAnalysis,
+    ArmRequirementReport,
+    arm_check_requirements,
+    arm_open_loop,
+)
 from .decoupling import (
     coupled_frf,
     decoupled_linear_model,
@@ -221,6 +229,15 @@ class LoopAnalysis:
 
 @lru_cache(maxsize=256)
 @renamed_keyword("structure", "outer_loop")
+def _arm_route(*params: Any) -> bool:
+    """Whether an Arm is among ``params`` (then none may be a ScaraParameters)."""
+    arms = [p for p in params if isinstance(p, Arm)]
+    if arms and any(p is not None and not isinstance(p, Arm) for p in params):
+        raise ValueError("plant_params and model_params must both be Arms (or None) for an "
+                         "Arm's loop")
+    return bool(arms)
+
+
 def outer_loop_controller(outer_loop: str, gains, period: float) -> LinearModel:
     """The outer loop's map from the measured angle q to the command u (refs at zero).
 
@@ -311,13 +328,14 @@ _cached_loop_plant = lru_cache(maxsize=64)(_loop_plant)
 
 
 @renamed_keyword("structure", "outer_loop")
-def open_loop(q: Sequence[float], *, outer_loop: str = "observer_corrector",
+def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
               gains: Any = None,
-              plant_params: ScaraParameters | None = None,
-              model_params: ScaraParameters | None = None, flexible: Any = True,
+              plant_params: ScaraParameters | Arm | None = None,
+              model_params: ScaraParameters | Arm | None = None, flexible: Any = True,
               sample_rate_hz: float = constants.SERVO_RATE_HZ,
               delay_s: float = constants.COMPUTATION_DELAY_S,
-              freqs_hz: Sequence[float] | None = None) -> LoopAnalysis:
+              freqs_hz: Sequence[float] | None = None,
+              hardware: ArmHardware | None = None) -> LoopAnalysis | ArmLoopAnalysis:
     """The exact sampled-data open loop of an outer loop (``outer_loop``) at configuration q.
 
     L(z) = -C(z) P(z): P is the decoupled plant (u -> q; for "decentralized" the coupled
@@ -325,8 +343,28 @@ def open_loop(q: Sequence[float], *, outer_loop: str = "observer_corrector",
     command. Returns per-joint margins, the closed-loop bandwidth
     (|T| = |L/(1+L)| at -3 dB) and the MIMO closed-loop stability (poles of the feedback).
     The default grid adds points across every lightly damped plant resonance
-    (:func:`_default_grid`).
+    (:func:`_default_grid`). ``outer_loop`` None: "observer_corrector".
+
+    With ``plant_params`` (or ``model_params``) an :class:`~scara_drake.arm.Arm` (issue
+    23): :func:`scara_drake.analysis.arm_loops.arm_open_loop`, the pd loop (``outer_loop``
+    None or "pd") on the rigid arm, ``gains`` ArmGains (default the equal-bandwidth rule),
+    its hardware ``hardware`` (an ArmHardware; ``sample_rate_hz``, ``delay_s`` and a
+    FlexibleModel are the SCARA's and refused when changed).
     """
+    if _arm_route(plant_params, model_params):
+        if outer_loop not in (None, "pd") or flexible not in (True, False, None) \
+                or sample_rate_hz != constants.SERVO_RATE_HZ \
+                or delay_s != constants.COMPUTATION_DELAY_S:
+            raise ValueError("an Arm's open loop is the pd loop on its rigid model: pass "
+                             "outer_loop='pd' (or None) and hardware=ArmHardware(...), not "
+                             "the SCARA's outer_loop, flexible, sample_rate_hz or delay_s")
+        plant = plant_params if plant_params is not None else model_params
+        return arm_open_loop(plant, q, model=model_params, gains=gains, hardware=hardware,
+                             freqs_hz=freqs_hz)
+    if hardware is not None:
+        raise ValueError("hardware: an ArmHardware is for an Arm's loop; the SCARA's rate and "
+                         "delay are sample_rate_hz and delay_s")
+    outer_loop = "observer_corrector" if outer_loop is None else outer_loop
     if outer_loop not in STRUCTURES:
         raise ValueError(f"outer_loop must be one of {STRUCTURES}, got {outer_loop!r}")
     if gains is None:
@@ -517,17 +555,28 @@ class RequirementReport:
 def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
                        error: float = constants.APP_G_ERROR,
                        configurations: dict[str, Sequence[float]] | None = None,
-                       plant_params: ScaraParameters | None = None,
+                       plant_params: ScaraParameters | Arm | None = None,
                        min_bandwidth_hz: float = 10.0, freq_hz: float = 10.0,
-                       **kw) -> RequirementReport:
+                       **kw) -> RequirementReport | ArmRequirementReport:
     """Evaluate (1) decoupled axes and (2) > 10 Hz bandwidth in every configuration.
 
     (1): the worst-case decoupling margin (App. G, all 512 corners of ``error``) at
     ``freq_hz`` is positive in every configuration (for "decentralized", which has no
     decoupler, the margin of the coupled robot itself, App. B). (2): every joint's closed-loop
     bandwidth with that configuration's worst-case model exceeds ``min_bandwidth_hz``.
-    """
 
+    ``plant_params`` an :class:`~scara_drake.arm.Arm` (issue 23; ``outer_loop`` "pd",
+    ``gains`` ArmGains or None, ``configurations`` required, ``kw`` ``hardware`` and
+    ``n_freqs``): :func:`scara_drake.analysis.arm_loops.arm_check_requirements`.
+    """
+    if isinstance(plant_params, Arm):
+        if outer_loop != "pd" or configurations is None or set(kw) - {"hardware", "n_freqs"}:
+            raise ValueError("an Arm's requirements: outer_loop 'pd', its configurations "
+                             "(name -> q) and only hardware / n_freqs besides; got "
+                             f"outer_loop={outer_loop!r}, options {sorted(kw)}")
+        return arm_check_requirements(plant_params, configurations, error=error, gains=gains,
+                                      min_bandwidth_hz=min_bandwidth_hz, freq_hz=freq_hz,
+                                      **kw)
     configs = CONFIGURATIONS if configurations is None else configurations
     p = ScaraParameters.nominal() if plant_params is None else plant_params
     worst_margin, worst_cfg = math.inf, ""
