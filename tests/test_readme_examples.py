@@ -159,6 +159,23 @@ CLAIMS: dict[str, dict[str, object]] = {
     "Any arm from a file/0": {"stdout": "2 ('shoulder', 'elbow') 6\n64 10.47\n"},
     "Any arm from a file/sweep": {"margin_db": (8.87, "abs", 0.005), "n_corners": 262144},
     "Any arm from a file/report": {"n_files": 8, "settings.arm": "sdf/two_link.sdf"},
+    # the block's '# (3, 2) 7.38' and '# 4 {...}'; loops --arm: "107.7 Hz crossover, 39.4 deg
+    # phase and 8.53 dB gain margin, a 6.00 dB sensitivity peak and 221 Hz bandwidth";
+    # requirements --arm: "(the PUMA: 8.87 dB) ... (209-229 Hz), passed"; identify --arm:
+    # "the two-link arm's base parameters come back within 0.01 %"
+    "Any arm from a file/1": {"stdout": "(3, 2) 7.38\n4 {'shoulder': 3, 'elbow': 4}\n"},
+    "Any arm from a file/loops": {
+        "configurations.0.joints.0.crossover_hz": (107.7, "abs", 0.05),
+        "configurations.0.joints.1.phase_margin_deg": (39.4, "abs", 0.05),
+        "configurations.0.joints.0.gain_margin_db": (8.53, "abs", 0.005),
+        "configurations.0.joints.1.sensitivity_peak_db": (6.00, "abs", 0.005),
+        "configurations.0.joints.0.bandwidth_hz": (221.0, "abs", 0.5)},
+    "Any arm from a file/requirements": {
+        "passed": True, "worst_decoupling_margin_db": (8.87, "abs", 0.005),
+        "min_bandwidth_hz.joint6": (209.0, "abs", 0.5),      # the lowest
+        "min_bandwidth_hz.joint5": (229.0, "abs", 0.5)},     # the highest
+    "Any arm from a file/simulate": {"status.completed": True},
+    "Any arm from a file/identify/tau-shift": {"_arm_bps_error(out) < 1e-4": True},
 }
 
 #: Commands run shortened, and why that is allowed (their text claims no number).
@@ -176,6 +193,16 @@ def _bps_error(out) -> float:
     """Largest relative error of an ``identify`` JSON's a1..a6 against the nominal arm."""
     got = np.array([out["bps"][f"a{i}"] for i in range(1, 7)])
     return float(np.max(np.abs(got / ScaraParameters.nominal().bps() - 1)))
+
+
+def _arm_bps_error(out) -> float:
+    """Largest relative error of an ``identify --arm`` JSON's base parameters against the
+    two-link arm's own (those above 1e-3; the others are zero in the file)."""
+    from scara_drake.arm import load_arm
+    base = load_arm(ROOT / "sdf" / "two_link.sdf").base_parameters()
+    got = np.array([out["bps"][n] for n in base.names])
+    big = np.abs(base.values) > 1e-3
+    return float(np.max(np.abs(got[big] / base.values[big] - 1)))
 
 
 def _has(out, *keys) -> bool:
@@ -278,6 +305,7 @@ def test_example(sid, blocks, capsys, monkeypatch, tmp_path):
     if any("sdf/" in b.text for b in blocks):     # the shipped arms' files, as in the repo
         (tmp_path / "sdf").symlink_to(ROOT / "sdf")
     ns: dict = {"np": np, "_has": _has, "_bps_error": _bps_error,
+                "_arm_bps_error": _arm_bps_error,
                 "_law_is_computed_torque": _law_is_computed_torque,
                 "_complete_example_passes": _complete_example_passes}
     ns["ns"] = ns
