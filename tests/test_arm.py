@@ -337,7 +337,8 @@ def test_worst_case_equals_brute_force_on_a_four_link_arm():
 def test_worst_case_refuses_too_many_parameters(puma):
     names = puma.parameter_choices()[:MAX_EXACT_PARAMETERS + 1]
     with pytest.raises(ValueError, match="limited to 21"):
-        arm_worst_case_decoupling(puma.with_uncertain_parameters(names), 0.07, np.zeros(6))
+        arm_worst_case_decoupling(puma.with_uncertain_parameters(names), 0.07, np.zeros(6),
+                                  method="exact")
 
 
 @pytest.mark.parametrize("kwargs, match", [

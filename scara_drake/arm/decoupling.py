@@ -15,7 +15,19 @@ gravity stiffness ``K = d/dq [M^-1 (g_hat - g)] = M^-1 (dDelta/dq - [dM/dq_k M^-
 AutoDiffXd, :meth:`Arm.rest_terms`), so all corners are a few matrix products and one
 batched n x n solve. For a horizontal arm (the SCARA) ``K = 0`` and ``G = -M^-1 M_hat / w^2``,
 the SCARA's batched closed form. Exact over every corner up to :data:`MAX_EXACT_PARAMETERS`
-uncertain parameters (2^21 corners); more are refused (no search is offered).
+uncertain parameters (2^21 corners).
+
+Beyond that (``method="search"``, the default for P > 21) a stated search, not an
+enumeration: from each of a few starts -- the corner against the margin's gradient at the
+nominal model (central differences of the margin in each sign, +-0.5), all -1, all +1 and
+:data:`SEARCH_RESTARTS` seeded random corners -- coordinate-wise sign flips (every single
+flip of the current corner evaluated at once, the best taken while it lowers the margin)
+down to a corner no single flip improves. Its limits: it finds a local worst corner (the
+margin is the minimum over inputs, pairs and frequencies of ratios nonlinear in the signs;
+nothing bounds the gap to the global worst), at a cost of about P evaluations per flip
+and start (no 2^P term); :attr:`ArmWorstCase.method` says "search" and ``all_margins_db``
+holds only the corners it evaluated (``evaluated_signs``). Tested against the exact
+enumeration where both run (tests/test_arm_search.py).
 """
 
 from __future__ import annotations
@@ -29,8 +41,12 @@ import numpy as np
 from ..lti.freqs import validate_freqs
 from .model import Arm, _as_error, _as_states
 
-#: The exact route enumerates 2^P corners; beyond 21 parameters it is refused.
+#: The exact route enumerates 2^P corners up to 21 parameters; beyond, the search.
 MAX_EXACT_PARAMETERS = 21
+#: The search's seeded random starts (besides the gradient's corner, all -1 and all +1).
+SEARCH_RESTARTS = 16
+#: The signs' step of the search's central-difference gradient at the nominal model.
+_GRADIENT_STEP = 0.5
 _CHUNK = 1 << 15
 
 
@@ -48,9 +64,12 @@ def _signs(k: np.ndarray, P: int) -> np.ndarray:
 class ArmWorstCase:
     """Worst sign corner of the model error (App. G.1) for an :class:`Arm`.
 
-    ``all_margins_db`` (2^P,) is every corner's margin in :func:`corner_signs` order;
-    ``signs`` the worst corner, ``margin_db`` its margin, ``per_input_margin_db`` (n,) per
-    input there, ``frf`` (f, n, n) its position FRF [output, input] at ``freqs_hz``.
+    ``all_margins_db`` (2^P,) is every corner's margin in :func:`corner_signs` order
+    (``method`` "exact"); ``signs`` the worst corner, ``margin_db`` its margin,
+    ``per_input_margin_db`` (n,) per input there, ``frf`` (f, n, n) its position FRF
+    [output, input] at ``freqs_hz``. With ``method`` "search" (module docstring)
+    ``all_margins_db`` (K,) are the margins of the K corners evaluated, ``evaluated_signs``
+    (K, P) those corners, and ``signs`` the worst found, not necessarily the worst.
     """
 
     error: float
@@ -62,9 +81,12 @@ class ArmWorstCase:
     per_input_margin_db: np.ndarray
     all_margins_db: np.ndarray
     frf: np.ndarray
+    method: str = "exact"
+    evaluated_signs: np.ndarray | None = None
 
     @property
     def n_corners(self) -> int:
+        """Corners evaluated: 2^P for the exact route."""
         return int(self.all_margins_db.size)
 
 
@@ -152,10 +174,6 @@ def _check_model(arm: Arm, model: Arm, error: float) -> None:
         raise ValueError("model must be the same arm (from arm.perturbed / with_payload / "
                          "with_uncertain_parameters), not another file's")
     P = len(model.uncertain_parameters)
-    if P > MAX_EXACT_PARAMETERS:
-        raise ValueError(f"{P} uncertain parameters: the exact worst case enumerates 2^P "
-                         f"corners and is limited to {MAX_EXACT_PARAMETERS}; pass fewer with "
-                         f"Arm.with_uncertain_parameters")
     for sign in (-1.0, 1.0):
         model.perturbed(error, np.full(P, sign))   # physically valid at the extremes
 
@@ -212,15 +230,53 @@ def _chunk_frf(tables: list[tuple], terms: _Terms, k: np.ndarray, P: int, w: flo
     return np.moveaxis(_solve_rows(A, X), -1, 0)
 
 
+def _margins(model: Arm, terms: _Terms, error: float, S: np.ndarray, freqs: np.ndarray,
+             n: int) -> np.ndarray:
+    """(K,) the margins [dB] of K sign vectors S (K, P) (any real signs in [-1, 1])."""
+    pi = model.corner_parameters(error, S).reshape(len(S), -1)
+    return np.min([_per_input(_frf(terms, pi, 2.0 * math.pi * f, n)).min(axis=1)
+                   for f in freqs], axis=0)
+
+
+def _search(model: Arm, terms: _Terms, error: float, freqs: np.ndarray, n: int,
+            restarts: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The module docstring's search: (evaluated signs (K, P), their margins (K,))."""
+    P = len(model.uncertain_parameters)
+    eye = np.eye(P)
+    steps = np.vstack([_GRADIENT_STEP * eye, -_GRADIENT_STEP * eye])
+    m = _margins(model, terms, error, steps, freqs, n)
+    grad = (m[:P] - m[P:]) / (2.0 * _GRADIENT_STEP)
+    rng = np.random.default_rng(int(seed))
+    starts = np.vstack([np.where(grad > 0.0, -1.0, 1.0), -np.ones(P), np.ones(P),
+                        rng.choice([-1.0, 1.0], size=(int(restarts), P))])
+    seen_s, seen_m = [starts], [_margins(model, terms, error, starts, freqs, n)]
+    for cur, m_cur in zip(starts, seen_m[0], strict=True):
+        while True:
+            flips = cur[None, :] * (1.0 - 2.0 * eye)                  # row p: p flipped
+            mf = _margins(model, terms, error, flips, freqs, n)
+            seen_s.append(flips)
+            seen_m.append(mf)
+            k = int(np.argmin(mf))
+            if not mf[k] < m_cur:
+                break
+            cur, m_cur = flips[k], mf[k]
+    return np.vstack(seen_s), np.concatenate(seen_m)
+
+
 def arm_worst_case_decoupling(arm: Arm, error: float, q: Any, *, freq_hz: Any = 10.0,
-                              model: Arm | None = None) -> ArmWorstCase:
+                              model: Arm | None = None, method: str = "auto",
+                              restarts: int = SEARCH_RESTARTS, seed: int = 0
+                              ) -> ArmWorstCase:
     """The worst of all 2^P sign corners of the decoupler's model error at q (App. G.1).
 
     The plant is ``arm``; the decoupler's model ``(model or arm).perturbed(error, signs)``
     for every corner of its :attr:`Arm.uncertain_parameters` (P <= 21). Pass
     ``arm=nominal.with_payload(m, d), model=nominal`` for a payload unknown to the
     decoupler (App. G.2). ``freq_hz``: one frequency or a grid (the margin's minimum over
-    it). Raises ``ValueError`` for a bad error, q, frequency, model or too many parameters.
+    it). ``method``: "exact" (every corner, P <= 21), "search" (the module docstring's
+    coordinate-wise search, ``restarts`` random starts from ``seed``) or "auto" (exact up to
+    21 parameters, the search beyond). Raises ``ValueError`` for a bad error, q,
+    frequency, model or method.
     """
     e = _as_error(error)
     qv = _as_states("q", q, arm.num_joints)
@@ -230,7 +286,12 @@ def arm_worst_case_decoupling(arm: Arm, error: float, q: Any, *, freq_hz: Any = 
     model = arm if model is None else model
     _check_model(arm, model, e)
     n, P = arm.num_joints, len(model.uncertain_parameters)
+    route = _route(method, P, restarts)
     terms = _terms(arm, qv)
+    if route == "search":
+        S, m = _search(model, terms, e, freqs, n, restarts, seed)
+        k = int(np.argmin(m))
+        return _result(model, terms, e, qv, freqs, S[k], m, "search", S)
     tables = _link_tables(model, terms, e)
     all_margins = np.empty(1 << P)
     for start in range(0, 1 << P, _CHUNK):
@@ -239,9 +300,31 @@ def arm_worst_case_decoupling(arm: Arm, error: float, q: Any, *, freq_hz: Any = 
                       for f in freqs], axis=0)
         all_margins[start:start + k.size] = per.min(axis=1)
     worst = int(np.argmin(all_margins))
-    signs = _signs(np.array([worst]), P)
-    pi = model.corner_parameters(e, signs).reshape(1, -1)
+    return _result(model, terms, e, qv, freqs, _signs(np.array([worst]), P)[0], all_margins,
+                   "exact", None)
+
+
+def _route(method: Any, P: int, restarts: Any) -> str:
+    if method not in ("auto", "exact", "search"):
+        raise ValueError(f"method must be 'auto', 'exact' or 'search', got {method!r}")
+    if method == "exact" and P > MAX_EXACT_PARAMETERS:
+        raise ValueError(f"{P} uncertain parameters: the exact worst case enumerates 2^P "
+                         f"corners and is limited to {MAX_EXACT_PARAMETERS}; use "
+                         f"method='search' (or 'auto') or pass fewer with "
+                         f"Arm.with_uncertain_parameters")
+    if isinstance(restarts, bool) or not isinstance(restarts, int | np.integer) \
+            or restarts < 0:
+        raise ValueError(f"restarts must be a non-negative integer, got {restarts!r}")
+    return "search" if method == "search" or (method == "auto" and
+                                              P > MAX_EXACT_PARAMETERS) else "exact"
+
+
+def _result(model: Arm, terms: _Terms, e: float, qv: np.ndarray, freqs: np.ndarray,
+            signs: np.ndarray, margins: np.ndarray, method: str,
+            evaluated: np.ndarray | None) -> ArmWorstCase:
+    n = model.num_joints
+    pi = model.corner_parameters(e, signs[None]).reshape(1, -1)
     frf = np.stack([_frf(terms, pi, 2.0 * math.pi * f, n)[0] for f in freqs])
     per_input = np.min([_per_input(g[None])[0] for g in frf], axis=0)
-    return ArmWorstCase(e, qv, freqs, model.uncertain_parameters, signs[0],
-                        float(all_margins[worst]), per_input, all_margins, frf)
+    return ArmWorstCase(e, qv, freqs, model.uncertain_parameters, signs.copy(),
+                        float(np.min(margins)), per_input, margins, frf, method, evaluated)

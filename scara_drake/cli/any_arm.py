@@ -208,12 +208,17 @@ def cmd_sweep(args: argparse.Namespace, actions: list) -> int:
         _print_json(_envelope("sweep", settings, joints=list(names), margin_db=wc.margin_db,
                               per_input_margin_db=wc.per_input_margin_db, signs=wc.signs,
                               sign_fields=list(wc.parameters), n_corners=wc.n_corners,
+                              method=wc.method,
                               gains_freq_hz=f0, gains_db=gains_db, velocity_gains_db=vel_db,
                               wall_time_s=wall))
         return 0
+    P = len(wc.parameters)
+    how = (f"all 2^{P} = {wc.n_corners} corners" if wc.method == "exact" else
+           f"a coordinate-wise search of the 2^{P} corners ({wc.n_corners} evaluated; a "
+           f"local worst, not an enumeration)")
     print(f"worst-case decoupling of {_label(arm)}: {args.error:g} model error at q = "
-          f"{_deg(qd)} deg, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, all "
-          f"2^{len(wc.parameters)} = {wc.n_corners} corners ({wall:.2f} s)")
+          f"{_deg(qd)} deg, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, {how} "
+          f"({wall:.2f} s)")
     print(f"\nvelocity gains [dB] at {f0:g} Hz, worst corner, [output, input]")
     rows = [[f"out {o}"] + [_fmt(vel_db[i, k], ".2f") for k in range(len(names))]
             for i, o in enumerate(names)]

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..analysis.sweeps import map_tasks
 from ..arm import Arm, arm_worst_case_decoupling, corner_signs, load_arm
+from ..arm.decoupling import MAX_EXACT_PARAMETERS
 from ..diagrams import build_closed_loop
 from ..loop_config import LoopConfig
 from ..simulation import simulate
@@ -161,6 +162,10 @@ def arm_time_domain_worst_case(motion: ArmMove, *, arm: Arm, error: float,
                          "only (one simulation per corner); use batched=None or False")
     hw, bound = _check(arm, motion, outer_loop, gains, options)
     P = len(arm.uncertain_parameters)
+    if P > MAX_EXACT_PARAMETERS:
+        raise ValueError(f"{P} uncertain parameters: the time-domain worst case ranks all "
+                         f"2^P corners (at most {MAX_EXACT_PARAMETERS} parameters); pass "
+                         f"fewer with Arm.with_uncertain_parameters")
     freq_margins = _path_margins(arm, motion, error)
     order = np.argsort(freq_margins, kind="stable")
     idx = _choose_corners(corners, order)

@@ -222,7 +222,8 @@ def worst_case_decoupling(
 
     With ``params`` (and ``model_params``) an :class:`~scara_drake.arm.Arm` (any arm from a
     file, issue 23): the exact worst of all 2^P corners of the model's
-    ``uncertain_parameters`` (P <= 21; more are refused), batched in this process, as an
+    ``uncertain_parameters`` (P <= 21; beyond, the stated coordinate-wise search of
+    :mod:`scara_drake.arm.decoupling`, ``method`` "search"), batched in this process, as an
     :class:`~scara_drake.arm.ArmWorstCase` (:func:`.arms.arm_worst_case`); ``input_joint``
     must be None, ``flexible`` False; no interior search.
     """
