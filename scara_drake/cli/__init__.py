@@ -21,10 +21,11 @@ Conventions
 * Joint angles on the command line are in DEGREES, ``a,b,c`` = shoulder, elbow, wrist
   (``--q -90,0,0`` works without ``=``); everything printed or written is SI (rad, s, Hz,
   N m), except dB, degrees of phase and counts, which say so in their names.
-* ``--arm FILE`` (``simulate``, ``frf``, ``sweep``, ``tune``, ``report``; refused in one
-  line by ``loops`` and ``requirements``): any serial arm from a URDF/SDF file
-  (:mod:`~scara_drake.cli.any_arm`); joint values are then n comma-separated degrees,
-  checked after parsing against the file's joint count and limits.
+* ``--arm FILE`` (``simulate``, ``frf``, ``sweep``, ``tune``, ``loops``, ``requirements``,
+  ``identify``, ``report``): any serial arm from a URDF/SDF file
+  (:mod:`~scara_drake.cli.any_arm`, :mod:`~scara_drake.cli.arm_design`); joint values are
+  then n comma-separated degrees, checked after parsing against the file's joint count and
+  limits.
 * ``--json`` prints ONE JSON object on stdout instead of the text tables. Every object has
   ``command`` (the subcommand), ``schema_version`` (1; incremented on incompatible changes),
   ``version`` (the package's) and ``settings`` (the resolved inputs, SI); NaN and infinities
