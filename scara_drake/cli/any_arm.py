@@ -1,10 +1,11 @@
 """``--arm FILE``: the commands for any serial arm read from a URDF or SDF file (issue 23).
 
-``sweep``, ``frf``, ``simulate`` and ``tune`` take ``--arm FILE``
-(:func:`scara_drake.arm.load_arm`); ``loops`` and ``requirements`` refuse it in one line
-(their sampled-data loop shaping is the SCARA's). Joint values on the command line are in
-DEGREES (revolute joints; metres for prismatic ones), n of them for an n-joint arm
-(``--q 0,-45,45,0,30,0`` for the PUMA 560).
+``sweep``, ``frf``, ``simulate`` (a quintic ``--move`` or an ``--excitation`` whose
+``--csv`` feeds ``identify --arm``) and ``tune`` take ``--arm FILE``
+(:func:`scara_drake.arm.load_arm`); ``loops`` and ``requirements`` with ``--arm`` are in
+:mod:`scara_drake.cli.arm_design`, ``identify --arm`` in :mod:`scara_drake.cli.identify`.
+Joint values on the command line are in DEGREES (revolute joints; metres for prismatic
+ones), n of them for an n-joint arm (``--q 0,-45,45,0,30,0`` for the PUMA 560).
 
 :func:`check_joint_values` runs after parsing (:func:`scara_drake.cli._parse`): without
 ``--arm`` it applies the SCARA's checks of :func:`~scara_drake.cli.shared._pose` /
@@ -26,6 +27,7 @@ import numpy as np
 from ..analysis.decoupling import coupled_frf, decoupled_frf, worst_case_decoupling
 from ..arm import Arm, load_arm
 from ..diagrams import build_closed_loop
+from ..identification import arm_excitation_trajectory
 from ..loop_config import LoopConfig
 from ..lti.model import freqs_log
 from ..outputs import atomic_path
@@ -54,7 +56,8 @@ __all__ = ["ARM_COMMANDS", "add_arm_option", "arm_q", "check_joint_values", "def
            "joint_limits_deg", "quintic_duration"]
 
 #: The commands with an ``--arm`` option.
-ARM_COMMANDS = ("simulate", "frf", "sweep", "loops", "tune", "requirements", "report")
+ARM_COMMANDS = ("simulate", "frf", "sweep", "loops", "tune", "requirements", "identify",
+                "report")
 #: simulate --arm: the quintic move's default speed and acceleration limits [rad/s, rad/s^2]
 #: (--v-max, --a-max), and its default excursion from the start [deg] on every joint.
 ARM_V_MAX, ARM_A_MAX, ARM_DEFAULT_STEP_DEG = 1.0, 2.0, 20.0
@@ -205,12 +208,17 @@ def cmd_sweep(args: argparse.Namespace, actions: list) -> int:
         _print_json(_envelope("sweep", settings, joints=list(names), margin_db=wc.margin_db,
                               per_input_margin_db=wc.per_input_margin_db, signs=wc.signs,
                               sign_fields=list(wc.parameters), n_corners=wc.n_corners,
+                              method=wc.method,
                               gains_freq_hz=f0, gains_db=gains_db, velocity_gains_db=vel_db,
                               wall_time_s=wall))
         return 0
+    P = len(wc.parameters)
+    how = (f"all 2^{P} = {wc.n_corners} corners" if wc.method == "exact" else
+           f"a coordinate-wise search of the 2^{P} corners ({wc.n_corners} evaluated; a "
+           f"local worst, not an enumeration)")
     print(f"worst-case decoupling of {_label(arm)}: {args.error:g} model error at q = "
-          f"{_deg(qd)} deg, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, all "
-          f"2^{len(wc.parameters)} = {wc.n_corners} corners ({wall:.2f} s)")
+          f"{_deg(qd)} deg, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, {how} "
+          f"({wall:.2f} s)")
     print(f"\nvelocity gains [dB] at {f0:g} Hz, worst corner, [output, input]")
     rows = [[f"out {o}"] + [_fmt(vel_db[i, k], ".2f") for k in range(len(names))]
             for i, o in enumerate(names)]
@@ -299,7 +307,7 @@ def cmd_frf(args: argparse.Namespace, actions: list) -> int:
 
 
 # =============================================================================== simulate
-SIMULATE_OPTIONS = {"arm", "move", "v_max", "a_max", "model_error", "model_error_at",
+SIMULATE_OPTIONS = {"arm", "move", "excitation", "v_max", "a_max", "model_error", "model_error_at",
                     "duration", "csv", "strict", "force", "json", "config", "outer_loop",
                     "sample_rate_hz", "delay_ms", "no_quantize", "no_dac", "wd_hz",
                     "error_bound_rad"}
@@ -320,6 +328,8 @@ def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
     if args.outer_loop not in (None, "pd"):
         raise CliError(f"--outer-loop: an arm's loop has the outer loop 'pd' (eq. 5.2), not "
                        f"{args.outer_loop!r}; the other outer loops are the SCARA's")
+    if getattr(args, "excitation", None) is not None:
+        return _excitation_config(args, arm)
     if args.move is not None:
         start, end = (arm_q(arm, m) for m in args.move)
     else:
@@ -331,6 +341,12 @@ def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
     v = _scalar("--v-max", args.v_max, ARM_V_MAX)
     a = _scalar("--a-max", args.a_max, ARM_A_MAX)
     move = ArmMove(tuple(start), tuple(end), quintic_duration(end - start, v, a))
+    return _config(args, arm, move, start, end)
+
+
+def _config(args: argparse.Namespace, arm: Arm, motion: Any, start: np.ndarray,
+            end: np.ndarray) -> LoopConfig:
+    """The LoopConfig of ``motion``: hardware, gains, the model (worst at start or end)."""
     with _option("--sample-rate-hz"):
         hw = ArmHardware(servo_rate_hz=args.sample_rate_hz or 1000.0,
                          delay_s=(args.delay_ms or 0.0) / 1e3, quantize=not args.no_quantize,
@@ -346,8 +362,39 @@ def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
         model = _worst_model(arm, at, error)
     kw = {} if args.error_bound_rad is None else {"error_bound_rad": args.error_bound_rad}
     with _option("--arm"):
-        return LoopConfig(outer_loop="pd", motion=move, plant_params=arm, model_params=model,
-                          hardware=hw, gains=gains, **kw)
+        return LoopConfig(outer_loop="pd", motion=motion, plant_params=arm,
+                          model_params=model, hardware=hw, gains=gains, **kw)
+
+
+#: simulate --arm --excitation: the excitation's default speed and acceleration limits
+#: (identification.arm_excitation_trajectory's) and its largest excursion [rad or m].
+EXCITATION_V_MAX, EXCITATION_A_MAX, EXCITATION_AMPLITUDE = 2.0, 5.0, 1.0
+
+
+def _excitation_config(args: argparse.Namespace, arm: Arm) -> LoopConfig:
+    """simulate --arm --excitation S: the n-joint Fourier excitation (eq. 2.5 generalised,
+    identification.arm_excitation_trajectory) about the default configuration, its
+    excursion within 90 % of the file's joint limits and EXCITATION_AMPLITUDE."""
+    if args.move is not None:
+        raise CliError("--excitation: give either --move or --excitation")
+    center = arm_q(arm, default_q(arm))
+    lo, hi = (arm_q(arm, x) for x in joint_limits_deg(arm))
+    room = np.minimum(center - lo, hi - center)
+    amp = float(min(EXCITATION_AMPLITUDE, 0.9 * np.min(room)))
+    v = _scalar("--v-max", args.v_max, EXCITATION_V_MAX)
+    a = _scalar("--a-max", args.a_max, EXCITATION_A_MAX)
+    with _option("--excitation"):
+        ex = arm_excitation_trajectory(arm, args.excitation, q_center=center,
+                                       q_amplitude=amp, qd_max=v, qdd_max=a)
+    return _config(args, arm, ex, center, center)
+
+
+def _motion_settings(m: Any) -> dict[str, Any]:
+    if isinstance(m, ArmMove):
+        return {"q_start_rad": m.q_start, "q_end_rad": m.q_end, "duration_s": m.duration}
+    return {"excitation_s": m.duration, "periods": m.periods, "base_hz": m.base_hz,
+            "condition_number": m.condition_number, "q_center_rad": m.q0,
+            "duration_s": m.duration}
 
 
 def _write_sim_csv(res: Any, path: str, names: tuple[str, ...]) -> Path:
@@ -386,8 +433,7 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
     error = args.model_error or 0.0
     if args.json:
         settings = {"arm": str(arm.chain.path), "outer_loop": "pd",
-                    "motion": {"q_start_rad": m.q_start, "q_end_rad": m.q_end,
-                               "duration_s": m.duration},
+                    "motion": _motion_settings(m),
                     "model_error": error, "wd_hz": g.wd_hz, "zeta": g.zeta,
                     "sample_rate_hz": hw.servo_rate_hz, "delay_s": hw.delay_s,
                     "quantize": hw.quantize, "dac": hw.dac,
@@ -400,8 +446,12 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
                               wall_time_s=res.wall_time_s,
                               csv=None if csv_path is None else str(csv_path)))
         return code
-    print(f"simulate pd on {_label(arm)}: move {_deg(np.degrees(m.q_start))} -> "
-          f"{_deg(np.round(np.degrees(m.q_end), 6))} deg in {m.duration:.4g} s, "
+    what = (f"move {_deg(np.degrees(m.q_start))} -> "
+            f"{_deg(np.round(np.degrees(m.q_end), 6))} deg in {m.duration:.4g} s"
+            if isinstance(m, ArmMove) else
+            f"excitation of {m.duration:.4g} s ({m.periods} x {1 / m.base_hz:g} s period, "
+            f"regressor condition number {m.condition_number:.3g})")
+    print(f"simulate pd on {_label(arm)}: {what}, "
           + ("perfect model" if error == 0 else
              f"{error:g} worst-case model ({args.model_error_at})")
           + f"; {hw.servo_rate_hz:g} Hz, delay {hw.delay_s * 1e3:.4g} ms, wd "
@@ -457,10 +507,3 @@ def cmd_tune(args: argparse.Namespace, actions: list) -> int:
                    _fmt(r["kp"], ".5g"), _fmt(r["kd"], ".5g"),
                    _fmt(r["sensitivity_peak_db"], ".3f")] for r in table]))
     return 0
-
-
-def refuse(command: str) -> None:
-    """``loops`` / ``requirements`` with ``--arm``: one line saying why not."""
-    raise CliError(f"--arm: {command} is the SCARA's sampled-data loop analysis (flexible "
-                   "modes, Tables I); for an arm use 'tune --arm' (the 6 dB rule on its "
-                   "rigid model), 'sweep --arm' and 'simulate --arm'")
