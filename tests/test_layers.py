@@ -41,10 +41,10 @@ HEAVY = {"control", "scipy", "matplotlib"}
 #: Standard-library modules as costly (importlib.metadata: 0.1 s of email and zipfile
 #: parsing, needed only to check an unusual MPLBACKEND).
 HEAVY |= {"importlib"}
-#: The package's own heavy layers a CLI command may import in its body, so that
-#: ``scara-drake --help`` and the other commands do not pay for them (the layer rule still
-#: holds for these imports: test_layer_order walks function bodies too).
-CLI_LAZY = {"analysis", "identification", "studies", "report", "calibration", "arm_report"}
+#: In the CLI, a command body (and the package facade's main) may import the package's
+#: own modules where it needs them, so that ``scara-drake --help`` and the other commands
+#: do not pay for them (the layer rule still holds for these imports: the layer-order
+#: test walks function bodies too).
 
 
 def _modules() -> list[Path]:
@@ -113,8 +113,7 @@ def test_imports_at_module_level(path):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) \
                     else [node.module or ""]
                 if path.relative_to(ROOT).parts[0] == "cli" and \
-                        isinstance(node, ast.ImportFrom) and node.level == 2 and \
-                        (node.module or "").split(".")[0] in CLI_LAZY:
+                        isinstance(node, ast.ImportFrom) and node.level >= 1:
                     continue
                 assert all(n.split(".")[0] in OPTIONAL | HEAVY for n in names), (
                     f"{path.relative_to(ROOT)}:{node.lineno} imports {names} inside "

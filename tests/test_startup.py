@@ -9,6 +9,7 @@ interpreter: the test process has long imported everything.
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -68,3 +69,24 @@ def test_the_facade_loads_each_name_on_first_use():
     assert sd.lti.LinearModel is importlib.import_module("scara_drake.lti").LinearModel
     with pytest.raises(AttributeError, match="no_such_name"):
         sd.no_such_name  # noqa: B018
+
+
+def test_top_level_help_is_the_parsers_and_imports_no_library():
+    """``scara-drake --help`` is answered from cli.COMMAND_HELP without the commands'
+    modules: the same text as the full parser's help, the same commands in the same
+    order, and no pydrake (nor any scara_drake module beyond the facade) loaded."""
+    from scara_drake import cli
+    from scara_drake.cli import app
+
+    parser = app.build_parser()
+    assert cli.top_level_help() == parser.format_help()
+    assert cli.COMMANDS == app.COMMANDS
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert {a.dest: a.help for a in sub._choices_actions} == cli.COMMAND_HELP
+    probe = ("import sys\nfrom scara_drake.cli import main\ncode = main(['--help'])\n"
+             "print(code, sorted(m for m in sys.modules if m.startswith(('pydrake', "
+             "'scara_drake.'))))")
+    out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    assert out.strip().splitlines()[-1] == \
+        "0 ['scara_drake._mplbackend', 'scara_drake.cli', 'scara_drake.cli.parsing']"

@@ -33,12 +33,12 @@ from ..outputs import OutputError, check_output_file, check_output_folder
 from ..parameters import ScaraParameters
 from ..simulation import MAX_DURATION_S
 from ..trajectory import Q_LIMIT_RAD
+from .parsing import EXIT_USAGE, _Formatter, _Parser  # noqa: F401 - re-exported
 
 SCHEMA_VERSION = 1
 OUTER_LOOPS = ("pd", "pd_lowpass", "observer_corrector", "decentralized")
 DECOUPLED = ("pd", "pd_lowpass", "observer_corrector")
 JOINTS = ("shoulder", "elbow", "wrist")
-EXIT_USAGE = 2
 EXIT_SAFETY_STOP = 3
 EXIT_DIVERGED = 4
 
@@ -53,35 +53,6 @@ def _version() -> str:
 
 
 # =============================================================================== parsing
-class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Shows defaults, except empty ones (None, False) and those the help already names."""
-
-    def _get_help_string(self, action: argparse.Action) -> str:
-        text = action.help or ""
-        d = action.default
-        if d is None or d is False or d is argparse.SUPPRESS or "default" in text \
-                or not action.option_strings:
-            return text
-        if isinstance(d, list | tuple):
-            return f"{text} (default: {','.join(f'{v:g}' for v in d)})"
-        return f"{text} (default: {d})"
-
-
-class _Parser(argparse.ArgumentParser):
-    """One error line ``<prog>: error: <message>`` and exit code 2; negative numbers and
-    negative triples (``-90,0,0``) are values, not options."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        kwargs.setdefault("formatter_class", _Formatter)
-        super().__init__(*args, **kwargs)
-        self._negative_number_matcher = re.compile(r"^-\.?\d")
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        msg = " ".join(str(message).split())
-        sys.stderr.write(f"{self.prog}: error: {msg}\n")
-        raise SystemExit(EXIT_USAGE)
-
-
 class _Repeat(argparse._AppendAction):
     """A repeatable option whose command-line values REPLACE a configured list."""
 
