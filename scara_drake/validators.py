@@ -43,8 +43,8 @@ def as_q_batch(x: Any, name: str = "q", n: int = 3) -> np.ndarray:
     """``x`` as an array of shape ``(..., n)``: float and finite, or an object array.
 
     Object arrays (AutoDiffXd, symbolic) are checked for their shape only. A float64 array
-    of shape ``(n,)`` takes a cheap path (one state of a controller step) and is returned
-    as it is.
+    of shape ``(n,)`` takes a cheap path (one state of a controller step); any float64
+    array of the right shape is returned as it is (no copy).
     """
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
         # the common case of a controller step: one float state, checked cheaply
