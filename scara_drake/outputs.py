@@ -156,7 +156,7 @@ def _owner_dead(pid: int, host: str, boot: str) -> bool:
     if pid == os.getpid():
         return False
     try:
-        os.kill(pid, 0)
+        os.kill(pid, 0)  # pragma: no mutate (a mutant would signal live processes)
     except ProcessLookupError:
         return True
     except OSError:
