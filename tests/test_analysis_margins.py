@@ -100,8 +100,10 @@ def test_sensitivity_peak_against_brute_force():
     kp, kd, td = wd**2, 2 * 0.7 * wd, 1 / 3 * 1e-3
     L = _loop([kd, kp], [1.0, 0.0, 0.0], input_delay_s=td)
     m = loop_margins(L, F)
-    dense = freqs_log(1.0, 100.0, 200_000)
-    Ld = LinearModel.from_tf([kd, kp], [1.0, 0.0, 0.0], input_delay_s=td).frf(dense)[:, 0, 0]
+    # 200 000 log points in two calls (one call takes at most lti.MAX_FREQS = 100 000)
+    model = LinearModel.from_tf([kd, kp], [1.0, 0.0, 0.0], input_delay_s=td)
+    Ld = np.concatenate([model.frf(freqs_log(lo, hi, 100_000))[:, 0, 0]
+                         for lo, hi in ((1.0, 10.0), (10.0, 100.0))])
     ms_true = np.max(-20 * np.log10(np.abs(1 + Ld)))
     assert m.sensitivity_peak_db == pytest.approx(ms_true, abs=0.01)
     assert m.modulus_margin == pytest.approx(10 ** (-ms_true / 20), rel=2e-3)
