@@ -14,7 +14,17 @@ run_report`):
 4. ``closed_loop``: the pd loop (eq. 5.2, gains by the equal-bandwidth 6 dB rule) on a
    quintic move between the first two configurations, with the perfect and the 7 % worst
    model;
-5. ``identification``: the least squares of the base parameters (eq. 2.5) from the arm's
+5. ``loop_shaping``: section 4.2's per-joint sampled-data open loop
+   (:func:`scara_drake.analysis.arm_loops.arm_open_loop`: pd + computed torque behind hold
+   and delay) at every configuration with the perfect and the 7 % worst model: crossover,
+   margins, sensitivity peak, bandwidth; section 1.1's requirements verdict
+   (:func:`~scara_drake.analysis.arm_loops.arm_check_requirements`); a Bode/sensitivity
+   figure;
+6. ``time_domain``: the time-domain worst case (:func:`scara_drake.studies.
+   time_domain_worst_case` with the arm) on the closed-loop section's move: all 2^P corners
+   when there are at most :data:`TIME_DOMAIN_ALL` of them, else the ones worst ranked by
+   the frequency-domain margin (:data:`TIME_DOMAIN_QUICK` in quick mode, stated in the text);
+7. ``identification``: the least squares of the base parameters (eq. 2.5) from the arm's
    excitation, its torques quantised and noisy; the error of the held-out torques.
 """
 
@@ -29,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from .analysis import coupled_frf, decoupled_frf, worst_case_decoupling
+from .analysis.arm_loops import arm_check_requirements, arm_open_loop
 from .arm import Arm, load_arm
 from .constants import APP_G_ERROR
 from .diagrams import build_closed_loop
@@ -37,6 +48,8 @@ from .loop_config import LoopConfig
 from .outputs import check_output_folder, staged_folder
 from .report import REPORT_WRITES, ReportWriter, SectionTiming, peak_memory_mib
 from .simulation import simulate
+from .studies import time_domain_worst_case
+from .studies.plotting import plot_loops
 from .systems.arm_blocks import ArmHardware, ArmMove, quintic_duration
 
 __all__ = ["ARM_SECTIONS", "ArmReportWriter", "default_configurations", "quintic_duration",
@@ -49,6 +62,10 @@ MOVE_V_MAX, MOVE_A_MAX = 1.0, 2.0
 #: The identification data: torque noise (std, a share of each joint's rms torque) and
 #: the torque quantisation step [N m] (a DAC of 16 bits over +-100 N m is 3e-3 N m).
 ID_NOISE, ID_TAU_STEP, ID_RATE_HZ = 0.01, 1e-3, 200.0
+#: The time-domain worst case: all 2^P corners up to this many (full mode), else the
+#: corners worst ranked by the frequency-domain margin, ``TIME_DOMAIN_QUICK`` of them in
+#: quick mode (about 1.4 s of Drake simulation each on the two-link arm).
+TIME_DOMAIN_ALL, TIME_DOMAIN_QUICK = 64, 4
 
 
 class ArmReportWriter(ReportWriter):
@@ -151,13 +168,20 @@ def section_worst_case(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarr
                     "margin > 0 dB: still decoupled")
 
 
+def report_move(cfgs: Mapping[str, np.ndarray]) -> ArmMove:
+    """The closed-loop and time-domain sections' move: a quintic from the first
+    configuration to the second (or to the first + 0.2 rad), 1 rad/s, 2 rad/s^2."""
+    qs = list(cfgs.values())
+    a, b = qs[0], qs[1] if len(qs) > 1 else qs[0] + 0.2
+    return ArmMove(tuple(a), tuple(b), quintic_duration(b - a, MOVE_V_MAX, MOVE_A_MAX))
+
+
 def section_closed_loop(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]
                         ) -> None:
     """The pd loop on a move between the first two configurations, perfect and 7 %."""
     w.heading("Closed-loop move")
-    qs = list(cfgs.values())
-    a, b = qs[0], qs[1] if len(qs) > 1 else qs[0] + 0.2
-    move = ArmMove(tuple(a), tuple(b), quintic_duration(b - a, MOVE_V_MAX, MOVE_A_MAX))
+    move = report_move(cfgs)
+    a, b = np.asarray(move.q_start), np.asarray(move.q_end)
     wc = worst_case_decoupling(APP_G_ERROR, a, freq_hz=COUPLING_HZ, params=arm)
     rows = []
     for label, model in (("perfect", arm), (f"{APP_G_ERROR:g} worst", arm.perturbed(
@@ -211,9 +235,97 @@ def section_identification(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.n
                 f"{100 * ID_NOISE:g} % rms, quantised to {ID_TAU_STEP:g} N m")
 
 
+def _opt(v: float | None, nd: int = 3) -> float | None:
+    """A margin rounded for the CSV; None (no crossing) and inf kept as they are."""
+    return None if v is None else (float(v) if not math.isfinite(v) else round(float(v), nd))
+
+
+def section_loop_shaping(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]
+                         ) -> None:
+    """Section 4.2 per joint at every configuration, perfect and 7 % worst model; section
+    1.1's verdict; the Bode/sensitivity figure of the worst-case loops."""
+    w.heading("Loop shaping (section 4.2)")
+    rep = arm_check_requirements(arm, dict(cfgs), error=APP_G_ERROR)
+    rows, loops = [], {}
+    for name, q in cfgs.items():
+        worst = arm.perturbed(APP_G_ERROR, rep.details[name]["signs"])
+        for label, model in (("perfect", None), (f"{APP_G_ERROR:g} worst", worst)):
+            la = arm_open_loop(arm, q, model=model)
+            if model is not None:
+                loops[name] = (la.freqs_hz, la.L)
+            for jl in la.joints:
+                m = jl.margins
+                rows.append([name, label, jl.joint, _opt(m.crossover_hz),
+                             _opt(m.phase_margin_deg), _opt(m.gain_margin_db),
+                             _opt(m.sensitivity_peak_db), _opt(m.bandwidth_hz),
+                             "yes" if la.closed_loop_stable else "NO"])
+    g = la.gains
+    w.table("arm_loop_shaping", ["configuration", "model", "joint", "crossover [Hz]",
+                                 "phase margin [deg]", "gain margin [dB]",
+                                 "sensitivity peak [dB]", "bandwidth [Hz]", "stable"], rows,
+            caption=f"pd + computed torque, {la.hardware.servo_rate_hz:g} Hz with ZOH and "
+                    f"{la.hardware.delay_s * 1e3:g} ms delay, rigid arm at rest at q; "
+                    f"equal-bandwidth gains wd = {g.wd_hz[0]:.4g} Hz, zeta = {g.zeta[0]:g} "
+                    "(the 6 dB rule on 1/s^2); each joint's loop broken at its command, the "
+                    "others open")
+    w.table("arm_requirements", ["joint", "lowest bandwidth [Hz]", "at configuration"],
+            [[j, round(b, 3), c] for j, b, c in zip(rep.joint_names, rep.min_bandwidth_hz,
+                                                     rep.worst_bandwidth_configuration,
+                                                     strict=True)],
+            caption=f"Section 1.1's requirements with each configuration's {APP_G_ERROR:g} "
+                    f"worst-case model: bandwidth > {rep.min_bandwidth_limit_hz:g} Hz, "
+                    f"worst decoupling margin {rep.worst_decoupling_margin_db:.2f} dB at "
+                    f"{rep.worst_decoupling_configuration}")
+    w.text(f"Requirements ({'PASSED' if rep.passed else 'FAILED'}): {rep.summary()}.")
+    fig, _ = plot_loops(f"{arm.chain.path.name}: equal-bandwidth gains, "
+                        f"{APP_G_ERROR:g} worst-case model", loops, joints=arm.joint_names)
+    w.figure("arm_loops", fig, caption="Open loop C P_jj (Bode), |S| and |T| per joint and "
+             f"configuration with the {APP_G_ERROR:g} worst-case decoupler model")
+
+
+def _time_domain_corners(w: ArmReportWriter, n_params: int) -> tuple[int | None, str]:
+    """The corners the time-domain section runs and the sentence that says so."""
+    n_all = 2 ** n_params
+    if n_all <= (TIME_DOMAIN_QUICK if w.quick else TIME_DOMAIN_ALL):
+        return None, f"all {n_all} corners of the {n_params} uncertain parameters"
+    k = TIME_DOMAIN_QUICK if w.quick else TIME_DOMAIN_ALL
+    mode = "quick mode: " if w.quick else ""
+    return k, (f"{mode}the {k} of the {n_all} corners worst ranked by the frequency-domain "
+               "margin (App. G at 10 Hz, its minimum along the move), not all of them")
+
+
+def section_time_domain(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]
+                        ) -> None:
+    """App. G's model error in the time domain: one Drake run per corner on the move."""
+    w.heading("Time-domain worst case")
+    move = report_move(cfgs)
+    corners, which = _time_domain_corners(w, len(arm.uncertain_parameters))
+    td = time_domain_worst_case(move, error=APP_G_ERROR, plant_params=arm, corners=corners,
+                                progress=False)
+    w.text(f"Every run is the closed-loop section's move {_deg(arm, move.q_start)} -> "
+           f"{_deg(arm, move.q_end)} deg ({move.duration:.3g} s, plus 0.5 s) with the "
+           f"decoupler's model at one sign corner of the {APP_G_ERROR:g} error: {which}.")
+    w.table("arm_time_domain_worst_case", ["joint", "worst max error [rad]", "worst signs",
+                                           "status", "frequency worst is time worst",
+                                           "its rank"],
+            [[j, float(e), s, st, "yes" if same else "no", rank]
+             for j, e, s, st, same, rank in td.table()],
+            caption=f"Worst corner per joint of {td.n_corners} runs (max |q_ref - q| from the "
+                    f"encoders); frequency-domain worst corner's margin "
+                    f"{td.frequency_margin_db:.2f} dB")
+    w.table("arm_time_domain_corners", ["corner", "frequency margin [dB]",
+                                        *(f"max error {j} [rad]" for j in arm.joint_names),
+                                        "status"],
+            [[int(c), round(float(m), 4), *(float(x) for x in e), st]
+             for c, m, e, st in zip(td.corners, td.corner_frequency_margin_db,
+                                    td.corner_max_error_rad, td.corner_status, strict=True)],
+            caption="Every corner run (index into corner_signs(P)), its frequency-domain "
+                    "margin along the move and its largest tracking error per joint")
+
+
 ARM_SECTIONS: tuple[Callable[..., None], ...] = (
     section_model, section_coupling, section_worst_case, section_closed_loop,
-    section_identification)
+    section_loop_shaping, section_time_domain, section_identification)
 
 
 def run_arm_report(arm: Arm | str | Path, out_dir: str | Path = "scara_drake_report", *,

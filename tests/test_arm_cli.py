@@ -198,7 +198,7 @@ def test_the_scara_path_keeps_its_parse_time_messages(capsys):
 def test_report_arm_quick_on_the_two_link_arm(capsys, tmp_path):
     out = _json(capsys, "report", "--arm", TWO_LINK, "--quick", "--out", str(tmp_path / "r"),
                 "--q", "0,0", "--q", "30,60")
-    assert out["settings"]["arm"] == TWO_LINK and out["n_files"] == 8
+    assert out["settings"]["arm"] == TWO_LINK and out["n_files"] == 13
     names = {Path(f).name for f in out["files"]}
     assert {"report.md", "report.html", "arm_base_parameters.csv",
             "arm_worst_case.csv"} <= names
@@ -223,6 +223,87 @@ def test_report_arm_quick_on_the_two_link_arm(capsys, tmp_path):
     ident = dict(t["arm_identification"]["rows"])
     assert ident["base parameters"] == bp.count
     assert ident["held-out torque error [%]"] < 1.0
+    assert "arm_loops.png" in names
+    assert [v["passed"] for v in out["requirements"]] == [True]
+    _check_loop_shaping_csv(tmp_path / "r", arm)
+    _check_time_domain_csv(tmp_path / "r", arm, out)
+
+
+def _csv(path):
+    import csv
+    with open(path, newline="") as fh:
+        return list(csv.reader(fh))
+
+
+def _num(cell):
+    return None if cell == "" else float(cell)
+
+
+def _check_loop_shaping_csv(folder, arm):
+    """Every row is arm_open_loop at its configuration and model (the worst corner of
+    worst_case_decoupling); the perfect model's loop is the 6 dB design on 1/s^2, the same
+    at every q; the verdict table is check_requirements' for an Arm."""
+    from scara_drake.analysis.loops import check_requirements, open_loop
+    from scara_drake.systems.arm_blocks import equal_bandwidth_gains
+
+    cfgs = {"[0,0]": np.zeros(2), "[30,60]": np.radians([30.0, 60.0])}
+    rows = _csv(folder / "arm_loop_shaping.csv")
+    assert rows[0][:4] == ["configuration", "model", "joint", "crossover [Hz]"]
+    assert len(rows) == 1 + 2 * 2 * 2
+    wd = equal_bandwidth_gains(2).wd_hz[0]
+    for r in rows[1:]:
+        q = cfgs[r[0]]
+        model = None if r[1] == "perfect" else arm.perturbed(
+            0.07, dec.worst_case_decoupling(0.07, q, params=arm).signs)
+        la = open_loop(q, plant_params=arm, model_params=model)
+        m = la.joints[arm.joint_names.index(r[2])].margins
+        ref = [m.crossover_hz, m.phase_margin_deg, m.gain_margin_db, m.sensitivity_peak_db,
+               m.bandwidth_hz]
+        np.testing.assert_allclose([_num(c) for c in r[3:8]], ref, atol=6e-4)
+        assert r[8] == ("yes" if la.closed_loop_stable else "NO") == "yes"
+        if r[1] == "perfect":    # the rule: |S| peak 6 dB; crossover near the continuous
+            assert abs(float(r[6]) - 6.0) < 0.01     # loop's sqrt(2 + sqrt 5) wd
+            assert float(r[3]) == pytest.approx(math.sqrt(2 + math.sqrt(5)) * wd, rel=0.05)
+    worst = [float(r[6]) for r in rows[1:] if r[1] != "perfect"]
+    assert max(abs(x - 6.0) for x in worst) > 0.3      # the 7 % model error shows
+    rep = check_requirements("pd", plant_params=arm, configurations=cfgs)
+    req = _csv(folder / "arm_requirements.csv")[1:]
+    assert [r[0] for r in req] == list(arm.joint_names)
+    np.testing.assert_allclose([float(r[1]) for r in req], rep.min_bandwidth_hz, atol=6e-4)
+    assert [r[2] for r in req] == list(rep.worst_bandwidth_configuration)
+    assert rep.passed
+
+
+def _check_time_domain_csv(folder, arm, out):
+    """Quick mode runs the 4 corners of the 64 worst ranked by the frequency-domain margin
+    (min over 33 instants of the move of each corner's App. G margin); each corner's error
+    is time_domain_worst_case's on the same move and corners."""
+    from scara_drake.arm_report import report_move
+    from scara_drake.studies import time_domain_worst_case
+
+    move = report_move({"a": np.zeros(2), "b": np.radians([30.0, 60.0])})
+    q_path = move.evaluate(np.linspace(0.0, move.duration, 33))[0]
+    path = np.min([dec.worst_case_decoupling(0.07, q, params=arm).all_margins_db
+                   for q in q_path], axis=0)
+    rows = _csv(folder / "arm_time_domain_corners.csv")[1:]
+    corners = [int(r[0]) for r in rows]
+    assert corners == sorted(np.argsort(path, kind="stable")[:4].tolist())
+    np.testing.assert_allclose([float(r[1]) for r in rows], path[corners], atol=6e-5)
+    td = time_domain_worst_case(move, error=0.07, plant_params=arm, corners=4,
+                                executor="serial", progress=False)
+    np.testing.assert_array_equal(td.corners, corners)
+    np.testing.assert_allclose([[float(x) for x in r[2:4]] for r in rows],
+                               td.corner_max_error_rad, rtol=1e-12)
+    assert all(r[4] == "completed" for r in rows)
+    worst = {r[0]: r for r in _csv(folder / "arm_time_domain_worst_case.csv")[1:]}
+    for j, name in enumerate(arm.joint_names):
+        assert float(worst[name][1]) == max(float(r[2 + j]) for r in rows) \
+            == td.max_error_rad[name]
+        assert 1e-5 < float(worst[name][1]) < 5e-4     # tracks within 0.5 mrad at 7 %
+    texts = " ".join(out["tables"]["arm_time_domain_worst_case"]["caption"].split())
+    assert "of 4 runs" in texts
+    md = (folder / "report.md").read_text()
+    assert "quick mode: the 4 of the 64 corners worst ranked by the frequency-domain" in md
 
 
 def test_report_q_without_arm_is_refused(capsys, tmp_path):
