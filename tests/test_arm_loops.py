@@ -143,3 +143,45 @@ def test_the_librarys_open_loop_and_check_requirements_take_an_arm(two_link):
         open_loop(np.zeros(3), hardware=hw)
     with pytest.raises(ValueError, match="configurations"):
         check_requirements("pd", plant_params=two_link)
+
+
+def test_the_librarys_tune_takes_an_arm_and_is_the_equal_bandwidth_rule(two_link, capsys):
+    """tune(plant_params=arm): the gains of tune --arm (equal_bandwidth_gains), its loop
+    the closed-form double integrator's (crossover where |L| = 1, brentq), and with each
+    configuration's 7 % worst model every joint's peak at its worst configuration."""
+    from scara_drake.analysis import tune
+    res = tune("pd", plant_params=two_link)
+    ref = equal_bandwidth_gains(2)
+    assert res.gains == ref and res.outer_loop == "pd"
+    rc = cli.main(["tune", "--arm", TWO_LINK, "--json"])
+    cli_rows = json.loads(capsys.readouterr().out)["table"]
+    assert rc == 0 and [r["wd_hz"] for r in cli_rows] == list(res.gains.wd_hz)
+    xo = brentq(lambda f: abs(_loop(f, ref)) - 1.0, 20.0, 400.0, xtol=1e-10)
+    for row in res.table():
+        assert row["crossover_hz"] == pytest.approx(xo, abs=1e-3)
+        assert 5.99 < row["sensitivity_peak_db"] <= 6.0 + 1e-9     # the 6 dB rule
+        assert row["kp"] == pytest.approx((2 * math.pi * row["wd_hz"]) ** 2)
+        assert row["worst_configuration"] == "zero"
+    fast = tune("pd", plant_params=two_link, hardware=ArmHardware(servo_rate_hz=2000.0))
+    assert fast.gains == equal_bandwidth_gains(2, ArmHardware(servo_rate_hz=2000.0))
+    assert fast.gains.wd_hz[0] > 1.9 * ref.wd_hz[0]
+    cfgs = {"a": np.zeros(2), "b": np.radians([30.0, 60.0])}
+    models = {k: two_link.perturbed(0.07, worst_case_decoupling(0.07, q, params=two_link)
+                                    .signs) for k, q in cfgs.items()}
+    wc = tune("pd", plant_params=two_link, configurations=cfgs, model_params=models)
+    assert wc.gains == ref                          # the rule's gains, not shrunk
+    for j in range(2):
+        peaks = {k: arm_open_loop(two_link, q, model=models[k]).joints[j].sensitivity_peak_db
+                 for k, q in cfgs.items()}
+        k = max(peaks, key=peaks.get)
+        assert wc.worst_configuration[j] == k
+        assert wc.sensitivity_peak_db[j] == pytest.approx(peaks[k], abs=1e-12)
+    assert wc.sensitivity_peak_db[1] == pytest.approx(7.03, abs=0.005)  # elbow, at [0, 0]
+    for bad, match in (({"outer_loop": "observer_corrector"}, "outer_loop 'pd'"),
+                       ({"n_freq": 10}, "unknown option.*n_freq"),
+                       ({"model_params": {"a": models["a"]}, "configurations": cfgs},
+                        "one model per configuration"),
+                       ({"limit_db": -1.0}, "limit_db")):
+        kw = {"outer_loop": "pd", **bad}
+        with pytest.raises(ValueError, match=match):
+            tune(kw.pop("outer_loop"), plant_params=two_link, **kw)

@@ -18,6 +18,10 @@ rigid, linearised at rest at q, behind the servo's zero-order hold and computati
 * ``closed_loop_stable``: every joint closed at once (the MIMO loop's eigenvalues inside the
   unit circle).
 
+:func:`arm_tune` is :func:`scara_drake.analysis.tune` for an arm: the equal-bandwidth 6 dB
+rule's gains (the ones ``tune --arm`` prints), with each joint's loop at the given
+configurations and models.
+
 :func:`arm_check_requirements` is section 1.1's two requirements for the arm: (1) decoupled,
 the worst corner's margin (all 2^P corners of the error, ``sweep --arm``) above 0 dB in every
 configuration; (2) every joint's bandwidth with that configuration's worst-case model above
@@ -39,8 +43,8 @@ from ..lti.model import LinearModel, freqs_log
 from ..systems.arm_blocks import ArmGains, ArmHardware, equal_bandwidth_gains
 from .margins import LoopMargins, loop_margins
 
-__all__ = ["ArmJointLoop", "ArmLoopAnalysis", "ArmRequirementReport",
-           "arm_check_requirements", "arm_open_loop"]
+__all__ = ["ArmJointLoop", "ArmLoopAnalysis", "ArmRequirementReport", "ArmTuneResult",
+           "arm_check_requirements", "arm_open_loop", "arm_tune"]
 
 
 @dataclass(frozen=True)
@@ -224,3 +228,67 @@ def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
         bandwidth_ok=all(b > bw_limit for b in min_bw), min_bandwidth_hz=tuple(min_bw),
         worst_bandwidth_configuration=tuple(bw_cfg), stable_everywhere=bool(stable),
         details=details)
+
+
+@dataclass(frozen=True)
+class ArmTuneResult:
+    """:func:`arm_tune`'s gains and, per joint, its loop at the configuration of the largest
+    sensitivity peak (+inf where the closed loop is unstable)."""
+
+    outer_loop: str
+    gains: ArmGains
+    joint_names: tuple[str, ...]
+    limit_db: float
+    crossover_hz: tuple[float | None, ...]
+    bandwidth_hz: tuple[float | None, ...]
+    worst_configuration: tuple[str, ...]
+    sensitivity_peak_db: tuple[float, ...]
+
+    def table(self) -> list[dict[str, Any]]:
+        """Rows {joint, wd_hz, zeta, kp, kd, crossover_hz, bandwidth_hz,
+        worst_configuration, sensitivity_peak_db} (as ``tune --arm``'s, plus the loop)."""
+        g = self.gains
+        return [dict(joint=n, wd_hz=g.wd_hz[j], zeta=g.zeta[j], kp=float(g.kp[j]),
+                     kd=float(g.kd[j]), crossover_hz=self.crossover_hz[j],
+                     bandwidth_hz=self.bandwidth_hz[j],
+                     worst_configuration=self.worst_configuration[j],
+                     sensitivity_peak_db=self.sensitivity_peak_db[j])
+                for j, n in enumerate(self.joint_names)]
+
+
+def arm_tune(plant: Arm, *, configurations: dict[str, Any] | None = None,
+             model_params: Arm | dict[str, Arm] | None = None,
+             hardware: ArmHardware | None = None, limit_db: float = 6.0, zeta: float = 1.0,
+             n_freqs: int = 800) -> ArmTuneResult:
+    """The arm's outer-loop gains by the equal-bandwidth rule
+    (:func:`~scara_drake.systems.arm_blocks.equal_bandwidth_gains`: one wd for every joint,
+    the largest whose sensitivity peak on the rigid, perfectly decoupled, sampled loop is
+    ``limit_db``; section 4.2's rule 3), and each joint's loop (:func:`arm_open_loop`) at
+    its worst configuration of ``configurations`` (name -> q; default ``{"zero": 0}``:
+    with a perfect model the loop is the same at every q). ``model_params`` one decoupler
+    model (from :meth:`Arm.perturbed`) or one per configuration: the gains stay the rule's
+    (they do not shrink to a model error); the peaks show what the error does to it."""
+    lim = float(limit_db)
+    if not (math.isfinite(lim) and lim > 0):
+        raise ValueError(f"limit_db must be positive, got {limit_db!r}")
+    hw = ArmHardware() if hardware is None else hardware
+    if not isinstance(hw, ArmHardware):
+        raise ValueError(f"hardware must be an ArmHardware, got {type(hw).__name__}")
+    n = plant.num_joints
+    configs = {"zero": np.zeros(n)} if configurations is None else dict(configurations)
+    if not configs:
+        raise ValueError("configurations must name at least one configuration")
+    if isinstance(model_params, dict) and set(model_params) != set(configs):
+        raise ValueError(f"model_params must have one model per configuration "
+                         f"{sorted(configs)}, got {sorted(model_params)}")
+    g = equal_bandwidth_gains(n, hw, limit_db=lim, zeta=zeta)
+    ms, xo, bw, wc = [-math.inf] * n, [None] * n, [None] * n, [""] * n
+    for name, q in configs.items():
+        mp = model_params[name] if isinstance(model_params, dict) else model_params
+        la = arm_open_loop(plant, q, model=mp, gains=g, hardware=hw, n_freqs=n_freqs)
+        for j, jl in enumerate(la.joints):
+            peak = jl.sensitivity_peak_db if la.closed_loop_stable else math.inf
+            if peak > ms[j]:
+                ms[j], xo[j], bw[j], wc[j] = peak, jl.crossover_hz, jl.bandwidth_hz, name
+    return ArmTuneResult("pd", g, plant.joint_names, lim, tuple(xo), tuple(bw), tuple(wc),
+                         tuple(ms))

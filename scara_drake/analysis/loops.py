@@ -41,8 +41,10 @@ from ..validators import renamed_keyword
 from .arm_loops import (
     ArmLoopAnalysis,
     ArmRequirementReport,
+    ArmTuneResult,
     arm_check_requirements,
     arm_open_loop,
+    arm_tune,
 )
 from .decoupling import (
     coupled_frf,
@@ -464,10 +466,10 @@ class TuneResult:
 @renamed_keyword("structure", "outer_loop")
 def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
          configurations: dict[str, Sequence[float]] | None = None,
-         plant_params: ScaraParameters | None = None,
-         model_params: ScaraParameters | dict[str, ScaraParameters] | None = None,
+         plant_params: ScaraParameters | Arm | None = None,
+         model_params: ScaraParameters | Arm | dict[str, Any] | None = None,
          limit_db: float = 6.0, scale_bounds: tuple[float, float] = (0.05, 8.0),
-         iterations: int = 18, **kw) -> TuneResult:
+         iterations: int = 18, **kw) -> TuneResult | ArmTuneResult:
     """Largest per-joint gain scale with sensitivity peak <= ``limit_db`` everywhere.
 
     A joint's frequencies (:data:`TUNED_FIELDS`: wd, and for the observer-corrector its
@@ -477,7 +479,24 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
     ``configurations`` is within the limit. ``model_params`` may be one model for all
     configurations or a dict per configuration (e.g. each configuration's worst-case
     pattern of App. G). Joints are tuned one at a time (the loops are decoupled).
+
+    With ``plant_params`` an :class:`~scara_drake.arm.Arm` (issue 23; ``outer_loop`` "pd",
+    no ``base_gains``; ``kw``: ``hardware``, ``zeta``, ``n_freqs``):
+    :func:`scara_drake.analysis.arm_loops.arm_tune`, the equal-bandwidth rule's gains (as
+    ``tune --arm``) and each joint's loop at ``configurations`` (required names -> q, or
+    None: q = 0).
     """
+    models = model_params.values() if isinstance(model_params, dict) else [model_params]
+    if _arm_route(plant_params, *models):
+        if outer_loop != "pd" or base_gains is not None or not isinstance(plant_params, Arm):
+            raise ValueError(f"an Arm's tune: outer_loop 'pd' (got {outer_loop!r}), no "
+                             "base_gains (the equal-bandwidth rule), plant_params the Arm")
+        unknown = sorted(set(kw) - {"hardware", "zeta", "n_freqs"})
+        if unknown:
+            raise ValueError(f"unknown option(s) {unknown} for an Arm's tune (it takes "
+                             "hardware, zeta, n_freqs)")
+        return arm_tune(plant_params, configurations=configurations,
+                        model_params=model_params, limit_db=limit_db, **kw)
     if outer_loop not in DECOUPLED_STRUCTURES:
         raise ValueError(f"outer_loop must be one of {DECOUPLED_STRUCTURES}, got {outer_loop!r}")
     configs = CONFIGURATIONS if configurations is None else configurations
