@@ -53,10 +53,12 @@ def _add_report_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", default=None,
                    help="TOML/YAML file with a [report] table; flags override it")
     any_arm.add_arm_option(p, "the generic sections only (model and base parameters, "
-                           "coupling, worst case, closed loop, identification)")
+                           "coupling, worst case, closed loop, loop shaping, time-domain "
+                           "worst case, identification)")
     p.add_argument("--q", type=_pose_values, action=_Repeat, metavar="A,B,...", default=None,
-                   help="with --arm: a configuration [deg] of the coupling, worst-case and "
-                        "closed-loop sections, repeatable (default: zero and +0.5 rad)")
+                   help="with --arm: a configuration [deg] of the coupling, worst-case, "
+                        "loop-shaping and closed-loop sections (the move: first to second), "
+                        "repeatable (default: zero and +0.5 rad)")
     p.set_defaults(func=_cmd_report)
     return p
 
