@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, VectorLogSink
 
 from . import constants
@@ -507,7 +507,7 @@ def _axis_column(n: int, index: int) -> np.ndarray:
 
 
 def _add_actuation(b: DiagramBuilder, plant: MultibodyPlant, ix, force, T: float, *,
-                   dac: bool, friction: LeafSystem, f_gravity: float):
+                   dac: bool, friction: Diagram, f_gravity: float):
     """force -> dac (1 count = 1 N) -> zoh -> stage (the arm's stage,
     :func:`scara_drake.systems.stages.add_held_dac`), and the friction, which sees the drive
     (held motor force + gravity + the exported ``f_disturbance`` [N]) and the axis

@@ -28,6 +28,11 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from pydrake.symbolic import Expression, Variable, if_then_else, logical_and
+from pydrake.symbolic import abs as sym_abs
+from pydrake.symbolic import exp as sym_exp
+from pydrake.symbolic import max as sym_max
+from pydrake.symbolic import min as sym_min
 from pydrake.systems.framework import (
     BasicVector,
     Context,
@@ -42,6 +47,7 @@ from pydrake.systems.primitives import (
     LinearSystem,
     MatrixGain,
     Multiplexer,
+    SymbolicVectorSystem,
     TrajectoryLinearSystem,
 )
 from pydrake.trajectories import PiecewisePolynomial
@@ -168,23 +174,6 @@ class FrictionModel:
         return replace(self, **changes)
 
 
-class _Friction(LeafSystem):
-    def __init__(self, model: FrictionModel, mass_kg: float, stick_time_s: float,
-                 direction_tolerance: float, stiction: bool) -> None:
-        super().__init__()
-        self._args = (model, mass_kg, stick_time_s, direction_tolerance, stiction)
-        self._v = self.DeclareVectorInputPort("v", 1)
-        self._f = self.DeclareVectorInputPort("f_drive", 1)
-        self.DeclareVectorOutputPort("force", 1, self._calc)
-
-    def _calc(self, context: Context, output: BasicVector) -> None:
-        model, m, tau, v_dir, stiction = self._args
-        v = self._v.Eval(context)[0]
-        f = self._f.Eval(context)[0] if stiction else 0.0
-        output.SetAtIndex(0, -friction_force(model, v, f, mass_kg=m, stick_time_s=tau,
-                                             direction_tolerance=v_dir, stiction=stiction))
-
-
 def friction_force(model: FrictionModel, v: float, f_drive: float, *, mass_kg: float,
                    stick_time_s: float, direction_tolerance: float = 1e-6,
                    stiction: bool = True) -> float:
@@ -220,12 +209,14 @@ def _sliding(model: FrictionModel, v: float, sign: float) -> float:
 
 def make_friction(model: FrictionModel, *, mass_kg: float, stick_time_s: float = 2e-3,
                   direction_tolerance: float = 1e-6, stiction: bool = True,
-                  name: str = "friction") -> LeafSystem:
+                  name: str = "friction") -> Diagram:
     """The stage's friction (eqs. 7.1-7.2, Fig. 7.1) as a system, with stiction.
 
     Ports: inputs ``v`` [m/s] (axis velocity) and ``f_drive`` [N] (every other force on the
     axis: motor force plus gravity plus disturbances); output ``force`` [N] = -Ff, the
-    generalised force friction applies to the axis.
+    generalised force friction applies to the axis. The law is :func:`friction_force`,
+    evaluated in C++ (a diagram of Drake built-ins, :func:`_friction_diagram`; bit for bit
+    the Python function's numbers).
 
     Why not a regularised sign alone: a velocity-only law fc sgn_eps(v) is a stiff damper of
     slope fc / eps inside its band; an explicit step h is stable only for
@@ -251,9 +242,55 @@ def make_friction(model: FrictionModel, *, mass_kg: float, stick_time_s: float =
         raise ValueError(f"model must be a FrictionModel, got {type(model).__name__}")
     if not isinstance(stiction, bool | np.bool_):
         raise ValueError(f"stiction must be True or False, got {stiction!r}")
-    sys = _Friction(model, m, tau, v_dir, bool(stiction))
-    sys.set_name(name)
-    return sys
+    return _friction_diagram(model, m, tau, v_dir, bool(stiction), name)
+
+
+def _friction_law(model: FrictionModel, v: Variable, f: Variable, *, mass_kg: float,
+                  stick_time_s: float, direction_tolerance: float, stiction: bool
+                  ) -> Expression:
+    """:func:`friction_force` as a symbolic expression of v and f_drive, operation for
+    operation (the same roundings: tests check the two agree bit for bit)."""
+    def sliding(sign: Expression) -> Expression:
+        mag = Expression(model.fc)
+        if model.stribeck is not None:
+            fs, vs = model.stribeck
+            mag = model.fc + (fs - model.fc) * sym_exp(-((v / vs) ** 2))
+        return sign * mag + model.fv * v
+
+    if not stiction:
+        return sliding(sym_max(-1.0, sym_min(1.0, v / model.velocity_tolerance)))
+    need = f + mass_kg * v / stick_time_s
+    fs = model.static_force
+    one, minus_one = Expression(1.0), Expression(-1.0)
+    direction = if_then_else(sym_abs(v) > direction_tolerance,
+                             if_then_else(v > 0.0, one, minus_one),
+                             if_then_else(need >= 0.0, one, minus_one))
+    stick = logical_and(sym_abs(v) <= fs * stick_time_s / mass_kg, sym_abs(need) <= fs)
+    return if_then_else(stick, need, sliding(direction))
+
+
+def _friction_diagram(model: FrictionModel, m: float, tau: float, v_dir: float,
+                      stiction: bool, name: str) -> Diagram:
+    """``friction_inputs`` (Multiplexer of v, f_drive) -> ``friction_law`` (a C++
+    ``SymbolicVectorSystem`` of :func:`_friction_law`, output -Ff): the law runs at every
+    integration substep, so it is evaluated in C++ rather than as a Python leaf (a quarter
+    of a memoryless run's time at 0.2 ms steps, issue 24). The law has one unused
+    continuous state (derivative 0, stays 0): Drake's SymbolicVectorSystem refuses to sit
+    stateless in a continuous diagram."""
+    v, f, unused = Variable("v"), Variable("f_drive"), Variable("unused")
+    law = _friction_law(model, v, f, mass_kg=m, stick_time_s=tau,
+                        direction_tolerance=v_dir, stiction=stiction)
+    b = DiagramBuilder()
+    mux = b.AddNamedSystem("friction_inputs", Multiplexer([1, 1]))
+    sym = b.AddNamedSystem("friction_law", SymbolicVectorSystem(
+        state=[unused], input=[v, f], dynamics=[Expression(0.0)], output=[-law]))
+    b.Connect(mux.get_output_port(0), sym.get_input_port(0))
+    b.ExportInput(mux.get_input_port(0), "v")
+    b.ExportInput(mux.get_input_port(1), "f_drive")
+    b.ExportOutput(sym.get_output_port(0), "force")
+    diagram = b.Build()
+    diagram.set_name(name)
+    return diagram
 
 
 # ============================================================================== reference
