@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.symbolic import Expression, Variable, if_then_else, logical_and
 from pydrake.symbolic import abs as sym_abs
 from pydrake.symbolic import exp as sym_exp
@@ -39,6 +40,7 @@ from pydrake.systems.framework import (
     Diagram,
     DiagramBuilder,
     LeafSystem,
+    ValueProducer,
 )
 from pydrake.systems.primitives import (
     Adder,
@@ -47,6 +49,7 @@ from pydrake.systems.primitives import (
     LinearSystem,
     MatrixGain,
     Multiplexer,
+    PassThrough,
     SymbolicVectorSystem,
     TrajectoryLinearSystem,
 )
@@ -271,8 +274,8 @@ def _friction_law(model: FrictionModel, v: Variable, f: Variable, *, mass_kg: fl
 
 def _friction_diagram(model: FrictionModel, m: float, tau: float, v_dir: float,
                       stiction: bool, name: str) -> Diagram:
-    """``friction_inputs`` (Multiplexer of v, f_drive) -> ``friction_law`` (a C++
-    ``SymbolicVectorSystem`` of :func:`_friction_law`, output -Ff): the law runs at every
+    """``friction_inputs`` (Multiplexer of v, f_drive; v alone without stiction) ->
+    ``friction_law`` (a C++ ``SymbolicVectorSystem`` of :func:`_friction_law`, output -Ff): the law runs at every
     integration substep, so it is evaluated in C++ rather than as a Python leaf (a quarter
     of a memoryless run's time at 0.2 ms steps, issue 24). The law has one unused
     continuous state (derivative 0, stays 0): Drake's SymbolicVectorSystem refuses to sit
@@ -281,12 +284,18 @@ def _friction_diagram(model: FrictionModel, m: float, tau: float, v_dir: float,
     law = _friction_law(model, v, f, mass_kg=m, stick_time_s=tau,
                         direction_tolerance=v_dir, stiction=stiction)
     b = DiagramBuilder()
-    mux = b.AddNamedSystem("friction_inputs", Multiplexer([1, 1]))
     sym = b.AddNamedSystem("friction_law", SymbolicVectorSystem(
-        state=[unused], input=[v, f], dynamics=[Expression(0.0)], output=[-law]))
-    b.Connect(mux.get_output_port(0), sym.get_input_port(0))
-    b.ExportInput(mux.get_input_port(0), "v")
-    b.ExportInput(mux.get_input_port(1), "f_drive")
+        state=[unused], input=[v, f] if stiction else [v], dynamics=[Expression(0.0)],
+        output=[-law]))
+    if stiction:
+        mux = b.AddNamedSystem("friction_inputs", Multiplexer([1, 1]))
+        b.Connect(mux.get_output_port(0), sym.get_input_port(0))
+        b.ExportInput(mux.get_input_port(0), "v")
+        b.ExportInput(mux.get_input_port(1), "f_drive")
+    else:   # the memoryless law ignores the drive: an input nothing reads (may stay open)
+        b.ExportInput(sym.get_input_port(0), "v")
+        ignored = b.AddNamedSystem("ignored_drive", PassThrough(1))
+        b.ExportInput(ignored.get_input_port(0), "f_drive")
     b.ExportOutput(sym.get_output_port(0), "force")
     diagram = b.Build()
     diagram.set_name(name)
@@ -308,7 +317,8 @@ class _Reference(LeafSystem):
     def _at(self, context: Context) -> tuple[float, float, float]:
         t = context.get_time()
         if self._cache is None or self._cache[0] != t:
-            z, zd, zdd = (float(np.reshape(x, -1)[0]) for x in self._ref.evaluate(t))
+            z, zd, zdd = (x if type(x) is float else float(np.reshape(x, -1)[0])
+                          for x in self._ref.evaluate(t))
             self._cache = (t, (self._z0 + z, zd, zdd))
         return self._cache[1]
 
@@ -386,6 +396,11 @@ class _Mrac(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)  # one step on demand (tests)
         deps = {self.xd_ticket(), *[self.input_port_ticket(p.get_index()) for p in self._in]}
+        # the force, s and the update of one sample share one evaluation of the terms
+        self._terms = self.DeclareCacheEntry(
+            description="mrac terms", value_producer=ValueProducer(
+                allocate=AbstractValue.Make(()).Clone, calc=self._calc_terms),
+            prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("force", 1, self._calc_force,
                                      prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("mass_estimate", 1, self._calc_mass,
@@ -401,7 +416,13 @@ class _Mrac(LeafSystem):
 
     def terms(self, context: Context) -> tuple[float, list[float], np.ndarray]:
         """(s, v, theta_hat): combined error (7.5), regressor (7.6), estimates."""
-        x = context.get_discrete_state(self._state).value()
+        return self._terms.Eval(context)
+
+    def _calc_terms(self, context: Context, value: AbstractValue) -> None:
+        value.set_value(self._compute_terms(context))
+
+    def _compute_terms(self, context: Context) -> tuple[float, list[float], np.ndarray]:
+        x = context.get_discrete_state(self._state).value().copy()
         z, z_ref, zd_ref, zdd_ref = (p.Eval(context)[0] for p in self._in)
         zd = (z - x[0]) / self._T                       # backward difference, eq. 5.1
         e, ed = z - z_ref, zd - zd_ref                  # e = z - z_ref (section 7.2)
