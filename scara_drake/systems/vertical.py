@@ -275,11 +275,11 @@ def _friction_law(model: FrictionModel, v: Variable, f: Variable, *, mass_kg: fl
 def _friction_diagram(model: FrictionModel, m: float, tau: float, v_dir: float,
                       stiction: bool, name: str) -> Diagram:
     """``friction_inputs`` (Multiplexer of v, f_drive; v alone without stiction) ->
-    ``friction_law`` (a C++ ``SymbolicVectorSystem`` of :func:`_friction_law`, output -Ff): the law runs at every
-    integration substep, so it is evaluated in C++ rather than as a Python leaf (a quarter
-    of a memoryless run's time at 0.2 ms steps, issue 24). The law has one unused
-    continuous state (derivative 0, stays 0): Drake's SymbolicVectorSystem refuses to sit
-    stateless in a continuous diagram."""
+    ``friction_law`` (a C++ ``SymbolicVectorSystem`` of :func:`_friction_law`, output
+    -Ff): the law runs at every integration substep, so it is evaluated in C++ rather than
+    as a Python leaf (a quarter of a memoryless run's time at 0.2 ms steps, issue 24). The
+    law has one unused continuous state (derivative 0, stays 0): Drake's
+    SymbolicVectorSystem refuses to sit stateless in a continuous diagram."""
     v, f, unused = Variable("v"), Variable("f_drive"), Variable("unused")
     law = _friction_law(model, v, f, mass_kg=m, stick_time_s=tau,
                         direction_tolerance=v_dir, stiction=stiction)
