@@ -40,6 +40,7 @@ from .progress import Heartbeat
 from .simulation import simulate
 from .studies import new_figure
 from .studies.plotting import plot_loops, refine_grid_for_plot
+from .studies.vertical import Chapter7InBackground
 
 #: The margin map's grid: 5-degree steps over elbow x wrist, both ends (73 x 73).
 MARGIN_MAP_POINTS = 73
@@ -98,6 +99,8 @@ class ReportWriter:
     #: ``progress(done, total)`` for the running section's study (set by run_report).
     progress: Callable[[float, float], Any] | None = None
     timings: list[SectionTiming] = field(default_factory=list)
+    #: ch. 7's vertical runs started in the background (run_report), or None
+    chapter_7: Any = None
     elapsed_s: float = math.nan
     peak_memory_mib: float = math.nan
 
@@ -513,7 +516,9 @@ def section_vertical(w: ReportWriter, params: ScaraParameters) -> None:
     """Chapter 7 and App. N: the vertical stage's MRAC and PD, and pick and move."""
     w.heading("The vertical stage (ch. 7, App. N)")
     t0 = time.perf_counter()
-    data = studies.chapter_7(quick=w.quick)
+    bg = w.chapter_7
+    data = studies.chapter_7(quick=w.quick) if bg is None else \
+        {**bg.result(), "pick_and_move": studies.pick_and_move()}
     w.study(data["section_7_3"])
     f73 = data["fig_7_3"]
     w.figure("fig_7_3_friction_models", studies.plot_fig_7_3(f73),
@@ -533,7 +538,9 @@ def section_vertical(w: ReportWriter, params: ScaraParameters) -> None:
     w.study(data["persistence"])
     w.study(data["pick_and_move"]["study"])
     w.text(f"Chapter 7 section computed in {time.perf_counter() - t0:.1f} s"
-           f"{' (quick: 5 s runs, three Table 7.1 motions)' if w.quick else ''}.")
+           + ("" if bg is None else f" after its vertical runs ({bg.wall_s:.1f} s in worker "
+              "processes, started with the report beside the sections before it)")
+           + f"{' (quick: 5 s runs, three Table 7.1 motions)' if w.quick else ''}.")
 
 
 def section_controllers(w: ReportWriter, params: ScaraParameters) -> None:
@@ -765,8 +772,13 @@ def _stderr_line(line: str) -> None:
 def _run_sections(w: ReportWriter, params: ScaraParameters, prog: Callable[[str], None],
                   heartbeat_s: float) -> list[SectionTiming]:
     """Every section into ``w``: a line when each starts and ends, and a heartbeat line
-    (elapsed, and done/total where the section's study reports it) every ``heartbeat_s``."""
+    (elapsed, and done/total where the section's study reports it) every ``heartbeat_s``.
+    Ch. 7's vertical runs start first, in worker processes
+    (:class:`scara_drake.studies.vertical.Chapter7InBackground`): the sections before it
+    run beside them (issue 24: on two cores the serial sections left one core idle)."""
     timings = []
+    if section_vertical in SECTIONS:   # its pool runs beside the serial sections before it
+        w.chapter_7 = Chapter7InBackground(quick=w.quick)
     for k, section in enumerate(SECTIONS, start=1):
         name = section.__name__.removeprefix("section_")
         label = f"[{k}/{len(SECTIONS)}] {name}"

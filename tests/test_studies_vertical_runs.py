@@ -1,8 +1,13 @@
 """Ch. 7's vertical runs through the executor layer (issue 24): the same numbers on any
 executor, and the runs keep the loop's description without its Drake objects."""
 
-import numpy as np
+import threading
+import time
 
+import numpy as np
+import pytest
+
+from scara_drake.studies import vertical as sv
 from scara_drake.studies.vertical import fig_7_3, fig_7_4
 
 
@@ -29,3 +34,36 @@ def test_fig_7_3_cases_keep_their_order_on_threads():
     # no friction compensation differs from the exact one from the first samples on
     assert not np.array_equal(a["cases"]["fc=0 fv=0"]["mass_kg"],
                               a["cases"]["fc=100 fv=1200"]["mass_kg"])
+
+
+def test_chapter_7_in_background_hands_back_the_runs_and_their_errors(monkeypatch):
+    gate = threading.Event()
+    calls = []
+
+    def fake(*, quick, executor):
+        calls.append((quick, executor))
+        gate.wait(5.0)
+        return {"section_7_3": "data"}
+
+    monkeypatch.setattr(sv, "chapter_7_runs", fake)
+    bg = sv.Chapter7InBackground(quick=True)
+    time.sleep(0.05)
+    # the caller goes on while the runs are under way
+    assert calls == [(True, "processes")] and np.isnan(bg.wall_s)
+    gate.set()
+    assert bg.result() == {"section_7_3": "data"}
+    assert bg.wall_s >= 0.05
+
+    def broken(*, quick, executor):
+        raise ValueError("a bad vertical run")
+
+    monkeypatch.setattr(sv, "chapter_7_runs", broken)
+    with pytest.raises(ValueError, match="^a bad vertical run$"):
+        sv.Chapter7InBackground(quick=False).result()
+
+
+def test_chapter_7_is_its_runs_plus_pick_and_move(monkeypatch):
+    monkeypatch.setattr(sv, "chapter_7_runs", lambda *, quick, executor: {"a": (quick, executor)})
+    monkeypatch.setattr(sv, "pick_and_move", lambda: "pm")
+    assert sv.chapter_7(quick=True, executor="serial") == {"a": (True, "serial"),
+                                                          "pick_and_move": "pm"}

@@ -9,6 +9,9 @@ the arm's decoupler (:func:`pick_and_move`, App. G.2); :func:`chapter_7` runs th
 
 from __future__ import annotations
 
+import math
+import threading
+import time
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
@@ -389,11 +392,9 @@ def pick_and_move(payload_kg: float = 0.5, motion: int = 7, *, lift_m: float = 0
     return out
 
 
-def chapter_7(*, quick: bool = False, executor: Any = None) -> dict[str, Any]:
-    """Every ch. 7 reproduction (the data behind the report section): section 7.3, Fig. 7.3,
-    Table 7.1, Fig. 7.4, persistence of excitation and pick and move. ``quick``: 5 s
-    instead of 20 s runs and three Table 7.1 motions. ``executor``: where the independent
-    vertical runs go (:func:`_vertical_runs`; the same numbers on any executor)."""
+def chapter_7_runs(*, quick: bool = False, executor: Any = None) -> dict[str, Any]:
+    """The ch. 7 studies made of independent vertical runs (every one of :func:`chapter_7`
+    but pick and move): section 7.3, Fig. 7.3, Table 7.1, Fig. 7.4, persistence."""
     dur = 5.0 if quick else 20.0
     return {
         "section_7_3": section_7_3(duration=dur, executor=executor),
@@ -402,5 +403,47 @@ def chapter_7(*, quick: bool = False, executor: Any = None) -> dict[str, Any]:
                                TABLE_7_1_MOTIONS, executor=executor),
         "fig_7_4": fig_7_4(executor=executor),
         "persistence": persistence_of_excitation(duration=dur, executor=executor),
-        "pick_and_move": pick_and_move(),
     }
+
+
+def chapter_7(*, quick: bool = False, executor: Any = None) -> dict[str, Any]:
+    """Every ch. 7 reproduction (the data behind the report section): section 7.3, Fig. 7.3,
+    Table 7.1, Fig. 7.4, persistence of excitation and pick and move. ``quick``: 5 s
+    instead of 20 s runs and three Table 7.1 motions. ``executor``: where the independent
+    vertical runs go (:func:`_vertical_runs`; the same numbers on any executor)."""
+    return {**chapter_7_runs(quick=quick, executor=executor), "pick_and_move": pick_and_move()}
+
+
+class Chapter7InBackground:
+    """:func:`chapter_7_runs` computed in a daemon thread while the caller does other work
+    (the report's earlier sections): the thread only waits for worker processes
+    (``executor``, default the shared pool), so on two cores the pool's runs fill the core
+    the caller's serial work leaves idle. The numbers are :func:`chapter_7_runs`'s on any
+    executor. :meth:`result` waits and returns them (or raises what the thread raised);
+    ``wall_s`` is the thread's run time [s] once it has finished."""
+
+    def __init__(self, *, quick: bool = False, executor: Any = "processes") -> None:
+        self.quick = bool(quick)
+        self.wall_s = math.nan
+        self._value: dict[str, Any] | None = None
+        self._error: BaseException | None = None
+        self._t0 = time.perf_counter()
+        self._thread = threading.Thread(target=self._run, args=(executor,),
+                                        name="chapter_7_runs", daemon=True)
+        self._thread.start()
+
+    def _run(self, executor: Any) -> None:
+        try:
+            self._value = chapter_7_runs(quick=self.quick, executor=executor)
+        except BaseException as err:     # handed to the caller by result()
+            self._error = err
+        finally:
+            self.wall_s = time.perf_counter() - self._t0
+
+    def result(self) -> dict[str, Any]:
+        """The studies of :func:`chapter_7_runs` (waits for the thread)."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        assert self._value is not None
+        return self._value
