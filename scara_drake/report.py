@@ -29,6 +29,7 @@ from . import calibration, dynamics, studies
 from .analysis import coupled_frf, decoupled_frf, freqs_log, worst_case_model
 from .analysis.loops import CONFIGURATIONS as LOOP_CONFIGS
 from .analysis.loops import check_requirements, open_loop
+from .analysis.sweeps import default_executor, processes_are_safe
 from .configurations import APP_B_CONFIGURATIONS
 from .constants import APP_G_ERROR, COUNTS_PER_RAD
 from .diagrams import build_closed_loop
@@ -99,8 +100,10 @@ class ReportWriter:
     #: ``progress(done, total)`` for the running section's study (set by run_report).
     progress: Callable[[float, float], Any] | None = None
     timings: list[SectionTiming] = field(default_factory=list)
-    #: ch. 7's vertical runs started in the background (run_report), or None
+    #: ch. 7's vertical runs and the controller comparison (a Future) started in worker
+    #: processes when the report starts (:func:`_start_in_workers`), or None
     chapter_7: Any = None
+    controllers: Any = None
     elapsed_s: float = math.nan
     peak_memory_mib: float = math.nan
 
@@ -549,13 +552,16 @@ def section_controllers(w: ReportWriter, params: ScaraParameters) -> None:
     t0 = time.perf_counter()
     # the reduced set in both modes: the full study (all motions, 512 corners, 6 moves)
     # takes about 26 minutes on two cores and is scripts/compare_controllers.py
-    st = studies.compare_controllers(quick=True)
+    fut = w.controllers
+    st = studies.compare_controllers(quick=True) if fut is None else fut.result()
     if not w.quick:  # the study says "(quick mode)" of its reduced set
         st.notes[:] = [n.replace("(quick mode)", "(reduced set)") for n in st.notes]
     w.study(st)
     for table in st.extras.get("tables", []):
         w.study(table)
-    w.text(f"Comparison computed in {time.perf_counter() - t0:.1f} s on the reduced set "
+    w.text(f"Comparison computed in {time.perf_counter() - t0:.1f} s"
+           + ("" if fut is None else " (waiting for it: it ran in a worker process, started "
+              "with the report)") + " on the reduced set "
            "(motions 1 and 7, 4 model-error corners, 3 repeated moves); the full study is "
            "scripts/compare_controllers.py (about 26 minutes).")
 
@@ -769,16 +775,28 @@ def _stderr_line(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
+def _start_in_workers(w: ReportWriter) -> None:
+    """The controller comparison (one task) and ch. 7's vertical runs (many) on the shared
+    process pool, started before the first section so that they run beside the serial
+    sections (issue 24: on two cores those left one core idle); their sections wait for
+    the results. The same numbers as in this process (deterministic studies). Only where
+    worker processes are safe and there is more than one core."""
+    if (os.cpu_count() or 1) < 2 or not processes_are_safe():
+        return
+    if section_controllers in SECTIONS:     # the longest single task first
+        w.controllers = default_executor().submit(studies.compare_controllers, quick=True)
+    if section_vertical in SECTIONS:
+        w.chapter_7 = Chapter7InBackground(quick=w.quick)
+
+
 def _run_sections(w: ReportWriter, params: ScaraParameters, prog: Callable[[str], None],
                   heartbeat_s: float) -> list[SectionTiming]:
     """Every section into ``w``: a line when each starts and ends, and a heartbeat line
     (elapsed, and done/total where the section's study reports it) every ``heartbeat_s``.
-    Ch. 7's vertical runs start first, in worker processes
-    (:class:`scara_drake.studies.vertical.Chapter7InBackground`): the sections before it
-    run beside them (issue 24: on two cores the serial sections left one core idle)."""
+    The comparison of inner laws and ch. 7's vertical runs start first, in worker
+    processes (:func:`_start_in_workers`)."""
     timings = []
-    if section_vertical in SECTIONS:   # its pool runs beside the serial sections before it
-        w.chapter_7 = Chapter7InBackground(quick=w.quick)
+    _start_in_workers(w)
     for k, section in enumerate(SECTIONS, start=1):
         name = section.__name__.removeprefix("section_")
         label = f"[{k}/{len(SECTIONS)}] {name}"

@@ -90,3 +90,31 @@ def test_export_warns_when_its_gains_fail_the_requirements(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 0 and (tmp_path / "c.h").is_file()
     assert "warning" in err and "FAIL" in err and "elbow 6.9 Hz" in err
+
+
+def test_the_comparison_and_ch7_start_in_workers_only_where_processes_are_safe(monkeypatch,
+                                                                               tmp_path):
+    submitted, started = [], []
+
+    class FakePool:
+        def submit(self, fn, *args, **kw):
+            submitted.append((fn, args, kw))
+            return "future"
+
+    monkeypatch.setattr(report, "default_executor", FakePool)
+    monkeypatch.setattr(report, "Chapter7InBackground",
+                        lambda *, quick: started.append(quick) or "background")
+    monkeypatch.setattr(report.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(report, "processes_are_safe", lambda: False)
+    w = report.ReportWriter(tmp_path / "a", quick=True)
+    report._start_in_workers(w)
+    assert (w.controllers, w.chapter_7, submitted, started) == (None, None, [], [])
+    monkeypatch.setattr(report, "processes_are_safe", lambda: True)
+    monkeypatch.setattr(report.os, "cpu_count", lambda: 1)
+    report._start_in_workers(w)
+    assert (w.controllers, w.chapter_7) == (None, None)
+    monkeypatch.setattr(report.os, "cpu_count", lambda: 2)
+    report._start_in_workers(w)
+    # the reduced comparison in both modes (as section_controllers runs it), ch. 7 quick
+    assert submitted == [(report.studies.compare_controllers, (), {"quick": True})]
+    assert started == [True] and (w.controllers, w.chapter_7) == ("future", "background")
