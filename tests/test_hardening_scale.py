@@ -7,10 +7,12 @@ the default executor runs in a plain script without a ``__main__`` guard.
 """
 
 import math
+import os
 import subprocess
 import sys
 import textwrap
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +21,9 @@ from scara_drake import ScaraParameters
 from scara_drake.analysis import decoupling as dec
 from scara_drake.analysis import sweeps
 from scara_drake.lti.model import freqs_log
+
+#: the checkout whose scara_drake the subprocesses import
+ROOT_DIR = Path(__file__).resolve().parents[1]
 
 PI = math.pi
 TOL_DB = 1e-9
@@ -161,3 +166,24 @@ def test_defaults_work_in_a_plain_script_without_a_main_guard(tmp_path):
     assert lines[0].startswith("margin 7.") and lines[1] == "big serial"
     assert lines[2] == "[1, 2]"
     assert "bootstrapping" not in res.stderr
+
+
+def test_a_package_run_with_python_m_is_safe_for_worker_processes(tmp_path):
+    """``python -m pkg`` runs pkg/__main__.py unguarded, as scara_drake.cli's does; workers
+    never re-import a ``*.__main__`` module, so the pool is safe there (issue 24: the
+    report under ``python -m scara_drake.cli`` ran every sweep serially before)."""
+    pkg = tmp_path / "userpkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "__main__.py").write_text(
+        "import sys\nfrom scara_drake.analysis import sweeps\n"
+        "print('safe', sweeps.processes_are_safe())\n")
+    (tmp_path / "plain.py").write_text(
+        "import sys\nfrom scara_drake.analysis import sweeps\n"
+        "print('safe', sweeps.processes_are_safe())\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT_DIR)]))
+    out = [subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
+                          cwd=tmp_path, timeout=120).stdout.split()[-1]
+           for args in (["-m", "userpkg"], ["plain.py"])]
+    # the package's __main__ is safe; an unguarded plain script is not
+    assert out == ["True", "False"]

@@ -233,12 +233,17 @@ def processes_are_safe() -> bool:
 
     Workers started by forkserver or spawn re-import the main module: safe when there is
     none to import (REPL, notebook, ``python -c``) or when importing it only defines things
-    (its actions sit under ``if __name__ == "__main__":``). Never from inside a worker.
+    (its actions sit under ``if __name__ == "__main__":``), and always under
+    ``python -m package`` (workers never re-run a package's ``__main__``: multiprocessing
+    skips ``*.__main__``; ``python -m scara_drake.cli report`` is one). Never from inside
+    a worker.
     """
     if multiprocessing.parent_process() is not None:
         return False
     main = sys.modules.get("__main__")
     spec = getattr(main, "__spec__", None)
+    if str(getattr(spec, "name", "")).endswith(".__main__"):
+        return True
     path = getattr(spec, "origin", None) if spec is not None else None
     path = path or getattr(main, "__file__", None)
     if not path:
