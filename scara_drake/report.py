@@ -100,10 +100,12 @@ class ReportWriter:
     #: ``progress(done, total)`` for the running section's study (set by run_report).
     progress: Callable[[float, float], Any] | None = None
     timings: list[SectionTiming] = field(default_factory=list)
-    #: ch. 7's vertical runs and the controller comparison (a Future) started in worker
-    #: processes when the report starts (:func:`_start_in_workers`), or None
+    #: ch. 7's vertical runs, the controller comparison and the twin's validation (Futures)
+    #: started in worker processes when the report starts (:func:`_start_in_workers`), or
+    #: None
     chapter_7: Any = None
     controllers: Any = None
+    twin: Any = None
     elapsed_s: float = math.nan
     peak_memory_mib: float = math.nan
 
@@ -541,8 +543,8 @@ def section_vertical(w: ReportWriter, params: ScaraParameters) -> None:
     w.study(data["persistence"])
     w.study(data["pick_and_move"]["study"])
     w.text(f"Chapter 7 section computed in {time.perf_counter() - t0:.1f} s"
-           + ("" if bg is None else f" after its vertical runs ({bg.wall_s:.1f} s in worker "
-              "processes, started with the report beside the sections before it)")
+           + ("" if bg is None else f" (waiting for its vertical runs: {bg.wall_s:.1f} s in "
+              "worker processes from the start of the report, beside the sections before it)")
            + f"{' (quick: 5 s runs, three Table 7.1 motions)' if w.quick else ''}.")
 
 
@@ -713,7 +715,8 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
             [[k, v, se.get(k), calibration.EFFECTS[k].low, calibration.EFFECTS[k].high,
               calibration.EFFECTS[k].source] for k, v in info["values"].items()],
             caption="Calibrated twin: fitted effects (bounded by the report's pages)")
-    val = studies.twin_validation(corners=not w.quick)   # quick: no bound-corner reruns
+    # quick: no bound-corner reruns; a Future when it runs in a worker (_start_in_workers)
+    val = studies.twin_validation(corners=not w.quick) if w.twin is None else w.twin.result()
     for role, name in (("fitted", "twin_fit_targets"), ("held out", "twin_held_out")):
         w.table(name, val.header, [r for r in val.rows if r[4] == role],
                 caption=f"Calibrated twin: {role} targets (ours / report)", notes=val.notes)
@@ -776,15 +779,18 @@ def _stderr_line(line: str) -> None:
 
 
 def _start_in_workers(w: ReportWriter) -> None:
-    """The controller comparison (one task) and ch. 7's vertical runs (many) on the shared
-    process pool, started before the first section so that they run beside the serial
-    sections (issue 24: on two cores those left one core idle); their sections wait for
-    the results. The same numbers as in this process (deterministic studies). Only where
-    worker processes are safe and there is more than one core."""
+    """The controller comparison and the twin's validation (one task each) and ch. 7's
+    vertical runs (many) on the shared process pool, started before the first section so
+    that they run beside the serial sections (issue 24: on two cores those left one core
+    idle); their sections wait for the results. The same numbers as in this process
+    (deterministic studies). Only where worker processes are safe and there is more than
+    one core."""
     if (os.cpu_count() or 1) < 2 or not processes_are_safe():
         return
     if section_controllers in SECTIONS:     # the longest single task first
         w.controllers = default_executor().submit(studies.compare_controllers, quick=True)
+    if section_calibrated_twin in SECTIONS:
+        w.twin = default_executor().submit(studies.twin_validation, corners=not w.quick)
     if section_vertical in SECTIONS:
         w.chapter_7 = Chapter7InBackground(quick=w.quick)
 

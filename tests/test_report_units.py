@@ -108,7 +108,8 @@ def test_the_comparison_and_ch7_start_in_workers_only_where_processes_are_safe(m
     monkeypatch.setattr(report, "processes_are_safe", lambda: False)
     w = report.ReportWriter(tmp_path / "a", quick=True)
     report._start_in_workers(w)
-    assert (w.controllers, w.chapter_7, submitted, started) == (None, None, [], [])
+    assert (w.controllers, w.chapter_7, w.twin, submitted, started) == (None, None, None,
+                                                                         [], [])
     monkeypatch.setattr(report, "processes_are_safe", lambda: True)
     monkeypatch.setattr(report.os, "cpu_count", lambda: 1)
     report._start_in_workers(w)
@@ -116,5 +117,6 @@ def test_the_comparison_and_ch7_start_in_workers_only_where_processes_are_safe(m
     monkeypatch.setattr(report.os, "cpu_count", lambda: 2)
     report._start_in_workers(w)
     # the reduced comparison in both modes (as section_controllers runs it), ch. 7 quick
-    assert submitted == [(report.studies.compare_controllers, (), {"quick": True})]
+    assert submitted == [(report.studies.compare_controllers, (), {"quick": True}),
+                         (report.studies.twin_validation, (), {"corners": False})]
     assert started == [True] and (w.controllers, w.chapter_7) == ("future", "background")

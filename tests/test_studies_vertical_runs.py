@@ -40,26 +40,47 @@ def test_chapter_7_in_background_hands_back_the_runs_and_their_errors(monkeypatc
     gate = threading.Event()
     calls = []
 
-    def fake(*, quick, executor):
-        calls.append((quick, executor))
-        gate.wait(5.0)
-        return {"section_7_3": "data"}
+    def part(name, wait=False):
+        def run(*, executor):
+            calls.append((name, executor))
+            if wait:
+                gate.wait(5.0)
+            return f"{name} data"
+        return run
 
-    monkeypatch.setattr(sv, "chapter_7_runs", fake)
+    # every study starts at once (their runs queue together), results in the studies' order
+    monkeypatch.setattr(sv, "_chapter_7_parts", lambda quick: {
+        "slow": part("slow", wait=True), "fast": part(f"fast quick={quick}")})
     bg = sv.Chapter7InBackground(quick=True)
-    time.sleep(0.05)
-    # the caller goes on while the runs are under way
-    assert calls == [(True, "processes")] and np.isnan(bg.wall_s)
+    time.sleep(0.1)
+    assert sorted(calls) == [("fast quick=True", "processes"), ("slow", "processes")]
     gate.set()
-    assert bg.result() == {"section_7_3": "data"}
-    assert bg.wall_s >= 0.05
+    assert list(bg.result().items()) == [("slow", "slow data"),
+                                         ("fast", "fast quick=True data")]
+    assert bg.wall_s >= 0.1
 
-    def broken(*, quick, executor):
+    def broken(*, executor):
         raise ValueError("a bad vertical run")
 
-    monkeypatch.setattr(sv, "chapter_7_runs", broken)
+    monkeypatch.setattr(sv, "_chapter_7_parts", lambda quick: {"ok": part("ok"),
+                                                               "bad": broken})
     with pytest.raises(ValueError, match="^a bad vertical run$"):
         sv.Chapter7InBackground(quick=False).result()
+
+
+def test_chapter_7_runs_are_its_parts_in_order(monkeypatch):
+    monkeypatch.setattr(sv, "_chapter_7_parts", lambda quick: {
+        "b": lambda *, executor: ("b", quick, executor),
+        "a": lambda *, executor: ("a", quick, executor)})
+    assert list(sv.chapter_7_runs(quick=True, executor="serial").items()) == [
+        ("b", ("b", True, "serial")), ("a", ("a", True, "serial"))]
+    # the real parts: the five studies, quick runs 5 s and three Table 7.1 motions
+    monkeypatch.undo()
+    parts = sv._chapter_7_parts(True)
+    assert list(parts) == ["section_7_3", "fig_7_3", "table_7_1", "fig_7_4", "persistence"]
+    assert parts["section_7_3"].keywords == {"duration": 5.0}
+    assert parts["table_7_1"].keywords == {"motions": sv.TABLE_7_1_MOTIONS[:3]}
+    assert sv._chapter_7_parts(False)["persistence"].keywords == {"duration": 20.0}
 
 
 def test_chapter_7_is_its_runs_plus_pick_and_move(monkeypatch):

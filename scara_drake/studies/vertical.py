@@ -9,6 +9,7 @@ the arm's decoupler (:func:`pick_and_move`, App. G.2); :func:`chapter_7` runs th
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
@@ -392,18 +393,23 @@ def pick_and_move(payload_kg: float = 0.5, motion: int = 7, *, lift_m: float = 0
     return out
 
 
+def _chapter_7_parts(quick: bool) -> dict[str, Any]:
+    """The studies of :func:`chapter_7_runs`, each a function of ``executor``."""
+    dur = 5.0 if quick else 20.0
+    return {
+        "section_7_3": functools.partial(section_7_3, duration=dur),
+        "fig_7_3": functools.partial(fig_7_3, duration=dur),
+        "table_7_1": functools.partial(table_7_1, motions=TABLE_7_1_MOTIONS[:3] if quick
+                                       else TABLE_7_1_MOTIONS),
+        "fig_7_4": fig_7_4,
+        "persistence": functools.partial(persistence_of_excitation, duration=dur),
+    }
+
+
 def chapter_7_runs(*, quick: bool = False, executor: Any = None) -> dict[str, Any]:
     """The ch. 7 studies made of independent vertical runs (every one of :func:`chapter_7`
     but pick and move): section 7.3, Fig. 7.3, Table 7.1, Fig. 7.4, persistence."""
-    dur = 5.0 if quick else 20.0
-    return {
-        "section_7_3": section_7_3(duration=dur, executor=executor),
-        "fig_7_3": fig_7_3(duration=dur, executor=executor),
-        "table_7_1": table_7_1(motions=TABLE_7_1_MOTIONS[:3] if quick else
-                               TABLE_7_1_MOTIONS, executor=executor),
-        "fig_7_4": fig_7_4(executor=executor),
-        "persistence": persistence_of_excitation(duration=dur, executor=executor),
-    }
+    return {name: part(executor=executor) for name, part in _chapter_7_parts(quick).items()}
 
 
 def chapter_7(*, quick: bool = False, executor: Any = None) -> dict[str, Any]:
@@ -415,35 +421,42 @@ def chapter_7(*, quick: bool = False, executor: Any = None) -> dict[str, Any]:
 
 
 class Chapter7InBackground:
-    """:func:`chapter_7_runs` computed in a daemon thread while the caller does other work
-    (the report's earlier sections): the thread only waits for worker processes
-    (``executor``, default the shared pool), so on two cores the pool's runs fill the core
-    the caller's serial work leaves idle. The numbers are :func:`chapter_7_runs`'s on any
-    executor. :meth:`result` waits and returns them (or raises what the thread raised);
-    ``wall_s`` is the thread's run time [s] once it has finished."""
+    """:func:`chapter_7_runs` computed in daemon threads while the caller does other work
+    (the report's earlier sections): one thread per study, each only waiting for worker
+    processes (``executor``, default the shared pool), so every study's runs are queued at
+    once and the pool never idles between studies; on two cores the pool's runs fill the
+    core the caller's serial work leaves idle. The numbers are :func:`chapter_7_runs`'s on
+    any executor. :meth:`result` waits and returns them (or raises what a study raised,
+    the first in the studies' order); ``wall_s`` is the time [s] from the start until the
+    last study finished."""
 
     def __init__(self, *, quick: bool = False, executor: Any = "processes") -> None:
         self.quick = bool(quick)
         self.wall_s = math.nan
-        self._value: dict[str, Any] | None = None
-        self._error: BaseException | None = None
         self._t0 = time.perf_counter()
-        self._thread = threading.Thread(target=self._run, args=(executor,),
-                                        name="chapter_7_runs", daemon=True)
-        self._thread.start()
+        parts = _chapter_7_parts(self.quick)
+        self._names = list(parts)
+        self._value: dict[str, Any] = {}
+        self._error: dict[str, BaseException] = {}
+        self._threads = [threading.Thread(target=self._run, args=(name, part, executor),
+                                          name=f"chapter_7_{name}", daemon=True)
+                         for name, part in parts.items()]
+        for thread in self._threads:
+            thread.start()
 
-    def _run(self, executor: Any) -> None:
+    def _run(self, name: str, part: Any, executor: Any) -> None:
         try:
-            self._value = chapter_7_runs(quick=self.quick, executor=executor)
+            self._value[name] = part(executor=executor)
         except BaseException as err:     # handed to the caller by result()
-            self._error = err
+            self._error[name] = err
         finally:
             self.wall_s = time.perf_counter() - self._t0
 
     def result(self) -> dict[str, Any]:
-        """The studies of :func:`chapter_7_runs` (waits for the thread)."""
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-        assert self._value is not None
-        return self._value
+        """The studies of :func:`chapter_7_runs`, in its order (waits for the threads)."""
+        for thread in self._threads:
+            thread.join()
+        for name in self._names:
+            if name in self._error:
+                raise self._error[name]
+        return {name: self._value[name] for name in self._names}
