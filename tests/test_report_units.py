@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from scara_drake import report
+from scara_drake.analysis.sweeps import default_executor
 from scara_drake.cli import main
 from scara_drake.progress import Heartbeat
 from scara_drake.studies.plotting import refine_grid_for_plot
@@ -120,3 +121,15 @@ def test_the_comparison_and_ch7_start_in_workers_only_where_processes_are_safe(m
     assert submitted == [(report.studies.compare_controllers, (), {"quick": True}),
                          (report.studies.twin_validation, (), {"corners": False})]
     assert started == [True] and (w.controllers, w.chapter_7) == ("future", "background")
+
+
+def test_a_study_in_a_worker_process_gives_the_numbers_of_this_process():
+    """What _start_in_workers hands the pool comes back as computed here (a reduced
+    comparison: one law, motion 1, one corner, two moves)."""
+    kw = dict(quick=True, laws=["computed_torque"], motions=[1], corners=1, moves=2)
+    here = report.studies.compare_controllers(**kw)
+    there = default_executor().submit(report.studies.compare_controllers, **kw).result()
+    # every number but the measured cost per step [us] (a timing)
+    assert [r[:-1] for r in there.rows] == [r[:-1] for r in here.rows]
+    assert there.header == here.header and here.rows[0][0] == "computed_torque"
+    assert there.extras["tables"][0].rows == here.extras["tables"][0].rows
