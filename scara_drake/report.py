@@ -29,6 +29,7 @@ from . import calibration, dynamics, studies
 from .analysis import coupled_frf, decoupled_frf, freqs_log, worst_case_model
 from .analysis.loops import CONFIGURATIONS as LOOP_CONFIGS
 from .analysis.loops import check_requirements, open_loop
+from .analysis.sweeps import default_executor, processes_are_safe
 from .configurations import APP_B_CONFIGURATIONS
 from .constants import APP_G_ERROR, COUNTS_PER_RAD
 from .diagrams import build_closed_loop
@@ -40,6 +41,7 @@ from .progress import Heartbeat
 from .simulation import simulate
 from .studies import new_figure
 from .studies.plotting import plot_loops, refine_grid_for_plot
+from .studies.vertical import Chapter7InBackground
 
 #: The margin map's grid: 5-degree steps over elbow x wrist, both ends (73 x 73).
 MARGIN_MAP_POINTS = 73
@@ -101,6 +103,12 @@ class ReportWriter:
     #: ``progress(done, total)`` for the running section's study (set by run_report).
     progress: Callable[[float, float], Any] | None = None
     timings: list[SectionTiming] = field(default_factory=list)
+    #: ch. 7's vertical runs, the controller comparison and the twin's validation (Futures)
+    #: started in worker processes when the report starts (:func:`_start_in_workers`), or
+    #: None
+    chapter_7: Any = None
+    controllers: Any = None
+    twin: Any = None
     elapsed_s: float = math.nan
     peak_memory_mib: float = math.nan
 
@@ -516,7 +524,9 @@ def section_vertical(w: ReportWriter, params: ScaraParameters) -> None:
     """Chapter 7 and App. N: the vertical stage's MRAC and PD, and pick and move."""
     w.heading("The vertical stage (ch. 7, App. N)")
     t0 = time.perf_counter()
-    data = studies.chapter_7(quick=w.quick)
+    bg = w.chapter_7
+    data = studies.chapter_7(quick=w.quick) if bg is None else \
+        {**bg.result(), "pick_and_move": studies.pick_and_move()}
     w.study(data["section_7_3"])
     f73 = data["fig_7_3"]
     w.figure("fig_7_3_friction_models", studies.plot_fig_7_3(f73),
@@ -536,7 +546,9 @@ def section_vertical(w: ReportWriter, params: ScaraParameters) -> None:
     w.study(data["persistence"])
     w.study(data["pick_and_move"]["study"])
     w.text(f"Chapter 7 section computed in {time.perf_counter() - t0:.1f} s"
-           f"{' (quick: 5 s runs, three Table 7.1 motions)' if w.quick else ''}.")
+           + ("" if bg is None else f" (waiting for its vertical runs: {bg.wall_s:.1f} s in "
+              "worker processes from the start of the report, beside the sections before it)")
+           + f"{' (quick: 5 s runs, three Table 7.1 motions)' if w.quick else ''}.")
 
 
 def section_controllers(w: ReportWriter, params: ScaraParameters) -> None:
@@ -545,13 +557,16 @@ def section_controllers(w: ReportWriter, params: ScaraParameters) -> None:
     t0 = time.perf_counter()
     # the reduced set in both modes: the full study (all motions, 512 corners, 6 moves)
     # takes about 26 minutes on two cores and is scripts/compare_controllers.py
-    st = studies.compare_controllers(quick=True)
+    fut = w.controllers
+    st = studies.compare_controllers(quick=True) if fut is None else fut.result()
     if not w.quick:  # the study says "(quick mode)" of its reduced set
         st.notes[:] = [n.replace("(quick mode)", "(reduced set)") for n in st.notes]
     w.study(st)
     for table in st.extras.get("tables", []):
         w.study(table)
-    w.text(f"Comparison computed in {time.perf_counter() - t0:.1f} s on the reduced set "
+    w.text(f"Comparison computed in {time.perf_counter() - t0:.1f} s"
+           + ("" if fut is None else " (waiting for it: it ran in a worker process, started "
+              "with the report)") + " on the reduced set "
            "(motions 1 and 7, 4 model-error corners, 3 repeated moves); the full study is "
            "scripts/compare_controllers.py (about 26 minutes).")
 
@@ -703,7 +718,8 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
             [[k, v, se.get(k), calibration.EFFECTS[k].low, calibration.EFFECTS[k].high,
               calibration.EFFECTS[k].source] for k, v in info["values"].items()],
             caption="Calibrated twin: fitted effects (bounded by the report's pages)")
-    val = studies.twin_validation(corners=not w.quick)   # quick: no bound-corner reruns
+    # quick: no bound-corner reruns; a Future when it runs in a worker (_start_in_workers)
+    val = studies.twin_validation(corners=not w.quick) if w.twin is None else w.twin.result()
     for role, name in (("fitted", "twin_fit_targets"), ("held out", "twin_held_out")):
         w.table(name, val.header, [r for r in val.rows if r[4] == role],
                 caption=f"Calibrated twin: {role} targets (ours / report)", notes=val.notes)
@@ -765,11 +781,31 @@ def _stderr_line(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
+def _start_in_workers(w: ReportWriter) -> None:
+    """The controller comparison and the twin's validation (one task each) and ch. 7's
+    vertical runs (many) on the shared process pool, started before the first section so
+    that they run beside the serial sections (issue 24: on two cores those left one core
+    idle); their sections wait for the results. The same numbers as in this process
+    (deterministic studies). Only where worker processes are safe and there is more than
+    one core."""
+    if (os.cpu_count() or 1) < 2 or not processes_are_safe():
+        return
+    if section_controllers in SECTIONS:     # the longest single task first
+        w.controllers = default_executor().submit(studies.compare_controllers, quick=True)
+    if section_calibrated_twin in SECTIONS:
+        w.twin = default_executor().submit(studies.twin_validation, corners=not w.quick)
+    if section_vertical in SECTIONS:
+        w.chapter_7 = Chapter7InBackground(quick=w.quick)
+
+
 def _run_sections(w: ReportWriter, params: ScaraParameters, prog: Callable[[str], None],
                   heartbeat_s: float) -> list[SectionTiming]:
     """Every section into ``w``: a line when each starts and ends, and a heartbeat line
-    (elapsed, and done/total where the section's study reports it) every ``heartbeat_s``."""
+    (elapsed, and done/total where the section's study reports it) every ``heartbeat_s``.
+    The comparison of inner laws and ch. 7's vertical runs start first, in worker
+    processes (:func:`_start_in_workers`)."""
     timings = []
+    _start_in_workers(w)
     for k, section in enumerate(SECTIONS, start=1):
         name = section.__name__.removeprefix("section_")
         label = f"[{k}/{len(SECTIONS)}] {name}"

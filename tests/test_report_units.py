@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from scara_drake import report
+from scara_drake.analysis.sweeps import default_executor
 from scara_drake.cli import main
 from scara_drake.progress import Heartbeat
 from scara_drake.studies.plotting import refine_grid_for_plot
@@ -90,3 +91,45 @@ def test_export_warns_when_its_gains_fail_the_requirements(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 0 and (tmp_path / "c.h").is_file()
     assert "warning" in err and "FAIL" in err and "elbow 6.9 Hz" in err
+
+
+def test_the_comparison_and_ch7_start_in_workers_only_where_processes_are_safe(monkeypatch,
+                                                                               tmp_path):
+    submitted, started = [], []
+
+    class FakePool:
+        def submit(self, fn, *args, **kw):
+            submitted.append((fn, args, kw))
+            return "future"
+
+    monkeypatch.setattr(report, "default_executor", FakePool)
+    monkeypatch.setattr(report, "Chapter7InBackground",
+                        lambda *, quick: started.append(quick) or "background")
+    monkeypatch.setattr(report.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(report, "processes_are_safe", lambda: False)
+    w = report.ReportWriter(tmp_path / "a", quick=True)
+    report._start_in_workers(w)
+    assert (w.controllers, w.chapter_7, w.twin, submitted, started) == (None, None, None,
+                                                                         [], [])
+    monkeypatch.setattr(report, "processes_are_safe", lambda: True)
+    monkeypatch.setattr(report.os, "cpu_count", lambda: 1)
+    report._start_in_workers(w)
+    assert (w.controllers, w.chapter_7) == (None, None)
+    monkeypatch.setattr(report.os, "cpu_count", lambda: 2)
+    report._start_in_workers(w)
+    # the reduced comparison in both modes (as section_controllers runs it), ch. 7 quick
+    assert submitted == [(report.studies.compare_controllers, (), {"quick": True}),
+                         (report.studies.twin_validation, (), {"corners": False})]
+    assert started == [True] and (w.controllers, w.chapter_7) == ("future", "background")
+
+
+def test_a_study_in_a_worker_process_gives_the_numbers_of_this_process():
+    """What _start_in_workers hands the pool comes back as computed here (a reduced
+    comparison: one law, motion 1, one corner, two moves)."""
+    kw = dict(quick=True, laws=["computed_torque"], motions=[1], corners=1, moves=2)
+    here = report.studies.compare_controllers(**kw)
+    there = default_executor().submit(report.studies.compare_controllers, **kw).result()
+    # every number but the measured cost per step [us] (a timing)
+    assert [r[:-1] for r in there.rows] == [r[:-1] for r in here.rows]
+    assert there.header == here.header and here.rows[0][0] == "computed_torque"
+    assert there.extras["tables"][0].rows == here.extras["tables"][0].rows

@@ -1,8 +1,13 @@
 """Ch. 7's vertical runs through the executor layer (issue 24): the same numbers on any
 executor, and the runs keep the loop's description without its Drake objects."""
 
-import numpy as np
+import threading
+import time
 
+import numpy as np
+import pytest
+
+from scara_drake.studies import vertical as sv
 from scara_drake.studies.vertical import fig_7_3, fig_7_4
 
 
@@ -29,3 +34,57 @@ def test_fig_7_3_cases_keep_their_order_on_threads():
     # no friction compensation differs from the exact one from the first samples on
     assert not np.array_equal(a["cases"]["fc=0 fv=0"]["mass_kg"],
                               a["cases"]["fc=100 fv=1200"]["mass_kg"])
+
+
+def test_chapter_7_in_background_hands_back_the_runs_and_their_errors(monkeypatch):
+    gate = threading.Event()
+    calls = []
+
+    def part(name, wait=False):
+        def run(*, executor):
+            calls.append((name, executor))
+            if wait:
+                gate.wait(5.0)
+            return f"{name} data"
+        return run
+
+    # every study starts at once (their runs queue together), results in the studies' order
+    monkeypatch.setattr(sv, "_chapter_7_parts", lambda quick: {
+        "slow": part("slow", wait=True), "fast": part(f"fast quick={quick}")})
+    bg = sv.Chapter7InBackground(quick=True)
+    time.sleep(0.1)
+    assert sorted(calls) == [("fast quick=True", "processes"), ("slow", "processes")]
+    gate.set()
+    assert list(bg.result().items()) == [("slow", "slow data"),
+                                         ("fast", "fast quick=True data")]
+    assert bg.wall_s >= 0.1
+
+    def broken(*, executor):
+        raise ValueError("a bad vertical run")
+
+    monkeypatch.setattr(sv, "_chapter_7_parts", lambda quick: {"ok": part("ok"),
+                                                               "bad": broken})
+    with pytest.raises(ValueError, match="^a bad vertical run$"):
+        sv.Chapter7InBackground(quick=False).result()
+
+
+def test_chapter_7_runs_are_its_parts_in_order(monkeypatch):
+    monkeypatch.setattr(sv, "_chapter_7_parts", lambda quick: {
+        "b": lambda *, executor: ("b", quick, executor),
+        "a": lambda *, executor: ("a", quick, executor)})
+    assert list(sv.chapter_7_runs(quick=True, executor="serial").items()) == [
+        ("b", ("b", True, "serial")), ("a", ("a", True, "serial"))]
+    # the real parts: the five studies, quick runs 5 s and three Table 7.1 motions
+    monkeypatch.undo()
+    parts = sv._chapter_7_parts(True)
+    assert list(parts) == ["section_7_3", "fig_7_3", "table_7_1", "fig_7_4", "persistence"]
+    assert parts["section_7_3"].keywords == {"duration": 5.0}
+    assert parts["table_7_1"].keywords == {"motions": sv.TABLE_7_1_MOTIONS[:3]}
+    assert sv._chapter_7_parts(False)["persistence"].keywords == {"duration": 20.0}
+
+
+def test_chapter_7_is_its_runs_plus_pick_and_move(monkeypatch):
+    monkeypatch.setattr(sv, "chapter_7_runs", lambda *, quick, executor: {"a": (quick, executor)})
+    monkeypatch.setattr(sv, "pick_and_move", lambda: "pm")
+    assert sv.chapter_7(quick=True, executor="serial") == {"a": (True, "serial"),
+                                                          "pick_and_move": "pm"}

@@ -28,12 +28,19 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.symbolic import Expression, Variable, if_then_else, logical_and
+from pydrake.symbolic import abs as sym_abs
+from pydrake.symbolic import exp as sym_exp
+from pydrake.symbolic import max as sym_max
+from pydrake.symbolic import min as sym_min
 from pydrake.systems.framework import (
     BasicVector,
     Context,
     Diagram,
     DiagramBuilder,
     LeafSystem,
+    ValueProducer,
 )
 from pydrake.systems.primitives import (
     Adder,
@@ -42,6 +49,8 @@ from pydrake.systems.primitives import (
     LinearSystem,
     MatrixGain,
     Multiplexer,
+    PassThrough,
+    SymbolicVectorSystem,
     TrajectoryLinearSystem,
 )
 from pydrake.trajectories import PiecewisePolynomial
@@ -168,23 +177,6 @@ class FrictionModel:
         return replace(self, **changes)
 
 
-class _Friction(LeafSystem):
-    def __init__(self, model: FrictionModel, mass_kg: float, stick_time_s: float,
-                 direction_tolerance: float, stiction: bool) -> None:
-        super().__init__()
-        self._args = (model, mass_kg, stick_time_s, direction_tolerance, stiction)
-        self._v = self.DeclareVectorInputPort("v", 1)
-        self._f = self.DeclareVectorInputPort("f_drive", 1)
-        self.DeclareVectorOutputPort("force", 1, self._calc)
-
-    def _calc(self, context: Context, output: BasicVector) -> None:
-        model, m, tau, v_dir, stiction = self._args
-        v = self._v.Eval(context)[0]
-        f = self._f.Eval(context)[0] if stiction else 0.0
-        output.SetAtIndex(0, -friction_force(model, v, f, mass_kg=m, stick_time_s=tau,
-                                             direction_tolerance=v_dir, stiction=stiction))
-
-
 def friction_force(model: FrictionModel, v: float, f_drive: float, *, mass_kg: float,
                    stick_time_s: float, direction_tolerance: float = 1e-6,
                    stiction: bool = True) -> float:
@@ -220,12 +212,14 @@ def _sliding(model: FrictionModel, v: float, sign: float) -> float:
 
 def make_friction(model: FrictionModel, *, mass_kg: float, stick_time_s: float = 2e-3,
                   direction_tolerance: float = 1e-6, stiction: bool = True,
-                  name: str = "friction") -> LeafSystem:
+                  name: str = "friction") -> Diagram:
     """The stage's friction (eqs. 7.1-7.2, Fig. 7.1) as a system, with stiction.
 
     Ports: inputs ``v`` [m/s] (axis velocity) and ``f_drive`` [N] (every other force on the
     axis: motor force plus gravity plus disturbances); output ``force`` [N] = -Ff, the
-    generalised force friction applies to the axis.
+    generalised force friction applies to the axis. The law is :func:`friction_force`,
+    evaluated in C++ (a diagram of Drake built-ins, :func:`_friction_diagram`; bit for bit
+    the Python function's numbers).
 
     Why not a regularised sign alone: a velocity-only law fc sgn_eps(v) is a stiff damper of
     slope fc / eps inside its band; an explicit step h is stable only for
@@ -251,9 +245,61 @@ def make_friction(model: FrictionModel, *, mass_kg: float, stick_time_s: float =
         raise ValueError(f"model must be a FrictionModel, got {type(model).__name__}")
     if not isinstance(stiction, bool | np.bool_):
         raise ValueError(f"stiction must be True or False, got {stiction!r}")
-    sys = _Friction(model, m, tau, v_dir, bool(stiction))
-    sys.set_name(name)
-    return sys
+    return _friction_diagram(model, m, tau, v_dir, bool(stiction), name)
+
+
+def _friction_law(model: FrictionModel, v: Variable, f: Variable, *, mass_kg: float,
+                  stick_time_s: float, direction_tolerance: float, stiction: bool
+                  ) -> Expression:
+    """:func:`friction_force` as a symbolic expression of v and f_drive, operation for
+    operation (the same roundings: tests check the two agree bit for bit)."""
+    def sliding(sign: Expression) -> Expression:
+        mag = Expression(model.fc)
+        if model.stribeck is not None:
+            fs, vs = model.stribeck
+            mag = model.fc + (fs - model.fc) * sym_exp(-((v / vs) ** 2))
+        return sign * mag + model.fv * v
+
+    if not stiction:
+        return sliding(sym_max(-1.0, sym_min(1.0, v / model.velocity_tolerance)))
+    need = f + mass_kg * v / stick_time_s
+    fs = model.static_force
+    one, minus_one = Expression(1.0), Expression(-1.0)
+    direction = if_then_else(sym_abs(v) > direction_tolerance,
+                             if_then_else(v > 0.0, one, minus_one),
+                             if_then_else(need >= 0.0, one, minus_one))
+    stick = logical_and(sym_abs(v) <= fs * stick_time_s / mass_kg, sym_abs(need) <= fs)
+    return if_then_else(stick, need, sliding(direction))
+
+
+def _friction_diagram(model: FrictionModel, m: float, tau: float, v_dir: float,
+                      stiction: bool, name: str) -> Diagram:
+    """``friction_inputs`` (Multiplexer of v, f_drive; v alone without stiction) ->
+    ``friction_law`` (a C++ ``SymbolicVectorSystem`` of :func:`_friction_law`, output
+    -Ff): the law runs at every integration substep, so it is evaluated in C++ rather than
+    as a Python leaf (a quarter of a memoryless run's time at 0.2 ms steps, issue 24). The
+    law has one unused continuous state (derivative 0, stays 0): Drake's
+    SymbolicVectorSystem refuses to sit stateless in a continuous diagram."""
+    v, f, unused = Variable("v"), Variable("f_drive"), Variable("unused")
+    law = _friction_law(model, v, f, mass_kg=m, stick_time_s=tau,
+                        direction_tolerance=v_dir, stiction=stiction)
+    b = DiagramBuilder()
+    sym = b.AddNamedSystem("friction_law", SymbolicVectorSystem(
+        state=[unused], input=[v, f] if stiction else [v], dynamics=[Expression(0.0)],
+        output=[-law]))
+    if stiction:
+        mux = b.AddNamedSystem("friction_inputs", Multiplexer([1, 1]))
+        b.Connect(mux.get_output_port(0), sym.get_input_port(0))
+        b.ExportInput(mux.get_input_port(0), "v")
+        b.ExportInput(mux.get_input_port(1), "f_drive")
+    else:   # the memoryless law ignores the drive: an input nothing reads (may stay open)
+        b.ExportInput(sym.get_input_port(0), "v")
+        ignored = b.AddNamedSystem("ignored_drive", PassThrough(1))
+        b.ExportInput(ignored.get_input_port(0), "f_drive")
+    b.ExportOutput(sym.get_output_port(0), "force")
+    diagram = b.Build()
+    diagram.set_name(name)
+    return diagram
 
 
 # ============================================================================== reference
@@ -271,7 +317,8 @@ class _Reference(LeafSystem):
     def _at(self, context: Context) -> tuple[float, float, float]:
         t = context.get_time()
         if self._cache is None or self._cache[0] != t:
-            z, zd, zdd = (float(np.reshape(x, -1)[0]) for x in self._ref.evaluate(t))
+            z, zd, zdd = (x if type(x) is float else float(np.reshape(x, -1)[0])
+                          for x in self._ref.evaluate(t))
             self._cache = (t, (self._z0 + z, zd, zdd))
         return self._cache[1]
 
@@ -349,6 +396,11 @@ class _Mrac(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)  # one step on demand (tests)
         deps = {self.xd_ticket(), *[self.input_port_ticket(p.get_index()) for p in self._in]}
+        # the force, s and the update of one sample share one evaluation of the terms
+        self._terms = self.DeclareCacheEntry(
+            description="mrac terms", value_producer=ValueProducer(
+                allocate=AbstractValue.Make(()).Clone, calc=self._calc_terms),
+            prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("force", 1, self._calc_force,
                                      prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("mass_estimate", 1, self._calc_mass,
@@ -364,7 +416,13 @@ class _Mrac(LeafSystem):
 
     def terms(self, context: Context) -> tuple[float, list[float], np.ndarray]:
         """(s, v, theta_hat): combined error (7.5), regressor (7.6), estimates."""
-        x = context.get_discrete_state(self._state).value()
+        return self._terms.Eval(context)
+
+    def _calc_terms(self, context: Context, value: AbstractValue) -> None:
+        value.set_value(self._compute_terms(context))
+
+    def _compute_terms(self, context: Context) -> tuple[float, list[float], np.ndarray]:
+        x = context.get_discrete_state(self._state).value().copy()
         z, z_ref, zd_ref, zdd_ref = (p.Eval(context)[0] for p in self._in)
         zd = (z - x[0]) / self._T                       # backward difference, eq. 5.1
         e, ed = z - z_ref, zd - zd_ref                  # e = z - z_ref (section 7.2)
