@@ -93,6 +93,8 @@ def _approx(value, target):
     """``target``: a number (1 % relative), (number, "abs"/"rel", tolerance) or True/False."""
     if isinstance(target, bool):
         return bool(value) is target
+    if isinstance(target, str):           # printed text: exactly (pytest 9.2's approx
+        return value == target            # refuses a str)
     if isinstance(target, tuple):
         t, kind, tol = target
         return value == pytest.approx(t, **{kind: tol})
