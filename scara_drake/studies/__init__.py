@@ -25,6 +25,7 @@ Every name of the former single module ``scara_drake.studies`` is importable fro
 """
 
 from ..analysis.uncertainty import worst_case_decoupling_signs, worst_case_model
+from ._worst_case_result import _signs_text as _signs_text  # report.py's time-domain notes
 from .decoupling import decoupling_beyond_the_report, tables_g
 from .identification import (
     REPORT_TABLE_6_3,
@@ -67,7 +68,6 @@ from .vertical import (
     table_7_1,
 )
 from .worst_case import TimeDomainWorstCase, time_domain_worst_case
-from .worst_case import _signs_text as _signs_text  # report.py's time-domain notes
 
 __all__ = [
     "COMPARISON_GAINS",

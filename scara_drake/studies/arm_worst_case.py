@@ -31,6 +31,7 @@ from ..loop_config import LoopConfig
 from ..simulation import simulate
 from ..systems.arm_blocks import ArmGains, ArmHardware, ArmMove
 from ._corner_choice import _PATH_POINTS, _choose_corners
+from ._worst_case_result import TimeDomainWorstCase
 
 __all__ = ["ArmTimeDomainWorstCase", "arm_time_domain_worst_case"]
 
@@ -80,34 +81,14 @@ def _run_arm_corner(task: _ArmCornerRun) -> tuple[np.ndarray, str, str | None, f
 
 
 @dataclass(frozen=True, eq=False)
-class ArmTimeDomainWorstCase:
-    """The fields of :class:`~scara_drake.studies.worst_case.TimeDomainWorstCase` for an
-    arm: per joint of ``joint_names``; signs in the order of ``parameters`` (the arm's
-    uncertain parameters); ``corners`` index :func:`scara_drake.arm.corner_signs` (P);
-    ``corner_max_error_rad`` (K, n)."""
+class ArmTimeDomainWorstCase(TimeDomainWorstCase):
+    """:class:`~scara_drake.studies.worst_case.TimeDomainWorstCase` for an arm: per joint of
+    ``joint_names``; signs in the order of ``parameters`` (the arm's uncertain parameters);
+    ``corners`` index :func:`scara_drake.arm.corner_signs` (P); ``corner_max_error_rad``
+    (K, n)."""
 
-    motion: Any
-    error: float
-    outer_loop: str
-    corners: np.ndarray
-    corner_max_error_rad: np.ndarray
-    corner_status: tuple[str, ...]
-    corner_frequency_margin_db: np.ndarray
-    max_error_rad: dict[str, float]
-    signs: dict[str, np.ndarray]
-    status: dict[str, str]
-    safety_stopped: int
-    frequency_signs: np.ndarray
-    frequency_margin_db: float
-    frequency_is_time_worst: dict[str, bool]
-    frequency_rank: dict[str, int | None]
-    wall_time_s: float
     joint_names: tuple[str, ...]
     parameters: tuple[str, ...]
-
-    @property
-    def n_corners(self) -> int:
-        return int(self.corners.size)
 
     def table(self) -> list[list[Any]]:
         """Rows [joint, worst max error [rad], worst signs, its status, frequency worst is
