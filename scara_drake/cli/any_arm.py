@@ -50,6 +50,7 @@ from .shared import (
     _option,
     _print_json,
     _table,
+    _write_frf_csv,
 )
 
 __all__ = ["ARM_COMMANDS", "add_arm_option", "arm_q", "check_joint_values", "default_q",
@@ -235,25 +236,6 @@ def cmd_sweep(args: argparse.Namespace, actions: list) -> int:
 # =============================================================================== frf
 FRF_OPTIONS = {"q", "kind", "model_error", "f_min", "f_max", "n", "at", "csv", "force", "json",
                "config", "arm"}
-
-
-def _write_frf_csv(path: str, f: np.ndarray, G: np.ndarray, names: tuple[str, ...]) -> Path:
-    csv_path = Path(path)
-    cols, header = [f[:, None]], ["freq_hz"]
-    with np.errstate(divide="ignore"):
-        mag = 20 * np.log10(np.abs(G))
-    for kind, data in (("mag_db", mag), ("phase_deg", np.degrees(np.angle(G)))):
-        for o, on in enumerate(names):
-            for i, inn in enumerate(names):
-                header.append(f"{kind}_out_{on}_in_{inn}")
-                cols.append(data[:, o, i][:, None])
-    try:
-        with atomic_path(csv_path) as tmp:
-            np.savetxt(tmp, np.hstack(cols), delimiter=",", header=",".join(header),
-                       comments="", fmt="%.10g")
-    except OSError as err:
-        raise CliError(f"--csv: cannot write {csv_path}: {err.strerror or err}") from None
-    return csv_path
 
 
 def cmd_frf(args: argparse.Namespace, actions: list) -> int:

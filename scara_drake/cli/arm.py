@@ -50,6 +50,7 @@ from .shared import (
     _rad,
     _table,
     _worst_model,
+    _write_frf_csv,
 )
 
 
@@ -258,25 +259,6 @@ def _db(x):
         return 20 * np.log10(np.abs(x))
 
 
-def _write_frf_csv(path: str, f: np.ndarray, G: np.ndarray) -> Path:
-    """``frf --csv``: magnitude [dB] and phase [deg] of every [output, input] per frequency."""
-    csv_path = Path(path)
-    names = ["freq_hz"]
-    cols = [f[:, None]]
-    for kind, data in (("mag_db", _db(G)), ("phase_deg", np.degrees(np.angle(G)))):
-        for o, on in enumerate(JOINTS):
-            for i, inn in enumerate(JOINTS):
-                names.append(f"{kind}_out_{on}_in_{inn}")
-                cols.append(data[:, o, i][:, None])
-    try:
-        with atomic_path(csv_path) as tmp:
-            np.savetxt(tmp, np.hstack(cols), delimiter=",", header=",".join(names),
-                       comments="", fmt="%.10g")
-    except OSError as err:
-        raise CliError(f"--csv: cannot write {csv_path}: {err.strerror or err}") from None
-    return csv_path
-
-
 def _cmd_frf(args: argparse.Namespace) -> int:
     if getattr(args, "_arm", None) is not None:
         return any_arm.cmd_frf(args, args._sub_actions)
@@ -304,7 +286,7 @@ def _cmd_frf(args: argparse.Namespace) -> int:
             H = decoupled_frf(q, at, plant_params=plant, model_params=model,
                               flexible=args.flexible)
         in_unit = "rad/s^2"
-    csv_path = _write_frf_csv(args.csv, f, G) if args.csv else None
+    csv_path = _write_frf_csv(args.csv, f, G, JOINTS) if args.csv else None
     highlights = [{"freq_hz": float(fk), "magnitude_db": _db(H[k]),
                    "phase_deg": np.degrees(np.angle(H[k]))} for k, fk in enumerate(at)]
     settings = {"kind": args.kind, "q_rad": q, "model_error": args.model_error,

@@ -29,7 +29,7 @@ from ..constants import COMPUTATION_DELAY_S, SERVO_RATE_HZ
 from ..export import gains_as_dict
 from ..gains import DECENTRALIZED_GAINS, FINAL_GAINS, REPORT_GAINS
 from ..lti import MAX_FREQ_HZ, MAX_FREQS
-from ..outputs import OutputError, check_output_file, check_output_folder
+from ..outputs import OutputError, atomic_path, check_output_file, check_output_folder
 from ..parameters import ScaraParameters
 from ..simulation import MAX_DURATION_S
 from ..trajectory import Q_LIMIT_RAD
@@ -510,3 +510,24 @@ def _gains(structure: str, args: argparse.Namespace):
 def _gains_settings(g) -> dict[str, Any]:
 
     return gains_as_dict(g)
+
+
+def _write_frf_csv(path: str, f: np.ndarray, G: np.ndarray, names: Sequence[str]) -> Path:
+    """``frf --csv``: magnitude [dB] and phase [deg] of every [output, input] of the joints
+    ``names`` per frequency."""
+    csv_path = Path(path)
+    cols, header = [f[:, None]], ["freq_hz"]
+    with np.errstate(divide="ignore"):
+        mag = 20 * np.log10(np.abs(G))
+    for kind, data in (("mag_db", mag), ("phase_deg", np.degrees(np.angle(G)))):
+        for o, on in enumerate(names):
+            for i, inn in enumerate(names):
+                header.append(f"{kind}_out_{on}_in_{inn}")
+                cols.append(data[:, o, i][:, None])
+    try:
+        with atomic_path(csv_path) as tmp:
+            np.savetxt(tmp, np.hstack(cols), delimiter=",", header=",".join(header),
+                       comments="", fmt="%.10g")
+    except OSError as err:
+        raise CliError(f"--csv: cannot write {csv_path}: {err.strerror or err}") from None
+    return csv_path
