@@ -8,6 +8,7 @@ when tests are added here.
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -159,3 +160,63 @@ def test_friction_available_reads_the_loop_configs_fields(monkeypatch):
     monkeypatch.setattr(eff, "config_fields",
                         lambda: [SimpleNamespace(name="x.joint_friction")])
     assert eff.friction_available()
+
+
+# A report reference as the sources write them: Table 6.2, Figs. 6.1-6.3, H.1-H.3, App. D,
+# section(s) 2.1, 8.2, ch. 6 summary; an optional remark in brackets after it.
+_NUM = r"(?:[A-Z]\.)?\d+(?:\.\d+)?(?:-(?:[A-Z]\.)?\d+(?:\.\d+)?)?"
+_REF = (rf"(?:(?:Table|Figs?\.|sections?) {_NUM}(?:, {_NUM})*|App\. [A-Z]|"
+        rf"ch\. \d+ summary)")
+_CITATION = re.compile(rf"{_REF}(?: \((?:{_REF}|[^()]*\b(?:dB|Hz|line)\b[^()]*)\))?")
+
+
+def _cites(source: str) -> list[str]:
+    """The references of a source, "; "-separated, each checked against the grammar."""
+    assert isinstance(source, str), source
+    parts = source.split("; ")
+    for p in parts:
+        assert _CITATION.fullmatch(p), (source, p)
+    return parts
+
+
+def test_every_effect_cites_the_report_pages_that_bound_it():
+    """The source column of the report's twin_parameters table and of fit's bound error:
+    each effect names the table / figures / sections its bounds come from (module
+    docstring), in the report's own spelling."""
+    built = eff._ktau() + eff._flex() + eff._friction()
+    want = {"ktau": ["Table 6.2", "section 6.1 (43 + 72 dB vs 115 dB)"],
+            "mode_hz": ["Figs. 6.1-6.3, H.1-H.3", "section 2.4"],
+            "mode_part": ["Figs. 6.1-6.3 (peak height over the rigid line)"],
+            "coulomb": ["App. D (Figs. D.1-D.3)", "sections 2.1, 8.2"],
+            "viscous": ["section 6.1 (4 dB from 1 Hz)", "Figs. 6.1-6.3"]}
+    for e in built + [eff.EFFECTS["plant_blend"]]:
+        refs = _cites(e.source)
+        key = e.name.rsplit("_", 1)[0]
+        if key in want:
+            assert refs == want[key], e.name
+        assert e.source == eff.EFFECTS[e.name].source
+    assert _cites(eff.EFFECTS["plant_blend"].source) == ["Table 2.2", "ch. 6 summary"]
+    # the grammar refuses what is not a reference of the report
+    for bad in ("table 6.2", "FIGS. 6.1-6.3", "XXTable 6.2XX", "section 6.1 (4 db from 1 hz)",
+                "app. d (figs. d.1-d.3)"):
+        assert not _CITATION.fullmatch(bad), bad
+
+
+def test_the_physical_effects_carry_their_si_units():
+    """Frequencies in Hz (not rad/s), the participation dimensionless, Coulomb torque in
+    N m and viscous friction in N m s/rad (eq. 7.2 per joint), as built."""
+    units = {"mode_hz": "Hz", "mode_part": "-", "coulomb": "N m", "viscous": "N m s/rad"}
+    built = eff._flex() + eff._friction()
+    assert len(built) == 12
+    for e in built:
+        assert e.unit == units[e.name.rsplit("_", 1)[0]], e.name
+
+
+def test_friction_available_reads_the_last_part_of_a_nested_field_name(monkeypatch):
+    from types import SimpleNamespace
+    monkeypatch.setattr(eff, "config_fields",
+                        lambda: [SimpleNamespace(name="hardware.arm.joint_friction")])
+    assert eff.friction_available()
+    monkeypatch.setattr(eff, "config_fields",
+                        lambda: [SimpleNamespace(name="joint_friction.arm.kp")])
+    assert not eff.friction_available()
