@@ -5,6 +5,12 @@ value over its start for scale parameters) within their physical bounds, and min
 sum of squared log-ratios ours / report of the targets. Standard errors come from the
 Jacobian at the solution: cov = s^2 (J^T J)^-1 with s^2 = cost / (m - n) (m targets, n
 parameters; s^2 = 1 when m <= n), mapped to the values by the coordinate's derivative.
+
+The Jacobian is a forward difference with an absolute step per coordinate (``diff_step``:
+3 % of the value for a log coordinate, 3 % of the physical range for a linear one; backward
+at an upper bound). scipy's own ``diff_step`` is relative to the coordinate, which is 0 at
+every log effect's start: a step of 1e-8 there, which sees nothing of targets printed in
+whole counts.
 """
 
 from __future__ import annotations
@@ -82,6 +88,20 @@ def _progress(enabled: bool | None) -> Callable[[str], None]:
     return (lambda s: print(s, file=sys.stderr, flush=True)) if on else (lambda s: None)
 
 
+def _forward_jacobian(fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, r0: np.ndarray,
+                      steps: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """Forward differences with absolute ``steps``; backward where the step would leave the
+    upper bound and the lower side has more room."""
+    J = np.empty((len(r0), len(x)))
+    for k, h in enumerate(steps):
+        if x[k] + h > ub[k] and x[k] - lb[k] >= ub[k] - x[k]:
+            h = -h
+        xk = x.copy()
+        xk[k] += h
+        J[:, k] = (fun(xk) - r0) / h
+    return J
+
+
 def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
         effects: Sequence[str] = DEFAULT_FIT_EFFECTS,
         start: Mapping[str, float] | None = None,
@@ -93,9 +113,12 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
         | None = None) -> FitResult:
     """Fit ``effects`` to ``targets`` (names or Targets) by bounded least squares on log
     ratios. ``start``/``fixed``: effect values (start of the fitted ones; values of others);
-    ``bounds``: narrower bounds per fitted effect (inside the physical ones). ``evaluator``
+    ``bounds``: narrower bounds per fitted effect (inside the physical ones); ``diff_step``:
+    the Jacobian's step (module docstring). ``evaluator``
     replaces :func:`.targets.evaluate` (tests). ValueError names unknown targets or effects,
     inverted bounds, a start outside its bounds."""
+    if not (isinstance(diff_step, int | float) and math.isfinite(diff_step) and diff_step > 0):
+        raise ValueError(f"diff_step must be a finite positive step, got {diff_step!r}")
     tg = targets_named(targets)
     if not tg:
         raise ValueError("fit needs at least one target")
@@ -129,9 +152,21 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
             f"{time.perf_counter() - t0:.0f} s")
         return r
 
+    steps = np.array([diff_step * (1.0 if EFFECTS[nm].log else EFFECTS[nm].high
+                                   - EFFECTS[nm].low) for nm in names])
+    last: dict[str, np.ndarray] = {}
+
+    def fun_kept(x):
+        last["x"], last["r"] = np.array(x), fun(x)
+        return last["r"]
+
+    def jac(x):
+        r0 = last["r"] if "x" in last and np.array_equal(last["x"], x) else fun(x)
+        return _forward_jacobian(fun, np.asarray(x, dtype=float), r0, steps, lb, ub)
+
     from scipy.optimize import least_squares  # here: `import scara_drake` stays light
 
-    sol = least_squares(fun, x0, bounds=(lb, ub), method="trf", diff_step=diff_step,
+    sol = least_squares(fun_kept, x0, jac=jac, bounds=(lb, ub), method="trf",
                         max_nfev=max_nfev, x_scale=1.0)
     m, n = len(tg), len(names)
     J = sol.jac
