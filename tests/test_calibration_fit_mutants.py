@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from scara_drake.calibration.effects import EFFECTS
+from scara_drake.calibration.effects import EFFECTS, Effect
 from scara_drake.calibration.fit import fit, residual_table
 from scara_drake.calibration.targets import Target
 
@@ -76,7 +76,8 @@ def test_a_linear_problem_gives_the_least_squares_solution_and_its_covariance():
     se = [want["mode_hz_shoulder"] * se_x[0], 0.353 * math.exp(x[1]) * se_x[1], se_x[2]]
     np.testing.assert_allclose([res.standard_errors[n] for n in EFF], se, rtol=1e-4)
     assert res.cost == pytest.approx(0.5 * float(r @ r), rel=1e-6)
-    assert res.residuals == pytest.approx({t.name: ri for t, ri in zip(TARGETS, r, strict=True)}, abs=1e-6)
+    assert res.residuals == pytest.approx(
+        {t.name: ri for t, ri in zip(TARGETS, r, strict=True)}, abs=1e-6)
     assert res.ours == pytest.approx({t.name: t.report * math.exp(ri)
                                       for t, ri in zip(TARGETS, r, strict=True)}, rel=1e-6)
     assert ev.calls[-1] == res.values                     # ours: the run at the solution
@@ -210,7 +211,7 @@ def test_bounds_of_an_effect_not_fitted_are_named():
 
 
 def test_no_target_and_unknown_fixed_effects_are_refused():
-    with pytest.raises(ValueError, match="fit needs at least one target"):
+    with pytest.raises(ValueError, match=r"^fit needs at least one target$"):
         fit([], effects=EFF, evaluator=Linear(), progress=False)
     with pytest.raises(ValueError, match="unknown effect 'ktau_base'"):
         fit(TARGETS, effects=EFF, evaluator=Linear(), progress=False,
@@ -341,3 +342,34 @@ def test_the_difference_step_is_absolute_in_each_coordinate():
         progress=False, max_nfev=1, diff_step=0.1)
     assert ev.calls[1]["coulomb_wrist"] - ev.calls[0]["coulomb_wrist"] == pytest.approx(
         0.1 * 0.5, rel=1e-9)                               # 10 % of 0 .. 0.5 N m
+
+
+def _steps(ev, names=EFF):
+    """The Jacobian's step of each coordinate from the first run (max_nfev=1)."""
+    x0 = _coords(ev.calls[0])
+    return [float((_coords(c) - x0)[k]) for k, c in enumerate(ev.calls[1:1 + len(names)])]
+
+
+@pytest.mark.parametrize(("blend", "step"), [(0.9, 0.03), (0.97, 0.03), (0.99, -0.03),
+                                             (1.0, -0.03), (0.0, 0.03)])
+def test_the_step_is_forward_unless_it_would_leave_the_upper_bound(blend, step):
+    ev = Linear()
+    fit(TARGETS, effects=EFF, evaluator=ev, progress=False, max_nfev=1,
+        start={"plant_blend": blend})
+    assert _steps(ev)[2] == pytest.approx(step, rel=1e-6)
+
+
+def test_a_linear_effect_steps_by_its_physical_range(monkeypatch):
+    """3 % of high - low for a linear effect whose range does not start at 0."""
+    monkeypatch.setitem(EFFECTS, "offset_test", Effect("offset_test", "test", 0.5, -1.0, 3.0,
+                                                       "-", "test", log=False))
+    seen = []
+
+    def ev(targets, values):
+        seen.append(values["offset_test"])
+        return {t.name: t.report * math.exp(values["offset_test"] - 1.0) for t in targets}
+
+    res = fit(TARGETS[:2], effects=("offset_test",), evaluator=ev, progress=False, max_nfev=1)
+    assert seen[1] - seen[0] == pytest.approx(0.03 * 4.0, rel=1e-9)
+    res = fit(TARGETS[:2], effects=("offset_test",), evaluator=ev, progress=False)
+    assert res.values["offset_test"] == pytest.approx(1.0, abs=1e-6)
