@@ -12,6 +12,7 @@ without re-fitting::
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from collections.abc import Mapping
@@ -93,13 +94,28 @@ def dac_gain(values: Mapping[str, float] | None = None) -> np.ndarray:
     return np.array([1.0 / v[f"ktau_{n}"] for n in REVOLUTE_JOINTS])
 
 
+def _toml_scalar(key: str, x: Any) -> str:
+    """One info entry as TOML: a JSON string is a TOML basic string (quotes, backslashes and
+    non-ASCII escaped or kept), booleans in lower case, numbers by their float or int repr
+    (numpy 2's repr of np.float64 is not TOML)."""
+    if isinstance(x, str):
+        return json.dumps(x, ensure_ascii=False)
+    if isinstance(x, bool | np.bool_):
+        return "true" if x else "false"
+    if isinstance(x, int | np.integer):
+        return repr(int(x))
+    if isinstance(x, float | np.floating):
+        return repr(float(x))
+    raise ValueError(f"info {key!r}: a twin file holds strings, booleans and numbers, got "
+                     f"{x!r}")
+
+
 def write_twin(path: str | Path, values: Mapping[str, float],
                errors: Mapping[str, float], info: Mapping[str, Any]) -> None:
     """Write a fitted twin: effect values, their standard errors and fit information."""
     lines = ["# The calibrated twin (scripts/fit_twin.py): effect values and standard errors",
              "[info]"]
-    for k, x in info.items():
-        lines.append(f"{k} = {x!r}" if not isinstance(x, str) else f'{k} = "{x}"')
+    lines += [f"{k} = {_toml_scalar(k, x)}" for k, x in info.items()]
     lines.append("[values]")
     lines += [f"{k} = {float(x)!r}" for k, x in values.items()]
     lines.append("[standard_errors]")
