@@ -28,7 +28,8 @@ def test_write_then_load_gives_back_values_errors_and_info(tmp_path):
     values = {"ktau_wrist": 1.0123456789012345, "plant_blend": 0.25, "coulomb_elbow": 0.0}
     errors = {"ktau_wrist": 0.0125, "plant_blend": math.inf}
     info = {"cost": 12.5, "n_targets": 27, "status": 'the "gtol" test \\ passed',
-            "note": "±2.1 N m", "wall_time_s": np.float64(3.25), "converged": True}
+            "note": "±2.1 N m", "wall_time_s": np.float64(3.25), "converged": True,
+            "refitted": np.bool_(False)}
     path = tmp_path / "twin.toml"
     twin.write_twin(path, values, errors, info)
     text = path.read_bytes().decode("utf-8")
@@ -37,6 +38,7 @@ def test_write_then_load_gives_back_values_errors_and_info(tmp_path):
     assert got["values"] == values and got["standard_errors"] == errors
     assert got["info"] == {**info, "wall_time_s": 3.25}
     assert type(got["info"]["n_targets"]) is int and got["info"]["converged"] is True
+    assert got["info"]["refitted"] is False
     assert list(got) == ["info", "values", "standard_errors"]
 
 
