@@ -1,0 +1,141 @@
+"""Tests for the surviving mutants of scara_drake/calibration/targets.py (issue 26,
+docs/mutation.md): its cheap functions only (Target, residual, targets_named, the target
+lists, _run_metrics, evaluate's bookkeeping, two_link_motion), not the runs.
+
+They live apart from tests/test_calibration.py so that mutmut re-tests only the survivors
+when tests are added here.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from scara_drake.calibration import targets as tg
+from scara_drake.calibration.targets import Target
+
+# Table 6.4 (max dynamic error [counts], settling [ms], S / E / W) of the motions fitted
+_TABLE_6_4 = {1: ((137, 199, 845), (1, 1, 251)), 3: ((188, 852, 350), (1, 531, 285)),
+              5: ((350, 727, 479), (1, 879, 378)), 7: ((622, 2433, 3908), (302, 756, 286))}
+_JOINTS = ("shoulder", "elbow", "wrist")
+
+
+def test_table_6_4_targets_are_the_reports_counts_and_seconds():
+    got = tg._targets_6_4((1, 3, 5, 7))
+    assert len(got) == 4 * 3 * 2
+    k = 0
+    for n, (err, st) in _TABLE_6_4.items():
+        for j, name in enumerate(_JOINTS):
+            e, s = got[k], got[k + 1]
+            k += 2
+            assert (e.name, e.report, e.unit, e.experiment, e.key) == (
+                f"table_6_4.m{n}.{name}.error", float(err[j]), "counts", f"table_6_4.m{n}",
+                f"{name}.error")
+            assert (s.name, s.unit, s.experiment, s.key) == (
+                f"table_6_4.m{n}.{name}.settling", "s", f"table_6_4.m{n}", f"{name}.settling")
+            assert s.report == pytest.approx(st[j] / 1000.0, rel=1e-15) and s.is_settling
+            assert not e.is_settling
+    assert got[:18] == [t for t in tg.FIT_TARGETS if t.experiment.startswith("table_6_4")]
+
+
+def test_table_i_targets_are_the_pd_row_and_its_crossovers():
+    """Table I's PD row: wd 3.2 / 1.3 / 4 Hz, crossover 6 / 6 / 7 Hz; the held-out rows give wd
+    only."""
+    got = tg._targets_i("pd", True)
+    assert [(t.name, t.report, t.unit, t.experiment, t.key) for t in got] == [
+        (f"table_i.pd.{n}.{w}", v, "Hz", "table_i.pd", f"{n}.{w}")
+        for n, wd, xo in zip(_JOINTS, (3.2, 1.3, 4.0), (6.0, 6.0, 7.0), strict=True)
+        for w, v in (("wd", wd), ("crossover", xo))]
+    assert got == list(tg.FIT_TARGETS[:6])
+    low = tg._targets_i("pd_lowpass", False)
+    assert [(t.name, t.report) for t in low] == [
+        (f"table_i.pd_lowpass.{n}.wd", v) for n, v in zip(_JOINTS, (5.5, 2.2, 2.8),
+                                                            strict=True)]
+    assert all(t.unit == "Hz" and t.experiment == "table_i.pd_lowpass" for t in low)
+
+
+def test_the_two_link_motion_is_app_j_at_5_rad_s():
+    """Elbow and wrist from folded (0) to extended (pi) at 5 rad/s and 10 rad/s^2 on the 1 ms
+    grid, the shoulder held at 0: pi / 5 + 5 / 10 = 1.1283 s, up to 1.129 s on the grid."""
+    m = tg.two_link_motion()
+    assert m.duration == pytest.approx(math.ceil((math.pi / 5 + 0.5) / 1e-3) * 1e-3, abs=1e-12)
+    t = np.arange(0.0, m.duration + 0.2, 1e-4)
+    q = m.evaluate(t)[0]
+    np.testing.assert_allclose(q[0], 0.0, atol=0)
+    np.testing.assert_allclose(q[-1], [0.0, math.pi, math.pi], atol=1e-12)
+    assert np.all(q[:, 0] == 0.0)
+    v = np.diff(q, axis=0) / 1e-4
+    a = np.diff(v, axis=0) / 1e-4
+    assert 4.98 < v[:, 1].max() <= 5.0 + 1e-6 and 4.98 < v[:, 2].max() <= 5.0 + 1e-6
+    assert 9.5 < np.abs(a[:, 1]).max() <= 10.0 + 1e-3
+
+
+def test_run_metrics_reads_error_and_settling_never_settled_as_infinite():
+    met = {"shoulder": {"max_error_counts": 12.0, "settling_time_s": 0.25},
+           "elbow": {"max_error_counts": 700.0, "settling_time_s": None},
+           "wrist": {"max_error_counts": 3.0, "settling_time_s": 0.0}}
+    got = tg._run_metrics(SimpleNamespace(metrics=lambda: met))
+    assert got == {"shoulder.error": 12.0, "shoulder.settling": 0.25, "elbow.error": 700.0,
+                   "elbow.settling": math.inf, "wrist.error": 3.0, "wrist.settling": 0.0}
+
+
+def _t(report, unit="counts"):
+    return Target("x", report, unit, "e", "k")
+
+
+def test_residual_is_the_log_ratio_with_a_settling_floor_and_an_e3_miss():
+    assert tg.residual(_t(200.0), 300.0) == pytest.approx(math.log(1.5), rel=1e-15)
+    assert tg.residual(_t(0.5, "Hz"), 2.0) == pytest.approx(math.log(4.0), rel=1e-15)
+    assert tg.residual(_t(0.0), 1e-12) == pytest.approx(0.0, abs=1e-12)   # floor 1e-12
+    assert tg.residual(_t(0.001, "s"), 0.101) == pytest.approx(math.log(0.151 / 0.051))
+    assert tg.residual(_t(0.251, "s"), 0.0) == pytest.approx(math.log(0.05 / 0.301))
+    for bad in (math.inf, math.nan, 0.0, -1.0, -math.inf):
+        assert tg.residual(_t(200.0), bad) == 3.0, bad
+    assert tg.residual(_t(0.001, "s"), math.inf) == 3.0          # never settled
+    assert tg.residual(_t(0.001, "s"), -0.05) == 3.0
+
+
+def test_targets_named_keeps_targets_and_order_and_names_every_unknown():
+    own = _t(1.0)
+    got = tg.targets_named(["table_6_2.wrist.ktau2dac", own, "table_i.pd.elbow.wd"])
+    assert got == (tg.ALL_TARGETS["table_6_2.wrist.ktau2dac"], own,
+                   tg.ALL_TARGETS["table_i.pd.elbow.wd"])
+    assert got[0].report == 408.0 and got[2].report == 1.3
+    with pytest.raises(ValueError, match=r"unknown target name\(s\) \['a', 'b'\]; see "
+                                         r"calibration.FIT_TARGETS and "
+                                         r"calibration.VALIDATION_TARGETS$"):
+        tg.targets_named(["a", "table_i.pd.elbow.wd", "b"])
+
+
+@pytest.mark.parametrize("bad", [True, False, "3", None, -0.001])
+def test_a_report_number_must_be_a_non_negative_number(bad):
+    with pytest.raises(ValueError, match=r"target 'x': report value must be a finite "
+                                         r"non-negative number"):
+        _t(bad)
+
+
+def test_report_numbers_from_zero_are_kept_as_floats():
+    for r in (0, 0.0, 0.5, 3, 3908):
+        t = _t(r)
+        assert t.report == r and type(t.report) is float
+
+
+def test_evaluate_runs_each_experiment_once_with_the_values(monkeypatch):
+    calls = []
+
+    def fake(exp, values):
+        calls.append((exp, values))
+        return {"a": np.float64(2.5), "b": 7} if exp == "one" else {"a": 1.0}
+
+    monkeypatch.setattr(tg, "_experiment", fake)
+    ts = [Target("p", 1.0, "counts", "one", "a"), Target("q", 1.0, "counts", "two", "a"),
+          Target("r", 1.0, "counts", "one", "b")]
+    v = {"ktau_wrist": 1.1}
+    got = tg.evaluate(ts, v)
+    assert got == {"p": 2.5, "q": 1.0, "r": 7.0}
+    assert all(type(x) is float for x in got.values())
+    assert calls == [("one", v), ("two", v)]
+    assert tg.evaluate(iter(ts[:1])) == {"p": 2.5} and calls[-1] == ("one", None)
