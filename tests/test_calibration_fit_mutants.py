@@ -102,18 +102,37 @@ def test_as_many_targets_as_parameters_use_unit_variance():
         res.values["mode_hz_shoulder"] * se_x[0], rel=1e-4)
 
 
-def test_fewer_targets_than_parameters_use_the_pseudo_inverse():
+def test_fewer_targets_than_parameters_leave_every_mixed_effect_undetermined():
+    """Two targets, three effects: the null space of A (2 x 3) is cross(A_0, A_1), which has
+    a part in every coordinate, so no effect has a finite standard error."""
     a = A[:2]
+    assert np.all(np.abs(np.cross(a[0], a[1])) > 0.1)
     res = fit(TARGETS[:2], effects=EFF, evaluator=Linear(a), progress=False)
-    se_x = np.sqrt(np.diag(np.linalg.pinv(a.T @ a)))
-    assert res.standard_errors["plant_blend"] == pytest.approx(se_x[2], rel=1e-4)
-    assert res.standard_errors["plant_blend"] > 0.1
+    assert res.standard_errors == {n: math.inf for n in EFF}
+    assert res.cost < 1e-12
+
+
+def test_an_effect_no_target_depends_on_has_an_infinite_standard_error():
+    """The blend alone moves the targets; the elbow's Coulomb friction moves none (as
+    friction against Table I's linear analysis): its error is infinite, not 0, and the
+    blend's is that of the one-parameter least squares."""
+    a = np.zeros_like(A)
+    a[:, 2] = col = A[:, 2]
+    ev = Linear(a, col * 0.7 + NOISE)
+    res = fit(TARGETS, effects=("plant_blend", "coulomb_elbow"), evaluator=ev, progress=False,
+              fixed={"mode_hz_shoulder": 65.0, "mode_part_elbow": -0.353})
+    x = float(col @ ev.y) / float(col @ col)
+    r = col * x - ev.y
+    assert res.values["plant_blend"] == pytest.approx(x, abs=1e-6)
+    assert res.standard_errors["plant_blend"] == pytest.approx(
+        math.sqrt(float(r @ r) / (5 - 2) / float(col @ col)), rel=1e-4)
+    assert res.standard_errors["coulomb_elbow"] == math.inf
 
 
 def test_no_covariance_gives_infinite_standard_errors(monkeypatch):
     def fail(m):
-        raise np.linalg.LinAlgError("SVD did not converge")
-    monkeypatch.setattr(np.linalg, "pinv", fail)
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+    monkeypatch.setattr(np.linalg, "eigh", fail)
     res = fit(TARGETS, effects=EFF, evaluator=Linear(), progress=False)
     assert res.standard_errors == {n: math.inf for n in EFF}
     assert res.values["plant_blend"] == pytest.approx(

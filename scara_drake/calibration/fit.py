@@ -4,7 +4,10 @@
 value over its start for scale parameters) within their physical bounds, and minimises the
 sum of squared log-ratios ours / report of the targets. Standard errors come from the
 Jacobian at the solution: cov = s^2 (J^T J)^-1 with s^2 = cost / (m - n) (m targets, n
-parameters; s^2 = 1 when m <= n), mapped to the values by the coordinate's derivative.
+parameters; s^2 = 1 when m <= n), mapped to the values by the coordinate's derivative. An
+effect the targets leave undetermined (a part in the null space of J: fewer targets than
+effects, or friction against Table I's linear analysis alone) gets an infinite standard
+error.
 
 The Jacobian is a forward difference with an absolute step per coordinate (``diff_step``:
 3 % of the value for a log coordinate, 3 % of the physical range for a linear one; backward
@@ -86,6 +89,21 @@ def _check_bounds(names: Sequence[str], bounds: Mapping[str, tuple[float, float]
 def _progress(enabled: bool | None) -> Callable[[str], None]:
     on = sys.stderr.isatty() if enabled is None else bool(enabled)
     return (lambda s: print(s, file=sys.stderr, flush=True)) if on else (lambda s: None)
+
+
+def _coordinate_errors(J: np.ndarray, s2: float) -> np.ndarray:
+    """sqrt(diag(s^2 (J^T J)^-1)) over J's numerical range; infinite for a coordinate with a
+    part in J's null space, which the targets do not determine (a pseudo-inverse would give
+    it a standard error of 0)."""
+    n = J.shape[1]
+    try:
+        w, V = np.linalg.eigh(J.T @ J)
+    except np.linalg.LinAlgError:
+        return np.full(n, math.inf)
+    keep = w > max(float(w.max(initial=0.0)), 0.0) * n * np.finfo(float).eps
+    var = s2 * (V[:, keep] ** 2 / w[keep]).sum(axis=1)
+    var[(np.abs(V[:, ~keep]) > 1e-9).any(axis=1)] = math.inf
+    return np.sqrt(var)
 
 
 def _forward_jacobian(fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, r0: np.ndarray,
@@ -171,11 +189,7 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
     m, n = len(tg), len(names)
     J = sol.jac
     s2 = 2 * sol.cost / (m - n) if m > n else 1.0
-    try:
-        cov = s2 * np.linalg.pinv(J.T @ J)
-        se_x = np.sqrt(np.clip(np.diag(cov), 0, None))
-    except np.linalg.LinAlgError:
-        se_x = np.full(n, math.inf)
+    se_x = _coordinate_errors(J, s2)
     vals = values_of(sol.x)
     se = {}
     for k, nm in enumerate(names):
