@@ -392,3 +392,21 @@ def test_a_linear_effect_steps_by_its_physical_range(monkeypatch):
     assert seen[1] - seen[0] == pytest.approx(0.03 * 4.0, rel=1e-9)
     res = fit(TARGETS[:2], effects=("offset_test",), evaluator=ev, progress=False)
     assert res.values["offset_test"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_no_target_depending_on_any_effect_leaves_them_all_undetermined():
+    ev = Linear(np.zeros_like(A), NOISE)
+    res = fit(TARGETS, effects=EFF, evaluator=ev, progress=False)
+    assert res.standard_errors == {n: math.inf for n in EFF}
+    assert _coords(res.values) == pytest.approx(_coords(ev.calls[0]), abs=0)
+
+
+def test_a_weakly_determined_effect_keeps_its_large_finite_error():
+    """Targets that move by 1e-9 per unit of coordinate: J^T J ~ 1e-18, still of full rank,
+    so the errors are s (A^T A)^-1/2 scaled by 1e9, not infinite."""
+    a = 1e-9 * A
+    res = fit(TARGETS, effects=EFF, evaluator=Linear(a, NOISE), progress=False)
+    s2 = 2 * res.cost / (5 - 3)
+    se_x = np.sqrt(s2 * np.diag(np.linalg.inv(a.T @ a)))
+    assert res.standard_errors["plant_blend"] == pytest.approx(se_x[2], rel=1e-4)
+    assert 1e6 < res.standard_errors["plant_blend"] < math.inf
