@@ -139,3 +139,50 @@ def test_evaluate_runs_each_experiment_once_with_the_values(monkeypatch):
     assert all(type(x) is float for x in got.values())
     assert calls == [("one", v), ("two", v)]
     assert tg.evaluate(iter(ts[:1])) == {"p": 2.5} and calls[-1] == ("one", None)
+
+
+def _fake_result(scale):
+    met = {n: {"max_error_counts": scale * (j + 1), "settling_time_s": 0.1 * (j + 1)}
+           for j, n in enumerate(_JOINTS)}
+    return SimpleNamespace(metrics=lambda: met)
+
+
+def test_each_experiment_goes_to_its_public_run(monkeypatch):
+    """table_6_4.m<n> -> run_motion(n), table_j2.<case> -> run_j2(case), table_i.<structure>
+    -> the Table I tuning, table_6_2 -> the amplifier's Ktau2dac (131 / 283 / 408 at the
+    effects' starts, Table 6.2's measured column)."""
+    calls = []
+    monkeypatch.setattr(tg, "run_motion", lambda n, v: calls.append(("motion", n, v))
+                        or _fake_result(10.0 * n))
+    monkeypatch.setattr(tg, "run_j2", lambda case, v: calls.append(("j2", case, v))
+                        or _fake_result(100.0))
+    monkeypatch.setattr(tg, "_tune_cached", lambda s, key: calls.append(("i", s, key))
+                        or {"shoulder.wd": 3.0})
+    v = {"ktau_wrist": 1.25}
+    assert tg._experiment("table_6_4.m7", v)["wrist.error"] == 210.0
+    assert tg._experiment("table_6_4.m7", v)["elbow.settling"] == pytest.approx(0.2)
+    assert tg._experiment("table_j2.two_link", v)["elbow.error"] == 200.0
+    assert tg._experiment("table_i.pd_lowpass", v) == {"shoulder.wd": 3.0}
+    assert calls == [("motion", 7, v), ("motion", 7, v), ("j2", "two_link", v),
+                     ("i", "pd_lowpass", (("ktau_wrist", 1.25),))]
+    amp = tg._experiment("table_6_2", None)
+    assert amp == pytest.approx({"shoulder.ktau2dac": 131.0, "elbow.ktau2dac": 283.0,
+                                 "wrist.ktau2dac": 408.0}, rel=1e-12)
+    assert tg._experiment("table_6_2", v)["wrist.ktau2dac"] == pytest.approx(1.25 * 356.0)
+    for bad in ("table_6_3", "tablei.pd", ""):
+        with pytest.raises(ValueError, match=rf"unknown experiment '{bad}'"):
+            tg._experiment(bad, v)
+
+
+def test_table_i_is_cached_by_the_effects_it_depends_on_only(monkeypatch):
+    """Table I's linear analysis leaves friction out (tune_twin): two twins that differ in
+    friction only share one analysis; the key holds the other effects, sorted, as floats."""
+    keys = []
+    monkeypatch.setattr(tg, "_tune_cached", lambda s, key: keys.append(key) or {})
+    tg._experiment("table_i.pd", {"viscous_wrist": 0.1, "plant_blend": 1, "coulomb_elbow": 0.3,
+                                  "mode_hz_wrist": 90.0, "ktau_elbow": np.float64(0.9)})
+    tg._experiment("table_i.pd", None)
+    tg._experiment("table_i.pd", {"not_an_effect": 2.0})
+    assert keys[0] == (("ktau_elbow", 0.9), ("mode_hz_wrist", 90.0), ("plant_blend", 1.0))
+    assert all(type(x) is float for _, x in keys[0])
+    assert keys[1] == () and keys[2] == (("not_an_effect", 2.0),)
