@@ -186,3 +186,86 @@ def test_table_i_is_cached_by_the_effects_it_depends_on_only(monkeypatch):
     assert keys[0] == (("ktau_elbow", 0.9), ("mode_hz_wrist", 90.0), ("plant_blend", 1.0))
     assert all(type(x) is float for _, x in keys[0])
     assert keys[1] == () and keys[2] == (("not_an_effect", 2.0),)
+
+
+# Fake loop analysis for tune_twin: in configuration c, joint j's sensitivity peak is
+# 6 dB * wd / LIMIT[j][c] (6 dB exactly at the limit); the wrist's loop is unstable in c3
+# above 6 Hz; the elbow's worst configuration (c2) reports no crossover.
+_LIMIT = {0: (10.0, 5.0, 8.0, 7.0), 1: (3.0, 3.0, 2.5, 3.0), 2: (9.0, 9.0, 9.0, 9.0)}
+
+
+def _fake_tuning(monkeypatch):
+    seen = {}
+
+    def plants(opts, g, freqs):
+        seen["plants"] = (opts, np.array(g), freqs)
+        return [(c, ("frf", c)) for c in range(4)]
+
+    def peak(P, Pf, structure, gains, freqs, j):
+        assert Pf == ("frf", P) and structure == "pd" and freqs is seen["plants"][2]
+        wd = gains.wd_hz[j]
+        ok = not (j == 2 and P == 3 and wd > 6.0)
+        xo = None if (j == 1 and P == 2) else wd * (1.0 + 0.1 * P)
+        return SimpleNamespace(sensitivity_peak_db=6.0 * wd / _LIMIT[j][P], crossover_hz=xo), ok
+
+    monkeypatch.setattr(tg, "_plants", plants)
+    monkeypatch.setattr(tg, "_peak", peak)
+    return seen
+
+
+@pytest.mark.parametrize("iterations", [10, 3])
+def test_tune_twin_bisects_to_the_largest_wd_meeting_6_db_everywhere(monkeypatch, iterations):
+    """Section 4.2's rule per joint: the largest scale of Table I's frequencies (log bisection
+    on 0.05 .. 8, ``iterations`` halvings) whose worst peak over the configurations stays
+    <= 6 dB and whose loop is stable; the crossover of the worst configuration."""
+    seen = _fake_tuning(monkeypatch)
+    got = tg.tune_twin("pd", {"ktau_wrist": 1.25}, iterations=iterations)
+    res = math.log(8.0 / 0.05) / 2 ** iterations                  # the last bracket's width
+    want = {"shoulder": 5.0, "elbow": 2.5, "wrist": 6.0}
+    for name, limit in want.items():
+        assert limit * math.exp(-res) < got[f"{name}.wd"] <= limit * (1 + 1e-12), name
+    assert got["shoulder.crossover"] == pytest.approx(1.1 * got["shoulder.wd"], rel=1e-12)
+    assert math.isnan(got["elbow.crossover"])
+    assert got["wrist.crossover"] == pytest.approx(got["wrist.wd"], rel=1e-12)   # first of ties
+    assert list(got) == [f"{n}.{w}" for n in _JOINTS for w in ("wd", "crossover")]
+    opts, g, freqs = seen["plants"]
+    np.testing.assert_allclose(g, [1.0, 1.0, 0.8], rtol=1e-12)
+    assert opts["ktau2dac_amplifier"][2] == pytest.approx(1.25 * 356.0)
+    assert (freqs[0], freqs[-1], len(freqs)) == pytest.approx((0.5, 499.0, 500))
+    assert np.all(np.diff(np.log(freqs)) == pytest.approx(math.log(998.0) / 499))
+
+
+def test_tune_twin_stays_at_the_lowest_scale_when_nothing_meets_6_db(monkeypatch):
+    _fake_tuning(monkeypatch)
+    monkeypatch.setattr(tg, "_peak", lambda P, Pf, s, gains, f, j: (
+        SimpleNamespace(sensitivity_peak_db=7.0, crossover_hz=1.0), True))
+    got = tg.tune_twin("pd", None, iterations=4)
+    assert got["shoulder.wd"] == pytest.approx(3.2 * 0.05, rel=1e-12)       # Table I: 3.2 Hz
+    assert got["elbow.wd"] == pytest.approx(1.3 * 0.05, rel=1e-12)
+
+
+def test_tune_twin_by_default_halves_ten_times_on_the_log_grid(monkeypatch):
+    """Ten halvings of log(8 / 0.05) put the scale on the grid 0.05 e^(k r), r = log(160) /
+    1024: the result is the largest grid point at or below each limit (a limit 3/4 of a step
+    above grid point k: eleven halvings would reach k + 1/2)."""
+    _fake_tuning(monkeypatch)
+    r = math.log(160.0) / 1024
+    base = {0: 3.2, 1: 1.3, 2: 4.0}                               # Table I's PD row
+    ks = {0: 600, 1: 650, 2: 700}
+    limit = {j: base[j] * 0.05 * math.exp((ks[j] + 0.75) * r) for j in base}
+    monkeypatch.setattr(tg, "_peak", lambda P, Pf, s, gains, f, j: (SimpleNamespace(
+        sensitivity_peak_db=6.0 * gains.wd_hz[j] / limit[j], crossover_hz=1.0), True))
+    got = tg.tune_twin("pd")
+    for j, name in enumerate(_JOINTS):
+        assert got[f"{name}.wd"] == pytest.approx(base[j] * 0.05 * math.exp(ks[j] * r),
+                                                  rel=1e-9)
+
+
+def test_a_peak_of_exactly_6_db_meets_the_rule(monkeypatch):
+    """<= 6 dB: a loop at exactly 6 dB at every scale is tuned to the top of the bracket."""
+    _fake_tuning(monkeypatch)
+    monkeypatch.setattr(tg, "_peak", lambda P, Pf, s, gains, f, j: (
+        SimpleNamespace(sensitivity_peak_db=6.0, crossover_hz=1.0), True))
+    got = tg.tune_twin("pd", None, iterations=4)
+    r = math.log(160.0) / 16
+    assert got["shoulder.wd"] == pytest.approx(3.2 * 8.0 * math.exp(-r), rel=1e-12)
