@@ -16,6 +16,7 @@ import pytest
 
 from scara_drake.calibration import targets as tg
 from scara_drake.calibration.targets import Target
+from scara_drake.dynamics import mass_matrix
 
 # Table 6.4 (max dynamic error [counts], settling [ms], S / E / W) of the motions fitted
 _TABLE_6_4 = {1: ((137, 199, 845), (1, 1, 251)), 3: ((188, 852, 350), (1, 531, 285)),
@@ -269,3 +270,54 @@ def test_a_peak_of_exactly_6_db_meets_the_rule(monkeypatch):
     got = tg.tune_twin("pd", None, iterations=4)
     r = math.log(160.0) / 16
     assert got["shoulder.wd"] == pytest.approx(3.2 * 8.0 * math.exp(-r), rel=1e-12)
+
+
+@pytest.mark.parametrize("scale", [1.0, 6.0])
+def test_the_twins_table_i_loop_is_the_public_loop_analysis(scale):
+    """With the amplifier's Ktau2dac equal to the controller's (dac gain 1), the twin's
+    sampled plant per configuration and its joint loops give the margins and the MIMO
+    stability of analysis.loops.open_loop (section 4.2's sampled-data loop with ZOH and
+    delay), at Table I's PD gains and at 6 times their frequencies (unstable)."""
+    from scara_drake.analysis.loops import CONFIGURATIONS, open_loop, scaled_gains
+    from scara_drake.gains import REPORT_GAINS
+    from scara_drake.lti.model import freqs_log
+    opts = tg.options_for({"ktau_wrist": 1.0, "plant_blend": 0.3, "mode_hz_elbow": 110.0,
+                           "mode_part_wrist": -0.05})         # modes off the fitted set
+    f = freqs_log(0.5, 499.0, 500)
+    gains = REPORT_GAINS["pd"]
+    for j in range(3):
+        gains = scaled_gains("pd", gains, j, scale)
+    plants = tg._plants(opts, np.ones(3), f)
+    assert len(plants) == len(CONFIGURATIONS)
+    stable = []
+    for (P, Pf), q in zip(plants, CONFIGURATIONS.values(), strict=True):
+        la = open_loop(tuple(q), outer_loop="pd", gains=gains, plant_params=opts["plant_params"],
+                       model_params=opts["model_params"], flexible=opts["flexible"],
+                       freqs_hz=tuple(f))
+        np.testing.assert_allclose(Pf, P.frf(f), rtol=1e-12)
+        for j in range(3):
+            m, ok = tg._peak(P, Pf, "pd", gains, f, j)
+            assert ok == la.closed_loop_stable
+            want = la.joints[j].margins
+            assert m.sensitivity_peak_db == pytest.approx(want.sensitivity_peak_db, rel=1e-9)
+            assert (m.crossover_hz is None) == (want.crossover_hz is None)
+            if want.crossover_hz is not None:
+                assert m.crossover_hz == pytest.approx(want.crossover_hz, rel=1e-9)
+        stable.append(la.closed_loop_stable)
+    assert all(stable) == (scale == 1.0)
+
+
+def test_the_amplifiers_gain_reaches_the_twins_table_i_plant():
+    """A true plant equal to the decoupler's model (blend 1) with the amplifier delivering g of
+    the torque: at 0.5 Hz, far below the first modes and the hold's phase, the decoupled
+    plant is M^-1 diag(g) M / s^2 (loops.decoupled_plant, Tables 6.2-6.3)."""
+    from scara_drake.analysis.loops import CONFIGURATIONS
+    g = np.array([0.8, 1.0, 1.25])
+    opts = tg.options_for({"plant_blend": 1.0, "ktau_shoulder": 1.25, "ktau_elbow": 1.0,
+                           "ktau_wrist": 0.8})
+    f = np.array([0.5])
+    (P, Pf), *_ = tg._plants(opts, g, f)
+    q = next(iter(CONFIGURATIONS.values()))
+    M = mass_matrix(np.asarray(q, dtype=float), opts["model_params"].bps())
+    want = np.linalg.solve(M, np.diag(g) @ M)
+    np.testing.assert_allclose(-(2 * math.pi * 0.5) ** 2 * Pf[0].real, want, atol=2e-3)
