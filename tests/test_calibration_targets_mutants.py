@@ -321,3 +321,35 @@ def test_the_amplifiers_gain_reaches_the_twins_table_i_plant():
     M = mass_matrix(np.asarray(q, dtype=float), opts["model_params"].bps())
     want = np.linalg.solve(M, np.diag(g) @ M)
     np.testing.assert_allclose(-(2 * math.pi * 0.5) ** 2 * Pf[0].real, want, atol=2e-3)
+
+
+def test_a_table_6_4_run_is_the_final_pd_loop_with_a_2_s_tail():
+    """Motion 3 (1.122 s) under Table 6.1's final PD gains on the twin with these values,
+    simulated 2 s past the reference's end so a long settling time stays finite."""
+    from scara_drake.gains import FINAL_GAINS
+    r = tg.run_motion(3, {"coulomb_wrist": 0.4, "ktau_elbow": 0.9})
+    c = r.closed_loop.config
+    assert (c.outer_loop, c.motion, c.gains) == ("pd", 3, FINAL_GAINS)
+    assert c.joint_friction.fc[2] == 0.4
+    assert c.hardware.ktau2dac_amplifier[1] == pytest.approx(0.9 * 283.0)
+    assert r.t[-1] == pytest.approx(1.122 + 2.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("case", ["three_link", "two_link"])
+def test_a_table_j2_run_is_the_decentralised_pd_of_app_j(case):
+    """App. J: no decoupler (so no model), Table J.1's decentralised gains, a 0.5 rad error
+    bound; three links from folded to extended at 2 rad/s and 2 rad/s^2, or elbow and wrist at
+    5 rad/s and 10 rad/s^2."""
+    r = tg.run_j2(case, {"ktau_wrist": 1.2, "plant_blend": 0.2})
+    c = r.closed_loop.config
+    assert (c.outer_loop, c.error_bound_rad, c.model_params, c.gains) == (
+        "decentralized", 0.5, None, None)
+    assert c.hardware.ktau2dac_amplifier == pytest.approx((131.0, 283.0, 1.2 * 356.0))
+    assert c.plant_params == tg.options_for({"plant_blend": 0.2})["plant_params"]
+    m = c.motion
+    q_end, v, a = ((math.pi,) * 3, 2.0, 2.0) if case == "three_link" else \
+        ((0.0, math.pi, math.pi), 5.0, 10.0)
+    np.testing.assert_allclose(m.q_end, q_end, atol=1e-15)
+    np.testing.assert_allclose(m.q_start, 0.0, atol=0)
+    assert max(m.v_max) == v and max(m.a_max) == a
+    assert r.t[-1] == pytest.approx(m.duration + 1.0, abs=1e-9)   # simulate()'s 1 s tail
