@@ -256,11 +256,16 @@ def test_random_states_span_pi_for_revolute_and_half_a_metre_for_prismatic():
 
 
 def test_base_parameters_n_states_is_checked_and_the_default_seed_is_zero():
+    """At least one regressor row per standard parameter: P = 32 columns (30 standard, 2
+    reflected inertias) and n = 3 joints need ceil(32 / 3) = 11 states; 10 states (30 rows)
+    cannot show the rank (it used to end in "the torques do not depend on any inertial
+    parameter")."""
     arm = load_arm(GEARED)
-    with pytest.raises(ValueError, match="n_states must be positive, got 0"):
-        arm.base_parameters(n_states=0)
-    with pytest.raises(ValueError, match="n_states must be positive, got -3"):
-        arm.base_parameters(n_states=-3)
+    for bad in (10, 1, 0, -3):
+        with pytest.raises(ValueError, match=f"n_states must be at least 11 .*, got {bad}$"):
+            arm.base_parameters(n_states=bad)
+    least = arm.base_parameters(n_states=11)        # 33 rows >= 32 columns: the full rank
+    assert least.names == arm.base_parameters().names and least.count == 15
     # default: max(30, ceil(3 P / n)) states, P = 32 columns and n = 3 joints: 32
     a, b = arm.base_parameters(), arm.base_parameters(seed=0, n_states=32)
     assert a.names == b.names

@@ -162,7 +162,7 @@ def _split(W: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     from scipy.linalg import qr
     _, R = qr(W, mode="economic")
     norms = np.linalg.norm(W, axis=0)
-    diag = np.abs(np.diag(R)) if R.shape[0] >= R.shape[1] else np.zeros(W.shape[1])
+    diag = np.abs(np.diag(R))           # W has at least as many rows as columns (checked)
     scale = max(float(norms.max(initial=0.0)), 1e-300)
     free = (diag > RANK_TOL * norms) & (norms > RANK_TOL * scale)
     return order[free], order[~free]
@@ -195,7 +195,8 @@ def base_parameters(arm: Arm, *, seed: int = 0, n_states: int | None = None,
     """Numerical base parameters of ``arm`` (see the module docstring).
 
     ``n_states`` random states (default: enough for three times as many rows as standard
-    parameters, at least 30) drawn with ``numpy.random.default_rng(seed)``. ``exclude``:
+    parameters, at least 30; fewer than one row per standard parameter raises
+    ``ValueError``) drawn with ``numpy.random.default_rng(seed)``. ``exclude``:
     standard parameters (``arm.standard_names()``) held at zero, e.g. the SCARA's
     ``link2.my``, ``link3.my`` for the report's COMs on the link lines (App. C); each must
     be zero in the arm.
@@ -204,8 +205,10 @@ def base_parameters(arm: Arm, *, seed: int = 0, n_states: int | None = None,
     P = len(names)
     keep = _kept(arm, exclude)
     n_states = max(30, math.ceil(3 * P / arm.num_joints)) if n_states is None else n_states
-    if n_states < 1:
-        raise ValueError(f"n_states must be positive, got {n_states!r}")
+    least = math.ceil(P / arm.num_joints)      # as many regressor rows as columns
+    if n_states < least:
+        raise ValueError(f"n_states must be at least {least} (n_states * {arm.num_joints} "
+                         f"joints >= the {P} standard parameters), got {n_states!r}")
     W_all = full_regressor(arm, *random_states(arm, n_states, seed)).reshape(-1, P)
     cols = np.flatnonzero(keep)
     order = np.array(sorted(cols, key=lambda c: _preference(names[c]) + (c // 10, c)))
