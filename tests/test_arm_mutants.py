@@ -283,7 +283,10 @@ def test_base_parameters_arrays_are_read_only():
 @pytest.mark.parametrize("c, text", [(0.0441, "0.21^2"), (0.09, "0.3^2"), (0.25, "0.5^2"),
                                      (1.0, "1"), (2.0, "2"), (0.6, "0.6"), (0.5, "0.5"),
                                      (-0.0441, "-0.0441"), (1e-12, "1e-12"),
-                                     (0.123456789, "0.123457"), (0.0, "0")])
+                                     (0.123456789, "0.123457"), (0.0, "0"),
+                                     # 5 decimals are no short number; 2e-9 off 0.21 is
+                                     # no square of 0.21 (1e-9 r: 2.1e-10)
+                                     (0.12345**2, "0.0152399"), (0.210000002**2, "0.0441")])
 def test_a_coefficient_is_a_short_number_squared_where_it_is_one(c, text):
     assert _coef_text(c) == text
 
@@ -293,3 +296,108 @@ def test_a_name_writes_each_term_with_its_sign_and_coefficient():
              ("g", -(1.0 - 2e-9))]
     assert _name("a", terms) == "a + b - c*0.21^2 - d + e*0.6 + f - g*1"
     assert _name("a", []) == "a"
+
+
+# ------------------------------------------------------------------------------------------
+# arm/base.py: the second round of survivors (issue 26): one base parameter, one reflected
+# inertia, the documented order of the heads, link names with dots
+# ------------------------------------------------------------------------------------------
+_IN = ('<inertial><origin xyz="{c}"/><mass value="{m}"/><inertia ixx="{i}" iyy="{i}" '
+       'izz="{i}" ixy="0" ixz="0" iyz="0"/></inertial>')
+_LIMIT = '<limit lower="-3" upper="3" effort="10" velocity="1"/>'
+
+
+def _planar_2r(upper: str = "upper.arm", fore: str = "fore.arm", rotor: str = "") -> str:
+    """A 2R arm in the vertical x-z plane (joints about y, gravity -z): l1 = 0.5 m, link 1
+    2 kg with its COM at (0.2, 0, 0.01), link 2 1.5 kg at (0.15, 0, -0.02), central
+    inertias 0.03 and 0.02 kg m^2 about every axis; ``rotor``: a transmission's actuator."""
+    return (f'<robot name="planar" xmlns:drake="http://drake.mit.edu"><link name="base"/>'
+            f'<link name="{upper}">{_IN.format(c="0.2 0 0.01", m=2.0, i=0.03)}</link>'
+            f'<link name="{fore}">{_IN.format(c="0.15 0 -0.02", m=1.5, i=0.02)}</link>'
+            f'<joint name="shoulder" type="revolute"><parent link="base"/>'
+            f'<child link="{upper}"/><axis xyz="0 1 0"/>{_LIMIT}</joint>'
+            f'<joint name="elbow" type="revolute"><parent link="{upper}"/>'
+            f'<child link="{fore}"/><origin xyz="0.5 0 0"/><axis xyz="0 1 0"/>{_LIMIT}'
+            f'</joint>{rotor}</robot>')
+
+
+def test_a_lone_slider_has_one_base_parameter_its_mass(tmp_path):
+    """One vertical prismatic joint: tau = m (a + g), whatever the COM and the inertia."""
+    path = tmp_path / "slider.urdf"
+    path.write_text(f'<robot name="slider"><link name="base"/><link name="carriage">'
+                    f'{_IN.format(c="0.1 0.2 0.3", m=3.0, i=0.05)}</link>'
+                    f'<joint name="lift" type="prismatic"><parent link="base"/>'
+                    f'<child link="carriage"/><axis xyz="0 0 1"/>{_LIMIT}</joint></robot>')
+    arm = load_arm(path)
+    bp = arm.base_parameters()
+    assert bp.names == ("carriage.mass",) and bp.count == 1
+    np.testing.assert_allclose(bp.values, [3.0], rtol=1e-12)
+    q, v, a = random_states(arm, 7, seed=4)
+    np.testing.assert_allclose(bp.regressor(q, v, a)[..., 0], a + 9.81, rtol=1e-12)
+    np.testing.assert_allclose(arm.inverse_dynamics(q, v, a), 3.0 * (a + 9.81), rtol=1e-12)
+
+
+def test_link_names_with_dots_keep_the_textbook_set_and_its_order(tmp_path):
+    """Khalil and Dombre's six for a 2R arm in a vertical plane, heads in the documented
+    order (inertias, first moments): YY1 + m2 l1^2, YY2, MX1 + m2 l1, MZ1, MX2, MZ2 about
+    the joint frames (Steiner by hand), whatever dots the link names hold."""
+    path = tmp_path / "planar.urdf"
+    path.write_text(_planar_2r())
+    arm = load_arm(path)
+    bp = arm.base_parameters()
+    assert bp.names == ("upper.arm.iyy + fore.arm.mass*0.5^2", "fore.arm.iyy",
+                        "upper.arm.mx + fore.arm.mass*0.5", "upper.arm.mz", "fore.arm.mx",
+                        "fore.arm.mz")
+    yy1 = 0.03 + 2.0 * (0.2**2 + 0.01**2)
+    yy2 = 0.02 + 1.5 * (0.15**2 + 0.02**2)
+    np.testing.assert_allclose(bp.values, [yy1 + 1.5 * 0.25, yy2, 2.0 * 0.2 + 1.5 * 0.5,
+                                           2.0 * 0.01, 1.5 * 0.15, -1.5 * 0.02], rtol=1e-12)
+    q, v, a = random_states(arm, 9, seed=5)
+    tau = arm.inverse_dynamics(q, v, a)
+    np.testing.assert_allclose(np.einsum("kip,p->ki", bp.regressor(q, v, a), bp.values), tau,
+                               rtol=1e-9, atol=1e-9 * np.abs(tau).max())
+
+
+def test_one_reflected_inertia_is_one_more_column(tmp_path):
+    """A rotor (1e-4 kg m^2, ratio 30: 0.09 kg m^2) on the elbow only: Drake's inverse
+    dynamics gains 0.09 vdot_2 on the elbow's row, and so does the regressor's last column."""
+    rotor = ('<transmission type="SimpleTransmission" name="t"><actuator name="m">'
+             '<drake:rotor_inertia value="1e-4"/><drake:gear_ratio value="30"/></actuator>'
+             '<joint name="elbow"/><mechanicalReduction>1</mechanicalReduction></transmission>')
+    (tmp_path / "bare.urdf").write_text(_planar_2r("l1", "l2"))
+    (tmp_path / "geared.urdf").write_text(_planar_2r("l1", "l2", rotor))
+    bare, geared = load_arm(tmp_path / "bare.urdf"), load_arm(tmp_path / "geared.urdf")
+    np.testing.assert_allclose(geared.reflected_inertia, [0.0, 0.09], rtol=1e-12)
+    assert parameter_names(geared) == geared.standard_names() + ("elbow.reflected_inertia",)
+    q, v, a = random_states(geared, 8, seed=6)
+    tau = geared.inverse_dynamics(q, v, a)
+    np.testing.assert_allclose(tau - bare.inverse_dynamics(q, v, a),
+                               np.stack([0.0 * a[:, 1], 0.09 * a[:, 1]], axis=1),
+                               atol=1e-12 * np.abs(tau).max())
+    W = full_regressor(geared, q, v, a)
+    assert W.shape == (8, 2, 21)
+    np.testing.assert_array_equal(W[:, :, 20], a * [0.0, 1.0])
+    pi = np.concatenate([geared.standard_parameters.ravel(), [0.09]])
+    np.testing.assert_allclose(W @ pi, tau, rtol=1e-9, atol=1e-9 * np.abs(tau).max())
+    bp = geared.base_parameters()
+    assert bp.count == 7 == np.linalg.matrix_rank(W.reshape(-1, 21))
+    np.testing.assert_allclose(np.einsum("kip,p->ki", bp.regressor(q, v, a), bp.values), tau,
+                               rtol=1e-9, atol=1e-9 * np.abs(tau).max())
+
+
+def test_scara_base_parameters_are_app_c_in_the_documented_order():
+    """The SCARA's file (carriage, then three revolute joints about z): inertias about the
+    axes first (a1 = ZZ1 + (m2 + m3) R1^2, ZZ2 + m3 R2^2, ZZ3), then the first moments, then
+    the total mass the carriage lifts; each value by hand from the file's parameters."""
+    arm = load_arm(default_sdf_path())
+    bp = arm.base_parameters()
+    assert bp.names == ("link1.izz + link2.mass*0.21^2 + link3.mass*0.21^2",
+                        "link2.izz + link3.mass*0.21^2", "link3.izz",
+                        "link2.mx - link3.mass*0.21", "link2.my", "link3.mx", "link3.my",
+                        "carriage.mass + link1.mass + link2.mass + link3.mass")
+    p = dict(zip(arm.standard_names(), arm.standard_parameters.ravel(), strict=True))
+    m2, m3 = p["link2.mass"], p["link3.mass"]
+    expected = [p["link1.izz"] + (m2 + m3) * 0.21**2, p["link2.izz"] + m3 * 0.21**2,
+                p["link3.izz"], p["link2.mx"] - m3 * 0.21, p["link2.my"], p["link3.mx"],
+                p["link3.my"], p["carriage.mass"] + p["link1.mass"] + m2 + m3]
+    np.testing.assert_allclose(bp.values, expected, rtol=1e-12, atol=1e-15)
