@@ -101,6 +101,26 @@ def _xml_mass(path: Path, link: ET.Element) -> float | None:
             from None
 
 
+def _xml_inertia(link: ET.Element) -> np.ndarray | None:
+    """The link's declared central inertia (3, 3) [kg m^2] as written (URDF attributes, SDF
+    elements), None where it has none or an entry is missing or no number (Drake's values
+    are checked then). Drake replaces an inertia that breaks the triangle inequality by a
+    made-up one and only warns, so the declared numbers are checked too."""
+    inertia = link.find("inertial/inertia")
+    if inertia is None:
+        return None
+    values = []
+    for name in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz"):
+        child = inertia.find(name)
+        text = inertia.get(name) if child is None else child.text
+        try:
+            values.append(float(text))
+        except (TypeError, ValueError):
+            return None
+    xx, yy, zz, xy, xz, yz = values
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
 def _check_xml(path: Path, root: ET.Element) -> None:
     """Refusals Drake would make silently (a URDF floating joint) or with a bad message."""
     for joint in root.iter("joint"):
@@ -280,11 +300,13 @@ def _check_link(path: Path, body, xml_links: dict) -> None:
         raise _fail(path, f"link {name!r}: mass must be positive, got {mass!r}")
     inertia = body.default_spatial_inertia().CalcRotationalInertia()
     central = inertia.ShiftToCenterOfMass(mass, body.default_com())
-    moments = np.linalg.eigvalsh(central.CopyToFullMatrix3())
+    written = None if element is None else _xml_inertia(element)
+    moments = np.linalg.eigvalsh(central.CopyToFullMatrix3() if written is None else written)
     if not np.all(moments > 0.0):
         raise _fail(path, f"link {name!r}: inertia must be positive definite, principal "
                     f"moments {moments.tolist()}")
-    if not central.CouldBePhysicallyValid():
+    triangle = moments[0] + moments[1] >= moments[2] * (1.0 - 1e-12)   # ascending moments
+    if not (triangle and central.CouldBePhysicallyValid()):
         raise _fail(path, f"link {name!r}: inertia breaks the triangle inequality, principal "
                     f"moments {moments.tolist()}")
 
