@@ -63,3 +63,20 @@ def test_a_body_that_breaks_the_triangle_inequality_is_named(tmp_path):
         written, "<ixx>0.005</ixx><iyy>0.05</iyy><izz>0.2</izz>", 1))
     _refused(path, "link 'upper_arm': inertia breaks the triangle inequality, principal "
                    "moments [0.005, 0.05, 0.2]")
+
+
+def test_two_actuators_on_one_joint_are_refused(tmp_path):
+    """A second transmission on j1 (1e-4 kg m^2 at ratio 10: 0.01 kg m^2): Drake's M then
+    holds 0.01 on j1's diagonal, not 2 + 0.01, so no reflected-inertia column could match
+    it; the file is refused, naming the joint and both actuators."""
+    geared = Path(__file__).resolve().parent / "data" / "geared_arm.urdf"
+    second = ('<transmission type="SimpleTransmission" name="t1b"><actuator name="m1b">'
+              '<drake:rotor_inertia value="1e-4"/><drake:gear_ratio value="10"/></actuator>'
+              '<joint name="j1"/><mechanicalReduction>1</mechanicalReduction></transmission>')
+    path = _write(tmp_path, "two.urdf", geared.read_text().replace("</robot>",
+                                                                   second + "</robot>"))
+    _refused(path, "joint 'j1' has two actuators ('m1', 'm1b'): Drake's mass matrix keeps "
+                   "only one's reflected inertia; give the joint one actuator")
+    # j1 left out (locked): its two actuators are no joint's
+    np.testing.assert_allclose(load_arm(path, joints=("j2", "j3")).reflected_inertia,
+                               [0.25, 0.0], rtol=1e-12)

@@ -334,11 +334,13 @@ def load_chain(path: str | os.PathLike, joints: tuple[str, ...] | None = None) -
 
 
 def _reflected(plant: MultibodyPlant, joints: list, path: Path) -> np.ndarray:
-    """(n,) per used joint the sum of its actuators' rotor_inertia * gear_ratio^2 (Drake's
-    reflected inertia, in M's diagonal); an unused joint's actuators do not count (the joint
-    is held at its default position)."""
+    """(n,) per used joint its actuator's rotor_inertia * gear_ratio^2 (Drake's reflected
+    inertia, in M's diagonal); an unused joint's actuators do not count (the joint is held at
+    its default position). A used joint with two actuators raises ``ValueError``: Drake's M
+    then holds only one of them, which no regressor column could match."""
     used = {j.index(): k for k, j in enumerate(joints)}
     out = np.zeros(len(joints))
+    owner: dict[int, str] = {}
     for a in plant.GetJointActuatorIndices():
         act = plant.get_joint_actuator(a)
         ref = float(act.default_reflected_inertia())
@@ -347,7 +349,12 @@ def _reflected(plant: MultibodyPlant, joints: list, path: Path) -> np.ndarray:
                         f"reflected inertia {ref!r} must be finite and non-negative")
         k = used.get(act.joint().index())
         if k is not None:
-            out[k] += ref
+            if k in owner:      # Drake's M takes one actuator's reflected inertia, not the sum
+                raise _fail(path, f"joint {act.joint().name()!r} has two actuators "
+                            f"({owner[k]!r}, {act.name()!r}): Drake's mass matrix keeps only "
+                            f"one's reflected inertia; give the joint one actuator")
+            owner[k] = act.name()
+            out[k] = ref
     return out
 
 
