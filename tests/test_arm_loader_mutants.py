@@ -254,3 +254,13 @@ def test_a_chain_of_chosen_joints_is_the_full_arm_with_the_others_locked():
         np.testing.assert_allclose(sub.inverse_dynamics(q, v, a),
                                    full.inverse_dynamics(qf, vf, af)[[1, 3]], rtol=1e-10,
                                    atol=1e-12)
+
+
+def test_a_joint_may_share_its_links_name(tmp_path):
+    """URDF names links and joints apart: a joint 'a' moving link 'a' (1 kg, izz 0.1, COM on
+    the axis) is an arm with M = 0.1 kg m^2."""
+    path = _write(tmp_path, "same.urdf", _urdf({"base": "", "a": _INERTIAL},
+                                               [("a", "revolute", "base", "a")]))
+    arm = load_arm(path)
+    assert arm.joint_names == ("a",) and arm.link_names == ("a",)
+    np.testing.assert_allclose(arm.mass_matrix([0.3]), [[0.1]], rtol=1e-12)
