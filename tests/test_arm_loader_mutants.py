@@ -264,3 +264,12 @@ def test_a_joint_may_share_its_links_name(tmp_path):
     arm = load_arm(path)
     assert arm.joint_names == ("a",) and arm.link_names == ("a",)
     np.testing.assert_allclose(arm.mass_matrix([0.3]), [[0.1]], rtol=1e-12)
+
+
+def test_an_empty_sdf_effort_is_named_as_written(tmp_path):
+    """<effort></effort> on the shoulder: no number, shown as the empty text it is."""
+    two = (ROOT / "sdf" / "two_link.sdf").read_text()
+    first = "<upper>3.14159</upper>"
+    assert first in two
+    path = _write(tmp_path, "empty.sdf", two.replace(first, first + "<effort></effort>", 1))
+    _refused(path, "joint 'shoulder': effort limit '' is not a number")
