@@ -133,6 +133,12 @@ def test_a_body_that_breaks_the_triangle_inequality_is_named(tmp_path):
                                               [("ja", "revolute", "base", "a")]))
     _refused(path, "link 'a': inertia breaks the triangle inequality, principal moments "
                    "[0.1, 0.1, 0.5]")
+    lopsided = _INERTIAL.replace('ixx="0.1" iyy="0.1" izz="0.1"',
+                                 'ixx="0.01" iyy="0.3" izz="0.5"')      # 0.01 + 0.3 < 0.5
+    path = _write(tmp_path, "lop.urdf", _urdf({"base": "", "a": lopsided},
+                                              [("ja", "revolute", "base", "a")]))
+    _refused(path, "link 'a': inertia breaks the triangle inequality, principal moments "
+                   "[0.01, 0.3, 0.5]")
     edge = _INERTIAL.replace('izz="0.1"', 'izz="0.2"')       # 0.1 + 0.1 = 0.2: a flat plate
     path = _write(tmp_path, "plate.urdf", _urdf({"base": "", "a": edge},
                                                 [("ja", "revolute", "base", "a")]))
