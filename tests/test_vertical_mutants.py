@@ -627,3 +627,66 @@ def test_the_encoder_reports_whole_counts_of_0_444_um():
     z_q = enc.GetOutputPort("q_quantized").Eval(sub)[0]
     assert counts == round(counts) and abs(counts - 0.44 / COUNT) <= 1.0
     assert z_q == pytest.approx(counts * COUNT, abs=1e-15)
+
+
+# ==================================================== the loop builder's remaining survivors
+def test_a_stop_is_never_completed_and_a_far_run_either_way_is_a_divergence():
+    """The status of every stop is ``completed is False`` (not merely falsy); a stage far
+    ABOVE the stroke (beyond 2 x stroke) diverged as one far below does, and a stage exactly
+    one stroke below the bottom is still a stroke-end stop (the bound is strict)."""
+    t = np.arange(6) * T
+    z, e = np.full(6, 0.5), np.zeros(6)
+    up = z.copy()
+    up[3] = 2 * STROKE + 0.01
+    st = _check(_stop_loop(), t, up, e, 0)
+    assert st.completed is False and st.reason == "diverged"
+    assert st.time == pytest.approx(3e-3)
+    # "ran away; z = ...": no earlier unsafe sample is announced when there was none
+    assert f"ran away; z = {2 * STROKE + 0.01:.4g} m, beyond any motion" in st.message
+    edge = z.copy()
+    edge[3] = -STROKE
+    st = _check(_stop_loop(), t, edge, e, 0)
+    assert st.completed is False and st.reason == "joint_limit"
+    st = _check(_stop_loop(), t, z, np.r_[0.0, 0.0, 5e-3, 0, 0, 0], 0)
+    assert st.completed is False and st.reason == "error_bound"
+
+
+def test_a_non_finite_sample_before_the_failure_is_named_not_the_failure():
+    """A NaN recorded before the simulator gave up is the divergence the message names (its
+    sample and time), not the failure that followed it."""
+    t = np.arange(6) * T
+    z = np.full(6, 0.5)
+    z[2] = np.nan
+    st = _check(_stop_loop(), t, z, np.zeros(6), 0, (4.5e-3, "step size"))
+    assert st.time == pytest.approx(2e-3)
+    assert "z = nan m" in st.message and "simulation failed" not in st.message
+
+
+def test_a_default_context_applies_no_disturbance():
+    loop = build_vertical_loop("pd", step_reference(0.0), log=False)
+    ctx = loop.create_context()
+    assert loop.diagram.GetInputPort("f_disturbance").Eval(ctx)[0] == 0.0
+
+
+def test_the_pd_integrator_is_gated_by_the_commanded_velocity_even_after_seventy_seconds():
+    """Table 6.1's rule (the static integrator runs only while zd_ref = 0) holds over the
+    whole reference, however late it moves: a move starting at 80 s disables the gate during
+    the move and enables it after (the gate is tabulated beyond the reference's end)."""
+    from scara_drake.systems.vertical import VerticalPdGains
+
+    ref = sequence_reference([(0.01, 0.09, 0.45)], t_start=80.0)
+    assert ref.duration > 80.0
+    loop = build_vertical_loop("pd", ref, pd_gains=VerticalPdGains(ki_counts=1e-3), log=False)
+    gate = loop.subsystem("pd").GetSubsystemByName("integrator_gate")
+    gctx = gate.CreateDefaultContext()
+    gate.get_input_port(0).FixValue(gctx, [1.0, 0.25])       # z_ref - z = 0.75
+
+    def enabled(t):
+        gctx.SetTime(t)
+        return float(gate.get_output_port(0).Eval(gctx)[0])
+
+    v = ref.evaluate(np.array([79.0, 80.1, ref.duration + 5.0]))[1]
+    assert v[0] == 0.0 and abs(v[1]) > 0.0 and v[2] == 0.0
+    assert enabled(79.0) == pytest.approx(0.75)
+    assert enabled(80.1) == 0.0
+    assert enabled(ref.duration + 5.0) == pytest.approx(0.75)
