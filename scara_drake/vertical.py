@@ -359,6 +359,21 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
                         log: bool = True) -> VerticalLoop:
     """Build the vertical stage's closed loop (ch. 7, Fig. 7.2; App. N).
 
+    Subsystems (``loop.subsystem(name)``): ``stage`` (the SDF's MultibodyPlant),
+    ``reference`` (z_ref [m], zd_ref [m/s], zdd_ref [m/s^2] from ``start_m``), ``mrac`` or
+    ``pd`` (the force command [N]), ``dac`` (1 count = 1 N, 16 bits; a pass-through with
+    ``dac=False``) and ``zoh`` (the force held over the servo period), ``actuation`` (the
+    held force onto the stage's vertical actuator), ``disturbance`` (the exported input
+    ``f_disturbance`` [N]), ``gravity`` (the stage's weight force, constant [N]),
+    ``drive_force`` (held force + weight + disturbance, what stiction holds against),
+    ``friction`` (eq. 7.2), ``stage_velocity`` (the axis velocity [m/s] from the plant's
+    state), ``external_force`` (friction + disturbance [N]) and ``external_to_stage`` (onto
+    the plant's generalized force); the encoder: ``measurement_inputs`` -> ``delay`` (the
+    read Tc before the actuation instant; ``measurement`` when ``delay_s=0``) ->
+    ``measurement_split``, ``encoder_noise`` and ``noisy_position`` (with
+    ``encoder_noise_counts > 0``), ``quantizer`` (``quantize=True``); ``log_signals`` ->
+    ``log`` (``log=True``).
+
     Parameters
     ----------
     controller

@@ -690,3 +690,31 @@ def test_the_pd_integrator_is_gated_by_the_commanded_velocity_even_after_seventy
     assert enabled(79.0) == pytest.approx(0.75)
     assert enabled(80.1) == 0.0
     assert enabled(ref.duration + 5.0) == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize(("controller", "kwargs", "expected"), [
+    ("pd", dict(log=False), {"pd", "delay", "quantizer"}),
+    ("mrac", dict(encoder_noise_counts=1.0), {"mrac", "delay", "quantizer", "encoder_noise",
+                                              "noisy_position", "log_signals", "log"}),
+    ("pd", dict(quantize=False, delay_s=0.0), {"pd", "measurement", "log_signals", "log"}),
+])
+def test_the_loops_blocks_are_the_documented_ones(controller, kwargs, expected):
+    """Every block of the built diagram carries the name build_vertical_loop's docstring
+    gives it (users look them up with loop.subsystem and read them in the diagram's
+    picture), and nothing else is in it."""
+    common = {"stage", "reference", "dac", "zoh", "actuation", "disturbance", "gravity",
+              "drive_force", "friction", "stage_velocity", "external_force",
+              "external_to_stage", "measurement_inputs", "measurement_split"}
+    loop = build_vertical_loop(controller, step_reference(0.0), **kwargs)
+    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    assert names == common | expected
+    doc = build_vertical_loop.__doc__
+    for name in names:
+        assert f"``{name}``" in doc, name
+    # the blocks do what their names say: the weight is m g downwards, the disturbance passes
+    ctx = loop.create_context(disturbance_force=3.0)
+    grav = loop.subsystem("gravity")
+    weight = grav.get_output_port(0).Eval(grav.GetMyContextFromRoot(ctx))[0]
+    assert weight == pytest.approx(-M * GRAVITY, rel=1e-12)
+    dist = loop.subsystem("disturbance")
+    assert dist.get_output_port(0).Eval(dist.GetMyContextFromRoot(ctx))[0] == 3.0
