@@ -718,3 +718,31 @@ def test_the_loops_blocks_are_the_documented_ones(controller, kwargs, expected):
     assert weight == pytest.approx(-M * GRAVITY, rel=1e-12)
     dist = loop.subsystem("disturbance")
     assert dist.get_output_port(0).Eval(dist.GetMyContextFromRoot(ctx))[0] == 3.0
+
+
+# ======================================================== simulate_vertical's survivors
+def test_a_run_without_a_duration_lasts_eleven_seconds_and_a_logless_loop_is_refused():
+    loop = build_vertical_loop("pd", _Ref(0.0), quantize=False, dac=False)
+    assert not hasattr(loop.reference, "duration")
+    r = simulate_vertical(loop)
+    assert r.status.completed is True
+    assert r.t[-1] == pytest.approx(11.0, abs=1.5e-3)          # 10 s + 1 s, as documented
+    with pytest.raises(ValueError, match="^this loop was built with log=False"):
+        simulate_vertical(build_vertical_loop("pd", _Ref(0.0), log=False))
+    with pytest.raises(ValueError, match="^duration must be"):
+        simulate_vertical(loop, -1.0)
+
+
+def test_the_longest_run_is_allowed_and_a_stop_at_the_first_sample_is_found():
+    """MAX_DURATION_S itself is allowed (only beyond it is refused); a reference 1 mm away
+    from the start at t = 0 with a 0.1 mm bound stops the run at its FIRST sample, t = 0,
+    however long the run was asked to be."""
+    from scara_drake.simulation import MAX_DURATION_S
+
+    loop = build_vertical_loop("pd", _Ref(1e-3, duration=1.0), error_bound_m=1e-4,
+                               quantize=False)
+    r = simulate_vertical(loop, MAX_DURATION_S)
+    assert r.status.reason == "error_bound" and r.status.time == 0.0
+    assert r.t.size == 1
+    with pytest.raises(ValueError, match=r"beyond the limit of 600 s simulated per run"):
+        simulate_vertical(loop, MAX_DURATION_S + 1.0)
