@@ -746,3 +746,45 @@ def test_the_longest_run_is_allowed_and_a_stop_at_the_first_sample_is_found():
     assert r.t.size == 1
     with pytest.raises(ValueError, match=r"beyond the limit of 600 s simulated per run"):
         simulate_vertical(loop, MAX_DURATION_S + 1.0)
+
+
+class _FailingSimulator:
+    """Drake's Simulator that gives up at ``t_fail`` as an integrator does (RuntimeError),
+    or raises ``error`` there (module-level stand-in for scara_drake.vertical.Simulator)."""
+
+    t_fail = 0.5
+    error: BaseException = RuntimeError("Integrator failed: the step size fell below 1e-12")
+
+    def __new__(cls, diagram, ctx):
+        from pydrake.systems.analysis import Simulator
+
+        class _Sim(Simulator):
+            def AdvanceTo(self, t):
+                if t > cls.t_fail:
+                    Simulator.AdvanceTo(self, cls.t_fail)
+                    raise cls.error
+                return Simulator.AdvanceTo(self, t)
+
+        return _Sim(diagram, ctx)
+
+
+def test_a_simulator_that_gives_up_ends_the_run_diverged_at_that_instant(monkeypatch):
+    """Drake giving up mid-run is a status, not an exception: ``diverged`` at the context's
+    time, the cause in the message, the record kept up to it (1 kHz samples, the errors as
+    measured); an exception that is not Drake giving up reaches the caller."""
+    import scara_drake.vertical as vertical
+
+    monkeypatch.setattr(vertical, "Simulator", _FailingSimulator)
+    loop = build_vertical_loop("pd", step_reference(0.002), quantize=False)
+    r = simulate_vertical(loop, 2.0, check_interval_s=0.25)
+    assert r.status.completed is False and r.status.reason == "diverged"
+    assert r.status.time == pytest.approx(0.5)
+    assert "the simulation failed (" in r.status.message
+    assert "step size fell below 1e-12" in r.status.message
+    assert "left the safe range" not in r.status.message      # the stage was tracking
+    assert r.t[-1] == pytest.approx(0.5) and r.t.size == 501
+    # the error is measured, not summed: a 2 mm step tracked to well inside 2 mm
+    assert np.max(np.abs(r.z_ref - r.z_measured)) < 2e-3
+    monkeypatch.setattr(_FailingSimulator, "error", ZeroDivisionError("a user's bug"))
+    with pytest.raises(ZeroDivisionError, match="a user's bug"):
+        simulate_vertical(loop, 2.0, check_interval_s=0.25)
