@@ -788,3 +788,18 @@ def test_a_simulator_that_gives_up_ends_the_run_diverged_at_that_instant(monkeyp
     monkeypatch.setattr(_FailingSimulator, "error", ZeroDivisionError("a user's bug"))
     with pytest.raises(ZeroDivisionError, match="a user's bug"):
         simulate_vertical(loop, 2.0, check_interval_s=0.25)
+
+
+def test_a_runaway_mrac_is_a_status_without_numpy_warnings():
+    """lam = 1e4 (kp = lam^2 m, far beyond what the 1 kHz loop can hold) runs away within
+    ms; the MRAC's Python arithmetic overflows before Drake's NaN check stops the run, and
+    that overflow is part of the divergence (a status), not a warning the user sees."""
+    import warnings
+
+    loop = build_vertical_loop("mrac", step_reference(0.01), lam=1e4, error_bound_m=1e6,
+                               quantize=False, dac=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = simulate_vertical(loop, 2.0)
+    assert r.status.completed is False and r.status.reason == "diverged"
+    assert r.status.time < 0.05 and np.all(np.isfinite(r.z))
