@@ -803,3 +803,38 @@ def test_a_runaway_mrac_is_a_status_without_numpy_warnings():
         r = simulate_vertical(loop, 2.0)
     assert r.status.completed is False and r.status.reason == "diverged"
     assert r.status.time < 0.05 and np.all(np.isfinite(r.z))
+
+
+def test_a_non_finite_stage_ends_the_record_before_its_first_non_finite_sample(monkeypatch):
+    """A stage state that turns NaN (here set so at 0.3 s, as a numerical blow-up would) is
+    a divergence at that instant: Drake's own check of the plant's state stops the run
+    before any non-finite sample is logged (every logged row needs the plant's acceleration,
+    the encoder's read-ahead input), so the record ends at the last finite sample. The
+    run's wall time is its own (between 0 and the time measured around the call)."""
+    import time
+
+    from pydrake.systems.analysis import Simulator
+
+    import scara_drake.vertical as vertical
+
+    loop = build_vertical_loop("pd", step_reference(0.002), quantize=False)
+
+    class _NanSimulator(Simulator):
+        def AdvanceTo(self, t):
+            if t > 0.3 and self.get_context().get_time() < 0.3:
+                Simulator.AdvanceTo(self, 0.3)
+                pctx = loop.plant.GetMyMutableContextFromRoot(self.get_mutable_context())
+                q = loop.plant.GetPositions(pctx)
+                loop.plant.SetPositions(pctx, np.full_like(q, np.nan))
+            return Simulator.AdvanceTo(self, t)
+
+    monkeypatch.setattr(vertical, "Simulator", _NanSimulator)
+    t0 = time.perf_counter()
+    r = simulate_vertical(loop, 1.0, check_interval_s=0.5)
+    elapsed = time.perf_counter() - t0
+    assert r.status.completed is False and r.status.reason == "diverged"
+    assert r.status.time == pytest.approx(0.3) and "AllFinite" in r.status.message
+    assert r.t.size == 301 and r.t[-1] <= r.status.time
+    for x in (r.z, r.zd, r.z_measured, r.force):
+        assert np.all(np.isfinite(x))
+    assert 0.0 <= r.wall_time_s <= elapsed
