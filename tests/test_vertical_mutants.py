@@ -752,7 +752,7 @@ class _FailingSimulator:
     """Drake's Simulator that gives up at ``t_fail`` as an integrator does (RuntimeError),
     or raises ``error`` there (module-level stand-in for scara_drake.vertical.Simulator)."""
 
-    t_fail = 0.5
+    t_fail = 0.4
     error: BaseException = RuntimeError("Integrator failed: the step size fell below 1e-12")
 
     def __new__(cls, diagram, ctx):
@@ -776,13 +776,13 @@ def test_a_simulator_that_gives_up_ends_the_run_diverged_at_that_instant(monkeyp
 
     monkeypatch.setattr(vertical, "Simulator", _FailingSimulator)
     loop = build_vertical_loop("pd", step_reference(0.002), quantize=False)
-    r = simulate_vertical(loop, 2.0, check_interval_s=0.25)
+    r = simulate_vertical(loop, 2.0, check_interval_s=0.25)   # fails inside the 2nd chunk
     assert r.status.completed is False and r.status.reason == "diverged"
-    assert r.status.time == pytest.approx(0.5)
+    assert r.status.time == pytest.approx(0.4)
     assert "the simulation failed (" in r.status.message
     assert "step size fell below 1e-12" in r.status.message
     assert "left the safe range" not in r.status.message      # the stage was tracking
-    assert r.t[-1] == pytest.approx(0.5) and r.t.size == 501
+    assert r.t[-1] == pytest.approx(0.4) and r.t.size == 401
     # the error is measured, not summed: a 2 mm step tracked to well inside 2 mm
     assert np.max(np.abs(r.z_ref - r.z_measured)) < 2e-3
     monkeypatch.setattr(_FailingSimulator, "error", ZeroDivisionError("a user's bug"))
@@ -803,6 +803,7 @@ def test_a_runaway_mrac_is_a_status_without_numpy_warnings():
         r = simulate_vertical(loop, 2.0)
     assert r.status.completed is False and r.status.reason == "diverged"
     assert r.status.time < 0.05 and np.all(np.isfinite(r.z))
+    assert r.t[-1] <= r.status.time + 1e-12          # the record is cut at the stop
 
 
 def test_a_non_finite_stage_ends_the_record_before_its_first_non_finite_sample(monkeypatch):
