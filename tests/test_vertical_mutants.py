@@ -627,3 +627,215 @@ def test_the_encoder_reports_whole_counts_of_0_444_um():
     z_q = enc.GetOutputPort("q_quantized").Eval(sub)[0]
     assert counts == round(counts) and abs(counts - 0.44 / COUNT) <= 1.0
     assert z_q == pytest.approx(counts * COUNT, abs=1e-15)
+
+
+# ==================================================== the loop builder's remaining survivors
+def test_a_stop_is_never_completed_and_a_far_run_either_way_is_a_divergence():
+    """The status of every stop is ``completed is False`` (not merely falsy); a stage far
+    ABOVE the stroke (beyond 2 x stroke) diverged as one far below does, and a stage exactly
+    one stroke below the bottom is still a stroke-end stop (the bound is strict)."""
+    t = np.arange(6) * T
+    z, e = np.full(6, 0.5), np.zeros(6)
+    up = z.copy()
+    up[3] = 2 * STROKE + 0.01
+    st = _check(_stop_loop(), t, up, e, 0)
+    assert st.completed is False and st.reason == "diverged"
+    assert st.time == pytest.approx(3e-3)
+    # "ran away; z = ...": no earlier unsafe sample is announced when there was none
+    assert f"ran away; z = {2 * STROKE + 0.01:.4g} m, beyond any motion" in st.message
+    edge = z.copy()
+    edge[3] = -STROKE
+    st = _check(_stop_loop(), t, edge, e, 0)
+    assert st.completed is False and st.reason == "joint_limit"
+    st = _check(_stop_loop(), t, z, np.r_[0.0, 0.0, 5e-3, 0, 0, 0], 0)
+    assert st.completed is False and st.reason == "error_bound"
+
+
+def test_a_non_finite_sample_before_the_failure_is_named_not_the_failure():
+    """A NaN recorded before the simulator gave up is the divergence the message names (its
+    sample and time), not the failure that followed it."""
+    t = np.arange(6) * T
+    z = np.full(6, 0.5)
+    z[2] = np.nan
+    st = _check(_stop_loop(), t, z, np.zeros(6), 0, (4.5e-3, "step size"))
+    assert st.time == pytest.approx(2e-3)
+    assert "z = nan m" in st.message and "simulation failed" not in st.message
+
+
+def test_a_default_context_applies_no_disturbance():
+    loop = build_vertical_loop("pd", step_reference(0.0), log=False)
+    ctx = loop.create_context()
+    assert loop.diagram.GetInputPort("f_disturbance").Eval(ctx)[0] == 0.0
+
+
+def test_the_pd_integrator_is_gated_by_the_commanded_velocity_even_after_seventy_seconds():
+    """Table 6.1's rule (the static integrator runs only while zd_ref = 0) holds over the
+    whole reference, however late it moves: a move starting at 80 s disables the gate during
+    the move and enables it after (the gate is tabulated beyond the reference's end)."""
+    from scara_drake.systems.vertical import VerticalPdGains
+
+    ref = sequence_reference([(0.01, 0.09, 0.45)], t_start=80.0)
+    assert ref.duration > 80.0
+    loop = build_vertical_loop("pd", ref, pd_gains=VerticalPdGains(ki_counts=1e-3), log=False)
+    gate = loop.subsystem("pd").GetSubsystemByName("integrator_gate")
+    gctx = gate.CreateDefaultContext()
+    gate.get_input_port(0).FixValue(gctx, [1.0, 0.25])       # z_ref - z = 0.75
+
+    def enabled(t):
+        gctx.SetTime(t)
+        return float(gate.get_output_port(0).Eval(gctx)[0])
+
+    v = ref.evaluate(np.array([79.0, 80.1, ref.duration + 5.0]))[1]
+    assert v[0] == 0.0 and abs(v[1]) > 0.0 and v[2] == 0.0
+    assert enabled(79.0) == pytest.approx(0.75)
+    assert enabled(80.1) == 0.0
+    assert enabled(ref.duration + 5.0) == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize(("controller", "kwargs", "expected"), [
+    ("pd", dict(log=False), {"pd", "delay", "quantizer"}),
+    ("mrac", dict(encoder_noise_counts=1.0), {"mrac", "delay", "quantizer", "encoder_noise",
+                                              "noisy_position", "log_signals", "log"}),
+    ("pd", dict(quantize=False, delay_s=0.0), {"pd", "measurement", "log_signals", "log"}),
+])
+def test_the_loops_blocks_are_the_documented_ones(controller, kwargs, expected):
+    """Every block of the built diagram carries the name build_vertical_loop's docstring
+    gives it (users look them up with loop.subsystem and read them in the diagram's
+    picture), and nothing else is in it."""
+    common = {"stage", "reference", "dac", "zoh", "actuation", "disturbance", "gravity",
+              "drive_force", "friction", "stage_velocity", "external_force",
+              "external_to_stage", "measurement_inputs", "measurement_split"}
+    loop = build_vertical_loop(controller, step_reference(0.0), **kwargs)
+    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    assert names == common | expected
+    doc = build_vertical_loop.__doc__
+    for name in names:
+        assert f"``{name}``" in doc, name
+    # the blocks do what their names say: the weight is m g downwards, the disturbance passes
+    ctx = loop.create_context(disturbance_force=3.0)
+    grav = loop.subsystem("gravity")
+    weight = grav.get_output_port(0).Eval(grav.GetMyContextFromRoot(ctx))[0]
+    assert weight == pytest.approx(-M * GRAVITY, rel=1e-12)
+    dist = loop.subsystem("disturbance")
+    assert dist.get_output_port(0).Eval(dist.GetMyContextFromRoot(ctx))[0] == 3.0
+
+
+# ======================================================== simulate_vertical's survivors
+def test_a_run_without_a_duration_lasts_eleven_seconds_and_a_logless_loop_is_refused():
+    loop = build_vertical_loop("pd", _Ref(0.0), quantize=False, dac=False)
+    assert not hasattr(loop.reference, "duration")
+    r = simulate_vertical(loop)
+    assert r.status.completed is True
+    assert r.t[-1] == pytest.approx(11.0, abs=1.5e-3)          # 10 s + 1 s, as documented
+    with pytest.raises(ValueError, match="^this loop was built with log=False"):
+        simulate_vertical(build_vertical_loop("pd", _Ref(0.0), log=False))
+    with pytest.raises(ValueError, match="^duration must be"):
+        simulate_vertical(loop, -1.0)
+
+
+def test_the_longest_run_is_allowed_and_a_stop_at_the_first_sample_is_found():
+    """MAX_DURATION_S itself is allowed (only beyond it is refused); a reference 1 mm away
+    from the start at t = 0 with a 0.1 mm bound stops the run at its FIRST sample, t = 0,
+    however long the run was asked to be."""
+    from scara_drake.simulation import MAX_DURATION_S
+
+    loop = build_vertical_loop("pd", _Ref(1e-3, duration=1.0), error_bound_m=1e-4,
+                               quantize=False)
+    r = simulate_vertical(loop, MAX_DURATION_S)
+    assert r.status.reason == "error_bound" and r.status.time == 0.0
+    assert r.t.size == 1
+    with pytest.raises(ValueError, match=r"beyond the limit of 600 s simulated per run"):
+        simulate_vertical(loop, MAX_DURATION_S + 1.0)
+
+
+class _FailingSimulator:
+    """Drake's Simulator that gives up at ``t_fail`` as an integrator does (RuntimeError),
+    or raises ``error`` there (module-level stand-in for scara_drake.vertical.Simulator)."""
+
+    t_fail = 0.4
+    error: BaseException = RuntimeError("Integrator failed: the step size fell below 1e-12")
+
+    def __new__(cls, diagram, ctx):
+        from pydrake.systems.analysis import Simulator
+
+        class _Sim(Simulator):
+            def AdvanceTo(self, t):
+                if t > cls.t_fail:
+                    Simulator.AdvanceTo(self, cls.t_fail)
+                    raise cls.error
+                return Simulator.AdvanceTo(self, t)
+
+        return _Sim(diagram, ctx)
+
+
+def test_a_simulator_that_gives_up_ends_the_run_diverged_at_that_instant(monkeypatch):
+    """Drake giving up mid-run is a status, not an exception: ``diverged`` at the context's
+    time, the cause in the message, the record kept up to it (1 kHz samples, the errors as
+    measured); an exception that is not Drake giving up reaches the caller."""
+    import scara_drake.vertical as vertical
+
+    monkeypatch.setattr(vertical, "Simulator", _FailingSimulator)
+    loop = build_vertical_loop("pd", step_reference(0.002), quantize=False)
+    r = simulate_vertical(loop, 2.0, check_interval_s=0.25)   # fails inside the 2nd chunk
+    assert r.status.completed is False and r.status.reason == "diverged"
+    assert r.status.time == pytest.approx(0.4)
+    assert "the simulation failed (" in r.status.message
+    assert "step size fell below 1e-12" in r.status.message
+    assert "left the safe range" not in r.status.message      # the stage was tracking
+    assert r.t[-1] == pytest.approx(0.4) and r.t.size == 401
+    # the error is measured, not summed: a 2 mm step tracked to well inside 2 mm
+    assert np.max(np.abs(r.z_ref - r.z_measured)) < 2e-3
+    monkeypatch.setattr(_FailingSimulator, "error", ZeroDivisionError("a user's bug"))
+    with pytest.raises(ZeroDivisionError, match="a user's bug"):
+        simulate_vertical(loop, 2.0, check_interval_s=0.25)
+
+
+def test_a_runaway_mrac_is_a_status_without_numpy_warnings():
+    """lam = 1e4 (kp = lam^2 m, far beyond what the 1 kHz loop can hold) runs away within
+    ms; the MRAC's Python arithmetic overflows before Drake's NaN check stops the run, and
+    that overflow is part of the divergence (a status), not a warning the user sees."""
+    import warnings
+
+    loop = build_vertical_loop("mrac", step_reference(0.01), lam=1e4, error_bound_m=1e6,
+                               quantize=False, dac=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = simulate_vertical(loop, 2.0)
+    assert r.status.completed is False and r.status.reason == "diverged"
+    assert r.status.time < 0.05 and np.all(np.isfinite(r.z))
+    assert r.t[-1] <= r.status.time + 1e-12          # the record is cut at the stop
+
+
+def test_a_non_finite_stage_ends_the_record_before_its_first_non_finite_sample(monkeypatch):
+    """A stage state that turns NaN (here set so at 0.3 s, as a numerical blow-up would) is
+    a divergence at that instant: Drake's own check of the plant's state stops the run
+    before any non-finite sample is logged (every logged row needs the plant's acceleration,
+    the encoder's read-ahead input), so the record ends at the last finite sample. The
+    run's wall time is its own (between 0 and the time measured around the call)."""
+    import time
+
+    from pydrake.systems.analysis import Simulator
+
+    import scara_drake.vertical as vertical
+
+    loop = build_vertical_loop("pd", step_reference(0.002), quantize=False)
+
+    class _NanSimulator(Simulator):
+        def AdvanceTo(self, t):
+            if t > 0.3 and self.get_context().get_time() < 0.3:
+                Simulator.AdvanceTo(self, 0.3)
+                pctx = loop.plant.GetMyMutableContextFromRoot(self.get_mutable_context())
+                q = loop.plant.GetPositions(pctx)
+                loop.plant.SetPositions(pctx, np.full_like(q, np.nan))
+            return Simulator.AdvanceTo(self, t)
+
+    monkeypatch.setattr(vertical, "Simulator", _NanSimulator)
+    t0 = time.perf_counter()
+    r = simulate_vertical(loop, 1.0, check_interval_s=0.5)
+    elapsed = time.perf_counter() - t0
+    assert r.status.completed is False and r.status.reason == "diverged"
+    assert r.status.time == pytest.approx(0.3) and "AllFinite" in r.status.message
+    assert r.t.size == 301 and r.t[-1] <= r.status.time
+    for x in (r.z, r.zd, r.z_measured, r.force):
+        assert np.all(np.isfinite(x))
+    assert 0.0 <= r.wall_time_s <= elapsed
