@@ -14,6 +14,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
 
 from scara_drake.constants import GRAVITY, VERTICAL_M_PER_COUNT
 from scara_drake.parameters import ScaraParameters
@@ -748,24 +749,18 @@ def test_the_longest_run_is_allowed_and_a_stop_at_the_first_sample_is_found():
         simulate_vertical(loop, MAX_DURATION_S + 1.0)
 
 
-class _FailingSimulator:
+class _FailingSimulator(Simulator):
     """Drake's Simulator that gives up at ``t_fail`` as an integrator does (RuntimeError),
-    or raises ``error`` there (module-level stand-in for scara_drake.vertical.Simulator)."""
+    or raises ``error`` there (stand-in for scara_drake.vertical.Simulator)."""
 
     t_fail = 0.4
     error: BaseException = RuntimeError("Integrator failed: the step size fell below 1e-12")
 
-    def __new__(cls, diagram, ctx):
-        from pydrake.systems.analysis import Simulator
-
-        class _Sim(Simulator):
-            def AdvanceTo(self, t):
-                if t > cls.t_fail:
-                    Simulator.AdvanceTo(self, cls.t_fail)
-                    raise cls.error
-                return Simulator.AdvanceTo(self, t)
-
-        return _Sim(diagram, ctx)
+    def AdvanceTo(self, t):
+        if t > self.t_fail:
+            Simulator.AdvanceTo(self, self.t_fail)
+            raise self.error
+        return Simulator.AdvanceTo(self, t)
 
 
 def test_a_simulator_that_gives_up_ends_the_run_diverged_at_that_instant(monkeypatch):
