@@ -1,0 +1,113 @@
+"""check_flexible_model (identification/flexible_fit.py, section 2.4) on a model other than
+the library's default, on configurations other than the extended one, and with the 7 %
+worst-case decoupler of App. G against the nominal one.
+
+The default flexible model of every loop is the fitted one, so a check that forgot to pass
+its model on would still agree with the fitted model; here the model has first modes at
+45 Hz (damping 0.05, participation -0.3) on all three joints, which moves the
+observer-corrector's and the PD + lowpass's peaks by 0.1-0.3 dB from the fitted model's.
+With a model error of 0 the observer-corrector and PD + lowpass loops behind the decoupler
+are the per-joint SISO loops of :func:`joint_loop` (measured agreement: 0.002 dB; the
+chapter-6 PD on the fitted model 0.031 dB).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scara_drake.analysis.loops import CONFIGURATIONS, open_loop, scaled_gains
+from scara_drake.gains import FINAL_GAINS, REPORT_GAINS
+from scara_drake.identification.flexible_fit import check_flexible_model, joint_loop
+from scara_drake.parameters import REVOLUTE_JOINTS
+from scara_drake.systems.flexible import (
+    FITTED_MODES,
+    FlexibleMode,
+    FlexibleModel,
+    fitted_flexible_model,
+)
+
+EXT = CONFIGURATIONS["extended"]
+LOW_MODES = {n: (FlexibleMode(45.0, 0.05, -0.3), FITTED_MODES[n][1]) for n in REVOLUTE_JOINTS}
+
+
+def _low_model() -> FlexibleModel:
+    return FlexibleModel(modes=LOW_MODES,
+                         reference_inertia=fitted_flexible_model().reference_inertia)
+
+
+def _siso(outer_loop: str, gains, q, modes) -> np.ndarray:
+    return np.array([joint_loop(outer_loop, gains, j, q, modes[n])[1]
+                     for j, n in enumerate(REVOLUTE_JOINTS)])
+
+
+def test_the_check_analyses_the_model_it_is_given():
+    check = check_flexible_model(_low_model(), model_error=0.0,
+                                 configurations={"extended": EXT})
+    oc = _siso("observer_corrector", REPORT_GAINS["observer_corrector"], EXT, LOW_MODES)
+    lp = _siso("pd_lowpass", REPORT_GAINS["pd_lowpass"], EXT, LOW_MODES)
+    np.testing.assert_allclose(check.observer_corrector_peak_db, oc, atol=0.01)
+    np.testing.assert_allclose(check.pd_lowpass_peak_db, lp, atol=0.01)
+    # ... which the fitted model's loops would not give
+    fitted_oc = _siso("observer_corrector", REPORT_GAINS["observer_corrector"], EXT,
+                      FITTED_MODES)
+    fitted_lp = _siso("pd_lowpass", REPORT_GAINS["pd_lowpass"], EXT, FITTED_MODES)
+    assert np.max(np.abs(oc - fitted_oc)) > 0.1 and np.max(np.abs(lp - fitted_lp)) > 0.2
+    # (T): the tuned PD is the largest meeting 6 dB on this model's MIMO loop (on the
+    # fitted model the tuned wd is 3.20 / 1.28 / 4.04 Hz; here 3.51 / 3.13 / 3.50 Hz).
+    # The MIMO loop is not the SISO one here: a mode is driven by the joint's torque
+    # M(q) u, so the other joints' commands reach it through M's off-diagonal terms,
+    # and the elbow's loop goes unstable 10 % above its tuned wd, where its SISO loop
+    # is stable with a 5.9 dB peak.
+    model = _low_model()
+    rep = REPORT_GAINS["pd"].wd_hz
+    assert abs(check.tuned_pd_wd_hz[1] / 1.28 - 1) > 0.5
+    for j in range(3):
+        w = check.tuned_pd_wd_hz[j]
+        at = open_loop(EXT, outer_loop="pd", flexible=model,
+                       gains=scaled_gains("pd", REPORT_GAINS["pd"], j, w / rep[j]))
+        up = open_loop(EXT, outer_loop="pd", flexible=model,
+                       gains=scaled_gains("pd", REPORT_GAINS["pd"], j, 1.1 * w / rep[j]))
+        assert at.closed_loop_stable and at.joints[j].sensitivity_peak_db <= 6.0 + 1e-9
+        assert not up.closed_loop_stable or up.joints[j].sensitivity_peak_db > 6.0
+
+def test_the_tuner_sees_only_the_configurations_given():
+    # folded: a mode's participation scales with M_jj(0) / M_jj(pi) < 1 for the shoulder
+    # and the elbow (the wrist's M_33 does not change), so their PD may be faster there
+    fold = check_flexible_model(fitted_flexible_model(), model_error=0.0,
+                                configurations={"folded": CONFIGURATIONS["folded"]})
+    ext = check_flexible_model(fitted_flexible_model(), model_error=0.0,
+                               configurations={"extended": EXT})
+    # extended, perfect decoupler: the fitted participations put Table I's PD at 6 dB
+    np.testing.assert_allclose(ext.tuned_pd_wd_hz, REPORT_GAINS["pd"].wd_hz, rtol=0.03)
+    assert fold.tuned_pd_wd_hz[0] > 2.0 * ext.tuned_pd_wd_hz[0]
+    assert fold.tuned_pd_wd_hz[1] > 1.1 * ext.tuned_pd_wd_hz[1]
+    assert fold.tuned_pd_wd_hz[2] == pytest.approx(ext.tuned_pd_wd_hz[2], rel=1e-9)
+    assert set(fold.final_stable) == {"folded"}
+
+
+def test_the_worst_case_decoupler_lowers_the_tuned_pd_and_raises_the_peaks():
+    nominal = check_flexible_model(fitted_flexible_model(), model_error=0.0,
+                                   configurations={"extended": EXT})
+    worst = check_flexible_model(fitted_flexible_model(), configurations={"extended": EXT})
+    # App. G's 7 % lowers the shoulder's and the elbow's largest 6 dB PD (Table I.1-I.3's
+    # "7 % worst case" column): measured 3.06 / 1.18 Hz against 3.20 / 1.28 Hz
+    assert worst.tuned_pd_wd_hz[0] < 0.97 * nominal.tuned_pd_wd_hz[0]
+    assert worst.tuned_pd_wd_hz[1] < 0.95 * nominal.tuned_pd_wd_hz[1]
+    # the final-gain row takes the worst of the nominal and the worst-case decoupler: the
+    # elbow's 9.40 dB against its nominal 8.25 dB
+    pd = _siso("pd", FINAL_GAINS, EXT, FITTED_MODES)
+    assert worst.final_peak_db[1] > pd[1] + 0.5
+    np.testing.assert_allclose(nominal.final_peak_db, pd, atol=0.05)
+    # the PD + lowpass row is taken with the worst-case decoupler (elbow 13.2 against 11.5)
+    lp = _siso("pd_lowpass", REPORT_GAINS["pd_lowpass"], EXT, FITTED_MODES)
+    assert worst.pd_lowpass_peak_db[1] > lp[1] + 1.0
+    np.testing.assert_allclose(nominal.pd_lowpass_peak_db, lp, atol=0.01)
+
+
+def test_the_default_configurations_are_the_four_of_table_i():
+    check = check_flexible_model(fitted_flexible_model(), tune_iterations=1)
+    for verdicts in (check.final_stable, check.final_worst_case_stable,
+                     check.decentralized_stable):
+        assert set(verdicts) == set(CONFIGURATIONS) and all(verdicts.values())
+    assert len(CONFIGURATIONS) == 4
