@@ -1,6 +1,8 @@
-"""check_flexible_model (identification/flexible_fit.py, section 2.4) on a model other than
-the library's default, on configurations other than the extended one, and with the 7 %
-worst-case decoupler of App. G against the nominal one.
+"""check_flexible_model and fit_flexible_model (identification/flexible_fit.py, section 2.4)
+on inputs other than their defaults: the check on a model other than the library's default,
+on configurations other than the extended one, and with the 7 % worst-case decoupler of
+App. G against the nominal one; the search on a robot with a payload, at its default slack
+and participation limit.
 
 The default flexible model of every loop is the fitted one, so a check that forgot to pass
 its model on would still agree with the fitted model; here the model has first modes at
@@ -16,12 +18,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from scara_drake import ScaraParameters
 from scara_drake.analysis.loops import CONFIGURATIONS, open_loop, scaled_gains
-from scara_drake.gains import FINAL_GAINS, REPORT_GAINS
-from scara_drake.identification.flexible_fit import check_flexible_model, joint_loop
+from scara_drake.gains import DECENTRALIZED_GAINS, FINAL_GAINS, REPORT_GAINS
+from scara_drake.identification.flexible_fit import (
+    check_flexible_model,
+    fit_flexible_model,
+    joint_loop,
+)
 from scara_drake.parameters import REVOLUTE_JOINTS
 from scara_drake.systems.flexible import (
     FITTED_MODES,
+    TABLE_I_MODES,
     FlexibleMode,
     FlexibleModel,
     fitted_flexible_model,
@@ -111,3 +119,45 @@ def test_the_default_configurations_are_the_four_of_table_i():
                      check.decentralized_stable):
         assert set(verdicts) == set(CONFIGURATIONS) and all(verdicts.values())
     assert len(CONFIGURATIONS) == 4
+
+
+# ------------------------------------------------------------------ the search's inputs
+PAYLOAD = ScaraParameters.nominal().with_payload(2.0, 0.05)
+
+
+def test_the_search_judges_the_robot_it_is_given():
+    """A 2 kg payload lowers App. J's decentralised elbow peak with a 75 Hz / 0.01 mode from
+    6.40 dB (nominal, 0.07 dB over its rigid 3.33 dB + the default 3 dB slack) to 5.08 dB
+    (rigid 3.26 dB): the search takes 75 Hz for that robot and 80 Hz for the nominal one."""
+    grid = dict(freqs_hz=(75, 80, 85), dampings=(0.01,))
+    nominal = fit_flexible_model(**grid)
+    assert nominal == FITTED_MODES
+    loaded = fit_flexible_model(params=PAYLOAD, **grid)
+    assert loaded["elbow"][0] == FlexibleMode(75.0, 0.01, -0.316)
+    assert loaded["wrist"] == FITTED_MODES["wrist"]
+
+
+def test_the_slack_is_over_the_given_robots_rigid_peak():
+    """The shoulder keeps its Table I modes when App. J's peak with them stays within the
+    slack of the rigid loop's, both of the given robot (2 kg payload: 3.300 dB and
+    2.493 dB; nominal rigid 2.511 dB). With a slack halfway between 3.300 - 2.493 and
+    3.300 - 2.511 dB they are refused, and no mode on a 20 Hz grid replaces them."""
+    def worst(modes, params):
+        return max(joint_loop("decentralized", DECENTRALIZED_GAINS, 0, q, modes,
+                              params=params)[1] for q in CONFIGURATIONS.values())
+
+    with_modes = worst(TABLE_I_MODES["shoulder"], PAYLOAD)
+    rigid = worst([], PAYLOAD)
+    rigid_nominal = worst([], ScaraParameters.nominal())
+    assert rigid_nominal - rigid > 0.015
+    slack = with_modes - 0.5 * (rigid + rigid_nominal)
+    with pytest.raises(ValueError, match="the shoulder on the grid"):
+        fit_flexible_model(params=PAYLOAD, freqs_hz=(20,), dampings=(0.03,),
+                           peak_slack_db=slack)
+
+
+def test_the_default_participation_limit_is_one_half():
+    # 80 Hz / 0.02 needs c = -0.687 (stable, within any slack): refused by the default 0.5,
+    # so the lighter damped 80 Hz / 0.01 (c = -0.353) is taken
+    got = fit_flexible_model(freqs_hz=(80,), dampings=(0.02, 0.01), peak_slack_db=100.0)
+    assert got["elbow"][0] == FITTED_MODES["elbow"][0]
