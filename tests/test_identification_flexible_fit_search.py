@@ -16,9 +16,14 @@ with :func:`joint_loop` and :func:`participation_for_limit`, nominal robot):
 * wrist 85 Hz / 0.01: c = -0.109, the fitted mode; 80 Hz does not pass.
 
 The check (``check_flexible_model``) is compared with the per-joint SISO loops of the same
-module: with a model error of 0 the decoupler is the robot's, so each MIMO loop is the joint's
-rigid 1/s^2 plus its modes scaled by M_jj(q) / J_ref, and the MIMO peaks agree with the SISO
-ones within 0.05 dB (measured: 0.031 dB at most).
+module. With a model error of 0 the decoupler is the robot's, so each decoupled MIMO loop is
+close to the joint's rigid 1/s^2 plus its modes scaled by M_jj(q) / J_ref (a mode is driven
+by the joint's torque M(q) u, so the other joints' commands reach it through M's
+off-diagonal terms); App. J's decentralised loop has no decoupler, and its SISO version
+keeps (M^-1)_jj / s^2 of the coupled plant. On the rows compared here (each the worst of the
+two configurations) the MIMO peaks agree with the SISO ones within 0.05 dB (measured: 0.031
+dB at most, the chapter-6 PD's elbow; the decentralised elbow at [45,45,45], not its row's
+worst, differs by 0.049 dB).
 """
 
 from __future__ import annotations
