@@ -482,3 +482,42 @@ def test_a_lowpass_needs_pd_lowpass_or_the_final_feedback_lowpass():
 def test_gain_settings_are_the_exported_dictionary():
     assert shared._gains_settings(FINAL_GAINS) == gains_as_dict(FINAL_GAINS)
     assert shared._gains_settings(FINAL_GAINS) != gains_as_dict(REPORT_GAINS["pd"])
+
+
+def test_every_shared_option_is_explained_in_help_with_its_unit():
+    # the CLI's convention (scara_drake.cli): every option has a help line, frequencies
+    # in [Hz], the delay in [ms]; the gains form a group of their own in --help
+    p = argparse.ArgumentParser()
+    shared._common(p)
+    shared._force_option(p)
+    shared._rate_options(p)
+    shared._gain_options(p)
+    actions = {a.dest: a for a in p._actions}
+    for dest, action in actions.items():
+        assert isinstance(action.help, str) and action.help.strip(), dest
+    for dest in ("sample_rate_hz", "wd_hz", "observer_hz", "corrector_hz", "lowpass_hz"):
+        assert "[Hz]" in actions[dest].help, dest
+    assert "[ms]" in actions["delay_ms"].help
+    (gains,) = [g for g in p._action_groups if actions["wd_hz"] in g._group_actions]
+    assert gains.title and gains is not p._optionals
+    assert {a.dest for a in gains._group_actions} == {"gains", "wd_hz", "observer_hz",
+                                                      "corrector_hz", "lowpass_hz"}
+
+
+def test_fmt_default_spec_writes_small_numbers_with_a_lower_case_exponent():
+    assert shared._fmt(2.5e-7) == "2.5e-07" and shared._fmt(6.02e23) == "6.02e+23"
+
+
+def test_a_table_row_longer_than_its_header_is_an_error_not_cut():
+    with pytest.raises(ValueError):
+        shared._table(["a", "b"], [["1", "2", "3"]])
+
+
+def test_one_option_may_name_its_folder_twice_but_another_output_may_not(tmp_path, outputs):
+    out = tmp_path / "report"
+    shared._out_folder("--out", str(out), False, ["*.md"])
+    shared._out_folder("--out", str(out), False, ["*.md"])   # config value, then the flag
+    with pytest.raises(CliError) as err:
+        shared._out_file("--csv", str(out), False)
+    assert str(err.value).startswith(f"--csv: {str(out)!r} is the same file as the --out "
+                                     "output")
