@@ -4,10 +4,14 @@ Section 8.2 recommends extending the decoupling controller with a friction model
 vertical stage's :class:`~scara_drake.systems.vertical.FrictionModel` (Coulomb + viscous,
 eq. 7.2, regularised sign) generalised per joint:
 
-    tau_f,i(v_i) = -(sgn_eps(v_i) fc_i + fv_i v_i)        i = shoulder, elbow, wrist
+    tau_f,i(v_i) = -(sgn_eps(v_i) (fc_i + (fs_i - fc_i) exp(-(v_i / vs_i)^2)) + fv_i v_i)
 
-* :class:`JointFriction` -- fc [N m], fv [N m s/rad] per joint and the sign's velocity
-  tolerance eps [rad/s]; :meth:`JointFriction.torque` the friction torque.
+  for i = shoulder, elbow, wrist, with the optional Stribeck peak (fs_i, vs_i) of the
+  vertical stage's law (Fig. 7.1; without it fs_i = fc_i: Coulomb + viscous).
+
+* :class:`JointFriction` -- fc [N m], fv [N m s/rad] per joint, the optional Stribeck
+  peak per joint (fs [N m], vs [rad/s]) and the sign's velocity tolerance eps [rad/s];
+  :meth:`JointFriction.torque` the friction torque.
 * :func:`make_joint_friction` -- the plant's friction as a system named ``joint_friction``
   fed by the plant's state, its output added to the MultibodyPlant's applied generalized
   force (Drake's joint damping would give only the viscous part).
@@ -25,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
@@ -51,18 +56,47 @@ def _per_joint(name: str, value) -> tuple[float, float, float]:
     return tuple(float(x) for x in arr)
 
 
+def _stribeck(value: Any) -> tuple[tuple[float, float, float],
+                                 tuple[float, float, float]] | None:
+    if value is None:
+        return None
+    try:
+        fs, vs = value
+    except (TypeError, ValueError):
+        raise ValueError("JointFriction.stribeck must be (fs, vs): the static friction fs "
+                         "[N m] and the Stribeck velocity vs [rad/s] per joint, or None, got "
+                         f"{value!r}") from None
+    fs = _per_joint("stribeck fs (static friction [N m])", fs)
+    vs = _per_joint("stribeck vs (Stribeck velocity [rad/s])", vs)
+    if not all(v > 0 for v in vs):
+        raise ValueError(f"JointFriction.stribeck vs (Stribeck velocity [rad/s]) must be "
+                         f"positive, got {vs!r}")
+    return fs, vs
+
+
 @dataclass(frozen=True)
 class JointFriction:
-    """Coulomb + viscous friction per joint (eq. 7.2 per joint, module docstring).
+    """Coulomb + viscous friction per joint, with an optional Stribeck peak (eq. 7.2 per
+    joint, module docstring).
 
     ``fc`` [N m] and ``fv`` [N m s/rad]: 3 non-negative finite values (shoulder, elbow,
-    wrist); ``velocity_tolerance`` eps [rad/s] of the regularised sign (default 1e-2 rad/s,
-    about seven encoder counts per 1 ms sample). A bad value is a ValueError naming it.
+    wrist); ``stribeck``: None, or ``(fs, vs)`` with the static friction fs [N m] (3
+    non-negative values: the friction reached as the speed goes to 0; fs > fc is the
+    Stribeck peak, fs = fc none) and the Stribeck velocity vs [rad/s] (3 positive values)
+    over which the peak decays to fc, as the vertical stage's
+    :class:`~scara_drake.systems.vertical.FrictionModel`; ``velocity_tolerance`` eps
+    [rad/s] of the regularised sign (default 1e-2 rad/s, about seven encoder counts per
+    1 ms sample). A bad value is a ValueError naming it.
+
+    Inside |v| < eps the regularised sign makes the friction a damper of slope
+    max(fc, fs) / eps + fv: with the plant's fixed 1 ms RK2 step (h) a joint of inertia M
+    stays stable while max(fc, fs) < 2 eps M / h (0.5 N m for the wrist's 0.025 kg m^2).
     """
 
     fc: tuple[float, float, float] = (0.0, 0.0, 0.0)
     fv: tuple[float, float, float] = (0.0, 0.0, 0.0)
     velocity_tolerance: float = 1e-2
+    stribeck: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "fc", _per_joint("fc", self.fc))
@@ -73,18 +107,33 @@ class JointFriction:
             raise ValueError(f"JointFriction.velocity_tolerance must be positive [rad/s], "
                              f"got {eps!r}")
         object.__setattr__(self, "velocity_tolerance", float(eps))
+        object.__setattr__(self, "stribeck", _stribeck(self.stribeck))
+
+    @property
+    def static_friction(self) -> tuple[float, float, float]:
+        """The largest friction at rest per joint [N m]: max(fc, fs), fc without a peak."""
+        if self.stribeck is None:
+            return self.fc
+        return tuple(max(c, s) for c, s in zip(self.fc, self.stribeck[0], strict=True))
 
     @property
     def models(self) -> tuple[FrictionModel, ...]:
         """The per-joint :class:`FrictionModel` (the vertical stage's law, eq. 7.2)."""
-        return tuple(FrictionModel(fc=c, fv=v, velocity_tolerance=self.velocity_tolerance)
-                     for c, v in zip(self.fc, self.fv, strict=True))
+        peaks = [None] * 3 if self.stribeck is None else list(zip(*self.stribeck, strict=True))
+        return tuple(FrictionModel(fc=c, fv=v, velocity_tolerance=self.velocity_tolerance,
+                                   stribeck=p)
+                     for c, v, p in zip(self.fc, self.fv, peaks, strict=True))
 
     def friction(self, qd: Sequence[float]) -> np.ndarray:
-        """The friction magnitude law Ff(qd) = sgn_eps(qd) fc + fv qd [N m] per joint (it
-        opposes the motion: the torque on the joint is -Ff)."""
+        """The friction magnitude law Ff(qd) = sgn_eps(qd) (fc + (fs - fc)
+        exp(-(qd / vs)^2)) + fv qd [N m] per joint (it opposes the motion: the torque on
+        the joint is -Ff)."""
         v = np.asarray(qd, dtype=float)
-        return np.clip(v / self.velocity_tolerance, -1.0, 1.0) * np.asarray(self.fc) \
+        level = np.asarray(self.fc)
+        if self.stribeck is not None:
+            fs, vs = (np.asarray(x) for x in self.stribeck)
+            level = level + (fs - level) * np.exp(-(v / vs) ** 2)
+        return np.clip(v / self.velocity_tolerance, -1.0, 1.0) * level \
             + np.asarray(self.fv) * v
 
     def torque(self, qd: Sequence[float]) -> np.ndarray:
