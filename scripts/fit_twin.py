@@ -3,10 +3,11 @@ scara_drake/calibration/twin.toml; prints the residual table and the wall time.
 
     PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE] [--fresh]
 
-Every effect of calibration.EFFECTS is fitted (Ktau2dac, plant blend, first modes, joint
-friction). The start is the shipped twin's value of each effect it has (the previous fit to
-the same targets) and the effect's documented start otherwise; ``--fresh`` starts every
-effect at its documented start. ``--max-nfev`` counts least-squares iterations' function
+The effects of calibration.DEFAULT_FIT_EFFECTS are fitted (Ktau2dac, plant blend, first
+modes, joint Coulomb and viscous friction; not the optional Stribeck peak). The start is
+the shipped twin's value of each effect it has (the previous fit to the same targets) and
+the effect's documented start otherwise; ``--fresh`` starts every effect at its documented
+start. ``--max-nfev`` counts least-squares iterations' function
 evaluations (the finite-difference Jacobian's are extra: about n + 1 per iteration).
 """
 

@@ -48,16 +48,20 @@ def test_an_info_entry_toml_cannot_hold_is_named(tmp_path):
 
 def test_the_shipped_twin_loads_with_its_three_tables(tmp_path):
     data = twin.load_twin()
-    # the shipped fit is of every effect to the fitted targets (docs/calibration.md)
-    from scara_drake.calibration import FIT_TARGETS
+    # the shipped fit is of the default effects (all but the optional Stribeck peak) to the
+    # fitted targets (docs/calibration.md)
+    from scara_drake.calibration import DEFAULT_FIT_EFFECTS, FIT_TARGETS
 
     info = data["info"]
-    assert (info["n_parameters"], info["n_targets"]) == (len(EFFECTS), len(FIT_TARGETS))
-    assert isinstance(info["n_evaluations"], int) and info["n_evaluations"] > len(EFFECTS)
+    assert (info["n_parameters"], info["n_targets"]) == (len(DEFAULT_FIT_EFFECTS),
+                                                         len(FIT_TARGETS))
+    assert len(DEFAULT_FIT_EFFECTS) == len(EFFECTS) - 4 == 16
+    assert isinstance(info["n_evaluations"], int) \
+        and info["n_evaluations"] > len(DEFAULT_FIT_EFFECTS)
     assert math.isfinite(info["cost"]) and info["cost"] > 0
     assert isinstance(info["status"], str) and info["status"]
-    assert set(data["values"]) == set(EFFECTS)
-    assert set(data["standard_errors"]) == set(EFFECTS)
+    assert set(data["values"]) == set(DEFAULT_FIT_EFFECTS)
+    assert set(data["standard_errors"]) == set(DEFAULT_FIT_EFFECTS)
     for k, v in data["values"].items():
         assert EFFECTS[k].low <= v <= EFFECTS[k].high, k
     assert tomllib.loads(twin.TWIN_FILE.read_text(encoding="utf-8")) == data

@@ -2,7 +2,8 @@
 report's measurements, judged on the rest.
 
 * :mod:`.effects`: the unknowns (amplifier Ktau2dac, Table 2.2 plant blend, first flexible
-  modes, joint friction once LoopConfig has it), each bounded by a page of the report;
+  modes, joint Coulomb and viscous friction, an optional Stribeck peak), each bounded by a
+  page of the report;
 * :mod:`.targets`: :data:`FIT_TARGETS`, :data:`VALIDATION_TARGETS` and the public runs
   computing them;
 * :mod:`.fit`: :func:`fit` (bounded least squares on log ratios, standard errors);
@@ -10,7 +11,7 @@ report's measurements, judged on the rest.
   keyword arguments.
 """
 
-from .effects import EFFECTS, Effect, check_available, friction_available
+from .effects import EFFECTS, OPTIONAL_EFFECTS, Effect, check_available, friction_available
 from .fit import DEFAULT_FIT_EFFECTS, FitResult, fit, residual_table
 from .targets import (
     ALL_TARGETS,
@@ -27,8 +28,8 @@ from .targets import (
 )
 from .twin import TWIN_FILE, load_twin, options_for, twin_config, twin_options, twin_values
 
-__all__ = ["ALL_TARGETS", "DEFAULT_FIT_EFFECTS", "EFFECTS", "FIT_TARGETS", "TWIN_FILE",
-           "VALIDATION_TARGETS", "Effect", "FitResult", "Target", "check_available",
+__all__ = ["ALL_TARGETS", "DEFAULT_FIT_EFFECTS", "EFFECTS", "FIT_TARGETS", "OPTIONAL_EFFECTS",
+           "TWIN_FILE", "VALIDATION_TARGETS", "Effect", "FitResult", "Target", "check_available",
            "evaluate", "fit", "friction_available", "load_twin", "options_for", "residual",
            "residual_table", "run_j2", "run_motion", "targets_named", "tune_twin",
            "twin_config", "twin_options", "twin_values", "two_link_motion"]

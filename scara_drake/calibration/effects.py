@@ -46,8 +46,17 @@ Groups (see :data:`EFFECTS`):
     (spectra-fit model: 0.2445, 0.1819, 0.025 kg m^2, :data:`MIN_DIAGONAL_INERTIA`) this is
     1.89, 1.41, 0.19 N m s/rad.
 
-  Stribeck friction (the vertical axis's Fig. 7.1 peak) is not modelled:
-  :mod:`scara_drake.systems.friction` has Coulomb + viscous only.
+  - optional, not in the shipped fit (:data:`OPTIONAL_EFFECTS`): a Stribeck peak per
+    joint, ``JointFriction(stribeck=(fs, vs))`` (Fig. 7.1 shows one on the vertical
+    axis; no page measures one on the arm). ``static_<joint>``: the static friction fs
+    [N m] in [0, the same cap as fc]: App. D's push at rest bounds exactly the friction at
+    rest, and the RK2 cap holds for max(fc, fs), the slope of the regularised sign; a
+    value at or below the joint's fc is no peak. ``stribeck_velocity``: one vs [rad/s]
+    for the three joints in [0.02, 0.56]: below twice the sign's tolerance (1e-2 rad/s)
+    the peak lies inside the band where the plant's law is linear and is not resolved;
+    above a tenth of Table 6.4's peak joint speed (5.6 rad/s) it would be a speed-dependent
+    level over the whole move rather than the low-speed end of the friction curve.
+    Starting at fs = 0, they leave the twin's friction Coulomb + viscous.
 """
 
 from __future__ import annotations
@@ -59,8 +68,8 @@ from ..constants import KTAU2DAC_FINAL
 from ..loop_config import config_fields
 from ..parameters import REVOLUTE_JOINTS
 
-__all__ = ["EFFECTS", "Effect", "FRICTION_FIELD", "check_available", "effect",
-           "friction_available"]
+__all__ = ["EFFECTS", "OPTIONAL_EFFECTS", "Effect", "FRICTION_FIELD", "check_available",
+           "effect", "friction_available"]
 
 #: The LoopConfig field the friction group drives.
 FRICTION_FIELD = "joint_friction"
@@ -161,11 +170,31 @@ def _friction() -> list[Effect]:
     return out
 
 
+#: The Stribeck velocity's bounds [rad/s] (module docstring): twice the plant's sign
+#: tolerance, a tenth of Table 6.4's peak joint speed.
+STRIBECK_VELOCITY_BOUNDS = (2.0 * 1e-2, 0.1 * 5.6)
+
+
+def _stribeck() -> list[Effect]:
+    out = []
+    for name in REVOLUTE_JOINTS:
+        fs_max = min(APP_D_SMALLEST_FORCE_N[name] * APP_D_RADIUS_M, RK2_COULOMB_CAP[name])
+        out.append(Effect(f"static_{name}", "friction", 0.0, 0.0, fs_max, "N m",
+                          "App. D (Figs. D.1-D.3, the push at rest); Fig. 7.1", log=False))
+    lo, hi = STRIBECK_VELOCITY_BOUNDS
+    out.append(Effect("stribeck_velocity", "friction", 0.1, lo, hi, "rad/s",
+                      "Fig. 7.1; Table 6.4's 5.6 rad/s"))
+    return out
+
+
 #: Every effect the twin knows, by name.
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
     _ktau() + [Effect("plant_blend", "plant", 0.5, 0.0, 1.0,
                       "0 SolidEdge .. 1 spectra fit", "Table 2.2; ch. 6 summary", log=False)]
-    + _flex() + _friction())}
+    + _flex() + _friction() + _stribeck())}
+
+#: The effects a fit leaves out unless asked for (the Stribeck peak, module docstring).
+OPTIONAL_EFFECTS: tuple[str, ...] = tuple(e.name for e in _stribeck())
 
 
 def friction_available() -> bool:

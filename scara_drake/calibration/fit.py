@@ -27,14 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from .effects import EFFECTS, check_available
+from .effects import EFFECTS, OPTIONAL_EFFECTS, check_available
 from .targets import FIT_TARGETS, Target, evaluate, residual, targets_named
 
 __all__ = ["DEFAULT_FIT_EFFECTS", "FitResult", "fit", "residual_table"]
 
-#: The effects fitted by default: all of them (Ktau2dac, plant blend, first modes, joint
-#: friction).
-DEFAULT_FIT_EFFECTS: tuple[str, ...] = tuple(EFFECTS)
+#: The effects fitted by default: Ktau2dac, plant blend, first modes, joint Coulomb and
+#: viscous friction (the shipped twin's 16); not the optional Stribeck peak.
+DEFAULT_FIT_EFFECTS: tuple[str, ...] = tuple(k for k in EFFECTS if k not in OPTIONAL_EFFECTS)
 
 
 @dataclass(frozen=True)

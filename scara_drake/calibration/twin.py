@@ -82,9 +82,22 @@ def options_for(values: Mapping[str, float] | None = None) -> dict[str, Any]:
                 for j, n in enumerate(REVOLUTE_JOINTS))
     return {"plant_params": plant, "model_params": spectra_fit_parameters(),
             "flexible": _flexible(v, plant), "ktau2dac_amplifier": amp,
-            "joint_friction": JointFriction(
-                fc=tuple(v[f"coulomb_{n}"] for n in REVOLUTE_JOINTS),
-                fv=tuple(v[f"viscous_{n}"] for n in REVOLUTE_JOINTS))}
+            "joint_friction": _friction(v)}
+
+
+def _friction(v: Mapping[str, float]) -> JointFriction:
+    """Coulomb + viscous per joint, with a Stribeck peak where ``static_<joint>`` exceeds
+    ``coulomb_<joint>`` (:mod:`.effects`; at or below it: no peak)."""
+    fc = tuple(float(v[f"coulomb_{n}"]) for n in REVOLUTE_JOINTS)
+    for n in REVOLUTE_JOINTS:
+        if v[f"static_{n}"] < 0:
+            raise ValueError(f"effect 'static_{n}' (static friction [N m]) must be "
+                             f"non-negative, got {v[f'static_{n}']!r}")
+    fs = tuple(max(float(v[f"static_{n}"]), c) for n, c in zip(REVOLUTE_JOINTS, fc,
+                                                                strict=True))
+    peak = None if fs == fc else (fs, (float(v["stribeck_velocity"]),) * 3)
+    return JointFriction(fc=fc, fv=tuple(float(v[f"viscous_{n}"]) for n in REVOLUTE_JOINTS),
+                         stribeck=peak)
 
 
 def dac_gain(values: Mapping[str, float] | None = None) -> np.ndarray:
