@@ -150,3 +150,27 @@ def test_exact_compensation_of_a_peaked_friction():
     # at the low speeds of the peak, the error is larger (measured 2.0e-5 against 1.1e-5 rad)
     no_peak = run(joint_friction=PEAKED, decoupler_friction=JointFriction(fc=FC, fv=FV))
     assert no_peak[1] > 1.5 * comp[1]
+
+
+def test_the_command_line_takes_the_peak(capsys):
+    """--joint-friction's JSON table takes ``stribeck`` as a LoopConfig file does: the same
+    run as the library's, a bad Stribeck velocity named with the option (exit 2)."""
+    import json
+
+    from scara_drake.cli import main
+
+    table = json.dumps({"fc": list(FC), "fv": list(FV), "stribeck": [list(FS), list(VS)]})
+    assert main(["simulate", "--motion", "1", "--duration", "0.5", "--json",
+                 "--joint-friction", table]) == 0
+    out = json.loads(capsys.readouterr().out)
+    # the command's defaults are LoopConfig's
+    r = simulate(build_closed_loop(LoopConfig(motion=1, joint_friction=PEAKED)), duration=0.5)
+    plain = simulate(build_closed_loop(LoopConfig(motion=1,
+                                                  joint_friction=JointFriction(fc=FC, fv=FV))),
+                     duration=0.5)
+    got = out["metrics"]["shoulder"]["max_error_rad"]
+    assert got == pytest.approx(r.metrics()["shoulder"]["max_error_rad"], rel=1e-9)
+    assert got != pytest.approx(plain.metrics()["shoulder"]["max_error_rad"], rel=1e-6)
+    bad = json.dumps({"fc": list(FC), "stribeck": [list(FS), [0.1, -1.0, 0.1]]})
+    assert main(["simulate", "--joint-friction", bad]) == 2
+    assert "--joint-friction" in capsys.readouterr().err
