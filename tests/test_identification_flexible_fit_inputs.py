@@ -8,9 +8,9 @@ The default flexible model of every loop is the fitted one, so a check that forg
 its model on would still agree with the fitted model; here the model has first modes at
 45 Hz (damping 0.05, participation -0.3) on all three joints, which moves the
 observer-corrector's and the PD + lowpass's peaks by 0.1-0.3 dB from the fitted model's.
-With a model error of 0 the observer-corrector and PD + lowpass loops behind the decoupler
-are the per-joint SISO loops of :func:`joint_loop` (measured agreement: 0.002 dB; the
-chapter-6 PD on the fitted model 0.031 dB).
+With a model error of 0, the per-joint sensitivity peaks of the observer-corrector and
+PD + lowpass loops behind the decoupler agree with those of the SISO loops of
+:func:`joint_loop` (measured: 0.002 dB; the chapter-6 PD's on the fitted model 0.031 dB).
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def test_the_worst_case_decoupler_lowers_the_tuned_pd_and_raises_the_peaks():
     assert worst.tuned_pd_wd_hz[0] < 0.97 * nominal.tuned_pd_wd_hz[0]
     assert worst.tuned_pd_wd_hz[1] < 0.95 * nominal.tuned_pd_wd_hz[1]
     # the final-gain row takes the worst of the nominal and the worst-case decoupler: the
-    # elbow's 9.40 dB against its nominal 8.25 dB
+    # elbow's 9.40 dB against its nominal SISO 8.25 dB (MIMO 8.28 dB)
     pd = _siso("pd", FINAL_GAINS, EXT, FITTED_MODES)
     assert worst.final_peak_db[1] > pd[1] + 0.5
     np.testing.assert_allclose(nominal.final_peak_db, pd, atol=0.05)
@@ -157,7 +157,7 @@ def test_the_slack_is_over_the_given_robots_rigid_peak():
 
 
 def test_the_default_participation_limit_is_one_half():
-    # 80 Hz / 0.02 needs c = -0.687 (stable, within any slack): refused by the default 0.5,
-    # so the lighter damped 80 Hz / 0.01 (c = -0.353) is taken
+    # 80 Hz / 0.02 needs c = -0.687 (stable, within the 100 dB slack given): refused by the
+    # default 0.5, so the lighter damped 80 Hz / 0.01 (c = -0.353) is taken
     got = fit_flexible_model(freqs_hz=(80,), dampings=(0.02, 0.01), peak_slack_db=100.0)
     assert got["elbow"][0] == FITTED_MODES["elbow"][0]
