@@ -370,12 +370,22 @@ def _steps(ev, names=EFF):
 
 
 @pytest.mark.parametrize(("blend", "step"), [(0.9, 0.03), (0.97, 0.03), (0.99, -0.03),
-                                             (1.0, -0.03), (0.0, 0.03)])
+                                             (0.995, -0.03), (0.0, 0.03)])
 def test_the_step_is_forward_unless_it_would_leave_the_upper_bound(blend, step):
     ev = Linear()
     fit(TARGETS, effects=EFF, evaluator=ev, progress=False, max_nfev=1,
         start={"plant_blend": blend})
     assert _steps(ev)[2] == pytest.approx(step, rel=1e-6)
+
+
+@pytest.mark.parametrize(("blend", "first"), [(1.0, 0.97), (0.0, 0.03), (0.5, 0.5)])
+def test_a_start_on_a_bound_is_moved_inside_by_one_step(blend, first):
+    """scipy's trust region starts with the size of the start vector: a start on a bound
+    (1e-10 inside, scipy's) would leave a one-effect fit there; it is moved in by one step."""
+    ev = Linear()
+    fit(TARGETS, effects=EFF, evaluator=ev, progress=False, max_nfev=1,
+        start={"plant_blend": blend})
+    assert ev.calls[0]["plant_blend"] == pytest.approx(first, abs=1e-9)
 
 
 def test_a_linear_effect_steps_by_its_physical_range(monkeypatch):

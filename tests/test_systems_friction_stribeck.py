@@ -71,6 +71,14 @@ def test_odd_and_dissipative():
     assert np.all(v * f >= 0)
 
 
+def test_a_narrow_vs_is_allowed_where_there_is_no_peak_or_with_a_finer_sign():
+    # fs = fc: no peak, vs does not matter; a finer sign resolves a narrower peak
+    JointFriction(fc=FC, fv=FV, stribeck=(FC, (0.001, 0.001, 0.001)))
+    fine = JointFriction(fc=FC, fv=FV, stribeck=(FS, (0.002, 0.2, 0.1)),
+                         velocity_tolerance=1e-3)
+    assert fine.friction(np.array([1e-3, 0.0, 0.0]))[0] > FC[0] + 0.7 * (FS[0] - FC[0])
+
+
 def test_no_peak_is_coulomb_plus_viscous():
     plain = JointFriction(fc=FC, fv=FV)
     flat = JointFriction(fc=FC, fv=FV, stribeck=(FC, VS))      # fs = fc: no peak
@@ -92,6 +100,8 @@ def test_no_peak_is_coulomb_plus_viscous():
     ((FS, (0.1, math.nan, 0.1)), r"stribeck vs \(Stribeck velocity \[rad/s\]\) must be "
      r"finite"),
     ((FS, (0.1, 0.1)), r"stribeck vs \(Stribeck velocity \[rad/s\]\) must be 3 numbers"),
+    # a peak narrower than the sign's 1e-2 rad/s tolerance is never reached by the law
+    ((FS, (0.1, 0.005, 0.1)), r"must be at least velocity_tolerance = 0.01 rad/s"),
 ])
 def test_bad_peaks_are_named(stribeck, match):
     with pytest.raises(ValueError, match=match):
@@ -130,9 +140,12 @@ def test_config_round_trip():
 
 def test_exact_compensation_of_a_peaked_friction():
     """Motion 1 (observer-corrector, rigid arm): the plant's friction with its Stribeck
-    peak, compensated with the same law on the reference velocity, leaves the error within
-    the frictionless run's plus 3e-4 rad on the move and after it (measured: 7.5e-5 and
-    1.1e-5 rad against 7.7e-5 and 3.8e-5 rad frictionless)."""
+    peak, compensated with the same law on the reference velocity, leaves the largest error
+    on the move within 5 % of the frictionless run's and the one after it below it
+    (measured: 7.5e-5 and 1.1e-5 rad against 7.7e-5 and 3.8e-5 rad frictionless; without
+    any compensation the run leaves 6.5e-3 rad). The same plant compensated without the
+    peak leaves 1.9 times the exact compensation's error after the move (2.0e-5 rad), where
+    the joints settle at the low speeds of the peak."""
     m = motion(1)
 
     def run(**kw):
@@ -145,9 +158,7 @@ def test_exact_compensation_of_a_peaked_friction():
 
     free = run()
     comp = run(joint_friction=PEAKED, decoupler_friction=PEAKED)
-    assert comp[0] <= free[0] + 3e-4 and comp[1] <= free[1] + 3e-4
-    # the same plant compensated without its peak: after the move, where the joints settle
-    # at the low speeds of the peak, the error is larger (measured 2.0e-5 against 1.1e-5 rad)
+    assert comp[0] <= 1.05 * free[0] and comp[1] <= free[1]
     no_peak = run(joint_friction=PEAKED, decoupler_friction=JointFriction(fc=FC, fv=FV))
     assert no_peak[1] > 1.5 * comp[1]
 

@@ -48,15 +48,18 @@ Groups (see :data:`EFFECTS`):
 
   - optional, not in the shipped fit (:data:`OPTIONAL_EFFECTS`): a Stribeck peak per
     joint, ``JointFriction(stribeck=(fs, vs))`` (Fig. 7.1 shows one on the vertical
-    axis; no page measures one on the arm). ``static_<joint>``: the static friction fs
-    [N m] in [0, the same cap as fc]: App. D's push at rest bounds exactly the friction at
-    rest, and the RK2 cap holds for max(fc, fs), the slope of the regularised sign; a
-    value at or below the joint's fc is no peak. ``stribeck_velocity``: one vs [rad/s]
+    axis; no page measures one on the arm). ``stribeck_<joint>`` in [0, 1] places the
+    static friction fs between the joint's Coulomb level (0: no peak) and the cap of fc
+    (1): fs = fc + stribeck (cap - fc), so fs stays within App. D's push at rest (which
+    bounds exactly the friction at rest) and within the RK2 cap, which holds for
+    max(fc, fs), the slope of the regularised sign. ``stribeck_velocity``: one vs [rad/s]
     for the three joints in [0.02, 0.56]: below twice the sign's tolerance (1e-2 rad/s)
     the peak lies inside the band where the plant's law is linear and is not resolved;
     above a tenth of Table 6.4's peak joint speed (5.6 rad/s) it would be a speed-dependent
     level over the whole move rather than the low-speed end of the friction curve.
-    Starting at fs = 0, they leave the twin's friction Coulomb + viscous.
+    Starting at 0, they leave the twin's friction Coulomb + viscous; the fit's first step
+    (3 % of the range) already puts a peak in, so both have a derivative from the second
+    iteration on (vs none while there is no peak: its standard error is then inf).
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ from dataclasses import dataclass
 from ..constants import KTAU2DAC_FINAL
 from ..loop_config import config_fields
 from ..parameters import REVOLUTE_JOINTS
+from ..systems.friction import JointFriction
 
 __all__ = ["EFFECTS", "OPTIONAL_EFFECTS", "Effect", "FRICTION_FIELD", "check_available",
            "effect", "friction_available"]
@@ -160,7 +164,7 @@ RK2_COULOMB_CAP = {n: 2.0 * 1e-2 * m / 1e-3 for n, m in MIN_DIAGONAL_INERTIA.ite
 def _friction() -> list[Effect]:
     out = []
     for name in REVOLUTE_JOINTS:
-        fc_max = min(APP_D_SMALLEST_FORCE_N[name] * APP_D_RADIUS_M, RK2_COULOMB_CAP[name])
+        fc_max = friction_cap(name)
         fv_max = SPECTRA_4DB_RATIO * 2.0 * math.pi * 1.0 * MIN_DIAGONAL_INERTIA[name]
         out.append(Effect(f"coulomb_{name}", "friction", 0.1 * fc_max, 0.0, fc_max, "N m",
                           "App. D (Figs. D.1-D.3); sections 2.1, 8.2", log=False))
@@ -172,15 +176,20 @@ def _friction() -> list[Effect]:
 
 #: The Stribeck velocity's bounds [rad/s] (module docstring): twice the plant's sign
 #: tolerance, a tenth of Table 6.4's peak joint speed.
-STRIBECK_VELOCITY_BOUNDS = (2.0 * 1e-2, 0.1 * 5.6)
+STRIBECK_VELOCITY_BOUNDS = (2.0 * JointFriction().velocity_tolerance, 0.1 * 5.6)
+
+
+def friction_cap(name: str) -> float:
+    """The bound of joint ``name``'s friction at rest [N m]: App. D's smallest pushed
+    torque, or the plant's RK2 cap where lower (the wrist)."""
+    return min(APP_D_SMALLEST_FORCE_N[name] * APP_D_RADIUS_M, RK2_COULOMB_CAP[name])
 
 
 def _stribeck() -> list[Effect]:
-    out = []
-    for name in REVOLUTE_JOINTS:
-        fs_max = min(APP_D_SMALLEST_FORCE_N[name] * APP_D_RADIUS_M, RK2_COULOMB_CAP[name])
-        out.append(Effect(f"static_{name}", "friction", 0.0, 0.0, fs_max, "N m",
-                          "App. D (Figs. D.1-D.3, the push at rest); Fig. 7.1", log=False))
+    out = [Effect(f"stribeck_{name}", "friction", 0.0, 0.0, 1.0,
+                  "0 no peak (fs = fc) .. 1 fs at the cap of fc",
+                  "App. D (Figs. D.1-D.3, the push at rest); Fig. 7.1", log=False)
+           for name in REVOLUTE_JOINTS]
     lo, hi = STRIBECK_VELOCITY_BOUNDS
     out.append(Effect("stribeck_velocity", "friction", 0.1, lo, hi, "rad/s",
                       "Fig. 7.1; Table 6.4's 5.6 rad/s"))

@@ -13,7 +13,7 @@ The Jacobian is a forward difference with an absolute step per coordinate (``dif
 3 % of the value for a log coordinate, 3 % of the physical range for a linear one; backward
 at an upper bound). scipy's own ``diff_step`` is relative to the coordinate, which is 0 at
 every log effect's start: a step of 1e-8 there, which sees nothing of targets printed in
-whole counts.
+whole counts. A start on a bound is moved inside by one such step (:func:`_off_the_bounds`).
 """
 
 from __future__ import annotations
@@ -120,6 +120,17 @@ def _forward_jacobian(fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, r0
     return J
 
 
+def _off_the_bounds(x0: np.ndarray, steps: np.ndarray, lb: np.ndarray,
+                    ub: np.ndarray) -> np.ndarray:
+    """A start on a bound moved inside by one Jacobian step (at most half-way): scipy's
+    trust region starts with the size of the start vector, which is 1e-10 for one effect
+    starting on a bound at 0 (a Coulomb level of 0, the Stribeck fraction's 0), and the
+    fit would end there."""
+    mid = 0.5 * (lb + ub)
+    x = np.where(x0 <= lb, np.minimum(lb + steps, mid), x0)
+    return np.where(x >= ub, np.maximum(ub - steps, mid), x)
+
+
 def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
         effects: Sequence[str] = DEFAULT_FIT_EFFECTS,
         start: Mapping[str, float] | None = None,
@@ -153,7 +164,9 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
     cb = [sorted((EFFECTS[n].to_coord(bnd[n][0]), EFFECTS[n].to_coord(bnd[n][1])))
           for n in names]
     lb, ub = np.array([c[0] for c in cb]), np.array([c[1] for c in cb])
-    x0 = np.clip(np.array(x0), lb, ub)
+    steps = np.array([diff_step * (1.0 if EFFECTS[nm].log else EFFECTS[nm].high
+                                   - EFFECTS[nm].low) for nm in names])
+    x0 = _off_the_bounds(np.clip(np.array(x0), lb, ub), steps, lb, ub)
     ev = evaluate if evaluator is None else evaluator
     say, t0, count = _progress(progress), time.perf_counter(), [0]
 
@@ -170,8 +183,6 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
             f"{time.perf_counter() - t0:.0f} s")
         return r
 
-    steps = np.array([diff_step * (1.0 if EFFECTS[nm].log else EFFECTS[nm].high
-                                   - EFFECTS[nm].low) for nm in names])
     last: dict[str, np.ndarray] = {}
 
     def fun_kept(x):

@@ -33,7 +33,7 @@ from ..loop_config import LoopConfig
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.flexible import FITTED_MODES, FlexibleMode, FlexibleModel, fitted_flexible_model
 from ..systems.friction import JointFriction
-from .effects import EFFECTS, check_available
+from .effects import EFFECTS, check_available, friction_cap
 
 __all__ = ["TWIN_FILE", "load_twin", "options_for", "twin_config", "twin_options",
            "twin_values", "write_twin"]
@@ -86,16 +86,17 @@ def options_for(values: Mapping[str, float] | None = None) -> dict[str, Any]:
 
 
 def _friction(v: Mapping[str, float]) -> JointFriction:
-    """Coulomb + viscous per joint, with a Stribeck peak where ``static_<joint>`` exceeds
-    ``coulomb_<joint>`` (:mod:`.effects`; at or below it: no peak)."""
+    """Coulomb + viscous per joint, with a Stribeck peak where ``stribeck_<joint>`` is above
+    0: fs = fc + stribeck (cap - fc), vs = ``stribeck_velocity`` (:mod:`.effects`)."""
     fc = tuple(float(v[f"coulomb_{n}"]) for n in REVOLUTE_JOINTS)
-    for n in REVOLUTE_JOINTS:
-        if v[f"static_{n}"] < 0:
-            raise ValueError(f"effect 'static_{n}' (static friction [N m]) must be "
-                             f"non-negative, got {v[f'static_{n}']!r}")
-    fs = tuple(max(float(v[f"static_{n}"]), c) for n, c in zip(REVOLUTE_JOINTS, fc,
-                                                                strict=True))
-    peak = None if fs == fc else (fs, (float(v["stribeck_velocity"]),) * 3)
+    fs = []
+    for n, c in zip(REVOLUTE_JOINTS, fc, strict=True):
+        x = float(v[f"stribeck_{n}"])
+        if not 0.0 <= x <= 1.0:
+            raise ValueError(f"effect 'stribeck_{n}' (the static friction between fc, 0, and "
+                             f"the cap of fc, 1) must be in [0, 1], got {v[f'stribeck_{n}']!r}")
+        fs.append(c + x * max(friction_cap(n) - c, 0.0))
+    peak = None if tuple(fs) == fc else (tuple(fs), (float(v["stribeck_velocity"]),) * 3)
     return JointFriction(fc=fc, fv=tuple(float(v[f"viscous_{n}"]) for n in REVOLUTE_JOINTS),
                          stribeck=peak)
 

@@ -16,12 +16,12 @@ eq. 7.2, regularised sign) generalised per joint:
   fed by the plant's state, its output added to the MultibodyPlant's applied generalized
   force (Drake's joint damping would give only the viscous part).
 * :func:`make_friction_compensation` -- the decoupler's compensation, named
-  ``friction_compensation``: tau_cmd = tau_law + fc sgn_eps(qd_ref) + fv qd_ref on the
-  REFERENCE velocity. The measured velocity (a backward difference of one-count encoder
-  steps, 1.5e-3 rad/s per count at 1 kHz) changes sign on noise at rest, so a Coulomb term
-  on it chatters between +fc and -fc; the reference velocity is exact, zero at rest and
-  known a sample ahead. At rest the compensation is zero, as the friction of a resting
-  joint is.
+  ``friction_compensation``: tau_cmd = tau_law + Ff(qd_ref) (the law above, its Stribeck
+  term included: fc sgn_eps(qd_ref) + fv qd_ref without one) on the REFERENCE velocity.
+  The measured velocity (a backward difference of one-count encoder steps, 1.5e-3 rad/s
+  per count at 1 kHz) changes sign on noise at rest, so a Coulomb term on it chatters
+  between +fc and -fc; the reference velocity is exact, zero at rest and known a sample
+  ahead. At rest the compensation is zero, as the friction of a resting joint is.
 """
 
 from __future__ import annotations
@@ -74,6 +74,19 @@ def _stribeck(value: Any) -> tuple[tuple[float, float, float],
     return fs, vs
 
 
+def _check_resolved(stribeck, fc: tuple[float, float, float], eps: float) -> None:
+    """A peak narrower than the sign's tolerance lies inside the band where the law is
+    linear in v, and the law never reaches it: refused, naming both."""
+    if stribeck is None:
+        return
+    fs, vs = stribeck
+    short = [k for k in range(3) if vs[k] < eps and fs[k] != fc[k]]
+    if short:
+        raise ValueError(f"JointFriction.stribeck vs (Stribeck velocity [rad/s]) {vs!r} must "
+                         f"be at least velocity_tolerance = {eps!r} rad/s: a narrower peak "
+                         f"lies inside the regularised sign's band and is not resolved")
+
+
 @dataclass(frozen=True)
 class JointFriction:
     """Coulomb + viscous friction per joint, with an optional Stribeck peak (eq. 7.2 per
@@ -88,9 +101,13 @@ class JointFriction:
     [rad/s] of the regularised sign (default 1e-2 rad/s, about seven encoder counts per
     1 ms sample). A bad value is a ValueError naming it.
 
-    Inside |v| < eps the regularised sign makes the friction a damper of slope
-    max(fc, fs) / eps + fv: with the plant's fixed 1 ms RK2 step (h) a joint of inertia M
-    stays stable while max(fc, fs) < 2 eps M / h (0.5 N m for the wrist's 0.025 kg m^2).
+    ``vs`` must be at least eps where fs differs from fc: a narrower peak lies inside the
+    band |v| < eps where the regularised sign is linear and the law never reaches it.
+
+    Inside |v| < eps the regularised sign makes the friction a damper of slope up to
+    max(fc, fs) / eps + fv (for fs >= fc; a dip, fs < fc, steepens it): with the plant's
+    fixed 1 ms RK2 step (h) a joint of inertia M stays stable while max(fc, fs) < 2 eps M / h
+    (0.5 N m for the wrist's 0.025 kg m^2).
     """
 
     fc: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -108,10 +125,13 @@ class JointFriction:
                              f"got {eps!r}")
         object.__setattr__(self, "velocity_tolerance", float(eps))
         object.__setattr__(self, "stribeck", _stribeck(self.stribeck))
+        _check_resolved(self.stribeck, self.fc, self.velocity_tolerance)
 
     @property
     def static_friction(self) -> tuple[float, float, float]:
-        """The largest friction at rest per joint [N m]: max(fc, fs), fc without a peak."""
+        """The level the law tends to as the speed goes to 0, per joint [N m]: max(fc, fs),
+        fc without a peak (the regularised sign reaches it only to within the peak's decay
+        over eps, a factor exp(-(eps / vs)^2))."""
         if self.stribeck is None:
             return self.fc
         return tuple(max(c, s) for c, s in zip(self.fc, self.stribeck[0], strict=True))
