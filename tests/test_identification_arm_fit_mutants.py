@@ -46,6 +46,8 @@ def test_noise_free_run_gives_the_closed_forms_parameters(run):
     ex, t, q, tau = run
     est = estimate_arm_base_parameters(t, q, tau, arm=ARM, max_samples=300)
     np.testing.assert_allclose(est.bps, BASE.values, rtol=1e-4, atol=1e-5)
+    # by default the 9700 rows left after trimming are thinned to 2000
+    assert estimate_arm_base_parameters(t, q, tau, arm=ARM).n_samples == 2000
     assert est.names == BASE.names and est.n_samples == 300 and est.cutoff_hz == 20.0
     assert np.all(est.residual_rms < 1e-3) and 1.0 < est.condition_number < 1e3
     # the estimate's own methods
@@ -144,6 +146,9 @@ def test_estimate_refusals_name_the_value(run):
     with pytest.raises(ValueError, match=r"^q has a non-finite value at sample 7, joint "
                                          r"elbow$"):
         estimate_arm_base_parameters(t, bad, tau, arm=ARM)
+    with pytest.raises(ValueError, match=r"^tau has a non-finite value at sample 7, joint "
+                                         r"elbow$"):
+        estimate_arm_base_parameters(t, q, np.where(bad == np.inf, np.nan, tau), arm=ARM)
     for kw in ({"trim_s": -0.1}, {"trim_s": math.nan}, {"tau_shift_s": math.inf}):
         with pytest.raises(ValueError, match=r"^trim_s and tau_shift_s must be finite \(trim "
                                              r">= 0\), got"):
@@ -234,6 +239,16 @@ def test_excitation_defaults_and_refusals():
     with pytest.raises(ValueError, match=r"periods 1/base_hz = inf s, got 10\.0$"):
         arm_excitation_trajectory(ARM, 10.0, base_hz=0.0)
     assert arm_excitation_trajectory(ARM, 2.0, base_hz=0.5, candidates=1).periods == 1
+    assert arm_excitation_trajectory(ARM, 1.0, base_hz=1.0, candidates=1).periods == 1
+    # the defaults: seed 0, 8 candidates
+    default = arm_excitation_trajectory(ARM, 10.0)
+    np.testing.assert_array_equal(default.a, arm_excitation_trajectory(ARM, 10.0, seed=0,
+                                                                       candidates=8).a)
+    assert not np.array_equal(default.a, arm_excitation_trajectory(ARM, 10.0, seed=1).a)
+    # small limits: some regressor columns have norms below 1, still scaled to one
+    small = arm_excitation_trajectory(ARM, 10.0, q_amplitude=0.01, qd_max=0.01,
+                                      qdd_max=0.01, candidates=1)
+    assert small.condition_number == pytest.approx(_scaled_cond(small, 200), rel=1e-9)
     for h in (2, True, 3.5):
         with pytest.raises(ValueError, match=rf"^harmonics must be an integer >= 3, got "
                                              rf"{h!r}$"):
