@@ -74,7 +74,7 @@ def test_rows_kept_after_trimming_and_thinning(run):
     # first 1.5 s, at most 1200 rows)
     ts, qs, taus = t[:1500], q[:1500], tau[:1500]
     for kw, trim in (({}, 3 / 20.0), ({"cutoff_hz": 10.0}, 0.3), ({"trim_s": 0.5}, 0.5),
-                     ({"tau_shift_s": -0.05}, 0.15 + 0.05)):
+                     ({"trim_s": 0.0}, 0.0), ({"tau_shift_s": -0.05}, 0.15 + 0.05)):
         est = estimate_arm_base_parameters(ts, qs, taus, arm=ARM, max_samples=5000,
                                            max_condition=1e12, **kw)
         n = int(np.count_nonzero((ts >= trim - 1e-12) & (ts <= ts[-1] - trim + 1e-12)))
@@ -88,6 +88,20 @@ def test_rows_kept_after_trimming_and_thinning(run):
     bad = estimate_arm_base_parameters(t, q, lead, arm=ARM, max_samples=300)
     err = np.abs(good.bps - BASE.values).max()
     assert err < 1e-4 and np.abs(bad.bps - BASE.values).max() > 10 * err
+    # a whole second ahead, and a 2nd-order filter
+    q1, v1, a1 = ex.evaluate(t + 1.0)
+    one = estimate_arm_base_parameters(t, q, _tau(q1, v1, a1), arm=ARM, max_samples=300,
+                                       tau_shift_s=1.0)
+    np.testing.assert_allclose(one.bps, BASE.values, rtol=1e-3, atol=1e-4)
+    qf, qd, qdd = _filters.filtered_derivatives(q, T, 20.0, 2)
+    sos = scipy.signal.butter(2, 20.0, fs=1 / T, output="sos")
+    keep = np.flatnonzero((t >= 0.15 - 1e-12) & (t <= t[-1] - 0.15 + 1e-12))
+    keep = keep[np.unique(np.linspace(0, keep.size - 1, 300).round().astype(int))]
+    A = BASE.regressor(qf[keep], qd[keep], qdd[keep]).reshape(-1, BASE.count)
+    y = scipy.signal.sosfiltfilt(sos, tau, axis=0)[keep].reshape(-1)
+    np.testing.assert_allclose(estimate_arm_base_parameters(t, q, tau, arm=ARM, filter_order=2,
+                                                            max_samples=300).bps,
+                               np.linalg.lstsq(A, y, rcond=None)[0], rtol=1e-8, atol=1e-10)
 
 
 def test_covariance_is_the_sandwich_of_the_filtered_rows(run):
@@ -136,6 +150,15 @@ def test_estimate_refusals_name_the_value(run):
         estimate_arm_base_parameters(tj, q, tau, arm=ARM)
     with pytest.raises(ValueError, match=r"^t must be uniformly spaced"):
         estimate_arm_base_parameters(t[::-1], q, tau, arm=ARM)
+    with pytest.raises(ValueError, match=r"^t must be uniformly spaced"):
+        estimate_arm_base_parameters(np.zeros(t.size), q, tau, arm=ARM)
+    with pytest.raises(ValueError, match=r"^too few samples: 2 given"):
+        estimate_arm_base_parameters(t[:2], q[:2], tau[:2], arm=ARM)
+    # exactly uniform times (2^-10 s) are uniform
+    tb = np.arange(1024) * 2.0 ** -10
+    qb, vb, ab = run[0].evaluate(tb)
+    assert estimate_arm_base_parameters(tb, qb, _tau(qb, vb, ab), arm=ARM, max_samples=100,
+                                        max_condition=1e12).n_samples == 100
     with pytest.raises(ValueError, match=r"^tau must have shape \[time, joint\] = \(10000, 2\), "
                                          r"got \(10000, 3\)$"):
         estimate_arm_base_parameters(t, q, np.zeros((t.size, 3)), arm=ARM)
