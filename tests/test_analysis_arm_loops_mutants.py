@@ -507,3 +507,30 @@ def test_a_tune_result_table_of_the_pd_has_no_filters():
                            bandwidth_hz=None, worst_configuration="y",
                            sensitivity_peak_db=math.inf)
     assert type(rows[0]["kp"]) is float and type(rows[0]["kd"]) is float
+
+
+# ------------------------------------------------- a geared arm (reflected inertia)
+def test_a_geared_arms_perfect_decoupler_leaves_the_double_integrator():
+    """tests/data/geared_arm.urdf: rotor inertias of 2 and 0.25 kg m^2 reflected into M
+    (M = pi @ mass + diag(reflected), the decoupler's eq. 3.1 included). A perfect model
+    cancels them: Bu = M^-1 M_hat = 1, and each joint's loop is the closed-form double
+    integrator's, 6 dB at the rule's gains; a payload the model knows gives M^-1 M_hat with
+    both mass matrices (the reflected inertia in each)."""
+    arm = load_arm(ROOT_SDF.rsplit("/", 1)[0] + "/tests/data/geared_arm.urdf")
+    assert arm.reflected_inertia.tolist() == [2.0, 0.25, 0.0]
+    q = np.array([0.3, -0.4, 0.2])
+    ss = decoupled_state_space(arm, None, q)
+    np.testing.assert_allclose(ss.B[3:], np.eye(3), atol=1e-12)
+    la = arm_open_loop(arm, q, hardware=HW, gains=ArmGains((60.0,) * 3, (1.0,) * 3),
+                       freqs_hz=np.geomspace(0.3, 990.0, 200))
+    ref = _pd(la.freqs_hz, TS, la.gains.kp[0], la.gains.kd[0]) \
+        * _double_integrator(la.freqs_hz, TS, 0.3)
+    for j in range(3):
+        np.testing.assert_allclose(la.L[:, j], ref, rtol=1e-9)
+    assert all(5.99 < jl.sensitivity_peak_db <= 6.0 + 1e-3
+               for jl in arm_open_loop(arm, q).joints)
+    heavy = arm.with_payload(1.5, 0.1)
+    ss = decoupled_state_space(arm, heavy, q)
+    np.testing.assert_allclose(ss.B[3:], np.linalg.solve(arm.mass_matrix(q),
+                                                         heavy.mass_matrix(q)),
+                               rtol=1e-9, atol=1e-12)

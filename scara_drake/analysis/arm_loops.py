@@ -113,7 +113,7 @@ def decoupled_state_space(plant: Arm, model: Arm | None, q: Any) -> LinearModel:
     n = plant.num_joints
     pi = model.standard_parameters.ravel()
     K = ((pi - t.pi0) @ t.stiff).reshape(n, n)
-    Bu = t.minv @ (pi @ t.mass).reshape(n, n)
+    Bu = t.minv @ (pi @ t.mass + t.reflected).reshape(n, n)     # M_hat with the rotors
     eye, zero = np.eye(n), np.zeros((n, n))
     return LinearModel(np.block([[zero, eye], [K, zero]]), np.vstack([zero, Bu]),
                        np.hstack([eye, zero]), zero)
