@@ -1,0 +1,1 @@
+"""Survivor tests for scara_drake/arm_loop.py's mutation score (issue 26, docs/mutation.md)."""
