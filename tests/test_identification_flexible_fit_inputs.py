@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_identification_flexible_fit_search import _siso_peaks as _siso
 
 from scara_drake import ScaraParameters
 from scara_drake.analysis.loops import CONFIGURATIONS, open_loop, scaled_gains
@@ -42,11 +43,6 @@ LOW_MODES = {n: (FlexibleMode(45.0, 0.05, -0.3), FITTED_MODES[n][1]) for n in RE
 def _low_model() -> FlexibleModel:
     return FlexibleModel(modes=LOW_MODES,
                          reference_inertia=fitted_flexible_model().reference_inertia)
-
-
-def _siso(outer_loop: str, gains, q, modes) -> np.ndarray:
-    return np.array([joint_loop(outer_loop, gains, j, q, modes[n])[1]
-                     for j, n in enumerate(REVOLUTE_JOINTS)])
 
 
 def test_the_check_analyses_the_model_it_is_given():
