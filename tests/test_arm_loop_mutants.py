@@ -67,10 +67,13 @@ def test_the_context_starts_at_rest_with_the_disturbance_on_the_joints(loop):
         loop.diagram.GetInputPort("tau_disturbance").Eval(ctx0), np.zeros(2))
 
 
-@pytest.mark.parametrize("d", [[1.0], [1.0, 2.0, 3.0], [1.0, math.nan], [math.inf, 0.0]])
-def test_a_disturbance_that_is_not_n_finite_torques_is_named(loop, d):
-    with pytest.raises(ValueError, match=r"^disturbance_torque must be 2 finite values \[N m\]"):
+@pytest.mark.parametrize("d, shown", [([1.0], "[1.]"), ([1.0, 2.0, 3.0], "[1., 2., 3.]"),
+                                      ([1.0, math.nan], "nan"), ([math.inf, 0.0], "inf")])
+def test_a_disturbance_that_is_not_n_finite_torques_is_named(loop, d, shown):
+    """The culprit (the argument, the 2 values it needs, the values given) is named."""
+    with pytest.raises(ValueError, match="disturbance_torque") as err:
         loop.create_context(disturbance_torque=d)
+    assert "2 " in str(err.value) and shown in str(err.value)
 
 
 def test_the_encoders_read_tc_before_the_actuation(loop):
@@ -88,6 +91,9 @@ def test_the_encoders_read_tc_before_the_actuation(loop):
     np.testing.assert_allclose(split.get_output_port(1).Eval(sctx), q_read, rtol=1e-14)
     np.testing.assert_allclose(split.get_output_port(2).Eval(sctx), v - TC * a, rtol=1e-14)
     assert np.max(np.abs(a)) > 1.0                  # the test sees the Tc^2 term's sign
+    delay = loop.subsystem("delay")                 # the documented block: the same rows
+    np.testing.assert_allclose(delay.get_output_port(0).Eval(delay.GetMyContextFromRoot(ctx)),
+                               np.concatenate([q_read, q_read, v - TC * a]), rtol=1e-14)
 
 
 def test_without_quantisation_the_encoders_report_q_itself():
@@ -97,6 +103,8 @@ def test_without_quantisation_the_encoders_report_q_itself():
     q = np.array([0.1234567, -0.7654321])
     np.testing.assert_array_equal(cl.quantize(q), q)
     assert not cl.has_subsystem("quantizer")
+    whole = cl.quantize([1, -2])                    # a reading in rad, whatever it is given
+    assert whole.dtype == np.float64 and whole.tolist() == [1.0, -2.0]
 
 
 @pytest.mark.parametrize("outer_loop", ["pd_lowpass", "observer_corrector"])
@@ -116,3 +124,74 @@ def test_the_filtered_loops_start_at_the_first_reading(outer_loop):
         x = obs.GetMyContextFromRoot(ctx).get_discrete_state_vector().CopyToVector()
         np.testing.assert_array_equal(x[0::2], q_meas)
         np.testing.assert_array_equal(x[1::2], np.zeros(2))
+
+
+def _logged(cl, ctx) -> dict[str, np.ndarray]:
+    """The logger's input at ``ctx``, split by the loop's signal_slices."""
+    row = cl.logger.get_input_port().Eval(cl.logger.GetMyContextFromRoot(ctx))
+    return {k: row[s] for k, s in cl.signal_slices.items()}
+
+
+def _moved(cl, dq, v):
+    """A context at rest at the start, then the plant moved by dq [rad] at speed v."""
+    ctx = cl.create_context()
+    pctx = cl.plant.GetMyMutableContextFromRoot(ctx)
+    cl.plant.SetPositions(pctx, cl.plant.GetPositions(pctx) + dq)
+    cl.plant.SetVelocities(pctx, v)
+    a = cl.plant.get_generalized_acceleration_output_port().Eval(pctx)
+    return ctx, cl.plant.GetPositions(pctx), a
+
+
+def test_the_loop_feeds_back_and_logs_the_encoders_whole_counts(loop):
+    """q logged (and fed back) is the encoders' reading of q - Tc v + Tc^2/2 a; qd_raw the
+    backward difference from the first reading (eq. 5.1); the DAC's counts
+    round(Ktau2dac tau_cmd) (eq. 2.8), in range here."""
+    v = np.array([0.8, -1.3])
+    ctx, q, a = _moved(loop, np.array([1e-4, -5e-5]), v)
+    rec = _logged(loop, ctx)
+    q_read = q - TC * v + TC * TC / 2 * a
+    q_meas = loop.quantize(q_read)
+    assert np.max(np.abs(q_meas - q_read)) > 1e-3 * STEP          # a reading, not q itself
+    np.testing.assert_array_equal(rec["q"], q_meas)
+    np.testing.assert_allclose(rec["q_true"], q_read, rtol=1e-14)
+    np.testing.assert_allclose(rec["qd_true"], v - TC * a, rtol=1e-14)
+    qd_raw = (q_meas - loop.quantize(MOVE.q_start)) / loop.period
+    np.testing.assert_allclose(rec["qd_raw"], qd_raw, rtol=1e-12)
+    counts = np.round(rec["tau_cmd"] * loop.hardware.dac_scale(loop.plant_arm))
+    assert np.all(np.abs(counts) < 32767) and np.all(np.abs(counts) > 10)
+    np.testing.assert_array_equal(rec["dac_counts"], counts)
+
+
+@pytest.mark.parametrize("dac", [True, False])
+def test_the_dac_rounds_and_saturates_only_when_on(dac):
+    """hardware.dac: counts sat(round(Ktau2dac tau_cmd)) in [-32768, 32767] (eq. 2.8), or
+    Ktau2dac tau_cmd itself, beyond full scale, with the DAC off (small-signal runs)."""
+    arm = load_arm(ROOT / "sdf" / "two_link.sdf")
+    cl = build_closed_loop(LoopConfig(outer_loop="pd", motion=MOVE, plant_params=arm,
+                                      hardware=ArmHardware(delay_s=TC, dac=dac)))
+    ctx, _, _ = _moved(cl, np.array([2e-4, -1e-4]), np.array([0.8, -1.3]))
+    dac_sys = cl.subsystem("dac")
+    dctx = dac_sys.GetMyContextFromRoot(ctx)
+    raw = dac_sys.GetInputPort("tau_cmd").Eval(dctx) * cl.hardware.dac_scale(arm)
+    counts = dac_sys.GetOutputPort("counts").Eval(dctx)
+    assert np.max(np.abs(raw)) > 32768 and np.min(np.abs(raw)) < 32000   # one joint beyond
+    if dac:
+        np.testing.assert_array_equal(counts, np.clip(np.round(raw), -32768, 32767))
+    else:
+        np.testing.assert_allclose(counts, raw, rtol=1e-14)
+        assert np.any(raw != np.round(raw))
+
+
+def test_the_unactuated_joint_warning_points_at_the_callers_line():
+    """stacklevel: the warning names the line that built the loop (here; mutmut's
+    trampoline under a mutation run), not a line of the library."""
+    from pydrake.common import FindResourceOrThrow
+
+    import scara_drake
+    from scara_drake.arm_loop import UnactuatedJointWarning
+
+    acro = load_arm(FindResourceOrThrow("drake/examples/acrobot/Acrobot.urdf"))
+    with pytest.warns(UnactuatedJointWarning) as record:
+        build_closed_loop(LoopConfig(outer_loop="pd", motion=MOVE, plant_params=acro))
+    library = Path(scara_drake.__file__).resolve().parent
+    assert len(record) == 1 and not Path(record[0].filename).resolve().is_relative_to(library)
