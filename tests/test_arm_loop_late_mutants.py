@@ -15,6 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from scara_drake.arm import load_arm
 from scara_drake.diagrams import build_closed_loop
@@ -87,3 +88,122 @@ def test_the_disturbance_and_the_held_torque_reach_the_joints_summed():
     tau = cl.plant.get_applied_generalized_force_input_port().Eval(pctx)
     np.testing.assert_allclose(tau, held + d, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(held, [5.0, -4.0])                # the torque held
+
+
+def _in(system, ctx, port):
+    return system.GetInputPort(port).Eval(system.GetMyContextFromRoot(ctx))
+
+
+@pytest.mark.parametrize("outer_loop", ["pd", "pd_lowpass", "observer_corrector"])
+def test_every_outer_loop_gets_the_move_and_feeds_the_decoupler_eq_3_1(outer_loop):
+    """At t = 0.3 s (a sample) the outer loop reads the move's q, qd, qdd there; the
+    decoupler gets the loop's q_fb, qd_fb and u and commands tau = M(q) u + h(q, qd) + b qd
+    (eq. 3.1 on the model arm), which is what the DAC receives; the logger records them."""
+    arm = load_arm(ROOT / "sdf" / "two_link.sdf")
+    cl = build_closed_loop(LoopConfig(outer_loop=outer_loop, motion=MOVE, plant_params=arm))
+    ctx, _, _ = _moved(cl, np.array([1e-4, -5e-5]), np.array([0.8, -1.3]))
+    ctx.SetTime(0.3)
+    ref = MOVE.evaluate(0.3)
+    pd = cl.subsystem("pd")
+    if outer_loop == "pd":
+        seen = np.split(pd.get_input_port(0).Eval(pd.GetMyContextFromRoot(ctx)), 4)
+        u, qd_fb = np.split(_out(pd, ctx), 2)
+        q_fb = seen[3]
+    else:
+        seen = [_in(pd, ctx, p) for p in ("q_ref", "qd_ref", "qdd_ref")]
+        u = pd.GetOutputPort("u").Eval(pd.GetMyContextFromRoot(ctx))
+        if outer_loop == "pd_lowpass":
+            q_fb, qd_fb = _in(pd, ctx, "q"), _out(cl.subsystem("lowpass"), ctx)
+        else:
+            cor = cl.subsystem("corrector")
+            q_fb, qd_fb = (cor.GetOutputPort(p).Eval(cor.GetMyContextFromRoot(ctx))
+                           for p in ("q_substitute", "qd_substitute"))
+    for k in range(3):
+        np.testing.assert_allclose(seen[k], ref[k], rtol=1e-12, atol=1e-15)
+    dec = cl.subsystem("decoupler")
+    for port, value in (("q", q_fb), ("qd", qd_fb), ("u", u)):
+        np.testing.assert_array_equal(_in(dec, ctx, port), value)
+    assert np.max(np.abs(qd_fb)) > 1e-3 and np.max(np.abs(u)) > 1.0
+    tau = arm.inverse_dynamics(q_fb, qd_fb, u) + arm.joint_damping * qd_fb
+    np.testing.assert_allclose(_out(dec, ctx), tau, rtol=1e-12)
+    np.testing.assert_allclose(_in(cl.subsystem("dac"), ctx, "tau_cmd"), tau, rtol=1e-12)
+    row = cl.logger.get_input_port().Eval(cl.logger.GetMyContextFromRoot(ctx))
+    np.testing.assert_allclose(row[cl.signal_slices["u"]], u, rtol=1e-14)
+    np.testing.assert_allclose(row[cl.signal_slices["tau_cmd"]], tau, rtol=1e-12)
+
+
+def test_either_arm_alone_is_both_and_a_given_model_is_kept():
+    """check_arm_config: plant_params or model_params alone is both arms; a model of the
+    same file with other parameters stays the model (the plant keeps its own)."""
+    from scara_drake.arm_loop import check_arm_config
+
+    arm = load_arm(ROOT / "sdf" / "two_link.sdf")
+    model = arm.perturbed(0.07, np.ones(6))
+    for kw in ({"plant_params": arm}, {"model_params": arm}):
+        plant, mod = check_arm_config(LoopConfig(outer_loop="pd", motion=MOVE, **kw))
+        assert plant is arm and mod is arm
+    plant, mod = check_arm_config(LoopConfig(outer_loop="pd", motion=MOVE, plant_params=arm,
+                                             model_params=model))
+    assert plant is arm and mod is model
+    assert np.max(np.abs(mod.standard_parameters - arm.standard_parameters)) > 0.01
+
+
+class _Reference:
+    """A reference of the arm's joints that is not an ArmMove (as an ArmExcitation)."""
+
+    def __init__(self, move):
+        self._move = move
+        self.num_joints, self.duration, self.t_end = move.num_joints, move.duration, move.t_end
+
+    def evaluate(self, t):
+        return self._move.evaluate(t)
+
+    def reference_source(self, period):
+        return self._move.reference_source(period)
+
+
+def test_another_reference_of_the_arms_joints_drives_the_loop():
+    arm = load_arm(ROOT / "sdf" / "two_link.sdf")
+    cl = build_closed_loop(LoopConfig(outer_loop="pd", motion=_Reference(MOVE),
+                                      plant_params=arm))
+    ctx = cl.create_context()
+    ctx.SetTime(0.3)
+    pd = cl.subsystem("pd")
+    seen = np.split(pd.get_input_port(0).Eval(pd.GetMyContextFromRoot(ctx)), 4)
+    for k, ref in enumerate(MOVE.evaluate(0.3)):
+        np.testing.assert_allclose(seen[k], ref, rtol=1e-12, atol=1e-15)
+
+
+def _refusal(**kw) -> str:
+    base = {"outer_loop": "pd", "motion": MOVE}
+    with pytest.raises(ValueError) as err:
+        LoopConfig(**(base | kw))
+    return str(err.value)
+
+
+def test_a_refused_arm_config_names_the_field_and_what_it_got():
+    """The culprit: the field, and the type or value given (not the prose)."""
+    arm = load_arm(ROOT / "sdf" / "two_link.sdf")
+    for field in ("plant_params", "model_params"):
+        msg = _refusal(**{field: "puma"}, **{({"plant_params", "model_params"} - {field}).pop():
+                                              arm})
+        assert msg.startswith(field) and msg.endswith("got str")
+    msg = _refusal(plant_params=arm, hardware="fast")
+    assert msg.startswith("hardware") and msg.endswith("got str")
+    msg = _refusal(plant_params=arm, outer_loop=np.array([1.0, 2.0]))
+    assert msg.startswith("outer_loop") and "array([1., 2.])" in msg
+
+
+def test_a_model_of_another_file_or_other_joints_is_refused(tmp_path):
+    """The same arm: the same file and the same joints; a copy elsewhere or one joint of it
+    is another arm, named by its file."""
+    arm = load_arm(ROOT / "sdf" / "two_link.sdf")
+    copy = tmp_path / "copy_of_two_link.sdf"
+    copy.write_text((ROOT / "sdf" / "two_link.sdf").read_text())
+    other = load_arm(copy)
+    assert other.joint_names == arm.joint_names
+    msg = _refusal(plant_params=arm, model_params=other)
+    assert msg.startswith("model_params") and "copy_of_two_link.sdf" in msg
+    one = load_arm(ROOT / "sdf" / "two_link.sdf", joints=("shoulder",))
+    msg = _refusal(plant_params=arm, model_params=one)
+    assert msg.startswith("model_params") and "two_link.sdf" in msg
