@@ -307,3 +307,100 @@ def test_an_excitation_built_by_hand():
     ctx.SetTime(1.3)
     np.testing.assert_allclose(src.get_output_port(0).Eval(ctx),
                                np.concatenate([x[0] for x in ex.evaluate(np.array([1.25]))]))
+
+
+def test_small_motions_condition_number_is_of_the_column_scaled_regressor():
+    # limits of 0.01: the inertia columns have norms 0.07-0.9 over the 300 rows; each column
+    # is still scaled to one (10.24, against 50.6 with the columns below 1 left as they are)
+    ex = arm_excitation_trajectory(ARM, 10.0, q_amplitude=0.01, qd_max=0.01, qdd_max=0.01,
+                                   candidates=1)
+    t = np.arange(0.0, ex.duration, T)
+    q, qd, qdd = ex.evaluate(t)
+    est = estimate_arm_base_parameters(t, q, _tau(q, qd, qdd), arm=ARM, max_samples=300)
+    keep = np.flatnonzero((t >= 0.15 - 1e-12) & (t <= t[-1] - 0.15 + 1e-12))
+    keep = keep[np.unique(np.linspace(0, keep.size - 1, 300).round().astype(int))]
+    Y = BASE.regressor(q[keep], qd[keep], qdd[keep]).reshape(-1, BASE.count)
+    norms = np.linalg.norm(Y, axis=0)
+    assert norms.min() < 0.1 and np.count_nonzero(norms < 1.0) == 4
+    s = np.linalg.svd(Y / norms, compute_uv=False)
+    assert est.condition_number == pytest.approx(s[0] / s[-1], rel=1e-3)
+    np.testing.assert_allclose(est.bps, BASE.values, rtol=1e-3, atol=1e-5)
+
+
+def test_one_candidate_is_the_seeded_series_with_harmonics_falling_as_1_over_k():
+    # Swevers et al.'s design: coefficients N(0, 1) / k, a and b drawn in that order, the
+    # components along k (a) and k^2 (b) removed for rest at t = 0, one factor for the limits
+    ex = arm_excitation_trajectory(ARM, 10.0, seed=5, candidates=1)
+    rng = np.random.default_rng(5)
+    k = np.arange(1.0, 6.0)
+    a = rng.standard_normal((2, 5)) / k
+    a -= np.outer(a @ k, k) / (k @ k)
+    b = rng.standard_normal((2, 5)) / k
+    b -= np.outer(b @ k ** 2, k ** 2) / (k ** 2 @ k ** 2)
+    q, qd, qdd = ArmExcitation(a, b, np.zeros(2), 0.1, 1).evaluate(
+        np.linspace(0.0, 10.0, 4000, endpoint=False))
+    scale = 0.99 * min(1.0 / np.abs(q).max(), 2.0 / np.abs(qd).max(), 5.0 / np.abs(qdd).max())
+    np.testing.assert_allclose(ex.a, scale * a, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(ex.b, scale * b, rtol=1e-12, atol=1e-15)
+
+
+def test_the_default_is_eight_candidates_where_a_ninth_would_win():
+    # seed 1: the 9th design (3.12) beats the best of the first 8 (3.34)
+    default = arm_excitation_trajectory(ARM, 10.0, seed=1)
+    eight = arm_excitation_trajectory(ARM, 10.0, seed=1, candidates=8)
+    nine = arm_excitation_trajectory(ARM, 10.0, seed=1, candidates=9)
+    assert nine.condition_number < eight.condition_number - 0.1
+    assert default.condition_number == eight.condition_number
+    np.testing.assert_array_equal(default.a, eight.a)
+
+
+def test_rank_deficient_data_have_an_infinite_condition_number(tmp_path):
+    # the two-link arm under gravity along its joint axes (no gravity torque), the elbow held
+    # at 0 while the shoulder moves: the scaled regressor's smallest singular value is 2e-16
+    # of the largest (rounding; 8e15 as a ratio), which is a dependency, reported as inf
+    text = TWO_LINK.read_text().replace(
+        '<sdf version="1.9">', '<sdf version="1.9"><world name="w"><gravity>0 -9.81 0'
+        '</gravity>').replace("</sdf>", "</world></sdf>")
+    path = tmp_path / "two_link_axial_gravity.sdf"
+    path.write_text(text)
+    arm = load_arm(path)
+    base = arm.base_parameters()
+    t = np.arange(0.0, 3.0, T)
+    q, qd, qdd = arm_excitation_trajectory(arm, 10.0, seed=2, candidates=2).evaluate(t)
+    q[:, 1], qd[:, 1], qdd[:, 1] = 0.0, 0.0, 0.0
+    tau = np.array([arm.inverse_dynamics(*s) for s in zip(q, qd, qdd, strict=True)])
+    qf, v, a = _filters.filtered_derivatives(q, T, 20.0, 4)
+    A = base.regressor(qf[150:-150], v[150:-150], a[150:-150]).reshape(-1, base.count)
+    s = np.linalg.svd(A / np.linalg.norm(A, axis=0), compute_uv=False)
+    assert 0.0 < s[-1] < 1e-15 * s[0]
+    est = estimate_arm_base_parameters(t, q, tau, arm=arm, max_samples=300,
+                                       max_condition=math.inf)
+    assert est.condition_number == math.inf and est.n_samples == 300
+    with pytest.raises(ValueError, match=r"condition number inf > 10000\)"):
+        estimate_arm_base_parameters(t, q, tau, arm=arm, max_samples=300)
+
+
+def test_unthinned_rows_correlate_over_2_over_fc_t_lags(run):
+    # 1500 rows, none thinned: the residuals' correlation is counted over ceil(2 / (fc T))
+    # = 100 lags of one sample each
+    _, t, q, tau = run
+    ts, qs = t[:1500], q[:1500]
+    noisy = tau[:1500] + np.array([0.05, 0.01]) * np.random.default_rng(4).standard_normal(
+        (1500, 2))
+    est = estimate_arm_base_parameters(ts, qs, noisy, arm=ARM, max_samples=5000)
+    keep = np.arange(150, 1350)
+    assert est.n_samples == keep.size
+    qf, qd, qdd = _filters.filtered_derivatives(qs, T, 20.0, 4)
+    sos = scipy.signal.butter(4, 20.0, fs=1 / T, output="sos")
+    y = scipy.signal.sosfiltfilt(sos, noisy, axis=0)[keep]
+    Y = BASE.regressor(qf[keep], qd[keep], qdd[keep])
+    A = Y.reshape(-1, BASE.count)
+    r = y - Y @ np.linalg.lstsq(A, y.reshape(-1), rcond=None)[0]
+    H = np.linalg.inv(A.T @ A)
+    meat = sum(np.mean(r[:, j] ** 2) * _filters._correlation_factor(r[:, j], 100)
+               * Y[:, j, :].T @ Y[:, j, :] for j in range(2))
+    cov = H @ meat @ H * A.shape[0] / (A.shape[0] - BASE.count)
+    np.testing.assert_allclose(est.std, np.sqrt(np.diag(cov)), rtol=1e-6)
+    half = sum(np.mean(r[:, j] ** 2) * _filters._correlation_factor(r[:, j], 50)
+               * Y[:, j, :].T @ Y[:, j, :] for j in range(2))
+    assert not np.allclose(np.diag(H @ half @ H), np.diag(H @ meat @ H), rtol=1e-3)
