@@ -420,3 +420,25 @@ def test_a_weakly_determined_effect_keeps_its_large_finite_error():
     se_x = np.sqrt(s2 * np.diag(np.linalg.inv(a.T @ a)))
     assert res.standard_errors["plant_blend"] == pytest.approx(se_x[2], rel=1e-4)
     assert 1e6 < res.standard_errors["plant_blend"] < math.inf
+
+
+def test_the_jacobian_steps_backward_near_an_upper_bound_with_a_negative_lower_one():
+    """The mode frequency's log coordinate: bounds ln(25/65) = -0.955 .. ln(150/65) = 0.836,
+    a point 0.01 below the top with a step of 0.03: the forward step would leave the bound,
+    the room below (1.78) exceeds the room above, so the difference is taken backward."""
+    from scara_drake.calibration.fit import _forward_jacobian
+
+    e = EFFECTS["mode_hz_shoulder"]
+    lb, ub = np.array(e.coord_bounds[:1]), np.array(e.coord_bounds[1:])
+    assert lb[0] == pytest.approx(math.log(25 / 65)) and ub[0] == pytest.approx(math.log(150 / 65))
+    x = ub - 0.01
+    seen = []
+
+    def fun(xk):
+        seen.append(float(xk[0]))
+        return np.array([xk[0] ** 2, 3.0 * xk[0]])
+
+    r0 = fun(x)
+    J = _forward_jacobian(fun, x, r0, np.array([0.03]), lb, ub)
+    assert seen[1] == pytest.approx(x[0] - 0.03, rel=1e-12) and max(seen) <= ub[0]
+    np.testing.assert_allclose(J[:, 0], [2 * x[0] - 0.03, 3.0], rtol=1e-9)

@@ -220,3 +220,32 @@ def test_friction_available_reads_the_last_part_of_a_nested_field_name(monkeypat
     monkeypatch.setattr(eff, "config_fields",
                         lambda: [SimpleNamespace(name="joint_friction.arm.kp")])
     assert not eff.friction_available()
+
+
+def test_stribeck_effects_by_hand():
+    """The optional peak (module docstring): a fraction in [0, 1] per joint starting at 0 (no
+    peak, linear coordinate), one vs [rad/s] from twice the sign's 1e-2 rad/s to a tenth of
+    Table 6.4's 5.6 rad/s, log coordinate, starting at 0.1 rad/s; the same as the EFFECTS
+    built at import, and the optional effects are exactly these."""
+    got = eff._stribeck()
+    joints = ("shoulder", "elbow", "wrist")
+    assert [e.name for e in got] == [f"stribeck_{n}" for n in joints] + ["stribeck_velocity"]
+    for e in got[:3]:
+        assert (e.group, e.start, e.low, e.high, e.log) == ("friction", 0.0, 0.0, 1.0, False)
+        assert e.unit == "0 no peak (fs = fc) .. 1 fs at the cap of fc"
+        assert e.source == "App. D (Figs. D.1-D.3, the push at rest); Fig. 7.1"
+    vs = got[3]
+    assert (vs.group, vs.unit, vs.log) == ("friction", "rad/s", True)
+    assert (vs.start, vs.low, vs.high) == pytest.approx((0.1, 0.02, 0.56), rel=1e-12)
+    assert vs.source == "Fig. 7.1; Table 6.4's 5.6 rad/s"
+    for e in got:
+        _same(e, eff.EFFECTS[e.name])
+        assert (e.unit, e.source) == (eff.EFFECTS[e.name].unit, eff.EFFECTS[e.name].source)
+    assert eff.OPTIONAL_EFFECTS == tuple(e.name for e in got)
+
+
+def test_friction_cap_is_app_d_push_or_the_rk2_cap():
+    """min(F R, 2 eps M_min / h): 10 N and 6 N at 0.21 m against 20 s/rad times M_min."""
+    assert eff.friction_cap("shoulder") == pytest.approx(2.1, rel=1e-12)   # 4.89 RK2
+    assert eff.friction_cap("elbow") == pytest.approx(2.1, rel=1e-12)      # 3.638 RK2
+    assert eff.friction_cap("wrist") == pytest.approx(0.5, rel=1e-12)      # 1.26 pushed

@@ -163,3 +163,39 @@ def test_twin_config_defaults_to_motion_7_under_the_pd_loop():
     assert cfg.hardware.ktau2dac_amplifier == pytest.approx(tuple(amp), rel=1e-12)
     cfg = twin.twin_config("observer_corrector", 4)
     assert cfg.outer_loop == "observer_corrector" and cfg.motion == 4
+
+
+def _friction_values(**stribeck):
+    """Every effect at its start (no peak), Coulomb levels 1.0, 0.6, 0.2 N m, the given
+    Stribeck fractions and velocity."""
+    v = {e.name: e.start for e in EFFECTS.values()}
+    v.update(coulomb_shoulder=1.0, coulomb_elbow=0.6, coulomb_wrist=0.2)
+    v.update(stribeck)
+    return v
+
+
+def test_the_stribeck_fractions_place_fs_between_fc_and_the_cap():
+    """fs = fc + stribeck (cap - fc), caps 2.1, 2.1, 0.5 N m (App. D's push, the wrist's RK2
+    cap), one vs for the three joints; 0 everywhere is no peak at all."""
+    f = twin._friction(_friction_values(stribeck_shoulder=0.25, stribeck_elbow=0.0,
+                                        stribeck_wrist=1.0, stribeck_velocity=0.2))
+    assert f.fc == (1.0, 0.6, 0.2)
+    fs, vs = f.stribeck
+    np.testing.assert_allclose(fs, [1.0 + 0.25 * 1.1, 0.6, 0.5], rtol=1e-12)
+    assert vs == (0.2, 0.2, 0.2)
+    assert f.fv == tuple(EFFECTS[f"viscous_{n}"].start for n in ("shoulder", "elbow", "wrist"))
+    # the elbow alone at its cap: the other two joints' fs stay their fc
+    f = twin._friction(_friction_values(stribeck_elbow=1.0, stribeck_velocity=0.05))
+    np.testing.assert_allclose(f.stribeck[0], [1.0, 2.1, 0.2], rtol=1e-12)
+    assert f.stribeck[1] == (0.05, 0.05, 0.05)
+    assert twin._friction(_friction_values()).stribeck is None
+
+
+def test_a_stribeck_fraction_outside_zero_to_one_is_named():
+    for x in (0.0, 1.0):
+        twin._friction(_friction_values(stribeck_wrist=x))
+    for x in (-1e-9, 1.0 + 1e-9, 1.5):
+        with pytest.raises(ValueError) as err:
+            twin._friction(_friction_values(stribeck_elbow=x))
+        assert str(err.value) == ("effect 'stribeck_elbow' (the static friction between fc, "
+                                  f"0, and the cap of fc, 1) must be in [0, 1], got {x!r}")
