@@ -69,9 +69,22 @@ def _rule_limits(arm: Arm) -> np.ndarray:
     return 2.0 * gravity + DEFAULT_TORQUE_ACCEL * inertia
 
 
+def _numbers(value: Any) -> np.ndarray | None:
+    """``value`` as a float array, None when it is not numbers (None, text, a mapping)."""
+    if value is None or isinstance(value, str | bytes):
+        return None
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+
+
 def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
-    arr = np.full(n, float(value)) if np.ndim(value) == 0 else np.asarray(value, dtype=float)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+    arr = _numbers(value)
+    if arr is not None and arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr is None or arr.shape != (n,) or not np.all(np.isfinite(arr)) \
+            or np.any(arr <= 0.0):
         raise ValueError(f"{name} must be a positive number or {n} positive numbers, "
                          f"got {value!r}")
     return arr
@@ -206,7 +219,11 @@ class ArmGains:
     corrector_damping: float | tuple[float, ...] = 1.0 / math.sqrt(2.0)
 
     def __post_init__(self) -> None:
-        wd = np.atleast_1d(np.asarray(self.wd_hz, dtype=float))
+        wd = _numbers(self.wd_hz)
+        if wd is None:
+            raise ValueError(f"wd_hz must be a positive number or one per joint, got "
+                             f"{self.wd_hz!r}")
+        wd = np.atleast_1d(wd)
         n = wd.size
         object.__setattr__(self, "wd_hz", tuple(float(x) for x in _per_joint("wd_hz", wd, n)))
         for name in ("zeta", "lowpass_hz", "lowpass_damping", "observer_hz",
