@@ -188,8 +188,9 @@ def test_a_shoulder_gap_is_named_with_its_null_direction():
 
 
 def test_a_lone_wrist_measurement_leaves_a1_to_a5_open():
-    # eq. 2.6: the wrist's row is (0, 0, 0, 0, 0, 1); the refusal shows three of the five
-    # null directions, each a unit vector of a1..a5 normalised to +1
+    # eq. 2.6: the wrist's row is (0, 0, 0, 0, 0, 1); with a3 = a4 imposed four directions
+    # stay open (a1, a2, a3 = a4, a5); the refusal shows three of them, each normalised to
+    # a largest coefficient of +1, each with a3 = a4 and a6 = 0, independent of each other
     ms = _measurements({"J_A": REPORT_SPECTRA_CONFIGURATIONS["J_A"]})
     with pytest.raises(ValueError) as err:
         fit_spectra(ms)
@@ -199,7 +200,9 @@ def test_a_lone_wrist_measurement_leaves_a1_to_a5_open():
     dirs = _null_directions(msg)
     assert len(dirs) == 3
     for v in dirs:
-        assert v[5] == 0.0 and np.max(v) == 1.0 and np.count_nonzero(v) == 1
+        assert v[5] == 0.0 and np.max(np.abs(v)) == pytest.approx(1.0, abs=1e-3)
+        assert v[2] == pytest.approx(v[3], abs=1e-3)
+    assert np.linalg.matrix_rank(np.array(dirs), tol=1e-2) == 3
 
 
 def test_band_fit_details():

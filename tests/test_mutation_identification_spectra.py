@@ -261,12 +261,13 @@ def test_fit_refusals_name_the_measurement():
     with pytest.raises(ValueError, match=r"^measurement elbow at q = \[0\.0, 0\.0, 1\.2346\]: "
                                          r"fewer than 3"):
         fit_spectra([ms[0], nameless])
-    # only the wrist and the elbow (a4, a5, a6): a1, a2, a3 (the shoulder's) stay open, a
-    # three-dimensional null space spanned by combinations of a1, a2, a3 only
-    with pytest.raises(ValueError, match=r"^the measurements do not determine a1, a2, a3 "
+    # only the wrist and the elbow (a4, a5, a6): the design leaves a1, a2, a3 (the
+    # shoulder's) open; a3 R2 = a4 R1 closes a3, so a1 and a2 stay open, a two-dimensional
+    # null space spanned by combinations of a1 and a2 only
+    with pytest.raises(ValueError, match=r"^the measurements do not determine a1, a2 "
                                          r"even with a3 R2 = a4 R1 \(design rank 3 of 6; "
                                          r"undetermined: .*\)\. The report's five") as err:
         fit_spectra(ms[:3])
     combos = str(err.value).split("undetermined: ")[1].split(")")[0].split("; ")
-    assert len(combos) == 3
-    assert all(t in ("a1", "a2", "a3") for c in combos for t in c.split()[1::2])
+    assert len(combos) == 2
+    assert all(t in ("a1", "a2") for c in combos for t in c.split()[1::2])

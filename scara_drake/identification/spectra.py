@@ -295,17 +295,41 @@ class SpectraFit:
                 "measurements": self.table()}
 
 
-def _null_names(X: np.ndarray, tol: float) -> tuple[list[str], str]:
-    scale = np.linalg.norm(X, axis=0)
-    scale = np.where(scale > 0, scale, 1.0)
-    _, s, Vt = np.linalg.svd(X / scale)
-    s_full = np.r_[s, np.zeros(6 - s.size)]
+def _column_scaled(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``X`` with unit columns, and the columns' norms.
+
+    A column below 1e-12 of the largest is rounding (``cos(pi / 2)`` = 6e-17 in eq. 2.6's
+    row), not a measured dependence: it is set to zero rather than scaled up to a unit one,
+    and its scale is the largest norm, so that a null direction's coefficients in physical
+    units (n / scale) keep the sizes of the scaled ones.
+    """
+    norms = np.linalg.norm(X, axis=0)
+    top = max(float(np.max(norms, initial=0.0)), 1e-300)
+    real = norms > 1e-12 * top
+    scale = np.where(real, norms, top)
+    return np.where(real, X, 0.0) / scale, scale
+
+
+def _null_names(XT: np.ndarray, T: np.ndarray, tol: float) -> tuple[list[str], str]:
+    """The parameters a1..a6 = T b that the design ``XT`` (in b) leaves undetermined.
+
+    a_i = T_i b is determined exactly when T_i lies in the row space of XT, that is when
+    every null direction n of XT has (T n)_i = 0. Column scaling keeps which coefficients
+    of a null direction are zero, so they are read in the column-scaled design (singular
+    values below ``tol`` times the largest, as the rank test of :func:`fit_spectra`) and
+    mapped through the pattern of T; the refusal names every a_i not determined and prints
+    up to three null directions T n in a1..a6 (each scaled to a largest coefficient of +1).
+    """
+    scaled, scale = _column_scaled(XT)
+    _, s, Vt = np.linalg.svd(scaled)
+    s_full = np.r_[s, np.zeros(XT.shape[1] - s.size)]
     null = Vt[s_full < tol * max(s_full[0], 1e-300)]
-    weight = np.sqrt(np.sum(null ** 2, axis=0))
-    names = [BPS_NAMES[i] for i in np.nonzero(weight > 0.2)[0]]
+    open_b = np.any(np.abs(null) > 1e-6 * np.max(np.abs(null), axis=1, keepdims=True), axis=0)
+    undetermined = (T != 0) @ open_b
+    names = [BPS_NAMES[i] for i in np.nonzero(undetermined)[0]]
     combos = []
-    for v in null[:3]:
-        v = v / scale
+    for n in null[:3]:
+        v = T @ (n / scale)
         v = v / v[np.argmax(np.abs(v))]
         combos.append(" ".join(f"{c:+.3g} {BPS_NAMES[i]}" for i, c in enumerate(v)
                                if abs(c) > 1e-6))
@@ -349,9 +373,7 @@ def fit_spectra(measurements: Sequence[SpectrumMeasurement], *,
     X = np.stack([_design_row(m.joint_index, m.q) for m in ms])
     W = 1.0 / sig
     Xw, yw = X * W[:, None], J * W
-    rank = int(np.linalg.matrix_rank(Xw / np.where(np.linalg.norm(Xw, axis=0) > 0,
-                                                    np.linalg.norm(Xw, axis=0), 1.0),
-                                     tol=rank_tol * 10))
+    rank = int(np.linalg.matrix_rank(_column_scaled(Xw)[0], tol=rank_tol * 10))
     constraint = None
     if rank == 6:
         T = np.eye(6)
@@ -361,9 +383,8 @@ def fit_spectra(measurements: Sequence[SpectrumMeasurement], *,
         T[[0, 1, 3, 4, 5], [0, 1, 2, 3, 4]] = 1.0
         T[2, 2] = ratio
         XT = Xw @ T
-        nrm = np.linalg.norm(XT, axis=0)
-        if np.linalg.matrix_rank(XT / np.where(nrm > 0, nrm, 1.0), tol=rank_tol * 10) < 5:
-            names, combos = _null_names(Xw, rank_tol * 10)
+        if np.linalg.matrix_rank(_column_scaled(XT)[0], tol=rank_tol * 10) < 5:
+            names, combos = _null_names(XT, T, rank_tol * 10)
             raise ValueError(
                 f"the measurements do not determine {', '.join(names) or 'a1..a6'} even with "
                 f"a3 R2 = a4 R1 (design rank {rank} of 6; undetermined: {combos}). The "
