@@ -113,3 +113,15 @@ def test_a_rounding_column_is_not_a_measured_dependence():
     assert fit.rank == 5 and fit.constraint is not None
     np.testing.assert_allclose(fit.bps, P.bps(), rtol=1e-6)
     assert np.all(np.isfinite(fit.std)) and np.all(fit.std < 1e-6 * P.bps())
+
+
+def test_a_repeated_measurement_adds_no_direction():
+    # the same configurations measured twice (and the elbow at q3 = -pi/2 beside +pi/2,
+    # the same row of eq. 2.6): the design's rank is that of the distinct rows, so the
+    # refusal names what the distinct rows leave open
+    for configs in ({"E1": ("elbow", (0.0, 0.0, PI / 2)), "E2": ("elbow", (0.0, 0.0, -PI / 2))},
+                    {"W1": ("wrist", (0.0, 0.0, 0.0)), "W2": ("wrist", (0.0, 0.0, 0.0)),
+                     "E1": ("elbow", (0.0, 0.0, 0.0)), "E2": ("elbow", (0.0, 0.0, 0.0))}):
+        names, dirs = _refusal(configs, 1.0)
+        assert names == _open_by_rank(configs, 1.0), configs
+        assert len(dirs) == 3
