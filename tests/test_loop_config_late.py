@@ -209,7 +209,9 @@ def test_the_keyword_form_takes_every_documented_keyword():
     assert cfg.outer_loop == "observer_corrector" and cfg.motion == 2
     for name, value in kw.items():
         assert getattr(cfg, name) == value, name
-    # inner_options=None is the default (no options), not a refusal
+    # inner_options given reach the inner loop's options; None is the default (no options)
+    opts = LoopConfig.from_keywords(outer_loop="pd", motion=1, inner_options={"gamma": 2.0})
+    assert opts.inner.options == {"gamma": 2.0}
     none = LoopConfig.from_keywords(outer_loop="pd", motion=1, inner_options=None)
     assert none == LoopConfig(outer_loop="pd", motion=1) and none.inner.options == {}
 
