@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 import json
 import re
 import sys
@@ -34,7 +33,6 @@ from typing import Any
 from ..config import is_loop_config
 from ..constants import COMPUTATION_DELAY_S
 from ..datafile import ConfigError, read_data_file
-from ..gains import OuterLoopGains
 from ..loop_config import OUTER_LOOPS, LoopConfig, config_fields
 from ..parameters import ScaraParameters
 from ..systems.inner_loops import INNER_LOOPS
@@ -286,16 +284,15 @@ def _put_gains(args: argparse.Namespace, data: dict[str, Any], outer_loop: str) 
         return
     shim = argparse.Namespace(**vars(args))
     shim.gains = args.gains or "report"
-    gains = _gains(outer_loop, shim)
     base = data.get("gains")
     if args.gains is None and isinstance(base, Mapping):
+        # the frequencies given change the file's table, checked against it (the structure
+        # rules of _gains: a feedback lowpass of Table 6.1's final gains takes --lowpass-hz)
         with _option("--config"):
             base = LoopConfig.from_dict({"outer_loop": outer_loop, "gains": base}).gains
-        if "wd_hz" in given and isinstance(base, OuterLoopGains):
-            given.update(kp_override=None, kd_override=None)   # pole placement replaces them
-        with _option("--" + next(iter(given)).replace("_", "-")):
-            gains = dataclasses.replace(base, **given)
-    data["gains"] = gains
+        data["gains"] = _gains(outer_loop, shim, base=base)
+    else:
+        data["gains"] = _gains(outer_loop, shim)
 
 
 def _special(args: argparse.Namespace, data: dict[str, Any], outer_loop: str) -> int | None:

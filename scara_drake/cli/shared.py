@@ -477,8 +477,9 @@ def _worst_model(q: np.ndarray, error: float, nominal):
         return worst_case_model(q, error, params=nominal)
 
 
-def _gains(structure: str, args: argparse.Namespace):
-    """Base gains (--gains) with the overrides of --wd-hz, --observer-hz, ..."""
+def _gains(structure: str, args: argparse.Namespace, base: Any = None):
+    """Base gains (--gains, or ``base``: a config file's gains) with the overrides of
+    --wd-hz, --observer-hz, ..."""
 
     given = {name: getattr(args, name.replace("-", "_")) for name in
              ("wd-hz", "observer-hz", "corrector-hz", "lowpass-hz")}
@@ -490,13 +491,15 @@ def _gains(structure: str, args: argparse.Namespace):
             if given[name] is not None:
                 raise CliError(f"--{name}: not a gain of the decentralized structure "
                                "(Table J.1 PD in torque units)")
-        g = DECENTRALIZED_GAINS
+        g = DECENTRALIZED_GAINS if base is None else base
         if given["lowpass-hz"] is not None:
 
             with _option("--lowpass-hz"):
                 g = replace(g, lowpass_hz=given["lowpass-hz"])
         return g
-    if args.gains == "final":
+    if base is not None:
+        g = base
+    elif args.gains == "final":
         if structure != "pd":
             raise CliError(f"--gains: 'final' (Table 6.1) is a pd design, not {structure}")
         g = FINAL_GAINS
