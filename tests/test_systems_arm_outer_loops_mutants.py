@@ -41,6 +41,7 @@ from scara_drake.systems.arm_outer_loops import (
     wire_arm_outer_loop,
 )
 from scara_drake.systems.velocity import tustin_lowpass_coefficients
+from tests.test_systems_arm_blocks_mutants import _delayed_double_integrator
 
 T = 1e-3
 
@@ -54,20 +55,6 @@ def _step(model: LinearModel, inputs: np.ndarray) -> np.ndarray:
         out.append(model.C @ x + model.D @ u)
         x = model.A @ x + model.B @ u
     return np.array(out)
-
-
-def _delayed_double_integrator(f, T, tau):
-    """P(e^{j w T}) of 1/s^2 behind a hold delayed by tau, discretised by hand."""
-    def gamma(h):
-        return np.array([h * h / 2.0, h])
-
-    def phi(h):
-        return np.array([[1.0, h], [0.0, 1.0]])
-
-    b0, b1 = gamma(T - tau), phi(T - tau) @ gamma(tau)
-    z = np.exp(2j * math.pi * np.asarray(f) * T)
-    out = np.array([np.linalg.solve(zk * np.eye(2) - phi(T), b0 + b1 / zk)[0] for zk in z])
-    return z, out
 
 
 # -------------------------------------------------------------------------- the checks
