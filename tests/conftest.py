@@ -1,3 +1,14 @@
+import os
+
+# One BLAS thread per test process. The suite's matrices are small (6 x 6 to a few
+# hundred), where OpenBLAS's threads cost more than they give; with `-n auto` on two
+# cores they also spin against the other worker: one flexible-fit test file took 54 s
+# as two threaded copies side by side and 24 s single-threaded. Set before the xdist
+# workers start, so they inherit it (the controller imported numpy already, through
+# the plugin); a user's own setting wins.
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
 import matplotlib
 import numpy as np
 import pytest
