@@ -1,5 +1,10 @@
 import os
 
+import matplotlib
+import numpy as np
+import pytest
+from hypothesis import settings
+
 # One BLAS thread per test process. The suite's matrices are small (6 x 6 to a few
 # hundred), where OpenBLAS's threads cost more than they give; with `-n auto` on two
 # cores they also spin against the other worker: one flexible-fit test file took 54 s
@@ -8,11 +13,6 @@ import os
 # the plugin); a user's own setting wins.
 for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
-
-import matplotlib
-import numpy as np
-import pytest
-from hypothesis import settings
 
 matplotlib.use("Agg")
 
