@@ -413,7 +413,7 @@ def _add_joint_friction(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant):
     fr = b.AddSystem(make_joint_friction(loop.config.joint_friction,
                                          n_positions=plant.num_positions(),
                                          n_velocities=plant.num_velocities(),
-                                         v_index=ix.v_revolute))
+                                         v_index=ix.v_revolute, period=loop.period))
     b.Connect(plant.get_state_output_port(), fr.GetInputPort("state"))
     if loop.config.vertical.mode != "clamped":      # the disturbance enters the actuation
         b.Connect(fr.GetOutputPort("tau"), applied)

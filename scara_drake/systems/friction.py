@@ -9,12 +9,29 @@ eq. 7.2, regularised sign) generalised per joint:
   for i = shoulder, elbow, wrist, with the optional Stribeck peak (fs_i, vs_i) of the
   vertical stage's law (Fig. 7.1; without it fs_i = fc_i: Coulomb + viscous).
 
+  The regularised sign has no stick phase: as v -> 0 its friction goes to 0, so a joint
+  under any torque creeps. With ``bristle = (k, c)`` the plant's law is instead an
+  elasto-plastic stick-slip law (the "more realistic friction model" section 7.3 asks for,
+  the LuGre family it names, in its elasto-plastic form: Dupont et al., IEEE TAC 47(5),
+  2002): a bristle deflection d_i (rad) with dd_i/dt = v_i, projected after every servo
+  period onto |k_i d_i| <= g_i(v_i), g = fc + (fs - fc) exp(-(v / vs)^2), and
+
+      b_i = k_i d_i + c_i v_i                 (the bristle's spring and damper)
+      Ff_i = b_i + fv_i v_i                   while |b_i| < g_i(v_i) (stick),
+      Ff_i = g_i(v_i) sgn(b_i) + fv_i v_i     otherwise (slip),
+
+  so a joint at rest holds any torque below its static friction fs_i (at an elastic
+  deflection of at most fs_i / k_i) and slides at the Coulomb level fc_i once it breaks
+  free.
+
 * :class:`JointFriction` -- fc [N m], fv [N m s/rad] per joint, the optional Stribeck
-  peak per joint (fs [N m], vs [rad/s]) and the sign's velocity tolerance eps [rad/s];
-  :meth:`JointFriction.torque` the friction torque.
+  peak per joint (fs [N m], vs [rad/s]), the sign's velocity tolerance eps [rad/s] and
+  the optional bristle (k [N m/rad], c [N m s/rad]) of the stick-slip law;
+  :meth:`JointFriction.torque` the (sliding) friction torque.
 * :func:`make_joint_friction` -- the plant's friction as a system named ``joint_friction``
   fed by the plant's state, its output added to the MultibodyPlant's applied generalized
-  force (Drake's joint damping would give only the viscous part).
+  force (Drake's joint damping would give only the viscous part); with a bristle it has
+  the three deflections as continuous state and projects them every ``period`` s.
 * :func:`make_friction_compensation` -- the decoupler's compensation, named
   ``friction_compensation``: tau_cmd = tau_law + Ff(qd_ref) (the law above, its Stribeck
   term included: fc sgn_eps(qd_ref) + fv qd_ref without one) on the REFERENCE velocity.
@@ -36,7 +53,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from .vertical import FrictionModel
 
-__all__ = ["JointFriction", "make_friction_compensation", "make_joint_friction"]
+__all__ = ["JointFriction", "bristle_for", "make_friction_compensation", "make_joint_friction"]
 
 
 def _per_joint(name: str, value) -> tuple[float, float, float]:
@@ -74,6 +91,24 @@ def _stribeck(value: Any) -> tuple[tuple[float, float, float],
     return fs, vs
 
 
+def _bristle(value: Any) -> tuple[tuple[float, float, float],
+                                 tuple[float, float, float]] | None:
+    if value is None:
+        return None
+    try:
+        k, c = value
+    except (TypeError, ValueError):
+        raise ValueError("JointFriction.bristle must be (k, c): the bristle stiffness k "
+                         "[N m/rad] and damping c [N m s/rad] per joint, or None, got "
+                         f"{value!r}") from None
+    k = _per_joint("bristle k (stiffness [N m/rad])", k)
+    c = _per_joint("bristle c (damping [N m s/rad])", c)
+    if not all(x > 0 for x in k):
+        raise ValueError(f"JointFriction.bristle k (stiffness [N m/rad]) must be positive, "
+                         f"got {k!r}")
+    return k, c
+
+
 def _check_resolved(stribeck, fc: tuple[float, float, float], eps: float) -> None:
     """A peak narrower than the sign's tolerance lies inside the band where the law is
     linear in v, and the law never reaches it: refused, naming both."""
@@ -108,12 +143,20 @@ class JointFriction:
     max(fc, fs) / eps + fv (for fs >= fc; a dip, fs < fc, steepens it): with the plant's
     fixed 1 ms RK2 step (h) a joint of inertia M stays stable while max(fc, fs) < 2 eps M / h
     (0.5 N m for the wrist's 0.025 kg m^2).
+
+    ``bristle``: None (the regularised law above), or ``(k, c)``: the stiffness k [N m/rad]
+    (3 positive values) and damping c [N m s/rad] (3 non-negative values) of the plant's
+    stick-slip law (module docstring); ``velocity_tolerance`` then plays no part in the
+    plant, only in :meth:`friction` (the sliding law, also the decoupler's compensation).
+    Stuck, a joint is a spring k with damper c, integrated by the plant's fixed RK2 step h:
+    :func:`bristle_for` picks k and c from the joint's inertia and h.
     """
 
     fc: tuple[float, float, float] = (0.0, 0.0, 0.0)
     fv: tuple[float, float, float] = (0.0, 0.0, 0.0)
     velocity_tolerance: float = 1e-2
     stribeck: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    bristle: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "fc", _per_joint("fc", self.fc))
@@ -126,6 +169,7 @@ class JointFriction:
         object.__setattr__(self, "velocity_tolerance", float(eps))
         object.__setattr__(self, "stribeck", _stribeck(self.stribeck))
         _check_resolved(self.stribeck, self.fc, self.velocity_tolerance)
+        object.__setattr__(self, "bristle", _bristle(self.bristle))
 
     @property
     def static_friction(self) -> tuple[float, float, float]:
@@ -160,19 +204,85 @@ class JointFriction:
         """The friction torque on the joints at velocities qd [N m]: -Ff(qd)."""
         return -self.friction(qd)
 
+    def level(self, qd: Sequence[float]) -> np.ndarray:
+        """The stick-slip law's friction level g(qd) = fc + (fs - fc) exp(-(qd / vs)^2)
+        [N m] per joint: the torque a joint at rest holds (fs, at qd = 0) and the Coulomb
+        friction it slides at (fc, for |qd| >> vs)."""
+        v = np.asarray(qd, dtype=float)
+        g = np.asarray(self.fc, dtype=float)
+        if self.stribeck is not None:
+            fs, vs = (np.asarray(x) for x in self.stribeck)
+            g = g + (fs - g) * np.exp(-(v / vs) ** 2)
+        return g * np.ones_like(v)
+
+    def stick_slip(self, deflection: Sequence[float], qd: Sequence[float]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """The stick-slip law at bristle deflections d [rad] and velocities qd [rad/s]:
+        (Ff [N m], stuck per joint), Ff = b + fv qd with the bristle's force b = k d + c qd
+        where |b| < g(qd), else g(qd) sgn(b) + fv qd (module docstring). Raises ValueError
+        without a bristle."""
+        if self.bristle is None:
+            raise ValueError("JointFriction.stick_slip needs a bristle (k, c), got None")
+        d = np.asarray(deflection, dtype=float)
+        v = np.asarray(qd, dtype=float)
+        k, c = (np.asarray(x) for x in self.bristle)
+        g = self.level(v)
+        bristle = k * d + c * v
+        stuck = np.abs(bristle) < g
+        ff = np.where(stuck, bristle, g * np.sign(bristle)) + np.asarray(self.fv) * v
+        return ff, stuck
+
+    def projected(self, deflection: Sequence[float], qd: Sequence[float]) -> np.ndarray:
+        """The deflections after the slip projection: |k d| <= g(qd) [rad]."""
+        k = np.asarray(self.bristle[0])
+        g = self.level(qd)
+        return np.clip(np.asarray(deflection, dtype=float), -g / k, g / k)
+
+
+def bristle_for(inertia: Sequence[float], *, period: float, omega_h: float = 1.0,
+                damping_ratio: float = 1.0) -> tuple[tuple[float, float, float],
+                                                     tuple[float, float, float]]:
+    """A bristle (k, c) per joint whose stuck joint (inertia M [kg m^2]) rings at omega =
+    omega_h / period with damping ratio ``damping_ratio``: k = M omega^2, c = 2 zeta M omega.
+
+    The stuck joint is then x'' + 2 zeta omega x' + omega^2 x = 0, which the plant's
+    fixed RK2 step h integrates stably while |1 + lambda h + (lambda h)^2 / 2| < 1 at both
+    eigenvalues lambda: for zeta = 1 (a double root at -omega) while omega h < 2. The
+    default omega h = 1 keeps a factor 2 from that edge. Pass the SMALLEST inertia the
+    joint takes over the workspace (the stiffest ring)."""
+    m = _per_joint("inertia (for the bristle [kg m^2])", inertia)
+    for name, x in (("period", period), ("omega_h", omega_h),
+                    ("damping_ratio", damping_ratio)):
+        if isinstance(x, bool) or not isinstance(x, int | float | np.floating) \
+                or not (math.isfinite(float(x)) and float(x) > 0):
+            raise ValueError(f"bristle_for: {name} must be a positive number, got {x!r}")
+    if not all(x > 0 for x in m):
+        raise ValueError(f"bristle_for: inertia must be positive [kg m^2], got {m!r}")
+    omega = float(omega_h) / float(period)
+    k = tuple(x * omega ** 2 for x in m)
+    c = tuple(2.0 * float(damping_ratio) * x * omega for x in m)
+    return k, c
+
 
 class _PlantFriction(LeafSystem):
     """Input ``state`` (the plant's [q; v]), output ``tau`` = -Ff(v of the revolute joints)
-    placed at the plant's velocity indices."""
+    placed at the plant's velocity indices. With a bristle: continuous state d (the three
+    bristle deflections [rad], d' = v, zero at the start), projected onto |k d| <= g(v)
+    by an unrestricted update every ``period`` s."""
 
     def __init__(self, friction: JointFriction, n_q: int, n_v: int,
-                 v_index: Sequence[int]) -> None:
+                 v_index: Sequence[int], period: float) -> None:
         super().__init__()
         self.friction = friction
         self._rows = [n_q + k for k in v_index]
         self._v_index = list(v_index)
         self._state = self.DeclareVectorInputPort("state", n_q + n_v)
-        self.DeclareVectorOutputPort("tau", n_v, self._calc)
+        if friction.bristle is None:
+            self.DeclareVectorOutputPort("tau", n_v, self._calc)
+            return
+        self.DeclareContinuousState(3)
+        self.DeclareVectorOutputPort("tau", n_v, self._calc_stick_slip)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._project)
 
     def _calc(self, context: Context, output: BasicVector) -> None:
         x = self._state.Eval(context)
@@ -180,21 +290,45 @@ class _PlantFriction(LeafSystem):
         out[self._v_index] = self.friction.torque(x[self._rows])
         output.SetFromVector(out)
 
+    def _calc_stick_slip(self, context: Context, output: BasicVector) -> None:
+        v = self._state.Eval(context)[self._rows]
+        d = context.get_continuous_state_vector().CopyToVector()
+        out = np.zeros(output.size())
+        out[self._v_index] = -self.friction.stick_slip(d, v)[0]
+        output.SetFromVector(out)
+
+    def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
+        if self.friction.bristle is not None:        # d' = v (the regularised law: no state)
+            derivatives.get_mutable_vector().SetFromVector(
+                self._state.Eval(context)[self._rows])
+
+    def _project(self, context: Context, state) -> None:
+        v = self._state.Eval(context)[self._rows]
+        d = context.get_continuous_state_vector().CopyToVector()
+        state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(
+            self.friction.projected(d, v))
+
 
 def make_joint_friction(friction: JointFriction, *, n_positions: int = 3,
                         n_velocities: int = 3, v_index: Sequence[int] = (0, 1, 2),
-                        name: str = "joint_friction") -> LeafSystem:
+                        period: float = 1e-3, name: str = "joint_friction") -> LeafSystem:
     """The arm's joint friction as a named system for the MultibodyPlant.
 
     Input ``state``: the plant's [q; v] (``n_positions``, ``n_velocities``; the revolute
     joints at ``v_index``); output ``tau`` [N m]: -Ff(v) on the revolute joints (for the plant's
-    applied generalized force input). Raises ValueError if ``friction`` is not a
-    :class:`JointFriction`.
+    applied generalized force input). With a bristle the system holds the deflections d
+    [rad] as continuous state (zero at the start) and projects them every ``period`` [s]
+    (the servo period: the plant's RK2 step). Raises ValueError if ``friction`` is not a
+    :class:`JointFriction` or ``period`` is not positive.
     """
     if not isinstance(friction, JointFriction):
         raise ValueError(f"joint_friction must be a JointFriction, got "
                          f"{type(friction).__name__}")
-    system = _PlantFriction(friction, n_positions, n_velocities, v_index)
+    if isinstance(period, bool) or not isinstance(period, int | float | np.floating) \
+            or not (math.isfinite(float(period)) and float(period) > 0):
+        raise ValueError(f"joint_friction period must be a positive number [s], got "
+                         f"{period!r}")
+    system = _PlantFriction(friction, n_positions, n_velocities, v_index, float(period))
     system.set_name(name)
     return system
 
