@@ -11,7 +11,7 @@ eq. 7.2, regularised sign) generalised per joint:
 
   The regularised sign has no stick phase: as v -> 0 its friction goes to 0, so a joint
   under any torque creeps. With ``bristle = (k, c)`` the plant's law is instead an
-  elasto-plastic stick-slip law (the "more realistic friction model" section 7.3 asks for,
+  elasto-plastic stick-slip law (the "more realistic friction model" section 7.4 asks for,
   the LuGre family it names, in its elasto-plastic form: Dupont et al., IEEE TAC 47(5),
   2002): a bristle deflection d_i (rad) with dd_i/dt = v_i, projected after every servo
   period onto |k_i d_i| <= g_i(v_i), g = fc + (fs - fc) exp(-(v / vs)^2), and
