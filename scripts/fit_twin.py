@@ -2,6 +2,7 @@
 scara_drake/calibration/twin.toml; prints the residual table and the wall time.
 
     PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE] [--fresh]
+                                           [--stick-slip OMEGA_H]
 
 The effects of calibration.DEFAULT_FIT_EFFECTS are fitted (Ktau2dac, plant blend, first
 modes, joint Coulomb and viscous friction; not the optional Stribeck peak). The start is
@@ -9,6 +10,10 @@ the shipped twin's value of each effect it has (the previous fit to the same tar
 the effect's documented start otherwise; ``--fresh`` starts every effect at its documented
 start. ``--max-nfev`` counts least-squares iterations' function
 evaluations (the finite-difference Jacobian's are extra: about n + 1 per iteration).
+``--stick-slip OMEGA_H`` holds the optional effect ``stick_slip`` fixed at OMEGA_H (0 < .. <=
+1: the plant's elasto-plastic stick-slip friction, calibration/effects.py) while the same
+effects are fitted; the file written then lists it among the values and under
+``info.fixed``.
 """
 
 from __future__ import annotations
@@ -25,13 +30,20 @@ def main() -> None:
     ap.add_argument("--max-nfev", type=int, default=40)
     ap.add_argument("--out", default=str(calibration.TWIN_FILE))
     ap.add_argument("--fresh", action="store_true", help="start from the effects' starts")
+    ap.add_argument("--stick-slip", type=float, default=None, metavar="OMEGA_H",
+                    help="hold the stick-slip law fixed at this omega h (0 < OMEGA_H <= 1)")
     args = ap.parse_args()
+    fixed = {}
+    if args.stick_slip is not None:
+        if not 0.0 < args.stick_slip <= 1.0:
+            ap.error(f"--stick-slip must be in (0, 1], got {args.stick_slip!r}")
+        fixed["stick_slip"] = args.stick_slip
     start = {}
     if not args.fresh:
         shipped = calibration.load_twin()["values"]
         start = {k: float(v) for k, v in shipped.items() if k in calibration.EFFECTS}
     t0 = time.perf_counter()
-    res = calibration.fit(max_nfev=args.max_nfev, progress=True, start=start)
+    res = calibration.fit(max_nfev=args.max_nfev, progress=True, start=start, fixed=fixed)
     wall = time.perf_counter() - t0
     for row in res.table():
         print(f"{row[0]:40s} report {row[1]:10.4g} ours {row[2]:10.4g} "
@@ -41,8 +53,9 @@ def main() -> None:
     print(f"{res.n_parameters} parameters, {res.n_targets} targets, cost {res.cost:.4g}, "
           f"{res.n_evaluations} evaluations, {res.status}")
     print(f"fit wall time: {wall:.1f} s")
-    write_twin(args.out, res.values, res.standard_errors,
-               {"cost": res.cost, "n_parameters": res.n_parameters,
+    info = {"fixed": ", ".join(fixed)} if fixed else {}
+    write_twin(args.out, {**res.values, **fixed}, res.standard_errors,
+               {**info, "cost": res.cost, "n_parameters": res.n_parameters,
                 "n_targets": res.n_targets, "n_evaluations": res.n_evaluations,
                 "wall_time_s": round(wall, 1), "status": res.status,
                 "start": "fresh" if args.fresh else "previous twin"})

@@ -60,6 +60,16 @@ Groups (see :data:`EFFECTS`):
     Starting at 0, they leave the twin's friction Coulomb + viscous; the fit's first step
     (3 % of the range) already puts a peak in, so both have a derivative from the second
     iteration on (vs none while there is no peak: its standard error is then inf).
+  - optional, not in the shipped fit: ``stick_slip`` in [0, 1], the plant's friction law.
+    0 is the regularised sign (no stick phase: a joint under any torque creeps); above 0
+    the elasto-plastic stick-slip law of ``JointFriction(bristle=...)`` (section 7.4 asks
+    for a more realistic friction model and names LuGre), its bristle from
+    :func:`~scara_drake.systems.friction.bristle_for` at omega h = ``stick_slip`` on
+    :data:`MIN_DIAGONAL_INERTIA` and the 1 ms servo period: critically damped, stiffer
+    with the value, 1 the stiffest the plant's RK2 step keeps a factor 2 from its edge
+    (omega h = 2). The robot's pre-sliding stiffness is not measured on any page; the
+    value is the numerical bound, as the wrist's Coulomb cap is. A fit holds it
+    ``fixed`` (``scripts/fit_twin.py --stick-slip 1``): at 0 the law switches.
 """
 
 from __future__ import annotations
@@ -196,14 +206,21 @@ def _stribeck() -> list[Effect]:
     return out
 
 
+def _stick_slip() -> list[Effect]:
+    return [Effect("stick_slip", "friction", 0.0, 0.0, 1.0,
+                   "0 regularised sign .. 1 stick-slip bristle at omega h = 1",
+                   "section 7.4 (LuGre); the plant's 1 ms RK2 step", log=False)]
+
+
 #: Every effect the twin knows, by name.
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
     _ktau() + [Effect("plant_blend", "plant", 0.5, 0.0, 1.0,
                       "0 SolidEdge .. 1 spectra fit", "Table 2.2; ch. 6 summary", log=False)]
-    + _flex() + _friction() + _stribeck())}
+    + _flex() + _friction() + _stribeck() + _stick_slip())}
 
-#: The effects a fit leaves out unless asked for (the Stribeck peak, module docstring).
-OPTIONAL_EFFECTS: tuple[str, ...] = tuple(e.name for e in _stribeck())
+#: The effects a fit leaves out unless asked for (the Stribeck peak and the stick-slip
+#: law, module docstring).
+OPTIONAL_EFFECTS: tuple[str, ...] = tuple(e.name for e in _stribeck() + _stick_slip())
 
 
 def friction_available() -> bool:

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import KTAU2DAC_FINAL
+from ..constants import KTAU2DAC_FINAL, SERVO_PERIOD_S
 from ..identification.model import (
     TABLE_2_2_SOLIDEDGE,
     TABLE_2_2_SPECTRA_FIT,
@@ -32,8 +32,8 @@ from ..identification.model import (
 from ..loop_config import LoopConfig
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.flexible import FITTED_MODES, FlexibleMode, FlexibleModel, fitted_flexible_model
-from ..systems.friction import JointFriction
-from .effects import EFFECTS, check_available, friction_cap
+from ..systems.friction import JointFriction, bristle_for
+from .effects import EFFECTS, MIN_DIAGONAL_INERTIA, check_available, friction_cap
 
 __all__ = ["TWIN_FILE", "load_twin", "options_for", "twin_config", "twin_options",
            "twin_values", "write_twin"]
@@ -87,7 +87,8 @@ def options_for(values: Mapping[str, float] | None = None) -> dict[str, Any]:
 
 def _friction(v: Mapping[str, float]) -> JointFriction:
     """Coulomb + viscous per joint, with a Stribeck peak where ``stribeck_<joint>`` is above
-    0: fs = fc + stribeck (cap - fc), vs = ``stribeck_velocity`` (:mod:`.effects`)."""
+    0: fs = fc + stribeck (cap - fc), vs = ``stribeck_velocity``; the stick-slip law's
+    bristle where ``stick_slip`` is above 0 (:mod:`.effects`)."""
     fc = tuple(float(v[f"coulomb_{n}"]) for n in REVOLUTE_JOINTS)
     fs = []
     for n, c in zip(REVOLUTE_JOINTS, fc, strict=True):
@@ -97,8 +98,15 @@ def _friction(v: Mapping[str, float]) -> JointFriction:
                              f"the cap of fc, 1) must be in [0, 1], got {v[f'stribeck_{n}']!r}")
         fs.append(c + x * max(friction_cap(n) - c, 0.0))
     peak = None if tuple(fs) == fc else (tuple(fs), (float(v["stribeck_velocity"]),) * 3)
+    omega_h = float(v["stick_slip"])
+    if not 0.0 <= omega_h <= 1.0:
+        raise ValueError(f"effect 'stick_slip' (0 the regularised sign, up to 1 the bristle "
+                         f"at omega h = 1) must be in [0, 1], got {v['stick_slip']!r}")
+    bristle = None if omega_h == 0.0 else bristle_for(
+        [MIN_DIAGONAL_INERTIA[n] for n in REVOLUTE_JOINTS], period=SERVO_PERIOD_S,
+        omega_h=omega_h)
     return JointFriction(fc=fc, fv=tuple(float(v[f"viscous_{n}"]) for n in REVOLUTE_JOINTS),
-                         stribeck=peak)
+                         stribeck=peak, bristle=bristle)
 
 
 def dac_gain(values: Mapping[str, float] | None = None) -> np.ndarray:
