@@ -708,11 +708,12 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
            "2.2's columns, the first flexible mode per joint (Figs. 6.1-6.3), and Coulomb + "
            "viscous arm joint friction per joint in the plant (Coulomb up to App. D's "
            "smallest pushed torque, the wrist's capped at 0.5 N m by the 1 ms RK2 step; "
-           "viscous up to section 6.1's 4 dB at 1 Hz; an optional Stribeck peak per joint, "
-           "calibration.OPTIONAL_EFFECTS, is not fitted). The split (docs/"
-           "calibration.md) is the issue's: fitted Table I PD row, Table 6.4 motions 1, 3, 5, "
-           "Table 6.2; everything else held out. Each missed held-out number keeps its row; "
-           "the notes under the held-out table give the computation of what it would need.")
+           "viscous up to section 6.1's 4 dB at 1 Hz; an optional Stribeck peak per joint and "
+           "an optional stick-slip law, calibration.OPTIONAL_EFFECTS, are not fitted). The "
+           "split (docs/calibration.md) is the issue's: fitted Table I PD row, Table 6.4 "
+           "motions 1, 3, 5, Table 6.2; everything else held out. Each missed held-out "
+           "number keeps its row; the notes under the held-out table give the computation "
+           "of what it would need.")
     se = info["standard_errors"]
     w.table("twin_parameters", ["effect", "value", "std error", "low", "high", "source"],
             [[k, v, se.get(k), calibration.EFFECTS[k].low, calibration.EFFECTS[k].high,
