@@ -10,13 +10,12 @@ import math
 
 import numpy as np
 import pytest
-
-from scara_drake.systems.friction import JointFriction, bristle_for, make_joint_friction
-from tests.test_systems_friction_stick_slip import BRISTLE, FS, H, STICKY, _Inertias
-
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator  # noqa: I001
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
+
+from scara_drake.systems.friction import JointFriction, bristle_for, make_joint_friction
+from tests.test_systems_friction_stick_slip import BRISTLE, FS, STICKY, H, _Inertias
 
 
 def test_the_level_decays_as_a_gaussian_on_both_sides_of_zero():
