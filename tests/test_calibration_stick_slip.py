@@ -41,3 +41,18 @@ def test_the_bristle_is_critically_damped_at_omega_h_on_the_smallest_inertias(om
 def test_a_value_outside_zero_to_one_is_refused_by_name(bad):
     with pytest.raises(ValueError, match=r"effect 'stick_slip'.*must be in \[0, 1\]"):
         calibration.options_for({"stick_slip": bad})
+
+
+def test_the_effect_by_hand():
+    """`_stick_slip()` called directly (EFFECTS is built from it at import): one linear
+    effect from 0 (the regularised sign) to 1 (omega h = 1), its unit and the page that
+    names the law; the same as the one EFFECTS holds."""
+    from scara_drake.calibration import effects as eff
+
+    (e,) = eff._stick_slip()
+    assert (e.name, e.group, e.start, e.low, e.high, e.log) == (
+        "stick_slip", "friction", 0.0, 0.0, 1.0, False)
+    assert e.unit == "0 regularised sign .. 1 stick-slip bristle at omega h = 1"
+    assert e.source == "section 7.4 (LuGre); the plant's 1 ms RK2 step"
+    assert e == eff.EFFECTS["stick_slip"]
+    assert eff.OPTIONAL_EFFECTS[-1] == "stick_slip"
