@@ -231,3 +231,16 @@ def test_a_config_file_keeps_the_bristle(tmp_path):
 def test_make_joint_friction_refuses_a_bad_period():
     with pytest.raises(ValueError, match="period must be a positive number"):
         make_joint_friction(STICKY, period=-1e-3)
+
+
+def test_the_fused_loop_sees_the_same_stick_slip_plant():
+    """The bristle is part of the plant side: the fused outer loop gives the block
+    diagram's true angles bit for bit on Table 6.4's motion 1 with the final gains (the
+    compiled controller changes nothing on the plant's side)."""
+    from scara_drake.gains import FINAL_GAINS
+
+    kw = dict(outer_loop="pd", motion=1, gains=FINAL_GAINS, joint_friction=STICKY)
+    blocks = simulate(build_closed_loop(**kw))
+    fused = simulate(build_closed_loop(fused=True, **kw))
+    assert blocks.status.completed and fused.status.completed
+    np.testing.assert_array_equal(fused.q_true, blocks.q_true)
