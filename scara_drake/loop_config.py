@@ -46,7 +46,7 @@ from .arm_loop import check_arm_config
 from .constants import COMPUTATION_DELAY_S, ENCODER_COUNTS_PER_REV, KTAU2DAC_FINAL, SERVO_RATE_HZ
 from .datafile import ConfigError, read_data_file
 from .gains import DECENTRALIZED_GAINS, REPORT_GAINS, DecentralizedGains, OuterLoopGains
-from .parameters import ScaraParameters
+from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .systems.actuators import DCMotorParameters
 from .systems.arm_blocks import ArmHardware
 from .systems.flexible import FlexibleMode, FlexibleModel
@@ -107,8 +107,8 @@ def _choice(obj: Any, name: str, choices: tuple[str, ...]) -> None:
 
 def _triple(obj: Any, name: str) -> None:
     value = getattr(obj, name)
-    if value is None:
-        return
+    if value is None and obj.__dataclass_fields__[name].default is None:
+        return                          # None where it is the default (the amplifier's)
     try:
         arr = np.broadcast_to(np.asarray(value, dtype=float), (3,))
     except (TypeError, ValueError):
@@ -756,6 +756,7 @@ def _flexible(table: Mapping, where: str) -> FlexibleModel:
     modes = table.get("modes", {})
     if not isinstance(modes, Mapping):
         raise FieldError(f"{where}.modes", modes, "must be a table joint -> list of modes")
+    _no_unknown_key(modes, REVOLUTE_JOINTS, f"{where}.modes.")
     out = {}
     for joint, lst in modes.items():
         if not isinstance(lst, list | tuple):

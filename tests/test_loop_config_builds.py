@@ -400,3 +400,23 @@ def test_to_dict_of_a_move_sequence():
     assert data["moves"][1]["q_start"] == [0.5, -0.25, 1.0]
     assert LoopConfig.from_dict({"outer_loop": "pd", "motion": data}).motion.duration == \
         seq.duration
+
+
+# ===================================================================== found by this run
+def test_the_controllers_ktau2dac_is_never_none():
+    # None is the amplifier's default (the controller's constants); the controller has no
+    # None: a config holding one was accepted and failed only at build time, on NaN counts
+    err = _refusal(HardwareConfig, ktau2dac_controller=None)
+    assert (err.name, err.value, err.rule) == ("ktau2dac_controller", None,
+                                               "must be 3 positive numbers")
+    assert _message({"hardware": {"ktau2dac_controller": "none"}}) == \
+        "hardware.ktau2dac_controller must be 3 positive numbers, got 'none'"
+
+
+def test_a_flexible_mode_on_an_unknown_joint_is_named_by_its_joint():
+    # it was named flexible.reference_inertia, whose table was right
+    modes = [{"freq_hz": 40.0, "damping": 0.05, "participation": 0.3}]
+    text = _message({"flexible": {"modes": {"elbow": modes, "knee": modes},
+                                  "reference_inertia": _INERTIA}})
+    assert text == (f"flexible.modes.knee = {modes!r}: unknown key flexible.modes.knee "
+                    "(valid: shoulder, elbow, wrist)")
