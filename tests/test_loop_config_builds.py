@@ -370,7 +370,8 @@ def test_what_is_not_data_is_named_by_its_dotted_place():
                              "hold it)"
     obj = object()
     for options, name in [({"models": [1.0, obj]}, "inner.options.models[1]"),
-                          ({"a": {"b": (obj,)}}, "inner.options.a.b[0]")]:
+                          ({"a": {"b": (obj,)}}, "inner.options.a.b[0]"),
+                          ({"gain.": obj}, "inner.options.gain.")]:
         with pytest.raises(FieldError) as err:
             LoopConfig(outer_loop="pd", inner=InnerLoopConfig(options=options)).to_dict()
         assert (err.value.name, err.value.value) == (name, "object")
@@ -379,7 +380,8 @@ def test_what_is_not_data_is_named_by_its_dotted_place():
 def test_to_dict_gives_plain_python_data():
     cfg = LoopConfig(outer_loop="pd", motion=np.int64(3), inner=InnerLoopConfig(options={
         "flag": np.True_, "n": np.int32(4), "x": np.float32(0.5), "mixed": ["a", 1, True],
-        "arr": np.array([[1.0, 2.0], [3.0, 4.0]]), "nested": (1, [2, 3])}))
+        "arr": np.array([[1.0, 2.0], [3.0, 4.0]]), "nested": (1, [2, 3]),
+        "names": np.array(["shoulder", "elbow"])}))
     data = cfg.to_dict()
     opts = data["inner"]["options"]
     assert data["motion"] == 3 and type(data["motion"]) is int
@@ -387,6 +389,9 @@ def test_to_dict_gives_plain_python_data():
     assert opts["mixed"] == ["a", 1, True] and type(opts["mixed"][1]) is int
     assert opts["arr"] == [[1.0, 2.0], [3.0, 4.0]] and opts["nested"] == [1, [2, 3]]
     assert type(opts["arr"][0][0]) is float
+    # an array of strings gives str, not numpy's str_ (which YAML's safe dumper refuses)
+    assert opts["names"] == ["shoulder", "elbow"] and type(opts["names"][0]) is str
+    assert "- shoulder" in cfg.to_yaml()
 
 
 def test_to_dict_of_a_move_sequence():
