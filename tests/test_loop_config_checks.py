@@ -238,14 +238,16 @@ def test_an_object_field_of_the_wrong_type_is_named_by_the_type_given(name, valu
     assert str(err).startswith(f"{name} ") and str(err).endswith(f", got {shown}")
 
 
-@pytest.mark.parametrize("name, value", [
-    ("flexible", "yes"), ("flexible", 1), ("fused", 1), ("log", "true"),
-    ("error_bound_rad", 0.0), ("error_bound_rad", -0.05), ("error_bound_rad", math.inf),
-    ("error_bound_rad", "0.05"),
+@pytest.mark.parametrize("name, value, kind", [
+    ("flexible", "yes", "FlexibleModel"), ("flexible", 1, "FlexibleModel"),
+    ("fused", 1, "True or False"), ("log", "true", "True or False"),
+    ("error_bound_rad", 0.0, "positive"), ("error_bound_rad", -0.05, "positive"),
+    ("error_bound_rad", math.inf, "positive"), ("error_bound_rad", "0.05", "number"),
 ])
-def test_a_bad_plain_field_is_named_with_the_value(name, value):
+def test_a_bad_plain_field_is_named_with_the_value(name, value, kind):
     err = _refused(LoopConfig, outer_loop="pd", motion=1, **{name: value})
     assert (err.name, err.value) == (name, value)
+    assert kind in err.rule                               # what the field must be
 
 
 @pytest.mark.parametrize("name, cls", [("hardware", HardwareConfig), ("inner", InnerLoopConfig),
@@ -296,25 +298,33 @@ def test_the_stroke_is_the_plant_robots_own():
 _DC = ActuatorConfig(kind="dc_motor")
 
 
-@pytest.mark.parametrize("kw, culprit, value", [
+_DECOUPLED = "fused=False and a decoupled outer loop"
+
+
+@pytest.mark.parametrize("kw, culprit, value, needs", [
     # eq. 3.1's decoupler (the inner loop) needs a decoupled outer loop, not fused (App. J)
-    ({"inner": InnerLoopConfig(law="passivity"), "fused": True}, "inner.law", "passivity"),
+    ({"inner": InnerLoopConfig(law="passivity"), "fused": True}, "inner.law", "passivity",
+     _DECOUPLED),
     ({"inner": InnerLoopConfig(law="passivity"), "outer_loop": "decentralized"},
-     "inner.law", "passivity"),
-    ({"actuators": _DC, "fused": True}, "inner.law", "computed_torque"),
-    ({"actuators": _DC, "outer_loop": "decentralized"}, "inner.law", "computed_torque"),
+     "inner.law", "passivity", _DECOUPLED),
+    ({"actuators": _DC, "fused": True}, "inner.law", "computed_torque", _DECOUPLED),
+    ({"actuators": _DC, "outer_loop": "decentralized"}, "inner.law", "computed_torque",
+     _DECOUPLED),
     # the DC motors of section 3.3 run with the vertical axis clamped
     ({"actuators": _DC, "vertical": VerticalConfig(mode="controlled")},
-     "actuators.kind", "dc_motor"),
+     "actuators.kind", "dc_motor", "vertical.mode='clamped'"),
     # friction compensation (section 8.2) adds torque: only with ideal actuators
-    ({"actuators": _DC, "decoupler_friction": FRICTION}, "decoupler_friction", "JointFriction"),
+    ({"actuators": _DC, "decoupler_friction": FRICTION}, "decoupler_friction", "JointFriction",
+     "actuators.kind='ideal'"),
     # the voltage law drives DC motors
-    ({"inner": InnerLoopConfig(law="motor_dynamics")}, "inner.law", "motor_dynamics"),
+    ({"inner": InnerLoopConfig(law="motor_dynamics")}, "inner.law", "motor_dynamics",
+     "actuators.kind='dc_motor'"),
 ])
-def test_combinations_the_report_rules_out_are_named(kw, culprit, value):
+def test_combinations_the_report_rules_out_are_named(kw, culprit, value, needs):
     kw = {"outer_loop": "pd", **kw}
     err = _refused(LoopConfig, motion=1, **kw)
     assert (err.name, err.value) == (culprit, value)
+    assert needs in err.rule                              # the setting it needs instead
     if culprit != "decoupler_friction":
         assert str(err).startswith(f"{culprit}={value!r} ")
     else:
