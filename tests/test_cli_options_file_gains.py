@@ -41,3 +41,18 @@ def test_a_filter_the_files_gains_do_not_have_is_refused_by_its_flag(tmp_path):
         _config("--config", path, "--lowpass-hz", "100")
     with pytest.raises(CliError, match=r"^--observer-hz: only the observer_corrector"):
         _config("--config", path, "--observer-hz", "40")
+
+
+def test_lowpass_hz_changes_a_decentralized_files_own_pd(tmp_path):
+    # a file's Table J.1-style PD with its own kp and kd: --lowpass-hz changes only the
+    # lowpass, the file's torque-unit PD is kept (not Table J.1's)
+    import dataclasses
+
+    from scara_drake.gains import DECENTRALIZED_GAINS
+
+    own = dataclasses.replace(DECENTRALIZED_GAINS, kp=(700.0, 200.0, 150.0),
+                              kd=(20.0, 7.0, 5.0))
+    path = tmp_path / "dec.toml"
+    LoopConfig(outer_loop="decentralized", motion=3, gains=own).write(path)
+    cfg, _ = _config("--config", str(path), "--lowpass-hz", "90")
+    assert cfg.gains == dataclasses.replace(own, lowpass_hz=(90.0, 90.0, 90.0))
