@@ -86,7 +86,7 @@ def test_the_coupling_section_names_the_worst_input_and_rounds_to_centi_db(tmp_p
     q1, q2 = (0.0, 0.0), (0.5, 0.25)
     bare = {q1: np.array([[1.0, 0.5], [0.1, 1.0]]),        # input 2 worst: 1 / 0.5
             q2: np.array([[1.0, 0.9], [0.8, 1.0]])}         # input 2 worst: 1 / 0.9
-    dec = {q1: np.array([[1.0, 1e-3], [0.0, 1.0]]),         # 60 dB at input 2
+    dec = {q1: np.array([[1.0, 1.234e-3], [0.0, 1.0]]),     # 58.173 dB at input 2
            q2: np.array([[1.0, 0.0], [0.0, 1.0]])}          # exact: capped at 300 dB
     monkeypatch.setattr(ar, "coupled_frf", _Frf(bare))
     monkeypatch.setattr(ar, "decoupled_frf", _Frf(dec))
@@ -96,7 +96,8 @@ def test_the_coupling_section_names_the_worst_input_and_rounds_to_centi_db(tmp_p
     assert [r[2] for r in rows] == [round(20 * math.log10(2.0), 2),
                                     round(20 * math.log10(1 / 0.9), 2)]
     assert [r[3] for r in rows] == [arm.joint_names[1]] * 2
-    assert rows[0][4] == 60.0 and rows[1][4] == 300.0
+    assert rows[0][4] == round(-20 * math.log10(1.234e-3), 2) == 58.17
+    assert rows[1][4] == 300.0
     assert all(type(r[4]) is float for r in rows)
     assert [i.payload["text"] for i in w.items if i.kind == "heading"] == \
         ["Coupling at the chosen configurations"]
@@ -155,6 +156,7 @@ def test_the_closed_loop_section_is_the_loop_on_the_report_move(tmp_path):
     assert max(perfect) < 5e-5 and max(perfect) < max(worst) < 5e-4   # the 7 % shows
     assert caption == (f"pd + computed torque, 1 kHz, equal-bandwidth 6 dB gains: quintic move "
                        f"[0,0] -> [20,-30] deg in {move.duration:.3g} s")
+    assert [i.payload["text"] for i in w.items if i.kind == "heading"] == ["Closed-loop move"]
 
 
 # ------------------------------------------------------------------ run_arm_report
@@ -162,15 +164,15 @@ def test_run_arm_report_defaults_echo_timings_and_refusals(tmp_path, monkeypatch
     calls = []
     monkeypatch.setattr(ar, "ARM_SECTIONS", (_recorded(calls),))
     monkeypatch.chdir(tmp_path)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     w = ar.run_arm_report(TWO_LINK, configurations={"a": [0, 1]})
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
     assert w.out_dir.name == "scara_drake_report" and (tmp_path / "scara_drake_report" /
                                                         "report.md").is_file()
     assert capsys.readouterr().out == ""                # no echo given: nothing printed
     assert calls[0][2]["a"].dtype == np.float64          # configurations as floats
     (t,) = w.timings
-    assert 0.0 <= t.wall_s <= total and 0.0 <= t.cpu_s <= total + 1.0
+    assert 0.0 <= t.wall_s <= total and 0.0 <= t.cpu_s <= cpu
     assert 0.0 <= w.elapsed_s <= total
     lines = []
     ar.run_arm_report(TWO_LINK, tmp_path / "echoed", echo=lines.append)
