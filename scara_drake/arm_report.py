@@ -90,10 +90,12 @@ def _limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
 
 
 def default_configurations(arm: Arm) -> dict[str, np.ndarray]:
-    """Two configurations [rad; m]: zero (or a joint's mid-range where zero is outside),
-    and that plus 0.5 rad (0.05 m) on every joint, minus where the upper limit is near."""
+    """Two configurations [rad; m]: zero (or, where zero is outside a joint's range, its
+    mid-range, or its finite limit when the other is infinite), and that plus 0.5 rad
+    (0.05 m) on every joint, minus where the upper limit is near."""
     lo, hi = _limits(arm)
-    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    one = np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), one)
     q0 = np.where((lo <= 0.0) & (0.0 <= hi), 0.0, mid)
     step = np.array([0.5 if j.type_name() == "revolute" else 0.05 for j in arm.chain.joints])
     q1 = np.where(q0 + step <= hi, q0 + step, q0 - step)

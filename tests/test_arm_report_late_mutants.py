@@ -189,3 +189,15 @@ def test_the_scara_file_reports_its_prismatic_lift_in_metres(tmp_path):
     ar.section_model(w, load_arm(SCARA), {})
     _, rows, _ = w.raw["arm_joints"]
     assert rows[0][:2] == ["vertical", "prismatic"] and rows[0][4:] == [0.0, 0.88]
+
+
+def test_a_joint_with_one_infinite_limit_starts_inside_its_range():
+    """A range that excludes zero with one infinite limit: the finite limit, then 0.5 rad
+    (0.05 m) into the range (before the fix, 0: outside it)."""
+    from test_arm_report_mutants import _fake_arm, _joint
+
+    cfg = ar.default_configurations(_fake_arm(_joint("revolute", 0.5, np.inf),
+                                              _joint("prismatic", -np.inf, -0.2),
+                                              _joint("revolute", -np.inf, np.inf)))
+    np.testing.assert_array_equal(cfg["q_a"], [0.5, -0.2, 0.0])
+    np.testing.assert_allclose(cfg["q_b"], [1.0, -0.25, 0.5], rtol=1e-15)
