@@ -100,10 +100,12 @@ def arm_q(arm: Arm, values: Any) -> np.ndarray:
 
 
 def default_q(arm: Arm) -> tuple[float, ...]:
-    """The configuration of ``--arm`` without ``--q``: zero, or the middle of a joint's
-    range where zero lies outside it [deg; m]."""
+    """The configuration of ``--arm`` without ``--q``: zero, or where zero lies outside a
+    joint's range the middle of it (its finite limit when the other is infinite) [deg; m];
+    the rule of :func:`scara_drake.arm_report.default_configurations`."""
     lo, hi = joint_limits_deg(arm)
-    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    one = np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), one)
     return tuple(np.where((lo <= 0.0) & (0.0 <= hi), 0.0, mid).tolist())
 
 

@@ -1,0 +1,50 @@
+"""``--arm FILE`` without ``--q`` / ``--move``: the default configuration inside every joint's
+range (issue 26: found by the survivors of
+scara_drake/cli/any_arm.py's mutation run, docs/mutation.md).
+
+Yardsticks: the files' own limits (a range [0.5 rad, inf) and (-inf, -0.2 rad] written
+into sdf/two_link.sdf;) and arm_report's rule for the same
+default (:func:`scara_drake.arm_report.default_configurations`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from scara_drake import cli
+from scara_drake.arm import load_arm
+from scara_drake.arm_report import default_configurations
+from scara_drake.cli.any_arm import default_q
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _half_infinite(tmp_path: Path) -> str:
+    """sdf/two_link.sdf with the shoulder in [0.5, inf) rad and the elbow in (-inf, -0.2]."""
+    text = (ROOT / "sdf" / "two_link.sdf").read_text()
+    old = "<lower>-3.14159</lower><upper>3.14159</upper>"
+    assert text.count(old) == 2
+    text = text.replace(old, "<lower>0.5</lower><upper>inf</upper>", 1)
+    text = text.replace(old, "<lower>-inf</lower><upper>-0.2</upper>", 1)
+    path = tmp_path / "half_infinite.sdf"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+def test_a_joint_with_one_infinite_limit_starts_at_its_finite_limit(tmp_path, capsys):
+    """Zero is outside both ranges and their middles are infinite: each joint starts at its
+    finite limit (before the fix, at 0: outside the range), as arm_report's q_a does."""
+    path = _half_infinite(tmp_path)
+    arm = load_arm(path)
+    np.testing.assert_allclose(default_q(arm), [math.degrees(0.5), math.degrees(-0.2)],
+                               rtol=1e-15)
+    np.testing.assert_allclose(np.radians(default_q(arm)), default_configurations(arm)["q_a"],
+                               rtol=1e-15)
+    assert cli.main(["frf", "--arm", path, "--n", "2", "--json"]) == 0
+    q = json.loads(capsys.readouterr().out)["settings"]["q_rad"]
+    np.testing.assert_allclose(q, [0.5, -0.2], rtol=1e-15)
+
