@@ -1,9 +1,9 @@
 """``--arm FILE`` without ``--q`` / ``--move``: the default configuration inside every joint's
-range (issue 26: found by the survivors of
+range and the default move in each joint's own unit (issue 26: found by the survivors of
 scara_drake/cli/any_arm.py's mutation run, docs/mutation.md).
 
 Yardsticks: the files' own limits (a range [0.5 rad, inf) and (-inf, -0.2 rad] written
-into sdf/two_link.sdf;) and arm_report's rule for the same
+into sdf/two_link.sdf; sdf/scara.sdf's 0.88 m stroke) and arm_report's rule for the same
 default (:func:`scara_drake.arm_report.default_configurations`).
 """
 
@@ -18,9 +18,11 @@ import numpy as np
 from scara_drake import cli
 from scara_drake.arm import load_arm
 from scara_drake.arm_report import default_configurations
-from scara_drake.cli.any_arm import default_q
+from scara_drake.cli.any_arm import ARM_DEFAULT_STEP_M, arm_loop_config, default_q
+from scara_drake.cli.app import _parse, build_parser
 
 ROOT = Path(__file__).resolve().parent.parent
+SCARA = str(ROOT / "sdf" / "scara.sdf")
 
 
 def _half_infinite(tmp_path: Path) -> str:
@@ -48,3 +50,17 @@ def test_a_joint_with_one_infinite_limit_starts_at_its_finite_limit(tmp_path, ca
     q = json.loads(capsys.readouterr().out)["settings"]["q_rad"]
     np.testing.assert_allclose(q, [0.5, -0.2], rtol=1e-15)
 
+
+def test_the_default_move_of_a_prismatic_joint_is_5_cm_inside_its_stroke(capsys):
+    """simulate --arm without --move: 20 deg on each revolute joint and 0.05 m on each
+    prismatic one (before the fix, 20 m: -20 m from sdf/scara.sdf's 0 m, far outside its
+    0-0.88 m stroke, a 37.5 s move), printed in deg and m."""
+    args = _parse(build_parser(), ["simulate", "--arm", SCARA])
+    m = arm_loop_config(args).motion
+    assert ARM_DEFAULT_STEP_M == 0.05
+    np.testing.assert_allclose(m.q_end, [0.05] + [math.radians(20.0)] * 3, rtol=1e-15)
+    assert m.q_start == (0.0, 0.0, 0.0, 0.0)
+    assert 0.0 <= m.q_end[0] <= 0.88
+    assert cli.main(["simulate", "--arm", SCARA, "--duration", "0.05"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "move [0,0,0,0] -> [0.05,20,20,20] deg; m in " in first, first

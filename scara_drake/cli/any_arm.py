@@ -68,8 +68,9 @@ __all__ = ["ARM_COMMANDS", "add_arm_option", "arm_q", "check_joint_values", "def
 ARM_COMMANDS = ("simulate", "frf", "sweep", "loops", "tune", "requirements", "identify",
                 "report")
 #: simulate --arm: the quintic move's default speed and acceleration limits [rad/s, rad/s^2]
-#: (--v-max, --a-max), and its default excursion from the start [deg] on every joint.
-ARM_V_MAX, ARM_A_MAX, ARM_DEFAULT_STEP_DEG = 1.0, 2.0, 20.0
+#: (--v-max, --a-max), and its default excursion from the start on every revolute joint
+#: [deg] and every prismatic one [m] (arm_report's 0.05 m).
+ARM_V_MAX, ARM_A_MAX, ARM_DEFAULT_STEP_DEG, ARM_DEFAULT_STEP_M = 1.0, 2.0, 20.0, 0.05
 
 
 def add_arm_option(p: argparse.ArgumentParser, what: str = "") -> None:
@@ -92,11 +93,20 @@ def joint_limits_deg(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
     return np.array(lo), np.array(hi)
 
 
+def _revolute(arm: Arm) -> np.ndarray:
+    return np.array([j.type_name() == "revolute" for j in arm.chain.joints])
+
+
 def arm_q(arm: Arm, values: Any) -> np.ndarray:
     """Command-line joint values (deg for revolute joints, m for prismatic) -> SI."""
     v = np.asarray(values, dtype=float)
-    revolute = np.array([j.type_name() == "revolute" for j in arm.chain.joints])
-    return np.where(revolute, np.radians(v), v)
+    return np.where(_revolute(arm), np.radians(v), v)
+
+
+def _cli_units(arm: Arm, q: Any) -> np.ndarray:
+    """SI joint values [rad; m] -> command-line units (deg for revolute joints; m)."""
+    v = np.asarray(q, dtype=float)
+    return np.where(_revolute(arm), np.degrees(v), v)
 
 
 def default_q(arm: Arm) -> tuple[float, ...]:
@@ -397,8 +407,8 @@ def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
     else:
         q0 = default_q(arm)
         lo, hi = joint_limits_deg(arm)
-        step = np.where(np.asarray(q0) + ARM_DEFAULT_STEP_DEG <= hi, ARM_DEFAULT_STEP_DEG,
-                        -ARM_DEFAULT_STEP_DEG)
+        size = np.where(_revolute(arm), ARM_DEFAULT_STEP_DEG, ARM_DEFAULT_STEP_M)
+        step = np.where(np.asarray(q0) + size <= hi, size, -size)
         start, end = arm_q(arm, q0), arm_q(arm, np.asarray(q0) + step)
     v = _scalar("--v-max", args.v_max, ARM_V_MAX)
     a = _scalar("--a-max", args.a_max, ARM_A_MAX)
@@ -503,8 +513,9 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
                               wall_time_s=res.wall_time_s,
                               csv=None if csv_path is None else str(csv_path)))
         return code
-    what = (f"move {_deg(np.degrees(m.q_start))} -> "
-            f"{_deg(np.round(np.degrees(m.q_end), 6))} deg in {m.duration:.4g} s"
+    unit = "deg" if np.all(_revolute(arm)) else "deg; m"
+    what = (f"move {_deg(_cli_units(arm, m.q_start))} -> "
+            f"{_deg(np.round(_cli_units(arm, m.q_end), 6))} {unit} in {m.duration:.4g} s"
             if isinstance(m, ArmMove) else
             f"excitation of {m.duration:.4g} s ({m.periods} x {1 / m.base_hz:g} s period, "
             f"regressor condition number {m.condition_number:.3g})")
