@@ -64,3 +64,14 @@ def test_the_default_move_of_a_prismatic_joint_is_5_cm_inside_its_stroke(capsys)
     assert cli.main(["simulate", "--arm", SCARA, "--duration", "0.05"]) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert "move [0,0,0,0] -> [0.05,20,20,20] deg; m in " in first, first
+
+
+def test_a_delay_beyond_the_servo_period_is_blamed_on_delay_ms(capsys):
+    """App. M: Tc in [0, 1/f); simulate --arm named --sample-rate-hz for a bad --delay-ms
+    (tune --arm already named --delay-ms)."""
+    for cmd in (["simulate", "--move", "0,0", "1,1"], ["tune"]):
+        rc = cli.main([cmd[0], "--arm", str(ROOT / "sdf" / "two_link.sdf"), *cmd[1:],
+                       "--delay-ms", "2"])
+        err = capsys.readouterr().err
+        assert rc == 2 and err == (f"scara-drake {cmd[0]}: error: --delay-ms: delay_s must lie "
+                                   "in [0, the servo period 0.001 s), got 0.002\n"), err

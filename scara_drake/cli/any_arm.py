@@ -419,7 +419,7 @@ def arm_loop_config(args: argparse.Namespace) -> LoopConfig:
 def _config(args: argparse.Namespace, arm: Arm, motion: Any, start: np.ndarray,
             end: np.ndarray) -> LoopConfig:
     """The LoopConfig of ``motion``: hardware, gains, the model (worst at start or end)."""
-    with _option("--sample-rate-hz"):
+    with _option("--sample-rate-hz", {"delay_s": "--delay-ms"}):
         hw = ArmHardware(servo_rate_hz=args.sample_rate_hz or 1000.0,
                          delay_s=(args.delay_ms or 0.0) / 1e3, quantize=not args.no_quantize,
                          dac=not args.no_dac)
