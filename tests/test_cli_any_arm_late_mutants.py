@@ -1,0 +1,73 @@
+"""Tests written after cli/any_arm.py's second mutation run (issue 26, docs/mutation.md),
+kept apart so that writing them reset no verdict; their kills are checked through the
+trampoline ("by hand")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_cli_any_arm_mutants import TWO_LINK, _args, _arm_file
+
+from scara_drake.arm import load_arm
+from scara_drake.cli import any_arm, shared
+from scara_drake.cli.shared import CliError
+
+
+def test_a_move_and_an_excitation_together_are_refused_by_the_excitation():
+    """The parser keeps them exclusive; a namespace with both (a configured move) too."""
+    args = _args("simulate", "--arm", TWO_LINK, "--excitation", "10")
+    args.move = [shared.Angles((0.0, 0.0), "0,0"), shared.Angles((1.0, 1.0), "1,1")]
+    with pytest.raises(CliError) as exc:
+        any_arm.arm_loop_config(args)
+    assert str(exc.value) == "--excitation: give either --move or --excitation"
+
+
+@pytest.mark.parametrize("opt", ["--v-max", "--a-max"])
+def test_an_excitations_limits_are_one_value_for_every_joint(opt):
+    with pytest.raises(CliError) as exc:
+        any_arm.arm_loop_config(_args("simulate", "--arm", TWO_LINK, "--excitation", "10",
+                                      opt, "1,2,3"))
+    assert str(exc.value) == f"{opt}: give one value for every joint of an arm, got 1,2,3"
+
+
+def test_an_excitation_keeps_90_percent_of_the_room_below_a_negative_range(tmp_path,
+                                                                          monkeypatch):
+    """A joint in [-1.5, -0.5] rad is centred at -1 rad with 0.5 rad of room either side:
+    the amplitude is 0.9 x 0.5 rad when that room is the least."""
+    seen = {}
+    real = any_arm.arm_excitation_trajectory
+
+    def spy(arm, duration, **kw):
+        seen.update(kw)
+        return real(arm, duration, **kw)
+
+    monkeypatch.setattr(any_arm, "arm_excitation_trajectory", spy)
+    path = _arm_file(tmp_path, {"lift": (-1.0, 1.0), "swing": (-1.5, -0.5)})
+    any_arm.arm_loop_config(_args("simulate", "--arm", path, "--excitation", "10"))
+    np.testing.assert_allclose(seen["q_center"], [0.0, -1.0, 0.0, 0.0], rtol=1e-15, atol=0)
+    assert seen["q_amplitude"] == pytest.approx(0.45, rel=1e-12)
+
+
+def test_a_refused_worst_model_is_blamed_on_model_error():
+    """A model error of 100 % scales a mass to 0: the library's refusal names the option."""
+    with pytest.raises(CliError, match=r"^--model-error: "):
+        any_arm._worst_model(load_arm(TWO_LINK), np.zeros(2), 1.0)
+
+
+def test_an_excitations_duration_not_whole_periods_is_blamed_on_excitation():
+    with pytest.raises(CliError) as exc:
+        any_arm.arm_loop_config(_args("simulate", "--arm", TWO_LINK, "--excitation", "4"))
+    assert str(exc.value).startswith("--excitation: duration_s must be a positive whole "
+                                     "number of periods 1/base_hz = 10 s, got 4.0"), exc.value
+
+
+@pytest.mark.parametrize("at", ["start", "end"])
+def test_an_excitations_worst_model_is_app_gs_corner_at_its_centre(at):
+    """The excitation starts and ends at its centre: the worst model there either way."""
+    cfg = any_arm.arm_loop_config(_args("simulate", "--arm", TWO_LINK, "--excitation", "10",
+                                        "--model-error", "0.07", "--model-error-at", at))
+    arm = cfg.plant_params
+    wc = any_arm.worst_case_decoupling(0.07, np.zeros(2), params=arm)
+    probe = np.radians([25.0, 35.0])
+    np.testing.assert_allclose(cfg.model_params.mass_matrix(probe),
+                               arm.perturbed(0.07, wc.signs).mass_matrix(probe), rtol=1e-14)
