@@ -11,6 +11,8 @@ from test_cli_any_arm_mutants import TWO_LINK, _args, _arm_file
 from scara_drake.arm import load_arm
 from scara_drake.cli import any_arm, shared
 from scara_drake.cli.shared import CliError
+from scara_drake.systems.arm_blocks import ArmHardware
+from scara_drake.systems.arm_outer_loops import default_gains
 
 
 def test_a_move_and_an_excitation_together_are_refused_by_the_excitation():
@@ -71,3 +73,22 @@ def test_an_excitations_worst_model_is_app_gs_corner_at_its_centre(at):
     probe = np.radians([25.0, 35.0])
     np.testing.assert_allclose(cfg.model_params.mass_matrix(probe),
                                arm.perturbed(0.07, wc.signs).mass_matrix(probe), rtol=1e-14)
+
+
+def test_a_filter_without_wd_takes_the_default_gains_at_the_loops_own_rate():
+    cfg = any_arm.arm_loop_config(_args("simulate", "--arm", TWO_LINK, "--move", "0,0", "1,1",
+                                        "--outer-loop", "pd_lowpass", "--lowpass-hz", "150",
+                                        "--sample-rate-hz", "500"))
+    ref = default_gains("pd_lowpass", 2, ArmHardware(servo_rate_hz=500.0))
+    assert cfg.gains.lowpass_hz == (150.0, 150.0) and cfg.gains.wd_hz == ref.wd_hz
+    assert ref.wd_hz != default_gains("pd_lowpass", 2).wd_hz
+
+
+def test_a_refused_hardware_is_blamed_on_the_option_its_message_names():
+    args = _args("simulate", "--arm", TWO_LINK, "--move", "0,0", "1,1")
+    args.sample_rate_hz = -5.0
+    with pytest.raises(CliError, match=r"^--sample-rate-hz: servo_rate_hz"):
+        any_arm.arm_loop_config(args)
+    args = _args("simulate", "--arm", TWO_LINK, "--move", "0,0", "1,1", "--delay-ms", "1")
+    with pytest.raises(CliError, match=r"^--delay-ms: delay_s must lie in \[0, the servo "):
+        any_arm.arm_loop_config(args)
