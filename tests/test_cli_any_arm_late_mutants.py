@@ -4,6 +4,8 @@ trampoline ("by hand")."""
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 import pytest
 from test_cli_any_arm_mutants import TWO_LINK, _args, _arm_file
@@ -92,3 +94,19 @@ def test_a_refused_hardware_is_blamed_on_the_option_its_message_names():
     args = _args("simulate", "--arm", TWO_LINK, "--move", "0,0", "1,1", "--delay-ms", "1")
     with pytest.raises(CliError, match=r"^--delay-ms: delay_s must lie in \[0, the servo "):
         any_arm.arm_loop_config(args)
+
+
+def test_a_namespace_without_the_optional_options_gives_their_defaults():
+    """The helpers read what a command's parser may not define as not given: no gain
+    filter options (a command with --wd-hz only), no record of the given options."""
+    arm = load_arm(TWO_LINK)
+    g = any_arm.wd_gains(argparse.Namespace(wd_hz=(30.0,)), arm, "pd")
+    assert g.wd_hz == (30.0, 30.0) and g.lowpass_hz is None
+    assert any_arm.refuse_options(argparse.Namespace(), _args("frf")._sub_actions, set(),
+                                  "why") is None
+    with pytest.raises(CliError, match=r"^--flexible: not available with --arm \(why\)$"):
+        any_arm.refuse_options(argparse.Namespace(_config_dests={"flexible"}),
+                               _args("frf")._sub_actions, set(), "why")
+    with pytest.raises(CliError, match=r"^--flexible: not available with --arm \(why\)$"):
+        any_arm.refuse_options(argparse.Namespace(_cli_dests={"flexible"}),
+                               _args("frf")._sub_actions, set(), "why")
