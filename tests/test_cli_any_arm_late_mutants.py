@@ -5,6 +5,7 @@ trampoline ("by hand")."""
 from __future__ import annotations
 
 import argparse
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from scara_drake.arm import load_arm
 from scara_drake.cli import any_arm, shared
 from scara_drake.cli.shared import CliError
 from scara_drake.systems.arm_blocks import ArmHardware
-from scara_drake.systems.arm_outer_loops import default_gains
+from scara_drake.systems.arm_outer_loops import default_gains, gains_at
 
 
 def test_a_move_and_an_excitation_together_are_refused_by_the_excitation():
@@ -110,3 +111,16 @@ def test_a_namespace_without_the_optional_options_gives_their_defaults():
     with pytest.raises(CliError, match=r"^--flexible: not available with --arm \(why\)$"):
         any_arm.refuse_options(argparse.Namespace(_cli_dests={"flexible"}),
                                _args("frf")._sub_actions, set(), "why")
+
+
+def test_one_joints_gains_and_a_rate_too_slow_for_the_rule():
+    """wd_gains reads only the arm's joint count: one joint gets one of everything; default
+    gains the 6 dB rule cannot meet at the loop's rate are blamed on --sample-rate-hz."""
+    one = SimpleNamespace(num_joints=1)
+    g = any_arm.wd_gains(argparse.Namespace(wd_hz=(30.0,)), one, "pd_lowpass")
+    ref = gains_at("pd_lowpass", 30.0, 1)
+    assert (g.wd_hz, g.lowpass_hz, g.lowpass_damping) == (ref.wd_hz, ref.lowpass_hz,
+                                                          ref.lowpass_damping)
+    with pytest.raises(CliError, match=r"^--sample-rate-hz: no natural frequency"):
+        any_arm.wd_gains(argparse.Namespace(lowpass_hz=(150.0,)), load_arm(TWO_LINK),
+                         "pd_lowpass", ArmHardware(servo_rate_hz=0.001))
