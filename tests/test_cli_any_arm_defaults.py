@@ -1,6 +1,7 @@
 """``--arm FILE`` without ``--q`` / ``--move``: the default configuration inside every joint's
-range and the default move in each joint's own unit (issue 26: found by the survivors of
-scara_drake/cli/any_arm.py's mutation run, docs/mutation.md).
+range and the default move in each joint's own unit; a bad ``--delay-ms`` named (issue 26:
+three defects found by the survivors of scara_drake/cli/any_arm.py's mutation run,
+docs/mutation.md).
 
 Yardsticks: the files' own limits (a range [0.5 rad, inf) and (-inf, -0.2 rad] written
 into sdf/two_link.sdf; sdf/scara.sdf's 0.88 m stroke) and arm_report's rule for the same
