@@ -5,12 +5,14 @@ trampoline ("by hand")."""
 from __future__ import annotations
 
 import argparse
+import json
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from test_cli_any_arm_mutants import TWO_LINK, _args, _arm_file
 
+from scara_drake import cli
 from scara_drake.arm import load_arm
 from scara_drake.cli import any_arm, shared
 from scara_drake.cli.shared import CliError
@@ -124,3 +126,27 @@ def test_one_joints_gains_and_a_rate_too_slow_for_the_rule():
     with pytest.raises(CliError, match=r"^--sample-rate-hz: no natural frequency"):
         any_arm.wd_gains(argparse.Namespace(lowpass_hz=(150.0,)), load_arm(TWO_LINK),
                          "pd_lowpass", ArmHardware(servo_rate_hz=0.001))
+
+
+def test_simulates_json_motion_and_csv_columns_are_the_runs_in_si(capsys, tmp_path):
+    """The settings' motion (a move's ends and duration; an excitation's periods, base
+    frequency, condition number and centre) and the CSV's columns, each with its unit."""
+    csv = tmp_path / "run.csv"
+    assert cli.main(["simulate", "--arm", TWO_LINK, "--move", "0,0", "10,-10", "--json",
+                     "--csv", str(csv)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    m = out["settings"]["motion"]
+    assert set(m) == {"q_start_rad", "q_end_rad", "duration_s"}
+    np.testing.assert_array_equal(m["q_start_rad"], [0.0, 0.0])
+    np.testing.assert_allclose(m["q_end_rad"], np.radians([10.0, -10.0]), rtol=1e-15)
+    names = ("shoulder", "elbow")
+    want = ["t_s"] + [f"{s}_{j}_{u}" for s, u in (("q", "rad"), ("q_ref", "rad"),
+                                                  ("error", "rad"), ("tau", "Nm"),
+                                                  ("dac_counts", "counts")) for j in names]
+    assert csv.read_text().splitlines()[0].split(",") == want
+    cfg = any_arm.arm_loop_config(_args("simulate", "--arm", TWO_LINK, "--excitation", "10"))
+    ex = cfg.motion
+    assert any_arm._motion_settings(ex) == {
+        "excitation_s": ex.duration, "periods": ex.periods, "base_hz": ex.base_hz,
+        "condition_number": ex.condition_number, "q_center_rad": ex.q0,
+        "duration_s": ex.duration}
