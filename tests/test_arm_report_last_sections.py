@@ -97,7 +97,7 @@ def test_the_identification_section_is_eq_2_5_on_the_stated_data(tmp_path):
     excitation of 10 s (quick) sampled at 200 Hz, the rigid model's torques with 1 % rms
     noise (seed 0) quantised to 1e-3 N m, eq. 2.5's least squares, held-out torques of a
     second excitation (seed 7) every 0.05 s."""
-    from scara_drake.identification import arm_excitation_trajectory, estimate_base_parameters
+    from scara_drake.identification import arm_excitation_trajectory
 
     arm = load_arm(TWO_LINK)
     w = _writer(tmp_path, quick=True)
@@ -105,14 +105,7 @@ def test_the_identification_section_is_eq_2_5_on_the_stated_data(tmp_path):
     header, rows, caption = w.raw["arm_identification"]
     assert header == ["quantity", "value"]
     assert caption == "10 s excitation at 200 Hz, torque noise 1 % rms, quantised to 0.001 N m"
-    ex = arm_excitation_trajectory(arm, 10.0, seed=1, candidates=2)
-    t = np.arange(2000) / 200.0
-    q, qd, qdd = ex.evaluate(t)
-    tau = arm.inverse_dynamics(q, qd, qdd)
-    rms = np.sqrt((tau ** 2).mean(axis=0))
-    noisy = np.round((tau + 0.01 * rms * np.random.default_rng(0).standard_normal(tau.shape))
-                     / 1e-3) * 1e-3
-    est = estimate_base_parameters(t, q, noisy, arm=arm, max_samples=1000)
+    est = _estimate(arm, 10.0, candidates=2, samples=2000, max_samples=1000)
     held = arm_excitation_trajectory(arm, 10.0, seed=7, candidates=1)
     hq, hqd, hqdd = held.evaluate(np.arange(200) * 0.05)
     ref = arm.inverse_dynamics(hq, hqd, hqdd)
@@ -138,7 +131,6 @@ def test_the_identification_section_is_eq_2_5_on_the_stated_data(tmp_path):
 def test_the_full_mode_identifies_from_two_periods_of_the_best_of_eight(tmp_path):
     """Outside quick mode: two 10 s periods (4000 samples at 200 Hz) of the best of 8
     seeded candidates, thinned to 2000 rows."""
-    from scara_drake.identification import arm_excitation_trajectory, estimate_base_parameters
 
     arm = load_arm(TWO_LINK)
     w = _writer(tmp_path, quick=False)
@@ -147,14 +139,22 @@ def test_the_full_mode_identifies_from_two_periods_of_the_best_of_eight(tmp_path
     assert caption == "20 s excitation at 200 Hz, torque noise 1 % rms, quantised to 0.001 N m"
     got = dict((r[0], r[1]) for r in rows)
     assert got["samples"] == 4000
-    ex = arm_excitation_trajectory(arm, 20.0, seed=1, candidates=8)
-    t = np.arange(4000) / 200.0
+    est = _estimate(arm, 20.0, candidates=8, samples=4000, max_samples=2000)
+    assert got["condition number"] == pytest.approx(est.condition_number, rel=1e-9)
+    assert [i.payload["text"] for i in w.items if i.kind == "heading"] == \
+        ["Identification accuracy"]
+
+
+def _estimate(arm, duration, *, candidates, samples, max_samples):
+    """The section's experiment redone here: the seeded excitation at 200 Hz, 1 % rms torque
+    noise (default_rng(0)), quantised to 1e-3 N m, eq. 2.5's estimate."""
+    from scara_drake.identification import arm_excitation_trajectory, estimate_base_parameters
+
+    ex = arm_excitation_trajectory(arm, duration, seed=1, candidates=candidates)
+    t = np.arange(samples) / 200.0
     q, qd, qdd = ex.evaluate(t)
     tau = arm.inverse_dynamics(q, qd, qdd)
     rms = np.sqrt((tau ** 2).mean(axis=0))
     noisy = np.round((tau + 0.01 * rms * np.random.default_rng(0).standard_normal(tau.shape))
                      / 1e-3) * 1e-3
-    est = estimate_base_parameters(t, q, noisy, arm=arm, max_samples=2000)
-    assert got["condition number"] == pytest.approx(est.condition_number, rel=1e-9)
-    assert [i.payload["text"] for i in w.items if i.kind == "heading"] == \
-        ["Identification accuracy"]
+    return estimate_base_parameters(t, q, noisy, arm=arm, max_samples=max_samples)

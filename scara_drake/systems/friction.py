@@ -73,40 +73,43 @@ def _per_joint(name: str, value) -> tuple[float, float, float]:
     return tuple(float(x) for x in arr)
 
 
-def _stribeck(value: Any) -> tuple[tuple[float, float, float],
-                                 tuple[float, float, float]] | None:
+def _pair(field: str, value: Any, shape: str, labels: tuple[str, str], positive: int
+          ) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
+    """None, or two per-joint triples (non-negative, finite) read from ``value``; the one at
+    index ``positive`` must also be positive. ``shape`` describes the pair and ``labels``
+    name its members in the messages (``JointFriction.<label> ...``)."""
     if value is None:
         return None
     try:
-        fs, vs = value
+        a, b = value
     except (TypeError, ValueError):
-        raise ValueError("JointFriction.stribeck must be (fs, vs): the static friction fs "
-                         "[N m] and the Stribeck velocity vs [rad/s] per joint, or None, got "
+        raise ValueError(f"JointFriction.{field} must be {shape} per joint, or None, got "
                          f"{value!r}") from None
-    fs = _per_joint("stribeck fs (static friction [N m])", fs)
-    vs = _per_joint("stribeck vs (Stribeck velocity [rad/s])", vs)
-    if not all(v > 0 for v in vs):
-        raise ValueError(f"JointFriction.stribeck vs (Stribeck velocity [rad/s]) must be "
-                         f"positive, got {vs!r}")
-    return fs, vs
+    pair = (_per_joint(labels[0], a), _per_joint(labels[1], b))
+    if not all(x > 0 for x in pair[positive]):
+        raise ValueError(f"JointFriction.{labels[positive]} must be positive, got "
+                         f"{pair[positive]!r}")
+    return pair
+
+
+def _stribeck(value: Any) -> tuple[tuple[float, float, float],
+                                 tuple[float, float, float]] | None:
+    return _pair("stribeck", value, "(fs, vs): the static friction fs [N m] and the Stribeck "
+                 "velocity vs [rad/s]", ("stribeck fs (static friction [N m])",
+                                         "stribeck vs (Stribeck velocity [rad/s])"), 1)
 
 
 def _bristle(value: Any) -> tuple[tuple[float, float, float],
                                  tuple[float, float, float]] | None:
-    if value is None:
-        return None
-    try:
-        k, c = value
-    except (TypeError, ValueError):
-        raise ValueError("JointFriction.bristle must be (k, c): the bristle stiffness k "
-                         "[N m/rad] and damping c [N m s/rad] per joint, or None, got "
-                         f"{value!r}") from None
-    k = _per_joint("bristle k (stiffness [N m/rad])", k)
-    c = _per_joint("bristle c (damping [N m s/rad])", c)
-    if not all(x > 0 for x in k):
-        raise ValueError(f"JointFriction.bristle k (stiffness [N m/rad]) must be positive, "
-                         f"got {k!r}")
-    return k, c
+    return _pair("bristle", value, "(k, c): the bristle stiffness k [N m/rad] and damping c "
+                 "[N m s/rad]", ("bristle k (stiffness [N m/rad])",
+                                 "bristle c (damping [N m s/rad])"), 0)
+
+
+def _positive_number(x: Any) -> bool:
+    """A finite positive int or float (not a bool, not a string)."""
+    return not isinstance(x, bool) and isinstance(x, int | float | np.floating) \
+        and math.isfinite(float(x)) and float(x) > 0
 
 
 def _check_resolved(stribeck, fc: tuple[float, float, float], eps: float) -> None:
@@ -162,8 +165,7 @@ class JointFriction:
         object.__setattr__(self, "fc", _per_joint("fc", self.fc))
         object.__setattr__(self, "fv", _per_joint("fv", self.fv))
         eps = self.velocity_tolerance
-        if isinstance(eps, bool) or not isinstance(eps, int | float | np.floating) \
-                or not (math.isfinite(float(eps)) and float(eps) > 0):
+        if not _positive_number(eps):
             raise ValueError(f"JointFriction.velocity_tolerance must be positive [rad/s], "
                              f"got {eps!r}")
         object.__setattr__(self, "velocity_tolerance", float(eps))
@@ -253,8 +255,7 @@ def bristle_for(inertia: Sequence[float], *, period: float, omega_h: float = 1.0
     m = _per_joint("inertia (for the bristle [kg m^2])", inertia)
     for name, x in (("period", period), ("omega_h", omega_h),
                     ("damping_ratio", damping_ratio)):
-        if isinstance(x, bool) or not isinstance(x, int | float | np.floating) \
-                or not (math.isfinite(float(x)) and float(x) > 0):
+        if not _positive_number(x):
             raise ValueError(f"bristle_for: {name} must be a positive number, got {x!r}")
     if not all(x > 0 for x in m):
         raise ValueError(f"bristle_for: inertia must be positive [kg m^2], got {m!r}")
@@ -266,41 +267,43 @@ def bristle_for(inertia: Sequence[float], *, period: float, omega_h: float = 1.0
 
 class _PlantFriction(LeafSystem):
     """Input ``state`` (the plant's [q; v]), output ``tau`` = -Ff(v of the revolute joints)
-    placed at the plant's velocity indices. With a bristle: continuous state d (the three
-    bristle deflections [rad], d' = v, zero at the start), projected onto |k d| <= g(v)
-    by an unrestricted update every ``period`` s."""
+    placed at the plant's velocity indices (the regularised law: no state)."""
 
     def __init__(self, friction: JointFriction, n_q: int, n_v: int,
-                 v_index: Sequence[int], period: float) -> None:
+                 v_index: Sequence[int]) -> None:
         super().__init__()
         self.friction = friction
         self._rows = [n_q + k for k in v_index]
         self._v_index = list(v_index)
         self._state = self.DeclareVectorInputPort("state", n_q + n_v)
-        if friction.bristle is None:
-            self.DeclareVectorOutputPort("tau", n_v, self._calc)
-            return
-        self.DeclareContinuousState(3)
-        self.DeclareVectorOutputPort("tau", n_v, self._calc_stick_slip)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._project)
+        self.DeclareVectorOutputPort("tau", n_v, self._calc)
+
+    def _ff(self, context: Context, v: np.ndarray) -> np.ndarray:
+        return self.friction.friction(v)
 
     def _calc(self, context: Context, output: BasicVector) -> None:
-        x = self._state.Eval(context)
         out = np.zeros(output.size())
-        out[self._v_index] = self.friction.torque(x[self._rows])
+        out[self._v_index] = -self._ff(context, self._state.Eval(context)[self._rows])
         output.SetFromVector(out)
 
-    def _calc_stick_slip(self, context: Context, output: BasicVector) -> None:
-        v = self._state.Eval(context)[self._rows]
+
+class _StickSlipFriction(_PlantFriction):
+    """The stick-slip law: continuous state d (the three bristle deflections [rad], d' = v,
+    zero at the start), projected onto |k d| <= g(v) by an unrestricted update every
+    ``period`` s."""
+
+    def __init__(self, friction: JointFriction, n_q: int, n_v: int,
+                 v_index: Sequence[int], period: float) -> None:
+        super().__init__(friction, n_q, n_v, v_index)
+        self.DeclareContinuousState(3)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._project)
+
+    def _ff(self, context: Context, v: np.ndarray) -> np.ndarray:
         d = context.get_continuous_state_vector().CopyToVector()
-        out = np.zeros(output.size())
-        out[self._v_index] = -self.friction.stick_slip(d, v)[0]
-        output.SetFromVector(out)
+        return self.friction.stick_slip(d, v)[0]
 
     def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
-        if self.friction.bristle is not None:        # d' = v (the regularised law: no state)
-            derivatives.get_mutable_vector().SetFromVector(
-                self._state.Eval(context)[self._rows])
+        derivatives.get_mutable_vector().SetFromVector(self._state.Eval(context)[self._rows])
 
     def _project(self, context: Context, state) -> None:
         v = self._state.Eval(context)[self._rows]
@@ -324,11 +327,12 @@ def make_joint_friction(friction: JointFriction, *, n_positions: int = 3,
     if not isinstance(friction, JointFriction):
         raise ValueError(f"joint_friction must be a JointFriction, got "
                          f"{type(friction).__name__}")
-    if isinstance(period, bool) or not isinstance(period, int | float | np.floating) \
-            or not (math.isfinite(float(period)) and float(period) > 0):
+    if not _positive_number(period):
         raise ValueError(f"joint_friction period must be a positive number [s], got "
                          f"{period!r}")
-    system = _PlantFriction(friction, n_positions, n_velocities, v_index, float(period))
+    system = _PlantFriction(friction, n_positions, n_velocities, v_index) \
+        if friction.bristle is None else \
+        _StickSlipFriction(friction, n_positions, n_velocities, v_index, float(period))
     system.set_name(name)
     return system
 
