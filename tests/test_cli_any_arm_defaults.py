@@ -76,3 +76,28 @@ def test_a_delay_beyond_the_servo_period_is_blamed_on_delay_ms(capsys):
         err = capsys.readouterr().err
         assert rc == 2 and err == (f"scara-drake {cmd[0]}: error: --delay-ms: delay_s must lie "
                                    "in [0, the servo period 0.001 s), got 0.002\n"), err
+
+
+def test_a_rate_too_low_for_the_default_gains_is_blamed_on_its_option(capsys):
+    """The 6 dB rule (eq. 4.4, App. I) on the sampled loop has no wd above 0.1 Hz at a
+    0.001 Hz servo rate: simulate --arm without gain options computed the default gains
+    inside the build and named no option; tune --arm named --limit-db for a bad rate.
+    Each option is blamed when it alone is off its default, both when both are."""
+    two = str(ROOT / "sdf" / "two_link.sdf")
+    cases = [(["simulate", "--arm", two, "--move", "0,0", "1,1", "--sample-rate-hz", "0.001"],
+              "--sample-rate-hz", "6.0 dB rule at 0.001 Hz"),
+             (["simulate", "--arm", two, "--outer-loop", "pd_lowpass", "--sample-rate-hz",
+               "0.001"], "--sample-rate-hz", "at 0.001 Hz"),
+             (["tune", "--arm", two, "--sample-rate-hz", "0.001"], "--sample-rate-hz",
+              "6.0 dB rule at 0.001 Hz"),
+             (["tune", "--arm", two, "--limit-db", "0.001"], "--limit-db",
+              "0.001 dB rule at 1000 Hz"),
+             (["tune", "--arm", two, "--limit-db", "0.001", "--sample-rate-hz", "0.01"],
+              "--sample-rate-hz, --limit-db", "0.001 dB rule at 0.01 Hz")]
+    for argv, blamed, tail in cases:
+        rc = cli.main(argv)
+        err = capsys.readouterr().err
+        assert rc == 2 and err.startswith(f"scara-drake {argv[0]}: error: {blamed}: "), err
+        assert tail in err and err.count("\n") == 1, err
+    # a rate the rule can meet still runs: 200 Hz gives the default gains of that rate
+    assert cli.main(["tune", "--arm", two, "--sample-rate-hz", "200", "--json"]) == 0

@@ -425,6 +425,10 @@ def _config(args: argparse.Namespace, arm: Arm, motion: Any, start: np.ndarray,
                          dac=not args.no_dac)
     outer = arm_outer_loop(args)
     gains = wd_gains(args, arm, outer, hw)
+    if gains is None:  # the config keeps None (the default gains of its hardware); the
+        # 6 dB rule is checked here, where a rate it cannot meet names --sample-rate-hz
+        with _option("--sample-rate-hz", {"delay_s": "--delay-ms"}):
+            default_gains(outer, arm.num_joints, hw)
     error = args.model_error or 0.0
     model = arm
     if error > 0:
@@ -554,7 +558,11 @@ def cmd_tune(args: argparse.Namespace, actions: list) -> int:
     with _option("--delay-ms"):
         hw = ArmHardware(servo_rate_hz=rate, delay_s=delay)
     limit = getattr(args, "limit_db", 6.0)
-    with _option("--limit-db"):
+    # the rule fails at a low rate as well as at a small limit: blame the ones set off
+    # their defaults (1000 Hz, 6 dB)
+    blamed = [o for o, off in (("--sample-rate-hz", rate != 1000.0), ("--limit-db",
+                                                                      limit != 6.0)) if off]
+    with _option(", ".join(blamed) or "--sample-rate-hz, --limit-db"):
         g = equal_bandwidth_gains(arm.num_joints, hw, limit_db=limit) if outer == "pd" \
             else default_gains(outer, arm.num_joints, hw, limit_db=limit)
     peak = sensitivity_peak_db(g.wd_hz[0], zeta=g.zeta[0], period=hw.period, delay_s=delay) \
