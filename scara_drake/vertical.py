@@ -313,6 +313,13 @@ class VerticalLoop:
         q = np.zeros(self.plant.num_positions())
         q[ix.q_vertical] = self.start_m
         self.plant.SetPositions(pctx, q)
+        # At rest before t = 0 the held force balances the weight and the disturbance
+        # (eq. 7.1 with z'' = z' = 0): the first reading, Tc before the first actuation
+        # (App. M, from the state and the acceleration under that force), is then start_m
+        # and not a free fall of g Tc^2 / 2 under a zero initial hold.
+        weight = float(self.plant.CalcGravityGeneralizedForces(pctx)[ix.v_vertical])
+        zoh = self.subsystem("zoh")
+        zoh.GetMyMutableContextFromRoot(ctx).SetDiscreteState([-weight - f])
         z0 = self.measure(self.start_m)
         if self.controller == "mrac":
             initialize_mrac(self.subsystem("mrac"), ctx, z0)

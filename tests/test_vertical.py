@@ -292,3 +292,25 @@ def test_encoder_reads_the_true_position_tc_before_each_actuation(controller, qu
     assert np.max(np.abs(r.z_measured[1:] - z_before)) <= tol
     # ... and the reading is not the position at the sample itself: the delay is visible
     assert np.max(np.abs(r.z_measured - r.z)) > 0.9 * tc * 0.2
+
+
+@pytest.mark.parametrize("disturbance", [0.0, 30.0])
+def test_first_reading_of_a_resting_stage_is_its_start(disturbance):
+    """At rest before t = 0 (z' = z'' = 0 in eq. 7.1) the stage is where it starts: the
+    first reading, Tc before the first actuation, is start_m (no free fall of
+    g Tc^2 / 2 = 0.82 um, two counts, under a zero initial hold), and the MRAC's first force
+    is eq. 7.3 with e = e' = z' = 0: u = m^ (zdd_ref(0) + g), zdd_ref(0) = a_max of the
+    trapezoid (no servo-grid rounding of its switch times)."""
+    tc, z0, a_max, m0 = 0.41e-3, 0.3, 1.8, 18.0
+    ref = move_reference(0.05, 0.18, a_max, time_grid=None)     # exactly a_max from t = 0
+    loop = build_vertical_loop("mrac", ref, lam=25.0, gamma=60.0, initial_mass_kg=m0,
+                               payload_kg=0.4, delay_s=tc, start_m=z0, quantize=False,
+                               dac=False)
+    r = simulate_vertical(loop, 0.005, disturbance_force=disturbance)
+    assert r.z_measured[0] == pytest.approx(z0, abs=1e-12)
+    assert r.force[0] == pytest.approx(m0 * (a_max + G), rel=1e-12)
+    # with the encoder: the start's own count, not the one below (z0 / d = 675675.68)
+    loop = build_vertical_loop("pd", ref, delay_s=tc, start_m=z0)
+    r = simulate_vertical(loop, 0.005, disturbance_force=disturbance)
+    assert r.z_measured[0] == pytest.approx(round(z0 / VERTICAL_M_PER_COUNT)
+                                            * VERTICAL_M_PER_COUNT, abs=1e-12)
