@@ -119,10 +119,11 @@ class StepReference:
         return 20.0 / slow
 
     def evaluate(self, t):
-        """(z, zd, zdd) at time(s) t [s]: floats for a scalar t, arrays otherwise."""
+        """(z, zd, zdd) at time(s) t [s]: floats for a scalar t, arrays otherwise; from
+        t = 0 on the step acts (zdd(0) = step w^2, right-continuous, as for an array)."""
         if np.ndim(t) == 0:
             tf = float(t)
-            if tf <= 0.0:
+            if tf < 0.0:
                 return 0.0, 0.0, 0.0
             return tuple(self.step_m * float(x) for x in self._unit(tf, math))
         tt = np.asarray(t, dtype=float)

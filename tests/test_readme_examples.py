@@ -124,11 +124,11 @@ CLAIMS: dict[str, dict[str, object]] = {
     "Restricted state feedback (section 3.2, App. F)/0": {
         "tuple(r.gamma) == (1, 1, 1)": True,
         "_law_is_computed_torque(r, q, qd, w)": True},
-    # README "The vertical stage", the block's comments: 0.0061 m, -0.0003 m, 20.51 kg;
+    # README "The vertical stage", the block's comments: 0.0062 m, -0.0003 m, 20.46 kg;
     # and "Fig. 7.4 ... PD (Table N.1) max 215 counts"
-    "The loop/0": {"res.metrics()['max_error_m']": (0.0061, "rel", 0.03),
+    "The loop/0": {"res.metrics()['max_error_m']": (0.0062, "rel", 0.03),
                    "res.metrics()['final_error_m']": (-0.0003, "abs", 1e-4),
-                   "res.metrics()['final_mass_estimate_kg']": (20.51, "abs", 0.02),
+                   "res.metrics()['final_mass_estimate_kg']": (20.46, "abs", 0.02),
                    "float(np.max(np.abs(simulate_vertical(pd).error_counts)))":
                        (215.0, "rel", 0.02)},
     # README "Least squares on a run": "condition number 1.2"; the table's least squares
@@ -144,11 +144,11 @@ CLAIMS: dict[str, dict[str, object]] = {
                                   "min_bandwidth_hz.1": (7.0, "abs", 0.15)},
     "Command line/simulate": {"status.completed": True},
     "Command line/export": {"exit": 0},
-    # README "The vertical stage", Command line: "max error 6.1 mm, final error -0.3 mm,
-    # estimate 20.51 kg"; "Fig. 7.4's PD ... (max 215 counts)"; "lift estimate 0.501 kg"
-    "The loop/vertical/mrac": {"metrics.max_error_m": (0.0061, "rel", 0.03),
+    # README "The vertical stage", Command line: "max error 6.2 mm, final error -0.3 mm,
+    # estimate 20.46 kg"; "Fig. 7.4's PD ... (max 215 counts)"; "lift estimate 0.501 kg"
+    "The loop/vertical/mrac": {"metrics.max_error_m": (0.0062, "rel", 0.03),
                                "metrics.final_error_m": (-0.0003, "abs", 1e-4),
-                               "metrics.final_mass_estimate_kg": (20.51, "abs", 0.02)},
+                               "metrics.final_mass_estimate_kg": (20.46, "abs", 0.02)},
     "The loop/vertical/pd": {"metrics.max_error_counts": (215.0, "rel", 0.02)},
     "The loop/pick-and-move": {"cases.mrac.payload_estimate_kg": (0.501, "abs", 0.002)},
     # README identification "Command line": the JSON keys it lists

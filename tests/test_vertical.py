@@ -43,6 +43,20 @@ def test_step_reference_solves_its_ode(damping):
     np.testing.assert_allclose(np.gradient(z, t)[1:-1], zd[1:-1], atol=2e-6)
     assert ref.evaluate(ref.duration)[0] == pytest.approx(0.01, rel=1e-6)
     assert ref.evaluate(-1.0) == (0.0, 0.0, 0.0)
+    # at t = 0 the step acts: the ODE's right-hand side from rest is w^2 step, for a scalar
+    # t as for an array (the loop's reference source evaluates scalars, its log arrays)
+    assert ref.evaluate(0.0) == (0.0, 0.0, pytest.approx(w * w * 0.01, rel=1e-15))
+
+
+def test_mrac_first_force_feeds_the_steps_acceleration_forward():
+    """Eq. 7.3 at the first sample of a resting stage (e = e' = z' = 0) on the 0.01 m,
+    2 Hz step: u = m^ (zdd_ref(0) + g) with zdd_ref(0) = step w^2, not m^ g."""
+    step, f_hz, m0 = 0.01, 2.0, 18.0
+    loop = build_vertical_loop("mrac", step_reference(step, f_hz), initial_mass_kg=m0,
+                               quantize=False, dac=False)
+    r = simulate_vertical(loop, 0.005)
+    assert r.force[0] == pytest.approx(m0 * (step * (2 * math.pi * f_hz) ** 2 + G), rel=1e-12)
+    assert r.zdd_ref[0] == pytest.approx(step * (2 * math.pi * f_hz) ** 2, rel=1e-12)
 
 
 def test_move_reference_trapezoid():
