@@ -175,6 +175,11 @@ class ClosedLoop:
         if self.has_subsystem("observer"):
             initialize_observer(self.subsystem("observer"), context, q_meas)
         if self.has_subsystem("vertical_pd"):
+            # at rest before t = 0 the held force carries the stage's weight (eq. 7.1), so
+            # the first reading Tc before actuation is the start, not a free fall g Tc^2/2
+            weight = float(self.plant.CalcGravityGeneralizedForces(plant_ctx)[ix.v_vertical])
+            self.subsystem("vertical_zoh").GetMyMutableContextFromRoot(context) \
+                .SetDiscreteState([-weight])
             z = self.options.vertical_position_m
             if self.options.quantize:
                 z = math.floor(z / VERTICAL_M_PER_COUNT + 0.5) * VERTICAL_M_PER_COUNT

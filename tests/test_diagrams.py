@@ -214,6 +214,21 @@ def test_vertical_axis_holds_against_gravity_to_the_encoder_resolution():
     assert r2.z[-1, 0] - 0.44 == pytest.approx(0.41 * 9.81 / kp, rel=1e-3)
 
 
+def test_vertical_axis_first_force_is_the_weight_of_a_resting_stage():
+    """At rest before t = 0 the held force carries the weight: the first reading (Tc
+    before actuation) is the start, e = e' = 0, and Table N.1's PD with gravity
+    compensation commands exactly the model's weight m g (eq. 7.1) -- not the PD's reaction
+    to a free fall of g Tc^2 / 2 under a zero initial hold (0.64 N)."""
+    hold = PointToPoint([0.2, 1.0, -0.5], [0.2, 1.0, -0.5], 1.0, 1.0)
+    cl = build_closed_loop(outer_loop="pd", motion=hold, vertical="controlled",
+                           quantize=False, dac=False)
+    ctx = cl.create_context()
+    pd = cl.subsystem("vertical_pd")
+    force = pd.GetOutputPort("force").Eval(pd.GetMyContextFromRoot(ctx))[0]
+    p = cl.model_params
+    assert force == pytest.approx((p.m_carriage + p.m1 + p.m2 + p.m3) * 9.81, rel=1e-13)
+
+
 def test_custom_outer_loop_drops_into_the_builder(short_move):
     """A user's wiring function replaces the outer loop; here it rebuilds the PD structure
     from the library blocks, so it must reproduce the built-in "pd" exactly."""
