@@ -162,6 +162,14 @@ class ArmClosedLoop:
             joint = plant.get_joint(k)
             if joint.num_velocities() > 0 and joint.index() not in used:
                 joint.Lock(ctx)
+        # At rest before t = 0 the held torque balances gravity and the disturbance: the
+        # first reading, Tc before the first actuation (q - Tc v + Tc^2/2 a, App. M), is then
+        # q0 and not a fall of a Tc^2 / 2 under a zero initial hold.
+        hold = -plant.CalcGravityGeneralizedForces(ctx)[_selection(chain, plant)[1]]
+        dist = self.diagram.GetInputPort("tau_disturbance")
+        if dist.HasValue(context):
+            hold = hold - dist.Eval(context)
+        self.subsystem("zoh").GetMyMutableContextFromRoot(context).SetDiscreteState(hold)
         q_meas = self.quantize(q0)
         if self.outer_loop == "pd":
             pd = self.subsystem("pd")

@@ -170,6 +170,21 @@ def test_puma_tracks_with_the_perfect_model_and_stays_stable_at_7_percent(puma):
     assert not any(m["dac_saturated"] for m in bad.metrics().values())
 
 
+def test_a_resting_puma_stays_at_rest_under_gravity_with_a_computation_delay(puma):
+    """Computed torque with a perfect model holds a resting arm exactly: M q'' = tau - g(q)
+    = 0 at every sample. The first reading is taken Tc before the first actuation; the arm
+    was at rest there (the held torque before t = 0 balanced gravity), so it is q0 -- a
+    zero initial hold read a fall of M^-1 g Tc^2 / 2 (1.7e-6 rad on joint 5 at Tc =
+    0.4 ms) and the PD's reaction then moved the arm."""
+    q0 = (0.1, -0.7, 0.6, 0.2, 0.5, 0.1)
+    hw = ArmHardware(delay_s=0.4e-3, quantize=False, dac=False)
+    cl = build_closed_loop(LoopConfig(outer_loop="pd", motion=ArmMove(q0, q0, 1.0),
+                                      plant_params=puma, hardware=hw))
+    r = simulate(cl, 0.02)
+    np.testing.assert_allclose(r.q[0], q0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(r.q_true, np.tile(q0, (len(r.t), 1)), rtol=0, atol=1e-12)
+
+
 def test_plant_carries_the_plant_arm_and_a_payload_costs_tracking(two_link):
     heavy = two_link.with_payload(2.0, 0.3)
     cl = build_closed_loop(LoopConfig(outer_loop="pd", motion=TWO_MOVE, plant_params=heavy,
