@@ -55,9 +55,10 @@ class ScaraParameters:
     """Immutable parameter set of the three-link SCARA on its vertical stage.
 
     Units are SI. ``m_i`` [kg], ``I_i`` [kg m^2] about link i's centre of mass (vertical axis),
-    ``L_i`` [m] the distance of that centre of mass from joint i along the link (link 2 points
-    back, eq. 2.9), ``R_i`` [m] link lengths (``R3``: wrist axis to end-effector point, our
-    choice, see ``sdf/scara.sdf``). ``m_carriage`` [kg] is the vertical carriage, so that the
+    ``L_i`` [m] the signed distance of that centre of mass from joint i along the link
+    (negative behind the joint; link 2 points back, eq. 2.9), ``R_i`` [m] link lengths
+    (``R3``: wrist axis to end-effector point, our choice, see ``sdf/scara.sdf``).
+    ``m_carriage`` [kg] is the vertical carriage, so that the
     vertical axis moves :attr:`vertical_mass` = m_carriage + m1 + m2 + m3 (20.5 kg nominal).
     ``q_limit`` [rad] is the revolute range +/-q_limit, ``z_stroke`` [m] the vertical stroke.
 
@@ -231,6 +232,22 @@ def make_parser(plant) -> Parser:
         raise
 
 
+def _signed_offset(path: str, i: int, com: np.ndarray, end: np.ndarray) -> float:
+    """L_i of eq. 2.4: link i's centre of mass along the link, from joint i towards its end
+    (the next joint or the end-effector point; link 3 without one: its +x, as the packaged
+    file), negative behind the joint. The model of App. C has no term for a centre of mass
+    off that line: ValueError naming the link."""
+    length = float(np.hypot(*end))
+    u = end / length if length > 0.0 else np.array([1.0, 0.0])
+    along = float(com @ u)
+    off = float(abs(com[0] * u[1] - com[1] * u[0]))
+    if off > 1e-9:
+        raise ValueError(f"SCARA model file {path!r}: link{i}'s centre of mass lies {off:.3g} m "
+                         f"off the line from its joint to its end; the model of eqs. 2.4 and "
+                         f"C.2 needs it on that line")
+    return along
+
+
 @lru_cache(maxsize=8)
 def _read_sdf(path: str) -> ScaraParameters:
     """Parse the SDF with Drake and extract the parameters (cached per resolved path)."""
@@ -250,23 +267,21 @@ def _read_sdf(path: str) -> ScaraParameters:
     except RuntimeError as err:
         raise ValueError(f"SCARA model file {path!r} lacks a required element: {err}") from err
 
+    # R1: elbow axis in link1; R2: wrist axis in link2; R3: end-effector point in link3.
+    ends = [np.asarray(f.GetFixedPoseInBodyFrame().translation()[:2], dtype=float)
+            for f in (joints[1].frame_on_parent(), joints[2].frame_on_parent(), ee)]
     values: dict[str, float] = {}
-    for i, body in enumerate(links, start=1):
+    for i, (body, end) in enumerate(zip(links, ends, strict=True), start=1):
         m = body.default_mass()
-        com = body.default_com()
+        com = np.asarray(body.default_com()[:2], dtype=float)
         # default_rotational_inertia() is about the body origin Bo (the joint axis);
         # shift it to the centre of mass (Huygens-Steiner about z).
         izz_bo = body.default_rotational_inertia().get_moments()[2]
         dist = float(np.hypot(com[0], com[1]))
         values[f"m{i}"] = m
         values[f"I{i}"] = izz_bo - m * dist**2
-        values[f"L{i}"] = dist
-    # R1: elbow axis in link1; R2: wrist axis in link2; R3: end-effector point in link3.
-    values["R1"] = float(np.hypot(*joints[1].frame_on_parent().GetFixedPoseInBodyFrame()
-                                  .translation()[:2]))
-    values["R2"] = float(np.hypot(*joints[2].frame_on_parent().GetFixedPoseInBodyFrame()
-                                  .translation()[:2]))
-    values["R3"] = float(np.hypot(*ee.GetFixedPoseInBodyFrame().translation()[:2]))
+        values[f"L{i}"] = _signed_offset(path, i, com, end)
+    values["R1"], values["R2"], values["R3"] = (float(np.hypot(*end)) for end in ends)
     values["m_carriage"] = carriage.default_mass()
     values["q_limit"] = float(min(min(-j.position_lower_limits()[0], j.position_upper_limits()[0])
                                   for j in joints))

@@ -178,3 +178,35 @@ def test_parameters_are_immutable_and_hashable(nominal):
     with pytest.raises(AttributeError):
         nominal.m1 = 3.0
     assert hash(nominal) == hash(ScaraParameters.nominal())
+
+
+def _link3_com_moved(tmp_path, pose: str):
+    from scara_drake import default_sdf_path
+
+    text = default_sdf_path().read_text()
+    old = "<pose>0.0315 0 0 0 0 0</pose>"
+    assert text.count(old) == 1
+    path = tmp_path / "moved_com.sdf"
+    path.write_text(text.replace(old, f"<pose>{pose}</pose>"))
+    return path
+
+
+def test_a_centre_of_mass_behind_its_joint_is_read_with_its_sign(tmp_path):
+    """Link 3's centre of mass 0.02 m behind the wrist axis (x = -0.02 in its frame, the
+    link pointing along +x): L3 = -0.02, so the analytic M equals the file's. At q = 0 the
+    elbow is at x = R1, the wrist at R1 - R2, the CoM at R1 - R2 + L3 (eq. 2.9), so
+    M23 = I3 + m3 (p3 - elbow) . (p3 - wrist) = I3 + m3 L3 (L3 - R2); the distance |L3|
+    gave I3 - 0.0080 instead of I3 + 0.0097."""
+    from scara_drake.dynamics import mass_matrix
+
+    p = ScaraParameters.nominal(_link3_com_moved(tmp_path, "-0.02 0 0 0 0 0"))
+    assert p.L3 == pytest.approx(-0.02, abs=1e-15)
+    M = mass_matrix([0.0, 0.0, 0.0], p)
+    assert M[1, 2] == pytest.approx(0.0229 + 2.1 * -0.02 * (-0.02 - 0.21), rel=1e-12)
+
+
+def test_a_centre_of_mass_off_the_link_line_is_refused(tmp_path):
+    """Eqs. 2.4 / C.2 put each centre of mass on its link's line; 5 mm beside it would
+    shift every cos term's phase: refused, naming the link."""
+    with pytest.raises(ValueError, match="link3's centre of mass lies 0.005 m off"):
+        ScaraParameters.nominal(_link3_com_moved(tmp_path, "0.0315 0.005 0 0 0 0"))
