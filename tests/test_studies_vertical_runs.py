@@ -88,3 +88,29 @@ def test_chapter_7_is_its_runs_plus_pick_and_move(monkeypatch):
     monkeypatch.setattr(sv, "pick_and_move", lambda: "pm")
     assert sv.chapter_7(quick=True, executor="serial") == {"a": (True, "serial"),
                                                           "pick_and_move": "pm"}
+
+
+def _fig_7_3_claim(text: str):
+    import re
+    m = re.search(r"memoryless plant friction\): max error ([\d.]+) / ([\d.]+) / ([\d.]+) mm;"
+                  r" the estimate stays within 0\.5 kg\s+of 20\.5 kg from ([\d.]+) s / "
+                  r"([\d.]+) s / never", text)
+    assert m, "the Fig. 7.3 sentence changed: update this test"
+    return [float(x) for x in m.groups()]
+
+
+def test_fig_7_3_numbers_the_readme_and_docs_state():
+    """README / docs/vertical.md state Fig. 7.3's max errors and the time from which the
+    estimate stays within 0.5 kg of the true 20.5 kg. The max errors fall in the first
+    0.6 s and the estimates enter the band by 1.7 s, so a 2 s run gives the 20 s run's
+    figures (the third case, no compensation, stays out of the band: 'never')."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    claims = [_fig_7_3_claim((root / f).read_text()) for f in ("README.md",
+                                                               "docs/vertical.md")]
+    assert claims[0] == claims[1]
+    rows = fig_7_3(duration=2.0, executor="serial")["study"].rows
+    e1, e2, e3, s1, s2 = claims[0]
+    assert [round(r[1] * 1e3, 1) for r in rows] == [e1, e2, e3]
+    assert [round(rows[0][4], 2), round(rows[1][4], 1)] == [s1, s2]
+    assert rows[2][4] is None
