@@ -28,7 +28,7 @@ from .systems.decoupler import set_decoupler_bps
 from .trajectory._common import MAX_DURATION_S as _MAX_DURATION_S
 
 __all__ = ["ArmSimulationResult", "SimulationStatus", "SimulationResult", "simulate",
-           "simulate_arm", "settling_time",
+           "simulate_arm", "settling_time", "plant_step_s", "MAX_PLANT_STEP_S",
            "SETTLING_THRESHOLD_COUNTS", "MAX_DURATION_S", "LONG_RUN_S"]
 
 #: Settling band of Table 6.4: 50 encoder counts (8e-5 rad).
@@ -39,6 +39,8 @@ SETTLING_THRESHOLD_COUNTS = 50.0
 #: 1 kHz, 150 MB for the longest run at 1 kHz and 600 MB at 4 kHz). Longer experiments are
 #: runs of their own.
 MAX_DURATION_S = _MAX_DURATION_S
+#: The longest fixed RK2 step of the plant [s] (:func:`plant_step_s`): the report's 1 ms.
+MAX_PLANT_STEP_S = 1e-3
 #: Runs at least this long [s simulated] show a progress line by default (on a terminal).
 LONG_RUN_S = 30.0
 
@@ -297,16 +299,27 @@ def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
     return out
 
 
+def plant_step_s(period: float) -> float:
+    """The fixed RK2 step of the plant for a servo ``period`` [s]: the period itself up to
+    :data:`MAX_PLANT_STEP_S` (1 ms, the report's 1 kHz), else the period split into the
+    fewest equal steps of at most 1 ms, so a slow servo rate keeps the 1 kHz loop's
+    integration accuracy (the RK2 error grows with h^2: at 250 Hz one step per period put
+    12 encoder counts between the tracking errors of RK2 and of RK3 at 1e-10)."""
+    n = max(1, math.ceil(float(period) / MAX_PLANT_STEP_S - 1e-9))
+    return float(period) / n
+
+
 def _make_simulator(closed_loop: ClosedLoop, context: Any, integrator: str,
                     accuracy: float) -> Simulator:
-    """A Simulator of ``closed_loop`` in ``context`` with the plant's integrator: one fixed
-    RK2 step per servo period, or error-controlled RK3 at ``accuracy``."""
+    """A Simulator of ``closed_loop`` in ``context`` with the plant's integrator: fixed
+    RK2 steps of :func:`plant_step_s` (one per servo period up to 1 ms), or
+    error-controlled RK3 at ``accuracy``."""
     sim = Simulator(closed_loop.diagram, context)
     acc = float(accuracy) if isinstance(accuracy, int | float) else math.nan
     if not (math.isfinite(acc) and 0.0 < acc < 1.0):
         raise ValueError(f"accuracy must be a number in (0, 1), got {accuracy!r}")
     if integrator == "runge_kutta2":
-        ResetIntegratorFromFlags(sim, "runge_kutta2", closed_loop.period)
+        ResetIntegratorFromFlags(sim, "runge_kutta2", plant_step_s(closed_loop.period))
     elif integrator == "runge_kutta3":
         integ = ResetIntegratorFromFlags(sim, "runge_kutta3", closed_loop.period)
         integ.set_target_accuracy(acc)
@@ -375,7 +388,8 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
     duration: seconds to simulate (default: until the motion ends plus 1 s to settle), at
         most :data:`MAX_DURATION_S` (600 s).
     integrator: the plant's integrator. "runge_kutta2" (default) takes one fixed step per
-        servo period (the torque is constant over it); its max tracking errors agree with an
+        servo period (the torque is constant over it), split into equal steps of at most
+        1 ms below 1 kHz (:func:`plant_step_s`); its max tracking errors agree with an
         RK3 run at 1e-10 accuracy to a few encoder counts (6 of 934 on motion 7).
         "runge_kutta3" is error-controlled with ``accuracy``.
     disturbance_torque: a constant external torque [N m] on the joints (tau_v, eq. 3.5).
@@ -545,7 +559,7 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
     with drake_assertions_as_errors("simulate: setting up the run"):
         context = loop.create_context(disturbance_torque=disturbance_torque)
         sim = Simulator(loop.diagram, context)
-        ResetIntegratorFromFlags(sim, "runge_kutta2", loop.period)
+        ResetIntegratorFromFlags(sim, "runge_kutta2", plant_step_s(loop.period))
         sim.Initialize()
     wall0 = time.perf_counter()
     status, t_now = None, 0.0

@@ -235,3 +235,24 @@ def test_model_of_another_file_is_refused(two_link, puma):
     with pytest.raises(ValueError, match="same arm"):
         LoopConfig(outer_loop="pd", motion=TWO_MOVE, plant_params=two_link,
                    model_params=puma)
+
+
+def test_an_arms_plant_steps_at_most_a_millisecond(two_link, monkeypatch):
+    """simulate_arm takes the SCARA's plant step (simulation.plant_step_s): one RK2 step
+    per period at 1 kHz and faster, four 1 ms steps per period at 250 Hz."""
+    from scara_drake import simulation
+    steps = []
+    real = simulation.ResetIntegratorFromFlags
+
+    def spy(sim, scheme, h):
+        steps.append((scheme, h))
+        return real(sim, scheme, h)
+
+    monkeypatch.setattr(simulation, "ResetIntegratorFromFlags", spy)
+    for rate in (2000.0, 1000.0, 250.0):
+        cl = build_closed_loop(LoopConfig(outer_loop="pd", motion=TWO_MOVE,
+                                          plant_params=two_link,
+                                          hardware=ArmHardware(servo_rate_hz=rate)))
+        res = simulate(cl, 0.2)
+        assert res.status.completed and res.t.size == round(0.2 * rate) + 1
+    assert steps == [("runge_kutta2", 5e-4), ("runge_kutta2", 1e-3), ("runge_kutta2", 1e-3)]

@@ -663,3 +663,31 @@ def test_rms_error_of_huge_finite_errors_is_finite():
         assert _rms(np.array([3.0, 4.0])) == math.sqrt(12.5)
         assert _rms(np.zeros(0)) == 0.0
         assert math.isinf(_rms(np.array([1.0, math.inf])))
+
+
+def test_the_plants_rk2_step_is_at_most_a_millisecond():
+    """plant_step_s: the servo period up to 1 ms, else the fewest equal steps of at most
+    1 ms (an integer number per period, so the discrete updates fall on step ends)."""
+    from scara_drake.simulation import MAX_PLANT_STEP_S, plant_step_s
+    assert MAX_PLANT_STEP_S == 1e-3
+    for period, n in ((1e-3, 1), (5e-4, 1), (1e-4, 1), (4e-3, 4), (1 / 300, 4),
+                      (1.0005e-3, 2), (2e-3, 2)):
+        h = plant_step_s(period)
+        assert h <= 1e-3 * (1 + 1e-12) and period / h == pytest.approx(n, rel=1e-12), period
+    assert plant_step_s(1e-3) == 1e-3           # the report's 1 kHz: one step, bit for bit
+
+
+def test_a_slow_servo_rate_keeps_the_plants_integration_accurate():
+    """Motion 7 (all joints, Coriolis and a changing M) at 250 Hz without quantiser or DAC:
+    the fixed RK2 plant's tracking errors against error-controlled RK3 at 1e-10. One step
+    per 4 ms period put 11 counts between them (the RK2 error grows with h^2); 1 ms steps
+    leave under 1 count, as at 1 kHz (0.65)."""
+    kw = dict(outer_loop="pd", motion=7, gains=OuterLoopGains(wd_hz=(2.0, 1.0, 2.0)),
+              flexible=False, quantize=False, dac=False)
+    per_rate = {}
+    for rate in (1000.0, 250.0):
+        cl = build_closed_loop(sample_rate_hz=rate, **kw)
+        e2 = simulate(cl, 1.5).error
+        e3 = simulate(cl, 1.5, integrator="runge_kutta3", accuracy=1e-10).error
+        per_rate[rate] = np.max(np.abs(e2 - e3)) * 2 ** 20 / (2 * math.pi)
+    assert per_rate[250.0] < 1.0 and per_rate[1000.0] < 1.0, per_rate

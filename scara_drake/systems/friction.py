@@ -321,7 +321,8 @@ def make_joint_friction(friction: JointFriction, *, n_positions: int = 3,
     joints at ``v_index``); output ``tau`` [N m]: -Ff(v) on the revolute joints (for the plant's
     applied generalized force input). With a bristle the system holds the deflections d
     [rad] as continuous state (zero at the start) and projects them every ``period`` [s]
-    (the servo period: the plant's RK2 step). Raises ValueError if ``friction`` is not a
+    (the servo period; the plant's fixed RK2 steps divide it, at most 1 ms each:
+    :func:`scara_drake.simulation.plant_step_s`). Raises ValueError if ``friction`` is not a
     :class:`JointFriction` or ``period`` is not positive.
     """
     if not isinstance(friction, JointFriction):
