@@ -18,6 +18,7 @@ import dataclasses
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -309,6 +310,25 @@ def test_frf_text_of_the_perfect_coupled_arm_and_the_json_csv(capsys, tmp_path):
     np.testing.assert_allclose(data[:, 1:5], _db(_frf_ref("coupled", [0.0, 0.0],
                                                           [1.0, math.sqrt(500), 500.0])
                                              ).reshape(3, 4), rtol=1e-8)
+
+
+def test_frf_of_the_scaras_decoupled_vertical_axis_is_minus_infinity_without_a_warning(capsys):
+    """sdf/scara.sdf: the prismatic vertical axis is not coupled to the horizontal joints
+    (section 2.2), so those entries of G are exactly 0: -inf dB, printed "-" and written
+    as null, with no divide-by-zero warning on the user's terminal."""
+    argv = ["frf", "--arm", str(ROOT / "sdf" / "scara.sdf"), "--kind", "coupled", "--q",
+            "0.3,0,0,0", "--at", "10", "--n", "2"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        text = _run(capsys, *argv)
+        out = _json(capsys, *argv)
+    rows = _cells(text.split("10 Hz\n")[1])
+    assert rows[0] == ["in vertical", "in shoulder", "in elbow", "in wrist"]
+    assert rows[1][0] == "out vertical" and rows[1][2:] == ["-"] * 3
+    assert [r[1] for r in rows[2:]] == ["-"] * 3
+    for mag in (out["highlights"][0]["magnitude_db"], *out["magnitude_db"]):
+        assert mag[0][1:] == [None] * 3 and [r[0] for r in mag[1:]] == [None] * 3
+        assert all(v is not None for r in mag[1:] for v in r[1:])
 
 
 def test_frf_refusals_name_their_option(capsys):
