@@ -608,3 +608,14 @@ def test_tune_refuses_a_gain_option_naming_it(capsys):
                    "follow the equal-bandwidth 6 dB rule on its rigid model)\n")
     err = _refused(capsys, "tune", "--arm", TWO_LINK, "--outer-loop", "decentralized")
     assert "--outer-loop" in err and "decentralized" in err
+
+
+def test_tune_takes_its_settings_from_a_config_file(capsys, tmp_path):
+    """--config FILE's [tune] table (the command's own --config) reaches the rule."""
+    cfg = tmp_path / "tune.toml"
+    cfg.write_text("[tune]\nlimit_db = 5.0\nsample_rate_hz = 2000.0\n", encoding="utf-8")
+    out = _json(capsys, "tune", "--arm", TWO_LINK, "--config", str(cfg))
+    g, peak = _tune_ref("pd", 2000.0, 0.0, 5.0)
+    assert out["rule"] == "equal bandwidth, 5 dB sensitivity peak"
+    assert out["settings"]["sample_rate_hz"] == 2000.0
+    assert [r["wd_hz"] for r in out["table"]] == pytest.approx(list(g.wd_hz), rel=1e-12)
