@@ -619,3 +619,37 @@ def test_tune_takes_its_settings_from_a_config_file(capsys, tmp_path):
     assert out["rule"] == "equal bandwidth, 5 dB sensitivity peak"
     assert out["settings"]["sample_rate_hz"] == 2000.0
     assert [r["wd_hz"] for r in out["table"]] == pytest.approx(list(g.wd_hz), rel=1e-12)
+
+
+# ============================================ defects found while scoring (fixed since)
+@pytest.mark.parametrize("argv", [["frf", "--arm", TWO_LINK, "--n", "3"],
+                                  ["simulate", "--arm", TWO_LINK, *MOVE, "--duration", "0.02"]])
+def test_an_arms_csv_replaces_an_existing_file_only_with_force(capsys, tmp_path, argv):
+    """--force: "replace existing output files (refused otherwise)", as on the SCARA's
+    path; frf --arm and simulate --arm overwrote the user's file without it."""
+    csv = tmp_path / "old.csv"
+    csv.write_text("the user's data\n", encoding="utf-8")
+    err = _refused(capsys, *argv, "--csv", str(csv))
+    assert err.startswith(f"scara-drake {argv[0]}: error: --csv: '{csv}' exists; "), err
+    assert csv.read_text(encoding="utf-8") == "the user's data\n"
+    _run(capsys, *argv, "--csv", str(csv), "--force")
+    assert csv.read_text(encoding="utf-8").startswith(("freq_hz,", "t_s,"))
+
+
+def test_an_arms_frf_names_an_f_max_below_f_min(capsys):
+    """As the SCARA's frf (the arm's named no option: "f_max must be > f_min")."""
+    err = _refused(capsys, "frf", "--arm", TWO_LINK, "--f-min", "100", "--f-max", "10")
+    assert err == "scara-drake frf: error: --f-max: must exceed --f-min (100 Hz), got 10\n"
+
+
+def test_a_prismatic_joints_value_is_printed_with_its_metres(capsys):
+    """sdf/scara.sdf's vertical joint at 0.3 m: sweep and frf printed "[0.3,30,0,0] deg"
+    (and sweep warned of a division by zero: the vertical axis's couplings are exactly 0)."""
+    scara = str(ROOT / "sdf" / "scara.sdf")
+    for argv in (["sweep"], ["frf", "--n", "2"]):
+        with warnings.catch_warnings():   # nor a divide-by-zero warning for its exact zeros
+            warnings.simplefilter("error")
+            first = _run(capsys, *argv, "--arm", scara, "--q", "0.3,30,0,0").splitlines()[0]
+        assert " at q = [0.3,30,0,0] deg; m" in first, first
+    first = _run(capsys, "sweep", "--arm", TWO_LINK, "--q", "30,60").splitlines()[0]
+    assert " at q = [30,60] deg, " in first, first

@@ -55,6 +55,7 @@ from .shared import (
     _envelope,
     _fmt,
     _option,
+    _out_file,
     _print_json,
     _table,
     _write_csv,
@@ -264,6 +265,12 @@ def _deg(values: Any) -> str:
     return "[" + ",".join(f"{v:g}" for v in values) + "]"
 
 
+def _q_unit(arm: Arm) -> str:
+    """The unit of joint values printed in command-line units: deg, or "deg; m" for an arm
+    with a prismatic joint (its value in metres)."""
+    return "deg" if np.all(_revolute(arm)) else "deg; m"
+
+
 def _worst_model(arm: Arm, q: np.ndarray, error: float) -> Arm:
     with _option("--model-error"):
         wc = worst_case_decoupling(error, q, params=arm)
@@ -293,7 +300,8 @@ def cmd_sweep(args: argparse.Namespace, actions: list) -> int:
     wall = time.perf_counter() - t0
     f0 = float(wc.freqs_hz[0])
     G = wc.frf[0]
-    gains_db = 20 * np.log10(np.abs(G))
+    with np.errstate(divide="ignore"):  # an exactly decoupled pair (the SCARA's z): -inf dB
+        gains_db = 20 * np.log10(np.abs(G))
     vel_db = gains_db + 20 * np.log10(2 * math.pi * f0)
     names = arm.joint_names
     settings = {"arm": str(arm.chain.path), "error": args.error, "q_rad": q,
@@ -311,7 +319,7 @@ def cmd_sweep(args: argparse.Namespace, actions: list) -> int:
            f"a coordinate-wise search of the 2^{P} corners ({wc.n_corners} evaluated; a "
            f"local worst, not an enumeration)")
     print(f"worst-case decoupling of {_label(arm)}: {args.error:g} model error at q = "
-          f"{_deg(qd)} deg, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, {how} "
+          f"{_deg(qd)} {_q_unit(arm)}, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, {how} "
           f"({wall:.2f} s)")
     print(f"\nvelocity gains [dB] at {f0:g} Hz, worst corner, [output, input]")
     rows = [[f"out {o}"] + [_fmt(vel_db[i, k], ".2f") for k in range(len(names))]
@@ -335,6 +343,10 @@ def cmd_frf(args: argparse.Namespace, actions: list) -> int:
     """``frf --arm``: the rigid arm's FRF at rest at q, with its gravity stiffness."""
     arm: Arm = args._arm
     refuse_options(args, actions, FRF_OPTIONS, "an arm's FRF is rigid, without a payload")
+    if args.csv:  # before any work, as the SCARA's frf: an existing file needs --force
+        _out_file("--csv", args.csv, args.force)
+    if args.f_max <= args.f_min:
+        raise CliError(f"--f-max: must exceed --f-min ({args.f_min:g} Hz), got {args.f_max:g}")
     qd = _q_or_default(arm, args.q)
     q = arm_q(arm, qd)
     f = freqs_log(args.f_min, args.f_max, args.n)
@@ -368,7 +380,7 @@ def cmd_frf(args: argparse.Namespace, actions: list) -> int:
                               freqs_hz=f, magnitude_db=mag, phase_deg=np.degrees(np.angle(G)),
                               highlights=hl, csv=None if csv_path is None else str(csv_path)))
         return 0
-    print(f"frf {args.kind} of {_label(arm)} at q = {_deg(qd)} deg: {in_unit} -> rad, "
+    print(f"frf {args.kind} of {_label(arm)} at q = {_deg(qd)} {_q_unit(arm)}: {in_unit} -> rad, "
           "|G| [dB] per [output, input]"
           + (f", model error {args.model_error:g}" if args.model_error else ""))
     for h in hl:
@@ -487,6 +499,8 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
     arm: Arm = args._arm
     refuse_options(args, actions, SIMULATE_OPTIONS, "an arm's loop is its outer loop + "
                    "computed torque on ArmHardware; see scara_drake.arm_loop")
+    if args.csv:  # before any work, as the SCARA's simulate: an existing file needs --force
+        _out_file("--csv", args.csv, args.force)
     config = arm_loop_config(args)
     cl = build_closed_loop(config)
     with _option("--duration"):
@@ -517,7 +531,7 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
                               wall_time_s=res.wall_time_s,
                               csv=None if csv_path is None else str(csv_path)))
         return code
-    unit = "deg" if np.all(_revolute(arm)) else "deg; m"
+    unit = _q_unit(arm)
     what = (f"move {_deg(_cli_units(arm, m.q_start))} -> "
             f"{_deg(np.round(_cli_units(arm, m.q_end), 6))} {unit} in {m.duration:.4g} s"
             if isinstance(m, ArmMove) else
