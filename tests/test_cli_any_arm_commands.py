@@ -653,3 +653,11 @@ def test_a_prismatic_joints_value_is_printed_with_its_metres(capsys):
         assert " at q = [0.3,30,0,0] deg; m" in first, first
     first = _run(capsys, "sweep", "--arm", TWO_LINK, "--q", "30,60").splitlines()[0]
     assert " at q = [30,60] deg, " in first, first
+
+
+def test_simulate_prints_every_joints_wd_when_they_differ(capsys):
+    """--wd-hz 40,60: the text printed the first joint's 40 Hz alone (the JSON had both)."""
+    argv = ["simulate", "--arm", TWO_LINK, *MOVE, "--duration", "0.02", "--wd-hz", "40,60"]
+    first = _run(capsys, *argv).splitlines()[0]
+    assert first.endswith("; 1000 Hz, delay 0 ms, wd [40,60] Hz, quantised, DAC"), first
+    assert _json(capsys, *argv)["settings"]["wd_hz"] == [40.0, 60.0]

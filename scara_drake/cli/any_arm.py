@@ -265,6 +265,13 @@ def _deg(values: Any) -> str:
     return "[" + ",".join(f"{v:g}" for v in values) + "]"
 
 
+def _wd_text(wd_hz: Any) -> str:
+    """One wd when every joint has it, else one per joint: "50.78" or "[40,60]"."""
+    if len(set(wd_hz)) == 1:
+        return f"{wd_hz[0]:.4g}"
+    return "[" + ",".join(f"{w:.4g}" for w in wd_hz) + "]"
+
+
 def _q_unit(arm: Arm) -> str:
     """The unit of joint values printed in command-line units: deg, or "deg; m" for an arm
     with a prismatic joint (its value in metres)."""
@@ -541,7 +548,7 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
           + ("perfect model" if error == 0 else
              f"{error:g} worst-case model ({args.model_error_at})")
           + f"; {hw.servo_rate_hz:g} Hz, delay {hw.delay_s * 1e3:.4g} ms, wd "
-          f"{g.wd_hz[0]:.4g} Hz" + (", quantised" if hw.quantize else "")
+          f"{_wd_text(g.wd_hz)} Hz" + (", quantised" if hw.quantize else "")
           + (", DAC" if hw.dac else ""))
     span = float(res.t[-1]) if res.t.size else 0.0
     state = "completed" if st.completed else f"SAFETY STOP ({st.reason}): {st.message}"
