@@ -661,3 +661,13 @@ def test_simulate_prints_every_joints_wd_when_they_differ(capsys):
     first = _run(capsys, *argv).splitlines()[0]
     assert first.endswith("; 1000 Hz, delay 0 ms, wd [40,60] Hz, quantised, DAC"), first
     assert _json(capsys, *argv)["settings"]["wd_hz"] == [40.0, 60.0]
+
+
+def test_simulate_names_a_prismatic_joints_metres_and_newtons(capsys):
+    """tests/data/four_link.urdf's lift is prismatic: its error is in m and its actuator
+    effort in N; the table's header said [rad] and [N m] for every joint."""
+    text = _run(capsys, "simulate", "--arm", str(ROOT / "tests" / "data" / "four_link.urdf"),
+                "--duration", "0.02")
+    header = _cells(text.splitlines()[2])[0]
+    assert header == ["joint", "max|e| [rad; m]", "rms e [rad; m]", "peak |tau| [N m; N]",
+                      "DAC saturated"], header

@@ -558,8 +558,9 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
              _fmt(mj["peak_torque_Nm"], ".4g"), _fmt(mj["dac_saturated"])]
             for n, mj in metrics.items()] if st.reason != "diverged" else []
     if rows:
-        print(_table(["joint", "max|e| [rad]", "rms e [rad]", "peak |tau| [N m]",
-                      "DAC saturated"], rows))
+        e_unit, tau_unit = ("rad", "N m") if unit == "deg" else ("rad; m", "N m; N")
+        print(_table(["joint", f"max|e| [{e_unit}]", f"rms e [{e_unit}]",
+                      f"peak |tau| [{tau_unit}]", "DAC saturated"], rows))
     if csv_path is not None:
         print(f"wrote {csv_path}")
     return code
