@@ -55,6 +55,7 @@ from .shared import (
     _envelope,
     _fmt,
     _option,
+    _out_file,
     _print_json,
     _table,
     _write_csv,
@@ -264,6 +265,19 @@ def _deg(values: Any) -> str:
     return "[" + ",".join(f"{v:g}" for v in values) + "]"
 
 
+def _wd_text(wd_hz: Any) -> str:
+    """One wd when every joint has it, else one per joint: "50.78" or "[40,60]"."""
+    if len(set(wd_hz)) == 1:
+        return f"{wd_hz[0]:.4g}"
+    return "[" + ",".join(f"{w:.4g}" for w in wd_hz) + "]"
+
+
+def _q_unit(arm: Arm) -> str:
+    """The unit of joint values printed in command-line units: deg, or "deg; m" for an arm
+    with a prismatic joint (its value in metres)."""
+    return "deg" if np.all(_revolute(arm)) else "deg; m"
+
+
 def _worst_model(arm: Arm, q: np.ndarray, error: float) -> Arm:
     with _option("--model-error"):
         wc = worst_case_decoupling(error, q, params=arm)
@@ -293,7 +307,8 @@ def cmd_sweep(args: argparse.Namespace, actions: list) -> int:
     wall = time.perf_counter() - t0
     f0 = float(wc.freqs_hz[0])
     G = wc.frf[0]
-    gains_db = 20 * np.log10(np.abs(G))
+    with np.errstate(divide="ignore"):  # an exactly decoupled pair (the SCARA's z): -inf dB
+        gains_db = 20 * np.log10(np.abs(G))
     vel_db = gains_db + 20 * np.log10(2 * math.pi * f0)
     names = arm.joint_names
     settings = {"arm": str(arm.chain.path), "error": args.error, "q_rad": q,
@@ -311,7 +326,7 @@ def cmd_sweep(args: argparse.Namespace, actions: list) -> int:
            f"a coordinate-wise search of the 2^{P} corners ({wc.n_corners} evaluated; a "
            f"local worst, not an enumeration)")
     print(f"worst-case decoupling of {_label(arm)}: {args.error:g} model error at q = "
-          f"{_deg(qd)} deg, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, {how} "
+          f"{_deg(qd)} {_q_unit(arm)}, {', '.join(f'{v:g}' for v in args.freq_hz)} Hz, {how} "
           f"({wall:.2f} s)")
     print(f"\nvelocity gains [dB] at {f0:g} Hz, worst corner, [output, input]")
     rows = [[f"out {o}"] + [_fmt(vel_db[i, k], ".2f") for k in range(len(names))]
@@ -335,6 +350,10 @@ def cmd_frf(args: argparse.Namespace, actions: list) -> int:
     """``frf --arm``: the rigid arm's FRF at rest at q, with its gravity stiffness."""
     arm: Arm = args._arm
     refuse_options(args, actions, FRF_OPTIONS, "an arm's FRF is rigid, without a payload")
+    if args.csv:  # before any work, as the SCARA's frf: an existing file needs --force
+        _out_file("--csv", args.csv, args.force)
+    if args.f_max <= args.f_min:
+        raise CliError(f"--f-max: must exceed --f-min ({args.f_min:g} Hz), got {args.f_max:g}")
     qd = _q_or_default(arm, args.q)
     q = arm_q(arm, qd)
     f = freqs_log(args.f_min, args.f_max, args.n)
@@ -368,7 +387,7 @@ def cmd_frf(args: argparse.Namespace, actions: list) -> int:
                               freqs_hz=f, magnitude_db=mag, phase_deg=np.degrees(np.angle(G)),
                               highlights=hl, csv=None if csv_path is None else str(csv_path)))
         return 0
-    print(f"frf {args.kind} of {_label(arm)} at q = {_deg(qd)} deg: {in_unit} -> rad, "
+    print(f"frf {args.kind} of {_label(arm)} at q = {_deg(qd)} {_q_unit(arm)}: {in_unit} -> rad, "
           "|G| [dB] per [output, input]"
           + (f", model error {args.model_error:g}" if args.model_error else ""))
     for h in hl:
@@ -487,6 +506,8 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
     arm: Arm = args._arm
     refuse_options(args, actions, SIMULATE_OPTIONS, "an arm's loop is its outer loop + "
                    "computed torque on ArmHardware; see scara_drake.arm_loop")
+    if args.csv:  # before any work, as the SCARA's simulate: an existing file needs --force
+        _out_file("--csv", args.csv, args.force)
     config = arm_loop_config(args)
     cl = build_closed_loop(config)
     with _option("--duration"):
@@ -517,7 +538,7 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
                               wall_time_s=res.wall_time_s,
                               csv=None if csv_path is None else str(csv_path)))
         return code
-    unit = "deg" if np.all(_revolute(arm)) else "deg; m"
+    unit = _q_unit(arm)
     what = (f"move {_deg(_cli_units(arm, m.q_start))} -> "
             f"{_deg(np.round(_cli_units(arm, m.q_end), 6))} {unit} in {m.duration:.4g} s"
             if isinstance(m, ArmMove) else
@@ -527,7 +548,7 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
           + ("perfect model" if error == 0 else
              f"{error:g} worst-case model ({args.model_error_at})")
           + f"; {hw.servo_rate_hz:g} Hz, delay {hw.delay_s * 1e3:.4g} ms, wd "
-          f"{g.wd_hz[0]:.4g} Hz" + (", quantised" if hw.quantize else "")
+          f"{_wd_text(g.wd_hz)} Hz" + (", quantised" if hw.quantize else "")
           + (", DAC" if hw.dac else ""))
     span = float(res.t[-1]) if res.t.size else 0.0
     state = "completed" if st.completed else f"SAFETY STOP ({st.reason}): {st.message}"
@@ -537,8 +558,9 @@ def cmd_simulate(args: argparse.Namespace, actions: list) -> int:
              _fmt(mj["peak_torque_Nm"], ".4g"), _fmt(mj["dac_saturated"])]
             for n, mj in metrics.items()] if st.reason != "diverged" else []
     if rows:
-        print(_table(["joint", "max|e| [rad]", "rms e [rad]", "peak |tau| [N m]",
-                      "DAC saturated"], rows))
+        e_unit, tau_unit = ("rad", "N m") if unit == "deg" else ("rad; m", "N m; N")
+        print(_table(["joint", f"max|e| [{e_unit}]", f"rms e [{e_unit}]",
+                      f"peak |tau| [{tau_unit}]", "DAC saturated"], rows))
     if csv_path is not None:
         print(f"wrote {csv_path}")
     return code
