@@ -67,6 +67,30 @@ def test_continuous_delay_needs_a_pade_order_and_then_matches_at_low_frequency()
                                rtol=1e-6)
 
 
+@pytest.mark.parametrize("order", [6, 8, 10])
+def test_high_order_pade_of_mimo_delays_is_exact_where_the_approximant_is(order):
+    """A 3 x 2 model with per-channel input and output delays (0 to 3 ms): every channel
+    of to_control(pade_order=...) is the analytic e^{-j w tau_out} G(jw) e^{-j w tau_in},
+    G = C (jwI - A)^-1 B + D solved here, to rounding below 40 Hz (w tau <= 0.75, where a
+    Pade approximant of order >= 6 is exact to 1e-12). The companion form of
+    control.pade(0.5 ms, 8) has coefficients up to 1e26: realised that way, the series
+    connection gave a response 115 % off."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(5, 5)) - 3 * np.eye(5)
+    B, C, D = rng.normal(size=(5, 2)), rng.normal(size=(3, 5)), rng.normal(size=(3, 2))
+    d_in, d_out = np.array([1e-3, 3e-3]), np.array([0.0, 2e-3, 5e-4])
+    m = LinearModel(A, B, C, D, input_delay_s=d_in, output_delay_s=d_out)
+    f = np.array([0.3, 1.0, 7.0, 40.0])
+    ref = np.array([np.exp(-1j * w * d_out)[:, None]
+                    * (C @ np.linalg.solve(1j * w * np.eye(5) - A, B) + D)
+                    * np.exp(-1j * w * d_in)[None, :] for w in 2 * np.pi * f])
+    for minimal in (False, True):
+        sys = m.to_control(pade_order=order, minimal=minimal)
+        assert sys.nstates == 5 + 4 * order
+        got = np.array([np.asarray(sys(1j * w)).reshape(3, 2) for w in 2 * np.pi * f])
+        assert np.max(np.abs(got - ref)) < 1e-10 * np.max(np.abs(ref))
+
+
 def test_from_control_refuses_unspecified_sampling_time_and_reads_transfer_functions():
     with pytest.raises(ValueError, match="dt=True"):
         LinearModel.from_control(control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], True))

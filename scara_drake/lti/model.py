@@ -148,13 +148,23 @@ def hold_integrals(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray
 
 
 def _pade_bank(delays: np.ndarray, order: int) -> control.StateSpace:
-    """Block-diagonal Pade approximants of per-channel delays (identity where zero)."""
+    """Block-diagonal Pade approximants of per-channel delays (identity where zero).
+
+    Each block is the unit delay's approximant in a balanced state space, time-scaled to
+    the channel's delay (``P_tau(s) = P_1(s tau)``: A and B divided by tau). The companion
+    form of ``control.pade(tau, order)`` itself has coefficients up to ``tau^-order``
+    (1e26 for 0.5 ms at order 8), and a series connection with it lost all accuracy."""
     import control
+    import scipy.linalg
+    import scipy.signal
+    num1, den1 = control.pade(1.0, order)
+    A1, B1, C1, D1 = scipy.signal.tf2ss(num1, den1)
+    _, (d, _) = scipy.linalg.matrix_balance(A1, permute=False, separate=True)
+    A1, B1, C1 = A1 * (1.0 / d)[:, None] * d[None, :], B1 / d[:, None], C1 * d[None, :]
     blocks = []
     for tau in delays:
         if tau > 0.0:
-            num, den = control.pade(float(tau), order)
-            blocks.append(control.tf2ss(control.tf(num, den)))
+            blocks.append(control.ss(A1 / float(tau), B1 / float(tau), C1, D1))
         else:
             blocks.append(control.ss([], [], [], [[1.0]]))
     return control.append(*blocks)
