@@ -105,3 +105,26 @@ def test_static_and_empty_models_and_bad_tolerances():
     for bad in (-1e-3, 1.0, float("nan"), "1e-9", True):
         with pytest.raises(ValueError, match="rtol"):
             unseen.minimal(rtol=bad)
+
+
+def test_a_badly_scaled_minimal_model_keeps_its_transfer_function():
+    """A slow 3 x 2 plant (poles near -3) in series with companion-form Pade(6) delays of
+    2 ms and 0.5 ms on two outputs (coefficients up to 1e25, poles up to 2e4 rad/s): all
+    17 states are reached and seen (distinct poles, no zero of the delays cancels one),
+    yet the staircase's rank decisions at rtol = 1e-9 of ||A|| dropped 5 of them and
+    changed the response by 68 %. Whatever a cut removes, the result must keep the
+    transfer function: diag(1, e^{-jw 2ms}, e^{-jw 0.5ms}) C (jwI - A)^-1 B below 40 Hz,
+    where a 6th-order Pade is exact to 1e-12."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(5, 5)) - 3 * np.eye(5)
+    B, C = rng.normal(size=(5, 2)), rng.normal(size=(3, 5))
+    blocks = [control.ss([], [], [], [[1.0]])]
+    for tau in (2e-3, 5e-4):
+        blocks.append(control.tf2ss(control.tf(*control.pade(tau, 6))))
+    full = control.series(control.ss(A, B, C, np.zeros((3, 2))), control.append(*blocks))
+    Ar, Br, Cr = minimal_states(full.A, full.B, full.C)
+    for w in 2 * np.pi * np.array([0.3, 1.0, 7.0, 40.0]):
+        ref = np.exp(-1j * w * np.array([0.0, 2e-3, 5e-4]))[:, None] * (
+            C @ np.linalg.solve(1j * w * np.eye(5) - A, B))
+        got = Cr @ np.linalg.solve(1j * w * np.eye(Ar.shape[0]) - Ar, Br)
+        assert np.max(np.abs(got - ref)) < 1e-6 * np.max(np.abs(ref))

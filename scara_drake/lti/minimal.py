@@ -142,13 +142,47 @@ def minimal_states(A: np.ndarray, B: np.ndarray, C: np.ndarray, *,
     A0 = A[np.ix_(keep, keep)]
     B0, C0 = B[keep], C[:, keep]
     Ab, Bb, Cb = _balanced(A0, B0, C0)
-    Vc = controllable_basis(Ab, Bb, rtol=r)
-    Vo = controllable_basis(Ab.T, Cb.T, rtol=r)
-    if Vc.shape[1] == 0 or Vo.shape[1] == 0:
-        Q = np.zeros((Ab.shape[0], 0))
-    else:
-        _, s, Wt = np.linalg.svd(Vo.T @ Vc, full_matrices=False)
-        Q = Vc @ Wt[: int(np.sum(s > r))].T
-    if Q.shape[1] < Ab.shape[0]:
-        return Q.T @ Ab @ Q, Q.T @ Bb, Cb @ Q
+    # a model whose time scales spread over many decades (a Pade delay beside a slow
+    # plant) can push genuine directions below rtol: every cut is checked against the
+    # transfer function and retried with a tighter tolerance, else nothing is cut
+    for r_try in (r, r * 1e-3, r * 1e-6):
+        Vc = controllable_basis(Ab, Bb, rtol=r_try)
+        Vo = controllable_basis(Ab.T, Cb.T, rtol=r_try)
+        if Vc.shape[1] == 0 or Vo.shape[1] == 0:
+            Q = np.zeros((Ab.shape[0], 0))
+        else:
+            _, s, Wt = np.linalg.svd(Vo.T @ Vc, full_matrices=False)
+            Q = Vc @ Wt[: int(np.sum(s > r_try))].T
+        if Q.shape[1] == Ab.shape[0]:
+            break
+        reduced = (Q.T @ Ab @ Q, Q.T @ Bb, Cb @ Q)
+        if _same_transfer((Ab, Bb, Cb), reduced):
+            return reduced
     return A0, B0, C0
+
+
+#: Relative mismatch of the transfer functions above which a cut removed genuine states.
+_TRANSFER_RTOL = 1e-7
+
+
+def _same_transfer(full: tuple[np.ndarray, ...], reduced: tuple[np.ndarray, ...]) -> bool:
+    """True when C (xI - A)^-1 B of both realisations agree at test points x spread over
+    the magnitudes of the full model's eigenvalues (off the real axis, in s or z alike:
+    the transfer function is the same rational function of either variable)."""
+    A, B, C = full
+    lam = np.abs(np.linalg.eigvals(A)) if A.shape[0] else np.ones(1)
+    lam = lam[lam > 0.0]
+    lo, hi = (float(lam.min()), float(lam.max())) if lam.size else (1.0, 1.0)
+    radii = np.unique(np.concatenate([np.geomspace(lo, hi, 12), [1.0]]))
+    angles = 0.7 + 2.39996322972865332 * np.arange(radii.size)       # golden angle steps
+    def g(x: complex, A_: np.ndarray, B_: np.ndarray, C_: np.ndarray) -> np.ndarray:
+        n = A_.shape[0]
+        return C_ @ np.linalg.solve(x * np.eye(n) - A_, B_) if n else \
+            np.zeros((C_.shape[0], B_.shape[1]))
+
+    worst = 0.0
+    for x in radii * np.exp(1j * angles):
+        g_full, g_red = g(x, *full), g(x, *reduced)
+        scale = max(float(np.max(np.abs(g_full), initial=0.0)), 1e-300)
+        worst = max(worst, float(np.max(np.abs(g_full - g_red), initial=0.0)) / scale)
+    return bool(np.isfinite(worst) and worst <= _TRANSFER_RTOL)
