@@ -260,16 +260,50 @@ def test_decoupled_bad_arguments(q, kwargs, name):
 
 
 # ------------------------------------------------------------------------ loop margins
-def test_report_pd_meets_the_6_db_rule_everywhere():
-    # section 4.2: Table I.1's PD is designed to the 6 dB rule
-    assert_loop_margins(["extended", "folded", "[90,90,-90]", "[45,45,45]"], outer_loop="pd")
+def test_report_pd_sits_at_the_6_db_rule_everywhere():
+    """Section 4.2: Table I.1's PD is designed to the 6 dB rule; with the fitted modes it
+    is 4 % above the largest PD meeting it (1.3 against 1.25 Hz on the elbow), so its
+    peaks lie within 0.25 dB of 6 dB, the elbow's above it in the extended configuration."""
+    assert_loop_margins(["extended", "folded", "[90,90,-90]", "[45,45,45]"], outer_loop="pd",
+                        sensitivity_peak_db=6.25)
+    with pytest.raises(AssertionError, match=r"elbow at extended .* sensitivity peak 6\.1"):
+        assert_loop_margins("extended", outer_loop="pd")
+
+
+def test_a_sensitivity_peak_at_a_flexible_mode_is_not_missed():
+    """The true peak of 1/|1 + L(e^{jwT})|, maximised over frequency (bounded search on the
+    joint's loop model around its resonance), is what the assertion judges, to the
+    resonance grid's 0.07 dB: a bound 0.1 dB below it fails, naming the joint. Table I.1's
+    PD at the extended configuration: elbow 6.22 dB at 79.7 Hz, wrist 5.99 dB at 84.6 Hz,
+    beside their 80 / 85 Hz modes (zeta 0.01, a peak 1.6 Hz wide). The plain 800-point
+    log grid (0.8 % steps) read 5.44 and 4.71 dB and passed a loop above 6 dB."""
+    import scipy.optimize
+    la = open_loop(EXTENDED, outer_loop="pd", freqs_hz=settings.loop_freqs_hz)
+    for j, f0 in ((1, 79.66), (2, 84.65)):
+        model = la.joints[j].model()
+
+        def neg_peak(f, model=model):
+            return 20 * np.log10(abs(1 + complex(np.squeeze(model.frf([f])))))
+
+        best = scipy.optimize.minimize_scalar(neg_peak, bounds=(0.98 * f0, 1.02 * f0),
+                                              method="bounded", options={"xatol": 1e-6})
+        peak = -best.fun
+        assert peak > la.joints[j].sensitivity_peak_db + 0.5     # the plain grid's miss
+        joint = sd.REVOLUTE_JOINTS[j]
+        with pytest.raises(AssertionError, match=rf"{joint} at extended .* sensitivity peak"):
+            assert_loop_margins("extended", outer_loop="pd", sensitivity_peak_db=peak - 0.1)
+        try:
+            assert_loop_margins("extended", outer_loop="pd", sensitivity_peak_db=peak + 1e-9)
+        except AssertionError as err:
+            assert f"{joint} at extended" not in str(err)
 
 
 def test_pd_phase_margin_and_crossover_against_the_ideal_pd():
     """Table I.1's PD is below the ideal continuous PD's 76.34 deg phase margin by the
     servo's lag 360 f_c (T + Tc); its crossover is the ideal 2.058 wd."""
     with pytest.raises(AssertionError) as info:
-        assert_loop_margins("extended", outer_loop="pd", min_phase_margin_deg=PD_PHASE_MARGIN)
+        assert_loop_margins("extended", outer_loop="pd", min_phase_margin_deg=PD_PHASE_MARGIN,
+                            sensitivity_peak_db=6.25)
     msg = str(info.value)
     assert "3 bound(s) violated" in msg
     for j, joint in enumerate(sd.REVOLUTE_JOINTS):
@@ -285,7 +319,7 @@ def test_pd_phase_margin_and_crossover_against_the_ideal_pd():
 def test_sensitivity_peak_failure_names_joint_value_and_frequency():
     # 1.5 x Table I.1's PD: still stable in the extended configuration, every joint > 6 dB
     g = REPORT_GAINS["pd"].replace(wd_hz=tuple(1.5 * w for w in REPORT_GAINS["pd"].wd_hz))
-    la = open_loop(EXTENDED, outer_loop="pd", gains=g, freqs_hz=settings.loop_freqs_hz)
+    la = open_loop(EXTENDED, outer_loop="pd", gains=g, freqs_hz=settings.loop_grid_hz(EXTENDED))
     assert la.closed_loop_stable
     with pytest.raises(AssertionError) as info:
         assert_loop_margins("extended", outer_loop="pd", gains=g)
@@ -321,7 +355,8 @@ def test_a_wiring_function_is_analysed_like_the_built_in_structure():
     as open_loop: the assertion passes and fails at the same bound with the same values."""
     wiring = functools.partial(wire_outer_loop, outer_loop="observer_corrector")
     gains = REPORT_GAINS["observer_corrector"]
-    la = open_loop(EXTENDED, outer_loop="observer_corrector", freqs_hz=settings.loop_freqs_hz)
+    la = open_loop(EXTENDED, outer_loop="observer_corrector",
+                   freqs_hz=settings.loop_grid_hz(EXTENDED))
     peak = max(jl.sensitivity_peak_db for jl in la.joints)
     msgs = []
     for structure in ("observer_corrector", wiring):

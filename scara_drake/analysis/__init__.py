@@ -54,6 +54,7 @@ from .loops import (
     coupled_plant,
     decoupled_plant,
     open_loop,
+    resonance_grid,
     tune,
 )
 from .margins import (
@@ -117,6 +118,7 @@ __all__ = [
     "map_tasks",
     "margin_map",
     "open_loop",
+    "resonance_grid",
     "processes_are_safe",
     "resolve_executor",
     "sampled_plant",

@@ -62,6 +62,7 @@ __all__ = [
     "JointLoop",
     "LoopAnalysis",
     "open_loop",
+    "resonance_grid",
     "analyze_loops",
     "tune",
     "TuneResult",
@@ -270,7 +271,7 @@ def _closed_loop_bandwidth(L: np.ndarray, f: np.ndarray) -> float | None:
     return float(np.exp(np.log(f[k - 1]) + t * (np.log(f[k]) - np.log(f[k - 1]))))
 
 
-def _default_grid(plant: LinearModel, f_max: float, n: int = 800) -> np.ndarray:
+def resonance_grid(plant: LinearModel, f_max: float, n: int = 800) -> np.ndarray:
     """A log grid 0.1 Hz .. f_max plus 17 points across the half-power band of every lightly
     damped plant resonance (zeta < 0.2): a sensitivity peak of a mode with zeta = 0.01 is
     2 zeta f wide, narrower than the log grid's 1 % step at 100 Hz."""
@@ -319,7 +320,7 @@ def _loop_plant(q: tuple, coupled: bool, plant_params, model_params, flexible, T
     else:
         Pc = decoupled_plant(q, plant_params=plant_params, model_params=model_params,
                              flexible=flexible)
-    f = _default_grid(Pc, 0.5 / T * 0.999)
+    f = resonance_grid(Pc, 0.5 / T * 0.999)
     P = sampled_plant(Pc, T, delay_s)
     Pf = P.frf(f)
     Pf.setflags(write=False)                 # shared between callers: never written
@@ -345,7 +346,7 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     command. Returns per-joint margins, the closed-loop bandwidth
     (|T| = |L/(1+L)| at -3 dB) and the MIMO closed-loop stability (poles of the feedback).
     The default grid adds points across every lightly damped plant resonance
-    (:func:`_default_grid`). ``outer_loop`` None: "observer_corrector".
+    (:func:`resonance_grid`). ``outer_loop`` None: "observer_corrector".
 
     With ``plant_params`` (or ``model_params``) an :class:`~scara_drake.arm.Arm` (issue
     23): :func:`scara_drake.analysis.arm_loops.arm_open_loop`, the loop of ``outer_loop``

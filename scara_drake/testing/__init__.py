@@ -48,6 +48,7 @@ from scara_drake.analysis import (
     linearize_discrete,
     loop_margins,
     open_loop,
+    resonance_grid,
     sampled_plant,
     worst_case_decoupling,
 )
@@ -94,6 +95,7 @@ class Settings:
     setting                   normal                                 quick
     ========================  =====================================  ======================
     loop FRF grid             800 log-spaced points, 0.1 Hz-Nyquist  200 points
+                              (plus 17 across each plant resonance)  (plus the same)
     decoupling worst case     512 corners + interior search          512 corners only
     ========================  =====================================  ======================
 
@@ -120,6 +122,17 @@ class Settings:
         """The frequency grid [Hz] of the loop analyses (up to just below Nyquist)."""
         n = _QUICK_POINTS if self._quick else _FULL_POINTS
         return freqs_log(0.1, 0.5 * _SAMPLE_RATE_HZ * 0.999, n)
+
+    def loop_grid_hz(self, q: Any) -> np.ndarray:
+        """:attr:`loop_freqs_hz` plus 17 points across the half-power band of every lightly
+        damped resonance of the decoupled plant at ``q`` (the grid of
+        :func:`scara_drake.analysis.open_loop`, which is this one at 800 points): a
+        sensitivity peak at a flexible mode is 2 zeta f wide, far narrower than the log
+        grid's step, and the plain grid missed Table I.1's PD elbow peak at the extended
+        configuration by 0.8 dB (5.44 against 6.22 dB)."""
+        n = _QUICK_POINTS if self._quick else _FULL_POINTS
+        return resonance_grid(decoupled_plant(as_q(q), flexible=True),
+                              0.5 * _SAMPLE_RATE_HZ * 0.999, n)
 
     @property
     def decoupling_interior_search(self) -> bool:
@@ -493,7 +506,8 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
         its blocks must be discrete and scalar-convertible, it is linearised around zero).
     gains: the outer loop's gains (Tables I.1-I.3 when None; passed to a wiring function).
 
-    The frequency grid follows :data:`settings` (800 points; 200 when quick).
+    The frequency grid follows :data:`settings` (800 points, 200 when quick, plus points
+    across every plant resonance: :meth:`Settings.loop_grid_hz`).
 
     Raises
     ------
@@ -512,10 +526,10 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
                     allow_none=False)
     pm_min = _number("min_phase_margin_deg", min_phase_margin_deg)
     bw_min = _number("min_bandwidth_hz", min_bandwidth_hz, positive=True)
-    f = settings.loop_freqs_hz
     name = getattr(outer_loop, "__name__", "custom") if custom else outer_loop
     failures = []
     for label, qv in configs:
+        f = settings.loop_grid_hz(qv)
         loop = _custom_loop(qv, outer_loop, gains, f) if custom \
             else _builtin_loop(qv, outer_loop, gains, f)
         if not loop.stable:
