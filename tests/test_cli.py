@@ -251,13 +251,14 @@ def test_sweep_margin_equals_the_library():
 # ---------------------------------------------------------------------------- loops etc.
 def test_loops_json_and_plots_match_open_loop(tmp_path):
     from scara_drake.analysis import open_loop
-    from scara_drake.lti.model import freqs_log
 
-    out = _json("loops", "--outer-loop", "pd", "--q", "180,180,180", "--n-freq", "300",
+    # the default --n-freq 800 is open_loop's own grid (800 log points plus 17 across each
+    # flexible mode), where the flexible modes' sensitivity peaks lie
+    out = _json("loops", "--outer-loop", "pd", "--q", "180,180,180",
                 "--plot", str(tmp_path / "plots"))
     (cfg,) = out["configurations"]
     assert cfg["name"] == "[180,180,180]" and cfg["closed_loop_stable"] is True
-    la = open_loop([math.pi] * 3, outer_loop="pd", freqs_hz=freqs_log(0.1, 499.5, 300))
+    la = open_loop([math.pi] * 3, outer_loop="pd")
     for j, jl in enumerate(cfg["joints"]):
         assert {"joint", "crossover_hz", "phase_margin_deg", "gain_margin_db",
                 "sensitivity_peak_db", "bandwidth_hz", "stable"} <= set(jl)
@@ -283,6 +284,33 @@ def test_tune_json_table():
         assert row["sensitivity_peak_db"] <= 6.0
     assert [r["report_wd_hz"] for r in out["table"]] == [3.2, 1.3, 4.0]
     assert out["gains"]["wd_hz"] == [r["wd_hz"] for r in out["table"]]
+
+
+def test_tune_keeps_the_true_sensitivity_peak_at_the_limit():
+    """The 6 dB rule judged where the flexible modes put the peaks: each tuned joint's
+    1/|1 + L(e^{jwT})|, maximised over frequency by a bounded search on the loop model
+    near its resonance (elbow 80 Hz, wrist 85 Hz, zeta 0.01: 1.6 Hz wide), stays within
+    0.1 dB of 6 dB. On a plain log grid (0.8 % steps at 800 points) tune read the peaks
+    low and gave the elbow 1.42 and the wrist 4.77 Hz, whose true peaks are 7.05 and
+    7.80 dB."""
+    import scipy.optimize
+
+    from scara_drake import REPORT_GAINS
+    from scara_drake.analysis import open_loop
+    out = _json("tune", "--outer-loop", "pd", "--q", "180,180,180", "--model-error", "0",
+                "--iterations", "10")
+    wd = tuple(r["wd_hz"] for r in out["table"])
+    la = open_loop([math.pi] * 3, outer_loop="pd",
+                   gains=REPORT_GAINS["pd"].replace(wd_hz=wd))
+    for j, f0 in ((1, 79.66), (2, 84.65)):
+        model = la.joints[j].model()
+
+        def db(f, model=model):
+            return 20 * math.log10(abs(1 + complex(np.squeeze(model.frf([f])))))
+
+        best = scipy.optimize.minimize_scalar(db, bounds=(0.98 * f0, 1.02 * f0),
+                                              method="bounded", options={"xatol": 1e-6})
+        assert 5.5 < -best.fun < 6.1, (JOINTS[j], wd[j], -best.fun)
 
 
 def test_requirements_json():

@@ -105,7 +105,7 @@ def test_report_json_summary(capsys, monkeypatch, tmp_path):
 # ------------------------------------------------------------------ item 6: report's settings
 def test_tune_defaults_are_tables_i_settings(capsys):
     """``tune`` tunes with the 7 % worst case and the bisection of Tables I.1-I.3 (the report's
-    wrist 29.2 Hz, not a perfect model's 38.1 Hz), and says so."""
+    wrist 29.2 Hz, not a perfect model's 38.0 Hz), and says so."""
     sig = inspect.signature(tables_i).parameters
     args = _defaults("tune")
     assert args["model_error"] == sig["model_error"].default

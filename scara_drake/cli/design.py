@@ -15,12 +15,18 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.loops import CONFIGURATIONS, check_requirements, open_loop, tune
+from ..analysis.loops import (
+    CONFIGURATIONS,
+    check_requirements,
+    decoupled_plant,
+    open_loop,
+    resonance_grid,
+    tune,
+)
 from ..analysis.margins import plot_bode, plot_nyquist, plot_sensitivity
 from ..analysis.sweeps import shutdown_default_executor
 from ..constants import APP_G_ERROR, SERVO_RATE_HZ
 from ..export import controller_coefficients, write_c_header, write_json
-from ..lti.model import freqs_log
 from ..outputs import atomic_path
 from . import any_arm, arm_design
 from .options import add_outer_loop_option
@@ -83,9 +89,15 @@ def _configurations(args: argparse.Namespace) -> dict[str, np.ndarray]:
     return configs
 
 
-def _loop_freqs(rate: float, n: int) -> np.ndarray:
-
-    return freqs_log(0.1, 0.5 * rate * 0.999, n)
+def _loop_freqs(rate: float, n: int, flexible: bool) -> np.ndarray:
+    """``n`` log-spaced points 0.1 Hz .. Nyquist plus 17 across every lightly damped plant
+    resonance (:func:`~scara_drake.analysis.loops.resonance_grid`, open_loop's own grid):
+    the flexible modes' sensitivity peaks are narrower than the log grid's step, and the
+    plain grid read Table I.1's PD elbow peak at 5.44 dB instead of 6.15 dB (tune then
+    gave the elbow 1.32 Hz, not 1.18). The modes' frequencies do not depend on the
+    configuration, so one grid serves them all."""
+    plant = decoupled_plant(CONFIGURATIONS["extended"], flexible=flexible)
+    return resonance_grid(plant, 0.5 * rate * 0.999, n)
 
 
 def _slug(name: str) -> str:
@@ -96,7 +108,8 @@ def _slug(name: str) -> str:
 def _loop_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     rate = args.sample_rate_hz
     return dict(flexible=not args.no_flexible, sample_rate_hz=rate,
-                delay_s=_delay_s(args, rate), freqs_hz=_loop_freqs(rate, args.n_freq))
+                delay_s=_delay_s(args, rate),
+                freqs_hz=_loop_freqs(rate, args.n_freq, not args.no_flexible))
 
 
 # =============================================================================== loops
