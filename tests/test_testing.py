@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.optimize
 from pydrake.systems.primitives import Integrator
 
 import scara_drake as sd
@@ -266,18 +267,18 @@ def test_report_pd_sits_at_the_6_db_rule_everywhere():
     peaks lie within 0.25 dB of 6 dB, the elbow's above it in the extended configuration."""
     assert_loop_margins(["extended", "folded", "[90,90,-90]", "[45,45,45]"], outer_loop="pd",
                         sensitivity_peak_db=6.25)
-    with pytest.raises(AssertionError, match=r"elbow at extended .* sensitivity peak 6\.1"):
+    with pytest.raises(AssertionError, match=r"elbow at extended .* sensitivity peak 6\.22"):
         assert_loop_margins("extended", outer_loop="pd")
 
 
 def test_a_sensitivity_peak_at_a_flexible_mode_is_not_missed():
     """The true peak of 1/|1 + L(e^{jwT})|, maximised over frequency (bounded search on the
-    joint's loop model around its resonance), is what the assertion judges, to the
-    resonance grid's 0.07 dB: a bound 0.1 dB below it fails, naming the joint. Table I.1's
-    PD at the extended configuration: elbow 6.22 dB at 79.7 Hz, wrist 5.99 dB at 84.6 Hz,
-    beside their 80 / 85 Hz modes (zeta 0.01, a peak 1.6 Hz wide). The plain 800-point
-    log grid (0.8 % steps) read 5.44 and 4.71 dB and passed a loop above 6 dB."""
-    import scipy.optimize
+    joint's loop model around its resonance), is what the assertion judges: a bound 0.005
+    dB below it fails, naming the joint, one 0.005 dB above passes. Table I.1's PD at the
+    extended configuration: elbow 6.22 dB at 79.7 Hz, wrist 5.99 dB at 84.6 Hz, beside
+    their 80 / 85 Hz modes (zeta 0.01). The plain 800-point log grid (0.8 % steps) read
+    5.44 and 4.71 dB and passed a loop above 6 dB; the resonance grid alone 6.15 and
+    5.92 dB."""
     la = open_loop(EXTENDED, outer_loop="pd", freqs_hz=settings.loop_freqs_hz)
     for j, f0 in ((1, 79.66), (2, 84.65)):
         model = la.joints[j].model()
@@ -291,9 +292,9 @@ def test_a_sensitivity_peak_at_a_flexible_mode_is_not_missed():
         assert peak > la.joints[j].sensitivity_peak_db + 0.5     # the plain grid's miss
         joint = sd.REVOLUTE_JOINTS[j]
         with pytest.raises(AssertionError, match=rf"{joint} at extended .* sensitivity peak"):
-            assert_loop_margins("extended", outer_loop="pd", sensitivity_peak_db=peak - 0.1)
+            assert_loop_margins("extended", outer_loop="pd", sensitivity_peak_db=peak - 0.005)
         try:
-            assert_loop_margins("extended", outer_loop="pd", sensitivity_peak_db=peak + 1e-9)
+            assert_loop_margins("extended", outer_loop="pd", sensitivity_peak_db=peak + 0.005)
         except AssertionError as err:
             assert f"{joint} at extended" not in str(err)
 
@@ -326,9 +327,18 @@ def test_sensitivity_peak_failure_names_joint_value_and_frequency():
     msg = str(info.value)
     for jl in la.joints:
         m = jl.margins
-        assert (f"{jl.joint} at extended q = [180.0, 180.0, 180.0] deg: sensitivity peak "
-                f"{m.sensitivity_peak_db:.2f} dB at {m.sensitivity_peak_hz:.1f} Hz exceeds "
-                f"sensitivity_peak_db = 6 dB") in msg
+        found = re.search(rf"{jl.joint} at extended q = \[180.0, 180.0, 180.0\] deg: "
+                          r"sensitivity peak ([\d.]+) dB at ([\d.]+) Hz exceeds "
+                          r"sensitivity_peak_db = 6 dB", msg)
+        peak, where = float(found.group(1)), float(found.group(2))
+        # the maximum of 1/|1 + L| over frequency (bounded search, +-2 % about the grid's
+        # peak), not the grid's: the resonance grid reads one of these 0.4 dB low
+        model, f0 = jl.model(), m.sensitivity_peak_hz
+        best = scipy.optimize.minimize_scalar(
+            lambda x, model=model: 20 * np.log10(abs(1 + complex(np.squeeze(model.frf([x]))))),
+            bounds=(0.98 * f0, 1.02 * f0), method="bounded", options={"xatol": 1e-6})
+        assert peak == pytest.approx(-best.fun, abs=0.006)
+        assert where == pytest.approx(best.x, rel=1e-3)
 
 
 def test_unstable_loop_is_named():
@@ -360,8 +370,9 @@ def test_a_wiring_function_is_analysed_like_the_built_in_structure():
     peak = max(jl.sensitivity_peak_db for jl in la.joints)
     msgs = []
     for structure in ("observer_corrector", wiring):
+        # + 1e-3: the assertion refines the grid's maxima (this broad 14 Hz peak by less)
         assert_loop_margins("extended", outer_loop=structure, gains=gains,
-                            sensitivity_peak_db=peak + 1e-6)
+                            sensitivity_peak_db=peak + 1e-3)
         with pytest.raises(AssertionError) as info:
             assert_loop_margins("extended", outer_loop=structure, gains=gains,
                                 sensitivity_peak_db=peak - 0.05, min_phase_margin_deg=40.0,
