@@ -101,6 +101,23 @@ def test_from_control_refuses_unspecified_sampling_time_and_reads_transfer_funct
         LinearModel.from_control("not a system")
 
 
+@pytest.mark.parametrize("dt", [None, 0.01])
+def test_from_control_reads_a_mimo_transfer_function_without_slycot(dt):
+    """A 2 x 2 TransferFunction (python-control's own MIMO tf2ss needs slycot): every
+    entry's response is its polynomial ratio N_ij(x) / D_ij(x) at x = jw or e^{jwT},
+    evaluated here with numpy.polyval; dt and the signal names are kept."""
+    num = [[[1.0], [2.0, 1.0]], [[3.0], [1.0, 0.0]]]
+    den = [[[1.0, 2.0], [1.0, 3.0, 2.0]], [[1.0, 5.0], [1.0, 4.0, 4.0]]]
+    tf = control.tf(num, den, 0 if dt is None else dt, inputs=["a", "b"], outputs=["x", "y"])
+    m = LinearModel.from_control(tf)
+    assert m.dt == dt and m.input_names == ("a", "b") and m.output_names == ("x", "y")
+    f = np.array([0.3, 1.0, 7.0, 33.0])
+    x = 2j * np.pi * f if dt is None else np.exp(2j * np.pi * f * dt)
+    ref = np.array([[[np.polyval(num[i][j], xi) / np.polyval(den[i][j], xi)
+                      for j in range(2)] for i in range(2)] for xi in x])
+    np.testing.assert_allclose(m.frf(f), ref, rtol=1e-12)
+
+
 @pytest.mark.parametrize("structure", ["pd", "observer_corrector"])
 def test_python_control_margins_on_our_sampled_data_loop(structure):
     """python-control on L = -C P built from LoopAnalysis.plant / .controller: its own

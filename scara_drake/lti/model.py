@@ -170,6 +170,31 @@ def _pade_bank(delays: np.ndarray, order: int) -> control.StateSpace:
     return control.append(*blocks)
 
 
+def _tf_to_ss(tf: Any) -> Any:
+    """A python-control TransferFunction as a StateSpace, MIMO too: each entry realised
+    alone (``control.tf2ss`` of a SISO system), the entries stacked block-diagonally and
+    wired from their input to their output (not minimal; python-control's own MIMO
+    conversion needs slycot). Keeps dt and the signal names."""
+    import control
+    if tf.ninputs == 1 and tf.noutputs == 1:
+        return control.tf2ss(tf)
+    p, m = tf.noutputs, tf.ninputs
+    blocks = [[control.tf2ss(control.tf(tf.num[i][j], tf.den[i][j], tf.dt))
+               for j in range(m)] for i in range(p)]
+    n = sum(b.nstates for row in blocks for b in row)
+    A, B = np.zeros((n, n)), np.zeros((n, m))
+    C, D = np.zeros((p, n)), np.zeros((p, m))
+    k = 0
+    for i in range(p):
+        for j in range(m):
+            b = blocks[i][j]
+            s = slice(k, k + b.nstates)
+            A[s, s], B[s, j], C[i, s] = b.A, np.ravel(b.B), np.ravel(b.C)
+            D[i, j] = float(np.squeeze(b.D))
+            k += b.nstates
+    return control.ss(A, B, C, D, tf.dt, inputs=tf.input_labels, outputs=tf.output_labels)
+
+
 def _is_drake_affine(obj: Any) -> bool:
     return all(hasattr(obj, m) for m in ("A", "B", "C", "D", "time_period")) and callable(
         getattr(obj, "time_period", None)
@@ -443,7 +468,7 @@ class LinearModel:
         """
         import control
         if isinstance(sys, control.TransferFunction):
-            sys = control.tf2ss(sys)
+            sys = _tf_to_ss(sys)
         if not isinstance(sys, control.StateSpace):
             raise TypeError(f"from_control expects a control.StateSpace or TransferFunction, "
                             f"got {type(sys).__name__}")
