@@ -148,16 +148,51 @@ def hold_integrals(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray
 
 
 def _pade_bank(delays: np.ndarray, order: int) -> control.StateSpace:
-    """Block-diagonal Pade approximants of per-channel delays (identity where zero)."""
+    """Block-diagonal Pade approximants of per-channel delays (identity where zero).
+
+    Each block is the unit delay's approximant in a balanced state space, time-scaled to
+    the channel's delay (``P_tau(s) = P_1(s tau)``: A and B divided by tau). The companion
+    form of ``control.pade(tau, order)`` itself has coefficients up to ``tau^-order``
+    (1e26 for 0.5 ms at order 8), and a series connection with it lost all accuracy."""
     import control
+    import scipy.linalg
+    import scipy.signal
+    num1, den1 = control.pade(1.0, order)
+    A1, B1, C1, D1 = scipy.signal.tf2ss(num1, den1)
+    _, (d, _) = scipy.linalg.matrix_balance(A1, permute=False, separate=True)
+    A1, B1, C1 = A1 * (1.0 / d)[:, None] * d[None, :], B1 / d[:, None], C1 * d[None, :]
     blocks = []
     for tau in delays:
         if tau > 0.0:
-            num, den = control.pade(float(tau), order)
-            blocks.append(control.tf2ss(control.tf(num, den)))
+            blocks.append(control.ss(A1 / float(tau), B1 / float(tau), C1, D1))
         else:
             blocks.append(control.ss([], [], [], [[1.0]]))
     return control.append(*blocks)
+
+
+def _tf_to_ss(tf: Any) -> Any:
+    """A python-control TransferFunction as a StateSpace, MIMO too: each entry realised
+    alone (``control.tf2ss`` of a SISO system), the entries stacked block-diagonally and
+    wired from their input to their output (not minimal; python-control's own MIMO
+    conversion needs slycot). Keeps dt and the signal names."""
+    import control
+    if tf.ninputs == 1 and tf.noutputs == 1:
+        return control.tf2ss(tf)
+    p, m = tf.noutputs, tf.ninputs
+    blocks = [[control.tf2ss(control.tf(tf.num[i][j], tf.den[i][j], tf.dt))
+               for j in range(m)] for i in range(p)]
+    n = sum(b.nstates for row in blocks for b in row)
+    A, B = np.zeros((n, n)), np.zeros((n, m))
+    C, D = np.zeros((p, n)), np.zeros((p, m))
+    k = 0
+    for i in range(p):
+        for j in range(m):
+            b = blocks[i][j]
+            s = slice(k, k + b.nstates)
+            A[s, s], B[s, j], C[i, s] = b.A, np.ravel(b.B), np.ravel(b.C)
+            D[i, j] = float(np.squeeze(b.D))
+            k += b.nstates
+    return control.ss(A, B, C, D, tf.dt, inputs=tf.input_labels, outputs=tf.output_labels)
 
 
 def _is_drake_affine(obj: Any) -> bool:
@@ -433,7 +468,7 @@ class LinearModel:
         """
         import control
         if isinstance(sys, control.TransferFunction):
-            sys = control.tf2ss(sys)
+            sys = _tf_to_ss(sys)
         if not isinstance(sys, control.StateSpace):
             raise TypeError(f"from_control expects a control.StateSpace or TransferFunction, "
                             f"got {type(sys).__name__}")
