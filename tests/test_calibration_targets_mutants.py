@@ -232,8 +232,12 @@ def test_tune_twin_bisects_to_the_largest_wd_meeting_6_db_everywhere(monkeypatch
     opts, g, freqs = seen["plants"]
     np.testing.assert_allclose(g, [1.0, 1.0, 0.8], rtol=1e-12)
     assert opts["ktau2dac_amplifier"][2] == pytest.approx(1.25 * 356.0)
-    assert (freqs[0], freqs[-1], len(freqs)) == pytest.approx((0.5, 499.0, 500))
-    assert np.all(np.diff(np.log(freqs)) == pytest.approx(math.log(998.0) / 499))
+    # Table I's grid: 2000 log points 0.5 - 499 Hz and 17 across each lightly damped mode
+    from scara_drake.lti.model import freqs_log
+    assert freqs[0] == 0.5 and freqs[-1] == pytest.approx(499.0) and np.all(np.diff(freqs) > 0)
+    assert np.isin(freqs_log(0.5, 499.0, 2000), freqs).all()
+    extra = np.setdiff1d(freqs, freqs_log(0.5, 499.0, 2000))
+    assert extra.size % 17 == 0 and extra.size >= 17 * 3, extra.size
 
 
 def test_tune_twin_stays_at_the_lowest_scale_when_nothing_meets_6_db(monkeypatch):
@@ -353,3 +357,24 @@ def test_a_table_j2_run_is_the_decentralised_pd_of_app_j(case):
     np.testing.assert_allclose(m.q_start, 0.0, atol=0)
     assert max(m.v_max) == v and max(m.a_max) == a
     assert r.t[-1] == pytest.approx(m.duration + 1.0, abs=1e-9)   # simulate()'s 1 s tail
+
+
+def test_table_i_grid_resolves_a_flexible_modes_sensitivity_peak():
+    """A lightly damped mode's sensitivity peak is 2 zeta f wide, narrower than a log
+    grid's step: the twin's grid puts 17 points across each mode's half-power band, so in
+    every configuration the elbow's PD peak it reads is the one a 40000-point log grid
+    reads (to 0.05 dB: 0.03 between its points), where the 500-point log grid alone read
+    it more than 0.1 dB low somewhere (and tuned the shipped twin's elbow 13 % too fast)."""
+    from scara_drake.calibration import twin_values
+    from scara_drake.gains import REPORT_GAINS
+    from scara_drake.lti.model import freqs_log
+    v = twin_values()
+    opts, g = tg.options_for(v), tg.dac_gain(v)
+    gains = tg.scaled_gains("pd", REPORT_GAINS["pd"], 1, 2.70 / 1.3)
+    peaks = {}
+    for name, f in (("grid", tg._table_i_grid(opts)), ("fine", freqs_log(0.5, 499.0, 40000)),
+                    ("log500", freqs_log(0.5, 499.0, 500))):
+        peaks[name] = np.array([tg._peak(P, Pf, "pd", gains, f, 1)[0].sensitivity_peak_db
+                                for P, Pf in tg._plants(opts, g, f)])
+    np.testing.assert_allclose(peaks["grid"], peaks["fine"], atol=0.05)
+    assert np.max(peaks["fine"] - peaks["log500"]) > 0.1, peaks

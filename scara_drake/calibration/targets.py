@@ -25,7 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.loops import CONFIGURATIONS, decoupled_plant, outer_loop_controller, scaled_gains
+from ..analysis.loops import (
+    CONFIGURATIONS,
+    decoupled_plant,
+    outer_loop_controller,
+    resonance_grid,
+    scaled_gains,
+)
 from ..analysis.margins import loop_margins
 from ..constants import COMPUTATION_DELAY_S
 from ..diagrams import build_closed_loop
@@ -174,6 +180,28 @@ def run_j2(case: str, values: Mapping[str, float] | None = None) -> Any:
                                       error_bound_rad=0.5, **opts))
 
 
+#: Table I's frequency grid on the twin: TABLE_I_GRID_POINTS log-spaced 0.5 - 499 Hz, plus
+#: 17 across the half-power band of every lightly damped mode (:func:`_table_i_grid`).
+TABLE_I_GRID_POINTS = 2000
+
+
+def _table_i_grid(opts: Mapping[str, Any]) -> np.ndarray:
+    """The grid of :func:`tune_twin`: 2000 log points 0.5 - 499 Hz and, for each of the four
+    configurations' decoupled plants, 17 points across each lightly damped mode
+    (:func:`scara_drake.analysis.resonance_grid`). A flexible mode's sensitivity peak is
+    2 zeta f wide: on the 500-point log grid alone (1.4 % steps; until 2026-12-24) the
+    twin's PD elbow peak read low and its wd came out 3.04 Hz where an 8000-point grid
+    gives 2.70; on this grid every Table I wd of the shipped twin is the 8000-point
+    grid's to within one step of the bisection (0.5 %)."""
+    f = [freqs_log(0.5, 499.0, TABLE_I_GRID_POINTS)]
+    for q in CONFIGURATIONS.values():
+        P = decoupled_plant(q, plant_params=opts["plant_params"],
+                            model_params=opts["model_params"], flexible=opts["flexible"])
+        f.append(resonance_grid(P, 499.0, 2))
+    g = np.unique(np.concatenate(f))
+    return g[g >= 0.5]
+
+
 def _plants(opts: Mapping[str, Any], g: np.ndarray, freqs: np.ndarray) -> list[tuple]:
     """The sampled decoupled plant and its FRF at each configuration (gain-independent)."""
     out = []
@@ -206,7 +234,7 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
     crossover (about 2.6 Hz, the elbow) by atan(fv / (M w)) <= atan(1.41 / (0.18 * 16.3))
     = 26 deg only at the bound; the fitted twin's (twin.toml) is far below."""
     opts, g = options_for(values), dac_gain(values)
-    freqs = freqs_log(0.5, 499.0, 500)
+    freqs = _table_i_grid(opts)
     gains = REPORT_GAINS[structure]
     out: dict[str, float] = {}
 
