@@ -364,11 +364,14 @@ def test_table_i_grid_resolves_a_flexible_modes_sensitivity_peak():
     grid's step: the twin's grid puts 17 points across each mode's half-power band, so in
     every configuration the elbow's PD peak it reads is the one a 40000-point log grid
     reads (to 0.05 dB: 0.03 between its points), where the 500-point log grid alone read
-    it more than 0.1 dB low somewhere (and tuned the shipped twin's elbow 13 % too fast)."""
-    from scara_drake.calibration import twin_values
+    it more than 0.1 dB low somewhere (and tuned that twin's elbow 13 % too fast)."""
     from scara_drake.gains import REPORT_GAINS
     from scara_drake.lti.model import freqs_log
-    v = twin_values()
+    # the twin shipped until 2026-12-24 (its modes and gains; friction plays no part here)
+    v = {"ktau_shoulder": 1.0108, "ktau_elbow": 0.9798, "ktau_wrist": 1.1595,
+         "plant_blend": 0.7325, "mode_hz_shoulder": 62.27, "mode_part_shoulder": -0.3012,
+         "mode_hz_elbow": 88.0, "mode_part_elbow": -0.1919, "mode_hz_wrist": 82.79,
+         "mode_part_wrist": -0.09706}
     opts, g = tg.options_for(v), tg.dac_gain(v)
     gains = tg.scaled_gains("pd", REPORT_GAINS["pd"], 1, 2.70 / 1.3)
     peaks = {}

@@ -191,8 +191,9 @@ def _table_i_grid(opts: Mapping[str, Any]) -> np.ndarray:
     (:func:`scara_drake.analysis.resonance_grid`). A flexible mode's sensitivity peak is
     2 zeta f wide: on the 500-point log grid alone (1.4 % steps; until 2026-12-24) the
     twin's PD elbow peak read low and its wd came out 3.04 Hz where an 8000-point grid
-    gives 2.70; on this grid every Table I wd of the shipped twin is the 8000-point
-    grid's to within one step of the bisection (0.5 %)."""
+    gives 2.70; on this grid every Table I wd of that twin is the 8000-point grid's to
+    within one step of the bisection (0.5 %), and a peak at a mode reads at most about
+    0.06 dB low (the 17 points are half a damping ratio apart)."""
     f = [freqs_log(0.5, 499.0, TABLE_I_GRID_POINTS)]
     for q in CONFIGURATIONS.values():
         P = decoupled_plant(q, plant_params=opts["plant_params"],

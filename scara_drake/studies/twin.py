@@ -193,6 +193,7 @@ def _corner_notes(misses: list[Any], v: dict[str, float]) -> list[str]:
             corners[x] = [("plant = SolidEdge (blend 0)", {"plant_blend": 0.0}),
                           ("plant = spectra fit (blend 1)", {"plant_blend": 1.0}),
                           ("wrist Ktau2dac = final (ktau_wrist 1)", {"ktau_wrist": 1.0})]
+    j2: list[float] = []          # J.2 shoulder / elbow ratios at the corners
     for x, cs in corners.items():
         ts = [t for t in misses if t.experiment == x and not t.is_settling]
         for label, change in cs:
@@ -201,20 +202,27 @@ def _corner_notes(misses: list[Any], v: dict[str, float]) -> list[str]:
                              for t in ts)
             notes.append(f"{x} with {label}: ours / report {vals} (goal: counts 0.4-2.5, "
                          "wd 0.7-1.3).")
-    return notes + [_j2_note(misses)] if any(x.startswith("table_j2") for x in exps) \
-        else notes
+            j2 += [ours[t.name] / t.report for t in ts if x.startswith("table_j2")
+                   and t.key.split(".")[0] in ("shoulder", "elbow")]
+    return notes + [_j2_note(misses, j2)] if j2 else notes
 
 
-def _j2_note(misses: list[Any]) -> str:
-    """Table J.2: no bounded effect reaches it (the corners above); what would."""
+def _j2_note(misses: list[Any], ratios: list[float]) -> str:
+    """Table J.2: the corners' range of ours / report for the missed shoulder and elbow
+    errors (``ratios``, computed above) and what would close it."""
     worst = max(float(t.report) for t in misses if t.experiment.startswith("table_j2"))
-    return ("Table J.2 (decentralised PD, no decoupler): at every corner of the plant blend "
-            "and Ktau2dac the shoulder and elbow errors stay 4.8-7.9 times the robot's. "
-            "Without the decoupler the error is the coupling torque over the PD's stiffness, "
-            "e ~ tau_coupling / (M_jj (2 pi wd)^2): a factor k smaller needs wd sqrt(k) = "
-            "2.2-2.8 times Table J.1's, or coupling inertias (a2..a4) k times smaller than "
-            "both columns of Table 2.2 give; neither is an effect inside the twin's bounds "
-            f"(largest missed robot value {worst:.0f} counts).")
+    lo, hi = min(ratios), max(ratios)
+    head = ("Table J.2 (decentralised PD, no decoupler): at the corners of the plant blend "
+            f"and Ktau2dac the missed shoulder and elbow errors are {lo:.1f}-{hi:.1f} times "
+            "the robot's")
+    if lo <= 2.5:
+        return head + f" (a corner reaches the goal's 2.5; largest robot value {worst:.0f})."
+    return head + (". Without the decoupler the error is the coupling torque over the PD's "
+                   "stiffness, e ~ tau_coupling / (M_jj (2 pi wd)^2): a factor k smaller "
+                   f"needs wd sqrt(k) = {math.sqrt(lo):.1f}-{math.sqrt(hi):.1f} times Table "
+                   "J.1's, or coupling inertias (a2..a4) k times smaller than both columns of "
+                   "Table 2.2 give; neither is an effect inside the twin's bounds (largest "
+                   f"missed robot value {worst:.0f} counts).")
 
 
 def twin_validation(*, corners: bool = True) -> Study:
