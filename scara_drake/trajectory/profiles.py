@@ -92,6 +92,10 @@ def _on_grid(specs: list[tuple[float, float, float]], grid: float
         # (jerk) segment; slower than time-optimal, so within the limits
         durs = [grid if (i % 2 == 0 if len(specs) == 7 else i != 1) else 0.0
                 for i in range(len(specs))]
+    elif len(specs) != 7 and durs[1] and not (durs[0] or durs[2]):
+        # ramps below _MIN_SEGMENT but a coast (a_max of 1e300 at a finite v_max): one
+        # period per ramp, the coast kept (its peak velocity stays below the coast's)
+        durs = [grid, durs[1], grid]
     if len(specs) == 7:
         # unit jerk; the acceleration phases reach T1 (rising) and -T5 (falling), the jerk
         # phases of each pair have the same (rounded) duration
