@@ -117,6 +117,29 @@ def test_spectra_options_reach_the_fit(capsys, spectra_csv):
     assert "the FRF's magnitude falls with slope -3.0" in err
 
 
+def test_velocity_spectra_per_sample_are_read_at_their_rate(capsys, tmp_path):
+    """The firmware's velocity spectra at 1 kHz (App. L, eqs. L.1-L.2), made from the
+    truth's clamped-joint FRFs: ``--velocity-fs 1000`` recovers Table 2.2's spectra fit."""
+    from scara_drake.analysis.units import velocity_to_position_frf
+
+    path = tmp_path / "velocity.csv"
+    f = np.geomspace(0.5, 30.0, 40)
+    per_sample = 1.0 / velocity_to_position_frf(np.ones(f.size, complex), f,
+                                                sample_rate_hz=1000.0)
+    lines = ["joint,q_shoulder_rad,q_elbow_rad,q_wrist_rad,freq_hz,re,im"]
+    for joint, q in REPORT_SPECTRA_CONFIGURATIONS.values():
+        J = clamped_inertia(TRUTH, joint, q)
+        g = per_sample / (J * (2j * np.pi * f) ** 2)
+        for fk, gk in zip(f, g, strict=True):
+            lines.append(",".join([joint, *(repr(float(x)) for x in (*q, fk, gk.real,
+                                                                     gk.imag))]))
+    path.write_text("\n".join(lines) + "\n")
+    doc = json.loads(_run(capsys, "--method", "spectra", "--data", str(path),
+                          "--velocity-fs", "1000", "--json"))
+    assert doc["settings"]["velocity_fs_hz"] == 1000.0
+    np.testing.assert_allclose([doc["bps"][n] for n in BPS_NAMES], TRUTH.bps(), rtol=1e-9)
+
+
 def test_spectra_text_is_the_estimates_the_measurements_and_the_constraint(capsys,
                                                                          spectra_csv):
     lines = _run(capsys, "--method", "spectra", "--data", str(spectra_csv)).splitlines()
@@ -124,7 +147,8 @@ def test_spectra_text_is_the_estimates_the_measurements_and_the_constraint(capsy
     assert lines[0] == f"identify --method spectra: {spectra_csv}"
     assert lines[2].split()[:2] == ["a1", f"{lib.bps[0]:.5g}"]
     head = next(k for k, ln in enumerate(lines) if ln.startswith("measurement"))
-    assert lines[head].split()[:6] == ["measurement", "joint", "q", "[deg]", "J", "[kg"]
+    assert lines[head].split() == ["measurement", "joint", "q", "[deg]", "J", "[kg", "m^2]",
+                                   "std", "predicted"]
     for k, r in enumerate(lib.table()):
         row = lines[head + 1 + k].split()
         assert row[:-5] == (r["name"] or "-").split() and row[-5] == r["joint"]
@@ -165,6 +189,7 @@ def test_identify_arm_json_and_text(capsys, arm_run_csv):  # noqa: F811
     doc = json.loads(_run(capsys, "--arm", TWO_LINK, "--method", "ls", "--data",
                           str(arm_run_csv), "--cutoff-hz", "15", "--tau-shift-ms", "0.5",
                           "--json"))
+    assert doc["command"] == "identify"
     assert doc["settings"] == {"arm": str(arm.chain.path), "method": "ls",
                                "data": str(arm_run_csv), "cutoff_hz": 15.0,
                                "tau_shift_s": pytest.approx(5e-4, rel=1e-12)}
