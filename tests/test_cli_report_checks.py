@@ -55,6 +55,7 @@ def test_the_scaras_report_gets_the_folder_quick_and_force(capsys, tmp_path, spi
     assert Path(args[0]) == out and kw == {"quick": True, "force": False, "echo": None}
     assert doc["settings"] == {"out": str(out), "quick": True, "force": False}
     assert doc["n_files"] == 1 and doc["out_dir"] == str(out.resolve())
+    assert doc["command"] == "report" and 0.0 <= doc["run_time_s"] < 60.0
     assert not spies.arm.calls
     out.mkdir(exist_ok=True)
     (out / "report.md").write_text("old")
@@ -137,3 +138,12 @@ def test_a_folder_holding_report_files_needs_force(capsys, tmp_path, spies):
     err = capsys.readouterr().err
     assert err.startswith("scara-drake report: error: --out") and err.count("\n") == 1
     assert not spies.scara.calls
+
+
+def test_an_arms_report_on_a_terminal_is_echoed_and_takes_pd_lowpass(capsys, tmp_path,
+                                                                     monkeypatch, spies):
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
+    assert cli.main(["report", "--arm", TWO_LINK, "--out", str(tmp_path / "a"),
+                     "--outer-loop", "pd_lowpass"]) == 0
+    kw = spies.arm.calls[-1][1]
+    assert kw["echo"] is print and kw["outer_loop"] == "pd_lowpass"
