@@ -23,6 +23,17 @@ from scara_drake.vertical import (
 )
 
 
+def _same_metrics(printed: dict, run: dict) -> None:
+    """The JSON's metrics are the run's: None (no settling) where the run has None, the
+    numbers to 1e-12 (pytest's approx refuses None expected values since pytest 9.2)."""
+    assert printed.keys() == run.keys()
+    for k, v in run.items():
+        if v is None:
+            assert printed[k] is None, k
+        else:
+            assert printed[k] == pytest.approx(v, rel=1e-12, abs=1e-15), k
+
+
 def _json(capsys, *argv: str, code: int = 0) -> dict:
     assert cli.main([*argv, "--json"]) == code
     return json.loads(capsys.readouterr().out)
@@ -68,7 +79,7 @@ def test_every_vertical_option_reaches_the_loop_in_si(capsys):
         delay_s=2e-4, dac=False, pd_gains=VerticalPdGains(ki_counts=0.1), start_m=0.3,
         encoder_noise_counts=0.5, seed=3, error_bound_m=0.04, stiction=False)
     res = simulate_vertical(loop, 0.2)
-    assert out["metrics"] == pytest.approx(res.metrics(), rel=1e-12, abs=1e-15)
+    _same_metrics(out["metrics"], res.metrics())
     assert out["n_samples"] == res.t.size == 401
     assert out["t_end_s"] == pytest.approx(0.2, abs=1e-9)
 
@@ -94,7 +105,7 @@ def test_an_mrac_move_with_stiction_and_the_friction_model_from_the_stage(capsys
         plant_friction=FrictionModel(80.0, 900.0), model_friction=FrictionModel(80.0, 900.0),
         stiction=True)
     res = simulate_vertical(loop, 0.3)
-    assert out["metrics"] == pytest.approx(res.metrics(), rel=1e-12, abs=1e-15)
+    _same_metrics(out["metrics"], res.metrics())
     est = res.estimates[-1]
     assert out["final_estimates"] == pytest.approx(
         {"mass_kg": est[0], "fc_N": est[1], "fv_Ns_per_m": est[2]}, rel=1e-12)
