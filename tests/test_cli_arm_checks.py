@@ -13,6 +13,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from cli_capture import cli_error, cli_json
 
 from scara_drake import cli
 from scara_drake.analysis import worst_case_model
@@ -24,18 +25,6 @@ from scara_drake.lti.model import freqs_log
 from scara_drake.parameters import ScaraParameters
 
 JOINTS = ("shoulder", "elbow", "wrist")
-
-
-def _json(capsys, *argv: str, code: int = 0) -> dict:
-    assert cli.main([*argv, "--json"]) == code
-    return json.loads(capsys.readouterr().out)
-
-
-def _error(capsys, *argv: str) -> str:
-    assert cli.main(list(argv)) == 2
-    out = capsys.readouterr()
-    assert out.out == "" and out.err.count("\n") == 1, out.err
-    return out.err.strip()
 
 
 def _arr(x) -> np.ndarray:
@@ -94,7 +83,7 @@ def test_the_help_says_the_defaults(capsys):
     (["sweep", "--executor", "gpu"], "--executor"), (["simulate", "--duration", "601"],
                                                      "--duration")])
 def test_each_option_outside_its_range_is_refused_by_name(capsys, argv, option):
-    err = _error(capsys, *argv)
+    err = cli_error(capsys, *argv)
     assert err.startswith(f"scara-drake {argv[0]}: error: argument {option}"), err
 
 
@@ -109,7 +98,7 @@ def test_each_option_at_its_edge_parses():
 
 # ------------------------------------------------------------------ frf
 def test_frf_json_is_the_librarys_decoupled_frf(capsys):
-    doc = _json(capsys, "frf", "--n", "5", "--at", "100,10,10")
+    doc = cli_json(capsys, "frf", "--n", "5", "--at", "100,10,10")
     q = np.radians([180.0] * 3)
     f = freqs_log(1.0, 500.0, 5)
     assert doc["settings"] == {"kind": "decoupled", "q_rad": pytest.approx(q, rel=1e-15),
@@ -134,7 +123,7 @@ def test_frf_json_is_the_librarys_decoupled_frf(capsys):
 
 
 def test_frf_coupled_with_a_payload_and_flexible_modes(capsys):
-    doc = _json(capsys, "frf", "--kind", "coupled", "--q", "10,20,30", "--payload", "0.5",
+    doc = cli_json(capsys, "frf", "--kind", "coupled", "--q", "10,20,30", "--payload", "0.5",
                 "--flexible", "--f-min", "2", "--f-max", "50", "--n", "7", "--at", "5")
     q = np.radians([10.0, 20.0, 30.0])
     f = freqs_log(2.0, 50.0, 7)
@@ -149,7 +138,7 @@ def test_frf_coupled_with_a_payload_and_flexible_modes(capsys):
 
 
 def test_frf_decoupled_with_a_payload_and_a_worst_model(capsys):
-    doc = _json(capsys, "frf", "--q", "0,90,0", "--payload", "0.3", "--model-error", "0.05",
+    doc = cli_json(capsys, "frf", "--q", "0,90,0", "--payload", "0.3", "--model-error", "0.05",
                 "--n", "3", "--at", "10")
     q = np.radians([0.0, 90.0, 0.0])
     f = freqs_log(1.0, 500.0, 3)
@@ -191,20 +180,20 @@ def test_frf_text_and_csv(capsys, tmp_path):
     (["--kind", "coupled", "--model-error", "0.05"],
      "--model-error: applies to --kind decoupled (the coupled arm has no decoupler)")])
 def test_frf_refusals(capsys, argv, line):
-    assert _error(capsys, "frf", *argv) == f"scara-drake frf: error: {line}"
+    assert cli_error(capsys, "frf", *argv) == f"scara-drake frf: error: {line}"
 
 
 def test_frf_f_max_just_above_f_min_and_coupled_without_error_run(capsys):
-    doc = _json(capsys, "frf", "--f-min", "10", "--f-max", "10.001", "--n", "2", "--at", "10")
+    doc = cli_json(capsys, "frf", "--f-min", "10", "--f-max", "10.001", "--n", "2", "--at", "10")
     assert doc["freqs_hz"] == pytest.approx([10.0, 10.001], rel=1e-12)
-    doc = _json(capsys, "frf", "--kind", "coupled", "--model-error", "0", "--n", "2")
+    doc = cli_json(capsys, "frf", "--kind", "coupled", "--model-error", "0", "--n", "2")
     assert doc["settings"]["model_error"] == 0.0 and doc["input_unit"] == "N m"
 
 
 def test_frf_refuses_an_existing_csv_without_force(capsys, tmp_path):
     csv = tmp_path / "g.csv"
     csv.write_text("old")
-    err = _error(capsys, "frf", "--n", "2", "--csv", str(csv))
+    err = cli_error(capsys, "frf", "--n", "2", "--csv", str(csv))
     assert err.startswith("scara-drake frf: error: --csv") and csv.read_text() == "old"
 
 
@@ -214,7 +203,7 @@ def test_frf_at_a_singular_configuration_blames_q(capsys, monkeypatch):
     monkeypatch.setattr(cli_arm, "coupled_frf", bad)
     monkeypatch.setattr(cli_arm, "decoupled_frf", bad)
     for kind in ("coupled", "decoupled"):
-        assert _error(capsys, "frf", "--kind", kind, "--n", "2") == (
+        assert cli_error(capsys, "frf", "--kind", kind, "--n", "2") == (
             "scara-drake frf: error: --q: q is singular")
 
 
@@ -228,7 +217,7 @@ def test_simulates_csv_holds_the_runs_signals(capsys, tmp_path, monkeypatch):
         return runs[-1]
     monkeypatch.setattr(cli_arm, "simulate", spy)
     csv = tmp_path / "run.csv"
-    doc = _json(capsys, "simulate", "--duration", "0.02", "--csv", str(csv))
+    doc = cli_json(capsys, "simulate", "--duration", "0.02", "--csv", str(csv))
     assert doc["csv"] == str(csv)
     res = runs[-1]
     header = csv.read_text().splitlines()[0].split(",")

@@ -8,10 +8,10 @@ option on one line (exit 2) and the failed requirements' exit code 1."""
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 import pytest
+from cli_capture import cli_error, cli_json
 from test_arm_cli import TWO_LINK
 
 from scara_drake import cli
@@ -28,18 +28,6 @@ def worst_model(arm, q, error):
     return arm.perturbed(error, worst_case_decoupling(error, q, params=arm).signs)
 
 
-def _json(capsys, *argv: str, code: int = 0) -> dict:
-    assert cli.main([*argv, "--json"]) == code
-    return json.loads(capsys.readouterr().out)
-
-
-def _error(capsys, *argv: str) -> str:
-    assert cli.main(list(argv)) == 2
-    out = capsys.readouterr()
-    assert out.out == "" and out.err.count("\n") == 1, out.err
-    return out.err.strip()
-
-
 def _same_joints(got: list[dict], la) -> None:
     keys = ("crossover_hz", "phase_margin_deg", "gain_margin_db", "sensitivity_peak_db",
             "bandwidth_hz", "delay_margin_s")
@@ -50,7 +38,7 @@ def _same_joints(got: list[dict], la) -> None:
 
 
 def test_loops_default_is_the_arms_default_q_at_1_khz_without_delay(capsys):
-    out = _json(capsys, "loops", "--arm", TWO_LINK)
+    out = cli_json(capsys, "loops", "--arm", TWO_LINK)
     assert out["settings"] == {"arm": TWO_LINK, "outer_loop": "pd", "sample_rate_hz": 1000.0,
                                "delay_s": 0.0, "wd_hz": None, "model_error": 0.0,
                                "n_freq": 800}
@@ -64,7 +52,7 @@ def test_loops_default_is_the_arms_default_q_at_1_khz_without_delay(capsys):
 
 def test_loops_options_reach_the_loop(capsys):
     """Two configurations, 2 kHz, 0.2 ms, pd_lowpass, the 5 % worst model of each one."""
-    out = _json(capsys, "loops", "--arm", TWO_LINK, "--q", "10,20", "--q", "30,40",
+    out = cli_json(capsys, "loops", "--arm", TWO_LINK, "--q", "10,20", "--q", "30,40",
                 "--sample-rate-hz", "2000", "--delay-ms", "0.2", "--model-error", "0.05",
                 "--n-freq", "300", "--outer-loop", "pd_lowpass")
     s = out["settings"]
@@ -81,7 +69,7 @@ def test_loops_options_reach_the_loop(capsys):
         assert cfg["wd_hz"] == pytest.approx(la.gains.wd_hz, rel=1e-15)
         _same_joints(cfg["joints"], la)
     # the gains of --wd-hz reach the loop and the settings
-    out = _json(capsys, "loops", "--arm", TWO_LINK, "--wd-hz", "40", "--n-freq", "100")
+    out = cli_json(capsys, "loops", "--arm", TWO_LINK, "--wd-hz", "40", "--n-freq", "100")
     assert out["settings"]["wd_hz"] == [40.0, 40.0]
     assert out["configurations"][0]["wd_hz"] == [40.0, 40.0]
 
@@ -121,17 +109,17 @@ def test_an_unstable_loop_says_so(capsys):
     (["loops", "--error", "0.1"], "unrecognized arguments: --error 0.1"),
     (["requirements", "--model-error", "0.1"], "unrecognized arguments: --model-error")])
 def test_refusals_name_their_option(capsys, argv, start):
-    err = _error(capsys, argv[0], "--arm", TWO_LINK, *argv[1:])
+    err = cli_error(capsys, argv[0], "--arm", TWO_LINK, *argv[1:])
     assert err.startswith(f"scara-drake {argv[0]}: error: {start}"), err
 
 
 def test_a_delay_just_below_one_period_is_accepted(capsys):
-    out = _json(capsys, "loops", "--arm", TWO_LINK, "--delay-ms", "0.999", "--n-freq", "100")
+    out = cli_json(capsys, "loops", "--arm", TWO_LINK, "--delay-ms", "0.999", "--n-freq", "100")
     assert out["settings"]["delay_s"] == pytest.approx(0.999e-3, rel=1e-12)
 
 
 def test_requirements_json_is_the_librarys_check(capsys):
-    out = _json(capsys, "requirements", "--arm", TWO_LINK, "--q", "20,30", "--q", "0,90",
+    out = cli_json(capsys, "requirements", "--arm", TWO_LINK, "--q", "20,30", "--q", "0,90",
                 "--error", "0.05", "--min-bandwidth-hz", "12", "--freq-hz", "2",
                 "--sample-rate-hz", "2000", "--delay-ms", "0.1", "--n-freq", "300")
     cfgs = {"[20,30]": np.radians([20.0, 30.0]), "[0,90]": np.radians([0.0, 90.0])}
@@ -157,7 +145,7 @@ def test_requirements_json_is_the_librarys_check(capsys):
 
 
 def test_requirements_failed_is_exit_1_with_the_verdict(capsys):
-    out = _json(capsys, "requirements", "--arm", TWO_LINK, "--error", "0.3", code=1)
+    out = cli_json(capsys, "requirements", "--arm", TWO_LINK, "--error", "0.3", code=1)
     assert out["passed"] is False and out["decoupled"] is False
     assert out["settings"]["error"] == 0.3
     assert cli.main(["requirements", "--arm", TWO_LINK, "--error", "0.3"]) == 1

@@ -5,10 +5,9 @@ same loop (ch. 7, eqs. 7.3-7.8; App. N's PD), each refusal's option and value on
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
+from cli_capture import cli_error, cli_json
 
 from scara_drake import cli
 from scara_drake.constants import SECTION_7_3_INITIAL_MASS_KG
@@ -34,22 +33,10 @@ def _same_metrics(printed: dict, run: dict) -> None:
             assert printed[k] == pytest.approx(v, rel=1e-12, abs=1e-15), k
 
 
-def _json(capsys, *argv: str, code: int = 0) -> dict:
-    assert cli.main([*argv, "--json"]) == code
-    return json.loads(capsys.readouterr().out)
-
-
-def _error(capsys, *argv: str) -> str:
-    assert cli.main(list(argv)) == 2
-    out = capsys.readouterr()
-    assert out.out == "" and out.err.count("\n") == 1, out.err
-    return out.err.strip()
-
-
 def test_every_vertical_option_reaches_the_loop_in_si(capsys):
     """A PD run with every option off its default: the settings as given in SI (2 kHz,
     0.2 ms, gamma's three values) and the metrics of the library's own run of that loop."""
-    out = _json(capsys, "vertical", "--controller", "pd", "--step", "0.002",
+    out = cli_json(capsys, "vertical", "--controller", "pd", "--step", "0.002",
                 "--natural-hz", "2", "--damping", "0.8", "--lam", "5", "--gamma", "10,20,30",
                 "--payload", "1", "--fc", "50", "--fv", "600", "--stribeck", "80,0.01",
                 "--model-fc", "40", "--model-fv", "500", "--ki-counts", "0.1",
@@ -87,7 +74,7 @@ def test_every_vertical_option_reaches_the_loop_in_si(capsys):
 def test_an_mrac_move_with_stiction_and_the_friction_model_from_the_stage(capsys):
     """``--move`` at its limits, MRAC from 20.5 kg (17 kg only on a step), one gamma, the
     controller's friction model defaulting to the stage's, the last estimates of eq. 7.8."""
-    out = _json(capsys, "vertical", "--move", "0.01", "--v-max", "0.1", "--a-max", "0.5",
+    out = cli_json(capsys, "vertical", "--move", "0.01", "--v-max", "0.1", "--a-max", "0.5",
                 "--fc", "80", "--fv", "900", "--stiction", "--lam", "5", "--gamma", "20",
                 "--duration", "0.3")
     s = out["settings"]
@@ -125,7 +112,7 @@ def test_an_mrac_move_with_stiction_and_the_friction_model_from_the_stage(capsys
 
 
 def test_the_error_bound_stops_the_run_as_the_librarys(capsys):
-    out = _json(capsys, "vertical", "--controller", "pd", "--error-bound-m", "1e-6",
+    out = cli_json(capsys, "vertical", "--controller", "pd", "--error-bound-m", "1e-6",
                 "--duration", "0.3")
     loop = build_vertical_loop("pd", step_reference(0.01, 1.0, 1.0), initial_mass_kg=20.5,
                                error_bound_m=1e-6, stiction=False)
@@ -137,7 +124,7 @@ def test_the_error_bound_stops_the_run_as_the_librarys(capsys):
 
 
 def test_the_default_step_is_10_mm_from_17_kg_and_the_text_says_it(capsys):
-    out = _json(capsys, "vertical", "--duration", "0.05")
+    out = cli_json(capsys, "vertical", "--duration", "0.05")
     assert out["settings"]["reference"] == {"kind": "step", "step_m": 0.01,
                                             "natural_hz": 1.0, "damping": 1.0}
     assert out["settings"]["initial_mass_kg"] == SECTION_7_3_INITIAL_MASS_KG == 17.0
@@ -164,14 +151,14 @@ def test_the_default_step_is_10_mm_from_17_kg_and_the_text_says_it(capsys):
     (["--move", "0.1", "--a-max", "1e-300"], "--a-max: MoveReference: a_max is too small"),
     (["--move", "0.1", "--v-max", "1e-300"], "--v-max: MoveReference: v_max is too small")])
 def test_vertical_refusals_name_the_option_and_the_value(capsys, argv, line):
-    err = _error(capsys, "vertical", *argv, "--duration", "0.01")
+    err = cli_error(capsys, "vertical", *argv, "--duration", "0.01")
     assert err.startswith(f"scara-drake vertical: error: {line}")
 
 
 def test_the_edges_gamma_and_stribeck_accept(capsys):
     # one and three gammas, two Stribeck numbers: just inside what is refused above
     for argv in (["--gamma", "5"], ["--gamma", "5,6,7"], ["--stribeck", "80,0.01"]):
-        out = _json(capsys, "vertical", "--controller", "pd", *argv, "--duration", "0.01")
+        out = cli_json(capsys, "vertical", "--controller", "pd", *argv, "--duration", "0.01")
         assert out["status"]["completed"]
 
 
@@ -212,7 +199,7 @@ def spy(monkeypatch):
 
 
 def test_pick_and_move_hands_its_options_to_the_study(capsys, spy):
-    out = _json(capsys, "pick-and-move", "--payload", "0.7", "--motion", "3", "--lift", "0.2",
+    out = cli_json(capsys, "pick-and-move", "--payload", "0.7", "--motion", "3", "--lift", "0.2",
                 "--lam", "150", "--gamma", "120", "--model-error", "0.07")
     payload, motion, kw = spy.calls[-1]
     assert (payload, motion) == (0.7, 3)
@@ -235,7 +222,7 @@ def test_pick_and_move_hands_its_options_to_the_study(capsys, spy):
 
 @pytest.mark.parametrize("outer", ["pd_lowpass", "observer_corrector"])
 def test_pick_and_move_gives_the_final_gains_to_pd_only(capsys, spy, outer):
-    _json(capsys, "pick-and-move", "--outer-loop", outer)
+    cli_json(capsys, "pick-and-move", "--outer-loop", outer)
     assert spy.calls[-1][2]["gains"] is None and spy.calls[-1][2]["outer_loop"] == outer
 
 
@@ -246,11 +233,11 @@ def test_pick_and_move_gives_the_final_gains_to_pd_only(capsys, spy, outer):
     (["--payload", "6"], "--lift, --payload: lift_m = 0.1 m with payload_kg = 6.0 kg"),
     (["--model-error", "0.6"], "--model-error: model_error = 0.6 too large")])
 def test_pick_and_move_blames_the_option_its_study_names(capsys, spy, argv, start):
-    err = _error(capsys, "pick-and-move", *argv)
+    err = cli_error(capsys, "pick-and-move", *argv)
     assert err.startswith(f"scara-drake pick-and-move: error: {start}")
 
 
 def test_the_pd_run_measures_no_mass_and_every_sample_is_counted(capsys):
-    out = _json(capsys, "vertical", "--controller", "pd", "--duration", "0.05")
+    out = cli_json(capsys, "vertical", "--controller", "pd", "--duration", "0.05")
     assert out["n_samples"] == 51 and out["settings"]["initial_mass_kg"] == 20.5
     assert np.isfinite(out["metrics"]["max_error_m"])
