@@ -283,6 +283,7 @@ def test_the_twins_table_i_loop_is_the_public_loop_analysis(scale):
     stability of analysis.loops.open_loop (section 4.2's sampled-data loop with ZOH and
     delay), at Table I's PD gains and at 6 times their frequencies (unstable)."""
     from scara_drake.analysis.loops import CONFIGURATIONS, open_loop, scaled_gains
+    from scara_drake.analysis.margins import loop_margins
     from scara_drake.gains import REPORT_GAINS
     from scara_drake.lti.model import freqs_log
     opts = tg.options_for({"ktau_wrist": 1.0, "plant_blend": 0.3, "mode_hz_elbow": 110.0,
@@ -302,8 +303,10 @@ def test_the_twins_table_i_loop_is_the_public_loop_analysis(scale):
         for j in range(3):
             m, ok = tg._peak(P, Pf, "pd", gains, f, j)
             assert ok == la.closed_loop_stable
-            want = la.joints[j].margins
+            # the twin reads the peak on its grid; open_loop refines it between the points
+            want = loop_margins(la.L[:, j, j], la.freqs_hz)
             assert m.sensitivity_peak_db == pytest.approx(want.sensitivity_peak_db, rel=1e-9)
+            assert la.joints[j].margins.sensitivity_peak_db >= want.sensitivity_peak_db
             assert (m.crossover_hz is None) == (want.crossover_hz is None)
             if want.crossover_hz is not None:
                 assert m.crossover_hz == pytest.approx(want.crossover_hz, rel=1e-9)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from test_identification_flexible_fit_search import _siso_peaks as _siso
+from test_identification_flexible_fit_search import dense_joint_loop  # noqa: F401 (fixture)
 
 from scara_drake import ScaraParameters
 from scara_drake.analysis.loops import CONFIGURATIONS, open_loop, scaled_gains
@@ -90,23 +91,24 @@ def test_the_tuner_sees_only_the_configurations_given():
     assert set(fold.final_stable) == {"folded"}
 
 
+@pytest.mark.usefixtures("dense_joint_loop")
 def test_the_worst_case_decoupler_lowers_the_tuned_pd_and_raises_the_peaks():
     nominal = check_flexible_model(fitted_flexible_model(), model_error=0.0,
                                    configurations={"extended": EXT})
     worst = check_flexible_model(fitted_flexible_model(), configurations={"extended": EXT})
     # App. G's 7 % lowers the shoulder's and the elbow's largest 6 dB PD (Table I.1-I.3's
-    # "7 % worst case" column): measured 3.06 / 1.18 Hz against 3.20 / 1.28 Hz
+    # "7 % worst case" column): measured 3.05 / 1.17 Hz against 3.19 / 1.27 Hz
     assert worst.tuned_pd_wd_hz[0] < 0.97 * nominal.tuned_pd_wd_hz[0]
     assert worst.tuned_pd_wd_hz[1] < 0.95 * nominal.tuned_pd_wd_hz[1]
     # the final-gain row takes the worst of the nominal and the worst-case decoupler: the
-    # elbow's 9.40 dB against its nominal SISO 8.25 dB (MIMO 8.28 dB)
+    # elbow's 9.40 dB against its nominal SISO 8.35 dB (the loop's peak, as open_loop's)
     pd = _siso("pd", FINAL_GAINS, EXT, FITTED_MODES)
     assert worst.final_peak_db[1] > pd[1] + 0.5
-    np.testing.assert_allclose(nominal.final_peak_db, pd, atol=0.05)
+    np.testing.assert_allclose(nominal.final_peak_db, pd, atol=1e-3)
     # the PD + lowpass row is taken with the worst-case decoupler (elbow 13.2 against 11.5)
     lp = _siso("pd_lowpass", REPORT_GAINS["pd_lowpass"], EXT, FITTED_MODES)
     assert worst.pd_lowpass_peak_db[1] > lp[1] + 1.0
-    np.testing.assert_allclose(nominal.pd_lowpass_peak_db, lp, atol=0.01)
+    np.testing.assert_allclose(nominal.pd_lowpass_peak_db, lp, atol=1e-3)
 
 
 def test_the_default_configurations_are_the_four_of_table_i():

@@ -58,6 +58,16 @@ def _siso_peaks(outer_loop: str, gains, q, modes=FITTED_MODES) -> np.ndarray:
                      for j, n in enumerate(REVOLUTE_JOINTS)])
 
 
+@pytest.fixture
+def dense_joint_loop(monkeypatch):
+    """joint_loop's peaks on 100000 log points (steps of 8.5e-5 relative, a hundredth of a
+    mode's half-power band at zeta = 0.01): the loop's true peak, where the fitter's 3000
+    points read up to 0.1 dB low (the elbow's final PD: 8.248 against 8.346 dB)."""
+    import scara_drake.identification.flexible_fit as ff
+    from scara_drake.lti.model import freqs_log
+    monkeypatch.setattr(ff, "_F", freqs_log(0.1, 499.5, 100000))
+
+
 def test_a_grid_through_the_fitted_modes_gives_them_back():
     got = fit_flexible_model(freqs_hz=(80, 85), dampings=(0.01,))
     assert got == FITTED_MODES
@@ -106,7 +116,7 @@ def test_no_candidate_on_the_grid_names_the_joint():
         fit_flexible_model(freqs_hz=(20,), dampings=(0.03,), peak_slack_db=-1.0)
 
 
-def test_check_with_no_model_error_is_the_siso_analysis():
+def test_check_with_no_model_error_is_the_siso_analysis(dense_joint_loop):
     check = check_flexible_model(fitted_flexible_model(), model_error=0.0, configurations=TWO)
     assert set(check.final_stable) == set(TWO) == set(check.decentralized_stable)
     assert all(check.final_stable.values()) and all(check.final_worst_case_stable.values())
@@ -119,11 +129,11 @@ def test_check_with_no_model_error_is_the_siso_analysis():
                       for q in TWO.values()])
     lp = np.maximum(*[_siso_peaks("pd_lowpass", REPORT_GAINS["pd_lowpass"], q)
                       for q in TWO.values()])
-    np.testing.assert_allclose(check.final_peak_db, final, atol=0.05)
-    np.testing.assert_allclose(check.decentralized_peak_db, dec, atol=0.05)
-    np.testing.assert_allclose(check.observer_corrector_peak_db, oc, atol=0.05)
-    np.testing.assert_allclose(check.pd_lowpass_peak_db, lp, atol=0.05)
-    # the elbow's worst final-gain peak is the extended one (8.28 dB against 6.26 dB)
+    np.testing.assert_allclose(check.final_peak_db, final, atol=1e-3)
+    np.testing.assert_allclose(check.decentralized_peak_db, dec, atol=1e-3)
+    np.testing.assert_allclose(check.observer_corrector_peak_db, oc, atol=1e-3)
+    np.testing.assert_allclose(check.pd_lowpass_peak_db, lp, atol=1e-3)
+    # the elbow's worst final-gain peak is the extended one (8.35 dB against 6.26 dB)
     assert check.final_peak_db[1] > 8.0
     assert all(isinstance(v, float) for v in check.final_peak_db)
 

@@ -7,28 +7,58 @@ import numpy as np
 
 from scara_drake.analysis import open_loop
 from scara_drake.analysis.loops import CONFIGURATIONS
+from scara_drake.analysis.margins import loop_margins
 from scara_drake.lti.model import freqs_log
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 
 
-def test_open_loops_grid_reads_a_flexible_peak_at_most_0_07_db_low():
-    """README: Table I's PD at the extended configuration on open_loop's grid and maximised
-    over frequency (here 50000 log points within 3 % of the grid's peak, steps of 1.2e-6
-    relative: far below a mode's width)."""
-    m = re.search(r"gives ([\d.]+) / ([\d.]+) / ([\d.]+) dB on\s+`open_loop`'s grid and "
-                  r"([\d.]+) / ([\d.]+) / ([\d.]+) dB maximised", README)
+def test_open_loop_refines_the_peak_its_grid_reads_low():
+    """README: Table I's PD at the extended configuration on open_loop's grid alone and
+    maximised over frequency (here 50000 log points within 3 % of the grid's peak, steps
+    of 1.2e-6 relative: far below a mode's width); open_loop's refined peak is the
+    maximised one to 0.001 dB."""
+    m = re.search(r"gives ([\d.]+) / ([\d.]+) / ([\d.]+) dB on\s+`open_loop`'s grid alone "
+                  r"and\s+([\d.]+) / ([\d.]+) /\s+([\d.]+) dB maximised", README)
     assert m, "the README sentence changed: update this test"
     grid, fine = [float(x) for x in m.groups()[:3]], [float(x) for x in m.groups()[3:]]
     q = CONFIGURATIONS["extended"]
     r = open_loop(q, outer_loop="pd")
-    assert [round(j.sensitivity_peak_db, 2) for j in r.joints] == grid
+    on_grid = [loop_margins(r.L[:, j, j], r.freqs_hz) for j in range(3)]
+    assert [round(g.sensitivity_peak_db, 2) for g in on_grid] == grid
     # maximised: 50000 log points within 3 % of each joint's grid peak (the peaks of
     # the flexible modes lie there), with the default grid's own points
     peak = []
-    for j, jm in enumerate(r.joints):
-        f = np.union1d(r.freqs_hz, freqs_log(0.97 * jm.margins.sensitivity_peak_hz,
-                                            1.03 * jm.margins.sensitivity_peak_hz, 50000))
-        peak.append(open_loop(q, outer_loop="pd", freqs_hz=f).joints[j].sensitivity_peak_db)
+    for j, jm in enumerate(on_grid):
+        f = np.union1d(r.freqs_hz, freqs_log(0.97 * jm.sensitivity_peak_hz,
+                                            1.03 * jm.sensitivity_peak_hz, 50000))
+        dense = open_loop(q, outer_loop="pd", freqs_hz=f)
+        peak.append(loop_margins(dense.L[:, j, j], f).sensitivity_peak_db)
     assert [round(p, 2) for p in peak] == fine
-    assert max(a - b for a, b in zip(fine, grid, strict=True)) <= 0.07 + 1e-9
+    assert np.all(np.array(fine) > np.array(grid))
+    np.testing.assert_allclose([j.sensitivity_peak_db for j in r.joints], peak, atol=1e-3)
+
+
+def test_tune_judges_the_loops_peak_not_the_grids():
+    """README: tune's observer-corrector elbow read 6.00 dB on the grid where its loop
+    peaks at 6.40 dB near 139.5 Hz; tune now gives the README's gains, each joint's worst
+    refined peak at most 6 dB and, 1 % above its wd, over it (the bisection's edge)."""
+    from scara_drake.analysis import tune
+    from scara_drake.analysis.loops import scaled_gains
+    m = re.search(r"`tune`'s\s+PD is ([\d.]+) / ([\d.]+) / ([\d.]+) Hz \(the grid's "
+                  r"([\d.]+) / ([\d.]+) / ([\d.]+)\) and its\s+observer-corrector elbow "
+                  r"([\d.]+) Hz \(([\d.]+)\)", README)
+    assert m, "the README sentence changed: update this test"
+    pd_now, oc_elbow = [float(x) for x in m.groups()[:3]], float(m.group(7))
+    pd = tune("pd")
+    assert [round(w, 3) for w in pd.gains.wd_hz] == pd_now
+    oc = tune("observer_corrector")
+    assert round(oc.gains.wd_hz[1], 2) == oc_elbow
+    for res, name in ((pd, "pd"), (oc, "observer_corrector")):
+        for j in range(3):
+            peaks = [open_loop(q, outer_loop=name, gains=res.gains).joints[j]
+                     .sensitivity_peak_db for q in CONFIGURATIONS.values()]
+            assert max(peaks) <= 6.0
+            up = scaled_gains(name, res.gains, j, 1.01)
+            assert max(open_loop(q, outer_loop=name, gains=up).joints[j].sensitivity_peak_db
+                       for q in CONFIGURATIONS.values()) > 6.0

@@ -29,6 +29,7 @@ import scara_drake as sd
 from scara_drake.analysis import (
     CONFIGURATIONS,
     check_requirements,
+    loop_margins,
     open_loop,
     worst_case_decoupling,
     worst_case_model,
@@ -289,7 +290,10 @@ def test_a_sensitivity_peak_at_a_flexible_mode_is_not_missed():
         best = scipy.optimize.minimize_scalar(neg_peak, bounds=(0.98 * f0, 1.02 * f0),
                                               method="bounded", options={"xatol": 1e-6})
         peak = -best.fun
-        assert peak > la.joints[j].sensitivity_peak_db + 0.5     # the plain grid's miss
+        grid = loop_margins(la.L[:, j, j], la.freqs_hz)          # the plain grid alone
+        assert peak > grid.sensitivity_peak_db + 0.5             # the plain grid's miss
+        # open_loop refines between the grid's points (its three largest maxima)
+        assert la.joints[j].sensitivity_peak_db == pytest.approx(peak, abs=1e-3)
         joint = sd.REVOLUTE_JOINTS[j]
         with pytest.raises(AssertionError, match=rf"{joint} at extended .* sensitivity peak"):
             assert_loop_margins("extended", outer_loop="pd", sensitivity_peak_db=peak - 0.005)

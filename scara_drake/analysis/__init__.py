@@ -60,6 +60,8 @@ from .loops import (
 from .margins import (
     LoopMargins,
     loop_margins,
+    refine_sensitivity_peak,
+    refine_sensitivity_peaks,
 )
 from .spectral import (
     SpectralEstimate,
@@ -115,6 +117,8 @@ __all__ = [
     "linearize_continuous",
     "linearize_discrete",
     "loop_margins",
+    "refine_sensitivity_peak",
+    "refine_sensitivity_peaks",
     "map_tasks",
     "margin_map",
     "open_loop",

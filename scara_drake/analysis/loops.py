@@ -52,7 +52,7 @@ from .decoupling import (
     decoupling_margins_db,
     worst_case_decoupling,
 )
-from .margins import LoopMargins, loop_margins
+from .margins import LoopMargins, loop_margins, refine_sensitivity_peaks
 
 if TYPE_CHECKING:
     import control
@@ -330,6 +330,13 @@ def _loop_plant(q: tuple, coupled: bool, plant_params, model_params, flexible, T
 _cached_loop_plant = lru_cache(maxsize=64)(_loop_plant)
 
 
+def _diagonal_loop(P: LinearModel, C: LinearModel):
+    """f [Hz] -> [L_jj] = -diag(C P) on the exact sampled loop (for the peaks' refinement)."""
+    def L_at(x: np.ndarray) -> np.ndarray:
+        return -np.einsum("fjk,fkj->fj", C.frf(x), P.frf(x))
+    return L_at
+
+
 @renamed_keyword("structure", "outer_loop")
 def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
               gains: Any = None,
@@ -346,7 +353,10 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     command. Returns per-joint margins, the closed-loop bandwidth
     (|T| = |L/(1+L)| at -3 dB) and the MIMO closed-loop stability (poles of the feedback).
     The default grid adds points across every lightly damped plant resonance
-    (:func:`resonance_grid`). ``outer_loop`` None: "observer_corrector".
+    (:func:`resonance_grid`), and each joint's sensitivity peak is searched between the
+    grid's points around its three largest maxima
+    (:func:`~scara_drake.analysis.margins.refine_sensitivity_peak`), so that the 6 dB rule
+    is judged on the loop's peak, not the grid's. ``outer_loop`` None: "observer_corrector".
 
     With ``plant_params`` (or ``model_params``) an :class:`~scara_drake.arm.Arm` (issue
     23): :func:`scara_drake.analysis.arm_loops.arm_open_loop`, the loop of ``outer_loop``
@@ -389,12 +399,12 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     cl_poles = np.linalg.eigvals(loop.A + loop.B @ np.linalg.solve(
         np.eye(3) - loop.D, loop.C)) if loop.n_states else np.zeros(0)
     stable = bool(np.all(np.abs(cl_poles) < 1.0))
-    joints = []
-    for j, name in enumerate(REVOLUTE_JOINTS):
-        Ljj = L[:, j, j]
-        joints.append(JointLoop(joint=name, margins=loop_margins(Ljj, f),
-                                bandwidth_hz=_closed_loop_bandwidth(Ljj, f),
-                                stable=stable))
+    Ld = np.diagonal(L, axis1=1, axis2=2)
+    margins = refine_sensitivity_peaks([loop_margins(Ld[:, j], f) for j in range(3)], f, Ld,
+                                       _diagonal_loop(P, C))
+    joints = [JointLoop(joint=name, margins=margins[j],
+                        bandwidth_hz=_closed_loop_bandwidth(Ld[:, j], f), stable=stable)
+              for j, name in enumerate(REVOLUTE_JOINTS)]
     return LoopAnalysis(q=np.asarray(q, dtype=float), outer_loop=outer_loop, freqs_hz=f, L=L,
                         joints=tuple(joints), closed_loop_stable=stable, plant=P,
                         controller=C)

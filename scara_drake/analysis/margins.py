@@ -9,7 +9,9 @@ equally for models and for measured spectra (with the App. M delay included).
 
 All quantities are read off the grid with linear interpolation in (log f, dB) or
 (log f, deg); peaks are the largest grid values.  Their accuracy is therefore that of the
-grid: use a few thousand log-spaced points for sharp resonances.
+grid: use a few thousand log-spaced points for sharp resonances, or refine the sensitivity
+peak between the points on the exact loop (:func:`refine_sensitivity_peak`, as
+:func:`scara_drake.analysis.open_loop` does).
 
 The plotting helpers draw on given matplotlib axes, return the artists and never call
 ``plt.show()``; they do not import ``pyplot`` (so they work with any backend, e.g. Agg).
@@ -18,7 +20,8 @@ The plotting helpers draw on given matplotlib axes, return the artists and never
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -26,6 +29,7 @@ import numpy as np
 from scara_drake.lti.model import as_linear_model
 
 __all__ = [
+    "REFINED_MAXIMA",
     "SENSITIVITY_PEAK_LIMIT_DB",
     "LoopMargins",
     "closed_loop_poles",
@@ -34,6 +38,8 @@ __all__ = [
     "plot_bode",
     "plot_nyquist",
     "plot_sensitivity",
+    "refine_sensitivity_peak",
+    "refine_sensitivity_peaks",
     "unwrapped_phase_deg",
 ]
 
@@ -63,7 +69,8 @@ class LoopMargins:
     phase_crossover_hz
         Frequency of that phase crossing (None if none).
     sensitivity_peak_db, sensitivity_peak_hz
-        ``Ms = max |1/(1 + L)|`` in dB and where it occurs (grid point).
+        ``Ms = max |1/(1 + L)|`` in dB and where it occurs: the largest grid value
+        (:func:`refine_sensitivity_peak` searches between the points).
     modulus_margin
         ``min |1 + L| = 1/Ms`` (linear), the distance of the Nyquist curve to -1.
     complementary_peak_db, complementary_peak_hz
@@ -263,6 +270,68 @@ def loop_margins(L_frf: Any, freqs_hz: Any) -> LoopMargins:
         gain_margins_db=tuple(gms),
     )
 
+
+#: How many of the grid's largest local maxima of |S| :func:`refine_sensitivity_peak` refines.
+REFINED_MAXIMA = 3
+#: Points per stage of the refinement (two stages: 1/16 of the bracket, then 1/256).
+_REFINE_POINTS = 17
+
+
+def refine_sensitivity_peak(margins: LoopMargins, freqs_hz: Any, L_frf: Any,
+                            L_at: Callable[[np.ndarray], np.ndarray]) -> LoopMargins:
+    """``margins`` (of :func:`loop_margins` on ``freqs_hz``, ``L_frf``) with the sensitivity
+    peak Ms = max |1/(1 + L)| searched between grid points.
+
+    Near a lightly damped mode the Nyquist curve sweeps past -1 within a fraction of the
+    closed loop's half-power band, which need not be the plant's: the grid, even with
+    points across every plant resonance, reads the peak low (Table I.2's observer-corrector
+    tuned elbow at the extended configuration: 6.00 dB on the grid, 6.40 dB between its
+    points at 139.5 Hz). Each of the grid's :data:`REFINED_MAXIMA` largest inner local
+    maxima is refined on the exact loop ``L_at(f)`` (vectorised: frequencies [Hz] ->
+    complex L) in two stages of 17 log-spaced points, the bracket between the maximum's
+    neighbours and then between the best point's neighbours: a step of 1/128 of the grid's
+    (the peak's error falls with its square). Ms only grows; the modulus margin follows.
+    """
+    L = _siso(L_frf)
+    return refine_sensitivity_peaks([margins], freqs_hz, L[:, None],
+                                    lambda x: np.asarray(L_at(x)).reshape(-1, 1))[0]
+
+
+def refine_sensitivity_peaks(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
+                             L_at: Callable[[np.ndarray], np.ndarray]) -> list[LoopMargins]:
+    """:func:`refine_sensitivity_peak` for n SISO loops at once: ``L_diag`` [f, n] on the
+    grid, ``L_at(x)`` [len(x), n] (each stage evaluates every loop's points in one call)."""
+    f = np.asarray(freqs_hz, dtype=float)
+    Ld = np.asarray(L_diag)
+    with np.errstate(divide="ignore"):
+        s = -20.0 * np.log10(np.abs(1.0 + Ld))
+    brackets = []                                   # (loop, lo, hi)
+    for j in range(len(margins)):
+        sj = s[:, j]
+        inner = np.flatnonzero((sj[1:-1] >= sj[:-2]) & (sj[1:-1] >= sj[2:])) + 1
+        brackets += [(j, f[k - 1], f[k + 1])
+                     for k in inner[np.argsort(sj[inner])[::-1][:REFINED_MAXIMA]]]
+    best = [(m.sensitivity_peak_db, m.sensitivity_peak_hz) for m in margins]
+    for _stage in range(2):
+        if not brackets:
+            break
+        x = np.concatenate([np.geomspace(lo, hi, _REFINE_POINTS) for _, lo, hi in brackets])
+        Lx = np.asarray(L_at(x)).reshape(x.size, len(margins))
+        nxt = []
+        for b, (j, _lo, _hi) in enumerate(brackets):
+            xb = x[b * _REFINE_POINTS:(b + 1) * _REFINE_POINTS]
+            with np.errstate(divide="ignore"):
+                sx = -20.0 * np.log10(np.abs(1.0 + Lx[b * _REFINE_POINTS:
+                                                       (b + 1) * _REFINE_POINTS, j]))
+            i = int(np.argmax(sx))
+            if sx[i] > best[j][0]:
+                best[j] = (float(sx[i]), float(xb[i]))
+            nxt.append((j, xb[max(i - 1, 0)], xb[min(i + 1, xb.size - 1)]))
+        brackets = nxt
+    return [m if db == m.sensitivity_peak_db else
+            replace(m, sensitivity_peak_db=db, sensitivity_peak_hz=hz,
+                    modulus_margin=10.0 ** (-db / 20.0))
+            for m, (db, hz) in zip(margins, best, strict=True)]
 
 # --------------------------------------------------------------------------------------
 def closed_loop_poles(L_model: Any) -> np.ndarray:

@@ -27,7 +27,6 @@ Only the package's public API is used (``scara_drake``, ``scara_drake.analysis``
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -49,6 +48,7 @@ from scara_drake.analysis import (
     linearize_discrete,
     loop_margins,
     open_loop,
+    refine_sensitivity_peaks,
     resonance_grid,
     sampled_plant,
     worst_case_decoupling,
@@ -461,38 +461,6 @@ def _wiring_controller(wiring: Callable, gains: Any, period: float) -> LinearMod
                          f"blocks must be discrete and scalar-convertible") from None
 
 
-#: Local maxima of |S| on the grid refined by a bounded search between their neighbours.
-_REFINED_MAXIMA = 3
-
-
-def _refined(m: LoopMargins, L: np.ndarray, f: np.ndarray, P: LinearModel, C: LinearModel,
-             j: int) -> LoopMargins:
-    """``m`` with the sensitivity peak max |1/(1 + L_jj(e^{jwT}))| maximised over frequency:
-    near a lightly damped mode the Nyquist curve sweeps past -1 within a fraction of the
-    mode's half-power band, so even the resonance grid reads the peak low (Table I.1's PD
-    elbow at the extended configuration: 6.15 dB on it, 6.22 dB by this search). The
-    grid's largest local maxima are each refined on the exact L between their neighbours
-    (bounded Brent search, :func:`scipy.optimize.minimize_scalar`)."""
-    import scipy.optimize
-
-    def neg_db(x: float) -> float:
-        Lx = -(C.frf([x])[0] @ P.frf([x])[0])[j, j]
-        return 20.0 * math.log10(abs(1.0 + Lx))
-
-    s = -20.0 * np.log10(np.abs(1.0 + L))
-    inner = np.flatnonzero((s[1:-1] >= s[:-2]) & (s[1:-1] >= s[2:])) + 1
-    best_db, best_hz = m.sensitivity_peak_db, m.sensitivity_peak_hz
-    for k in inner[np.argsort(s[inner])[::-1][:_REFINED_MAXIMA]]:
-        r = scipy.optimize.minimize_scalar(neg_db, bounds=(f[k - 1], f[k + 1]),
-                                           method="bounded", options={"xatol": 1e-7 * f[k]})
-        if -r.fun > best_db:
-            best_db, best_hz = float(-r.fun), float(r.x)
-    if best_db == m.sensitivity_peak_db:
-        return m
-    return dataclasses.replace(m, sensitivity_peak_db=best_db, sensitivity_peak_hz=best_hz,
-                               modulus_margin=10.0 ** (-best_db / 20.0))
-
-
 def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> _Loop:
     """:func:`scara_drake.analysis.open_loop` for a wiring function: L = -C P with the same
     sampled plant (perfect decoupler, flexible modes, ZOH + App. M delay)."""
@@ -501,15 +469,16 @@ def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> 
     C = _wiring_controller(wiring, gains, T)
     L = -np.einsum("fij,fjk->fik", C.frf(f), P.frf(f))
     stable = P.series(C).feedback(sign=+1).is_stable()
-    margins = tuple(_refined(loop_margins(L[:, j, j], f), L[:, j, j], f, P, C, j)
-                    for j in range(3))
+    Ld = np.diagonal(L, axis1=1, axis2=2)
+    margins = tuple(refine_sensitivity_peaks(
+        [loop_margins(Ld[:, j], f) for j in range(3)], f, Ld,
+        lambda x: -np.einsum("fjk,fkj->fj", C.frf(x), P.frf(x))))
     return _Loop(stable, margins, tuple(m.bandwidth_hz for m in margins), float(f[-1]))
 
 
 def _builtin_loop(q: np.ndarray, outer_loop: str, gains: Any, f: np.ndarray) -> _Loop:
     la = open_loop(q, outer_loop=outer_loop, gains=gains, freqs_hz=f)
-    margins = tuple(_refined(jl.margins, la.L[:, j, j], la.freqs_hz, la.plant, la.controller, j)
-                    for j, jl in enumerate(la.joints))
+    margins = tuple(jl.margins for jl in la.joints)     # peaks refined between the points
     return _Loop(la.closed_loop_stable, margins, tuple(m.bandwidth_hz for m in margins),
                  float(f[-1]))
 
@@ -530,8 +499,9 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
 
     * the MIMO closed loop is stable;
     * sensitivity peak <= ``sensitivity_peak_db`` (6 dB): max |1/(1 + L)| over frequency,
-      the grid's three largest local maxima refined by a bounded search on the exact loop
-      (a lightly damped mode's peak falls between any grid's points);
+      the grid's three largest local maxima refined on the exact loop
+      (:func:`scara_drake.analysis.refine_sensitivity_peak`, within 0.001 dB of a bounded
+      search: a lightly damped mode's peak falls between any grid's points);
     * phase margin >= ``min_phase_margin_deg`` (when given);
     * closed-loop bandwidth (|T| = |L / (1 + L)| = 1/sqrt 2) >= ``min_bandwidth_hz`` (when
       given; a loop whose |T| stays above -3 dB up to Nyquist counts as that frequency).
