@@ -418,3 +418,66 @@ def test_plot_bode_wraps_the_phase_only_when_asked_and_nyquist_has_a_grid():
         assert ax3.xaxis.get_gridlines()[0].get_visible()
     finally:
         plt.close(fig)
+
+
+def _sharp_loop(f):
+    """L(jw) = g w0^2 / (s^2 + 2 zeta w0 s + w0^2): 1 + L has its zeros at
+    w0 sqrt(1 + g) with damping zeta / sqrt(1 + g), a sensitivity peak far narrower than
+    a 200-point log grid's 2.3 % steps."""
+    s = 2j * np.pi * np.asarray(f, dtype=float)
+    w0, zeta, g = 2 * np.pi * 37.0, 0.002, 0.8
+    return g * w0**2 / (s**2 + 2 * zeta * w0 * s + w0**2)
+
+
+def test_refine_sensitivity_peak_finds_the_peak_between_grid_points():
+    from scara_drake.analysis.margins import refine_sensitivity_peak
+    f = np.geomspace(1.0, 100.0, 200)
+    L = _sharp_loop(f)
+    m = loop_margins(L, f)
+    r = refine_sensitivity_peak(m, f, L, _sharp_loop)
+    # independent: |S| on 2e6 points across the closed loop's resonance
+    fd = np.linspace(37.0 * math.sqrt(1.8) * 0.97, 37.0 * math.sqrt(1.8) * 1.03, 2_000_001)
+    sd = -20 * np.log10(np.abs(1 + _sharp_loop(fd)))
+    k = int(np.argmax(sd))
+    assert r.sensitivity_peak_db > m.sensitivity_peak_db + 1.0          # the grid's miss
+    assert r.sensitivity_peak_db == pytest.approx(sd[k], abs=1e-3)
+    assert r.sensitivity_peak_db <= sd[k] + 1e-9
+    assert r.sensitivity_peak_hz == pytest.approx(fd[k], rel=1e-4)
+    assert r.modulus_margin == pytest.approx(10 ** (-r.sensitivity_peak_db / 20), rel=1e-12)
+    # everything else is the grid's
+    assert (r.crossover_hz, r.phase_margin_deg, r.bandwidth_hz) == \
+        (m.crossover_hz, m.phase_margin_deg, m.bandwidth_hz)
+
+
+def test_refining_several_loops_at_once_is_refining_each():
+    from scara_drake.analysis.margins import refine_sensitivity_peak, refine_sensitivity_peaks
+    f = np.geomspace(1.0, 100.0, 200)
+
+    def two(x):
+        return np.stack([_sharp_loop(x), 0.5 * _sharp_loop(1.3 * np.asarray(x))], axis=1)
+
+    Ld = two(f)
+    ms = [loop_margins(Ld[:, j], f) for j in range(2)]
+    both = refine_sensitivity_peaks(ms, f, Ld, two)
+    for j in range(2):
+        one = refine_sensitivity_peak(ms[j], f, Ld[:, j], lambda x, j=j: two(x)[:, j])
+        assert both[j] == one
+    assert both[0].sensitivity_peak_db != both[1].sensitivity_peak_db
+
+
+def test_a_peak_the_grid_holds_is_kept():
+    """A smooth loop's peak on a fine grid: the search finds nothing higher than 1e-6 dB
+    above it, and a peak at the grid's end (no inner maximum) is left as it is."""
+    from scara_drake.analysis.margins import refine_sensitivity_peak
+
+    def smooth(x):
+        s = 2j * np.pi * np.asarray(x, dtype=float)
+        return 400.0 / (s * (s + 30.0))
+
+    f = np.geomspace(0.1, 100.0, 4000)
+    m = loop_margins(smooth(f), f)
+    r = refine_sensitivity_peak(m, f, smooth(f), smooth)
+    assert r.sensitivity_peak_db == pytest.approx(m.sensitivity_peak_db, abs=1e-6)
+    f2 = np.geomspace(0.1, 1.0, 50)                    # |S| still rising at the end
+    m2 = loop_margins(smooth(f2), f2)
+    assert refine_sensitivity_peak(m2, f2, smooth(f2), smooth) is m2

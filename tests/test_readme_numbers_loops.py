@@ -17,7 +17,7 @@ def test_open_loop_refines_the_peak_its_grid_reads_low():
     """README: Table I's PD at the extended configuration on open_loop's grid alone and
     maximised over frequency (here 50000 log points within 3 % of the grid's peak, steps
     of 1.2e-6 relative: far below a mode's width); open_loop's refined peak is the
-    maximised one to 0.001 dB."""
+    maximised one to 1e-5 dB."""
     m = re.search(r"gives ([\d.]+) / ([\d.]+) / ([\d.]+) dB on\s+`open_loop`'s grid alone "
                   r"and\s+([\d.]+) / ([\d.]+) /\s+([\d.]+) dB maximised", README)
     assert m, "the README sentence changed: update this test"
@@ -36,7 +36,7 @@ def test_open_loop_refines_the_peak_its_grid_reads_low():
         peak.append(loop_margins(dense.L[:, j, j], f).sensitivity_peak_db)
     assert [round(p, 2) for p in peak] == fine
     assert np.all(np.array(fine) > np.array(grid))
-    np.testing.assert_allclose([j.sensitivity_peak_db for j in r.joints], peak, atol=1e-3)
+    np.testing.assert_allclose([j.sensitivity_peak_db for j in r.joints], peak, atol=1e-5)
 
 
 def test_tune_judges_the_loops_peak_not_the_grids():

@@ -293,7 +293,7 @@ def test_a_sensitivity_peak_at_a_flexible_mode_is_not_missed():
         grid = loop_margins(la.L[:, j, j], la.freqs_hz)          # the plain grid alone
         assert peak > grid.sensitivity_peak_db + 0.5             # the plain grid's miss
         # open_loop refines between the grid's points (its three largest maxima)
-        assert la.joints[j].sensitivity_peak_db == pytest.approx(peak, abs=1e-3)
+        assert la.joints[j].sensitivity_peak_db == pytest.approx(peak, abs=1e-6)
         joint = sd.REVOLUTE_JOINTS[j]
         with pytest.raises(AssertionError, match=rf"{joint} at extended .* sensitivity peak"):
             assert_loop_margins("extended", outer_loop="pd", sensitivity_peak_db=peak - 0.005)

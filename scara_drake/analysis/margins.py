@@ -289,8 +289,9 @@ def refine_sensitivity_peak(margins: LoopMargins, freqs_hz: Any, L_frf: Any,
     points at 139.5 Hz). Each of the grid's :data:`REFINED_MAXIMA` largest inner local
     maxima is refined on the exact loop ``L_at(f)`` (vectorised: frequencies [Hz] ->
     complex L) in two stages of 17 log-spaced points, the bracket between the maximum's
-    neighbours and then between the best point's neighbours: a step of 1/128 of the grid's
-    (the peak's error falls with its square). Ms only grows; the modulus margin follows.
+    neighbours and then between the best point's neighbours (a step of 1/128 of the
+    grid's), and at last at the vertex of the parabola through the best three points in
+    (log f, dB). Ms only grows; the modulus margin follows.
     """
     L = _siso(L_frf)
     return refine_sensitivity_peaks([margins], freqs_hz, L[:, None],
@@ -312,12 +313,13 @@ def refine_sensitivity_peaks(margins: Sequence[LoopMargins], freqs_hz: Any, L_di
         brackets += [(j, f[k - 1], f[k + 1])
                      for k in inner[np.argsort(sj[inner])[::-1][:REFINED_MAXIMA]]]
     best = [(m.sensitivity_peak_db, m.sensitivity_peak_hz) for m in margins]
+    vertex: list[tuple[int, float]] = []
     for _stage in range(2):
         if not brackets:
             break
         x = np.concatenate([np.geomspace(lo, hi, _REFINE_POINTS) for _, lo, hi in brackets])
         Lx = np.asarray(L_at(x)).reshape(x.size, len(margins))
-        nxt = []
+        nxt, vertex = [], []
         for b, (j, _lo, _hi) in enumerate(brackets):
             xb = x[b * _REFINE_POINTS:(b + 1) * _REFINE_POINTS]
             with np.errstate(divide="ignore"):
@@ -327,7 +329,21 @@ def refine_sensitivity_peaks(margins: Sequence[LoopMargins], freqs_hz: Any, L_di
             if sx[i] > best[j][0]:
                 best[j] = (float(sx[i]), float(xb[i]))
             nxt.append((j, xb[max(i - 1, 0)], xb[min(i + 1, xb.size - 1)]))
+            if 0 < i < xb.size - 1:        # the parabola's vertex in (log f, dB)
+                y0, y1, y2 = sx[i - 1], sx[i], sx[i + 1]
+                den = y0 - 2.0 * y1 + y2
+                if den < 0.0:
+                    h = math.log(xb[i + 1] / xb[i])
+                    vertex.append((j, float(xb[i] * math.exp(0.5 * h * (y0 - y2) / den))))
         brackets = nxt
+    if vertex:                              # one last point per bracket: the vertex
+        xv = np.array([v for _, v in vertex])
+        with np.errstate(divide="ignore"):
+            sv = -20.0 * np.log10(np.abs(1.0 + np.asarray(L_at(xv)).reshape(
+                xv.size, len(margins))))
+        for b, (j, v) in enumerate(vertex):
+            if sv[b, j] > best[j][0]:
+                best[j] = (float(sv[b, j]), v)
     return [m if db == m.sensitivity_peak_db else
             replace(m, sensitivity_peak_db=db, sensitivity_peak_hz=hz,
                     modulus_margin=10.0 ** (-db / 20.0))

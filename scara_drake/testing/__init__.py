@@ -500,8 +500,8 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
     * the MIMO closed loop is stable;
     * sensitivity peak <= ``sensitivity_peak_db`` (6 dB): max |1/(1 + L)| over frequency,
       the grid's three largest local maxima refined on the exact loop
-      (:func:`scara_drake.analysis.refine_sensitivity_peak`, within 0.001 dB of a bounded
-      search: a lightly damped mode's peak falls between any grid's points);
+      (:func:`scara_drake.analysis.refine_sensitivity_peak`: a lightly damped mode's peak
+      falls between any grid's points);
     * phase margin >= ``min_phase_margin_deg`` (when given);
     * closed-loop bandwidth (|T| = |L / (1 + L)| = 1/sqrt 2) >= ``min_bandwidth_hz`` (when
       given; a loop whose |T| stays above -3 dB up to Nyquist counts as that frequency).
