@@ -25,8 +25,10 @@ the same pieces, not a second model:
   ``systems.flexible.make_flexible`` (its discrete matrices, read Tc before actuation);
 * plant: the rigid arm M(q) qdd + h(q, qd) = tau of :mod:`scara_drake.dynamics` (the SDF
   plant's dynamics: no damping, no friction, the vertical axis clamped) integrated as
-  ``simulate``'s default integrator does: Drake's RK2 (explicit trapezoid, Heun) with one
-  fixed step per servo period, x_a = x0 + h f0, x1 = x_a + (h/2 f_a - h/2 f0);
+  ``simulate``'s default integrator does: Drake's RK2 (explicit trapezoid, Heun) with the
+  fixed step of ``simulation.plant_step_s`` (one step per servo period up to 1 ms, else the
+  period split into equal steps of at most 1 ms), x_a = x0 + h f0,
+  x1 = x_a + (h/2 f_a - h/2 f0);
 * references: the planner's own ``TrajectorySource`` at the sample instants k T (the
   outer loop's inputs) and ``motion.evaluate`` (the error), as ``simulate``;
 * safety stops: ``simulate`` checks after every chunk of ``check_interval_s``; the first
@@ -72,7 +74,7 @@ from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoopOptions, build_closed_loop, fused_outer_loop, resolve_gains
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .progress import ProgressLike, make_progress
-from .simulation import LONG_RUN_S, MAX_DURATION_S, simulate
+from .simulation import LONG_RUN_S, MAX_DURATION_S, plant_step_s, simulate
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
 from .systems.planner import make_reference_source
 from .trajectory import resolve_motion
@@ -183,6 +185,7 @@ class _Setup:
     q_limit: float
     kc: np.ndarray
     inv_ka: np.ndarray
+    plant_step: float = 0.0     # simulate's fixed RK2 step (plant_step_s of the period)
 
 
 def unsupported(outer_loop: str = "observer_corrector", gains: Any = None,
@@ -284,7 +287,7 @@ def _setup(motion: Any, outer_loop: str, gains: Any, plant: ScaraParameters,
                   flex_out=_Product(np.hstack([Cf, Df])),
                   flex_upd=_Product(np.hstack([Af, Bf])), nf=Af.shape[0],
                   a_plant=plant.bps(), q0=q0, opts=opts, q_limit=plant.q_limit, kc=kc[:, None],
-                  inv_ka=(1.0 / ka)[:, None])
+                  inv_ka=(1.0 / ka)[:, None], plant_step=plant_step_s(T))
 
 
 # ------------------------------------------------------------------------ the loop maths
@@ -433,17 +436,37 @@ def _step(s: _Setup, st: _State, n: int, cof, h: np.ndarray, q_meas: np.ndarray)
     st.xc = s.upd(xu)
     st.xf = s.flex_upd(np.vstack([st.xf, st.z]))
     st.z = z_new
-    dt = float(s.times[n + 1] - s.times[n])
-    f0 = _solve(cof, z_new - h)
-    qa = st.q + dt * st.v
-    va = st.v + dt * f0
-    cof_a, h_a, bad_a = _plant(qa, va, s.a_plant)
-    fa = _solve(cof_a, z_new - h_a)
-    st.q = qa + (va * (dt / 2) + st.v * (-dt / 2))
-    st.v = va + (fa * (dt / 2) + f0 * (-dt / 2))
-    for b in (bad, bad_a):
+    for b in (bad, _rk2(s, st, n, cof, h, z_new)):
         if b is not None:
             st.bad |= b
+
+
+def _rk2(s: _Setup, st: _State, n: int, cof, h: np.ndarray, z: np.ndarray):
+    """The plant from nT to (n+1)T under the held torque ``z``: Drake's RK2 with the fixed
+    step of :func:`scara_drake.simulation.plant_step_s` (one step per period up to 1 ms,
+    else the period split into equal steps of at most 1 ms, as ``simulate``), the last
+    step ending on the sample instant. Returns the non-finite corners (or None)."""
+    t0, t1 = float(s.times[n]), float(s.times[n + 1])
+    steps = max(1, round((t1 - t0) / s.plant_step))
+    bad_any = None
+    t = t0
+    for i in range(steps):
+        t_next = t1 if i == steps - 1 else t + s.plant_step
+        dt = t_next - t
+        if i:
+            cof, h, bad = _plant(st.q, st.v, s.a_plant)
+            bad_any = bad if bad_any is None or bad is None else bad_any | bad
+        f0 = _solve(cof, z - h)
+        qa = st.q + dt * st.v
+        va = st.v + dt * f0
+        cof_a, h_a, bad_a = _plant(qa, va, s.a_plant)
+        fa = _solve(cof_a, z - h_a)
+        st.q = qa + (va * (dt / 2) + st.v * (-dt / 2))
+        st.v = va + (fa * (dt / 2) + f0 * (-dt / 2))
+        if bad_a is not None:
+            bad_any = bad_a if bad_any is None else bad_any | bad_a
+        t = t_next
+    return bad_any
 
 
 def _run(s: _Setup, ahat: np.ndarray, record: bool, report) -> dict[str, Any]:
@@ -582,10 +605,17 @@ def simulate_corners(motion: Any, models: Sequence[ScaraParameters] | np.ndarray
                                            fused=True, **options), dur,
                          check_interval_s=check)
             emax[k] = np.max(np.abs(r.error), axis=0) if r.t.size else np.zeros(3)
+            if record:                   # the corner's record is Drake's
+                for key in ("q_true", "q"):
+                    out[key][k] = np.nan
+                    out[key][k, :r.t.size] = r.signals[key]
             reason.append(r.status.reason)
             joint.append(r.status.joint)
             stop_t.append(r.status.time)
         elif out["stop"][k] >= 0:
+            if record:                   # cut at the stop, as simulate cuts its record
+                for key in ("q_true", "q"):
+                    out[key][k, out["stop"][k] + 1:] = np.nan
             reason.append("joint_limit" if out["kind"][k] == 1 else "error_bound")
             joint.append(REVOLUTE_JOINTS[int(out["joint"][k])])
             stop_t.append(float(s.times[out["stop"][k]]))

@@ -27,6 +27,7 @@ from scara_drake.diagrams import build_closed_loop
 from scara_drake.gains import REPORT_GAINS
 from scara_drake.parameters import REVOLUTE_JOINTS, ScaraParameters
 from scara_drake.simulation import simulate
+from scara_drake.trajectory import PointToPoint
 
 ERROR = 0.07
 #: App. G's 512 sign corners, in time_domain_worst_case's order.
@@ -186,3 +187,36 @@ def test_progress_after_every_chunk():
                      progress=lambda done, total: seen.append((done, total)))
     assert [d for d, _ in seen] == pytest.approx([0.2, 0.4, 0.5])
     assert all(t == 0.5 for _, t in seen)
+
+
+def test_slow_servo_rate_integrates_as_simulate():
+    """Below 1 kHz ``simulate`` splits each servo period into RK2 steps of at most 1 ms
+    (``plant_step_s``); the batched path must too. With one 2 ms step per period the
+    trajectories of this 500 Hz run (R1 != R2, a payload) drifted 6e-5 rad apart."""
+    plant = NOMINAL.replace(R1=0.25, R2=0.18).with_payload(0.4, 0.1)
+    move = PointToPoint([0.2, -0.4, 0.3], [0.9, 0.5, -0.6], v_max=6, a_max=12)
+    model = plant.perturbed(ERROR, SIGNS[300])
+    opts = {"sample_rate_hz": 500.0, "quantize": False, "dac": False}
+    r = simulate(build_closed_loop(outer_loop="observer_corrector", motion=move,
+                                   plant_params=plant, model_params=model, fused=True,
+                                   **opts), 0.8)
+    b = simulate_corners(move, [model], plant_params=plant, duration=0.8, record=True,
+                         **opts)
+    assert np.array_equal(b.t, r.t)
+    np.testing.assert_allclose(b.q_true[0], r.signals["q_true"], rtol=0, atol=1e-12)
+
+
+def test_record_ends_at_the_stop():
+    """``record=True`` keeps a stopped corner's samples up to its stop only (NaN after),
+    as ``simulate`` cuts its record; here at 250 Hz, where a period is four RK2 steps."""
+    move = PointToPoint([0.2, -0.4, 0.3], [0.9, 0.5, -0.6], v_max=6, a_max=12)
+    model = NOMINAL.perturbed(ERROR, SIGNS[0])
+    opts = {"sample_rate_hz": 250.0, "error_bound_rad": 2e-3}
+    r = simulate(build_closed_loop(outer_loop="observer_corrector", motion=move,
+                                   model_params=model, fused=True, **opts), 1.5)
+    b = simulate_corners(move, [model], duration=1.5, record=True, **opts)
+    assert r.status.reason == "error_bound" and b.reason[0] == r.status.reason
+    assert b.time[0] == r.status.time == r.t[-1]
+    n = r.t.size
+    assert np.all(np.isfinite(b.q[0, :n])) and np.all(np.isnan(b.q[0, n:]))
+    assert np.max(np.abs(b.q[0, :n] - r.q)) <= RAD_PER_COUNT
