@@ -370,8 +370,10 @@ def _trimmed(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     if status is not None:
         keep = t <= status.time + 1e-12
         if status.reason == "diverged":   # what follows a non-finite sample is no record
-            keep &= np.cumsum(~(np.all(np.isfinite(sig["q_true"]), axis=1)
-                                & np.all(np.isfinite(sig["q"]), axis=1))) == 0
+            finite = np.ones(t.size, dtype=bool)   # every signal: a NaN torque of a state
+            for v in sig.values():                 # that is still finite counts too
+                finite &= np.all(np.isfinite(np.asarray(v).reshape(t.size, -1)), axis=1)
+            keep &= np.cumsum(~finite) == 0
         t = t[keep]
         sig = {k: v[keep] for k, v in sig.items()}
     else:

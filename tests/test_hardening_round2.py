@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from scara_drake import build_closed_loop, simulate
+from scara_drake import PointToPoint, build_closed_loop, simulate
 from scara_drake.gains import OuterLoopGains
 
 JOINTS = ("shoulder", "elbow", "wrist")
@@ -45,6 +45,9 @@ def _assert_diverged(r, cl):
     # within a few servo periods of the last finite sample of the record
     assert r.t.size > 0 and np.all(np.isfinite(r.q_true))
     assert r.t[-1] <= st.time + 1e-12 < r.t[-1] + 3 * cl.period
+    # the record is every signal's last finite samples: no NaN torque of a finite state
+    for name, v in r.signals.items():
+        assert np.all(np.isfinite(v)), name
 
 
 @pytest.mark.parametrize(("law", "backend"), LAWS)
@@ -53,6 +56,22 @@ def test_every_law_and_backend_returns_diverged(law, backend):
     motor laws); Drake's own decoupler already gave "diverged"."""
     cl = _diverging(law, backend)
     _assert_diverged(simulate(cl, duration=0.3), cl)
+
+
+def test_diverged_record_and_metrics_are_finite():
+    """The elbow's own loop is unstable at 1 kHz (90 Hz PD with the 5/24 ms delay: its
+    backward-difference loop on 1/s^2 has a pole of modulus 1.02); without the DAC the
+    state overflows. The sample where the state is still finite but the torque computed
+    from it is not (v^2 overflows in h(q, qd)) used to stay in the record: metrics gave a
+    NaN peak torque."""
+    g = OuterLoopGains(wd_hz=(3.0, 90.0, 3.0))
+    mv = PointToPoint([0, 0, 0], [0.3, 0.3, 0.3], v_max=2, a_max=5)
+    cl = build_closed_loop(outer_loop="pd", motion=mv, gains=g, flexible=False, dac=False,
+                           error_bound_rad=1e6)
+    r = simulate(cl, 1.5)
+    _assert_diverged(r, cl)
+    for joint, m in r.metrics().items():
+        assert math.isfinite(m["peak_torque_Nm"]) and math.isfinite(m["max_error_rad"]), joint
 
 
 def test_bps_decoupler_with_a_nonsense_model_diverges():
