@@ -104,8 +104,10 @@ def tables_i(*, configurations: dict[str, Sequence[float]] | None = None,
         "Tuner: a joint's wd (with its observer and corrector for the observer-corrector; "
         "the lowpass stays at Table I's) scales from the report's Table I values; bisection "
         "finds the largest scale whose "
-        "sensitivity peak is <= 6 dB in every configuration with that configuration's 7 % "
-        "worst-case model (sampled-data loop with ZOH, 5/24 ms delay, flexible modes).",
+        "sensitivity peak is <= 6 dB in every configuration with that configuration's "
+        + (f"{100 * model_error:g} % worst-case model" if model_error else
+           "perfect decoupler model (no model error)")
+        + " (sampled-data loop with ZOH, 5/24 ms delay, flexible modes).",
         "Our flexible modes were chosen so that the PD row reproduces Table I's PD; the "
         "report's own PD + lowpass gains give sensitivity peaks of 8-12 dB in our loop.",
     ]

@@ -39,6 +39,11 @@ REPORT_TABLE_6_4 = {
 REPORT_TABLE_J_2 = (535, 659, 1617)
 
 
+def _hz(gains) -> str:
+    """The gains' wd per joint [Hz], for a note."""
+    return " / ".join(f"{w:.3g}" for w in getattr(gains, "wd_hz", ()))
+
+
 def table_6_4(motions: Iterable[int] = range(1, 9), *, gains=FINAL_GAINS,
               flexible: Any = True, model_error: float | None = constants.APP_G_ERROR,
               fused: bool = False, twin: bool = False) -> Study:
@@ -74,13 +79,16 @@ def table_6_4(motions: Iterable[int] = range(1, 9), *, gains=FINAL_GAINS,
     header = ["motion"] + [f"{j[0].upper()} err {w}" for j in REVOLUTE_JOINTS
                            for w in ("rep", "ours")] \
         + [f"{j[0].upper()} settle ms {w}" for j in REVOLUTE_JOINTS for w in ("rep", "ours")]
+    model_text = "a perfect decoupler model" if model_error is None else (
+        f"decoupler with the {100 * model_error:g} % App. G worst-case pattern at each "
+        "motion's end configuration")
     notes = [
-        "Final controller of ch. 6 as we read Table 6.1 (gain and zero on encoder counts, "
-        "integrator per sample; see scara_drake.gains), "
+        ("Final controller of ch. 6 as we read Table 6.1 (gain and zero on encoder counts, "
+         "integrator per sample; see scara_drake.gains), " if gains is FINAL_GAINS else
+         f"The given outer-loop gains (wd {_hz(gains)} Hz), not Table 6.1's; ")
         + ("the default (fitted) flexible modes" if flexible is True else
            "no flexible modes" if flexible is False else "the given flexible modes")
-        + ", decoupler with the 7 % App. G worst-case pattern at each "
-        "motion's end configuration, no friction. The real robot's model error and "
+        + f", {model_text}, no friction. The real robot's model error and "
         "resonances are unknown, so the comparison is of magnitude and ranking: motion 7 "
         "(all axes, folded to extended) has the largest errors in both.",
         "Settling time: from the instant the commanded velocity becomes zero until |e| stays "
