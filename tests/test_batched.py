@@ -110,7 +110,9 @@ def test_joint_limit_and_divergence_as_drake():
         r = simulate(build_closed_loop(outer_loop="observer_corrector", motion=1, gains=g,
                                        fused=True, **opts), 1.0, check_interval_s=check)
         b = simulate_corners(1, [NOMINAL], gains=g, duration=1.0, check_interval_s=check,
-                             **opts)
+                             record=True, **opts)
+        # the record is the corner's own run's, cut where simulate cuts it
+        assert np.array_equal(b.q[0, :r.t.size], r.q) and np.all(np.isnan(b.q[0, r.t.size:]))
         assert (b.reason[0], b.joint[0], b.time[0]) == \
             (r.status.reason, r.status.joint, r.status.time)
         np.testing.assert_allclose(b.max_error_rad[0], np.max(np.abs(r.error), axis=0),
