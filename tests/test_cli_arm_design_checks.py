@@ -8,6 +8,7 @@ option on one line (exit 2) and the failed requirements' exit code 1."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import numpy as np
 import pytest
@@ -18,7 +19,9 @@ from scara_drake import cli
 from scara_drake.analysis.arm_loops import arm_check_requirements, arm_open_loop
 from scara_drake.analysis.decoupling import worst_case_decoupling
 from scara_drake.arm import load_arm
-from scara_drake.systems.arm_blocks import ArmHardware, equal_bandwidth_gains
+from scara_drake.cli import arm_design
+from scara_drake.systems.arm_blocks import ArmGains, ArmHardware, equal_bandwidth_gains
+from scara_drake.systems.arm_outer_loops import default_gains, gains_at
 
 ARM = load_arm(TWO_LINK)
 
@@ -156,3 +159,94 @@ def test_requirements_failed_is_exit_1_with_the_verdict(capsys):
     assert cli.main(["requirements", "--arm", TWO_LINK]) == 0
     assert capsys.readouterr().out.splitlines()[0].endswith(
         "0.07 model error, bandwidth > 10 Hz: PASSED")
+
+
+# ---------------------------------------------------------------- added after the first run
+def test_scara_only_options_are_refused_with_an_arm(capsys, tmp_path):
+    """``--plot``, ``--no-flexible``, ``--gains`` and ``--configs`` belong to the SCARA's
+    loop: with ``--arm`` each is refused by name, with the reason (nothing written)."""
+    why = ("not available with --arm (an arm's loop is its outer loop + computed torque on "
+           "its rigid model, ArmHardware)")
+    for cmd, extra, option in (("loops", ["--plot", str(tmp_path / "p")], "--plot"),
+                               ("loops", ["--configs", "report"], "--configs"),
+                               ("requirements", ["--no-flexible"], "--no-flexible"),
+                               ("requirements", ["--gains", "final"], "--gains")):
+        assert cli_error(capsys, cmd, "--arm", TWO_LINK, *extra) == (
+            f"scara-drake {cmd}: error: {option}: {why}")
+    assert not (tmp_path / "p").exists()
+
+
+def test_a_filter_without_wd_takes_the_default_gains_of_the_given_hardware(capsys):
+    """``--lowpass-hz`` alone: the pd_lowpass default gains of the 2 kHz, 0.2 ms hardware
+    (the 6 dB rule's wd depends on the period and delay), its lowpass replaced."""
+    out = cli_json(capsys, "loops", "--arm", TWO_LINK, "--outer-loop", "pd_lowpass",
+                   "--lowpass-hz", "300", "--sample-rate-hz", "2000", "--delay-ms", "0.2",
+                   "--n-freq", "200")
+    hw = ArmHardware(servo_rate_hz=2000.0, delay_s=2e-4)
+    g = dataclasses.replace(default_gains("pd_lowpass", 2, hw), lowpass_hz=(300.0, 300.0))
+    assert out["command"] == "loops"
+    assert out["settings"]["wd_hz"] == pytest.approx(g.wd_hz, rel=1e-12)
+    assert g.wd_hz != pytest.approx(default_gains("pd_lowpass", 2).wd_hz, rel=1e-3)
+    la = arm_open_loop(ARM, np.zeros(2), gains=g, hardware=hw, n_freqs=200,
+                       outer_loop="pd_lowpass")
+    _same_joints(out["configurations"][0]["joints"], la)
+
+
+def test_loops_text_of_a_fast_servo_with_two_wds(capsys):
+    """1 MHz with wd 5000 / 6000 Hz: crossovers and bandwidths above 1e4 Hz print in
+    ``.4g``'s exponent form (lower case), the header shows the first joint's wd."""
+    assert cli.main(["loops", "--arm", TWO_LINK, "--sample-rate-hz", "1e6", "--wd-hz",
+                     "5000,6000", "--n-freq", "300"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == ("loops pd on two_link.sdf (2 joints: shoulder, elbow): 1e+06 Hz, "
+                        "delay 0 ms, wd 5000 Hz, rigid model, perfect model")
+    a, b = gains_at("pd", 5000.0, 1), gains_at("pd", 6000.0, 1)
+    g = _two_joint_gains(a, b)
+    la = arm_open_loop(ARM, np.zeros(2), gains=g, hardware=ArmHardware(servo_rate_hz=1e6),
+                       n_freqs=300)
+    pms = []
+    for line, jl in zip(lines[4:6], la.joints, strict=True):
+        j = argparse.Namespace(**jl.as_dict())
+        assert j.crossover_hz > 1e4 and j.bandwidth_hz > 1e4
+        assert line.split() == [j.joint, f"{j.crossover_hz:.4g}", f"{j.phase_margin_deg:.1f}",
+                                f"{j.gain_margin_db:.2f}", f"{j.sensitivity_peak_db:.2f}",
+                                f"{j.bandwidth_hz:.4g}"]
+        assert "e+04" in line
+        pms.append(j.phase_margin_deg)
+    assert any(f"{p:.1f}" != f"{p:.4g}" for p in pms)       # one decimal, not 4 digits
+
+
+def _two_joint_gains(a, b):
+    """ArmGains of two joints from the one-joint gains ``a`` and ``b`` (what --wd-hz A,B
+    sets: each joint's wd and damping)."""
+    return ArmGains((a.wd_hz[0], b.wd_hz[0]), (a.zeta[0], b.zeta[0]))
+
+
+def test_a_library_refusal_names_q_in_loops_and_error_in_requirements(capsys, monkeypatch):
+    def bad(*a, **k):
+        raise ValueError("no loop here")
+    monkeypatch.setattr(arm_design, "arm_open_loop", bad)
+    monkeypatch.setattr(arm_design, "arm_check_requirements", bad)
+    assert cli_error(capsys, "loops", "--arm", TWO_LINK) == (
+        "scara-drake loops: error: --q: no loop here")
+    assert cli_error(capsys, "requirements", "--arm", TWO_LINK) == (
+        "scara-drake requirements: error: --error: no loop here")
+
+
+def test_requirements_take_the_outer_loop_and_its_gains(capsys):
+    """pd_lowpass at wd 30 Hz (its lowpass by the rule): the library's check of the same
+    outer loop and gains, the settings naming both."""
+    out = cli_json(capsys, "requirements", "--arm", TWO_LINK, "--outer-loop", "pd_lowpass",
+                   "--wd-hz", "30", "--min-bandwidth-hz", "5", "--n-freq", "200")
+    g = gains_at("pd_lowpass", 30.0, 2)
+    rep = arm_check_requirements(ARM, {"[0,0]": np.zeros(2)}, error=0.07, gains=g,
+                                 min_bandwidth_hz=5.0, n_freqs=200, outer_loop="pd_lowpass")
+    ref = arm_check_requirements(ARM, {"[0,0]": np.zeros(2)}, error=0.07, gains=g,
+                                 min_bandwidth_hz=5.0, n_freqs=200, outer_loop="pd")
+    assert out["command"] == "requirements"
+    assert out["settings"]["outer_loop"] == "pd_lowpass"
+    assert out["settings"]["wd_hz"] == [30.0, 30.0]
+    assert out["min_bandwidth_hz"] == pytest.approx(
+        dict(zip(rep.joint_names, rep.min_bandwidth_hz, strict=True)), rel=1e-12)
+    assert rep.min_bandwidth_hz != pytest.approx(ref.min_bandwidth_hz, rel=1e-3)
+    assert out["summary"] == rep.summary()
