@@ -256,3 +256,140 @@ def test_write_sim_csv_skips_the_signals_a_run_lacks_and_blames_csv(tmp_path):
     with pytest.raises(cli.CliError, match=r"^--csv: "):
         cli_arm._write_sim_csv(bad, str(tmp_path / "b.csv"))
     assert math.isfinite(float(lines[1].split(",")[0]))
+
+
+# ---------------------------------------------------------------- added after the first run
+def test_frf_arm_is_the_arms_rigid_frf_and_refuses_the_scara_options(capsys):
+    """``frf --arm``: the two-link arm's coupled FRF (App. B on its own model) at its q,
+    two joints; ``--flexible`` and ``--payload`` are the SCARA's, refused by name."""
+    from test_arm_cli import TWO_LINK
+
+    from scara_drake.arm import load_arm
+    arm = load_arm(TWO_LINK)
+    doc = cli_json(capsys, "frf", "--arm", TWO_LINK, "--kind", "coupled", "--q", "10,20",
+                   "--n", "3", "--at", "10")
+    q = np.radians([10.0, 20.0])
+    assert doc["command"] == "frf" and doc["joints"] == ["shoulder", "elbow"]
+    G = coupled_frf(q, freqs_log(1.0, 500.0, 3), params=arm)
+    assert _arr(doc["magnitude_db"]) == pytest.approx(_db(G), rel=1e-12)
+    why = "not available with --arm (an arm's FRF is rigid, without a payload)"
+    for option, extra in (("--flexible", []), ("--payload", ["0.5"])):
+        assert cli_error(capsys, "frf", "--arm", TWO_LINK, option, *extra) == (
+            f"scara-drake frf: error: {option}: {why}")
+
+
+def test_frf_decoupled_flexible_with_a_payload_and_a_worst_model(capsys, tmp_path):
+    """Every input reaches both the grid and the ``--at`` highlights: the flexible plant
+    with 0.3 kg behind the 5 % worst decoupler (App. G) at [0,90,0]; the JSON names the CSV
+    written beside it."""
+    csv = tmp_path / "g.csv"
+    csv.write_text("old")
+    doc = cli_json(capsys, "frf", "--q", "0,90,0", "--payload", "0.3", "--model-error",
+                   "0.05", "--flexible", "--n", "3", "--at", "10,3", "--csv", str(csv),
+                   "--force")
+    q = np.radians([0.0, 90.0, 0.0])
+    nominal = ScaraParameters.nominal()
+    kw = dict(plant_params=nominal.with_payload(0.3, nominal.R3),
+              model_params=worst_case_model(q, 0.05, params=nominal), flexible=True)
+    G = decoupled_frf(q, freqs_log(1.0, 500.0, 3), **kw)
+    assert _arr(doc["magnitude_db"]) == pytest.approx(_db(G), rel=1e-12)
+    H = decoupled_frf(q, np.array([3.0, 10.0]), **kw)
+    assert [h["freq_hz"] for h in doc["highlights"]] == [3.0, 10.0]
+    for h, Hk in zip(doc["highlights"], H, strict=True):
+        assert _arr(h["magnitude_db"]) == pytest.approx(_db(Hk), rel=1e-12)
+    rigid = decoupled_frf(q, np.array([3.0, 10.0]), **{**kw, "flexible": False})
+    assert not np.allclose(H, rigid, rtol=1e-6)                    # the modes are felt
+    assert doc["command"] == "frf" and doc["csv"] == str(csv)
+    assert np.loadtxt(csv, delimiter=",", skiprows=1).shape[0] == 3   # replaced (--force)
+
+
+def test_frf_text_prints_two_decimals(capsys):
+    """The tables are in dB to two decimals, also for values of one or three digits."""
+    assert cli.main(["frf", "--kind", "coupled", "--n", "2", "--at", "1,100"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    q = np.radians([180.0] * 3)
+    H = _db(coupled_frf(q, np.array([1.0, 100.0])))
+    assert lines[1:3] == ["", "1 Hz"] and lines[7:9] == ["", "100 Hz"]
+    cells = []
+    for block, Hk in ((lines[4:7], H[0]), (lines[10:13], H[1])):
+        for o, (line, name) in enumerate(zip(block, JOINTS, strict=True)):
+            assert line.split() == ["out", name, *(f"{Hk[o, i]:.2f}" for i in range(3))]
+            cells += list(Hk[o])
+    assert any(f"{v:.2f}" != f"{v:.4g}" for v in cells)      # 2.48 and -100.25 dB
+
+
+def test_simulates_csv_of_pd_lowpass_has_the_lowpass_velocities(capsys, tmp_path,
+                                                                 monkeypatch):
+    """pd_lowpass logs the lowpass-filtered velocity: its three columns in rad/s."""
+    runs = []
+    real = cli_arm.simulate
+
+    def spy(*a, **k):
+        runs.append(real(*a, **k))
+        return runs[-1]
+    monkeypatch.setattr(cli_arm, "simulate", spy)
+    csv = tmp_path / "run.csv"
+    assert cli.main(["simulate", "--outer-loop", "pd_lowpass", "--duration", "0.02", "--csv",
+                     str(csv)]) == 0
+    capsys.readouterr()
+    header = csv.read_text().splitlines()[0].split(",")
+    names = [f"qd_lowpass_{j}_rad_s" for j in JOINTS]
+    assert set(names) <= set(header)
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    got = data[:, [header.index(n) for n in names]]
+    np.testing.assert_allclose(got, np.asarray(runs[-1].signals["qd_lowpass"]), rtol=1e-9,
+                               atol=1e-15)
+
+
+def test_every_documented_choice_parses():
+    """Each choice ``--help`` lists is accepted as given (a default is never checked
+    against the choices, so only an explicit one shows a misspelt choice)."""
+    for kind in ("coupled", "decoupled"):
+        assert _parse(build_parser(), ["frf", "--kind", kind]).kind == kind
+    for joint in (*JOINTS, "each", "all"):
+        assert _parse(build_parser(), ["sweep", "--input-joint", joint]).input_joint == joint
+    for ex in ("auto", "serial", "threads", "processes"):
+        assert _parse(build_parser(), ["sweep", "--executor", ex]).executor == ex
+
+
+def _epilog_keys(capsys, command: str) -> list[str]:
+    assert cli.main([command, "--help"]) == 0
+    h = " ".join(capsys.readouterr().out.split())
+    keys = h.split("JSON (--json, schema_version 1): ", 1)[1].split(". Joint angles", 1)[0]
+    return keys.split(", ")
+
+
+def test_the_help_names_the_json_keys_and_each_default(capsys):
+    """The epilog of ``--help`` lists the keys of the JSON object, in order; every option
+    with a default shows it."""
+    doc = cli_json(capsys, "frf", "--n", "2", "--at", "10")
+    assert _epilog_keys(capsys, "frf") == list(doc)
+    doc = cli_json(capsys, "simulate", "--duration", "0.01")
+    assert _epilog_keys(capsys, "simulate") == list(doc)
+    assert cli.main(["frf", "--help"]) == 0
+    h = " ".join(capsys.readouterr().out.split())
+    assert "--model-error FRACTION decoupler model error with the worst-case pattern at q " \
+           "(decoupled) (default: 0.0)" in h
+    assert cli.main(["sweep", "--help"]) == 0
+    h = " ".join(capsys.readouterr().out.split())
+    assert "--q A,B,C configuration [deg] (default: 180,180,180)" in h
+    assert "--payload KG payload [kg] at R3 unknown to the decoupler (App. G.2) " \
+           "(default: 0.0)" in h
+    assert "'each' (default): every input at its own worst corner" in h
+
+
+def test_sweep_runs_the_librarys_worst_case(capsys):
+    """``sweep`` one input at [0,90,0] without the interior search: App. G's worst corner
+    of the library, the settings as given."""
+    from scara_drake.analysis.decoupling import worst_case_decoupling
+    doc = cli_json(capsys, "sweep", "--q", "0,90,0", "--input-joint", "elbow",
+                   "--no-interior", "--error", "0.05", "--freq-hz", "5")
+    q = np.radians([0.0, 90.0, 0.0])
+    wc = worst_case_decoupling(0.05, q, freq_hz=5.0, input_joint="elbow",
+                               check_interior=False)
+    assert doc["command"] == "sweep"
+    assert doc["margin_db"] == pytest.approx(wc.margin_db, rel=1e-12)
+    assert doc["signs"] == list(wc.signs)
+    s = doc["settings"]
+    assert (s["error"], s["input_joint"], s["check_interior"], s["freq_hz"]) == (
+        0.05, "elbow", False, [5.0])
