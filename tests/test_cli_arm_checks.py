@@ -366,6 +366,8 @@ def test_the_help_names_the_json_keys_and_each_default(capsys):
     assert _epilog_keys(capsys, "frf") == list(doc)
     doc = cli_json(capsys, "simulate", "--duration", "0.01")
     assert _epilog_keys(capsys, "simulate") == list(doc)
+    doc = cli_json(capsys, "sweep", "--no-interior")
+    assert _epilog_keys(capsys, "sweep") == list(doc)
     assert cli.main(["frf", "--help"]) == 0
     h = " ".join(capsys.readouterr().out.split())
     assert "--model-error FRACTION decoupler model error with the worst-case pattern at q " \

@@ -315,7 +315,7 @@ def _add_sweep_parser(sub) -> argparse.ArgumentParser:
                     "configuration (Tables G.1-G.3), with an interior search.",
         epilog=_json_epilog("margin_db, per_input_margin_db, signs, sign_fields, "
                             "gains_freq_hz, gains_db, velocity_gains_db, report_gains, "
-                            "interior"))
+                            "interior, per_input_signs, note"))
     p.add_argument("--error", type=_fraction, metavar="FRACTION", default=APP_G_ERROR,
                    help="model error fraction")
     p.add_argument("--q", type=_pose_values, default=(180.0, 180.0, 180.0), metavar="A,B,C",
