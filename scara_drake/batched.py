@@ -548,9 +548,9 @@ def _check_motion(motion: Any, plant: ScaraParameters) -> None:
     if np.any(np.abs(qd0) > 1e-9):
         raise ValueError(f"the motion must start at rest at t = 0, got qd_ref(0) = "
                          f"{qd0.tolist()} rad/s")
-    if np.any(np.abs(q0) > plant.q_limit):
-        raise ValueError(f"motion starts beyond the +/-{math.degrees(plant.q_limit):.0f} deg "
-                         f"joint range: q_start = {q0.tolist()}")
+    if np.any(np.abs(q0) >= plant.q_limit):           # at a stopper: the run's first stop
+        raise ValueError(f"motion starts at or beyond the +/-{math.degrees(plant.q_limit):.0f} "
+                         f"deg stoppers (a run stops there): q_start = {q0.tolist()}")
 
 
 def simulate_corners(motion: Any, models: Sequence[ScaraParameters] | np.ndarray, *,

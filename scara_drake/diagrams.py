@@ -353,9 +353,10 @@ def _resolve(config: LoopConfig, meshcat: Any) -> _Loop:
     if v.mode == "controlled" and not 0.0 <= v.position_m <= plant_params.z_stroke:
         raise ValueError(f"vertical_position_m must lie in the 0..{plant_params.z_stroke} m "
                          f"stroke, got {v.position_m!r}")
-    if np.any(np.abs(q0) > plant_params.q_limit):
-        raise ValueError(f"motion starts beyond the +/-{math.degrees(plant_params.q_limit):.0f}"
-                         f" deg joint range: q_start = {q0.tolist()}")
+    if np.any(np.abs(q0) >= plant_params.q_limit):    # at a stopper: the run's first stop
+        raise ValueError(f"motion starts at or beyond the +/-"
+                         f"{math.degrees(plant_params.q_limit):.0f} deg stoppers (a run stops "
+                         f"there): q_start = {q0.tolist()}")
     return _Loop(config=config, motion=motion, plant_params=plant_params,
                  model_params=model_params, gains=gains, meshcat=meshcat)
 
