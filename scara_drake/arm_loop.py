@@ -56,7 +56,7 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
-from .arm import Arm
+from .arm import Arm, position_limits
 from .arm.loader import load_chain
 from .arm.model import _spatial
 from .systems.arm_blocks import (
@@ -210,7 +210,30 @@ def check_arm_config(config: Any) -> tuple[Arm, Arm]:
                          f"{type(config.hardware).__name__}")
     if config.gains is not None:
         check_gains(outer, config.gains, plant.num_joints)
+    if isinstance(m, ArmMove):
+        _check_move_within_limits(plant, m)
     return plant, model
+
+
+def joint_value_text(arm: Arm, k: int, x: float) -> str:
+    """``x`` of joint k in the user's unit: degrees for a revolute joint, metres else."""
+    if arm.chain.joints[k].type_name() == "revolute":
+        return f"{np.degrees(x):.4g} deg"
+    return f"{x:.4g} m"
+
+
+def _check_move_within_limits(arm: Arm, move: ArmMove) -> None:
+    """The move's start and end within the file's position limits (the quintic moves
+    monotonically between them); ValueError naming the joint, the value and the limits."""
+    lo, hi = position_limits(arm)
+    for what, q in (("q_start", move.q_start), ("q_end", move.q_end)):
+        for k, x in enumerate(q):
+            if not lo[k] <= x <= hi[k]:
+                raise ValueError(
+                    f"motion.{what}: joint {arm.joint_names[k]!r} at "
+                    f"{joint_value_text(arm, k, x)} is beyond the limits of "
+                    f"{arm.chain.path.name} [{joint_value_text(arm, k, lo[k])}, "
+                    f"{joint_value_text(arm, k, hi[k])}]")
 
 
 def _selection(chain: Any, plant: MultibodyPlant) -> tuple[np.ndarray, np.ndarray]:

@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
-from .arm_loop import ArmClosedLoop
+from .arm import position_limits
+from .arm_loop import ArmClosedLoop, joint_value_text
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoop
 from .parameters import REVOLUTE_JOINTS
@@ -526,25 +527,83 @@ def _collect(loop: ArmClosedLoop, context: Any) -> tuple[np.ndarray, dict[str, n
     return t, sig
 
 
+def _arm_violations(loop: ArmClosedLoop, sig: dict[str, np.ndarray], k_end: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(beyond the file's limits, beyond the error bound) per sample and joint up to
+    sample k_end, and the limits (lower, upper)."""
+    lo, hi = position_limits(loop.plant_arm)
+    q = sig["q_true"][:k_end]
+    with np.errstate(invalid="ignore"):
+        beyond = (q < lo) | (q > hi)
+        over = np.abs(sig["q_ref"][:k_end] - q) > loop.error_bound_rad
+    return beyond, over, lo, hi
+
+
+def _arm_diverged(loop: ArmClosedLoop, sig: dict[str, np.ndarray], k_bad: int,
+                  t_stop: float, cause: str) -> SimulationStatus:
+    """Status ``diverged`` naming the joint that ran away: the first to leave the safe range
+    (its limits, the error bound) before sample k_bad, else the first non-finite one at
+    k_bad, else the one with the largest tracking error in the last sample."""
+    beyond, over, lo, hi = _arm_violations(loop, sig, k_bad)
+    viol = beyond | over
+    rows = np.flatnonzero(viol.any(axis=1))
+    q, first = sig["q_true"], ""
+    if rows.size:
+        k = int(rows[0])
+        j = int(np.argmax(viol[k]))
+        arm = loop.plant_arm
+        what = (f"its limit at {joint_value_text(arm, j, q[k, j])}" if beyond[k, j] else
+                f"tracking error {sig['q_ref'][k, j] - q[k, j]:+.3g} beyond the "
+                f"{loop.error_bound_rad:g} bound")
+        t_k = k * loop.period
+        first = f"; it left the safe range first ({what} at t = {t_k:.4f} s)"
+    elif k_bad < q.shape[0]:
+        j = int(np.argmax(~np.isfinite(q[k_bad]) | ~np.isfinite(sig["qd_true"][k_bad])))
+    elif q.shape[0]:
+        with np.errstate(invalid="ignore"):
+            j = int(np.nanargmax(np.abs(sig["q_ref"][-1] - q[-1]))) \
+                if np.any(np.isfinite(q[-1])) else 0
+    else:
+        j = 0
+    name = loop.joint_names[j]
+    return SimulationStatus(False, "diverged", name, t_stop,
+                            f"the loop diverged: {name} ran away{first}; {cause} at "
+                            f"t = {t_stop:.4f} s")
+
+
 def _status(loop: ArmClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray]
             ) -> SimulationStatus | None:
+    """First safety violation of an arm's run, as the SCARA's: a non-finite state in the
+    record makes it ``diverged`` (naming the joint that left the safe range first);
+    otherwise the first sample of a joint beyond its file's position limits
+    (``joint_limit``) or of a tracking error beyond the bound (``error_bound``)."""
     if t.size == 0:
         return None
     bad = ~np.all(np.isfinite(sig["q_true"]), axis=1) | ~np.all(np.isfinite(sig["qd_true"]),
                                                               axis=1)
     if np.any(bad):
-        k = int(np.argmax(bad))
-        return SimulationStatus(False, "diverged", None, float(t[k]),
-                                f"non-finite state at t = {t[k]:.3f} s")
-    e = np.abs(sig["q_ref"] - sig["q_true"])
-    over = e > loop.error_bound_rad
-    if np.any(over):
-        k, j = np.argwhere(over)[0]
+        k_bad = int(np.argmax(bad))
+        return _arm_diverged(loop, sig, k_bad, float(t[k_bad]), "the state became non-finite")
+    beyond, over, lo, hi = _arm_violations(loop, sig, t.size)
+    rows = np.flatnonzero(beyond.any(axis=1) | over.any(axis=1))
+    if rows.size == 0:
+        return None
+    k = int(rows[0])
+    arm, q = loop.plant_arm, sig["q_true"]
+    if beyond[k].any():
+        j = int(np.argmax(beyond[k]))
         name = loop.joint_names[j]
-        return SimulationStatus(False, "error_bound", name, float(t[k]),
-                                f"{name} tracking error {e[k, j]:.3g} beyond "
-                                f"{loop.error_bound_rad:g} at t = {t[k]:.3f} s")
-    return None
+        return SimulationStatus(
+            False, "joint_limit", name, float(t[k]),
+            f"{name} passed its limit ({joint_value_text(arm, j, q[k, j])}, limits "
+            f"[{joint_value_text(arm, j, lo[j])}, {joint_value_text(arm, j, hi[j])}] of "
+            f"{arm.chain.path.name}) at t = {t[k]:.4f} s")
+    e = sig["q_ref"][k] - q[k]
+    j = int(np.argmax(np.where(over[k], np.abs(e), -1.0)))
+    name = loop.joint_names[j]
+    return SimulationStatus(False, "error_bound", name, float(t[k]),
+                            f"{name} tracking error {abs(e[j]):.3g} beyond "
+                            f"{loop.error_bound_rad:g} at t = {t[k]:.3f} s")
 
 
 def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
@@ -570,13 +629,22 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
         try:
             sim.AdvanceTo(t_now)
         except (RuntimeError, ArithmeticError, ValueError) as err:
-            status = SimulationStatus(False, "diverged", None, float(context.get_time()),
-                                      str(err).splitlines()[0] if str(err) else "failed")
+            tf, sf = _collect(loop, context)
+            first = str(err).splitlines()[0] if str(err) else type(err).__name__
+            bad = ~np.all(np.isfinite(sf["q_true"]), axis=1) if tf.size else np.zeros(0, bool)
+            status = _arm_diverged(loop, sf, int(np.argmax(bad)) if bad.any() else tf.size,
+                                   float(context.get_time()),
+                                   f"the simulation failed ({first})")
             break
         status = _status(loop, *_collect(loop, context))
     t, sig = _collect(loop, context)
     if status is not None and status.time is not None:
         keep = t <= status.time + 1e-12
+        if status.reason == "diverged":          # no sample from the first non-finite one on
+            finite = np.ones(t.size, dtype=bool)
+            for v in sig.values():
+                finite &= np.all(np.isfinite(np.asarray(v).reshape(t.size, -1)), axis=1)
+            keep &= np.cumsum(~finite) == 0
         t, sig = t[keep], {k: v[keep] for k, v in sig.items()}
     return ArmSimulationResult(t=t, signals=sig, status=status or SimulationStatus(True),
                                closed_loop=loop, wall_time_s=time.perf_counter() - wall0)

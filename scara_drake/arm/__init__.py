@@ -20,8 +20,9 @@ Shipped arms (package data ``scara_drake.sdf``): ``scara.sdf`` (with
 
 from .base import BaseParameters
 from .decoupling import ArmWorstCase, arm_worst_case_decoupling, corner_signs
-from .limits import JointFileLimits, file_limits
+from .limits import JointFileLimits, file_limits, position_limits
 from .model import Arm, load_arm
 
 __all__ = ["Arm", "ArmWorstCase", "BaseParameters", "JointFileLimits",
-           "arm_worst_case_decoupling", "corner_signs", "file_limits", "load_arm"]
+           "arm_worst_case_decoupling", "corner_signs", "file_limits", "load_arm",
+           "position_limits"]

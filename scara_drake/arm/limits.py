@@ -38,10 +38,12 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 if TYPE_CHECKING:  # pragma: no cover
     from .model import Arm
 
-__all__ = ["JointFileLimits", "file_limits"]
+__all__ = ["JointFileLimits", "file_limits", "position_limits"]
 
 
 @dataclass(frozen=True)
@@ -140,3 +142,15 @@ def file_limits(arm: Arm, *, check_bare: bool = True) -> tuple[JointFileLimits, 
         out.append(JointFileLimits(name, effort, source, v if math.isfinite(v) else None,
                                    float(reflected[k]), actuated))
     return tuple(out)
+
+
+def position_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) (n,) position limits of ``arm``'s joints [rad or m], base to tip, from
+    its file (URDF ``<limit lower upper>``, SDF ``<axis><limit><lower>/<upper>``, as Drake
+    reads them); -inf / +inf where the file sets none (a URDF ``continuous`` joint). The
+    plant does not enforce them (a continuous MultibodyPlant ignores joint limits): the
+    loop's builder refuses a move beyond them and a run that passes one stops there, as the
+    SCARA's stoppers (:func:`scara_drake.simulation.simulate_arm`)."""
+    lo = np.array([float(j.position_lower_limits()[0]) for j in arm.chain.joints])
+    hi = np.array([float(j.position_upper_limits()[0]) for j in arm.chain.joints])
+    return lo, hi
