@@ -481,3 +481,56 @@ def test_a_peak_the_grid_holds_is_kept():
     f2 = np.geomspace(0.1, 1.0, 50)                    # |S| still rising at the end
     m2 = loop_margins(smooth(f2), f2)
     assert refine_sensitivity_peak(m2, f2, smooth(f2), smooth) is m2
+
+
+def _ripple_and_sharp_loop(f):
+    """1 + L = 1 / g with g = |S| given: five smooth ripples of 0.8 dB (five inner maxima on
+    any grid) and one sharp peak at 23 Hz, 0.01 Hz wide, 12 dB high: the grid sees it lower
+    than its true height but still as its largest maximum."""
+    f = np.asarray(f, dtype=float)
+    g = 1.0 + 0.1 * np.sin(2.5 * np.log(f)) ** 2 + 3.0 / (1.0 + ((f - 23.0) / 0.01) ** 2)
+    return 1.0 / g - 1.0
+
+
+def test_the_largest_maxima_are_refined_when_the_grid_has_more_than_three():
+    from scara_drake.analysis.margins import REFINED_MAXIMA, refine_sensitivity_peak
+    f = np.geomspace(1.0, 1000.0, 600)
+    L = _ripple_and_sharp_loop(f)
+    s = -20 * np.log10(np.abs(1 + L))
+    inner = np.flatnonzero((s[1:-1] >= s[:-2]) & (s[1:-1] >= s[2:])) + 1
+    assert inner.size > REFINED_MAXIMA and f[inner[np.argmax(s[inner])]] == \
+        pytest.approx(23.0, rel=0.02)
+    m = loop_margins(L, f)
+    r = refine_sensitivity_peak(m, f, L, _ripple_and_sharp_loop)
+    true_db = 20 * math.log10(4.0 + 0.1 * math.sin(2.5 * math.log(23.0)) ** 2)
+    assert m.sensitivity_peak_db < true_db - 1.0                  # the grid reads it low
+    assert r.sensitivity_peak_db == pytest.approx(true_db, abs=1e-4)
+    assert r.sensitivity_peak_hz == pytest.approx(23.0, abs=1e-3)
+
+
+def test_a_loop_through_minus_one_refines_to_an_infinite_peak_without_a_warning():
+    """|1 + L| = 0 at the searched points (the loop passes through -1: Ms = inf, modulus
+    margin 0): no divide-by-zero RuntimeWarning from the grid, the stages or the vertex."""
+    from scara_drake.analysis.margins import refine_sensitivity_peak
+    f = np.geomspace(1.0, 100.0, 200)
+    L = _sharp_loop(f)
+    m = loop_margins(L, f)
+    for through_at in (0, 1, 2):               # the first stage, the second, the vertex
+        calls = []
+
+        def L_at(x, through_at=through_at, calls=calls):
+            calls.append(1)
+            out = _sharp_loop(x)
+            return np.full_like(out, -1.0) if len(calls) - 1 == through_at else out
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            r = refine_sensitivity_peak(m, f, L, L_at)
+        assert len(calls) == (3 if through_at == 2 else 2)   # inf everywhere: no vertex
+        assert r.sensitivity_peak_db == math.inf and r.modulus_margin == 0.0
+    grid = L.copy()
+    grid[np.argmax(-np.abs(1 + L))] = -1.0     # the grid itself through -1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = refine_sensitivity_peak(loop_margins(L, f), f, grid, _sharp_loop)
+    assert math.isfinite(r.sensitivity_peak_db)     # refined where the real loop is
