@@ -101,6 +101,37 @@ def test_the_help_says_the_defaults(command, texts, capsys):
         assert text in h, text
 
 
+_GAINS = ["--gains {report,final}", "--wd-hz A,B,C", "--observer-hz A,B,C",
+          "--corrector-hz A,B,C", "--lowpass-hz A,B,C"]
+_RATES = ["--sample-rate-hz HZ", "--delay-ms MS", "--no-flexible"]
+_CONFIGS = ["--q A,B,C", "--configs {report}", "--n-freq N"]
+_ALL = "{pd,pd_lowpass,observer_corrector,decentralized}"
+_DEC = "{pd,pd_lowpass,observer_corrector}"
+
+
+@pytest.mark.parametrize("command, options", [
+    ("loops", [f"--outer-loop {_ALL}", f"--structure {_ALL}", *_CONFIGS,
+               "--model-error FRACTION", *_GAINS, *_RATES, "--plot DIR", "--force"]),
+    ("tune", [f"--outer-loop {_DEC}", f"--structure {_DEC}", *_CONFIGS,
+              "--model-error FRACTION", "--limit-db DB", "--iterations N", *_GAINS, *_RATES]),
+    ("requirements", [f"--outer-loop {_ALL}", f"--structure {_ALL}", *_CONFIGS,
+                      "--error FRACTION", "--min-bandwidth-hz HZ", "--freq-hz HZ", *_GAINS,
+                      *_RATES]),
+    ("export", [f"--outer-loop {_ALL}", f"--structure {_ALL}", "--sample-rate-hz HZ",
+                *_GAINS, "--header FILE", "--json-file FILE", "--force"]),
+])
+def test_the_usage_lists_each_option_with_its_unit(command, options, capsys):
+    """The usage line: every option of the command, its value's unit or kind (HZ, DB,
+    FRACTION, FILE, DIR), the arm option on the three loop commands only."""
+    import re
+
+    assert cli.main([command, "--help"]) == 0
+    usage = " ".join(capsys.readouterr().out.split("\n\n")[0].split())
+    arm = [] if command == "export" else ["--arm FILE"]
+    assert re.findall(r"\[([^\[\]]+)\]", usage) == ["-h", *options, "--json", "--config FILE",
+                                                     *arm]
+
+
 @pytest.mark.parametrize("command, choices", [
     ("loops", ("pd", "pd_lowpass", "observer_corrector", "decentralized")),
     ("tune", ("pd", "pd_lowpass", "observer_corrector")),

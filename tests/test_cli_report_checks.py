@@ -147,3 +147,20 @@ def test_an_arms_report_on_a_terminal_is_echoed_and_takes_pd_lowpass(capsys, tmp
                      "--outer-loop", "pd_lowpass"]) == 0
     kw = spies.arm.calls[-1][1]
     assert kw["echo"] is print and kw["outer_loop"] == "pd_lowpass"
+
+
+def test_a_config_files_report_table_sets_the_folder_and_quick_flags_override_it(
+        capsys, tmp_path, spies):
+    cfg = tmp_path / "scara.toml"
+    cfg.write_text(f'[report]\nout = "{(tmp_path / "from_file").as_posix()}"\nquick = true\n')
+    assert cli.main(["report", "--config", str(cfg), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["settings"] == {"out": str(tmp_path / "from_file"), "quick": True,
+                               "force": False}
+    (args, kw), = spies.scara.calls
+    assert Path(args[0]) == tmp_path / "from_file" and kw["quick"] is True
+    # a flag wins over the file's value
+    assert cli.main(["report", "--config", str(cfg), "--out", str(tmp_path / "flag"),
+                     "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["settings"]["out"] == str(tmp_path / "flag")
+    assert Path(spies.scara.calls[-1][0][0]) == tmp_path / "flag"
