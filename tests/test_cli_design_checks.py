@@ -425,8 +425,13 @@ def test_the_plot_folders_creation_and_a_figures_write_failing_name_plot(tmp_pat
             design._save(Failing(err), target)
         assert str(e.value) == f"--plot: cannot write {target}: {shown}"
     assert not target.exists()
+    import matplotlib
+
     fig = Figure(figsize=(1, 1))
-    assert design._save(fig, target) == str(target) and _png_size(target) == (100, 100)
+    # 100 dots per inch whatever the user's matplotlibrc says
+    with matplotlib.rc_context({"savefig.dpi": 50, "figure.dpi": 72}):
+        assert design._save(fig, target) == str(target)
+    assert _png_size(target) == (100, 100)
 
 
 # ------------------------------------------------------------------ export
@@ -542,3 +547,22 @@ def test_a_rate_the_controller_refuses_is_blamed_on_the_sample_rate(capsys, tmp_
     assert err.startswith("scara-drake export: error: --sample-rate-hz: sample_rate_hz 26 Hz")
     assert list(tmp_path.iterdir()) == []
     assert cli.main(["export", "--sample-rate-hz", "27", "--header", "c.h"]) == 0
+
+
+def test_a_kilohertz_loop_prints_its_frequencies_in_exponent_form(capsys):
+    """PD at wd = 1.5 kHz, 200 kHz sampling, rigid: L = (kd s + kp) / s^2 with kp = wd^2,
+    kd = 2 wd crosses |L| = 1 at wd sqrt(2 + sqrt(5)) = 2.058 wd (3.09 kHz; the hold and
+    the 1 us delay move it 1 %); the table's .3g then prints 3.12e+03."""
+    argv = ["loops", "--outer-loop", "pd", "--wd-hz", "1500,1500,1500", "--sample-rate-hz",
+            "200000", "--delay-ms", "0.001", "--no-flexible", "--q", "0,0,0", "--n-freq", "200"]
+    doc = cli_json(capsys, *argv)
+    joints = doc["configurations"][0]["joints"]
+    for j in joints:
+        assert j["crossover_hz"] == pytest.approx(1500 * np.sqrt(2 + np.sqrt(5)), rel=0.02)
+        assert j["bandwidth_hz"] > 1000.0
+    assert cli.main(argv) == 0
+    rows = capsys.readouterr().out.splitlines()[4:7]
+    for line, j in zip(rows, joints, strict=True):
+        cells = line.split()
+        assert cells[1] == f"{j['crossover_hz']:.3g}" and "e+03" in cells[1]
+        assert cells[5] == f"{j['bandwidth_hz']:.3g}" and "e+03" in cells[5]

@@ -231,3 +231,83 @@ def test_identify_arm_refusals(capsys, tmp_path, arm_run_csv):  # noqa: F811
     err = _run(capsys, *base, str(arm_run_csv), "--method", "ls", "--cutoff-hz", "4000",
                code=2)
     assert err.startswith("scara-drake identify: error: --data: ")
+
+
+# ------------------------------------------------------------------ the parser itself
+def test_the_parser_gives_the_documented_defaults_in_si(tmp_path):
+    from scara_drake.cli import identify as cli_identify
+    from scara_drake.cli.app import _parse, build_parser
+
+    data = tmp_path / "run.csv"
+    data.write_text("t_s\n")
+    a = _parse(build_parser(), ["identify", "--method", "ls", "--data", str(data)])
+    assert (a.method, a.data, a.cutoff_hz, a.tau_shift_ms, a.weighting) == (
+        "ls", str(data), 20.0, 0.0, "none")
+    assert (a.band_hz, a.velocity_fs, a.r1_over_r2, a.json, a.arm) == (
+        [1.0, 8.0], None, 1.0, False, None)
+    assert a.func is cli_identify._cmd_identify
+    b = _parse(build_parser(), ["identify", "--method", "spectra", "--data", str(data),
+                                "--weighting", "joint", "--band-hz", "0.5,4",
+                                "--velocity-fs", "1e6", "--r1-over-r2", "1e-9",
+                                "--cutoff-hz", "1e6", "--tau-shift-ms", "-0.25"])
+    assert (b.method, b.weighting, b.band_hz, b.velocity_fs, b.r1_over_r2) == (
+        "spectra", "joint", [0.5, 4.0], 1e6, 1e-9)
+    assert (b.cutoff_hz, b.tau_shift_ms) == (1e6, -0.25)
+
+
+def test_the_usage_and_the_groups_name_each_option_with_its_unit(capsys):
+    import re
+
+    from scara_drake.identification.io import RUN_CSV_COLUMNS, SPECTRA_CSV_COLUMNS
+
+    assert cli.main(["identify", "--help"]) == 0
+    text = capsys.readouterr().out
+    usage = " ".join(text.split("\n\n")[0].split())
+    assert usage.startswith("usage: scara-drake identify [-h] --method {ls,spectra} "
+                            "--data FILE.csv [")
+    assert re.findall(r"\[([^\[\]]+)\]", usage) == [
+        "-h", "--cutoff-hz HZ", "--tau-shift-ms MS", "--weighting {none,joint}",
+        "--band-hz LO,HI", "--velocity-fs HZ", "--r1-over-r2 RATIO", "--json",
+        "--config FILE", "--arm FILE"]
+    # the options of each method in its own group, in that order
+    ls = text.index("\nls:\n")
+    spectra = text.index("\nspectra:\n")
+    assert ls < text.index("--cutoff-hz HZ", ls) < text.index("--weighting", ls) < spectra
+    assert spectra < text.index("--band-hz LO,HI  ", spectra)
+    assert spectra < text.index("--r1-over-r2 RATIO", spectra)
+    flat = " ".join(text.split())
+    # the files' columns: the run file's, the spectra file's, the arm's (SI: Nm, rad)
+    assert "columns " + ", ".join(RUN_CSV_COLUMNS) + " (what 'simulate --csv' writes)" in flat
+    assert "columns " + ", ".join(SPECTRA_CSV_COLUMNS) + " and re,im or " in flat
+    assert "--method ls on columns t_s, q_<joint>_rad, tau_<joint>_Nm of its n joints" in flat
+    assert flat.endswith("Joint angles on the command line are in degrees; output is SI.")
+    assert "settings, method" in flat
+
+
+@pytest.mark.parametrize("argv, shown", [
+    (["--method", "LS"], "argument --method: invalid choice: 'LS'"),
+    (["--method", "ls", "--weighting", "JOINT"], "argument --weighting: invalid choice"),
+    (["--method", "ls", "--cutoff-hz", "0"], "argument --cutoff-hz: must be positive"),
+    (["--method", "ls", "--cutoff-hz", "1.1e6"], "argument --cutoff-hz: at most 1e+06 Hz"),
+    (["--method", "ls", "--tau-shift-ms", "nan"], "argument --tau-shift-ms: must be finite"),
+    (["--method", "ls", "--tau-shift-ms", "x"], "argument --tau-shift-ms: expected a number"),
+    (["--method", "spectra", "--band-hz", "0,8"], "argument --band-hz: must be positive"),
+    (["--method", "spectra", "--velocity-fs", "0"], "argument --velocity-fs: must be positive"),
+    (["--method", "spectra", "--r1-over-r2", "0"], "argument --r1-over-r2: must be positive"),
+    (["--data"], "argument --data: expected one argument"),
+])
+def test_values_outside_the_options_ranges_are_one_line_naming_the_option(
+        capsys, tmp_path, argv, shown):
+    data = tmp_path / "run.csv"
+    data.write_text("t_s\n")
+    full = [*argv, "--data", str(data)] if "--data" not in argv else ["--method", "ls", *argv]
+    err = _run(capsys, *full, code=2)
+    assert err.startswith("scara-drake identify: error: ") and shown in err, err
+
+
+@pytest.mark.parametrize("argv, missing", [
+    (["--data", "x.csv"], "--method"), (["--method", "ls"], "--data")])
+def test_the_method_and_the_data_are_required(capsys, argv, missing):
+    err = _run(capsys, *argv, code=2)
+    assert err == ("scara-drake identify: error: the following arguments are required: "
+                   f"{missing}")
