@@ -566,3 +566,37 @@ def test_a_kilohertz_loop_prints_its_frequencies_in_exponent_form(capsys):
         cells = line.split()
         assert cells[1] == f"{j['crossover_hz']:.3g}" and "e+03" in cells[1]
         assert cells[5] == f"{j['bandwidth_hz']:.3g}" and "e+03" in cells[5]
+
+
+# ------------------------------------------------------------------ --help's JSON keys
+@pytest.mark.parametrize("argv", [
+    ["loops", "--q", "0,0,0", "--n-freq", "16", "--no-flexible"],
+    ["tune", "--q", "0,0,0", "--n-freq", "16", "--no-flexible", "--iterations", "1",
+     "--model-error", "0"],
+    ["requirements", "--q", "0,0,0", "--n-freq", "16", "--no-flexible"],
+    ["export"],
+])
+def test_the_help_lists_the_keys_the_json_prints(argv, capsys, tmp_path, monkeypatch):
+    """The epilog 'JSON (--json, schema_version 1): command, ..., settings, <keys>.' names
+    exactly the keys of the object --json prints, in its order."""
+    import re
+
+    monkeypatch.chdir(tmp_path)
+    assert cli.main([argv[0], "--help"]) == 0
+    flat = " ".join(capsys.readouterr().out.split())
+    m = re.search(r"JSON \(--json, schema_version 1\): (.*?)\. Joint angles", flat)
+    code = 1 if argv[0] == "requirements" else 0      # the report's gains fail it
+    doc = cli_json(capsys, *argv, code=code)
+    assert m and m.group(1).split(", ") == list(doc)
+
+
+def test_the_command_list_and_each_description_say_what_the_command_does(capsys):
+    assert cli.main(["--help"]) == 0
+    flat = " ".join(capsys.readouterr().out.split())
+    for command, cites in (("loops", "margins"), ("tune", "6 dB"),
+                           ("requirements", "10 Hz"), ("export", "C header")):
+        i = flat.index(f" {command} ", flat.index("<command>"))
+        assert cites in flat[i:i + 100], command
+        assert cli.main([command, "--help"]) == 0
+        paragraphs = capsys.readouterr().out.split("\n\n")
+        assert paragraphs[1].strip() and paragraphs[2].startswith("options:"), command

@@ -244,7 +244,7 @@ def _add_tune_parser(sub) -> argparse.ArgumentParser:
         "tune", help="largest gains meeting the 6 dB sensitivity rule (Tables I.1-I.3)",
         description="Bisect per joint on the scale of the structure's frequencies until the "
                     "worst sensitivity peak over the configurations reaches the limit.",
-        epilog=_json_epilog("table, gains"))
+        epilog=_json_epilog("table, gains, note"))
     add_outer_loop_option(p, DECOUPLED, "pd")
     _config_options(p)
     p.add_argument("--model-error", type=_fraction, metavar="FRACTION", default=APP_G_ERROR,
