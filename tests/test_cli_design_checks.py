@@ -591,12 +591,16 @@ def test_the_help_lists_the_keys_the_json_prints(argv, capsys, tmp_path, monkeyp
 
 
 def test_the_command_list_and_each_description_say_what_the_command_does(capsys):
-    assert cli.main(["--help"]) == 0
-    flat = " ".join(capsys.readouterr().out.split())
-    for command, cites in (("loops", "margins"), ("tune", "6 dB"),
-                           ("requirements", "10 Hz"), ("export", "C header")):
-        i = flat.index(f" {command} ", flat.index("<command>"))
-        assert cites in flat[i:i + 100], command
+    """Each parser's one-line help is the one the fast top-level --help prints
+    (cli.COMMAND_HELP, built without the commands' modules); each --help has its
+    description paragraph."""
+    import argparse
+
+    sub = next(a for a in build_parser()._actions
+               if isinstance(a, argparse._SubParsersAction))
+    helps = {a.dest: a.help for a in sub._choices_actions}
+    for command in ("loops", "tune", "requirements", "export"):
+        assert helps[command] == cli.COMMAND_HELP[command], command
         assert cli.main([command, "--help"]) == 0
         paragraphs = capsys.readouterr().out.split("\n\n")
         assert paragraphs[1].strip() and paragraphs[2].startswith("options:"), command

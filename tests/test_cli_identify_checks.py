@@ -282,6 +282,17 @@ def test_the_usage_and_the_groups_name_each_option_with_its_unit(capsys):
     assert "--method ls on columns t_s, q_<joint>_rad, tau_<joint>_Nm of its n joints" in flat
     assert flat.endswith("Joint angles on the command line are in degrees; output is SI.")
     assert "settings, method" in flat
+    # the parser's one-line help is the one the fast top-level --help prints
+    import argparse
+
+    from scara_drake.cli.app import build_parser
+
+    sub = next(a for a in build_parser()._actions
+               if isinstance(a, argparse._SubParsersAction))
+    assert {a.dest: a.help for a in sub._choices_actions}["identify"] == \
+        cli.COMMAND_HELP["identify"]
+    # the weighting's default as --help states it (the other defaults: test_the_defaults_...)
+    assert re.search(r"--weighting \{none,joint\} [^-]*\(default: none\)", flat)
 
 
 @pytest.mark.parametrize("argv, shown", [
