@@ -62,3 +62,30 @@ def test_tune_judges_the_loops_peak_not_the_grids():
             up = scaled_gains(name, res.gains, j, 1.01)
             assert max(open_loop(q, outer_loop=name, gains=up).joints[j].sensitivity_peak_db
                        for q in CONFIGURATIONS.values()) > 6.0
+
+
+def test_the_flexible_models_table_is_the_studys():
+    """README and docs/identification.md: the (T), (F), (J), (O) and PD + lowpass rows of the
+    flexible models' table are studies.flexible_model_comparison() rounded as printed
+    ("unstable" where the MIMO loop is)."""
+    import math
+
+    from scara_drake.studies import flexible_model_comparison
+    study = flexible_model_comparison()
+    got = {(r[0], r[1][:3] if r[1].startswith("(") else "lp"): r[2:5] for r in study.rows}
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "identification.md").read_text()
+    rows = {"(T)": "(T) largest 6 dB PD", "(F)": "(F) Table 6.1 gains",
+            "(J)": "(J) Table J.1", "(O)": "(O) Table I observer-corrector",
+            "lp": "Table I PD + lowpass"}
+    for text in (README, docs):
+        for key, start in rows.items():
+            line = next(ln for ln in text.splitlines() if ln.startswith(f"| {start}"))
+            cells = [c.strip() for c in line.strip("|").split("|")][1:]
+            for model, cell in zip(("Table I", "fitted"), cells, strict=True):
+                values = got[(model, key)]
+                if all(math.isinf(v) for v in values):
+                    assert cell.startswith("unstable"), (key, model, cell)
+                    continue
+                digits = 2 if key == "(T)" else 1
+                printed = [float(x) for x in re.findall(r"[\d.]+", cell)][-3:]
+                assert printed == [round(v, digits) for v in values], (key, model, cell)
