@@ -421,3 +421,17 @@ def test_a_record_turned_non_finite_is_cut_before_its_first_such_sample(monkeypa
     assert r.t[-1] == pytest.approx(0.299) and r.t.size == 300
     for v in r.signals.values():
         assert v.shape[0] == 300 and np.all(np.isfinite(v))
+
+
+def test_a_drake_assertion_while_setting_up_is_a_value_error_naming_the_step(monkeypatch):
+    """A failed Drake assertion (SystemExit "Failure at ...") while the run's context is
+    made is a ValueError naming the step and Drake's condition."""
+    from scara_drake.arm_loop import ArmClosedLoop
+    cl = _geared_loop(("j2", "j3"))
+
+    def fail(self, **kwargs):
+        raise SystemExit("Failure at multibody.cc:12 in F(): condition 'ok' failed.")
+
+    monkeypatch.setattr(ArmClosedLoop, "create_context", fail)
+    with pytest.raises(ValueError, match=r"^simulate: setting up the run: Drake: ok failed$"):
+        simulate(cl, 1.0)
