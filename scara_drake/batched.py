@@ -455,7 +455,7 @@ def _rk2(s: _Setup, st: _State, n: int, cof, h: np.ndarray, z: np.ndarray):
         dt = t_next - t
         if i:
             cof, h, bad = _plant(st.q, st.v, s.a_plant)
-            bad_any = bad if bad_any is None or bad is None else bad_any | bad
+            bad_any = bad_any if bad is None else bad if bad_any is None else bad_any | bad
         f0 = _solve(cof, z - h)
         qa = st.q + dt * st.v
         va = st.v + dt * f0

@@ -222,3 +222,23 @@ def test_record_ends_at_the_stop():
     n = r.t.size
     assert np.all(np.isfinite(b.q[0, :n])) and np.all(np.isnan(b.q[0, n:]))
     assert np.max(np.abs(b.q[0, :n] - r.q)) <= RAD_PER_COUNT
+
+
+def test_a_substeps_non_finite_flag_is_kept_by_the_later_substeps(monkeypatch):
+    """Below 1 kHz the period is split into RK2 steps; a corner flagged non-finite in one
+    substep stays flagged when a later substep's plant flags none (None)."""
+    import types
+
+    import scara_drake.batched as batched
+    s = types.SimpleNamespace(times=np.array([0.0, 2e-3]), plant_step=1e-3, a_plant=None)
+    st = types.SimpleNamespace(q=np.zeros((3, 1)), v=np.zeros((3, 1)))
+    cof = (np.ones(1),) * 6 + (np.ones(1),)
+    flags = iter([np.array([True]), None, None])      # substep 0's midpoint, then nothing
+
+    def plant(q, v, a):
+        return cof, np.zeros((3, 1)), next(flags)
+
+    monkeypatch.setattr(batched, "_plant", plant)
+    monkeypatch.setattr(batched, "_solve", lambda c, r: np.zeros_like(r))
+    got = batched._rk2(s, st, 0, cof, np.zeros((3, 1)), np.zeros((3, 1)))
+    np.testing.assert_array_equal(got, [True])
