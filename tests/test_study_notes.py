@@ -47,3 +47,14 @@ def test_tables_i_note_follows_model_error():
     st = studies.tables_i(configurations={"extended": [math.pi] * 3}, model_error=0.0,
                           iterations=1)
     assert "7 %" not in st.notes[0] and "perfect decoupler model" in st.notes[0]
+
+
+
+def test_table_6_4_knows_table_6_1s_gains_by_value_and_a_zero_error_as_perfect():
+    """An equal copy of Table 6.1's gains is Table 6.1's (the note compared identity), and a
+    model error of 0 is a perfect decoupler model, as tables_i says."""
+    copy = FINAL_GAINS.replace()
+    assert copy is not FINAL_GAINS and copy == FINAL_GAINS
+    st = studies.table_6_4([6], model_error=0.0, gains=copy)
+    assert "Final controller of ch. 6" in st.notes[0]
+    assert "perfect decoupler model" in st.notes[0] and "App. G" not in st.notes[0]

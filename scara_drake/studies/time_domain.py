@@ -79,12 +79,12 @@ def table_6_4(motions: Iterable[int] = range(1, 9), *, gains=FINAL_GAINS,
     header = ["motion"] + [f"{j[0].upper()} err {w}" for j in REVOLUTE_JOINTS
                            for w in ("rep", "ours")] \
         + [f"{j[0].upper()} settle ms {w}" for j in REVOLUTE_JOINTS for w in ("rep", "ours")]
-    model_text = "a perfect decoupler model" if model_error is None else (
+    model_text = "a perfect decoupler model" if not model_error else (
         f"decoupler with the {100 * model_error:g} % App. G worst-case pattern at each "
         "motion's end configuration")
     notes = [
         ("Final controller of ch. 6 as we read Table 6.1 (gain and zero on encoder counts, "
-         "integrator per sample; see scara_drake.gains), " if gains is FINAL_GAINS else
+         "integrator per sample; see scara_drake.gains), " if gains == FINAL_GAINS else
          f"The given outer-loop gains (wd {_hz(gains)} Hz), not Table 6.1's; ")
         + ("the default (fitted) flexible modes" if flexible is True else
            "no flexible modes" if flexible is False else "the given flexible modes")
