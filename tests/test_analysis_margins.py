@@ -534,3 +534,26 @@ def test_a_loop_through_minus_one_refines_to_an_infinite_peak_without_a_warning(
         warnings.simplefilter("error")
         r = refine_sensitivity_peak(loop_margins(L, f), f, grid, _sharp_loop)
     assert math.isfinite(r.sensitivity_peak_db)     # refined where the real loop is
+
+
+def test_the_refinement_checks_its_grid_and_ranks_a_nan_lowest():
+    from scara_drake.analysis.margins import refine_sensitivity_peak, refine_sensitivity_peaks
+    f = np.geomspace(1.0, 100.0, 200)
+    L = _sharp_loop(f)
+    m = loop_margins(L, f)
+    with pytest.raises(ValueError):
+        refine_sensitivity_peak(m, f[:100], L, _sharp_loop)            # grid shorter than L
+    with pytest.raises(ValueError, match=r"L_diag must be \[frequencies, 2 loops\]"):
+        refine_sensitivity_peaks([m, m], f, L[:, None], lambda x: _sharp_loop(x)[:, None])
+    good = refine_sensitivity_peak(m, f, L, _sharp_loop)
+
+    def one_nan(x):                    # a NaN at a stage's first point: the others still count
+        out = _sharp_loop(x)
+        if x.size >= 17:
+            out[0] = np.nan
+        return out
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = refine_sensitivity_peak(m, f, L, one_nan)
+    assert r.sensitivity_peak_db == pytest.approx(good.sensitivity_peak_db, abs=1e-9)

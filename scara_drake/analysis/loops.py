@@ -353,8 +353,8 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     command. Returns per-joint margins, the closed-loop bandwidth
     (|T| = |L/(1+L)| at -3 dB) and the MIMO closed-loop stability (poles of the feedback).
     The default grid adds points across every lightly damped plant resonance
-    (:func:`resonance_grid`), and each joint's sensitivity peak is searched between the
-    grid's points around its three largest maxima
+    (:func:`resonance_grid`), and on the SCARA's loop each joint's sensitivity peak is
+    searched between the grid's points around its three largest maxima
     (:func:`~scara_drake.analysis.margins.refine_sensitivity_peak`), so that the 6 dB rule
     is judged on the loop's peak, not the grid's. ``outer_loop`` None: "observer_corrector".
 

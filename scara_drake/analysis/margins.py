@@ -273,8 +273,14 @@ def loop_margins(L_frf: Any, freqs_hz: Any) -> LoopMargins:
 
 #: How many of the grid's largest local maxima of |S| :func:`refine_sensitivity_peak` refines.
 REFINED_MAXIMA = 3
-#: Points per stage of the refinement (two stages: 1/16 of the bracket, then 1/256).
+#: Points per stage of the refinement (two stages: steps of 1/16 of the bracket, then 1/128).
 _REFINE_POINTS = 17
+
+
+def _ranked(s_db: np.ndarray) -> np.ndarray:
+    """|S| in dB with NaN (a loop value that is not a number) ranked below everything; +inf
+    (the loop through -1) stays the largest."""
+    return np.where(np.isnan(s_db), -np.inf, s_db)
 
 
 def refine_sensitivity_peak(margins: LoopMargins, freqs_hz: Any, L_frf: Any,
@@ -289,7 +295,7 @@ def refine_sensitivity_peak(margins: LoopMargins, freqs_hz: Any, L_frf: Any,
     points at 139.5 Hz). Each of the grid's :data:`REFINED_MAXIMA` largest inner local
     maxima is refined on the exact loop ``L_at(f)`` (vectorised: frequencies [Hz] ->
     complex L) in two stages of 17 log-spaced points, the bracket between the maximum's
-    neighbours and then between the best point's neighbours (a step of 1/128 of the
+    neighbours and then between the best point's neighbours (a step of 1/64 of the
     grid's), and at last at the vertex of the parabola through the best three points in
     (log f, dB). Ms only grows; the modulus margin follows.
     """
@@ -302,10 +308,13 @@ def refine_sensitivity_peaks(margins: Sequence[LoopMargins], freqs_hz: Any, L_di
                              L_at: Callable[[np.ndarray], np.ndarray]) -> list[LoopMargins]:
     """:func:`refine_sensitivity_peak` for n SISO loops at once: ``L_diag`` [f, n] on the
     grid, ``L_at(x)`` [len(x), n] (each stage evaluates every loop's points in one call)."""
-    f = np.asarray(freqs_hz, dtype=float)
     Ld = np.asarray(L_diag)
-    with np.errstate(divide="ignore"):
-        s = -20.0 * np.log10(np.abs(1.0 + Ld))
+    if Ld.ndim != 2 or Ld.shape[1] != len(margins):
+        raise ValueError(f"L_diag must be [frequencies, {len(margins)} loops] (one column per "
+                         f"margins), got shape {Ld.shape}")
+    f = _check_grid(freqs_hz, Ld.shape[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = _ranked(-20.0 * np.log10(np.abs(1.0 + Ld)))
     brackets = []                                   # (loop, lo, hi)
     for j in range(len(margins)):
         sj = s[:, j]
@@ -322,9 +331,9 @@ def refine_sensitivity_peaks(margins: Sequence[LoopMargins], freqs_hz: Any, L_di
         nxt, vertex = [], []
         for b, (j, _lo, _hi) in enumerate(brackets):
             xb = x[b * _REFINE_POINTS:(b + 1) * _REFINE_POINTS]
-            with np.errstate(divide="ignore"):
-                sx = -20.0 * np.log10(np.abs(1.0 + Lx[b * _REFINE_POINTS:
-                                                       (b + 1) * _REFINE_POINTS, j]))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sx = _ranked(-20.0 * np.log10(np.abs(1.0 + Lx[b * _REFINE_POINTS:
+                                                               (b + 1) * _REFINE_POINTS, j])))
             i = int(np.argmax(sx))
             if sx[i] > best[j][0]:
                 best[j] = (float(sx[i]), float(xb[i]))
@@ -338,9 +347,9 @@ def refine_sensitivity_peaks(margins: Sequence[LoopMargins], freqs_hz: Any, L_di
         brackets = nxt
     if vertex:                              # one last point per bracket: the vertex
         xv = np.array([v for _, v in vertex])
-        with np.errstate(divide="ignore"):
-            sv = -20.0 * np.log10(np.abs(1.0 + np.asarray(L_at(xv)).reshape(
-                xv.size, len(margins))))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sv = _ranked(-20.0 * np.log10(np.abs(1.0 + np.asarray(L_at(xv)).reshape(
+                xv.size, len(margins)))))
         for b, (j, v) in enumerate(vertex):
             if sv[b, j] > best[j][0]:
                 best[j] = (float(sv[b, j]), v)
