@@ -223,8 +223,11 @@ def joint_value_text(arm: Arm, k: int, x: float) -> str:
 
 
 def _check_move_within_limits(arm: Arm, move: ArmMove) -> None:
-    """The move's start and end within the file's position limits (the quintic moves
-    monotonically between them); ValueError naming the joint, the value and the limits."""
+    """The move's start and end within the file's position limits, on one included (a
+    joint's home is often its limit, as a lift's lower end; the quintic moves monotonically
+    between the two; a run stops at the first sample strictly past a limit, so a joint held
+    on its limit that sags past it stops there); ValueError naming the joint, the value and
+    the limits."""
     lo, hi = position_limits(arm)
     for what, q in (("q_start", move.q_start), ("q_end", move.q_end)):
         for k, x in enumerate(q):

@@ -371,15 +371,27 @@ def _trimmed(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     if status is not None:
         keep = t <= status.time + 1e-12
         if status.reason == "diverged":   # what follows a non-finite sample is no record
-            finite = np.ones(t.size, dtype=bool)   # every signal: a NaN torque of a state
-            for v in sig.values():                 # that is still finite counts too
-                finite &= np.all(np.isfinite(np.asarray(v).reshape(t.size, -1)), axis=1)
-            keep &= np.cumsum(~finite) == 0
+            keep &= _finite_prefix(t, sig)
         t = t[keep]
         sig = {k: v[keep] for k, v in sig.items()}
     else:
         status = SimulationStatus(True)
     return t, sig, status
+
+
+def _finite_prefix(t: np.ndarray, sig: dict[str, np.ndarray]) -> np.ndarray:
+    """True for the samples before the first one with any non-finite signal (a NaN torque
+    of a state that is still finite counts too)."""
+    finite = np.ones(t.size, dtype=bool)
+    for v in sig.values():
+        finite &= np.all(np.isfinite(np.asarray(v).reshape(t.size, -1)), axis=1)
+    return np.cumsum(~finite) == 0
+
+
+def _nonfinite_state(sig: dict[str, np.ndarray]) -> np.ndarray:
+    """Per sample: q_true or qd_true not finite."""
+    return ~np.all(np.isfinite(sig["q_true"]), axis=1) | ~np.all(np.isfinite(sig["qd_true"]),
+                                                              axis=1)
 
 
 def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = None, *,
@@ -579,8 +591,7 @@ def _status(loop: ArmClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray]
     (``joint_limit``) or of a tracking error beyond the bound (``error_bound``)."""
     if t.size == 0:
         return None
-    bad = ~np.all(np.isfinite(sig["q_true"]), axis=1) | ~np.all(np.isfinite(sig["qd_true"]),
-                                                              axis=1)
+    bad = _nonfinite_state(sig)
     if np.any(bad):
         k_bad = int(np.argmax(bad))
         return _arm_diverged(loop, sig, k_bad, float(t[k_bad]), "the state became non-finite")
@@ -631,7 +642,7 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
         except (RuntimeError, ArithmeticError, ValueError) as err:
             tf, sf = _collect(loop, context)
             first = str(err).splitlines()[0] if str(err) else type(err).__name__
-            bad = ~np.all(np.isfinite(sf["q_true"]), axis=1) if tf.size else np.zeros(0, bool)
+            bad = _nonfinite_state(sf) if tf.size else np.zeros(0, bool)
             status = _arm_diverged(loop, sf, int(np.argmax(bad)) if bad.any() else tf.size,
                                    float(context.get_time()),
                                    f"the simulation failed ({first})")
@@ -641,10 +652,7 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
     if status is not None and status.time is not None:
         keep = t <= status.time + 1e-12
         if status.reason == "diverged":          # no sample from the first non-finite one on
-            finite = np.ones(t.size, dtype=bool)
-            for v in sig.values():
-                finite &= np.all(np.isfinite(np.asarray(v).reshape(t.size, -1)), axis=1)
-            keep &= np.cumsum(~finite) == 0
+            keep &= _finite_prefix(t, sig)
         t, sig = t[keep], {k: v[keep] for k, v in sig.items()}
     return ArmSimulationResult(t=t, signals=sig, status=status or SimulationStatus(True),
                                closed_loop=loop, wall_time_s=time.perf_counter() - wall0)

@@ -68,12 +68,16 @@ def test_a_move_beyond_the_files_limits_is_refused_by_name(what, start, end, joi
                                          rf"beyond the limits of puma560\.urdf \["):
         build_closed_loop(LoopConfig(outer_loop="pd", motion=ArmMove(start, end, 1.0),
                                      plant_params=arm))
-    # exactly at a limit is inside
+    # on a limit is inside (a joint's home is often its limit); just beyond is not
     lo, hi = position_limits(arm)
     k = arm.joint_names.index(joint)
     q = list(end)
     q[k] = hi[k]
     build_closed_loop(LoopConfig(outer_loop="pd", motion=ArmMove(q, q, 1.0), plant_params=arm))
+    q[k] = np.nextafter(hi[k], np.inf)
+    with pytest.raises(ValueError, match=rf"motion\.q_start: joint '{joint}' at .* is beyond"):
+        build_closed_loop(LoopConfig(outer_loop="pd", motion=ArmMove(q, q, 1.0),
+                                     plant_params=arm))
 
 
 def test_a_prismatic_limit_is_shown_in_metres():
@@ -392,26 +396,29 @@ def test_an_error_inside_advance_to_is_diverged_with_its_first_line(monkeypatch,
     assert r.t[-1] == pytest.approx(1.0)
 
 
-def _nan_from(monkeypatch, t_nan, j):
-    """The record's q_true of joint j non-finite from t_nan on (as a loop whose state ran
+def _nan_from(monkeypatch, t_nan, j, field="q_true"):
+    """The record's ``field`` of joint j non-finite from t_nan on (as a loop whose state ran
     away between two checks)."""
     import scara_drake.simulation as sim_mod
     real = sim_mod._collect
 
     def collect(loop, context):
         t, sig = real(loop, context)
-        sig["q_true"][t >= t_nan - 1e-9, j] = np.nan
+        sig[field][t >= t_nan - 1e-9, j] = np.nan
         return t, sig
 
     monkeypatch.setattr(sim_mod, "_collect", collect)
 
 
+@pytest.mark.parametrize("field", ["q_true", "qd_true"])
 @pytest.mark.parametrize("fail", [False, True])
-def test_a_record_turned_non_finite_is_cut_before_its_first_such_sample(monkeypatch, fail):
-    """q_true of j3 NaN from 0.3 s: diverged naming j3, the record's samples all finite and
-    to 0.299 s; found at the 0.5 s check, or by an error after the first 1 s chunk."""
+def test_a_record_turned_non_finite_is_cut_before_its_first_such_sample(monkeypatch, fail,
+                                                                         field):
+    """q_true (or only qd_true) of j3 NaN from 0.3 s: diverged naming j3, the record's
+    samples all finite and to 0.299 s; found at the 0.5 s check, or by an error after the
+    first 1 s chunk (which reads the same state: a velocity gone first names its joint)."""
     cl = _geared_loop(("j2", "j3"))
-    _nan_from(monkeypatch, 0.3, 1)
+    _nan_from(monkeypatch, 0.3, 1, field)
     _Recorder(monkeypatch, fail_at=(1, RuntimeError("late")) if fail else None)
     r = simulate(cl, 2.0, check_interval_s=1.0 if fail else 0.5)
     assert (r.status.completed, r.status.reason, r.status.joint) == (False, "diverged", "j3")
