@@ -208,7 +208,8 @@ def test_frf_at_a_singular_configuration_blames_q(capsys, monkeypatch):
 
 
 # ------------------------------------------------------------------ simulate --csv
-def test_simulates_csv_holds_the_runs_signals(capsys, tmp_path, monkeypatch):
+def _spy_on_simulate(monkeypatch) -> list:
+    """The runs the CLI's simulate makes, in order (the real simulate, recorded)."""
     runs = []
     real = cli_arm.simulate
 
@@ -216,6 +217,11 @@ def test_simulates_csv_holds_the_runs_signals(capsys, tmp_path, monkeypatch):
         runs.append(real(*a, **k))
         return runs[-1]
     monkeypatch.setattr(cli_arm, "simulate", spy)
+    return runs
+
+
+def test_simulates_csv_holds_the_runs_signals(capsys, tmp_path, monkeypatch):
+    runs = _spy_on_simulate(monkeypatch)
     csv = tmp_path / "run.csv"
     doc = cli_json(capsys, "simulate", "--duration", "0.02", "--csv", str(csv))
     assert doc["csv"] == str(csv)
@@ -321,13 +327,7 @@ def test_frf_text_prints_two_decimals(capsys):
 def test_simulates_csv_of_pd_lowpass_has_the_lowpass_velocities(capsys, tmp_path,
                                                                  monkeypatch):
     """pd_lowpass logs the lowpass-filtered velocity: its three columns in rad/s."""
-    runs = []
-    real = cli_arm.simulate
-
-    def spy(*a, **k):
-        runs.append(real(*a, **k))
-        return runs[-1]
-    monkeypatch.setattr(cli_arm, "simulate", spy)
+    runs = _spy_on_simulate(monkeypatch)
     csv = tmp_path / "run.csv"
     assert cli.main(["simulate", "--outer-loop", "pd_lowpass", "--duration", "0.02", "--csv",
                      str(csv)]) == 0
