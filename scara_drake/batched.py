@@ -74,7 +74,7 @@ from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoopOptions, build_closed_loop, fused_outer_loop, resolve_gains
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .progress import ProgressLike, make_progress
-from .simulation import LONG_RUN_S, MAX_DURATION_S, plant_step_s, simulate
+from .simulation import LONG_RUN_S, MAX_DURATION_S, advance_times, plant_step_s, simulate
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
 from .systems.planner import make_reference_source
 from .trajectory import resolve_motion
@@ -221,13 +221,9 @@ def _check_options(options: dict[str, Any]) -> ClosedLoopOptions:
     return opts
 
 
-def _chunks(times: np.ndarray, duration: float, check: float) -> np.ndarray:
-    """The last sample of each chunk ``simulate`` checks (AdvanceTo t_now + check)."""
-    bounds, t_now = [], 0.0
-    while t_now < duration - 1e-12:
-        t_now = min(duration, t_now + check)
-        bounds.append(t_now)
-    return np.searchsorted(times, np.array(bounds), side="right") - 1
+def _chunks(times: np.ndarray, ends: list[float]) -> np.ndarray:
+    """The last sample of each chunk ``simulate`` checks (its AdvanceTo times ``ends``)."""
+    return np.searchsorted(times, np.array(ends), side="right") - 1
 
 
 def _references(motion: Any, times: np.ndarray, period: float) -> tuple[np.ndarray,
@@ -270,7 +266,8 @@ def _setup(motion: Any, outer_loop: str, gains: Any, plant: ScaraParameters,
     m = fused.model
     n_times = int(math.floor(duration / T)) + 2
     times = np.arange(n_times, dtype=float) * T
-    times = times[times <= duration]
+    ends = advance_times(duration, check, T)     # the samples simulate's record holds
+    times = times[times <= ends[-1]]
     ref, q_ref = _references(motion, times, T)
     q0 = np.asarray(motion.evaluate(0.0)[0], dtype=float).reshape(3)
     step = 2 * math.pi / opts.encoder_counts_per_rev
@@ -281,7 +278,7 @@ def _setup(motion: Any, outer_loop: str, gains: Any, plant: ScaraParameters,
                                                                dtype=float)
     keep = _needed_states(m.A, m.C[:9])
     A, B, C = m.A[np.ix_(keep, keep)], m.B[keep], m.C[:9][:, keep]
-    return _Setup(times=times, chunk_last=_chunks(times, duration, check), ref_inputs=ref,
+    return _Setup(times=times, chunk_last=_chunks(times, ends), ref_inputs=ref,
                   q_ref=q_ref, ref_cols=cols, out=_Product(np.hstack([C, m.D[:9]])),
                   upd=_Product(np.hstack([A, B])), xc0=fused.rest_state(q_meas0)[keep],
                   flex_out=_Product(np.hstack([Cf, Df])),

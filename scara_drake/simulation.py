@@ -29,8 +29,8 @@ from .systems.decoupler import set_decoupler_bps
 from .trajectory._common import MAX_DURATION_S as _MAX_DURATION_S
 
 __all__ = ["ArmSimulationResult", "SimulationStatus", "SimulationResult", "simulate",
-           "simulate_arm", "settling_time", "plant_step_s", "MAX_PLANT_STEP_S",
-           "SETTLING_THRESHOLD_COUNTS", "MAX_DURATION_S", "LONG_RUN_S"]
+           "simulate_arm", "settling_time", "plant_step_s", "advance_times",
+           "MAX_PLANT_STEP_S", "SETTLING_THRESHOLD_COUNTS", "MAX_DURATION_S", "LONG_RUN_S"]
 
 #: Settling band of Table 6.4: 50 encoder counts (8e-5 rad).
 SETTLING_THRESHOLD_COUNTS = 50.0
@@ -310,6 +310,26 @@ def plant_step_s(period: float) -> float:
     return float(period) / n
 
 
+def advance_times(duration: float, check: float, period: float) -> list[float]:
+    """The times a run advances to, chunk by chunk: ``min(duration, i check)`` for i = 1,
+    2, ..., each moved onto the servo sample it names when that sample's time lies within
+    1e-6 ``period`` of it. Drake samples at the float products k ``period``, which can
+    overshoot a whole number of periods by an ulp (700 x 1 ms is 0.7000000000000001 s):
+    advancing to 0.7 s exactly would end a 0.7 s run's record at 0.699 s, one sample
+    short, where a 0.3 s run (300 x 1 ms = 0.3) keeps its sample at 0.3 s. A run of
+    ``duration`` therefore records every sample k with k ``period`` <= ``duration`` (to
+    that tolerance), and a chunk ends on its sample, not an ulp before it (no extra
+    integration step of 1e-16 s)."""
+    ends, t_nom, i = [], 0.0, 0
+    while t_nom < duration - 1e-12:
+        i += 1
+        t_nom = min(duration, i * check)
+        k = round(t_nom / period)
+        t_k = k * period
+        ends.append(t_k if abs(t_k - t_nom) <= 1e-6 * period else t_nom)
+    return ends
+
+
 def _make_simulator(closed_loop: ClosedLoop, context: Any, integrator: str,
                     accuracy: float) -> Simulator:
     """A Simulator of ``closed_loop`` in ``context`` with the plant's integrator: fixed
@@ -453,7 +473,6 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
     report = make_progress(progress, long=duration >= LONG_RUN_S, label="simulate",
                            unit="s simulated")
     status: SimulationStatus | None = None
-    t_now = 0.0
     checked = 0
     wall0 = time.perf_counter()
 
@@ -461,8 +480,7 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
 
     collect = _collector(closed_loop, log, motion, duration)
 
-    while t_now < duration - 1e-12 and status is None:
-        t_next = min(duration, t_now + check)
+    for t_next in advance_times(duration, check, closed_loop.period):
         try:
             sim.AdvanceTo(t_next)
         except (RuntimeError, SystemExit, ArithmeticError, ValueError) as err:
@@ -472,11 +490,12 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
             t, sig = collect()
             status = _check(closed_loop, t, sig, checked, (float(context.get_time()), cause))
             break
-        t_now = t_next
         t, sig = collect()
         status = _check(closed_loop, t, sig, checked)
         checked = t.size
-        report(t_now, duration)
+        report(min(t_next, duration), duration)
+        if status is not None:
+            break
     wall = time.perf_counter() - wall0
     t, sig = collect()
     t, sig, status = _trimmed(closed_loop, t, sig, status)
@@ -634,9 +653,8 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
         ResetIntegratorFromFlags(sim, "runge_kutta2", plant_step_s(loop.period))
         sim.Initialize()
     wall0 = time.perf_counter()
-    status, t_now = None, 0.0
-    while t_now < d - 1e-12 and status is None:
-        t_now = min(d, t_now + check)
+    status = None
+    for t_now in advance_times(d, check, loop.period):
         try:
             sim.AdvanceTo(t_now)
         except (RuntimeError, ArithmeticError, ValueError) as err:
@@ -648,6 +666,8 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
                                    f"the simulation failed ({first})")
             break
         status = _status(loop, *_collect(loop, context))
+        if status is not None:
+            break
     t, sig = _collect(loop, context)
     if status is not None and status.time is not None:
         keep = t <= status.time + 1e-12

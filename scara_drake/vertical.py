@@ -38,7 +38,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, 
 
 from . import constants
 from .parameters import ScaraParameters
-from .simulation import MAX_DURATION_S, SimulationStatus, _drake_failure
+from .simulation import MAX_DURATION_S, SimulationStatus, _drake_failure, advance_times
 from .systems.plant import make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
 from .systems.vertical import (
@@ -723,7 +723,7 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
     sim.Initialize()
     log = loop.logger.FindLog(ctx)
     sl = loop.signal_slices
-    status, t_now, checked = None, 0.0, 0
+    status, checked = None, 0
     wall0 = time.perf_counter()
 
     def collect():
@@ -733,8 +733,7 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
             loop.start_m
         return t, data, z_ref
 
-    while t_now < dur - 1e-12 and status is None:
-        t_next = min(dur, t_now + chk)
+    for t_next in advance_times(dur, chk, loop.period):
         try:
             with np.errstate(over="ignore", invalid="ignore"):   # a divergence is a status
                 sim.AdvanceTo(t_next)
@@ -746,11 +745,12 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
             status = _check(loop, t, data[sl["z_true"]][0], z_ref - data[sl["z_measured"]][0],
                             checked, (float(ctx.get_time()), cause))
             break
-        t_now = t_next
         t, data, z_ref = collect()
         status = _check(loop, t, data[sl["z_true"]][0], z_ref - data[sl["z_measured"]][0],
                         checked)
         checked = t.size
+        if status is not None:
+            break
     wall = time.perf_counter() - wall0
     t, data, _ = collect()
     if status is not None:
