@@ -68,6 +68,7 @@ from .systems.arm_blocks import (
 )
 from .systems.arm_outer_loops import (
     check_gains,
+    check_gains_stable,
     check_outer_loop,
     default_gains,
     wire_arm_outer_loop,
@@ -210,6 +211,8 @@ def check_arm_config(config: Any) -> tuple[Arm, Arm]:
                          f"{type(config.hardware).__name__}")
     if config.gains is not None:
         check_gains(outer, config.gains, plant.num_joints)
+        check_gains_stable(outer, config.gains, period=config.hardware.period,
+                           delay_s=config.hardware.delay_s, joint_names=plant.joint_names)
     if isinstance(m, ArmMove):
         _check_move_within_limits(plant, m)
     return plant, model

@@ -51,6 +51,7 @@ from .outer_loops import (
     FusedOuterLoop,
     OuterLoopPorts,
     add_fused_outer_loop,
+    check_gains_stable,
     fused_outer_loop,
     make_outer_loop,
     wire_outer_loop,
@@ -357,6 +358,11 @@ def _resolve(config: LoopConfig, meshcat: Any) -> _Loop:
         raise ValueError(f"motion starts at or beyond the +/-"
                          f"{math.degrees(plant_params.q_limit):.0f} deg stoppers (a run stops "
                          f"there): q_start = {q0.tolist()}")
+    if not callable(config.outer_loop) and config.outer_loop != "decentralized" \
+            and config.inner.law == "computed_torque":
+        # the outer loop on the double integrator the decoupler leaves (a perfect model)
+        check_gains_stable(config.outer_loop, gains, period=config.period,
+                           delay_s=config.hardware.delay_s)
     return _Loop(config=config, motion=motion, plant_params=plant_params,
                  model_params=model_params, gains=gains, meshcat=meshcat)
 

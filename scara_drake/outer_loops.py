@@ -13,6 +13,8 @@ blocks' to round-off, :data:`FUSED_RTOL`), which
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
@@ -21,6 +23,7 @@ from pydrake.systems.primitives import Demultiplexer, LinearSystem, MatrixGain, 
 from .constants import SERVO_PERIOD_S
 from .loop_config import OUTER_LOOPS, resolve_gains
 from .lti import LinearModel, get_all_discrete, linearize_discrete
+from .lti.hold import sampled_plant
 from .systems.pd import make_decentralized_pd, make_pd
 from .systems.planner import PLANNER_OUTPUTS
 from .systems.velocity import (
@@ -33,7 +36,8 @@ from .systems.velocity import (
 )
 
 __all__ = ["FUSED_RTOL", "OUTER_LOOP_INPUTS", "FusedOuterLoop", "OuterLoopPorts",
-           "add_fused_outer_loop", "fused_outer_loop", "make_outer_loop", "wire_outer_loop"]
+           "add_fused_outer_loop", "check_gains_stable", "fused_outer_loop", "make_outer_loop",
+           "wire_outer_loop"]
 
 #: How closely the fused loop's signals equal the named blocks': the compiled matrices are
 #: the blocks' maths exactly but sum in another order, so the commands (u, tau_cmd) and
@@ -263,3 +267,89 @@ def add_fused_outer_loop(b: DiagramBuilder, fused: FusedOuterLoop, sig: dict[str
                           qd_fb=None if stacked_state else split[2], signals={},
                           state=split[1] if stacked_state else None,
                           outputs=sys.get_output_port(0), output_rows=rows)
+
+
+# ------------------------------------------------------------------ the gains' stability
+def _loop_radius(P: LinearModel, C: LinearModel) -> tuple[float, np.ndarray]:
+    """Spectral radius of the loop u = C y, y = P u (P sampled: no feedthrough) and the
+    eigenvector of its largest pole."""
+    A = np.block([[P.A + P.B @ C.D @ P.C, P.B @ C.C], [C.B @ P.C, C.A]])
+    w, v = np.linalg.eig(A)
+    k = int(np.argmax(np.abs(w)))
+    return float(abs(w[k])), v[:, k]
+
+
+def _gains_loop_radii(outer_loop: str, gains: Any, period: float, delay_s: float
+                      ) -> tuple[tuple[float, int | None], tuple[float, int | None]]:
+    """(radius, joint) of the perfectly decoupled loop while moving (the static integrator
+    gated off) and at standstill (gated on; radius 0 without one)."""
+    eye = np.eye(3)
+    P = sampled_plant(LinearModel(np.kron(eye, [[0.0, 1.0], [0.0, 0.0]]),
+                                  np.kron(eye, [[0.0], [1.0]]), np.kron(eye, [[1.0, 0.0]]),
+                                  np.zeros((3, 3))), period, delay_s)
+    # P's states: [q, qd] per joint (six), then u_prev per joint with a delay
+
+    def joint_of(vec: np.ndarray) -> int | None:
+        x = np.abs(vec[:P.n_states])
+        if not np.any(x > 1e-9 * max(1.0, np.max(np.abs(vec)))):
+            return None                        # the controller's own dynamics
+        per = [x[2 * j] + x[2 * j + 1] + (x[6 + j] if P.n_states > 6 else 0.0)
+               for j in range(3)]
+        return int(np.argmax(per))
+
+    ki = np.asarray(gains.ki, dtype=float)
+    moving = fused_outer_loop(outer_loop, gains.replace(ki=(0.0, 0.0, 0.0)) if np.any(ki)
+                              else gains, period=period)
+    o, i = moving.outputs.index("command"), moving.inputs.index("q")
+    r, v = _loop_radius(P, moving.model.select(outputs=slice(3 * o, 3 * o + 3),
+                                               inputs=slice(3 * i, 3 * i + 3)))
+    out = [(r, joint_of(v)), (0.0, None)]
+    if np.any(ki):
+        fused = fused_outer_loop(outer_loop, gains, period=period)
+        full, o = fused.model, fused.outputs.index("command")
+        iq, ig = fused.inputs.index("q"), fused.inputs.index("error_gated")
+        Cq = full.select(outputs=slice(3 * o, 3 * o + 3), inputs=slice(3 * iq, 3 * iq + 3))
+        Cg = full.select(outputs=slice(3 * o, 3 * o + 3), inputs=slice(3 * ig, 3 * ig + 3))
+        still = LinearModel(Cq.A, Cq.B - Cg.B, Cq.C, Cq.D - Cg.D, dt=period)
+        r, v = _loop_radius(P, still)
+        out[1] = (r, joint_of(v))
+    return out[0], out[1]
+
+
+_cached_radii = lru_cache(maxsize=128)(_gains_loop_radii)
+
+
+def _filters_text(gains: Any) -> str:
+    parts = [f"wd_hz = {tuple(round(float(w), 6) for w in gains.wd_hz)}"]
+    for name in ("lowpass_hz", "observer_hz", "corrector_hz"):
+        v = getattr(gains, name, None)
+        if v is not None:
+            parts.append(f"{name} = {tuple(round(float(w), 6) for w in v)}")
+    return ", ".join(parts)
+
+
+def check_gains_stable(outer_loop: str, gains: Any, *, period: float, delay_s: float
+                       ) -> None:
+    """Raise ValueError if ``gains`` make ``outer_loop`` unstable on the perfectly decoupled
+    rigid plant (1/s^2 per joint behind the hold and the computation delay, the loop of
+    ch. 4 and 5.1 with a perfect model): while moving, and at standstill with the static
+    integrator (Table 6.1's ki) gated on. Such gains are bad input, refused before a run
+    that would diverge or, held by the DAC's saturation, settle into a limit cycle that
+    completes (the plant's flexible modes and a model error can destabilise a loop these
+    gains keep stable: that a run shows)."""
+    names = ("shoulder", "elbow", "wrist")
+    try:
+        radii = _cached_radii(outer_loop, gains, float(period), float(delay_s))
+    except TypeError:                        # unhashable gains: computed each time
+        radii = _gains_loop_radii(outer_loop, gains, float(period), float(delay_s))
+    for (r, j), when in zip(radii, ("while moving", "at standstill, with the static integrator "
+                                    f"ki = {tuple(gains.ki)}"), strict=True):
+        if r >= 1.0:
+            who = f"the {names[j]}'s loop" if j is not None else \
+                "the outer loop's own dynamics"
+            raise ValueError(
+                f"unstable gains: outer_loop={outer_loop!r} with {_filters_text(gains)} at "
+                f"{1.0 / period:g} Hz (delay {delay_s * 1e3:g} ms): {who} on the perfectly "
+                f"decoupled plant (1/s^2 behind the hold and the delay) has a pole at "
+                f"|z| = {r:.6g} >= 1 {when}; lower the gains (scara_drake.analysis.tune "
+                "gives the largest meeting the 6 dB rule)")

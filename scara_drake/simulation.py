@@ -243,6 +243,11 @@ def _diverged(closed_loop: ClosedLoop, t: np.ndarray, q_true: np.ndarray, e: np.
         f"the loop diverged: {name} ran away{first}; {cause} at t = {t_stop:.4f} s")
 
 
+#: The input check of :mod:`scara_drake.validators` on a non-finite signal
+#: (``as_q``-style: "q must be finite, got [nan, nan, nan]").
+_NONFINITE_INPUT = re.compile(r"^\w+ must be finite, got \[")
+
+
 def _drake_failure(err: BaseException) -> str | None:
     """Drake's message if ``err`` is Drake giving up or a Python system's arithmetic
     running out of range (None for anything else).
@@ -250,15 +255,18 @@ def _drake_failure(err: BaseException) -> str | None:
     A diverging state overflows the float arithmetic of the Python systems (the analytic
     decoupler, the passivity, adaptive and motor laws evaluate eq. 2.3 in plain floats:
     ``x**2`` raises OverflowError where numpy would give inf, math.cos(inf) a ValueError
-    "math domain error", numpy under ``errstate(raise)`` FloatingPointError): that is
-    the loop diverging, as the non-finite state that Drake's own decoupler reports.
+    "math domain error", numpy under ``errstate(raise)`` FloatingPointError), or hands
+    them a non-finite signal that their input check refuses (``dynamics``' ValueError "q
+    must be finite, got [nan, ...]": the plant's state already overflowed): that is the
+    loop diverging, as the non-finite state that Drake's own decoupler reports.
     A failed assertion in Drake (e.g. ``AllFinite(q_v)`` when the plant's state turns
     non-finite) arrives as SystemExit whose code is the message "Failure at ...": not an
     Exception, so a user's ``except Exception`` cannot catch it. An integrator that cannot
     meet its step size raises RuntimeError.
     """
     if isinstance(err, OverflowError | FloatingPointError) or (
-            isinstance(err, ValueError) and str(err) == "math domain error"):
+            isinstance(err, ValueError) and (str(err) == "math domain error"
+                                             or _NONFINITE_INPUT.match(str(err)))):
         return f"{type(err).__name__} in a Python system: {' '.join(str(err).split())}"
     if isinstance(err, SystemExit):
         code = err.code
@@ -572,16 +580,19 @@ def _arm_violations(loop: ArmClosedLoop, sig: dict[str, np.ndarray], k_end: int
 
 def _arm_diverged(loop: ArmClosedLoop, sig: dict[str, np.ndarray], k_bad: int,
                   t_stop: float, cause: str) -> SimulationStatus:
-    """Status ``diverged`` naming the joint that ran away: the first to leave the safe range
-    (its limits, the error bound) before sample k_bad, else the first non-finite one at
-    k_bad, else the one with the largest tracking error in the last sample."""
+    """Status ``diverged`` naming the joint that ran away: the one to leave the safe range
+    (its limits, the error bound) first before sample k_bad (of several in that sample,
+    the one with the largest tracking error, as the SCARA's ``_diverged``), else the first
+    non-finite one at k_bad, else the one with the largest tracking error in the last
+    sample."""
     beyond, over, lo, hi = _arm_violations(loop, sig, k_bad)
     viol = beyond | over
     rows = np.flatnonzero(viol.any(axis=1))
     q, first = sig["q_true"], ""
     if rows.size:
         k = int(rows[0])
-        j = int(np.argmax(viol[k]))
+        with np.errstate(invalid="ignore"):      # of those, the largest error (the SCARA's)
+            j = int(np.argmax(np.where(viol[k], np.abs(sig["q_ref"][k] - q[k]), -1.0)))
         arm = loop.plant_arm
         what = (f"its limit at {joint_value_text(arm, j, q[k, j])}" if beyond[k, j] else
                 f"tracking error {sig['q_ref'][k, j] - q[k, j]:+.3g} beyond the "

@@ -120,28 +120,34 @@ def test_a_run_that_passes_a_limit_stops_there_naming_the_joint():
 
 @pytest.mark.filterwarnings("ignore::scara_drake.arm_loop.UnactuatedJointWarning")
 def test_a_diverged_arm_run_names_the_joint_that_ran_away():
-    """The geared arm's j3 alone (continuous: no limit; j1, j2 locked) with a PD far beyond
-    the 6 dB rule at 1 kHz (400 Hz: its sampled loop unstable): the run diverges, names j3,
-    and its record holds finite samples only (a move perturbs the loop: at rest with the
-    perfect model an unstable loop stays at its equilibrium). With j2 and j3 and j2 at
-    400 Hz it diverges too, j2 named as the joint that passed its limit (+/-2.5 rad) first,
-    as the SCARA's runs name the joint that hit a stopper first."""
+    """The geared arm's j3 alone (continuous: no limit; j1, j2 locked), its PD at 110 Hz
+    with zeta 0.7 (stable on the double integrator at 1 kHz: pole 0.91, the limit 126.7
+    Hz) with a decoupler model 1.99 times the arm (every uncertain parameter +99 %): the
+    loop gain doubles and its sampled loop is unstable (pole 1.23 if M doubled exactly;
+    gains unstable by themselves are refused when the loop is built). The run diverges,
+    names j3, and its record holds finite samples only (a move perturbs the loop: at rest
+    with a consistent model an unstable loop stays at its equilibrium). With j2 and j3,
+    j2 at 110 Hz and j3 at 5 Hz, it diverges too, j2 named as the joint that passed its
+    limit (+/-2.5 rad) first, as the SCARA's runs name the joint that hit a stopper
+    first."""
     hw = ArmHardware(quantize=False, dac=False)
 
     def run(joints, start, end, wd_hz):
+        arm = load_arm(GEARED, joints=joints)
+        model = arm.perturbed(0.99, np.ones(len(arm.uncertain_parameters)))
         cl = build_closed_loop(LoopConfig(
-            outer_loop="pd", motion=ArmMove(start, end, 0.5),
-            plant_params=load_arm(GEARED, joints=joints), hardware=hw,
+            outer_loop="pd", motion=ArmMove(start, end, 0.5), plant_params=arm,
+            model_params=model, hardware=hw,
             gains=ArmGains(wd_hz=wd_hz, zeta=(0.7,) * len(joints)), error_bound_rad=1e300))
         return simulate(cl, 3.0)
 
-    r = run(("j3",), (0.1,), (0.2,), (400.0,))
+    r = run(("j3",), (0.1,), (0.2,), (110.0,))
     assert r.status.reason == "diverged" and r.status.joint == "j3", r.status
     assert r.status.message.startswith("the loop diverged: j3 ran away; ")
     assert r.t[-1] <= r.status.time < 3.0
     for v in r.signals.values():
         assert np.all(np.isfinite(v))
-    r = run(("j2", "j3"), (0.3, 0.1), (0.4, 0.2), (400.0, 5.0))
+    r = run(("j2", "j3"), (0.3, 0.1), (0.4, 0.2), (110.0, 5.0))
     assert (r.status.reason, r.status.joint) == ("diverged", "j2"), r.status
     k = int(np.argmax(np.abs(r.q_true[:, 0]) > 2.5))      # the first sample beyond 2.5 rad
     assert k > 0 and np.all(np.abs(r.q_true[:k, 0]) <= 2.5)
@@ -260,6 +266,19 @@ def test_a_divergence_names_the_joint_that_left_the_safe_range_first(geared):
     assert st.message == ("the loop diverged: j3 ran away; it left the safe range first "
                           "(tracking error +0.03 beyond the 0.01 bound at t = 0.0010 s); "
                           "the state became non-finite at t = 0.0030 s")
+
+
+def test_of_joints_leaving_the_safe_range_together_the_largest_error_is_named(geared):
+    """j1 (0.02) and j3 (0.05) over the 0.01 bound in the same first sample: j3, as the
+    SCARA's _diverged names (the lowest index was named before)."""
+    from scara_drake.simulation import _status
+    q = np.full((5, 3), 2.0)
+    e = np.zeros((5, 3))
+    e[2, 0], e[2, 2] = 0.02, -0.05
+    q[4, 1] = np.nan
+    st = _status(geared, *_record(geared, q, e))
+    assert (st.reason, st.joint) == ("diverged", "j3")
+    assert "tracking error -0.05 beyond the 0.01 bound at t = 0.0020 s" in st.message
 
 
 def test_a_failed_run_without_a_non_finite_sample_names_the_largest_last_error(geared):

@@ -489,10 +489,14 @@ def test_a_safety_stop_exits_3_only_with_strict(capsys):
 
 
 def test_a_diverged_run_exits_4_and_prints_no_metrics(capsys):
-    """wd 1 kHz at a 1 kHz servo rate without the DAC's saturation: the loop runs away;
-    EXIT_DIVERGED with or without --strict, and no table of the non-finite record."""
-    argv = ["simulate", "--arm", TWO_LINK, *MOVE, "--duration", "0.1", "--wd-hz", "1000",
-            "--no-dac", "--error-bound-rad", "1e300"]
+    """wd 110 Hz at a 1 kHz servo rate (stable on the double integrator) with the 99 %
+    worst-case model and without the DAC's saturation: the loop runs away; EXIT_DIVERGED
+    with or without --strict, and no table of the non-finite record. (wd 1 kHz, unstable
+    by itself, is refused before the run: exit 2.)"""
+    argv = ["simulate", "--arm", TWO_LINK, *MOVE, "--duration", "0.1", "--wd-hz", "110",
+            "--model-error", "0.99", "--no-dac", "--error-bound-rad", "1e300"]
+    assert "unstable gains" in _refused(capsys, "simulate", "--arm", TWO_LINK, *MOVE,
+                                        "--wd-hz", "1000")
     for extra in ([], ["--strict"]):
         lines = _run(capsys, *argv, *extra, code=EXIT_DIVERGED).splitlines()
         assert len(lines) == 2 and lines[1].startswith("status: SAFETY STOP (diverged): ")

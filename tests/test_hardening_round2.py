@@ -12,6 +12,7 @@ import pytest
 
 from scara_drake import PointToPoint, build_closed_loop, simulate
 from scara_drake.gains import OuterLoopGains
+from scara_drake.parameters import ScaraParameters
 
 JOINTS = ("shoulder", "elbow", "wrist")
 #: wd = 1 MHz on a 1 kHz servo: the discrete loop's poles are far outside the unit circle;
@@ -19,6 +20,10 @@ JOINTS = ("shoulder", "elbow", "wrist")
 #: few samples -- in the Python systems' plain-float arithmetic (``x**2`` raises
 #: OverflowError) before Drake's plant sees a non-finite value.
 HUGE = OuterLoopGains(wd_hz=(1e6, 1e6, 1e6))
+#: The same loop for computed torque, whose builder refuses gains unstable on the perfectly
+#: decoupled plant: Table I's gains with a decoupler model 1e12 times the robot's (every
+#: mass, first moment and inertia), so the loop gain, wd^2, is 1e12 times theirs.
+HUGE_MODEL = ScaraParameters.nominal().perturbed(1e12 - 1.0, np.ones(9))
 
 
 # ------------------------------------------------------- 1. diverging loops: a status
@@ -28,8 +33,12 @@ LAWS = [("computed_torque", "drake"), ("computed_torque", "bps"), ("passivity", 
 
 
 def _diverging(law: str, backend: str | None, **kw):
-    opts = dict(outer_loop="pd", motion=1, gains=HUGE, dac=False, error_bound_rad=1e300,
+    opts = dict(outer_loop="pd", motion=1, dac=False, error_bound_rad=1e300,
                 inner_loop=law, **kw)
+    if law == "computed_torque":
+        opts["model_params"] = HUGE_MODEL
+    else:
+        opts["gains"] = HUGE
     if backend is not None:
         opts["decoupler_backend"] = backend
     if law == "motor_dynamics":
@@ -58,16 +67,27 @@ def test_every_law_and_backend_returns_diverged(law, backend):
     _assert_diverged(simulate(cl, duration=0.3), cl)
 
 
+def test_computed_torque_refuses_gains_unstable_on_the_decoupled_plant():
+    """A perfect model leaves 1/s^2 per joint: gains whose sampled loop on it is unstable
+    are bad input, named before anything is built."""
+    with pytest.raises(ValueError, match=r"unstable gains: outer_loop='pd' with wd_hz = "
+                       r"\(1000000.0, 1000000.0, 1000000.0\)"):
+        build_closed_loop(outer_loop="pd", motion=1, gains=HUGE)
+
+
 def test_diverged_record_and_metrics_are_finite():
-    """The elbow's own loop is unstable at 1 kHz (90 Hz PD with the 5/24 ms delay: its
-    backward-difference loop on 1/s^2 has a pole of modulus 1.02); without the DAC the
-    state overflows. The sample where the state is still finite but the torque computed
-    from it is not (v^2 overflows in h(q, qd)) used to stay in the record: metrics gave a
-    NaN peak torque."""
-    g = OuterLoopGains(wd_hz=(3.0, 90.0, 3.0))
+    """Gains of 3 / 40 / 3 Hz are stable on the decoupled plant (the elbow's pole 0.86 at
+    1 kHz with the 5/24 ms delay), but a decoupler model three times the robot's (M and C
+    are linear in the inertial parameters) triples kp and kd: the elbow's pole is then
+    1.08 (tests/test_gains_stability.py's hand-derived loop); without the DAC the state
+    overflows. The sample where the state is still
+    finite but the torque computed from it is not (v^2 overflows in h(q, qd)) used to stay
+    in the record: metrics gave a NaN peak torque."""
+    g = OuterLoopGains(wd_hz=(3.0, 40.0, 3.0))
     mv = PointToPoint([0, 0, 0], [0.3, 0.3, 0.3], v_max=2, a_max=5)
     cl = build_closed_loop(outer_loop="pd", motion=mv, gains=g, flexible=False, dac=False,
-                           error_bound_rad=1e6)
+                           error_bound_rad=1e6,
+                           model_params=ScaraParameters.nominal().perturbed(2.0, np.ones(9)))
     r = simulate(cl, 1.5)
     _assert_diverged(r, cl)
     for joint, m in r.metrics().items():
@@ -88,6 +108,9 @@ def test_a_python_bug_is_not_reported_as_divergence():
     assert _drake_failure(OverflowError("x")) is not None
     assert _drake_failure(ValueError("math domain error")) is not None
     assert _drake_failure(ValueError("something else")) is None
+    # a Python system's input check refusing a non-finite signal: the state ran away
+    assert _drake_failure(ValueError("q must be finite, got [nan, nan, nan]")) is not None
+    assert _drake_failure(ValueError("q must be finite, got 'a'")) is None
     assert _drake_failure(ZeroDivisionError("x")) is None
     assert _drake_failure(SystemExit(2)) is None
 

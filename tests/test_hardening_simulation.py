@@ -12,14 +12,21 @@ import pytest
 
 from scara_drake import build_closed_loop, cli, simulate
 from scara_drake.gains import REPORT_GAINS
+from scara_drake.parameters import ScaraParameters
 from scara_drake.trajectory import PointToPoint
 
 JOINTS = ("shoulder", "elbow", "wrist")
-#: wd = 300 Hz on a 1 kHz servo: the discrete PD loop is unstable (its poles leave the unit
-#: circle), the state grows by orders of magnitude per sample and turns non-finite in
-#: about 20 ms -- Drake's MultibodyPlant then fails an assertion (AllFinite(q_v)).
-UNSTABLE = REPORT_GAINS["observer_corrector"].replace(
-    wd_hz=(300.0,) * 3, observer_hz=(40.0,) * 3, corrector_hz=(20.0,) * 3)
+#: A decoupler model 1000 times the robot's (every mass, first moment and inertia): Table
+#: I's observer-corrector acts with 1000 times its loop gain, the discrete loop is unstable
+#: (its poles leave the unit circle), the state grows by orders of magnitude per sample and
+#: turns non-finite within 0.1 s -- Drake's MultibodyPlant then fails an assertion
+#: (AllFinite(q_v)). (Gains unstable on the decoupled plant itself, wd = 300 Hz, are refused
+#: by the builder: test_row_1_cli_refuses_unstable_gains_in_one_line.)
+UNSTABLE_MODEL = ScaraParameters.nominal().perturbed(999.0, np.ones(9))
+#: The CLI's route to a diverging run: 40 Hz gains (stable on the decoupled plant) with
+#: App. G's worst-case pattern at 90 % model error, no DAC, no error bound.
+CLI_DIVERGING = ["simulate", "--wd-hz", "40", "--model-error", "0.9", "--no-dac", "--fused",
+                 "--error-bound-rad", "1e300"]
 
 
 # ---------------------------------------------------------------------------- row 2
@@ -28,8 +35,8 @@ def test_row_2_a_diverging_loop_returns_a_diverged_status(fused):
     """Drake's failed assertion used to escape as SystemExit (not catchable by ``except
     Exception``, so a batch study died). simulate() returns a status naming joint and
     time, and the record up to the failure."""
-    cl = build_closed_loop(outer_loop="observer_corrector", motion=7, gains=UNSTABLE,
-                           dac=False, fused=fused)
+    cl = build_closed_loop(outer_loop="observer_corrector", motion=7,
+                           model_params=UNSTABLE_MODEL, dac=False, fused=fused)
     r = simulate(cl)
     st = r.status
     assert not st.completed and st.reason == "diverged"
@@ -47,29 +54,39 @@ def test_row_2_a_diverging_loop_returns_a_diverged_status(fused):
 def test_row_2_a_batch_of_runs_survives_a_diverging_one():
     """The reason it matters: a loop over designs keeps going."""
     statuses = []
-    for gains in (UNSTABLE, REPORT_GAINS["observer_corrector"]):
+    for model in (UNSTABLE_MODEL, None):
         cl = build_closed_loop(outer_loop="observer_corrector", motion=PointToPoint(
-            [0, 0, 0], [0.05, 0, 0], 10.0, 10.0, time_grid=1e-3), gains=gains, dac=False,
-            fused=True)
+            [0, 0, 0], [0.05, 0, 0], 10.0, 10.0, time_grid=1e-3), model_params=model,
+            gains=REPORT_GAINS["observer_corrector"], dac=False, fused=True)
         statuses.append(simulate(cl, 0.3).status.reason)
     assert statuses == ["diverged", "completed"]
 
 
 # ---------------------------------------------------------------------------- row 1
 def test_row_1_cli_prints_the_divergence_and_exits_non_zero(capsys):
-    code = cli.main(["simulate", "--wd-hz", "300", "--no-dac", "--fused"])
+    code = cli.main(CLI_DIVERGING)
     out = capsys.readouterr()
     assert code == cli.EXIT_DIVERGED != 0
-    assert "diverged" in out.out and any(j in out.out for j in JOINTS)
+    assert "diverged" in out.out.lower() and any(j in out.out for j in JOINTS)
     assert out.err == ""
 
 
 def test_row_1_cli_json_reports_the_divergence(capsys):
-    code = cli.main(["simulate", "--wd-hz", "300", "--no-dac", "--fused", "--json"])
+    code = cli.main([*CLI_DIVERGING, "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == cli.EXIT_DIVERGED
     st = out["status"]
-    assert st["reason"] == "diverged" and st["joint"] in JOINTS and 0 < st["time_s"] < 0.1
+    # motion 7 lasts 1.122 s: the loop runs away before it ends
+    assert st["reason"] == "diverged" and st["joint"] in JOINTS and 0 < st["time_s"] < 1.122
+
+
+def test_row_1_cli_refuses_unstable_gains_in_one_line(capsys):
+    """wd = 300 Hz on a 1 kHz servo is unstable on the decoupled plant itself (the
+    observer-corrector's wrist loop has a pole at |z| = 3.8): refused before the run."""
+    code = cli.main(["simulate", "--wd-hz", "300", "--no-dac", "--fused"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "unstable gains" in err and "(300.0, 300.0, 300.0)" in err and "|z| = " in err
 
 
 # ---------------------------------------------------------------------------- row 9

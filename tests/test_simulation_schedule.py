@@ -9,6 +9,7 @@ that last sample (``simulate(cl, 0.7)`` ended at 0.699 s with 700 samples, a 0.3
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -116,3 +117,13 @@ def test_vertical_record_holds_its_last_sample(duration):
     n = _expected_samples(duration, loop.period)
     assert r.status.completed and r.t.size == n
     assert r.t[-1] == pytest.approx(duration, abs=1e-12)
+
+
+def test_readmes_statement_is_what_the_library_gives(scara_loop):
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = " ".join(readme.split())
+    m = re.search(r"`simulate\(cl, ([0-9.]+)\)` ends at t = ([0-9.]+) s with (\d+) samples",
+                  text)
+    r = simulate(scara_loop, float(m.group(1)))
+    assert r.t.size == int(m.group(3))
+    assert r.t[-1] == pytest.approx(float(m.group(2)), abs=1e-12)

@@ -29,6 +29,7 @@ rule on the decoupled joint sets its gains.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
 
@@ -50,8 +51,8 @@ from .velocity import (
 )
 
 __all__ = ["ARM_OUTER_LOOPS", "DEFAULT_DAMPING", "FILTER_RATIOS", "check_gains",
-           "check_outer_loop", "closed_loop_poles", "controller_model", "default_gains",
-           "gains_at",
+           "check_gains_stable", "check_outer_loop", "closed_loop_poles", "controller_model",
+           "default_gains", "gains_at",
            "joint_controller", "structure_sensitivity_peak_db", "tuned_gains",
            "wire_arm_outer_loop"]
 
@@ -246,18 +247,40 @@ def check_gains(outer_loop: str, gains: Any, n_joints: int) -> ArmGains:
     return gains
 
 
+def _joint_model(outer_loop: str, gains: ArmGains, j: int, period: float) -> LinearModel:
+    """Joint j's :func:`controller_model` from ``gains``."""
+    filt = {name: (getattr(gains, f"{name}_hz")[j], getattr(gains, f"{name}_damping")[j])
+            for name in ("lowpass", "observer", "corrector")
+            if getattr(gains, f"{name}_hz") is not None}
+    return controller_model(outer_loop, float(gains.kp[j]), float(gains.kd[j]), period,
+                            **{k: v for k, v in filt.items() if k in _filters(outer_loop, 1.0)})
+
+
+def check_gains_stable(outer_loop: str, gains: ArmGains, *, period: float,
+                       delay_s: float, joint_names: Sequence[str] | None = None) -> None:
+    """ValueError if a joint's loop of ``outer_loop`` with ``gains`` is unstable on the
+    double integrator that a perfect model leaves (1/s^2 behind the hold and the delay):
+    such gains are bad input, refused before a run (a model error can still destabilise a
+    loop these gains keep stable: that a run shows)."""
+    P = _double_integrator(float(period), float(delay_s))
+    for j in range(gains.num_joints):
+        r = float(np.max(np.abs(closed_loop_poles(P, _joint_model(outer_loop, gains, j,
+                                                                  period)))))
+        if r >= 1.0:
+            name = joint_names[j] if joint_names is not None else f"joint {j}"
+            raise ValueError(
+                f"unstable gains: outer_loop={outer_loop!r} with {name}'s wd_hz = "
+                f"{gains.wd_hz[j]:g} ({1.0 / period:g} Hz servo, delay {delay_s * 1e3:g} "
+                f"ms): its loop on the perfectly decoupled plant (1/s^2 behind the hold "
+                f"and the delay) has a pole at |z| = {r:.6g} >= 1; lower the gains "
+                "(gains=None gives the largest meeting the 6 dB rule)")
+
+
 def joint_controller(outer_loop: str, gains: ArmGains, period: float) -> LinearModel:
     """The block-diagonal controller of every joint, q (n) -> u (n), references at zero
     (:func:`controller_model` per joint)."""
     import scipy.linalg
-    models = []
-    for j in range(gains.num_joints):
-        filt = {name: (getattr(gains, f"{name}_hz")[j], getattr(gains, f"{name}_damping")[j])
-                for name in ("lowpass", "observer", "corrector")
-                if getattr(gains, f"{name}_hz") is not None}
-        models.append(controller_model(outer_loop, float(gains.kp[j]), float(gains.kd[j]),
-                                       period, **{k: v for k, v in filt.items()
-                                                  if k in _filters(outer_loop, 1.0)}))
+    models = [_joint_model(outer_loop, gains, j, period) for j in range(gains.num_joints)]
     return LinearModel(*(scipy.linalg.block_diag(*[getattr(m, x) for m in models])
                          for x in "ABCD"), dt=float(period))
 

@@ -1,0 +1,201 @@
+"""Gains unstable on the perfectly decoupled plant are refused when the loop is built.
+
+With a perfect model the decoupler (eq. 3.1) leaves 1/s^2 per joint; the outer loop on it
+behind the hold and the computation delay (ch. 4, 5.1, App. M) is a property of the gains,
+period and delay alone. Gains whose loop has a pole on or outside the unit circle are bad
+input: a run diverges or, held by the DAC's saturation, settles into a limit cycle that
+completes. The references here are independent of the library's LTI code: the sampled
+plant integrated by hand over the two parts of a period, the closed-form characteristic
+polynomial without delay, and the analysis layer's loop on Drake's linearised plant.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scara_drake import build_closed_loop
+from scara_drake.analysis.loops import open_loop
+from scara_drake.arm import load_arm
+from scara_drake.gains import FINAL_GAINS, OuterLoopGains
+from scara_drake.systems.arm_blocks import ArmGains, ArmMove
+
+TWO_LINK = Path(__file__).resolve().parents[1] / "sdf" / "two_link.sdf"
+T = 1e-3
+TC = 0.2083e-3
+
+
+def _hand_radius(kp: float, kd: float, ki: float = 0.0, *, delay: float = TC,
+                 period: float = T) -> float:
+    """Spectral radius of the PD (+ backward-Euler integrator) loop on 1/s^2 behind the
+    hold and the delay, the plant integrated by hand: the old command acts for the delay,
+    the new one for the rest of the period. States [q, v, u_prev, q_prev, I]."""
+    T, tc, tr = period, delay, period - delay
+    # the plant: x = [q, v, u_prev]; the new u enters the second part of the period
+    A_p = np.array([[1.0, T, tc * tc / 2 + tc * tr], [0.0, 1.0, tc], [0.0, 0.0, 0.0]])
+    B_p = np.array([tr * tr / 2, tr, 1.0])
+    # the controller on e = -q: u = kp e + kd (e - e_prev) / T + ki I, I = I_prev + T e
+    #   u = -(kp + kd / T + ki T) q + (kd / T) q_prev + ki I_prev
+    g_q, g_m, g_i = -(kp + kd / T + ki * T), kd / T, ki
+    M = np.zeros((5, 5))
+    M[:3, :3] = A_p
+    M[:3, 0] += B_p * g_q
+    M[:3, 3] += B_p * g_m
+    M[:3, 4] += B_p * g_i
+    M[3, 0] = 1.0                             # q_prev <- q
+    M[4, 0], M[4, 4] = -T, 1.0                # I <- I_prev + T e
+    n = 5 if ki else 4                        # without ki, I is no state of the loop
+    return float(np.max(np.abs(np.linalg.eigvals(M[:n, :n]))))
+
+
+def _no_delay_radius(kp: float, kd: float) -> float:
+    """The same without delay, from the closed-form characteristic polynomial
+    T z (z-1) 2 (z-1) + ((kp T + kd) z - kd) T^2 (z+1) = 0 (P = T^2 (z+1) / (2 (z-1)^2))."""
+    ch = np.poly1d([T, 0.0]) * np.poly1d([2.0, -4.0, 2.0]) + \
+        np.poly1d([kp * T + kd, -kd]) * np.poly1d([T * T, T * T])
+    return float(np.max(np.abs(np.roots(ch.c))))
+
+
+def _build(gains, outer_loop="pd", **kw):
+    return build_closed_loop(outer_loop=outer_loop, motion=1, gains=gains, **kw)
+
+
+def _radius_in(err: pytest.ExceptionInfo) -> float:
+    return float(re.search(r"\|z\| = ([0-9.]+)", str(err.value)).group(1))
+
+
+def test_the_pd_limit_is_where_the_hand_loop_crosses_the_unit_circle():
+    def r(wd):
+        w = 2 * math.pi * wd
+        return _hand_radius(w * w, 2 * w, delay=1.0 / 4800)
+    assert r(86.5) < 1.0 < r(87.5)
+
+
+def test_hand_references_agree_with_each_other():
+    for wd in (10.0, 57.0, 100.0):
+        g = OuterLoopGains(wd_hz=(wd,) * 3)
+        assert _hand_radius(g.kp[0], g.kd[0], delay=0.0) == pytest.approx(
+            _no_delay_radius(g.kp[0], g.kd[0]), rel=1e-12)
+
+
+@pytest.mark.parametrize("wd", [80.0, 86.5, 87.5, 100.0])
+def test_pd_is_refused_exactly_where_its_hand_derived_loop_is_unstable(wd):
+    """The PD's limit with the 5/24 ms delay is 87.03 Hz (hand radius 0.95 at 80, 1.09 at
+    100): a joint at 87.5 Hz is refused with its pole's modulus, at 86.5 built."""
+    gains = OuterLoopGains(wd_hz=(3.0, wd, 3.0))
+    r = _hand_radius(gains.kp[1], gains.kd[1], delay=1.0 / 4800)
+    if r < 1.0:
+        _build(gains)
+    else:
+        with pytest.raises(ValueError, match=r"unstable gains: outer_loop='pd'.* the elbow's "
+                           r"loop .* while moving") as err:
+            _build(gains)
+        assert _radius_in(err) == pytest.approx(r, rel=1e-5)
+
+
+def test_the_limit_moves_with_the_delay_and_the_rate():
+    """No delay: 100 Hz is stable on a 1 kHz servo (radius 0.93); with half a period of
+    delay it is not (1.22); at 500 Hz 55 Hz is not (the 1 kHz servo takes it)."""
+    g = OuterLoopGains(wd_hz=(100.0,) * 3)
+    assert _no_delay_radius(g.kp[0], g.kd[0]) < 1.0
+    _build(g, delay_s=0.0)
+    r = _hand_radius(g.kp[0], g.kd[0], delay=0.5e-3)
+    assert r > 1.0
+    with pytest.raises(ValueError, match="unstable gains") as err:
+        _build(g, delay_s=0.5e-3)
+    assert _radius_in(err) == pytest.approx(r, rel=1e-5)
+    g = OuterLoopGains(wd_hz=(3.0, 3.0, 55.0))
+    _build(g)
+    r = _hand_radius(g.kp[2], g.kd[2], delay=TC, period=2e-3)
+    assert r > 1.0
+    with pytest.raises(ValueError, match=r"unstable gains.* at 500 Hz.* the wrist's") as err:
+        _build(g, sample_rate_hz=500.0, delay_s=TC)
+    assert _radius_in(err) == pytest.approx(r, rel=1e-5)
+
+
+def test_the_static_integrator_is_checked_at_standstill():
+    """Table 6.1's integrator acts only at standstill (its gate): gains stable while moving
+    but not with the integrator on are refused, naming the standstill loop; Table 6.1's own
+    (with its 120 Hz lowpass) pass."""
+    _build(FINAL_GAINS)
+    g = OuterLoopGains(wd_hz=(20.0,) * 3, ki=(3e7, 1e6, 1e6))
+    r = _hand_radius(g.kp[0], g.kd[0], 3e7, delay=1.0 / 4800)
+    assert r > 1.0 and _hand_radius(g.kp[0], g.kd[0], delay=1.0 / 4800) < 1.0
+    assert _hand_radius(g.kp[1], g.kd[1], 1e6, delay=1.0 / 4800) < 1.0
+    with pytest.raises(ValueError, match=r"shoulder's loop .* at standstill, with the static "
+                       r"integrator ki = \(30000000\.0") as err:
+        _build(g)
+    assert _radius_in(err) == pytest.approx(r, rel=1e-5)
+
+
+@pytest.mark.parametrize("outer_loop", ["pd", "pd_lowpass", "observer_corrector"])
+@pytest.mark.parametrize("scale", [0.5, 1.0, 2.0, 4.0])
+def test_refusal_equals_the_analysis_layers_rigid_loop_stability(outer_loop, scale):
+    """analysis.open_loop composes the loop from Drake's linearised plant (flexible=False,
+    perfect model): the builder refuses exactly the gains whose loop it finds unstable."""
+    wd = 25.0 * scale
+    filt = {"pd": {}, "pd_lowpass": {"lowpass_hz": (4 * wd,) * 3},
+            "observer_corrector": {"observer_hz": (1.2 * wd,) * 3,
+                                   "corrector_hz": (0.6 * wd,) * 3}}[outer_loop]
+    gains = OuterLoopGains(wd_hz=(wd, 0.5 * wd, 1.5 * wd), **filt)
+    stable = open_loop([0.0, 0.0, 0.0], outer_loop=outer_loop, gains=gains,
+                       flexible=False).closed_loop_stable
+    if stable:
+        _build(gains, outer_loop)
+    else:
+        with pytest.raises(ValueError, match=f"unstable gains: outer_loop='{outer_loop}'"):
+            _build(gains, outer_loop)
+
+
+def test_what_the_check_leaves_to_the_run():
+    """Not gains: a model error, the decentralized loop (no decoupler: its plant depends on
+    the configuration) and the other inner laws are built, whatever the outer loop's gains
+    would do on 1/s^2; Table I's gains pass."""
+    from scara_drake.gains import REPORT_GAINS
+
+    for name, g in REPORT_GAINS.items():
+        _build(g, name)
+    huge = OuterLoopGains(wd_hz=(1e6,) * 3)
+    build_closed_loop(outer_loop="pd", motion=1, gains=huge, inner_loop="passivity")
+    build_closed_loop(outer_loop="decentralized", motion=1)
+
+
+def test_an_arms_gains_are_checked_per_joint():
+    """An arm's PD on the double integrator (its hardware's rate and delay): the joint
+    whose loop is unstable is named; the radius equals the hand-derived one."""
+    arm = load_arm(TWO_LINK)
+    move = ArmMove(q_start=(0.0, 0.0), q_end=(0.2, 0.1), duration=0.3)
+    ok = ArmGains(wd_hz=(20.0, 50.0), zeta=(1.0, 1.0))
+    build_closed_loop(plant_params=arm, outer_loop="pd", motion=move, gains=ok, delay_s=2e-4)
+    bad = ArmGains(wd_hz=(20.0, 110.0), zeta=(1.0, 1.0))
+    w = 2 * math.pi * 110.0
+    r = _hand_radius(w * w, 2 * w, delay=2e-4)
+    assert r > 1.0
+    with pytest.raises(ValueError, match=r"unstable gains: outer_loop='pd' with "
+                       f"{arm.joint_names[1]}'s wd_hz = 110") as err:
+        build_closed_loop(plant_params=arm, outer_loop="pd", motion=move, gains=bad,
+                          delay_s=2e-4)
+    assert _radius_in(err) == pytest.approx(r, rel=1e-5)
+
+
+def test_readmes_statement_is_what_the_library_gives():
+    """README (Simulation): the refused example, its pole and the PD's 87 Hz limit."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = " ".join(readme.split())
+    assert "gains=OuterLoopGains(wd_hz=(3, 100, 3)))` raises `ValueError: unstable gains:" \
+        in text
+    stated = float(re.search(r"has a pole at \|z\| = ([0-9.]+) >= 1 while moving", text)
+                   .group(1))
+    limit = float(re.search(r"the PD's limit at 1 kHz with the 0.21 ms delay is (\d+) Hz",
+                            text).group(1))
+    with pytest.raises(ValueError, match=r"unstable gains: .* the elbow's loop .* while "
+                       r"moving") as err:
+        build_closed_loop(outer_loop="pd", motion=1, gains=OuterLoopGains(wd_hz=(3, 100, 3)))
+    assert _radius_in(err) == pytest.approx(stated, abs=5e-5)
+    _build(OuterLoopGains(wd_hz=(3.0, limit - 0.5, 3.0)))
+    with pytest.raises(ValueError, match="unstable gains"):
+        _build(OuterLoopGains(wd_hz=(3.0, limit + 0.5, 3.0)))
