@@ -319,22 +319,32 @@ def plant_step_s(period: float) -> float:
 
 
 def advance_times(duration: float, check: float, period: float) -> list[float]:
-    """The times a run advances to, chunk by chunk: ``min(duration, i check)`` for i = 1,
-    2, ..., each moved onto the servo sample it names when that sample's time lies within
-    1e-6 ``period`` of it. Drake samples at the float products k ``period``, which can
-    overshoot a whole number of periods by an ulp (700 x 1 ms is 0.7000000000000001 s):
-    advancing to 0.7 s exactly would end a 0.7 s run's record at 0.699 s, one sample
-    short, where a 0.3 s run (300 x 1 ms = 0.3) keeps its sample at 0.3 s. A run of
-    ``duration`` therefore records every sample k with k ``period`` <= ``duration`` (to
-    that tolerance), and a chunk ends on its sample, not an ulp before it (no extra
-    integration step of 1e-16 s)."""
-    ends, t_nom, i = [], 0.0, 0
-    while t_nom < duration - 1e-12:
+    """The times a run advances to, chunk by chunk (the safety checks run after each).
+
+    Every chunk but the last ends on the servo sample at or before ``i check`` (i = 1, 2,
+    ...): the fixed-step integrator is never split between two samples, so a run's record
+    does not depend on ``check``. The last chunk ends at ``duration`` or, when that is a
+    whole number of periods, on that sample: Drake samples at the float products k
+    ``period``, which can overshoot a whole number of periods by an ulp (700 x 1 ms is
+    0.7000000000000001 s), and advancing to 0.7 s exactly would end a 0.7 s run's record
+    at 0.699 s, one sample short, where a 0.3 s run (300 x 1 ms = 0.3) keeps its sample at
+    0.3 s. A run of ``duration`` therefore records every sample k with k ``period`` <=
+    ``duration`` (to 1e-6 ``period``)."""
+    def on_sample(t: float) -> float:
+        k = math.floor(t / period + 1e-6)
+        return k * period
+
+    last = on_sample(duration)
+    if abs(last - duration) > 1e-6 * period:
+        last = duration
+    check = max(check, period)                 # a shorter chunk would end on the same sample
+    ends, i = [], 1
+    while i * check < duration - 1e-12:
+        t_k = on_sample(i * check)
+        if t_k > (ends[-1] if ends else 0.0) and t_k < last:
+            ends.append(t_k)
         i += 1
-        t_nom = min(duration, i * check)
-        k = round(t_nom / period)
-        t_k = k * period
-        ends.append(t_k if abs(t_k - t_nom) <= 1e-6 * period else t_nom)
+    ends.append(last)
     return ends
 
 

@@ -38,7 +38,7 @@ def _expected_samples(duration: float, period: float) -> int:
 
 @given(n=st.integers(1, 600_000), rate=st.sampled_from([1000.0, 4000.0, 500.0, 250.0,
                                                         3000.0, 1500.0]),
-       check=st.sampled_from([1.0, 0.5, 0.35, 0.1, 7.0]))
+       check=st.sampled_from([1.0, 0.5, 0.35, 0.1, 7.0, 0.3335, 1e-4]))
 @settings(max_examples=300, deadline=None)
 def test_the_schedule_ends_on_the_last_sample_a_duration_names(n, rate, check):
     duration, period = n / rate, 1.0 / rate
@@ -47,9 +47,17 @@ def test_the_schedule_ends_on_the_last_sample_a_duration_names(n, rate, check):
     # the n-th sample, as Drake times it, lies inside the run; the next one does not
     assert n * period <= last < (n + 1) * period
     assert last == pytest.approx(duration, abs=1e-9)
-    # the chunks increase and number ceil(duration / check)
     assert all(b > a for a, b in zip(ends, ends[1:], strict=False))
-    assert len(ends) == math.ceil(duration / check - 1e-12)
+    # every other chunk ends exactly on a sample (Drake's k * period), the one at or
+    # before the nominal end i * check: the fixed-step integrator is never split
+    for t in ends[:-1]:
+        k = round(t / period)
+        assert t == k * period
+        c = max(check, period)
+        i = math.ceil(t / c - 1e-9)          # the nominal end i c this sample stands for
+        assert i >= 1 and i * c - period < t <= i * c + 1e-9
+    if check >= period:      # one chunk per check interval (none lost, none repeated)
+        assert len(ends) == math.ceil(duration / check - 1e-12)
 
 
 def test_the_schedule_keeps_a_duration_between_two_samples_and_chunks_on_samples():
@@ -59,6 +67,10 @@ def test_the_schedule_keeps_a_duration_between_two_samples_and_chunks_on_samples
     assert advance_times(2.5, 1.0, 1e-3) == [1.0, 2.0, 2.5]
     # a chunk end of 0.35 s is the sample 350 T (0.35000000000000003), not a step before it
     assert advance_times(0.7, 0.35, 1e-3) == [350 * 1e-3, 700 * 1e-3]
+    # between samples: the sample before (333 T, 667 T), never a split period
+    assert advance_times(0.7005, 0.3335, 1e-3) == [333 * 1e-3, 667 * 1e-3, 0.7005]
+    # shorter than a period: one chunk per sample
+    assert advance_times(0.004, 1e-4, 1e-3) == [k * 1e-3 for k in (1, 2, 3, 4)]
 
 
 @pytest.fixture(scope="module")
@@ -77,13 +89,16 @@ def test_scara_record_holds_its_last_sample(scara_loop, duration):
     assert np.all(np.isfinite(r.signals["q_ref"][-1]))
 
 
-def test_chunking_on_samples_changes_no_bit(scara_loop):
-    """Chunks ending on samples (0.35 s = 350 T) integrate exactly as one chunk does."""
+@pytest.mark.parametrize("check", [0.35, 0.3335, 0.0015])
+def test_the_record_does_not_depend_on_the_check_interval(scara_loop, check):
+    """Chunks end on samples (0.35 s = 350 T; 0.3335 s on 333 T; 1.5 ms on every first or
+    second sample): the run integrates exactly as in one chunk, bit for bit (a chunk end
+    between two samples split the fixed RK2 step there)."""
     one = simulate(scara_loop, 0.7)
-    two = simulate(scara_loop, 0.7, check_interval_s=0.35)
-    np.testing.assert_array_equal(one.t, two.t)
+    other = simulate(scara_loop, 0.7, check_interval_s=check)
+    np.testing.assert_array_equal(one.t, other.t)
     for k in ("q_true", "qd_true", "tau", "u"):
-        np.testing.assert_array_equal(one.signals[k], two.signals[k], err_msg=k)
+        np.testing.assert_array_equal(one.signals[k], other.signals[k], err_msg=k)
 
 
 @pytest.mark.parametrize("duration", (0.7, 1.13))
