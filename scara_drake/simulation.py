@@ -451,6 +451,8 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
         context, so one built loop runs with any model (e.g. an estimated payload, ch. 7).
     check_interval_s: the safety stops are checked (and progress reported) after every
         chunk of this many simulated seconds; a diverging state is caught within the chunk.
+        Chunks end on servo samples (:func:`advance_times`): the record does not depend on
+        it, and it holds every sample k T <= ``duration``.
     progress: ``progress(t_done, duration)`` called after every chunk, True (a line on
         stderr), False, or None: the line for runs of at least :data:`LONG_RUN_S` (30 s)
         when stderr is a terminal.
