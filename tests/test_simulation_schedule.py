@@ -142,3 +142,17 @@ def test_readmes_statement_is_what_the_library_gives(scara_loop):
     r = simulate(scara_loop, float(m.group(1)))
     assert r.t.size == int(m.group(3))
     assert r.t[-1] == pytest.approx(float(m.group(2)), abs=1e-12)
+
+
+def test_state_feedback_runs_keep_their_last_sample_too():
+    """analysis.inner_loops.simulate_state_feedback (a law under exact state feedback)."""
+    from scara_drake.analysis.inner_loops import simulate_state_feedback
+    from scara_drake.gains import REPORT_GAINS
+    from scara_drake.systems.inner_loops import make_inner_loop
+    from scara_drake.trajectory import resolve_motion
+
+    nominal = ScaraParameters.nominal()
+    law = make_inner_loop("computed_torque", nominal, gains=REPORT_GAINS["pd"])
+    run = simulate_state_feedback(law, resolve_motion(1), plant_params=nominal,
+                                  gains=REPORT_GAINS["pd"], duration=0.7)
+    assert run.t.size == 701 and run.t[-1] == pytest.approx(0.7, abs=1e-12)

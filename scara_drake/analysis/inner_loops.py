@@ -43,6 +43,7 @@ from ..gains import OuterLoopGains
 from ..lti import linearize_discrete, sampled_plant
 from ..lti.model import LinearModel
 from ..parameters import ScaraParameters
+from ..simulation import advance_times
 from ..systems.actuators import DCMotorParameters, make_torque_to_voltage
 from ..systems.inner_loops import inner_loop_output
 from ..systems.planner import make_planner
@@ -273,7 +274,8 @@ def simulate_state_feedback(law: System, motion, *, plant_params: ScaraParameter
     plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), q0)
     sim = Simulator(diagram, ctx)
     sim.get_mutable_integrator().set_target_accuracy(float(accuracy))
-    sim.AdvanceTo(float(motion.duration) + 0.5 if duration is None else float(duration))
+    d = float(motion.duration) + 0.5 if duration is None else float(duration)
+    sim.AdvanceTo(advance_times(d, d, period)[-1])    # the sample at d, if d is one
     lx = log_x.FindLog(ctx)
     t, x = lx.sample_times(), lx.data().T
     refs = motion.evaluate(t)
