@@ -104,10 +104,12 @@ class SimulationResult:
         saturation.
 
         ``settling_time_s``: from the last instant the commanded velocity becomes zero until
-        |e| stays below 50 counts for the rest of the run (:func:`settling_time`; the report
-        says "until the error is within" 50 counts, which we read as entering the band for
-        good); None if it never settles within the run or the run was stopped by a safety
-        stop. ``dac_saturated`` is None when the DAC is not modelled (``dac=False``).
+        |e| stays below 50 counts of the loop's encoder (``encoder_counts_per_rev``: 8e-5
+        rad for the report's 4,000,000 counts per revolution) for the rest of the run
+        (:func:`settling_time`; the report says "until the error is within" 50 counts,
+        which we read as entering the band for good); None if it never settles within the
+        run or the run was stopped by a safety stop. ``dac_saturated`` is None when the DAC
+        is not modelled (``dac=False``).
         """
         if self._metrics is not None:
             return self._metrics
