@@ -73,6 +73,8 @@ __all__ = [
 
 DECOUPLED_STRUCTURES = ("pd", "pd_lowpass", "observer_corrector")
 STRUCTURES = DECOUPLED_STRUCTURES + ("decentralized",)
+#: How often :func:`tune` doubles the top of ``scale_bounds`` that still meets the rule.
+_WIDENINGS = 40
 
 #: Configurations of the report's studies (App. G, I) by short key: a view of
 #: :data:`scara_drake.configurations.CONFIGURATIONS`.
@@ -489,7 +491,10 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
     observer and corrector) scale together from ``base_gains`` (Tables I.1-I.3 by default);
     bisection on the scale
     (log) finds the largest stable design whose worst sensitivity peak over the
-    ``configurations`` is within the limit. ``model_params`` may be one model for all
+    ``configurations`` is within the limit. ``scale_bounds`` brackets the search: a top that
+    still meets the rule is doubled until it does not (rigid loops without the modes, a
+    faster servo: until 2026-12-24 the top itself came back, 8x Table I with the pd's
+    peaks at 1.3-4.4 dB). ``model_params`` may be one model for all
     configurations or a dict per configuration (e.g. each configuration's worst-case
     pattern of App. G). Joints are tuned one at a time (the loops are decoupled).
 
@@ -539,15 +544,19 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
         if not ok_lo:
             raise ValueError(f"no scale in {scale_bounds} meets the {limit_db} dB rule for the "
                              f"{REVOLUTE_JOINTS[j]}")
-        if worst(scaled_gains(outer_loop, gains, j, hi_b), j)[0] <= limit_db:
-            lo = hi
+        for _ in range(_WIDENINGS):    # the bracket's top still meets the rule: widen it
+            if worst(scaled_gains(outer_loop, gains, j, math.exp(hi)), j)[0] > limit_db:
+                break
+            lo, hi = hi, hi + math.log(2.0)
         else:
-            for _ in range(iterations):
-                mid = 0.5 * (lo + hi)
-                if worst(scaled_gains(outer_loop, gains, j, math.exp(mid)), j)[0] <= limit_db:
-                    lo = mid
-                else:
-                    hi = mid
+            raise ValueError(f"every scale up to {math.exp(hi):g} meets the {limit_db} dB rule "
+                             f"for the {REVOLUTE_JOINTS[j]}")
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            if worst(scaled_gains(outer_loop, gains, j, math.exp(mid)), j)[0] <= limit_db:
+                lo = mid
+            else:
+                hi = mid
         gains = scaled_gains(outer_loop, gains, j, math.exp(lo))
         w, name, res = worst(gains, j)
         xo[j], bw[j], wn[j], ms_out[j] = res.crossover_hz, res.bandwidth_hz, name, w

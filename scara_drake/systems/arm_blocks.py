@@ -54,9 +54,12 @@ DEFAULT_PRISMATIC_M_PER_COUNT = 1e-6
 #: random configurations.
 DEFAULT_TORQUE_ACCEL = 50.0
 _LIMIT_STATES = 64
-#: The tuner's bounds on the natural frequency [Hz] and its bisection steps.
+#: The tuner's bounds on the natural frequency [Hz] and its bisection steps. A servo fast
+#: enough that 500 Hz still meets the rule (about 9.8 kHz and up) doubles the upper bound
+#: until it does not, at most :data:`_WIDENINGS` times.
 _WD_BOUNDS_HZ = (0.1, 500.0)
 _BISECTIONS = 30
+_WIDENINGS = 40
 
 
 def _rule_limits(arm: Arm) -> np.ndarray:
@@ -284,7 +287,10 @@ def equal_bandwidth_gains(n_joints: int, hardware: ArmHardware | None = None, *,
     """The default outer-loop gains of an arm: one natural frequency wd for every joint,
     the largest whose sensitivity peak (:func:`sensitivity_peak_db`) on the rigid,
     perfectly decoupled model is ``limit_db`` (6 dB, the report's rule), zeta = 1
-    (critically damped, eq. 4.4). Bisection in log wd on [0.1, 500] Hz."""
+    (critically damped, eq. 4.4). Bisection in log wd on [0.1, 500] Hz, the upper bound
+    doubled while it still meets the rule (a servo of about 9.8 kHz and up: the loop
+    depends on wd T, so the 6 dB wd grows with the rate; until 2026-12-24 such a servo got
+    500 Hz, below the rule's wd)."""
     hw = ArmHardware() if hardware is None else hardware
     if int(n_joints) != n_joints or n_joints < 1:
         raise ValueError(f"n_joints must be a positive integer, got {n_joints!r}")
@@ -296,6 +302,13 @@ def equal_bandwidth_gains(n_joints: int, hardware: ArmHardware | None = None, *,
 
     if not ok(lo):
         raise ValueError(f"no natural frequency above {_WD_BOUNDS_HZ[0]} Hz meets the "
+                         f"{limit_db} dB rule at {hw.servo_rate_hz:g} Hz")
+    for _ in range(_WIDENINGS):         # the bracket's top still meets the rule: widen it
+        if not ok(hi):
+            break
+        lo, hi = hi, hi + math.log(2.0)
+    else:
+        raise ValueError(f"every natural frequency up to {math.exp(hi):g} Hz meets the "
                          f"{limit_db} dB rule at {hw.servo_rate_hz:g} Hz")
     for _ in range(_BISECTIONS):
         mid = 0.5 * (lo + hi)
