@@ -62,3 +62,14 @@ def test_tune_bracket_top_that_meets_the_rule_is_widened_not_returned():
     res = tune("pd", flexible=False, configurations={"folded": (0.0, 0.0, 0.0)},
                scale_bounds=(0.5, 1.2), iterations=12, delay_s=0.0)
     assert res.gains.wd_hz[1] == pytest.approx(50.78, rel=2e-3)
+
+
+@pytest.mark.parametrize("outer_loop", ["pd_lowpass", "observer_corrector"])
+def test_arm_filtered_loops_scale_with_the_rate_past_the_old_bracket(outer_loop):
+    # the filters sit at fixed multiples of wd, the lowpass is Tustin and the observer's
+    # poles exp(p T): the whole loop is a function of wd T, so wd(40 kHz) = 40 wd(1 kHz)
+    from scara_drake.systems.arm_outer_loops import tuned_gains
+    slow = tuned_gains(outer_loop, 2, 1e-3, 0.0)["wd_hz"][0]
+    fast = tuned_gains(outer_loop, 2, 1.0 / 40_000.0, 0.0)["wd_hz"][0]
+    assert fast > 500.0
+    assert fast == pytest.approx(40.0 * slow, rel=1e-4)

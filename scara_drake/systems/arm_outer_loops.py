@@ -70,6 +70,8 @@ DEFAULT_DAMPING = {"lowpass_damping": 0.7, "observer_damping": 1.0,
                    "corrector_damping": 1.0 / math.sqrt(2.0)}
 _WD_BOUNDS_HZ = (0.1, 500.0)
 _BISECTIONS = 30
+#: How often the tuner doubles an upper bound that still meets the rule (a fast servo).
+_WIDENINGS = 40
 
 
 def check_outer_loop(outer_loop: Any) -> str:
@@ -176,7 +178,8 @@ def tuned_gains(outer_loop: str, n_joints: int, period: float, delay_s: float, *
                 limit_db: float = 6.0, zeta: float = 1.0) -> dict[str, Any]:
     """The default gains of ``outer_loop`` as ArmGains' fields: one wd for every joint, the
     largest whose :func:`structure_sensitivity_peak_db` is ``limit_db`` (bisection in log
-    wd on [0.1, 500] Hz), the filters at :data:`FILTER_RATIOS` of it."""
+    wd on [0.1, 500] Hz, the upper bound doubled while it still meets the rule: a servo of
+    about 9 kHz and up), the filters at :data:`FILTER_RATIOS` of it."""
     check_outer_loop(outer_loop)
     lo, hi = (math.log(x) for x in _WD_BOUNDS_HZ)
 
@@ -188,6 +191,13 @@ def tuned_gains(outer_loop: str, n_joints: int, period: float, delay_s: float, *
         raise ValueError(f"no natural frequency above {_WD_BOUNDS_HZ[0]} Hz meets the "
                          f"{limit_db} dB rule with outer_loop={outer_loop!r} at "
                          f"{1.0 / period:g} Hz")
+    for _ in range(_WIDENINGS):         # the bracket's top still meets the rule: widen it
+        if not ok(hi):
+            break
+        lo, hi = hi, hi + math.log(2.0)
+    else:
+        raise ValueError(f"every natural frequency up to {math.exp(hi):g} Hz meets the "
+                         f"{limit_db} dB rule with outer_loop={outer_loop!r}")
     for _ in range(_BISECTIONS):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
