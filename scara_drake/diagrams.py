@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -40,23 +41,27 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
+from . import dynamics
 from .arm import Arm
 from .arm_loop import ArmClosedLoop, build_arm_loop
 from .constants import VERTICAL_M_PER_COUNT
 from .gains import DecentralizedGains, OuterLoopGains
 from .loop_config import OUTER_LOOPS, ClosedLoopOptions, LoopConfig, resolve_gains
+from .lti.hold import sampled_plant
+from .lti.model import LinearModel
 from .outer_loops import (
     FUSED_RTOL,
     OUTER_LOOP_INPUTS,
     FusedOuterLoop,
     OuterLoopPorts,
+    _loop_radius,
     add_fused_outer_loop,
     check_gains_stable,
     fused_outer_loop,
     make_outer_loop,
     wire_outer_loop,
 )
-from .parameters import ScaraParameters
+from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .systems.actuators import DEFAULT_MOTOR, make_dc_motor, make_torque_to_voltage
 from .systems.decoupler import make_decoupler
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
@@ -363,8 +368,64 @@ def _resolve(config: LoopConfig, meshcat: Any) -> _Loop:
         # the outer loop on the double integrator the decoupler leaves (a perfect model)
         check_gains_stable(config.outer_loop, gains, period=config.period,
                            delay_s=config.hardware.delay_s)
+    if config.outer_loop == "decentralized":
+        o = config.options
+        k_ctrl = np.asarray(o.ktau2dac_controller, dtype=float)
+        k_amp = k_ctrl if o.ktau2dac_amplifier is None else np.asarray(o.ktau2dac_amplifier,
+                                                                       dtype=float)
+        _check_decentralized_stable(gains, motion, plant_params, period=config.period,
+                                    delay_s=config.hardware.delay_s, dac_gain=k_ctrl / k_amp)
     return _Loop(config=config, motion=motion, plant_params=plant_params,
                  model_params=model_params, gains=gains, meshcat=meshcat)
+
+
+#: Configurations along a decentralized loop's motion at which its frozen rigid loop is
+#: checked (the motion's start, its end and evenly spaced times between).
+DECENTRALIZED_CHECK_POINTS = 9
+
+
+@lru_cache(maxsize=32)
+def _decentralized_controller(gains: DecentralizedGains, period: float) -> LinearModel:
+    c = fused_outer_loop("decentralized", gains, period=period)
+    o, i = c.outputs.index("command"), c.inputs.index("q")
+    return c.model.select(outputs=slice(3 * o, 3 * o + 3), inputs=slice(3 * i, 3 * i + 3))
+
+
+def _check_decentralized_stable(gains: Any, motion: Any, plant_params: ScaraParameters, *,
+                                period: float, delay_s: float, dac_gain: np.ndarray) -> None:
+    """ValueError if App. J's decentralised PD (torque units, no decoupler) is unstable on
+    the rigid arm M(q)^-1 diag(dac_gain) / s^2 behind the hold and the delay (dac_gain:
+    the amplifier's torque per commanded torque, Ktau2dac_controller / _amplifier), frozen
+    at any of :data:`DECENTRALIZED_CHECK_POINTS` configurations along the motion (its
+    coupled MIMO loop, eq. 2.3 at rest). A frozen-configuration check: necessary for a
+    stable run, not sufficient (the flexible modes and the motion's own dynamics are the
+    run's to show)."""
+    try:
+        C = _decentralized_controller(gains, float(period))
+    except TypeError:                        # unhashable gains
+        C = _decentralized_controller.__wrapped__(gains, float(period))
+    t_end = float(getattr(motion, "t_end", motion.duration))
+    qs = np.asarray(motion.evaluate(np.linspace(0.0, t_end, DECENTRALIZED_CHECK_POINTS))[0],
+                    dtype=float).reshape(-1, 3)
+    a = plant_params.bps()
+    zero, eye = np.zeros((3, 3)), np.eye(3)
+    for q in qs:
+        m_inv = np.linalg.inv(dynamics.mass_matrix(q, a)) * np.asarray(dac_gain)[None, :]
+        P = sampled_plant(LinearModel(np.block([[zero, eye], [zero, zero]]),
+                                      np.vstack([zero, m_inv]), np.hstack([eye, zero]),
+                                      zero), period, delay_s)
+        r, vec = _loop_radius(P, C)
+        if r >= 1.0:
+            x = np.abs(vec[:6])
+            j = int(np.argmax(x[:3] + x[3:6]))
+            raise ValueError(
+                f"unstable gains: outer_loop='decentralized' with kp = "
+                f"{tuple(round(float(k), 6) for k in gains.kp)} N m/rad, kd = "
+                f"{tuple(round(float(k), 6) for k in gains.kd)} N m s/rad at "
+                f"{1.0 / period:g} Hz (delay {delay_s * 1e3:g} ms): the loop on the rigid arm "
+                f"(M(q)^-1 / s^2 behind the hold and the delay) at q = "
+                f"{np.round(np.degrees(q), 2).tolist()} deg on the motion has a pole at "
+                f"|z| = {r:.6g} >= 1, mostly the {REVOLUTE_JOINTS[j]}'s; lower the gains")
 
 
 def _add_plant(b: DiagramBuilder, loop: _Loop) -> MultibodyPlant:

@@ -199,3 +199,91 @@ def test_readmes_statement_is_what_the_library_gives():
     _build(OuterLoopGains(wd_hz=(3.0, limit - 0.5, 3.0)))
     with pytest.raises(ValueError, match="unstable gains"):
         _build(OuterLoopGains(wd_hz=(3.0, limit + 0.5, 3.0)))
+
+
+# ------------------------------------------------------- App. J: the decentralised loop
+def _scaled_j1(scale: float):
+    from scara_drake.gains import DECENTRALIZED_GAINS, DecentralizedGains
+    return DecentralizedGains(kp=tuple(scale * np.asarray(DECENTRALIZED_GAINS.kp)),
+                              kd=tuple(scale * np.asarray(DECENTRALIZED_GAINS.kd)))
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.5, 2.0, 4.0])
+def test_decentralized_refusal_equals_the_coupled_rigid_loop_along_the_motion(scale):
+    """No decoupler: the loop is the coupled arm M(q)^-1 / s^2 under Table J.1's PD (120 Hz
+    lowpass), different at every configuration. The builder refuses a design unstable at
+    any of nine configurations along the motion, exactly where analysis.open_loop's
+    coupled rigid loop (Drake's linearised plant) is unstable at one of them."""
+    from scara_drake.diagrams import DECENTRALIZED_CHECK_POINTS
+    from scara_drake.trajectory import resolve_motion
+
+    g = _scaled_j1(scale)
+    m = resolve_motion(1)
+    qs = np.asarray(m.evaluate(np.linspace(0.0, m.t_end, DECENTRALIZED_CHECK_POINTS))[0])
+    stable = all(open_loop(q, outer_loop="decentralized", gains=g,
+                           flexible=False).closed_loop_stable for q in qs.reshape(-1, 3))
+    if stable:
+        build_closed_loop(outer_loop="decentralized", motion=1, gains=g)
+    else:
+        with pytest.raises(ValueError, match=r"unstable gains: outer_loop='decentralized' "
+                           r"with kp = .* at q = \[.*\] deg on the motion has a pole"):
+            build_closed_loop(outer_loop="decentralized", motion=1, gains=g)
+    # Table J.1 itself is stable; 1.5 times it is not at motion 1's folded elbow and wrist
+    assert stable == (scale < 1.5)
+
+
+def test_decentralized_check_counts_the_amplifiers_gain():
+    """Twice Table J.1 through an amplifier delivering half the commanded torque
+    (Ktau2dac_amplifier = 2 Ktau2dac_controller) is Table J.1's loop: built."""
+    from scara_drake.constants import KTAU2DAC_FINAL
+
+    g = _scaled_j1(2.0)
+    with pytest.raises(ValueError, match="unstable gains"):
+        build_closed_loop(outer_loop="decentralized", motion=1, gains=g)
+    build_closed_loop(outer_loop="decentralized", motion=1, gains=g,
+                      ktau2dac_amplifier=tuple(2.0 * np.asarray(KTAU2DAC_FINAL)))
+
+
+def test_an_unstable_decentralized_design_no_longer_completes_as_a_limit_cycle():
+    """The audit's case: 500 Hz, 0.8 ms delay, Table J.1's form with gains 0.1 / 0.06 /
+    0.08 and zeros 4 / 4 / 3 Hz completed, its wrist cycling at +-30000 counts held by the
+    DAC's saturation; now refused, naming the wrist."""
+    from scara_drake.gains import DecentralizedGains
+
+    g = DecentralizedGains.from_table_j1(gain=(0.1, 0.06, 0.08), zero_hz=(4.0, 4.0, 3.0))
+    with pytest.raises(ValueError, match=r"unstable gains: .* mostly the wrist's"):
+        build_closed_loop(outer_loop="decentralized", motion=1, gains=g,
+                          sample_rate_hz=500.0, delay_s=0.8e-3)
+
+
+def test_decentralized_check_looks_between_the_motions_ends():
+    """1.5 times Table J.1 is stable with the elbow at 2.4 rad (and at 2 pi - 2.4, the same
+    M(q)) but not folded (pi, the wrist at pi): a move from one to the other through the
+    folded configuration starts and ends stable and is refused for its middle."""
+    from scara_drake.trajectory import PointToPoint
+
+    g = _scaled_j1(1.5)
+    ends = ([0.0, 2.4, math.pi], [0.0, 2 * math.pi - 2.4, math.pi])
+    for q in ends:
+        assert open_loop(q, outer_loop="decentralized", gains=g,
+                         flexible=False).closed_loop_stable
+    assert not open_loop([0.0, math.pi, math.pi], outer_loop="decentralized", gains=g,
+                         flexible=False).closed_loop_stable
+    move = PointToPoint(*ends, 2.0, 2.0)
+    with pytest.raises(ValueError, match="unstable gains") as err:
+        build_closed_loop(outer_loop="decentralized", motion=move, gains=g)
+    q2 = float(re.search(r"at q = \[0\.0, ([0-9.]+), 180\.0\] deg", str(err.value)).group(1))
+    assert math.degrees(2.4) + 1.0 < q2 < math.degrees(2 * math.pi - 2.4) - 1.0
+
+
+def test_readmes_decentralized_statement():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = " ".join(readme.split())
+    m = re.search(r"nine configurations along the motion \(([0-9.]+) times Table J\.1's gains "
+                  r"is refused: unstable with the elbow and wrist folded\)", text)
+    from scara_drake.diagrams import DECENTRALIZED_CHECK_POINTS
+    assert DECENTRALIZED_CHECK_POINTS == 9
+    with pytest.raises(ValueError, match=r"unstable gains: .* at q = \[[-0-9.]+, 180\.0, "
+                       r"180\.0\] deg"):
+        build_closed_loop(outer_loop="decentralized", motion=1,
+                          gains=_scaled_j1(float(m.group(1))))
