@@ -72,6 +72,7 @@ import numpy as np
 from . import dynamics
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoopOptions, build_closed_loop, fused_outer_loop, resolve_gains
+from .outer_loops import check_gains_stable, needed_states
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .progress import ProgressLike, make_progress
 from .simulation import LONG_RUN_S, MAX_DURATION_S, advance_times, plant_step_s, simulate
@@ -150,17 +151,6 @@ class _Product:
         if self.cols is not None:
             x = x[self.cols]
         return np.einsum("ij,jk->ik", self.matrix, x)
-
-
-def _needed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:
-    """The states the outputs C x depend on (through A): the rest (e.g. the differentiator's
-    memory, which feeds only the unused qd_raw) is dropped, exactly."""
-    need = np.any(C != 0.0, axis=0)
-    while True:
-        more = need | np.any(A[need] != 0.0, axis=0)
-        if np.array_equal(more, need):
-            return np.nonzero(need)[0]
-        need = more
 
 
 @dataclass
@@ -257,6 +247,7 @@ def _setup(motion: Any, outer_loop: str, gains: Any, plant: ScaraParameters,
     if np.any(np.asarray(gains.ki) > 0):
         raise ValueError("the batched path does not model the static integrator (gains.ki > "
                          "0); simulate it on the Drake diagram")
+    check_gains_stable(outer_loop, gains, period=T, delay_s=opts.delay_s)  # as the builder
     fused = fused_outer_loop(outer_loop, gains, period=T)
     names = {"q": 0, "q_ref": 3, "qd_ref": 6, "qdd_ref": 9}
     if any(n not in names for n in fused.inputs):
@@ -276,7 +267,7 @@ def _setup(motion: Any, outer_loop: str, gains: Any, plant: ScaraParameters,
     kc = np.asarray(opts.ktau2dac_controller, dtype=float)
     ka = kc if opts.ktau2dac_amplifier is None else np.asarray(opts.ktau2dac_amplifier,
                                                                dtype=float)
-    keep = _needed_states(m.A, m.C[:9])
+    keep = needed_states(m.A, m.C[:9])
     A, B, C = m.A[np.ix_(keep, keep)], m.B[keep], m.C[:9][:, keep]
     return _Setup(times=times, chunk_last=_chunks(times, ends), ref_inputs=ref,
                   q_ref=q_ref, ref_cols=cols, out=_Product(np.hstack([C, m.D[:9]])),

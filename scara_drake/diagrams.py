@@ -391,6 +391,16 @@ def _decentralized_controller(gains: DecentralizedGains, period: float) -> Linea
     return c.model.select(outputs=slice(3 * o, 3 * o + 3), inputs=slice(3 * i, 3 * i + 3))
 
 
+@lru_cache(maxsize=32)
+def _unit_sampled_arm(period: float, delay_s: float) -> LinearModel:
+    """1/s^2 per joint (unit input gain) behind the hold and the delay: states [q, qd,
+    u_prev] (:func:`~scara_drake.lti.hold.sampled_plant`'s layout)."""
+    zero, eye = np.zeros((3, 3)), np.eye(3)
+    return sampled_plant(LinearModel(np.block([[zero, eye], [zero, zero]]),
+                                     np.vstack([zero, eye]), np.hstack([eye, zero]), zero),
+                         period, delay_s)
+
+
 def _check_decentralized_stable(gains: Any, motion: Any, plant_params: ScaraParameters, *,
                                 period: float, delay_s: float, dac_gain: np.ndarray) -> None:
     """ValueError if App. J's decentralised PD (torque units, no decoupler) is unstable on
@@ -399,33 +409,39 @@ def _check_decentralized_stable(gains: Any, motion: Any, plant_params: ScaraPara
     at any of :data:`DECENTRALIZED_CHECK_POINTS` configurations along the motion (its
     coupled MIMO loop, eq. 2.3 at rest). A frozen-configuration check: necessary for a
     stable run, not sufficient (the flexible modes and the motion's own dynamics are the
-    run's to show)."""
+    run's to show). The hold and the delay commute with the static input gain B0 =
+    M(q)^-1 diag(dac_gain): the unit plant is sampled once and its input columns scaled."""
     try:
         C = _decentralized_controller(gains, float(period))
     except TypeError:                        # unhashable gains
         C = _decentralized_controller.__wrapped__(gains, float(period))
+    U = _unit_sampled_arm(float(period), float(delay_s))
     t_end = float(getattr(motion, "t_end", motion.duration))
     qs = np.asarray(motion.evaluate(np.linspace(0.0, t_end, DECENTRALIZED_CHECK_POINTS))[0],
                     dtype=float).reshape(-1, 3)
-    a = plant_params.bps()
-    zero, eye = np.zeros((3, 3)), np.eye(3)
+    a, k = plant_params.bps(), np.asarray(dac_gain, dtype=float)
     for q in qs:
-        m_inv = np.linalg.inv(dynamics.mass_matrix(q, a)) * np.asarray(dac_gain)[None, :]
-        P = sampled_plant(LinearModel(np.block([[zero, eye], [zero, zero]]),
-                                      np.vstack([zero, m_inv]), np.hstack([eye, zero]),
-                                      zero), period, delay_s)
+        b0 = np.linalg.inv(dynamics.mass_matrix(q, a)) * k[None, :]
+        A, B = U.A.copy(), U.B.copy()
+        if U.n_states > 6:                   # [q, qd, u_prev]: u_prev acts through G1
+            A[:6, 6:] = U.A[:6, 6:] @ b0
+        B[:6] = U.B[:6] @ b0
+        P = LinearModel(A, B, U.C, U.D, dt=U.dt)
         r, vec = _loop_radius(P, C)
         if r >= 1.0:
             x = np.abs(vec[:6])
             j = int(np.argmax(x[:3] + x[3:6]))
+            lp = "" if gains.lowpass_hz is None else \
+                f", lowpass_hz = {tuple(float(f) for f in gains.lowpass_hz)}"
             raise ValueError(
                 f"unstable gains: outer_loop='decentralized' with kp = "
-                f"{tuple(round(float(k), 6) for k in gains.kp)} N m/rad, kd = "
-                f"{tuple(round(float(k), 6) for k in gains.kd)} N m s/rad at "
+                f"{tuple(round(float(v), 6) for v in gains.kp)} N m/rad, kd = "
+                f"{tuple(round(float(v), 6) for v in gains.kd)} N m s/rad{lp} at "
                 f"{1.0 / period:g} Hz (delay {delay_s * 1e3:g} ms): the loop on the rigid arm "
-                f"(M(q)^-1 / s^2 behind the hold and the delay) at q = "
-                f"{np.round(np.degrees(q), 2).tolist()} deg on the motion has a pole at "
-                f"|z| = {r:.6g} >= 1, mostly the {REVOLUTE_JOINTS[j]}'s; lower the gains")
+                f"(M(q)^-1 diag(Ktau2dac_controller / _amplifier) = diag("
+                f"{', '.join(f'{v:.4g}' for v in k)}) / s^2 behind the hold and the delay) "
+                f"at q = {np.round(np.degrees(q), 2).tolist()} deg on the motion has a pole "
+                f"at |z| = {r:.6g} >= 1, mostly the {REVOLUTE_JOINTS[j]}'s; lower the gains")
 
 
 def _add_plant(b: DiagramBuilder, loop: _Loop) -> MultibodyPlant:

@@ -12,6 +12,7 @@ blocks' to round-off, :data:`FUSED_RTOL`), which
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -37,7 +38,7 @@ from .systems.velocity import (
 
 __all__ = ["FUSED_RTOL", "OUTER_LOOP_INPUTS", "FusedOuterLoop", "OuterLoopPorts",
            "add_fused_outer_loop", "check_gains_stable", "fused_outer_loop", "make_outer_loop",
-           "wire_outer_loop"]
+           "needed_states", "wire_outer_loop"]
 
 #: How closely the fused loop's signals equal the named blocks': the compiled matrices are
 #: the blocks' maths exactly but sum in another order, so the commands (u, tau_cmd) and
@@ -279,53 +280,73 @@ def _loop_radius(P: LinearModel, C: LinearModel) -> tuple[float, np.ndarray]:
     return float(abs(w[k])), v[:, k]
 
 
+def needed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """Indices of the states the outputs ``C x`` depend on (through ``A``), exactly: the
+    rest (a differentiator's memory feeding only an unused output, the static integrator of
+    a joint whose ki is 0) cannot reach the outputs."""
+    need = np.any(C != 0.0, axis=0)
+    while True:
+        more = need | np.any(A[need] != 0.0, axis=0)
+        if np.array_equal(more, need):
+            return np.nonzero(need)[0]
+        need = more
+
+
+def _joint_loop_radius(P: LinearModel, A: np.ndarray, b: np.ndarray, c: np.ndarray,
+                       d: float, period: float) -> float:
+    """Spectral radius of one joint's loop: P (1/s^2 behind hold and delay) with the
+    controller (A, b, c, d) reduced to the states its output depends on."""
+    keep = needed_states(A, c[None, :])
+    C = LinearModel(A[np.ix_(keep, keep)], b[keep, None], c[None, keep],
+                    np.array([[d]]), dt=period)
+    return _loop_radius(P, C)[0]
+
+
 def _gains_loop_radii(outer_loop: str, gains: Any, period: float, delay_s: float
-                      ) -> tuple[tuple[float, int | None], tuple[float, int | None]]:
-    """(radius, joint) of the perfectly decoupled loop while moving (the static integrator
-    gated off) and at standstill (gated on; radius 0 without one)."""
-    eye = np.eye(3)
-    P = sampled_plant(LinearModel(np.kron(eye, [[0.0, 1.0], [0.0, 0.0]]),
-                                  np.kron(eye, [[0.0], [1.0]]), np.kron(eye, [[1.0, 0.0]]),
-                                  np.zeros((3, 3))), period, delay_s)
-    # P's states: [q, qd] per joint (six), then u_prev per joint with a delay
-
-    def joint_of(vec: np.ndarray) -> int | None:
-        x = np.abs(vec[:P.n_states])
-        if not np.any(x > 1e-9 * max(1.0, np.max(np.abs(vec)))):
-            return None                        # the controller's own dynamics
-        per = [x[2 * j] + x[2 * j + 1] + (x[6 + j] if P.n_states > 6 else 0.0)
-               for j in range(3)]
-        return int(np.argmax(per))
-
+                      ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Per joint, the spectral radius of the perfectly decoupled loop while moving (the
+    static integrator gated off) and at standstill (gated on; 0 for a joint without one).
+    The fused controller is block-diagonal by joint: each joint's loop is its row and
+    column with the states they depend on."""
+    P = sampled_plant(LinearModel(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
+                                  np.array([[1.0, 0.0]]), np.zeros((1, 1))), period, delay_s)
     ki = np.asarray(gains.ki, dtype=float)
     moving = fused_outer_loop(outer_loop, gains.replace(ki=(0.0, 0.0, 0.0)) if np.any(ki)
                               else gains, period=period)
-    o, i = moving.outputs.index("command"), moving.inputs.index("q")
-    r, v = _loop_radius(P, moving.model.select(outputs=slice(3 * o, 3 * o + 3),
-                                               inputs=slice(3 * i, 3 * i + 3)))
-    out = [(r, joint_of(v)), (0.0, None)]
+    m, o, i = moving.model, moving.outputs.index("command"), moving.inputs.index("q")
+    r_move = tuple(_joint_loop_radius(P, m.A, m.B[:, 3 * i + j], m.C[3 * o + j],
+                                      float(m.D[3 * o + j, 3 * i + j]), period)
+                   for j in range(3))
+    r_still = [0.0, 0.0, 0.0]
     if np.any(ki):
         fused = fused_outer_loop(outer_loop, gains, period=period)
-        full, o = fused.model, fused.outputs.index("command")
+        f, o = fused.model, fused.outputs.index("command")
         iq, ig = fused.inputs.index("q"), fused.inputs.index("error_gated")
-        Cq = full.select(outputs=slice(3 * o, 3 * o + 3), inputs=slice(3 * iq, 3 * iq + 3))
-        Cg = full.select(outputs=slice(3 * o, 3 * o + 3), inputs=slice(3 * ig, 3 * ig + 3))
-        still = LinearModel(Cq.A, Cq.B - Cg.B, Cq.C, Cq.D - Cg.D, dt=period)
-        r, v = _loop_radius(P, still)
-        out[1] = (r, joint_of(v))
-    return out[0], out[1]
+        for j in np.flatnonzero(ki > 0):         # error_gated = q_ref - q at standstill
+            b = f.B[:, 3 * iq + j] - f.B[:, 3 * ig + j]
+            d = float(f.D[3 * o + j, 3 * iq + j] - f.D[3 * o + j, 3 * ig + j])
+            r_still[j] = _joint_loop_radius(P, f.A, b, f.C[3 * o + j], d, period)
+    return r_move, tuple(r_still)
 
 
 _cached_radii = lru_cache(maxsize=128)(_gains_loop_radii)
 
 
-def _filters_text(gains: Any) -> str:
-    parts = [f"wd_hz = {tuple(round(float(w), 6) for w in gains.wd_hz)}"]
+def _joint_gains_text(gains: Any, j: int) -> str:
+    """Joint j's effective gains: kp, kd (whatever set them), their wd and zeta, the
+    filters and ki."""
+    kp, kd = float(gains.kp[j]), float(gains.kd[j])
+    wd = math.sqrt(kp) if kp > 0 else 0.0
+    text = f"kp = {kp:.6g} 1/s^2, kd = {kd:.6g} 1/s"
+    if wd > 0:
+        text += f" (wd = {wd / (2 * math.pi):.6g} Hz, zeta = {kd / (2 * wd):.4g})"
     for name in ("lowpass_hz", "observer_hz", "corrector_hz"):
         v = getattr(gains, name, None)
         if v is not None:
-            parts.append(f"{name} = {tuple(round(float(w), 6) for w in v)}")
-    return ", ".join(parts)
+            text += f", {name} = {float(v[j]):.6g}"
+    if float(gains.ki[j]) > 0:
+        text += f", ki = {float(gains.ki[j]):.6g} 1/s^3"
+    return text
 
 
 def check_gains_stable(outer_loop: str, gains: Any, *, period: float, delay_s: float
@@ -336,20 +357,21 @@ def check_gains_stable(outer_loop: str, gains: Any, *, period: float, delay_s: f
     integrator (Table 6.1's ki) gated on. Such gains are bad input, refused before a run
     that would diverge or, held by the DAC's saturation, settle into a limit cycle that
     completes (the plant's flexible modes and a model error can destabilise a loop these
-    gains keep stable: that a run shows)."""
+    gains keep stable: that a run shows). The message names every unstable joint with its
+    effective gains and pole modulus."""
     names = ("shoulder", "elbow", "wrist")
     try:
         radii = _cached_radii(outer_loop, gains, float(period), float(delay_s))
     except TypeError:                        # unhashable gains: computed each time
         radii = _gains_loop_radii(outer_loop, gains, float(period), float(delay_s))
-    for (r, j), when in zip(radii, ("while moving", "at standstill, with the static integrator "
-                                    f"ki = {tuple(gains.ki)}"), strict=True):
-        if r >= 1.0:
-            who = f"the {names[j]}'s loop" if j is not None else \
-                "the outer loop's own dynamics"
+    for per_joint, when in zip(radii, ("while moving", "at standstill, with the static "
+                                       "integrator on"), strict=True):
+        bad = [j for j in range(3) if per_joint[j] >= 1.0]
+        if bad:
+            loops = "; ".join(f"the {names[j]}'s loop ({_joint_gains_text(gains, j)}) has a "
+                              f"pole at |z| = {per_joint[j]:.6g}" for j in bad)
             raise ValueError(
-                f"unstable gains: outer_loop={outer_loop!r} with {_filters_text(gains)} at "
-                f"{1.0 / period:g} Hz (delay {delay_s * 1e3:g} ms): {who} on the perfectly "
-                f"decoupled plant (1/s^2 behind the hold and the delay) has a pole at "
-                f"|z| = {r:.6g} >= 1 {when}; lower the gains (scara_drake.analysis.tune "
-                "gives the largest meeting the 6 dB rule)")
+                f"unstable gains: outer_loop={outer_loop!r} at {1.0 / period:g} Hz (delay "
+                f"{delay_s * 1e3:g} ms), on the perfectly decoupled plant (1/s^2 behind the "
+                f"hold and the delay) {when}: {loops} (>= 1); lower the gains "
+                "(scara_drake.analysis.tune gives the largest meeting the 6 dB rule)")

@@ -91,8 +91,8 @@ def test_pd_is_refused_exactly_where_its_hand_derived_loop_is_unstable(wd):
     if r < 1.0:
         _build(gains)
     else:
-        with pytest.raises(ValueError, match=r"unstable gains: outer_loop='pd'.* the elbow's "
-                           r"loop .* while moving") as err:
+        with pytest.raises(ValueError, match=r"unstable gains: outer_loop='pd'.* while "
+                           r"moving: the elbow's loop \(kp = ") as err:
             _build(gains)
         assert _radius_in(err) == pytest.approx(r, rel=1e-5)
 
@@ -126,8 +126,8 @@ def test_the_static_integrator_is_checked_at_standstill():
     r = _hand_radius(g.kp[0], g.kd[0], 3e7, delay=1.0 / 4800)
     assert r > 1.0 and _hand_radius(g.kp[0], g.kd[0], delay=1.0 / 4800) < 1.0
     assert _hand_radius(g.kp[1], g.kd[1], 1e6, delay=1.0 / 4800) < 1.0
-    with pytest.raises(ValueError, match=r"shoulder's loop .* at standstill, with the static "
-                       r"integrator ki = \(30000000\.0") as err:
+    with pytest.raises(ValueError, match=r"at standstill, with the static integrator on: the "
+                       r"shoulder's loop \(.*, ki = 3e\+07 1/s\^3\) has a pole") as err:
         _build(g)
     assert _radius_in(err) == pytest.approx(r, rel=1e-5)
 
@@ -152,9 +152,9 @@ def test_refusal_equals_the_analysis_layers_rigid_loop_stability(outer_loop, sca
 
 
 def test_what_the_check_leaves_to_the_run():
-    """Not gains: a model error, the decentralized loop (no decoupler: its plant depends on
-    the configuration) and the other inner laws are built, whatever the outer loop's gains
-    would do on 1/s^2; Table I's gains pass."""
+    """Not gains: the other inner laws are built whatever the outer loop's gains would do
+    on 1/s^2 (their loop is not the double integrator); Table I's gains and Table J.1's
+    decentralized ones pass (that loop's own check: the tests below)."""
     from scara_drake.gains import REPORT_GAINS
 
     for name, g in REPORT_GAINS.items():
@@ -188,12 +188,13 @@ def test_readmes_statement_is_what_the_library_gives():
     text = " ".join(readme.split())
     assert "gains=OuterLoopGains(wd_hz=(3, 100, 3)))` raises `ValueError: unstable gains:" \
         in text
-    stated = float(re.search(r"has a pole at \|z\| = ([0-9.]+) >= 1 while moving", text)
-                   .group(1))
+    stated = float(re.search(r"while moving: the elbow's loop \(kp = [^)]*\)\) has a pole at "
+                             r"\|z\| = ([0-9.]+)`", text).group(1))
     limit = float(re.search(r"the PD's limit at 1 kHz with the 0.21 ms delay is (\d+) Hz",
                             text).group(1))
-    with pytest.raises(ValueError, match=r"unstable gains: .* the elbow's loop .* while "
-                       r"moving") as err:
+    with pytest.raises(ValueError, match=r"unstable gains: .* while moving: the elbow's "
+                       r"loop \(kp = 394784 1/s\^2, kd = 1256\.64 1/s \(wd = 100 Hz, "
+                       r"zeta = 1\)\) has a pole") as err:
         build_closed_loop(outer_loop="pd", motion=1, gains=OuterLoopGains(wd_hz=(3, 100, 3)))
     assert _radius_in(err) == pytest.approx(stated, abs=5e-5)
     _build(OuterLoopGains(wd_hz=(3.0, limit - 0.5, 3.0)))
@@ -287,3 +288,62 @@ def test_readmes_decentralized_statement():
                        r"180\.0\] deg"):
         build_closed_loop(outer_loop="decentralized", motion=1,
                           gains=_scaled_j1(float(m.group(1))))
+
+
+# ------------------------------------------------------------ review: per-joint checks
+def test_a_static_integrator_on_one_joint_only_is_checked_on_that_joint():
+    """ki on the shoulder only: the elbow and wrist keep an integrator state that nothing
+    reads (it sits at z = 1 and was refused as 'the outer loop's own dynamics'); only the
+    shoulder's standstill loop counts, and its radius is the hand-derived one."""
+    from scara_drake.outer_loops import _gains_loop_radii
+
+    g = OuterLoopGains(wd_hz=(20.0,) * 3, ki=(1e6, 0.0, 0.0))
+    _build(g)
+    _build(FINAL_GAINS.replace(ki=(FINAL_GAINS.ki[0], 0.0, 0.0)))
+    moving, still = _gains_loop_radii("pd", g, T, 1.0 / 4800)
+    assert still[1] == still[2] == 0.0
+    assert still[0] == pytest.approx(_hand_radius(g.kp[0], g.kd[0], 1e6, delay=1.0 / 4800),
+                                     rel=1e-9)
+    assert moving[0] == pytest.approx(_hand_radius(g.kp[0], g.kd[0], delay=1.0 / 4800),
+                                      rel=1e-9)
+    with pytest.raises(ValueError, match=r"integrator on: the elbow's loop \(.*ki = 3e\+07"):
+        _build(OuterLoopGains(wd_hz=(20.0,) * 3, ki=(0.0, 3e7, 0.0)))
+
+
+def test_the_message_names_every_unstable_joint_and_its_effective_gains():
+    """Equal unstable gains name all three joints; a derivative too weak (Table 6.1's PD in
+    counts with the wrist's zero at 300 Hz: kd = 4.2 1/s, zeta 0.024) names the wrist with
+    that kd and zeta, not only its wd (which equals Table 6.1's, stable)."""
+    with pytest.raises(ValueError) as err:
+        _build(OuterLoopGains(wd_hz=(100.0,) * 3))
+    text = str(err.value)
+    assert all(f"the {j}'s loop (kp = 394784" in text for j in ("shoulder", "elbow", "wrist"))
+    g = OuterLoopGains.from_counts_pd(gain=(0.0125, 0.01, 0.0125), zero_hz=(20.0, 15.0, 300.0))
+    kp, kd = g.kp[2], g.kd[2]
+    assert kd == pytest.approx(kp / (2 * math.pi * 300.0))
+    r = _hand_radius(kp, kd, delay=1.0 / 4800)
+    assert r > 1.0
+    with pytest.raises(ValueError, match=r"the wrist's loop \(kp = 7957\.75 1/s\^2, kd = "
+                       r"4\.22172 1/s \(wd = 14\.1976 Hz, zeta = 0\.02366\)\) has a pole") as err:
+        _build(g)
+    assert "shoulder's" not in str(err.value) and _radius_in(err) == pytest.approx(r, rel=1e-5)
+
+
+def test_batched_corners_refuse_unstable_gains_before_running():
+    """batched.simulate_corners runs build_closed_loop's loop: the same refusal, up front
+    (it returned an error-bound stop, or raised from a corner's Drake re-run)."""
+    from scara_drake import batched
+    from scara_drake.parameters import ScaraParameters
+
+    with pytest.raises(ValueError, match=r"unstable gains: .* the elbow's loop"):
+        batched.simulate_corners(1, [ScaraParameters.nominal()], outer_loop="pd",
+                                 gains=OuterLoopGains(wd_hz=(3.0, 100.0, 3.0)), duration=0.05)
+
+
+def test_the_decentralized_message_states_the_amplifiers_gain():
+    from scara_drake.constants import KTAU2DAC_FINAL
+
+    with pytest.raises(ValueError, match=r"diag\(Ktau2dac_controller / _amplifier\) = "
+                       r"diag\(0\.8, 0\.8, 0\.8\)"):
+        build_closed_loop(outer_loop="decentralized", motion=1, gains=_scaled_j1(4.0),
+                          ktau2dac_amplifier=tuple(1.25 * np.asarray(KTAU2DAC_FINAL)))

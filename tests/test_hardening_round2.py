@@ -70,8 +70,8 @@ def test_every_law_and_backend_returns_diverged(law, backend):
 def test_computed_torque_refuses_gains_unstable_on_the_decoupled_plant():
     """A perfect model leaves 1/s^2 per joint: gains whose sampled loop on it is unstable
     are bad input, named before anything is built."""
-    with pytest.raises(ValueError, match=r"unstable gains: outer_loop='pd' with wd_hz = "
-                       r"\(1000000.0, 1000000.0, 1000000.0\)"):
+    with pytest.raises(ValueError, match=r"unstable gains: outer_loop='pd' .* the shoulder's "
+                       r"loop \(kp = .* \(wd = 1e\+06 Hz, zeta = 1\)\)"):
         build_closed_loop(outer_loop="pd", motion=1, gains=HUGE)
 
 

@@ -86,7 +86,7 @@ def test_row_1_cli_refuses_unstable_gains_in_one_line(capsys):
     code = cli.main(["simulate", "--wd-hz", "300", "--no-dac", "--fused"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
-    assert "unstable gains" in err and "(300.0, 300.0, 300.0)" in err and "|z| = " in err
+    assert "unstable gains" in err and "wd = 300 Hz" in err and "|z| = " in err
 
 
 # ---------------------------------------------------------------------------- row 9

@@ -278,12 +278,16 @@ def check_gains_stable(outer_loop: str, gains: ArmGains, *, period: float,
                                                                   period)))))
         if r >= 1.0:
             name = joint_names[j] if joint_names is not None else f"joint {j}"
+            filt = "".join(f", {f}_hz = {float(getattr(gains, f'{f}_hz')[j]):.6g}"
+                           for f in ("lowpass", "observer", "corrector")
+                           if getattr(gains, f"{f}_hz") is not None)
             raise ValueError(
                 f"unstable gains: outer_loop={outer_loop!r} with {name}'s wd_hz = "
-                f"{gains.wd_hz[j]:g} ({1.0 / period:g} Hz servo, delay {delay_s * 1e3:g} "
-                f"ms): its loop on the perfectly decoupled plant (1/s^2 behind the hold "
-                f"and the delay) has a pole at |z| = {r:.6g} >= 1; lower the gains "
-                "(gains=None gives the largest meeting the 6 dB rule)")
+                f"{gains.wd_hz[j]:g}, zeta = {gains.zeta[j]:g} (kp = {float(gains.kp[j]):.6g} "
+                f"1/s^2, kd = {float(gains.kd[j]):.6g} 1/s{filt}; {1.0 / period:g} Hz "
+                f"servo, delay {delay_s * 1e3:g} ms): its loop on the perfectly decoupled "
+                f"plant (1/s^2 behind the hold and the delay) has a pole at |z| = {r:.6g} "
+                ">= 1; lower the gains (gains=None gives the largest meeting the 6 dB rule)")
 
 
 def joint_controller(outer_loop: str, gains: ArmGains, period: float) -> LinearModel:
