@@ -682,7 +682,9 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
     for t_now in advance_times(d, check, loop.period):
         try:
             sim.AdvanceTo(t_now)
-        except (RuntimeError, ArithmeticError, ValueError) as err:
+        except (RuntimeError, SystemExit, ArithmeticError, ValueError) as err:
+            if _drake_failure(err) is None:      # a bug, not the loop running away
+                raise
             tf, sf = _collect(loop, context)
             first = str(err).splitlines()[0] if str(err) else type(err).__name__
             bad = _nonfinite_state(sf) if tf.size else np.zeros(0, bool)

@@ -402,10 +402,19 @@ def test_a_limit_passed_in_a_later_check_chunk_stops_at_its_sample(monkeypatch):
 
 @pytest.mark.parametrize("err, shown", [(RuntimeError("boom first\nsecond line"), "boom first"),
                                         (RuntimeError(), "RuntimeError"),
-                                        (ArithmeticError(""), "ArithmeticError")])
+                                        (OverflowError(""), "OverflowError"),
+                                        (SystemExit("Failure at x.cc:1 in f(): condition "
+                                                    "'AllFinite(q_v)' failed."),
+                                         "Failure at x.cc:1 in f(): condition 'AllFinite(q_v)' "
+                                         "failed."),
+                                        (ValueError("q must be finite, got [nan, nan]"),
+                                         "q must be finite, got [nan, nan]")])
 def test_an_error_inside_advance_to_is_diverged_with_its_first_line(monkeypatch, err, shown):
     """AdvanceTo raising after its second chunk (to 1.0 s): diverged at the context's
-    1.0 s with the error's first line (its type's name when empty), the record to 1.0 s."""
+    1.0 s with the error's first line (its type's name when empty), the record to 1.0 s --
+    for what the SCARA's runs call divergence: Drake giving up (RuntimeError, a failed
+    assertion as SystemExit, which would end the process), a Python system's arithmetic
+    out of range or its input check refusing a non-finite signal."""
     cl = _geared_loop(("j2", "j3"))
     rec = _Recorder(monkeypatch, fail_at=(2, err))
     r = simulate(cl, 2.0, check_interval_s=0.5)
@@ -413,6 +422,16 @@ def test_an_error_inside_advance_to_is_diverged_with_its_first_line(monkeypatch,
     assert (r.status.completed, r.status.reason, r.status.time) == (False, "diverged", 1.0)
     assert r.status.message.endswith(f"; the simulation failed ({shown}) at t = 1.0000 s")
     assert r.t[-1] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("err", [ValueError("something else"), ZeroDivisionError("x"),
+                                 ArithmeticError("")])
+def test_a_python_bug_inside_an_arms_run_reaches_the_caller(monkeypatch, err):
+    """Not divergence (as the SCARA's runs): the error itself, not a 'diverged' status."""
+    cl = _geared_loop(("j2", "j3"))
+    _Recorder(monkeypatch, fail_at=(2, err))
+    with pytest.raises(type(err)):
+        simulate(cl, 2.0, check_interval_s=0.5)
 
 
 def _nan_from(monkeypatch, t_nan, j, field="q_true"):
