@@ -267,13 +267,16 @@ def test_tune_twin_by_default_halves_ten_times_on_the_log_grid(monkeypatch):
 
 
 def test_a_peak_of_exactly_6_db_meets_the_rule(monkeypatch):
-    """<= 6 dB: a loop at exactly 6 dB at every scale is tuned to the top of the bracket."""
+    """<= 6 dB: a loop at exactly 6 dB at every scale meets the rule at the bracket's top,
+    which is then doubled _TOP_WIDENINGS times (20) and bisected again (4 halvings of one
+    octave): 8 x 2^20 x 2^(-1/16) of Table I's 3.2 Hz (with < 6 dB it stays at 0.05x)."""
     _fake_tuning(monkeypatch)
     monkeypatch.setattr(tg, "_peak", lambda P, Pf, s, gains, f, j: (
         SimpleNamespace(sensitivity_peak_db=6.0, crossover_hz=1.0), True))
     got = tg.tune_twin("pd", None, iterations=4)
-    r = math.log(160.0) / 16
-    assert got["shoulder.wd"] == pytest.approx(3.2 * 8.0 * math.exp(-r), rel=1e-12)
+    assert tg._TOP_WIDENINGS == 20
+    assert got["shoulder.wd"] == pytest.approx(3.2 * 8.0 * 2.0 ** 20 * 2.0 ** (-1 / 16),
+                                               rel=1e-12)
 
 
 @pytest.mark.parametrize("scale", [1.0, 6.0])

@@ -224,6 +224,10 @@ def _peak(P, Pf, structure, gains, freqs, j):
     return loop_margins(Ljj, freqs), bool(np.all(np.abs(poles) < 1.0))
 
 
+#: How often :func:`tune_twin` doubles a bracket top that still meets the rule.
+_TOP_WIDENINGS = 20
+
+
 def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
               iterations: int = 10) -> dict[str, float]:
     """Table I on the twin: per joint the largest scale of Table I's frequencies whose
@@ -250,14 +254,33 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
                 ms, xo = peak, m.crossover_hz
         return ms, xo
 
+    def meets(gn, j):
+        return worst(gn, j)[0] <= 6.0
+
     for j, name in enumerate(REVOLUTE_JOINTS):
         lo, hi = math.log(0.05), math.log(8.0)
+        top = hi
         for _ in range(iterations):
             mid = 0.5 * (lo + hi)
-            if worst(scaled_gains(structure, gains, j, math.exp(mid)), j)[0] <= 6.0:
+            if meets(scaled_gains(structure, gains, j, math.exp(mid)), j):
                 lo = mid
             else:
                 hi = mid
+        if hi == top:
+            # every step met the rule: the bracket's top may too (8x Table I), widen it
+            # (as analysis.loops.tune) instead of returning the top
+            for _ in range(_TOP_WIDENINGS):
+                if not meets(scaled_gains(structure, gains, j, math.exp(hi)), j):
+                    break
+                lo, hi = hi, hi + math.log(2.0)
+            for _ in range(iterations):
+                mid = 0.5 * (lo + hi)
+                if meets(scaled_gains(structure, gains, j, math.exp(mid)), j):
+                    lo = mid
+                else:
+                    hi = mid
+        # a joint whose loop fails the rule at every scale keeps the bracket's bottom,
+        # 0.05x Table I: in the fit a large residual, not an error
         gains = scaled_gains(structure, gains, j, math.exp(lo))
         out[f"{name}.wd"] = gains.wd_hz[j]
         xo = worst(gains, j)[1]
