@@ -141,6 +141,7 @@ def test_a_move_too_long_to_represent_is_a_value_error(kw, name):
 def test_segments_below_drakes_time_resolution_are_a_value_error(kw):
     from scara_drake.trajectory import PointToPoint
 
+    kw = dict(kw)                       # the parametrized dict is shared by every run
     hold = kw.pop("hold", 1.0)
     m = PointToPoint([0, 0, 0], [1, 1, 1], 10.0, 10.0, **kw)
     with pytest.raises(ValueError, match="time resolution"):
