@@ -368,6 +368,7 @@ def test_inertia_from_frf_checks_its_arguments(kw, name):
     from scara_drake.identification import inertia_from_frf
 
     f, G = _frf()
+    kw = dict(kw)                       # the parametrized dict is shared by every run
     G = G[:kw.pop("frf_len", G.size)]
     with pytest.raises(ValueError, match=f"^{name} must"):
         inertia_from_frf(f, G, **kw)
