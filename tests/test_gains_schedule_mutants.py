@@ -8,12 +8,14 @@ Created empty before the first mutation run of ``outer_loops`` (``_loop_radius``
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from test_gains_stability import TC, T, _hand_radius
 
 from scara_drake import build_closed_loop
 from scara_drake.gains import OuterLoopGains
-from scara_drake.outer_loops import _gains_loop_radii
+from scara_drake.outer_loops import _cached_radii, _gains_loop_radii, check_gains_stable
 
 
 # ------------------------------------------------------------ outer_loops: the gains' check
@@ -38,3 +40,103 @@ def test_an_integrator_on_some_joints_only_is_checked_on_those():
     with pytest.raises(ValueError, match=r"the wrist's loop .* at standstill, with the static "
                        r"integrator ki = \(0\.0, 0\.0, 30000000\.0\)"):
         build_closed_loop(outer_loop="pd", motion=1, gains=bad)
+
+
+def _message(outer_loop, filters, rate_hz, delay_ms, who, r, when):
+    """The refusal a user reads, written out (check_gains_stable's docstring)."""
+    return (f"unstable gains: outer_loop={outer_loop!r} with {filters} at {rate_hz} Hz "
+            f"(delay {delay_ms} ms): {who} on the perfectly decoupled plant (1/s^2 behind "
+            f"the hold and the delay) has a pole at |z| = {r:.6g} >= 1 {when}; lower the "
+            "gains (scara_drake.analysis.tune gives the largest meeting the 6 dB rule)")
+
+
+def test_the_refusal_reads_the_gains_rate_delay_joint_and_pole_in_full():
+    """A PD whose elbow is unstable with a 0.25 ms delay: the message names the filters to
+    six decimals (wd 3.1234567 Hz shows as 3.123457), the 1 kHz rate, the delay in ms and
+    the hand-derived pole."""
+    g = OuterLoopGains(wd_hz=(3.1234567, 95.0, 3.0))
+    r = _hand_radius(g.kp[1], g.kd[1], delay=0.25e-3)
+    assert r > 1.0
+    with pytest.raises(ValueError) as err:
+        check_gains_stable("pd", g, period=T, delay_s=0.25e-3)
+    assert str(err.value) == _message("pd", "wd_hz = (3.123457, 95.0, 3.0)", 1000, 0.25,
+                                      "the elbow's loop", r, "while moving")
+
+
+@pytest.mark.parametrize("outer_loop, extra, shown", [
+    ("pd_lowpass", dict(lowpass_hz=(30.0, 40.1234567, 50.0)),
+     "lowpass_hz = (30.0, 40.123457, 50.0)"),
+    ("observer_corrector", dict(observer_hz=(10.0, 12.7654321, 14.0),
+                                corrector_hz=(5.0, 6.1111111, 7.0)),
+     "observer_hz = (10.0, 12.765432, 14.0), corrector_hz = (5.0, 6.111111, 7.0)")])
+def test_the_refusal_names_each_filter_of_the_structure(outer_loop, extra, shown):
+    """The filters the structure has follow wd_hz, each to six decimals, joined by ', '; at
+    400 Hz an 80 Hz wrist is unstable for either structure."""
+    g = OuterLoopGains(wd_hz=(3.0, 3.0, 80.0), **extra)
+    with pytest.raises(ValueError) as err:
+        check_gains_stable(outer_loop, g, period=2.5e-3, delay_s=0.0)
+    text = str(err.value)
+    r = float(re.search(r"\|z\| = ([0-9.]+)", text).group(1))
+    assert r > 1.0
+    assert text == _message(outer_loop, f"wd_hz = (3.0, 3.0, 80.0), {shown}", 400, 0,
+                            "the wrist's loop", r, "while moving")
+
+
+def test_gains_without_any_feedback_leave_the_double_integrator_on_the_unit_circle():
+    """kp = kd = 0: the loop is the sampled 1/s^2 itself, double pole at z = 1 exactly (the
+    arm drifts at any speed it is given): refused, the check being |z| >= 1."""
+    g = OuterLoopGains(wd_hz=(3.0, 3.0, 3.0), kp_override=(0.0, 0.0, 0.0),
+                       kd_override=(0.0, 0.0, 0.0))
+    assert _gains_loop_radii("pd", g, T, TC)[0][0] == 1.0
+    with pytest.raises(ValueError, match=r"has a pole at \|z\| = 1 >= 1 while moving"):
+        check_gains_stable("pd", g, period=T, delay_s=TC)
+
+
+def test_without_delay_the_unstable_joint_is_named():
+    """No delay (the sampled plant has no held-command state): the elbow at 200 Hz is
+    unstable (the closed-form polynomial's root), the shoulder and wrist at 3 Hz are not;
+    the message names the elbow and its pole."""
+    g = OuterLoopGains(wd_hz=(3.0, 200.0, 3.0))
+    r = _hand_radius(g.kp[1], g.kd[1], delay=0.0)
+    assert r > 1.0 > _hand_radius(g.kp[0], g.kd[0], delay=0.0)
+    assert _gains_loop_radii("pd", g, T, 0.0)[0] == (pytest.approx(r, rel=1e-9), 1)
+    with pytest.raises(ValueError) as err:
+        check_gains_stable("pd", g, period=T, delay_s=0.0)
+    assert str(err.value) == _message("pd", "wd_hz = (3.0, 200.0, 3.0)", 1000, 0,
+                                      "the elbow's loop", r, "while moving")
+
+
+def test_the_standstill_loop_runs_at_the_servo_rate():
+    """At 500 Hz the integrator's backward Euler step is 2 ms (eq. 5.3): the standstill
+    radius is the hand loop's at T = 2 ms for every joint with its ki, not the 1 kHz one."""
+    g = OuterLoopGains(wd_hz=(8.0, 6.0, 5.0), ki=(2e3, 1e3, 4e2))
+    hand = [_hand_radius(g.kp[j], g.kd[j], g.ki[j], period=2e-3, delay=TC) for j in range(3)]
+    r, j = _gains_loop_radii("pd", g, 2e-3, TC)[1]
+    assert r == pytest.approx(max(hand), rel=1e-9)
+    assert j == hand.index(max(hand))
+
+
+class _UnhashableGains(OuterLoopGains):
+    __hash__ = None                                   # type: ignore[assignment]
+
+
+def test_the_check_of_the_same_gains_is_computed_once_and_unhashable_gains_each_time():
+    """The radii are cached per (structure, gains, period, delay): a second check of the
+    same gains is a cache hit; gains that cannot be hashed get the same verdict computed
+    directly."""
+    _cached_radii.cache_clear()
+    g = OuterLoopGains(wd_hz=(3.0, 20.0, 4.0))
+    check_gains_stable("pd", g, period=T, delay_s=TC)
+    check_gains_stable("pd", g, period=T, delay_s=TC)
+    info = _cached_radii.cache_info()
+    assert (info.hits, info.misses, info.currsize) == (1, 1, 1)
+    check_gains_stable("pd", _UnhashableGains(wd_hz=(3.0, 20.0, 4.0)), period=T, delay_s=TC)
+    bad = _UnhashableGains(wd_hz=(3.0, 3.0, 95.0), ki=(1e3, 0.0, 0.0))
+    with pytest.raises(TypeError):
+        hash(bad)
+    r = _hand_radius(bad.kp[2], bad.kd[2], delay=0.25e-3)
+    with pytest.raises(ValueError) as err:
+        check_gains_stable("pd", bad, period=T, delay_s=0.25e-3)
+    assert str(err.value) == _message("pd", "wd_hz = (3.0, 3.0, 95.0)", 1000, 0.25,
+                                      "the wrist's loop", r, "while moving")
+    assert _cached_radii.cache_info().currsize == 1
