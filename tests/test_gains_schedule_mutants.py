@@ -8,6 +8,7 @@ Created empty before the first mutation run of ``outer_loops`` (``_loop_radius``
 
 from __future__ import annotations
 
+import math
 import re
 
 import pytest
@@ -140,3 +141,59 @@ def test_the_check_of_the_same_gains_is_computed_once_and_unhashable_gains_each_
     assert str(err.value) == _message("pd", "wd_hz = (3.0, 3.0, 95.0)", 1000, 0.25,
                                       "the wrist's loop", r, "while moving")
     assert _cached_radii.cache_info().currsize == 1
+
+
+# ------------------------------------------------------------ simulation: the chunk schedule
+def test_a_check_interval_equal_to_a_duration_between_samples_is_one_chunk():
+    """advance_times' definition: chunks end at the samples before i * check for the i with
+    i * check < duration, the last at the duration. A check interval equal to a duration
+    of 0.7005 s (between two samples) has no such i: one chunk, to 0.7005 s."""
+    from scara_drake.simulation import advance_times
+
+    assert advance_times(0.7005, 0.7005, 1e-3) == [0.7005]
+    assert advance_times(0.7005, 0.7005 / 2, 1e-3) == [350 * 1e-3, 0.7005]
+
+
+def test_a_check_ending_within_an_ulp_of_the_last_sample_adds_no_empty_chunk():
+    """A nominal end 2e-12 s before a 0.7 s duration rounds to the last sample itself
+    (700 T, the run's last): the schedule stays one chunk, never a chunk of length 0."""
+    from scara_drake.simulation import advance_times
+
+    assert advance_times(0.7, 0.7 - 2e-12, 1e-3) == [700 * 1e-3]
+    assert advance_times(1.4, 0.7 - 2e-12, 1e-3) == [700 * 1e-3, 1400 * 1e-3]
+
+
+# ----------------------------------------------------- simulation: the failures a user reads
+@pytest.mark.parametrize("err, shown", [
+    (OverflowError("(34,\n  'Numerical result out of range')"),
+     "OverflowError in a Python system: (34, 'Numerical result out of range')"),
+    (FloatingPointError("overflow  encountered in multiply"),
+     "FloatingPointError in a Python system: overflow encountered in multiply"),
+    (ValueError("math domain error"), "ValueError in a Python system: math domain error"),
+    (ValueError("q must be finite, got [nan,\n nan, inf]"),
+     "ValueError in a Python system: q must be finite, got [nan, nan, inf]")])
+def test_a_python_systems_arithmetic_failure_is_named_with_its_message_on_one_line(err, shown):
+    from scara_drake.simulation import _drake_failure
+
+    assert _drake_failure(err) == shown
+
+
+# ---------------------------------------------------- systems/arm_outer_loops: an arm's check
+@pytest.mark.parametrize("names, who", [(None, "joint 1"), (("base", "arm"), "arm")])
+def test_an_arms_refusal_reads_the_joint_rate_delay_and_pole_in_full(names, who):
+    """The joint is the caller's name for it, else 'joint j' (0-based, the gains' order);
+    the 2 kHz servo, the 0.1 ms delay and the hand-derived pole of the 300 Hz PD as shown."""
+    from scara_drake.systems.arm_blocks import ArmGains
+    from scara_drake.systems.arm_outer_loops import check_gains_stable as arm_check
+
+    gains = ArmGains(wd_hz=(20.0, 300.0), zeta=(1.0, 1.0))
+    w = 2 * math.pi * 300.0
+    r = _hand_radius(w * w, 2 * w, delay=1e-4, period=5e-4)
+    assert r > 1.0
+    with pytest.raises(ValueError) as err:
+        arm_check("pd", gains, period=5e-4, delay_s=1e-4, joint_names=names)
+    assert str(err.value) == (
+        f"unstable gains: outer_loop='pd' with {who}'s wd_hz = 300 (2000 Hz servo, delay "
+        f"0.1 ms): its loop on the perfectly decoupled plant (1/s^2 behind the hold and the "
+        f"delay) has a pole at |z| = {r:.6g} >= 1; lower the gains (gains=None gives the "
+        "largest meeting the 6 dB rule)")
