@@ -1,0 +1,199 @@
+"""Survivor tests of the gains' stability check and the run's chunk schedule (docs/mutation.md).
+
+Created empty before the first mutation run of ``outer_loops`` (``_loop_radius``,
+``_gains_loop_radii``, ``_filters_text``, ``check_gains_stable``), ``simulation``
+(``advance_times``, ``_drake_failure``, ``_arm_diverged``) and ``systems/arm_outer_loops``
+(``_joint_model``, ``check_gains_stable``), so that its tests re-open only the survivors.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+from test_gains_stability import TC, T, _hand_radius
+
+from scara_drake import build_closed_loop
+from scara_drake.gains import OuterLoopGains
+from scara_drake.outer_loops import _cached_radii, _gains_loop_radii, check_gains_stable
+
+
+# ------------------------------------------------------------ outer_loops: the gains' check
+def test_an_integrator_on_some_joints_only_is_checked_on_those():
+    """Table 6.1's integrator is one block of three channels: a joint with ki = 0 beside
+    another's ki > 0 keeps an accumulator that nothing reads (a mode at exactly z = 1 the
+    command never shows). It is no pole of the loop: the standstill radius is the largest
+    of the joints' hand-derived loops, the PD alone where ki = 0 (the check refused such
+    gains as 'the outer loop's own dynamics ... |z| = 1')."""
+    g = OuterLoopGains(wd_hz=(20.0, 12.0, 30.0), ki=(3e3, 0.0, 1e4))
+    kp, kd = g.kp, g.kd
+    hand = [_hand_radius(kp[0], kd[0], 3e3), _hand_radius(kp[1], kd[1]),
+            _hand_radius(kp[2], kd[2], 1e4)]
+    (r_move, j_move), (r_still, j_still) = _gains_loop_radii("pd", g, T, TC)
+    assert r_still == pytest.approx(max(hand), rel=1e-9)
+    assert j_still == int(max(range(3), key=hand.__getitem__))
+    assert r_move == pytest.approx(max(_hand_radius(kp[j], kd[j]) for j in range(3)), rel=1e-9)
+    build_closed_loop(outer_loop="pd", motion=1, gains=g)
+    # and an unstable integrator beside switched-off ones is still refused, by its joint
+    bad = g.replace(ki=(0.0, 0.0, 3e7))
+    assert _hand_radius(kp[2], kd[2], 3e7) > 1.0
+    with pytest.raises(ValueError, match=r"the wrist's loop .* at standstill, with the static "
+                       r"integrator ki = \(0\.0, 0\.0, 30000000\.0\)"):
+        build_closed_loop(outer_loop="pd", motion=1, gains=bad)
+
+
+def _message(outer_loop, filters, rate_hz, delay_ms, who, r, when):
+    """The refusal a user reads, written out (check_gains_stable's docstring)."""
+    return (f"unstable gains: outer_loop={outer_loop!r} with {filters} at {rate_hz} Hz "
+            f"(delay {delay_ms} ms): {who} on the perfectly decoupled plant (1/s^2 behind "
+            f"the hold and the delay) has a pole at |z| = {r:.6g} >= 1 {when}; lower the "
+            "gains (scara_drake.analysis.tune gives the largest meeting the 6 dB rule)")
+
+
+def test_the_refusal_reads_the_gains_rate_delay_joint_and_pole_in_full():
+    """A PD whose elbow is unstable with a 0.25 ms delay: the message names the filters to
+    six decimals (wd 3.1234567 Hz shows as 3.123457), the 1 kHz rate, the delay in ms and
+    the hand-derived pole."""
+    g = OuterLoopGains(wd_hz=(3.1234567, 95.0, 3.0))
+    r = _hand_radius(g.kp[1], g.kd[1], delay=0.25e-3)
+    assert r > 1.0
+    with pytest.raises(ValueError) as err:
+        check_gains_stable("pd", g, period=T, delay_s=0.25e-3)
+    assert str(err.value) == _message("pd", "wd_hz = (3.123457, 95.0, 3.0)", 1000, 0.25,
+                                      "the elbow's loop", r, "while moving")
+
+
+@pytest.mark.parametrize("outer_loop, extra, shown", [
+    ("pd_lowpass", dict(lowpass_hz=(30.0, 40.1234567, 50.0)),
+     "lowpass_hz = (30.0, 40.123457, 50.0)"),
+    ("observer_corrector", dict(observer_hz=(10.0, 12.7654321, 14.0),
+                                corrector_hz=(5.0, 6.1111111, 7.0)),
+     "observer_hz = (10.0, 12.765432, 14.0), corrector_hz = (5.0, 6.111111, 7.0)")])
+def test_the_refusal_names_each_filter_of_the_structure(outer_loop, extra, shown):
+    """The filters the structure has follow wd_hz, each to six decimals, joined by ', '; at
+    400 Hz an 80 Hz wrist is unstable for either structure."""
+    g = OuterLoopGains(wd_hz=(3.0, 3.0, 80.0), **extra)
+    with pytest.raises(ValueError) as err:
+        check_gains_stable(outer_loop, g, period=2.5e-3, delay_s=0.0)
+    text = str(err.value)
+    r = float(re.search(r"\|z\| = ([0-9.]+)", text).group(1))
+    assert r > 1.0
+    assert text == _message(outer_loop, f"wd_hz = (3.0, 3.0, 80.0), {shown}", 400, 0,
+                            "the wrist's loop", r, "while moving")
+
+
+def test_gains_without_any_feedback_leave_the_double_integrator_on_the_unit_circle():
+    """kp = kd = 0: the loop is the sampled 1/s^2 itself, double pole at z = 1 exactly (the
+    arm drifts at any speed it is given): refused, the check being |z| >= 1."""
+    g = OuterLoopGains(wd_hz=(3.0, 3.0, 3.0), kp_override=(0.0, 0.0, 0.0),
+                       kd_override=(0.0, 0.0, 0.0))
+    assert _gains_loop_radii("pd", g, T, TC)[0][0] == 1.0
+    with pytest.raises(ValueError, match=r"has a pole at \|z\| = 1 >= 1 while moving"):
+        check_gains_stable("pd", g, period=T, delay_s=TC)
+
+
+def test_without_delay_the_unstable_joint_is_named():
+    """No delay (the sampled plant has no held-command state): the elbow at 200 Hz is
+    unstable (the closed-form polynomial's root), the shoulder and wrist at 3 Hz are not;
+    the message names the elbow and its pole."""
+    g = OuterLoopGains(wd_hz=(3.0, 200.0, 3.0))
+    r = _hand_radius(g.kp[1], g.kd[1], delay=0.0)
+    assert r > 1.0 > _hand_radius(g.kp[0], g.kd[0], delay=0.0)
+    assert _gains_loop_radii("pd", g, T, 0.0)[0] == (pytest.approx(r, rel=1e-9), 1)
+    with pytest.raises(ValueError) as err:
+        check_gains_stable("pd", g, period=T, delay_s=0.0)
+    assert str(err.value) == _message("pd", "wd_hz = (3.0, 200.0, 3.0)", 1000, 0,
+                                      "the elbow's loop", r, "while moving")
+
+
+def test_the_standstill_loop_runs_at_the_servo_rate():
+    """At 500 Hz the integrator's backward Euler step is 2 ms (eq. 5.3): the standstill
+    radius is the hand loop's at T = 2 ms for every joint with its ki, not the 1 kHz one."""
+    g = OuterLoopGains(wd_hz=(8.0, 6.0, 5.0), ki=(2e3, 1e3, 4e2))
+    hand = [_hand_radius(g.kp[j], g.kd[j], g.ki[j], period=2e-3, delay=TC) for j in range(3)]
+    r, j = _gains_loop_radii("pd", g, 2e-3, TC)[1]
+    assert r == pytest.approx(max(hand), rel=1e-9)
+    assert j == hand.index(max(hand))
+
+
+class _UnhashableGains(OuterLoopGains):
+    __hash__ = None                                   # type: ignore[assignment]
+
+
+def test_the_check_of_the_same_gains_is_computed_once_and_unhashable_gains_each_time():
+    """The radii are cached per (structure, gains, period, delay): a second check of the
+    same gains is a cache hit; gains that cannot be hashed get the same verdict computed
+    directly."""
+    _cached_radii.cache_clear()
+    g = OuterLoopGains(wd_hz=(3.0, 20.0, 4.0))
+    check_gains_stable("pd", g, period=T, delay_s=TC)
+    check_gains_stable("pd", g, period=T, delay_s=TC)
+    info = _cached_radii.cache_info()
+    assert (info.hits, info.misses, info.currsize) == (1, 1, 1)
+    check_gains_stable("pd", _UnhashableGains(wd_hz=(3.0, 20.0, 4.0)), period=T, delay_s=TC)
+    bad = _UnhashableGains(wd_hz=(3.0, 3.0, 95.0), ki=(1e3, 0.0, 0.0))
+    with pytest.raises(TypeError):
+        hash(bad)
+    r = _hand_radius(bad.kp[2], bad.kd[2], delay=0.25e-3)
+    with pytest.raises(ValueError) as err:
+        check_gains_stable("pd", bad, period=T, delay_s=0.25e-3)
+    assert str(err.value) == _message("pd", "wd_hz = (3.0, 3.0, 95.0)", 1000, 0.25,
+                                      "the wrist's loop", r, "while moving")
+    assert _cached_radii.cache_info().currsize == 1
+
+
+# ------------------------------------------------------------ simulation: the chunk schedule
+def test_a_check_interval_equal_to_a_duration_between_samples_is_one_chunk():
+    """advance_times' definition: chunks end at the samples before i * check for the i with
+    i * check < duration, the last at the duration. A check interval equal to a duration
+    of 0.7005 s (between two samples) has no such i: one chunk, to 0.7005 s."""
+    from scara_drake.simulation import advance_times
+
+    assert advance_times(0.7005, 0.7005, 1e-3) == [0.7005]
+    assert advance_times(0.7005, 0.7005 / 2, 1e-3) == [350 * 1e-3, 0.7005]
+
+
+def test_a_check_ending_within_an_ulp_of_the_last_sample_adds_no_empty_chunk():
+    """A nominal end 2e-12 s before a 0.7 s duration rounds to the last sample itself
+    (700 T, the run's last): the schedule stays one chunk, never a chunk of length 0."""
+    from scara_drake.simulation import advance_times
+
+    assert advance_times(0.7, 0.7 - 2e-12, 1e-3) == [700 * 1e-3]
+    assert advance_times(1.4, 0.7 - 2e-12, 1e-3) == [700 * 1e-3, 1400 * 1e-3]
+
+
+# ----------------------------------------------------- simulation: the failures a user reads
+@pytest.mark.parametrize("err, shown", [
+    (OverflowError("(34,\n  'Numerical result out of range')"),
+     "OverflowError in a Python system: (34, 'Numerical result out of range')"),
+    (FloatingPointError("overflow  encountered in multiply"),
+     "FloatingPointError in a Python system: overflow encountered in multiply"),
+    (ValueError("math domain error"), "ValueError in a Python system: math domain error"),
+    (ValueError("q must be finite, got [nan,\n nan, inf]"),
+     "ValueError in a Python system: q must be finite, got [nan, nan, inf]")])
+def test_a_python_systems_arithmetic_failure_is_named_with_its_message_on_one_line(err, shown):
+    from scara_drake.simulation import _drake_failure
+
+    assert _drake_failure(err) == shown
+
+
+# ---------------------------------------------------- systems/arm_outer_loops: an arm's check
+@pytest.mark.parametrize("names, who", [(None, "joint 1"), (("base", "arm"), "arm")])
+def test_an_arms_refusal_reads_the_joint_rate_delay_and_pole_in_full(names, who):
+    """The joint is the caller's name for it, else 'joint j' (0-based, the gains' order);
+    the 2 kHz servo, the 0.1 ms delay and the hand-derived pole of the 300 Hz PD as shown."""
+    from scara_drake.systems.arm_blocks import ArmGains
+    from scara_drake.systems.arm_outer_loops import check_gains_stable as arm_check
+
+    gains = ArmGains(wd_hz=(20.0, 300.0), zeta=(1.0, 1.0))
+    w = 2 * math.pi * 300.0
+    r = _hand_radius(w * w, 2 * w, delay=1e-4, period=5e-4)
+    assert r > 1.0
+    with pytest.raises(ValueError) as err:
+        arm_check("pd", gains, period=5e-4, delay_s=1e-4, joint_names=names)
+    assert str(err.value) == (
+        f"unstable gains: outer_loop='pd' with {who}'s wd_hz = 300 (2000 Hz servo, delay "
+        f"0.1 ms): its loop on the perfectly decoupled plant (1/s^2 behind the hold and the "
+        f"delay) has a pole at |z| = {r:.6g} >= 1; lower the gains (gains=None gives the "
+        "largest meeting the 6 dB rule)")
