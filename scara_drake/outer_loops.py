@@ -273,16 +273,11 @@ def add_fused_outer_loop(b: DiagramBuilder, fused: FusedOuterLoop, sig: dict[str
 # ------------------------------------------------------------------ the gains' stability
 def _loop_radius(P: LinearModel, C: LinearModel) -> tuple[float, np.ndarray]:
     """Spectral radius of the loop u = C y, y = P u (P sampled: no feedthrough) and the
-    eigenvector of its largest pole. A mode of the controller alone (no plant state in its
-    eigenvector: the command never shows it) counts only outside the unit circle: on it,
-    it is the static integrator's accumulator of a joint whose ki is 0 beside another's
-    ki > 0 (the integrator has a channel per joint), a state nothing reads."""
+    eigenvector of its largest pole."""
     A = np.block([[P.A + P.B @ C.D @ P.C, P.B @ C.C], [C.B @ P.C, C.A]])
     w, v = np.linalg.eig(A)
-    mod = np.abs(w)
-    plant = np.abs(v[:P.n_states]).max(axis=0) > 1e-9 * np.maximum(1.0, np.abs(v).max(axis=0))
-    k = int(np.argmax(np.where(plant | (mod > 1.0 + 1e-9), mod, 0.0)))
-    return float(mod[k]), v[:, k]
+    k = int(np.argmax(np.abs(w)))
+    return float(abs(w[k])), v[:, k]
 
 
 def needed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:

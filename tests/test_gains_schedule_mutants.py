@@ -1,7 +1,8 @@
 """Survivor tests of the gains' stability check and the run's chunk schedule (docs/mutation.md).
 
 Created empty before the first mutation run of ``outer_loops`` (``_loop_radius``,
-``_gains_loop_radii``, ``_filters_text``, ``check_gains_stable``), ``simulation``
+``_gains_loop_radii``, ``_filters_text``, ``check_gains_stable``; rewritten per joint after
+the run, e10ab88: its tests here follow the new messages, the facts unchanged), ``simulation``
 (``advance_times``, ``_drake_failure``, ``_arm_diverged``) and ``systems/arm_outer_loops``
 (``_joint_model``, ``check_gains_stable``), so that its tests re-open only the survivors.
 """
@@ -23,74 +24,93 @@ from scara_drake.outer_loops import _cached_radii, _gains_loop_radii, check_gain
 def test_an_integrator_on_some_joints_only_is_checked_on_those():
     """Table 6.1's integrator is one block of three channels: a joint with ki = 0 beside
     another's ki > 0 keeps an accumulator that nothing reads (a mode at exactly z = 1 the
-    command never shows). It is no pole of the loop: the standstill radius is the largest
-    of the joints' hand-derived loops, the PD alone where ki = 0 (the check refused such
-    gains as 'the outer loop's own dynamics ... |z| = 1')."""
+    command never shows). It is no pole of the loop: each joint's standstill radius is its
+    hand-derived loop's, 0 where ki = 0 (the check refused such gains as 'the outer loop's
+    own dynamics ... |z| = 1')."""
     g = OuterLoopGains(wd_hz=(20.0, 12.0, 30.0), ki=(3e3, 0.0, 1e4))
     kp, kd = g.kp, g.kd
-    hand = [_hand_radius(kp[0], kd[0], 3e3), _hand_radius(kp[1], kd[1]),
-            _hand_radius(kp[2], kd[2], 1e4)]
-    (r_move, j_move), (r_still, j_still) = _gains_loop_radii("pd", g, T, TC)
-    assert r_still == pytest.approx(max(hand), rel=1e-9)
-    assert j_still == int(max(range(3), key=hand.__getitem__))
-    assert r_move == pytest.approx(max(_hand_radius(kp[j], kd[j]) for j in range(3)), rel=1e-9)
+    r_move, r_still = _gains_loop_radii("pd", g, T, TC)
+    assert r_still[0] == pytest.approx(_hand_radius(kp[0], kd[0], 3e3), rel=1e-9)
+    assert r_still[1] == 0.0
+    assert r_still[2] == pytest.approx(_hand_radius(kp[2], kd[2], 1e4), rel=1e-9)
+    for j in range(3):
+        assert r_move[j] == pytest.approx(_hand_radius(kp[j], kd[j]), rel=1e-9)
     build_closed_loop(outer_loop="pd", motion=1, gains=g)
     # and an unstable integrator beside switched-off ones is still refused, by its joint
     bad = g.replace(ki=(0.0, 0.0, 3e7))
     assert _hand_radius(kp[2], kd[2], 3e7) > 1.0
-    with pytest.raises(ValueError, match=r"the wrist's loop .* at standstill, with the static "
-                       r"integrator ki = \(0\.0, 0\.0, 30000000\.0\)"):
+    with pytest.raises(ValueError, match=r"at standstill, with the static integrator on: the "
+                       r"wrist's loop \(.*, ki = 3e\+07 1/s\^3\) has a pole"):
         build_closed_loop(outer_loop="pd", motion=1, gains=bad)
 
 
-def _message(outer_loop, filters, rate_hz, delay_ms, who, r, when):
-    """The refusal a user reads, written out (check_gains_stable's docstring)."""
-    return (f"unstable gains: outer_loop={outer_loop!r} with {filters} at {rate_hz} Hz "
-            f"(delay {delay_ms} ms): {who} on the perfectly decoupled plant (1/s^2 behind "
-            f"the hold and the delay) has a pole at |z| = {r:.6g} >= 1 {when}; lower the "
-            "gains (scara_drake.analysis.tune gives the largest meeting the 6 dB rule)")
+def _joint(kp, kd, filters="", ki=0.0):
+    """A joint's gains as the refusal writes them (check_gains_stable's docstring)."""
+    text = f"kp = {kp:.6g} 1/s^2, kd = {kd:.6g} 1/s"
+    if kp > 0:
+        w = math.sqrt(kp)
+        text += f" (wd = {w / (2 * math.pi):.6g} Hz, zeta = {kd / (2 * w):.4g})"
+    text += filters
+    if ki > 0:
+        text += f", ki = {ki:.6g} 1/s^3"
+    return text
+
+
+def _message(outer_loop, rate_hz, delay_ms, when, loops):
+    """The refusal a user reads, written out; ``loops``: (joint, its gains' text, r)."""
+    named = "; ".join(f"the {j}'s loop ({t}) has a pole at |z| = {r:.6g}" for j, t, r in loops)
+    return (f"unstable gains: outer_loop={outer_loop!r} at {rate_hz} Hz (delay {delay_ms} "
+            f"ms), on the perfectly decoupled plant (1/s^2 behind the hold and the delay) "
+            f"{when}: {named} (>= 1); lower the gains (scara_drake.analysis.tune gives the "
+            "largest meeting the 6 dB rule)")
+
+
+def _w(hz):
+    return 2 * math.pi * hz
 
 
 def test_the_refusal_reads_the_gains_rate_delay_joint_and_pole_in_full():
-    """A PD whose elbow is unstable with a 0.25 ms delay: the message names the filters to
-    six decimals (wd 3.1234567 Hz shows as 3.123457), the 1 kHz rate, the delay in ms and
-    the hand-derived pole."""
+    """A PD whose elbow is unstable with a 0.25 ms delay: the message names the elbow with
+    its kp = wd^2 and kd = 2 wd (zeta 1) to six digits, the 1 kHz rate, the delay in ms and
+    the hand-derived pole; the stable shoulder (wd 3.1234567 Hz) and wrist are not named."""
     g = OuterLoopGains(wd_hz=(3.1234567, 95.0, 3.0))
     r = _hand_radius(g.kp[1], g.kd[1], delay=0.25e-3)
     assert r > 1.0
     with pytest.raises(ValueError) as err:
         check_gains_stable("pd", g, period=T, delay_s=0.25e-3)
-    assert str(err.value) == _message("pd", "wd_hz = (3.123457, 95.0, 3.0)", 1000, 0.25,
-                                      "the elbow's loop", r, "while moving")
+    assert str(err.value) == _message("pd", 1000, 0.25, "while moving", [
+        ("elbow", _joint(_w(95.0) ** 2, 2 * _w(95.0)), r)])
 
 
 @pytest.mark.parametrize("outer_loop, extra, shown", [
-    ("pd_lowpass", dict(lowpass_hz=(30.0, 40.1234567, 50.0)),
-     "lowpass_hz = (30.0, 40.123457, 50.0)"),
-    ("observer_corrector", dict(observer_hz=(10.0, 12.7654321, 14.0),
-                                corrector_hz=(5.0, 6.1111111, 7.0)),
-     "observer_hz = (10.0, 12.765432, 14.0), corrector_hz = (5.0, 6.111111, 7.0)")])
+    ("pd_lowpass", dict(lowpass_hz=(30.0, 40.1234567, 50.1234567)),
+     ", lowpass_hz = 50.1235"),
+    ("observer_corrector", dict(observer_hz=(10.0, 12.7654321, 14.7654321),
+                                corrector_hz=(5.0, 6.1111111, 7.1111111)),
+     ", observer_hz = 14.7654, corrector_hz = 7.11111")])
 def test_the_refusal_names_each_filter_of_the_structure(outer_loop, extra, shown):
-    """The filters the structure has follow wd_hz, each to six decimals, joined by ', '; at
-    400 Hz an 80 Hz wrist is unstable for either structure."""
+    """The unstable joint's filters follow its kp and kd, each to six digits, joined by ', ';
+    at 400 Hz an 80 Hz wrist is unstable for either structure."""
     g = OuterLoopGains(wd_hz=(3.0, 3.0, 80.0), **extra)
     with pytest.raises(ValueError) as err:
         check_gains_stable(outer_loop, g, period=2.5e-3, delay_s=0.0)
     text = str(err.value)
     r = float(re.search(r"\|z\| = ([0-9.]+)", text).group(1))
     assert r > 1.0
-    assert text == _message(outer_loop, f"wd_hz = (3.0, 3.0, 80.0), {shown}", 400, 0,
-                            "the wrist's loop", r, "while moving")
+    assert text == _message(outer_loop, 400, 0, "while moving", [
+        ("wrist", _joint(_w(80.0) ** 2, 2 * _w(80.0), shown), r)])
 
 
 def test_gains_without_any_feedback_leave_the_double_integrator_on_the_unit_circle():
     """kp = kd = 0: the loop is the sampled 1/s^2 itself, double pole at z = 1 exactly (the
-    arm drifts at any speed it is given): refused, the check being |z| >= 1."""
+    arm drifts at any speed it is given): refused, the check being |z| >= 1, every joint."""
     g = OuterLoopGains(wd_hz=(3.0, 3.0, 3.0), kp_override=(0.0, 0.0, 0.0),
                        kd_override=(0.0, 0.0, 0.0))
-    assert _gains_loop_radii("pd", g, T, TC)[0][0] == 1.0
-    with pytest.raises(ValueError, match=r"has a pole at \|z\| = 1 >= 1 while moving"):
+    assert _gains_loop_radii("pd", g, T, TC)[0] == (1.0, 1.0, 1.0)
+    with pytest.raises(ValueError) as err:
         check_gains_stable("pd", g, period=T, delay_s=TC)
+    assert str(err.value) == _message("pd", 1000, f"{TC * 1e3:g}", "while moving", [
+        (j, _joint(0.0, 0.0), 1.0) for j in ("shoulder", "elbow", "wrist")])
 
 
 def test_without_delay_the_unstable_joint_is_named():
@@ -99,22 +119,24 @@ def test_without_delay_the_unstable_joint_is_named():
     the message names the elbow and its pole."""
     g = OuterLoopGains(wd_hz=(3.0, 200.0, 3.0))
     r = _hand_radius(g.kp[1], g.kd[1], delay=0.0)
-    assert r > 1.0 > _hand_radius(g.kp[0], g.kd[0], delay=0.0)
-    assert _gains_loop_radii("pd", g, T, 0.0)[0] == (pytest.approx(r, rel=1e-9), 1)
+    r0 = _hand_radius(g.kp[0], g.kd[0], delay=0.0)
+    assert r > 1.0 > r0
+    assert _gains_loop_radii("pd", g, T, 0.0)[0] == (pytest.approx(r0, rel=1e-9),
+                                                     pytest.approx(r, rel=1e-9),
+                                                     pytest.approx(r0, rel=1e-9))
     with pytest.raises(ValueError) as err:
         check_gains_stable("pd", g, period=T, delay_s=0.0)
-    assert str(err.value) == _message("pd", "wd_hz = (3.0, 200.0, 3.0)", 1000, 0,
-                                      "the elbow's loop", r, "while moving")
+    assert str(err.value) == _message("pd", 1000, 0, "while moving", [
+        ("elbow", _joint(_w(200.0) ** 2, 2 * _w(200.0)), r)])
 
 
 def test_the_standstill_loop_runs_at_the_servo_rate():
-    """At 500 Hz the integrator's backward Euler step is 2 ms (eq. 5.3): the standstill
-    radius is the hand loop's at T = 2 ms for every joint with its ki, not the 1 kHz one."""
+    """At 500 Hz the integrator's backward Euler step is 2 ms (eq. 5.3): each joint's
+    standstill radius is its hand loop's at T = 2 ms with its ki, not the 1 kHz one."""
     g = OuterLoopGains(wd_hz=(8.0, 6.0, 5.0), ki=(2e3, 1e3, 4e2))
     hand = [_hand_radius(g.kp[j], g.kd[j], g.ki[j], period=2e-3, delay=TC) for j in range(3)]
-    r, j = _gains_loop_radii("pd", g, 2e-3, TC)[1]
-    assert r == pytest.approx(max(hand), rel=1e-9)
-    assert j == hand.index(max(hand))
+    still = _gains_loop_radii("pd", g, 2e-3, TC)[1]
+    assert still == tuple(pytest.approx(h, rel=1e-9) for h in hand)
 
 
 class _UnhashableGains(OuterLoopGains):
@@ -138,8 +160,8 @@ def test_the_check_of_the_same_gains_is_computed_once_and_unhashable_gains_each_
     r = _hand_radius(bad.kp[2], bad.kd[2], delay=0.25e-3)
     with pytest.raises(ValueError) as err:
         check_gains_stable("pd", bad, period=T, delay_s=0.25e-3)
-    assert str(err.value) == _message("pd", "wd_hz = (3.0, 3.0, 95.0)", 1000, 0.25,
-                                      "the wrist's loop", r, "while moving")
+    assert str(err.value) == _message("pd", 1000, 0.25, "while moving", [
+        ("wrist", _joint(_w(95.0) ** 2, 2 * _w(95.0)), r)])
     assert _cached_radii.cache_info().currsize == 1
 
 
@@ -193,7 +215,8 @@ def test_an_arms_refusal_reads_the_joint_rate_delay_and_pole_in_full(names, who)
     with pytest.raises(ValueError) as err:
         arm_check("pd", gains, period=5e-4, delay_s=1e-4, joint_names=names)
     assert str(err.value) == (
-        f"unstable gains: outer_loop='pd' with {who}'s wd_hz = 300 (2000 Hz servo, delay "
-        f"0.1 ms): its loop on the perfectly decoupled plant (1/s^2 behind the hold and the "
-        f"delay) has a pole at |z| = {r:.6g} >= 1; lower the gains (gains=None gives the "
-        "largest meeting the 6 dB rule)")
+        f"unstable gains: outer_loop='pd' with {who}'s wd_hz = 300, zeta = 1 (kp = "
+        f"{w * w:.6g} 1/s^2, kd = {2 * w:.6g} 1/s; 2000 Hz servo, delay 0.1 ms): its loop on "
+        f"the perfectly decoupled plant (1/s^2 behind the hold and the delay) has a pole at "
+        f"|z| = {r:.6g} >= 1; lower the gains (gains=None gives the largest meeting the 6 dB "
+        "rule)")
