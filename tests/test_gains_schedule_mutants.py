@@ -220,3 +220,42 @@ def test_an_arms_refusal_reads_the_joint_rate_delay_and_pole_in_full(names, who)
         f"the perfectly decoupled plant (1/s^2 behind the hold and the delay) has a pole at "
         f"|z| = {r:.6g} >= 1; lower the gains (gains=None gives the largest meeting the 6 dB "
         "rule)")
+
+
+# ------------------------------------ outer_loops: re-scored after e10ab88's per-joint check
+def test_needed_states_is_the_closure_of_the_outputs_through_a():
+    """needed_states' definition: the states C reads, then every state those read through
+    A, to a fixed point. A chain 0 <- 1 <- 2 (C reads state 0 only) needs all three; a
+    state only read by an unneeded one (3 -> 4), or reading itself only (5), is not kept."""
+    import numpy as np
+
+    from scara_drake.outer_loops import needed_states
+
+    A = np.zeros((6, 6))
+    A[0, 1] = 0.5                              # x0' depends on x1
+    A[1, 2] = -2.0                             # x1' depends on x2
+    A[4, 3] = 1.0                              # x4' depends on x3: nothing reads x4
+    A[5, 5] = 1.0                              # an accumulator nothing reads
+    C = np.array([[3.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    assert needed_states(A, C).tolist() == [0, 1, 2]
+    C2 = np.array([[0.0, 0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 7.0, 0.0, 0.0, 0.0]])
+    assert needed_states(A, C2).tolist() == [2, 3, 4]
+
+
+def test_the_refusal_shows_wd_zeta_and_ki_below_one_in_si_units():
+    """kp = 0.5 1/s^2 (wd = sqrt(0.5) rad/s, below 1) and ki = 0.5 1/s^3 (below 1) are
+    shown like any other: wd in Hz and zeta beside kp, ki after them, in the 'while
+    moving' refusal too (the moving loop has the integrator gated off, the text is the
+    joint's gains). kd = 3000 1/s at 1 kHz is unstable (the hand-derived pole)."""
+    g = OuterLoopGains(wd_hz=(3.0, 3.0, 3.0), ki=(0.0, 0.5, 0.0),
+                       kp_override=(_w(3.0) ** 2, 0.5, _w(3.0) ** 2),
+                       kd_override=(2 * _w(3.0), 3000.0, 2 * _w(3.0)))
+    r = _hand_radius(0.5, 3000.0)
+    assert r > 1.0
+    with pytest.raises(ValueError) as err:
+        check_gains_stable("pd", g, period=T, delay_s=TC)
+    w = math.sqrt(0.5)
+    text = (f"kp = 0.5 1/s^2, kd = 3000 1/s (wd = {w / (2 * math.pi):.6g} Hz, zeta = "
+            f"{3000.0 / (2 * w):.4g}), ki = 0.5 1/s^3")
+    assert str(err.value) == _message("pd", 1000, f"{TC * 1e3:g}", "while moving",
+                                      [("elbow", text, r)])
