@@ -259,3 +259,15 @@ def test_the_refusal_shows_wd_zeta_and_ki_below_one_in_si_units():
             f"{3000.0 / (2 * w):.4g}), ki = 0.5 1/s^3")
     assert str(err.value) == _message("pd", 1000, f"{TC * 1e3:g}", "while moving",
                                       [("elbow", text, r)])
+
+
+def test_an_integrator_gain_of_one_or_less_is_checked_at_standstill():
+    """Any ki > 0 is a loop at standstill, ki = 0.5 and 1 1/s^3 too: their radii are the
+    hand-derived loops' with that ki (just below the PD's own, the integrator pole near
+    z = 1 inside), not the 0 of a joint without an integrator."""
+    g = OuterLoopGains(wd_hz=(10.0, 10.0, 10.0), ki=(0.0, 0.5, 1.0))
+    still = _gains_loop_radii("pd", g, T, TC)[1]
+    assert still[0] == 0.0
+    for j, ki in ((1, 0.5), (2, 1.0)):
+        assert still[j] == pytest.approx(_hand_radius(g.kp[j], g.kd[j], ki), rel=1e-9)
+        assert 0.99 < still[j] < 1.0
