@@ -257,15 +257,16 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
     def meets(gn, j):
         return worst(gn, j)[0] <= 6.0
 
-    for j, name in enumerate(REVOLUTE_JOINTS):
-        lo, hi = math.log(0.05), math.log(8.0)
-        top = hi
+    def bisect(lo, hi, j):
         for _ in range(iterations):
             mid = 0.5 * (lo + hi)
-            if meets(scaled_gains(structure, gains, j, math.exp(mid)), j):
-                lo = mid
-            else:
-                hi = mid
+            lo, hi = (mid, hi) if meets(scaled_gains(structure, gains, j, math.exp(mid)),
+                                        j) else (lo, mid)
+        return lo, hi
+
+    for j, name in enumerate(REVOLUTE_JOINTS):
+        top = math.log(8.0)
+        lo, hi = bisect(math.log(0.05), top, j)
         if hi == top:
             # every step met the rule: the bracket's top may too (8x Table I), widen it
             # (as analysis.loops.tune) instead of returning the top
@@ -273,12 +274,7 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
                 if not meets(scaled_gains(structure, gains, j, math.exp(hi)), j):
                     break
                 lo, hi = hi, hi + math.log(2.0)
-            for _ in range(iterations):
-                mid = 0.5 * (lo + hi)
-                if meets(scaled_gains(structure, gains, j, math.exp(mid)), j):
-                    lo = mid
-                else:
-                    hi = mid
+            lo, hi = bisect(lo, hi, j)
         # a joint whose loop fails the rule at every scale keeps the bracket's bottom,
         # 0.05x Table I: in the fit a large residual, not an error
         gains = scaled_gains(structure, gains, j, math.exp(lo))

@@ -23,7 +23,7 @@ joints). For an :class:`~scara_drake.arm.Arm` without them:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -282,6 +282,28 @@ def sensitivity_peak_db(wd_hz: float, *, zeta: float = 1.0, period: float = 1e-3
     return float(20.0 * np.log10(np.max(np.abs(1.0 / (1.0 + L)))))
 
 
+def largest_wd_meeting(ok: Callable[[float], bool], rule: str, rule_at_top: str) -> float:
+    """The largest wd [Hz] with ``ok(log wd)``: bisection in log wd on
+    :data:`_WD_BOUNDS_HZ`, the upper bound doubled while it still meets the rule (at most
+    :data:`_WIDENINGS` times). ValueError "no natural frequency above 0.1 Hz meets the
+    {rule}" when the bottom fails, "every natural frequency up to ... meets the
+    {rule_at_top}" when every widened top passes."""
+    lo, hi = (math.log(x) for x in _WD_BOUNDS_HZ)
+    if not ok(lo):
+        raise ValueError(f"no natural frequency above {_WD_BOUNDS_HZ[0]} Hz meets the {rule}")
+    for _ in range(_WIDENINGS):         # the bracket's top still meets the rule: widen it
+        if not ok(hi):
+            break
+        lo, hi = hi, hi + math.log(2.0)
+    else:
+        raise ValueError(f"every natural frequency up to {math.exp(hi):g} Hz meets the "
+                         f"{rule_at_top}")
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return math.exp(lo)
+
+
 def equal_bandwidth_gains(n_joints: int, hardware: ArmHardware | None = None, *,
                           limit_db: float = 6.0, zeta: float = 1.0) -> ArmGains:
     """The default outer-loop gains of an arm: one natural frequency wd for every joint,
@@ -294,26 +316,12 @@ def equal_bandwidth_gains(n_joints: int, hardware: ArmHardware | None = None, *,
     hw = ArmHardware() if hardware is None else hardware
     if int(n_joints) != n_joints or n_joints < 1:
         raise ValueError(f"n_joints must be a positive integer, got {n_joints!r}")
-    lo, hi = (math.log(x) for x in _WD_BOUNDS_HZ)
-
     def ok(log_wd: float) -> bool:
         return sensitivity_peak_db(math.exp(log_wd), zeta=zeta, period=hw.period,
                                    delay_s=hw.delay_s) <= limit_db
 
-    if not ok(lo):
-        raise ValueError(f"no natural frequency above {_WD_BOUNDS_HZ[0]} Hz meets the "
-                         f"{limit_db} dB rule at {hw.servo_rate_hz:g} Hz")
-    for _ in range(_WIDENINGS):         # the bracket's top still meets the rule: widen it
-        if not ok(hi):
-            break
-        lo, hi = hi, hi + math.log(2.0)
-    else:
-        raise ValueError(f"every natural frequency up to {math.exp(hi):g} Hz meets the "
-                         f"{limit_db} dB rule at {hw.servo_rate_hz:g} Hz")
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    wd = math.exp(lo)
+    rule = f"{limit_db} dB rule at {hw.servo_rate_hz:g} Hz"
+    wd = largest_wd_meeting(ok, rule, rule)
     return ArmGains(wd_hz=(wd,) * int(n_joints), zeta=(float(zeta),) * int(n_joints))
 
 

@@ -38,7 +38,7 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 
 from ..lti.hold import sampled_plant
 from ..lti.model import LinearModel
-from .arm_blocks import ArmGains, ArmHardware, equal_bandwidth_gains
+from .arm_blocks import ArmGains, ArmHardware, equal_bandwidth_gains, largest_wd_meeting
 from .pd import make_pd
 from .velocity import (
     corrector_model,
@@ -68,10 +68,6 @@ FILTER_RATIOS = {"lowpass_hz": 8.0, "observer_hz": 2.0, "corrector_hz": 1.0}
 #: 1/sqrt 2 corrector (eq. 4.12's xi_c).
 DEFAULT_DAMPING = {"lowpass_damping": 0.7, "observer_damping": 1.0,
                    "corrector_damping": 1.0 / math.sqrt(2.0)}
-_WD_BOUNDS_HZ = (0.1, 500.0)
-_BISECTIONS = 30
-#: How often the tuner doubles an upper bound that still meets the rule (a fast servo).
-_WIDENINGS = 40
 
 
 def check_outer_loop(outer_loop: Any) -> str:
@@ -181,27 +177,12 @@ def tuned_gains(outer_loop: str, n_joints: int, period: float, delay_s: float, *
     wd on [0.1, 500] Hz, the upper bound doubled while it still meets the rule: a servo of
     about 9 kHz and up), the filters at :data:`FILTER_RATIOS` of it."""
     check_outer_loop(outer_loop)
-    lo, hi = (math.log(x) for x in _WD_BOUNDS_HZ)
-
     def ok(log_wd: float) -> bool:
         return structure_sensitivity_peak_db(outer_loop, math.exp(log_wd), zeta=zeta,
                                              period=period, delay_s=delay_s) <= limit_db
 
-    if not ok(lo):
-        raise ValueError(f"no natural frequency above {_WD_BOUNDS_HZ[0]} Hz meets the "
-                         f"{limit_db} dB rule with outer_loop={outer_loop!r} at "
-                         f"{1.0 / period:g} Hz")
-    for _ in range(_WIDENINGS):         # the bracket's top still meets the rule: widen it
-        if not ok(hi):
-            break
-        lo, hi = hi, hi + math.log(2.0)
-    else:
-        raise ValueError(f"every natural frequency up to {math.exp(hi):g} Hz meets the "
-                         f"{limit_db} dB rule with outer_loop={outer_loop!r}")
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    wd = math.exp(lo)
+    rule = f"{limit_db} dB rule with outer_loop={outer_loop!r}"
+    wd = largest_wd_meeting(ok, f"{rule} at {1.0 / period:g} Hz", rule)
     n = int(n_joints)
     fields: dict[str, Any] = {"wd_hz": (wd,) * n, "zeta": (float(zeta),) * n}
     for name, (f, d) in _filters(outer_loop, wd).items():
