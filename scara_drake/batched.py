@@ -72,6 +72,7 @@ import numpy as np
 from . import dynamics
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoopOptions, build_closed_loop, fused_outer_loop, resolve_gains
+from .limit_cycle import DacLimitCycle
 from .outer_loops import check_gains_stable, needed_states
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .progress import ProgressLike, make_progress
@@ -98,7 +99,9 @@ class CornerRuns:
 
     ``max_error_rad`` (n, 3): max |q_ref - q| per joint over the record (cut at a safety
     stop, as ``simulate`` cuts it); ``reason``: "completed", "error_bound", "joint_limit"
-    or "diverged"; ``joint`` / ``time``: the stop's joint and time (None when completed);
+    or "diverged" (a non-finite state, or a limit cycle at the DAC's limits:
+    :mod:`scara_drake.limit_cycle`); ``joint`` / ``time``: the stop's joint and time (None
+    when completed);
     ``via_drake`` (n,): the corners rerun on the Drake diagram (a non-finite state before
     the stop was decided). ``q_true`` / ``q`` (n, samples, 3): the rigid angle and the
     encoder reading at every sample when asked for (``record=True``; NaN after a corner's
@@ -347,7 +350,7 @@ def _dac(s: _Setup, tau_cmd: np.ndarray) -> np.ndarray:
     if s.opts.dac:
         counts = np.clip(_round(counts, -0.5, 0.5), float(DAC_MIN_COUNTS),
                          float(DAC_MAX_COUNTS))
-    return counts * s.inv_ka
+    return counts * s.inv_ka, counts
 
 
 #: The per-corner records of :class:`_State` (the last axis is the corner).
@@ -369,13 +372,15 @@ class _State:
         self.xc = np.tile(s.xc0[:, None], (1, K))
         self.emax = np.zeros((3, K))
         self.stop = np.full(K, -1)                   # first sample beyond a bound
-        self.kind = np.zeros(K, dtype=int)           # 1 joint_limit, 2 error_bound
+        self.kind = np.zeros(K, dtype=int)     # 1 joint_limit, 2 error_bound, 3 limit cycle
         self.joint = np.zeros(K, dtype=int)
         self.bad = np.zeros(K, dtype=bool)           # non-finite: Drake decides
+        self.cycle = DacLimitCycle((3, K))           # kind 3: a limit cycle (diverged)
 
     def keep(self, cols: np.ndarray) -> None:
         for name in _FIELDS:
             setattr(self, name, getattr(self, name)[..., cols])
+        self.cycle.select(cols)
 
 
 def _sample(s: _Setup, st: _State, n: int):
@@ -420,7 +425,13 @@ def _step(s: _Setup, st: _State, n: int, cof, h: np.ndarray, q_meas: np.ndarray)
     xu = np.vstack([st.xc, inp])
     y = s.out(xu)
     tau_cmd, bad = _decouple(st.ahat, y[3:6], y[6:9], y[0:3])
-    z_new = _dac(s, tau_cmd)
+    z_new, counts = _dac(s, tau_cmd)
+    if s.opts.dac:                     # a limit cycle at the DAC's limits: simulate's rule
+        found = st.cycle.update(float(s.times[n]), counts)
+        new = (st.stop < 0) & found.any(axis=0)
+        if new.any():
+            st.stop[new], st.kind[new] = n, 3
+            st.joint[new] = np.argmax(found[:, new], axis=0)
     st.xc = s.upd(xu)
     st.xf = s.flex_upd(np.vstack([st.xf, st.z]))
     st.z = z_new
@@ -604,7 +615,8 @@ def simulate_corners(motion: Any, models: Sequence[ScaraParameters] | np.ndarray
             if record:                   # cut at the stop, as simulate cuts its record
                 for key in ("q_true", "q"):
                     out[key][k, out["stop"][k] + 1:] = np.nan
-            reason.append("joint_limit" if out["kind"][k] == 1 else "error_bound")
+            reason.append({1: "joint_limit", 2: "error_bound", 3: "diverged"}[
+                int(out["kind"][k])])
             joint.append(REVOLUTE_JOINTS[int(out["joint"][k])])
             stop_t.append(float(s.times[out["stop"][k]]))
         else:

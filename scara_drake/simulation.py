@@ -2,8 +2,9 @@
 
 :func:`simulate` advances the diagram in short chunks and after each one checks the logged
 signals: a tracking error beyond the bound (the brake clamps lock the links), a joint at its
-+/-320 deg stopper, or a non-finite state end the run with a :class:`SimulationStatus` saying
-which joint and when; the result is cut at that instant instead of running on.
++/-320 deg stopper, a non-finite state, or a limit cycle at the DAC's limits
+(:mod:`scara_drake.limit_cycle`) end the run with a :class:`SimulationStatus` saying which
+joint and when; the result is cut at that instant instead of running on.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from .arm import position_limits
 from .arm_loop import ArmClosedLoop, joint_value_text
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoop
+from .limit_cycle import DacLimitCycle
 from .parameters import REVOLUTE_JOINTS
 from .progress import ProgressLike, make_progress
 from .systems.decoupler import set_decoupler_bps
@@ -48,7 +50,9 @@ LONG_RUN_S = 30.0
 
 @dataclass(frozen=True)
 class SimulationStatus:
-    """How a run ended: ``completed`` or the safety stop that ended it."""
+    """How a run ended: ``completed`` or the safety stop that ended it (``diverged``: the
+    state turned non-finite, Drake gave up, or the DAC's saturation held an unstable loop
+    in a limit cycle, :mod:`scara_drake.limit_cycle`)."""
 
     completed: bool
     reason: str = "completed"  # "completed" | "error_bound" | "joint_limit" | "diverged"
@@ -176,11 +180,14 @@ def _rms(x: np.ndarray) -> float:
 
 
 def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
-           start: int, failure: tuple[float, str] | None = None) -> SimulationStatus | None:
+           start: int, failure: tuple[float, str] | None = None,
+           cycle: DacLimitCycle | None = None) -> SimulationStatus | None:
     """First safety violation in samples [start:], or None.
 
     A non-finite state anywhere in the samples, or ``failure`` = (time, cause) when Drake
-    gave up during the chunk, makes the status ``diverged`` (:func:`_diverged`).
+    gave up during the chunk, makes the status ``diverged`` (:func:`_diverged`); so does a
+    limit cycle at the DAC's limits that ``cycle`` (fed the samples in order) finds before
+    any other violation (:mod:`scara_drake.limit_cycle`).
     """
     opts = closed_loop.options
     qlim = closed_loop.plant_params.q_limit
@@ -192,6 +199,13 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     if failure is not None or bad.any():
         return _diverged(closed_loop, t[start:], q_true, q_ref - q, bad, limit, err, failure)
     any_row = limit.any(axis=1) | err.any(axis=1)
+    k_cycle = None
+    if cycle is not None and opts.dac:
+        n = int(np.argmax(any_row)) if any_row.any() else any_row.size   # a tie: the bound
+        k_cycle = cycle.feed(t[start:start + n], sig["dac_counts"][start:start + n])
+    if k_cycle is not None:
+        return limit_cycle_status(cycle, REVOLUTE_JOINTS, float(t[start + k_cycle[0]]),
+                                  k_cycle[1])
     if not any_row.any():
         return None
     k = int(np.argmax(any_row))
@@ -243,6 +257,21 @@ def _diverged(closed_loop: ClosedLoop, t: np.ndarray, q_true: np.ndarray, e: np.
     return SimulationStatus(
         False, "diverged", name, t_stop,
         f"the loop diverged: {name} ran away{first}; {cause} at t = {t_stop:.4f} s")
+
+
+def limit_cycle_status(cycle: DacLimitCycle, names: Any, t_found: float, j: int
+                       ) -> SimulationStatus:
+    """Status ``diverged`` for the limit cycle ``cycle`` found on joint ``j`` at
+    ``t_found`` (:mod:`scara_drake.limit_cycle`): the joint, since when and how often its
+    DAC command swung between the limits."""
+    name = names[j]
+    t0 = float(cycle.first_reversal[j])
+    return SimulationStatus(
+        False, "diverged", name, t_found,
+        f"the loop diverged: the {name}'s DAC command swung between its limits "
+        f"({cycle.low:.0f} / {cycle.high:.0f} counts) {int(cycle.reversals[j])} times from "
+        f"t = {t0:.4f} s to {t_found:.4f} s, an oscillation that only the DAC's saturation "
+        f"bounds (a limit cycle of an unstable loop)")
 
 
 #: The input check of :mod:`scara_drake.validators` on a non-finite signal
@@ -501,6 +530,7 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
     log = closed_loop.logger.FindLog(context)
 
     collect = _collector(closed_loop, log, motion, duration)
+    cycle = DacLimitCycle(3)
 
     for t_next in advance_times(duration, check, closed_loop.period):
         try:
@@ -513,7 +543,7 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
             status = _check(closed_loop, t, sig, checked, (float(context.get_time()), cause))
             break
         t, sig = collect()
-        status = _check(closed_loop, t, sig, checked)
+        status = _check(closed_loop, t, sig, checked, cycle=cycle)
         checked = t.size
         report(min(t_next, duration), duration)
         if status is not None:
@@ -679,6 +709,7 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
         sim.Initialize()
     wall0 = time.perf_counter()
     status = None
+    cycle, checked = DacLimitCycle(len(loop.joint_names)), 0
     for t_now in advance_times(d, check, loop.period):
         try:
             sim.AdvanceTo(t_now)
@@ -692,7 +723,16 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
                                    float(context.get_time()),
                                    f"the simulation failed ({first})")
             break
-        status = _status(loop, *_collect(loop, context))
+        t, sig = _collect(loop, context)
+        status = _status(loop, t, sig)
+        if loop.hardware.dac:           # a limit cycle before the first other violation
+            n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
+            found = cycle.feed(t[checked:n], sig["dac_counts"][checked:n]) \
+                if n > checked else None
+            if found is not None:
+                status = limit_cycle_status(cycle, loop.joint_names,
+                                            float(t[checked + found[0]]), found[1])
+        checked = t.size
         if status is not None:
             break
     t, sig = _collect(loop, context)

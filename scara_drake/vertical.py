@@ -37,8 +37,15 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, VectorLogSink
 
 from . import constants
+from .limit_cycle import DacLimitCycle
 from .parameters import ScaraParameters
-from .simulation import MAX_DURATION_S, SimulationStatus, _drake_failure, advance_times
+from .simulation import (
+    MAX_DURATION_S,
+    SimulationStatus,
+    _drake_failure,
+    advance_times,
+    limit_cycle_status,
+)
 from .systems.plant import make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
 from .systems.vertical import (
@@ -289,6 +296,7 @@ class VerticalLoop:
     logger: VectorLogSink | None = None
     signal_slices: dict[str, slice] = field(default_factory=dict)
     integration_step_s: float = constants.SERVO_PERIOD_S
+    dac: bool = True
 
     def subsystem(self, name: str):
         """The diagram's subsystem called ``name`` (e.g. "mrac")."""
@@ -486,7 +494,7 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
                         period=T, lam=lam_, gamma=gamma3, plant_friction=plant_friction,
                         model_friction=model_friction, quantize=bool(quantize),
                         error_bound_m=bound, logger=logger, signal_slices=slices,
-                        integration_step_s=step)
+                        integration_step_s=step, dac=bool(dac))
 
 
 def _add_controller(b: DiagramBuilder, controller: str, reference: Any, z0: float, T: float,
@@ -724,6 +732,7 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
     log = loop.logger.FindLog(ctx)
     sl = loop.signal_slices
     status, checked = None, 0
+    cycle = DacLimitCycle(1)
     wall0 = time.perf_counter()
 
     def collect():
@@ -748,6 +757,13 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
         t, data, z_ref = collect()
         status = _check(loop, t, data[sl["z_true"]][0], z_ref - data[sl["z_measured"]][0],
                         checked)
+        if loop.dac:                    # a limit cycle before the first other stop
+            n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
+            found = cycle.feed(t[checked:n], data[sl["dac_counts"]][0][checked:n, None]) \
+                if n > checked else None
+            if found is not None:
+                status = limit_cycle_status(cycle, ("vertical",),
+                                            float(t[checked + found[0]]), 0)
         checked = t.size
         if status is not None:
             break

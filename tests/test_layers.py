@@ -22,7 +22,7 @@ PACKAGE = "scara_drake"
 #: Layer of each top-level module or subpackage (the package's own __init__ is the facade).
 LAYERS = {
     "constants": 0, "configurations": 0, "validators": 0, "lti": 0, "progress": 0,
-    "outputs": 0, "datafile": 0, "_mplbackend": 0,
+    "outputs": 0, "datafile": 0, "_mplbackend": 0, "limit_cycle": 0,
     "parameters": 1, "dynamics": 1, "kinematics": 1, "trajectory": 1, "gains": 1, "arm": 1,
     "systems": 2,
     "diagrams": 3, "loop_config": 3, "outer_loops": 3, "arm_loop": 3,

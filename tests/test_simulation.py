@@ -577,10 +577,13 @@ def test_simulate_defaults_and_limits():
                                          r"simulate\(\) needs its logger$"):
         simulate(build_closed_loop(outer_loop="pd", motion=move, log=False), 0.1)
     # MAX_DURATION_S itself is allowed: an unstable loop ends it within its first second
+    # (the flexible modes destabilise the 60 Hz PD: its wrist swings at the DAC's limits
+    # from 0.364 s, a limit cycle found at 0.864 s, before the error bound at 0.873 s)
     unstable = build_closed_loop(outer_loop="pd", motion=move, fused=True,
                                  gains=OuterLoopGains(wd_hz=(60.0, 60.0, 60.0)))
     s = simulate(unstable, MAX_DURATION_S).status
-    assert s.reason == "error_bound" and s.time < 1.0
+    assert s.reason == "diverged" and "swung between its limits" in s.message \
+        and s.time < 1.0
 
 
 def test_decoupler_model_set_for_one_run(nominal):
