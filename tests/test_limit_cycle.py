@@ -190,11 +190,19 @@ def test_an_unstable_loop_held_by_the_dac_diverges_instead_of_completing(monkeyp
     tail = np.abs(r2.dac_counts[r2.t > 1.5, j]) >= HI
     assert tail.mean() > 0.2
     assert r2.metrics()[st_.joint]["settling_time_s"] is None
-    # README states both runs
+
+
+def test_readmes_limit_cycle_statement(monkeypatch):
+    """README (Simulation): the example's stop time and the errors it completed with."""
     text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
     m = re.search(r"is stopped as diverged at ([0-9.]+) s; before this rule a 2 s run "
                   r"completed with max errors of (\d+) / (\d+) / (\d+) counts", text)
-    assert float(m.group(1)) == pytest.approx(st_.time, abs=5e-4)
+    assert "perturbed(0.4, np.ones(9))`, `flexible=False`)" in text
+    cl = build_closed_loop(outer_loop="pd", motion=1, gains=FAST_PD, model_params=HEAVY,
+                           flexible=False)
+    assert float(m.group(1)) == pytest.approx(simulate(cl, 2.0).status.time, abs=5e-4)
+    _without_rule(monkeypatch)
+    r2 = simulate(cl, 2.0)
     errs = [r2.metrics()[n]["max_error_counts"] for n in ("shoulder", "elbow", "wrist")]
     np.testing.assert_allclose([float(g) for g in m.groups()[1:]], errs, atol=0.6)
 
