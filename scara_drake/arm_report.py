@@ -209,8 +209,9 @@ def section_closed_loop(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndar
 
 def section_identification(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.ndarray]
                            ) -> None:
-    """Eq. 2.5's least squares from the arm's excitation: torques from the rigid model,
-    quantised and 1 % noisy; the held-out torques' relative error."""
+    """Eq. 2.5's least squares from the arm's excitation: torques from the rigid model and
+    the file's joint damping, quantised and 1 % noisy; the held-out rigid-body torques'
+    relative error."""
     w.heading("Identification accuracy")
     periods = 1 if w.quick else 2
     ex = arm_excitation_trajectory(arm, 10.0 * periods, seed=1,
@@ -218,7 +219,7 @@ def section_identification(w: ArmReportWriter, arm: Arm, cfgs: Mapping[str, np.n
     rng = np.random.default_rng(0)
     t = np.arange(0.0, ex.duration, 1.0 / ID_RATE_HZ)
     q, qd, qdd = ex.evaluate(t)
-    tau = arm.inverse_dynamics(q, qd, qdd)
+    tau = arm.inverse_dynamics(q, qd, qdd) + arm.joint_damping * qd   # the drives' torque
     noisy = tau + ID_NOISE * np.sqrt(np.mean(tau ** 2, axis=0)) * rng.standard_normal(
         tau.shape)
     noisy = np.round(noisy / ID_TAU_STEP) * ID_TAU_STEP

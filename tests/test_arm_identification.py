@@ -70,6 +70,34 @@ def test_two_link_identification_from_the_closed_form():
     assert _held_out_error(arm, est, held, tau_of) < 0.01
 
 
+def test_a_damped_arms_drive_torque_identifies_its_rigid_base_parameters(tmp_path):
+    """The drives' torque of a file with joint damping is the rigid closed form plus b qd
+    (Drake's plant applies -b qd; the loop's decoupler adds b qd): the fit subtracts the
+    file's known damping, so noise-free data give the closed form's base parameters (the
+    damping left in, five of the six came out wrong, by up to 124 %)."""
+    text = TWO_LINK.read_text()
+    damping = {"shoulder": 0.8, "elbow": 0.3}
+    for joint, b in damping.items():
+        head = f'<joint name="{joint}" type="revolute">'
+        at = text.index(head)
+        end = text.index("</axis>", at)
+        text = text[:end] + f"<dynamics><damping>{b}</damping></dynamics>" + text[end:]
+    path = tmp_path / "two_link_damped.sdf"
+    path.write_text(text)
+    arm = load_arm(path)
+    b = np.array(list(damping.values()))
+    np.testing.assert_allclose(arm.joint_damping, b)
+    ex = identification.arm_excitation_trajectory(arm, 10.0, seed=2)
+    t = np.arange(0.0, ex.duration, T)
+    q, qd, qdd = ex.evaluate(t)
+    tau = np.array([_two_link_closed_form(*s)[1] for s in zip(q, qd, qdd, strict=True)])
+    est = identification.estimate_base_parameters(t, q, tau + b * qd, arm=arm)
+    bp = load_arm(TWO_LINK).base_parameters()          # the undamped file's: the same set
+    assert est.names == bp.names
+    np.testing.assert_allclose(est.bps, bp.values, rtol=2e-4, atol=1e-6)
+    assert np.all(est.residual_rms < 1e-3)
+
+
 def test_puma_identification_from_pinocchio_predicts_held_out_torques():
     pin = pytest.importorskip("pinocchio")
     model = pin.buildModelFromUrdf(str(PUMA))

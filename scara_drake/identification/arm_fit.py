@@ -50,7 +50,8 @@ class ArmBaseParameterEstimate:
     base: BaseParameters = field(repr=False)
 
     def predict(self, q: Any, v: Any, vdot: Any) -> np.ndarray:
-        """Torques (N, n) of the estimate at the states."""
+        """Rigid-body torques (N, n) of the estimate at the states (without the file's
+        joint damping, which the fit subtracts)."""
         return self.base.regressor(q, v, vdot) @ self.bps
 
     def relative_error(self, truth: Any = None) -> np.ndarray:
@@ -112,6 +113,13 @@ def estimate_arm_base_parameters(t: Any, q: Any, tau: Any, *, arm: Arm,
                                  ) -> ArmBaseParameterEstimate:
     """Least-squares base parameters of ``arm`` from a run (t (N,), q (N, n), tau (N, n)).
 
+    ``tau`` is the drives' torque (eq. 2.5: the closed loop's command): the rigid-body
+    torque plus the file's joint damping ``b qd`` (:attr:`Arm.joint_damping`, which the
+    plant applies and the decoupler adds), which is known and subtracted before the fit
+    (until 2026-12-24 it was not: from noise-free data of the two-link arm with 0.8 and
+    0.3 N m s/rad, five of its six base parameters came out wrong, by up to 124 %);
+    :meth:`ArmBaseParameterEstimate.predict` gives the rigid-body part.
+
     ``max_samples``: the filtered rows are thinned evenly to at most this many (the
     regressor costs one Drake inverse dynamics per row and standard parameter). A
     condition number above ``max_condition`` raises ValueError (the data do not determine
@@ -145,7 +153,9 @@ def estimate_arm_base_parameters(t: Any, q: Any, tau: Any, *, arm: Arm,
         tauf = np.stack([np.interp(tt, tt + shift, tauf[:, j]) for j in range(n)], axis=1)
     base = arm.base_parameters()
     Y = base.regressor(qf[keep], qd[keep], qdd[keep])                 # (N, n, p)
-    y = tauf[keep]
+    # the drives' torque holds the file's joint damping b qd too (the plant applies -b qd,
+    # the loop's decoupler adds b qd): a known constant of the arm, not a base parameter
+    y = tauf[keep] - arm.joint_damping * qd[keep]
     A = Y.reshape(-1, base.count)
     norms = np.linalg.norm(A, axis=0)
     scale = np.where(norms > 0.0, norms, 1.0)
