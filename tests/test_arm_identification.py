@@ -127,3 +127,20 @@ def test_arm_estimate_checks_its_inputs():
     with pytest.raises(ValueError, match="weighting"):
         identification.estimate_base_parameters(t, np.zeros((1000, 2)), np.zeros((1000, 2)),
                                                 arm=arm, weighting="joint")
+    ex = identification.arm_excitation_trajectory(arm, 10.0, seed=2, candidates=1)
+    tt = np.arange(0.0, ex.duration, T)
+    q, qd, qdd = ex.evaluate(tt)
+    tau = arm.inverse_dynamics(q, qd, qdd)
+    # each bad option named (a negative or NaN cutoff was blamed on trim_s / tau_shift_s,
+    # a zero or fractional filter order was taken silently)
+    for bad in (-1.0, float("nan"), 0.0):
+        with pytest.raises(ValueError, match=r"cutoff_hz must be positive"):
+            identification.estimate_base_parameters(tt, q, tau, arm=arm, cutoff_hz=bad)
+    for bad in (0, 2.5, 9, True):
+        with pytest.raises(ValueError, match=r"filter_order must be an integer 1-8"):
+            identification.estimate_base_parameters(tt, q, tau, arm=arm, filter_order=bad)
+    # no candidate (None came back) or no grid point
+    for name in ("candidates", "points"):
+        for bad in (0, -2, 1.5):
+            with pytest.raises(ValueError, match=rf"{name} must be a positive integer"):
+                identification.arm_excitation_trajectory(arm, 10.0, **{name: bad})

@@ -71,6 +71,19 @@ def test_perfect_model_loop_is_the_double_integrator_behind_the_hold(two_link, d
         assert la.joints[0].crossover_hz == pytest.approx(107.7, abs=0.1)
 
 
+def test_equal_bandwidth_gains_names_a_bad_zeta_or_limit():
+    """A non-positive damping or a NaN limit is the caller's value, not 'no natural
+    frequency meets the rule' (what they were reported as)."""
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"zeta must be positive"):
+            equal_bandwidth_gains(2, zeta=bad)
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"limit_db must be a finite"):
+            equal_bandwidth_gains(2, limit_db=bad)
+    with pytest.raises(ValueError, match=r"no natural frequency above 0.1 Hz meets the -3"):
+        equal_bandwidth_gains(2, limit_db=-3.0)        # a peak below 0 dB: unreachable
+
+
 def test_model_error_loop_is_the_decoupled_frf_and_unstable_gains_are_flagged(two_link):
     q = np.array([0.4, -0.9])
     model = two_link.perturbed(0.07, np.array([1, -1, 1, -1, 1, 1.0]))

@@ -133,6 +133,11 @@ def estimate_arm_base_parameters(t: Any, q: Any, tau: Any, *, arm: Arm,
     qm = _series("q", q, tt.size, n, names)
     taum = _series("tau", tau, tt.size, n, names)
     fc, shift = float(cutoff_hz), float(tau_shift_s)
+    if not (math.isfinite(fc) and fc > 0.0):        # as the SCARA's estimate checks them
+        raise ValueError(f"cutoff_hz must be positive and finite [Hz], got {cutoff_hz!r}")
+    if isinstance(filter_order, bool) or int(filter_order) != filter_order \
+            or not 1 <= filter_order <= 8:
+        raise ValueError(f"filter_order must be an integer 1-8, got {filter_order!r}")
     trim = 3.0 / fc + abs(shift) if trim_s is None else float(trim_s)
     if not (math.isfinite(trim) and trim >= 0 and math.isfinite(shift)):
         raise ValueError(f"trim_s and tau_shift_s must be finite (trim >= 0), got {trim_s!r}, "
@@ -243,6 +248,9 @@ def arm_excitation_trajectory(arm: Arm, duration_s: float, *, harmonics: int = 5
                          f"{1 / f0 if f0 > 0 else math.inf:g} s, got {duration_s!r}")
     if isinstance(harmonics, bool) or int(harmonics) != harmonics or harmonics < 3:
         raise ValueError(f"harmonics must be an integer >= 3, got {harmonics!r}")
+    for name, value in (("candidates", candidates), ("points", points)):
+        if isinstance(value, bool) or int(value) != value or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
     n, K = arm.num_joints, int(harmonics)
     q0 = np.zeros(n) if q_center is None else np.asarray(q_center, dtype=float)
     if q0.shape != (n,):

@@ -316,6 +316,11 @@ def equal_bandwidth_gains(n_joints: int, hardware: ArmHardware | None = None, *,
     hw = ArmHardware() if hardware is None else hardware
     if int(n_joints) != n_joints or n_joints < 1:
         raise ValueError(f"n_joints must be a positive integer, got {n_joints!r}")
+    if not (math.isfinite(float(zeta)) and float(zeta) > 0.0):
+        raise ValueError(f"zeta must be positive and finite, got {zeta!r}")
+    if not math.isfinite(float(limit_db)):
+        raise ValueError(f"limit_db must be a finite sensitivity peak [dB], got {limit_db!r}")
+
     def ok(log_wd: float) -> bool:
         return sensitivity_peak_db(math.exp(log_wd), zeta=zeta, period=hw.period,
                                    delay_s=hw.delay_s) <= limit_db
