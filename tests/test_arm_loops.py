@@ -27,6 +27,7 @@ from scara_drake.analysis.arm_loops import (
 from scara_drake.analysis.decoupling import decoupled_frf, worst_case_decoupling
 from scara_drake.arm import load_arm
 from scara_drake.systems.arm_blocks import ArmGains, ArmHardware, equal_bandwidth_gains
+from scara_drake.systems.arm_outer_loops import default_gains
 
 T = 1e-3
 
@@ -82,6 +83,11 @@ def test_equal_bandwidth_gains_names_a_bad_zeta_or_limit():
             equal_bandwidth_gains(2, limit_db=bad)
     with pytest.raises(ValueError, match=r"no natural frequency above 0.1 Hz meets the -3"):
         equal_bandwidth_gains(2, limit_db=-3.0)        # a peak below 0 dB: unreachable
+    for outer in ("pd_lowpass", "observer_corrector"):
+        with pytest.raises(ValueError, match=r"zeta must be positive"):
+            default_gains(outer, 2, zeta=-1.0)
+        with pytest.raises(ValueError, match=r"limit_db must be a finite"):
+            default_gains(outer, 2, limit_db=float("nan"))
 
 
 def test_model_error_loop_is_the_decoupled_frf_and_unstable_gains_are_flagged(two_link):

@@ -304,6 +304,15 @@ def largest_wd_meeting(ok: Callable[[float], bool], rule: str, rule_at_top: str)
     return math.exp(lo)
 
 
+def check_rule(zeta: float, limit_db: float) -> None:
+    """The 6 dB rule's ``zeta`` positive and ``limit_db`` finite; ValueError naming them
+    (else they surfaced as "no natural frequency ... meets the rule")."""
+    if not (math.isfinite(float(zeta)) and float(zeta) > 0.0):
+        raise ValueError(f"zeta must be positive and finite, got {zeta!r}")
+    if not math.isfinite(float(limit_db)):
+        raise ValueError(f"limit_db must be a finite sensitivity peak [dB], got {limit_db!r}")
+
+
 def equal_bandwidth_gains(n_joints: int, hardware: ArmHardware | None = None, *,
                           limit_db: float = 6.0, zeta: float = 1.0) -> ArmGains:
     """The default outer-loop gains of an arm: one natural frequency wd for every joint,
@@ -316,10 +325,7 @@ def equal_bandwidth_gains(n_joints: int, hardware: ArmHardware | None = None, *,
     hw = ArmHardware() if hardware is None else hardware
     if int(n_joints) != n_joints or n_joints < 1:
         raise ValueError(f"n_joints must be a positive integer, got {n_joints!r}")
-    if not (math.isfinite(float(zeta)) and float(zeta) > 0.0):
-        raise ValueError(f"zeta must be positive and finite, got {zeta!r}")
-    if not math.isfinite(float(limit_db)):
-        raise ValueError(f"limit_db must be a finite sensitivity peak [dB], got {limit_db!r}")
+    check_rule(zeta, limit_db)
 
     def ok(log_wd: float) -> bool:
         return sensitivity_peak_db(math.exp(log_wd), zeta=zeta, period=hw.period,

@@ -38,7 +38,13 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 
 from ..lti.hold import sampled_plant
 from ..lti.model import LinearModel
-from .arm_blocks import ArmGains, ArmHardware, equal_bandwidth_gains, largest_wd_meeting
+from .arm_blocks import (
+    ArmGains,
+    ArmHardware,
+    check_rule,
+    equal_bandwidth_gains,
+    largest_wd_meeting,
+)
 from .pd import make_pd
 from .velocity import (
     corrector_model,
@@ -197,6 +203,7 @@ def default_gains(outer_loop: str, n_joints: int, hardware: ArmHardware | None =
     :func:`~scara_drake.systems.arm_blocks.equal_bandwidth_gains`; the others
     :func:`tuned_gains` (the filters at :data:`FILTER_RATIOS` of wd, wd by the 6 dB rule)."""
     check_outer_loop(outer_loop)
+    check_rule(zeta, limit_db)
     hw = ArmHardware() if hardware is None else hardware
     if outer_loop == "pd":
         return equal_bandwidth_gains(n_joints, hw, limit_db=limit_db, zeta=zeta)
