@@ -77,8 +77,8 @@ from .systems.hardware import make_dac, make_quantizer, make_zoh
 from .systems.stages import add_logger
 from .systems.velocity import initialize_differentiator, initialize_observer
 
-__all__ = ["ArmClosedLoop", "UnactuatedJointWarning", "build_arm_loop", "check_arm_config",
-           "unactuated_joints"]
+__all__ = ["DAMPING_STEP", "ArmClosedLoop", "UnactuatedJointWarning", "build_arm_loop",
+           "check_arm_config", "damping_rate", "unactuated_joints"]
 
 
 @dataclass
@@ -111,6 +111,18 @@ class ArmClosedLoop:
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.plant_arm.joint_names
+
+    @property
+    def damping_step_s(self) -> float:
+        """The longest fixed RK2 step [s] the plant arm's joint damping allows (+inf
+        without damping): :data:`DAMPING_STEP` over its fastest rate (:func:`damping_rate`
+        along the motion). Within a step the torque is held and the damping -b v is the
+        plant's only stiff term: b / M_jj of a light link (5000 1/s on the PUMA's wrist
+        with 0.2 N m s/rad) beyond 2 / h made RK2 at 1 ms blow up, reported as the loop
+        diverging (until 2026-12-24), where the real loop tracks."""
+        times = np.linspace(0.0, float(self.motion.t_end), 33)
+        rate = damping_rate(self.plant_arm, np.atleast_2d(self.motion.evaluate(times)[0]))
+        return DAMPING_STEP / rate if rate > 0.0 else float("inf")
 
     def subsystem(self, name: str):
         return self.diagram.GetSubsystemByName(name)
@@ -179,6 +191,25 @@ class ArmClosedLoop:
         initialize_differentiator(self.subsystem("differentiator"), context, q_meas)
         if self.has_subsystem("observer"):
             initialize_observer(self.subsystem("observer"), context, q_meas)
+
+
+#: The largest product of the plant's fixed RK2 step and the fastest rate of the file's
+#: joint damping (:attr:`ArmClosedLoop.damping_step_s`): RK2 is stable on a decay below
+#: 2 and, as an RK4 reference of 20 steps per period showed on the damped PUMA wrist,
+#: accurate at 1.
+DAMPING_STEP = 1.0
+
+
+def damping_rate(arm: Arm, q: np.ndarray) -> float:
+    """The fastest decay rate [1/s] of the file's joint damping b alone (the largest
+    eigenvalue of M(q)^-1 diag(b)) over the configurations ``q`` (N, n); 0 without
+    damping."""
+    b = arm.joint_damping
+    if not np.any(b > 0.0):
+        return 0.0
+    rates = [np.linalg.eigvals(np.linalg.solve(M, np.diag(b))).real.max()
+             for M in arm.mass_matrix(q)]
+    return float(max(rates))
 
 
 #: What a motion of an arm's loop provides besides an ArmMove (an ArmExcitation does).

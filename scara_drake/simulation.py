@@ -310,13 +310,15 @@ def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
     return out
 
 
-def plant_step_s(period: float) -> float:
+def plant_step_s(period: float, max_step_s: float = MAX_PLANT_STEP_S) -> float:
     """The fixed RK2 step of the plant for a servo ``period`` [s]: the period itself up to
     :data:`MAX_PLANT_STEP_S` (1 ms, the report's 1 kHz), else the period split into the
     fewest equal steps of at most 1 ms, so a slow servo rate keeps the 1 kHz loop's
     integration accuracy (the RK2 error grows with h^2: at 250 Hz one step per period put
-    12 encoder counts between the tracking errors of RK2 and of RK3 at 1e-10)."""
-    n = max(1, math.ceil(float(period) / MAX_PLANT_STEP_S - 1e-9))
+    12 encoder counts between the tracking errors of RK2 and of RK3 at 1e-10).
+    ``max_step_s``: a shorter bound (an arm's stiff joint damping,
+    :attr:`~scara_drake.arm_loop.ArmClosedLoop.damping_step_s`)."""
+    n = max(1, math.ceil(float(period) / min(MAX_PLANT_STEP_S, float(max_step_s)) - 1e-9))
     return float(period) / n
 
 
@@ -675,7 +677,8 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
     with drake_assertions_as_errors("simulate: setting up the run"):
         context = loop.create_context(disturbance_torque=disturbance_torque)
         sim = Simulator(loop.diagram, context)
-        ResetIntegratorFromFlags(sim, "runge_kutta2", plant_step_s(loop.period))
+        ResetIntegratorFromFlags(sim, "runge_kutta2",
+                                 plant_step_s(loop.period, loop.damping_step_s))
         sim.Initialize()
     wall0 = time.perf_counter()
     status = None

@@ -237,6 +237,57 @@ def test_model_of_another_file_is_refused(two_link, puma):
                    model_params=puma)
 
 
+_STIFF_JOINT = """<?xml version="1.0"?>
+<robot name="stiff_damping">
+  <link name="base"/>
+  <link name="rotor">
+    <inertial><origin xyz="0 0 0"/><mass value="0.1"/>
+      <inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="spin" type="continuous">
+    <parent link="base"/><child link="rotor"/><axis xyz="0 0 1"/>
+    <dynamics damping="0.5"/>
+  </joint>
+</robot>
+"""
+
+
+def test_a_stiff_joint_damping_is_integrated_not_reported_diverged(tmp_path):
+    """One joint about the vertical, I = 1e-4 kg m^2, damping b = 0.5 N m s/rad: the damping
+    alone decays at b / I = 5000 1/s, beyond RK2's 2 / h at h = 1 ms (the run blew up and
+    was reported as the loop diverging). Reference: I v' = tau - b v under a held torque
+    solved in closed form, v(t) = tau/b + (v0 - tau/b) e^(-t b/I), with the loop's sampled
+    PD, computed torque tau = I u + b qd (a perfect model) and no delay."""
+    path = tmp_path / "stiff.urdf"
+    path.write_text(_STIFF_JOINT)
+    arm = load_arm(path)
+    inertia, b, T = 1e-4, 0.5, 1e-3
+    assert arm.joint_damping[0] == b
+    assert arm.mass_matrix([0.0])[0, 0] == pytest.approx(inertia, rel=1e-12)
+    move = ArmMove((0.0,), (0.5,), 0.3)
+    gains = ArmGains(wd_hz=(20.0,), zeta=(1.0,))
+    hw = ArmHardware(quantize=False, dac=False)
+    res = simulate(build_closed_loop(LoopConfig(outer_loop="pd", motion=move,
+                                                plant_params=arm, hardware=hw,
+                                                gains=gains)), 0.5)
+    assert res.status.completed
+    lam = b / inertia
+    kp, kd = float(gains.kp[0]), float(gains.kd[0])
+    q, v, prev, ref = 0.0, 0.0, 0.0, []
+    for k in range(res.t.size):
+        ref.append(q)
+        qr, qdr, qddr = (float(x[0]) for x in move.evaluate(k * T))
+        qd_hat = (q - prev) / T
+        prev = q
+        tau = inertia * (qddr + kp * (qr - q) + kd * (qdr - qd_hat)) + b * qd_hat
+        decay = math.exp(-lam * T)
+        q += tau / b * T + (v - tau / b) * (1.0 - decay) / lam
+        v = tau / b + (v - tau / b) * decay
+    ref = np.array(ref)
+    err_ref = move.evaluate(res.t)[0][:, 0] - ref
+    assert np.max(np.abs(res.q_true[:, 0] - ref)) < 1e-3 * np.max(np.abs(err_ref))
+
+
 def test_an_arms_plant_steps_at_most_a_millisecond(two_link, monkeypatch):
     """simulate_arm takes the SCARA's plant step (simulation.plant_step_s): one RK2 step
     per period at 1 kHz and faster, four 1 ms steps per period at 250 Hz."""
