@@ -90,6 +90,68 @@ def test_equal_bandwidth_gains_names_a_bad_zeta_or_limit():
             default_gains(outer, 2, limit_db=float("nan"))
 
 
+_DAMPED_JOINT = """<?xml version="1.0"?>
+<robot name="damped_joint">
+  <link name="base"/>
+  <link name="rotor">
+    <inertial><origin xyz="0 0 0"/><mass value="0.1"/>
+      <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="spin" type="continuous">
+    <parent link="base"/><child link="rotor"/><axis xyz="0 0 1"/>
+    <dynamics damping="0.3"/>
+  </joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize("outer", ["pd", "pd_lowpass"])
+def test_a_damped_joints_loop_carries_the_sampled_damping(tmp_path, outer):
+    """I q'' + b q' = tau held, tau = I u + b qd_fb (the decoupler adds the file's b on the
+    velocity it reads): sampled, b qd_fb lags the plant's b v, so the decoupled joint is
+    not 1/s^2 (b / I = 300 1/s moves the 6 dB peak to 3.8 dB). Reference: the held
+    plant's exact discretisation behind the delay, Pd(z) = C (z - Phi)^-1 (G0 + G1 / z),
+    closed by hand: q / u = I Pd / (1 - b V(z) Pd) with V the backward difference (and
+    its Tustin lowpass)."""
+    import scipy.linalg
+    path = tmp_path / "damped.urdf"
+    path.write_text(_DAMPED_JOINT)
+    arm = load_arm(path)
+    inertia, b, tc = 1e-3, 0.3, 2e-4
+    hw = ArmHardware(delay_s=tc)
+    f = np.geomspace(0.5, 450.0, 300)
+    la = arm_open_loop(arm, [0.0], hardware=hw, freqs_hz=f, outer_loop=outer)
+    g = la.gains
+    A = np.array([[0.0, 1.0], [0.0, -b / inertia]])
+    Bc = np.array([[0.0], [1.0 / inertia]])
+
+    def held(t):                 # (e^(A t), int_0^t e^(A s) ds B)
+        Z = np.zeros((3, 3))
+        Z[:2, :2], Z[:2, 2:] = A, Bc
+        E = scipy.linalg.expm(Z * t)
+        return E[:2, :2], E[:2, 2:]
+
+    phi, _ = held(T)
+    e1, g_tc = held(tc)
+    e2, g_rest = held(T - tc)
+    G0, G1 = g_rest, e2 @ g_tc          # this sample's torque after Tc, the last one before
+    z = np.exp(2j * math.pi * f * T)
+    Pd = np.array([(np.linalg.solve(zz * np.eye(2) - phi, G0 + G1 / zz))[0, 0] for zz in z])
+    V = (1.0 - 1.0 / z) / T
+    if outer == "pd_lowpass":
+        wl, zl = 2 * math.pi * g.lowpass_hz[0], g.lowpass_damping[0]
+        c = 2.0 / T
+        s_ = c * (z - 1) / (z + 1)
+        V = V * wl * wl / (s_ * s_ + 2 * zl * wl * s_ + wl * wl)
+    Pu = inertia * Pd / (1.0 - b * V * Pd)
+    L = (g.kp[0] + g.kd[0] * V) * Pu
+    np.testing.assert_allclose(la.L[:, 0], L, rtol=1e-8)
+    if outer == "pd":
+        peak = 20 * math.log10(np.max(np.abs(1.0 / (1.0 + L))))
+        assert peak < 5.0 and la.joints[0].sensitivity_peak_db == pytest.approx(peak, abs=0.05)
+    assert la.closed_loop_stable
+
+
 def test_model_error_loop_is_the_decoupled_frf_and_unstable_gains_are_flagged(two_link):
     q = np.array([0.4, -0.9])
     model = two_link.perturbed(0.07, np.array([1, -1, 1, -1, 1, 1.0]))

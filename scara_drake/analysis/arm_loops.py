@@ -12,6 +12,10 @@ q, behind the servo's zero-order hold and computation delay
   :mod:`scara_drake.arm.decoupling`; with a perfect model ``K = 0`` and
   ``M^-1 M_hat = 1``: the double integrator 1/s^2 on every joint, whose ZOH equivalent is
   ``T^2 (z + 1) / (2 (z - 1)^2)``);
+  a file's joint damping b adds ``- M^-1 b qd`` and the decoupler's ``+ M^-1 b qd_fb`` on
+  the velocity it reads (the backward difference, its lowpass, the substitute), which,
+  sampled, does not cancel it: closed through the outer loop's velocity (until 2026-12-24
+  left out, every damped joint analysed as the double integrator);
 * joint j's loop broken at its command u_j, the other joints open (as the SCARA's):
   ``L_j(z) = (kp_j + kd_j (1 - 1/z) / T) P_jj(z)`` for pd, ``L_j = -C_j(z) P_jj(z)`` with
   C_j the joint's outer loop from q to u for the others
@@ -119,6 +123,31 @@ def decoupled_state_space(plant: Arm, model: Arm | None, q: Any) -> LinearModel:
                        np.hstack([eye, zero]), zero)
 
 
+def _damped_state_space(plant: Arm, model: Arm | None, q: Any) -> LinearModel:
+    """:func:`decoupled_state_space` with the file's joint damping: the plant's -b v and the
+    decoupler's + b qd_fb as a second input w = qd_fb (n), inputs [u; w]:
+    ``qdd = K q - M^-1 b qd + M^-1 M_hat u + M^-1 b_hat w``."""
+    model = plant if model is None else model
+    base = decoupled_state_space(plant, model, q)
+    n = plant.num_joints
+    minv = _terms(plant, np.asarray(q, dtype=float)).minv
+    A = base.A.copy()
+    A[n:, n:] = -minv * plant.joint_damping[None, :]
+    Bw = np.vstack([np.zeros((n, n)), minv * model.joint_damping[None, :]])
+    return LinearModel(A, np.hstack([base.B, Bw]), base.C, np.zeros((n, 2 * n)))
+
+
+def _close_damping(P2: LinearModel, W: LinearModel, n: int) -> LinearModel:
+    """The discrete plant u -> q of ``P2`` ([u; w] -> q, D = 0) with w = the velocity rows
+    of ``W`` (q -> [u; w]) closed: the decoupler's b qd_fb acting on every joint."""
+    Bu, Bw = P2.B[:, :n], P2.B[:, n:]
+    Cv, Dv = W.C[n:], W.D[n:]
+    A = np.block([[P2.A + Bw @ Dv @ P2.C, Bw @ Cv], [W.B @ P2.C, W.A]])
+    B = np.vstack([Bu, np.zeros((W.A.shape[0], n))])
+    C = np.hstack([P2.C, np.zeros((n, W.A.shape[0]))])
+    return LinearModel(A, B, C, np.zeros((n, n)), dt=P2.dt)
+
+
 def _frf(P: LinearModel, z: np.ndarray) -> np.ndarray:
     """[f, n, n] of a discrete model at the points z."""
     eye = np.eye(P.A.shape[0])
@@ -159,7 +188,13 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
             or np.any(f >= 0.5 * hw.servo_rate_hz):
         raise ValueError(f"freqs_hz must be at least 2 frequencies in (0, Nyquist "
                          f"{0.5 * hw.servo_rate_hz:g} Hz), got {freqs_hz!r}")
-    P = sampled_plant(decoupled_state_space(plant, model, q), T, hw.delay_s)
+    damped = bool(np.any(plant.joint_damping > 0.0))
+    if damped:       # the decoupler's b qd_fb does not cancel the plant's -b v once sampled
+        P2 = sampled_plant(_damped_state_space(plant, model, q), T, hw.delay_s)
+        W = joint_controller(outer_loop, g, T, velocity=True)            # q -> [u; qd_fb]
+        P = _close_damping(P2, W, n)
+    else:
+        P = sampled_plant(decoupled_state_space(plant, model, q), T, hw.delay_s)
     z = np.exp(2j * math.pi * f * T)
     Pz = np.diagonal(_frf(P, z), axis1=1, axis2=2)                       # [f, n]
     if outer_loop == "pd":
@@ -169,6 +204,8 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
         Cm = joint_controller(outer_loop, g, T)                          # q -> u
         C = -np.diagonal(_frf(Cm, z), axis1=1, axis2=2)
         stable = bool(np.max(np.abs(closed_loop_poles(P, Cm))) < 1.0)
+    if damped:                          # one copy of the controller's states
+        stable = bool(np.max(np.abs(closed_loop_poles(P2, W))) < 1.0)
     L = C * Pz
     joints = tuple(ArmJointLoop(name, loop_margins(L[:, j], f))
                    for j, name in enumerate(plant.joint_names))

@@ -95,10 +95,13 @@ def _tustin(model: LinearModel, T: float) -> LinearModel:
 def controller_model(outer_loop: str, kp: float, kd: float, period: float, *,
                      lowpass: tuple[float, float] | None = None,
                      observer: tuple[float, float] | None = None,
-                     corrector: tuple[float, float] | None = None) -> LinearModel:
+                     corrector: tuple[float, float] | None = None,
+                     velocity: bool = False) -> LinearModel:
     """One joint's outer loop from the measured q [rad] to u [rad/s^2], references at zero
     (``u = C(z) q``; the open loop is L = -C P). ``lowpass``, ``observer``, ``corrector``:
-    (frequency [Hz], damping) of the structure's filters.
+    (frequency [Hz], damping) of the structure's filters. ``velocity``: a second output,
+    the velocity qd_fb the PD and the decoupler read (the backward difference, its lowpass,
+    the substitute v_s), which carries the decoupler's b qd_fb of a damped file.
 
     pd (eq. 5.2): state m = q[n-1]; u = -kp q - kd (q - m) / T.
     pd_lowpass: + the Tustin lowpass (Al, Bl, Cl, Dl) on qd_raw = (q - m) / T;
@@ -109,8 +112,10 @@ def controller_model(outer_loop: str, kp: float, kd: float, period: float, *,
     """
     T = float(period)
     if outer_loop == "pd":
-        return LinearModel(np.zeros((1, 1)), np.ones((1, 1)), np.array([[kd / T]]),
-                           np.array([[-kp - kd / T]]), dt=T)
+        return _with_velocity(LinearModel(np.zeros((1, 1)), np.ones((1, 1)),
+                                          np.array([[kd / T]]), np.array([[-kp - kd / T]]),
+                                          dt=T), np.array([[-1.0 / T]]),
+                              np.array([[1.0 / T]]), velocity)
     if outer_loop == "pd_lowpass":
         if lowpass is None:
             raise ValueError("outer_loop='pd_lowpass' needs the lowpass (freq, damping)")
@@ -119,7 +124,9 @@ def controller_model(outer_loop: str, kp: float, kd: float, period: float, *,
         A = np.block([[np.zeros((1, 1)), np.zeros((1, 2))], [-Bl / T, Al]])
         B = np.vstack([np.ones((1, 1)), Bl / T])
         C = np.hstack([np.array([[kd * Dl / T]]), -kd * Cl])
-        return LinearModel(A, B, C, np.array([[-kp - kd * Dl / T]]), dt=T)
+        return _with_velocity(LinearModel(A, B, C, np.array([[-kp - kd * Dl / T]]), dt=T),
+                              np.hstack([np.array([[-Dl / T]]), Cl]),
+                              np.array([[Dl / T]]), velocity)
     if outer_loop == "observer_corrector":
         if observer is None or corrector is None:
             raise ValueError("outer_loop='observer_corrector' needs the observer and the "
@@ -134,8 +141,19 @@ def controller_model(outer_loop: str, kp: float, kd: float, period: float, *,
         A = np.block([[Ao - G @ K @ Mx, -G @ K @ Cc], [-Bc @ e1, Ac]])
         B = np.vstack([Lo - G @ K @ Dc, Bc])
         C = -K @ np.hstack([Mx, Cc])
-        return LinearModel(A, B, C, -K @ Dc, dt=T)
+        e2 = np.array([[0.0, 1.0]])                # v_s = e2 y_s
+        return _with_velocity(LinearModel(A, B, C, -K @ Dc, dt=T),
+                              e2 @ np.hstack([Mx, Cc]), e2 @ Dc, velocity)
     raise ValueError(f"outer_loop must be one of {ARM_OUTER_LOOPS}, got {outer_loop!r}")
+
+
+def _with_velocity(model: LinearModel, Cv: np.ndarray, Dv: np.ndarray,
+                   velocity: bool) -> LinearModel:
+    """``model`` (q -> u), with the velocity output rows (Cv, Dv) below u if asked."""
+    if not velocity:
+        return model
+    return LinearModel(model.A, model.B, np.vstack([model.C, Cv]),
+                       np.vstack([model.D, Dv]), dt=model.dt)
 
 
 def _filters(outer_loop: str, wd_hz: float) -> dict[str, tuple[float, float]]:
@@ -245,12 +263,14 @@ def check_gains(outer_loop: str, gains: Any, n_joints: int) -> ArmGains:
     return gains
 
 
-def _joint_model(outer_loop: str, gains: ArmGains, j: int, period: float) -> LinearModel:
+def _joint_model(outer_loop: str, gains: ArmGains, j: int, period: float,
+                 velocity: bool = False) -> LinearModel:
     """Joint j's :func:`controller_model` from ``gains``."""
     filt = {name: (getattr(gains, f"{name}_hz")[j], getattr(gains, f"{name}_damping")[j])
             for name in ("lowpass", "observer", "corrector")
             if getattr(gains, f"{name}_hz") is not None}
     return controller_model(outer_loop, float(gains.kp[j]), float(gains.kd[j]), period,
+                            velocity=velocity,
                             **{k: v for k, v in filt.items() if k in _filters(outer_loop, 1.0)})
 
 
@@ -278,13 +298,18 @@ def check_gains_stable(outer_loop: str, gains: ArmGains, *, period: float,
                 ">= 1; lower the gains (gains=None gives the largest meeting the 6 dB rule)")
 
 
-def joint_controller(outer_loop: str, gains: ArmGains, period: float) -> LinearModel:
+def joint_controller(outer_loop: str, gains: ArmGains, period: float, *,
+                     velocity: bool = False) -> LinearModel:
     """The block-diagonal controller of every joint, q (n) -> u (n), references at zero
-    (:func:`controller_model` per joint)."""
+    (:func:`controller_model` per joint); ``velocity``: outputs [u (n); qd_fb (n)]."""
     import scipy.linalg
-    models = [_joint_model(outer_loop, gains, j, period) for j in range(gains.num_joints)]
-    return LinearModel(*(scipy.linalg.block_diag(*[getattr(m, x) for m in models])
-                         for x in "ABCD"), dt=float(period))
+    n = gains.num_joints
+    models = [_joint_model(outer_loop, gains, j, period, velocity) for j in range(n)]
+    A, B, C, D = (scipy.linalg.block_diag(*[getattr(m, x) for m in models]) for x in "ABCD")
+    if velocity:                         # rows joint by joint [u_j, w_j] -> [u; w]
+        order = np.r_[np.arange(0, 2 * n, 2), np.arange(1, 2 * n, 2)]
+        C, D = C[order], D[order]
+    return LinearModel(A, B, C, D, dt=float(period))
 
 
 def wire_arm_outer_loop(builder: DiagramBuilder, *, outer_loop: str, gains: Any,
