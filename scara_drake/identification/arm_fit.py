@@ -50,7 +50,8 @@ class ArmBaseParameterEstimate:
     base: BaseParameters = field(repr=False)
 
     def predict(self, q: Any, v: Any, vdot: Any) -> np.ndarray:
-        """Torques (N, n) of the estimate at the states."""
+        """Rigid-body torques (N, n) of the estimate at the states (without the file's
+        joint damping, which the fit subtracts)."""
         return self.base.regressor(q, v, vdot) @ self.bps
 
     def relative_error(self, truth: Any = None) -> np.ndarray:
@@ -112,6 +113,13 @@ def estimate_arm_base_parameters(t: Any, q: Any, tau: Any, *, arm: Arm,
                                  ) -> ArmBaseParameterEstimate:
     """Least-squares base parameters of ``arm`` from a run (t (N,), q (N, n), tau (N, n)).
 
+    ``tau`` is the drives' torque (eq. 2.5: the closed loop's command): the rigid-body
+    torque plus the file's joint damping ``b qd`` (:attr:`Arm.joint_damping`, which the
+    plant applies and the decoupler adds), which is known and subtracted before the fit
+    (until 2026-12-24 it was not: from noise-free data of the two-link arm with 0.8 and
+    0.3 N m s/rad, five of its six base parameters came out wrong, by up to 124 %);
+    :meth:`ArmBaseParameterEstimate.predict` gives the rigid-body part.
+
     ``max_samples``: the filtered rows are thinned evenly to at most this many (the
     regressor costs one Drake inverse dynamics per row and standard parameter). A
     condition number above ``max_condition`` raises ValueError (the data do not determine
@@ -125,6 +133,11 @@ def estimate_arm_base_parameters(t: Any, q: Any, tau: Any, *, arm: Arm,
     qm = _series("q", q, tt.size, n, names)
     taum = _series("tau", tau, tt.size, n, names)
     fc, shift = float(cutoff_hz), float(tau_shift_s)
+    if not (math.isfinite(fc) and fc > 0.0):        # as the SCARA's estimate checks them
+        raise ValueError(f"cutoff_hz must be positive and finite [Hz], got {cutoff_hz!r}")
+    if isinstance(filter_order, bool) or int(filter_order) != filter_order \
+            or not 1 <= filter_order <= 8:
+        raise ValueError(f"filter_order must be an integer 1-8, got {filter_order!r}")
     trim = 3.0 / fc + abs(shift) if trim_s is None else float(trim_s)
     if not (math.isfinite(trim) and trim >= 0 and math.isfinite(shift)):
         raise ValueError(f"trim_s and tau_shift_s must be finite (trim >= 0), got {trim_s!r}, "
@@ -145,7 +158,9 @@ def estimate_arm_base_parameters(t: Any, q: Any, tau: Any, *, arm: Arm,
         tauf = np.stack([np.interp(tt, tt + shift, tauf[:, j]) for j in range(n)], axis=1)
     base = arm.base_parameters()
     Y = base.regressor(qf[keep], qd[keep], qdd[keep])                 # (N, n, p)
-    y = tauf[keep]
+    # the drives' torque holds the file's joint damping b qd too (the plant applies -b qd,
+    # the loop's decoupler adds b qd): a known constant of the arm, not a base parameter
+    y = tauf[keep] - arm.joint_damping * qd[keep]
     A = Y.reshape(-1, base.count)
     norms = np.linalg.norm(A, axis=0)
     scale = np.where(norms > 0.0, norms, 1.0)
@@ -233,6 +248,9 @@ def arm_excitation_trajectory(arm: Arm, duration_s: float, *, harmonics: int = 5
                          f"{1 / f0 if f0 > 0 else math.inf:g} s, got {duration_s!r}")
     if isinstance(harmonics, bool) or int(harmonics) != harmonics or harmonics < 3:
         raise ValueError(f"harmonics must be an integer >= 3, got {harmonics!r}")
+    for name, value in (("candidates", candidates), ("points", points)):
+        if isinstance(value, bool) or int(value) != value or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
     n, K = arm.num_joints, int(harmonics)
     q0 = np.zeros(n) if q_center is None else np.asarray(q_center, dtype=float)
     if q0.shape != (n,):
