@@ -29,7 +29,7 @@ from .systems.decoupler import set_decoupler_bps
 from .trajectory._common import MAX_DURATION_S as _MAX_DURATION_S
 
 __all__ = ["ArmSimulationResult", "SimulationStatus", "SimulationResult", "simulate",
-           "simulate_arm", "settling_time", "plant_step_s", "advance_times",
+           "simulate_arm", "settling_time", "settling_start", "plant_step_s", "advance_times",
            "MAX_PLANT_STEP_S", "SETTLING_THRESHOLD_COUNTS", "MAX_DURATION_S", "LONG_RUN_S"]
 
 #: Settling band of Table 6.4: 50 encoder counts (8e-5 rad).
@@ -103,7 +103,8 @@ class SimulationResult:
         """Per joint: max/rms error, settling time (Table 6.4's definition), peak torque, DAC
         saturation.
 
-        ``settling_time_s``: from the last instant the commanded velocity becomes zero until
+        ``settling_time_s``: from the last instant the commanded velocity becomes zero
+        (:func:`settling_start`; the end of the move for a motion without stop times) until
         |e| stays below 50 counts of the loop's encoder (``encoder_counts_per_rev``: 8e-5
         rad for the report's 4,000,000 counts per revolution) for the rest of the run
         (:func:`settling_time`; the report says "until the error is within" 50 counts,
@@ -117,9 +118,7 @@ class SimulationResult:
         counts_per_rad = cl.options.encoder_counts_per_rev / (2 * math.pi)
         thr = SETTLING_THRESHOLD_COUNTS / counts_per_rad
         e = self.error
-        stops = np.atleast_1d(cl.motion.commanded_velocity_zero_time()) \
-            if hasattr(cl.motion, "commanded_velocity_zero_time") else np.zeros(0)
-        t_stop = float(stops[-1]) if stops.size else float(cl.motion.duration)
+        t_stop = settling_start(cl.motion)
         out: dict[str, dict[str, float | bool | None]] = {}
         counts = self.signals.get("dac_counts")
         for j, name in enumerate(REVOLUTE_JOINTS):
@@ -141,6 +140,22 @@ class SimulationResult:
             }
         self._metrics = out
         return out
+
+
+def settling_start(motion: Any) -> float:
+    """The instant [s] the settling time runs from (section 6.3, Table 6.4): the last of
+    the motion's ``commanded_velocity_zero_time()``; for a motion object without it (or
+    without a stop), its end ``t_end``, else ``t_start + duration``, else ``duration`` --
+    the end of the move, not its length (until 2026-12-24 a trajectory object without
+    ``commanded_velocity_zero_time`` starting at t_start > 0 had its settling measured
+    from ``duration``, t_start too early)."""
+    stops = np.atleast_1d(motion.commanded_velocity_zero_time()) \
+        if hasattr(motion, "commanded_velocity_zero_time") else np.zeros(0)
+    if stops.size:
+        return float(stops[-1])
+    if hasattr(motion, "t_end"):
+        return float(motion.t_end)
+    return float(getattr(motion, "t_start", 0.0)) + float(motion.duration)
 
 
 def settling_time(t: np.ndarray, error: np.ndarray, t_stop: float, threshold: float

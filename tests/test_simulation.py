@@ -377,6 +377,25 @@ def test_metrics_by_hand_without_stop_times():
         [True, False, True]
 
 
+def test_metrics_settle_from_the_end_of_a_user_motion_that_starts_late():
+    """A trajectory object of the planner protocol without commanded_velocity_zero_time
+    that starts at t_start = 0.3 s and lasts 0.5 s stops commanding at 0.8 s (section 6.3:
+    the settling time runs from there), not at its duration 0.5 s, whether it says so by
+    t_end or only by t_start."""
+    from types import SimpleNamespace
+
+    t = np.arange(0.0, 1.2, 0.1)
+    e = np.zeros((t.size, 3))
+    e[:10, 0] = 1e-3            # shoulder outside 50 counts (7.9e-5 rad) until t = 0.9 s
+    e[:6, 1] = 1e-3             # elbow inside from t = 0.6 s, before the end of the motion
+    for motion in (SimpleNamespace(duration=0.5, t_start=0.3, t_end=0.8),
+                   SimpleNamespace(duration=0.5, t_start=0.3)):
+        m = _hand_result(t, e, motion=motion).metrics()
+        assert m["shoulder"]["settling_time_s"] == pytest.approx(1.0 - 0.8)
+        assert m["elbow"]["settling_time_s"] == 0.0      # inside for good from the stop
+        assert m["wrist"]["settling_time_s"] == 0.0
+
+
 def test_metrics_of_an_empty_or_stopped_record():
     from scara_drake.simulation import SimulationStatus
 

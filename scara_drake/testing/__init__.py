@@ -54,7 +54,7 @@ from scara_drake.analysis import (
     worst_case_decoupling,
 )
 from scara_drake.constants import APP_G_ERROR
-from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS
+from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS, settling_start
 from scara_drake.validators import as_q, renamed_keyword
 
 __all__ = [
@@ -337,10 +337,7 @@ def _settling_failure(result: SimulationResult, j: int, settling: float | None,
     name = REVOLUTE_JOINTS[j]
     band = (f"|e| < {SETTLING_THRESHOLD_COUNTS:g} counts = "
             f"{SETTLING_THRESHOLD_COUNTS / counts_per_rad:.3g} rad, Table 6.4")
-    motion = result.closed_loop.motion
-    stops = np.atleast_1d(motion.commanded_velocity_zero_time()) \
-        if hasattr(motion, "commanded_velocity_zero_time") else np.zeros(0)
-    t_stop = float(stops[-1]) if stops.size else float(motion.duration)
+    t_stop = settling_start(result.closed_loop.motion)
     if settling is None:
         t_end = float(result.t[-1]) if result.t.size else 0.0
         if t_end < t_stop:
