@@ -386,6 +386,39 @@ def test_a_wiring_function_is_analysed_like_the_built_in_structure():
     assert "elbow at extended" in msgs[0] and "closed-loop bandwidth" in msgs[0]
 
 
+def test_phase_margin_bound_counts_every_crossing_of_a_lifted_mode():
+    """A slow elbow PD (wd = 3 Hz) in the folded configuration: the lightly damped 80 Hz
+    elbow mode lifts |L| through 0 dB twice more above the 6.2 Hz crossover. The loop is
+    stable, but python-control's stability_margins on the joint's own open loop (its
+    minimum of |PM| over every crossing) finds a margin far below the first crossover's
+    70-odd degrees; min_phase_margin_deg between the two must fail, naming that crossing."""
+    import control
+
+    gains = sd.OuterLoopGains(wd_hz=(3.0, 3.0, 4.0))
+    la = open_loop(CONFIGURATIONS["folded"], outer_loop="pd", gains=gains)
+    assert la.closed_loop_stable
+    elbow = la.joint("elbow")
+    # python-control's margins on a dense FRD of the joint's loop (its 'poly' method gives
+    # up on this loop and its own 'frd' grid misses the 0.8 Hz-wide mode); signed: take |PM|
+    w = 2 * PI * np.geomspace(0.5, 499.0, 20000)
+    _, pm_ref, _, _, wgc, _ = control.stability_margins(control.frd(elbow.to_control(), w))
+    pm_ref = abs(pm_ref)
+    first = elbow.margins.phase_margin_deg
+    assert pm_ref < 30.0 < 60.0 < first          # the crossings the first one hides
+    bound = (pm_ref + 60.0) / 2.0
+    with pytest.raises(AssertionError) as info:
+        assert_loop_margins("folded", outer_loop="pd", gains=gains, sensitivity_peak_db=40.0,
+                            min_phase_margin_deg=bound)
+    line = next(x for x in str(info.value).splitlines() if x.strip().startswith("elbow"))
+    found = re.search(r"phase margin ([\d.]+) deg at the ([\d.]+) Hz crossover", line)
+    # 3 deg: the phase at a crossing is interpolated on the loop grid's 17 points across
+    # the mode (-14.0 against the dense FRD's -11.8 deg)
+    assert float(found.group(1)) == pytest.approx(pm_ref, abs=3.0)
+    assert float(found.group(2)) == pytest.approx(wgc / (2 * PI), rel=0.01)
+    assert_loop_margins("folded", outer_loop="pd", gains=gains, sensitivity_peak_db=40.0,
+                        min_phase_margin_deg=pm_ref - 3.0)
+
+
 def _returns_nothing(builder, **kwargs):
     return None
 
