@@ -199,6 +199,22 @@ def check_sample_rate(outer_loop: str, gains, sample_rate_hz: float) -> float:
     return rate
 
 
+def _ktau2dac(name: str, value: Any) -> list[float]:
+    """Three finite positive Ktau2dac constants [counts per N m] (eq. 2.8, Tables 6.2-6.3),
+    or ValueError naming ``name`` and the value (a DSP header must not carry NaN or a sign
+    flip)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 3 positive numbers [counts per N m], got "
+                         f"{value!r}") from None
+    if isinstance(value, str) or arr.shape != (3,) or not np.all(np.isfinite(arr)) \
+            or np.any(arr <= 0.0):
+        raise ValueError(f"{name} must be 3 positive numbers [counts per N m], got "
+                         f"{value!r}")
+    return arr.tolist()
+
+
 @renamed_keyword("structure", "outer_loop")
 def controller_coefficients(outer_loop: str, gains: OuterLoopGains | DecentralizedGains | None
                             = None, *, sample_rate_hz: float = SERVO_RATE_HZ,
@@ -216,6 +232,12 @@ def controller_coefficients(outer_loop: str, gains: OuterLoopGains | Decentraliz
     """
     gains = resolve_gains(outer_loop, gains)
     rate = check_sample_rate(outer_loop, gains, sample_rate_hz)
+    kc = _ktau2dac("ktau2dac_controller", ktau2dac_controller)
+    amp = kc if ktau2dac_amplifier is None else _ktau2dac("ktau2dac_amplifier",
+                                                          ktau2dac_amplifier)
+    if params is not None and not isinstance(params, ScaraParameters):
+        raise ValueError(f"params must be ScaraParameters (the decoupler's model) or None, "
+                         f"got {type(params).__name__}")
     T = 1.0 / rate
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
     decentral = outer_loop == "decentralized"
@@ -251,7 +273,6 @@ def controller_coefficients(outer_loop: str, gains: OuterLoopGains | Decentraliz
         law = ("u = qdd_ref + LP(kp (q_ref - q_fb) + kd (qd_ref - v_fb) + u_I); "
                "tau = M_hat(q_fb) u + h_hat(q_fb, v_fb) (eqs. 3.1, 3.3)")
     p = ScaraParameters.nominal() if params is None else params
-    amp = ktau2dac_controller if ktau2dac_amplifier is None else ktau2dac_amplifier
     return {
         "schema_version": SCHEMA_VERSION,
         "generator": f"scara-drake {_version()} (scara_drake.export.controller_coefficients)",
@@ -270,7 +291,7 @@ def controller_coefficients(outer_loop: str, gains: OuterLoopGains | Decentraliz
         "feedback_lowpass": feedback_lp,
         "observer": observer,
         "corrector": corrector,
-        "ktau2dac": {"controller": _floats(ktau2dac_controller), "amplifier": _floats(amp),
+        "ktau2dac": {"controller": kc, "amplifier": amp,
                      "dac_min_counts": constants.DAC_MIN_COUNTS,
                      "dac_max_counts": constants.DAC_MAX_COUNTS},
         "encoder": {"counts_per_rev": float(constants.ENCODER_COUNTS_PER_REV),

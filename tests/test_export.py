@@ -199,6 +199,19 @@ def test_structures_sections_and_units():
             controller_coefficients("pd", **bad)
     with pytest.raises(ValueError, match="outer_loop.*'pid'"):
         controller_coefficients("pid")
+    # eq. 2.8's Ktau2dac is a positive count rate per joint: a NaN, a sign flip, a missing
+    # joint or text would reach the DSP header (until 2026-12-24 all four were written)
+    for key in ("ktau2dac_controller", "ktau2dac_amplifier"):
+        for bad in ((-1.0, 283.0, 356.0), (131.0, float("nan"), 356.0), (131.0, 283.0),
+                    "131", (131.0, 0.0, 356.0)):
+            with pytest.raises(ValueError, match=f"{key} must be 3 positive numbers.*"
+                               f"{re.escape(repr(bad))}"):
+                controller_coefficients("pd", **{key: bad})
+    with pytest.raises(ValueError, match="params must be ScaraParameters.*int"):
+        controller_coefficients("pd", params=5)
+    k = controller_coefficients("pd", ktau2dac_controller=(100, 200, 300))["ktau2dac"]
+    assert k == {"controller": [100.0, 200.0, 300.0], "amplifier": [100.0, 200.0, 300.0],
+                 "dac_min_counts": -32768, "dac_max_counts": 32767}
     with pytest.raises(ValueError, match="DecentralizedGains"):
         controller_coefficients("decentralized", REPORT_GAINS["pd"])
 
