@@ -163,8 +163,13 @@ def settling_time(t: np.ndarray, error: np.ndarray, t_stop: float, threshold: fl
     """Time from ``t_stop`` until |error| stays below ``threshold`` (Table 6.4's measure).
 
     0 if the error is already and remains inside the band; None if it is still outside at
-    the end of the record or the record ends before ``t_stop``.
+    the end of the record or the record ends before ``t_stop``. ValueError for a
+    ``threshold`` that is not positive or a ``t_stop`` that is not finite.
     """
+    if not (math.isfinite(float(threshold)) and float(threshold) > 0.0):
+        raise ValueError(f"threshold must be a positive band [rad], got {threshold!r}")
+    if not math.isfinite(float(t_stop)):
+        raise ValueError(f"t_stop must be a finite time [s], got {t_stop!r}")
     t = np.asarray(t, dtype=float)
     e = np.abs(np.asarray(error, dtype=float))
     if t.size == 0 or t[-1] < t_stop:

@@ -1,6 +1,7 @@
 """Sampled-data loop analysis against independent derivations and the simulation."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -109,6 +110,16 @@ def test_check_requirements_names_the_worst_configuration():
     # the report's elbow gains (Table I.2, wd = 4 Hz) cannot give 10 Hz of bandwidth
     assert rep.min_bandwidth_hz[1] < 10.0 and not rep.bandwidth_ok
     assert "elbow" in rep.summary()
+
+
+def test_check_requirements_refuses_a_bandwidth_floor_that_is_no_frequency():
+    """min_bandwidth_hz NaN made every comparison False (bandwidth 'failed' silently), a
+    negative one passed everything, text raised a TypeError: each is a ValueError naming it,
+    before any corner is swept."""
+    for bad in (float("nan"), -1.0, 0.0, "10", True):
+        with pytest.raises(ValueError, match=f"min_bandwidth_hz must be a positive.*"
+                                             f"{re.escape(repr(bad))}"):
+            check_requirements("pd", min_bandwidth_hz=bad)
 
 
 def test_bad_structure():

@@ -436,6 +436,12 @@ def test_settling_time_edges():
     e_edge = e.copy()
     e_edge[7] = thr                                                    # |e| = threshold: outside
     assert settling_time(t, e_edge, t[5], thr) == pytest.approx(t[8] - t[5])
+    # a band that is no band or a stop that is no instant: refused, not None / 0.0
+    for bad in (-1.0, 0.0, float("nan")):
+        with pytest.raises(ValueError, match=f"threshold must be a positive band.*{bad!r}"):
+            settling_time(t, e, 0.5, bad)
+    with pytest.raises(ValueError, match="t_stop must be a finite time.*nan"):
+        settling_time(t, e, float("nan"), thr)
 
 
 def test_safety_checks_at_their_exact_limits():

@@ -617,7 +617,16 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
     "pd_lowpass" or "observer_corrector",
     ``gains`` ArmGains or None, ``configurations`` required, ``kw`` ``hardware`` and
     ``n_freqs``): :func:`scara_drake.analysis.arm_loops.arm_check_requirements`.
+    ValueError for a ``min_bandwidth_hz`` that is not a positive number.
     """
+    try:
+        bw_floor = math.nan if isinstance(min_bandwidth_hz, bool | str) \
+            else float(min_bandwidth_hz)
+    except (TypeError, ValueError):
+        bw_floor = math.nan
+    if not (math.isfinite(bw_floor) and bw_floor > 0):
+        raise ValueError(f"min_bandwidth_hz must be a positive number of Hz, got "
+                         f"{min_bandwidth_hz!r}")
     if isinstance(plant_params, Arm):
         if configurations is None or set(kw) - {"hardware", "n_freqs"}:
             raise ValueError("an Arm's requirements: its configurations (name -> q) and "
