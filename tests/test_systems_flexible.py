@@ -164,6 +164,18 @@ def test_flexible_model_validation():
     with pytest.raises(ValueError, match="wrist"):
         FlexibleModel(modes={}, reference_inertia={"shoulder": 1.0, "elbow": 1.0})
     assert FlexibleModel(modes={}, reference_inertia=ok).is_empty
+    # a bare mode instead of a sequence, or a mode that is no FlexibleMode, is named at
+    # construction (it raised a TypeError in linear_model, far from the mistake)
+    mode = FlexibleMode(50.0, 0.01, 0.3)
+    for bad in (mode, [mode, (50.0, 0.01, 0.3)], "mode"):
+        with pytest.raises(ValueError, match=r"modes\['elbow'\] must be a sequence of "
+                                             r"FlexibleMode"):
+            FlexibleModel(modes={"elbow": bad}, reference_inertia=ok)
+    assert FlexibleModel(modes={"elbow": [mode]}, reference_inertia=ok).linear_model() \
+        .n_states == 2
+    with pytest.raises(ValueError, match=r"reference_inertia\['wrist'\] must be positive, "
+                                         r"got '1'"):
+        FlexibleModel(modes={}, reference_inertia={**ok, "wrist": "1"})
 
 
 @pytest.mark.parametrize("delay", [-1e-4, 1e-3, 2e-3, math.nan])

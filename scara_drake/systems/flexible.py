@@ -89,12 +89,17 @@ class FlexibleModel:
     _frozen: tuple = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        for name in self.modes:
+        for name, modes in self.modes.items():
             if name not in REVOLUTE_JOINTS:
                 raise ValueError(f"unknown joint {name!r} in flexible modes")
+            if isinstance(modes, FlexibleMode) or not isinstance(modes, Sequence) \
+                    or not all(isinstance(m, FlexibleMode) for m in modes):
+                raise ValueError(f"modes[{name!r}] must be a sequence of FlexibleMode, got "
+                                 f"{modes!r}")
         for name in REVOLUTE_JOINTS:
             j = self.reference_inertia.get(name)
-            if j is None or not (math.isfinite(j) and j > 0):
+            if isinstance(j, bool | str) or not isinstance(j, int | float | np.number) \
+                    or not (math.isfinite(j) and j > 0):
                 raise ValueError(f"reference_inertia[{name!r}] must be positive, got {j!r}")
 
     def linear_model(self) -> LinearModel:
