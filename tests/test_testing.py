@@ -386,6 +386,29 @@ def test_a_wiring_function_is_analysed_like_the_built_in_structure():
     assert "elbow at extended" in msgs[0] and "closed-loop bandwidth" in msgs[0]
 
 
+def test_bandwidth_floor_fails_a_loop_slower_than_the_grid():
+    """A PD of wd = 0.02 Hz (zeta = 1) on the decoupled 1/s^2: T = (2 wd s + wd^2) /
+    (s + wd)^2, whose -3 dB point solves |T(j w)|^2 = (4 x + 1) / (x + 1)^2 = 1/2 with
+    x = (w / wd)^2: x = 3 + sqrt 10, w = 2.48 wd = 0.05 Hz, below the loop grid's 0.1 Hz. Its
+    bandwidth is far below a 10 Hz floor, which must fail (|T| already below -3 dB at the
+    grid's first point was read as 'above the grid' and passed)."""
+    wd = 0.02
+    bw_ideal = wd * math.sqrt(3 + math.sqrt(10))
+    w = 2 * PI * bw_ideal
+    T_ideal = abs((2 * 2 * PI * wd * 1j * w + (2 * PI * wd) ** 2) / (1j * w + 2 * PI * wd) ** 2)
+    assert T_ideal == pytest.approx(2 ** -0.5, rel=1e-9) and bw_ideal < 0.1
+    gains = sd.OuterLoopGains(wd_hz=(wd, wd, wd))
+    with pytest.raises(AssertionError) as info:
+        assert_loop_margins("folded", outer_loop="pd", gains=gains, min_bandwidth_hz=10.0)
+    msg = str(info.value)
+    assert "3 bound(s) violated" in msg
+    for joint in sd.REVOLUTE_JOINTS:
+        line = next(x for x in msg.splitlines() if x.strip().startswith(joint))
+        found = re.search(r"closed-loop bandwidth ([\d.]+) Hz is below", line)
+        assert float(found.group(1)) <= 0.1           # at most the grid's first point
+    assert_loop_margins("folded", outer_loop="pd", gains=gains, min_bandwidth_hz=0.01)
+
+
 def test_phase_margin_bound_counts_every_crossing_of_a_lifted_mode():
     """A slow elbow PD (wd = 3 Hz) in the folded configuration: the lightly damped 80 Hz
     elbow mode lifts |L| through 0 dB twice more above the 6.2 Hz crossover. The loop is
