@@ -112,6 +112,35 @@ def test_check_requirements_names_the_worst_configuration():
     assert "elbow" in rep.summary()
 
 
+def test_delay_margin_is_set_by_the_crossing_that_a_delay_brings_onto_minus_one_first():
+    """A collocated, lightly damped 60 Hz elbow mode (participation 0.8, damping 0.01) lifts
+    the elbow's |L| through 0 dB twice more above its 12 Hz crossover. Extra delay leaves
+    |L| alone and turns each crossing's phase by -360 f tau; the loop L z^-k (k samples of
+    1 ms more, python-control's closed-loop poles) stays stable for k <= 2 and not at 3,
+    so the delay margin lies in [2, 3) ms -- not the first crossover's PM / (360 f_c) =
+    16 ms."""
+    import control
+
+    from scara_drake.gains import OuterLoopGains
+    from scara_drake.systems.flexible import FlexibleMode, FlexibleModel
+
+    fm = FlexibleModel(modes={"elbow": (FlexibleMode(60.0, 0.01, 0.8),)},
+                       reference_inertia={"shoulder": 1.0, "elbow": 0.25, "wrist": 0.05})
+    la = open_loop([0.3, 1.2, -0.7], outer_loop="pd", gains=OuterLoopGains(wd_hz=(4, 6, 5)),
+                   flexible=fm)
+    elbow = la.joint("elbow")
+    m = elbow.margins
+    assert len(m.crossovers_hz) == 3 and la.closed_loop_stable
+    L = elbow.to_control()
+    stable = []
+    for k in range(4):
+        delayed = L * control.tf([1.0], [1.0] + [0.0] * k, 1e-3)
+        stable.append(bool(np.all(np.abs(control.feedback(delayed, 1).poles()) < 1.0)))
+    assert stable == [True, True, True, False]
+    assert 2e-3 <= m.delay_margin_s < 3e-3
+    assert m.phase_margin_deg / (360 * m.crossover_hz) > 5 * m.delay_margin_s
+
+
 def test_check_requirements_refuses_a_bandwidth_floor_that_is_no_frequency():
     """min_bandwidth_hz NaN made every comparison False (bandwidth 'failed' silently), a
     negative one passed everything, text raised a TypeError: each is a ValueError naming it,

@@ -84,7 +84,15 @@ def test_resonant_loop_crosses_three_times_and_the_first_crossing_counts():
     pm = 90.0 - math.degrees(math.atan2(2 * zeta * wr * w0, wr**2 - w0**2))
     assert m.phase_margin_deg == pytest.approx(pm, abs=1e-3)
     assert m.phase_margins_deg[0] == pytest.approx(pm, abs=1e-3)
-    assert m.delay_margin_s == pytest.approx(pm / (360 * roots[0]), rel=1e-4)
+    # the delay margin is the smallest lag that brings ANY crossing onto -180 deg (a delay
+    # leaves |L| alone), ((180 + angle L_k) mod 360) / (360 f_k) from the closed form
+    lags = []
+    for f in roots:
+        w = 2 * math.pi * f
+        phase = -90.0 - math.degrees(math.atan2(2 * zeta * wr * w, wr**2 - w**2))
+        lags.append(((180.0 + phase) % 360.0) / (360.0 * f))
+    assert min(lags) < pm / (360 * roots[0])        # a later crossing is the nearer one
+    assert m.delay_margin_s == pytest.approx(min(lags), rel=1e-3)
 
 
 def test_third_order_gain_margin():

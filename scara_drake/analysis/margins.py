@@ -62,7 +62,12 @@ class LoopMargins:
         (-180, 180]; ``inf`` without a crossover.
     delay_margin_s
         Extra delay that uses up the phase margin, ``PM / (360 f_c)`` (App. M: a delay
-        costs ``360 Td f`` degrees); ``inf`` without a crossover.
+        costs ``360 Td f`` degrees): the smallest over EVERY unity-gain crossing k of the
+        lag that brings it onto -1, ``((180 + angle L_k) mod 360) / (360 f_k)`` (a delay
+        leaves |L| alone, so the loop first loses stability where some crossing's phase
+        reaches -180: a mode that lifts |L| through 0 dB above the first crossover can set
+        it; until 2026-12-24 only the first crossover counted); ``PM / (360 f_c)``, negative,
+        when the first crossover's PM is not positive; ``inf`` without a crossover.
     gain_margin_db
         ``-20 log10 |L|`` at the phase crossings of ``-180 + k 360`` degrees, the one of
         smallest magnitude (for an ordinary loop: the smallest); ``inf`` if none.
@@ -217,6 +222,9 @@ def loop_margins(L_frf: Any, freqs_hz: Any) -> LoopMargins:
     else:
         crossover_hz, pm_deg = first_down
         dm_s = pm_deg / (360.0 * crossover_hz)
+        if pm_deg > 0.0:
+            dm_s = min(dm_s, *((pm % 360.0) / (360.0 * fc) for fc, pm in zip(crossovers, pms,
+                                                                              strict=True)))
 
     # phase crossings of -180 + k 360
     pcs: list[float] = []
