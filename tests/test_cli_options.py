@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from scara_drake import LoopConfig
@@ -174,6 +175,45 @@ def test_a_loop_config_file_runs_the_same_loop_as_the_flags(tmp_path, capsys):
     assert from_file["metrics"] == from_flags["metrics"]
     assert from_file["settings"] == from_flags["settings"]
     assert from_file["settings"]["sample_rate_hz"] == 4000.0
+
+
+def test_a_loop_config_files_move_sequence_runs_and_reports_its_last_stop(tmp_path, capsys):
+    """simulate --config with a MoveSequence (what LoopConfig.write puts in the file for
+    one): it ran, then raised AttributeError (a MoveSequence has no v_max of its own) with
+    a traceback. Now exit 0, no limits in settings.motion, and the metrics those of the
+    same loop through the API: the settling time from the second move's end, where the
+    commanded velocity last becomes zero (1.0 rad at 3 rad/s, 8 rad/s^2: a triangle of
+    2 sqrt(1 / 8) s, 3^2 / 8 > 1 rad; then 1.2 rad at 2 rad/s, 9 rad/s^2: a trapezoid of
+    1.2 / 2 + 2 / 9 s; 0.3 s apart, from t = 0.2 s)."""
+    import math
+
+    from scara_drake import MoveSequence, PointToPoint, build_closed_loop, simulate
+
+    m1 = PointToPoint([0, 0, 0], [1.0, -0.5, 0.3], [3, 4, 5], [8, 12, 20], t_start=0.2)
+    m2 = PointToPoint([1.0, -0.5, 0.3], [1.0, 0.7, 0.3], 2.0, 9.0)
+    seq = MoveSequence([m1, m2], dwell=0.3)
+    first = 0.2 + 2 * math.sqrt(1.0 / 8)
+    ends = [first, first + 0.3 + 1.2 / 2 + 2 / 9]
+    assert seq.commanded_velocity_zero_time() == pytest.approx(ends, abs=1e-12)
+    cfg = LoopConfig(outer_loop="pd", motion=seq, flexible=False)
+    path = tmp_path / "loop.toml"
+    cfg.write(path)
+    assert main(["simulate", "--config", str(path), "--duration", "3.2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    motion_settings = out["settings"]["motion"]
+    assert motion_settings["v_max_rad_s"] is None and motion_settings["a_max_rad_s2"] is None
+    assert motion_settings["duration_s"] == pytest.approx(ends[1] - 0.2, abs=1e-12)
+    r = simulate(build_closed_loop(cfg), 3.2)
+    thr = 50 * 2 * math.pi / 4e6
+    for j, name in enumerate(("shoulder", "elbow", "wrist")):
+        assert out["metrics"][name] == pytest.approx(r.metrics()[name])
+        e = np.abs(r.error[:, j])
+        late = np.nonzero((r.t >= ends[1] - 1e-12) & (e >= thr))[0]
+        assert late.size == 0 or late[-1] + 1 < r.t.size         # settled in the record
+        own = 0.0 if late.size == 0 else float(r.t[late[-1] + 1] - ends[1])
+        assert out["metrics"][name]["settling_time_s"] == pytest.approx(own, abs=1e-12)
+    assert main(["simulate", "--config", str(path), "--duration", "2.4"]) == 0
+    assert "the file's motion MoveSequence" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("text, names", [

@@ -85,9 +85,13 @@ def _motion_settings(m, number: int | None) -> dict[str, Any]:
                 "base_hz": m.base_hz, "condition_number": m.condition_number,
                 "q_start_rad": m.q_start, "q_end_rad": m.q_end, "duration_s": m.duration,
                 **{f"peak_{k}": v for k, v in m.peaks().items()}}
-    return {"number": number, "q_start_rad": m.q_start, "q_end_rad": m.q_end,
-            "v_max_rad_s": np.broadcast_to(m.v_max, (3,)),
-            "a_max_rad_s2": np.broadcast_to(m.a_max, (3,)), "duration_s": m.duration}
+    # a LoopConfig file's MoveSequence has limits per move, none of its own: None (it
+    # raised AttributeError after the run, with a traceback)
+    limits = {k: None if getattr(m, name, None) is None else
+              np.broadcast_to(getattr(m, name), (3,))
+              for k, name in (("v_max_rad_s", "v_max"), ("a_max_rad_s2", "a_max"))}
+    return {"number": number, "q_start_rad": m.q_start, "q_end_rad": m.q_end, **limits,
+            "duration_s": m.duration}
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
