@@ -216,6 +216,40 @@ def test_a_loop_config_files_move_sequence_runs_and_reports_its_last_stop(tmp_pa
     assert "the file's motion MoveSequence" in capsys.readouterr().out
 
 
+def test_model_error_and_payload_act_on_the_files_arm(tmp_path):
+    """A LoopConfig file of a non-nominal arm (R1 0.25, R2 0.18, m3 2.6 kg, R3 0.12 m):
+    --model-error E perturbs THAT arm (App. G: R1, R2 exact, each of the nine inertial
+    parameters scaled by 1 +/- E) -- it gave the nominal arm's worst case, R1 = R2 =
+    0.21 m, a far larger error than E; --payload puts the mass at the file's R3 (eqs.
+    G.1-G.3: m3 + mp, (m3 L3 + mp R3) / (m3 + mp)), not at the nominal 0.25 m; and a
+    file's motion table (a MoveSequence) takes --model-error (it was refused as 'got
+    dict')."""
+    from scara_drake import MoveSequence, PointToPoint
+    from scara_drake.parameters import INERTIAL_FIELDS
+
+    arm = NOMINAL.replace(R1=0.25, R2=0.18, m3=2.6, R3=0.12)
+    seq = MoveSequence([PointToPoint([0, 0, 0], [1.0, -0.5, 0.3], 3.0, 8.0),
+                        PointToPoint([1.0, -0.5, 0.3], [1.0, 0.7, 0.3], 2.0, 9.0)], dwell=0.3)
+    path = tmp_path / "loop.toml"
+    LoopConfig(outer_loop="pd", motion=seq, plant_params=arm).write(path)
+    got = _config("--config", str(path), "--model-error", "0.07", "--model-error-at", "end")
+    assert got.plant_params == arm
+    model = got.model_params
+    assert (model.R1, model.R2, model.R3) == (0.25, 0.18, 0.12)
+    for name in INERTIAL_FIELDS:
+        ratio = getattr(model, name) / getattr(arm, name)
+        assert min(abs(ratio - 0.93), abs(ratio - 1.07)) < 1e-12, name
+    got = _config("--config", str(path), "--payload", "0.3")
+    m3, L3 = arm.m3 + 0.3, (arm.m3 * arm.L3 + 0.3 * 0.12) / (arm.m3 + 0.3)
+    assert got.plant_params.m3 == pytest.approx(m3, rel=1e-15)
+    assert got.plant_params.L3 == pytest.approx(L3, rel=1e-15)
+    assert got.model_params == arm                    # the payload unknown to the model
+    got = _config("--config", str(path), "--payload", "0.3", "--model-error", "0.05")
+    assert got.model_params.m3 / arm.m3 == pytest.approx(1.05) or \
+        got.model_params.m3 / arm.m3 == pytest.approx(0.95)
+    assert got.model_params.R1 == 0.25
+
+
 @pytest.mark.parametrize("text, names", [
     ("[hardware]\nbogus = 1\n", "hardware.bogus"),                       # unknown key
     ("[hardware]\nsample_rate_hz = \"fast\"\n", "hardware.sample_rate_hz"),  # wrong type

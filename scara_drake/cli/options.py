@@ -303,23 +303,39 @@ def _special(args: argparse.Namespace, data: dict[str, Any], outer_loop: str) ->
         data["motion"] = value                 # else left out: the default motion
     _put_gains(args, data, outer_loop)
     payload = args.payload or 0.0
+    nominal = ScaraParameters.nominal()
     if payload > 0:
         base = data.get("plant_params")
-        nominal = ScaraParameters.nominal()
         with _option("--payload"):
-            plant = (LoopConfig.from_dict({"plant_params": base}).plant_params
-                     if isinstance(base, Mapping) else nominal).with_payload(payload,
-                                                                             nominal.R3)
+            arm = _params(base, "plant_params", nominal)
+            plant = arm.with_payload(payload, arm.R3)     # at the plant's own R3
         data.setdefault("model_params", data.get("plant_params") or nominal)
         data["plant_params"] = plant
     error = args.model_error or 0.0
     if error > 0:
         if outer_loop == "decentralized":
             raise CliError("--model-error: the decentralized structure has no decoupler")
-        m = resolve_motion(data.get("motion", LoopConfig.motion))
+        m = data.get("motion", LoopConfig.motion)
+        if isinstance(m, Mapping):      # a file's motion table (PointToPoint, MoveSequence)
+            with _option("--config"):
+                m = LoopConfig.from_dict({"motion": m}).motion
+        m = resolve_motion(m)
         q_at = m.q_start if args.model_error_at == "start" else m.q_end
-        data["model_params"] = _worst_model(q_at, error, ScaraParameters.nominal())
+        # the worst case of the model the decoupler would have had: the file's (or the
+        # payload's) model_params, else its plant_params, else the nominal arm
+        with _option("--config"):
+            base = _params(data.get("model_params", data.get("plant_params")),
+                           "model_params", nominal)
+        data["model_params"] = _worst_model(q_at, error, base)
     return number
+
+
+def _params(value: Any, field: str, nominal: ScaraParameters) -> ScaraParameters:
+    """A LoopConfig parameter field's value (a file's table, ScaraParameters or None) as
+    ScaraParameters, the nominal arm when absent."""
+    if isinstance(value, Mapping):
+        return getattr(LoopConfig.from_dict({field: value}), field)
+    return value if isinstance(value, ScaraParameters) else nominal
 
 
 def _culprit(message: str, given: dict[str, str]) -> str | None:
