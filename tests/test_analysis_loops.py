@@ -141,6 +141,20 @@ def test_delay_margin_is_set_by_the_crossing_that_a_delay_brings_onto_minus_one_
     assert m.phase_margin_deg / (360 * m.crossover_hz) > 5 * m.delay_margin_s
 
 
+def test_open_loop_refuses_frequencies_beyond_nyquist():
+    """A sampled loop's FRF is that of z = exp(j 2 pi f T): at rate - f it is the complex
+    conjugate of its value at f, so a grid beyond the Nyquist frequency would add mirrored
+    crossings (and with them phase and delay margins of crossings that do not exist)."""
+    la = open_loop([0.0, 0.0, 0.0], outer_loop="pd", freqs_hz=[1.0, 100.0, 500.0])
+    L = la.joint("elbow").to_control()
+    z = lambda f: np.exp(2j * math.pi * f * 1e-3)           # noqa: E731
+    assert complex(L(z(900.0))) == pytest.approx(complex(L(z(100.0))).conjugate(), rel=1e-9)
+    for rate, bad in ((1000.0, [1.0, 100.0, 900.0]), (500.0, [1.0, 250.1])):
+        with pytest.raises(ValueError, match=f"freqs_hz must lie at or below the Nyquist "
+                                             f"frequency {rate / 2:g} Hz.*{max(bad):g} Hz"):
+            open_loop([0.0, 0.0, 0.0], outer_loop="pd", sample_rate_hz=rate, freqs_hz=bad)
+
+
 def test_check_requirements_refuses_a_bandwidth_floor_that_is_no_frequency():
     """min_bandwidth_hz NaN made every comparison False (bandwidth 'failed' silently), a
     negative one passed everything, text raised a TypeError: each is a ValueError naming it,

@@ -396,6 +396,13 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
     T = 1.0 / rate
+    top = np.asarray(freqs_hz if freqs_hz is not None else [], dtype=float)
+    if np.all(np.isfinite(top)) and np.any(top > 0.5 * rate):
+        # a sampled loop's FRF repeats (mirrored) beyond it: its crossings, margins and
+        # peaks there would be the ones below again
+        raise ValueError(f"freqs_hz must lie at or below the Nyquist frequency "
+                         f"{0.5 * rate:g} Hz of the {rate:g} Hz loop, got up to "
+                         f"{np.max(top):g} Hz")
     P, f, Pf = _sampled_loop_plant(q, outer_loop == "decentralized", plant_params,
                                    model_params, flexible, T, float(delay_s), freqs_hz)
     C = outer_loop_controller(outer_loop, gains, T)
