@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from scara_drake import LoopConfig
@@ -174,6 +175,79 @@ def test_a_loop_config_file_runs_the_same_loop_as_the_flags(tmp_path, capsys):
     assert from_file["metrics"] == from_flags["metrics"]
     assert from_file["settings"] == from_flags["settings"]
     assert from_file["settings"]["sample_rate_hz"] == 4000.0
+
+
+def test_a_loop_config_files_move_sequence_runs_and_reports_its_last_stop(tmp_path, capsys):
+    """simulate --config with a MoveSequence (what LoopConfig.write puts in the file for
+    one): it ran, then raised AttributeError (a MoveSequence has no v_max of its own) with
+    a traceback. Now exit 0, no limits in settings.motion, and the metrics those of the
+    same loop through the API: the settling time from the second move's end, where the
+    commanded velocity last becomes zero (1.0 rad at 3 rad/s, 8 rad/s^2: a triangle of
+    2 sqrt(1 / 8) s, 3^2 / 8 > 1 rad; then 1.2 rad at 2 rad/s, 9 rad/s^2: a trapezoid of
+    1.2 / 2 + 2 / 9 s; 0.3 s apart, from t = 0.2 s)."""
+    import math
+
+    from scara_drake import MoveSequence, PointToPoint, build_closed_loop, simulate
+
+    m1 = PointToPoint([0, 0, 0], [1.0, -0.5, 0.3], [3, 4, 5], [8, 12, 20], t_start=0.2)
+    m2 = PointToPoint([1.0, -0.5, 0.3], [1.0, 0.7, 0.3], 2.0, 9.0)
+    seq = MoveSequence([m1, m2], dwell=0.3)
+    first = 0.2 + 2 * math.sqrt(1.0 / 8)
+    ends = [first, first + 0.3 + 1.2 / 2 + 2 / 9]
+    assert seq.commanded_velocity_zero_time() == pytest.approx(ends, abs=1e-12)
+    cfg = LoopConfig(outer_loop="pd", motion=seq, flexible=False)
+    path = tmp_path / "loop.toml"
+    cfg.write(path)
+    assert main(["simulate", "--config", str(path), "--duration", "3.2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    motion_settings = out["settings"]["motion"]
+    assert motion_settings["v_max_rad_s"] is None and motion_settings["a_max_rad_s2"] is None
+    assert motion_settings["duration_s"] == pytest.approx(ends[1] - 0.2, abs=1e-12)
+    r = simulate(build_closed_loop(cfg), 3.2)
+    thr = 50 * 2 * math.pi / 4e6
+    for j, name in enumerate(("shoulder", "elbow", "wrist")):
+        assert out["metrics"][name] == pytest.approx(r.metrics()[name])
+        e = np.abs(r.error[:, j])
+        late = np.nonzero((r.t >= ends[1] - 1e-12) & (e >= thr))[0]
+        assert late.size == 0 or late[-1] + 1 < r.t.size         # settled in the record
+        own = 0.0 if late.size == 0 else float(r.t[late[-1] + 1] - ends[1])
+        assert out["metrics"][name]["settling_time_s"] == pytest.approx(own, abs=1e-12)
+    assert main(["simulate", "--config", str(path), "--duration", "2.4"]) == 0
+    assert "the file's motion MoveSequence" in capsys.readouterr().out
+
+
+def test_model_error_and_payload_act_on_the_files_arm(tmp_path):
+    """A LoopConfig file of a non-nominal arm (R1 0.25, R2 0.18, m3 2.6 kg, R3 0.12 m):
+    --model-error E perturbs THAT arm (App. G: R1, R2 exact, each of the nine inertial
+    parameters scaled by 1 +/- E) -- it gave the nominal arm's worst case, R1 = R2 =
+    0.21 m, a far larger error than E; --payload puts the mass at the file's R3 (eqs.
+    G.1-G.3: m3 + mp, (m3 L3 + mp R3) / (m3 + mp)), not at the nominal 0.25 m; and a
+    file's motion table (a MoveSequence) takes --model-error (it was refused as 'got
+    dict')."""
+    from scara_drake import MoveSequence, PointToPoint
+    from scara_drake.parameters import INERTIAL_FIELDS
+
+    arm = NOMINAL.replace(R1=0.25, R2=0.18, m3=2.6, R3=0.12)
+    seq = MoveSequence([PointToPoint([0, 0, 0], [1.0, -0.5, 0.3], 3.0, 8.0),
+                        PointToPoint([1.0, -0.5, 0.3], [1.0, 0.7, 0.3], 2.0, 9.0)], dwell=0.3)
+    path = tmp_path / "loop.toml"
+    LoopConfig(outer_loop="pd", motion=seq, plant_params=arm).write(path)
+    got = _config("--config", str(path), "--model-error", "0.07", "--model-error-at", "end")
+    assert got.plant_params == arm
+    model = got.model_params
+    assert (model.R1, model.R2, model.R3) == (0.25, 0.18, 0.12)
+    for name in INERTIAL_FIELDS:
+        ratio = getattr(model, name) / getattr(arm, name)
+        assert min(abs(ratio - 0.93), abs(ratio - 1.07)) < 1e-12, name
+    got = _config("--config", str(path), "--payload", "0.3")
+    m3, L3 = arm.m3 + 0.3, (arm.m3 * arm.L3 + 0.3 * 0.12) / (arm.m3 + 0.3)
+    assert got.plant_params.m3 == pytest.approx(m3, rel=1e-15)
+    assert got.plant_params.L3 == pytest.approx(L3, rel=1e-15)
+    assert got.model_params == arm                    # the payload unknown to the model
+    got = _config("--config", str(path), "--payload", "0.3", "--model-error", "0.05")
+    assert got.model_params.m3 / arm.m3 == pytest.approx(1.05) or \
+        got.model_params.m3 / arm.m3 == pytest.approx(0.95)
+    assert got.model_params.R1 == 0.25
 
 
 @pytest.mark.parametrize("text, names", [

@@ -396,6 +396,13 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
     T = 1.0 / rate
+    top = np.asarray(freqs_hz if freqs_hz is not None else [], dtype=float)
+    if np.all(np.isfinite(top)) and np.any(top > 0.5 * rate):
+        # a sampled loop's FRF repeats (mirrored) beyond it: its crossings, margins and
+        # peaks there would be the ones below again
+        raise ValueError(f"freqs_hz must lie at or below the Nyquist frequency "
+                         f"{0.5 * rate:g} Hz of the {rate:g} Hz loop, got up to "
+                         f"{np.max(top):g} Hz")
     P, f, Pf = _sampled_loop_plant(q, outer_loop == "decentralized", plant_params,
                                    model_params, flexible, T, float(delay_s), freqs_hz)
     C = outer_loop_controller(outer_loop, gains, T)
@@ -617,7 +624,16 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
     "pd_lowpass" or "observer_corrector",
     ``gains`` ArmGains or None, ``configurations`` required, ``kw`` ``hardware`` and
     ``n_freqs``): :func:`scara_drake.analysis.arm_loops.arm_check_requirements`.
+    ValueError for a ``min_bandwidth_hz`` that is not a positive number.
     """
+    try:
+        bw_floor = math.nan if isinstance(min_bandwidth_hz, bool | str) \
+            else float(min_bandwidth_hz)
+    except (TypeError, ValueError):
+        bw_floor = math.nan
+    if not (math.isfinite(bw_floor) and bw_floor > 0):
+        raise ValueError(f"min_bandwidth_hz must be a positive number of Hz, got "
+                         f"{min_bandwidth_hz!r}")
     if isinstance(plant_params, Arm):
         if configurations is None or set(kw) - {"hardware", "n_freqs"}:
             raise ValueError("an Arm's requirements: its configurations (name -> q) and "

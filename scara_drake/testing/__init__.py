@@ -54,7 +54,7 @@ from scara_drake.analysis import (
     worst_case_decoupling,
 )
 from scara_drake.constants import APP_G_ERROR
-from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS
+from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS, settling_start
 from scara_drake.validators import as_q, renamed_keyword
 
 __all__ = [
@@ -280,7 +280,10 @@ def assert_tracks(result: SimulationResult, *, max_error_rad: Any = None,
     * the settling time <= ``settling_time_s`` [s], by Table 6.4's definition: from the
       moment the commanded velocity becomes zero until |e| stays below 50 encoder counts
       (8e-5 rad) for the rest of the record. A joint still outside the band at the end of
-      the record fails (simulate longer with ``simulate(loop, duration=...)``).
+      the record fails (simulate longer with ``simulate(loop, duration=...)``). With
+      several stops (a MoveSequence) it is the LAST one (``SimulationResult.metrics``,
+      :func:`scara_drake.simulation.settling_start`): the settling after earlier stops is
+      not bounded (simulate each move on its own for that).
 
     Each bound is None (not checked), one number for every joint, three numbers (shoulder,
     elbow, wrist) or a mapping ``{"elbow": 1e-3}``. With no bound only the completed status
@@ -337,10 +340,7 @@ def _settling_failure(result: SimulationResult, j: int, settling: float | None,
     name = REVOLUTE_JOINTS[j]
     band = (f"|e| < {SETTLING_THRESHOLD_COUNTS:g} counts = "
             f"{SETTLING_THRESHOLD_COUNTS / counts_per_rad:.3g} rad, Table 6.4")
-    motion = result.closed_loop.motion
-    stops = np.atleast_1d(motion.commanded_velocity_zero_time()) \
-        if hasattr(motion, "commanded_velocity_zero_time") else np.zeros(0)
-    t_stop = float(stops[-1]) if stops.size else float(motion.duration)
+    t_stop = settling_start(result.closed_loop.motion)
     if settling is None:
         t_end = float(result.t[-1]) if result.t.size else 0.0
         if t_end < t_stop:
@@ -461,6 +461,20 @@ def _wiring_controller(wiring: Callable, gains: Any, period: float) -> LinearMod
                          f"blocks must be discrete and scalar-convertible") from None
 
 
+def _bandwidths(margins: Sequence[LoopMargins], L_first: np.ndarray, f_first: float
+                ) -> tuple:
+    """Each joint's closed-loop bandwidth for the floor: the margins' -3 dB crossing; the
+    grid's first frequency when |T| is below 1/sqrt 2 there already (the bandwidth is at
+    most that: ``LoopMargins.bandwidth_hz`` is None then, which the check read as 'above
+    the grid', so until 2026-12-24 a 0.02 Hz PD passed ``min_bandwidth_hz = 10``); None
+    (above the grid) only when |T| never falls below."""
+    out = []
+    for m, L0 in zip(margins, L_first, strict=True):
+        below = abs(L0 / (1.0 + L0)) < 2.0 ** -0.5
+        out.append(float(f_first) if m.bandwidth_hz is None and below else m.bandwidth_hz)
+    return tuple(out)
+
+
 def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> _Loop:
     """:func:`scara_drake.analysis.open_loop` for a wiring function: L = -C P with the same
     sampled plant (perfect decoupler, flexible modes, ZOH + App. M delay)."""
@@ -473,14 +487,28 @@ def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> 
     margins = tuple(refine_sensitivity_peaks(
         [loop_margins(Ld[:, j], f) for j in range(3)], f, Ld,
         lambda x: -np.einsum("fjk,fkj->fj", C.frf(x), P.frf(x))))
-    return _Loop(stable, margins, tuple(m.bandwidth_hz for m in margins), float(f[-1]))
+    return _Loop(stable, margins, _bandwidths(margins, Ld[0], f[0]), float(f[-1]))
 
 
 def _builtin_loop(q: np.ndarray, outer_loop: str, gains: Any, f: np.ndarray) -> _Loop:
     la = open_loop(q, outer_loop=outer_loop, gains=gains, freqs_hz=f)
     margins = tuple(jl.margins for jl in la.joints)     # peaks refined between the points
-    return _Loop(la.closed_loop_stable, margins, tuple(m.bandwidth_hz for m in margins),
+    return _Loop(la.closed_loop_stable, margins,
+                 _bandwidths(margins, np.diagonal(la.L[0]), la.freqs_hz[0]),
                  float(f[-1]))
+
+
+def _smallest_phase_margin(m: Any) -> tuple[float, float | None]:
+    """The phase margin a loop's robustness rests on and its crossover: the smallest
+    |180 + angle L| over ALL unity-gain crossings (a lightly damped mode above crossover
+    lifts |L| through 0 dB again, each crossing a point of the Nyquist curve on the unit
+    circle, 2 |sin(PM / 2)| from -1; python-control's ``stability_margins`` takes the same
+    minimum), not only the first crossing's ``phase_margin_deg``; (inf, None) without one."""
+    pms = [abs(p) for p in m.phase_margins_deg]
+    if not pms:
+        return m.phase_margin_deg, m.crossover_hz
+    k = int(np.argmin(pms))
+    return pms[k], m.crossovers_hz[k]
 
 
 @renamed_keyword("structure", "outer_loop")
@@ -502,7 +530,9 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
       the grid's three largest local maxima refined on the exact loop
       (:func:`scara_drake.analysis.refine_sensitivity_peak`: a lightly damped mode's peak
       falls between any grid's points);
-    * phase margin >= ``min_phase_margin_deg`` (when given);
+    * phase margin >= ``min_phase_margin_deg`` (when given): the smallest over every
+      unity-gain crossing of |L| (a lightly damped mode can lift |L| through 0 dB again
+      above the first crossover; until 2026-12-24 only the first crossing counted);
     * closed-loop bandwidth (|T| = |L / (1 + L)| = 1/sqrt 2) >= ``min_bandwidth_hz`` (when
       given; a loop whose |T| stays above -3 dB up to Nyquist counts as that frequency).
 
@@ -550,10 +580,13 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
                                 f"{m.sensitivity_peak_db:.2f} dB at "
                                 f"{m.sensitivity_peak_hz:.1f} Hz exceeds sensitivity_peak_db "
                                 f"= {limit:g} dB (section 4.2: at most 6 dB)")
-            if pm_min is not None and m.phase_margin_deg < pm_min:
-                xo = f" at the {m.crossover_hz:.1f} Hz crossover" if m.crossover_hz else ""
-                failures.append(f"{joint} at {label}: phase margin {m.phase_margin_deg:.1f} "
-                                f"deg{xo} is below min_phase_margin_deg = {pm_min:g} deg")
+            pm, fc = _smallest_phase_margin(m)
+            if pm_min is not None and pm < pm_min:
+                xo = f" at the {fc:.1f} Hz crossover" if fc else ""
+                many = len(m.crossovers_hz)
+                of = f" (the smallest of its {many} unity-gain crossings)" if many > 1 else ""
+                failures.append(f"{joint} at {label}: phase margin {pm:.1f} deg{xo}{of} is "
+                                f"below min_phase_margin_deg = {pm_min:g} deg")
             bw = loop.bandwidth_hz[j]
             bw = loop.top_hz if bw is None else bw
             if bw_min is not None and bw < bw_min:
