@@ -79,7 +79,7 @@ from .progress import ProgressLike, make_progress
 from .simulation import LONG_RUN_S, MAX_DURATION_S, advance_times, plant_step_s, simulate
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
 from .systems.planner import make_reference_source
-from .trajectory import resolve_motion
+from .trajectory import motion_end, resolve_motion
 
 __all__ = ["BATCHED_OUTER_LOOPS", "UNMODELLED_OPTIONS", "CornerRuns", "simulate_corners",
            "unsupported"]
@@ -533,7 +533,7 @@ def _models(models: Any, error: float | None, plant: ScaraParameters) -> list[Sc
 
 def _duration(duration: Any, motion: Any) -> float:
     if duration is None:
-        return float(getattr(motion, "t_end", motion.duration)) + 1.0
+        return motion_end(motion) + 1.0
     d = float(duration) if isinstance(duration, int | float) and not isinstance(
         duration, bool) else math.nan
     if not (math.isfinite(d) and 0.0 < d <= MAX_DURATION_S):

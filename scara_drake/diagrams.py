@@ -80,7 +80,7 @@ from .systems.plant import add_scara, make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
 from .systems.velocity import initialize_differentiator, initialize_observer
 from .systems.vertical import initialize_vertical_pd, make_vertical_pd
-from .trajectory import resolve_motion
+from .trajectory import motion_end, resolve_motion
 
 __all__ = ["FUSED_RTOL", "OUTER_LOOPS", "OUTER_LOOP_INPUTS", "ClosedLoop", "ClosedLoopOptions",
            "FusedOuterLoop", "LoopConfig", "OuterLoopPorts", "build_closed_loop",
@@ -416,7 +416,7 @@ def _check_decentralized_stable(gains: Any, motion: Any, plant_params: ScaraPara
     except TypeError:                        # unhashable gains
         C = _decentralized_controller.__wrapped__(gains, float(period))
     U = _unit_sampled_arm(float(period), float(delay_s))
-    t_end = float(getattr(motion, "t_end", motion.duration))
+    t_end = motion_end(motion)
     qs = np.asarray(motion.evaluate(np.linspace(0.0, t_end, DECENTRALIZED_CHECK_POINTS))[0],
                     dtype=float).reshape(-1, 3)
     a, k = plant_params.bps(), np.asarray(dac_gain, dtype=float)

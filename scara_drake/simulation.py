@@ -28,6 +28,7 @@ from .limit_cycle import DacLimitCycle
 from .parameters import REVOLUTE_JOINTS
 from .progress import ProgressLike, make_progress
 from .systems.decoupler import set_decoupler_bps
+from .trajectory import motion_end
 from .trajectory._common import MAX_DURATION_S as _MAX_DURATION_S
 
 __all__ = ["ArmSimulationResult", "SimulationStatus", "SimulationResult", "simulate",
@@ -155,11 +156,7 @@ def settling_start(motion: Any) -> float:
     from ``duration``, t_start too early)."""
     stops = np.atleast_1d(motion.commanded_velocity_zero_time()) \
         if hasattr(motion, "commanded_velocity_zero_time") else np.zeros(0)
-    if stops.size:
-        return float(stops[-1])
-    if hasattr(motion, "t_end"):
-        return float(motion.t_end)
-    return float(getattr(motion, "t_start", 0.0)) + float(motion.duration)
+    return float(stops[-1]) if stops.size else motion_end(motion)
 
 
 def settling_time(t: np.ndarray, error: np.ndarray, t_stop: float, threshold: float
@@ -521,7 +518,7 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
         raise ValueError("this closed loop was built with log=False; simulate() needs its logger")
     motion = closed_loop.motion
     if duration is None:
-        duration = float(getattr(motion, "t_end", motion.duration)) + 1.0
+        duration = motion_end(motion) + 1.0
     duration = float(duration)
     if not math.isfinite(duration) or duration <= 0:
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")

@@ -270,3 +270,24 @@ def test_the_librarys_tune_takes_an_arm_and_is_the_equal_bandwidth_rule(two_link
         kw = {"outer_loop": "pd", **bad}
         with pytest.raises(ValueError, match=match):
             tune(kw.pop("outer_loop"), plant_params=two_link, **kw)
+
+
+def test_a_loop_below_half_power_at_the_grids_start_has_at_most_that_bandwidth():
+    """A 0.02 Hz PD (closed-loop bandwidth 2.48 wd = 0.05 Hz on 1/s^2 with zeta = 1) is
+    below |T| = 1/sqrt 2 at the grid's first frequency: its bandwidth is at most that
+    frequency, not 'above the grid'; arm_check_requirements read the margins' None as the
+    grid's top frequency and passed it against 10 Hz (audit, 2026-12-24)."""
+    arm = load_arm(TWO_LINK)
+    slow = ArmGains(wd_hz=(0.02, 0.02), zeta=(1.0, 1.0))
+    la = arm_open_loop(arm, np.zeros(2), gains=slow)
+    f0 = float(la.freqs_hz[0])
+    assert f0 > 2.48 * 0.02
+    for j, jl in enumerate(la.joints):
+        T0 = abs(la.L[0, j] / (1 + la.L[0, j]))
+        assert T0 < 2 ** -0.5 and jl.margins.bandwidth_hz is None
+        assert jl.bandwidth_hz == f0 and jl.as_dict()["bandwidth_hz"] == f0
+    rep = arm_check_requirements(arm, {"zero": np.zeros(2)}, gains=slow, error=0.0)
+    assert not rep.bandwidth_ok and rep.min_bandwidth_hz == (f0, f0)
+    # an ordinary loop keeps its margins' bandwidth
+    la = arm_open_loop(arm, np.zeros(2))
+    assert [jl.bandwidth_hz for jl in la.joints] == [jl.margins.bandwidth_hz for jl in la.joints]

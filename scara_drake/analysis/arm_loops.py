@@ -56,7 +56,7 @@ from ..systems.arm_outer_loops import (
     default_gains,
     joint_controller,
 )
-from .margins import LoopMargins, loop_margins
+from .margins import LoopMargins, closed_loop_bandwidth, loop_margins
 
 __all__ = ["ArmJointLoop", "ArmLoopAnalysis", "ArmRequirementReport", "ArmTuneResult",
            "arm_check_requirements", "arm_open_loop", "arm_tune"]
@@ -68,6 +68,15 @@ class ArmJointLoop:
 
     joint: str
     margins: LoopMargins
+    #: closed-loop bandwidth [Hz]: where |T| first falls below 1/sqrt 2; the grid's first
+    #: frequency when it is below there already (at most that), None when it never falls
+    #: on the grid (as the SCARA's :class:`~scara_drake.analysis.loops.JointLoop`; the
+    #: margins' own ``bandwidth_hz`` is None in both cases). Default: the margins'.
+    bandwidth_hz: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.bandwidth_hz is None:
+            object.__setattr__(self, "bandwidth_hz", self.margins.bandwidth_hz)
 
     @property
     def crossover_hz(self) -> float | None:
@@ -77,13 +86,9 @@ class ArmJointLoop:
     def sensitivity_peak_db(self) -> float:
         return self.margins.sensitivity_peak_db
 
-    @property
-    def bandwidth_hz(self) -> float | None:
-        return self.margins.bandwidth_hz
-
     def as_dict(self) -> dict[str, Any]:
         d = self.margins.as_dict()
-        d.update(joint=self.joint)
+        d.update(joint=self.joint, bandwidth_hz=self.bandwidth_hz)
         return d
 
 
@@ -207,7 +212,8 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
     if damped:                          # one copy of the controller's states
         stable = bool(np.max(np.abs(closed_loop_poles(P2, W))) < 1.0)
     L = C * Pz
-    joints = tuple(ArmJointLoop(name, loop_margins(L[:, j], f))
+    joints = tuple(ArmJointLoop(name, loop_margins(L[:, j], f),
+                                closed_loop_bandwidth(L[:, j], f))
                    for j, name in enumerate(plant.joint_names))
     return ArmLoopAnalysis(np.asarray(q, dtype=float), f, L, joints, stable, g, hw, P,
                            outer_loop)
@@ -278,6 +284,7 @@ def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
                          "stable": la.closed_loop_stable,
                          "joints": [jl.as_dict() for jl in la.joints]}
         for j, jl in enumerate(la.joints):
+            # None: |T| never falls 3 dB below within the grid, at least its top frequency
             b = 0.0 if not la.closed_loop_stable else (
                 float(la.freqs_hz[-1]) if jl.bandwidth_hz is None else float(jl.bandwidth_hz))
             if b < min_bw[j]:

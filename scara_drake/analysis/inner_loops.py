@@ -48,6 +48,7 @@ from ..systems.actuators import DCMotorParameters, make_torque_to_voltage
 from ..systems.inner_loops import inner_loop_output
 from ..systems.planner import make_planner
 from ..systems.plant import make_plant, scara_indices
+from ..trajectory import motion_end
 from .decoupling import decoupling_margins_db
 
 __all__ = ["InnerLoopMargins", "StateFeedbackRun", "inner_loop_frf", "inner_loop_margins",
@@ -274,7 +275,7 @@ def simulate_state_feedback(law: System, motion, *, plant_params: ScaraParameter
     plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), q0)
     sim = Simulator(diagram, ctx)
     sim.get_mutable_integrator().set_target_accuracy(float(accuracy))
-    d = float(motion.duration) + 0.5 if duration is None else float(duration)
+    d = motion_end(motion) + 0.5 if duration is None else float(duration)
     sim.AdvanceTo(advance_times(d, d, period)[-1])    # the sample at d, if d is one
     lx = log_x.FindLog(ctx)
     t, x = lx.sample_times(), lx.data().T

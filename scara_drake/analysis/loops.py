@@ -52,7 +52,8 @@ from .decoupling import (
     decoupling_margins_db,
     worst_case_decoupling,
 )
-from .margins import _HALF_POWER_DB, LoopMargins, loop_margins, refine_sensitivity_peaks
+from .margins import LoopMargins, loop_margins, refine_sensitivity_peaks
+from .margins import closed_loop_bandwidth as _closed_loop_bandwidth
 
 if TYPE_CHECKING:
     import control
@@ -257,25 +258,6 @@ def outer_loop_controller(outer_loop: str, gains, period: float) -> LinearModel:
     o = fused.outputs.index("command")
     return fused.model.select(outputs=list(range(3 * o, 3 * o + 3)),
                         inputs=list(range(3 * i, 3 * i + 3)))
-
-
-def _closed_loop_bandwidth(L: np.ndarray, f: np.ndarray) -> float | None:
-    """The first frequency where |T| = |L/(1 + L)| falls below the half-power point
-    1/sqrt 2 (-3.0103 dB, as :func:`loop_margins` and an arm's loop; until 2026-12-24 this
-    took -3.0000 dB, 0.15 % higher |T|: Table I's pd bandwidths read 0.15 % low and the
-    JointLoop's bandwidth_hz differed from its own margins' bandwidth_hz); f[0] if it is
-    below there already, None if never on the grid."""
-    Tc = np.abs(L / (1 + L))
-    below = np.nonzero(Tc < 2 ** -0.5)[0]
-    if below.size == 0:
-        return None
-    k = below[0]
-    if k == 0:
-        return float(f[0])
-    # log-linear interpolation of the -3 dB crossing
-    y0, y1 = 20 * np.log10(Tc[k - 1]), 20 * np.log10(Tc[k])
-    t = (_HALF_POWER_DB - y0) / (y1 - y0) if y1 != y0 else 0.0
-    return float(np.exp(np.log(f[k - 1]) + t * (np.log(f[k]) - np.log(f[k - 1]))))
 
 
 def resonance_grid(plant: LinearModel, f_max: float, n: int = 800) -> np.ndarray:

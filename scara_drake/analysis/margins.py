@@ -30,6 +30,7 @@ from scara_drake.lti.model import as_linear_model
 
 __all__ = [
     "REFINED_MAXIMA",
+    "closed_loop_bandwidth",
     "SENSITIVITY_PEAK_LIMIT_DB",
     "LoopMargins",
     "closed_loop_poles",
@@ -529,3 +530,23 @@ def plot_nyquist(
     ax.set_ylabel("Im L")
     ax.grid(True, alpha=0.3)
     return artists
+
+
+def closed_loop_bandwidth(L: np.ndarray, f: np.ndarray) -> float | None:
+    """The first frequency where |T| = |L/(1 + L)| falls below the half-power point
+    1/sqrt 2 (-3.0103 dB, as :func:`loop_margins`; the bandwidth of the SCARA's and an
+    arm's joint loops, :mod:`scara_drake.analysis.loops`, ``arm_loops``; until 2026-12-24 this
+    took -3.0000 dB, 0.15 % higher |T|: Table I's pd bandwidths read 0.15 % low and the
+    JointLoop's bandwidth_hz differed from its own margins' bandwidth_hz); f[0] if it is
+    below there already, None if never on the grid."""
+    Tc = np.abs(L / (1 + L))
+    below = np.nonzero(Tc < 2 ** -0.5)[0]
+    if below.size == 0:
+        return None
+    k = below[0]
+    if k == 0:
+        return float(f[0])
+    # log-linear interpolation of the -3 dB crossing
+    y0, y1 = 20 * np.log10(Tc[k - 1]), 20 * np.log10(Tc[k])
+    t = (_HALF_POWER_DB - y0) / (y1 - y0) if y1 != y0 else 0.0
+    return float(np.exp(np.log(f[k - 1]) + t * (np.log(f[k]) - np.log(f[k - 1]))))

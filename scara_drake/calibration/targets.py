@@ -40,7 +40,7 @@ from ..lti.hold import sampled_plant
 from ..lti.model import freqs_log
 from ..parameters import REVOLUTE_JOINTS
 from ..simulation import simulate
-from ..trajectory import PointToPoint, table_j2_motion
+from ..trajectory import PointToPoint, motion_end, table_j2_motion
 from .effects import EFFECTS, TABLE_6_2
 from .twin import dac_gain, options_for
 
@@ -168,7 +168,7 @@ def run_motion(n: int, values: Mapping[str, float] | None = None) -> Any:
     loop = build_closed_loop(outer_loop="pd", motion=n, gains=FINAL_GAINS,
                              **options_for(values))
     m = loop.motion
-    return simulate(loop, float(getattr(m, "t_end", m.duration)) + SETTLE_TAIL_S)
+    return simulate(loop, motion_end(m) + SETTLE_TAIL_S)
 
 
 def run_j2(case: str, values: Mapping[str, float] | None = None) -> Any:

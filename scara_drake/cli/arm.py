@@ -21,6 +21,7 @@ from ..loop_config import resolve_gains
 from ..lti.model import freqs_log
 from ..parameters import INERTIAL_FIELDS
 from ..simulation import MAX_DURATION_S, simulate
+from ..trajectory import motion_end
 from . import any_arm
 from .options import add_loop_options, loop_config
 from .shared import (
@@ -148,7 +149,7 @@ def _simulate_settings(args: argparse.Namespace, config, m,
                        number: int | None) -> dict[str, Any]:
     """The resolved inputs of a ``simulate`` run (the JSON ``settings``, SI)."""
     duration = args.duration if args.duration is not None else \
-        float(getattr(m, "t_end", m.duration)) + 1.0
+        motion_end(m) + 1.0
     error = args.model_error or 0.0
     hw = config.hardware
     return {"outer_loop": config.outer_loop, "motion": _motion_settings(m, number),

@@ -23,7 +23,7 @@ from ..constants import APP_G_ERROR
 from ..diagrams import ClosedLoopOptions, build_closed_loop
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..simulation import simulate
-from ..trajectory import resolve_motion
+from ..trajectory import motion_end, resolve_motion
 from ._corner_choice import _PATH_POINTS, _choose_corners
 from ._worst_case_result import TimeDomainWorstCase
 from .arm_worst_case import arm_time_domain_worst_case
@@ -54,7 +54,7 @@ def _run_corner(task: _CornerRun) -> tuple[np.ndarray, str, str | None, float | 
 
 def _path(m: Any) -> np.ndarray:
     t0 = float(getattr(m, "t_start", 0.0))
-    t1 = float(getattr(m, "t_end", t0 + m.duration))
+    t1 = motion_end(m)
     q = np.asarray(m.evaluate(np.linspace(t0, t1, _PATH_POINTS))[0], dtype=float)
     return q.reshape(-1, 3)
 
@@ -139,7 +139,7 @@ def time_domain_worst_case(motion: Any, *, error: float = APP_G_ERROR,
     dur = None if duration is None else float(duration)
     tasks = [_CornerRun(m, outer_loop, gains, plant, plant.perturbed(e, all_signs[k]), dur,
                         dict(options)) for k in idx]
-    span = float(getattr(m, "t_end", m.duration)) + 1.0 if dur is None else dur
+    span = motion_end(m) + 1.0 if dur is None else dur
     t0 = time.perf_counter()
     if _use_batched(batched, executor, outer_loop, gains, options):
         runs = simulate_corners(m, all_signs[idx], error=e, outer_loop=outer_loop, gains=gains,

@@ -83,6 +83,16 @@ def table_j2_motion(*, t_start: float = 0.0,
     return PointToPoint(_FOLDED, _EXTENDED, 2.0, 2.0, t_start=t_start, time_grid=time_grid)
 
 
+def motion_end(m: Any) -> float:
+    """The instant [s] a motion object ends: its ``t_end``, else ``t_start + duration``,
+    else ``duration`` (a protocol object without ``t_start`` starts at 0). Every default
+    run length (the end plus a tail) and the checks along a motion read it: a user object
+    with ``t_start`` but no ``t_end`` ended at its ``duration`` there, t_start too early."""
+    if hasattr(m, "t_end"):
+        return float(m.t_end)
+    return float(getattr(m, "t_start", 0.0)) + float(m.duration)
+
+
 def resolve_motion(spec: Any) -> Any:
     """A motion object from a report motion number 1-8 (:func:`motion`) or any object of the
     planner protocol (``evaluate``, ``reference_trajectory``, ``duration``): the one place
