@@ -65,10 +65,10 @@ class DacLimitCycle:
     def update(self, t: float, counts: np.ndarray) -> np.ndarray:
         """One sample at time ``t``: True where the chain now lasts ``hold_s``."""
         c = np.asarray(counts, dtype=float)
+        if not c.size or (c.max() < self.high and c.min() > self.low):   # no limit sample
+            return np.zeros(c.shape, dtype=bool)
         up, down = c >= self.high, c <= self.low
         hit = up | down
-        if not hit.any():
-            return np.zeros(hit.shape, dtype=bool)
         s = up * 1.0 - down
         opposite = hit & (self.sign == -s)
         rev = opposite & (t - self.t_hit <= self.gap_s + 1e-12)

@@ -144,6 +144,9 @@ def test_feeding_chunks_equals_the_sample_by_sample_rule(levels, lengths, chunks
         got = None if r is None else (start + r[0], r[1])
         start, i = stop, i + 1
     assert got == expect
+    if expect is None:     # the whole record fed: the same state, swing by swing
+        for name in ("sign", "t_hit", "t_rev", "first_reversal", "reversals"):
+            np.testing.assert_array_equal(getattr(det, name), getattr(ref, name), name)
 
 
 def test_bad_rule_settings_and_shapes_are_refused():
@@ -273,3 +276,53 @@ def test_the_vertical_stage_held_in_a_limit_cycle_diverges(monkeypatch):
     monkeypatch.setattr(vertical, "DacLimitCycle", lambda n: DacLimitCycle(n, hold_s=math.inf))
     r2 = run(30.0)
     assert r2.status.completed and np.mean(np.abs(r2.dac_counts[r2.t > 1.0]) >= HI) > 0.5
+
+
+# ------------------------------------------------------ the rule's edges (mutation work)
+def test_a_swing_at_2_5_hz_is_the_slowest_that_counts():
+    """Reversals exactly 2 x 0.1 s apart continue the chain (the module's 'above 2.5 Hz'
+    includes 2.5 Hz): a full-scale 2.5 Hz square wave reverses at 0.2, 0.4, 0.6, 0.8 s and
+    is found at its fourth reversal, 0.6 s after its first."""
+    t, c = _square(2.5, 2000)
+    k, det = _first_detection(t, c)
+    assert t[k] == pytest.approx(0.8) and det.reversals[0] == 4
+    assert det.first_reversal[0] == pytest.approx(0.2)
+
+
+def test_a_broken_chain_forgets_its_start_and_count():
+    """+FS at 0, -FS at 0.05, +FS at 0.10 (two swings), then -FS only 0.15 s after the last
+    limit sample: no swing, the chain is gone (no first reversal, no count, no last
+    reversal); +FS 0.05 s later starts a new chain there, it does not continue the old one
+    (0.30 - 0.10 = 0.2 s would have)."""
+    det = DacLimitCycle(1)
+    steps = [(0.0, HI, 0, None), (0.05, LO, 1, 0.05), (0.10, HI, 2, 0.05),
+             (0.25, LO, 0, None), (0.30, HI, 1, 0.30)]
+    for t, c, n, first in steps:
+        found = det.update(t, np.array([c]))
+        assert found.dtype == bool and not found.any()
+        assert det.reversals[0] == n and isinstance(det.reversals[0], np.integer)
+        if first is None:
+            assert math.isnan(det.first_reversal[0])
+        else:
+            assert det.first_reversal[0] == pytest.approx(first)
+    assert det.t_rev[0] == pytest.approx(0.30) and det.t_hit[0] == pytest.approx(0.30)
+
+
+def test_no_limit_sample_returns_a_boolean_nothing():
+    det = DacLimitCycle((3, 2))
+    out = det.update(0.0, np.zeros((3, 2)))
+    assert out.dtype == bool and out.shape == (3, 2) and not out.any()
+    assert det.reversals.dtype.kind == "i"
+    # a non-finite count (a diverging run's last sample) is no limit sample either
+    nan = np.full((3, 2), np.nan)
+    nan[0, 0] = HI
+    assert not det.update(0.001, nan).any()
+    assert det.sign[0, 0] == 1.0 and np.all(det.sign.ravel()[1:] == 0.0)
+    assert DacLimitCycle(0).update(0.0, np.zeros(0)).shape == (0,)
+
+
+def test_a_zero_hold_and_equal_limits_are_refused():
+    with pytest.raises(ValueError, match="hold_s positive"):
+        DacLimitCycle(3, hold_s=0.0)
+    with pytest.raises(ValueError, match="low must be below high"):
+        DacLimitCycle(3, low=5.0, high=5.0)
