@@ -4,9 +4,9 @@ A loop that is unstable (gains too high for the plant a model error or the flexi
 leave, an inner law that does not hold) diverges without bound when nothing limits the
 torque. With the 16-bit DAC modelled it does not: the DAC clips the command at its limits
 (eq. 2.8), the joints swing in a bounded oscillation at full torque, and the run would
-complete with finite but meaningless errors (a PD at 70 Hz on a 40 % heavy model: the
-DAC at +32767 / -32768 counts in half the samples of the run's last 0.5 s, max errors of
-300-3300 counts). The safety checks of ``simulate``, ``simulate_arm`` and
+complete with finite but meaningless errors (README's example, the PD at 70 Hz on a
+model 40 % heavy, motion 1 for 2 s: the DAC at +32767 / -32768 counts in 38-50 % of the
+last 0.5 s, max errors of 314 / 972 / 3312 counts). The safety checks of ``simulate``, ``simulate_arm`` and
 ``batched.simulate_corners`` call that the loop diverging (status ``diverged``, the record
 cut where it is found).
 
