@@ -33,8 +33,11 @@ the same pieces, not a second model:
   outer loop's inputs) and ``motion.evaluate`` (the error), as ``simulate``;
 * safety stops: ``simulate`` checks after every chunk of ``check_interval_s``; the first
   sample beyond the error bound or at a stopper ends the record there (same reason,
-  joint, time). A corner whose state turns non-finite before its stop is decided is
-  rerun on the Drake diagram (``via_drake``): divergence is Drake's to report.
+  joint, time), and so does a limit cycle at the DAC's limits
+  (:mod:`scara_drake.limit_cycle`, fed every sample's DAC counts, the last sample's too;
+  a bound and a limit cycle at the same sample: the bound, as ``simulate``). A corner
+  whose state turns non-finite before its stop is decided is rerun on the Drake diagram
+  (``via_drake``): divergence is Drake's to report.
 
 Where the two differ, and by how much (measured, tests/test_batched.py and
 scripts/bench_time_domain_worst_case.py): the matrix products, the inverse dynamics
@@ -343,9 +346,9 @@ def _decouple(ahat: np.ndarray, q: np.ndarray, qd: np.ndarray, u: np.ndarray):
     return tau, bad
 
 
-def _dac(s: _Setup, tau_cmd: np.ndarray) -> np.ndarray:
+def _dac(s: _Setup, tau_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """eq. 2.8 as ``systems.hardware.make_dac``: counts = sat(round(Kc tau)), tau = counts
-    / Ka (joint-major)."""
+    / Ka (joint-major); returns (tau, counts)."""
     counts = tau_cmd * s.kc
     if s.opts.dac:
         counts = np.clip(_round(counts, -0.5, 0.5), float(DAC_MIN_COUNTS),
@@ -415,9 +418,13 @@ def _sample(s: _Setup, st: _State, n: int):
     return cof, h, q_meas, q_true
 
 
-def _step(s: _Setup, st: _State, n: int, cof, h: np.ndarray, q_meas: np.ndarray) -> None:
-    """Controller and plant from nT to (n+1)T: the fused outer loop, the decoupler, the
-    DAC into the ZOH, the flexible modes, and one RK2 step under the held torque."""
+def _command(s: _Setup, st: _State, n: int, q_meas: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The command computed from the sample at nT: the fused outer loop's output, the
+    decoupler and the DAC; the DAC counts go to the limit-cycle rule (a corner not yet
+    stopped stops there, kind 3: ``simulate``'s rule on the same logged counts). Returns
+    (the outer loop's [state; input], the DAC's torque, the decoupler's non-finite
+    corners or None)."""
     K = q_meas.shape[1]
     inp = np.vstack([q_meas, np.broadcast_to(s.ref_inputs[n][:, None], (9, K))])
     if s.ref_cols != tuple(range(12)):
@@ -432,6 +439,13 @@ def _step(s: _Setup, st: _State, n: int, cof, h: np.ndarray, q_meas: np.ndarray)
         if new.any():
             st.stop[new], st.kind[new] = n, 3
             st.joint[new] = np.argmax(found[:, new], axis=0)
+    return xu, z_new, bad
+
+
+def _step(s: _Setup, st: _State, n: int, cof, h: np.ndarray, q_meas: np.ndarray) -> None:
+    """Controller and plant from nT to (n+1)T: the command (:func:`_command`) into the
+    ZOH, the flexible modes, and one RK2 step under the held torque."""
+    xu, z_new, bad = _command(s, st, n, q_meas)
     st.xc = s.upd(xu)
     st.xf = s.flex_upd(np.vstack([st.xf, st.z]))
     st.z = z_new
@@ -485,6 +499,8 @@ def _run(s: _Setup, ahat: np.ndarray, record: bool, report) -> dict[str, Any]:
             if rec is not None:
                 rec["q_true"][st.idx, n] = q_true.T
                 rec["q"][st.idx, n] = q_meas.T
+            if n == N1 - 1 and s.opts.dac:   # the last sample's command, which simulate
+                _command(s, st, n, q_meas)   # logs and checks too (no step follows)
             done = st.bad | (st.stop >= 0) & ends[n] if n < N1 - 1 else \
                 np.ones(st.idx.size, bool)
             if done.any():

@@ -236,6 +236,21 @@ def test_batched_corners_report_the_limit_cycle_as_simulate_does():
     assert runs.reason == ("completed", "diverged")
 
 
+def test_batched_corners_check_the_last_samples_command_as_simulate_does():
+    """A run that ends on the sample where the limit cycle is found (0.529 s, the README's
+    stop): simulate logs and checks the command of its last sample, so the batched path
+    must too (it computed no command there, no step following it: 'completed')."""
+    d = 0.529
+    r = simulate(build_closed_loop(outer_loop="pd", motion=1, gains=FAST_PD,
+                                   model_params=HEAVY, flexible=False, fused=True), d)
+    assert r.status.reason == "diverged" and r.status.time == pytest.approx(d)
+    runs = simulate_corners(1, [HEAVY], outer_loop="pd", gains=FAST_PD, flexible=False,
+                            duration=d)
+    assert runs.run(0)[1:] == (r.status.reason, r.status.joint, pytest.approx(d))
+    np.testing.assert_allclose(runs.max_error_rad[0], np.max(np.abs(r.error), axis=0),
+                               rtol=1e-9, atol=1e-12)
+
+
 def test_an_arm_held_in_a_limit_cycle_diverges(monkeypatch):
     arm = load_arm(default_sdf_path().with_name("two_link.sdf"))
     move = ArmMove((0.2, 0.5), (1.0, -0.4), 1.0)
