@@ -251,6 +251,38 @@ def test_batched_corners_check_the_last_samples_command_as_simulate_does():
                                rtol=1e-9, atol=1e-12)
 
 
+def test_a_bound_and_a_limit_cycle_at_the_same_sample_stop_as_the_bound(monkeypatch):
+    """A tie: with a hold of 0.477 s the elbow's chain (from 0.028 s) is found at its
+    reversal at 0.505 s, the sample where the wrist's error first exceeds 4.41e-3 rad
+    (4.420e-3 there, at most 4.406e-3 before). simulate and the batched path both report
+    the bound (whole-record chunks and a chunk ending on that sample alike); the rule alone
+    stops there too."""
+    import scara_drake.batched as batched
+
+    def rule(shape):
+        return DacLimitCycle(shape, hold_s=0.505 - 0.028)
+
+    monkeypatch.setattr(simulation, "DacLimitCycle", rule)
+    monkeypatch.setattr(batched, "DacLimitCycle", rule)
+
+    def both(bound, check):
+        kw = dict(outer_loop="pd", gains=FAST_PD, flexible=False, error_bound_rad=bound)
+        r = simulate(build_closed_loop(motion=1, model_params=HEAVY, fused=True, **kw),
+                     0.6, check_interval_s=check)
+        runs = simulate_corners(1, [HEAVY], duration=0.6, check_interval_s=check, **kw)
+        assert runs.run(0)[1:] == (r.status.reason, r.status.joint,
+                                   pytest.approx(r.status.time))
+        return r.status
+
+    alone = both(0.05, 1.0)                       # the rule alone: found at 0.505 s
+    assert (alone.reason, alone.joint, alone.time) == ("diverged", "elbow",
+                                                        pytest.approx(0.505))
+    for check in (1.0, 0.505):
+        st_ = both(4.41e-3, check)
+        assert (st_.reason, st_.joint, st_.time) == ("error_bound", "wrist",
+                                                      pytest.approx(0.505))
+
+
 def test_an_arm_held_in_a_limit_cycle_diverges(monkeypatch):
     arm = load_arm(default_sdf_path().with_name("two_link.sdf"))
     move = ArmMove((0.2, 0.5), (1.0, -0.4), 1.0)
