@@ -6,9 +6,10 @@ torque. With the 16-bit DAC modelled it does not: the DAC clips the command at i
 (eq. 2.8), the joints swing in a bounded oscillation at full torque, and the run would
 complete with finite but meaningless errors (a PD at 70 Hz on a 40 % heavy model: the
 DAC at +32767 / -32768 counts in half the samples of the run's last 0.5 s, max errors of
-300-3300 counts). The safety checks of ``simulate``, ``simulate_arm`` and
-``batched.simulate_corners`` call that the loop diverging (status ``diverged``, the record
-cut where it is found).
+300-3300 counts). The safety checks of ``simulate``, ``simulate_arm``,
+``vertical.simulate_vertical`` and ``batched.simulate_corners`` call that the loop
+diverging (status ``diverged``, the record cut where it is found; an error bound or a
+stopper reached at the same sample is the stop reported).
 
 The rule (:class:`DacLimitCycle`), per joint: the DAC command alternates between its two
 limits for at least :data:`LIMIT_CYCLE_HOLD_S` (0.5 s), every reversal (a limit sample of

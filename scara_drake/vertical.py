@@ -712,7 +712,8 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
     over which the force is constant, or the divisor of it that keeps the friction's
     stick time / regularised sign stable). Safety stops (status): a stroke end
     (0 or 0.88 m), |error| beyond ``loop.error_bound_m``; ``diverged`` for a non-finite or
-    absurd state (:func:`_check`); the result is cut at that instant.
+    absurd state (:func:`_check`) or, with the DAC modelled (``loop.dac``), a limit cycle
+    at its limits (:mod:`scara_drake.limit_cycle`); the result is cut at that instant.
     """
     if loop.logger is None:
         raise ValueError("this loop was built with log=False; simulate_vertical needs its logger")
