@@ -398,15 +398,19 @@ def test_bandwidth_floor_fails_a_loop_slower_than_the_grid():
     T_ideal = abs((2 * 2 * PI * wd * 1j * w + (2 * PI * wd) ** 2) / (1j * w + 2 * PI * wd) ** 2)
     assert T_ideal == pytest.approx(2 ** -0.5, rel=1e-9) and bw_ideal < 0.1
     gains = sd.OuterLoopGains(wd_hz=(wd, wd, wd))
-    with pytest.raises(AssertionError) as info:
-        assert_loop_margins("folded", outer_loop="pd", gains=gains, min_bandwidth_hz=10.0)
-    msg = str(info.value)
-    assert "3 bound(s) violated" in msg
-    for joint in sd.REVOLUTE_JOINTS:
-        line = next(x for x in msg.splitlines() if x.strip().startswith(joint))
-        found = re.search(r"closed-loop bandwidth ([\d.]+) Hz is below", line)
-        assert float(found.group(1)) <= 0.1           # at most the grid's first point
-    assert_loop_margins("folded", outer_loop="pd", gains=gains, min_bandwidth_hz=0.01)
+    # the built-in PD and the same PD as a wiring function (the custom loop's path)
+    for structure in ("pd", functools.partial(wire_outer_loop, outer_loop="pd")):
+        with pytest.raises(AssertionError) as info:
+            assert_loop_margins("folded", outer_loop=structure, gains=gains,
+                                min_bandwidth_hz=10.0)
+        msg = str(info.value)
+        assert "3 bound(s) violated" in msg
+        for joint in sd.REVOLUTE_JOINTS:
+            line = next(x for x in msg.splitlines() if x.strip().startswith(joint))
+            found = re.search(r"closed-loop bandwidth ([\d.]+) Hz is below", line)
+            assert float(found.group(1)) <= 0.1           # at most the grid's first point
+        assert_loop_margins("folded", outer_loop=structure, gains=gains,
+                            min_bandwidth_hz=0.01)
 
 
 def test_phase_margin_bound_counts_every_crossing_of_a_lifted_mode():

@@ -53,6 +53,7 @@ from scara_drake.analysis import (
     sampled_plant,
     worst_case_decoupling,
 )
+from scara_drake.analysis.margins import closed_loop_bandwidth
 from scara_drake.constants import APP_G_ERROR
 from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS, settling_start
 from scara_drake.validators import as_q, renamed_keyword
@@ -431,6 +432,12 @@ def assert_decoupled(q: Any, *, error: float = APP_G_ERROR, margin_db: float = 0
 # --------------------------------------------------------------------------- loop shaping
 @dataclass(frozen=True)
 class _Loop:
+    """A loop for :func:`assert_loop_margins`; ``bandwidth_hz`` per joint by
+    :func:`scara_drake.analysis.margins.closed_loop_bandwidth` (the grid's first frequency
+    when |T| is below 1/sqrt 2 there already: ``LoopMargins.bandwidth_hz`` is None then,
+    which the check read as 'above the grid' until 2026-12-24, so a 0.02 Hz PD passed
+    ``min_bandwidth_hz = 10``; None, above the grid, only when |T| never falls below)."""
+
     stable: bool
     margins: tuple[LoopMargins, LoopMargins, LoopMargins]
     bandwidth_hz: tuple[float | None, float | None, float | None]
@@ -461,20 +468,6 @@ def _wiring_controller(wiring: Callable, gains: Any, period: float) -> LinearMod
                          f"blocks must be discrete and scalar-convertible") from None
 
 
-def _bandwidths(margins: Sequence[LoopMargins], L_first: np.ndarray, f_first: float
-                ) -> tuple:
-    """Each joint's closed-loop bandwidth for the floor: the margins' -3 dB crossing; the
-    grid's first frequency when |T| is below 1/sqrt 2 there already (the bandwidth is at
-    most that: ``LoopMargins.bandwidth_hz`` is None then, which the check read as 'above
-    the grid', so until 2026-12-24 a 0.02 Hz PD passed ``min_bandwidth_hz = 10``); None
-    (above the grid) only when |T| never falls below."""
-    out = []
-    for m, L0 in zip(margins, L_first, strict=True):
-        below = abs(L0 / (1.0 + L0)) < 2.0 ** -0.5
-        out.append(float(f_first) if m.bandwidth_hz is None and below else m.bandwidth_hz)
-    return tuple(out)
-
-
 def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> _Loop:
     """:func:`scara_drake.analysis.open_loop` for a wiring function: L = -C P with the same
     sampled plant (perfect decoupler, flexible modes, ZOH + App. M delay)."""
@@ -487,14 +480,14 @@ def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> 
     margins = tuple(refine_sensitivity_peaks(
         [loop_margins(Ld[:, j], f) for j in range(3)], f, Ld,
         lambda x: -np.einsum("fjk,fkj->fj", C.frf(x), P.frf(x))))
-    return _Loop(stable, margins, _bandwidths(margins, Ld[0], f[0]), float(f[-1]))
+    return _Loop(stable, margins, tuple(closed_loop_bandwidth(Ld[:, j], f) for j in range(3)),
+                 float(f[-1]))
 
 
 def _builtin_loop(q: np.ndarray, outer_loop: str, gains: Any, f: np.ndarray) -> _Loop:
     la = open_loop(q, outer_loop=outer_loop, gains=gains, freqs_hz=f)
     margins = tuple(jl.margins for jl in la.joints)     # peaks refined between the points
-    return _Loop(la.closed_loop_stable, margins,
-                 _bandwidths(margins, np.diagonal(la.L[0]), la.freqs_hz[0]),
+    return _Loop(la.closed_loop_stable, margins, tuple(jl.bandwidth_hz for jl in la.joints),
                  float(f[-1]))
 
 
