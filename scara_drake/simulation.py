@@ -363,7 +363,12 @@ def plant_step_s(period: float, max_step_s: float = MAX_PLANT_STEP_S) -> float:
     integration accuracy (the RK2 error grows with h^2: at 250 Hz one step per period put
     12 encoder counts between the tracking errors of RK2 and of RK3 at 1e-10).
     ``max_step_s``: a shorter bound (an arm's stiff joint damping,
-    :attr:`~scara_drake.arm_loop.ArmClosedLoop.damping_step_s`)."""
+    :attr:`~scara_drake.arm_loop.ArmClosedLoop.damping_step_s`; +inf: none). ValueError
+    naming a ``period`` or ``max_step_s`` that is not positive (a NaN, 0 or a negative
+    bound was ignored or divided by)."""
+    for name, x in (("period", period), ("max_step_s", max_step_s)):
+        if not float(x) > 0.0 or (name == "period" and not math.isfinite(float(x))):
+            raise ValueError(f"plant_step_s: {name} must be a positive time [s], got {x!r}")
     n = max(1, math.ceil(float(period) / min(MAX_PLANT_STEP_S, float(max_step_s)) - 1e-9))
     return float(period) / n
 

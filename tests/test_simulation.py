@@ -703,6 +703,16 @@ def test_the_plants_rk2_step_is_at_most_a_millisecond():
         h = plant_step_s(period)
         assert h <= 1e-3 * (1 + 1e-12) and period / h == pytest.approx(n, rel=1e-12), period
     assert plant_step_s(1e-3) == 1e-3           # the report's 1 kHz: one step, bit for bit
+    # a shorter bound (an arm's stiff damping) splits the period; +inf is no bound
+    assert plant_step_s(1e-3, 3e-4) == pytest.approx(2.5e-4, rel=1e-12)
+    assert plant_step_s(1e-3, math.inf) == 1e-3
+    for bad in (0.0, -1e-3, math.nan):          # 0 divided, -1e-3 and NaN were ignored
+        with pytest.raises(ValueError, match=rf"max_step_s must be a positive time \[s\], "
+                                             rf"got {bad!r}"):
+            plant_step_s(1e-3, bad)
+    for bad in (0.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="period must be a positive time"):
+            plant_step_s(bad)
 
 
 def test_a_slow_servo_rate_keeps_the_plants_integration_accurate():
