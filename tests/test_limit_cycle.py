@@ -288,15 +288,17 @@ def test_an_arm_held_in_a_limit_cycle_diverges(monkeypatch):
     move = ArmMove((0.2, 0.5), (1.0, -0.4), 1.0)
     n = len(arm.uncertain_parameters)
 
-    def run(wd, error):
+    def run(wd, error, check=0.5):
         return simulate(build_closed_loop(LoopConfig(
             outer_loop="pd", motion=move, plant_params=arm,
             model_params=arm.perturbed(error, np.ones(n)),
-            gains=ArmGains(wd_hz=(wd, wd), zeta=(1.0, 1.0)))), 2.0)
+            gains=ArmGains(wd_hz=(wd, wd), zeta=(1.0, 1.0)))), 2.0, check_interval_s=check)
 
     bad = run(80.0, 0.3)
     assert bad.status.reason == "diverged" and "swung between its limits" in bad.status.message
     assert bad.t[-1] == pytest.approx(bad.status.time)
+    # the rule's state carries over the chunks: 0.05 s chunks find it at the same sample
+    assert run(80.0, 0.3, check=0.05).status == bad.status
     assert run(40.0, 0.2).status.completed        # the same model error at half the gains
     _without_rule(monkeypatch)
     r2 = run(80.0, 0.3)                              # it swings on, long after the move
@@ -311,14 +313,16 @@ def test_the_vertical_stage_held_in_a_limit_cycle_diverges(monkeypatch):
     import scara_drake.vertical as vertical
     from scara_drake.systems.vertical import VerticalPdGains
 
-    def run(gain):
+    def run(gain, check=1.0):
         return vertical.simulate_vertical(vertical.build_vertical_loop(
-            "pd", vertical.step_reference(0.01), pd_gains=VerticalPdGains(gain=gain)), 2.0)
+            "pd", vertical.step_reference(0.01), pd_gains=VerticalPdGains(gain=gain)), 2.0,
+            check_interval_s=check)
 
     bad = run(30.0)
     assert bad.status.reason == "diverged" and bad.status.joint == "vertical"
     assert "swung between its limits" in bad.status.message
     assert bad.t[-1] == pytest.approx(bad.status.time) and 0.5 < bad.status.time < 0.6
+    assert run(30.0, check=0.05).status == bad.status    # chunked: the same sample
     assert run(1.0).status.completed
     monkeypatch.setattr(vertical, "DacLimitCycle", lambda n: DacLimitCycle(n, hold_s=math.inf))
     r2 = run(30.0)
