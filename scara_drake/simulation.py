@@ -291,6 +291,21 @@ def limit_cycle_status(cycle: DacLimitCycle, names: Any, t_found: float, j: int
         f"bounds (a limit cycle of an unstable loop)")
 
 
+def limit_cycle_before(cycle: DacLimitCycle, t: np.ndarray, counts: np.ndarray, start: int,
+                       status: SimulationStatus | None, names: Any
+                       ) -> SimulationStatus | None:
+    """The chunk check of an arm's or the vertical stage's run: ``cycle`` fed the DAC
+    ``counts`` (samples, joints) of samples [start:] up to, not including, the sample of
+    ``status`` (the chunk's first other stop, None: every sample; a limit cycle found at
+    that same sample leaves the stop), and :func:`limit_cycle_status` if it finds one
+    there, else ``status``."""
+    n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
+    found = cycle.feed(t[start:n], counts[start:n]) if n > start else None
+    if found is None:
+        return status
+    return limit_cycle_status(cycle, names, float(t[start + found[0]]), found[1])
+
+
 #: The input check of :mod:`scara_drake.validators` on a non-finite signal
 #: (``as_q``-style: "q must be finite, got [nan, nan, nan]").
 _NONFINITE_INPUT = re.compile(r"^\w+ must be finite, got \[")
@@ -751,12 +766,8 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
         t, sig = _collect(loop, context)
         status = _status(loop, t, sig)
         if loop.hardware.dac:           # a limit cycle before the first other violation
-            n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
-            found = cycle.feed(t[checked:n], sig["dac_counts"][checked:n]) \
-                if n > checked else None
-            if found is not None:
-                status = limit_cycle_status(cycle, loop.joint_names,
-                                            float(t[checked + found[0]]), found[1])
+            status = limit_cycle_before(cycle, t, sig["dac_counts"], checked, status,
+                                        loop.joint_names)
         checked = t.size
         if status is not None:
             break

@@ -44,7 +44,7 @@ from .simulation import (
     SimulationStatus,
     _drake_failure,
     advance_times,
-    limit_cycle_status,
+    limit_cycle_before,
 )
 from .systems.plant import make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
@@ -759,12 +759,8 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
         status = _check(loop, t, data[sl["z_true"]][0], z_ref - data[sl["z_measured"]][0],
                         checked)
         if loop.dac:                    # a limit cycle before the first other stop
-            n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
-            found = cycle.feed(t[checked:n], data[sl["dac_counts"]][0][checked:n, None]) \
-                if n > checked else None
-            if found is not None:
-                status = limit_cycle_status(cycle, ("vertical",),
-                                            float(t[checked + found[0]]), 0)
+            status = limit_cycle_before(cycle, t, data[sl["dac_counts"]][0][:, None],
+                                        checked, status, ("vertical",))
         checked = t.size
         if status is not None:
             break

@@ -149,6 +149,25 @@ def test_feeding_chunks_equals_the_sample_by_sample_rule(levels, lengths, chunks
             np.testing.assert_array_equal(getattr(det, name), getattr(ref, name), name)
 
 
+def test_the_chunk_check_of_arms_and_the_vertical_stage_leaves_a_tie_to_the_other_stop():
+    """simulation.limit_cycle_before: a 50 Hz square wave is found at 0.51 s; a stop at
+    that same sample stays the stop, a stop one sample later gives way to the limit cycle
+    (found at 0.51 s, 51 swings), no stop: the limit cycle; samples before ``start`` are
+    not fed again (a chunk from 0.3 s: a chain starting at 0.31 s, found at 0.81 s)."""
+    from scara_drake.simulation import SimulationStatus, limit_cycle_before
+    t, c = _square(50.0, 1000)
+    counts = c[:, None]
+    for t_stop, expect in ((0.51, "error_bound"), (0.511, "diverged"), (None, "diverged")):
+        stop = None if t_stop is None else SimulationStatus(False, "error_bound", "j", t_stop)
+        got = limit_cycle_before(DacLimitCycle(1), t, counts, 0, stop, ("j",))
+        assert got.reason == expect
+        if expect == "diverged":
+            assert got.time == pytest.approx(0.51) and "51 times from t = 0.0100 s" in got.message
+    got = limit_cycle_before(DacLimitCycle(1), t, counts, 300, None, ("j",))
+    assert got.time == pytest.approx(0.81)
+    assert limit_cycle_before(DacLimitCycle(1), t, counts, 1000, None, ("j",)) is None
+
+
 def test_bad_rule_settings_and_shapes_are_refused():
     with pytest.raises(ValueError, match="gap_s must be positive"):
         DacLimitCycle(3, gap_s=0.0)
