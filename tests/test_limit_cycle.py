@@ -242,7 +242,7 @@ def test_a_stable_loop_that_saturates_the_dac_both_ways_completes():
 def test_batched_corners_report_the_limit_cycle_as_simulate_does():
     models = [ScaraParameters.nominal(), HEAVY]
     runs = simulate_corners(1, models, outer_loop="pd", gains=FAST_PD, flexible=False,
-                            duration=1.2)
+                            duration=1.2, record=True)
     for k, model in enumerate(models):
         r = simulate(build_closed_loop(outer_loop="pd", motion=1, gains=FAST_PD,
                                        model_params=model, flexible=False, fused=True), 1.2,
@@ -252,6 +252,10 @@ def test_batched_corners_report_the_limit_cycle_as_simulate_does():
         assert t_stop == (None if r.status.completed else pytest.approx(r.status.time))
         np.testing.assert_allclose(emax, np.max(np.abs(r.error), axis=0), rtol=1e-9,
                                    atol=1e-12)
+        # the record is cut where simulate cuts it (NaN after the stop's sample)
+        kept = np.isfinite(runs.q[k]).all(axis=1)
+        assert kept.sum() == r.t.size and kept[:r.t.size].all()
+        np.testing.assert_allclose(runs.q[k][kept], r.signals["q"], atol=1e-12)
     assert runs.reason == ("completed", "diverged")
 
 
