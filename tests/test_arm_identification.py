@@ -136,11 +136,18 @@ def test_arm_estimate_checks_its_inputs():
     for bad in (-1.0, float("nan"), 0.0):
         with pytest.raises(ValueError, match=r"cutoff_hz must be positive"):
             identification.estimate_base_parameters(tt, q, tau, arm=arm, cutoff_hz=bad)
-    for bad in (0, 2.5, 9, True):
+    # None, text and NaN: a TypeError or int()'s own message, not naming the option
+    for bad in (0, 2.5, 9, True, None, "4", float("nan")):
         with pytest.raises(ValueError, match=r"filter_order must be an integer 1-8"):
             identification.estimate_base_parameters(tt, q, tau, arm=arm, filter_order=bad)
+    for bad in (None, "x", float("inf")):
+        with pytest.raises(ValueError, match=r"max_samples must be an integer >= "):
+            identification.estimate_base_parameters(tt, q, tau, arm=arm, max_samples=bad)
     # no candidate (None came back) or no grid point
     for name in ("candidates", "points"):
-        for bad in (0, -2, 1.5):
+        for bad in (0, -2, 1.5, None, "8", float("nan")):
             with pytest.raises(ValueError, match=rf"{name} must be a positive integer"):
                 identification.arm_excitation_trajectory(arm, 10.0, **{name: bad})
+    for bad in (None, "5", 2):
+        with pytest.raises(ValueError, match=r"harmonics must be an integer >= 3"):
+            identification.arm_excitation_trajectory(arm, 10.0, harmonics=bad)

@@ -68,6 +68,18 @@ class ArmBaseParameterEstimate:
                 "n_samples": self.n_samples, "cutoff_hz": self.cutoff_hz}
 
 
+def _whole(value: Any) -> bool:
+    """``value`` is an integer number (an int, or a float without a fraction; not a bool,
+    text, None or NaN): the integer options' check, which int() of None or text turned
+    into a TypeError or int()'s own message."""
+    if isinstance(value, bool | str):
+        return False
+    try:
+        return int(value) == value
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
 def _series(name: str, x: Any, n_rows: int, n: int, joints: tuple[str, ...]) -> np.ndarray:
     try:
         arr = np.asarray(x, dtype=float)
@@ -135,15 +147,13 @@ def estimate_arm_base_parameters(t: Any, q: Any, tau: Any, *, arm: Arm,
     fc, shift = float(cutoff_hz), float(tau_shift_s)
     if not (math.isfinite(fc) and fc > 0.0):        # as the SCARA's estimate checks them
         raise ValueError(f"cutoff_hz must be positive and finite [Hz], got {cutoff_hz!r}")
-    if isinstance(filter_order, bool) or int(filter_order) != filter_order \
-            or not 1 <= filter_order <= 8:
+    if not _whole(filter_order) or not 1 <= filter_order <= 8:
         raise ValueError(f"filter_order must be an integer 1-8, got {filter_order!r}")
     trim = 3.0 / fc + abs(shift) if trim_s is None else float(trim_s)
     if not (math.isfinite(trim) and trim >= 0 and math.isfinite(shift)):
         raise ValueError(f"trim_s and tau_shift_s must be finite (trim >= 0), got {trim_s!r}, "
                          f"{tau_shift_s!r}")
-    if isinstance(max_samples, bool) or int(max_samples) != max_samples \
-            or max_samples < MIN_SAMPLES:
+    if not _whole(max_samples) or max_samples < MIN_SAMPLES:
         raise ValueError(f"max_samples must be an integer >= {MIN_SAMPLES}, got {max_samples!r}")
     sos = _lowpass(T, fc, int(filter_order))
     keep = np.flatnonzero((tt >= tt[0] + trim - 1e-12) & (tt <= tt[-1] - trim + 1e-12))
@@ -246,10 +256,10 @@ def arm_excitation_trajectory(arm: Arm, duration_s: float, *, harmonics: int = 5
     if not (f0 > 0 and d > 0 and round(periods) >= 1 and abs(periods - round(periods)) < 1e-6):
         raise ValueError(f"duration_s must be a positive whole number of periods 1/base_hz = "
                          f"{1 / f0 if f0 > 0 else math.inf:g} s, got {duration_s!r}")
-    if isinstance(harmonics, bool) or int(harmonics) != harmonics or harmonics < 3:
+    if not _whole(harmonics) or harmonics < 3:
         raise ValueError(f"harmonics must be an integer >= 3, got {harmonics!r}")
     for name, value in (("candidates", candidates), ("points", points)):
-        if isinstance(value, bool) or int(value) != value or value < 1:
+        if not _whole(value) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
     n, K = arm.num_joints, int(harmonics)
     q0 = np.zeros(n) if q_center is None else np.asarray(q_center, dtype=float)
