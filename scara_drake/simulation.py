@@ -215,18 +215,23 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
         err = np.abs(q_ref - q) > opts.error_bound_rad
     if failure is not None or bad.any():
         return _diverged(closed_loop, t[start:], q_true, q_ref - q, bad, limit, err, failure)
+    status = _bound_status(closed_loop, t[start:], q_true, q_ref - q, limit, err)
+    if cycle is not None and opts.dac:      # a limit cycle before it (a tie: the bound)
+        status = limit_cycle_before(cycle, t, sig["dac_counts"], start, status,
+                                    REVOLUTE_JOINTS)
+    return status
+
+
+def _bound_status(closed_loop: ClosedLoop, t: np.ndarray, q_true: np.ndarray, e: np.ndarray,
+                  limit: np.ndarray, err: np.ndarray) -> SimulationStatus | None:
+    """The first sample's stop of samples ``t`` at a stopper (``limit``) or beyond the
+    error bound (``err``; the stopper first within a sample), or None."""
     any_row = limit.any(axis=1) | err.any(axis=1)
-    k_cycle = None
-    if cycle is not None and opts.dac:
-        n = int(np.argmax(any_row)) if any_row.any() else any_row.size   # a tie: the bound
-        k_cycle = cycle.feed(t[start:start + n], sig["dac_counts"][start:start + n])
-    if k_cycle is not None:
-        return limit_cycle_status(cycle, REVOLUTE_JOINTS, float(t[start + k_cycle[0]]),
-                                  k_cycle[1])
     if not any_row.any():
         return None
+    qlim, bound = closed_loop.plant_params.q_limit, closed_loop.options.error_bound_rad
     k = int(np.argmax(any_row))
-    tk = float(t[start + k])
+    tk = float(t[k])
     for j, name in enumerate(REVOLUTE_JOINTS):
         if limit[k, j]:
             return SimulationStatus(
@@ -237,8 +242,8 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     name = REVOLUTE_JOINTS[j]
     return SimulationStatus(
         False, "error_bound", name, tk,
-        f"{name} tracking error {q_ref[k, j] - q[k, j]:+.4g} rad exceeded the bound "
-        f"{opts.error_bound_rad:g} rad at t = {tk:.4f} s; brakes clamped")
+        f"{name} tracking error {e[k, j]:+.4g} rad exceeded the bound "
+        f"{bound:g} rad at t = {tk:.4f} s; brakes clamped")
 
 
 def _diverged(closed_loop: ClosedLoop, t: np.ndarray, q_true: np.ndarray, e: np.ndarray,
