@@ -21,7 +21,14 @@ bound an error is at most 21 times the one that saturates the DAC (the shoulder,
 at wd = 50 Hz: 250 N m / (M11 kp) = 2.3e-3 rad), so full-scale swings of a stable loop
 outlast 0.5 s only when zeta wn < ln(21) / 0.5 s = 6.1 1/s (zeta < 0.02 at 50 Hz). A motion that
 asks for more torque than the DAC gives saturates with one sign per acceleration phase:
-one reversal, not a chain.
+one reversal, not a chain -- for a point-to-point move. A reference that reverses an
+acceleration beyond the DAC faster than 2.5 Hz for 0.5 s does chain, and the rule cannot
+tell it from an unstable loop: with the 0.05 rad bound the errors stop it first (30 wrist
+moves of 0.5 rad at 3400 rad/s^2 without dwell, extended, the observer-corrector loop,
+rigid: the wrist's error bound at 0.021 s), but with the bound raised to 1 rad the same
+stable loop is stopped as diverged (the elbow, 0.522 s), where without the rule it
+completes and every joint settles, the elbow last, 0.52 s after the motion
+(tests/test_limit_cycle.py).
 """
 
 from __future__ import annotations

@@ -239,6 +239,31 @@ def test_a_stable_loop_that_saturates_the_dac_both_ways_completes():
     assert r.metrics()["wrist"]["settling_time_s"] is not None
 
 
+def test_the_rule_cannot_tell_a_fast_infeasible_reference_from_a_limit_cycle(monkeypatch):
+    """The module docstring's limitation: 30 back-to-back wrist moves of 0.5 rad at
+    3400 rad/s^2 (extended, observer-corrector, rigid) chain the DAC's reversals; with the
+    0.05 rad bound the wrist's error stops the run first; with a 1 rad bound the stable
+    loop is called diverged, and without the rule it completes and every joint settles."""
+    from scara_drake.trajectory import MoveSequence
+    a, b = (0.0, math.pi, math.pi), (0.0, math.pi, math.pi + 0.5)
+    m = MoveSequence([PointToPoint(a if k % 2 == 0 else b, b if k % 2 == 0 else a, 100.0,
+                                   3400.0) for k in range(30)], dwell=0.0)
+
+    def run(bound):
+        return simulate(build_closed_loop(outer_loop="observer_corrector", motion=m,
+                                          flexible=False, error_bound_rad=bound))
+
+    st_ = run(0.05).status
+    assert (st_.reason, st_.joint, st_.time) == ("error_bound", "wrist", pytest.approx(0.021))
+    st_ = run(1.0).status
+    assert (st_.reason, st_.joint, st_.time) == ("diverged", "elbow", pytest.approx(0.522))
+    _without_rule(monkeypatch)
+    r = run(1.0)
+    assert r.status.completed                 # the motion plus 1 s: every joint settles
+    settle = [r.metrics()[n]["settling_time_s"] for n in ("shoulder", "elbow", "wrist")]
+    np.testing.assert_allclose(settle, [0.253, 0.517, 0.229], atol=0.01)
+
+
 def test_batched_corners_report_the_limit_cycle_as_simulate_does():
     models = [ScaraParameters.nominal(), HEAVY]
     runs = simulate_corners(1, models, outer_loop="pd", gains=FAST_PD, flexible=False,
