@@ -215,18 +215,23 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
         err = np.abs(q_ref - q) > opts.error_bound_rad
     if failure is not None or bad.any():
         return _diverged(closed_loop, t[start:], q_true, q_ref - q, bad, limit, err, failure)
+    status = _bound_status(closed_loop, t[start:], q_true, q_ref - q, limit, err)
+    if cycle is not None and opts.dac:      # a limit cycle before it (a tie: the bound)
+        status = limit_cycle_before(cycle, t, sig["dac_counts"], start, status,
+                                    REVOLUTE_JOINTS)
+    return status
+
+
+def _bound_status(closed_loop: ClosedLoop, t: np.ndarray, q_true: np.ndarray, e: np.ndarray,
+                  limit: np.ndarray, err: np.ndarray) -> SimulationStatus | None:
+    """The first sample's stop of samples ``t`` at a stopper (``limit``) or beyond the
+    error bound (``err``; the stopper first within a sample), or None."""
     any_row = limit.any(axis=1) | err.any(axis=1)
-    k_cycle = None
-    if cycle is not None and opts.dac:
-        n = int(np.argmax(any_row)) if any_row.any() else any_row.size   # a tie: the bound
-        k_cycle = cycle.feed(t[start:start + n], sig["dac_counts"][start:start + n])
-    if k_cycle is not None:
-        return limit_cycle_status(cycle, REVOLUTE_JOINTS, float(t[start + k_cycle[0]]),
-                                  k_cycle[1])
     if not any_row.any():
         return None
+    qlim, bound = closed_loop.plant_params.q_limit, closed_loop.options.error_bound_rad
     k = int(np.argmax(any_row))
-    tk = float(t[start + k])
+    tk = float(t[k])
     for j, name in enumerate(REVOLUTE_JOINTS):
         if limit[k, j]:
             return SimulationStatus(
@@ -237,8 +242,8 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     name = REVOLUTE_JOINTS[j]
     return SimulationStatus(
         False, "error_bound", name, tk,
-        f"{name} tracking error {q_ref[k, j] - q[k, j]:+.4g} rad exceeded the bound "
-        f"{opts.error_bound_rad:g} rad at t = {tk:.4f} s; brakes clamped")
+        f"{name} tracking error {e[k, j]:+.4g} rad exceeded the bound "
+        f"{bound:g} rad at t = {tk:.4f} s; brakes clamped")
 
 
 def _diverged(closed_loop: ClosedLoop, t: np.ndarray, q_true: np.ndarray, e: np.ndarray,
@@ -289,6 +294,21 @@ def limit_cycle_status(cycle: DacLimitCycle, names: Any, t_found: float, j: int
         f"({cycle.low:.0f} / {cycle.high:.0f} counts) {int(cycle.reversals[j])} times from "
         f"t = {t0:.4f} s to {t_found:.4f} s, an oscillation that only the DAC's saturation "
         f"bounds (a limit cycle of an unstable loop)")
+
+
+def limit_cycle_before(cycle: DacLimitCycle, t: np.ndarray, counts: np.ndarray, start: int,
+                       status: SimulationStatus | None, names: Any
+                       ) -> SimulationStatus | None:
+    """The chunk check of an arm's or the vertical stage's run: ``cycle`` fed the DAC
+    ``counts`` (samples, joints) of samples [start:] up to, not including, the sample of
+    ``status`` (the chunk's first other stop, None: every sample; a limit cycle found at
+    that same sample leaves the stop), and :func:`limit_cycle_status` if it finds one
+    there, else ``status``."""
+    n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
+    found = cycle.feed(t[start:n], counts[start:n]) if n > start else None
+    if found is None:
+        return status
+    return limit_cycle_status(cycle, names, float(t[start + found[0]]), found[1])
 
 
 #: The input check of :mod:`scara_drake.validators` on a non-finite signal
@@ -363,7 +383,12 @@ def plant_step_s(period: float, max_step_s: float = MAX_PLANT_STEP_S) -> float:
     integration accuracy (the RK2 error grows with h^2: at 250 Hz one step per period put
     12 encoder counts between the tracking errors of RK2 and of RK3 at 1e-10).
     ``max_step_s``: a shorter bound (an arm's stiff joint damping,
-    :attr:`~scara_drake.arm_loop.ArmClosedLoop.damping_step_s`)."""
+    :attr:`~scara_drake.arm_loop.ArmClosedLoop.damping_step_s`; +inf: none). ValueError
+    naming a ``period`` or ``max_step_s`` that is not positive (a NaN, 0 or a negative
+    bound was ignored or divided by)."""
+    for name, x in (("period", period), ("max_step_s", max_step_s)):
+        if not float(x) > 0.0 or (name == "period" and not math.isfinite(float(x))):
+            raise ValueError(f"plant_step_s: {name} must be a positive time [s], got {x!r}")
     n = max(1, math.ceil(float(period) / min(MAX_PLANT_STEP_S, float(max_step_s)) - 1e-9))
     return float(period) / n
 
@@ -746,12 +771,8 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
         t, sig = _collect(loop, context)
         status = _status(loop, t, sig)
         if loop.hardware.dac:           # a limit cycle before the first other violation
-            n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
-            found = cycle.feed(t[checked:n], sig["dac_counts"][checked:n]) \
-                if n > checked else None
-            if found is not None:
-                status = limit_cycle_status(cycle, loop.joint_names,
-                                            float(t[checked + found[0]]), found[1])
+            status = limit_cycle_before(cycle, t, sig["dac_counts"], checked, status,
+                                        loop.joint_names)
         checked = t.size
         if status is not None:
             break

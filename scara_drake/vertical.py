@@ -44,7 +44,7 @@ from .simulation import (
     SimulationStatus,
     _drake_failure,
     advance_times,
-    limit_cycle_status,
+    limit_cycle_before,
 )
 from .systems.plant import make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
@@ -712,7 +712,8 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
     over which the force is constant, or the divisor of it that keeps the friction's
     stick time / regularised sign stable). Safety stops (status): a stroke end
     (0 or 0.88 m), |error| beyond ``loop.error_bound_m``; ``diverged`` for a non-finite or
-    absurd state (:func:`_check`); the result is cut at that instant.
+    absurd state (:func:`_check`) or, with the DAC modelled (``loop.dac``), a limit cycle
+    at its limits (:mod:`scara_drake.limit_cycle`); the result is cut at that instant.
     """
     if loop.logger is None:
         raise ValueError("this loop was built with log=False; simulate_vertical needs its logger")
@@ -758,12 +759,8 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
         status = _check(loop, t, data[sl["z_true"]][0], z_ref - data[sl["z_measured"]][0],
                         checked)
         if loop.dac:                    # a limit cycle before the first other stop
-            n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
-            found = cycle.feed(t[checked:n], data[sl["dac_counts"]][0][checked:n, None]) \
-                if n > checked else None
-            if found is not None:
-                status = limit_cycle_status(cycle, ("vertical",),
-                                            float(t[checked + found[0]]), 0)
+            status = limit_cycle_before(cycle, t, data[sl["dac_counts"]][0][:, None],
+                                        checked, status, ("vertical",))
         checked = t.size
         if status is not None:
             break

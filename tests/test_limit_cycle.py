@@ -149,6 +149,25 @@ def test_feeding_chunks_equals_the_sample_by_sample_rule(levels, lengths, chunks
             np.testing.assert_array_equal(getattr(det, name), getattr(ref, name), name)
 
 
+def test_the_chunk_check_of_arms_and_the_vertical_stage_leaves_a_tie_to_the_other_stop():
+    """simulation.limit_cycle_before: a 50 Hz square wave is found at 0.51 s; a stop at
+    that same sample stays the stop, a stop one sample later gives way to the limit cycle
+    (found at 0.51 s, 51 swings), no stop: the limit cycle; samples before ``start`` are
+    not fed again (a chunk from 0.3 s: a chain starting at 0.31 s, found at 0.81 s)."""
+    from scara_drake.simulation import SimulationStatus, limit_cycle_before
+    t, c = _square(50.0, 1000)
+    counts = c[:, None]
+    for t_stop, expect in ((0.51, "error_bound"), (0.511, "diverged"), (None, "diverged")):
+        stop = None if t_stop is None else SimulationStatus(False, "error_bound", "j", t_stop)
+        got = limit_cycle_before(DacLimitCycle(1), t, counts, 0, stop, ("j",))
+        assert got.reason == expect
+        if expect == "diverged":
+            assert got.time == pytest.approx(0.51) and "51 times from t = 0.0100 s" in got.message
+    got = limit_cycle_before(DacLimitCycle(1), t, counts, 300, None, ("j",))
+    assert got.time == pytest.approx(0.81)
+    assert limit_cycle_before(DacLimitCycle(1), t, counts, 1000, None, ("j",)) is None
+
+
 def test_bad_rule_settings_and_shapes_are_refused():
     with pytest.raises(ValueError, match="gap_s must be positive"):
         DacLimitCycle(3, gap_s=0.0)
@@ -220,10 +239,35 @@ def test_a_stable_loop_that_saturates_the_dac_both_ways_completes():
     assert r.metrics()["wrist"]["settling_time_s"] is not None
 
 
+def test_the_rule_cannot_tell_a_fast_infeasible_reference_from_a_limit_cycle(monkeypatch):
+    """The module docstring's limitation: 30 back-to-back wrist moves of 0.5 rad at
+    3400 rad/s^2 (extended, observer-corrector, rigid) chain the DAC's reversals; with the
+    0.05 rad bound the wrist's error stops the run first; with a 1 rad bound the stable
+    loop is called diverged, and without the rule it completes and every joint settles."""
+    from scara_drake.trajectory import MoveSequence
+    a, b = (0.0, math.pi, math.pi), (0.0, math.pi, math.pi + 0.5)
+    m = MoveSequence([PointToPoint(a if k % 2 == 0 else b, b if k % 2 == 0 else a, 100.0,
+                                   3400.0) for k in range(30)], dwell=0.0)
+
+    def run(bound):
+        return simulate(build_closed_loop(outer_loop="observer_corrector", motion=m,
+                                          flexible=False, error_bound_rad=bound))
+
+    st_ = run(0.05).status
+    assert (st_.reason, st_.joint, st_.time) == ("error_bound", "wrist", pytest.approx(0.021))
+    st_ = run(1.0).status
+    assert (st_.reason, st_.joint, st_.time) == ("diverged", "elbow", pytest.approx(0.522))
+    _without_rule(monkeypatch)
+    r = run(1.0)
+    assert r.status.completed                 # the motion plus 1 s: every joint settles
+    settle = [r.metrics()[n]["settling_time_s"] for n in ("shoulder", "elbow", "wrist")]
+    np.testing.assert_allclose(settle, [0.253, 0.517, 0.229], atol=0.01)
+
+
 def test_batched_corners_report_the_limit_cycle_as_simulate_does():
     models = [ScaraParameters.nominal(), HEAVY]
     runs = simulate_corners(1, models, outer_loop="pd", gains=FAST_PD, flexible=False,
-                            duration=1.2)
+                            duration=1.2, record=True)
     for k, model in enumerate(models):
         r = simulate(build_closed_loop(outer_loop="pd", motion=1, gains=FAST_PD,
                                        model_params=model, flexible=False, fused=True), 1.2,
@@ -233,7 +277,58 @@ def test_batched_corners_report_the_limit_cycle_as_simulate_does():
         assert t_stop == (None if r.status.completed else pytest.approx(r.status.time))
         np.testing.assert_allclose(emax, np.max(np.abs(r.error), axis=0), rtol=1e-9,
                                    atol=1e-12)
+        # the record is cut where simulate cuts it (NaN after the stop's sample)
+        kept = np.isfinite(runs.q[k]).all(axis=1)
+        assert kept.sum() == r.t.size and kept[:r.t.size].all()
+        np.testing.assert_allclose(runs.q[k][kept], r.signals["q"], atol=1e-12)
     assert runs.reason == ("completed", "diverged")
+
+
+def test_batched_corners_check_the_last_samples_command_as_simulate_does():
+    """A run that ends on the sample where the limit cycle is found (0.529 s, the README's
+    stop): simulate logs and checks the command of its last sample, so the batched path
+    must too (it computed no command there, no step following it: 'completed')."""
+    d = 0.529
+    r = simulate(build_closed_loop(outer_loop="pd", motion=1, gains=FAST_PD,
+                                   model_params=HEAVY, flexible=False, fused=True), d)
+    assert r.status.reason == "diverged" and r.status.time == pytest.approx(d)
+    runs = simulate_corners(1, [HEAVY], outer_loop="pd", gains=FAST_PD, flexible=False,
+                            duration=d)
+    assert runs.run(0)[1:] == (r.status.reason, r.status.joint, pytest.approx(d))
+    np.testing.assert_allclose(runs.max_error_rad[0], np.max(np.abs(r.error), axis=0),
+                               rtol=1e-9, atol=1e-12)
+
+
+def test_a_bound_and_a_limit_cycle_at_the_same_sample_stop_as_the_bound(monkeypatch):
+    """A tie: with a hold of 0.477 s the elbow's chain (from 0.028 s) is found at its
+    reversal at 0.505 s, the sample where the wrist's error first exceeds 4.41e-3 rad
+    (4.420e-3 there, at most 4.406e-3 before). simulate and the batched path both report
+    the bound (whole-record chunks and a chunk ending on that sample alike); the rule alone
+    stops there too."""
+    import scara_drake.batched as batched
+
+    def rule(shape):
+        return DacLimitCycle(shape, hold_s=0.505 - 0.028)
+
+    monkeypatch.setattr(simulation, "DacLimitCycle", rule)
+    monkeypatch.setattr(batched, "DacLimitCycle", rule)
+
+    def both(bound, check):
+        kw = dict(outer_loop="pd", gains=FAST_PD, flexible=False, error_bound_rad=bound)
+        r = simulate(build_closed_loop(motion=1, model_params=HEAVY, fused=True, **kw),
+                     0.6, check_interval_s=check)
+        runs = simulate_corners(1, [HEAVY], duration=0.6, check_interval_s=check, **kw)
+        assert runs.run(0)[1:] == (r.status.reason, r.status.joint,
+                                   pytest.approx(r.status.time))
+        return r.status
+
+    alone = both(0.05, 1.0)                       # the rule alone: found at 0.505 s
+    assert (alone.reason, alone.joint, alone.time) == ("diverged", "elbow",
+                                                        pytest.approx(0.505))
+    for check in (1.0, 0.505):
+        st_ = both(4.41e-3, check)
+        assert (st_.reason, st_.joint, st_.time) == ("error_bound", "wrist",
+                                                      pytest.approx(0.505))
 
 
 def test_an_arm_held_in_a_limit_cycle_diverges(monkeypatch):
@@ -241,15 +336,17 @@ def test_an_arm_held_in_a_limit_cycle_diverges(monkeypatch):
     move = ArmMove((0.2, 0.5), (1.0, -0.4), 1.0)
     n = len(arm.uncertain_parameters)
 
-    def run(wd, error):
+    def run(wd, error, check=0.5):
         return simulate(build_closed_loop(LoopConfig(
             outer_loop="pd", motion=move, plant_params=arm,
             model_params=arm.perturbed(error, np.ones(n)),
-            gains=ArmGains(wd_hz=(wd, wd), zeta=(1.0, 1.0)))), 2.0)
+            gains=ArmGains(wd_hz=(wd, wd), zeta=(1.0, 1.0)))), 2.0, check_interval_s=check)
 
     bad = run(80.0, 0.3)
     assert bad.status.reason == "diverged" and "swung between its limits" in bad.status.message
     assert bad.t[-1] == pytest.approx(bad.status.time)
+    # the rule's state carries over the chunks: 0.05 s chunks find it at the same sample
+    assert run(80.0, 0.3, check=0.05).status == bad.status
     assert run(40.0, 0.2).status.completed        # the same model error at half the gains
     _without_rule(monkeypatch)
     r2 = run(80.0, 0.3)                              # it swings on, long after the move
@@ -264,14 +361,16 @@ def test_the_vertical_stage_held_in_a_limit_cycle_diverges(monkeypatch):
     import scara_drake.vertical as vertical
     from scara_drake.systems.vertical import VerticalPdGains
 
-    def run(gain):
+    def run(gain, check=1.0):
         return vertical.simulate_vertical(vertical.build_vertical_loop(
-            "pd", vertical.step_reference(0.01), pd_gains=VerticalPdGains(gain=gain)), 2.0)
+            "pd", vertical.step_reference(0.01), pd_gains=VerticalPdGains(gain=gain)), 2.0,
+            check_interval_s=check)
 
     bad = run(30.0)
     assert bad.status.reason == "diverged" and bad.status.joint == "vertical"
     assert "swung between its limits" in bad.status.message
     assert bad.t[-1] == pytest.approx(bad.status.time) and 0.5 < bad.status.time < 0.6
+    assert run(30.0, check=0.05).status == bad.status    # chunked: the same sample
     assert run(1.0).status.completed
     monkeypatch.setattr(vertical, "DacLimitCycle", lambda n: DacLimitCycle(n, hold_s=math.inf))
     r2 = run(30.0)
