@@ -75,7 +75,7 @@ import numpy as np
 from . import dynamics
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoopOptions, build_closed_loop, fused_outer_loop, resolve_gains
-from .limit_cycle import DacLimitCycle
+from .limit_cycle import DacLimitCycle, reference_phase
 from .outer_loops import check_gains_stable, needed_states
 from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .progress import ProgressLike, make_progress
@@ -168,6 +168,7 @@ class _Setup:
     chunk_last: np.ndarray      # index of the last sample of each safety-check chunk
     ref_inputs: np.ndarray      # (N + 1, 9) the planner's output at the samples
     q_ref: np.ndarray           # (N + 1, 3) motion.evaluate at the samples (the error)
+    phase: np.ndarray           # (N + 1,) the reference's acceleration phase (limit_cycle)
     ref_cols: tuple[int, ...]   # the fused inputs' rows in [q_meas; reference]
     out: _Product               # [C; D] rows command, q_fb, qd_fb
     upd: _Product               # [A, B]
@@ -222,8 +223,8 @@ def _chunks(times: np.ndarray, ends: list[float]) -> np.ndarray:
     return np.searchsorted(times, np.array(ends), side="right") - 1
 
 
-def _references(motion: Any, times: np.ndarray, period: float) -> tuple[np.ndarray,
-                                                                         np.ndarray]:
+def _references(motion: Any, times: np.ndarray, period: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     src = make_reference_source(motion, sample_period=period)
     ctx = src.CreateDefaultContext()
     port = src.get_output_port(0)
@@ -231,8 +232,9 @@ def _references(motion: Any, times: np.ndarray, period: float) -> tuple[np.ndarr
     for k, t in enumerate(times.tolist()):
         ctx.SetTime(t)
         ref[k] = port.Eval(ctx)
-    q_ref = np.asarray(motion.evaluate(times)[0], dtype=float).reshape(times.size, 3)
-    return ref, q_ref
+    q, _, qdd = motion.evaluate(times)
+    q_ref = np.asarray(q, dtype=float).reshape(times.size, 3)
+    return ref, q_ref, reference_phase(np.asarray(qdd, dtype=float).reshape(times.size, 3))
 
 
 def _flexible(opts: ClosedLoopOptions, plant: ScaraParameters):
@@ -265,7 +267,7 @@ def _setup(motion: Any, outer_loop: str, gains: Any, plant: ScaraParameters,
     times = np.arange(n_times, dtype=float) * T
     ends = advance_times(duration, check, T)     # the samples simulate's record holds
     times = times[times <= ends[-1]]
-    ref, q_ref = _references(motion, times, T)
+    ref, q_ref, phase = _references(motion, times, T)
     q0 = np.asarray(motion.evaluate(0.0)[0], dtype=float).reshape(3)
     step = 2 * math.pi / opts.encoder_counts_per_rev
     q_meas0 = np.floor(q0 / step + 0.5) * step if opts.quantize else q0
@@ -276,7 +278,7 @@ def _setup(motion: Any, outer_loop: str, gains: Any, plant: ScaraParameters,
     keep = needed_states(m.A, m.C[:9])
     A, B, C = m.A[np.ix_(keep, keep)], m.B[keep], m.C[:9][:, keep]
     return _Setup(times=times, chunk_last=_chunks(times, ends), ref_inputs=ref,
-                  q_ref=q_ref, ref_cols=cols, out=_Product(np.hstack([C, m.D[:9]])),
+                  q_ref=q_ref, phase=phase, ref_cols=cols, out=_Product(np.hstack([C, m.D[:9]])),
                   upd=_Product(np.hstack([A, B])), xc0=fused.rest_state(q_meas0)[keep],
                   flex_out=_Product(np.hstack([Cf, Df])),
                   flex_upd=_Product(np.hstack([Af, Bf])), nf=Af.shape[0],
@@ -434,7 +436,7 @@ def _command(s: _Setup, st: _State, n: int, q_meas: np.ndarray
     tau_cmd, bad = _decouple(st.ahat, y[3:6], y[6:9], y[0:3])
     z_new, counts = _dac(s, tau_cmd)
     if s.opts.dac:                     # a limit cycle at the DAC's limits: simulate's rule
-        found = st.cycle.update(float(s.times[n]), counts)
+        found = st.cycle.update(float(s.times[n]), counts, s.phase[n])
         new = (st.stop < 0) & found.any(axis=0)
         if new.any():
             st.stop[new], st.kind[new] = n, 3

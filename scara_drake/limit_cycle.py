@@ -20,15 +20,16 @@ not do that: its oscillation decays as exp(-zeta wn t), and inside the 0.05 rad 
 bound an error is at most 21 times the one that saturates the DAC (the shoulder, extended,
 at wd = 50 Hz: 250 N m / (M11 kp) = 2.3e-3 rad), so full-scale swings of a stable loop
 outlast 0.5 s only when zeta wn < ln(21) / 0.5 s = 6.1 1/s (zeta < 0.02 at 50 Hz). A motion that
-asks for more torque than the DAC gives saturates with one sign per acceleration phase:
-one reversal, not a chain -- for a point-to-point move. A reference that reverses an
-acceleration beyond the DAC faster than 2.5 Hz for 0.5 s does chain, and the rule cannot
-tell it from an unstable loop: with the 0.05 rad bound the errors stop it first (30 wrist
-moves of 0.5 rad at 3400 rad/s^2 without dwell, extended, the observer-corrector loop,
-rigid: the wrist's error bound at 0.021 s), but with the bound raised to 1 rad the same
-stable loop is stopped as diverged (the elbow, 0.522 s), where without the rule it
-completes and every joint settles, the elbow last, 0.52 s after the motion
-(tests/test_limit_cycle.py).
+asks for more torque than the DAC gives saturates with the sign of its acceleration, so
+the DAC reverses where the reference's accelerations switch: a swing between two limit
+samples of different reference phases (the signs of every joint's commanded acceleration,
+:func:`reference_phase`) is the reference's and neither counts nor breaks a chain. 30
+back-to-back wrist moves of 0.5 rad at 3400 rad/s^2 without dwell (extended, the
+observer-corrector loop, rigid, the error bound raised to 1 rad) swing the DAC at each of
+their switches and complete, every joint settling (the elbow last, 0.52 s after the
+motion), where the rule blind to the phases stopped that stable loop as diverged at
+0.522 s (tests/test_limit_cycle.py). Not told apart: a reference that switches inside
+every swing of a real limit cycle (the chain then counts no swing at all).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import numpy as np
 
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 
-__all__ = ["LIMIT_CYCLE_GAP_S", "LIMIT_CYCLE_HOLD_S", "DacLimitCycle"]
+__all__ = ["LIMIT_CYCLE_GAP_S", "LIMIT_CYCLE_HOLD_S", "DacLimitCycle", "reference_phase"]
 
 #: The longest time [s] from a limit sample to the opposite limit that counts as a swing
 #: (and half the longest time between two reversals of one oscillation).
@@ -69,36 +70,48 @@ class DacLimitCycle:
         self.t_rev = np.full(shape, -math.inf)       # the chain's last reversal
         self.first_reversal = np.full(shape, math.nan)   # the chain's first reversal
         self.reversals = np.zeros(shape, dtype=int)  # reversals in the chain
+        self.phase_hit = np.full(shape, math.nan)    # the reference's phase at t_hit
 
-    def update(self, t: float, counts: np.ndarray) -> np.ndarray:
-        """One sample at time ``t``: True where the chain now lasts ``hold_s``."""
+    def update(self, t: float, counts: np.ndarray, phase: float | None = None
+               ) -> np.ndarray:
+        """One sample at time ``t``: True where the chain now lasts ``hold_s``. ``phase``:
+        the reference's acceleration phase at the sample (:func:`reference_phase`; None:
+        no reference known). A swing between two limit samples of different phases is the
+        reference reversing its acceleration, not the loop: it neither counts nor breaks
+        the chain."""
         c = np.asarray(counts, dtype=float)
         if not c.size or (c.max() < self.high and c.min() > self.low):   # no limit sample
             return np.zeros(c.shape, dtype=bool)
         up, down = c >= self.high, c <= self.low
         hit = up | down
         s = up * 1.0 - down
-        opposite = hit & (self.sign == -s)
-        rev = opposite & (t - self.t_hit <= self.gap_s + 1e-12)
+        ph = math.nan if phase is None else float(phase)
+        swing = hit & (self.sign == -s) & (t - self.t_hit <= self.gap_s + 1e-12)
+        ours = swing if phase is None else swing & (self.phase_hit == ph)
+        rev = ours                                    # a reversal of the loop's own
+        broken = hit & (self.sign == -s) & ~swing     # too slow a swing: the chain ends
         cont = rev & (t - self.t_rev <= 2 * self.gap_s + 1e-12)
         start = rev & ~cont
-        self.first_reversal = np.where(start, t, np.where(opposite & ~rev, math.nan,
+        self.first_reversal = np.where(start, t, np.where(broken, math.nan,
                                                           self.first_reversal))
         self.reversals = np.where(start, 1, np.where(cont, self.reversals + 1,
-                                                     np.where(opposite, 0, self.reversals)))
-        self.t_rev = np.where(rev, t, np.where(opposite, -math.inf, self.t_rev))
+                                                     np.where(broken, 0, self.reversals)))
+        self.t_rev = np.where(rev, t, np.where(broken, -math.inf, self.t_rev))
         self.sign = np.where(hit, s, self.sign)
         self.t_hit = np.where(hit, t, self.t_hit)
+        self.phase_hit = np.where(hit, ph, self.phase_hit)
         return rev & (t - self.first_reversal >= self.hold_s - 1e-12)
 
     def select(self, cols: np.ndarray) -> None:
         """Keep the columns ``cols`` of the last axis (the corners a batch still runs)."""
-        for name in ("sign", "t_hit", "t_rev", "first_reversal", "reversals"):
+        for name in ("sign", "t_hit", "t_rev", "first_reversal", "reversals", "phase_hit"):
             setattr(self, name, getattr(self, name)[..., cols])
 
-    def feed(self, t: np.ndarray, counts: np.ndarray) -> tuple[int, int] | None:
-        """A chunk of samples ``t`` (n,) with ``counts`` (n, joints): (sample index in the
-        chunk, joint) of the first limit cycle found, or None. Only the samples that can
+    def feed(self, t: np.ndarray, counts: np.ndarray, phase: np.ndarray | None = None
+             ) -> tuple[int, int] | None:
+        """A chunk of samples ``t`` (n,) with ``counts`` (n, joints) and the reference's
+        ``phase`` (n,) (or None): (sample index in the chunk, joint) of the first limit
+        cycle found, or None. Only the samples that can
         change the rule's outcome are visited (each joint's first and last limit sample and
         the two sides of every reversal), so a run that stays off the limits costs one
         comparison per sample."""
@@ -117,7 +130,20 @@ class DacLimitCycle:
         if not rows:
             return None
         for r in np.unique(np.concatenate(rows)):
-            found = self.update(float(t[r]), c[r])
+            found = self.update(float(t[r]), c[r], None if phase is None else phase[r])
             if found.any():
                 return int(r), int(np.argmax(found))
         return None
+
+
+def reference_phase(qdd_ref: np.ndarray) -> np.ndarray:
+    """The reference's acceleration phase per sample: the signs (-, 0, +) of every joint's
+    commanded acceleration ``qdd_ref`` (samples, joints), one code per sample (0 within
+    1e-9). A reference that accelerates beyond the DAC and reverses faster than 2.5 Hz
+    (back-to-back short moves) swings the DAC between its limits at each of its own
+    switches; those swings span two phases and are not counted as the loop's."""
+    a = np.atleast_2d(np.asarray(qdd_ref, dtype=float))
+    if a.ndim > 2:
+        raise ValueError(f"reference_phase: qdd_ref must be (samples, joints), got {a.shape}")
+    sg = np.where(a > 1e-9, 2.0, np.where(a < -1e-9, 0.0, 1.0))
+    return sg @ (3.0 ** np.arange(a.shape[1]))

@@ -24,7 +24,7 @@ from .arm import position_limits
 from .arm_loop import ArmClosedLoop, joint_value_text
 from .constants import DAC_MAX_COUNTS, DAC_MIN_COUNTS
 from .diagrams import ClosedLoop
-from .limit_cycle import DacLimitCycle
+from .limit_cycle import DacLimitCycle, reference_phase
 from .parameters import REVOLUTE_JOINTS
 from .progress import ProgressLike, make_progress
 from .systems.decoupler import set_decoupler_bps
@@ -218,7 +218,8 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     status = _bound_status(closed_loop, t[start:], q_true, q_ref - q, limit, err)
     if cycle is not None and opts.dac:      # a limit cycle before it (a tie: the bound)
         status = limit_cycle_before(cycle, t, sig["dac_counts"], start, status,
-                                    REVOLUTE_JOINTS)
+                                    REVOLUTE_JOINTS,
+                                    lambda ts: sig["qdd_ref"][start:start + len(ts)])
     return status
 
 
@@ -297,15 +298,21 @@ def limit_cycle_status(cycle: DacLimitCycle, names: Any, t_found: float, j: int
 
 
 def limit_cycle_before(cycle: DacLimitCycle, t: np.ndarray, counts: np.ndarray, start: int,
-                       status: SimulationStatus | None, names: Any
+                       status: SimulationStatus | None, names: Any,
+                       qdd_ref: Callable[[np.ndarray], np.ndarray] | None = None
                        ) -> SimulationStatus | None:
     """The chunk check of an arm's or the vertical stage's run: ``cycle`` fed the DAC
     ``counts`` (samples, joints) of samples [start:] up to, not including, the sample of
     ``status`` (the chunk's first other stop, None: every sample; a limit cycle found at
     that same sample leaves the stop), and :func:`limit_cycle_status` if it finds one
-    there, else ``status``."""
+    there, else ``status``. ``qdd_ref(times)``: the reference's accelerations (samples,
+    joints) at those samples, whose phases keep a reference's own reversals out of the
+    chain (:func:`scara_drake.limit_cycle.reference_phase`)."""
     n = t.size if status is None else int(np.searchsorted(t, status.time - 1e-12))
-    found = cycle.feed(t[start:n], counts[start:n]) if n > start else None
+    if n <= start:
+        return status
+    phase = None if qdd_ref is None else reference_phase(qdd_ref(t[start:n]))
+    found = cycle.feed(t[start:n], counts[start:n], phase)
     if found is None:
         return status
     return limit_cycle_status(cycle, names, float(t[start + found[0]]), found[1])
@@ -772,7 +779,8 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
         status = _status(loop, t, sig)
         if loop.hardware.dac:           # a limit cycle before the first other violation
             status = limit_cycle_before(cycle, t, sig["dac_counts"], checked, status,
-                                        loop.joint_names)
+                                        loop.joint_names,
+                                        lambda ts: np.atleast_2d(loop.motion.evaluate(ts)[2]))
         checked = t.size
         if status is not None:
             break

@@ -759,8 +759,10 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
         status = _check(loop, t, data[sl["z_true"]][0], z_ref - data[sl["z_measured"]][0],
                         checked)
         if loop.dac:                    # a limit cycle before the first other stop
-            status = limit_cycle_before(cycle, t, data[sl["dac_counts"]][0][:, None],
-                                        checked, status, ("vertical",))
+            status = limit_cycle_before(
+                cycle, t, data[sl["dac_counts"]][0][:, None], checked, status, ("vertical",),
+                lambda ts: np.asarray(loop.reference.evaluate(ts)[2], dtype=float)
+                .reshape(-1, 1))
         checked = t.size
         if status is not None:
             break

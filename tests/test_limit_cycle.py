@@ -239,11 +239,13 @@ def test_a_stable_loop_that_saturates_the_dac_both_ways_completes():
     assert r.metrics()["wrist"]["settling_time_s"] is not None
 
 
-def test_the_rule_cannot_tell_a_fast_infeasible_reference_from_a_limit_cycle(monkeypatch):
-    """The module docstring's limitation: 30 back-to-back wrist moves of 0.5 rad at
-    3400 rad/s^2 (extended, observer-corrector, rigid) chain the DAC's reversals; with the
-    0.05 rad bound the wrist's error stops the run first; with a 1 rad bound the stable
-    loop is called diverged, and without the rule it completes and every joint settles."""
+def test_a_fast_infeasible_reference_is_not_a_limit_cycle(monkeypatch):
+    """30 back-to-back wrist moves of 0.5 rad at 3400 rad/s^2 (extended, observer-corrector,
+    rigid) swing the DAC between its limits at each of the reference's own switches. With
+    the 0.05 rad bound the wrist's error stops the run first; with a 1 rad bound the stable
+    loop completes and every joint settles, because a swing across two phases of the
+    reference's acceleration is not the loop's (review 2026-12-24: without the phases it
+    was called diverged at 0.522 s, the elbow)."""
     from scara_drake.trajectory import MoveSequence
     a, b = (0.0, math.pi, math.pi), (0.0, math.pi, math.pi + 0.5)
     m = MoveSequence([PointToPoint(a if k % 2 == 0 else b, b if k % 2 == 0 else a, 100.0,
@@ -255,13 +257,45 @@ def test_the_rule_cannot_tell_a_fast_infeasible_reference_from_a_limit_cycle(mon
 
     st_ = run(0.05).status
     assert (st_.reason, st_.joint, st_.time) == ("error_bound", "wrist", pytest.approx(0.021))
-    st_ = run(1.0).status
-    assert (st_.reason, st_.joint, st_.time) == ("diverged", "elbow", pytest.approx(0.522))
-    _without_rule(monkeypatch)
     r = run(1.0)
     assert r.status.completed                 # the motion plus 1 s: every joint settles
     settle = [r.metrics()[n]["settling_time_s"] for n in ("shoulder", "elbow", "wrist")]
     np.testing.assert_allclose(settle, [0.253, 0.517, 0.229], atol=0.01)
+    d = r.dac_counts[:, 1]
+    assert np.sum(np.diff(np.sign(d[np.abs(d) >= HI])) != 0) > 20   # it does swing
+    # the same rule blind to the reference's phases calls the stable loop diverged
+    monkeypatch.setattr(simulation, "reference_phase", lambda qdd: np.zeros(len(qdd)))
+    st_ = run(1.0).status
+    assert (st_.reason, st_.joint, st_.time) == ("diverged", "elbow", pytest.approx(0.522))
+
+
+def test_a_swing_across_two_reference_phases_neither_counts_nor_breaks_the_chain():
+    """A 50 Hz full-scale square wave whose reference switches its acceleration every
+    0.1 s, on a reversal: those 5 reversals before 0.51 s are the reference's; the chain
+    runs on through them and is found at 0.51 s with 46 reversals. A phase switching at
+    every reversal: never found. reference_phase codes the joints' signs."""
+    t, c = _square(50.0, 2000)
+    phase = np.floor(t / 0.1 + 1e-9)             # switches at 0.1, 0.2, ... (reversals)
+    det = DacLimitCycle(1)
+    found = next(k for k in range(t.size)
+                 if det.update(float(t[k]), np.array([c[k]]), phase[k])[0])
+    assert t[found] == pytest.approx(0.51) and det.reversals[0] == 46
+    det = DacLimitCycle(1)
+    flip = np.floor(t / 0.01 + 1e-9) % 2          # a new phase with every half period
+    assert not any(det.update(float(t[k]), np.array([c[k]]), flip[k])[0]
+                   for k in range(t.size))
+    det, start, got = DacLimitCycle(1), 0, None     # feed() passes the phases alike
+    while got is None and start < t.size:
+        r = det.feed(t[start:start + 77], c[start:start + 77, None], phase[start:start + 77])
+        got = None if r is None else start + r[0]
+        start += 77
+    assert got == found
+    from scara_drake.limit_cycle import reference_phase
+    codes = reference_phase(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0],
+                                      [0.0, 2.0, 0.0], [0.0, 0.0, -3.0], [5e-10, 0.0, 0.0]]))
+    assert codes.tolist() == [13.0, 14.0, 12.0, 16.0, 4.0, 13.0]
+    with pytest.raises(ValueError, match=r"\(samples, joints\)"):
+        reference_phase(np.zeros((2, 2, 2)))
 
 
 def test_batched_corners_report_the_limit_cycle_as_simulate_does():
