@@ -294,6 +294,8 @@ def test_a_swing_across_two_reference_phases_neither_counts_nor_breaks_the_chain
     codes = reference_phase(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0],
                                       [0.0, 2.0, 0.0], [0.0, 0.0, -3.0], [5e-10, 0.0, 0.0]]))
     assert codes.tolist() == [13.0, 14.0, 12.0, 16.0, 4.0, 13.0]
+    edge = reference_phase(np.array([[1e-9, 0.0, 0.0], [-1e-9, 0.0, 0.0]]))   # "within"
+    assert edge.tolist() == [13.0, 13.0]
     with pytest.raises(ValueError, match=r"\(samples, joints\)"):
         reference_phase(np.zeros((2, 2, 2)))
 
@@ -439,6 +441,17 @@ def test_a_broken_chain_forgets_its_start_and_count():
         else:
             assert det.first_reversal[0] == pytest.approx(first)
     assert det.t_rev[0] == pytest.approx(0.30) and det.t_hit[0] == pytest.approx(0.30)
+
+
+def test_corners_can_be_dropped_before_any_limit_sample():
+    """batched drops the corners that stopped (an error bound at the first chunk end)
+    before any DAC limit sample: every state array keeps the columns left."""
+    det = DacLimitCycle((3, 4))
+    det.update(0.0, np.zeros((3, 4)), 13.0)
+    det.select(np.array([0, 2]))
+    for name in ("sign", "t_hit", "t_rev", "first_reversal", "reversals", "phase_hit"):
+        assert getattr(det, name).shape == (3, 2), name
+    assert np.all(np.isnan(det.phase_hit))
 
 
 def test_no_limit_sample_returns_a_boolean_nothing():
