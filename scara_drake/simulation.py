@@ -301,7 +301,7 @@ def limit_cycle_before(cycle: DacLimitCycle, t: np.ndarray, counts: np.ndarray, 
                        status: SimulationStatus | None, names: Any,
                        qdd_ref: Callable[[np.ndarray], np.ndarray] | None = None
                        ) -> SimulationStatus | None:
-    """The chunk check of an arm's or the vertical stage's run: ``cycle`` fed the DAC
+    """The limit-cycle chunk check of every run (SCARA, arm, vertical stage): ``cycle`` fed the DAC
     ``counts`` (samples, joints) of samples [start:] up to, not including, the sample of
     ``status`` (the chunk's first other stop, None: every sample; a limit cycle found at
     that same sample leaves the stop), and :func:`limit_cycle_status` if it finds one

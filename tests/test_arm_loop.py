@@ -237,19 +237,26 @@ def test_model_of_another_file_is_refused(two_link, puma):
                    model_params=puma)
 
 
-_STIFF_JOINT = """<?xml version="1.0"?>
-<robot name="stiff_damping">
+def damped_rotor_urdf(name: str, inertia: float, damping: float) -> str:
+    """A one-joint URDF: a rotor of inertia ``inertia`` [kg m^2] about z on a continuous
+    joint with the file's viscous ``damping`` [N m s/rad]."""
+    return f"""<?xml version="1.0"?>
+<robot name="{name}">
   <link name="base"/>
   <link name="rotor">
     <inertial><origin xyz="0 0 0"/><mass value="0.1"/>
-      <inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+      <inertia ixx="{inertia:g}" iyy="{inertia:g}" izz="{inertia:g}"
+               ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <joint name="spin" type="continuous">
     <parent link="base"/><child link="rotor"/><axis xyz="0 0 1"/>
-    <dynamics damping="0.5"/>
+    <dynamics damping="{damping:g}"/>
   </joint>
 </robot>
 """
+
+
+_STIFF_JOINT = damped_rotor_urdf("stiff_damping", 1e-4, 0.5)
 
 
 def test_a_stiff_joint_damping_is_integrated_not_reported_diverged(tmp_path):

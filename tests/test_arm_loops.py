@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 from test_arm_cli import TWO_LINK, _one_line
+from test_arm_loop import damped_rotor_urdf
 
 from scara_drake import cli
 from scara_drake.analysis.arm_loops import (
@@ -90,19 +91,7 @@ def test_equal_bandwidth_gains_names_a_bad_zeta_or_limit():
             default_gains(outer, 2, limit_db=float("nan"))
 
 
-_DAMPED_JOINT = """<?xml version="1.0"?>
-<robot name="damped_joint">
-  <link name="base"/>
-  <link name="rotor">
-    <inertial><origin xyz="0 0 0"/><mass value="0.1"/>
-      <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-  <joint name="spin" type="continuous">
-    <parent link="base"/><child link="rotor"/><axis xyz="0 0 1"/>
-    <dynamics damping="0.3"/>
-  </joint>
-</robot>
-"""
+_DAMPED_JOINT = damped_rotor_urdf("damped_joint", 1e-3, 0.3)
 
 
 @pytest.mark.parametrize("outer", ["pd", "pd_lowpass"])

@@ -34,7 +34,7 @@ from ..lti.linearize import linearize_continuous
 from ..lti.minimal import DEFAULT_RTOL
 from ..lti.model import LinearModel, freqs_log
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
-from ..systems.arm_blocks import ArmHardware
+from ..systems.arm_blocks import ArmHardware, widen_and_bisect
 from ..systems.flexible import FlexibleModel, default_flexible_model
 from ..systems.plant import make_plant
 from ..validators import renamed_keyword
@@ -533,25 +533,18 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
 
     xo, bw, wn, ms_out = [None] * 3, [None] * 3, [""] * 3, [math.inf] * 3
     for j in range(3):
-        lo, hi = math.log(lo_b), math.log(hi_b)
-        ok_lo = worst(scaled_gains(outer_loop, gains, j, lo_b), j)[0] <= limit_db
-        if not ok_lo:
+        def ok(x: float, j: int = j, g: OuterLoopGains = gains) -> bool:
+            return worst(scaled_gains(outer_loop, g, j, math.exp(x)), j)[0] <= limit_db
+
+        outcome, x = widen_and_bisect(ok, math.log(lo_b), math.log(hi_b),
+                                      bisections=iterations, widenings=_WIDENINGS)
+        if outcome == "bottom":
             raise ValueError(f"no scale in {scale_bounds} meets the {limit_db} dB rule for the "
                              f"{REVOLUTE_JOINTS[j]}")
-        for _ in range(_WIDENINGS):    # the bracket's top still meets the rule: widen it
-            if worst(scaled_gains(outer_loop, gains, j, math.exp(hi)), j)[0] > limit_db:
-                break
-            lo, hi = hi, hi + math.log(2.0)
-        else:
-            raise ValueError(f"every scale up to {math.exp(hi):g} meets the {limit_db} dB rule "
+        if outcome == "top":
+            raise ValueError(f"every scale up to {math.exp(x):g} meets the {limit_db} dB rule "
                              f"for the {REVOLUTE_JOINTS[j]}")
-        for _ in range(iterations):
-            mid = 0.5 * (lo + hi)
-            if worst(scaled_gains(outer_loop, gains, j, math.exp(mid)), j)[0] <= limit_db:
-                lo = mid
-            else:
-                hi = mid
-        gains = scaled_gains(outer_loop, gains, j, math.exp(lo))
+        gains = scaled_gains(outer_loop, gains, j, math.exp(x))
         w, name, res = worst(gains, j)
         xo[j], bw[j], wn[j], ms_out[j] = res.crossover_hz, res.bandwidth_hz, name, w
     return TuneResult(outer_loop=outer_loop, gains=gains, crossover_hz=tuple(xo),

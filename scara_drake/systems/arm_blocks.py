@@ -42,7 +42,7 @@ from ..lti.hold import sampled_plant
 __all__ = ["ArmGains", "ArmHardware", "ArmMove", "DEFAULT_ENCODER_COUNTS_PER_REV",
            "DEFAULT_PRISMATIC_M_PER_COUNT", "DEFAULT_TORQUE_ACCEL", "equal_bandwidth_gains",
            "make_arm_decoupler", "make_arm_pd", "quintic_duration", "sampled_reference_source",
-           "sensitivity_peak_db"]
+           "sensitivity_peak_db", "widen_and_bisect"]
 
 #: Default encoder: 2^20 counts per revolution (a 20-bit absolute encoder) on a revolute
 #: joint, 1 um per count on a prismatic one.
@@ -282,26 +282,39 @@ def sensitivity_peak_db(wd_hz: float, *, zeta: float = 1.0, period: float = 1e-3
     return float(20.0 * np.log10(np.max(np.abs(1.0 / (1.0 + L)))))
 
 
-def largest_wd_meeting(ok: Callable[[float], bool], rule: str, rule_at_top: str) -> float:
-    """The largest wd [Hz] with ``ok(log wd)``: bisection in log wd on
-    :data:`_WD_BOUNDS_HZ`, the upper bound doubled while it still meets the rule (at most
-    :data:`_WIDENINGS` times). ValueError "no natural frequency above 0.1 Hz meets the
-    {rule}" when the bottom fails, "every natural frequency up to ... meets the
-    {rule_at_top}" when every widened top passes."""
-    lo, hi = (math.log(x) for x in _WD_BOUNDS_HZ)
+def widen_and_bisect(ok: Callable[[float], bool], lo: float, hi: float, *,
+                     bisections: int, widenings: int = _WIDENINGS) -> tuple[str, float]:
+    """The largest x in [lo, hi] (a log scale) with ``ok(x)``: the top doubled (hi + log 2)
+    while it still meets the rule, at most ``widenings`` times, then ``bisections``
+    halvings. Returns ("ok", the last x that met it), ("bottom", lo) when ``ok(lo)`` fails,
+    or ("top", the last top tried) when every widened top meets it."""
     if not ok(lo):
-        raise ValueError(f"no natural frequency above {_WD_BOUNDS_HZ[0]} Hz meets the {rule}")
-    for _ in range(_WIDENINGS):         # the bracket's top still meets the rule: widen it
+        return "bottom", lo
+    for _ in range(widenings):          # the bracket's top still meets the rule: widen it
         if not ok(hi):
             break
         lo, hi = hi, hi + math.log(2.0)
     else:
-        raise ValueError(f"every natural frequency up to {math.exp(hi):g} Hz meets the "
-                         f"{rule_at_top}")
-    for _ in range(_BISECTIONS):
+        return "top", hi
+    for _ in range(bisections):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return math.exp(lo)
+    return "ok", lo
+
+
+def largest_wd_meeting(ok: Callable[[float], bool], rule: str, rule_at_top: str) -> float:
+    """The largest wd [Hz] with ``ok(log wd)``: :func:`widen_and_bisect` in log wd from
+    :data:`_WD_BOUNDS_HZ`. ValueError "no natural frequency above 0.1 Hz meets the
+    {rule}" when the bottom fails, "every natural frequency up to ... meets the
+    {rule_at_top}" when every widened top passes."""
+    outcome, x = widen_and_bisect(ok, *(math.log(b) for b in _WD_BOUNDS_HZ),
+                                  bisections=_BISECTIONS)
+    if outcome == "bottom":
+        raise ValueError(f"no natural frequency above {_WD_BOUNDS_HZ[0]} Hz meets the {rule}")
+    if outcome == "top":
+        raise ValueError(f"every natural frequency up to {math.exp(x):g} Hz meets the "
+                         f"{rule_at_top}")
+    return math.exp(x)
 
 
 def check_rule(zeta: float, limit_db: float) -> None:
