@@ -383,7 +383,7 @@ def test_a_loop_without_a_3_db_point_counts_the_grids_top(two_link, monkeypatch)
     real = mod.loop_margins
     monkeypatch.setattr(mod, "loop_margins",
                         lambda L, f: dataclasses.replace(real(L, f), bandwidth_hz=None))
-    monkeypatch.setattr(mod, "closed_loop_bandwidth", lambda L, f: None)
+    monkeypatch.setattr(mod, "joint_bandwidth", lambda m, L, f: None)
     rep = arm_check_requirements(two_link, {"a": CFGS["a"]}, n_freqs=50)
     assert rep.min_bandwidth_hz == (499.5, 499.5) and rep.bandwidth_ok
 

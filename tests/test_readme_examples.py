@@ -158,7 +158,7 @@ CLAIMS: dict[str, dict[str, object]] = {
                               "_has(out['settings'], 'method', 'data')": True},
     # README "Any arm from a file": the block's printed '# 2 ...' and '# 64 10.47'; the
     # PUMA's "2^18 = 262144 corners ... 8.87 dB"; report --arm's "13 files", "from 6.00 to
-    # 7.03 dB", "lowest bandwidth 208.2 Hz", "4 of 64 ... at most 0.124 mrad of elbow error"
+    # 7.03 dB", "lowest bandwidth 208.2 Hz", "4 of 64 ... at most 0.123 mrad of elbow error"
     "Any arm from a file/0": {"stdout": "2 ('shoulder', 'elbow') 6\n64 10.47\n"},
     "Any arm from a file/sweep": {"margin_db": (8.87, "abs", 0.005), "n_corners": 262144},
     "Any arm from a file/report": {
@@ -166,16 +166,16 @@ CLAIMS: dict[str, dict[str, object]] = {
         "tables.arm_loop_shaping.rows.1.6": (6.00, "abs", 0.005),
         "tables.arm_loop_shaping.rows.3.6": (7.03, "abs", 0.005),
         "tables.arm_requirements.rows.0.1": (208.2, "abs", 0.05),
-        "tables.arm_time_domain_worst_case.rows.1.1": (1.24e-4, "abs", 5e-7),
+        "tables.arm_time_domain_worst_case.rows.1.1": (1.23e-4, "abs", 5e-7),
         "tables.arm_time_domain_corners.rows.3.4": "completed"},     # the 4th corner run
     # the block's '# (3, 2) 7.38' and '# 4 {...}'; loops --arm: "107.7 Hz crossover, 39.4 deg
     # phase and 8.53 dB gain margin, a 6.00 dB sensitivity peak and 221 Hz bandwidth";
     # requirements --arm: "(the PUMA: 8.87 dB) ... (209-229 Hz), passed"; identify --arm:
     # "the two-link arm's base parameters come back within 0.01 %"
-    "Any arm from a file/1": {"stdout": "(3, 2) 7.38\n4 {'shoulder': 3, 'elbow': 4}\n"},
+    "Any arm from a file/1": {"stdout": "(3, 2) 7.38\n4 {'shoulder': 4, 'elbow': 4}\n"},
     # "the observer-corrector tracks the move below one encoder count, the lowpass's lag
     # costs ten times the pd's error": the block's three printed lines
-    "Any arm from a file/2": {"stdout": "pd 50.78 6.0 1.9e-05\npd_lowpass 18.51 6.0 "
+    "Any arm from a file/2": {"stdout": "pd 50.78 6.0 2e-05\npd_lowpass 18.51 6.0 "
                               "0.00018\nobserver_corrector 53.88 6.0 3.8e-06\n"},
     "Any arm from a file/loops": {
         "configurations.0.joints.0.crossover_hz": (107.7, "abs", 0.05),

@@ -195,16 +195,25 @@ def _delayed_double_integrator(f, T, tau):
 @pytest.mark.parametrize("wd, zeta, T, tau", [(30.0, 1.0, 1e-3, 4e-4), (12.0, 0.6, 2e-3, 0.0),
                                               (5.0, 1.3, 5e-3, 1e-3)])
 def test_sensitivity_peak_is_the_pd_on_the_delayed_double_integrator(wd, zeta, T, tau):
-    f = np.geomspace(0.01, 0.4999 / T, 2000)
-    z, P = _delayed_double_integrator(f, T, tau)
     w = 2 * math.pi * wd
-    L = (w * w + 2 * zeta * w * (1 - 1 / z) / T) * P
-    ref = 20 * np.log10(np.max(np.abs(1 / (1 + L))))
+
+    def s_db(f):
+        z, P = _delayed_double_integrator(f, T, tau)
+        return 20 * np.log10(np.abs(1 / (1 + (w * w + 2 * zeta * w * (1 - 1 / z) / T) * P)))
+
+    f = np.geomspace(0.01, 0.4999 / T, 2000)
+    grid = s_db(f)
+    k = int(np.argmax(grid))
+    dense = np.max(s_db(np.geomspace(f[k - 1], f[k + 1], 20001)))   # 1e-4 of a grid step
     got = sensitivity_peak_db(wd, zeta=zeta, period=T, delay_s=tau)
-    assert got == pytest.approx(ref, abs=1e-9)
-    # a grid of 50 points on [0.01 Hz, Nyquist] misses the peak by more than 1e-6 dB
+    # the peak between the grid's points: above the grid's largest value, at the dense one
+    assert got == pytest.approx(dense, abs=1e-9) and got > grid[k] + 1e-9
+    # a grid of 50 points on [0.01 Hz, Nyquist] alone misses the peak by more than 1e-4 dB;
+    # the search between its points finds it to 1e-5 dB
+    f50 = np.geomspace(0.01, 0.4999 / T, 50)
+    assert np.max(s_db(f50)) < got - 1e-4
     coarse = sensitivity_peak_db(wd, zeta=zeta, period=T, delay_s=tau, n_freqs=50)
-    assert coarse < got - 1e-6
+    assert coarse == pytest.approx(got, abs=1e-5)
 
 
 def test_sensitivity_peak_is_infinite_for_an_unstable_loop():

@@ -60,6 +60,7 @@ from .loops import (
 from .margins import (
     LoopMargins,
     loop_margins,
+    refine_crossings,
     refine_sensitivity_peak,
     refine_sensitivity_peaks,
 )
@@ -117,6 +118,7 @@ __all__ = [
     "linearize_continuous",
     "linearize_discrete",
     "loop_margins",
+    "refine_crossings",
     "refine_sensitivity_peak",
     "refine_sensitivity_peaks",
     "map_tasks",

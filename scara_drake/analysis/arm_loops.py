@@ -56,7 +56,13 @@ from ..systems.arm_outer_loops import (
     default_gains,
     joint_controller,
 )
-from .margins import LoopMargins, closed_loop_bandwidth, loop_margins
+from .margins import (
+    LoopMargins,
+    joint_bandwidth,
+    loop_margins,
+    refine_crossings,
+    refine_sensitivity_peaks,
+)
 
 __all__ = ["ArmJointLoop", "ArmLoopAnalysis", "ArmRequirementReport", "ArmTuneResult",
            "arm_check_requirements", "arm_open_loop", "arm_tune"]
@@ -200,20 +206,24 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
         P = _close_damping(P2, W, n)
     else:
         P = sampled_plant(decoupled_state_space(plant, model, q), T, hw.delay_s)
-    z = np.exp(2j * math.pi * f * T)
-    Pz = np.diagonal(_frf(P, z), axis1=1, axis2=2)                       # [f, n]
-    if outer_loop == "pd":
-        C = g.kp[None, :] + g.kd[None, :] * (1.0 - 1.0 / z[:, None]) / T
-        stable = _stable(P, g, T)
-    else:
-        Cm = joint_controller(outer_loop, g, T)                          # q -> u
-        C = -np.diagonal(_frf(Cm, z), axis1=1, axis2=2)
-        stable = bool(np.max(np.abs(closed_loop_poles(P, Cm))) < 1.0)
+    Cm = None if outer_loop == "pd" else joint_controller(outer_loop, g, T)  # q -> u
+
+    def L_at(x: np.ndarray) -> np.ndarray:
+        """[len(x), n]: every joint's loop C P at the frequencies x [Hz]."""
+        z = np.exp(2j * math.pi * np.asarray(x, dtype=float) * T)
+        Pz = np.diagonal(_frf(P, z), axis1=1, axis2=2)                   # [f, n]
+        if Cm is None:
+            return (g.kp[None, :] + g.kd[None, :] * (1.0 - 1.0 / z[:, None]) / T) * Pz
+        return -np.diagonal(_frf(Cm, z), axis1=1, axis2=2) * Pz
+
+    stable = _stable(P, g, T) if Cm is None \
+        else bool(np.max(np.abs(closed_loop_poles(P, Cm))) < 1.0)
     if damped:                          # one copy of the controller's states
         stable = bool(np.max(np.abs(closed_loop_poles(P2, W))) < 1.0)
-    L = C * Pz
-    joints = tuple(ArmJointLoop(name, loop_margins(L[:, j], f),
-                                closed_loop_bandwidth(L[:, j], f))
+    L = L_at(f)
+    margins = refine_crossings(refine_sensitivity_peaks(
+        [loop_margins(L[:, j], f) for j in range(n)], f, L, L_at), f, L, L_at)
+    joints = tuple(ArmJointLoop(name, margins[j], joint_bandwidth(margins[j], L[:, j], f))
                    for j, name in enumerate(plant.joint_names))
     return ArmLoopAnalysis(np.asarray(q, dtype=float), f, L, joints, stable, g, hw, P,
                            outer_loop)

@@ -52,8 +52,8 @@ from .decoupling import (
     decoupling_margins_db,
     worst_case_decoupling,
 )
-from .margins import LoopMargins, loop_margins, refine_sensitivity_peaks
-from .margins import closed_loop_bandwidth as _closed_loop_bandwidth
+from .margins import LoopMargins, loop_margins, refine_crossings, refine_sensitivity_peaks
+from .margins import joint_bandwidth as _joint_bandwidth
 
 if TYPE_CHECKING:
     import control
@@ -345,7 +345,11 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     (:func:`resonance_grid`), and on the SCARA's loop each joint's sensitivity peak is
     searched between the grid's points around its three largest maxima
     (:func:`~scara_drake.analysis.margins.refine_sensitivity_peak`), so that the 6 dB rule
-    is judged on the loop's peak, not the grid's. ``outer_loop`` None: "observer_corrector".
+    is judged on the loop's peak, not the grid's, and every crossover, phase crossing and
+    the -3 dB point are solved on the exact loop in the grid segment that holds them
+    (:func:`~scara_drake.analysis.margins.refine_crossings`; until 2026-12-24 they were
+    interpolated: inside a lightly damped mode that was off by up to 3 dB in a gain margin,
+    0.14 dB in the Table I loops' smallest one). ``outer_loop`` None: "observer_corrector".
 
     With ``plant_params`` (or ``model_params``) an :class:`~scara_drake.arm.Arm` (issue
     23): :func:`scara_drake.analysis.arm_loops.arm_open_loop`, the loop of ``outer_loop``
@@ -396,10 +400,11 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
         np.eye(3) - loop.D, loop.C)) if loop.n_states else np.zeros(0)
     stable = bool(np.all(np.abs(cl_poles) < 1.0))
     Ld = np.diagonal(L, axis1=1, axis2=2)
-    margins = refine_sensitivity_peaks([loop_margins(Ld[:, j], f) for j in range(3)], f, Ld,
-                                       _diagonal_loop(P, C))
+    L_at = _diagonal_loop(P, C)
+    margins = refine_crossings(refine_sensitivity_peaks(
+        [loop_margins(Ld[:, j], f) for j in range(3)], f, Ld, L_at), f, Ld, L_at)
     joints = [JointLoop(joint=name, margins=margins[j],
-                        bandwidth_hz=_closed_loop_bandwidth(Ld[:, j], f), stable=stable)
+                        bandwidth_hz=_joint_bandwidth(margins[j], Ld[:, j], f), stable=stable)
               for j, name in enumerate(REVOLUTE_JOINTS)]
     return LoopAnalysis(q=np.asarray(q, dtype=float), outer_loop=outer_loop, freqs_hz=f, L=L,
                         joints=tuple(joints), closed_loop_stable=stable, plant=P,

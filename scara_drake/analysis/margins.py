@@ -9,9 +9,11 @@ equally for models and for measured spectra (with the App. M delay included).
 
 All quantities are read off the grid with linear interpolation in (log f, dB) or
 (log f, deg); peaks are the largest grid values.  Their accuracy is therefore that of the
-grid: use a few thousand log-spaced points for sharp resonances, or refine the sensitivity
-peak between the points on the exact loop (:func:`refine_sensitivity_peak`, as
-:func:`scara_drake.analysis.open_loop` does).
+grid: use a few thousand log-spaced points for sharp resonances, or, given the exact loop
+as a function of frequency, refine the sensitivity peak between the points
+(:func:`refine_sensitivity_peak`) and solve every crossing on it (:func:`refine_crossings`),
+as :func:`scara_drake.analysis.open_loop`, ``arm_open_loop`` and the testing plugin's
+``assert_loop_margins`` do.
 
 The plotting helpers draw on given matplotlib axes, return the artists and never call
 ``plt.show()``; they do not import ``pyplot`` (so they work with any backend, e.g. Agg).
@@ -34,11 +36,13 @@ __all__ = [
     "SENSITIVITY_PEAK_LIMIT_DB",
     "LoopMargins",
     "closed_loop_poles",
+    "joint_bandwidth",
     "loop_margins",
     "nyquist_stable",
     "plot_bode",
     "plot_nyquist",
     "plot_sensitivity",
+    "refine_crossings",
     "refine_sensitivity_peak",
     "refine_sensitivity_peaks",
     "unwrapped_phase_deg",
@@ -207,44 +211,11 @@ def loop_margins(L_frf: Any, freqs_hz: Any) -> LoopMargins:
         mag_db = 20.0 * np.log10(np.abs(L))
     phase = unwrapped_phase_deg(L)
 
-    # unity-gain crossings
-    crossovers: list[float] = []
-    pms: list[float] = []
-    first_down: tuple[float, float] | None = None
-    for i, t, down in _crossings(mag_db, 0.0):
-        fc = math.exp(_lerp(logf, i, t))
-        pm = _wrap180(180.0 + _lerp(phase, i, t))
-        crossovers.append(fc)
-        pms.append(pm)
-        if down and first_down is None:
-            first_down = (fc, pm)
-    if first_down is None:
-        crossover_hz, pm_deg, dm_s = None, math.inf, math.inf
-    else:
-        crossover_hz, pm_deg = first_down
-        dm_s = pm_deg / (360.0 * crossover_hz)
-        if pm_deg > 0.0:
-            dm_s = min(dm_s, *((pm % 360.0) / (360.0 * fc) for fc, pm in zip(crossovers, pms,
-                                                                              strict=True)))
-
-    # phase crossings of -180 + k 360
-    pcs: list[float] = []
-    gms: list[float] = []
-    k_lo = math.floor((phase.min() - 180.0) / 360.0)
-    k_hi = math.ceil((phase.max() - 180.0) / 360.0)
-    for k in range(k_lo, k_hi + 1):
-        level = 180.0 + 360.0 * k
-        for i, t, _down in _crossings(phase, level):
-            pcs.append(math.exp(_lerp(logf, i, t)))
-            gms.append(-_lerp(mag_db, i, t))
-    order = np.argsort(pcs)
-    pcs = [pcs[j] for j in order]
-    gms = [gms[j] for j in order]
-    if gms:
-        j = int(np.argmin(np.abs(gms)))
-        gm_db, pc_hz = gms[j], pcs[j]
-    else:
-        gm_db, pc_hz = math.inf, None
+    crossings = _crossings_on_grid(logf, mag_db, phase)
+    raw = [(math.exp(_lerp(logf, i, t)), _wrap180(180.0 + _lerp(phase, i, t)), down)
+           for i, t, down in crossings[0]]
+    pcs = [(math.exp(_lerp(logf, i, t)), -_lerp(mag_db, i, t)) for i, t, _lv in crossings[1]]
+    summary = _crossing_summary(raw, pcs)
 
     # sensitivity and complementary sensitivity
     one_plus = 1.0 + L
@@ -262,22 +233,55 @@ def loop_margins(L_frf: Any, freqs_hz: Any) -> LoopMargins:
             break
 
     return LoopMargins(
-        crossover_hz=crossover_hz,
-        phase_margin_deg=pm_deg,
-        delay_margin_s=dm_s,
-        gain_margin_db=gm_db,
-        phase_crossover_hz=pc_hz,
+        **summary,
         sensitivity_peak_db=float(S_db[iS]),
         sensitivity_peak_hz=float(f[iS]),
         modulus_margin=modulus,
         complementary_peak_db=float(T_db[iT]),
         complementary_peak_hz=float(f[iT]),
         bandwidth_hz=bandwidth,
-        crossovers_hz=tuple(crossovers),
-        phase_margins_deg=tuple(pms),
-        phase_crossovers_hz=tuple(pcs),
-        gain_margins_db=tuple(gms),
     )
+
+
+def _crossings_on_grid(logf: np.ndarray, mag_db: np.ndarray, phase: np.ndarray
+                       ) -> tuple[list[tuple[int, float, bool]], list[tuple[int, float, float]]]:
+    """The grid segments of the unity-gain crossings (index, fraction, downward) and of the
+    phase crossings of -180 + k 360 degrees (index, fraction, level [deg])."""
+    k_lo = math.floor((phase.min() - 180.0) / 360.0)
+    k_hi = math.ceil((phase.max() - 180.0) / 360.0)
+    phase_x = [(i, t, 180.0 + 360.0 * k) for k in range(k_lo, k_hi + 1)
+               for i, t, _down in _crossings(phase, 180.0 + 360.0 * k)]
+    return _crossings(mag_db, 0.0), phase_x
+
+
+def _crossing_summary(crossings: Sequence[tuple[float, float, bool]],
+                      phase_crossings: Sequence[tuple[float, float]]) -> dict[str, Any]:
+    """The crossing fields of :class:`LoopMargins` from the unity-gain crossings
+    (f [Hz], phase margin [deg], downward) and the phase crossings (f [Hz], gain margin
+    [dB]), each in grid order."""
+    crossovers = [fc for fc, _pm, _down in crossings]
+    pms = [pm for _fc, pm, _down in crossings]
+    first_down = next(((fc, pm) for fc, pm, down in crossings if down), None)
+    if first_down is None:
+        crossover_hz, pm_deg, dm_s = None, math.inf, math.inf
+    else:
+        crossover_hz, pm_deg = first_down
+        dm_s = pm_deg / (360.0 * crossover_hz)
+        if pm_deg > 0.0:
+            dm_s = min(dm_s, *((pm % 360.0) / (360.0 * fc) for fc, pm in zip(crossovers, pms,
+                                                                              strict=True)))
+    ordered = sorted(phase_crossings, key=lambda c: c[0])
+    pcs = [fp for fp, _gm in ordered]
+    gms = [gm for _fp, gm in ordered]
+    if gms:
+        j = int(np.argmin(np.abs(gms)))
+        gm_db, pc_hz = gms[j], pcs[j]
+    else:
+        gm_db, pc_hz = math.inf, None
+    return dict(crossover_hz=crossover_hz, phase_margin_deg=pm_deg, delay_margin_s=dm_s,
+                gain_margin_db=gm_db, phase_crossover_hz=pc_hz,
+                crossovers_hz=tuple(crossovers), phase_margins_deg=tuple(pms),
+                phase_crossovers_hz=tuple(pcs), gain_margins_db=tuple(gms))
 
 
 #: How many of the grid's largest local maxima of |S| :func:`refine_sensitivity_peak` refines.
@@ -392,6 +396,120 @@ def nyquist_stable(L_model: Any) -> bool:
         raise ValueError("nyquist_stable needs a SISO loop")
     cl = model.feedback(None, sign=-1)
     return cl.is_stable()
+
+
+#: Illinois (modified false position) steps of :func:`refine_crossings`; each bracket is
+#: one grid segment (1.4 % wide on 500 log points), and the steps stop once every bracket
+#: is narrower than :data:`_ROOT_TOL` in log f.
+_ROOT_STEPS = 60
+_ROOT_TOL = 1e-12
+
+
+def _illinois(a: np.ndarray, b: np.ndarray, ga: np.ndarray, gb: np.ndarray,
+              g: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """Roots of g inside the brackets [a, b] (g(a), g(b) of opposite signs or zero), all at
+    once: ``g`` takes every bracket's point in one call (vectorised)."""
+    a, b, ga, gb = (np.array(v, dtype=float) for v in (a, b, ga, gb))
+    x = np.where(ga == 0.0, a, b)
+    live = (ga != 0.0) & (gb != 0.0)
+    for _step in range(_ROOT_STEPS):
+        if not np.any(live):
+            break
+        den = gb - ga
+        c = np.where(den != 0.0, b - gb * (b - a) / np.where(den != 0.0, den, 1.0),
+                     0.5 * (a + b))
+        c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
+        gc = np.where(live, g(np.where(live, c, x)), 0.0)
+        x = np.where(live, c, x)
+        flip = live & (gc * gb < 0.0)
+        keep = live & ~flip
+        a = np.where(flip, b, a)
+        ga = np.where(flip, gb, np.where(keep, 0.5 * ga, ga))
+        b = np.where(live, c, b)
+        gb = np.where(live, gc, gb)
+        live = live & (gc != 0.0) & (np.abs(b - a) > _ROOT_TOL)
+    return x
+
+
+def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
+                     L_at: Callable[[np.ndarray], np.ndarray]) -> list[LoopMargins]:
+    """``margins`` (of :func:`loop_margins` per column of ``L_diag`` [f, n] on ``freqs_hz``)
+    with every crossing solved on the exact loop ``L_at(x)`` ([Hz] -> [len(x), n]).
+
+    :func:`loop_margins` reads a crossing by linear interpolation between the grid's two
+    points around it; inside a lightly damped mode, where |L| and its phase bend sharply
+    between points, that is off by degrees (a slow elbow PD whose mode crosses 0 dB three
+    times: 2-6 deg in phase, 0.13 dB in gain margin on the 500-point grid). Here each
+    unity-gain crossing (|L| = 1), each phase crossing of -180 + k 360 degrees and the
+    bandwidth's -3 dB crossing of |T| are solved in the grid segment that holds them
+    (modified false position in log f, every loop's brackets in one ``L_at`` call per step,
+    to 1e-12 in log f); the phase there continues the grid's unwrapped phase from the
+    segment's left point. The crossings' count and order stay the grid's (a segment where
+    the exact loop crosses three times gives one of them); phase margins, delay margin,
+    gain margins, the first crossover and the bandwidth follow from the solved points.
+    """
+    Ld = np.asarray(L_diag)
+    if Ld.ndim != 2 or Ld.shape[1] != len(margins):
+        raise ValueError(f"L_diag must be [frequencies, {len(margins)} loops] (one column per "
+                         f"margins), got shape {Ld.shape}")
+    f = _check_grid(freqs_hz, Ld.shape[0])
+    logf = np.log(f)
+    # brackets: (loop, kind, segment, level, downward); kind 0 |L|, 1 phase, 2 |T|
+    rows: list[tuple[int, int, int, float, bool]] = []
+    phases = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j in range(len(margins)):
+            L = Ld[:, j]
+            mag_db = 20.0 * np.log10(np.abs(L))
+            phase = unwrapped_phase_deg(L)
+            phases.append(phase)
+            unity, phase_x = _crossings_on_grid(logf, mag_db, phase)
+            rows += [(j, 0, i, 0.0, down) for i, _t, down in unity]
+            rows += [(j, 1, i, level, False) for i, _t, level in phase_x]
+            T_db = mag_db - 20.0 * np.log10(np.abs(1.0 + L))
+            if margins[j].bandwidth_hz is not None:
+                i = next(i for i, _t, down in _crossings(T_db, _HALF_POWER_DB) if down)
+                rows.append((j, 2, i, _HALF_POWER_DB, True))
+    if not rows:
+        return list(margins)
+    loop = np.array([r[0] for r in rows])
+    kind = np.array([r[1] for r in rows])
+    seg = np.array([r[2] for r in rows])
+    level = np.array([r[3] for r in rows])
+    L_left = Ld[seg, loop]
+    ph_left = np.array([phases[j][i] for j, i in zip(loop, seg, strict=True)])
+
+    def values(Lx: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mag = 20.0 * np.log10(np.abs(Lx))
+            ph = ph_left + np.degrees(np.angle(Lx / L_left))
+            T = mag - 20.0 * np.log10(np.abs(1.0 + Lx))
+        return np.select([kind == 0, kind == 1], [mag, ph], T) - level
+
+    def g(x: np.ndarray) -> np.ndarray:
+        Lx = np.asarray(L_at(np.exp(x))).reshape(x.size, len(margins))
+        return values(Lx[np.arange(x.size), loop])
+
+    ga = values(L_left)
+    ga = np.where(kind == 1, ph_left - level, ga)
+    gb = values(Ld[seg + 1, loop])
+    ph_right = np.array([phases[j][i + 1] for j, i in zip(loop, seg, strict=True)])
+    gb = np.where(kind == 1, ph_right - level, gb)
+    x = _illinois(logf[seg], logf[seg + 1], ga, gb, g)
+    Lx = np.asarray(L_at(np.exp(x))).reshape(x.size, len(margins))[np.arange(x.size), loop]
+    with np.errstate(divide="ignore"):
+        mag_x = 20.0 * np.log10(np.abs(Lx))
+    ph_x = ph_left + np.degrees(np.angle(Lx / L_left))
+    out = []
+    for j, m in enumerate(margins):
+        mine = np.flatnonzero(loop == j)
+        unity = [(float(np.exp(x[r])), _wrap180(180.0 + float(ph_x[r])), rows[r][4])
+                 for r in mine if kind[r] == 0]
+        pcs = [(float(np.exp(x[r])), -float(mag_x[r])) for r in mine if kind[r] == 1]
+        bw = [float(np.exp(x[r])) for r in mine if kind[r] == 2]
+        out.append(replace(m, **_crossing_summary(unity, pcs),
+                           bandwidth_hz=bw[0] if bw else m.bandwidth_hz))
+    return out
 
 
 # --------------------------------------------------------------------------------------
@@ -532,13 +650,17 @@ def plot_nyquist(
     return artists
 
 
-def closed_loop_bandwidth(L: np.ndarray, f: np.ndarray) -> float | None:
+def closed_loop_bandwidth(L: np.ndarray, f: np.ndarray,
+                          L_at: Callable[[np.ndarray], np.ndarray] | None = None
+                          ) -> float | None:
     """The first frequency where |T| = |L/(1 + L)| falls below the half-power point
     1/sqrt 2 (-3.0103 dB, as :func:`loop_margins`; the bandwidth of the SCARA's and an
     arm's joint loops, :mod:`scara_drake.analysis.loops`, ``arm_loops``; until 2026-12-24 this
     took -3.0000 dB, 0.15 % higher |T|: Table I's pd bandwidths read 0.15 % low and the
     JointLoop's bandwidth_hz differed from its own margins' bandwidth_hz); f[0] if it is
-    below there already, None if never on the grid."""
+    below there already, None if never on the grid. Between the grid's points the crossing
+    is interpolated in (log f, dB), or, given the exact loop ``L_at`` (vectorised: [Hz] ->
+    complex L), solved on it in that segment (:func:`refine_crossings`)."""
     Tc = np.abs(L / (1 + L))
     below = np.nonzero(Tc < 2 ** -0.5)[0]
     if below.size == 0:
@@ -548,5 +670,22 @@ def closed_loop_bandwidth(L: np.ndarray, f: np.ndarray) -> float | None:
         return float(f[0])
     # log-linear interpolation of the -3 dB crossing
     y0, y1 = 20 * np.log10(Tc[k - 1]), 20 * np.log10(Tc[k])
+    if L_at is not None:
+        def g(x: np.ndarray) -> np.ndarray:
+            Lx = np.asarray(L_at(np.exp(x)), dtype=complex).reshape(x.size)
+            return 20.0 * np.log10(np.abs(Lx / (1.0 + Lx))) - _HALF_POWER_DB
+        x = _illinois(np.log(f[k - 1:k]), np.log(f[k:k + 1]), np.array([y0 - _HALF_POWER_DB]),
+                      np.array([y1 - _HALF_POWER_DB]), g)
+        return float(np.exp(x[0]))
     t = (_HALF_POWER_DB - y0) / (y1 - y0) if y1 != y0 else 0.0
     return float(np.exp(np.log(f[k - 1]) + t * (np.log(f[k]) - np.log(f[k - 1]))))
+
+
+def joint_bandwidth(margins: LoopMargins, L: np.ndarray, f: np.ndarray) -> float | None:
+    """:func:`closed_loop_bandwidth` of a loop whose ``margins`` went through
+    :func:`refine_crossings`: its solved -3 dB crossing where |T| starts above the
+    half-power point on the grid (the same crossing), f[0] where it starts below, None where
+    it never falls below on the grid."""
+    if margins.bandwidth_hz is not None:
+        return margins.bandwidth_hz
+    return closed_loop_bandwidth(L, f)

@@ -263,7 +263,11 @@ def sensitivity_peak_db(wd_hz: float, *, zeta: float = 1.0, period: float = 1e-3
     """The sampled-data sensitivity peak [dB] of eq. 5.2's PD (backward-difference velocity)
     on 1/s^2 behind the hold and the delay; +inf when the closed loop is unstable.
 
-    L(z) = (kp + kd (1 - 1/z) / T) P(z), S = 1 / (1 + L) on a log grid to Nyquist.
+    L(z) = (kp + kd (1 - 1/z) / T) P(z), S = 1 / (1 + L) on a log grid to Nyquist, the
+    largest point then searched between its neighbours (two stages of 33 log-spaced points,
+    a step of 1/256 of the grid's), as the loop analyses refine their peaks
+    (:func:`scara_drake.analysis.margins.refine_sensitivity_peak`): on the grid alone the
+    6 dB rule's wd gave a sampled loop of 6.000017 dB.
     """
     P, kp, kd = _rigid_loop(wd_hz, zeta, period, delay_s)
     T = period
@@ -273,13 +277,27 @@ def sensitivity_peak_db(wd_hz: float, *, zeta: float = 1.0, period: float = 1e-3
     Acl = np.block([[A - k0 * B @ C, k1 * B], [C, np.zeros((1, 1))]])
     if np.max(np.abs(np.linalg.eigvals(Acl))) >= 1.0:
         return math.inf
-    f = np.geomspace(0.01, 0.4999 / T, n_freqs)
-    z = np.exp(2j * math.pi * f * T)
     eye = np.eye(A.shape[0])
-    X = np.linalg.solve(z[:, None, None] * eye - A, np.broadcast_to(B, (z.size,) + B.shape))
-    Pz = (C @ X)[:, 0, 0]
-    L = (kp + kd * (1.0 - 1.0 / z) / T) * Pz
-    return float(20.0 * np.log10(np.max(np.abs(1.0 / (1.0 + L)))))
+
+    def s_abs(f: np.ndarray) -> np.ndarray:
+        z = np.exp(2j * math.pi * f * T)
+        X = np.linalg.solve(z[:, None, None] * eye - A,
+                            np.broadcast_to(B, (z.size,) + B.shape))
+        L = (kp + kd * (1.0 - 1.0 / z) / T) * (C @ X)[:, 0, 0]
+        return np.abs(1.0 / (1.0 + L))
+
+    f = np.geomspace(0.01, 0.4999 / T, n_freqs)
+    s = s_abs(f)
+    i = int(np.argmax(s))
+    best = float(s[i])
+    lo, hi = f[max(i - 1, 0)], f[min(i + 1, f.size - 1)]
+    for _stage in range(2):
+        x = np.geomspace(lo, hi, 33)
+        sx = s_abs(x)
+        k = int(np.argmax(sx))
+        best = max(best, float(sx[k]))
+        lo, hi = x[max(k - 1, 0)], x[min(k + 1, x.size - 1)]
+    return float(20.0 * np.log10(best))
 
 
 def widen_and_bisect(ok: Callable[[float], bool], lo: float, hi: float, *,

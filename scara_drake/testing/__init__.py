@@ -53,7 +53,7 @@ from scara_drake.analysis import (
     sampled_plant,
     worst_case_decoupling,
 )
-from scara_drake.analysis.margins import closed_loop_bandwidth
+from scara_drake.analysis.margins import joint_bandwidth, refine_crossings
 from scara_drake.constants import APP_G_ERROR
 from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS, settling_start
 from scara_drake.validators import as_q, renamed_keyword
@@ -477,11 +477,13 @@ def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> 
     L = -np.einsum("fij,fjk->fik", C.frf(f), P.frf(f))
     stable = P.series(C).feedback(sign=+1).is_stable()
     Ld = np.diagonal(L, axis1=1, axis2=2)
-    margins = tuple(refine_sensitivity_peaks(
-        [loop_margins(Ld[:, j], f) for j in range(3)], f, Ld,
-        lambda x: -np.einsum("fjk,fkj->fj", C.frf(x), P.frf(x))))
-    return _Loop(stable, margins, tuple(closed_loop_bandwidth(Ld[:, j], f) for j in range(3)),
-                 float(f[-1]))
+    def L_at(x: np.ndarray) -> np.ndarray:
+        return -np.einsum("fjk,fkj->fj", C.frf(x), P.frf(x))
+
+    margins = tuple(refine_crossings(refine_sensitivity_peaks(
+        [loop_margins(Ld[:, j], f) for j in range(3)], f, Ld, L_at), f, Ld, L_at))
+    return _Loop(stable, margins, tuple(joint_bandwidth(margins[j], Ld[:, j], f)
+                                        for j in range(3)), float(f[-1]))
 
 
 def _builtin_loop(q: np.ndarray, outer_loop: str, gains: Any, f: np.ndarray) -> _Loop:

@@ -1,0 +1,157 @@
+"""Crossings solved on the exact loop (analysis.margins.refine_crossings): the SCARA's and an
+arm's open loops read every crossover, phase crossing and -3 dB point off the loop itself,
+not the straight line between two grid points."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from scara_drake.analysis.loops import open_loop
+from scara_drake.analysis.margins import (
+    closed_loop_bandwidth,
+    joint_bandwidth,
+    loop_margins,
+    refine_crossings,
+    unwrapped_phase_deg,
+)
+from scara_drake.gains import OuterLoopGains
+from scara_drake.systems.flexible import FlexibleMode, FlexibleModel
+
+
+def _resonant(f: np.ndarray) -> np.ndarray:
+    """k (1 + s/wz) / s^2 with a lightly damped mode at 40 Hz (zeta 0.01) of participation
+    0.8: |L| crosses 1 three times (5 Hz, then twice around the mode)."""
+    s = 2j * math.pi * np.asarray(f, dtype=float)
+    wn = 2 * math.pi * 40.0
+    mode = 1.0 + 0.8 * s * s / (s * s + 2 * 0.01 * wn * s + wn * wn)
+    return (2 * math.pi * 5.0) ** 2 * (1 + s / (2 * math.pi * 2.0)) / s ** 2 * mode \
+        * np.exp(-s * 1e-3)
+
+
+def _exact_root(fun, lo: float, hi: float) -> float:
+    return math.exp(brentq(lambda x: fun(math.exp(x)), math.log(lo), math.log(hi),
+                           xtol=1e-14, rtol=1e-14))
+
+
+def test_every_crossing_of_a_resonant_loop_is_the_loops_own():
+    """On 80 log points the straight lines between points miss the mode's two crossings
+    and its phase crossings by degrees / tenths of a dB; solved on the loop, each matches
+    brentq on |L| = 1 or angle L = -180 + k 360 (from the grid's bracket) to 1e-9."""
+    f = np.geomspace(0.5, 400.0, 80)
+    L = _resonant(f)
+    grid = loop_margins(L, f)
+    m = refine_crossings([grid], f, L[:, None], lambda x: _resonant(x)[:, None])[0]
+    assert len(m.crossovers_hz) == len(grid.crossovers_hz) == 3
+    mag = 20 * np.log10(np.abs(L))
+    phase = unwrapped_phase_deg(L)
+    for fc, pm, fg in zip(m.crossovers_hz, m.phase_margins_deg, grid.crossovers_hz,
+                          strict=True):
+        i = int(np.searchsorted(f, fg)) - 1
+        ref = _exact_root(lambda x: 20 * np.log10(abs(_resonant(np.array([x]))[0])),
+                          f[i], f[i + 1])
+        assert fc == pytest.approx(ref, rel=1e-9)
+        ang = phase[i] + math.degrees(np.angle(_resonant(np.array([ref]))[0] / L[i]))
+        assert pm == pytest.approx((180 + ang + 180) % 360 - 180, abs=1e-6)
+    for fp, gm, fpg in zip(m.phase_crossovers_hz, m.gain_margins_db,
+                           grid.phase_crossovers_hz, strict=True):
+        i = int(np.searchsorted(f, fpg)) - 1
+        level = 180 + 360 * math.floor((phase[i] - 180) / 360 + 0.5)
+        if (phase[i] - level) * (phase[i + 1] - level) > 0:
+            level = 180 + 360 * math.floor((phase[i + 1] - 180) / 360 + 0.5)
+        ang = lambda x, i=i, level=level: phase[i] + math.degrees(  # noqa: E731
+            np.angle(_resonant(np.array([x]))[0] / L[i])) - level
+        ref = _exact_root(ang, f[i], f[i + 1])
+        assert fp == pytest.approx(ref, rel=1e-9)
+        assert gm == pytest.approx(-20 * math.log10(abs(_resonant(np.array([ref]))[0])),
+                                   abs=1e-9)
+    # the grid's reading is visibly off inside the mode (what the refinement is for)
+    # (80 points: 0.83 deg, 0.42 % and 0.008 dB)
+    assert max(abs(a - b) for a, b in zip(m.phase_margins_deg, grid.phase_margins_deg,
+                                          strict=True)) > 0.5
+    assert max(abs(a / b - 1) for a, b in zip(m.crossovers_hz, grid.crossovers_hz,
+                                              strict=True)) > 2e-3
+    assert max(abs(a - b) for a, b in zip(m.gain_margins_db, grid.gain_margins_db,
+                                          strict=True)) > 4e-3
+    assert mag.size == f.size
+
+
+def test_the_bandwidth_is_the_loops_minus_3_db_point():
+    f = np.geomspace(0.5, 400.0, 60)
+    L = _resonant(f)
+    m = refine_crossings([loop_margins(L, f)], f, L[:, None],
+                         lambda x: _resonant(x)[:, None])[0]
+
+    def t_db(x: float) -> float:
+        v = _resonant(np.array([x]))[0]
+        return 20 * math.log10(abs(v / (1 + v))) + 10 * math.log10(2)
+
+    i = int(np.flatnonzero(np.abs(L / (1 + L)) < 2 ** -0.5)[0])
+    ref = _exact_root(t_db, f[i - 1], f[i])
+    assert m.bandwidth_hz == pytest.approx(ref, rel=1e-9)
+    assert closed_loop_bandwidth(L, f, _resonant) == pytest.approx(ref, rel=1e-9)
+    assert abs(closed_loop_bandwidth(L, f) - ref) > 1e-4 * ref       # the interpolation's
+    assert joint_bandwidth(m, L, f) == m.bandwidth_hz
+
+
+def test_a_loop_without_crossings_and_one_below_minus_3_db_from_the_start():
+    f = np.geomspace(1.0, 100.0, 50)
+    low = 0.1 / (1 + 2j * math.pi * f)                   # |L| < 1, |T| < -3 dB everywhere
+    m0 = loop_margins(low, f)
+    m = refine_crossings([m0], f, low[:, None], lambda x: (0.1 / (1 + 2j * math.pi * x))
+                         [:, None])[0]
+    assert m == m0 and m.crossover_hz is None and m.bandwidth_hz is None
+    assert joint_bandwidth(m, low, f) == 1.0                   # the grid's first point
+
+
+def test_refine_crossings_checks_its_grid():
+    f = np.geomspace(1.0, 100.0, 20)
+    L = _resonant(f)
+    with pytest.raises(ValueError, match=r"L_diag must be \[frequencies, 1 loops\]"):
+        refine_crossings([loop_margins(L, f)], f, L, _resonant)
+    with pytest.raises(ValueError, match="freqs_hz must be 1-D with 20 entries"):
+        refine_crossings([loop_margins(L, f)], f[:-1], L[:, None], _resonant)
+
+
+def test_the_scara_loops_margins_are_python_controls_on_its_transfer_function():
+    """A collocated 60 Hz elbow mode (damping 0.01, participation 0.8) under a slow PD:
+    three unity-gain crossings. Every crossover, phase margin and gain margin equals
+    python-control's ``stability_margins(returnall=True)`` on the joint's minimal discrete
+    transfer function (polynomial roots: no grid) to 1e-6; the grid's interpolation was
+    off by up to several degrees there."""
+    import control
+
+    fm = FlexibleModel(modes={"elbow": (FlexibleMode(60.0, 0.01, 0.8),)},
+                       reference_inertia={"shoulder": 1.0, "elbow": 0.25, "wrist": 0.05})
+    la = open_loop([0.3, 1.2, -0.7], outer_loop="pd", gains=OuterLoopGains(wd_hz=(4, 6, 5)),
+                   flexible=fm)
+    elbow = la.joint("elbow")
+    m = elbow.margins
+    gm, pm, _sm, wpc, wgc, _wms = control.stability_margins(elbow.to_control(),
+                                                            returnall=True)
+    keep = wgc / (2 * math.pi) <= la.freqs_hz[-1]
+    # python-control's polynomial roots are good to about 3e-6 here; ours put |L| at 1
+    # to 1e-12 on the transfer function itself
+    assert sorted(m.crossovers_hz) == pytest.approx(sorted(wgc[keep] / (2 * math.pi)),
+                                                    rel=1e-5)
+    Lc = elbow.to_control()
+    for fc in m.crossovers_hz:
+        assert abs(complex(Lc(np.exp(2j * math.pi * fc * 1e-3)))) == pytest.approx(1.0,
+                                                                                  abs=1e-12)
+    order = np.argsort(wgc[keep])
+    assert [abs(p) for p in m.phase_margins_deg] == pytest.approx(
+        list(np.abs(pm[keep][order])), abs=1e-4)
+    keep_p = (wpc > 2 * math.pi * la.freqs_hz[0]) & (wpc / (2 * math.pi) <= la.freqs_hz[-1])
+    assert m.phase_crossovers_hz == pytest.approx(
+        sorted(wpc[keep_p] / (2 * math.pi)), rel=1e-5)
+    order_p = np.argsort(wpc[keep_p])
+    assert m.gain_margins_db == pytest.approx(list(20 * np.log10(gm[keep_p][order_p])),
+                                              abs=1e-5)
+    # the joint's bandwidth is its margins' -3 dB point, solved on the loop
+    assert elbow.bandwidth_hz == m.bandwidth_hz
+    z = np.exp(2j * math.pi * elbow.bandwidth_hz * 1e-3)
+    Lz = complex(Lc(z))
+    assert abs(Lz / (1 + Lz)) == pytest.approx(2 ** -0.5, rel=1e-9)
