@@ -56,7 +56,10 @@ __all__ = ["ConfigError", "load_config", "config_defaults", "is_loop_config",
 
 #: The top-level keys of a LoopConfig file, and the keys of its [vertical] table.
 _LOOP_KEYS = frozenset(f.name for f in dataclasses.fields(LoopConfig))
-_VERTICAL_KEYS = frozenset(f.name for f in dataclasses.fields(VerticalConfig))
+#: LoopConfig's vertical keys that tell a LoopConfig file; ``error_bound_m`` is also the
+#: ``vertical`` command's option (the same bound of the same stage), so alone it does not.
+_VERTICAL_KEYS = frozenset(f.name for f in dataclasses.fields(VerticalConfig)) \
+    - {"error_bound_m"}
 
 
 def normalize_key(key: str) -> str:

@@ -650,8 +650,8 @@ def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
 #: Signals :func:`scara_drake.simulate` reads from the logger (besides the outer loop's
 #: velocity signals qd_*). The references are not logged: simulate() evaluates the motion
 #: at the samples.
-_LOGGED = ("z", "u", "q_true", "qd_true", "q", "tau_cmd", "dac_counts", "bps_estimate",
-           "current")
+_LOGGED = ("z", "vertical_dac_counts", "u", "q_true", "qd_true", "q", "tau_cmd",
+           "dac_counts", "bps_estimate", "current")
 
 
 def _add_logging(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
@@ -696,7 +696,8 @@ def _add_vertical_controller(b: DiagramBuilder, plant: MultibodyPlant, applied: 
     the encoder read Tc before actuation (``vertical_delay``) and quantised to 0.444 um
     (``vertical_quantizer``), Table N.1's PD with gravity compensation by the model's
     moved mass (``vertical_pd``, App. N), its force [N = DAC counts, section 7.1] through
-    ``vertical_dac`` -> ``vertical_zoh``; ``sig["z"]`` is the carriage position [m]."""
+    ``vertical_dac`` -> ``vertical_zoh``; ``sig["z"]`` is the carriage position [m],
+    ``sig["vertical_dac_counts"]`` the DAC's command (the limit-cycle rule's)."""
     cfg, v = loop.config, loop.config.vertical
     ix = scara_indices(plant)
     g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
@@ -718,6 +719,7 @@ def _add_vertical_controller(b: DiagramBuilder, plant: MultibodyPlant, applied: 
     dac, zoh = add_held_dac(b, (1.0,), size=1, period=loop.period, quantize=cfg.hardware.dac,
                             saturate=cfg.hardware.dac, prefix="vertical_")
     b.Connect(pd.GetOutputPort("force"), dac.GetInputPort("tau_cmd"))
+    sig["vertical_dac_counts"] = dac.GetOutputPort("counts")
     mux = b.AddNamedSystem("actuation_mux", Multiplexer([1, 3]))
     b.Connect(zoh.get_output_port(), mux.get_input_port(0))
     b.Connect(applied, mux.get_input_port(1))

@@ -203,10 +203,14 @@ class VerticalConfig:
                      "(Table N.1's PD with gravity compensation holds it at position_m)")
     position_m: float = _doc(0.44, "where the vertical axis is held [m] (0..0.88 m stroke)")
     gains: VerticalPdGains = _doc(TABLE_N1_GAINS, "the vertical PD (App. N, Table N.1)")
+    error_bound_m: float = _doc(0.05, "safety stop when the controlled vertical axis leaves "
+                                "position_m by more than this [m] (the vertical stage's "
+                                "default, simulate_vertical)")
 
     def __post_init__(self) -> None:
         _choice(self, "mode", ("clamped", "controlled"))
         _number(self, "position_m")
+        _number(self, "error_bound_m", positive=True)
         if not isinstance(self.gains, VerticalPdGains):
             raise FieldError("gains", self.gains, "must be VerticalPdGains (App. N, Table N.1)")
 
@@ -502,7 +506,8 @@ _FLAT = {
     "ktau2dac_amplifier": "hardware.ktau2dac_amplifier", "decoupler_state": "inner.state",
     "inertia_only": "inner.inertia_only", "decoupler_backend": "inner.backend",
     "vertical": "vertical.mode", "vertical_position_m": "vertical.position_m",
-    "vertical_gains": "vertical.gains", "error_bound_rad": "error_bound_rad", "log": "log",
+    "vertical_gains": "vertical.gains", "vertical_error_bound_m": "vertical.error_bound_m",
+    "error_bound_rad": "error_bound_rad", "log": "log",
 }
 #: build_closed_loop's own keywords that live in a part of LoopConfig.
 _KEYWORDS = {"inner_loop": "inner.law", "inner_options": "inner.options",
@@ -559,6 +564,7 @@ class ClosedLoopOptions:
     vertical: str = VerticalConfig.mode
     vertical_position_m: float = VerticalConfig.position_m
     vertical_gains: VerticalPdGains = VerticalConfig.gains
+    vertical_error_bound_m: float = VerticalConfig.error_bound_m
     error_bound_rad: float = 0.05
     log: bool = True
 

@@ -198,14 +198,65 @@ def _rms(x: np.ndarray) -> float:
 
 def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
            start: int, failure: tuple[float, str] | None = None,
-           cycle: DacLimitCycle | None = None) -> SimulationStatus | None:
+           cycle: DacLimitCycle | None = None,
+           vertical_cycle: DacLimitCycle | None = None) -> SimulationStatus | None:
     """First safety violation in samples [start:], or None.
 
     A non-finite state anywhere in the samples, or ``failure`` = (time, cause) when Drake
     gave up during the chunk, makes the status ``diverged`` (:func:`_diverged`); so does a
     limit cycle at the DAC's limits that ``cycle`` (fed the samples in order) finds before
-    any other violation (:mod:`scara_drake.limit_cycle`).
+    any other violation (:mod:`scara_drake.limit_cycle`). With the vertical axis
+    controlled, its stops count too (:func:`_vertical_check`; the earlier one wins, the
+    arm's at the same sample).
     """
+    status = _arm_check(closed_loop, t, sig, start, failure, cycle)
+    if closed_loop.options.vertical == "controlled" and "z" in sig:
+        held = _vertical_check(closed_loop, t[start:], sig["z"][start:])
+        if vertical_cycle is not None and closed_loop.options.dac:
+            held = limit_cycle_before(vertical_cycle, t, sig["vertical_dac_counts"], start,
+                                      held, ("vertical",))
+        if held is not None and (status is None or held.time < status.time):
+            status = held
+    return status
+
+
+def _vertical_check(closed_loop: ClosedLoop, t: np.ndarray, z: np.ndarray
+                    ) -> SimulationStatus | None:
+    """The controlled vertical axis's stops (``vertical="controlled"``: Table N.1's PD holds
+    it at ``vertical_position_m``), the vertical stage's own (:func:`scara_drake.vertical.
+    simulate_vertical`): ``diverged`` at a non-finite position, ``joint_limit`` at a stroke
+    end (0 or z_stroke), ``error_bound`` when it leaves the held position by more than
+    ``vertical_error_bound_m`` -- the first sample of any, or None."""
+    opts, stroke = closed_loop.options, closed_loop.plant_params.z_stroke
+    zz = z[:, 0]
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(zz)
+        limit = (zz < 0.0) | (zz > stroke)
+        err = np.abs(zz - opts.vertical_position_m) > opts.vertical_error_bound_m
+    row = bad | limit | err
+    if not row.any():
+        return None
+    k = int(np.argmax(row))
+    tk = float(t[k])
+    if bad[k]:
+        return SimulationStatus(False, "diverged", "vertical", tk,
+                                f"the loop diverged: the vertical axis's position turned "
+                                f"{zz[k]} at t = {tk:.4f} s")
+    if limit[k]:
+        return SimulationStatus(False, "joint_limit", "vertical", tk,
+                                f"vertical reached a stroke end (z = {zz[k]:.4g} m, stroke "
+                                f"0..{stroke:g} m) at t = {tk:.4f} s")
+    return SimulationStatus(False, "error_bound", "vertical", tk,
+                            f"vertical axis left its held position {opts.vertical_position_m:g}"
+                            f" m by {zz[k] - opts.vertical_position_m:+.4g} m, beyond the "
+                            f"bound {opts.vertical_error_bound_m:g} m, at t = {tk:.4f} s; "
+                            f"brakes clamped")
+
+
+def _arm_check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
+               start: int, failure: tuple[float, str] | None,
+               cycle: DacLimitCycle | None) -> SimulationStatus | None:
+    """:func:`_check` of the three revolute joints."""
     opts = closed_loop.options
     qlim = closed_loop.plant_params.q_limit
     q_true, q_ref, q = sig["q_true"][start:], sig["q_ref"][start:], sig["q"][start:]
@@ -581,7 +632,7 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
     log = closed_loop.logger.FindLog(context)
 
     collect = _collector(closed_loop, log, motion, duration)
-    cycle = DacLimitCycle(3)
+    cycle, vertical_cycle = DacLimitCycle(3), DacLimitCycle(1)
 
     for t_next in advance_times(duration, check, closed_loop.period):
         try:
@@ -594,7 +645,8 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
             status = _check(closed_loop, t, sig, checked, (float(context.get_time()), cause))
             break
         t, sig = collect()
-        status = _check(closed_loop, t, sig, checked, cycle=cycle)
+        status = _check(closed_loop, t, sig, checked, cycle=cycle,
+                        vertical_cycle=vertical_cycle)
         checked = t.size
         report(min(t_next, duration), duration)
         if status is not None:

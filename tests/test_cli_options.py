@@ -94,6 +94,8 @@ SAMPLES = {
                             lambda: _part("vertical", position_m=0.2)),
     "vertical.gains": (["--vertical-gains", '{"gain": 2.0}'], lambda: _part(
         "vertical", gains=dataclasses.replace(TABLE_N1_GAINS, gain=2.0))),
+    "vertical.error_bound_m": (["--vertical-error-bound-m", "0.01"],
+                               lambda: _part("vertical", error_bound_m=0.01)),
     "joint_friction": (["--joint-friction", '{"fc": [1, 0.5, 0.2]}'], lambda: LoopConfig(
         joint_friction=JointFriction(fc=(1.0, 0.5, 0.2)))),
     "decoupler_friction": (["--decoupler-friction", '{"fv": [0.1, 0.2, 0.3]}'],

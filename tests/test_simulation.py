@@ -332,7 +332,7 @@ def _fake_loop(motion, *, dac=True, q_limit=Q_LIMIT, error_bound=0.1):
     return SimpleNamespace(
         motion=motion, plant_params=SimpleNamespace(q_limit=q_limit),
         options=SimpleNamespace(encoder_counts_per_rev=4e6, dac=dac,
-                                error_bound_rad=error_bound))
+                                error_bound_rad=error_bound, vertical="clamped"))
 
 
 def _hand_result(t, e, *, status=None, counts=None, motion=None, dac=True):

@@ -84,6 +84,7 @@ FLAGS: dict[str, str] = {
     "vertical.mode": "--vertical",
     "vertical.position_m": "--vertical-position-m",
     "vertical.gains": "--vertical-gains",
+    "vertical.error_bound_m": "--vertical-error-bound-m",
     "joint_friction": "--joint-friction",
     "decoupler_friction": "--decoupler-friction",
 }
