@@ -52,7 +52,13 @@ from .decoupling import (
     decoupling_margins_db,
     worst_case_decoupling,
 )
-from .margins import LoopMargins, loop_margins, refine_crossings, refine_sensitivity_peaks
+from .margins import (
+    LoopMargins,
+    closed_loop_poles,
+    loop_margins,
+    refine_crossings,
+    refine_sensitivity_peaks,
+)
 from .margins import joint_bandwidth as _joint_bandwidth
 
 if TYPE_CHECKING:
@@ -183,6 +189,16 @@ class JointLoop:
                            input_delay_s=loop.input_delay_s, output_delay_s=loop.output_delay_s,
                            input_names=(f"u_{self.joint}",),
                            output_names=(f"u_{self.joint}_returned",))
+
+    def own_loop_stable(self, *, rtol: float = DEFAULT_RTOL) -> bool:
+        """Whether this joint's own loop is stable: negative unity feedback around the
+        minimal :meth:`model` (u_j -> u_j with the other joints open; their uncontrollable
+        integrators left out, :meth:`scara_drake.lti.LinearModel.minimal`). With a perfect
+        decoupler it is the joint's double integrator under its outer loop; with a model
+        error its diagonal gain (M^-1 M_model)_jj scales the loop. A MIMO loop unstable while
+        every joint's own loop is stable is unstable through the coupling between them."""
+        poles = closed_loop_poles(self.model().minimal(rtol=rtol))
+        return bool(poles.size == 0 or np.max(np.abs(poles)) < 1.0)
 
     def to_control(self, *, rtol: float = DEFAULT_RTOL) -> control.StateSpace:
         """This joint's open loop as a minimal discrete ``control.StateSpace`` (section 4.2).
@@ -570,6 +586,11 @@ class RequirementReport:
     worst_bandwidth_configuration: tuple[str, str, str]
     stable_everywhere: bool
     details: dict[str, Any] = field(default_factory=dict)
+    #: Each configuration whose MIMO closed loop is unstable -> the joints whose own loop
+    #: (:meth:`JointLoop.own_loop_stable`, the others open) is unstable there; an empty
+    #: tuple: every joint's own loop is stable and the coupling between them is to blame.
+    #: (Every joint's bandwidth counts 0 Hz in an unstable configuration.)
+    unstable_configurations: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
@@ -583,7 +604,12 @@ class RequirementReport:
                 f"{self.worst_decoupling_margin_db:.1f} dB at "
                 f"{self.worst_decoupling_configuration}); bandwidth > 10 Hz: "
                 f"{'yes' if self.bandwidth_ok else 'NO'} (lowest {bw}); stable in every "
-                f"configuration: {'yes' if self.stable_everywhere else 'NO'}")
+                f"configuration: {'yes' if self.stable_everywhere else 'NO'}"
+                + ("" if not self.unstable_configurations else " (" + "; ".join(
+                    f"{c}: " + (f"the {' and '.join(j)}'s own loop unstable" if j else
+                                "every joint's own loop stable, unstable through the "
+                                "coupling")
+                    for c, j in self.unstable_configurations.items()) + ")"))
 
 
 @renamed_keyword("structure", "outer_loop")
@@ -629,6 +655,7 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
     bw_cfg = [""] * 3
     stable = True
     details: dict[str, Any] = {}
+    unstable: dict[str, tuple[str, ...]] = {}
     for name, q in configs.items():
         if outer_loop == "decentralized":
             # no decoupler: the axes are as coupled as the robot (App. B)
@@ -646,6 +673,11 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
                        model_params=model, **kw)
         stable &= la.closed_loop_stable
         details[name] = dict(margin_db=margin, joints=[jl.as_dict() for jl in la.joints])
+        if not la.closed_loop_stable:       # whose own loop, or the coupling between them
+            own = [jl.own_loop_stable() for jl in la.joints]
+            details[name]["own_loop_stable"] = own
+            unstable[name] = tuple(n for n, ok in zip(REVOLUTE_JOINTS, own, strict=True)
+                                   if not ok)
         for j, jl in enumerate(la.joints):
             if not la.closed_loop_stable:
                 b = 0.0
@@ -661,4 +693,4 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
         worst_decoupling_configuration=worst_cfg,
         bandwidth_ok=all(b > min_bandwidth_hz for b in min_bw),
         min_bandwidth_hz=tuple(min_bw), worst_bandwidth_configuration=tuple(bw_cfg),
-        stable_everywhere=stable, details=details)
+        stable_everywhere=stable, details=details, unstable_configurations=unstable)
