@@ -328,6 +328,25 @@ def test_requirements_json():
     assert out["summary"].startswith("decoupled: yes")
 
 
+def test_requirements_of_overridden_gains_say_so_and_name_the_unstable_loops():
+    """--wd-hz replaces Table I's wd: the text header names the override (it said 'report
+    gains' before), and an unstable design names whose own loop is unstable, in the text
+    and in the JSON (one configuration keeps the run short)."""
+    res = _run("requirements", "--outer-loop", "pd", "--wd-hz", "60,6,5", "--q",
+               "180,180,180", "--n-freq", "200")
+    assert res.returncode == 1, res.stderr
+    first = res.stdout.splitlines()[0]
+    assert first.startswith("requirements pd (report gains, --wd-hz 60,6,5), 0.07 model error")
+    assert "the shoulder and elbow's own loop unstable" in res.stdout
+    out = _json("requirements", "--outer-loop", "pd", "--wd-hz", "60,6,5", "--q",
+                "180,180,180", "--n-freq", "200", code=1)
+    assert out["stable_everywhere"] is False
+    assert list(out["unstable_configurations"].values()) == [["shoulder", "elbow"]]
+    plain = _run("requirements", "--q", "180,180,180", "--n-freq", "200")
+    assert plain.stdout.splitlines()[0].startswith("requirements observer_corrector "
+                                                   "(report gains), 0.07")
+
+
 def test_export_writes_header_and_json(tmp_path):
     out = _json("export", "--outer-loop", "pd", "--gains", "final", "--sample-rate-hz",
                 "4000", "--header", "ctl.h", "--json-file", "ctl.json", cwd=tmp_path)

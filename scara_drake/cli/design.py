@@ -45,6 +45,7 @@ from .shared import (
     _frequency,
     _gain_options,
     _gains,
+    _gains_label,
     _gains_settings,
     _grid_size,
     _int_in,
@@ -166,7 +167,7 @@ def _cmd_loops(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(_envelope("loops", settings, configurations=results, plots=plots))
         return 0
-    print(f"loops {structure} ({args.gains} gains), {kw['sample_rate_hz']:g} Hz, delay "
+    print(f"loops {structure} ({_gains_label(args)}), {kw['sample_rate_hz']:g} Hz, delay "
           f"{kw['delay_s'] * 1e3:.4g} ms" + ("" if args.no_flexible else ", flexible modes")
           + (f", {args.model_error:g} worst-case model" if args.model_error else ""))
     for r in results:
@@ -365,10 +366,12 @@ def _cmd_requirements(args: argparse.Namespace) -> int:
             worst_decoupling_configuration=rep.worst_decoupling_configuration,
             bandwidth_ok=rep.bandwidth_ok, min_bandwidth_hz=rep.min_bandwidth_hz,
             worst_bandwidth_configuration=rep.worst_bandwidth_configuration,
-            stable_everywhere=rep.stable_everywhere, summary=rep.summary(),
-            details=rep.details))
+            stable_everywhere=rep.stable_everywhere,
+            unstable_configurations={c: list(j) for c, j in
+                                     rep.unstable_configurations.items()},
+            summary=rep.summary(), details=rep.details))
         return 0 if rep.passed else EXIT_REQUIREMENT_FAILED
-    print(f"requirements {structure} ({args.gains} gains), {args.error:g} model error, "
+    print(f"requirements {structure} ({_gains_label(args)}), {args.error:g} model error, "
           f"bandwidth > {args.min_bandwidth_hz:g} Hz: {'PASSED' if rep.passed else 'FAILED'}")
     print(rep.summary())
     return 0 if rep.passed else EXIT_REQUIREMENT_FAILED

@@ -526,6 +526,18 @@ def _gains(structure: str, args: argparse.Namespace, base: Any = None):
 
 
 
+def _gains_label(args: argparse.Namespace) -> str:
+    """The text header's name of the gains: the base of ``--gains`` and every override
+    given (``report gains, --wd-hz 60,6,5``), so that a header never calls overridden gains
+    the report's."""
+    extra = []
+    for name in ("wd-hz", "observer-hz", "corrector-hz", "lowpass-hz"):
+        value = getattr(args, name.replace("-", "_"), None)
+        if value is not None:
+            extra.append(f"--{name} " + ",".join(f"{float(v):g}" for v in np.atleast_1d(value)))
+    return ", ".join([f"{args.gains} gains", *extra])
+
+
 def _gains_settings(g) -> dict[str, Any]:
 
     return gains_as_dict(g)
