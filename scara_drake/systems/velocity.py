@@ -57,6 +57,29 @@ def _per_joint(name: str, value, n: int = _N) -> np.ndarray:
     return arr
 
 
+def _positive(name: str, value) -> float:
+    """``value`` as a finite positive float, else a ValueError naming ``name`` and the value
+    (a negative frequency or damping flips the sign of 2 zeta w: an unstable filter)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return x
+
+
+def _below_nyquist(name: str, freq_hz: np.ndarray, period: float) -> None:
+    """ValueError naming ``name`` if a frequency lies at or beyond the Nyquist frequency
+    1 / (2 T): the Tustin map (eq. 5.4) and the pole map exp(p T) fold it onto a slower
+    filter, no discrete equivalent (the rule of :func:`scara_drake.export.check_sample_rate`)."""
+    nyq = 0.5 / period
+    bad = np.asarray(freq_hz, dtype=float) >= nyq
+    if np.any(bad):
+        raise ValueError(f"{name} must lie below the Nyquist frequency {nyq:g} Hz of the "
+                         f"{1.0 / period:g} Hz servo, got {freq_hz.tolist()!r}")
+
+
 def _joints(n: int) -> int:
     if isinstance(n, bool) or int(n) != n or n < 1:
         raise ValueError(f"n (the number of joints) must be a positive integer, got {n!r}")
@@ -69,8 +92,12 @@ def _block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
 
 
 def second_order_lowpass(freq_hz: float, damping: float) -> LinearModel:
-    """Continuous w^2 / (s^2 + 2 zeta w s + w^2), states [y, dy/dt] (eq. 4.12)."""
-    w = 2 * math.pi * freq_hz
+    """Continuous w^2 / (s^2 + 2 zeta w s + w^2), states [y, dy/dt] (eq. 4.12).
+
+    ValueError naming the value for a frequency or damping that is not finite and positive.
+    """
+    w = 2 * math.pi * _positive("lowpass freq_hz", freq_hz)
+    damping = _positive("lowpass damping", damping)
     A = np.array([[0.0, 1.0], [-w * w, -2 * damping * w]])
     return LinearModel(A, np.array([[0.0], [w * w]]), np.eye(2), np.zeros((2, 1)))
 
@@ -81,8 +108,16 @@ def tustin_lowpass_coefficients(freq_hz: float, damping: float, period: float):
     Eq. 5.5 with s = 2/T (z - 1)/(z + 1) (eq. 5.4), normalised to a2 = 1; the difference
     equation (5.7) is y[n] = b2 u[n] + b1 u[n-1] + b0 u[n-2] - a1 y[n-1] - a0 y[n-2].
     Returned in descending powers of z: b = [b2, b1, b0], a = [1, a1, a0].
+
+    ValueError naming the value: a frequency or damping that is not finite and positive
+    (a negative one gives poles at |z| > 1), a frequency at or beyond the Nyquist frequency
+    1 / (2 T), a bad period.
     """
     import scipy.signal
+    period = check_period(period)
+    freq_hz = _positive("lowpass freq_hz", freq_hz)
+    damping = _positive("lowpass damping", damping)
+    _below_nyquist("lowpass freq_hz", np.array([freq_hz]), period)
     w = 2 * math.pi * freq_hz
     b, a = scipy.signal.bilinear([w * w], [1.0, 2 * damping * w, w * w], fs=1.0 / period)
     b = np.atleast_1d(b)
@@ -98,8 +133,10 @@ def observer_model(freq_hz: float, damping: float = 1.0) -> LinearModel:
     """Continuous observer of eq. 4.8 for one joint: inputs [theta, u], outputs [theta_o, v_o].
 
     xdot = [[-2 xi w, 1], [-w^2, 0]] x + [[2 xi w, 0], [w^2, 1]] [theta; u].
+    ValueError naming the value for a frequency or damping that is not finite and positive.
     """
-    w = 2 * math.pi * freq_hz
+    w = 2 * math.pi * _positive("observer freq_hz", freq_hz)
+    damping = _positive("observer damping", damping)
     k1, k2 = 2 * damping * w, w * w
     A = np.array([[-k1, 1.0], [-k2, 0.0]])
     B = np.array([[k1, 0.0], [k2, 1.0]])
@@ -110,9 +147,12 @@ def observer_discrete(freq_hz: float, damping: float, period: float) -> LinearMo
     """Digital observer of eq. 4.8 for one joint (see the module docstring).
 
     Inputs [theta, u], outputs [theta_o, v_o] = the state (prediction form, no feedthrough).
+    ValueError naming the value for a frequency or damping that is not finite and positive
+    (a negative one places the poles outside the unit circle).
     """
     T = check_period(period)
-    w = 2 * math.pi * freq_hz
+    w = 2 * math.pi * _positive("observer freq_hz", freq_hz)
+    damping = _positive("observer damping", damping)
     p = np.roots([1.0, 2 * damping * w, w * w])
     z = np.exp(p * T)
     s1, s2 = float(np.real(z[0] + z[1])), float(np.real(z[0] * z[1]))
@@ -128,7 +168,8 @@ def observer_discrete(freq_hz: float, damping: float, period: float) -> LinearMo
 
 def corrector_model(freq_hz: float, damping: float = 1 / math.sqrt(2)) -> LinearModel:
     """Continuous corrector Gc (eq. 4.12): input theta - theta_o, outputs [theta_c, dtheta_c]."""
-    return second_order_lowpass(freq_hz, damping)
+    return second_order_lowpass(_positive("corrector freq_hz", freq_hz),
+                                _positive("corrector damping", damping))
 
 
 def _named(builder: DiagramBuilder, name: str) -> Diagram:
@@ -176,11 +217,13 @@ def make_lowpass(freq_hz, damping, period: float, *, name: str = "lowpass",
                  port: str = "qd", n: int = _N) -> Diagram:
     """Second-order Tustin lowpass per channel (eqs. 5.4-5.7), ``n`` channels.
 
-    Ports: input ``<port>_raw``; output ``<port>_filtered`` (same units).
+    Ports: input ``<port>_raw``; output ``<port>_filtered`` (same units). A frequency at or
+    beyond the Nyquist frequency 1 / (2 T) is refused (ValueError naming it).
     """
     T = check_period(period)
     n = _joints(n)
     f = _per_joint("lowpass freq_hz", freq_hz, n)
+    _below_nyquist("lowpass freq_hz", f, T)
     z = _per_joint("lowpass damping", damping, n)
     models = [_tustin_ss(second_order_lowpass(fi, zi).select(outputs=[0]), T)
               for fi, zi in zip(f, z, strict=True)]
@@ -198,10 +241,12 @@ def make_observer(freq_hz, damping, period: float, *, name: str = "observer",
     Ports: inputs ``q`` (measured angle [rad]) and ``u`` (decoupled-plant input [rad/s^2]);
     outputs ``q_observed`` [rad] and ``qd_observed`` [rad/s]. The outputs depend on the
     state only (no feedthrough), so the loop u -> observer -> PD -> u is not algebraic.
+    A frequency at or beyond the Nyquist frequency 1 / (2 T) is refused (ValueError).
     """
     T = check_period(period)
     n = _joints(n)
     f = _per_joint("observer freq_hz", freq_hz, n)
+    _below_nyquist("observer freq_hz", f, T)
     z = _per_joint("observer damping", damping, n)
     models = [observer_discrete(fi, zi, T) for fi, zi in zip(f, z, strict=True)]
     b = DiagramBuilder()
@@ -228,11 +273,13 @@ def make_corrector(freq_hz, damping, period: float, *, name: str = "corrector",
 
     Ports: inputs ``q`` (measured [rad]), ``q_observed``, ``qd_observed``; outputs
     ``q_correction`` (theta_c [rad]), ``q_substitute`` (theta_s = theta_o + theta_c [rad]) and
-    ``qd_substitute`` (v_o + d theta_c/dt [rad/s]).
+    ``qd_substitute`` (v_o + d theta_c/dt [rad/s]). A frequency at or beyond the Nyquist
+    frequency 1 / (2 T) is refused (ValueError naming it).
     """
     T = check_period(period)
     n = _joints(n)
     f = _per_joint("corrector freq_hz", freq_hz, n)
+    _below_nyquist("corrector freq_hz", f, T)
     z = _per_joint("corrector damping", damping, n)
     models = [_tustin_ss(corrector_model(fi, zi), T) for fi, zi in zip(f, z, strict=True)]
     eye, zero = np.eye(n), np.zeros((n, n))

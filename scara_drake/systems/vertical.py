@@ -601,11 +601,16 @@ def make_vertical_pd(gains: VerticalPdGains, *, period: float, model_mass_kg: fl
     ``reference``, the displacement reference object, when ``gains.ki_counts > 0``;
     enable tabulated over ``horizon_s``). Ports: inputs ``z`` [m], ``z_ref`` [m],
     ``zd_ref`` [m/s], ``zdd_ref`` [m/s^2] (unused: App. N has no acceleration feed-forward;
-    kept for the MRAC's interface); output ``force`` [N].
+    kept for the MRAC's interface); output ``force`` [N]. A lowpass at or beyond the
+    Nyquist frequency 1 / (2 T) has no Tustin equivalent (Table N.1's 400 Hz needs a servo
+    faster than 800 Hz): ValueError naming it.
     """
     if not isinstance(gains, VerticalPdGains):
         raise ValueError(f"gains must be VerticalPdGains, got {type(gains).__name__}")
     T = check_period(period)
+    if gains.lowpass_hz is not None and gains.lowpass_hz >= 0.5 / T:
+        raise ValueError(f"VerticalPdGains.lowpass_hz = {gains.lowpass_hz!r} Hz must lie below "
+                         f"the Nyquist frequency {0.5 / T:g} Hz of the {1.0 / T:g} Hz servo")
     m = _number("model_mass_kg", model_mass_kg, positive=True)
     g = _number("gravity", gravity, positive=True)
     b = DiagramBuilder()
