@@ -424,8 +424,7 @@ def section_loop_shaping(w: ReportWriter, params: ScaraParameters) -> None:
                 cols[f"{name}_{REVOLUTE_JOINTS[j]}_S_db"] = 20 * np.log10(np.abs(
                     1 / (1 + L[:, j])))
             loops[name] = refine_grid_for_plot(   # smooth resonance loops for the plots
-                la.freqs_hz, L, lambda f, q=q, kw=kw: np.stack(
-                    [open_loop(q, freqs_hz=f, **kw).L[:, j, j] for j in range(3)], axis=1))
+                la.freqs_hz, L, la.joint_loops_at)
         fig, fign = plot_loops(f"{structure}: tuned gains, 7 % worst-case model", loops)
         w.figure(f"loop_{structure}", fig, caption=f"{structure}: open loop C G_ii (Bode) and "
                  "sensitivity per joint and configuration, tuned gains, 7 % worst-case model, "

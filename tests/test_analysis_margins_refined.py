@@ -155,3 +155,16 @@ def test_the_scara_loops_margins_are_python_controls_on_its_transfer_function():
     z = np.exp(2j * math.pi * elbow.bandwidth_hz * 1e-3)
     Lz = complex(Lc(z))
     assert abs(Lz / (1 + Lz)) == pytest.approx(2 ** -0.5, rel=1e-9)
+
+
+def test_joint_loops_at_other_frequencies_is_the_loops_own_analysis_there():
+    """LoopAnalysis.joint_loops_at(f): L's diagonal at any frequencies, equal to a new
+    open_loop on that grid (what the report's Nyquist plots refine with)."""
+    q = [0.3, 1.2, -0.7]
+    la = open_loop(q, outer_loop="observer_corrector")
+    f = np.array([3.3, 47.0, 141.5, 420.0])
+    again = open_loop(q, outer_loop="observer_corrector", freqs_hz=f)
+    np.testing.assert_allclose(la.joint_loops_at(f),
+                               np.diagonal(again.L, axis1=1, axis2=2), rtol=1e-12)
+    np.testing.assert_allclose(la.joint_loops_at(la.freqs_hz[::97]),
+                               np.diagonal(la.L[::97], axis1=1, axis2=2), rtol=1e-12)

@@ -241,6 +241,13 @@ class LoopAnalysis:
         d = np.diagonal(self.L, axis1=1, axis2=2)
         return 1.0 / (1.0 + d)
 
+    def joint_loops_at(self, freqs_hz: Any) -> np.ndarray:
+        """Every joint's loop L_jj = -(C P)_jj, shape [len(freqs_hz), 3], on the exact
+        sampled loop at any frequencies [Hz] (below Nyquist): what :attr:`L`'s diagonal
+        holds on :attr:`freqs_hz`, without a new analysis (the loop's margins and poles)."""
+        f = np.atleast_1d(np.asarray(freqs_hz, dtype=float))
+        return _diagonal_loop(self.plant, self.controller)(f)
+
     @property
     def structure(self) -> str:
         """Deprecated name of :attr:`outer_loop` (issue 27: one name for the choice)."""

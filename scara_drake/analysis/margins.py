@@ -399,10 +399,12 @@ def nyquist_stable(L_model: Any) -> bool:
 
 
 #: Illinois (modified false position) steps of :func:`refine_crossings`; each bracket is
-#: one grid segment (1.4 % wide on 500 log points), and the steps stop once every bracket
-#: is narrower than :data:`_ROOT_TOL` in log f.
+#: one grid segment (1.4 % wide on 500 log points), and a bracket's steps stop once it is
+#: narrower than :data:`_ROOT_TOL` in log f or its function is within :data:`_ROOT_GTOL`
+#: (dB or deg) of the level.
 _ROOT_STEPS = 60
 _ROOT_TOL = 1e-12
+_ROOT_GTOL = 1e-10
 
 
 def _illinois(a: np.ndarray, b: np.ndarray, ga: np.ndarray, gb: np.ndarray,
@@ -427,7 +429,7 @@ def _illinois(a: np.ndarray, b: np.ndarray, ga: np.ndarray, gb: np.ndarray,
         ga = np.where(flip, gb, np.where(keep, 0.5 * ga, ga))
         b = np.where(live, c, b)
         gb = np.where(live, gc, gb)
-        live = live & (gc != 0.0) & (np.abs(b - a) > _ROOT_TOL)
+        live = live & (np.abs(gc) > _ROOT_GTOL) & (np.abs(b - a) > _ROOT_TOL)
     return x
 
 
@@ -443,10 +445,11 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     unity-gain crossing (|L| = 1), each phase crossing of -180 + k 360 degrees and the
     bandwidth's -3 dB crossing of |T| are solved in the grid segment that holds them
     (modified false position in log f, every loop's brackets in one ``L_at`` call per step,
-    to 1e-12 in log f); the phase there continues the grid's unwrapped phase from the
-    segment's left point. The crossings' count and order stay the grid's (a segment where
-    the exact loop crosses three times gives one of them); phase margins, delay margin,
-    gain margins, the first crossover and the bandwidth follow from the solved points.
+    to 1e-10 dB or deg, or a bracket of 1e-12 in log f); the phase there continues the
+    grid's unwrapped phase from the segment's left point. The crossings' count and order
+    stay the grid's (a segment where the exact loop crosses three times gives one of them);
+    phase margins, delay margin, gain margins, the first crossover and the bandwidth follow
+    from the solved points.
     """
     Ld = np.asarray(L_diag)
     if Ld.ndim != 2 or Ld.shape[1] != len(margins):
