@@ -1,6 +1,8 @@
-"""The command line end to end, in a subprocess: exit codes, one-line errors, JSON schemas,
-numbers equal to the library's."""
+"""The command line end to end: exit codes, one-line errors, JSON schemas, numbers equal to
+the library's; ``cli.main`` in this process, the entry point and a run in a subprocess."""
 
+import contextlib
+import io
 import json
 import math
 import os
@@ -20,12 +22,29 @@ METRIC_KEYS = {"max_error_rad", "max_error_counts", "rms_error_rad", "settling_t
                "peak_torque_Nm", "dac_saturated"}
 
 
-def _run(*args, cwd=None):
-    # this checkout's package also when cwd is elsewhere (else the installed copy runs)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run([sys.executable, "-m", "scara_drake.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300, env=env)
+def _run(*args, cwd=None, process=False):
+    """The command's exit code, stdout and stderr: ``cli.main`` in this process (what the
+    console script calls; about 1 s less per command than a new interpreter importing
+    Drake), or with ``process`` in a subprocess (``python -m scara_drake.cli``)."""
+    if process:
+        # this checkout's package also when cwd is elsewhere (else the installed copy runs)
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+            [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])}
+        return subprocess.run([sys.executable, "-m", "scara_drake.cli", *args],
+                              capture_output=True, text=True, cwd=cwd, timeout=300, env=env)
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = cli.main(list(args))
+            except SystemExit as exc:            # argparse's usage errors and --version
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None
+                                                                    else 1)
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
 
 
 def _json(*args, cwd=None, code=0):
@@ -44,14 +63,14 @@ def _assert_3x3_numbers(m):
 
 # ---------------------------------------------------------------------------- basics
 def test_unknown_subcommand_exit_2():
-    res = _run("frobnicate")
+    res = _run("frobnicate", process=True)
     assert res.returncode == 2
     assert "invalid choice" in res.stderr
     assert res.stderr.count("\n") == 1
 
 
 def test_version():
-    res = _run("--version")
+    res = _run("--version", process=True)
     assert res.returncode == 0 and res.stdout.strip() == "scara-drake 0.1.0"
 
 
@@ -185,8 +204,9 @@ def test_simulate_safety_stop_is_reported_and_strict_exits_3():
     assert st["completed"] is False and st["reason"] == "error_bound"
     assert st["joint"] in JOINTS and 0 < st["time_s"] < 0.6 and "clamped" in st["message"]
     assert out["t_end_s"] <= st["time_s"] + 1e-9
+    # in a new interpreter, as a user runs it: the exit code reaches the shell
     res = _run("simulate", "--outer-loop", "pd_lowpass", "--motion", "7", "--duration",
-               "0.6", "--strict")
+               "0.6", "--strict", process=True)
     assert res.returncode == 3
     assert "SAFETY STOP" in res.stdout and "error_bound" in res.stdout
 
