@@ -207,11 +207,14 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
     limit cycle at the DAC's limits that ``cycle`` (fed the samples in order) finds before
     any other violation (:mod:`scara_drake.limit_cycle`). With the vertical axis
     controlled, its stops count too (:func:`_vertical_check`; the earlier one wins, the
-    arm's at the same sample).
+    arm's at the same sample). Either axis's limit cycle counts only before the first
+    other stop of both axes (a stopper or an error bound at the same sample is the stop,
+    as on one axis).
     """
-    status = _arm_check(closed_loop, t, sig, start, failure, cycle)
-    if closed_loop.options.vertical == "controlled" and "z" in sig:
-        held = _vertical_check(closed_loop, t[start:], sig["z"][start:])
+    vertical = closed_loop.options.vertical == "controlled" and "z" in sig
+    held = _vertical_check(closed_loop, t[start:], sig["z"][start:]) if vertical else None
+    status = _arm_check(closed_loop, t, sig, start, failure, cycle, held)
+    if vertical:
         if vertical_cycle is not None and closed_loop.options.dac:
             held = limit_cycle_before(vertical_cycle, t, sig["vertical_dac_counts"], start,
                                       held, ("vertical",))
@@ -255,8 +258,11 @@ def _vertical_check(closed_loop: ClosedLoop, t: np.ndarray, z: np.ndarray
 
 def _arm_check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
                start: int, failure: tuple[float, str] | None,
-               cycle: DacLimitCycle | None) -> SimulationStatus | None:
-    """:func:`_check` of the three revolute joints."""
+               cycle: DacLimitCycle | None, other: SimulationStatus | None = None
+               ) -> SimulationStatus | None:
+    """:func:`_check` of the three revolute joints; their DAC's limit cycle is looked for
+    before ``other`` too (the vertical axis's first stop: a limit cycle at its sample
+    leaves that stop)."""
     opts = closed_loop.options
     qlim = closed_loop.plant_params.q_limit
     q_true, q_ref, q = sig["q_true"][start:], sig["q_ref"][start:], sig["q"][start:]
@@ -268,9 +274,13 @@ def _arm_check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray
         return _diverged(closed_loop, t[start:], q_true, q_ref - q, bad, limit, err, failure)
     status = _bound_status(closed_loop, t[start:], q_true, q_ref - q, limit, err)
     if cycle is not None and opts.dac:      # a limit cycle before it (a tie: the bound)
-        status = limit_cycle_before(cycle, t, sig["dac_counts"], start, status,
-                                    REVOLUTE_JOINTS,
-                                    lambda ts: sig["qdd_ref"][start:start + len(ts)])
+        cut = status if other is None or (status is not None and status.time <= other.time) \
+            else other
+        found = limit_cycle_before(cycle, t, sig["dac_counts"], start, cut,
+                                   REVOLUTE_JOINTS,
+                                   lambda ts: sig["qdd_ref"][start:start + len(ts)])
+        if found is not cut:
+            status = found
     return status
 
 

@@ -103,3 +103,47 @@ def test_the_bound_round_trips_and_its_keyword_form():
     # a [vertical] table with only error_bound_m is the vertical command's option
     assert not is_loop_config({"vertical": {"error_bound_m": 0.02}})
     assert is_loop_config({"vertical": {"mode": "controlled", "error_bound_m": 0.02}})
+
+
+def _swinging_record(n: int = 800):
+    """A hand-made record: the shoulder's DAC swings between its limits every 20 ms (a limit
+    cycle found at 0.520 s), every joint on its reference, the carriage at 0.44 m."""
+    from types import SimpleNamespace
+
+    opts = SimpleNamespace(vertical="controlled", dac=True, error_bound_rad=0.05,
+                           vertical_position_m=0.44, vertical_error_bound_m=0.05)
+    cl = SimpleNamespace(options=opts, plant_params=SimpleNamespace(q_limit=math.radians(320),
+                                                                    z_stroke=0.88))
+    counts = np.zeros((n, 3))
+    counts[:, 0] = np.where((np.arange(n) // 20) % 2 == 0, 32767, -32768)
+    sig = dict(q_true=np.zeros((n, 3)), q=np.zeros((n, 3)), q_ref=np.zeros((n, 3)),
+               qdd_ref=np.zeros((n, 3)), dac_counts=counts, z=np.full((n, 1), 0.44),
+               vertical_dac_counts=np.zeros((n, 1)))
+    return cl, np.arange(n) * 1e-3, sig
+
+
+def test_a_vertical_stop_at_the_sample_of_the_arms_limit_cycle_is_the_stop():
+    """The limit-cycle rule's tie (limit_cycle module: a stopper or an error bound at the
+    same sample is the stop) holds across the axes: the carriage beyond its bound at the
+    sample where the shoulder's limit cycle is found stops the run as the vertical's
+    error_bound, as the elbow's own bound there does. Before, the arm's limit cycle won
+    over the vertical's bound ('diverged', shoulder, 0.520 s)."""
+    from scara_drake.limit_cycle import DacLimitCycle
+    from scara_drake.simulation import _check
+
+    cl, t, sig = _swinging_record()
+    st = _check(cl, t, sig, 0, cycle=DacLimitCycle(3), vertical_cycle=DacLimitCycle(1))
+    assert (st.reason, st.joint) == ("diverged", "shoulder")
+    k = int(round(st.time * 1e3))
+    assert k == 520
+    sig["q"][k:, 1] = 0.06                           # the arm's own bound at that sample
+    st = _check(cl, t, sig, 0, cycle=DacLimitCycle(3), vertical_cycle=DacLimitCycle(1))
+    assert (st.reason, st.joint, st.time) == ("error_bound", "elbow", t[k])
+    sig["q"][:, 1] = 0.0
+    sig["z"][k:, 0] = 0.5                            # the vertical's bound at that sample
+    st = _check(cl, t, sig, 0, cycle=DacLimitCycle(3), vertical_cycle=DacLimitCycle(1))
+    assert (st.reason, st.joint, st.time) == ("error_bound", "vertical", t[k])
+    sig["z"][:, 0] = 0.44
+    sig["z"][k + 1:, 0] = 0.5                        # one sample later: the limit cycle
+    st = _check(cl, t, sig, 0, cycle=DacLimitCycle(3), vertical_cycle=DacLimitCycle(1))
+    assert (st.reason, st.joint, st.time) == ("diverged", "shoulder", t[k])
