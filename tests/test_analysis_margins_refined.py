@@ -155,3 +155,32 @@ def test_the_scara_loops_margins_are_python_controls_on_its_transfer_function():
     z = np.exp(2j * math.pi * elbow.bandwidth_hz * 1e-3)
     Lz = complex(Lc(z))
     assert abs(Lz / (1 + Lz)) == pytest.approx(2 ** -0.5, rel=1e-9)
+
+
+def test_a_loop_value_that_is_not_a_number_leaves_the_grids_crossing():
+    """``L_at`` non-finite at the search's points (a solve at a pole, a user's loop): every
+    crossing keeps the grid's interpolation, what loop_margins read, not NaN (before: NaN
+    crossover, phase margin, gain margin and bandwidth), as the sensitivity peak's
+    refinement keeps the grid's peak."""
+    f = np.geomspace(0.5, 400.0, 80)
+    L = _resonant(f)
+    grid = loop_margins(L, f)
+
+    def nan_loop(x):
+        return np.full((np.size(x), 1), complex(math.nan, math.nan))
+
+    m = refine_crossings([grid], f, L[:, None], nan_loop)[0]
+    assert m == grid
+    assert closed_loop_bandwidth(L, f, lambda x: nan_loop(x)[:, 0]) == \
+        closed_loop_bandwidth(L, f)
+
+    def inf_above_30_hz(x):                    # finite on some brackets, not on others
+        out = _resonant(x)[:, None]
+        return np.where(np.asarray(x)[:, None] > 30.0, complex(math.inf, 0.0), out)
+
+    ok = refine_crossings([grid], f, L[:, None], lambda x: _resonant(x)[:, None])[0]
+    mixed = refine_crossings([grid], f, L[:, None], inf_above_30_hz)[0]
+    for got, fine, coarse in zip(mixed.crossovers_hz, ok.crossovers_hz, grid.crossovers_hz,
+                                 strict=True):
+        assert got == (fine if coarse < 30.0 else coarse)
+    assert all(math.isfinite(v) for v in mixed.gain_margins_db + mixed.phase_margins_deg)

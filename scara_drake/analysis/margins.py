@@ -447,6 +447,8 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     segment's left point. The crossings' count and order stay the grid's (a segment where
     the exact loop crosses three times gives one of them); phase margins, delay margin,
     gain margins, the first crossover and the bandwidth follow from the solved points.
+    A crossing whose search meets a non-finite ``L_at`` value keeps the grid's
+    interpolation (as :func:`refine_sensitivity_peak` keeps the grid's peak).
     """
     Ld = np.asarray(L_diag)
     if Ld.ndim != 2 or Ld.shape[1] != len(margins):
@@ -456,20 +458,25 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     logf = np.log(f)
     # brackets: (loop, kind, segment, level, downward); kind 0 |L|, 1 phase, 2 |T|
     rows: list[tuple[int, int, int, float, bool]] = []
-    phases = []
+    fracs: list[float] = []             # the grid's fraction of each crossing (fallback)
+    phases, mags = [], []
     with np.errstate(divide="ignore", invalid="ignore"):
         for j in range(len(margins)):
             L = Ld[:, j]
             mag_db = 20.0 * np.log10(np.abs(L))
             phase = unwrapped_phase_deg(L)
             phases.append(phase)
+            mags.append(mag_db)
             unity, phase_x = _crossings_on_grid(logf, mag_db, phase)
             rows += [(j, 0, i, 0.0, down) for i, _t, down in unity]
             rows += [(j, 1, i, level, False) for i, _t, level in phase_x]
+            fracs += [t for _i, t, _d in unity] + [t for _i, t, _lv in phase_x]
             T_db = mag_db - 20.0 * np.log10(np.abs(1.0 + L))
             if margins[j].bandwidth_hz is not None:
-                i = next(i for i, _t, down in _crossings(T_db, _HALF_POWER_DB) if down)
+                i, t = next((i, t) for i, t, down in _crossings(T_db, _HALF_POWER_DB)
+                            if down)
                 rows.append((j, 2, i, _HALF_POWER_DB, True))
+                fracs.append(t)
     if not rows:
         return list(margins)
     loop = np.array([r[0] for r in rows])
@@ -500,6 +507,16 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     with np.errstate(divide="ignore"):
         mag_x = 20.0 * np.log10(np.abs(Lx))
     ph_x = ph_left + np.degrees(np.angle(Lx / L_left))
+    # a loop value that is not a number (L_at non-finite at an iterate) leaves that
+    # crossing the grid's interpolation, as loop_margins reads it
+    bad = ~(np.isfinite(x) & np.isfinite(Lx))
+    if bad.any():
+        t = np.array(fracs)
+        x = np.where(bad, logf[seg] + t * (logf[seg + 1] - logf[seg]), x)
+        mag_l = np.array([mags[j][i] for j, i in zip(loop, seg, strict=True)])
+        mag_r = np.array([mags[j][i + 1] for j, i in zip(loop, seg, strict=True)])
+        mag_x = np.where(bad, mag_l + t * (mag_r - mag_l), mag_x)
+        ph_x = np.where(bad, ph_left + t * (ph_right - ph_left), ph_x)
     out = []
     for j, m in enumerate(margins):
         mine = np.flatnonzero(loop == j)
@@ -676,7 +693,8 @@ def closed_loop_bandwidth(L: np.ndarray, f: np.ndarray,
             return 20.0 * np.log10(np.abs(Lx / (1.0 + Lx))) - _HALF_POWER_DB
         x = _illinois(np.log(f[k - 1:k]), np.log(f[k:k + 1]), np.array([y0 - _HALF_POWER_DB]),
                       np.array([y1 - _HALF_POWER_DB]), g)
-        return float(np.exp(x[0]))
+        if np.isfinite(x[0]):           # else (L_at not a number there) the interpolation
+            return float(np.exp(x[0]))
     t = (_HALF_POWER_DB - y0) / (y1 - y0) if y1 != y0 else 0.0
     return float(np.exp(np.log(f[k - 1]) + t * (np.log(f[k]) - np.log(f[k - 1]))))
 
