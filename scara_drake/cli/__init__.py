@@ -47,7 +47,8 @@ Conventions
     worst_configuration, sensitivity_peak_db, bandwidth_hz}], ``gains``.
   - requirements: ``passed``, ``decoupled``, ``worst_decoupling_margin_db``,
     ``worst_decoupling_configuration``, ``bandwidth_ok``, ``min_bandwidth_hz``,
-    ``worst_bandwidth_configuration``, ``stable_everywhere``, ``summary``, ``details``.
+    ``worst_bandwidth_configuration``, ``stable_everywhere``, ``unstable_configurations``
+    (configuration -> the joints whose own loop is unstable there), ``summary``, ``details``.
   - export: ``header``, ``json_file``, ``coefficients`` (the dict of
     :func:`scara_drake.export.controller_coefficients`).
 

@@ -322,8 +322,8 @@ def _add_requirements_parser(sub) -> argparse.ArgumentParser:
                     "worst-case model error; (2) every joint's bandwidth above the limit.",
         epilog=_json_epilog("passed, decoupled, worst_decoupling_margin_db, "
                             "worst_decoupling_configuration, bandwidth_ok, min_bandwidth_hz, "
-                            "worst_bandwidth_configuration, stable_everywhere, summary, "
-                            "details"))
+                            "worst_bandwidth_configuration, stable_everywhere, "
+                            "unstable_configurations, summary, details"))
     add_outer_loop_option(p, OUTER_LOOPS, "observer_corrector")
     _config_options(p)
     p.add_argument("--error", type=_fraction, metavar="FRACTION", default=APP_G_ERROR,
