@@ -60,12 +60,14 @@ def _siso_peaks(outer_loop: str, gains, q, modes=FITTED_MODES) -> np.ndarray:
 
 @pytest.fixture
 def dense_joint_loop(monkeypatch):
-    """joint_loop's peaks on 100000 log points (steps of 8.5e-5 relative, a hundredth of a
-    mode's half-power band at zeta = 0.01): the loop's true peak, where the fitter's 3000
-    points read up to 0.1 dB low (the elbow's final PD: 8.248 against 8.346 dB)."""
+    """joint_loop's peaks on 30000 log points (steps of 2.8e-4 relative, a seventieth of a
+    mode's half-power band at zeta = 0.01; these loops' peaks within 3.3e-4 dB of 100000
+    points', the grid until 2026-12-24, 4 s slower): the loop's true peak to well inside
+    the 1e-3 dB compared, where the fitter's 3000 points read up to 0.1 dB low (the
+    elbow's final PD: 8.248 against 8.346 dB)."""
     import scara_drake.identification.flexible_fit as ff
     from scara_drake.lti.model import freqs_log
-    monkeypatch.setattr(ff, "_F", freqs_log(0.1, 499.5, 100000))
+    monkeypatch.setattr(ff, "_F", freqs_log(0.1, 499.5, 30000))
 
 
 def test_a_grid_through_the_fitted_modes_gives_them_back():
