@@ -11,8 +11,9 @@ state for the check of that form), rounded to 0.444 um counts; the DAC rounded h
 1 N counts. Nothing in it calls the library. The cases are off the defaults: other lambda
 and gamma, three learning rates, payloads, friction (95, 1100) and (0, 0) with model !=
 plant, initial estimates != truth, 500 Hz / 2 kHz / 4 kHz, other delays, several moves in a
-row. The library runs with a 20 us Runge-Kutta-2 step there (integration_step_s), so the
-two integrators agree to their truncation error, not to the 0.2 ms default's.
+row. The library runs with a 40 us Runge-Kutta-2 step there (20 us where counts must
+agree; integration_step_s), so the two integrators agree to their truncation error, not
+to the 0.2 ms default's.
 """
 
 from __future__ import annotations
@@ -113,9 +114,10 @@ SEQ = sequence_reference([(0.02, 0.18, 1.8), (-0.03, 0.09, 0.45), (0.015, 0.1, 1
                          dwell_s=0.2)
 
 # (controller, reference, duration, library keywords, reference keywords,
-#  bound on |z_lib - z_ref| [m]): the bounds are 10-30x the differences measured
-#  (1.1e-10, 2.4e-13, 8.4e-10, 7.8e-10, 1.0e-11, 2.4e-10 m), i.e. RK2 at 20 us against RK4
-#  at T / 50 -- far below one 0.444 um count, while a wrong sign, gain, delay, rate or mass
+#  bound on |z_lib - z_ref| [m]): the bounds are 2.3-1000x the differences measured
+#  (2.9e-10, 8.5e-14, 4.9e-9, 1.9e-9, 1.3e-10 m), i.e. RK2 at 40 us against RK4 at T / 50
+#  (at 20 us, until 2026-12-24 and twice the run time: 1.1e-10, 2.4e-13, 8.4e-10, 7.8e-10,
+#  1.0e-11 m) -- far below one 0.444 um count, while a wrong sign, gain, delay, rate or mass
 #  moves z by micrometres within a few samples
 CASES = [
     ("mrac", step_reference(0.01), 0.8,
@@ -143,7 +145,7 @@ def test_loop_matches_the_numpy_reference_off_the_defaults(controller, ref, dura
                                                            mine, bound):
     loop = build_vertical_loop(controller, ref, quantize=False, dac=False, **lib)
     assert loop.moved_mass_kg == pytest.approx(mine["m"], rel=1e-12)   # eq. G.1 on the stage
-    r = simulate_vertical(loop, duration, integration_step_s=2e-5)
+    r = simulate_vertical(loop, duration, integration_step_s=4e-5)
     R = reference_run(controller, ref, duration, quantize=False, dac=False, **mine)
     assert r.status.completed and r.t.size == R["t"].size
     assert np.max(np.abs(R["z"] - Z0)) > 5e-3                   # the runs do move
