@@ -197,3 +197,39 @@ def test_a_loop_value_that_is_not_a_number_leaves_the_grids_crossing():
                                  strict=True):
         assert got == (fine if coarse < 30.0 else coarse)
     assert all(math.isfinite(v) for v in mixed.gain_margins_db + mixed.phase_margins_deg)
+
+
+def _two_modes(f: np.ndarray) -> np.ndarray:
+    """The resonant PD loop with two lightly damped modes (168 Hz, zeta 3.9e-4, 1.573;
+    148.61 Hz, zeta 2.9e-3, 0.82): on 120 log points its phase falls by more than 180 deg
+    between two points, which the grid's unwrapping reads the wrong way round."""
+    s = 2j * math.pi * np.asarray(f, dtype=float)
+    out = (2 * math.pi * 5.0) ** 2 * (1 + s / (2 * math.pi * 2.0)) / s ** 2 * np.exp(-s * 3e-4)
+    for fm, z, p in ((168.0, 0.00039, 1.573), (148.61, 0.0029, 0.82)):
+        wn = 2 * math.pi * fm
+        out = out * (1 + p * s * s / (s * s + 2 * z * wn * s + wn * wn))
+    return out
+
+
+def test_a_crossing_the_search_cannot_put_on_its_level_keeps_the_grids_reading():
+    """Where the grid's phase jumps by more than 180 deg between points the continuation
+    from the segment's left point breaks and the search ends at the jump, 81 deg away from
+    -180 (the grid's own reading is wrong there too): that crossing keeps the grid's
+    interpolation; every other solved crossing is on its level."""
+    f = np.geomspace(0.5, 400.0, 120)
+    L = _two_modes(f)
+    grid = loop_margins(L, f)
+    m = refine_crossings([grid], f, L[:, None], lambda x: _two_modes(x)[:, None])[0]
+    kept = 0
+    for fp, fg, gm, gg in zip(m.phase_crossovers_hz, grid.phase_crossovers_hz,
+                              m.gain_margins_db, grid.gain_margins_db, strict=True):
+        ang = math.degrees(np.angle(_two_modes(np.array([fp]))[0]))
+        if abs(abs(ang) - 180.0) > 1e-6:
+            assert (fp, gm) == (fg, gg)              # the grid's reading, not the jump's
+            kept += 1
+        else:
+            assert gm == pytest.approx(-20 * math.log10(abs(_two_modes(np.array([fp]))[0])),
+                                       abs=1e-9)
+    assert kept >= 1
+    for fc in m.crossovers_hz:
+        assert abs(_two_modes(np.array([fc]))[0]) == pytest.approx(1.0, abs=1e-9)

@@ -405,6 +405,9 @@ def nyquist_stable(L_model: Any) -> bool:
 _ROOT_STEPS = 60
 _ROOT_TOL = 1e-12
 _ROOT_GTOL = 1e-10
+#: A solved crossing further than this from its level [dB or deg] is no crossing of the
+#: exact loop (:func:`refine_crossings` keeps the grid's reading there).
+_ROOT_OFF_LEVEL = 1e-6
 
 
 def _illinois(a: np.ndarray, b: np.ndarray, ga: np.ndarray, gb: np.ndarray,
@@ -449,8 +452,10 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     grid's unwrapped phase from the segment's left point. The crossings' count and order
     stay the grid's (a segment where the exact loop crosses three times gives one of them);
     phase margins, delay margin, gain margins, the first crossover and the bandwidth follow
-    from the solved points. A crossing whose search meets a non-finite ``L_at`` value keeps
-    the grid's interpolation (as :func:`refine_sensitivity_peak` keeps the grid's peak).
+    from the solved points. A crossing whose search meets a non-finite ``L_at`` value, or
+    ends off its level (more than 1e-6 dB or deg: a grid whose phase jumps by more than 180
+    deg between two points, which breaks the continuation), keeps the grid's
+    interpolation (as :func:`refine_sensitivity_peak` keeps the grid's peak).
     """
     Ld = np.asarray(L_diag)
     if Ld.ndim != 2 or Ld.shape[1] != len(margins):
@@ -509,9 +514,13 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     with np.errstate(divide="ignore"):
         mag_x = 20.0 * np.log10(np.abs(Lx))
     ph_x = ph_left + np.degrees(np.angle(Lx / L_left))
-    # a loop value that is not a number (L_at non-finite at an iterate) leaves that
-    # crossing the grid's interpolation, as loop_margins reads it
-    bad = ~(np.isfinite(x) & np.isfinite(Lx))
+    # a loop value that is not a number (L_at non-finite at an iterate), or a search that
+    # did not end on the level (a grid whose phase jumps by more than 180 deg between two
+    # points breaks the continuation: the search ends at the jump), leaves that crossing
+    # the grid's interpolation, as loop_margins reads it
+    with np.errstate(invalid="ignore"):
+        off = ~(np.abs(values(Lx)) <= _ROOT_OFF_LEVEL)
+    bad = ~(np.isfinite(x) & np.isfinite(Lx)) | off
     if bad.any():
         t = np.array(fracs)
         x = np.where(bad, logf[seg] + t * (logf[seg + 1] - logf[seg]), x)
