@@ -69,3 +69,35 @@ def test_own_loop_stability_is_python_controls(wd):
     la = open_loop(CONFIGURATIONS["folded"], outer_loop="pd", gains=OuterLoopGains(wd_hz=wd))
     assert [jl.own_loop_stable() for jl in la.joints] == \
         [_own_stable_by_control(jl) for jl in la.joints]
+
+
+def _impulse_decays(jl, n: int = 4000) -> bool:
+    """The joint's closed loop e = r - y around its NON-minimal open loop (every state of
+    the MIMO loop, the other joints' integrators on the unit circle included, never
+    excited from u_j), driven by an impulse: True if the output dies out, False if it
+    grows. No minimal realisation, no pole computation."""
+    m = jl.model()
+    A, B, C, D = (np.asarray(v, dtype=float) for v in (m.A, m.B, m.C, m.D))
+    x, ys = np.zeros(A.shape[0]), []
+    for k in range(n):
+        r = 1.0 if k == 0 else 0.0
+        e = (r - C[0] @ x) / (1.0 + D[0, 0])
+        ys.append(abs(C[0] @ x + D[0, 0] * e))
+        x = A @ x + B[:, 0] * e
+    ys = np.asarray(ys)
+    early, late = np.max(ys[: n // 4]), np.max(ys[-n // 4:])
+    assert late < 1e-3 * early or late > 10.0 * early, "neither decays nor grows"
+    return bool(late < 1e-3 * early)
+
+
+@pytest.mark.parametrize(("outer_loop", "gains"), [
+    ("pd", OuterLoopGains(wd_hz=(60.0, 6.0, 5.0))),
+    ("pd", None),
+    ("observer_corrector", None),
+    ("pd_lowpass", None),
+])
+def test_own_loop_stability_is_the_impulse_response_of_the_non_minimal_loop(outer_loop,
+                                                                           gains):
+    la = open_loop(CONFIGURATIONS["extended"], outer_loop=outer_loop, gains=gains)
+    assert [jl.own_loop_stable() for jl in la.joints] == \
+        [_impulse_decays(jl) for jl in la.joints]
