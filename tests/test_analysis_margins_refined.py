@@ -233,3 +233,103 @@ def test_a_crossing_the_search_cannot_put_on_its_level_keeps_the_grids_reading()
     assert kept >= 1
     for fc in m.crossovers_hz:
         assert abs(_two_modes(np.array([fc]))[0]) == pytest.approx(1.0, abs=1e-9)
+
+
+def _delayed(f: np.ndarray) -> np.ndarray:
+    """k / s e^(-s 25 ms) with a lightly damped mode at 60 Hz: the delay takes the phase
+    through -540 and -900 deg, so phase crossings of several levels and |L| = 1 twice."""
+    s = 2j * math.pi * np.asarray(f, dtype=float)
+    wn = 2 * math.pi * 60.0
+    return 2 * math.pi * 3.0 / s * np.exp(-s * 0.025) * (1 + 1.5 * s * s / (
+        s * s + 2 * 0.004 * wn * s + wn * wn))
+
+
+def test_phase_crossings_of_every_level_are_solved_on_their_level():
+    """Levels -180, -540, -900 (the delay's): every solved phase crossing has angle L =
+    -180 mod 360 to 1e-9 deg and its gain margin is -20 log |L| there; the grid holds
+    crossings of -540 and -900 (the mode's -540 crossing solved 0.4 Hz from the straight
+    line's), all moved off the straight line."""
+    f = np.geomspace(0.5, 400.0, 150)
+    L = _delayed(f)
+    grid = loop_margins(L, f)
+    m = refine_crossings([grid], f, L[:, None], lambda x: _delayed(x)[:, None])[0]
+    phase = unwrapped_phase_deg(L)
+    assert phase.min() < -900.0
+    for fp, gm in zip(m.phase_crossovers_hz, m.gain_margins_db, strict=True):
+        v = _delayed(np.array([fp]))[0]
+        assert (math.degrees(np.angle(v)) % 360.0) == pytest.approx(180.0, abs=1e-9)
+        assert gm == pytest.approx(-20 * math.log10(abs(v)), abs=1e-9)
+    levels = [np.interp(math.log(fp), np.log(f), phase) for fp in grid.phase_crossovers_hz]
+    assert sum(abs(lv + 540) < 20 for lv in levels) >= 1
+    assert sum(abs(lv + 900) < 20 for lv in levels) >= 1
+    assert all(a != b for a, b in zip(m.phase_crossovers_hz, grid.phase_crossovers_hz,
+                                      strict=True))
+
+
+def test_a_negative_first_phase_margin_gives_its_own_delay_margin():
+    """An unstable first crossover (PM < 0): the delay margin is PM / (360 f_c) of that
+    crossing, solved (negative), not the minimum over the crossings."""
+    def Lf(f):
+        s = 2j * math.pi * np.asarray(f, dtype=float)
+        return (2 * math.pi * 20.0) ** 2 / s ** 2 * np.exp(-s * 0.002)
+
+    f = np.geomspace(1.0, 200.0, 60)
+    L = Lf(f)
+    m = refine_crossings([loop_margins(L, f)], f, L[:, None], lambda x: Lf(x)[:, None])[0]
+    assert m.phase_margin_deg < 0.0
+    fc = _exact_root(lambda x: 20 * np.log10(abs(Lf(np.array([x]))[0])), 10.0, 40.0)
+    pm = 180.0 + math.degrees(np.angle(Lf(np.array([fc]))[0]))
+    pm = (pm + 180.0) % 360.0 - 180.0
+    assert m.crossover_hz == pytest.approx(fc, rel=1e-9)
+    assert m.delay_margin_s == pytest.approx(pm / (360.0 * fc), rel=1e-8)
+
+
+def test_crossings_without_a_bandwidth_on_the_grid_keep_it_none():
+    """A grid that ends before |T| falls 3 dB (bandwidth None): the crossings are solved,
+    the bandwidth stays None, closed_loop_bandwidth says None too."""
+    f = np.geomspace(0.5, 13.0, 40)     # crossover 11.7 Hz, -3 dB point 14.0 Hz
+    L = _resonant(f)
+    grid = loop_margins(L, f)
+    assert grid.bandwidth_hz is None and grid.crossover_hz is not None
+    m = refine_crossings([grid], f, L[:, None], lambda x: _resonant(x)[:, None])[0]
+    assert m.bandwidth_hz is None and m.crossover_hz != grid.crossover_hz
+    assert closed_loop_bandwidth(L, f) is None and closed_loop_bandwidth(L, f, _resonant) is None
+    assert joint_bandwidth(m, L, f) is None
+
+
+def test_closed_loop_bandwidth_interpolates_in_log_f_and_db_and_solves_with_the_loop():
+    """Without the loop: the straight line in (log f, dB) between the last point above
+    1/sqrt 2 and the first below, by hand; with it, the loop's own -3 dB point; a grid whose
+    last point is the only one below still has its crossing."""
+    f = np.geomspace(0.5, 400.0, 60)
+    L = _resonant(f)
+    T_db = 20 * np.log10(np.abs(L / (1 + L)))
+    k = int(np.flatnonzero(T_db < -10 * math.log10(2))[0])
+    t = (-10 * math.log10(2) - T_db[k - 1]) / (T_db[k] - T_db[k - 1])
+    by_hand = math.exp(math.log(f[k - 1]) + t * (math.log(f[k]) - math.log(f[k - 1])))
+    assert closed_loop_bandwidth(L, f) == pytest.approx(by_hand, rel=1e-12)
+    short = f[:k + 1]                                   # exactly one point below
+    assert closed_loop_bandwidth(L[:k + 1], short) == pytest.approx(by_hand, rel=1e-12)
+    exact = closed_loop_bandwidth(L[:k + 1], short, _resonant)
+    assert exact == pytest.approx(closed_loop_bandwidth(L, f, _resonant), rel=1e-12)
+    v = _resonant(np.array([exact]))[0]
+    assert abs(v / (1 + v)) == pytest.approx(2 ** -0.5, rel=1e-9)
+
+
+def test_the_search_raises_no_warning_at_a_zero_or_a_nan_of_the_loop():
+    """|L| = 0 at a grid point (log of zero) and NaN from L_at (invalid) stay silent, as
+    loop_margins does (numpy's warnings as errors)."""
+    import warnings
+
+    f = np.geomspace(0.5, 400.0, 80)
+    L = _resonant(f)
+    L[3] = 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        grid = loop_margins(L, f)
+        m = refine_crossings([grid], f, L[:, None],
+                             lambda x: np.full((np.size(x), 1), np.nan + 0j))[0]
+        assert m.crossovers_hz == grid.crossovers_hz
+        # a loop that is no number: the grid's interpolation, exactly
+        assert closed_loop_bandwidth(L, f, lambda x: np.full(np.size(x), np.nan + 0j)) \
+            == closed_loop_bandwidth(L, f)

@@ -163,7 +163,14 @@ def _crossings(y: np.ndarray, level: float) -> list[tuple[int, float, bool]]:
     d = y - level
     out = []
     for i in np.nonzero((d[:-1] >= 0.0) != (d[1:] >= 0.0))[0]:
-        t = d[i] / (d[i] - d[i + 1])
+        # an end at -inf dB (the loop exactly 0 there): the crossing at the other end, the
+        # limit of the straight line (until 2026-12-24 a zero at a grid point read NaN)
+        if math.isinf(d[i]):
+            t = 1.0
+        elif math.isinf(d[i + 1]):
+            t = 0.0
+        else:
+            t = d[i] / (d[i] - d[i + 1])
         out.append((int(i), float(t), bool(d[i] > d[i + 1])))
     return out
 
@@ -211,7 +218,7 @@ def loop_margins(L_frf: Any, freqs_hz: Any) -> LoopMargins:
         mag_db = 20.0 * np.log10(np.abs(L))
     phase = unwrapped_phase_deg(L)
 
-    crossings = _crossings_on_grid(logf, mag_db, phase)
+    crossings = _crossings_on_grid(mag_db, phase)
     raw = [(math.exp(_lerp(logf, i, t)), _wrap180(180.0 + _lerp(phase, i, t)), down)
            for i, t, down in crossings[0]]
     pcs = [(math.exp(_lerp(logf, i, t)), -_lerp(mag_db, i, t)) for i, t, _lv in crossings[1]]
@@ -243,14 +250,14 @@ def loop_margins(L_frf: Any, freqs_hz: Any) -> LoopMargins:
     )
 
 
-def _crossings_on_grid(logf: np.ndarray, mag_db: np.ndarray, phase: np.ndarray
+def _crossings_on_grid(mag_db: np.ndarray, phase: np.ndarray
                        ) -> tuple[list[tuple[int, float, bool]], list[tuple[int, float, float]]]:
     """The grid segments of the unity-gain crossings (index, fraction, downward) and of the
     phase crossings of -180 + k 360 degrees (index, fraction, level [deg])."""
     k_lo = math.floor((phase.min() - 180.0) / 360.0)
     k_hi = math.ceil((phase.max() - 180.0) / 360.0)
-    phase_x = [(i, t, 180.0 + 360.0 * k) for k in range(k_lo, k_hi + 1)
-               for i, t, _down in _crossings(phase, 180.0 + 360.0 * k)]
+    levels = [180.0 + 360.0 * k for k in range(k_lo, k_hi + 1)]
+    phase_x = [(i, t, level) for level in levels for i, t, _down in _crossings(phase, level)]
     return _crossings(mag_db, 0.0), phase_x
 
 
@@ -421,8 +428,9 @@ def _illinois(a: np.ndarray, b: np.ndarray, ga: np.ndarray, gb: np.ndarray,
         if not np.any(live):
             break
         den = gb - ga
-        c = np.where(den != 0.0, b - gb * (b - a) / np.where(den != 0.0, den, 1.0),
-                     0.5 * (a + b))
+        with np.errstate(invalid="ignore"):   # a NaN loop value: its crossing is dropped
+            c = np.where(den != 0.0, b - gb * (b - a) / np.where(den != 0.0, den, 1.0),
+                         0.5 * (a + b))
         c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
         gc = np.where(live, g(np.where(live, c, x)), 0.0)
         x = np.where(live, c, x)
@@ -474,7 +482,7 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
             phase = unwrapped_phase_deg(L)
             phases.append(phase)
             mags.append(mag_db)
-            unity, phase_x = _crossings_on_grid(logf, mag_db, phase)
+            unity, phase_x = _crossings_on_grid(mag_db, phase)
             rows += [(j, 0, i, 0.0, down) for i, _t, down in unity]
             rows += [(j, 1, i, level, False) for i, _t, level in phase_x]
             fracs += [t for _i, t, _d in unity] + [t for _i, t, _lv in phase_x]
@@ -504,30 +512,30 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
         Lx = np.asarray(L_at(np.exp(x))).reshape(x.size, len(margins))
         return values(Lx[np.arange(x.size), loop])
 
-    ga = values(L_left)
-    ga = np.where(kind == 1, ph_left - level, ga)
-    gb = values(Ld[seg + 1, loop])
+    ga = values(L_left)                      # a phase row's: ph_left - level
     ph_right = np.array([phases[j][i + 1] for j, i in zip(loop, seg, strict=True)])
-    gb = np.where(kind == 1, ph_right - level, gb)
+    # a phase row's right end as the grid unwrapped it (where the crossing was found)
+    gb = np.where(kind == 1, ph_right - level, values(Ld[seg + 1, loop]))
     x = _illinois(logf[seg], logf[seg + 1], ga, gb, g)
     Lx = np.asarray(L_at(np.exp(x))).reshape(x.size, len(margins))[np.arange(x.size), loop]
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         mag_x = 20.0 * np.log10(np.abs(Lx))
-    ph_x = ph_left + np.degrees(np.angle(Lx / L_left))
+        ph_x = ph_left + np.degrees(np.angle(Lx / L_left))
     # a loop value that is not a number (L_at non-finite at an iterate), or a search that
     # did not end on the level (a grid whose phase jumps by more than 180 deg between two
     # points breaks the continuation: the search ends at the jump), leaves that crossing
     # the grid's interpolation, as loop_margins reads it
     with np.errstate(invalid="ignore"):
         off = ~(np.abs(values(Lx)) <= _ROOT_OFF_LEVEL)
-    bad = ~(np.isfinite(x) & np.isfinite(Lx)) | off
+    bad = off                                # NaN / inf are off too
     if bad.any():
         t = np.array(fracs)
         x = np.where(bad, logf[seg] + t * (logf[seg + 1] - logf[seg]), x)
         mag_l = np.array([mags[j][i] for j, i in zip(loop, seg, strict=True)])
         mag_r = np.array([mags[j][i + 1] for j, i in zip(loop, seg, strict=True)])
-        mag_x = np.where(bad, mag_l + t * (mag_r - mag_l), mag_x)
-        ph_x = np.where(bad, ph_left + t * (ph_right - ph_left), ph_x)
+        with np.errstate(invalid="ignore"):      # an end at -inf dB (L = 0 there)
+            mag_x = np.where(bad, mag_l + t * (mag_r - mag_l), mag_x)
+            ph_x = np.where(bad, ph_left + t * (ph_right - ph_left), ph_x)
     out = []
     for j, m in enumerate(margins):
         mine = np.flatnonzero(loop == j)
@@ -696,17 +704,21 @@ def closed_loop_bandwidth(L: np.ndarray, f: np.ndarray,
     k = below[0]
     if k == 0:
         return float(f[0])
-    # log-linear interpolation of the -3 dB crossing
-    y0, y1 = 20 * np.log10(Tc[k - 1]), 20 * np.log10(Tc[k])
+    # log-linear interpolation of the -3 dB crossing (|T| = 0 at a point: -inf dB there)
+    with np.errstate(divide="ignore"):
+        y0, y1 = 20 * np.log10(Tc[k - 1]), 20 * np.log10(Tc[k])
     if L_at is not None:
         def g(x: np.ndarray) -> np.ndarray:
             Lx = np.asarray(L_at(np.exp(x)), dtype=complex).reshape(x.size)
-            return 20.0 * np.log10(np.abs(Lx / (1.0 + Lx))) - _HALF_POWER_DB
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return 20.0 * np.log10(np.abs(Lx / (1.0 + Lx))) - _HALF_POWER_DB
         x = _illinois(np.log(f[k - 1:k]), np.log(f[k:k + 1]), np.array([y0 - _HALF_POWER_DB]),
                       np.array([y1 - _HALF_POWER_DB]), g)
-        if np.isfinite(x[0]):           # else (L_at not a number there) the interpolation
+        with np.errstate(invalid="ignore"):
+            on_level = bool(np.abs(g(x)[0]) <= _ROOT_OFF_LEVEL)
+        if on_level:                    # else (L_at not a number there) the interpolation
             return float(np.exp(x[0]))
-    t = (_HALF_POWER_DB - y0) / (y1 - y0) if y1 != y0 else 0.0
+    t = (_HALF_POWER_DB - y0) / (y1 - y0)    # y0 >= -3.01 dB > y1
     return float(np.exp(np.log(f[k - 1]) + t * (np.log(f[k]) - np.log(f[k - 1]))))
 
 
