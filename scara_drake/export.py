@@ -4,9 +4,14 @@
 ``observer_corrector``, ``decentralized``), its gains and a sample rate, every coefficient
 the servo code of section 5.2 needs, per joint [shoulder, elbow, wrist], in SI units:
 
-* ``pd``: ``kp``, ``kd`` and the discrete PD of eq. 5.2 on the error e = q_ref - q,
-  ``u_fb[n] = c0 e[n] + c1 e[n-1]`` with ``c0 = kp + kd/T``, ``c1 = -kd/T`` (the backward
-  difference derivative of eq. 5.1). Decoupled structures: kp [1/s^2], kd [1/s], u in
+* ``pd``: ``kp``, ``kd`` and the discrete PD of eq. 5.2 with ``c0 = kp + kd/T``,
+  ``c1 = -kd/T`` (the backward difference derivative of eq. 5.1). The library's PD
+  (:func:`scara_drake.systems.pd.make_pd`) differentiates the measurement only and takes
+  the reference velocity from the planner: ``u_fb[n] = kp (q_ref[n] - q[n]) + kd (qd_ref[n]
+  - (q[n] - q[n-1]) / T) = kp q_ref[n] + kd qd_ref[n] - (c0 q[n] + c1 q[n-1])``. Eq. 5.2's
+  ``c0 e[n] + c1 e[n-1]`` on e = q_ref - q is the same only while qd_ref[n] = (q_ref[n] -
+  q_ref[n-1]) / T (a constant reference); a step of q_ref by d would add a kick kd d / T.
+  Decoupled structures: kp [1/s^2], kd [1/s], u in
   rad/s^2 (the decoupler's input); ``decentralized``: kp [N m/rad], kd [N m s/rad], u in N m.
   With a lowpass or observer the D term acts on that velocity source instead:
   ``u_fb = kp (q_ref - q_fb) + kd (qd_ref - v_fb)``.
@@ -244,7 +249,8 @@ def controller_coefficients(outer_loop: str, gains: OuterLoopGains | Decentraliz
     units = ({"kp": "N m/rad", "kd": "N m s/rad", "u": "N m"} if decentral
              else {"kp": "1/s^2", "kd": "1/s", "u": "rad/s^2"})
     pd = {"kp": _floats(kp), "kd": _floats(kd), "c0": _floats(kp + kd / T),
-          "c1": _floats(-kd / T), "units": units}
+          "c1": _floats(-kd / T), "units": units,
+          "equation": "u_fb[n] = kp q_ref[n] + kd qd_ref[n] - (c0 q[n] + c1 q[n-1])"}
     ki = np.zeros(3) if decentral else np.asarray(gains.ki, dtype=float)
     integrator = {"enabled": bool(np.any(ki > 0)), "ki": _floats(ki), "ki_T": _floats(ki * T),
                   "units": {"ki": "1/s^3" if not decentral else "-", "ki_T": "1/s^2"}}
@@ -392,7 +398,8 @@ def _header_pd(h: _HeaderLines, c: dict[str, Any]) -> None:
     add, arr = h.add, h.arr
     pd = c["pd"]
     u = pd["units"]
-    add("/* PD (eq. 5.2) on e = q_ref - q: u_fb[n] = C0 e[n] + C1 e[n-1] */")
+    add("/* PD (eq. 5.2), the measurement differentiated: u_fb[n] = KP q_ref[n] + KD qd_ref[n]"
+        " - (C0 q[n] + C1 q[n-1]) (= C0 e[n] + C1 e[n-1] only for a constant q_ref) */")
     arr("SCARA_PD_KP", pd["kp"], f"kp [{u['kp']}]")
     arr("SCARA_PD_KD", pd["kd"], f"kd [{u['kd']}]")
     arr("SCARA_PD_C0", pd["c0"], f"kp + kd/T [{u['kp']}], u in {u['u']}")
