@@ -26,6 +26,9 @@ from scara_drake.identification.arm_fit import (
 )
 
 T = 1e-3
+#: the default trim, default_trim_s(20 Hz, order): ln(1e6) / (2 pi 20 sin(pi / (2 order)))
+TRIM = math.log(1e6) / (2 * math.pi * 20.0 * math.sin(math.pi / 8))      # 0.287 s
+TRIM2 = math.log(1e6) / (2 * math.pi * 20.0 * math.sin(math.pi / 4))     # 0.155 s, order 2
 ARM = load_arm(TWO_LINK)
 BASE = ARM.base_parameters()
 
@@ -70,11 +73,11 @@ def test_noise_free_run_gives_the_closed_forms_parameters(run):
 
 def test_rows_kept_after_trimming_and_thinning(run):
     _, t, q, tau = run
-    # default trim 3 / fc (+ |shift|) at each end, every row kept below max_samples (the
+    # default trim TRIM (+ |shift|) at each end, every row kept below max_samples (the
     # first 1.5 s, at most 1200 rows)
     ts, qs, taus = t[:1500], q[:1500], tau[:1500]
-    for kw, trim in (({}, 3 / 20.0), ({"cutoff_hz": 10.0}, 0.3), ({"trim_s": 0.5}, 0.5),
-                     ({"trim_s": 0.0}, 0.0), ({"tau_shift_s": -0.05}, 0.15 + 0.05)):
+    for kw, trim in (({}, TRIM), ({"cutoff_hz": 10.0}, 2 * TRIM), ({"trim_s": 0.5}, 0.5),
+                     ({"trim_s": 0.0}, 0.0), ({"tau_shift_s": -0.05}, TRIM + 0.05)):
         est = estimate_arm_base_parameters(ts, qs, taus, arm=ARM, max_samples=5000,
                                            max_condition=1e12, **kw)
         n = int(np.count_nonzero((ts >= trim - 1e-12) & (ts <= ts[-1] - trim + 1e-12)))
@@ -95,7 +98,7 @@ def test_rows_kept_after_trimming_and_thinning(run):
     np.testing.assert_allclose(one.bps, BASE.values, rtol=1e-3, atol=1e-4)
     qf, qd, qdd = _filters.filtered_derivatives(q, T, 20.0, 2)
     sos = scipy.signal.butter(2, 20.0, fs=1 / T, output="sos")
-    keep = np.flatnonzero((t >= 0.15 - 1e-12) & (t <= t[-1] - 0.15 + 1e-12))
+    keep = np.flatnonzero((t >= TRIM2 - 1e-12) & (t <= t[-1] - TRIM2 + 1e-12))
     keep = keep[np.unique(np.linspace(0, keep.size - 1, 300).round().astype(int))]
     A = BASE.regressor(qf[keep], qd[keep], qdd[keep]).reshape(-1, BASE.count)
     y = scipy.signal.sosfiltfilt(sos, tau, axis=0)[keep].reshape(-1)
@@ -109,9 +112,9 @@ def test_covariance_is_the_sandwich_of_the_filtered_rows(run):
     rng = np.random.default_rng(1)
     noisy = tau + np.array([0.05, 0.01]) * rng.standard_normal(tau.shape)
     est = estimate_arm_base_parameters(t, q, noisy, arm=ARM, max_samples=400)
-    # the same rows by hand: zero-phase 4th-order Butterworth at 20 Hz, trimmed 0.15 s,
+    # the same rows by hand: zero-phase 4th-order Butterworth at 20 Hz, trimmed 0.287 s,
     # thinned evenly to 400
-    keep = np.flatnonzero((t >= 0.15 - 1e-12) & (t <= t[-1] - 0.15 + 1e-12))
+    keep = np.flatnonzero((t >= TRIM - 1e-12) & (t <= t[-1] - TRIM + 1e-12))
     keep = keep[np.unique(np.linspace(0, keep.size - 1, 400).round().astype(int))]
     qf, qd, qdd = _filters.filtered_derivatives(q, T, 20.0, 4)
     sos = scipy.signal.butter(4, 20.0, fs=1 / T, output="sos")
@@ -182,12 +185,12 @@ def test_estimate_refusals_name_the_value(run):
             estimate_arm_base_parameters(t, q, tau, arm=ARM, max_samples=m)
     assert estimate_arm_base_parameters(t, q, tau, arm=ARM, max_samples=50).n_samples == 50
     with pytest.raises(ValueError, match=r"^too few samples: 300 given, 0 left after trimming "
-                                         r"0\.15 s at each end; at least 50 are needed$"):
+                                         r"0\.287 s at each end; at least 50 are needed$"):
         estimate_arm_base_parameters(t[:300], q[:300], tau[:300], arm=ARM)
     # 49 rows left are too few, 50 enough
-    with pytest.raises(ValueError, match=r"^too few samples: 349 given, 49 left"):
-        estimate_arm_base_parameters(t[:349], q[:349], tau[:349], arm=ARM, max_condition=1e12)
-    est = estimate_arm_base_parameters(t[:350], q[:350], tau[:350], arm=ARM, max_condition=1e12)
+    with pytest.raises(ValueError, match=r"^too few samples: 625 given, 49 left"):
+        estimate_arm_base_parameters(t[:625], q[:625], tau[:625], arm=ARM, max_condition=1e12)
+    est = estimate_arm_base_parameters(t[:626], q[:626], tau[:626], arm=ARM, max_condition=1e12)
     assert est.n_samples == 50
     with pytest.raises(ValueError, match=r"^the data do not determine the 6 base parameters "
                                          r"\(scaled regressor condition number inf > 10000\)"):
@@ -317,7 +320,7 @@ def test_small_motions_condition_number_is_of_the_column_scaled_regressor():
     t = np.arange(0.0, ex.duration, T)
     q, qd, qdd = ex.evaluate(t)
     est = estimate_arm_base_parameters(t, q, _tau(q, qd, qdd), arm=ARM, max_samples=300)
-    keep = np.flatnonzero((t >= 0.15 - 1e-12) & (t <= t[-1] - 0.15 + 1e-12))
+    keep = np.flatnonzero((t >= TRIM - 1e-12) & (t <= t[-1] - TRIM + 1e-12))
     keep = keep[np.unique(np.linspace(0, keep.size - 1, 300).round().astype(int))]
     Y = BASE.regressor(q[keep], qd[keep], qdd[keep]).reshape(-1, BASE.count)
     norms = np.linalg.norm(Y, axis=0)
@@ -370,7 +373,7 @@ def test_rank_deficient_data_have_an_infinite_condition_number(tmp_path):
     q[:, 1], qd[:, 1], qdd[:, 1] = 0.0, 0.0, 0.0
     tau = np.array([arm.inverse_dynamics(*s) for s in zip(q, qd, qdd, strict=True)])
     qf, v, a = _filters.filtered_derivatives(q, T, 20.0, 4)
-    A = base.regressor(qf[150:-150], v[150:-150], a[150:-150]).reshape(-1, base.count)
+    A = base.regressor(qf[288:-288], v[288:-288], a[288:-288]).reshape(-1, base.count)
     s = np.linalg.svd(A / np.linalg.norm(A, axis=0), compute_uv=False)
     assert 0.0 < s[-1] < 1e-15 * s[0]
     est = estimate_arm_base_parameters(t, q, tau, arm=arm, max_samples=300,
@@ -388,7 +391,7 @@ def test_unthinned_rows_correlate_over_2_over_fc_t_lags(run):
     noisy = tau[:1500] + np.array([0.05, 0.01]) * np.random.default_rng(4).standard_normal(
         (1500, 2))
     est = estimate_arm_base_parameters(ts, qs, noisy, arm=ARM, max_samples=5000)
-    keep = np.arange(150, 1350)
+    keep = np.arange(288, 1500 - 288)
     assert est.n_samples == keep.size
     qf, qd, qdd = _filters.filtered_derivatives(qs, T, 20.0, 4)
     sos = scipy.signal.butter(4, 20.0, fs=1 / T, output="sos")

@@ -26,6 +26,8 @@ from scara_drake.identification.least_squares import (
 )
 
 T = 1e-3
+#: the default trim, default_trim_s(20 Hz, order 4): ln(1e6) / (2 pi 20 sin(pi / 8)) [s]
+TRIM = math.log(1e6) / (2 * math.pi * 20.0 * math.sin(math.pi / 8))
 A_TRUE = ScaraParameters.nominal().bps()
 NAMES = ("a1", "a2", "a3", "a4", "a5", "a6")
 
@@ -54,7 +56,8 @@ def run():
 
 def _by_hand(t, q, tau, fc=20.0, order=4, trim=None, shift=0.0):
     """The pipeline of eq. 2.5 written out: filter, differentiate, trim, stack, lstsq."""
-    trim = 3.0 / fc + abs(shift) if trim is None else trim
+    trim = (math.log(1e6) / (2 * math.pi * fc * math.sin(math.pi / (2 * order)))
+            + abs(shift)) if trim is None else trim
     qf, qd, qdd = filtered_derivatives(q, T, fc, order)
     sos = scipy.signal.butter(order, fc / (0.5 / T), output="sos")
     tauf = scipy.signal.sosfiltfilt(sos, tau, axis=0)
@@ -72,7 +75,7 @@ def test_estimate_is_the_least_squares_solution(run):
     a, Y, y, n = _by_hand(t, q, tau)
     np.testing.assert_allclose(est.bps, a, rtol=1e-9)
     np.testing.assert_allclose(est.bps, A_TRUE, rtol=2e-2)
-    assert est.n_samples == n == t.size - 2 * 150          # 3 / 20 Hz trimmed at each end
+    assert est.n_samples == n == t.size - 2 * 288          # 0.287 s trimmed at each end
     assert est.cutoff_hz == 20.0
     r = y - Y @ a
     np.testing.assert_allclose(est.residual_rms, np.sqrt(np.mean(r ** 2, axis=0)), rtol=1e-6)
@@ -93,8 +96,8 @@ def test_options_reach_the_pipeline(run):
         a, _, _, n = _by_hand(t, q, tau, **hand)
         np.testing.assert_allclose(est.bps, a, rtol=1e-9, err_msg=str(kw))
         assert est.n_samples == n, kw
-    # the default trim adds |shift|: 3 / 20 Hz + 2 ms at each end
-    assert estimate_base_parameters(t, q, tau, tau_shift_s=-2e-3).n_samples == t.size - 2 * 152
+    # the default trim adds |shift|: 0.287 s + 2 ms at each end
+    assert estimate_base_parameters(t, q, tau, tau_shift_s=-2e-3).n_samples == t.size - 2 * 290
 
 
 def test_joint_weighting_is_the_inverse_residual_rms(run):
@@ -260,7 +263,7 @@ def test_time_checks(run):
 def test_time_checks_need_three_samples():
     # three samples pass the time checks and reach the count after trimming
     with pytest.raises(ValueError, match=r"^too few samples: 3 given, 0 left after trimming "
-                                         r"0\.15 s at each end; at least 50 are needed"):
+                                         r"0\.287 s at each end; at least 50 are needed"):
         estimate_base_parameters([0.0, 1e-3, 2e-3], np.zeros((3, 3)), np.zeros((3, 3)))
 
 
@@ -370,9 +373,9 @@ def test_low_cutoff_and_tight_condition_limits(run):
     t, q, tau = run
     est = estimate_base_parameters(t, q, tau, cutoff_hz=0.5, trim_s=0.5)
     assert est.cutoff_hz == 0.5 and np.all(np.isfinite(est.bps))
-    # a limit of 1.5 is a valid limit (> 1) which these data (about 3.2) exceed
+    # a limit of 1.5 is a valid limit (> 1) which these data (about 3.1) exceed
     with pytest.raises(ValueError, match=r"^the data do not determine .*condition number "
-                                         r"3\.16 > 1\.5\)"):
+                                         r"3\.13 > 1\.5\)"):
         estimate_base_parameters(t, q, tau, max_condition=1.5)
 
 
@@ -410,7 +413,7 @@ def test_a_one_second_torque_shift(run):
     est = estimate_base_parameters(t, q, tau, tau_shift_s=1.0)
     a, _, _, n = _by_hand(t, q, tau, shift=1.0)
     np.testing.assert_allclose(est.bps, a, rtol=1e-9)
-    assert est.n_samples == n == t.size - 2 * 1150
+    assert est.n_samples == n == t.size - 2 * 1288
 
 
 def test_columns_are_scaled_by_their_norm_even_when_small(run):

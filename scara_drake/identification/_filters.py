@@ -3,12 +3,33 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["MIN_SAMPLES", "filtered_derivatives"]
+__all__ = ["MIN_SAMPLES", "default_trim_s", "filtered_derivatives"]
 
 #: Fewest samples left after trimming for an estimate.
 MIN_SAMPLES = 50
+
+#: What the default trim leaves of the filter's start-up transient (relative).
+TRIM_DECAY = 1e-6
+
+
+def default_trim_s(cutoff_hz: float, order: int) -> float:
+    """Seconds to drop at each end of a run [s]: the zero-phase filter's start-up transient
+    decayed to :data:`TRIM_DECAY`.
+
+    sosfiltfilt's odd extension at an end continues q with the mirrored curvature, so qdd
+    steps by twice its edge value there; the step's response decays with the Butterworth's
+    slowest pole, exp(-sin(pi / (2 order)) 2 pi fc t): ln(1e6) / (2 pi fc sin(pi / 8)) =
+    0.287 s at the default 20 Hz, order 4. (The trim used to be 3 / fc = 0.15 s,
+    which left 1.5e-3 of the step: an edge qdd error of 8e-3 rad/s^2 on a 5 rad/s^2 run
+    that did not start at rest, biasing a3 by 3e-4 relative, 2-3 of its standard errors
+    when the encoder's quantisation was the only noise.)
+    """
+    return math.log(1.0 / TRIM_DECAY) / (2.0 * math.pi * cutoff_hz
+                                         * math.sin(math.pi / (2.0 * order)))
 
 
 

@@ -24,7 +24,13 @@ import numpy as np
 
 from ..arm import Arm, BaseParameters
 from ..systems.arm_blocks import sampled_reference_source
-from ._filters import MIN_SAMPLES, _correlation_factor, _lowpass, filtered_derivatives
+from ._filters import (
+    MIN_SAMPLES,
+    _correlation_factor,
+    _lowpass,
+    default_trim_s,
+    filtered_derivatives,
+)
 
 #: Margin of the scaling into the limits (peaks between the grid's points).
 _SAFETY = 0.99
@@ -149,7 +155,8 @@ def estimate_arm_base_parameters(t: Any, q: Any, tau: Any, *, arm: Arm,
         raise ValueError(f"cutoff_hz must be positive and finite [Hz], got {cutoff_hz!r}")
     if not _whole(filter_order) or not 1 <= filter_order <= 8:
         raise ValueError(f"filter_order must be an integer 1-8, got {filter_order!r}")
-    trim = 3.0 / fc + abs(shift) if trim_s is None else float(trim_s)
+    trim = default_trim_s(fc, int(filter_order)) + abs(shift) if trim_s is None \
+        else float(trim_s)
     if not (math.isfinite(trim) and trim >= 0 and math.isfinite(shift)):
         raise ValueError(f"trim_s and tau_shift_s must be finite (trim >= 0), got {trim_s!r}, "
                          f"{tau_shift_s!r}")

@@ -24,8 +24,9 @@ for qdd. Why this way:
   flexible modes (27 Hz and up, section 2.4), which the rigid model of eq. 2.3 cannot
   explain.
 
-The filter's start-up transients are cut off (``trim_s``, three time constants
-``3 / cutoff_hz`` by default).
+The filter's start-up transients are cut off (``trim_s``; by default until the slowest
+pole's decay leaves 1e-6 of them, :func:`~._filters.default_trim_s`: 0.287 s at 20 Hz,
+order 4).
 
 Timing: in the servo loop the torque computed from sample n is held over
 ``[nT, (n + 1) T)`` while the encoders were read Tc before nT (App. M), so relative to the
@@ -57,7 +58,13 @@ import numpy as np
 
 from ..dynamics import regressor
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
-from ._filters import MIN_SAMPLES, _correlation_factor, _lowpass, filtered_derivatives
+from ._filters import (
+    MIN_SAMPLES,
+    _correlation_factor,
+    _lowpass,
+    default_trim_s,
+    filtered_derivatives,
+)
 from .arm_fit import estimate_arm_base_parameters
 from .model import BPS_NAMES, as_bps, parameters_from_bps
 
@@ -213,7 +220,8 @@ def _options(cutoff_hz: Any, filter_order: Any, tau_shift_s: Any, trim_s: Any,
     shift = float(tau_shift_s)
     if not math.isfinite(shift):
         raise ValueError(f"tau_shift_s must be finite, got {tau_shift_s!r}")
-    trim = 3.0 / fc + abs(shift) if trim_s is None else float(trim_s)
+    trim = default_trim_s(fc, int(filter_order)) + abs(shift) if trim_s is None \
+        else float(trim_s)
     if not (math.isfinite(trim) and trim >= 0):
         raise ValueError(f"trim_s must be finite and >= 0, got {trim_s!r}")
     if weighting not in ("none", "joint"):
@@ -255,8 +263,8 @@ def estimate_base_parameters(t: Any, q: Any, tau: Any, *, cutoff_hz: float = 20.
     filter_order : int
         Order of the Butterworth filter (doubled by running it both ways).
     trim_s : float, optional
-        Seconds dropped at both ends (filter start-up); default ``3 / cutoff_hz`` plus
-        ``|tau_shift_s|``.
+        Seconds dropped at both ends (filter start-up); default
+        :func:`~._filters.default_trim_s` (0.287 s at 20 Hz, order 4) plus ``|tau_shift_s|``.
     tau_shift_s : float
         Torque sample n acts this long after angle sample n was read [s]; the loop delay
         Td = Tc + T/2 of App. M for data logged by the servo loop (0: simultaneous).
