@@ -105,9 +105,9 @@ def _motion(t):
 def run():
     t = np.arange(0.0, 10.0, T)
     q, qd, qdd = _motion(t)
-    taus = {"K4_NEW": np.array([_torque_physical(*s, K4_NEW) for s in zip(q, qd, qdd)]),
-            "OFF_TABLE": np.array([_torque_physical(*s, OFF_TABLE) for s in zip(q, qd, qdd)]),
-            "SPECTRA_FIT": np.array([_torque_bps(*s, SPECTRA_FIT) for s in zip(q, qd, qdd)])}
+    taus = {"K4_NEW": np.array([_torque_physical(*s, K4_NEW) for s in zip(q, qd, qdd, strict=True)]),
+            "OFF_TABLE": np.array([_torque_physical(*s, OFF_TABLE) for s in zip(q, qd, qdd, strict=True)]),
+            "SPECTRA_FIT": np.array([_torque_bps(*s, SPECTRA_FIT) for s in zip(q, qd, qdd, strict=True)])}
     truth = {"K4_NEW": _bps(*K4_NEW), "OFF_TABLE": _bps(*OFF_TABLE),
              "SPECTRA_FIT": SPECTRA_FIT}
     return t, q, qd, qdd, taus, truth
@@ -226,7 +226,7 @@ def test_bad_runs_are_refused_naming_the_value(run):
     # rank deficient: only the wrist moves (a1, a2, a5 never appear; a3, a4, a6 mix)
     qw = np.zeros_like(q)
     qw[:, 2] = q[:, 2]
-    tw = np.array([_torque_physical(*s, K4_NEW) for s in zip(qw, 0 * qw, 0 * qw)])
+    tw = np.array([_torque_physical(*s, K4_NEW) for s in zip(qw, 0 * qw, 0 * qw, strict=True)])
     with pytest.raises(ValueError, match=r"the data do not determine a1, a2, .*joints at "
                                          r"rest: shoulder, elbow"):
         estimate_base_parameters(t, qw, tw + 0.01)
