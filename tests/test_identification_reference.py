@@ -105,9 +105,10 @@ def _motion(t):
 def run():
     t = np.arange(0.0, 10.0, T)
     q, qd, qdd = _motion(t)
-    taus = {"K4_NEW": np.array([_torque_physical(*s, K4_NEW) for s in zip(q, qd, qdd, strict=True)]),
-            "OFF_TABLE": np.array([_torque_physical(*s, OFF_TABLE) for s in zip(q, qd, qdd, strict=True)]),
-            "SPECTRA_FIT": np.array([_torque_bps(*s, SPECTRA_FIT) for s in zip(q, qd, qdd, strict=True)])}
+    states = list(zip(q, qd, qdd, strict=True))
+    taus = {"K4_NEW": np.array([_torque_physical(*s, K4_NEW) for s in states]),
+            "OFF_TABLE": np.array([_torque_physical(*s, OFF_TABLE) for s in states]),
+            "SPECTRA_FIT": np.array([_torque_bps(*s, SPECTRA_FIT) for s in states])}
     truth = {"K4_NEW": _bps(*K4_NEW), "OFF_TABLE": _bps(*OFF_TABLE),
              "SPECTRA_FIT": SPECTRA_FIT}
     return t, q, qd, qdd, taus, truth
