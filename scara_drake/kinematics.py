@@ -141,9 +141,13 @@ def inverse(
     tol = 1e-12
     r = math.sqrt(r2)
     if r > rmax + tol or r < rmin - tol:
+        # the distance beyond the limit, so that a target just outside it does not print
+        # a radius equal to the limit ("radius 0.43 m, outside [0.07, 0.43] m" at 1e-9 beyond)
+        side = (f"{r - rmax:.3g} m beyond the reach R1 + R2" if r > rmax
+                else f"{rmin - r:.3g} m inside the inner limit |R1 - R2|")
         raise UnreachableError(
-            f"target (x={x:.6g}, y={y:.6g}, theta_end={th:.6g}) puts the wrist at radius "
-            f"{r:.6g} m, outside the reachable annulus [{rmin:.6g}, {rmax:.6g}] m"
+            f"target (x={x:.9g}, y={y:.9g}, theta_end={th:.9g}) puts the wrist at radius "
+            f"{r:.9g} m, {side}: outside the reachable annulus [{rmin:.6g}, {rmax:.6g}] m"
         )
     d = (r2 - p.R1**2 - p.R2**2) / (2.0 * p.R1 * p.R2)
     d = min(1.0, max(-1.0, d))
