@@ -333,3 +333,21 @@ def test_the_search_raises_no_warning_at_a_zero_or_a_nan_of_the_loop():
         # a loop that is no number: the grid's interpolation, exactly
         assert closed_loop_bandwidth(L, f, lambda x: np.full(np.size(x), np.nan + 0j)) \
             == closed_loop_bandwidth(L, f)
+
+
+def test_open_loop_without_solved_crossings_is_the_grids_reading_with_the_same_peak():
+    """solve_crossings=False (tune's search): the crossings, margins and bandwidth are
+    loop_margins' interpolation, the sensitivity peak the refined one, the poles the same;
+    tune's result is the same as with every crossing solved (it solves its result's)."""
+    q = [0.3, 1.2, -0.7]
+    full = open_loop(q, outer_loop="pd_lowpass")
+    fast = open_loop(q, outer_loop="pd_lowpass", solve_crossings=False)
+    assert fast.closed_loop_stable == full.closed_loop_stable
+    for jf, js in zip(fast.joints, full.joints, strict=True):
+        assert jf.sensitivity_peak_db == js.sensitivity_peak_db
+        j = fast.joints.index(jf)
+        grid = loop_margins(fast.L[:, j, j], fast.freqs_hz)
+        assert jf.margins.crossovers_hz == grid.crossovers_hz
+        assert jf.margins.gain_margins_db == grid.gain_margins_db
+        assert jf.bandwidth_hz == grid.bandwidth_hz
+        assert js.margins.crossovers_hz != grid.crossovers_hz

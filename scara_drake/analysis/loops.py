@@ -357,7 +357,8 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
               sample_rate_hz: float = constants.SERVO_RATE_HZ,
               delay_s: float = constants.COMPUTATION_DELAY_S,
               freqs_hz: Sequence[float] | None = None,
-              hardware: ArmHardware | None = None) -> LoopAnalysis | ArmLoopAnalysis:
+              hardware: ArmHardware | None = None,
+              solve_crossings: bool = True) -> LoopAnalysis | ArmLoopAnalysis:
     """The exact sampled-data open loop of an outer loop (``outer_loop``) at configuration q.
 
     L(z) = -C(z) P(z): P is the decoupled plant (u -> q; for "decentralized" the coupled
@@ -373,6 +374,9 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     (:func:`~scara_drake.analysis.margins.refine_crossings`; until 2026-12-24 they were
     interpolated: inside a lightly damped mode that was off by up to 3 dB in a gain margin,
     0.14 dB in the Table I loops' smallest one). ``outer_loop`` None: "observer_corrector".
+    ``solve_crossings=False`` leaves the crossings, margins and bandwidth the grid's
+    interpolation (a fifth faster; the sensitivity peak is refined either way): what
+    :func:`tune`'s search reads, which only needs the peak.
 
     With ``plant_params`` (or ``model_params``) an :class:`~scara_drake.arm.Arm` (issue
     23): :func:`scara_drake.analysis.arm_loops.arm_open_loop`, the loop of ``outer_loop``
@@ -424,8 +428,10 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     stable = bool(np.all(np.abs(cl_poles) < 1.0))
     Ld = np.diagonal(L, axis1=1, axis2=2)
     L_at = _diagonal_loop(P, C)
-    margins = refine_crossings(refine_sensitivity_peaks(
-        [loop_margins(Ld[:, j], f) for j in range(3)], f, Ld, L_at), f, Ld, L_at)
+    margins = refine_sensitivity_peaks([loop_margins(Ld[:, j], f) for j in range(3)], f, Ld,
+                                       L_at)
+    if solve_crossings:
+        margins = refine_crossings(margins, f, Ld, L_at)
     joints = [JointLoop(joint=name, margins=margins[j],
                         bandwidth_hz=_joint_bandwidth(margins[j], Ld[:, j], f), stable=stable)
               for j, name in enumerate(REVOLUTE_JOINTS)]
@@ -547,12 +553,14 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
     if not (0 < lo_b < hi_b):
         raise ValueError(f"scale_bounds must satisfy 0 < low < high, got {scale_bounds!r}")
 
-    def worst(g, joint):
+    def worst(g, joint, solve_crossings=False):
+        """The joint's worst peak over the configurations (the search reads the peak only:
+        the crossings are solved for the result, ``solve_crossings``)."""
         wst, wname, res = -math.inf, "", None
         for name, q in configs.items():
             mp = model_params.get(name) if isinstance(model_params, dict) else model_params
             la = open_loop(q, outer_loop=outer_loop, gains=g, plant_params=plant_params,
-                           model_params=mp, **kw)
+                           model_params=mp, solve_crossings=solve_crossings, **kw)
             jl = la.joints[joint]
             ms = jl.sensitivity_peak_db if la.closed_loop_stable else math.inf
             if ms > wst:
@@ -573,7 +581,7 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
             raise ValueError(f"every scale up to {math.exp(x):g} meets the {limit_db} dB rule "
                              f"for the {REVOLUTE_JOINTS[j]}")
         gains = scaled_gains(outer_loop, gains, j, math.exp(x))
-        w, name, res = worst(gains, j)
+        w, name, res = worst(gains, j, solve_crossings=True)
         xo[j], bw[j], wn[j], ms_out[j] = res.crossover_hz, res.bandwidth_hz, name, w
     return TuneResult(outer_loop=outer_loop, gains=gains, crossover_hz=tuple(xo),
                       bandwidth_hz=tuple(bw), worst_configuration=tuple(wn),

@@ -348,21 +348,22 @@ def check_flexible_model(model: FlexibleModel, *, model_error: float = constants
                 for jl in la.joints]
         peaks[key] = np.maximum(peaks[key], vals)
 
+    peak_only = dict(flexible=model, solve_crossings=False)   # peaks and stability only
     for name, q in cfgs.items():
-        a = open_loop(q, outer_loop="pd", gains=FINAL_GAINS, flexible=model)
+        a = open_loop(q, outer_loop="pd", gains=FINAL_GAINS, **peak_only)
         fin[name] = a.closed_loop_stable
         upd("final", a)
-        b = open_loop(q, outer_loop="pd", gains=FINAL_GAINS, flexible=model,
-                      model_params=worst[name])
+        b = open_loop(q, outer_loop="pd", gains=FINAL_GAINS, model_params=worst[name],
+                      **peak_only)
         fin_wc[name] = b.closed_loop_stable
         upd("final", b)
-        d = open_loop(q, outer_loop="decentralized", gains=DECENTRALIZED_GAINS, flexible=model)
+        d = open_loop(q, outer_loop="decentralized", gains=DECENTRALIZED_GAINS, **peak_only)
         dec[name] = d.closed_loop_stable
         upd("dec", d)
-        upd("oc", open_loop(q, outer_loop="observer_corrector", flexible=model,
-                            model_params=worst[name]))
-        upd("lp", open_loop(q, outer_loop="pd_lowpass", flexible=model,
-                            model_params=worst[name]))
+        upd("oc", open_loop(q, outer_loop="observer_corrector", model_params=worst[name],
+                            **peak_only))
+        upd("lp", open_loop(q, outer_loop="pd_lowpass", model_params=worst[name],
+                            **peak_only))
 
     def t3(x: np.ndarray) -> tuple[float, float, float]:
         return (float(x[0]), float(x[1]), float(x[2]))
