@@ -226,34 +226,46 @@ def _check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
 def _vertical_check(closed_loop: ClosedLoop, t: np.ndarray, z: np.ndarray
                     ) -> SimulationStatus | None:
     """The controlled vertical axis's stops (``vertical="controlled"``: Table N.1's PD holds
-    it at ``vertical_position_m``), the vertical stage's own (:func:`scara_drake.vertical.
-    simulate_vertical`): ``diverged`` at a non-finite position, ``joint_limit`` at a stroke
-    end (0 or z_stroke), ``error_bound`` when it leaves the held position by more than
-    ``vertical_error_bound_m`` -- the first sample of any, or None."""
-    opts, stroke = closed_loop.options, closed_loop.plant_params.z_stroke
+    it at ``vertical_position_m``), the vertical stage's own (:func:`vertical_axis_stop`):
+    ``joint_limit`` at a stroke end, ``error_bound`` when it leaves the held position by
+    more than ``vertical_error_bound_m``, and ``diverged`` at a non-finite position -- the
+    first sample of any, or None."""
+    opts = closed_loop.options
     zz = z[:, 0]
+    bad = ~np.isfinite(zz)
+    n = int(np.argmax(bad)) if bad.any() else zz.size
+    stop = vertical_axis_stop(t[:n], zz[:n], opts.vertical_position_m - zz[:n],
+                              stroke=closed_loop.plant_params.z_stroke,
+                              bound=opts.vertical_error_bound_m)
+    if stop is not None or n == zz.size:
+        return stop
+    return SimulationStatus(False, "diverged", "vertical", float(t[n]),
+                            f"the loop diverged: the vertical axis's position turned "
+                            f"{zz[n]} at t = {float(t[n]):.4f} s")
+
+
+def vertical_axis_stop(t: np.ndarray, z: np.ndarray, e: np.ndarray, *, stroke: float,
+                       bound: float) -> SimulationStatus | None:
+    """The vertical stage's safety stops in finite samples ``t`` of its position ``z`` [m]
+    and tracking error ``e`` [m]: ``joint_limit`` at a stroke end (z outside 0..stroke,
+    first within a sample), ``error_bound`` beyond ``bound``; the first sample of either,
+    or None (:func:`scara_drake.vertical.simulate_vertical`'s stops, and the SCARA's
+    controlled vertical axis's)."""
     with np.errstate(invalid="ignore"):
-        bad = ~np.isfinite(zz)
-        limit = (zz < 0.0) | (zz > stroke)
-        err = np.abs(zz - opts.vertical_position_m) > opts.vertical_error_bound_m
-    row = bad | limit | err
+        limit = (z < 0.0) | (z > stroke)
+        err = np.abs(e) > bound
+    row = limit | err
     if not row.any():
         return None
     k = int(np.argmax(row))
     tk = float(t[k])
-    if bad[k]:
-        return SimulationStatus(False, "diverged", "vertical", tk,
-                                f"the loop diverged: the vertical axis's position turned "
-                                f"{zz[k]} at t = {tk:.4f} s")
     if limit[k]:
         return SimulationStatus(False, "joint_limit", "vertical", tk,
-                                f"vertical reached a stroke end (z = {zz[k]:.4g} m, stroke "
+                                f"vertical reached a stroke end (z = {z[k]:.4g} m, stroke "
                                 f"0..{stroke:g} m) at t = {tk:.4f} s")
     return SimulationStatus(False, "error_bound", "vertical", tk,
-                            f"vertical axis left its held position {opts.vertical_position_m:g}"
-                            f" m by {zz[k] - opts.vertical_position_m:+.4g} m, beyond the "
-                            f"bound {opts.vertical_error_bound_m:g} m, at t = {tk:.4f} s; "
-                            f"brakes clamped")
+                            f"vertical tracking error {e[k]:+.4g} m exceeded the bound "
+                            f"{bound:g} m at t = {tk:.4f} s; brake clamped")
 
 
 def _arm_check(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],

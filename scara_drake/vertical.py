@@ -45,6 +45,7 @@ from .simulation import (
     _drake_failure,
     advance_times,
     limit_cycle_before,
+    vertical_axis_stop,
 )
 from .systems.plant import make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
@@ -687,18 +688,7 @@ def _check(loop: VerticalLoop, t, z, e, start: int,
         return SimulationStatus(False, "diverged", "vertical", tb,
                                 f"the loop diverged: vertical ran away{before}; {what} at "
                                 f"t = {tb:.4f} s")
-    row = limit | err
-    if not row.any():
-        return None
-    k = int(np.argmax(row))
-    tk = float(t[start + k])
-    if limit[k]:
-        return SimulationStatus(False, "joint_limit", "vertical", tk,
-                                f"vertical reached a stroke end (z = {zz[k]:.4g} m, stroke "
-                                f"0..{stroke:g} m) at t = {tk:.4f} s")
-    return SimulationStatus(False, "error_bound", "vertical", tk,
-                            f"vertical tracking error {ee[k]:+.4g} m exceeded the bound "
-                            f"{loop.error_bound_m:g} m at t = {tk:.4f} s; brake clamped")
+    return vertical_axis_stop(t[start:], zz, ee, stroke=stroke, bound=loop.error_bound_m)
 
 
 def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,

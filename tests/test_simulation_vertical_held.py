@@ -59,7 +59,7 @@ def test_without_the_dac_the_unstable_axis_runs_into_its_error_bound():
     # 20 ms: without the DAC's +-32767 N the force of 30 x Table N.1's gain is unbounded
     assert st.time == pytest.approx(0.02)
     assert abs(z[-1] - 0.44) > 0.05 and np.all(np.abs(z[:-1] - 0.44) <= 0.05)
-    assert "beyond the bound 0.05 m" in st.message
+    assert "exceeded the bound 0.05 m" in st.message
 
 
 def test_the_bound_is_the_configs_and_the_stop_its_first_sample():
@@ -70,7 +70,9 @@ def test_the_bound_is_the_configs_and_the_stop_its_first_sample():
     res = _run(0.3, error_bound_m=bound)
     assert (res.status.reason, res.status.joint) == ("error_bound", "vertical")
     assert res.status.time == pytest.approx(free.t[k]) and res.t.size == k + 1
-    assert f"by {free.signals['z'][k, 0] - 0.44:+.4g} m" in res.status.message
+    # the tracking error of the held axis, reference minus position (the vertical stage's)
+    assert f"vertical tracking error {0.44 - free.signals['z'][k, 0]:+.4g} m exceeded" \
+        in res.status.message
 
 
 def test_a_stroke_end_stops_the_run():
