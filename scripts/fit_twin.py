@@ -2,7 +2,7 @@
 scara_drake/calibration/twin.toml; prints the residual table and the wall time.
 
     PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE] [--fresh]
-                                           [--stick-slip OMEGA_H]
+                                           [--stick-slip OMEGA_H] [--with EFFECT ...]
 
 The effects of calibration.DEFAULT_FIT_EFFECTS are fitted (Ktau2dac, plant blend, first
 modes, joint Coulomb and viscous friction; not the optional Stribeck peak). The start is
@@ -13,7 +13,8 @@ evaluations (the finite-difference Jacobian's are extra: about n + 1 per iterati
 ``--stick-slip OMEGA_H`` holds the optional effect ``stick_slip`` fixed at OMEGA_H (0 < .. <=
 1: the plant's elasto-plastic stick-slip friction, calibration/effects.py) while the same
 effects are fitted; the file written then lists it among the values and under
-``info.fixed``.
+``info.fixed``. ``--with EFFECT ...`` fits optional effects (calibration.OPTIONAL_EFFECTS,
+e.g. the first modes' damping ``mode_damping_shoulder``) beside the default ones.
 """
 
 from __future__ import annotations
@@ -32,7 +33,14 @@ def main() -> None:
     ap.add_argument("--fresh", action="store_true", help="start from the effects' starts")
     ap.add_argument("--stick-slip", type=float, default=None, metavar="OMEGA_H",
                     help="hold the stick-slip law fixed at this omega h (0 < OMEGA_H <= 1)")
+    ap.add_argument("--with", dest="extra", nargs="+", default=[], metavar="EFFECT",
+                    help="optional effects to fit beside calibration.DEFAULT_FIT_EFFECTS")
     args = ap.parse_args()
+    bad = [e for e in args.extra if e not in calibration.OPTIONAL_EFFECTS]
+    if bad:
+        ap.error(f"--with takes optional effects {list(calibration.OPTIONAL_EFFECTS)}, got "
+                 f"{bad}")
+    effects = tuple(calibration.DEFAULT_FIT_EFFECTS) + tuple(dict.fromkeys(args.extra))
     fixed = {}
     if args.stick_slip is not None:
         if not 0.0 < args.stick_slip <= 1.0:
@@ -43,7 +51,8 @@ def main() -> None:
         shipped = calibration.load_twin()["values"]
         start = {k: float(v) for k, v in shipped.items() if k in calibration.EFFECTS}
     t0 = time.perf_counter()
-    res = calibration.fit(max_nfev=args.max_nfev, progress=True, start=start, fixed=fixed)
+    res = calibration.fit(effects=effects, max_nfev=args.max_nfev, progress=True, start=start,
+                          fixed=fixed)
     wall = time.perf_counter() - t0
     for row in res.table():
         print(f"{row[0]:40s} report {row[1]:10.4g} ours {row[2]:10.4g} "

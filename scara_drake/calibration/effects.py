@@ -19,12 +19,22 @@ Groups (see :data:`EFFECTS`):
   final one: "using the model parameters obtained by fitting the spectra results in better
   performance", ch. 6 summary).
 * ``flex``: each joint's first (non-collocated) resonance of
-  :mod:`scara_drake.systems.flexible`: frequency and participation (damping stays at the
-  fitted set's). Figs. 6.1-6.3 and H.1-H.3 plot the decoupled spectra from 1 Hz to 500 Hz
-  and show the first peaks between a few tens of Hz and about 150 Hz (section 2.4: "the
-  first resonance is due to vibrations at the base", shifting with the configuration);
-  the bounds are 25-150 Hz and a participation of -0.02 to -0.7 (a peak 0.3-10 times the
-  rigid line at damping 0.03).
+  :mod:`scara_drake.systems.flexible`: frequency and participation, and (optional, not in
+  the shipped fit unless its twin file lists it) damping. Figs. 6.1-6.3 and H.1-H.3 plot
+  the decoupled spectra from 1 Hz to 500 Hz and show the first peaks between a few tens of
+  Hz and about 150 Hz (section 2.4: "the first resonance is due to vibrations at the
+  base", shifting with the configuration); the bounds are 25-150 Hz and a participation of
+  -0.02 to -0.7 (a peak 0.3-10 times the rigid line at damping 0.03).
+  ``mode_damping_<joint>`` (:data:`OPTIONAL_EFFECTS`): the first mode's damping ratio,
+  starting at the fitted set's (0.03 / 0.01 / 0.01, :data:`~scara_drake.systems.flexible.
+  FITTED_MODES`), so a twin without it is unchanged. No page gives a damping; the report's
+  spectra show each first resonance as a peak above the rigid line. Bounds [0.005, 0.1]:
+  0.5 % is the low end of a bolted steel / aluminium frame's structural damping, and above
+  0.1 a mode of the largest participation (0.7) rises at most 0.7 / (2 * 0.1) = 3.5 times
+  (11 dB) above the rigid line, the least of the peaks the figures are read to show (a
+  participation of 0.3 at 0.1: 1.5 times, 3.5 dB, hardly a peak). The peak height |c| /
+  (2 zeta) at the corners of the box spans 0.1 (-20 dB) to 70 (37 dB): the box is the
+  physical bound of each number alone, not of their ratio.
 * ``friction``: Coulomb fc and viscous fv joint friction per joint in the plant
   (:class:`~scara_drake.systems.friction.JointFriction`, eq. 7.2 per joint, via
   ``build_closed_loop(joint_friction=...)``); the decoupler keeps the report's: no
@@ -80,10 +90,11 @@ from dataclasses import dataclass
 from ..constants import KTAU2DAC_FINAL
 from ..loop_config import config_fields
 from ..parameters import REVOLUTE_JOINTS
+from ..systems.flexible import FITTED_MODES
 from ..systems.friction import JointFriction
 
-__all__ = ["EFFECTS", "OPTIONAL_EFFECTS", "Effect", "FRICTION_FIELD", "check_available",
-           "effect", "friction_available"]
+__all__ = ["EFFECTS", "MODE_DAMPING_BOUNDS", "OPTIONAL_EFFECTS", "Effect", "FRICTION_FIELD",
+           "check_available", "effect", "friction_available"]
 
 #: The LoopConfig field the friction group drives.
 FRICTION_FIELD = "joint_friction"
@@ -158,6 +169,17 @@ def _flex() -> list[Effect]:
     return out
 
 
+#: The first-mode damping ratio's bounds (module docstring).
+MODE_DAMPING_BOUNDS = (0.005, 0.1)
+
+
+def _damping() -> list[Effect]:
+    lo, hi = MODE_DAMPING_BOUNDS
+    return [Effect(f"mode_damping_{name}", "flex", FITTED_MODES[name][0].damping, lo, hi,
+                   "-", "Figs. 6.1-6.3, H.1-H.3 (peak width); section 2.4")
+            for name in REVOLUTE_JOINTS]
+
+
 #: App. D: the smallest force pushed at R = 0.21 m per joint [N] (Figs. D.1-D.3).
 APP_D_SMALLEST_FORCE_N = {"shoulder": 10.0, "elbow": 10.0, "wrist": 6.0}
 #: App. D's lever [m].
@@ -216,11 +238,12 @@ def _stick_slip() -> list[Effect]:
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
     _ktau() + [Effect("plant_blend", "plant", 0.5, 0.0, 1.0,
                       "0 SolidEdge .. 1 spectra fit", "Table 2.2; ch. 6 summary", log=False)]
-    + _flex() + _friction() + _stribeck() + _stick_slip())}
+    + _flex() + _friction() + _stribeck() + _stick_slip() + _damping())}
 
-#: The effects a fit leaves out unless asked for (the Stribeck peak and the stick-slip
-#: law, module docstring).
-OPTIONAL_EFFECTS: tuple[str, ...] = tuple(e.name for e in _stribeck() + _stick_slip())
+#: The effects a fit leaves out unless asked for (the Stribeck peak, the stick-slip law and
+#: the first modes' damping, module docstring).
+OPTIONAL_EFFECTS: tuple[str, ...] = tuple(e.name for e in _stribeck() + _stick_slip()
+                                          + _damping())
 
 
 def friction_available() -> bool:

@@ -66,8 +66,8 @@ def _flexible(v: Mapping[str, float], plant: ScaraParameters) -> FlexibleModel:
     ref = fitted_flexible_model(plant).reference_inertia
     modes = {}
     for name in REVOLUTE_JOINTS:
-        first, *rest = FITTED_MODES[name]
-        modes[name] = (FlexibleMode(v[f"mode_hz_{name}"], first.damping,
+        _, *rest = FITTED_MODES[name]
+        modes[name] = (FlexibleMode(v[f"mode_hz_{name}"], v[f"mode_damping_{name}"],
                                     v[f"mode_part_{name}"]), *rest)
     return FlexibleModel(modes=modes, reference_inertia=dict(ref))
 
