@@ -55,4 +55,4 @@ def test_the_effect_by_hand():
     assert e.unit == "0 regularised sign .. 1 stick-slip bristle at omega h = 1"
     assert e.source == "section 7.4 (LuGre); the plant's 1 ms RK2 step"
     assert e == eff.EFFECTS["stick_slip"]
-    assert eff.OPTIONAL_EFFECTS[-1] == "stick_slip"
+    assert eff.OPTIONAL_EFFECTS[4] == "stick_slip"   # after the four Stribeck effects
