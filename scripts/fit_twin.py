@@ -3,6 +3,7 @@ scara_drake/calibration/twin.toml; prints the residual table and the wall time.
 
     PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE] [--fresh]
                                            [--stick-slip OMEGA_H] [--with EFFECT ...]
+                                           [--starts N [--seed S] [--spread X]]
 
 The effects of calibration.DEFAULT_FIT_EFFECTS are fitted (Ktau2dac, plant blend, first
 modes, joint Coulomb and viscous friction; not the optional Stribeck peak). The start is
@@ -15,6 +16,9 @@ evaluations (the finite-difference Jacobian's are extra: about n + 1 per iterati
 effects are fitted; the file written then lists it among the values and under
 ``info.fixed``. ``--with EFFECT ...`` fits optional effects (calibration.OPTIONAL_EFFECTS,
 e.g. the first modes' damping ``mode_damping_shoulder``) beside the default ones.
+``--starts N`` runs calibration.fit_multistart: N seeded Latin-hypercube starts (``--seed``,
+default 0) within ``--spread`` (default 0.25) of each coordinate's range around the start
+above, on the process pool, and writes the lowest-cost fit; every start's cost is printed.
 """
 
 from __future__ import annotations
@@ -35,6 +39,10 @@ def main() -> None:
                     help="hold the stick-slip law fixed at this omega h (0 < OMEGA_H <= 1)")
     ap.add_argument("--with", dest="extra", nargs="+", default=[], metavar="EFFECT",
                     help="optional effects to fit beside calibration.DEFAULT_FIT_EFFECTS")
+    ap.add_argument("--starts", type=int, default=0, metavar="N",
+                    help="multi-start: N Latin-hypercube starts around the start")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--spread", type=float, default=0.25)
     args = ap.parse_args()
     bad = [e for e in args.extra if e not in calibration.OPTIONAL_EFFECTS]
     if bad:
@@ -51,8 +59,18 @@ def main() -> None:
         shipped = calibration.load_twin()["values"]
         start = {k: float(v) for k, v in shipped.items() if k in calibration.EFFECTS}
     t0 = time.perf_counter()
-    res = calibration.fit(effects=effects, max_nfev=args.max_nfev, progress=True, start=start,
-                          fixed=fixed)
+    if args.starts:
+        runs = calibration.fit_multistart(
+            effects=effects, n_starts=args.starts, seed=args.seed, around=start,
+            spread=args.spread, executor="processes", progress=True,
+            max_nfev=args.max_nfev, fixed=fixed)
+        for k, r in enumerate(runs):
+            print(f"start {k}: cost {r.cost:.4g}, {r.n_evaluations} evaluations, {r.status}; "
+                  f"from " + ", ".join(f"{n}={x:.4g}" for n, x in r.start.items()))
+        res = runs[0]
+    else:
+        res = calibration.fit(effects=effects, max_nfev=args.max_nfev, progress=True,
+                              start=start, fixed=fixed)
     wall = time.perf_counter() - t0
     for row in res.table():
         print(f"{row[0]:40s} report {row[1]:10.4g} ours {row[2]:10.4g} "
@@ -67,7 +85,9 @@ def main() -> None:
                {**info, "cost": res.cost, "n_parameters": res.n_parameters,
                 "n_targets": res.n_targets, "n_evaluations": res.n_evaluations,
                 "wall_time_s": round(wall, 1), "status": res.status,
-                "start": "fresh" if args.fresh else "previous twin"})
+                "start": ("fresh" if args.fresh else "previous twin") + (
+                    f", best of {args.starts} Latin-hypercube starts (seed {args.seed}, "
+                    f"spread {args.spread})" if args.starts else "")})
 
 
 if __name__ == "__main__":

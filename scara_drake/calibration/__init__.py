@@ -7,12 +7,14 @@ report's measurements, judged on the rest.
 * :mod:`.targets`: :data:`FIT_TARGETS`, :data:`VALIDATION_TARGETS` and the public runs
   computing them;
 * :mod:`.fit`: :func:`fit` (bounded least squares on log ratios, standard errors);
+* :mod:`.multistart`: :func:`fit_multistart` (the fit from seeded Latin-hypercube starts);
 * :mod:`.twin`: :func:`twin_options`, the shipped fit (``twin.toml``) as build_closed_loop
   keyword arguments.
 """
 
 from .effects import EFFECTS, OPTIONAL_EFFECTS, Effect, check_available, friction_available
 from .fit import DEFAULT_FIT_EFFECTS, FitResult, fit, residual_table
+from .multistart import fit_multistart, random_starts
 from .targets import (
     ALL_TARGETS,
     FIT_TARGETS,
@@ -30,6 +32,7 @@ from .twin import TWIN_FILE, load_twin, options_for, twin_config, twin_options, 
 
 __all__ = ["ALL_TARGETS", "DEFAULT_FIT_EFFECTS", "EFFECTS", "FIT_TARGETS", "OPTIONAL_EFFECTS",
            "TWIN_FILE", "VALIDATION_TARGETS", "Effect", "FitResult", "Target", "check_available",
-           "evaluate", "fit", "friction_available", "load_twin", "options_for", "residual",
+           "evaluate", "fit", "fit_multistart", "friction_available", "load_twin", "options_for",
+           "random_starts", "residual",
            "residual_table", "run_j2", "run_motion", "targets_named", "tune_twin",
            "twin_config", "twin_options", "twin_values", "two_link_motion"]

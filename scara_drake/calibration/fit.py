@@ -22,7 +22,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -53,6 +53,8 @@ class FitResult:
     n_evaluations: int
     wall_time_s: float
     status: str
+    #: The fitted effects' start values (after a start on a bound was moved inside).
+    start: dict[str, float] = field(default_factory=dict)
 
     def table(self) -> list[list[Any]]:
         """One row per target: name, report, ours, ratio, residual."""
@@ -213,4 +215,6 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
     return FitResult(values={nm: vals[nm] for nm in names}, standard_errors=se,
                      fixed=dict(fixed or {}), targets=tg, ours=ours, residuals=res,
                      n_parameters=n, n_targets=m, cost=float(sol.cost),
-                     n_evaluations=count[0] + 1, wall_time_s=wall, status=sol.message)
+                     n_evaluations=count[0] + 1, wall_time_s=wall, status=sol.message,
+                     start={nm: EFFECTS[nm].from_coord(float(xi))
+                            for nm, xi in zip(names, x0, strict=True)})
