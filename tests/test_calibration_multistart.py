@@ -1,0 +1,143 @@
+"""calibration.random_starts / fit_multistart: seeded Latin-hypercube starts and the best of
+several fits of a cost with more than one minimum (docs/calibration.md, "Multi-start")."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+from scara_drake import calibration
+from scara_drake.calibration import EFFECTS
+
+TARGET = calibration.targets_named(["table_6_2.shoulder.ktau2dac"])[0]   # report 131
+
+
+def _r(x: float) -> float:
+    """A log residual of the plant blend x in [0, 1], positive everywhere, with two
+    minima: about 0.14 near x = 0.25 (the global one) and 0.24 near x = 0.75."""
+    return 1.2 + math.cos(4 * math.pi * x) + 0.2 * (x - 0.5)
+
+
+def _evaluator(targets, values):
+    return {t.name: t.report * math.exp(_r(values["plant_blend"])) for t in targets}
+
+
+def test_starts_are_a_seeded_latin_hypercube_in_the_fit_coordinates():
+    names = ("plant_blend", "mode_hz_elbow", "coulomb_wrist")
+    a = calibration.random_starts(8, seed=3, effects=names)
+    assert a == calibration.random_starts(8, seed=3, effects=names)
+    assert a != calibration.random_starts(8, seed=4, effects=names)
+    for nm in names:
+        e = EFFECTS[nm]
+        lo, hi = e.coord_bounds
+        c = np.array([e.to_coord(s[nm]) for s in a])
+        assert np.all((c >= lo - 1e-12) & (c <= hi + 1e-12))
+        # one start in each eighth of the coordinate's range (the hypercube's strata)
+        assert sorted(np.floor((c - lo) / (hi - lo) * 8).astype(int)) == list(range(8))
+    # the frequency is stratified in its log: 25 * 6^(k/8) Hz are the strata's edges
+    hz = sorted(s["mode_hz_elbow"] for s in a)
+    for k, f in enumerate(hz):
+        assert 25 * 6 ** (k / 8) <= f <= 25 * 6 ** ((k + 1) / 8)
+
+
+def test_starts_around_a_centre_stay_within_the_spread_and_the_bounds():
+    v = calibration.twin_values()
+    names = ("mode_hz_shoulder", "coulomb_shoulder", "viscous_wrist")
+    got = calibration.random_starts(6, seed=0, effects=names, around=v, spread=0.2)
+    for nm in names:
+        e = EFFECTS[nm]
+        lo, hi = e.coord_bounds
+        c0, h = e.to_coord(v[nm]), 0.1 * (hi - lo)
+        c = np.array([e.to_coord(s[nm]) for s in got])
+        assert np.all(c >= max(lo, c0 - h) - 1e-12) and np.all(c <= min(hi, c0 + h) + 1e-12)
+        assert np.ptp(c) > 0.5 * (min(hi, c0 + h) - max(lo, c0 - h))   # spread, not a point
+    # at a bound the box is cut: viscous_wrist's 0.029 is within 0.1 * 0.19 of 0
+    assert min(s["viscous_wrist"] for s in got) >= 0.0
+    # an effect missing from the centre is centred at its documented start
+    (s,) = calibration.random_starts(1, seed=0, effects=("plant_blend",), around={},
+                                     spread=0.1)
+    assert abs(s["plant_blend"] - EFFECTS["plant_blend"].start) <= 0.05
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(n=0), r"n must be an integer >= 1, got 0"),
+    (dict(n=True), r"n must be an integer >= 1, got True"),
+    (dict(seed=-1), r"seed must be an integer >= 0, got -1"),
+    (dict(seed=1.5), r"seed must be an integer >= 0, got 1.5"),
+    (dict(spread=0.0), r"spread must be in \(0, 1\], got 0.0"),
+    (dict(spread=1.5), r"spread must be in \(0, 1\], got 1.5"),
+    (dict(spread=math.nan), r"spread must be in \(0, 1\], got nan"),
+    (dict(effects=("warp_drive",)), r"unknown effect 'warp_drive'"),
+    (dict(effects=()), r"at least one effect"),
+    (dict(around={"plant_blend": 1.5}, effects=("plant_blend",)),
+     r"centre of 'plant_blend' = 1.5 outside its bounds \[0.0, 1.0\]"),
+])
+def test_bad_starts_are_named(kw, match):
+    args = dict(n=2, seed=0) | kw
+    n = args.pop("n")
+    with pytest.raises(ValueError, match=match):
+        calibration.random_starts(n, **args)
+
+
+def test_the_best_of_several_starts_is_the_global_minimum():
+    """One fit from 0.7 stops in the local minimum near 0.75; four Latin-hypercube starts
+    over [0, 1] reach the global one, which scipy's bounded scalar search finds
+    independently on [0, 0.5]; the fits come back sorted by cost."""
+    glob = minimize_scalar(lambda x: _r(x) ** 2, bounds=(0.0, 0.5), method="bounded",
+                           options={"xatol": 1e-10})
+    loc = minimize_scalar(lambda x: _r(x) ** 2, bounds=(0.5, 1.0), method="bounded",
+                          options={"xatol": 1e-10})
+    single = calibration.fit([TARGET], effects=("plant_blend",), start={"plant_blend": 0.7},
+                             evaluator=_evaluator, progress=False)
+    assert single.values["plant_blend"] == pytest.approx(loc.x, abs=5e-4)
+    runs = calibration.fit_multistart([TARGET], n_starts=4, seed=0, effects=("plant_blend",),
+                                      evaluator=_evaluator)
+    assert len(runs) == 4
+    costs = [r.cost for r in runs]
+    assert costs == sorted(costs)
+    assert runs[0].values["plant_blend"] == pytest.approx(glob.x, abs=5e-4)   # least_squares xtol
+    assert runs[0].cost == pytest.approx(0.5 * glob.fun, rel=1e-4)
+    assert single.cost == pytest.approx(0.5 * loc.fun, rel=1e-4) and single.cost > \
+        1.5 * runs[0].cost
+    starts = calibration.random_starts(4, seed=0, effects=("plant_blend",))
+    assert sorted(r.start["plant_blend"] for r in runs) == pytest.approx(
+        sorted(s["plant_blend"] for s in starts), abs=1e-12)
+
+
+def test_extra_starts_run_too_and_the_executor_does_not_change_the_result():
+    serial = calibration.fit_multistart(
+        [TARGET], n_starts=2, seed=1, effects=("plant_blend",), evaluator=_evaluator,
+        extra_starts=[{"plant_blend": 0.9, "ktau_wrist": 1.0}])
+    assert len(serial) == 3
+    assert 0.9 in [r.start["plant_blend"] for r in serial]
+    threads = calibration.fit_multistart(
+        [TARGET], n_starts=2, seed=1, effects=("plant_blend",), evaluator=_evaluator,
+        extra_starts=[{"plant_blend": 0.9}], executor="threads")
+    assert [r.values for r in serial] == [r.values for r in threads]
+    only = calibration.fit_multistart([TARGET], n_starts=0, seed=0, effects=("plant_blend",),
+                                      evaluator=_evaluator,
+                                      extra_starts=[{"plant_blend": 0.7}])
+    assert [r.start for r in only] == [{"plant_blend": 0.7}]
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(start={"plant_blend": 0.5}), r"sets fit's 'start' itself"),
+    (dict(progress=True, n_starts=1), None),
+    (dict(n_starts=0), r"needs n_starts >= 1 or an extra start"),
+    (dict(n_starts=-1), r"n_starts must be an integer >= 0, got -1"),
+    (dict(n_starts=0, seed=-2, extra_starts=[{}]), r"seed must be an integer >= 0, got -2"),
+    (dict(extra_starts=[{"warp": 1.0}]), r"unknown effect\(s\) \['warp'\]"),
+    (dict(extra_starts=[0.5]), r"extra_starts must hold mappings"),
+    (dict(targets=["table_9_9.x"]), r"unknown target name"),
+])
+def test_bad_multistart_arguments_are_named(kw, match):
+    args = dict(n_starts=1, seed=0, effects=("plant_blend",), evaluator=_evaluator) | kw
+    targets = args.pop("targets", [TARGET])
+    if match is None:       # progress is fit_multistart's own (a counter of fits): accepted
+        assert len(calibration.fit_multistart(targets, **args)) == 1
+        return
+    with pytest.raises(ValueError, match=match):
+        calibration.fit_multistart(targets, **args)
