@@ -347,7 +347,10 @@ def test_the_summary_states_each_verdict_and_number(two_link):
                                   gains=ArmGains((3.0,) * 2, (1.0,) * 2))
     assert slow.summary() == _summary(slow, "NO", "NO", "yes")
     fast = arm_check_requirements(two_link, CFGS, gains=ArmGains((150.0,) * 2, (1.0,) * 2))
-    assert fast.summary() == _summary(fast, "yes", "NO", "NO")
+    # with the joints whose own loop is unstable in each unstable configuration
+    assert fast.summary() == _summary(fast, "yes", "NO", "NO") + (
+        " (a: the shoulder and elbow's own loop unstable; b: the shoulder and elbow's own "
+        "loop unstable)")
 
 
 def test_a_margin_between_0_and_1_db_is_decoupled(two_link):

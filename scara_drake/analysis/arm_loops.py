@@ -39,7 +39,9 @@ configuration; (2) every joint's bandwidth with that configuration's worst-case 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -47,6 +49,7 @@ import numpy as np
 from ..arm import Arm, arm_worst_case_decoupling
 from ..arm.decoupling import _terms
 from ..lti.hold import sampled_plant
+from ..lti.minimal import DEFAULT_RTOL
 from ..lti.model import LinearModel, freqs_log
 from ..systems.arm_blocks import ArmGains, ArmHardware
 from ..systems.arm_outer_loops import (
@@ -60,8 +63,12 @@ from .margins import (
     LoopMargins,
     joint_bandwidth,
     loop_margins,
+    own_loop_model,
+    own_loop_stable,
+    own_loop_verdicts,
     refine_crossings,
     refine_sensitivity_peaks,
+    unstable_note,
 )
 
 __all__ = ["ArmJointLoop", "ArmLoopAnalysis", "ArmRequirementReport", "ArmTuneResult",
@@ -79,6 +86,12 @@ class ArmJointLoop:
     #: on the grid (as the SCARA's :class:`~scara_drake.analysis.loops.JointLoop`; the
     #: margins' own ``bandwidth_hz`` is None in both cases). Default: the margins'.
     bandwidth_hz: float | None = None
+    #: this joint's own loop, the other joints held at rest: its sampled plant u_j -> q_j
+    #: and its outer loop q_j -> u_j, or a function giving them (:func:`arm_open_loop`'s,
+    #: built when first asked: 7-9 ms of its 16-22 ms on two_link); :meth:`model`
+    sampled_data: tuple[LinearModel, LinearModel] | Callable[[], tuple[LinearModel,
+                                                                     LinearModel]] | None = \
+        field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.bandwidth_hz is None:
@@ -96,6 +109,33 @@ class ArmJointLoop:
         d = self.margins.as_dict()
         d.update(joint=self.joint, bandwidth_hz=self.bandwidth_hz)
         return d
+
+    def model(self) -> LinearModel:
+        """This joint's own open loop -C_j P_j, discrete, broken at its command u_j, with
+        the other joints held at rest (:func:`~scara_drake.analysis.margins.
+        own_loop_model` on the joint's own states): with a perfect model the joint's
+        ``L`` column exactly; with a model error its diagonal K_jj and (M^-1 M_hat)_jj.
+        Held, not merely open as the SCARA's: an arm's model error couples the joints
+        through K (a gravity-like stiffness), so an open joint is a free, undamped (or,
+        K_kk > 0, falling) mass that q_j sees; the own loop would then carry poles of
+        modulus 1 +- 1e-10 (two_link at [0, 150] deg, 20 % error: 1 - 2e-11 here, python-
+        control 1 + 1.7e-10 on the same loop), a verdict of rounding. On the SCARA (K = 0)
+        open and held are the same loop: the others' motion never reaches q_j."""
+        if self.sampled_data is None:
+            raise ValueError(f"ArmJointLoop {self.joint!r} was made without its sampled "
+                             "plant and controller (take it from arm_open_loop)")
+        data = self.sampled_data
+        plant, controller = data() if callable(data) else data
+        return own_loop_model(plant, controller, 0, self.joint)
+
+    def own_loop_stable(self, *, rtol: float = DEFAULT_RTOL) -> bool:
+        """Whether this joint's own loop is stable: negative unity feedback around the
+        minimal :meth:`model` (as the SCARA's
+        :meth:`~scara_drake.analysis.loops.JointLoop.own_loop_stable`). With a perfect
+        model it is the joint's double integrator under its outer loop; with a model
+        error the diagonal of M^-1 M_hat and of K shape it. A MIMO loop unstable while
+        every joint's own loop is stable is unstable through the coupling between them."""
+        return own_loop_stable(self.model(), rtol=rtol)
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,6 +216,32 @@ def _stable(P: LinearModel, g: ArmGains, T: float) -> bool:
     return bool(np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0)
 
 
+def _held_joint_loops(plant: Arm, model: Arm | None, q: Any, g: ArmGains,
+                      hw: ArmHardware, outer_loop: str
+                      ) -> list[tuple[LinearModel, LinearModel]]:
+    """Per joint j its own loop's (plant, controller), 1 x 1, the other joints held at
+    rest: the states q_j, qd_j of the continuous decoupled arm alone (K_jj, (M^-1 M_hat)_jj,
+    a file's damping -(M^-1)_jj b_j and the decoupler's (M^-1)_jj b_hat_j on its own
+    velocity), behind the hold and delay, with joint j's outer loop (and its velocity
+    closing the damping term)."""
+    n, T = plant.num_joints, hw.period
+    damped = bool(np.any(plant.joint_damping > 0.0))
+    full = _damped_state_space(plant, model, q) if damped \
+        else decoupled_state_space(plant, model, q)
+    C = joint_controller(outer_loop, g, T)
+    W = joint_controller(outer_loop, g, T, velocity=True) if damped else None
+    out = []
+    for j in range(n):
+        x, u = [j, n + j], ([j, n + j] if damped else [j])
+        cont = LinearModel(full.A[np.ix_(x, x)], full.B[np.ix_(x, u)], full.C[np.ix_([j], x)],
+                           np.zeros((1, len(u))))
+        Pj = sampled_plant(cont, T, hw.delay_s)
+        if W is not None:
+            Pj = _close_damping(Pj, W.select(outputs=[j, n + j], inputs=[j]).minimal(), 1)
+        out.append((Pj, C.select(outputs=[j], inputs=[j]).minimal()))
+    return out
+
+
 def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
                   gains: ArmGains | None = None, hardware: ArmHardware | None = None,
                   freqs_hz: Any = None, n_freqs: int = 800,
@@ -223,7 +289,9 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
     L = L_at(f)
     margins = refine_crossings(refine_sensitivity_peaks(
         [loop_margins(L[:, j], f) for j in range(n)], f, L, L_at), f, L, L_at)
-    joints = tuple(ArmJointLoop(name, margins[j], joint_bandwidth(margins[j], L[:, j], f))
+    held = lru_cache(maxsize=1)(lambda: _held_joint_loops(plant, model, q, g, hw, outer_loop))
+    joints = tuple(ArmJointLoop(name, margins[j], joint_bandwidth(margins[j], L[:, j], f),
+                                sampled_data=lambda j=j: held()[j])
                    for j, name in enumerate(plant.joint_names))
     return ArmLoopAnalysis(np.asarray(q, dtype=float), f, L, joints, stable, g, hw, P,
                            outer_loop)
@@ -245,6 +313,11 @@ class ArmRequirementReport:
     worst_bandwidth_configuration: tuple[str, ...]
     stable_everywhere: bool
     details: dict[str, Any] = field(default_factory=dict)
+    #: Each configuration whose MIMO closed loop is unstable -> the joints whose own loop
+    #: (:meth:`ArmJointLoop.own_loop_stable`, the others open) is unstable there; an empty
+    #: tuple: every joint's own loop is stable and the coupling between them is to blame
+    #: (as the SCARA's :class:`~scara_drake.analysis.loops.RequirementReport`).
+    unstable_configurations: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
@@ -259,7 +332,8 @@ class ArmRequirementReport:
                 f"{self.worst_decoupling_configuration}); bandwidth > "
                 f"{self.min_bandwidth_limit_hz:g} Hz: {'yes' if self.bandwidth_ok else 'NO'} "
                 f"(lowest {bw}); stable in every configuration: "
-                f"{'yes' if self.stable_everywhere else 'NO'}")
+                f"{'yes' if self.stable_everywhere else 'NO'}"
+                + unstable_note(self.unstable_configurations))
 
 
 def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
@@ -281,7 +355,7 @@ def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
     n = plant.num_joints
     worst, worst_cfg = math.inf, ""
     min_bw, bw_cfg = [math.inf] * n, [""] * n
-    stable, details = True, {}
+    stable, details, unstable = True, {}, {}
     for name, q in configurations.items():
         wc = arm_worst_case_decoupling(plant, error, q, freq_hz=freq_hz)
         model = plant.perturbed(error, wc.signs)
@@ -293,6 +367,9 @@ def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
         details[name] = {"margin_db": float(wc.margin_db), "signs": wc.signs,
                          "stable": la.closed_loop_stable,
                          "joints": [jl.as_dict() for jl in la.joints]}
+        if not la.closed_loop_stable:       # whose own loop, or the coupling between them
+            own, unstable[name] = own_loop_verdicts(la.joints, plant.joint_names)
+            details[name]["own_loop_stable"] = own
         for j, jl in enumerate(la.joints):
             # None: |T| never falls 3 dB below within the grid, at least its top frequency
             b = 0.0 if not la.closed_loop_stable else (
@@ -305,7 +382,7 @@ def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
         worst_decoupling_configuration=worst_cfg,
         bandwidth_ok=all(b > bw_limit for b in min_bw), min_bandwidth_hz=tuple(min_bw),
         worst_bandwidth_configuration=tuple(bw_cfg), stable_everywhere=bool(stable),
-        details=details)
+        details=details, unstable_configurations=unstable)
 
 
 @dataclass(frozen=True)

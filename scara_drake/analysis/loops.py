@@ -54,10 +54,13 @@ from .decoupling import (
 )
 from .margins import (
     LoopMargins,
-    closed_loop_poles,
     loop_margins,
+    own_loop_model,
+    own_loop_stable,
+    own_loop_verdicts,
     refine_crossings,
     refine_sensitivity_peaks,
+    unstable_note,
 )
 from .margins import joint_bandwidth as _joint_bandwidth
 
@@ -178,27 +181,24 @@ class JointLoop:
     def model(self) -> LinearModel:
         """This joint's open loop L_jj = -C_j P_j (the loop broken at its command u_j, the
         other joints open), discrete, with every state of the MIMO loop: the other joints'
-        integrators, delays and modes stay, uncontrollable or unobservable from u_j."""
+        integrators, delays and modes stay, uncontrollable or unobservable from u_j
+        (:func:`~scara_drake.analysis.margins.own_loop_model`)."""
         if self.sampled_data is None:
             raise ValueError(f"JointLoop {self.joint!r} was made without its sampled plant "
                              "and controller (take it from a LoopAnalysis)")
         plant, controller = self.sampled_data
-        j = REVOLUTE_JOINTS.index(self.joint)
-        loop = plant.select(inputs=[j]).series(controller.select(outputs=[j]))
-        return LinearModel(loop.A, loop.B, -loop.C, -loop.D, dt=loop.dt,
-                           input_delay_s=loop.input_delay_s, output_delay_s=loop.output_delay_s,
-                           input_names=(f"u_{self.joint}",),
-                           output_names=(f"u_{self.joint}_returned",))
+        return own_loop_model(plant, controller, REVOLUTE_JOINTS.index(self.joint),
+                              self.joint)
 
     def own_loop_stable(self, *, rtol: float = DEFAULT_RTOL) -> bool:
         """Whether this joint's own loop is stable: negative unity feedback around the
         minimal :meth:`model` (u_j -> u_j with the other joints open; their uncontrollable
-        integrators left out, :meth:`scara_drake.lti.LinearModel.minimal`). With a perfect
+        integrators left out, :meth:`scara_drake.lti.LinearModel.minimal`;
+        :func:`~scara_drake.analysis.margins.own_loop_stable`). With a perfect
         decoupler it is the joint's double integrator under its outer loop; with a model
         error its diagonal gain (M^-1 M_model)_jj scales the loop. A MIMO loop unstable while
         every joint's own loop is stable is unstable through the coupling between them."""
-        poles = closed_loop_poles(self.model().minimal(rtol=rtol))
-        return bool(poles.size == 0 or np.max(np.abs(poles)) < 1.0)
+        return own_loop_stable(self.model(), rtol=rtol)
 
     def to_control(self, *, rtol: float = DEFAULT_RTOL) -> control.StateSpace:
         """This joint's open loop as a minimal discrete ``control.StateSpace`` (section 4.2).
@@ -620,11 +620,7 @@ class RequirementReport:
                 f"{self.worst_decoupling_configuration}); bandwidth > 10 Hz: "
                 f"{'yes' if self.bandwidth_ok else 'NO'} (lowest {bw}); stable in every "
                 f"configuration: {'yes' if self.stable_everywhere else 'NO'}"
-                + ("" if not self.unstable_configurations else " (" + "; ".join(
-                    f"{c}: " + (f"the {' and '.join(j)}'s own loop unstable" if j else
-                                "every joint's own loop stable, unstable through the "
-                                "coupling")
-                    for c, j in self.unstable_configurations.items()) + ")"))
+                + unstable_note(self.unstable_configurations))
 
 
 @renamed_keyword("structure", "outer_loop")
@@ -689,10 +685,8 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
         stable &= la.closed_loop_stable
         details[name] = dict(margin_db=margin, joints=[jl.as_dict() for jl in la.joints])
         if not la.closed_loop_stable:       # whose own loop, or the coupling between them
-            own = [jl.own_loop_stable() for jl in la.joints]
+            own, unstable[name] = own_loop_verdicts(la.joints, REVOLUTE_JOINTS)
             details[name]["own_loop_stable"] = own
-            unstable[name] = tuple(n for n, ok in zip(REVOLUTE_JOINTS, own, strict=True)
-                                   if not ok)
         for j, jl in enumerate(la.joints):
             if not la.closed_loop_stable:
                 b = 0.0

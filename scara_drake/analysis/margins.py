@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from scara_drake.lti.model import as_linear_model
+from scara_drake.lti.minimal import DEFAULT_RTOL
+from scara_drake.lti.model import LinearModel, as_linear_model
 
 __all__ = [
     "REFINED_MAXIMA",
@@ -39,6 +40,10 @@ __all__ = [
     "joint_bandwidth",
     "loop_margins",
     "nyquist_stable",
+    "own_loop_model",
+    "own_loop_stable",
+    "own_loop_verdicts",
+    "unstable_note",
     "plot_bode",
     "plot_nyquist",
     "plot_sensitivity",
@@ -403,6 +408,47 @@ def nyquist_stable(L_model: Any) -> bool:
         raise ValueError("nyquist_stable needs a SISO loop")
     cl = model.feedback(None, sign=-1)
     return cl.is_stable()
+
+
+def own_loop_model(plant: LinearModel, controller: LinearModel, j: int,
+                   name: str) -> LinearModel:
+    """Joint j's own open loop L_jj = -C_j P_j of a MIMO loop u = C y, y = P u (C carries
+    the minus of e = r - y), broken at its command u_j with the other joints open: every
+    state of the MIMO loop kept (the other joints' states uncontrollable or unobservable
+    from u_j); input ``u_<name>``, output ``u_<name>_returned``."""
+    loop = plant.select(inputs=[j]).series(controller.select(outputs=[j]))
+    return LinearModel(loop.A, loop.B, -loop.C, -loop.D, dt=loop.dt,
+                       input_delay_s=loop.input_delay_s, output_delay_s=loop.output_delay_s,
+                       input_names=(f"u_{name}",), output_names=(f"u_{name}_returned",))
+
+
+def own_loop_stable(loop: LinearModel, *, rtol: float = DEFAULT_RTOL) -> bool:
+    """Whether negative unity feedback around a joint's own loop (:func:`own_loop_model`)
+    is stable, on its minimal realisation (:meth:`~scara_drake.lti.LinearModel.minimal`:
+    the other joints' states, which u_j cannot reach or the loop cannot see, left out).
+    A MIMO loop unstable while every joint's own loop is stable is unstable through the
+    coupling between them."""
+    poles = closed_loop_poles(loop.minimal(rtol=rtol))
+    return bool(poles.size == 0 or np.max(np.abs(poles)) < 1.0)
+
+
+def own_loop_verdicts(joint_loops: Sequence[Any], names: Sequence[str]
+                      ) -> tuple[list[bool], tuple[str, ...]]:
+    """Every joint's ``own_loop_stable()`` and the names of those whose own loop is
+    unstable (empty: the coupling), for a requirements report's unstable configuration."""
+    own = [jl.own_loop_stable() for jl in joint_loops]
+    return own, tuple(n for n, ok in zip(names, own, strict=True) if not ok)
+
+
+def unstable_note(unstable_configurations: dict[str, tuple[str, ...]]) -> str:
+    """The requirements summary's note on its unstable configurations (configuration ->
+    the joints whose own loop is unstable; an empty tuple: the coupling), "" for none."""
+    if not unstable_configurations:
+        return ""
+    return " (" + "; ".join(
+        f"{c}: " + (f"the {' and '.join(j)}'s own loop unstable" if j else
+                    "every joint's own loop stable, unstable through the coupling")
+        for c, j in unstable_configurations.items()) + ")"
 
 
 #: Illinois (modified false position) steps of :func:`refine_crossings`; each bracket is

@@ -109,8 +109,10 @@ def cmd_requirements(args: argparse.Namespace, actions: list, failed_code: int) 
             min_bandwidth_hz=dict(zip(rep.joint_names, rep.min_bandwidth_hz, strict=True)),
             worst_bandwidth_configuration=dict(zip(
                 rep.joint_names, rep.worst_bandwidth_configuration, strict=True)),
-            stable_everywhere=rep.stable_everywhere, summary=rep.summary(),
-            details=rep.details))
+            stable_everywhere=rep.stable_everywhere,
+            unstable_configurations={c: list(j) for c, j in
+                                     rep.unstable_configurations.items()},
+            summary=rep.summary(), details=rep.details))
         return code
     print(f"requirements {outer} on {_label(arm)}, {args.error:g} model error, bandwidth > "
           f"{args.min_bandwidth_hz:g} Hz: {'PASSED' if rep.passed else 'FAILED'}")
