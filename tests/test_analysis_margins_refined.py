@@ -351,3 +351,40 @@ def test_open_loop_without_solved_crossings_is_the_grids_reading_with_the_same_p
         assert jf.margins.gain_margins_db == grid.gain_margins_db
         assert jf.bandwidth_hz == grid.bandwidth_hz
         assert js.margins.crossovers_hz != grid.crossovers_hz
+
+
+def _three_in_one(f: np.ndarray) -> np.ndarray:
+    """k / s e^(-2 ms s) crossing 0 dB at 10.1 Hz, with a lightly damped mode at 10 Hz
+    (zeta 2e-4, participation 0.01) whose antiresonance dips through 0 dB just below it:
+    |L| = 1 at 9.37 (down), 9.97 (up) and 10.80 Hz (down), one 19 % segment of a 40-point
+    grid from 0.5 to 400 Hz holds all three."""
+    s = 2j * math.pi * np.asarray(f, dtype=float)
+    wn = 2 * math.pi * 10.0
+    return 2 * math.pi * 10.1 / s * (1 + 0.01 * s * s / (s * s + 2e-4 * wn * s + wn * wn)) \
+        * np.exp(-s * 2e-3)
+
+
+def test_three_crossings_in_one_grid_segment_are_all_solved():
+    """The grid sees one sign change of |L| - 1 (one crossing, downward); before, the
+    solver returned the last of the three (10.80 Hz) as the crossover and its phase margin.
+    Now the segment is checked at 8 interior points and each crossing solved in its own
+    sub-bracket: the three of a 200 000-point grid, each to 1e-9 of brentq in its dense
+    bracket, with their directions; the crossover the first downward one, 9.37 Hz."""
+    f = np.geomspace(0.5, 400.0, 40)
+    L = _three_in_one(f)
+    grid = loop_margins(L, f)
+    assert len(grid.crossovers_hz) == 1
+    m = refine_crossings([grid], f, L[:, None], lambda x: _three_in_one(x)[:, None])[0]
+    fd = np.geomspace(0.5, 400.0, 200_000)
+    d = 20 * np.log10(np.abs(_three_in_one(fd)))
+    idx = np.flatnonzero((d[:-1] >= 0) != (d[1:] >= 0))
+    assert idx.size == 3 and [bool(d[i] > d[i + 1]) for i in idx] == [True, False, True]
+    refs = [_exact_root(lambda x: 20 * np.log10(abs(_three_in_one(np.array([x]))[0])),
+                        fd[i], fd[i + 1]) for i in idx]
+    assert m.crossovers_hz == pytest.approx(refs, rel=1e-9)
+    assert m.crossover_hz == pytest.approx(refs[0], rel=1e-9) and 9.3 < refs[0] < 9.4
+    pm = 180 + math.degrees(np.angle(_three_in_one(np.array([refs[0]]))[0]))
+    assert m.phase_margin_deg == pytest.approx(pm, abs=1e-6)
+    assert m.delay_margin_s == pytest.approx(min(
+        ((180 + math.degrees(np.angle(_three_in_one(np.array([r]))[0]))) % 360) / (360 * r)
+        for r in refs), rel=1e-6)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -503,9 +503,15 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     bandwidth's -3 dB crossing of |T| are solved in the grid segment that holds them
     (modified false position in log f, every loop's brackets in one ``L_at`` call per step,
     to 1e-10 dB or deg, or a bracket of 1e-12 in log f); the phase there continues the
-    grid's unwrapped phase from the segment's left point. The crossings' count and order
-    stay the grid's (a segment where the exact loop crosses three times gives one of them);
-    phase margins, delay margin, gain margins, the first crossover and the bandwidth follow
+    grid's unwrapped phase from the segment's left point. Each such segment is first
+    checked on the exact loop at 8 interior points (one ``L_at`` call): where it crosses
+    the level more than once there (a lightly damped mode's antiresonance dipping through
+    0 dB beside the crossover: three crossings in one segment, which the grid reads as
+    one), each crossing is solved in its own sub-bracket with its own direction (the -3 dB
+    row: its first downward one); two crossings closer than 1/9 of a segment, or a segment
+    whose ends the grid sees on one side, stay unseen. Segments crossed once are solved as
+    before, to the bit (the SCARA's Table I loops: every margin unchanged, about 5 % more
+    time). Phase margins, delay margin, gain margins, the first crossover and the bandwidth follow
     from the solved points. A crossing whose search meets a non-finite ``L_at`` value, or
     ends off its level (more than 1e-6 dB or deg: a grid whose phase jumps by more than 180
     deg between two points, which breaks the continuation), keeps the grid's
@@ -540,58 +546,136 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
                 fracs.append(t)
     if not rows:
         return list(margins)
-    loop = np.array([r[0] for r in rows])
-    kind = np.array([r[1] for r in rows])
-    seg = np.array([r[2] for r in rows])
-    level = np.array([r[3] for r in rows])
-    L_left = Ld[seg, loop]
-    ph_left = np.array([phases[j][i] for j, i in zip(loop, seg, strict=True)])
-
-    def values(Lx: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            mag = 20.0 * np.log10(np.abs(Lx))
-            ph = ph_left + np.degrees(np.angle(Lx / L_left))
-            T = mag - 20.0 * np.log10(np.abs(1.0 + Lx))
-        return np.select([kind == 0, kind == 1], [mag, ph], T) - level
+    br = _Brackets.of_grid(rows, fracs, Ld, logf, phases, mags)
+    br = br.split(L_at, len(margins))
 
     def g(x: np.ndarray) -> np.ndarray:
         Lx = np.asarray(L_at(np.exp(x))).reshape(x.size, len(margins))
-        return values(Lx[np.arange(x.size), loop])
+        return br.values(Lx[np.arange(x.size), br.loop])
 
-    ga = values(L_left)                      # a phase row's: ph_left - level
-    ph_right = np.array([phases[j][i + 1] for j, i in zip(loop, seg, strict=True)])
-    # a phase row's right end as the grid unwrapped it (where the crossing was found)
-    gb = np.where(kind == 1, ph_right - level, values(Ld[seg + 1, loop]))
-    x = _illinois(logf[seg], logf[seg + 1], ga, gb, g)
-    Lx = np.asarray(L_at(np.exp(x))).reshape(x.size, len(margins))[np.arange(x.size), loop]
+    x = _illinois(br.a, br.b, br.ga, br.gb, g)
+    Lx = np.asarray(L_at(np.exp(x))).reshape(x.size, len(margins))[np.arange(x.size), br.loop]
     with np.errstate(divide="ignore", invalid="ignore"):
         mag_x = 20.0 * np.log10(np.abs(Lx))
-        ph_x = ph_left + np.degrees(np.angle(Lx / L_left))
+        ph_x = br.ph_left + np.degrees(np.angle(Lx / br.L_left))
     # a loop value that is not a number (L_at non-finite at an iterate), or a search that
     # did not end on the level (a grid whose phase jumps by more than 180 deg between two
     # points breaks the continuation: the search ends at the jump), leaves that crossing
-    # the grid's interpolation, as loop_margins reads it
+    # the straight line's reading in its bracket (the grid's, as loop_margins reads it)
     with np.errstate(invalid="ignore"):
-        off = ~(np.abs(values(Lx)) <= _ROOT_OFF_LEVEL)
-    bad = off                                # NaN / inf are off too
+        bad = ~(np.abs(br.values(Lx)) <= _ROOT_OFF_LEVEL)          # NaN / inf are off too
     if bad.any():
-        t = np.array(fracs)
-        x = np.where(bad, logf[seg] + t * (logf[seg + 1] - logf[seg]), x)
-        mag_l = np.array([mags[j][i] for j, i in zip(loop, seg, strict=True)])
-        mag_r = np.array([mags[j][i + 1] for j, i in zip(loop, seg, strict=True)])
+        t = br.t
+        x = np.where(bad, br.a + t * (br.b - br.a), x)
         with np.errstate(invalid="ignore"):      # an end at -inf dB (L = 0 there)
-            mag_x = np.where(bad, mag_l + t * (mag_r - mag_l), mag_x)
-            ph_x = np.where(bad, ph_left + t * (ph_right - ph_left), ph_x)
+            mag_x = np.where(bad, br.mag_a + t * (br.mag_b - br.mag_a), mag_x)
+            ph_x = np.where(bad, br.ph_left + t * (br.ph_b - br.ph_left), ph_x)
     out = []
     for j, m in enumerate(margins):
-        mine = np.flatnonzero(loop == j)
-        unity = [(float(np.exp(x[r])), _wrap180(180.0 + float(ph_x[r])), rows[r][4])
-                 for r in mine if kind[r] == 0]
-        pcs = [(float(np.exp(x[r])), -float(mag_x[r])) for r in mine if kind[r] == 1]
-        bw = [float(np.exp(x[r])) for r in mine if kind[r] == 2]
+        mine = np.flatnonzero(br.loop == j)
+        unity = [(float(np.exp(x[r])), _wrap180(180.0 + float(ph_x[r])), bool(br.down[r]))
+                 for r in mine if br.kind[r] == 0]
+        pcs = [(float(np.exp(x[r])), -float(mag_x[r])) for r in mine if br.kind[r] == 1]
+        bw = [float(np.exp(x[r])) for r in mine if br.kind[r] == 2]
         out.append(replace(m, **_crossing_summary(unity, pcs),
                            bandwidth_hz=bw[0] if bw else m.bandwidth_hz))
     return out
+
+
+#: Interior points at which :func:`refine_crossings` looks for further crossings of the
+#: exact loop inside a crossing's grid segment (equally spaced in log f).
+_SPLIT_POINTS = 8
+
+
+@dataclass
+class _Brackets:
+    """The crossings' brackets of :func:`refine_crossings`, one row each: loop, kind
+    (0 |L|, 1 phase, 2 |T|), level, downward; ends a, b [log f], the function's values
+    there ga, gb, the loop and its continued phase at a (L_left, ph_left), the straight
+    line's fraction t and its ends' dB and phase (mag_a, mag_b, ph_b) for the fallback."""
+
+    loop: np.ndarray
+    kind: np.ndarray
+    level: np.ndarray
+    down: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    ga: np.ndarray
+    gb: np.ndarray
+    L_left: np.ndarray
+    ph_left: np.ndarray
+    t: np.ndarray
+    mag_a: np.ndarray
+    mag_b: np.ndarray
+    ph_b: np.ndarray
+
+    @classmethod
+    def of_grid(cls, rows, fracs, Ld, logf, phases, mags) -> _Brackets:
+        loop, kind, seg, level, down = (np.array([r[k] for r in rows]) for k in range(5))
+        pick = lambda arrs, k: np.array([arrs[j][i] for j, i in  # noqa: E731
+                                         zip(loop, k, strict=True)])
+        br = cls(loop, kind, level.astype(float), down.astype(bool), logf[seg], logf[seg + 1],
+                 np.zeros(len(rows)), np.zeros(len(rows)), Ld[seg, loop], pick(phases, seg),
+                 np.array(fracs, dtype=float), pick(mags, seg), pick(mags, seg + 1),
+                 pick(phases, seg + 1))
+        br.ga = br.values(br.L_left)                   # a phase row's: ph_left - level
+        # a phase row's right end as the grid unwrapped it (where the crossing was found)
+        br.gb = np.where(kind == 1, br.ph_b - level, br.values(Ld[seg + 1, loop]))
+        return br
+
+    def values(self, Lx: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mag = 20.0 * np.log10(np.abs(Lx))
+            ph = self.ph_left + np.degrees(np.angle(Lx / self.L_left))
+            T = mag - 20.0 * np.log10(np.abs(1.0 + Lx))
+        return np.select([self.kind == 0, self.kind == 1], [mag, ph], T) - self.level
+
+    def split(self, L_at: Callable[[np.ndarray], np.ndarray], n: int) -> _Brackets:
+        """Each bracket in which the exact loop crosses its level more than once, at
+        :data:`_SPLIT_POINTS` interior points, replaced by one bracket per crossing seen
+        (the -3 dB row by its first downward one); the others as they were."""
+        k = np.arange(1, _SPLIT_POINTS + 1) / (_SPLIT_POINTS + 1)
+        xs = self.a[:, None] + k[None, :] * (self.b - self.a)[:, None]
+        Ls = np.asarray(L_at(np.exp(xs.ravel()))).reshape(xs.size, n)[
+            np.arange(xs.size), np.repeat(self.loop, _SPLIT_POINTS)].reshape(xs.shape)
+        new: list[tuple] = []
+        for r in range(self.a.size):
+            new += self._split_row(r, xs[r], Ls[r]) or [self._row(r)]
+        return _Brackets(*(np.array(c) for c in zip(*new, strict=True)))
+
+    def _row(self, r: int) -> tuple:
+        return tuple(getattr(self, f.name)[r] for f in fields(self))
+
+    def _split_row(self, r: int, xs: np.ndarray, Ls: np.ndarray) -> list[tuple]:
+        """The sub-brackets of row r ([] when it crosses once, or the check cannot tell:
+        a non-finite value, a phase that does not come back to the grid's at b)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mag = 20.0 * np.log10(np.abs(Ls))
+            rel = np.unwrap(np.concatenate([[0.0], np.angle(Ls / self.L_left[r])]))
+        ph = self.ph_left[r] + np.degrees(rel[1:])
+        kind, level = self.kind[r], self.level[r]
+        if not (np.all(np.isfinite(mag)) and np.all(np.isfinite(ph))):
+            return []
+        if kind == 1:
+            if not abs(self.ph_b[r] - ph[-1]) < 180.0:     # not the grid's turn at b
+                return []
+            inner = ph - level
+        else:
+            inner = mag - level if kind == 0 else \
+                mag - 20.0 * np.log10(np.abs(1.0 + Ls)) - level
+        v = np.concatenate([[self.ga[r]], inner, [self.gb[r]]])
+        x = np.concatenate([[self.a[r]], xs, [self.b[r]]])
+        L = np.concatenate([[self.L_left[r]], Ls])
+        p = np.concatenate([[self.ph_left[r]], ph, [self.ph_b[r]]])
+        m = np.concatenate([[self.mag_a[r]], mag, [self.mag_b[r]]])
+        ch = np.flatnonzero((v[:-1] >= 0.0) != (v[1:] >= 0.0))
+        if ch.size <= 1:
+            return []
+        if kind == 2:
+            ch = ch[v[ch] > v[ch + 1]][:1]
+        return [(self.loop[r], kind, level, bool(v[c] > v[c + 1]), x[c], x[c + 1], v[c],
+                 v[c + 1], L[c], p[c], float(v[c] / (v[c] - v[c + 1])), m[c], m[c + 1],
+                 p[c + 1]) for c in ch]
 
 
 # --------------------------------------------------------------------------------------
