@@ -141,3 +141,58 @@ def test_bad_multistart_arguments_are_named(kw, match):
         return
     with pytest.raises(ValueError, match=match):
         calibration.fit_multistart(targets, **args)
+
+
+def test_starts_stay_inside_the_fits_narrower_bounds():
+    """fit_multistart(bounds=...) passes them to every fit, which refuses a start outside
+    them: the starts are drawn inside them (before: drawn over the physical [0, 1], the
+    first start 0.68 refused by fit's [0, 0.5])."""
+    b = {"plant_blend": (0.0, 0.5)}
+    starts = calibration.random_starts(8, seed=0, effects=("plant_blend",), bounds=b)
+    c = sorted(s["plant_blend"] for s in starts)
+    assert all(0.0 <= x <= 0.5 for x in c)
+    assert sorted(np.floor(np.array(c) / 0.5 * 8).astype(int)) == list(range(8))
+    runs = calibration.fit_multistart([TARGET], n_starts=4, seed=0, effects=("plant_blend",),
+                                      evaluator=_evaluator, bounds=b)
+    assert len(runs) == 4 and all(0.0 <= r.values["plant_blend"] <= 0.5 for r in runs)
+    glob = minimize_scalar(lambda x: _r(x) ** 2, bounds=(0.0, 0.5), method="bounded",
+                           options={"xatol": 1e-10})
+    assert runs[0].values["plant_blend"] == pytest.approx(glob.x, abs=5e-4)
+    # a log effect (negative values): mode_part_elbow in [-0.5, -0.1]
+    b = {"mode_part_elbow": (-0.5, -0.1)}
+    got = calibration.random_starts(6, seed=2, effects=("mode_part_elbow",), bounds=b,
+                                    around={"mode_part_elbow": -0.1}, spread=0.5)
+    assert all(-0.5 <= s["mode_part_elbow"] <= -0.1 for s in got)
+    with pytest.raises(ValueError, match=r"centre of 'plant_blend' = 0.7 outside its bounds "
+                                         r"\[0.0, 0.5\]"):
+        calibration.random_starts(2, seed=0, effects=("plant_blend",),
+                                  bounds={"plant_blend": (0.0, 0.5)},
+                                  around={"plant_blend": 0.7})
+
+
+def test_a_centre_naming_no_effect_is_refused():
+    """A misspelt centre was ignored: the starts centred on the documented start (65 Hz)
+    instead of the 40 Hz asked for."""
+    with pytest.raises(ValueError, match=r"centre with unknown effect\(s\) "
+                                         r"\['mode_hz_sholder'\]"):
+        calibration.random_starts(2, seed=0, effects=("mode_hz_shoulder",),
+                                  around={"mode_hz_sholder": 40.0}, spread=0.1)
+    with pytest.raises(ValueError, match=r"centre of 'plant_blend' = 'x' outside"):
+        calibration.random_starts(2, seed=0, effects=("plant_blend",),
+                                  around={"plant_blend": "x"})
+
+
+def test_a_bad_extra_start_is_refused_before_any_fit_runs():
+    calls = []
+
+    def counting(targets, values):
+        calls.append(1)
+        return _evaluator(targets, values)
+
+    for bad, kw in ((2.0, {}), (math.nan, {}), (0.7, dict(bounds={"plant_blend": (0.0, 0.5)}))):
+        with pytest.raises(ValueError, match=r"extra start of 'plant_blend' = .* outside its "
+                                             r"bounds"):
+            calibration.fit_multistart([TARGET], n_starts=2, seed=0, effects=("plant_blend",),
+                                       evaluator=counting, extra_starts=[{"plant_blend": bad}],
+                                       **kw)
+    assert calls == []

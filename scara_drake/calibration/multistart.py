@@ -26,7 +26,7 @@ import numpy as np
 
 from ..analysis.sweeps import ExecutorLike, map_tasks
 from .effects import EFFECTS, check_available
-from .fit import DEFAULT_FIT_EFFECTS, FitResult, fit
+from .fit import DEFAULT_FIT_EFFECTS, FitResult, _check_bounds, fit
 from .targets import FIT_TARGETS, Target, targets_named
 
 __all__ = ["fit_multistart", "random_starts"]
@@ -39,14 +39,17 @@ def _count(name: str, n: Any, *, minimum: int) -> int:
 
 
 def random_starts(n: int, *, seed: int, effects: Sequence[str] = DEFAULT_FIT_EFFECTS,
-                  around: Mapping[str, float] | None = None, spread: float = 1.0
+                  around: Mapping[str, float] | None = None, spread: float = 1.0,
+                  bounds: Mapping[str, tuple[float, float]] | None = None
                   ) -> list[dict[str, float]]:
     """``n`` start values of ``effects``: a Latin hypercube of seed ``seed`` in the effects'
     fit coordinates, mapped to values. Without ``around``, over each effect's whole
-    physical range; with it (values of some effects; the others at their documented
+    range; with it (values of some effects; the others at their documented
     start), over a box of ``spread`` times each coordinate range centred there and cut to
-    the bounds (``spread`` in (0, 1]: 0.25 is a quarter of the range). ValueError names a
-    bad count, seed, spread, effect or centre."""
+    the bounds (``spread`` in (0, 1]: 0.25 is a quarter of the range). The range is the
+    physical one, or ``bounds`` where given (narrower bounds per effect, as
+    :func:`.fit.fit` takes them: its starts stay inside). ValueError names a bad count,
+    seed, spread, effect, bound or centre (a centre naming no effect too)."""
     n = _count("n", n, minimum=1)
     seed = _count("seed", seed, minimum=0)
     if isinstance(spread, bool) or not isinstance(spread, int | float) \
@@ -56,17 +59,23 @@ def random_starts(n: int, *, seed: int, effects: Sequence[str] = DEFAULT_FIT_EFF
     if not names:
         raise ValueError("random_starts needs at least one effect")
     check_available(names)
+    vb = _check_bounds(names, bounds)
+    if around is not None:
+        unknown = sorted(set(around) - set(EFFECTS))
+        if unknown:
+            raise ValueError(f"centre with unknown effect(s) {unknown}; choose from "
+                             f"{sorted(EFFECTS)}")
     box = []
     for nm in names:
-        e = EFFECTS[nm]
-        lo, hi = e.coord_bounds
+        e, (vlo, vhi) = EFFECTS[nm], vb[nm]
+        lo, hi = sorted((e.to_coord(vlo), e.to_coord(vhi)))
         if around is None:
             box.append((lo, hi))
             continue
-        v = float(around.get(nm, e.start))
-        if not (math.isfinite(v) and min(e.low, e.high) <= v <= max(e.low, e.high)):
+        v = _number(around.get(nm, e.start))
+        if not (math.isfinite(v) and vlo <= v <= vhi):
             raise ValueError(f"centre of {nm!r} = {around.get(nm)!r} outside its bounds "
-                             f"[{e.low}, {e.high}]")
+                             f"[{vlo}, {vhi}]")
         c, h = e.to_coord(v), 0.5 * spread * (hi - lo)
         box.append((max(lo, c - h), min(hi, c + h)))
     from scipy.stats import qmc  # here: `import scara_drake` stays light
@@ -78,9 +87,16 @@ def random_starts(n: int, *, seed: int, effects: Sequence[str] = DEFAULT_FIT_EFF
         for k, nm in enumerate(names):
             e, (lo, hi) = EFFECTS[nm], box[k]
             x = e.from_coord(lo + row[k] * (hi - lo))
-            start[nm] = min(max(x, min(e.low, e.high)), max(e.low, e.high))
+            start[nm] = min(max(x, vb[nm][0]), vb[nm][1])
         out.append(start)
     return out
+
+
+def _number(x: Any) -> float:
+    """``x`` as a float, NaN for what is not a real number (refused by the caller)."""
+    if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
+        return math.nan
+    return float(x)
 
 
 def _fit_task(task: tuple) -> FitResult:
@@ -112,16 +128,24 @@ def fit_multistart(targets: Iterable[str | Target] = FIT_TARGETS, *, n_starts: i
     tg = targets_named(targets)
     names = tuple(dict.fromkeys(effects))
     n = _count("n_starts", n_starts, minimum=0)
+    bounds = fit_kwargs.get("bounds")
     starts = random_starts(n, seed=seed, effects=names, around=around,
-                           spread=spread) if n else []
+                           spread=spread, bounds=bounds) if n else []
     if not n:
         _count("seed", seed, minimum=0)
+    check_available(names)
+    vb = _check_bounds(names, bounds)
     for s in extra_starts:
         if not isinstance(s, Mapping):
             raise ValueError(f"extra_starts must hold mappings of effect values, got {s!r}")
         unknown = sorted(set(s) - set(EFFECTS))
         if unknown:
             raise ValueError(f"extra start with unknown effect(s) {unknown}")
+        # refused here, before any fit runs (not when its own fit comes up, hours in)
+        for k in names:
+            if k in s and not (vb[k][0] <= _number(s[k]) <= vb[k][1]):
+                raise ValueError(f"extra start of {k!r} = {s[k]!r} outside its bounds "
+                                 f"[{vb[k][0]}, {vb[k][1]}]")
         starts.append({k: float(v) for k, v in s.items() if k in names})
     if not starts:
         raise ValueError("fit_multistart needs n_starts >= 1 or an extra start")
