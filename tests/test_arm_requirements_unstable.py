@@ -168,3 +168,22 @@ def test_an_own_loop_needs_its_analysis():
     with pytest.raises(ValueError, match="take it from arm_open_loop"):
         ArmJointLoop(jl.joint, jl.margins).model()
     assert math.isfinite(jl.margins.gain_margin_db) and jl.own_loop_stable()
+
+
+def test_an_open_loop_with_its_own_loops_still_pickles():
+    """arm_open_loop's joints carry their own loops, built when first asked; a closure there
+    made the result unpicklable ("Can't pickle local object 'arm_open_loop.<locals>...'"),
+    which it was before (a process pool's result). Pickled unbuilt or built, the copy's
+    own loops are the original's."""
+    import pickle
+
+    g = ArmGains((150.0, 60.0), (1.0, 1.0))
+    q = np.radians([20.0, 30.0])
+    model = ARM.perturbed(0.07, worst_case_decoupling(0.07, q, params=ARM).signs)
+    la = arm_open_loop(ARM, q, model=model, gains=g)
+    copy = pickle.loads(pickle.dumps(la))                      # before any own loop is built
+    assert [jl.own_loop_stable() for jl in copy.joints] == \
+        [jl.own_loop_stable() for jl in la.joints] == [False, True]
+    for a, b in zip(la.joints, pickle.loads(pickle.dumps(la)).joints, strict=True):
+        np.testing.assert_array_equal(a.model().frf(la.freqs_hz), b.model().frf(la.freqs_hz))
+    np.testing.assert_array_equal(copy.L, la.L)

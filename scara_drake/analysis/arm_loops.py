@@ -41,7 +41,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -242,6 +241,36 @@ def _held_joint_loops(plant: Arm, model: Arm | None, q: Any, g: ArmGains,
     return out
 
 
+class _HeldLoops:
+    """The joints' own loops of :func:`_held_joint_loops`, built when first asked and kept:
+    a plain object (not a closure), so an :func:`arm_open_loop` result pickles for a
+    process pool as it did before its joints carried their own loops."""
+
+    def __init__(self, *args: Any) -> None:
+        self._args, self._loops = args, None
+
+    def __call__(self, j: int) -> tuple[LinearModel, LinearModel]:
+        if self._loops is None:
+            self._loops, self._args = _held_joint_loops(*self._args), None
+        return self._loops[j]
+
+    def __getstate__(self) -> dict[str, Any]:
+        # pickled as the built loops (LinearModels), not the Arm and its Drake plant
+        self(0)
+        return {"_args": None, "_loops": self._loops}
+
+
+@dataclass(frozen=True)
+class _HeldLoop:
+    """Joint j's (plant, controller) of a shared :class:`_HeldLoops` (picklable)."""
+
+    loops: _HeldLoops
+    j: int
+
+    def __call__(self) -> tuple[LinearModel, LinearModel]:
+        return self.loops(self.j)
+
+
 def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
                   gains: ArmGains | None = None, hardware: ArmHardware | None = None,
                   freqs_hz: Any = None, n_freqs: int = 800,
@@ -289,9 +318,9 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
     L = L_at(f)
     margins = refine_crossings(refine_sensitivity_peaks(
         [loop_margins(L[:, j], f) for j in range(n)], f, L, L_at), f, L, L_at)
-    held = lru_cache(maxsize=1)(lambda: _held_joint_loops(plant, model, q, g, hw, outer_loop))
+    held = _HeldLoops(plant, model, np.array(q, dtype=float), g, hw, outer_loop)
     joints = tuple(ArmJointLoop(name, margins[j], joint_bandwidth(margins[j], L[:, j], f),
-                                sampled_data=lambda j=j: held()[j])
+                                sampled_data=_HeldLoop(held, j))
                    for j, name in enumerate(plant.joint_names))
     return ArmLoopAnalysis(np.asarray(q, dtype=float), f, L, joints, stable, g, hw, P,
                            outer_loop)
