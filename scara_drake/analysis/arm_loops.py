@@ -112,8 +112,12 @@ class ArmJointLoop:
     def model(self) -> LinearModel:
         """This joint's own open loop -C_j P_j, discrete, broken at its command u_j, with
         the other joints held at rest (:func:`~scara_drake.analysis.margins.
-        own_loop_model` on the joint's own states): with a perfect model the joint's
-        ``L`` column exactly; with a model error its diagonal K_jj and (M^-1 M_hat)_jj.
+        own_loop_model` on the joint's own states): with a perfect model and no joint
+        damping the joint's ``L`` column (to rounding); with a model error its diagonal K_jj
+        and (M^-1 M_hat)_jj. With joint damping the margins' loop leaves the other joints
+        open and their (observed) velocities still reach the damping term, so the two
+        differ (the Acrobot, damping 0.1: 3e-8 relative for pd, a factor of about 72 for
+        the observer-corrector's loop): the verdict judges the held loop.
         Held, not merely open as the SCARA's: an arm's model error couples the joints
         through K (a gravity-like stiffness), so an open joint is a free, undamped (or,
         K_kk > 0, falling) mass that q_j sees; the own loop would then carry poles of
