@@ -196,3 +196,83 @@ def test_a_bad_extra_start_is_refused_before_any_fit_runs():
                                        evaluator=counting, extra_starts=[{"plant_blend": bad}],
                                        **kw)
     assert calls == []
+
+
+# ------------------------------------------------------------- survivors of the mutation run
+from dataclasses import replace  # noqa: E402
+
+from scara_drake.calibration import multistart as ms  # noqa: E402
+
+
+def test_messages_are_whole():
+    with pytest.raises(ValueError, match=r"^random_starts needs at least one effect$"):
+        calibration.random_starts(1, seed=0, effects=())
+    with pytest.raises(ValueError, match=r"^fit_multistart needs n_starts >= 1 or an extra "
+                                         r"start$"):
+        calibration.fit_multistart([TARGET], n_starts=0, seed=0, effects=("plant_blend",),
+                                   evaluator=_evaluator)
+    with pytest.raises(ValueError, match=r"^spread must be in \(0, 1\], got '0.5'$"):
+        calibration.random_starts(1, seed=0, spread="0.5")
+    with pytest.raises(ValueError, match=r"^extra start of 'plant_blend' = 1.5 outside its "
+                                         r"bounds \[0.0, 1.0\]$"):
+        calibration.fit_multistart([TARGET], n_starts=0, seed=0, effects=("plant_blend",),
+                                   evaluator=_evaluator, extra_starts=[{"plant_blend": 1.5}])
+
+
+def test_a_centre_or_an_extra_start_on_a_bound_is_inside():
+    """The bounds are closed: a centre or an extra start exactly on either bound is taken
+    (fit moves a start on a bound inside by one Jacobian step itself)."""
+    for edge in (0.0, 1.0):
+        got = calibration.random_starts(3, seed=0, effects=("plant_blend",),
+                                        around={"plant_blend": edge}, spread=0.2)
+        assert all(abs(s["plant_blend"] - edge) <= 0.1 + 1e-12 for s in got)
+        runs = calibration.fit_multistart([TARGET], n_starts=0, seed=0,
+                                          effects=("plant_blend",), evaluator=_evaluator,
+                                          extra_starts=[{"plant_blend": edge}])
+        assert len(runs) == 1 and 0.0 < runs[0].start["plant_blend"] < 1.0
+
+
+def test_fit_multistart_draws_its_starts_around_the_centre_with_the_spread():
+    runs = calibration.fit_multistart([TARGET], n_starts=3, seed=2, effects=("plant_blend",),
+                                      around={"plant_blend": 0.8}, spread=0.1,
+                                      evaluator=_evaluator, max_nfev=1)
+    want = calibration.random_starts(3, seed=2, effects=("plant_blend",),
+                                     around={"plant_blend": 0.8}, spread=0.1)
+    assert sorted(r.start["plant_blend"] for r in runs) == pytest.approx(
+        sorted(s["plant_blend"] for s in want), abs=1e-12)
+    assert all(0.75 - 1e-12 <= r.start["plant_blend"] <= 0.85 + 1e-12 for r in runs)
+
+
+def test_the_fits_are_silent_and_the_pool_gets_the_callers_choices(monkeypatch, capsys):
+    """Each fit runs with progress off (a terminal would otherwise get every evaluation of
+    every start interleaved); the executor, the fit counter, its label and a task-time
+    estimate (so "auto" can choose processes for fits of minutes) reach map_tasks."""
+    monkeypatch.setattr("sys.stderr.isatty", lambda: True, raising=False)
+    calibration.fit_multistart([TARGET], n_starts=2, seed=0, effects=("plant_blend",),
+                               evaluator=_evaluator, progress=False)
+    assert "fit: evaluation" not in capsys.readouterr().err
+    seen = {}
+
+    def fake_map(fn, tasks, **kw):
+        seen.update(kw, fn=fn, n=len(list(tasks)))
+        return []
+
+    monkeypatch.setattr(ms, "map_tasks", fake_map)
+    calibration.fit_multistart([TARGET], n_starts=2, seed=0, effects=("plant_blend",),
+                               evaluator=_evaluator, executor="threads", progress=True)
+    assert seen["fn"] is ms._fit_task and seen["n"] == 2
+    assert (seen["executor"], seen["progress"], seen["label"]) == ("threads", True,
+                                                                   "multi-start fit")
+    assert seen["task_seconds"] >= 60.0
+
+
+def test_non_finite_costs_sort_last_in_start_order(monkeypatch):
+    base = calibration.fit([TARGET], effects=("plant_blend",), evaluator=_evaluator,
+                           max_nfev=1, progress=False)
+    costs = [math.nan, 1.0, math.inf, 0.5, math.nan]
+    fake = [replace(base, cost=c, status=str(k)) for k, c in enumerate(costs)]
+    monkeypatch.setattr(ms, "map_tasks", lambda fn, tasks, **kw: list(fake))
+    got = calibration.fit_multistart([TARGET], n_starts=5, seed=0, effects=("plant_blend",),
+                                     evaluator=_evaluator)
+    assert [r.status for r in got] == ["3", "1", "0", "2", "4"]
+    assert ms._cost_key(math.nan) == math.inf and ms._cost_key(-math.inf) == math.inf

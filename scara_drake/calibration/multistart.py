@@ -119,12 +119,12 @@ def fit_multistart(targets: Iterable[str | Target] = FIT_TARGETS, *, n_starts: i
     returned sorted by cost, lowest first (ties in start order: the random starts, then
     the extra ones). ``executor``: as :func:`scara_drake.analysis.sweeps.map_tasks` (a
     process pool needs a picklable ``evaluator``); ``progress``: a counter of finished
-    fits on stderr. ValueError for a bad count, seed, effect or target, and for a
-    ``start`` or ``progress`` keyword (this function sets them)."""
-    for k in ("start", "progress", "effects", "targets"):
-        if k in fit_kwargs:
-            raise ValueError(f"fit_multistart sets fit's {k!r} itself; got {k}="
-                             f"{fit_kwargs[k]!r}")
+    fits on stderr (each fit itself stays silent). ValueError for a bad count, seed,
+    effect, target or extra start, and for a ``start`` keyword (this function sets each
+    fit's start)."""
+    if "start" in fit_kwargs:
+        raise ValueError(f"fit_multistart sets fit's 'start' itself; got start="
+                         f"{fit_kwargs['start']!r}")
     tg = targets_named(targets)
     names = tuple(dict.fromkeys(effects))
     n = _count("n_starts", n_starts, minimum=0)
