@@ -474,9 +474,12 @@ def _illinois(a: np.ndarray, b: np.ndarray, ga: np.ndarray, gb: np.ndarray,
         if not np.any(live):
             break
         den = gb - ga
-        with np.errstate(invalid="ignore"):   # a NaN loop value: its crossing is dropped
-            c = np.where(den != 0.0, b - gb * (b - a) / np.where(den != 0.0, den, 1.0),
-                         0.5 * (a + b))
+        # false position where the chord is finite; bisection where it is not (an end at
+        # -inf dB: a loop value of exactly 0 on the grid; a NaN end), so g is never asked
+        # for a non-finite frequency
+        with np.errstate(invalid="ignore"):
+            chord = (den != 0.0) & np.isfinite(den)
+            c = np.where(chord, b - gb * (b - a) / np.where(chord, den, 1.0), 0.5 * (a + b))
         c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
         gc = np.where(live, g(np.where(live, c, x)), 0.0)
         x = np.where(live, c, x)

@@ -1,0 +1,102 @@
+"""margins.own_loop_model / own_loop_stable / own_loop_verdicts against their definitions
+(survivors of the mutation run of 2026-12-24: a plant with feedthrough and delays, the
+closed-loop pole on the unit circle, mismatched name lists) and refine_crossings' quiet
+numerics (no RuntimeWarning from a loop with an exact zero or -1 on its grid)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from scara_drake.analysis import margins
+from scara_drake.lti.model import LinearModel
+
+
+def _random(n, m, p, seed, dt=None, **kw):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    A *= (0.8 if dt else -1.0) / max(np.max(np.abs(np.linalg.eigvals(A))), 1e-9) \
+        if dt else 1.0
+    if not dt:
+        A -= (np.max(np.linalg.eigvals(A).real) + 1.0) * np.eye(n)
+    return LinearModel(A, rng.normal(size=(n, m)), rng.normal(size=(p, n)),
+                       rng.normal(size=(p, m)), dt=dt, **kw)
+
+
+@pytest.mark.parametrize("j, name", [(0, "shoulder"), (2, "wrist")])
+def test_own_loop_is_minus_c_row_times_p_column_with_delays_and_feedthrough(j, name):
+    """L_jj(f) = -sum_k C_jk(f) P_kj(f), written out from the two FRFs, for a plant with
+    feedthrough D and input / output delays (the library's sampled plants have neither a D
+    nor, once discretised, a fractional delay: a defect in either would hide there)."""
+    P = _random(4, 3, 3, seed=1, input_delay_s=[1e-3, 0.0, 2.5e-3], output_delay_s=0.0)
+    C = _random(2, 3, 3, seed=2, input_delay_s=0.0, output_delay_s=[0.5e-3, 0.0, 1.5e-3])
+    f = np.array([0.3, 2.0, 11.0, 40.0])
+    want = -np.einsum("fk,fk->f", C.frf(f)[:, j, :], P.frf(f)[:, :, j])
+    L = margins.own_loop_model(P, C, j, name)
+    np.testing.assert_allclose(L.frf(f)[:, 0, 0], want, rtol=1e-10, atol=1e-12)
+    assert (L.input_names, L.output_names) == ((f"u_{name}",), (f"u_{name}_returned",))
+    assert np.any(L.D != 0.0)
+
+
+def _siso(pole: float) -> LinearModel:
+    """A discrete loop whose unity-feedback closed loop has the single pole ``pole``:
+    L = k / (z - a) closes to z = a - k."""
+    a, k = 0.5, 0.5 - pole
+    return LinearModel([[a]], [[1.0]], [[k]], [[0.0]], dt=1e-3)
+
+
+def test_a_closed_loop_pole_on_the_unit_circle_is_not_stable():
+    assert margins.own_loop_stable(_siso(0.99))
+    assert not margins.own_loop_stable(_siso(1.0))          # on the circle: not stable
+    assert not margins.own_loop_stable(_siso(-1.0))
+    assert not margins.own_loop_stable(_siso(1.01))
+    # a loop with a single state is not one without states: its pole decides
+    assert not margins.own_loop_stable(_siso(1.5))
+
+
+def test_verdicts_need_one_name_per_loop():
+    class J:
+        def __init__(self, ok):
+            self.ok = ok
+
+        def own_loop_stable(self):
+            return self.ok
+
+    own, bad = margins.own_loop_verdicts([J(True), J(False)], ("shoulder", "elbow"))
+    assert (own, bad) == ([True, False], ("elbow",))
+    with pytest.raises(ValueError):
+        margins.own_loop_verdicts([J(True), J(False)], ("shoulder",))
+    with pytest.raises(ValueError):
+        margins.own_loop_verdicts([J(False)], ("shoulder", "elbow"))
+
+
+def test_refine_crossings_is_quiet_on_a_loop_through_zero_and_minus_one():
+    """An integrator loop whose grid holds an exact 0 (log of 0) and an exact -1 (|1 + L| =
+    0 in the closed loop's magnitude): the crossings are solved with no RuntimeWarning
+    reaching the user (the library silences its own divisions by zero) and the exact loop
+    is never asked for a non-finite frequency (before: NaN from the chord of a bracket
+    whose ends were both at -inf dB)."""
+    f = np.geomspace(0.5, 50.0, 60)
+
+    def L_at(fq):
+        fq = np.atleast_1d(fq)
+        assert np.all(np.isfinite(fq)), fq
+        return (5.0 / (1j * fq) * np.exp(-1j * 2 * np.pi * fq * 4e-3)).reshape(-1, 1)
+
+    L = L_at(f)[:, 0].copy()
+    L[3] = 0.0
+    L[40] = -1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = margins.loop_margins(L, f)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        got = margins.refine_crossings([m], f, L[:, None], L_at)
+    # the true crossover (|L| = 5 / f = 1) solved on the exact loop; the grid's spurious
+    # pair around its exact 0 (0.58 Hz), which the exact loop does not confirm, keeps the
+    # grid's reading as the documented fallback
+    assert min(got[0].crossovers_hz, key=lambda x: abs(x - 5.0)) == pytest.approx(5.0,
+                                                                                  rel=1e-9)
+    assert got[0].crossovers_hz[0] == pytest.approx(m.crossovers_hz[0], rel=1e-12)
