@@ -100,3 +100,70 @@ def test_refine_crossings_is_quiet_on_a_loop_through_zero_and_minus_one():
     assert min(got[0].crossovers_hz, key=lambda x: abs(x - 5.0)) == pytest.approx(5.0,
                                                                                   rel=1e-9)
     assert got[0].crossovers_hz[0] == pytest.approx(m.crossovers_hz[0], rel=1e-12)
+
+
+# ------------------------------------------------------------------ the bracketing solver
+class _Counted:
+    """g(x) = fn(x), counting calls and refusing a non-finite argument."""
+
+    def __init__(self, fn):
+        self.fn, self.calls = fn, 0
+
+    def __call__(self, x):
+        assert np.all(np.isfinite(x)), x
+        self.calls += 1
+        return self.fn(np.asarray(x, dtype=float))
+
+
+def test_illinois_keeps_an_end_that_is_already_a_root_without_calling_g():
+    g = _Counted(lambda x: x - 0.3)
+    x = margins._illinois([0.3, 0.0], [1.0, 0.7], [0.0, -0.3], [0.7, 0.0], g)
+    assert x.tolist() == [0.3, 0.7] and g.calls == 0
+
+
+def test_illinois_solves_a_linear_bracket_in_one_chord():
+    g = _Counted(lambda x: 2.0 * (x - 0.3))
+    x = margins._illinois([0.0], [1.0], [-0.6], [1.4], g)
+    assert x[0] == pytest.approx(0.3, abs=1e-15) and g.calls == 1
+
+
+def test_illinois_bisects_a_bracket_with_an_infinite_end():
+    """An end at -inf (a loop value of exactly 0 read in dB): bisection until the chord is
+    finite, then false position; the root to the solver's tolerance, g never asked for a
+    non-finite point, every iterate inside the bracket."""
+    seen = []
+
+    def fn(x):
+        seen.extend(x.tolist())
+        return np.tanh(4.0 * (x - 0.3))
+
+    g = _Counted(fn)
+    x = margins._illinois([0.0], [1.0], [-np.inf], [np.tanh(2.8)], g)
+    assert abs(np.tanh(4.0 * (x[0] - 0.3))) <= margins._ROOT_GTOL
+    assert seen[0] == 0.5 and all(0.0 <= s <= 1.0 for s in seen)
+    y = margins._illinois([1.0], [0.0], [np.tanh(2.8)], [-np.inf], _Counted(fn))  # reversed
+    assert y[0] == pytest.approx(0.3, abs=1e-10)
+
+
+def test_illinois_stops_on_the_bracket_width_at_a_jump():
+    """A sign change without a root (a jump at 0.3): |g| never falls below the tolerance,
+    the bracket's width stops the search well before the step limit, at the jump."""
+    g = _Counted(lambda x: np.where(x < 0.3, -1.0, 1.0))
+    x = margins._illinois([0.0], [1.0], [-1.0], [1.0], g)
+    assert x[0] == pytest.approx(0.3, abs=2e-12)
+    assert g.calls < margins._ROOT_STEPS
+
+
+def test_illinois_solves_every_bracket_in_each_call():
+    """Brackets are solved together: one g call per step for all of them, each root to the
+    tolerance, including a bracket finished at the start (gb = 0) kept at its end."""
+    roots = np.array([0.2, 0.45, 0.8])
+
+    def fn(x):
+        return np.sin(3.0 * (x - roots[: x.size])) if x.size == 3 else None
+
+    g = _Counted(fn)
+    a, b = np.array([0.0, 0.4, 0.5]), np.array([0.5, 0.6, 0.8])
+    x = margins._illinois(a, b, fn(a), np.where(b == 0.8, 0.0, fn(b)), g)
+    np.testing.assert_allclose(x, roots, atol=1e-10)
+    assert g.calls <= 12

@@ -473,11 +473,11 @@ def _illinois(a: np.ndarray, b: np.ndarray, ga: np.ndarray, gb: np.ndarray,
     for _step in range(_ROOT_STEPS):
         if not np.any(live):
             break
-        den = gb - ga
         # false position where the chord is finite; bisection where it is not (an end at
         # -inf dB: a loop value of exactly 0 on the grid; a NaN end), so g is never asked
         # for a non-finite frequency
         with np.errstate(invalid="ignore"):
+            den = gb - ga
             chord = (den != 0.0) & np.isfinite(den)
             c = np.where(chord, b - gb * (b - a) / np.where(chord, den, 1.0), 0.5 * (a + b))
         c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
