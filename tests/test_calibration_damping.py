@@ -96,5 +96,11 @@ def test_damping_outside_its_bounds_is_refused_by_the_fit():
     with pytest.raises(ValueError, match=r"mode_damping_wrist.*0.2.*\[0.005, 0.1\]"):
         calibration.fit(["table_i.pd.wrist.wd"], effects=("mode_damping_wrist",),
                         start={"mode_damping_wrist": 0.2}, progress=False)
-    with pytest.raises(ValueError, match="FlexibleMode.damping must be positive"):
+    with pytest.raises(ValueError, match=r"^effect 'mode_damping_shoulder' must be positive, "
+                                         r"got -0.01$"):
         calibration.options_for({"mode_damping_shoulder": -0.01})
+    with pytest.raises(ValueError, match=r"^effect 'mode_hz_wrist' must be positive, got 0.0$"):
+        calibration.options_for({"mode_hz_wrist": 0.0})
+    with pytest.raises(ValueError, match=r"^effect 'mode_part_elbow' must be above -1 \(the "
+                                         r"high-frequency inertia stays positive\), got -1.0$"):
+        calibration.options_for({"mode_part_elbow": -1.0})

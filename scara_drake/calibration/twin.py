@@ -67,6 +67,13 @@ def _flexible(v: Mapping[str, float], plant: ScaraParameters) -> FlexibleModel:
     modes = {}
     for name in REVOLUTE_JOINTS:
         _, *rest = FITTED_MODES[name]
+        for key, ok, what in ((f"mode_hz_{name}", v[f"mode_hz_{name}"] > 0.0, "positive"),
+                              (f"mode_damping_{name}", v[f"mode_damping_{name}"] > 0.0,
+                               "positive"),
+                              (f"mode_part_{name}", v[f"mode_part_{name}"] > -1.0,
+                               "above -1 (the high-frequency inertia stays positive)")):
+            if not ok:
+                raise ValueError(f"effect {key!r} must be {what}, got {v[key]!r}")
         modes[name] = (FlexibleMode(v[f"mode_hz_{name}"], v[f"mode_damping_{name}"],
                                     v[f"mode_part_{name}"]), *rest)
     return FlexibleModel(modes=modes, reference_inertia=dict(ref))
