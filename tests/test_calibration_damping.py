@@ -101,6 +101,14 @@ def test_damping_outside_its_bounds_is_refused_by_the_fit():
         calibration.options_for({"mode_damping_shoulder": -0.01})
     with pytest.raises(ValueError, match=r"^effect 'mode_hz_wrist' must be positive, got 0.0$"):
         calibration.options_for({"mode_hz_wrist": 0.0})
+    with pytest.raises(ValueError, match=r"^effect 'mode_damping_elbow' must be positive, got "
+                                         r"0.0$"):
+        calibration.options_for({"mode_damping_elbow": 0.0})
+    # the limits are 0 and -1 exactly: just inside them the modes are built
+    f = calibration.options_for({"mode_hz_wrist": 0.5, "mode_damping_elbow": 1e-6,
+                                 "mode_part_shoulder": -0.999})["flexible"]
+    assert (f.modes["wrist"][0].freq_hz, f.modes["elbow"][0].damping,
+            f.modes["shoulder"][0].participation) == (0.5, 1e-6, -0.999)
     with pytest.raises(ValueError, match=r"^effect 'mode_part_elbow' must be above -1 \(the "
                                          r"high-frequency inertia stays positive\), got -1.0$"):
         calibration.options_for({"mode_part_elbow": -1.0})
