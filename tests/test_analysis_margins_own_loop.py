@@ -167,3 +167,22 @@ def test_illinois_solves_every_bracket_in_each_call():
     x = margins._illinois(a, b, fn(a), np.where(b == 0.8, 0.0, fn(b)), g)
     np.testing.assert_allclose(x, roots, atol=1e-10)
     assert g.calls <= 12
+
+
+# ------------------------------------------------------- the delay margin over crossings
+def test_delay_margin_is_the_smallest_delay_over_every_crossing():
+    """A delay tau rotates the loop's phase at a crossing f by 360 f tau degrees: the loop
+    becomes unstable at the smallest tau > 0 that uses up a crossing's margin pm (mod 360,
+    a negative margin 360 + pm away), tau = (pm mod 360) / (360 f), over every crossing, the
+    first downward crossing's own among them."""
+    s = margins._crossing_summary([(2.0, 0.5, True), (10.0, 0.4, False)], [])
+    assert s["phase_margin_deg"] == 0.5 and s["crossover_hz"] == 2.0
+    assert s["delay_margin_s"] == pytest.approx(0.4 / 3600.0, rel=1e-12)   # the later one
+    s = margins._crossing_summary([(2.0, 30.0, True), (100.0, -20.0, False)], [])
+    assert s["delay_margin_s"] == pytest.approx(340.0 / 36000.0, rel=1e-12)
+    s = margins._crossing_summary([(2.0, 30.0, True), (5.0, -20.0, False)], [])
+    assert s["delay_margin_s"] == pytest.approx(30.0 / 720.0, rel=1e-12)   # its own smaller
+    # a loop unstable at its crossover (negative first margin): the delay margin is that
+    # negative number's delay, not a minimum over the others
+    s = margins._crossing_summary([(2.0, -10.0, True), (5.0, 40.0, False)], [])
+    assert s["delay_margin_s"] == pytest.approx(-10.0 / 720.0, rel=1e-12)
