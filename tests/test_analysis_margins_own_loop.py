@@ -14,15 +14,13 @@ from scara_drake.analysis import margins
 from scara_drake.lti.model import LinearModel
 
 
-def _random(n, m, p, seed, dt=None, **kw):
+def _random(n, m, p, seed, **kw):
+    """A stable continuous model with feedthrough: random A shifted left of -1."""
     rng = np.random.default_rng(seed)
     A = rng.normal(size=(n, n))
-    A *= (0.8 if dt else -1.0) / max(np.max(np.abs(np.linalg.eigvals(A))), 1e-9) \
-        if dt else 1.0
-    if not dt:
-        A -= (np.max(np.linalg.eigvals(A).real) + 1.0) * np.eye(n)
+    A -= (np.max(np.linalg.eigvals(A).real) + 1.0) * np.eye(n)
     return LinearModel(A, rng.normal(size=(n, m)), rng.normal(size=(p, n)),
-                       rng.normal(size=(p, m)), dt=dt, **kw)
+                       rng.normal(size=(p, m)), **kw)
 
 
 @pytest.mark.parametrize("j, name", [(0, "shoulder"), (2, "wrist")])

@@ -128,13 +128,12 @@ def fit_multistart(targets: Iterable[str | Target] = FIT_TARGETS, *, n_starts: i
     tg = targets_named(targets)
     names = tuple(dict.fromkeys(effects))
     n = _count("n_starts", n_starts, minimum=0)
+    _count("seed", seed, minimum=0)
+    check_available(names)
     bounds = fit_kwargs.get("bounds")
+    vb = _check_bounds(names, bounds)
     starts = random_starts(n, seed=seed, effects=names, around=around,
                            spread=spread, bounds=bounds) if n else []
-    if not n:
-        _count("seed", seed, minimum=0)
-    check_available(names)
-    vb = _check_bounds(names, bounds)
     for s in extra_starts:
         if not isinstance(s, Mapping):
             raise ValueError(f"extra_starts must hold mappings of effect values, got {s!r}")
