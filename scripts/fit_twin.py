@@ -4,6 +4,7 @@ scara_drake/calibration/twin.toml; prints the residual table and the wall time.
     PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE] [--fresh]
                                            [--stick-slip OMEGA_H] [--with EFFECT ...]
                                            [--starts N [--seed S] [--spread X]]
+                                           [--prior-weight W]
 
 The effects of calibration.DEFAULT_FIT_EFFECTS are fitted (Ktau2dac, plant blend, first
 modes, joint Coulomb and viscous friction; not the optional Stribeck peak). The start is
@@ -19,6 +20,9 @@ e.g. the first modes' damping ``mode_damping_shoulder``) beside the default ones
 ``--starts N`` runs calibration.fit_multistart: N seeded Latin-hypercube starts (``--seed``,
 default 0) within ``--spread`` (default 0.25) of each coordinate's range around the start
 above, on the process pool, and writes the lowest-cost fit; every start's cost is printed.
+``--prior-weight W`` fits with calibration.fit's prior of weight W around the effects'
+documented starts (a regularised fit; scripts/crossval_twin.py chooses W); the file
+records it under ``info.prior_weight``.
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ def main() -> None:
                     help="multi-start: N Latin-hypercube starts around the start")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--spread", type=float, default=0.25)
+    ap.add_argument("--prior-weight", type=float, default=0.0, metavar="W")
     args = ap.parse_args()
     bad = [e for e in args.extra if e not in calibration.OPTIONAL_EFFECTS]
     if bad:
@@ -63,14 +68,14 @@ def main() -> None:
         runs = calibration.fit_multistart(
             effects=effects, n_starts=args.starts, seed=args.seed, around=start,
             spread=args.spread, executor="processes", progress=True,
-            max_nfev=args.max_nfev, fixed=fixed)
+            max_nfev=args.max_nfev, fixed=fixed, prior_weight=args.prior_weight)
         for k, r in enumerate(runs):
             print(f"start {k}: cost {r.cost:.4g}, {r.n_evaluations} evaluations, {r.status}; "
                   f"from " + ", ".join(f"{n}={x:.4g}" for n, x in r.start.items()))
         res = runs[0]
     else:
         res = calibration.fit(effects=effects, max_nfev=args.max_nfev, progress=True,
-                              start=start, fixed=fixed)
+                              start=start, fixed=fixed, prior_weight=args.prior_weight)
     wall = time.perf_counter() - t0
     for row in res.table():
         print(f"{row[0]:40s} report {row[1]:10.4g} ours {row[2]:10.4g} "
@@ -81,6 +86,8 @@ def main() -> None:
           f"{res.n_evaluations} evaluations, {res.status}")
     print(f"fit wall time: {wall:.1f} s")
     info = {"fixed": ", ".join(fixed)} if fixed else {}
+    if args.prior_weight:
+        info.update(prior_weight=args.prior_weight, prior_cost=res.prior_cost)
     write_twin(args.out, {**res.values, **fixed}, res.standard_errors,
                {**info, "cost": res.cost, "n_parameters": res.n_parameters,
                 "n_targets": res.n_targets, "n_evaluations": res.n_evaluations,

@@ -8,10 +8,12 @@ report's measurements, judged on the rest.
   computing them;
 * :mod:`.fit`: :func:`fit` (bounded least squares on log ratios, standard errors);
 * :mod:`.multistart`: :func:`fit_multistart` (the fit from seeded Latin-hypercube starts);
+* :mod:`.crossval`: :func:`cross_validate` (leave-one-experiment-out, over prior weights);
 * :mod:`.twin`: :func:`twin_options`, the shipped fit (``twin.toml``) as build_closed_loop
   keyword arguments.
 """
 
+from .crossval import CrossValidation, cross_validate, experiment_folds
 from .effects import EFFECTS, OPTIONAL_EFFECTS, Effect, check_available, friction_available
 from .fit import DEFAULT_FIT_EFFECTS, FitResult, fit, residual_table
 from .multistart import fit_multistart, random_starts
@@ -31,8 +33,9 @@ from .targets import (
 from .twin import TWIN_FILE, load_twin, options_for, twin_config, twin_options, twin_values
 
 __all__ = ["ALL_TARGETS", "DEFAULT_FIT_EFFECTS", "EFFECTS", "FIT_TARGETS", "OPTIONAL_EFFECTS",
-           "TWIN_FILE", "VALIDATION_TARGETS", "Effect", "FitResult", "Target", "check_available",
-           "evaluate", "fit", "fit_multistart", "friction_available", "load_twin", "options_for",
-           "random_starts", "residual",
-           "residual_table", "run_j2", "run_motion", "targets_named", "tune_twin",
-           "twin_config", "twin_options", "twin_values", "two_link_motion"]
+           "TWIN_FILE", "VALIDATION_TARGETS", "CrossValidation", "Effect", "FitResult",
+           "Target", "check_available", "cross_validate", "evaluate", "experiment_folds",
+           "fit", "fit_multistart", "friction_available", "load_twin", "options_for",
+           "random_starts", "residual", "residual_table", "run_j2", "run_motion",
+           "targets_named", "tune_twin", "twin_config", "twin_options", "twin_values",
+           "two_link_motion"]

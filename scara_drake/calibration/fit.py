@@ -14,6 +14,17 @@ The Jacobian is a forward difference with an absolute step per coordinate (``dif
 at an upper bound). scipy's own ``diff_step`` is relative to the coordinate, which is 0 at
 every log effect's start: a step of 1e-8 there, which sees nothing of targets printed in
 whole counts. A start on a bound is moved inside by one such step (:func:`_off_the_bounds`).
+
+A prior (``prior_weight`` w > 0; the regularised, maximum a posteriori fit of a
+system-identification engineer whose targets do not determine every effect): one extra
+residual per effect, sqrt(w) (x - x_prior) / (its physical coordinate range), with x_prior
+the coordinate of ``prior`` (default: each effect's documented start, the report's value).
+It is a Gaussian prior of standard deviation range / sqrt(w) per coordinate: w = 1 lets an
+effect roam its whole range for one unit of cost, w = 100 a tenth of it. The result's
+``cost`` stays the targets' alone (comparable across weights); ``prior_cost`` is the
+prior's part. The standard errors then come from the stacked Jacobian (targets and prior
+rows), with s^2 of the targets alone as above, so an effect the targets do not determine
+gets the prior's finite width instead of an infinite error.
 """
 
 from __future__ import annotations
@@ -55,6 +66,9 @@ class FitResult:
     status: str
     #: The fitted effects' start values (after a start on a bound was moved inside).
     start: dict[str, float] = field(default_factory=dict)
+    #: The prior's weight (0: none) and its part of the least-squares cost (module docstring).
+    prior_weight: float = 0.0
+    prior_cost: float = 0.0
 
     def table(self) -> list[list[Any]]:
         """One row per target: name, report, ours, ratio, residual."""
@@ -133,29 +147,10 @@ def _off_the_bounds(x0: np.ndarray, steps: np.ndarray, lb: np.ndarray,
     return np.where(x >= ub, np.maximum(ub - steps, mid), x)
 
 
-def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
-        effects: Sequence[str] = DEFAULT_FIT_EFFECTS,
-        start: Mapping[str, float] | None = None,
-        fixed: Mapping[str, float] | None = None,
-        bounds: Mapping[str, tuple[float, float]] | None = None,
-        max_nfev: int | None = None, diff_step: float = 0.03,
-        progress: bool | None = None,
-        evaluator: Callable[[Sequence[Target], Mapping[str, float]], Mapping[str, float]]
-        | None = None) -> FitResult:
-    """Fit ``effects`` to ``targets`` (names or Targets) by bounded least squares on log
-    ratios. ``start``/``fixed``: effect values (start of the fitted ones; values of others);
-    ``bounds``: narrower bounds per fitted effect (inside the physical ones); ``diff_step``:
-    the Jacobian's step (module docstring). ``evaluator``
-    replaces :func:`.targets.evaluate` (tests). ValueError names unknown targets or effects,
-    inverted bounds, a start outside its bounds."""
-    if not (isinstance(diff_step, int | float) and math.isfinite(diff_step) and diff_step > 0):
-        raise ValueError(f"diff_step must be a finite positive step, got {diff_step!r}")
-    tg = targets_named(targets)
-    if not tg:
-        raise ValueError("fit needs at least one target")
-    names = list(effects)
-    check_available(names + list(fixed or {}))
-    bnd = _check_bounds(names, bounds)
+def _start_coordinates(names: Sequence[str], bnd: Mapping[str, tuple[float, float]],
+                       start: Mapping[str, float] | None, diff_step: float
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The start, lower and upper bounds and Jacobian steps in the fit coordinates."""
     x0 = []
     for n in names:
         v = float((start or {}).get(n, EFFECTS[n].start))
@@ -168,7 +163,38 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
     lb, ub = np.array([c[0] for c in cb]), np.array([c[1] for c in cb])
     steps = np.array([diff_step * (1.0 if EFFECTS[nm].log else EFFECTS[nm].high
                                    - EFFECTS[nm].low) for nm in names])
-    x0 = _off_the_bounds(np.clip(np.array(x0), lb, ub), steps, lb, ub)
+    return _off_the_bounds(np.clip(np.array(x0), lb, ub), steps, lb, ub), lb, ub, steps
+
+
+def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
+        effects: Sequence[str] = DEFAULT_FIT_EFFECTS,
+        start: Mapping[str, float] | None = None,
+        fixed: Mapping[str, float] | None = None,
+        bounds: Mapping[str, tuple[float, float]] | None = None,
+        max_nfev: int | None = None, diff_step: float = 0.03,
+        prior_weight: float = 0.0, prior: Mapping[str, float] | None = None,
+        progress: bool | None = None,
+        evaluator: Callable[[Sequence[Target], Mapping[str, float]], Mapping[str, float]]
+        | None = None) -> FitResult:
+    """Fit ``effects`` to ``targets`` (names or Targets) by bounded least squares on log
+    ratios. ``start``/``fixed``: effect values (start of the fitted ones; values of others);
+    ``bounds``: narrower bounds per fitted effect (inside the physical ones); ``diff_step``:
+    the Jacobian's step; ``prior_weight`` / ``prior``: a Gaussian prior on every fitted
+    effect around ``prior`` (default: the documented starts; module docstring). ``evaluator``
+    replaces :func:`.targets.evaluate` (tests). ValueError names unknown targets or effects,
+    inverted bounds, a start or prior centre outside its bounds, a negative or non-finite
+    prior weight."""
+    if not (isinstance(diff_step, int | float) and math.isfinite(diff_step) and diff_step > 0):
+        raise ValueError(f"diff_step must be a finite positive step, got {diff_step!r}")
+    w_prior = _prior_weight(prior_weight)
+    tg = targets_named(targets)
+    if not tg:
+        raise ValueError("fit needs at least one target")
+    names = list(effects)
+    check_available(names + list(fixed or {}))
+    bnd = _check_bounds(names, bounds)
+    x_prior, prior_scale = _prior_coordinates(names, prior)
+    x0, lb, ub, steps = _start_coordinates(names, bnd, start, diff_step)
     ev = evaluate if evaluator is None else evaluator
     say, t0, count = _progress(progress), time.perf_counter(), [0]
 
@@ -177,12 +203,16 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
         v.update({n: EFFECTS[n].from_coord(xi) for n, xi in zip(names, x, strict=True)})
         return v
 
+    root_w = math.sqrt(w_prior)
+
     def fun(x):
         ours = ev(tg, values_of(x))
         r = np.array([residual(t, ours[t.name]) for t in tg])
         count[0] += 1
         say(f"fit: evaluation {count[0]}, cost {0.5 * float(r @ r):.4g}, "
             f"{time.perf_counter() - t0:.0f} s")
+        if w_prior:
+            r = np.concatenate([r, root_w * (np.asarray(x) - x_prior) / prior_scale])
         return r
 
     last: dict[str, np.ndarray] = {}
@@ -201,7 +231,10 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
                         max_nfev=max_nfev, x_scale=1.0)
     m, n = len(tg), len(names)
     J = sol.jac
-    s2 = 2 * sol.cost / (m - n) if m > n else 1.0
+    r_prior = sol.fun[m:]
+    prior_cost = 0.5 * float(r_prior @ r_prior)
+    data_cost = max(float(sol.cost) - prior_cost, 0.0)
+    s2 = 2 * data_cost / (m - n) if m > n else 1.0
     se_x = _coordinate_errors(J, s2)
     vals = values_of(sol.x)
     se = {}
@@ -214,7 +247,36 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
     say(f"fit: done, {count[0] + 1} evaluations, {wall:.0f} s, status {sol.status}")
     return FitResult(values={nm: vals[nm] for nm in names}, standard_errors=se,
                      fixed=dict(fixed or {}), targets=tg, ours=ours, residuals=res,
-                     n_parameters=n, n_targets=m, cost=float(sol.cost),
+                     n_parameters=n, n_targets=m, cost=data_cost,
                      n_evaluations=count[0] + 1, wall_time_s=wall, status=sol.message,
                      start={nm: EFFECTS[nm].from_coord(float(xi))
-                            for nm, xi in zip(names, x0, strict=True)})
+                            for nm, xi in zip(names, x0, strict=True)},
+                     prior_weight=w_prior, prior_cost=prior_cost)
+
+
+def _prior_weight(w: Any) -> float:
+    if isinstance(w, bool) or not isinstance(w, int | float | np.integer | np.floating) \
+            or not (math.isfinite(w) and w >= 0):
+        raise ValueError(f"prior_weight must be a finite number >= 0, got {w!r}")
+    return float(w)
+
+
+def _prior_coordinates(names: Sequence[str], prior: Mapping[str, float] | None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """The prior's centre in the fit coordinates and each coordinate's physical range."""
+    prior = dict(prior or {})
+    unknown = sorted(set(prior) - set(names))
+    if unknown:
+        raise ValueError(f"prior given for {unknown}, which is not fitted ({list(names)})")
+    centre, scale = [], []
+    for nm in names:
+        e = EFFECTS[nm]
+        v = prior.get(nm, e.start)
+        ok = not isinstance(v, bool) and isinstance(v, int | float | np.integer | np.floating)
+        if not (ok and math.isfinite(v) and e.low <= v <= e.high):
+            raise ValueError(f"prior centre of {nm!r} = {v!r} outside its physical range "
+                             f"[{e.low}, {e.high}]")
+        lo, hi = sorted((e.to_coord(e.low), e.to_coord(e.high)))
+        centre.append(e.to_coord(float(v)))
+        scale.append(hi - lo)
+    return np.array(centre), np.array(scale)

@@ -1,0 +1,58 @@
+"""Cross-validate the twin's fit within the fitted targets (issue 21): leave one experiment
+of calibration.FIT_TARGETS out (Table I's PD row, Table 6.4 motion 1, 3, 5, Table 6.2),
+fit the rest at each prior weight, score the left-out predictions; prints the scores, the
+per-fold table and the wall time, and writes them as JSON.
+
+    PYTHONPATH=. python scripts/crossval_twin.py [--weights W ...] [--max-nfev N]
+                                                 [--out FILE]
+
+Every fold fit starts at the effects' documented starts (calibration/effects.py), which
+are also the prior's centre; no held-out target (calibration.VALIDATION_TARGETS) is
+computed. The fold fits run on the process pool.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from scara_drake import calibration
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--weights", type=float, nargs="+", default=[0.0, 10.0, 100.0])
+    ap.add_argument("--max-nfev", type=int, default=10)
+    ap.add_argument("--out", default="crossval_twin.json")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    cv = calibration.cross_validate(prior_weights=args.weights, max_nfev=args.max_nfev,
+                                    executor="processes", progress=True)
+    wall = time.perf_counter() - t0
+    print(f"{'weight':>8s} {'score':>8s} {'fitted cost':>12s}  worst fold")
+    for w, score, fitted, worst in cv.table():
+        print(f"{w:8.3g} {score:8.4f} {fitted:12.4f}  {worst}")
+    print("left-out score per fold (mean squared log residual):")
+    for f in cv.folds:
+        print(f"  {f:14s} " + " ".join(f"{cv.fold_score(w, f):8.4f}" for w in cv.weights))
+    print(f"best weight: {cv.best_weight:g}")
+    print(f"cross-validation wall time: {wall:.1f} s")
+    with open(args.out, "w") as fh:
+        json.dump({"weights": list(cv.weights), "scores": {str(w): s for w, s in
+                                                            cv.scores.items()},
+                   "best_weight": cv.best_weight, "max_nfev": args.max_nfev,
+                   "wall_time_s": round(wall, 1),
+                   "fold_scores": {f: {str(w): cv.fold_score(w, f) for w in cv.weights}
+                                   for f in cv.folds},
+                   "left_out_residuals": {str(w): r for w, r in
+                                          cv.left_out_residuals.items()},
+                   "fits": {f"{w}/{f}": {"values": r.values, "cost": r.cost,
+                                         "prior_cost": r.prior_cost,
+                                         "n_evaluations": r.n_evaluations,
+                                         "status": r.status}
+                            for (w, f), r in cv.fits.items()}}, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

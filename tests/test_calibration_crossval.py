@@ -1,0 +1,213 @@
+"""calibration.fit's prior (a regularised fit) and calibration.cross_validate (leave one
+experiment out over prior weights), checked against the closed-form ridge solution of a
+model whose log residuals are linear in the fit coordinates (docs/calibration.md,
+"Cross-validation")."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scara_drake import calibration
+from scara_drake.calibration import EFFECTS, Target
+
+#: two linear effects (ranges 1 and 2.1) and a log one (range ln 6)
+NAMES = ("plant_blend", "coulomb_shoulder", "mode_hz_elbow")
+SCALE = np.array([EFFECTS[n].coord_bounds[1] - EFFECTS[n].coord_bounds[0] for n in NAMES])
+X0 = np.array([EFFECTS[n].to_coord(EFFECTS[n].start) for n in NAMES])   # the prior centre
+
+
+def _problem(m: int, folds: int, seed: int, x_true, noise: float):
+    """``m`` targets in ``folds`` experiments whose log residual is a_i . x + c_i at the fit
+    coordinates x; the report values make x_true exact up to ``noise`` (seeded)."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(m, len(NAMES)))
+    c = -A @ np.asarray(x_true) + noise * rng.normal(size=m)
+    targets = [Target(f"t{i}", 100.0 + i, "counts", f"exp{i % folds}", "k") for i in range(m)]
+    return A, c, targets
+
+
+def _evaluator(A, c, targets):
+    row = {t.name: i for i, t in enumerate(targets)}
+
+    def ev(tg, values):
+        x = np.array([EFFECTS[n].to_coord(values[n]) for n in NAMES])
+        return {t.name: t.report * math.exp(A[row[t.name]] @ x + c[row[t.name]]) for t in tg}
+    return ev
+
+
+def _ridge(A, c, w):
+    """argmin |A x + c|^2 + w |(x - X0) / SCALE|^2, written out."""
+    D = np.diag(1.0 / SCALE)
+    return np.linalg.solve(A.T @ A + w * D @ D, -A.T @ c + w * D @ D @ X0)
+
+
+def _coords(values):
+    return np.array([EFFECTS[n].to_coord(values[n]) for n in NAMES])
+
+
+X_TRUE = X0 + np.array([0.2, 0.3, 0.25])      # inside every bound
+
+
+@pytest.mark.parametrize("w", [0.0, 0.5, 20.0])
+def test_a_prior_gives_the_closed_form_ridge_solution_and_its_costs(w):
+    A, c, tg = _problem(8, 4, seed=1, x_true=X_TRUE, noise=0.05)
+    r = calibration.fit(tg, effects=NAMES, prior_weight=w, evaluator=_evaluator(A, c, tg))
+    x = _ridge(A, c, w)
+    np.testing.assert_allclose(_coords(r.values), x, atol=2e-6)
+    # cost: the targets' alone; prior_cost: the prior's part, 0.5 w |(x - x0) / scale|^2
+    assert r.cost == pytest.approx(0.5 * float(np.sum((A @ x + c) ** 2)), rel=1e-6, abs=1e-12)
+    assert r.prior_cost == pytest.approx(0.5 * w * float(np.sum(((x - X0) / SCALE) ** 2)),
+                                         rel=1e-5, abs=1e-12)
+    assert r.prior_weight == w
+    if w:   # the prior pulls toward x0: the data's cost rises, the distance falls
+        x_free = _ridge(A, c, 0.0)
+        assert np.linalg.norm((x - X0) / SCALE) < np.linalg.norm((x_free - X0) / SCALE)
+
+
+def test_a_prior_centre_given_by_value_moves_the_solution_there():
+    A, c, tg = _problem(3, 3, seed=2, x_true=X_TRUE, noise=0.3)
+    centre = {"plant_blend": 0.9, "coulomb_shoulder": 1.5}
+    r = calibration.fit(tg, effects=NAMES, prior_weight=1e6, prior=centre,
+                        evaluator=_evaluator(A, c, tg))
+    assert r.values["plant_blend"] == pytest.approx(0.9, abs=2e-3)
+    assert r.values["coulomb_shoulder"] == pytest.approx(1.5, abs=5e-3)
+    assert r.values["mode_hz_elbow"] == pytest.approx(EFFECTS["mode_hz_elbow"].start, rel=1e-2)
+
+
+def test_standard_errors_with_a_prior_are_the_stacked_jacobians():
+    A, c, tg = _problem(8, 4, seed=3, x_true=X_TRUE, noise=0.05)
+    w = 2.0
+    r = calibration.fit(tg, effects=NAMES, prior_weight=w, evaluator=_evaluator(A, c, tg))
+    x = _ridge(A, c, w)
+    s2 = float(np.sum((A @ x + c) ** 2)) / (8 - 3)
+    cov = s2 * np.linalg.inv(A.T @ A + w * np.diag(SCALE ** -2.0))
+    se = np.sqrt(np.diag(cov))
+    vals = r.values
+    expected = [se[0], se[1], vals["mode_hz_elbow"] * se[2]]   # the log effect's by its value
+    got = [r.standard_errors[n] for n in NAMES]
+    np.testing.assert_allclose(got, expected, rtol=1e-4)
+
+
+def test_a_prior_determines_what_the_targets_do_not():
+    # one target, three effects: without a prior two directions are in J's null space
+    A, c, tg = _problem(1, 1, seed=4, x_true=X_TRUE, noise=0.0)
+    free = calibration.fit(tg, effects=NAMES, evaluator=_evaluator(A, c, tg))
+    assert all(math.isinf(v) for v in free.standard_errors.values())
+    held = calibration.fit(tg, effects=NAMES, prior_weight=1.0, evaluator=_evaluator(A, c, tg))
+    assert all(0 < v < math.inf for v in held.standard_errors.values())
+    np.testing.assert_allclose(_coords(held.values), _ridge(A, c, 1.0), atol=2e-6)
+
+
+def test_the_cross_validation_score_is_the_left_out_residuals_of_the_fold_fits():
+    A, c, tg = _problem(12, 4, seed=5, x_true=X_TRUE, noise=0.2)
+    weights = (0.0, 1.0, 30.0)
+    cv = calibration.cross_validate(tg, prior_weights=weights, effects=NAMES,
+                                    evaluator=_evaluator(A, c, tg))
+    assert cv.folds == ("exp0", "exp1", "exp2", "exp3")
+    fold = np.arange(12) % 4
+    for w in weights:
+        pred = np.empty(12)
+        for k in range(4):
+            x = _ridge(A[fold != k], c[fold != k], w)
+            pred[fold == k] = A[fold == k] @ x + c[fold == k]
+        assert cv.scores[w] == pytest.approx(float(np.mean(pred ** 2)), rel=1e-5)
+        for i in range(12):
+            assert cv.left_out_residuals[w][f"t{i}"] == pytest.approx(pred[i], abs=1e-5)
+        # every fold fit saw the other folds' targets only
+        for k in range(4):
+            assert set(cv.fits[w, f"exp{k}"].residuals) == {
+                f"t{i}" for i in range(12) if fold[i] != k}
+        assert cv.fold_score(w, "exp1") == pytest.approx(
+            float(np.mean(pred[fold == 1] ** 2)), rel=1e-5)
+    assert cv.best_weight == min(weights, key=lambda w: cv.scores[w])
+    rows = cv.table()
+    assert [r[0] for r in rows] == list(weights)
+    assert [r[1] for r in rows] == [cv.scores[w] for w in weights]
+
+
+def test_cross_validation_chooses_no_prior_for_clean_data_far_from_it():
+    # exact data, many targets per effect, the truth far from the prior: any prior biases
+    A, c, tg = _problem(12, 3, seed=6, x_true=X_TRUE, noise=0.0)
+    cv = calibration.cross_validate(tg, prior_weights=(0.0, 3.0, 100.0), effects=NAMES,
+                                    evaluator=_evaluator(A, c, tg))
+    assert cv.best_weight == 0.0
+    assert cv.scores[0.0] < 1e-9 < cv.scores[3.0] < cv.scores[100.0]
+
+
+def test_cross_validation_chooses_the_prior_for_noisy_data_at_the_prior():
+    # the truth is the prior's centre, the data noisy and barely more than the effects:
+    # a free fit follows the noise, the strong prior predicts better
+    A, c, tg = _problem(6, 3, seed=7, x_true=X0, noise=0.5)
+    cv = calibration.cross_validate(tg, prior_weights=(0.0, 1e4), effects=NAMES,
+                                    evaluator=_evaluator(A, c, tg))
+    assert cv.best_weight == 1e4
+    assert cv.scores[1e4] < cv.scores[0.0]
+
+
+def test_cross_validation_runs_the_same_on_a_thread_pool():
+    A, c, tg = _problem(6, 3, seed=8, x_true=X_TRUE, noise=0.1)
+    kw = dict(prior_weights=(0.0, 5.0), effects=NAMES, evaluator=_evaluator(A, c, tg))
+    a = calibration.cross_validate(tg, **kw)
+    b = calibration.cross_validate(tg, executor="threads", **kw)
+    assert a.scores == b.scores
+
+
+def test_the_fitted_targets_fold_by_experiment():
+    folds = calibration.experiment_folds()
+    assert list(folds) == ["table_i.pd", "table_6_4.m1", "table_6_4.m3", "table_6_4.m5",
+                           "table_6_2"]
+    assert [len(v) for v in folds.values()] == [6, 6, 6, 6, 3]
+    assert sorted(t.name for v in folds.values() for t in v) == sorted(
+        t.name for t in calibration.FIT_TARGETS)
+
+
+@pytest.mark.parametrize("w", [-1.0, math.nan, math.inf, True, "1"])
+def test_a_bad_prior_weight_is_named(w):
+    A, c, tg = _problem(3, 3, seed=0, x_true=X_TRUE, noise=0.0)
+    with pytest.raises(ValueError, match=r"prior_weight must be a finite number >= 0, got"):
+        calibration.fit(tg, effects=NAMES, prior_weight=w, evaluator=_evaluator(A, c, tg))
+    with pytest.raises(ValueError, match=r"prior_weight must be a finite number >= 0, got"):
+        calibration.cross_validate(tg, prior_weights=(0.0, w), effects=NAMES,
+                                   evaluator=_evaluator(A, c, tg))
+
+
+@pytest.mark.parametrize("prior, match", [
+    ({"viscous_wrist": 0.1}, r"prior given for \['viscous_wrist'\], which is not fitted"),
+    ({"plant_blend": 1.5}, r"prior centre of 'plant_blend' = 1.5 outside its physical range"),
+    ({"plant_blend": math.nan}, r"prior centre of 'plant_blend' = nan"),
+])
+def test_a_bad_prior_centre_is_named(prior, match):
+    A, c, tg = _problem(3, 3, seed=0, x_true=X_TRUE, noise=0.0)
+    with pytest.raises(ValueError, match=match):
+        calibration.fit(tg, effects=NAMES, prior_weight=1.0, prior=prior,
+                        evaluator=_evaluator(A, c, tg))
+
+
+def test_bad_folds_are_named():
+    A, c, tg = _problem(6, 3, seed=0, x_true=X_TRUE, noise=0.0)
+    ev = _evaluator(A, c, tg)
+    kw = dict(prior_weights=(0.0,), effects=NAMES, evaluator=ev)
+    with pytest.raises(ValueError, match=r"at least two folds"):
+        calibration.cross_validate(tg, folds={"all": tg}, **kw)
+    with pytest.raises(ValueError, match=r"'t0' is in folds 'a' and 'b'"):
+        calibration.cross_validate(tg, folds={"a": tg[:3], "b": tg[:1] + tg[3:]}, **kw)
+    with pytest.raises(ValueError, match=r"target\(s\) \['t5'\] in no fold"):
+        calibration.cross_validate(tg, folds={"a": tg[:3], "b": tg[3:5]}, **kw)
+    with pytest.raises(ValueError, match=r"fold 'b' is empty"):
+        calibration.cross_validate(tg, folds={"a": tg, "b": ()}, **kw)
+    with pytest.raises(ValueError, match=r"fold 'b' holds 'table_6_2.wrist.ktau2dac', which "
+                                         r"is not among the targets"):
+        calibration.cross_validate(tg, folds={"a": tg, "b": ["table_6_2.wrist.ktau2dac"]},
+                                   **kw)
+    with pytest.raises(ValueError, match=r"distinct and at least one"):
+        calibration.cross_validate(tg, effects=NAMES, evaluator=ev, prior_weights=())
+    with pytest.raises(ValueError, match=r"distinct and at least one"):
+        calibration.cross_validate(tg, effects=NAMES, evaluator=ev, prior_weights=(1, 1.0))
+    with pytest.raises(ValueError, match=r"sets fit's 'prior_weight'"):
+        calibration.cross_validate(tg, prior_weight=1.0, **kw)
+    with pytest.raises(ValueError, match=r"unknown effect 'warp_drive'"):
+        calibration.cross_validate(tg, prior_weights=(0.0,), effects=("warp_drive",),
+                                   evaluator=ev)
