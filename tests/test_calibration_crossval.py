@@ -211,3 +211,25 @@ def test_bad_folds_are_named():
     with pytest.raises(ValueError, match=r"unknown effect 'warp_drive'"):
         calibration.cross_validate(tg, prior_weights=(0.0,), effects=("warp_drive",),
                                    evaluator=ev)
+
+
+def _two_minima(targets, values):
+    """A log residual of the plant blend with two minima, 0.14 near 0.25 and 0.24 near 0.75
+    (as tests/test_calibration_multistart.py's)."""
+    x = values["plant_blend"]
+    r = 1.2 + math.cos(4 * math.pi * x) + 0.2 * (x - 0.5)
+    return {t.name: t.report * math.exp(r) for t in targets}
+
+
+def test_multistart_with_a_prior_sorts_by_the_fits_objective():
+    tg = calibration.targets_named(["table_6_2.shoulder.ktau2dac"])
+    runs = calibration.fit_multistart(tg, n_starts=0, seed=0, effects=("plant_blend",),
+                                      extra_starts=({"plant_blend": 0.2},
+                                                    {"plant_blend": 0.8}),
+                                      prior_weight=1.0, prior={"plant_blend": 1.0},
+                                      evaluator=_two_minima)
+    near = [r.values["plant_blend"] for r in runs]
+    assert near[0] > 0.5 > near[1]      # the minimum near the prior's centre comes first
+    # ... though the targets alone prefer the other one
+    assert runs[0].cost > runs[1].cost
+    assert runs[0].cost + runs[0].prior_cost < runs[1].cost + runs[1].prior_cost

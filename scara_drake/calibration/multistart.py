@@ -116,8 +116,9 @@ def fit_multistart(targets: Iterable[str | Target] = FIT_TARGETS, *, n_starts: i
     ``around``) and from each of ``extra_starts`` (values of some
     effects; the others at their documented start), one :func:`.fit.fit` each with
     ``fit_kwargs`` (``fixed``, ``bounds``, ``max_nfev``, ``diff_step``, ``evaluator``);
-    returned sorted by cost, lowest first (ties in start order: the random starts, then
-    the extra ones). ``executor``: as :func:`scara_drake.analysis.sweeps.map_tasks` (a
+    returned sorted by cost (with ``prior_weight``: cost plus prior cost, the fits'
+    objective), lowest first (ties in start order: the random starts, then the extra
+    ones). ``executor``: as :func:`scara_drake.analysis.sweeps.map_tasks` (a
     process pool needs a picklable ``evaluator``); ``progress``: a counter of finished
     fits on stderr (each fit itself stays silent). ValueError for a bad count, seed,
     effect, target or extra start, and for a ``start`` keyword (this function sets each
@@ -151,7 +152,9 @@ def fit_multistart(targets: Iterable[str | Target] = FIT_TARGETS, *, n_starts: i
     tasks = [(tg, names, s, dict(fit_kwargs)) for s in starts]
     results = map_tasks(_fit_task, tasks, executor=executor, progress=progress,
                         label="multi-start fit", task_seconds=300.0)
-    order = sorted(range(len(results)), key=lambda i: (_cost_key(results[i].cost), i))
+    # by the fits' objective: the targets' cost plus a prior's part (0 without one)
+    order = sorted(range(len(results)),
+                   key=lambda i: (_cost_key(results[i].cost + results[i].prior_cost), i))
     return [results[i] for i in order]
 
 
