@@ -233,3 +233,80 @@ def test_multistart_with_a_prior_sorts_by_the_fits_objective():
     # ... though the targets alone prefer the other one
     assert runs[0].cost > runs[1].cost
     assert runs[0].cost + runs[0].prior_cost < runs[1].cost + runs[1].prior_cost
+
+
+def test_the_table_gives_each_weights_mean_fitted_cost_and_worst_fold():
+    A, c, tg = _problem(9, 3, seed=9, x_true=X_TRUE, noise=0.3)
+    cv = calibration.cross_validate(tg, prior_weights=(0.0, 50.0), effects=NAMES,
+                                    evaluator=_evaluator(A, c, tg))
+    for w, score, fitted, worst in cv.table():
+        assert score == cv.scores[w]
+        assert fitted == pytest.approx(np.mean([cv.fits[w, f].cost for f in cv.folds]),
+                                       rel=1e-12)
+        per_fold = {f: cv.fold_score(w, f) for f in cv.folds}
+        assert worst == max(per_fold, key=per_fold.get)
+        assert len(set(per_fold.values())) == 3      # the worst fold is a real choice
+
+
+def test_a_non_finite_score_is_never_the_best_weight():
+    from dataclasses import replace
+    A, c, tg = _problem(6, 3, seed=0, x_true=X_TRUE, noise=0.1)
+    cv = calibration.cross_validate(tg, prior_weights=(0.0, 1.0), effects=NAMES,
+                                    evaluator=_evaluator(A, c, tg))
+    assert replace(cv, scores={0.0: math.nan, 1.0: 2.0}).best_weight == 1.0
+    assert replace(cv, scores={0.0: 2.0, 1.0: math.nan}).best_weight == 0.0
+    assert replace(cv, scores={0.0: math.inf, 1.0: 2.0}).best_weight == 1.0
+    assert replace(cv, scores={0.0: 2.0, 1.0: 2.0}).best_weight == 0.0     # a tie: the smaller
+
+
+def test_the_fold_fits_are_silent_and_the_pool_gets_the_callers_choices(monkeypatch, capsys):
+    from scara_drake.calibration import crossval as cvm
+    A, c, tg = _problem(6, 3, seed=1, x_true=X_TRUE, noise=0.1)
+    ev = _evaluator(A, c, tg)
+    monkeypatch.setattr("sys.stderr.isatty", lambda: True, raising=False)
+    calibration.cross_validate(tg, prior_weights=(0.0,), effects=NAMES, evaluator=ev,
+                               progress=False)
+    assert "fit: evaluation" not in capsys.readouterr().err
+    seen = {}
+
+    def fake_map(fn, tasks, **kw):
+        tasks = list(tasks)
+        seen.update(kw, fn=fn, n=len(tasks))
+        return [fn(t) for t in tasks]
+
+    monkeypatch.setattr(cvm, "map_tasks", fake_map)
+    calibration.cross_validate(tg, prior_weights=(0.0, 2.0), effects=NAMES, evaluator=ev,
+                               executor="threads", progress=True)
+    assert seen["fn"] is cvm._cv_task and seen["n"] == 6          # 2 weights x 3 folds
+    assert (seen["executor"], seen["progress"], seen["label"]) == (
+        "threads", True, "cross-validation fit")
+    assert seen["task_seconds"] >= 60.0
+
+
+def test_a_prior_weight_keyword_is_refused_in_full():
+    A, c, tg = _problem(6, 3, seed=0, x_true=X_TRUE, noise=0.0)
+    with pytest.raises(ValueError, match=r"^cross_validate sets fit's 'prior_weight' from "
+                                         r"prior_weights; got prior_weight=3\.0$"):
+        calibration.cross_validate(tg, prior_weights=(0.0,), prior_weight=3.0,
+                                   effects=NAMES, evaluator=_evaluator(A, c, tg))
+
+
+def test_a_prior_centre_on_a_bound_is_accepted_and_a_non_number_named():
+    A, c, tg = _problem(4, 2, seed=0, x_true=X_TRUE, noise=0.0)
+    ev = _evaluator(A, c, tg)
+    r = calibration.fit(tg, effects=NAMES, prior_weight=1e6, evaluator=ev,
+                        prior={"plant_blend": 0.0, "coulomb_shoulder": 2.1})
+    assert r.values["plant_blend"] == pytest.approx(0.0, abs=2e-3)
+    assert r.values["coulomb_shoulder"] == pytest.approx(2.1, abs=5e-3)
+    for bad in ("0.5", None, True):
+        with pytest.raises(ValueError, match=r"prior centre of 'plant_blend' = "):
+            calibration.fit(tg, effects=NAMES, prior_weight=1.0, evaluator=ev,
+                            prior={"plant_blend": bad})
+
+
+def test_the_result_records_the_fits_start():
+    A, c, tg = _problem(4, 2, seed=0, x_true=X_TRUE, noise=0.0)
+    start = {"plant_blend": 0.3, "coulomb_shoulder": 0.7, "mode_hz_elbow": 60.0}
+    r = calibration.fit(tg, effects=NAMES, start=start, prior_weight=1.0,
+                        evaluator=_evaluator(A, c, tg))
+    assert r.start == pytest.approx(start, rel=1e-12)
