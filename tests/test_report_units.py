@@ -160,3 +160,40 @@ def test_peak_memory_counts_a_live_worker_larger_than_this_process():
     finally:
         child.kill()
         child.wait()
+
+
+def _twin_section_text(tmp_path, monkeypatch, twin_file):
+    """The calibrated-twin section's first paragraph, with twin.toml replaced by
+    ``twin_file`` and the validation by a one-row stand-in."""
+    from concurrent.futures import Future
+
+    from scara_drake import calibration
+
+    monkeypatch.setattr(calibration, "load_twin", lambda: calibration.twin.load_twin(twin_file))
+    done: Future = Future()
+    done.set_result(Study("twin_validation", "t", ["target", "report", "ours", "ratio", "role",
+                                                   "within goal"],
+                          [["table_6_2.shoulder.ktau2dac", 131.0, 131.0, 1.0, "fitted", "yes"]],
+                          []))
+    w = report.ReportWriter(tmp_path, quick=True, echo=lambda s: None)
+    w.twin = done
+    report.section_calibrated_twin(w, None)   # the section reads no parameters
+    return next(it.payload["text"] for it in w.items if it.kind == "text")
+
+
+def test_the_twin_section_names_the_shipped_twins_prior(tmp_path, monkeypatch):
+    from scara_drake import calibration
+
+    info = calibration.load_twin()["info"]
+    text = _twin_section_text(tmp_path, monkeypatch, calibration.TWIN_FILE)
+    assert (f"prior: weight {info['prior_weight']:g} around the effects' documented starts"
+            in text)
+    assert f"prior cost {info['prior_cost']:.3g}" in text
+    assert f"cost {info['cost']:.4g}" in text
+    # a twin file without a prior (the earlier fits) says so
+    d = calibration.load_twin()
+    bare = {k: v for k, v in d["info"].items() if k not in ("prior_weight", "prior_cost")}
+    f = tmp_path / "bare.toml"
+    calibration.twin.write_twin(f, d["values"], d["standard_errors"], bare)
+    text = _twin_section_text(tmp_path, monkeypatch, f)
+    assert "no prior)" in text and "prior: weight" not in text
