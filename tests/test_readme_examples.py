@@ -115,6 +115,10 @@ CLAIMS: dict[str, dict[str, object]] = {
                        "result.metrics()['wrist']['max_error_rad']": (9.3e-5, "rel", 0.02)},
     # README "Architecture": the printed '# 8 True' and '# 73.6 73.6'
     "Architecture/1": {"stdout": "8 True\n73.6 73.6\n"},
+    # README "The calibrated twin": the shipped twin's motion 4 elbow error, printed
+    "The calibrated twin (`scara_drake.calibration`)/0": {
+        "stdout": "906 counts; the robot's 709\n",
+        "r.status.completed": True},
     # README "A complete example": the test functions pass (run below with stand-in fixtures)
     "A complete example/0": {"_complete_example_passes(ns)": True},
     # README "Inner laws": the adaptive passivity run completes, estimates a1..a6 per sample
