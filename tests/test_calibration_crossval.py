@@ -77,18 +77,46 @@ def test_a_prior_centre_given_by_value_moves_the_solution_there():
     assert r.values["mode_hz_elbow"] == pytest.approx(EFFECTS["mode_hz_elbow"].start, rel=1e-2)
 
 
-def test_standard_errors_with_a_prior_are_the_stacked_jacobians():
-    A, c, tg = _problem(8, 4, seed=3, x_true=X_TRUE, noise=0.05)
-    w = 2.0
-    r = calibration.fit(tg, effects=NAMES, prior_weight=w, evaluator=_evaluator(A, c, tg))
+def _ridge_errors(A, c, w, values):
+    """Closed form: cov = s^2 (A^T A + w D^2)^-1, s^2 = |A x + c|^2 / (m - tr H) with the hat
+    matrix H = A (A^T A + w D^2)^-1 A^T (penalised least squares' residual degrees of
+    freedom); the log effect's error by its value. Returns (errors, tr H)."""
     x = _ridge(A, c, w)
-    s2 = float(np.sum((A @ x + c) ** 2)) / (8 - 3)
-    cov = s2 * np.linalg.inv(A.T @ A + w * np.diag(SCALE ** -2.0))
-    se = np.sqrt(np.diag(cov))
-    vals = r.values
-    expected = [se[0], se[1], vals["mode_hz_elbow"] * se[2]]   # the log effect's by its value
+    inv = np.linalg.inv(A.T @ A + w * np.diag(SCALE ** -2.0))
+    p = float(np.trace(A @ inv @ A.T))
+    s2 = float(np.sum((A @ x + c) ** 2)) / (len(c) - p)
+    se = np.sqrt(np.diag(s2 * inv))
+    return [se[0], se[1], values["mode_hz_elbow"] * se[2]], p
+
+
+@pytest.mark.parametrize("w", [2.0, 200.0])
+def test_standard_errors_with_a_prior_are_the_stacked_jacobians(w):
+    A, c, tg = _problem(8, 4, seed=3, x_true=X_TRUE, noise=0.05)
+    r = calibration.fit(tg, effects=NAMES, prior_weight=w, evaluator=_evaluator(A, c, tg))
+    expected, p = _ridge_errors(A, c, w, r.values)
+    assert 0 < p < 3 and r.effective_parameters == pytest.approx(p, rel=1e-6)
     got = [r.standard_errors[n] for n in NAMES]
     np.testing.assert_allclose(got, expected, rtol=1e-4)
+
+
+def test_a_prior_with_fewer_targets_than_effects_has_the_closed_form_errors():
+    # m = 2 < n = 3: no m - n degrees of freedom, but m - tr H > 0 with the prior
+    A, c, tg = _problem(2, 2, seed=12, x_true=X_TRUE, noise=0.2)
+    r = calibration.fit(tg, effects=NAMES, prior_weight=3.0, evaluator=_evaluator(A, c, tg))
+    expected, p = _ridge_errors(A, c, 3.0, r.values)
+    assert 0 < p < 2 and r.effective_parameters == pytest.approx(p, rel=1e-6)
+    np.testing.assert_allclose([r.standard_errors[n] for n in NAMES], expected, rtol=1e-4)
+
+
+def test_without_a_prior_the_degrees_of_freedom_stay_m_minus_n():
+    A, c, tg = _problem(8, 4, seed=3, x_true=X_TRUE, noise=0.05)
+    r = calibration.fit(tg, effects=NAMES, evaluator=_evaluator(A, c, tg))
+    x = _ridge(A, c, 0.0)
+    s2 = float(np.sum((A @ x + c) ** 2)) / (8 - 3)
+    se = np.sqrt(np.diag(s2 * np.linalg.inv(A.T @ A)))
+    expected = [se[0], se[1], r.values["mode_hz_elbow"] * se[2]]
+    np.testing.assert_allclose([r.standard_errors[n] for n in NAMES], expected, rtol=1e-4)
+    assert r.effective_parameters == 3.0
 
 
 def test_a_prior_determines_what_the_targets_do_not():

@@ -3,8 +3,9 @@
 :func:`fit` varies the chosen effects (:mod:`.effects`) in their coordinates (log of the
 value over its start for scale parameters) within their physical bounds, and minimises the
 sum of squared log-ratios ours / report of the targets. Standard errors come from the
-Jacobian at the solution: cov = s^2 (J^T J)^-1 with s^2 = cost / (m - n) (m targets, n
-parameters; s^2 = 1 when m <= n), mapped to the values by the coordinate's derivative. An
+Jacobian at the solution: cov = s^2 (J^T J)^-1 with s^2 = 2 cost / (m - n) (the sum of
+squared log-ratios over m targets less n parameters; s^2 = 1 when m <= n), mapped to the
+values by the coordinate's derivative. An
 effect the targets leave undetermined (a part in the null space of J: fewer targets than
 effects, or friction against Table I's linear analysis alone) gets an infinite standard
 error.
@@ -19,12 +20,22 @@ A prior (``prior_weight`` w > 0; the regularised, maximum a posteriori fit of a
 system-identification engineer whose targets do not determine every effect): one extra
 residual per effect, sqrt(w) (x - x_prior) / (its physical coordinate range), with x_prior
 the coordinate of ``prior`` (default: each effect's documented start, the report's value).
-It is a Gaussian prior of standard deviation range / sqrt(w) per coordinate: w = 1 lets an
-effect roam its whole range for one unit of cost, w = 100 a tenth of it. The result's
-``cost`` stays the targets' alone (comparable across weights); ``prior_cost`` is the
-prior's part. The standard errors then come from the stacked Jacobian (targets and prior
-rows), with s^2 of the targets alone as above, so an effect the targets do not determine
-gets the prior's finite width instead of an infinite error.
+It is a Gaussian prior of standard deviation s range / sqrt(w) per coordinate, s being the
+targets' residual scale (below): the weight is relative to the targets' noise, as in any
+ridge / maximum a posteriori least-squares fit. w = 1 lets an effect move its whole range
+for half a unit of cost (0.5 w ((x - x_prior) / range)^2), w = 100 a tenth of its range.
+The result's ``cost`` stays the targets' alone (comparable across weights); ``prior_cost``
+is the prior's part. The standard errors then come from the stacked Jacobian J (targets
+and prior rows): cov = s^2 (J^T J)^-1, the posterior covariance of that prior, with s^2 =
+2 cost / (m - p) of the targets alone, where p = tr(H) is the fit's effective number of
+parameters, the trace of the hat matrix H = J_t (J^T J)^-1 J_t^T of the targets' rows J_t
+(``effective_parameters``; m - p is a penalised least-squares fit's residual degrees of
+freedom, as in ridge regression and smoothing splines). Without a prior p = n; with one
+p < min(m, n), the prior holding part of every direction. Counting all n would take the
+prior's share of the fit for the targets' and overstate s^2 by (m - p) / (m - n) (every
+standard error by its square root). An effect the targets do not determine gets the
+prior's finite width, s range / sqrt(w), instead of an infinite error; m <= n is then no
+special case (m - p > 0).
 """
 
 from __future__ import annotations
@@ -69,6 +80,9 @@ class FitResult:
     #: The prior's weight (0: none) and its part of the least-squares cost (module docstring).
     prior_weight: float = 0.0
     prior_cost: float = 0.0
+    #: tr(H), the effective number of parameters behind s^2 (n without a prior; module
+    #: docstring); NaN when not computed.
+    effective_parameters: float = math.nan
 
     def table(self) -> list[list[Any]]:
         """One row per target: name, report, ours, ratio, residual."""
@@ -120,6 +134,23 @@ def _coordinate_errors(J: np.ndarray, s2: float) -> np.ndarray:
     var = s2 * (V[:, keep] ** 2 / w[keep]).sum(axis=1)
     var[(np.abs(V[:, ~keep]) > 1e-9).any(axis=1)] = math.inf
     return np.sqrt(var)
+
+
+#: Residual degrees of freedom m - p at or below this are none: s^2 = 1 (m <= n, no prior).
+_DOF_TOL = 1e-9
+
+
+def _effective_parameters(J_targets: np.ndarray, J: np.ndarray) -> float:
+    """tr(H), H = J_t (J^T J)^-1 J_t^T: the targets' rows ``J_targets`` of the stacked
+    Jacobian ``J`` (targets and prior rows), over J's numerical range as
+    :func:`_coordinate_errors`'s."""
+    try:
+        w, V = np.linalg.eigh(J.T @ J)
+    except np.linalg.LinAlgError:
+        return float(J.shape[1])
+    keep = w > max(float(w.max(initial=0.0)), 0.0) * J.shape[1] * np.finfo(float).eps
+    P = J_targets @ V[:, keep]
+    return float(((P ** 2).sum(axis=0) / w[keep]).sum())
 
 
 def _forward_jacobian(fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, r0: np.ndarray,
@@ -234,7 +265,8 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
     r_prior = sol.fun[m:]
     prior_cost = 0.5 * float(r_prior @ r_prior)
     data_cost = max(float(sol.cost) - prior_cost, 0.0)
-    s2 = 2 * data_cost / (m - n) if m > n else 1.0
+    p = _effective_parameters(J[:m], J) if w_prior else float(n)
+    s2 = 2 * data_cost / (m - p) if m - p > _DOF_TOL else 1.0
     se_x = _coordinate_errors(J, s2)
     vals = values_of(sol.x)
     se = {}
@@ -251,7 +283,7 @@ def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,
                      n_evaluations=count[0] + 1, wall_time_s=wall, status=sol.message,
                      start={nm: EFFECTS[nm].from_coord(float(xi))
                             for nm, xi in zip(names, x0, strict=True)},
-                     prior_weight=w_prior, prior_cost=prior_cost)
+                     prior_weight=w_prior, prior_cost=prior_cost, effective_parameters=p)
 
 
 def _prior_weight(w: Any) -> float:
