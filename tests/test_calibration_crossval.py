@@ -338,3 +338,48 @@ def test_the_result_records_the_fits_start():
     r = calibration.fit(tg, effects=NAMES, start=start, prior_weight=1.0,
                         evaluator=_evaluator(A, c, tg))
     assert r.start == pytest.approx(start, rel=1e-12)
+
+
+def test_folds_by_name_are_the_callers_targets():
+    # the caller's own targets (names the registry does not hold) named in the folds
+    A, c, tg = _problem(6, 3, seed=13, x_true=X_TRUE, noise=0.2)
+    ev = _evaluator(A, c, tg)
+    by_exp = calibration.cross_validate(tg, prior_weights=(0.0, 4.0), effects=NAMES,
+                                        evaluator=ev)
+    named = calibration.cross_validate(
+        tg, prior_weights=(0.0, 4.0), effects=NAMES, evaluator=ev,
+        folds={f"exp{k}": [t.name for t in tg if t.experiment == f"exp{k}"]
+               for k in range(3)})
+    assert named.scores == by_exp.scores
+    assert named.left_out_residuals == by_exp.left_out_residuals
+
+
+def test_a_fold_named_target_is_scored_against_the_callers_report():
+    # a caller's Table 6.2 target with its own report value, its fold given by name: the
+    # left-out residual is log(ours / the caller's report), not the registry's 131
+    reg = calibration.targets_named([t.name for t in calibration.FIT_TARGETS[-3:]])
+    mine = tuple(Target(t.name, 2.0 * t.report, t.unit, t.experiment, t.key) for t in reg)
+
+    def ev(targets, values):
+        return {t.name: 100.0 * math.exp(values["plant_blend"]) for t in targets}
+
+    cv = calibration.cross_validate(mine, prior_weights=(0.0,), effects=("plant_blend",),
+                                    evaluator=ev, folds={"a": [mine[0].name],
+                                                         "b": [t.name for t in mine[1:]]})
+    ours = 100.0 * math.exp(cv.fits[0.0, "a"].values["plant_blend"])
+    assert cv.left_out_residuals[0.0][mine[0].name] == pytest.approx(
+        math.log(ours / mine[0].report), rel=1e-12)
+    # a registry Target where the caller's of that name differs is refused, not mixed in
+    with pytest.raises(ValueError, match=r"fold 'a' holds a target "
+                                         r"'table_6_2.shoulder.ktau2dac' other than the "
+                                         r"targets' one"):
+        calibration.cross_validate(mine, prior_weights=(0.0,), effects=("plant_blend",),
+                                   evaluator=ev, folds={"a": [reg[0]], "b": mine[1:]})
+
+
+def test_fold_names_that_repeat_as_text_are_refused():
+    A, c, tg = _problem(6, 3, seed=0, x_true=X_TRUE, noise=0.0)
+    with pytest.raises(ValueError, match=r"fold names \[1, '1'\] repeat '1' as text"):
+        calibration.cross_validate(tg, prior_weights=(0.0,), effects=NAMES,
+                                   evaluator=_evaluator(A, c, tg),
+                                   folds={1: tg[:3], "1": tg[3:]})

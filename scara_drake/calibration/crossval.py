@@ -86,6 +86,31 @@ def _finite_or_inf(x: float) -> float:
     return x if math.isfinite(x) else math.inf
 
 
+def _named_folds(folds: Mapping[str, Sequence[str | Target]], targets: Sequence[Target]
+                 ) -> dict[str, tuple[Target, ...]]:
+    """``folds`` with every member (a name or a Target) resolved to the caller's target of
+    that name: a fold predicts the targets being cross-validated, not the registry's
+    same-named ones (calibration.targets_named), and may name targets the registry does
+    not hold."""
+    by_name = {t.name: t for t in targets}
+    out: dict[str, tuple[Target, ...]] = {}
+    for k, v in folds.items():
+        if str(k) in out:
+            raise ValueError(f"fold names {list(folds)} repeat {str(k)!r} as text")
+        members = []
+        for e in v:
+            name = e.name if isinstance(e, Target) else e
+            if not isinstance(name, str) or name not in by_name:
+                raise ValueError(f"fold {str(k)!r} holds {name!r}, which is not among the "
+                                 "targets")
+            if isinstance(e, Target) and e != by_name[name]:
+                raise ValueError(f"fold {str(k)!r} holds a target {name!r} other than the "
+                                 f"targets' one ({e!r} against {by_name[name]!r})")
+            members.append(by_name[name])
+        out[str(k)] = tuple(members)
+    return out
+
+
 def _cv_task(task: tuple) -> tuple[FitResult, dict[str, float]]:
     """One fold fit and its left-out residuals (module level: picklable for a pool)."""
     train, left, effects, weight, kwargs = task
@@ -106,13 +131,16 @@ def cross_validate(targets: Iterable[str | Target] = FIT_TARGETS, *,
     """Leave-one-fold-out cross-validation of :func:`.fit.fit` over ``prior_weights``.
 
     ``folds``: name -> targets (default :func:`experiment_folds` of ``targets``); they must
-    partition ``targets`` (every target in exactly one fold) and be at least two.
+    partition ``targets`` (every target in exactly one fold) and be at least two. A fold's
+    members are names or Targets of ``targets``, resolved by name to ``targets``' own (the
+    left-out predictions are scored against the caller's report values).
     ``fit_kwargs`` go to every fit (``start``, ``prior``, ``fixed``, ``bounds``,
     ``max_nfev``, ``diff_step``); ``evaluator`` replaces :func:`.targets.evaluate` for the
     fits and the left-out predictions (a process pool needs it picklable). ValueError for
     a bad weight, fewer than two folds, folds that do not partition the targets (a target
     in two folds, in none, or not among the targets; an empty fold), an unknown effect, and
-    a ``prior_weight`` keyword (this function sets it)."""
+    a ``prior_weight`` keyword (this function sets it), a fold's Target other than the
+    targets' of its name, and fold names that repeat as text."""
     if "prior_weight" in fit_kwargs:
         raise ValueError("cross_validate sets fit's 'prior_weight' from prior_weights; got "
                          f"prior_weight={fit_kwargs['prior_weight']!r}")
@@ -121,8 +149,7 @@ def cross_validate(targets: Iterable[str | Target] = FIT_TARGETS, *,
     if not weights or len(set(weights)) != len(weights):
         raise ValueError(f"prior_weights must be distinct and at least one, got "
                          f"{list(prior_weights)!r}")
-    fd = experiment_folds(tg) if folds is None else {
-        str(k): targets_named(v) for k, v in folds.items()}
+    fd = experiment_folds(tg) if folds is None else _named_folds(folds, tg)
     if len(fd) < 2:
         raise ValueError(f"cross-validation needs at least two folds, got {list(fd)}")
     names = [t.name for t in tg]
@@ -131,9 +158,6 @@ def cross_validate(targets: Iterable[str | Target] = FIT_TARGETS, *,
         if not v:
             raise ValueError(f"fold {k!r} is empty")
         for t in v:
-            if t.name not in names:
-                raise ValueError(f"fold {k!r} holds {t.name!r}, which is not among the "
-                                 "targets")
             if t.name in seen:
                 raise ValueError(f"{t.name!r} is in folds {seen[t.name]!r} and {k!r}")
             seen[t.name] = k
