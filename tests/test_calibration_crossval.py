@@ -383,3 +383,74 @@ def test_fold_names_that_repeat_as_text_are_refused():
         calibration.cross_validate(tg, prior_weights=(0.0,), effects=NAMES,
                                    evaluator=_evaluator(A, c, tg),
                                    folds={1: tg[:3], "1": tg[3:]})
+
+
+def test_a_fold_leaving_an_effect_without_targets_keeps_it_at_the_start_or_the_prior():
+    # the elbow mode acts on exp0's targets only: leaving exp0 out, no target sees it
+    A, c, tg = _problem(9, 3, seed=11, x_true=X_TRUE, noise=0.0)
+    fold = np.arange(9) % 3
+    A[fold != 0, 2] = 0.0
+    c = -A @ X_TRUE + 0.1 * np.random.default_rng(1).normal(size=9)
+    ev = _evaluator(A, c, tg)
+    cv = calibration.cross_validate(tg, prior_weights=(0.0, 5.0), effects=NAMES, evaluator=ev)
+    start = EFFECTS["mode_hz_elbow"].start
+    free, held = cv.fits[0.0, "exp0"], cv.fits[5.0, "exp0"]
+    # no prior: the value stays at its start, its error is infinite, the others' finite
+    assert free.values["mode_hz_elbow"] == pytest.approx(start, rel=1e-9)
+    assert math.isinf(free.standard_errors["mode_hz_elbow"])
+    assert all(math.isfinite(free.standard_errors[n]) for n in NAMES[:2])
+    # with the prior: the prior's width s range / sqrt(w), s^2 = 2 cost / (m - tr H)
+    s = math.sqrt(2 * held.cost / (held.n_targets - held.effective_parameters))
+    assert held.standard_errors["mode_hz_elbow"] == pytest.approx(
+        start * s * SCALE[2] / math.sqrt(5.0), rel=1e-6)
+    # the left-out fold is predicted at the closed form: the other two effects' ridge fit
+    # on the other folds, the elbow mode at its start (the prior's centre)
+    tr, left = fold != 0, fold == 0
+    D2 = np.diag(SCALE[:2] ** -2.0)
+    for w in (0.0, 5.0):
+        a = A[tr][:, :2]
+        x = np.append(np.linalg.solve(a.T @ a + w * D2, -a.T @ c[tr] + w * D2 @ X0[:2]),
+                      X0[2])
+        pred = A[left] @ x + c[left]
+        got = [cv.left_out_residuals[w][f"t{i}"] for i in np.flatnonzero(left)]
+        np.testing.assert_allclose(got, pred, atol=1e-6)
+
+
+def test_fixed_effects_and_the_prior_centre_reach_every_fold_fit_and_prediction():
+    # the evaluator needs a fixed effect; the prior centre given by value moves every fit
+    A, c, tg = _problem(6, 3, seed=14, x_true=X_TRUE, noise=0.3)
+    lin = _evaluator(A, c, tg)
+    seen = []
+
+    def ev(targets, values):
+        seen.append(values["viscous_wrist"])
+        return lin(targets, values)
+
+    centre = {"plant_blend": 0.9}
+    cv = calibration.cross_validate(tg, prior_weights=(1e6,), effects=NAMES, evaluator=ev,
+                                    fixed={"viscous_wrist": 0.07}, prior=centre)
+    assert seen and set(seen) == {0.07}
+    for f in cv.folds:
+        assert cv.fits[1e6, f].fixed == {"viscous_wrist": 0.07}
+        assert cv.fits[1e6, f].values["plant_blend"] == pytest.approx(0.9, abs=2e-3)
+
+
+def test_an_evaluator_returning_nan_counts_as_a_factor_e3_miss():
+    A, c, tg = _problem(6, 3, seed=15, x_true=X_TRUE, noise=0.1)
+    lin = _evaluator(A, c, tg)
+
+    def ev(targets, values):
+        return {k: (math.nan if k == "t0" else v) for k, v in lin(targets, values).items()}
+
+    cv = calibration.cross_validate(tg, prior_weights=(0.0,), effects=NAMES, evaluator=ev)
+    assert cv.left_out_residuals[0.0]["t0"] == 3.0
+    assert math.isfinite(cv.scores[0.0]) and cv.fold_score(0.0, "exp0") >= 9.0 / 2
+
+
+def test_a_negative_zero_weight_is_zero():
+    A, c, tg = _problem(6, 3, seed=0, x_true=X_TRUE, noise=0.1)
+    cv = calibration.cross_validate(tg, prior_weights=(-0.0, np.float64(2.0)), effects=NAMES,
+                                    evaluator=_evaluator(A, c, tg))
+    assert [math.copysign(1.0, w) for w in cv.weights] == [1.0, 1.0]
+    assert all(type(w) is float for w in cv.weights)
+    assert math.copysign(1.0, cv.fits[0.0, "exp0"].prior_weight) == 1.0

@@ -290,7 +290,7 @@ def _prior_weight(w: Any) -> float:
     if isinstance(w, bool) or not isinstance(w, int | float | np.integer | np.floating) \
             or not (math.isfinite(w) and w >= 0):
         raise ValueError(f"prior_weight must be a finite number >= 0, got {w!r}")
-    return float(w)
+    return float(w) + 0.0     # -0.0 as 0.0 (a weight printed '-0', a JSON key '-0.0')
 
 
 def _prior_coordinates(names: Sequence[str], prior: Mapping[str, float] | None
