@@ -19,7 +19,8 @@ effects are fitted; the file written then lists it among the values and under
 e.g. the first modes' damping ``mode_damping_shoulder``) beside the default ones.
 ``--starts N`` runs calibration.fit_multistart: N seeded Latin-hypercube starts (``--seed``,
 default 0) within ``--spread`` (default 0.25) of each coordinate's range around the start
-above, on the process pool, and writes the lowest-cost fit; every start's cost is printed.
+above, on the process pool, and writes the fit of the lowest objective (the cost, plus the
+prior's part with ``--prior-weight``); every start's cost (and prior cost) is printed.
 ``--prior-weight W`` fits with calibration.fit's prior of weight W around the effects'
 documented starts (a regularised fit; scripts/crossval_twin.py chooses W); the file
 records it under ``info.prior_weight``.
@@ -70,7 +71,9 @@ def main() -> None:
             spread=args.spread, executor="processes", progress=True,
             max_nfev=args.max_nfev, fixed=fixed, prior_weight=args.prior_weight)
         for k, r in enumerate(runs):
-            print(f"start {k}: cost {r.cost:.4g}, {r.n_evaluations} evaluations, {r.status}; "
+            prior = f" + prior {r.prior_cost:.4g}" if r.prior_weight else ""
+            print(f"start {k}: cost {r.cost:.4g}{prior}, {r.n_evaluations} evaluations, "
+                  f"{r.status}; "
                   f"from " + ", ".join(f"{n}={x:.4g}" for n, x in r.start.items()))
         res = runs[0]
     else:
@@ -87,7 +90,8 @@ def main() -> None:
     print(f"fit wall time: {wall:.1f} s")
     info = {"fixed": ", ".join(fixed)} if fixed else {}
     if args.prior_weight:
-        info.update(prior_weight=args.prior_weight, prior_cost=res.prior_cost)
+        info.update(prior_weight=args.prior_weight, prior_cost=res.prior_cost,
+                    effective_parameters=res.effective_parameters)
     write_twin(args.out, {**res.values, **fixed}, res.standard_errors,
                {**info, "cost": res.cost, "n_parameters": res.n_parameters,
                 "n_targets": res.n_targets, "n_evaluations": res.n_evaluations,
