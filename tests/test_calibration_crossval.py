@@ -77,18 +77,46 @@ def test_a_prior_centre_given_by_value_moves_the_solution_there():
     assert r.values["mode_hz_elbow"] == pytest.approx(EFFECTS["mode_hz_elbow"].start, rel=1e-2)
 
 
-def test_standard_errors_with_a_prior_are_the_stacked_jacobians():
-    A, c, tg = _problem(8, 4, seed=3, x_true=X_TRUE, noise=0.05)
-    w = 2.0
-    r = calibration.fit(tg, effects=NAMES, prior_weight=w, evaluator=_evaluator(A, c, tg))
+def _ridge_errors(A, c, w, values):
+    """Closed form: cov = s^2 (A^T A + w D^2)^-1, s^2 = |A x + c|^2 / (m - tr H) with the hat
+    matrix H = A (A^T A + w D^2)^-1 A^T (penalised least squares' residual degrees of
+    freedom); the log effect's error by its value. Returns (errors, tr H)."""
     x = _ridge(A, c, w)
-    s2 = float(np.sum((A @ x + c) ** 2)) / (8 - 3)
-    cov = s2 * np.linalg.inv(A.T @ A + w * np.diag(SCALE ** -2.0))
-    se = np.sqrt(np.diag(cov))
-    vals = r.values
-    expected = [se[0], se[1], vals["mode_hz_elbow"] * se[2]]   # the log effect's by its value
+    inv = np.linalg.inv(A.T @ A + w * np.diag(SCALE ** -2.0))
+    p = float(np.trace(A @ inv @ A.T))
+    s2 = float(np.sum((A @ x + c) ** 2)) / (len(c) - p)
+    se = np.sqrt(np.diag(s2 * inv))
+    return [se[0], se[1], values["mode_hz_elbow"] * se[2]], p
+
+
+@pytest.mark.parametrize("w", [2.0, 200.0])
+def test_standard_errors_with_a_prior_are_the_stacked_jacobians(w):
+    A, c, tg = _problem(8, 4, seed=3, x_true=X_TRUE, noise=0.05)
+    r = calibration.fit(tg, effects=NAMES, prior_weight=w, evaluator=_evaluator(A, c, tg))
+    expected, p = _ridge_errors(A, c, w, r.values)
+    assert 0 < p < 3 and r.effective_parameters == pytest.approx(p, rel=1e-6)
     got = [r.standard_errors[n] for n in NAMES]
     np.testing.assert_allclose(got, expected, rtol=1e-4)
+
+
+def test_a_prior_with_fewer_targets_than_effects_has_the_closed_form_errors():
+    # m = 2 < n = 3: no m - n degrees of freedom, but m - tr H > 0 with the prior
+    A, c, tg = _problem(2, 2, seed=12, x_true=X_TRUE, noise=0.2)
+    r = calibration.fit(tg, effects=NAMES, prior_weight=3.0, evaluator=_evaluator(A, c, tg))
+    expected, p = _ridge_errors(A, c, 3.0, r.values)
+    assert 0 < p < 2 and r.effective_parameters == pytest.approx(p, rel=1e-6)
+    np.testing.assert_allclose([r.standard_errors[n] for n in NAMES], expected, rtol=1e-4)
+
+
+def test_without_a_prior_the_degrees_of_freedom_stay_m_minus_n():
+    A, c, tg = _problem(8, 4, seed=3, x_true=X_TRUE, noise=0.05)
+    r = calibration.fit(tg, effects=NAMES, evaluator=_evaluator(A, c, tg))
+    x = _ridge(A, c, 0.0)
+    s2 = float(np.sum((A @ x + c) ** 2)) / (8 - 3)
+    se = np.sqrt(np.diag(s2 * np.linalg.inv(A.T @ A)))
+    expected = [se[0], se[1], r.values["mode_hz_elbow"] * se[2]]
+    np.testing.assert_allclose([r.standard_errors[n] for n in NAMES], expected, rtol=1e-4)
+    assert r.effective_parameters == 3.0
 
 
 def test_a_prior_determines_what_the_targets_do_not():
@@ -310,3 +338,119 @@ def test_the_result_records_the_fits_start():
     r = calibration.fit(tg, effects=NAMES, start=start, prior_weight=1.0,
                         evaluator=_evaluator(A, c, tg))
     assert r.start == pytest.approx(start, rel=1e-12)
+
+
+def test_folds_by_name_are_the_callers_targets():
+    # the caller's own targets (names the registry does not hold) named in the folds
+    A, c, tg = _problem(6, 3, seed=13, x_true=X_TRUE, noise=0.2)
+    ev = _evaluator(A, c, tg)
+    by_exp = calibration.cross_validate(tg, prior_weights=(0.0, 4.0), effects=NAMES,
+                                        evaluator=ev)
+    named = calibration.cross_validate(
+        tg, prior_weights=(0.0, 4.0), effects=NAMES, evaluator=ev,
+        folds={f"exp{k}": [t.name for t in tg if t.experiment == f"exp{k}"]
+               for k in range(3)})
+    assert named.scores == by_exp.scores
+    assert named.left_out_residuals == by_exp.left_out_residuals
+
+
+def test_a_fold_named_target_is_scored_against_the_callers_report():
+    # a caller's Table 6.2 target with its own report value, its fold given by name: the
+    # left-out residual is log(ours / the caller's report), not the registry's 131
+    reg = calibration.targets_named([t.name for t in calibration.FIT_TARGETS[-3:]])
+    mine = tuple(Target(t.name, 2.0 * t.report, t.unit, t.experiment, t.key) for t in reg)
+
+    def ev(targets, values):
+        return {t.name: 100.0 * math.exp(values["plant_blend"]) for t in targets}
+
+    cv = calibration.cross_validate(mine, prior_weights=(0.0,), effects=("plant_blend",),
+                                    evaluator=ev, folds={"a": [mine[0].name],
+                                                         "b": [t.name for t in mine[1:]]})
+    ours = 100.0 * math.exp(cv.fits[0.0, "a"].values["plant_blend"])
+    assert cv.left_out_residuals[0.0][mine[0].name] == pytest.approx(
+        math.log(ours / mine[0].report), rel=1e-12)
+    # a registry Target where the caller's of that name differs is refused, not mixed in
+    with pytest.raises(ValueError, match=r"fold 'a' holds a target "
+                                         r"'table_6_2.shoulder.ktau2dac' other than the "
+                                         r"targets' one"):
+        calibration.cross_validate(mine, prior_weights=(0.0,), effects=("plant_blend",),
+                                   evaluator=ev, folds={"a": [reg[0]], "b": mine[1:]})
+
+
+def test_fold_names_that_repeat_as_text_are_refused():
+    A, c, tg = _problem(6, 3, seed=0, x_true=X_TRUE, noise=0.0)
+    with pytest.raises(ValueError, match=r"fold names \[1, '1'\] repeat '1' as text"):
+        calibration.cross_validate(tg, prior_weights=(0.0,), effects=NAMES,
+                                   evaluator=_evaluator(A, c, tg),
+                                   folds={1: tg[:3], "1": tg[3:]})
+
+
+def test_a_fold_leaving_an_effect_without_targets_keeps_it_at_the_start_or_the_prior():
+    # the elbow mode acts on exp0's targets only: leaving exp0 out, no target sees it
+    A, c, tg = _problem(9, 3, seed=11, x_true=X_TRUE, noise=0.0)
+    fold = np.arange(9) % 3
+    A[fold != 0, 2] = 0.0
+    c = -A @ X_TRUE + 0.1 * np.random.default_rng(1).normal(size=9)
+    ev = _evaluator(A, c, tg)
+    cv = calibration.cross_validate(tg, prior_weights=(0.0, 5.0), effects=NAMES, evaluator=ev)
+    start = EFFECTS["mode_hz_elbow"].start
+    free, held = cv.fits[0.0, "exp0"], cv.fits[5.0, "exp0"]
+    # no prior: the value stays at its start, its error is infinite, the others' finite
+    assert free.values["mode_hz_elbow"] == pytest.approx(start, rel=1e-9)
+    assert math.isinf(free.standard_errors["mode_hz_elbow"])
+    assert all(math.isfinite(free.standard_errors[n]) for n in NAMES[:2])
+    # with the prior: the prior's width s range / sqrt(w), s^2 = 2 cost / (m - tr H)
+    s = math.sqrt(2 * held.cost / (held.n_targets - held.effective_parameters))
+    assert held.standard_errors["mode_hz_elbow"] == pytest.approx(
+        start * s * SCALE[2] / math.sqrt(5.0), rel=1e-6)
+    # the left-out fold is predicted at the closed form: the other two effects' ridge fit
+    # on the other folds, the elbow mode at its start (the prior's centre)
+    tr, left = fold != 0, fold == 0
+    D2 = np.diag(SCALE[:2] ** -2.0)
+    for w in (0.0, 5.0):
+        a = A[tr][:, :2]
+        x = np.append(np.linalg.solve(a.T @ a + w * D2, -a.T @ c[tr] + w * D2 @ X0[:2]),
+                      X0[2])
+        pred = A[left] @ x + c[left]
+        got = [cv.left_out_residuals[w][f"t{i}"] for i in np.flatnonzero(left)]
+        np.testing.assert_allclose(got, pred, atol=1e-6)
+
+
+def test_fixed_effects_and_the_prior_centre_reach_every_fold_fit_and_prediction():
+    # the evaluator needs a fixed effect; the prior centre given by value moves every fit
+    A, c, tg = _problem(6, 3, seed=14, x_true=X_TRUE, noise=0.3)
+    lin = _evaluator(A, c, tg)
+    seen = []
+
+    def ev(targets, values):
+        seen.append(values["viscous_wrist"])
+        return lin(targets, values)
+
+    centre = {"plant_blend": 0.9}
+    cv = calibration.cross_validate(tg, prior_weights=(1e6,), effects=NAMES, evaluator=ev,
+                                    fixed={"viscous_wrist": 0.07}, prior=centre)
+    assert seen and set(seen) == {0.07}
+    for f in cv.folds:
+        assert cv.fits[1e6, f].fixed == {"viscous_wrist": 0.07}
+        assert cv.fits[1e6, f].values["plant_blend"] == pytest.approx(0.9, abs=2e-3)
+
+
+def test_an_evaluator_returning_nan_counts_as_a_factor_e3_miss():
+    A, c, tg = _problem(6, 3, seed=15, x_true=X_TRUE, noise=0.1)
+    lin = _evaluator(A, c, tg)
+
+    def ev(targets, values):
+        return {k: (math.nan if k == "t0" else v) for k, v in lin(targets, values).items()}
+
+    cv = calibration.cross_validate(tg, prior_weights=(0.0,), effects=NAMES, evaluator=ev)
+    assert cv.left_out_residuals[0.0]["t0"] == 3.0
+    assert math.isfinite(cv.scores[0.0]) and cv.fold_score(0.0, "exp0") >= 9.0 / 2
+
+
+def test_a_negative_zero_weight_is_zero():
+    A, c, tg = _problem(6, 3, seed=0, x_true=X_TRUE, noise=0.1)
+    cv = calibration.cross_validate(tg, prior_weights=(-0.0, np.float64(2.0)), effects=NAMES,
+                                    evaluator=_evaluator(A, c, tg))
+    assert [math.copysign(1.0, w) for w in cv.weights] == [1.0, 1.0]
+    assert all(type(w) is float for w in cv.weights)
+    assert math.copysign(1.0, cv.fits[0.0, "exp0"].prior_weight) == 1.0
