@@ -704,9 +704,9 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
            f"cost {fit['cost']:.4g}, {fit['n_evaluations']} evaluations: {fit['status']}; "
            f"start: {fit.get('start', 'not recorded')}; "
            + (f"prior: weight {fit['prior_weight']:g} around the effects' documented "
-              f"starts, chosen by cross-validation within the fitted targets, prior cost "
-              f"{fit.get('prior_cost', float('nan')):.3g}" if fit.get("prior_weight")
-              else "no prior") + ") and "
+              f"starts ({fit.get('prior_choice', 'how it was chosen is not recorded')}), "
+              f"prior cost {fit.get('prior_cost', float('nan')):.3g}"
+              if fit.get("prior_weight") else "no prior") + ") and "
            "shipped as data (scara_drake/calibration/twin.toml); the tables below run it. "
            "The effects: amplifier Ktau2dac per joint (Table 6.2), the plant between Table "
            "2.2's columns, the first flexible mode per joint (Figs. 6.1-6.3), and Coulomb + "

@@ -4,7 +4,7 @@ scara_drake/calibration/twin.toml; prints the residual table and the wall time.
     PYTHONPATH=. python scripts/fit_twin.py [--max-nfev N] [--out FILE] [--fresh]
                                            [--stick-slip OMEGA_H] [--with EFFECT ...]
                                            [--starts N [--seed S] [--spread X]]
-                                           [--prior-weight W]
+                                           [--prior-weight W [--prior-choice TEXT]]
 
 The effects of calibration.DEFAULT_FIT_EFFECTS are fitted (Ktau2dac, plant blend, first
 modes, joint Coulomb and viscous friction; not the optional Stribeck peak). The start is
@@ -23,7 +23,8 @@ above, on the process pool, and writes the fit of the lowest objective (the cost
 prior's part with ``--prior-weight``); every start's cost (and prior cost) is printed.
 ``--prior-weight W`` fits with calibration.fit's prior of weight W around the effects'
 documented starts (a regularised fit; scripts/crossval_twin.py chooses W); the file
-records it under ``info.prior_weight``.
+records it under ``info.prior_weight``, and ``--prior-choice TEXT`` (how W was chosen, e.g.
+the cross-validation that chose it) under ``info.prior_choice``, which the report prints.
 """
 
 from __future__ import annotations
@@ -49,7 +50,11 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--spread", type=float, default=0.25)
     ap.add_argument("--prior-weight", type=float, default=0.0, metavar="W")
+    ap.add_argument("--prior-choice", default=None, metavar="TEXT",
+                    help="how the prior weight was chosen (recorded in the file)")
     args = ap.parse_args()
+    if args.prior_choice is not None and not args.prior_weight:
+        ap.error("--prior-choice needs --prior-weight W > 0")
     bad = [e for e in args.extra if e not in calibration.OPTIONAL_EFFECTS]
     if bad:
         ap.error(f"--with takes optional effects {list(calibration.OPTIONAL_EFFECTS)}, got "
@@ -92,6 +97,8 @@ def main() -> None:
     if args.prior_weight:
         info.update(prior_weight=args.prior_weight, prior_cost=res.prior_cost,
                     effective_parameters=res.effective_parameters)
+        if args.prior_choice:
+            info["prior_choice"] = args.prior_choice
     write_twin(args.out, {**res.values, **fixed}, res.standard_errors,
                {**info, "cost": res.cost, "n_parameters": res.n_parameters,
                 "n_targets": res.n_targets, "n_evaluations": res.n_evaluations,

@@ -186,13 +186,20 @@ def test_the_twin_section_names_the_shipped_twins_prior(tmp_path, monkeypatch):
 
     info = calibration.load_twin()["info"]
     text = _twin_section_text(tmp_path, monkeypatch, calibration.TWIN_FILE)
-    assert (f"prior: weight {info['prior_weight']:g} around the effects' documented starts"
-            in text)
+    assert (f"prior: weight {info['prior_weight']:g} around the effects' documented starts "
+            f"({info['prior_choice']})" in text)
+    assert "cross-validation" in info["prior_choice"]
     assert f"prior cost {info['prior_cost']:.3g}" in text
     assert f"cost {info['cost']:.4g}" in text
     # a twin file without a prior (the earlier fits) says so
     d = calibration.load_twin()
-    bare = {k: v for k, v in d["info"].items() if k not in ("prior_weight", "prior_cost")}
+    chosen = {k: v for k, v in d["info"].items() if k != "prior_choice"}
+    f = tmp_path / "unrecorded.toml"
+    calibration.twin.write_twin(f, d["values"], d["standard_errors"], chosen)
+    text = _twin_section_text(tmp_path, monkeypatch, f)
+    assert "documented starts (how it was chosen is not recorded)" in text
+    bare = {k: v for k, v in d["info"].items()
+            if k not in ("prior_weight", "prior_cost", "prior_choice")}
     f = tmp_path / "bare.toml"
     calibration.twin.write_twin(f, d["values"], d["standard_errors"], bare)
     text = _twin_section_text(tmp_path, monkeypatch, f)
