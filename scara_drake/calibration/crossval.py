@@ -21,7 +21,6 @@ executor; the result does not depend on the executor.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -31,6 +30,7 @@ import numpy as np
 from ..analysis.sweeps import ExecutorLike, map_tasks
 from .effects import check_available
 from .fit import DEFAULT_FIT_EFFECTS, FitResult, _prior_weight, fit
+from .multistart import _cost_key
 from .targets import FIT_TARGETS, Target, evaluate, residual, targets_named
 
 __all__ = ["CrossValidation", "cross_validate", "experiment_folds"]
@@ -64,7 +64,7 @@ class CrossValidation:
     @property
     def best_weight(self) -> float:
         """The weight with the lowest score (the smaller weight on a tie)."""
-        return min(self.weights, key=lambda w: (_finite_or_inf(self.scores[w]), w))
+        return min(self.weights, key=lambda w: (_cost_key(self.scores[w]), w))
 
     def table(self) -> list[list[Any]]:
         """Rows [weight, score, mean fitted cost per fold, fold with the worst prediction]."""
@@ -80,10 +80,6 @@ class CrossValidation:
         ``weight`` on the other folds."""
         res = self.left_out_residuals[weight]
         return float(np.mean([res[n] ** 2 for n in self.fold_targets[fold]]))
-
-
-def _finite_or_inf(x: float) -> float:
-    return x if math.isfinite(x) else math.inf
 
 
 def _named_folds(folds: Mapping[str, Sequence[str | Target]], targets: Sequence[Target]

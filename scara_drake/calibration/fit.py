@@ -121,16 +121,24 @@ def _progress(enabled: bool | None) -> Callable[[str], None]:
     return (lambda s: print(s, file=sys.stderr, flush=True)) if on else (lambda s: None)
 
 
+def _normal_eigen(J: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Eigenvalues w and vectors V of J^T J and the mask of those above its rounding (J's
+    numerical range); None when the decomposition fails."""
+    try:
+        w, V = np.linalg.eigh(J.T @ J)
+    except np.linalg.LinAlgError:
+        return None
+    return w, V, w > max(float(w.max(initial=0.0)), 0.0) * J.shape[1] * np.finfo(float).eps
+
+
 def _coordinate_errors(J: np.ndarray, s2: float) -> np.ndarray:
     """sqrt(diag(s^2 (J^T J)^-1)) over J's numerical range; infinite for a coordinate with a
     part in J's null space, which the targets do not determine (a pseudo-inverse would give
     it a standard error of 0)."""
-    n = J.shape[1]
-    try:
-        w, V = np.linalg.eigh(J.T @ J)
-    except np.linalg.LinAlgError:
-        return np.full(n, math.inf)
-    keep = w > max(float(w.max(initial=0.0)), 0.0) * n * np.finfo(float).eps
+    eig = _normal_eigen(J)
+    if eig is None:
+        return np.full(J.shape[1], math.inf)
+    w, V, keep = eig
     var = s2 * (V[:, keep] ** 2 / w[keep]).sum(axis=1)
     var[(np.abs(V[:, ~keep]) > 1e-9).any(axis=1)] = math.inf
     return np.sqrt(var)
@@ -144,11 +152,10 @@ def _effective_parameters(J_targets: np.ndarray, J: np.ndarray) -> float:
     """tr(H), H = J_t (J^T J)^-1 J_t^T: the targets' rows ``J_targets`` of the stacked
     Jacobian ``J`` (targets and prior rows), over J's numerical range as
     :func:`_coordinate_errors`'s."""
-    try:
-        w, V = np.linalg.eigh(J.T @ J)
-    except np.linalg.LinAlgError:
+    eig = _normal_eigen(J)
+    if eig is None:
         return float(J.shape[1])
-    keep = w > max(float(w.max(initial=0.0)), 0.0) * J.shape[1] * np.finfo(float).eps
+    w, V, keep = eig
     P = J_targets @ V[:, keep]
     return float(((P ** 2).sum(axis=0) / w[keep]).sum())
 
@@ -308,7 +315,7 @@ def _prior_coordinates(names: Sequence[str], prior: Mapping[str, float] | None
         if not (ok and math.isfinite(v) and e.low <= v <= e.high):
             raise ValueError(f"prior centre of {nm!r} = {v!r} outside its physical range "
                              f"[{e.low}, {e.high}]")
-        lo, hi = sorted((e.to_coord(e.low), e.to_coord(e.high)))
+        lo, hi = e.coord_bounds
         centre.append(e.to_coord(float(v)))
         scale.append(hi - lo)
     return np.array(centre), np.array(scale)
