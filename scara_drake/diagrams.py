@@ -78,6 +78,7 @@ from .systems.pd import make_integrator_gate
 from .systems.planner import PLANNER_OUTPUTS, make_reference_source
 from .systems.plant import add_scara, make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
+from .systems.stiffness import make_joint_stiffness
 from .systems.velocity import initialize_differentiator, initialize_observer
 from .systems.vertical import initialize_vertical_pd, make_vertical_pd
 from .trajectory import motion_end, resolve_motion
@@ -491,26 +492,48 @@ def _add_actuation(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant,
 
 
 def _add_joint_friction(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant):
-    """The arm's ``joint_friction`` (section 8.2, :mod:`scara_drake.systems.friction`) fed
-    by the plant's state into its applied generalized force, beside the disturbance
+    """The arm's ``joint_friction`` (section 8.2, :mod:`scara_drake.systems.friction`) and
+    the wires' ``joint_stiffness`` (section 2.1, :mod:`scara_drake.systems.stiffness`),
+    fed by the plant's state into its applied generalized force, beside the disturbance
     (``joint_friction_sum``). Returns the port the disturbance drives (the plant's own
-    input without friction)."""
+    input without friction and wires)."""
     applied = plant.get_applied_generalized_force_input_port()
-    if loop.config.joint_friction is None:
+    loads = _joint_loads(b, loop, plant)
+    if not loads:
         return applied
-    ix = scara_indices(plant)
-    fr = b.AddSystem(make_joint_friction(loop.config.joint_friction,
-                                         n_positions=plant.num_positions(),
-                                         n_velocities=plant.num_velocities(),
-                                         v_index=ix.v_revolute, period=loop.period))
-    b.Connect(plant.get_state_output_port(), fr.GetInputPort("state"))
-    if loop.config.vertical.mode != "clamped":      # the disturbance enters the actuation
-        b.Connect(fr.GetOutputPort("tau"), applied)
+    clamped = loop.config.vertical.mode == "clamped"   # else the disturbance enters the
+    if len(loads) == 1 and not clamped:                # actuation
+        b.Connect(loads[0], applied)
         return None
-    total = b.AddNamedSystem("joint_friction_sum", Adder(2, plant.num_velocities()))
-    b.Connect(fr.GetOutputPort("tau"), total.get_input_port(0))
+    total = b.AddNamedSystem("joint_friction_sum",
+                             Adder(len(loads) + int(clamped), plant.num_velocities()))
+    for k, port in enumerate(loads):
+        b.Connect(port, total.get_input_port(k))
     b.Connect(total.get_output_port(0), applied)
-    return total.get_input_port(1)
+    return total.get_input_port(len(loads)) if clamped else None
+
+
+def _joint_loads(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant) -> list[OutputPort]:
+    """The outputs of ``joint_friction`` and ``joint_stiffness`` (those configured), each
+    fed by the plant's state; the wires' neutral defaults to the motion's start."""
+    ix, cfg, out = scara_indices(plant), loop.config, []
+    if cfg.joint_friction is not None:
+        fr = b.AddSystem(make_joint_friction(cfg.joint_friction,
+                                             n_positions=plant.num_positions(),
+                                             n_velocities=plant.num_velocities(),
+                                             v_index=ix.v_revolute, period=loop.period))
+        b.Connect(plant.get_state_output_port(), fr.GetInputPort("state"))
+        out.append(fr.GetOutputPort("tau"))
+    if cfg.joint_stiffness is not None:
+        q0 = None if cfg.joint_stiffness.neutral is not None else \
+            np.asarray(loop.motion.evaluate(0.0)[0], dtype=float)
+        w = b.AddSystem(make_joint_stiffness(cfg.joint_stiffness, neutral=q0,
+                                             n_positions=plant.num_positions(),
+                                             n_velocities=plant.num_velocities(),
+                                             q_index=ix.q_revolute, v_index=ix.v_revolute))
+        b.Connect(plant.get_state_output_port(), w.get_input_port(0))
+        out.append(w.get_output_port(0))
+    return out
 
 
 def _compensated(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort]) -> OutputPort:

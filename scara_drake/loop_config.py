@@ -52,6 +52,7 @@ from .systems.arm_blocks import ArmHardware
 from .systems.flexible import FlexibleMode, FlexibleModel
 from .systems.friction import JointFriction
 from .systems.inner_loops import INNER_LOOPS
+from .systems.stiffness import JointStiffness
 from .systems.vertical import TABLE_N1_GAINS, VerticalPdGains
 from .trajectory import MoveSequence, PointToPoint, resolve_motion
 
@@ -282,6 +283,9 @@ class LoopConfig:
     decoupler_friction: JointFriction | None = _doc(
         None, "the friction model the decoupler compensates, on the reference velocity "
         "(a JointFriction; None: no compensation)")
+    joint_stiffness: JointStiffness | None = _doc(
+        None, "the wires' spring torque per joint in the plant, -k (q - q0), not "
+        "compensated (a JointStiffness, q0 None: the motion's start; None: no wires)")
 
     def __post_init__(self) -> None:
         if isinstance(self.plant_params, Arm) or isinstance(self.model_params, Arm):
@@ -321,6 +325,10 @@ class LoopConfig:
             if f is not None and not isinstance(f, JointFriction):
                 raise FieldError(name, type(f).__name__, "must be a JointFriction or None",
                                  fmt="{name} {rule}, got {value}")
+        w = self.joint_stiffness
+        if w is not None and not isinstance(w, JointStiffness):
+            raise FieldError("joint_stiffness", type(w).__name__,
+                             "must be a JointStiffness or None", fmt="{name} {rule}, got {value}")
         self._check_combinations()
 
     def _check_arm(self) -> None:
@@ -346,6 +354,9 @@ class LoopConfig:
                 raise FieldError(name, type(getattr(self, name)).__name__,
                                  "is the SCARA's (section 8.2): an Arm's loop has none",
                                  fmt=_ARM_FMT)
+        if self.joint_stiffness is not None:
+            raise FieldError("joint_stiffness", "JointStiffness", "is the SCARA's (section "
+                             "2.1, its wires): an Arm's loop has none", fmt=_ARM_FMT)
         _bool(self, "log")
         bound = _number(self, "error_bound_rad", positive=True)
         if not math.isfinite(bound):
@@ -406,7 +417,7 @@ class LoopConfig:
         names (errors name them so)."""
         valid = set(_FLAT) | set(_KEYWORDS) | {"plant_params", "model_params", "gains",
                                                 "fused", "joint_friction",
-                                                "decoupler_friction"}
+                                                "decoupler_friction", "joint_stiffness"}
         unknown = set(keywords) - valid
         if unknown:
             raise ValueError(f"unknown option(s) {sorted(unknown)}; valid: "
@@ -645,7 +656,7 @@ def _data(value: Any, *, strict: bool, where: str = "") -> Any:
     if isinstance(value, PointToPoint | LoopConfig | FlexibleModel | FlexibleMode
                   | ScaraParameters | OuterLoopGains | DecentralizedGains | VerticalPdGains
                   | DCMotorParameters | HardwareConfig | InnerLoopConfig | ActuatorConfig
-                  | VerticalConfig | JointFriction):
+                  | VerticalConfig | JointFriction | JointStiffness):
         out = {"type": "PointToPoint"} if isinstance(value, PointToPoint) else {}
         for f in _fields(value):
             v = getattr(value, f.name)
@@ -666,7 +677,8 @@ def _data(value: Any, *, strict: bool, where: str = "") -> Any:
 #: depends on the table or the outer loop).
 _TABLES = {"plant_params": ScaraParameters, "model_params": ScaraParameters,
            "motor": DCMotorParameters, "flexible": FlexibleModel,
-           "joint_friction": JointFriction, "decoupler_friction": JointFriction}
+           "joint_friction": JointFriction, "decoupler_friction": JointFriction,
+           "joint_stiffness": JointStiffness}
 
 
 def _show(value: Any) -> str:

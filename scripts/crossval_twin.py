@@ -4,7 +4,10 @@ fit the rest at each prior weight, score the left-out predictions; prints the sc
 per-fold table and the wall time, and writes them as JSON.
 
     PYTHONPATH=. python scripts/crossval_twin.py [--weights W ...] [--max-nfev N]
-                                                 [--out FILE]
+                                                 [--with EFFECT ...] [--out FILE]
+
+``--with`` adds optional effects (calibration.OPTIONAL_EFFECTS) to the fitted ones, as
+fit_twin.py's: the scores then compare that model with the default one.
 
 Every fold fit starts at the effects' documented starts (calibration/effects.py), which
 are also the prior's centre; no held-out target (calibration.VALIDATION_TARGETS) is
@@ -24,11 +27,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--weights", type=float, nargs="+", default=[0.0, 10.0, 100.0])
     ap.add_argument("--max-nfev", type=int, default=10)
+    ap.add_argument("--with", dest="extra", nargs="+", default=[], metavar="EFFECT",
+                    help="optional effects to fit beside calibration.DEFAULT_FIT_EFFECTS")
     ap.add_argument("--out", default="crossval_twin.json")
     args = ap.parse_args()
+    bad = [e for e in args.extra if e not in calibration.OPTIONAL_EFFECTS]
+    if bad:
+        ap.error(f"--with takes optional effects {list(calibration.OPTIONAL_EFFECTS)}, got "
+                 f"{bad}")
+    effects = tuple(calibration.DEFAULT_FIT_EFFECTS) + tuple(dict.fromkeys(args.extra))
     t0 = time.perf_counter()
     cv = calibration.cross_validate(prior_weights=args.weights, max_nfev=args.max_nfev,
-                                    executor="processes", progress=True)
+                                    effects=effects, executor="processes", progress=True)
     wall = time.perf_counter() - t0
     print(f"{'weight':>8s} {'score':>8s} {'fitted cost':>12s}  worst fold")
     for w, score, fitted, worst in cv.table():
@@ -42,6 +52,7 @@ def main() -> None:
         json.dump({"weights": list(cv.weights), "scores": {str(w): s for w, s in
                                                             cv.scores.items()},
                    "best_weight": cv.best_weight, "max_nfev": args.max_nfev,
+                   "effects": list(effects),
                    "wall_time_s": round(wall, 1),
                    "fold_scores": {f: {str(w): cv.fold_score(w, f) for w in cv.weights}
                                    for f in cv.folds},

@@ -81,7 +81,8 @@ def test_plant_blend_is_a_linear_coordinate_on_zero_to_one():
     assert (e.start, e.low, e.high, e.log, e.group) == (0.5, 0.0, 1.0, False, "plant")
     assert e.to_coord(0.3) == 0.3 and e.from_coord(0.8) == 0.8
     assert e.coord_bounds == (0.0, 1.0)
-    assert len(eff.EFFECTS) == 3 + 1 + 6 + 6 + 4 + 1 + 3  # + optional Stribeck, stick-slip, damping
+    assert len(eff.EFFECTS) == 3 + 1 + 6 + 6 + 4 + 1 + 3 + 3  # + optional Stribeck, stick-slip,
+    # damping, wires
 
 
 def test_log_coordinate_is_the_log_of_the_value_over_its_start():
@@ -242,7 +243,7 @@ def test_stribeck_effects_by_hand():
         _same(e, eff.EFFECTS[e.name])
         assert (e.unit, e.source) == (eff.EFFECTS[e.name].unit, eff.EFFECTS[e.name].source)
     assert eff.OPTIONAL_EFFECTS == tuple(e.name for e in got) + ("stick_slip",) + tuple(
-        f"mode_damping_{n}" for n in joints)
+        f"mode_damping_{n}" for n in joints) + tuple(f"wire_{n}" for n in joints)
 
 
 def test_friction_cap_is_app_d_push_or_the_rk2_cap():

@@ -31,6 +31,7 @@ from scara_drake.loop_config import (
 from scara_drake.parameters import ScaraParameters
 from scara_drake.systems.actuators import DCMotorParameters
 from scara_drake.systems.friction import JointFriction
+from scara_drake.systems.stiffness import JointStiffness
 from scara_drake.systems.vertical import TABLE_N1_GAINS
 from scara_drake.trajectory import motion
 
@@ -101,6 +102,9 @@ SAMPLES = {
     "decoupler_friction": (["--decoupler-friction", '{"fv": [0.1, 0.2, 0.3]}'],
                            lambda: LoopConfig(decoupler_friction=JointFriction(
                                fv=(0.1, 0.2, 0.3)))),
+    "joint_stiffness": (["--joint-stiffness", '{"stiffness": [0.3, 0.1, 0.02]}'],
+                        lambda: LoopConfig(joint_stiffness=JointStiffness(
+                            stiffness=(0.3, 0.1, 0.02)))),
 }
 
 

@@ -80,6 +80,20 @@ Groups (see :data:`EFFECTS`):
     (omega h = 2). The robot's pre-sliding stiffness is not measured on any page; the
     value is the numerical bound, as the wrist's Coulomb cap is. A fit holds it
     ``fixed`` (``scripts/fit_twin.py --stick-slip 1``): at 0 the law switches.
+* ``wires``: the wires across each joint (section 2.1: the stoppers are there so that the
+  links "cannot rotate infinitely which prevents the electrical wires to brake"; section
+  2.2: the SolidEdge model "does not contain wires"), a linear spring per joint in the
+  plant, ``wire_<joint>`` = k [N m/rad] of
+  :class:`~scara_drake.systems.stiffness.JointStiffness` (``build_closed_loop(
+  joint_stiffness=...)``), relaxed at the motion's start; the decoupler does not know it.
+  Optional (:data:`OPTIONAL_EFFECTS`), start 0 (no wires). Bounds [0, (1 - 10^(-4/20))
+  (2 pi 1 Hz)^2 min_q M_jj]: a spring raises |1 / (M s^2 + k)| over the rigid 1 / (M s^2)
+  by 1 / (1 - k / (M w^2)), and section 6.1 finds the decoupled spectra within 4 dB of
+  1/s^2 from 1 Hz: 3.56, 2.65, 0.36 N m/rad on :data:`MIN_DIAGONAL_INERTIA` (the same
+  4 dB as the viscous bound). At the bound the spring's corner sqrt(k / M) / (2 pi) is
+  sqrt(0.369) = 0.61 Hz on the smallest inertia (lower on the others): Table I's loop
+  analysis leaves the wires out (:func:`~scara_drake.calibration.targets.tune_twin` says
+  by how much that matters).
 """
 
 from __future__ import annotations
@@ -217,6 +231,22 @@ def friction_cap(name: str) -> float:
     return min(APP_D_SMALLEST_FORCE_N[name] * APP_D_RADIUS_M, RK2_COULOMB_CAP[name])
 
 
+#: 4 dB of section 6.1 for a spring: k / (M w^2) where 1 / (1 - x) = 10^(4/20).
+SPECTRA_4DB_SPRING_RATIO = 1.0 - 10.0 ** (-4.0 / 20.0)
+
+
+def wire_cap(name: str) -> float:
+    """The bound of joint ``name``'s wire stiffness [N m/rad] (module docstring)."""
+    return SPECTRA_4DB_SPRING_RATIO * (2.0 * math.pi) ** 2 * MIN_DIAGONAL_INERTIA[name]
+
+
+def _wires() -> list[Effect]:
+    return [Effect(f"wire_{name}", "wires", 0.0, 0.0, wire_cap(name), "N m/rad",
+                   "sections 2.1 (the wires and stoppers), 2.2, 6.1 (4 dB from 1 Hz)",
+                   log=False)
+            for name in REVOLUTE_JOINTS]
+
+
 def _stribeck() -> list[Effect]:
     out = [Effect(f"stribeck_{name}", "friction", 0.0, 0.0, 1.0,
                   "0 no peak (fs = fc) .. 1 fs at the cap of fc",
@@ -238,12 +268,12 @@ def _stick_slip() -> list[Effect]:
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
     _ktau() + [Effect("plant_blend", "plant", 0.5, 0.0, 1.0,
                       "0 SolidEdge .. 1 spectra fit", "Table 2.2; ch. 6 summary", log=False)]
-    + _flex() + _friction() + _stribeck() + _stick_slip() + _damping())}
+    + _flex() + _friction() + _stribeck() + _stick_slip() + _damping() + _wires())}
 
-#: The effects a fit leaves out unless asked for (the Stribeck peak, the stick-slip law and
-#: the first modes' damping, module docstring).
+#: The effects a fit leaves out unless asked for (the Stribeck peak, the stick-slip law,
+#: the first modes' damping and the wires, module docstring).
 OPTIONAL_EFFECTS: tuple[str, ...] = tuple(e.name for e in _stribeck() + _stick_slip()
-                                          + _damping())
+                                          + _damping() + _wires())
 
 
 def friction_available() -> bool:

@@ -237,7 +237,10 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
     Joint friction is left out of this linear analysis: its Coulomb part is not linear, and
     its viscous part within its bound (:mod:`.effects`) shifts the phase at the lowest
     crossover (about 2.6 Hz, the elbow) by atan(fv / (M w)) <= atan(1.41 / (0.18 * 16.3))
-    = 26 deg only at the bound; the fitted twin's (twin.toml) is far below."""
+    = 26 deg only at the bound; the fitted twin's (twin.toml) is far below. The wires'
+    spring (``wire_<joint>``) too: it scales the rigid plant by the real 1 / (1 -
+    (f_k / f)^2), no phase, with its corner f_k = sqrt(k / M) / (2 pi) <= 0.61 Hz within its
+    bound: at most 6.3 % (0.53 dB) at the twin's lowest crossover, the elbow's 2.5 Hz."""
     opts, g = options_for(values), dac_gain(values)
     freqs = _table_i_grid(opts)
     gains = REPORT_GAINS[structure]

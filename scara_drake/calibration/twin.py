@@ -33,6 +33,7 @@ from ..loop_config import LoopConfig
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.flexible import FITTED_MODES, FlexibleMode, FlexibleModel, fitted_flexible_model
 from ..systems.friction import JointFriction, bristle_for
+from ..systems.stiffness import JointStiffness
 from .effects import EFFECTS, MIN_DIAGONAL_INERTIA, check_available, friction_cap
 
 __all__ = ["TWIN_FILE", "load_twin", "options_for", "twin_config", "twin_options",
@@ -89,7 +90,17 @@ def options_for(values: Mapping[str, float] | None = None) -> dict[str, Any]:
                 for j, n in enumerate(REVOLUTE_JOINTS))
     return {"plant_params": plant, "model_params": spectra_fit_parameters(),
             "flexible": _flexible(v, plant), "ktau2dac_amplifier": amp,
-            "joint_friction": _friction(v)}
+            "joint_friction": _friction(v), "joint_stiffness": _wires(v)}
+
+
+def _wires(v: Mapping[str, float]) -> JointStiffness | None:
+    """The wires' spring per joint, relaxed at the motion's start; None without wires."""
+    k = tuple(float(v[f"wire_{n}"]) for n in REVOLUTE_JOINTS)
+    for n, x in zip(REVOLUTE_JOINTS, k, strict=True):
+        if x < 0.0:
+            raise ValueError(f"effect 'wire_{n}' (the wires' stiffness [N m/rad]) must be "
+                             f"non-negative, got {x!r}")
+    return JointStiffness(stiffness=k) if any(x > 0.0 for x in k) else None
 
 
 def _friction(v: Mapping[str, float]) -> JointFriction:

@@ -87,6 +87,7 @@ FLAGS: dict[str, str] = {
     "vertical.error_bound_m": "--vertical-error-bound-m",
     "joint_friction": "--joint-friction",
     "decoupler_friction": "--decoupler-friction",
+    "joint_stiffness": "--joint-stiffness",
 }
 #: Fields without an option, and why (a LoopConfig file still sets them).
 NOT_FLAGS: dict[str, str] = {
