@@ -495,7 +495,7 @@ def _add_joint_friction(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant):
     """The arm's ``joint_friction`` (section 8.2, :mod:`scara_drake.systems.friction`) and
     the wires' ``joint_stiffness`` (section 2.1, :mod:`scara_drake.systems.stiffness`),
     fed by the plant's state into its applied generalized force, beside the disturbance
-    (``joint_friction_sum``). Returns the port the disturbance drives (the plant's own
+    (``joint_loads_sum``). Returns the port the disturbance drives (the plant's own
     input without friction and wires)."""
     applied = plant.get_applied_generalized_force_input_port()
     loads = _joint_loads(b, loop, plant)
@@ -505,7 +505,7 @@ def _add_joint_friction(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant):
     if len(loads) == 1 and not clamped:                # actuation
         b.Connect(loads[0], applied)
         return None
-    total = b.AddNamedSystem("joint_friction_sum",
+    total = b.AddNamedSystem("joint_loads_sum",
                              Adder(len(loads) + int(clamped), plant.num_velocities()))
     for k, port in enumerate(loads):
         b.Connect(port, total.get_input_port(k))

@@ -9,13 +9,19 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from scara_drake.calibration import EFFECTS, OPTIONAL_EFFECTS, twin_values
+from scara_drake.calibration import DEFAULT_FIT_EFFECTS, EFFECTS, OPTIONAL_EFFECTS, twin_values
 from scara_drake.calibration.effects import MIN_DIAGONAL_INERTIA
-from scara_drake.calibration.targets import run_motion
+from scara_drake.calibration.targets import Target, run_motion
 from scara_drake.calibration.twin import options_for
+from scara_drake.constants import COUNTS_PER_RAD
+from scara_drake.dynamics import mass_matrix
+from scara_drake.gains import FINAL_GAINS
+from scara_drake.identification.model import spectra_fit_parameters
 from scara_drake.parameters import REVOLUTE_JOINTS
+from scara_drake.studies.twin import _wire_note
 from scara_drake.systems.stiffness import JointStiffness
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "crossval_twin.py"
@@ -27,7 +33,7 @@ def test_a_wire_at_its_bound_lifts_the_spectrum_4_db_at_1_hz(name):
     # section 4.2's configurations: 4 dB at the bound (section 6.1), the same for each joint
     e = EFFECTS[f"wire_{name}"]
     assert (e.start, e.low, e.log, e.group, e.unit) == (0.0, 0.0, False, "wires", "N m/rad")
-    assert f"wire_{name}" in OPTIONAL_EFFECTS
+    assert f"wire_{name}" in DEFAULT_FIT_EFFECTS and f"wire_{name}" not in OPTIONAL_EFFECTS
     M, w = MIN_DIAGONAL_INERTIA[name], 2 * math.pi
     lift_db = 20 * math.log10(abs(1 / (-M * w ** 2 + e.high)) / abs(1 / (-M * w ** 2)))
     assert lift_db == pytest.approx(4.0, abs=1e-9)
@@ -66,3 +72,48 @@ def test_crossval_script_refuses_a_non_optional_effect(monkeypatch, capsys):
         mod.main()
     assert err.value.code == 2
     assert "ktau_elbow" in capsys.readouterr().err
+
+
+def _settling(name: str, report: float) -> Target:
+    motion, joint = name.split(".")[1], name.split(".")[2]
+    return Target(name, report, "s", f"table_6_4.{motion}", f"{joint}.settling")
+
+
+def _k_static(joint: str, t: float, q_end, dq: float) -> float:
+    # written out: e0 = k dq / (M_jj(q_end) kp) decays as exp(-t ki / kp) to 50 counts
+    j = REVOLUTE_JOINTS.index(joint)
+    kp, ki = (2 * math.pi * FINAL_GAINS.wd_hz[j]) ** 2, FINAL_GAINS.ki[j]
+    M = mass_matrix(np.asarray(q_end, dtype=float), spectra_fit_parameters().bps())[j, j]
+    return M * kp * (50.0 / COUNTS_PER_RAD) * math.exp(t * ki / kp) / dq
+
+
+WIRES = {"wire_shoulder": 0.04, "wire_elbow": 0.03, "wire_wrist": 0.01}
+
+
+def test_the_wire_note_of_a_joint_that_does_not_move():
+    note = _wire_note(_settling("table_6_4.m6.shoulder.settling", 0.092), "shoulder", WIRES)
+    assert "does not move" in note and "N m/rad" not in note
+
+
+def test_the_wire_note_when_motion_1_forbids_the_stiffness_it_needs():
+    # m7 and m1 both end extended after pi of the shoulder: m1's 1 ms bounds k
+    note = _wire_note(_settling("table_6_4.m7.shoulder.settling", 0.302), "shoulder", WIRES)
+    need = _k_static("shoulder", 0.302, (math.pi,) * 3, math.pi)
+    cap = _k_static("shoulder", 0.0, (math.pi,) * 3, math.pi)
+    assert need > cap
+    assert f"k = {need:.3f} N m/rad (twin 0.040, bound 3.56)" in note
+    assert "fitted m1 moved the shoulder as far" in note and f"k <= {cap:.3f}" in note
+    assert "cannot give both" in note
+
+
+def test_the_wire_note_when_motion_1_allows_it_and_when_nothing_bounds_it():
+    # m8 ends folded: the smaller M11 needs less k than m1's cap
+    note = _wire_note(_settling("table_6_4.m8.shoulder.settling", 0.265), "shoulder", WIRES)
+    need = _k_static("shoulder", 0.265, (0.0, 0.0, 0.0), math.pi)
+    cap = _k_static("shoulder", 0.0, (math.pi,) * 3, math.pi)
+    assert need < cap and f"k = {need:.3f}" in note and f"allows k <= {cap:.3f}" in note
+    # the elbow: motion 3 (531 ms) is no 1 ms settling, motion 1 does not move the elbow
+    note = _wire_note(_settling("table_6_4.m4.elbow.settling", 0.742), "elbow", WIRES)
+    need = _k_static("elbow", 0.742, (math.pi, 0.0, math.pi), math.pi)
+    assert f"k = {need:.3f} N m/rad (twin 0.030, bound 2.65)" in note
+    assert "no fitted 1 ms settling" in note

@@ -86,9 +86,11 @@ Groups (see :data:`EFFECTS`):
   plant, ``wire_<joint>`` = k [N m/rad] of
   :class:`~scara_drake.systems.stiffness.JointStiffness` (``build_closed_loop(
   joint_stiffness=...)``), relaxed at the motion's start; the decoupler does not know it.
-  Optional (:data:`OPTIONAL_EFFECTS`), start 0 (no wires). Bounds [0, (1 - 10^(-4/20))
-  (2 pi 1 Hz)^2 min_q M_jj]: a spring raises |1 / (M s^2 + k)| over the rigid 1 / (M s^2)
-  by 1 / (1 - k / (M w^2)), and section 6.1 finds the decoupled spectra within 4 dB of
+  Start 0 (no wires); fitted by default since the cross-validation of 2026-12-25 gave the
+  model with them a lower left-out score than the one without (0.985 against 1.043,
+  docs/calibration.md, "The wires"). Bounds [0, (1 - 10^(-4/20)) (2 pi 1 Hz)^2 min_q
+  M_jj]: a spring raises |1 / (M s^2 + k)| over the rigid 1 / (M s^2) by 1 / (1 - k /
+  (M w^2)), and section 6.1 finds the decoupled spectra within 4 dB of
   1/s^2 from 1 Hz: 3.56, 2.65, 0.36 N m/rad on :data:`MIN_DIAGONAL_INERTIA` (the same
   4 dB as the viscous bound). At the bound the spring's corner sqrt(k / M) / (2 pi) is
   sqrt(0.369) = 0.61 Hz on the smallest inertia (lower on the others): Table I's loop
@@ -270,10 +272,10 @@ EFFECTS: dict[str, Effect] = {e.name: e for e in (
                       "0 SolidEdge .. 1 spectra fit", "Table 2.2; ch. 6 summary", log=False)]
     + _flex() + _friction() + _stribeck() + _stick_slip() + _damping() + _wires())}
 
-#: The effects a fit leaves out unless asked for (the Stribeck peak, the stick-slip law,
-#: the first modes' damping and the wires, module docstring).
+#: The effects a fit leaves out unless asked for (the Stribeck peak, the stick-slip law and
+#: the first modes' damping, module docstring).
 OPTIONAL_EFFECTS: tuple[str, ...] = tuple(e.name for e in _stribeck() + _stick_slip()
-                                          + _damping() + _wires())
+                                          + _damping())
 
 
 def friction_available() -> bool:

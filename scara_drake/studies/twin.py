@@ -21,6 +21,7 @@ from ..dynamics import mass_matrix
 from ..gains import FINAL_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ
 from ..identification.model import spectra_fit_parameters
 from ..parameters import REVOLUTE_JOINTS
+from ..trajectory.motions import MOTION_TABLE
 from .study import Study
 
 __all__ = ["TWIN_NOTE", "table_6_4_twin", "table_j2_twin", "tables_i_twin",
@@ -28,8 +29,8 @@ __all__ = ["TWIN_NOTE", "table_6_4_twin", "table_j2_twin", "tables_i_twin",
 
 TWIN_NOTE = ("Uses the calibrated twin (scara_drake.calibration.twin_options(): amplifier "
              "Ktau2dac, Table 2.2 plant blend, fitted first modes, Coulomb + viscous arm "
-             "joint friction in the plant; decoupler on the spectra-fit model, without "
-             "friction compensation, as the report's).")
+             "joint friction and the wires' stiffness in the plant; decoupler on the "
+             "spectra-fit model, without friction or wire compensation, as the report's).")
 
 
 def tables_i_twin() -> Study:
@@ -150,11 +151,50 @@ def _settling_note(t: Any, o: float, v: dict[str, float]) -> str:
     if ones:
         text += (f"but the fitted {'/'.join(ones)} {jn} settled in 1 ms, which needs Fc <= "
                  f"M kp 50 counts = {band:.2f} N m. One Coulomb level per joint cannot "
-                 "give both: the effect needed acts on the commanded joint only (a "
-                 "motion-dependent torque the integrator must absorb), not in the twin.")
+                 "give both.")
     else:
         text += "no fitted target of this joint stops it from reaching that level."
-    return text
+    return text + _wire_note(t, jn, v)
+
+
+def _travel(experiment: str, joint: str) -> tuple[float, tuple[float, float, float]]:
+    """|q_end - q_start| [rad] of ``joint`` in Table 6.4 motion ``experiment`` and the
+    motion's end configuration."""
+    q0, q1, _ = MOTION_TABLE[int(experiment.split(".m")[1])]
+    j = REVOLUTE_JOINTS.index(joint)
+    return abs(q1[j] - q0[j]), q1
+
+
+def _wire_note(t: Any, jn: str, v: dict[str, float]) -> str:
+    """The wires' share of a too-short settling: a wire of stiffness k holds the joint a
+    motion moved by dq at e0 = k dq / (M_jj kp) (M at the motion's end), so the robot's
+    settling needs k = M_jj kp (50 counts) exp(t ki / kp) / dq; a fitted motion that moves
+    the joint as far and settles in 1 ms bounds it by M_jj kp (50 counts) / dq."""
+    dq, q_end = _travel(t.experiment, jn)
+    if dq == 0.0:
+        return (f" The {jn} does not move in this motion: its wire's torque does not change "
+                "(the robot's settling needs a torque from the other joints' motion).")
+    k_need = coulomb_needed(jn, max(t.report, 0.0), q_end) / dq
+    text = (f" Held by its wire instead (e0 = k dq / (M kp), dq = {dq:.2f} rad) it needs "
+            f"k = {k_need:.3f} N m/rad (twin {v[f'wire_{jn}']:.3f}, bound "
+            f"{calibration.EFFECTS[f'wire_{jn}'].high:.2f})")
+    fast = [f for f in calibration.FIT_TARGETS if f.is_settling and f.report <= 0.001
+            and f.name.split(".")[2] == jn and _travel(f.experiment, jn)[0] >= dq]
+    if not fast:
+        return text + "; no fitted 1 ms settling of this joint after as long a move bounds it."
+    f = fast[0]
+    f_dq, f_end = _travel(f.experiment, jn)
+    k_max = coulomb_band_limit(jn, f_end) / f_dq
+    name = f.name.split(".")[1]
+    if k_need <= k_max:
+        return text + (f"; the fitted {name}, which moved the {jn} as far and settled in "
+                       f"1 ms, allows k <= {k_max:.3f} in this static estimate: the fit's "
+                       "balance with its other targets, not a bound, keeps the twin's k "
+                       "below.")
+    return text + (f"; but the fitted {name} moved the {jn} as far and settled in 1 ms, "
+                   f"which needs k <= {k_max:.3f}: a torque on this joint that depends on "
+                   "the joint's own angle cannot give both; the difference needs a torque "
+                   "from the other joints' motion, not in the twin.")
 
 
 def _kp_over_ki(joint: str) -> float:
