@@ -102,6 +102,17 @@ def test_bad_stiffness_is_a_value_error_naming_it(kwargs, text):
     assert "JointStiffness." in str(err.value)
 
 
+@pytest.mark.parametrize("kwargs, label", [
+    ({"q_index": (0, 1)}, "q_index"), ({"q_index": (0, 0, 1)}, "q_index"),
+    ({"v_index": (0, 1, 3)}, "v_index"), ({"q_index": (0, 1, -1)}, "q_index"),
+    ({"v_index": (0, 1.0, 2)}, "v_index"),
+])
+def test_bad_indices_are_named(kwargs, label):
+    with pytest.raises(ValueError, match=f"{label} must be 3 distinct indices in \\[0, 3\\)"):
+        make_joint_stiffness(JointStiffness((1.0, 1.0, 1.0)), neutral=(0.0, 0.0, 0.0),
+                             **kwargs)
+
+
 def test_torque_without_a_neutral_and_a_non_stiffness_are_refused():
     with pytest.raises(ValueError, match="neutral"):
         JointStiffness((1.0, 1.0, 1.0)).torque((0.0, 0.0, 0.0))

@@ -91,6 +91,14 @@ class JointStiffness:
         return np.asarray(self.neutral)
 
 
+def _check_index(label: str, index: Sequence[int], size: int) -> None:
+    idx = list(index)
+    if len(idx) != 3 or len(set(idx)) != 3 or not all(
+            isinstance(i, int | np.integer) and 0 <= i < size for i in idx):
+        raise ValueError(f"make_joint_stiffness: {label} must be 3 distinct indices in "
+                         f"[0, {size}), got {index!r}")
+
+
 def make_joint_stiffness(stiffness: JointStiffness, *, neutral: Sequence[float] | None = None,
                          n_positions: int = 3, n_velocities: int = 3,
                          q_index: Sequence[int] = (0, 1, 2),
@@ -102,13 +110,16 @@ def make_joint_stiffness(stiffness: JointStiffness, *, neutral: Sequence[float] 
     joints' angles at ``q_index``); output 0 [N m] (``n_velocities``): -k (q - q0) at the
     revolute joints' ``v_index``, zero elsewhere (for the plant's applied generalized
     force). q0 is ``neutral`` if given, else ``stiffness.neutral`` (ValueError if both
-    are None or ``stiffness`` is not a JointStiffness).
+    are None, ``stiffness`` is not a JointStiffness, or an index list is not 3 distinct
+    indices inside its vector).
     """
     if not isinstance(stiffness, JointStiffness):
         raise ValueError(f"joint_stiffness must be a JointStiffness, got "
                          f"{type(stiffness).__name__}")
     q0 = stiffness._neutral(neutral)
     k = np.asarray(stiffness.stiffness)
+    _check_index("q_index", q_index, n_positions)
+    _check_index("v_index", v_index, n_velocities)
     n_x = int(n_positions) + int(n_velocities)
     D = np.zeros((int(n_velocities), n_x))
     y0 = np.zeros(int(n_velocities))
