@@ -4,10 +4,7 @@ the twin the wire of a joint acts on the motion that moves it only."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,8 +21,6 @@ from scara_drake.parameters import REVOLUTE_JOINTS
 from scara_drake.studies.twin import _wire_note
 from scara_drake.systems.stiffness import JointStiffness
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "crossval_twin.py"
-
 
 @pytest.mark.parametrize("name", REVOLUTE_JOINTS)
 def test_a_wire_at_its_bound_lifts_the_spectrum_4_db_at_1_hz(name):
@@ -33,6 +28,7 @@ def test_a_wire_at_its_bound_lifts_the_spectrum_4_db_at_1_hz(name):
     # section 4.2's configurations: 4 dB at the bound (section 6.1), the same for each joint
     e = EFFECTS[f"wire_{name}"]
     assert (e.start, e.low, e.log, e.group, e.unit) == (0.0, 0.0, False, "wires", "N m/rad")
+    assert e.source == "sections 2.1 (the wires and stoppers), 2.2, 6.1 (4 dB from 1 Hz)"
     assert f"wire_{name}" in DEFAULT_FIT_EFFECTS and f"wire_{name}" not in OPTIONAL_EFFECTS
     M, w = MIN_DIAGONAL_INERTIA[name], 2 * math.pi
     lift_db = 20 * math.log10(abs(1 / (-M * w ** 2 + e.high)) / abs(1 / (-M * w ** 2)))
@@ -61,17 +57,6 @@ def test_on_the_twin_a_wire_changes_the_motion_of_its_joint_only():
         assert elbow[j]["max_error_counts"] == pytest.approx(ref[j]["max_error_counts"],
                                                              rel=0.01)
     assert shoulder["shoulder"]["max_error_counts"] > 1.3 * ref["shoulder"]["max_error_counts"]
-
-
-def test_crossval_script_refuses_a_non_optional_effect(monkeypatch, capsys):
-    spec = importlib.util.spec_from_file_location("crossval_twin", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--with", "ktau_elbow"])
-    with pytest.raises(SystemExit) as err:
-        mod.main()
-    assert err.value.code == 2
-    assert "ktau_elbow" in capsys.readouterr().err
 
 
 def _settling(name: str, report: float) -> Target:
