@@ -3,7 +3,9 @@
 :func:`options_for` turns effect values (:mod:`.effects`) into the keyword arguments of
 :func:`scara_drake.diagrams.build_closed_loop`: ``plant_params`` (Table 2.2 blend),
 ``model_params`` (the decoupler's spectra-fit model), ``flexible`` (a FlexibleModel with the
-fitted first modes) and ``ktau2dac_amplifier``. :func:`twin_options` does it for the values
+fitted first modes), ``ktau2dac_amplifier``, ``joint_friction`` (a JointFriction) and
+``joint_stiffness`` (the wires' JointStiffness, relaxed at the motion's start; None when
+every ``wire_<joint>`` is 0). :func:`twin_options` does it for the values
 shipped in ``twin.toml`` (written by ``scripts/fit_twin.py``), so a user runs the twin
 without re-fitting::
 
