@@ -1,6 +1,7 @@
 """The wires' spring in every plant layout build_closed_loop makes (review 21): the vertical
 axis clamped (3 DOF) or controlled (4 DOF, the carriage first), beside the joint friction
-and the exported disturbance, and with a decoupler model other than the plant.
+and the exported disturbance, with a decoupler model other than the plant, on the fused,
+DC-motor and custom-wiring paths; the paths without wires refuse them.
 
 The static law is derived by hand: at rest (qd = 0, no gravity on the revolute joints,
 Table I.1's PD without integrator) the decoupler commands M_model(q) kp e, which balances
@@ -13,16 +14,20 @@ the wires and the disturbance d on the plant's applied force:
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import pytest
 
 from scara_drake import build_closed_loop, simulate
+from scara_drake.batched import simulate_corners
 from scara_drake.constants import RAD_PER_COUNT
 from scara_drake.dynamics import mass_matrix
 from scara_drake.gains import REPORT_GAINS
+from scara_drake.outer_loops import wire_outer_loop
 from scara_drake.parameters import ScaraParameters
+from scara_drake.studies.worst_case import time_domain_worst_case
 from scara_drake.systems.friction import JointFriction
 from scara_drake.systems.stiffness import JointStiffness
 from scara_drake.trajectory import motion_end
@@ -101,3 +106,33 @@ def test_the_static_error_is_the_decoupler_models_not_the_plants():
     e_model, e_plant = _static_error(model, np.zeros(3)), _static_error(plant, np.zeros(3))
     np.testing.assert_allclose(res.error[-1], e_model, rtol=0.005, atol=3 * RAD_PER_COUNT)
     assert np.all(np.abs(e_model - e_plant) > 0.05 * np.abs(e_plant))
+
+
+@pytest.mark.parametrize("variant", ["fused", "dc_motor", "custom wiring"])
+def test_every_build_path_keeps_the_wires(variant):
+    # the fused outer loop, the DC motors' actuation and a wiring function of the user's
+    # all reach the plant through the same actuation stage: same static law
+    kw = {"fused": {"fused": True}, "dc_motor": {"actuators": "dc_motor"},
+          "custom wiring": {"outer_loop": functools.partial(wire_outer_loop, outer_loop="pd"),
+                            "gains": REPORT_GAINS["pd"]}}[variant]
+    args = {"outer_loop": "pd", "motion": 4, "flexible": False, "dac": False,
+            "quantize": False, "joint_stiffness": JointStiffness(tuple(K), neutral=NEUTRAL)}
+    loop = build_closed_loop(**{**args, **kw})
+    assert loop.has_subsystem("joint_stiffness")
+    res = simulate(loop, motion_end(loop.motion) + 3.0)
+    assert res.status.completed, res.status
+    np.testing.assert_allclose(res.error[-1], _static_error(ScaraParameters.nominal(),
+                                                            np.zeros(3)),
+                               rtol=0.005, atol=3 * RAD_PER_COUNT)
+
+
+def test_the_paths_without_the_wires_refuse_them_by_name():
+    # the batched corners and the time-domain worst case model no wires: a JointStiffness
+    # given to them is an error naming it, never dropped
+    w = JointStiffness(tuple(K))
+    with pytest.raises(ValueError, match=r"unknown closed-loop option\(s\) \['joint_stiffness'\]"):
+        simulate_corners(4, np.ones((1, 9)), error=0.07, outer_loop="pd", joint_stiffness=w)
+    for batched in (None, False):
+        with pytest.raises(ValueError, match=r"option\(s\) \['joint_stiffness'\]"):
+            time_domain_worst_case(4, outer_loop="pd", corners=1, batched=batched,
+                                   joint_stiffness=w)
