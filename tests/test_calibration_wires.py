@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from scara_drake import build_closed_loop, calibration, simulate
 from scara_drake.calibration import DEFAULT_FIT_EFFECTS, EFFECTS, OPTIONAL_EFFECTS, twin_values
 from scara_drake.calibration.effects import MIN_DIAGONAL_INERTIA
 from scara_drake.calibration.targets import Target, run_motion
@@ -65,14 +66,18 @@ def _settling(name: str, report: float) -> Target:
 
 
 def _k_static(joint: str, t: float, q_end, dq: float) -> float:
-    # written out: e0 = k dq / (M_jj(q_end) kp) decays as exp(-t ki / kp) to 50 counts
+    # written out: the decoupler commands M_hat u, so at rest the PD's kp e balances
+    # M_hat^-1 times the wire's torque k dq on its joint: e0 = (M_hat^-1)_jj k dq / kp,
+    # which decays as exp(-t ki / kp) to 50 counts (M_hat the spectra fit at q_end)
     j = REVOLUTE_JOINTS.index(joint)
     kp, ki = (2 * math.pi * FINAL_GAINS.wd_hz[j]) ** 2, FINAL_GAINS.ki[j]
-    M = mass_matrix(np.asarray(q_end, dtype=float), spectra_fit_parameters().bps())[j, j]
-    return M * kp * (50.0 / COUNTS_PER_RAD) * math.exp(t * ki / kp) / dq
+    m_inv = np.linalg.inv(mass_matrix(np.asarray(q_end, dtype=float),
+                                      spectra_fit_parameters().bps()))[j, j]
+    return kp * (50.0 / COUNTS_PER_RAD) * math.exp(t * ki / kp) / (m_inv * dq)
 
 
 WIRES = {"wire_shoulder": 0.04, "wire_elbow": 0.03, "wire_wrist": 0.01}
+EXTENDED, FOLDED = (math.pi,) * 3, (0.0, 0.0, 0.0)
 
 
 def test_the_wire_note_of_a_joint_that_does_not_move():
@@ -81,24 +86,59 @@ def test_the_wire_note_of_a_joint_that_does_not_move():
 
 
 def test_the_wire_note_when_motion_1_forbids_the_stiffness_it_needs():
-    # m7 and m1 both end extended after pi of the shoulder: m1's 1 ms bounds k
+    # m7 and m8 move the shoulder by pi as m1 does, which settles in 1 ms: m1 bounds k.
+    # (M^-1)_11 is the same extended and folded, so no settling > 0 of m7 or m8 fits it
+    cap = _k_static("shoulder", 0.0, EXTENDED, math.pi)
+    for name, t, q_end in (("m7", 0.302, EXTENDED), ("m8", 0.265, FOLDED)):
+        note = _wire_note(_settling(f"table_6_4.{name}.shoulder.settling", t), "shoulder",
+                          WIRES)
+        need = _k_static("shoulder", t, q_end, math.pi)
+        assert need > cap
+        assert f"k = {need:.3f} N m/rad (twin 0.040, bound 3.56)" in note
+        assert "fitted m1 moved the shoulder as far" in note
+        assert f"own wire k <= {cap:.3f}" in note and "cannot give both" in note
+    # the twin's wires at the end of m7: the shoulder's own and all three, in counts
+    kp = (2 * math.pi * FINAL_GAINS.wd_hz[0]) ** 2
+    m_inv = np.linalg.inv(mass_matrix(np.asarray(EXTENDED), spectra_fit_parameters().bps()))
+    k = np.array([WIRES[f"wire_{n}"] for n in REVOLUTE_JOINTS])
+    own = m_inv[0, 0] * k[0] * math.pi / kp * COUNTS_PER_RAD
+    three = m_inv[0] @ (k * math.pi) / kp * COUNTS_PER_RAD
     note = _wire_note(_settling("table_6_4.m7.shoulder.settling", 0.302), "shoulder", WIRES)
-    need = _k_static("shoulder", 0.302, (math.pi,) * 3, math.pi)
-    cap = _k_static("shoulder", 0.0, (math.pi,) * 3, math.pi)
-    assert need > cap
-    assert f"k = {need:.3f} N m/rad (twin 0.040, bound 3.56)" in note
-    assert "fitted m1 moved the shoulder as far" in note and f"k <= {cap:.3f}" in note
-    assert "cannot give both" in note
+    assert f"own wire holds it at e0 = {own:.0f} counts, its three wires at {three:.0f}" \
+        in note
+    assert abs(three - own) > 10                     # the others' share is seen
 
 
-def test_the_wire_note_when_motion_1_allows_it_and_when_nothing_bounds_it():
-    # m8 ends folded: the smaller M11 needs less k than m1's cap
-    note = _wire_note(_settling("table_6_4.m8.shoulder.settling", 0.265), "shoulder", WIRES)
-    need = _k_static("shoulder", 0.265, (0.0, 0.0, 0.0), math.pi)
-    cap = _k_static("shoulder", 0.0, (math.pi,) * 3, math.pi)
-    assert need < cap and f"k = {need:.3f}" in note and f"allows k <= {cap:.3f}" in note
+def test_the_wire_note_when_a_fitted_motion_allows_it_and_when_nothing_bounds_it(
+        monkeypatch):
+    # a fitted 1 ms elbow settling after motion 4's pi (ending at (pi, 0, pi), (M^-1)_22
+    # 5.8) allows motion 3's (ending folded, 26.6) 531 ms: the same wire holds motion 3's
+    # elbow 4.6 times further off (no such fitted target ships: monkeypatched)
+    fast = _settling("table_6_4.m4.elbow.settling", 0.001)
+    monkeypatch.setattr(calibration, "FIT_TARGETS", [*calibration.FIT_TARGETS, fast])
+    note = _wire_note(_settling("table_6_4.m3.elbow.settling", 0.531), "elbow", WIRES)
+    need = _k_static("elbow", 0.531, (0.0, math.pi, 0.0), math.pi)
+    cap = _k_static("elbow", 0.0, (math.pi, 0.0, math.pi), math.pi)
+    assert need < cap and f"k = {need:.3f} N m/rad" in note
+    assert f"the fitted m4, which moved the elbow as far and settled in 1 ms, allows its " \
+        f"own wire k <= {cap:.3f}" in note
     # the elbow: motion 3 (531 ms) is no 1 ms settling, motion 1 does not move the elbow
     note = _wire_note(_settling("table_6_4.m4.elbow.settling", 0.742), "elbow", WIRES)
     need = _k_static("elbow", 0.742, (math.pi, 0.0, math.pi), math.pi)
     assert f"k = {need:.3f} N m/rad (twin 0.030, bound 2.65)" in note
     assert "no fitted 1 ms settling" in note
+
+
+def test_the_stiffness_the_note_computes_gives_that_settling_in_the_closed_loop():
+    # an independent check of the static law in the loop it estimates: the rigid arm with
+    # the decoupler's model as the plant too, Table 6.1's PD + static integrator, the one
+    # wire the note computes for motion 3's elbow (the robot's 531 ms), and nothing else:
+    # the elbow settles in the robot's time (the 1 / M_jj law needs 4.7 times this k and
+    # would settle in 1.15 s)
+    need = _k_static("elbow", 0.531, (0.0, math.pi, 0.0), math.pi)
+    model = spectra_fit_parameters()
+    loop = build_closed_loop(outer_loop="pd", motion=3, gains=FINAL_GAINS, flexible=False,
+                             plant_params=model, model_params=model,
+                             joint_stiffness=JointStiffness((0.0, need, 0.0)))
+    settling = simulate(loop).metrics()["elbow"]["settling_time_s"]
+    assert settling == pytest.approx(0.531, rel=0.1)    # the slow mode is -ki / kp to 5 %

@@ -165,36 +165,66 @@ def _travel(experiment: str, joint: str) -> tuple[float, tuple[float, float, flo
     return abs(q1[j] - q0[j]), q1
 
 
+def _wire_hold(experiment: str, k: np.ndarray) -> np.ndarray:
+    """The static error [rad] per joint at the end of Table 6.4 motion ``experiment`` under
+    wires of stiffness ``k`` (3,) relaxed at its start, before the integrator removes it.
+
+    The decoupler turns the PD's u into M_hat u: at rest u = kp e balances the wires'
+    torque K (q_end - q_start), so e0 = diag(kp)^-1 M_hat(q_end)^-1 K dq with M_hat the
+    decoupler's model (the spectra fit) -- per joint (M_hat^-1)_jj k_j dq_j / kp_j from its
+    own wire, not k_j dq_j / (M_jj kp_j), and the other joints' wires reach it through
+    M_hat^-1's off-diagonal terms (tests/test_systems_stiffness.py checks the law in the
+    closed loop)."""
+    q0, q1, _ = MOTION_TABLE[int(experiment.split(".m")[1])]
+    dq = np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float)
+    kp = np.array([(2 * math.pi * f) ** 2 for f in FINAL_GAINS.wd_hz])
+    m_hat = mass_matrix(np.asarray(q1, dtype=float), spectra_fit_parameters().bps())
+    return np.linalg.solve(m_hat, np.asarray(k, dtype=float) * dq) / kp
+
+
+def _wire_needed(experiment: str, joint: str, settling_s: float) -> float:
+    """The stiffness [N m/rad] of ``joint``'s own wire (the others' 0) whose static error
+    (:func:`_wire_hold`) decays as e0 exp(-t ki / kp) to 50 counts in ``settling_s``."""
+    j = REVOLUTE_JOINTS.index(joint)
+    e_unit = abs(float(_wire_hold(experiment, np.eye(3)[j])[j]))       # e0 per N m/rad
+    kp = (2 * math.pi * FINAL_GAINS.wd_hz[j]) ** 2
+    return 50.0 / COUNTS_PER_RAD * math.exp(settling_s * FINAL_GAINS.ki[j] / kp) / e_unit
+
+
 def _wire_note(t: Any, jn: str, v: dict[str, float]) -> str:
-    """The wires' share of a too-short settling: a wire of stiffness k holds the joint a
-    motion moved by dq at e0 = k dq / (M_jj kp) (M at the motion's end), so the robot's
-    settling needs k = M_jj kp (50 counts) exp(t ki / kp) / dq; a fitted motion that moves
-    the joint as far and settles in 1 ms bounds it by M_jj kp (50 counts) / dq."""
-    dq, q_end = _travel(t.experiment, jn)
+    """The wires' share of a too-short settling: the wire stiffness whose static error
+    (:func:`_wire_hold`, the decoupler's M_hat^-1 at the motion's end) explains the robot's
+    settling alone, what the twin's three wires hold there, and the bound a fitted motion
+    that moves the joint as far and settles in 1 ms puts on the joint's own wire."""
+    dq, _ = _travel(t.experiment, jn)
     if dq == 0.0:
         return (f" The {jn} does not move in this motion: its wire's torque does not change "
                 "(the robot's settling needs a torque from the other joints' motion).")
-    k_need = coulomb_needed(jn, max(t.report, 0.0), q_end) / dq
-    text = (f" Held by its wire instead (e0 = k dq / (M kp), dq = {dq:.2f} rad) it needs "
-            f"k = {k_need:.3f} N m/rad (twin {v[f'wire_{jn}']:.3f}, bound "
-            f"{calibration.EFFECTS[f'wire_{jn}'].high:.2f})")
+    j = REVOLUTE_JOINTS.index(jn)
+    k_need = _wire_needed(t.experiment, jn, max(t.report, 0.0))
+    k = np.array([v[f"wire_{n}"] for n in REVOLUTE_JOINTS])
+    both = [_wire_hold(t.experiment, x)[j] * COUNTS_PER_RAD for x in (k * np.eye(3)[j], k)]
+    text = (f" Held by its own wire instead (e0 = (M^-1)_jj k dq / kp, M the decoupler's "
+            f"at the motion's end, dq = {dq:.2f} rad) it needs k = {k_need:.3f} N m/rad "
+            f"(twin {k[j]:.3f}, bound {calibration.EFFECTS[f'wire_{jn}'].high:.2f}); the "
+            f"twin's own wire holds it at e0 = {both[0]:.0f} counts, its three wires at "
+            f"{both[1]:.0f} (the others' through M^-1)")
     fast = [f for f in calibration.FIT_TARGETS if f.is_settling and f.report <= 0.001
             and f.name.split(".")[2] == jn and _travel(f.experiment, jn)[0] >= dq]
     if not fast:
         return text + "; no fitted 1 ms settling of this joint after as long a move bounds it."
     f = fast[0]
-    f_dq, f_end = _travel(f.experiment, jn)
-    k_max = coulomb_band_limit(jn, f_end) / f_dq
+    k_max = _wire_needed(f.experiment, jn, 0.0)
     name = f.name.split(".")[1]
     if k_need <= k_max:
         return text + (f"; the fitted {name}, which moved the {jn} as far and settled in "
-                       f"1 ms, allows k <= {k_max:.3f} in this static estimate: the fit's "
-                       "balance with its other targets, not a bound, keeps the twin's k "
-                       "below.")
+                       f"1 ms, allows its own wire k <= {k_max:.3f} in this static "
+                       "estimate: the fit's balance with its other targets, not a bound, "
+                       "keeps the twin's k below.")
     return text + (f"; but the fitted {name} moved the {jn} as far and settled in 1 ms, "
-                   f"which needs k <= {k_max:.3f}: a torque on this joint that depends on "
-                   "the joint's own angle cannot give both; the difference needs a torque "
-                   "from the other joints' motion, not in the twin.")
+                   f"which needs its own wire k <= {k_max:.3f}: the joint's own wire cannot "
+                   "give both; the rest must come from the other joints' motion (their "
+                   "wires through the decoupler's M^-1, or a load not in the twin).")
 
 
 def _kp_over_ki(joint: str) -> float:
