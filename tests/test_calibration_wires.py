@@ -109,8 +109,7 @@ def test_the_wire_note_when_motion_1_forbids_the_stiffness_it_needs():
     assert abs(three - own) > 10                     # the others' share is seen
 
 
-def test_the_wire_note_when_a_fitted_motion_allows_it_and_when_nothing_bounds_it(
-        monkeypatch):
+def test_the_wire_note_when_a_fitted_motion_allows_it(monkeypatch):
     # a fitted 1 ms elbow settling after motion 4's pi (ending at (pi, 0, pi), (M^-1)_22
     # 5.8) allows motion 3's (ending folded, 26.6) 531 ms: the same wire holds motion 3's
     # elbow 4.6 times further off (no such fitted target ships: monkeypatched)
@@ -122,6 +121,9 @@ def test_the_wire_note_when_a_fitted_motion_allows_it_and_when_nothing_bounds_it
     assert need < cap and f"k = {need:.3f} N m/rad" in note
     assert f"the fitted m4, which moved the elbow as far and settled in 1 ms, allows its " \
         f"own wire k <= {cap:.3f}" in note
+
+
+def test_the_wire_note_when_nothing_bounds_it():
     # the elbow: motion 3 (531 ms) is no 1 ms settling, motion 1 does not move the elbow
     note = _wire_note(_settling("table_6_4.m4.elbow.settling", 0.742), "elbow", WIRES)
     need = _k_static("elbow", 0.742, (math.pi, 0.0, math.pi), math.pi)
