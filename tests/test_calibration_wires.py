@@ -14,6 +14,7 @@ from scara_drake.calibration import DEFAULT_FIT_EFFECTS, EFFECTS, OPTIONAL_EFFEC
 from scara_drake.calibration.effects import MIN_DIAGONAL_INERTIA
 from scara_drake.calibration.targets import Target, run_motion
 from scara_drake.calibration.twin import options_for
+from scara_drake.configurations import CONFIGURATIONS
 from scara_drake.constants import COUNTS_PER_RAD
 from scara_drake.dynamics import mass_matrix
 from scara_drake.gains import FINAL_GAINS
@@ -144,3 +145,29 @@ def test_the_stiffness_the_note_computes_gives_that_settling_in_the_closed_loop(
                              joint_stiffness=JointStiffness((0.0, need, 0.0)))
     settling = simulate(loop).metrics()["elbow"]["settling_time_s"]
     assert settling == pytest.approx(0.531, rel=0.1)    # the slow mode is -ki / kp to 5 %
+
+
+def test_the_shipped_wires_keep_the_decoupled_spectra_within_4_db_from_1_hz():
+    # section 6.1 on the coupled arm, written out: the decoupled plant with the wires,
+    # (-w^2 M(q) + K)^-1 M_hat(q), against the same without them, on the twin's plant and
+    # decoupler model, diagonal entries, 1-10 Hz, the four configurations of section 4.2
+    # (the effects' bounds take 1 / M_jj; the loop sees M_hat^-1, effects.py)
+    v = twin_values()
+    opts = options_for(v)
+    k = np.diag([v[f"wire_{n}"] for n in REVOLUTE_JOINTS])
+    plant, model = opts["plant_params"].bps(), opts["model_params"].bps()
+    worst = 0.0
+    for q in CONFIGURATIONS.values():
+        M, M_hat = (mass_matrix(np.asarray(q, dtype=float), p) for p in (plant, model))
+        for f in np.linspace(1.0, 10.0, 91):
+            w2 = (2 * math.pi * f) ** 2
+            ratio = np.diag(np.linalg.solve(-w2 * M + k, M_hat)) \
+                / np.diag(np.linalg.solve(-w2 * M, M_hat))
+            worst = max(worst, float(np.max(np.abs(20 * np.log10(np.abs(ratio))))))
+    assert 0.01 < worst < 4.0
+    # the single-joint form at the elbow's bound misses it there: 1 / (1 - k (M^-1)_22 / w^2)
+    # at 1 Hz on the extended arm is past the spring's corner (a 1.34 Hz mode)
+    m_inv = np.linalg.inv(mass_matrix(np.asarray(CONFIGURATIONS["extended"], dtype=float),
+                                      spectra_fit_parameters().bps()))[1, 1]
+    corner = math.sqrt(EFFECTS["wire_elbow"].high * m_inv) / (2 * math.pi)
+    assert corner == pytest.approx(1.337, abs=1e-3)

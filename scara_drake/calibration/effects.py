@@ -92,10 +92,15 @@ Groups (see :data:`EFFECTS`):
   M_jj]: a spring raises |1 / (M s^2 + k)| over the rigid 1 / (M s^2) by 1 / (1 - k /
   (M w^2)), and section 6.1 finds the decoupled spectra within 4 dB of
   1/s^2 from 1 Hz: 3.56, 2.65, 0.36 N m/rad on :data:`MIN_DIAGONAL_INERTIA` (the same
-  4 dB as the viscous bound). At the bound the spring's corner sqrt(k / M) / (2 pi) is
-  sqrt(0.369) = 0.61 Hz on the smallest inertia (lower on the others): Table I's loop
-  analysis leaves the wires out (:func:`~scara_drake.calibration.targets.tune_twin` says
-  by how much that matters).
+  4 dB as the viscous bound). This is the single-joint form: the decoupled loop acts on
+  accelerations, so the spring enters as k (M_hat^-1)_jj, and (M_hat^-1)_jj exceeds
+  1 / min_q M_jj by 1.13 / 4.85 / 1.46 on the four configurations (the elbow's and
+  wrist's at the extended arm). The 4 dB on M_hat^-1 would bound the wires at 3.16 / 0.55
+  / 0.25 N m/rad; at the bounds above the elbow's wire makes a 1.34 Hz mode of the
+  extended arm's decoupled plant. The bounds are the fit's (its prior's width is their
+  range): they stay as fitted (review 21; the shipped wires, 0.041 / 0.030 / 0.011, lie
+  inside both, their corners <= 0.14 Hz). Table I's loop analysis leaves the wires out
+  (:func:`~scara_drake.calibration.targets.tune_twin` says by how much that matters).
 """
 
 from __future__ import annotations

@@ -238,9 +238,12 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
     its viscous part within its bound (:mod:`.effects`) shifts the phase at the lowest
     crossover (about 2.6 Hz, the elbow) by atan(fv / (M w)) <= atan(1.41 / (0.18 * 16.3))
     = 26 deg only at the bound; the fitted twin's (twin.toml) is far below. The wires'
-    spring (``wire_<joint>``) too: it scales the rigid plant by the real 1 / (1 -
-    (f_k / f)^2), no phase, with its corner f_k = sqrt(k / M) / (2 pi) <= 0.61 Hz within its
-    bound: at most 6.3 % (0.53 dB) at the twin's lowest crossover, the elbow's 2.5 Hz."""
+    spring (``wire_<joint>``) too: one wire scales its joint's decoupled plant by the real
+    1 / (1 - (f_k / f)^2), no phase, with its corner f_k = sqrt(k (M_hat^-1)_jj) / (2 pi)
+    (the decoupled loop acts on accelerations: M_hat^-1, not 1 / M_jj). The shipped
+    wires' corners are <= 0.14 Hz in the four configurations: 0.3 % at the twin's lowest
+    crossover, the elbow's 2.5 Hz. At the effects' bounds (set on 1 / M_jj, :mod:`.effects`)
+    the elbow's corner reaches 1.34 Hz at the extended arm: 40 % (2.9 dB) there."""
     opts, g = options_for(values), dac_gain(values)
     freqs = _table_i_grid(opts)
     gains = REPORT_GAINS[structure]
