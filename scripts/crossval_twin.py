@@ -4,10 +4,14 @@ fit the rest at each prior weight, score the left-out predictions; prints the sc
 per-fold table and the wall time, and writes them as JSON.
 
     PYTHONPATH=. python scripts/crossval_twin.py [--weights W ...] [--max-nfev N]
-                                                 [--with EFFECT ...] [--out FILE]
+                                                 [--with EFFECT ...] [--without EFFECT ...]
+                                                 [--out FILE]
 
 ``--with`` adds optional effects (calibration.OPTIONAL_EFFECTS) to the fitted ones, as
-fit_twin.py's: the scores then compare that model with the default one.
+fit_twin.py's: the scores then compare that model with the default one. ``--without``
+leaves default effects (calibration.DEFAULT_FIT_EFFECTS) out, at their starts: e.g.
+``--without wire_shoulder wire_elbow wire_wrist`` scores the 16-effect model the wires'
+rule compared with (docs/calibration.md, "The wires").
 
 Every fold fit starts at the effects' documented starts (calibration/effects.py), which
 are also the prior's centre; no held-out target (calibration.VALIDATION_TARGETS) is
@@ -23,19 +27,33 @@ import time
 from scara_drake import calibration
 
 
+def _effects(ap: argparse.ArgumentParser, extra: list[str], drop: list[str]
+             ) -> tuple[str, ...]:
+    """The default effects without ``drop``, then ``extra`` (argparse errors name a bad
+    one)."""
+    bad = [e for e in extra if e not in calibration.OPTIONAL_EFFECTS]
+    if bad:
+        ap.error(f"--with takes optional effects {list(calibration.OPTIONAL_EFFECTS)}, got "
+                 f"{bad}")
+    bad = [e for e in drop if e not in calibration.DEFAULT_FIT_EFFECTS]
+    if bad:
+        ap.error(f"--without takes default effects {list(calibration.DEFAULT_FIT_EFFECTS)}, "
+                 f"got {bad}")
+    return tuple(e for e in calibration.DEFAULT_FIT_EFFECTS if e not in drop) \
+        + tuple(dict.fromkeys(extra))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--weights", type=float, nargs="+", default=[0.0, 10.0, 100.0])
     ap.add_argument("--max-nfev", type=int, default=10)
     ap.add_argument("--with", dest="extra", nargs="+", default=[], metavar="EFFECT",
                     help="optional effects to fit beside calibration.DEFAULT_FIT_EFFECTS")
+    ap.add_argument("--without", dest="drop", nargs="+", default=[], metavar="EFFECT",
+                    help="default effects (calibration.DEFAULT_FIT_EFFECTS) to leave out")
     ap.add_argument("--out", default="crossval_twin.json")
     args = ap.parse_args()
-    bad = [e for e in args.extra if e not in calibration.OPTIONAL_EFFECTS]
-    if bad:
-        ap.error(f"--with takes optional effects {list(calibration.OPTIONAL_EFFECTS)}, got "
-                 f"{bad}")
-    effects = tuple(calibration.DEFAULT_FIT_EFFECTS) + tuple(dict.fromkeys(args.extra))
+    effects = _effects(ap, args.extra, args.drop)
     t0 = time.perf_counter()
     cv = calibration.cross_validate(prior_weights=args.weights, max_nfev=args.max_nfev,
                                     effects=effects, executor="processes", progress=True)
