@@ -11,7 +11,7 @@ import pytest
 
 from scara_drake import build_closed_loop, calibration, simulate
 from scara_drake.calibration import DEFAULT_FIT_EFFECTS, EFFECTS, OPTIONAL_EFFECTS, twin_values
-from scara_drake.calibration.effects import MIN_DIAGONAL_INERTIA
+from scara_drake.calibration.effects import MIN_DIAGONAL_INERTIA, SPECTRA_4DB_SPRING_RATIO
 from scara_drake.calibration.targets import Target, run_motion
 from scara_drake.calibration.twin import options_for
 from scara_drake.configurations import CONFIGURATIONS
@@ -26,17 +26,26 @@ from scara_drake.systems.stiffness import JointStiffness
 
 @pytest.mark.parametrize("name", REVOLUTE_JOINTS)
 def test_a_wire_at_its_bound_lifts_the_spectrum_4_db_at_1_hz(name):
-    # |1 / (M s^2 + k)| over |1 / (M s^2)| at s = j 2 pi 1 Hz on the smallest M_jj of
-    # section 4.2's configurations: 4 dB at the bound (section 6.1), the same for each joint
+    # the decoupled plant of joint j with its wire: the loop commands accelerations, the
+    # plant sees M_hat^-1 (tau_w): 1 / (s^2 + k (M_hat^-1)_jj). At the bound it rises 4 dB
+    # over 1 / s^2 at 1 Hz (section 6.1) in the worst of section 4.2's configurations and
+    # at most 4 dB in the others; a bound on 1 / M_jj instead (review 21) fails this.
     e = EFFECTS[f"wire_{name}"]
     assert (e.start, e.low, e.log, e.group, e.unit) == (0.0, 0.0, False, "wires", "N m/rad")
     assert e.source == "sections 2.1 (the wires and stoppers), 2.2, 6.1 (4 dB from 1 Hz)"
     assert f"wire_{name}" in DEFAULT_FIT_EFFECTS and f"wire_{name}" not in OPTIONAL_EFFECTS
-    M, w = MIN_DIAGONAL_INERTIA[name], 2 * math.pi
-    lift_db = 20 * math.log10(abs(1 / (-M * w ** 2 + e.high)) / abs(1 / (-M * w ** 2)))
-    assert lift_db == pytest.approx(4.0, abs=1e-9)
-    # and the corner sqrt(k / M) stays at 0.61 Hz (tune_twin's argument for leaving it out)
-    assert math.sqrt(e.high / M) / (2 * math.pi) == pytest.approx(0.6075, abs=1e-4)
+    j, w = REVOLUTE_JOINTS.index(name), 2 * math.pi
+    a = spectra_fit_parameters().bps()
+    lifts = []
+    for q in CONFIGURATIONS.values():
+        inv = np.linalg.inv(mass_matrix(np.asarray(q, dtype=float), a))[j, j]
+        lifts.append(20 * math.log10(abs(1 / (-w ** 2 + e.high * inv)) / abs(1 / -w ** 2)))
+    assert max(lifts) == pytest.approx(4.0, abs=1e-9) and min(lifts) > 0.0
+    # and the corner sqrt(k (M_hat^-1)_jj) stays at 0.61 Hz (tune_twin's argument)
+    inv_max = max(np.linalg.inv(mass_matrix(np.asarray(q, dtype=float), a))[j, j]
+                  for q in CONFIGURATIONS.values())
+    assert math.sqrt(e.high * inv_max) / (2 * math.pi) == pytest.approx(0.6075, abs=1e-4)
+    assert e.high < SPECTRA_4DB_SPRING_RATIO * w ** 2 * MIN_DIAGONAL_INERTIA[name] + 1e-12
 
 
 def test_options_for_puts_the_wires_into_the_plant_and_none_without():
@@ -95,7 +104,7 @@ def test_the_wire_note_when_motion_1_forbids_the_stiffness_it_needs():
                           WIRES)
         need = _k_static("shoulder", t, q_end, math.pi)
         assert need > cap
-        assert f"k = {need:.3f} N m/rad (twin 0.040, bound 3.56)" in note
+        assert f"k = {need:.3f} N m/rad (twin 0.040, bound 3.16)" in note
         assert "fitted m1 moved the shoulder as far" in note
         assert f"own wire k <= {cap:.3f}" in note and "cannot give both" in note
     # the twin's wires at the end of m7: the shoulder's own and all three, in counts
@@ -128,7 +137,7 @@ def test_the_wire_note_when_nothing_bounds_it():
     # the elbow: motion 3 (531 ms) is no 1 ms settling, motion 1 does not move the elbow
     note = _wire_note(_settling("table_6_4.m4.elbow.settling", 0.742), "elbow", WIRES)
     need = _k_static("elbow", 0.742, (math.pi, 0.0, math.pi), math.pi)
-    assert f"k = {need:.3f} N m/rad (twin 0.030, bound 2.65)" in note
+    assert f"k = {need:.3f} N m/rad (twin 0.030, bound 0.55)" in note
     assert "no fitted 1 ms settling" in note
 
 
@@ -165,9 +174,12 @@ def test_the_shipped_wires_keep_the_decoupled_spectra_within_4_db_from_1_hz():
                 / np.diag(np.linalg.solve(-w2 * M, M_hat))
             worst = max(worst, float(np.max(np.abs(20 * np.log10(np.abs(ratio))))))
     assert 0.01 < worst < 4.0
-    # the single-joint form at the elbow's bound misses it there: 1 / (1 - k (M^-1)_22 / w^2)
-    # at 1 Hz on the extended arm is past the spring's corner (a 1.34 Hz mode)
+    # at the elbow's bound the extended arm's corner sqrt(k (M^-1)_22) is 0.61 Hz, below 1 Hz;
+    # the single-joint bound of before review 21 (1 / min M_22: 2.65 N m/rad) put it at a
+    # 1.34 Hz mode, inside the band section 6.1 finds within 4 dB of 1 / s^2
     m_inv = np.linalg.inv(mass_matrix(np.asarray(CONFIGURATIONS["extended"], dtype=float),
                                       spectra_fit_parameters().bps()))[1, 1]
     corner = math.sqrt(EFFECTS["wire_elbow"].high * m_inv) / (2 * math.pi)
-    assert corner == pytest.approx(1.337, abs=1e-3)
+    assert corner == pytest.approx(0.6075, abs=1e-3)
+    old = SPECTRA_4DB_SPRING_RATIO * (2 * math.pi) ** 2 * MIN_DIAGONAL_INERTIA["elbow"]
+    assert math.sqrt(old * m_inv) / (2 * math.pi) == pytest.approx(1.337, abs=1e-3)

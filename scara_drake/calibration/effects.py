@@ -88,18 +88,16 @@ Groups (see :data:`EFFECTS`):
   joint_stiffness=...)``), relaxed at the motion's start; the decoupler does not know it.
   Start 0 (no wires); fitted by default since the cross-validation of 2026-12-25 gave the
   model with them a lower left-out score than the one without (0.985 against 1.043,
-  docs/calibration.md, "The wires"). Bounds [0, (1 - 10^(-4/20)) (2 pi 1 Hz)^2 min_q
-  M_jj]: a spring raises |1 / (M s^2 + k)| over the rigid 1 / (M s^2) by 1 / (1 - k /
-  (M w^2)), and section 6.1 finds the decoupled spectra within 4 dB of
-  1/s^2 from 1 Hz: 3.56, 2.65, 0.36 N m/rad on :data:`MIN_DIAGONAL_INERTIA` (the same
-  4 dB as the viscous bound). This is the single-joint form: the decoupled loop acts on
-  accelerations, so the spring enters as k (M_hat^-1)_jj, and (M_hat^-1)_jj exceeds
-  1 / min_q M_jj by 1.13 / 4.85 / 1.46 on the four configurations (the elbow's and
-  wrist's at the extended arm). The 4 dB on M_hat^-1 would bound the wires at 3.16 / 0.55
-  / 0.25 N m/rad; at the bounds above the elbow's wire makes a 1.34 Hz mode of the
-  extended arm's decoupled plant. The bounds are the fit's (its prior's width is their
-  range): they stay as fitted (review 21; the shipped wires, 0.041 / 0.030 / 0.011, lie
-  inside both, their corners <= 0.14 Hz). Table I's loop analysis leaves the wires out
+  docs/calibration.md, "The wires"). Bounds [0, (1 - 10^(-4/20)) (2 pi 1 Hz)^2 /
+  max_q (M_hat^-1)_jj]: the decoupled loop acts on accelerations, so joint j's wire
+  enters its decoupled plant as 1 / (s^2 + k (M_hat^-1)_jj), which rises over the rigid
+  1 / s^2 by 1 / (1 - k (M_hat^-1)_jj / w^2); section 6.1 finds the decoupled spectra
+  within 4 dB of 1/s^2 from 1 Hz. On the largest (M_hat^-1)_jj of section 4.2's four
+  configurations (spectra-fit model, :data:`MAX_INVERSE_DIAGONAL`; the elbow's and the
+  wrist's at the extended arm) this is 3.16, 0.55, 0.25 N m/rad. (Until review 21 the
+  bounds were the single-joint form on 1 / min_q M_jj, 3.56 / 2.65 / 0.36, too wide by
+  1.13 / 4.85 / 1.46 and a 1.34 Hz mode of the extended arm at the elbow's; the viscous
+  bound above keeps that form.) Table I's loop analysis leaves the wires out
   (:func:`~scara_drake.calibration.targets.tune_twin` says by how much that matters).
 """
 
@@ -108,7 +106,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from ..configurations import CONFIGURATIONS
 from ..constants import KTAU2DAC_FINAL
+from ..dynamics import mass_matrix
+from ..identification.model import spectra_fit_parameters
 from ..loop_config import config_fields
 from ..parameters import REVOLUTE_JOINTS
 from ..systems.flexible import FITTED_MODES
@@ -242,9 +245,23 @@ def friction_cap(name: str) -> float:
 SPECTRA_4DB_SPRING_RATIO = 1.0 - 10.0 ** (-4.0 / 20.0)
 
 
+def _max_inverse_diagonal() -> dict[str, float]:
+    """max over section 4.2's four configurations of (M_hat^-1)_jj [1 / (kg m^2)], the
+    decoupler's spectra-fit model: what a joint torque does to its decoupled acceleration."""
+    a = spectra_fit_parameters().bps()
+    inv = np.array([np.diag(np.linalg.inv(mass_matrix(np.asarray(q, dtype=float), a)))
+                    for q in CONFIGURATIONS.values()])
+    return {n: float(inv[:, j].max()) for j, n in enumerate(REVOLUTE_JOINTS)}
+
+
+#: The largest (M_hat^-1)_jj over section 4.2's four configurations [1 / (kg m^2)].
+MAX_INVERSE_DIAGONAL = _max_inverse_diagonal()
+
+
 def wire_cap(name: str) -> float:
-    """The bound of joint ``name``'s wire stiffness [N m/rad] (module docstring)."""
-    return SPECTRA_4DB_SPRING_RATIO * (2.0 * math.pi) ** 2 * MIN_DIAGONAL_INERTIA[name]
+    """The bound of joint ``name``'s wire stiffness [N m/rad] (module docstring): 4 dB of
+    its decoupled plant at 1 Hz on the largest (M_hat^-1)_jj."""
+    return SPECTRA_4DB_SPRING_RATIO * (2.0 * math.pi) ** 2 / MAX_INVERSE_DIAGONAL[name]
 
 
 def _wires() -> list[Effect]:
