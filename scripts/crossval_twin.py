@@ -9,9 +9,9 @@ per-fold table and the wall time, and writes them as JSON.
 
 ``--with`` adds optional effects (calibration.OPTIONAL_EFFECTS) to the fitted ones, as
 fit_twin.py's: the scores then compare that model with the default one. ``--without``
-leaves default effects (calibration.DEFAULT_FIT_EFFECTS) out, at their starts: e.g.
-``--without wire_shoulder wire_elbow wire_wrist`` scores the 16-effect model the wires'
-rule compared with (docs/calibration.md, "The wires").
+leaves default effects (calibration.DEFAULT_FIT_EFFECTS) out, at their starts; ``--with
+wire_shoulder wire_elbow wire_wrist`` scores the 19-effect model the wires' rules compared
+with the default one (docs/calibration.md, "The wires").
 
 Every fold fit starts at the effects' documented starts (calibration/effects.py), which
 are also the prior's centre; no held-out target (calibration.VALIDATION_TARGETS) is

@@ -243,7 +243,7 @@ def test_stribeck_effects_by_hand():
         _same(e, eff.EFFECTS[e.name])
         assert (e.unit, e.source) == (eff.EFFECTS[e.name].unit, eff.EFFECTS[e.name].source)
     assert eff.OPTIONAL_EFFECTS == tuple(e.name for e in got) + ("stick_slip",) + tuple(
-        f"mode_damping_{n}" for n in joints)
+        f"mode_damping_{n}" for n in joints) + tuple(f"wire_{n}" for n in joints)
 
 
 def test_friction_cap_is_app_d_push_or_the_rk2_cap():

@@ -45,7 +45,8 @@ def test_the_bounds_are_app_d_the_rk2_cap_and_the_speeds():
     assert vs.high == pytest.approx(0.1 * np.max(motion(1).peak_velocity), rel=1e-5)
     assert set(OPTIONAL_EFFECTS) == {"stribeck_shoulder", "stribeck_elbow", "stribeck_wrist",
                                      "stribeck_velocity", "stick_slip", "mode_damping_shoulder",
-                                     "mode_damping_elbow", "mode_damping_wrist"}
+                                     "mode_damping_elbow", "mode_damping_wrist",
+                                     "wire_shoulder", "wire_elbow", "wire_wrist"}
     assert not set(OPTIONAL_EFFECTS) & set(calibration.DEFAULT_FIT_EFFECTS)
     assert set(calibration.DEFAULT_FIT_EFFECTS) | set(OPTIONAL_EFFECTS) == set(EFFECTS)
 

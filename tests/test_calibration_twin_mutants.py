@@ -55,7 +55,7 @@ def test_the_shipped_twin_loads_with_its_three_tables(tmp_path):
     info = data["info"]
     assert (info["n_parameters"], info["n_targets"]) == (len(DEFAULT_FIT_EFFECTS),
                                                          len(FIT_TARGETS))
-    assert len(DEFAULT_FIT_EFFECTS) == len(EFFECTS) - 8 == 19   # 8 optional effects
+    assert len(DEFAULT_FIT_EFFECTS) == len(EFFECTS) - 11 == 16   # 11 optional effects
     assert isinstance(info["n_evaluations"], int) \
         and info["n_evaluations"] > len(DEFAULT_FIT_EFFECTS)
     assert math.isfinite(info["cost"]) and info["cost"] > 0

@@ -33,7 +33,7 @@ def test_a_wire_at_its_bound_lifts_the_spectrum_4_db_at_1_hz(name):
     e = EFFECTS[f"wire_{name}"]
     assert (e.start, e.low, e.log, e.group, e.unit) == (0.0, 0.0, False, "wires", "N m/rad")
     assert e.source == "sections 2.1 (the wires and stoppers), 2.2, 6.1 (4 dB from 1 Hz)"
-    assert f"wire_{name}" in DEFAULT_FIT_EFFECTS and f"wire_{name}" not in OPTIONAL_EFFECTS
+    assert f"wire_{name}" in OPTIONAL_EFFECTS and f"wire_{name}" not in DEFAULT_FIT_EFFECTS
     j, w = REVOLUTE_JOINTS.index(name), 2 * math.pi
     a = spectra_fit_parameters().bps()
     lifts = []
@@ -156,24 +156,27 @@ def test_the_stiffness_the_note_computes_gives_that_settling_in_the_closed_loop(
     assert settling == pytest.approx(0.531, rel=0.1)    # the slow mode is -ki / kp to 5 %
 
 
-def test_the_shipped_wires_keep_the_decoupled_spectra_within_4_db_from_1_hz():
-    # section 6.1 on the coupled arm, written out: the decoupled plant with the wires,
-    # (-w^2 M(q) + K)^-1 M_hat(q), against the same without them, on the twin's plant and
-    # decoupler model, diagonal entries, 1-10 Hz, the four configurations of section 4.2
-    # (the effects' bounds take 1 / M_jj; the loop sees M_hat^-1, effects.py)
-    v = twin_values()
-    opts = options_for(v)
-    k = np.diag([v[f"wire_{n}"] for n in REVOLUTE_JOINTS])
-    plant, model = opts["plant_params"].bps(), opts["model_params"].bps()
+@pytest.mark.parametrize("name", REVOLUTE_JOINTS)
+def test_a_wire_at_its_bound_keeps_the_coupled_decoupled_spectra_within_4_db(name):
+    # section 6.1 on the coupled arm, written out: the decoupled plant with one wire at its
+    # bound, diag((-w^2 M_hat + K)^-1 M_hat), against the rigid 1 / -w^2, every joint, 1-10
+    # Hz, the four configurations of section 4.2, the decoupler's model as the arm: the
+    # largest lift is the 4 dB, reached (no joint's spectrum leaves the band)
+    j = REVOLUTE_JOINTS.index(name)
+    k = np.zeros((3, 3))
+    k[j, j] = EFFECTS[f"wire_{name}"].high
+    a = spectra_fit_parameters().bps()
     worst = 0.0
     for q in CONFIGURATIONS.values():
-        M, M_hat = (mass_matrix(np.asarray(q, dtype=float), p) for p in (plant, model))
+        M_hat = mass_matrix(np.asarray(q, dtype=float), a)
         for f in np.linspace(1.0, 10.0, 91):
             w2 = (2 * math.pi * f) ** 2
-            ratio = np.diag(np.linalg.solve(-w2 * M + k, M_hat)) \
-                / np.diag(np.linalg.solve(-w2 * M, M_hat))
+            ratio = np.diag(np.linalg.solve(-w2 * M_hat + k, M_hat)) * -w2
             worst = max(worst, float(np.max(np.abs(20 * np.log10(np.abs(ratio))))))
-    assert 0.01 < worst < 4.0
+    assert worst == pytest.approx(4.0, abs=1e-6)
+
+
+def test_the_single_joint_bound_of_before_review_21_put_a_mode_into_the_band():
     # at the elbow's bound the extended arm's corner sqrt(k (M^-1)_22) is 0.61 Hz, below 1 Hz;
     # the single-joint bound of before review 21 (1 / min M_22: 2.65 N m/rad) put it at a
     # 1.34 Hz mode, inside the band section 6.1 finds within 4 dB of 1 / s^2
@@ -183,3 +186,9 @@ def test_the_shipped_wires_keep_the_decoupled_spectra_within_4_db_from_1_hz():
     assert corner == pytest.approx(0.6075, abs=1e-3)
     old = SPECTRA_4DB_SPRING_RATIO * (2 * math.pi) ** 2 * MIN_DIAGONAL_INERTIA["elbow"]
     assert math.sqrt(old * m_inv) / (2 * math.pi) == pytest.approx(1.337, abs=1e-3)
+
+
+def test_the_wire_note_of_a_twin_without_wires():
+    # the shipped twin's file has no wire_<joint> (an optional effect): the note takes 0
+    note = _wire_note(_settling("table_6_4.m4.elbow.settling", 0.742), "elbow", {})
+    assert "(twin 0.000, bound 0.55)" in note and "holds it at" not in note

@@ -30,9 +30,9 @@ def _module():
     return mod
 
 
-def test_crossval_script_leaves_default_effects_out_and_refuses_others(monkeypatch, capsys):
-    # the wires' rule compared the default model with the one without wires: --without
-    # gives the 16 effects it ran with, in the default order
+def test_crossval_script_adds_optional_and_leaves_default_effects_out(monkeypatch, capsys):
+    # the wires' rule scored the default effects with the wires added (--with); --without
+    # leaves default effects out, in the default order; either refuses the other kind
     from scara_drake import calibration
     mod = _module()
     seen = {}
@@ -43,12 +43,16 @@ def test_crossval_script_leaves_default_effects_out_and_refuses_others(monkeypat
 
     monkeypatch.setattr(calibration, "cross_validate", fake)
     wires = ["wire_shoulder", "wire_elbow", "wire_wrist"]
-    monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--without", *wires])
+    monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--with", *wires])
+    with pytest.raises(SystemExit):
+        mod.main()
+    assert seen["effects"] == tuple(calibration.DEFAULT_FIT_EFFECTS) + tuple(wires)
+    assert len(seen["effects"]) == 19
+    monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--without", "plant_blend"])
     with pytest.raises(SystemExit):
         mod.main()
     assert seen["effects"] == tuple(e for e in calibration.DEFAULT_FIT_EFFECTS
-                                    if e not in wires)
-    assert len(seen["effects"]) == 16
+                                    if e != "plant_blend")
     monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--without", "stribeck_elbow"])
     with pytest.raises(SystemExit) as err:
         mod.main()

@@ -86,19 +86,21 @@ Groups (see :data:`EFFECTS`):
   plant, ``wire_<joint>`` = k [N m/rad] of
   :class:`~scara_drake.systems.stiffness.JointStiffness` (``build_closed_loop(
   joint_stiffness=...)``), relaxed at the motion's start; the decoupler does not know it.
-  Start 0 (no wires); fitted by default since the cross-validation of 2026-12-25 gave the
-  model with them a lower left-out score than the one without (0.985 against 1.043,
-  docs/calibration.md, "The wires"). Bounds [0, (1 - 10^(-4/20)) (2 pi 1 Hz)^2 /
-  max_q (M_hat^-1)_jj]: the decoupled loop acts on accelerations, so joint j's wire
-  enters its decoupled plant as 1 / (s^2 + k (M_hat^-1)_jj), which rises over the rigid
-  1 / s^2 by 1 / (1 - k (M_hat^-1)_jj / w^2); section 6.1 finds the decoupled spectra
-  within 4 dB of 1/s^2 from 1 Hz. On the largest (M_hat^-1)_jj of section 4.2's four
-  configurations (spectra-fit model, :data:`MAX_INVERSE_DIAGONAL`; the elbow's and the
-  wrist's at the extended arm) this is 3.16, 0.55, 0.25 N m/rad. (Until review 21 the
-  bounds were the single-joint form on 1 / min_q M_jj, 3.56 / 2.65 / 0.36, too wide by
-  1.13 / 4.85 / 1.46 and a 1.34 Hz mode of the extended arm at the elbow's; the viscous
-  bound above keeps that form.) Table I's loop analysis leaves the wires out
-  (:func:`~scara_drake.calibration.targets.tune_twin` says by how much that matters).
+  Start 0 (no wires); optional (:data:`OPTIONAL_EFFECTS`): the cross-validation of
+  2026-12-25 with the bounds below gave the model with them a higher left-out score than
+  the one without (1.183 against 1.043; 0.985 with the too-wide bounds of before review
+  21), so the shipped twin has none (docs/calibration.md, "The wires"). Bounds [0, (1 -
+  10^(-4/20)) (2 pi 1 Hz)^2 / max_q (M_hat^-1)_jj]: the decoupled loop acts on
+  accelerations, so joint j's wire enters its decoupled plant as 1 / (s^2 + k
+  (M_hat^-1)_jj), which rises over the rigid 1 / s^2 by 1 / (1 - k (M_hat^-1)_jj / w^2);
+  section 6.1 finds the decoupled spectra within 4 dB of 1/s^2 from 1 Hz. On the largest
+  (M_hat^-1)_jj of section 4.2's four configurations (spectra-fit model,
+  :data:`MAX_INVERSE_DIAGONAL`; the elbow's and the wrist's at the extended arm) this is
+  3.16, 0.55, 0.25 N m/rad. (Until review 21 the bounds were the single-joint form on 1 /
+  min_q M_jj, 3.56 / 2.65 / 0.36, too wide by 1.13 / 4.85 / 1.46 and a 1.34 Hz mode of the
+  extended arm at the elbow's; the viscous bound above keeps that form.) Table I's loop
+  analysis leaves the wires out (:func:`~scara_drake.calibration.targets.tune_twin` says
+  by how much that matters).
 """
 
 from __future__ import annotations
@@ -294,10 +296,10 @@ EFFECTS: dict[str, Effect] = {e.name: e for e in (
                       "0 SolidEdge .. 1 spectra fit", "Table 2.2; ch. 6 summary", log=False)]
     + _flex() + _friction() + _stribeck() + _stick_slip() + _damping() + _wires())}
 
-#: The effects a fit leaves out unless asked for (the Stribeck peak, the stick-slip law and
-#: the first modes' damping, module docstring).
+#: The effects a fit leaves out unless asked for (the Stribeck peak, the stick-slip law,
+#: the first modes' damping and the wires, module docstring).
 OPTIONAL_EFFECTS: tuple[str, ...] = tuple(e.name for e in _stribeck() + _stick_slip()
-                                          + _damping())
+                                          + _damping() + _wires())
 
 
 def friction_available() -> bool:

@@ -242,8 +242,9 @@ def tune_twin(structure: str, values: Mapping[str, float] | None = None, *,
     1 / (1 - (f_k / f)^2), no phase, with its corner f_k = sqrt(k (M_hat^-1)_jj) / (2 pi)
     (the decoupled loop acts on accelerations: M_hat^-1, not 1 / M_jj). The shipped
     wires' corners are <= 0.14 Hz in the four configurations: 0.3 % at the twin's lowest
-    crossover, the elbow's 2.5 Hz. At the effects' bounds (set on 1 / M_jj, :mod:`.effects`)
-    the elbow's corner reaches 1.34 Hz at the extended arm: 40 % (2.9 dB) there."""
+    crossover, the elbow's 2.5 Hz. At the effects' bounds (4 dB at 1 Hz on the largest
+    (M_hat^-1)_jj, :mod:`.effects`) the corner is 0.61 Hz: at most 6.3 % (0.53 dB) at
+    2.5 Hz."""
     opts, g = options_for(values), dac_gain(values)
     freqs = _table_i_grid(opts)
     gains = REPORT_GAINS[structure]

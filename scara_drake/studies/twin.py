@@ -29,8 +29,9 @@ __all__ = ["TWIN_NOTE", "table_6_4_twin", "table_j2_twin", "tables_i_twin",
 
 TWIN_NOTE = ("Uses the calibrated twin (scara_drake.calibration.twin_options(): amplifier "
              "Ktau2dac, Table 2.2 plant blend, fitted first modes, Coulomb + viscous arm "
-             "joint friction and the wires' stiffness in the plant; decoupler on the "
-             "spectra-fit model, without friction or wire compensation, as the report's).")
+             "joint friction in the plant, and the wires' stiffness where the twin file has "
+             "it (the shipped one has not); decoupler on the spectra-fit model, without "
+             "friction or wire compensation, as the report's).")
 
 
 def tables_i_twin() -> Study:
@@ -202,13 +203,17 @@ def _wire_note(t: Any, jn: str, v: dict[str, float]) -> str:
                 "(the robot's settling needs a torque from the other joints' motion).")
     j = REVOLUTE_JOINTS.index(jn)
     k_need = _wire_needed(t.experiment, jn, max(t.report, 0.0))
-    k = np.array([v[f"wire_{n}"] for n in REVOLUTE_JOINTS])
-    both = [_wire_hold(t.experiment, x)[j] * COUNTS_PER_RAD for x in (k * np.eye(3)[j], k)]
+    # a twin without wires (an optional effect: none in its file) has them at their start
+    k = np.array([v.get(f"wire_{n}", calibration.EFFECTS[f"wire_{n}"].start)
+                  for n in REVOLUTE_JOINTS])
     text = (f" Held by its own wire instead (e0 = (M^-1)_jj k dq / kp, M the decoupler's "
             f"at the motion's end, dq = {dq:.2f} rad) it needs k = {k_need:.3f} N m/rad "
-            f"(twin {k[j]:.3f}, bound {calibration.EFFECTS[f'wire_{jn}'].high:.2f}); the "
-            f"twin's own wire holds it at e0 = {both[0]:.0f} counts, its three wires at "
-            f"{both[1]:.0f} (the others' through M^-1)")
+            f"(twin {k[j]:.3f}, bound {calibration.EFFECTS[f'wire_{jn}'].high:.2f})")
+    if np.any(k > 0.0):
+        both = [_wire_hold(t.experiment, x)[j] * COUNTS_PER_RAD
+                for x in (k * np.eye(3)[j], k)]
+        text += (f"; the twin's own wire holds it at e0 = {both[0]:.0f} counts, its three "
+                 f"wires at {both[1]:.0f} (the others' through M^-1)")
     fast = [f for f in calibration.FIT_TARGETS if f.is_settling and f.report <= 0.001
             and f.name.split(".")[2] == jn and _travel(f.experiment, jn)[0] >= dq]
     if not fast:
