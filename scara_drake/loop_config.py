@@ -421,7 +421,7 @@ class LoopConfig:
         unknown = set(keywords) - valid
         if unknown:
             raise ValueError(f"unknown option(s) {sorted(unknown)}; valid: "
-                             f"{sorted(ClosedLoopOptions.__dataclass_fields__)}")
+                             f"{sorted(valid)}")
         if keywords.get("inner_options") is None:
             keywords.pop("inner_options", None)
         try:

@@ -222,6 +222,10 @@ def test_an_unknown_keyword_is_refused_with_the_valid_names():
     text = str(err.value)
     assert text.startswith("unknown option(s) ['bogus', 'sample_rate']; valid: [")
     assert "'sample_rate_hz'" in text and "'error_bound_rad'" in text
+    # every keyword the form takes is named, the loads of the plant too
+    for name in ("joint_friction", "decoupler_friction", "joint_stiffness", "plant_params",
+                 "gains", "inner_options", "motor"):
+        assert f"'{name}'" in text
 
 
 def test_a_parts_refusal_in_the_keyword_form_uses_the_flat_names():
