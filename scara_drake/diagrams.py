@@ -65,7 +65,12 @@ from .parameters import REVOLUTE_JOINTS, ScaraParameters
 from .systems.actuators import DEFAULT_MOTOR, make_dc_motor, make_torque_to_voltage
 from .systems.decoupler import make_decoupler
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
-from .systems.friction import make_friction_compensation, make_joint_friction
+from .systems.friction import (
+    check_rk2_stable,
+    make_friction_compensation,
+    make_joint_friction,
+    rk2_step_s,
+)
 from .systems.hardware import make_delay
 from .systems.inner_loops import (
     inner_loop_output,
@@ -518,6 +523,7 @@ def _joint_loads(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant) -> list[
     fed by the plant's state; the wires' neutral defaults to the motion's start."""
     ix, cfg, out = scara_indices(plant), loop.config, []
     if cfg.joint_friction is not None:
+        check_rk2_stable(cfg.joint_friction, loop.plant_params.bps(), rk2_step_s(loop.period))
         fr = b.AddSystem(make_joint_friction(cfg.joint_friction,
                                              n_positions=plant.num_positions(),
                                              n_velocities=plant.num_velocities(),

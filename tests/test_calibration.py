@@ -113,8 +113,9 @@ def test_non_finite_report_numbers_are_named(bad):
 
 
 def test_friction_bounds_are_the_report_pages():
-    """Coulomb <= App. D's smallest pushed torque (10 N / 6 N at 0.21 m; the wrist capped at
-    RK2's 2 eps M33 / h), viscous <= the 4 dB of section 6.1 at 1 Hz on the smallest M_jj."""
+    """Coulomb <= App. D's smallest pushed torque (10 N / 6 N at 0.21 m; the elbow and wrist
+    capped by the plant's RK2 step on the coupled arm), viscous <= the 4 dB of section 6.1
+    at 1 Hz on the smallest M_jj."""
     from scara_drake.analysis.loops import CONFIGURATIONS
     from scara_drake.dynamics import mass_matrix
     from scara_drake.identification.model import spectra_fit_parameters
@@ -128,9 +129,15 @@ def test_friction_bounds_are_the_report_pages():
     for j, (n, push) in enumerate((("shoulder", 10.0), ("elbow", 10.0), ("wrist", 6.0))):
         fc, fv = calibration.EFFECTS[f"coulomb_{n}"], calibration.EFFECTS[f"viscous_{n}"]
         assert fc.low == 0.0 and fv.low == 0.0
-        assert fc.high == pytest.approx(min(push * 0.21, 2 * eps * m_min[j] / 1e-3), rel=1e-3)
+        # RK2 on the coupled arm: 95 % of 2 eps / (h max_q (M^-1)_jj) (the worst plant
+        # between Table 2.2's columns is the spectra fit's; 5-degree grid of q2, q3)
+        g = np.linspace(-math.pi, math.pi, 73)
+        qs = np.array([[0.0, x, y] for x in g for y in g])
+        inv = np.linalg.inv(mass_matrix(qs, bps))[:, j, j].max()
+        assert fc.high == pytest.approx(min(push * 0.21, 0.95 * 2 * eps / (1e-3 * inv)),
+                                        rel=1e-9)
         assert fv.high == pytest.approx(x4db * 2 * math.pi * m_min[j], rel=1e-3)
-    assert calibration.EFFECTS["coulomb_wrist"].high == pytest.approx(0.5, rel=1e-3)
+    assert calibration.EFFECTS["coulomb_wrist"].high == pytest.approx(0.3255, abs=1e-4)
 
 
 def test_friction_reaches_the_public_builder():

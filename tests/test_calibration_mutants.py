@@ -55,24 +55,26 @@ def test_flex_effects_are_25_to_150_hz_and_a_participation_of_minus_0_02_to_0_7(
 
 
 def test_friction_effects_by_hand():
-    """fc_max = min(F R, 2 eps M / h) with R = 0.21 m, eps = 1e-2 rad/s, h = 1 ms; fv_max =
-    sqrt(10^0.4 - 1) 2 pi (1 Hz) M_min; starts 10 % and 2 % of them."""
+    """fc_max = min(F R, RK2 cap) with R = 0.21 m (the cap: tests/test_calibration_stribeck.py
+    derives it on the coupled arm); fv_max = sqrt(10^0.4 - 1) 2 pi (1 Hz) M_min; starts
+    0.21 / 0.21 / 0.05 N m (those of every fit since 2026-12-23) and 2 % of fv_max."""
     x4 = math.sqrt(10 ** 0.4 - 1)
-    fc = {"shoulder": 2.1, "elbow": 2.1, "wrist": 0.5}              # wrist: 20 * 0.025
+    fc = {"shoulder": 2.1, "elbow": 0.71331, "wrist": 0.32546}        # the RK2 cap binds
+    start = {"shoulder": 0.21, "elbow": 0.21, "wrist": 0.05}
     m_min = {"shoulder": 0.2445, "elbow": 0.1819, "wrist": 0.025}
     got = eff._friction()
     assert [e.name for e in got] == [f"{k}_{n}" for n in fc for k in ("coulomb", "viscous")]
     for n in fc:
         c, v = eff.EFFECTS[f"coulomb_{n}"], eff.EFFECTS[f"viscous_{n}"]
-        assert c.high == pytest.approx(fc[n], rel=1e-12) and c.low == 0.0
-        assert c.start == pytest.approx(0.1 * fc[n], rel=1e-12)
+        assert c.high == pytest.approx(fc[n], rel=1e-5) and c.low == 0.0
+        assert c.start == start[n]
         assert v.high == pytest.approx(x4 * 2 * math.pi * m_min[n], rel=1e-12) and v.low == 0.0
         assert v.start == pytest.approx(0.02 * v.high, rel=1e-12)
         assert not c.log and not v.log and c.group == v.group == "friction"
         assert (c.unit, v.unit) == ("N m", "N m s/rad")
     for a, b in zip(got, (eff.EFFECTS[e.name] for e in got), strict=True):
         _same(a, b)
-    assert eff.RK2_COULOMB_CAP["wrist"] == pytest.approx(0.5, rel=1e-12)
+    assert eff.RK2_COULOMB_CAP["wrist"] == pytest.approx(0.32546, rel=1e-5)
     assert eff.EFFECTS["viscous_shoulder"].high == pytest.approx(1.889, abs=1e-3)
 
 
@@ -247,7 +249,9 @@ def test_stribeck_effects_by_hand():
 
 
 def test_friction_cap_is_app_d_push_or_the_rk2_cap():
-    """min(F R, 2 eps M_min / h): 10 N and 6 N at 0.21 m against 20 s/rad times M_min."""
-    assert eff.friction_cap("shoulder") == pytest.approx(2.1, rel=1e-12)   # 4.89 RK2
-    assert eff.friction_cap("elbow") == pytest.approx(2.1, rel=1e-12)      # 3.638 RK2
-    assert eff.friction_cap("wrist") == pytest.approx(0.5, rel=1e-12)      # 1.26 pushed
+    """min(F R, 0.95 * 2 eps / (h max_q (M^-1)_jj)): 10 N and 6 N at 0.21 m against the
+    coupled arm's RK2 limit on the spectra-fit plant (4.12, 0.713, 0.325 N m)."""
+    assert eff.friction_cap("shoulder") == pytest.approx(2.1, rel=1e-12)   # 4.12 RK2
+    assert eff.friction_cap("elbow") == eff.RK2_COULOMB_CAP["elbow"]       # 2.1 pushed
+    assert eff.friction_cap("wrist") == eff.RK2_COULOMB_CAP["wrist"]       # 1.26 pushed
+    assert eff.RK2_COULOMB_CAP["shoulder"] == pytest.approx(4.1167, abs=1e-4)

@@ -24,7 +24,9 @@ from scara_drake.calibration.effects import (
     friction_cap,
 )
 from scara_drake.calibration.targets import Target
+from scara_drake.dynamics import mass_matrix
 from scara_drake.gains import FINAL_GAINS
+from scara_drake.identification.model import spectra_fit_parameters
 from scara_drake.parameters import REVOLUTE_JOINTS
 from scara_drake.systems.friction import JointFriction
 from scara_drake.trajectory import motion
@@ -37,7 +39,17 @@ def test_the_bounds_are_app_d_the_rk2_cap_and_the_speeds():
         push = APP_D_SMALLEST_FORCE_N[name] * APP_D_RADIUS_M       # 2.1, 2.1, 1.26 N m
         assert friction_cap(name) == min(push, RK2_COULOMB_CAP[name])
         assert friction_cap(name) == EFFECTS[f"coulomb_{name}"].high   # the same cap as fc
-    assert friction_cap("wrist") == pytest.approx(2 * 1e-2 * 0.025 / 1e-3)
+    # the RK2 cap on the coupled arm: 95 % of 2 eps / (h max_q (M^-1)_jj), the worst plant
+    # between Table 2.2's columns being the spectra fit's (written out here on a finer grid
+    # of q2, q3 than the library's 5 degrees: the library's cap is within 1 % of it)
+    a = spectra_fit_parameters().bps()
+    g = np.linspace(-np.pi, np.pi, 181)
+    q = np.array([[0.0, x, y] for x in g for y in g])
+    inv = np.diagonal(np.linalg.inv(mass_matrix(q, a)), axis1=1, axis2=2).max(axis=0)
+    for j, name in enumerate(REVOLUTE_JOINTS):
+        assert RK2_COULOMB_CAP[name] == pytest.approx(0.95 * 2e-2 / (1e-3 * inv[j]), rel=0.01)
+    assert friction_cap("wrist") == pytest.approx(0.3255, abs=1e-4)   # below 0.5 (M33 alone)
+    assert friction_cap("elbow") == pytest.approx(0.7133, abs=1e-4)   # below App. D's 2.1
     assert friction_cap("shoulder") == pytest.approx(2.1)
     vs = EFFECTS["stribeck_velocity"]
     assert (vs.low, vs.high) == pytest.approx((0.02, 0.56)) and vs.log
@@ -76,7 +88,7 @@ def test_the_peak_lies_between_coulomb_and_the_cap():
                                     rel=1e-12)
     assert f.friction(np.array([1.5, 0, 0]))[0] == pytest.approx(fc[0] + f.fv[0] * 1.5,
                                                                    rel=1e-9)
-    assert f.static_friction[2] == pytest.approx(0.5)          # the wrist's RK2 cap
+    assert f.static_friction[2] == pytest.approx(friction_cap("wrist"))   # its RK2 cap
     # all three at 0: no peak at all
     assert calibration.options_for(dict(base, stribeck_velocity=0.3))["joint_friction"] \
         .stribeck is None
@@ -121,7 +133,7 @@ def test_the_peak_reaches_the_public_builders_plant():
     twin's, through the public builder (the same run any user makes)."""
     base = calibration.twin_values()
     peaked = calibration.options_for(dict(base, stribeck_wrist=1.0, stribeck_velocity=0.1))
-    assert peaked["joint_friction"].stribeck[0][2] == pytest.approx(0.5)
+    assert peaked["joint_friction"].stribeck[0][2] == pytest.approx(friction_cap("wrist"))
 
     def wrist_error(opts):
         r = sd.simulate(sd.build_closed_loop(outer_loop="pd", motion=5, gains=FINAL_GAINS,

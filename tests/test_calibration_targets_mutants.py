@@ -337,10 +337,10 @@ def test_a_table_6_4_run_is_the_final_pd_loop_with_a_2_s_tail():
     """Motion 3 (1.122 s) under Table 6.1's final PD gains on the twin with these values,
     simulated 2 s past the reference's end so a long settling time stays finite."""
     from scara_drake.gains import FINAL_GAINS
-    r = tg.run_motion(3, {"coulomb_wrist": 0.4, "ktau_elbow": 0.9})
+    r = tg.run_motion(3, {"coulomb_wrist": 0.3, "ktau_elbow": 0.9})
     c = r.closed_loop.config
     assert (c.outer_loop, c.motion, c.gains) == ("pd", 3, FINAL_GAINS)
-    assert c.joint_friction.fc[2] == 0.4
+    assert c.joint_friction.fc[2] == 0.3
     assert c.hardware.ktau2dac_amplifier[1] == pytest.approx(0.9 * 283.0)
     assert r.t[-1] == pytest.approx(1.122 + 2.0, abs=1e-9)
 

@@ -175,18 +175,18 @@ def _friction_values(**stribeck):
 
 
 def test_the_stribeck_fractions_place_fs_between_fc_and_the_cap():
-    """fs = fc + stribeck (cap - fc), caps 2.1, 2.1, 0.5 N m (App. D's push, the wrist's RK2
-    cap), one vs for the three joints; 0 everywhere is no peak at all."""
+    """fs = fc + stribeck (cap - fc), caps 2.1, 0.713, 0.325 N m (App. D's push, the RK2
+    caps), one vs for the three joints; 0 everywhere is no peak at all."""
     f = twin._friction(_friction_values(stribeck_shoulder=0.25, stribeck_elbow=0.0,
                                         stribeck_wrist=1.0, stribeck_velocity=0.2))
     assert f.fc == (1.0, 0.6, 0.2)
     fs, vs = f.stribeck
-    np.testing.assert_allclose(fs, [1.0 + 0.25 * 1.1, 0.6, 0.5], rtol=1e-12)
+    np.testing.assert_allclose(fs, [1.0 + 0.25 * 1.1, 0.6, 0.3254568502188597], rtol=1e-12)
     assert vs == (0.2, 0.2, 0.2)
     assert f.fv == tuple(EFFECTS[f"viscous_{n}"].start for n in ("shoulder", "elbow", "wrist"))
     # the elbow alone at its cap: the other two joints' fs stay their fc
     f = twin._friction(_friction_values(stribeck_elbow=1.0, stribeck_velocity=0.05))
-    np.testing.assert_allclose(f.stribeck[0], [1.0, 2.1, 0.2], rtol=1e-12)
+    np.testing.assert_allclose(f.stribeck[0], [1.0, 0.7133148207139584, 0.2], rtol=1e-12)
     assert f.stribeck[1] == (0.05, 0.05, 0.05)
     assert twin._friction(_friction_values()).stribeck is None
 

@@ -45,10 +45,17 @@ Groups (see :data:`EFFECTS`):
     App. D, Figs. D.1-D.3) pushes each joint at rest in closed loop with 10 N (shoulder,
     elbow) and 6 N (wrist) at R = 0.21 m and reads a DAC level from that force on; a
     static friction as large as that torque (2.1, 2.1, 1.26 N m) would have held the push
-    with no DAC change. The wrist is further capped at 0.5 N m by the simulation, not the
-    robot: the plant's regularised sign (tolerance eps = 1e-2 rad/s) is a damper fc / eps
-    inside the fixed 1 ms RK2 step, stable while fc / (eps M33) h < 2, i.e.
-    fc < 2 eps M33 / h = 0.5 N m with M33 = 0.025 kg m^2 (:data:`RK2_COULOMB_CAP`).
+    with no DAC change. The elbow and the wrist are further capped by the simulation, not
+    the robot: the plant's regularised sign (tolerance eps = 1e-2 rad/s) is a damper
+    fc / eps inside the fixed 1 ms RK2 step, which the coupled arm turns into a decay rate
+    (fc / eps) (M^-1)_jj: stable while h (fc / eps) (M^-1)_jj < 2, i.e. fc < 2 eps / (h
+    max_q (M^-1)_jj), 95 % of it on the worst plant between Table 2.2's columns (the
+    spectra fit's): 4.12, 0.71, 0.33 N m (:data:`RK2_COULOMB_CAP`; the plant refuses a
+    friction past its own limit, :func:`~scara_drake.systems.friction.check_rk2_stable`).
+    Until 2026-12-25 the cap took the single-joint form 2 eps M_jj / h, 0.5 N m for the
+    wrist and none for the elbow: a fit never reached it (Coulomb <= 0.23 N m), but a
+    Stribeck peak at the cap made the wrist chatter in a limit cycle no safety stop saw.
+    The starts stay those of every fit since 2026-12-23 (0.21, 0.21, 0.05 N m).
   - fv in [0, 1.23 * 2 pi * 1 Hz * min_q M_jj]: section 6.1 finds the decoupled spectra
     (Figs. 6.1-6.3) within 4 dB of 1/s^2 at low frequency, from 1 Hz; a viscous term
     lowers |1/(M s^2 + fv s)| by sqrt(1 + (fv / (M w))^2), 4 dB at fv / (M w) = 1.23.
@@ -113,11 +120,15 @@ import numpy as np
 from ..configurations import CONFIGURATIONS
 from ..constants import KTAU2DAC_FINAL
 from ..dynamics import mass_matrix
-from ..identification.model import spectra_fit_parameters
+from ..identification.model import (
+    TABLE_2_2_SOLIDEDGE,
+    TABLE_2_2_SPECTRA_FIT,
+    spectra_fit_parameters,
+)
 from ..loop_config import config_fields
 from ..parameters import REVOLUTE_JOINTS
 from ..systems.flexible import FITTED_MODES
-from ..systems.friction import JointFriction
+from ..systems.friction import JointFriction, max_inverse_inertia
 
 __all__ = ["EFFECTS", "MODE_DAMPING_BOUNDS", "OPTIONAL_EFFECTS", "Effect", "FRICTION_FIELD",
            "check_available", "effect", "friction_available"]
@@ -215,8 +226,15 @@ MIN_DIAGONAL_INERTIA = {"shoulder": 0.2445, "elbow": 0.1819, "wrist": 0.025}
 #: 4 dB of section 6.1: fv / (M w) where sqrt(1 + x^2) = 10^(4/20).
 SPECTRA_4DB_RATIO = math.sqrt(10.0 ** (4.0 / 10.0) - 1.0)
 #: RK2 stability of the regularised Coulomb sign per joint [N m] (module docstring):
-#: 2 eps M_min / h with eps = 1e-2 rad/s, h = 1 ms; binding only for the wrist.
-RK2_COULOMB_CAP = {n: 2.0 * 1e-2 * m / 1e-3 for n, m in MIN_DIAGONAL_INERTIA.items()}
+#: 95 % of 2 eps / (h max_q (M^-1)_jj) with eps = 1e-2 rad/s, h = 1 ms, on the worst plant
+#: between Table 2.2's columns (module docstring); binding for the elbow and the wrist.
+RK2_COULOMB_CAP = {n: 0.95 * 2.0 * 1e-2 / (1e-3 * max(
+    float(max_inverse_inertia((1.0 - b) * np.asarray(TABLE_2_2_SOLIDEDGE)
+                              + b * np.asarray(TABLE_2_2_SPECTRA_FIT))[j])
+    for b in (0.0, 0.25, 0.5, 0.75, 1.0))) for j, n in enumerate(REVOLUTE_JOINTS)}
+#: The Coulomb effects' starts [N m]: a tenth of App. D's torque (the wrist's of the former
+#: 0.5 N m cap), those of every fit since 2026-12-23.
+COULOMB_START = {"shoulder": 0.21, "elbow": 0.21, "wrist": 0.05}
 
 
 def _friction() -> list[Effect]:
@@ -224,7 +242,8 @@ def _friction() -> list[Effect]:
     for name in REVOLUTE_JOINTS:
         fc_max = friction_cap(name)
         fv_max = SPECTRA_4DB_RATIO * 2.0 * math.pi * 1.0 * MIN_DIAGONAL_INERTIA[name]
-        out.append(Effect(f"coulomb_{name}", "friction", 0.1 * fc_max, 0.0, fc_max, "N m",
+        out.append(Effect(f"coulomb_{name}", "friction", COULOMB_START[name], 0.0, fc_max,
+                          "N m",
                           "App. D (Figs. D.1-D.3); sections 2.1, 8.2", log=False))
         out.append(Effect(f"viscous_{name}", "friction", 0.02 * fv_max, 0.0, fv_max,
                           "N m s/rad", "section 6.1 (4 dB from 1 Hz); Figs. 6.1-6.3",

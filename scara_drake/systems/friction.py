@@ -51,9 +51,11 @@ from typing import Any
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
+from .. import dynamics
 from .vertical import FrictionModel
 
-__all__ = ["JointFriction", "bristle_for", "make_friction_compensation", "make_joint_friction"]
+__all__ = ["JointFriction", "bristle_for", "check_rk2_stable", "make_friction_compensation",
+           "make_joint_friction", "max_inverse_inertia"]
 
 
 def _per_joint(name: str, value) -> tuple[float, float, float]:
@@ -144,8 +146,11 @@ class JointFriction:
 
     Inside |v| < eps the regularised sign makes the friction a damper of slope up to
     max(fc, fs) / eps + fv (for fs >= fc; a dip, fs < fc, steepens it): with the plant's
-    fixed 1 ms RK2 step (h) a joint of inertia M stays stable while max(fc, fs) < 2 eps M / h
-    (0.5 N m for the wrist's 0.025 kg m^2).
+    fixed RK2 step h (1 ms at 1 kHz) joint j stays stable while h (max(fc, fs) / eps + fv)
+    max_q (M^-1)_jj < 2 on the coupled arm (the nominal arm: fc up to 5.2 / 1.2 / 0.38 N m
+    without fv; the single-joint 2 eps M_jj / h would say 21.6 / 5.7 / 0.5). Past it the
+    joint chatters in a limit cycle around eps; ``build_closed_loop`` refuses such a law
+    (:func:`check_rk2_stable`).
 
     ``bristle``: None (the regularised law above), or ``(k, c)``: the stiffness k [N m/rad]
     (3 positive values) and damping c [N m s/rad] (3 non-negative values) of the plant's
@@ -310,6 +315,57 @@ class _StickSlipFriction(_PlantFriction):
         d = context.get_continuous_state_vector().CopyToVector()
         state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(
             self.friction.projected(d, v))
+
+
+#: The plant's longest fixed RK2 step [s] (simulation.MAX_PLANT_STEP_S; the systems layer
+#: sits below the simulation, tests/test_systems_friction_rk2.py keeps the two equal).
+MAX_RK2_STEP_S = 1e-3
+#: The grid of (q2, q3) on which :func:`max_inverse_inertia` looks for the worst
+#: configuration (M(q) does not depend on q1): 5-degree steps over a full turn.
+_GRID = np.linspace(-math.pi, math.pi, 73)
+
+
+def rk2_step_s(period: float) -> float:
+    """The plant's fixed RK2 step for a servo ``period`` [s] (simulation.plant_step_s)."""
+    return float(period) / max(1, math.ceil(float(period) / MAX_RK2_STEP_S - 1e-9))
+
+
+def max_inverse_inertia(bps: Sequence[float]) -> np.ndarray:
+    """max over q of (M(q)^-1)_jj per joint [1 / (kg m^2)] for the base parameters ``bps``
+    (a1..a6): the acceleration of joint j per N m of its own torque on the coupled arm, at
+    its worst configuration (a 5-degree grid of q2, q3)."""
+    q = np.array([[0.0, a, b] for a in _GRID for b in _GRID])
+    inv = np.linalg.inv(dynamics.mass_matrix(q, np.asarray(bps, dtype=float)))
+    return np.diagonal(inv, axis1=1, axis2=2).max(axis=0)
+
+
+def check_rk2_stable(friction: JointFriction, bps: Sequence[float], step_s: float) -> None:
+    """Refuse a regularised friction law the plant's fixed RK2 step cannot integrate.
+
+    Inside |v| < eps the law is a damper of slope c = max(fc, fs) / eps + fv on joint j,
+    which the coupled arm turns into a decay rate c (M^-1)_jj; RK2 stays stable while
+    h c (M^-1)_jj < 2. Past that the joint does not diverge: it chatters in a limit cycle
+    around eps (a stopped elbow at 0.016 rad/s with fc = 1.3 N m on the extended nominal
+    arm, whose limit is 1.20 N m), which no safety stop sees. ValueError naming the joint,
+    its level and the largest fc the step allows; the stick-slip law (a bristle) is not
+    checked here (its bristle is sized by :func:`bristle_for`)."""
+    if friction.bristle is not None:
+        return
+    inv = max_inverse_inertia(bps)
+    eps, h = friction.velocity_tolerance, float(step_s)
+    for j, name in enumerate(("shoulder", "elbow", "wrist")):
+        level = friction.static_friction[j]
+        slope = level / eps + friction.fv[j]
+        if h * inv[j] * slope >= 2.0:
+            cap = (2.0 / (h * inv[j]) - friction.fv[j]) * eps
+            raise ValueError(
+                f"joint_friction: the {name}'s friction at rest, {level:g} N m (with fv "
+                f"{friction.fv[j]:g} N m s/rad), is a damper of slope {slope:.4g} "
+                f"N m s/rad inside the sign's tolerance {eps:g} rad/s, which the plant's "
+                f"fixed {1e3 * h:g} ms RK2 step cannot integrate on this arm (max_q "
+                f"(M^-1)_jj = {inv[j]:.4g} 1/(kg m^2)): the joint would chatter. Keep "
+                f"max(fc, fs) below {max(cap, 0.0):.4g} N m, or raise velocity_tolerance, "
+                "or the sample rate (a shorter step)")
 
 
 def make_joint_friction(friction: JointFriction, *, n_positions: int = 3,
