@@ -711,7 +711,7 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
            "The effects: amplifier Ktau2dac per joint (Table 6.2), the plant between Table "
            "2.2's columns, the first flexible mode per joint (Figs. 6.1-6.3), Coulomb + "
            "viscous arm joint friction per joint in the plant (Coulomb up to App. D's "
-           "smallest pushed torque, the wrist's capped at 0.5 N m by the 1 ms RK2 step; "
+           "smallest pushed torque, the elbow's and wrist's capped by the 1 ms RK2 step; "
            "viscous up to section 6.1's 4 dB at 1 Hz). An optional Stribeck peak per joint, "
            "an optional stick-slip law, the first modes' damping and the wires across each "
            "joint (a spring relaxed at the motion's start, section 2.1; rejected by "
