@@ -87,3 +87,23 @@ def test_just_below_the_limit_a_stopped_joint_is_quiet_and_a_shorter_step_allows
 def test_the_stick_slip_law_is_not_checked_here():
     k, c = bristle_for([0.2445, 0.1819, 0.025], period=1e-3, omega_h=1.0)
     check_rk2_stable(JointFriction(fc=(0.0, 3.0, 0.0), bristle=(k, c)), BPS, 1e-3)
+
+
+def test_the_refusal_in_full_with_a_viscous_part_and_a_limit_below_1_n_m():
+    # the wrist: 0.4 N m with fv 0.5 N m s/rad; its limit (2 / (h inv) - fv) eps = 0.376 N m
+    inv = max_inverse_inertia(BPS)[2]
+    with pytest.raises(ValueError) as err:
+        check_rk2_stable(JointFriction(fc=(0.0, 0.0, 0.4), fv=(0.0, 0.0, 0.5)), BPS, 1e-3)
+    cap = (2.0 / (1e-3 * inv) - 0.5) * 1e-2
+    assert cap == pytest.approx(0.3756, abs=1e-3)
+    assert str(err.value) == (
+        "joint_friction: the wrist's friction at rest, 0.4 N m (with fv 0.5 N m s/rad), is a "
+        "damper of slope 40.5 N m s/rad inside the sign's tolerance 0.01 rad/s, which the "
+        f"plant's fixed 1 ms RK2 step cannot integrate on this arm (max_q (M^-1)_jj = "
+        f"{inv:.4g} 1/(kg m^2)): the joint would chatter. Keep max(fc, fs) below {cap:.4g} "
+        "N m, or raise velocity_tolerance, or the sample rate (a shorter step)")
+    # a 4 kHz step names itself, and the shoulder is named as such
+    with pytest.raises(ValueError) as err:
+        check_rk2_stable(JointFriction(fc=(25.0, 0.0, 0.0)), BPS, 2.5e-4)
+    assert str(err.value).startswith("joint_friction: the shoulder's friction at rest, 25 N m")
+    assert "fixed 0.25 ms RK2 step" in str(err.value)
