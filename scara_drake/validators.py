@@ -115,3 +115,23 @@ def renamed_keyword(old: str, new: str) -> Callable[[_F], _F]:
         return wrapper  # type: ignore[return-value]
 
     return decorate
+
+
+def per_joint(owner: str, label: str, value: Any, *,
+              non_negative: str | None = None) -> tuple[float, float, float]:
+    """Three finite numbers (shoulder, elbow, wrist) as a tuple of floats; ValueError
+    naming ``owner.label`` otherwise. ``non_negative``: the reason a negative value is
+    refused (None: any sign), put in the message."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != (3,):
+        raise ValueError(f"{owner}.{label} must be 3 numbers (shoulder, elbow, wrist), got "
+                         f"{value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{owner}.{label} must be finite, got {value!r}")
+    if non_negative is not None and np.any(arr < 0):
+        raise ValueError(f"{owner}.{label} must be non-negative ({non_negative}), got "
+                         f"{value!r}")
+    return tuple(float(x) for x in arr)

@@ -52,6 +52,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from .. import dynamics
+from ..validators import per_joint
 from .vertical import FrictionModel
 
 __all__ = ["JointFriction", "bristle_for", "check_rk2_stable", "make_friction_compensation",
@@ -59,20 +60,7 @@ __all__ = ["JointFriction", "bristle_for", "check_rk2_stable", "make_friction_co
 
 
 def _per_joint(name: str, value) -> tuple[float, float, float]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"JointFriction.{name} must be 3 numbers (shoulder, elbow, wrist), "
-                         f"got {value!r}") from None
-    if arr.shape != (3,):
-        raise ValueError(f"JointFriction.{name} must be 3 numbers (shoulder, elbow, wrist), "
-                         f"got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"JointFriction.{name} must be finite, got {value!r}")
-    if np.any(arr < 0):
-        raise ValueError(f"JointFriction.{name} must be non-negative (friction dissipates), "
-                         f"got {value!r}")
-    return tuple(float(x) for x in arr)
+    return per_joint("JointFriction", name, value, non_negative="friction dissipates")
 
 
 def _pair(field: str, value: Any, shape: str, labels: tuple[str, str], positive: int

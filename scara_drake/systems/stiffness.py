@@ -33,24 +33,14 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.primitives import AffineSystem
 
+from ..validators import per_joint
+
 __all__ = ["JointStiffness", "make_joint_stiffness"]
 
 
 def _three(label: str, value, *, non_negative: bool) -> tuple[float, float, float]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"JointStiffness.{label} must be 3 numbers (shoulder, elbow, "
-                         f"wrist), got {value!r}") from None
-    if arr.shape != (3,):
-        raise ValueError(f"JointStiffness.{label} must be 3 numbers (shoulder, elbow, "
-                         f"wrist), got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"JointStiffness.{label} must be finite, got {value!r}")
-    if non_negative and np.any(arr < 0):
-        raise ValueError(f"JointStiffness.{label} must be non-negative (a wire pulls the "
-                         f"joint back), got {value!r}")
-    return tuple(float(x) for x in arr)
+    return per_joint("JointStiffness", label, value,
+                     non_negative="a wire pulls the joint back" if non_negative else None)
 
 
 @dataclass(frozen=True)
