@@ -69,7 +69,6 @@ from .systems.friction import (
     check_rk2_stable,
     make_friction_compensation,
     make_joint_friction,
-    rk2_step_s,
 )
 from .systems.hardware import make_delay
 from .systems.inner_loops import (
@@ -81,7 +80,7 @@ from .systems.inner_loops import (
 )
 from .systems.pd import make_integrator_gate
 from .systems.planner import PLANNER_OUTPUTS, make_reference_source
-from .systems.plant import add_scara, make_plant, scara_indices
+from .systems.plant import add_scara, fixed_step_s, make_plant, scara_indices
 from .systems.stages import add_axis_sample, add_encoder, add_held_dac, add_logger
 from .systems.stiffness import make_joint_stiffness
 from .systems.velocity import initialize_differentiator, initialize_observer
@@ -523,7 +522,7 @@ def _joint_loads(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant) -> list[
     fed by the plant's state; the wires' neutral defaults to the motion's start."""
     ix, cfg, out = scara_indices(plant), loop.config, []
     if cfg.joint_friction is not None:
-        check_rk2_stable(cfg.joint_friction, loop.plant_params.bps(), rk2_step_s(loop.period))
+        check_rk2_stable(cfg.joint_friction, loop.plant_params.bps(), fixed_step_s(loop.period))
         fr = b.AddSystem(make_joint_friction(cfg.joint_friction,
                                              n_positions=plant.num_positions(),
                                              n_velocities=plant.num_velocities(),

@@ -28,6 +28,8 @@ from .limit_cycle import DacLimitCycle, reference_phase
 from .parameters import REVOLUTE_JOINTS
 from .progress import ProgressLike, make_progress
 from .systems.decoupler import set_decoupler_bps
+from .systems.plant import MAX_PLANT_STEP_S as _MAX_PLANT_STEP_S
+from .systems.plant import fixed_step_s
 from .trajectory import motion_end
 from .trajectory._common import MAX_DURATION_S as _MAX_DURATION_S
 
@@ -44,7 +46,7 @@ SETTLING_THRESHOLD_COUNTS = 50.0
 #: runs of their own.
 MAX_DURATION_S = _MAX_DURATION_S
 #: The longest fixed RK2 step of the plant [s] (:func:`plant_step_s`): the report's 1 ms.
-MAX_PLANT_STEP_S = 1e-3
+MAX_PLANT_STEP_S = _MAX_PLANT_STEP_S
 #: Runs at least this long [s simulated] show a progress line by default (on a terminal).
 LONG_RUN_S = 30.0
 
@@ -469,8 +471,7 @@ def plant_step_s(period: float, max_step_s: float = MAX_PLANT_STEP_S) -> float:
     for name, x in (("period", period), ("max_step_s", max_step_s)):
         if not float(x) > 0.0 or (name == "period" and not math.isfinite(float(x))):
             raise ValueError(f"plant_step_s: {name} must be a positive time [s], got {x!r}")
-    n = max(1, math.ceil(float(period) / min(MAX_PLANT_STEP_S, float(max_step_s)) - 1e-9))
-    return float(period) / n
+    return fixed_step_s(period, min(MAX_PLANT_STEP_S, float(max_step_s)))
 
 
 def advance_times(duration: float, check: float, period: float) -> list[float]:

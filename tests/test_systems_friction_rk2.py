@@ -15,13 +15,12 @@ from scara_drake import ScaraParameters, build_closed_loop, simulate
 from scara_drake.dynamics import mass_matrix
 from scara_drake.simulation import MAX_PLANT_STEP_S, plant_step_s
 from scara_drake.systems.friction import (
-    MAX_RK2_STEP_S,
     JointFriction,
     bristle_for,
     check_rk2_stable,
     max_inverse_inertia,
-    rk2_step_s,
 )
+from scara_drake.systems.plant import fixed_step_s
 
 BPS = ScaraParameters.nominal().bps()
 
@@ -36,9 +35,13 @@ def _limit(j: int, h: float = 1e-3, eps: float = 1e-2, fv: float = 0.0) -> float
 
 
 def test_the_step_is_the_simulations():
-    assert MAX_RK2_STEP_S == MAX_PLANT_STEP_S
-    for period in (1e-3, 2.5e-4, 4e-3, 1.5e-3, 1e-2 / 3):
-        assert rk2_step_s(period) == plant_step_s(period)
+    # the builder's check and simulate() take the step from one function: the period up
+    # to 1 ms, else the fewest equal steps of at most 1 ms
+    assert MAX_PLANT_STEP_S == 1e-3
+    for period, step in ((1e-3, 1e-3), (2.5e-4, 2.5e-4), (4e-3, 1e-3), (1.5e-3, 7.5e-4),
+                         (1e-2 / 3, 1e-2 / 12)):
+        assert fixed_step_s(period) == pytest.approx(step, rel=1e-12)
+        assert plant_step_s(period) == pytest.approx(step, rel=1e-12)
 
 
 def test_the_worst_inverse_inertia_is_the_coupled_arms():

@@ -46,12 +46,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from .. import dynamics
+from ..parameters import REVOLUTE_JOINTS
 from ..validators import per_joint
 from .vertical import FrictionModel
 
@@ -305,26 +307,24 @@ class _StickSlipFriction(_PlantFriction):
             self.friction.projected(d, v))
 
 
-#: The plant's longest fixed RK2 step [s] (simulation.MAX_PLANT_STEP_S; the systems layer
-#: sits below the simulation, tests/test_systems_friction_rk2.py keeps the two equal).
-MAX_RK2_STEP_S = 1e-3
 #: The grid of (q2, q3) on which :func:`max_inverse_inertia` looks for the worst
 #: configuration (M(q) does not depend on q1): 5-degree steps over a full turn.
 _GRID = np.linspace(-math.pi, math.pi, 73)
 
 
-def rk2_step_s(period: float) -> float:
-    """The plant's fixed RK2 step for a servo ``period`` [s] (simulation.plant_step_s)."""
-    return float(period) / max(1, math.ceil(float(period) / MAX_RK2_STEP_S - 1e-9))
-
-
 def max_inverse_inertia(bps: Sequence[float]) -> np.ndarray:
     """max over q of (M(q)^-1)_jj per joint [1 / (kg m^2)] for the base parameters ``bps``
     (a1..a6): the acceleration of joint j per N m of its own torque on the coupled arm, at
-    its worst configuration (a 5-degree grid of q2, q3)."""
+    its worst configuration (a 5-degree grid of q2, q3; cached per parameter set, since
+    every closed loop with friction asks)."""
+    return np.array(_max_inverse_inertia(tuple(float(x) for x in np.asarray(bps).ravel())))
+
+
+@lru_cache(maxsize=32)
+def _max_inverse_inertia(bps: tuple[float, ...]) -> tuple[float, ...]:
     q = np.array([[0.0, a, b] for a in _GRID for b in _GRID])
     inv = np.linalg.inv(dynamics.mass_matrix(q, np.asarray(bps, dtype=float)))
-    return np.diagonal(inv, axis1=1, axis2=2).max(axis=0)
+    return tuple(float(x) for x in np.diagonal(inv, axis1=1, axis2=2).max(axis=0))
 
 
 def check_rk2_stable(friction: JointFriction, bps: Sequence[float], step_s: float) -> None:
@@ -341,7 +341,7 @@ def check_rk2_stable(friction: JointFriction, bps: Sequence[float], step_s: floa
         return
     inv = max_inverse_inertia(bps)
     eps, h = friction.velocity_tolerance, float(step_s)
-    for j, name in enumerate(("shoulder", "elbow", "wrist")):
+    for j, name in enumerate(REVOLUTE_JOINTS):
         level = friction.static_friction[j]
         slope = level / eps + friction.fv[j]
         if h * inv[j] * slope >= 2.0:

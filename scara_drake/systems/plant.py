@@ -8,6 +8,7 @@ Gravity acts along -z, so only the vertical axis feels it.
 
 from __future__ import annotations
 
+import math
 import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -199,3 +200,14 @@ def add_scara(builder: DiagramBuilder, params: ScaraParameters | None = None, *,
     _add_model(plant, params, sdf_path, vertical)
     _finalize(plant)
     return plant, scene_graph
+
+
+#: The longest fixed RK2 step of the plant [s]: the report's 1 ms.
+MAX_PLANT_STEP_S = 1e-3
+
+
+def fixed_step_s(period: float, max_step_s: float = MAX_PLANT_STEP_S) -> float:
+    """The plant's fixed RK2 step for a servo ``period`` [s]: the period itself up to
+    ``max_step_s``, else the period split into the fewest equal steps of at most that
+    (:func:`scara_drake.simulation.plant_step_s` checks its arguments and calls this)."""
+    return float(period) / max(1, math.ceil(float(period) / float(max_step_s) - 1e-9))
