@@ -128,7 +128,7 @@ from ..identification.model import (
 from ..loop_config import config_fields
 from ..parameters import REVOLUTE_JOINTS
 from ..systems.flexible import FITTED_MODES
-from ..systems.friction import JointFriction, max_inverse_inertia
+from ..systems.friction import JointFriction, grid_inverse_inertias
 
 __all__ = ["EFFECTS", "MODE_DAMPING_BOUNDS", "OPTIONAL_EFFECTS", "Effect", "FRICTION_FIELD",
            "check_available", "effect", "friction_available"]
@@ -225,29 +225,72 @@ APP_D_RADIUS_M = 0.21
 MIN_DIAGONAL_INERTIA = {"shoulder": 0.2445, "elbow": 0.1819, "wrist": 0.025}
 #: 4 dB of section 6.1: fv / (M w) where sqrt(1 + x^2) = 10^(4/20).
 SPECTRA_4DB_RATIO = math.sqrt(10.0 ** (4.0 / 10.0) - 1.0)
-#: RK2 stability of the regularised Coulomb sign per joint [N m] (module docstring):
-#: 95 % of 2 eps / (h max_q (M^-1)_jj) with eps = 1e-2 rad/s, h = 1 ms, on the worst plant
-#: between Table 2.2's columns (module docstring); binding for the elbow and the wrist.
-RK2_COULOMB_CAP = {n: 0.95 * 2.0 * 1e-2 / (1e-3 * max(
-    float(max_inverse_inertia((1.0 - b) * np.asarray(TABLE_2_2_SOLIDEDGE)
-                              + b * np.asarray(TABLE_2_2_SPECTRA_FIT))[j])
-    for b in (0.0, 0.25, 0.5, 0.75, 1.0))) for j, n in enumerate(REVOLUTE_JOINTS)}
+#: The plants between Table 2.2's columns (SolidEdge 0 .. spectra fit 1, the
+#: ``plant_blend`` effect) on which the simulation's numerical caps are sized: their base
+#: parameters a1..a6, rows for the blends 0, 0.25, 0.5, 0.75, 1.
+BLENDED_PLANTS = np.array([(1.0 - b) * np.asarray(TABLE_2_2_SOLIDEDGE)
+                           + b * np.asarray(TABLE_2_2_SPECTRA_FIT)
+                           for b in (0.0, 0.25, 0.5, 0.75, 1.0)])
+#: The plant's fixed RK2 step [s] (1 kHz) and the regularised sign's tolerance [rad/s].
+_STEP_S, _SIGN_EPS = 1e-3, JointFriction().velocity_tolerance
+#: The fraction of the RK2 limit the caps keep (a 5 % margin).
+RK2_MARGIN = 0.95
+
+
+def _worst_inverse_inertias() -> np.ndarray:
+    """M(q)^-1 of every blended plant on the friction check's grid, stacked."""
+    return np.concatenate([grid_inverse_inertias(tuple(map(float, row)))
+                           for row in BLENDED_PLANTS])
+
+
+def _coupled_rate(slope: np.ndarray, inv: np.ndarray) -> float:
+    """The fastest decay rate [1/s] of the damper diag(slope) at rest on the coupled arm:
+    max over the grid of lambda_max(C^1/2 M^-1 C^1/2) (systems/friction.py)."""
+    root = np.sqrt(slope)
+    return float(np.linalg.eigvalsh(root[:, None] * inv * root[None, :])[:, -1].max())
+
+
+def _rk2_coulomb_cap() -> dict[str, float]:
+    """The Coulomb caps [N m] (module docstring): s times each joint's own limit 2 eps /
+    (h max (M^-1)_jj), App. D's push where lower (the shoulder), with the one factor s for
+    which the box's corner (every joint at its cap, fv at its bound) decays at 95 % of the
+    RK2 limit 2 / h on the worst blended plant; every point of the box is then stable (the
+    rates grow with every slope)."""
+    inv = _worst_inverse_inertias()
+    alone = 2.0 * _SIGN_EPS / (_STEP_S * np.diagonal(inv, axis1=1, axis2=2).max(axis=0))
+    push = np.array([APP_D_SMALLEST_FORCE_N[n] * APP_D_RADIUS_M for n in REVOLUTE_JOINTS])
+    fv = np.array([viscous_cap(n) for n in REVOLUTE_JOINTS])
+
+    def rate(s: float) -> float:
+        return _coupled_rate(np.minimum(push, s * alone) / _SIGN_EPS + fv, inv)
+
+    lo, hi, target = 0.0, 1.0, RK2_MARGIN * 2.0 / _STEP_S
+    for _ in range(60):                       # bisection: rate(s) grows with s
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rate(mid) <= target else (lo, mid)
+    return {n: float(lo * alone[j]) for j, n in enumerate(REVOLUTE_JOINTS)}
+
+
 #: The Coulomb effects' starts [N m]: a tenth of App. D's torque (the wrist's of the former
 #: 0.5 N m cap), those of every fit since 2026-12-23.
 COULOMB_START = {"shoulder": 0.21, "elbow": 0.21, "wrist": 0.05}
 
 
+#: The viscous effects' starts [N m s/rad]: 2 % of the former single-joint bound 1.23 (2 pi
+#: 1 Hz) M_min (0.038, 0.028, 0.0039), those of every fit since 2026-12-23.
+VISCOUS_START = {n: 0.02 * SPECTRA_4DB_RATIO * 2.0 * math.pi * MIN_DIAGONAL_INERTIA[n]
+                 for n in REVOLUTE_JOINTS}
+
+
 def _friction() -> list[Effect]:
     out = []
     for name in REVOLUTE_JOINTS:
-        fc_max = friction_cap(name)
-        fv_max = SPECTRA_4DB_RATIO * 2.0 * math.pi * 1.0 * MIN_DIAGONAL_INERTIA[name]
-        out.append(Effect(f"coulomb_{name}", "friction", COULOMB_START[name], 0.0, fc_max,
-                          "N m",
+        out.append(Effect(f"coulomb_{name}", "friction", COULOMB_START[name], 0.0,
+                          friction_cap(name), "N m",
                           "App. D (Figs. D.1-D.3); sections 2.1, 8.2", log=False))
-        out.append(Effect(f"viscous_{name}", "friction", 0.02 * fv_max, 0.0, fv_max,
-                          "N m s/rad", "section 6.1 (4 dB from 1 Hz); Figs. 6.1-6.3",
-                          log=False))
+        out.append(Effect(f"viscous_{name}", "friction", VISCOUS_START[name], 0.0,
+                          viscous_cap(name), "N m s/rad",
+                          "section 6.1 (4 dB from 1 Hz); Figs. 6.1-6.3", log=False))
     return out
 
 
@@ -277,6 +320,16 @@ def _max_inverse_diagonal() -> dict[str, float]:
 
 #: The largest (M_hat^-1)_jj over section 4.2's four configurations [1 / (kg m^2)].
 MAX_INVERSE_DIAGONAL = _max_inverse_diagonal()
+
+
+def viscous_cap(name: str) -> float:
+    """The bound of joint ``name``'s viscous friction [N m s/rad] (module docstring): 4 dB
+    of its decoupled plant at 1 Hz on the largest (M_hat^-1)_jj."""
+    return SPECTRA_4DB_RATIO * 2.0 * math.pi / MAX_INVERSE_DIAGONAL[name]
+
+
+#: The Coulomb caps of the simulation [N m] (module docstring; :func:`_rk2_coulomb_cap`).
+RK2_COULOMB_CAP = _rk2_coulomb_cap()
 
 
 def wire_cap(name: str) -> float:
