@@ -91,12 +91,15 @@ def test_exact_compensation_removes_the_friction():
     configuration after it stays within the frictionless run's plus 2e-4 rad (measured:
     1.3e-4 vs 3.3e-5 rad on the move; the rest left is the sgn_eps band near zero velocity,
     which a reference-velocity compensation does not see)."""
+    from scara_drake.studies.inner_laws import ARM_FRICTION
+
     free, move0, hold0 = _phases()
     assert free.status.completed
     bad = simulate(build_closed_loop(outer_loop="observer_corrector", motion=1,
-                                     flexible=False, joint_friction=FRICTION))
+                                     flexible=False, joint_friction=ARM_FRICTION))
     assert not bad.status.completed or np.abs(bad.error).max() > 100 * move0
-    comp, move1, hold1 = _phases(joint_friction=FRICTION, decoupler_friction=FRICTION)
+    comp, move1, hold1 = _phases(joint_friction=ARM_FRICTION,
+                                 decoupler_friction=ARM_FRICTION)
     assert comp.status.completed, comp.status
     assert move1 <= move0 + 2e-4
     assert hold1 <= hold0 + 2e-4

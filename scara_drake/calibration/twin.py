@@ -34,9 +34,9 @@ from ..identification.model import (
 from ..loop_config import LoopConfig
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.flexible import FITTED_MODES, FlexibleMode, FlexibleModel, fitted_flexible_model
-from ..systems.friction import JointFriction, bristle_for
+from ..systems.friction import JointFriction, bristle_for_arm
 from ..systems.stiffness import JointStiffness
-from .effects import EFFECTS, MIN_DIAGONAL_INERTIA, check_available, friction_cap
+from .effects import BLENDED_PLANTS, EFFECTS, check_available, friction_cap
 
 __all__ = ["TWIN_FILE", "load_twin", "options_for", "twin_config", "twin_options",
            "twin_values", "write_twin"]
@@ -122,9 +122,8 @@ def _friction(v: Mapping[str, float]) -> JointFriction:
     if not 0.0 <= omega_h <= 1.0:
         raise ValueError(f"effect 'stick_slip' (0 the regularised sign, up to 1 the bristle "
                          f"at omega h = 1) must be in [0, 1], got {v['stick_slip']!r}")
-    bristle = None if omega_h == 0.0 else bristle_for(
-        [MIN_DIAGONAL_INERTIA[n] for n in REVOLUTE_JOINTS], period=SERVO_PERIOD_S,
-        omega_h=omega_h)
+    bristle = None if omega_h == 0.0 else bristle_for_arm(
+        BLENDED_PLANTS, period=SERVO_PERIOD_S, omega_h=omega_h)
     return JointFriction(fc=fc, fv=tuple(float(v[f"viscous_{n}"]) for n in REVOLUTE_JOINTS),
                          stribeck=peak, bristle=bristle)
 

@@ -599,7 +599,7 @@ def _comparison_notes(labels, margins, motion_err, corner_worst, repeats, cost,
 
 #: Assumed joint friction of the arm for :func:`friction_compensation_study` (the report
 #: gives none for the arm; of the order of a direct drive's bearing friction).
-ARM_FRICTION = JointFriction(fc=(2.0, 1.0, 0.3), fv=(1.0, 0.5, 0.1))
+ARM_FRICTION = JointFriction(fc=(1.5, 0.7, 0.2), fv=(1.0, 0.5, 0.1))
 
 
 def friction_compensation_study(motions: Sequence[int] = (1, 7), *,

@@ -57,8 +57,8 @@ from ..parameters import REVOLUTE_JOINTS
 from ..validators import per_joint
 from .vertical import FrictionModel
 
-__all__ = ["JointFriction", "bristle_for", "check_rk2_stable", "make_friction_compensation",
-           "make_joint_friction", "max_inverse_inertia"]
+__all__ = ["JointFriction", "bristle_for", "bristle_for_arm", "check_rk2_stable",
+           "grid_inverse_inertias", "make_friction_compensation", "make_joint_friction", "max_inverse_inertia"]
 
 
 def _per_joint(name: str, value) -> tuple[float, float, float]:
@@ -147,7 +147,9 @@ class JointFriction:
     stick-slip law (module docstring); ``velocity_tolerance`` then plays no part in the
     plant, only in :meth:`friction` (the sliding law, also the decoupler's compensation).
     Stuck, a joint is a spring k with damper c, integrated by the plant's fixed RK2 step h:
-    :func:`bristle_for` picks k and c from the joint's inertia and h.
+    :func:`bristle_for_arm` picks k and c from the arm's parameters and h (so that every
+    coupled mode is shrunk by a step; :func:`check_rk2_stable` refuses one that is not),
+    :func:`bristle_for` from one joint's inertia.
     """
 
     fc: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -245,8 +247,11 @@ def bristle_for(inertia: Sequence[float], *, period: float, omega_h: float = 1.0
     The stuck joint is then x'' + 2 zeta omega x' + omega^2 x = 0, which the plant's
     fixed RK2 step h integrates stably while |1 + lambda h + (lambda h)^2 / 2| < 1 at both
     eigenvalues lambda: for zeta = 1 (a double root at -omega) while omega h < 2. The
-    default omega h = 1 keeps a factor 2 from that edge. Pass the SMALLEST inertia the
-    joint takes over the workspace (the stiffest ring)."""
+    default omega h = 1 keeps a factor 2 from that edge. For a single joint, or decoupled
+    inertias; on the coupled arm a torque on joint j meets 1 / (M^-1)_jj, less than M_jj
+    (the elbow 4.85 times less on the extended arm), and the coupled modes ring faster
+    still: there use :func:`bristle_for_arm` (:func:`check_rk2_stable` refuses this one on
+    the SCARA arm at omega h = 1 on its smallest M_jj)."""
     m = _per_joint("inertia (for the bristle [kg m^2])", inertia)
     for name, x in (("period", period), ("omega_h", omega_h),
                     ("damping_ratio", damping_ratio)):
@@ -307,53 +312,191 @@ class _StickSlipFriction(_PlantFriction):
             self.friction.projected(d, v))
 
 
-#: The grid of (q2, q3) on which :func:`max_inverse_inertia` looks for the worst
-#: configuration (M(q) does not depend on q1): 5-degree steps over a full turn.
+#: The grid of (q2, q3) on which the RK2 checks look for the worst configuration (M(q)
+#: does not depend on q1): 5-degree steps over a full turn.
 _GRID = np.linspace(-math.pi, math.pi, 73)
+
+
+def _key(bps: Sequence[float]) -> tuple[float, ...]:
+    return tuple(float(x) for x in np.asarray(bps, dtype=float).ravel())
+
+
+@lru_cache(maxsize=32)
+def grid_inverse_inertias(bps: tuple[float, ...]) -> np.ndarray:
+    """M(q)^-1 [1 / (kg m^2)] for the base parameters ``bps`` (a tuple a1..a6) on the RK2
+    checks' grid, a 5-degree grid of (q2, q3) with q1 = 0: shape (73^2, 3, 3), read-only
+    (cached per parameter set, since every closed loop with friction asks)."""
+    q = np.array([[0.0, a, b] for a in _GRID for b in _GRID])
+    inv = np.linalg.inv(dynamics.mass_matrix(q, np.asarray(bps, dtype=float)))
+    inv.flags.writeable = False
+    return inv
 
 
 def max_inverse_inertia(bps: Sequence[float]) -> np.ndarray:
     """max over q of (M(q)^-1)_jj per joint [1 / (kg m^2)] for the base parameters ``bps``
     (a1..a6): the acceleration of joint j per N m of its own torque on the coupled arm, at
-    its worst configuration (a 5-degree grid of q2, q3; cached per parameter set, since
-    every closed loop with friction asks)."""
-    return np.array(_max_inverse_inertia(tuple(float(x) for x in np.asarray(bps).ravel())))
+    its worst configuration (a 5-degree grid of q2, q3)."""
+    inv = grid_inverse_inertias(_key(bps))
+    return np.diagonal(inv, axis1=1, axis2=2).max(axis=0)
 
 
-@lru_cache(maxsize=32)
-def _max_inverse_inertia(bps: tuple[float, ...]) -> tuple[float, ...]:
-    q = np.array([[0.0, a, b] for a in _GRID for b in _GRID])
-    inv = np.linalg.inv(dynamics.mass_matrix(q, np.asarray(bps, dtype=float)))
-    return tuple(float(x) for x in np.diagonal(inv, axis1=1, axis2=2).max(axis=0))
+def _rk2_growth(z: np.ndarray) -> np.ndarray:
+    """|1 + z + z^2 / 2|: what one RK2 step does to a mode e^(lambda t), z = lambda h."""
+    return np.abs(1.0 + z + 0.5 * z * z)
+
+
+def _q23(inv_index: int) -> tuple[float, float]:
+    return float(_GRID[inv_index // _GRID.size]), float(_GRID[inv_index % _GRID.size])
+
+
+def _fmt(x: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{float(v):.4g}" for v in x) + ")"
+
+
+def _check_damper(friction: JointFriction, bps: Sequence[float], h: float) -> None:
+    """The regularised law at rest: a damper C = diag(max(fc, fs) / eps + fv) on the
+    coupled arm, v' = -M^-1 C v; its rates are the eigenvalues mu of M^-1 C (those of
+    C^1/2 M^-1 C^1/2: real, non-negative), and RK2 needs h mu < 2 for every one."""
+    inv = grid_inverse_inertias(_key(bps))
+    eps = friction.velocity_tolerance
+    slope = np.asarray(friction.static_friction) / eps + np.asarray(friction.fv)
+    diag = np.diagonal(inv, axis1=1, axis2=2).max(axis=0)
+    for j, name in enumerate(REVOLUTE_JOINTS):
+        if h * diag[j] * slope[j] >= 2.0:
+            level = friction.static_friction[j]
+            cap = (2.0 / (h * diag[j]) - friction.fv[j]) * eps
+            raise ValueError(
+                f"joint_friction: the {name}'s friction at rest, {level:g} N m (with fv "
+                f"{friction.fv[j]:g} N m s/rad), is a damper of slope {slope[j]:.4g} "
+                f"N m s/rad inside the sign's tolerance {eps:g} rad/s, which the plant's "
+                f"fixed {1e3 * h:g} ms RK2 step cannot integrate on this arm (max_q "
+                f"(M^-1)_jj = {diag[j]:.4g} 1/(kg m^2)): the joint would chatter. Keep "
+                f"max(fc, fs) below {max(cap, 0.0):.4g} N m, or raise velocity_tolerance, "
+                "or the sample rate (a shorter step)")
+    root = np.sqrt(slope)
+    mu, modes = np.linalg.eigh(root[:, None] * inv * root[None, :])
+    worst = int(np.argmax(mu[:, -1]))
+    rate = float(mu[worst, -1])
+    if h * rate < 2.0:
+        return
+    joint = REVOLUTE_JOINTS[int(np.argmax(np.abs(modes[worst, :, -1])))]
+    q2, q3 = _q23(worst)
+    raise ValueError(
+        f"joint_friction: together, the friction at rest (max(fc, fs) = "
+        f"{_fmt(friction.static_friction)} N m, with fv {_fmt(friction.fv)} N m s/rad) is "
+        f"a damper inside the sign's tolerance {eps:g} rad/s whose fastest mode on the "
+        f"coupled arm decays at {rate:.4g} 1/s (at q2 = {q2:.3g}, q3 = {q3:.3g} rad, mostly "
+        f"the {joint}); the plant's fixed {1e3 * h:g} ms RK2 step needs below "
+        f"{2.0 / h:.4g} 1/s: the stopped joints would chatter. Each joint alone is within "
+        f"its limit; scale max(fc, fs) and fv together by at most {2.0 / (h * rate):.3g}, "
+        "or raise velocity_tolerance, or the sample rate (a shorter step)")
+
+
+def _check_bristle(friction: JointFriction, bps: Sequence[float], h: float) -> None:
+    """The stick-slip law stuck: the bristle (K, C) with fv on the coupled arm,
+    q'' = -M^-1 (K q + (C + Fv) q'); RK2 needs |1 + z + z^2 / 2| < 1 at z = lambda h for
+    every eigenvalue lambda of [[0, I], [-M^-1 K, -M^-1 (C + Fv)]]."""
+    inv = grid_inverse_inertias(_key(bps))
+    k, c = (np.asarray(x, dtype=float) for x in friction.bristle)
+    damping = c + np.asarray(friction.fv)
+    a = np.zeros((inv.shape[0], 6, 6))
+    a[:, :3, 3:] = np.eye(3)
+    a[:, 3:, :3] = -inv * k[None, None, :]
+    a[:, 3:, 3:] = -inv * damping[None, None, :]
+    lam, vec = np.linalg.eig(a)
+    growth = _rk2_growth(lam * h)
+    worst = int(np.argmax(growth.max(axis=1)))
+    mode = int(np.argmax(growth[worst]))
+    g = float(growth[worst, mode])
+    if g < 1.0:
+        return
+    joint = REVOLUTE_JOINTS[int(np.argmax(np.abs(vec[worst, :3, mode])))]
+    q2, q3 = _q23(worst)
+    z = lam[worst, mode]
+    raise ValueError(
+        f"joint_friction: stuck, the bristle (k = {_fmt(k)} N m/rad, c = {_fmt(c)} N m "
+        f"s/rad, with fv {_fmt(friction.fv)} N m s/rad) rings on the coupled arm at up to "
+        f"lambda = {z.real:.4g}{z.imag:+.4g}j 1/s (at q2 = {q2:.3g}, q3 = {q3:.3g} rad, "
+        f"mostly the {joint}), which the plant's fixed {1e3 * h:g} ms RK2 step grows by "
+        f"{g:.4g} per step (stable below 1): the stuck joints would ring until the slip "
+        "projection clips them, and creep. Size it on the arm with "
+        "bristle_for_arm(bps, period=...) (bristle_for takes a single joint's inertia, "
+        "which the coupled arm's 1 / (M^-1)_jj undercuts), or raise the sample rate")
 
 
 def check_rk2_stable(friction: JointFriction, bps: Sequence[float], step_s: float) -> None:
-    """Refuse a regularised friction law the plant's fixed RK2 step cannot integrate.
+    """Refuse a friction law the plant's fixed RK2 step h cannot integrate at rest.
 
-    Inside |v| < eps the law is a damper of slope c = max(fc, fs) / eps + fv on joint j,
-    which the coupled arm turns into a decay rate c (M^-1)_jj; RK2 stays stable while
-    h c (M^-1)_jj < 2. Past that the joint does not diverge: it chatters in a limit cycle
-    around eps (a stopped elbow at 0.016 rad/s with fc = 1.3 N m on the extended nominal
-    arm, whose limit is 1.20 N m), which no safety stop sees. ValueError naming the joint,
-    its level and the largest fc the step allows; the stick-slip law (a bristle) is not
-    checked here (its bristle is sized by :func:`bristle_for`)."""
-    if friction.bristle is not None:
-        return
-    inv = max_inverse_inertia(bps)
-    eps, h = friction.velocity_tolerance, float(step_s)
-    for j, name in enumerate(REVOLUTE_JOINTS):
-        level = friction.static_friction[j]
-        slope = level / eps + friction.fv[j]
-        if h * inv[j] * slope >= 2.0:
-            cap = (2.0 / (h * inv[j]) - friction.fv[j]) * eps
-            raise ValueError(
-                f"joint_friction: the {name}'s friction at rest, {level:g} N m (with fv "
-                f"{friction.fv[j]:g} N m s/rad), is a damper of slope {slope:.4g} "
-                f"N m s/rad inside the sign's tolerance {eps:g} rad/s, which the plant's "
-                f"fixed {1e3 * h:g} ms RK2 step cannot integrate on this arm (max_q "
-                f"(M^-1)_jj = {inv[j]:.4g} 1/(kg m^2)): the joint would chatter. Keep "
-                f"max(fc, fs) below {max(cap, 0.0):.4g} N m, or raise velocity_tolerance, "
-                "or the sample rate (a shorter step)")
+    The regularised law: inside |v| < eps it is a damper of slope c_j = max(fc, fs) / eps
+    + fv per joint, which the coupled arm turns into decay rates, the eigenvalues of
+    M^-1 C; RK2 stays stable while h times the largest is below 2, at every configuration.
+    One joint alone needs h c_j max_q (M^-1)_jj < 2 (the nominal arm: 5.2 / 1.2 / 0.38 N m
+    without fv); several joints at rest together need more, as the coupled modes decay
+    faster than any one diagonal entry says. Past it the stopped joints do not diverge:
+    they chatter in a limit cycle around eps (a stopped elbow at 0.016 rad/s with fc = 1.3
+    N m on the extended nominal arm), which no safety stop sees.
+
+    The stick-slip law: stuck, the bristle is a spring k and damper c (with fv) per joint;
+    every mode of the coupled arm's [[0, I], [-M^-1 K, -M^-1 (C + Fv)]] must be shrunk by
+    one RK2 step, |1 + lambda h + (lambda h)^2 / 2| < 1. Past it the stuck joints ring up
+    until the slip projection clips the bristle and they creep (the single-joint
+    :func:`bristle_for` on the arm's smallest M_jj grows 21 to 59 times per step at
+    omega h = 1 between Table 2.2's columns); :func:`bristle_for_arm` sizes it on the arm.
+
+    Both on a 5-degree grid of (q2, q3) for the base parameters ``bps``; ValueError naming
+    the joint (the one that dominates the offending mode), its configuration and what the
+    step allows."""
+    h = float(step_s)
+    if friction.bristle is None:
+        _check_damper(friction, bps, h)
+    else:
+        _check_bristle(friction, bps, h)
+
+
+def bristle_for_arm(bps: Sequence[float], *, period: float, omega_h: float = 1.0,
+                    damping_ratio: float = 1.0) -> tuple[tuple[float, float, float],
+                                                         tuple[float, float, float]]:
+    """A bristle (k, c) per joint whose stuck coupled arm rings at most at omega =
+    omega_h / period, with damping ratio at least ``damping_ratio`` in every mode.
+
+    ``bps``: the base parameters a1..a6 of the arm (shape (6,)), or several sets (shape
+    (n, 6); the bristle then suits the worst of them, e.g. the plants between Table 2.2's
+    columns). k = omega^2 D and c = 2 zeta omega D with D = alpha diag(1 / max_q
+    (M^-1)_jj): the inertia each joint's torque meets at its worst configuration, scaled by
+    alpha = 1 / max_q lambda_max(D0^1/2 M^-1 D0^1/2) <= 1 so that no coupled mode is
+    stiffer than omega. With K and C both proportional to D the stuck arm's modes are
+    s^2 + 2 zeta omega mu s + omega^2 mu = 0 for the eigenvalues mu in (0, 1] of M^-1 D:
+    at most omega, damped at zeta sqrt(mu); for zeta = 1 the plant's RK2 step shrinks
+    every one while omega h < 2 (the default omega h = 1 keeps a factor 2).
+    :func:`check_rk2_stable` checks the result on the grid."""
+    sets = np.asarray(bps, dtype=float)
+    if sets.ndim == 1:
+        sets = sets[None, :]
+    if sets.ndim != 2 or sets.shape[1] != 6 or sets.shape[0] == 0 \
+            or not np.all(np.isfinite(sets)):
+        raise ValueError(f"bristle_for_arm: bps must be 6 finite base parameters a1..a6 "
+                         f"(or rows of them), got {bps!r}")
+    for name, x in (("period", period), ("omega_h", omega_h),
+                    ("damping_ratio", damping_ratio)):
+        if not _positive_number(x):
+            raise ValueError(f"bristle_for_arm: {name} must be a positive number, got "
+                             f"{x!r}")
+    invs = []
+    for row in sets:
+        inv = grid_inverse_inertias(_key(row))
+        if not np.all(np.isfinite(inv)) or np.any(np.linalg.eigvalsh(inv)[:, 0] <= 0.0):
+            raise ValueError(f"bristle_for_arm: the base parameters {tuple(row)!r} give a "
+                             "mass matrix that is not positive definite on the grid")
+        invs.append(inv)
+    inv = np.concatenate(invs)
+    d0 = 1.0 / np.diagonal(inv, axis1=1, axis2=2).max(axis=0)
+    root = np.sqrt(d0)
+    alpha = 1.0 / float(np.linalg.eigvalsh(root[:, None] * inv * root[None, :])[:, -1].max())
+    d = alpha * d0
+    omega = float(omega_h) / float(period)
+    k = tuple(float(x) * omega ** 2 for x in d)
+    c = tuple(2.0 * float(damping_ratio) * float(x) * omega for x in d)
+    return k, c
 
 
 def make_joint_friction(friction: JointFriction, *, n_positions: int = 3,
