@@ -113,31 +113,34 @@ def test_non_finite_report_numbers_are_named(bad):
 
 
 def test_friction_bounds_are_the_report_pages():
-    """Coulomb <= App. D's smallest pushed torque (10 N / 6 N at 0.21 m; the elbow and wrist
-    capped by the plant's RK2 step on the coupled arm), viscous <= the 4 dB of section 6.1
-    at 1 Hz on the smallest M_jj."""
+    """Coulomb <= App. D's smallest pushed torque (10 N / 6 N at 0.21 m), all three capped
+    lower by the plant's RK2 step on the coupled arm (one fraction of each joint's own
+    limit: tests/test_calibration_friction_bounds.py checks the corner's coupled rate),
+    viscous <= the 4 dB of section 6.1 at 1 Hz on the largest (M_hat^-1)_jj."""
     from scara_drake.analysis.loops import CONFIGURATIONS
     from scara_drake.dynamics import mass_matrix
     from scara_drake.identification.model import spectra_fit_parameters
     from scara_drake.systems.friction import JointFriction
     bps = spectra_fit_parameters().bps()
-    m_min = np.min([np.diag(mass_matrix(np.asarray(q, float), bps))
-                    for q in CONFIGURATIONS.values()], axis=0)
+    inv_max = np.max([np.diag(np.linalg.inv(mass_matrix(np.asarray(q, float), bps)))
+                      for q in CONFIGURATIONS.values()], axis=0)
     eps = JointFriction().velocity_tolerance
     x4db = math.sqrt(10 ** 0.4 - 1)                       # |1 + j x| = 4 dB
     assert x4db == pytest.approx(1.2296, abs=1e-4)
+    shares = []
     for j, (n, push) in enumerate((("shoulder", 10.0), ("elbow", 10.0), ("wrist", 6.0))):
         fc, fv = calibration.EFFECTS[f"coulomb_{n}"], calibration.EFFECTS[f"viscous_{n}"]
         assert fc.low == 0.0 and fv.low == 0.0
-        # RK2 on the coupled arm: 95 % of 2 eps / (h max_q (M^-1)_jj) (the worst plant
-        # between Table 2.2's columns is the spectra fit's; 5-degree grid of q2, q3)
+        # each joint's own RK2 limit on the coupled arm: 2 eps / (h max_q (M^-1)_jj) (the
+        # worst plant between Table 2.2's columns is the spectra fit's; 5-degree grid)
         g = np.linspace(-math.pi, math.pi, 73)
         qs = np.array([[0.0, x, y] for x in g for y in g])
         inv = np.linalg.inv(mass_matrix(qs, bps))[:, j, j].max()
-        assert fc.high == pytest.approx(min(push * 0.21, 0.95 * 2 * eps / (1e-3 * inv)),
-                                        rel=1e-9)
-        assert fv.high == pytest.approx(x4db * 2 * math.pi * m_min[j], rel=1e-3)
-    assert calibration.EFFECTS["coulomb_wrist"].high == pytest.approx(0.3255, abs=1e-4)
+        assert fc.high < min(push * 0.21, 0.95 * 2 * eps / (1e-3 * inv))
+        shares.append(fc.high / (2 * eps / (1e-3 * inv)))
+        assert fv.high == pytest.approx(x4db * 2 * math.pi / inv_max[j], rel=1e-9)
+    assert shares == pytest.approx([shares[0]] * 3, rel=1e-9)
+    assert calibration.EFFECTS["coulomb_wrist"].high == pytest.approx(0.1477, abs=1e-4)
 
 
 def test_friction_reaches_the_public_builder():
@@ -157,7 +160,7 @@ def test_friction_reaches_the_public_builder():
 def test_identifiability_of_a_known_friction():
     """A known twin's elbow and wrist Coulomb friction, recovered within their standard
     errors from motion 3's errors and settling times (2-parameter fit, 1 % known noise)."""
-    truth = {"coulomb_elbow": 0.35, "coulomb_wrist": 0.12}
+    truth = {"coulomb_elbow": 0.30, "coulomb_wrist": 0.12}        # inside the RK2 caps
     names = [f"table_6_4.m3.{j}.{w}" for j in ("elbow", "wrist") for w in ("error",
                                                                              "settling")]
     clean = calibration.evaluate(calibration.targets_named(names), truth)
@@ -179,16 +182,42 @@ def test_unknown_effect_is_named():
 
 
 def test_coulomb_miss_computation_is_the_quasi_static_law():
-    """The held-out notes' computation: a stopped joint held at e0 = Fc / (M kp) decays with
-    the integrator's ki / kp to Table 6.4's 50 counts in t = (kp / ki) ln(e0 / 50 counts)."""
+    """The held-out notes' computation: the decoupler commands accelerations, so a stopped
+    joint held by Fc sits at e0 = (M_hat^-1)_jj Fc / kp, which the integrator's ki / kp
+    takes to Table 6.4's 50 counts in t = (kp / ki) ln(e0 / 50 counts)."""
     from scara_drake.constants import COUNTS_PER_RAD
     from scara_drake.dynamics import mass_matrix
     from scara_drake.identification.model import spectra_fit_parameters
     from scara_drake.studies.twin import coulomb_band_limit, coulomb_needed
-    m22 = mass_matrix(np.full(3, math.pi), spectra_fit_parameters().bps())[1, 1]
+    inv22 = np.linalg.inv(mass_matrix(np.full(3, math.pi), spectra_fit_parameters().bps()))[1, 1]
     kp = (2 * math.pi * FINAL_GAINS.wd_hz[1]) ** 2
-    band = m22 * kp * 50 / COUNTS_PER_RAD
+    band = kp * 50 / COUNTS_PER_RAD / inv22
     assert coulomb_band_limit("elbow") == pytest.approx(band, rel=1e-12)
-    assert 0.05 < band < 0.2                     # 0.2 kg m^2 * (2 pi 12.7 Hz)^2 * 7.9e-5 rad
+    assert 0.01 < band < 0.05                # (2 pi 12.7 Hz)^2 * 7.9e-5 rad / 21 (kg m^2)^-1
     fc = coulomb_needed("elbow", 0.742)
     assert (kp / FINAL_GAINS.ki[1]) * math.log(fc / band) == pytest.approx(0.742, rel=1e-9)
+
+
+def test_the_static_error_under_a_joint_torque_is_the_decoupled_one():
+    """The law e0 = diag(kp)^-1 M_hat^-1 tau behind coulomb_needed, in the closed loop: the
+    report's PD (no integrator) holding the extended arm against a constant 0.05 N m on the
+    elbow settles at that error on every joint (the single-joint Fc / (M_jj kp) is several
+    times smaller on the elbow)."""
+    from scara_drake import build_closed_loop, simulate
+    from scara_drake.dynamics import mass_matrix
+    from scara_drake.identification.model import spectra_fit_parameters
+    from scara_drake.trajectory import PointToPoint
+
+    p = spectra_fit_parameters()
+    q = np.full(3, math.pi)
+    move = PointToPoint(tuple(q - np.array([0.01, 0.0, 0.0])), tuple(q), 1.0, 10.0)
+    loop = build_closed_loop(outer_loop="pd", motion=move, flexible=False, plant_params=p,
+                             model_params=p)
+    tau = np.array([0.0, 0.05, 0.0])
+    r = simulate(loop, 2.0, disturbance_torque=tau)
+    assert r.status.completed
+    kp = (2 * math.pi * np.asarray(loop.gains.wd_hz)) ** 2
+    m = mass_matrix(q, p.bps())
+    expected = np.linalg.solve(m, tau) / kp
+    np.testing.assert_allclose(np.abs(r.error[-1]), np.abs(expected), rtol=0.03)
+    assert abs(expected[1]) > 3 * tau[1] / (m[1, 1] * kp[1])

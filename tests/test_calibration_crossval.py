@@ -13,10 +13,12 @@ import pytest
 from scara_drake import calibration
 from scara_drake.calibration import EFFECTS, Target
 
-#: two linear effects (ranges 1 and 2.1) and a log one (range ln 6)
+#: two linear effects (ranges 1 and the shoulder's Coulomb cap, 1.87 N m) and a log one
+#: (range ln 6)
 NAMES = ("plant_blend", "coulomb_shoulder", "mode_hz_elbow")
 SCALE = np.array([EFFECTS[n].coord_bounds[1] - EFFECTS[n].coord_bounds[0] for n in NAMES])
 X0 = np.array([EFFECTS[n].to_coord(EFFECTS[n].start) for n in NAMES])   # the prior centre
+CAP = EFFECTS["coulomb_shoulder"].high
 
 
 def _problem(m: int, folds: int, seed: int, x_true, noise: float):
@@ -323,9 +325,9 @@ def test_a_prior_centre_on_a_bound_is_accepted_and_a_non_number_named():
     A, c, tg = _problem(4, 2, seed=0, x_true=X_TRUE, noise=0.0)
     ev = _evaluator(A, c, tg)
     r = calibration.fit(tg, effects=NAMES, prior_weight=1e6, evaluator=ev,
-                        prior={"plant_blend": 0.0, "coulomb_shoulder": 2.1})
+                        prior={"plant_blend": 0.0, "coulomb_shoulder": CAP})
     assert r.values["plant_blend"] == pytest.approx(0.0, abs=2e-3)
-    assert r.values["coulomb_shoulder"] == pytest.approx(2.1, abs=5e-3)
+    assert r.values["coulomb_shoulder"] == pytest.approx(CAP, abs=5e-3)
     for bad in ("0.5", None, True):
         with pytest.raises(ValueError, match=r"prior centre of 'plant_blend' = "):
             calibration.fit(tg, effects=NAMES, prior_weight=1.0, evaluator=ev,
@@ -413,7 +415,10 @@ def test_a_fold_leaving_an_effect_without_targets_keeps_it_at_the_start_or_the_p
                       X0[2])
         pred = A[left] @ x + c[left]
         got = [cv.left_out_residuals[w][f"t{i}"] for i in np.flatnonzero(left)]
-        np.testing.assert_allclose(got, pred, atol=1e-6)
+        # scipy's ftol test (1e-8 of the cost) stops the free fit 6e-6 from the closed form
+        # in its coordinates, 1.3e-5 in these residuals; a wrong fold or prior moves them
+        # by 1e-2 and more
+        np.testing.assert_allclose(got, pred, atol=5e-5)
 
 
 def test_fixed_effects_and_the_prior_centre_reach_every_fold_fit_and_prediction():

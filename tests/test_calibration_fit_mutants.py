@@ -359,8 +359,8 @@ def test_the_difference_step_is_absolute_in_each_coordinate():
     fit(TARGETS, effects=("coulomb_wrist",), evaluator=lambda t, v: ev(
         t, {**v, "mode_hz_shoulder": 65.0, "mode_part_elbow": -0.353, "plant_blend": 0.5}),
         progress=False, max_nfev=1, diff_step=0.1)
-    cap = EFFECTS["coulomb_wrist"].high                    # the RK2 cap, 0.325 N m
-    assert cap == pytest.approx(0.3255, abs=1e-4)
+    cap = EFFECTS["coulomb_wrist"].high                    # the RK2 cap, 0.148 N m
+    assert cap == pytest.approx(0.1477, abs=1e-4)
     assert ev.calls[1]["coulomb_wrist"] - ev.calls[0]["coulomb_wrist"] == pytest.approx(
         0.1 * cap, rel=1e-9)                               # 10 % of 0 .. cap
 

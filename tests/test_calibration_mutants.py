@@ -55,11 +55,12 @@ def test_flex_effects_are_25_to_150_hz_and_a_participation_of_minus_0_02_to_0_7(
 
 
 def test_friction_effects_by_hand():
-    """fc_max = min(F R, RK2 cap) with R = 0.21 m (the cap: tests/test_calibration_stribeck.py
-    derives it on the coupled arm); fv_max = sqrt(10^0.4 - 1) 2 pi (1 Hz) M_min; starts
-    0.21 / 0.21 / 0.05 N m (those of every fit since 2026-12-23) and 2 % of fv_max."""
+    """fc_max = min(F R, RK2 cap) with R = 0.21 m (the caps: tests/test_calibration_friction_
+    bounds.py derives them on the coupled arm); fv_max = sqrt(10^0.4 - 1) 2 pi (1 Hz) /
+    max (M_hat^-1)_jj; starts 0.21 / 0.21 / 0.05 N m and 2 % of the former single-joint
+    fv bound sqrt(10^0.4 - 1) 2 pi M_min (those of every fit since 2026-12-23)."""
     x4 = math.sqrt(10 ** 0.4 - 1)
-    fc = {"shoulder": 2.1, "elbow": 0.71331, "wrist": 0.32546}        # the RK2 cap binds
+    fc = {"shoulder": 1.86854, "elbow": 0.323768, "wrist": 0.147722}   # the RK2 caps bind
     start = {"shoulder": 0.21, "elbow": 0.21, "wrist": 0.05}
     m_min = {"shoulder": 0.2445, "elbow": 0.1819, "wrist": 0.025}
     got = eff._friction()
@@ -68,14 +69,15 @@ def test_friction_effects_by_hand():
         c, v = eff.EFFECTS[f"coulomb_{n}"], eff.EFFECTS[f"viscous_{n}"]
         assert c.high == pytest.approx(fc[n], rel=1e-5) and c.low == 0.0
         assert c.start == start[n]
-        assert v.high == pytest.approx(x4 * 2 * math.pi * m_min[n], rel=1e-12) and v.low == 0.0
-        assert v.start == pytest.approx(0.02 * v.high, rel=1e-12)
+        assert v.high == pytest.approx(x4 * 2 * math.pi / eff.MAX_INVERSE_DIAGONAL[n],
+                                       rel=1e-12) and v.low == 0.0
+        assert v.start == pytest.approx(0.02 * x4 * 2 * math.pi * m_min[n], rel=1e-12)
         assert not c.log and not v.log and c.group == v.group == "friction"
         assert (c.unit, v.unit) == ("N m", "N m s/rad")
     for a, b in zip(got, (eff.EFFECTS[e.name] for e in got), strict=True):
         _same(a, b)
-    assert eff.RK2_COULOMB_CAP["wrist"] == pytest.approx(0.32546, rel=1e-5)
-    assert eff.EFFECTS["viscous_shoulder"].high == pytest.approx(1.889, abs=1e-3)
+    assert eff.RK2_COULOMB_CAP["wrist"] == pytest.approx(0.147722, rel=1e-5)
+    assert eff.EFFECTS["viscous_shoulder"].high == pytest.approx(1.674, abs=1e-3)
 
 
 def test_plant_blend_is_a_linear_coordinate_on_zero_to_one():
@@ -249,9 +251,20 @@ def test_stribeck_effects_by_hand():
 
 
 def test_friction_cap_is_app_d_push_or_the_rk2_cap():
-    """min(F R, 0.95 * 2 eps / (h max_q (M^-1)_jj)): 10 N and 6 N at 0.21 m against the
-    coupled arm's RK2 limit on the spectra-fit plant (4.12, 0.713, 0.325 N m)."""
-    assert eff.friction_cap("shoulder") == pytest.approx(2.1, rel=1e-12)   # 4.12 RK2
-    assert eff.friction_cap("elbow") == eff.RK2_COULOMB_CAP["elbow"]       # 2.1 pushed
-    assert eff.friction_cap("wrist") == eff.RK2_COULOMB_CAP["wrist"]       # 1.26 pushed
-    assert eff.RK2_COULOMB_CAP["shoulder"] == pytest.approx(4.1167, abs=1e-4)
+    """min(F R, s 2 eps / (h max_q (M^-1)_jj)): 10 N and 6 N at 0.21 m against one fraction
+    s of each joint's RK2 limit on the coupled arm (1.869, 0.324, 0.148 N m)."""
+    assert eff.friction_cap("shoulder") == eff.RK2_COULOMB_CAP["shoulder"]  # 2.1 pushed
+    assert eff.friction_cap("elbow") == eff.RK2_COULOMB_CAP["elbow"]        # 2.1 pushed
+    assert eff.friction_cap("wrist") == eff.RK2_COULOMB_CAP["wrist"]        # 1.26 pushed
+    assert eff.RK2_COULOMB_CAP["shoulder"] == pytest.approx(1.8685, abs=1e-4)
+    # App. D's push binds where the RK2 cap is above it
+    saved = dict(eff.RK2_COULOMB_CAP)
+    try:
+        eff.RK2_COULOMB_CAP["shoulder"] = 4.0
+        assert eff.friction_cap("shoulder") == pytest.approx(2.1, rel=1e-12)
+        eff.RK2_COULOMB_CAP["wrist"] = 1.3
+        assert eff.friction_cap("wrist") == pytest.approx(1.26, rel=1e-12)
+    finally:
+        eff.RK2_COULOMB_CAP.update(saved)
+
+

@@ -1,10 +1,11 @@
 """The twin's optional stick-slip law (calibration effect ``stick_slip``; issue 21).
 
 0 keeps the regularised sign (the shipped twin); above 0 the plant's joints get the
-elasto-plastic bristle of ``bristle_for`` at omega h = the value on the smallest diagonal
-inertias and the servo period. Independent references: k = M (omega_h / h)^2 and
-c = 2 M omega_h / h by hand; the closed loop's held joint (a joint at rest stays within
-fs / k of where it stopped).
+elasto-plastic bristle of ``bristle_for_arm`` at omega h = the value on the plants between
+Table 2.2's columns and the servo period. Independent references: the stuck coupled arm's
+modes on a 2-degree grid of those plants (none faster than omega = omega_h / h, one at
+it, critically damped); the closed loop's held joint (a joint at rest stays within fs / k
+of where it stopped).
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ import numpy as np
 import pytest
 
 from scara_drake import calibration
-from scara_drake.calibration.effects import EFFECTS, MIN_DIAGONAL_INERTIA, OPTIONAL_EFFECTS
-from scara_drake.parameters import REVOLUTE_JOINTS
+from scara_drake.calibration.effects import EFFECTS, OPTIONAL_EFFECTS
+from scara_drake.dynamics import mass_matrix
+from scara_drake.identification.model import TABLE_2_2_SOLIDEDGE, TABLE_2_2_SPECTRA_FIT
 
 
 def test_the_effect_is_optional_off_at_its_start_and_bounded_by_the_rk2_step():
@@ -26,13 +28,26 @@ def test_the_effect_is_optional_off_at_its_start_and_bounded_by_the_rk2_step():
 
 
 @pytest.mark.parametrize("omega_h", [1.0, 0.4])
-def test_the_bristle_is_critically_damped_at_omega_h_on_the_smallest_inertias(omega_h):
+def test_the_stuck_arm_rings_at_most_at_omega_h_critically_damped(omega_h):
     values = dict(calibration.twin_values(), stick_slip=omega_h)
     f = calibration.options_for(values)["joint_friction"]
-    m = np.array([MIN_DIAGONAL_INERTIA[n] for n in REVOLUTE_JOINTS])
+    k, c = (np.array(x) for x in f.bristle)
     omega = omega_h / 1e-3
-    np.testing.assert_allclose(f.bristle[0], m * omega ** 2, rtol=1e-12)
-    np.testing.assert_allclose(f.bristle[1], 2 * m * omega, rtol=1e-12)
+    np.testing.assert_allclose(c, 2 * k / omega, rtol=1e-12)     # c = 2 zeta omega D, k = omega^2 D
+    # the stuck arm q'' = -M^-1 (K q + C q') on a 2-degree grid of every blended plant: its
+    # modes are s^2 + 2 omega mu s + omega^2 mu with mu the eigenvalues of M^-1 D, at most
+    # 1 (1 at the stiffest: a double root at -omega)
+    g = np.linspace(-np.pi, np.pi, 91)
+    q = np.array([[0.0, a, b] for a in g for b in g])
+    mu = []
+    for blend in (0.0, 0.5, 1.0):
+        p = (1 - blend) * np.asarray(TABLE_2_2_SOLIDEDGE) + blend * np.asarray(
+            TABLE_2_2_SPECTRA_FIT)
+        inv = np.linalg.inv(mass_matrix(q, p))
+        mu.append(np.linalg.eigvals(inv * (k / omega ** 2)[None, None, :]).real.max())
+    assert max(mu) == pytest.approx(1.0, rel=2e-3)
+    # the former sizing on the smallest M_jj made the elbow's 10.6 times stiffer
+    assert k[1] < 0.2 * 0.1819 * omega ** 2
     base = calibration.twin_options()["joint_friction"]
     assert (f.fc, f.fv, f.stribeck) == (base.fc, base.fv, base.stribeck)
 

@@ -39,18 +39,21 @@ def test_the_bounds_are_app_d_the_rk2_cap_and_the_speeds():
         push = APP_D_SMALLEST_FORCE_N[name] * APP_D_RADIUS_M       # 2.1, 2.1, 1.26 N m
         assert friction_cap(name) == min(push, RK2_COULOMB_CAP[name])
         assert friction_cap(name) == EFFECTS[f"coulomb_{name}"].high   # the same cap as fc
-    # the RK2 cap on the coupled arm: 95 % of 2 eps / (h max_q (M^-1)_jj), the worst plant
+    # the RK2 caps on the coupled arm (derived in tests/test_calibration_friction_bounds.py):
+    # one fraction of each joint's limit alone 2 eps / (h max_q (M^-1)_jj), the worst plant
     # between Table 2.2's columns being the spectra fit's (written out here on a finer grid
-    # of q2, q3 than the library's 5 degrees: the library's cap is within 1 % of it)
+    # of q2, q3 than the library's 5 degrees: within 1 % of it)
     a = spectra_fit_parameters().bps()
     g = np.linspace(-np.pi, np.pi, 181)
     q = np.array([[0.0, x, y] for x in g for y in g])
     inv = np.diagonal(np.linalg.inv(mass_matrix(q, a)), axis1=1, axis2=2).max(axis=0)
-    for j, name in enumerate(REVOLUTE_JOINTS):
-        assert RK2_COULOMB_CAP[name] == pytest.approx(0.95 * 2e-2 / (1e-3 * inv[j]), rel=0.01)
-    assert friction_cap("wrist") == pytest.approx(0.3255, abs=1e-4)   # below 0.5 (M33 alone)
-    assert friction_cap("elbow") == pytest.approx(0.7133, abs=1e-4)   # below App. D's 2.1
-    assert friction_cap("shoulder") == pytest.approx(2.1)
+    share = [RK2_COULOMB_CAP[n] / (2e-2 / (1e-3 * inv[j]))
+             for j, n in enumerate(REVOLUTE_JOINTS)]
+    assert share == pytest.approx([share[0]] * 3, rel=0.01)
+    assert share[0] == pytest.approx(0.43, abs=0.01)
+    assert friction_cap("wrist") == pytest.approx(0.1477, abs=1e-4)   # below 0.5 (M33 alone)
+    assert friction_cap("elbow") == pytest.approx(0.3238, abs=1e-4)   # below App. D's 2.1
+    assert friction_cap("shoulder") == pytest.approx(1.8685, abs=1e-4)
     vs = EFFECTS["stribeck_velocity"]
     assert (vs.low, vs.high) == pytest.approx((0.02, 0.56)) and vs.log
     assert vs.low == 2 * JointFriction().velocity_tolerance

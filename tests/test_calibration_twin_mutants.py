@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from scara_drake.calibration import twin
-from scara_drake.calibration.effects import EFFECTS
+from scara_drake.calibration.effects import EFFECTS, friction_cap
 from scara_drake.constants import KTAU2DAC_FINAL
 from scara_drake.dynamics import mass_matrix
 from scara_drake.systems.flexible import FITTED_MODES, FlexibleMode
@@ -166,27 +166,30 @@ def test_twin_config_defaults_to_motion_7_under_the_pd_loop():
 
 
 def _friction_values(**stribeck):
-    """Every effect at its start (no peak), Coulomb levels 1.0, 0.6, 0.2 N m, the given
+    """Every effect at its start (no peak), Coulomb levels 1.0, 0.2, 0.1 N m, the given
     Stribeck fractions and velocity."""
     v = {e.name: e.start for e in EFFECTS.values()}
-    v.update(coulomb_shoulder=1.0, coulomb_elbow=0.6, coulomb_wrist=0.2)
+    v.update(coulomb_shoulder=1.0, coulomb_elbow=0.2, coulomb_wrist=0.1)
     v.update(stribeck)
     return v
 
 
 def test_the_stribeck_fractions_place_fs_between_fc_and_the_cap():
-    """fs = fc + stribeck (cap - fc), caps 2.1, 0.713, 0.325 N m (App. D's push, the RK2
-    caps), one vs for the three joints; 0 everywhere is no peak at all."""
+    """fs = fc + stribeck (cap - fc), caps 1.869, 0.324, 0.148 N m (the RK2 caps on the
+    coupled arm), one vs for the three joints; 0 everywhere is no peak at all."""
     f = twin._friction(_friction_values(stribeck_shoulder=0.25, stribeck_elbow=0.0,
                                         stribeck_wrist=1.0, stribeck_velocity=0.2))
-    assert f.fc == (1.0, 0.6, 0.2)
+    assert f.fc == (1.0, 0.2, 0.1)
     fs, vs = f.stribeck
-    np.testing.assert_allclose(fs, [1.0 + 0.25 * 1.1, 0.6, 0.3254568502188597], rtol=1e-12)
+    np.testing.assert_allclose(fs, [1.0 + 0.25 * (friction_cap("shoulder") - 1.0), 0.2,
+                                    friction_cap("wrist")], rtol=1e-12)
+    assert fs[0] == pytest.approx(1.0 + 0.25 * 0.8685, abs=1e-4)
     assert vs == (0.2, 0.2, 0.2)
     assert f.fv == tuple(EFFECTS[f"viscous_{n}"].start for n in ("shoulder", "elbow", "wrist"))
     # the elbow alone at its cap: the other two joints' fs stay their fc
     f = twin._friction(_friction_values(stribeck_elbow=1.0, stribeck_velocity=0.05))
-    np.testing.assert_allclose(f.stribeck[0], [1.0, 0.7133148207139584, 0.2], rtol=1e-12)
+    np.testing.assert_allclose(f.stribeck[0], [1.0, friction_cap("elbow"), 0.1], rtol=1e-12)
+    assert friction_cap("elbow") == pytest.approx(0.3238, abs=1e-4)
     assert f.stribeck[1] == (0.05, 0.05, 0.05)
     assert twin._friction(_friction_values()).stribeck is None
 

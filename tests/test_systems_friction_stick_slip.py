@@ -20,8 +20,14 @@ from pydrake.systems.primitives import VectorLogSink
 
 from scara_drake.diagrams import build_closed_loop
 from scara_drake.loop_config import LoopConfig
+from scara_drake.parameters import ScaraParameters
 from scara_drake.simulation import simulate
-from scara_drake.systems.friction import JointFriction, bristle_for, make_joint_friction
+from scara_drake.systems.friction import (
+    JointFriction,
+    bristle_for,
+    bristle_for_arm,
+    make_joint_friction,
+)
 
 H = 1e-3
 M = np.array([0.25, 0.2, 0.025])          # the arm's smallest diagonal inertias, rounded
@@ -70,6 +76,9 @@ FS = (0.3, 0.25, 0.12)
 FV = (0.5, 0.4, 0.05)
 BRISTLE = bristle_for(M, period=H)
 STICKY = JointFriction(fc=FC, fv=FV, stribeck=(FS, (0.05,) * 3), bristle=BRISTLE)
+#: On the coupled SCARA arm (the closed loops below) the bristle is sized on the arm.
+ARM_BRISTLE = bristle_for_arm(ScaraParameters.nominal().bps(), period=H)
+ARM_STICKY = JointFriction(fc=FC, fv=FV, stribeck=(FS, (0.05,) * 3), bristle=ARM_BRISTLE)
 
 
 def test_bristle_for_is_a_critically_damped_ring_at_omega():
@@ -147,7 +156,7 @@ def test_without_friction_levels_the_bristle_is_the_viscous_law_in_the_closed_lo
     """fc = fs = 0: g = 0, the joint always slips and Ff = fv v, the regularised law's
     value there too: motion 1 on the report's loop gives the same signals to round-off."""
     viscous = JointFriction(fv=(0.03, 0.09, 0.05))
-    with_bristle = JointFriction(fv=(0.03, 0.09, 0.05), bristle=BRISTLE)
+    with_bristle = JointFriction(fv=(0.03, 0.09, 0.05), bristle=ARM_BRISTLE)
     a = simulate(build_closed_loop(outer_loop="pd", motion=1, joint_friction=viscous))
     b = simulate(build_closed_loop(outer_loop="pd", motion=1, joint_friction=with_bristle))
     assert a.status.completed and b.status.completed
@@ -163,7 +172,7 @@ def test_a_stuck_uncommanded_joint_does_not_move_in_the_closed_loop():
 
     m = PointToPoint((0.0, 0.0, 0.0), (0.5, -0.5, 0.0), 2.0, 10.0, time_grid=1e-3)
     fs = 0.02
-    fr = JointFriction(fc=(0.0, 0.0, fs), bristle=bristle_for(M, period=H))
+    fr = JointFriction(fc=(0.0, 0.0, fs), bristle=ARM_BRISTLE)
     r = simulate(build_closed_loop(outer_loop="pd", motion=m, joint_friction=fr,
                                    flexible=False))
     assert r.status.completed
@@ -239,7 +248,7 @@ def test_the_fused_loop_sees_the_same_stick_slip_plant():
     compiled controller changes nothing on the plant's side)."""
     from scara_drake.gains import FINAL_GAINS
 
-    kw = dict(outer_loop="pd", motion=1, gains=FINAL_GAINS, joint_friction=STICKY)
+    kw = dict(outer_loop="pd", motion=1, gains=FINAL_GAINS, joint_friction=ARM_STICKY)
     blocks = simulate(build_closed_loop(**kw))
     fused = simulate(build_closed_loop(fused=True, **kw))
     assert blocks.status.completed and fused.status.completed

@@ -45,23 +45,29 @@ Groups (see :data:`EFFECTS`):
     App. D, Figs. D.1-D.3) pushes each joint at rest in closed loop with 10 N (shoulder,
     elbow) and 6 N (wrist) at R = 0.21 m and reads a DAC level from that force on; a
     static friction as large as that torque (2.1, 2.1, 1.26 N m) would have held the push
-    with no DAC change. The elbow and the wrist are further capped by the simulation, not
-    the robot: the plant's regularised sign (tolerance eps = 1e-2 rad/s) is a damper
-    fc / eps inside the fixed 1 ms RK2 step, which the coupled arm turns into a decay rate
-    (fc / eps) (M^-1)_jj: stable while h (fc / eps) (M^-1)_jj < 2, i.e. fc < 2 eps / (h
-    max_q (M^-1)_jj), 95 % of it on the worst plant between Table 2.2's columns (the
-    spectra fit's): 4.12, 0.71, 0.33 N m (:data:`RK2_COULOMB_CAP`; the plant refuses a
-    friction past its own limit, :func:`~scara_drake.systems.friction.check_rk2_stable`).
-    Until 2026-12-25 the cap took the single-joint form 2 eps M_jj / h, 0.5 N m for the
-    wrist and none for the elbow: a fit never reached it (Coulomb <= 0.23 N m), but a
-    Stribeck peak at the cap made the wrist chatter in a limit cycle no safety stop saw.
-    The starts stay those of every fit since 2026-12-23 (0.21, 0.21, 0.05 N m).
-  - fv in [0, 1.23 * 2 pi * 1 Hz * min_q M_jj]: section 6.1 finds the decoupled spectra
-    (Figs. 6.1-6.3) within 4 dB of 1/s^2 at low frequency, from 1 Hz; a viscous term
-    lowers |1/(M s^2 + fv s)| by sqrt(1 + (fv / (M w))^2), 4 dB at fv / (M w) = 1.23.
-    With the smallest diagonal inertias of the four configurations of section 4.2
-    (spectra-fit model: 0.2445, 0.1819, 0.025 kg m^2, :data:`MIN_DIAGONAL_INERTIA`) this is
-    1.89, 1.41, 0.19 N m s/rad.
+    with no DAC change. All three are further capped by the simulation, not the robot:
+    inside the sign's tolerance (eps = 1e-2 rad/s) the plant's regularised law is a damper
+    C = diag(max(fc, fs) / eps + fv) on the joints at rest, whose decay rates on the
+    coupled arm are the eigenvalues of M(q)^-1 C; the fixed 1 ms RK2 step needs h times the
+    largest below 2 (:func:`~scara_drake.systems.friction.check_rk2_stable`, which the
+    plant applies). One joint alone allows 2 eps / (h max_q (M^-1)_jj); the caps are one
+    fraction s of those (App. D's push where lower) for which the box's corner (every joint
+    at its cap, fv at its bound) decays at 95 % of 2 / h on the worst plant between Table
+    2.2's columns (:data:`BLENDED_PLANTS`): s = 0.43, 1.869, 0.324, 0.148 N m
+    (:data:`RK2_COULOMB_CAP`; the rates grow with every slope, so the whole box is stable).
+    Until 2026-12-25 the caps were each joint's alone (2.1, 0.71, 0.33 N m; before that
+    the single-joint 2 eps M_jj / h), whose corner decays 1.7 times too fast; a fit never
+    came near (Coulomb <= 0.23 N m), but a Stribeck peak at the former single-joint cap
+    made the wrist chatter in a limit cycle no safety stop saw. The starts stay those of
+    every fit since 2026-12-23 (:data:`COULOMB_START`, 0.21, 0.21, 0.05 N m).
+  - fv in [0, 1.23 * 2 pi * 1 Hz / max_q (M_hat^-1)_jj] (:func:`viscous_cap`): section 6.1
+    finds the decoupled spectra (Figs. 6.1-6.3) within 4 dB of 1/s^2 at low frequency,
+    from 1 Hz; the decoupled loop commands accelerations, so a viscous term enters joint
+    j's decoupled plant as 1 / (s^2 + fv (M_hat^-1)_jj s), which lies below 1 / s^2 by
+    sqrt(1 + (fv (M_hat^-1)_jj / w)^2), 4 dB at 1.23. On the largest (M_hat^-1)_jj of the
+    four configurations of section 4.2 (:data:`MAX_INVERSE_DIAGONAL`) this is 1.674,
+    0.290, 0.132 N m s/rad. (Until 2026-12-25 the single-joint 1 / min_q M_jj, 1.89, 1.41,
+    0.19; the starts stay 2 % of those, :data:`VISCOUS_START`.)
 
   - optional, not in the shipped fit (:data:`OPTIONAL_EFFECTS`): a Stribeck peak per
     joint, ``JointFriction(stribeck=(fs, vs))`` (Fig. 7.1 shows one on the vertical
@@ -81,12 +87,17 @@ Groups (see :data:`EFFECTS`):
     0 is the regularised sign (no stick phase: a joint under any torque creeps); above 0
     the elasto-plastic stick-slip law of ``JointFriction(bristle=...)`` (section 7.4 asks
     for a more realistic friction model and names LuGre), its bristle from
-    :func:`~scara_drake.systems.friction.bristle_for` at omega h = ``stick_slip`` on
-    :data:`MIN_DIAGONAL_INERTIA` and the 1 ms servo period: critically damped, stiffer
-    with the value, 1 the stiffest the plant's RK2 step keeps a factor 2 from its edge
-    (omega h = 2). The robot's pre-sliding stiffness is not measured on any page; the
-    value is the numerical bound, as the wrist's Coulomb cap is. A fit holds it
-    ``fixed`` (``scripts/fit_twin.py --stick-slip 1``): at 0 the law switches.
+    :func:`~scara_drake.systems.friction.bristle_for_arm` at omega h = ``stick_slip`` on
+    :data:`BLENDED_PLANTS` and the 1 ms servo period: no mode of the stuck coupled arm
+    rings faster than omega, critically damped at its stiffest, stiffer with the value, 1
+    the stiffest the plant's RK2 step keeps a factor 2 from its edge (omega h = 2). Until
+    2026-12-25 the bristle was sized on each joint's smallest M_jj
+    (:func:`~scara_drake.systems.friction.bristle_for`), which the coupled arm's modes
+    outran: RK2 grew them 21-59 times a step until the slip projection clipped the
+    bristle, and the stopped joints crept at 1e-3 to 7e-3 rad/s (now 1e-5 to 2.4e-4 on
+    motions 1 and 7). The robot's pre-sliding stiffness is not measured on any page; the
+    value is the numerical bound, as the Coulomb caps are. A fit holds it ``fixed``
+    (``scripts/fit_twin.py --stick-slip 1``): at 0 the law switches.
 * ``wires``: the wires across each joint (section 2.1: the stoppers are there so that the
   links "cannot rotate infinitely which prevents the electrical wires to brake"; section
   2.2: the SolidEdge model "does not contain wires"), a linear spring per joint in the
@@ -105,7 +116,7 @@ Groups (see :data:`EFFECTS`):
   :data:`MAX_INVERSE_DIAGONAL`; the elbow's and the wrist's at the extended arm) this is
   3.16, 0.55, 0.25 N m/rad. (Until review 21 the bounds were the single-joint form on 1 /
   min_q M_jj, 3.56 / 2.65 / 0.36, too wide by 1.13 / 4.85 / 1.46 and a 1.34 Hz mode of the
-  extended arm at the elbow's; the viscous bound above keeps that form.) Table I's loop
+  extended arm at the elbow's.) Table I's loop
   analysis leaves the wires out (:func:`~scara_drake.calibration.targets.tune_twin` says
   by how much that matters).
 """

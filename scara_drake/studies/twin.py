@@ -109,21 +109,26 @@ def _within_goal(t: Any, ours: float) -> bool:
 
 def coulomb_needed(joint: str, settling_s: float, q=(math.pi,) * 3) -> float:
     """The Coulomb torque [N m] that would explain a settling time (Table 6.4's 50 counts)
-    with the final PD + static integrator of Table 6.1: at the stop, friction holds the
-    error e0 = Fc / (M_jj kp); the integrator's slow pole (about -ki / kp, the PD's poles
-    being far faster) removes it as e0 exp(-t ki / kp), so t = (kp / ki) ln(e0 / 50 counts)
-    and Fc = M_jj kp (50 counts) exp(t ki / kp). M_jj at ``q`` (extended by default)."""
+    with the final PD + static integrator of Table 6.1: the decoupler commands
+    accelerations, tau = M_hat u, so at the stop a friction Fc on joint j alone holds its
+    error at e0 = (M_hat^-1)_jj Fc / kp (M_hat the decoupler's spectra-fit model at ``q``,
+    extended by default); the integrator's slow pole (about -ki / kp, the PD's poles being
+    far faster) removes it as e0 exp(-t ki / kp), so t = (kp / ki) ln(e0 / 50 counts) and
+    Fc = kp (50 counts) exp(t ki / kp) / (M_hat^-1)_jj. (Until 2026-12-25 this took M_jj
+    for 1 / (M_hat^-1)_jj, the single-joint form: 4.85 times too much for the extended
+    elbow.)"""
     j = REVOLUTE_JOINTS.index(joint)
     kp = (2 * math.pi * FINAL_GAINS.wd_hz[j]) ** 2
     ki = FINAL_GAINS.ki[j]
-    M = mass_matrix(np.asarray(q, dtype=float), spectra_fit_parameters().bps())
-    return float(M[j, j] * kp * (50.0 / COUNTS_PER_RAD) * math.exp(settling_s * ki / kp))
+    inv = np.linalg.inv(mass_matrix(np.asarray(q, dtype=float), spectra_fit_parameters().bps()))
+    return float(kp * (50.0 / COUNTS_PER_RAD) * math.exp(settling_s * ki / kp) / inv[j, j])
 
 
 def coulomb_band_limit(joint: str, q=(math.pi,) * 3) -> float:
     """The largest Coulomb torque [N m] that cannot hold a stopped joint outside Table 6.4's
-    50-count band under the final PD: M_jj kp (50 counts) (the e0 of :func:`coulomb_needed`
-    at 50 counts). A joint the robot shows settled in 1 ms needs Fc below it."""
+    50-count band under the final PD: kp (50 counts) / (M_hat^-1)_jj (the e0 of
+    :func:`coulomb_needed` at 50 counts). A joint the robot shows settled in 1 ms needs Fc
+    below it."""
     return coulomb_needed(joint, 0.0, q)
 
 
@@ -137,8 +142,9 @@ def _settling_note(t: Any, o: float, v: dict[str, float]) -> str:
     if o > t.report:
         free = calibration.evaluate([t], {**v, f"coulomb_{jn}": 0.0})[t.name]
         side = "below" if fc < band else "above"
-        text = head + (f"Too slow: the twin's Fc {fc:.3f} N m is {side} M kp 50 counts = "
-                       f"{band:.2f} N m; with Fc = 0 it settles in {1000 * free:.0f} ms")
+        text = head + (f"Too slow: the twin's Fc {fc:.3f} N m is {side} kp 50 counts / "
+                       f"(M_hat^-1)_jj = {band:.2f} N m; with Fc = 0 it settles in "
+                       f"{1000 * free:.0f} ms")
         if _within_goal(t, free):
             return text + (", within the goal: this joint's friction, fitted to motions "
                            "1, 3, 5, holds it here (a conflict between targets).")
@@ -147,12 +153,13 @@ def _settling_note(t: Any, o: float, v: dict[str, float]) -> str:
                        "level shortens enough.")
     ones = [f.name.split(".")[1] for f in calibration.FIT_TARGETS if f.is_settling
             and f.name.split(".")[2] == jn and f.report <= 0.001]
-    text = head + (f"Held by Coulomb friction for t = (kp / ki) ln(Fc / (M kp 50 counts)) "
-                   f"this needs Fc = {need:.2f} N m (twin {fc:.3f}, bound {e.high:.2f}); ")
+    text = head + ("Held by Coulomb friction for t = (kp / ki) ln((M_hat^-1)_jj Fc / (kp 50 "
+                   f"counts)) this needs Fc = {need:.2f} N m (twin {fc:.3f}, bound "
+                   f"{e.high:.2f}); ")
     if ones:
         text += (f"but the fitted {'/'.join(ones)} {jn} settled in 1 ms, which needs Fc <= "
-                 f"M kp 50 counts = {band:.2f} N m. One Coulomb level per joint cannot "
-                 "give both.")
+                 f"kp 50 counts / (M_hat^-1)_jj = {band:.2f} N m. One Coulomb level per "
+                 "joint cannot give both.")
     else:
         text += "no fitted target of this joint stops it from reaching that level."
     return text + _wire_note(t, jn, v)

@@ -58,7 +58,8 @@ from ..validators import per_joint
 from .vertical import FrictionModel
 
 __all__ = ["JointFriction", "bristle_for", "bristle_for_arm", "check_rk2_stable",
-           "grid_inverse_inertias", "make_friction_compensation", "make_joint_friction", "max_inverse_inertia"]
+           "grid_inverse_inertias", "make_friction_compensation", "make_joint_friction",
+           "max_inverse_inertia"]
 
 
 def _per_joint(name: str, value) -> tuple[float, float, float]:
