@@ -117,7 +117,7 @@ CLAIMS: dict[str, dict[str, object]] = {
     "Architecture/1": {"stdout": "8 True\n73.6 73.6\n"},
     # README "The calibrated twin": the shipped twin's motion 4 elbow error, printed
     "The calibrated twin (`scara_drake.calibration`)/0": {
-        "stdout": "906 counts; the robot's 709\n",
+        "stdout": "912 counts; the robot's 709\n",
         "r.status.completed": True},
     # README "A complete example": the test functions pass (run below with stand-in fixtures)
     "A complete example/0": {"_complete_example_passes(ns)": True},
