@@ -5,13 +5,16 @@ per-fold table and the wall time, and writes them as JSON.
 
     PYTHONPATH=. python scripts/crossval_twin.py [--weights W ...] [--max-nfev N]
                                                  [--with EFFECT ...] [--without EFFECT ...]
-                                                 [--out FILE]
+                                                 [--stick-slip OMEGA_H] [--out FILE]
 
 ``--with`` adds optional effects (calibration.OPTIONAL_EFFECTS) to the fitted ones, as
 fit_twin.py's: the scores then compare that model with the default one. ``--without``
 leaves default effects (calibration.DEFAULT_FIT_EFFECTS) out, at their starts; ``--with
 wire_shoulder wire_elbow wire_wrist`` scores the 19-effect model the wires' rules compared
-with the default one (docs/calibration.md, "The wires").
+with the default one (docs/calibration.md, "The wires"). ``--stick-slip OMEGA_H`` holds
+the optional effect ``stick_slip`` fixed at OMEGA_H in every fold fit and prediction (0 <
+.. <= 1: the plant's stick-slip law, as fit_twin.py's), so the scores compare the twin
+with that friction law against the regularised one.
 
 Every fold fit starts at the effects' documented starts (calibration/effects.py), which
 are also the prior's centre; no held-out target (calibration.VALIDATION_TARGETS) is
@@ -51,12 +54,20 @@ def main() -> None:
                     help="optional effects to fit beside calibration.DEFAULT_FIT_EFFECTS")
     ap.add_argument("--without", dest="drop", nargs="+", default=[], metavar="EFFECT",
                     help="default effects (calibration.DEFAULT_FIT_EFFECTS) to leave out")
+    ap.add_argument("--stick-slip", type=float, default=None, metavar="OMEGA_H",
+                    help="hold the stick-slip law fixed at this omega h (0 < OMEGA_H <= 1)")
     ap.add_argument("--out", default="crossval_twin.json")
     args = ap.parse_args()
     effects = _effects(ap, args.extra, args.drop)
+    fixed = {}
+    if args.stick_slip is not None:
+        if not 0.0 < args.stick_slip <= 1.0:
+            ap.error(f"--stick-slip must be in (0, 1], got {args.stick_slip!r}")
+        fixed["stick_slip"] = args.stick_slip
     t0 = time.perf_counter()
     cv = calibration.cross_validate(prior_weights=args.weights, max_nfev=args.max_nfev,
-                                    effects=effects, executor="processes", progress=True)
+                                    effects=effects, fixed=fixed, executor="processes",
+                                    progress=True)
     wall = time.perf_counter() - t0
     print(f"{'weight':>8s} {'score':>8s} {'fitted cost':>12s}  worst fold")
     for w, score, fitted, worst in cv.table():
@@ -70,7 +81,7 @@ def main() -> None:
         json.dump({"weights": list(cv.weights), "scores": {str(w): s for w, s in
                                                             cv.scores.items()},
                    "best_weight": cv.best_weight, "max_nfev": args.max_nfev,
-                   "effects": list(effects),
+                   "effects": list(effects), "fixed": fixed,
                    "wall_time_s": round(wall, 1),
                    "fold_scores": {f: {str(w): cv.fold_score(w, f) for w in cv.weights}
                                    for f in cv.folds},

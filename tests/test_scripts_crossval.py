@@ -57,3 +57,30 @@ def test_crossval_script_adds_optional_and_leaves_default_effects_out(monkeypatc
     with pytest.raises(SystemExit) as err:
         mod.main()
     assert err.value.code == 2 and "stribeck_elbow" in capsys.readouterr().err
+
+
+def test_crossval_script_holds_the_stick_slip_law_fixed(monkeypatch, capsys):
+    from scara_drake import calibration
+    mod = _module()
+    seen = {}
+
+    def fake(**kw):
+        seen.update(kw)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(calibration, "cross_validate", fake)
+    monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--stick-slip", "1"])
+    with pytest.raises(SystemExit):
+        mod.main()
+    assert seen["fixed"] == {"stick_slip": 1.0}
+    assert seen["effects"] == tuple(calibration.DEFAULT_FIT_EFFECTS)
+    monkeypatch.setattr(sys, "argv", ["crossval_twin.py"])
+    with pytest.raises(SystemExit):
+        mod.main()
+    assert seen["fixed"] == {}                  # the regularised law: nothing held
+    for bad in ("0", "1.5", "-0.2"):
+        monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--stick-slip", bad])
+        with pytest.raises(SystemExit) as err:
+            mod.main()
+        assert err.value.code == 2
+        assert f"--stick-slip must be in (0, 1], got {float(bad)!r}" in capsys.readouterr().err
