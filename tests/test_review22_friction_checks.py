@@ -136,12 +136,20 @@ def test_the_stuck_check_refuses_at_a_growth_just_past_1(omega_h, stable):
     zeta = 1 puts a double root at -omega on the worst configuration: one RK2 step
     multiplies it by 1 - omega h + (omega h)^2 / 2, 0.980 at omega h = 1.98 and 1.020 at
     2.02."""
-    k, c = bristle_for_arm(BPS, period=H, omega_h=omega_h)
+    # the arm's bristle at omega h = 1, stiffened to omega_h by hand (bristle_for_arm
+    # itself refuses omega h >= 2 for zeta = 1)
+    k1, c1 = bristle_for_arm(BPS, period=H, omega_h=1.0)
+    k, c = tuple(x * omega_h ** 2 for x in k1), tuple(x * omega_h for x in c1)
     law = JointFriction(fc=(0.1,) * 3, bristle=(k, c))
     edge = 1 - omega_h + omega_h ** 2 / 2
     if stable:
         check_rk2_stable(law, BPS, H)
+        np.testing.assert_allclose(bristle_for_arm(BPS, period=H, omega_h=omega_h)[0], k,
+                                   rtol=1e-12)
         return
+    with pytest.raises(ValueError, match=r"bristle_for_arm: omega_h = 2\.02 with "
+                                         r"damping_ratio = 1\.0 leaves a stuck mode"):
+        bristle_for_arm(BPS, period=H, omega_h=omega_h)
     text = _refusal(law)
     grows = float(text.split("step grows by ")[1].split(" per step")[0])
     assert grows == pytest.approx(edge, abs=2e-3)
@@ -209,7 +217,7 @@ def test_the_damper_messages_joint_is_the_one_whose_friction_speeds_the_mode_mos
     assert _named(text) == REVOLUTE_JOINTS[int(np.argmax(e))]
 
 
-# --- review 22's findings, stated as tests (strict xfail until fixed) ----------------------
+# --- review 22's findings 5 and 8, fixed ----------------------------------------------------
 
 def _growth_drop(k, c, q2, q3) -> np.ndarray:
     """How much softening joint j's bristle by 1 % (k_j, c_j together) lowers the growth."""
@@ -222,8 +230,6 @@ def _growth_drop(k, c, q2, q3) -> np.ndarray:
     return np.array(out)
 
 
-@pytest.mark.xfail(strict=True, reason="review 22 finding 5: the stuck message's joint is "
-                   "argmax |d_j| of the eigenvector, not weighted as the damper's y = C^1/2 v")
 def test_the_stuck_messages_joint_is_the_one_whose_bristle_matters_most():
     """A bristle stiffer than the arm's on the shoulder (7.2x), softer on the elbow (0.5x),
     1.6x on the wrist, damping ratio 1.47: the growth is the shoulder's (softening its
@@ -240,9 +246,6 @@ def test_the_stuck_messages_joint_is_the_one_whose_bristle_matters_most():
     assert _named(text) == "shoulder"
 
 
-@pytest.mark.xfail(strict=True, reason="review 22 finding 8: bristle_for_arm returns "
-                   "bristles that check_rk2_stable refuses (damping_ratio < 1 near omega h "
-                   "= 2), with no ValueError of its own")
 @pytest.mark.parametrize("omega_h, zeta", [(1.9, 0.3), (1.5, 0.2), (2.2, 1.0)])
 def test_bristle_for_arm_refuses_what_the_plant_would_refuse(omega_h, zeta):
     """The stuck arm's modes are s^2 + 2 zeta omega mu s + omega^2 mu (mu in (0, 1]): at

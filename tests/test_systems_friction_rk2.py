@@ -169,7 +169,7 @@ def test_the_single_joint_bristle_is_refused_on_the_arm_and_the_arms_is_quiet(mo
     assert _stuck_growth(ka, ca) < 1.0
     check_rk2_stable(JointFriction(fc=(0.1, 0.1, 0.1), bristle=(ka, ca)), BPS, 1e-3)
     # what the refusal prevents: with the refused bristle the stopped joints of motion 1
-    # creep at 1e-3 rad/s and more (the ring clipped by the slip projection); the arm's
+    # ring at 1e-3 rad/s and more (clipped by the slip projection); the arm's
     # bristle holds them 10 times quieter
     levels = dict(fc=(0.2, 0.15, 0.08), stribeck=((0.3, 0.25, 0.12), (0.05,) * 3))
     bad = _late_speed(JointFriction(bristle=(k, c), **levels), monkeypatch)
@@ -245,7 +245,8 @@ def test_with_the_arms_bristle_rk2_and_rk3_agree_where_the_joints_stop():
     """Motion 1 (final gains) with the stick-slip law at 0.2 / 0.15 / 0.08 N m and a
     Stribeck peak to 0.3 / 0.25 / 0.12 N m: the fixed RK2 step and the error-controlled RK3
     at 1e-10 end within 1 count on every joint (measured 0.31 / 0.33 / 0.12; the
-    single-joint bristle left the elbow and wrist 82 and 116 counts apart)."""
+    single-joint bristle, bypassing the builder's check, leaves the elbow 16.4 counts
+    apart)."""
     from scara_drake.constants import COUNTS_PER_RAD
     from scara_drake.gains import FINAL_GAINS
 
@@ -260,3 +261,16 @@ def test_with_the_arms_bristle_rk2_and_rk3_agree_where_the_joints_stop():
         ends.append(r.q_true[-1])
     gap = np.abs(ends[0] - ends[1]) * np.asarray(COUNTS_PER_RAD)
     assert np.all(gap < 1.0), gap
+
+
+def test_a_viscous_level_too_large_alone_is_named_as_such():
+    # fv alone past 2 / (h max (M^-1)_jj): no Coulomb level helps, so the refusal names fv
+    inv = max_inverse_inertia(BPS)[2]
+    limit = 2.0 / (1e-3 * inv)
+    with pytest.raises(ValueError) as err:
+        check_rk2_stable(JointFriction(fv=(0.0, 0.0, 1.2 * limit)), BPS, 1e-3)
+    text = str(err.value)
+    assert text.startswith("joint_friction: the wrist's friction at rest, 0 N m")
+    assert f"Keep fv below {limit:.4g} N m s/rad (fv alone is too large)" in text
+    assert "Keep max(fc, fs)" not in text
+    check_rk2_stable(JointFriction(fv=(0.0, 0.0, 0.9 * limit)), BPS, 1e-3)

@@ -94,7 +94,7 @@ Groups (see :data:`EFFECTS`):
     2026-12-25 the bristle was sized on each joint's smallest M_jj
     (:func:`~scara_drake.systems.friction.bristle_for`), which the coupled arm's modes
     outran: RK2 grew them 21-59 times a step until the slip projection clipped the
-    bristle, and the stopped joints crept at 1e-3 to 7e-3 rad/s (now 1e-5 to 2.4e-4 on
+    bristle, and the stopped joints rang at 1e-3 to 7e-3 rad/s (now 1.9e-5 to 4.0e-4 on
     motions 1 and 7). The robot's pre-sliding stiffness is not measured on any page; the
     value is the numerical bound, as the Coulomb caps are. A fit holds it ``fixed``
     (``scripts/fit_twin.py --stick-slip 1``): at 0 the law switches.

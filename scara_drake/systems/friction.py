@@ -136,12 +136,14 @@ class JointFriction:
     band |v| < eps where the regularised sign is linear and the law never reaches it.
 
     Inside |v| < eps the regularised sign makes the friction a damper of slope up to
-    max(fc, fs) / eps + fv (for fs >= fc; a dip, fs < fc, steepens it): with the plant's
-    fixed RK2 step h (1 ms at 1 kHz) joint j stays stable while h (max(fc, fs) / eps + fv)
-    max_q (M^-1)_jj < 2 on the coupled arm (the nominal arm: fc up to 5.2 / 1.2 / 0.38 N m
-    without fv; the single-joint 2 eps M_jj / h would say 21.6 / 5.7 / 0.5). Past it the
-    joint chatters in a limit cycle around eps; ``build_closed_loop`` refuses such a law
-    (:func:`check_rk2_stable`).
+    c_j = max(fc, fs) / eps + fv (for fs >= fc; a dip, fs < fc, steepens it): with the
+    plant's fixed RK2 step h (1 ms at 1 kHz) the joints at rest stay stable while h times
+    the largest eigenvalue of M(q)^-1 diag(c) is below 2 at every q. One joint alone
+    needs h c_j max_q (M^-1)_jj < 2 (the nominal arm: fc up to 5.2 / 1.2 / 0.38 N m
+    without fv; the single-joint 2 eps M_jj / h would say 21.6 / 5.7 / 0.5); together
+    they need less (fc = 2 / 1 / 0.3 N m with fv 1 / 0.5 / 0.1 is 1.34 times too much).
+    Past it the joints chatter in a limit cycle around eps; ``build_closed_loop`` refuses
+    such a law (:func:`check_rk2_stable`).
 
     ``bristle``: None (the regularised law above), or ``(k, c)``: the stiffness k [N m/rad]
     (3 positive values) and damping c [N m s/rad] (3 non-negative values) of the plant's
@@ -250,9 +252,9 @@ def bristle_for(inertia: Sequence[float], *, period: float, omega_h: float = 1.0
     eigenvalues lambda: for zeta = 1 (a double root at -omega) while omega h < 2. The
     default omega h = 1 keeps a factor 2 from that edge. For a single joint, or decoupled
     inertias; on the coupled arm a torque on joint j meets 1 / (M^-1)_jj, less than M_jj
-    (the elbow 4.85 times less on the extended arm), and the coupled modes ring faster
-    still: there use :func:`bristle_for_arm` (:func:`check_rk2_stable` refuses this one on
-    the SCARA arm at omega h = 1 on its smallest M_jj)."""
+    (the elbow's 4.7 times less on the extended nominal arm), and the coupled modes ring
+    faster still: there use :func:`bristle_for_arm` (:func:`check_rk2_stable` refuses
+    this one on the SCARA arm at omega h = 1 on its smallest M_jj)."""
     m = _per_joint("inertia (for the bristle [kg m^2])", inertia)
     for name, x in (("period", period), ("omega_h", omega_h),
                     ("damping_ratio", damping_ratio)):
@@ -371,9 +373,11 @@ def _check_damper(friction: JointFriction, bps: Sequence[float], h: float) -> No
                 f"{friction.fv[j]:g} N m s/rad), is a damper of slope {slope[j]:.4g} "
                 f"N m s/rad inside the sign's tolerance {eps:g} rad/s, which the plant's "
                 f"fixed {1e3 * h:g} ms RK2 step cannot integrate on this arm (max_q "
-                f"(M^-1)_jj = {diag[j]:.4g} 1/(kg m^2)): the joint would chatter. Keep "
-                f"max(fc, fs) below {max(cap, 0.0):.4g} N m, or raise velocity_tolerance, "
-                "or the sample rate (a shorter step)")
+                f"(M^-1)_jj = {diag[j]:.4g} 1/(kg m^2)): the joint would chatter. "
+                + (f"Keep max(fc, fs) below {cap:.4g} N m" if cap > 0.0 else
+                   f"Keep fv below {2.0 / (h * diag[j]):.4g} N m s/rad (fv alone is too "
+                   "large)")
+                + ", or raise velocity_tolerance, or the sample rate (a shorter step)")
     root = np.sqrt(slope)
     mu, modes = np.linalg.eigh(root[:, None] * inv * root[None, :])
     worst = int(np.argmax(mu[:, -1]))
@@ -411,7 +415,8 @@ def _check_bristle(friction: JointFriction, bps: Sequence[float], h: float) -> N
     g = float(growth[worst, mode])
     if g < 1.0:
         return
-    joint = REVOLUTE_JOINTS[int(np.argmax(np.abs(vec[worst, :3, mode])))]
+    # the mode's angles weighted by sqrt(k): the share of its bristle energy per joint
+    joint = REVOLUTE_JOINTS[int(np.argmax(np.sqrt(k) * np.abs(vec[worst, :3, mode])))]
     q2, q3 = _q23(worst)
     z = lam[worst, mode]
     raise ValueError(
@@ -420,9 +425,10 @@ def _check_bristle(friction: JointFriction, bps: Sequence[float], h: float) -> N
         f"lambda = {z.real:.4g}{z.imag:+.4g}j 1/s (at q2 = {q2:.3g}, q3 = {q3:.3g} rad, "
         f"mostly the {joint}), which the plant's fixed {1e3 * h:g} ms RK2 step grows by "
         f"{g:.4g} per step (stable below 1): the stuck joints would ring until the slip "
-        "projection clips them, and creep. Size it on the arm with "
-        "bristle_for_arm(bps, period=...) (bristle_for takes a single joint's inertia, "
-        "which the coupled arm's 1 / (M^-1)_jj undercuts), or raise the sample rate")
+        "projection clips them, and ring. Size it on the arm with "
+        "bristle_for_arm(bps, period=...) at omega_h <= 1 and damping_ratio 1 (bristle_for "
+        "takes a single joint's inertia, which the coupled arm's 1 / (M^-1)_jj undercuts), "
+        "or raise the sample rate")
 
 
 def check_rk2_stable(friction: JointFriction, bps: Sequence[float], step_s: float) -> None:
@@ -440,7 +446,7 @@ def check_rk2_stable(friction: JointFriction, bps: Sequence[float], step_s: floa
     The stick-slip law: stuck, the bristle is a spring k and damper c (with fv) per joint;
     every mode of the coupled arm's [[0, I], [-M^-1 K, -M^-1 (C + Fv)]] must be shrunk by
     one RK2 step, |1 + lambda h + (lambda h)^2 / 2| < 1. Past it the stuck joints ring up
-    until the slip projection clips the bristle and they creep (the single-joint
+    until the slip projection clips the bristle and they ring (the single-joint
     :func:`bristle_for` on the arm's smallest M_jj grows 21 to 59 times per step at
     omega h = 1 between Table 2.2's columns); :func:`bristle_for_arm` sizes it on the arm.
 
@@ -454,11 +460,23 @@ def check_rk2_stable(friction: JointFriction, bps: Sequence[float], step_s: floa
         _check_bristle(friction, bps, h)
 
 
+def _worst_unit_mode(omega_h: float, zeta: float) -> tuple[float, float]:
+    """The largest RK2 growth |1 + z + z^2 / 2| over the modes s^2 + 2 zeta omega mu s +
+    omega^2 mu (z = s h, omega h = ``omega_h``) for mu on a fine grid of (0, 1], and its
+    mu: what a bristle of :func:`bristle_for_arm` gives its stuck modes."""
+    mu = np.concatenate([np.geomspace(1e-6, 1e-2, 200), np.linspace(1e-2, 1.0, 2000)])
+    root = np.sqrt((zeta * mu) ** 2 - mu + 0j)
+    z = np.stack([omega_h * (-zeta * mu + root), omega_h * (-zeta * mu - root)])
+    g = _rk2_growth(z).max(axis=0)
+    i = int(np.argmax(g))
+    return float(g[i]), float(mu[i])
+
+
 def bristle_for_arm(bps: Sequence[float], *, period: float, omega_h: float = 1.0,
                     damping_ratio: float = 1.0) -> tuple[tuple[float, float, float],
                                                          tuple[float, float, float]]:
     """A bristle (k, c) per joint whose stuck coupled arm rings at most at omega =
-    omega_h / period, with damping ratio at least ``damping_ratio`` in every mode.
+    omega_h / period, its stiffest mode with damping ratio ``damping_ratio``.
 
     ``bps``: the base parameters a1..a6 of the arm (shape (6,)), or several sets (shape
     (n, 6); the bristle then suits the worst of them, e.g. the plants between Table 2.2's
@@ -467,9 +485,12 @@ def bristle_for_arm(bps: Sequence[float], *, period: float, omega_h: float = 1.0
     alpha = 1 / max_q lambda_max(D0^1/2 M^-1 D0^1/2) <= 1 so that no coupled mode is
     stiffer than omega. With K and C both proportional to D the stuck arm's modes are
     s^2 + 2 zeta omega mu s + omega^2 mu = 0 for the eigenvalues mu in (0, 1] of M^-1 D:
-    at most omega, damped at zeta sqrt(mu); for zeta = 1 the plant's RK2 step shrinks
-    every one while omega h < 2 (the default omega h = 1 keeps a factor 2).
-    :func:`check_rk2_stable` checks the result on the grid."""
+    at most omega, damped at zeta sqrt(mu) <= zeta (the softest modes least); for zeta = 1
+    the plant's RK2 step shrinks every one while omega h < 2 (the default omega h = 1
+    keeps a factor 2). Below zeta = 1 the light damping of the soft modes narrows that:
+    a (omega_h, damping_ratio) for which some mu in (0, 1] is grown by one RK2 step of
+    ``period`` is a ValueError naming both (omega h = 1.9 needs zeta >= 0.43;
+    :func:`check_rk2_stable` then checks the result on the grid)."""
     sets = np.asarray(bps, dtype=float)
     if sets.ndim == 1:
         sets = sets[None, :]
@@ -482,6 +503,13 @@ def bristle_for_arm(bps: Sequence[float], *, period: float, omega_h: float = 1.0
         if not _positive_number(x):
             raise ValueError(f"bristle_for_arm: {name} must be a positive number, got "
                              f"{x!r}")
+    growth, mu = _worst_unit_mode(float(omega_h), float(damping_ratio))
+    if growth >= 1.0:
+        raise ValueError(
+            f"bristle_for_arm: omega_h = {omega_h!r} with damping_ratio = "
+            f"{damping_ratio!r} leaves a stuck mode (mu = {mu:.3g} of the stiffest) that one "
+            f"RK2 step of the period grows by {growth:.4g}: lower omega_h or raise "
+            "damping_ratio toward 1")
     invs = []
     for row in sets:
         inv = grid_inverse_inertias(_key(row))
