@@ -95,3 +95,32 @@ def test_every_corner_of_the_box_passes_the_plants_check_and_a_larger_one_is_ref
     with pytest.raises(ValueError, match="together, the friction at rest"):
         check_rk2_stable(JointFriction(fc=tuple(1.1 * c for c in caps), fv=tuple(fv)),
                          PLANTS[-1], H)
+
+
+def test_the_caps_functions_by_hand():
+    """The import-time functions called directly (mutation testing sees only what a test
+    calls): the caps, the stacked grid of the five blended plants and the coupled rate."""
+    caps = eff._rk2_coulomb_cap()
+    assert caps == eff.RK2_COULOMB_CAP
+    np.testing.assert_allclose([caps[n] for n in REVOLUTE_JOINTS], [1.86854, 0.323768,
+                                                                     0.147722], rtol=1e-5)
+    inv = eff._worst_inverse_inertias()
+    assert inv.shape == (5 * 73 * 73, 3, 3)
+    np.testing.assert_allclose(eff.BLENDED_PLANTS[0], TABLE_2_2_SOLIDEDGE, rtol=1e-12)
+    np.testing.assert_allclose(eff.BLENDED_PLANTS[-1], TABLE_2_2_SPECTRA_FIT, rtol=1e-12)
+    np.testing.assert_allclose(eff.BLENDED_PLANTS[2], 0.5 * (np.asarray(TABLE_2_2_SOLIDEDGE)
+                                                           + TABLE_2_2_SPECTRA_FIT), rtol=1e-12)
+    # the blends' grids in order: the extended arm (q2 = q3 = pi, the grid's last point) of
+    # the SolidEdge plant, then of the spectra fit
+    ext = np.full(3, math.pi)
+    np.testing.assert_allclose(inv[73 * 73 - 1], np.linalg.inv(mass_matrix(ext, PLANTS[0])),
+                               rtol=1e-9)
+    np.testing.assert_allclose(inv[-1], np.linalg.inv(mass_matrix(ext, PLANTS[-1])), rtol=1e-9)
+    fv = np.array([eff.viscous_cap(n) for n in REVOLUTE_JOINTS])
+    slope = np.array([caps[n] for n in REVOLUTE_JOINTS]) / EPS + fv
+    assert H * eff._coupled_rate(slope, inv) == pytest.approx(0.95 * 2.0, rel=1e-9)
+    # the rate is the largest eigenvalue of M^-1 C, written out at one configuration
+    one = inv[-1:]
+    assert eff._coupled_rate(slope, one) == pytest.approx(
+        np.linalg.eigvals(one[0] @ np.diag(slope)).real.max(), rel=1e-10)
+    assert eff.RK2_MARGIN == 0.95
