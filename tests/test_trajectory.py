@@ -329,6 +329,41 @@ def test_sequence_piecewise_polynomial():
         np.testing.assert_allclose(d2.value(tk).ravel(), qdd[k], atol=1e-12)
 
 
+def test_sequence_through_on_a_time_grid():
+    """time_grid reaches every move: each segment boundary of the whole sequence (moves
+    retimed after a dwell included) is a multiple of 1 ms; without it the same waypoints
+    give boundaries off the grid. A t_start or dwell off the grid is refused by name."""
+    wp = [[0, 0, 0], [1.0, -0.5, 0.2], [-1.0, 0.5, 2.0], [0.3, 0.3, 0.3]]
+    h = 1e-3
+    seq = MoveSequence.through(wp, 3.0, 6.0, j_max=100.0, dwell=0.25, t_start=0.5,
+                               time_grid=h)
+    free = MoveSequence.through(wp, 3.0, 6.0, j_max=100.0, dwell=0.25, t_start=0.5)
+
+    def boundaries(sq):
+        return np.concatenate([m.t_start + m._profile.breaks for m in sq.moves])
+
+    on = boundaries(seq) / h
+    np.testing.assert_allclose(on, np.round(on), atol=1e-6)
+    off = boundaries(free) / h
+    assert np.abs(off - np.round(off)).max() > 1e-3
+    for m in seq.moves:
+        assert m.time_grid == h
+    # the grid only lengthens a move (durations rounded up), the limits still hold
+    for a, b in zip(seq.moves, free.moves, strict=True):
+        assert a.duration >= b.duration - 1e-12
+        assert a.duration <= b.duration + 7 * h       # at most one step per segment
+    t = np.linspace(seq.t_start, seq.t_end, 4001)
+    _, qd, qdd = seq.evaluate(t)
+    assert np.abs(qd).max() <= 3.0 + 1e-9 and np.abs(qdd).max() <= 6.0 + 1e-9
+    with pytest.raises(ValueError, match=r"MoveSequence.through: dwell = 0\.2505 s is not a "
+                                         r"multiple of time_grid = 0\.001 s"):
+        MoveSequence.through(wp, 3.0, 6.0, dwell=0.2505, time_grid=h)
+    with pytest.raises(ValueError, match=r"MoveSequence.through: t_start = 0\.0004 s"):
+        MoveSequence.through(wp, 3.0, 6.0, t_start=0.0004, time_grid=h)
+    with pytest.raises(ValueError, match="time_grid"):
+        MoveSequence.through(wp, 3.0, 6.0, time_grid=0.0)
+
+
 def test_sequence_validation():
     a = PointToPoint([0, 0, 0], [1, 0, 0], 1.0, 1.0)
     b = PointToPoint([1, 0, 0], [1, 1, 0], 1.0, 1.0)

@@ -529,8 +529,15 @@ class MoveSequence:
         j_max: float | np.ndarray | None = None,
         dwell: float = 0.0,
         t_start: float = 0.0,
+        time_grid: float | None = None,
     ) -> MoveSequence:
-        """Rest-to-rest moves through ``waypoints`` (shape (M, 3), M >= 2) [rad]."""
+        """Rest-to-rest moves through ``waypoints`` (shape (M, 3), M >= 2) [rad].
+
+        ``time_grid`` [s] (the servo period) goes to every move (:class:`PointToPoint`):
+        each segment boundary of each move on a multiple of it. ``t_start`` and ``dwell``
+        must then be multiples of it too (to 1e-9 of the grid), so that every boundary of
+        the whole sequence is on the grid; otherwise a ValueError names the one that is
+        not."""
         try:
             wp = np.array(waypoints, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -542,8 +549,18 @@ class MoveSequence:
                 f"MoveSequence.through: waypoints must have shape (M, 3) with M >= 2, "
                 f"got shape {wp.shape}"
             )
+        if time_grid is not None:
+            grid = _positive_scalar("MoveSequence.through", "time_grid", time_grid)
+            for name, value in (("t_start", t_start), ("dwell", dwell)):
+                x = _finite_scalar("MoveSequence.through", name, value)
+                if abs(x / grid - round(x / grid)) > 1e-9:
+                    raise ValueError(
+                        f"MoveSequence.through: {name} = {value!r} s is not a multiple of "
+                        f"time_grid = {time_grid!r} s, so the moves' boundaries would leave "
+                        "the grid")
         moves = [
-            PointToPoint(wp[k], wp[k + 1], v_max, a_max, j_max=j_max, t_start=t_start)
+            PointToPoint(wp[k], wp[k + 1], v_max, a_max, j_max=j_max, t_start=t_start,
+                         time_grid=time_grid)
             for k in range(wp.shape[0] - 1)
         ]
         return cls(moves, dwell=dwell)
