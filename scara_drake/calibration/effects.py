@@ -106,7 +106,8 @@ Groups (see :data:`EFFECTS`):
   joint_stiffness=...)``), relaxed at the motion's start; the decoupler does not know it.
   Start 0 (no wires); optional (:data:`OPTIONAL_EFFECTS`): the cross-validation of
   2026-12-25 with the bounds below gave the model with them a higher left-out score than
-  the one without (1.183 against 1.043; 0.985 with the too-wide bounds of before review
+  the one without (0.958 against 0.919 with the friction ranges on the coupled arm; 1.183
+  against 1.043 with the former ones; 0.985 with the too-wide bounds of before review
   21), so the shipped twin has none (docs/calibration.md, "The wires"). Bounds [0, (1 -
   10^(-4/20)) (2 pi 1 Hz)^2 / max_q (M_hat^-1)_jj]: the decoupled loop acts on
   accelerations, so joint j's wire enters its decoupled plant as 1 / (s^2 + k
