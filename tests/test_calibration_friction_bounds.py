@@ -124,3 +124,18 @@ def test_the_caps_functions_by_hand():
     assert eff._coupled_rate(slope, one) == pytest.approx(
         np.linalg.eigvals(one[0] @ np.diag(slope)).real.max(), rel=1e-10)
     assert eff.RK2_MARGIN == 0.95
+
+
+def test_app_d_push_binds_in_the_corner_when_the_step_allows_more(monkeypatch):
+    """At a 0.25 ms step each joint's own RK2 limit is 4 times the 1 ms one, so the
+    shoulder's cap would pass App. D's 10 N x 0.21 m = 2.1 N m: the corner then holds the
+    shoulder at 2.1 and the common fraction is set by the elbow and wrist with it there."""
+    monkeypatch.setattr(eff, "_STEP_S", 2.5e-4)
+    caps = eff._rk2_coulomb_cap()
+    assert caps["shoulder"] > 2.1                  # App. D's push binds for the shoulder
+    fv = np.array([eff.viscous_cap(n) for n in REVOLUTE_JOINTS])
+    corner = np.array([2.1, caps["elbow"], caps["wrist"]])
+    assert 2.5e-4 * _fastest(corner / EPS + fv) == pytest.approx(0.95 * 2.0, rel=3e-3)
+    # without the push the shoulder at its fraction would put the corner past the limit
+    free = np.array([caps[n] for n in REVOLUTE_JOINTS])
+    assert 2.5e-4 * _fastest(free / EPS + fv) > 0.95 * 2.0 * 1.01
