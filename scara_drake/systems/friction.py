@@ -508,13 +508,14 @@ def bristle_for_arm(bps: Sequence[float], *, period: float, omega_h: float = 1.0
         raise ValueError(
             f"bristle_for_arm: omega_h = {omega_h!r} with damping_ratio = "
             f"{damping_ratio!r} leaves a stuck mode (mu = {mu:.3g} of the stiffest) that one "
-            f"RK2 step of the period grows by {growth:.4g}: lower omega_h or raise "
-            "damping_ratio toward 1")
+            f"RK2 step of the period grows by {growth:.4g}: lower omega_h or "
+            "bring damping_ratio toward 1")
     invs = []
     for row in sets:
         inv = grid_inverse_inertias(_key(row))
         if not np.all(np.isfinite(inv)) or np.any(np.linalg.eigvalsh(inv)[:, 0] <= 0.0):
-            raise ValueError(f"bristle_for_arm: the base parameters {tuple(row)!r} give a "
+            raise ValueError(f"bristle_for_arm: the base parameters "
+                             f"{tuple(float(x) for x in row)!r} give a "
                              "mass matrix that is not positive definite on the grid")
         invs.append(inv)
     inv = np.concatenate(invs)
