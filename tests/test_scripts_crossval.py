@@ -30,18 +30,25 @@ def _module():
     return mod
 
 
-def test_crossval_script_adds_optional_and_leaves_default_effects_out(monkeypatch, capsys):
-    # the wires' rule scored the default effects with the wires added (--with); --without
-    # leaves default effects out, in the default order; either refuses the other kind
+def _captured(monkeypatch) -> tuple:
+    """The script module and a dict that receives cross_validate's keywords (the fake
+    stops the script there)."""
     from scara_drake import calibration
-    mod = _module()
-    seen = {}
+    seen: dict = {}
 
     def fake(**kw):
         seen.update(kw)
         raise SystemExit(0)
 
     monkeypatch.setattr(calibration, "cross_validate", fake)
+    return _module(), seen
+
+
+def test_crossval_script_adds_optional_and_leaves_default_effects_out(monkeypatch, capsys):
+    # the wires' rule scored the default effects with the wires added (--with); --without
+    # leaves default effects out, in the default order; either refuses the other kind
+    from scara_drake import calibration
+    mod, seen = _captured(monkeypatch)
     wires = ["wire_shoulder", "wire_elbow", "wire_wrist"]
     monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--with", *wires])
     with pytest.raises(SystemExit):
@@ -61,14 +68,7 @@ def test_crossval_script_adds_optional_and_leaves_default_effects_out(monkeypatc
 
 def test_crossval_script_holds_the_stick_slip_law_fixed(monkeypatch, capsys):
     from scara_drake import calibration
-    mod = _module()
-    seen = {}
-
-    def fake(**kw):
-        seen.update(kw)
-        raise SystemExit(0)
-
-    monkeypatch.setattr(calibration, "cross_validate", fake)
+    mod, seen = _captured(monkeypatch)
     monkeypatch.setattr(sys, "argv", ["crossval_twin.py", "--stick-slip", "1"])
     with pytest.raises(SystemExit):
         mod.main()
