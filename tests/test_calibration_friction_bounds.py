@@ -24,7 +24,11 @@ from scara_drake.identification.model import (
     spectra_fit_parameters,
 )
 from scara_drake.parameters import REVOLUTE_JOINTS
-from scara_drake.systems.friction import JointFriction, check_rk2_stable
+from scara_drake.systems.friction import (
+    JointFriction,
+    check_rk2_stable,
+    fastest_coupled_rate,
+)
 
 H, EPS = 1e-3, 1e-2
 PLANTS = [(1 - b) * np.asarray(TABLE_2_2_SOLIDEDGE) + b * np.asarray(TABLE_2_2_SPECTRA_FIT)
@@ -118,10 +122,10 @@ def test_the_caps_functions_by_hand():
     np.testing.assert_allclose(inv[-1], np.linalg.inv(mass_matrix(ext, PLANTS[-1])), rtol=1e-9)
     fv = np.array([eff.viscous_cap(n) for n in REVOLUTE_JOINTS])
     slope = np.array([caps[n] for n in REVOLUTE_JOINTS]) / EPS + fv
-    assert H * eff._coupled_rate(slope, inv) == pytest.approx(0.95 * 2.0, rel=1e-9)
+    assert H * fastest_coupled_rate(slope, inv)[0] == pytest.approx(0.95 * 2.0, rel=1e-9)
     # the rate is the largest eigenvalue of M^-1 C, written out at one configuration
     one = inv[-1:]
-    assert eff._coupled_rate(slope, one) == pytest.approx(
+    assert fastest_coupled_rate(slope, one)[0] == pytest.approx(
         np.linalg.eigvals(one[0] @ np.diag(slope)).real.max(), rel=1e-10)
     assert eff.RK2_MARGIN == 0.95
 

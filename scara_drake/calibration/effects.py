@@ -140,7 +140,7 @@ from ..identification.model import (
 from ..loop_config import config_fields
 from ..parameters import REVOLUTE_JOINTS
 from ..systems.flexible import FITTED_MODES
-from ..systems.friction import JointFriction, grid_inverse_inertias
+from ..systems.friction import JointFriction, fastest_coupled_rate, grid_inverse_inertias
 
 __all__ = ["EFFECTS", "MODE_DAMPING_BOUNDS", "OPTIONAL_EFFECTS", "Effect", "FRICTION_FIELD",
            "check_available", "effect", "friction_available"]
@@ -255,13 +255,6 @@ def _worst_inverse_inertias() -> np.ndarray:
                            for row in BLENDED_PLANTS])
 
 
-def _coupled_rate(slope: np.ndarray, inv: np.ndarray) -> float:
-    """The fastest decay rate [1/s] of the damper diag(slope) at rest on the coupled arm:
-    max over the grid of lambda_max(C^1/2 M^-1 C^1/2) (systems/friction.py)."""
-    root = np.sqrt(slope)
-    return float(np.linalg.eigvalsh(root[:, None] * inv * root[None, :])[:, -1].max())
-
-
 def _rk2_coulomb_cap() -> dict[str, float]:
     """The Coulomb caps [N m] (module docstring): s times each joint's own limit 2 eps /
     (h max (M^-1)_jj), App. D's push where lower (the shoulder), with the one factor s for
@@ -274,7 +267,7 @@ def _rk2_coulomb_cap() -> dict[str, float]:
     fv = np.array([viscous_cap(n) for n in REVOLUTE_JOINTS])
 
     def rate(s: float) -> float:
-        return _coupled_rate(np.minimum(push, s * alone) / _SIGN_EPS + fv, inv)
+        return fastest_coupled_rate(np.minimum(push, s * alone) / _SIGN_EPS + fv, inv)[0]
 
     lo, hi, target = 0.0, 1.0, RK2_MARGIN * 2.0 / _STEP_S
     for _ in range(60):                       # bisection: rate(s) grows with s

@@ -115,8 +115,8 @@ def coulomb_needed(joint: str, settling_s: float, q=(math.pi,) * 3) -> float:
     extended by default); the integrator's slow pole (about -ki / kp, the PD's poles being
     far faster) removes it as e0 exp(-t ki / kp), so t = (kp / ki) ln(e0 / 50 counts) and
     Fc = kp (50 counts) exp(t ki / kp) / (M_hat^-1)_jj. (Until 2026-12-25 this took M_jj
-    for 1 / (M_hat^-1)_jj, the single-joint form: 4.85 times too much for the extended
-    elbow.)"""
+    for 1 / (M_hat^-1)_jj, the single-joint form: 6.0 times too much for the extended
+    elbow of the spectra-fit model.)"""
     j = REVOLUTE_JOINTS.index(joint)
     kp = (2 * math.pi * FINAL_GAINS.wd_hz[j]) ** 2
     ki = FINAL_GAINS.ki[j]

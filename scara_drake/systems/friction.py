@@ -58,8 +58,8 @@ from ..validators import per_joint
 from .vertical import FrictionModel
 
 __all__ = ["JointFriction", "bristle_for", "bristle_for_arm", "check_rk2_stable",
-           "grid_inverse_inertias", "make_friction_compensation", "make_joint_friction",
-           "max_inverse_inertia"]
+           "fastest_coupled_rate", "grid_inverse_inertias", "make_friction_compensation",
+           "make_joint_friction", "max_inverse_inertia"]
 
 
 def _per_joint(name: str, value) -> tuple[float, float, float]:
@@ -356,6 +356,18 @@ def _fmt(x: Sequence[float]) -> str:
     return "(" + ", ".join(f"{float(v):.4g}" for v in x) + ")"
 
 
+def fastest_coupled_rate(diag: Sequence[float], inv: np.ndarray) -> tuple[float, int]:
+    """max over the configurations of the largest eigenvalue of M^-1 D for D = diag(``diag``)
+    (non-negative) and ``inv`` the stacked M(q)^-1 [(n, 3, 3)], and the index of the
+    configuration that has it: the eigenvalues of M^-1 D are those of the symmetric
+    D^1/2 M^-1 D^1/2, real and non-negative. A damper D at rest decays at that rate [1/s];
+    a bristle's D = K / omega^2 rings at omega times its square root."""
+    root = np.sqrt(np.asarray(diag, dtype=float))
+    top = np.linalg.eigvalsh(root[:, None] * inv * root[None, :])[:, -1]
+    i = int(np.argmax(top))
+    return float(top[i]), i
+
+
 def _check_damper(friction: JointFriction, bps: Sequence[float], h: float) -> None:
     """The regularised law at rest: a damper C = diag(max(fc, fs) / eps + fv) on the
     coupled arm, v' = -M^-1 C v; its rates are the eigenvalues mu of M^-1 C (those of
@@ -378,13 +390,12 @@ def _check_damper(friction: JointFriction, bps: Sequence[float], h: float) -> No
                    f"Keep fv below {2.0 / (h * diag[j]):.4g} N m s/rad (fv alone is too "
                    "large)")
                 + ", or raise velocity_tolerance, or the sample rate (a shorter step)")
-    root = np.sqrt(slope)
-    mu, modes = np.linalg.eigh(root[:, None] * inv * root[None, :])
-    worst = int(np.argmax(mu[:, -1]))
-    rate = float(mu[worst, -1])
+    rate, worst = fastest_coupled_rate(slope, inv)
     if h * rate < 2.0:
         return
-    joint = REVOLUTE_JOINTS[int(np.argmax(np.abs(modes[worst, :, -1])))]
+    root = np.sqrt(slope)
+    modes = np.linalg.eigh(root[:, None] * inv[worst] * root[None, :])[1]
+    joint = REVOLUTE_JOINTS[int(np.argmax(np.abs(modes[:, -1])))]
     q2, q3 = _q23(worst)
     raise ValueError(
         f"joint_friction: together, the friction at rest (max(fc, fs) = "
@@ -520,9 +531,7 @@ def bristle_for_arm(bps: Sequence[float], *, period: float, omega_h: float = 1.0
         invs.append(inv)
     inv = np.concatenate(invs)
     d0 = 1.0 / np.diagonal(inv, axis1=1, axis2=2).max(axis=0)
-    root = np.sqrt(d0)
-    alpha = 1.0 / float(np.linalg.eigvalsh(root[:, None] * inv * root[None, :])[:, -1].max())
-    d = alpha * d0
+    d = d0 / fastest_coupled_rate(d0, inv)[0]
     omega = float(omega_h) / float(period)
     k = tuple(float(x) * omega ** 2 for x in d)
     c = tuple(2.0 * float(damping_ratio) * float(x) * omega for x in d)
