@@ -59,6 +59,14 @@ def check_period(period: float, name: str = "period") -> float:
     return p
 
 
+def _size(size) -> int:
+    """``size`` as a positive int, else a ValueError naming it (Drake's own check of a
+    non-positive size is an assertion that ends the process, SystemExit)."""
+    if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < 1:
+        raise ValueError(f"size must be a positive integer (channels), got {size!r}")
+    return int(size)
+
+
 def _vec(name: str, value, n: int, *, positive: bool = True) -> np.ndarray:
     arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() \
         if np.ndim(value) == 0 else np.asarray(value, dtype=float)
@@ -133,6 +141,7 @@ def make_quantizer(step: float | Sequence[float] = RAD_PER_COUNT, size: int = 3,
     Ports: input ``q`` [rad or m]; outputs ``q_quantized`` (same unit) and ``q_counts``
     [encoder counts].
     """
+    size = _size(size)
     d = _vec("step", step, size)
     b = DiagramBuilder()
     ins, q_quant = _add_rounding(b, d, size)
@@ -156,6 +165,7 @@ def make_dac(ktau2dac_controller: Sequence[float] = KTAU2DAC_FINAL,
     analysis). Ports: input ``tau_cmd`` [N m]; outputs ``tau`` [N m] and ``counts``
     [DAC counts].
     """
+    size = _size(size)
     kc = _vec("ktau2dac_controller", ktau2dac_controller, size)
     ka = kc if ktau2dac_amplifier is None else _vec("ktau2dac_amplifier",
                                                     ktau2dac_amplifier, size)
@@ -181,8 +191,20 @@ def make_dac(ktau2dac_controller: Sequence[float] = KTAU2DAC_FINAL,
 
 def make_zoh(period: float, size: int = 3, *, offset: float = 0.0,
              name: str = "zoh") -> ZeroOrderHold:
-    """Zero-order hold latching its input every ``period`` s (first latch at ``offset``)."""
-    zoh = ZeroOrderHold(check_period(period), size, offset)
+    """Zero-order hold latching its input every ``period`` s (first latch at ``offset``).
+
+    ValueError naming the value for a period that is not positive, a size that is not a
+    positive integer or an offset that is not a finite non-negative number of seconds
+    (Drake's own checks end the process)."""
+    T, n = check_period(period), _size(size)
+    try:
+        off = float(offset)
+    except (TypeError, ValueError):
+        off = math.nan
+    if not (math.isfinite(off) and off >= 0.0):
+        raise ValueError(f"offset must be a finite non-negative number of seconds, "
+                         f"got {offset!r}")
+    zoh = ZeroOrderHold(T, n, off)
     zoh.set_name(name)
     return zoh
 
