@@ -148,6 +148,31 @@ class SimulationResult:
         self._metrics = out
         return out
 
+    def stop_metrics(self) -> list[dict[str, dict[str, float | None]]]:
+        """Per stop of a motion with several (``commanded_velocity_zero_time()``, e.g. a
+        MoveSequence), each on its own window, in the order of the stops: per joint
+        ``max_error_rad`` from the previous stop's window end to this one's and
+        ``settling_time_s`` (Table 6.4's measure, as :meth:`metrics`) within it; a window
+        ends where the commanded velocity or acceleration is non-zero again (the next move) or with
+        the record. None where the joint is still outside the band at the window's end
+        (or the run stopped early). :meth:`metrics` measures from the last stop only."""
+        cl = self.closed_loop
+        thr = SETTLING_THRESHOLD_COUNTS * 2 * math.pi / cl.options.encoder_counts_per_rev
+        stops = np.atleast_1d(cl.motion.commanded_velocity_zero_time()) \
+            if hasattr(cl.motion, "commanded_velocity_zero_time") else np.zeros(0)
+        moving = np.any((self.signals["qd_ref"] != 0.0) | (self.signals["qdd_ref"] != 0.0), 1)
+        out, begin = [], -math.inf
+        for t_stop in stops:
+            later = np.nonzero((self.t > t_stop + 1e-12) & moving)[0]
+            end = float(self.t[later[0]]) if later.size else math.inf
+            w, span = self.t < end, (self.t >= begin) & (self.t < end)
+            out.append({name: {
+                "max_error_rad": float(np.max(np.abs(self.error[span, j]), initial=0.0)),
+                "settling_time_s": settling_time(self.t[w], self.error[w, j], float(t_stop), thr)
+                if self.status.completed else None} for j, name in enumerate(REVOLUTE_JOINTS)})
+            begin = end
+        return out
+
 
 def settling_start(motion: Any) -> float:
     """The instant [s] the settling time runs from (section 6.3, Table 6.4): the last of
