@@ -130,6 +130,9 @@ def make_decoupler(model_params: ScaraParameters | None = None, *, backend: str 
         raise ValueError("stacked_state=True needs backend='drake' without inertia_only (the "
                          f"stacked [q; qd] feeds InverseDynamics directly), got backend="
                          f"{backend!r}, inertia_only={inertia_only!r}")
+    if model_params is not None and not isinstance(model_params, ScaraParameters):
+        raise ValueError(f"model_params must be a ScaraParameters or None (nominal), got "
+                         f"{type(model_params).__name__} {model_params!r:.60}")
     params = ScaraParameters.nominal() if model_params is None else model_params
     b = DiagramBuilder()
     if backend == "bps":

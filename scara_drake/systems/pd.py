@@ -37,6 +37,22 @@ _N = 3
 PD_INPUTS = ("q_ref", "qd_ref", "qdd_ref", "q", "qd")
 
 
+def _check_gains(who: str, gains, decentralized: bool) -> None:
+    """The two PDs' gains are in different units (1/s^2 behind the decoupler, N m/rad
+    without one): either kind given to the other PD would build silently with its numbers
+    read in the wrong unit."""
+    if decentralized and not isinstance(gains, DecentralizedGains):
+        raise ValueError(f"{who}: gains must be DecentralizedGains (App. J, kp [N m/rad], kd "
+                         f"[N m s/rad]), got {type(gains).__name__}; OuterLoopGains [1/s^2] "
+                         f"are make_pd's, behind a decoupler")
+    if not decentralized and (isinstance(gains, DecentralizedGains)
+                              or not all(hasattr(gains, a) for a in ("kp", "kd", "wd_hz"))):
+        raise ValueError(f"{who}: gains must be OuterLoopGains (or an arm's ArmGains: kp = "
+                         f"wd^2 [1/s^2], kd = 2 zeta wd [1/s]), got {type(gains).__name__}"
+                         + ("; DecentralizedGains [N m/rad] are make_decentralized_pd's"
+                            if isinstance(gains, DecentralizedGains) else ""))
+
+
 def integrator_enable(motion, period: float, *, t_end: float | None = None):
     """Piecewise-constant per-joint enable (1.0 while the commanded velocity is zero).
 
@@ -99,7 +115,11 @@ def make_pd(gains: OuterLoopGains, period: float, *, name: str = "pd") -> Diagra
     second-order Tustin lowpass when ``gains.lowpass_on == "feedback"`` (PD + lowpass; the
     120 Hz filters of ch. 6), identity otherwise: it filters the feedback only, so the
     acceleration feed-forward keeps its timing.
+
+    ``gains`` of another kind (App. J's DecentralizedGains, in torque units) are a
+    ValueError naming it.
     """
+    _check_gains("make_pd", gains, decentralized=False)
     T = check_period(period)
     kp, kd = gains.kp, gains.kd
     n = len(kp)
@@ -144,8 +164,10 @@ def make_decentralized_pd(gains: DecentralizedGains, period: float, *,
     """App. J: independent joint PDs in torque units, tau = Kp e + Kd de/dt (+ lowpass).
 
     Ports: inputs ``q_ref``, ``qd_ref``, ``qdd_ref`` (unused, kept for a uniform interface),
-    ``q``, ``qd``; output ``tau`` [N m].
+    ``q``, ``qd``; output ``tau`` [N m]. ``gains`` other than DecentralizedGains (the
+    decoupled loop's OuterLoopGains, in 1/s^2) are a ValueError naming them.
     """
+    _check_gains("make_decentralized_pd", gains, decentralized=True)
     T = check_period(period)
     eye = np.eye(_N)
     b = DiagramBuilder()
