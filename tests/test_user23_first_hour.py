@@ -100,3 +100,67 @@ def test_both_pds_still_build_from_their_own_gains():
 def test_make_decoupler_names_a_model_that_is_no_scara_parameters(bad):
     with pytest.raises(ValueError, match=r"model_params must be a ScaraParameters or None"):
         make_decoupler(bad)
+
+
+# -- an arm of my own from a file ------------------------------------------------------
+
+_SDF = """<?xml version="1.0"?>
+<sdf version="1.9"><model name="mine">
+ <link name="base"><inertial><mass>5</mass>
+  <inertia><ixx>0.1</ixx><iyy>0.1</iyy><izz>0.1</izz></inertia></inertial></link>
+ <joint name="weld" type="fixed"><parent>world</parent><child>base</child></joint>
+ <link name="l1"><inertial><pose>0.15 0 0 0 0 0</pose><mass>2.0</mass>{inertia}</inertial>
+ </link>
+ <joint name="j1" type="revolute"><parent>base</parent><child>l1</child>
+  <axis><xyz>0 0 1</xyz></axis></joint>
+ <link name="l2"><pose>0.3 0 0 0 0 0</pose><inertial><pose>0.1 0 0 0 0 0</pose>
+  <mass>1.0</mass><inertia><ixx>0.001</ixx><iyy>0.01</iyy><izz>0.01</izz></inertia>
+ </inertial></link>
+ <joint name="j2" type="revolute"><parent>l1</parent><child>l2</child>
+  <axis><xyz>0 0 1</xyz></axis></joint>
+</model></sdf>
+"""
+_L1 = "<inertia><ixx>0.002</ixx><iyy>0.02</iyy><izz>0.02</izz></inertia>"
+
+
+def _arm_file(tmp_path, inertia: str, suffix: str = ".sdf"):
+    path = tmp_path / f"mine{suffix}"
+    path.write_text(_SDF.format(inertia=inertia))
+    return path
+
+
+def test_my_two_link_arm_loads_and_its_loop_meets_the_6_db_rule(tmp_path):
+    from scara_drake.analysis import open_loop
+    from scara_drake.arm import load_arm
+
+    arm = load_arm(_arm_file(tmp_path, _L1))
+    assert arm.joint_names == ("j1", "j2")
+    # the horizontal arm: M11(q2 = 0) = I1 + m1 lc1^2 + I2 + m2 (l1 + lc2)^2
+    assert arm.mass_matrix([0.0, 0.0])[0, 0] == pytest.approx(0.02 + 2 * 0.15**2 + 0.01
+                                                              + 1.0 * 0.4**2)
+    la = open_loop([0.3, 0.5], plant_params=arm)
+    assert [round(j.margins.sensitivity_peak_db, 2) for j in la.joints] == [6.0, 6.0]
+
+
+@pytest.mark.parametrize("inertia, left_out", [
+    ("", "ixx, iyy, izz"),                                       # <inertial><mass> only
+    ("<inertia><ixx>0.002</ixx><iyy>0.02</iyy></inertia>", "izz"),
+])
+def test_an_sdf_link_without_its_inertia_is_refused_not_given_1_kg_m2(tmp_path, inertia,
+                                                                      left_out):
+    """SDFormat fills a left-out moment with 1 kg m^2: here 50 times the link's own, and
+    the arm loaded silently (M11 = 1.17 instead of 0.235 kg m^2)."""
+    from scara_drake.arm import load_arm
+
+    with pytest.raises(ValueError, match=rf"mine\.sdf: link 'l1' moves but its <inertial> "
+                                         rf"does not give {left_out} \(SDFormat"):
+        load_arm(_arm_file(tmp_path, inertia))
+
+
+def test_load_arm_refuses_one_joint_name_as_a_bare_string(tmp_path):
+    """It was read letter by letter: "joint 'j' not found"."""
+    from scara_drake.arm import load_arm
+
+    with pytest.raises(ValueError, match=r"joints must be a sequence of joint names.*"
+                                         r"string 'j1' \(one joint: \['j1'\]\)"):
+        load_arm(_arm_file(tmp_path, _L1), joints="j1")

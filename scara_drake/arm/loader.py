@@ -12,8 +12,9 @@ a serial arm fails here with a one-line ``ValueError`` naming the file and the e
   ``floating`` or ``planar`` joint is refused;
 * only revolute (URDF ``continuous`` too), prismatic and fixed joints;
 * the moving joints form one chain (no branch), and ``joints=`` lies on it, base to tip;
-* every moving link (the child of a used joint) has an ``<inertial>`` with a positive mass,
-  positive principal moments that satisfy the triangle inequality;
+* every moving link (the child of a used joint) has an ``<inertial>`` with a positive mass
+  and an ``<inertia>`` that writes ixx, iyy and izz (SDFormat would take 1 kg m^2 for each
+  left out), positive principal moments that satisfy the triangle inequality;
 * a joint's effort limit, where given, is a number (:mod:`.limits` reads it).
 
 Reflected rotor inertia (an actuator's ``drake:rotor_inertia`` and ``drake:gear_ratio``,
@@ -119,6 +120,14 @@ def _xml_inertia(link: ET.Element) -> np.ndarray | None:
             return None
     xx, yy, zz, xy, xz, yz = values
     return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def _unwritten_moments(link: ET.Element) -> list[str]:
+    """The principal moments ixx, iyy, izz the link's ``<inertial>`` leaves out (all three
+    without an ``<inertia>``): the parsers fill them in silently, SDFormat with 1 kg m^2."""
+    inertia = link.find("inertial/inertia")
+    return [m for m in ("ixx", "iyy", "izz")
+            if inertia is None or (inertia.find(m) is None and inertia.get(m) is None)]
 
 
 def _check_xml(path: Path, root: ET.Element) -> None:
@@ -298,6 +307,11 @@ def _check_link(path: Path, body, xml_links: dict) -> None:
     mass = body.default_mass() if declared is None else declared
     if not (math.isfinite(mass) and mass > 0.0):
         raise _fail(path, f"link {name!r}: mass must be positive, got {mass!r}")
+    missing = None if element is None else _unwritten_moments(element)
+    if missing:
+        raise _fail(path, f"link {name!r} moves but its <inertial> does not give "
+                    f"{', '.join(missing)} (SDFormat would take 1 kg m^2 for each, "
+                    f"URDF 0)")
     inertia = body.default_spatial_inertia().CalcRotationalInertia()
     central = inertia.ShiftToCenterOfMass(mass, body.default_com())
     written = None if element is None else _xml_inertia(element)

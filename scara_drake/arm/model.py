@@ -521,9 +521,13 @@ def load_arm(path: str | os.PathLike, *, joints: Sequence[str] | None = None) ->
     base); other joints are held at their default positions. Gravity is the file's world's
     (URDF: -9.81 m/s^2 along z). A file that does not exist, is not a serial chain, has a
     floating base, a joint type other than revolute / prismatic / fixed, or a moving link
-    without a positive mass and inertia gets a one-line ``ValueError`` naming the file and
-    the element (:mod:`.loader`).
+    without a positive mass and a written inertia (ixx, iyy, izz: SDFormat would take
+    1 kg m^2 for one left out) gets a one-line ``ValueError`` naming the file and the
+    element (:mod:`.loader`).
     """
+    if isinstance(joints, str | bytes):
+        raise ValueError(f"joints must be a sequence of joint names, base to tip, got the "
+                         f"string {joints!r} (one joint: [{joints!r}])")
     names = None if joints is None else tuple(str(j) for j in joints)
     if names is not None and not names:
         raise ValueError("joints must name at least one joint, got []")
