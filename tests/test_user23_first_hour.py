@@ -164,3 +164,30 @@ def test_load_arm_refuses_one_joint_name_as_a_bare_string(tmp_path):
     with pytest.raises(ValueError, match=r"joints must be a sequence of joint names.*"
                                          r"string 'j1' \(one joint: \['j1'\]\)"):
         load_arm(_arm_file(tmp_path, _L1), joints="j1")
+
+
+# -- the docs' table of assertions is what a user types ----------------------------------
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/testing.md"])
+def test_the_assertion_table_gives_each_assertion_its_real_parameters(doc):
+    """The table said ``assert_loop_margins(q, *, structure, ...)`` and
+    ``assert_requirements(structure, ...)``: the parameter is ``outer_loop`` (``structure``
+    only a deprecated alias)."""
+    import inspect
+    import re
+    from pathlib import Path
+
+    from scara_drake import testing
+
+    text = (Path(__file__).resolve().parents[1] / doc).read_text()
+    rows = re.findall(r"^\| `(assert_\w+)\(([^`]*)\)` \|", text, flags=re.M)
+    assert {name for name, _ in rows} == {"assert_tracks", "assert_decoupled",
+                                          "assert_loop_margins", "assert_requirements"}
+    for name, args in rows:
+        documented = [a.strip().split("=")[0] for a in args.split(",")]
+        real = []
+        for p in inspect.signature(getattr(testing, name)).parameters.values():
+            if p.kind is p.KEYWORD_ONLY and "*" not in real:
+                real.append("*")
+            real.append(p.name)
+        assert documented == real, f"{doc}: {name}"
