@@ -191,3 +191,12 @@ def test_the_assertion_table_gives_each_assertion_its_real_parameters(doc):
                 real.append("*")
             real.append(p.name)
         assert documented == real, f"{doc}: {name}"
+
+
+def test_open_loop_takes_one_configuration_not_a_list_of_them():
+    """[[0, 0, 0]] was accepted (flattened for the plant, kept (1, 3) as ``la.q``)."""
+    from scara_drake.analysis import open_loop
+
+    with pytest.raises(ValueError, match=r"q must have shape \(3,\).*got \(1, 3\)"):
+        open_loop([[0.0, 0.0, 0.0]], outer_loop="pd")
+    assert open_loop((0.0, 0.0, 0.0), outer_loop="pd").q.shape == (3,)

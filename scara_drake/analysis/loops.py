@@ -37,7 +37,7 @@ from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.arm_blocks import ArmHardware, widen_and_bisect
 from ..systems.flexible import FlexibleModel, default_flexible_model
 from ..systems.plant import make_plant
-from ..validators import renamed_keyword
+from ..validators import as_q, renamed_keyword
 from .arm_loops import (
     ArmLoopAnalysis,
     ArmRequirementReport,
@@ -399,6 +399,7 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     if hardware is not None:
         raise ValueError("hardware: an ArmHardware is for an Arm's loop; the SCARA's rate and "
                          "delay are sample_rate_hz and delay_s")
+    q = as_q(q)                              # one configuration, (3,)
     outer_loop = "observer_corrector" if outer_loop is None else outer_loop
     if outer_loop not in STRUCTURES:
         raise ValueError(f"outer_loop must be one of {STRUCTURES}, got {outer_loop!r}")
