@@ -200,3 +200,46 @@ def test_open_loop_takes_one_configuration_not_a_list_of_them():
     with pytest.raises(ValueError, match=r"q must have shape \(3,\).*got \(1, 3\)"):
         open_loop([[0.0, 0.0, 0.0]], outer_loop="pd")
     assert open_loop((0.0, 0.0, 0.0), outer_loop="pd").q.shape == (3,)
+
+
+def test_check_requirements_names_configurations_given_as_a_list():
+    """It was AttributeError: 'list' object has no attribute 'items'."""
+    from scara_drake.analysis import check_requirements
+
+    with pytest.raises(ValueError, match=r"configurations must be a mapping name -> q.*got "
+                                         r"list \[\[0, 0, 0\]\]"):
+        check_requirements("pd", configurations=[[0, 0, 0]])
+
+
+# -- open: larger than a first hour's fix, recorded as strict xfails ---------------------
+
+@pytest.mark.xfail(strict=True, raises=ValueError,
+                   reason="open_loop (and check_requirements) take only the named "
+                   "structures: my own wiring function, which build_closed_loop and "
+                   "assert_loop_margins take, is refused")
+def test_open_loop_of_my_own_wiring_function():
+    from scara_drake.analysis import CONFIGURATIONS, open_loop
+
+    la = open_loop(CONFIGURATIONS["folded"], outer_loop=my_pid,
+                   gains=GAINS)
+    assert la.closed_loop_stable
+
+
+@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
+                   reason="an Arm's open_loop takes a q beyond the file's joint limits "
+                   "silently (build_closed_loop and the CLI's --q refuse it)")
+def test_an_arm_loop_beyond_the_files_joint_limits_is_refused(tmp_path):
+    from scara_drake.analysis import open_loop
+    from scara_drake.arm import load_arm
+
+    urdf = tmp_path / "lim.urdf"
+    link = ('<link name="{n}"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia '
+            'ixx="0.001" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+    joint = ('<joint name="{n}" type="revolute"><parent link="{p}"/><child link="{c}"/>'
+             '<origin xyz="0.3 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" '
+             'effort="10" velocity="5"/></joint>')
+    urdf.write_text('<robot name="lim">' + link.format(n="base") + link.format(n="a")
+                    + link.format(n="b") + joint.format(n="j1", p="base", c="a")
+                    + joint.format(n="j2", p="a", c="b") + "</robot>")
+    with pytest.raises(ValueError, match="j2"):
+        open_loop([0.3, 2.5], plant_params=load_arm(urdf))

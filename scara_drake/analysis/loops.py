@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any
@@ -652,6 +652,10 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
     if not (math.isfinite(bw_floor) and bw_floor > 0):
         raise ValueError(f"min_bandwidth_hz must be a positive number of Hz, got "
                          f"{min_bandwidth_hz!r}")
+    if configurations is not None and not isinstance(configurations, Mapping):
+        raise ValueError(f"configurations must be a mapping name -> q, e.g. "
+                         f"{{'folded': [0, 0, 0]}}, got {type(configurations).__name__} "
+                         f"{configurations!r:.60}")
     if isinstance(plant_params, Arm):
         if configurations is None or set(kw) - {"hardware", "n_freqs"}:
             raise ValueError("an Arm's requirements: its configurations (name -> q) and "
