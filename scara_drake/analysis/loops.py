@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any
@@ -37,7 +37,7 @@ from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.arm_blocks import ArmHardware, widen_and_bisect
 from ..systems.flexible import FlexibleModel, default_flexible_model
 from ..systems.plant import make_plant
-from ..validators import renamed_keyword
+from ..validators import as_q, renamed_keyword
 from .arm_loops import (
     ArmLoopAnalysis,
     ArmRequirementReport,
@@ -399,6 +399,7 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     if hardware is not None:
         raise ValueError("hardware: an ArmHardware is for an Arm's loop; the SCARA's rate and "
                          "delay are sample_rate_hz and delay_s")
+    q = as_q(q)                              # one configuration, (3,)
     outer_loop = "observer_corrector" if outer_loop is None else outer_loop
     if outer_loop not in STRUCTURES:
         raise ValueError(f"outer_loop must be one of {STRUCTURES}, got {outer_loop!r}")
@@ -651,6 +652,10 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
     if not (math.isfinite(bw_floor) and bw_floor > 0):
         raise ValueError(f"min_bandwidth_hz must be a positive number of Hz, got "
                          f"{min_bandwidth_hz!r}")
+    if configurations is not None and not isinstance(configurations, Mapping):
+        raise ValueError(f"configurations must be a mapping name -> q, e.g. "
+                         f"{{'folded': [0, 0, 0]}}, got {type(configurations).__name__} "
+                         f"{configurations!r:.60}")
     if isinstance(plant_params, Arm):
         if configurations is None or set(kw) - {"hardware", "n_freqs"}:
             raise ValueError("an Arm's requirements: its configurations (name -> q) and "
