@@ -157,22 +157,49 @@ def test_encoder_quantisation_alone_stays_within_the_standard_errors(run):
 
 
 def test_noisy_fits_are_covered_by_their_standard_errors(run):
-    """Seeded torque noise (0.05 N m, different per joint) plus quantised encoders over 16
-    seeds: the 96 normalised errors have a mean square near 1 (0.6-1.6: a chi-square mean of
-    96 draws scatters by 0.15, the filtered residual's correlation is estimated) and about
-    95 % lie within 1.96 (at least 85 %)."""
+    """Seeded torque noise (0.05 N m, different per joint) plus quantised encoders over 200
+    seeds: the 1200 normalised errors have a mean square near 1 and about 95 % lie within
+    1.96. A chi-square mean of 1200 draws scatters by 0.04 (more: the six are correlated);
+    measured 1.049 and 94.3 % (seeds 200-399: 1.048, 94.7 %; 400-599: 1.076, 94.2 %). With
+    the Bartlett window the correlation factor had until 2026-12-25 (9 % low on the filtered
+    noise, test below) the 6000 draws of seeds 5000-5999 gave 1.110 and 94.0 %."""
     t, q, _, _, taus, truth = run
     qm = np.round(q / ENCODER) * ENCODER
     z = []
-    for seed in range(16):
+    for seed in range(200):
         r = np.random.default_rng(seed)
         noisy = taus["OFF_TABLE"] + np.array([0.05, 0.03, 0.01]) * r.standard_normal(
             taus["OFF_TABLE"].shape)
         est = estimate_base_parameters(t, qm, noisy)
         z.append((est.bps - truth["OFF_TABLE"]) / est.std)
     z = np.array(z)
-    assert 0.6 < float(np.mean(z**2)) < 1.6, np.mean(z**2)
-    assert np.mean(np.abs(z) < 1.96) >= 0.85
+    assert 0.9 < float(np.mean(z**2)) < 1.1, np.mean(z**2)
+    assert 0.93 <= np.mean(np.abs(z) < 1.96) <= 0.97
+
+
+def test_correlation_factor_of_the_filtered_noise_is_the_filters_own():
+    """The standard errors inflate each joint's residual variance by 2 pi S(0) / var of the
+    filtered residual. For white noise through the default zero-phase Butterworth (20 Hz,
+    order 4, run both ways: |H|^4) at 1 kHz that is 1 / mean |H|^4 over the band, here from
+    scipy's frequency response on 2e5 points (analytically (fs / 2) / (fc (7 / 8) (pi / 8)
+    / sin(pi / 8)) = 27.84). Averaged over 100 seeded 9400-sample records the estimate must
+    be within 4 %: it is 27.2 (2 % low, the Parzen window's second-order bias); Bartlett's
+    1 - k / (L + 1), first order in 1 / L, gave 25.4 (9 % low)."""
+    import scipy.signal
+
+    from scara_drake.identification._filters import _correlation_factor
+
+    fs, fc = 1000.0, 20.0
+    sos = scipy.signal.butter(4, fc / (fs / 2), output="sos")
+    _, h = scipy.signal.sosfreqz(sos, worN=200000, fs=fs)
+    want = 1.0 / float(np.mean(np.abs(h) ** 4))
+    assert want == pytest.approx(500.0 / (20.0 * 7 / 8 * (math.pi / 8) / math.sin(math.pi / 8)),
+                                 rel=1e-3)
+    rng = np.random.default_rng(11)
+    lags = int(math.ceil(2.0 / (fc / fs)))                 # the estimator's own: 100
+    got = np.mean([_correlation_factor(scipy.signal.sosfiltfilt(sos, rng.standard_normal(9400)),
+                                       lags) for _ in range(100)])
+    assert got == pytest.approx(want, rel=0.04)
 
 
 def test_excitation_respects_its_limits_on_a_dense_grid():

@@ -85,7 +85,10 @@ def _factor_by_hand(r, lags):
     var = float(np.sum(r * r)) / n
     L = min(lags, n // 4)
     acov = [float(np.sum(r[: n - k] * r[k:])) / n for k in range(L + 1)]
-    return 1.0 + 2.0 * sum((1.0 - k / (L + 1)) * acov[k] / var for k in range(1, L + 1))
+
+    def parzen(x):                                          # the Parzen lag window
+        return 1 - 6 * x**2 + 6 * x**3 if x <= 0.5 else 2 * (1 - x) ** 3
+    return 1.0 + 2.0 * sum(parzen(k / L) * acov[k] / var for k in range(1, L + 1))
 
 
 def test_correlation_factor_against_the_autocovariances():
@@ -99,7 +102,7 @@ def test_correlation_factor_against_the_autocovariances():
         assert _correlation_factor(ar, lags) == pytest.approx(_factor_by_hand(ar, lags),
                                                               rel=1e-10)
     # AR(1) with rho = 0.8: (1 + rho) / (1 - rho) = 9 for a long record, less with the
-    # Bartlett weights and the mean removed from 400 samples
+    # Parzen weights and the mean removed from 400 samples
     assert 2.0 < _correlation_factor(ar, 100) < 9.0
     # negatively correlated residuals deflate the variance: floored at 1
     alt = np.tile([1.0, -1.0], 50) + 0.1 * rng.standard_normal(100)

@@ -115,12 +115,14 @@ def test_joint_weighting_is_the_inverse_residual_rms(run):
 
 
 def _rho(r: np.ndarray, lags: int) -> float:
-    """Variance inflation 1 + 2 sum (1 - k/(L+1)) rho_k by a direct sum (Bartlett)."""
+    """Variance inflation 1 + 2 sum w(k / L) rho_k by a direct sum (Parzen's w)."""
     r0 = r - r.mean()
     n = r0.size
     var = float(r0 @ r0) / n
     L = min(lags, n // 4)
-    s = sum((1 - k / (L + 1)) * float(r0[:-k] @ r0[k:]) / n / var for k in range(1, L + 1))
+    def w(x):
+        return 1 - 6 * x**2 + 6 * x**3 if x <= 0.5 else 2 * (1 - x) ** 3
+    s = sum(w(k / L) * float(r0[:-k] @ r0[k:]) / n / var for k in range(1, L + 1))
     return max(1.0 + 2.0 * s, 1.0)
 
 

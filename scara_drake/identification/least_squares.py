@@ -39,7 +39,7 @@ Uncertainty and refusals
 ``std`` is the standard error from the residual: a sandwich estimate that allows a
 different noise level per joint and, because the filtered residual is correlated over
 about ``fs / (2 cutoff)`` samples, inflates each joint's variance by the sum of its
-residual's autocorrelation (Bartlett window). Data that cannot determine the parameters
+residual's autocorrelation (Parzen window). Data that cannot determine the parameters
 (robot at rest, a single joint moving, too few samples) raise ``ValueError`` naming the
 undetermined parameters and never return numbers: joints whose range is below
 ``min_motion_rad`` are treated as at rest (velocity and acceleration exactly zero, so
