@@ -425,3 +425,81 @@ def test_pairs_the_documents_accept_and_refuse(outer):
     msg = pair_refusal("lssvm", outer)
     assert msg is not None and "'lssvm'" in msg and repr(outer) in msg
     assert pair_refusal("lssvm", outer, {"model": object()}) is None
+
+
+# ----------------------------------------------------------------- LS-SVM
+
+def _own_data(n, seed):
+    """Samples of OUR inverse dynamics of PLANT (R1 != R2, payload): the known function."""
+    from scara_drake.systems.lssvm import TrainingData
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-math.pi, math.pi, (n, 3))
+    qd, qdd = rng.uniform(-3, 3, (n, 3)), rng.uniform(-10, 10, (n, 3))
+    a = bps_of(PLANT)
+    tau = np.array([mass_matrix_bps(q[k], a) @ qdd[k] + coriolis_matrix(q[k], qd[k], a) @ qd[k]
+                    for k in range(n)])
+    return TrainingData(q, qd, qdd, tau)
+
+
+def test_lssvm_learns_a_known_function_within_its_stated_accuracy():
+    """Fitted on 800 samples of our inverse dynamics: on 300 fresh samples its relative RMS
+    error per joint is within 1.5x the validation error it states (and below 10 %); the
+    dual system is our own bordered solve; the same data and seed give the same model."""
+    from scara_drake.systems.lssvm import _kernel, fit_lssvm
+    data, test = _own_data(800, 1), _own_data(300, 2)
+    model = fit_lssvm(data, sigmas=(4.0, 8.0), gammas=(1e4, 1e6))
+    err = model.predict(test.q, test.qd, test.qdd) - test.tau
+    rel = np.sqrt(np.mean(err**2, axis=0)) / np.std(test.tau, axis=0)
+    assert np.all(rel < 0.1), rel
+    assert np.all(rel < 1.5 * np.array(model.info["validation_relative"])), (
+        rel, model.info["validation_relative"])
+    for j in range(3):                                    # [[0, 1^T], [1, K + I/g]] [b; a]
+        K = _kernel(model.support, model.sigma[j])
+        n = len(K)
+        H = np.block([[np.zeros((1, 1)), np.ones((1, n))],
+                      [np.ones((n, 1)), K + np.eye(n) / model.gamma[j]]])
+        sol = np.linalg.solve(H, np.concatenate([[0.0], data.tau[:, j]]))
+        np.testing.assert_allclose(model.bias[j], sol[0], rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(model.alpha[:, j], sol[1:], rtol=1e-5,
+                                   atol=1e-7 * np.abs(sol[1:]).max())
+    again = fit_lssvm(data, sigmas=(4.0, 8.0), gammas=(1e4, 1e6))
+    np.testing.assert_array_equal(again.alpha, model.alpha)
+
+
+def test_lssvm_excitation_is_seeded_and_reproducible():
+    from scara_drake.systems.lssvm import excitation_data
+    a, b = (excitation_data(n_samples=40, seed=7) for _ in range(2))
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert not np.array_equal(a.q, excitation_data(n_samples=40, seed=8).q)
+
+
+@pytest.mark.parametrize("kw, word", [
+    (dict(seed=None), "seed"),                  # was accepted: a new random draw every call
+    (dict(seed=True), "seed"),                  # was accepted as seed 1
+    (dict(seed=1, harmonics=0), "harmonics"),   # was accepted: constant q, no excitation
+    (dict(seed=1, samples_per_trajectory=0), "samples_per_trajectory"),  # ZeroDivisionError
+    (dict(seed=1, qd_max="8"), "qd_max"),       # TypeError from a ufunc
+    (dict(seed=1, n_samples=40.7), "n_samples"),  # was silently 40
+    (dict(seed=1, n_samples="40"), "n_samples"),
+])
+def test_lssvm_excitation_refuses_bad_input_naming_it(kw, word):
+    from scara_drake.systems.lssvm import excitation_data
+    kw = {"n_samples": 40, **kw}
+    with pytest.raises(ValueError, match=word):
+        excitation_data(**kw)
+
+
+def test_lssvm_predict_refuses_bad_input_naming_it():
+    """Wrong shapes gave numpy's broadcast error, a NaN state a NaN torque."""
+    from scara_drake.systems.lssvm import fit_lssvm
+    model = fit_lssvm(_own_data(60, 3), sigmas=(6.0,), gammas=(1e5,))
+    z = np.zeros(3)
+    for bad in ((np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((2, 2))),
+                (np.zeros(4), np.zeros(4), np.zeros(4)), (z, np.zeros((2, 3)), z)):
+        with pytest.raises(ValueError, match="shape"):
+            model.predict(*bad)
+    with pytest.raises(ValueError, match="finite"):
+        model.predict(np.array([0.0, np.nan, 0.0]), z, z)
+    assert model.predict(z, z, z).shape == (3,)
+    assert model.predict(np.zeros((5, 3)), np.zeros((5, 3)), np.zeros((5, 3))).shape == (5, 3)

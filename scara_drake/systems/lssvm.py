@@ -117,24 +117,25 @@ def excitation_data(plant_params: ScaraParameters | None = None, *, n_samples: i
     tau from Drake's ``CalcInverseDynamics`` of the plant (vertical axis clamped), plus
     Gaussian noise of ``torque_noise_nm`` [N m] std. Every random draw uses ``seed``.
     """
-    n = int(n_samples)
-    if n < 10:
-        raise ValueError(f"n_samples must be >= 10, got {n_samples!r}")
-    for name, v in (("qd_max", qd_max), ("qdd_max", qdd_max),
-                    ("base_frequency_hz", base_frequency_hz)):
-        if not (math.isfinite(float(v)) and float(v) > 0):
-            raise ValueError(f"{name} must be positive, got {v!r}")
-    if float(torque_noise_nm) < 0 or not math.isfinite(float(torque_noise_nm)):
-        raise ValueError(f"torque_noise_nm must be >= 0, got {torque_noise_nm!r}")
+    n = _count("n_samples", n_samples, 10)
+    n_harm = _count("harmonics", harmonics, 1)
+    per_traj = _count("samples_per_trajectory", samples_per_trajectory, 1)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise ValueError(f"seed must be an integer (the data are reproducible only with "
+                         f"one), got {seed!r}")
+    qd_max, qdd_max, base_frequency_hz = (
+        _real(name, v, positive=True) for name, v in (
+            ("qd_max", qd_max), ("qdd_max", qdd_max), ("base_frequency_hz", base_frequency_hz)))
+    torque_noise_nm = _real("torque_noise_nm", torque_noise_nm, positive=False)
     rng = np.random.default_rng(seed)
-    w = 2 * math.pi * base_frequency_hz * np.arange(1, int(harmonics) + 1)   # (K,)
-    n_traj = -(-n // int(samples_per_trajectory))
+    w = 2 * math.pi * base_frequency_hz * np.arange(1, n_harm + 1)   # (K,)
+    n_traj = -(-n // per_traj)
     amp = rng.uniform(-1, 1, (n_traj, 3, w.size))
     scale = np.minimum(qd_max / (np.abs(amp) @ w), qdd_max / (np.abs(amp) @ w**2))
     amp *= scale[..., None] * rng.uniform(0.3, 1.0, (n_traj, 3, 1))
     phase = rng.uniform(0, 2 * math.pi, (n_traj, 3, w.size))
     offset = rng.uniform(-math.pi, math.pi, (n_traj, 3))
-    t = rng.uniform(0, 1 / base_frequency_hz, (n_traj, int(samples_per_trajectory)))
+    t = rng.uniform(0, 1 / base_frequency_hz, (n_traj, per_traj))
     arg = w[None, None, None, :] * t[:, :, None, None] + phase[:, None]       # (J, S, 3, K)
     A = amp[:, None]
     q = offset[:, None] + np.sum(A * np.sin(arg), axis=-1)
@@ -145,6 +146,29 @@ def excitation_data(plant_params: ScaraParameters | None = None, *, n_samples: i
     if torque_noise_nm > 0:
         tau = tau + rng.normal(0.0, float(torque_noise_nm), tau.shape)
     return TrainingData(q, qd, qdd, tau)
+
+
+def _count(name: str, value, least: int) -> int:
+    """``value`` as an int >= ``least`` (no bool, no fraction, no string); ValueError naming
+    it (``int(40.7)`` used to give 40 silently, a string was taken, 0 divided by zero)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+        raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
+    return int(value)
+
+
+def _real(name: str, value, *, positive: bool) -> float:
+    """``value`` as a finite float (> 0 or >= 0); ValueError naming it (no strings)."""
+    if isinstance(value, bool | str | bytes):
+        v = math.nan
+    else:
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            v = math.nan
+    if not math.isfinite(v) or v < 0 or (positive and v == 0):
+        raise ValueError(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, "
+                         f"got {value!r}")
+    return v
 
 
 def _inverse_dynamics(plant_params, q, qd, qdd) -> np.ndarray:
@@ -192,6 +216,13 @@ class LSSVM:
     def predict(self, q, qd, qdd) -> np.ndarray:
         """tau_hat [N m] for arrays (N, 3) (or (3,)) of q, qd, qdd (floats)."""
         q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+        if q.shape not in ((3,),) and not (q.ndim == 2 and q.shape[1] == 3) \
+                or qd.shape != q.shape or qdd.shape != q.shape:
+            raise ValueError(f"LSSVM.predict: q, qd, qdd must have the same shape (3,) or "
+                             f"(N, 3), got {q.shape}, {qd.shape}, {qdd.shape}")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))
+                and np.all(np.isfinite(qdd))):
+            raise ValueError("LSSVM.predict: q, qd, qdd must be finite")
         z = np.atleast_2d(self._z(q, qd, qdd))
         d2 = np.maximum(np.sum(z**2, axis=1)[:, None] - 2 * z @ self.support.T
                         + np.sum(self.support**2, axis=1)[None, :], 0.0)
