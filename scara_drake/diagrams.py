@@ -580,7 +580,8 @@ def _add_measurement(b: DiagramBuilder, loop: _Loop, plant: MultibodyPlant,
         fmodel = cfg.flexible if isinstance(cfg.flexible, FlexibleModel) \
             else default_flexible_model(loop.plant_params)
     has_flex = fmodel is not None and not fmodel.is_empty
-    delay = b.AddSystem(make_delay(plant, delay_s=hw.delay_s, flexible=has_flex))
+    delay = b.AddSystem(make_delay(plant, delay_s=hw.delay_s, period=loop.period,
+                                   flexible=has_flex))
     b.Connect(plant.get_state_output_port(), delay.GetInputPort("state"))
     if delay.HasInputPort("acceleration"):
         b.Connect(plant.get_generalized_acceleration_output_port(),

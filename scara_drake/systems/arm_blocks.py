@@ -38,6 +38,7 @@ from ..arm.limits import file_limits
 from ..constants import DAC_MAX_COUNTS
 from ..lti import LinearModel
 from ..lti.hold import sampled_plant
+from .hardware import check_period
 
 __all__ = ["ArmGains", "ArmHardware", "ArmMove", "DEFAULT_ENCODER_COUNTS_PER_REV",
            "DEFAULT_PRISMATIC_M_PER_COUNT", "DEFAULT_TORQUE_ACCEL", "equal_bandwidth_gains",
@@ -436,7 +437,7 @@ def make_arm_pd(gains: ArmGains, period: float) -> LinearSystem:
     Input [q_ref; qd_ref; qdd_ref; q] (4n), state q[k-1], output [u; qd_hat] (2n):
     qd_hat = (q - q[k-1]) / T, u = qdd_ref + kp (q_ref - q) + kd (qd_ref - qd_hat).
     """
-    n, T = gains.num_joints, float(period)
+    n, T = gains.num_joints, check_period(period)
     eye, zero = np.eye(n), np.zeros((n, n))
     kp, kd = np.diag(gains.kp), np.diag(gains.kd)
     A = zero

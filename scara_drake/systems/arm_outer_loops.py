@@ -45,6 +45,7 @@ from .arm_blocks import (
     equal_bandwidth_gains,
     largest_wd_meeting,
 )
+from .hardware import check_period
 from .pd import make_pd
 from .velocity import (
     corrector_model,
@@ -110,7 +111,7 @@ def controller_model(outer_loop: str, kp: float, kd: float, period: float, *,
     (Ac, Bc, Cc, Dc) on r = q - q_o giving [theta_c, dtheta_c]; y_s = x + Cc xc + Dc r,
     u = -K y_s, K = [kp, kd]; eliminating u gives the state space below.
     """
-    T = float(period)
+    T = check_period(period)
     if outer_loop == "pd":
         return _with_velocity(LinearModel(np.zeros((1, 1)), np.ones((1, 1)),
                                           np.array([[kd / T]]), np.array([[-kp - kd / T]]),
@@ -182,7 +183,7 @@ def structure_sensitivity_peak_db(outer_loop: str, wd_hz: float, *, zeta: float 
                                   n_freqs: int = 2000) -> float:
     """The sampled-data sensitivity peak [dB] of ``outer_loop`` with its default filters
     at wd_hz on 1/s^2 behind the hold and the delay; +inf when the loop is unstable."""
-    T = float(period)
+    T = check_period(period)
     wd = 2.0 * math.pi * wd_hz
     P = _double_integrator(T, delay_s)
     C = controller_model(outer_loop, wd * wd, 2.0 * zeta * wd, T, **_filters(outer_loop, wd_hz))
@@ -318,7 +319,7 @@ def wire_arm_outer_loop(builder: DiagramBuilder, *, outer_loop: str, gains: Any,
     """Add the named blocks of "pd_lowpass" or "observer_corrector" for n joints (module
     docstring) and connect them. Returns the ports u, q_fb, qd_fb and the named signals
     (qd_raw, qd_lowpass; q_observed, qd_observed, q_substitute, qd_substitute)."""
-    n, T = gains.num_joints, float(period)
+    n, T = gains.num_joints, check_period(period)
     sig: dict[str, OutputPort] = {}
     diff = builder.AddSystem(make_differentiator(T, n=n))
     builder.Connect(q_meas, diff.GetInputPort("q"))

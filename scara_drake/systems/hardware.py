@@ -39,6 +39,7 @@ from ..constants import (
     DAC_MIN_COUNTS,
     KTAU2DAC_FINAL,
     RAD_PER_COUNT,
+    SERVO_PERIOD_S,
 )
 from .plant import scara_indices
 
@@ -53,7 +54,18 @@ __all__ = [
 
 
 def check_period(period: float, name: str = "period") -> float:
-    p = float(period)
+    """``period`` as a positive finite float [s]; ValueError naming it otherwise.
+
+    A string ("1e-3") or a bool is refused too: ``float("1e-3")`` would take it, so a
+    period read from a text field reached the builders unconverted and silently worked
+    in one place while failing in the next."""
+    if isinstance(period, bool | str | bytes):
+        p = math.nan
+    else:
+        try:
+            p = float(period)
+        except (TypeError, ValueError):
+            p = math.nan
     if not math.isfinite(p) or p <= 0.0:
         raise ValueError(f"{name} must be a positive number of seconds, got {period!r}")
     return p
@@ -218,7 +230,7 @@ def make_latched_delay(delay_s: float, period: float, size: int = 3, *,
     this is exactly ZOH(s) e^(-s Tc).
     """
     T = check_period(period)
-    tc = float(delay_s)
+    tc = _delay(delay_s)
     if not math.isfinite(tc) or tc <= 0.0 or tc >= T:
         raise ValueError(
             f"delay_s must lie in (0, period = {T:g} s) for the delay block, got {delay_s!r} "
@@ -227,8 +239,18 @@ def make_latched_delay(delay_s: float, period: float, size: int = 3, *,
     return make_zoh(T, size, offset=tc, name=name)
 
 
-def make_delay(plant: MultibodyPlant, *, delay_s: float, flexible: bool = False,
-               name: str = "delay") -> Diagram:
+def _delay(delay_s) -> float:
+    """``delay_s`` as a float, NaN for what is no number (a string included)."""
+    if isinstance(delay_s, bool | str | bytes):
+        return math.nan
+    try:
+        return float(delay_s)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def make_delay(plant: MultibodyPlant, *, delay_s: float, period: float = SERVO_PERIOD_S,
+               flexible: bool = False, name: str = "delay") -> Diagram:
     """What the encoders see, ``delay_s`` = Tc before each actuation instant (App. M).
 
     The servo reads the encoders at s_n = nT - Tc and its torque acts from nT (the ZOH's
@@ -241,14 +263,25 @@ def make_delay(plant: MultibodyPlant, *, delay_s: float, flexible: bool = False,
     sample at nT. (A disturbance acting before t = 0 would show as 0.5 a Tc^2 in the first
     sample; the loop starts at rest.)
 
+    ``period`` [s] is the servo period T (1 ms default): the read-back assumes the torque
+    held since (n-1)T, so 0 <= Tc < T (as ``HardwareConfig`` requires). A longer delay is
+    refused: across a torque change the extrapolation is wrong (5 ms at 1 kHz after a
+    30 rad/s^2 step one period earlier reads 2.4e-4 rad, 153 counts, where the arm was
+    still at rest), and a delay of whole periods is the controller's, not this block's.
+
     Ports: inputs ``state`` (the plant's [q; v]), ``acceleration`` (the plant's generalized
     acceleration; only when Tc > 0) and ``q_flex`` [rad] (only with ``flexible``); outputs
     ``q_link`` (encoder-side angle, rigid + flexible [rad]), ``q_true`` (rigid angle at the
     sample [rad]) and ``qd_true`` (rigid velocity at the sample [rad/s]).
     """
-    tc = float(delay_s)
+    tc = _delay(delay_s)
     if not (math.isfinite(tc) and tc >= 0.0):
         raise ValueError(f"delay_s must be a non-negative number of seconds, got {delay_s!r}")
+    T = check_period(period)
+    if tc >= T:
+        raise ValueError(f"delay_s = {tc:g} s must lie below the servo period = {T:g} s: "
+                         "the encoder read-back q - Tc v + Tc^2/2 a assumes the torque held "
+                         "over the last period (a delay of a period or more is not supported)")
     ix = scara_indices(plant)
     nq, nv = plant.num_positions(), plant.num_velocities()
     names, sizes = ["state"], [nq + nv]
