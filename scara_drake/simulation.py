@@ -153,18 +153,20 @@ class SimulationResult:
         MoveSequence), each on its own window, in the order of the stops: per joint
         ``max_error_rad`` from the previous stop's window end to this one's and
         ``settling_time_s`` (Table 6.4's measure, as :meth:`metrics`) within it; a window
-        ends where the commanded velocity or acceleration is non-zero again (the next move) or with
-        the record. None where the joint is still outside the band at the window's end
-        (or the run stopped early). :meth:`metrics` measures from the last stop only."""
+        ends at the next move's ``t_start`` (a jerk-limited move starts at rest), else at the
+        first sample moving again, or with the record. None where the joint is still outside
+        the band at the window's end (or the run stopped early). :meth:`metrics`: last stop."""
         cl = self.closed_loop
         thr = SETTLING_THRESHOLD_COUNTS * 2 * math.pi / cl.options.encoder_counts_per_rev
         stops = np.atleast_1d(cl.motion.commanded_velocity_zero_time()) \
             if hasattr(cl.motion, "commanded_velocity_zero_time") else np.zeros(0)
+        starts = [m.t_start - 1e-9 for m in getattr(cl.motion, "moves", ()) if m.duration > 0]
         moving = np.any((self.signals["qd_ref"] != 0.0) | (self.signals["qdd_ref"] != 0.0), 1)
         out, begin = [], -math.inf
-        for t_stop in stops:
+        for k, t_stop in enumerate(stops):
             later = np.nonzero((self.t > t_stop + 1e-12) & moving)[0]
-            end = float(self.t[later[0]]) if later.size else math.inf
+            end = (starts + [math.inf])[k + 1] if len(starts) == len(stops) \
+                else float(self.t[later[0]]) if later.size else math.inf
             w, span = self.t < end, (self.t >= begin) & (self.t < end)
             out.append({name: {
                 "max_error_rad": float(np.max(np.abs(self.error[span, j]), initial=0.0)),
