@@ -262,15 +262,23 @@ def _check_move_within_limits(arm: Arm, move: ArmMove) -> None:
     between the two; a run stops at the first sample strictly past a limit, so a joint held
     on its limit that sags past it stops there); ValueError naming the joint, the value and
     the limits."""
-    lo, hi = position_limits(arm)
     for what, q in (("q_start", move.q_start), ("q_end", move.q_end)):
-        for k, x in enumerate(q):
-            if not lo[k] <= x <= hi[k]:
-                raise ValueError(
-                    f"motion.{what}: joint {arm.joint_names[k]!r} at "
-                    f"{joint_value_text(arm, k, x)} is beyond the limits of "
-                    f"{arm.chain.path.name} [{joint_value_text(arm, k, lo[k])}, "
-                    f"{joint_value_text(arm, k, hi[k])}]")
+        check_within_limits(arm, f"motion.{what}", q)
+
+
+def check_within_limits(arm: Arm, what: str, q: Any) -> None:
+    """Every joint value of ``q`` (n values [rad; m]) within the file's position limits, on
+    one included; ValueError ``what``: the joint, the value and the limits otherwise (the
+    refusal of a move by :func:`build_arm_loop`, of a configuration by
+    :func:`scara_drake.analysis.arm_loops.arm_open_loop`)."""
+    lo, hi = position_limits(arm)
+    for k, x in enumerate(q):
+        if not lo[k] <= x <= hi[k]:
+            raise ValueError(
+                f"{what}: joint {arm.joint_names[k]!r} at "
+                f"{joint_value_text(arm, k, x)} is beyond the limits of "
+                f"{arm.chain.path.name} [{joint_value_text(arm, k, lo[k])}, "
+                f"{joint_value_text(arm, k, hi[k])}]")
 
 
 def _selection(chain: Any, plant: MultibodyPlant) -> tuple[np.ndarray, np.ndarray]:

@@ -225,12 +225,11 @@ def test_open_loop_of_my_own_wiring_function():
     assert la.closed_loop_stable
 
 
-@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
-                   reason="an Arm's open_loop takes a q beyond the file's joint limits "
-                   "silently (build_closed_loop and the CLI's --q refuse it)")
 def test_an_arm_loop_beyond_the_files_joint_limits_is_refused(tmp_path):
     from scara_drake.analysis import open_loop
     from scara_drake.arm import load_arm
+    from scara_drake.loop_config import LoopConfig
+    from scara_drake.systems.arm_blocks import ArmMove
 
     urdf = tmp_path / "lim.urdf"
     link = ('<link name="{n}"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia '
@@ -241,5 +240,15 @@ def test_an_arm_loop_beyond_the_files_joint_limits_is_refused(tmp_path):
     urdf.write_text('<robot name="lim">' + link.format(n="base") + link.format(n="a")
                     + link.format(n="b") + joint.format(n="j1", p="base", c="a")
                     + joint.format(n="j2", p="a", c="b") + "</robot>")
-    with pytest.raises(ValueError, match="j2"):
-        open_loop([0.3, 2.5], plant_params=load_arm(urdf))
+    arm = load_arm(urdf)
+    # as build_closed_loop refuses a move: the joint, the value and the file's limits
+    with pytest.raises(ValueError, match=r"^q: joint 'j2' at 143\.2 deg is beyond the limits "
+                                         r"of lim\.urdf \[-57\.3 deg, 57\.3 deg\]$"):
+        open_loop([0.3, 2.5], plant_params=arm)
+    with pytest.raises(ValueError, match=r"q: joint 'j1' at -68\.75 deg is beyond"):
+        open_loop([-1.2, 0.0], plant_params=arm)
+    assert open_loop([1.0, -1.0], plant_params=arm).closed_loop_stable   # on the limits
+    with pytest.raises(ValueError, match=r"motion.q_end: joint 'j2' at 143\.2 deg is beyond "
+                                         r"the limits of lim\.urdf"):
+        sd.build_closed_loop(LoopConfig(outer_loop="pd", plant_params=arm,
+                                        motion=ArmMove([0.3, 0.0], [0.3, 2.5], 1.0)))

@@ -47,6 +47,7 @@ import numpy as np
 
 from ..arm import Arm, arm_worst_case_decoupling
 from ..arm.decoupling import _terms
+from ..arm_loop import check_within_limits
 from ..lti.hold import sampled_plant
 from ..lti.minimal import DEFAULT_RTOL
 from ..lti.model import LinearModel, freqs_log
@@ -275,6 +276,18 @@ class _HeldLoop:
         return self.loops(self.j)
 
 
+def _check_q_within_limits(plant: Arm, q: Any) -> None:
+    """q within the file's joint limits, as ``build_closed_loop`` and the CLI's ``--q`` ask
+    (:func:`scara_drake.arm_loop.check_within_limits`); a q of the wrong shape is left to
+    :func:`decoupled_state_space`'s message."""
+    try:
+        qv = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        return
+    if qv.shape == (plant.num_joints,) and np.all(np.isfinite(qv)):
+        check_within_limits(plant, "q", qv)
+
+
 def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
                   gains: ArmGains | None = None, hardware: ArmHardware | None = None,
                   freqs_hz: Any = None, n_freqs: int = 800,
@@ -284,12 +297,14 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
     "observer_corrector", ``gains`` default that outer loop's rule
     (:func:`~scara_drake.systems.arm_outer_loops.default_gains`) on ``hardware`` (default
     :class:`ArmHardware`), ``freqs_hz`` default a log grid of ``n_freqs`` points from
-    0.1 Hz to 0.999 of Nyquist."""
+    0.1 Hz to 0.999 of Nyquist. A q beyond the file's joint limits is a ValueError naming
+    the joint, the value and the limits (as ``build_closed_loop`` refuses a move)."""
     hw = ArmHardware() if hardware is None else hardware
     if not isinstance(hw, ArmHardware):
         raise ValueError(f"hardware must be an ArmHardware, got {type(hw).__name__}")
     check_outer_loop(outer_loop)
     n, T = plant.num_joints, hw.period
+    _check_q_within_limits(plant, q)
     g = default_gains(outer_loop, n, hw) if gains is None \
         else check_gains(outer_loop, gains, n)
     f = freqs_log(0.1, 0.5 * hw.servo_rate_hz * 0.999, int(n_freqs)) if freqs_hz is None \
