@@ -211,18 +211,23 @@ def test_check_requirements_names_configurations_given_as_a_list():
         check_requirements("pd", configurations=[[0, 0, 0]])
 
 
-# -- open: larger than a first hour's fix, recorded as strict xfails ---------------------
+# -- fixed after the first hour (were strict xfails) --------------------------------------
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="open_loop (and check_requirements) take only the named "
-                   "structures: my own wiring function, which build_closed_loop and "
-                   "assert_loop_margins take, is refused")
 def test_open_loop_of_my_own_wiring_function():
-    from scara_drake.analysis import CONFIGURATIONS, open_loop
+    """open_loop and check_requirements take my wiring function as build_closed_loop and
+    assert_loop_margins do (tests/test_open_loop_wiring.py checks the numbers)."""
+    from scara_drake.analysis import CONFIGURATIONS, check_requirements, open_loop
 
     la = open_loop(CONFIGURATIONS["folded"], outer_loop=my_pid,
                    gains=GAINS)
-    assert la.closed_loop_stable
+    assert la.closed_loop_stable and la.outer_loop == "my_pid"
+    assert all(jl.own_loop_stable() for jl in la.joints)
+    named = open_loop(CONFIGURATIONS["folded"], outer_loop="pd", gains=GAINS)
+    # the integrator's phase lag costs a little margin
+    for mine, theirs in zip(la.joints, named.joints, strict=True):
+        assert mine.margins.phase_margin_deg < theirs.margins.phase_margin_deg
+    rep = check_requirements(my_pid, GAINS, configurations={"folded": CONFIGURATIONS["folded"]})
+    assert rep.stable_everywhere and not rep.bandwidth_ok      # Table I.1's elbow: 1.3 Hz
 
 
 def test_an_arm_loop_beyond_the_files_joint_limits_is_refused(tmp_path):

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any
@@ -63,6 +63,7 @@ from .margins import (
     unstable_note,
 )
 from .margins import joint_bandwidth as _joint_bandwidth
+from .wiring import wiring_controller, wiring_name
 
 if TYPE_CHECKING:
     import control
@@ -219,7 +220,7 @@ class LoopAnalysis:
     """Sampled-data open loops of one design at one configuration."""
 
     q: np.ndarray
-    outer_loop: str
+    outer_loop: str               # a structure's name, or a wiring function's __name__
     freqs_hz: np.ndarray
     L: np.ndarray                 # [f, 3, 3] discrete open loop (break at u), L = -C P
     joints: tuple[JointLoop, JointLoop, JointLoop]
@@ -265,6 +266,13 @@ def _arm_route(*params: Any) -> bool:
         raise ValueError("plant_params and model_params must both be Arms (or None) for an "
                          "Arm's loop")
     return bool(arms)
+
+
+def _refuse_wiring_on_arm(outer_loop: Any) -> None:
+    if callable(outer_loop):
+        raise ValueError(f"outer_loop {wiring_name(outer_loop)!r}: a wiring function's loop is "
+                         "the SCARA's (3 joints behind its decoupler); an Arm's loop takes "
+                         "outer_loop 'pd', 'pd_lowpass' or 'observer_corrector'")
 
 
 def outer_loop_controller(outer_loop: str, gains, period: float) -> LinearModel:
@@ -350,7 +358,7 @@ def _diagonal_loop(P: LinearModel, C: LinearModel):
 
 
 @renamed_keyword("structure", "outer_loop")
-def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
+def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
               gains: Any = None,
               plant_params: ScaraParameters | Arm | None = None,
               model_params: ScaraParameters | Arm | None = None, flexible: Any = True,
@@ -378,6 +386,17 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     interpolation (a fifth faster; the sensitivity peak is refined either way): what
     :func:`tune`'s search reads, which only needs the peak.
 
+    ``outer_loop`` may also be your own wiring function (the ``outer_loop`` callable of
+    :func:`scara_drake.build_closed_loop`, called with ``gains`` as given, None included):
+    C is then its diagram linearised around zero (:func:`scara_drake.analysis.wiring.
+    wiring_controller`; discrete blocks at the servo period that convert to AutoDiffXd),
+    behind the same decoupled plant, with every keyword honoured as for the named
+    structures (``plant_params`` / ``model_params``, ``flexible``, ``sample_rate_hz``,
+    which sets the ``period`` it is given, ``delay_s``, ``freqs_hz``);
+    :attr:`LoopAnalysis.outer_loop` is its ``__name__``. A callable that is no wiring
+    function, returns no OuterLoopPorts or holds a block that cannot be linearised is a
+    ValueError naming it, and so is one on an Arm.
+
     With ``plant_params`` (or ``model_params``) an :class:`~scara_drake.arm.Arm` (issue
     23): :func:`scara_drake.analysis.arm_loops.arm_open_loop`, the loop of ``outer_loop``
     (None: "pd"; "pd_lowpass", "observer_corrector") on the rigid arm, ``gains`` ArmGains
@@ -385,7 +404,9 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
     its hardware ``hardware`` (an ArmHardware; ``sample_rate_hz``, ``delay_s`` and a
     FlexibleModel are the SCARA's and refused when changed).
     """
+    custom = callable(outer_loop)
     if _arm_route(plant_params, model_params):
+        _refuse_wiring_on_arm(outer_loop)
         if flexible not in (True, False, None) \
                 or sample_rate_hz != constants.SERVO_RATE_HZ \
                 or delay_s != constants.COMPUTATION_DELAY_S:
@@ -401,10 +422,10 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
                          "delay are sample_rate_hz and delay_s")
     q = as_q(q)                              # one configuration, (3,)
     outer_loop = "observer_corrector" if outer_loop is None else outer_loop
-    if outer_loop not in STRUCTURES:
-        raise ValueError(f"outer_loop must be one of {STRUCTURES}, got {outer_loop!r}")
-    if gains is None:
-
+    if not custom and outer_loop not in STRUCTURES:
+        raise ValueError(f"outer_loop must be one of {STRUCTURES} or a wiring function, got "
+                         f"{outer_loop!r}")
+    if gains is None and not custom:
         gains = DECENTRALIZED_GAINS if outer_loop == "decentralized" else REPORT_GAINS[outer_loop]
     rate = float(sample_rate_hz)
     if not (math.isfinite(rate) and rate > 0):
@@ -419,7 +440,10 @@ def open_loop(q: Sequence[float], *, outer_loop: str | None = None,
                          f"{np.max(top):g} Hz")
     P, f, Pf = _sampled_loop_plant(q, outer_loop == "decentralized", plant_params,
                                    model_params, flexible, T, float(delay_s), freqs_hz)
-    C = outer_loop_controller(outer_loop, gains, T)
+    if custom:                               # the user's wiring, linearised (wiring.py)
+        C, outer_loop = wiring_controller(outer_loop, gains, T), wiring_name(outer_loop)
+    else:
+        C = outer_loop_controller(outer_loop, gains, T)
     Cf = C.frf(f)
     L = -np.einsum("fij,fjk->fik", Cf, Pf)
     # MIMO closed loop: x_P, x_C with u = C y (C already carries the minus of e = r - q)
@@ -625,7 +649,7 @@ class RequirementReport:
 
 
 @renamed_keyword("structure", "outer_loop")
-def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
+def check_requirements(outer_loop: str | Callable, gains: OuterLoopGains | None = None, *,
                        error: float = constants.APP_G_ERROR,
                        configurations: dict[str, Sequence[float]] | None = None,
                        plant_params: ScaraParameters | Arm | None = None,
@@ -637,6 +661,8 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
     ``freq_hz`` is positive in every configuration (for "decentralized", which has no
     decoupler, the margin of the coupled robot itself, App. B). (2): every joint's closed-loop
     bandwidth with that configuration's worst-case model exceeds ``min_bandwidth_hz``.
+    ``outer_loop`` may be a wiring function (:func:`open_loop`; ``gains`` passed to it):
+    (1) is then the decoupler's, as for the named structures, and (2) its loop's.
 
     ``plant_params`` an :class:`~scara_drake.arm.Arm` (issue 23; ``outer_loop`` "pd",
     "pd_lowpass" or "observer_corrector",
@@ -657,6 +683,7 @@ def check_requirements(outer_loop: str, gains: OuterLoopGains | None = None, *,
                          f"{{'folded': [0, 0, 0]}}, got {type(configurations).__name__} "
                          f"{configurations!r:.60}")
     if isinstance(plant_params, Arm):
+        _refuse_wiring_on_arm(outer_loop)
         if configurations is None or set(kw) - {"hardware", "n_freqs"}:
             raise ValueError("an Arm's requirements: its configurations (name -> q) and "
                              "only hardware / n_freqs besides; got options "

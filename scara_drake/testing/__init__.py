@@ -34,26 +34,19 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import PassThrough
 
 from scara_drake import INERTIAL_FIELDS, REVOLUTE_JOINTS, ScaraParameters, SimulationResult
 from scara_drake.analysis import (
     CONFIGURATIONS,
-    LinearModel,
     LoopMargins,
     check_requirements,
     decoupled_plant,
     freqs_log,
-    linearize_discrete,
-    loop_margins,
     open_loop,
-    refine_sensitivity_peaks,
     resonance_grid,
-    sampled_plant,
     worst_case_decoupling,
 )
-from scara_drake.analysis.margins import joint_bandwidth, refine_crossings
+from scara_drake.analysis.wiring import wiring_name
 from scara_drake.constants import APP_G_ERROR
 from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS, settling_start
 from scara_drake.validators import as_q, renamed_keyword
@@ -77,11 +70,11 @@ REQUIRED_BANDWIDTH_HZ = 10.0
 #: App. G judges the decoupling at 10 Hz (Tables G.1-G.3).
 DECOUPLING_FREQ_HZ = 10.0
 
-# the sampled-data loop of analysis.open_loop: its own defaults (servo rate, App. M delay),
-# read from its signature so that the two cannot drift apart
+# the sampled-data loop of analysis.open_loop: its own default servo rate, read from its
+# signature so that the grids cannot drift from it (the loops, the wiring function's too, are
+# open_loop's)
 _OPEN_LOOP_DEFAULTS = {k: p.default for k, p in inspect.signature(open_loop).parameters.items()}
 _SAMPLE_RATE_HZ = float(_OPEN_LOOP_DEFAULTS["sample_rate_hz"])
-_DELAY_S = float(_OPEN_LOOP_DEFAULTS["delay_s"])
 #: The configurations the assertions accept: within the +/-320 deg stoppers (section 2.1).
 Q_LIMIT = ScaraParameters.q_limit
 _FULL_POINTS, _QUICK_POINTS = 800, 200
@@ -444,49 +437,9 @@ class _Loop:
     top_hz: float
 
 
-def _wiring_controller(wiring: Callable, gains: Any, period: float) -> LinearModel:
-    """The exact state space q -> u of a custom outer loop (a ``build_closed_loop`` wiring
-    function), references held at zero."""
-    b = DiagramBuilder()
-    ports = {}
-    for name in ("q", "q_ref", "qd_ref", "qdd_ref"):
-        src = b.AddNamedSystem(f"input_{name}", PassThrough(3))
-        b.ExportInput(src.get_input_port(), name)
-        ports[name] = src.get_output_port()
-    out = wiring(b, gains=gains, period=period, q_meas=ports["q"], q_ref=ports["q_ref"],
-                 qd_ref=ports["qd_ref"], qdd_ref=ports["qdd_ref"])
-    if not hasattr(out, "command"):
-        raise ValueError(f"the wiring function must return OuterLoopPorts (with .command), got "
-                         f"{type(out).__name__}")
-    b.ExportOutput(out.command, "command")
-    diagram = b.Build()
-    try:
-        return linearize_discrete(diagram, input_ports=["q"], output_ports=["command"],
-                                  period=period)
-    except RuntimeError as exc:   # a block that does not convert to AutoDiffXd
-        raise ValueError(f"cannot linearise the wiring function's outer loop ({exc}); its "
-                         f"blocks must be discrete and scalar-convertible") from None
-
-
-def _custom_loop(q: np.ndarray, wiring: Callable, gains: Any, f: np.ndarray) -> _Loop:
-    """:func:`scara_drake.analysis.open_loop` for a wiring function: L = -C P with the same
-    sampled plant (perfect decoupler, flexible modes, ZOH + App. M delay)."""
-    T = 1.0 / _SAMPLE_RATE_HZ
-    P = sampled_plant(decoupled_plant(q, flexible=True), T, _DELAY_S)
-    C = _wiring_controller(wiring, gains, T)
-    L = -np.einsum("fij,fjk->fik", C.frf(f), P.frf(f))
-    stable = P.series(C).feedback(sign=+1).is_stable()
-    Ld = np.diagonal(L, axis1=1, axis2=2)
-    def L_at(x: np.ndarray) -> np.ndarray:
-        return -np.einsum("fjk,fkj->fj", C.frf(x), P.frf(x))
-
-    margins = tuple(refine_crossings(refine_sensitivity_peaks(
-        [loop_margins(Ld[:, j], f) for j in range(3)], f, Ld, L_at), f, Ld, L_at))
-    return _Loop(stable, margins, tuple(joint_bandwidth(margins[j], Ld[:, j], f)
-                                        for j in range(3)), float(f[-1]))
-
-
-def _builtin_loop(q: np.ndarray, outer_loop: str, gains: Any, f: np.ndarray) -> _Loop:
+def _loop(q: np.ndarray, outer_loop: str | Callable, gains: Any, f: np.ndarray) -> _Loop:
+    """:func:`scara_drake.analysis.open_loop` of a structure or a wiring function (which it
+    linearises, :func:`scara_drake.analysis.wiring.wiring_controller`) on the grid f."""
     la = open_loop(q, outer_loop=outer_loop, gains=gains, freqs_hz=f)
     margins = tuple(jl.margins for jl in la.joints)     # peaks refined between the points
     return _Loop(la.closed_loop_stable, margins, tuple(jl.bandwidth_hz for jl in la.joints),
@@ -558,12 +511,11 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
                     allow_none=False)
     pm_min = _number("min_phase_margin_deg", min_phase_margin_deg)
     bw_min = _number("min_bandwidth_hz", min_bandwidth_hz, positive=True)
-    name = getattr(outer_loop, "__name__", "custom") if custom else outer_loop
+    name = wiring_name(outer_loop) if custom else outer_loop
     failures = []
     for label, qv in configs:
         f = settings.loop_grid_hz(qv)
-        loop = _custom_loop(qv, outer_loop, gains, f) if custom \
-            else _builtin_loop(qv, outer_loop, gains, f)
+        loop = _loop(qv, outer_loop, gains, f)
         if not loop.stable:
             failures.append(f"at {label}: the closed loop is UNSTABLE (poles outside the unit "
                             f"circle); the margins are meaningless")
