@@ -211,26 +211,30 @@ def test_check_requirements_names_configurations_given_as_a_list():
         check_requirements("pd", configurations=[[0, 0, 0]])
 
 
-# -- open: larger than a first hour's fix, recorded as strict xfails ---------------------
+# -- fixed after the first hour (were strict xfails) --------------------------------------
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="open_loop (and check_requirements) take only the named "
-                   "structures: my own wiring function, which build_closed_loop and "
-                   "assert_loop_margins take, is refused")
 def test_open_loop_of_my_own_wiring_function():
-    from scara_drake.analysis import CONFIGURATIONS, open_loop
+    """open_loop and check_requirements take my wiring function as build_closed_loop and
+    assert_loop_margins do (tests/test_open_loop_wiring.py checks the numbers)."""
+    from scara_drake.analysis import CONFIGURATIONS, check_requirements, open_loop
 
     la = open_loop(CONFIGURATIONS["folded"], outer_loop=my_pid,
                    gains=GAINS)
-    assert la.closed_loop_stable
+    assert la.closed_loop_stable and la.outer_loop == "my_pid"
+    assert all(jl.own_loop_stable() for jl in la.joints)
+    named = open_loop(CONFIGURATIONS["folded"], outer_loop="pd", gains=GAINS)
+    # the integrator's phase lag costs a little margin
+    for mine, theirs in zip(la.joints, named.joints, strict=True):
+        assert mine.margins.phase_margin_deg < theirs.margins.phase_margin_deg
+    rep = check_requirements(my_pid, GAINS, configurations={"folded": CONFIGURATIONS["folded"]})
+    assert rep.stable_everywhere and not rep.bandwidth_ok      # Table I.1's elbow: 1.3 Hz
 
 
-@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
-                   reason="an Arm's open_loop takes a q beyond the file's joint limits "
-                   "silently (build_closed_loop and the CLI's --q refuse it)")
 def test_an_arm_loop_beyond_the_files_joint_limits_is_refused(tmp_path):
     from scara_drake.analysis import open_loop
     from scara_drake.arm import load_arm
+    from scara_drake.loop_config import LoopConfig
+    from scara_drake.systems.arm_blocks import ArmMove
 
     urdf = tmp_path / "lim.urdf"
     link = ('<link name="{n}"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia '
@@ -241,5 +245,15 @@ def test_an_arm_loop_beyond_the_files_joint_limits_is_refused(tmp_path):
     urdf.write_text('<robot name="lim">' + link.format(n="base") + link.format(n="a")
                     + link.format(n="b") + joint.format(n="j1", p="base", c="a")
                     + joint.format(n="j2", p="a", c="b") + "</robot>")
-    with pytest.raises(ValueError, match="j2"):
-        open_loop([0.3, 2.5], plant_params=load_arm(urdf))
+    arm = load_arm(urdf)
+    # as build_closed_loop refuses a move: the joint, the value and the file's limits
+    with pytest.raises(ValueError, match=r"^q: joint 'j2' at 143\.2 deg is beyond the limits "
+                                         r"of lim\.urdf \[-57\.3 deg, 57\.3 deg\]$"):
+        open_loop([0.3, 2.5], plant_params=arm)
+    with pytest.raises(ValueError, match=r"q: joint 'j1' at -68\.75 deg is beyond"):
+        open_loop([-1.2, 0.0], plant_params=arm)
+    assert open_loop([1.0, -1.0], plant_params=arm).closed_loop_stable   # on the limits
+    with pytest.raises(ValueError, match=r"motion.q_end: joint 'j2' at 143\.2 deg is beyond "
+                                         r"the limits of lim\.urdf"):
+        sd.build_closed_loop(LoopConfig(outer_loop="pd", plant_params=arm,
+                                        motion=ArmMove([0.3, 0.0], [0.3, 2.5], 1.0)))
