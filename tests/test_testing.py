@@ -527,7 +527,8 @@ def test_doubled_elbow_gains_meet_the_requirements():
 
 
 @pytest.mark.parametrize("structure, gains, name", [
-    (wire_outer_loop, None, "assert_loop_margins"),
+    (wire_outer_loop, None, "'wire_outer_loop' is not a wiring function"),   # outer_loop=
+    (3.0, None, "or a wiring function, got 3.0"),
     ("pid", None, "outer_loop"),
     ("pd", REPORT_GAINS["observer_corrector"].wd_hz, "OuterLoopGains"),
 ])
@@ -535,6 +536,81 @@ def test_requirements_bad_arguments(structure, gains, name):
     with pytest.raises(ValueError, match=name):
         assert_requirements(structure, gains)
 
+
+def test_requirements_bad_keyword_is_check_requirements_refusal():
+    with pytest.raises(ValueError, match="min_bandwidth_hz must be a positive number"):
+        assert_requirements("pd", min_bandwidth_hz="10")
+
+
+def rebuilt_pd(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
+    """The library's PD (eq. 5.2, backward-difference velocity) from its own blocks."""
+    from scara_drake.systems.pd import make_pd
+    from scara_drake.systems.velocity import make_differentiator
+    diff = builder.AddSystem(make_differentiator(period))
+    builder.Connect(q_meas, diff.GetInputPort("q"))
+    pd = builder.AddSystem(make_pd(gains, period))
+    for name, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref),
+                      ("q", q_meas), ("qd", diff.GetOutputPort("qd"))):
+        builder.Connect(src, pd.GetInputPort(name))
+    return OuterLoopPorts(command=pd.GetOutputPort("u"), q_fb=q_meas,
+                          qd_fb=diff.GetOutputPort("qd"), signals={})
+
+
+def _requirement_failures(structure, gains, **kw):
+    with pytest.raises(AssertionError) as info:
+        assert_requirements(structure, gains, **kw)
+    head, *lines = str(info.value).split("\n")
+    return head, [line.strip() for line in lines]
+
+
+def test_a_wiring_function_fails_the_requirements_exactly_as_the_named_pd():
+    """Table I.1's PD rebuilt as a wiring function: the same failures, word for word (all
+    three joints below 10 Hz with the 7 % worst-case model), only the name differs."""
+    g = REPORT_GAINS["pd"]
+    head, mine = _requirement_failures(rebuilt_pd, g)
+    named_head, named = _requirement_failures("pd", g)
+    assert head == "rebuilt_pd with the given gains misses the requirements of section 1.1:"
+    assert named_head == "pd with the given gains misses the requirements of section 1.1:"
+    assert mine == named and len(mine) == 3
+    assert all("bandwidth > 10 Hz" in line for line in mine)
+    # an elbow at 150 Hz on the 1 kHz servo: unstable, named as for "pd"
+    fast = g.replace(wd_hz=(3.2, 150.0, 4.0))
+    cfg = {"folded": CONFIGURATIONS["folded"]}
+    _, mine = _requirement_failures(rebuilt_pd, fast, configurations=cfg)
+    assert mine == _requirement_failures("pd", fast, configurations=cfg)[1] == [
+        "requirement 2: the closed loop is UNSTABLE at folded (q = [0.0, 0.0, 0.0] deg) "
+        "with the 7 % worst-case decoupler model"]
+
+
+def test_a_wiring_function_passes_the_requirements_where_the_named_pd_does():
+    """wd = 4.5 Hz on every joint, rigid loop (flexible=False, a check_requirements keyword):
+    about 10.9 / 11.1 / 11.2 Hz, both pass; a 12 Hz floor fails both with the same text."""
+    g = REPORT_GAINS["pd"].replace(wd_hz=(4.5, 4.5, 4.5))
+    assert check_requirements("pd", g, flexible=False, freqs_hz=settings.loop_freqs_hz).passed
+    assert_requirements("pd", g, flexible=False)
+    assert_requirements(rebuilt_pd, g, flexible=False)
+    _, mine = _requirement_failures(rebuilt_pd, g, flexible=False, min_bandwidth_hz=12.0)
+    _, named = _requirement_failures("pd", g, flexible=False, min_bandwidth_hz=12.0)
+    assert mine == named and len(mine) == 3
+    assert all(line.startswith("requirement 2, bandwidth > 12 Hz: the ") for line in mine)
+
+
+
+def test_requirements_of_an_arm_name_its_configurations():
+    """plant_params an Arm (check_requirements' keyword): its own configurations and joints;
+    a 150 Hz shoulder on the 1 kHz servo is unstable in both."""
+    from scara_drake.arm import load_arm
+    from scara_drake.systems.arm_blocks import ArmGains
+
+    arm = load_arm(str(Path(sd.__file__).resolve().parents[1] / "sdf" / "two_link.sdf"))
+    cfgs = {"zero": np.zeros(2), "b": np.radians([0.0, 90.0])}
+    assert_requirements("pd", ArmGains((5.0, 5.0), (1.0, 1.0)), plant_params=arm,
+                        configurations=cfgs)
+    _, lines = _requirement_failures("pd", ArmGains((150.0, 60.0), (1.0, 1.0)),
+                                     plant_params=arm, configurations=cfgs, error=0.05)
+    assert lines == [f"requirement 2: the closed loop is UNSTABLE at {c} (q = {q}) with the "
+                     "5 % worst-case decoupler model"
+                     for c, q in (("zero", "[0.0, 0.0] deg"), ("b", "[0.0, 90.0] deg"))]
 
 # ------------------------------------------------------------------------ plugin, in-process
 def test_cache_key_by_value():

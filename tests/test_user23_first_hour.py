@@ -189,7 +189,7 @@ def test_the_assertion_table_gives_each_assertion_its_real_parameters(doc):
         for p in inspect.signature(getattr(testing, name)).parameters.values():
             if p.kind is p.KEYWORD_ONLY and "*" not in real:
                 real.append("*")
-            real.append(p.name)
+            real.append("**" + p.name if p.kind is p.VAR_KEYWORD else p.name)
         assert documented == real, f"{doc}: {name}"
 
 

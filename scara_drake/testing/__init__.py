@@ -545,7 +545,13 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
 
 # --------------------------------------------------------------------------- requirements
 @renamed_keyword("structure", "outer_loop")
-def assert_requirements(outer_loop: str, gains: Any = None) -> None:
+def assert_requirements(outer_loop: str | Callable, gains: Any = None, *,
+                        error: float = APP_G_ERROR,
+                        configurations: Mapping[str, Sequence[float]] | None = None,
+                        plant_params: Any = None,
+                        min_bandwidth_hz: float = REQUIRED_BANDWIDTH_HZ,
+                        freq_hz: float = DECOUPLING_FREQ_HZ,
+                        **open_loop_kw: Any) -> None:
     """Assert the mission's two requirements (section 1.1) for a design.
 
     Section 1.1 asks (1) the three axes decoupled and (2) each axis's bandwidth above 10 Hz
@@ -556,46 +562,61 @@ def assert_requirements(outer_loop: str, gains: Any = None) -> None:
     every joint's closed-loop bandwidth with that configuration's worst-case decoupler model
     exceeds 10 Hz, and the loop is stable.
 
-    outer_loop: "pd", "pd_lowpass", "observer_corrector" or "decentralized"; gains: the
-    outer_loop's gains (Tables I.1-I.3 / J.1 when None). The frequency grid follows
-    :data:`settings`. The report's own observer-corrector gains (Table I.2) fail: the
-    elbow reaches about 7 Hz at [45, 45, 45] deg.
+    outer_loop: "pd", "pd_lowpass", "observer_corrector" or "decentralized" -- or your own
+    wiring function (the ``outer_loop`` callable of :func:`scara_drake.build_closed_loop`,
+    linearised as :func:`scara_drake.analysis.open_loop` does; it is called with ``gains``
+    as given, None included); gains: the outer_loop's gains (Tables I.1-I.3 / J.1 when
+    None). The keywords are check_requirements' and go to it: ``error``, ``configurations``
+    (name -> q), ``plant_params``, ``min_bandwidth_hz``, ``freq_hz`` and open_loop's
+    (``flexible``, ``sample_rate_hz``, ``delay_s``, ``freqs_hz``; an Arm's ``hardware``,
+    ``n_freqs``); the messages quote the values used. The frequency grid follows
+    :data:`settings` unless ``freqs_hz`` is given. The report's own observer-corrector
+    gains (Table I.2) fail: the elbow reaches about 7 Hz at [45, 45, 45] deg.
 
     Raises
     ------
     AssertionError
         Naming each requirement missed: joint, configuration, value and the bound.
     ValueError
-        Unknown outer-loop name (also a wiring function: combine :func:`assert_decoupled` and
-        :func:`assert_loop_margins` with ``min_bandwidth_hz=10``), gains of the wrong kind.
+        Unknown outer-loop name, a callable that is no wiring function, gains of the wrong
+        kind, a keyword check_requirements refuses.
     """
-    if not isinstance(outer_loop, str):
+    custom = callable(outer_loop)
+    if not custom and not isinstance(outer_loop, str):
         raise ValueError(f"outer_loop must be an outer-loop name ('pd', 'pd_lowpass', "
-                         f"'observer_corrector', 'decentralized'), got {outer_loop!r}; for a "
-                         f"wiring function use assert_decoupled and assert_loop_margins("
-                         f"min_bandwidth_hz=10)")
-    rep = check_requirements(outer_loop, gains, freqs_hz=settings.loop_freqs_hz)
-    unstable = [name for name, d in rep.details.items()
-                if not all(j["stable"] for j in d["joints"])]
+                         f"'observer_corrector', 'decentralized') or a wiring function, got "
+                         f"{outer_loop!r}")
+    arm = plant_params is not None and not isinstance(plant_params, ScaraParameters)
+    if not arm:
+        open_loop_kw.setdefault("freqs_hz", settings.loop_freqs_hz)
+    rep = check_requirements(outer_loop, gains, error=error, configurations=configurations,
+                             plant_params=plant_params, min_bandwidth_hz=min_bandwidth_hz,
+                             freq_hz=freq_hz, **open_loop_kw)
+    configs = CONFIGURATIONS if configurations is None else configurations
+    joints = getattr(rep, "joint_names", REVOLUTE_JOINTS)
+    floor = float(min_bandwidth_hz)
+    unstable = list(rep.unstable_configurations)     # the MIMO loop unstable there
     decentralized = outer_loop == "decentralized"
+    pct = f"{100 * float(error):.4g} %"
     coupling = "the robot's own coupling, no decoupler (App. B)" if decentralized \
-        else "7 % model error, App. G"
-    model = "the nominal robot" if decentralized else "the 7 % worst-case decoupler model"
+        else f"{pct} model error, App. G"
+    model = "the nominal robot" if decentralized else f"the {pct} worst-case decoupler model"
     failures = []
     if not rep.decoupled:
         cfg = rep.worst_decoupling_configuration
         failures.append(f"requirement 1, decoupled axes: the worst-case decoupling margin "
                         f"is {rep.worst_decoupling_margin_db:.1f} dB at {cfg} "
-                        f"({_fmt_q(CONFIGURATIONS[cfg])}; {coupling}, 10 Hz); it must be "
-                        f"above 0 dB")
-    for j, joint in enumerate(REVOLUTE_JOINTS):
+                        f"({_fmt_q(np.asarray(configs[cfg], float))}; {coupling}, "
+                        f"{float(freq_hz):g} Hz); it must be above 0 dB")
+    for j, joint in enumerate(joints):
         bw, cfg = rep.min_bandwidth_hz[j], rep.worst_bandwidth_configuration[j]
-        if cfg not in unstable and not bw > REQUIRED_BANDWIDTH_HZ:
-            failures.append(f"requirement 2, bandwidth > {REQUIRED_BANDWIDTH_HZ:g} Hz: "
+        if cfg not in unstable and not bw > floor:
+            failures.append(f"requirement 2, bandwidth > {floor:g} Hz: "
                             f"the {joint}'s closed-loop bandwidth is {bw:.1f} Hz at {cfg} "
-                            f"({_fmt_q(CONFIGURATIONS[cfg])}) with {model}")
+                            f"({_fmt_q(np.asarray(configs[cfg], float))}) with {model}")
     for cfg in unstable:
         failures.append(f"requirement 2: the closed loop is UNSTABLE at {cfg} "
-                        f"({_fmt_q(CONFIGURATIONS[cfg])}) with {model}")
-    what = outer_loop if gains is None else f"{outer_loop} with the given gains"
+                        f"({_fmt_q(np.asarray(configs[cfg], float))}) with {model}")
+    name = wiring_name(outer_loop) if custom else outer_loop
+    what = name if gains is None else f"{name} with the given gains"
     _fail(f"{what} misses the requirements of section 1.1:", failures)
