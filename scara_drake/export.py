@@ -58,7 +58,7 @@ from .systems.velocity import (
     observer_discrete,
     tustin_lowpass_coefficients,
 )
-from .validators import renamed_keyword
+from .validators import number_or_nan, renamed_keyword
 
 __all__ = ["SCHEMA_VERSION", "STRUCTURES", "check_sample_rate", "controller_coefficients",
            "gains_as_dict",
@@ -183,7 +183,7 @@ def check_sample_rate(outer_loop: str, gains, sample_rate_hz: float) -> float:
     significant digits in double precision: (2 pi f T)^2 < eps / :data:`RATE_PRECISION`,
     i.e. above about 4.2e5 f (1.5 MHz for the 3.5 Hz elbow corrector of Table I.3).
     """
-    rate = float(sample_rate_hz)
+    rate = number_or_nan(sample_rate_hz)
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"sample_rate_hz must be a positive number, got {sample_rate_hz!r}")
     freqs = _frequencies(outer_loop, gains)

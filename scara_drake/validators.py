@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["as_float_array", "as_q", "as_q_batch", "renamed_keyword"]
+__all__ = ["as_float_array", "as_q", "as_q_batch", "number_or_nan", "renamed_keyword"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 _JOINTS = ("shoulder", "elbow", "wrist")
@@ -47,6 +47,20 @@ def as_q(q: Any, name: str = "q", limit: float | None = None) -> np.ndarray:
                              f"{math.degrees(arr[j]):.0f} deg lies beyond the "
                              f"+/-{math.degrees(limit):.0f} deg stoppers (section 2.1)")
     return arr
+
+
+def number_or_nan(value: Any) -> float:
+    """``value`` as a float, NaN for what is no number -- a bool, a string or bytes included
+    (``float("1e-3")`` would take it: a period read from a text field then worked in one
+    builder and failed in the next). The caller refuses the NaN naming its argument, as
+    :func:`scara_drake.systems.hardware.check_period` does (the LTI core at layer 0, below
+    ``systems``, converts with this)."""
+    if isinstance(value, bool | np.bool_ | str | bytes):
+        return math.nan
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def as_float_array(x: Any, name: str) -> np.ndarray:

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from ..validators import number_or_nan
 from .model import LinearModel, hold_integrals
 
 __all__ = ["hold_integrals", "sampled_plant", "sampled_read_ahead"]
@@ -38,8 +39,8 @@ def sampled_plant(plant: LinearModel, period: float, delay_s: float = 0.0) -> Li
     """
     if plant.dt is not None:
         raise ValueError("sampled_plant needs a continuous plant")
-    T = float(period)
-    tc = float(delay_s)
+    T = number_or_nan(period)
+    tc = number_or_nan(delay_s)
     if not (T > 0 and 0.0 <= tc < T):
         raise ValueError(f"need 0 <= delay_s < period, got delay_s={delay_s!r}, "
                          f"period={period!r}")
@@ -72,8 +73,8 @@ def sampled_read_ahead(model: LinearModel, period: float, delay_s: float = 0.0):
     so y[n] is the output at (n+1) T - Tc, exact for the held input (Phi(t) = e^{A t},
     Gamma(t) = int_0^t e^{A s} ds B). Returns the matrices (Ad, Bd, Cd, Dd).
     """
-    T = float(period)
-    tc = float(delay_s)
+    T = number_or_nan(period)
+    tc = number_or_nan(delay_s)
     if not (math.isfinite(T) and T > 0):
         raise ValueError(f"period must be a positive number of seconds, got {period!r}")
     if not (math.isfinite(tc) and 0.0 <= tc < T):

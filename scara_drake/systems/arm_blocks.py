@@ -38,6 +38,7 @@ from ..arm.limits import file_limits
 from ..constants import DAC_MAX_COUNTS
 from ..lti import LinearModel
 from ..lti.hold import sampled_plant
+from ..validators import number_or_nan
 from .hardware import check_period
 
 __all__ = ["ArmGains", "ArmHardware", "ArmMove", "DEFAULT_ENCODER_COUNTS_PER_REV",
@@ -124,10 +125,10 @@ class ArmHardware:
     dac: bool = True
 
     def __post_init__(self) -> None:
-        rate = float(self.servo_rate_hz)
+        rate = number_or_nan(self.servo_rate_hz)
         if not (math.isfinite(rate) and rate > 0.0):
             raise ValueError(f"servo_rate_hz must be positive, got {self.servo_rate_hz!r}")
-        tc = float(self.delay_s)
+        tc = number_or_nan(self.delay_s)
         if not (math.isfinite(tc) and 0.0 <= tc < 1.0 / rate):
             raise ValueError(f"delay_s must lie in [0, the servo period {1.0 / rate:g} s), "
                              f"got {self.delay_s!r}")

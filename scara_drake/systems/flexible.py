@@ -43,6 +43,7 @@ from ..dynamics import mass_matrix
 from ..lti.hold import sampled_read_ahead
 from ..lti.model import LinearModel
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
+from .hardware import check_period
 
 __all__ = [
     "FITTED_MODES",
@@ -192,6 +193,7 @@ def make_flexible(model: FlexibleModel | LinearModel, period: float, *,
     current actuation instant (:func:`scara_drake.lti.hold.sampled_read_ahead`), added to
     the rigid joint angles the encoders read. ``LinearModel.from_drake`` reads it back.
     """
+    period = check_period(period)            # "1e-3" or a bool: refused, naming it
     lin = model.linear_model() if isinstance(model, FlexibleModel) else model
     Ad, Bd, Cd, Dd = sampled_read_ahead(lin, period, delay_s)
     if Ad.shape[0] == 0:

@@ -85,7 +85,7 @@ GRAVITY = _GRAVITY
 def check_number(name: str, value: Any, *, positive: bool = False,
                  nonnegative: bool = False) -> float:
     """``value`` as a finite float, else a ValueError naming ``name`` (and the sign rule)."""
-    if isinstance(value, bool):
+    if isinstance(value, bool | str | bytes):       # float("1e-3") would take a string
         raise ValueError(f"{name} must be a number, got {value!r}")
     try:
         x = float(value)
