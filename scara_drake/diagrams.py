@@ -731,7 +731,8 @@ def _add_vertical_controller(b: DiagramBuilder, plant: MultibodyPlant, applied: 
     ix = scara_indices(plant)
     g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
     meas = add_axis_sample(b, plant, q_index=ix.q_vertical, v_index=ix.v_vertical,
-                           delay_s=cfg.hardware.delay_s, prefix="vertical_")
+                           delay_s=cfg.hardware.delay_s, period=loop.period,
+                           prefix="vertical_")
     sig["z"] = meas["z_true"]
     z = meas["z_measured"]
     if cfg.hardware.quantize:

@@ -580,7 +580,7 @@ def _add_measurement(b: DiagramBuilder, plant: MultibodyPlant, ix, T: float, tc:
     rounding (:func:`scara_drake.systems.stages.add_encoder`). Returns the ports
     z_measured [m], z_true [m], zd_true [m/s] at the sample."""
     ports = add_axis_sample(b, plant, q_index=ix.q_vertical, v_index=ix.v_vertical,
-                            delay_s=tc)
+                            delay_s=tc, period=T)
     z_enc = ports["z_measured"]
     if noise_m > 0:
         noise = b.AddSystem(make_encoder_noise(noise_m, period=T, seed=seed))

@@ -77,3 +77,63 @@ def test_vertical_check_number_refuses_text():
     with pytest.raises(ValueError, match="lam must be a number, got '10'"):
         check_number("lam", "10", positive=True)
     assert check_number("lam", np.float32(10.0), positive=True) == 10.0
+
+
+# -- the vertical axis's sample: a delay of a period or more refused as make_delay does -----
+def _slider_builder():
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import PrismaticJoint, SpatialInertia
+    from pydrake.systems.framework import DiagramBuilder
+
+    plant = MultibodyPlant(0.0)
+    body = plant.AddRigidBody("carriage", SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1))
+    plant.AddJoint(PrismaticJoint("z", plant.world_frame(), body.body_frame(), [0, 0, 1]))
+    plant.Finalize()
+    b = DiagramBuilder()
+    b.AddSystem(plant)
+    return b, plant
+
+
+@pytest.mark.parametrize("tc, period", [(1e-3, 1e-3), (1.5e-3, 1e-3), (2e-3, 2e-3),
+                                        (5e-4, 5e-4)])
+def test_axis_sample_refuses_a_delay_of_a_period_or_more(tc, period):
+    from scara_drake.systems.stages import add_axis_sample
+
+    b, plant = _slider_builder()
+    with pytest.raises(ValueError) as info:
+        add_axis_sample(b, plant, q_index=0, v_index=0, delay_s=tc, period=period)
+    assert str(info.value) == (
+        f"delay_s = {tc:g} s must lie below the servo period = {period:g} s: the read-back "
+        "z - Tc z' + Tc^2/2 z'' assumes the force held over the last period (a delay of a "
+        "period or more is not supported)")
+
+
+@pytest.mark.parametrize("bad", [-1e-4, float("nan"), "1e-4", True, None])
+def test_axis_sample_refuses_what_is_no_delay(bad):
+    from scara_drake.systems.stages import add_axis_sample
+
+    b, plant = _slider_builder()
+    with pytest.raises(ValueError, match=r"delay_s must be a non-negative number of seconds, "
+                                         rf"got {bad!r}"):
+        add_axis_sample(b, plant, q_index=0, v_index=0, delay_s=bad, period=1e-3)
+    with pytest.raises(ValueError, match="period must be a positive number of seconds"):
+        add_axis_sample(b, plant, q_index=0, v_index=0, delay_s=0.0, period="1e-3")
+
+
+def test_axis_sample_below_a_period_is_built():
+    from scara_drake.systems.stages import add_axis_sample
+
+    b, plant = _slider_builder()
+    ports = add_axis_sample(b, plant, q_index=0, v_index=0, delay_s=4.99e-4, period=5e-4)
+    assert set(ports) == {"z_measured", "z_true", "zd_true"}
+
+
+def test_vertical_builders_refuse_a_delay_of_a_period():
+    """build_vertical_loop (ch. 7) and the arm's vertical axis (build_closed_loop) at 2 kHz:
+    0.5 ms is one period."""
+    import scara_drake as sd
+
+    with pytest.raises(ValueError, match=r"delay_s must lie in \[0, 0.0005\) s"):
+        build_vertical_loop("pd", step_reference(0.01), sample_rate_hz=2000.0, delay_s=5e-4)
+    with pytest.raises(ValueError, match=r"delay_s"):
+        sd.build_closed_loop(outer_loop="pd", motion=1, sample_rate_hz=2000.0, delay_s=5e-4)

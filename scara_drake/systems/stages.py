@@ -16,6 +16,7 @@ vertical axis: ``vertical_dac``, ``vertical_zoh``, ``vertical_delay``, ...).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -30,7 +31,9 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
-from .hardware import make_dac, make_quantizer, make_zoh
+from ..constants import SERVO_PERIOD_S
+from ..validators import number_or_nan
+from .hardware import check_period, make_dac, make_quantizer, make_zoh
 
 __all__ = ["add_axis_sample", "add_encoder", "add_held_dac", "add_logger"]
 
@@ -59,14 +62,28 @@ def add_encoder(builder: DiagramBuilder, q: OutputPort, step: float, size: int, 
 
 
 def add_axis_sample(builder: DiagramBuilder, plant: MultibodyPlant, *, q_index: int,
-                    v_index: int, delay_s: float, prefix: str = "") -> dict[str, OutputPort]:
+                    v_index: int, delay_s: float, period: float = SERVO_PERIOD_S,
+                    prefix: str = "") -> dict[str, OutputPort]:
     """One axis read Tc = ``delay_s`` before the actuation instant (App. M):
     z(nT - Tc) = z - Tc z' + Tc^2 / 2 z'' (exact to Tc^3 / 6 times the jerk under the held
     force), from the plant state and acceleration: ``{prefix}measurement_inputs`` ->
     ``{prefix}delay`` (``{prefix}measurement`` when Tc = 0) -> ``{prefix}measurement_split``.
     Returns the ports z_measured (the reading at the sample), z_true, zd_true (the axis at
-    the actuation instant)."""
-    tc = float(delay_s)
+    the actuation instant).
+
+    ``period`` [s] is the servo period T (1 ms default): the read-back assumes the force
+    held since (n-1)T, so 0 <= Tc < T is required, as :func:`scara_drake.systems.hardware.
+    make_delay` requires it of the revolute joints; a longer delay (or a delay that is no
+    number, text included) is a ValueError.
+    """
+    tc = number_or_nan(delay_s)
+    if not (math.isfinite(tc) and tc >= 0.0):
+        raise ValueError(f"delay_s must be a non-negative number of seconds, got {delay_s!r}")
+    T = check_period(period)
+    if tc >= T:
+        raise ValueError(f"delay_s = {tc:g} s must lie below the servo period = {T:g} s: "
+                         "the read-back z - Tc z' + Tc^2/2 z'' assumes the force held over "
+                         "the last period (a delay of a period or more is not supported)")
     nq, nv = plant.num_positions(), plant.num_velocities()
     G = np.zeros((3, nq + nv + nv))
     G[0, q_index] = 1.0
