@@ -137,3 +137,17 @@ def test_vertical_builders_refuse_a_delay_of_a_period():
         build_vertical_loop("pd", step_reference(0.01), sample_rate_hz=2000.0, delay_s=5e-4)
     with pytest.raises(ValueError, match=r"delay_s"):
         sd.build_closed_loop(outer_loop="pd", motion=1, sample_rate_hz=2000.0, delay_s=5e-4)
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(sample_rate_hz="1000"), "sample_rate_hz must be positive, got '1000'"),
+    (dict(sample_rate_hz=True), "sample_rate_hz must be positive, got True"),
+    (dict(delay_s="2e-4"), r"delay_s must lie in \[0, period = 0.001 s\), got '2e-4'"),
+    (dict(delay_s=True), r"delay_s must lie in \[0, period = 0.001 s\), got True"),
+    (dict(delay_s=1e-3), r"delay_s must lie in \[0, period = 0.001 s\), got 0.001"),
+])
+def test_open_loop_refuses_text_rates_and_delays(kw, msg):
+    from scara_drake.analysis import CONFIGURATIONS, open_loop
+
+    with pytest.raises(ValueError, match=msg):
+        open_loop(CONFIGURATIONS["extended"], outer_loop="pd", freqs_hz=[1.0, 10.0], **kw)

@@ -37,7 +37,7 @@ from ..parameters import REVOLUTE_JOINTS, ScaraParameters
 from ..systems.arm_blocks import ArmHardware, widen_and_bisect
 from ..systems.flexible import FlexibleModel, default_flexible_model
 from ..systems.plant import make_plant
-from ..validators import as_q, renamed_keyword
+from ..validators import as_q, number_or_nan, renamed_keyword
 from .arm_loops import (
     ArmLoopAnalysis,
     ArmRequirementReport,
@@ -427,10 +427,13 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
                          f"{outer_loop!r}")
     if gains is None and not custom:
         gains = DECENTRALIZED_GAINS if outer_loop == "decentralized" else REPORT_GAINS[outer_loop]
-    rate = float(sample_rate_hz)
+    rate = number_or_nan(sample_rate_hz)           # text or a bool: NaN, refused
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
     T = 1.0 / rate
+    tc = number_or_nan(delay_s)
+    if not (math.isfinite(tc) and 0.0 <= tc < T):
+        raise ValueError(f"delay_s must lie in [0, period = {T:g} s), got {delay_s!r}")
     top = np.asarray(freqs_hz if freqs_hz is not None else [], dtype=float)
     if np.all(np.isfinite(top)) and np.any(top > 0.5 * rate):
         # a sampled loop's FRF repeats (mirrored) beyond it: its crossings, margins and
@@ -439,7 +442,7 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
                          f"{0.5 * rate:g} Hz of the {rate:g} Hz loop, got up to "
                          f"{np.max(top):g} Hz")
     P, f, Pf = _sampled_loop_plant(q, outer_loop == "decentralized", plant_params,
-                                   model_params, flexible, T, float(delay_s), freqs_hz)
+                                   model_params, flexible, T, tc, freqs_hz)
     if custom:                               # the user's wiring, linearised (wiring.py)
         C, outer_loop = wiring_controller(outer_loop, gains, T), wiring_name(outer_loop)
     else:
