@@ -17,6 +17,8 @@ import pytest
 from scara_drake.calibration import targets as tg
 from scara_drake.calibration.targets import Target
 from scara_drake.dynamics import mass_matrix
+from scara_drake.simulation import SimulationStatus
+from scara_drake.trajectory import PointToPoint
 
 # Table 6.4 (max dynamic error [counts], settling [ms], S / E / W) of the motions fitted
 _TABLE_6_4 = {1: ((137, 199, 845), (1, 1, 251)), 3: ((188, 852, 350), (1, 531, 285)),
@@ -74,13 +76,31 @@ def test_the_two_link_motion_is_app_j_at_5_rad_s():
     assert 9.5 < np.abs(a[:, 1]).max() <= 10.0 + 1e-3
 
 
+_MOVE = PointToPoint((0.0,) * 3, (0.1,) * 3, 10.0, 10.0, time_grid=1e-3)   # stops at 0.2 s
+
+
+def _record(met, settling):
+    """A fake result: ``metrics()`` gives ``met``; its error record (60 counts until the stop
+    plus ``settling[j]`` s, then 0; None: 60 counts to the end) gives the settling times
+    (since 2026-12-26 the twin's own measure, tg.settling_times, reads the record)."""
+    t = np.arange(0.0, 1.5, 1e-3)
+    e = np.empty((t.size, 3))
+    for j, st in enumerate(settling):
+        e[:, j] = np.where(st is None or t < _MOVE.t_end + (st or 0.0) - 1e-9,
+                           60 * 2 * math.pi / 4e6, 0.0)
+    return SimpleNamespace(metrics=lambda: met, t=t, error=e, status=SimulationStatus(True),
+                           closed_loop=SimpleNamespace(motion=_MOVE))
+
+
 def test_run_metrics_reads_error_and_settling_never_settled_as_infinite():
-    met = {"shoulder": {"max_error_counts": 12.0, "settling_time_s": 0.25},
-           "elbow": {"max_error_counts": 700.0, "settling_time_s": None},
-           "wrist": {"max_error_counts": 3.0, "settling_time_s": 0.0}}
-    got = tg._run_metrics(SimpleNamespace(metrics=lambda: met))
-    assert got == {"shoulder.error": 12.0, "shoulder.settling": 0.25, "elbow.error": 700.0,
-                   "elbow.settling": math.inf, "wrist.error": 3.0, "wrist.settling": 0.0}
+    met = {"shoulder": {"max_error_counts": 12.0}, "elbow": {"max_error_counts": 700.0},
+           "wrist": {"max_error_counts": 3.0}}
+    got = tg._run_metrics(_record(met, (0.25, None, 0.0)))
+    assert got == pytest.approx({"shoulder.error": 12.0, "shoulder.settling": 0.25,
+                                 "elbow.error": 700.0, "elbow.settling": math.inf,
+                                 "wrist.error": 3.0, "wrist.settling": 0.0}, abs=1e-9)
+    stopped = SimpleNamespace(metrics=lambda: met, status=SimulationStatus(False, "diverged"))
+    assert tg._run_metrics(stopped)["wrist.settling"] == math.inf
 
 
 def _t(report, unit="counts"):
@@ -143,9 +163,8 @@ def test_evaluate_runs_each_experiment_once_with_the_values(monkeypatch):
 
 
 def _fake_result(scale):
-    met = {n: {"max_error_counts": scale * (j + 1), "settling_time_s": 0.1 * (j + 1)}
-           for j, n in enumerate(_JOINTS)}
-    return SimpleNamespace(metrics=lambda: met)
+    met = {n: {"max_error_counts": scale * (j + 1)} for j, n in enumerate(_JOINTS)}
+    return _record(met, (0.1, 0.2, 0.3))
 
 
 def test_each_experiment_goes_to_its_public_run(monkeypatch):

@@ -26,6 +26,7 @@ from .targets import (
     residual,
     run_j2,
     run_motion,
+    settling_times,
     targets_named,
     tune_twin,
     two_link_motion,
@@ -37,5 +38,5 @@ __all__ = ["ALL_TARGETS", "DEFAULT_FIT_EFFECTS", "EFFECTS", "FIT_TARGETS", "OPTI
            "Target", "check_available", "cross_validate", "evaluate", "experiment_folds",
            "fit", "fit_multistart", "friction_available", "load_twin", "options_for",
            "random_starts", "residual", "residual_table", "run_j2", "run_motion",
-           "targets_named", "tune_twin", "twin_config", "twin_options", "twin_values",
-           "two_link_motion"]
+           "settling_times", "targets_named", "tune_twin", "twin_config", "twin_options",
+           "twin_values", "two_link_motion"]
