@@ -27,6 +27,12 @@ from .diagrams import ClosedLoop
 from .limit_cycle import DacLimitCycle, reference_phase
 from .parameters import REVOLUTE_JOINTS
 from .progress import ProgressLike, make_progress
+from .settling import (
+    SETTLING_BAND_RAD,
+    SETTLING_THRESHOLD_COUNTS,
+    settling_start,
+    settling_time,
+)
 from .systems.decoupler import set_decoupler_bps
 from .systems.plant import MAX_PLANT_STEP_S as _MAX_PLANT_STEP_S
 from .systems.plant import fixed_step_s
@@ -35,10 +41,9 @@ from .trajectory._common import MAX_DURATION_S as _MAX_DURATION_S
 
 __all__ = ["ArmSimulationResult", "SimulationStatus", "SimulationResult", "simulate",
            "simulate_arm", "settling_time", "settling_start", "plant_step_s", "advance_times",
-           "MAX_PLANT_STEP_S", "SETTLING_THRESHOLD_COUNTS", "MAX_DURATION_S", "LONG_RUN_S"]
+           "MAX_PLANT_STEP_S", "SETTLING_BAND_RAD", "SETTLING_THRESHOLD_COUNTS",
+           "MAX_DURATION_S", "LONG_RUN_S"]
 
-#: Settling band of Table 6.4: 50 encoder counts (8e-5 rad).
-SETTLING_THRESHOLD_COUNTS = 50.0
 #: Longest run :func:`simulate` accepts [s simulated] (defined with the motions, which it
 #: also bounds): ten minutes, about half a minute of wall time at 20x real time; the signals
 #: are logged at the servo rate (some 30 values per sample: 0.25 MB per simulated second at
@@ -112,8 +117,8 @@ class SimulationResult:
 
         ``settling_time_s``: from the last instant the commanded velocity becomes zero
         (:func:`settling_start`; the end of the move for a motion without stop times) until
-        |e| stays below 50 counts of the loop's encoder (``encoder_counts_per_rev``: 8e-5
-        rad for the report's 4,000,000 counts per revolution) for the rest of the run
+        |e| stays smaller than :data:`SETTLING_BAND_RAD` (8e-5 rad, section 6.4; on the
+        report's 4,000,000 counts per revolution |e| <= 50 counts) for the rest of the run
         (:func:`settling_time`; the report says "until the error is within" 50 counts,
         which we read as entering the band for good); None if it never settles within the
         run or the run was stopped by a safety stop. ``dac_saturated`` is None when the DAC
@@ -123,7 +128,7 @@ class SimulationResult:
             return self._metrics
         cl = self.closed_loop
         counts_per_rad = cl.options.encoder_counts_per_rev / (2 * math.pi)
-        thr = SETTLING_THRESHOLD_COUNTS / counts_per_rad
+        thr = SETTLING_BAND_RAD
         e = self.error
         t_stop = settling_start(cl.motion)
         out: dict[str, dict[str, float | bool | None]] = {}
@@ -157,7 +162,7 @@ class SimulationResult:
         first sample moving again, or with the record. None where the joint is still outside
         the band at the window's end (or the run stopped early). :meth:`metrics`: last stop."""
         cl = self.closed_loop
-        thr = SETTLING_THRESHOLD_COUNTS * 2 * math.pi / cl.options.encoder_counts_per_rev
+        thr = SETTLING_BAND_RAD
         stops = np.atleast_1d(cl.motion.commanded_velocity_zero_time()) \
             if hasattr(cl.motion, "commanded_velocity_zero_time") else np.zeros(0)
         starts = [m.t_start - 1e-9 for m in getattr(cl.motion, "moves", ()) if m.duration > 0]
@@ -174,42 +179,6 @@ class SimulationResult:
                 if self.status.completed else None} for j, name in enumerate(REVOLUTE_JOINTS)})
             begin = end
         return out
-
-
-def settling_start(motion: Any) -> float:
-    """The instant [s] the settling time runs from (section 6.3, Table 6.4): the last of
-    the motion's ``commanded_velocity_zero_time()``; for a motion object without it (or
-    without a stop), its end ``t_end``, else ``t_start + duration``, else ``duration`` --
-    the end of the move, not its length (until 2026-12-24 a trajectory object without
-    ``commanded_velocity_zero_time`` starting at t_start > 0 had its settling measured
-    from ``duration``, t_start too early)."""
-    stops = np.atleast_1d(motion.commanded_velocity_zero_time()) \
-        if hasattr(motion, "commanded_velocity_zero_time") else np.zeros(0)
-    return float(stops[-1]) if stops.size else motion_end(motion)
-
-
-def settling_time(t: np.ndarray, error: np.ndarray, t_stop: float, threshold: float
-                  ) -> float | None:
-    """Time from ``t_stop`` until |error| stays below ``threshold`` (Table 6.4's measure).
-
-    0 if the error is already and remains inside the band; None if it is still outside at
-    the end of the record or the record ends before ``t_stop``. ValueError for a
-    ``threshold`` that is not positive or a ``t_stop`` that is not finite.
-    """
-    if not (math.isfinite(float(threshold)) and float(threshold) > 0.0):
-        raise ValueError(f"threshold must be a positive band [rad], got {threshold!r}")
-    if not math.isfinite(float(t_stop)):
-        raise ValueError(f"t_stop must be a finite time [s], got {t_stop!r}")
-    t = np.asarray(t, dtype=float)
-    e = np.abs(np.asarray(error, dtype=float))
-    if t.size == 0 or t[-1] < t_stop:
-        return None
-    outside = np.nonzero((t >= t_stop - 1e-12) & (e >= threshold))[0]
-    if outside.size == 0:
-        return 0.0
-    if outside[-1] == t.size - 1:
-        return None
-    return float(t[outside[-1] + 1] - t_stop)
 
 
 def _rms(x: np.ndarray) -> float:

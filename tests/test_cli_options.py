@@ -210,7 +210,7 @@ def test_a_loop_config_files_move_sequence_runs_and_reports_its_last_stop(tmp_pa
     assert motion_settings["v_max_rad_s"] is None and motion_settings["a_max_rad_s2"] is None
     assert motion_settings["duration_s"] == pytest.approx(ends[1] - 0.2, abs=1e-12)
     r = simulate(build_closed_loop(cfg), 3.2)
-    thr = 50 * 2 * math.pi / 4e6
+    thr = 8e-5                                   # Table 6.4's band (section 6.4)
     for j, name in enumerate(("shoulder", "elbow", "wrist")):
         assert out["metrics"][name] == pytest.approx(r.metrics()[name])
         e = np.abs(r.error[:, j])

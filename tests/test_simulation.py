@@ -125,7 +125,7 @@ def test_metrics_follow_the_report_definitions(move):
     r = simulate(build_closed_loop(outer_loop="observer_corrector", motion=move), 1.6)
     m = r.metrics()
     t_stop = move.t_end
-    thr = 50 * COUNT
+    thr = 8e-5                  # section 6.4: 'until the error is smaller than 8e-5 rad'
     for j, name in enumerate(("shoulder", "elbow", "wrist")):
         e = r.error[:, j]
         assert m[name]["max_error_rad"] == pytest.approx(np.max(np.abs(e)))
@@ -312,7 +312,7 @@ def test_settling_time_runs_from_the_last_stop_of_a_move_sequence():
                  stops[-1] + 0.6)
     assert r.status.completed
     m = r.metrics()
-    thr = 50 * COUNT
+    thr = 8e-5                                         # Table 6.4's band (section 6.4)
     for j, name in enumerate(("shoulder", "elbow", "wrist")):
         e = r.error[:, j]
         st = m[name]["settling_time_s"]

@@ -34,10 +34,11 @@ def _own_settling(t, e, t_stop, end, thr):
 
 def test_each_stop_on_its_own_window(run):
     """Two stops (0.634 s, 1.234 s), Table I.1's PD: the first stop's shoulder settles in
-    0.171 s and the elbow not within the 0.4 s dwell (None), where metrics(), from the last
-    stop only, says 0.0 / 0.0 s; the second stop's 0.0 / 0.0 / 0.119 s is metrics()'."""
+    0.169 s (0.171 with the former |e| < 50 counts band) and the elbow not within the 0.4 s
+    dwell (None), where metrics(), from the last stop only, says 0.0 / 0.0 s; the second
+    stop's 0.0 / 0.0 / 0.119 s is metrics()'."""
     seq, r = run
-    thr = 50 * 2 * math.pi / 4e6
+    thr = 8e-5                                   # Table 6.4's band (section 6.4)
     stops = seq.commanded_velocity_zero_time()
     ends = [seq.moves[1].t_start, math.inf]
     per = r.stop_metrics()
@@ -50,7 +51,7 @@ def test_each_stop_on_its_own_window(run):
             got = per[k][name]["settling_time_s"]
             assert got == own if own is None else got == pytest.approx(own, abs=1e-9)
             assert per[k][name]["max_error_rad"] == np.abs(r.error[span, j]).max()
-    assert per[0]["shoulder"]["settling_time_s"] == pytest.approx(0.171, abs=1e-9)
+    assert per[0]["shoulder"]["settling_time_s"] == pytest.approx(0.169, abs=1e-9)
     assert per[0]["elbow"]["settling_time_s"] is None
     last = r.metrics()
     for name in ("shoulder", "elbow", "wrist"):

@@ -15,10 +15,10 @@ from scara_drake.gains import FINAL_GAINS
 
 def _by_hand(run, t_stop: float, joint: int) -> tuple[float, float | None]:
     """Max |e| [counts] and Table 6.4's settling time [s]: from t_stop until |e| stays
-    below 50 counts (None if it is outside at the end)."""
+    smaller than 8e-5 rad (section 6.4; None if it is outside at the end)."""
     e = np.abs(run.error[:, joint]) * COUNTS_PER_RAD
     after = run.t >= t_stop - 1e-12
-    outside = np.nonzero(after & (e >= 50.0))[0]
+    outside = np.nonzero(after & (e >= 8e-5 * COUNTS_PER_RAD))[0]
     if outside.size == 0:
         return float(e.max()), 0.0
     if outside[-1] == e.size - 1:

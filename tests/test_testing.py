@@ -52,7 +52,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PI = math.pi
 T, TC = 1e-3, 5.0 / 24.0 * 1e-3           # servo period, computation delay (App. M)
 COUNTS_PER_RAD = 4e6 / (2 * PI)
-BAND_RAD = 50 / COUNTS_PER_RAD              # Table 6.4's settling band
+BAND_RAD = 8e-5                             # Table 6.4's settling band (section 6.4)
 MOVE = PointToPoint((0.0, 0.0, 0.0), (0.3, 0.3, 0.3), v_max=10.0, a_max=10.0, time_grid=1e-3)
 EXTENDED = (PI, PI, PI)
 # ideal continuous PD, zeta = 1, on 1/s^2 (x = f / f_d)
@@ -128,7 +128,7 @@ def settling_run():
 
 def test_tracks_settling_time_is_table_6_4s(settling_run):
     # the move's commanded velocity is zero from t_end on; the settling time runs from
-    # there until |e| stays inside 50 counts, recomputed here from the arrays
+    # there until |e| stays smaller than 8e-5 rad, recomputed here from the arrays
     tracked, MOVE = settling_run, SETTLE_MOVE  # noqa: N806
     t = tracked.t
     late = (t >= MOVE.t_end - 1e-12)[:, None] & (np.abs(tracked.error) >= BAND_RAD)
@@ -142,7 +142,8 @@ def test_tracks_settling_time_is_table_6_4s(settling_run):
         assert_tracks(tracked, settling_time_s=0.5 * settling, joints=joint)
     msg = str(info.value)
     assert f"{joint}: settling time {settling:.3f} s" in msg
-    assert f"from t = {MOVE.t_end:.3f} s" in msg and "50 counts" in msg and "Table 6.4" in msg
+    assert f"from t = {MOVE.t_end:.3f} s" in msg and "Table 6.4" in msg
+    assert "|e| < 8e-05 rad = 50.93 counts" in msg
 
 
 def test_tracks_unsettled_joint_with_a_static_disturbance():

@@ -39,6 +39,7 @@ from ..gains import FINAL_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ
 from ..lti.hold import sampled_plant
 from ..lti.model import freqs_log
 from ..parameters import REVOLUTE_JOINTS
+from ..simulation import SETTLING_BAND_RAD as _SIM_BAND
 from ..simulation import settling_start, settling_time, simulate
 from ..trajectory import PointToPoint, motion_end, table_j2_motion
 from .effects import EFFECTS, TABLE_6_2
@@ -49,16 +50,8 @@ __all__ = ["ALL_TARGETS", "FIT_TARGETS", "REPORT_TABLE_6_4", "REPORT_TABLE_J_2",
            "evaluate", "residual", "settling_times", "targets_named", "two_link_motion"]
 
 SETTLING_FLOOR_S = 0.050
-#: Table 6.4's settling band as the report states it: "until the error is smaller than
-#: 8e-5 rad" (section 6.4), "within ... 50 encoders which is equal to 8e-5 rad" (6.3).
-#: After the stop a Table 6.4 error is a whole number of counts (the references end on 0
-#: or pi = 2,000,000 counts), so this band holds |e| <= 50 counts (7.85e-5 rad) and leaves
-#: 51 (8.01e-5 rad) out, as both of the report's sentences do. Until 2026-12-26 the twin's
-#: settling times took ``SimulationResult.metrics()``'s |e| < 50 counts, which counts a
-#: joint resting at exactly 50 counts as outside: 7 of the 21 Table 6.4 motions' 1, 3-8
-#: settling times of the shipped twin were 1-10 ms longer than the report's definition
-#: gives (found by an outside measurement, scripts/twin_outside.py).
-SETTLING_BAND_RAD = 8e-5
+#: Table 6.4's settling band, the library's own (:data:`scara_drake.simulation.SETTLING_BAND_RAD`).
+SETTLING_BAND_RAD = _SIM_BAND
 #: Seconds simulated after a Table 6.4 motion's reference stops: simulate()'s default 1 s
 #: would cut the report's 879 ms elbow settling close, and a twin whose friction holds a
 #: joint longer gets a finite (differentiable) settling time rather than "never".
@@ -170,10 +163,12 @@ def settling_times(result: Any) -> dict[str, float | None]:
     record. None if it never does within the record or a safety stop ended the run.
 
     "Stays": the report's "until the time when the error is within" 50 counts is read as
-    entering the band for good (``metrics()``'s reading); the first entry instead gives
-    the shipped twin's held-out m4 shoulder 0 ms (robot 14) and m8 wrist 58 ms (robot 293)
-    against 296 / 179 ms, the same count within the goal (docs/calibration.md, "Held
-    out")."""
+    entering the band for good; the first entry instead gives the shipped twin's held-out
+    m4 shoulder 0 ms (robot 14) and m8 wrist 58 ms (robot 293) against 296 / 179 ms, the
+    same count within the goal (docs/calibration.md, "Held out"). The same reading and
+    band as ``SimulationResult.metrics()``'s ``settling_time_s`` (the same function and
+    constant: until 2026-12-25 ``metrics()`` took |e| < 50 counts, 1-10 ms longer on 7 of
+    the twin's 21)."""
     if not result.status.completed:
         return {name: None for name in REVOLUTE_JOINTS}
     t_stop = settling_start(result.closed_loop.motion)

@@ -48,7 +48,7 @@ from scara_drake.analysis import (
 )
 from scara_drake.analysis.wiring import wiring_name
 from scara_drake.constants import APP_G_ERROR
-from scara_drake.simulation import SETTLING_THRESHOLD_COUNTS, settling_start
+from scara_drake.simulation import SETTLING_BAND_RAD, settling_start
 from scara_drake.validators import as_q, renamed_keyword
 
 __all__ = [
@@ -332,8 +332,8 @@ def assert_tracks(result: SimulationResult, *, max_error_rad: Any = None,
 def _settling_failure(result: SimulationResult, j: int, settling: float | None,
                       bound: float, counts_per_rad: float) -> list[str]:
     name = REVOLUTE_JOINTS[j]
-    band = (f"|e| < {SETTLING_THRESHOLD_COUNTS:g} counts = "
-            f"{SETTLING_THRESHOLD_COUNTS / counts_per_rad:.3g} rad, Table 6.4")
+    band = (f"|e| < {SETTLING_BAND_RAD:g} rad = "
+            f"{SETTLING_BAND_RAD * counts_per_rad:.4g} counts, Table 6.4")
     t_stop = settling_start(result.closed_loop.motion)
     if settling is None:
         t_end = float(result.t[-1]) if result.t.size else 0.0
