@@ -15,6 +15,11 @@ a serial arm fails here with a one-line ``ValueError`` naming the file and the e
 * every moving link (the child of a used joint) has an ``<inertial>`` with a positive mass
   and an ``<inertia>`` that writes ixx, iyy and izz (SDFormat would take 1 kg m^2 for each
   left out), positive principal moments that satisfy the triangle inequality;
+* a body welded to a moving link (merged into it) has a valid written inertial: no
+  negative moment, the triangle inequality, no zero mass with a non-zero inertia (Drake
+  would replace each with a made-up inertia and only warn), and in an SDF an
+  ``<inertial>`` with its mass and moments (SDFormat's defaults are 1 kg and 1 kg m^2;
+  a URDF part without one is massless, as in Pinocchio);
 * a joint's effort limit, where given, is a number (:mod:`.limits` reads it).
 
 Reflected rotor inertia (an actuator's ``drake:rotor_inertia`` and ``drake:gear_ratio``,
@@ -325,6 +330,60 @@ def _check_link(path: Path, body, xml_links: dict) -> None:
                     f"moments {moments.tolist()}")
 
 
+def _owner_link(plant: MultibodyPlant, body, links: tuple) -> object:
+    """The used joint's child ``body`` is welded (or held) to."""
+    parents = _parent_joint(plant)
+    ids = {b.index() for b in links}
+    b = body.index()
+    while b not in ids:
+        b = parents[b].parent_body().index()
+    return plant.get_body(b)
+
+
+def _check_welded(path: Path, body, owner, xml_links: dict) -> None:
+    """A body merged into the moving link ``owner``: its written inertial is what is merged.
+
+    Drake replaces an inertia that is not physically valid (a negative moment, the triangle
+    inequality broken, a zero mass with a non-zero inertia) by one of its own with only a
+    warning, and SDFormat gives a part without ``<inertial>`` (or without its mass or
+    moments) 1 kg and 1 kg m^2; URDF (and Pinocchio) take it massless. Each of them would
+    change the merged link silently, so they are refused."""
+    element = xml_links.get(body.name())
+    if element is None:
+        return
+    where = f"link {body.name()!r} (welded to the moving link {owner.name()!r})"
+    sdf = path.suffix.lower() == ".sdf"
+    if element.find("inertial") is None:
+        if sdf:
+            raise _fail(path, f"{where} has no <inertial>: SDFormat takes 1 kg and 1 kg m^2 "
+                        f"for it (URDF: massless); write its <inertial> (<mass>0</mass> "
+                        f"and a zero <inertia> for a massless part)")
+        return
+    mass = _xml_mass(path, element)
+    if mass is None:
+        raise _fail(path, f"{where}: its <inertial> has no <mass> (SDFormat takes 1 kg)")
+    missing = _unwritten_moments(element)
+    if missing:
+        raise _fail(path, f"{where}: its <inertial> does not give {', '.join(missing)} "
+                    f"(SDFormat would take 1 kg m^2 for each, URDF 0)")
+    written = _xml_inertia(element)
+    if written is None:
+        return
+    if mass == 0.0:
+        if np.any(written != 0.0):
+            raise _fail(path, f"{where}: mass 0 with a non-zero inertia "
+                        f"{np.diag(written).tolist()} (Drake would replace it)")
+        return
+    moments = np.linalg.eigvalsh(written)
+    tol = 1e-12 * max(float(np.max(np.abs(moments))), 1e-300)
+    if moments[0] < -tol:
+        raise _fail(path, f"{where}: inertia must be positive semi-definite, principal "
+                    f"moments {moments.tolist()}")
+    if moments[0] + moments[1] < moments[2] - tol:
+        raise _fail(path, f"{where}: inertia breaks the triangle inequality, principal "
+                    f"moments {moments.tolist()}")
+
+
 def load_chain(path: str | os.PathLike, joints: tuple[str, ...] | None = None) -> Chain:
     """Parse and check ``path`` (see the module docstring); ``joints``: names base to tip."""
     p = _check_file(path)
@@ -340,6 +399,10 @@ def load_chain(path: str | os.PathLike, joints: tuple[str, ...] | None = None) -
     for body in links:
         _check_link(p, body, xml_links)
     bodies = tuple(_moving_bodies(plant, ordered[0]))
+    used = {b.index() for b in links}
+    for body in bodies:
+        if body.index() not in used:
+            _check_welded(p, body, _owner_link(plant, body, links), xml_links)
     context = plant.CreateDefaultContext()
     return Chain(path=p, plant=plant, joints=tuple(ordered), bodies=bodies, links=links,
                  q_default=np.array(plant.GetPositions(context)),
