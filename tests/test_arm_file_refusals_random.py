@@ -59,6 +59,24 @@ def test_planar_and_floating_joints_are_refused(tmp_path, kind):
         load_arm(_urdf(tmp_path, body))
 
 
+def test_a_mimic_joint_is_refused(tmp_path):
+    """Before: accepted as two free joints (Drake adds a coupler constraint that its
+    continuous plant's M and inverse dynamics ignore; Pinocchio's default model, too, has
+    j2 free), so the arm's M was 2 x 2 where the file's arm has one degree of freedom."""
+    path = _urdf(tmp_path, _two_link(extra_b='<mimic joint="j1" multiplier="2" offset="0.1"/>'))
+    with pytest.raises(ValueError, match=r"arm.urdf: joint 'j2' mimics joint 'j1'"):
+        load_arm(path)
+    with pytest.raises(ValueError, match="joint 'j2' mimics joint 'j1'"):
+        load_arm(path, joints=["j1"])          # j2 locked would not follow j1 either
+
+
+def test_a_mimic_joint_outside_the_used_chain_is_allowed(tmp_path):
+    body = (_link("base") + _link("a") + _link("b") + _link("f1") + _link("f2")
+            + _joint("j1", "base", "a") + _joint("j2", "a", "b")
+            + _joint("f1", "b", "f1") + _joint("f2", "b", "f2", extra='<mimic joint="f1"/>'))
+    assert load_arm(_urdf(tmp_path, body), joints=["j1", "j2"]).num_joints == 2
+
+
 @pytest.mark.parametrize("which", ["a", "b"])
 def test_a_zero_mass_moving_link_is_refused_naming_it(tmp_path, which):
     """In the middle (a) or at the tip (b): refused (M would be singular at the tip; a

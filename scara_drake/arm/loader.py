@@ -10,7 +10,8 @@ a serial arm fails here with a one-line ``ValueError`` naming the file and the e
   as Pinocchio's ``buildModel`` and MATLAB's ``importrobot``); an SDF model must be attached
   to ``world`` by a joint (SDFormat's convention: an unattached model is free); a URDF
   ``floating`` or ``planar`` joint is refused;
-* only revolute (URDF ``continuous`` too), prismatic and fixed joints;
+* only revolute (URDF ``continuous`` too), prismatic and fixed joints, and no used joint
+  that mimics another or is mimicked (``<mimic>``: Drake's continuous plant ignores it);
 * the moving joints form one chain (no branch), and ``joints=`` lies on it, base to tip;
 * every moving link (the child of a used joint) has an ``<inertial>`` with a positive mass
   and an ``<inertia>`` that writes ixx, iyy and izz (SDFormat would take 1 kg m^2 for each
@@ -330,6 +331,22 @@ def _check_link(path: Path, body, xml_links: dict) -> None:
                     f"moments {moments.tolist()}")
 
 
+def _check_mimic(path: Path, root: ET.Element, used: set[str]) -> None:
+    """A joint that mimics another (URDF ``<mimic>``, SDF ``<axis><mimic>``) where either
+    is used: Drake's continuous plant ignores the coupler constraint it adds (M and the
+    inverse dynamics are those of free joints), and a locked follower would not follow."""
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        mimic = joint.find("axis/mimic") if mimic is None else mimic
+        if mimic is None:
+            continue
+        name, leader = joint.get("name"), mimic.get("joint")
+        if name in used or leader in used:
+            raise _fail(path, f"joint {name!r} mimics joint {leader!r} (<mimic>): coupled "
+                        f"joints are not supported (Drake's plant would treat them as "
+                        f"independent); remove the <mimic> or leave both out of joints=")
+
+
 def _owner_link(plant: MultibodyPlant, body, links: tuple) -> object:
     """The used joint's child ``body`` is welded (or held) to."""
     parents = _parent_joint(plant)
@@ -394,6 +411,7 @@ def load_chain(path: str | os.PathLike, joints: tuple[str, ...] | None = None) -
     ordered = _chain(plant, p) if joints is None else _chain_with_branches(plant, p, joints)
     if not ordered:
         raise _fail(p, "has no revolute or prismatic joint")
+    _check_mimic(p, root, {j.name() for j in ordered})
     links = tuple(j.child_body() for j in ordered)
     xml_links = _xml_links(p, root)
     for body in links:
