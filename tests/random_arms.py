@@ -129,8 +129,8 @@ def _random_axis(rng, kind: str) -> np.ndarray:
 def random_arm(seed: int, n: int | None = None, types: tuple[str, ...] | None = None,
                aligned: bool = False) -> RandomArm:
     """A seeded random arm (see the module docstring). ``types``: the moving joints' types
-    (default random); ``aligned``: joint origins without rpy and axes along a frame axis
-    (consecutive axes parallel or perpendicular)."""
+    (default random); ``aligned``: joint origins (welds too) without rpy and axes along a
+    frame axis (consecutive axes parallel or perpendicular)."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 7)) if n is None else n
     if types is None:
@@ -144,8 +144,9 @@ def random_arm(seed: int, n: int | None = None, types: tuple[str, ...] | None = 
             plate = (_random_link(rng, f"plate{i}", (0.05, 0.5)) if rng.uniform() < 0.7
                      else Link(f"plate{i}", None))
             links.append(plate)
+            rpy = rng.uniform(-1.5, 1.5, 3)
             joints.append(Joint(f"weld{i}", "fixed", parent, plate.name,
-                                rng.uniform(-0.2, 0.2, 3), rng.uniform(-1.5, 1.5, 3),
+                                rng.uniform(-0.2, 0.2, 3), 0.0 * rpy if aligned else rpy,
                                 np.array([0.0, 0, 1])))
             parent = plate.name
         link = _random_link(rng, f"link{i + 1}")
