@@ -171,3 +171,33 @@ def test_an_sdf_welded_plate_without_mass_or_moments_is_refused(tmp_path):
     no_moments.write_text(text.replace(empty, "<inertial><mass>0.2</mass></inertial>"))
     with pytest.raises(ValueError, match="link 'plate1' .*ixx, iyy, izz"):
         load_arm(no_moments)
+
+
+@pytest.mark.parametrize("value", ["false", "0", " False "])
+def test_an_sdf_moving_link_without_gravity_is_refused(tmp_path, value):
+    """SDFormat's ``<link><gravity>false</gravity>``: the link feels no gravity. Drake
+    applies gravity to every body (a warning only), so it was accepted with the gravity
+    torques of a link that has none: random arm 5 at q = linspace(0.2, 1, 5) gave the same
+    tau_g with and without the element (29.163, -13.261, 9.881, -1.973, -0.591 N m)."""
+    spec = random_arm(5)
+    text = to_sdf(spec, 5).replace('<link name="link2">',
+                                   f'<link name="link2"><gravity>{value}</gravity>')
+    path = tmp_path / "no_gravity.sdf"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=r"link 'link2': <gravity>false</gravity> "
+                                         r"\(no gravity on this link\) is not supported"):
+        load_arm(path)
+
+
+def test_an_sdf_link_with_gravity_true_or_a_fixed_one_without_loads(tmp_path):
+    spec = random_arm(5)
+    text = to_sdf(spec, 5).replace('<link name="link2">',
+                                   '<link name="link2"><gravity>true</gravity>')
+    text = text.replace('<link name="base">', '<link name="base"><gravity>false</gravity>')
+    path = tmp_path / "gravity_true.sdf"
+    path.write_text(text)
+    plain = load_arm(write(spec, tmp_path, "sdf", sdf_seed=5))
+    q = np.linspace(0.2, 1.0, 5)
+    zero = np.zeros(5)
+    np.testing.assert_allclose(load_arm(path).inverse_dynamics(q, zero, zero),
+                               plain.inverse_dynamics(q, zero, zero), rtol=1e-14)

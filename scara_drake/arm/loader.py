@@ -21,6 +21,7 @@ a serial arm fails here with a one-line ``ValueError`` naming the file and the e
   would replace each with a made-up inertia and only warn), and in an SDF an
   ``<inertial>`` with its mass and moments (SDFormat's defaults are 1 kg and 1 kg m^2;
   a URDF part without one is massless, as in Pinocchio);
+* no moving link has SDFormat's ``<gravity>false</gravity>`` (Drake ignores it);
 * a joint's effort limit, where given, is a number (:mod:`.limits` reads it).
 
 Reflected rotor inertia (an actuator's ``drake:rotor_inertia`` and ``drake:gear_ratio``,
@@ -347,6 +348,17 @@ def _check_mimic(path: Path, root: ET.Element, used: set[str]) -> None:
                         f"independent); remove the <mimic> or leave both out of joints=")
 
 
+def _check_link_gravity(path: Path, body, xml_links: dict) -> None:
+    """SDFormat's ``<link><gravity>false</gravity>`` (no gravity on the link): Drake applies
+    gravity to every body and only warns, so a moving link that has it is refused."""
+    element = xml_links.get(body.name())
+    flag = None if element is None else element.find("gravity")
+    if flag is not None and (flag.text or "").strip().lower() in ("false", "0"):
+        raise _fail(path, f"link {body.name()!r}: <gravity>false</gravity> (no gravity on "
+                    f"this link) is not supported: Drake applies gravity to every body; "
+                    f"remove it, or set the world's <gravity> to 0 0 0 for none at all")
+
+
 def _owner_link(plant: MultibodyPlant, body, links: tuple) -> object:
     """The used joint's child ``body`` is welded (or held) to."""
     parents = _parent_joint(plant)
@@ -419,6 +431,7 @@ def load_chain(path: str | os.PathLike, joints: tuple[str, ...] | None = None) -
     bodies = tuple(_moving_bodies(plant, ordered[0]))
     used = {b.index() for b in links}
     for body in bodies:
+        _check_link_gravity(p, body, xml_links)
         if body.index() not in used:
             _check_welded(p, body, _owner_link(plant, body, links), xml_links)
     context = plant.CreateDefaultContext()
