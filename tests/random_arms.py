@@ -13,7 +13,8 @@ welded to), an optional ``world`` link welded to the base with an offset, and li
 :func:`to_sdf` writes the same arm in SDFormat 1.9 with its own conventions: a link's pose
 in the model frame or ``relative_to`` its parent link, and, where the SDF link frame is
 moved by a random offset ``T`` from the URDF's, the joint pose in the child link frame
-(``T^-1``) and the inertial pose in the moved link frame.
+(``T^-1``) and the inertial pose in the moved link frame; some axes are written
+``expressed_in="__model__"``.
 """
 
 from __future__ import annotations
@@ -259,7 +260,12 @@ def to_sdf(arm: RandomArm, seed: int = 0) -> str:
         if j.type != "fixed":
             lim = ("" if j.type == "continuous" else
                    f"<lower>{j.lower:.17g}</lower><upper>{j.upper:.17g}</upper>")
-            text += (f"<axis><xyz>{_vec(j.axis)}</xyz><limit>{lim}<effort>50</effort>"
+            if rng.uniform() < 0.3:     # the axis in the model frame instead of the joint's
+                xyz = (f'<xyz expressed_in="__model__">'
+                       f"{_vec(urdf_frame(j.child)[:3, :3] @ j.axis)}</xyz>")
+            else:
+                xyz = f"<xyz>{_vec(j.axis)}</xyz>"
+            text += (f"<axis>{xyz}<limit>{lim}<effort>50</effort>"
                      f"<velocity>4</velocity></limit></axis>")
         out.append(text + "</joint>")
     out += ["</model>", "</world>", "</sdf>"]

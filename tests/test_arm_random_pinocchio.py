@@ -7,7 +7,8 @@ written as URDF; the library's M(q), bias C(q, v) v + g(q) (``inverse_dynamics(q
 and inverse dynamics are compared with Pinocchio's ``crba``, ``nonLinearEffects`` and
 ``rnea`` from the same file at random states (1e-9 relative). The same arm written as SDF
 (its own pose conventions: ``relative_to``, the joint pose in the child frame, the inertial
-pose in a moved link frame; the world's gravity, zero for some) loads to the same dynamics,
+pose in a moved link frame, some axes in the model frame; the world's gravity, zero for
+some) loads to the same dynamics,
 and equals Pinocchio's with that gravity.
 """
 
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from random_arms import PinArm, random_arm, write
+from random_arms import PinArm, random_arm, to_sdf, write
 
 from scara_drake.arm import load_arm
 
@@ -54,6 +55,9 @@ def test_the_generator_covers_the_features():
     assert any(a.world_offset is not None for a in arms)
     assert any(not np.any(a.gravity) for a in arms) and any(np.any(a.gravity) for a in arms)
     assert all(np.all(np.abs(k.rpy) > 0) for a in arms for k in a.links if k.mass)
+    sdfs = [to_sdf(a, a.seed) for a in arms]
+    assert all(t.count("relative_to=") for t in sdfs[:4])
+    assert sum(t.count('expressed_in="__model__"') for t in sdfs) > 10
 
 
 @pytest.mark.parametrize("seed", SEEDS)
