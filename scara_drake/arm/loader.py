@@ -10,11 +10,18 @@ a serial arm fails here with a one-line ``ValueError`` naming the file and the e
   as Pinocchio's ``buildModel`` and MATLAB's ``importrobot``); an SDF model must be attached
   to ``world`` by a joint (SDFormat's convention: an unattached model is free); a URDF
   ``floating`` or ``planar`` joint is refused;
-* only revolute (URDF ``continuous`` too), prismatic and fixed joints;
+* only revolute (URDF ``continuous`` too), prismatic and fixed joints, and no used joint
+  that mimics another or is mimicked (``<mimic>``: Drake's continuous plant ignores it);
 * the moving joints form one chain (no branch), and ``joints=`` lies on it, base to tip;
 * every moving link (the child of a used joint) has an ``<inertial>`` with a positive mass
   and an ``<inertia>`` that writes ixx, iyy and izz (SDFormat would take 1 kg m^2 for each
   left out), positive principal moments that satisfy the triangle inequality;
+* a body welded to a moving link (merged into it) has a valid written inertial: no
+  negative moment, the triangle inequality, no zero mass with a non-zero inertia (Drake
+  would replace each with a made-up inertia and only warn), and in an SDF an
+  ``<inertial>`` with its mass and moments (SDFormat's defaults are 1 kg and 1 kg m^2;
+  a URDF part without one is massless, as in Pinocchio);
+* no moving link has SDFormat's ``<gravity>false</gravity>`` (Drake ignores it);
 * a joint's effort limit, where given, is a number (:mod:`.limits` reads it).
 
 Reflected rotor inertia (an actuator's ``drake:rotor_inertia`` and ``drake:gear_ratio``,
@@ -325,6 +332,87 @@ def _check_link(path: Path, body, xml_links: dict) -> None:
                     f"moments {moments.tolist()}")
 
 
+def _check_mimic(path: Path, root: ET.Element, used: set[str]) -> None:
+    """A joint that mimics another (URDF ``<mimic>``, SDF ``<axis><mimic>``) where either
+    is used: Drake's continuous plant ignores the coupler constraint it adds (M and the
+    inverse dynamics are those of free joints), and a locked follower would not follow."""
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        mimic = joint.find("axis/mimic") if mimic is None else mimic
+        if mimic is None:
+            continue
+        name, leader = joint.get("name"), mimic.get("joint")
+        if name in used or leader in used:
+            raise _fail(path, f"joint {name!r} mimics joint {leader!r} (<mimic>): coupled "
+                        f"joints are not supported (Drake's plant would treat them as "
+                        f"independent); remove the <mimic> or leave both out of joints=")
+
+
+def _check_link_gravity(path: Path, body, xml_links: dict) -> None:
+    """SDFormat's ``<link><gravity>false</gravity>`` (no gravity on the link): Drake applies
+    gravity to every body and only warns, so a moving link that has it is refused."""
+    element = xml_links.get(body.name())
+    flag = None if element is None else element.find("gravity")
+    if flag is not None and (flag.text or "").strip().lower() in ("false", "0"):
+        raise _fail(path, f"link {body.name()!r}: <gravity>false</gravity> (no gravity on "
+                    f"this link) is not supported: Drake applies gravity to every body; "
+                    f"remove it, or set the world's <gravity> to 0 0 0 for none at all")
+
+
+def _owner_link(plant: MultibodyPlant, body, links: tuple) -> object:
+    """The used joint's child ``body`` is welded (or held) to."""
+    parents = _parent_joint(plant)
+    ids = {b.index() for b in links}
+    b = body.index()
+    while b not in ids:
+        b = parents[b].parent_body().index()
+    return plant.get_body(b)
+
+
+def _check_welded(path: Path, body, owner, xml_links: dict) -> None:
+    """A body merged into the moving link ``owner``: its written inertial is what is merged.
+
+    Drake replaces an inertia that is not physically valid (a negative moment, the triangle
+    inequality broken, a zero mass with a non-zero inertia) by one of its own with only a
+    warning, and SDFormat gives a part without ``<inertial>`` (or without its mass or
+    moments) 1 kg and 1 kg m^2; URDF (and Pinocchio) take it massless. Each of them would
+    change the merged link silently, so they are refused."""
+    element = xml_links.get(body.name())
+    if element is None:
+        return
+    where = f"link {body.name()!r} (welded to the moving link {owner.name()!r})"
+    sdf = path.suffix.lower() == ".sdf"
+    if element.find("inertial") is None:
+        if sdf:
+            raise _fail(path, f"{where} has no <inertial>: SDFormat takes 1 kg and 1 kg m^2 "
+                        f"for it (URDF: massless); write its <inertial> (<mass>0</mass> "
+                        f"and a zero <inertia> for a massless part)")
+        return
+    mass = _xml_mass(path, element)
+    if mass is None:
+        raise _fail(path, f"{where}: its <inertial> has no <mass> (SDFormat takes 1 kg)")
+    missing = _unwritten_moments(element)
+    if missing:
+        raise _fail(path, f"{where}: its <inertial> does not give {', '.join(missing)} "
+                    f"(SDFormat would take 1 kg m^2 for each, URDF 0)")
+    written = _xml_inertia(element)
+    if written is None:
+        return
+    if mass == 0.0:
+        if np.any(written != 0.0):
+            raise _fail(path, f"{where}: mass 0 with a non-zero inertia "
+                        f"{np.diag(written).tolist()} (Drake would replace it)")
+        return
+    moments = np.linalg.eigvalsh(written)
+    tol = 1e-12 * max(float(np.max(np.abs(moments))), 1e-300)
+    if moments[0] < -tol:
+        raise _fail(path, f"{where}: inertia must be positive semi-definite, principal "
+                    f"moments {moments.tolist()}")
+    if moments[0] + moments[1] < moments[2] - tol:
+        raise _fail(path, f"{where}: inertia breaks the triangle inequality, principal "
+                    f"moments {moments.tolist()}")
+
+
 def load_chain(path: str | os.PathLike, joints: tuple[str, ...] | None = None) -> Chain:
     """Parse and check ``path`` (see the module docstring); ``joints``: names base to tip."""
     p = _check_file(path)
@@ -335,11 +423,17 @@ def load_chain(path: str | os.PathLike, joints: tuple[str, ...] | None = None) -
     ordered = _chain(plant, p) if joints is None else _chain_with_branches(plant, p, joints)
     if not ordered:
         raise _fail(p, "has no revolute or prismatic joint")
+    _check_mimic(p, root, {j.name() for j in ordered})
     links = tuple(j.child_body() for j in ordered)
     xml_links = _xml_links(p, root)
     for body in links:
         _check_link(p, body, xml_links)
     bodies = tuple(_moving_bodies(plant, ordered[0]))
+    used = {b.index() for b in links}
+    for body in bodies:
+        _check_link_gravity(p, body, xml_links)
+        if body.index() not in used:
+            _check_welded(p, body, _owner_link(plant, body, links), xml_links)
     context = plant.CreateDefaultContext()
     return Chain(path=p, plant=plant, joints=tuple(ordered), bodies=bodies, links=links,
                  q_default=np.array(plant.GetPositions(context)),
