@@ -472,3 +472,43 @@ def test_autodiff_state_with_some_plain_float_entries(small):
     G[1:3] = 0.0
     np.testing.assert_allclose(ExtractValue(out).ravel(), tau, rtol=1e-12)
     np.testing.assert_allclose(ExtractGradient(out), J @ G, rtol=1e-12, atol=1e-15)
+
+
+# -- the session's refusals (46bf838), their messages in full ----------------------------
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(n_samples=9), "n_samples must be an integer >= 10, got 9"),
+    (dict(harmonics=0), "harmonics must be an integer >= 1, got 0"),
+    (dict(samples_per_trajectory=0), "samples_per_trajectory must be an integer >= 1, got 0"),
+    (dict(samples_per_trajectory=2.0), "samples_per_trajectory must be an integer >= 1, "
+                                       "got 2.0"),
+    (dict(qd_max=0.0), "qd_max must be a finite number > 0, got 0.0"),
+    (dict(qdd_max=None), "qdd_max must be a finite number > 0, got None"),
+    (dict(base_frequency_hz=[0.2]), "base_frequency_hz must be a finite number > 0, "
+                                    "got [0.2]"),
+    (dict(torque_noise_nm=-0.1), "torque_noise_nm must be a finite number >= 0, got -0.1"),
+    (dict(torque_noise_nm=None), "torque_noise_nm must be a finite number >= 0, got None"),
+])
+def test_excitation_refusals_name_the_value_and_the_bound(kwargs, message):
+    """float(None) / float([0.2]) raise TypeError: the same ValueError as a bad number."""
+    with pytest.raises(ValueError) as info:
+        excitation_data(None, **{"n_samples": 20, "seed": 0, **kwargs})
+    assert str(info.value) == message
+
+
+def test_one_sample_per_trajectory_is_a_trajectory_per_sample():
+    """samples_per_trajectory = 1 is allowed (the least): 12 trajectories of one random
+    instant each, every sample within the velocity and acceleration bounds."""
+    d = excitation_data(None, n_samples=12, seed=4, samples_per_trajectory=1, qd_max=1.5,
+                        qdd_max=2.5)
+    assert len(d) == 12
+    assert np.abs(d.qd).max() <= 1.5 + 1e-12 and np.abs(d.qdd).max() <= 2.5 + 1e-12
+    assert len(np.unique(d.q[:, 0])) == 12              # 12 offsets, one per trajectory
+
+
+def test_predict_refuses_a_non_finite_state_in_full(small):
+    _, model = small
+    z = np.zeros(3)
+    for bad in ((z, np.array([0.0, np.inf, 0.0]), z), (z, z, np.array([np.nan, 0.0, 0.0]))):
+        with pytest.raises(ValueError) as info:
+            model.predict(*bad)
+        assert str(info.value) == "LSSVM.predict: q, qd, qdd must be finite"
