@@ -15,7 +15,7 @@ from scara_drake import MoveSequence, build_closed_loop, simulate
 from scara_drake.simulation import SimulationStatus
 
 WP = [[0.0, 0.0, 0.0], [1.0, 0.5, 0.5], [1.0, 0.5, 0.6]]
-THR = 50 * 2 * math.pi / 4e6                   # Table 6.4's 50 counts of a 4e6-count encoder
+THR = 8e-5                                      # Table 6.4's band (section 6.4)
 JOINTS = ("shoulder", "elbow", "wrist")
 
 
@@ -118,7 +118,7 @@ def test_moving_is_either_the_velocity_or_the_acceleration_and_the_window_ends_b
     mine = _with(r, motion=SimpleNamespace(
         commanded_velocity_zero_time=lambda: stops[:1]), signals=sig)
     want = _own(mine, stops[:1], [float(r.t[k])])
-    assert want[0]["shoulder"][0] < 0.1 and want[0]["shoulder"][1] == pytest.approx(0.171,
+    assert want[0]["shoulder"][0] < 0.1 and want[0]["shoulder"][1] == pytest.approx(0.169,
                                                                                     abs=1e-9)
     _check(mine.stop_metrics(), want)
     # a second stop (after K + 1): its window begins on that sample, K included
@@ -194,5 +194,5 @@ def test_the_stop_sample_itself_never_ends_its_window(run):
     ends = [_first_moving_after(mine, stops[0]), _first_moving_after(mine, stops[1])]
     assert ends == [_first_moving_after(r, stops[0]), math.inf]
     want = _own(mine, stops, ends)
-    assert want[0]["shoulder"][1] == pytest.approx(0.171, abs=1e-9)
+    assert want[0]["shoulder"][1] == pytest.approx(0.169, abs=1e-9)
     _check(mine.stop_metrics(), want)
