@@ -29,6 +29,7 @@ from ..arm import Arm
 from ..configurations import CONFIGURATIONS as _CONFIGURATIONS
 from ..diagrams import fused_outer_loop
 from ..gains import DECENTRALIZED_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ, OuterLoopGains
+from ..loop_config import HardwareConfig
 from ..lti.hold import sampled_plant
 from ..lti.linearize import linearize_continuous
 from ..lti.minimal import DEFAULT_RTOL
@@ -312,7 +313,8 @@ def resonance_grid(plant: LinearModel, f_max: float, n: int = 800) -> np.ndarray
 
 
 def _sampled_loop_plant(q, coupled: bool, plant_params, model_params, flexible, T: float,
-                        delay_s: float, freqs_hz) -> tuple[LinearModel, np.ndarray, np.ndarray]:
+                        delay_s: float, freqs_hz, dac_gain: tuple[float, ...] | None = None
+                        ) -> tuple[LinearModel, np.ndarray, np.ndarray]:
     """The loop's plant P (behind ZOH + delay), its frequency grid and P's FRF on it.
 
     P does not depend on the gains: tuning (:func:`tune`) asks for the same configuration's
@@ -323,9 +325,10 @@ def _sampled_loop_plant(q, coupled: bool, plant_params, model_params, flexible, 
     qt = tuple(float(x) for x in np.asarray(q, dtype=float).ravel())
     try:
         cached = _cached_loop_plant(qt, coupled, plant_params, model_params, flexible, T,
-                                    delay_s)
+                                    delay_s, dac_gain)
     except TypeError:                        # an unhashable argument (a FlexibleModel)
-        cached = _loop_plant(qt, coupled, plant_params, model_params, flexible, T, delay_s)
+        cached = _loop_plant(qt, coupled, plant_params, model_params, flexible, T, delay_s,
+                             dac_gain)
     P, f, Pf = cached
     if freqs_hz is None:
         return P, f.copy(), Pf
@@ -334,12 +337,16 @@ def _sampled_loop_plant(q, coupled: bool, plant_params, model_params, flexible, 
 
 
 def _loop_plant(q: tuple, coupled: bool, plant_params, model_params, flexible, T: float,
-                delay_s: float) -> tuple[LinearModel, np.ndarray, np.ndarray]:
+                delay_s: float, dac_gain: tuple[float, ...] | None = None
+                ) -> tuple[LinearModel, np.ndarray, np.ndarray]:
     if coupled:
         Pc = coupled_plant(q, plant_params=plant_params, flexible=flexible)
+        if dac_gain is not None:             # the amplifier delivers g * tau
+            g = np.diag(dac_gain)
+            Pc = LinearModel(Pc.A, Pc.B @ g, Pc.C, Pc.D @ g)
     else:
         Pc = decoupled_plant(q, plant_params=plant_params, model_params=model_params,
-                             flexible=flexible)
+                             flexible=flexible, dac_gain=dac_gain)
     f = resonance_grid(Pc, 0.5 / T * 0.999)
     P = sampled_plant(Pc, T, delay_s)
     Pf = P.frf(f)
@@ -357,6 +364,18 @@ def _diagonal_loop(P: LinearModel, C: LinearModel):
     return L_at
 
 
+def _dac_gain(controller: Any, amplifier: Any) -> tuple[float, ...] | None:
+    """Ktau2dac_controller / Ktau2dac_amplifier per joint (None: the same scale), both
+    checked as :class:`~scara_drake.loop_config.HardwareConfig` checks them."""
+    kw = {} if controller is None else {"ktau2dac_controller": controller}
+    hw = HardwareConfig(ktau2dac_amplifier=amplifier, **kw)
+    if hw.ktau2dac_amplifier is None:
+        return None
+    g = tuple(float(c / a) for c, a in zip(hw.ktau2dac_controller, hw.ktau2dac_amplifier,
+                                           strict=True))
+    return None if g == (1.0, 1.0, 1.0) else g
+
+
 @renamed_keyword("structure", "outer_loop")
 def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
               gains: Any = None,
@@ -366,7 +385,10 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
               delay_s: float = constants.COMPUTATION_DELAY_S,
               freqs_hz: Sequence[float] | None = None,
               hardware: ArmHardware | None = None,
-              solve_crossings: bool = True) -> LoopAnalysis | ArmLoopAnalysis:
+              solve_crossings: bool = True,
+              ktau2dac_controller: Sequence[float] | None = None,
+              ktau2dac_amplifier: Sequence[float] | None = None
+              ) -> LoopAnalysis | ArmLoopAnalysis:
     """The exact sampled-data open loop of an outer loop (``outer_loop``) at configuration q.
 
     L(z) = -C(z) P(z): P is the decoupled plant (u -> q; for "decentralized" the coupled
@@ -397,6 +419,13 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
     function, returns no OuterLoopPorts or holds a block that cannot be linearised is a
     ValueError naming it, and so is one on an Arm.
 
+    ``ktau2dac_amplifier`` (and ``ktau2dac_controller``, default Table 6.3's): the DAC scales
+    of :func:`scara_drake.build_closed_loop`'s keywords of the same names (Tables 6.2-6.3):
+    where they differ the amplifier delivers Ktau2dac_controller / Ktau2dac_amplifier of
+    each commanded torque, and P carries that gain (``decoupled_plant``'s ``dac_gain``; the
+    coupled plant's inputs for "decentralized"). ``calibration.twin_loop_options()`` gives
+    the twin's with its plant, model and flexible modes.
+
     With ``plant_params`` (or ``model_params``) an :class:`~scara_drake.arm.Arm` (issue
     23): :func:`scara_drake.analysis.arm_loops.arm_open_loop`, the loop of ``outer_loop``
     (None: "pd"; "pd_lowpass", "observer_corrector") on the rigid arm, ``gains`` ArmGains
@@ -409,10 +438,11 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
         _refuse_wiring_on_arm(outer_loop)
         if flexible not in (True, False, None) \
                 or sample_rate_hz != constants.SERVO_RATE_HZ \
-                or delay_s != constants.COMPUTATION_DELAY_S:
+                or delay_s != constants.COMPUTATION_DELAY_S \
+                or ktau2dac_controller is not None or ktau2dac_amplifier is not None:
             raise ValueError("an Arm's open loop is on its rigid model: pass "
                              "hardware=ArmHardware(...), not the SCARA's flexible, "
-                             "sample_rate_hz or delay_s")
+                             "sample_rate_hz, delay_s or ktau2dac_controller / _amplifier")
         plant = plant_params if plant_params is not None else model_params
         return arm_open_loop(plant, q, model=model_params, gains=gains, hardware=hardware,
                              freqs_hz=freqs_hz,
@@ -441,8 +471,9 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
         raise ValueError(f"freqs_hz must lie at or below the Nyquist frequency "
                          f"{0.5 * rate:g} Hz of the {rate:g} Hz loop, got up to "
                          f"{np.max(top):g} Hz")
+    g = _dac_gain(ktau2dac_controller, ktau2dac_amplifier)
     P, f, Pf = _sampled_loop_plant(q, outer_loop == "decentralized", plant_params,
-                                   model_params, flexible, T, tc, freqs_hz)
+                                   model_params, flexible, T, tc, freqs_hz, g)
     if custom:                               # the user's wiring, linearised (wiring.py)
         C, outer_loop = wiring_controller(outer_loop, gains, T), wiring_name(outer_loop)
     else:

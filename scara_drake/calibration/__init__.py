@@ -10,7 +10,7 @@ report's measurements, judged on the rest.
 * :mod:`.multistart`: :func:`fit_multistart` (the fit from seeded Latin-hypercube starts);
 * :mod:`.crossval`: :func:`cross_validate` (leave-one-experiment-out, over prior weights);
 * :mod:`.twin`: :func:`twin_options`, the shipped fit (``twin.toml``) as build_closed_loop
-  keyword arguments.
+  keyword arguments; :func:`twin_loop_options`, as ``analysis.open_loop``'s.
 """
 
 from .crossval import CrossValidation, cross_validate, experiment_folds
@@ -31,12 +31,20 @@ from .targets import (
     tune_twin,
     two_link_motion,
 )
-from .twin import TWIN_FILE, load_twin, options_for, twin_config, twin_options, twin_values
+from .twin import (
+    TWIN_FILE,
+    load_twin,
+    options_for,
+    twin_config,
+    twin_loop_options,
+    twin_options,
+    twin_values,
+)
 
 __all__ = ["ALL_TARGETS", "DEFAULT_FIT_EFFECTS", "EFFECTS", "FIT_TARGETS", "OPTIONAL_EFFECTS",
            "TWIN_FILE", "VALIDATION_TARGETS", "CrossValidation", "Effect", "FitResult",
            "Target", "check_available", "cross_validate", "evaluate", "experiment_folds",
            "fit", "fit_multistart", "friction_available", "load_twin", "options_for",
            "random_starts", "residual", "residual_table", "run_j2", "run_motion",
-           "settling_times", "targets_named", "tune_twin", "twin_config", "twin_options",
-           "twin_values", "two_link_motion"]
+           "settling_times", "targets_named", "tune_twin", "twin_config", "twin_loop_options",
+           "twin_options", "twin_values", "two_link_motion"]

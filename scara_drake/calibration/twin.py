@@ -38,8 +38,8 @@ from ..systems.friction import JointFriction, bristle_for_arm
 from ..systems.stiffness import JointStiffness
 from .effects import BLENDED_PLANTS, EFFECTS, check_available, friction_cap
 
-__all__ = ["TWIN_FILE", "load_twin", "options_for", "twin_config", "twin_options",
-           "twin_values", "write_twin"]
+__all__ = ["TWIN_FILE", "load_twin", "options_for", "twin_config", "twin_loop_options",
+           "twin_options", "twin_values", "write_twin"]
 
 #: The fitted twin shipped with the package.
 TWIN_FILE = Path(__file__).with_name("twin.toml")
@@ -182,6 +182,17 @@ def twin_values() -> dict[str, float]:
 def twin_options() -> dict[str, Any]:
     """``build_closed_loop`` keyword arguments of the shipped, fitted twin."""
     return options_for(twin_values())
+
+
+def twin_loop_options() -> dict[str, Any]:
+    """:func:`scara_drake.analysis.open_loop` (and ``check_requirements``) keyword arguments
+    of the shipped twin: its plant, decoupler model, flexible modes and the amplifier's
+    Ktau2dac (:func:`twin_options` without the friction and the wires, which are no linear
+    loop elements; Table I on the twin, :func:`~scara_drake.calibration.tune_twin`, leaves
+    them out too)."""
+    opts = twin_options()
+    return {k: opts[k] for k in ("plant_params", "model_params", "flexible",
+                                 "ktau2dac_amplifier")}
 
 
 def twin_config(outer_loop: str = "pd", motion: Any = 7, **kw: Any) -> LoopConfig:
