@@ -41,6 +41,7 @@ from ..constants import (
     RAD_PER_COUNT,
     SERVO_PERIOD_S,
 )
+from ..validators import number_or_nan
 from .plant import scara_indices
 
 __all__ = [
@@ -56,16 +57,10 @@ __all__ = [
 def check_period(period: float, name: str = "period") -> float:
     """``period`` as a positive finite float [s]; ValueError naming it otherwise.
 
-    A string ("1e-3") or a bool is refused too: ``float("1e-3")`` would take it, so a
-    period read from a text field reached the builders unconverted and silently worked
-    in one place while failing in the next."""
-    if isinstance(period, bool | str | bytes):
-        p = math.nan
-    else:
-        try:
-            p = float(period)
-        except (TypeError, ValueError):
-            p = math.nan
+    A string ("1e-3") or a bool is refused too (:func:`scara_drake.validators.number_or_nan`):
+    ``float("1e-3")`` would take it, so a period read from a text field reached the builders
+    unconverted and silently worked in one place while failing in the next."""
+    p = number_or_nan(period)
     if not math.isfinite(p) or p <= 0.0:
         raise ValueError(f"{name} must be a positive number of seconds, got {period!r}")
     return p
@@ -230,23 +225,13 @@ def make_latched_delay(delay_s: float, period: float, size: int = 3, *,
     this is exactly ZOH(s) e^(-s Tc).
     """
     T = check_period(period)
-    tc = _delay(delay_s)
+    tc = number_or_nan(delay_s)
     if not math.isfinite(tc) or tc <= 0.0 or tc >= T:
         raise ValueError(
             f"delay_s must lie in (0, period = {T:g} s) for the delay block, got {delay_s!r} "
             "(a zero delay needs no block; delays of a whole sample or more are not supported)"
         )
     return make_zoh(T, size, offset=tc, name=name)
-
-
-def _delay(delay_s) -> float:
-    """``delay_s`` as a float, NaN for what is no number (a string included)."""
-    if isinstance(delay_s, bool | str | bytes):
-        return math.nan
-    try:
-        return float(delay_s)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def make_delay(plant: MultibodyPlant, *, delay_s: float, period: float = SERVO_PERIOD_S,
@@ -274,7 +259,7 @@ def make_delay(plant: MultibodyPlant, *, delay_s: float, period: float = SERVO_P
     ``q_link`` (encoder-side angle, rigid + flexible [rad]), ``q_true`` (rigid angle at the
     sample [rad]) and ``qd_true`` (rigid velocity at the sample [rad/s]).
     """
-    tc = _delay(delay_s)
+    tc = number_or_nan(delay_s)
     if not (math.isfinite(tc) and tc >= 0.0):
         raise ValueError(f"delay_s must be a non-negative number of seconds, got {delay_s!r}")
     T = check_period(period)
