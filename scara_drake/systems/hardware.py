@@ -66,6 +66,21 @@ def check_period(period: float, name: str = "period") -> float:
     return p
 
 
+def check_read_back_delay(delay_s: float, period: float, read_back: str) -> float:
+    """``delay_s`` = Tc [s] as a float in [0, T) for a block that reads the state back Tc
+    before the actuation instant (``read_back`` says how, for the message); ValueError
+    naming it otherwise: no number (text and bools included), negative, or a period or
+    more (the read-back assumes the input held over the last period)."""
+    tc = number_or_nan(delay_s)
+    if not (math.isfinite(tc) and tc >= 0.0):
+        raise ValueError(f"delay_s must be a non-negative number of seconds, got {delay_s!r}")
+    T = check_period(period)
+    if tc >= T:
+        raise ValueError(f"delay_s = {tc:g} s must lie below the servo period = {T:g} s: "
+                         f"{read_back} (a delay of a period or more is not supported)")
+    return tc
+
+
 def _size(size) -> int:
     """``size`` as a positive int, else a ValueError naming it (Drake's own check of a
     non-positive size is an assertion that ends the process, SystemExit)."""
@@ -259,14 +274,8 @@ def make_delay(plant: MultibodyPlant, *, delay_s: float, period: float = SERVO_P
     ``q_link`` (encoder-side angle, rigid + flexible [rad]), ``q_true`` (rigid angle at the
     sample [rad]) and ``qd_true`` (rigid velocity at the sample [rad/s]).
     """
-    tc = number_or_nan(delay_s)
-    if not (math.isfinite(tc) and tc >= 0.0):
-        raise ValueError(f"delay_s must be a non-negative number of seconds, got {delay_s!r}")
-    T = check_period(period)
-    if tc >= T:
-        raise ValueError(f"delay_s = {tc:g} s must lie below the servo period = {T:g} s: "
-                         "the encoder read-back q - Tc v + Tc^2/2 a assumes the torque held "
-                         "over the last period (a delay of a period or more is not supported)")
+    tc = check_read_back_delay(delay_s, period, "the encoder read-back q - Tc v + Tc^2/2 a "
+                               "assumes the torque held over the last period")
     ix = scara_indices(plant)
     nq, nv = plant.num_positions(), plant.num_velocities()
     names, sizes = ["state"], [nq + nv]

@@ -16,7 +16,6 @@ vertical axis: ``vertical_dac``, ``vertical_zoh``, ``vertical_delay``, ...).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -32,8 +31,7 @@ from pydrake.systems.primitives import (
 )
 
 from ..constants import SERVO_PERIOD_S
-from ..validators import number_or_nan
-from .hardware import check_period, make_dac, make_quantizer, make_zoh
+from .hardware import check_read_back_delay, make_dac, make_quantizer, make_zoh
 
 __all__ = ["add_axis_sample", "add_encoder", "add_held_dac", "add_logger"]
 
@@ -76,14 +74,8 @@ def add_axis_sample(builder: DiagramBuilder, plant: MultibodyPlant, *, q_index: 
     make_delay` requires it of the revolute joints; a longer delay (or a delay that is no
     number, text included) is a ValueError.
     """
-    tc = number_or_nan(delay_s)
-    if not (math.isfinite(tc) and tc >= 0.0):
-        raise ValueError(f"delay_s must be a non-negative number of seconds, got {delay_s!r}")
-    T = check_period(period)
-    if tc >= T:
-        raise ValueError(f"delay_s = {tc:g} s must lie below the servo period = {T:g} s: "
-                         "the read-back z - Tc z' + Tc^2/2 z'' assumes the force held over "
-                         "the last period (a delay of a period or more is not supported)")
+    tc = check_read_back_delay(delay_s, period, "the read-back z - Tc z' + Tc^2/2 z'' "
+                               "assumes the force held over the last period")
     nq, nv = plant.num_positions(), plant.num_velocities()
     G = np.zeros((3, nq + nv + nv))
     G[0, q_index] = 1.0
