@@ -702,7 +702,9 @@ def check_requirements(outer_loop: str | Callable, gains: OuterLoopGains | None 
     "pd_lowpass" or "observer_corrector",
     ``gains`` ArmGains or None, ``configurations`` required, ``kw`` ``hardware`` and
     ``n_freqs``): :func:`scara_drake.analysis.arm_loops.arm_check_requirements`.
-    ValueError for a ``min_bandwidth_hz`` that is not a positive number.
+    ``kw``: :func:`open_loop`'s keywords except ``model_params`` (a ValueError: the model
+    is each configuration's worst case). ValueError for a ``min_bandwidth_hz`` that is not
+    a positive number.
     """
     try:
         bw_floor = math.nan if isinstance(min_bandwidth_hz, bool | str) \
@@ -725,6 +727,11 @@ def check_requirements(outer_loop: str | Callable, gains: OuterLoopGains | None 
         return arm_check_requirements(plant_params, configurations, error=error, gains=gains,
                                       min_bandwidth_hz=min_bandwidth_hz, freq_hz=freq_hz,
                                       outer_loop=outer_loop, **kw)
+    if "model_params" in kw:
+        raise ValueError("check_requirements: model_params is not an option: each "
+                         "configuration's decoupler model is the worst case of error= around "
+                         "plant_params (App. G); leave it out (e.g. of "
+                         "calibration.twin_loop_options())")
     configs = CONFIGURATIONS if configurations is None else configurations
     p = ScaraParameters.nominal() if plant_params is None else plant_params
     worst_margin, worst_cfg = math.inf, ""

@@ -185,11 +185,12 @@ def twin_options() -> dict[str, Any]:
 
 
 def twin_loop_options() -> dict[str, Any]:
-    """:func:`scara_drake.analysis.open_loop` (and ``check_requirements``) keyword arguments
-    of the shipped twin: its plant, decoupler model, flexible modes and the amplifier's
-    Ktau2dac (:func:`twin_options` without the friction and the wires, which are no linear
-    loop elements; Table I on the twin, :func:`~scara_drake.calibration.tune_twin`, leaves
-    them out too)."""
+    """:func:`scara_drake.analysis.open_loop` keyword arguments of the shipped twin: its
+    plant, decoupler model, flexible modes and the amplifier's Ktau2dac (:func:`twin_options`
+    without the friction and the wires, which are no linear loop elements; Table I on the
+    twin, :func:`~scara_drake.calibration.tune_twin`, leaves them out too).
+    ``analysis.check_requirements`` takes them without ``model_params`` (its decoupler
+    model is each configuration's worst case around ``plant_params``; given, a ValueError)."""
     opts = twin_options()
     return {k: opts[k] for k in ("plant_params", "model_params", "flexible",
                                  "ktau2dac_amplifier")}

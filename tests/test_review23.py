@@ -1,0 +1,28 @@
+"""Review 23: today's changes read against the code (twin loop options, the band's wording,
+make_zoh's offset)."""
+
+from __future__ import annotations
+
+import pytest
+
+from scara_drake import calibration
+from scara_drake.analysis import check_requirements
+
+
+def test_check_requirements_names_model_params_from_the_twins_loop_options():
+    """twin_loop_options() carries model_params, which check_requirements builds itself (the
+    worst case around plant_params): README and the docstring said it took them, and it
+    failed with TypeError 'got multiple values for keyword argument model_params'."""
+    opts = calibration.twin_loop_options()
+    with pytest.raises(ValueError, match="model_params"):
+        check_requirements("pd", configurations={"folded": [0, 0, 0]}, **opts)
+
+
+def test_check_requirements_takes_the_twins_loop_options_without_model_params():
+    """What README says: the twin's plant, flexible modes and amplifier gain reach the loop."""
+    opts = {k: v for k, v in calibration.twin_loop_options().items() if k != "model_params"}
+    cfg = {"folded": [0.0, 0.0, 0.0]}
+    twin = check_requirements("pd_lowpass", configurations=cfg, **opts)
+    no_amp = {k: v for k, v in opts.items() if k != "ktau2dac_amplifier"}
+    other = check_requirements("pd_lowpass", configurations=cfg, **no_amp)
+    assert twin.min_bandwidth_hz != pytest.approx(other.min_bandwidth_hz, rel=1e-6)
