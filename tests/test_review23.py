@@ -26,3 +26,26 @@ def test_check_requirements_takes_the_twins_loop_options_without_model_params():
     no_amp = {k: v for k, v in opts.items() if k != "ktau2dac_amplifier"}
     other = check_requirements("pd_lowpass", configurations=cfg, **no_amp)
     assert twin.min_bandwidth_hz != pytest.approx(other.min_bandwidth_hz, rel=1e-6)
+
+
+def test_the_band_is_worded_as_the_code_measures_it():
+    """The settling band is |e| < 8e-5 rad (scara_drake/settling.py): on the report's encoder
+    |e| <= 50 counts. '|e| < 50 counts' / 'below 50 (encoder) counts' leave a joint resting
+    on 50 counts outside, which the code counts inside; they may only appear as history
+    (the former measure). Before: trajectory/profiles.py, studies/time_domain.py's printed
+    note, testing's assert_tracks and docs/calibration.md ('metrics() still uses')."""
+    import re
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    files = [root / "README.md", *sorted((root / "docs").glob("*.md")),
+             *sorted((root / "scara_drake").rglob("*.py"))]
+    wrong = re.compile(r"(\|e\| <|below|stays <) 50 (encoder )?counts")
+    history = re.compile(r"until 20\d\d|former|took|\bwas\b", re.I)
+    bad = []
+    for path in files:
+        lines = path.read_text().splitlines()
+        for k, line in enumerate(lines):
+            # a hit's sentence may start on the line before (wrapped text)
+            if wrong.search(line) and not history.search(lines[k - 1] + line):
+                bad.append(f"{path.relative_to(root)}:{k + 1}: {line.strip()}")
+    assert not bad, "\n".join(bad)

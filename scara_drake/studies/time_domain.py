@@ -92,7 +92,7 @@ def table_6_4(motions: Iterable[int] = range(1, 9), *, gains=FINAL_GAINS,
         "resonances are unknown, so the comparison is of magnitude and ranking: motion 7 "
         "(all axes, folded to extended) has the largest errors in both.",
         "Settling time: from the instant the commanded velocity becomes zero until |e| stays "
-        "below 50 counts (8e-5 rad).",
+        "below 8e-5 rad (at most 50 counts on the report's encoder).",
     ]
     return Study("table_6_4", "Table 6.4: max dynamic error [counts] and settling time [ms]",
                  header, rows, notes, runs)

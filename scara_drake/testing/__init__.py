@@ -272,12 +272,13 @@ def assert_tracks(result: SimulationResult, *, max_error_rad: Any = None,
     * max |e| <= ``max_error_rad`` [rad] and <= ``max_error_counts`` [encoder counts], with
       e = q_ref - q the measured dynamic error of Tables 4.1 and 6.4;
     * the settling time <= ``settling_time_s`` [s], by Table 6.4's definition: from the
-      moment the commanded velocity becomes zero until |e| stays below 50 encoder counts
-      (8e-5 rad) for the rest of the record. A joint still outside the band at the end of
-      the record fails (simulate longer with ``simulate(loop, duration=...)``). With
-      several stops (a MoveSequence) it is the LAST one (``SimulationResult.metrics``,
-      :func:`scara_drake.simulation.settling_start`): the settling after earlier stops is
-      not bounded (simulate each move on its own for that).
+      moment the commanded velocity becomes zero until |e| stays below 8e-5 rad (on the
+      report's encoder at most 50 counts) for the rest of the record. A joint still outside
+      the band at the end of the record fails (simulate longer with
+      ``simulate(loop, duration=...)``). With several stops (a MoveSequence) it is the
+      LAST one (``SimulationResult.metrics``, :func:`scara_drake.simulation.settling_start`):
+      the settling after earlier stops is not bounded (simulate each move on its own for
+      that).
 
     Each bound is None (not checked), one number for every joint, three numbers (shoulder,
     elbow, wrist) or a mapping ``{"elbow": 1e-3}``. With no bound only the completed status
