@@ -49,3 +49,14 @@ def test_the_band_is_worded_as_the_code_measures_it():
             if wrong.search(line) and not history.search(lines[k - 1] + line):
                 bad.append(f"{path.relative_to(root)}:{k + 1}: {line.strip()}")
     assert not bad, "\n".join(bad)
+
+
+@pytest.mark.xfail(strict=True, reason="review 23: make_zoh converts offset with float(), "
+                   "not validators.number_or_nan as check_period and the delays do: text, "
+                   "bytes and a bool are taken (True is a 1 s first latch); hardware.py is "
+                   "the mutation run's")
+@pytest.mark.parametrize("offset", ["1e-4", b"1e-4", True])
+def test_make_zoh_refuses_an_offset_given_as_text_or_a_bool(offset):
+    from scara_drake.systems.hardware import make_zoh
+    with pytest.raises(ValueError, match="offset"):
+        make_zoh(1e-3, offset=offset)
