@@ -51,10 +51,8 @@ def test_the_band_is_worded_as_the_code_measures_it():
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.xfail(strict=True, reason="review 23: make_zoh converts offset with float(), "
-                   "not validators.number_or_nan as check_period and the delays do: text, "
-                   "bytes and a bool are taken (True is a 1 s first latch); hardware.py is "
-                   "the mutation run's")
+# review 23: make_zoh converted offset with float(), not validators.number_or_nan as
+# check_period and the delays do: text, bytes and a bool were taken (True: a 1 s first latch)
 @pytest.mark.parametrize("offset", ["1e-4", b"1e-4", True])
 def test_make_zoh_refuses_an_offset_given_as_text_or_a_bool(offset):
     from scara_drake.systems.hardware import make_zoh

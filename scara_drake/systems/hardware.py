@@ -219,10 +219,7 @@ def make_zoh(period: float, size: int = 3, *, offset: float = 0.0,
     positive integer or an offset that is not a finite non-negative number of seconds
     (Drake's own checks end the process)."""
     T, n = check_period(period), _size(size)
-    try:
-        off = float(offset)
-    except (TypeError, ValueError):
-        off = math.nan
+    off = number_or_nan(offset)                  # text and bools too (True: a 1 s latch)
     if not (math.isfinite(off) and off >= 0.0):
         raise ValueError(f"offset must be a finite non-negative number of seconds, "
                          f"got {offset!r}")
