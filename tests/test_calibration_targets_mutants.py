@@ -82,7 +82,7 @@ _MOVE = PointToPoint((0.0,) * 3, (0.1,) * 3, 10.0, 10.0, time_grid=1e-3)   # sto
 def _record(met, settling):
     """A fake result: ``metrics()`` gives ``met``; its error record (60 counts until the stop
     plus ``settling[j]`` s, then 0; None: 60 counts to the end) gives the settling times
-    (since 2026-12-26 the twin's own measure, tg.settling_times, reads the record)."""
+    (since 2026-12-25 the twin's own measure, tg.settling_times, reads the record)."""
     t = np.arange(0.0, 1.5, 1e-3)
     e = np.empty((t.size, 3))
     for j, st in enumerate(settling):
