@@ -27,7 +27,6 @@ from scara_drake.identification import closed_loop_frf, identify_closed_loop
 T = 1e-3
 Q = np.array([0.4, 1.1, -0.7])
 F = np.array([8.0, 20.0, 60.0, 150.0])
-XF_SPECTRAL = pytest.mark.xfail(strict=True, reason="audit 11: spectral.py refuses these")
 XF_CLOSED = pytest.mark.xfail(strict=True, reason="audit 11: closed_loop_frf refuses these")
 
 
@@ -81,7 +80,6 @@ def test_spectral_seeded_runs_reproduce_and_seeds_differ():
     assert a.max_deviation_rad == b.max_deviation_rad != c.max_deviation_rad
 
 
-@XF_SPECTRAL
 @pytest.mark.parametrize("input_joint", [None, 1])
 @pytest.mark.parametrize("duration", [0.256, 0.2565])
 def test_spectral_refuses_a_record_shorter_than_a_segment_with_settle_zero(duration,
@@ -93,8 +91,7 @@ def test_spectral_refuses_a_record_shorter_than_a_segment_with_settle_zero(durat
                                              nperseg=256, input_joint=input_joint)
 
 
-@XF_SPECTRAL
-@pytest.mark.parametrize("duration", [0.4, 0.6])
+@pytest.mark.parametrize("duration", [0.4, 0.5])
 def test_spectral_mimo_refuses_fewer_segments_than_excited_inputs(duration):
     # all three inputs excited: Phi_uv is 3 x 3 of rank <= n_segments, so 1 or 2 segments
     # made numpy raise "Singular matrix" (or gave an ill-conditioned solve) after the run
@@ -103,7 +100,6 @@ def test_spectral_mimo_refuses_fewer_segments_than_excited_inputs(duration):
                                              nperseg=256)
 
 
-@XF_SPECTRAL
 @pytest.mark.parametrize("seed", [math.nan, "a", None, math.inf])
 def test_spectral_bad_seed_is_refused_by_name(seed):
     with pytest.raises(ValueError, match=r"^seed must be an integer"):
@@ -111,7 +107,6 @@ def test_spectral_bad_seed_is_refused_by_name(seed):
                                              nperseg=256, seed=seed)
 
 
-@XF_SPECTRAL
 @pytest.mark.parametrize("kw", [dict(settle="x"), dict(settle=None),
                                 dict(nperseg=math.nan), dict(nperseg=None)])
 def test_spectral_bad_settle_or_nperseg_is_refused_by_name(kw):

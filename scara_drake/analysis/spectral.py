@@ -69,7 +69,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ..constants import SERVO_PERIOD_S
 from ..parameters import ScaraParameters
-from ..validators import as_q
+from ..validators import as_q, number_or_nan
 from .decoupling import _add_decoupled_scara, _as_input_joint, _as_params
 
 __all__ = ["SpectralEstimate", "estimate_decoupled_frf_by_simulation"]
@@ -230,17 +230,26 @@ def _frf_and_coherence(phi_yr: np.ndarray, phi_ur: np.ndarray, phi_rr: np.ndarra
     return G, coh
 
 
-def _check_segments(f: np.ndarray, nperseg: Any, dur: float, settle_s: float, T: float
-                    ) -> tuple[int, float]:
+def _check_segments(f: np.ndarray, nperseg: Any, dur: float, settle_s: float, T: float,
+                    n_excited: int = 1) -> tuple[int, float]:
     """``nperseg`` as an int and the Welch bin width [Hz]; the record after ``settle_s``
-    must hold a segment and ``f`` lie between two bins and 450 Hz."""
-    if int(nperseg) != nperseg or nperseg < 16:
+    (and after the two samples the second difference needs: the one the estimator
+    analyses) must hold a segment -- ``n_excited`` of them for a MIMO estimate, whose
+    ``Phi_uv`` has rank <= the number of segments -- and ``f`` lie between two bins and
+    450 Hz."""
+    x = number_or_nan(nperseg)
+    if not (math.isfinite(x) and x == int(x) and x >= 16):
         raise ValueError(f"nperseg must be an integer >= 16, got {nperseg!r}")
-    nperseg = int(nperseg)
-    n_used = int(round((dur - settle_s) / T))
+    nperseg = int(x)
+    n_used = int(round(dur / T)) + 1 - max(int(round(settle_s / T)), 2)
     if n_used < nperseg:
-        raise ValueError(f"duration - settle = {dur - settle_s:g} s holds fewer than nperseg = "
-                         f"{nperseg} samples")
+        raise ValueError(f"duration - settle = {dur - settle_s:g} s holds {n_used} samples "
+                         f"for the spectra, fewer than nperseg = {nperseg}")
+    n_seg = 1 + (n_used - nperseg) // (nperseg - nperseg // 2)
+    if n_seg < n_excited:
+        raise ValueError(f"input_joint=None ({n_excited} excited inputs) needs at least "
+                         f"{n_excited} Welch segments, got {n_seg} (duration {dur:g} s, settle "
+                         f"{settle_s:g} s, nperseg = {nperseg}): lengthen the run")
     df = 1.0 / (nperseg * T)
     if np.any(f < 2.0 * df) or np.any(f > 0.45 / T):
         raise ValueError(f"freqs_hz must lie in [{2 * df:g}, {0.45 / T:g}] Hz for nperseg = "
@@ -290,19 +299,20 @@ def estimate_decoupled_frf_by_simulation(
     ij = _as_input_joint(input_joint)
     amp = _check_positive("amplitude", amplitude)
     dur = _check_positive("duration", duration)
-    settle_s = float(settle)
+    settle_s = number_or_nan(settle)
     if not (math.isfinite(settle_s) and 0.0 <= settle_s < dur):
         raise ValueError(f"settle must lie in [0, duration), got {settle!r}")
     pd_f = _check_positive("pd_hz", pd_hz)
     pd_z = _check_positive("pd_damping", pd_damping)
     if method not in ("indirect", "h1"):
         raise ValueError(f"method must be 'indirect' or 'h1', got {method!r}")
-    if isinstance(seed, bool) or int(seed) != seed:
+    s_num = number_or_nan(seed)
+    if not (math.isfinite(s_num) and s_num == int(s_num)):
         raise ValueError(f"seed must be an integer, got {seed!r}")
     T = _SAMPLE_PERIOD
-    nperseg, df = _check_segments(f, nperseg, dur, settle_s, T)
+    nperseg, df = _check_segments(f, nperseg, dur, settle_s, T, 3 if ij is None else 1)
 
-    rng = np.random.default_rng(int(seed))
+    rng = np.random.default_rng(int(s_num))
     n = int(round(dur / T)) + 1
     v = np.zeros((n, 3))
     excited = [0, 1, 2] if ij is None else [ij]
