@@ -27,7 +27,6 @@ from scara_drake.identification import closed_loop_frf, identify_closed_loop
 T = 1e-3
 Q = np.array([0.4, 1.1, -0.7])
 F = np.array([8.0, 20.0, 60.0, 150.0])
-XF_CLOSED = pytest.mark.xfail(strict=True, reason="audit 11: closed_loop_frf refuses these")
 
 
 def _params():
@@ -133,14 +132,13 @@ def _logged(n=3000):
     return v, v.copy(), np.cumsum(np.cumsum(v)) * 1e-6
 
 
-@pytest.mark.parametrize("freqs", [pytest.param([math.nan, 10.0], marks=XF_CLOSED),
+@pytest.mark.parametrize("freqs", [[math.nan, 10.0],
                                    [10.0, math.inf]])
 def test_closed_loop_frf_refuses_non_finite_freqs(freqs):
     with pytest.raises(ValueError, match=r"^freqs_hz"):
         closed_loop_frf(*_logged(), sample_period=T, nperseg=256, freqs_hz=freqs)
 
 
-@XF_CLOSED
 @pytest.mark.parametrize("kw, name", [(dict(kp=math.nan, kd=1.0), "kp"),
                                       (dict(kp=1.0, kd=math.inf), "kd"),
                                       (dict(kp="a"), "kp"),
@@ -150,7 +148,6 @@ def test_closed_loop_frf_refuses_a_bad_pd_by_name(kw, name):
         closed_loop_frf(*_logged(), sample_period=T, nperseg=256, **kw)
 
 
-@XF_CLOSED
 @pytest.mark.parametrize("period", [True, "0.001", None])
 def test_closed_loop_frf_refuses_a_period_that_is_no_number(period):
     with pytest.raises(ValueError, match=r"^sample_period must"):

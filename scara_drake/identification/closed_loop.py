@@ -35,6 +35,7 @@ import numpy as np
 from ..analysis.spectral import interp_log, simulate_white_noise_run
 from ..constants import SERVO_PERIOD_S
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
+from ..validators import number_or_nan
 from .spectra import _joint_index
 
 __all__ = ["ClosedLoopFRF", "closed_loop_frf", "identify_closed_loop"]
@@ -90,9 +91,19 @@ def closed_loop_frf(v: Any, u: Any, y: Any, *, sample_period: float, kp: float |
     if not (vv.size == uu.size == yy.size):
         raise ValueError(f"v, u and y must have equal lengths, got {vv.size}, {uu.size}, "
                          f"{yy.size}")
-    T = float(sample_period)
+    T = number_or_nan(sample_period)
     if not (math.isfinite(T) and T > 0):
         raise ValueError(f"sample_period must be finite and > 0, got {sample_period!r}")
+    pd = {}
+    for name, val in (("kp", kp), ("kd", kd)):
+        if val is not None:
+            pd[name] = number_or_nan(val)
+            if not math.isfinite(pd[name]):
+                raise ValueError(f"{name} must be a finite number (the PD of eq. 4.3), got "
+                                 f"{val!r}")
+    if pd and not any(pd.values()):
+        raise ValueError(f"kp and kd are both zero: eq. 4.3 divides by C = kp + j w kd, got "
+                         f"kp = {kp!r}, kd = {kd!r}")
     if isinstance(nperseg, bool) or int(nperseg) != nperseg or nperseg < 16:
         raise ValueError(f"nperseg must be an integer >= 16, got {nperseg!r}")
     nperseg = int(nperseg)
@@ -129,8 +140,8 @@ def closed_loop_frf(v: Any, u: Any, y: Any, *, sample_period: float, kp: float |
         S_o, G_o, cu, cy = S[keep], G[keep], coh_u[keep], coh_y[keep]
     else:
         f_out = np.asarray(freqs_hz, dtype=float)
-        if f_out.ndim != 1 or f_out.size == 0 or np.any(f_out < fb[0]) \
-                or np.any(f_out > fb[-1]):
+        if f_out.ndim != 1 or f_out.size == 0 or not np.all(np.isfinite(f_out)) \
+                or np.any(f_out < fb[0]) or np.any(f_out > fb[-1]):
             raise ValueError(f"freqs_hz must be 1-D within the Welch bins [{fb[0]:g}, "
                              f"{fb[-1]:g}] Hz")
         S_o = interp_log(fb, S, f_out)
@@ -138,8 +149,8 @@ def closed_loop_frf(v: Any, u: Any, y: Any, *, sample_period: float, kp: float |
         cu = np.interp(np.log(f_out), np.log(fb), coh_u)
         cy = np.interp(np.log(f_out), np.log(fb), coh_y)
     G43 = None
-    if kp is not None or kd is not None:
-        C = float(kp or 0.0) + 2j * np.pi * f_out * float(kd or 0.0)
+    if pd:
+        C = pd.get("kp", 0.0) + 2j * np.pi * f_out * pd.get("kd", 0.0)
         G43 = (1.0 / S_o - 1.0) / C
     return ClosedLoopFRF(freqs_hz=f_out, sensitivity=S_o, plant=G_o, plant_eq_4_3=G43,
                          coherence_u=cu, coherence_y=cy, bin_hz=df, n_segments=int(n_seg),
