@@ -152,3 +152,32 @@ def test_closed_loop_frf_refuses_a_bad_pd_by_name(kw, name):
 def test_closed_loop_frf_refuses_a_period_that_is_no_number(period):
     with pytest.raises(ValueError, match=r"^sample_period must"):
         closed_loop_frf(*_logged(), sample_period=period, nperseg=256)
+
+
+def test_flexible_joint_loop_peak_matches_own_aliasing_sum_reference():
+    # flexible_fit.joint_loop's sampled plant (ZOH + computation delay) against the
+    # impulse-invariant aliasing sum (1/T) sum_k G(s_k) e^{-s_k Tc} (1 - e^{-s_k T}) / s_k
+    # of 1/s^2 + the two modes (scaled by M_jj(q) / M_jj(extended)), closed with the PD
+    from scara_drake import constants
+    from scara_drake.analysis.loops import outer_loop_controller, scaled_gains
+    from scara_drake.dynamics import mass_matrix
+    from scara_drake.gains import REPORT_GAINS
+    from scara_drake.identification.flexible_fit import _F, joint_loop
+
+    p, j = ScaraParameters.nominal(), 1
+    modes = [(60.0, 0.02, -0.3), (140.0, 0.03, 0.2)]
+    scale = mass_matrix(Q, p.bps())[j, j] / mass_matrix(np.full(3, math.pi), p.bps())[j, j]
+    tc = constants.COMPUTATION_DELAY_S
+    f = _F[::2]
+    s = 1j * 2 * np.pi * (f[:, None] + np.arange(-1000, 1001)[None, :] / T)
+    g = 1 / s ** 2
+    for fm, z, c in modes:
+        w = 2 * np.pi * fm
+        g = g + c * scale / (s * s + 2 * z * w * s + w * w)
+    gd = np.sum(g * np.exp(-s * tc) * (1 - np.exp(-s * T)) / s, axis=1) / T
+    gains = scaled_gains("pd", REPORT_GAINS["pd"], j, 1.0)
+    cj = outer_loop_controller("pd", gains, T).frf(f)[:, j, j]
+    own = float(np.max(-20 * np.log10(np.abs(1 - cj * gd))))
+    stable, peak = joint_loop("pd", gains, j, Q, modes, params=p)
+    assert stable
+    assert peak == pytest.approx(own, abs=0.05)
