@@ -168,8 +168,8 @@ def test_flexible_joint_loop_peak_matches_own_aliasing_sum_reference():
     modes = [(60.0, 0.02, -0.3), (140.0, 0.03, 0.2)]
     scale = mass_matrix(Q, p.bps())[j, j] / mass_matrix(np.full(3, math.pi), p.bps())[j, j]
     tc = constants.COMPUTATION_DELAY_S
-    f = _F[::2]
-    s = 1j * 2 * np.pi * (f[:, None] + np.arange(-1000, 1001)[None, :] / T)
+    f = _F
+    s = 1j * 2 * np.pi * (f[:, None] + np.arange(-500, 501)[None, :] / T)
     g = 1 / s ** 2
     for fm, z, c in modes:
         w = 2 * np.pi * fm
@@ -180,4 +180,4 @@ def test_flexible_joint_loop_peak_matches_own_aliasing_sum_reference():
     own = float(np.max(-20 * np.log10(np.abs(1 - cj * gd))))
     stable, peak = joint_loop("pd", gains, j, Q, modes, params=p)
     assert stable
-    assert peak == pytest.approx(own, abs=0.05)
+    assert peak == pytest.approx(own, abs=0.01)
