@@ -331,9 +331,15 @@ def test_experiment_refusals_name_the_value():
     for settle in (-1.0, 16.0, math.inf, math.nan):
         with pytest.raises(ValueError, match=r"settle must lie in \[0, duration\), got"):
             identify_closed_loop(EXT, joint="elbow", settle=settle)
-    for seed in (1.5, True):
-        with pytest.raises(ValueError, match="seed must be an integer, got"):
+    for seed in (1.5, True, -1, "a", None, math.nan):
+        with pytest.raises(ValueError, match=r"seed must be an integer >= 0, got"):
             identify_closed_loop(EXT, joint="elbow", seed=seed)
+    # a bool amplitude was 1.0 rad/s^2 and text settle / seed raised unnamed errors
+    for name, bad in (("amplitude", True), ("pd_hz", "6"), ("duration", None)):
+        with pytest.raises(ValueError, match=f"^{name} must be a positive number, "):
+            identify_closed_loop(EXT, joint="elbow", **{name: bad})
+    with pytest.raises(ValueError, match=r"settle must lie in \[0, duration\), got 'x'"):
+        identify_closed_loop(EXT, joint="elbow", settle="x")
 
 
 def test_the_other_joints_are_held_by_a_5_hz_pd_by_default():
@@ -349,3 +355,14 @@ def test_the_other_joints_are_held_by_a_5_hz_pd_by_default():
     np.testing.assert_array_equal(dflt.plant, five.plant)
     assert dflt.max_deviation_rad == five.max_deviation_rad
     assert np.max(np.abs(stiff.plant / five.plant - 1)) > 1e-9
+
+
+def test_numpy_scalars_are_numbers():
+    """np.float32 / np.int64 arguments are the numbers they hold (they were refused as 'no
+    positive number' by an isinstance check): the same run, bit for bit."""
+    kw = dict(joint="wrist", duration=3.0, settle=0.5, nperseg=512)
+    a = identify_closed_loop(EXT, pd_hz=6.0, amplitude=0.05, seed=3, **kw)
+    b = identify_closed_loop(EXT, pd_hz=np.float32(6.0), amplitude=np.float64(0.05),
+                             seed=np.int64(3), **{**kw, "duration": np.int64(3)})
+    np.testing.assert_array_equal(a.plant, b.plant)
+    assert a.max_deviation_rad == b.max_deviation_rad

@@ -178,15 +178,22 @@ def identify_closed_loop(q: Sequence[float], *, joint: Any,
     q0 = np.asarray(q, dtype=float)
     if q0.shape != (3,) or not np.all(np.isfinite(q0)):
         raise ValueError(f"q must be 3 finite angles [rad], got {q!r}")
+    # numbers as number_or_nan reads them: numpy scalars taken, a bool or text refused
     for name, val in (("pd_hz", pd_hz), ("hold_pd_hz", hold_pd_hz),
                       ("pd_damping", pd_damping), ("amplitude", amplitude),
                       ("duration", duration)):
-        if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
+        x = number_or_nan(val)
+        if not (math.isfinite(x) and x > 0):
             raise ValueError(f"{name} must be a positive number, got {val!r}")
-    if not (math.isfinite(settle) and 0 <= settle < duration):
+    pd_hz, hold_pd_hz, pd_damping, amplitude, duration = (
+        float(pd_hz), float(hold_pd_hz), float(pd_damping), float(amplitude), float(duration))
+    st = number_or_nan(settle)
+    if not (math.isfinite(st) and 0 <= st < duration):
         raise ValueError(f"settle must lie in [0, duration), got {settle!r}")
-    if isinstance(seed, bool) or int(seed) != seed:
-        raise ValueError(f"seed must be an integer, got {seed!r}")
+    settle = st
+    sd = number_or_nan(seed)
+    if not (math.isfinite(sd) and sd == math.floor(sd) and sd >= 0):
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     plant = ScaraParameters.nominal() if plant_params is None else plant_params
     model = plant if model_params is None else model_params
     T = SERVO_PERIOD_S
