@@ -160,7 +160,9 @@ class SimulationResult:
         ``settling_time_s`` (Table 6.4's measure, as :meth:`metrics`) within it; a window
         ends at the next move's ``t_start`` (a jerk-limited move starts at rest), else at the
         first sample moving again, or with the record. None where the joint is still outside
-        the band at the window's end (or the run stopped early). :meth:`metrics`: last stop."""
+        the band at the window's end (or the run stopped early), and for a stop without a
+        dwell (the next move starts at its instant: the window holds no sample after the
+        stop, so no settling can be read). :meth:`metrics`: last stop."""
         cl = self.closed_loop
         thr = SETTLING_BAND_RAD
         stops = np.atleast_1d(cl.motion.commanded_velocity_zero_time()) \

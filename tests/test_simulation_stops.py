@@ -120,3 +120,19 @@ def test_jerk_limited_next_move_ends_the_window_at_its_start(jerk_run):
             assert g["elbow"]["settling_time_s"] == settle if settle is None else \
                 g["elbow"]["settling_time_s"] == pytest.approx(settle, abs=1e-9)
     assert crafted.stop_metrics()[0]["elbow"]["settling_time_s"] is None
+
+
+def test_a_stop_without_a_dwell_reads_no_settling():
+    """dwell=0: the second move starts at the first one's stop, so the first window holds no
+    sample after the stop and its settling is None for every joint (stop_metrics' docstring);
+    its max error is still read, and the last stop's settling is metrics()'."""
+    seq = MoveSequence.through(WP, 10.0, 10.0, dwell=0.0, time_grid=1e-3)
+    assert seq.moves[1].t_start == pytest.approx(seq.commanded_velocity_zero_time()[0])
+    r = simulate(build_closed_loop(outer_loop="pd", motion=seq, flexible=False),
+                 seq.t_end + 0.5)
+    per = r.stop_metrics()
+    assert [per[0][n]["settling_time_s"] for n in ("shoulder", "elbow", "wrist")] == [None] * 3
+    assert per[0]["shoulder"]["max_error_rad"] > 0.0
+    last = r.metrics()
+    for name in ("shoulder", "elbow", "wrist"):
+        assert per[1][name]["settling_time_s"] == last[name]["settling_time_s"]
