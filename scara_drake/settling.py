@@ -18,8 +18,9 @@ from .trajectory import motion_end
 __all__ = ["SETTLING_BAND_RAD", "SETTLING_THRESHOLD_COUNTS", "settling_start", "settling_time"]
 
 #: Settling band of Table 6.4 [rad], SI (not scaled with ``encoder_counts_per_rev``):
-#: "until the error is smaller than 8e-5 rad" (6.4; "50 encoders", 6.3: on 4e6 counts per
-#: revolution |e| <= 50 counts). Until 2026-12-25 |e| < 50 counts, which left a joint resting
+#: "until the error is smaller than 8e-5 rad" (6.4; "50 encoders", 6.3: 50.93 counts of
+#: 4e6 per revolution, so |e| <= 50 counts for a whole-count error, a reference on the
+#: encoder's grid). Until 2026-12-25 |e| < 50 counts, which left a joint resting
 #: on exactly 50 outside: 7 of the twin's 21 settling times 1-10 ms long (twin_outside.py).
 SETTLING_BAND_RAD = 8e-5
 #: Table 6.4's "50 encoders" (the count of the report's encoder inside the band).

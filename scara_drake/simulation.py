@@ -117,8 +117,8 @@ class SimulationResult:
 
         ``settling_time_s``: from the last instant the commanded velocity becomes zero
         (:func:`settling_start`; the end of the move for a motion without stop times) until
-        |e| stays smaller than :data:`SETTLING_BAND_RAD` (8e-5 rad, section 6.4; on the
-        report's 4,000,000 counts per revolution |e| <= 50 counts) for the rest of the run
+        |e| stays smaller than :data:`SETTLING_BAND_RAD` (8e-5 rad, section 6.4: 50.93 of the
+        report's 4,000,000 counts per revolution) for the rest of the run
         (:func:`settling_time`; the report says "until the error is within" 50 counts,
         which we read as entering the band for good); None if it never settles within the
         run or the run was stopped by a safety stop. ``dac_saturated`` is None when the DAC

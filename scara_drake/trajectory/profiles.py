@@ -387,7 +387,7 @@ class PointToPoint:
         """Times [s] at which the commanded velocity becomes zero after moving.
 
         The report's settling time (section 6.3, Table 6.4) runs from this instant until
-        |e| < 8e-5 rad (|e| <= 50 counts on the report's encoder). Empty for a zero-length move.
+        |e| < 8e-5 rad (50.93 counts of the report's encoder). Empty for a zero-length move.
         """
         return np.array([self.t_end]) if self.duration > 0.0 else np.zeros(0)
 
