@@ -151,7 +151,9 @@ def participation_for_limit(joint: int, freq_hz: float, damping: float, *,
     puts Table I's PD of ``joint`` exactly at the ``limit_db`` sensitivity limit (fact T).
 
     None when even c = -0.95 keeps the PD inside the limit (the mode is too high or too
-    damped to be Table I's limiting resonance).
+    damped to be Table I's limiting resonance); 0.0 when even c = -1e-4 puts it beyond
+    (the rigid loop or ``other_modes`` exceed the limit already: no participation of this
+    mode reaches it from below). Bisection to 2^-16 of the bracket (1.4e-5).
     """
     p = ScaraParameters.nominal() if params is None else params
     rest = _as_modes(other_modes)
