@@ -39,8 +39,8 @@ from ..gains import FINAL_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ
 from ..lti.hold import sampled_plant
 from ..lti.model import freqs_log
 from ..parameters import REVOLUTE_JOINTS
-from ..simulation import SETTLING_BAND_RAD as _SIM_BAND
-from ..simulation import settling_start, settling_time, simulate
+from ..settling import SETTLING_BAND_RAD, settling_start, settling_time
+from ..simulation import simulate
 from ..trajectory import PointToPoint, motion_end, table_j2_motion
 from .effects import EFFECTS, TABLE_6_2
 from .twin import dac_gain, options_for
@@ -50,8 +50,6 @@ __all__ = ["ALL_TARGETS", "FIT_TARGETS", "REPORT_TABLE_6_4", "REPORT_TABLE_J_2",
            "evaluate", "residual", "settling_times", "targets_named", "two_link_motion"]
 
 SETTLING_FLOOR_S = 0.050
-#: Table 6.4's settling band, the library's own (:data:`scara_drake.simulation.SETTLING_BAND_RAD`).
-SETTLING_BAND_RAD = _SIM_BAND
 #: Seconds simulated after a Table 6.4 motion's reference stops: simulate()'s default 1 s
 #: would cut the report's 879 ms elbow settling close, and a twin whose friction holds a
 #: joint longer gets a finite (differentiable) settling time rather than "never".

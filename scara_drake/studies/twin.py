@@ -59,13 +59,12 @@ def table_6_4_twin(motions: Iterable[int] = (1, 3, 4, 5, 6, 7, 8)) -> Study:
         r = calibration.run_motion(n, v)
         runs[f"motion_{n}"] = r
         met = r.metrics()
-        settle = calibration.settling_times(r)      # the report's 8e-5 rad band
         rep = REPORT_TABLE_6_4.get(n)
         row: list[Any] = [n, "fitted" if n in (1, 3, 5) else "held out"]
         for j, name in enumerate(REVOLUTE_JOINTS):
             row += [None if rep is None else rep[0][j], round(met[name]["max_error_counts"])]
         for j, name in enumerate(REVOLUTE_JOINTS):
-            st = settle[name]
+            st = met[name]["settling_time_s"]
             row += [None if rep is None else rep[1][j],
                     None if st is None else round(1000 * st)]
         rows.append(row)

@@ -43,6 +43,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..constants import SERVO_PERIOD_S
 from ..parameters import ScaraParameters
+from ..validators import number_or_nan
 from ._laws import check_period
 from .plant import make_plant, scara_indices
 
@@ -158,13 +159,7 @@ def _count(name: str, value, least: int) -> int:
 
 def _real(name: str, value, *, positive: bool) -> float:
     """``value`` as a finite float (> 0 or >= 0); ValueError naming it (no strings)."""
-    if isinstance(value, bool | str | bytes):
-        v = math.nan
-    else:
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            v = math.nan
+    v = number_or_nan(value)
     if not math.isfinite(v) or v < 0 or (positive and v == 0):
         raise ValueError(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, "
                          f"got {value!r}")
