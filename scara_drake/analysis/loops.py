@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, is_dataclass, replace
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
@@ -518,9 +518,11 @@ TUNED_FIELDS: dict[str, tuple[str, ...]] = {
 
 
 @renamed_keyword("structure", "outer_loop")
-def scaled_gains(outer_loop: str, base: OuterLoopGains, joint: int, scale: float,
-                 fields: Sequence[str] | None = None) -> OuterLoopGains:
-    """Scale one joint's frequencies (``fields``, default :data:`TUNED_FIELDS`)."""
+def scaled_gains(outer_loop: str | Callable, base: Any, joint: int, scale: float,
+                 fields: Sequence[str] | None = None) -> Any:
+    """Scale one joint's frequencies (``fields``, default :data:`TUNED_FIELDS`; a wiring
+    function's gains: ``fields`` required). ``base`` is replaced by its ``replace`` method
+    (OuterLoopGains) or, for a user's dataclass, :func:`dataclasses.replace`."""
     fields = TUNED_FIELDS[outer_loop] if fields is None else fields
 
     def sc(values):
@@ -530,22 +532,63 @@ def scaled_gains(outer_loop: str, base: OuterLoopGains, joint: int, scale: float
         v[joint] *= scale
         return tuple(v)
 
-    return base.replace(**{f: sc(getattr(base, f)) for f in fields})
+    new = {f: sc(getattr(base, f)) for f in fields}
+    return base.replace(**new) if hasattr(base, "replace") else replace(base, **new)
+
+
+def _tuned_fields(outer_loop: str | Callable, base: Any, fields: Any) -> tuple[str, ...]:
+    """The fields :func:`tune` scales: ``fields`` as given (names of per-joint frequency
+    triples of ``base``) or :data:`TUNED_FIELDS`' for a named structure; ValueError naming
+    what is missing, not a field of ``base`` or not three positive numbers."""
+    if fields is None:
+        if callable(outer_loop):
+            raise ValueError(f"tune of the wiring function {wiring_name(outer_loop)!r} needs "
+                             "tuned_fields: the names of base_gains' per-joint frequencies "
+                             "to scale, e.g. ('wd_hz',)")
+        return TUNED_FIELDS[outer_loop]
+    names = (fields,) if isinstance(fields, str) else tuple(fields)
+    if not names or not all(isinstance(n, str) for n in names):
+        raise ValueError(f"tuned_fields must be field names of base_gains, got {fields!r}")
+    if not (hasattr(base, "replace") or is_dataclass(base)):
+        raise ValueError(f"base_gains must be a dataclass (or have replace()) for tune to scale "
+                         f"{names}, got {type(base).__name__}")
+    for n in names:
+        try:
+            v = np.asarray(getattr(base, n), dtype=float)
+        except AttributeError:
+            raise ValueError(f"tuned_fields: {n!r} is not a field of "
+                             f"{type(base).__name__}") from None
+        except (TypeError, ValueError):
+            v = np.full(0, np.nan)
+        if v.shape != (3,) or not np.all(np.isfinite(v) & (v > 0)):
+            raise ValueError(f"tuned_fields: base_gains.{n} must be three positive numbers "
+                             f"(one per joint) to scale, got {getattr(base, n)!r}")
+    return names
 
 
 @dataclass
 class TuneResult:
-    """Largest gains meeting the 6 dB rule in every configuration of the grid."""
+    """Largest gains meeting the 6 dB rule in every configuration of the grid
+    (``outer_loop`` a structure's name or the wiring function tuned; ``tuned_fields`` the
+    gains' fields that were scaled)."""
 
-    outer_loop: str
-    gains: OuterLoopGains
+    outer_loop: str | Callable
+    gains: Any
     crossover_hz: tuple[float | None, float | None, float | None]
     bandwidth_hz: tuple[float | None, float | None, float | None]
     worst_configuration: tuple[str, str, str]
     sensitivity_peak_db: tuple[float, float, float]
+    tuned_fields: tuple[str, ...] = ("wd_hz",)
 
     def table(self) -> list[dict[str, Any]]:
-
+        """One row per joint; beside Table I (``report_*``) for a named structure, the tuned
+        fields' values for a wiring function."""
+        if callable(self.outer_loop):
+            return [dict(joint=name, **{f: getattr(self.gains, f)[j] for f in self.tuned_fields},
+                         crossover_hz=self.crossover_hz[j],
+                         worst_configuration=self.worst_configuration[j],
+                         sensitivity_peak_db=self.sensitivity_peak_db[j])
+                    for j, name in enumerate(REVOLUTE_JOINTS)]
         rep = REPORT_GAINS[self.outer_loop]
         rows = []
         for j, name in enumerate(REVOLUTE_JOINTS):
@@ -566,12 +609,13 @@ class TuneResult:
 
 
 @renamed_keyword("structure", "outer_loop")
-def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
+def tune(outer_loop: str | Callable, *, base_gains: Any = None,
          configurations: dict[str, Sequence[float]] | None = None,
          plant_params: ScaraParameters | Arm | None = None,
          model_params: ScaraParameters | Arm | dict[str, Any] | None = None,
          limit_db: float = 6.0, scale_bounds: tuple[float, float] = (0.05, 8.0),
-         iterations: int = 18, **kw) -> TuneResult | ArmTuneResult:
+         iterations: int = 18, tuned_fields: Sequence[str] | None = None,
+         **kw) -> TuneResult | ArmTuneResult:
     """Largest per-joint gain scale with sensitivity peak <= ``limit_db`` everywhere.
 
     A joint's frequencies (:data:`TUNED_FIELDS`: wd, and for the observer-corrector its
@@ -584,6 +628,14 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
     peaks at 1.3-4.4 dB). ``model_params`` may be one model for all
     configurations or a dict per configuration (e.g. each configuration's worst-case
     pattern of App. G). Joints are tuned one at a time (the loops are decoupled).
+    ``tuned_fields`` names the per-joint frequency triples of the gains to scale instead of
+    :data:`TUNED_FIELDS`' (e.g. ``("wd_hz",)`` for the observer-corrector's PD alone).
+
+    ``outer_loop`` may be your own wiring function (:func:`open_loop`'s callable, as
+    ``build_closed_loop`` calls it): ``base_gains`` (the gains it is given) and
+    ``tuned_fields`` are then required; the gains are a dataclass (or have ``replace``)
+    whose named fields hold three positive frequencies. ``TuneResult.outer_loop`` is the
+    function, and its table has no report columns.
 
     With ``plant_params`` an :class:`~scara_drake.arm.Arm` (issue 23; ``outer_loop`` "pd",
     "pd_lowpass" or "observer_corrector", no ``base_gains``; ``kw``: ``hardware``, ``zeta``,
@@ -604,10 +656,16 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
         return arm_tune(plant_params, configurations=configurations,
                         model_params=model_params, limit_db=limit_db, outer_loop=outer_loop,
                         **kw)
-    if outer_loop not in DECOUPLED_STRUCTURES:
-        raise ValueError(f"outer_loop must be one of {DECOUPLED_STRUCTURES}, got {outer_loop!r}")
+    if callable(outer_loop):
+        if base_gains is None:
+            raise ValueError(f"tune of the wiring function {wiring_name(outer_loop)!r} needs "
+                             "base_gains: the gains it is called with, to scale")
+    elif outer_loop not in DECOUPLED_STRUCTURES:
+        raise ValueError(f"outer_loop must be one of {DECOUPLED_STRUCTURES} or your wiring "
+                         f"function, got {outer_loop!r}")
     configs = CONFIGURATIONS if configurations is None else configurations
     gains = REPORT_GAINS[outer_loop] if base_gains is None else base_gains
+    fields = _tuned_fields(outer_loop, gains, tuned_fields)
     lo_b, hi_b = scale_bounds
     if not (0 < lo_b < hi_b):
         raise ValueError(f"scale_bounds must satisfy 0 < low < high, got {scale_bounds!r}")
@@ -629,7 +687,7 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
     xo, bw, wn, ms_out = [None] * 3, [None] * 3, [""] * 3, [math.inf] * 3
     for j in range(3):
         def ok(x: float, j: int = j, g: OuterLoopGains = gains) -> bool:
-            return worst(scaled_gains(outer_loop, g, j, math.exp(x)), j)[0] <= limit_db
+            return worst(scaled_gains(outer_loop, g, j, math.exp(x), fields), j)[0] <= limit_db
 
         outcome, x = widen_and_bisect(ok, math.log(lo_b), math.log(hi_b),
                                       bisections=iterations, widenings=_WIDENINGS)
@@ -639,12 +697,12 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
         if outcome == "top":
             raise ValueError(f"every scale up to {math.exp(x):g} meets the {limit_db} dB rule "
                              f"for the {REVOLUTE_JOINTS[j]}")
-        gains = scaled_gains(outer_loop, gains, j, math.exp(x))
+        gains = scaled_gains(outer_loop, gains, j, math.exp(x), fields)
         w, name, res = worst(gains, j, solve_crossings=True)
         xo[j], bw[j], wn[j], ms_out[j] = res.crossover_hz, res.bandwidth_hz, name, w
     return TuneResult(outer_loop=outer_loop, gains=gains, crossover_hz=tuple(xo),
                       bandwidth_hz=tuple(bw), worst_configuration=tuple(wn),
-                      sensitivity_peak_db=tuple(ms_out))
+                      sensitivity_peak_db=tuple(ms_out), tuned_fields=fields)
 
 
 # ------------------------------------------------------------------------ requirements

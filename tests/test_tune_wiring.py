@@ -1,0 +1,185 @@
+"""tune() of a user's own wiring function (the ``outer_loop`` callable of
+build_closed_loop): the 6 dB rule of section 4.2 on a loop the library does not know.
+
+Checked three ways: the library's PD rebuilt as a wiring function tunes to the named "pd"'s
+gains to the bit; a PID with its integrator frequency in a user's own dataclass, on the
+rigid loop (1/s^2 behind the hold and the delay), tunes to the scale at which an
+independent python-control loop's sensitivity peak crosses 6 dB; and the refusals name
+what is missing."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain
+
+import scara_drake as sd
+from scara_drake.analysis import CONFIGURATIONS, open_loop, tune
+from scara_drake.outer_loops import OuterLoopPorts
+from scara_drake.systems.pd import make_pd
+from scara_drake.systems.velocity import make_differentiator
+
+PD = sd.REPORT_GAINS["pd"]                     # Table I.1: wd 3.2 / 1.3 / 4.0 Hz, zeta 1
+TWO = {k: CONFIGURATIONS[k] for k in ("folded", "extended")}
+T = 1e-3
+TAU = sd.constants.COMPUTATION_DELAY_S
+
+
+def _pd(builder, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
+    diff = builder.AddSystem(make_differentiator(period))
+    builder.Connect(q_meas, diff.GetInputPort("q"))
+    pd = builder.AddSystem(make_pd(gains, period))
+    for name, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref),
+                      ("q", q_meas)):
+        builder.Connect(src, pd.GetInputPort(name))
+    builder.Connect(diff.GetOutputPort("qd"), pd.GetInputPort("qd"))
+    return pd.GetOutputPort("u"), diff.GetOutputPort("qd")
+
+
+def my_pd(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
+    """The library's PD (eq. 5.2, backward-difference velocity) from its blocks."""
+    u, qd = _pd(builder, gains, period, q_meas, q_ref, qd_ref, qdd_ref)
+    return OuterLoopPorts(command=u, q_fb=q_meas, qd_fb=qd, signals={})
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """A user's gains: the PD's wd and zeta, and the integrator's corner wi [Hz]:
+    ki = kp 2 pi wi [1/s^3] (wi scaled with wd keeps the loop's shape)."""
+
+    wd_hz: tuple[float, float, float]
+    wi_hz: tuple[float, float, float]
+    zeta: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    def ki(self) -> np.ndarray:
+        return np.array([(2 * math.pi * w) ** 2 * 2 * math.pi * i
+                         for w, i in zip(self.wd_hz, self.wi_hz, strict=True)])
+
+
+def my_pid(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
+    """my_pd plus a backward-Euler integrator of the error, y = ki (x[n-1] + T e[n])."""
+    pd_gains = sd.OuterLoopGains(wd_hz=gains.wd_hz, zeta=gains.zeta)
+    u, qd = _pd(builder, pd_gains, period, q_meas, q_ref, qd_ref, qdd_ref)
+    eye, ki = np.eye(3), np.diag(gains.ki())
+    err, neg = builder.AddSystem(Adder(2, 3)), builder.AddSystem(MatrixGain(-eye))
+    builder.Connect(q_meas, neg.get_input_port(0))
+    builder.Connect(q_ref, err.get_input_port(0))
+    builder.Connect(neg.get_output_port(0), err.get_input_port(1))
+    integ = builder.AddSystem(LinearSystem(eye, period * eye, ki, period * ki, period))
+    builder.Connect(err.get_output_port(0), integ.get_input_port(0))
+    total = builder.AddSystem(Adder(2, 3))
+    builder.Connect(u, total.get_input_port(0))
+    builder.Connect(integ.get_output_port(0), total.get_input_port(1))
+    return OuterLoopPorts(command=total.get_output_port(0), q_fb=q_meas, qd_fb=qd, signals={})
+
+
+def test_the_librarys_pd_as_a_wiring_function_tunes_to_the_named_pd():
+    named = tune("pd", configurations=TWO, iterations=8)
+    mine = tune(my_pd, base_gains=PD, tuned_fields=("wd_hz",), configurations=TWO,
+                iterations=8)
+    assert mine.gains.wd_hz == named.gains.wd_hz
+    assert mine.gains.zeta == named.gains.zeta
+    assert mine.sensitivity_peak_db == named.sensitivity_peak_db
+    assert mine.crossover_hz == named.crossover_hz
+    assert mine.worst_configuration == named.worst_configuration
+    assert mine.outer_loop is my_pd and mine.tuned_fields == ("wd_hz",)
+    # the table names the tuned field, without Table I's columns (not the report's loop)
+    rows = mine.table()
+    assert [r["joint"] for r in rows] == list(sd.parameters.REVOLUTE_JOINTS)
+    assert [r["wd_hz"] for r in rows] == list(named.gains.wd_hz)
+    assert not any(k.startswith("report_") for r in rows for k in r)
+
+
+def _pid_peak_db(wd_hz: float, wi_hz: float, zeta: float = 1.0) -> float:
+    """The PID's sensitivity peak on 1/s^2 behind the ZOH and the delay TAU, independently
+    (python-control, the hold's exact discretisation by hand)."""
+    import control
+
+    def phi(t):
+        return np.array([t * t / 2, t])
+
+    b0, b1 = phi(T - TAU), phi(T) - phi(T - TAU)
+    P = control.ss([[1.0, T, b1[0]], [0.0, 1.0, b1[1]], [0.0, 0.0, 0.0]],
+                   [[b0[0]], [b0[1]], [1.0]], [[1.0, 0.0, 0.0]], [[0.0]], dt=T)
+    w = 2 * math.pi * wd_hz
+    kp, kd, ki = w * w, 2 * zeta * w, w * w * 2 * math.pi * wi_hz
+    f = np.geomspace(0.05, 499.0, 40000)
+    zs = np.exp(2j * math.pi * f * T)
+    Pz = np.squeeze(P(zs))
+    L = Pz * (kp + kd * (1 - 1 / zs) / T + ki * T * zs / (zs - 1))
+    z = control.tf([1.0, 0.0], [1.0], dt=T)
+    C = kp + kd * (z - 1) / (z * T) + ki * T * z / (z - 1)
+    if np.max(np.abs(control.feedback(P * C, 1).poles())) >= 1.0:
+        return math.inf                      # unstable: no peak meets the rule
+    return float(np.max(20 * np.log10(np.abs(1 / (1 + L)))))
+
+
+def test_a_pid_in_a_users_dataclass_tunes_to_the_independent_6_db_scale():
+    base = PidGains(wd_hz=(3.2, 1.3, 4.0), wi_hz=(0.32, 0.13, 0.4))
+    res = tune(my_pid, base_gains=base, tuned_fields=("wd_hz", "wi_hz"),
+               configurations=TWO, flexible=False, iterations=14)
+    assert isinstance(res.gains, PidGains) and res.tuned_fields == ("wd_hz", "wi_hz")
+    for j in range(3):
+        s = res.gains.wd_hz[j] / base.wd_hz[j]
+        # both fields scaled by one factor per joint, the other joints' left alone
+        assert res.gains.wi_hz[j] == pytest.approx(base.wi_hz[j] * s, rel=1e-12)
+        # on the rigid loop every joint is the same 1/s^2: the rule's peak is 6 dB at the
+        # tuned scale (bisection to 5.07 / 2^14 in log scale: 0.03 %), and not past it
+        assert _pid_peak_db(res.gains.wd_hz[j], res.gains.wi_hz[j]) <= 6.0 + 1e-6
+        assert _pid_peak_db(res.gains.wd_hz[j] * 1.002, res.gains.wi_hz[j] * 1.002) > 6.0
+        assert res.sensitivity_peak_db[j] == pytest.approx(
+            _pid_peak_db(res.gains.wd_hz[j], res.gains.wi_hz[j]), abs=2e-3)
+    # the integrator's phase costs bandwidth: below the PD's rule on the same rigid loop
+    pd = tune("pd", configurations=TWO, flexible=False, iterations=14)
+    assert all(a < b for a, b in zip(res.gains.wd_hz, pd.gains.wd_hz, strict=True))
+
+
+def test_named_structures_take_tuned_fields():
+    """The observer-corrector with its PD's wd alone scaled: observer and corrector stay."""
+    oc = sd.REPORT_GAINS["observer_corrector"]
+    res = tune("observer_corrector", tuned_fields=("wd_hz",), configurations=TWO,
+               iterations=6)
+    assert res.gains.observer_hz == oc.observer_hz
+    assert res.gains.corrector_hz == oc.corrector_hz
+    assert res.gains.wd_hz != oc.wd_hz and res.tuned_fields == ("wd_hz",)
+    assert max(res.sensitivity_peak_db) <= 6.0
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"tuned_fields": ("wd_hz",)}, "needs base_gains"),
+    ({"base_gains": PD}, "needs tuned_fields"),
+    ({"base_gains": PD, "tuned_fields": ("wx_hz",)}, "'wx_hz' is not a field of OuterLoopGains"),
+    ({"base_gains": PD, "tuned_fields": ("lowpass_on",)},
+     r"base_gains.lowpass_on must be three positive numbers .* got 'velocity'"),
+    ({"base_gains": PD, "tuned_fields": ("lowpass_hz",)},
+     "base_gains.lowpass_hz must be three positive numbers .* got None"),
+    ({"base_gains": PD, "tuned_fields": ()}, "tuned_fields must be field names"),
+    ({"base_gains": PD, "tuned_fields": (3,)}, "tuned_fields must be field names"),
+    ({"base_gains": {"wd_hz": (3.2, 1.3, 4.0)}, "tuned_fields": ("wd_hz",)},
+     "base_gains must be a dataclass .* got dict"),
+])
+def test_refusals_name_what_is_missing(kw, match):
+    with pytest.raises(ValueError, match=match):
+        tune(my_pd, configurations=TWO, **kw)
+
+
+def test_a_bare_field_name_is_one_field_and_unknown_structures_name_the_wiring():
+    res = tune(my_pd, base_gains=PD, tuned_fields="wd_hz", configurations=TWO, iterations=4)
+    assert res.tuned_fields == ("wd_hz",)
+    with pytest.raises(ValueError, match="or your wiring function, got 'pid'"):
+        tune("pid")
+
+
+def test_a_tuned_wiring_loop_is_the_open_loop_a_user_reads():
+    """The result's peak and crossover are open_loop's of the tuned gains at the worst
+    configuration (what a user re-reads)."""
+    res = tune(my_pd, base_gains=PD, tuned_fields=("wd_hz",), configurations=TWO,
+               iterations=6)
+    for j in range(3):
+        la = open_loop(TWO[res.worst_configuration[j]], outer_loop=my_pd, gains=res.gains)
+        assert la.joints[j].sensitivity_peak_db == pytest.approx(res.sensitivity_peak_db[j],
+                                                                 abs=1e-9)
+        assert la.joints[j].crossover_hz == pytest.approx(res.crossover_hz[j], rel=1e-9)
