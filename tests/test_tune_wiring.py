@@ -183,3 +183,85 @@ def test_a_tuned_wiring_loop_is_the_open_loop_a_user_reads():
         assert la.joints[j].sensitivity_peak_db == pytest.approx(res.sensitivity_peak_db[j],
                                                                  abs=1e-9)
         assert la.joints[j].crossover_hz == pytest.approx(res.crossover_hz[j], rel=1e-9)
+
+
+class _Replaceable:
+    """Gains that are no dataclass but have replace() (as OuterLoopGains has)."""
+
+    def __init__(self, wd_hz, zeta=(1.0, 1.0, 1.0)):
+        self.wd_hz, self.zeta = tuple(wd_hz), tuple(zeta)
+
+    def replace(self, **kw):
+        return _Replaceable(kw.get("wd_hz", self.wd_hz), kw.get("zeta", self.zeta))
+
+
+def my_pd_of_any_gains(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
+    g = sd.OuterLoopGains(wd_hz=gains.wd_hz, zeta=gains.zeta)
+    return my_pd(builder, gains=g, period=period, q_meas=q_meas, q_ref=q_ref,
+                 qd_ref=qd_ref, qdd_ref=qdd_ref)
+
+
+def test_gains_with_a_replace_method_are_scaled_by_it():
+    res = tune(my_pd_of_any_gains, base_gains=_Replaceable(PD.wd_hz), tuned_fields=("wd_hz",),
+               configurations=TWO, iterations=8)
+    named = tune("pd", configurations=TWO, iterations=8)
+    assert isinstance(res.gains, _Replaceable) and res.gains.wd_hz == named.gains.wd_hz
+
+
+@dataclass(frozen=True)
+class _Odd:
+    wd_hz: tuple = (3.2, 1.3, 4.0)
+    zeta: tuple = (1.0, 1.0, 1.0)
+    names: tuple = ("a", "b", "c")
+    negative: tuple = (-1.0, 1.0, 1.0)
+    infinite: tuple = (math.inf, 1.0, 1.0)
+    pair: tuple = (1.0, 1.0)
+
+
+@pytest.mark.parametrize("name, shown", [
+    ("names", r"\('a', 'b', 'c'\)"), ("negative", r"\(-1.0, 1.0, 1.0\)"),
+    ("infinite", r"\(inf, 1.0, 1.0\)"), ("pair", r"\(1.0, 1.0\)"), ("ki", r"\(0.0, 0.0, 0.0\)"),
+])
+def test_a_field_that_is_not_three_positive_frequencies_is_refused(name, shown):
+    base = PD if name == "ki" else _Odd()
+    with pytest.raises(ValueError, match=rf"base_gains.{name} must be three positive numbers "
+                                         rf"\(one per joint\) to scale, got {shown}"):
+        tune(my_pd_of_any_gains, base_gains=base, tuned_fields=(name,), configurations=TWO)
+
+
+def test_the_missing_fields_refusal_names_the_function_and_an_example():
+    with pytest.raises(ValueError, match=r"^tune of the wiring function 'my_pd' needs "
+                                         r"tuned_fields: the names of base_gains' per-joint "
+                                         r"frequencies to scale, e.g. \('wd_hz',\)$"):
+        tune(my_pd, base_gains=PD, configurations=TWO)
+    with pytest.raises(ValueError, match=r"^tune of the wiring function 'my_pd' needs "
+                                         r"base_gains: the gains it is called with, to scale$"):
+        tune(my_pd, tuned_fields=("wd_hz",), configurations=TWO)
+
+
+def _result(outer_loop, gains, fields=("wd_hz",)):
+    return sd.analysis.loops.TuneResult(
+        outer_loop=outer_loop, gains=gains, crossover_hz=(5.0, 2.0, 7.0),
+        bandwidth_hz=(9.0, 4.0, 11.0), worst_configuration=("folded", "extended", "e2"),
+        sensitivity_peak_db=(5.9, 5.8, 6.0), tuned_fields=fields)
+
+
+def test_the_tables_rows():
+    from scara_drake.gains import TABLE_I_CROSSOVER_HZ
+
+    g = PD.replace(wd_hz=(3.0, 1.0, 5.0))
+    rows = _result("pd", g).table()
+    assert rows == [dict(joint=n, wd_hz=w, report_wd_hz=r, crossover_hz=x,
+                         report_crossover_hz=rx, worst_configuration=c, sensitivity_peak_db=p)
+                    for n, w, r, x, rx, c, p in zip(
+                        sd.parameters.REVOLUTE_JOINTS, (3.0, 1.0, 5.0), PD.wd_hz,
+                        (5.0, 2.0, 7.0), TABLE_I_CROSSOVER_HZ["pd"],
+                        ("folded", "extended", "e2"), (5.9, 5.8, 6.0), strict=True)]
+    pid = PidGains(wd_hz=(3.0, 1.0, 5.0), wi_hz=(0.3, 0.1, 0.5))
+    rows = _result(my_pid, pid, ("wd_hz", "wi_hz")).table()
+    assert rows == [dict(joint=n, wd_hz=w, wi_hz=i, crossover_hz=x, worst_configuration=c,
+                         sensitivity_peak_db=p)
+                    for n, w, i, x, c, p in zip(
+                        sd.parameters.REVOLUTE_JOINTS, (3.0, 1.0, 5.0), (0.3, 0.1, 0.5),
+                        (5.0, 2.0, 7.0), ("folded", "extended", "e2"), (5.9, 5.8, 6.0),
+                        strict=True)]
