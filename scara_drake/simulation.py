@@ -33,6 +33,7 @@ from .settling import (
     settling_start,
     settling_time,
 )
+from .systems.actuators import DEFAULT_MOTOR
 from .systems.decoupler import set_decoupler_bps
 from .systems.plant import MAX_PLANT_STEP_S as _MAX_PLANT_STEP_S
 from .systems.plant import fixed_step_s
@@ -446,11 +447,22 @@ def drake_assertions_as_errors(what: str) -> Iterator[None]:
 def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
                      ) -> dict[str, np.ndarray]:
     """Signals that follow exactly from logged ones (kept out of the per-sample logger):
-    the amplifier's torque tau = counts / Ktau2dac_amplifier and the encoder counts."""
+    the amplifier's torque tau = counts / Ktau2dac_amplifier and the encoder counts. With
+    section 3.3's DC motors the DAC carries volts: tau = K_t i, the motors' torque at the
+    sample (until audit 13 counts / Ktau2dac, a voltage read as a torque)."""
     opts = closed_loop.options
+    cfg = closed_loop.config
+    if cfg is not None and cfg.actuators.kind == "dc_motor" and "current" in sig:
+        motor = cfg.actuators.motor if cfg.actuators.motor is not None else DEFAULT_MOTOR
+        return _encoder_counts(opts, sig) | {
+            "tau": sig["current"] * np.asarray(motor.torque_constant, dtype=float)}
     k_amp = np.asarray(opts.ktau2dac_amplifier if opts.ktau2dac_amplifier is not None
                        else opts.ktau2dac_controller, dtype=float)
-    out = {"tau": sig["dac_counts"] / k_amp}
+    return _encoder_counts(opts, sig) | {"tau": sig["dac_counts"] / k_amp}
+
+
+def _encoder_counts(opts: Any, sig: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    out = {}
     if opts.quantize:
         out["q_counts"] = np.round(sig["q"] * opts.encoder_counts_per_rev / (2 * math.pi))
     return out

@@ -1,0 +1,44 @@
+"""Audit 13: what a simulation reports, read against our own numpy over the logged arrays
+(stoppers, divergence, saturation, the torque it logs)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import scara_drake as sd
+from scara_drake.simulation import simulate
+from scara_drake.systems.actuators import DEFAULT_MOTOR, DCMotorParameters
+
+JOINTS = ("shoulder", "elbow", "wrist")
+
+
+@pytest.mark.parametrize("law", ["computed_torque", "motor_dynamics"])
+def test_dc_motor_runs_log_the_motors_torque_not_volts_over_ktau2dac(law):
+    """Section 3.3's voltage-driven DC motors: the DAC carries volts (32767 counts at the
+    supply limit), the torque is K_t i. ``tau`` [N m] and ``peak_torque_Nm`` were
+    dac_counts / Ktau2dac (131, 283, 356 counts per N m), a voltage read as a torque: the
+    shoulder's 60 V of motion 1 logged as 50 N m where its motor gave 13 N m."""
+    motor = DCMotorParameters(resistance_ohm=(4.0, 3.0, 2.5), inductance_h=(0.012, 0.009,
+                              0.0075), torque_constant=(8.0, 6.0, 2.0),
+                              back_emf=(8.0, 6.0, 2.0), voltage_limit_v=250.0)
+    loop = sd.build_closed_loop(outer_loop="pd", motion=1, actuators="dc_motor",
+                                motor=motor, inner_loop=law, flexible=False)
+    r = simulate(loop, 0.4)
+    assert r.t.size > 40                          # (a stop is fine: the record is read)
+    own = r.current * np.array([8.0, 6.0, 2.0])              # tau = K_t i, per joint
+    assert np.max(np.abs(own[:, 0])) > 5.0                   # the shoulder moves hard
+    np.testing.assert_allclose(r.tau, own, rtol=1e-12, atol=1e-12)
+    m = r.metrics()
+    for j, name in enumerate(JOINTS):
+        assert m[name]["peak_torque_Nm"] == pytest.approx(np.max(np.abs(own[:, j])),
+                                                          rel=1e-12)
+
+
+def test_dc_motor_default_motor_torque_constant():
+    """The default motors (None): K_t = 10 / 5 / 3 N m/A."""
+    loop = sd.build_closed_loop(outer_loop="pd", motion=1, actuators="dc_motor",
+                                flexible=False)
+    r = simulate(loop, 0.2)
+    np.testing.assert_allclose(r.tau, r.current * np.asarray(DEFAULT_MOTOR.torque_constant),
+                               rtol=1e-12, atol=1e-12)
