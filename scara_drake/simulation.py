@@ -393,8 +393,10 @@ def limit_cycle_before(cycle: DacLimitCycle, t: np.ndarray, counts: np.ndarray, 
 
 
 #: The input check of :mod:`scara_drake.validators` on a non-finite signal
-#: (``as_q``-style: "q must be finite, got [nan, nan, nan]").
-_NONFINITE_INPUT = re.compile(r"^\w+ must be finite, got \[")
+#: (``as_q``-style: "q must be finite, got [nan, nan, nan]"), and :mod:`scara_drake.dynamics`'
+#: on a base parameter set (an adaptive law's estimate overflowed: audit 13).
+_NONFINITE_INPUT = re.compile(
+    r"^(\w+|a \(base parameter set a1\.\.a6\)) must be finite, got \[")
 
 
 def _drake_failure(err: BaseException) -> str | None:
@@ -406,7 +408,8 @@ def _drake_failure(err: BaseException) -> str | None:
     ``x**2`` raises OverflowError where numpy would give inf, math.cos(inf) a ValueError
     "math domain error", numpy under ``errstate(raise)`` FloatingPointError), or hands
     them a non-finite signal that their input check refuses (``dynamics``' ValueError "q
-    must be finite, got [nan, ...]": the plant's state already overflowed): that is the
+    must be finite, got [nan, ...]": the plant's state already overflowed; "a (base
+    parameter set a1..a6) must be finite": an adaptive law's estimate did): that is the
     loop diverging, as the non-finite state that Drake's own decoupler reports.
     A failed assertion in Drake (e.g. ``AllFinite(q_v)`` when the plant's state turns
     non-finite) arrives as SystemExit whose code is the message "Failure at ...": not an

@@ -42,3 +42,27 @@ def test_dc_motor_default_motor_torque_constant():
     r = simulate(loop, 0.2)
     np.testing.assert_allclose(r.tau, r.current * np.asarray(DEFAULT_MOTOR.torque_constant),
                                rtol=1e-12, atol=1e-12)
+
+
+def test_an_adaptive_law_whose_estimate_overflows_is_a_divergence_not_a_traceback():
+    """The adaptive computed torque with a model 90 % off (alternating signs) under the
+    observer-corrector on motion 7, without the DAC: its estimate a1..a6 overflows (the
+    error ran away) and the law's own check refused it, "a (base parameter set a1..a6)
+    must be finite, got [..., nan, ...]", which simulate() let through as a ValueError --
+    the README: "a loop that diverges never takes your script down". Now status
+    ``diverged``, the record finite and cut before the time it names."""
+    P = sd.ScaraParameters.nominal()
+    loop = sd.build_closed_loop(outer_loop="observer_corrector", motion=7,
+                                inner_loop="adaptive_computed_torque",
+                                model_params=P.perturbed(0.9, np.array([1, -1] * 4 + [1.0])),
+                                flexible=True, dac=False, error_bound_rad=5.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = simulate(loop, 2.0)
+    assert r.status.reason == "diverged", r.status
+    assert "Python system" in r.status.message and "must be finite" in r.status.message
+    assert r.status.joint in JOINTS
+    for name, v in r.signals.items():
+        assert np.all(np.isfinite(v)), name
+    assert r.t[-1] <= r.status.time
+    # our own reading: the error ran away before the estimate did (beyond 1 rad)
+    assert np.max(np.abs(r.error)) > 1.0
