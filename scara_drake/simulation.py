@@ -33,7 +33,8 @@ from .settling import (
     settling_start,
     settling_time,
 )
-from .systems.actuators import DEFAULT_MOTOR
+from .sim_record import before_first_stop
+from .sim_record import derived_signals as _derived_signals
 from .systems.decoupler import set_decoupler_bps
 from .systems.plant import MAX_PLANT_STEP_S as _MAX_PLANT_STEP_S
 from .systems.plant import fixed_step_s
@@ -447,30 +448,6 @@ def drake_assertions_as_errors(what: str) -> Iterator[None]:
         raise ValueError(f"{what}: {cause}") from None
 
 
-def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
-                     ) -> dict[str, np.ndarray]:
-    """Signals that follow exactly from logged ones (kept out of the per-sample logger):
-    the amplifier's torque tau = counts / Ktau2dac_amplifier and the encoder counts. With
-    section 3.3's DC motors the DAC carries volts: tau = K_t i, the motors' torque at the
-    sample (until audit 13 counts / Ktau2dac, a voltage read as a torque)."""
-    opts = closed_loop.options
-    cfg = closed_loop.config
-    if cfg is not None and cfg.actuators.kind == "dc_motor" and "current" in sig:
-        motor = cfg.actuators.motor if cfg.actuators.motor is not None else DEFAULT_MOTOR
-        return _encoder_counts(opts, sig) | {
-            "tau": sig["current"] * np.asarray(motor.torque_constant, dtype=float)}
-    k_amp = np.asarray(opts.ktau2dac_amplifier if opts.ktau2dac_amplifier is not None
-                       else opts.ktau2dac_controller, dtype=float)
-    return _encoder_counts(opts, sig) | {"tau": sig["dac_counts"] / k_amp}
-
-
-def _encoder_counts(opts: Any, sig: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    out = {}
-    if opts.quantize:
-        out["q_counts"] = np.round(sig["q"] * opts.encoder_counts_per_rev / (2 * math.pi))
-    return out
-
-
 def plant_step_s(period: float, max_step_s: float = MAX_PLANT_STEP_S) -> float:
     """The fixed RK2 step of the plant for a servo ``period`` [s]: the period itself up to
     :data:`MAX_PLANT_STEP_S` (1 ms, the report's 1 kHz), else the period split into the
@@ -570,15 +547,16 @@ def _trimmed(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
              status: SimulationStatus | None
              ) -> tuple[np.ndarray, dict[str, np.ndarray], SimulationStatus]:
     """The record cut to a common length with the derived signals added; after a safety
-    stop cut at its time (and before the first non-finite sample of a divergence)."""
+    stop cut at its time (and before the first non-finite sample of a divergence, and
+    after its first stopper or error-bound sample: :func:`before_first_stop`)."""
     n = min(len(v) for v in sig.values())
     t = t[:n]
     sig = {k: v[:n] for k, v in sig.items()}
     sig.update(_derived_signals(closed_loop, sig))
     if status is not None:
         keep = t <= status.time + 1e-12
-        if status.reason == "diverged":   # what follows a non-finite sample is no record
-            keep &= _finite_prefix(t, sig)
+        if status.reason == "diverged":   # what follows a non-finite sample is no record,
+            keep &= _finite_prefix(t, sig) & before_first_stop(closed_loop, t, sig)  # nor a stop
         t = t[keep]
         sig = {k: v[keep] for k, v in sig.items()}
     else:

@@ -66,3 +66,31 @@ def test_an_adaptive_law_whose_estimate_overflows_is_a_divergence_not_a_tracebac
     assert r.t[-1] <= r.status.time
     # our own reading: the error ran away before the estimate did (beyond 1 rad)
     assert np.max(np.abs(r.error)) > 1.0
+
+
+def test_a_runaway_after_a_stopper_keeps_no_record_beyond_the_stopper():
+    """The same run (as above) with check_interval_s = 1 s and 0.05 s: the wrist reaches
+    its stopper (342 deg) at 1.069 s and the state turns non-finite at 1.3 s, in the same
+    1 s chunk. The short chunks stop at the stopper; the long ones said ``diverged`` and
+    kept 0.23 s of runaway past it (errors of 1e147 rad, metrics' max error with them) --
+    the record depended on check_interval_s, which the docs say it does not. Now the
+    diverged record is cut at its first safety violation: the same samples either way,
+    and the status still says diverged, naming the stopper and both times."""
+    P = sd.ScaraParameters.nominal()
+    loop = sd.build_closed_loop(outer_loop="observer_corrector", motion=7,
+                                inner_loop="adaptive_computed_torque",
+                                model_params=P.perturbed(0.9, np.array([1, -1] * 4 + [1.0])),
+                                flexible=True, dac=False, error_bound_rad=5.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        long, short = (simulate(loop, 2.0, check_interval_s=c) for c in (1.0, 0.05))
+    assert (short.status.reason, short.status.joint) == ("joint_limit", "wrist")
+    # our own reading of the short run's record: the first sample at the stopper ends it
+    k = int(np.argmax(np.any(np.abs(short.q_true) >= P.q_limit, axis=1)))
+    assert k == short.t.size - 1 and short.t[k] == pytest.approx(short.status.time)
+    assert (long.status.reason, long.status.joint) == ("diverged", "wrist")
+    assert f"stopper at 342 deg at t = {short.status.time:.4f} s" in long.status.message
+    assert long.t.size == short.t.size
+    for name in short.signals:
+        np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
+    assert long.metrics()["wrist"]["max_error_rad"] == short.metrics()["wrist"]["max_error_rad"]
+    assert np.max(np.abs(long.error)) < 10.0

@@ -51,9 +51,13 @@ def _assert_diverged(r, cl):
     assert not st.completed and st.reason == "diverged", str(st)
     assert st.joint in JOINTS and st.joint in st.message
     assert st.time is not None and f"{st.time:.4f}" in st.message
-    # within a few servo periods of the last finite sample of the record
+    # within a few servo periods of the last finite sample of the record, or (audit 13)
+    # at the first safety stop before it, where a shorter check_interval_s stops the run
     assert r.t.size > 0 and np.all(np.isfinite(r.q_true))
-    assert r.t[-1] <= st.time + 1e-12 < r.t[-1] + 3 * cl.period
+    stop = np.any(np.abs(r.q_true) >= cl.plant_params.q_limit, axis=1) | \
+        np.any(np.abs(r.error) > cl.options.error_bound_rad, axis=1)
+    assert not stop[:-1].any()
+    assert r.t[-1] <= st.time + 1e-12 and (stop[-1] or st.time < r.t[-1] + 3 * cl.period)
     # the record is every signal's last finite samples: no NaN torque of a finite state
     for name, v in r.signals.items():
         assert np.all(np.isfinite(v)), name

@@ -27,7 +27,7 @@ LAYERS = {
     "systems": 2,
     "diagrams": 3, "loop_config": 3, "outer_loops": 3, "arm_loop": 3,
     "settling": 2,
-    "simulation": 4, "vertical": 4, "batched": 4,
+    "simulation": 4, "sim_record": 4, "vertical": 4, "batched": 4,
     "analysis": 5, "identification": 5,
     "studies": 6, "calibration": 6, "report": 6, "arm_report": 6, "cli": 6, "export": 6,
     "config": 6, "testing": 6,
