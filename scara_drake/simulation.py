@@ -853,8 +853,10 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
     t, sig = _collect(loop, context)
     if status is not None and status.time is not None:
         keep = t <= status.time + 1e-12
-        if status.reason == "diverged":          # no sample from the first non-finite one on
-            keep &= _finite_prefix(t, sig)
+        if status.reason == "diverged":          # no sample from the first non-finite one on,
+            keep &= _finite_prefix(t, sig)       # nor after its first stop (audit 13)
+            stop = np.any(np.logical_or(*_arm_violations(loop, sig, t.size)[:2]), axis=1)
+            keep &= np.arange(t.size) <= (int(np.argmax(stop)) if stop.any() else t.size)
         t, sig = t[keep], {k: v[keep] for k, v in sig.items()}
     return ArmSimulationResult(t=t, signals=sig, status=status or SimulationStatus(True),
                                closed_loop=loop, wall_time_s=time.perf_counter() - wall0)

@@ -94,3 +94,30 @@ def test_a_runaway_after_a_stopper_keeps_no_record_beyond_the_stopper():
         np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
     assert long.metrics()["wrist"]["max_error_rad"] == short.metrics()["wrist"]["max_error_rad"]
     assert np.max(np.abs(long.error)) < 10.0
+
+
+def test_an_arms_runaway_after_its_limit_keeps_no_record_beyond_it():
+    """An arm from a file (tests/data/geared_arm.urdf, j2 at 110 Hz on a model 99 % off,
+    test_arm_position_limits' run): j2 passes its +/-2.5 rad limit and then the state
+    turns non-finite. With one 3 s chunk the record ran on past the limit; with 10 ms
+    chunks the run stops there. Now both keep the same samples, to the limit's."""
+    from pathlib import Path
+
+    from scara_drake.arm import load_arm
+    from scara_drake.loop_config import LoopConfig
+    from scara_drake.systems.arm_blocks import ArmGains, ArmHardware, ArmMove
+    arm = load_arm(Path(__file__).parent / "data" / "geared_arm.urdf", joints=("j2", "j3"))
+    cl = sd.build_closed_loop(LoopConfig(
+        outer_loop="pd", motion=ArmMove((0.3, 0.1), (0.4, 0.2), 0.5), plant_params=arm,
+        model_params=arm.perturbed(0.99, np.ones(len(arm.uncertain_parameters))),
+        hardware=ArmHardware(quantize=False, dac=False),
+        gains=ArmGains(wd_hz=(110.0, 5.0), zeta=(0.7, 0.7)), error_bound_rad=1e300))
+    with np.errstate(over="ignore", invalid="ignore"):
+        long, short = (simulate(cl, 3.0, check_interval_s=c) for c in (3.0, 0.01))
+    assert (short.status.reason, short.status.joint) == ("joint_limit", "j2"), short.status
+    k = int(np.argmax(np.abs(short.q_true[:, 0]) > 2.5))   # our own reading: the first beyond
+    assert k == short.t.size - 1
+    assert (long.status.reason, long.status.joint) == ("diverged", "j2"), long.status
+    assert long.t.size == short.t.size
+    for name in short.signals:
+        np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
