@@ -691,6 +691,21 @@ def _check(loop: VerticalLoop, t, z, e, start: int,
     return vertical_axis_stop(t[start:], zz, ee, stroke=stroke, bound=loop.error_bound_m)
 
 
+def _runaway_cut(loop: VerticalLoop, z: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """A diverged record's samples: before the first non-finite or absurd one (beyond a
+    stroke end by more than the stroke, :func:`_check`), and up to its first stroke end or
+    error-bound sample (audit 13: what a shorter ``check_interval_s`` keeps; the absurd
+    sample, z = 4.7e8 m, stayed in the record)."""
+    stroke = loop.plant_params.z_stroke
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(z) | (np.abs(z - np.clip(z, 0.0, stroke)) > stroke)
+        stop = (z < 0.0) | (z > stroke) | (np.abs(e) > loop.error_bound_m)
+    keep = np.cumsum(bad) == 0
+    if stop.any():
+        keep &= np.arange(z.size) <= int(np.argmax(stop))
+    return keep
+
+
 def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
                       disturbance_force: float = 0.0, integration_step_s: float | None = None,
                       check_interval_s: float = 1.0) -> VerticalResult:
@@ -757,11 +772,11 @@ def simulate_vertical(loop: VerticalLoop, duration: float | None = None, *,
         if status is not None:
             break
     wall = time.perf_counter() - wall0
-    t, data, _ = collect()
+    t, data, z_ref = collect()
     if status is not None:
         keep = t <= status.time + 1e-12
-        if status.reason == "diverged":   # what follows a non-finite sample is no record
-            keep &= np.cumsum(~np.isfinite(data[sl["z_true"]][0])) == 0
+        if status.reason == "diverged":   # what follows a non-finite sample is no record,
+            keep &= _runaway_cut(loop, data[sl["z_true"]][0], z_ref - data[sl["z_measured"]][0])
         t, data = t[keep], data[:, keep]
     else:
         status = SimulationStatus(True)

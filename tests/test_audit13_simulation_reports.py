@@ -121,3 +121,19 @@ def test_an_arms_runaway_after_its_limit_keeps_no_record_beyond_it():
     assert long.t.size == short.t.size
     for name in short.signals:
         np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
+
+
+def test_a_vertical_stage_runaway_keeps_no_absurd_sample():
+    """Round 2's blown-up MRAC stage (lam 1e6, gamma 1e9, no DAC): z jumps from 0.438 m to
+    4.7e8 m in one period, status diverged at that sample -- which stayed in the record
+    (finite, so the non-finite cut kept it). Now the record ends before it, at the stage's
+    last sample inside the stroke."""
+    from scara_drake.vertical import build_vertical_loop, simulate_vertical, step_reference
+    loop = build_vertical_loop("mrac", step_reference(0.01), lam=1e6, gamma=1e9, dac=False,
+                               error_bound_m=1e300)
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = simulate_vertical(loop, 2.0)
+    assert r.status.reason == "diverged" and "4.726e+08" in r.status.message
+    assert r.t.size and r.t[-1] < r.status.time
+    stroke = loop.plant_params.z_stroke
+    assert np.all((r.z >= 0.0) & (r.z <= stroke)), r.z
