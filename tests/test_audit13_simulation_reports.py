@@ -137,3 +137,50 @@ def test_a_vertical_stage_runaway_keeps_no_absurd_sample():
     assert r.t.size and r.t[-1] < r.status.time
     stroke = loop.plant_params.z_stroke
     assert np.all((r.z >= 0.0) & (r.z <= stroke)), r.z
+
+
+def _two_stops(dwell):
+    from scara_drake.trajectory import MoveSequence
+    P = sd.ScaraParameters.nominal()
+    seq = MoveSequence.through([[0, 0, 0], [0.5, 0.5, 0.5], [0.2, 0.9, 0.5]], 4, 20,
+                               dwell=dwell, time_grid=1e-3)
+    loop = sd.build_closed_loop(outer_loop="pd", motion=seq,
+                                gains=sd.OuterLoopGains(wd_hz=(20, 20, 5)),
+                                model_params=P.perturbed(0.05, np.ones(9)), flexible=False)
+    return simulate(loop, seq.t_end + 0.5)
+
+
+def test_assert_tracks_bounds_every_stop_it_can_judge():
+    """A user's wrist PD 4x too slow (5 Hz) on two moves (the wrist moves in the first
+    only): with a 0.3 s dwell the wrist settles at the first stop in 0.149 s, at the last
+    in 0.085 s; with a 0.12 s dwell it has not settled when the next move starts (so its
+    settling there is beyond 0.12 s). assert_tracks(settling_time_s=0.1) read only the
+    last stop and passed both. Now both fail naming the wrist and the stop."""
+    from scara_drake.testing import assert_tracks
+    r = _two_stops(0.3)
+    first, last = r.stop_metrics()
+    seq = r.closed_loop.motion
+    # our own reading of the first stop's window: the last sample outside the band
+    w = np.flatnonzero((r.t >= seq.moves[0].t_end - 1e-12) & (r.t < seq.moves[1].t_start))
+    out = w[np.abs(r.error[w, 2]) >= 8e-5]
+    assert r.t[out[-1] + 1] - seq.moves[0].t_end == pytest.approx(0.149, abs=1e-9)
+    assert first["wrist"]["settling_time_s"] == pytest.approx(0.149, abs=1e-9)
+    assert last["wrist"]["settling_time_s"] < 0.1
+    with pytest.raises(AssertionError, match=r"wrist: settling time 0\.149 s at stop 1 of 2"):
+        assert_tracks(r, settling_time_s=0.1)
+    assert_tracks(r, settling_time_s=0.1, joints=("shoulder", "elbow"))
+    assert_tracks(r, settling_time_s=0.15)
+    r = _two_stops(0.12)
+    assert r.stop_metrics()[0]["wrist"]["settling_time_s"] is None
+    with pytest.raises(AssertionError, match=r"wrist: did not settle .* at stop 1 of 2 .*"
+                       r"0\.120 s dwell"):
+        assert_tracks(r, settling_time_s=0.1)
+
+
+def test_assert_tracks_does_not_judge_a_stop_whose_dwell_is_shorter_than_the_bound():
+    """With a 0.05 s dwell the first stop's settling within 0.1 s cannot be read: only
+    the last stop is bounded, as before."""
+    from scara_drake.testing import assert_tracks
+    r = _two_stops(0.05)
+    assert r.stop_metrics()[0]["wrist"]["settling_time_s"] is None
+    assert_tracks(r, settling_time_s=0.1)

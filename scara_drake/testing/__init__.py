@@ -275,10 +275,12 @@ def assert_tracks(result: SimulationResult, *, max_error_rad: Any = None,
       moment the commanded velocity becomes zero until |e| stays below 8e-5 rad (on the
       report's encoder at most 50 counts) for the rest of the record. A joint still outside
       the band at the end of the record fails (simulate longer with
-      ``simulate(loop, duration=...)``). With several stops (a MoveSequence) it is the
-      LAST one (``SimulationResult.metrics``, :func:`scara_drake.simulation.settling_start`):
-      the settling after earlier stops is not bounded (simulate each move on its own for
-      that).
+      ``simulate(loop, duration=...)``). With several stops (a MoveSequence) every stop
+      is bounded on its own window (``SimulationResult.stop_metrics``: until the next
+      move starts; the last as ``metrics``): an earlier stop fails with a settling time
+      beyond the bound, or none within a dwell at least the bound long; one whose dwell
+      is shorter and that has not settled by its end cannot be judged and is skipped
+      (until audit 13 only the last stop was bounded).
 
     Each bound is None (not checked), one number for every joint, three numbers (shoulder,
     elbow, wrist) or a mapping ``{"elbow": 1e-3}``. With no bound only the completed status
@@ -325,9 +327,40 @@ def assert_tracks(result: SimulationResult, *, max_error_rad: Any = None,
                             f"({m['max_error_rad']:.4g} rad) exceeds max_error_counts = "
                             f"{b_counts[j]:g} counts; {where}")
         if b_settle[j] is not None:
+            failures += _earlier_stops_failures(result, j, b_settle[j])
             failures += _settling_failure(result, j, m["settling_time_s"], b_settle[j],
                                           counts_per_rad)
     _fail(f"{what}: {len(failures)} tracking bound(s) violated:", failures)
+
+
+def _earlier_stops_failures(result: SimulationResult, j: int, bound: float) -> list[str]:
+    """The stops before the last of a motion with several (``stop_metrics()``, each on its
+    window up to the next move's start): a settling time beyond ``bound``, or none within
+    a dwell at least ``bound`` long (audit 13: only the last stop was bounded, so a joint
+    that never settled between moves passed). A stop whose dwell is shorter than the
+    bound and that has not settled by its end cannot be judged and is skipped."""
+    motion = result.closed_loop.motion
+    stops = np.atleast_1d(motion.commanded_velocity_zero_time()) \
+        if hasattr(motion, "commanded_velocity_zero_time") else np.zeros(0)
+    if stops.size < 2 or not result.status.completed:
+        return []
+    starts = [mv.t_start for mv in getattr(motion, "moves", ()) if mv.duration > 0]
+    per_stop = result.stop_metrics()
+    name = REVOLUTE_JOINTS[j]
+    out = []
+    for k in range(stops.size - 1):
+        settling = per_stop[k][name]["settling_time_s"]
+        where = f"at stop {k + 1} of {stops.size} (t = {float(stops[k]):.3f} s)"
+        if settling is not None and settling > bound:
+            out.append(f"{name}: settling time {settling:.3f} s {where} exceeds "
+                       f"settling_time_s = {bound:g} s")
+        elif settling is None and len(starts) == stops.size:
+            dwell = starts[k + 1] - float(stops[k])
+            if dwell >= bound:
+                out.append(f"{name}: did not settle (|e| < {SETTLING_BAND_RAD:g} rad) {where} "
+                           f"within its {dwell:.3f} s dwell, before the next move; bound "
+                           f"settling_time_s = {bound:g} s")
+    return out
 
 
 def _settling_failure(result: SimulationResult, j: int, settling: float | None,
