@@ -33,6 +33,8 @@ from .settling import (
     settling_start,
     settling_time,
 )
+from .sim_record import before_first_stop
+from .sim_record import derived_signals as _derived_signals
 from .systems.decoupler import set_decoupler_bps
 from .systems.plant import MAX_PLANT_STEP_S as _MAX_PLANT_STEP_S
 from .systems.plant import fixed_step_s
@@ -392,8 +394,10 @@ def limit_cycle_before(cycle: DacLimitCycle, t: np.ndarray, counts: np.ndarray, 
 
 
 #: The input check of :mod:`scara_drake.validators` on a non-finite signal
-#: (``as_q``-style: "q must be finite, got [nan, nan, nan]").
-_NONFINITE_INPUT = re.compile(r"^\w+ must be finite, got \[")
+#: (``as_q``-style: "q must be finite, got [nan, nan, nan]"), and :mod:`scara_drake.dynamics`'
+#: on a base parameter set (an adaptive law's estimate overflowed: audit 13).
+_NONFINITE_INPUT = re.compile(
+    r"^(\w+|a \(base parameter set a1\.\.a6\)) must be finite, got \[")
 
 
 def _drake_failure(err: BaseException) -> str | None:
@@ -405,7 +409,8 @@ def _drake_failure(err: BaseException) -> str | None:
     ``x**2`` raises OverflowError where numpy would give inf, math.cos(inf) a ValueError
     "math domain error", numpy under ``errstate(raise)`` FloatingPointError), or hands
     them a non-finite signal that their input check refuses (``dynamics``' ValueError "q
-    must be finite, got [nan, ...]": the plant's state already overflowed): that is the
+    must be finite, got [nan, ...]": the plant's state already overflowed; "a (base
+    parameter set a1..a6) must be finite": an adaptive law's estimate did): that is the
     loop diverging, as the non-finite state that Drake's own decoupler reports.
     A failed assertion in Drake (e.g. ``AllFinite(q_v)`` when the plant's state turns
     non-finite) arrives as SystemExit whose code is the message "Failure at ...": not an
@@ -441,19 +446,6 @@ def drake_assertions_as_errors(what: str) -> Iterator[None]:
         if cause is None:
             raise
         raise ValueError(f"{what}: {cause}") from None
-
-
-def _derived_signals(closed_loop: ClosedLoop, sig: dict[str, np.ndarray]
-                     ) -> dict[str, np.ndarray]:
-    """Signals that follow exactly from logged ones (kept out of the per-sample logger):
-    the amplifier's torque tau = counts / Ktau2dac_amplifier and the encoder counts."""
-    opts = closed_loop.options
-    k_amp = np.asarray(opts.ktau2dac_amplifier if opts.ktau2dac_amplifier is not None
-                       else opts.ktau2dac_controller, dtype=float)
-    out = {"tau": sig["dac_counts"] / k_amp}
-    if opts.quantize:
-        out["q_counts"] = np.round(sig["q"] * opts.encoder_counts_per_rev / (2 * math.pi))
-    return out
 
 
 def plant_step_s(period: float, max_step_s: float = MAX_PLANT_STEP_S) -> float:
@@ -555,15 +547,16 @@ def _trimmed(closed_loop: ClosedLoop, t: np.ndarray, sig: dict[str, np.ndarray],
              status: SimulationStatus | None
              ) -> tuple[np.ndarray, dict[str, np.ndarray], SimulationStatus]:
     """The record cut to a common length with the derived signals added; after a safety
-    stop cut at its time (and before the first non-finite sample of a divergence)."""
+    stop cut at its time (and before the first non-finite sample of a divergence, and
+    after its first stopper or error-bound sample: :func:`before_first_stop`)."""
     n = min(len(v) for v in sig.values())
     t = t[:n]
     sig = {k: v[:n] for k, v in sig.items()}
     sig.update(_derived_signals(closed_loop, sig))
     if status is not None:
         keep = t <= status.time + 1e-12
-        if status.reason == "diverged":   # what follows a non-finite sample is no record
-            keep &= _finite_prefix(t, sig)
+        if status.reason == "diverged":   # what follows a non-finite sample is no record,
+            keep &= _finite_prefix(t, sig) & before_first_stop(closed_loop, t, sig)  # nor a stop
         t = t[keep]
         sig = {k: v[keep] for k, v in sig.items()}
     else:
@@ -860,8 +853,10 @@ def simulate_arm(loop: ArmClosedLoop, duration: float | None = None, *,
     t, sig = _collect(loop, context)
     if status is not None and status.time is not None:
         keep = t <= status.time + 1e-12
-        if status.reason == "diverged":          # no sample from the first non-finite one on
-            keep &= _finite_prefix(t, sig)
+        if status.reason == "diverged":          # no sample from the first non-finite one on,
+            keep &= _finite_prefix(t, sig)       # nor after its first stop (audit 13)
+            stop = np.any(np.logical_or(*_arm_violations(loop, sig, t.size)[:2]), axis=1)
+            keep &= np.arange(t.size) <= (int(np.argmax(stop)) if stop.any() else t.size)
         t, sig = t[keep], {k: v[keep] for k, v in sig.items()}
     return ArmSimulationResult(t=t, signals=sig, status=status or SimulationStatus(True),
                                closed_loop=loop, wall_time_s=time.perf_counter() - wall0)
