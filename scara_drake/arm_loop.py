@@ -229,7 +229,8 @@ def check_arm_config(config: Any) -> tuple[Arm, Arm]:
     if model.chain.path != plant.chain.path or model.joint_names != plant.joint_names:
         raise ValueError(f"model_params must be the same arm as plant_params "
                          f"({plant.chain.path.name}), got {model.chain.path.name}")
-    outer = config.outer_loop if isinstance(config.outer_loop, str) else repr(config.outer_loop)
+    outer = config.outer_loop           # a wiring function is refused by its name
+    outer = outer if isinstance(outer, str) or callable(outer) else repr(outer)
     check_outer_loop(outer)
     m = config.motion
     if not (isinstance(m, ArmMove) or all(hasattr(m, a) for a in _REFERENCE)) \

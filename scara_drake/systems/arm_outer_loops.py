@@ -78,11 +78,17 @@ DEFAULT_DAMPING = {"lowpass_damping": 0.7, "observer_damping": 1.0,
 
 
 def check_outer_loop(outer_loop: Any) -> str:
-    """``outer_loop`` if an arm's loop has it, else ValueError naming it."""
+    """``outer_loop`` if an arm's loop has it, else ValueError naming it (a wiring function
+    of the SCARA's ``build_closed_loop`` by its ``__name__``)."""
     if outer_loop == "decentralized":
         raise ValueError("outer_loop='decentralized': App. J's torque-unit PDs leave an arm's "
                          "M(q) and gravity uncompensated; an arm's loop has "
                          f"{', '.join(ARM_OUTER_LOOPS)}")
+    if callable(outer_loop):                 # the words of analysis.open_loop's refusal
+        name = getattr(outer_loop, "__name__", None) or type(outer_loop).__name__
+        raise ValueError(f"outer_loop {name!r}: a wiring function's loop is the SCARA's "
+                         "(3 joints behind its decoupler); an Arm's loop takes outer_loop "
+                         "'pd', 'pd_lowpass' or 'observer_corrector'")
     if outer_loop not in ARM_OUTER_LOOPS:
         raise ValueError(f"outer_loop must be one of {ARM_OUTER_LOOPS} for an arm, got "
                          f"{outer_loop!r}")
