@@ -42,3 +42,35 @@ def test_build_closed_loop_refuses_a_wiring_function_on_an_arm_by_name():
         build_closed_loop(outer_loop=_my_wiring, motion=ArmMove((0.2, 0.5), (1.0, -0.4), 1.0),
                           plant_params=arm)
     assert "0x" not in str(err.value)
+
+
+def _arm_plant():
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(str(TWO_LINK))
+    plant.Finalize()
+    return plant
+
+
+def test_the_scaras_blocks_refuse_another_plant_by_its_joints():
+    """make_delay(plant) on a plant parsed from an arm's own file ended in Drake's
+    "GetJointByName(): There is no Joint named 'shoulder'"; it is the SCARA's block, and
+    the refusal says so, names the plant's joints and where an arm's loop is built."""
+    from scara_drake.constants import COMPUTATION_DELAY_S
+    from scara_drake.systems.hardware import make_delay
+
+    with pytest.raises(ValueError) as err:
+        make_delay(_arm_plant(), delay_s=COMPUTATION_DELAY_S)
+    msg = str(err.value)
+    assert "'shoulder', 'elbow', 'wrist'" in msg and "'elbow'" in msg
+    assert "SCARA" in msg and "build_closed_loop(plant_params=arm)" in msg
+    assert "GetJointByName" not in msg
+
+
+def test_the_scaras_plant_still_maps():
+    from scara_drake.systems.plant import make_plant, scara_indices
+
+    ix = scara_indices(make_plant(vertical="clamped"))
+    assert len(ix.q_revolute) == 3 and ix.q_vertical is None

@@ -266,6 +266,10 @@ def make_delay(plant: MultibodyPlant, *, delay_s: float, period: float = SERVO_P
     30 rad/s^2 step one period earlier reads 2.4e-4 rad, 153 counts, where the arm was
     still at rest), and a delay of whole periods is the controller's, not this block's.
 
+    ``plant`` is the SCARA's (:func:`~scara_drake.systems.plant.make_plant` /
+    ``add_scara``: its joints shoulder, elbow, wrist); another plant is a ValueError naming
+    its joints (an Arm's loop has its own read-back: ``build_closed_loop(plant_params=arm)``).
+
     Ports: inputs ``state`` (the plant's [q; v]), ``acceleration`` (the plant's generalized
     acceleration; only when Tc > 0) and ``q_flex`` [rad] (only with ``flexible``); outputs
     ``q_link`` (encoder-side angle, rigid + flexible [rad]), ``q_true`` (rigid angle at the

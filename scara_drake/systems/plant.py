@@ -52,8 +52,19 @@ class ScaraIndices:
 def scara_indices(plant: MultibodyPlant) -> ScaraIndices:
     """Index map of a plant made by :func:`make_plant` / :func:`add_scara`.
 
-    With the vertical axis clamped the ``*_vertical`` entries are None.
+    With the vertical axis clamped the ``*_vertical`` entries are None. Another plant (an
+    arm's own file parsed into a ``MultibodyPlant``) is a ValueError naming its joints: the
+    blocks that read this map (``hardware.make_delay``, the vertical stage's) are the
+    SCARA's; an :class:`~scara_drake.arm.Arm`'s loop is ``build_closed_loop(plant_params=arm)``.
     """
+    missing = [n for n in REVOLUTE_JOINTS if not plant.HasJointNamed(n)]
+    if missing:
+        names = [plant.get_joint(i).name() for i in plant.GetJointIndices()]
+        raise ValueError(
+            f"the plant is not the SCARA's: it has no joint {', '.join(map(repr, missing))} "
+            f"(the SCARA's: {', '.join(map(repr, REVOLUTE_JOINTS))}; this plant's: "
+            f"{', '.join(map(repr, names))}); make the plant with make_plant / add_scara, "
+            "or build an Arm's loop with build_closed_loop(plant_params=arm)")
     joints = [plant.GetJointByName(n) for n in REVOLUTE_JOINTS]
     act = {plant.get_joint_actuator(i).joint().name(): plant.get_joint_actuator(i)
            for i in plant.GetJointActuatorIndices()}
