@@ -429,8 +429,8 @@ def test_phase_margin_bound_counts_every_crossing_of_a_lifted_mode():
     # python-control's margins on a dense FRD of the joint's loop (its 'poly' method gives
     # up on this loop and its own 'frd' grid misses the 0.8 Hz-wide mode); signed: take |PM|
     w = 2 * PI * np.geomspace(0.5, 499.0, 20000)
-    _, pm_ref, _, _, wgc, _ = control.stability_margins(control.frd(elbow.to_control(), w))
-    pm_ref = abs(pm_ref)
+    _, pm_signed, _, _, wgc, _ = control.stability_margins(control.frd(elbow.to_control(), w))
+    pm_ref = abs(pm_signed)
     first = elbow.margins.phase_margin_deg
     assert pm_ref < 30.0 < 60.0 < first          # the crossings the first one hides
     bound = (pm_ref + 60.0) / 2.0
@@ -438,11 +438,13 @@ def test_phase_margin_bound_counts_every_crossing_of_a_lifted_mode():
         assert_loop_margins("folded", outer_loop="pd", gains=gains, sensitivity_peak_db=40.0,
                             min_phase_margin_deg=bound)
     line = next(x for x in str(info.value).splitlines() if x.strip().startswith("elbow"))
-    found = re.search(r"phase margin ([\d.]+) deg at the ([\d.]+) Hz crossover", line)
+    found = re.search(r"phase margin (-[\d.]+) deg \(\|PM\| ([\d.]+) deg\) at the ([\d.]+) Hz "
+                      r"crossover", line)
     # 3 deg: the phase at a crossing is interpolated on the loop grid's 17 points across
-    # the mode (-14.0 against the dense FRD's -11.8 deg)
-    assert float(found.group(1)) == pytest.approx(pm_ref, abs=3.0)
-    assert float(found.group(2)) == pytest.approx(wgc / (2 * PI), rel=0.01)
+    # the mode (-14.0 against the dense FRD's -11.8 deg); negative, as python-control's
+    assert pm_signed < 0 and float(found.group(1)) == pytest.approx(pm_signed, abs=3.0)
+    assert float(found.group(2)) == pytest.approx(pm_ref, abs=3.0)
+    assert float(found.group(3)) == pytest.approx(wgc / (2 * PI), rel=0.01)
     assert_loop_margins("folded", outer_loop="pd", gains=gains, sensitivity_peak_db=40.0,
                         min_phase_margin_deg=pm_ref - 3.0)
 

@@ -74,3 +74,30 @@ def test_the_scaras_plant_still_maps():
 
     ix = scara_indices(make_plant(vertical="clamped"))
     assert len(ix.q_revolute) == 3 and ix.q_vertical is None
+
+
+def test_a_negative_phase_margin_keeps_its_sign_in_the_assertion(monkeypatch):
+    """A lead-lag outer loop (15 Hz crossover) whose elbow loop the first flexible mode lifts
+    through 0 dB again at 79 Hz: open_loop's ``phase_margins_deg`` there is -31.9 deg and
+    python-control's ``stability_margins`` says -31.95; assert_loop_margins said "phase
+    margin 31.9 deg at the 79.1 Hz crossover". The bound still reads |PM| (the distance of
+    that crossing to -1), the message gives the signed margin beside it."""
+    import scara_drake.testing as st
+    from scara_drake.analysis.margins import LoopMargins
+
+    m = LoopMargins(crossover_hz=15.07, phase_margin_deg=49.29, delay_margin_s=0.008,
+                    gain_margin_db=9.47, phase_crossover_hz=75.5, sensitivity_peak_db=5.0,
+                    sensitivity_peak_hz=78.5, modulus_margin=0.56,
+                    complementary_peak_db=6.2, complementary_peak_hz=78.8,
+                    bandwidth_hz=26.7, crossovers_hz=(15.07, 79.05, 80.77),
+                    phase_margins_deg=(49.29, -31.95, -126.56),
+                    phase_crossovers_hz=(75.5,), gain_margins_db=(9.47,))
+    monkeypatch.setattr(st, "_loop", lambda q, o, g, f: st._Loop(True, (m, m, m),
+                                                                 (26.7,) * 3, 500.0))
+    with pytest.raises(AssertionError) as err:
+        st.assert_loop_margins("extended", outer_loop="pd", min_phase_margin_deg=35.0)
+    msg = str(err.value)
+    assert "phase margin -31.9 deg (|PM| 31.9 deg) at the 79.0 Hz crossover" in msg
+    assert "the smallest |PM| of its 3 unity-gain crossings" in msg
+    # the bound reads |PM|: 31.95 passes a 30 deg floor
+    st.assert_loop_margins("extended", outer_loop="pd", min_phase_margin_deg=30.0)

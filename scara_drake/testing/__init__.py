@@ -447,17 +447,18 @@ def _loop(q: np.ndarray, outer_loop: str | Callable, gains: Any, f: np.ndarray) 
                  float(f[-1]))
 
 
-def _smallest_phase_margin(m: Any) -> tuple[float, float | None]:
-    """The phase margin a loop's robustness rests on and its crossover: the smallest
-    |180 + angle L| over ALL unity-gain crossings (a lightly damped mode above crossover
-    lifts |L| through 0 dB again, each crossing a point of the Nyquist curve on the unit
-    circle, 2 |sin(PM / 2)| from -1; python-control's ``stability_margins`` takes the same
-    minimum), not only the first crossing's ``phase_margin_deg``; (inf, None) without one."""
+def _smallest_phase_margin(m: Any) -> tuple[float, float | None, float]:
+    """The phase margin a loop's robustness rests on, its crossover and its signed value:
+    the smallest |180 + angle L| over ALL unity-gain crossings (a lightly damped mode above
+    crossover lifts |L| through 0 dB again, each crossing a point of the Nyquist curve on
+    the unit circle, 2 |sin(PM / 2)| from -1; python-control's ``stability_margins`` picks
+    the same crossing and returns its signed margin), not only the first crossing's
+    ``phase_margin_deg``; (inf, None, inf) without one."""
     pms = [abs(p) for p in m.phase_margins_deg]
     if not pms:
-        return m.phase_margin_deg, m.crossover_hz
+        return m.phase_margin_deg, m.crossover_hz, m.phase_margin_deg
     k = int(np.argmin(pms))
-    return pms[k], m.crossovers_hz[k]
+    return pms[k], m.crossovers_hz[k], float(m.phase_margins_deg[k])
 
 
 @renamed_keyword("structure", "outer_loop")
@@ -479,9 +480,10 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
       the grid's three largest local maxima refined on the exact loop
       (:func:`scara_drake.analysis.refine_sensitivity_peak`: a lightly damped mode's peak
       falls between any grid's points);
-    * phase margin >= ``min_phase_margin_deg`` (when given): the smallest over every
+    * phase margin >= ``min_phase_margin_deg`` (when given): the smallest |PM| over every
       unity-gain crossing of |L| (a lightly damped mode can lift |L| through 0 dB again
-      above the first crossover; until 2026-12-24 only the first crossing counted);
+      above the first crossover; until 2026-12-24 only the first crossing counted); a
+      crossing's negative margin is named with its sign (``phase_margins_deg``'s);
     * closed-loop bandwidth (|T| = |L / (1 + L)| = 1/sqrt 2) >= ``min_bandwidth_hz`` (when
       given; a loop whose |T| stays above -3 dB up to Nyquist counts as that frequency).
 
@@ -528,12 +530,16 @@ def assert_loop_margins(q: Any, *, outer_loop: str | Callable, gains: Any = None
                                 f"{m.sensitivity_peak_db:.2f} dB at "
                                 f"{m.sensitivity_peak_hz:.1f} Hz exceeds sensitivity_peak_db "
                                 f"= {limit:g} dB (section 4.2: at most 6 dB)")
-            pm, fc = _smallest_phase_margin(m)
+            pm, fc, signed = _smallest_phase_margin(m)
             if pm_min is not None and pm < pm_min:
                 xo = f" at the {fc:.1f} Hz crossover" if fc else ""
                 many = len(m.crossovers_hz)
-                of = f" (the smallest of its {many} unity-gain crossings)" if many > 1 else ""
-                failures.append(f"{joint} at {label}: phase margin {pm:.1f} deg{xo}{of} is "
+                # a negative margin keeps its sign (phase_margins_deg's, python-control's)
+                value = f"{signed:.1f} deg (|PM| {pm:.1f} deg)" if signed < 0 else \
+                    f"{pm:.1f} deg"
+                of = f" (the smallest |PM| of its {many} unity-gain crossings)" if many > 1 \
+                    else ""
+                failures.append(f"{joint} at {label}: phase margin {value}{xo}{of} is "
                                 f"below min_phase_margin_deg = {pm_min:g} deg")
             bw = loop.bandwidth_hz[j]
             bw = loop.top_hz if bw is None else bw
