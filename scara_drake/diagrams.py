@@ -657,6 +657,15 @@ def _add_inner_loop(b: DiagramBuilder, loop: _Loop, sig: dict[str, OutputPort],
     for k in range(dec.num_input_ports()):
         port = dec.get_input_port(k)
         if sources.get(port.get_name()) is None:    # e.g. "state" of a split outer loop
+            fb = {"q": "q_fb", "qd": "qd_fb"}.get(port.get_name())
+            custom = loop.config.outer_loop
+            if fb is not None and inner.state == "measured" and callable(custom):
+                name = getattr(custom, "__name__", None) or type(custom).__name__
+                raise ValueError(
+                    f"outer loop {name!r} gives no {fb} (None in its OuterLoopPorts), which "
+                    f"inner_loop={inner.law!r} on the measured state reads as its "
+                    f"{port.get_name()!r}: return it, or build with "
+                    "decoupler_state='reference' (the planner's state)")
             raise ValueError(f"inner_loop={inner.law!r} has an input "
                              f"{port.get_name()!r} that no stage provides")
         b.Connect(sources[port.get_name()], port)

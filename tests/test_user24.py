@@ -101,3 +101,24 @@ def test_a_negative_phase_margin_keeps_its_sign_in_the_assertion(monkeypatch):
     assert "the smallest |PM| of its 3 unity-gain crossings" in msg
     # the bound reads |PM|: 31.95 passes a 30 deg floor
     st.assert_loop_margins("extended", outer_loop="pd", min_phase_margin_deg=30.0)
+
+
+def _command_only(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
+    """A wiring function returning the command alone: u = qdd_ref (no feedback signals)."""
+    from scara_drake.diagrams import OuterLoopPorts
+
+    return OuterLoopPorts(command=qdd_ref, q_fb=None, qd_fb=None, signals={})
+
+
+def test_a_wiring_function_without_feedback_signals_is_told_what_the_decoupler_reads():
+    """OuterLoopPorts(q_fb=None, qd_fb=None) under the measured-state decoupler said
+    "inner_loop='computed_torque' has an input 'q' that no stage provides"; it names the
+    outer loop's field and the two ways out. With decoupler_state='reference' it builds."""
+    from scara_drake.diagrams import build_closed_loop
+
+    with pytest.raises(ValueError) as err:
+        build_closed_loop(outer_loop=_command_only, motion=6)
+    msg = str(err.value)
+    assert "outer loop '_command_only' gives no q_fb" in msg
+    assert "decoupler_state='reference'" in msg and "OuterLoopPorts" in msg
+    build_closed_loop(outer_loop=_command_only, motion=6, decoupler_state="reference")
