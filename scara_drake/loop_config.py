@@ -299,7 +299,11 @@ class LoopConfig:
         for name in ("fused", "log"):
             _bool(self, name)
         if custom and self.fused:
-            raise FieldError("fused", True, "needs one of the built-in outer loops")
+            name = getattr(self.outer_loop, "__name__", None) or type(self.outer_loop).__name__
+            raise FieldError("fused", True, f"needs one of the built-in outer loops "
+                             f"{OUTER_LOOPS} (it compiles their blocks into one "
+                             f"LinearSystem), not the wiring function {name!r}: build it "
+                             "with fused=False", fmt="{name}=True {rule}")
         if not custom:
             try:
                 resolve_gains(self.outer_loop, self.gains)

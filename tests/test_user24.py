@@ -122,3 +122,14 @@ def test_a_wiring_function_without_feedback_signals_is_told_what_the_decoupler_r
     assert "outer loop '_command_only' gives no q_fb" in msg
     assert "decoupler_state='reference'" in msg and "OuterLoopPorts" in msg
     build_closed_loop(outer_loop=_command_only, motion=6, decoupler_state="reference")
+
+
+def test_fused_with_a_wiring_function_names_the_function():
+    """It said "fused needs one of the built-in outer loops, got True"."""
+    from scara_drake.loop_config import LoopConfig
+
+    with pytest.raises(ValueError) as err:
+        LoopConfig(outer_loop=_command_only, motion=6, fused=True)
+    msg = str(err.value)
+    assert "got True" not in msg and "wiring function '_command_only'" in msg
+    assert "fused=False" in msg and "'observer_corrector'" in msg
