@@ -133,3 +133,24 @@ def test_fused_with_a_wiring_function_names_the_function():
     msg = str(err.value)
     assert "got True" not in msg and "wiring function '_command_only'" in msg
     assert "fused=False" in msg and "'observer_corrector'" in msg
+
+
+def test_the_loop_analysis_plant_and_controller_carry_signal_names():
+    """LinearModel.to_control says "Channel names carry over", but LoopAnalysis.plant and
+    .controller had none (python-control's u[0], y[0]) while each joint's loop has
+    u_<joint>: the plant is u_<joint> -> q_<joint>, the controller q_<joint> -> u_<joint>."""
+    import control
+    import numpy as np
+
+    from scara_drake.analysis import open_loop
+
+    la = open_loop([1.5708, 1.5708, -1.5708], outer_loop="pd", flexible=False)
+    P, C = la.plant.to_control(), la.controller.to_control()
+    joints = ("shoulder", "elbow", "wrist")
+    assert P.input_labels == [f"u_{j}" for j in joints]
+    assert P.output_labels == [f"q_{j}" for j in joints]
+    assert C.input_labels == P.output_labels and C.output_labels == P.input_labels
+    L = -(C * P)                                   # the README's loop, unchanged numbers
+    w = 2 * np.pi * np.geomspace(1.0, 400.0, 4000)
+    pm = control.stability_margins(control.frd(L[0, 0], w))[1]
+    assert pm == pytest.approx(la.joints[0].margins.phase_margin_deg, abs=0.05)

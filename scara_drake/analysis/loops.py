@@ -348,7 +348,10 @@ def _loop_plant(q: tuple, coupled: bool, plant_params, model_params, flexible, T
         Pc = decoupled_plant(q, plant_params=plant_params, model_params=model_params,
                              flexible=flexible, dac_gain=dac_gain)
     f = resonance_grid(Pc, 0.5 / T * 0.999)
-    P = sampled_plant(Pc, T, delay_s)
+    # python-control's signal names (to_control): u_<joint> (tau_<joint>) -> q_<joint>
+    P = replace(sampled_plant(Pc, T, delay_s),
+                input_names=tuple(f"{'tau' if coupled else 'u'}_{j}" for j in REVOLUTE_JOINTS),
+                output_names=tuple(f"q_{j}" for j in REVOLUTE_JOINTS))
     Pf = P.frf(f)
     Pf.setflags(write=False)                 # shared between callers: never written
     return P, f, Pf
@@ -494,6 +497,9 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
     joints = [JointLoop(joint=name, margins=margins[j],
                         bandwidth_hz=_joint_bandwidth(margins[j], Ld[:, j], f), stable=stable)
               for j, name in enumerate(REVOLUTE_JOINTS)]
+    # python-control's signal names (to_control): the controller q_<joint> -> the plant's
+    # input names (_loop_plant's)
+    C = replace(C, input_names=P.output_names, output_names=P.input_names)
     return LoopAnalysis(q=np.asarray(q, dtype=float), outer_loop=outer_loop, freqs_hz=f, L=L,
                         joints=tuple(joints), closed_loop_stable=stable, plant=P,
                         controller=C)
