@@ -154,3 +154,83 @@ def test_the_loop_analysis_plant_and_controller_carry_signal_names():
     w = 2 * np.pi * np.geomspace(1.0, 400.0, 4000)
     pm = control.stability_margins(control.frd(L[0, 0], w))[1]
     assert pm == pytest.approx(la.joints[0].margins.phase_margin_deg, abs=0.05)
+
+
+def _pd_by_hand(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
+    """Eq. 5.2's PD on the backward-difference velocity, wired from the library's blocks."""
+    from scara_drake.diagrams import OuterLoopPorts
+    from scara_drake.gains import REPORT_GAINS
+    from scara_drake.systems.pd import make_pd
+    from scara_drake.systems.velocity import make_differentiator
+
+    pd = builder.AddSystem(make_pd(REPORT_GAINS["pd"] if gains is None else gains, period))
+    diff = builder.AddSystem(make_differentiator(period))
+    builder.Connect(q_meas, diff.GetInputPort("q"))
+    for name, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref),
+                      ("q", q_meas), ("qd", diff.GetOutputPort("qd"))):
+        builder.Connect(src, pd.GetInputPort(name))
+    return OuterLoopPorts(command=pd.GetOutputPort("u"), q_fb=q_meas,
+                          qd_fb=diff.GetOutputPort("qd"), signals={})
+
+
+def test_a_hand_wired_loop_is_open_loops_plant_and_controller_in_feedback():
+    """README, "Building your own controller diagram": with u = C q + d on the command, the
+    small-signal response d -> q of a loop wired by hand (planner at rest, perfect
+    decoupler, no rounding, rigid) is control.feedback(P, C, sign=+1) of open_loop's."""
+    import control
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
+
+    import scara_drake as sd
+    from scara_drake.analysis import open_loop
+    from scara_drake.constants import COMPUTATION_DELAY_S
+    from scara_drake.systems.decoupler import make_decoupler
+    from scara_drake.systems.hardware import make_dac, make_delay, make_zoh
+    from scara_drake.systems.planner import make_planner
+
+    T, q0 = 1e-3, np.array([1.5708, 1.5708, -1.5708])
+    b = DiagramBuilder()
+    plant, _ = sd.add_scara(b, vertical="clamped")
+    planner = b.AddSystem(make_planner(sd.PointToPoint(q0, q0, v_max=1, a_max=1,
+                                                       time_grid=T), sample_period=T))
+    dac = b.AddSystem(make_dac(quantize=False, saturate=False))
+    zoh = b.AddSystem(make_zoh(T))
+    b.Connect(dac.GetOutputPort("tau"), zoh.get_input_port())
+    b.Connect(zoh.get_output_port(), plant.get_actuation_input_port())
+    delay = b.AddSystem(make_delay(plant, delay_s=COMPUTATION_DELAY_S))
+    b.Connect(plant.get_state_output_port(), delay.GetInputPort("state"))
+    b.Connect(plant.get_generalized_acceleration_output_port(),
+              delay.GetInputPort("acceleration"))
+    q_meas = delay.GetOutputPort("q_link")
+    ports = _pd_by_hand(b, gains=None, period=T, q_meas=q_meas,
+                        q_ref=planner.GetOutputPort("q_ref"),
+                        qd_ref=planner.GetOutputPort("qd_ref"),
+                        qdd_ref=planner.GetOutputPort("qdd_ref"))
+    d = b.AddSystem(ConstantVectorSource(np.array([1e-3, 0.0, 0.0])))   # rad/s^2
+    u = b.AddSystem(Adder(2, 3))
+    b.Connect(ports.command, u.get_input_port(0))
+    b.Connect(d.get_output_port(), u.get_input_port(1))
+    dec = b.AddSystem(make_decoupler())
+    b.Connect(ports.q_fb, dec.GetInputPort("q"))
+    b.Connect(ports.qd_fb, dec.GetInputPort("qd"))
+    b.Connect(u.get_output_port(), dec.GetInputPort("u"))
+    b.Connect(dec.GetOutputPort("tau"), dac.GetInputPort("tau_cmd"))
+    log = LogVectorOutput(q_meas, b, T)
+    diagram = b.Build()
+    ctx = diagram.CreateDefaultContext()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), q0)
+    diagram.GetSubsystemByName("differentiator").GetMyMutableContextFromRoot(
+        ctx).get_mutable_discrete_state(0).SetFromVector(q0)     # at rest at q0
+    sim = Simulator(diagram, ctx)
+    sim.get_mutable_integrator().set_target_accuracy(1e-10)
+    n = 200
+    sim.AdvanceTo((n - 1) * T + 1e-9)
+    y = log.FindLog(ctx).data()[0] - q0[0]
+    la = open_loop(q0, outer_loop=_pd_by_hand, flexible=False)
+    S = control.feedback(la.plant.to_control(), la.controller.to_control(), sign=+1)
+    ref = np.asarray(control.forced_response(S[0, 0], T=np.arange(n) * T,
+                                             U=1e-3 * np.ones(n)).outputs).ravel()
+    assert np.max(np.abs(ref)) > 1e-8
+    np.testing.assert_allclose(y[:n], ref, rtol=0, atol=1e-6 * np.max(np.abs(ref)))
