@@ -234,3 +234,25 @@ def test_a_hand_wired_loop_is_open_loops_plant_and_controller_in_feedback():
                                              U=1e-3 * np.ones(n)).outputs).ravel()
     assert np.max(np.abs(ref)) > 1e-8
     np.testing.assert_allclose(y[:n], ref, rtol=0, atol=1e-6 * np.max(np.abs(ref)))
+
+
+def test_an_arm_joints_loop_goes_to_python_control_as_the_scaras_does():
+    """The SCARA's JointLoop has to_control() (README's python-control example); an arm's
+    ArmJointLoop had only model(). Its to_control() is the minimal model, named u_<joint>,
+    and python-control's margins on it are the library's (two_link: 39.4 deg, 8.53 dB)."""
+    import control
+    import numpy as np
+
+    from scara_drake.analysis.arm_loops import arm_open_loop
+    from scara_drake.arm import load_arm
+
+    la = arm_open_loop(load_arm(TWO_LINK), np.radians([20, 30]))
+    for j in la.joints:
+        L = j.to_control()
+        assert L.input_labels == [f"u_{j.joint}"] and L.dt == pytest.approx(1e-3)
+        assert L.nstates == j.model().minimal().n_states
+        assert max(abs(control.feedback(L, 1).poles())) < 1
+        w = 2 * np.pi * np.geomspace(1.0, 499.0, 20000)
+        gm, pm, *_ = control.stability_margins(control.frd(L, w))
+        assert pm == pytest.approx(j.margins.phase_margin_deg, abs=0.05)
+        assert 20 * np.log10(gm) == pytest.approx(j.margins.gain_margin_db, abs=0.05)

@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -70,6 +70,9 @@ from .margins import (
     refine_sensitivity_peaks,
     unstable_note,
 )
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["ArmJointLoop", "ArmLoopAnalysis", "ArmRequirementReport", "ArmTuneResult",
            "arm_check_requirements", "arm_open_loop", "arm_tune"]
@@ -131,6 +134,13 @@ class ArmJointLoop:
         data = self.sampled_data
         plant, controller = data() if callable(data) else data
         return own_loop_model(plant, controller, 0, self.joint)
+
+    def to_control(self, *, rtol: float = DEFAULT_RTOL) -> control.StateSpace:
+        """This joint's own loop as a minimal discrete ``control.StateSpace``, as the
+        SCARA's :meth:`~scara_drake.analysis.loops.JointLoop.to_control`: :meth:`model`
+        without the states u_j cannot reach or the loop cannot see (tolerance ``rtol``),
+        input ``u_<joint>``, output ``u_<joint>_returned`` (= -C P u, negative feedback)."""
+        return self.model().to_control(minimal=True, rtol=rtol)
 
     def own_loop_stable(self, *, rtol: float = DEFAULT_RTOL) -> bool:
         """Whether this joint's own loop is stable: negative unity feedback around the
