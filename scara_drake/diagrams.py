@@ -165,7 +165,9 @@ class ClosedLoop:
         """Set plant and controller states for a start at rest at the motion's start.
 
         Discrete states default to zero (DRAKE_NOTES): the differentiator's memory and the
-        observer would otherwise see a jump from q = 0 and kick the loop.
+        observer would otherwise see a jump from q = 0 and kick the loop. Set here: the
+        plant, the fused outer loop and the blocks named ``differentiator`` and
+        ``observer`` (a wiring function's too); a wiring function's other states keep zero.
         """
         q0 = self.initial_q()
         ix = scara_indices(self.plant)
