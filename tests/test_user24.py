@@ -256,3 +256,19 @@ def test_an_arm_joints_loop_goes_to_python_control_as_the_scaras_does():
         gm, pm, *_ = control.stability_margins(control.frd(L, w))
         assert pm == pytest.approx(j.margins.phase_margin_deg, abs=0.05)
         assert 20 * np.log10(gm) == pytest.approx(j.margins.gain_margin_db, abs=0.05)
+
+
+def test_tune_refuses_a_wiring_function_by_name_and_reason():
+    """tune(my_wiring) said "outer_loop must be one of (...), got <function ... at 0x...>":
+    it scales the wd of a named structure's OuterLoopGains and has no gain to scale in a
+    wiring function; the refusal names it and says so (open_loop and the assertions take
+    it)."""
+    from scara_drake.analysis import tune
+
+    with pytest.raises(ValueError) as err:
+        tune(_command_only)
+    msg = str(err.value)
+    assert "'_command_only'" in msg and "0x" not in msg
+    assert "open_loop" in msg and "'observer_corrector'" in msg
+    with pytest.raises(ValueError, match="must be one of .*, got 'lead_lag'"):
+        tune("lead_lag")

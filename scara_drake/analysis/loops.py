@@ -610,6 +610,11 @@ def tune(outer_loop: str, *, base_gains: OuterLoopGains | None = None,
         return arm_tune(plant_params, configurations=configurations,
                         model_params=model_params, limit_db=limit_db, outer_loop=outer_loop,
                         **kw)
+    if callable(outer_loop):
+        raise ValueError(f"outer_loop {wiring_name(outer_loop)!r}: tune scales the wd of a "
+                         f"named structure's gains, one of {DECOUPLED_STRUCTURES}; a wiring "
+                         "function has no gains it knows (open_loop, check_requirements and "
+                         "the assertions take it)")
     if outer_loop not in DECOUPLED_STRUCTURES:
         raise ValueError(f"outer_loop must be one of {DECOUPLED_STRUCTURES}, got {outer_loop!r}")
     configs = CONFIGURATIONS if configurations is None else configurations
