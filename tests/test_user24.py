@@ -272,3 +272,15 @@ def test_tune_refuses_a_wiring_function_by_name_and_reason():
     assert "open_loop" in msg and "'observer_corrector'" in msg
     with pytest.raises(ValueError, match="must be one of .*, got 'lead_lag'"):
         tune("lead_lag")
+
+
+def test_the_time_domain_worst_case_refuses_a_wiring_function_with_the_way_round():
+    """It said "outer_loop must be a decoupled structure (...): the model error is the
+    decoupler's; got <function ... at 0x...>" (a wiring function is decoupled too)."""
+    from scara_drake.studies import time_domain_worst_case
+
+    with pytest.raises(ValueError) as err:
+        time_domain_worst_case(6, outer_loop=_command_only, corners=1)
+    msg = str(err.value)
+    assert "'_command_only'" in msg and "0x" not in msg
+    assert "build_closed_loop(outer_loop=" in msg and "perturbed(" in msg

@@ -119,6 +119,13 @@ def time_domain_worst_case(motion: Any, *, error: float = APP_G_ERROR,
                                           progress=progress, corners=corners, gains=gains,
                                           duration=duration, batched=batched, **options)
     outer_loop = "observer_corrector" if outer_loop is None else outer_loop
+    if callable(outer_loop):
+        name = getattr(outer_loop, "__name__", None) or type(outer_loop).__name__
+        raise ValueError(f"outer_loop {name!r}: the time-domain worst case runs the named "
+                         "structures 'pd', 'pd_lowpass', 'observer_corrector' (batched, or "
+                         "per corner in worker processes), not a wiring function; simulate "
+                         "its corners with build_closed_loop(outer_loop=..., model_params="
+                         "plant.perturbed(error, signs)) and simulate")
     if outer_loop not in ("pd", "pd_lowpass", "observer_corrector"):
         raise ValueError(f"outer_loop must be a decoupled structure ('pd', 'pd_lowpass', "
                          f"'observer_corrector'): the model error is the decoupler's; got "
