@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from scara_drake.analysis.hidden_crossings import hidden_pairs
 from scara_drake.lti.minimal import DEFAULT_RTOL
 from scara_drake.lti.model import LinearModel, as_linear_model
 
@@ -511,8 +512,12 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     the level more than once there (a lightly damped mode's antiresonance dipping through
     0 dB beside the crossover: three crossings in one segment, which the grid reads as
     one), each crossing is solved in its own sub-bracket with its own direction (the -3 dB
-    row: its first downward one); two crossings closer than 1/9 of a segment, or a segment
-    whose ends the grid sees on one side, stay unseen. Segments crossed once are solved as
+    row: its first downward one); two crossings closer than 1/9 of a segment stay unseen.
+    A pair hidden between grid points on one side of the level (a mode's peak lifting |L|
+    through 0 dB, or its phase swing through a level, between two points: the delay margin
+    7x too large before audit 12) is found at the grid's local extrema of |L| below 0 dB and
+    of the phase, searched on the exact loop (:mod:`~scara_drake.analysis.hidden_crossings`).
+    Segments crossed once are solved as
     before, to the bit (the SCARA's Table I loops: every margin unchanged, about 5 % more
     time). Phase margins, delay margin, gain margins, the first crossover and the bandwidth follow
     from the solved points. A crossing whose search meets a non-finite ``L_at`` value, or
@@ -547,10 +552,18 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
                             if down)
                 rows.append((j, 2, i, _HALF_POWER_DB, True))
                 fracs.append(t)
-    if not rows:
+    n = len(margins)
+    hidden = [r for j in range(n) for r in hidden_pairs(
+        j, f, Ld[:, j], mags[j], phases[j],
+        lambda x, j=j: np.asarray(L_at(x)).reshape(np.size(x), n)[:, j])]
+    if not rows and not hidden:
         return list(margins)
-    br = _Brackets.of_grid(rows, fracs, Ld, logf, phases, mags)
-    br = br.split(L_at, len(margins))
+    new = []
+    if rows:
+        br = _Brackets.of_grid(rows, fracs, Ld, logf, phases, mags).split(L_at, n)
+        new = [br._row(r) for r in range(br.a.size)]
+    new = sorted(new + hidden, key=lambda r: (r[0], r[4]))     # each loop's in f order
+    br = _Brackets(*(np.array(c) for c in zip(*new, strict=True)))
 
     def g(x: np.ndarray) -> np.ndarray:
         Lx = np.asarray(L_at(np.exp(x))).reshape(x.size, len(margins))

@@ -1,0 +1,141 @@
+"""Audit 12: crossings that hide inside one grid segment (analysis.hidden_crossings, used by
+analysis.margins.refine_crossings), against an independent reference: a dense (1e5-point)
+log sample of the exact loop, each sign change bisected on it. Before the fix a lightly
+damped mode that lifted |L| through 0 dB between two grid points both below 0 dB (or
+swung the phase through -180 + k 360 between two points on one side) was unseen: its two
+crossings missing and the delay margin they set 7x too large."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from scara_drake.analysis.margins import loop_margins, refine_crossings
+
+T = 1e-3
+
+
+def _pd_loop(modes, k_delay, fc, lowpass_hz=None, kd_scale=1.0):
+    """PD (+ first-order lowpass) at 1 kHz on 1/s^2 with modes (f, zeta, participation),
+    behind the ZOH and k_delay samples."""
+    wc = 2 * math.pi * fc
+    kp, kd = wc ** 2 / 3, 2 * wc / math.sqrt(3) * kd_scale
+
+    def L(f):
+        s = 2j * math.pi * np.asarray(f, dtype=float)
+        z = np.exp(s * T)
+        G = 1 / s ** 2
+        for fn, zeta, p in modes:
+            wn = 2 * math.pi * fn
+            G = G * (1 + p * s * s / (s * s + 2 * zeta * wn * s + wn * wn))
+        C = kp + kd * (1 - 1 / z) / T
+        if lowpass_hz is not None:
+            a = math.exp(-2 * math.pi * lowpass_hz * T)
+            C = C * (1 - a) / (1 - a / z)
+        return C * G * (1 - 1 / z) / (s * T) * z ** (-k_delay)
+    return L
+
+
+def _reference(L, f0, f1, n=100_000):
+    """(unity crossings [(f, 180 + angle)], phase crossings [(f, -dB)]) from a dense log
+    sample, each sign change solved with brentq on the exact loop."""
+    f = np.geomspace(f0, f1, n)
+    Lf = L(f)
+    ph = np.degrees(np.unwrap(np.angle(Lf)))
+    ph -= 360 * np.ceil((ph[0] - 90) / 360)
+    lm = np.log(np.abs(Lf))
+
+    def phase(x, i):
+        return ph[i] + math.degrees(np.angle(L(np.array([x]))[0] / Lf[i]))
+    unity = []
+    for i in np.flatnonzero((lm[:-1] >= 0) != (lm[1:] >= 0)):
+        x = brentq(lambda x: math.log(abs(L(np.array([x]))[0])), f[i], f[i + 1], xtol=1e-13)
+        unity.append((x, phase(x, i) + 180.0))
+    pcs = []
+    for k in range(math.floor((ph.min() - 180) / 360), math.ceil((ph.max() - 180) / 360) + 1):
+        lv = 180 + 360 * k
+        for i in np.flatnonzero((ph[:-1] >= lv) != (ph[1:] >= lv)):
+            x = brentq(lambda x, i=i, lv=lv: phase(x, i) - lv, f[i], f[i + 1], xtol=1e-13)
+            pcs.append((x, -20 * math.log10(abs(L(np.array([x]))[0]))))
+    return unity, sorted(pcs)
+
+
+def _solved(L, f):
+    Lg = L(f)
+    return refine_crossings([loop_margins(Lg, f)], f, Lg[:, None], lambda x: L(x)[:, None])[0]
+
+
+def test_a_mode_lifting_the_loop_through_0_db_inside_one_segment_is_seen():
+    """PD + 322 Hz lowpass on 1/s^2, z^-1, modes at 345.9 Hz (zeta 0.0063) and 271.4 Hz: on
+    500 log points the 346 Hz mode's peak pokes above 0 dB between two points: three
+    crossings, and the delay margin (2.206 ms) is the mode's, not the crossover's 16 ms."""
+    L = _pd_loop([(345.8661, 0.0063, 0.2275), (271.3973, 0.0251, 0.8109)], 1, 9.7344,
+                 lowpass_hz=322.0, kd_scale=1.0333)
+    f = np.geomspace(0.1, 480.0, 500)
+    m = _solved(L, f)
+    unity, _pcs = _reference(L, 0.1, 480.0)
+    assert len(unity) == 3
+    assert m.crossovers_hz == pytest.approx([u[0] for u in unity], rel=1e-9)
+    assert m.phase_margins_deg == pytest.approx(
+        [(pm + 180) % 360 - 180 for _f, pm in unity], abs=1e-6)
+    dm = min((pm % 360) / (360 * fc) for fc, pm in unity)
+    assert dm == pytest.approx(2.2064e-3, rel=1e-4)
+    assert m.delay_margin_s == pytest.approx(dm, rel=1e-9)
+    assert m.crossover_hz == pytest.approx(unity[0][0], rel=1e-9)
+
+
+def test_a_phase_swing_through_a_level_inside_one_segment_is_seen():
+    """A mode at 354.2 Hz (zeta 0.0055) swings the phase through -540 and back between two
+    of 500 grid points: the two phase crossings (gain margins 26.45 and 21.90 dB) count."""
+    L = _pd_loop([(354.2095, 0.0055, 0.4063), (246.0852, 0.0138, -0.7075),
+                  (219.6838, 0.0317, 0.9975)], 3, 35.8409, lowpass_hz=370.5, kd_scale=1.1935)
+    f = np.geomspace(0.1, 480.0, 500)
+    m = _solved(L, f)
+    _unity, pcs = _reference(L, 0.1, 480.0)
+    assert len(pcs) == len(m.phase_crossovers_hz)
+    assert m.phase_crossovers_hz == pytest.approx([p[0] for p in pcs], rel=1e-9)
+    assert m.gain_margins_db == pytest.approx([p[1] for p in pcs], abs=1e-6)
+
+
+def test_a_loop_with_no_crossing_on_the_grid_but_a_mode_above_0_db():
+    """0.05 wn^2 / (s^2 + 2 zeta wn s + wn^2), 104 Hz, zeta 0.005: peak +14 dB, but both grid
+    points around it (100 and 112 Hz) read below 0 dB: the grid has no crossing at all."""
+    wn = 2 * math.pi * 104.0
+
+    def L(f):
+        s = 2j * math.pi * np.asarray(f, dtype=float)
+        return 0.05 * wn ** 2 / (s * s + 2 * 0.005 * wn * s + wn * wn)
+    f = np.geomspace(1.0, 1000.0, 61)
+    assert loop_margins(L(f), f).crossovers_hz == ()
+    m = _solved(L, f)
+    unity, _ = _reference(L, 1.0, 1000.0)
+    assert len(unity) == 2
+    assert m.crossovers_hz == pytest.approx([u[0] for u in unity], rel=1e-9)
+    assert m.crossover_hz == pytest.approx(unity[1][0], rel=1e-9)     # the downward one
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_flexible_pd_loops_match_the_dense_reference(seed):
+    """Random PD / PD + lowpass on 1/s^2 behind ZOH + z^-k (k 0-3), 1-3 modes of zeta
+    0.005-0.05: every crossing, phase margin, gain margin and the delay margin as the dense
+    reference's (500 log points; 300 such loops checked in audit 12, all equal)."""
+    rng = np.random.default_rng(1200 + seed)
+    modes = [(rng.uniform(20, 400), 10 ** rng.uniform(-2.3, -1.3), rng.uniform(-0.9, 3))
+             for _ in range(int(rng.integers(1, 4)))]
+    L = _pd_loop(modes, int(rng.integers(0, 4)), rng.uniform(3, 40),
+                 lowpass_hz=rng.choice([None, rng.uniform(100, 400)]),
+                 kd_scale=rng.uniform(0.6, 1.5))
+    f = np.geomspace(0.1, 480.0, 500)
+    m = _solved(L, f)
+    unity, pcs = _reference(L, 0.1, 480.0)
+    assert m.crossovers_hz == pytest.approx([u[0] for u in unity], rel=1e-8)
+    assert m.phase_crossovers_hz == pytest.approx([p[0] for p in pcs], rel=1e-8)
+    assert m.gain_margins_db == pytest.approx([p[1] for p in pcs], abs=1e-5)
+    if pcs:
+        assert m.gain_margin_db == pytest.approx(min((p[1] for p in pcs), key=abs), abs=1e-5)
+    if unity and unity[0][1] % 360 > 0 and (unity[0][1] + 180) % 360 - 180 > 0:
+        dm = min((pm % 360) / (360 * fc) for fc, pm in unity)
+        assert m.delay_margin_s == pytest.approx(dm, rel=1e-6)
