@@ -11,9 +11,12 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
+from scara_drake.analysis import open_loop
+from scara_drake.analysis.loops import _diagonal_loop
 from scara_drake.analysis.margins import loop_margins, refine_crossings
+from scara_drake.calibration import twin_loop_options
 
 T = 1e-3
 
@@ -139,3 +142,34 @@ def test_random_flexible_pd_loops_match_the_dense_reference(seed):
     if unity and unity[0][1] % 360 > 0 and (unity[0][1] + 180) % 360 - 180 > 0:
         dm = min((pm % 360) / (360 * fc) for fc, pm in unity)
         assert m.delay_margin_s == pytest.approx(dm, rel=1e-6)
+
+
+def test_the_twins_shoulder_loop_grazing_0_db_at_its_180_hz_mode():
+    """The twin's shoulder PD loop at (0.4, 1.1, -0.7), scaled so that its 180 Hz mode lifts
+    |L| 0.01 dB above 0 dB: the pair (0.35 Hz apart) sits in one segment of open_loop's own
+    resonance grid (steps of zeta f / 2 = 1.8 Hz there); before audit 12 it was unseen and
+    the delay margin read 1.96 ms, its own is 1.29 ms (a 0.002 dB excess on the elbow's
+    140 Hz mode was missed the same way)."""
+    la = open_loop([0.4, 1.1, -0.7], outer_loop="pd", **twin_loop_options())
+    Lat, f = _diagonal_loop(la.plant, la.controller), la.freqs_hz
+
+    def L(x):
+        return Lat(np.atleast_1d(x))[:, 0]
+    pk = minimize_scalar(lambda x: -abs(L(x)[0]), bounds=(170.0, 190.0), method="bounded",
+                         options={"xatol": 1e-10})
+    c = 10 ** ((0.01 - 20 * math.log10(-pk.fun)) / 20)
+    Lg = c * L(f)
+    m = refine_crossings([loop_margins(Lg, f)], f, Lg[:, None], lambda x: c * L(x)[:, None])[0]
+    assert len(m.crossovers_hz) == 5
+    lo, hi = m.crossovers_hz[3:]
+    assert lo < pk.x < hi and hi - lo == pytest.approx(0.351, abs=0.002)
+    assert np.searchsorted(f, lo) == np.searchsorted(f, hi)          # one grid segment
+    for x in (lo, hi):
+        ref = math.exp(brentq(lambda y: math.log(c * abs(L(math.exp(y))[0])),
+                              math.log(x) - 1e-3, math.log(x) + 1e-3 if x == hi
+                              else math.log(pk.x), xtol=1e-14))
+        assert x == pytest.approx(ref, rel=1e-9)
+    dm = min((pm % 360) / (360 * fc) for fc, pm in zip(m.crossovers_hz, m.phase_margins_deg,
+                                                        strict=True))
+    assert m.delay_margin_s == pytest.approx(dm, rel=1e-12)
+    assert m.delay_margin_s == pytest.approx(1.2878e-3, rel=1e-3)
