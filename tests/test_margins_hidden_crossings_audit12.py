@@ -173,3 +173,29 @@ def test_the_twins_shoulder_loop_grazing_0_db_at_its_180_hz_mode():
                                                         strict=True))
     assert m.delay_margin_s == pytest.approx(dm, rel=1e-12)
     assert m.delay_margin_s == pytest.approx(1.2878e-3, rel=1e-3)
+
+
+def test_an_antiresonance_dipping_through_0_db_and_minus_3_db_inside_one_segment():
+    """A PD on 1/s^2 (30 Hz crossover) with a notch at 10.3 Hz (zeros zeta 0.0002, poles
+    0.01) on 101 log points 1-1000 Hz: |L| dips below 0 dB and |T| to -20.7 dB between the
+    points at 10.0 and 10.7 Hz. Before audit 12 neither pair was seen and the bandwidth read
+    42.83 Hz; the loop's own first -3 dB point is 10.29 Hz."""
+    wz, wc = 2 * math.pi * 10.3, 2 * math.pi * 30.0
+
+    def L(f):
+        s = 2j * math.pi * np.asarray(f, dtype=float)
+        return (wc ** 2 / 3 + 2 * wc / math.sqrt(3) * s) / s ** 2 \
+            * (s * s + 2 * 0.0002 * wz * s + wz * wz) / (s * s + 2 * 0.01 * wz * s + wz * wz)
+    f = np.geomspace(1.0, 1000.0, 101)
+    m = _solved(L, f)
+    unity, _ = _reference(L, 1.0, 1000.0)
+    assert len(unity) == 3
+    assert m.crossovers_hz == pytest.approx([u[0] for u in unity], rel=1e-9)
+    assert m.crossover_hz == pytest.approx(unity[0][0], rel=1e-9)     # the notch's
+    x = np.geomspace(1.0, 1000.0, 100_000)
+    T = 20 * np.log10(np.abs(L(x) / (1 + L(x)))) + 10 * math.log10(2)
+    i = int(np.flatnonzero((T[:-1] >= 0) & (T[1:] < 0))[0])
+    bw = brentq(lambda y: 20 * math.log10(abs(L(y) / (1 + L(y)))) + 10 * math.log10(2),
+                x[i], x[i + 1], xtol=1e-13)
+    assert bw == pytest.approx(10.2899, abs=1e-4)
+    assert m.bandwidth_hz == pytest.approx(bw, rel=1e-9)
