@@ -175,6 +175,12 @@ def test_the_twins_shoulder_loop_grazing_0_db_at_its_180_hz_mode():
     assert m.delay_margin_s == pytest.approx(1.2878e-3, rel=1e-3)
 
 
+@pytest.mark.xfail(strict=True, reason="left open in audit 12: an antiresonance between two "
+                   "grid points (|L| dipping below 0 dB, |T| below -3 dB) is not searched; "
+                   "searching it makes an undamped zero of an arm's own joint loop (the "
+                   "two-link arm at (20, 30) deg under its 7 % worst model: P11 = 0 at "
+                   "0.5215 Hz) its crossover and bandwidth, which HEAD reads too once a grid "
+                   "point lands in the 2.5 mHz band -- a definition to decide first")
 def test_an_antiresonance_dipping_through_0_db_and_minus_3_db_inside_one_segment():
     """A PD on 1/s^2 (30 Hz crossover) with a notch at 10.3 Hz (zeros zeta 0.0002, poles
     0.01) on 101 log points 1-1000 Hz: |L| dips below 0 dB and |T| to -20.7 dB between the
@@ -199,3 +205,26 @@ def test_an_antiresonance_dipping_through_0_db_and_minus_3_db_inside_one_segment
                 x[i], x[i + 1], xtol=1e-13)
     assert bw == pytest.approx(10.2899, abs=1e-4)
     assert m.bandwidth_hz == pytest.approx(bw, rel=1e-9)
+
+
+@pytest.mark.xfail(strict=True, reason="left open in audit 12: the undamped zero of the "
+                   "two-link arm's shoulder loop (0.5215 Hz) is its crossover and bandwidth "
+                   "only when a grid point lands in its 2.5 mHz band")
+def test_an_arms_undamped_notch_does_not_depend_on_the_grid():
+    """The two-link arm at (20, 30) deg with its 7 % worst-case model: on the default grid
+    the shoulder's crossover is 103.6 Hz, bandwidth 213.7 Hz; add the one point 0.5215 Hz and
+    both read 0.5215 Hz, the delay margin -0.95 s (arm_check_requirements then fails)."""
+    from test_arm_cli import TWO_LINK
+
+    from scara_drake.analysis.arm_loops import arm_open_loop
+    from scara_drake.analysis.decoupling import worst_case_decoupling
+    from scara_drake.arm import load_arm
+
+    arm, q = load_arm(TWO_LINK), np.radians([20.0, 30.0])
+    model = arm.perturbed(0.07, worst_case_decoupling(0.07, q, params=arm).signs)
+    a = arm_open_loop(arm, q, model=model)
+    b = arm_open_loop(arm, q, model=model,
+                      freqs_hz=np.unique(np.concatenate([a.freqs_hz, [0.52151716]])))
+    assert b.joints[0].bandwidth_hz == pytest.approx(a.joints[0].bandwidth_hz, rel=1e-6)
+    assert b.joints[0].margins.crossover_hz == pytest.approx(
+        a.joints[0].margins.crossover_hz, rel=1e-6)

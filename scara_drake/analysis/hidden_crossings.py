@@ -7,13 +7,13 @@ points both on one side of it) leaves no sign change on the grid: the two crossi
 unseen, and with them the delay margin they set (a random PD on 1/s^2 behind a 1 ms ZOH
 with a mode at 346 Hz, zeta 0.006, on a 500-point log grid: 16 ms instead of 2.21 ms;
 the twin's shoulder loop grazing 0 dB at its 180 Hz mode: 1.96 ms instead of 1.29 ms).
-Each inner local maximum of the grid's |L| below 0 dB (minimum above), each inner local
-extremum of its unwrapped phase and each local minimum of |T| before the grid's -3 dB
-point (a dip of |T| below -3 dB there is the bandwidth) is searched on the exact loop
-between its neighbours (two stages of 17 log-spaced points, the second between the best
-point's neighbours, then the vertex of the parabola through the best three); where that
-extremum passes the level, the segment pair gets one bracket on each side of it (|T|: the
-downward one), in the row format of ``margins._Brackets``.
+Each inner local maximum of the grid's |L| below 0 dB and each inner local extremum of its
+unwrapped phase is searched on the exact loop between its neighbours (two stages of 17
+log-spaced points, the second between the best point's neighbours, then the vertex of the
+parabola through the best three); where that extremum passes the level, the segment pair
+gets one bracket on each side of it, in the row format of ``margins._Brackets``.
+Antiresonances (minima of |L| above 0 dB, dips of |T| below -3 dB) are not searched: see
+the audit 12 tests.
 """
 
 from __future__ import annotations
@@ -26,14 +26,9 @@ import numpy as np
 _POINTS = 17
 
 
-#: The half-power level of |T| [dB] (margins._HALF_POWER_DB).
-_HALF_POWER_DB = -10.0 * math.log10(2.0)
-
-
-def _db(L: np.ndarray, kind: int) -> np.ndarray:
-    """|L| (kind 0) or |T| = |L / (1 + L)| (kind 2) in dB."""
-    mag = 20.0 * np.log10(np.abs(L))
-    return mag if kind == 0 else mag - 20.0 * np.log10(np.abs(1.0 + L))
+def _db(L: np.ndarray) -> np.ndarray:
+    """|L| in dB."""
+    return 20.0 * np.log10(np.abs(L))
 
 
 def _extremum(lo: float, hi: float, L0: complex, ph0: float, ph_end: float, kind: int,
@@ -52,7 +47,7 @@ def _extremum(lo: float, hi: float, L0: complex, ph0: float, ph_end: float, kind
         Lx = np.asarray(L_at(x), dtype=complex).reshape(x.size)
         with np.errstate(divide="ignore", invalid="ignore"):
             ph = php + np.degrees(np.unwrap(np.concatenate([[0.0], np.angle(Lx / Lp)]))[1:])
-            y = sign * (_db(Lx, kind) if kind != 1 else ph)
+            y = sign * (_db(Lx) if kind == 0 else ph)
         if not np.all(np.isfinite(y)) or (kind == 1 and _stage == 0
                                              and not abs(ph[-1] - ph_end) < 180.0):
             return best            # (the grid's phase at hi is on another turn: no search)
@@ -69,7 +64,7 @@ def _extremum(lo: float, hi: float, L0: complex, ph0: float, ph_end: float, kind
                 Lv = complex(np.asarray(L_at(np.array([xv]))).reshape(1)[0])
                 phv = float(ph[i] + math.degrees(np.angle(Lv / Lx[i])))
                 with np.errstate(divide="ignore", invalid="ignore"):
-                    yv = float(sign * (_db(np.array([Lv]), kind)[0] if kind != 1 else phv))
+                    yv = float(sign * (_db(np.array([Lv]))[0] if kind == 0 else phv))
                 if math.isfinite(yv) and yv > best[3]:
                     best = (float(xv), Lv, phv, float(yv))
     return best
@@ -86,9 +81,10 @@ def hidden_pairs(j: int, f: np.ndarray, L: np.ndarray, mag: np.ndarray, phase: n
     inner = np.arange(1, f.size - 1)
     mx = inner[(mag[inner] >= mag[inner - 1]) & (mag[inner] >= mag[inner + 1])
                & (mag[inner] < 0.0)]
-    mn = inner[(mag[inner] <= mag[inner - 1]) & (mag[inner] <= mag[inner + 1])
-               & (mag[inner] > 0.0)]
-    cands += [(k, 0, 1.0, 0.0) for k in mx] + [(k, 0, -1.0, 0.0) for k in mn]
+    # (not the minima of |L| above 0 dB, nor dips of |T| below -3 dB: an undamped
+    # antiresonance, an arm's open joint under gravity-like stiffness, would read as the
+    # crossover and the bandwidth -- a question of definition left open in audit 12)
+    cands += [(k, 0, 1.0, 0.0) for k in mx]
     for sign in (1.0, -1.0):
         p = sign * phase
         ext = inner[(p[inner] >= p[inner - 1]) & (p[inner] >= p[inner + 1])]
@@ -97,28 +93,15 @@ def hidden_pairs(j: int, f: np.ndarray, L: np.ndarray, mag: np.ndarray, phase: n
                                      else math.floor((phase[k] - 180.0) / 360.0))
             if level != phase[k]:
                 cands.append((k, 1, sign, level))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        T_db = _db(L, 2)
-    if T_db[0] >= _HALF_POWER_DB:      # a dip of |T| below -3 dB before the grid's first
-        d = T_db - _HALF_POWER_DB      # downward crossing: the bandwidth is the dip's
-        first = next((i for i in range(f.size - 1) if d[i] >= 0.0 > d[i + 1]), f.size - 1)
-        dips = inner[(T_db[inner] <= T_db[inner - 1]) & (T_db[inner] <= T_db[inner + 1])
-                     & (inner <= first)]
-        cands += [(k, 2, -1.0, _HALF_POWER_DB) for k in dips]
     for k, kind, sign, level in cands:
         fx, Lx, phx, yx = _extremum(f[k - 1], f[k + 1], L[k - 1], phase[k - 1],
                                     phase[k + 1], kind, sign, L_at)
         if not yx > sign * level:
             continue
-        vx = (float(_db(np.array([Lx]), kind)[0]) if kind != 1 else phx) - level
-        va, vb = ((T_db if kind == 2 else mag if kind == 0 else phase)[[k - 1, k + 1]]
-                  - level)
+        vx = (float(_db(np.array([Lx]))[0]) if kind == 0 else phx) - level
+        va, vb = (mag if kind == 0 else phase)[[k - 1, k + 1]] - level
         lx = math.log(fx)
         mx_db = 20.0 * math.log10(abs(Lx))
-        if kind == 2:                  # the downward crossing only
-            rows.append((j, 2, level, True, logf[k - 1], lx, va, vx, L[k - 1], phase[k - 1],
-                         0.5, mag[k - 1], mx_db, phx))
-            continue
         rows.append((j, kind, level, bool(va > vx), logf[k - 1], lx, va, vx, L[k - 1],
                      phase[k - 1], 0.5, mag[k - 1], mx_db, phx))
         rows.append((j, kind, level, bool(vx > vb), lx, logf[k + 1], vx, vb, Lx, phx, 0.5,
