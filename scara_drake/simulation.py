@@ -164,7 +164,9 @@ class SimulationResult:
         first sample moving again, or with the record. None where the joint is still outside
         the band at the window's end (or the run stopped early), and for a stop without a
         dwell (the next move starts at its instant: the window holds no sample after the
-        stop, so no settling can be read). :meth:`metrics`: last stop."""
+        stop, so no settling can be read); ``max_error_rad`` None for a window the record
+        never reached (a run stopped before it; until 2026-12-25 0.0, which read as perfect
+        tracking). :meth:`metrics`: last stop."""
         cl = self.closed_loop
         thr = SETTLING_BAND_RAD
         stops = np.atleast_1d(cl.motion.commanded_velocity_zero_time()) \
@@ -178,7 +180,8 @@ class SimulationResult:
                 else float(self.t[later[0]]) if later.size else math.inf
             w, span = self.t < end, (self.t >= begin) & (self.t < end)
             out.append({name: {
-                "max_error_rad": float(np.max(np.abs(self.error[span, j]), initial=0.0)),
+                "max_error_rad": float(np.max(np.abs(self.error[span, j])))
+                if span.any() else None,
                 "settling_time_s": settling_time(self.t[w], self.error[w, j], float(t_stop), thr)
                 if self.status.completed else None} for j, name in enumerate(REVOLUTE_JOINTS)})
             begin = end

@@ -49,7 +49,7 @@ def _own(r, stops, ends):
         win = [k for k in range(t.size) if t[k] < end]
         row = {}
         for j, name in enumerate(JOINTS):
-            emax = max((abs(e[k, j]) for k in span), default=0.0)
+            emax = max((abs(e[k, j]) for k in span), default=None)
             if not win or t[win[-1]] < t_stop:
                 settle = None
             else:
@@ -155,16 +155,17 @@ def test_a_zero_length_move_is_no_window(run):
     _check(mine.stop_metrics(), want)
 
 
-def test_a_record_that_ends_before_a_window_gives_zero_error_and_no_settling(run):
-    """Cut before the second move: its window holds no sample (max error 0, settling
-    None)."""
+def test_a_record_that_ends_before_a_window_gives_no_error_and_no_settling(run):
+    """Cut before the second move: its window holds no sample, so neither a max error nor a
+    settling time can be read (None; the max error was 0.0 until 2026-12-25, which read as
+    perfect tracking of a stop the run never reached)."""
     seq, r = run
     keep = int(np.searchsorted(r.t, seq.moves[1].t_start - 0.05))
     short = _with(r, keep=keep)
     got = short.stop_metrics()
     assert len(got) == 2
     for name in JOINTS:
-        assert got[1][name] == {"max_error_rad": 0.0, "settling_time_s": None}
+        assert got[1][name] == {"max_error_rad": None, "settling_time_s": None}
     _check(got, _own(short, seq.commanded_velocity_zero_time(),
                      [seq.moves[1].t_start - 1e-9, math.inf]))
 
