@@ -265,3 +265,23 @@ def test_the_tables_rows():
                         sd.parameters.REVOLUTE_JOINTS, (3.0, 1.0, 5.0), (0.3, 0.1, 0.5),
                         (5.0, 2.0, 7.0), ("folded", "extended", "e2"), (5.9, 5.8, 6.0),
                         strict=True)]
+
+
+def test_an_arms_tune_refuses_a_wiring_function_and_tuned_fields_by_name():
+    """Review 25: on an Arm, tune(my_pd, base_gains=...) was refused for its base_gains
+    ("no base_gains (the equal-bandwidth rule)") without naming the function that is the
+    reason, and tuned_fields (any, even a field no gains have) was silently ignored: the
+    arm's equal-bandwidth rule scales one wd for every joint, nothing a user names."""
+    from pathlib import Path
+
+    from scara_drake.arm import load_arm
+    arm = load_arm(Path(__file__).parents[1] / "sdf" / "two_link.sdf")
+    one = {"a": (0.3, 1.0)}
+    with pytest.raises(ValueError, match=r"^outer_loop 'my_pd': a wiring function's loop is "
+                                         r"the SCARA's"):
+        tune(my_pd, base_gains=PD, tuned_fields=("wd_hz",), plant_params=arm,
+             configurations=one)
+    with pytest.raises(ValueError, match=r"an Arm's tune takes no tuned_fields \(its "
+                                         r"equal-bandwidth rule scales one wd for every "
+                                         r"joint\), got \('wd_hz', 'bogus'\)"):
+        tune("pd", tuned_fields=("wd_hz", "bogus"), plant_params=arm, configurations=one)

@@ -652,6 +652,10 @@ def tune(outer_loop: str | Callable, *, base_gains: Any = None,
     """
     models = model_params.values() if isinstance(model_params, dict) else [model_params]
     if _arm_route(plant_params, *models):
+        _refuse_wiring_on_arm(outer_loop)          # the reason, before its base_gains
+        if tuned_fields is not None:
+            raise ValueError("an Arm's tune takes no tuned_fields (its equal-bandwidth rule "
+                             f"scales one wd for every joint), got {tuned_fields!r}")
         if base_gains is not None or not isinstance(plant_params, Arm):
             raise ValueError("an Arm's tune: no base_gains (the equal-bandwidth rule), "
                              "plant_params the Arm")
