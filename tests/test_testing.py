@@ -440,13 +440,15 @@ def test_phase_margin_bound_counts_every_crossing_of_a_lifted_mode():
     line = next(x for x in str(info.value).splitlines() if x.strip().startswith("elbow"))
     found = re.search(r"phase margin (-[\d.]+) deg \(\|PM\| ([\d.]+) deg\) at the ([\d.]+) Hz "
                       r"crossover", line)
-    # 3 deg: the phase at a crossing is interpolated on the loop grid's 17 points across
-    # the mode (-14.0 against the dense FRD's -11.8 deg); negative, as python-control's
-    assert pm_signed < 0 and float(found.group(1)) == pytest.approx(pm_signed, abs=3.0)
-    assert float(found.group(2)) == pytest.approx(pm_ref, abs=3.0)
-    assert float(found.group(3)) == pytest.approx(wgc / (2 * PI), rel=0.01)
+    # the crossing is solved on the exact loop (refine_crossings): -11.758 deg as the dense
+    # FRD's to 1e-5 (until 2026-12-24 interpolated on the grid, -14.0: a 3 deg tolerance
+    # here let that pass; review 25); shown to 0.1 deg, negative as python-control's
+    assert pm_signed < 0 and float(found.group(1)) == pytest.approx(pm_signed, abs=0.051)
+    assert float(found.group(2)) == pytest.approx(pm_ref, abs=0.051)
+    assert float(found.group(3)) == pytest.approx(wgc / (2 * PI), rel=1e-3)
+    assert elbow.margins.phase_margins_deg[1] == pytest.approx(pm_signed, abs=1e-4)
     assert_loop_margins("folded", outer_loop="pd", gains=gains, sensitivity_peak_db=40.0,
-                        min_phase_margin_deg=pm_ref - 3.0)
+                        min_phase_margin_deg=pm_ref - 0.01)
 
 
 def _returns_nothing(builder, **kwargs):
