@@ -184,3 +184,26 @@ def test_assert_tracks_does_not_judge_a_stop_whose_dwell_is_shorter_than_the_bou
     r = _two_stops(0.05)
     assert r.stop_metrics()[0]["wrist"]["settling_time_s"] is None
     assert_tracks(r, settling_time_s=0.1)
+
+
+def test_a_vertical_stage_runaway_after_its_error_bound_keeps_no_record_beyond_it():
+    """Review 25: the cut at the first stop of a diverged vertical record was untested (its
+    runaways jump from inside the stroke to 4.7e8 m in one period, so the absurd-sample
+    cut alone gave the same record). MRAC lam 1000, gamma 1000, no DAC, error bound
+    0.5 mm: the error passes the bound (-0.77 mm at 32 ms), one more sample (+4.2 mm at
+    33 ms), then z = 1.9 m. With one 1 s chunk the status is diverged naming the bound;
+    1 ms chunks stop at it. Both keep the same 33 samples, the last at the bound."""
+    from scara_drake.vertical import build_vertical_loop, simulate_vertical, step_reference
+    loop = build_vertical_loop("mrac", step_reference(0.01), lam=1000.0, gamma=1000.0,
+                               dac=False, error_bound_m=5e-4)
+    with np.errstate(over="ignore", invalid="ignore"):
+        long, short = (simulate_vertical(loop, 2.0, check_interval_s=c) for c in (1.0, 1e-3))
+    assert (short.status.reason, short.status.time) == ("error_bound", pytest.approx(0.032))
+    assert long.status.reason == "diverged"
+    assert "error -0.000767 m at t = 0.0320 s" in long.status.message
+    # our own reading of the long record: the first sample beyond the bound is its last
+    e = long.z_ref - long.z_measured
+    assert np.flatnonzero(np.abs(e) > 5e-4).tolist() == [long.t.size - 1]
+    assert long.t.size == short.t.size == 33
+    np.testing.assert_array_equal(long.z, short.z)
+    np.testing.assert_array_equal(long.force, short.force)
