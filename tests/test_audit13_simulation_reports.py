@@ -207,3 +207,27 @@ def test_a_vertical_stage_runaway_after_its_error_bound_keeps_no_record_beyond_i
     assert long.t.size == short.t.size == 33
     np.testing.assert_array_equal(long.z, short.z)
     np.testing.assert_array_equal(long.force, short.force)
+
+
+def test_a_runaway_after_the_error_bound_keeps_no_record_beyond_the_bound():
+    """Review 25: the error-bound half of the diverged record's cut (before_first_stop)
+    was untested: keeping only its stopper half passed every test. The adaptive run above
+    with error_bound_rad = 2: the wrist's error passes 2 rad at 1.028 s and the estimate
+    overflows in the same 1 s chunk. The 10 ms chunks stop at the bound; the long ones
+    say diverged, naming it, and keep the same 1029 samples (41 more without the cut)."""
+    P = sd.ScaraParameters.nominal()
+    loop = sd.build_closed_loop(outer_loop="observer_corrector", motion=7,
+                                inner_loop="adaptive_computed_torque",
+                                model_params=P.perturbed(0.9, np.array([1, -1] * 4 + [1.0])),
+                                flexible=True, dac=False, error_bound_rad=2.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        long, short = (simulate(loop, 2.0, check_interval_s=c) for c in (1.0, 0.01))
+    assert (short.status.reason, short.status.joint) == ("error_bound", "wrist")
+    assert (long.status.reason, long.status.joint) == ("diverged", "wrist")
+    assert f"beyond the 2 rad bound at t = {short.status.time:.4f} s" in long.status.message
+    # our own reading: the first sample beyond the bound is the record's last
+    assert np.flatnonzero(np.any(np.abs(long.error) > 2.0, axis=1)).tolist() == \
+        [long.t.size - 1]
+    assert long.t.size == short.t.size == 1029
+    for name in short.signals:
+        np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
