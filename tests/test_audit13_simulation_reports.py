@@ -231,3 +231,33 @@ def test_a_runaway_after_the_error_bound_keeps_no_record_beyond_the_bound():
     assert long.t.size == short.t.size == 1029
     for name in short.signals:
         np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
+
+
+def test_an_arms_runaway_after_its_error_bound_keeps_no_record_beyond_it():
+    """Review 25: the error-bound half of simulate_arm's diverged cut was untested (the run
+    above has error_bound_rad = 1e300). The same run with a 0.05 rad bound: j2's error
+    passes it at 38 ms (-0.061 rad), the state turns non-finite at 68 ms in the same 3 s
+    chunk. 1 ms chunks stop at the bound; one chunk says diverged naming it, and both keep
+    the same 39 samples."""
+    from pathlib import Path
+
+    from scara_drake.arm import load_arm
+    from scara_drake.loop_config import LoopConfig
+    from scara_drake.systems.arm_blocks import ArmGains, ArmHardware, ArmMove
+    arm = load_arm(Path(__file__).parent / "data" / "geared_arm.urdf", joints=("j2", "j3"))
+    with pytest.warns(UserWarning, match="no actuator"):
+        cl = sd.build_closed_loop(LoopConfig(
+            outer_loop="pd", motion=ArmMove((0.3, 0.1), (0.4, 0.2), 0.5), plant_params=arm,
+            model_params=arm.perturbed(0.99, np.ones(len(arm.uncertain_parameters))),
+            hardware=ArmHardware(quantize=False, dac=False),
+            gains=ArmGains(wd_hz=(110.0, 5.0), zeta=(0.7, 0.7)), error_bound_rad=0.05))
+    with np.errstate(over="ignore", invalid="ignore"):
+        long, short = (simulate(cl, 3.0, check_interval_s=c) for c in (3.0, 1e-3))
+    assert (short.status.reason, short.status.joint) == ("error_bound", "j2"), short.status
+    assert (long.status.reason, long.status.joint) == ("diverged", "j2"), long.status
+    assert "beyond the 0.05 bound at t = 0.0380 s" in long.status.message
+    err = np.abs(long.signals["q_ref"] - long.signals["q_true"])    # our own reading
+    assert np.flatnonzero(np.any(err > 0.05, axis=1)).tolist() == [long.t.size - 1]
+    assert long.t.size == short.t.size == 39
+    for name in short.signals:
+        np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
