@@ -184,3 +184,80 @@ def test_assert_tracks_does_not_judge_a_stop_whose_dwell_is_shorter_than_the_bou
     r = _two_stops(0.05)
     assert r.stop_metrics()[0]["wrist"]["settling_time_s"] is None
     assert_tracks(r, settling_time_s=0.1)
+
+
+def test_a_vertical_stage_runaway_after_its_error_bound_keeps_no_record_beyond_it():
+    """Review 25: the cut at the first stop of a diverged vertical record was untested (its
+    runaways jump from inside the stroke to 4.7e8 m in one period, so the absurd-sample
+    cut alone gave the same record). MRAC lam 1000, gamma 1000, no DAC, error bound
+    0.5 mm: the error passes the bound (-0.77 mm at 32 ms), one more sample (+4.2 mm at
+    33 ms), then z = 1.9 m. With one 1 s chunk the status is diverged naming the bound;
+    1 ms chunks stop at it. Both keep the same 33 samples, the last at the bound."""
+    from scara_drake.vertical import build_vertical_loop, simulate_vertical, step_reference
+    loop = build_vertical_loop("mrac", step_reference(0.01), lam=1000.0, gamma=1000.0,
+                               dac=False, error_bound_m=5e-4)
+    with np.errstate(over="ignore", invalid="ignore"):
+        long, short = (simulate_vertical(loop, 2.0, check_interval_s=c) for c in (1.0, 1e-3))
+    assert (short.status.reason, short.status.time) == ("error_bound", pytest.approx(0.032))
+    assert long.status.reason == "diverged"
+    assert "error -0.000767 m at t = 0.0320 s" in long.status.message
+    # our own reading of the long record: the first sample beyond the bound is its last
+    e = long.z_ref - long.z_measured
+    assert np.flatnonzero(np.abs(e) > 5e-4).tolist() == [long.t.size - 1]
+    assert long.t.size == short.t.size == 33
+    np.testing.assert_array_equal(long.z, short.z)
+    np.testing.assert_array_equal(long.force, short.force)
+
+
+def test_a_runaway_after_the_error_bound_keeps_no_record_beyond_the_bound():
+    """Review 25: the error-bound half of the diverged record's cut (before_first_stop)
+    was untested: keeping only its stopper half passed every test. The adaptive run above
+    with error_bound_rad = 2: the wrist's error passes 2 rad at 1.028 s and the estimate
+    overflows in the same 1 s chunk. The 10 ms chunks stop at the bound; the long ones
+    say diverged, naming it, and keep the same 1029 samples (41 more without the cut)."""
+    P = sd.ScaraParameters.nominal()
+    loop = sd.build_closed_loop(outer_loop="observer_corrector", motion=7,
+                                inner_loop="adaptive_computed_torque",
+                                model_params=P.perturbed(0.9, np.array([1, -1] * 4 + [1.0])),
+                                flexible=True, dac=False, error_bound_rad=2.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        long, short = (simulate(loop, 2.0, check_interval_s=c) for c in (1.0, 0.01))
+    assert (short.status.reason, short.status.joint) == ("error_bound", "wrist")
+    assert (long.status.reason, long.status.joint) == ("diverged", "wrist")
+    assert f"beyond the 2 rad bound at t = {short.status.time:.4f} s" in long.status.message
+    # our own reading: the first sample beyond the bound is the record's last
+    assert np.flatnonzero(np.any(np.abs(long.error) > 2.0, axis=1)).tolist() == \
+        [long.t.size - 1]
+    assert long.t.size == short.t.size == 1029
+    for name in short.signals:
+        np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
+
+
+def test_an_arms_runaway_after_its_error_bound_keeps_no_record_beyond_it():
+    """Review 25: the error-bound half of simulate_arm's diverged cut was untested (the run
+    above has error_bound_rad = 1e300). The same run with a 0.05 rad bound: j2's error
+    passes it at 38 ms (-0.061 rad), the state turns non-finite at 68 ms in the same 3 s
+    chunk. 1 ms chunks stop at the bound; one chunk says diverged naming it, and both keep
+    the same 39 samples."""
+    from pathlib import Path
+
+    from scara_drake.arm import load_arm
+    from scara_drake.loop_config import LoopConfig
+    from scara_drake.systems.arm_blocks import ArmGains, ArmHardware, ArmMove
+    arm = load_arm(Path(__file__).parent / "data" / "geared_arm.urdf", joints=("j2", "j3"))
+    with pytest.warns(UserWarning, match="no actuator"):
+        cl = sd.build_closed_loop(LoopConfig(
+            outer_loop="pd", motion=ArmMove((0.3, 0.1), (0.4, 0.2), 0.5), plant_params=arm,
+            model_params=arm.perturbed(0.99, np.ones(len(arm.uncertain_parameters))),
+            hardware=ArmHardware(quantize=False, dac=False),
+            gains=ArmGains(wd_hz=(110.0, 5.0), zeta=(0.7, 0.7)), error_bound_rad=0.05))
+    with np.errstate(over="ignore", invalid="ignore"):
+        long, short = (simulate(cl, 3.0, check_interval_s=c) for c in (3.0, 1e-3))
+    assert (short.status.reason, short.status.joint) == ("error_bound", "j2"), short.status
+    assert (long.status.reason, long.status.joint) == ("diverged", "j2"), long.status
+    assert "beyond the 0.05 bound at t = 0.0380 s" in long.status.message
+    err = np.abs(long.signals["q_ref"] - long.signals["q_true"])    # our own reading
+    assert np.flatnonzero(np.any(err > 0.05, axis=1)).tolist() == [long.t.size - 1]
+    assert long.t.size == short.t.size == 39
+    for name in short.signals:
+        np.testing.assert_array_equal(long.signals[name], short.signals[name], err_msg=name)
