@@ -55,6 +55,7 @@ from .decoupling import (
 )
 from .margins import (
     LoopMargins,
+    _check_grid,
     loop_margins,
     own_loop_model,
     own_loop_stable,
@@ -360,6 +361,19 @@ def _loop_plant(q: tuple, coupled: bool, plant_params, model_params, flexible, T
 _cached_loop_plant = lru_cache(maxsize=64)(_loop_plant)
 
 
+def _margins_grid(f: np.ndarray, L_at: Callable[[np.ndarray], np.ndarray],
+                  f_default: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The grid a user's ``freqs_hz`` is judged on: theirs joined with the default grid's
+    points inside its range (:func:`resonance_grid`: 17 points across every lightly damped
+    mode), and the loop there. On a user's grid alone a mode between two points turned the
+    phase by more than 180 deg unseen, and its crossings went wrong or missing; the margins
+    are the loop's, not the grid's (its range is kept: no crossing outside it is sought)."""
+    f = _check_grid(f, f.size)
+    extra = f_default[(f_default > f[0]) & (f_default < f[-1])]
+    fm = np.unique(np.concatenate([f, extra]))
+    return fm, np.asarray(L_at(fm)).reshape(fm.size, -1)
+
+
 def _diagonal_loop(P: LinearModel, C: LinearModel):
     """f [Hz] -> [L_jj] = -diag(C P) on the exact sampled loop (for the peaks' refinement)."""
     def L_at(x: np.ndarray) -> np.ndarray:
@@ -407,7 +421,12 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
     (:func:`~scara_drake.analysis.margins.refine_crossings`; until 2026-12-24 they were
     interpolated: inside a lightly damped mode that was off by up to 3 dB in a gain margin,
     0.14 dB in the Table I loops' smallest one). ``outer_loop`` None: "observer_corrector".
-    ``solve_crossings=False`` leaves the crossings, margins and bandwidth the grid's
+    A ``freqs_hz`` of your own is the grid of ``L`` and ``freqs_hz`` in the result; the
+    margins are found on it joined with the default grid's points inside its range
+    (:func:`resonance_grid`), so a coarse grid that steps over a mode gives the loop's
+    margins (until 2026-12-25 the grid's: 40 points read the twin's wrist PD gain margin
+    15.62 dB instead of 7.32). ``solve_crossings=False`` leaves the crossings, margins and
+    bandwidth the grid's
     interpolation (a fifth faster; the sensitivity peak is refined either way): what
     :func:`tune`'s search reads, which only needs the peak.
 
@@ -490,12 +509,17 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
     stable = bool(np.all(np.abs(cl_poles) < 1.0))
     Ld = np.diagonal(L, axis1=1, axis2=2)
     L_at = _diagonal_loop(P, C)
-    margins = refine_sensitivity_peaks([loop_margins(Ld[:, j], f) for j in range(3)], f, Ld,
-                                       L_at)
+    fm, Lm = f, Ld
+    if freqs_hz is not None:
+        fm, Lm = _margins_grid(f, L_at, _sampled_loop_plant(
+            q, outer_loop == "decentralized", plant_params, model_params, flexible, T, tc,
+            None, g)[1])
+    margins = refine_sensitivity_peaks([loop_margins(Lm[:, j], fm) for j in range(3)], fm,
+                                       Lm, L_at)
     if solve_crossings:
-        margins = refine_crossings(margins, f, Ld, L_at)
+        margins = refine_crossings(margins, fm, Lm, L_at)
     joints = [JointLoop(joint=name, margins=margins[j],
-                        bandwidth_hz=_joint_bandwidth(margins[j], Ld[:, j], f), stable=stable)
+                        bandwidth_hz=_joint_bandwidth(margins[j], Lm[:, j], fm), stable=stable)
               for j, name in enumerate(REVOLUTE_JOINTS)]
     # python-control's signal names (to_control): the controller q_<joint> -> the plant's
     # input names (_loop_plant's)
