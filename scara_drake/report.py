@@ -40,6 +40,7 @@ from .progress import Heartbeat, peak_memory_mib
 from .simulation import simulate
 from .studies import new_figure
 from .studies.plotting import plot_loops, refine_grid_for_plot
+from .studies.twin import GOAL_NOTE, TWIN_NOTE
 from .studies.vertical import Chapter7InBackground
 
 #: The margin map's grid: 5-degree steps over elbow x wrist, both ends (73 x 73).
@@ -206,9 +207,9 @@ class ReportWriter:
             elif it.kind == "table":
                 if p["caption"]:
                     out += [f"**{p['caption']}** ([csv]({p['csv']}))", ""]
-                out.append("| " + " | ".join(p["header"]) + " |")
+                out.append("| " + " | ".join(map(_md_cell, p["header"])) + " |")
                 out.append("|" + "---|" * len(p["header"]))
-                out += ["| " + " | ".join(r) + " |" for r in p["cells"]]
+                out += ["| " + " | ".join(map(_md_cell, r)) + " |" for r in p["cells"]]
                 out.append("")
                 out += [f"- {n}" for n in p["notes"]]
                 out.append("")
@@ -264,6 +265,11 @@ class ReportWriter:
         path.write_text(doc)
         self.files.append(path)
         return path
+
+
+def _md_cell(text: str) -> str:
+    """A markdown table cell: a literal ``|`` (``max |e|``) escaped, else it splits the cell."""
+    return text.replace("|", "\\|")
 
 
 def _fmt(v: object) -> str:
@@ -693,6 +699,56 @@ def section_assumptions(w: ReportWriter, params: ScaraParameters) -> None:
     w.bullets(ASSUMPTIONS)
 
 
+RATIO_AXIS = (1e-3, 1e3)
+
+
+def twin_ratio_figure(rows: Sequence[Sequence[Any]]):
+    """ours / report per target of :func:`studies.twin_validation`'s ``rows`` (target,
+    report, ours, ratio, role, within goal) on a log axis: a bar per target coloured by its
+    role, a target outside the goal hatched with a red edge, a ratio beyond
+    :data:`RATIO_AXIS` (0: the twin settles at once) drawn at the axis's edge with a
+    triangle, so that every miss is visible and none is mistaken for another."""
+    from matplotlib.patches import Patch
+
+    fig, ax = new_figure(figsize=(11, 4.5), constrained_layout=True)
+    lo, hi = RATIO_AXIS
+    ratios = np.array([float(r[3]) for r in rows])
+    shown = np.clip(np.nan_to_num(ratios, nan=lo, posinf=hi), lo, hi)
+    miss = [r[5] != "yes" for r in rows]
+    colors = ["tab:blue" if r[4] == "fitted" else "tab:orange" for r in rows]
+    bars = ax.bar(range(len(rows)), shown, color=colors)
+    for bar, m in zip(bars, miss, strict=True):
+        if m:
+            bar.set(hatch="///", edgecolor="red", linewidth=1.2)
+    below = [i for i, r in enumerate(ratios) if not r >= lo]
+    above = [i for i, r in enumerate(ratios) if r > hi]
+    for idx, y, mk in ((below, lo * 1.4, "v"), (above, hi / 1.4, "^")):
+        if idx:
+            ax.plot(idx, [y] * len(idx), ls="none", marker=mk, color="k", ms=5)
+    ax.set_yscale("log")
+    ax.set_ylim(lo / 1.5, hi * 1.5)
+    ax.axhline(1.0, color="k", lw=0.8)
+    for lim in (2.5, 1 / 2.5):
+        ax.axhline(lim, color="gray", ls="--", lw=0.6)
+    ax.set_xticks(range(len(rows)), [r[0] for r in rows], rotation=90, fontsize=6)
+    ax.set_xlim(-1, len(rows))
+    ax.set_ylabel("ours / report [-]")
+    ax.set_xlabel("target")
+    handles = [Patch(color="tab:blue", label="fitted"),
+               Patch(color="tab:orange", label="held out"),
+               Patch(facecolor="white", edgecolor="red", hatch="///", label="outside the goal"),
+               ax.plot([], [], ls="--", color="gray", lw=0.6, label="factor 2.5")[0]]
+    if below:
+        handles.append(ax.plot([], [], ls="none", marker="v", color="k",
+                               label=f"ratio below {lo:g} (0: ours is 0)")[0])
+    if above:
+        handles.append(ax.plot([], [], ls="none", marker="^", color="k",
+                               label=f"ratio above {hi:g}")[0])
+    ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), fontsize=8,
+              ncol=len(handles), frameon=False)       # above the axes: no bar under it
+    return fig
+
+
 def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
     """Issue 21: the calibrated twin's fit and held-out targets, and ours / report."""
     w.heading("Calibrated twin")
@@ -723,27 +779,30 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
            "number keeps its row; the notes under the held-out table give the computation "
            "of what it would need.")
     se = info["standard_errors"]
-    w.table("twin_parameters", ["effect", "value", "std error", "low", "high", "source"],
-            [[k, v, se.get(k), calibration.EFFECTS[k].low, calibration.EFFECTS[k].high,
-              calibration.EFFECTS[k].source] for k, v in info["values"].items()],
-            caption="Calibrated twin: fitted effects (bounded by the report's pages)")
+    w.table("twin_parameters", ["effect", "value", "unit", "std error", "low", "high",
+                                "source"],
+            [[k, v, calibration.EFFECTS[k].unit, se.get(k), calibration.EFFECTS[k].low,
+              calibration.EFFECTS[k].high, calibration.EFFECTS[k].source]
+             for k, v in info["values"].items()],
+            caption="Calibrated twin: fitted effects (bounded by the report's pages; std "
+                    "error, low and high in the value's unit)")
     # quick: no bound-corner reruns; a Future when it runs in a worker (_start_in_workers)
     val = studies.twin_validation(corners=not w.quick) if w.twin is None else w.twin.result()
-    for role, name in (("fitted", "twin_fit_targets"), ("held out", "twin_held_out")):
-        w.table(name, val.header, [r for r in val.rows if r[4] == role],
-                caption=f"Calibrated twin: {role} targets (ours / report)", notes=val.notes)
-    fig, ax = new_figure(figsize=(11, 4.5), constrained_layout=True)
-    ratios = np.array([float(r[3]) for r in val.rows])
-    colors = ["tab:blue" if r[4] == "fitted" else "tab:orange" for r in val.rows]
-    ax.bar(range(len(ratios)), np.clip(ratios, 1e-3, 1e3), color=colors)
-    ax.set_yscale("log")
-    ax.axhline(1.0, color="k", lw=0.8)
-    for lim in (2.5, 1 / 2.5):
-        ax.axhline(lim, color="gray", ls="--", lw=0.6)
-    ax.set_xticks(range(len(ratios)), [r[0] for r in val.rows], rotation=90, fontsize=6)
-    ax.set_ylabel("ours / report")
-    w.figure("twin_ratios", fig, caption="Calibrated twin: ours / report per target (blue "
-             "fitted, orange held out; dashed: a factor 2.5).")
+    units = {t.name: t.unit for t in calibration.FIT_TARGETS + calibration.VALIDATION_TARGETS}
+    header = [val.header[0], "unit", *val.header[1:]]
+    # every missed target the notes compute is held out: the fitted table keeps the twin's
+    # description and the goal, the held-out table all notes (the text above says so)
+    general = [n for n in val.notes if n in (TWIN_NOTE, GOAL_NOTE)]
+    for role, name, notes in (("fitted", "twin_fit_targets", general),
+                              ("held out", "twin_held_out", val.notes)):
+        w.table(name, header, [[r[0], units.get(r[0], "-"), *r[1:]] for r in val.rows
+                               if r[4] == role],
+                caption=f"Calibrated twin: {role} targets (ours / report; report and ours "
+                        "in the target's unit, settling times in s)", notes=notes)
+    w.figure("twin_ratios", twin_ratio_figure(val.rows),
+             caption="Calibrated twin: ours / report per target (blue fitted, orange held "
+             "out; hatched with a red edge: outside the goal; dashed: a factor 2.5, the "
+             "goal for counts; a triangle: a ratio beyond the axis, drawn at its edge).")
     w.text("No other table of this report uses the twin: they run the nominal model with "
            "the App. G 7 % worst-case decoupler model (studies.tables_i / table_6_4 / "
            f"table_j2 with twin=True give the twin's). Section computed in "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -204,3 +205,78 @@ def test_the_twin_section_names_the_shipped_twins_prior(tmp_path, monkeypatch):
     calibration.twin.write_twin(f, d["values"], d["standard_errors"], bare)
     text = _twin_section_text(tmp_path, monkeypatch, f)
     assert "no prior)" in text and "prior: weight" not in text
+
+
+def test_a_markdown_table_cell_with_a_pipe_stays_one_cell(tmp_path):
+    """Fig. 7.4's 'max |e| moving' split its header into 7 cells over 5 columns in
+    report.md (review 26); the HTML escapes nothing of the kind."""
+    import re
+
+    w = report.ReportWriter(tmp_path, echo=lambda s: None)
+    w.table("t", ["controller", "max |e| moving", "max |e|"], [["PD", 215.3, 215.3]],
+            caption="c")
+    md = w.write_markdown(1.0).read_text().splitlines()
+    lines = [ln for ln in md if ln.startswith("| ")]
+    assert [len(re.split(r"(?<!\\)\|", ln.strip()[1:-1])) for ln in lines] == [3, 3]
+    assert "max \\|e\\| moving" in lines[0]
+    html = w.write_html(1.0).read_text()
+    assert "<th>max |e| moving</th>" in html
+
+
+_TWIN_ROWS = [["table_6_2.shoulder.ktau2dac", 131.0, 133.7, 1.021, "fitted", "yes"],
+              ["table_6_4.m1.elbow.settling", 0.001, 0.666, 666.0, "fitted", "MISS"],
+              ["table_6_4.m3.shoulder.settling", 0.001, 0.0, 0.0, "fitted", "yes"],
+              ["table_6_4.m6.shoulder.settling", 0.092, 0.0, 0.0, "held out", "MISS"],
+              ["table_6_4.m4.elbow.error", 709.0, 912.1, 1.286, "held out", "yes"]]
+
+
+def _twin_section(tmp_path, notes):
+    from concurrent.futures import Future
+
+    done: Future = Future()
+    done.set_result(Study("twin_validation", "t", ["target", "report", "ours", "ratio",
+                                                   "role", "within goal"], _TWIN_ROWS, notes))
+    w = report.ReportWriter(tmp_path, quick=True, echo=lambda s: None)
+    w.twin = done
+    report.section_calibrated_twin(w, None)
+    return {Path(it.payload["csv"]).stem: it.payload for it in w.items if it.kind == "table"}
+
+
+def test_the_twin_tables_carry_units_and_a_miss_note_sits_under_its_own_table(tmp_path):
+    """Review 26: the fit and held-out tables mix counts, s and Hz without a unit; the
+    held-out misses' notes were printed under the fitted table too."""
+    from scara_drake.studies.twin import GOAL_NOTE, TWIN_NOTE
+
+    miss = "table_6_4.m6.shoulder.settling: twin 0 ms, robot 92 ms. Held by ..."
+    tables = _twin_section(tmp_path, [TWIN_NOTE, GOAL_NOTE, miss])
+    fit, held = tables["twin_fit_targets"], tables["twin_held_out"]
+    for t in (fit, held):
+        assert t["header"][:2] == ["target", "unit"]
+    assert [r[1] for r in fit["cells"]] == ["counts/(N m)", "s", "s"]
+    assert [r[1] for r in held["cells"]] == ["s", "counts"]
+    assert fit["notes"] == [TWIN_NOTE, GOAL_NOTE]
+    assert held["notes"] == [TWIN_NOTE, GOAL_NOTE, miss]
+    assert "crossover" in GOAL_NOTE and "Ktau2dac" in GOAL_NOTE
+    par = tables["twin_parameters"]
+    assert par["header"][:3] == ["effect", "value", "unit"]
+    units = {r[0]: r[2] for r in par["cells"]}
+    assert units["coulomb_elbow"] == "N m" and units["mode_hz_wrist"] == "Hz"
+    assert units["viscous_wrist"] == "N m s/rad"
+
+
+def test_the_twin_ratio_plot_shows_every_miss_and_a_zero_ratio(tmp_path):
+    """Review 26: the misses looked like the hits (only the counts' factor 2.5 drawn) and a
+    twin settling of 0 ms was a bar at the 1e-3 clip like any small ratio."""
+    fig = report.twin_ratio_figure(_TWIN_ROWS)
+    ax = fig.axes[0]
+    bars = ax.patches[:len(_TWIN_ROWS)]
+    hatched = [bool(b.get_hatch()) for b in bars]
+    assert hatched == [r[5] == "MISS" for r in _TWIN_ROWS]
+    assert all(b.get_edgecolor()[:3] == (1.0, 0.0, 0.0)
+               for b, h in zip(bars, hatched, strict=True) if h)
+    marks = [ln for ln in ax.lines if ln.get_marker() == "v" and len(ln.get_xdata())]
+    assert len(marks) == 1 and list(marks[0].get_xdata()) == [2, 3]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert {"fitted", "held out", "outside the goal"} <= set(labels)
+    assert any(lb.startswith("ratio below") for lb in labels)
+    assert ax.get_ylabel() and ax.get_xlabel() == "target"

@@ -24,7 +24,7 @@ from ..parameters import REVOLUTE_JOINTS
 from ..trajectory.motions import MOTION_TABLE
 from .study import Study
 
-__all__ = ["TWIN_NOTE", "table_6_4_twin", "table_j2_twin", "tables_i_twin",
+__all__ = ["GOAL_NOTE", "TWIN_NOTE", "table_6_4_twin", "table_j2_twin", "tables_i_twin",
            "twin_validation"]
 
 TWIN_NOTE = ("Uses the calibrated twin (scara_drake.calibration.twin_options(): amplifier "
@@ -32,6 +32,11 @@ TWIN_NOTE = ("Uses the calibrated twin (scara_drake.calibration.twin_options(): 
              "joint friction in the plant, and the wires' stiffness where the twin file has "
              "it (the shipped one has not); decoupler on the spectra-fit model, without "
              "friction or wire compensation, as the report's).")
+
+
+#: what ``within goal`` of :func:`twin_validation` means (:func:`_within_goal`)
+GOAL_NOTE = ("Goal: counts within a factor 2.5, settling within max(50 ms, 60 %), Table I wd "
+             "and crossover [Hz] and Table 6.2's Ktau2dac within 30 %.")
 
 
 def tables_i_twin() -> Study:
@@ -322,8 +327,7 @@ def twin_validation(*, corners: bool = True) -> Study:
         rows.append([t.name, t.report, o, o / t.report if t.report else math.inf,
                      "fitted" if t.name in fit else "held out",
                      "yes" if _within_goal(t, o) else "MISS"])
-    notes = [TWIN_NOTE, "Goal: counts within a factor 2.5, settling within max(50 ms, 60 %), "
-             "Table I wd within 30 %."]
+    notes = [TWIN_NOTE, GOAL_NOTE]
     misses = [t for t in calibration.VALIDATION_TARGETS if not _within_goal(t, ours[t.name])]
     notes += [_settling_note(t, ours[t.name], v) for t in misses
               if t.is_settling and math.isfinite(ours[t.name])]
