@@ -280,3 +280,20 @@ def test_the_twin_ratio_plot_shows_every_miss_and_a_zero_ratio(tmp_path):
     assert {"fitted", "held out", "outside the goal"} <= set(labels)
     assert any(lb.startswith("ratio below") for lb in labels)
     assert ax.get_ylabel() and ax.get_xlabel() == "target"
+
+
+@pytest.mark.parametrize("check_interior", [False, True])
+def test_table_g_1_says_what_its_interior_worse_column_is(check_interior):
+    """Review 26: the column was '-' in every quick row and 'yes' in one full row with no
+    word on what it means or by how much the interior point is worse."""
+    g1 = report.studies.tables_g(check_interior=check_interior)[0]
+    col = [r[-1] for r in g1.rows]
+    assert any(n.startswith("interior worse: ") for n in g1.notes)
+    if not check_interior:
+        assert col == [None] * len(col) and "not searched in this run (-)" in g1.notes[1]
+        return
+    worse = [r for r in g1.rows if r[-1]]
+    named = [n for n in g1.notes if "a model error inside the box gives" in n]
+    assert len(named) == len(worse)
+    for r, n in zip(worse, named, strict=True):
+        assert n.startswith(f"{r[0]} {r[1]}: ") and f"worst corner {r[9]:.2f} dB" in n

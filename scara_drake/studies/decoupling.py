@@ -31,7 +31,7 @@ def tables_g(*, executor: Any = "serial", check_interior: bool = True) -> list[S
     nominal = ScaraParameters.nominal()
     ext = dec.REPORT_CONFIGURATIONS["extended [pi pi pi]"]
     common = dict(executor=executor, progress=False)
-    rows1 = []
+    rows1, inside = [], []
     for (err, name), rep in dec.REPORT_TABLE_G1.items():
         r = dec.worst_case_decoupling(err, dec.REPORT_CONFIGURATIONS[name], input_joint=0,
                                       check_interior=check_interior, **common)
@@ -39,6 +39,14 @@ def tables_g(*, executor: Any = "serial", check_interior: bool = True) -> list[S
         rows1.append([f"{100 * err:.0f} %", name, *rep, *ours, _report_margin(rep, 0),
                       float(r.margin_db),
                       None if not check_interior else bool(r.interior_worse)])
+        if check_interior and r.interior_worse:
+            inside.append(f"{100 * err:.0f} % {name}: a model error inside the box gives "
+                          f"{r.interior_margin_db:.2f} dB, the worst corner "
+                          f"{r.margin_db:.2f} dB.")
+    interior = ("interior worse: whether a model error inside the +-error box (not one of "
+                "its 512 sign corners, a local search) decouples worse than every corner; "
+                "margin ours and the G columns are the worst corner's" +
+                ("." if check_interior else "; not searched in this run (-)."))
     g1 = Study("table_g_1", "Table G.1: input to shoulder, worst case, velocity dB at 10 Hz",
                ["error", "configuration", "G11 rep", "G12 rep", "G13 rep", "G11 ours",
                 "G12 ours", "G13 ours", "margin rep", "margin ours", "interior worse"],
@@ -46,7 +54,7 @@ def tables_g(*, executor: Any = "serial", check_interior: bool = True) -> list[S
                        "report identified each entry by open-loop white-noise simulation with "
                        "encoder quantisation, which floors small cross terms (its -90 dB "
                        "entries); we linearise exactly. The worst margins, where decoupling "
-                       "is decided, agree within 2 dB at 7-20 %."])
+                       "is decided, agree within 2 dB at 7-20 %.", interior, *inside])
     rows2 = []
     for i in (1, 2):
         rep = dec.REPORT_TABLE_G2[i]
