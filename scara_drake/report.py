@@ -568,9 +568,13 @@ def section_controllers(w: ReportWriter, params: ScaraParameters) -> None:
     w.study(st)
     for table in st.extras.get("tables", []):
         w.study(table)
-    w.text(f"Comparison computed in {time.perf_counter() - t0:.1f} s"
-           + ("" if fut is None else " (waiting for it: it ran in a worker process, started "
-              "with the report)") + " on the reduced set "
+    waited = time.perf_counter() - t0
+    # in a worker the section only waits: its own time says nothing of the study's
+    wall = next((n.split(" (")[0] for n in st.notes if n.startswith("wall time ")),
+                "wall time not recorded")
+    w.text((f"Comparison computed in {waited:.1f} s" if fut is None else
+            f"Comparison computed in a worker process started with the report ({wall}; "
+            f"this section waited {waited:.1f} s for it)") + " on the reduced set "
            "(motions 1 and 7, 4 model-error corners, 3 repeated moves); the full study is "
            "scripts/compare_controllers.py (about 26 minutes).")
 

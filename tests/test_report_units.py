@@ -297,3 +297,20 @@ def test_table_g_1_says_what_its_interior_worse_column_is(check_interior):
     assert len(named) == len(worse)
     for r, n in zip(worse, named, strict=True):
         assert n.startswith(f"{r[0]} {r[1]}: ") and f"worst corner {r[9]:.2f} dB" in n
+
+
+def test_the_comparison_in_a_worker_states_its_own_wall_time(tmp_path, monkeypatch):
+    """Review 26: 'Comparison computed in 0.0 s (waiting for it: ...)' gave the section's
+    wait as the study's time; the study took 45 s in its worker."""
+    from concurrent.futures import Future
+
+    done: Future = Future()
+    done.set_result(Study("compare_controllers", "t", ["law"], [["pd"]],
+                          ["x", "wall time 45 s (quick mode)"]))
+    w = report.ReportWriter(tmp_path, quick=True, echo=lambda s: None)
+    w.controllers = done
+    report.section_controllers(w, None)
+    text = [it.payload["text"] for it in w.items if it.kind == "text"][-1]
+    assert text.startswith("Comparison computed in a worker process started with the "
+                           "report (wall time 45 s; this section waited 0.")
+    assert "computed in 0.0 s" not in text
