@@ -175,7 +175,8 @@ class ReportWriter:
         """Save a matplotlib figure as ``<name>.png`` and add it."""
         path = self.out_dir / f"{name}.png"
         fig.savefig(path, dpi=100, bbox_inches="tight")
-        self.items.append(_Item("figure", dict(path=path.name, caption=caption)))
+        self.items.append(_Item("figure", dict(path=path.name, caption=caption,
+                                               data=f"{name}.csv")))
         self.files.append(path)
         self.echo(f"figure: {path.name}")
         return path
@@ -192,6 +193,11 @@ class ReportWriter:
                 "TU/e DCT 2008.024) with scara-drake.",
                 f"Run time: {elapsed_s:.1f} s{mode}."]
 
+    def _figure_data(self, p: dict[str, Any]) -> str | None:
+        """The CSV of the data behind a figure (:meth:`data` under the figure's name, written
+        before or after it), or None."""
+        return p.get("data") if p.get("data") in {f.name for f in self.files} else None
+
     def write_markdown(self, elapsed_s: float) -> Path:
         """Write ``report.md``."""
         out = ["# scara-drake report", ""]
@@ -205,8 +211,8 @@ class ReportWriter:
             elif it.kind == "list":
                 out += [f"- {x}" for x in p["items"]] + [""]
             elif it.kind == "table":
-                if p["caption"]:
-                    out += [f"**{p['caption']}** ([csv]({p['csv']}))", ""]
+                out += [f"**{p['caption']}** ([csv]({p['csv']}))" if p["caption"] else
+                        f"([csv]({p['csv']}))", ""]
                 out.append("| " + " | ".join(map(_md_cell, p["header"])) + " |")
                 out.append("|" + "---|" * len(p["header"]))
                 out += ["| " + " | ".join(map(_md_cell, r)) + " |" for r in p["cells"]]
@@ -214,7 +220,9 @@ class ReportWriter:
                 out += [f"- {n}" for n in p["notes"]]
                 out.append("")
             elif it.kind == "figure":
-                out += [f"![{p['caption']}]({p['path']})", "", f"*{p['caption']}*", ""]
+                data = self._figure_data(p)
+                out += [f"![{p['caption']}]({p['path']})", "", f"*{p['caption']}*"
+                        + (f" ([data csv]({data}))" if data else ""), ""]
             elif it.kind == "link":
                 out += [f"[{p['text']}]({p['target']})", ""]
         path = self.out_dir / "report.md"
@@ -241,16 +249,19 @@ class ReportWriter:
                                for r in p["cells"])
                 head = "".join(f"<th>{e(h)}</th>" for h in p["header"])
                 cap = (f"<caption>{e(p['caption'])} (<a href=\"{e(p['csv'])}\">csv</a>)"
-                       "</caption>") if p["caption"] else ""
+                       "</caption>") if p["caption"] else (
+                    f"<caption>(<a href=\"{e(p['csv'])}\">csv</a>)</caption>")
                 notes = "".join(f"<li>{e(n)}</li>" for n in p["notes"])
                 body.append(f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{rows}"
                             f"</tbody></table>" + (f"<ul class=\"notes\">{notes}</ul>"
                                                    if notes else ""))
             elif it.kind == "figure":
                 data = base64.b64encode((self.out_dir / p["path"]).read_bytes()).decode()
+                csv_ = self._figure_data(p)
+                link = f" (<a href=\"{e(csv_)}\">data csv</a>)" if csv_ else ""
                 body.append(f"<figure><img alt=\"{e(p['caption'])}\" "
                             f"src=\"data:image/png;base64,{data}\"/><figcaption>"
-                            f"{e(p['caption'])}</figcaption></figure>")
+                            f"{e(p['caption'])}{link}</figcaption></figure>")
             elif it.kind == "link":
                 body.append(f"<p><a href=\"{e(p['target'])}\">{e(p['text'])}</a></p>")
         style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"

@@ -314,3 +314,22 @@ def test_the_comparison_in_a_worker_states_its_own_wall_time(tmp_path, monkeypat
     assert text.startswith("Comparison computed in a worker process started with the "
                            "report (wall time 45 s; this section waited 0.")
     assert "computed in 0.0 s" not in text
+
+
+def test_a_figures_data_and_a_caption_less_table_are_linked(tmp_path):
+    """Review 26: 15 CSVs of the report folder (the data behind the figures, the mass
+    matrices) had no link on the page."""
+    from scara_drake.studies import new_figure
+
+    w = report.ReportWriter(tmp_path, echo=lambda s: None)
+    w.figure("curve", new_figure()[0], caption="A curve.")
+    w.data("curve", {"x": np.arange(3.0)})             # written after the figure, as some are
+    w.figure("picture", new_figure()[0], caption="No data.")
+    w.table("mass", ["q", "shoulder"], [["shoulder", 1.0]])
+    md = w.write_markdown(1.0).read_text()
+    html = w.write_html(1.0).read_text()
+    assert "*A curve.* ([data csv](curve.csv))" in md and "*No data.*\n" in md
+    assert "([csv](mass.csv))" in md
+    assert "A curve. (<a href=\"curve.csv\">data csv</a>)</figcaption>" in html
+    assert "No data.</figcaption>" in html
+    assert "<caption>(<a href=\"mass.csv\">csv</a>)</caption>" in html
