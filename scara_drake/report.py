@@ -368,10 +368,12 @@ def section_frfs(w: ReportWriter, params: ScaraParameters) -> None:
     model = worst_case_model(ext, APP_G_ERROR, params)
     Gp = decoupled_frf(ext, f, plant_params=params, model_params=params)
     Gw = decoupled_frf(ext, f, plant_params=params, model_params=model, flexible=True)
-    k10 = int(np.argmin(np.abs(f - 10.0)))
-    w.text(f"Perfect model: |G11| at 10 Hz = {20 * np.log10(abs(Gp[k10, 0, 0])):.2f} dB "
-           "(1/s^2: -71.93 dB; section 6.1 quotes -72 dB); largest cross term "
-           f"{20 * np.log10(max(abs(Gp[k10, 1, 0]), 1e-300)):.0f} dB.")
+    # at 10 Hz itself, not at the plot grid's nearest point (10.2 Hz in quick mode: -71.78)
+    G10 = decoupled_frf(ext, [10.0], plant_params=params, model_params=params)[0]
+    cross = max(abs(G10[j, i]) for i in range(3) for j in range(3) if j != i)
+    w.text(f"Perfect model: |G11| at 10 Hz = {20 * np.log10(abs(G10[0, 0])):.2f} dB "
+           f"(1/s^2: {20 * np.log10(1 / (2 * np.pi * 10.0) ** 2):.2f} dB; section 6.1 quotes "
+           f"-72 dB); largest cross term {20 * np.log10(max(cross, 1e-300)):.0f} dB.")
     fig, axes = new_figure(1, 3, figsize=(13, 4), sharey=True, constrained_layout=True)
     for i, ax in enumerate(axes):
         for j in range(3):

@@ -333,3 +333,15 @@ def test_a_figures_data_and_a_caption_less_table_are_linked(tmp_path):
     assert "A curve. (<a href=\"curve.csv\">data csv</a>)</figcaption>" in html
     assert "No data.</figcaption>" in html
     assert "<caption>(<a href=\"mass.csv\">csv</a>)</caption>" in html
+
+
+def test_the_perfect_models_10_hz_gain_is_taken_at_10_hz(tmp_path):
+    """Review 26: the text read the plot grid's nearest point (quick: -71.78 dB, full:
+    -71.97 dB beside 1/s^2's -71.93 dB), and its 'largest cross term' was G21 alone."""
+    from scara_drake.parameters import ScaraParameters
+
+    w = report.ReportWriter(tmp_path, quick=True, echo=lambda s: None)
+    report.section_frfs(w, ScaraParameters.nominal())
+    text = next(it.payload["text"] for it in w.items if it.kind == "text"
+                and it.payload["text"].startswith("Perfect model"))
+    assert text.startswith("Perfect model: |G11| at 10 Hz = -71.93 dB (1/s^2: -71.93 dB;")
