@@ -911,7 +911,12 @@ def section_run_times(w: ReportWriter, timings: Sequence[SectionTiming]) -> None
     w.table("run_times", ["section", "wall [s]", "CPU [s]"], rows,
             caption="Wall-clock and CPU time per section (CPU of this process: on a shared "
                     "machine the wall time also counts other jobs)",
-            notes=[f"peak memory (resident) {peak_memory_mib():.0f} MiB"])
+            notes=[f"peak memory (resident) {peak_memory_mib():.0f} MiB"] + (
+                [] if w.chapter_7 is None and w.controllers is None and w.twin is None else
+                ["vertical, controllers and calibrated_twin ran their studies in worker "
+                 "processes started with the report: their rows count this process's wait "
+                 "for them, not the workers' time (the ch. 7 and comparison texts state "
+                 "theirs)."]))
 
 
 def run_report(out_dir: str | Path = "scara_drake_report", *, quick: bool = False,

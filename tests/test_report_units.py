@@ -345,3 +345,13 @@ def test_the_perfect_models_10_hz_gain_is_taken_at_10_hz(tmp_path):
     text = next(it.payload["text"] for it in w.items if it.kind == "text"
                 and it.payload["text"].startswith("Perfect model"))
     assert text.startswith("Perfect model: |G11| at 10 Hz = -71.93 dB (1/s^2: -71.93 dB;")
+
+
+def test_the_run_times_say_the_worker_sections_count_only_their_wait(tmp_path):
+    """Review 26: 'controllers 0 / 0 s' beside a 45 s comparison run in a worker."""
+    for workers in (False, True):
+        w = report.ReportWriter(tmp_path / str(workers), quick=True, echo=lambda s: None)
+        w.controllers = "future" if workers else None
+        report.section_run_times(w, [report.SectionTiming("controllers", 0.0, 0.0)])
+        notes = next(it.payload["notes"] for it in w.items if it.kind == "table")
+        assert any("not the workers' time" in n for n in notes) == workers
