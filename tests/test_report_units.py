@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -204,3 +205,153 @@ def test_the_twin_section_names_the_shipped_twins_prior(tmp_path, monkeypatch):
     calibration.twin.write_twin(f, d["values"], d["standard_errors"], bare)
     text = _twin_section_text(tmp_path, monkeypatch, f)
     assert "no prior)" in text and "prior: weight" not in text
+
+
+def test_a_markdown_table_cell_with_a_pipe_stays_one_cell(tmp_path):
+    """Fig. 7.4's 'max |e| moving' split its header into 7 cells over 5 columns in
+    report.md (review 26); the HTML escapes nothing of the kind."""
+    import re
+
+    w = report.ReportWriter(tmp_path, echo=lambda s: None)
+    w.table("t", ["controller", "max |e| moving", "max |e|"], [["PD", 215.3, 215.3]],
+            caption="c")
+    md = w.write_markdown(1.0).read_text().splitlines()
+    lines = [ln for ln in md if ln.startswith("| ")]
+    assert [len(re.split(r"(?<!\\)\|", ln.strip()[1:-1])) for ln in lines] == [3, 3]
+    assert "max \\|e\\| moving" in lines[0]
+    html = w.write_html(1.0).read_text()
+    assert "<th>max |e| moving</th>" in html
+
+
+_TWIN_ROWS = [["table_6_2.shoulder.ktau2dac", 131.0, 133.7, 1.021, "fitted", "yes"],
+              ["table_6_4.m1.elbow.settling", 0.001, 0.666, 666.0, "fitted", "MISS"],
+              ["table_6_4.m3.shoulder.settling", 0.001, 0.0, 0.0, "fitted", "yes"],
+              ["table_6_4.m6.shoulder.settling", 0.092, 0.0, 0.0, "held out", "MISS"],
+              ["table_6_4.m4.elbow.error", 709.0, 912.1, 1.286, "held out", "yes"]]
+
+
+def _twin_section(tmp_path, notes):
+    from concurrent.futures import Future
+
+    done: Future = Future()
+    done.set_result(Study("twin_validation", "t", ["target", "report", "ours", "ratio",
+                                                   "role", "within goal"], _TWIN_ROWS, notes))
+    w = report.ReportWriter(tmp_path, quick=True, echo=lambda s: None)
+    w.twin = done
+    report.section_calibrated_twin(w, None)
+    return {Path(it.payload["csv"]).stem: it.payload for it in w.items if it.kind == "table"}
+
+
+def test_the_twin_tables_carry_units_and_a_miss_note_sits_under_its_own_table(tmp_path):
+    """Review 26: the fit and held-out tables mix counts, s and Hz without a unit; the
+    held-out misses' notes were printed under the fitted table too."""
+    from scara_drake.studies.twin import GOAL_NOTE, TWIN_NOTE
+
+    miss = "table_6_4.m6.shoulder.settling: twin 0 ms, robot 92 ms. Held by ..."
+    tables = _twin_section(tmp_path, [TWIN_NOTE, GOAL_NOTE, miss])
+    fit, held = tables["twin_fit_targets"], tables["twin_held_out"]
+    for t in (fit, held):
+        assert t["header"][:2] == ["target", "unit"]
+    assert [r[1] for r in fit["cells"]] == ["counts/(N m)", "s", "s"]
+    assert [r[1] for r in held["cells"]] == ["s", "counts"]
+    assert fit["notes"] == [TWIN_NOTE, GOAL_NOTE]
+    assert held["notes"] == [TWIN_NOTE, GOAL_NOTE, miss]
+    assert "crossover" in GOAL_NOTE and "Ktau2dac" in GOAL_NOTE
+    par = tables["twin_parameters"]
+    assert par["header"][:3] == ["effect", "value", "unit"]
+    units = {r[0]: r[2] for r in par["cells"]}
+    assert units["coulomb_elbow"] == "N m" and units["mode_hz_wrist"] == "Hz"
+    assert units["viscous_wrist"] == "N m s/rad"
+
+
+def test_the_twin_ratio_plot_shows_every_miss_and_a_zero_ratio(tmp_path):
+    """Review 26: the misses looked like the hits (only the counts' factor 2.5 drawn) and a
+    twin settling of 0 ms was a bar at the 1e-3 clip like any small ratio."""
+    fig = report.twin_ratio_figure(_TWIN_ROWS)
+    ax = fig.axes[0]
+    bars = ax.patches[:len(_TWIN_ROWS)]
+    hatched = [bool(b.get_hatch()) for b in bars]
+    assert hatched == [r[5] == "MISS" for r in _TWIN_ROWS]
+    assert all(b.get_edgecolor()[:3] == (1.0, 0.0, 0.0)
+               for b, h in zip(bars, hatched, strict=True) if h)
+    marks = [ln for ln in ax.lines if ln.get_marker() == "v" and len(ln.get_xdata())]
+    assert len(marks) == 1 and list(marks[0].get_xdata()) == [2, 3]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert {"fitted", "held out", "outside the goal"} <= set(labels)
+    assert any(lb.startswith("ratio below") for lb in labels)
+    assert ax.get_ylabel() and ax.get_xlabel() == "target"
+
+
+@pytest.mark.parametrize("check_interior", [False, True])
+def test_table_g_1_says_what_its_interior_worse_column_is(check_interior):
+    """Review 26: the column was '-' in every quick row and 'yes' in one full row with no
+    word on what it means or by how much the interior point is worse."""
+    g1 = report.studies.tables_g(check_interior=check_interior)[0]
+    col = [r[-1] for r in g1.rows]
+    assert any(n.startswith("interior worse: ") for n in g1.notes)
+    if not check_interior:
+        assert col == [None] * len(col) and "not searched in this run (-)" in g1.notes[1]
+        return
+    worse = [r for r in g1.rows if r[-1]]
+    named = [n for n in g1.notes if "a model error inside the box gives" in n]
+    assert len(named) == len(worse)
+    for r, n in zip(worse, named, strict=True):
+        assert n.startswith(f"{r[0]} {r[1]}: ") and f"worst corner {r[9]:.2f} dB" in n
+
+
+def test_the_comparison_in_a_worker_states_its_own_wall_time(tmp_path, monkeypatch):
+    """Review 26: 'Comparison computed in 0.0 s (waiting for it: ...)' gave the section's
+    wait as the study's time; the study took 45 s in its worker."""
+    from concurrent.futures import Future
+
+    done: Future = Future()
+    done.set_result(Study("compare_controllers", "t", ["law"], [["pd"]],
+                          ["x", "wall time 45 s (quick mode)"]))
+    w = report.ReportWriter(tmp_path, quick=True, echo=lambda s: None)
+    w.controllers = done
+    report.section_controllers(w, None)
+    text = [it.payload["text"] for it in w.items if it.kind == "text"][-1]
+    assert text.startswith("Comparison computed in a worker process started with the "
+                           "report (wall time 45 s; this section waited 0.")
+    assert "computed in 0.0 s" not in text
+
+
+def test_a_figures_data_and_a_caption_less_table_are_linked(tmp_path):
+    """Review 26: 15 CSVs of the report folder (the data behind the figures, the mass
+    matrices) had no link on the page."""
+    from scara_drake.studies import new_figure
+
+    w = report.ReportWriter(tmp_path, echo=lambda s: None)
+    w.figure("curve", new_figure()[0], caption="A curve.")
+    w.data("curve", {"x": np.arange(3.0)})             # written after the figure, as some are
+    w.figure("picture", new_figure()[0], caption="No data.")
+    w.table("mass", ["q", "shoulder"], [["shoulder", 1.0]])
+    md = w.write_markdown(1.0).read_text()
+    html = w.write_html(1.0).read_text()
+    assert "*A curve.* ([data csv](curve.csv))" in md and "*No data.*\n" in md
+    assert "([csv](mass.csv))" in md
+    assert "A curve. (<a href=\"curve.csv\">data csv</a>)</figcaption>" in html
+    assert "No data.</figcaption>" in html
+    assert "<caption>(<a href=\"mass.csv\">csv</a>)</caption>" in html
+
+
+def test_the_perfect_models_10_hz_gain_is_taken_at_10_hz(tmp_path):
+    """Review 26: the text read the plot grid's nearest point (quick: -71.78 dB, full:
+    -71.97 dB beside 1/s^2's -71.93 dB), and its 'largest cross term' was G21 alone."""
+    from scara_drake.parameters import ScaraParameters
+
+    w = report.ReportWriter(tmp_path, quick=True, echo=lambda s: None)
+    report.section_frfs(w, ScaraParameters.nominal())
+    text = next(it.payload["text"] for it in w.items if it.kind == "text"
+                and it.payload["text"].startswith("Perfect model"))
+    assert text.startswith("Perfect model: |G11| at 10 Hz = -71.93 dB (1/s^2: -71.93 dB;")
+
+
+def test_the_run_times_say_the_worker_sections_count_only_their_wait(tmp_path):
+    """Review 26: 'controllers 0 / 0 s' beside a 45 s comparison run in a worker."""
+    for workers in (False, True):
+        w = report.ReportWriter(tmp_path / str(workers), quick=True, echo=lambda s: None)
+        w.controllers = "future" if workers else None
+        report.section_run_times(w, [report.SectionTiming("controllers", 0.0, 0.0)])
+        notes = next(it.payload["notes"] for it in w.items if it.kind == "table")
+        assert any("not the workers' time" in n for n in notes) == workers
