@@ -528,7 +528,7 @@ def section_time_domain(w: ReportWriter, params: ScaraParameters) -> None:
         r = st.runs[f"motion_{n}"]
         for j in range(3):
             ax.plot(r.t, r.error[:, j] * counts, lw=0.8, label=REVOLUTE_JOINTS[j])
-        ax.set_ylabel(f"motion {n}\n[counts]")
+        ax.set_ylabel(f"motion {n}\nerror [counts]")
         ax.grid(True, alpha=0.3)
         w.data(f"motion_{n}_time_response", {"t_s": r.t, **{
             f"q_ref_{jn}": r.q_ref[:, k] for k, jn in enumerate(REVOLUTE_JOINTS)}, **{
@@ -538,6 +538,9 @@ def section_time_domain(w: ReportWriter, params: ScaraParameters) -> None:
     axes[-1].set_xlabel("time [s]")
     w.figure("motions_time_response", fig, caption="Tracking error of the motions of "
              "Table 6.4 (final controller, 7 % worst-case model).")
+    for n in motions:                        # the figure's data: one CSV per motion
+        w.link(f"motion {n}: t, q_ref and the error [counts] (csv)",
+               f"motion_{n}_time_response.csv")
     w.study(studies.table_j2())
 
 

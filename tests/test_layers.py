@@ -29,7 +29,8 @@ LAYERS = {
     "settling": 2,
     "simulation": 4, "sim_record": 4, "vertical": 4, "batched": 4,
     "analysis": 5, "identification": 5,
-    "studies": 6, "calibration": 6, "report": 6, "report_twin": 6, "arm_report": 6, "cli": 6, "export": 6,
+    "studies": 6, "calibration": 6, "report": 6, "report_twin": 6, "arm_report": 6,
+    "cli": 6, "export": 6,
     "config": 6, "testing": 6,
     "__init__": 6,
 }

@@ -206,3 +206,12 @@ def test_controller_comparison_agrees_with_app_g(quick_report):
     assert set(rows) >= {"computed_torque", "passivity", "adaptive_passivity", "lssvm"}
     app_g = worst_case_decoupling(0.07, [math.pi] * 3).margin_db
     assert float(rows["computed_torque"]["OL margin 7% [dB]"]) == pytest.approx(app_g, abs=0.1)
+
+
+def test_every_csv_of_the_folder_is_linked_from_the_page(quick_report):
+    """A reader finds each data file from report.html (the motions' time responses had no
+    link: report review 26)."""
+    out, _ = quick_report
+    html = (out / "report.html").read_text()
+    unlinked = [p.name for p in sorted(out.glob("*.csv")) if f'href="{p.name}"' not in html]
+    assert not unlinked, unlinked
