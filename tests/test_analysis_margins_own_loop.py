@@ -184,3 +184,18 @@ def test_delay_margin_is_the_smallest_delay_over_every_crossing():
     # negative number's delay, not a minimum over the others
     s = margins._crossing_summary([(2.0, -10.0, True), (5.0, 40.0, False)], [])
     assert s["delay_margin_s"] == pytest.approx(-10.0 / 720.0, rel=1e-12)
+
+
+def test_a_joint_loops_signals_are_named_as_the_plants_input():
+    """The decoupled loop's joint is broken at its command u_<joint>; App. J's decentralized
+    one at its torque, tau_<joint>, as LoopAnalysis.plant names it (review 25: both read
+    u_<joint>)."""
+    from scara_drake.analysis import CONFIGURATIONS, open_loop
+
+    for outer_loop, prefix in (("pd", "u"), ("decentralized", "tau")):
+        la = open_loop(CONFIGURATIONS["extended"], outer_loop=outer_loop)
+        for j, jl in enumerate(la.joints):
+            L = jl.to_control()
+            assert la.plant.input_names[j] == f"{prefix}_{jl.joint}"
+            assert (L.input_labels, L.output_labels) == (
+                [f"{prefix}_{jl.joint}"], [f"{prefix}_{jl.joint}_returned"])

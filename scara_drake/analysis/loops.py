@@ -212,7 +212,8 @@ class JointLoop:
         ``control.feedback(L, 1).poles()`` are the joint's closed-loop poles and
         ``control.stability_margins(L)`` finds this joint's margins, which
         ``(-(C * P))[j, j]`` of the MIMO models does not (its cancelled poles at z = 1).
-        Input ``u_<joint>``, output ``u_<joint>_returned`` (= -C P u, negative feedback).
+        Input ``u_<joint>`` (``tau_<joint>`` for "decentralized", the plant's torque),
+        output that name + ``_returned`` (= -C P u, negative feedback).
         """
         return self.model().to_control(minimal=True, rtol=rtol)
 

@@ -416,11 +416,13 @@ def own_loop_model(plant: LinearModel, controller: LinearModel, j: int,
     """Joint j's own open loop L_jj = -C_j P_j of a MIMO loop u = C y, y = P u (C carries
     the minus of e = r - y), broken at its command u_j with the other joints open: every
     state of the MIMO loop kept (the other joints' states uncontrollable or unobservable
-    from u_j); input ``u_<name>``, output ``u_<name>_returned``."""
+    from u_j); input ``u_<name>`` (the plant's name of its input j where it has names:
+    ``tau_<name>`` for the decentralized loop's torque), output that name + ``_returned``."""
     loop = plant.select(inputs=[j]).series(controller.select(outputs=[j]))
+    u = plant.input_names[j] if plant.input_names else f"u_{name}"
     return LinearModel(loop.A, loop.B, -loop.C, -loop.D, dt=loop.dt,
                        input_delay_s=loop.input_delay_s, output_delay_s=loop.output_delay_s,
-                       input_names=(f"u_{name}",), output_names=(f"u_{name}_returned",))
+                       input_names=(u,), output_names=(f"{u}_returned",))
 
 
 def own_loop_stable(loop: LinearModel, *, rtol: float = DEFAULT_RTOL) -> bool:
