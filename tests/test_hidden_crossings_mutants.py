@@ -306,8 +306,6 @@ def test_the_phase_search_checks_its_end_against_the_grid_at_the_upper_neighbour
     assert rows[0][5] == pytest.approx(u0, abs=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="two exactly equal neighbouring grid maxima are both "
-                   "searched and give the same hidden pair twice (open, docs/mutation.md)")
 def test_a_plateau_of_two_equal_grid_maxima_gives_its_hidden_pair_once():
     """The 104 Hz resonance on [50, 100, 108.2, 150] Hz with the dB of the third point set to
     the second's (an exact tie around the hidden peak): one pair of crossings, not two."""
@@ -315,3 +313,22 @@ def test_a_plateau_of_two_equal_grid_maxima_gives_its_hidden_pair_once():
     mag[2] = mag[1]
     rows = hidden_pairs(0, f, L, mag, phase, _resonance)
     assert len(rows) == 2
+    assert rows[0][5] == rows[1][4]                      # one extremum, both brackets' end
+    # the bracket's inner end: the search's best point near the peak (two 17-point stages
+    # and a parabola: within 0.1 %; any point above 0 dB splits the pair)
+    assert math.exp(rows[0][5]) == pytest.approx(104.0 * math.sqrt(1 - 2 * 0.005 ** 2),
+                                                 rel=1e-3)
+
+
+def test_a_plateau_whose_peak_lies_beyond_its_second_point_is_found_once():
+    """The tie on [50, 95, 100, 150] Hz (the 100 Hz point's dB set to the 95 Hz one's): the
+    first point's window (50-100 Hz) holds no peak, the second's (95-150 Hz) the 104 Hz one;
+    the de-duplication keeps that pair."""
+    f, L, mag, phase = _grid([50.0, 95.0, 100.0, 150.0])
+    mag[2] = mag[1]
+    rows = hidden_pairs(0, f, L, mag, phase, _resonance)
+    assert len(rows) == 2
+    # the bracket's inner end: the search's best point near the peak (two 17-point stages
+    # and a parabola: within 0.1 %; any point above 0 dB splits the pair)
+    assert math.exp(rows[0][5]) == pytest.approx(104.0 * math.sqrt(1 - 2 * 0.005 ** 2),
+                                                 rel=1e-3)

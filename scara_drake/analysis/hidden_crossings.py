@@ -93,11 +93,19 @@ def hidden_pairs(j: int, f: np.ndarray, L: np.ndarray, mag: np.ndarray, phase: n
                                      else math.floor((phase[k] - 180.0) / 360.0))
             if level != phase[k]:
                 cands.append((k, 1, sign, level))
+    found: list[tuple[int, float, float]] = []       # (kind, level, log f) of each pair
     for k, kind, sign, level in cands:
         fx, Lx, phx, yx = _extremum(f[k - 1], f[k + 1], L[k - 1], phase[k - 1],
                                     phase[k + 1], kind, sign, L_at)
         if not yx > sign * level:
             continue
+        # two equal neighbouring grid maxima (a plateau around the hidden peak) both search
+        # it: its pair once (mutation scoring 29 found it reported twice)
+        half = 0.5 * min(logf[k] - logf[k - 1], logf[k + 1] - logf[k])
+        if any(kd == kind and lv == level and abs(lf - math.log(fx)) < half
+               for kd, lv, lf in found):
+            continue
+        found.append((kind, level, math.log(fx)))
         vx = (float(_db(np.array([Lx]))[0]) if kind == 0 else phx) - level
         va, vb = (mag if kind == 0 else phase)[[k - 1, k + 1]] - level
         lx = math.log(fx)
