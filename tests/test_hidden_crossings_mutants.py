@@ -332,3 +332,82 @@ def test_a_plateau_whose_peak_lies_beyond_its_second_point_is_found_once():
     # and a parabola: within 0.1 %; any point above 0 dB splits the pair)
     assert math.exp(rows[0][5]) == pytest.approx(104.0 * math.sqrt(1 - 2 * 0.005 ** 2),
                                                  rel=1e-3)
+
+
+def _resonances(*fn_hz, scale=1.0, gains=None):
+    """A sum of the 104 Hz resonance's shape at the frequencies ``fn_hz`` (each +14 dB at
+    its peak with its gain 0.05, zeta 0.005) as an exact loop L_at; ``scale`` multiplies
+    the frequency axis (1e-3: the resonances at fn_hz / 1000)."""
+    gains = [0.05] * len(fn_hz) if gains is None else gains
+
+    def L_at(f):
+        s = 2j * math.pi * np.asarray(f, dtype=float) / scale
+        return sum(g * (2 * math.pi * fn) ** 2
+                   / (s * s + 2 * 0.005 * 2 * math.pi * fn * s + (2 * math.pi * fn) ** 2)
+                   for fn, g in zip(fn_hz, gains, strict=True))
+    return L_at
+
+
+def _on(f, L_at, mag):
+    f = np.asarray(f, dtype=float)
+    L = np.asarray(L_at(f))
+    return f, L, np.asarray(mag, dtype=float), np.degrees(np.unwrap(np.angle(L)))
+
+
+def _peaks(rows):
+    return [math.exp(r[5]) for r in rows[::2]]
+
+
+def test_two_hidden_peaks_in_neighbouring_segments_are_two_pairs():
+    """Grid maxima at 90 and 114 Hz (grid dB set by hand below 0 dB), the loop's peaks at
+    104 and 111 Hz, 0.065 in ln f apart, more than half of the second window's smaller
+    segment (0.026): two pairs, not one taken for the other's duplicate."""
+    L_at = _resonances(104.0, 111.0)
+    f, L, mag, ph = _on([50.0, 90.0, 108.2, 114.0, 150.0], L_at, [-30, -5, -20, -5, -30])
+    rows = [r for r in hidden_pairs(0, f, L, mag, ph, L_at) if r[1] == 0]
+    assert len(rows) == 4
+    assert _peaks(rows) == [pytest.approx(104.0, rel=2e-3), pytest.approx(111.0, rel=2e-3)]
+
+
+def test_a_plateau_below_1_hz_gives_its_pair_once():
+    """The plateau of the 104 Hz test scaled to 0.104 Hz (ln f below zero)."""
+    L_at = _resonances(104.0, scale=1e-3)
+    f = np.array([0.05, 0.1, 0.1082, 0.15])
+    L = np.asarray(L_at(f))
+    mag = 20 * np.log10(np.abs(L))
+    mag[2] = mag[1]
+    rows = hidden_pairs(0, f, L, mag, np.degrees(np.unwrap(np.angle(L))), L_at)
+    assert len(rows) == 2
+    assert _peaks(rows) == [pytest.approx(0.104, rel=2e-3)]
+
+
+def test_a_plateau_then_another_hidden_peak_gives_both_pairs():
+    """The 104 Hz plateau, then a grid maximum at 190 Hz over the loop's 200 Hz peak: the
+    duplicate is skipped and the search goes on."""
+    L_at = _resonances(104.0, 200.0)
+    f, L, mag, ph = _on([50.0, 100.0, 108.2, 150.0, 190.0, 230.0], L_at,
+                        [-30, -4, -4, -30, -6, -30])
+    rows = [r for r in hidden_pairs(0, f, L, mag, ph, L_at) if r[1] == 0]
+    assert len(rows) == 4
+    assert _peaks(rows) == [pytest.approx(104.0, rel=2e-3), pytest.approx(200.0, rel=2e-3)]
+
+
+def test_a_grid_maximum_is_judged_against_its_own_neighbours():
+    """100 Hz is a grid maximum (-5 dB between -20 and -10) though 80 Hz, two points to
+    its left, is higher (-2 dB): its window holds the 104 Hz peak."""
+    L_at = _resonances(104.0)
+    f, L, mag, ph = _on([50.0, 80.0, 95.0, 100.0, 108.2, 150.0], L_at,
+                        [-30, -2, -20, -5, -10, -30])
+    rows = [r for r in hidden_pairs(0, f, L, mag, ph, L_at) if r[1] == 0]
+    assert len(rows) == 2 and _peaks(rows) == [pytest.approx(104.0, rel=2e-3)]
+
+
+def test_the_grids_first_point_is_no_candidate():
+    """The first grid point above its right neighbour and the grid's last point: it has no
+    left neighbour, so it is not searched (taken with the last point as its left one, its
+    window would span 60-150 Hz and find the loop's 140 Hz peak, hidden from the grid's
+    maximum at 100 Hz, whose window finds the 104 Hz one)."""
+    L_at = _resonances(104.0, 140.0, gains=[0.05, 0.1])
+    f, L, mag, ph = _on([50.0, 60.0, 100.0, 108.2, 150.0], L_at, [-3, -10, -4, -6, -30])
+    rows = [r for r in hidden_pairs(0, f, L, mag, ph, L_at) if r[1] == 0]
+    assert len(rows) == 2 and _peaks(rows) == [pytest.approx(104.0, rel=2e-3)]
