@@ -226,7 +226,9 @@ def test_joint_to_control_is_the_minimal_joint_loop(structure):
         for j, jl in enumerate(la.joints):
             L = jl.to_control()
             assert L.dt == T and L.nstates == JOINT_LOOP_STATES[structure], (cfg, jl.joint)
-            assert L.input_labels == [f"u_{jl.joint}"]
+            # the decentralized loop is broken at the joint's torque (its plant's input)
+            u = "tau" if structure == "decentralized" else "u"
+            assert L.input_labels == [f"{u}_{jl.joint}"]
             np.testing.assert_allclose(L(z).reshape(-1), la.L[:, j, j], rtol=1e-9)
             assert np.all(np.abs(control.feedback(L, 1).poles()) < 1.0)
             f = np.union1d(FINE, la.freqs_hz)
