@@ -38,35 +38,64 @@ def _extremum(lo: float, hi: float, L0: complex, ph0: float, ph_end: float, kind
     (kind 0) or of the phase continued from (L0, ph0) at lo (kind 1)): (f, L, phase, value);
     value -inf where the loop is not finite or, for the phase, the continued phase does not
     end within 180 deg of the grid's ph_end at hi (a grid too coarse for its phase: its
-    levels are not the loop's)."""
-    best = (lo, L0, ph0, -math.inf)
-    a, b = lo, hi
-    Lp, php = L0, ph0
-    for _stage in range(2):
-        x = np.geomspace(a, b, _POINTS)
-        Lx = np.asarray(L_at(x), dtype=complex).reshape(x.size)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ph = php + np.degrees(np.unwrap(np.concatenate([[0.0], np.angle(Lx / Lp)]))[1:])
-            y = sign * (_db(Lx) if kind == 0 else ph)
-        if not np.all(np.isfinite(y)) or (kind == 1 and _stage == 0
-                                             and not abs(ph[-1] - ph_end) < 180.0):
-            return best            # (the grid's phase at hi is on another turn: no search)
-        i = int(np.argmax(y))
-        if y[i] > best[3]:
-            best = (float(x[i]), complex(Lx[i]), float(ph[i]), float(y[i]))
-        j = max(i - 1, 0)
-        a, b, Lp, php = x[j], x[min(i + 1, x.size - 1)], complex(Lx[j]), float(ph[j])
-        if _stage == 1 and 0 < i < x.size - 1:          # the parabola's vertex
-            den = y[i - 1] - 2.0 * y[i] + y[i + 1]
-            if den < 0.0:
-                xv = x[i] * math.exp(0.5 * math.log(x[i + 1] / x[i]) * (y[i - 1] - y[i + 1])
-                                     / den)
-                Lv = complex(np.asarray(L_at(np.array([xv]))).reshape(1)[0])
-                phv = float(ph[i] + math.degrees(np.angle(Lv / Lx[i])))
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    yv = float(sign * (_db(np.array([Lv]))[0] if kind == 0 else phv))
-                if math.isfinite(yv) and yv > best[3]:
-                    best = (float(xv), Lv, phv, float(yv))
+    levels are not the loop's). One search of :func:`_extrema`."""
+    return _extrema([(lo, hi, L0, ph0, ph_end, kind, sign)], L_at)[0]
+
+
+def _eval(L_at: Callable[[np.ndarray], np.ndarray], xs: list[np.ndarray]) -> list[np.ndarray]:
+    """``L_at`` at every array of ``xs`` in one call (the searches' points side by side)."""
+    x = np.concatenate(xs)
+    Lx = np.asarray(L_at(x), dtype=complex).reshape(x.size)
+    return np.split(Lx, np.cumsum([v.size for v in xs])[:-1])
+
+
+def _extrema(searches: list[tuple], L_at: Callable[[np.ndarray], np.ndarray]
+             ) -> list[tuple[float, complex, float, float]]:
+    """:func:`_extremum` of every search (lo, hi, L0, ph0, ph_end, kind, sign) at once: each
+    stage's points of all searches in one ``L_at`` call (the loop's FRF is solved point by
+    point, so every value is the one a search of its own gets), the parabolas' vertices in
+    a third."""
+    best = [(lo, L0, ph0, -math.inf) for lo, _hi, L0, ph0, *_rest in searches]
+    state = [(lo, hi, L0, ph0) for lo, hi, L0, ph0, *_rest in searches]
+    live = list(range(len(searches)))
+    vertices: list[tuple[int, float, complex, float]] = []     # (search, x_v, L at x_i, ph_i)
+    for stage in range(2):
+        if not live:
+            break
+        xs = [np.geomspace(state[i][0], state[i][1], _POINTS) for i in live]
+        still = []
+        for i, x, Lx in zip(live, xs, _eval(L_at, xs), strict=True):
+            _lo, _hi, Lp, php = state[i]
+            _l, _h, _L0, _p0, ph_end, kind, sign = searches[i]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ph = php + np.degrees(np.unwrap(np.concatenate([[0.0], np.angle(Lx / Lp)]))[1:])
+                y = sign * (_db(Lx) if kind == 0 else ph)
+            if not np.all(np.isfinite(y)) or (kind == 1 and stage == 0
+                                                 and not abs(ph[-1] - ph_end) < 180.0):
+                continue           # (the grid's phase at hi is on another turn: no search)
+            k = int(np.argmax(y))
+            if y[k] > best[i][3]:
+                best[i] = (float(x[k]), complex(Lx[k]), float(ph[k]), float(y[k]))
+            j = max(k - 1, 0)
+            state[i] = (x[j], x[min(k + 1, x.size - 1)], complex(Lx[j]), float(ph[j]))
+            still.append(i)
+            if stage == 1 and 0 < k < x.size - 1:           # the parabola's vertex
+                den = y[k - 1] - 2.0 * y[k] + y[k + 1]
+                if den < 0.0:
+                    xv = x[k] * math.exp(0.5 * math.log(x[k + 1] / x[k]) * (y[k - 1] - y[k + 1])
+                                         / den)
+                    vertices.append((i, xv, complex(Lx[k]), float(ph[k])))
+        live = still
+    if vertices:
+        Lvs = _eval(L_at, [np.array([xv]) for _i, xv, _L, _p in vertices])
+        for (i, xv, Lk, phk), Lv1 in zip(vertices, Lvs, strict=True):
+            Lv = complex(Lv1[0])
+            kind, sign = searches[i][5], searches[i][6]
+            phv = float(phk + math.degrees(np.angle(Lv / Lk)))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                yv = float(sign * (_db(np.array([Lv]))[0] if kind == 0 else phv))
+            if math.isfinite(yv) and yv > best[i][3]:
+                best[i] = (float(xv), Lv, phv, float(yv))
     return best
 
 
@@ -94,9 +123,9 @@ def hidden_pairs(j: int, f: np.ndarray, L: np.ndarray, mag: np.ndarray, phase: n
             if level != phase[k]:
                 cands.append((k, 1, sign, level))
     found: list[tuple[int, float, float]] = []       # (kind, level, log f) of each pair
-    for k, kind, sign, level in cands:
-        fx, Lx, phx, yx = _extremum(f[k - 1], f[k + 1], L[k - 1], phase[k - 1],
-                                    phase[k + 1], kind, sign, L_at)
+    searched = _extrema([(f[k - 1], f[k + 1], L[k - 1], phase[k - 1], phase[k + 1], kind,
+                          sign) for k, kind, sign, _level in cands], L_at) if cands else []
+    for (k, kind, sign, level), (fx, Lx, phx, yx) in zip(cands, searched, strict=True):
         if not yx > sign * level:
             continue
         # two equal neighbouring grid maxima (a plateau around the hidden peak) both search
