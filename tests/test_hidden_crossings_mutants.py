@@ -411,3 +411,22 @@ def test_the_grids_first_point_is_no_candidate():
     f, L, mag, ph = _on([50.0, 60.0, 100.0, 108.2, 150.0], L_at, [-3, -10, -4, -6, -30])
     rows = [r for r in hidden_pairs(0, f, L, mag, ph, L_at) if r[1] == 0]
     assert len(rows) == 2 and _peaks(rows) == [pytest.approx(104.0, rel=2e-3)]
+
+
+def test_a_search_that_gives_up_leaves_the_others_of_its_call_searching():
+    """The searches of one loop share each stage's evaluation: one whose loop is not finite
+    in its window (below 60 Hz here) gives up alone; the next one still finds the 104 Hz
+    peak (+14 dB)."""
+    from scara_drake.analysis.hidden_crossings import _extrema
+
+    def L_at(f):
+        f = np.asarray(f, dtype=float)
+        return np.where(f < 60.0, np.nan, _resonance(f))
+
+    bad, good = (50.0, 58.0), (100.0, 108.2)
+    out = _extrema([(lo, hi, complex(_resonance(np.array([lo]))[0]), 0.0, 0.0, 0, 1.0)
+                    for lo, hi in (bad, good)], L_at)
+    assert out[0][3] == -math.inf and out[0][0] == 50.0
+    peak_db = 20 * math.log10(0.05 / (2 * 0.005 * math.sqrt(1 - 0.005 ** 2)))
+    assert out[1][3] == pytest.approx(peak_db, abs=1e-3)
+    assert out[1][0] == pytest.approx(104.0 * math.sqrt(1 - 2 * 0.005 ** 2), rel=1e-3)
