@@ -35,6 +35,16 @@ def test_dc_motor_runs_log_the_motors_torque_not_volts_over_ktau2dac(law):
                                                           rel=1e-12)
 
 
+def _adaptive_runaway(error_bound_rad):
+    """Adaptive computed torque under the observer-corrector on motion 7, its model 90 %
+    off (alternating signs), no DAC: the run the audit's divergence tests share."""
+    P = sd.ScaraParameters.nominal()
+    return P, sd.build_closed_loop(
+        outer_loop="observer_corrector", motion=7, inner_loop="adaptive_computed_torque",
+        model_params=P.perturbed(0.9, np.array([1, -1] * 4 + [1.0])), flexible=True,
+        dac=False, error_bound_rad=error_bound_rad)
+
+
 def test_dc_motor_default_motor_torque_constant():
     """The default motors (None): K_t = 10 / 5 / 3 N m/A."""
     loop = sd.build_closed_loop(outer_loop="pd", motion=1, actuators="dc_motor",
@@ -51,11 +61,7 @@ def test_an_adaptive_law_whose_estimate_overflows_is_a_divergence_not_a_tracebac
     must be finite, got [..., nan, ...]", which simulate() let through as a ValueError --
     the README: "a loop that diverges never takes your script down". Now status
     ``diverged``, the record finite and cut before the time it names."""
-    P = sd.ScaraParameters.nominal()
-    loop = sd.build_closed_loop(outer_loop="observer_corrector", motion=7,
-                                inner_loop="adaptive_computed_torque",
-                                model_params=P.perturbed(0.9, np.array([1, -1] * 4 + [1.0])),
-                                flexible=True, dac=False, error_bound_rad=5.0)
+    P, loop = _adaptive_runaway(5.0)
     with np.errstate(over="ignore", invalid="ignore"):
         r = simulate(loop, 2.0)
     assert r.status.reason == "diverged", r.status
@@ -76,11 +82,7 @@ def test_a_runaway_after_a_stopper_keeps_no_record_beyond_the_stopper():
     the record depended on check_interval_s, which the docs say it does not. Now the
     diverged record is cut at its first safety violation: the same samples either way,
     and the status still says diverged, naming the stopper and both times."""
-    P = sd.ScaraParameters.nominal()
-    loop = sd.build_closed_loop(outer_loop="observer_corrector", motion=7,
-                                inner_loop="adaptive_computed_torque",
-                                model_params=P.perturbed(0.9, np.array([1, -1] * 4 + [1.0])),
-                                flexible=True, dac=False, error_bound_rad=5.0)
+    P, loop = _adaptive_runaway(5.0)
     with np.errstate(over="ignore", invalid="ignore"):
         long, short = (simulate(loop, 2.0, check_interval_s=c) for c in (1.0, 0.05))
     assert (short.status.reason, short.status.joint) == ("joint_limit", "wrist")
@@ -215,11 +217,7 @@ def test_a_runaway_after_the_error_bound_keeps_no_record_beyond_the_bound():
     with error_bound_rad = 2: the wrist's error passes 2 rad at 1.028 s and the estimate
     overflows in the same 1 s chunk. The 10 ms chunks stop at the bound; the long ones
     say diverged, naming it, and keep the same 1029 samples (41 more without the cut)."""
-    P = sd.ScaraParameters.nominal()
-    loop = sd.build_closed_loop(outer_loop="observer_corrector", motion=7,
-                                inner_loop="adaptive_computed_torque",
-                                model_params=P.perturbed(0.9, np.array([1, -1] * 4 + [1.0])),
-                                flexible=True, dac=False, error_bound_rad=2.0)
+    P, loop = _adaptive_runaway(2.0)
     with np.errstate(over="ignore", invalid="ignore"):
         long, short = (simulate(loop, 2.0, check_interval_s=c) for c in (1.0, 0.01))
     assert (short.status.reason, short.status.joint) == ("error_bound", "wrist")

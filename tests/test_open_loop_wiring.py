@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain
+from wiring_helpers import my_pd, pd_blocks
 
 import scara_drake as sd
 from scara_drake.analysis import (
@@ -23,8 +24,6 @@ from scara_drake.analysis import (
 )
 from scara_drake.analysis.wiring import wiring_controller
 from scara_drake.outer_loops import OuterLoopPorts
-from scara_drake.systems.pd import make_pd
-from scara_drake.systems.velocity import make_differentiator
 
 GAINS = sd.REPORT_GAINS["pd"]                  # Table I.1: wd 3.2 / 1.3 / 4.0 Hz, zeta 1
 KI = 50.0                                       # the PID's integral gain [1/s^3]
@@ -32,27 +31,10 @@ EXTENDED = CONFIGURATIONS["extended"]
 TWO_LINK = str(Path(sd.__file__).resolve().parents[1] / "sdf" / "two_link.sdf")
 
 
-def _pd(builder, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
-    diff = builder.AddSystem(make_differentiator(period))
-    builder.Connect(q_meas, diff.GetInputPort("q"))
-    pd = builder.AddSystem(make_pd(gains, period))
-    for name, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref),
-                      ("q", q_meas)):
-        builder.Connect(src, pd.GetInputPort(name))
-    builder.Connect(diff.GetOutputPort("qd"), pd.GetInputPort("qd"))
-    return pd.GetOutputPort("u"), diff.GetOutputPort("qd")
-
-
-def my_pd(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
-    """The library's PD (eq. 5.2: backward-difference velocity) rebuilt from its blocks."""
-    u, qd = _pd(builder, gains, period, q_meas, q_ref, qd_ref, qdd_ref)
-    return OuterLoopPorts(command=u, q_fb=q_meas, qd_fb=qd, signals={"qd_raw": qd})
-
-
 def my_pid(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
     """my_pd plus a backward-Euler integrator of the position error of its own:
     y = KI (x[n-1] + T e[n]), i.e. KI T z / (z - 1) e."""
-    u, qd = _pd(builder, gains, period, q_meas, q_ref, qd_ref, qdd_ref)
+    u, qd = pd_blocks(builder, gains, period, q_meas, q_ref, qd_ref, qdd_ref)
     eye = np.eye(3)
     err, neg = builder.AddSystem(Adder(2, 3)), builder.AddSystem(MatrixGain(-eye))
     builder.Connect(q_meas, neg.get_input_port(0))

@@ -15,34 +15,16 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 from pydrake.systems.primitives import Adder, LinearSystem, MatrixGain
+from wiring_helpers import my_pd, pd_blocks
 
 import scara_drake as sd
 from scara_drake.analysis import CONFIGURATIONS, open_loop, tune
 from scara_drake.outer_loops import OuterLoopPorts
-from scara_drake.systems.pd import make_pd
-from scara_drake.systems.velocity import make_differentiator
 
 PD = sd.REPORT_GAINS["pd"]                     # Table I.1: wd 3.2 / 1.3 / 4.0 Hz, zeta 1
 TWO = {k: CONFIGURATIONS[k] for k in ("folded", "extended")}
 T = 1e-3
 TAU = sd.constants.COMPUTATION_DELAY_S
-
-
-def _pd(builder, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
-    diff = builder.AddSystem(make_differentiator(period))
-    builder.Connect(q_meas, diff.GetInputPort("q"))
-    pd = builder.AddSystem(make_pd(gains, period))
-    for name, src in (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref),
-                      ("q", q_meas)):
-        builder.Connect(src, pd.GetInputPort(name))
-    builder.Connect(diff.GetOutputPort("qd"), pd.GetInputPort("qd"))
-    return pd.GetOutputPort("u"), diff.GetOutputPort("qd")
-
-
-def my_pd(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
-    """The library's PD (eq. 5.2, backward-difference velocity) from its blocks."""
-    u, qd = _pd(builder, gains, period, q_meas, q_ref, qd_ref, qdd_ref)
-    return OuterLoopPorts(command=u, q_fb=q_meas, qd_fb=qd, signals={})
 
 
 @dataclass(frozen=True)
@@ -62,7 +44,7 @@ class PidGains:
 def my_pid(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
     """my_pd plus a backward-Euler integrator of the error, y = ki (x[n-1] + T e[n])."""
     pd_gains = sd.OuterLoopGains(wd_hz=gains.wd_hz, zeta=gains.zeta)
-    u, qd = _pd(builder, pd_gains, period, q_meas, q_ref, qd_ref, qdd_ref)
+    u, qd = pd_blocks(builder, pd_gains, period, q_meas, q_ref, qd_ref, qdd_ref)
     eye, ki = np.eye(3), np.diag(gains.ki())
     err, neg = builder.AddSystem(Adder(2, 3)), builder.AddSystem(MatrixGain(-eye))
     builder.Connect(q_meas, neg.get_input_port(0))

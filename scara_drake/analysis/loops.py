@@ -316,8 +316,9 @@ def resonance_grid(plant: LinearModel, f_max: float, n: int = 800) -> np.ndarray
 
 def _sampled_loop_plant(q, coupled: bool, plant_params, model_params, flexible, T: float,
                         delay_s: float, freqs_hz, dac_gain: tuple[float, ...] | None = None
-                        ) -> tuple[LinearModel, np.ndarray, np.ndarray]:
-    """The loop's plant P (behind ZOH + delay), its frequency grid and P's FRF on it.
+                        ) -> tuple[LinearModel, np.ndarray, np.ndarray, np.ndarray]:
+    """The loop's plant P (behind ZOH + delay), its frequency grid, P's FRF on it and the
+    default grid (:func:`resonance_grid`; the grid itself without ``freqs_hz``).
 
     P does not depend on the gains: tuning (:func:`tune`) asks for the same configuration's
     plant hundreds of times, so it is computed once per (q, parameters, period, delay) and
@@ -333,9 +334,9 @@ def _sampled_loop_plant(q, coupled: bool, plant_params, model_params, flexible, 
                              dac_gain)
     P, f, Pf = cached
     if freqs_hz is None:
-        return P, f.copy(), Pf
-    f = np.asarray(freqs_hz, dtype=float)
-    return P, f, P.frf(f)
+        return P, f.copy(), Pf, f
+    user = np.asarray(freqs_hz, dtype=float)
+    return P, user, P.frf(user), f
 
 
 def _loop_plant(q: tuple, coupled: bool, plant_params, model_params, flexible, T: float,
@@ -495,8 +496,9 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
                          f"{0.5 * rate:g} Hz of the {rate:g} Hz loop, got up to "
                          f"{np.max(top):g} Hz")
     g = _dac_gain(ktau2dac_controller, ktau2dac_amplifier)
-    P, f, Pf = _sampled_loop_plant(q, outer_loop == "decentralized", plant_params,
-                                   model_params, flexible, T, tc, freqs_hz, g)
+    P, f, Pf, f_default = _sampled_loop_plant(q, outer_loop == "decentralized",
+                                              plant_params, model_params, flexible, T, tc,
+                                              freqs_hz, g)
     if custom:                               # the user's wiring, linearised (wiring.py)
         C, outer_loop = wiring_controller(outer_loop, gains, T), wiring_name(outer_loop)
     else:
@@ -512,9 +514,7 @@ def open_loop(q: Sequence[float], *, outer_loop: str | Callable | None = None,
     L_at = _diagonal_loop(P, C)
     fm, Lm = f, Ld
     if freqs_hz is not None:
-        fm, Lm = _margins_grid(f, L_at, _sampled_loop_plant(
-            q, outer_loop == "decentralized", plant_params, model_params, flexible, T, tc,
-            None, g)[1])
+        fm, Lm = _margins_grid(f, L_at, f_default)
     margins = refine_sensitivity_peaks([loop_margins(Lm[:, j], fm) for j in range(3)], fm,
                                        Lm, L_at)
     if solve_crossings:

@@ -521,9 +521,10 @@ def refine_crossings(margins: Sequence[LoopMargins], freqs_hz: Any, L_diag: Any,
     of the phase, searched on the exact loop (:mod:`~scara_drake.analysis.hidden_crossings`).
     Segments crossed once are solved as
     before, to the bit (the SCARA's Table I loops: every margin unchanged; the split check
-    cost about 5 % more time, the search of the extrema -- some 20 per SCARA open loop,
-    each two or three ``L_at`` calls -- makes ``open_loop`` of Table I's loops 1.3x as
-    long, the twin's 1.6x, review 25). Phase margins, delay margin, gain margins, the first
+    cost about 5 % more time; the search of the extrema, some 20 per SCARA open loop,
+    shares one ``L_at`` call per stage among a loop's searches: ``open_loop`` of the twin's
+    12 Table I loops 0.55 s against 0.99 s with two or three calls per search, measured
+    back to back). Phase margins, delay margin, gain margins, the first
     crossover and the bandwidth follow from the solved points. A crossing whose search meets
     a non-finite ``L_at`` value, or ends off its level (more than 1e-6 dB or deg: a grid
     whose phase jumps by more than 180 deg between two points, which breaks the
