@@ -121,6 +121,17 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
                                if r[4] == role],
                 caption=f"Calibrated twin: {role} targets (ours / report; report and ours "
                         "in the target's unit, settling times in s)", notes=notes)
+    pred = studies.twin_prediction()
+    w.text("How far to trust a prediction: the fit's own uncertainty, the posterior "
+           "covariance of its effects and the scatter of its fitted targets' residuals, "
+           "gives each held-out target an interval (calibration.twin_prediction(), "
+           "written once by scripts/predict_twin.py; docs/calibration.md states the rule). "
+           "The check is how many of the robot's numbers, which the fit never saw, lie "
+           "inside.")
+    w.table("twin_prediction", pred.header, pred.rows,
+            caption="Calibrated twin: prediction intervals of the held-out targets (report, "
+                    "ours and the interval in the target's unit; sigma of log(ours), of "
+                    "ours + 50 ms for a settling time)", notes=pred.notes)
     w.figure("twin_ratios", twin_ratio_figure(val.rows),
              caption="Calibrated twin: ours / report per target (blue fitted, orange held "
              "out; hatched with a red edge: outside the goal; dashed: a factor 2.5, the "

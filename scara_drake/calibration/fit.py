@@ -131,17 +131,25 @@ def _normal_eigen(J: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
     return w, V, w > max(float(w.max(initial=0.0)), 0.0) * J.shape[1] * np.finfo(float).eps
 
 
-def _coordinate_errors(J: np.ndarray, s2: float) -> np.ndarray:
-    """sqrt(diag(s^2 (J^T J)^-1)) over J's numerical range; infinite for a coordinate with a
-    part in J's null space, which the targets do not determine (a pseudo-inverse would give
-    it a standard error of 0)."""
+def _coordinate_covariance(J: np.ndarray, s2: float) -> np.ndarray:
+    """s^2 (J^T J)^-1 over J's numerical range; the rows and columns of a coordinate with a
+    part in J's null space, which the targets do not determine, are infinite (a
+    pseudo-inverse would give it a variance of 0)."""
     eig = _normal_eigen(J)
     if eig is None:
-        return np.full(J.shape[1], math.inf)
+        return np.full((J.shape[1], J.shape[1]), math.inf)
     w, V, keep = eig
-    var = s2 * (V[:, keep] ** 2 / w[keep]).sum(axis=1)
-    var[(np.abs(V[:, ~keep]) > 1e-9).any(axis=1)] = math.inf
-    return np.sqrt(var)
+    cov = s2 * (V[:, keep] / w[keep]) @ V[:, keep].T
+    free = (np.abs(V[:, ~keep]) > 1e-9).any(axis=1)
+    cov[free, :] = math.inf
+    cov[:, free] = math.inf
+    return cov
+
+
+def _coordinate_errors(J: np.ndarray, s2: float) -> np.ndarray:
+    """sqrt(diag(s^2 (J^T J)^-1)) over J's numerical range; infinite for a coordinate with a
+    part in J's null space (:func:`_coordinate_covariance`)."""
+    return np.sqrt(np.diagonal(_coordinate_covariance(J, s2)).copy())
 
 
 #: Residual degrees of freedom m - p at or below this are none: s^2 = 1 (m <= n, no prior).
@@ -196,12 +204,20 @@ def _start_coordinates(names: Sequence[str], bnd: Mapping[str, tuple[float, floa
         if not (math.isfinite(v) and lo <= v <= hi):
             raise ValueError(f"start of {n!r} = {v!r} outside its bounds [{lo}, {hi}]")
         x0.append(EFFECTS[n].to_coord(v))
+    lb, ub, steps = _coordinate_box(names, bnd, diff_step)
+    return _off_the_bounds(np.clip(np.array(x0), lb, ub), steps, lb, ub), lb, ub, steps
+
+
+def _coordinate_box(names: Sequence[str], bnd: Mapping[str, tuple[float, float]],
+                    diff_step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The lower and upper bounds and the Jacobian steps in the fit coordinates: 3 % (the
+    ``diff_step``) of the value for a log effect, of the physical range for a linear one."""
     cb = [sorted((EFFECTS[n].to_coord(bnd[n][0]), EFFECTS[n].to_coord(bnd[n][1])))
           for n in names]
     lb, ub = np.array([c[0] for c in cb]), np.array([c[1] for c in cb])
     steps = np.array([diff_step * (1.0 if EFFECTS[nm].log else EFFECTS[nm].high
                                    - EFFECTS[nm].low) for nm in names])
-    return _off_the_bounds(np.clip(np.array(x0), lb, ub), steps, lb, ub), lb, ub, steps
+    return lb, ub, steps
 
 
 def fit(targets: Iterable[str | Target] = FIT_TARGETS, *,

@@ -51,7 +51,7 @@ from .plotting import (
 )
 from .study import Study
 from .time_domain import REPORT_TABLE_6_4, REPORT_TABLE_J_2, table_6_4, table_j2
-from .twin import twin_validation  # noqa: F401  (issue 21; not a former name)
+from .twin import twin_prediction, twin_validation  # noqa: F401  (issue 21; not former names)
 from .vertical import (
     FIG_7_3_CASES,
     REPORT_SECTION_7_3,

@@ -336,3 +336,32 @@ def twin_validation(*, corners: bool = True) -> Study:
     return Study("twin_validation", "Calibrated twin: fitted and held-out targets",
                  ["target", "report", "ours", "ratio", "role", "within goal"], rows,
                  notes, extras={"ours": ours})
+
+
+def twin_prediction() -> Study:
+    """The shipped twin's prediction intervals of the held-out targets (issue 21,
+    docs/calibration.md "How far to trust a prediction"): per target report, ours, the
+    standard deviation of log(ours) (of ours + 50 ms for a settling time), the 95 %
+    interval and whether the report's number lies inside the 68 % and 95 % intervals.
+    Read from ``calibration/twin_prediction.toml`` (``scripts/predict_twin.py``): no run."""
+    p = calibration.twin_prediction()
+    rows = [[name, rep, ours, sg, lo, hi, "yes" if i68 else "no", "yes" if i95 else "no"]
+            for name, rep, ours, sg, lo, hi, i68, i95 in p.table()]
+    n = len(p.targets)
+    notes = [f"sigma^2 = j C j^T + s^2: C the fit's posterior covariance at the twin's values "
+             f"(prior weight 300), j the target's forward Jacobian over the fit's 3 % steps, "
+             f"s = {p.residual_scale:.3f} the fitted targets' residual scale (a factor "
+             f"{math.exp(p.residual_scale):.2f} per standard deviation, "
+             f"{math.exp(1.959963984540054 * p.residual_scale):.1f} at 95 %): the effects' "
+             f"part is small beside it on most targets.",
+             f"Inside 68 %: {p.count_inside(0.68)} of {n} (expected about "
+             f"{0.6827 * n:.0f} if the error model holds); inside 95 %: "
+             f"{p.count_inside(0.95)} of {n} (expected about {0.95 * n:.0f}). The goal of "
+             "issue 21 (factor 2.5, max(50 ms, 60 %), 30 %) is narrower than these "
+             "intervals: a twin whose fitted residuals scatter by a factor 2.5 cannot promise "
+             "it."]
+    return Study("twin_prediction", "Calibrated twin: prediction intervals of the held-out "
+                 "targets", ["target", "report", "ours", "sigma (log)", "95 % low",
+                             "95 % high", "inside 68 %", "inside 95 %"], rows, notes,
+                 extras={"prediction": p})
+
