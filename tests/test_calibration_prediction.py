@@ -324,3 +324,172 @@ def test_the_study_and_the_report_table_state_the_shipped_counts():
     assert [n for n, v in i95.items() if not v] == [
         "table_6_4.m4.elbow.settling", "table_6_4.m6.shoulder.error",
         "table_6_4.m8.elbow.settling", "table_j2.three_link.elbow.error"]
+
+
+# ------------------------------------------------------------------ edges (mutation work)
+class Recording:
+    """The synthetic evaluator, recording the values of every call."""
+
+    def __init__(self):
+        self.calls: list[dict[str, float]] = []
+
+    def __call__(self, targets, values):
+        self.calls.append(dict(values))
+        return evaluator(targets, values)
+
+
+def test_the_steps_are_the_fit_s_and_a_value_on_an_upper_bound_steps_back(capsys):
+    """Forward 3 % of the value (log effects), 3 % of the range (linear): one run at the
+    point, one per effect; at the blend's upper bound 1 the step goes backward."""
+    ev = Recording()
+    v = {**_values(X_TRUE), "plant_blend": 1.0}
+    post = pr.posterior_covariance(v, targets=TARGETS, evaluator=ev, progress=True)
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"posterior: run {k} of 4" for k in range(1, 5)]
+    assert len(ev.calls) == 4 and ev.calls[0] == v
+    assert ev.calls[1]["mode_hz_shoulder"] == pytest.approx(v["mode_hz_shoulder"]
+                                                            * math.exp(0.03), rel=1e-12)
+    assert ev.calls[2]["mode_part_elbow"] == pytest.approx(v["mode_part_elbow"]
+                                                           * math.exp(0.03), rel=1e-12)
+    e = EFFECTS["plant_blend"]
+    assert ev.calls[3]["plant_blend"] == pytest.approx(1.0 - 0.03 * (e.high - e.low))
+    np.testing.assert_allclose(np.linalg.inv(post.covariance) * post.residual_variance,
+                               A.T @ A, rtol=1e-6)
+    ev2 = Recording()
+    pred, J = pr.predict(HELD, posterior=post, evaluator=ev2, progress=True)
+    assert capsys.readouterr().err.splitlines() == [f"predict: run {k} of 4"
+                                                     for k in range(1, 5)]
+    assert ev2.calls[3]["plant_blend"] == pytest.approx(1.0 - 0.03 * (e.high - e.low))
+    np.testing.assert_allclose(J, B, rtol=1e-6, atol=1e-9)
+    assert pr.posterior_covariance(v, targets=TARGETS, evaluator=ev,
+                                   progress=False).diff_step == 0.03
+
+
+def test_values_on_the_bounds_are_taken_bools_and_text_are_not():
+    lo = {**_values(X_TRUE), "plant_blend": EFFECTS["plant_blend"].low}
+    hi = {**_values(X_TRUE), "plant_blend": EFFECTS["plant_blend"].high}
+    for v in (lo, hi):
+        post = pr.posterior_covariance(v, targets=TARGETS, evaluator=evaluator,
+                                       progress=False)
+        assert post.values["plant_blend"] == v["plant_blend"]
+    for bad in (True, "0.5", None):
+        with pytest.raises(ValueError, match=f"plant_blend.*{bad!r}"):
+            pr.posterior_covariance({**_values(X_TRUE), "plant_blend": bad},
+                                    targets=TARGETS, evaluator=evaluator)
+
+
+def test_an_effect_not_fitted_is_held_at_its_value_for_every_run():
+    ev = Recording()
+    v = {**_values(X_TRUE), "coulomb_wrist": 0.05}
+    post = pr.posterior_covariance(v, effects=EFF, targets=TARGETS, evaluator=ev,
+                                   progress=False)
+    assert post.effects == EFF and "coulomb_wrist" not in post.values
+    assert [c["coulomb_wrist"] for c in ev.calls] == [0.05] * 4
+    assert post.covariance.shape == (3, 3)
+
+
+def test_fewer_targets_than_effects_without_a_prior_take_s2_as_1():
+    """m = 2 <= n = 3: no residual degrees of freedom, s^2 = 1 (as fit), and the effect
+    direction the two targets leave open is infinite."""
+    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS[:2], evaluator=evaluator,
+                                   progress=False)
+    assert post.residual_variance == 1.0
+    assert post.effective_parameters == 3.0
+    assert np.all(np.isinf(np.diagonal(post.covariance)))   # every effect touches it
+
+
+def test_empty_effects_or_targets_and_a_bad_prior_centre_are_named():
+    with pytest.raises(ValueError, match="^posterior_covariance needs at least one effect$"):
+        pr.posterior_covariance({}, targets=TARGETS, evaluator=evaluator)
+    with pytest.raises(ValueError, match="^posterior_covariance needs at least one target$"):
+        pr.posterior_covariance(_values(X_TRUE), targets=[], evaluator=evaluator)
+    with pytest.raises(ValueError, match="prior centre of 'plant_blend' = 7"):
+        pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
+                                prior_weight=1.0, prior={"plant_blend": 7.0})
+    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
+                                   progress=False)
+    with pytest.raises(ValueError, match="^predict needs at least one target$"):
+        pr.predict([], posterior=post, evaluator=evaluator)
+
+
+def test_the_real_evaluator_on_table_6_2_gives_the_identity_jacobian():
+    """Table 6.2's measured Ktau2dac is the amplifier's ratio times the final Ktau2dac: its
+    log ratio is the ktau effect's log coordinate plus a constant, so J = I on them (the
+    library's own evaluate, no evaluator given)."""
+    names = [f"table_6_2.{j}.ktau2dac" for j in ("shoulder", "elbow", "wrist")]
+    eff = ("ktau_shoulder", "ktau_elbow", "ktau_wrist")
+    v = {e: EFFECTS[e].start for e in eff}
+    post = pr.posterior_covariance(v, targets=names, progress=False)
+    assert post.residual_variance == 1.0                 # 3 targets, 3 effects
+    np.testing.assert_allclose(post.covariance, np.eye(3), rtol=1e-9, atol=1e-12)
+    pred, J = pr.predict(names, posterior=post, progress=False)
+    np.testing.assert_allclose(J, np.eye(3), rtol=1e-9, atol=1e-12)
+    assert pred.ours == pytest.approx({n: t.report for n, t in zip(
+        names, calibration.targets_named(names), strict=True)}, rel=1e-12)
+
+
+def test_the_table_s_interval_columns_and_a_small_positive_count():
+    """A count of 0.5 is a value (its interval exists); the table's 95 % columns are the
+    interval's ends, None where there is none."""
+    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
+                                   progress=False)
+
+    def small(targets, values):
+        out = evaluator(targets, values)
+        out[HELD[0].name] = 0.5
+        out[HELD[2].name] = math.nan
+        return out
+
+    pred, _ = pr.predict(HELD, posterior=post, evaluator=small, progress=False)
+    lo, hi = pred.interval(HELD[0].name, 0.95)
+    assert 0 < lo < 0.5 < hi
+    rows = pred.table()
+    assert rows[0][4:6] == [lo, hi]
+    assert rows[1][4:6] == list(pred.interval(HELD[1].name, 0.95))
+    assert rows[1][4] != rows[1][5]
+    assert rows[2][4:6] == [None, None]
+
+
+def test_a_file_whose_target_differs_from_the_library_s_is_refused(tmp_path):
+    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
+                                   progress=False)
+    real = calibration.VALIDATION_TARGETS[0]
+    moved = Target(real.name, real.report * 2, real.unit, real.experiment, real.key)
+
+    def ev(targets, values):
+        return {t.name: t.report for t in targets}
+
+    pred, J = pr.predict([moved], posterior=post, evaluator=ev, progress=False)
+    pr.write_prediction(tmp_path / "p.toml", post, pred, J, {})
+    with pytest.raises(ValueError, match=f"targets \\['{real.name}'\\] differ from"):
+        pr.twin_prediction(tmp_path / "p.toml")
+    same, J2 = pr.predict([real], posterior=post, evaluator=ev, progress=False)
+    pr.write_prediction(tmp_path / "q.toml", post, same, J2, {})
+    assert pr.twin_prediction(tmp_path / "q.toml").targets == (real,)
+
+
+def test_non_finite_numbers_survive_the_file(tmp_path):
+    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
+                                   progress=False)
+    C = post.covariance.copy()
+    C[0, 1] = -math.inf
+    C[1, 0] = math.inf
+    odd = pr.Posterior(post.effects, post.values, C, post.residual_variance,
+                       post.effective_parameters, post.cost, post.n_targets,
+                       post.prior_weight, post.diff_step)
+
+    def ev(targets, values):
+        out = evaluator(targets, values)
+        out[HELD[0].name] = math.nan
+        out[HELD[1].name] = math.inf
+        return out
+
+    pred, J = pr.predict(HELD, posterior=post, evaluator=ev, progress=False)
+    pr.write_prediction(tmp_path / "p.toml", odd, pred, J, {"who": "Süß"})
+    back = pr.posterior_of(tmp_path / "p.toml")
+    assert back.covariance[0, 1] == -math.inf and back.covariance[1, 0] == math.inf
+    assert back.covariance.dtype == float
+    got = pr.twin_prediction(tmp_path / "p.toml")
+    assert math.isnan(got.ours[HELD[0].name]) and got.ours[HELD[1].name] == math.inf
+    text = (tmp_path / "p.toml").read_text(encoding="utf-8")
+    assert 'who = "Süß"' in text

@@ -176,7 +176,7 @@ def posterior_covariance(values: Mapping[str, float], *,
     r, J = _jacobian_of(_log_values(tg, ev, names, fixed, {}), x, lb, ub, steps,
                         _progress(progress), "posterior")
     m = len(tg)
-    Js = np.vstack([J, math.sqrt(w) * np.diag(1.0 / scale)]) if w else J
+    Js = np.vstack([J, math.sqrt(w) * np.diag(1.0 / scale)])   # w = 0: rows of zeros
     p = _effective_parameters(J, Js) if w else float(len(names))
     cost = 0.5 * float(r @ r)
     s2 = 2 * cost / (m - p) if m - p > _DOF_TOL else 1.0
@@ -260,13 +260,14 @@ def _z(level: float) -> float:
 def _prediction(tg: Sequence[Target], ours_in: Mapping[str, float], r: np.ndarray,
                 J: np.ndarray, post: Posterior) -> Prediction:
     C = post.covariance
-    free = ~np.isfinite(np.diagonal(C))
-    Cf = np.where(np.isfinite(C), C, 0.0)
+    free = ~np.isfinite(np.diagonal(C))          # effects the fitted targets leave open
+    Ck = C[np.ix_(~free, ~free)]
     s2 = post.residual_variance
     ours, res, se, sg = {}, {}, {}, {}
     for k, t in enumerate(tg):
         j = J[k]
-        var = math.inf if np.any(j[free] != 0.0) else max(float(j @ Cf @ j), 0.0)
+        jk = j[~free]
+        var = math.inf if np.any(j[free] != 0.0) else max(float(jk @ Ck @ jk), 0.0)
         res[t.name] = float(r[k])
         ours[t.name] = float(ours_in[t.name])
         se[t.name] = math.sqrt(var)
