@@ -237,7 +237,7 @@ class Prediction:
         i68, i95 = self.inside(0.68), self.inside(0.95)
         rows = []
         for t in self.targets:
-            iv = self.interval(t.name, 0.95)
+            iv = self.interval(t.name)              # 95 %
             rows.append([t.name, t.report, self.ours[t.name], self.sigma[t.name],
                          None if iv is None else iv[0], None if iv is None else iv[1],
                          i68[t.name], i95[t.name]])
@@ -305,10 +305,8 @@ def write_prediction(path: str | Path, posterior: Posterior, prediction: Predict
         raise ValueError(f"jacobian must be {len(targets)} x {len(posterior.effects)} "
                          f"(targets x effects), got {J.shape}")
 
-    def num(x: float) -> str:        # TOML spells the non-finite floats inf, -inf, nan
-        x = float(x)
-        return repr(x) if math.isfinite(x) else "nan" if math.isnan(x) \
-            else "inf" if x > 0 else "-inf"
+    def num(x: float) -> str:        # Python's repr of inf, -inf and nan is TOML's too
+        return repr(float(x))
 
     def arr(v: Iterable[float]) -> str:
         return "[" + ", ".join(num(x) for x in v) + "]"
