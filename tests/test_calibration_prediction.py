@@ -493,3 +493,11 @@ def test_non_finite_numbers_survive_the_file(tmp_path):
     assert math.isnan(got.ours[HELD[0].name]) and got.ours[HELD[1].name] == math.inf
     text = (tmp_path / "p.toml").read_text(encoding="utf-8")
     assert 'who = "Süß"' in text
+
+
+def test_the_default_level_is_95_percent():
+    p = pr.twin_prediction()
+    assert p.inside() == p.inside(0.95) != p.inside(0.68)
+    assert p.count_inside() == p.count_inside(0.95) == 31
+    name = p.targets[0].name
+    assert p.interval(name) == p.interval(name, 0.95)
