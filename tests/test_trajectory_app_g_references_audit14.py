@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 
 import numpy as np
 import pytest
@@ -296,14 +297,13 @@ def test_cartesian_joints_are_our_inverse_kinematics_with_unequal_links(nominal)
     assert checked >= 20
 
 
-@pytest.mark.xfail(strict=True, reason="audit 14 finding 1: CartesianMove takes any t_start")
 @pytest.mark.parametrize("t_start", [600.5, -700.0, 1e20])
 def test_cartesian_start_beyond_the_longest_motion_is_refused(t_start):
     """Finding 1 of audit 14: PointToPoint refuses a start beyond +/-MAX_DURATION_S; the
     CartesianMove took t_start = 1e20 and planned a line whose t_end - t_start was 0 (its
     0.63 s lost in the start's round-off)."""
     with pytest.raises(ValueError, match=rf"^CartesianMove: t_start must be within "
-                                         rf"\+/-600 s .*got {t_start!r}$"):
+                                         rf"\+/-600 s .*got {re.escape(repr(t_start))}$"):
         CartesianMove((0.3, 0.3), (0.3, 0.2), 1.0, 1.0, t_start=t_start)
     assert CartesianMove((0.3, 0.3), (0.3, 0.2), 1.0, 1.0, t_start=600.0).t_start == 600.0
 

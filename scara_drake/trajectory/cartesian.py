@@ -16,6 +16,7 @@ from ._common import (
     _N,
     _Q_TOL,
     DEFAULT_HOLD,
+    MAX_DURATION_S,
     Q_LIMIT_RAD,
     SERVO_PERIOD,
     _finite_scalar,
@@ -115,7 +116,8 @@ class CartesianMove:
     j_max : float, optional
         Path jerk limit [m/s^3].
     t_start : float
-        Start time [s].
+        Start time [s], within +/-:data:`MAX_DURATION_S` (600 s) as for
+        :class:`~.profiles.PointToPoint`.
     params : ScaraParameters, optional
         Parameter set (``R1, R2, R3`` [m], ``q_limit``) passed to the kinematics module and
         used for the Jacobian; default ``ScaraParameters.nominal()``, the kinematics
@@ -161,6 +163,10 @@ class CartesianMove:
         self._a_max = _positive_scalar(owner, "a_max", a_max)
         self._j_max = None if j_max is None else _positive_scalar(owner, "j_max", j_max)
         self._t_start = _finite_scalar(owner, "t_start", t_start)
+        if abs(self._t_start) > MAX_DURATION_S:     # as PointToPoint: beyond, the line's
+            # duration is lost in the start's round-off (t_start = 1e20: t_end == t_start)
+            raise ValueError(f"{owner}: t_start must be within +/-{MAX_DURATION_S:g} s "
+                             f"(MAX_DURATION_S, the longest motion), got {self._t_start!r}")
         self._sing_tol = _positive_scalar(owner, "singularity_tol", singularity_tol)
         check_period = _positive_scalar(owner, "check_period", check_period)
         if kind not in ("GL", "RT"):
