@@ -405,3 +405,65 @@ def test_table_4_1_motion_at_other_speeds_is_our_computed_torque_simulation(nomi
     # elbow and wrist to 0.2 %; the shoulder's own error (a 4 % leak, 30x smaller) to 6 %
     np.testing.assert_allclose(lib[1:], err[1:], rtol=2e-3)
     assert lib[0] == pytest.approx(err[0], rel=0.06)
+
+
+# --------------------------------------------------------------------------------------
+# the time-domain worst case off the defaults
+# --------------------------------------------------------------------------------------
+def _computed_torque_errors(m, plant, model, wd):
+    """Max |q_ref - q| per joint of our own continuous computed-torque loop (PD, zeta 1)."""
+    pp, pm = values(plant), values(model)
+
+    def rhs(t, x):
+        q, qd = x[:3], x[3:]
+        r, rd, rdd = m.evaluate(t)
+        u = rdd + wd ** 2 * (r - q) + 2.0 * wd * (rd - qd)
+        tau = mass_matrix(q, pm) @ u + _bias(q, qd, pm)
+        return np.concatenate([qd, np.linalg.solve(mass_matrix(q, pp), tau - _bias(q, qd, pp))])
+
+    breaks = list(m.switch_times()) + [m.t_end + 1.0]
+    err = np.zeros(3)
+    x = np.concatenate([m.q_start, np.zeros(3)])
+    for t_a, t_b in zip(breaks[:-1], breaks[1:], strict=True):     # smooth pieces
+        sol = solve_ivp(rhs, (t_a, t_b), x, rtol=1e-8, atol=1e-11, max_step=2e-2)
+        err = np.maximum(err, np.max(np.abs(m.evaluate(sol.t)[0] - sol.y[:3].T), axis=0))
+        x = sol.y[:, -1]
+    return err
+
+
+def test_time_domain_corners_with_unequal_links_are_our_simulation(nominal):
+    """time_domain_worst_case at 15 % with R1 = 0.27 m, R2 = 0.16 m, all joints moving, PD,
+    ideal hardware at 40 kHz: a corner's max error against our continuous loop (the
+    difference is first order in the period: 3 % at 10 kHz, 0.8 % at 40 kHz)."""
+    from scara_drake.analysis import corner_signs
+    from scara_drake.studies.worst_case import time_domain_worst_case
+
+    plant = nominal.replace(R1=0.27, R2=0.16)
+    m = PointToPoint([0.3, 2.0, -1.0], [1.5, 1.2, 0.5], 3.0, 6.0)
+    r = time_domain_worst_case(m, error=0.15, outer_loop="pd", plant_params=plant,
+                               corners=[77], batched=False, executor="serial",
+                               delay_s=0.0, flexible=False, quantize=False, dac=False,
+                               sample_rate_hz=40000.0, error_bound_rad=1.0)
+    assert r.corner_status == ("completed",)
+    wd = 2.0 * math.pi * np.array([3.2, 1.3, 4.0])
+    for c, k in enumerate(r.corners):
+        mine = _computed_torque_errors(m, plant, plant.perturbed(0.15, corner_signs()[k]), wd)
+        np.testing.assert_allclose(r.corner_max_error_rad[c], mine, rtol=1e-2)
+
+
+@pytest.mark.xfail(strict=True, reason="audit 14 finding 2: numpy error levels refused")
+@pytest.mark.parametrize("error", [np.float32(0.07), np.int64(0), np.float16(0.15)])
+def test_a_numpy_error_level_is_taken_as_by_worst_case_decoupling(error):
+    """Finding 2 of audit 14: worst_case_decoupling (and worst_case_model) take a numpy
+    scalar error level; time_domain_worst_case and simulate_corners refused np.float32(0.07)
+    as not "a fraction in [0, 1)". The next check (the structure, the models) is reached."""
+    from scara_drake.batched import simulate_corners
+    from scara_drake.studies.worst_case import time_domain_worst_case
+
+    with pytest.raises(ValueError, match="^outer_loop must be a decoupled structure"):
+        time_domain_worst_case(1, error=error, outer_loop="decentralized")
+    with pytest.raises(ValueError, match="^with error=, models must be an"):
+        simulate_corners(1, np.zeros((2, 8)), error=error)
+    for bad in (True, "0.07", None, math.nan, 1.0, -0.01):
+        with pytest.raises(ValueError, match=r"^error must be a fraction in \[0, 1\)"):
+            time_domain_worst_case(1, error=bad)
