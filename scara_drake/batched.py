@@ -523,12 +523,21 @@ def _run(s: _Setup, ahat: np.ndarray, record: bool, report) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------- public API
+def _error_fraction(error: Any) -> float:
+    """App. G's model error level as a float in [0, 1): any real number, numpy scalars too
+    (as :func:`~scara_drake.analysis.worst_case_decoupling` takes them), not a bool or text;
+    else a ValueError naming the value."""
+    real = isinstance(error, int | float | np.integer | np.floating) \
+        and not isinstance(error, bool | np.bool_)
+    e = float(error) if real else math.nan
+    if not (math.isfinite(e) and 0.0 <= e < 1.0):
+        raise ValueError(f"error must be a fraction in [0, 1) (0.07 = 7 %), got {error!r}")
+    return e
+
+
 def _models(models: Any, error: float | None, plant: ScaraParameters) -> list[ScaraParameters]:
     if error is not None:
-        e = float(error) if isinstance(error, int | float) and not isinstance(error, bool) \
-            else math.nan
-        if not (math.isfinite(e) and 0.0 <= e < 1.0):
-            raise ValueError(f"error must be a fraction in [0, 1) (0.07 = 7 %), got {error!r}")
+        e = _error_fraction(error)
         try:
             signs = np.asarray(models, dtype=float)
         except (TypeError, ValueError):

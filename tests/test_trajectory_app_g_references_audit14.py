@@ -451,7 +451,6 @@ def test_time_domain_corners_with_unequal_links_are_our_simulation(nominal):
         np.testing.assert_allclose(r.corner_max_error_rad[c], mine, rtol=1e-2)
 
 
-@pytest.mark.xfail(strict=True, reason="audit 14 finding 2: numpy error levels refused")
 @pytest.mark.parametrize("error", [np.float32(0.07), np.int64(0), np.float16(0.15)])
 def test_a_numpy_error_level_is_taken_as_by_worst_case_decoupling(error):
     """Finding 2 of audit 14: worst_case_decoupling (and worst_case_model) take a numpy

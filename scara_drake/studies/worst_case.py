@@ -8,7 +8,6 @@ how the frequency-domain worst corner ranks.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -18,7 +17,7 @@ import numpy as np
 from ..analysis import decoupling as dec
 from ..analysis.sweeps import map_tasks
 from ..arm import Arm
-from ..batched import simulate_corners, unsupported
+from ..batched import _error_fraction, simulate_corners, unsupported
 from ..constants import APP_G_ERROR
 from ..diagrams import ClosedLoopOptions, build_closed_loop
 from ..parameters import REVOLUTE_JOINTS, ScaraParameters
@@ -109,10 +108,7 @@ def time_domain_worst_case(motion: Any, *, error: float = APP_G_ERROR,
     what it does not model), False insists on the Drake route. With the batched route,
     ``progress`` counts simulated seconds, not corners.
     """
-    e = float(error) if isinstance(error, int | float) and not isinstance(error, bool) \
-        else math.nan
-    if not (math.isfinite(e) and 0.0 <= e < 1.0):
-        raise ValueError(f"error must be a fraction in [0, 1) (0.07 = 7 %), got {error!r}")
+    e = _error_fraction(error)      # numpy scalars too, as worst_case_decoupling
     if isinstance(plant_params, Arm):
         return arm_time_domain_worst_case(motion, arm=plant_params, error=e,
                                           outer_loop=outer_loop, executor=executor,
