@@ -466,3 +466,33 @@ def test_a_numpy_error_level_is_taken_as_by_worst_case_decoupling(error):
     for bad in (True, "0.07", None, math.nan, 1.0, -0.01):
         with pytest.raises(ValueError, match=r"^error must be a fraction in \[0, 1\)"):
             time_domain_worst_case(1, error=bad)
+
+
+@pytest.mark.xfail(strict=True, reason="audit 14 finding 3: grid moves start off the grid")
+def test_a_grid_move_starting_off_the_grid_is_refused():
+    """Finding 3 of audit 14: ``time_grid`` promises every segment boundary on a multiple of
+    the period (the sampled acceleration feed-forward exact between samples), but a
+    ``t_start`` off the grid shifted all of them: motion(3, t_start=0.1002) (1 ms grid by
+    default) switched 0.2 ms after the servo samples and the elbow's maximum error of the
+    observer-corrector loop grew from 3.5e-4 to 5.6e-4 rad (60 %). MoveSequence.through
+    refused such a start; PointToPoint, motion(n) and a MoveSequence's dwell now do too."""
+    from scara_drake.trajectory import motion
+
+    with pytest.raises(ValueError, match=r"^PointToPoint: t_start = 0\.1002 s is not a "
+                                         r"multiple of time_grid = 0\.001 s"):
+        motion(3, t_start=0.1002)
+    assert motion(3, t_start=0.1002, time_grid=None).t_start == 0.1002
+    m = motion(3, t_start=0.25)
+    k = m.switch_times() / 1e-3
+    np.testing.assert_allclose(k, np.round(k), rtol=0, atol=1e-9)
+    a = PointToPoint([0, 0, 0], [1, 0, 0], 2.0, 4.0, time_grid=1e-3)
+    b = PointToPoint([1, 0, 0], [1, 1, 0], 2.0, 4.0, time_grid=1e-3)
+    with pytest.raises(ValueError, match=r"^MoveSequence: moves\[1\] has time_grid = 0\.001 s "
+                                         r"but would start at t = .* \(dwell = 0\.0005 s\)"):
+        MoveSequence([a, b], dwell=0.0005)
+    seq = MoveSequence([a, b], dwell=0.25)
+    k = seq.moves[1].switch_times() / 1e-3
+    np.testing.assert_allclose(k, np.round(k), rtol=0, atol=1e-9)
+    free = PointToPoint([0, 0, 0], [1, 0, 0], 2.0, 4.0, t_start=0.0003)
+    with pytest.raises(ValueError, match=r"^MoveSequence: moves\[1\] has time_grid"):
+        MoveSequence([free, b])      # the free move ends off the grid: b would start there
