@@ -85,10 +85,12 @@ def gains(draw, outer_loop: str):
 @st.composite
 def point_to_point(draw, q_start=None):
     q0 = draw(_triple(-3.0, 3.0)) if q_start is None else q_start
+    grid = draw(st.sampled_from([None, 1e-3, 2.5e-4]))
+    t0 = draw(_f(0.0, 1.0))
     return PointToPoint(q0, draw(_triple(-3.0, 3.0)), draw(_triple(0.5, 20.0)),
                         draw(_triple(0.5, 50.0)), j_max=draw(st.none() | _f(10.0, 1e3)),
-                        t_start=draw(_f(0.0, 1.0)),
-                        time_grid=draw(st.sampled_from([None, 1e-3, 2.5e-4])))
+                        t_start=t0 if grid is None else round(t0 / grid) * grid,  # on it
+                        time_grid=grid)
 
 
 @st.composite
@@ -99,8 +101,12 @@ def motions(draw):
     first = draw(point_to_point())
     if kind == "p2p":
         return first
-    return MoveSequence([first, draw(point_to_point(q_start=tuple(first.q_end)))],
-                        dwell=draw(_f(0.0, 1.0)))
+    second = draw(point_to_point(q_start=tuple(first.q_end)))
+    dwell = draw(_f(0.0, 1.0))
+    if second.time_grid is not None:    # the second move starts on its grid
+        g = second.time_grid
+        dwell = max(math.ceil((first.t_end + dwell) / g) * g - first.t_end, 0.0)
+    return MoveSequence([first, second], dwell=dwell)
 
 
 @st.composite

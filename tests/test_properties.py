@@ -135,6 +135,8 @@ limit = st.floats(0.1, 50.0)
        st.floats(0.0, 2.0))
 def test_point_to_point_respects_its_limits_and_rests_at_both_ends(q0, q1, v, a, j, grid,
                                                                    t0):
+    if grid is not None:            # a grid move starts on its grid (audit 14)
+        t0 = round(t0 / grid) * grid
     m = PointToPoint(q0, q1, v, a, j_max=j, time_grid=grid, t_start=t0)
     t = np.concatenate([np.linspace(t0 - 0.1, m.t_end + 0.1, 1500), m.switch_times()])
     q, qd, qdd = m.evaluate(t)

@@ -468,7 +468,6 @@ def test_a_numpy_error_level_is_taken_as_by_worst_case_decoupling(error):
             time_domain_worst_case(1, error=bad)
 
 
-@pytest.mark.xfail(strict=True, reason="audit 14 finding 3: grid moves start off the grid")
 def test_a_grid_move_starting_off_the_grid_is_refused():
     """Finding 3 of audit 14: ``time_grid`` promises every segment boundary on a multiple of
     the period (the sampled acceleration feed-forward exact between samples), but a
@@ -487,8 +486,9 @@ def test_a_grid_move_starting_off_the_grid_is_refused():
     np.testing.assert_allclose(k, np.round(k), rtol=0, atol=1e-9)
     a = PointToPoint([0, 0, 0], [1, 0, 0], 2.0, 4.0, time_grid=1e-3)
     b = PointToPoint([1, 0, 0], [1, 1, 0], 2.0, 4.0, time_grid=1e-3)
-    with pytest.raises(ValueError, match=r"^MoveSequence: moves\[1\] has time_grid = 0\.001 s "
-                                         r"but would start at t = .* \(dwell = 0\.0005 s\)"):
+    with pytest.raises(ValueError, match=r"^MoveSequence: moves\[1\] has time_grid = "
+                                         r"0\.001 s but would start at t = 1\.0005 s "
+                                         r"\(moves\[0\] ends at 1\.0 s, dwell = 0\.0005 s\)"):
         MoveSequence([a, b], dwell=0.0005)
     seq = MoveSequence([a, b], dwell=0.25)
     k = seq.moves[1].switch_times() / 1e-3

@@ -43,8 +43,8 @@ def motion(
 
     Defaults 10 rad/s and 10 rad/s^2 as in section 6.3; see :data:`MOTION_TABLE` and the
     module docstring for the assumed start and end configurations. ``time_grid`` puts the
-    profile's switch times on the 1 ms servo grid (the DSP planner's), ``None`` gives the
-    exact time-optimal profile.
+    profile's switch times on the 1 ms servo grid (the DSP planner's; ``t_start`` must
+    then be on it too), ``None`` gives the exact time-optimal profile.
 
     Raises
     ------

@@ -114,6 +114,11 @@ def _on_grid(specs: list[tuple[float, float, float]], grid: float
     return [(d, acc * k, jk * k) for d, (acc, jk) in zip(durs, unit, strict=True)]
 
 
+def _on_the_grid(t: float, grid: float) -> bool:
+    """Whether ``t`` is a multiple of ``grid`` (to 1e-9 of the grid)."""
+    return abs(t / grid - round(t / grid)) <= 1e-9
+
+
 def _make_profile(v: float, a: float, j: float | None, grid: float | None = None,
                   owner: str = "motion") -> _Profile:
     """Time-optimal rest-to-rest profile over unit distance (closed form).
@@ -304,13 +309,14 @@ class PointToPoint:
         Put every segment boundary on a multiple of this period [s] (the servo period, as a
         DSP planner generating the profile sample by sample does): durations are rounded
         up and the profile rescaled, so the limits still hold. With it, the sampled
-        acceleration feed-forward is exact between samples.
+        acceleration feed-forward is exact between samples. ``t_start`` must then be a
+        multiple of it too (to 1e-9 of the period).
 
     Raises
     ------
     ValueError
-        On wrong shapes, NaN/inf, non-positive limits or targets beyond +/-320 deg; the
-        message names the argument and its value.
+        On wrong shapes, NaN/inf, non-positive limits, targets beyond +/-320 deg or a
+        ``t_start`` off the ``time_grid``; the message names the argument and its value.
     """
 
     q_start: np.ndarray
@@ -336,6 +342,12 @@ class PointToPoint:
                              f"(MAX_DURATION_S, the longest motion), got {t0!r}")
         grid = None if self.time_grid is None else _positive_scalar(owner, "time_grid",
                                                                      self.time_grid)
+        if grid is not None and not _on_the_grid(t0, grid):
+            raise ValueError(
+                f"{owner}: t_start = {t0!r} s is not a multiple of time_grid = {grid!r} s: "
+                "the profile's switch times would leave the servo grid (the sampled "
+                "feed-forward is exact only on it); start on the grid or pass "
+                "time_grid=None")
         object.__setattr__(self, "time_grid", grid)
         for name, value in (("q_start", q0), ("q_end", q1), ("v_max", v), ("a_max", a)):
             object.__setattr__(self, name, value)
@@ -485,13 +497,16 @@ class MoveSequence:
     moves : sequence of PointToPoint
         Non-empty; each must start where the previous one ended (to 1e-9 rad).
     dwell : float
-        Pause [s] between consecutive moves, >= 0 (no dwell after the last one).
+        Pause [s] between consecutive moves, >= 0 (no dwell after the last one). A move
+        with a ``time_grid`` must start on it: the previous move's end plus ``dwell`` a
+        multiple of its period.
 
     Raises
     ------
     ValueError
-        If ``moves`` is empty or not made of :class:`PointToPoint`, ``dwell`` is invalid, or
-        ``moves[k].q_start`` differs from ``moves[k-1].q_end`` (the message names ``k``).
+        If ``moves`` is empty or not made of :class:`PointToPoint`, ``dwell`` is invalid,
+        ``moves[k].q_start`` differs from ``moves[k-1].q_end`` or a grid move would start
+        off its grid (the message names ``k``).
     """
 
     def __init__(self, moves: Sequence[PointToPoint], *, dwell: float = 0.0) -> None:
@@ -514,9 +529,14 @@ class MoveSequence:
                     f"MoveSequence: moves[{k}].q_start = {_fmt(m.q_start)} does not continue "
                     f"moves[{k - 1}].q_end = {_fmt(prev.q_end)} (gap {gap:.3g} rad)"
                 )
-            retimed.append(
-                dataclasses.replace(m, q_start=prev.q_end, t_start=prev.t_end + self._dwell)
-            )
+            t_next = prev.t_end + self._dwell
+            if m.time_grid is not None and not _on_the_grid(t_next, m.time_grid):
+                raise ValueError(
+                    f"MoveSequence: moves[{k}] has time_grid = {m.time_grid!r} s but would "
+                    f"start at t = {t_next!r} s (moves[{k - 1}] ends at {prev.t_end!r} s, "
+                    f"dwell = {self._dwell!r} s), not a multiple of it: its switch times "
+                    "would leave the grid")
+            retimed.append(dataclasses.replace(m, q_start=prev.q_end, t_start=t_next))
         self._moves = tuple(retimed)
 
     @classmethod
