@@ -352,21 +352,72 @@ def test_worst_corner_is_our_own_enumeration(nominal, case):
 # --------------------------------------------------------------------------------------
 # Table 4.1's motion at other speeds
 # --------------------------------------------------------------------------------------
-def _dM(q, p):
-    """dM/dq_k (central differences; M does not depend on q1)."""
-    out = [np.zeros((3, 3))]
-    for k in (1, 2):
-        e = np.zeros(3)
-        e[k] = 1e-6
-        out.append((mass_matrix(q + e, p) - mass_matrix(q - e, p)) / 2e-6)
-    return out
+_S = np.tril(np.ones((3, 3)))        # link rates w1, w1 + w2, w1 + w2 + w3 from qd
 
 
-def _bias(q, qd, p):
-    """Coriolis and centrifugal torques dM/dt qd - grad_q(qd' M qd) / 2 (Lagrange)."""
-    dM = _dM(q, p)
-    return sum(dM[k] * qd[k] for k in range(3)) @ qd - 0.5 * np.array(
-        [qd @ dM[k] @ qd for k in range(3)])
+def _mass_and_slopes(q, p):
+    """M(q) and dM/dq_k in closed form from the same kinetic energy, written in the link
+    rates W = S qd: T = W' N W / 2 with N = [[A, -B c2, C c23], [-B c2, D, -E c3],
+    [C c23, -E c3, F]] (e_a' . e_b' = cos(a - b) of the link directions), M = S' N S;
+    checked against :func:`mass_matrix` by the test."""
+    A = p["I1"] + p["m1"] * p["L1"] ** 2 + (p["m2"] + p["m3"]) * p["R1"] ** 2
+    B = (p["m2"] * p["L2"] + p["m3"] * p["R2"]) * p["R1"]
+    C, E = p["m3"] * p["L3"] * p["R1"], p["m3"] * p["L3"] * p["R2"]
+    D = p["I2"] + p["m2"] * p["L2"] ** 2 + p["m3"] * p["R2"] ** 2
+    F = p["I3"] + p["m3"] * p["L3"] ** 2
+    c2, s2, c3, s3 = math.cos(q[1]), math.sin(q[1]), math.cos(q[2]), math.sin(q[2])
+    c23, s23 = math.cos(q[1] + q[2]), math.sin(q[1] + q[2])
+    N = np.array([[A, -B * c2, C * c23], [-B * c2, D, -E * c3], [C * c23, -E * c3, F]])
+    d2 = np.array([[0.0, B * s2, -C * s23], [B * s2, 0.0, 0.0], [-C * s23, 0.0, 0.0]])
+    d3 = np.array([[0.0, 0.0, -C * s23], [0.0, 0.0, E * s3], [-C * s23, E * s3, 0.0]])
+    return _S.T @ N @ _S, [np.zeros((3, 3)), _S.T @ d2 @ _S, _S.T @ d3 @ _S]
+
+
+def _accelerations(q, qd, u, plant, model):
+    """qdd of the plant M qdd + h = tau under tau = M_hat u + h_hat, h = dM/dt qd -
+    grad_q(qd' M qd) / 2 (Lagrange)."""
+    def mass_bias(p):
+        M, dM = _mass_and_slopes(q, p)
+        h = sum(dM[k] * qd[k] for k in range(3)) @ qd - 0.5 * np.array(
+            [qd @ dM[k] @ qd for k in range(3)])
+        return M, h
+
+    Mp, hp = mass_bias(plant)
+    Mm, hm = mass_bias(model)
+    return np.linalg.solve(Mp, Mm @ u + hm - hp)
+
+
+def test_the_closed_form_mass_matrix_is_the_kinetic_energy_one(nominal):
+    rng = np.random.default_rng(1405)
+    p = values(nominal.replace(R1=0.27, R2=0.16).perturbed(0.1, rng.choice([-1.0, 1.0], 9)))
+    for q in rng.uniform(-3.0, 3.0, (5, 3)):
+        M, dM = _mass_and_slopes(q, p)
+        np.testing.assert_allclose(M, mass_matrix(q, p), rtol=1e-13, atol=1e-15)
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = 1e-6
+            fd = (mass_matrix(q + e, p) - mass_matrix(q - e, p)) / 2e-6
+            np.testing.assert_allclose(dM[k], fd, rtol=0, atol=1e-8)
+
+
+def _computed_torque_errors(m, plant, model, wd):
+    """Max |q_ref - q| per joint of our own continuous computed-torque loop (PD, zeta 1)."""
+    pp, pm = values(plant), values(model)
+
+    def rhs(t, x):
+        q, qd = x[:3], x[3:]
+        r, rd, rdd = m.evaluate(t)
+        u = rdd + wd ** 2 * (r - q) + 2.0 * wd * (rd - qd)
+        return np.concatenate([qd, _accelerations(q, qd, u, pp, pm)])
+
+    breaks = list(m.switch_times()) + [m.t_end + 1.0]
+    err = np.zeros(3)
+    x = np.concatenate([m.q_start, np.zeros(3)])
+    for t_a, t_b in zip(breaks[:-1], breaks[1:], strict=True):     # smooth pieces
+        sol = solve_ivp(rhs, (t_a, t_b), x, rtol=1e-8, atol=1e-11, max_step=5e-2)
+        err = np.maximum(err, np.max(np.abs(m.evaluate(sol.t)[0] - sol.y[:3].T), axis=0))
+        x = sol.y[:, -1]
+    return err
 
 
 @pytest.mark.parametrize(("v", "a"), [(4.0, 3.0), (6.0, 25.0)])
@@ -378,25 +429,8 @@ def test_table_4_1_motion_at_other_speeds_is_our_computed_torque_simulation(nomi
     centrifugal terms matter: a linear model of the leak alone is 5-18 % off the elbow)."""
     q0, q1 = np.array([0.0, math.pi, math.pi]), np.array([math.pi, math.pi, math.pi])
     model = worst_case_model(q0)
-    pp, pm = values(nominal), values(model)
-    wd = 2.0 * math.pi * np.array([3.2, 1.3, 4.0])
     m = PointToPoint(q0, q1, v, a)
-
-    def rhs(t, x):
-        q, qd = x[:3], x[3:]
-        r, rd, rdd = m.evaluate(t)
-        u = rdd + wd ** 2 * (r - q) + 2.0 * wd * (rd - qd)
-        tau = mass_matrix(q, pm) @ u + _bias(q, qd, pm)
-        return np.concatenate([qd, np.linalg.solve(mass_matrix(q, pp), tau - _bias(q, qd, pp))])
-
-    breaks = list(m.switch_times()) + [m.t_end + 1.0]
-    err = np.zeros(3)
-    x = np.concatenate([q0, np.zeros(3)])
-    for t_a, t_b in zip(breaks[:-1], breaks[1:], strict=True):     # smooth pieces
-        sol = solve_ivp(rhs, (t_a, t_b), x, rtol=1e-8, atol=1e-11, max_step=2e-2)
-        ref = m.evaluate(sol.t)[0]
-        err = np.maximum(err, np.max(np.abs(ref - sol.y[:3].T), axis=0))
-        x = sol.y[:, -1]
+    err = _computed_torque_errors(m, nominal, model, 2.0 * math.pi * np.array([3.2, 1.3, 4.0]))
     run = simulate(build_closed_loop(outer_loop="pd", motion=m, model_params=model,
                                      fused=True, delay_s=0.0, flexible=False, quantize=False,
                                      dac=False, sample_rate_hz=10000.0, error_bound_rad=1.0))
@@ -410,27 +444,6 @@ def test_table_4_1_motion_at_other_speeds_is_our_computed_torque_simulation(nomi
 # --------------------------------------------------------------------------------------
 # the time-domain worst case off the defaults
 # --------------------------------------------------------------------------------------
-def _computed_torque_errors(m, plant, model, wd):
-    """Max |q_ref - q| per joint of our own continuous computed-torque loop (PD, zeta 1)."""
-    pp, pm = values(plant), values(model)
-
-    def rhs(t, x):
-        q, qd = x[:3], x[3:]
-        r, rd, rdd = m.evaluate(t)
-        u = rdd + wd ** 2 * (r - q) + 2.0 * wd * (rd - qd)
-        tau = mass_matrix(q, pm) @ u + _bias(q, qd, pm)
-        return np.concatenate([qd, np.linalg.solve(mass_matrix(q, pp), tau - _bias(q, qd, pp))])
-
-    breaks = list(m.switch_times()) + [m.t_end + 1.0]
-    err = np.zeros(3)
-    x = np.concatenate([m.q_start, np.zeros(3)])
-    for t_a, t_b in zip(breaks[:-1], breaks[1:], strict=True):     # smooth pieces
-        sol = solve_ivp(rhs, (t_a, t_b), x, rtol=1e-8, atol=1e-11, max_step=2e-2)
-        err = np.maximum(err, np.max(np.abs(m.evaluate(sol.t)[0] - sol.y[:3].T), axis=0))
-        x = sol.y[:, -1]
-    return err
-
-
 def test_time_domain_corners_with_unequal_links_are_our_simulation(nominal):
     """time_domain_worst_case at 15 % with R1 = 0.27 m, R2 = 0.16 m, all joints moving, PD,
     ideal hardware at 40 kHz: a corner's max error against our continuous loop (the
