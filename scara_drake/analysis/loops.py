@@ -287,11 +287,23 @@ def outer_loop_controller(outer_loop: str, gains, period: float) -> LinearModel:
     """
     if isinstance(gains, OuterLoopGains) and np.any(np.array(gains.ki) > 0):
         gains = gains.replace(ki=(0.0, 0.0, 0.0))
+    try:                 # one build per gains: tune asks for it at every configuration
+        hash((outer_loop, gains, period))
+    except TypeError:
+        return _outer_loop_controller(outer_loop, gains, period)
+    return _cached_controller(outer_loop, gains, period)
+
+
+def _outer_loop_controller(outer_loop: str, gains, period: float) -> LinearModel:
     fused = fused_outer_loop(outer_loop, gains, period=period)
     i = fused.inputs.index("q")
     o = fused.outputs.index("command")
     return fused.model.select(outputs=list(range(3 * o, 3 * o + 3)),
                         inputs=list(range(3 * i, 3 * i + 3)))
+
+
+# a LinearModel is immutable (read-only arrays): the cached one is shared
+_cached_controller = lru_cache(maxsize=64)(_outer_loop_controller)
 
 
 def resonance_grid(plant: LinearModel, f_max: float, n: int = 800) -> np.ndarray:
