@@ -18,7 +18,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from test_identification_flexible_fit_search import _siso_peaks as _siso
-from test_identification_flexible_fit_search import dense_joint_loop  # noqa: F401 (fixture)
+from test_identification_flexible_fit_search import (  # noqa: F401 (the fixture)
+    dense_joint_loop,
+    extended_check,
+)
 
 from scara_drake import ScaraParameters
 from scara_drake.analysis.loops import CONFIGURATIONS, open_loop, scaled_gains
@@ -81,8 +84,7 @@ def test_the_tuner_sees_only_the_configurations_given():
     # and the elbow (the wrist's M_33 does not change), so their PD may be faster there
     fold = check_flexible_model(fitted_flexible_model(), model_error=0.0,
                                 configurations={"folded": CONFIGURATIONS["folded"]})
-    ext = check_flexible_model(fitted_flexible_model(), model_error=0.0,
-                               configurations={"extended": EXT})
+    ext = extended_check(0.0)
     # extended, perfect decoupler: the fitted participations put Table I's PD at 6 dB
     np.testing.assert_allclose(ext.tuned_pd_wd_hz, REPORT_GAINS["pd"].wd_hz, rtol=0.03)
     assert fold.tuned_pd_wd_hz[0] > 2.0 * ext.tuned_pd_wd_hz[0]
@@ -93,9 +95,8 @@ def test_the_tuner_sees_only_the_configurations_given():
 
 @pytest.mark.usefixtures("dense_joint_loop")
 def test_the_worst_case_decoupler_lowers_the_tuned_pd_and_raises_the_peaks():
-    nominal = check_flexible_model(fitted_flexible_model(), model_error=0.0,
-                                   configurations={"extended": EXT})
-    worst = check_flexible_model(fitted_flexible_model(), configurations={"extended": EXT})
+    nominal = extended_check(0.0)
+    worst = extended_check()
     # App. G's 7 % lowers the shoulder's and the elbow's largest 6 dB PD (Table I.1-I.3's
     # "7 % worst case" column): measured 3.05 / 1.17 Hz against 3.19 / 1.27 Hz
     assert worst.tuned_pd_wd_hz[0] < 0.97 * nominal.tuned_pd_wd_hz[0]

@@ -28,6 +28,7 @@ worst, differs by 0.049 dB).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -51,6 +52,16 @@ from scara_drake.systems.flexible import (
 
 EXT = CONFIGURATIONS["extended"]
 TWO = {"extended": EXT, "[45,45,45]": CONFIGURATIONS["[45,45,45]"]}
+
+
+@functools.cache
+def extended_check(model_error: float | None = None):
+    """check_flexible_model of the fitted model at the extended configuration (model_error
+    None: the default, App. G's 7 %), computed once per process: several tests here and in
+    tests/test_identification_flexible_fit_inputs.py read the same check (it does not use
+    the fitter's grid that dense_joint_loop patches)."""
+    kw = {} if model_error is None else {"model_error": model_error}
+    return check_flexible_model(fitted_flexible_model(), configurations={"extended": EXT}, **kw)
 
 
 def _siso_peaks(outer_loop: str, gains, q, modes=FITTED_MODES) -> np.ndarray:
@@ -141,7 +152,7 @@ def test_check_with_no_model_error_is_the_siso_analysis(dense_joint_loop):
 
 
 def test_check_of_the_fitted_model_meets_the_facts():
-    check = check_flexible_model(fitted_flexible_model(), configurations={"extended": EXT})
+    check = extended_check()
     # (T): the 7 % worst-case tuner's largest 6 dB PD within 15 % of Table I's
     rep = REPORT_GAINS["pd"].wd_hz
     assert check.table_i_limit_ok
