@@ -55,7 +55,8 @@ def bias(q, v, a) -> np.ndarray:
 
 def _rk4(x, tau, a, h, n):
     def f(x):
-        return np.r_[x[3:], np.linalg.solve(mass(x[:3], a), tau - bias(x[:3], x[3:], a))]
+        return np.concatenate((x[3:], np.linalg.solve(mass(x[:3], a),
+                                                      tau - bias(x[:3], x[3:], a))))
     for _ in range(n):
         k1 = f(x)
         k2 = f(x + h / 2 * k1)
