@@ -55,9 +55,11 @@ def test_tune_judges_the_loops_peak_not_the_grids():
     oc = tune("observer_corrector")
     assert round(oc.gains.wd_hz[1], 2) == oc_elbow
     for res, name in ((pd, "pd"), (oc, "observer_corrector")):
+        # the tuned gains' loops, each configuration's analysed once for the three joints
+        tuned = [open_loop(q, outer_loop=name, gains=res.gains)
+                 for q in CONFIGURATIONS.values()]
         for j in range(3):
-            peaks = [open_loop(q, outer_loop=name, gains=res.gains).joints[j]
-                     .sensitivity_peak_db for q in CONFIGURATIONS.values()]
+            peaks = [la.joints[j].sensitivity_peak_db for la in tuned]
             assert max(peaks) <= 6.0
             up = scaled_gains(name, res.gains, j, 1.01)
             assert max(open_loop(q, outer_loop=name, gains=up).joints[j].sensitivity_peak_db

@@ -9,6 +9,7 @@ what is missing."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -58,8 +59,14 @@ def my_pid(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref):
     return OuterLoopPorts(command=total.get_output_port(0), q_fb=q_meas, qd_fb=qd, signals={})
 
 
+@functools.cache
+def _named_pd():
+    """tune of the named pd on TWO at 8 iterations, run once for the tests that compare it."""
+    return tune("pd", configurations=TWO, iterations=8)
+
+
 def test_the_librarys_pd_as_a_wiring_function_tunes_to_the_named_pd():
-    named = tune("pd", configurations=TWO, iterations=8)
+    named = _named_pd()
     mine = tune(my_pd, base_gains=PD, tuned_fields=("wd_hz",), configurations=TWO,
                 iterations=8)
     assert mine.gains.wd_hz == named.gains.wd_hz
@@ -186,7 +193,7 @@ def my_pd_of_any_gains(builder, *, gains, period, q_meas, q_ref, qd_ref, qdd_ref
 def test_gains_with_a_replace_method_are_scaled_by_it():
     res = tune(my_pd_of_any_gains, base_gains=_Replaceable(PD.wd_hz), tuned_fields=("wd_hz",),
                configurations=TWO, iterations=8)
-    named = tune("pd", configurations=TWO, iterations=8)
+    named = _named_pd()
     assert isinstance(res.gains, _Replaceable) and res.gains.wd_hz == named.gains.wd_hz
 
 
