@@ -206,6 +206,10 @@ def test_an_undetermined_effect_makes_a_prediction_that_depends_on_it_unbounded(
                                    progress=False)
     assert math.isinf(post.standard_errors["plant_blend"])
     assert math.isfinite(post.standard_errors["mode_hz_shoulder"])
+    # the open effect's whole row and column are infinite, the others' block finite
+    assert np.all(np.isposinf(post.covariance[2, :]))
+    assert np.all(np.isposinf(post.covariance[:, 2]))
+    assert np.all(np.isfinite(post.covariance[:2, :2]))
     pred, _ = pr.predict(HELD, posterior=post, evaluator=ev, progress=False)
     assert math.isinf(pred.sigma[HELD[0].name])       # B[0] touches the blend
     assert math.isfinite(pred.sigma[HELD[1].name])    # B[1] does not
