@@ -30,7 +30,7 @@ import json
 import math
 import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +77,8 @@ class Posterior:
     (log(value / start) for a log effect, the value for a linear one; rows and columns of
     an effect the targets do not determine are infinite), the targets' residual variance
     ``residual_variance`` (s^2), the effective number of parameters p and the targets'
-    part of the cost."""
+    part of the cost; ``fixed`` the values of effects held, not fitted (:func:`predict`
+    evaluates at them too)."""
 
     effects: tuple[str, ...]
     values: dict[str, float]
@@ -88,6 +89,7 @@ class Posterior:
     n_targets: int
     prior_weight: float
     diff_step: float
+    fixed: dict[str, float] = field(default_factory=dict)
 
     @property
     def standard_errors(self) -> dict[str, float]:
@@ -184,7 +186,7 @@ def posterior_covariance(values: Mapping[str, float], *,
                      values={n: float(values[n]) for n in names},
                      covariance=_coordinate_covariance(Js, s2), residual_variance=s2,
                      effective_parameters=p, cost=cost, n_targets=m, prior_weight=w,
-                     diff_step=float(diff_step))
+                     diff_step=float(diff_step), fixed=fixed)
 
 
 @dataclass(frozen=True)
@@ -281,8 +283,9 @@ def predict(targets: Iterable[str | Target] = VALIDATION_TARGETS, *, posterior: 
             ) -> tuple[Prediction, np.ndarray]:
     """The prediction of ``targets`` at ``posterior``'s values with its covariance and
     residual scale (module docstring): len(effects) + 1 evaluations of the targets, with
-    the fit's steps. Returns the :class:`Prediction` and the targets' Jacobian J
-    (targets x effects, fit coordinates), which :func:`write_prediction` stores."""
+    the fit's steps, the posterior's held effects at their values. Returns the
+    :class:`Prediction` and the targets' Jacobian J (targets x effects, fit coordinates),
+    which :func:`write_prediction` stores."""
     tg = targets_named(targets)
     if not tg:
         raise ValueError("predict needs at least one target")
@@ -290,7 +293,7 @@ def predict(targets: Iterable[str | Target] = VALIDATION_TARGETS, *, posterior: 
     x, lb, ub, steps = _coordinates(names, posterior.values, posterior.diff_step)
     ev = evaluate if evaluator is None else evaluator
     ours: dict[str, float] = {}
-    r, J = _jacobian_of(_log_values(tg, ev, names, {}, ours), x, lb, ub, steps,
+    r, J = _jacobian_of(_log_values(tg, ev, names, posterior.fixed, ours), x, lb, ub, steps,
                         _progress(progress), "predict")
     return _prediction(tg, ours, r, J, posterior), J
 
@@ -322,6 +325,8 @@ def write_prediction(path: str | Path, posterior: Posterior, prediction: Predict
               f"cost = {posterior.cost!r}", f"n_targets = {posterior.n_targets}",
               f"prior_weight = {posterior.prior_weight!r}",
               f"diff_step = {posterior.diff_step!r}",
+              *([f"fixed_effects = {json.dumps(list(posterior.fixed))}",
+                 f"fixed_values = {arr(posterior.fixed.values())}"] if posterior.fixed else []),
               "covariance = [" + ", ".join(arr(row) for row in posterior.covariance) + "]"]
     for k, t in enumerate(targets):
         lines += [f"[targets.{json.dumps(t.name)}]", f"report = {num(t.report)}",
@@ -366,4 +371,6 @@ def posterior_of(path: str | Path = PREDICTION_FILE) -> Posterior:
                      residual_variance=float(p["residual_variance"]),
                      effective_parameters=float(p["effective_parameters"]),
                      cost=float(p["cost"]), n_targets=int(p["n_targets"]),
-                     prior_weight=float(p["prior_weight"]), diff_step=float(p["diff_step"]))
+                     prior_weight=float(p["prior_weight"]), diff_step=float(p["diff_step"]),
+                     fixed={n: float(v) for n, v in zip(p.get("fixed_effects", []),
+                                                         p.get("fixed_values", []), strict=True)})

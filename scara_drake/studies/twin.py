@@ -355,7 +355,7 @@ def twin_prediction() -> Study:
              f"{math.exp(1.959963984540054 * p.residual_scale):.1f} at 95 %): the effects' "
              f"part is small beside it on most targets.",
              f"Inside 68 %: {p.count_inside(0.68)} of {n} (expected about "
-             f"{0.6827 * n:.0f} if the error model holds); inside 95 %: "
+             f"{0.68 * n:.0f} if the error model holds); inside 95 %: "
              f"{p.count_inside(0.95)} of {n} (expected about {0.95 * n:.0f}). The goal of "
              "issue 21 (factor 2.5, max(50 ms, 60 %), 30 %) is narrower than these "
              "intervals: a twin whose fitted residuals scatter by a factor 2.5 cannot promise "
