@@ -505,3 +505,36 @@ def test_the_default_level_is_95_percent():
     assert p.count_inside() == p.count_inside(0.95) == 31
     name = p.targets[0].name
     assert p.interval(name) == p.interval(name, 0.95)
+
+
+def test_secant_dominated_targets_are_those_whose_effects_part_exceeds_s():
+    p = pr.twin_prediction()
+    want = tuple(t.name for t in p.targets
+                 if p.sigma[t.name] ** 2 - p.residual_scale ** 2 > p.residual_scale ** 2)
+    assert p.secant_dominated() == want == ("table_6_4.m7.shoulder.settling",
+                                            "table_6_4.m8.wrist.settling")
+    # a synthetic held-out target whose Jacobian is 100 times B's: dominated; B's are not
+    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
+                                   progress=False)
+
+    def steep(targets, values):
+        out = evaluator(targets, values)
+        x = _coords(values)
+        out[HELD[2].name] = HELD[2].report * math.exp(100 * (B[2] @ x) - B_OFFSET[2])
+        return out
+
+    flat = pr.predict(HELD, posterior=post, evaluator=evaluator, progress=False)[0]
+    got = pr.predict(HELD, posterior=post, evaluator=steep, progress=False)[0]
+    for q in (flat, got):
+        assert q.secant_dominated() == tuple(
+            t.name for t in HELD if q.sigma_effects[t.name] > q.residual_scale)
+    assert HELD[2].name not in flat.secant_dominated()
+    assert HELD[2].name in got.secant_dominated()
+    assert got.sigma_effects[HELD[2].name] == pytest.approx(
+        100 * flat.sigma_effects[HELD[2].name], rel=1e-4)
+    from scara_drake import studies
+
+    s = studies.twin_prediction()
+    assert s.notes[-1].endswith("table_6_4.m7.shoulder.settling, "
+                                "table_6_4.m8.wrist.settling.")
+    assert "(prior weight 300)" in s.notes[0] and "3 % steps" in s.notes[0]

@@ -233,6 +233,14 @@ class Prediction:
     def count_inside(self, level: float = 0.95) -> int:
         return sum(self.inside(level).values())
 
+    def secant_dominated(self) -> tuple[str, ...]:
+        """The targets whose effects' part of sigma exceeds the residual scale s: their
+        secant over the fit's step jumps (a settling time moving by whole servo periods, a
+        joint switching between sticking and slipping), so the interval is no linear
+        prediction there (the shipped twin's m7 shoulder settling: 0 to 4259 s at 95 %)."""
+        return tuple(t.name for t in self.targets
+                     if self.sigma_effects[t.name] > self.residual_scale)
+
     def table(self) -> list[list[Any]]:
         """Rows [target, report, ours, sigma (log), 95 % low, 95 % high, inside 68 %,
         inside 95 %]."""

@@ -345,11 +345,14 @@ def twin_prediction() -> Study:
     interval and whether the report's number lies inside the 68 % and 95 % intervals.
     Read from ``calibration/twin_prediction.toml`` (``scripts/predict_twin.py``): no run."""
     p = calibration.twin_prediction()
+    post = calibration.prediction.posterior_of()
+    jumps = p.secant_dominated()
     rows = [[name, rep, ours, sg, lo, hi, "yes" if i68 else "no", "yes" if i95 else "no"]
             for name, rep, ours, sg, lo, hi, i68, i95 in p.table()]
     n = len(p.targets)
     notes = [f"sigma^2 = j C j^T + s^2: C the fit's posterior covariance at the twin's values "
-             f"(prior weight 300), j the target's forward Jacobian over the fit's 3 % steps, "
+             f"(prior weight {post.prior_weight:g}), j the target's forward Jacobian over "
+             f"the fit's {100 * post.diff_step:g} % steps, "
              f"s = {p.residual_scale:.3f} the fitted targets' residual scale (a factor "
              f"{math.exp(p.residual_scale):.2f} per standard deviation, "
              f"{math.exp(1.959963984540054 * p.residual_scale):.1f} at 95 %): the effects' "
@@ -359,7 +362,10 @@ def twin_prediction() -> Study:
              f"{p.count_inside(0.95)} of {n} (expected about {0.95 * n:.0f}). The goal of "
              "issue 21 (factor 2.5, max(50 ms, 60 %), 30 %) is narrower than these "
              "intervals: a twin whose fitted residuals scatter by a factor 2.5 cannot promise "
-             "it."]
+             "it.",
+             "The effects' part exceeds s (the secant over the step jumps, no linear "
+             "prediction; read these intervals as unknown): " + (", ".join(jumps) or "none")
+             + "."]
     return Study("twin_prediction", "Calibrated twin: prediction intervals of the held-out "
                  "targets", ["target", "report", "ours", "sigma (log)", "95 % low",
                              "95 % high", "inside 68 %", "inside 95 %"], rows, notes,
