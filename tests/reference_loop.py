@@ -11,6 +11,12 @@ the corrector Gc by Tustin with theta_s = theta_o + theta_c (eqs. 4.11-4.15, Fig
 sign), the PD with acceleration feed-forward (eq. 3.3), computed torque (eq. 3.1), App.
 J's decentralised PD, the DAC of eq. 2.8 (round half up, 16 bits) and the encoders' round
 to the nearest count.
+
+Audit 15 adds the flexible modes of section 2.4 (``Setup.flex``) and Table 6.1's static
+integrator with the feedback lowpass of ch. 6 (``ki``, ``lowpass_on="feedback"``): each
+mode k of joint i is the oscillator eta'' + 2 zeta w eta' + w^2 eta = g tau_i (g = c / J_i)
+under the held torque, advanced over every sub-interval by its closed-form (underdamped)
+solution, written out here, and added to joint i's encoder reading at the sample instant.
 """
 
 from __future__ import annotations
@@ -66,8 +72,22 @@ def _rk4(x, tau, a, h, n):
     return x
 
 
-def trapezoid(q0, q1, v_max, a_max, t_start=0.0):
-    """Closed-form synchronised trapezoid / triangle: returns f(t) -> (q, qd, qdd)."""
+def mode_step(eta, deta, w, zeta, force, t):
+    """The oscillator eta'' + 2 zeta w eta' + w^2 eta = force (constant, 0 < zeta < 1)
+    advanced by t from (eta, deta): eta = force / w^2 + e^(-sigma t) (A cos wd t + B sin
+    wd t), A = eta0 - force / w^2, B = (deta0 + sigma A) / wd."""
+    sigma, wd = zeta * w, w * math.sqrt(1.0 - zeta * zeta)
+    ss = force / (w * w)
+    A = eta - ss
+    B = (deta + sigma * A) / wd
+    e, c, s = math.exp(-sigma * t), math.cos(wd * t), math.sin(wd * t)
+    return ss + e * (A * c + B * s), e * (deta * c - (sigma * B + wd * A) * s)
+
+
+def trapezoid(q0, q1, v_max, a_max, t_start=0.0, grid=None):
+    """Closed-form synchronised trapezoid / triangle: returns f(t) -> (q, qd, qdd). With
+    ``grid`` the acceleration and the cruise last whole multiples of it (rounded up) and the
+    normalised profile is rescaled to still reach 1."""
     q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
     d = q1 - q0
     mv = np.abs(d) > 0
@@ -79,6 +99,12 @@ def trapezoid(q0, q1, v_max, a_max, t_start=0.0):
         ta = 1.0 / math.sqrt(acc)
         tf = 2 * ta
         v = acc * ta
+    if grid is not None:
+        tv = math.ceil((tf - 2 * ta) / grid - 1e-9) * grid if tf > 2 * ta + 1e-12 else 0.0
+        ta = math.ceil(ta / grid - 1e-9) * grid
+        tf = 2 * ta + tv
+        v = 1.0 / (ta + tv)           # area v (ta + tv) = 1
+        acc = v / ta
 
     def f(t):
         u = t - t_start
@@ -148,6 +174,11 @@ class Setup:
     quantize: float | None = None      # encoder step [rad]
     dac: bool = False
     substeps: int = 20
+    kp: tuple | None = None            # [1/s^2], instead of wd^2 (Table 6.1's counts PD)
+    kd: tuple | None = None            # [1/s], instead of 2 zeta wd
+    ki: tuple | None = None            # static integrator [1/s^3] (Table 6.1)
+    lowpass_on: str = "velocity"       # or "feedback": LP(kp e + kd de + ki x) (ch. 6)
+    flex: tuple = ()                   # modes (joint, w [rad/s], zeta, c / J_i [1/(kg m^2)])
 
 
 def _observer_gain(f_hz, zeta, T):
@@ -159,17 +190,35 @@ def _observer_gain(f_hz, zeta, T):
     return l1, (s2 - 1 + l1) / T
 
 
-def simulate_reference(s: Setup, n_samples: int):
+def simulate_reference(s: Setup, n_samples: int, record: dict | None = None):
     """(t, y, e, tau_applied): samples n T, the encoder reading y_n = q(n T - Tc), the error
-    q_ref(n T) - y_n, the torque held on [n T, (n + 1) T)."""
+    q_ref(n T) - y_n, the torque held on [n T, (n + 1) T). ``record``, a dict, receives
+    "q_rigid" and "deflection": the two parts of y_n before the encoder's rounding."""
     T, tc = s.T, s.tc
     a_true, a_mod = bps(s.plant), bps(s.model)
     kc = np.asarray(s.kc, float)
     ka = kc if s.ka is None else np.asarray(s.ka, float)
     w = 2 * math.pi * np.asarray(s.wd_hz, float)
     kp, kd = w * w, 2 * np.asarray(s.zeta) * w
+    kp = kp if s.kp is None else np.asarray(s.kp, float)
+    kd = kd if s.kd is None else np.asarray(s.kd, float)
+    ki = np.zeros(3) if s.ki is None else np.asarray(s.ki, float)
+    xi = np.zeros(3)                                    # the integrator's sum
     q0 = np.asarray(s.ref(0.0)[0], float)
     x = np.r_[q0, np.zeros(3)]
+    eta = np.zeros((len(s.flex), 2))                    # the modes' [eta, eta'] at rest
+
+    def advance(x, eta, tau, h, m):
+        """Rigid arm by RK4 (m steps of h), the modes exactly, over m h."""
+        for k, (j, wk, zk, gk) in enumerate(s.flex):
+            eta[k] = mode_step(eta[k, 0], eta[k, 1], wk, zk, gk * tau[j], h * m)
+        return _rk4(x, tau, a_true, h, m)
+
+    def deflection():
+        d = np.zeros(3)
+        for k, (j, _, _, _) in enumerate(s.flex):
+            d[j] += eta[k, 0]
+        return d
 
     def read(q):
         return q if s.quantize is None else np.floor(q / s.quantize + 0.5) * s.quantize
@@ -187,6 +236,7 @@ def simulate_reference(s: Setup, n_samples: int):
                _Filter(tustin2(2 * math.pi * f, z, T, "w2s")))
               for f, z in zip(s.corrector_hz, s.corrector_zeta, strict=True)]
     out_t, out_y, out_e, out_tau = [], [], [], []
+    parts = [(q0, np.zeros(3))]
     n1 = max(1, round(s.substeps * (T - tc) / T)) if tc > 0 else s.substeps
     n2 = s.substeps - n1 if tc > 0 else 0
     y = y_prev
@@ -209,7 +259,12 @@ def simulate_reference(s: Setup, n_samples: int):
             fb = np.asarray(s.kp_nm) * (qr - y) + np.asarray(s.kd_nm) * (qdr - qd_raw)
             tau_cmd = fb if lp is None else np.array([lp[j](fb[j:j + 1])[0] for j in range(3)])
         else:
-            u = qddr + kp * (qr - q_fb) + kd * (qdr - qd_fb)
+            if np.any(ki > 0):                          # backward Euler, gated at rest
+                xi = xi + T * np.where(np.abs(qdr) <= 1e-12, qr - y, 0.0)
+            fb = kp * (qr - q_fb) + kd * (qdr - qd_fb) + ki * xi
+            if lp is not None and s.lowpass_on == "feedback":
+                fb = np.array([lp[j](fb[j:j + 1])[0] for j in range(3)])
+            u = qddr + fb
             tau_cmd = mass(q_fb, a_mod) @ u + bias(q_fb, qd_fb, a_mod)
         if s.outer == "observer_corrector":
             for j in range(3):
@@ -226,8 +281,12 @@ def simulate_reference(s: Setup, n_samples: int):
         out_e.append(qr - y)
         out_tau.append(tau)
         # integrate to the next reading (Tc before (n + 1) T), then to (n + 1) T
-        x = _rk4(x, tau, a_true, (T - tc) / n1, n1)
-        y_prev, y = y, read(x[:3].copy())
+        x = advance(x, eta, tau, (T - tc) / n1, n1)
+        parts.append((x[:3].copy(), deflection()))
+        y_prev, y = y, read(parts[-1][0] + parts[-1][1])
         if n2:
-            x = _rk4(x, tau, a_true, tc / n2, n2)
+            x = advance(x, eta, tau, tc / n2, n2)
+    if record is not None:
+        record["q_rigid"] = np.array([p[0] for p in parts[:n_samples]])
+        record["deflection"] = np.array([p[1] for p in parts[:n_samples]])
     return (np.array(out_t), np.array(out_y), np.array(out_e), np.array(out_tau))
