@@ -16,6 +16,12 @@ bound, scaling with Tc^3), while the deflection the library adds, replayed throu
 modes from the library's own logged torque, agrees to 2e-16 rad at any Tc (the flexible
 block is exact for the held torque). The modes move the reading by 1e-4 - 1.5e-4 rad,
 three orders above the worst agreement.
+
+The calibrated twin (calibration.twin_options() without its joint friction: plant blend,
+decoupler model, fitted flexible modes, the amplifier's Ktau2dac) on Table 6.4 motion 4
+with FINAL_GAINS, whose static integrator (gated per joint at rest: the shoulder and the
+wrist all along) moves the error by up to 1.7e-4 rad: 2.2e-10 rad at the default Tc
+(the Tc^3 term), 3.9e-14 rad at Tc = 0, every count equal with the encoder and the DAC.
 """
 
 from __future__ import annotations
@@ -27,14 +33,17 @@ import pytest
 from reference_loop import Setup, mode_step, simulate_reference, trapezoid
 
 from scara_drake import (
+    FINAL_GAINS,
     MoveSequence,
     PointToPoint,
     ScaraParameters,
     build_closed_loop,
     simulate,
 )
+from scara_drake.calibration import twin_options
 from scara_drake.gains import OuterLoopGains
 from scara_drake.parameters import REVOLUTE_JOINTS
+from scara_drake.studies.time_domain import motion
 from scara_drake.systems.flexible import FlexibleMode, FlexibleModel
 
 NOMINAL = ScaraParameters.nominal()
@@ -164,3 +173,58 @@ def test_the_flexible_loop_matches_the_reference(case):
     assert np.abs(r.signals["tau"] - tau).max() <= 1e-4 * np.abs(tau).max() + 1e-9
     own = replayed_deflection(FLEX, r.signals["tau"], 1 / rate, tc)
     assert np.abs((r.q - r.signals["q_true"]) - own).max() <= 1e-13
+
+
+def _twin_run(quantize: bool, delay_s: float | None):
+    """Table 6.4 motion 4 (elbow pi -> 0, 10 rad/s, 10 rad/s^2, 1 ms grid) on the calibrated
+    twin without its joint friction, FINAL_GAINS (Table 6.1's counts PD, static integrator,
+    120 Hz feedback lowpass), 1.5 s: the library's run and the reference's."""
+    opts = {**twin_options(), "joint_friction": None}
+    assert opts["joint_stiffness"] is None
+    m = motion(4)
+    kw = {} if delay_s is None else {"delay_s": delay_s}
+    cl = build_closed_loop(outer_loop="pd", motion=m, gains=FINAL_GAINS, quantize=quantize,
+                           dac=quantize, **opts, **kw)
+    hw = cl.config.hardware
+    r = simulate(cl, 1.5, **RUN)
+    assert r.status.completed, r.status
+    g = FINAL_GAINS
+    ref = Setup("pd", trapezoid(m.q_start, m.q_end, 10.0, 10.0, grid=1e-3),
+                opts["plant_params"], opts["model_params"], tc=hw.delay_s, kp=tuple(g.kp),
+                kd=tuple(g.kd), ki=tuple(g.ki), lowpass_hz=g.lowpass_hz,
+                lowpass_zeta=g.lowpass_damping, lowpass_on="feedback",
+                kc=hw.ktau2dac_controller, ka=opts["ktau2dac_amplifier"],
+                flex=ref_modes(opts["flexible"]), substeps=8, dac=quantize,
+                quantize=2 * math.pi / hw.encoder_counts_per_rev if quantize else None)
+    rec: dict = {}
+    out = simulate_reference(ref, r.t.size, rec)
+    np.testing.assert_allclose(r.t, out[0], rtol=0, atol=1e-12)
+    return r, out, rec, opts, hw
+
+
+@pytest.mark.parametrize("delay_s", [None, 0.0])
+def test_the_calibrated_twin_on_motion_4_matches_the_reference(delay_s):
+    """Continuous encoder and DAC: at the default Tc (0.208 ms) 2.2e-10 rad (the rigid
+    read-back's Tc^3 term), at Tc = 0 3.9e-14 rad; the deflection replayed to 2e-16 rad.
+    Tracking errors up to 6e-4 rad, deflections 1.1e-5 - 3.8e-5 rad."""
+    r, (_, y, e, tau), rec, opts, hw = _twin_run(False, delay_s)
+    assert np.all(np.abs(rec["deflection"]).max(0) > 1e-5)
+    assert np.abs(e).max() > 4e-4
+    bound = tc_bound(hw.delay_s)
+    assert np.abs(r.q - y).max() <= bound
+    assert np.abs(r.error - e).max() <= bound
+    assert np.abs(r.signals["tau"] - tau).max() <= 1e-5 * np.abs(tau).max()
+    own = replayed_deflection(opts["flexible"], r.signals["tau"], hw.period, hw.delay_s)
+    assert np.abs((r.q - r.signals["q_true"]) - own).max() <= 1e-13
+
+
+def test_the_calibrated_twin_counts_equal_the_reference():
+    """The twin's own hardware (4e6 counts/rev encoder, 16-bit DAC, amplifier Ktau2dac of
+    the fit, default Tc): every encoder reading and DAC count equal (errors to 380
+    counts)."""
+    r, (_, y, e, tau), _, opts, hw = _twin_run(True, None)
+    step = 2 * math.pi / hw.encoder_counts_per_rev
+    assert np.abs(e).max() / step > 300
+    np.testing.assert_array_equal(np.round(r.q / step), np.round(y / step))
+    np.testing.assert_array_equal(np.round(r.signals["dac_counts"]),
+                                  np.round(tau * np.asarray(opts["ktau2dac_amplifier"])))
