@@ -1,0 +1,48 @@
+"""Audit 15 (leftover of audit 14): the vertical axis's moves put their switch times on the
+1 ms servo grid (``time_grid``, default SERVO_PERIOD) like the arm's PointToPoint, which
+refuses a ``t_start`` off its grid. A vertical move or sequence starting off the grid
+shifted every switch by the offset silently (t_start = 0.2 ms: the acceleration's switch
+at 0.2 / 556.2 ms, sampled 0.8 ms late by the 1 kHz servo's feed-forward); it is refused
+the same way now, naming the argument."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scara_drake.vertical import MoveReference, move_reference, sequence_reference
+
+MOVE = (0.05, 0.09, 0.45)
+
+
+@pytest.mark.xfail(strict=True, reason="audit 15: not refused yet")
+def test_a_move_off_the_grid_is_refused_naming_t_start():
+    with pytest.raises(ValueError, match=r"t_start = 0\.0002 s is not a multiple of "
+                                         r"time_grid = 0\.001 s"):
+        move_reference(*MOVE, t_start=0.0002)
+    with pytest.raises(ValueError, match="t_start"):
+        MoveReference(*MOVE, t_start=0.0125)
+
+
+@pytest.mark.xfail(strict=True, reason="audit 15: not refused yet")
+def test_a_sequence_off_the_grid_is_refused_naming_the_argument():
+    with pytest.raises(ValueError, match=r"dwell_s = 0\.3002 s is not a multiple"):
+        sequence_reference([MOVE, (-0.05, 0.09, 0.45)], dwell_s=0.3002)
+    with pytest.raises(ValueError, match=r"t_start = 0\.0005 s is not a multiple"):
+        sequence_reference([MOVE], t_start=0.0005)
+
+
+def test_on_the_grid_or_without_a_grid_the_moves_stand():
+    """Round-off of a sum on the grid (0.1 + 0.2) passes; time_grid=None takes any start,
+    its switch times where the limits put them."""
+    m = move_reference(*MOVE, t_start=0.1 + 0.2)
+    assert m.t_start == pytest.approx(0.3)
+    s = sequence_reference([MOVE, (-0.05, 0.09, 0.45)], dwell_s=0.1 + 0.2, t_start=0.003)
+    assert [round(x.t_start, 9) for x in s.moves] == [0.003, 1.059]   # 0.756 s move
+    free = move_reference(*MOVE, t_start=0.0002, time_grid=None)
+    v, a = MOVE[1] / MOVE[0], MOVE[2] / MOVE[0]
+    assert free.duration == pytest.approx(0.0002 + v / a + 1 / v)   # trapezoid, no grid
+    z = free.evaluate(np.array([0.0002 + 1e-9, free.duration]))[0]
+    assert z[-1] == pytest.approx(0.05) and abs(z[0]) < 1e-12 and math.isfinite(z[0])
