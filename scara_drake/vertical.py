@@ -63,6 +63,7 @@ from .systems.vertical import (
     make_vertical_pd,
 )
 from .trajectory import SERVO_PERIOD, _make_profile
+from .trajectory.profiles import _on_the_grid
 
 __all__ = [
     "CONTROLLERS",
@@ -176,7 +177,9 @@ def step_reference(step_m: float, natural_hz: float = 1.0, damping: float = 1.0
 class MoveReference:
     """Trapezoidal rest-to-rest move of ``distance_m`` at ``v_max`` [m/s], ``a_max``
     [m/s^2] starting at ``t_start`` (triangular when v_max is not reached); switch times on
-    the servo grid as the arm's planner (:class:`scara_drake.trajectory.PointToPoint`)."""
+    the servo grid as the arm's planner (:class:`scara_drake.trajectory.PointToPoint`);
+    like it, a ``t_start`` off the ``time_grid`` (to 1e-9 of it) is a ValueError: every
+    switch would leave the grid by the offset."""
 
     distance_m: float
     v_max: float
@@ -185,6 +188,7 @@ class MoveReference:
     time_grid: float | None = SERVO_PERIOD
 
     def __post_init__(self) -> None:
+        _check_on_grid("MoveReference", "t_start", self.t_start, self.time_grid)
         d = abs(self.distance_m)
         prof = _make_profile(self.v_max / d, self.a_max / d, None, self.time_grid,
                              "MoveReference") \
@@ -206,6 +210,15 @@ class MoveReference:
         s, sd, sdd = self._profile.evaluate(tt - self.t_start)
         d = self.distance_m
         return _out(d * s, d * sd, d * sdd, scalar)
+
+
+def _check_on_grid(owner: str, name: str, value: float, grid: float | None) -> None:
+    """A start or dwell [s] off the moves' time grid: ValueError naming it."""
+    if grid is not None and grid > 0 and not _on_the_grid(value, grid):
+        raise ValueError(f"{owner}: {name} = {value!r} s is not a multiple of time_grid = "
+                         f"{grid!r} s: the move's switch times would leave the servo grid "
+                         "(the sampled feed-forward is exact only on it); start on the grid "
+                         "or pass time_grid=None")
 
 
 def move_reference(distance_m: float, v_max: float, a_max: float, *, t_start: float = 0.0,
@@ -251,9 +264,13 @@ class SequenceReference:
 
 def sequence_reference(moves: Sequence[tuple[float, float, float]], *, dwell_s: float = 0.5,
                        t_start: float = 0.0) -> SequenceReference:
-    """Moves ``(distance_m, v_max, a_max)`` one after the other, ``dwell_s`` apart."""
+    """Moves ``(distance_m, v_max, a_max)`` one after the other, ``dwell_s`` apart, each on
+    the 1 ms servo grid (:func:`move_reference`): ``t_start`` and ``dwell_s`` off it are a
+    ValueError naming them."""
     t = _number("t_start", t_start, nonnegative=True)
     dwell = _number("dwell_s", dwell_s, nonnegative=True)
+    for name, value in (("t_start", t), ("dwell_s", dwell)):
+        _check_on_grid("sequence_reference", name, value, SERVO_PERIOD)
     out = []
     for k, mv in enumerate(moves):
         try:

@@ -17,7 +17,6 @@ from scara_drake.vertical import MoveReference, move_reference, sequence_referen
 MOVE = (0.05, 0.09, 0.45)
 
 
-@pytest.mark.xfail(strict=True, reason="audit 15: not refused yet")
 def test_a_move_off_the_grid_is_refused_naming_t_start():
     with pytest.raises(ValueError, match=r"t_start = 0\.0002 s is not a multiple of "
                                          r"time_grid = 0\.001 s"):
@@ -26,7 +25,6 @@ def test_a_move_off_the_grid_is_refused_naming_t_start():
         MoveReference(*MOVE, t_start=0.0125)
 
 
-@pytest.mark.xfail(strict=True, reason="audit 15: not refused yet")
 def test_a_sequence_off_the_grid_is_refused_naming_the_argument():
     with pytest.raises(ValueError, match=r"dwell_s = 0\.3002 s is not a multiple"):
         sequence_reference([MOVE, (-0.05, 0.09, 0.45)], dwell_s=0.3002)
