@@ -25,7 +25,6 @@ def _params(limit_deg: float) -> ScaraParameters:
     return P.replace(q_limit=math.radians(limit_deg))
 
 
-@pytest.mark.xfail(strict=True, reason="audit 15: a hard-coded 320 deg")
 def test_a_wider_joint_range_lets_the_line_pass_320_deg():
     m = CartesianMove.from_joints(Q0, END, 0.2, 1.0, params=_params(330.0))
     q = m.evaluate(np.linspace(0.0, m.duration, 401))[0]
@@ -35,13 +34,11 @@ def test_a_wider_joint_range_lets_the_line_pass_320_deg():
         CartesianMove.from_joints(Q0, END, 0.2, 1.0)
 
 
-@pytest.mark.xfail(strict=True, reason="audit 15: a hard-coded 320 deg")
 def test_a_narrower_range_is_the_one_named():
     with pytest.raises(ValueError, match=r"\+/-319 deg"):
         CartesianMove.from_joints(Q0, END, 0.2, 1.0, params=_params(319.0))
 
 
-@pytest.mark.xfail(strict=True, reason="audit 15: a hard-coded 320 deg")
 def test_a_start_beyond_the_parameter_sets_range_is_refused():
     with pytest.raises(ValueError, match=r"q_start .* beyond the joint range \+/-100 deg"):
         CartesianMove.from_joints(Q0, END, 0.2, 1.0, params=_params(100.0))

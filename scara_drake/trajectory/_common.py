@@ -61,12 +61,14 @@ def _vector(owner: str, name: str, value: Any, size: int = _N) -> np.ndarray:
     return arr
 
 
-def _joint_vector(owner: str, name: str, value: Any) -> np.ndarray:
+def _joint_vector(owner: str, name: str, value: Any, limit: float = Q_LIMIT_RAD) -> np.ndarray:
+    """A finite 3-vector [rad] within +/-``limit`` (default 320 deg, section 2.1; a
+    parameter set's ``q_limit`` where one is given)."""
     arr = _vector(owner, name, value)
-    if np.any(np.abs(arr) > Q_LIMIT_RAD + _Q_TOL):
+    if np.any(np.abs(arr) > limit + _Q_TOL):
         raise ValueError(
-            f"{owner}: {name} = {_fmt(arr)} rad is beyond the joint range +/-320 deg "
-            f"(+/-{Q_LIMIT_RAD:.6f} rad): {_fmt(np.rad2deg(arr))} deg"
+            f"{owner}: {name} = {_fmt(arr)} rad is beyond the joint range "
+            f"+/-{math.degrees(limit):.6g} deg (+/-{limit:.6f} rad): {_fmt(np.rad2deg(arr))} deg"
         )
     return arr
 

@@ -43,6 +43,12 @@ def _resolve_params(params: Any) -> Any:
     return ScaraParameters.nominal()
 
 
+def _joint_limit(params: Any) -> float:
+    """The parameter set's joint range q_limit [rad] (its stoppers, where the closed loop
+    stops), the report's +/-320 deg for a set without one."""
+    return float(getattr(params, "q_limit", Q_LIMIT_RAD))
+
+
 def _jacobian_terms(
     q: np.ndarray, qd: np.ndarray | None, lengths: tuple[float, float, float]
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -108,7 +114,8 @@ class CartesianMove:
         GL orientation [rad]. Default: ``forward(q_near)``'s orientation if ``q_near`` is
         given, else the radial direction of ``p_start``. Not allowed for RT.
     q_near : array_like, shape (3,), optional
-        Configuration that selects the start solution among the +/-320 deg equivalents
+        Configuration that selects the start solution among the +/-``q_limit``
+        equivalents (``params``' joint range, +/-320 deg nominal; beyond it a ValueError)
         (and the elbow branch when ``elbow`` is None).
     elbow : {1, -1}, optional
         Elbow branch passed to ``kinematics.inverse`` (default 1, or the branch whose
@@ -119,9 +126,9 @@ class CartesianMove:
         Start time [s], within +/-:data:`MAX_DURATION_S` (600 s) as for
         :class:`~.profiles.PointToPoint`.
     params : ScaraParameters, optional
-        Parameter set (``R1, R2, R3`` [m], ``q_limit``) passed to the kinematics module and
-        used for the Jacobian; default ``ScaraParameters.nominal()``, the kinematics
-        module's own default.
+        Parameter set (``R1, R2, R3`` [m], ``q_limit``, the joint range of every check
+        here) passed to the kinematics module and used for the Jacobian; default
+        ``ScaraParameters.nominal()``, the kinematics module's own default.
     singularity_tol : float
         Smallest allowed ``|sin q2|`` along the path (det J = -R1 R2 sin q2).
     check_period : float
@@ -131,7 +138,8 @@ class CartesianMove:
     Raises
     ------
     UnreachableError
-        (a ValueError) if the line leaves the workspace or a joint would pass +/-320 deg;
+        (a ValueError) if the line leaves the workspace or a joint would pass +/-q_limit
+        (``params``' joint range, +/-320 deg nominal);
         the message names the time and the point.
     ValueError
         On invalid arguments, or if the line passes too close to a singular configuration.
@@ -174,9 +182,11 @@ class CartesianMove:
         self._kind = kind
         if elbow is not None and elbow not in (1, -1):
             raise ValueError(f"{owner}: elbow must be 1 or -1, got {elbow!r}")
-        q_near_arr = None if q_near is None else _joint_vector(owner, "q_near", q_near)
         params = _resolve_params(params)
         self._params = params
+        self._q_limit = _joint_limit(params)
+        q_near_arr = None if q_near is None else _joint_vector(owner, "q_near", q_near,
+                                                               self._q_limit)
         self._lengths = (float(params.R1), float(params.R2), float(params.R3))
 
         self._theta0 = self._start_orientation(kind, theta_end, q_near_arr)
@@ -280,7 +290,7 @@ class CartesianMove:
                 raise kin.UnreachableError(
                     f"{owner}: at t={self._grid_t[k]:.6g} s, point ({x[k]:.6g}, {y[k]:.6g}) m, "
                     f"the joints would jump from {_fmt(near)} to {_fmt(qk)} rad: a joint "
-                    f"would pass the +/-320 deg range"
+                    f"would pass the +/-{math.degrees(self._q_limit):.6g} deg range"
                 )
             grid_q[k] = qk
             near = qk
@@ -302,8 +312,9 @@ class CartesianMove:
 
         For ``kind="RT"`` the start configuration must already point radially.
         """
-        q0 = _joint_vector("CartesianMove.from_joints", "q_start", q_start)
         params = _resolve_params(params)
+        q0 = _joint_vector("CartesianMove.from_joints", "q_start", q_start,
+                           _joint_limit(params))
         x, y, th = (float(np.asarray(v)) for v in _kin.forward(q0, params))
         if kind == "RT":
             err = abs(float(_wrap(th - math.atan2(y, x))))
@@ -329,10 +340,11 @@ class CartesianMove:
                 f"CartesianMove: point ({x:.6g}, {y:.6g}) m, theta_end {th:.6g} rad at "
                 f"t={t:.6g} s is unreachable: {exc}"
             ) from exc
-        if np.any(np.abs(q) > Q_LIMIT_RAD + _Q_TOL):
+        if np.any(np.abs(q) > self._q_limit + _Q_TOL):
             raise kin.UnreachableError(
                 f"CartesianMove: at t={t:.6g} s, point ({x:.6g}, {y:.6g}) m, joint angles "
-                f"{_fmt(np.rad2deg(q))} deg pass the +/-320 deg range"
+                f"{_fmt(np.rad2deg(q))} deg pass the +/-{math.degrees(self._q_limit):.6g} "
+                "deg range"
             )
         return q
 
