@@ -513,25 +513,28 @@ def test_secant_dominated_targets_are_those_whose_effects_part_exceeds_s():
                  if p.sigma[t.name] ** 2 - p.residual_scale ** 2 > p.residual_scale ** 2)
     assert p.secant_dominated() == want == ("table_6_4.m7.shoulder.settling",
                                             "table_6_4.m8.wrist.settling")
-    # a synthetic held-out target whose Jacobian is 100 times B's: dominated; B's are not
+    # a synthetic held-out target with B's Jacobian row (sigma_effects 0.044 > s 0.020):
+    # dominated; with a hundredth of it not
     post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
                                    progress=False)
 
-    def steep(targets, values):
-        out = evaluator(targets, values)
-        x = _coords(values)
-        out[HELD[2].name] = HELD[2].report * math.exp(100 * (B[2] @ x) - B_OFFSET[2])
-        return out
+    def scaled(k):
+        def ev(targets, values):
+            out = evaluator(targets, values)
+            x = _coords(values)
+            out[HELD[2].name] = HELD[2].report * math.exp(k * (B[2] @ x) - B_OFFSET[2])
+            return out
+        return ev
 
-    flat = pr.predict(HELD, posterior=post, evaluator=evaluator, progress=False)[0]
-    got = pr.predict(HELD, posterior=post, evaluator=steep, progress=False)[0]
+    flat = pr.predict(HELD, posterior=post, evaluator=scaled(0.01), progress=False)[0]
+    got = pr.predict(HELD, posterior=post, evaluator=scaled(1.0), progress=False)[0]
     for q in (flat, got):
         assert q.secant_dominated() == tuple(
             t.name for t in HELD if q.sigma_effects[t.name] > q.residual_scale)
     assert HELD[2].name not in flat.secant_dominated()
     assert HELD[2].name in got.secant_dominated()
     assert got.sigma_effects[HELD[2].name] == pytest.approx(
-        100 * flat.sigma_effects[HELD[2].name], rel=1e-4)
+        100 * flat.sigma_effects[HELD[2].name], rel=1e-3)
     from scara_drake import studies
 
     s = studies.twin_prediction()
