@@ -128,7 +128,8 @@ def section_calibrated_twin(w: ReportWriter, params: ScaraParameters) -> None:
            "written once by scripts/predict_twin.py; docs/calibration.md states the rule). "
            "The check is how many of the robot's numbers, which the fit never saw, lie "
            "inside.")
-    w.table("twin_prediction", pred.header, pred.rows,
+    w.table("twin_prediction", [pred.header[0], "unit", *pred.header[1:]],
+            [[r[0], units.get(r[0], "-"), *r[1:]] for r in pred.rows],
             caption="Calibrated twin: prediction intervals of the held-out targets (report, "
                     "ours and the interval in the target's unit; sigma of log(ours), of "
                     "ours + 50 ms for a settling time)", notes=pred.notes)

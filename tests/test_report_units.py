@@ -264,6 +264,21 @@ def test_the_twin_tables_carry_units_and_a_miss_note_sits_under_its_own_table(tm
     assert units["viscous_wrist"] == "N m s/rad"
 
 
+def test_the_twin_prediction_table_carries_units_and_the_shipped_counts(tmp_path):
+    """Session 24: the held-out prediction intervals, each row with its target's unit, the
+    study's notes under the table."""
+    from scara_drake import calibration, studies
+
+    tables = _twin_section(tmp_path, [])
+    t = tables["twin_prediction"]
+    assert t["header"][:3] == ["target", "unit", "report"]
+    assert len(t["cells"]) == len(calibration.VALIDATION_TARGETS) == 35
+    units = {x.name: x.unit for x in calibration.VALIDATION_TARGETS}
+    assert all(r[1] == units[r[0]] for r in t["cells"])
+    assert t["notes"] == studies.twin_prediction().notes
+    assert any("inside 95 %: 31 of 35" in n for n in t["notes"])
+
+
 def test_the_twin_ratio_plot_shows_every_miss_and_a_zero_ratio(tmp_path):
     """Review 26: the misses looked like the hits (only the counts' factor 2.5 drawn) and a
     twin settling of 0 ms was a bar at the 1e-3 clip like any small ratio."""
