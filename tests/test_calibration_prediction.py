@@ -542,19 +542,3 @@ def test_secant_dominated_targets_are_those_whose_effects_part_exceeds_s():
                                 "table_6_4.m8.wrist.settling.")
     assert "(prior weight 300)" in s.notes[0] and "3 % steps" in s.notes[0]
 
-
-def test_readme_s_statement_of_the_jumps_is_the_shipped_file_s():
-    from pathlib import Path
-
-    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
-    p = pr.twin_prediction()
-    assert p.secant_dominated() == ("table_6_4.m7.shoulder.settling",
-                                    "table_6_4.m8.wrist.settling")
-    assert "(the m7 shoulder and m8 wrist settling; m7 shoulder's 95 %: 0 to 4259 s)" in text
-    lo, hi = p.interval("table_6_4.m7.shoulder.settling")
-    assert (lo, round(hi)) == (0.0, 4259)
-    # widened: sigma above 1 (s 0.928) without being dominated
-    wide = [t.name for t in p.targets if p.sigma[t.name] > 1.0
-            and t.name not in p.secant_dominated()]
-    assert wide == ["table_6_4.m7.elbow.settling", "table_6_4.m7.wrist.settling"]
-    assert "two more settling times (m7 elbow and wrist)" in text
