@@ -188,6 +188,18 @@ class MoveReference:
     time_grid: float | None = SERVO_PERIOD
 
     def __post_init__(self) -> None:
+        # the factory's checks, so that a MoveReference built directly is refused alike
+        # (a time_grid of 0 divided by zero in the profile)
+        d = _number("distance_m", self.distance_m)
+        if abs(d) > _STROKE_M:
+            raise ValueError(f"distance_m = {d!r} m lies beyond the {_STROKE_M} m stroke")
+        checked = dict(distance_m=d, v_max=_number("v_max", self.v_max, positive=True),
+                       a_max=_number("a_max", self.a_max, positive=True),
+                       t_start=_number("t_start", self.t_start, nonnegative=True),
+                       time_grid=None if self.time_grid is None
+                       else _number("time_grid", self.time_grid, positive=True))
+        for k, v in checked.items():
+            object.__setattr__(self, k, v)
         _check_on_grid("MoveReference", "t_start", self.t_start, self.time_grid)
         d = abs(self.distance_m)
         prof = _make_profile(self.v_max / d, self.a_max / d, None, self.time_grid,
@@ -226,14 +238,7 @@ def move_reference(distance_m: float, v_max: float, a_max: float, *, t_start: fl
     """A trapezoidal move (Fig. 7.4: 90 mm/s, 450 mm/s^2 for the PD; 180 mm/s, 1800
     mm/s^2 for the MRAC, section 7.4). ValueError for a distance beyond the stroke or
     non-positive limits."""
-    d = _number("distance_m", distance_m)
-    if abs(d) > _STROKE_M:
-        raise ValueError(f"distance_m = {d!r} m lies beyond the {_STROKE_M} m stroke")
-    return MoveReference(d, _number("v_max", v_max, positive=True),
-                         _number("a_max", a_max, positive=True),
-                         _number("t_start", t_start, nonnegative=True),
-                         None if time_grid is None else _number("time_grid", time_grid,
-                                                                positive=True))
+    return MoveReference(distance_m, v_max, a_max, t_start, time_grid)   # checks them
 
 
 @dataclass(frozen=True)

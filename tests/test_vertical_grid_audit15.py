@@ -44,3 +44,24 @@ def test_on_the_grid_or_without_a_grid_the_moves_stand():
     assert free.duration == pytest.approx(0.0002 + v / a + 1 / v)   # trapezoid, no grid
     z = free.evaluate(np.array([0.0002 + 1e-9, free.duration]))[0]
     assert z[-1] == pytest.approx(0.05) and abs(z[0]) < 1e-12 and math.isfinite(z[0])
+
+
+def test_a_move_reference_built_directly_is_checked_as_the_factory_checks_it():
+    """Audit 15's left-open: MoveReference(time_grid=0.0) divided by zero in the profile;
+    built directly it took a NaN distance or a negative limit too."""
+    for kw, match in ((dict(time_grid=0.0), "time_grid"), (dict(time_grid=-1e-3), "time_grid"),
+                      (dict(distance_m=math.nan), "distance_m"),
+                      (dict(distance_m=0.9), "beyond the 0.88 m stroke"),
+                      (dict(v_max=0.0), "v_max"), (dict(a_max=-1.0), "a_max"),
+                      (dict(t_start=-1e-3), "t_start")):
+        args = {**dict(distance_m=0.1, v_max=0.09, a_max=0.45), **kw}
+        with pytest.raises(ValueError, match=match):
+            MoveReference(**args)
+        with pytest.raises(ValueError, match=match):
+            move_reference(args.pop("distance_m"), args.pop("v_max"), args.pop("a_max"),
+                           **args)
+    m = MoveReference(0.1, 0.09, 0.45, t_start=0.002)
+    f = move_reference(0.1, 0.09, 0.45, t_start=0.002)
+    assert m == f and type(m.t_start) is float
+    z, zd, _ = m.evaluate(m.duration)
+    assert z == pytest.approx(0.1) and zd == pytest.approx(0.0, abs=1e-12)
