@@ -812,6 +812,9 @@ def _motion(table: Mapping, where: str) -> Any:
         try:
             return MoveSequence(objs, dwell=rest.get("dwell", 0.0))
         except (ValueError, TypeError) as err:
+            if "would start at t =" in str(err):    # off the grid: the dwell's to change
+                raise FieldError(f"{where}.dwell", rest.get("dwell", 0.0),
+                                 " ".join(str(err).split()), fmt="{rule}") from None
             raise _culprit(rest, where + ".", err) from None
     raise FieldError(f"{where}.type", kind, "must be 'PointToPoint' or 'MoveSequence' (other "
                      "motions are not data)")

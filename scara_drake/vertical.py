@@ -224,13 +224,14 @@ class MoveReference:
         return _out(d * s, d * sd, d * sdd, scalar)
 
 
-def _check_on_grid(owner: str, name: str, value: float, grid: float | None) -> None:
-    """A start or dwell [s] off the moves' time grid: ValueError naming it."""
+def _check_on_grid(owner: str, name: str, value: float, grid: float | None,
+                   way_out: str = "start on the grid or pass time_grid=None") -> None:
+    """A start or dwell [s] off the moves' time grid: ValueError naming it and ``way_out``
+    (sequence_reference has no time_grid to pass)."""
     if grid is not None and grid > 0 and not _on_the_grid(value, grid):
         raise ValueError(f"{owner}: {name} = {value!r} s is not a multiple of time_grid = "
                          f"{grid!r} s: the move's switch times would leave the servo grid "
-                         "(the sampled feed-forward is exact only on it); start on the grid "
-                         "or pass time_grid=None")
+                         f"(the sampled feed-forward is exact only on it); {way_out}")
 
 
 def move_reference(distance_m: float, v_max: float, a_max: float, *, t_start: float = 0.0,
@@ -275,7 +276,8 @@ def sequence_reference(moves: Sequence[tuple[float, float, float]], *, dwell_s: 
     t = _number("t_start", t_start, nonnegative=True)
     dwell = _number("dwell_s", dwell_s, nonnegative=True)
     for name, value in (("t_start", t), ("dwell_s", dwell)):
-        _check_on_grid("sequence_reference", name, value, SERVO_PERIOD)
+        _check_on_grid("sequence_reference", name, value, SERVO_PERIOD,
+                       f"make {name} a multiple of 1 ms")
     out = []
     for k, mv in enumerate(moves):
         try:

@@ -535,7 +535,8 @@ class MoveSequence:
                     f"MoveSequence: moves[{k}] has time_grid = {m.time_grid!r} s but would "
                     f"start at t = {t_next!r} s (moves[{k - 1}] ends at {prev.t_end!r} s, "
                     f"dwell = {self._dwell!r} s), not a multiple of it: its switch times "
-                    "would leave the grid")
+                    "would leave the grid; make dwell (and so each move's end) a multiple "
+                    "of the grid, or pass time_grid=None")
             retimed.append(dataclasses.replace(m, q_start=prev.q_end, t_start=t_next))
         self._moves = tuple(retimed)
 
