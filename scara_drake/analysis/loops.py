@@ -29,7 +29,7 @@ from ..arm import Arm
 from ..configurations import CONFIGURATIONS as _CONFIGURATIONS
 from ..diagrams import fused_outer_loop
 from ..gains import DECENTRALIZED_GAINS, REPORT_GAINS, TABLE_I_CROSSOVER_HZ, OuterLoopGains
-from ..loop_config import HardwareConfig
+from ..loop_config import OUTER_LOOPS, HardwareConfig, resolve_gains
 from ..lti.hold import sampled_plant
 from ..lti.linearize import linearize_continuous
 from ..lti.minimal import DEFAULT_RTOL
@@ -285,6 +285,8 @@ def outer_loop_controller(outer_loop: str, gains, period: float) -> LinearModel:
     shaping is done without it, as in the report (its states would be uncontrollable from
     q and sit at z = 1).
     """
+    if gains is None and outer_loop in OUTER_LOOPS:    # the defaults as they are now,
+        gains = resolve_gains(outer_loop, None)       # not as cached under None
     if isinstance(gains, OuterLoopGains) and np.any(np.array(gains.ki) > 0):
         gains = gains.replace(ki=(0.0, 0.0, 0.0))
     try:                 # one build per gains: tune asks for it at every configuration
