@@ -542,3 +542,33 @@ def test_secant_dominated_targets_are_those_whose_effects_part_exceeds_s():
                                 "table_6_4.m8.wrist.settling.")
     assert "(prior weight 300)" in s.notes[0] and "3 % steps" in s.notes[0]
 
+
+
+def test_held_effects_go_through_the_file_and_into_predict(tmp_path):
+    """An effect held (not fitted) keeps its value in the posterior, in the file and in
+    predict's runs (review 27's fix, here on prediction.py's mutation list)."""
+    ev = Recording()
+    v = {**_values(X_TRUE), "coulomb_wrist": 0.05, "viscous_elbow": 0.02}
+    post = pr.posterior_covariance(v, effects=EFF, targets=TARGETS, evaluator=ev,
+                                   progress=False)
+    assert post.fixed == {"coulomb_wrist": 0.05, "viscous_elbow": 0.02}
+    ev2 = Recording()
+    pred, J = pr.predict(HELD, posterior=post, evaluator=ev2, progress=False)
+    assert [(c["coulomb_wrist"], c["viscous_elbow"]) for c in ev2.calls] == [(0.05, 0.02)] * 4
+    path = tmp_path / "p.toml"
+    pr.write_prediction(path, post, pred, J, {})
+    text = path.read_text(encoding="utf-8")
+    assert 'fixed_effects = ["coulomb_wrist", "viscous_elbow"]' in text
+    assert "fixed_values = [0.05, 0.02]" in text
+    back = pr.posterior_of(path)
+    assert back.fixed == post.fixed and all(type(x) is float for x in back.fixed.values())
+    ev3 = Recording()
+    pr.predict(HELD, posterior=back, evaluator=ev3, progress=False)
+    assert ev3.calls == ev2.calls
+    # without held effects the file has no such keys, and reads back as none
+    bare = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
+                                   progress=False)
+    assert bare.fixed == {}
+    pr.write_prediction(tmp_path / "q.toml", bare, pred, J, {})
+    assert "fixed_" not in (tmp_path / "q.toml").read_text(encoding="utf-8")
+    assert pr.posterior_of(tmp_path / "q.toml").fixed == {}
