@@ -65,3 +65,23 @@ def test_a_move_reference_built_directly_is_checked_as_the_factory_checks_it():
     assert m == f and type(m.t_start) is float
     z, zd, _ = m.evaluate(m.duration)
     assert z == pytest.approx(0.1) and zd == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_grid_refusals_read_in_full_and_the_fields_are_floats():
+    with pytest.raises(ValueError) as e:
+        MoveReference(0.1, 0.09, 0.45, t_start=0.0005)
+    assert str(e.value) == (
+        "MoveReference: t_start = 0.0005 s is not a multiple of time_grid = 0.001 s: the "
+        "move's switch times would leave the servo grid (the sampled feed-forward is exact "
+        "only on it); start on the grid or pass time_grid=None")
+    with pytest.raises(ValueError) as e:
+        sequence_reference([(0.1, 0.09, 0.45)], dwell_s=0.3002)
+    assert str(e.value).startswith("sequence_reference: dwell_s = 0.3002 s is not a multiple")
+    assert str(e.value).endswith("; make dwell_s a multiple of 1 ms")
+    m = MoveReference(np.float32(0.25), 1, 2, t_start=0, time_grid=np.float64(0.001))
+    assert [type(x) for x in (m.distance_m, m.v_max, m.a_max, m.t_start, m.time_grid)] \
+        == [float] * 5
+    assert m.distance_m == float(np.float32(0.25))
+    z = MoveReference(0.0, 0.09, 0.45)                  # no motion: no profile to plan
+    assert z.duration == 0.0 and z.commanded_velocity_zero_time().size == 0
+    assert [float(x) for x in z.evaluate(0.3)] == [0.0, 0.0, 0.0]
