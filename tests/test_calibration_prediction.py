@@ -63,6 +63,21 @@ def evaluator(targets, values):
     return out
 
 
+def _posterior() -> pr.Posterior:
+    """The synthetic fit's posterior at X_TRUE (no prior)."""
+    return pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
+                                   progress=False)
+
+
+def _overriding(values: dict[int, float]):
+    """The synthetic evaluator with held-out target HELD[k]'s value replaced by values[k]."""
+    def ev(targets, vals):
+        out = evaluator(targets, vals)
+        out.update({HELD[k].name: v for k, v in values.items()})
+        return out
+    return ev
+
+
 def test_the_posterior_at_the_fit_gives_the_fit_s_standard_errors_and_the_closed_form():
     """Without a prior: cov = s^2 (A^T A)^-1, s^2 = |r|^2 / (m - n), as fit() reports."""
     res = fit(TARGETS, effects=EFF, evaluator=evaluator, progress=False)
@@ -100,8 +115,7 @@ def test_with_a_prior_the_posterior_is_the_ridge_covariance_and_the_fit_s():
 
 
 def test_a_prediction_is_the_delta_method_on_the_log_with_the_residual_scale():
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
     pred, J = pr.predict(HELD, posterior=post, evaluator=evaluator, progress=False)
     np.testing.assert_allclose(J, B, rtol=1e-6, atol=1e-9)
     C = post.covariance
@@ -129,8 +143,7 @@ def test_a_prediction_is_the_delta_method_on_the_log_with_the_residual_scale():
 
 
 def test_inside_is_the_report_within_z_sigma_and_the_counts_follow():
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
     pred, _ = pr.predict(HELD, posterior=post, evaluator=evaluator, progress=False)
     for level, z in ((0.68, 0.994457883209753), (0.95, 1.959963984540054)):
         want = {t.name: abs(B[k] @ X_TRUE - B_OFFSET[k]) <= z * pred.sigma[t.name]
@@ -150,14 +163,9 @@ def test_inside_is_the_report_within_z_sigma_and_the_counts_follow():
 
 
 def test_a_run_that_never_settled_has_no_interval_and_is_not_inside():
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
 
-    def never(targets, values):
-        out = evaluator(targets, values)
-        out[HELD[1].name] = math.inf
-        return out
-
+    never = _overriding({1: math.inf})
     pred, _ = pr.predict(HELD, posterior=post, evaluator=never, progress=False)
     assert pred.interval(HELD[1].name) is None
     assert pred.inside(0.95)[HELD[1].name] is False
@@ -167,15 +175,9 @@ def test_a_run_that_never_settled_has_no_interval_and_is_not_inside():
 def test_a_settling_time_of_0_has_an_interval_a_count_of_0_none():
     """Settled at the stop (0 s) is a value: its log lives on 0 + 50 ms; a count or a
     frequency of 0 (no crossover) is no value, as :func:`.targets.residual` treats them."""
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
 
-    def zero(targets, values):
-        out = evaluator(targets, values)
-        out[HELD[0].name] = 0.0
-        out[HELD[1].name] = 0.0
-        return out
-
+    zero = _overriding({0: 0.0, 1: 0.0})
     pred, _ = pr.predict(HELD, posterior=post, evaluator=zero, progress=False)
     assert pred.interval(HELD[0].name) is None
     assert pred.residual[HELD[0].name] == 3.0
@@ -248,14 +250,9 @@ def test_refusals_name_what_is_wrong():
 
 
 def test_a_written_prediction_reads_back_the_same(tmp_path):
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
 
-    def never(targets, values):
-        out = evaluator(targets, values)
-        out[HELD[1].name] = math.inf
-        return out
-
+    never = _overriding({1: math.inf})
     pred, J = pr.predict(HELD, posterior=post, evaluator=never, progress=False)
     path = tmp_path / "p.toml"
     pr.write_prediction(path, post, pred, J, {"note": 'a "quoted" text'})
@@ -410,8 +407,7 @@ def test_empty_effects_or_targets_and_a_bad_prior_centre_are_named():
     with pytest.raises(ValueError, match="prior centre of 'plant_blend' = 7"):
         pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
                                 prior_weight=1.0, prior={"plant_blend": 7.0})
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
     with pytest.raises(ValueError, match="^predict needs at least one target$"):
         pr.predict([], posterior=post, evaluator=evaluator)
 
@@ -435,15 +431,9 @@ def test_the_real_evaluator_on_table_6_2_gives_the_identity_jacobian():
 def test_the_table_s_interval_columns_and_a_small_positive_count():
     """A count of 0.5 is a value (its interval exists); the table's 95 % columns are the
     interval's ends, None where there is none."""
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
 
-    def small(targets, values):
-        out = evaluator(targets, values)
-        out[HELD[0].name] = 0.5
-        out[HELD[2].name] = math.nan
-        return out
-
+    small = _overriding({0: 0.5, 2: math.nan})
     pred, _ = pr.predict(HELD, posterior=post, evaluator=small, progress=False)
     lo, hi = pred.interval(HELD[0].name, 0.95)
     assert 0 < lo < 0.5 < hi
@@ -455,8 +445,7 @@ def test_the_table_s_interval_columns_and_a_small_positive_count():
 
 
 def test_a_file_whose_target_differs_from_the_library_s_is_refused(tmp_path):
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
     real = calibration.VALIDATION_TARGETS[0]
     moved = Target(real.name, real.report * 2, real.unit, real.experiment, real.key)
 
@@ -473,8 +462,7 @@ def test_a_file_whose_target_differs_from_the_library_s_is_refused(tmp_path):
 
 
 def test_non_finite_numbers_survive_the_file(tmp_path):
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
     C = post.covariance.copy()
     C[0, 1] = -math.inf
     C[1, 0] = math.inf
@@ -482,12 +470,7 @@ def test_non_finite_numbers_survive_the_file(tmp_path):
                        post.effective_parameters, post.cost, post.n_targets,
                        post.prior_weight, post.diff_step)
 
-    def ev(targets, values):
-        out = evaluator(targets, values)
-        out[HELD[0].name] = math.nan
-        out[HELD[1].name] = math.inf
-        return out
-
+    ev = _overriding({0: math.nan, 1: math.inf})
     pred, J = pr.predict(HELD, posterior=post, evaluator=ev, progress=False)
     pr.write_prediction(tmp_path / "p.toml", odd, pred, J, {"who": "Süß"})
     back = pr.posterior_of(tmp_path / "p.toml")
@@ -515,8 +498,7 @@ def test_secant_dominated_targets_are_those_whose_effects_part_exceeds_s():
                                             "table_6_4.m8.wrist.settling")
     # a synthetic held-out target with B's Jacobian row (sigma_effects 0.044 > s 0.020):
     # dominated; with a hundredth of it not
-    post = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    post = _posterior()
 
     def scaled(k):
         def ev(targets, values):
@@ -566,8 +548,7 @@ def test_held_effects_go_through_the_file_and_into_predict(tmp_path):
     pr.predict(HELD, posterior=back, evaluator=ev3, progress=False)
     assert ev3.calls == ev2.calls
     # without held effects the file has no such keys, and reads back as none
-    bare = pr.posterior_covariance(_values(X_TRUE), targets=TARGETS, evaluator=evaluator,
-                                   progress=False)
+    bare = _posterior()
     assert bare.fixed == {}
     pr.write_prediction(tmp_path / "q.toml", bare, pred, J, {})
     assert "fixed_" not in (tmp_path / "q.toml").read_text(encoding="utf-8")

@@ -355,7 +355,8 @@ def twin_prediction() -> Study:
              f"the fit's {100 * post.diff_step:g} % steps, "
              f"s = {p.residual_scale:.3f} the fitted targets' residual scale (a factor "
              f"{math.exp(p.residual_scale):.2f} per standard deviation, "
-             f"{math.exp(1.959963984540054 * p.residual_scale):.1f} at 95 %): the effects' "
+             f"{math.exp(calibration.prediction.LEVELS[0.95] * p.residual_scale):.1f} at "
+             f"95 %): the effects' "
              f"part is small beside it on most targets.",
              f"Inside 68 %: {p.count_inside(0.68)} of {n} (expected about "
              f"{0.68 * n:.0f} if the error model holds); inside 95 %: "
