@@ -349,7 +349,7 @@ def build_closed_loop(config: LoopConfig | None = None, /, *, meshcat: Any = Non
 def _resolve(config: LoopConfig, meshcat: Any) -> _Loop:
     """What the config leaves open, checked before anything is built: the motion (from
     rest, inside the joint range), the parameters and the gains."""
-    motion = resolve_motion(config.motion)
+    motion = resolve_motion(config.motion, time_grid=config.period)   # its grid: checked
     plant_params = ScaraParameters.nominal() if config.plant_params is None \
         else config.plant_params
     model_params = plant_params if config.model_params is None else config.model_params

@@ -54,7 +54,7 @@ from .systems.friction import JointFriction
 from .systems.inner_loops import INNER_LOOPS
 from .systems.stiffness import JointStiffness
 from .systems.vertical import TABLE_N1_GAINS, VerticalPdGains
-from .trajectory import MoveSequence, PointToPoint, resolve_motion
+from .trajectory import MoveSequence, PointToPoint, check_servo_grid, resolve_motion
 
 __all__ = ["OUTER_LOOPS", "ActuatorConfig", "ClosedLoopOptions", "ConfigField", "FieldError",
            "HardwareConfig", "InnerLoopConfig", "LoopConfig", "VerticalConfig",
@@ -256,8 +256,9 @@ class LoopConfig:
         "observer_corrector", "the outer loop: " + ", ".join(OUTER_LOOPS) + " (App. J: no "
         "decoupler), or your wiring function f(builder, *, gains, period, q_meas, q_ref, "
         "qd_ref, qdd_ref) -> OuterLoopPorts")
-    motion: Any = _doc(7, "a report motion number 1-8 (Fig. 6.6) or a trajectory "
-                       "(PointToPoint, MoveSequence, CartesianMove, ...)")
+    motion: Any = _doc(7, "a report motion number 1-8 (Fig. 6.6; switching on the servo "
+                       "grid) or a trajectory (PointToPoint, MoveSequence, CartesianMove, "
+                       "...; a time_grid must be a multiple of the servo period)")
     gains: OuterLoopGains | DecentralizedGains | None = _doc(
         None, "the outer loop's gains (None: Tables I.1-I.3, Table J.1 for decentralized)")
     fused: bool = _doc(False, "compile the outer loop into one LinearSystem (faster; the "
@@ -324,6 +325,10 @@ class LoopConfig:
         for name, cls in _PARTS.items():
             if not isinstance(getattr(self, name), cls):
                 raise FieldError(name, getattr(self, name), f"must be a {cls.__name__}")
+        try:   # a grid move's switches on the servo samples (a motion number: on its grid)
+            check_servo_grid(self.motion, self.period)
+        except ValueError as err:
+            raise FieldError("motion", self.motion, str(err), fmt="{rule}") from None
         for name in ("joint_friction", "decoupler_friction"):
             f = getattr(self, name)
             if f is not None and not isinstance(f, JointFriction):
@@ -733,7 +738,7 @@ def _object(cls: type, name: str, value: Any, data: Mapping, prefix: str) -> Any
     if not isinstance(value, Mapping) or (cls is InnerLoopConfig and name == "options"):
         return value
     if name == "motion":
-        return _motion(value, where)
+        return _motion(value, where, file_servo_period(data))
     if name == "gains" and cls is LoopConfig:
         target = DecentralizedGains if data.get("outer_loop") == "decentralized" \
             else OuterLoopGains
@@ -761,9 +766,13 @@ def _plain(cls: type, table: Mapping, where: str) -> Any:
 
 def _culprit(table: Mapping, prefix: str, err: Exception) -> FieldError:
     """The FieldError for ``err``, raised by a dataclass built from ``table``: named by the
-    longest key of the table the message mentions, else by the key whose value it quotes,
-    else by the table itself."""
+    key the message opens with ("Owner: key = value ..."), else by the longest key of the
+    table the message mentions, else by the key whose value it quotes, else by the table
+    itself."""
     msg = " ".join(str(err).split())
+    head = re.match(r"[\w.]+: (\w+) = ", msg)    # an off-grid t_start names time_grid too
+    if head and head.group(1) in table:
+        return FieldError(prefix + head.group(1), table[head.group(1)], msg, fmt="{rule}")
     for key in sorted(table, key=lambda k: -len(str(k))):
         if re.search(rf"(?<![A-Za-z0-9_]){re.escape(str(key))}(?![A-Za-z0-9_])", msg):
             return FieldError(prefix + str(key), table[key], msg, fmt="{rule}")
@@ -798,17 +807,36 @@ def _bad_mode(where: str, joint: str, k: int, m: Any) -> None:
                      "participation)")
 
 
-def _motion(table: Mapping, where: str) -> Any:
+def file_servo_period(data: Mapping[str, Any]) -> float:
+    """The servo period [s] of a LoopConfig table's ``hardware.sample_rate_hz``; the 1 ms
+    default for a rate that is absent or no positive number (its own field names that)."""
+    hw = data.get("hardware")
+    rate = hw.get("sample_rate_hz") if isinstance(hw, Mapping) else None
+    if isinstance(rate, int | float) and not isinstance(rate, bool) and 0 < rate < math.inf:
+        return 1.0 / rate
+    return 1.0 / SERVO_RATE_HZ
+
+
+def _motion(table: Mapping, where: str, period: float) -> Any:
+    """A file's motion table as the object, each grid move's ``time_grid`` checked against
+    the file's servo ``period`` (named as ``motion.time_grid`` or ``motion.moves[k].
+    time_grid``, not as the whole motion)."""
     kind = table.get("type")
     rest = {k: v for k, v in table.items() if k != "type"}
     if kind == "PointToPoint":
-        return _plain(PointToPoint, rest, where)
+        move = _plain(PointToPoint, rest, where)
+        try:
+            check_servo_grid(move, period)
+        except ValueError as err:
+            raise FieldError(f"{where}.time_grid", move.time_grid, str(err),
+                             fmt="{rule}") from None
+        return move
     if kind == "MoveSequence":
         _no_unknown_key(rest, ("moves", "dwell"), where + ".")
         moves = rest.get("moves", [])
         if not isinstance(moves, list | tuple) or not all(isinstance(m, Mapping) for m in moves):
             raise FieldError(f"{where}.moves", moves, "must be a list of PointToPoint tables")
-        objs = [_motion(m, f"{where}.moves[{k}]") for k, m in enumerate(moves)]
+        objs = [_motion(m, f"{where}.moves[{k}]", period) for k, m in enumerate(moves)]
         try:
             return MoveSequence(objs, dwell=rest.get("dwell", 0.0))
         except (ValueError, TypeError) as err:

@@ -62,7 +62,7 @@ from .systems.vertical import (
     make_reference_source,
     make_vertical_pd,
 )
-from .trajectory import SERVO_PERIOD, _make_profile
+from .trajectory import SERVO_PERIOD, _make_profile, check_servo_grid
 from .trajectory.profiles import _on_the_grid
 
 __all__ = [
@@ -227,7 +227,7 @@ class MoveReference:
 def _check_on_grid(owner: str, name: str, value: float, grid: float | None,
                    way_out: str = "start on the grid or pass time_grid=None") -> None:
     """A start or dwell [s] off the moves' time grid: ValueError naming it and ``way_out``
-    (sequence_reference has no time_grid to pass)."""
+    (the fix the caller's own arguments allow)."""
     if grid is not None and grid > 0 and not _on_the_grid(value, grid):
         raise ValueError(f"{owner}: {name} = {value!r} s is not a multiple of time_grid = "
                          f"{grid!r} s: the move's switch times would leave the servo grid "
@@ -269,15 +269,18 @@ class SequenceReference:
 
 
 def sequence_reference(moves: Sequence[tuple[float, float, float]], *, dwell_s: float = 0.5,
-                       t_start: float = 0.0) -> SequenceReference:
+                       t_start: float = 0.0,
+                       time_grid: float | None = SERVO_PERIOD) -> SequenceReference:
     """Moves ``(distance_m, v_max, a_max)`` one after the other, ``dwell_s`` apart, each on
-    the 1 ms servo grid (:func:`move_reference`): ``t_start`` and ``dwell_s`` off it are a
+    the ``time_grid`` (the 1 ms servo grid, :func:`move_reference`; a loop at another rate
+    takes its period, ``None`` the exact profiles): ``t_start`` and ``dwell_s`` off it are a
     ValueError naming them."""
     t = _number("t_start", t_start, nonnegative=True)
     dwell = _number("dwell_s", dwell_s, nonnegative=True)
+    grid = None if time_grid is None else _number("time_grid", time_grid, positive=True)
     for name, value in (("t_start", t), ("dwell_s", dwell)):
-        _check_on_grid("sequence_reference", name, value, SERVO_PERIOD,
-                       f"make {name} a multiple of 1 ms")
+        _check_on_grid("sequence_reference", name, value, grid,
+                       f"make {name} a multiple of {grid!r} s or pass time_grid=None")
     out = []
     for k, mv in enumerate(moves):
         try:
@@ -285,7 +288,7 @@ def sequence_reference(moves: Sequence[tuple[float, float, float]], *, dwell_s: 
         except (TypeError, ValueError):
             raise ValueError(f"moves[{k}] must be (distance_m, v_max, a_max), got {mv!r}") \
                 from None
-        m = move_reference(d, v, a, t_start=t)
+        m = move_reference(d, v, a, t_start=t, time_grid=grid)
         out.append(m)
         t = m.duration + dwell
     if not out:
@@ -488,6 +491,7 @@ def build_vertical_loop(controller: str, reference: Any, *, lam: float = 10.0,
     if not 0.0 <= z0 <= params.z_stroke:
         raise ValueError(f"start_m must lie in the 0..{params.z_stroke:g} m stroke, got {z0!r}")
     _check_reference(reference, z0, params.z_stroke)
+    check_servo_grid(reference, T, owner="reference")
 
     b = DiagramBuilder()
     plant, ix, mass, f_gravity = _add_stage(b, params)

@@ -187,8 +187,8 @@ def test_simulate_model_error_payload_and_hardware_options_match_the_library():
     assert g["wd_hz"] == [12.0, 5.0, 13.0] and g["observer_hz"] == [12.5, 7.0, 13.0]
     from scara_drake.gains import REPORT_GAINS
 
-    lib = _library_metrics(
-        outer_loop="observer_corrector", motion=m, duration=0.25,
+    lib = _library_metrics(     # the number: on the 4 kHz loop's 0.25 ms grid, as the CLI's
+        outer_loop="observer_corrector", motion=1, duration=0.25,
         plant_params=nominal.with_payload(0.2, nominal.R3),
         model_params=worst_case_model(m.q_start, 0.07, params=nominal),
         gains=REPORT_GAINS["observer_corrector"].replace(wd_hz=(12.0, 5.0, 13.0)),

@@ -1,8 +1,9 @@
 """Review 28: the off-grid refusals of audits 14 and 15 name the value *and a way out that
-exists*. sequence_reference has no time_grid argument, yet its refusal told the user to
-"pass time_grid=None" (a TypeError); MoveSequence's refusal gave no way out at all, and a
-LoopConfig file's MoveSequence with an off-grid dwell was reported as ``motion.moves``
-(the whole list of moves quoted) instead of ``motion.dwell``."""
+exists*. sequence_reference had no time_grid argument, yet its refusal told the user to
+"pass time_grid=None" (a TypeError; since session 25 it has one, and the message names
+it); MoveSequence's refusal gave no way out at all, and a LoopConfig file's MoveSequence
+with an off-grid dwell was reported as ``motion.moves`` (the whole list of moves quoted)
+instead of ``motion.dwell``."""
 
 from __future__ import annotations
 
@@ -21,10 +22,12 @@ def test_sequence_reference_names_a_way_out_it_takes(kw):
     with pytest.raises(ValueError) as err:
         sequence_reference([MOVE, (-0.05, 0.09, 0.45)], **kw)
     msg = str(err.value)
-    assert "time_grid=None" not in msg          # sequence_reference has no time_grid
-    assert "multiple of 1 ms" in msg or "a multiple of time_grid" in msg
+    assert "a multiple of 0.001 s or pass time_grid=None" in msg
     name = next(iter(kw))
     assert f"{name} = {kw[name]!r} s" in msg
+    # the way out named is one the function takes (session 25 gave it a time_grid)
+    seq = sequence_reference([MOVE, (-0.05, 0.09, 0.45)], **kw, time_grid=None)
+    assert seq.moves[0].time_grid is None and seq.moves[1].time_grid is None
 
 
 def test_move_sequence_off_the_grid_names_the_way_out():

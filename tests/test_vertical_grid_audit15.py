@@ -77,7 +77,7 @@ def test_the_grid_refusals_read_in_full_and_the_fields_are_floats():
     with pytest.raises(ValueError) as e:
         sequence_reference([(0.1, 0.09, 0.45)], dwell_s=0.3002)
     assert str(e.value).startswith("sequence_reference: dwell_s = 0.3002 s is not a multiple")
-    assert str(e.value).endswith("; make dwell_s a multiple of 1 ms")
+    assert str(e.value).endswith("; make dwell_s a multiple of 0.001 s or pass time_grid=None")
     m = MoveReference(np.float32(0.25), 1, 2, t_start=0, time_grid=np.float64(0.001))
     assert [type(x) for x in (m.distance_m, m.v_max, m.a_max, m.t_start, m.time_grid)] \
         == [float] * 5

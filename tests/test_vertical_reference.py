@@ -112,6 +112,9 @@ def reference_run(controller, ref, duration, *, m, lam=10.0, gamma=(30.0, 0.0, 0
 
 SEQ = sequence_reference([(0.02, 0.18, 1.8), (-0.03, 0.09, 0.45), (0.015, 0.1, 1.0)],
                          dwell_s=0.2)
+# the same moves on a 500 Hz loop's 2 ms grid (a 1 ms grid is refused there)
+SEQ_2MS = sequence_reference([(0.02, 0.18, 1.8), (-0.03, 0.09, 0.45), (0.015, 0.1, 1.0)],
+                             dwell_s=0.2, time_grid=2e-3)
 
 # (controller, reference, duration, library keywords, reference keywords,
 #  bound on |z_lib - z_ref| [m]): the bounds are 2.3-1000x the differences measured
@@ -130,7 +133,7 @@ CASES = [
           model_friction=FrictionModel(95.0, 1100.0), sample_rate_hz=2000.0, delay_s=1e-4),
      dict(lam=25.0, gamma=(80.0, 0.0, 0.0), m0=22.0, m=M_STAGE, plant=(0.0, 0.0),
           model=(95.0, 1100.0), T=5e-4, tc=1e-4), 1e-10),
-    ("mrac", SEQ, 1.2, dict(lam=40.0, gamma=10.0, sample_rate_hz=500.0, delay_s=0.0),
+    ("mrac", SEQ_2MS, 1.2, dict(lam=40.0, gamma=10.0, sample_rate_hz=500.0, delay_s=0.0),
      dict(lam=40.0, gamma=(10.0, 0.0, 0.0), m=M_STAGE, T=2e-3, tc=0.0), 2e-8),
     ("pd", SEQ, 1.2, dict(initial_mass_kg=19.0, payload_kg=0.4,
                           plant_friction=FrictionModel(95.0, 1100.0)),

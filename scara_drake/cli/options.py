@@ -33,10 +33,10 @@ from typing import Any
 from ..config import is_loop_config
 from ..constants import COMPUTATION_DELAY_S
 from ..datafile import ConfigError, read_data_file
-from ..loop_config import OUTER_LOOPS, LoopConfig, config_fields
+from ..loop_config import OUTER_LOOPS, LoopConfig, config_fields, file_servo_period
 from ..parameters import ScaraParameters
 from ..systems.inner_loops import INNER_LOOPS
-from ..trajectory import SERVO_PERIOD, PointToPoint, motion, resolve_motion
+from ..trajectory import PointToPoint, motion, resolve_motion
 from .shared import (
     CliError,
     _fraction,
@@ -235,7 +235,9 @@ def _put(data: dict[str, Any], dotted: str, value: Any) -> None:
 
 def _motion(args: argparse.Namespace, data: Mapping[str, Any]) -> tuple[Any, int | None]:
     """(the motion field's value, its report number or None) from --motion / --move /
-    --v-max / --a-max over the file's ``motion``; a flag beats a configured value."""
+    --v-max / --a-max over the file's ``motion``; a flag beats a configured value; a move
+    switches on the configured servo period's grid (``hardware.sample_rate_hz``, flag or
+    file)."""
     cli = getattr(args, "_cli_dests", set())
     number, move = args.motion, args.move
     if number is not None and move is not None:
@@ -259,7 +261,7 @@ def _motion(args: argparse.Namespace, data: Mapping[str, Any]) -> tuple[Any, int
     if move is not None:
         with _option("--move", _LIMIT_OPTIONS):
             return PointToPoint(_rad(move[0]), _rad(move[1]), limits["v_max"],
-                                limits["a_max"], time_grid=SERVO_PERIOD), None
+                                limits["a_max"], time_grid=file_servo_period(data)), None
     if number is None:
         number = data.get("motion", LoopConfig.motion)
         if v is None and a is None:
@@ -270,7 +272,7 @@ def _motion(args: argparse.Namespace, data: Mapping[str, Any]) -> tuple[Any, int
     if v is None and a is None:
         return number, number
     with _option("--motion", _LIMIT_OPTIONS):
-        return motion(number, **limits), number
+        return motion(number, **limits, time_grid=file_servo_period(data)), number
 
 
 #: The trajectory limits' keywords and their options (an error naming one blames it).

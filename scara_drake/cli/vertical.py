@@ -127,12 +127,13 @@ def _add_vertical_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-def _vertical_reference(args: argparse.Namespace):
-    """(the reference, its settings): ``--move`` or the second-order ``--step``."""
+def _vertical_reference(args: argparse.Namespace, rate: float):
+    """(the reference, its settings): ``--move`` (switching on the grid of the servo
+    ``rate`` [Hz]) or the second-order ``--step``."""
     if args.move is not None:
         with _option("--move", {"distance_m": "--move", "v_max": "--v-max",
                                 "a_max": "--a-max"}):
-            ref = move_reference(args.move, args.v_max, args.a_max)
+            ref = move_reference(args.move, args.v_max, args.a_max, time_grid=1.0 / rate)
         ref_desc = {"kind": "move", "distance_m": args.move, "v_max_m_s": args.v_max,
                     "a_max_m_s2": args.a_max}
     else:
@@ -166,7 +167,7 @@ def _cmd_vertical(args: argparse.Namespace) -> int:
 
     rate = args.sample_rate_hz
     delay = _delay_s(args, rate)
-    ref, ref_desc = _vertical_reference(args)
+    ref, ref_desc = _vertical_reference(args, rate)
     if len(args.gamma) not in (1, 3):
         raise CliError(f"--gamma: expected one value or three (mass,fc,fv), got "
                        f"{len(args.gamma)}")

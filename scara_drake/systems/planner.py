@@ -41,7 +41,7 @@ def _source(motion: Any, sample_period: float, who: str, name: str) -> Trajector
             f"{who}: sample_period must be finite and > 0, got {sample_period!r}"
         )
     if isinstance(motion, int | np.integer) and not isinstance(motion, bool):
-        motion = _trajectory.resolve_motion(motion)
+        motion = _trajectory.resolve_motion(motion, time_grid=dt)
     if not callable(getattr(motion, "reference_trajectory", None)):
         raise ValueError(
             f"{who}: motion must be a motion number 1-8 or an object with "
@@ -73,10 +73,11 @@ def make_reference_source(motion: Any, *, sample_period: float = _trajectory.SER
         :class:`~scara_drake.trajectory.CartesianMove`): ``order = 2`` with a 3-row exact
         polynomial q, or ``order = 0`` with a 9-row stacked ``[q; qd; qdd]``. An ``int`` 1-8
         selects the report's motion of that number (Fig. 6.6, Table 6.4; 10 rad/s and
-        10 rad/s^2 as in section 6.3) via :func:`scara_drake.trajectory.motion`.
+        10 rad/s^2 as in section 6.3) via :func:`scara_drake.trajectory.motion`, its switch
+        times on the ``sample_period`` grid.
     sample_period : float
-        Servo period [s] at which sampled (Cartesian) references are tabulated (1 ms,
-        section 5.2).
+        Servo period [s] at which sampled (Cartesian) references are tabulated and on
+        whose grid a motion number switches (1 ms, section 5.2).
 
     Returns
     -------

@@ -73,7 +73,7 @@ from .motions import (
     table_4_1_motion,
     table_j2_motion,
 )
-from .profiles import MoveSequence, PointToPoint
+from .profiles import MoveSequence, PointToPoint, check_servo_grid
 from .profiles import _make_profile as _make_profile
 
 __all__ = [
@@ -85,6 +85,7 @@ __all__ = [
     "CartesianMove",
     "MoveSequence",
     "PointToPoint",
+    "check_servo_grid",
     "motion",
     "motion_end",
     "resolve_motion",

@@ -93,14 +93,15 @@ def motion_end(m: Any) -> float:
     return float(getattr(m, "t_start", 0.0)) + float(m.duration)
 
 
-def resolve_motion(spec: Any) -> Any:
-    """A motion object from a report motion number 1-8 (:func:`motion`) or any object of the
-    planner protocol (``evaluate``, ``reference_trajectory``, ``duration``): the one place
+def resolve_motion(spec: Any, *, time_grid: float | None = SERVO_PERIOD) -> Any:
+    """A motion object from a report motion number 1-8 (:func:`motion`, its switch times on
+    ``time_grid`` [s]: a loop passes its servo period) or any object of the planner protocol
+    (``evaluate``, ``reference_trajectory``, ``duration``, returned as it is): the one place
     where a motion number becomes a motion."""
     if isinstance(spec, bool):
         raise ValueError(f"motion must be a motion number 1-8 or a motion object, got {spec!r}")
     if isinstance(spec, int | np.integer):
-        return motion(int(spec))
+        return motion(int(spec), time_grid=time_grid)
     for attr in ("evaluate", "reference_trajectory", "duration"):
         if not hasattr(spec, attr):
             raise ValueError(f"motion must be a motion number 1-8 or a trajectory object with "

@@ -119,6 +119,36 @@ def _on_the_grid(t: float, grid: float) -> bool:
     return abs(t / grid - round(t / grid)) <= 1e-9
 
 
+def _time_grids(motion: Any) -> list[float]:
+    """The ``time_grid`` of a motion and of its ``moves`` (a sequence's), the Nones left out."""
+    grid = getattr(motion, "time_grid", None)
+    out = [] if grid is None else [float(grid)]
+    for m in getattr(motion, "moves", ()) or ():
+        out += _time_grids(m)
+    return out
+
+
+def check_servo_grid(motion: Any, period: float, *, owner: str = "motion") -> None:
+    """ValueError when a motion's ``time_grid`` (or a sequence's move's) is not a multiple
+    of the servo ``period`` [s] (to 1e-9 of the period).
+
+    A grid move switches acceleration only at ``t_start + k time_grid``; on a loop sampled
+    every ``period`` those instants are sampling instants only when the grid is a multiple
+    of the period (1 ms moves on a 4 kHz loop are; on a 500 Hz loop a switch at an odd
+    millisecond falls between two samples and the sampled feed-forward is late by half a
+    period). The message names the grid, the period and the
+    way out. Motions without a grid (``time_grid=None``, quintics, user objects) pass.
+    """
+    for grid in _time_grids(motion):
+        if not _on_the_grid(grid, period):
+            raise ValueError(
+                f"{owner}: time_grid = {grid!r} s is not a multiple of the servo period "
+                f"{period!r} s ({1.0 / period:g} Hz): the move's switch times would fall "
+                f"between the loop's samples (the sampled feed-forward is exact only on "
+                f"them); build the motion with time_grid={period!r} (the period) or "
+                f"time_grid=None")
+
+
 def _make_profile(v: float, a: float, j: float | None, grid: float | None = None,
                   owner: str = "motion") -> _Profile:
     """Time-optimal rest-to-rest profile over unit distance (closed form).
