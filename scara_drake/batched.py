@@ -83,6 +83,7 @@ from .simulation import LONG_RUN_S, MAX_DURATION_S, advance_times, plant_step_s,
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
 from .systems.planner import make_reference_source
 from .trajectory import motion_end, resolve_motion
+from .validators import is_real_scalar
 
 __all__ = ["BATCHED_OUTER_LOOPS", "UNMODELLED_OPTIONS", "CornerRuns", "simulate_corners",
            "unsupported"]
@@ -524,12 +525,10 @@ def _run(s: _Setup, ahat: np.ndarray, record: bool, report) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------- public API
 def _error_fraction(error: Any) -> float:
-    """App. G's model error level as a float in [0, 1): any real number, numpy scalars too
-    (as :func:`~scara_drake.analysis.worst_case_decoupling` takes them), not a bool or text;
-    else a ValueError naming the value."""
-    real = isinstance(error, int | float | np.integer | np.floating) \
-        and not isinstance(error, bool | np.bool_)
-    e = float(error) if real else math.nan
+    """App. G's model error level as a float in [0, 1): any real scalar, numpy scalars and
+    0-d arrays too (as :func:`~scara_drake.analysis.worst_case_decoupling` takes them), not
+    a bool, text or a sequence; else a ValueError naming the value."""
+    e = float(error) if is_real_scalar(error) else math.nan
     if not (math.isfinite(e) and 0.0 <= e < 1.0):
         raise ValueError(f"error must be a fraction in [0, 1) (0.07 = 7 %), got {error!r}")
     return e

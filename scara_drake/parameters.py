@@ -20,6 +20,8 @@ import numpy as np
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
+from .validators import is_real_scalar
+
 #: The nine inertial parameters in the order of :meth:`ScaraParameters.perturbed`
 #: (the report's App. G varies exactly these; R1 and R2 are known accurately).
 INERTIAL_FIELDS: tuple[str, ...] = ("m1", "I1", "L1", "m2", "I2", "L2", "m3", "I3", "L3")
@@ -162,10 +164,9 @@ class ScaraParameters:
         the error box are +/-1, interior points any value in [-1, 1]. R1, R2, R3 stay exact.
         A perturbation that makes a mass or an inertia non-positive raises ``ValueError``.
         """
-        try:
-            fraction = float(fraction)
-        except (TypeError, ValueError):
-            raise ValueError(f"fraction must be a real number, got {fraction!r}") from None
+        if not is_real_scalar(fraction):      # not "0.07", True or [0.07]
+            raise ValueError(f"fraction must be a real number, got {fraction!r}")
+        fraction = float(fraction)
         if not math.isfinite(fraction) or fraction < 0.0:
             raise ValueError(f"fraction must be finite and non-negative, got {fraction!r}")
         s = np.asarray(signs, dtype=float)

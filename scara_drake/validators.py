@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 import warnings
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -61,6 +62,17 @@ def number_or_nan(value: Any) -> float:
         return float(value)
     except (TypeError, ValueError):
         return math.nan
+
+
+def is_real_scalar(value: Any) -> bool:
+    """Whether ``value`` is one real number: a Python or numpy integer or float, or a 0-d
+    integer / float array (what numpy reductions return); not a bool, text, a sequence or
+    an array of one entry."""
+    if isinstance(value, bool | np.bool_ | str | bytes):
+        return False
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "iuf"
+    return isinstance(value, numbers.Real)
 
 
 def as_float_array(x: Any, name: str) -> np.ndarray:

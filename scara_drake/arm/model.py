@@ -39,6 +39,7 @@ from pydrake.multibody.tree import (
     UnitInertia_,
 )
 
+from ..validators import is_real_scalar
 from .base import BaseParameters, base_parameters
 from .inertial import (
     PHYSICAL_FIELDS,
@@ -164,10 +165,9 @@ def _as_states(name: str, x: Any, n: int) -> np.ndarray:
 
 
 def _as_error(error: Any) -> float:
-    try:
-        e = float(error)
-    except (TypeError, ValueError):
-        raise ValueError(f"error must be a real number, got {error!r}") from None
+    if not is_real_scalar(error):           # not "0.07", True or [0.07]
+        raise ValueError(f"error must be a real number, got {error!r}")
+    e = float(error)
     if not math.isfinite(e) or not 0.0 <= e < 1.0:
         raise ValueError(f"error must be in [0, 1), got {error!r}")
     return e

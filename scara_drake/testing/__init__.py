@@ -49,7 +49,7 @@ from scara_drake.analysis import (
 from scara_drake.analysis.wiring import wiring_name
 from scara_drake.constants import APP_G_ERROR
 from scara_drake.simulation import SETTLING_BAND_RAD, settling_start
-from scara_drake.validators import as_q, renamed_keyword
+from scara_drake.validators import as_q, is_real_scalar, renamed_keyword
 
 __all__ = [
     "DECOUPLING_FREQ_HZ",
@@ -147,7 +147,7 @@ def _number(name: str, value: Any, *, positive: bool = False, allow_none: bool =
             ) -> float | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+    if not is_real_scalar(value):
         raise ValueError(f"{name} must be a number, got {value!r}")
     v = float(value)
     if not math.isfinite(v) or (positive and v <= 0):

@@ -11,7 +11,7 @@ from ...lti.model import MAX_FREQ_HZ as MAX_FREQ_HZ
 from ...lti.model import MAX_FREQS as MAX_FREQS
 from ...lti.model import validate_freqs
 from ...parameters import REVOLUTE_JOINTS, ScaraParameters
-from ...validators import as_q
+from ...validators import as_q, is_real_scalar
 
 
 def _as_q(q: Any, params: ScaraParameters | None = None, name: str = "q") -> np.ndarray:
@@ -30,10 +30,11 @@ def _as_freqs(freqs: Any, name: str) -> np.ndarray:
 
 
 def _as_error(error: Any, name: str = "error") -> float:
-    try:
-        e = float(error)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real fraction (e.g. 0.07), got {error!r}") from None
+    """App. G's error level: a real scalar (numpy scalars and 0-d arrays too; not a bool,
+    text such as "0.07" or a sequence) in [0, 1), else a ValueError naming it."""
+    if not is_real_scalar(error):
+        raise ValueError(f"{name} must be a real fraction (e.g. 0.07), got {error!r}")
+    e = float(error)
     if not math.isfinite(e) or e < 0.0:
         raise ValueError(f"{name} must be finite and non-negative, got {error!r}")
     if e >= 1.0:
