@@ -59,10 +59,14 @@ def bias(q, v, a) -> np.ndarray:
     return np.array([h1, h2, h3])
 
 
-def _rk4(x, tau, a, h, n):
+def _rk4(x, tau, a, h, n, friction=None):
+    """x = [q; v] (and, with a friction that has state, its bristles d, d' = v): ``friction``
+    None or an object whose ``force(v, d)`` is the friction Ff opposing the motion (audit 16,
+    tests/reference_friction.py)."""
     def f(x):
-        return np.concatenate((x[3:], np.linalg.solve(mass(x[:3], a),
-                                                      tau - bias(x[:3], x[3:], a))))
+        ff = 0.0 if friction is None else friction.force(x[3:6], x[6:])
+        acc = np.linalg.solve(mass(x[:3], a), tau - ff - bias(x[:3], x[3:6], a))
+        return np.concatenate((x[3:6], acc, x[3:6][:x.size - 6]))
     for _ in range(n):
         k1 = f(x)
         k2 = f(x + h / 2 * k1)
@@ -179,6 +183,8 @@ class Setup:
     ki: tuple | None = None            # static integrator [1/s^3] (Table 6.1)
     lowpass_on: str = "velocity"       # or "feedback": LP(kp e + kd de + ki x) (ch. 6)
     flex: tuple = ()                   # modes (joint, w [rad/s], zeta, c / J_i [1/(kg m^2)])
+    friction: object = None           # the plant's joint friction (tests/reference_friction.py)
+    compensation: object = None       # qd_ref -> Ff added to the command (the decoupler's)
 
 
 def _observer_gain(f_hz, zeta, T):
@@ -193,7 +199,8 @@ def _observer_gain(f_hz, zeta, T):
 def simulate_reference(s: Setup, n_samples: int, record: dict | None = None):
     """(t, y, e, tau_applied): samples n T, the encoder reading y_n = q(n T - Tc), the error
     q_ref(n T) - y_n, the torque held on [n T, (n + 1) T). ``record``, a dict, receives
-    "q_rigid" and "deflection": the two parts of y_n before the encoder's rounding."""
+    "q_rigid" and "deflection": the two parts of y_n before the encoder's rounding, and
+    "state": the integrated state ([q; v], with bristles [q; v; d]) at the readings."""
     T, tc = s.T, s.tc
     a_true, a_mod = bps(s.plant), bps(s.model)
     kc = np.asarray(s.kc, float)
@@ -206,13 +213,15 @@ def simulate_reference(s: Setup, n_samples: int, record: dict | None = None):
     xi = np.zeros(3)                                    # the integrator's sum
     q0 = np.asarray(s.ref(0.0)[0], float)
     x = np.r_[q0, np.zeros(3)]
+    if s.friction is not None and s.friction.stateful:
+        x = np.r_[x, np.zeros(3)]                       # the bristles, relaxed at the start
     eta = np.zeros((len(s.flex), 2))                    # the modes' [eta, eta'] at rest
 
     def advance(x, eta, tau, h, m):
         """Rigid arm by RK4 (m steps of h), the modes exactly, over m h."""
         for k, (j, wk, zk, gk) in enumerate(s.flex):
             eta[k] = mode_step(eta[k, 0], eta[k, 1], wk, zk, gk * tau[j], h * m)
-        return _rk4(x, tau, a_true, h, m)
+        return _rk4(x, tau, a_true, h, m, s.friction)
 
     def deflection():
         d = np.zeros(3)
@@ -242,6 +251,8 @@ def simulate_reference(s: Setup, n_samples: int, record: dict | None = None):
     y = y_prev
     for n in range(n_samples):
         t = n * T
+        if s.friction is not None and s.friction.stateful:   # the slip projection at nT
+            x[6:] = s.friction.project(x[6:], x[3:6])
         qr, qdr, qddr = (np.asarray(v, float) for v in s.ref(t))
         qd_raw = (y - y_prev) / T
         if s.outer == "pd_lowpass":
@@ -266,6 +277,8 @@ def simulate_reference(s: Setup, n_samples: int, record: dict | None = None):
                 fb = np.array([lp[j](fb[j:j + 1])[0] for j in range(3)])
             u = qddr + fb
             tau_cmd = mass(q_fb, a_mod) @ u + bias(q_fb, qd_fb, a_mod)
+        if s.compensation is not None:
+            tau_cmd = tau_cmd + s.compensation(qdr)
         if s.outer == "observer_corrector":
             for j in range(3):
                 l1, l2 = L[j]
@@ -283,10 +296,14 @@ def simulate_reference(s: Setup, n_samples: int, record: dict | None = None):
         # integrate to the next reading (Tc before (n + 1) T), then to (n + 1) T
         x = advance(x, eta, tau, (T - tc) / n1, n1)
         parts.append((x[:3].copy(), deflection()))
+        if record is not None:
+            record.setdefault("state", []).append(x.copy())
         y_prev, y = y, read(parts[-1][0] + parts[-1][1])
         if n2:
             x = advance(x, eta, tau, tc / n2, n2)
     if record is not None:
         record["q_rigid"] = np.array([p[0] for p in parts[:n_samples]])
         record["deflection"] = np.array([p[1] for p in parts[:n_samples]])
+        record["state"] = np.array(([np.r_[q0, np.zeros(x.size - 3)]]
+                                    + record.get("state", []))[:n_samples])
     return (np.array(out_t), np.array(out_y), np.array(out_e), np.array(out_tau))

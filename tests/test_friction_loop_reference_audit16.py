@@ -1,0 +1,125 @@
+"""Audit 16: the closed loop WITH the arm's joint friction (systems/friction.py) against an
+independent reference: audit 9's RK4 sampled-data loop (tests/reference_loop.py) with a
+friction of our own (tests/reference_friction.py, from friction.py's module docstring): the
+plant feels -Ff(v) inside the RK4 right-hand side, the decoupler adds Ff_model(qd_ref) on
+the REFERENCE velocity, the stick-slip law's bristles integrate v and are projected at
+every sample instant.
+
+Plant friction of our own, per joint different, a Stribeck peak on the elbow (fc 0.05 /
+0.12 / 0.02 N m, fv 0.01 / 0.03 / 0.005, elbow fs 0.2 N m at vs 0.05 rad/s); the
+decoupler's a different law (fc 0.04 / 0.15 / 0.015, fv 0.012 / 0.02 / 0.004, eps 0.02);
+plant R1 = 0.24, R2 = 0.19 m with a payload, a model with a 5 % corner; three moves with
+0.1 s stops.
+
+Agreement (library RK3 at 1e-11): 2.5e-8 rad at 8 RK4 substeps a period, 3e-9 at 20 (the
+reference converges on the library: the regularised sign is only continuous at |v| = eps,
+where the law's slope jumps by fc / eps, so RK4 drops to second order over the steps that
+cross the kink), with and without delay (the back-extrapolation's Tc^3 term stays below
+it); friction moves the error by 1e-3 - 4e-3 rad, five orders above. The library's
+default fixed 1 ms RK2: 1.3e-5 rad (its own h^2 error, as without friction).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from reference_friction import Friction
+from reference_loop import Setup, simulate_reference, trapezoid
+
+from scara_drake import MoveSequence, PointToPoint, ScaraParameters, build_closed_loop, simulate
+from scara_drake.gains import OuterLoopGains
+from scara_drake.systems.friction import JointFriction
+
+NOMINAL = ScaraParameters.nominal()
+ARM = NOMINAL.replace(R1=0.24, R2=0.19)
+CORNER = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1.0])
+RUN = dict(integrator="runge_kutta3", accuracy=1e-11)
+Q0, Q1, Q2 = [0.3, 2.0, -1.0], [0.9, 2.4, -0.5], [0.6, 2.1, -0.8]
+PD = OuterLoopGains(wd_hz=(3.0, 2.0, 3.5), zeta=(0.9, 1.1, 1.0))
+OC = OuterLoopGains(wd_hz=(9.0, 5.0, 10.0), observer_hz=(15.0, 9.0, 14.0),
+                    corrector_hz=(5.0, 4.0, 7.0), observer_damping=(0.9, 1.0, 1.2),
+                    corrector_damping=(0.7, 0.6, 0.8))
+PLANT_F = dict(fc=(0.05, 0.12, 0.02), fv=(0.01, 0.03, 0.005), fs=(0.05, 0.2, 0.02),
+               vs=(1.0, 0.05, 1.0))
+MODEL_F = dict(fc=(0.04, 0.15, 0.015), fv=(0.012, 0.02, 0.004), eps=0.02)
+PLANT_JF = JointFriction(fc=PLANT_F["fc"], fv=PLANT_F["fv"],
+                         stribeck=(PLANT_F["fs"], PLANT_F["vs"]))
+MODEL_JF = JointFriction(fc=MODEL_F["fc"], fv=MODEL_F["fv"], velocity_tolerance=0.02)
+
+
+def ref_keywords(g: OuterLoopGains) -> dict:
+    kw = dict(wd_hz=g.wd_hz, zeta=g.zeta)
+    if g.observer_hz is not None:
+        kw.update(observer_hz=g.observer_hz, corrector_hz=g.corrector_hz,
+                  observer_zeta=g.observer_damping, corrector_zeta=g.corrector_damping)
+    return kw
+
+
+def stops(v: float = 6.0, a: float = 20.0, dwell: float = 0.1):
+    """Q0 -> Q1 -> Q2 -> Q0 with ``dwell`` s at each stop: (MoveSequence, reference f(t),
+    end of the run [s])."""
+    moves = [PointToPoint(p0, p1, v, a) for p0, p1 in ((Q0, Q1), (Q1, Q2), (Q2, Q0))]
+    segs, t0 = [], 0.0
+    for p0, p1 in ((Q0, Q1), (Q1, Q2), (Q2, Q0)):
+        segs.append(trapezoid(p0, p1, v, a, t_start=t0))
+        t0 = segs[-1].t_end + dwell
+
+    def f(t):
+        for seg in segs:
+            if t < seg.t_end:
+                return seg(t)
+        return segs[-1](t)
+    return MoveSequence(moves, dwell=dwell), f, segs[-1].t_end + 0.15
+
+
+def _run(outer, g, tc, integrator_kw, friction=True, substeps=8):
+    plant, model = ARM.with_payload(0.4, 0.12), ARM.perturbed(0.05, CORNER)
+    motion, ref_motion, t_end = stops()
+    cl = build_closed_loop(outer_loop=outer, motion=motion, plant_params=plant,
+                           model_params=model, gains=g, delay_s=tc, flexible=False,
+                           quantize=False, dac=False, error_bound_rad=1.0,
+                           joint_friction=PLANT_JF if friction else None,
+                           decoupler_friction=MODEL_JF if friction else None)
+    r = simulate(cl, t_end, **integrator_kw)
+    assert r.status.completed, r.status
+    ref = Setup(outer, ref_motion, plant, model, tc=tc, substeps=substeps,
+                friction=Friction(**PLANT_F) if friction else None,
+                compensation=Friction(**MODEL_F) if friction else None, **ref_keywords(g))
+    t, y, e, tau = simulate_reference(ref, r.t.size)
+    np.testing.assert_allclose(r.t, t, rtol=0, atol=1e-12)
+    return r, e, tau
+
+
+CASES = {"pd_no_delay": ("pd", PD, 0.0), "pd_0.37ms": ("pd", PD, 0.37e-3),
+         "observer_corrector_no_delay": ("observer_corrector", OC, 0.0),
+         "observer_corrector_0.37ms": ("observer_corrector", OC, 0.37e-3)}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_loop_with_friction_matches_the_reference(case):
+    """Errors and commanded torques (compensation included) equal the reference's to 1e-7
+    rad (measured 2.5e-8: the kink at eps, module docstring); friction's own share of the
+    error (reference with and without it) is above 1e-3 rad on the elbow."""
+    outer, g, tc = CASES[case]
+    r, e, tau = _run(outer, g, tc, RUN)
+    assert np.abs(e).max() > 5e-3
+    assert np.abs(r.error - e).max() <= 1e-7
+    assert np.abs(r.signals["tau"] - tau).max() <= 1e-4
+    ref0 = Setup(outer, stops()[1], ARM.with_payload(0.4, 0.12), ARM.perturbed(0.05, CORNER),
+                 tc=tc, substeps=8, **ref_keywords(g))
+    e0 = simulate_reference(ref0, r.t.size)[2]
+    assert np.abs(e - e0).max(0)[1] > 1e-3
+
+
+def test_the_default_rk2_step_with_friction():
+    """The library's default fixed 1 ms RK2 against the reference: 1.3e-5 rad (8 counts of
+    the 4e6 counts/rev encoder) with the friction, 2.8e-6 without: 4.8 times its h^2 error
+    without friction, as a stopped joint inside |v| < eps is a damper of slope up to
+    max(fc, fs) / eps + fv (the elbow's 20 N m s/rad, h mu about 0.4 on this arm: stable,
+    check_rk2_stable, but no longer small) and the steps across the kink lose an order."""
+    dev = {}
+    for friction in (True, False):
+        r, e, _ = _run("pd", PD, 0.0, {}, friction=friction)
+        dev[friction] = np.abs(r.error - e).max()
+    assert dev[True] <= 3e-5
+    assert 2 * dev[False] <= dev[True] <= 8 * dev[False]
