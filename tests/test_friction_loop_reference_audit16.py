@@ -28,7 +28,7 @@ from reference_loop import Setup, simulate_reference, trapezoid
 
 from scara_drake import MoveSequence, PointToPoint, ScaraParameters, build_closed_loop, simulate
 from scara_drake.gains import OuterLoopGains
-from scara_drake.systems.friction import JointFriction
+from scara_drake.systems.friction import JointFriction, bristle_for_arm
 
 NOMINAL = ScaraParameters.nominal()
 ARM = NOMINAL.replace(R1=0.24, R2=0.19)
@@ -123,3 +123,67 @@ def test_the_default_rk2_step_with_friction():
         dev[friction] = np.abs(r.error - e).max()
     assert dev[True] <= 3e-5
     assert 2 * dev[False] <= dev[True] <= 8 * dev[False]
+
+
+# ------------------------------------------------------------------ the stick-slip law
+BRISTLE = bristle_for_arm(ARM.with_payload(0.4, 0.12).bps(), period=1e-3)
+
+
+@pytest.mark.parametrize(("outer", "g", "tc"), [("pd", PD, 0.0),
+                                                ("observer_corrector", OC, 0.37e-3)])
+def test_the_stick_slip_loop_matches_the_reference(outer, g, tc):
+    """The elasto-plastic law (bristle_for_arm's k, c at 1 ms; the Stribeck peak on the
+    elbow) with our own bristles projected onto |k d| <= g(v) at every sample instant:
+    2.9e-7 rad at 8 RK4 substeps (7.9e-8 at 20: the reference converges on the library;
+    the bristle's omega h = 1 mode and the switch between stick and slip inside a step),
+    the bristle moving the error by 3e-4 rad against the regularised law."""
+    k, c = BRISTLE
+    jf = JointFriction(fc=PLANT_F["fc"], fv=PLANT_F["fv"],
+                       stribeck=(PLANT_F["fs"], PLANT_F["vs"]), bristle=(k, c))
+    plant, model = ARM.with_payload(0.4, 0.12), ARM.perturbed(0.05, CORNER)
+    motion, ref_motion, t_end = stops()
+    cl = build_closed_loop(outer_loop=outer, motion=motion, plant_params=plant,
+                           model_params=model, gains=g, delay_s=tc, flexible=False,
+                           quantize=False, dac=False, error_bound_rad=1.0,
+                           joint_friction=jf, decoupler_friction=MODEL_JF)
+    r = simulate(cl, t_end, **RUN)
+    assert r.status.completed, r.status
+    ref = Setup(outer, ref_motion, plant, model, tc=tc, substeps=8,
+                friction=Friction(**PLANT_F, k=k, c=c), compensation=Friction(**MODEL_F),
+                **ref_keywords(g))
+    e = simulate_reference(ref, r.t.size)[2]
+    assert np.abs(r.error - e).max() <= 1e-6
+    ref.friction = Friction(**PLANT_F)
+    e_reg = simulate_reference(ref, r.t.size)[2]
+    assert np.abs(e - e_reg).max() > 1e-4
+
+
+@pytest.mark.parametrize("load", [0.15, 0.3])
+def test_a_stuck_joint_holds_below_fs_and_breaks_free_above(load):
+    """The elbow at rest (the PD, perfect model) under a constant load: below its static
+    friction fs = 0.2 N m the stick-slip law holds it at an elastic deflection below
+    fs / k and at rest (the regularised law lets it creep at 3e-3 rad/s); above fs it
+    breaks free, slides, and sticks again where the friction holds between fc and fs of it
+    (measured 0.19998 N m: the PD's -0.1 N m takes the rest)."""
+    k, c = bristle_for_arm(ARM.bps(), period=1e-3)
+    q0 = [0.3, 2.0, -1.0]
+    out = {}
+    for bristle in (None, (k, c)):
+        jf = JointFriction(fc=PLANT_F["fc"], fv=PLANT_F["fv"],
+                           stribeck=(PLANT_F["fs"], PLANT_F["vs"]), bristle=bristle)
+        cl = build_closed_loop(outer_loop="pd", motion=PointToPoint(q0, [0.3001, 2.0, -1.0],
+                                                                    1.0, 10.0),
+                               plant_params=ARM, model_params=ARM, gains=PD, flexible=False,
+                               quantize=False, dac=False, joint_friction=jf)
+        out[bristle is not None] = simulate(cl, 1.0, disturbance_torque=[0.0, load, 0.0],
+                                            **RUN)
+    reg, ss = out[False], out[True]
+    moved = ss.signals["q_true"][-1, 1] - 2.0
+    if load < PLANT_F["fs"][1]:
+        assert 0.0 < moved <= PLANT_F["fs"][1] / k[1]
+        assert abs(ss.signals["qd_true"][-1, 1]) < 1e-12
+        assert reg.signals["qd_true"][-1, 1] > 1e-3
+    else:
+        assert moved > 100 * PLANT_F["fs"][1] / k[1]
+        held = load + ss.signals["tau"][-1, 1]          # at rest: friction = load + tau
+        assert PLANT_F["fc"][1] < held <= PLANT_F["fs"][1] * 1.001
