@@ -21,10 +21,12 @@ default fixed 1 ms RK2: 1.3e-5 rad (its own h^2 error, as without friction).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from reference_friction import Friction
-from reference_loop import Setup, simulate_reference, trapezoid
+from reference_loop import Setup, bps, mass, simulate_reference, trapezoid
 
 from scara_drake import MoveSequence, PointToPoint, ScaraParameters, build_closed_loop, simulate
 from scara_drake.gains import OuterLoopGains
@@ -187,3 +189,46 @@ def test_a_stuck_joint_holds_below_fs_and_breaks_free_above(load):
         assert moved > 100 * PLANT_F["fs"][1] / k[1]
         held = load + ss.signals["tau"][-1, 1]          # at rest: friction = load + tau
         assert PLANT_F["fc"][1] < held <= PLANT_F["fs"][1] * 1.001
+
+
+# ------------------------------------------------------------------ physical checks
+def test_a_joint_sliding_under_the_pd_sits_at_the_static_error():
+    """The shoulder cruising at 0.5 rad/s (> eps) against fc 0.08 + fv 0.01 N m s/rad (the
+    other joints without friction), perfect model, the PD: the error settles at the
+    quasi-static e0 = diag(kp)^-1 M^-1 (Ff, 0, 0) of docs/calibration.md ("Held out"; the
+    decoupler commands accelerations), M at the arm's actual angles (q_ref - e: at q_ref
+    the elbow's e0 is 0.15 % off), to 5e-7 relative."""
+    p = ARM.with_payload(0.4, 0.12)
+    jf = JointFriction(fc=(0.08, 0.0, 0.0), fv=(0.01, 0.0, 0.0))
+    q0, q1 = [0.0, 2.0, -1.0], [1.0, 2.0, -1.0]
+    cl = build_closed_loop(outer_loop="pd", motion=PointToPoint(q0, q1, 0.5, 5.0),
+                           plant_params=p, model_params=p, gains=PD, flexible=False,
+                           quantize=False, dac=False, joint_friction=jf, delay_s=0.0)
+    r = simulate(cl, 1.9, **RUN)
+    assert r.status.completed
+    kp = (2 * math.pi * np.asarray(PD.wd_hz)) ** 2
+    ff = Friction(jf.fc, jf.fv).sliding(0, 0.5)
+    q = r.signals["q_true"][-1]
+    e0 = np.linalg.solve(mass(q, bps(p)), [ff, 0.0, 0.0]) / kp
+    assert r.signals["qd_true"][-1, 0] == pytest.approx(0.5, abs=1e-8)
+    np.testing.assert_allclose(r.error[-1], e0, rtol=1e-6)
+    assert abs(e0[1]) > 1e-3
+
+
+def test_with_the_torque_held_friction_only_dissipates():
+    """Over every servo period the torque is held (the outer loop's input frozen), so the
+    horizontal arm's kinetic energy T = v' M v / 2 changes by tau . dq less the friction's
+    work: D_n = tau_n . (q_n+1 - q_n) - (T_n+1 - T_n) >= 0 with the friction (to 1e-10 J)
+    and 0 without it (measured 7e-14 J: RK3 at 1e-11); with it every period dissipates (at least
+    1.3e-7 J, on the stops too) and the run 0.247 J in all."""
+    out = {}
+    for friction in (True, False):
+        r, _, _ = _run("pd", PD, 0.0, RUN, friction=friction)
+        a = bps(ARM.with_payload(0.4, 0.12))
+        q, v, tau = r.signals["q_true"], r.signals["qd_true"], r.signals["tau"]
+        kin = np.array([0.5 * x @ mass(y, a) @ x for y, x in zip(q, v, strict=True)])
+        out[friction] = np.einsum("ij,ij->i", tau[:-1], np.diff(q, axis=0)) - np.diff(kin)
+    assert np.abs(out[False]).max() <= 1e-10
+    assert out[True].min() >= -1e-10
+    assert out[True].min() > 0.0
+    assert out[True].sum() == pytest.approx(0.247, rel=0.01)
