@@ -28,8 +28,21 @@ import pytest
 from reference_friction import Friction
 from reference_loop import Setup, bps, mass, simulate_reference, trapezoid
 
-from scara_drake import MoveSequence, PointToPoint, ScaraParameters, build_closed_loop, simulate
+from scara_drake import (
+    FINAL_GAINS,
+    MoveSequence,
+    PointToPoint,
+    ScaraParameters,
+    build_closed_loop,
+    simulate,
+)
+from scara_drake.calibration import twin_options, twin_values
+from scara_drake.calibration.targets import run_motion, settling_times
 from scara_drake.gains import OuterLoopGains
+from scara_drake.parameters import REVOLUTE_JOINTS
+from scara_drake.settling import SETTLING_BAND_RAD
+from scara_drake.simulation import settling_start
+from scara_drake.studies.time_domain import motion
 from scara_drake.systems.friction import JointFriction, bristle_for_arm
 
 NOMINAL = ScaraParameters.nominal()
@@ -76,8 +89,8 @@ def stops(v: float = 6.0, a: float = 20.0, dwell: float = 0.1):
 
 def _run(outer, g, tc, integrator_kw, friction=True, substeps=8):
     plant, model = ARM.with_payload(0.4, 0.12), ARM.perturbed(0.05, CORNER)
-    motion, ref_motion, t_end = stops()
-    cl = build_closed_loop(outer_loop=outer, motion=motion, plant_params=plant,
+    seq, ref_motion, t_end = stops()
+    cl = build_closed_loop(outer_loop=outer, motion=seq, plant_params=plant,
                            model_params=model, gains=g, delay_s=tc, flexible=False,
                            quantize=False, dac=False, error_bound_rad=1.0,
                            joint_friction=PLANT_JF if friction else None,
@@ -143,8 +156,8 @@ def test_the_stick_slip_loop_matches_the_reference(outer, g, tc):
     jf = JointFriction(fc=PLANT_F["fc"], fv=PLANT_F["fv"],
                        stribeck=(PLANT_F["fs"], PLANT_F["vs"]), bristle=(k, c))
     plant, model = ARM.with_payload(0.4, 0.12), ARM.perturbed(0.05, CORNER)
-    motion, ref_motion, t_end = stops()
-    cl = build_closed_loop(outer_loop=outer, motion=motion, plant_params=plant,
+    seq, ref_motion, t_end = stops()
+    cl = build_closed_loop(outer_loop=outer, motion=seq, plant_params=plant,
                            model_params=model, gains=g, delay_s=tc, flexible=False,
                            quantize=False, dac=False, error_bound_rad=1.0,
                            joint_friction=jf, decoupler_friction=MODEL_JF)
@@ -232,3 +245,56 @@ def test_with_the_torque_held_friction_only_dissipates():
     assert out[True].min() >= -1e-10
     assert out[True].min() > 0.0
     assert out[True].sum() == pytest.approx(0.247, rel=0.01)
+
+
+# ------------------------------------------------------------------ the calibrated twin
+def own_settling(t, e, t_stop, band):
+    """From t_stop until |e| stays below ``band`` for the rest of the record [s]."""
+    after = t >= t_stop - 1e-12
+    outside = np.nonzero(after & (np.abs(e) >= band))[0]
+    if outside.size == 0:
+        return 0.0
+    i = outside[-1] + 1
+    return None if i >= t.size else t[i] - t_stop
+
+
+def test_the_calibrated_twin_with_its_friction_on_motion_4():
+    """calibration.twin_options() in full (its joint friction included: fc 0.162 / 0.212 /
+    0.054 N m) on Table 6.4 motion 4 with FINAL_GAINS, run as calibration.targets runs it
+    (the default 1 ms RK2, the twin's 4e6 counts/rev encoder, DAC and Tc, 2 s after the
+    stop), against the reference with our friction, modes and hardware: max errors
+    230 / 911 / 221 counts (library 230 / 912 / 222: RK2's one count), settling 298 / 10 /
+    197 ms (library 296 / 10 / 198 ms, SETTLING_BAND_RAD; an RK3 run at 1e-11 gives 298 /
+    10 / 197 ms and every count equal to the reference's at 24 substeps, so the 1-2 ms are
+    RK2's). Without the friction the reference gives 125 / 287 / 380 counts.
+    ``run_motion(4)`` without values is the twin's effects at their START (287 / 1101 / 298
+    counts), not the shipped twin: twin_values() here."""
+    from test_flexible_loop_reference_audit15 import ref_modes
+
+    opts = twin_options()
+    jf = opts["joint_friction"]
+    assert jf is not None and jf.stribeck is None and jf.bristle is None
+    m = motion(4)
+    r = run_motion(4, twin_values())          # values None would be the effects at their start
+    assert r.status.completed
+    hw = r.closed_loop.config.hardware
+    g = FINAL_GAINS
+    step = 2 * math.pi / hw.encoder_counts_per_rev
+    ref = Setup("pd", trapezoid(m.q_start, m.q_end, 10.0, 10.0, grid=1e-3),
+                opts["plant_params"], opts["model_params"], tc=hw.delay_s, kp=tuple(g.kp),
+                kd=tuple(g.kd), ki=tuple(g.ki), lowpass_hz=g.lowpass_hz,
+                lowpass_zeta=g.lowpass_damping, lowpass_on="feedback",
+                kc=hw.ktau2dac_controller, ka=opts["ktau2dac_amplifier"],
+                flex=ref_modes(opts["flexible"]), substeps=8, dac=True, quantize=step,
+                friction=Friction(jf.fc, jf.fv, jf.velocity_tolerance))
+    t, _, e, _ = simulate_reference(ref, r.t.size)
+    np.testing.assert_allclose(r.t, t, rtol=0, atol=1e-12)
+    ours = np.round(np.abs(e).max(0) / step)
+    lib = np.round(np.abs(r.error).max(0) / step)
+    t_stop = settling_start(r.closed_loop.motion)
+    st_ours = [own_settling(t, e[:, j], t_stop, SETTLING_BAND_RAD) for j in range(3)]
+    st_lib = [own_settling(r.t, r.error[:, j], t_stop, SETTLING_BAND_RAD) for j in range(3)]
+    met = settling_times(r)
+    assert np.abs(ours - lib).max() <= 2
+    assert all(abs(a - b) <= 0.0025 for a, b in zip(st_ours, st_lib, strict=True))
+    assert all(abs(met[n] - b) <= 1e-9 for n, b in zip(REVOLUTE_JOINTS, st_lib, strict=True))
