@@ -593,8 +593,10 @@ def simulate(closed_loop: ClosedLoop | ArmClosedLoop, duration: float | None = N
     integrator: the plant's integrator. "runge_kutta2" (default) takes one fixed step per
         servo period (the torque is constant over it), split into equal steps of at most
         1 ms below 1 kHz (:func:`plant_step_s`); its max tracking errors agree with an
-        RK3 run at 1e-10 accuracy to a few encoder counts (6 of 934 on motion 7).
-        "runge_kutta3" is error-controlled with ``accuracy``.
+        RK3 run at 1e-10 accuracy to a few encoder counts (6 of 934 on motion 7; with
+        joint friction more: a stopped joint inside the sign's band is a stiff damper,
+        1.3e-5 rad, 8 counts, on audit 16's arm, 1-2 counts on the calibrated twin's
+        motion 4). "runge_kutta3" is error-controlled with ``accuracy``.
     disturbance_torque: a constant external torque [N m] on the joints (tau_v, eq. 3.5).
     decoupler_bps: the decoupler's model for this run, a base parameter set a1..a6 or a
         ScaraParameters (a loop built with ``decoupler_backend="bps"``): set in the run's

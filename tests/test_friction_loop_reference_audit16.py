@@ -196,6 +196,10 @@ def test_a_stuck_joint_holds_below_fs_and_breaks_free_above(load):
     moved = ss.signals["q_true"][-1, 1] - 2.0
     if load < PLANT_F["fs"][1]:
         assert 0.0 < moved <= PLANT_F["fs"][1] / k[1]
+        # on the way there the step load overshoots fs / k briefly (a slip of the stuck
+        # joint: 7.0e-6 against 6.9e-6 rad; systems/friction.py's docstring says so)
+        peak = np.max(ss.signals["q_true"][:, 1]) - 2.0
+        assert PLANT_F["fs"][1] / k[1] < peak < 1.05 * PLANT_F["fs"][1] / k[1]
         assert abs(ss.signals["qd_true"][-1, 1]) < 1e-12
         assert reg.signals["qd_true"][-1, 1] > 1e-3
     else:

@@ -187,8 +187,10 @@ def _run_metrics(result: Any) -> dict[str, float]:
 
 
 def run_motion(n: int, values: Mapping[str, float] | None = None) -> Any:
-    """Table 6.4 motion ``n`` on the twin through the public builder (final gains),
-    :data:`SETTLE_TAIL_S` after the reference stops."""
+    """Table 6.4 motion ``n`` on the twin of the effect ``values`` through the public
+    builder (final gains), :data:`SETTLE_TAIL_S` after the reference stops. ``values``
+    None is every effect at its START (the fit's starting point, :func:`.twin.options_for`),
+    not the shipped twin: that is ``run_motion(n, calibration.twin_values())``."""
     loop = build_closed_loop(outer_loop="pd", motion=n, gains=FINAL_GAINS,
                              **options_for(values))
     m = loop.motion
@@ -196,7 +198,8 @@ def run_motion(n: int, values: Mapping[str, float] | None = None) -> Any:
 
 
 def run_j2(case: str, values: Mapping[str, float] | None = None) -> Any:
-    """Table J.2 ``case`` ("three_link", "two_link") on the twin: decentralised PD."""
+    """Table J.2 ``case`` ("three_link", "two_link") on the twin of the effect ``values``
+    (None: the effects at their start, as :func:`run_motion`): decentralised PD."""
     m = table_j2_motion() if case == "three_link" else two_link_motion()
     opts = options_for(values)
     opts.pop("model_params")

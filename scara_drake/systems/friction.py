@@ -21,8 +21,9 @@ eq. 7.2, regularised sign) generalised per joint:
       Ff_i = g_i(v_i) sgn(b_i) + fv_i v_i     otherwise (slip),
 
   so a joint at rest holds any torque below its static friction fs_i (at an elastic
-  deflection of at most fs_i / k_i) and slides at the Coulomb level fc_i once it breaks
-  free.
+  deflection of at most fs_i / k_i once it has come to rest: a step load overshoots it
+  briefly, 7.0e-6 against 6.9e-6 rad in audit 16's test) and slides at the Coulomb level
+  fc_i once it breaks free.
 
 * :class:`JointFriction` -- fc [N m], fv [N m s/rad] per joint, the optional Stribeck
   peak per joint (fs [N m], vs [rad/s]), the sign's velocity tolerance eps [rad/s] and
