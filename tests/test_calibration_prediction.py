@@ -216,6 +216,12 @@ def test_an_undetermined_effect_makes_a_prediction_that_depends_on_it_unbounded(
     assert math.isinf(pred.sigma[HELD[0].name])       # B[0] touches the blend
     assert math.isfinite(pred.sigma[HELD[1].name])    # B[1] does not
     assert pred.interval(HELD[0].name) is None
+    # named as undetermined, not as a secant's jump (sigma_effects is infinite there)
+    assert pred.undetermined() == tuple(t.name for t in HELD
+                                        if math.isinf(pred.sigma_effects[t.name]))
+    assert HELD[0].name in pred.undetermined() and HELD[1].name not in pred.undetermined()
+    assert not set(pred.undetermined()) & set(pred.secant_dominated())
+    assert pr.twin_prediction().undetermined() == ()      # the prior holds every effect
 
 
 def test_refusals_name_what_is_wrong():

@@ -237,9 +237,17 @@ class Prediction:
         """The targets whose effects' part of sigma exceeds the residual scale s: their
         secant over the fit's step jumps (a settling time moving by whole servo periods, a
         joint switching between sticking and slipping), so the interval is no linear
-        prediction there (the shipped twin's m7 shoulder settling: 0 to 4259 s at 95 %)."""
+        prediction there (the shipped twin's m7 shoulder settling: 0 to 4259 s at 95 %).
+        A target moved by an effect the fitted targets leave open is not among them
+        (:meth:`undetermined`)."""
         return tuple(t.name for t in self.targets
-                     if self.sigma_effects[t.name] > self.residual_scale)
+                     if self.residual_scale < self.sigma_effects[t.name] < math.inf)
+
+    def undetermined(self) -> tuple[str, ...]:
+        """The targets whose Jacobian row touches an effect the fitted targets leave open
+        (its variance infinite, no prior to hold it): no interval (:meth:`interval` is
+        None). The shipped twin's prior holds every effect: none."""
+        return tuple(t.name for t in self.targets if math.isinf(self.sigma_effects[t.name]))
 
     def table(self) -> list[list[Any]]:
         """Rows [target, report, ours, sigma (log), 95 % low, 95 % high, inside 68 %,
