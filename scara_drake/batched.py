@@ -82,7 +82,7 @@ from .progress import ProgressLike, make_progress
 from .simulation import LONG_RUN_S, MAX_DURATION_S, advance_times, plant_step_s, simulate
 from .systems.flexible import FlexibleModel, default_flexible_model, make_flexible
 from .systems.planner import make_reference_source
-from .trajectory import motion_end, resolve_motion
+from .trajectory import check_servo_grid, motion_end, resolve_motion
 from .validators import is_real_scalar
 
 __all__ = ["BATCHED_OUTER_LOOPS", "UNMODELLED_OPTIONS", "CornerRuns", "simulate_corners",
@@ -610,7 +610,8 @@ def simulate_corners(motion: Any, models: Sequence[ScaraParameters] | np.ndarray
     if not isinstance(plant, ScaraParameters):
         raise ValueError(f"plant_params must be a ScaraParameters, got {type(plant).__name__}")
     params = _models(models, error, plant)
-    m = resolve_motion(motion)
+    m = resolve_motion(motion, time_grid=opts.period)   # a number: on the loop's own grid
+    check_servo_grid(m, opts.period)                    # as LoopConfig checks it
     _check_motion(m, plant)
     dur = _duration(duration, m)
     check = float(check_interval_s) if isinstance(check_interval_s, int | float) \

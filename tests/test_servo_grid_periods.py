@@ -198,3 +198,20 @@ def test_the_vertical_command_moves_on_its_servo_period(capsys):
                                initial_mass_kg=out["settings"]["initial_mass_kg"])
     run = simulate_vertical(loop, 0.4).metrics()
     assert out["metrics"]["max_error_m"] == pytest.approx(run["max_error_m"], rel=1e-12)
+
+
+def test_the_batched_corners_take_the_loops_grid_as_the_drake_diagram():
+    """simulate_corners at 500 Hz resolved a motion number on the 1 ms grid while the Drake
+    diagram it stands for (and falls back to) takes the period's: now both on 2 ms, equal."""
+    from scara_drake import ScaraParameters
+    from scara_drake.batched import simulate_corners
+
+    signs = np.ones((1, 9))
+    opts = dict(sample_rate_hz=500.0, delay_s=3e-4, flexible=False)
+    r = simulate_corners(3, signs, error=0.07, **opts)
+    model = ScaraParameters.nominal().perturbed(0.07, signs[0])
+    d = simulate(build_closed_loop(outer_loop="observer_corrector", motion=3, fused=True,
+                                   model_params=model, **opts))
+    np.testing.assert_allclose(r.max_error_rad[0], np.abs(d.error).max(0), rtol=1e-6)
+    with pytest.raises(ValueError, match=r"^motion: time_grid = 0\.001 s is not a multiple"):
+        simulate_corners(motion(3), signs, error=0.07, **opts)
