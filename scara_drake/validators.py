@@ -71,7 +71,7 @@ def is_real_scalar(value: Any) -> bool:
     if isinstance(value, bool | np.bool_ | str | bytes):
         return False
     if isinstance(value, np.ndarray):
-        return value.ndim == 0 and value.dtype.kind in "iuf"
+        return value.ndim == 0 and value.dtype.kind in ("i", "u", "f")
     return isinstance(value, numbers.Real)
 
 

@@ -19,10 +19,10 @@ from scara_drake.validators import is_real_scalar
 
 EXT = (0.0, math.pi, math.pi)
 SCALARS = [0.07, 0, np.float32(0.07), np.float16(0.15), np.int64(0), np.array(0.07),
-           np.array(0, dtype=np.int32)]
+           np.array(0, dtype=np.int32), np.array(0, dtype=np.uint8), np.uint16(0)]
 NOT_SCALARS = [True, False, np.bool_(True), "0.07", b"0.07", None, [0.07], (0.07,),
                np.array([0.07]), np.array(0.07 + 0j), 0.07 + 0j, np.array("0.07"),
-               [[0.07], [0.07, 0.07]]]
+               [[0.07], [0.07, 0.07]], np.array(True), np.array(0.07, dtype=object)]
 
 
 @pytest.mark.parametrize("value", SCALARS, ids=repr)
