@@ -215,3 +215,61 @@ def test_the_batched_corners_take_the_loops_grid_as_the_drake_diagram():
     np.testing.assert_allclose(r.max_error_rad[0], np.abs(d.error).max(0), rtol=1e-6)
     with pytest.raises(ValueError, match=r"^motion: time_grid = 0\.001 s is not a multiple"):
         simulate_corners(motion(3), signs, error=0.07, **opts)
+
+
+@pytest.mark.parametrize(("grid", "rule"), [(0.0, "positive"), (-1e-3, "positive"),
+                                            (math.nan, "finite")])
+def test_sequence_reference_refuses_a_bad_grid_itself(grid, rule):
+    """Refused by sequence_reference's own check, even with no move to pass it on to."""
+    for moves in ([], [(0.02, 0.18, 1.8)]):
+        with pytest.raises(ValueError, match=rf"^time_grid must be {rule}, got "):
+            sequence_reference(moves, time_grid=grid)
+
+
+@pytest.mark.parametrize(("rate", "period"), [(500, 2e-3), (0.5, 2.0), (4000.0, 2.5e-4),
+                                              (0, 1e-3), (-500.0, 1e-3), (math.inf, 1e-3),
+                                              (math.nan, 1e-3), (True, 1e-3), ("500", 1e-3),
+                                              (None, 1e-3)])
+def test_a_files_servo_period(rate, period):
+    from scara_drake.loop_config import file_servo_period
+
+    assert file_servo_period({"hardware": {"sample_rate_hz": rate}}) == pytest.approx(
+        period, rel=1e-15)
+    assert file_servo_period({}) == 1e-3
+    assert file_servo_period({"hardware": 500}) == 1e-3
+
+
+def test_a_file_sequence_without_a_dwell_that_leaves_the_grid_names_its_dwell():
+    """A MoveSequence table without ``dwell`` (0 s) whose first move (no grid) ends off the
+    second move's grid: the dwell is what to change, named with its value 0.0."""
+    first = {"type": "PointToPoint", "q_start": [0, 0, 0], "q_end": [0.3, 0, 0],
+             "v_max": 1.0, "a_max": 7.0}
+    second = {"type": "PointToPoint", "q_start": [0.3, 0, 0], "q_end": [0, 0, 0],
+              "v_max": 1.0, "a_max": 7.0, "time_grid": 0.001}
+    end = PointToPoint(**{k: v for k, v in first.items() if k != "type"}).t_end
+    assert abs(end / 1e-3 - round(end / 1e-3)) > 1e-6          # off the 1 ms grid
+    with pytest.raises(ConfigError) as err:
+        LoopConfig.from_dict({"motion": {"type": "MoveSequence", "moves": [first, second]}})
+    assert str(err.value).startswith("motion.dwell = 0.0: MoveSequence: moves[1] has "
+                                     "time_grid = 0.001 s but would start at t =")
+
+
+def test_a_files_off_grid_start_reads_in_full():
+    p2p = {"type": "PointToPoint", "q_start": [0, 0, 0], "q_end": [1, 1, 1], "v_max": 10,
+           "a_max": 10, "time_grid": 0.001, "t_start": 0.1002}
+    with pytest.raises(ConfigError) as err:
+        LoopConfig.from_dict({"motion": p2p})
+    assert str(err.value) == (
+        "motion.t_start = 0.1002: PointToPoint: t_start = 0.1002 s is not a multiple of "
+        "time_grid = 0.001 s: the profile's switch times would leave the servo grid (the "
+        "sampled feed-forward is exact only on it); start on the grid or pass time_grid=None")
+
+
+def test_the_culprit_quoted_by_its_value_reads_in_full():
+    """A message that names no key but quotes a value: that key, the message as it is."""
+    from scara_drake.loop_config import _culprit
+
+    err = _culprit({"alpha": 5, "beta": 7}, "x.", ValueError("got 7, which is too much"))
+    assert (err.name, err.value, str(err)) == ("x.beta", 7, "got 7, which is too much")
+    head = _culprit({"beta": 7}, "x.", ValueError("Owner: beta = 7 is bad"))
+    assert (head.name, head.value, str(head)) == ("x.beta", 7, "Owner: beta = 7 is bad")
