@@ -104,3 +104,17 @@ def test_the_testing_assertions_take_the_same_scalars():
     for bad in ("0.07", True, [0.07]):
         with pytest.raises(ValueError, match=r"^error must be a number, got "):
             assert_decoupled(EXT, error=bad)
+
+
+def test_the_testing_assertions_name_a_bad_number_with_its_rule():
+    from scara_drake.testing import assert_decoupled, assert_loop_margins
+
+    assert_decoupled(EXT, error=0.07, margin_db=-5.0)        # a margin bound may be negative
+    for bad in (math.nan, math.inf, np.array(math.nan)):
+        with pytest.raises(ValueError) as err:
+            assert_decoupled(EXT, error=0.07, margin_db=bad)
+        assert str(err.value) == f"margin_db must be a finite number, got {bad!r}"
+    for bad in (0, 0.0, -1.0, np.float64(-2.0)):
+        with pytest.raises(ValueError) as err:
+            assert_loop_margins(EXT, outer_loop="pd", sensitivity_peak_db=bad)
+        assert str(err.value) == f"sensitivity_peak_db must be a positive number, got {bad!r}"
