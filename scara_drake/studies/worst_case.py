@@ -126,12 +126,12 @@ def time_domain_worst_case(motion: Any, *, error: float = APP_G_ERROR,
         raise ValueError(f"outer_loop must be a decoupled structure ('pd', 'pd_lowpass', "
                          f"'observer_corrector'): the model error is the decoupler's; got "
                          f"{outer_loop!r}")
-    m = resolve_motion(motion)
     unknown = set(options) - set(ClosedLoopOptions.__dataclass_fields__) | (
         set(options) & {"log"})
     if unknown:
         raise ValueError(f"unknown or fixed closed-loop option(s) {sorted(unknown)}")
-    ClosedLoopOptions(**options)                   # bad values fail here, not in a worker
+    period = ClosedLoopOptions(**options).period   # bad values fail here, not in a worker
+    m = resolve_motion(motion, time_grid=period)   # a number: on the loop's own grid
     plant = ScaraParameters.nominal() if plant_params is None else plant_params
     if not isinstance(plant, ScaraParameters):
         raise ValueError(f"plant_params must be a ScaraParameters, got {type(plant).__name__}")

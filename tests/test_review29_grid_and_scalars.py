@@ -1,0 +1,40 @@
+"""Review 29: the paths session 25's grid rule and error-level rule left behind.
+
+* ``time_domain_worst_case`` resolved a motion NUMBER on the 1 ms grid before its loops
+  (batched or per corner) saw their period: at 500 Hz ``time_domain_worst_case(3,
+  sample_rate_hz=500)`` was refused ("time_grid = 0.001 s is not a multiple of the servo
+  period 0.002 s ... build the motion with time_grid=0.002") where ``build_closed_loop``
+  and ``simulate_corners`` take the number on the 2 ms grid.
+* the command line's ``--model-error`` read a file's motion table without the file's
+  servo rate: a 4 kHz file with a 0.25 ms grid move (valid, and taken without the flag)
+  was refused as off a 1 ms period.
+* ``is_real_scalar`` refused a ``decimal.Decimal`` (not a ``numbers.Real``) that
+  ``float()`` used to take at worst_case_decoupling, ``perturbed`` and an Arm's error,
+  with the message "must be a real fraction (e.g. 0.07), got Decimal('0.07')".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scara_drake import ScaraParameters, build_closed_loop, simulate
+from scara_drake.batched import simulate_corners
+from scara_drake.studies.worst_case import time_domain_worst_case
+
+OPTS = dict(sample_rate_hz=500.0, delay_s=3e-4, flexible=False)
+
+
+@pytest.mark.parametrize("batched", [True, False])
+def test_the_time_domain_worst_case_plays_a_number_on_its_loops_grid(batched):
+    r = time_domain_worst_case(3, error=0.07, corners=1, duration=0.3, batched=batched,
+                               executor="serial", **OPTS)
+    signs = r.frequency_signs[None, :]
+    ref = simulate_corners(3, signs, error=0.07, duration=0.3, **OPTS)
+    got = r.corner_max_error_rad[0]
+    np.testing.assert_allclose(got, ref.max_error_rad[0], rtol=1e-6)
+    model = ScaraParameters.nominal().perturbed(0.07, signs[0])
+    d = simulate(build_closed_loop(outer_loop="observer_corrector", motion=3,
+                                   model_params=model, **OPTS), 0.3)
+    np.testing.assert_allclose(got, np.abs(d.error).max(0), rtol=1e-6)
+
