@@ -19,7 +19,10 @@ import numpy as np
 import pytest
 
 from scara_drake import ScaraParameters, build_closed_loop, simulate
+from scara_drake.analysis import worst_case_model
 from scara_drake.batched import simulate_corners
+from scara_drake.cli import _parse, build_parser
+from scara_drake.cli.options import loop_config
 from scara_drake.studies.worst_case import time_domain_worst_case
 
 OPTS = dict(sample_rate_hz=500.0, delay_s=3e-4, flexible=False)
@@ -38,3 +41,20 @@ def test_the_time_domain_worst_case_plays_a_number_on_its_loops_grid(batched):
                                    model_params=model, **OPTS), 0.3)
     np.testing.assert_allclose(got, np.abs(d.error).max(0), rtol=1e-6)
 
+
+P2P = ('[motion]\ntype = "PointToPoint"\nq_start = [0.0, 0.0, 0.0]\n'
+       'q_end = [0.5, 0.5, 0.5]\nv_max = 10.0\na_max = 10.0\n')
+
+
+@pytest.mark.parametrize(("rate", "grid"), [(4000, 0.00025), (2000, 0.0015)])
+def test_model_error_reads_a_files_motion_at_the_files_rate(tmp_path, rate, grid):
+    path = tmp_path / "loop.toml"
+    path.write_text(f"[hardware]\nsample_rate_hz = {rate}\ndelay_s = 0.0001\n"
+                    f"{P2P}time_grid = {grid}\n")
+    plain = loop_config(_parse(build_parser(), ["simulate", "--config", str(path)]))[0]
+    cfg = loop_config(_parse(build_parser(), ["simulate", "--config", str(path),
+                                              "--model-error", "0.07",
+                                              "--model-error-at", "end"]))[0]
+    assert cfg.motion.time_grid == plain.motion.time_grid == grid
+    np.testing.assert_array_equal(cfg.motion.q_end, plain.motion.q_end)
+    assert cfg.model_params == worst_case_model((0.5, 0.5, 0.5), 0.07)
