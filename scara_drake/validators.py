@@ -10,6 +10,7 @@ with a ``DeprecationWarning`` (``structure=`` -> ``outer_loop=``).
 
 from __future__ import annotations
 
+import decimal
 import functools
 import math
 import numbers
@@ -65,14 +66,14 @@ def number_or_nan(value: Any) -> float:
 
 
 def is_real_scalar(value: Any) -> bool:
-    """Whether ``value`` is one real number: a Python or numpy integer or float, or a 0-d
-    integer / float array (what numpy reductions return); not a bool, text, a sequence or
-    an array of one entry."""
+    """Whether ``value`` is one real number: a Python or numpy integer or float, a Fraction
+    or a Decimal, or a 0-d integer / float array (what numpy reductions return); not a
+    bool, text, a sequence or an array of one entry."""
     if isinstance(value, bool | np.bool_ | str | bytes):
         return False
     if isinstance(value, np.ndarray):
         return value.ndim == 0 and value.dtype.kind in ("i", "u", "f")
-    return isinstance(value, numbers.Real)
+    return isinstance(value, numbers.Real | decimal.Decimal)   # a Decimal is no numbers.Real
 
 
 def as_float_array(x: Any, name: str) -> np.ndarray:

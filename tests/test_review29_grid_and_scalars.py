@@ -15,16 +15,22 @@
 
 from __future__ import annotations
 
+import math
+from decimal import Decimal
+from fractions import Fraction
+
 import numpy as np
 import pytest
 
 from scara_drake import ScaraParameters, build_closed_loop, simulate
-from scara_drake.analysis import worst_case_model
+from scara_drake.analysis import worst_case_decoupling, worst_case_model
 from scara_drake.batched import simulate_corners
 from scara_drake.cli import _parse, build_parser
 from scara_drake.cli.options import loop_config
 from scara_drake.studies.worst_case import time_domain_worst_case
+from scara_drake.validators import is_real_scalar
 
+EXT = (0.0, math.pi, math.pi)
 OPTS = dict(sample_rate_hz=500.0, delay_s=3e-4, flexible=False)
 
 
@@ -58,3 +64,18 @@ def test_model_error_reads_a_files_motion_at_the_files_rate(tmp_path, rate, grid
     assert cfg.motion.time_grid == plain.motion.time_grid == grid
     np.testing.assert_array_equal(cfg.motion.q_end, plain.motion.q_end)
     assert cfg.model_params == worst_case_model((0.5, 0.5, 0.5), 0.07)
+
+
+@pytest.mark.parametrize("value", [Decimal("0.07"), Fraction(7, 100)], ids=repr)
+def test_a_decimal_or_fraction_error_level_is_the_floats(value):
+    assert is_real_scalar(value)
+    assert worst_case_model(EXT, value) == worst_case_model(EXT, 0.07)
+    nominal = ScaraParameters.nominal()
+    assert nominal.perturbed(value, np.ones(9)) == nominal.perturbed(0.07, np.ones(9))
+    assert worst_case_decoupling(value, EXT).margin_db == \
+        worst_case_decoupling(0.07, EXT).margin_db
+
+
+def test_a_decimal_nan_is_refused_by_the_finite_rule():
+    with pytest.raises(ValueError, match="^error must be finite and non-negative"):
+        worst_case_decoupling(Decimal("NaN"), EXT)
