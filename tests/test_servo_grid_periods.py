@@ -159,7 +159,9 @@ def test_the_planner_block_resolves_a_number_on_its_sample_period():
 def test_the_vertical_loop_refuses_a_reference_off_its_period():
     ref = move_reference(0.05, 0.09, 0.45)                          # 1 ms grid
     with pytest.raises(ValueError, match=r"^reference: time_grid = 0\.001 s is not a "
-                                         r"multiple of the servo period 0\.002 s"):
+                                         r"multiple of the servo period 0\.002 s.*; build "
+                                         r"the reference with time_grid=0\.002 \(the "
+                                         r"period\) or time_grid=None$"):
         build_vertical_loop("mrac", ref, sample_rate_hz=500.0, delay_s=3e-4)
     build_vertical_loop("pd", ref, sample_rate_hz=2000.0, delay_s=1e-4)
     build_vertical_loop("mrac", move_reference(0.05, 0.09, 0.45, time_grid=2e-3),

@@ -145,7 +145,7 @@ def check_servo_grid(motion: Any, period: float, *, owner: str = "motion") -> No
                 f"{owner}: time_grid = {grid!r} s is not a multiple of the servo period "
                 f"{period!r} s ({1.0 / period:g} Hz): the move's switch times would fall "
                 f"between the loop's samples (the sampled feed-forward is exact only on "
-                f"them); build the motion with time_grid={period!r} (the period) or "
+                f"them); build the {owner} with time_grid={period!r} (the period) or "
                 f"time_grid=None")
 
 
