@@ -827,9 +827,10 @@ def _motion(table: Mapping, where: str, period: float) -> Any:
         move = _plain(PointToPoint, rest, where)
         try:
             check_servo_grid(move, period)
-        except ValueError as err:
-            raise FieldError(f"{where}.time_grid", move.time_grid, str(err),
-                             fmt="{rule}") from None
+        except ValueError as err:       # the rate it was checked at: the file's own
+            raise FieldError(f"{where}.time_grid", move.time_grid,
+                             f"{err} (or set the file's hardware.sample_rate_hz: checked "
+                             f"at {1.0 / period:g} Hz)", fmt="{rule}") from None
         return move
     if kind == "MoveSequence":
         _no_unknown_key(rest, ("moves", "dwell"), where + ".")

@@ -125,6 +125,12 @@ def test_a_config_file_names_the_moves_grid_it_refuses():
         dict(p2p, time_grid=0.002), dict(p2p, q_start=[1, 1, 1], q_end=[0, 0, 0])]}
     with pytest.raises(ConfigError, match=r"^motion\.moves\[1\]\.time_grid = 0\.001: "):
         LoopConfig.from_dict({"motion": seq, "hardware": hw})
+    with pytest.raises(ConfigError) as err:            # no rate in the file: 1 kHz's
+        LoopConfig.from_dict({"motion": dict(p2p, time_grid=2.5e-4)})
+    assert str(err.value).endswith("(or set the file's hardware.sample_rate_hz: checked at "
+                                   "1000 Hz)")
+    assert LoopConfig.from_dict({"motion": dict(p2p, time_grid=2.5e-4), "hardware": {
+        "sample_rate_hz": 4000, "delay_s": 1e-4}}).motion.time_grid == 2.5e-4
     ok = LoopConfig.from_dict({"motion": dict(p2p, time_grid=0.002), "hardware": hw})
     assert ok.motion.time_grid == 0.002
     # an off-grid start is the start's fault, not the grid's (the message names both)
