@@ -231,3 +231,54 @@ def test_an_arms_undamped_notch_does_not_depend_on_the_grid():
     assert b.joints[0].bandwidth_hz == pytest.approx(a.joints[0].bandwidth_hz, rel=1e-6)
     assert b.joints[0].margins.crossover_hz == pytest.approx(
         a.joints[0].margins.crossover_hz, rel=1e-6)
+
+
+def test_the_arms_notch_is_the_open_other_joints_and_closing_it_removes_it():
+    """Why the two-link arm's shoulder has its 0.5215 Hz notch (session 25): arm_open_loop
+    breaks the shoulder with the elbow OPEN, P11 of the sampled decoupled plant, whose zero
+    is the elbow swinging with the shoulder locked, s^2 = K22 - K12 B21 / B11 for
+    qdd = K q + B u (our own K, B from the continuous model); with the elbow closed by its
+    own PD, P11 - P12 C2 P21 / (1 + C2 P22), no notch: |L1| >= 60 dB over 0.3-1 Hz, the
+    first crossover 103.71 Hz and the bandwidth 213.58 Hz (against 103.64 and 213.71 Hz
+    with the elbow open, on the default grid; arm_loops' docstring states them)."""
+    from test_arm_cli import TWO_LINK
+
+    from scara_drake.analysis.arm_loops import arm_open_loop, decoupled_state_space
+    from scara_drake.analysis.decoupling import worst_case_decoupling
+    from scara_drake.arm import load_arm
+
+    arm, q = load_arm(TWO_LINK), np.radians([20.0, 30.0])
+    model = arm.perturbed(0.07, worst_case_decoupling(0.07, q, params=arm).signs)
+    a = arm_open_loop(arm, q, model=model)
+    ss = decoupled_state_space(arm, model, q)          # x = [q; qd], u: 2
+    K, B = ss.A[2:, :2], ss.B[2:, :]
+    w2 = -(K[1, 1] - K[0, 1] * B[1, 0] / B[0, 0])
+    f_zero = math.sqrt(w2) / (2 * math.pi)
+    assert f_zero == pytest.approx(0.52151750, abs=1e-7)
+    T, g = a.hardware.period, a.gains
+
+    def loops(x):
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        z = np.exp(2j * math.pi * x * T)
+        C = [g.kp[j] + g.kd[j] * (1 - 1 / z) / T for j in range(2)]
+        P = a.plant.frf(x)
+        opened = C[0] * P[:, 0, 0]
+        closed = C[0] * (P[:, 0, 0] - P[:, 0, 1] * C[1] * P[:, 1, 0] / (1 + C[1] * P[:, 1, 1]))
+        return opened, closed
+
+    opened, _ = loops(f_zero)
+    assert abs(opened[0]) < 1e-2                        # the open elbow's zero, undamped
+    x = np.linspace(0.3, 1.0, 20001)
+    assert 20 * np.log10(np.abs(loops(x)[1])).min() >= 60.0
+    fc = brentq(lambda y: math.log(abs(loops(y)[1][0])), 50.0, 150.0, xtol=1e-12)
+    assert fc == pytest.approx(103.71, abs=0.01)
+    assert a.joints[0].margins.crossover_hz == pytest.approx(103.64, abs=0.01)
+
+    def t_db(y):
+        L = loops(y)[1][0]
+        return 20 * math.log10(abs(L / (1 + L))) + 10 * math.log10(2)     # 0 at -3 dB
+    xs = np.geomspace(1.0, 400.0, 4001)
+    k = int(np.flatnonzero(np.array([t_db(y) for y in xs]) < 0)[0])
+    bw = brentq(t_db, xs[k - 1], xs[k], xtol=1e-12)
+    assert bw == pytest.approx(213.58, abs=0.01)
+    assert a.joints[0].bandwidth_hz == pytest.approx(213.71, abs=0.01)
