@@ -27,6 +27,7 @@ from scara_drake.analysis import worst_case_decoupling, worst_case_model
 from scara_drake.batched import simulate_corners
 from scara_drake.cli import _parse, build_parser
 from scara_drake.cli.options import loop_config
+from scara_drake.cli.shared import CliError
 from scara_drake.studies.worst_case import time_domain_worst_case
 from scara_drake.validators import is_real_scalar
 
@@ -64,6 +65,27 @@ def test_model_error_reads_a_files_motion_at_the_files_rate(tmp_path, rate, grid
     assert cfg.motion.time_grid == plain.motion.time_grid == grid
     np.testing.assert_array_equal(cfg.motion.q_end, plain.motion.q_end)
     assert cfg.model_params == worst_case_model((0.5, 0.5, 0.5), 0.07)
+
+
+def test_model_error_reads_a_files_motion_at_a_fast_flag_rate_whatever_the_delay(tmp_path):
+    """Session 25, after review 29: the file's motion table was re-read with the rate alone,
+    so the default 0.21 ms delay lay beyond an 8 kHz period and ``--model-error`` failed
+    with "--config: hardware.delay_s must lie in [0, 0.000125) s" although the flags gave
+    ``--delay-ms 0.05``; a grid off the flag's period is still refused, named by --config."""
+    path = tmp_path / "loop.toml"
+    path.write_text(f"{P2P}time_grid = 0.001\n")
+    argv = ["simulate", "--config", str(path), "--sample-rate-hz", "8000", "--delay-ms", "0.05"]
+    plain = loop_config(_parse(build_parser(), argv))[0]
+    cfg = loop_config(_parse(build_parser(), [*argv, "--model-error", "0.07"]))[0]
+    assert cfg.motion.time_grid == plain.motion.time_grid == 0.001
+    np.testing.assert_array_equal(cfg.motion.q_end, plain.motion.q_end)
+    assert cfg.hardware.sample_rate_hz == 8000.0
+    assert cfg.model_params == worst_case_model((0.0, 0.0, 0.0), 0.07)
+    bad = [*argv[:3], "--sample-rate-hz", "500", "--delay-ms", "0.3", "--model-error", "0.07"]
+    with pytest.raises(CliError) as err:
+        loop_config(_parse(build_parser(), bad))
+    assert str(err.value).startswith("--config: motion.time_grid = 0.001: motion: time_grid "
+                                     "= 0.001 s is not a multiple of the servo period 0.002 s")
 
 
 @pytest.mark.parametrize("value", [Decimal("0.07"), Fraction(7, 100)], ids=repr)

@@ -322,7 +322,7 @@ def _special(args: argparse.Namespace, data: dict[str, Any], outer_loop: str) ->
         m = data.get("motion", LoopConfig.motion)
         if isinstance(m, Mapping):      # a file's motion table (PointToPoint, MoveSequence)
             with _option("--config"):   # its grid checked at the configured servo rate
-                rate = {"sample_rate_hz": 1.0 / file_servo_period(data)}
+                rate = {"sample_rate_hz": 1.0 / file_servo_period(data), "delay_s": 0.0}
                 m = LoopConfig.from_dict({"motion": m, "hardware": rate}).motion
         m = resolve_motion(m)
         q_at = m.q_start if args.model_error_at == "start" else m.q_end
