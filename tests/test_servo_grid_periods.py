@@ -73,6 +73,10 @@ def test_motions_without_a_grid_and_sequences_with_one_bad_move():
     bad = PointToPoint(m3.q_end, m3.q_start, 10.0, 10.0, time_grid=1e-3)
     with pytest.raises(ValueError, match=r"time_grid = 0\.001 s .* period 0\.002 s"):
         check_servo_grid(MoveSequence([m3, bad], dwell=0.2), 2e-3)
+    first_bad = PointToPoint(m3.q_start, m3.q_end, 10.0, 10.0, time_grid=1e-3)
+    back = PointToPoint(m3.q_end, m3.q_start, 10.0, 10.0, time_grid=2e-3)
+    with pytest.raises(ValueError, match=r"time_grid = 0\.001 s .* period 0\.002 s"):
+        check_servo_grid(MoveSequence([first_bad, back], dwell=0.2), 2e-3)  # every move's
 
 
 def test_a_motion_number_takes_the_period_it_is_resolved_for():
