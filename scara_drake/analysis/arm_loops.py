@@ -27,9 +27,8 @@ q, behind the servo's zero-order hold and computation delay
   its 7 % worst model: 0.52151750 Hz, the elbow with the shoulder locked, s^2 = K22 -
   K12 B21 / B11 for B = M^-1 M_hat), a notch through 0 dB far narrower than the grid's
   spacing, which its points miss (audit 12's strict xfails); with the other joints closed
-  by their loops
-  there is none (crossover 103.71 Hz, bandwidth 213.58 Hz there, against 103.64 and
-  213.71 Hz on the default grid here);
+  by their loops there is none (crossover 103.71 Hz, bandwidth 213.58 Hz there, against
+  103.64 and 213.71 Hz on the default grid here);
 * ``closed_loop_stable``: every joint closed at once (the MIMO loop's eigenvalues inside the
   unit circle).
 
