@@ -27,8 +27,9 @@ q, behind the servo's zero-order hold and computation delay
   its 7 % worst model: 0.52151750 Hz, the elbow with the shoulder locked, s^2 = K22 -
   K12 B21 / B11 for B = M^-1 M_hat), a notch through 0 dB far narrower than the grid's
   spacing, which its points miss (audit 12's strict xfails); with the other joints closed
-  by their loops there is none (crossover 103.71 Hz, bandwidth 213.58 Hz there, against
-  103.64 and 213.71 Hz on the default grid here);
+  by their loops (``others="closed"``, the loop-at-a-time) there is none (crossover
+  103.71 Hz, bandwidth 213.58 Hz on every grid, against 103.64 and 213.71 Hz open on the
+  default grid);
 * ``closed_loop_stable``: every joint closed at once (the MIMO loop's eigenvalues inside the
   unit circle).
 
@@ -160,8 +161,9 @@ class ArmJointLoop:
 
 @dataclass(frozen=True, eq=False)
 class ArmLoopAnalysis:
-    """The arm's sampled-data open loops at q: ``L`` [f, n] per joint (L = C P_jj),
-    ``joints`` their margins, ``plant`` the discrete decoupled plant (n inputs, n outputs)."""
+    """The arm's sampled-data open loops at q: ``L`` [f, n] per joint (L = C P_jj, or with
+    ``others="closed"`` the loop-at-a-time of :func:`arm_open_loop`), ``joints`` their
+    margins, ``plant`` the discrete decoupled plant (n inputs, n outputs)."""
 
     q: np.ndarray
     freqs_hz: np.ndarray
@@ -172,6 +174,9 @@ class ArmLoopAnalysis:
     hardware: ArmHardware
     plant: LinearModel = field(repr=False)
     outer_loop: str = "pd"
+    #: "open" or "closed": the other joints' loops while joint j's is broken
+    #: (:func:`arm_open_loop`)
+    others: str = "open"
 
 
 def decoupled_state_space(plant: Arm, model: Arm | None, q: Any) -> LinearModel:
@@ -307,14 +312,23 @@ def _check_q_within_limits(plant: Arm, q: Any) -> None:
 def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
                   gains: ArmGains | None = None, hardware: ArmHardware | None = None,
                   freqs_hz: Any = None, n_freqs: int = 800,
-                  outer_loop: str = "pd") -> ArmLoopAnalysis:
+                  outer_loop: str = "pd", others: str = "open") -> ArmLoopAnalysis:
     """The arm's per-joint sampled-data open loop at q (module docstring): ``model`` the
     decoupler's (default the plant: a perfect model), ``outer_loop`` "pd", "pd_lowpass" or
     "observer_corrector", ``gains`` default that outer loop's rule
     (:func:`~scara_drake.systems.arm_outer_loops.default_gains`) on ``hardware`` (default
     :class:`ArmHardware`), ``freqs_hz`` default a log grid of ``n_freqs`` points from
     0.1 Hz to 0.999 of Nyquist. A q beyond the file's joint limits is a ValueError naming
-    the joint, the value and the limits (as ``build_closed_loop`` refuses a move)."""
+    the joint, the value and the limits (as ``build_closed_loop`` refuses a move).
+
+    ``others``: "open" (default, as the SCARA's: L_j = H_jj of H = C P) or "closed", the
+    loop broken at u_j while the other joints' loops run (loop-at-a-time):
+    ``L_j = H_jj - H_jo (I + H_oo)^-1 H_oj``, whose ``L_j / (1 + L_j)`` is joint j's own
+    tracking response T_jj of the closed MIMO loop. The two agree with a perfect model
+    (H diagonal); with a model error the closed one is what the running arm sees (no open
+    joint's zero: the module docstring's 0.5215 Hz notch is not in it)."""
+    if others not in ("open", "closed"):
+        raise ValueError(f"others must be 'open' or 'closed', got {others!r}")
     hw = ArmHardware() if hardware is None else hardware
     if not isinstance(hw, ArmHardware):
         raise ValueError(f"hardware must be an ArmHardware, got {type(hw).__name__}")
@@ -339,12 +353,12 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
     Cm = None if outer_loop == "pd" else joint_controller(outer_loop, g, T)  # q -> u
 
     def L_at(x: np.ndarray) -> np.ndarray:
-        """[len(x), n]: every joint's loop C P at the frequencies x [Hz]."""
+        """[len(x), n]: every joint's loop at the frequencies x [Hz] (``others``)."""
         z = np.exp(2j * math.pi * np.asarray(x, dtype=float) * T)
-        Pz = np.diagonal(_frf(P, z), axis1=1, axis2=2)                   # [f, n]
-        if Cm is None:
-            return (g.kp[None, :] + g.kd[None, :] * (1.0 - 1.0 / z[:, None]) / T) * Pz
-        return -np.diagonal(_frf(Cm, z), axis1=1, axis2=2) * Pz
+        c = (g.kp[None, :] + g.kd[None, :] * (1.0 - 1.0 / z[:, None]) / T) if Cm is None \
+            else -np.diagonal(_frf(Cm, z), axis1=1, axis2=2)              # [f, n]
+        H = c[:, :, None] * _frf(P, z)                                    # C P, [f, n, n]
+        return np.diagonal(H, axis1=1, axis2=2) if others == "open" else _loop_at_a_time(H)
 
     stable = _stable(P, g, T) if Cm is None \
         else bool(np.max(np.abs(closed_loop_poles(P, Cm))) < 1.0)
@@ -358,7 +372,23 @@ def arm_open_loop(plant: Arm, q: Any, *, model: Arm | None = None,
                                 sampled_data=_HeldLoop(held, j))
                    for j, name in enumerate(plant.joint_names))
     return ArmLoopAnalysis(np.asarray(q, dtype=float), f, L, joints, stable, g, hw, P,
-                           outer_loop)
+                           outer_loop, others)
+
+
+def _loop_at_a_time(H: np.ndarray) -> np.ndarray:
+    """[f, n] of H [f, n, n] (the loop matrix C P): joint j's loop with the others closed,
+    H_jj - H_jo (I + H_oo)^-1 H_oj (push-through of u_o = -(C P)_oo u_o - (C P)_oj u_j)."""
+    n = H.shape[1]
+    out = np.empty(H.shape[:2], dtype=complex)
+    for j in range(n):
+        o = [k for k in range(n) if k != j]
+        if not o:
+            out[:, j] = H[:, j, j]
+            continue
+        Hoo = H[:, o][:, :, o]
+        X = np.linalg.solve(np.eye(n - 1)[None] + Hoo, H[:, o, j][:, :, None])
+        out[:, j] = H[:, j, j] - (H[:, j, o][:, None, :] @ X)[:, 0, 0]
+    return out
 
 
 @dataclass(frozen=True)
@@ -404,13 +434,15 @@ def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
                            error: float = 0.07, gains: ArmGains | None = None,
                            hardware: ArmHardware | None = None,
                            min_bandwidth_hz: float = 10.0, freq_hz: float = 10.0,
-                           n_freqs: int = 800, outer_loop: str = "pd"
-                           ) -> ArmRequirementReport:
+                           n_freqs: int = 800, outer_loop: str = "pd",
+                           others: str = "open") -> ArmRequirementReport:
     """(1) the worst corner of ``error`` decoupled (margin > 0 dB at ``freq_hz``) and
     (2) every joint's bandwidth above ``min_bandwidth_hz`` with that corner's model, the
     loop stable, in every configuration (name -> q); the joint loops of ``outer_loop``
-    (:func:`arm_open_loop`)."""
+    (:func:`arm_open_loop`, with the other joints ``others``)."""
     check_outer_loop(outer_loop)
+    if others not in ("open", "closed"):
+        raise ValueError(f"others must be 'open' or 'closed', got {others!r}")
     if not configurations:
         raise ValueError("configurations must name at least one configuration")
     bw_limit = float(min_bandwidth_hz)
@@ -424,7 +456,7 @@ def arm_check_requirements(plant: Arm, configurations: dict[str, Any], *,
         wc = arm_worst_case_decoupling(plant, error, q, freq_hz=freq_hz)
         model = plant.perturbed(error, wc.signs)
         la = arm_open_loop(plant, q, model=model, gains=gains, hardware=hardware,
-                           n_freqs=n_freqs, outer_loop=outer_loop)
+                           n_freqs=n_freqs, outer_loop=outer_loop, others=others)
         if wc.margin_db < worst:
             worst, worst_cfg = float(wc.margin_db), name
         stable &= la.closed_loop_stable
