@@ -102,3 +102,15 @@ def test_an_unknown_others_is_refused_naming_it(bad):
         arm_open_loop(arm, Q, others=bad)
     with pytest.raises(ValueError, match=r"^others must be 'open' or 'closed', got "):
         arm_check_requirements(arm, {"a": Q}, others=bad)
+
+
+def test_the_loop_at_a_time_of_one_and_of_three_joints_against_own_algebra():
+    from scara_drake.analysis.arm_loops import _loop_at_a_time
+
+    rng = np.random.default_rng(7)
+    H1 = rng.normal(size=(5, 1, 1)) + 1j * rng.normal(size=(5, 1, 1))
+    np.testing.assert_array_equal(_loop_at_a_time(H1), H1[:, :, 0])     # no other joint
+    H = rng.normal(size=(4, 3, 3)) + 1j * rng.normal(size=(4, 3, 3))
+    S = np.linalg.inv(np.eye(3)[None] + H)                 # S_jj = 1 / (1 + L_j)
+    np.testing.assert_allclose(1 / np.diagonal(S, axis1=1, axis2=2) - 1, _loop_at_a_time(H),
+                               rtol=1e-10)
