@@ -182,8 +182,9 @@ def test_the_twins_shoulder_loop_grazing_0_db_at_its_180_hz_mode():
                    "(20, 30) deg under its 7 % worst model: 0.52151750 Hz, the elbow swinging "
                    "with the shoulder locked) its crossover and bandwidth and flips the "
                    "two-link's and the README PUMA's requirements to FAILED; with the other "
-                   "joints closed by their PDs there is no notch (103.71 Hz, 213.58 Hz) -- "
-                   "which loop an arm's per-joint numbers describe is to decide first")
+                   "joints closed by their PDs (arm_open_loop(others='closed'), session 25) "
+                   "there is no notch (103.71 Hz, 213.58 Hz) -- which loop an arm's "
+                   "per-joint numbers describe by default is to decide first")
 def test_an_antiresonance_dipping_through_0_db_and_minus_3_db_inside_one_segment():
     """A PD on 1/s^2 (30 Hz crossover) with a notch at 10.3 Hz (zeros zeta 0.0002, poles
     0.01) on 101 log points 1-1000 Hz: |L| dips below 0 dB and |T| to -20.7 dB between the
