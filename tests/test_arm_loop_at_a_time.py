@@ -114,3 +114,30 @@ def test_the_loop_at_a_time_of_one_and_of_three_joints_against_own_algebra():
     S = np.linalg.inv(np.eye(3)[None] + H)                 # S_jj = 1 / (1 + L_j)
     np.testing.assert_allclose(1 / np.diagonal(S, axis1=1, axis2=2) - 1, _loop_at_a_time(H),
                                rtol=1e-10)
+
+
+def test_arm_open_loop_refuses_a_q_beyond_the_files_limits():
+    arm = load_arm(PUMA)                     # joint1 within +/-160 deg (the file's limits)
+    with pytest.raises(ValueError, match=r"joint1"):
+        arm_open_loop(arm, np.radians([170.0, -45.0, 45.0, 0.0, 30.0, 0.0]))
+
+
+def test_a_damped_arms_loop_takes_the_decoupler_model_and_sees_instability(tmp_path):
+    """A damped joint (b / I = 300 1/s, tests/test_arm_loops.py's rotor): the decoupler's
+    model enters the damped plant (a 30 % inertia error moves L), and gains past the
+    boundary are unstable (the damped path's own pole check, just past |z| = 1)."""
+    from test_arm_loop import damped_rotor_urdf
+
+    from scara_drake.systems.arm_blocks import ArmGains
+
+    path = tmp_path / "damped.urdf"
+    path.write_text(damped_rotor_urdf("damped_joint", 1e-3, 0.3))
+    arm = load_arm(path)
+    model = arm.perturbed(0.3, np.ones(len(arm.uncertain_parameters)))
+    a, b = arm_open_loop(arm, [0.0]), arm_open_loop(arm, [0.0], model=model)
+    assert np.max(np.abs(b.L[:, 0] / a.L[:, 0] - 1)) > 0.1
+    # the damped loop's largest pole: 0.916 at wd 130 Hz, 1.020 at 150 Hz (the
+    # closed_loop_poles of the damped plant and its velocity-reading PD, beside the test)
+    stable = {wd: arm_open_loop(arm, [0.0], gains=ArmGains((wd,), (1.0,))).closed_loop_stable
+              for wd in (130.0, 150.0)}
+    assert stable == {130.0: True, 150.0: False}
