@@ -141,3 +141,13 @@ def test_a_damped_arms_loop_takes_the_decoupler_model_and_sees_instability(tmp_p
     stable = {wd: arm_open_loop(arm, [0.0], gains=ArmGains((wd,), (1.0,))).closed_loop_stable
               for wd in (130.0, 150.0)}
     assert stable == {130.0: True, 150.0: False}
+
+
+def test_a_configuration_of_ints_is_the_floats_in_every_loop():
+    arm = load_arm(TWO_LINK)
+    a, b = arm_open_loop(arm, [0, 1]), arm_open_loop(arm, [0.0, 1.0])
+    np.testing.assert_array_equal(a.L, b.L)
+    for ja, jb in zip(a.joints, b.joints, strict=True):
+        ma, mb = ja.model(), jb.model()
+        np.testing.assert_array_equal(ma.A, mb.A)
+        assert ja.own_loop_stable() == jb.own_loop_stable()
